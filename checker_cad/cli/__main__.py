@@ -1,0 +1,5 @@
+import sys
+
+from checker_cad.cli import main
+
+sys.exit(main())

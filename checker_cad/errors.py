@@ -1,0 +1,185 @@
+"""Exception hierarchy of checker_cad.
+
+Every error carries its evidence as attributes (offending face or vertex indices,
+the value that was wrong) and a message that says how to fix the input.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Sequence
+
+__all__ = [
+    "CheckerCadError",
+    "MeshValidationError",
+    "NonQuadFaceError",
+    "IndexOutOfRangeError",
+    "RepeatedVertexError",
+    "NonManifoldError",
+    "OrientationError",
+    "NonFiniteError",
+    "EmptyMeshError",
+    "DegenerateFaceError",
+    "NotBipartiteError",
+    "NotBipartiteWarning",
+    "MeshFormatError",
+    "SolverError",
+    "TargetError",
+    "TilingError",
+    "BoundaryError",
+    "TilingInfeasibleError",
+    "SymmetryError",
+    "CadInputError",
+    "MeshingError",
+    "ExportError",
+    "BackendNotInstalledError",
+]
+
+
+class CheckerCadError(Exception):
+    """Base class of every checker_cad error."""
+
+
+# --------------------------------------------------------------------------- mesh
+class MeshValidationError(CheckerCadError, ValueError):
+    """A quad mesh is not valid input.
+
+    Attributes
+    ----------
+    faces : tuple of int
+        Offending face indices (0-based), possibly empty.
+    vertices : tuple of int
+        Offending vertex indices (0-based), possibly empty.
+    """
+
+    def __init__(
+        self,
+        message: str,
+        *,
+        faces: Sequence[int] = (),
+        vertices: Sequence[int] = (),
+        **evidence: Any,
+    ) -> None:
+        super().__init__(message)
+        self.faces = tuple(int(f) for f in faces)
+        self.vertices = tuple(int(v) for v in vertices)
+        self.evidence = evidence
+
+
+class NonQuadFaceError(MeshValidationError):
+    """A face does not have exactly four vertices."""
+
+
+class IndexOutOfRangeError(MeshValidationError):
+    """A face refers to a vertex index that does not exist."""
+
+
+class RepeatedVertexError(MeshValidationError):
+    """A face uses the same vertex twice."""
+
+
+class NonManifoldError(MeshValidationError):
+    """An edge is shared by more than two faces, or a vertex has more than one fan."""
+
+
+class OrientationError(MeshValidationError):
+    """Two faces that share an edge traverse it in the same direction."""
+
+
+class NonFiniteError(MeshValidationError):
+    """A coordinate is NaN or infinite."""
+
+
+class EmptyMeshError(MeshValidationError):
+    """The mesh has no faces (or no vertices)."""
+
+
+class DegenerateFaceError(MeshValidationError):
+    """A face has a zero-length diagonal or zero area."""
+
+
+class NotBipartiteError(MeshValidationError):
+    """The vertex graph has an odd cycle, so the two diagonal meshes do not exist."""
+
+
+class NotBipartiteWarning(UserWarning):
+    """Warns that a non-bipartite mesh falls back to the lambda = 1/2 pattern."""
+
+
+class MeshFormatError(CheckerCadError, ValueError):
+    """A mesh or pattern file could not be parsed.
+
+    Attributes
+    ----------
+    path : str or None
+    line : int or None
+        1-based line number of the offending line, where known.
+    """
+
+    def __init__(self, message: str, *, path: str | None = None, line: int | None = None) -> None:
+        super().__init__(message)
+        self.path = path
+        self.line = line
+
+
+# ------------------------------------------------------------------------- solver
+class SolverError(CheckerCadError, RuntimeError):
+    """The optimizer could not be set up or run."""
+
+
+class TargetError(SolverError, ValueError):
+    """An optimisation target cannot be reached (e.g. a diagonal ratio <= 0)."""
+
+
+# ------------------------------------------------------------------------- tiling
+class TilingError(CheckerCadError):
+    """Base class of the 2D tiler's errors."""
+
+
+class BoundaryError(TilingError, ValueError):
+    """A boundary or hole loop is not admissible.
+
+    Attributes
+    ----------
+    index : int or None
+        Index of the offending half-edge in the loop, where known.
+    """
+
+    def __init__(self, message: str, *, index: int | None = None, **evidence: Any) -> None:
+        super().__init__(message)
+        self.index = index
+        self.evidence = evidence
+
+
+class TilingInfeasibleError(TilingError):
+    """The domain cannot be tiled with the chosen tile set."""
+
+
+class SymmetryError(TilingError, ValueError):
+    """An unknown symmetry, or one the boundary does not have."""
+
+
+# ---------------------------------------------------------------------------- CAD
+class CadInputError(CheckerCadError, ValueError):
+    """A CAD shape or file cannot be used as input (no faces, open edges, too small...)."""
+
+
+class MeshingError(CheckerCadError, RuntimeError):
+    """Quad meshing failed.
+
+    Attributes
+    ----------
+    tried : tuple of str
+        The meshing algorithms that were tried, in order.
+    """
+
+    def __init__(self, message: str, *, tried: Sequence[str] = ()) -> None:
+        super().__init__(message)
+        self.tried = tuple(tried)
+
+
+class ExportError(CheckerCadError, RuntimeError):
+    """Writing an output file failed."""
+
+
+class BackendNotInstalledError(CheckerCadError, ImportError):
+    """An optional backend (a CAD kernel, a mesher, ...) is missing."""
