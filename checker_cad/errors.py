@@ -32,6 +32,10 @@ __all__ = [
     "MeshingError",
     "ExportError",
     "BackendNotInstalledError",
+    "NoFacesError",
+    "OpenSurfaceError",
+    "FaceTooSmallError",
+    "MeshKindError",
 ]
 
 
@@ -183,3 +187,55 @@ class ExportError(CheckerCadError, RuntimeError):
 
 class BackendNotInstalledError(CheckerCadError, ImportError):
     """An optional backend (a CAD kernel, a mesher, ...) is missing."""
+
+
+class NoFacesError(CadInputError):
+    """A CAD shape has no faces (a wire, an edge, a vertex or an empty compound)."""
+
+
+class OpenSurfaceError(CadInputError):
+    """A surface expected to be closed has open (free) edges.
+
+    Attributes
+    ----------
+    n_open_edges : int
+        Number of free edges found.
+    """
+
+    def __init__(self, message: str, *, n_open_edges: int = 0) -> None:
+        super().__init__(message)
+        self.n_open_edges = int(n_open_edges)
+
+
+class FaceTooSmallError(CadInputError):
+    """A face (or a whole shape) is too small for the requested edge length.
+
+    Attributes
+    ----------
+    size : float
+        The extent that was too small, in model units.
+    edge_length : float
+        The requested edge length.
+    """
+
+    def __init__(self, message: str, *, size: float = 0.0, edge_length: float = 0.0) -> None:
+        super().__init__(message)
+        self.size = float(size)
+        self.edge_length = float(edge_length)
+
+
+class MeshKindError(CadInputError):
+    """A mesh file holds faces that are neither all triangles nor all quads.
+
+    Attributes
+    ----------
+    face : int or None
+        Index (0-based) of the first offending face.
+    n_sides : int or None
+        Its number of sides.
+    """
+
+    def __init__(self, message: str, *, face: int | None = None, n_sides: int | None = None) -> None:
+        super().__init__(message)
+        self.face = face
+        self.n_sides = n_sides
