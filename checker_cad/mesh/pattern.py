@@ -1,0 +1,208 @@
+"""Checkerboard patterns from control meshes by edge-point subdivision (paper Sec. 3.1, Fig. 4).
+
+Each control edge ``(i, j)`` with ``i`` in D1 (colour 0) and ``j`` in D2 (colour 1) gets the
+point ``lam * v_i + (1 - lam) * v_j``. The four points on the edges of a control quad form the
+black face: a parallelogram with sides ``lam * (v3 - v1)`` and ``(1 - lam) * (v4 - v2)``, i.e.
+parallel to the quad's diagonals, so it is a rectangle exactly when the diagonals are
+orthogonal (Varignon's theorem for ``lam = 1/2``). The points around a control vertex form its
+white face, a homothetic copy of its one-ring (factor ``1 - lam`` about a D1 vertex, ``lam``
+about a D2 vertex), planar exactly when the ring's vertices are coplanar.
+
+Boundary convention: a boundary control vertex ``v`` also becomes a pattern vertex, and its
+white face is ``[v, p(e_first), ..., p(e_last)]`` (the fan of its edge points closed through
+``v``). Black and white faces therefore tile the control mesh exactly, with no gap at the
+boundary; a corner vertex of valence 2 gives a white triangle.
+"""
+
+from __future__ import annotations
+
+import warnings
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from checker_cad.errors import MeshFormatError, NotBipartiteWarning
+from checker_cad.mesh.quadmesh import QuadMesh
+
+__all__ = ["Pattern", "checkerboard_pattern"]
+
+SCHEMA = "checker_cad.pattern/1"
+
+
+@dataclass(frozen=True)
+class Pattern:
+    """A checkerboard pattern: black quads (one per control face), white polygons (one per vertex).
+
+    Attributes
+    ----------
+    vertices : (p, 3) float64
+        Pattern vertices: first one per control edge (in ``mesh.edges`` order), then the
+        boundary control vertices.
+    black : (m, 4) int64
+        Black faces, ``black[k]`` from control face ``control_face[k]``, same orientation.
+    white : list of (s,) int64
+        White faces, counter-clockwise like the control mesh.
+    control_face : (m,) int64
+    white_vertex : (w,) int64
+        Control vertex of each white face.
+    edge_points : (E,) int64
+        Pattern vertex of each control edge.
+    lam : float
+        The affine parameter: ``lam * D1 + (1 - lam) * D2``.
+    bipartite : bool
+        False when the control mesh had odd cycles (then ``lam`` is 1/2).
+    """
+
+    vertices: NDArray[np.float64]
+    black: NDArray[np.int64]
+    white: list[NDArray[np.int64]]
+    control_face: NDArray[np.int64]
+    white_vertex: NDArray[np.int64]
+    edge_points: NDArray[np.int64] = field(default_factory=lambda: np.zeros(0, np.int64))
+    lam: float = 0.5
+    bipartite: bool = True
+
+    @property
+    def n_black(self) -> int:
+        return int(self.black.shape[0])
+
+    @property
+    def n_white(self) -> int:
+        return len(self.white)
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready dict with the keys ``vertices, black, white, control_face`` and more."""
+        return {
+            "schema": SCHEMA,
+            "lambda": float(self.lam),
+            "bipartite": bool(self.bipartite),
+            "vertices": self.vertices.tolist(),
+            "black": self.black.tolist(),
+            "white": [w.tolist() for w in self.white],
+            "control_face": self.control_face.tolist(),
+            "white_vertex": self.white_vertex.tolist(),
+        }
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> "Pattern":
+        """Inverse of :meth:`to_dict` (extra keys are ignored).
+
+        Raises
+        ------
+        MeshFormatError
+            A required key is missing or an index is out of range.
+        """
+        for key in ("vertices", "black", "white", "control_face"):
+            if key not in data:
+                raise MeshFormatError(f"pattern data has no {key!r} key")
+        P = np.asarray(data["vertices"], dtype=np.float64).reshape(-1, 3)
+        black = np.asarray(data["black"], dtype=np.int64).reshape(-1, 4)
+        white = [np.asarray(w, dtype=np.int64) for w in data["white"]]
+        n = P.shape[0]
+        if black.size and (black.min() < 0 or black.max() >= n):
+            raise MeshFormatError("a black face refers to a vertex that does not exist")
+        if any(w.size and (w.min() < 0 or w.max() >= n) for w in white):
+            raise MeshFormatError("a white face refers to a vertex that does not exist")
+        return cls(
+            vertices=P,
+            black=black,
+            white=white,
+            control_face=np.asarray(data["control_face"], dtype=np.int64),
+            white_vertex=np.asarray(data.get("white_vertex", []), dtype=np.int64),
+            lam=float(data.get("lambda", 0.5)),
+            bipartite=bool(data.get("bipartite", True)),
+        )
+
+
+def checkerboard_pattern(mesh: QuadMesh, lam: float = 0.5) -> Pattern:
+    """Subdivide a control mesh into a checkerboard pattern.
+
+    Parameters
+    ----------
+    mesh : QuadMesh
+        The control mesh ``C``; its quads should have orthogonal diagonals for black rectangles.
+    lam : float
+        Affine parameter of the family ``lam * D1 + (1 - lam) * D2`` (paper Fig. 4);
+        ``0.5`` is edge-midpoint subdivision. Values in ``(0, 1)`` give non-degenerate patterns.
+
+    Returns
+    -------
+    Pattern
+
+    Warns
+    -----
+    NotBipartiteWarning
+        The vertex graph has odd cycles, so D1/D2 are undefined; the lambda = 1/2 pattern is
+        returned instead of ``lam``.
+
+    Raises
+    ------
+    ValueError
+        ``lam`` is not a finite number in ``[0, 1]``.
+    """
+    lam = float(lam)
+    if not np.isfinite(lam) or not 0.0 <= lam <= 1.0:
+        raise ValueError(f"lam = {lam} must lie in [0, 1] (0.5 is midpoint subdivision)")
+    V, F = mesh.V, mesh.F
+    edges = mesh.edges
+    colors, bipartite = mesh.coloring
+    if not bipartite and lam != 0.5:
+        warnings.warn(
+            "the control mesh is not bipartite (odd cycles), so the diagonal meshes D1, D2 do "
+            f"not exist and lam = {lam} is undefined; returning the lam = 1/2 pattern",
+            NotBipartiteWarning,
+            stacklevel=2,
+        )
+        lam = 0.5
+    i, j = edges[:, 0], edges[:, 1]
+    # weight of the colour-0 end
+    i_is_d1 = colors[i] == 0
+    wi = np.where(i_is_d1, lam, 1.0 - lam)[:, None]
+    edge_pts = wi * V[i] + (1.0 - wi) * V[j]
+    E = edges.shape[0]
+
+    rings = mesh.rings
+    deg = rings.degree
+    used = deg > 0
+    boundary = used & ~rings.closed
+    bverts = np.flatnonzero(boundary).astype(np.int64)
+    vertices = np.concatenate([edge_pts, V[bverts]], axis=0)
+    self_index = np.full(mesh.n_vertices, -1, dtype=np.int64)
+    self_index[bverts] = E + np.arange(bverts.size, dtype=np.int64)
+
+    black = mesh.face_edges.copy()  # edge id == pattern vertex id of its point
+
+    # white faces: edge ids of (v, ring neighbour) in ring order
+    n = np.int64(mesh.n_vertices)
+    owner = np.repeat(np.arange(mesh.n_vertices, dtype=np.int64), deg)
+    nb = rings.neighbors
+    key = np.minimum(owner, nb) * n + np.maximum(owner, nb)
+    ekey = edges[:, 0] * n + edges[:, 1]
+    eid = np.searchsorted(ekey, key)
+    # prepend the boundary vertex itself to its fan
+    wverts = np.flatnonzero(used).astype(np.int64)
+    sizes = deg[wverts] + boundary[wverts]
+    starts = np.zeros(wverts.size + 1, dtype=np.int64)
+    np.cumsum(sizes, out=starts[1:])
+    flat = np.zeros(starts[-1], dtype=np.int64)
+    is_b = boundary[wverts]
+    flat[starts[:-1][is_b]] = self_index[wverts[is_b]]
+    shift = np.zeros(mesh.n_vertices, dtype=np.int64)
+    shift[boundary] = 1
+    local = np.arange(nb.size) - rings.offsets[owner]
+    pos_map = np.zeros(mesh.n_vertices, dtype=np.int64)
+    pos_map[wverts] = starts[:-1]
+    flat[pos_map[owner] + shift[owner] + local] = eid
+    white = np.split(flat, starts[1:-1])
+    return Pattern(
+        vertices=vertices,
+        black=black,
+        white=white,
+        control_face=np.arange(mesh.n_faces, dtype=np.int64),
+        white_vertex=wverts,
+        edge_points=np.arange(E, dtype=np.int64),
+        lam=lam,
+        bipartite=bool(bipartite),
+    )

@@ -1,0 +1,64 @@
+"""Small parametric quad meshes for examples, tests and benchmarks."""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+
+from checker_cad.mesh.quadmesh import QuadMesh
+
+__all__ = ["grid_faces", "grid", "rhombic_grid", "torus", "height_field"]
+
+
+def grid_faces(nu: int, nv: int, *, wrap_u: bool = False, wrap_v: bool = False) -> NDArray[np.int64]:
+    """Quads of an ``nu x nv`` grid of cells; vertex ``(i, j)`` has index ``i * (nv + 1) + j``.
+
+    With wrapping, the grid has ``nu`` (resp. ``nv``) vertex columns in that direction instead.
+
+    Returns
+    -------
+    F : (nu * nv, 4) int64, counter-clockwise for increasing ``i`` then ``j``.
+    """
+    cu = nu if wrap_u else nu + 1
+    cv = nv if wrap_v else nv + 1
+    i, j = np.meshgrid(np.arange(nu), np.arange(nv), indexing="ij")
+    i, j = i.ravel(), j.ravel()
+    i1 = (i + 1) % cu
+    j1 = (j + 1) % cv
+    idx = lambda a, b: a * cv + b  # noqa: E731
+    return np.stack([idx(i, j), idx(i1, j), idx(i1, j1), idx(i, j1)], axis=1).astype(np.int64)
+
+
+def grid(nu: int, nv: int, *, size: tuple[float, float] = (1.0, 1.0)) -> QuadMesh:
+    """A flat square grid of ``nu x nv`` cells in the xy-plane, each cell ``size`` big."""
+    x, y = np.meshgrid(np.arange(nu + 1) * size[0], np.arange(nv + 1) * size[1], indexing="ij")
+    V = np.stack([x.ravel(), y.ravel(), np.zeros(x.size)], axis=1)
+    return QuadMesh(V, grid_faces(nu, nv))
+
+
+def rhombic_grid(nu: int, nv: int, *, angle_deg: float = 60.0) -> QuadMesh:
+    """A flat grid of congruent rhombi (orthogonal diagonals) with the given acute angle."""
+    a = np.radians(angle_deg)
+    e1 = np.array([1.0, 0.0, 0.0])
+    e2 = np.array([np.cos(a), np.sin(a), 0.0])
+    i, j = np.meshgrid(np.arange(nu + 1), np.arange(nv + 1), indexing="ij")
+    V = i.ravel()[:, None] * e1 + j.ravel()[:, None] * e2
+    return QuadMesh(V, grid_faces(nu, nv))
+
+
+def height_field(nu: int, nv: int, f, *, size: tuple[float, float] = (1.0, 1.0)) -> QuadMesh:  # noqa: ANN001
+    """A grid lifted by ``z = f(x, y)`` (vectorised callable)."""
+    g = grid(nu, nv, size=size)
+    V = g.V.copy()
+    V[:, 2] = f(V[:, 0], V[:, 1])
+    return g.copy(V)
+
+
+def torus(nu: int, nv: int, *, R: float = 2.0, r: float = 1.0) -> QuadMesh:
+    """A closed torus with ``nu x nv`` quads (bipartite iff both counts are even)."""
+    u = 2 * np.pi * np.arange(nu) / nu
+    v = 2 * np.pi * np.arange(nv) / nv
+    U, W = np.meshgrid(u, v, indexing="ij")
+    U, W = U.ravel(), W.ravel()
+    V = np.stack([(R + r * np.cos(W)) * np.cos(U), (R + r * np.cos(W)) * np.sin(U), r * np.sin(W)], axis=1)
+    return QuadMesh(V, grid_faces(nu, nv, wrap_u=True, wrap_v=True))
