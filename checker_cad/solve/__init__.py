@@ -1,0 +1,9 @@
+"""The Section 4 optimizer: orthogonal diagonals, aspect ratios, planar white faces.
+
+Pure numpy/scipy; no CAD imports.
+"""
+
+from checker_cad.solve.api import IterationInfo, optimize
+from checker_cad.solve.result import STATUS_MESSAGES, OptimizeResult, Status
+
+__all__ = ["optimize", "OptimizeResult", "IterationInfo", "Status", "STATUS_MESSAGES"]

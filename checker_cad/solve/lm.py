@@ -1,0 +1,253 @@
+"""Damped Levenberg-Marquardt (and its Sobolev-preconditioned variant) on a :class:`Problem`.
+
+This module is the algorithm; :mod:`checker_cad.solve.api` is the interface.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Any, Callable
+
+import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+
+from checker_cad.solve.problem import Problem
+from checker_cad.solve.result import STATUS_MESSAGES, Status
+
+__all__ = ["LMSettings", "LMOutcome", "IterationInfo", "run_lm", "solve_spd", "damped_step"]
+
+log = logging.getLogger("checker_cad.solve.lm")
+
+
+@dataclass(frozen=True)
+class IterationInfo:
+    """What the callback sees after every step.
+
+    Attributes
+    ----------
+    iteration : int
+    accepted : bool
+        Whether this step was accepted.
+    x : (n_vars,) float64
+        Current iterate (scaled units; copy-free view, do not modify).
+    figures : dict of str to float
+        ``max_abs_cos``, energies per term, ``mu`` ...
+    """
+
+    iteration: int
+    accepted: bool
+    x: np.ndarray
+    figures: dict[str, float]
+
+
+@dataclass(frozen=True)
+class LMSettings:
+    """Settings of :func:`run_lm` (see ``optimize`` for their meaning)."""
+
+    max_iter: int = 100
+    method: str = "lm"
+    mu0: float = 1e-4
+    mu_min: float = 1e-12
+    mu_max: float = 1e16
+    decay: float = 0.25
+    soft_cutoff: float = 1e-9
+    stall_window: int = 8
+    stall_rtol: float = 1e-12
+    max_rejections: int = 40
+    laplacian: sp.spmatrix | None = None
+    callback: Callable[[IterationInfo], Any] | None = None
+
+
+@dataclass
+class LMOutcome:
+    """Raw outcome of :func:`run_lm` (scaled units)."""
+
+    x: np.ndarray
+    status: int
+    message: str
+    iterations: int
+    accepted: int
+    history: dict[str, list[float]] = field(default_factory=dict)
+    figures: dict[str, float] = field(default_factory=dict)
+    solve_s: float = 0.0
+
+
+def solve_spd(A: sp.spmatrix, b: np.ndarray) -> np.ndarray:
+    """Solve ``A x = b`` for a sparse symmetric positive definite ``A``.
+
+    SuperLU in symmetric mode with an ``A + A^T`` minimum-degree ordering, which is several
+    times faster than the default column ordering on these normal equations.
+    """
+    A = sp.csc_matrix(A)
+    try:
+        lu = spla.splu(
+            A,
+            permc_spec="MMD_AT_PLUS_A",
+            diag_pivot_thresh=0.0,
+            options={"SymmetricMode": True},
+        )
+        return lu.solve(b)
+    except RuntimeError:  # exactly singular: let the caller raise the damping
+        return np.full_like(b, np.nan)
+
+
+def damped_step(J: sp.csr_matrix, M: np.ndarray, c: np.ndarray) -> np.ndarray:
+    """Solve ``(J^T J + diag(M)) dx = -c`` for ``dx``, with ``M > 0``.
+
+    When ``J`` has fewer rows than columns the push-through (Woodbury) form is used:
+    ``dx = -(u - M^-1 J^T y)`` with ``u = M^-1 c`` and ``(I + J M^-1 J^T) y = J u``; the
+    factorised matrix then has one row per residual instead of one per unknown.
+    """
+    n_rows, n_cols = J.shape
+    if n_rows < n_cols:
+        Minv = 1.0 / M
+        u = c * Minv
+        JM = J @ sp.diags(Minv)
+        K = (JM @ J.T).tocsc() + sp.identity(n_rows, format="csc")
+        y = solve_spd(K, J @ u)
+        return -(u - Minv * (J.T @ y))
+    A = (J.T @ J).tocsc() + sp.diags(M, format="csc")
+    return -solve_spd(A, c)
+
+
+def run_lm(
+    problem: Problem,
+    x0: np.ndarray,
+    *,
+    soft_weights: dict[str, float],
+    measure: Callable[[np.ndarray], dict[str, float]],
+    converged: Callable[[dict[str, float]], bool],
+    settings: LMSettings,
+) -> LMOutcome:
+    """Minimise the problem's energy from ``x0``.
+
+    ``measure(x)`` returns the figures of an iterate, with at least ``merit`` (the hard energy
+    used to rank iterates) and ``max_abs_cos``; ``converged(figures)`` is the stopping test.
+    Soft terms start at ``soft_weights`` and are multiplied by ``settings.decay`` after every
+    accepted step (and set to 0 below ``soft_cutoff``).
+    """
+    free = problem.free_idx
+    x = np.array(x0, dtype=np.float64)
+    w_soft = {k: float(v) for k, v in soft_weights.items()}
+    problem.set_weights(w_soft)
+    problem.refresh(x)
+    r, J = problem.evaluate(x)
+    figs = measure(x)
+    history: dict[str, list[float]] = {}
+
+    def record(figures: dict[str, float], mu: float) -> None:
+        row = dict(figures)
+        row["mu"] = mu
+        for k, v in row.items():
+            history.setdefault(k, []).append(float(v))
+
+    record(figs, math.nan)
+    best_x, best_merit, best_figs = x.copy(), figs["merit"], figs
+    if converged(figs):
+        return LMOutcome(x, Status.CONVERGED, STATUS_MESSAGES[Status.CONVERGED], 0, 0, history, figs)
+
+    L = settings.laplacian if settings.method == "sobolev" else None
+    sobolev = L is not None
+    if sobolev:
+        L_lu = spla.splu(sp.csc_matrix(L), permc_spec="MMD_AT_PLUS_A")
+    mu = settings.mu0 if not sobolev else 1e-2
+    nu = 2.0
+    status = Status.MAX_ITER
+    rejections = 0
+    accepted = 0
+    merits: list[float] = [figs["merit"]]
+    solve_s = 0.0
+    it = 0
+    ident = problem.identity_part(x)
+    for it in range(1, settings.max_iter + 1):
+        dw, dwr, c_id = ident
+        cost = float(r @ r) + c_id
+        g = J.T @ r + dwr
+        t0 = time.perf_counter()
+        if sobolev:
+            D = np.ones(problem.n_free)
+            c = L_lu.solve(g)
+        else:
+            colsq = np.bincount(J.indices, weights=J.data**2, minlength=problem.n_free) + dw
+            D = np.maximum(colsq, 1e-9 * max(float(colsq.max(initial=0.0)), 1e-300))
+            c = g
+        dx = damped_step(J, dw + mu * D, c)
+        solve_s += time.perf_counter() - t0
+        ok = bool(np.all(np.isfinite(dx)))
+        pred = 0.0
+        if ok:
+            x_new = x.copy()
+            x_new[free] += dx
+            cost_new = problem.cost(x_new)
+            lin = r + J @ dx
+            model = float(lin @ lin) + c_id + 2.0 * float(dx @ dwr) + float((dw * dx) @ dx)
+            pred = cost - model
+            ok = math.isfinite(cost_new)
+        if ok and pred > 0 and cost_new < cost:
+            rho = (cost - cost_new) / pred
+        else:
+            rho = -1.0
+        step_ok = ok and rho > 1e-4
+        if step_ok:
+            x = x_new
+            accepted += 1
+            rejections = 0
+            mu = max(settings.mu_min, mu * max(1.0 / 3.0, 1.0 - (2.0 * rho - 1.0) ** 3))
+            nu = 2.0
+            changed = False
+            for k in w_soft:
+                if w_soft[k] > 0.0:
+                    w_soft[k] *= settings.decay
+                    if w_soft[k] < settings.soft_cutoff:
+                        w_soft[k] = 0.0
+                    changed = True
+            if changed:
+                problem.set_weights(w_soft)
+            problem.refresh(x)
+            r, J = problem.evaluate(x)
+            ident = problem.identity_part(x)
+            figs = measure(x)
+            if not math.isfinite(figs["merit"]):
+                status = Status.DIVERGED
+                record(figs, mu)
+                break
+            if figs["merit"] < best_merit:
+                best_x, best_merit, best_figs = x.copy(), figs["merit"], figs
+            merits.append(figs["merit"])
+        else:
+            rejections += 1
+            mu *= nu
+            nu *= 2.0
+        record(figs, mu)
+        if settings.callback is not None:
+            try:
+                stop = settings.callback(IterationInfo(it, step_ok, x, dict(figs, mu=mu)))
+            except StopIteration:
+                stop = True
+            if stop:
+                status = Status.CALLBACK
+                break
+        if converged(figs):
+            status = Status.CONVERGED
+            break
+        if mu > settings.mu_max or rejections >= settings.max_rejections:
+            status = Status.STALLED
+            break
+        w_left = any(v > 0 for v in w_soft.values())
+        if step_ok and not w_left and len(merits) > settings.stall_window:
+            old = merits[-settings.stall_window - 1]
+            if old - merits[-1] <= settings.stall_rtol * max(old, 1e-300) + 1e-300:
+                status = Status.CONFLICT
+                break
+    if status != Status.CONVERGED and best_merit < figs.get("merit", math.inf):
+        x, figs = best_x, best_figs
+    if not np.all(np.isfinite(x)):  # never hand back NaN geometry
+        x, figs = best_x, best_figs
+    log.info("LM: status %d after %d steps (%d accepted)", status, it, accepted)
+    return LMOutcome(
+        x, status, STATUS_MESSAGES[status], it, accepted, history, figs, solve_s
+    )

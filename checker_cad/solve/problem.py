@@ -1,0 +1,167 @@
+"""Assembly of the weighted residual vector and its sparse Jacobian from several terms.
+
+The sparsity is fixed: the CSR index arrays are built once and every evaluation only fills
+``.data`` (a gather through a precomputed permutation).
+"""
+
+from __future__ import annotations
+
+from typing import Sequence
+
+import numpy as np
+import scipy.sparse as sp
+
+from checker_cad.solve.residuals.base import Layout, Term
+
+__all__ = ["Problem"]
+
+
+class Problem:
+    """Weighted least-squares problem ``0.5 * sum_t w_t |r_t(x)|^2`` over the free unknowns.
+
+    Parameters
+    ----------
+    layout : Layout
+    terms : sequence of Term
+    weights : dict of str to float
+        Weight ``w_t`` of each term, by name.
+    free : (n_vars,) bool
+        Unknowns that may move (fixed vertices are False).
+    """
+
+    def __init__(
+        self,
+        layout: Layout,
+        terms: Sequence[Term],
+        weights: dict[str, float],
+        free: np.ndarray,
+    ) -> None:
+        self.layout = layout
+        self.terms = [t for t in terms if not t.identity]
+        self.identity_terms = [t for t in terms if t.identity]
+        self.all_terms = list(terms)
+        self.free = np.asarray(free, dtype=bool)
+        self.free_idx = np.flatnonzero(self.free)
+        self.n_free = int(self.free_idx.shape[0])
+        col_map = np.full(layout.n_vars, -1, dtype=np.int64)
+        col_map[self.free_idx] = np.arange(self.n_free, dtype=np.int64)
+
+        self.row_offsets = np.zeros(len(self.terms) + 1, dtype=np.int64)
+        rows_l, cols_l, keep_l, term_of_entry = [], [], [], []
+        for t_i, term in enumerate(self.terms):
+            self.row_offsets[t_i + 1] = self.row_offsets[t_i] + term.n_rows
+            c = col_map[term.cols]
+            keep = c >= 0
+            rows_l.append(term.rows[keep] + self.row_offsets[t_i])
+            cols_l.append(c[keep])
+            keep_l.append(keep)
+            term_of_entry.append(np.full(int(keep.sum()), t_i, dtype=np.int64))
+        self.n_rows = int(self.row_offsets[-1])
+        self._keep = keep_l
+        rows = np.concatenate(rows_l) if rows_l else np.zeros(0, np.int64)
+        cols = np.concatenate(cols_l) if cols_l else np.zeros(0, np.int64)
+        self._entry_term = np.concatenate(term_of_entry) if term_of_entry else rows[:0]
+        perm = np.lexsort((cols, rows))
+        self._perm = perm
+        self._indices = cols[perm].astype(np.int32 if self.n_free < 2**31 else np.int64)
+        counts = np.bincount(rows, minlength=self.n_rows)
+        self._indptr = np.concatenate([[0], np.cumsum(counts)]).astype(self._indices.dtype)
+        self._row_term = np.repeat(np.arange(len(self.terms)), np.diff(self.row_offsets))
+        self._ident = []
+        for t in self.identity_terms:
+            c = col_map[t.cols]
+            keep = c >= 0
+            self._ident.append((keep, c[keep]))
+        self.weights = {t.name: 0.0 for t in self.all_terms}
+        self.set_weights(weights)
+
+    # ------------------------------------------------------------------ weights
+    def set_weights(self, weights: dict[str, float]) -> None:
+        """Update term weights (by name); unknown names are ignored."""
+        for name, w in weights.items():
+            if name in self.weights:
+                self.weights[name] = float(w)
+        sw = np.sqrt(np.array([self.weights[t.name] for t in self.terms], dtype=np.float64))
+        self._row_scale = sw[self._row_term] if self.terms else np.zeros(0)
+        self._entry_scale = sw[self._entry_term][self._perm] if self.terms else np.zeros(0)
+
+    def term_slices(self) -> dict[str, slice]:
+        """Row range of every term in the residual vector."""
+        return {
+            t.name: slice(int(self.row_offsets[i]), int(self.row_offsets[i + 1]))
+            for i, t in enumerate(self.terms)
+        }
+
+    # --------------------------------------------------------------- evaluation
+    def raw_residuals(self, x: np.ndarray) -> list[np.ndarray]:
+        """Unweighted residual blocks of the Jacobian terms, one per term."""
+        V, N = self.layout.split(x)
+        return [t.residual(V, N) for t in self.terms]
+
+    def identity_part(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
+        """The identity-Jacobian terms as ``sum_i w_i (d_i + dx)^2`` on the free unknowns.
+
+        Returns
+        -------
+        dw : (n_free,) float64
+            Sum of the weights per unknown (adds to the diagonal of the normal equations).
+        dwr : (n_free,) float64
+            Sum of ``w_i d_i`` per unknown (adds to the gradient).
+        cost : float
+            ``sum_i w_i |d_i|^2``.
+        """
+        V, N = self.layout.split(x)
+        dw = np.zeros(self.n_free)
+        dwr = np.zeros(self.n_free)
+        cost = 0.0
+        for t, (keep, c) in zip(self.identity_terms, self._ident):
+            w = self.weights[t.name]
+            if w == 0.0:
+                continue
+            d = t.residual(V, N)[keep]
+            dw += w * np.bincount(c, minlength=self.n_free)
+            dwr += np.bincount(c, weights=w * d, minlength=self.n_free)
+            cost += w * float(d @ d)
+        return dw, dwr, cost
+
+    def residual(self, x: np.ndarray) -> np.ndarray:
+        """Weighted residual vector ``(n_rows,)`` of the Jacobian terms."""
+        blocks = self.raw_residuals(x)
+        r = np.concatenate(blocks) if blocks else np.zeros(0)
+        return r * self._row_scale
+
+    def cost(self, x: np.ndarray) -> float:
+        """Total weighted energy ``sum_t w_t |r_t|^2`` (identity terms included)."""
+        r = self.residual(x)
+        return float(r @ r) + self.identity_part(x)[2]
+
+    def evaluate(self, x: np.ndarray) -> tuple[np.ndarray, sp.csr_matrix]:
+        """Weighted residuals ``(n_rows,)`` and Jacobian ``(n_rows, n_free)`` CSR of the
+        Jacobian terms (see :meth:`identity_part` for the others)."""
+        V, N = self.layout.split(x)
+        rs, vals = [], []
+        for term, keep in zip(self.terms, self._keep):
+            r, v = term.evaluate(V, N)
+            rs.append(r)
+            vals.append(v[keep])
+        r = np.concatenate(rs) if rs else np.zeros(0)
+        data = (np.concatenate(vals) if vals else np.zeros(0))[self._perm] * self._entry_scale
+        J = sp.csr_matrix(
+            (data, self._indices, self._indptr), shape=(self.n_rows, self.n_free), copy=False
+        )
+        return r * self._row_scale, J
+
+    def energies(self, x: np.ndarray) -> dict[str, float]:
+        """Unweighted energy ``sum r_t^2`` of every term."""
+        V, N = self.layout.split(x)
+        out = {}
+        for t in self.all_terms:
+            b = t.residual(V, N)
+            out[t.name] = float(np.dot(b, b))
+        return out
+
+    def refresh(self, x: np.ndarray) -> None:
+        """Let the terms update per-iteration data (foot points) at an accepted iterate."""
+        V, N = self.layout.split(x)
+        for t in self.all_terms:
+            t.refresh(V, N)
