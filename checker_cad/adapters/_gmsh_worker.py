@@ -1,0 +1,98 @@
+"""Run one gmsh surface-meshing attempt in its own process.
+
+Usage (internal)::
+
+    python -m checker_cad.adapters._gmsh_worker IN.brep OUT.npz --algorithm 6 --size 0.1
+        [--transfinite] [--subdivide] [--threads 1]
+
+Reads the BREP, meshes its surfaces (2D) and writes ``OUT.npz`` with
+
+* ``nodes`` (n, 3) float64 and ``tags`` (n,) int64: every node of the surface mesh;
+* ``quads`` (q, 4) int64 and ``tris`` (t, 3) int64: node *tags* of the 2D elements;
+* ``quad_entity`` (q,) int64 / ``tri_entity`` (t,) int64: the gmsh surface of each element.
+
+It is a separate process because some gmsh algorithms segfault on some shapes
+(``Mesh.Algorithm=8`` with recombination on spheres and tori, with gmsh 4.15): a crash
+then only ends this worker, and the caller falls back to the next algorithm.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+import numpy as np
+
+
+def _mesh(args: argparse.Namespace) -> None:
+    import gmsh
+
+    gmsh.initialize(readConfigFiles=False)
+    try:
+        gmsh.option.setNumber("General.Terminal", 0)
+        gmsh.option.setNumber("General.NumThreads", args.threads)
+        gmsh.model.add("checker_cad")
+        gmsh.model.occ.importShapes(args.input, highestDimOnly=False)
+        gmsh.model.occ.synchronize()
+        size = float(args.size)
+        gmsh.option.setNumber("Mesh.MeshSizeMin", 0.9 * size)
+        gmsh.option.setNumber("Mesh.MeshSizeMax", size)
+        gmsh.option.setNumber("Mesh.MeshSizeFromCurvature", 0)
+        gmsh.option.setNumber("Mesh.MeshSizeExtendFromBoundary", 1)
+        gmsh.option.setNumber("Mesh.Algorithm", int(args.algorithm))
+        gmsh.option.setNumber("Mesh.RecombineAll", 1)
+        gmsh.option.setNumber("Mesh.RecombinationAlgorithm", 1)  # blossom
+        if args.subdivide:
+            gmsh.option.setNumber("Mesh.SubdivisionAlgorithm", 1)  # split into all quads
+        if args.transfinite:
+            # exact structured grids on every face gmsh recognises as 4-sided
+            gmsh.model.mesh.setTransfiniteAutomatic(recombine=True)
+        gmsh.model.mesh.generate(2)
+        gmsh.model.mesh.removeDuplicateNodes()
+        tags, coords, _ = gmsh.model.mesh.getNodes(dim=-1, tag=-1, includeBoundary=True)
+        quads, tris, q_ent, t_ent = [], [], [], []
+        for dim, ent in gmsh.model.getEntities(2):
+            etypes, _, enodes = gmsh.model.mesh.getElements(dim, ent)
+            for et, nodes in zip(etypes, enodes):
+                if et == 3:  # 4-node quadrangle
+                    q = np.asarray(nodes, dtype=np.int64).reshape(-1, 4)
+                    quads.append(q)
+                    q_ent.append(np.full(len(q), ent, dtype=np.int64))
+                elif et == 2:  # 3-node triangle
+                    t = np.asarray(nodes, dtype=np.int64).reshape(-1, 3)
+                    tris.append(t)
+                    t_ent.append(np.full(len(t), ent, dtype=np.int64))
+        cat = lambda a, k: np.concatenate(a) if a else np.zeros((0, k), dtype=np.int64)  # noqa: E731
+        np.savez(
+            args.output,
+            nodes=np.asarray(coords, dtype=np.float64).reshape(-1, 3),
+            tags=np.asarray(tags, dtype=np.int64),
+            quads=cat(quads, 4),
+            tris=cat(tris, 3),
+            quad_entity=np.concatenate(q_ent) if q_ent else np.zeros(0, dtype=np.int64),
+            tri_entity=np.concatenate(t_ent) if t_ent else np.zeros(0, dtype=np.int64),
+        )
+    finally:
+        gmsh.finalize()
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="checker_cad.adapters._gmsh_worker")
+    parser.add_argument("input")
+    parser.add_argument("output")
+    parser.add_argument("--algorithm", type=int, required=True)
+    parser.add_argument("--size", type=float, required=True)
+    parser.add_argument("--transfinite", action="store_true")
+    parser.add_argument("--subdivide", action="store_true")
+    parser.add_argument("--threads", type=int, default=1)
+    args = parser.parse_args(argv)
+    try:
+        _mesh(args)
+    except Exception as err:  # reported to the parent through stderr and the exit code
+        print(f"gmsh worker: {type(err).__name__}: {err}", file=sys.stderr)
+        return 3
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

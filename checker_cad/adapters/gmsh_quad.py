@@ -1,0 +1,424 @@
+"""All-quad meshing of multi-face, trimmed or closed CAD shapes with gmsh, crash-safe.
+
+gmsh runs in a subprocess (:mod:`checker_cad.adapters._gmsh_worker`) on a temporary BREP,
+so that a segfault inside gmsh ends only that worker. The attempts fall back in order:
+
+1. ``"transfinite"`` -- exact structured grids, when every face is 4-sided;
+2. ``11`` -- quasi-structured quads (cleanest; few irregular vertices);
+3. ``6`` -- Frontal-Delaunay with blossom recombination;
+4. ``8`` -- Frontal-Delaunay for quads with recombination (segfaults on spheres/tori with
+   gmsh 4.15; harmless here, it is just skipped);
+5. ``"6+subdivide"`` -- algorithm 6 then splitting every element into quads.
+
+An attempt is accepted only if it is all-quad, merged (one node per position), manifold,
+consistently oriented and -- for a closed input -- closed. Otherwise the next one runs;
+if none works, :class:`~checker_cad.errors.MeshingError` names every attempt and why it
+failed.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Sequence
+
+import numpy as np
+import scipy.sparse as sp
+from scipy.sparse.csgraph import connected_components
+from scipy.spatial import cKDTree
+
+from checker_cad.errors import FaceTooSmallError, MeshingError, OpenSurfaceError
+
+__all__ = [
+    "DEFAULT_ATTEMPTS",
+    "GmshInfo",
+    "gmsh_quad_mesh",
+    "edge_length_for",
+    "merge_close_vertices",
+    "orient_quads",
+]
+
+log = logging.getLogger("checker_cad.adapters.gmsh_quad")
+
+#: fallback order of the meshing attempts
+DEFAULT_ATTEMPTS: tuple[str, ...] = ("transfinite", "11", "6", "8", "6+subdivide")
+
+# (algorithm, transfinite, subdivide, size factor): algorithm 11 and subdivision halve the
+# element size, so they get a coarser target to land near the requested edge length
+_ATTEMPT_SPECS: dict[str, tuple[int, bool, bool, float]] = {
+    "transfinite": (6, True, False, 1.2),
+    "11": (11, False, False, 2.2),
+    "6": (6, False, False, 1.0),
+    "8": (8, False, False, 1.0),
+    "6+subdivide": (6, False, True, 2.0),
+}
+
+
+@dataclass(frozen=True)
+class GmshInfo:
+    """What the mesher chose and did.
+
+    Attributes
+    ----------
+    algorithm : str
+        The attempt that succeeded (see :data:`DEFAULT_ATTEMPTS`).
+    edge_length : float
+        Target edge length given to gmsh (model units).
+    mean_edge_length : float
+        Mean edge length of the result.
+    n_faces, n_vertices : int
+    closed : bool
+        True when the result has no boundary edge.
+    tried : tuple of (str, str)
+        Every attempt and its outcome ("ok" or why it was rejected).
+    seconds : float
+    """
+
+    algorithm: str
+    edge_length: float
+    mean_edge_length: float
+    n_faces: int
+    n_vertices: int
+    closed: bool
+    tried: tuple[tuple[str, str], ...] = field(default_factory=tuple)
+    seconds: float = 0.0
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "method": "gmsh",
+            "algorithm": self.algorithm,
+            "edge_length": self.edge_length,
+            "mean_edge_length": self.mean_edge_length,
+            "n_faces": self.n_faces,
+            "n_vertices": self.n_vertices,
+            "closed": self.closed,
+            "tried": [list(t) for t in self.tried],
+            "seconds": self.seconds,
+        }
+
+
+def edge_length_for(area: float, *, edge_length: float | None, n_faces: int | None) -> float:
+    """Resolve the user's density choice into a target edge length.
+
+    Exactly one of ``edge_length`` and ``n_faces`` may be given; with neither, about 400
+    quads are aimed at. ``n_faces`` quads of a surface of area ``area`` have edge length
+    ``sqrt(area / n_faces)``.
+    """
+    if edge_length is not None and n_faces is not None:
+        raise ValueError("give either edge_length or n_faces, not both")
+    if edge_length is not None:
+        if not np.isfinite(edge_length) or edge_length <= 0:
+            raise ValueError(f"edge_length must be a positive number, got {edge_length!r}")
+        return float(edge_length)
+    n = 400 if n_faces is None else int(n_faces)
+    if n < 1:
+        raise ValueError(f"n_faces must be >= 1, got {n_faces!r}")
+    return float(np.sqrt(area / n))
+
+
+# ------------------------------------------------------------------------ mesh clean-up
+def merge_close_vertices(
+    V: np.ndarray, F: np.ndarray, tol: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """Weld vertices closer than ``tol`` and drop unreferenced ones.
+
+    Parameters
+    ----------
+    V : (n, 3) float64
+    F : (m, k) int64
+    tol : float
+
+    Returns
+    -------
+    V2 : (n2, 3) float64
+    F2 : (m, k) int64
+    """
+    n = len(V)
+    pairs = cKDTree(V).query_pairs(tol, output_type="ndarray")
+    if len(pairs):
+        g = sp.coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(n, n))
+        _, label = connected_components(g, directed=False)
+        # representative = first vertex of each cluster
+        first = np.full(label.max() + 1, n, dtype=np.int64)
+        np.minimum.at(first, label, np.arange(n))
+        rep = first[label]
+    else:
+        rep = np.arange(n)
+    F = rep[F]
+    used = np.unique(F)
+    remap = np.full(n, -1, dtype=np.int64)
+    remap[used] = np.arange(len(used))
+    return V[used].copy(), remap[F]
+
+
+def orient_quads(V: np.ndarray, F: np.ndarray) -> tuple[np.ndarray, bool]:
+    """Flip faces so that neighbours traverse shared edges in opposite directions.
+
+    Closed components are oriented with outward normals (positive signed volume).
+
+    Parameters
+    ----------
+    V : (n, 3) float64
+    F : (m, 4) int64
+
+    Returns
+    -------
+    F2 : (m, 4) int64
+    orientable : bool
+        False if some component is non-orientable (F2 is then only partly consistent).
+    """
+    m = len(F)
+    n = len(V)
+    tail = F.reshape(-1)
+    head = np.roll(F, -1, axis=1).reshape(-1)
+    face = np.repeat(np.arange(m), 4)
+    lo, hi = np.minimum(tail, head), np.maximum(tail, head)
+    key = lo * np.int64(n) + hi
+    order = np.argsort(key, kind="stable")
+    ks = key[order]
+    same = np.flatnonzero(ks[1:] == ks[:-1])  # consecutive half-edges of one edge
+    a, b = order[same], order[same + 1]
+    fa, fb = face[a], face[b]
+    consistent = tail[a] != tail[b]  # opposite directions
+    # lifted graph: node f (kept) and f + m (flipped)
+    rows = np.concatenate([fa, fa + m, fa, fa + m])
+    cols = np.concatenate([fb, fb + m, fb + m, fb])
+    keep = np.concatenate([consistent, consistent, ~consistent, ~consistent])
+    g = sp.coo_matrix(
+        (np.ones(int(keep.sum())), (rows[keep], cols[keep])), shape=(2 * m, 2 * m)
+    )
+    _, label = connected_components(g, directed=False)
+    orientable = bool(np.all(label[:m] != label[m:]))
+    flip = label[:m] > label[m:]
+    F2 = F.copy()
+    F2[flip] = F2[flip][:, ::-1]
+    # outward orientation of closed components
+    gf = sp.coo_matrix((np.ones(len(fa)), (fa, fb)), shape=(m, m))
+    n_comp, comp = connected_components(gf, directed=False)
+    p0, p1, p2, p3 = (V[F2[:, k]] for k in range(4))
+    vol = (np.einsum("ij,ij->i", p0, np.cross(p1, p2)) + np.einsum("ij,ij->i", p0, np.cross(p2, p3))) / 6.0
+    comp_vol = np.bincount(comp, weights=vol, minlength=n_comp)
+    edge_count = np.bincount(np.concatenate([face[a], face[b]]), minlength=m)  # interior edges
+    closed_comp = np.bincount(comp, weights=(edge_count == 4), minlength=n_comp) == np.bincount(
+        comp, minlength=n_comp
+    )
+    inward = closed_comp & (comp_vol < 0)
+    fl = inward[comp]
+    F2[fl] = F2[fl][:, ::-1]
+    return F2, orientable
+
+
+# ------------------------------------------------------------------------------ meshing
+def _run_attempt(
+    brep: Path, out: Path, name: str, size: float, timeout: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | str:
+    alg, transfinite, subdivide, factor = _ATTEMPT_SPECS[name]
+    cmd = [
+        sys.executable,
+        "-m",
+        "checker_cad.adapters._gmsh_worker",
+        str(brep),
+        str(out),
+        "--algorithm",
+        str(alg),
+        "--size",
+        repr(size * factor),
+    ]
+    if transfinite:
+        cmd.append("--transfinite")
+    if subdivide:
+        cmd.append("--subdivide")
+    env = dict(os.environ)
+    try:
+        proc = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout, env=env)
+    except subprocess.TimeoutExpired:
+        return f"timed out after {timeout:g} s"
+    if proc.returncode != 0:
+        tail = proc.stderr.strip().splitlines()[-1:] if proc.stderr.strip() else []
+        if proc.returncode < 0:
+            return f"gmsh crashed (signal {-proc.returncode})"
+        return f"gmsh failed (exit {proc.returncode}){': ' + tail[0] if tail else ''}"
+    with np.load(out) as data:
+        return data["nodes"], data["tags"], data["quads"], data["tris"]  # type: ignore[return-value]
+
+
+def _accept(
+    nodes: np.ndarray, tags: np.ndarray, quads: np.ndarray, tris: np.ndarray, closed: bool, tol: float
+) -> tuple[np.ndarray, np.ndarray] | str:
+    if len(tris):
+        return f"left {len(tris)} triangle(s) among {len(quads)} quads"
+    if len(quads) == 0:
+        return "produced no quads"
+    lookup = np.full(int(tags.max()) + 1, -1, dtype=np.int64)
+    lookup[tags] = np.arange(len(tags))
+    F = lookup[quads]
+    if np.any(F < 0):
+        return "refers to unknown nodes"
+    V, F = merge_close_vertices(nodes, F, tol)
+    srt = np.sort(F, axis=1)
+    if np.any(srt[:, 1:] == srt[:, :-1]):
+        return "has degenerate quads (repeated vertices)"
+    F, orientable = orient_quads(V, F)
+    if not orientable:
+        return "is not orientable"
+    tail = F.reshape(-1)
+    head = np.roll(F, -1, axis=1).reshape(-1)
+    key = np.minimum(tail, head) * np.int64(len(V)) + np.maximum(tail, head)
+    _, counts = np.unique(key, return_counts=True)
+    if np.any(counts > 2):
+        return f"is non-manifold ({int(np.sum(counts > 2))} edges with > 2 quads)"
+    if closed and np.any(counts == 1):
+        return f"is not closed ({int(np.sum(counts == 1))} boundary edges)"
+    return V, F
+
+
+def gmsh_quad_mesh(
+    shape: Any,
+    *,
+    edge_length: float | None = None,
+    n_faces: int | None = None,
+    closed: bool | None = None,
+    attempts: Sequence[str] = DEFAULT_ATTEMPTS,
+    timeout: float = 120.0,
+) -> tuple[Any, GmshInfo]:
+    """Mesh a CAD shape into an all-quad, merged, oriented, manifold :class:`QuadMesh`.
+
+    Parameters
+    ----------
+    shape : build123d / cadquery / OCP shape or CAD file path
+    edge_length : float, optional
+        Target edge length in model units.
+    n_faces : int, optional
+        Target number of quads instead (edge length ``sqrt(area / n_faces)``).
+    closed : bool, optional
+        Require a closed result. Default: True exactly when the shape has no open edge.
+        ``closed=True`` on a shape with open edges raises :class:`OpenSurfaceError`.
+    attempts : sequence of str
+        Fallback order, a subset of :data:`DEFAULT_ATTEMPTS`.
+    timeout : float
+        Seconds allowed per attempt.
+
+    Returns
+    -------
+    mesh : QuadMesh
+    info : GmshInfo
+
+    Raises
+    ------
+    FaceTooSmallError
+        The shape is smaller than two edge lengths across.
+    OpenSurfaceError
+        ``closed=True`` but the shape has open edges.
+    MeshingError
+        Every attempt failed; ``err.tried`` names them.
+    """
+    from checker_cad.adapters.inputs import (
+        free_edge_count,
+        require_faces,
+        shape_area,
+        shape_bbox,
+        to_occ_shape,
+        write_brep,
+    )
+    from checker_cad.mesh import QuadMesh
+
+    t0 = time.perf_counter()
+    occ = to_occ_shape(shape)
+    faces = require_faces(occ)
+    lo, hi = shape_bbox(occ)
+    diag = float(np.linalg.norm(hi - lo))
+    h = edge_length_for(shape_area(occ), edge_length=edge_length, n_faces=n_faces)
+    if diag < 2.0 * h:
+        raise FaceTooSmallError(
+            f"the shape is {diag:.4g} across (bounding-box diagonal), too small for edge length "
+            f"{h:.4g}: use an edge length below {diag / 2:.4g}",
+            size=diag,
+            edge_length=h,
+        )
+    n_open = free_edge_count(occ)
+    if closed is None:
+        closed = n_open == 0
+    elif closed and n_open:
+        raise OpenSurfaceError(
+            f"a closed surface was expected but the shape has {n_open} open edge(s): sew it "
+            "into a closed shell/solid, or pass closed=False",
+            n_open_edges=n_open,
+        )
+    unknown = [a for a in attempts if a not in _ATTEMPT_SPECS]
+    if unknown:
+        raise ValueError(f"unknown gmsh attempts {unknown}: choose from {list(_ATTEMPT_SPECS)}")
+    tried: list[tuple[str, str]] = []
+    tol = 1e-7 * diag
+    with tempfile.TemporaryDirectory(prefix="checker_cad_gmsh_") as tmp:
+        brep = write_brep(occ, Path(tmp) / "shape.brep")
+        for name in attempts:
+            if name == "transfinite" and not _all_four_sided(faces):
+                tried.append((name, "skipped: not every face is 4-sided"))
+                continue
+            out = Path(tmp) / f"mesh_{len(tried)}.npz"
+            ta = time.perf_counter()
+            res = _run_attempt(brep, out, name, h, timeout)
+            if not isinstance(res, str):
+                res = _accept(*res, closed=closed, tol=tol)
+            if isinstance(res, str):
+                log.info("gmsh attempt %s rejected: %s", name, res)
+                tried.append((name, res))
+                continue
+            V, F = res
+            try:
+                mesh = QuadMesh(V, F)
+            except Exception as err:  # validation of the core (manifold vertices etc.)
+                tried.append((name, f"invalid quad mesh: {err}"))
+                continue
+            tried.append((name, "ok"))
+            log.info("gmsh attempt %s: %d quads in %.2f s", name, len(F), time.perf_counter() - ta)
+            info = GmshInfo(
+                algorithm=name,
+                edge_length=h,
+                mean_edge_length=float(mesh.mean_edge_length),
+                n_faces=int(mesh.n_faces),
+                n_vertices=int(mesh.n_vertices),
+                closed=bool(not np.any(mesh.boundary_edge_mask)),
+                tried=tuple(tried),
+                seconds=time.perf_counter() - t0,
+            )
+            return mesh, info
+    detail = "; ".join(f"{n}: {why}" for n, why in tried)
+    raise MeshingError(
+        f"gmsh could not make an all-quad mesh with edge length {h:.4g} (tried {detail}). "
+        "Try another edge length, simplify or sew the shape, or remesh a triangulation of it "
+        "with checker_cad.adapters.trimesh_remesh",
+        tried=[n for n, _ in tried],
+    )
+
+
+def _all_four_sided(faces: Sequence[Any]) -> bool:
+    """True if every face has one wire of exactly four non-degenerate edges."""
+    from OCP.BRep import BRep_Tool
+    from OCP.TopAbs import TopAbs_EDGE, TopAbs_WIRE
+    from OCP.TopExp import TopExp_Explorer
+    from OCP.TopoDS import TopoDS
+
+    for f in faces:
+        wires = TopExp_Explorer(f, TopAbs_WIRE)
+        n_wires = 0
+        while wires.More():
+            n_wires += 1
+            wires.Next()
+        if n_wires != 1:
+            return False
+        ex = TopExp_Explorer(f, TopAbs_EDGE)
+        n = 0
+        while ex.More():
+            if not BRep_Tool.Degenerated_s(TopoDS.Edge_s(ex.Current())):
+                n += 1
+            ex.Next()
+        if n != 4:
+            return False
+    return True
