@@ -1,0 +1,355 @@
+"""Iso-parametric quad control meshes over the UV domain of one untrimmed face.
+
+The spacing is arc-length aware: a fine UV grid is evaluated, the cumulative 3D arc length
+along the iso-curves is averaged over all iso-curves of a direction and inverted, so the
+grid lines are (on average) equally spaced in 3D and the quads are near-square in 3D rather
+than in UV.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from checker_cad.errors import CadInputError
+
+__all__ = ["UVGridInfo", "uv_grid_mesh", "surface_normals", "arc_length_parameters"]
+
+log = logging.getLogger("checker_cad.adapters.uvgrid")
+
+#: default number of quads when neither an edge length nor counts are given
+DEFAULT_FACES = 600
+
+
+@dataclass(frozen=True)
+class UVGridInfo:
+    """What :func:`uv_grid_mesh` chose and measured.
+
+    Attributes
+    ----------
+    n_u, n_v : int
+        Number of quads along u and v.
+    edge_length : float
+        Target edge length used (model units).
+    mean_edge_length : float
+        Mean 3D edge length of the resulting mesh.
+    length_u, length_v : float
+        Mean 3D length of the u- and v-iso-curves over the face.
+    aspect_min, aspect_max : float
+        Range of the per-quad ratio (mean u-edge length / mean v-edge length).
+    closed_u, closed_v : bool
+        The face closes on itself in that direction (seam vertices were merged).
+    u : (n_u + 1,) float64
+    v : (n_v + 1,) float64
+        The chosen iso-parameters.
+    uv : (n, 2) float64
+        Parameters of every mesh vertex.
+    """
+
+    n_u: int
+    n_v: int
+    edge_length: float
+    mean_edge_length: float
+    length_u: float
+    length_v: float
+    aspect_min: float
+    aspect_max: float
+    closed_u: bool
+    closed_v: bool
+    u: NDArray[np.float64] = field(repr=False)
+    v: NDArray[np.float64] = field(repr=False)
+    uv: NDArray[np.float64] = field(repr=False)
+
+    @property
+    def n_faces(self) -> int:
+        """Number of quads."""
+        return self.n_u * self.n_v
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready summary (without the per-vertex arrays)."""
+        return {
+            "n_u": self.n_u,
+            "n_v": self.n_v,
+            "n_faces": self.n_faces,
+            "edge_length": self.edge_length,
+            "mean_edge_length": self.mean_edge_length,
+            "length_u": self.length_u,
+            "length_v": self.length_v,
+            "aspect_min": self.aspect_min,
+            "aspect_max": self.aspect_max,
+            "closed_u": self.closed_u,
+            "closed_v": self.closed_v,
+        }
+
+
+def arc_length_parameters(
+    params: NDArray[np.float64], seg: NDArray[np.float64], n: int
+) -> tuple[NDArray[np.float64], float]:
+    """Invert the averaged cumulative arc length to ``n`` equal 3D steps.
+
+    Parameters
+    ----------
+    params : (K,) float64
+        Fine parameter samples along one direction.
+    seg : (K - 1, M) float64
+        3D length of each fine segment on each of ``M`` iso-curves.
+    n : int
+        Number of intervals wanted.
+
+    Returns
+    -------
+    t : (n + 1,) float64
+        Parameters with (on average) equal arc-length spacing; ``t[0] = params[0]``,
+        ``t[-1] = params[-1]``.
+    length : float
+        Mean total length of the iso-curves.
+    """
+    cum = np.concatenate([np.zeros(1), np.cumsum(seg.mean(axis=1))])
+    length = float(cum[-1])
+    if length <= 0.0:
+        return np.linspace(params[0], params[-1], n + 1), 0.0
+    target = np.linspace(0.0, length, n + 1)
+    t = np.interp(target, cum, params)
+    t[0], t[-1] = params[0], params[-1]
+    return t, length
+
+
+def _fine_grid(evaluator: Any, k_u: int, k_v: int) -> tuple[NDArray, NDArray, NDArray]:
+    u0, u1, v0, v1 = evaluator.bounds
+    us = np.linspace(u0, u1, k_u)
+    vs = np.linspace(v0, v1, k_v)
+    uu, vv = np.meshgrid(us, vs, indexing="ij")
+    P = evaluator.points(uu.ravel(), vv.ravel()).reshape(k_u, k_v, 3)
+    return us, vs, P
+
+
+def _grid_area(P: NDArray[np.float64]) -> float:
+    """Area of a ``(a, b, 3)`` point grid, each cell split into two triangles."""
+    a, b, c, d = P[:-1, :-1], P[1:, :-1], P[1:, 1:], P[:-1, 1:]
+    t1 = np.linalg.norm(np.cross(b - a, c - a), axis=-1)
+    t2 = np.linalg.norm(np.cross(c - a, d - a), axis=-1)
+    return 0.5 * float(t1.sum() + t2.sum())
+
+
+def _face_area(face: Any) -> float:
+    from OCP.BRepGProp import BRepGProp
+    from OCP.GProp import GProp_GProps
+
+    props = GProp_GProps()
+    BRepGProp.SurfaceProperties_s(face, props)
+    return float(props.Mass())
+
+
+def _count_wires(face: Any) -> int:
+    from OCP.TopAbs import TopAbs_WIRE
+    from OCP.TopExp import TopExp_Explorer
+
+    explorer = TopExp_Explorer(face, TopAbs_WIRE)
+    count = 0
+    while explorer.More():
+        count += 1
+        explorer.Next()
+    return count
+
+
+def uv_grid_mesh(
+    face: Any,
+    *,
+    edge_length: float | None = None,
+    n_u: int | None = None,
+    n_v: int | None = None,
+    samples: int | None = None,
+) -> tuple[Any, UVGridInfo]:
+    """Sample an arc-length-spaced iso-parametric quad mesh on an untrimmed face.
+
+    Parameters
+    ----------
+    face : build123d.Face, cadquery.Face or OCP TopoDS_Face
+        One untrimmed face (its boundary is the rectangle of its UV bounds).
+    edge_length : float, optional
+        Target 3D edge length (model units).  The counts become
+        ``round(length / edge_length)`` per direction.
+    n_u, n_v : int, optional
+        Explicit quad counts; override ``edge_length`` in their direction.  A missing count is
+        derived from ``edge_length`` or, without it, from the other count's 3D spacing.
+        Without any of them about :data:`DEFAULT_FACES` near-square quads are made.
+    samples : int, optional
+        Fine samples per direction for the arc-length tables (default ``max(129, 4 n + 1)``).
+
+    Returns
+    -------
+    mesh : QuadMesh
+        ``V (n, 3)`` on the surface, ``F (n_u n_v, 4)`` oriented like the face's normal.
+        Vertex ``i (n_v + 1) + j`` sits at ``(u[i], v[j])`` (seam columns/rows merged on
+        closed faces).
+    info : UVGridInfo
+
+    Raises
+    ------
+    CadInputError
+        A trimmed face or one with holes, a face with a collapsed (pole) boundary, a face too
+        small for ``edge_length``, or non-positive sizes.
+
+    Examples
+    --------
+    >>> from checker_cad.adapters import facade_surface
+    >>> mesh, info = uv_grid_mesh(facade_surface(), edge_length=500.0)  # doctest: +SKIP
+    >>> info.n_u, info.n_v  # doctest: +SKIP
+    (25, 12)
+    """
+    from checker_cad.adapters.build123d_surface import SurfaceEvaluator
+    from checker_cad.mesh import QuadMesh
+
+    if edge_length is not None and not (np.isfinite(edge_length) and edge_length > 0):
+        raise CadInputError(f"edge_length must be a positive number, got {edge_length!r}")
+    for name, value in (("n_u", n_u), ("n_v", n_v)):
+        if value is not None and int(value) < 1:
+            raise CadInputError(f"{name} must be >= 1, got {value!r}")
+    ev = SurfaceEvaluator(face)
+    if _count_wires(ev.face) > 1:
+        raise CadInputError(
+            "the face has holes (more than one wire): a UV grid cannot follow them; "
+            "use the gmsh quad mesher for trimmed faces"
+        )
+    k_guess = max(n_u or 0, n_v or 0)
+    k = int(samples or max(129, 4 * k_guess + 1))
+    us, vs, P = _fine_grid(ev, k, k)
+    size = float(np.ptp(P.reshape(-1, 3), axis=0).max())
+    if size <= 0:
+        raise CadInputError("the face is degenerate (all sampled points coincide)")
+    tol = 1e-7 * size
+    seg_u = np.linalg.norm(np.diff(P, axis=0), axis=-1)  # (k-1, k)
+    seg_v = np.linalg.norm(np.diff(P, axis=1), axis=-1).T  # (k-1, k)
+    for name, seg, idx in (("v", seg_u, (0, -1)), ("u", seg_v, (0, -1))):
+        lengths = seg.sum(axis=0)[list(idx)]
+        if np.any(lengths <= tol):
+            raise CadInputError(
+                f"the face has a collapsed boundary (a pole at {name} = const): a UV grid would "
+                "make degenerate quads there; use the gmsh quad mesher for this shape"
+            )
+    area_face = _face_area(ev.face)
+    area_grid = _grid_area(P)
+    if abs(area_face - area_grid) > 1e-2 * max(area_face, area_grid):
+        raise CadInputError(
+            f"the face looks trimmed (face area {area_face:.6g} but its UV rectangle covers "
+            f"{area_grid:.6g}): a UV grid needs an untrimmed face; use the gmsh quad mesher"
+        )
+    length_u = float(seg_u.sum(axis=0).mean())
+    length_v = float(seg_v.sum(axis=0).mean())
+    closed_u = bool(np.max(np.linalg.norm(P[0] - P[-1], axis=-1)) <= tol)
+    closed_v = bool(np.max(np.linalg.norm(P[:, 0] - P[:, -1], axis=-1)) <= tol)
+
+    # ---- choose the counts
+    if edge_length is None:
+        if n_u is not None:
+            edge_length = length_u / int(n_u)
+        elif n_v is not None:
+            edge_length = length_v / int(n_v)
+        else:
+            edge_length = float(np.sqrt(area_grid / DEFAULT_FACES))
+    edge_length = float(edge_length)
+    if n_u is None or n_v is None:
+        shortest = min(length_u, length_v)
+        if shortest < edge_length * (1.0 - 1e-9):
+            raise CadInputError(
+                f"the face ({length_u:.6g} x {length_v:.6g} model units along its iso-curves) is "
+                f"too small for edge_length {edge_length:.6g}: use edge_length <= {shortest:.6g} "
+                "or give n_u/n_v explicitly"
+            )
+    n_u = int(n_u) if n_u is not None else max(1, int(round(length_u / edge_length)))
+    n_v = int(n_v) if n_v is not None else max(1, int(round(length_v / edge_length)))
+    if closed_u:
+        n_u = max(n_u, 3)
+    if closed_v:
+        n_v = max(n_v, 3)
+    if k < 4 * max(n_u, n_v) + 1:  # refine the arc-length tables for dense grids
+        k = 4 * max(n_u, n_v) + 1
+        us, vs, P = _fine_grid(ev, k, k)
+        seg_u = np.linalg.norm(np.diff(P, axis=0), axis=-1)
+        seg_v = np.linalg.norm(np.diff(P, axis=1), axis=-1).T
+    u, length_u = arc_length_parameters(us, seg_u, n_u)
+    v, length_v = arc_length_parameters(vs, seg_v, n_v)
+
+    # ---- the grid
+    uu, vv = np.meshgrid(u, v, indexing="ij")
+    V = ev.points(uu.ravel(), vv.ravel())
+    uv = np.stack([uu.ravel(), vv.ravel()], axis=1)
+    index = np.arange((n_u + 1) * (n_v + 1), dtype=np.int64).reshape(n_u + 1, n_v + 1)
+    if closed_u:
+        index[-1] = index[0]
+    if closed_v:
+        index[:, -1] = index[:, 0]
+    a, b = index[:-1, :-1], index[1:, :-1]
+    c, d = index[1:, 1:], index[:-1, 1:]
+    F = np.stack([a, b, c, d], axis=-1).reshape(-1, 4)
+    if ev.reversed:
+        F = F[:, ::-1]
+    used = np.unique(F)
+    remap = np.full(len(V), -1, dtype=np.int64)
+    remap[used] = np.arange(len(used))
+    V, uv, F = V[used], uv[used], remap[F]
+    mesh = QuadMesh(V, F)
+
+    Q = mesh.V[mesh.F]  # (m, 4, 3)
+    e_u = 0.5 * (np.linalg.norm(Q[:, 1] - Q[:, 0], axis=1) + np.linalg.norm(Q[:, 2] - Q[:, 3], axis=1))
+    e_v = 0.5 * (np.linalg.norm(Q[:, 3] - Q[:, 0], axis=1) + np.linalg.norm(Q[:, 2] - Q[:, 1], axis=1))
+    ratio = e_u / np.maximum(e_v, 1e-300)
+    info = UVGridInfo(
+        n_u=n_u,
+        n_v=n_v,
+        edge_length=edge_length,
+        mean_edge_length=float(mesh.mean_edge_length),
+        length_u=length_u,
+        length_v=length_v,
+        aspect_min=float(ratio.min()),
+        aspect_max=float(ratio.max()),
+        closed_u=closed_u,
+        closed_v=closed_v,
+        u=u,
+        v=v,
+        uv=uv,
+    )
+    log.info("UV grid %d x %d quads, target edge %.4g, mean edge %.4g", n_u, n_v, edge_length,
+             info.mean_edge_length)
+    return mesh, info
+
+
+def surface_normals(
+    face: Any,
+    P: NDArray[np.float64] | None = None,
+    *,
+    uv: NDArray[np.float64] | None = None,
+) -> NDArray[np.float64]:
+    """Unit surface normals of a face at points (projected first) or at parameters.
+
+    Parameters
+    ----------
+    face : build123d.Face, cadquery.Face or OCP TopoDS_Face
+    P : (N, 3) float64, optional
+        Points near the face; each is projected to its foot point first.
+    uv : (N, 2) float64, optional
+        Parameters; used instead of projecting ``P``.
+
+    Returns
+    -------
+    normals : (N, 3) float64
+        Unit normals oriented like the face (outward for a solid's face).
+
+    Raises
+    ------
+    CadInputError
+        When neither ``P`` nor ``uv`` is given.
+    """
+    from checker_cad.adapters.build123d_surface import SurfaceEvaluator
+
+    ev = SurfaceEvaluator(face)
+    if uv is None:
+        if P is None:
+            raise CadInputError("surface_normals needs points P or parameters uv")
+        uv, _ = ev.project(np.asarray(P, dtype=np.float64))
+    uv = np.asarray(uv, dtype=np.float64).reshape(-1, 2)
+    return ev.normals(uv[:, 0], uv[:, 1])

@@ -1,0 +1,72 @@
+"""manifest.json of a panel kit: one entry per panel, the pattern metrics, units and files."""
+
+from __future__ import annotations
+
+import os
+from typing import Any, Mapping, Sequence
+
+import numpy as np
+
+__all__ = ["SCHEMA", "build_manifest", "write_manifest"]
+
+SCHEMA = "checker_cad.kit/1"
+
+
+def _jsonable(value: Any) -> Any:
+    if isinstance(value, Mapping):
+        return {str(k): _jsonable(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_jsonable(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return _jsonable(value.tolist())
+    if isinstance(value, (np.bool_, bool)):
+        return bool(value)
+    if isinstance(value, (np.integer,)):
+        return int(value)
+    if isinstance(value, (np.floating, float)):
+        v = float(value)
+        return v if np.isfinite(v) else None
+    if hasattr(value, "to_dict"):
+        return _jsonable(value.to_dict())
+    return value
+
+
+def build_manifest(
+    panels: Sequence[Any],
+    metrics: Any = None,
+    *,
+    files: Mapping[str, str] | None = None,
+    units: str = "mm",
+    extra: Mapping[str, Any] | None = None,
+) -> dict[str, Any]:
+    """The manifest as a JSON-ready dict.
+
+    Keys: ``schema``, ``units``, ``n_panels``, ``n_black``, ``n_white``, ``thickness``,
+    ``total_area``, ``total_volume``, ``panels`` (``id, kind, area, thickness, volume, planar,
+    control_face, control_vertex, n_corners`` each), ``metrics`` (``metrics.to_dict()`` or a
+    mapping), ``files`` and everything in ``extra``.  Non-finite floats become ``null``.
+    """
+    entries = [p.to_dict() for p in panels]
+    out: dict[str, Any] = {
+        "schema": SCHEMA,
+        "units": units,
+        "n_panels": len(entries),
+        "n_black": sum(e["kind"] == "black" for e in entries),
+        "n_white": sum(e["kind"] == "white" for e in entries),
+        "thickness": float(panels[0].thickness) if panels else None,
+        "total_area": float(sum(e["area"] for e in entries)),
+        "total_volume": float(sum(e["volume"] for e in entries)),
+        "panels": entries,
+        "metrics": metrics if metrics is not None else {},
+        "files": dict(files or {}),
+    }
+    if extra:
+        out.update(extra)
+    return _jsonable(out)
+
+
+def write_manifest(path: str | os.PathLike[str], manifest: Mapping[str, Any]) -> None:
+    """Write ``manifest`` as JSON, atomically."""
+    from checker_cad.io.atomic import atomic_write_json
+
+    atomic_write_json(path, _jsonable(manifest))

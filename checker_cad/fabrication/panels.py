@@ -1,0 +1,441 @@
+"""Thicken a checkerboard pattern into closed solid panels (checked with manifold3d).
+
+Every black rectangle and every white face becomes one closed solid:
+
+* **bottom** = the pattern polygon inset by ``gap / 2`` in its own plane (a mitred offset of
+  every edge), so neighbouring panels never touch and each is fabricable alone;
+* **top** = bottom moved by ``thickness`` along the extrusion direction;
+* **side walls** = one quad (two triangles) per polygon edge.
+
+Extrusion directions (``extrusion="auto"``): a planar polygon (every black face — a
+parallelogram is always planar — and white faces whose corners lie within ``planar_tol x``
+the face's mean edge length of their best-fit plane) is flattened onto its plane and extruded
+along the plane normal (oriented by the given vertex normals): a true prism, i.e. a flat plate
+of constant thickness with planar faces.  Non-planar white faces are extruded along the given
+per-vertex normals.  With ``extrusion="vertex"`` every panel uses the vertex normals, so with
+``gap=0`` neighbouring panels share their walls exactly (for boolean union use).
+
+Caps are triangulated identically on both sides: black faces and triangles by a fan from
+their first corner, other quads along their shorter diagonal, larger polygons by a fan from
+their centroid (ear clipping where a fan would fold over).
+"""
+
+from __future__ import annotations
+
+import logging
+import warnings
+from dataclasses import dataclass
+from typing import Any, Literal, Sequence
+
+import numpy as np
+from numpy.typing import NDArray
+
+from checker_cad.errors import ExportError
+
+__all__ = ["Panel", "thicken_pattern", "default_gap", "DEFAULT_GAP_FRACTION"]
+
+log = logging.getLogger("checker_cad.fabrication.panels")
+
+#: default joint gap as a fraction of the pattern's mean edge length
+DEFAULT_GAP_FRACTION = 0.002
+_MITER_LIMIT = 0.1  # 1 + cos(corner turn) below this is clamped (very sharp corners)
+
+
+@dataclass(frozen=True)
+class Panel:
+    """One closed solid panel.
+
+    Attributes
+    ----------
+    id : int
+        Black panels are ``0 .. n_black - 1`` (in pattern order), white ones follow.
+    kind : {"black", "white"}
+    area : float
+        Area of the pattern (mid-surface) polygon, before the joint gap.
+    thickness : float
+    volume : float
+        Volume of the closed manifold3d solid.
+    V : (k, 3) float64
+        Panel vertices: ``k0`` bottom corners, ``k0`` top corners, then cap centroids (if any).
+    F : (t, 3) int64
+        Outward oriented triangles.
+    faces : tuple of (s,) int64
+        Outward oriented B-rep faces: planar polygons for prism panels (bottom, top, sides),
+        the triangles otherwise.  Used for the STEP solid.
+    planar : bool
+        True for prism panels (every face in ``faces`` is planar).
+    control_face : int
+        Control face of a black panel, -1 for white ones.
+    control_vertex : int
+        Control vertex of a white panel, -1 for black ones.
+    pattern_face : (k0,) int64
+        Pattern vertex ids of the polygon this panel was made from.
+    gap : float
+        Joint gap used for the whole kit.
+    """
+
+    id: int
+    kind: Literal["black", "white"]
+    area: float
+    thickness: float
+    volume: float
+    V: NDArray[np.float64]
+    F: NDArray[np.int64]
+    faces: tuple[NDArray[np.int64], ...]
+    planar: bool
+    control_face: int
+    control_vertex: int
+    pattern_face: NDArray[np.int64]
+    gap: float = 0.0
+
+    def to_dict(self) -> dict[str, Any]:
+        """Manifest entry of this panel."""
+        return {
+            "id": self.id,
+            "kind": self.kind,
+            "area": self.area,
+            "thickness": self.thickness,
+            "volume": self.volume,
+            "planar": self.planar,
+            "control_face": self.control_face,
+            "control_vertex": self.control_vertex,
+            "n_corners": int(len(self.pattern_face)),
+        }
+
+
+def default_gap(pattern: Any) -> float:
+    """The default joint gap: ``DEFAULT_GAP_FRACTION x`` the mean edge length of the pattern."""
+    P = np.asarray(pattern.vertices, dtype=np.float64)
+    B = np.asarray(pattern.black, dtype=np.int64)
+    if len(B) == 0:
+        return 0.0
+    e = np.linalg.norm(P[np.roll(B, -1, axis=1)] - P[B], axis=-1)
+    return DEFAULT_GAP_FRACTION * float(e.mean())
+
+
+def _unit(x: NDArray[np.float64], axis: int = -1) -> NDArray[np.float64]:
+    n = np.linalg.norm(x, axis=axis, keepdims=True)
+    return x / np.maximum(n, 1e-300)
+
+
+def _group_build(
+    Q: NDArray[np.float64],
+    N: NDArray[np.float64],
+    *,
+    black: bool,
+    thickness: float,
+    gap: float,
+    extrusion: str,
+    planar_tol: float,
+    align: str,
+) -> dict[str, NDArray]:
+    """Build the panels of ``g`` polygons with ``k`` corners each, vectorised.
+
+    Q, N : (g, k, 3) corner points and unit vertex normals.
+    """
+    g, k, _ = Q.shape
+    nxt = np.roll(np.arange(k), -1)
+    prv = np.roll(np.arange(k), 1)
+    c = Q.mean(axis=1)  # (g, 3)
+    newell = 0.5 * np.cross(Q, Q[:, nxt]).sum(axis=1)
+    n_f = _unit(newell)
+    flip = np.einsum("gi,gi->g", n_f, N.sum(axis=1)) < 0.0
+    n_f[flip] *= -1.0
+    # area of the mid-surface polygon (centroid fan; exact for planar convex polygons)
+    area = 0.5 * np.linalg.norm(np.cross(Q - c[:, None], Q[:, nxt] - c[:, None]), axis=-1).sum(axis=1)
+    dist = np.einsum("gki,gi->gk", Q - c[:, None], n_f)
+    scale = np.linalg.norm(Q[:, nxt] - Q, axis=-1).mean(axis=1)
+    planar = np.abs(dist).max(axis=1) <= planar_tol * scale
+    if black:
+        planar[:] = True  # parallelograms are planar; clear rounding noise
+    if extrusion == "vertex":
+        planar[:] = False
+    Qp = np.where(planar[:, None, None], Q - dist[..., None] * n_f[:, None], Q)
+    # orientation: corners counter-clockwise about the extrusion side
+    sgn = np.where(flip, -1.0, 1.0)
+    t_edge = _unit(Qp[:, nxt] - Qp)  # (g, k, 3)
+    m_in = _unit(np.cross(n_f[:, None], t_edge)) * sgn[:, None, None]  # inward edge normals
+    m_prev = m_in[:, prv]
+    denom = np.maximum(1.0 + np.einsum("gki,gki->gk", m_prev, m_in), _MITER_LIMIT)
+    inset = 0.5 * gap * (m_prev + m_in) / denom[..., None]
+    B = Qp + inset
+    E = np.where(planar[:, None, None], n_f[:, None], N)
+    shift = {"bottom": 0.0, "center": -0.5, "top": -1.0}[align] * thickness
+    B = B + shift * E
+    T = B + thickness * E
+    # local vertex layout: bottom 0..k-1, top k..2k-1, [bottom centroid 2k, top centroid 2k+1]
+    use_centroid = (not black) and k > 4
+    if use_centroid:
+        Vb = np.concatenate([B, T, B.mean(axis=1)[:, None], T.mean(axis=1)[:, None]], axis=1)
+        ring = np.arange(k)
+        cap_top = np.stack([np.full(k, 2 * k + 1), k + ring, k + nxt], axis=1)
+        cap_bot = np.stack([np.full(k, 2 * k), nxt, ring], axis=1)
+    else:
+        Vb = np.concatenate([B, T], axis=1)
+        j = np.arange(1, k - 1)
+        cap_top = np.stack([np.full(k - 2, k), k + j, k + j + 1], axis=1)
+        cap_bot = np.stack([np.zeros(k - 2, np.int64), j + 1, j], axis=1)
+    ring = np.arange(k)
+    side = np.concatenate(
+        [np.stack([ring, nxt, k + nxt], axis=1), np.stack([ring, k + nxt, k + ring], axis=1)]
+    )
+    tris = np.concatenate([cap_bot, cap_top, side]).astype(np.int64)  # (t, 3) same for all g
+    tris = np.broadcast_to(tris, (g,) + tris.shape).copy()
+    if k == 4 and not black:  # split non-planar quads along their shorter diagonal
+        other = np.array([[1, 3, 2], [1, 0, 3], [k + 1, k + 2, k + 3], [k + 1, k + 3, k]])
+        shorter_13 = np.linalg.norm(Q[:, 1] - Q[:, 3], axis=1) < np.linalg.norm(Q[:, 0] - Q[:, 2], axis=1)
+        tris[shorter_13, :4] = other
+    tris[flip] = tris[flip][:, :, ::-1]
+    # caps that fold over (non star-shaped from the fan centre)
+    Tg = Vb[np.arange(g)[:, None, None], tris]  # (g, t, 3, 3)
+    tri_n = np.cross(Tg[:, :, 1] - Tg[:, :, 0], Tg[:, :, 2] - Tg[:, :, 0])
+    n_cap = len(cap_bot) + len(cap_top)
+    expected = np.concatenate([-np.ones(len(cap_bot)), np.ones(len(cap_top))])
+    dots = np.einsum("gti,gi->gt", tri_n[:, :n_cap], n_f) * expected
+    folded = np.any(dots <= 0.0, axis=1)
+    return {
+        "V": Vb, "tris": tris, "area": area, "planar": planar, "flip": flip, "folded": folded,
+        "n_f": n_f, "E": E,
+    }
+
+
+def _ear_caps(B2: NDArray[np.float64]) -> NDArray[np.int64]:
+    """Ear-clipping triangulation of one counter-clockwise 2D polygon ``(k, 2)``."""
+    idx = list(range(len(B2)))
+    out: list[tuple[int, int, int]] = []
+    guard = 0
+    while len(idx) > 3 and guard < 10 * len(B2) ** 2:
+        guard += 1
+        for pos in range(len(idx)):
+            a, b, c = idx[pos - 1], idx[pos], idx[(pos + 1) % len(idx)]
+            pa, pb, pc = B2[a], B2[b], B2[c]
+            cross = (pb[0] - pa[0]) * (pc[1] - pa[1]) - (pb[1] - pa[1]) * (pc[0] - pa[0])
+            if cross <= 0:
+                continue
+            others = [B2[i] for i in idx if i not in (a, b, c)]
+            inside = False
+            for p in others:
+                d1 = (pb[0] - pa[0]) * (p[1] - pa[1]) - (pb[1] - pa[1]) * (p[0] - pa[0])
+                d2 = (pc[0] - pb[0]) * (p[1] - pb[1]) - (pc[1] - pb[1]) * (p[0] - pb[0])
+                d3 = (pa[0] - pc[0]) * (p[1] - pc[1]) - (pa[1] - pc[1]) * (p[0] - pc[0])
+                if d1 >= 0 and d2 >= 0 and d3 >= 0:
+                    inside = True
+                    break
+            if not inside:
+                out.append((a, b, c))
+                idx.pop(pos)
+                break
+        else:
+            break
+    if len(idx) == 3:
+        out.append((idx[0], idx[1], idx[2]))
+    return np.asarray(out, dtype=np.int64)
+
+
+def _ear_panel(Vb: NDArray, k: int, n_f: NDArray, flip: bool) -> tuple[NDArray, NDArray]:
+    """Re-triangulate one panel whose centroid fan folds: ear clipping on both caps."""
+    B = Vb[:k]
+    x = _unit(B[1] - B[0])
+    y = np.cross(n_f, x)
+    B2 = np.stack([(B - B[0]) @ x, (B - B[0]) @ y], axis=1)
+    if flip:
+        B2[:, 1] *= -1.0
+    ears = _ear_caps(B2)
+    ring = np.arange(k)
+    nxt = np.roll(ring, -1)
+    top = ears + k
+    bot = ears[:, ::-1]
+    side = np.concatenate([np.stack([ring, nxt, k + nxt], 1), np.stack([ring, k + nxt, k + ring], 1)])
+    tris = np.concatenate([bot, top, side])
+    if flip:
+        tris = tris[:, ::-1]
+    return Vb[: 2 * k].copy(), tris
+
+
+def _manifold_volume(V: NDArray[np.float64], F: NDArray[np.int64], panel_id: int) -> float:
+    import manifold3d
+
+    centre = V.mean(axis=0)
+    mesh = manifold3d.Mesh64(
+        np.ascontiguousarray(V - centre, dtype=np.float64), np.ascontiguousarray(F, dtype=np.uint64)
+    )
+    solid = manifold3d.Manifold(mesh)
+    status = solid.status()
+    if status != manifold3d.Error.NoError:
+        raise ExportError(f"panel {panel_id} is not a closed manifold solid (manifold3d: {status.name})")
+    volume = float(solid.volume())
+    if not volume > 0.0:
+        raise ExportError(
+            f"panel {panel_id} has volume {volume:.3g} <= 0: its normals point the wrong way or "
+            "the thickness/gap is too large for the face"
+        )
+    return volume
+
+
+def thicken_pattern(
+    pattern: Any,
+    normals: NDArray[np.float64],
+    thickness: float,
+    *,
+    gap: float | None = None,
+    extrusion: Literal["auto", "vertex"] = "auto",
+    align: Literal["bottom", "center", "top"] = "bottom",
+    planar_tol: float = 1e-6,
+    progress: Any = None,
+) -> list[Panel]:
+    """Turn every black and white face of a pattern into a closed solid panel.
+
+    Parameters
+    ----------
+    pattern : checker_cad.mesh.Pattern
+        ``vertices (p, 3)``, ``black (m, 4)``, ``white`` (list of ``(s,)``), ``control_face
+        (m,)``, ``white_vertex (w,)``.
+    normals : (p, 3) float64
+        Surface normal at every pattern vertex (normalised here), consistently oriented; panels
+        grow along them from the pattern surface (``align="bottom"``).
+    thickness : float
+        Panel thickness (> 0, model units).
+    gap : float, optional
+        Joint width between neighbouring panels, >= 0: each polygon's edges are offset inwards
+        by ``gap / 2`` in its plane.  Default :func:`default_gap` (0.2 % of the mean pattern edge).
+        ``gap=0`` makes panels touch (for union use; a merged STL is then not watertight).
+    extrusion : {"auto", "vertex"}
+        See the module docstring.
+    align : {"bottom", "center", "top"}
+        Where the pattern surface lies in the panel's thickness.
+    planar_tol : float
+        A white face is treated as planar when its corners are within ``planar_tol x`` its mean
+        edge length of their best-fit plane.
+    progress : callable, optional
+        Called as ``progress(n_done, n_total)`` while the solids are checked.
+
+    Returns
+    -------
+    list of Panel
+        Black panels first (pattern order), then white panels.
+
+    Raises
+    ------
+    ExportError
+        A panel that is not a closed manifold (``Manifold.status() != NoError``) or has
+        non-positive volume (too large a gap for the face, inverted normals).
+    ValueError
+        Bad shapes or values of ``normals``, ``thickness`` or ``gap``.
+    """
+    P = np.asarray(pattern.vertices, dtype=np.float64)
+    N = np.asarray(normals, dtype=np.float64)
+    if N.shape != P.shape:
+        raise ValueError(f"normals has shape {N.shape}, expected {P.shape} (one per pattern vertex)")
+    if not np.all(np.isfinite(N)) or np.any(np.linalg.norm(N, axis=1) < 1e-12):
+        raise ValueError("normals must be finite and non-zero at every pattern vertex")
+    N = _unit(N)
+    if not (np.isfinite(thickness) and thickness > 0):
+        raise ValueError(f"thickness must be > 0, got {thickness!r}")
+    auto_gap = gap is None
+    if gap is None:
+        gap = default_gap(pattern)
+    if not (np.isfinite(gap) and gap >= 0):
+        raise ValueError(f"gap must be >= 0, got {gap!r}")
+    if extrusion not in ("auto", "vertex") or align not in ("bottom", "center", "top"):
+        raise ValueError(f"unknown extrusion={extrusion!r} or align={align!r}")
+
+    black = np.asarray(pattern.black, dtype=np.int64).reshape(-1, 4)
+    white = [np.asarray(w, dtype=np.int64) for w in pattern.white]
+    control_face = np.asarray(pattern.control_face, dtype=np.int64)
+    white_vertex = np.asarray(getattr(pattern, "white_vertex", np.full(len(white), -1)), np.int64)
+    groups: list[tuple[bool, NDArray[np.int64], NDArray[np.int64]]] = []
+    if len(black):
+        groups.append((True, np.arange(len(black)), black))
+    sizes = np.array([len(w) for w in white], dtype=np.int64)
+    for k in np.unique(sizes):
+        sel = np.flatnonzero(sizes == k)
+        groups.append((False, sel, np.stack([white[i] for i in sel])))
+
+    def build_all(gap_used: float) -> dict[int, tuple]:
+        common = dict(thickness=float(thickness), gap=gap_used, extrusion=extrusion,
+                      planar_tol=planar_tol, align=align)
+        built: dict[int, tuple] = {}
+        for is_black, sel, polys in groups:
+            out = _group_build(P[polys], N[polys], black=is_black, **common)
+            k = polys.shape[1]
+            for r, i in enumerate(sel.tolist()):
+                pid = i if is_black else len(black) + i
+                Vb, tris = out["V"][r], out["tris"][r]
+                if out["folded"][r]:
+                    Vb, tris = _ear_panel(Vb, k, out["n_f"][r], bool(out["flip"][r]))
+                built[pid] = (is_black, i, polys[r], Vb, tris, float(out["area"][r]),
+                              bool(out["planar"][r]), bool(out["flip"][r]))
+        return built
+
+    built = build_all(float(gap))
+    need = _needed_gap(built, N, float(thickness), extrusion)
+    if need > gap:
+        if auto_gap:
+            log.info("joint gap raised from %.4g to %.4g so tilted prism panels never touch",
+                     gap, 1.25 * need)
+            gap = 1.25 * need
+            built = build_all(float(gap))
+        else:
+            warnings.warn(
+                f"joint gap {gap:.4g} may be too small: prism panels tilt up to {need:.4g} "
+                "against their neighbours over the thickness; pass a larger gap, gap=None or "
+                "extrusion='vertex'",
+                stacklevel=2,
+            )
+
+    panels: list[Panel] = []
+    total = len(built)
+    for done, pid in enumerate(sorted(built)):
+        is_black, i, poly, Vb, tris, area, planar, flip = built[pid]
+        volume = _manifold_volume(Vb, tris, pid)
+        k = len(poly)
+        if planar:
+            ring = np.arange(k)
+            nxt = np.roll(ring, -1)
+            faces = [ring[::-1], k + ring] + [np.array([a, b, k + b, k + a]) for a, b in zip(ring, nxt)]
+            if flip:
+                faces = [f[::-1] for f in faces]
+            faces_t = tuple(np.asarray(f, dtype=np.int64) for f in faces)
+        else:
+            faces_t = tuple(np.asarray(t, dtype=np.int64) for t in tris)
+        panels.append(
+            Panel(
+                id=pid,
+                kind="black" if is_black else "white",
+                area=area,
+                thickness=float(thickness),
+                volume=volume,
+                V=np.ascontiguousarray(Vb, dtype=np.float64),
+                F=np.ascontiguousarray(tris, dtype=np.int64),
+                faces=faces_t,
+                planar=planar,
+                control_face=int(control_face[i]) if is_black else -1,
+                control_vertex=-1 if is_black else int(white_vertex[i]),
+                pattern_face=np.asarray(poly, dtype=np.int64),
+                gap=float(gap),
+            )
+        )
+        if progress is not None and (done % 64 == 0 or done == total - 1):
+            progress(done + 1, total)
+    log.info("thickened %d panels (%d black), thickness %.4g, gap %.4g", len(panels), len(black),
+             thickness, gap)
+    return panels
+
+
+def _needed_gap(built: dict, N: NDArray, thickness: float, extrusion: str) -> float:
+    """Smallest joint gap that keeps prism panels clear of their neighbours at the top.
+
+    A prism panel's walls run along its plane normal ``E`` instead of the vertex normals ``N``,
+    so over the thickness its top corner moves by ``thickness x |E - N|`` relative to a
+    neighbour that follows ``N``; two tilted neighbours can approach by twice the worst value.
+    """
+    if extrusion == "vertex" or not built:
+        return 0.0
+    worst = np.zeros(len(N))
+    for is_black, i, poly, Vb, tris, area, planar, flip in built.values():
+        if not planar:
+            continue
+        k = len(poly)
+        E = (Vb[k : 2 * k] - Vb[:k]) / thickness
+        np.maximum.at(worst, poly, np.linalg.norm(E - N[poly], axis=1))
+    return 2.0 * thickness * float(worst.max())
