@@ -4,6 +4,18 @@ Pure numpy/scipy; no CAD imports.
 """
 
 from checker_cad.solve.api import IterationInfo, optimize
+from checker_cad.solve.inputs import SQRT_RATIOS, random_ratios
+from checker_cad.solve.projector import PolylineProjector, TriangleMeshProjector
 from checker_cad.solve.result import STATUS_MESSAGES, OptimizeResult, Status
 
-__all__ = ["optimize", "OptimizeResult", "IterationInfo", "Status", "STATUS_MESSAGES"]
+__all__ = [
+    "optimize",
+    "OptimizeResult",
+    "IterationInfo",
+    "Status",
+    "STATUS_MESSAGES",
+    "random_ratios",
+    "SQRT_RATIOS",
+    "TriangleMeshProjector",
+    "PolylineProjector",
+]

@@ -5,108 +5,50 @@ from __future__ import annotations
 import logging
 import math
 import time
-from typing import Any, Callable, Mapping, Sequence
+from typing import Any, Callable
 
 import numpy as np
 
-from checker_cad.errors import (
-    DegenerateFaceError,
-    EmptyMeshError,
-    IndexOutOfRangeError,
-    NonFiniteError,
-    NonQuadFaceError,
-    SolverError,
+from checker_cad.errors import SolverError
+from checker_cad.solve.inputs import (
+    as_arrays,
+    check_diagonals,
+    fixed_mask,
+    mean_edge_length,
+    quad_normals,
+    resolve_ratio,
+    resolve_reference,
+    sobolev_matrix,
 )
 from checker_cad.solve.lm import IterationInfo, LMSettings, run_lm
 from checker_cad.solve.problem import Problem
-from checker_cad.solve.residuals.base import Layout
-from checker_cad.solve.residuals.close import AnchorTerm
-from checker_cad.solve.residuals.orth import OrthTerm, diagonal_cos
+from checker_cad.solve.projector import PolylineProjector, TriangleMeshProjector
+from checker_cad.solve.residuals.base import Layout, Term
+from checker_cad.solve.residuals.close import AnchorTerm, ReferenceTerm, SlideTerm
+from checker_cad.solve.residuals.orth import OrientTerm, OrthTerm, diagonal_cos
+from checker_cad.solve.residuals.planar import (
+    PlanarTerm,
+    UnitNormalTerm,
+    initial_normals,
+    ring_planarity,
+)
+from checker_cad.solve.residuals.shape import CongruenceTerm, FairTerm, RatioTerm, diagonal_ratio
+from checker_cad.solve.residuals.stars import boundary_edges, regular_stars
 from checker_cad.solve.result import OptimizeResult, Status
 
 __all__ = ["optimize", "IterationInfo"]
 
 log = logging.getLogger("checker_cad.solve.api")
 
-
-def _as_arrays(mesh_or_V: Any, F: Any) -> tuple[np.ndarray, np.ndarray, Any]:
-    """Accept a QuadMesh (anything with ``.V`` and ``.F``) or raw ``(V, F)`` arrays."""
-    mesh = None
-    if F is None and hasattr(mesh_or_V, "V") and hasattr(mesh_or_V, "F"):
-        mesh = mesh_or_V
-        V, F = mesh_or_V.V, mesh_or_V.F
-    else:
-        V = mesh_or_V
-        if F is None:
-            raise SolverError("optimize(V, F): the faces F are missing (or pass a QuadMesh)")
-    V = np.array(V, dtype=np.float64)
-    F = np.asarray(F)
-    if V.ndim != 2 or V.shape[1] != 3:
-        raise SolverError(f"V has shape {V.shape}, expected (n_vertices, 3)")
-    if F.size == 0 or V.shape[0] == 0:
-        raise EmptyMeshError("the mesh is empty: it needs at least one quad and four vertices")
-    if F.ndim != 2 or F.shape[1] != 4:
-        raise NonQuadFaceError(
-            f"F has shape {F.shape}, expected (n_faces, 4): the optimizer needs a pure quad mesh"
-        )
-    if not np.issubdtype(F.dtype, np.integer):
-        if not np.all(np.equal(np.mod(F, 1), 0)):
-            raise SolverError("F must hold integer vertex indices")
-    F = F.astype(np.int64)
-    bad = np.flatnonzero((F < 0).any(axis=1) | (F >= V.shape[0]).any(axis=1))
-    if bad.size:
-        raise IndexOutOfRangeError(
-            f"face {bad[0]} refers to a vertex index outside 0..{V.shape[0] - 1}",
-            faces=bad[:10],
-        )
-    nonfinite = np.flatnonzero(~np.isfinite(V).all(axis=1))
-    if nonfinite.size:
-        raise NonFiniteError(
-            f"vertex {nonfinite[0]} has a non-finite coordinate {V[nonfinite[0]].tolist()}; "
-            "fix or remove it before optimising",
-            vertices=nonfinite[:10],
-        )
-    return V, F, mesh
+_METHODS = ("lm", "sobolev")
+_BOUNDARY = ("free", "slide", "fixed")
 
 
-def _mean_edge_length(V: np.ndarray, F: np.ndarray) -> float:
-    e = np.stack([F, np.roll(F, -1, axis=1)], axis=-1).reshape(-1, 2)
-    e = np.unique(np.sort(e, axis=1), axis=0)
-    return float(np.linalg.norm(V[e[:, 0]] - V[e[:, 1]], axis=1).mean())
-
-
-def _check_diagonals(V: np.ndarray, F: np.ndarray) -> None:
-    d1 = np.linalg.norm(V[F[:, 0]] - V[F[:, 2]], axis=1)
-    d2 = np.linalg.norm(V[F[:, 1]] - V[F[:, 3]], axis=1)
-    bad = np.flatnonzero(np.minimum(d1, d2) <= 1e-12 * max(float(np.max(d1)), 1e-300))
-    if bad.size:
-        raise DegenerateFaceError(
-            f"face {bad[0]} has a zero-length diagonal (vertices {F[bad[0]].tolist()}); "
-            "merge or remove degenerate quads first",
-            faces=bad[:10],
-        )
-
-
-def _quad_normals(V: np.ndarray, F: np.ndarray) -> np.ndarray:
-    return np.cross(V[F[:, 2]] - V[F[:, 0]], V[F[:, 3]] - V[F[:, 1]])
-
-
-def _fixed_mask(fixed: Any, n: int) -> np.ndarray:
-    mask = np.zeros(n, dtype=bool)
-    if fixed is None:
-        return mask
-    arr = np.asarray(fixed)
-    if arr.dtype == bool:
-        if arr.shape != (n,):
-            raise SolverError(f"fixed mask has shape {arr.shape}, expected ({n},)")
-        return arr.copy()
-    arr = arr.astype(np.int64).ravel()
-    if arr.size and (arr.min() < 0 or arr.max() >= n):
-        raise IndexOutOfRangeError(
-            f"fixed vertex index out of range 0..{n - 1}", vertices=arr[(arr < 0) | (arr >= n)][:10]
-        )
-    mask[arr] = True
-    return mask
+def _weight(name: str, w: float) -> float:
+    w = float(w)
+    if not (math.isfinite(w) and w >= 0):
+        raise SolverError(f"weight {name}={w!r} must be finite and >= 0")
+    return w
 
 
 def optimize(
@@ -125,12 +67,25 @@ def optimize(
     tol_cos: float = 1e-12,
     callback: Callable[[IterationInfo], Any] | None = None,
     verbose: bool = False,
+    face_types: Any = None,
+    ratio_weight: float = 1.0,
+    congruent: float = 0.0,
+    boundary: str = "free",
+    orient: float = 1.0,
+    tol_planarity: float = 1e-8,
+    tol_ratio: float = 1e-8,
+    decay: float = 0.25,
 ) -> OptimizeResult:
-    """Optimise a quad control mesh for orthogonal diagonals (paper Sec. 4).
+    """Optimise a quad control mesh for a checkerboard pattern with black rectangles (Sec. 4).
 
-    Minimises ``orth * E_orth + close * E_close`` by damped Levenberg-Marquardt on an analytic
-    sparse Jacobian. The mesh is scaled to mean edge length 1 (about its centroid) for the
-    solve and restored afterwards, so weights are comparable between meshes.
+    Minimises ``orth E_orth + ratio_weight E_ratio + planar E_plan + congruent E_cong +
+    orient E_orient + [slide E_slide] + close E_close + fair E_fair`` by damped
+    Levenberg-Marquardt on an analytic sparse Jacobian. The mesh is scaled to mean edge length
+    1 (about its centroid) for the solve and restored afterwards, so weights compare between
+    meshes. ``orth``, ``ratio``, ``planar``, ``congruent``, ``orient`` and ``slide`` are hard
+    terms (they define convergence); ``close`` and ``fair`` are soft regularisers whose weights
+    are multiplied by ``decay`` after every accepted step (and set to 0 below 1e-9), so that
+    they never stop the hard terms from converging.
 
     Parameters
     ----------
@@ -139,47 +94,85 @@ def optimize(
     F : (m, 4) int64, optional
         Quads, when ``mesh_or_V`` is an array.
     orth : float
-        Weight of E_orth (Eq. 1), ``sum_k ((v_k1 - v_k3) . (v_k2 - v_k4))^2``. A hard term.
-    ratio, planar, fair
-        Reserved for the ratio, planarity and fairness terms (not in this version: must be
-        ``None`` / 0).
+        Weight of E_orth (Eq. 1): ``sum_k ((v_k1 - v_k3) . (v_k2 - v_k4))^2``.
+    ratio : None, float, (m,) float64 or mapping
+        Target ratio ``|v0 - v2| / |v1 - v3|`` of the diagonals per quad (= aspect ratio of the
+        black rectangle) for E_ratio (Eq. 2): a number, an array, or a mapping
+        ``type -> ratio`` with ``face_types``. See :func:`random_ratios` for Fig. 23(c).
+    planar : float
+        Weight of E_plan (Eq. 3) on the 4-corner white faces (interior vertices with four
+        quads), with their normals as extra unknowns and the unit-length term; other white
+        faces are exempt.
+    fair : float
+        Initial weight of the fairness term: squared second differences along the polylines
+        of the diagonal meshes (Fig. 5c).
     close : float
-        Initial weight of the closeness regulariser ``sum_i |v_i - v_i^0|^2`` (scaled units).
-        It is a soft term: its weight is multiplied by 0.25 after every accepted step and set
-        to 0 below 1e-9, so that it never stops E_orth from converging.
-    reference : None
-        Reserved for a reference surface (not in this version).
+        Initial weight of closeness. With ``reference=None`` it pulls every vertex to its input
+        position (``|v_i - v_i^0|^2``); with a reference it is the point-to-plane distance to
+        the foot point on the reference surface, refreshed at every accepted step.
+    reference : None, "input", callable or mesh
+        Reference surface: ``"input"`` (the input mesh, triangulated), any mesh with
+        ``V``/``F`` or ``vertices``/``faces``, or a projector callable
+        ``projector(P (k, 3)) -> (foot (k, 3), normal (k, 3))`` in the input's units.
     fixed : (k,) int or (n,) bool, optional
         Vertices that must not move.
-    method : {"lm"}
+    method : {"lm", "sobolev"}
+        ``"lm"``: damped Gauss-Newton with Marquardt scaling. ``"sobolev"``: the paper's
+        extension, the gradient ``g`` replaced by ``d`` with ``(L + 0.01 I) d = g`` (graph
+        Laplacian of the control mesh) while ``max |cos| > 1e-3``, then plain LM steps.
     max_iter : int
         Maximum number of LM steps (accepted or rejected).
     tol_cos : float
-        Convergence: ``max_k |cos(angle(d1_k, d2_k))| <= tol_cos``.
+        Convergence of E_orth: ``max_k |cos angle(d1_k, d2_k)| <= tol_cos``.
     callback : callable, optional
         ``callback(info: IterationInfo)`` after every step; raising ``StopIteration`` or
         returning ``True`` stops the run with status -1 (``Status.CALLBACK``).
     verbose : bool
-        Log every iteration at INFO level on ``checker_cad.solve``.
+        Log every iteration at INFO level on ``checker_cad.solve.api``.
+    face_types : (m,) array, optional
+        Rectangle type per quad, for a ratio mapping and for ``congruent``.
+    ratio_weight : float
+        Weight of E_ratio.
+    congruent : float
+        Weight of the congruence term: every rectangle of one type (``face_types``, or all
+        quads) keeps the same diagonal lengths (developable patterns, Fig. 5).
+    boundary : {"free", "slide", "fixed"}
+        Boundary vertices move freely, slide along the input boundary polyline (a hard
+        point-to-polyline term, refreshed each step), or are fixed.
+    orient : float
+        Weight of a hinge on the signed area ratio of every quad (zero unless a quad shrinks
+        below 10 % of its input vector area or flips); 0 disables it.
+    tol_planarity : float
+        Convergence of E_plan: max white-face planarity ``<= tol_planarity`` (distance of the
+        corners from the best-fit plane / mean edge length of the control mesh).
+    tol_ratio : float
+        Convergence of E_ratio and congruence: max relative error ``<= tol_ratio``.
+    decay : float
+        Factor applied to the soft weights after every accepted step, in (0, 1].
 
     Returns
     -------
     OptimizeResult
-        ``status``: 1 converged, 0 ``max_iter`` reached, -1 stopped by callback, -2 stalled
-        (damping overflow / every step rejected), -3 diverged (non-finite energy), -4
-        stationary with residual (the targets conflict). On every status other than 1 the
-        best iterate (lowest hard energy) is returned; the geometry is never NaN.
+        ``status``: 1 converged, 0 ``max_iter`` reached, -1 stopped by the callback,
+        -2 stalled, -3 diverged, -4 stationary with residual (targets conflict). On every
+        status other than 1 the best iterate (lowest hard energy) is returned; the geometry is
+        never NaN.
 
     Notes
     -----
-    Stopping tests, checked after every step (and once before the first):
+    Stopping tests, checked once before the first step (zero iterations if the input already
+    meets the targets) and after every step:
 
-    1. converged: ``max |cos| <= tol_cos`` -> status 1 (zero iterations if the input meets it);
-    2. the callback asked to stop -> status -1;
-    3. ``mu > 1e16`` or 40 consecutive rejected steps -> status -2;
-    4. with every soft weight at 0, the hard energy decreased by less than a relative 1e-12
-       over the last 8 accepted steps -> status -4;
-    5. ``max_iter`` steps taken -> status 0.
+    1. converged (status 1): ``max |cos| <= tol_cos`` and, when enabled, max planarity
+       ``<= tol_planarity``, max ratio error ``<= tol_ratio``, congruence error
+       ``<= tol_ratio``;
+    2. the callback returned True or raised StopIteration (status -1);
+    3. stalled (status -2): the damping ``mu`` exceeds 1e16, or 40 steps in a row were
+       rejected (no step reduces the energy);
+    4. diverged (status -3): the energy of an accepted iterate is not finite;
+    5. conflict (status -4): every soft weight is 0 and the hard energy decreased by less than
+       a relative 1e-12 over the last 8 accepted steps (a stationary point with residual);
+    6. ``max_iter`` steps taken (status 0).
 
     Raises
     ------
@@ -187,110 +180,207 @@ def optimize(
         Invalid input arrays.
     DegenerateFaceError
         A quad with a zero-length diagonal.
+    TargetError
+        An unreachable target (a ratio <= 0 or non-finite, bad face types).
     SolverError
         Invalid option values.
+
+    Examples
+    --------
+    >>> res = optimize(V, F, planar=1.0)            # doctest: +SKIP
+    >>> res.success, res.max_abs_cos, res.max_planarity  # doctest: +SKIP
     """
     t_start = time.perf_counter()
-    V_in, F, mesh = _as_arrays(mesh_or_V, F)
-    if ratio is not None or planar or fair or reference is not None:
-        raise SolverError("ratio, planar, fair and reference are not available in this version")
-    if method not in ("lm",):
-        raise SolverError(f"unknown method {method!r}: expected 'lm'")
-    for name, w in (("orth", orth), ("close", close)):
-        if not (math.isfinite(w) and w >= 0):
-            raise SolverError(f"weight {name}={w!r} must be finite and >= 0")
-    if max_iter < 0:
+    V_in, F, mesh = as_arrays(mesh_or_V, F)
+    m, n = F.shape[0], V_in.shape[0]
+    if method not in _METHODS:
+        raise SolverError(f"unknown method {method!r}: expected one of {_METHODS}")
+    if boundary not in _BOUNDARY:
+        raise SolverError(f"unknown boundary mode {boundary!r}: expected one of {_BOUNDARY}")
+    orth, planar, fair, close = (_weight(k, w) for k, w in
+                                 (("orth", orth), ("planar", planar), ("fair", fair),
+                                  ("close", close)))
+    ratio_weight, congruent, orient = (_weight(k, w) for k, w in
+                                       (("ratio_weight", ratio_weight), ("congruent", congruent),
+                                        ("orient", orient)))
+    if int(max_iter) < 0:
         raise SolverError(f"max_iter={max_iter} must be >= 0")
-    _check_diagonals(V_in, F)
-    n = V_in.shape[0]
+    if not 0 < decay <= 1:
+        raise SolverError(f"decay={decay} must be in (0, 1]")
+    if tol_cos < 0 or tol_planarity < 0 or tol_ratio < 0:
+        raise SolverError("tolerances must be >= 0")
+    target_ratio = resolve_ratio(ratio, face_types, m)
+    check_diagonals(V_in, F)
+    projector = resolve_reference(reference, V_in, F)
+
     center = V_in.mean(axis=0)
-    scale = _mean_edge_length(V_in, F)
+    scale = mean_edge_length(V_in, F)
     X0 = (V_in - center) / scale
 
-    layout = Layout(n, np.zeros(0, dtype=np.int64))
-    fixed_v = _fixed_mask(fixed, n)
-    free = np.repeat(~fixed_v, 3)
     used = np.zeros(n, dtype=bool)
     used[F.ravel()] = True
-    free &= np.repeat(used, 3)  # unreferenced vertices stay where they are
+    b_edges, b_mask = boundary_edges(F)
+    b_mask = np.pad(b_mask, (0, n - b_mask.shape[0]))
+    fixed_v = fixed_mask(fixed, n)
+    if boundary == "fixed":
+        fixed_v |= b_mask
+    stars = regular_stars(F, n) if (planar > 0 or fair > 0) else None
+    n_normals = stars.center.shape[0] if (stars is not None and planar > 0) else 0
+    layout = Layout(n, stars.center if n_normals else np.zeros(0, dtype=np.int64))
+    free = np.concatenate([np.repeat(~fixed_v & used, 3), np.ones(3 * n_normals, dtype=bool)])
 
-    terms = [OrthTerm(F)]
+    terms: list[Term] = [OrthTerm(F)]
+    weights: dict[str, float] = {"orth": orth}
     soft: dict[str, float] = {}
+    if orient > 0:
+        terms.append(OrientTerm(X0, F, tau=0.1))
+        weights["orient"] = orient
+    if target_ratio is not None and ratio_weight > 0:
+        terms.append(RatioTerm(F, target_ratio))
+        weights["ratio"] = ratio_weight
+    cong = None
+    if congruent > 0:
+        types = np.zeros(m, dtype=np.int64) if face_types is None else np.asarray(face_types)
+        if types.shape[0] != m:
+            raise SolverError(f"face_types has {types.shape[0]} entries, expected {m}")
+        cong = CongruenceTerm(F, types)
+        terms.append(cong)
+        weights["congruent"] = congruent
+    if n_normals:
+        terms.append(PlanarTerm(stars, n))
+        terms.append(UnitNormalTerm(n_normals, n))
+        weights["planar"] = planar
+        weights["unit"] = planar
+    moving = np.flatnonzero(used & ~fixed_v)
+    if boundary == "slide" and b_edges.shape[0]:
+        slide_v = np.flatnonzero(b_mask & ~fixed_v)
+        poly = PolylineProjector(X0, b_edges)
+        terms.append(SlideTerm(poly, slide_v))
+        weights["slide"] = 1.0
     if close > 0:
-        terms.append(AnchorTerm(X0, np.flatnonzero(used & ~fixed_v), name="close"))
+        if projector is None:
+            terms.append(AnchorTerm(X0[moving], moving, name="close"))
+        else:
+            def scaled(P: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+                foot, nrm = projector(P * scale + center)
+                return (np.asarray(foot) - center) / scale, np.asarray(nrm)
+
+            terms.append(ReferenceTerm(scaled, moving, name="close"))
         soft["close"] = close
-    problem = Problem(layout, terms, {"orth": orth, **soft}, free)
-    term_names = [t.name for t in terms]
+    if fair > 0 and stars.center.shape[0]:
+        terms.append(FairTerm(stars))
+        soft["fair"] = fair
+    problem = Problem(layout, terms, {**weights, **soft}, free)
+    hard_names = list(weights)
+    names = [t.name for t in terms]
+    ring = stars.ring if n_normals else np.zeros((0, 4), dtype=np.int64)
 
     def measure(x: np.ndarray) -> dict[str, float]:
         Vx, _ = layout.split(x)
         c = np.abs(diagonal_cos(Vx, F))
         en = problem.energies(x)
-        figs = {k: en[k] for k in term_names}
+        figs = {k: en[k] for k in names}
         figs["max_abs_cos"] = float(np.max(c)) if np.all(np.isfinite(c)) else math.inf
-        figs["merit"] = orth * en["orth"]
-        figs["total"] = sum(problem.weights[k] * en[k] for k in term_names)
+        if n_normals:
+            d, _ = ring_planarity(Vx, ring)
+            figs["max_planarity"] = float(d.max())  # scaled units = / mean edge length
+        if target_ratio is not None:
+            figs["max_ratio_error"] = float(
+                np.max(np.abs(diagonal_ratio(Vx, F) - target_ratio) / target_ratio)
+            )
+        if cong is not None:
+            figs["max_congruence_error"] = cong.max_error(Vx)
+        figs["merit"] = sum(weights[k] * en[k] for k in hard_names)
+        figs["total"] = sum(problem.weights[k] * en[k] for k in names)
+        if not all(math.isfinite(v) for v in figs.values()):
+            figs["merit"] = math.inf
         return figs
 
     def converged(figs: dict[str, float]) -> bool:
-        return figs["max_abs_cos"] <= tol_cos
+        ok = figs["max_abs_cos"] <= tol_cos
+        ok &= figs.get("max_planarity", 0.0) <= tol_planarity
+        ok &= figs.get("max_ratio_error", 0.0) <= tol_ratio
+        ok &= figs.get("max_congruence_error", 0.0) <= tol_ratio
+        return bool(ok)
 
     def _cb(info: IterationInfo) -> Any:
         if verbose:
-            log.info(
-                "iter %d %s max|cos|=%.3e E=%.3e mu=%.1e",
-                info.iteration,
-                "ok " if info.accepted else "rej",
-                info.figures["max_abs_cos"],
-                info.figures["total"],
-                info.figures["mu"],
-            )
+            log.info("iter %d %s max|cos|=%.3e E=%.3e mu=%.1e", info.iteration,
+                     "ok " if info.accepted else "rej", info.figures["max_abs_cos"],
+                     info.figures["total"], info.figures["mu"])
         if callback is not None:
             return callback(info)
         return None
 
-    settings = LMSettings(max_iter=max_iter, method=method, callback=_cb)
-    x0 = X0.ravel().copy()
+    lap = sobolev_matrix(F, n, free[: 3 * n]) if method == "sobolev" else None
+    if lap is not None and n_normals:
+        import scipy.sparse as sp
+
+        lap = sp.block_diag([lap, sp.identity(3 * n_normals)], format="csr")
+    settings = LMSettings(max_iter=int(max_iter), method=method, laplacian=lap, callback=_cb,
+                          decay=float(decay))
+    x0 = X0.ravel()
+    if n_normals:
+        x0 = np.concatenate([x0, initial_normals(X0, ring).ravel()])
     cos0 = float(np.max(np.abs(diagonal_cos(X0, F))))
     out = run_lm(problem, x0, soft_weights=soft, measure=measure, converged=converged,
                  settings=settings)
+    return _finish(out, layout, F, V_in, X0, scale, center, mesh, ring, target_ratio,
+                   tol_cos, cos0, t_start, method, fixed_v, n_normals, m, stars)
+
+
+def _finish(out: Any, layout: Layout, F: np.ndarray, V_in: np.ndarray, X0: np.ndarray,
+            scale: float, center: np.ndarray, mesh: Any, ring: np.ndarray,
+            target_ratio: np.ndarray | None, tol_cos: float, cos0: float, t_start: float,
+            method: str, fixed_v: np.ndarray, n_normals: int, m: int, stars: Any
+            ) -> OptimizeResult:
+    """Restore the scale and collect the result figures."""
     Xs, _ = layout.split(out.x)
     V_out = Xs * scale + center
-    n0 = _quad_normals(V_in, F)
-    n1 = _quad_normals(V_out, F)
-    flipped = int(np.count_nonzero(np.einsum("ij,ij->i", n0, n1) <= 0))
+    flipped = int(np.count_nonzero(
+        np.einsum("ij,ij->i", quad_normals(V_in, F), quad_normals(V_out, F)) <= 0))
     cos1 = float(np.max(np.abs(diagonal_cos(V_out, F))))
-    status = out.status
-    message = out.message
-    if status == Status.CONVERGED and not cos1 <= tol_cos:
-        # the scaling round-trip can add a few ulps; report honestly
-        message += f" (max|cos| {cos1:.2e} after restoring the scale)"
-    out_mesh = None
-    if mesh is not None and hasattr(mesh, "copy"):
-        out_mesh = mesh.copy(V=V_out)
-    wall = time.perf_counter() - t_start
+    status, message = int(out.status), out.message
+    if n_normals:
+        d, per_face = ring_planarity(Xs, ring)
+        plan, plan_face = float(d.max()), float(per_face.max())
+    else:
+        plan = plan_face = 0.0
+    ratio_err = 0.0
+    if target_ratio is not None:
+        ratio_err = float(np.max(np.abs(diagonal_ratio(V_out, F) - target_ratio) / target_ratio))
+    if status != Status.CONVERGED:
+        parts = []
+        if cos1 > tol_cos:
+            parts.append(f"max|cos| {cos1:.2e} > tol_cos {tol_cos:.0e}")
+        if n_normals and out.figures.get("max_planarity", 0) > 0:
+            parts.append(f"white-face planarity {plan:.2e} x mean edge")
+        if parts:
+            message += " (" + "; ".join(parts) + ")"
+        if status == Status.CONFLICT and n_normals and cos1 <= 1e-8:
+            message += (": orthogonality is met but planarity is not; the combinatorics of the "
+                        "mesh may force a shape change (paper Fig. 24): lower 'close' or free "
+                        "the boundary")
+    surf = TriangleMeshProjector(V_in, F).distance(V_out)
+    bbox = float(np.linalg.norm(V_in.max(axis=0) - V_in.min(axis=0)))
+    out_mesh = mesh.copy(V=V_out) if (mesh is not None and hasattr(mesh, "copy")) else None
     extra = {
-        "n_faces": int(F.shape[0]),
+        "n_faces": int(m),
         "flipped_faces": flipped,
         "accepted_steps": int(out.accepted),
         "method": method,
-        "scale": scale,
-        "solve_s": out.solve_s,
+        "scale": float(scale),
+        "solve_s": float(out.solve_s),
         "n_fixed": int(fixed_v.sum()),
+        "n_planar_faces": int(n_normals),
+        "max_surface_distance": float(surf.max()) if surf.size else 0.0,
+        "max_surface_distance_rel_bbox": float(surf.max() / bbox) if surf.size and bbox else 0.0,
+        "max_displacement": float(np.linalg.norm(V_out - V_in, axis=1).max()),
     }
+    if "max_congruence_error" in out.figures:
+        extra["max_congruence_error"] = float(out.figures["max_congruence_error"])
     return OptimizeResult(
-        V=V_out,
-        mesh=out_mesh,
-        status=int(status),
-        message=message,
-        success=status > 0,
-        iterations=int(out.iterations),
-        history=out.history,
-        max_abs_cos=cos1,
-        max_abs_cos_initial=cos0,
-        max_planarity=0.0,
-        max_planarity_face=0.0,
-        max_ratio_error=0.0,
-        wall_s=wall,
-        extra=extra,
-    )
+        V=V_out, mesh=out_mesh, status=status, message=message, success=status > 0,
+        iterations=int(out.iterations), history=out.history, max_abs_cos=cos1,
+        max_abs_cos_initial=cos0, max_planarity=plan, max_planarity_face=plan_face,
+        max_ratio_error=ratio_err, wall_s=time.perf_counter() - t_start, extra=extra)

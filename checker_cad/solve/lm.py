@@ -59,6 +59,8 @@ class LMSettings:
     stall_rtol: float = 1e-12
     max_rejections: int = 40
     laplacian: sp.spmatrix | None = None
+    guard: Callable[[np.ndarray], bool] | None = None
+    sobolev_switch: float = 1e-3
     callback: Callable[[IterationInfo], Any] | None = None
 
 
@@ -168,14 +170,18 @@ def run_lm(
         cost = float(r @ r) + c_id
         g = J.T @ r + dwr
         t0 = time.perf_counter()
+        if sobolev and figs["max_abs_cos"] <= settings.sobolev_switch:
+            sobolev = False
+            mu = settings.mu0
         if sobolev:
             D = np.ones(problem.n_free)
             c = L_lu.solve(g)
+            dx = damped_step(J, dw + mu * D, c)
         else:
             colsq = np.bincount(J.indices, weights=J.data**2, minlength=problem.n_free) + dw
             D = np.maximum(colsq, 1e-9 * max(float(colsq.max(initial=0.0)), 1e-300))
             c = g
-        dx = damped_step(J, dw + mu * D, c)
+            dx = damped_step(J, dw + mu * D, c)
         solve_s += time.perf_counter() - t0
         ok = bool(np.all(np.isfinite(dx)))
         pred = 0.0
@@ -187,6 +193,8 @@ def run_lm(
             model = float(lin @ lin) + c_id + 2.0 * float(dx @ dwr) + float((dw * dx) @ dx)
             pred = cost - model
             ok = math.isfinite(cost_new)
+            if ok and settings.guard is not None and not settings.guard(x_new):
+                ok = False  # e.g. the step would flip a face: retry with more damping
         if ok and pred > 0 and cost_new < cost:
             rho = (cost - cost_new) / pred
         else:

@@ -41,3 +41,94 @@ class AnchorTerm(Term):
 
     def residual(self, V: np.ndarray, N: np.ndarray) -> np.ndarray:
         return (V[self.vertices] - self.P).ravel()
+
+
+class ReferenceTerm(Term):
+    """Point-to-plane distance ``n_i . (v_i - f_i)`` to foot points on a reference surface.
+
+    The foot points ``f_i`` and unit normals ``n_i`` come from ``projector`` and are refreshed
+    at every accepted iterate.
+
+    Parameters
+    ----------
+    projector : callable
+        ``projector(P (k, 3)) -> (foot (k, 3), normal (k, 3))`` in the solver's (scaled) units.
+    vertices : (k,) int64
+    name : str
+    """
+
+    hard = False
+
+    def __init__(
+        self,
+        projector: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]],
+        vertices: np.ndarray,
+        name: str = "close",
+    ) -> None:
+        self.name = name
+        self.projector = projector
+        self.vertices = np.asarray(vertices, dtype=np.int64)
+        k = self.vertices.shape[0]
+        self.n_rows = k
+        self.cols = vertex_cols(self.vertices).ravel()
+        self.rows = np.repeat(np.arange(k, dtype=np.int64), 3)
+        self.foot = np.zeros((k, 3))
+        self.normal = np.zeros((k, 3))
+
+    def refresh(self, V: np.ndarray, N: np.ndarray) -> None:
+        foot, nrm = self.projector(V[self.vertices])
+        nrm = np.asarray(nrm, dtype=np.float64)
+        ln = np.linalg.norm(nrm, axis=1, keepdims=True)
+        self.foot = np.asarray(foot, dtype=np.float64)
+        self.normal = np.where(ln > 0, nrm / np.where(ln > 0, ln, 1.0), 0.0)
+
+    def residual(self, V: np.ndarray, N: np.ndarray) -> np.ndarray:
+        return np.einsum("ij,ij->i", V[self.vertices] - self.foot, self.normal)
+
+    def evaluate(self, V: np.ndarray, N: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        return self.residual(V, N), self.normal.ravel()
+
+
+class SlideTerm(Term):
+    """Boundary vertices slide along the input boundary polyline.
+
+    Two rows per vertex: the components of ``v_i - f_i`` orthogonal to the polyline tangent at
+    the foot point ``f_i`` (refreshed at every accepted iterate).
+
+    Parameters
+    ----------
+    projector : callable
+        ``projector(P (k, 3)) -> (foot (k, 3), unit tangent (k, 3))``.
+    vertices : (k,) int64
+    """
+
+    name = "slide"
+    hard = True
+
+    def __init__(
+        self, projector: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]], vertices: np.ndarray
+    ) -> None:
+        self.projector = projector
+        self.vertices = np.asarray(vertices, dtype=np.int64)
+        k = self.vertices.shape[0]
+        self.n_rows = 2 * k
+        self.cols = np.repeat(vertex_cols(self.vertices), 2, axis=0).ravel()
+        self.rows = np.repeat(np.arange(2 * k, dtype=np.int64), 3)
+        self.foot = np.zeros((k, 3))
+        self.U = np.zeros((k, 2, 3))
+
+    def refresh(self, V: np.ndarray, N: np.ndarray) -> None:
+        foot, t = self.projector(V[self.vertices])
+        # two unit vectors orthogonal to t
+        a = np.where(np.abs(t[:, :1]) < 0.9, np.array([[1.0, 0, 0]]), np.array([[0, 1.0, 0]]))
+        u1 = np.cross(t, a)
+        u1 /= np.linalg.norm(u1, axis=1, keepdims=True)
+        u2 = np.cross(t, u1)
+        self.foot = foot
+        self.U = np.stack([u1, u2], axis=1)
+
+    def residual(self, V: np.ndarray, N: np.ndarray) -> np.ndarray:
+        return np.einsum("kaj,kj->ka", self.U, V[self.vertices] - self.foot).ravel()
+
+    def evaluate(self, V: np.ndarray, N: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        return self.residual(V, N), self.U.ravel()

@@ -42,7 +42,8 @@ class OrthTerm(Term):
     name = "orth"
     hard = True
 
-    def __init__(self, F: np.ndarray) -> None:
+    def __init__(self, F: np.ndarray, normalized: bool = False) -> None:
+        self.normalized = bool(normalized)
         self.F = np.asarray(F, dtype=np.int64)
         m = self.F.shape[0]
         self.n_rows = m
@@ -55,6 +56,15 @@ class OrthTerm(Term):
         d1 = V[F[:, 0]] - V[F[:, 2]]
         d2 = V[F[:, 1]] - V[F[:, 3]]
         r = np.einsum("ij,ij->i", d1, d2)
+        if self.normalized:
+            # r = cos = d1.d2 / (a b): dr/dd1 = d2/(ab) - r d1/a^2, dr/dd2 = d1/(ab) - r d2/b^2
+            a2 = np.einsum("ij,ij->i", d1, d1)
+            b2 = np.einsum("ij,ij->i", d2, d2)
+            inv_ab = 1.0 / np.sqrt(a2 * b2)
+            r = r * inv_ab
+            g1 = d2 * inv_ab[:, None] - (r / a2)[:, None] * d1
+            g2 = d1 * inv_ab[:, None] - (r / b2)[:, None] * d2
+            return r, np.stack([g1, g2, -g1, -g2], axis=1).ravel()
         # dr/dv0 = d2, dr/dv1 = d1, dr/dv2 = -d2, dr/dv3 = -d1
         vals = np.stack([d2, d1, -d2, -d1], axis=1).ravel()
         return r, vals
@@ -63,4 +73,57 @@ class OrthTerm(Term):
         F = self.F
         d1 = V[F[:, 0]] - V[F[:, 2]]
         d2 = V[F[:, 1]] - V[F[:, 3]]
-        return np.einsum("ij,ij->i", d1, d2)
+        r = np.einsum("ij,ij->i", d1, d2)
+        if self.normalized:
+            r = r / np.sqrt(np.einsum("ij,ij->i", d1, d1) * np.einsum("ij,ij->i", d2, d2))
+        return r
+
+
+class OrientTerm(Term):
+    """Hinge ``r_k = min(0, s_k - tau)`` on the signed area ratio of each quad.
+
+    ``s_k = (d1 x d2) . a_k / |a_k|^2`` with ``d1 = v2 - v0``, ``d2 = v3 - v1`` and ``a_k`` the
+    same vector area on the input mesh: ``s_k = 1`` keeps the input's orientation and area,
+    ``s_k <= 0`` is a flipped face. The term is zero on every face with ``s_k >= tau``, so it
+    never competes with E_orth away from a fold; it pushes quads away from folding over.
+
+    Parameters
+    ----------
+    V0 : (n, 3) float64
+        Reference coordinates (the input, scaled).
+    F : (m, 4) int64
+    tau : float
+        Smallest admissible area ratio.
+    """
+
+    name = "orient"
+    hard = True
+
+    def __init__(self, V0: np.ndarray, F: np.ndarray, tau: float = 0.1) -> None:
+        self.F = np.asarray(F, dtype=np.int64)
+        m = self.F.shape[0]
+        a = np.cross(V0[self.F[:, 2]] - V0[self.F[:, 0]], V0[self.F[:, 3]] - V0[self.F[:, 1]])
+        self.a = a / np.einsum("ij,ij->i", a, a)[:, None]
+        self.tau = float(tau)
+        self.n_rows = m
+        self.cols = vertex_cols(self.F).reshape(m, 12).ravel()
+        self.rows = np.repeat(np.arange(m, dtype=np.int64), 12)
+
+    def _s(self, V: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        F = self.F
+        d1 = V[F[:, 2]] - V[F[:, 0]]
+        d2 = V[F[:, 3]] - V[F[:, 1]]
+        s = np.einsum("ij,ij->i", np.cross(d1, d2), self.a)
+        return s, d1, d2
+
+    def residual(self, V: np.ndarray, N: np.ndarray) -> np.ndarray:
+        s, _, _ = self._s(V)
+        return np.minimum(s - self.tau, 0.0)
+
+    def evaluate(self, V: np.ndarray, N: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        s, d1, d2 = self._s(V)
+        active = (s < self.tau)[:, None]
+        g1 = np.cross(d2, self.a) * active  # d s / d d1
+        g2 = np.cross(self.a, d1) * active  # d s / d d2
+        vals = np.stack([-g1, -g2, g1, g2], axis=1).ravel()
+        return np.minimum(s - self.tau, 0.0), vals

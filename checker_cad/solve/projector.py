@@ -1,0 +1,156 @@
+"""Closest-point projection onto a triangle mesh and onto polylines (numpy + scipy cKDTree).
+
+Used by the closeness term (foot points refreshed every iteration) and by sliding boundary
+vertices. The CAD layer may pass any other callable with the same signature
+``projector(P (k, 3)) -> (foot (k, 3), normal (k, 3))``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+__all__ = ["TriangleMeshProjector", "PolylineProjector", "closest_point_on_triangles",
+           "quads_to_triangles"]
+
+
+def quads_to_triangles(F: np.ndarray) -> np.ndarray:
+    """Split each quad ``(a, b, c, d)`` into ``(a, b, c)`` and ``(a, c, d)``: ``(m,4) -> (2m,3)``."""
+    F = np.asarray(F, dtype=np.int64)
+    return np.concatenate([F[:, [0, 1, 2]], F[:, [0, 2, 3]]], axis=0)
+
+
+def closest_point_on_triangles(P: np.ndarray, A: np.ndarray, B: np.ndarray, C: np.ndarray
+                               ) -> np.ndarray:
+    """Closest point of triangle ``(A_k, B_k, C_k)`` to ``P_k``, vectorised (Voronoi regions).
+
+    Parameters
+    ----------
+    P, A, B, C : (k, 3) float64
+
+    Returns
+    -------
+    (k, 3) float64
+    """
+    ab, ac, ap = B - A, C - A, P - A
+    d1 = np.einsum("ij,ij->i", ab, ap)
+    d2 = np.einsum("ij,ij->i", ac, ap)
+    bp = P - B
+    d3 = np.einsum("ij,ij->i", ab, bp)
+    d4 = np.einsum("ij,ij->i", ac, bp)
+    cp = P - C
+    d5 = np.einsum("ij,ij->i", ab, cp)
+    d6 = np.einsum("ij,ij->i", ac, cp)
+    va = d3 * d6 - d5 * d4
+    vb = d5 * d2 - d1 * d6
+    vc = d1 * d4 - d3 * d2
+    with np.errstate(divide="ignore", invalid="ignore"):
+        den = va + vb + vc
+        v = np.where(den != 0, vb / den, 0.0)
+        w = np.where(den != 0, vc / den, 0.0)
+        out = A + ab * v[:, None] + ac * w[:, None]  # interior
+        # edge regions
+        t_ab = np.where(d1 - d3 != 0, d1 / (d1 - d3), 0.0)
+        m_ab = (vc <= 0) & (d1 >= 0) & (d3 <= 0)
+        out = np.where(m_ab[:, None], A + ab * t_ab[:, None], out)
+        t_ac = np.where(d2 - d6 != 0, d2 / (d2 - d6), 0.0)
+        m_ac = (vb <= 0) & (d2 >= 0) & (d6 <= 0)
+        out = np.where(m_ac[:, None], A + ac * t_ac[:, None], out)
+        den_bc = (d4 - d3) + (d5 - d6)
+        t_bc = np.where(den_bc != 0, (d4 - d3) / den_bc, 0.0)
+        m_bc = (va <= 0) & ((d4 - d3) >= 0) & ((d5 - d6) >= 0)
+        out = np.where(m_bc[:, None], B + (C - B) * t_bc[:, None], out)
+    # vertex regions
+    out = np.where(((d1 <= 0) & (d2 <= 0))[:, None], A, out)
+    out = np.where(((d3 >= 0) & (d4 <= d3))[:, None], B, out)
+    out = np.where(((d6 >= 0) & (d5 <= d6))[:, None], C, out)
+    return out
+
+
+class TriangleMeshProjector:
+    """Project points onto a triangle (or quad) mesh.
+
+    Candidates are the ``k`` triangles with the nearest centroids (cKDTree); the exact closest
+    point on each candidate is computed and the nearest kept. The normal is that triangle's
+    unit normal.
+
+    Parameters
+    ----------
+    V : (n, 3) float64
+    F : (m, 3) or (m, 4) int64
+        Triangles, or quads (split along their first diagonal).
+    k : int
+        Number of candidate triangles per point.
+    """
+
+    def __init__(self, V: np.ndarray, F: np.ndarray, k: int = 8) -> None:
+        V = np.asarray(V, dtype=np.float64)
+        F = np.asarray(F, dtype=np.int64)
+        T = quads_to_triangles(F) if F.shape[1] == 4 else F
+        self.A, self.B, self.C = V[T[:, 0]], V[T[:, 1]], V[T[:, 2]]
+        nrm = np.cross(self.B - self.A, self.C - self.A)
+        ln = np.linalg.norm(nrm, axis=1)
+        keep = ln > 0
+        self.A, self.B, self.C = self.A[keep], self.B[keep], self.C[keep]
+        self.N = nrm[keep] / ln[keep, None]
+        self.k = int(min(k, self.A.shape[0]))
+        self.tree = cKDTree((self.A + self.B + self.C) / 3.0)
+
+    def __call__(self, P: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``P (q, 3) -> (foot (q, 3), normal (q, 3))``."""
+        P = np.asarray(P, dtype=np.float64).reshape(-1, 3)
+        _, idx = self.tree.query(P, k=self.k)
+        idx = idx.reshape(P.shape[0], self.k)
+        Pr = np.repeat(P, self.k, axis=0)
+        t = idx.ravel()
+        Q = closest_point_on_triangles(Pr, self.A[t], self.B[t], self.C[t])
+        d = np.einsum("ij,ij->i", Q - Pr, Q - Pr).reshape(-1, self.k)
+        best = np.argmin(d, axis=1)
+        rows = np.arange(P.shape[0])
+        foot = Q.reshape(-1, self.k, 3)[rows, best]
+        return foot, self.N[idx[rows, best]]
+
+    def distance(self, P: np.ndarray) -> np.ndarray:
+        """Distance of each point to the mesh: ``(q, 3) -> (q,)``."""
+        foot, _ = self(P)
+        return np.linalg.norm(np.asarray(P).reshape(-1, 3) - foot, axis=1)
+
+
+class PolylineProjector:
+    """Project points onto a set of segments (e.g. the boundary edges of the input mesh).
+
+    Parameters
+    ----------
+    V : (n, 3) float64
+    E : (s, 2) int64
+        Segments as vertex pairs.
+    k : int
+        Candidate segments per point (nearest midpoints).
+    """
+
+    def __init__(self, V: np.ndarray, E: np.ndarray, k: int = 6) -> None:
+        V = np.asarray(V, dtype=np.float64)
+        E = np.asarray(E, dtype=np.int64)
+        self.A, self.B = V[E[:, 0]], V[E[:, 1]]
+        self.k = int(min(k, E.shape[0]))
+        self.tree = cKDTree((self.A + self.B) / 2.0)
+
+    def __call__(self, P: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``P (q, 3) -> (foot (q, 3), unit tangent (q, 3))``."""
+        P = np.asarray(P, dtype=np.float64).reshape(-1, 3)
+        _, idx = self.tree.query(P, k=self.k)
+        idx = idx.reshape(P.shape[0], self.k)
+        t = idx.ravel()
+        A, B = self.A[t], self.B[t]
+        Pr = np.repeat(P, self.k, axis=0)
+        ab = B - A
+        ll = np.einsum("ij,ij->i", ab, ab)
+        s = np.clip(np.einsum("ij,ij->i", Pr - A, ab) / np.where(ll > 0, ll, 1.0), 0.0, 1.0)
+        Q = A + ab * s[:, None]
+        d = np.einsum("ij,ij->i", Q - Pr, Q - Pr).reshape(-1, self.k)
+        best = np.argmin(d, axis=1)
+        rows = np.arange(P.shape[0])
+        foot = Q.reshape(-1, self.k, 3)[rows, best]
+        tan = ab.reshape(-1, self.k, 3)[rows, best]
+        tan = tan / np.maximum(np.linalg.norm(tan, axis=1, keepdims=True), 1e-300)
+        return foot, tan

@@ -1,0 +1,116 @@
+"""E_plan (paper Eq. 3, Sec. 3.3): planar 4-corner white faces, normals as extra unknowns.
+
+The white face of control vertex ``i`` is a homothetic copy of its ring of neighbours, so it
+is planar iff the NEIGHBOURS are coplanar (they form a face of the other diagonal mesh). The
+residuals are ``(v_next - v_prev) . n_i`` for the four consecutive ring pairs of ``i`` plus
+``n_i . n_i - 1``; ``v_i`` itself is not constrained to the plane. Only interior vertices with
+four quads (4-corner white faces) get a normal; the others are exempt (paper Sec. 3.3).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from checker_cad.solve.residuals.base import Term, vertex_cols
+from checker_cad.solve.residuals.stars import Stars
+
+__all__ = ["PlanarTerm", "UnitNormalTerm", "ring_planarity", "initial_normals"]
+
+
+def ring_planarity(V: np.ndarray, ring: np.ndarray, lam: float = 0.5) -> tuple[np.ndarray, np.ndarray]:
+    """Planarity of the 4-corner white faces of the stars.
+
+    Parameters
+    ----------
+    V : (n, 3) float64
+    ring : (k, 4) int64
+        Cyclic ring neighbours (white face corners lie on the edges to them).
+    lam : float
+        Pattern parameter: the corners are ``c + (1 - lam) (v_j - c)`` (homothety ratio).
+
+    Returns
+    -------
+    dist : (k,) float64
+        Largest distance of a white-face corner from its best-fit plane (absolute units).
+    per_face : (k,) float64
+        ``dist`` divided by the white face's own mean edge length.
+    """
+    if ring.shape[0] == 0:
+        return np.zeros(0), np.zeros(0)
+    Q = V[ring]
+    C = Q - Q.mean(axis=1, keepdims=True)
+    _, _, vt = np.linalg.svd(C, full_matrices=False)
+    d = np.abs(np.einsum("ksj,kj->ks", C, vt[:, -1, :])).max(axis=1)
+    el = np.linalg.norm(np.roll(Q, -1, axis=1) - Q, axis=2).mean(axis=1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        per = np.where(el > 0, d / el, 0.0)
+    return d * (1.0 - lam), per
+
+
+def initial_normals(V: np.ndarray, ring: np.ndarray) -> np.ndarray:
+    """Unit normals of the best-fit planes of the rings, ``(k, 3)``, oriented by the ring."""
+    if ring.shape[0] == 0:
+        return np.zeros((0, 3))
+    Q = V[ring]
+    C = Q - Q.mean(axis=1, keepdims=True)
+    _, _, vt = np.linalg.svd(C, full_matrices=False)
+    n = vt[:, -1, :]
+    ref = np.cross(Q[:, 2] - Q[:, 0], Q[:, 3] - Q[:, 1])
+    sgn = np.where(np.einsum("ij,ij->i", n, ref) < 0, -1.0, 1.0)
+    return n * sgn[:, None]
+
+
+class PlanarTerm(Term):
+    """Rows ``(v_next - v_prev) . n_s`` (4 per star ``s``).
+
+    Parameters
+    ----------
+    stars : Stars
+    n_vertices : int
+        The normal of star ``s`` is unknown slot ``s`` (columns ``3 n + 3 s + a``).
+    """
+
+    name = "planar"
+    hard = True
+
+    def __init__(self, stars: Stars, n_vertices: int) -> None:
+        self.stars = stars
+        k = stars.center.shape[0]
+        self.slot = np.repeat(np.arange(k, dtype=np.int64), 4)
+        self.a = stars.next.ravel()
+        self.b = stars.prev.ravel()
+        rows = 4 * k
+        self.n_rows = rows
+        cols = np.concatenate(
+            [vertex_cols(self.a), vertex_cols(self.b), vertex_cols(self.slot, 3 * n_vertices)],
+            axis=1,
+        )
+        self.cols = cols.ravel()
+        self.rows = np.repeat(np.arange(rows, dtype=np.int64), 9)
+
+    def residual(self, V: np.ndarray, N: np.ndarray) -> np.ndarray:
+        return np.einsum("ij,ij->i", V[self.a] - V[self.b], N[self.slot])
+
+    def evaluate(self, V: np.ndarray, N: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        e = V[self.a] - V[self.b]
+        n = N[self.slot]
+        r = np.einsum("ij,ij->i", e, n)
+        return r, np.concatenate([n, -n, e], axis=1).ravel()
+
+
+class UnitNormalTerm(Term):
+    """Rows ``n_s . n_s - 1`` (one per normal unknown)."""
+
+    name = "unit"
+    hard = True
+
+    def __init__(self, n_normals: int, n_vertices: int) -> None:
+        self.n_rows = n_normals
+        self.cols = vertex_cols(np.arange(n_normals), 3 * n_vertices).ravel()
+        self.rows = np.repeat(np.arange(n_normals, dtype=np.int64), 3)
+
+    def residual(self, V: np.ndarray, N: np.ndarray) -> np.ndarray:
+        return np.einsum("ij,ij->i", N, N) - 1.0
+
+    def evaluate(self, V: np.ndarray, N: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        return np.einsum("ij,ij->i", N, N) - 1.0, (2.0 * N).ravel()

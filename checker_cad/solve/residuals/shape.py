@@ -1,0 +1,146 @@
+"""Shape terms of the black rectangles: E_ratio (paper Eq. 2), congruence and fairness."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from checker_cad.solve.residuals.base import Term, vertex_cols
+from checker_cad.solve.residuals.stars import Stars
+
+__all__ = ["RatioTerm", "CongruenceTerm", "FairTerm", "diagonal_ratio"]
+
+
+def diagonal_ratio(V: np.ndarray, F: np.ndarray) -> np.ndarray:
+    """``|v0 - v2| / |v1 - v3|`` per quad, ``(m,)``."""
+    return np.linalg.norm(V[F[:, 0]] - V[F[:, 2]], axis=1) / np.linalg.norm(
+        V[F[:, 1]] - V[F[:, 3]], axis=1
+    )
+
+
+class RatioTerm(Term):
+    """Rows ``|d1|^2 - r_k^2 |d2|^2`` with ``d1 = v0 - v2``, ``d2 = v1 - v3`` (Eq. 2).
+
+    Parameters
+    ----------
+    F : (m, 4) int64
+    target : (m,) float64
+        Target ratio ``|d1| / |d2| > 0`` per quad.
+    """
+
+    name = "ratio"
+    hard = True
+
+    def __init__(self, F: np.ndarray, target: np.ndarray) -> None:
+        self.F = np.asarray(F, dtype=np.int64)
+        self.r2 = np.asarray(target, dtype=np.float64) ** 2
+        m = self.F.shape[0]
+        self.n_rows = m
+        self.cols = vertex_cols(self.F).reshape(m, 12).ravel()
+        self.rows = np.repeat(np.arange(m, dtype=np.int64), 12)
+
+    def _d(self, V: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        F = self.F
+        return V[F[:, 0]] - V[F[:, 2]], V[F[:, 1]] - V[F[:, 3]]
+
+    def residual(self, V: np.ndarray, N: np.ndarray) -> np.ndarray:
+        d1, d2 = self._d(V)
+        return np.einsum("ij,ij->i", d1, d1) - self.r2 * np.einsum("ij,ij->i", d2, d2)
+
+    def evaluate(self, V: np.ndarray, N: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        d1, d2 = self._d(V)
+        r = np.einsum("ij,ij->i", d1, d1) - self.r2 * np.einsum("ij,ij->i", d2, d2)
+        g1 = 2.0 * d1
+        g2 = -2.0 * self.r2[:, None] * d2
+        return r, np.stack([g1, g2, -g1, -g2], axis=1).ravel()
+
+
+class CongruenceTerm(Term):
+    """Rows ``|d1_k|^2 - a_t`` and ``|d2_k|^2 - b_t``: all rectangles of a type congruent.
+
+    ``a_t``, ``b_t`` are the mean squared diagonal lengths of type ``t``, refreshed at every
+    accepted iterate (held constant within a step).
+
+    Parameters
+    ----------
+    F : (m, 4) int64
+    types : (m,) int64
+        Rectangle type of every quad (0..T-1).
+    """
+
+    name = "congruent"
+    hard = True
+
+    def __init__(self, F: np.ndarray, types: np.ndarray) -> None:
+        self.F = np.asarray(F, dtype=np.int64)
+        _, self.types = np.unique(np.asarray(types), return_inverse=True)
+        self.types = self.types.ravel()
+        m = self.F.shape[0]
+        self.n_rows = 2 * m
+        c = vertex_cols(self.F)  # (m, 4, 3)
+        cols1 = np.concatenate([c[:, 0], c[:, 2]], axis=1)
+        cols2 = np.concatenate([c[:, 1], c[:, 3]], axis=1)
+        self.cols = np.concatenate([cols1, cols2]).ravel()
+        self.rows = np.repeat(np.arange(2 * m, dtype=np.int64), 6)
+        self.a = np.ones(int(self.types.max()) + 1)
+        self.b = np.ones_like(self.a)
+
+    def _sq(self, V: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        F = self.F
+        d1 = V[F[:, 0]] - V[F[:, 2]]
+        d2 = V[F[:, 1]] - V[F[:, 3]]
+        return d1, d2, np.einsum("ij,ij->i", d1, d1), np.einsum("ij,ij->i", d2, d2)
+
+    def refresh(self, V: np.ndarray, N: np.ndarray) -> None:
+        _, _, s1, s2 = self._sq(V)
+        cnt = np.bincount(self.types)
+        self.a = np.bincount(self.types, weights=s1) / cnt
+        self.b = np.bincount(self.types, weights=s2) / cnt
+
+    def residual(self, V: np.ndarray, N: np.ndarray) -> np.ndarray:
+        _, _, s1, s2 = self._sq(V)
+        return np.concatenate([s1 - self.a[self.types], s2 - self.b[self.types]])
+
+    def evaluate(self, V: np.ndarray, N: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        d1, d2, s1, s2 = self._sq(V)
+        r = np.concatenate([s1 - self.a[self.types], s2 - self.b[self.types]])
+        v1 = np.concatenate([2 * d1, -2 * d1], axis=1)
+        v2 = np.concatenate([2 * d2, -2 * d2], axis=1)
+        return r, np.concatenate([v1, v2]).ravel()
+
+    def max_error(self, V: np.ndarray) -> float:
+        """Max relative deviation of a diagonal length from its type's mean length."""
+        _, _, s1, s2 = self._sq(V)
+        out = 0.0
+        for s in (np.sqrt(s1), np.sqrt(s2)):
+            mean = np.bincount(self.types, weights=s) / np.bincount(self.types)
+            out = max(out, float(np.max(np.abs(s / mean[self.types] - 1.0))))
+        return out
+
+
+class FairTerm(Term):
+    """Second differences ``v_a - 2 v_i + v_b`` along the diagonal-mesh polylines (Fig. 5c).
+
+    Two polylines of the diagonal mesh cross at every interior valence-4 vertex ``i``; ``a, b``
+    are the vertices opposite to ``i`` in two opposite quads. Three rows per polyline.
+    """
+
+    name = "fair"
+    hard = False
+
+    def __init__(self, stars: Stars) -> None:
+        c = np.repeat(stars.center, 2)
+        p = stars.pairs.reshape(-1, 2)
+        self.a, self.i, self.b = p[:, 0], c, p[:, 1]
+        k = c.shape[0]
+        self.n_rows = 3 * k
+        # row (poly, axis): columns a_axis, i_axis, b_axis
+        ca, ci, cb = vertex_cols(self.a), vertex_cols(self.i), vertex_cols(self.b)
+        self.cols = np.stack([ca, ci, cb], axis=2).ravel()
+        self.rows = np.repeat(np.arange(3 * k, dtype=np.int64), 3)
+        self._vals = np.tile(np.array([1.0, -2.0, 1.0]), 3 * k)
+
+    def residual(self, V: np.ndarray, N: np.ndarray) -> np.ndarray:
+        return (V[self.a] - 2.0 * V[self.i] + V[self.b]).ravel()
+
+    def evaluate(self, V: np.ndarray, N: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        return self.residual(V, N), self._vals

@@ -1,0 +1,96 @@
+"""Vertex stars of interior valence-4 vertices, from the face corners (vectorised)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+__all__ = ["Stars", "regular_stars", "boundary_edges"]
+
+
+def boundary_edges(F: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Boundary edges ``(b, 2)`` and the boundary-vertex mask ``(n,) bool`` (n = F.max()+1)."""
+    F = np.asarray(F, dtype=np.int64)
+    e = np.sort(np.stack([F, np.roll(F, -1, axis=1)], axis=-1).reshape(-1, 2), axis=1)
+    u, cnt = np.unique(e, axis=0, return_counts=True)
+    be = u[cnt == 1]
+    mask = np.zeros(int(F.max()) + 1, dtype=bool)
+    mask[be.ravel()] = True
+    return be, mask
+
+
+@dataclass(frozen=True)
+class Stars:
+    """The stars of the interior vertices with exactly four quads (4-corner white faces).
+
+    Attributes
+    ----------
+    center : (k,) int64
+        The vertices.
+    prev, next, opp : (k, 4) int64
+        For the four corners at ``center``: the previous / next / opposite vertex of that
+        corner in its quad. ``(prev[:, c], next[:, c])`` are consecutive ring neighbours.
+    ring : (k, 4) int64
+        The four ring neighbours in cyclic order.
+    pairs : (k, 2, 2) int64
+        Opposite vertices ``(opp_a, opp_b)`` of the two polylines of the diagonal mesh through
+        ``center`` (second differences ``opp_a - 2 v + opp_b``).
+    """
+
+    center: np.ndarray
+    prev: np.ndarray
+    next: np.ndarray
+    opp: np.ndarray
+    ring: np.ndarray
+    pairs: np.ndarray
+
+
+def regular_stars(F: np.ndarray, n: int) -> Stars:
+    """Find the interior valence-4 vertices of a quad mesh and their stars.
+
+    Parameters
+    ----------
+    F : (m, 4) int64
+    n : int
+        Number of vertices.
+    """
+    F = np.asarray(F, dtype=np.int64)
+    _, bmask = boundary_edges(F)
+    bmask = np.pad(bmask, (0, max(0, n - bmask.shape[0])))[:n]
+    v = F.ravel()
+    k = np.tile(np.arange(4), F.shape[0])
+    f = np.repeat(np.arange(F.shape[0]), 4)
+    count = np.bincount(v, minlength=n)
+    good = (count == 4) & ~bmask
+    sel = good[v]
+    order = np.argsort(v[sel], kind="stable")
+    cf, ck = f[sel][order], k[sel][order]
+    center = v[sel][order].reshape(-1, 4)[:, 0]
+    prev = F[cf, (ck - 1) % 4].reshape(-1, 4)
+    nxt = F[cf, (ck + 1) % 4].reshape(-1, 4)
+    opp = F[cf, (ck + 2) % 4].reshape(-1, 4)
+    # cyclic ring order: ring[0]=prev0, ring[1]=next0, then follow prev == current
+    kk = center.shape[0]
+    rows = np.arange(kk)
+    ring = np.zeros((kk, 4), dtype=np.int64)
+    ring[:, 0], ring[:, 1] = prev[:, 0], nxt[:, 0]
+    for s in (2, 3):
+        c = np.argmax(prev == ring[:, s - 1][:, None], axis=1)
+        ring[:, s] = nxt[rows, c]
+    # opposite corner of corner 0: the one sharing no ring neighbour with it
+    share = (
+        (prev == prev[:, :1]) | (prev == nxt[:, :1]) | (nxt == prev[:, :1]) | (nxt == nxt[:, :1])
+    )
+    share[:, 0] = True
+    c_op = np.argmax(~share, axis=1)
+    others = np.sort(np.where(np.arange(4)[None, :] == c_op[:, None], 9, np.arange(4))[:, 1:],
+                     axis=1)[:, :2]
+    pairs = np.stack(
+        [
+            np.stack([opp[:, 0], opp[rows, c_op]], axis=1),
+            np.stack([opp[rows, others[:, 0]], opp[rows, others[:, 1]]], axis=1),
+        ],
+        axis=1,
+    )
+    return Stars(center, prev, nxt, opp, ring, pairs)
