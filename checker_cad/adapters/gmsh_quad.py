@@ -286,6 +286,7 @@ def gmsh_quad_mesh(
     closed: bool | None = None,
     attempts: Sequence[str] = DEFAULT_ATTEMPTS,
     timeout: float = 120.0,
+    project: bool = True,
 ) -> tuple[Any, GmshInfo]:
     """Mesh a CAD shape into an all-quad, merged, oriented, manifold :class:`QuadMesh`.
 
@@ -303,6 +304,9 @@ def gmsh_quad_mesh(
         Fallback order, a subset of :data:`DEFAULT_ATTEMPTS`.
     timeout : float
         Seconds allowed per attempt.
+    project : bool
+        Project the nodes onto the exact surface afterwards (boundary nodes onto the
+        boundary curves); gmsh's smoothing may leave them slightly off it.
 
     Returns
     -------
@@ -355,6 +359,7 @@ def gmsh_quad_mesh(
         raise ValueError(f"unknown gmsh attempts {unknown}: choose from {list(_ATTEMPT_SPECS)}")
     tried: list[tuple[str, str]] = []
     tol = 1e-7 * diag
+    projector = None
     with tempfile.TemporaryDirectory(prefix="checker_cad_gmsh_") as tmp:
         brep = write_brep(occ, Path(tmp) / "shape.brep")
         for name in attempts:
@@ -371,6 +376,14 @@ def gmsh_quad_mesh(
                 tried.append((name, res))
                 continue
             V, F = res
+            if project:
+                # some algorithms (11) smooth nodes off the surface: put them back on it,
+                # boundary vertices onto the boundary curves
+                from checker_cad.adapters.projector import BrepProjector
+
+                if projector is None:
+                    projector = BrepProjector(occ)
+                V = _project_vertices(projector, V, F)
             try:
                 mesh = QuadMesh(V, F)
             except Exception as err:  # validation of the core (manifold vertices etc.)
@@ -396,6 +409,22 @@ def gmsh_quad_mesh(
         "with checker_cad.adapters.trimesh_remesh",
         tried=[n for n, _ in tried],
     )
+
+
+def _project_vertices(projector: Any, V: np.ndarray, F: np.ndarray) -> np.ndarray:
+    """Feet of ``V`` on the surface; vertices on open mesh edges go to the boundary curves."""
+    tail = F.reshape(-1)
+    head = np.roll(F, -1, axis=1).reshape(-1)
+    key = np.minimum(tail, head) * np.int64(len(V)) + np.maximum(tail, head)
+    uniq, counts = np.unique(key, return_counts=True)
+    bnd = np.zeros(len(V), dtype=bool)
+    b = uniq[counts == 1]
+    bnd[b // len(V)] = True
+    bnd[b % len(V)] = True
+    out = projector.project(V).foot
+    if np.any(bnd) and projector.curves:
+        out[bnd] = projector.project_to_boundary(V[bnd]).foot
+    return out
 
 
 def _all_four_sided(faces: Sequence[Any]) -> bool:

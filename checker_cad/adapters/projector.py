@@ -122,36 +122,71 @@ class _FaceModel:
                 break
         return u, v
 
+    def exact_d1(self, u: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Exact OCP points and first derivatives at ``u, v`` (each (k,))."""
+        from OCP.gp import gp_Pnt, gp_Vec
+
+        k = len(u)
+        out, Su, Sv = np.empty((k, 3)), np.empty((k, 3)), np.empty((k, 3))
+        p, du, dv = gp_Pnt(), gp_Vec(), gp_Vec()
+        ad = self.adaptor
+        for i in range(k):
+            ad.D1(float(u[i]), float(v[i]), p, du, dv)
+            out[i] = p.X(), p.Y(), p.Z()
+            Su[i] = du.X(), du.Y(), du.Z()
+            Sv[i] = dv.X(), dv.Y(), dv.Z()
+        return out, Su, Sv
+
+    def refine_exact(
+        self, P: np.ndarray, u: np.ndarray, v: np.ndarray, iters: int = 2
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Gauss-Newton steps on the exact surface; returns ``u, v, foot, unit normal``."""
+        for it in range(iters + 1):
+            S, Su, Sv = self.exact_d1(u, v)
+            if it == iters:
+                break
+            r = P - S
+            a = np.einsum("ij,ij->i", Su, Su)
+            b = np.einsum("ij,ij->i", Su, Sv)
+            c = np.einsum("ij,ij->i", Sv, Sv)
+            g1 = np.einsum("ij,ij->i", Su, r)
+            g2 = np.einsum("ij,ij->i", Sv, r)
+            mu = 1e-12 * (a + c) + 1e-300
+            det = (a + mu) * (c + mu) - b * b
+            u, v = self.clamp(u + ((c + mu) * g1 - b * g2) / det, v + ((a + mu) * g2 - b * g1) / det)
+        return u, v, S, self._unit_normals(S, u, v, np.cross(Su, Sv))
+
+    def _unit_normals(self, out: np.ndarray, u: np.ndarray, v: np.ndarray, nrm: np.ndarray) -> np.ndarray:
+        length = np.linalg.norm(nrm, axis=1)
+        bad = length < 1e-14 * max(1.0, float(np.abs(out).max()))
+        if np.any(bad):  # singular points (sphere poles): normal from the spline nearby
+            eps = 1e-6 * max(self.bounds[1] - self.bounds[0], self.bounds[3] - self.bounds[2])
+            uu, vv = self.clamp(u[bad] + eps, v[bad] + eps)
+            _, Su, Sv = self.eval(uu, vv)
+            nrm[bad] = np.cross(Su, Sv)
+            length[bad] = np.linalg.norm(nrm[bad], axis=1)
+        return self.sign * nrm / np.maximum(length, 1e-300)[:, None]
+
     def evaluate_exact(
         self, u: np.ndarray, v: np.ndarray, *, with_normal: bool = True
     ) -> tuple[np.ndarray, np.ndarray | None]:
         """Exact OCP points (and unit normals) at parameters ``u, v`` (each (k,))."""
-        from OCP.gp import gp_Pnt, gp_Vec
+        from OCP.gp import gp_Pnt
 
         k = len(u)
         out = np.empty((k, 3))
-        nrm = np.empty((k, 3)) if with_normal else None
-        p, du, dv = gp_Pnt(), gp_Vec(), gp_Vec()
+        nrm = None
+        p = gp_Pnt()
         ad = self.adaptor
         if with_normal:
-            for i in range(k):
-                ad.D1(float(u[i]), float(v[i]), p, du, dv)
-                out[i] = p.X(), p.Y(), p.Z()
-                nrm[i] = du.Y() * dv.Z() - du.Z() * dv.Y(), du.Z() * dv.X() - du.X() * dv.Z(), du.X() * dv.Y() - du.Y() * dv.X()  # type: ignore[index]
+            out, Su, Sv = self.exact_d1(u, v)
+            nrm = np.cross(Su, Sv)
         else:
             for i in range(k):
                 ad.D0(float(u[i]), float(v[i]), p)
                 out[i] = p.X(), p.Y(), p.Z()
         if nrm is not None:
-            length = np.linalg.norm(nrm, axis=1)
-            bad = length < 1e-14 * max(1.0, float(np.abs(out).max()))
-            if np.any(bad):  # singular points (sphere poles): normal from the spline nearby
-                eps = 1e-6 * max(self.bounds[1] - self.bounds[0], self.bounds[3] - self.bounds[2])
-                uu, vv = self.clamp(u[bad] + eps, v[bad] + eps)
-                _, Su, Sv = self.eval(uu, vv)
-                nrm[bad] = np.cross(Su, Sv)
-                length[bad] = np.linalg.norm(nrm[bad], axis=1)
-            nrm = self.sign * nrm / np.maximum(length, 1e-300)[:, None]
+            nrm = self._unit_normals(out, u, v, nrm)
         return out, nrm
 
 
@@ -327,7 +362,7 @@ class BrepProjector:
                 fm = self.faces[int(f)]
                 uv = self._seed_uv[sid[sel]]
                 u, v = fm.newton(P[sel], uv[:, 0].copy(), uv[:, 1].copy())
-                X, N = fm.evaluate_exact(u, v)
+                u, v, X, N = fm.refine_exact(P[sel], u, v)
                 d = np.linalg.norm(P[sel] - X, axis=1)
                 better = d < best_d[sel]
                 s = sel[better]

@@ -1,0 +1,512 @@
+"""One call from a CAD surface (or a mesh file) to a checkerboard pattern and panels.
+
+>>> res = checkerboard(face, edge_length=400.0, planar=True, thickness=20.0)  # doctest: +SKIP
+>>> res.metrics.max_angle_dev_deg, res.max_distance_rel                      # doctest: +SKIP
+
+Every stage is callable alone:
+
+* :func:`remesh` -- a quad control mesh and a projector onto the input surface
+  (UV grid on an untrimmed face, gmsh for multi-face/trimmed/closed shapes, Instant Meshes
+  for triangle meshes, a quad mesh file as it is);
+* :func:`optimise` -- the optimizer (E_orth, optional E_plan / E_ratio) kept on the surface
+  through its closeness term with our projector;
+* :func:`make_pattern` -- the checkerboard pattern, its metrics and its surface normals;
+* :func:`make_panels` -- thickened panels (the kit engineer's ``thicken_pattern``).
+
+CAD libraries are imported lazily inside the functions.
+"""
+
+from __future__ import annotations
+
+import inspect
+import logging
+import time
+from dataclasses import dataclass, field
+from typing import Any, Literal
+
+import numpy as np
+
+from checker_cad.errors import CadInputError, FaceTooSmallError, SolverError
+
+__all__ = [
+    "ControlMesh",
+    "OptimiseStage",
+    "CheckerboardResult",
+    "remesh",
+    "optimise",
+    "make_pattern",
+    "make_panels",
+    "checkerboard",
+]
+
+log = logging.getLogger("checker_cad.pipeline")
+
+Method = Literal["auto", "uv-grid", "gmsh", "instant-meshes", "as-is"]
+
+
+@dataclass(frozen=True)
+class ControlMesh:
+    """Result of :func:`remesh`.
+
+    Attributes
+    ----------
+    mesh : QuadMesh
+        The initial quad control mesh (model units).
+    method : str
+        ``"uv-grid"``, ``"gmsh"``, ``"instant-meshes"`` or ``"as-is"`` (a quad mesh file).
+    edge_length : float
+        The target edge length that was chosen (from ``edge_length`` or ``n_faces``).
+    info : dict
+        The mesher's own figures (counts, algorithm, attempts, ...).
+    projector : BrepProjector or MeshProjector
+        ``projector(P) -> (foot, normal)`` onto the input surface.
+    source : Any
+        The loaded input (``TopoDS_Shape`` or :class:`MeshInput`).
+    bbox_diagonal : float
+        Of the input surface.
+    seconds : float
+    """
+
+    mesh: Any
+    method: str
+    edge_length: float
+    info: dict[str, Any]
+    projector: Any
+    source: Any
+    bbox_diagonal: float
+    seconds: float = 0.0
+
+    def summary(self) -> str:
+        return (
+            f"{self.method}: {self.mesh.n_faces} quads, {self.mesh.n_vertices} vertices, target "
+            f"edge {self.edge_length:.4g} (mean {self.mesh.mean_edge_length:.4g})"
+        )
+
+
+@dataclass(frozen=True)
+class OptimiseStage:
+    """Result of :func:`optimise`.
+
+    Attributes
+    ----------
+    mesh : QuadMesh
+        The optimised control mesh.
+    result : OptimizeResult
+        The optimizer's own result (status, message, figures).
+    max_distance, max_distance_rel : float
+        Largest distance of a control vertex to the input surface, absolute and divided by
+        the surface's bounding-box diagonal.
+    mean_distance : float
+    rounds : int
+        Optimise-project rounds used (1 when the optimizer took the projector itself).
+    """
+
+    mesh: Any
+    result: Any
+    max_distance: float
+    max_distance_rel: float
+    mean_distance: float
+    rounds: int = 1
+
+
+@dataclass(frozen=True)
+class CheckerboardResult:
+    """Everything :func:`checkerboard` made, with the figures a user wants.
+
+    Attributes
+    ----------
+    control : ControlMesh
+    optimised : OptimiseStage
+    pattern : Pattern
+    metrics : PatternMetrics
+    normals : (p, 3) float64
+        Surface normals at the pattern vertices.
+    panels : list of Panel or None
+        Thickened panels when ``thickness`` was given.
+    thickness : float or None
+    timings : dict of str to float
+    """
+
+    control: ControlMesh
+    optimised: OptimiseStage
+    pattern: Any
+    metrics: Any
+    normals: np.ndarray
+    panels: list[Any] | None
+    thickness: float | None
+    timings: dict[str, float] = field(default_factory=dict)
+
+    @property
+    def mesh(self) -> Any:
+        """The optimised control mesh."""
+        return self.optimised.mesh
+
+    @property
+    def success(self) -> bool:
+        return bool(self.optimised.result.success)
+
+    @property
+    def max_distance_rel(self) -> float:
+        return self.optimised.max_distance_rel
+
+    def report(self) -> dict[str, Any]:
+        """JSON-safe report: meshing, optimizer figures, distances, pattern metrics, timings."""
+        pattern_d = self.control.projector.distance(self.pattern.vertices)
+        opt = self.optimised.result.to_dict()
+        opt.pop("history", None)
+        return {
+            "meshing": {
+                "method": self.control.method,
+                "edge_length": self.control.edge_length,
+                "n_faces": int(self.control.mesh.n_faces),
+                "n_vertices": int(self.control.mesh.n_vertices),
+                **{k: v for k, v in self.control.info.items() if _jsonable(v)},
+            },
+            "optimizer": opt,
+            "distance": {
+                "max_distance": self.optimised.max_distance,
+                "max_distance_rel": self.optimised.max_distance_rel,
+                "mean_distance": self.optimised.mean_distance,
+                "pattern_max_distance": float(pattern_d.max()),
+                "pattern_max_distance_rel": float(pattern_d.max() / self.control.bbox_diagonal),
+                "bbox_diagonal": self.control.bbox_diagonal,
+                "rounds": self.optimised.rounds,
+            },
+            "pattern": self.metrics.to_dict(),
+            "thickness": self.thickness,
+            "n_panels": None if self.panels is None else len(self.panels),
+            "timings": dict(self.timings),
+        }
+
+    def summary(self) -> str:
+        r = self.optimised.result
+        return (
+            f"{self.control.summary()}; optimiser {r.message} after {r.iterations} iterations, "
+            f"max |cos| {r.max_abs_cos_initial:.3g} -> {r.max_abs_cos:.3g}; max black angle "
+            f"error {self.metrics.max_angle_dev_deg:.3g} deg; distance to surface "
+            f"{self.optimised.max_distance:.3g} ({self.optimised.max_distance_rel:.2e} x bbox)"
+        )
+
+
+def _jsonable(v: Any) -> bool:
+    return isinstance(v, (int, float, str, bool, type(None), list, tuple, dict))
+
+
+# ---------------------------------------------------------------------------- stage 1
+def remesh(
+    shape_or_path: Any,
+    *,
+    edge_length: float | None = None,
+    n_faces: int | None = None,
+    method: Method = "auto",
+    closed: bool | None = None,
+) -> ControlMesh:
+    """Make a quad control mesh of the input and a projector onto its surface.
+
+    Parameters
+    ----------
+    shape_or_path : CAD object, CAD/mesh file path, or MeshInput
+    edge_length : float, optional
+        Target edge length (model units).
+    n_faces : int, optional
+        Target quad count instead (about 400 with neither).
+    method : {"auto", "uv-grid", "gmsh", "instant-meshes", "as-is"}
+        ``auto``: quad mesh files as they are, triangle meshes through Instant Meshes, one
+        untrimmed face as a UV grid, anything else through gmsh.
+    closed : bool, optional
+        Passed to gmsh: require a closed result (raises on open edges).
+
+    Returns
+    -------
+    ControlMesh
+
+    Raises
+    ------
+    NoFacesError, OpenSurfaceError, FaceTooSmallError, MeshKindError, MeshingError
+    """
+    from checker_cad.adapters.inputs import MeshInput, load_input, shape_area, shape_bbox, shape_faces
+    from checker_cad.adapters.projector import BrepProjector, MeshProjector
+    from checker_cad.mesh import QuadMesh
+
+    t0 = time.perf_counter()
+    src = load_input(shape_or_path)
+    if isinstance(src, MeshInput):
+        proj = MeshProjector(src.V, src.F)
+        if method == "auto":
+            method = "as-is" if src.kind == "quad" and edge_length is None and n_faces is None else "instant-meshes"
+        if method == "as-is":
+            if src.kind != "quad":
+                raise CadInputError(f"{src.source} is a triangle mesh: it needs remeshing, use method='instant-meshes'")
+            mesh = QuadMesh(src.V, src.F)
+            info: dict[str, Any] = {"method": "as-is", "source": src.source}
+            h = float(mesh.mean_edge_length)
+        elif method == "instant-meshes":
+            from checker_cad.adapters.trimesh_remesh import remesh_triangles
+
+            mesh, rinfo = remesh_triangles(src.V, src.F, edge_length=edge_length, n_faces=n_faces)
+            info, h = rinfo.to_dict(), rinfo.edge_length
+        else:
+            raise CadInputError(f"method {method!r} needs a CAD shape; a mesh file takes 'instant-meshes' or 'as-is'")
+        return ControlMesh(mesh, method, h, info, proj, src, src.bbox_diagonal, time.perf_counter() - t0)
+
+    shape = src
+    lo, hi = shape_bbox(shape)
+    diag = float(np.linalg.norm(hi - lo))
+    faces = shape_faces(shape)
+    if method == "auto":
+        method = "uv-grid" if len(faces) == 1 and _untrimmed(faces[0]) else "gmsh"
+    mesh = None
+    if method == "uv-grid":
+        from checker_cad.adapters.gmsh_quad import edge_length_for
+        from checker_cad.adapters.uvgrid import uv_grid_mesh
+
+        if len(faces) != 1:
+            raise CadInputError(f"method='uv-grid' needs exactly one face, the shape has {len(faces)}: use 'gmsh'")
+        h = edge_length_for(shape_area(shape), edge_length=edge_length, n_faces=n_faces)
+        try:
+            mesh, ginfo = uv_grid_mesh(faces[0], edge_length=h)
+            info = {"method": "uv-grid", **ginfo.to_dict()}
+        except FaceTooSmallError:
+            raise
+        except CadInputError as err:
+            if "small" in str(err).lower():
+                raise FaceTooSmallError(str(err), size=diag, edge_length=h) from err
+            log.info("UV grid not possible (%s); meshing with gmsh", err)
+            method = "gmsh"
+    if method == "gmsh":
+        from checker_cad.adapters.gmsh_quad import gmsh_quad_mesh
+
+        mesh, gi = gmsh_quad_mesh(shape, edge_length=edge_length, n_faces=n_faces, closed=closed)
+        info, h = gi.to_dict(), gi.edge_length
+    if mesh is None:
+        raise CadInputError(f"unknown meshing method {method!r}: use auto, uv-grid or gmsh for CAD input")
+    proj = BrepProjector(shape)
+    mesh = _orient_like(mesh, proj)
+    return ControlMesh(mesh, method, float(h), info, proj, shape, diag, time.perf_counter() - t0)
+
+
+def _untrimmed(face: Any) -> bool:
+    from OCP.BRep import BRep_Tool
+
+    return bool(BRep_Tool.NaturalRestriction_s(face))
+
+
+def _orient_like(mesh: Any, projector: Any) -> Any:
+    """Flip all faces if most quad normals disagree with the surface normals."""
+    from checker_cad.mesh import QuadMesh
+
+    c = mesh.V[mesh.F].mean(axis=1)
+    _, n = projector(c)
+    if np.einsum("ij,ij->i", mesh.face_normals, n).sum() < 0:
+        return QuadMesh(mesh.V, mesh.F[:, ::-1].copy())
+    return mesh
+
+
+# ---------------------------------------------------------------------------- stage 2
+def _optimizer_takes(name: str) -> bool:
+    from checker_cad.solve import optimize
+
+    return name in inspect.signature(optimize).parameters
+
+
+def optimise(
+    control: ControlMesh,
+    *,
+    planar: bool | float = False,
+    ratio: Any = None,
+    close: float = 1.0,
+    fix_boundary: bool = False,
+    max_iter: int = 200,
+    rounds: int = 4,
+    **optimizer_kwargs: Any,
+) -> OptimiseStage:
+    """Optimise the control mesh for orthogonal diagonals, staying on the input surface.
+
+    Parameters
+    ----------
+    control : ControlMesh
+    planar : bool or float
+        Planar white quads (E_plan); a float is its weight (``True`` is 1).
+    ratio : float or (m,) float64, optional
+        Target diagonal ratio per quad (E_ratio).
+    close : float
+        Weight of the closeness-to-surface term.
+    fix_boundary : bool
+        Keep the boundary vertices where they are (they already lie on the boundary curves).
+    max_iter : int
+    rounds : int
+        Only with an optimizer that cannot take the projector: alternate optimise and
+        project this many times (the last step is always an optimisation).
+    **optimizer_kwargs
+        Passed on to :func:`checker_cad.solve.optimize`.
+
+    Returns
+    -------
+    OptimiseStage
+    """
+    from checker_cad.solve import optimize
+
+    mesh = control.mesh
+    proj = control.projector
+    kw: dict[str, Any] = dict(optimizer_kwargs)
+    if planar:
+        kw["planar"] = 1.0 if planar is True else float(planar)
+    if ratio is not None:
+        kw["ratio"] = ratio
+    fixed = mesh.boundary_vertex_mask if fix_boundary and np.any(mesh.boundary_vertex_mask) else None
+    if fixed is not None:
+        kw["fixed"] = fixed
+    reference = proj.reference_for(mesh.boundary_vertex_mask) if hasattr(proj, "reference_for") else proj
+    n_rounds = 1
+    res = None
+    if _optimizer_takes("reference"):
+        try:
+            res = optimize(mesh, reference=reference, close=close, max_iter=max_iter, **kw)
+        except SolverError as err:
+            if "not available" not in str(err):
+                raise
+            log.info("optimizer has no reference term yet (%s): alternating optimise/project", err)
+    if res is None:
+        cur = mesh
+        for r in range(rounds):
+            res = optimize(cur, max_iter=max_iter, **kw)
+            cur = res.mesh
+            if r == rounds - 1:
+                break
+            foot, _ = reference(cur.V)
+            if fixed is not None:
+                foot[fixed] = cur.V[fixed]
+            cur = cur.copy(V=foot)
+        n_rounds = rounds
+    assert res is not None
+    out = res.mesh if res.mesh is not None else mesh.copy(V=res.V)
+    d = proj.distance(out.V)
+    return OptimiseStage(
+        mesh=out,
+        result=res,
+        max_distance=float(d.max()),
+        max_distance_rel=float(d.max() / control.bbox_diagonal),
+        mean_distance=float(d.mean()),
+        rounds=n_rounds,
+    )
+
+
+# ---------------------------------------------------------------------------- stage 3
+def make_pattern(mesh: Any, *, lam: float = 0.5, projector: Any = None) -> tuple[Any, Any, np.ndarray]:
+    """Checkerboard pattern of a control mesh, its metrics and normals at its vertices.
+
+    Parameters
+    ----------
+    mesh : QuadMesh
+    lam : float
+        The lambda-family parameter (0.5: edge midpoints).
+    projector : callable, optional
+        ``projector(P) -> (foot, normal)``; normals come from the surface when given, else
+        from the mesh's vertex normals interpolated like the pattern points.
+
+    Returns
+    -------
+    pattern : Pattern
+    metrics : PatternMetrics
+    normals : (p, 3) float64
+    """
+    from checker_cad.mesh import checkerboard_pattern, pattern_metrics
+
+    pattern = checkerboard_pattern(mesh, lam=lam)
+    metrics = pattern_metrics(pattern, mesh)
+    if projector is not None:
+        _, normals = projector(pattern.vertices)
+        # keep the pattern's orientation where the surface normal is ambiguous
+        vn = _pattern_vertex_normals(mesh, pattern)
+        flip = np.einsum("ij,ij->i", normals, vn) < 0
+        if flip.mean() > 0.5:
+            normals = -normals
+    else:
+        normals = _pattern_vertex_normals(mesh, pattern)
+    return pattern, metrics, np.asarray(normals, dtype=np.float64)
+
+
+def _pattern_vertex_normals(mesh: Any, pattern: Any) -> np.ndarray:
+    """Normals at pattern vertices: edge points average their edge's two vertex normals."""
+    vn = mesh.vertex_normals
+    E = mesh.edges
+    N = np.zeros_like(pattern.vertices)
+    N[pattern.edge_points] = vn[E[:, 0]] + vn[E[:, 1]]
+    rest = np.setdiff1d(np.arange(len(N)), pattern.edge_points)
+    if len(rest):
+        # boundary control vertices follow the edge points: the nearest control vertex
+        from scipy.spatial import cKDTree
+
+        _, j = cKDTree(mesh.V).query(pattern.vertices[rest])
+        N[rest] = vn[j]
+    return N / np.maximum(np.linalg.norm(N, axis=1), 1e-300)[:, None]
+
+
+# ---------------------------------------------------------------------------- stage 4
+def make_panels(pattern: Any, normals: np.ndarray, thickness: float, **kwargs: Any) -> list[Any]:
+    """Thicken every black and white face into a solid panel (see ``thicken_pattern``)."""
+    from checker_cad.fabrication.panels import thicken_pattern
+
+    return thicken_pattern(pattern, normals, thickness, **kwargs)
+
+
+# ---------------------------------------------------------------------------- one call
+def checkerboard(
+    shape_or_path: Any,
+    *,
+    edge_length: float | None = None,
+    n_faces: int | None = None,
+    planar: bool | float = False,
+    thickness: float | None = None,
+    ratio: Any = None,
+    lam: float = 0.5,
+    method: Method = "auto",
+    closed: bool | None = None,
+    close: float = 1.0,
+    fix_boundary: bool = False,
+    max_iter: int = 200,
+    **optimizer_kwargs: Any,
+) -> CheckerboardResult:
+    """From a surface (or a mesh file) to a checkerboard pattern, and panels if asked.
+
+    Parameters
+    ----------
+    shape_or_path : build123d/cadquery/OCP shape, STEP/BREP/IGES/OBJ/STL/PLY/OFF path
+    edge_length, n_faces : control-mesh density (see :func:`remesh`)
+    planar : bool or float
+        Planar white quads.
+    thickness : float, optional
+        Panel thickness; panels are made only when it is given.
+    ratio : float or (m,) array, optional
+        Diagonal ratio target(s) = black rectangle aspect ratio(s).
+    lam : float
+        Pattern parameter (0.5: midpoints).
+    method, closed : see :func:`remesh`
+    close, fix_boundary, max_iter, **optimizer_kwargs : see :func:`optimise`
+
+    Returns
+    -------
+    CheckerboardResult
+    """
+    t = {}
+    t0 = time.perf_counter()
+    control = remesh(shape_or_path, edge_length=edge_length, n_faces=n_faces, method=method, closed=closed)
+    t["remesh"] = time.perf_counter() - t0
+    t1 = time.perf_counter()
+    opt = optimise(
+        control, planar=planar, ratio=ratio, close=close, fix_boundary=fix_boundary, max_iter=max_iter,
+        **optimizer_kwargs,
+    )
+    t["optimise"] = time.perf_counter() - t1
+    t2 = time.perf_counter()
+    pattern, metrics, normals = make_pattern(opt.mesh, lam=lam, projector=control.projector)
+    t["pattern"] = time.perf_counter() - t2
+    panels = None
+    if thickness is not None:
+        t3 = time.perf_counter()
+        panels = make_panels(pattern, normals, float(thickness))
+        t["panels"] = time.perf_counter() - t3
+    t["total"] = time.perf_counter() - t0
+    res = CheckerboardResult(control, opt, pattern, metrics, normals, panels, thickness, t)
+    log.info("%s", res.summary())
+    return res

@@ -1,0 +1,105 @@
+"""All-quad gmsh meshing in a subprocess (checker_cad.adapters.gmsh_quad)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from checker_cad.adapters.gmsh_quad import gmsh_quad_mesh, merge_close_vertices, orient_quads
+from checker_cad.errors import FaceTooSmallError, MeshingError, OpenSurfaceError
+
+bd = pytest.importorskip("build123d")
+pytest.importorskip("gmsh")
+
+
+def _signed_volume(V, F):
+    p0, p1, p2, p3 = (V[F[:, k]] for k in range(4))
+    return float(
+        (np.einsum("ij,ij->i", p0, np.cross(p1, p2)) + np.einsum("ij,ij->i", p0, np.cross(p2, p3))).sum() / 6
+    )
+
+
+def _check_closed_quad_mesh(mesh):
+    assert mesh.F.shape[1] == 4
+    assert not np.any(mesh.boundary_edge_mask)  # closed: every edge has two quads
+    # Euler characteristic from scratch: V - E + F
+    return mesh.n_vertices - len(mesh.edges) + mesh.n_faces
+
+
+def test_sphere_closed_all_quad():
+    r = 1.0
+    mesh, info = gmsh_quad_mesh(bd.Sphere(r), edge_length=0.35)
+    assert _check_closed_quad_mesh(mesh) == 2  # genus 0
+    assert info.closed and info.algorithm in {"11", "6", "8", "6+subdivide"}
+    np.testing.assert_allclose(np.linalg.norm(mesh.V, axis=1), r, atol=1e-9)
+    vol = _signed_volume(mesh.V, mesh.F)
+    assert 0.85 * 4 / 3 * np.pi < vol < 4 / 3 * np.pi  # outward and inscribed
+    assert info.tried[-1] == (info.algorithm, "ok")
+
+
+def test_torus_closed_all_quad():
+    mesh, info = gmsh_quad_mesh(bd.Torus(2.0, 0.6), edge_length=0.4)
+    assert _check_closed_quad_mesh(mesh) == 0  # genus 1
+    rho = np.hypot(mesh.V[:, 0], mesh.V[:, 1])
+    np.testing.assert_allclose(np.hypot(rho - 2.0, mesh.V[:, 2]), 0.6, atol=1e-9)
+    assert _signed_volume(mesh.V, mesh.F) > 0.8 * 2 * np.pi**2 * 2.0 * 0.36
+
+
+def test_box_transfinite_is_structured():
+    mesh, info = gmsh_quad_mesh(bd.Box(2, 2, 2), edge_length=0.5)
+    assert info.algorithm == "transfinite"
+    assert _check_closed_quad_mesh(mesh) == 2
+    # exact grids: every vertex has valence 4 except the 8 cube corners (valence 3)
+    val = np.bincount(mesh.edges.ravel(), minlength=mesh.n_vertices)
+    assert np.sum(val == 3) == 8 and np.all((val == 3) | (val == 4))
+
+
+def test_trimmed_face_with_hole_is_open():
+    face = bd.Face.make_rect(4, 4) - bd.Face.make_rect(1, 1)
+    mesh, info = gmsh_quad_mesh(face, edge_length=0.4)
+    assert not info.closed
+    assert len(mesh.boundary_loops) == 2
+    np.testing.assert_allclose(mesh.V[:, 2], 0.0, atol=1e-12)
+    # the quads cover the trimmed area exactly (planar quads)
+    P = mesh.V[mesh.F]
+    area = 0.5 * np.linalg.norm(np.cross(P[:, 2] - P[:, 0], P[:, 3] - P[:, 1]), axis=1).sum()
+    assert area == pytest.approx(15.0, rel=1e-9)
+
+
+def test_crash_falls_back_and_total_failure_names_algorithms():
+    # algorithm 8 with recombination segfaults on a sphere with gmsh 4.15: the worker dies,
+    # we do not, and the next attempt is used
+    mesh, info = gmsh_quad_mesh(bd.Sphere(1.0), edge_length=0.4, attempts=("8", "6"))
+    names = [n for n, _ in info.tried]
+    assert names[-1] == "6" and info.algorithm == "6"
+    assert _check_closed_quad_mesh(mesh) == 2
+    with pytest.raises(MeshingError) as err:
+        gmsh_quad_mesh(bd.Sphere(1.0), edge_length=0.4, attempts=("8",))
+    assert err.value.tried == ("8",)
+    assert "8" in str(err.value) and "tried" in str(err.value)
+
+
+def test_bad_requests():
+    with pytest.raises(FaceTooSmallError) as err:
+        gmsh_quad_mesh(bd.Box(1, 1, 1), edge_length=5.0)
+    assert err.value.edge_length == 5.0
+    with pytest.raises(OpenSurfaceError):
+        gmsh_quad_mesh(bd.Face.make_rect(1, 1), edge_length=0.2, closed=True)
+
+
+def test_n_faces_controls_density():
+    mesh, info = gmsh_quad_mesh(bd.Box(1, 1, 1), n_faces=600)
+    assert info.edge_length == pytest.approx(np.sqrt(6 / 600))
+    assert 300 <= mesh.n_faces <= 1200
+
+
+def test_merge_and_orient_helpers():
+    # two quads sharing an edge, with duplicated vertices and one face flipped
+    V = np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0], [1, 0, 0], [2, 0, 0], [2, 1, 0], [1, 1, 0]], float)
+    F = np.array([[0, 1, 2, 3], [7, 6, 5, 4]])
+    V2, F2 = merge_close_vertices(V, F, 1e-9)
+    assert len(V2) == 6
+    F3, ok = orient_quads(V2, F2)
+    assert ok
+    n = [np.cross(V2[f[1]] - V2[f[0]], V2[f[2]] - V2[f[0]])[2] for f in F3]
+    assert np.sign(n[0]) == np.sign(n[1])

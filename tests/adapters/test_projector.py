@@ -1,0 +1,105 @@
+"""Projection onto B-reps and triangle meshes (checker_cad.adapters.projector)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from checker_cad.adapters.projector import BrepProjector, MeshProjector
+
+bd = pytest.importorskip("build123d")
+
+
+def _random_dirs(n, seed=0):
+    d = np.random.default_rng(seed).normal(size=(n, 3))
+    return d / np.linalg.norm(d, axis=1)[:, None]
+
+
+def test_sphere_feet_and_normals_are_exact():
+    R = 1000.0
+    proj = BrepProjector(bd.Sphere(R))
+    d = _random_dirs(3000)
+    P = d * R * np.random.default_rng(1).uniform(0.7, 1.3, size=(3000, 1))
+    pr = proj.project(P)
+    # independent truth: the foot on a sphere is R * P / |P|, the normal P / |P|
+    np.testing.assert_allclose(pr.foot, R * d, atol=1e-5 * R)
+    np.testing.assert_allclose(pr.normal, d, atol=1e-5)
+    np.testing.assert_allclose(pr.distance, np.abs(np.linalg.norm(P, axis=1) - R), atol=1e-5 * R)
+
+
+def test_bspline_face_matches_occ_projection():
+    from OCP.BRep import BRep_Tool
+    from OCP.GeomAPI import GeomAPI_ProjectPointOnSurf
+    from OCP.gp import gp_Pnt
+
+    from checker_cad.adapters.build123d_surface import facade_surface
+
+    face = facade_surface(6000.0, 3000.0, 600.0)
+    proj = BrepProjector(face)
+    rng = np.random.default_rng(2)
+    # points above the interior of the face
+    grid = proj.faces[0]
+    u0, u1, v0, v1 = grid.bounds
+    u = rng.uniform(u0 + 0.1 * (u1 - u0), u1 - 0.1 * (u1 - u0), 200)
+    v = rng.uniform(v0 + 0.1 * (v1 - v0), v1 - 0.1 * (v1 - v0), 200)
+    S, N = grid.evaluate_exact(u, v)
+    P = S + N * rng.uniform(-200, 200, size=(200, 1))
+    pr = proj.project(P)
+    surf = BRep_Tool.Surface_s(face.wrapped)
+    ref = np.array([GeomAPI_ProjectPointOnSurf(gp_Pnt(*p), surf).LowerDistance() for p in P])
+    np.testing.assert_allclose(pr.distance, ref, atol=1e-6 * 6000)
+    # the foot points lie on the surface: projecting them again gives distance ~ 0
+    assert proj.distance(pr.foot).max() < 1e-7 * 6000
+    # normals are unit and agree with the offsets used to build the points
+    np.testing.assert_allclose(np.abs(np.einsum("ij,ij->i", pr.normal, N)), 1.0, atol=1e-6)
+
+
+def test_boundary_points_stay_on_boundary_curves():
+    face = bd.Face.make_rect(4.0, 2.0)  # boundary: |x| = 2 or |y| = 1 in z = 0
+    proj = BrepProjector(face)
+    rng = np.random.default_rng(3)
+    P = np.column_stack([rng.uniform(-2.5, 2.5, 500), rng.uniform(-1.5, 1.5, 500), rng.uniform(-1, 1, 500)])
+    b = proj.project_to_boundary(P)
+    on_x = np.isclose(np.abs(b.foot[:, 0]), 2.0, atol=1e-9) & (np.abs(b.foot[:, 1]) <= 1 + 1e-9)
+    on_y = np.isclose(np.abs(b.foot[:, 1]), 1.0, atol=1e-9) & (np.abs(b.foot[:, 0]) <= 2 + 1e-9)
+    assert np.all(on_x | on_y)
+    np.testing.assert_allclose(b.foot[:, 2], 0.0, atol=1e-12)
+    # it is the closest boundary point: compare with a dense sampling of the rectangle
+    t = np.linspace(0, 1, 4001)
+    ring = np.concatenate([
+        np.column_stack([-2 + 4 * t, -np.ones_like(t)]), np.column_stack([-2 + 4 * t, np.ones_like(t)]),
+        np.column_stack([-2 * np.ones_like(t), -1 + 2 * t]), np.column_stack([2 * np.ones_like(t), -1 + 2 * t]),
+    ])
+    ring = np.column_stack([ring, np.zeros(len(ring))])
+    dense = np.min(np.linalg.norm(P[:, None, :] - ring[None, :, :], axis=2), axis=1)
+    np.testing.assert_allclose(b.distance, dense, atol=2e-3)
+    # the optimizer's reference callable sends masked rows to the curves, others to the face
+    mask = np.zeros(len(P), dtype=bool)
+    mask[:100] = True
+    foot, normal = proj.reference_for(mask)(P)
+    np.testing.assert_allclose(foot[:100], b.foot[:100])
+    np.testing.assert_allclose(foot[100:, :2], np.clip(P[100:, :2], [-2, -1], [2, 1]), atol=1e-9)
+    np.testing.assert_allclose(np.abs(normal[:, 2]), 1.0)
+
+
+def test_multi_face_box():
+    proj = BrepProjector(bd.Box(2, 2, 2))
+    P = _random_dirs(1000, seed=4) * 3.0
+    pr = proj.project(P)
+    # closest point on the cube [-1, 1]^3 from outside: clip the coordinates
+    np.testing.assert_allclose(pr.foot, np.clip(P, -1, 1), atol=1e-9)
+    assert not proj.curves  # a closed solid has no boundary curves
+    with pytest.raises(ValueError):
+        proj.project_to_boundary(P)
+
+
+def test_mesh_projector_on_triangles():
+    trimesh = pytest.importorskip("trimesh")
+    tm = trimesh.creation.box(extents=(2, 2, 2))
+    proj = MeshProjector(tm.vertices, tm.faces)
+    P = _random_dirs(1000, seed=5) * 3.0
+    pr = proj.project(P)
+    np.testing.assert_allclose(pr.foot, np.clip(P, -1, 1), atol=1e-9)
+    Q = np.random.default_rng(6).uniform(-0.9, 0.9, size=(200, 3))
+    inside = proj.distance(Q)
+    np.testing.assert_allclose(inside, 1 - np.abs(Q).max(axis=1), atol=1e-9)
