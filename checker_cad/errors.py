@@ -36,6 +36,7 @@ __all__ = [
     "OpenSurfaceError",
     "FaceTooSmallError",
     "MeshKindError",
+    "TilingTimeoutError",
 ]
 
 
@@ -239,3 +240,7 @@ class MeshKindError(CadInputError):
         super().__init__(message)
         self.face = face
         self.n_sides = n_sides
+
+
+class TilingTimeoutError(TilingError):
+    """The time limit ran out before any complete tiling was found (raise --time-limit)."""
