@@ -29,7 +29,7 @@ log = logging.getLogger("checker_cad.adapters.build123d_surface")
 def facade_surface(
     width: float = 12000.0,
     height: float = 6000.0,
-    depth: float = 900.0,
+    depth: float = 1200.0,
     nu: int = 9,
     nv: int = 6,
 ) -> Any:
@@ -38,7 +38,7 @@ def facade_surface(
     The face interpolates an ``nu x nv`` grid of points over ``[0, width] x [0, height]`` in
     the XZ plane with a bulge of ``depth`` along -Y (a barrel vault along the width, a twist and
     a saddle-like sway along the height), so both principal curvatures are non-zero almost
-    everywhere.  Units are mm: the default is a 12 m x 6 m facade bulging 0.9 m.
+    everywhere.  Units are mm: the default is a 12 m x 6 m facade bulging 1.2 m.
 
     Parameters
     ----------

@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from checker_cad.errors import CadInputError
+from checker_cad.errors import CadInputError, FaceTooSmallError
 
 __all__ = ["UVGridInfo", "uv_grid_mesh", "surface_normals", "arc_length_parameters"]
 
@@ -190,9 +190,11 @@ def uv_grid_mesh(
 
     Raises
     ------
+    FaceTooSmallError
+        The face is shorter than ``edge_length`` along one of its directions.
     CadInputError
-        A trimmed face or one with holes, a face with a collapsed (pole) boundary, a face too
-        small for ``edge_length``, or non-positive sizes.
+        A trimmed face or one with holes, a face with a collapsed (pole) boundary, or
+        non-positive sizes.
 
     Examples
     --------
@@ -255,10 +257,12 @@ def uv_grid_mesh(
     if n_u is None or n_v is None:
         shortest = min(length_u, length_v)
         if shortest < edge_length * (1.0 - 1e-9):
-            raise CadInputError(
+            raise FaceTooSmallError(
                 f"the face ({length_u:.6g} x {length_v:.6g} model units along its iso-curves) is "
                 f"too small for edge_length {edge_length:.6g}: use edge_length <= {shortest:.6g} "
-                "or give n_u/n_v explicitly"
+                "or give n_u/n_v explicitly",
+                size=shortest,
+                edge_length=edge_length,
             )
     n_u = int(n_u) if n_u is not None else max(1, int(round(length_u / edge_length)))
     n_v = int(n_v) if n_v is not None else max(1, int(round(length_v / edge_length)))
