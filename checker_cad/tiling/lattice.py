@@ -136,3 +136,87 @@ def twice_area_z3(P4: ArrayLike) -> tuple[int, int]:
     p = (A * Cn + 3 * B * Dn) - (An * C + 3 * Bn * D)
     q = (A * Dn + B * Cn) - (An * D + Bn * C)
     return int(p.sum()), int(q.sum())
+
+
+# ----------------------------------------------------------------------------- extensions
+# (tiler engineer) exact symmetries, the P^2 direction vectors and integer point keys.
+
+#: (12, 2) int64: the half-edge directions projected to P^2 (Eq. 6); same cyclic order as E^2
+DIRECTIONS_P2: NDArray[np.int64] = np.stack(
+    [DIRECTIONS_4D[:, 0] + 2 * DIRECTIONS_4D[:, 1], DIRECTIONS_4D[:, 2] + 2 * DIRECTIONS_4D[:, 3]],
+    axis=1,
+)
+
+#: (4, 4) int64: twice the rotation by +30 degrees acting on (A, B, C, D); exact on the lattice
+ROT30_X2: NDArray[np.int64] = np.array(
+    [[0, 3, -1, 0], [1, 0, 0, -1], [1, 0, 0, 3], [0, 1, 1, 0]], dtype=np.int64
+)
+
+#: (4, 4) int64: the reflection (x, y) -> (x, -y) acting on (A, B, C, D)
+MIRROR_X: NDArray[np.int64] = np.diag([1, 1, -1, -1]).astype(np.int64)
+
+
+def is_lattice_vector(P4: ArrayLike) -> NDArray[np.bool_]:
+    """True where ``(A, B, C, D)`` is an integer combination of the 12 half-edges.
+
+    The half-edges generate the index-4 sublattice ``A = D (mod 2)``, ``B = C (mod 2)``.
+    """
+    P = np.asarray(P4, dtype=np.int64)
+    return ((P[..., 0] - P[..., 3]) % 2 == 0) & ((P[..., 1] - P[..., 2]) % 2 == 0)
+
+
+def _rot_fraction(m: int) -> tuple[NDArray[np.int64], int]:
+    """``(M, den)`` with rotation(30 m) = M / den, M integer (den is 1 or 2)."""
+    R = np.eye(4, dtype=np.int64)
+    den = 1
+    for _ in range(int(m) % 12):
+        R = ROT30_X2 @ R
+        den *= 2
+        while den > 1 and not (R % 2).any():
+            R //= 2
+            den //= 2
+    return R, den
+
+
+def linear_map_4d(rotation: int, mirror: bool = False) -> tuple[NDArray[np.int64], int]:
+    """Exact linear isometry ``x -> R^rotation (M x if mirror else x)`` as ``(M, den)``.
+
+    Parameters
+    ----------
+    rotation : int
+        Multiple of 30 degrees.
+    mirror : bool
+        Apply the reflection ``(x, y) -> (x, -y)`` first.
+
+    Returns
+    -------
+    M : (4, 4) int64
+    den : int
+        The map is ``M @ p / den``; the division is exact for lattice vectors.
+        On directions it acts as ``k -> rotation + (-k if mirror else k)  (mod 12)``.
+    """
+    R, den = _rot_fraction(rotation)
+    if mirror:
+        R = R @ MIRROR_X
+    return R, den
+
+
+def point_keys(P: ArrayLike, lo: ArrayLike, span: ArrayLike) -> NDArray[np.int64]:
+    """Injective int64 keys of integer points inside the box ``lo <= P < lo + span``.
+
+    Parameters
+    ----------
+    P : (n, k) int
+    lo, span : (k,) int
+
+    Returns
+    -------
+    keys : (n,) int64; ``-1`` where a point lies outside the box.
+    """
+    Q = np.asarray(P, dtype=np.int64) - np.asarray(lo, dtype=np.int64)
+    span = np.asarray(span, dtype=np.int64)
+    ok = ((Q >= 0) & (Q < span)).all(axis=-1)
+    key = np.zeros(Q.shape[:-1], dtype=np.int64)
+    for j in range(Q.shape[-1]):
+        key = key * span[j] + Q[..., j]
+    return np.where(ok, key, -1)
