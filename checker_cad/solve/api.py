@@ -318,7 +318,7 @@ def optimize(
 
         lap = sp.block_diag([lap, sp.identity(3 * n_normals)], format="csr")
     settings = LMSettings(max_iter=int(max_iter), method=method, laplacian=lap, callback=_cb,
-                          decay=float(decay))
+                          decay=float(decay), n_block=3 * n_normals)
     x0 = X0.ravel()
     if n_normals:
         x0 = np.concatenate([x0, initial_normals(X0, ring).ravel()])
