@@ -1,0 +1,671 @@
+"""Approximate an arbitrary closed outline by an admissible boundary (exact closure).
+
+Method
+------
+1. **Read** the outline as a closed polyline: an ``(k, 2)`` array, an SVG path string or
+   ``.svg`` file (first ``<path>``/``<polygon>``/``<polyline>``/``<rect>``; SVG's y axis
+   points down, so y is flipped), a ``.dxf`` file (the closed LWPOLYLINE/POLYLINE of largest
+   area, bulges flattened by ezdxf), or a planar build123d ``Face``/``Wire`` (sampled,
+   projected onto its plane). It is made counter-clockwise, keeping its first point first.
+2. **Scale** it so that its perimeter is ``2 * size`` (about ``size`` half-edges of length 2)
+   or so that one lattice edge is ``edge_length`` outline units, and translate it so that its
+   first point is the lattice origin.
+3. **Chunk** it: split at corners (turning > ``corner_deg``), then cut every piece into
+   chunks of about one edge length; ``q_0 = 0, q_1, ..., q_{M-1}`` are the chunk ends. Each
+   chunk may use the four directions nearest its chord's angle (the two bracketing it and one
+   on each side).
+4. **Exact-closure shortest path.** Lattice points are dense in the plane, but the points
+   whose Euclidean position is near the outline *and* whose Galois-conjugate position
+   ``(A - B sqrt3, C - D sqrt3)`` is near a reference track are finitely many (a few dozen per
+   chunk end). Closure is four integer equations, i.e. closure in the plane and in its
+   conjugate, so we follow the conjugate of the ideal real-valued walk, with its closing
+   error spread linearly along the loop. A dynamic programme over layers ``j`` (states: those
+   4D points near ``q_j``; transitions: 0..3 candidate steps) minimises the squared distances
+   of chunk ends to ``q_j`` and of intermediate vertices to the chords, plus a small cost per
+   half-edge (no zigzags). The last layer holds only the origin, so the optimal walk closes
+   *exactly*; it is globally optimal within the corridor, deterministic and vectorised per
+   layer. If the corridor is too narrow, it is widened (twice) and the search repeated.
+5. **Clean and validate**: steps immediately undone by the next one are cancelled, then the
+   loop is validated exactly (closure, simplicity, orientation). A loop that touches itself
+   (features thinner than about two edges) raises a :class:`BoundaryError` asking for a
+   larger size.
+6. **Report** the Hausdorff distance between the outline and the boundary (both densely
+   sampled, symmetric nearest-point distances), in outline units and in edge lengths.
+
+A polygon that is already drawn with lattice directions (its vertices given as floats, at
+``edge_length=2``) has a zero-deviation solution, which the programme recovers exactly.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import os
+import re
+import time
+import xml.etree.ElementTree as ET
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from checker_cad.errors import BoundaryError, CadInputError
+from checker_cad.tiling.boundary import Boundary
+from checker_cad.tiling.lattice import DIRECTIONS_4D, SQRT3, to_xy
+
+__all__ = ["outline_boundary", "fit_outline", "OutlineResult", "read_outline", "parse_svg_path"]
+
+log = logging.getLogger("checker_cad.tiling.outline")
+
+_E_XY = to_xy(DIRECTIONS_4D)  # (12, 2)
+
+
+@dataclass(frozen=True)
+class OutlineResult:
+    """Result of :func:`fit_outline`.
+
+    Attributes
+    ----------
+    boundary : Boundary
+        The admissible approximation (first vertex at the lattice origin).
+    scale : float
+        Lattice units per outline unit (a lattice edge is ``2 / scale`` outline units).
+    origin : (2,) float64
+        Outline coordinates of the lattice origin (the outline's first point).
+    hausdorff : float
+        Symmetric Hausdorff distance between outline and boundary, in outline units.
+    hausdorff_edges : float
+        The same in edge lengths.
+    mean_deviation_edges : float
+        Mean distance from outline samples to the boundary, in edge lengths.
+    n_edges : int
+        Half-edges of the boundary.
+    solve_s : float
+        Wall time of the search(es).
+    success : bool
+    message : str
+    """
+
+    boundary: Boundary
+    scale: float
+    origin: NDArray[np.float64]
+    hausdorff: float
+    hausdorff_edges: float
+    mean_deviation_edges: float
+    n_edges: int
+    solve_s: float
+    success: bool
+    message: str
+
+    def vertices_outline(self) -> NDArray[np.float64]:
+        """(k, 2) boundary vertices in the outline's coordinates."""
+        return self.origin + self.boundary.vertices_xy() / self.scale
+
+
+# ------------------------------------------------------------------------ reading
+_SVG_TOKEN = re.compile(r"[MmLlHhVvCcSsQqTtAaZz]|[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?")
+
+
+def _bezier(P: NDArray, n: int) -> NDArray:
+    t = np.linspace(0, 1, n + 1)[1:, None]
+    if len(P) == 3:
+        return (1 - t) ** 2 * P[0] + 2 * (1 - t) * t * P[1] + t**2 * P[2]
+    return (1 - t) ** 3 * P[0] + 3 * (1 - t) ** 2 * t * P[1] + 3 * (1 - t) * t**2 * P[2] + t**3 * P[3]
+
+
+def _arc(p0: NDArray, rx: float, ry: float, phi_deg: float, large: bool, sweep: bool, p1: NDArray, n: int) -> NDArray:
+    """SVG elliptical arc (endpoint parameterisation, SVG spec F.6.5) sampled at n points."""
+    if rx == 0 or ry == 0 or np.allclose(p0, p1):
+        return p1[None]
+    rx, ry = abs(rx), abs(ry)
+    phi = math.radians(phi_deg)
+    c, s = math.cos(phi), math.sin(phi)
+    dx, dy = (p0 - p1) / 2
+    x1, y1 = c * dx + s * dy, -s * dx + c * dy
+    lam = (x1 / rx) ** 2 + (y1 / ry) ** 2
+    if lam > 1:
+        rx, ry = rx * math.sqrt(lam), ry * math.sqrt(lam)
+    num = rx * rx * ry * ry - rx * rx * y1 * y1 - ry * ry * x1 * x1
+    den = rx * rx * y1 * y1 + ry * ry * x1 * x1
+    f = math.sqrt(max(0.0, num / den)) * (-1 if large == sweep else 1)
+    cx1, cy1 = f * rx * y1 / ry, -f * ry * x1 / rx
+    cx, cy = c * cx1 - s * cy1 + (p0[0] + p1[0]) / 2, s * cx1 + c * cy1 + (p0[1] + p1[1]) / 2
+    t0 = math.atan2((y1 - cy1) / ry, (x1 - cx1) / rx)
+    t1 = math.atan2((-y1 - cy1) / ry, (-x1 - cx1) / rx)
+    dt = t1 - t0
+    if sweep and dt < 0:
+        dt += 2 * math.pi
+    elif not sweep and dt > 0:
+        dt -= 2 * math.pi
+    t = t0 + dt * np.linspace(0, 1, n + 1)[1:]
+    x = cx + rx * np.cos(t) * c - ry * np.sin(t) * s
+    y = cy + rx * np.cos(t) * s + ry * np.sin(t) * c
+    return np.stack([x, y], axis=1)
+
+
+def parse_svg_path(d: str, *, samples: int = 16) -> NDArray[np.float64]:
+    """Points of the first closed sub-path of an SVG path ``d`` string (curves sampled).
+
+    Supports M L H V C S Q T A Z (absolute and relative). Coordinates are returned as written
+    (SVG y axis down); :func:`read_outline` flips them.
+
+    Returns
+    -------
+    pts : (k, 2) float64
+    """
+    toks = _SVG_TOKEN.findall(d)
+    if not toks or toks[0] not in "Mm":
+        raise BoundaryError(f"SVG path must start with M or m, got {d[:20]!r}")
+    pts: list[NDArray] = []
+    cur = np.zeros(2)
+    start = np.zeros(2)
+    last_ctrl: NDArray | None = None
+    cmd = ""
+    i = 0
+
+    def num() -> float:
+        nonlocal i
+        if i >= len(toks) or toks[i].isalpha():
+            raise BoundaryError(f"SVG path: command {cmd!r} is missing numbers near token {i}")
+        i += 1
+        return float(toks[i - 1])
+
+    while i < len(toks):
+        if toks[i].isalpha():
+            cmd = toks[i]
+            i += 1
+            if cmd in "Zz":
+                if pts:
+                    break
+                continue
+        elif cmd == "":
+            raise BoundaryError("SVG path: numbers before any command")
+        rel = cmd.islower()
+        C = cmd.upper()
+        base = cur if rel else np.zeros(2)
+        if C == "M":
+            if pts:
+                break  # only the first sub-path
+            cur = base + np.array([num(), num()])
+            start = cur.copy()
+            pts.append(cur[None])
+            cmd = "l" if rel else "L"
+            last_ctrl = None
+        elif C == "L":
+            cur = base + np.array([num(), num()])
+            pts.append(cur[None])
+            last_ctrl = None
+        elif C == "H":
+            cur = np.array([(cur[0] if rel else 0.0) + num(), cur[1]])
+            pts.append(cur[None])
+            last_ctrl = None
+        elif C == "V":
+            cur = np.array([cur[0], (cur[1] if rel else 0.0) + num()])
+            pts.append(cur[None])
+            last_ctrl = None
+        elif C in "CS":
+            if C == "C":
+                c1 = base + np.array([num(), num()])
+            else:
+                c1 = 2 * cur - last_ctrl if last_ctrl is not None else cur.copy()
+            c2 = base + np.array([num(), num()])
+            p = base + np.array([num(), num()])
+            pts.append(_bezier(np.array([cur, c1, c2, p]), samples))
+            last_ctrl, cur = c2, p
+        elif C in "QT":
+            if C == "Q":
+                c1 = base + np.array([num(), num()])
+            else:
+                c1 = 2 * cur - last_ctrl if last_ctrl is not None else cur.copy()
+            p = base + np.array([num(), num()])
+            pts.append(_bezier(np.array([cur, c1, p]), samples))
+            last_ctrl, cur = c1, p
+        elif C == "A":
+            rx, ry, rot, la, sw = num(), num(), num(), num(), num()
+            p = base + np.array([num(), num()])
+            pts.append(_arc(cur, rx, ry, rot, bool(la), bool(sw), p, samples))
+            cur, last_ctrl = p, None
+        else:
+            raise BoundaryError(f"SVG path: unsupported command {cmd!r}")
+    _ = start
+    return np.concatenate(pts, axis=0) if pts else np.zeros((0, 2))
+
+
+def _read_svg_file(path: Path) -> NDArray[np.float64]:
+    try:
+        root = ET.parse(path).getroot()
+    except ET.ParseError as err:
+        raise BoundaryError(f"cannot parse SVG file {path}: {err}") from err
+    for el in root.iter():
+        tag = el.tag.rsplit("}", 1)[-1]
+        if tag == "path" and el.get("d"):
+            return parse_svg_path(el.get("d", ""))
+        if tag in ("polygon", "polyline") and el.get("points"):
+            v = np.array([float(x) for x in re.findall(r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?", el.get("points", ""))])
+            return v[: len(v) // 2 * 2].reshape(-1, 2)
+        if tag == "rect":
+            x, y = float(el.get("x", 0)), float(el.get("y", 0))
+            w, h = float(el.get("width", 0)), float(el.get("height", 0))
+            return np.array([[x, y], [x + w, y], [x + w, y + h], [x, y + h]])
+        if tag in ("circle", "ellipse"):
+            cx, cy = float(el.get("cx", 0)), float(el.get("cy", 0))
+            rx = float(el.get("r", el.get("rx", 0)))
+            ry = float(el.get("r", el.get("ry", 0)))
+            t = np.linspace(0, 2 * np.pi, 256, endpoint=False)
+            return np.stack([cx + rx * np.cos(t), cy + ry * np.sin(t)], axis=1)
+    raise BoundaryError(f"SVG file {path} has no <path>, <polygon>, <polyline>, <rect>, <circle> or <ellipse>")
+
+
+def _read_dxf_file(path: Path) -> NDArray[np.float64]:
+    try:
+        import ezdxf
+        from ezdxf import path as ezpath
+    except ImportError as err:  # pragma: no cover - ezdxf is a dependency
+        from checker_cad.errors import BackendNotInstalledError
+
+        raise BackendNotInstalledError("ezdxf is needed to read DXF outlines: pip install ezdxf") from err
+    try:
+        doc = ezdxf.readfile(str(path))
+    except (OSError, ezdxf.DXFStructureError) as err:
+        raise BoundaryError(f"cannot read DXF file {path}: {err}") from err
+    best, best_area = None, 0.0
+    for e in doc.modelspace().query("LWPOLYLINE POLYLINE"):
+        if not e.is_closed:
+            continue
+        p = ezpath.make_path(e)
+        pts = np.array([(v.x, v.y) for v in p.flattening(0.0)], dtype=float)
+        span = float(np.ptp(pts, axis=0).max()) if len(pts) else 0.0
+        if span > 0:
+            pts = np.array([(v.x, v.y) for v in p.flattening(span / 500.0)], dtype=float)
+        if len(pts) >= 3:
+            x, y = pts[:, 0], pts[:, 1]
+            a = abs(0.5 * float(np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y)))
+            if a > best_area:
+                best, best_area = pts, a
+    if best is None:
+        raise BoundaryError(f"DXF file {path} has no closed LWPOLYLINE or POLYLINE in its modelspace")
+    return best
+
+
+def _read_cad(obj: Any) -> NDArray[np.float64]:
+    wire = None
+    if hasattr(obj, "outer_wire"):
+        wire = obj.outer_wire()
+    elif hasattr(obj, "faces") and callable(obj.faces) and len(obj.faces()) > 0:
+        faces = sorted(obj.faces(), key=lambda f: f.area, reverse=True)
+        wire = faces[0].outer_wire()
+    elif hasattr(obj, "position_at") or hasattr(obj, "positions"):
+        wire = obj
+    if wire is None:
+        raise CadInputError(f"cannot use {type(obj).__name__} as an outline: give a planar Face or closed Wire")
+    if hasattr(wire, "is_closed") and not (wire.is_closed if not callable(wire.is_closed) else wire.is_closed()):
+        raise CadInputError("the outline wire is not closed")
+    u = np.linspace(0.0, 1.0, 720, endpoint=False).tolist()
+    P = np.array([[v.X, v.Y, v.Z] for v in wire.positions(u)], dtype=float)
+    c = P.mean(axis=0)
+    _, sv, Vt = np.linalg.svd(P - c)
+    size = float(np.ptp(P, axis=0).max())
+    if sv[-1] / math.sqrt(len(P)) > 1e-6 * max(size, 1e-12):
+        raise CadInputError("the outline is not planar: give a planar Face or Wire")
+    n = Vt[2]
+    if abs(n[2]) > 1 - 1e-9:  # in an XY plane: keep x and y as they are
+        return P[:, :2] * np.array([1.0, np.sign(n[2])])
+    ex = Vt[0]
+    ey = np.cross(n, ex)
+    return np.stack([(P - c) @ ex, (P - c) @ ey], axis=1)
+
+
+def read_outline(source: Any) -> NDArray[np.float64]:
+    """Closed polyline of an outline source, as (k, 2) float64 (not repeating the first point).
+
+    Parameters
+    ----------
+    source : (k, 2) array_like, str, os.PathLike, or build123d Face/Wire
+        Points; an SVG path string (starting with M/m); a ``.svg`` or ``.dxf`` file; a planar
+        CAD face or wire. See the module docstring.
+
+    Raises
+    ------
+    BoundaryError
+        Unreadable or degenerate outline (fewer than 3 distinct points, zero area).
+    """
+    if isinstance(source, (str, os.PathLike)):
+        s = str(source)
+        if isinstance(source, str) and s.lstrip()[:1] in ("M", "m") and not os.path.exists(s):
+            P = parse_svg_path(s)
+            P = P * np.array([1.0, -1.0])
+        else:
+            path = Path(s)
+            if not path.exists():
+                raise BoundaryError(f"outline file {path} does not exist")
+            suf = path.suffix.lower()
+            if suf == ".svg":
+                P = _read_svg_file(path) * np.array([1.0, -1.0])
+            elif suf == ".dxf":
+                P = _read_dxf_file(path)
+            else:
+                raise BoundaryError(f"outline file {path}: unknown type {suf!r}, expected .svg or .dxf")
+    elif isinstance(source, np.ndarray) or isinstance(source, (list, tuple)):
+        P = np.asarray(source, dtype=float)
+        if P.ndim != 2 or P.shape[1] not in (2, 3):
+            raise BoundaryError(f"outline points must have shape (k, 2), got {P.shape}")
+        P = P[:, :2]
+    else:
+        P = _read_cad(source)
+    if not np.all(np.isfinite(P)):
+        raise BoundaryError("outline has non-finite coordinates")
+    # drop repeats (consecutive and the closing one)
+    keep = np.r_[True, np.linalg.norm(np.diff(P, axis=0), axis=1) > 1e-12]
+    P = P[keep]
+    if len(P) > 1 and np.linalg.norm(P[-1] - P[0]) <= 1e-12:
+        P = P[:-1]
+    if len(P) < 3:
+        raise BoundaryError(f"outline has {len(P)} distinct points; need at least 3")
+    return P
+
+
+# ------------------------------------------------------------------------ fitting
+def _signed_area(P: NDArray) -> float:
+    x, y = P[:, 0], P[:, 1]
+    return 0.5 * float(np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y))
+
+
+def _chunk_points(Q: NDArray, corner_deg: float, chunk_len: float) -> NDArray:
+    """Chunk ends along the closed polyline Q (Q[0] first), (M, 2); the loop returns to Q[0]."""
+    k = len(Q)
+    e_in = Q - np.roll(Q, 1, axis=0)
+    e_out = np.roll(Q, -1, axis=0) - Q
+    ang = np.degrees(np.abs(np.arctan2(
+        e_in[:, 0] * e_out[:, 1] - e_in[:, 1] * e_out[:, 0], np.sum(e_in * e_out, axis=1))))
+    corners = np.flatnonzero(ang > corner_deg)
+    corners = np.unique(np.r_[0, corners])
+    seg = np.linalg.norm(e_out, axis=1)
+    cum = np.r_[0.0, np.cumsum(seg)]  # arc length at Q[i], cum[k] = perimeter
+    Qc = np.vstack([Q, Q[:1]])
+    stops = np.r_[corners, k]
+    out = []
+    for a, b in zip(stops[:-1], stops[1:]):
+        s0, s1 = cum[a], cum[b]
+        n = max(1, int(round((s1 - s0) / chunk_len)))
+        s = s0 + (s1 - s0) * np.arange(n) / n
+        x = np.interp(s, cum, Qc[:, 0])
+        y = np.interp(s, cum, Qc[:, 1])
+        out.append(np.stack([x, y], axis=1))
+    return np.concatenate(out, axis=0)
+
+
+def _candidates(w: NDArray) -> NDArray[np.int64]:
+    """(M, 4) candidate directions per chord: two bracketing its angle and one on each side."""
+    phi = np.degrees(np.arctan2(w[:, 1], w[:, 0])) % 360.0
+    base = phi / 30.0
+    k0 = np.floor(base + 1e-7).astype(np.int64)
+    return (k0[:, None] + np.array([-1, 0, 1, 2])[None, :]) % 12
+
+
+def _conj(P4: NDArray) -> NDArray[np.float64]:
+    """Galois conjugate embedding (A - B sqrt3, C - D sqrt3) of 4D points (..., 4) -> (..., 2)."""
+    P = np.asarray(P4, dtype=np.float64)
+    return np.stack([P[..., 0] - SQRT3 * P[..., 1], P[..., 2] - SQRT3 * P[..., 3]], axis=-1)
+
+
+_E_CONJ = _conj(DIRECTIONS_4D)  # (12, 2)
+
+
+def _reference_conjugate(w: NDArray, cand: NDArray) -> NDArray[np.float64]:
+    """(M + 1, 2) conjugate track of a real-valued walk that closes in 4D, by linear programme.
+
+    Each chord ``w_j`` is written as ``sum_i u_{j,i} E_{d_i}`` with ``u >= 0`` over the chunk's
+    four candidate directions, the conjugate images must sum to zero over the loop (so the
+    real walk closes in all four coordinates), and the cost ``sum u_{j,i} |sin(angle between
+    E_{d_i} and w_j)|`` (the lateral zigzag it implies) is minimised (scipy HiGHS). The track
+    puts the unavoidable conjugate corrections where they are cheapest; the integer walk of
+    :func:`_dp_walk` then follows it. If the programme fails, the ideal two-direction walk is
+    used with its closing error spread linearly.
+    """
+    from scipy.optimize import linprog
+    from scipy.sparse import coo_matrix
+
+    M = len(w)
+    Exy = _E_XY[cand]  # (M, 4, 2)
+    Ecj = _E_CONJ[cand]
+    L = np.maximum(np.linalg.norm(w, axis=1), 1e-12)
+    sin = np.abs(Exy[..., 0] * w[:, None, 1] - Exy[..., 1] * w[:, None, 0]) / (2.0 * L[:, None])
+    cost = (sin + 1e-3).reshape(-1)
+    rows = np.r_[np.repeat(2 * np.arange(M), 4), np.repeat(2 * np.arange(M) + 1, 4),
+                 np.full(4 * M, 2 * M), np.full(4 * M, 2 * M + 1)]
+    cols = np.tile(np.arange(4 * M), 4)
+    vals = np.r_[Exy[..., 0].reshape(-1), Exy[..., 1].reshape(-1),
+                 Ecj[..., 0].reshape(-1), Ecj[..., 1].reshape(-1)]
+    A = coo_matrix((vals, (rows, cols)), shape=(2 * M + 2, 4 * M)).tocsr()
+    rhs = np.r_[w.reshape(-1), 0.0, 0.0]
+    res = linprog(cost, A_eq=A, b_eq=rhs, bounds=(0, None), method="highs")
+    if res.status == 0:
+        u = res.x.reshape(M, 4)
+        inc = np.einsum("mi,mic->mc", u, Ecj)
+        track = np.vstack([np.zeros(2), np.cumsum(inc, axis=0)])
+        return track
+    log.info("conjugate track LP failed (%s); spreading the closing error linearly", res.message)
+    k = cand[:, 1]
+    E1, E2 = _E_XY[k], _E_XY[(k + 1) % 12]
+    det = E1[:, 0] * E2[:, 1] - E1[:, 1] * E2[:, 0]
+    a = (w[:, 0] * E2[:, 1] - w[:, 1] * E2[:, 0]) / det
+    b = (E1[:, 0] * w[:, 1] - E1[:, 1] * w[:, 0]) / det
+    inc = a[:, None] * _E_CONJ[k] + b[:, None] * _E_CONJ[(k + 1) % 12]
+    track = np.vstack([np.zeros(2), np.cumsum(inc, axis=0)])
+    return track - np.linspace(0.0, 1.0, M + 1)[:, None] * track[-1][None, :]
+
+
+def _sequences(max_len: int) -> list[NDArray[np.int64]]:
+    """All sequences over 4 candidate slots of length 0..max_len, grouped by length."""
+    out = [np.zeros((1, 0), dtype=np.int64)]
+    for n in range(1, max_len + 1):
+        out.append(np.array(np.meshgrid(*[np.arange(4)] * n, indexing="ij")).reshape(n, -1).T)
+    return out
+
+
+def _dp_walk(q: NDArray, cand: NDArray, *, r_e: float, r_c: float, step_cost: float,
+             max_len: int = 3, beam: int = 3000) -> list[int] | None:
+    """Least-cost lattice walk through the chunk ends that returns exactly to the origin.
+
+    States of layer j are 4D lattice points within ``r_e`` (Euclidean) of ``q_j`` whose
+    conjugate embedding is within ``r_c`` of the reference conjugate track; these sets are
+    finite and small. A transition appends 0..max_len steps of the chunk's candidate
+    directions. Cost: squared distance of the chunk end to ``q_{j+1}``, squared distance of
+    intermediate points to the chord, and ``step_cost`` per half-edge. The last layer keeps
+    only the origin, so the optimal walk closes exactly. At most ``beam`` cheapest states are
+    kept per layer. Returns None when no walk exists.
+    """
+    M = len(q)
+    w = np.roll(q, -1, axis=0) - q
+    ref = _reference_conjugate(w, cand)
+    seqs = _sequences(max_len)
+    S = np.zeros((1, 4), dtype=np.int64)
+    C = np.zeros(1)
+    parents: list[tuple[NDArray, NDArray, NDArray]] = []  # (parent state, seq len, seq index)
+    for j in range(M):
+        q0, q1 = q[j], q[(j + 1) % M]
+        chord = q1 - q0
+        L2 = max(float(chord @ chord), 1e-12)
+        pos0 = to_xy(S)  # (n, 2)
+        new_S, new_C, par, slen, sidx = [], [], [], [], []
+        for n, sq in enumerate(seqs):
+            dirs = cand[j][sq]  # (t, n)
+            steps4 = DIRECTIONS_4D[dirs]  # (t, n, 4)
+            cum4 = np.cumsum(steps4, axis=1) if n else np.zeros((1, 0, 4), dtype=np.int64)
+            off4 = cum4[:, -1] if n else np.zeros((1, 4), dtype=np.int64)
+            cost_t = np.full(len(sq), step_cost * n)
+            end4 = S[:, None, :] + off4[None]  # (ns, t, 4)
+            end_xy = pos0[:, None, :] + to_xy(off4)[None]
+            c = C[:, None] + cost_t[None] + np.sum((end_xy - q1) ** 2, axis=-1)
+            if n > 1:  # intermediate points: squared distance to the chord segment
+                mid = pos0[:, None, None, :] + to_xy(cum4[:, :-1])[None]  # (ns, t, n-1, 2)
+                rel = mid - q0
+                tt = np.clip((rel @ chord) / L2, 0.0, 1.0)
+                dist2 = np.sum((rel - tt[..., None] * chord) ** 2, axis=-1)
+                c = c + dist2.sum(axis=-1)
+            ns, nt = c.shape
+            new_S.append(end4.reshape(-1, 4))
+            new_C.append(c.reshape(-1))
+            par.append(np.repeat(np.arange(ns), nt))
+            slen.append(np.full(ns * nt, n))
+            sidx.append(np.tile(np.arange(nt), ns))
+        S2, C2 = np.concatenate(new_S), np.concatenate(new_C)
+        P2, L2n, I2 = np.concatenate(par), np.concatenate(slen), np.concatenate(sidx)
+        if j == M - 1:
+            ok = np.all(S2 == 0, axis=1)
+        else:
+            ok = (np.linalg.norm(to_xy(S2) - q1, axis=1) <= r_e) & (
+                np.linalg.norm(_conj(S2) - ref[j + 1], axis=1) <= r_c)
+        if not ok.any():
+            return None
+        S2, C2, P2, L2n, I2 = S2[ok], C2[ok], P2[ok], L2n[ok], I2[ok]
+        order = np.lexsort((C2, S2[:, 3], S2[:, 2], S2[:, 1], S2[:, 0]))
+        S2, C2, P2, L2n, I2 = S2[order], C2[order], P2[order], L2n[order], I2[order]
+        first = np.r_[True, np.any(np.diff(S2, axis=0) != 0, axis=1)]  # cheapest per state
+        S, C = S2[first], C2[first]
+        P2, L2n, I2 = P2[first], L2n[first], I2[first]
+        if len(C) > beam:
+            keep = np.sort(np.argpartition(C, beam)[:beam])
+            S, C, P2, L2n, I2 = S[keep], C[keep], P2[keep], L2n[keep], I2[keep]
+        parents.append((P2, L2n, I2))
+    # backtrack from the single final state (the origin)
+    idx = 0
+    chunks: list[list[int]] = []
+    for j in range(M - 1, -1, -1):
+        P, Ln, I = parents[j]
+        chunks.append([int(d) for d in cand[j][seqs[int(Ln[idx])][int(I[idx])]]])
+        idx = int(P[idx])
+    return [d for ch in reversed(chunks) for d in ch]
+
+
+def _cancel_backtracks(d: list[int]) -> list[int]:
+    """Remove pairs of consecutive opposite steps (cyclically); closure is unchanged."""
+    st: list[int] = []
+    for v in d:
+        if st and (st[-1] - v) % 12 == 6:
+            st.pop()
+        else:
+            st.append(v)
+    while len(st) >= 2 and (st[0] - st[-1]) % 12 == 6:
+        st = st[1:-1]
+    return st
+
+
+def _hausdorff(A: NDArray, B: NDArray, step: float) -> tuple[float, float]:
+    """Symmetric Hausdorff distance and mean A->B distance of two closed polylines (sampled)."""
+    from scipy.spatial import cKDTree
+
+    def dense(P: NDArray) -> NDArray:
+        Pn = np.roll(P, -1, axis=0)
+        L = np.linalg.norm(Pn - P, axis=1)
+        n = np.maximum(1, np.ceil(L / step).astype(int))
+        idx = np.repeat(np.arange(len(P)), n)
+        t = (np.arange(n.sum()) - np.repeat(np.cumsum(n) - n, n)) / np.repeat(n, n)
+        return P[idx] + t[:, None] * (Pn[idx] - P[idx])
+
+    a, b = dense(A), dense(B)
+    da, _ = cKDTree(b).query(a)
+    db, _ = cKDTree(a).query(b)
+    return float(max(da.max(), db.max())), float(da.mean())
+
+
+def fit_outline(
+    source: Any,
+    *,
+    size: int | None = None,
+    edge_length: float | None = None,
+    corner_deg: float = 25.0,
+) -> OutlineResult:
+    """Approximate a closed outline by an admissible boundary; see the module docstring.
+
+    Parameters
+    ----------
+    source : (k, 2) array_like, str, os.PathLike or build123d Face/Wire
+        The outline (see :func:`read_outline`).
+    size : int, optional
+        Target number of boundary half-edges (the perimeter becomes ``2 * size``).
+        Default 64 when ``edge_length`` is not given either.
+    edge_length : float, optional
+        Length of one lattice edge in outline units (e.g. the panel module of a facade).
+    corner_deg : float
+        Polyline vertices that turn by more than this are kept as chunk ends (corners).
+
+    Returns
+    -------
+    OutlineResult
+
+    Raises
+    ------
+    BoundaryError
+        Unreadable outline, both ``size`` and ``edge_length`` given, no exactly closing walk
+        in the search corridor, or an approximation that touches itself (give a larger size).
+    """
+    if size is not None and edge_length is not None:
+        raise BoundaryError("give either size (number of edges) or edge_length, not both")
+    P = read_outline(source)
+    if _signed_area(P) < 0:
+        P = np.vstack([P[:1], P[1:][::-1]])
+    if abs(_signed_area(P)) <= 1e-12 * float(np.ptp(P, axis=0).max()) ** 2:
+        raise BoundaryError("outline has zero area")
+    perim = float(np.linalg.norm(np.roll(P, -1, axis=0) - P, axis=1).sum())
+    if edge_length is not None:
+        if not edge_length > 0:
+            raise BoundaryError(f"edge_length must be > 0, got {edge_length}")
+        scale = 2.0 / float(edge_length)
+    else:
+        n = 64 if size is None else int(size)
+        if n < 3:
+            raise BoundaryError(f"size must be at least 3 edges, got {size}")
+        scale = 2.0 * n / perim
+    origin = P[0].copy()
+    Q = (P - origin) * scale
+    if perim * scale > 20000:
+        raise BoundaryError(f"outline would need about {perim * scale / 2:.0f} edges; use a smaller size")
+    t0 = time.perf_counter()
+    q = _chunk_points(Q, corner_deg, 2.0)
+    cand = _candidates(np.roll(q, -1, axis=0) - q)
+    last = "no exactly closing walk inside the search corridor"
+    for r_e, r_c in ((2.5, 6.0), (3.0, 10.0), (4.0, 16.0)):
+        dirs = _dp_walk(q, cand, r_e=r_e, r_c=r_c, step_cost=0.2)
+        if dirs is None:
+            continue
+        dirs = _cancel_backtracks(dirs)
+        try:
+            b = Boundary(tuple(dirs))
+        except BoundaryError as err:
+            last = str(err)
+            log.info("outline walk (corridor %.1f / %.1f) rejected: %s", r_e, r_c, err)
+            continue
+        H, mean = _hausdorff(Q, b.vertices_xy(), 0.25)
+        msg = (f"{b.n_edges} half-edges, Hausdorff distance {H / 2:.3f} edges "
+               f"({H / scale:.4g} outline units)")
+        log.info("outline: %s", msg)
+        return OutlineResult(b, scale, origin, H / scale, H / 2.0, mean / 2.0, b.n_edges,
+                             time.perf_counter() - t0, True, msg)
+    raise BoundaryError(
+        f"could not approximate the outline at {perim * scale / 2:.0f} edges: {last}; "
+        "try a larger size (or a smaller edge_length) so that its thinnest parts span "
+        "several edges",
+    )
+
+
+def outline_boundary(source: Any, *, size: int | None = None, edge_length: float | None = None) -> Boundary:
+    """Admissible boundary approximating a closed outline (see :func:`fit_outline`).
+
+    Parameters
+    ----------
+    source : (k, 2) array_like, SVG path string, .svg / .dxf path, or build123d Face/Wire
+    size : int, optional
+        Target number of half-edges (default 64 when ``edge_length`` is not given).
+    edge_length : float, optional
+        Lattice edge length in outline units.
+
+    Returns
+    -------
+    Boundary
+        Exactly closed, simple and counter-clockwise; the Hausdorff deviation is logged
+        (``fit_outline`` returns it).
+    """
+    return fit_outline(source, size=size, edge_length=edge_length).boundary

@@ -1,0 +1,125 @@
+"""Outline approximation: exact round trip, tolerance on curves, SVG / DXF / CAD inputs."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from checker_cad.errors import BoundaryError
+from checker_cad.tiling.boundary import Boundary, validate_loop
+from checker_cad.tiling.edit import edit_boundary
+from checker_cad.tiling.outline import fit_outline, outline_boundary, parse_svg_path, read_outline
+from checker_cad.tiling.shapes import dodecagon, ellipse, hexagon, rectangle
+
+
+def _seg_dist(P: np.ndarray, A: np.ndarray, B: np.ndarray) -> np.ndarray:
+    """(n,) distance of points P to the closed polyline with edges A->B (brute force)."""
+    AB = B - A
+    t = np.clip(np.einsum("nkc,kc->nk", P[:, None] - A[None], AB) / np.sum(AB * AB, 1), 0, 1)
+    D = P[:, None] - (A[None] + t[..., None] * AB[None])
+    return np.sqrt(np.sum(D * D, axis=-1)).min(axis=1)
+
+
+def _hausdorff(P: np.ndarray, Q: np.ndarray) -> float:
+    """Independent symmetric Hausdorff distance between closed polylines (vertices + samples)."""
+    def dense(X):
+        Xn = np.roll(X, -1, 0)
+        t = np.linspace(0, 1, 9)[:-1]
+        return (X[:, None] + t[None, :, None] * (Xn - X)[:, None]).reshape(-1, 2)
+    a = _seg_dist(dense(P), Q, np.roll(Q, -1, 0)).max()
+    b = _seg_dist(dense(Q), P, np.roll(P, -1, 0)).max()
+    return float(max(a, b))
+
+
+@pytest.mark.parametrize(
+    "b",
+    [
+        hexagon(3),
+        dodecagon(3),
+        ellipse(9, 4),
+        Boundary("0x4,3x2,6x2,3x2,6x2,9x4"),  # an L
+        edit_boundary(rectangle(6, 4), 0, 5, 2),  # irrational coordinates
+        edit_boundary(dodecagon(3), 0, 5, -1),  # non-convex
+    ],
+    ids=["hexagon", "12gon", "ellipse", "L", "edited", "dent"],
+)
+def test_lattice_polygon_round_trip_is_exact(b):
+    r = fit_outline(b.vertices_xy(), edge_length=2.0)
+    assert r.boundary.dirs == b.dirs
+    assert r.hausdorff_edges < 1e-9
+    # same at another scale and offset: coordinates in mm, 1 edge = 250 mm
+    pts = 125.0 * b.vertices_xy() + np.array([1000.0, -300.0])
+    r2 = fit_outline(pts, edge_length=250.0)
+    assert r2.boundary.dirs == b.dirs
+    assert np.allclose(r2.vertices_outline(), pts, atol=1e-6)
+
+
+@pytest.mark.parametrize("n", [40, 120, 300])
+def test_circle_outline_within_tolerance(n):
+    t = np.linspace(0, 2 * np.pi, 360, endpoint=False)
+    circ = np.c_[np.cos(t), np.sin(t)] * 7.0 + 3.0
+    r = fit_outline(circ, size=n)
+    b = r.boundary
+    validate_loop(b.dirs)
+    assert abs(b.n_edges - n) <= 0.1 * n + 2
+    V = r.vertices_outline()
+    edge = 2.0 / r.scale  # one edge in outline units
+    H = _hausdorff(circ, V)
+    assert H <= 1.0 * edge  # within one edge length
+    assert abs(H - r.hausdorff) <= 0.1 * edge  # the reported figure is right
+    # area close to the disk's (independent shoelace)
+    x, y = V[:, 0], V[:, 1]
+    area = 0.5 * np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y)
+    assert abs(area / (np.pi * 49.0) - 1) < 4.0 / n
+
+
+def test_irrational_triangle_closes_exactly():
+    # legs 10*sqrt3 and 10: no lattice polygon has these directions with integer counts
+    tri = np.array([[0.0, 0.0], [10 * np.sqrt(3), 0.0], [0.0, 10.0]])
+    for n in (60, 200):
+        r = fit_outline(tri, size=n)
+        validate_loop(r.boundary.dirs)
+        assert _hausdorff(tri, r.vertices_outline()) <= 1.1 * 2.0 / r.scale
+
+
+def test_clockwise_input_and_svg_path():
+    sq = np.array([[0, 0], [0, 10], [10, 10], [10, 0]], dtype=float)  # clockwise
+    b = outline_boundary(sq, edge_length=2.0)
+    assert b.dirs == (0,) * 5 + (3,) * 5 + (6,) * 5 + (9,) * 5  # made CCW, first point kept
+    P = parse_svg_path("M0,0 h10 v5 a5,5 0 0 1 -10,0 z")
+    assert P.shape[1] == 2 and np.allclose(P[0], 0)
+    assert np.isclose(P[:, 1].max(), 10.0, atol=1e-2)  # the arc bulges to y = 10 (SVG y down)
+    b2 = outline_boundary("M0,0 h10 v5 a5,5 0 0 1 -10,0 z", size=30)
+    validate_loop(b2.dirs)
+
+
+def test_svg_and_dxf_files(tmp_path):
+    ezdxf = pytest.importorskip("ezdxf")
+    svg = tmp_path / "o.svg"
+    svg.write_text('<svg xmlns="http://www.w3.org/2000/svg"><polygon points="0,0 40,0 40,20 0,20"/></svg>')
+    r = fit_outline(svg, edge_length=4.0)
+    assert r.boundary.twice_area() == (400, 0)  # 10 x 5 edges of length 2: area 20 * 10
+    doc = ezdxf.new()
+    msp = doc.modelspace()
+    msp.add_lwpolyline([(0, 0), (3000, 0, 0, 0, 0), (3000, 1500), (0, 1500)], close=True)
+    msp.add_lwpolyline([(0, 0), (10, 0), (10, 10)], close=False)  # ignored: open
+    dxf = tmp_path / "o.dxf"
+    doc.saveas(dxf)
+    P = read_outline(dxf)
+    assert np.isclose(abs(0.5 * np.sum(P[:, 0] * np.roll(P[:, 1], -1) - np.roll(P[:, 0], -1) * P[:, 1])), 4.5e6)
+    r = fit_outline(dxf, edge_length=150.0)
+    assert r.boundary.twice_area() == (2 * 40 * 20, 0)
+
+
+def test_errors(tmp_path):
+    sq = np.array([[0, 0], [10, 0], [10, 10], [0, 10]], dtype=float)
+    with pytest.raises(BoundaryError, match="not both"):
+        fit_outline(sq, size=10, edge_length=1.0)
+    with pytest.raises(BoundaryError, match="does not exist"):
+        fit_outline(tmp_path / "missing.dxf")
+    with pytest.raises(BoundaryError, match="at least 3"):
+        fit_outline(np.array([[0, 0], [1, 1.0]]))
+    with pytest.raises(BoundaryError, match="unknown type"):
+        p = tmp_path / "x.txt"
+        p.write_text("hi")
+        fit_outline(p)
