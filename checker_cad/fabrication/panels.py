@@ -121,6 +121,7 @@ def _unit(x: NDArray[np.float64], axis: int = -1) -> NDArray[np.float64]:
 def _group_build(
     Q: NDArray[np.float64],
     N: NDArray[np.float64],
+    ids: NDArray[np.int64],
     *,
     black: bool,
     thickness: float,
@@ -132,6 +133,8 @@ def _group_build(
     """Build the panels of ``g`` polygons with ``k`` corners each, vectorised.
 
     Q, N : (g, k, 3) corner points and unit vertex normals.
+    ids : (g, k) pattern vertex ids (side walls are split along the diagonal from the smaller
+    id's bottom to the larger id's top, so neighbours sharing a wall split it alike).
     """
     g, k, _ = Q.shape
     nxt = np.roll(np.arange(k), -1)
@@ -159,6 +162,8 @@ def _group_build(
     denom = np.maximum(1.0 + np.einsum("gki,gki->gk", m_prev, m_in), _MITER_LIMIT)
     inset = 0.5 * gap * (m_prev + m_in) / denom[..., None]
     B = Qp + inset
+    # an inset wider than the polygon turns its edges around: caught by the caller
+    inverted = np.any(np.einsum("gki,gki->gk", B[:, nxt] - B, Qp[:, nxt] - Qp) <= 0.0, axis=1)
     E = np.where(planar[:, None, None], n_f[:, None], N)
     shift = {"bottom": 0.0, "center": -0.5, "top": -1.0}[align] * thickness
     B = B + shift * E
@@ -181,6 +186,12 @@ def _group_build(
     )
     tris = np.concatenate([cap_bot, cap_top, side]).astype(np.int64)  # (t, 3) same for all g
     tris = np.broadcast_to(tris, (g,) + tris.shape).copy()
+    n_caps = len(cap_bot) + len(cap_top)
+    other_side = np.concatenate(
+        [np.stack([ring, nxt, k + ring], axis=1), np.stack([nxt, k + nxt, k + ring], axis=1)]
+    )
+    swap = np.tile(ids[:, ring] > ids[:, nxt], (1, 2))  # (g, 2k)
+    tris[:, n_caps:] = np.where(swap[..., None], other_side[None], tris[:, n_caps:])
     if k == 4 and not black:  # split non-planar quads along their shorter diagonal
         other = np.array([[1, 3, 2], [1, 0, 3], [k + 1, k + 2, k + 3], [k + 1, k + 3, k]])
         shorter_13 = np.linalg.norm(Q[:, 1] - Q[:, 3], axis=1) < np.linalg.norm(Q[:, 0] - Q[:, 2], axis=1)
@@ -195,7 +206,7 @@ def _group_build(
     folded = np.any(dots <= 0.0, axis=1)
     return {
         "V": Vb, "tris": tris, "area": area, "planar": planar, "flip": flip, "folded": folded,
-        "n_f": n_f, "E": E,
+        "n_f": n_f, "E": E, "inverted": inverted,
     }
 
 
@@ -317,8 +328,8 @@ def thicken_pattern(
     Raises
     ------
     ExportError
-        A panel that is not a closed manifold (``Manifold.status() != NoError``) or has
-        non-positive volume (too large a gap for the face, inverted normals).
+        A panel that is not a closed manifold (``Manifold.status() != NoError``), has
+        non-positive volume (inverted normals), or is narrower than the joint gap.
     ValueError
         Bad shapes or values of ``normals``, ``thickness`` or ``gap``.
     """
@@ -356,10 +367,15 @@ def thicken_pattern(
                       planar_tol=planar_tol, align=align)
         built: dict[int, tuple] = {}
         for is_black, sel, polys in groups:
-            out = _group_build(P[polys], N[polys], black=is_black, **common)
+            out = _group_build(P[polys], N[polys], polys, black=is_black, **common)
             k = polys.shape[1]
             for r, i in enumerate(sel.tolist()):
                 pid = i if is_black else len(black) + i
+                if out["inverted"][r]:
+                    raise ExportError(
+                        f"panel {pid} ({'black' if is_black else 'white'}) is too small for the "
+                        f"joint gap {gap_used:.4g}: its inset edges turn around; use a smaller gap"
+                    )
                 Vb, tris = out["V"][r], out["tris"][r]
                 if out["folded"][r]:
                     Vb, tris = _ear_panel(Vb, k, out["n_f"][r], bool(out["flip"][r]))

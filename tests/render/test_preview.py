@@ -1,0 +1,39 @@
+"""The matplotlib preview renderer (checker_cad.render)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+pytest.importorskip("matplotlib")
+
+from checker_cad.mesh import checkerboard_pattern  # noqa: E402
+from checker_cad.render import render_preview  # noqa: E402
+from checker_cad.render.preview import polygon_normals, shade  # noqa: E402
+
+from tests.fabrication.test_panels import grid_mesh  # noqa: E402
+
+
+def test_preview_png_shows_dark_rectangles_and_light_faces(tmp_path):
+    import matplotlib.image
+
+    mesh = grid_mesh(6, 4, bend=5e-4)
+    pattern = checkerboard_pattern(mesh)
+    path = render_preview(tmp_path / "preview.png", pattern, control=mesh, title="test", dpi=60)
+    assert sorted(f.name for f in tmp_path.iterdir()) == ["preview.png"]
+    image = matplotlib.image.imread(path)[..., :3]
+    assert image.shape[0] > 100 and image.shape[1] > 100
+    luminance = image.mean(axis=2)
+    dark = (luminance < 0.3).mean()
+    light = ((luminance > 0.6) & (luminance < 0.99)).mean()
+    assert dark > 0.05 and light > 0.05  # both colours are visible
+
+
+def test_shading_is_lambertian_and_two_sided():
+    P = np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0]], dtype=float)
+    n = polygon_normals(P, [np.array([0, 1, 2, 3]), np.array([3, 2, 1, 0])])
+    np.testing.assert_allclose(n, [[0, 0, 1], [0, 0, -1]])
+    light = np.array([0.0, 0.6, 0.8])
+    c = shade(np.array([1.0, 0.5, 0.0]), n, light, ambient=0.2, diffuse=0.8)
+    np.testing.assert_allclose(c[0], c[1])
+    np.testing.assert_allclose(c[0], np.array([1.0, 0.5, 0.0]) * (0.2 + 0.8 * 0.8))
