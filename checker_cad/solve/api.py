@@ -102,7 +102,9 @@ def optimize(
     planar : float
         Weight of E_plan (Eq. 3) on the 4-corner white faces (interior vertices with four
         quads), with their normals as extra unknowns and the unit-length term; other white
-        faces are exempt.
+        faces are exempt. With ``planar > 0`` both E_orth and E_plan use scale-invariant
+        residuals (the cosine of the diagonal angle; ``(v_j - v_k) . n_i / |v_j - v_k|``):
+        the raw forms are also minimised by shrinking quads to nothing.
     fair : float
         Initial weight of the fairness term: squared second differences along the polylines
         of the diagonal meshes (Fig. 5c).
@@ -229,7 +231,10 @@ def optimize(
     layout = Layout(n, stars.center if n_normals else np.zeros(0, dtype=np.int64))
     free = np.concatenate([np.repeat(~fixed_v & used, 3), np.ones(3 * n_normals, dtype=bool)])
 
-    terms: list[Term] = [OrthTerm(F)]
+    # With planarity the raw Eq. 1 / Eq. 3 residuals are minimised by shrinking quads; the
+    # scale-invariant forms (cosine, sine of edge-plane angle) remove that collapse.
+    invariant = n_normals > 0
+    terms: list[Term] = [OrthTerm(F, normalized=invariant)]
     weights: dict[str, float] = {"orth": orth}
     soft: dict[str, float] = {}
     if orient > 0:
@@ -247,7 +252,7 @@ def optimize(
         terms.append(cong)
         weights["congruent"] = congruent
     if n_normals:
-        terms.append(PlanarTerm(stars, n))
+        terms.append(PlanarTerm(stars, n, normalized=invariant))
         terms.append(UnitNormalTerm(n_normals, n))
         weights["planar"] = planar
         weights["unit"] = planar

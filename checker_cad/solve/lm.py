@@ -222,15 +222,25 @@ def run_lm(
         ok = bool(np.all(np.isfinite(dx)))
         pred = 0.0
         if ok:
-            x_new = x.copy()
-            x_new[free] += dx
-            cost_new = problem.cost(x_new)
-            lin = r + J @ dx
-            model = float(lin @ lin) + c_id + 2.0 * float(dx @ dwr) + float((dw * dx) @ dx)
-            pred = cost - model
-            ok = math.isfinite(cost_new)
-            if ok and settings.guard is not None and not settings.guard(x_new):
-                ok = False  # e.g. the step would flip a face: retry with more damping
+            Jdx = J @ dx
+            backtracked = False
+            for alpha in (1.0, 0.5, 0.25):
+                # a failed full step is retried shorter along the same direction (cheap: no new
+                # factorisation) before the damping is raised
+                step = alpha * dx
+                x_new = x.copy()
+                x_new[free] += step
+                cost_new = problem.cost(x_new)
+                lin = r + alpha * Jdx
+                model = (float(lin @ lin) + c_id + 2.0 * float(step @ dwr)
+                         + float((dw * step) @ step))
+                pred = cost - model
+                ok = math.isfinite(cost_new)
+                if ok and settings.guard is not None and not settings.guard(x_new):
+                    ok = False  # e.g. the step would flip a face: retry with more damping
+                if ok and pred > 0 and cost_new < cost and (cost - cost_new) / pred > 1e-4:
+                    backtracked = alpha < 1.0
+                    break
         if ok and pred > 0 and cost_new < cost:
             rho = (cost - cost_new) / pred
         else:
@@ -240,7 +250,10 @@ def run_lm(
             x = x_new
             accepted += 1
             rejections = 0
-            mu = max(settings.mu_min, mu * max(1.0 / 3.0, 1.0 - (2.0 * rho - 1.0) ** 3))
+            if backtracked:
+                mu *= 2.0
+            else:
+                mu = max(settings.mu_min, mu * max(1.0 / 3.0, 1.0 - (2.0 * rho - 1.0) ** 3))
             nu = 2.0
             changed = False
             for k in w_soft:

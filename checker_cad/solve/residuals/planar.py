@@ -73,7 +73,8 @@ class PlanarTerm(Term):
     name = "planar"
     hard = True
 
-    def __init__(self, stars: Stars, n_vertices: int) -> None:
+    def __init__(self, stars: Stars, n_vertices: int, normalized: bool = False) -> None:
+        self.normalized = bool(normalized)
         self.stars = stars
         k = stars.center.shape[0]
         self.slot = np.repeat(np.arange(k, dtype=np.int64), 4)
@@ -89,12 +90,22 @@ class PlanarTerm(Term):
         self.rows = np.repeat(np.arange(rows, dtype=np.int64), 9)
 
     def residual(self, V: np.ndarray, N: np.ndarray) -> np.ndarray:
-        return np.einsum("ij,ij->i", V[self.a] - V[self.b], N[self.slot])
+        e = V[self.a] - V[self.b]
+        r = np.einsum("ij,ij->i", e, N[self.slot])
+        if self.normalized:
+            r = r / np.linalg.norm(e, axis=1)
+        return r
 
     def evaluate(self, V: np.ndarray, N: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         e = V[self.a] - V[self.b]
         n = N[self.slot]
         r = np.einsum("ij,ij->i", e, n)
+        if self.normalized:
+            # r = e.n / |e|: dr/de = n/|e| - r e/|e|^2, dr/dn = e/|e|
+            le = np.linalg.norm(e, axis=1)
+            r = r / le
+            ge = n / le[:, None] - (r / le**2)[:, None] * e
+            return r, np.concatenate([ge, -ge, e / le[:, None]], axis=1).ravel()
         return r, np.concatenate([n, -n, e], axis=1).ravel()
 
 
