@@ -87,12 +87,59 @@ class _FaceModel:
         )[0].reshape(n_grid, n_grid, 3)
         self.grid = grid
         self.splines = [RectBivariateSpline(self.u, self.v, grid[:, :, c], kx=3, ky=3, s=0) for c in range(3)]
+        self.scale = float(np.linalg.norm(grid.max(axis=(0, 1)) - grid.min(axis=(0, 1)))) or 1.0
+        self._hermite_nodes()
+        # sides of the UV rectangle that are real edges (not collapsed to a pole)
+        ext = lambda row: float(np.ptp(row, axis=0).max())  # noqa: E731
+        tol = 1e-9 * self.scale
+        self.real_bounds = (ext(grid[0]) > tol, ext(grid[-1]) > tol, ext(grid[:, 0]) > tol, ext(grid[:, -1]) > tol)
 
-    # vectorised spline evaluation ---------------------------------------------------
+    # vectorised evaluation ------------------------------------------------------------
+    def _hermite_nodes(self) -> None:
+        """Bicubic Hermite data per grid node from the spline: (nu, nv, 2, 2, 3).
+
+        ``[ks, kt]`` = value, h_v d/dv, h_u d/du, h_u h_v d2/dudv (scaled to unit cells).
+        """
+        hu, hv = self.u[1] - self.u[0], self.v[1] - self.v[0]
+        d = np.empty((len(self.u), len(self.v), 2, 2, 3))
+        for c, spl in enumerate(self.splines):
+            d[:, :, 0, 0, c] = spl(self.u, self.v)
+            d[:, :, 0, 1, c] = hv * spl(self.u, self.v, dy=1)
+            d[:, :, 1, 0, c] = hu * spl(self.u, self.v, dx=1)
+            d[:, :, 1, 1, c] = hu * hv * spl(self.u, self.v, dx=1, dy=1)
+        self._nodes, self._hu, self._hv = d, hu, hv
+
+    @staticmethod
+    def _basis(s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Hermite basis (k, corner, kind) and its derivative, on s in [0, 1]."""
+        s2, s3 = s * s, s * s * s
+        B = np.stack(
+            [np.stack([2 * s3 - 3 * s2 + 1, s3 - 2 * s2 + s], -1), np.stack([-2 * s3 + 3 * s2, s3 - s2], -1)], 1
+        )
+        dB = np.stack(
+            [np.stack([6 * s2 - 6 * s, 3 * s2 - 4 * s + 1], -1), np.stack([-6 * s2 + 6 * s, 3 * s2 - 2 * s], -1)], 1
+        )
+        return B, dB
+
     def eval(self, u: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        S = np.stack([s.ev(u, v) for s in self.splines], axis=1)
-        Su = np.stack([s.ev(u, v, dx=1) for s in self.splines], axis=1)
-        Sv = np.stack([s.ev(u, v, dy=1) for s in self.splines], axis=1)
+        """Surface points and first derivatives (each (k, 3)) of the bicubic model."""
+        nu, nv = len(self.u), len(self.v)
+        x = (np.asarray(u) - self.u[0]) / self._hu
+        y = (np.asarray(v) - self.v[0]) / self._hv
+        i = np.clip(np.floor(x).astype(np.int64), 0, nu - 2)
+        j = np.clip(np.floor(y).astype(np.int64), 0, nv - 2)
+        Bs, dBs = self._basis(x - i)
+        Bt, dBt = self._basis(y - j)
+        G = np.stack(
+            [
+                np.stack([self._nodes[i, j], self._nodes[i, j + 1]], 1),
+                np.stack([self._nodes[i + 1, j], self._nodes[i + 1, j + 1]], 1),
+            ],
+            1,
+        )  # (k, p, q, ks, kt, 3)
+        S = np.einsum("kpa,kqb,kpqabc->kc", Bs, Bt, G, optimize=True)
+        Su = np.einsum("kpa,kqb,kpqabc->kc", dBs, Bt, G, optimize=True) / self._hu
+        Sv = np.einsum("kpa,kqb,kpqabc->kc", Bs, dBt, G, optimize=True) / self._hv
         return S, Su, Sv
 
     def clamp(self, u: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -101,11 +148,33 @@ class _FaceModel:
         v = v0 + np.mod(v - v0, v1 - v0) if self.v_wrap else np.clip(v, v0, v1)
         return u, v
 
+    def on_bound(self, u: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """(k,) bool: the parameter sits on a non-periodic edge of the UV rectangle."""
+        u0, u1, v0, v1 = self.bounds
+        tu, tv = 1e-12 * (1.0 + abs(u1 - u0)), 1e-12 * (1.0 + abs(v1 - v0))
+        out = np.zeros(len(u), dtype=bool)
+        lo_u, hi_u, lo_v, hi_v = self.real_bounds
+        if not self.u_wrap:
+            out |= (lo_u & (u <= u0 + tu)) | (hi_u & (u >= u1 - tu))
+        if not self.v_wrap:
+            out |= (lo_v & (v <= v0 + tv)) | (hi_v & (v >= v1 - tv))
+        return out
+
     def newton(self, P: np.ndarray, u: np.ndarray, v: np.ndarray, iters: int = 12) -> tuple[np.ndarray, np.ndarray]:
-        """Damped Gauss-Newton for min |S(u, v) - P|^2, all points at once."""
+        """Damped Gauss-Newton for min |S(u, v) - P|^2 on the spline, vectorised.
+
+        Only points that still move are iterated; a point stops when its (clamped) step
+        moves its foot by less than 1e-10 of the face's grid size.
+        """
+        u, v = u.copy(), v.copy()
+        active = np.arange(len(u))
+        tol = 1e-10 * self.scale
         for _ in range(iters):
-            S, Su, Sv = self.eval(u, v)
-            r = P - S
+            if len(active) == 0:
+                break
+            ua, va = u[active], v[active]
+            S, Su, Sv = self.eval(ua, va)
+            r = P[active] - S
             a = np.einsum("ij,ij->i", Su, Su)
             b = np.einsum("ij,ij->i", Su, Sv)
             c = np.einsum("ij,ij->i", Sv, Sv)
@@ -114,12 +183,13 @@ class _FaceModel:
             mu = 1e-12 * (a + c) + 1e-300
             a, c = a + mu, c + mu
             det = a * c - b * b
-            du = (c * g1 - b * g2) / det
-            dv = (a * g2 - b * g1) / det
-            u, v = self.clamp(u + du, v + dv)
+            un, vn = self.clamp(ua + (c * g1 - b * g2) / det, va + (a * g2 - b * g1) / det)
+            du, dv = un - ua, vn - va
+            du = np.where(np.abs(du) > 0.5 * (self.bounds[1] - self.bounds[0]), 0.0, du)  # wrapped
+            dv = np.where(np.abs(dv) > 0.5 * (self.bounds[3] - self.bounds[2]), 0.0, dv)
             step = np.sqrt(du * du * a + dv * dv * c)
-            if np.all(step <= 1e-13 * (1.0 + np.abs(S).max())):
-                break
+            u[active], v[active] = un, vn
+            active = active[step > tol]
         return u, v
 
     def exact_d1(self, u: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -138,7 +208,7 @@ class _FaceModel:
         return out, Su, Sv
 
     def refine_exact(
-        self, P: np.ndarray, u: np.ndarray, v: np.ndarray, iters: int = 2
+        self, P: np.ndarray, u: np.ndarray, v: np.ndarray, iters: int = 1
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """Gauss-Newton steps on the exact surface; returns ``u, v, foot, unit normal``."""
         for it in range(iters + 1):
@@ -320,15 +390,30 @@ class BrepProjector:
         return out
 
     # ---------------------------------------------------------------------- projection
-    def project(self, P: np.ndarray, *, k_seeds: int = 8) -> Projection:
+    def project(
+        self,
+        P: np.ndarray,
+        *,
+        k_seeds: int = 8,
+        start: Projection | None = None,
+        exact: bool = True,
+    ) -> Projection:
         """Project points onto the surface.
 
         Parameters
         ----------
         P : (k, 3) float64
         k_seeds : int
-            Nearest seeds tried per point (on different faces where they differ); the
-            closest resulting foot wins.
+            Nearest seeds tried per point (on different faces where they differ, or where
+            the first foot is not a stationary point); the closest resulting foot wins.
+        start : Projection, optional
+            A previous projection of nearby points (same ``k``): its faces and parameters
+            are the first seeds (warm start for repeated calls inside the optimizer).
+        exact : bool
+            Finish with a Gauss-Newton step on the exact OCP surface and evaluate the foot
+            there (foot points on the CAD surface to machine precision). ``False`` stops at
+            the spline model (relative error ~1e-6 of the face size; faster, used inside
+            the optimizer's iterations).
 
         Returns
         -------
@@ -337,32 +422,25 @@ class BrepProjector:
         P = np.asarray(P, dtype=np.float64).reshape(-1, 3)
         k = len(P)
         k_seeds = max(1, min(k_seeds, len(self._seed_face)))
-        _, idx = self._tree.query(P, k=k_seeds)
-        idx = idx.reshape(k, -1)
         best_d = np.full(k, np.inf)
         foot = np.zeros((k, 3))
         normal = np.zeros((k, 3))
         face_of = np.zeros(k, dtype=np.int64)
         param = np.zeros((k, 2))
-        # round 1: the nearest seed of every point; later rounds: the other seeds, for points
-        # whose other seeds lie on another face or whose first foot is not a stationary
-        # point (tangential residual left, e.g. stuck at a pole or a seam)
-        for col in range(idx.shape[1]):
-            sid = idx[:, col]
-            fids = self._seed_face[sid]
-            if col == 0:
-                run = np.ones(k, bool)
-            else:
-                r = P - foot
-                tang = r - np.einsum("ij,ij->i", r, normal)[:, None] * normal
-                stuck = np.linalg.norm(tang, axis=1) > 1e-6 * (best_d + 1e-3 * self.bbox_diagonal)
-                run = (fids != self._seed_face[idx[:, 0]]) | stuck
-            for f in np.unique(fids[run]):
-                sel = np.flatnonzero(run & (fids == f))
+        on_bound = np.zeros(k, dtype=bool)
+
+        def run(rows: np.ndarray, fids: np.ndarray, uv_rows: np.ndarray) -> None:
+            for f in np.unique(fids):
+                pick = fids == f
+                sel = rows[pick]
                 fm = self.faces[int(f)]
-                uv = self._seed_uv[sid[sel]]
-                u, v = fm.newton(P[sel], uv[:, 0].copy(), uv[:, 1].copy())
-                u, v, X, N = fm.refine_exact(P[sel], u, v)
+                uv = uv_rows[pick]
+                u, v = fm.newton(P[sel], uv[:, 0], uv[:, 1])
+                if exact:
+                    u, v, X, N = fm.refine_exact(P[sel], u, v)
+                else:
+                    X, Su, Sv = fm.eval(u, v)
+                    N = fm._unit_normals(X, u, v, np.cross(Su, Sv))
                 d = np.linalg.norm(P[sel] - X, axis=1)
                 better = d < best_d[sel]
                 s = sel[better]
@@ -372,6 +450,42 @@ class BrepProjector:
                 face_of[s] = f
                 param[s, 0] = u[better]
                 param[s, 1] = v[better]
+                on_bound[s] = fm.on_bound(u[better], v[better])
+
+        def stuck() -> np.ndarray:
+            # not a stationary point: tangential residual left (at a pole, across a seam)
+            r = P - foot
+            tang = r - np.einsum("ij,ij->i", r, normal)[:, None] * normal
+            out = np.linalg.norm(tang, axis=1) > 1e-6 * (best_d + 1e-3 * self.bbox_diagonal)
+            return out & ~on_bound
+
+        all_rows = np.arange(k)
+        warm = start is not None and len(start.index) == k
+        if warm:
+            run(all_rows, start.index, start.param)  # type: ignore[union-attr]
+            # only points that are stuck, or at a face edge of a multi-face shape, look further
+            rows = np.flatnonzero(stuck() | (on_bound & (len(self.faces) > 1)))
+            if len(rows) == 0:
+                return Projection(foot, normal, face_of, param, best_d)
+            _, idx = self._tree.query(P[rows], k=k_seeds)
+            idx = idx.reshape(len(rows), -1)
+            first_face = face_of[rows]
+            first_col = 0
+        else:
+            rows = all_rows
+            _, idx = self._tree.query(P, k=k_seeds)
+            idx = idx.reshape(k, -1)
+            first_face = self._seed_face[idx[:, 0]]
+            run(rows, first_face, self._seed_uv[idx[:, 0]])
+            first_col = 1
+        # further seeds: those on another face than the first, and every seed of stuck points
+        for col in range(first_col, idx.shape[1]):
+            sid = idx[:, col]
+            fids = self._seed_face[sid]
+            want = (fids != first_face) | stuck()[rows]
+            if not np.any(want):
+                break
+            run(rows[want], fids[want], self._seed_uv[sid[want]])
         return Projection(foot, normal, face_of, param, best_d)
 
     def project_to_boundary(self, P: np.ndarray) -> Projection:
@@ -420,17 +534,28 @@ class BrepProjector:
             Boundary vertices of the control mesh. When the callable receives ``n`` points
             (all vertices, in order), those rows are projected onto the boundary curves.
         """
-        if boundary_mask is None or not self.curves or not np.any(boundary_mask):
-            return self.__call__
-        mask = np.asarray(boundary_mask, dtype=bool)
+        mask = np.zeros(0, dtype=bool) if boundary_mask is None else np.asarray(boundary_mask, dtype=bool)
+        if not self.curves:
+            mask = np.zeros(0, dtype=bool)
+
+        state: dict[str, Projection] = {}
 
         def reference(P: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
             P = np.asarray(P, dtype=np.float64)
-            foot, normal = self(P)
-            if len(P) == len(mask):
+            pr = self.project(P, start=state.get("last"), exact=False)
+            state["last"] = pr
+            foot, normal = pr.foot.copy(), pr.normal.copy()
+            if len(P) == len(mask) and np.any(mask):
                 b = self.project_to_boundary(P[mask])
                 foot[mask] = b.foot
-                normal[mask] = b.normal
+                # point-to-plane along the offset from the curve acts as point-to-curve
+                # (refreshed every step); on the curve itself the surface normal is used
+                off = P[mask] - b.foot
+                length = np.linalg.norm(off, axis=1)
+                use = length > 1e-12 * self.bbox_diagonal
+                nb = b.normal.copy()
+                nb[use] = off[use] / length[use, None]
+                normal[mask] = nb
             return foot, normal
 
         return reference

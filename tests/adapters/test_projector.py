@@ -79,7 +79,10 @@ def test_boundary_points_stay_on_boundary_curves():
     foot, normal = proj.reference_for(mask)(P)
     np.testing.assert_allclose(foot[:100], b.foot[:100])
     np.testing.assert_allclose(foot[100:, :2], np.clip(P[100:, :2], [-2, -1], [2, 1]), atol=1e-9)
-    np.testing.assert_allclose(np.abs(normal[:, 2]), 1.0)
+    np.testing.assert_allclose(np.abs(normal[100:, 2]), 1.0)
+    # boundary rows: the normal points from the curve to the point (a point-to-curve pull)
+    off = P[:100] - b.foot[:100]
+    np.testing.assert_allclose(normal[:100], off / np.linalg.norm(off, axis=1)[:, None], atol=1e-12)
 
 
 def test_multi_face_box():
