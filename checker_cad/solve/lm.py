@@ -15,10 +15,11 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
+from checker_cad.solve.linsolve import StepSolver, solve_spd
 from checker_cad.solve.problem import Problem
 from checker_cad.solve.result import STATUS_MESSAGES, Status
 
-__all__ = ["LMSettings", "LMOutcome", "IterationInfo", "run_lm", "solve_spd", "damped_step"]
+__all__ = ["LMSettings", "LMOutcome", "IterationInfo", "run_lm"]
 
 log = logging.getLogger("checker_cad.solve.lm")
 
@@ -62,6 +63,7 @@ class LMSettings:
     guard: Callable[[np.ndarray], bool] | None = None
     sobolev_switch: float = 1e-3
     n_block: int = 0
+    reuse: bool = True
     callback: Callable[[IterationInfo], Any] | None = None
 
 
@@ -77,79 +79,8 @@ class LMOutcome:
     history: dict[str, list[float]] = field(default_factory=dict)
     figures: dict[str, float] = field(default_factory=dict)
     solve_s: float = 0.0
-
-
-def solve_spd(A: sp.spmatrix, b: np.ndarray) -> np.ndarray:
-    """Solve ``A x = b`` for a sparse symmetric positive definite ``A``.
-
-    SuperLU in symmetric mode with an ``A + A^T`` minimum-degree ordering, which is several
-    times faster than the default column ordering on these normal equations.
-    """
-    A = sp.csc_matrix(A)
-    try:
-        lu = spla.splu(
-            A,
-            permc_spec="MMD_AT_PLUS_A",
-            diag_pivot_thresh=0.0,
-            options={"SymmetricMode": True},
-        )
-        return lu.solve(b)
-    except RuntimeError:  # exactly singular: let the caller raise the damping
-        return np.full_like(b, np.nan)
-
-
-def _block_inverse(A_nn: sp.csr_matrix) -> sp.csr_matrix:
-    """Inverse of a block-diagonal matrix with 3x3 blocks (as a sparse matrix)."""
-    k = A_nn.shape[0] // 3
-    base = 3 * np.arange(k)
-    r = (base[:, None, None] + np.arange(3)[None, :, None]) * np.ones((1, 1, 3), dtype=np.int64)
-    c = (base[:, None, None] + np.arange(3)[None, None, :]) * np.ones((1, 3, 1), dtype=np.int64)
-    blocks = np.asarray(A_nn[r.ravel(), c.ravel()]).reshape(k, 3, 3)
-    inv = np.linalg.inv(blocks)
-    return sp.csr_matrix((inv.ravel(), (r.ravel(), c.ravel())), shape=A_nn.shape)
-
-
-def damped_step(
-    J: sp.csr_matrix, M: np.ndarray, c: np.ndarray, n_block: int = 0
-) -> np.ndarray:
-    """Solve ``(J^T J + diag(M)) dx = -c`` for ``dx``, with ``M > 0``.
-
-    When ``J`` has fewer rows than columns the push-through (Woodbury) form is used:
-    ``dx = -(u - M^-1 J^T y)`` with ``u = M^-1 c`` and ``(I + J M^-1 J^T) y = J u``; the
-    factorised matrix then has one row per residual instead of one per unknown.
-
-    Otherwise the normal equations are solved; when the last ``n_block`` unknowns form 3x3
-    blocks that no residual couples to each other (the white-face normals), they are
-    eliminated first (Schur complement), so only the vertex block is factorised.
-    """
-    n_rows, n_cols = J.shape
-    if n_rows and J.nnz:
-        # drop rows whose Jacobian is zero (inactive hinge rows): they do not change the step
-        mag = np.add.reduceat(np.abs(J.data), J.indptr[:-1].clip(max=J.nnz - 1))
-        mag[np.diff(J.indptr) == 0] = 0.0
-        active = mag > 0
-        if not active.all():
-            J = J[active]
-            n_rows = J.shape[0]
-    if n_rows < n_cols and n_block <= 0:
-        Minv = 1.0 / M
-        u = c * Minv
-        JM = J @ sp.diags(Minv)
-        K = (JM @ J.T).tocsc() + sp.identity(n_rows, format="csc")
-        y = solve_spd(K, J @ u)
-        return -(u - Minv * (J.T @ y))
-    A = (J.T @ J).tocsr() + sp.diags(M, format="csr")
-    if n_block <= 0:
-        return -solve_spd(A, c)
-    p = n_cols - n_block
-    A_vv, A_vn, A_nn = A[:p, :p], A[:p, p:], A[p:, p:]
-    B = _block_inverse(A_nn.tocsr())
-    AvnB = A_vn @ B
-    S = A_vv - AvnB @ A_vn.T
-    cv, cn = c[:p], c[p:]
-    xv = solve_spd(S, -cv + AvnB @ cn)
-    xn = B @ (-cn - A_vn.T @ xv)
-    return np.concatenate([xv, xn])
+    n_factor: int = 0
+    n_reused: int = 0
 
 
 def run_lm(
@@ -201,6 +132,7 @@ def run_lm(
     solve_s = 0.0
     it = 0
     ident = problem.identity_part(x)
+    stepper = StepSolver(settings.n_block, reuse=settings.reuse)
     for it in range(1, settings.max_iter + 1):
         dw, dwr, c_id = ident
         cost = float(r @ r) + c_id
@@ -212,12 +144,12 @@ def run_lm(
         if sobolev:
             D = np.ones(problem.n_free)
             c = L_lu.solve(g)
-            dx = damped_step(J, dw + mu * D, c, settings.n_block)
+            dx = stepper.step(J, dw + mu * D, c)
         else:
             colsq = np.bincount(J.indices, weights=J.data**2, minlength=problem.n_free) + dw
             D = np.maximum(colsq, 1e-9 * max(float(colsq.max(initial=0.0)), 1e-300))
             c = g
-            dx = damped_step(J, dw + mu * D, c, settings.n_block)
+            dx = stepper.step(J, dw + mu * D, c)
         solve_s += time.perf_counter() - t0
         ok = bool(np.all(np.isfinite(dx)))
         pred = 0.0
@@ -306,5 +238,6 @@ def run_lm(
         x, figs = best_x, best_figs
     log.info("LM: status %d after %d steps (%d accepted)", status, it, accepted)
     return LMOutcome(
-        x, status, STATUS_MESSAGES[status], it, accepted, history, figs, solve_s
+        x, status, STATUS_MESSAGES[status], it, accepted, history, figs, solve_s,
+        stepper.n_factor, stepper.n_reused,
     )
