@@ -56,6 +56,14 @@ class TilingParams:
         Use the constructive zonogon tiling (hint, and direct answer when it is optimal).
     log_search : bool
         Let CP-SAT log its search to stdout.
+    lns_threshold : int
+        Models with more placements are solved by a first solution (warm start or CP-SAT
+        stopped at its first solution) followed by large-neighbourhood search
+        (:mod:`checker_cad.tiling.model_lns`) for the objective.
+    lns_window : int
+        Tiles freed per LNS step.
+    lns_step : float
+        Seconds per LNS sub-solve.
     """
 
     time_limit: float = 60.0
@@ -64,6 +72,9 @@ class TilingParams:
     search: str = "auto"
     warm_start: bool = True
     log_search: bool = False
+    lns_threshold: int = 20000
+    lns_window: int = 25
+    lns_step: float = 0.3
 
 
 @dataclass
@@ -300,6 +311,7 @@ def solve_model(
     fixed_search: bool = False,
     log_search: bool = False,
     on_solution: Callable[[float, float], None] | None = None,
+    first_only: bool = False,
 ) -> ModelSolution:
     """Solve a :class:`TilingModel` with CP-SAT; statuses are compared by name.
 
@@ -319,6 +331,8 @@ def solve_model(
     prm.log_search_progress = bool(log_search)
     if fixed_search:
         prm.search_branching = cp_model.FIXED_SEARCH
+    if first_only:
+        prm.stop_after_first_solution = True
 
     t0 = time.perf_counter()
     first: list[float] = []

@@ -242,29 +242,37 @@ def _satisfies(ids, prob: _Problem, bans) -> bool:
     return all(not set(np.asarray(B).tolist()) <= s for B in bans)
 
 
-def _solve_once(prob: _Problem, params: TilingParams, bans, seed: int, t0: float,
-                on_solution=None) -> tuple[TilingResult, NDArray[np.int64]]:
-    hint = _hint_ids(prob, seed) if params.warm_start else None
-    only_tri = prob.style is None and prob.weights is None
-    if hint is not None and only_tri and _satisfies(hint, prob, bans):
-        return _result(prob, hint, None if prob.pl.space == "4d" else _lift_p2(prob.pl, hint, prob.boundary),
-                       status="OPTIMAL", t0=t0, proven=True, method="constructive",
-                       objective=0.0, message="constructive zonogon tiling: 0 triangles is optimal"), hint
-    if hint is not None and not _satisfies(hint, prob, bans):
-        hint_ok = False
-    else:
-        hint_ok = hint is not None
-    fixed = params.search == "fixed" or (params.search == "auto" and not hint_ok)
+def _lns_objective(prob: _Problem):
+    from checker_cad.tiling.model_lns import LnsObjective
+
+    pl = prob.pl
+    n_pairs = len(prob.pairs[0]) if prob.pairs is not None else 0
+    wsum = int(np.abs(prob.weights[1]).sum()) if prob.weights is not None else 0
+    W_t = 1 + n_pairs * abs(prob.style_weight) + wsum
+    unary = np.where(pl.is_triangle, W_t, 0).astype(np.int64)
+    if prob.weights is not None:
+        np.add.at(unary, prob.weights[0], -prob.weights[1])
+    if prob.style is not None and prob.pairs is not None:
+        cost = -prob.style_weight if prob.style == "smooth" else prob.style_weight
+        return LnsObjective(unary, prob.pairs[0], prob.pairs[1], int(cost))
+    z = np.zeros(0, np.int64)
+    return LnsObjective(unary, z, z, 0)
+
+
+def _global_solve(prob, params, bans, seed, t0, hint, fixed, on_solution, *, first_only, with_style):
+    """Global CP-SAT solve; returns (ModelSolution, lifted positions)."""
     extra_bans = list(bans)
     for attempt in range(6):
         tm = build_model(
-            prob.pl, sym_pairs=prob.sym_pairs, style=prob.style, style_weight=prob.style_weight,
-            enforce=prob.enforce, forbid=prob.forbid, weights=prob.weights, bans=extra_bans,
-            hint=hint if hint_ok else None, fixed_search=fixed, style_pairs=prob.pairs,
+            prob.pl, sym_pairs=prob.sym_pairs, style=prob.style if with_style else None,
+            style_weight=prob.style_weight, enforce=prob.enforce, forbid=prob.forbid,
+            weights=prob.weights, bans=extra_bans, hint=hint, fixed_search=fixed,
+            style_pairs=prob.pairs if with_style else None,
         )
-        left = max(1.0, params.time_limit - (time.perf_counter() - t0)) if attempt else params.time_limit
+        left = max(1.0, params.time_limit - (time.perf_counter() - t0))
         sol = solve_model(tm, time_limit=left, seed=seed, workers=params.workers,
-                          fixed_search=fixed, log_search=params.log_search, on_solution=on_solution)
+                          fixed_search=fixed, log_search=params.log_search,
+                          on_solution=on_solution, first_only=first_only)
         if sol.status == "INFEASIBLE":
             raise TilingInfeasibleError(
                 f"the domain cannot be tiled with {'rhombi and triangles' if prob.triangles else 'the three rhombi'}"
@@ -274,24 +282,99 @@ def _solve_once(prob: _Problem, params: TilingParams, bans, seed: int, t0: float
             )
         if sol.status == "MODEL_INVALID":
             raise TilingError("CP-SAT rejected the model as invalid (internal error)")
+        if sol.chosen is None or prob.pl.space == "4d":
+            return sol, None
+        pos = _lift_p2(prob.pl, sol.chosen, prob.boundary)
+        if pos is not None:
+            return sol, pos
+        log.info("P^2 solution does not lift to the domain (holes): banning it")
+        extra_bans.append(sol.chosen)
+    raise TilingError("the P^2 solutions keep lifting with a hole misplaced; use space='4d'")
+
+
+def _solve_once(prob: _Problem, params: TilingParams, bans, seed: int, t0: float,
+                on_solution=None) -> tuple[TilingResult, NDArray[np.int64]]:
+    pl = prob.pl
+    hint = _hint_ids(prob, seed) if params.warm_start else None
+    only_tri = prob.style is None and prob.weights is None
+    hint_ok = hint is not None and _satisfies(hint, prob, bans)
+    if hint_ok and only_tri:
+        return _result(prob, hint, None if pl.space == "4d" else _lift_p2(pl, hint, prob.boundary),
+                       status="OPTIMAL", t0=t0, proven=True, method="constructive",
+                       objective=0.0, message="constructive zonogon tiling: 0 triangles is optimal"), hint
+    fixed = params.search == "fixed" or (params.search == "auto" and not hint_ok)
+    has_terms = prob.style is not None or prob.weights is not None or prob.triangles
+    big = pl.n_placements > params.lns_threshold
+    if not big:
+        sol, pos = _global_solve(prob, params, bans, seed, t0, hint if hint_ok else None, fixed,
+                                 on_solution, first_only=False, with_style=True)
+        if sol.chosen is not None:
+            proven = sol.status == "OPTIMAL"
+            msg = "proven optimal" if proven else "time limit reached: best solution found, not proven optimal"
+            return _result(prob, sol.chosen, pos, status=sol.status, t0=t0, proven=proven,
+                           method="cp-sat+hint" if hint_ok else "cp-sat", objective=sol.objective,
+                           message=msg), sol.chosen
+        if not hint_ok:
+            raise TilingTimeoutError(
+                f"no complete tiling found within {params.time_limit:g} s ({sol.status}); raise "
+                "--time-limit, add --triangles, or try another --seed"
+            )
+        start, method = hint, "constructive"
+        msg = "time limit reached: CP-SAT found no better tiling than the constructive warm start"
+        start_pos = None if pl.space == "4d" else _lift_p2(pl, start, prob.boundary)
+        obj = _lns_objective(prob)
+        from checker_cad.tiling.model_lns import objective_value
+
+        x = np.zeros(pl.n_placements, bool)
+        x[start] = True
+        return _result(prob, start, start_pos, status="FEASIBLE", t0=t0, proven=False, method=method,
+                       objective=float(objective_value(obj, x)), message=msg), start
+    # big model: first solution, then LNS on the objective
+    if hint_ok:
+        start, method = hint, "constructive+lns"
+    else:
+        sol, _ = _global_solve(prob, params, bans, seed, t0, None, fixed, on_solution,
+                               first_only=True, with_style=False)
         if sol.chosen is None:
             raise TilingTimeoutError(
                 f"no complete tiling found within {params.time_limit:g} s ({sol.status}); raise "
                 "--time-limit, add --triangles, or try another --seed"
             )
-        pos = None
-        if prob.pl.space == "p2":
-            pos = _lift_p2(prob.pl, sol.chosen, prob.boundary)
-            if pos is None:
-                log.info("P^2 solution does not lift to the domain (holes): banning it")
-                extra_bans.append(sol.chosen)
-                continue
-        proven = sol.status == "OPTIMAL"
-        method = "cp-sat+hint" if hint_ok else "cp-sat"
-        msg = "proven optimal" if proven else "time limit reached: best solution found, not proven optimal"
-        return _result(prob, sol.chosen, pos, status=sol.status, t0=t0, proven=proven, method=method,
-                       objective=sol.objective, message=msg), sol.chosen
-    raise TilingError("the P^2 solutions keep lifting with a hole misplaced; use space='4d'")
+        start, method = sol.chosen, "cp-sat+lns"
+    from checker_cad.tiling.model_lns import lns_improve, objective_value
+
+    obj = _lns_objective(prob)
+    x = np.zeros(pl.n_placements, bool)
+    x[start] = True
+    first_val = objective_value(obj, x)
+    chosen, val = start, first_val
+    if has_terms and not bans:
+        images = None
+        if prob.sym_pairs is not None:
+            n = pl.n_placements
+            images = [prob.sym_pairs[1][k * n:(k + 1) * n] for k in range(len(prob.isos))]
+        chosen, val, acc = lns_improve(
+            pl, start, obj, deadline=t0 + params.time_limit, seed=seed, window_tiles=params.lns_window,
+            step_time=params.lns_step, sym_images=images, fixed_on=prob.enforce, fixed_off=prob.forbid,
+            workers=1, on_solution=on_solution, t0=t0,
+        )
+    elif has_terms:
+        chosen, val, acc = lns_improve(
+            pl, start, obj, deadline=t0 + params.time_limit, seed=seed, window_tiles=params.lns_window,
+            step_time=params.lns_step, fixed_on=prob.enforce, fixed_off=prob.forbid, workers=1,
+            on_solution=on_solution, t0=t0,
+        )
+    pos = None
+    if pl.space == "p2":
+        pos = _lift_p2(pl, chosen, prob.boundary)
+        if pos is None:
+            chosen, val = start, first_val
+            pos = _lift_p2(pl, chosen, prob.boundary)
+    ntri = int(pl.is_triangle[chosen].sum())
+    proven = only_tri and ntri == 0
+    return _result(prob, chosen, pos, status="OPTIMAL" if proven else "FEASIBLE", t0=t0, proven=proven,
+                   method=method, objective=float(val),
+                   message=f"first solution objective {first_val}, after LNS {val}"), chosen
 
 
 def tile_solutions(
