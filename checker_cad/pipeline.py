@@ -253,8 +253,10 @@ def remesh(
     lo, hi = shape_bbox(shape)
     diag = float(np.linalg.norm(hi - lo))
     faces = shape_faces(shape)
-    if method == "auto":
-        method = "uv-grid" if len(faces) == 1 and _untrimmed(faces[0]) else "gmsh"
+    auto = method == "auto"
+    if auto:
+        # one face: a UV grid if it is untrimmed (the UV mesher checks), else gmsh
+        method = "uv-grid" if len(faces) == 1 else "gmsh"
     mesh = None
     if method == "uv-grid":
         from checker_cad.adapters.gmsh_quad import edge_length_for
@@ -269,8 +271,8 @@ def remesh(
         except FaceTooSmallError:
             raise
         except CadInputError as err:
-            if "small" in str(err).lower():
-                raise FaceTooSmallError(str(err), size=diag, edge_length=h) from err
+            if not auto:
+                raise
             log.info("UV grid not possible (%s); meshing with gmsh", err)
             method = "gmsh"
     if method == "gmsh":
@@ -283,12 +285,6 @@ def remesh(
     proj = BrepProjector(shape)
     mesh = _orient_like(mesh, proj)
     return ControlMesh(mesh, method, float(h), info, proj, shape, diag, time.perf_counter() - t0)
-
-
-def _untrimmed(face: Any) -> bool:
-    from OCP.BRep import BRep_Tool
-
-    return bool(BRep_Tool.NaturalRestriction_s(face))
 
 
 def _orient_like(mesh: Any, projector: Any) -> Any:
@@ -316,6 +312,7 @@ def optimise(
     ratio: Any = None,
     close: float = 1.0,
     fix_boundary: bool = False,
+    boundary: str = "slide",
     max_iter: int = 200,
     rounds: int = 4,
     **optimizer_kwargs: Any,
@@ -333,6 +330,9 @@ def optimise(
         Weight of the closeness-to-surface term.
     fix_boundary : bool
         Keep the boundary vertices where they are (they already lie on the boundary curves).
+    boundary : {"slide", "free", "fixed"}
+        How the optimizer treats boundary vertices (``"slide"``: along the input boundary;
+        they are also pulled onto the surface's boundary curves by the projector).
     max_iter : int
     rounds : int
         Only with an optimizer that cannot take the projector: alternate optimise and
@@ -356,7 +356,9 @@ def optimise(
     fixed = mesh.boundary_vertex_mask if fix_boundary and np.any(mesh.boundary_vertex_mask) else None
     if fixed is not None:
         kw["fixed"] = fixed
-    reference = proj.reference_for(mesh.boundary_vertex_mask) if hasattr(proj, "reference_for") else proj
+    if _optimizer_takes("boundary") and "boundary" not in kw and np.any(mesh.boundary_vertex_mask):
+        kw["boundary"] = "fixed" if fix_boundary else boundary
+    reference = proj.reference_for(mesh.boundary_vertex_mask, mesh.V) if hasattr(proj, "reference_for") else proj
     n_rounds = 1
     res = None
     if _optimizer_takes("reference"):

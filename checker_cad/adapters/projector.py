@@ -525,7 +525,9 @@ class BrepProjector:
         """(k,) distances of points to the surface."""
         return self.project(P).distance
 
-    def reference_for(self, boundary_mask: np.ndarray | None) -> Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]:
+    def reference_for(
+        self, boundary_mask: np.ndarray | None, V0: np.ndarray | None = None, *, tol: float = 1e-6
+    ) -> Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]:
         """A projector callable that sends the mesh's boundary vertices to boundary curves.
 
         Parameters
@@ -533,10 +535,18 @@ class BrepProjector:
         boundary_mask : (n,) bool or None
             Boundary vertices of the control mesh. When the callable receives ``n`` points
             (all vertices, in order), those rows are projected onto the boundary curves.
+        V0 : (n, 3) float64, optional
+            The initial vertices: only boundary vertices within ``tol x`` the bounding-box
+            diagonal of a boundary curve count (a zig-zag mesh boundary stays free).
+        tol : float
         """
-        mask = np.zeros(0, dtype=bool) if boundary_mask is None else np.asarray(boundary_mask, dtype=bool)
+        mask = np.zeros(0, dtype=bool) if boundary_mask is None else np.asarray(boundary_mask, dtype=bool).copy()
         if not self.curves:
             mask = np.zeros(0, dtype=bool)
+        elif V0 is not None and np.any(mask):
+            V0 = np.asarray(V0, dtype=np.float64)
+            idx = np.flatnonzero(mask)
+            mask[idx] = self.project_to_boundary(V0[idx]).distance <= tol * self.bbox_diagonal
 
         state: dict[str, Projection] = {}
 
@@ -612,7 +622,9 @@ class MeshProjector:
     def distance(self, P: np.ndarray) -> np.ndarray:
         return self.project(P).distance
 
-    def reference_for(self, boundary_mask: np.ndarray | None) -> Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]:
+    def reference_for(
+        self, boundary_mask: np.ndarray | None, V0: np.ndarray | None = None, **_: Any
+    ) -> Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]:
         """Same interface as :meth:`BrepProjector.reference_for` (no curve snapping)."""
         return self.__call__
 

@@ -1,0 +1,227 @@
+"""``checker-cad panelize``: a CAD surface or mesh file in, a checkerboard panel kit out.
+
+INPUT (.step/.stp, .brep, .iges/.igs, .obj, .stl, .ply, .off) -> quad control mesh (UV grid,
+gmsh or Instant Meshes) -> optimised for orthogonal diagonals (optionally planar white
+faces), kept on the input surface -> checkerboard pattern -> panels. Writes into ``--out``:
+``control.obj``, ``pattern.json`` (in the input's units), ``report.json`` (meshing and
+optimizer figures, maximum distance to the input surface, absolute and relative to the
+bounding-box diagonal), ``kit.step``, ``kit.stl``, ``manifest.json`` and ``preview.png``.
+Other files in the folder are never touched.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import time
+from pathlib import Path
+from typing import Any
+
+__all__ = ["register", "run", "PANELIZE_FILES"]
+
+log = logging.getLogger("checker_cad.cli.panelize")
+
+#: the files panelize owns in its output folder
+PANELIZE_FILES = (
+    "control.obj",
+    "pattern.json",
+    "report.json",
+    "kit.step",
+    "kit.stl",
+    "manifest.json",
+    "preview.png",
+)
+
+
+def _positive(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not value > 0 or value != value or value == float("inf"):
+        raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}")
+    return value
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}")
+    return value
+
+
+def _lam(text: str) -> float:
+    value = _positive(text)
+    if not value < 1.0:
+        raise argparse.ArgumentTypeError(f"--lam must be in (0, 1), got {text!r}")
+    return value
+
+
+def register(subparsers: Any) -> argparse.ArgumentParser:
+    """Add the ``panelize`` sub-command (light imports only)."""
+    parser = subparsers.add_parser(
+        "panelize",
+        help="turn a CAD surface or mesh file into a checkerboard pattern and panel kit",
+        description="Remesh INPUT into a quad control mesh, optimise it for orthogonal "
+        "diagonals on the input surface (--planar: also planar white faces), subdivide it "
+        "into a checkerboard pattern with black rectangles and thicken it into panels. "
+        "Writes " + ", ".join(PANELIZE_FILES) + " into --out; other files there are left alone.",
+    )
+    parser.add_argument("input", type=Path, metavar="INPUT",
+                        help="surface: .step/.stp, .brep, .iges/.igs, or mesh: .obj, .stl, .ply, .off")
+    parser.add_argument("--out", required=True, type=Path, metavar="DIR", help="output folder")
+    dens = parser.add_mutually_exclusive_group()
+    dens.add_argument("--edge-length", type=_positive, metavar="L",
+                      help="target control-mesh edge length, in the input's units")
+    dens.add_argument("--n-faces", type=_positive_int, metavar="N",
+                      help="target number of control quads instead (default about 400)")
+    parser.add_argument("--planar", action="store_true", help="also make the white quads planar")
+    parser.add_argument("--thickness", type=_positive, metavar="T",
+                        help="panel thickness in the input's units (default: 10%% of the edge length)")
+    parser.add_argument("--ratio", type=_positive, metavar="R",
+                        help="aspect ratio of every black rectangle (diagonal ratio target)")
+    parser.add_argument("--lam", type=_lam, default=0.5,
+                        help="pattern parameter lambda in (0, 1) (default 0.5: edge midpoints)")
+    parser.add_argument("--method", choices=["auto", "uv-grid", "gmsh", "instant-meshes", "as-is"],
+                        default="auto", help="control-mesh method (default auto)")
+    parser.add_argument("--closed", action="store_true",
+                        help="require a closed surface (error on open edges)")
+    parser.add_argument("--gap", type=float, default=None, metavar="G", help="joint gap between panels")
+    parser.add_argument("--max-iter", type=_positive_int, default=200, help="optimizer steps (default 200)")
+    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+    return parser
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run panelize; returns 0 on success, 1 when the optimizer did not converge."""
+    from rich.console import Console
+    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+
+    from checker_cad.errors import CadInputError
+
+    if not args.input.is_file():
+        raise CadInputError(f"input file not found: {args.input}")
+    console = Console(stderr=True)
+    progress = Progress(
+        TextColumn("{task.description:<10}"), BarColumn(), TextColumn("{task.fields[info]}"),
+        TimeElapsedColumn(), console=console, disable=args.no_progress, transient=False,
+    )
+    with progress:
+        summary = panelize(args, progress)
+    print("\n".join(summary["lines"]))
+    return 0 if summary["success"] else 1
+
+
+def panelize(args: argparse.Namespace, progress: Any) -> dict[str, Any]:
+    """The work of ``run`` (separate so that it can be called without a console)."""
+    import numpy as np
+
+    from checker_cad.errors import ExportError
+    from checker_cad.fabrication.kit import write_kit
+    from checker_cad.io import atomic_write_json, write_obj, write_pattern_json
+    from checker_cad.pipeline import CheckerboardResult, make_pattern, optimise, remesh
+
+    t0 = time.perf_counter()
+    out: Path = args.out
+    out.mkdir(parents=True, exist_ok=True)
+    task = progress.add_task("remesh", total=1, info=str(args.input.name))
+    control = remesh(args.input, edge_length=args.edge_length, n_faces=args.n_faces,
+                     method=args.method, closed=True if args.closed else None)
+    progress.update(task, completed=1, info=control.summary())
+    timings = {"remesh": time.perf_counter() - t0}
+
+    t1 = time.perf_counter()
+    otask = progress.add_task("optimise", total=args.max_iter, info="")
+
+    def callback(info: Any) -> None:
+        cos = getattr(info, "max_abs_cos", None)
+        progress.update(otask, advance=1, info="" if cos is None else f"max |cos| {cos:.2e}")
+
+    opt = optimise(control, planar=bool(args.planar), ratio=args.ratio, max_iter=args.max_iter,
+                   callback=callback)
+    progress.update(otask, completed=args.max_iter, info=opt.result.message[:60])
+    timings["optimise"] = time.perf_counter() - t1
+
+    t2 = time.perf_counter()
+    pattern, metrics, normals = make_pattern(opt.mesh, lam=args.lam, projector=control.projector)
+    timings["pattern"] = time.perf_counter() - t2
+    thickness = float(args.thickness) if args.thickness else 0.1 * float(control.mesh.mean_edge_length)
+    result = CheckerboardResult(control, opt, pattern, metrics, normals, None, thickness, timings)
+
+    units = "model" if control.method in ("instant-meshes", "as-is") else "mm"
+    write_obj(out / "control.obj", opt.mesh, header=f"checker_cad control mesh of {args.input.name}")
+    write_pattern_json(out / "pattern.json", pattern, extra={"units": units, "source": str(args.input)})
+
+    ktask = progress.add_task("kit", total=None, info="panels, STEP, STL, preview")
+
+    def kit_progress(stage: str, done: int, total: int) -> None:
+        progress.update(ktask, completed=done, total=total, info=stage)
+
+    t3 = time.perf_counter()
+    kit_kw = dict(gap=args.gap, units=units, preview=True, control=opt.mesh,
+                  title=f"checker-cad panelize {args.input.name}", progress=kit_progress)
+    extrusion = "auto"
+    try:
+        kit = write_kit(out, pattern, normals, thickness, metrics, extrusion="auto",
+                        extra={"source": str(args.input), "extrusion_fallback": False}, **kit_kw)
+    except ExportError as err:
+        # planar prisms on an irregular mesh (white triangles, tilted plates) may need a gap
+        # larger than the small panels allow: fall back to panels along the vertex normals
+        if "gap" not in str(err):
+            raise
+        log.warning("%s; using extrusion='vertex' (panels along the surface normals)", err)
+        extrusion = "vertex"
+        kit = write_kit(out, pattern, normals, thickness, metrics, extrusion="vertex",
+                        extra={"source": str(args.input), "extrusion_fallback": True}, **kit_kw)
+    timings["kit"] = time.perf_counter() - t3
+    timings["total"] = time.perf_counter() - t0
+
+    report = result.report()
+    report["timings"] = dict(timings)
+    report.update({
+        "input": str(args.input),
+        "units": units,
+        "planar": bool(args.planar),
+        "lam": float(args.lam),
+        "n_panels": len(kit.panels),
+        "gap": float(kit.gap),
+        "extrusion": extrusion,
+        "files": list(PANELIZE_FILES),
+    })
+    # the headline figures at the top level too
+    report["max_distance"] = report["distance"]["max_distance"]
+    report["max_distance_rel"] = report["distance"]["max_distance_rel"]
+    atomic_write_json(out / "report.json", _clean(report, np))
+    r = opt.result
+    lines = [
+        f"checker-cad panelize: {r.message}",
+        f"  control mesh   {control.summary()}",
+        f"  optimizer      {r.iterations} iterations, max |cos| {r.max_abs_cos_initial:.3g} -> "
+        f"{r.max_abs_cos:.3g}" + (f", max planarity {r.max_planarity:.3g}" if args.planar else ""),
+        f"  surface        max distance {opt.max_distance:.4g} ({opt.max_distance_rel:.2e} x bbox diagonal)",
+        f"  pattern        {metrics.n_black} black rectangles (max angle deviation "
+        f"{metrics.max_angle_dev_deg:.3g} deg), {metrics.n_white} white faces",
+        f"  panels         {len(kit.panels)} solids, thickness {thickness:.4g}, gap {kit.gap:.3g}",
+        f"  files          {', '.join(PANELIZE_FILES)} in {out}",
+        f"  time           {timings['total']:.1f} s",
+    ]
+    return {"success": bool(r.success), "lines": lines, "report": report}
+
+
+def _clean(obj: Any, np: Any) -> Any:
+    """Make a report JSON-safe: numpy scalars to Python, non-finite floats to None."""
+    if isinstance(obj, dict):
+        return {str(k): _clean(v, np) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_clean(v, np) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return _clean(obj.tolist(), np)
+    if isinstance(obj, (np.integer,)):
+        return int(obj)
+    if isinstance(obj, (float, np.floating)):
+        v = float(obj)
+        return v if np.isfinite(v) else None
+    return obj
