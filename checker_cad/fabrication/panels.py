@@ -7,13 +7,20 @@ Every black rectangle and every white face becomes one closed solid:
 * **top** = bottom moved by ``thickness`` along the extrusion direction;
 * **side walls** = one quad (two triangles) per polygon edge.
 
-Extrusion directions (``extrusion="auto"``): a planar polygon (every black face — a
-parallelogram is always planar — and white faces whose corners lie within ``planar_tol x``
-the face's mean edge length of their best-fit plane) is flattened onto its plane and extruded
-along the plane normal (oriented by the given vertex normals): a true prism, i.e. a flat plate
-of constant thickness with planar faces.  Non-planar white faces are extruded along the given
-per-vertex normals.  With ``extrusion="vertex"`` every panel uses the vertex normals, so with
-``gap=0`` neighbouring panels share their walls exactly (for boolean union use).
+Extrusion directions (``extrusion="auto"``):
+
+* every black face (a parallelogram, always planar) and every white face with at least four
+  corners within ``planar_tol x`` its mean edge length of their best-fit plane is flattened
+  onto its plane and extruded along the plane normal (oriented by the given vertex normals):
+  a true prism, i.e. a flat plate of constant thickness with planar faces;
+* the other white faces are *fitted*: each wall is parallel to the wall of the black panel
+  across it (free boundary walls follow the vertex normals), each corner moves along the
+  intersection of its two walls and rises by ``thickness`` along its vertex normal.  The joint
+  between a black and a fitted white panel therefore keeps its width ``gap`` through the
+  whole thickness, however curved the surface.
+
+With ``extrusion="vertex"`` every panel uses the vertex normals, so with ``gap=0`` neighbouring
+panels share their walls exactly (for boolean union use).
 
 Caps are triangulated identically on both sides: black faces and triangles by a fan from
 their first corner, other quads along their shorter diagonal, larger polygons by a fan from
@@ -39,6 +46,7 @@ log = logging.getLogger("checker_cad.fabrication.panels")
 #: default joint gap as a fraction of the pattern's mean edge length
 DEFAULT_GAP_FRACTION = 0.002
 _MITER_LIMIT = 0.1  # 1 + cos(corner turn) below this is clamped (very sharp corners)
+_MAX_TILT = np.radians(20.0)  # fitted corner directions tilted more than this use the normal
 
 
 @dataclass(frozen=True)
@@ -123,6 +131,7 @@ def _group_build(
     N: NDArray[np.float64],
     ids: NDArray[np.int64],
     *,
+    edge_E: NDArray[np.float64] | None = None,
     black: bool,
     thickness: float,
     gap: float,
@@ -135,6 +144,9 @@ def _group_build(
     Q, N : (g, k, 3) corner points and unit vertex normals.
     ids : (g, k) pattern vertex ids (side walls are split along the diagonal from the smaller
     id's bottom to the larger id's top, so neighbours sharing a wall split it alike).
+    edge_E : (g, k, 3), optional
+        Extrusion direction of the neighbour across edge ``i -> i + 1`` (white faces): the
+        walls of a fitted white panel are made parallel to its black neighbours' walls.
     """
     g, k, _ = Q.shape
     nxt = np.roll(np.arange(k), -1)
@@ -151,6 +163,8 @@ def _group_build(
     planar = np.abs(dist).max(axis=1) <= planar_tol * scale
     if black:
         planar[:] = True  # parallelograms are planar; clear rounding noise
+    elif k < 4:
+        planar[:] = False  # triangles are fitted to their neighbours' walls
     if extrusion == "vertex":
         planar[:] = False
     Qp = np.where(planar[:, None, None], Q - dist[..., None] * n_f[:, None], Q)
@@ -165,6 +179,8 @@ def _group_build(
     # an inset wider than the polygon turns its edges around: caught by the caller
     inverted = np.any(np.einsum("gki,gki->gk", B[:, nxt] - B, Qp[:, nxt] - Qp) <= 0.0, axis=1)
     E = np.where(planar[:, None, None], n_f[:, None], N)
+    if edge_E is not None and extrusion == "auto" and not black:
+        E = np.where(planar[:, None, None], E, _fitted_directions(Q, N, edge_E))
     shift = {"bottom": 0.0, "center": -0.5, "top": -1.0}[align] * thickness
     B = B + shift * E
     T = B + thickness * E
@@ -208,6 +224,38 @@ def _group_build(
         "V": Vb, "tris": tris, "area": area, "planar": planar, "flip": flip, "folded": folded,
         "n_f": n_f, "E": E, "inverted": inverted,
     }
+
+
+def _fitted_directions(
+    Q: NDArray[np.float64], N: NDArray[np.float64], edge_E: NDArray[np.float64]
+) -> NDArray[np.float64]:
+    """Corner extrusion directions whose walls are parallel to the neighbours' walls.
+
+    The wall over edge ``i -> i + 1`` is the plane spanned by the edge and ``edge_E[:, i]``;
+    corner ``i`` moves along the intersection line of its two walls, scaled so that it rises
+    by exactly 1 along the vertex normal (``E . N = 1``).  Where the two walls are nearly
+    parallel (a straight boundary), the vertex normal projected into the wall is used; where
+    the result tilts more than 20 degrees from the normal (sliver corners), the normal itself.
+
+    Q, N, edge_E : (g, k, 3) -> (g, k, 3)
+    """
+    k = Q.shape[1]
+    nxt = np.roll(np.arange(k), -1)
+    prv = np.roll(np.arange(k), 1)
+    m_wall = _unit(np.cross(_unit(Q[:, nxt] - Q), edge_E))  # wall normal of edge i
+    d = np.cross(m_wall[:, prv], m_wall)
+    dn = np.linalg.norm(d, axis=-1)
+    m_avg = _unit(m_wall[:, prv] + m_wall)
+    n_proj = _unit(N - np.einsum("gki,gki->gk", N, m_avg)[..., None] * m_avg)
+    d = np.where((dn > 0.05)[..., None], d / np.maximum(dn, 1e-300)[..., None], n_proj)
+    dot = np.einsum("gki,gki->gk", d, N)
+    d = d * np.where(dot < 0.0, -1.0, 1.0)[..., None]
+    # sliver corners (a very short edge next to a long one) can tilt the wall intersection
+    # far from the normal: beyond _MAX_TILT the corner follows its vertex normal instead
+    steep = np.abs(dot) < np.cos(_MAX_TILT)
+    d = np.where(steep[..., None], N, d)
+    dot = np.where(steep, 1.0, np.abs(dot))
+    return d / dot[..., None]
 
 
 def _ear_caps(B2: NDArray[np.float64]) -> NDArray[np.int64]:
@@ -362,12 +410,34 @@ def thicken_pattern(
         sel = np.flatnonzero(sizes == k)
         groups.append((False, sel, np.stack([white[i] for i in sel])))
 
+    # extrusion direction of every black face (its oriented plane normal) for each of its edges
+    n_p = len(P)
+    if len(black):
+        Qb = P[black]
+        nb = _unit(np.cross(Qb, np.roll(Qb, -1, axis=1)).sum(axis=1))
+        nb *= np.where(np.einsum("gi,gi->g", nb, N[black].sum(axis=1)) < 0, -1.0, 1.0)[:, None]
+        a, b = black, np.roll(black, -1, axis=1)
+        keys = (np.minimum(a, b) * n_p + np.maximum(a, b)).ravel()
+        order = np.argsort(keys)
+        black_keys, black_E = keys[order], np.repeat(nb, 4, axis=0)[order]
+    else:
+        black_keys, black_E = np.zeros(0, np.int64), np.zeros((0, 3))
+
+    def neighbour_E(polys: NDArray[np.int64]) -> NDArray[np.float64]:
+        a, b = polys, np.roll(polys, -1, axis=1)
+        keys = np.minimum(a, b) * n_p + np.maximum(a, b)
+        pos = np.clip(np.searchsorted(black_keys, keys), 0, max(len(black_keys) - 1, 0))
+        found = (black_keys[pos] == keys) if len(black_keys) else np.zeros(keys.shape, bool)
+        free = _unit(N[a] + N[b])
+        return np.where(found[..., None], black_E[pos] if len(black_keys) else free, free)
+
     def build_all(gap_used: float) -> dict[int, tuple]:
         common = dict(thickness=float(thickness), gap=gap_used, extrusion=extrusion,
                       planar_tol=planar_tol, align=align)
         built: dict[int, tuple] = {}
         for is_black, sel, polys in groups:
-            out = _group_build(P[polys], N[polys], polys, black=is_black, **common)
+            edge_E = None if is_black else neighbour_E(polys)
+            out = _group_build(P[polys], N[polys], polys, edge_E=edge_E, black=is_black, **common)
             k = polys.shape[1]
             for r, i in enumerate(sel.tolist()):
                 pid = i if is_black else len(black) + i
@@ -384,18 +454,18 @@ def thicken_pattern(
         return built
 
     built = build_all(float(gap))
-    need = _needed_gap(built, N, float(thickness), extrusion)
+    need = max(_needed_gap(built, neighbour_E, float(thickness), extrusion),
+               _corner_gap(built, float(gap)))
     if need > gap:
         if auto_gap:
-            log.info("joint gap raised from %.4g to %.4g so tilted prism panels never touch",
-                     gap, 1.25 * need)
-            gap = 1.25 * need
+            log.info("joint gap raised from %.4g to %.4g so tilted panels never touch",
+                     gap, 1.1 * need)
+            gap = 1.1 * need
             built = build_all(float(gap))
         else:
             warnings.warn(
-                f"joint gap {gap:.4g} may be too small: prism panels tilt up to {need:.4g} "
-                "against their neighbours over the thickness; pass a larger gap, gap=None or "
-                "extrusion='vertex'",
+                f"joint gap {gap:.4g} may be too small: over the thickness, tilted panels "
+                f"approach their neighbours by up to {need:.4g}; pass a larger gap or gap=None",
                 stacklevel=2,
             )
 
@@ -438,20 +508,62 @@ def thicken_pattern(
     return panels
 
 
-def _needed_gap(built: dict, N: NDArray, thickness: float, extrusion: str) -> float:
-    """Smallest joint gap that keeps prism panels clear of their neighbours at the top.
+def _corner_gap(built: dict, gap: float) -> float:
+    """Joint gap that keeps the corners of panels meeting at one pattern vertex apart.
 
-    A prism panel's walls run along its plane normal ``E`` instead of the vertex normals ``N``,
-    so over the thickness its top corner moves by ``thickness x |E - N|`` relative to a
-    neighbour that follows ``N``; two tilted neighbours can approach by twice the worst value.
+    Diagonal neighbours (two black or two white panels meeting at a corner) are extruded
+    along different directions, so on a curved surface their top corners drift towards each
+    other by ``c`` (the relative drift projected on the line between their bottom corners).
+    The bottom separation ``s_b`` grows linearly with the gap, so keeping at least a quarter
+    of it at the top needs ``gap >= c gap0 / (0.75 s_b)``.  Returns 0 when ``gap`` is 0.
+    """
+    if gap <= 0 or not built:
+        return 0.0
+    vid, bot, top = [], [], []
+    for pid, (is_black, i, poly, Vb, tris, area, planar, flip) in built.items():
+        k = len(poly)
+        vid.append(poly)
+        bot.append(Vb[:k])
+        top.append(Vb[k : 2 * k])
+    vids = np.concatenate(vid)
+    order = np.argsort(vids, kind="stable")
+    vids = vids[order]
+    B = np.concatenate(bot)[order]
+    T = np.concatenate(top)[order]
+    worst = 0.0
+    counts = np.bincount(vids)
+    for off in range(1, int(counts.max()) if len(counts) else 1):
+        same = vids[off:] == vids[:-off]
+        if not np.any(same):
+            break
+        i1 = np.flatnonzero(same)
+        i2 = i1 + off
+        sep = B[i1] - B[i2]
+        s_b = np.linalg.norm(sep, axis=1)
+        ok = s_b > 1e-12
+        drift = (T[i1] - B[i1]) - (T[i2] - B[i2])
+        conv = -np.einsum("ij,ij->i", drift[ok], sep[ok]) / s_b[ok]
+        if conv.size:
+            worst = max(worst, float(np.max(conv * gap / (0.75 * s_b[ok]))))
+    return worst
+
+
+def _needed_gap(built: dict, neighbour_E: Any, thickness: float, extrusion: str) -> float:
+    """Smallest joint gap that keeps planar white prisms clear of their black neighbours.
+
+    Fitted white panels have walls parallel to their black neighbours' walls, so the joint
+    keeps its width over the thickness.  A planar white face is a prism along its own plane
+    normal ``E_w`` instead, so against a black prism (``E_b``) the joint narrows by up to
+    ``thickness x |E_w - E_b|`` at the top.
     """
     if extrusion == "vertex" or not built:
         return 0.0
-    worst = np.zeros(len(N))
+    worst = 0.0
     for is_black, i, poly, Vb, tris, area, planar, flip in built.values():
-        if not planar:
+        if is_black or not planar:
             continue
         k = len(poly)
-        E = (Vb[k : 2 * k] - Vb[:k]) / thickness
-        np.maximum.at(worst, poly, np.linalg.norm(E - N[poly], axis=1))
-    return 2.0 * thickness * float(worst.max())
+        E_w = (Vb[k] - Vb[0]) / thickness
+        E_b = neighbour_E(poly[None])[0]
+        worst = max(worst, float(np.linalg.norm(E_b - E_w, axis=1).max()))
+    return thickness * worst

@@ -87,13 +87,36 @@ def test_curved_panels_keep_the_gap_and_never_touch():
     assert closest > 0.3 * gap
     union = manifold3d.Manifold.batch_boolean(solids, manifold3d.OpType.Add)
     assert union.volume() == pytest.approx(sum(p.volume for p in panels), rel=1e-9)
-    # non-planar white faces follow the vertex normals: top = bottom + t * n at every corner
+    # fitted (non-planar) white panels rise by t along the vertex normals, and their walls are
+    # parallel to the black walls across the joint: the joint keeps its width through the
+    # whole thickness
     curved = [p for p in panels if not p.planar]
     assert curved
-    for p in curved[:20]:
+    black_walls = {}
+    for p in panels[: pattern.n_black]:
+        B, T = p.V[:4], p.V[4:8]
+        for j in range(4):
+            a, b = p.pattern_face[j], p.pattern_face[(j + 1) % 4]
+            w = np.cross(B[(j + 1) % 4] - B[j], T[j] - B[j])
+            black_walls[frozenset((a, b))] = (w / np.linalg.norm(w), B[j])
+    n_checked = 0
+    for p in curved:
         k = len(p.pattern_face)
         lift = p.V[k : 2 * k] - p.V[:k]
-        np.testing.assert_allclose(lift, t * normals[p.pattern_face], atol=1e-9)
+        np.testing.assert_allclose(np.einsum("ij,ij->i", lift, normals[p.pattern_face]), t,
+                                   rtol=1e-9)
+        for j in range(k):
+            key = frozenset((p.pattern_face[j], p.pattern_face[(j + 1) % k]))
+            if key not in black_walls:
+                continue
+            w, origin = black_walls[key]
+            for c in (j, (j + 1) % k):
+                d_bottom = abs((p.V[c] - origin) @ w)
+                d_top = abs((p.V[k + c] - origin) @ w)
+                assert d_top == pytest.approx(d_bottom, abs=1e-9 * t)
+                assert 0.8 * gap < d_bottom < 1.2 * gap
+                n_checked += 1
+    assert n_checked > 2 * len(curved)
     # black prisms: planar top and bottom at distance t
     for p in panels[: pattern.n_black]:
         bottom, top = p.V[:4], p.V[4:8]

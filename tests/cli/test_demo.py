@@ -1,0 +1,133 @@
+"""Acceptance of ``checker-cad demo``: run it as a user would and re-read what it wrote."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+pytest.importorskip("build123d")
+trimesh = pytest.importorskip("trimesh")
+
+DEMO_FILES = {"control.obj", "pattern.json", "kit.step", "kit.stl", "manifest.json", "preview.png"}
+SMALL = ["--edge-length", "600", "--width", "6000", "--height", "3000", "--depth", "700"]
+
+
+def _corner_angles_deg(P: np.ndarray, black: np.ndarray) -> np.ndarray:
+    """Independent corner angles of every quad, (m, 4) degrees."""
+    Q = P[black]
+    a = np.roll(Q, 1, axis=1) - Q
+    b = np.roll(Q, -1, axis=1) - Q
+    cos = np.einsum("mki,mki->mk", a, b) / (np.linalg.norm(a, axis=2) * np.linalg.norm(b, axis=2))
+    return np.degrees(np.arccos(np.clip(cos, -1.0, 1.0)))
+
+
+@pytest.fixture(scope="module")
+def demo_dir(tmp_path_factory):
+    out = tmp_path_factory.mktemp("demo")
+    (out / "README.txt").write_text("a file the demo must not touch")
+    proc = subprocess.run(
+        [sys.executable, "-m", "checker_cad.cli", "demo", "--out", str(out), *SMALL,
+         "--thickness", "30"],
+        capture_output=True, text=True, timeout=300,
+    )
+    assert proc.returncode == 0, proc.stderr
+    return out, proc
+
+
+@pytest.mark.slow
+def test_demo_prints_a_summary(demo_dir):
+    out, proc = demo_dir
+    text = proc.stdout
+    for word in ("quads", "iterations", "max diagonal-angle error", "deg", "time"):
+        assert word in text
+    assert "converged" in text and "NOT converged" not in text
+
+
+@pytest.mark.slow
+def test_black_faces_are_rectangles_to_1e6_degrees(demo_dir):
+    out, _ = demo_dir
+    data = json.loads((out / "pattern.json").read_text())
+    P = np.asarray(data["vertices"], dtype=np.float64)
+    black = np.asarray(data["black"], dtype=np.int64)
+    assert black.shape[1] == 4 and len(data["control_face"]) == len(black)
+    assert np.abs(_corner_angles_deg(P, black) - 90.0).max() <= 1e-6
+    # the control mesh file has the quads the black faces came from
+    from checker_cad.io import read_obj
+
+    control = read_obj(out / "control.obj")
+    assert control.n_faces == len(black)
+
+
+@pytest.mark.slow
+def test_step_has_one_valid_solid_per_manifest_panel(demo_dir):
+    from OCP.BRepCheck import BRepCheck_Analyzer
+    from OCP.BRepGProp import BRepGProp
+    from OCP.GProp import GProp_GProps
+    from OCP.IFSelect import IFSelect_RetDone
+    from OCP.STEPControl import STEPControl_Reader
+    from OCP.TopAbs import TopAbs_SOLID
+    from OCP.TopExp import TopExp_Explorer
+
+    out, _ = demo_dir
+    manifest = json.loads((out / "manifest.json").read_text())
+    reader = STEPControl_Reader()
+    assert reader.ReadFile(str(out / "kit.step")) == IFSelect_RetDone
+    reader.TransferRoots()
+    shape = reader.OneShape()
+    volumes = []
+    ex = TopExp_Explorer(shape, TopAbs_SOLID)
+    while ex.More():
+        solid = ex.Current()
+        assert BRepCheck_Analyzer(solid).IsValid()
+        props = GProp_GProps()
+        BRepGProp.VolumeProperties_s(solid, props)
+        volumes.append(props.Mass())
+        ex.Next()
+    assert len(volumes) == len(manifest["panels"]) == manifest["n_panels"]
+    assert min(volumes) > 0
+    np.testing.assert_allclose(volumes, [p["volume"] for p in manifest["panels"]], rtol=1e-6)
+    kinds = {p["kind"] for p in manifest["panels"]}
+    assert kinds == {"black", "white"}
+    assert all(p["thickness"] == 30.0 for p in manifest["panels"])
+    assert manifest["units"] == "mm" and "max_angle_dev_deg" in manifest["metrics"]
+
+
+@pytest.mark.slow
+def test_stl_is_watertight_and_matches_the_manifest(demo_dir):
+    out, _ = demo_dir
+    manifest = json.loads((out / "manifest.json").read_text())
+    mesh = trimesh.load(out / "kit.stl")
+    assert mesh.is_watertight
+    assert mesh.volume == pytest.approx(manifest["total_volume"], rel=1e-5)
+
+
+@pytest.mark.slow
+def test_rerun_keeps_foreign_files_and_leaves_no_temp_files(demo_dir):
+    from checker_cad.cli import main
+
+    out, _ = demo_dir
+    before = (out / "manifest.json").stat().st_mtime_ns
+    assert main(["demo", "--out", str(out), *SMALL, "--no-progress", "--lam", "0.4"]) == 0
+    assert (out / "README.txt").read_text() == "a file the demo must not touch"
+    assert {f.name for f in out.iterdir()} == DEMO_FILES | {"README.txt"}
+    assert (out / "manifest.json").stat().st_mtime_ns >= before
+    data = json.loads((out / "pattern.json").read_text())
+    assert data["lambda"] == pytest.approx(0.4)
+
+
+def test_bad_arguments_exit_with_an_error(tmp_path, capsys):
+    from checker_cad.cli import main
+
+    with pytest.raises(SystemExit) as err:
+        main(["demo", "--out", str(tmp_path), "--lam", "1.5"])
+    assert err.value.code == 2
+    assert "--lam must be in (0, 1)" in capsys.readouterr().err
+    # a facade narrower than the edge length: a specific error, exit code 2, nothing written
+    code = main(["demo", "--out", str(tmp_path / "o"), "--edge-length", "20000", "--no-progress"])
+    assert code == 2
+    assert "too small for edge_length" in capsys.readouterr().err
+    assert not (tmp_path / "o").exists() or not any((tmp_path / "o").iterdir())
