@@ -33,7 +33,7 @@ from checker_cad.solve.residuals.planar import (
     ring_planarity,
 )
 from checker_cad.solve.residuals.shape import CongruenceTerm, FairTerm, RatioTerm, diagonal_ratio
-from checker_cad.solve.residuals.stars import boundary_edges, regular_stars
+from checker_cad.solve.residuals.stars import boundary_edges, regular_stars, white_quads
 from checker_cad.solve.result import OptimizeResult, Status
 
 __all__ = ["optimize", "IterationInfo"]
@@ -75,6 +75,7 @@ def optimize(
     tol_planarity: float = 1e-8,
     tol_ratio: float = 1e-8,
     decay: float = 0.25,
+    planar_boundary: bool = False,
 ) -> OptimizeResult:
     """Optimise a quad control mesh for a checkerboard pattern with black rectangles (Sec. 4).
 
@@ -144,6 +145,11 @@ def optimize(
     orient : float
         Weight of a hinge on the signed area ratio of every quad (zero unless a quad shrinks
         below 10 % of its input vector area or flips); 0 disables it.
+    planar_boundary : bool
+        Also make planar the 4-corner white faces of boundary vertices in two quads
+        (``[v_i, p(i,x), p(i,mid), p(i,y)]``). Off by default: like the paper (Sec. 3.3) only
+        the white quads of interior vertices are constrained; boundary ones are reported in
+        ``extra["max_planarity_boundary"]``. Often over-constrains the boundary.
     tol_planarity : float
         Convergence of E_plan: max white-face planarity ``<= tol_planarity`` (distance of the
         corners from the best-fit plane / mean edge length of the control mesh).
@@ -227,8 +233,9 @@ def optimize(
     if boundary == "fixed":
         fixed_v |= b_mask
     stars = regular_stars(F, n) if (planar > 0 or fair > 0) else None
-    n_normals = stars.center.shape[0] if (stars is not None and planar > 0) else 0
-    layout = Layout(n, stars.center if n_normals else np.zeros(0, dtype=np.int64))
+    wq = white_quads(F, n, stars, boundary=planar_boundary) if planar > 0 else None
+    n_normals = wq.center.shape[0] if wq is not None else 0
+    layout = Layout(n, wq.center if n_normals else np.zeros(0, dtype=np.int64))
     free = np.concatenate([np.repeat(~fixed_v & used, 3), np.ones(3 * n_normals, dtype=bool)])
 
     # With planarity the raw Eq. 1 / Eq. 3 residuals are minimised by shrinking quads; the
@@ -252,7 +259,7 @@ def optimize(
         terms.append(cong)
         weights["congruent"] = congruent
     if n_normals:
-        terms.append(PlanarTerm(stars, n, normalized=invariant))
+        terms.append(PlanarTerm(wq, n, normalized=invariant))
         terms.append(UnitNormalTerm(n_normals, n))
         weights["planar"] = planar
         weights["unit"] = planar
@@ -278,7 +285,7 @@ def optimize(
     problem = Problem(layout, terms, {**weights, **soft}, free)
     hard_names = list(weights)
     names = [t.name for t in terms]
-    ring = stars.ring if n_normals else np.zeros((0, 4), dtype=np.int64)
+    ring = wq.poly if n_normals else np.zeros((0, 4), dtype=np.int64)
 
     def measure(x: np.ndarray) -> dict[str, float]:
         Vx, _ = layout.split(x)
@@ -366,6 +373,16 @@ def _finish(out: Any, layout: Layout, F: np.ndarray, V_in: np.ndarray, X0: np.nd
             message += (": orthogonality is met but planarity is not; the combinatorics of the "
                         "mesh may force a shape change (paper Fig. 24): lower 'close' or free "
                         "the boundary")
+    extra_pl: dict[str, Any] = {}
+    if n_normals:
+        wq_all = white_quads(F, V_in.shape[0], boundary=True)
+        nb = wq_all.center.shape[0] - stars.center.shape[0]
+        exempt = wq_all.poly[stars.center.shape[0]:] if nb > 0 else wq_all.poly[:0]
+        if n_normals < wq_all.center.shape[0] and exempt.shape[0]:
+            d_b, pf_b = ring_planarity(Xs, exempt)
+            extra_pl = {"n_exempt_boundary_white_quads": int(exempt.shape[0]),
+                        "max_planarity_boundary": float(d_b.max()),
+                        "max_planarity_boundary_face": float(pf_b.max())}
     surf = TriangleMeshProjector(V_in, F).distance(V_out)
     bbox = float(np.linalg.norm(V_in.max(axis=0) - V_in.min(axis=0)))
     out_mesh = mesh.copy(V=V_out) if (mesh is not None and hasattr(mesh, "copy")) else None
@@ -384,6 +401,7 @@ def _finish(out: Any, layout: Layout, F: np.ndarray, V_in: np.ndarray, X0: np.nd
         "max_surface_distance_rel_bbox": float(surf.max() / bbox) if surf.size and bbox else 0.0,
         "max_displacement": float(np.linalg.norm(V_out - V_in, axis=1).max()),
     }
+    extra.update(extra_pl)
     if "max_congruence_error" in out.figures:
         extra["max_congruence_error"] = float(out.figures["max_congruence_error"])
     return OptimizeResult(

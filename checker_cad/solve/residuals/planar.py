@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 
 from checker_cad.solve.residuals.base import Term, vertex_cols
-from checker_cad.solve.residuals.stars import Stars
+from checker_cad.solve.residuals.stars import WhiteQuads
 
 __all__ = ["PlanarTerm", "UnitNormalTerm", "ring_planarity", "initial_normals"]
 
@@ -61,26 +61,27 @@ def initial_normals(V: np.ndarray, ring: np.ndarray) -> np.ndarray:
 
 
 class PlanarTerm(Term):
-    """Rows ``(v_next - v_prev) . n_s`` (4 per star ``s``).
+    """Rows ``(v_a - v_b) . n_s``: 4 per interior white quad ``s`` (consecutive ring
+    neighbours), 3 per boundary white quad (``v_j - v_i``), see :class:`WhiteQuads`.
 
     Parameters
     ----------
-    stars : Stars
+    wq : WhiteQuads
     n_vertices : int
-        The normal of star ``s`` is unknown slot ``s`` (columns ``3 n + 3 s + a``).
+        The normal of white quad ``s`` is unknown slot ``s`` (columns ``3 n + 3 s + a``).
+    normalized : bool
+        Use ``(v_a - v_b) . n_s / |v_a - v_b|`` (scale-invariant).
     """
 
     name = "planar"
     hard = True
 
-    def __init__(self, stars: Stars, n_vertices: int, normalized: bool = False) -> None:
+    def __init__(self, wq: WhiteQuads, n_vertices: int, normalized: bool = False) -> None:
         self.normalized = bool(normalized)
-        self.stars = stars
-        k = stars.center.shape[0]
-        self.slot = np.repeat(np.arange(k, dtype=np.int64), 4)
-        self.a = stars.next.ravel()
-        self.b = stars.prev.ravel()
-        rows = 4 * k
+        self.slot = wq.slot
+        self.a = wq.a
+        self.b = wq.b
+        rows = int(self.a.shape[0])
         self.n_rows = rows
         cols = np.concatenate(
             [vertex_cols(self.a), vertex_cols(self.b), vertex_cols(self.slot, 3 * n_vertices)],

@@ -94,3 +94,64 @@ def regular_stars(F: np.ndarray, n: int) -> Stars:
         axis=1,
     )
     return Stars(center, prev, nxt, opp, ring, pairs)
+
+
+@dataclass(frozen=True)
+class WhiteQuads:
+    """The white faces with four corners, and the edge vectors that must be coplanar.
+
+    A white face is a homothetic copy (centre ``v_i``) of ``poly``: the ring of an interior
+    vertex with four quads, or ``[v_i, x, mid, y]`` for a boundary vertex in two quads (its
+    white face is ``[v_i, p(i,x), p(i,mid), p(i,y)]``, which includes ``v_i`` itself).
+
+    Attributes
+    ----------
+    center : (k,) int64
+        Control vertex of each white quad (one normal unknown each).
+    poly : (k, 4) int64
+        Cyclic polygon whose planarity equals the white face's.
+    a, b : (r,) int64
+        Rows ``(v_a - v_b) . n_slot`` of E_plan.
+    slot : (r,) int64
+        White quad of each row.
+    """
+
+    center: np.ndarray
+    poly: np.ndarray
+    a: np.ndarray
+    b: np.ndarray
+    slot: np.ndarray
+
+
+def white_quads(
+    F: np.ndarray, n: int, stars: Stars | None = None, boundary: bool = True
+) -> WhiteQuads:
+    """Collect the 4-corner white faces of a quad mesh: interior ones, and with ``boundary``
+    also those of boundary vertices in exactly two quads."""
+    F = np.asarray(F, dtype=np.int64)
+    stars = regular_stars(F, n) if stars is None else stars
+    _, bmask = boundary_edges(F)
+    bmask = np.pad(bmask, (0, max(0, n - bmask.shape[0])))[:n]
+    v = F.ravel()
+    k = np.tile(np.arange(4), F.shape[0])
+    f = np.repeat(np.arange(F.shape[0]), 4)
+    count = np.bincount(v, minlength=n)
+    sel = (bmask & (count == 2) & bool(boundary))[v]
+    order = np.argsort(v[sel], kind="stable")
+    cf, ck = f[sel][order], k[sel][order]
+    bc = v[sel][order].reshape(-1, 2)[:, 0]
+    prev = F[cf, (ck - 1) % 4].reshape(-1, 2)
+    nxt = F[cf, (ck + 1) % 4].reshape(-1, 2)
+    # the two corners share the middle edge: next of one is prev of the other (or equal)
+    mid = np.where((nxt[:, 0] == prev[:, 1]) | (nxt[:, 0] == nxt[:, 1]), nxt[:, 0], prev[:, 0])
+    x = np.where(prev[:, 0] == mid, nxt[:, 0], prev[:, 0])
+    y = np.where(prev[:, 1] == mid, nxt[:, 1], prev[:, 1])
+    good = (x != y) & (x != mid) & (y != mid)
+    bc, x, y, mid = bc[good], x[good], y[good], mid[good]
+    ki, kb = stars.center.shape[0], bc.shape[0]
+    center = np.concatenate([stars.center, bc])
+    poly = np.concatenate([stars.ring, np.stack([bc, x, mid, y], axis=1)])
+    a = np.concatenate([stars.next.ravel(), np.stack([x, mid, y], axis=1).ravel()])
+    b = np.concatenate([stars.prev.ravel(), np.repeat(bc, 3)])
+    slot = np.concatenate([np.repeat(np.arange(ki), 4), np.repeat(ki + np.arange(kb), 3)])
+    return WhiteQuads(center, poly, a, b, slot.astype(np.int64))
