@@ -323,6 +323,29 @@ def _proj(P: NDArray[np.int64], pq: tuple[int, ...]) -> NDArray[np.int64]:
     return out
 
 
+def _inside_int2d(Q: NDArray[np.int64], V: NDArray[np.int64], chunk: int = 1 << 21) -> NDArray[np.bool_]:
+    """Exact integer test: points ``Q (n, 2)`` inside or on the integer polygon ``V (k, 2)``."""
+    A, B = V, np.roll(V, -1, axis=0)
+    out = np.zeros(len(Q), dtype=bool)
+    step = max(1, chunk // max(1, len(V)))
+    for s in range(0, len(Q), step):
+        q = Q[s : s + step, None, :]
+        o = (B[None, :, 0] - A[None, :, 0]) * (q[..., 1] - A[None, :, 1]) - (
+            B[None, :, 1] - A[None, :, 1]
+        ) * (q[..., 0] - A[None, :, 0])
+        up = (A[None, :, 1] <= q[..., 1]) & (B[None, :, 1] > q[..., 1])
+        down = (B[None, :, 1] <= q[..., 1]) & (A[None, :, 1] > q[..., 1])
+        wind = (up & (o > 0)).sum(axis=1) - (down & (o < 0)).sum(axis=1)
+        box = (
+            (np.minimum(A[None, :, 0], B[None, :, 0]) <= q[..., 0])
+            & (q[..., 0] <= np.maximum(A[None, :, 0], B[None, :, 0]))
+            & (np.minimum(A[None, :, 1], B[None, :, 1]) <= q[..., 1])
+            & (q[..., 1] <= np.maximum(A[None, :, 1], B[None, :, 1]))
+        )
+        out[s : s + step] = (wind != 0) | ((o == 0) & box).any(axis=1)
+    return out
+
+
 def _axis_pairs(lo: dict, hi: dict, i: int) -> NDArray[np.int64]:
     """Integer (A, B) pairs (i = 0) or (C, D) pairs (i = 2) inside every projection strip."""
     # B from projections (3, 2): 2A + 3B and (6, 1): A + 6B  ->  9B = 2(A + 6B) - (2A + 3B)
@@ -365,7 +388,7 @@ def _grid_points_4d(boundary: Any, loops, max_points: int) -> NDArray[np.int64]:
     for pq in _PROJ + _PROJ2:
         if len(P) == 0:
             break
-        P = P[points_in_polygon(_proj(P, pq), projected[pq]) >= 0]
+        P = P[_inside_int2d(_proj(P, pq)[:, [0, 2]], projected[pq][:, [0, 2]])]
     P = P[boundary.contains(P) == 1] if len(P) else P
     if len(P) > max_points:
         raise TilingError(
