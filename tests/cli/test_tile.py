@@ -1,0 +1,93 @@
+"""CLI contract of ``checker-cad tile``: files, tiling.json schema, errors."""
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from checker_cad.cli import main
+
+STATS_KEYS = {"placements", "tiles", "triangles", "status", "solve_s"}
+KINDS = {"square", "rhombus60", "rhombus30", "triangle"}
+
+
+def _check_tiling_json(path):
+    data = json.loads(path.read_text())
+    assert {"boundary", "holes", "vertices4d", "vertices", "tiles", "stats"} <= set(data)
+    V4 = np.array(data["vertices4d"], dtype=np.int64)
+    XY = np.array(data["vertices"], dtype=float)
+    assert V4.shape[1] == 4 and XY.shape == (len(V4), 2)
+    np.testing.assert_allclose(XY, np.stack([V4[:, 0] + np.sqrt(3) * V4[:, 1], V4[:, 2] + np.sqrt(3) * V4[:, 3]], 1))
+    assert STATS_KEYS <= set(data["stats"])
+    assert data["stats"]["tiles"] == len(data["tiles"])
+    for t in data["tiles"]:
+        assert t["kind"] in KINDS
+        assert len(t["vertices"]) == (3 if t["kind"] == "triangle" else 4)
+        p = XY[t["vertices"]]
+        area = 0.5 * np.sum(p[:, 0] * np.roll(p[:, 1], -1) - np.roll(p[:, 0], -1) * p[:, 1])
+        assert area > 0  # counter-clockwise
+    # exact re-check of the cover from the file alone
+    from checker_cad.tiling.tiling_json import read_tiling_json
+
+    assert read_tiling_json(path).check().ok
+    return data
+
+
+def test_cli_writes_all_files_and_contract(tmp_path, capsys):
+    out = tmp_path / "run"
+    code = main(["tile", "--shape", "12gon:2", "--symmetry", "rot4", "--triangles", "--out", str(out)])
+    assert code == 0
+    for name in ("tiling.json", "control.obj", "pattern.json", "pattern.svg", "pattern.png", "pattern.dxf"):
+        assert (out / name).is_file() and (out / name).stat().st_size > 0, name
+    data = _check_tiling_json(out / "tiling.json")
+    assert data["stats"]["tiles"] == 60 and data["stats"]["triangles"] == 0
+    assert data["stats"]["status"] == "OPTIMAL" and data["symmetry"] == ["rot4"]
+    from checker_cad.io import read_obj, read_pattern_json
+
+    mesh = read_obj(out / "control.obj")
+    assert mesh.n_faces == 60
+    pat = read_pattern_json(out / "pattern.json")
+    assert len(pat.black) == 60
+    assert "solution 1: OPTIMAL" in capsys.readouterr().out
+
+
+def test_cli_boundary_hole_and_solutions(tmp_path):
+    out = tmp_path / "k"
+    dirs = ",".join(f"{k}x2" for k in range(12))  # 12-gon of side 2; the Tokyo 2020 ring hole
+    code = main(["tile", "--boundary", dirs, "--hole", "1,0,2,1:5,4,3,2,1,0,11,10,9,8,7,6", "--solutions", "2",
+                 "--time-limit", "20", "--out", str(out)])
+    assert code == 0
+    a = _check_tiling_json(out / "solution_1" / "tiling.json")
+    b = _check_tiling_json(out / "solution_2" / "tiling.json")
+    assert json.loads((out / "tiling.json").read_text())["tiles"] == a["tiles"]
+    ta = {tuple(sorted(map(tuple, np.array(a["vertices4d"])[t["vertices"]].tolist()))) for t in a["tiles"]}
+    tb = {tuple(sorted(map(tuple, np.array(b["vertices4d"])[t["vertices"]].tolist()))) for t in b["tiles"]}
+    assert ta != tb
+    assert a["holes"] == [{"start": [1, 0, 2, 1], "dirs": [5, 4, 3, 2, 1, 0, 11, 10, 9, 8, 7, 6]}]
+    assert a["stats"]["tiles"] == b["stats"]["tiles"] == 45
+
+
+@pytest.mark.parametrize(
+    "argv,msg",
+    [
+        (["--shape", "12gon:2", "--symmetry", "rot5"], "unknown symmetry"),
+        (["--shape", "blob:3"], "unknown shape"),
+        (["--boundary", "0,0,3"], "boundary"),
+        (["--shape", "triangle:2"], "--triangles"),
+        (["--shape", "rectangle:4x2", "--symmetry", "rot4"], "does not have"),
+    ],
+)
+def test_cli_bad_input(tmp_path, capsys, argv, msg):
+    code = main(["tile", *argv, "--out", str(tmp_path / "x")])
+    assert code == 2
+    assert msg in capsys.readouterr().err
+
+
+def test_console_script_runs(tmp_path):
+    out = tmp_path / "s"
+    p = subprocess.run([sys.executable, "-m", "checker_cad.cli", "tile", "--shape", "hexagon:2", "--out", str(out)],
+                       capture_output=True, text=True, timeout=120)
+    assert p.returncode == 0, p.stderr
+    _check_tiling_json(out / "tiling.json")
