@@ -180,7 +180,18 @@ def _group_build(
     inverted = np.any(np.einsum("gki,gki->gk", B[:, nxt] - B, Qp[:, nxt] - Qp) <= 0.0, axis=1)
     E = np.where(planar[:, None, None], n_f[:, None], N)
     if edge_E is not None and extrusion == "auto" and not black:
-        E = np.where(planar[:, None, None], E, _fitted_directions(Q, N, edge_E))
+        E_fit, good, m_wall = _fitted_directions(Q, N, edge_E)
+        # fitted corners: on both walls offset inwards by gap / 2 and on the tangent plane,
+        # so every wall is a planar quad parallel to the neighbour's wall at distance gap
+        m_in_w = -m_wall * sgn[:, None, None]
+        A = np.stack([m_in_w[:, prv], m_in_w, N], axis=2)  # (g, k, 3, 3) rows
+        ok = good & (np.abs(np.linalg.det(A)) > 1e-3)
+        A = np.where(ok[..., None, None], A, np.eye(3))
+        rhs = np.broadcast_to(np.array([0.5 * gap, 0.5 * gap, 0.0]), A.shape[:-1])
+        y = np.linalg.solve(A, rhs[..., None])[..., 0]
+        fit = ~planar[:, None] & ok
+        B = np.where(fit[..., None], Q + y, B)
+        E = np.where(planar[:, None, None], E, E_fit)
     shift = {"bottom": 0.0, "center": -0.5, "top": -1.0}[align] * thickness
     B = B + shift * E
     T = B + thickness * E
@@ -226,9 +237,47 @@ def _group_build(
     }
 
 
+def _brep_faces(Vb: NDArray[np.float64], tris: NDArray[np.int64], k: int) -> tuple[NDArray, ...]:
+    """B-rep faces of a non-prism panel: cap triangles, and walls as one quad where planar.
+
+    ``tris`` holds the caps first and then the two triangles of every wall (``k`` first
+    triangles, then ``k`` second ones).  A wall whose four corners are within ``1e-9 x`` the
+    panel size of their plane (fitted walls are planar by construction) becomes one quad.
+    """
+    n_caps = len(tris) - 2 * k
+    faces: list[NDArray[np.int64]] = [np.asarray(t, dtype=np.int64) for t in tris[:n_caps]]
+    size = float(np.ptp(Vb, axis=0).max())
+    for j in range(k):
+        t1, t2 = tris[n_caps + j], tris[n_caps + k + j]
+        quad = _merge_triangles(t1, t2)
+        if quad is not None:
+            Qw = Vb[quad]
+            n = np.cross(Qw[1] - Qw[0], Qw[2] - Qw[0]) + np.cross(Qw[2] - Qw[0], Qw[3] - Qw[0])
+            norm = np.linalg.norm(n)
+            if norm > 0 and np.abs((Qw - Qw.mean(axis=0)) @ (n / norm)).max() <= 1e-9 * size:
+                faces.append(quad)
+                continue
+        faces.extend([np.asarray(t1, dtype=np.int64), np.asarray(t2, dtype=np.int64)])
+    return tuple(faces)
+
+
+def _merge_triangles(t1: NDArray[np.int64], t2: NDArray[np.int64]) -> NDArray[np.int64] | None:
+    """The quad made of two consistently oriented triangles sharing an edge, or None."""
+    a = [int(x) for x in t1]
+    b = [int(x) for x in t2]
+    for r in range(3):
+        p, q, o = a[r], a[(r + 1) % 3], a[(r + 2) % 3]
+        if q in b and p in b:
+            pos = b.index(q)
+            if b[(pos + 1) % 3] == p:
+                other = b[(pos + 2) % 3]
+                return np.array([o, p, other, q], dtype=np.int64)
+    return None
+
+
 def _fitted_directions(
     Q: NDArray[np.float64], N: NDArray[np.float64], edge_E: NDArray[np.float64]
-) -> NDArray[np.float64]:
+) -> tuple[NDArray[np.float64], NDArray[np.bool_], NDArray[np.float64]]:
     """Corner extrusion directions whose walls are parallel to the neighbours' walls.
 
     The wall over edge ``i -> i + 1`` is the plane spanned by the edge and ``edge_E[:, i]``;
@@ -237,7 +286,13 @@ def _fitted_directions(
     parallel (a straight boundary), the vertex normal projected into the wall is used; where
     the result tilts more than 20 degrees from the normal (sliver corners), the normal itself.
 
-    Q, N, edge_E : (g, k, 3) -> (g, k, 3)
+    Q, N, edge_E : (g, k, 3)
+
+    Returns
+    -------
+    E : (g, k, 3) corner directions (``E . N = 1``)
+    good : (g, k) bool, corners where the two walls' intersection was used
+    m_wall : (g, k, 3) unit wall normal of edge ``i -> i + 1`` (``edge x edge_E``)
     """
     k = Q.shape[1]
     nxt = np.roll(np.arange(k), -1)
@@ -255,7 +310,8 @@ def _fitted_directions(
     steep = np.abs(dot) < np.cos(_MAX_TILT)
     d = np.where(steep[..., None], N, d)
     dot = np.where(steep, 1.0, np.abs(dot))
-    return d / dot[..., None]
+    good = (dn > 0.05) & ~steep
+    return d / dot[..., None], good, m_wall
 
 
 def _ear_caps(B2: NDArray[np.float64]) -> NDArray[np.int64]:
@@ -483,7 +539,7 @@ def thicken_pattern(
                 faces = [f[::-1] for f in faces]
             faces_t = tuple(np.asarray(f, dtype=np.int64) for f in faces)
         else:
-            faces_t = tuple(np.asarray(t, dtype=np.int64) for t in tris)
+            faces_t = _brep_faces(Vb, tris, k)
         panels.append(
             Panel(
                 id=pid,

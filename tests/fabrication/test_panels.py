@@ -99,7 +99,7 @@ def test_curved_panels_keep_the_gap_and_never_touch():
             a, b = p.pattern_face[j], p.pattern_face[(j + 1) % 4]
             w = np.cross(B[(j + 1) % 4] - B[j], T[j] - B[j])
             black_walls[frozenset((a, b))] = (w / np.linalg.norm(w), B[j])
-    n_checked = 0
+    n_checked = exact = 0
     for p in curved:
         k = len(p.pattern_face)
         lift = p.V[k : 2 * k] - p.V[:k]
@@ -115,8 +115,10 @@ def test_curved_panels_keep_the_gap_and_never_touch():
                 d_top = abs((p.V[k + c] - origin) @ w)
                 assert d_top == pytest.approx(d_bottom, abs=1e-9 * t)
                 assert 0.8 * gap < d_bottom < 1.2 * gap
+                exact += abs(d_bottom - gap) < 1e-9 * gap
                 n_checked += 1
     assert n_checked > 2 * len(curved)
+    assert exact > 0.8 * n_checked  # the joint is exactly `gap` wide at fitted corners
     # black prisms: planar top and bottom at distance t
     for p in panels[: pattern.n_black]:
         bottom, top = p.V[:4], p.V[4:8]

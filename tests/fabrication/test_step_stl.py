@@ -69,10 +69,13 @@ def test_step_file_holds_one_valid_solid_per_panel(tmp_path, panels):
         faces = _faces(s)
         if p.planar:
             assert len(faces) == len(p.pattern_face) + 2
-        else:
-            assert len(faces) == len(p.F)
+        else:  # cap triangles, walls as planar quads where fitted
+            assert len(faces) == len(p.faces) < len(p.F)
         assert all(BRepAdaptor_Surface(TopoDS.Face_s(f)).GetType() == GeomAbs_Plane for f in faces)
     assert sum(p.planar for p in panels) >= sum(p.kind == "black" for p in panels)
+    fitted_quads = sum(len(f) == 4 for p in panels if not p.planar for f in p.faces)
+    walls = sum(len(p.pattern_face) for p in panels if not p.planar)
+    assert fitted_quads >= 0.75 * walls
     assert not [f for f in tmp_path.iterdir() if f.name != "kit.step"]  # no temp file left
 
 
