@@ -446,10 +446,22 @@ def _pattern_vertex_normals(mesh: Any, pattern: Any) -> np.ndarray:
 
 # ---------------------------------------------------------------------------- stage 4
 def make_panels(pattern: Any, normals: np.ndarray, thickness: float, **kwargs: Any) -> list[Any]:
-    """Thicken every black and white face into a solid panel (see ``thicken_pattern``)."""
+    """Thicken every black and white face into a solid panel (see ``thicken_pattern``).
+
+    With the default ``extrusion="auto"``, planar plates on an irregular mesh may need a joint
+    gap wider than small panels allow; the panels are then made along the surface normals
+    (``extrusion="vertex"``) instead, with a warning in the log.
+    """
+    from checker_cad.errors import ExportError
     from checker_cad.fabrication.panels import thicken_pattern
 
-    return thicken_pattern(pattern, normals, thickness, **kwargs)
+    try:
+        return thicken_pattern(pattern, normals, thickness, **kwargs)
+    except ExportError as err:
+        if "gap" not in str(err) or kwargs.get("extrusion", "auto") != "auto":
+            raise
+        log.warning("%s; making the panels along the surface normals (extrusion='vertex')", err)
+        return thicken_pattern(pattern, normals, thickness, **{**kwargs, "extrusion": "vertex"})
 
 
 # ---------------------------------------------------------------------------- one call

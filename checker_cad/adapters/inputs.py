@@ -398,6 +398,12 @@ def read_mesh_file(path: str | os.PathLike[str]) -> MeshInput:
         if F.size == 0:
             raise NoFacesError(f"{p} has no faces: pass a surface mesh, not a point cloud")
         kind = "tri"
+        if np.all(np.isfinite(V)) and len(V):
+            # STL stores every triangle's corners separately: weld coincident corners
+            from checker_cad.adapters.gmsh_quad import merge_close_vertices
+
+            diag = float(np.linalg.norm(V.max(axis=0) - V.min(axis=0)))
+            V, F = merge_close_vertices(V, F, 1e-10 * diag)
     if V.size == 0:
         raise NoFacesError(f"{p} has no vertices")
     if not np.all(np.isfinite(V)):

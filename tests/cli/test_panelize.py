@@ -1,0 +1,138 @@
+"""``checker-cad panelize``: files written, re-read and checked independently."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from checker_cad.cli import main
+
+bd = pytest.importorskip("build123d")
+
+FILES = ("control.obj", "pattern.json", "report.json", "kit.step", "kit.stl", "manifest.json", "preview.png")
+
+
+def _corner_angles_deg(P, quads):
+    Q = P[quads]
+    a = np.roll(Q, 1, axis=1) - Q
+    b = np.roll(Q, -1, axis=1) - Q
+    cos = np.einsum("ijk,ijk->ij", a, b) / (np.linalg.norm(a, axis=2) * np.linalg.norm(b, axis=2))
+    return np.degrees(np.arccos(np.clip(cos, -1, 1)))
+
+
+def _occ_distance(face, P):
+    from OCP.BRep import BRep_Tool
+    from OCP.BRepExtrema import BRepExtrema_DistShapeShape
+    from OCP.BRepBuilderAPI import BRepBuilderAPI_MakeVertex
+    from OCP.gp import gp_Pnt
+
+    out = []
+    for p in P:
+        v = BRepBuilderAPI_MakeVertex(gp_Pnt(*map(float, p))).Vertex()
+        d = BRepExtrema_DistShapeShape(v, face)
+        out.append(d.Value())
+    return np.array(out)
+
+
+@pytest.fixture(scope="module")
+def facade_step(tmp_path_factory):
+    from checker_cad.adapters.build123d_surface import facade_surface
+
+    path = tmp_path_factory.mktemp("in") / "facade.step"
+    bd.export_step(facade_surface(4000.0, 2000.0, 400.0, nu=6, nv=5), str(path))
+    return path
+
+
+@pytest.mark.slow
+def test_step_in_panels_out(facade_step, tmp_path):
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "notes.txt").write_text("mine")  # a file that is not ours must survive
+    code = main(["panelize", str(facade_step), "--edge-length", "400", "--thickness", "30",
+                 "--out", str(out), "--no-progress"])
+    assert code == 0
+    for name in FILES:
+        assert (out / name).is_file() and (out / name).stat().st_size > 0, name
+    assert (out / "notes.txt").read_text() == "mine"
+
+    pattern = json.loads((out / "pattern.json").read_text())
+    P = np.asarray(pattern["vertices"], dtype=float)
+    black = np.asarray(pattern["black"], dtype=np.int64)
+    assert np.abs(_corner_angles_deg(P, black) - 90.0).max() < 1e-6
+    assert len(pattern["control_face"]) == len(black)
+
+    # the control mesh stays on the CAD surface (checked with OCP's own distance)
+    from checker_cad.adapters.inputs import read_cad_file, shape_faces
+    from checker_cad.io import read_obj
+
+    control = read_obj(out / "control.obj")
+    shape = read_cad_file(facade_step)
+    d = _occ_distance(shape_faces(shape)[0], control.V)
+    report = json.loads((out / "report.json").read_text())
+    diag = report["distance"]["bbox_diagonal"]
+    assert d.max() <= 1e-3 * diag
+    assert report["max_distance"] == pytest.approx(d.max(), rel=1e-3, abs=1e-6 * diag)
+    assert report["max_distance_rel"] == pytest.approx(report["max_distance"] / diag)
+    assert report["optimizer"]["success"] and report["optimizer"]["max_abs_cos"] < 1e-8
+
+    # the kit: one valid solid of positive volume per manifest panel, watertight STL
+    from OCP.BRepCheck import BRepCheck_Analyzer
+
+    from checker_cad.fabrication.step import read_step_solids
+
+    manifest = json.loads((out / "manifest.json").read_text())
+    solids = read_step_solids(out / "kit.step")
+    assert len(solids) == len(manifest["panels"]) == len(black) + len(pattern["white"])
+    assert all(BRepCheck_Analyzer(s).IsValid() for s in solids)
+    trimesh = pytest.importorskip("trimesh")
+    stl = trimesh.load(out / "kit.stl", force="mesh")
+    assert stl.is_watertight
+
+
+@pytest.mark.slow
+def test_planar_mesh_file_in(tmp_path):
+    trimesh = pytest.importorskip("trimesh")
+    # a shallow spherical cap as a triangle STL
+    tm = trimesh.creation.icosphere(3, radius=10.0)
+    keep = tm.triangles_center[:, 2] > 7.0
+    cap = trimesh.Trimesh(tm.vertices, tm.faces[keep], process=True)
+    cap.remove_unreferenced_vertices()
+    src = tmp_path / "cap.stl"
+    cap.export(src)
+    out = tmp_path / "out"
+    code = main(["panelize", str(src), "--edge-length", "1.2", "--planar", "--out", str(out), "--no-progress"])
+    report = json.loads((out / "report.json").read_text())
+    assert report["meshing"]["method"] == "instant-meshes"
+    assert report["planar"] is True
+    assert report["optimizer"]["max_planarity"] < 1e-6 or code == 1  # planar where it converged
+    pattern = json.loads((out / "pattern.json").read_text())
+    P = np.asarray(pattern["vertices"], dtype=float)
+    assert np.abs(_corner_angles_deg(P, np.asarray(pattern["black"])) - 90.0).max() < 1e-6
+    # planarity on an irregular remesh changes the shape a little (paper Sec. 3.2 (5));
+    # the reported distance is the true one (trimesh's own closest points)
+    from checker_cad.io import read_obj
+
+    control = read_obj(out / "control.obj")
+    _, d, _ = trimesh.proximity.closest_point(cap, control.V)
+    assert report["max_distance"] == pytest.approx(d.max(), rel=1e-6, abs=1e-9)
+    assert report["max_distance_rel"] < 3e-2
+
+
+def test_bad_inputs_exit_2(tmp_path, capsys):
+    wire = tmp_path / "wire.brep"
+    from checker_cad.adapters.inputs import write_brep
+
+    write_brep(bd.Edge.make_line((0, 0, 0), (1, 0, 0)).wrapped, wire)
+    assert main(["panelize", str(wire), "--edge-length", "0.1", "--out", str(tmp_path / "o")]) == 2
+    assert "no faces" in capsys.readouterr().err
+    obj = tmp_path / "penta.obj"
+    obj.write_text("v 0 0 0\nv 1 0 0\nv 1.5 1 0\nv 0.5 1.5 0\nv -0.5 1 0\nf 1 2 3 4 5\n")
+    assert main(["panelize", str(obj), "--edge-length", "0.1", "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert "face 0 has 5 vertices" in err
+    face = tmp_path / "small.brep"
+    write_brep(bd.Face.make_rect(1, 1).wrapped, face)
+    assert main(["panelize", str(face), "--edge-length", "5", "--out", str(tmp_path / "o")]) == 2
+    assert "too small" in capsys.readouterr().err
