@@ -33,7 +33,12 @@ from checker_cad.solve.residuals.planar import (
     ring_planarity,
 )
 from checker_cad.solve.residuals.shape import CongruenceTerm, FairTerm, RatioTerm, diagonal_ratio
-from checker_cad.solve.residuals.stars import boundary_edges, regular_stars, white_quads
+from checker_cad.solve.residuals.stars import (
+    boundary_corners,
+    boundary_edges,
+    regular_stars,
+    white_quads,
+)
 from checker_cad.solve.result import OptimizeResult, Status
 
 __all__ = ["optimize", "IterationInfo"]
@@ -141,7 +146,8 @@ def optimize(
         quads) keeps the same diagonal lengths (developable patterns, Fig. 5).
     boundary : {"free", "slide", "fixed"}
         Boundary vertices move freely, slide along the input boundary polyline (a hard
-        point-to-polyline term, refreshed each step), or are fixed.
+        point-to-polyline term, refreshed each step; corners where the boundary turns by more
+        than 30 degrees stay fixed), or are fixed.
     orient : float
         Weight of a hinge on the signed area ratio of every quad (zero unless a quad shrinks
         below 10 % of its input vector area or flips); 0 disables it.
@@ -176,7 +182,8 @@ def optimize(
        ``<= tol_ratio``;
     2. the callback returned True or raised StopIteration (status -1);
     3. stalled (status -2): the damping ``mu`` exceeds 1e16, or 40 steps in a row were
-       rejected (no step reduces the energy);
+       rejected (no step reduces the energy), while a soft weight is still active; with
+       every soft weight at 0 the same test gives status -4 (conflict);
     4. diverged (status -3): the energy of an accepted iterate is not finite;
     5. conflict (status -4): every soft weight is 0 and the hard energy decreased by less than
        a relative 1e-12 over the last 8 accepted steps (a stationary point with residual);
@@ -232,6 +239,8 @@ def optimize(
     fixed_v = fixed_mask(fixed, n)
     if boundary == "fixed":
         fixed_v |= b_mask
+    elif boundary == "slide":
+        fixed_v[boundary_corners(V_in, F)] = True  # corners cannot slide along one line
     stars = regular_stars(F, n) if (planar > 0 or fair > 0) else None
     wq = white_quads(F, n, stars, boundary=planar_boundary) if planar > 0 else None
     n_normals = wq.center.shape[0] if wq is not None else 0
@@ -277,7 +286,7 @@ def optimize(
                 foot, nrm = projector(P * scale + center)
                 return (np.asarray(foot) - center) / scale, np.asarray(nrm)
 
-            terms.append(ReferenceTerm(scaled, moving, name="close"))
+            terms.append(ReferenceTerm(scaled, moving, point_rows=b_mask[moving], name="close"))
         soft["close"] = close
     if fair > 0 and stars.center.shape[0]:
         terms.append(FairTerm(stars))
@@ -349,6 +358,8 @@ def _finish(out: Any, layout: Layout, F: np.ndarray, V_in: np.ndarray, X0: np.nd
     """Restore the scale and collect the result figures."""
     Xs, _ = layout.split(out.x)
     V_out = Xs * scale + center
+    still = ~np.isin(np.arange(V_in.shape[0]), F.ravel()) | fixed_v
+    V_out[still] = V_in[still]  # exactly, not through the scaling round trip
     flipped = int(np.count_nonzero(
         np.einsum("ij,ij->i", quad_normals(V_in, F), quad_normals(V_out, F)) <= 0))
     cos1 = float(np.max(np.abs(diagonal_cos(V_out, F))))

@@ -223,10 +223,12 @@ def run_lm(
         if converged(figs):
             status = Status.CONVERGED
             break
-        if mu > settings.mu_max or rejections >= settings.max_rejections:
-            status = Status.STALLED
-            break
         w_left = any(v > 0 for v in w_soft.values())
+        if mu > settings.mu_max or rejections >= settings.max_rejections:
+            # no step reduces the energy: with the regularisers gone this is a stationary point
+            # with residual, i.e. the hard targets conflict
+            status = Status.STALLED if w_left else Status.CONFLICT
+            break
         if step_ok and not w_left and len(merits) > settings.stall_window:
             old = merits[-settings.stall_window - 1]
             if old - merits[-1] <= settings.stall_rtol * max(old, 1e-300) + 1e-300:

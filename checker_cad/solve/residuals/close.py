@@ -44,16 +44,19 @@ class AnchorTerm(Term):
 
 
 class ReferenceTerm(Term):
-    """Point-to-plane distance ``n_i . (v_i - f_i)`` to foot points on a reference surface.
+    """Distance to foot points on a reference surface, refreshed at every accepted iterate.
 
-    The foot points ``f_i`` and unit normals ``n_i`` come from ``projector`` and are refreshed
-    at every accepted iterate.
+    One row ``n_i . (v_i - f_i)`` (point-to-plane) per vertex; vertices in ``point_rows`` (the
+    boundary) get the three rows ``v_i - f_i`` (point-to-point) instead, so that they cannot
+    slide off the edge of the reference surface, where point-to-plane measures nothing.
 
     Parameters
     ----------
     projector : callable
         ``projector(P (k, 3)) -> (foot (k, 3), normal (k, 3))`` in the solver's (scaled) units.
     vertices : (k,) int64
+    point_rows : (k,) bool, optional
+        Which of ``vertices`` use point-to-point rows.
     name : str
     """
 
@@ -63,15 +66,24 @@ class ReferenceTerm(Term):
         self,
         projector: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]],
         vertices: np.ndarray,
+        point_rows: np.ndarray | None = None,
         name: str = "close",
     ) -> None:
         self.name = name
         self.projector = projector
         self.vertices = np.asarray(vertices, dtype=np.int64)
         k = self.vertices.shape[0]
-        self.n_rows = k
-        self.cols = vertex_cols(self.vertices).ravel()
-        self.rows = np.repeat(np.arange(k, dtype=np.int64), 3)
+        pts = np.zeros(k, dtype=bool) if point_rows is None else np.asarray(point_rows, bool)
+        self.plane_idx = np.flatnonzero(~pts)
+        self.point_idx = np.flatnonzero(pts)
+        kp, kq = self.plane_idx.shape[0], self.point_idx.shape[0]
+        self.n_rows = kp + 3 * kq
+        cols_p = vertex_cols(self.vertices[self.plane_idx]).ravel()
+        cols_q = vertex_cols(self.vertices[self.point_idx]).ravel()
+        self.cols = np.concatenate([cols_p, cols_q])
+        self.rows = np.concatenate([np.repeat(np.arange(kp, dtype=np.int64), 3),
+                                    kp + np.arange(3 * kq, dtype=np.int64)])
+        self._ones = np.ones(3 * kq)
         self.foot = np.zeros((k, 3))
         self.normal = np.zeros((k, 3))
 
@@ -83,10 +95,13 @@ class ReferenceTerm(Term):
         self.normal = np.where(ln > 0, nrm / np.where(ln > 0, ln, 1.0), 0.0)
 
     def residual(self, V: np.ndarray, N: np.ndarray) -> np.ndarray:
-        return np.einsum("ij,ij->i", V[self.vertices] - self.foot, self.normal)
+        d = V[self.vertices] - self.foot
+        rp = np.einsum("ij,ij->i", d[self.plane_idx], self.normal[self.plane_idx])
+        return np.concatenate([rp, d[self.point_idx].ravel()])
 
     def evaluate(self, V: np.ndarray, N: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        return self.residual(V, N), self.normal.ravel()
+        vals = np.concatenate([self.normal[self.plane_idx].ravel(), self._ones])
+        return self.residual(V, N), vals
 
 
 class SlideTerm(Term):

@@ -155,3 +155,37 @@ def white_quads(
     b = np.concatenate([stars.prev.ravel(), np.repeat(bc, 3)])
     slot = np.concatenate([np.repeat(np.arange(ki), 4), np.repeat(ki + np.arange(kb), 3)])
     return WhiteQuads(center, poly, a, b, slot.astype(np.int64))
+
+
+def boundary_corners(V: np.ndarray, F: np.ndarray, angle_deg: float = 30.0) -> np.ndarray:
+    """Boundary vertices where the boundary polyline turns by more than ``angle_deg``.
+
+    Parameters
+    ----------
+    V : (n, 3) float64
+    F : (m, 4) int64
+    angle_deg : float
+
+    Returns
+    -------
+    (k,) int64
+        Vertex ids (also every boundary vertex that does not have exactly two boundary edges).
+    """
+    be, bmask = boundary_edges(F)
+    if be.shape[0] == 0:
+        return np.zeros(0, dtype=np.int64)
+    both = np.concatenate([be, be[:, ::-1]])
+    order = np.argsort(both[:, 0], kind="stable")
+    both = both[order]
+    cnt = np.bincount(both[:, 0], minlength=V.shape[0])
+    verts = np.flatnonzero(cnt > 0)
+    irregular = verts[cnt[verts] != 2]
+    reg = verts[cnt[verts] == 2]
+    start = np.concatenate([[0], np.cumsum(cnt)])[reg]
+    a, b = both[start, 1], both[start + 1, 1]
+    u = V[reg] - V[a]
+    w = V[b] - V[reg]
+    cosang = np.einsum("ij,ij->i", u, w) / np.maximum(
+        np.linalg.norm(u, axis=1) * np.linalg.norm(w, axis=1), 1e-300)
+    sharp = reg[cosang < np.cos(np.radians(angle_deg))]
+    return np.union1d(irregular, sharp).astype(np.int64)

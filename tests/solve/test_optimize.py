@@ -1,0 +1,275 @@
+"""Convergence, statuses, options and bad input of checker_cad.solve.optimize."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from checker_cad.errors import (
+    DegenerateFaceError,
+    EmptyMeshError,
+    NonFiniteError,
+    NonQuadFaceError,
+    SolverError,
+    TargetError,
+)
+from checker_cad.solve import Status, optimize, random_ratios
+
+
+def _angles_between_diagonals(V, F):
+    d1 = V[F[:, 2]] - V[F[:, 0]]
+    d2 = V[F[:, 3]] - V[F[:, 1]]
+    c = np.einsum("ij,ij->i", d1, d2) / np.linalg.norm(d1, axis=1) / np.linalg.norm(d2, axis=1)
+    return np.degrees(np.arccos(np.clip(c, -1, 1)))
+
+
+def test_rhombic_grid_needs_zero_iterations(rhombi):
+    V, F = rhombi(6, 5)
+    res = optimize(V, F)
+    assert res.status == Status.CONVERGED and res.success
+    assert res.iterations == 0
+    np.testing.assert_array_equal(res.V, V)
+
+
+def test_perturbed_rhombic_grid_converges_back(rhombi):
+    V, F = rhombi(6, 5)
+    rng = np.random.default_rng(1)
+    Vp = V + np.concatenate([rng.uniform(-0.08, 0.08, (len(V), 2)), np.zeros((len(V), 1))], 1)
+    res = optimize(Vp, F)
+    assert res.success and res.iterations > 0
+    assert res.max_abs_cos_initial > 1e-2
+    assert res.max_abs_cos <= 1e-12
+    # independent measure: angle between the diagonals is 90 degrees
+    np.testing.assert_allclose(_angles_between_diagonals(res.V, F), 90.0, atol=1e-9)
+    assert res.extra["flipped_faces"] == 0
+    # stays planar (nothing pushes it out of z = 0) and near the input
+    assert np.abs(res.V[:, 2]).max() < 1e-12
+    assert np.abs(res.V - Vp).max() < 0.2
+
+
+def test_freeform_grid_history_and_result_fields(grid):
+    V, F = grid(12, 10, amp=0.3, bump=1.0, seed=2)
+    seen = []
+    res = optimize(V, F, callback=lambda info: seen.append(info.iteration))
+    assert res.success and res.max_abs_cos <= 1e-12
+    assert seen == list(range(1, res.iterations + 1))
+    h = res.history
+    assert len(h["orth"]) == res.iterations + 1
+    assert h["orth"][-1] < 1e-20 < h["orth"][0]
+    assert h["max_abs_cos"][0] == pytest.approx(res.max_abs_cos_initial)
+    assert res.wall_s > 0 and res.max_planarity == 0.0 and res.max_ratio_error == 0.0
+    d = res.to_dict()
+    json.dumps(d, allow_nan=False)
+    for key in ("status", "iterations", "max_abs_cos", "max_planarity", "wall_s", "message",
+                "success", "history", "max_abs_cos_initial", "max_ratio_error",
+                "flipped_faces", "n_faces"):
+        assert key in d
+    with pytest.raises(Exception):
+        res.status = 3  # frozen
+
+
+def test_quadmesh_input_gives_mesh(grid):
+    from checker_cad.mesh import QuadMesh
+
+    V, F = grid(5, 4, amp=0.2, seed=4)
+    res = optimize(QuadMesh(V, F))
+    assert res.mesh is not None and res.mesh.n_faces == len(F)
+    np.testing.assert_array_equal(res.mesh.V, res.V)
+    np.testing.assert_array_equal(res.mesh.F, F)
+
+
+def test_scale_and_translation_invariance(grid):
+    V, F = grid(6, 5, amp=0.25, bump=0.8, seed=5)
+    a = optimize(V, F)
+    b = optimize(V * 1000.0 + 5e4, F)
+    assert a.success and b.success
+    assert a.iterations == b.iterations
+    np.testing.assert_allclose((b.V - 5e4) / 1000.0, a.V, atol=1e-7)
+
+
+def test_fixed_vertices_do_not_move(grid):
+    V, F = grid(8, 6, amp=0.3, bump=0.5, seed=6)
+    fixed = np.array([0, 5, 20, 33])
+    res = optimize(V, F, fixed=fixed)
+    assert res.success
+    np.testing.assert_array_equal(res.V[fixed], V[fixed])
+    mask = np.zeros(len(V), bool)
+    mask[fixed] = True
+    res2 = optimize(V, F, fixed=mask)
+    np.testing.assert_array_equal(res2.V[fixed], V[fixed])
+
+
+def test_boundary_fixed_and_slide(grid):
+    from checker_cad.solve import PolylineProjector
+    from checker_cad.solve.residuals.stars import boundary_edges
+
+    V, F = grid(8, 8, amp=0.25, bump=0.5, seed=7)
+    be, bmask = boundary_edges(F)
+    # a fixed generic boundary is infeasible for a 2-colourable grid (the alternating sum of
+    # squared boundary edge lengths must vanish): reported as a conflict, best iterate kept
+    res = optimize(V, F, boundary="fixed")
+    assert res.status == Status.CONFLICT and not res.success
+    np.testing.assert_array_equal(res.V[bmask], V[bmask])
+    # a feasible one: an orthogonal mesh with its interior disturbed
+    good = optimize(V, F).V
+    rng = np.random.default_rng(0)
+    bad = good + rng.uniform(-0.05, 0.05, good.shape) * ~bmask[:, None]
+    res = optimize(bad, F, boundary="fixed")
+    assert res.success and res.max_abs_cos <= 1e-12
+    np.testing.assert_array_equal(res.V[bmask], good[bmask])
+    res = optimize(V, F, boundary="slide")
+    assert res.success and res.max_abs_cos <= 1e-12
+    foot, _ = PolylineProjector(V, be)(res.V[bmask])
+    # boundary vertices stay on the input boundary polyline, yet do slide along it
+    assert np.abs(foot - res.V[bmask]).max() < 1e-8
+    assert np.abs(res.V[bmask] - V[bmask]).max() > 1e-3
+
+
+def test_closeness_to_reference_surface(grid):
+    V, F = grid(10, 10, amp=0.3, bump=1.5, seed=8)
+    bbox = np.linalg.norm(V.max(0) - V.min(0))
+    from checker_cad.solve import TriangleMeshProjector
+
+    proj = TriangleMeshProjector(V, F)
+    for ref in ("input", proj):
+        res = optimize(V, F, reference=ref, close=1.0, decay=0.5)
+        assert res.success
+        dist = proj.distance(res.V)
+        assert dist.max() < 0.01 * bbox
+        assert res.extra["max_surface_distance"] == pytest.approx(dist.max(), rel=1e-6, abs=1e-12)
+
+
+def test_ratio_targets(grid):
+    V, F = grid(8, 7, amp=0.2, bump=0.5, seed=9)
+    target = random_ratios(len(F), seed=1)
+    assert set(np.round(np.unique(target), 6)) <= {1.0, round(math.sqrt(2), 6), round(math.sqrt(3), 6)}
+    res = optimize(V, F, ratio=target, max_iter=200)
+    assert res.success, res.message
+    d1 = np.linalg.norm(res.V[F[:, 0]] - res.V[F[:, 2]], axis=1)
+    d2 = np.linalg.norm(res.V[F[:, 1]] - res.V[F[:, 3]], axis=1)
+    np.testing.assert_allclose(d1 / d2, target, rtol=1e-7)
+    assert res.max_ratio_error <= 1e-8
+    # a type -> ratio mapping gives the same targets
+    types = np.arange(len(F)) % 2
+    res2 = optimize(V, F, ratio={0: 1.0, 1: 2.0}, face_types=types, max_iter=200)
+    assert res2.success
+    r2 = np.linalg.norm(res2.V[F[:, 0]] - res2.V[F[:, 2]], axis=1) / np.linalg.norm(
+        res2.V[F[:, 1]] - res2.V[F[:, 3]], axis=1)
+    np.testing.assert_allclose(r2, np.where(types == 0, 1.0, 2.0), rtol=1e-7)
+
+
+def test_planar_white_quads_on_freeform_grid(grid):
+    from checker_cad.mesh import QuadMesh, checkerboard_pattern, white_planarity
+
+    V, F = grid(10, 9, amp=0.25, bump=1.0, seed=10)
+    res = optimize(V, F, planar=1.0)
+    assert res.success, res.message
+    assert res.max_abs_cos <= 1e-12 and res.max_planarity <= 1e-8
+    # independent measure on the subdivided pattern: the interior 4-corner white faces
+    mesh = QuadMesh(res.V, F)
+    pat = checkerboard_pattern(mesh)
+    wp = white_planarity(pat.vertices, pat.white, scale=mesh.mean_edge_length)
+    sizes = np.array([len(w) for w in pat.white])
+    interior = ~mesh.boundary_vertex_mask[pat.white_vertex] & (sizes == 4)
+    assert interior.sum() == res.extra["n_planar_faces"] > 50
+    assert wp[interior].max() <= 1e-8
+    assert res.extra["n_exempt_boundary_white_quads"] > 0
+
+
+def test_congruence_makes_equal_rectangles(grid):
+    V, F = grid(5, 5, amp=0.1, bump=0.4, seed=11)
+    res = optimize(V, F, congruent=1.0, max_iter=200)
+    d1 = np.linalg.norm(res.V[F[:, 0]] - res.V[F[:, 2]], axis=1)
+    d2 = np.linalg.norm(res.V[F[:, 1]] - res.V[F[:, 3]], axis=1)
+    assert res.success, res.message
+    assert np.ptp(d1) / d1.mean() < 1e-7 and np.ptp(d2) / d2.mean() < 1e-7
+
+
+def test_fairness_and_sobolev_converge(grid):
+    V, F = grid(8, 8, amp=0.35, bump=0.8, seed=12)
+    a = optimize(V, F, fair=1.0)
+    assert a.success and "fair" in a.history
+    b = optimize(V, F, method="sobolev", max_iter=300)
+    assert b.success and b.max_abs_cos <= 1e-12
+    assert b.extra["method"] == "sobolev"
+
+
+def test_callback_can_stop(grid):
+    V, F = grid(8, 8, amp=0.3, seed=13)
+    res = optimize(V, F, callback=lambda info: info.iteration >= 2)
+    assert res.status == Status.CALLBACK and not res.success and res.iterations == 2
+
+    def stop(info):
+        raise StopIteration
+
+    res = optimize(V, F, callback=stop)
+    assert res.status == Status.CALLBACK and res.iterations == 1
+    assert np.all(np.isfinite(res.V))
+
+
+def test_max_iter_returns_best_iterate(grid):
+    V, F = grid(8, 8, amp=0.3, seed=14)
+    res = optimize(V, F, max_iter=2)
+    assert res.status == Status.MAX_ITER and not res.success
+    assert res.max_abs_cos < res.max_abs_cos_initial
+    assert "max|cos|" in res.message
+
+
+def test_nan_projector_diverges_without_nan_geometry(grid):
+    V, F = grid(6, 6, amp=0.3, seed=15)
+    calls = {"n": 0}
+
+    def bad_projector(P):
+        calls["n"] += 1
+        if calls["n"] > 1:
+            return np.full_like(P, np.nan), np.full_like(P, np.nan)
+        return P.copy(), np.tile([0.0, 0.0, 1.0], (len(P), 1))
+
+    res = optimize(V, F, reference=bad_projector, close=1.0)
+    assert res.status in (Status.DIVERGED, Status.STALLED)
+    assert not res.success and np.all(np.isfinite(res.V))
+
+
+def test_conflicting_targets_are_reported(grid):
+    """Fixing every boundary vertex of a skewed grid and asking for ratio 1 and planarity at
+    once cannot be met: the run must end with a failure status and the best iterate."""
+    V, F = grid(4, 4, amp=0.3, bump=1.0, seed=16, shear=0.6)
+    res = optimize(V, F, boundary="fixed", planar=1.0, ratio=3.0, max_iter=60)
+    assert not res.success and res.status in (Status.CONFLICT, Status.STALLED, Status.MAX_ITER)
+    assert np.all(np.isfinite(res.V))
+    assert res.message
+
+
+def test_bad_input_errors(grid):
+    V, F = grid(3, 3, amp=0.1, seed=17)
+    with pytest.raises(EmptyMeshError):
+        optimize(np.zeros((0, 3)), np.zeros((0, 4), np.int64))
+    Vn = V.copy()
+    Vn[4, 1] = np.nan
+    with pytest.raises(NonFiniteError) as err:
+        optimize(Vn, F)
+    assert 4 in err.value.vertices
+    Vd = V.copy()
+    Vd[F[2, 2]] = Vd[F[2, 0]]  # zero-length diagonal in face 2
+    with pytest.raises(DegenerateFaceError) as err:
+        optimize(Vd, F)
+    assert 2 in err.value.faces
+    with pytest.raises(TargetError):
+        optimize(V, F, ratio=0.0)
+    with pytest.raises(TargetError):
+        optimize(V, F, ratio=-1.0)
+    with pytest.raises(TargetError):
+        optimize(V, F, ratio=np.ones(len(F) + 1))
+    with pytest.raises(TargetError):
+        optimize(V, F, ratio={0: 1.0}, face_types=np.arange(len(F)) % 2)
+    with pytest.raises(NonQuadFaceError):
+        optimize(V, F[:, :3])
+    with pytest.raises(SolverError):
+        optimize(V, F, method="newton")
+    with pytest.raises(SolverError):
+        optimize(V, F, close=-1.0)
+    with pytest.raises(SolverError):
+        optimize(V)
