@@ -63,7 +63,8 @@ def _direct_solid(V: np.ndarray, faces: Sequence[np.ndarray]) -> Any:
     from OCP.gp import gp_Dir, gp_Pln, gp_Pnt
     from OCP.TopoDS import TopoDS_Shell
 
-    vertices = [BRepBuilderAPI_MakeVertex(gp_Pnt(*map(float, p))).Vertex() for p in V]
+    coords = [tuple(p) for p in np.asarray(V, dtype=np.float64).tolist()]
+    vertices = [BRepBuilderAPI_MakeVertex(gp_Pnt(*p)).Vertex() for p in coords]
     edges: dict[tuple[int, int], Any] = {}
     builder = BRep_Builder()
     shell = TopoDS_Shell()
@@ -80,13 +81,21 @@ def _direct_solid(V: np.ndarray, faces: Sequence[np.ndarray]) -> Any:
             wire.Add(edge)
         if not wire.IsDone():
             return None
-        pts = V[idx]
-        normal = 0.5 * np.cross(pts, np.roll(pts, -1, axis=0)).sum(axis=0)  # Newell, outward
-        length = float(np.linalg.norm(normal))
+        # Newell normal (outward) and centroid in plain Python: faces have 3-4 corners, where
+        # numpy's per-call overhead would dominate
+        pts = [coords[i] for i in idx]
+        nx = ny = nz = 0.0
+        for (x0, y0, z0), (x1, y1, z1) in zip(pts, pts[1:] + pts[:1]):
+            nx += (y0 - y1) * (z0 + z1)
+            ny += (z0 - z1) * (x0 + x1)
+            nz += (x0 - x1) * (y0 + y1)
+        length = (nx * nx + ny * ny + nz * nz) ** 0.5
         if length <= 0.0:
             return None
-        normal /= length
-        plane = gp_Pln(gp_Pnt(*map(float, pts.mean(axis=0))), gp_Dir(*map(float, normal)))
+        cx = sum(p[0] for p in pts) / len(pts)
+        cy = sum(p[1] for p in pts) / len(pts)
+        cz = sum(p[2] for p in pts) / len(pts)
+        plane = gp_Pln(gp_Pnt(cx, cy, cz), gp_Dir(nx / length, ny / length, nz / length))
         maker = BRepBuilderAPI_MakeFace(plane, wire.Wire(), True)
         if not maker.IsDone():
             return None
@@ -162,22 +171,28 @@ def write_step(
     path: str | os.PathLike[str],
     panels: Sequence[Any],
     *,
+    names: bool = True,
     progress: Callable[[int, int], None] | None = None,
 ) -> dict[str, Any]:
-    """Write all panels as one STEP file (a compound of one solid per panel), atomically.
+    """Write all panels as one STEP file (one solid per panel), atomically.
 
     Parameters
     ----------
     path : path-like
-        Target ``.step`` file.
+        Target ``.step`` file (AP214, millimetres).
     panels : sequence of Panel
+    names : bool
+        Write an assembly through OCP's XCAF document (``STEPCAFControl_Writer``) in which
+        every solid is a part named ``"<kind>_<id>"`` (e.g. ``black_12``) and coloured dark or
+        light, so CAD tools list the panels by id.  With ``False`` a plain compound of solids
+        is written (``STEPControl_Writer``).  Both re-read as exactly one solid per panel.
     progress : callable, optional
         ``progress(n_done, n_total)`` while the solids are built.
 
     Returns
     -------
     dict
-        ``{"n_solids": int, "volume": float}`` (total OCP volume).
+        ``{"n_solids": int, "volume": float (total OCP volume), "named": bool}``.
 
     Raises
     ------
@@ -185,9 +200,6 @@ def write_step(
         A panel without a valid solid, or the STEP writer failing.
     """
     from OCP.BRep import BRep_Builder
-    from OCP.IFSelect import IFSelect_RetDone
-    from OCP.Interface import Interface_Static
-    from OCP.STEPControl import STEPControl_AsIs, STEPControl_Writer
     from OCP.TopoDS import TopoDS_Compound
 
     from checker_cad.io.atomic import atomic_path
@@ -204,15 +216,78 @@ def write_step(
         if progress is not None and (k % 32 == 0 or k == n - 1):
             progress(k + 1, n)
     with quiet_occt():
-        writer = STEPControl_Writer()
-        Interface_Static.SetCVal_s("write.step.unit", "MM")
-        Interface_Static.SetCVal_s("write.step.schema", "AP214")
-        if writer.Transfer(compound, STEPControl_AsIs) != IFSelect_RetDone:
-            raise ExportError("OCP could not transfer the panel compound to STEP")
+        writer = _named_writer(compound, panels) if names else _plain_writer(compound)
         with atomic_path(path) as tmp:
-            if writer.Write(str(tmp)) != IFSelect_RetDone:
+            if not _write_ok(writer.Write(str(tmp))):
                 raise ExportError(f"OCP's STEP writer failed for {path}")
-    return {"n_solids": n, "volume": total_volume}
+    return {"n_solids": n, "volume": total_volume, "named": bool(names)}
+
+
+def _write_ok(status: Any) -> bool:
+    from OCP.IFSelect import IFSelect_RetDone
+
+    return status == IFSelect_RetDone
+
+
+def _set_units() -> None:
+    from OCP.Interface import Interface_Static
+
+    Interface_Static.SetCVal_s("write.step.unit", "MM")
+    Interface_Static.SetCVal_s("write.step.schema", "AP214")
+
+
+def _plain_writer(compound: Any) -> Any:
+    from OCP.IFSelect import IFSelect_RetDone
+    from OCP.STEPControl import STEPControl_AsIs, STEPControl_Writer
+
+    writer = STEPControl_Writer()
+    _set_units()
+    if writer.Transfer(compound, STEPControl_AsIs) != IFSelect_RetDone:
+        raise ExportError("OCP could not transfer the panel compound to STEP")
+    return writer
+
+
+def _named_writer(compound: Any, panels: Sequence[Any]) -> Any:
+    """An XCAF assembly: one named, coloured part per panel."""
+    from OCP.Quantity import Quantity_Color, Quantity_TOC_RGB
+    from OCP.STEPCAFControl import STEPCAFControl_Writer
+    from OCP.STEPControl import STEPControl_AsIs
+    from OCP.TCollection import TCollection_ExtendedString
+    from OCP.TDataStd import TDataStd_Name
+    from OCP.TDF import TDF_Label, TDF_LabelSequence
+    from OCP.TDocStd import TDocStd_Document
+    from OCP.XCAFDoc import XCAFDoc_ColorType, XCAFDoc_DocumentTool
+
+    doc = TDocStd_Document(TCollection_ExtendedString("XmlXCAF"))
+    shapes = XCAFDoc_DocumentTool.ShapeTool_s(doc.Main())
+    colors = XCAFDoc_DocumentTool.ColorTool_s(doc.Main())
+    root = shapes.AddShape(compound, True)
+    TDataStd_Name.Set_s(root, TCollection_ExtendedString("checker_cad_kit"))
+    components = TDF_LabelSequence()
+    shapes.GetComponents_s(root, components)
+    if components.Length() != len(panels):
+        raise ExportError(
+            f"XCAF made {components.Length()} components for {len(panels)} panels; "
+            "write the kit with names=False"
+        )
+    dark = Quantity_Color(0.10, 0.11, 0.13, Quantity_TOC_RGB)
+    light = Quantity_Color(0.95, 0.93, 0.88, Quantity_TOC_RGB)
+    for k, panel in enumerate(panels):
+        label = components.Value(k + 1)
+        name = TCollection_ExtendedString(f"{panel.kind}_{panel.id}")
+        TDataStd_Name.Set_s(label, name)  # the instance
+        part = TDF_Label()
+        if shapes.GetReferredShape_s(label, part):
+            TDataStd_Name.Set_s(part, name)  # the part (STEP PRODUCT name)
+        colors.SetColor(label, dark if panel.kind == "black" else light,
+                        XCAFDoc_ColorType.XCAFDoc_ColorSurf)
+    writer = STEPCAFControl_Writer()
+    writer.SetNameMode(True)
+    writer.SetColorMode(True)
+    _set_units()
+    if not writer.Transfer(doc, STEPControl_AsIs):
+        raise ExportError("OCP could not transfer the named panel assembly to STEP")
+    return writer
 
 
 def read_step_solids(path: str | os.PathLike[str]) -> list[Any]:

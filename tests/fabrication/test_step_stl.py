@@ -79,6 +79,22 @@ def test_step_file_holds_one_valid_solid_per_panel(tmp_path, panels):
     assert not [f for f in tmp_path.iterdir() if f.name != "kit.step"]  # no temp file left
 
 
+def test_step_names_every_panel_and_plain_mode_works(tmp_path, panels):
+    import re
+
+    named = tmp_path / "named.step"
+    write_step(named, panels)
+    products = re.findall(r"PRODUCT\('([^']*)'", named.read_text())
+    assert products[0] == "checker_cad_kit"
+    assert products[1:] == [f"{p.kind}_{p.id}" for p in panels]
+    assert "COLOUR_RGB" in named.read_text()
+    plain = tmp_path / "plain.step"
+    info = write_step(plain, panels, names=False)
+    assert not info["named"]
+    solids = read_step_solids(plain)
+    np.testing.assert_allclose([_volume(s) for s in solids], [p.volume for p in panels], rtol=1e-7)
+
+
 def test_panel_solid_falls_back_to_sewing_for_awkward_faces(panels):
     from dataclasses import replace
 
