@@ -86,9 +86,9 @@ def panels_compound(
 
     from checker_cad.fabrication.step import panel_solid
 
-    panels = getattr(source, "panels", source)
+    panels = getattr(source, "panels", None) if hasattr(source, "pattern") else source
     children: list[Any] = []
-    if panels is not None and len(panels) and hasattr(panels[0], "faces") and hasattr(panels[0], "kind"):
+    if isinstance(panels, (list, tuple)) and panels and hasattr(panels[0], "kind"):
         for p in panels:
             solid = Solid(panel_solid(p))
             solid.label = f"{p.kind}-{p.id}"

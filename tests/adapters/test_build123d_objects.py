@@ -1,0 +1,69 @@
+"""Panels as build123d objects (checker_cad.adapters.build123d_objects)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+bd = pytest.importorskip("build123d")
+
+from checker_cad.adapters.build123d_objects import CheckerboardPanels, panels_compound  # noqa: E402
+
+
+@pytest.fixture(scope="module")
+def saddle():
+    pts = [[(x * 100.0, y * 100.0, 25.0 * ((x - 2) ** 2 - (y - 1.5) ** 2) / 4) for y in range(4)] for x in range(5)]
+    return bd.Face.make_surface_from_array_of_points(pts)
+
+
+@pytest.fixture(scope="module")
+def panels(saddle):
+    return CheckerboardPanels(saddle, edge_length=80.0, thickness=6.0)
+
+
+def test_part_object_is_named_coloured_solids(panels):
+    res = panels.result
+    assert isinstance(panels, bd.BasePartObject)
+    n = res.pattern.n_black + res.pattern.n_white
+    assert len(panels.solids()) == n == len(panels.children)
+    labels = [c.label for c in panels.children]
+    assert labels[: res.pattern.n_black] == [f"black-{i}" for i in range(res.pattern.n_black)]
+    assert all(lbl.startswith("white-") for lbl in labels[res.pattern.n_black:])
+    black_rgb = tuple(panels.children[0].color)[:3]
+    white_rgb = tuple(panels.children[-1].color)[:3]
+    assert sum(black_rgb) < 0.5 and sum(white_rgb) > 2.5
+    # every solid is valid; volumes add up to the panels' own (manifold3d) volumes
+    vols = np.array([s.volume for s in panels.solids()])
+    assert np.all(vols > 0) and all(s.is_valid for s in panels.solids())
+    np.testing.assert_allclose(vols.sum(), sum(p.volume for p in res.panels), rtol=1e-6)
+
+
+def test_builder_and_algebra_modes(saddle, panels):
+    slab = bd.Pos(200, 150, -200) * bd.Box(600, 500, 20)
+    with bd.BuildPart() as bp:
+        bd.insert(slab)
+        CheckerboardPanels(saddle, edge_length=120.0, thickness=6.0, mode=bd.Mode.ADD)
+    added = bp.part
+    assert added.volume > slab.volume
+    # algebra mode: the panel object behaves like any Part
+    cut = (bd.Pos(200, 150, 0) * bd.Box(600, 500, 300)) - panels
+    assert cut.volume == pytest.approx(600 * 500 * 300 - panels.volume, rel=1e-6)
+
+
+def test_faces_without_thickness(saddle):
+    obj = CheckerboardPanels(saddle, edge_length=100.0)
+    res = obj.result
+    assert res.panels is None
+    assert len(obj.children) == res.pattern.n_black + res.pattern.n_white
+    # black faces are planar rectangles: the build123d face areas equal |d1||d2| / 4 per quad
+    V, F = res.mesh.V, res.mesh.F
+    d1 = np.linalg.norm(V[F[:, 2]] - V[F[:, 0]], axis=1)
+    d2 = np.linalg.norm(V[F[:, 3]] - V[F[:, 1]], axis=1)
+    areas = np.array([c.area for c in obj.children[: res.pattern.n_black]])
+    np.testing.assert_allclose(areas, d1 * d2 / 4, rtol=1e-9)
+
+
+def test_compound_from_pattern(panels):
+    comp = panels_compound(panels.result.pattern)
+    assert isinstance(comp, bd.Compound)
+    assert len(comp.children) == panels.result.pattern.n_black + panels.result.pattern.n_white
