@@ -150,7 +150,7 @@ def optimize(
         than 30 degrees stay fixed), or are fixed.
     orient : float
         Weight of a hinge on the signed area ratio of every quad (zero unless a quad shrinks
-        below 10 % of its input vector area or flips); 0 disables it.
+        below 3 % of its input vector area or flips); 0 disables it.
     planar_boundary : bool
         Also make planar the 4-corner white faces of boundary vertices in two quads
         (``[v_i, p(i,x), p(i,mid), p(i,y)]``). Off by default: like the paper (Sec. 3.3) only
@@ -254,7 +254,7 @@ def optimize(
     weights: dict[str, float] = {"orth": orth}
     soft: dict[str, float] = {}
     if orient > 0:
-        terms.append(OrientTerm(X0, F, tau=0.1))
+        terms.append(OrientTerm(X0, F, tau=0.03))
         weights["orient"] = orient
     if target_ratio is not None and ratio_weight > 0:
         terms.append(RatioTerm(F, target_ratio))
