@@ -39,12 +39,14 @@ from numpy.typing import NDArray
 
 from checker_cad.errors import ExportError
 
-__all__ = ["Panel", "thicken_pattern", "default_gap", "DEFAULT_GAP_FRACTION"]
+__all__ = ["Panel", "thicken_pattern", "default_gap", "DEFAULT_GAP_FRACTION", "MAX_AUTO_GAP_FRACTION"]
 
 log = logging.getLogger("checker_cad.fabrication.panels")
 
 #: default joint gap as a fraction of the pattern's mean edge length
 DEFAULT_GAP_FRACTION = 0.002
+#: the default gap is raised for tilted panels up to this fraction of the mean edge length
+MAX_AUTO_GAP_FRACTION = 0.05
 _MITER_LIMIT = 0.1  # 1 + cos(corner turn) below this is clamped (very sharp corners)
 _MAX_TILT = np.radians(20.0)  # fitted corner directions tilted more than this use the normal
 
@@ -174,10 +176,12 @@ def _group_build(
     m_in = _unit(np.cross(n_f[:, None], t_edge)) * sgn[:, None, None]  # inward edge normals
     m_prev = m_in[:, prv]
     denom = np.maximum(1.0 + np.einsum("gki,gki->gk", m_prev, m_in), _MITER_LIMIT)
-    inset = 0.5 * gap * (m_prev + m_in) / denom[..., None]
+    # slivers narrower than twice the gap get a joint of half their shortest edge instead
+    shortest = np.linalg.norm(Q[:, nxt] - Q, axis=-1).min(axis=1)
+    g_loc = np.minimum(gap, 0.5 * shortest)
+    reduced = g_loc < gap
+    inset = 0.5 * g_loc[:, None, None] * (m_prev + m_in) / denom[..., None]
     B = Qp + inset
-    # an inset wider than the polygon turns its edges around: caught by the caller
-    inverted = np.any(np.einsum("gki,gki->gk", B[:, nxt] - B, Qp[:, nxt] - Qp) <= 0.0, axis=1)
     E = np.where(planar[:, None, None], n_f[:, None], N)
     if edge_E is not None and extrusion == "auto" and not black:
         E_fit, good, m_wall = _fitted_directions(Q, N, edge_E)
@@ -187,11 +191,14 @@ def _group_build(
         A = np.stack([m_in_w[:, prv], m_in_w, N], axis=2)  # (g, k, 3, 3) rows
         ok = good & (np.abs(np.linalg.det(A)) > 1e-3)
         A = np.where(ok[..., None, None], A, np.eye(3))
-        rhs = np.broadcast_to(np.array([0.5 * gap, 0.5 * gap, 0.0]), A.shape[:-1])
+        rhs = 0.5 * g_loc[:, None, None] * np.array([1.0, 1.0, 0.0])
+        rhs = np.broadcast_to(rhs, A.shape[:-1])
         y = np.linalg.solve(A, rhs[..., None])[..., 0]
         fit = ~planar[:, None] & ok
         B = np.where(fit[..., None], Q + y, B)
         E = np.where(planar[:, None, None], E, E_fit)
+    # an inset wider than the polygon turns its edges around: caught by the caller
+    inverted = np.any(np.einsum("gki,gki->gk", B[:, nxt] - B, Qp[:, nxt] - Qp) <= 0.0, axis=1)
     shift = {"bottom": 0.0, "center": -0.5, "top": -1.0}[align] * thickness
     B = B + shift * E
     T = B + thickness * E
@@ -233,7 +240,7 @@ def _group_build(
     folded = np.any(dots <= 0.0, axis=1)
     return {
         "V": Vb, "tris": tris, "area": area, "planar": planar, "flip": flip, "folded": folded,
-        "n_f": n_f, "E": E, "inverted": inverted,
+        "n_f": n_f, "E": E, "inverted": inverted, "reduced": reduced,
     }
 
 
@@ -412,7 +419,8 @@ def thicken_pattern(
         Panel thickness (> 0, model units).
     gap : float, optional
         Joint width between neighbouring panels, >= 0: each polygon's edges are offset inwards
-        by ``gap / 2`` in its plane.  Default :func:`default_gap` (0.2 % of the mean pattern edge).
+        by ``gap / 2`` in its plane (by a quarter of its shortest edge on slivers narrower
+        than ``2 x gap``, with a warning).  Default :func:`default_gap` (0.2 % of the mean pattern edge).
         ``gap=0`` makes panels touch (for union use; a merged STL is then not watertight).
     extrusion : {"auto", "vertex"}
         See the module docstring.
@@ -487,13 +495,17 @@ def thicken_pattern(
         free = _unit(N[a] + N[b])
         return np.where(found[..., None], black_E[pos] if len(black_keys) else free, free)
 
+    n_reduced = [0]
+
     def build_all(gap_used: float) -> dict[int, tuple]:
         common = dict(thickness=float(thickness), gap=gap_used, extrusion=extrusion,
                       planar_tol=planar_tol, align=align)
         built: dict[int, tuple] = {}
+        n_reduced[0] = 0
         for is_black, sel, polys in groups:
             edge_E = None if is_black else neighbour_E(polys)
             out = _group_build(P[polys], N[polys], polys, edge_E=edge_E, black=is_black, **common)
+            n_reduced[0] += int(np.count_nonzero(out["reduced"]))
             k = polys.shape[1]
             for r, i in enumerate(sel.tolist()):
                 pid = i if is_black else len(black) + i
@@ -514,9 +526,19 @@ def thicken_pattern(
                _corner_gap(built, float(gap)))
     if need > gap:
         if auto_gap:
+            cap = MAX_AUTO_GAP_FRACTION / DEFAULT_GAP_FRACTION * default_gap(pattern)
+            wanted = 1.1 * need
+            if wanted > cap:
+                warnings.warn(
+                    f"tilted panels would need a joint gap of {wanted:.4g}; capped at {cap:.4g} "
+                    f"({MAX_AUTO_GAP_FRACTION:.0%} of the mean pattern edge), so some panel "
+                    "corners may touch: use thinner panels, a finer or smoother control mesh, "
+                    "or extrusion='vertex'",
+                    stacklevel=2,
+                )
             log.info("joint gap raised from %.4g to %.4g so tilted panels never touch",
-                     gap, 1.1 * need)
-            gap = 1.1 * need
+                     gap, min(wanted, cap))
+            gap = min(wanted, cap)
             built = build_all(float(gap))
         else:
             warnings.warn(
@@ -525,6 +547,12 @@ def thicken_pattern(
                 stacklevel=2,
             )
 
+    if n_reduced[0]:
+        warnings.warn(
+            f"{n_reduced[0]} panel(s) are narrower than twice the joint gap {gap:.4g}: their "
+            "joints were reduced to half their shortest edge (slivers in the pattern)",
+            stacklevel=2,
+        )
     panels: list[Panel] = []
     total = len(built)
     for done, pid in enumerate(sorted(built)):

@@ -56,14 +56,23 @@ def test_write_kit_writes_its_files_only(tmp_path):
     assert stl.volume == pytest.approx(manifest["total_volume"], rel=1e-5)
 
 
-def test_a_failing_writer_leaves_the_old_file(tmp_path):
+def test_a_failing_writer_leaves_the_old_file(tmp_path, monkeypatch):
+    import trimesh as tm
+
     from checker_cad.errors import ExportError
 
     mesh = grid_mesh(2, 2)
     pattern = checkerboard_pattern(mesh)
     up = np.tile([0.0, 0.0, 1.0], (len(pattern.vertices), 1))
-    (tmp_path / "kit.step").write_text("previous kit")
-    with pytest.raises(ExportError):
-        write_kit(tmp_path, pattern, up, 1.0, gap=500.0)
-    assert (tmp_path / "kit.step").read_text() == "previous kit"
-    assert sorted(f.name for f in tmp_path.iterdir()) == ["kit.step"]
+    (tmp_path / "kit.stl").write_text("previous kit")
+
+    def broken_export(self, file_obj=None, file_type=None, **kw):
+        with open(file_obj, "wb") as fh:  # half a file, then the disk "fails"
+            fh.write(b"solid partial")
+        raise OSError("disk full")
+
+    monkeypatch.setattr(tm.Trimesh, "export", broken_export)
+    with pytest.raises(ExportError, match="disk full"):
+        write_kit(tmp_path, pattern, up, 1.0)
+    assert (tmp_path / "kit.stl").read_text() == "previous kit"
+    assert sorted(f.name for f in tmp_path.iterdir()) == ["kit.step", "kit.stl"]

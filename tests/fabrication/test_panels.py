@@ -7,7 +7,6 @@ import pytest
 
 manifold3d = pytest.importorskip("manifold3d")
 
-from checker_cad.errors import ExportError  # noqa: E402
 from checker_cad.fabrication import default_gap, thicken_pattern  # noqa: E402
 from checker_cad.mesh import QuadMesh, checkerboard_pattern  # noqa: E402
 
@@ -169,6 +168,8 @@ def test_bad_arguments_are_refused():
     bad[0] = 0.0
     with pytest.raises(ValueError, match="non-zero"):
         thicken_pattern(pattern, bad, 1.0)
-    # a joint gap wider than the rectangles inverts them: refused, naming the panel
-    with pytest.raises(ExportError, match="panel 0"):
-        thicken_pattern(pattern, up, 1.0, gap=200.0)
+    # a joint gap wider than the rectangles: slivers keep half their width, with a warning
+    with pytest.warns(UserWarning, match="narrower than twice the joint gap"):
+        panels = thicken_pattern(pattern, up, 1.0, gap=200.0)
+    side = 100.0 / np.sqrt(2.0)
+    assert panels[0].volume == pytest.approx((0.5 * side) ** 2 * 1.0, rel=1e-9)
