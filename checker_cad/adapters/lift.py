@@ -86,7 +86,7 @@ def rhombic_grid(
     n_v: int,
     *,
     angles_deg: Sequence[float] = (60.0, 90.0),
-    row_angle_deg: float = 90.0,
+    row_angle_deg: float = 120.0,
     size: float = 1.0,
 ) -> Any:
     """A planar quad grid of rhombi with several rhombus types.
@@ -157,7 +157,8 @@ def planar_control_mesh(source: Any) -> Any:
         raise CadInputError("the control mesh to lift is not planar (z varies): pass a 2D mesh in the xy plane")
     # counter-clockwise in the plane so that the lifted normals follow the surface's
     P = V[F]
-    area = 0.5 * np.cross(P[:, 2, :2] - P[:, 0, :2], P[:, 3, :2] - P[:, 1, :2])
+    d1, d2 = P[:, 2, :2] - P[:, 0, :2], P[:, 3, :2] - P[:, 1, :2]
+    area = 0.5 * (d1[:, 0] * d2[:, 1] - d1[:, 1] * d2[:, 0])
     if area.sum() < 0:
         F = F[:, ::-1].copy()
     return QuadMesh(V, F)

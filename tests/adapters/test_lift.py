@@ -71,4 +71,5 @@ def test_planar_source_checks():
         planar_control_mesh((V, g.F))
     flipped = planar_control_mesh((g.V[:, :2], g.F[:, ::-1]))
     P = flipped.V[flipped.F]
-    assert np.all(np.cross(P[:, 2, :2] - P[:, 0, :2], P[:, 3, :2] - P[:, 1, :2]) > 0)
+    d1, d2 = P[:, 2, :2] - P[:, 0, :2], P[:, 3, :2] - P[:, 1, :2]
+    assert np.all(d1[:, 0] * d2[:, 1] - d1[:, 1] * d2[:, 0] > 0)
