@@ -6,7 +6,16 @@ import numpy as np
 
 from checker_cad.solve.residuals.base import Term, vertex_cols
 
-__all__ = ["OrthTerm", "diagonal_cos"]
+__all__ = ["OrthTerm", "OrientTerm", "diagonal_cos", "cross"]
+
+
+def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Row-wise cross product of ``(k, 3)`` arrays (cheaper than ``np.cross`` for small k)."""
+    out = np.empty_like(a)
+    out[:, 0] = a[:, 1] * b[:, 2] - a[:, 2] * b[:, 1]
+    out[:, 1] = a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2]
+    out[:, 2] = a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
+    return out
 
 
 def diagonal_cos(V: np.ndarray, F: np.ndarray) -> np.ndarray:
@@ -102,7 +111,7 @@ class OrientTerm(Term):
     def __init__(self, V0: np.ndarray, F: np.ndarray, tau: float = 0.1) -> None:
         self.F = np.asarray(F, dtype=np.int64)
         m = self.F.shape[0]
-        a = np.cross(V0[self.F[:, 2]] - V0[self.F[:, 0]], V0[self.F[:, 3]] - V0[self.F[:, 1]])
+        a = cross(V0[self.F[:, 2]] - V0[self.F[:, 0]], V0[self.F[:, 3]] - V0[self.F[:, 1]])
         self.a = a / np.einsum("ij,ij->i", a, a)[:, None]
         self.tau = float(tau)
         self.n_rows = m
@@ -113,7 +122,7 @@ class OrientTerm(Term):
         F = self.F
         d1 = V[F[:, 2]] - V[F[:, 0]]
         d2 = V[F[:, 3]] - V[F[:, 1]]
-        s = np.einsum("ij,ij->i", np.cross(d1, d2), self.a)
+        s = np.einsum("ij,ij->i", cross(d1, d2), self.a)
         return s, d1, d2
 
     def residual(self, V: np.ndarray, N: np.ndarray) -> np.ndarray:
@@ -123,7 +132,7 @@ class OrientTerm(Term):
     def evaluate(self, V: np.ndarray, N: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         s, d1, d2 = self._s(V)
         active = (s < self.tau)[:, None]
-        g1 = np.cross(d2, self.a) * active  # d s / d d1
-        g2 = np.cross(self.a, d1) * active  # d s / d d2
+        g1 = cross(d2, self.a) * active  # d s / d d1
+        g2 = cross(self.a, d1) * active  # d s / d d2
         vals = np.stack([-g1, -g2, g1, g2], axis=1).ravel()
         return np.minimum(s - self.tau, 0.0), vals

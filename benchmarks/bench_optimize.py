@@ -1,0 +1,297 @@
+"""Benchmark of the Section 4 optimizer against ``scipy.optimize.least_squares`` (trf).
+
+Both solvers get the same residuals and the same analytic sparse Jacobian (the term classes
+of ``checker_cad.solve.residuals``: E_orth + the orientation hinge, plus E_plan and the unit
+normal term with ``planar``), the same start and the same stopping target
+(``max |cos| <= 1e-10`` and, with planarity, white-face planarity ``<= 1e-8`` x mean edge).
+Ours is the public ``optimize()`` call (with its decaying closeness regulariser); scipy gets
+the hard residuals only (a fixed regulariser would stop it from reaching the target) and is
+stopped by its callback as soon as an iterate meets the target, or after a time cap.
+
+Inputs: freeform grids of about 1k, 10k and 100k quads (sheared, bumped and randomly
+perturbed far from orthogonal) and every mesh in ``../shared/data/meshes``. Every case runs
+in its own subprocess, so that the peak resident memory (``ru_maxrss``) is that case's.
+
+Usage::
+
+    python benchmarks/bench_optimize.py            # full run (< 10 minutes on 2 cores)
+    python benchmarks/bench_optimize.py --quick    # 1k/10k grids and the meshes, short caps
+    python benchmarks/bench_optimize.py --out bench.md
+
+Prints a Markdown table (and writes it with ``--out``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import platform
+import resource
+import subprocess
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+REPO = Path(__file__).resolve().parents[1]
+MESHES = REPO.parent / "shared" / "data" / "meshes"
+TOL_COS = 1e-10
+TOL_PLAN = 1e-8
+
+
+def freeform_grid(nx: int, ny: int, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
+    """A doubly curved, sheared grid perturbed far from orthogonal (max |cos| ~ 0.8)."""
+    rng = np.random.default_rng(seed)
+    u, v = np.meshgrid(np.linspace(0, 1, nx + 1), np.linspace(0, 1, ny + 1), indexing="ij")
+    h = 1.0 / max(nx, ny)
+    x = u + 0.35 * v
+    y = v
+    z = 0.25 * np.sin(3.0 * u) * np.cos(2.0 * v) + 0.1 * u * v
+    V = np.stack([x, y, z], -1).reshape(-1, 3)
+    V[:, :2] += rng.uniform(-0.3 * h, 0.3 * h, (V.shape[0], 2))
+    idx = np.arange((nx + 1) * (ny + 1)).reshape(nx + 1, ny + 1)
+    F = np.stack([idx[:-1, :-1], idx[1:, :-1], idx[1:, 1:], idx[:-1, 1:]], -1).reshape(-1, 4)
+    return V, F.astype(np.int64)
+
+
+def load_case(name: str) -> tuple[np.ndarray, np.ndarray]:
+    if name.startswith("grid"):
+        n = int(name[4:])
+        return freeform_grid(n, n)
+    from checker_cad.io import read_obj
+
+    m = read_obj(MESHES / f"{name}.obj")
+    return m.V, m.F
+
+
+def _hard_problem(V: np.ndarray, F: np.ndarray, planar: bool) -> tuple[Any, np.ndarray, Any]:
+    """The hard residuals of ``optimize`` in its scaled units: (problem, x0, measure)."""
+    from checker_cad.solve.inputs import mean_edge_length
+    from checker_cad.solve.problem import Problem
+    from checker_cad.solve.residuals.base import Layout
+    from checker_cad.solve.residuals.orth import OrientTerm, OrthTerm, diagonal_cos
+    from checker_cad.solve.residuals.planar import (
+        PlanarTerm,
+        UnitNormalTerm,
+        initial_normals,
+        ring_planarity,
+    )
+    from checker_cad.solve.residuals.stars import white_quads
+
+    n = V.shape[0]
+    X0 = (V - V.mean(axis=0)) / mean_edge_length(V, F)
+    terms: list[Any] = [OrthTerm(F, normalized=planar), OrientTerm(X0, F, tau=0.03)]
+    wq = white_quads(F, n, boundary=False) if planar else None
+    k = wq.center.shape[0] if wq is not None else 0
+    layout = Layout(n, wq.center if k else np.zeros(0, np.int64))
+    x0 = X0.ravel()
+    if k:
+        terms += [PlanarTerm(wq, n, normalized=True), UnitNormalTerm(k, n)]
+        x0 = np.concatenate([x0, initial_normals(X0, wq.poly).ravel()])
+    problem = Problem(layout, terms, {t.name: 1.0 for t in terms}, np.ones(layout.n_vars, bool))
+
+    def measure(x: np.ndarray) -> tuple[float, float]:
+        Vx, _ = layout.split(x)
+        c = float(np.max(np.abs(diagonal_cos(Vx, F))))
+        p = float(ring_planarity(Vx, wq.poly)[0].max()) if k else 0.0
+        return c, p
+
+    return problem, x0, measure
+
+
+def run_ours(V: np.ndarray, F: np.ndarray, planar: bool) -> dict[str, Any]:
+    from checker_cad.solve import optimize
+
+    res = optimize(V, F, planar=1.0 if planar else 0.0, tol_cos=TOL_COS, tol_planarity=TOL_PLAN,
+                   max_iter=200)
+    return {
+        "solver": "checker_cad LM",
+        "status": res.status,
+        "success": res.success,
+        "wall_s": res.wall_s,
+        "iterations": res.iterations,
+        "per_iter_s": res.wall_s / max(res.iterations, 1),
+        "max_abs_cos": res.max_abs_cos,
+        "max_planarity": res.max_planarity,
+        "flipped": res.extra["flipped_faces"],
+        "factorizations": res.extra.get("factorizations"),
+    }
+
+
+class _Done(Exception):
+    pass
+
+
+def run_scipy(V: np.ndarray, F: np.ndarray, planar: bool, cap_s: float) -> dict[str, Any]:
+    from scipy.optimize import least_squares
+
+    problem, x0, measure = _hard_problem(V, F, planar)
+    t0 = time.perf_counter()
+    state: dict[str, Any] = {"nit": 0, "x": x0, "met": False, "capped": False}
+
+    def fun(x: np.ndarray) -> np.ndarray:
+        return problem.residual(x)
+
+    def jac(x: np.ndarray) -> Any:
+        return problem.evaluate(x)[1]
+
+    def callback(intermediate_result: Any) -> None:
+        state["nit"] += 1
+        state["x"] = intermediate_result.x
+        c, p = measure(intermediate_result.x)
+        if c <= TOL_COS and p <= TOL_PLAN:
+            state["met"] = True
+            raise StopIteration
+        if time.perf_counter() - t0 > cap_s:
+            state["capped"] = True
+            raise StopIteration
+
+    res = least_squares(fun, x0, jac=jac, method="trf", tr_solver="lsmr", x_scale="jac",
+                        ftol=1e-15, xtol=1e-15, gtol=1e-15, max_nfev=2000, callback=callback)
+    wall = time.perf_counter() - t0
+    c, p = measure(res.x)
+    return {
+        "solver": "scipy least_squares trf",
+        "status": res.status,
+        "success": bool(state["met"] or (c <= TOL_COS and p <= TOL_PLAN)),
+        "wall_s": wall,
+        "iterations": state["nit"],
+        "per_iter_s": wall / max(state["nit"], 1),
+        "max_abs_cos": c,
+        "max_planarity": p,
+        "capped": state["capped"],
+        "nfev": int(res.nfev),
+    }
+
+
+def child(case: str, planar: bool, solver: str, cap_s: float) -> None:
+    Vw, Fw = freeform_grid(4, 4, seed=1)  # warm-up: imports and first-call costs
+    run_ours(Vw, Fw, planar) if solver == "ours" else run_scipy(Vw, Fw, planar, cap_s)
+    V, F = load_case(case)
+    out = run_ours(V, F, planar) if solver == "ours" else run_scipy(V, F, planar, cap_s)
+    out.update(case=case, n_faces=int(F.shape[0]), planar=planar,
+               peak_rss_mb=resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0)
+    print("RESULT " + json.dumps(out))
+
+
+def spawn(case: str, planar: bool, solver: str, cap_s: float, timeout: float) -> dict[str, Any]:
+    cmd = [sys.executable, __file__, "--child", case, "--solver", solver, "--cap", str(cap_s)]
+    if planar:
+        cmd.append("--planar")
+    try:
+        p = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout,
+                           env=dict(os.environ, PYTHONWARNINGS="ignore"))
+    except subprocess.TimeoutExpired:
+        return {"case": case, "solver": solver, "planar": planar, "error": f"timeout {timeout}s"}
+    for line in p.stdout.splitlines():
+        if line.startswith("RESULT "):
+            return json.loads(line[7:])
+    return {"case": case, "solver": solver, "planar": planar,
+            "error": (p.stderr.strip().splitlines() or ["no output"])[-1][:120]}
+
+
+def _fmt(v: Any, spec: str = ".3g") -> str:
+    if v is None:
+        return "-"
+    if isinstance(v, float):
+        return "nan" if math.isnan(v) else format(v, spec)
+    return str(v)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--quick", action="store_true", help="1k/10k grids and the meshes only")
+    ap.add_argument("--out", default=None, help="also write the Markdown table here")
+    ap.add_argument("--child", default=None, help=argparse.SUPPRESS)
+    ap.add_argument("--solver", default="ours", help=argparse.SUPPRESS)
+    ap.add_argument("--planar", action="store_true", help=argparse.SUPPRESS)
+    ap.add_argument("--cap", type=float, default=60.0, help=argparse.SUPPRESS)
+    args = ap.parse_args()
+    if args.child:
+        child(args.child, args.planar, args.solver, args.cap)
+        return
+    cap = 20.0 if args.quick else 60.0
+    grids = ["grid32", "grid100"] + ([] if args.quick else ["grid316"])
+    meshes = sorted(p.stem for p in MESHES.glob("*.obj")) if MESHES.is_dir() else []
+    plan: list[tuple[str, bool, str]] = []
+    for g in grids:
+        plan += [(g, False, "ours"), (g, False, "scipy")]
+    for g in grids:
+        if g == "grid32" or not args.quick or g == "grid100":
+            plan += [(g, True, "ours")]
+            if g != "grid316":
+                plan += [(g, True, "scipy")]
+    for m in meshes:
+        plan += [(m, False, "ours"), (m, False, "scipy")]
+    rows = []
+    t0 = time.perf_counter()
+    for case, planar, solver in plan:
+        r = spawn(case, planar, solver, cap, timeout=cap * 3 + 120)
+        r["solver"] = "scipy least_squares trf" if solver == "scipy" else "checker_cad LM"
+        rows.append(r)
+        print(f"  {case:34s} {'plan' if planar else 'orth'} {solver:5s} "
+              f"{_fmt(r.get('wall_s'))} s status {r.get('status', r.get('error'))}",
+              file=sys.stderr, flush=True)
+    for r in rows:
+        r["_short"] = "scipy" if r["solver"].startswith("scipy") else "ours"
+    md = table_rows(rows)
+    cpu = _cpu_model()
+    header = (f"Machine: {cpu}, {os.cpu_count()} cores; Python {platform.python_version()}; "
+              f"date {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}; total "
+              f"{time.perf_counter() - t0:.0f} s; target max|cos| <= {TOL_COS:g}, planarity "
+              f"<= {TOL_PLAN:g} x mean edge.\n\n")
+    text = header + md + "\n"
+    print(text)
+    if args.out:
+        Path(args.out).write_text(text)
+
+
+def table_rows(rows: list[dict[str, Any]]) -> str:
+    pairs: dict[tuple[str, bool], dict[str, dict[str, Any]]] = {}
+    for r in rows:
+        pairs.setdefault((r["case"], r["planar"]), {})[r["_short"]] = r
+    head = ("| case | quads | terms | solver | status | wall s | iters | s/iter | max abs cos "
+            "| planarity | peak RSS MB | ours / scipy time |")
+    lines = [head, "|" + "---|" * 12]
+    for r in rows:
+        terms = "orth+plan" if r["planar"] else "orth"
+        if "error" in r:
+            lines.append(f"| {r['case']} | - | {terms} | {r['solver']} | {r['error']} |"
+                         + " - |" * 7)
+            continue
+        ratio = "-"
+        pair = pairs[(r["case"], r["planar"])]
+        if r["_short"] == "ours" and "scipy" in pair and "wall_s" in pair["scipy"]:
+            s = pair["scipy"]
+            ratio = f"{r['wall_s'] / s['wall_s']:.3f}"
+            if not s.get("success"):
+                ratio += " (scipy missed target)"
+        status = f"{r['status']} {'ok' if r.get('success') else 'FAIL'}"
+        if r.get("capped"):
+            status += " (time cap)"
+        lines.append(
+            f"| {r['case']} | {r['n_faces']} | {terms} | {r['solver']} | {status} | "
+            f"{_fmt(r['wall_s'])} | {r['iterations']} | {_fmt(r['per_iter_s'])} | "
+            f"{_fmt(r['max_abs_cos'], '.1e')} | {_fmt(r['max_planarity'], '.1e')} | "
+            f"{_fmt(r['peak_rss_mb'], '.0f')} | {ratio} |"
+        )
+    return "\n".join(lines)
+
+
+def _cpu_model() -> str:
+    try:
+        out = subprocess.run(["lscpu"], capture_output=True, text=True).stdout
+        for line in out.splitlines():
+            if line.startswith("Model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or "unknown CPU"
+
+
+if __name__ == "__main__":
+    main()
