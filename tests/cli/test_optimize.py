@@ -1,0 +1,145 @@
+"""``checker-cad optimize``: files, report keys, exit codes and bad input."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from checker_cad.cli import main
+from checker_cad.cli.optimize import parse_ratios
+from checker_cad.errors import TargetError
+
+MESHES = Path(__file__).resolve().parents[2].parent / "shared" / "data" / "meshes"
+
+
+def _grid_obj(path: Path, n: int = 8, seed: int = 0) -> Path:
+    rng = np.random.default_rng(seed)
+    x, y = np.meshgrid(np.arange(n + 1.0), np.arange(n + 1.0), indexing="ij")
+    V = np.stack([x + 0.3 * y, y, 0.4 * np.sin(x / 2.0) * np.cos(y / 3.0)], -1).reshape(-1, 3)
+    V[:, :2] += rng.uniform(-0.25, 0.25, (V.shape[0], 2))
+    idx = np.arange((n + 1) ** 2).reshape(n + 1, n + 1)
+    F = np.stack([idx[:-1, :-1], idx[1:, :-1], idx[1:, 1:], idx[:-1, 1:]], -1).reshape(-1, 4)
+    lines = [f"v {a:.17g} {b:.17g} {c:.17g}" for a, b, c in V]
+    lines += ["f " + " ".join(str(i + 1) for i in f) for f in F]
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+def _read_obj(path: Path) -> tuple[np.ndarray, np.ndarray]:
+    V, F = [], []
+    for line in path.read_text().splitlines():
+        if line.startswith("v "):
+            V.append([float(t) for t in line.split()[1:4]])
+        elif line.startswith("f "):
+            F.append([int(t.split("/")[0]) - 1 for t in line.split()[1:]])
+    return np.array(V), np.array(F)
+
+
+def _angles_deg(P: np.ndarray, quads: np.ndarray) -> np.ndarray:
+    out = []
+    for k in range(4):
+        a = P[quads[:, (k - 1) % 4]] - P[quads[:, k]]
+        b = P[quads[:, (k + 1) % 4]] - P[quads[:, k]]
+        c = np.einsum("ij,ij->i", a, b) / np.linalg.norm(a, axis=1) / np.linalg.norm(b, axis=1)
+        out.append(np.degrees(np.arccos(np.clip(c, -1, 1))))
+    return np.stack(out, 1)
+
+
+def test_optimize_writes_control_pattern_report(tmp_path, capsys):
+    src = _grid_obj(tmp_path / "in.obj")
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "keep.txt").write_text("not ours")
+    rc = main(["optimize", str(src), "--out", str(out), "--no-progress"])
+    assert rc == 0
+    assert (out / "keep.txt").read_text() == "not ours"
+    assert sorted(p.name for p in out.iterdir()) == ["control.obj", "keep.txt", "pattern.json",
+                                                      "report.json"]
+    V0, F0 = _read_obj(src)
+    V, F = _read_obj(out / "control.obj")
+    np.testing.assert_array_equal(F, F0)
+    d1, d2 = V[F[:, 2]] - V[F[:, 0]], V[F[:, 3]] - V[F[:, 1]]
+    cos = np.abs(np.einsum("ij,ij->i", d1, d2)) / np.linalg.norm(d1, axis=1) / np.linalg.norm(d2, axis=1)
+    report = json.loads((out / "report.json").read_text())
+    for key in ("status", "iterations", "max_abs_cos", "max_planarity", "wall_s", "message",
+                "success", "history", "max_abs_cos_initial", "max_ratio_error", "flipped_faces",
+                "n_faces"):
+        assert key in report
+    assert report["status"] == 1 and report["success"] is True
+    assert report["max_abs_cos"] <= 1e-10 and cos.max() <= 1e-10
+    assert report["n_faces"] == len(F) and report["flipped_faces"] == 0
+    pat = json.loads((out / "pattern.json").read_text())
+    P = np.array(pat["vertices"])
+    black = np.array(pat["black"])
+    assert len(black) == len(F) and pat["control_face"] == list(range(len(F)))
+    np.testing.assert_allclose(_angles_deg(P, black), 90.0, atol=1e-6)
+    assert "converged" in capsys.readouterr().out
+
+
+def test_optimize_planar_and_ratios(tmp_path):
+    src = _grid_obj(tmp_path / "in.obj", n=8, seed=1)
+    out = tmp_path / "o"
+    rc = main(["optimize", str(src), "--out", str(out), "--planar", "--no-progress"])
+    r = json.loads((out / "report.json").read_text())
+    assert rc == 0 and r["max_planarity"] <= 1e-8 and r["n_planar_faces"] == 49
+    out2 = tmp_path / "o2"
+    rc = main(["optimize", str(src), "--out", str(out2), "--ratios", "random:1,1.414,1.732:3",
+               "--no-progress", "--max-iter", "200"])
+    r2 = json.loads((out2 / "report.json").read_text())
+    assert rc == 0 and r2["max_ratio_error"] <= 1e-8
+    assert r2["options"]["ratios"] == "random:1,1.414,1.732:3"
+
+
+def test_not_converged_exit_code_1(tmp_path):
+    src = _grid_obj(tmp_path / "in.obj", seed=2)
+    out = tmp_path / "o"
+    rc = main(["optimize", str(src), "--out", str(out), "--max-iter", "1", "--no-progress"])
+    r = json.loads((out / "report.json").read_text())
+    assert rc == 1 and r["success"] is False and r["status"] == 0
+    assert r["max_abs_cos"] < r["max_abs_cos_initial"]
+
+
+@pytest.mark.parametrize("bad", [["--ratios", "0"], ["--ratios", "1,-2"], ["--ratios", "abc"],
+                                 ["--max-iter", "-1"], ["--lambda", "2"]])
+def test_bad_options_exit_2(tmp_path, bad, capsys):
+    src = _grid_obj(tmp_path / "in.obj")
+    rc = main(["optimize", str(src), "--out", str(tmp_path / "o"), "--no-progress", *bad])
+    assert rc == 2
+    assert "checker-cad optimize: error:" in capsys.readouterr().err
+    assert not (tmp_path / "o" / "report.json").exists()
+
+
+def test_bad_mesh_files_exit_2(tmp_path, capsys):
+    rc = main(["optimize", str(tmp_path / "missing.obj"), "--out", str(tmp_path / "o")])
+    assert rc == 2
+    tri = tmp_path / "tri.obj"
+    tri.write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nv 1 1 0\nf 1 2 4 3\nf 1 2 3\n")
+    assert main(["optimize", str(tri), "--out", str(tmp_path / "o")]) == 2
+    assert "face 1" in capsys.readouterr().err
+    nan = tmp_path / "nan.obj"
+    nan.write_text("v 0 0 0\nv 1 0 nan\nv 1 1 0\nv 0 1 0\nf 1 2 3 4\n")
+    assert main(["optimize", str(nan), "--out", str(tmp_path / "o")]) == 2
+
+
+def test_parse_ratios():
+    np.testing.assert_array_equal(parse_ratios("1.5", 3), [1.5, 1.5, 1.5])
+    np.testing.assert_array_equal(parse_ratios("1,2", 5), [1, 2, 1, 2, 1])
+    r = parse_ratios("random:1,2,3:7", 200)
+    assert set(np.unique(r)) == {1.0, 2.0, 3.0}
+    np.testing.assert_array_equal(r, parse_ratios("random:1,2,3:7", 200))
+    assert parse_ratios(None, 4) is None
+    for bad in ("0", "-1", "random:", "random:1,0", "1,,x", "random:1:2:3"):
+        with pytest.raises(TargetError):
+            parse_ratios(bad, 4)
+
+
+@pytest.mark.skipif(not MESHES.is_dir(), reason="shared meshes not available")
+def test_real_mesh_through_cli(tmp_path):
+    out = tmp_path / "spot"
+    rc = main(["optimize", str(MESHES / "spot_quadrangulated.obj"), "--out", str(out),
+               "--no-progress"])
+    r = json.loads((out / "report.json").read_text())
+    assert rc == 0 and r["max_abs_cos"] <= 1e-10 and r["flipped_faces"] == 0
