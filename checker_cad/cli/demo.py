@@ -234,6 +234,7 @@ def run_demo(
             title="checker_cad demo: freeform facade",
             extra={"optimizer": optimizer, "control_mesh": info.to_dict(),
                    "surface": {"width": width, "height": height, "depth": depth}},
+            extra_files={"control": "control.obj", "pattern": "pattern.json"},
             progress=kit_progress,
         )
         timings["kit"] = time.perf_counter() - t0

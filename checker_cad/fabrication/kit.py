@@ -64,6 +64,7 @@ def write_kit(
     control: Any = None,
     title: str | None = None,
     extra: Mapping[str, Any] | None = None,
+    extra_files: Mapping[str, str] | None = None,
     progress: Progress | None = None,
 ) -> KitResult:
     """Thicken ``pattern`` into panels and write the fabrication kit into ``out_dir``.
@@ -95,6 +96,9 @@ def write_kit(
         Preview title.
     extra : mapping, optional
         More top-level manifest entries.
+    extra_files : mapping, optional
+        More entries for the manifest's ``"files"`` map (e.g. ``{"pattern": "pattern.json"}``
+        for files the caller writes into the same folder).
     progress : callable, optional
         ``progress(stage, n_done, n_total)`` with stages ``"panels"`` and ``"step"``.
 
@@ -150,6 +154,7 @@ def write_kit(
 
     t0 = time.perf_counter()
     files = {key: path.name for key, path in paths.items() if key != "manifest"}
+    files.update(dict(extra_files or {}))
     manifest = build_manifest(
         panels,
         metrics if metrics is not None else {},
