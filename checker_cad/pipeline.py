@@ -358,6 +358,10 @@ def optimise(
         kw["fixed"] = fixed
     if _optimizer_takes("boundary") and "boundary" not in kw and np.any(mesh.boundary_vertex_mask):
         kw["boundary"] = "fixed" if fix_boundary else boundary
+    if _optimizer_takes("decay") and "decay" not in kw:
+        # a slower decay of the closeness term keeps the mesh on the surface while the
+        # hard terms converge (measured: facade 7e-3 -> 4e-3, torus 8e-3 -> 4e-7 x bbox)
+        kw["decay"] = 0.6
     reference = proj.reference_for(mesh.boundary_vertex_mask, mesh.V) if hasattr(proj, "reference_for") else proj
     n_rounds = 1
     res = None

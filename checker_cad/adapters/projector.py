@@ -597,8 +597,18 @@ class MeshProjector:
         self._tree = cKDTree((self.A + self.B + self.C) / 3.0)
         self.k = int(min(k, len(T)))
         self.bbox_diagonal = float(np.linalg.norm(V.max(0) - V.min(0)))
+        # boundary polyline(s): triangle edges used once
+        e = np.sort(np.concatenate([T[:, [0, 1]], T[:, [1, 2]], T[:, [2, 0]]]), axis=1)
+        uniq, counts = np.unique(e, axis=0, return_counts=True)
+        self.boundary_edges = uniq[counts == 1]
+        if len(self.boundary_edges):
+            S0, S1 = V[self.boundary_edges[:, 0]], V[self.boundary_edges[:, 1]]
+            self._seg = (S0, S1)
+            self._seg_tree = cKDTree(0.5 * (S0 + S1))
+        self.curves = list(range(len(self.boundary_edges)))  # non-empty when there is a boundary
 
-    def project(self, P: np.ndarray) -> Projection:
+    def project(self, P: np.ndarray, **_: Any) -> Projection:
+        """Closest points on the triangles (keyword options of the B-rep version are ignored)."""
         P = np.asarray(P, dtype=np.float64).reshape(-1, 3)
         _, cand = self._tree.query(P, k=self.k)
         cand = cand.reshape(len(P), -1)
@@ -622,11 +632,29 @@ class MeshProjector:
     def distance(self, P: np.ndarray) -> np.ndarray:
         return self.project(P).distance
 
+    def project_to_boundary(self, P: np.ndarray) -> Projection:
+        """Closest points on the mesh's boundary polyline(s); normals of the nearest triangles."""
+        if not len(self.boundary_edges):
+            raise ValueError("the mesh is closed: it has no boundary to project onto")
+        P = np.asarray(P, dtype=np.float64).reshape(-1, 3)
+        k = int(min(8, len(self.boundary_edges)))
+        _, cand = self._seg_tree.query(P, k=k)
+        cand = cand.reshape(len(P), -1)
+        S0, S1 = self._seg[0][cand], self._seg[1][cand]  # (p, k, 3)
+        d = S1 - S0
+        t = np.einsum("pkj,pkj->pk", P[:, None, :] - S0, d) / np.maximum(np.einsum("pkj,pkj->pk", d, d), 1e-300)
+        Q = S0 + np.clip(t, 0.0, 1.0)[..., None] * d
+        dist = np.linalg.norm(Q - P[:, None, :], axis=2)
+        j = np.argmin(dist, axis=1)
+        rows = np.arange(len(P))
+        foot = Q[rows, j]
+        return Projection(foot, self.project(foot).normal, cand[rows, j], np.full((len(P), 2), np.nan), dist[rows, j])
+
     def reference_for(
-        self, boundary_mask: np.ndarray | None, V0: np.ndarray | None = None, **_: Any
+        self, boundary_mask: np.ndarray | None, V0: np.ndarray | None = None, *, tol: float = 1e-6
     ) -> Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]:
-        """Same interface as :meth:`BrepProjector.reference_for` (no curve snapping)."""
-        return self.__call__
+        """Same interface as :meth:`BrepProjector.reference_for` (boundary polyline snapping)."""
+        return BrepProjector.reference_for(self, boundary_mask, V0, tol=tol)  # type: ignore[arg-type]
 
 
 def _closest_on_triangles(P: np.ndarray, A: np.ndarray, B: np.ndarray, C: np.ndarray) -> np.ndarray:

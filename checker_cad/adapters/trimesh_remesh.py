@@ -189,10 +189,22 @@ def remesh_triangles(
     Fq, orientable = orient_quads(Vq, Fq)
     if not orientable:
         raise MeshingError("the quad remesh is not orientable", tried=["instant-meshes"])
+    # put the vertices back on the input: interior ones on the triangles, boundary ones on
+    # the input's boundary polyline (Instant Meshes leaves its boundary off the input)
+    proj = MeshProjector(V, T)
+    Vq = proj.project(Vq).foot
+    tail, head = Fq.reshape(-1), np.roll(Fq, -1, axis=1).reshape(-1)
+    key = np.minimum(tail, head) * np.int64(len(Vq)) + np.maximum(tail, head)
+    uniq, counts = np.unique(key, return_counts=True)
+    bnd = np.zeros(len(Vq), dtype=bool)
+    bnd[uniq[counts == 1] // len(Vq)] = True
+    bnd[uniq[counts == 1] % len(Vq)] = True
+    if np.any(bnd) and len(proj.boundary_edges):
+        Vq[bnd] = proj.project_to_boundary(Vq[bnd]).foot
     # agree with the input's orientation (majority vote against the nearest input triangles)
     c = Vq[Fq].mean(axis=1)
     nq = np.cross(Vq[Fq[:, 2]] - Vq[Fq[:, 0]], Vq[Fq[:, 3]] - Vq[Fq[:, 1]])
-    _, n_in = MeshProjector(V, T)(c)
+    _, n_in = proj(c)
     if np.einsum("ij,ij->i", nq, n_in).sum() < 0:
         Fq = Fq[:, ::-1].copy()
     try:

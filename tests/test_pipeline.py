@@ -1,0 +1,111 @@
+"""The one-call pipeline and its stages (checker_cad.pipeline)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from checker_cad.errors import FaceTooSmallError, NoFacesError
+from checker_cad.pipeline import checkerboard, make_pattern, optimise, remesh
+
+bd = pytest.importorskip("build123d")
+
+
+def _corner_dev_deg(P, quads):
+    Q = P[quads]
+    a = np.roll(Q, 1, axis=1) - Q
+    b = np.roll(Q, -1, axis=1) - Q
+    c = np.einsum("ijk,ijk->ij", a, b) / (np.linalg.norm(a, axis=2) * np.linalg.norm(b, axis=2))
+    return np.abs(np.degrees(np.arccos(np.clip(c, -1, 1))) - 90.0)
+
+
+def _white_quad_planarity(P, white, interior_vertices):
+    out = []
+    for w, v in zip(white, interior_vertices):
+        if len(w) != 4 or not v:
+            continue
+        Q = P[np.asarray(w)]
+        c = Q - Q.mean(axis=0)
+        n = np.linalg.svd(c)[2][2]
+        size = np.linalg.norm(np.roll(Q, -1, axis=0) - Q, axis=1).mean()
+        out.append(np.abs(c @ n).max() / size)
+    return np.array(out)
+
+
+@pytest.fixture(scope="module")
+def facade():
+    from checker_cad.adapters.build123d_surface import facade_surface
+
+    return facade_surface(4000.0, 2000.0, 400.0, nu=6, nv=5)
+
+
+def test_uv_grid_points_lie_on_the_face(facade):
+    from OCP.BRep import BRep_Tool
+    from OCP.GeomAPI import GeomAPI_ProjectPointOnSurf
+    from OCP.gp import gp_Pnt
+
+    control = remesh(facade, edge_length=250.0)
+    assert control.method == "uv-grid"
+    surf = BRep_Tool.Surface_s(facade.wrapped)
+    d = np.array([GeomAPI_ProjectPointOnSurf(gp_Pnt(*map(float, p)), surf).LowerDistance() for p in control.mesh.V])
+    assert d.max() <= 1e-7 * control.bbox_diagonal
+    # near-square quads in 3D (arc-length aware spacing)
+    V, F = control.mesh.V, control.mesh.F
+    e01 = np.linalg.norm(V[F[:, 1]] - V[F[:, 0]], axis=1)
+    e12 = np.linalg.norm(V[F[:, 2]] - V[F[:, 1]], axis=1)
+    assert 0.7 < np.median(e01 / e12) < 1.4
+    assert abs(control.mesh.mean_edge_length - 250.0) < 0.2 * 250.0
+
+
+def test_one_call_with_panels(facade):
+    res = checkerboard(facade, edge_length=400.0, thickness=25.0)
+    assert res.success
+    P = res.pattern.vertices
+    assert _corner_dev_deg(P, res.pattern.black).max() < 1e-6
+    assert res.max_distance_rel <= 1e-3
+    assert len(res.panels) == res.pattern.n_black + res.pattern.n_white
+    assert all(p.volume > 0 for p in res.panels)
+    rep = res.report()
+    assert rep["distance"]["max_distance_rel"] == pytest.approx(res.max_distance_rel)
+    assert rep["meshing"]["method"] == "uv-grid" and rep["optimizer"]["success"]
+    # the stages called alone give the same result
+    c = remesh(facade, edge_length=400.0)
+    o = optimise(c)
+    pattern, metrics, normals = make_pattern(o.mesh, projector=c.projector)
+    np.testing.assert_allclose(pattern.vertices, res.pattern.vertices, atol=1e-6 * c.bbox_diagonal)
+    assert normals.shape == pattern.vertices.shape
+    np.testing.assert_allclose(np.linalg.norm(normals, axis=1), 1.0)
+
+
+def test_planar_hypar_roof():
+    # z = x y / c is doubly ruled; a grid along the rulings has principal diagonals,
+    # so planar white faces are reachable close to the surface
+    pts = [[(x, y, x * y / 2000.0) for y in np.linspace(-1500, 1500, 5)] for x in np.linspace(-2000, 2000, 5)]
+    face = bd.Face.make_surface_from_array_of_points(pts)
+    res = checkerboard(face, edge_length=500.0, planar=True)
+    assert res.success
+    P = res.pattern.vertices
+    assert _corner_dev_deg(P, res.pattern.black).max() < 1e-6
+    interior = ~res.mesh.boundary_vertex_mask[res.pattern.white_vertex]
+    pl = _white_quad_planarity(P, res.pattern.white, interior)
+    assert len(pl) > 10 and pl.max() < 1e-6
+    assert res.max_distance_rel < 1e-2
+
+
+@pytest.mark.parametrize("kind, method", [("torus", "uv-grid"), ("sphere", "gmsh")])
+def test_closed_surfaces(kind, method):
+    shape = bd.Torus(1000.0, 350.0) if kind == "torus" else bd.Sphere(1000.0)
+    res = checkerboard(shape, edge_length=300.0)
+    # a torus face is a periodic UV grid (seams merged); the sphere's poles need gmsh
+    assert res.control.method == method
+    assert not np.any(res.mesh.boundary_edge_mask)
+    assert res.pattern.n_white == res.mesh.n_vertices  # closed: one white face per vertex
+    assert _corner_dev_deg(res.pattern.vertices, res.pattern.black).max() < 1e-6
+    assert res.max_distance_rel <= 1e-3
+
+
+def test_bad_input_errors(facade):
+    with pytest.raises(FaceTooSmallError):
+        checkerboard(facade, edge_length=10000.0)
+    with pytest.raises(NoFacesError):
+        checkerboard(bd.Wire.make_circle(10.0))
