@@ -389,6 +389,18 @@ def _grid_points_4d(boundary: Any, loops, max_points: int) -> NDArray[np.int64]:
         if len(P) == 0:
             break
         P = P[_inside_int2d(_proj(P, pq)[:, [0, 2]], projected[pq][:, [0, 2]])]
+    # the same projections composed with the rotations by 30 k degrees are order-preserving
+    # too: a tiling vertex v satisfies pi(R^k v) in pi(R^k outer) for every k
+    from checker_cad.tiling.lattice import linear_map_4d
+
+    for k in range(1, 12):
+        M, den = linear_map_4d(k)
+        Ok = (outer @ M.T) // den
+        for pq in _PROJ + _PROJ2:
+            if len(P) == 0:
+                break
+            Pk = (P @ M.T) // den
+            P = P[_inside_int2d(_proj(Pk, pq)[:, [0, 2]], _proj(Ok, pq)[:, [0, 2]])]
     P = P[boundary.contains(P) == 1] if len(P) else P
     if len(P) > max_points:
         raise TilingError(

@@ -305,6 +305,25 @@ def _solve_once(prob: _Problem, params: TilingParams, bans, seed: int, t0: float
     fixed = params.search == "fixed" or (params.search == "auto" and not hint_ok)
     has_terms = prob.style is not None or prob.weights is not None or prob.triangles
     big = pl.n_placements > params.lns_threshold
+    if prob.triangles and not hint_ok and pl.is_triangle.any():
+        # phase 1: the rhombi-only model (triangles fixed to 0) is much easier; a solution has
+        # the objective's lower bound 0 triangles, INFEASIBLE proves that triangles are needed
+        rh = replace(prob, forbid=np.concatenate([prob.forbid, np.flatnonzero(pl.is_triangle)]),
+                     style=None, pairs=None, weights=None, triangles=False)
+        phase = replace(params, time_limit=params.time_limit / 3)
+        try:
+            sol, pos = _global_solve(rh, phase, bans, seed, t0, None, True, on_solution,
+                                     first_only=True, with_style=False)
+        except TilingInfeasibleError:
+            sol = None
+            log.info("rhombi only: infeasible, triangles are needed")
+        if sol is not None and sol.chosen is not None:
+            if only_tri:
+                return _result(prob, sol.chosen, pos, status="OPTIMAL", t0=t0, proven=True,
+                               method="cp-sat", objective=0.0,
+                               message="rhombi-only solution: 0 triangles is optimal"), sol.chosen
+            hint, hint_ok = sol.chosen, True
+            fixed = params.search == "fixed"
     if not big:
         sol, pos = _global_solve(prob, params, bans, seed, t0, hint if hint_ok else None, fixed,
                                  on_solution, first_only=False, with_style=True)
@@ -348,7 +367,7 @@ def _solve_once(prob: _Problem, params: TilingParams, bans, seed: int, t0: float
     x[start] = True
     first_val = objective_value(obj, x)
     chosen, val = start, first_val
-    if has_terms and not bans:
+    if has_terms:
         images = None
         if prob.sym_pairs is not None:
             n = pl.n_placements
@@ -358,12 +377,10 @@ def _solve_once(prob: _Problem, params: TilingParams, bans, seed: int, t0: float
             step_time=params.lns_step, sym_images=images, fixed_on=prob.enforce, fixed_off=prob.forbid,
             workers=1, on_solution=on_solution, t0=t0,
         )
-    elif has_terms:
-        chosen, val, acc = lns_improve(
-            pl, start, obj, deadline=t0 + params.time_limit, seed=seed, window_tiles=params.lns_window,
-            step_time=params.lns_step, fixed_on=prob.enforce, fixed_off=prob.forbid, workers=1,
-            on_solution=on_solution, t0=t0,
-        )
+        if any(set(np.asarray(B).tolist()) <= set(chosen.tolist()) for B in bans):
+            chosen, val = start, first_val  # LNS walked onto a banned tiling: keep the start
+    if not has_terms:
+        method = method.replace("+lns", "")
     pos = None
     if pl.space == "p2":
         pos = _lift_p2(pl, chosen, prob.boundary)

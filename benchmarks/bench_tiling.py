@@ -1,0 +1,89 @@
+"""Benchmark of the rhombic tiler, a table like the paper's Table 1.
+
+Run ``python benchmarks/bench_tiling.py [--quick] [--markdown]``. Every row is verified
+with the exact cover check. Columns: placements (model variables), tiles, triangles,
+status, method (``constructive``: de Bruijn zonogon tiling, proven optimal by its 0
+triangles; ``cp-sat``: the model alone; ``+hint``/``+lns``: warm-started / improved by
+large-neighbourhood search), smooth pairs and wall time (enumeration + model + search).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from checker_cad.errors import TilingError  # noqa: E402
+from checker_cad.tiling.boundary import Boundary  # noqa: E402
+from checker_cad.tiling.model import TilingParams  # noqa: E402
+from checker_cad.tiling.shapes import shape_boundary  # noqa: E402
+from checker_cad.tiling.solve import tile  # noqa: E402
+
+TOKYO_HOLE = "1,0,2,1:5,4,3,2,1,0,11,10,9,8,7,6"
+NOTCH = Boundary("0x8,3x5,6x2,9x2,6x2,3x2,6x4,9x5", ("4,0,2,0:3x1,0x1,9x1,6x1",))
+
+
+def cases(quick: bool):
+    cold = lambda t: TilingParams(time_limit=t, warm_start=False)  # noqa: E731
+    warm = lambda t: TilingParams(time_limit=t)  # noqa: E731
+    q = quick
+    rows = []
+    for n in (2, 3, 4, 6, 8, 16) + (() if q else (24,)):
+        rows.append((f"12-gon side {n}", shape_boundary(f"12gon:{n}"), {}, warm(60)))
+    for n in (2, 3, 4) + (() if q else (6,)):
+        rows.append((f"12-gon side {n}, CP-SAT only", shape_boundary(f"12gon:{n}"), {}, cold(10 if q else 60)))
+    rows.append(("12-gon side 4, triangles, CP-SAT only", shape_boundary("12gon:4"), {"triangles": True}, cold(10 if q else 60)))
+    rows.append(("12-gon side 4, rot4, triangles", shape_boundary("12gon:4"), {"symmetry": "rot4", "triangles": True}, warm(60)))
+    rows.append(("12-gon side 4, rot4, triangles, CP-SAT only", shape_boundary("12gon:4"), {"symmetry": "rot4", "triangles": True}, cold(10 if q else 60)))
+    rows.append(("12-gon side 4, rot3 (4D)", shape_boundary("12gon:4"), {"symmetry": "rot3"}, warm(60)))
+    rows.append(("12-gon side 4, rot3 (4D), CP-SAT only", shape_boundary("12gon:4"), {"symmetry": "rot3"}, cold(10 if q else 60)))
+    rows.append(("12-gon side 2, rot12, CP-SAT only", shape_boundary("12gon:2"), {"symmetry": "rot12"}, cold(30)))
+    rows.append(("12-gon side 8, rot6", shape_boundary("12gon:8"), {"symmetry": "rot6"}, warm(60)))
+    rows.append(("12-gon side 4, smooth", shape_boundary("12gon:4"), {"style": "smooth"}, warm(5 if q else 30)))
+    rows.append(("12-gon side 4, fractured", shape_boundary("12gon:4"), {"style": "fractured"}, warm(5 if q else 30)))
+    rows.append(("12-gon side 4, rot4, smooth", shape_boundary("12gon:4"), {"symmetry": "rot4", "style": "smooth"}, warm(5 if q else 30)))
+    rows.append(("12-gon side 8, smooth (LNS)", shape_boundary("12gon:8"), {"style": "smooth"}, warm(10 if q else 30)))
+    rows.append(("12-gon side 16, smooth (LNS)", shape_boundary("12gon:16"), {"style": "smooth"}, warm(15 if q else 100)))
+    for n in (4, 8) + (() if q else (24,)):
+        rows.append((f"hexagon side {n}", shape_boundary(f"hexagon:{n}"), {}, warm(60)))
+    rows.append(("hexagon side 4, CP-SAT only", shape_boundary("hexagon:4"), {}, cold(30)))
+    rows.append(("triangle side 4, triangles (min 4)", shape_boundary("triangle:4"), {"triangles": True}, cold(30)))
+    rows.append(("Tokyo ring (12-gon 2 minus 12-gon 1)", Boundary(shape_boundary("12gon:2").dirs, (TOKYO_HOLE,)), {}, cold(30)))
+    rows.append(("notched rectangle with hole, triangles", NOTCH, {"triangles": True}, cold(30)))
+    return rows
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("--quick", action="store_true", help="fewer and shorter cases")
+    ap.add_argument("--markdown", action="store_true", help="print a Markdown table")
+    args = ap.parse_args(argv)
+    head = ["case", "space", "placements", "tiles", "triangles", "status", "method", "smooth", "time s"]
+    out = []
+    for name, b, kw, params in cases(args.quick):
+        t = time.perf_counter()
+        try:
+            r = tile(b, params=params, **kw)
+            ok = r.check().ok
+            s = r.stats
+            row = [name, s.space, s.placements, s.tiles, s.triangles,
+                   s.status + ("" if ok else " BAD COVER") + (" proven" if s.proven else ""),
+                   s.method, s.smooth_pairs, f"{time.perf_counter() - t:.2f}"]
+        except TilingError as err:
+            row = [name, "", "", "", "", type(err).__name__, "", "", f"{time.perf_counter() - t:.2f}"]
+        out.append(row)
+        if args.markdown:
+            if len(out) == 1:
+                print("| " + " | ".join(head) + " |")
+                print("|" + "---|" * len(head))
+            print("| " + " | ".join(str(x) for x in row) + " |", flush=True)
+        else:
+            print("  ".join(f"{x!s:>{w}}" for x, w in zip(row, (44, 3, 7, 5, 4, 16, 17, 6, 7))), flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

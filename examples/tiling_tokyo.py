@@ -1,0 +1,59 @@
+"""The Tokyo 2020 emblem construction: a ring of 45 rectangles of exactly three kinds.
+
+The emblem's artist arranged 60 rhombi of 90, 60 and 30 degrees in a circle - a 12-gon of
+side 2 - and removed 15 of them. Here the 15 removed rhombi are the central 12-gon of side 1
+(3 squares, 6 + 6 rhombi), so the domain is a ring: the 12-gon of side 2 with a clockwise
+12-gon hole of side 1 around the same centre. Every tiling of the ring has 45 rhombi
+(9 squares, 18 of 60 and 18 of 30 degrees, forced by the exact area), and the checkerboard
+pattern puts one black rectangle in each: 45 rectangles of exactly three kinds.
+
+Run::
+
+    python examples/tiling_tokyo.py [OUT_DIR]
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+#: CW hole: the 12-gon of side 1 whose lowest-left vertex is (1, 0, 2, 1) - the ring's centre
+#: (2, 0, 4, 2) minus the half-sum (1, 0, 2, 1) of the six half-turn directions
+TOKYO_HOLE = "1,0,2,1:5,4,3,2,1,0,11,10,9,8,7,6"
+
+
+def tokyo_ring():
+    """The ring domain: 12-gon of side 2 minus the central 12-gon of side 1."""
+    from checker_cad.tiling import Boundary, shape_boundary
+
+    return Boundary(shape_boundary("12gon:2").dirs, (TOKYO_HOLE,))
+
+
+def rectangle_kinds(result) -> int:
+    """Number of distinct black rectangles (exact squared half-diagonals of each rhombus)."""
+    V = result.vertices4d[result.quads]
+    kinds = set()
+    for q in V:
+        d = []
+        for a, b in ((0, 2), (1, 3)):
+            A, B, C, D = (q[b] - q[a]).tolist()
+            d.append((A * A + 3 * B * B + C * C + 3 * D * D, 2 * (A * B + C * D)))
+        kinds.add(tuple(sorted(d)))
+    return len(kinds)
+
+
+def run(out_dir: str | Path = "out/tiling_tokyo", *, seed: int = 0):
+    """Tile the ring, write tiling.json, control.obj and the pattern files; return the result."""
+    from checker_cad.cli.tile import write_outputs
+    from checker_cad.tiling import TilingParams, tile
+
+    result = tile(tokyo_ring(), params=TilingParams(time_limit=30, seed=seed))
+    write_outputs(result, Path(out_dir))
+    n_rect = len(result.pattern().black)
+    print(f"Tokyo ring: {n_rect} rectangles of {rectangle_kinds(result)} kinds "
+          f"{result.kind_counts()} ({result.stats.status}, {result.stats.solve_s:.2f} s) -> {out_dir}")
+    return result
+
+
+if __name__ == "__main__":
+    run(*sys.argv[1:2])
