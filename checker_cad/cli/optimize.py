@@ -69,11 +69,15 @@ def register(subparsers: Any) -> argparse.ArgumentParser:
                    help="weight keeping all rectangles congruent (default 0: off)")
     p.add_argument("--fair", type=_nonneg, default=0.0, metavar="W",
                    help="initial weight of the fairness term on the diagonal meshes (decays)")
-    p.add_argument("--close", type=_nonneg, default=1e-2, metavar="W",
-                   help="initial weight of closeness to the input (decays; default 0.01)")
-    p.add_argument("--reference", choices=["positions", "surface"], default="positions",
-                   help="closeness to the input vertex positions, or point-to-plane to the "
-                   "input surface (default positions)")
+    p.add_argument("--close", type=_nonneg, default=1.0, metavar="W",
+                   help="initial weight of closeness to the input (default 1; multiplied by "
+                   "--decay after every accepted step)")
+    p.add_argument("--decay", type=float, default=0.5, metavar="D",
+                   help="decay factor of the closeness and fairness weights, in (0, 1] "
+                   "(default 0.5)")
+    p.add_argument("--reference", choices=["surface", "positions"], default="surface",
+                   help="closeness as distance to the input surface (point-to-plane to foot "
+                   "points, refreshed each step; default) or to the input vertex positions")
     p.add_argument("--boundary", choices=["free", "slide", "fixed"], default="free",
                    help="boundary vertices move freely, slide along the boundary, or stay")
     p.add_argument("--fix", default=None, metavar="IDS",
@@ -161,6 +165,8 @@ def run(args: argparse.Namespace) -> int:
                               path=str(path))
     if args.max_iter < 0:
         raise SolverError(f"--max-iter {args.max_iter} must be >= 0")
+    if not 0.0 < args.decay <= 1.0:
+        raise SolverError(f"--decay {args.decay} must be in (0, 1]")
     if not 0.0 <= args.lam <= 1.0:
         raise SolverError(f"--lambda {args.lam} must be in [0, 1]")
     mesh = read_obj(path)
@@ -180,6 +186,7 @@ def run(args: argparse.Namespace) -> int:
             fair=args.fair,
             close=args.close,
             reference="input" if args.reference == "surface" else None,
+            decay=args.decay,
             boundary=args.boundary,
             fixed=fixed,
             method=args.method,
@@ -197,6 +204,7 @@ def run(args: argparse.Namespace) -> int:
         "planar": bool(args.planar), "planar_weight": args.planar_weight,
         "planar_boundary": bool(args.planar_boundary), "ratios": args.ratios,
         "congruent": args.congruent, "fair": args.fair, "close": args.close,
+        "decay": args.decay,
         "reference": args.reference, "boundary": args.boundary, "fix": args.fix,
         "method": args.method, "max_iter": args.max_iter, "tol_cos": args.tol_cos,
         "tol_planarity": args.tol_planarity, "lambda": args.lam,

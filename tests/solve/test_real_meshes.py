@@ -1,0 +1,82 @@
+"""Acceptance on the real meshes of ../shared/data/meshes (issue 3)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+from scipy.spatial import cKDTree
+
+from checker_cad.solve import optimize
+
+MESHES = Path(__file__).resolve().parents[2].parent / "shared" / "data" / "meshes"
+ALL = sorted(MESHES.glob("*.obj")) if MESHES.is_dir() else []
+pytestmark = pytest.mark.skipif(not ALL, reason="shared meshes not available")
+
+
+def _read(path):
+    from checker_cad.io import read_obj
+
+    return read_obj(path)
+
+
+def _independent_cos(V, F):
+    d1 = V[F[:, 2]] - V[F[:, 0]]
+    d2 = V[F[:, 3]] - V[F[:, 1]]
+    return np.abs(np.einsum("ij,ij->i", d1, d2)) / (
+        np.linalg.norm(d1, axis=1) * np.linalg.norm(d2, axis=1))
+
+
+def _signed_area_normals(V, F):
+    # sum of the two triangle normals of each quad (independent of the solver's formula)
+    a = np.cross(V[F[:, 1]] - V[F[:, 0]], V[F[:, 2]] - V[F[:, 0]])
+    b = np.cross(V[F[:, 2]] - V[F[:, 0]], V[F[:, 3]] - V[F[:, 0]])
+    return a + b
+
+
+@pytest.mark.parametrize("path", ALL, ids=[p.stem for p in ALL])
+def test_orth_alone_reaches_1e10_without_flips(path):
+    m = _read(path)
+    res = optimize(m)
+    assert res.success, res.message
+    assert _independent_cos(res.V, m.F).max() <= 1e-10
+    n0, n1 = _signed_area_normals(m.V, m.F), _signed_area_normals(res.V, m.F)
+    assert np.all(np.einsum("ij,ij->i", n0, n1) > 0)
+    assert res.extra["flipped_faces"] == 0
+
+
+def _surface_samples(V, F, k=12):
+    """Dense points on the input quads (bilinear patches' triangles), for an upper bound of
+    the distance to the input surface."""
+    u = np.linspace(0.0, 1.0, k + 1)
+    U, W = np.meshgrid(u, u)
+    keep = U + W <= 1.0
+    U, W = U[keep], W[keep]
+    pts = []
+    for tri in ((0, 1, 2), (0, 2, 3)):
+        A, B, C = V[F[:, tri[0]]], V[F[:, tri[1]]], V[F[:, tri[2]]]
+        pts.append(A[:, None] + (B - A)[:, None] * U[None, :, None] + (C - A)[:, None] * W[None, :, None])
+    return np.concatenate([p.reshape(-1, 3) for p in pts])
+
+
+@pytest.mark.parametrize("name", ["botanic-garden-bubble-0", "tubemesh", "hypar"])
+def test_disk_like_input_stays_on_its_surface(name):
+    m = _read(MESHES / f"{name}.obj")
+    res = optimize(m, reference="input", close=1.0, decay=0.5)
+    assert res.success, res.message
+    bbox = np.linalg.norm(m.V.max(0) - m.V.min(0))
+    samples = _surface_samples(m.V, m.F)
+    dist, _ = cKDTree(samples).query(res.V)
+    # sampled distance >= true distance, so this bounds the true one
+    assert dist.max() <= 0.01 * bbox
+
+
+def test_planar_on_real_mesh_converges_or_says_why():
+    m = _read(MESHES / "tubemesh.obj")
+    res = optimize(m, planar=1.0)
+    if res.success:
+        assert res.max_planarity <= 1e-6 and res.max_abs_cos <= 1e-10
+    else:
+        assert "planarity" in res.message or "max|cos|" in res.message
+    assert np.all(np.isfinite(res.V))
