@@ -343,6 +343,13 @@ def surface_normals(
     normals : (N, 3) float64
         Unit normals oriented like the face (outward for a solid's face).
 
+    Notes
+    -----
+    Foot points come from the vectorised spline projector
+    (:class:`checker_cad.adapters.projector.BrepProjector`, about 10x faster than looping over
+    ``ShapeAnalysis_Surface``), falling back to :meth:`SurfaceEvaluator.project`; the normal is
+    then evaluated exactly on the face at the foot point's parameters.
+
     Raises
     ------
     CadInputError
@@ -354,6 +361,20 @@ def surface_normals(
     if uv is None:
         if P is None:
             raise CadInputError("surface_normals needs points P or parameters uv")
-        uv, _ = ev.project(np.asarray(P, dtype=np.float64))
+        uv = _foot_parameters(ev, np.asarray(P, dtype=np.float64).reshape(-1, 3))
     uv = np.asarray(uv, dtype=np.float64).reshape(-1, 2)
     return ev.normals(uv[:, 0], uv[:, 1])
+
+
+def _foot_parameters(ev: Any, P: NDArray[np.float64]) -> NDArray[np.float64]:
+    """UV parameters of the foot points of ``P`` on the evaluator's face, ``(N, 2)``."""
+    try:
+        from checker_cad.adapters.projector import BrepProjector
+
+        result = BrepProjector(ev.face).project(P)
+        uv = np.asarray(result.param, dtype=np.float64)[:, :2]
+        if uv.shape == (len(P), 2) and np.all(np.isfinite(uv)):
+            return uv
+    except (ImportError, CadInputError, AttributeError) as err:  # pragma: no cover - fallback
+        log.info("spline projector unavailable (%s); projecting with ShapeAnalysis_Surface", err)
+    return ev.project(P)[0]
