@@ -103,11 +103,11 @@ def _hard_problem(V: np.ndarray, F: np.ndarray, planar: bool) -> tuple[Any, np.n
     return problem, x0, measure
 
 
-def run_ours(V: np.ndarray, F: np.ndarray, planar: bool) -> dict[str, Any]:
+def run_ours(V: np.ndarray, F: np.ndarray, planar: bool, cap_s: float) -> dict[str, Any]:
     from checker_cad.solve import optimize
 
     res = optimize(V, F, planar=1.0 if planar else 0.0, tol_cos=TOL_COS, tol_planarity=TOL_PLAN,
-                   max_iter=200)
+                   max_iter=200, time_limit=cap_s)
     return {
         "solver": "checker_cad LM",
         "status": res.status,
@@ -119,6 +119,7 @@ def run_ours(V: np.ndarray, F: np.ndarray, planar: bool) -> dict[str, Any]:
         "max_planarity": res.max_planarity,
         "flipped": res.extra["flipped_faces"],
         "factorizations": res.extra.get("factorizations"),
+        "capped": res.status == -5,
     }
 
 
@@ -170,9 +171,9 @@ def run_scipy(V: np.ndarray, F: np.ndarray, planar: bool, cap_s: float) -> dict[
 
 def child(case: str, planar: bool, solver: str, cap_s: float) -> None:
     Vw, Fw = freeform_grid(4, 4, seed=1)  # warm-up: imports and first-call costs
-    run_ours(Vw, Fw, planar) if solver == "ours" else run_scipy(Vw, Fw, planar, cap_s)
+    run_ours(Vw, Fw, planar, cap_s) if solver == "ours" else run_scipy(Vw, Fw, planar, cap_s)
     V, F = load_case(case)
-    out = run_ours(V, F, planar) if solver == "ours" else run_scipy(V, F, planar, cap_s)
+    out = run_ours(V, F, planar, cap_s) if solver == "ours" else run_scipy(V, F, planar, cap_s)
     out.update(case=case, n_faces=int(F.shape[0]), planar=planar,
                peak_rss_mb=resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0)
     print("RESULT " + json.dumps(out))

@@ -85,6 +85,8 @@ def register(subparsers: Any) -> argparse.ArgumentParser:
     p.add_argument("--method", choices=["lm", "sobolev"], default="lm",
                    help="LM, or the Laplacian-preconditioned extension (paper Sec. 4)")
     p.add_argument("--max-iter", type=int, default=100, metavar="N", help="LM steps (default 100)")
+    p.add_argument("--time-limit", type=_nonneg, default=None, metavar="S",
+                   help="stop after S seconds (status -5, best iterate written)")
     p.add_argument("--tol-cos", type=_nonneg, default=1e-12, metavar="T",
                    help="convergence: max |cos| of the diagonal angle (default 1e-12)")
     p.add_argument("--tol-planarity", type=_nonneg, default=1e-8, metavar="T",
@@ -191,6 +193,7 @@ def run(args: argparse.Namespace) -> int:
             fixed=fixed,
             method=args.method,
             max_iter=args.max_iter,
+            time_limit=args.time_limit,
             tol_cos=args.tol_cos,
             tol_planarity=args.tol_planarity,
             callback=bar.update,
@@ -206,7 +209,8 @@ def run(args: argparse.Namespace) -> int:
         "congruent": args.congruent, "fair": args.fair, "close": args.close,
         "decay": args.decay,
         "reference": args.reference, "boundary": args.boundary, "fix": args.fix,
-        "method": args.method, "max_iter": args.max_iter, "tol_cos": args.tol_cos,
+        "method": args.method, "max_iter": args.max_iter,
+        "time_limit": args.time_limit, "tol_cos": args.tol_cos,
         "tol_planarity": args.tol_planarity, "lambda": args.lam,
     }
     report["planarity_note"] = (

@@ -79,8 +79,9 @@ def optimize(
     orient: float = 1.0,
     tol_planarity: float = 1e-8,
     tol_ratio: float = 1e-8,
-    decay: float = 0.25,
+    decay: float = 0.1,
     planar_boundary: bool = False,
+    time_limit: float | None = None,
 ) -> OptimizeResult:
     """Optimise a quad control mesh for a checkerboard pattern with black rectangles (Sec. 4).
 
@@ -90,7 +91,8 @@ def optimize(
     1 (about its centroid) for the solve and restored afterwards, so weights compare between
     meshes. ``orth``, ``ratio``, ``planar``, ``congruent``, ``orient`` and ``slide`` are hard
     terms (they define convergence); ``close`` and ``fair`` are soft regularisers whose weights
-    are multiplied by ``decay`` after every accepted step (and set to 0 below 1e-9), so that
+    are multiplied by ``decay`` after every accepted step (and set to 0 once below 1e-4 of
+    their initial value), so that
     they never stop the hard terms from converging.
 
     Parameters
@@ -156,6 +158,8 @@ def optimize(
         (``[v_i, p(i,x), p(i,mid), p(i,y)]``). Off by default: like the paper (Sec. 3.3) only
         the white quads of interior vertices are constrained; boundary ones are reported in
         ``extra["max_planarity_boundary"]``. Often over-constrains the boundary.
+    time_limit : float, optional
+        Stop after this many seconds of LM steps (status -5, best iterate returned).
     tol_planarity : float
         Convergence of E_plan: max white-face planarity ``<= tol_planarity`` (distance of the
         corners from the best-fit plane / mean edge length of the control mesh).
@@ -168,7 +172,8 @@ def optimize(
     -------
     OptimizeResult
         ``status``: 1 converged, 0 ``max_iter`` reached, -1 stopped by the callback,
-        -2 stalled, -3 diverged, -4 stationary with residual (targets conflict). On every
+        -2 stalled, -3 diverged, -4 stationary with residual (targets conflict), -5 time
+        limit. On every
         status other than 1 the best iterate (lowest hard energy) is returned; the geometry is
         never NaN.
 
@@ -187,7 +192,8 @@ def optimize(
     4. diverged (status -3): the energy of an accepted iterate is not finite;
     5. conflict (status -4): every soft weight is 0 and the hard energy decreased by less than
        a relative 1e-12 over the last 8 accepted steps (a stationary point with residual);
-    6. ``max_iter`` steps taken (status 0).
+    6. ``max_iter`` steps taken (status 0);
+    7. ``time_limit`` seconds spent in the LM loop (status -5).
 
     Raises
     ------
@@ -339,7 +345,8 @@ def optimize(
 
         lap = sp.block_diag([lap, sp.identity(3 * n_normals)], format="csr")
     settings = LMSettings(max_iter=int(max_iter), method=method, laplacian=lap, callback=_cb,
-                          decay=float(decay), n_block=3 * n_normals)
+                          decay=float(decay), n_block=3 * n_normals,
+                          time_limit=None if time_limit is None else float(time_limit))
     x0 = X0.ravel()
     if n_normals:
         x0 = np.concatenate([x0, initial_normals(X0, ring).ravel()])

@@ -54,7 +54,7 @@ class LMSettings:
     mu0: float = 1e-4
     mu_min: float = 1e-12
     mu_max: float = 1e16
-    decay: float = 0.25
+    decay: float = 0.1
     soft_cutoff: float = 1e-4
     stall_window: int = 8
     stall_rtol: float = 1e-12
@@ -64,6 +64,7 @@ class LMSettings:
     sobolev_switch: float = 1e-3
     n_block: int = 0
     reuse: bool = True
+    time_limit: float | None = None
     callback: Callable[[IterationInfo], Any] | None = None
 
 
@@ -99,6 +100,7 @@ def run_lm(
     Soft terms start at ``soft_weights`` and are multiplied by ``settings.decay`` after every
     accepted step (and set to 0 below ``soft_cutoff``).
     """
+    t_begin = time.perf_counter()
     free = problem.free_idx
     x = np.array(x0, dtype=np.float64)
     w_soft = {k: float(v) for k, v in soft_weights.items()}
@@ -222,6 +224,9 @@ def run_lm(
                 break
         if converged(figs):
             status = Status.CONVERGED
+            break
+        if settings.time_limit is not None and time.perf_counter() - t_begin > settings.time_limit:
+            status = Status.TIME_LIMIT
             break
         w_left = any(v > 0 for v in w_soft.values())
         if mu > settings.mu_max or rejections >= settings.max_rejections:

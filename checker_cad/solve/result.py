@@ -27,6 +27,8 @@ class Status:
     CONFLICT = -4
     """A stationary point with residual: the targets conflict (e.g. the topology forces a shape
     change, or planarity and closeness cannot both hold)."""
+    TIME_LIMIT = -5
+    """``time_limit`` seconds passed before the targets were met."""
 
 
 STATUS_MESSAGES: dict[int, str] = {
@@ -39,6 +41,8 @@ STATUS_MESSAGES: dict[int, str] = {
         "stationary point with non-zero residual: the targets conflict (the mesh topology or a "
         "closeness/fixed constraint prevents meeting them); the best iterate is returned"
     ),
+    Status.TIME_LIMIT: "time limit reached before the targets were met; the best iterate is "
+    "returned",
 }
 
 

@@ -210,6 +210,13 @@ def test_callback_can_stop(grid):
     assert np.all(np.isfinite(res.V))
 
 
+def test_time_limit_status(grid):
+    V, F = grid(8, 8, amp=0.3, seed=14)
+    res = optimize(V, F, time_limit=0.0)
+    assert res.status == Status.TIME_LIMIT and res.iterations == 1 and not res.success
+    assert np.all(np.isfinite(res.V))
+
+
 def test_max_iter_returns_best_iterate(grid):
     V, F = grid(8, 8, amp=0.3, seed=14)
     res = optimize(V, F, max_iter=2)
