@@ -144,11 +144,16 @@ def write_pattern_dxf(
     tiles: Sequence[Any] | None = None,
     boundary: Any = None,
     tiles_xy: Sequence[Any] | None = None,
+    scale: float = 1.0,
+    offset: Sequence[float] = (0.0, 0.0),
 ) -> Path:
     """Write the pattern as a DXF (R2010) with closed LWPOLYLINEs on four layers, atomically.
 
     Layers: ``BLACK`` (the rectangles), ``WHITE`` (white faces), ``TILES`` (tile polygons, if
     given; ``tiles_xy`` is an alias) and ``BOUNDARY`` (outer loop and holes, if given).
+    Every point is written as ``offset + scale * xy``: e.g. ``scale = 1 / result.scale`` and
+    ``offset = result.origin`` of :func:`~checker_cad.tiling.outline.fit_outline` put the
+    pattern back into the outline's drawing units (mm on a facade drawing).
 
     Returns
     -------
@@ -171,9 +176,11 @@ def write_pattern_dxf(
     for name, col in colors.items():
         doc.layers.add(name, color=col)
     msp = doc.modelspace()
+    off = np.asarray(offset, dtype=float).reshape(2)
     for layer, key in (("WHITE", "white"), ("BLACK", "black"), ("TILES", "tiles"), ("BOUNDARY", "boundary")):
         for p in polys[key]:
-            msp.add_lwpolyline([(float(x), float(y)) for x, y in p], close=True, dxfattribs={"layer": layer})
+            q = off + float(scale) * p
+            msp.add_lwpolyline([(float(x), float(y)) for x, y in q], close=True, dxfattribs={"layer": layer})
     with atomic_path(path) as tmp:
         doc.saveas(tmp)
     return Path(path)

@@ -23,8 +23,17 @@ Method
    4D points near ``q_j``; transitions: 0..3 candidate steps) minimises the squared distances
    of chunk ends to ``q_j`` and of intermediate vertices to the chords, plus a small cost per
    half-edge (no zigzags). The last layer holds only the origin, so the optimal walk closes
-   *exactly*; it is globally optimal within the corridor, deterministic and vectorised per
-   layer. If the corridor is too narrow, it is widened (twice) and the search repeated.
+   *exactly*; it is optimal within the corridor (up to a beam of the cheapest states per
+   layer), deterministic and vectorised per layer. If the corridor is too narrow, it is
+   widened (twice) and the search repeated.
+   With ``balanced=True`` the states are the net direction counts
+   ``nu in Z^6`` (``nu_k = #k - #(k+6)``) instead of 4D points, with the two extra
+   coordinates along the kernel of ``nu -> Z^4`` followed the same way; returning to
+   ``nu = 0`` uses every direction as often as its opposite, which any rhombus tiling of the
+   domain requires (each strip of rhombi joins a boundary edge to an opposite one). It is
+   necessary, not sufficient (the zigzags that balance a free-form outline often still block
+   a rhombus tiling), so the default is the most faithful, merely closing loop, and free-form
+   outlines are usually tiled with triangles allowed.
 5. **Clean and validate**: steps immediately undone by the next one are cancelled, then the
    loop is validated exactly (closure, simplicity, orientation). A loop that touches itself
    (features thinner than about two edges) raises a :class:`BoundaryError` asking for a
@@ -33,7 +42,8 @@ Method
    sampled, symmetric nearest-point distances), in outline units and in edge lengths.
 
 A polygon that is already drawn with lattice directions (its vertices given as floats, at
-``edge_length=2``) has a zero-deviation solution, which the programme recovers exactly.
+``edge_length=2``) has a zero-deviation solution, which the programme recovers exactly
+(with the default ``balanced=False``, or when the polygon is balanced itself).
 """
 
 from __future__ import annotations
@@ -86,6 +96,8 @@ class OutlineResult:
         Wall time of the search(es).
     success : bool
     message : str
+    balanced : bool
+        Whether every direction is used as often as its opposite (needed without triangles).
     """
 
     boundary: Boundary
@@ -98,6 +110,7 @@ class OutlineResult:
     solve_s: float
     success: bool
     message: str
+    balanced: bool = False
 
     def vertices_outline(self) -> NDArray[np.float64]:
         """(k, 2) boundary vertices in the outline's coordinates."""
@@ -275,10 +288,11 @@ def _read_dxf_file(path: Path) -> NDArray[np.float64]:
         if not e.is_closed:
             continue
         p = ezpath.make_path(e)
-        pts = np.array([(v.x, v.y) for v in p.flattening(0.0)], dtype=float)
-        span = float(np.ptp(pts, axis=0).max()) if len(pts) else 0.0
-        if span > 0:
-            pts = np.array([(v.x, v.y) for v in p.flattening(span / 500.0)], dtype=float)
+        cv = np.array([(v.x, v.y) for v in p.control_vertices()], dtype=float)
+        span = float(np.ptp(cv, axis=0).max()) if len(cv) else 0.0
+        if span <= 0:
+            continue
+        pts = np.array([(v.x, v.y) for v in p.flattening(span / 500.0)], dtype=float)
         if len(pts) >= 3:
             x, y = pts[:, 0], pts[:, 1]
             a = abs(0.5 * float(np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y)))
@@ -396,64 +410,78 @@ def _chunk_points(Q: NDArray, corner_deg: float, chunk_len: float) -> NDArray:
     return np.concatenate(out, axis=0)
 
 
-def _candidates(w: NDArray) -> NDArray[np.int64]:
-    """(M, 4) candidate directions per chord: two bracketing its angle and one on each side."""
+def _candidates(w: NDArray, narrow: bool = True) -> NDArray[np.int64]:
+    """(M, 4) candidate directions per chord (slot 1 is the direction just below its angle).
+
+    ``narrow``: only the two directions bracketing the chord's angle (the exact direction
+    and its two neighbours when the chord is aligned with one), so that every half-edge
+    runs within 30 degrees of the outline's tangent; otherwise one more on each side.
+    """
     phi = np.degrees(np.arctan2(w[:, 1], w[:, 0])) % 360.0
     base = phi / 30.0
     k0 = np.floor(base + 1e-7).astype(np.int64)
-    return (k0[:, None] + np.array([-1, 0, 1, 2])[None, :]) % 12
+    if not narrow:
+        return (k0[:, None] + np.array([-1, 0, 1, 2])[None, :]) % 12
+    aligned = np.abs(base - np.round(base)) < 1e-7
+    off = np.where(aligned[:, None], np.array([-1, 0, 1, 0])[None, :], np.array([0, 0, 1, 1])[None, :])
+    return (k0[:, None] + off) % 12
 
 
-def _conj(P4: NDArray) -> NDArray[np.float64]:
-    """Galois conjugate embedding (A - B sqrt3, C - D sqrt3) of 4D points (..., 4) -> (..., 2)."""
-    P = np.asarray(P4, dtype=np.float64)
-    return np.stack([P[..., 0] - SQRT3 * P[..., 1], P[..., 2] - SQRT3 * P[..., 3]], axis=-1)
+# State spaces of the walk. "exact": 4D lattice points, the loop must return to 0 in Z^4.
+# "balanced": net direction counts nu in Z^6 (nu_k = #k - #(k+6)); returning to nu = 0 means
+# every direction is used as often as its opposite, which a rhombus tiling needs (each strip
+# of rhombi joins a boundary edge to an opposite one). Both are linear images: the Euclidean
+# position is S @ _MXY and the "hidden" coordinates (the Galois conjugate, plus for nu the
+# two coordinates along the kernel of nu -> Z^4) are S @ _MH; together they are injective.
+_STEP4 = DIRECTIONS_4D
+_MXY4 = np.array([[1.0, 0.0], [SQRT3, 0.0], [0.0, 1.0], [0.0, SQRT3]])
+_MH4 = np.array([[1.0, 0.0], [-SQRT3, 0.0], [0.0, 1.0], [0.0, -SQRT3]])
+_STEP6 = np.vstack([np.eye(6, dtype=np.int64), -np.eye(6, dtype=np.int64)])
+_MXY6 = _E_XY[:6]
+_MH6 = np.hstack([DIRECTIONS_4D[:6] @ _MH4,
+                  np.array([[1, 0, -1, 0, 1, 0], [0, 1, 0, -1, 0, 1]], dtype=float).T / 3.0])
+_SPACES = {"exact": (_STEP4, _MXY4, _MH4), "balanced": (_STEP6, _MXY6, _MH6)}
 
 
-_E_CONJ = _conj(DIRECTIONS_4D)  # (12, 2)
-
-
-def _reference_conjugate(w: NDArray, cand: NDArray) -> NDArray[np.float64]:
-    """(M + 1, 2) conjugate track of a real-valued walk that closes in 4D, by linear programme.
+def _reference_track(w: NDArray, cand: NDArray, MH_step: NDArray) -> NDArray[np.float64]:
+    """(M + 1, h) hidden-coordinate track of a real-valued closed walk, by linear programme.
 
     Each chord ``w_j`` is written as ``sum_i u_{j,i} E_{d_i}`` with ``u >= 0`` over the chunk's
-    four candidate directions, the conjugate images must sum to zero over the loop (so the
-    real walk closes in all four coordinates), and the cost ``sum u_{j,i} |sin(angle between
-    E_{d_i} and w_j)|`` (the lateral zigzag it implies) is minimised (scipy HiGHS). The track
-    puts the unavoidable conjugate corrections where they are cheapest; the integer walk of
-    :func:`_dp_walk` then follows it. If the programme fails, the ideal two-direction walk is
-    used with its closing error spread linearly.
+    four candidate directions; the hidden images of those steps (``MH_step``, (12, h)) must
+    sum to zero over the loop, so the real walk closes in every coordinate the integer walk
+    has to close in; the cost ``sum u_{j,i} |sin(angle between E_{d_i} and w_j)|`` (the
+    lateral zigzag it implies) is minimised (scipy HiGHS). The track puts the unavoidable
+    corrections where they are cheapest, and :func:`_dp_walk` follows it. If the programme
+    fails, the two-direction walk is used with its closing error spread linearly.
     """
     from scipy.optimize import linprog
     from scipy.sparse import coo_matrix
 
     M = len(w)
+    h = MH_step.shape[1]
     Exy = _E_XY[cand]  # (M, 4, 2)
-    Ecj = _E_CONJ[cand]
+    Eh = MH_step[cand]  # (M, 4, h)
     L = np.maximum(np.linalg.norm(w, axis=1), 1e-12)
     sin = np.abs(Exy[..., 0] * w[:, None, 1] - Exy[..., 1] * w[:, None, 0]) / (2.0 * L[:, None])
     cost = (sin + 1e-3).reshape(-1)
-    rows = np.r_[np.repeat(2 * np.arange(M), 4), np.repeat(2 * np.arange(M) + 1, 4),
-                 np.full(4 * M, 2 * M), np.full(4 * M, 2 * M + 1)]
-    cols = np.tile(np.arange(4 * M), 4)
-    vals = np.r_[Exy[..., 0].reshape(-1), Exy[..., 1].reshape(-1),
-                 Ecj[..., 0].reshape(-1), Ecj[..., 1].reshape(-1)]
-    A = coo_matrix((vals, (rows, cols)), shape=(2 * M + 2, 4 * M)).tocsr()
-    rhs = np.r_[w.reshape(-1), 0.0, 0.0]
+    rows = [np.repeat(2 * np.arange(M), 4), np.repeat(2 * np.arange(M) + 1, 4)]
+    rows += [np.full(4 * M, 2 * M + c) for c in range(h)]
+    cols = np.tile(np.arange(4 * M), 2 + h)
+    vals = [Exy[..., 0].reshape(-1), Exy[..., 1].reshape(-1)] + [Eh[..., c].reshape(-1) for c in range(h)]
+    A = coo_matrix((np.concatenate(vals), (np.concatenate(rows), cols)), shape=(2 * M + h, 4 * M)).tocsr()
+    rhs = np.r_[w.reshape(-1), np.zeros(h)]
     res = linprog(cost, A_eq=A, b_eq=rhs, bounds=(0, None), method="highs")
     if res.status == 0:
-        u = res.x.reshape(M, 4)
-        inc = np.einsum("mi,mic->mc", u, Ecj)
-        track = np.vstack([np.zeros(2), np.cumsum(inc, axis=0)])
-        return track
-    log.info("conjugate track LP failed (%s); spreading the closing error linearly", res.message)
+        inc = np.einsum("mi,mic->mc", res.x.reshape(M, 4), Eh)
+        return np.vstack([np.zeros(h), np.cumsum(inc, axis=0)])
+    log.info("hidden track LP failed (%s); spreading the closing error linearly", res.message)
     k = cand[:, 1]
     E1, E2 = _E_XY[k], _E_XY[(k + 1) % 12]
     det = E1[:, 0] * E2[:, 1] - E1[:, 1] * E2[:, 0]
     a = (w[:, 0] * E2[:, 1] - w[:, 1] * E2[:, 0]) / det
     b = (E1[:, 0] * w[:, 1] - E1[:, 1] * w[:, 0]) / det
-    inc = a[:, None] * _E_CONJ[k] + b[:, None] * _E_CONJ[(k + 1) % 12]
-    track = np.vstack([np.zeros(2), np.cumsum(inc, axis=0)])
+    inc = a[:, None] * MH_step[k] + b[:, None] * MH_step[(k + 1) % 12]
+    track = np.vstack([np.zeros(h), np.cumsum(inc, axis=0)])
     return track - np.linspace(0.0, 1.0, M + 1)[:, None] * track[-1][None, :]
 
 
@@ -466,47 +494,47 @@ def _sequences(max_len: int) -> list[NDArray[np.int64]]:
 
 
 def _dp_walk(q: NDArray, cand: NDArray, *, r_e: float, r_c: float, step_cost: float,
-             max_len: int = 3, beam: int = 3000) -> list[int] | None:
+             space: str = "exact", r_k: float = 1.5, max_len: int = 3,
+             beam: int = 1500) -> list[int] | None:
     """Least-cost lattice walk through the chunk ends that returns exactly to the origin.
 
-    States of layer j are 4D lattice points within ``r_e`` (Euclidean) of ``q_j`` whose
-    conjugate embedding is within ``r_c`` of the reference conjugate track; these sets are
-    finite and small. A transition appends 0..max_len steps of the chunk's candidate
-    directions. Cost: squared distance of the chunk end to ``q_{j+1}``, squared distance of
-    intermediate points to the chord, and ``step_cost`` per half-edge. The last layer keeps
-    only the origin, so the optimal walk closes exactly. At most ``beam`` cheapest states are
-    kept per layer. Returns None when no walk exists.
+    States of layer j are lattice states (4D points, or 6D net direction counts for
+    ``space="balanced"``) whose Euclidean position is within ``r_e`` of ``q_j`` and whose
+    hidden coordinates are within ``r_c`` (conjugate) and ``r_k`` (kernel coordinates of
+    ``nu``) of the reference track; these sets are finite and small. A transition appends 0..max_len steps of the chunk's candidate directions. Cost:
+    squared distance of the chunk end to ``q_{j+1}``, squared distance of intermediate
+    points to the chord, and ``step_cost`` per half-edge. The last layer keeps only the
+    origin, so the optimal walk closes exactly. At most ``beam`` cheapest states are kept per
+    layer. Returns None when no walk exists.
     """
+    STEP, MXY, MH = _SPACES[space]
+    dim = STEP.shape[1]
     M = len(q)
     w = np.roll(q, -1, axis=0) - q
-    ref = _reference_conjugate(w, cand)
+    ref = _reference_track(w, cand, STEP @ MH)
     seqs = _sequences(max_len)
-    S = np.zeros((1, 4), dtype=np.int64)
+    S = np.zeros((1, dim), dtype=np.int64)
     C = np.zeros(1)
     parents: list[tuple[NDArray, NDArray, NDArray]] = []  # (parent state, seq len, seq index)
     for j in range(M):
         q0, q1 = q[j], q[(j + 1) % M]
         chord = q1 - q0
         L2 = max(float(chord @ chord), 1e-12)
-        pos0 = to_xy(S)  # (n, 2)
+        pos0 = S @ MXY  # (n, 2)
         new_S, new_C, par, slen, sidx = [], [], [], [], []
         for n, sq in enumerate(seqs):
-            dirs = cand[j][sq]  # (t, n)
-            steps4 = DIRECTIONS_4D[dirs]  # (t, n, 4)
-            cum4 = np.cumsum(steps4, axis=1) if n else np.zeros((1, 0, 4), dtype=np.int64)
-            off4 = cum4[:, -1] if n else np.zeros((1, 4), dtype=np.int64)
-            cost_t = np.full(len(sq), step_cost * n)
-            end4 = S[:, None, :] + off4[None]  # (ns, t, 4)
-            end_xy = pos0[:, None, :] + to_xy(off4)[None]
-            c = C[:, None] + cost_t[None] + np.sum((end_xy - q1) ** 2, axis=-1)
+            steps = STEP[cand[j][sq]]  # (t, n, dim)
+            cum = np.cumsum(steps, axis=1) if n else np.zeros((1, 0, dim), dtype=np.int64)
+            off = cum[:, -1] if n else np.zeros((1, dim), dtype=np.int64)
+            end = S[:, None, :] + off[None]  # (ns, t, dim)
+            end_xy = pos0[:, None, :] + (off @ MXY)[None]
+            c = C[:, None] + step_cost * n + np.sum((end_xy - q1) ** 2, axis=-1)
             if n > 1:  # intermediate points: squared distance to the chord segment
-                mid = pos0[:, None, None, :] + to_xy(cum4[:, :-1])[None]  # (ns, t, n-1, 2)
-                rel = mid - q0
+                rel = pos0[:, None, None, :] + (cum[:, :-1] @ MXY)[None] - q0  # (ns, t, n-1, 2)
                 tt = np.clip((rel @ chord) / L2, 0.0, 1.0)
-                dist2 = np.sum((rel - tt[..., None] * chord) ** 2, axis=-1)
-                c = c + dist2.sum(axis=-1)
+                c = c + np.sum((rel - tt[..., None] * chord) ** 2, axis=-1).sum(axis=-1)
             ns, nt = c.shape
-            new_S.append(end4.reshape(-1, 4))
+            new_S.append(end.reshape(-1, dim))
             new_C.append(c.reshape(-1))
             par.append(np.repeat(np.arange(ns), nt))
             slen.append(np.full(ns * nt, n))
@@ -516,12 +544,15 @@ def _dp_walk(q: NDArray, cand: NDArray, *, r_e: float, r_c: float, step_cost: fl
         if j == M - 1:
             ok = np.all(S2 == 0, axis=1)
         else:
-            ok = (np.linalg.norm(to_xy(S2) - q1, axis=1) <= r_e) & (
-                np.linalg.norm(_conj(S2) - ref[j + 1], axis=1) <= r_c)
+            hid = S2 @ MH - ref[j + 1]
+            ok = (np.linalg.norm(S2 @ MXY - q1, axis=1) <= r_e) & (
+                np.linalg.norm(hid[:, :2], axis=1) <= r_c)
+            if hid.shape[1] > 2:  # kernel coordinates of nu: a tighter window
+                ok &= np.linalg.norm(hid[:, 2:], axis=1) <= r_k
         if not ok.any():
             return None
         S2, C2, P2, L2n, I2 = S2[ok], C2[ok], P2[ok], L2n[ok], I2[ok]
-        order = np.lexsort((C2, S2[:, 3], S2[:, 2], S2[:, 1], S2[:, 0]))
+        order = np.lexsort((C2,) + tuple(S2[:, c] for c in range(dim - 1, -1, -1)))
         S2, C2, P2, L2n, I2 = S2[order], C2[order], P2[order], L2n[order], I2[order]
         first = np.r_[True, np.any(np.diff(S2, axis=0) != 0, axis=1)]  # cheapest per state
         S, C = S2[first], C2[first]
@@ -530,8 +561,7 @@ def _dp_walk(q: NDArray, cand: NDArray, *, r_e: float, r_c: float, step_cost: fl
             keep = np.sort(np.argpartition(C, beam)[:beam])
             S, C, P2, L2n, I2 = S[keep], C[keep], P2[keep], L2n[keep], I2[keep]
         parents.append((P2, L2n, I2))
-    # backtrack from the single final state (the origin)
-    idx = 0
+    idx = 0  # backtrack from the single final state (the origin)
     chunks: list[list[int]] = []
     for j in range(M - 1, -1, -1):
         P, Ln, I = parents[j]
@@ -577,6 +607,7 @@ def fit_outline(
     size: int | None = None,
     edge_length: float | None = None,
     corner_deg: float = 25.0,
+    balanced: bool = False,
 ) -> OutlineResult:
     """Approximate a closed outline by an admissible boundary; see the module docstring.
 
@@ -591,6 +622,13 @@ def fit_outline(
         Length of one lattice edge in outline units (e.g. the panel module of a facade).
     corner_deg : float
         Polyline vertices that turn by more than this are kept as chunk ends (corners).
+    balanced : bool
+        Use every direction as often as its opposite (default False). A rhombus tiling needs this
+        (each strip of rhombi joins a boundary edge to an opposite one); without it the loop
+        only closes, and tiling it may need triangles. Balanced walks first use only the two
+        directions bracketing the local tangent (so strips of rhombi run across the domain),
+        then wider ones; an outline without opposite sides (a triangle) falls back to an
+        unbalanced loop, with a warning (``result.balanced`` is False).
 
     Returns
     -------
@@ -625,10 +663,15 @@ def fit_outline(
         raise BoundaryError(f"outline would need about {perim * scale / 2:.0f} edges; use a smaller size")
     t0 = time.perf_counter()
     q = _chunk_points(Q, corner_deg, 2.0)
-    cand = _candidates(np.roll(q, -1, axis=0) - q)
+    w = np.roll(q, -1, axis=0) - q
     last = "no exactly closing walk inside the search corridor"
-    for r_e, r_c in ((2.5, 6.0), (3.0, 10.0), (4.0, 16.0)):
-        dirs = _dp_walk(q, cand, r_e=r_e, r_c=r_c, step_cost=0.2)
+    # (balanced, narrow candidates, corridor r_e, conjugate window r_c)
+    exact = [(False, False, 2.5, 6.0), (False, False, 3.0, 10.0), (False, False, 4.0, 16.0)]
+    tries = ([(True, True, 2.5, 6.0), (True, True, 3.5, 12.0), (True, False, 2.5, 6.0),
+              (True, False, 3.5, 12.0)] + exact) if balanced else exact
+    for bal, narrow, r_e, r_c in tries:
+        dirs = _dp_walk(q, _candidates(w, narrow=narrow), r_e=r_e, r_c=r_c, step_cost=0.2,
+                        space="balanced" if bal else "exact")
         if dirs is None:
             continue
         dirs = _cancel_backtracks(dirs)
@@ -641,9 +684,15 @@ def fit_outline(
         H, mean = _hausdorff(Q, b.vertices_xy(), 0.25)
         msg = (f"{b.n_edges} half-edges, Hausdorff distance {H / 2:.3f} edges "
                f"({H / scale:.4g} outline units)")
+        if balanced and not bal:
+            msg += ("; no balanced approximation (the outline has no opposite sides, like a "
+                    "triangle): a tiling will need triangles")
+            log.warning("outline: %s", msg)
         log.info("outline: %s", msg)
+        cnt = np.bincount(np.asarray(b.dirs), minlength=12)
+        is_bal = bool(np.all(cnt[:6] == cnt[6:]))
         return OutlineResult(b, scale, origin, H / scale, H / 2.0, mean / 2.0, b.n_edges,
-                             time.perf_counter() - t0, True, msg)
+                             time.perf_counter() - t0, True, msg, is_bal)
     raise BoundaryError(
         f"could not approximate the outline at {perim * scale / 2:.0f} edges: {last}; "
         "try a larger size (or a smaller edge_length) so that its thinnest parts span "
@@ -651,7 +700,9 @@ def fit_outline(
     )
 
 
-def outline_boundary(source: Any, *, size: int | None = None, edge_length: float | None = None) -> Boundary:
+def outline_boundary(
+    source: Any, *, size: int | None = None, edge_length: float | None = None, balanced: bool = False
+) -> Boundary:
     """Admissible boundary approximating a closed outline (see :func:`fit_outline`).
 
     Parameters
@@ -661,6 +712,9 @@ def outline_boundary(source: Any, *, size: int | None = None, edge_length: float
         Target number of half-edges (default 64 when ``edge_length`` is not given).
     edge_length : float, optional
         Lattice edge length in outline units.
+    balanced : bool
+        Each direction as often as its opposite (needed for a tiling without triangles;
+        default False: the most faithful loop, which usually needs triangles).
 
     Returns
     -------
@@ -668,4 +722,4 @@ def outline_boundary(source: Any, *, size: int | None = None, edge_length: float
         Exactly closed, simple and counter-clockwise; the Hausdorff deviation is logged
         (``fit_outline`` returns it).
     """
-    return fit_outline(source, size=size, edge_length=edge_length).boundary
+    return fit_outline(source, size=size, edge_length=edge_length, balanced=balanced).boundary

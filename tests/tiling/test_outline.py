@@ -44,23 +44,33 @@ def _hausdorff(P: np.ndarray, Q: np.ndarray) -> float:
     ids=["hexagon", "12gon", "ellipse", "L", "edited", "dent"],
 )
 def test_lattice_polygon_round_trip_is_exact(b):
-    r = fit_outline(b.vertices_xy(), edge_length=2.0)
-    assert r.boundary.dirs == b.dirs
-    assert r.hausdorff_edges < 1e-9
+    counts = np.bincount(b.dirs, minlength=12)
+    is_balanced = bool(np.all(counts[:6] == counts[6:]))
+    for balanced in (False, True) if is_balanced else (False,):
+        r = fit_outline(b.vertices_xy(), edge_length=2.0, balanced=balanced)
+        assert r.boundary.dirs == b.dirs
+        assert r.hausdorff_edges < 1e-9
     # same at another scale and offset: coordinates in mm, 1 edge = 250 mm
     pts = 125.0 * b.vertices_xy() + np.array([1000.0, -300.0])
-    r2 = fit_outline(pts, edge_length=250.0)
+    r2 = fit_outline(pts, edge_length=250.0, balanced=False)
     assert r2.boundary.dirs == b.dirs
     assert np.allclose(r2.vertices_outline(), pts, atol=1e-6)
 
 
-@pytest.mark.parametrize("n", [40, 120, 300])
-def test_circle_outline_within_tolerance(n):
+def _balanced(dirs) -> bool:
+    c = np.bincount(np.asarray(dirs), minlength=12)
+    return bool(np.all(c[:6] == c[6:]))
+
+
+@pytest.mark.parametrize("n, balanced", [(40, False), (120, True), (300, False), (300, True)])
+def test_circle_outline_within_tolerance(n, balanced):
     t = np.linspace(0, 2 * np.pi, 360, endpoint=False)
     circ = np.c_[np.cos(t), np.sin(t)] * 7.0 + 3.0
-    r = fit_outline(circ, size=n)
+    r = fit_outline(circ, size=n, balanced=balanced)
     b = r.boundary
     validate_loop(b.dirs)
+    assert r.balanced == _balanced(b.dirs)
+    assert _balanced(b.dirs) or not balanced
     assert abs(b.n_edges - n) <= 0.1 * n + 2
     V = r.vertices_outline()
     edge = 2.0 / r.scale  # one edge in outline units
@@ -76,9 +86,10 @@ def test_circle_outline_within_tolerance(n):
 def test_irrational_triangle_closes_exactly():
     # legs 10*sqrt3 and 10: no lattice polygon has these directions with integer counts
     tri = np.array([[0.0, 0.0], [10 * np.sqrt(3), 0.0], [0.0, 10.0]])
-    for n in (60, 200):
-        r = fit_outline(tri, size=n)
+    for n, balanced in ((60, False), (200, False), (60, True), (200, True)):
+        r = fit_outline(tri, size=n, balanced=balanced)
         validate_loop(r.boundary.dirs)
+        assert _balanced(r.boundary.dirs) or not balanced
         assert _hausdorff(tri, r.vertices_outline()) <= 1.1 * 2.0 / r.scale
 
 
