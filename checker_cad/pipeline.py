@@ -37,6 +37,7 @@ __all__ = [
     "make_pattern",
     "make_panels",
     "checkerboard",
+    "save",
 ]
 
 log = logging.getLogger("checker_cad.pipeline")
@@ -528,3 +529,69 @@ def checkerboard(
     res = CheckerboardResult(control, opt, pattern, metrics, normals, panels, thickness, t)
     log.info("%s", res.summary())
     return res
+
+
+# ---------------------------------------------------------------------------- output
+def save(
+    result: CheckerboardResult,
+    out_dir: Any,
+    *,
+    title: str | None = None,
+    kit: bool = True,
+    units: str = "mm",
+) -> dict[str, Any]:
+    """Write a result: ``control.obj``, ``pattern.json``, ``report.json``, ``preview.png`` and,
+    with ``kit`` and a thickness, ``kit.step``, ``kit.stl`` and ``manifest.json``.
+
+    Files are written atomically; other files in ``out_dir`` are left alone.
+
+    Returns
+    -------
+    dict of str to Path
+        The files written.
+    """
+    from pathlib import Path
+
+    from checker_cad.io import atomic_write_json, write_obj, write_pattern_json
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    paths: dict[str, Any] = {
+        "control": write_obj(out / "control.obj", result.mesh, header=title or "checker_cad control mesh"),
+        "pattern": write_pattern_json(out / "pattern.json", result.pattern, extra={"units": units}),
+    }
+    if kit and result.thickness is not None:
+        from checker_cad.errors import ExportError
+        from checker_cad.fabrication.kit import write_kit
+
+        kw = dict(units=units, preview=True, control=result.mesh, title=title)
+        try:
+            k = write_kit(out, result.pattern, result.normals, result.thickness, result.metrics, **kw)
+        except ExportError as err:
+            if "gap" not in str(err):
+                raise
+            log.warning("%s; panels along the surface normals instead", err)
+            k = write_kit(out, result.pattern, result.normals, result.thickness, result.metrics,
+                          extrusion="vertex", **kw)
+        paths.update({key: Path(v) for key, v in k.paths.items()})
+    else:
+        from checker_cad.render import render_preview
+
+        paths["preview"] = render_preview(out / "preview.png", result.pattern, control=result.mesh, title=title)
+    rep = result.report()
+    paths["report"] = atomic_write_json(out / "report.json", _json_safe(rep))
+    return paths
+
+
+def _json_safe(obj: Any) -> Any:
+    if isinstance(obj, dict):
+        return {str(k): _json_safe(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_json_safe(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return _json_safe(obj.tolist())
+    if isinstance(obj, np.integer):
+        return int(obj)
+    if isinstance(obj, (float, np.floating)):
+        return float(obj) if np.isfinite(obj) else None
+    return obj
