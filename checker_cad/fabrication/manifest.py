@@ -43,7 +43,7 @@ def build_manifest(
 
     Keys: ``schema``, ``units``, ``n_panels``, ``n_black``, ``n_white``, ``thickness``,
     ``total_area``, ``total_volume``, ``panels`` (``id, kind, area, thickness, volume, planar,
-    control_face, control_vertex, n_corners`` each), ``metrics`` (``metrics.to_dict()`` or a
+    control_face, control_vertex, n_corners, corners, centroid`` each), ``metrics`` (``metrics.to_dict()`` or a
     mapping), ``files`` and everything in ``extra``.  Non-finite floats become ``null``.
     """
     entries = [p.to_dict() for p in panels]

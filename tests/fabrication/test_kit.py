@@ -42,6 +42,9 @@ def test_write_kit_writes_its_files_only(tmp_path):
         assert entry["kind"] == panel.kind
         assert entry["volume"] == pytest.approx(panel.volume)
         assert entry["thickness"] == 8.0
+        assert entry["corners"] == panel.pattern_face.tolist()
+        corners = np.asarray(pattern.vertices)[entry["corners"]]
+        assert np.linalg.norm(np.mean(corners, axis=0) - entry["centroid"]) < 8.0 + kit.gap
         if entry["kind"] == "black":
             assert entry["control_face"] == int(pattern.control_face[entry["id"]])
             assert entry["control_vertex"] == -1
