@@ -28,6 +28,26 @@ def _positive(text: str) -> float:
     return value
 
 
+def _nonnegative(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not value >= 0:
+        raise argparse.ArgumentTypeError(f"expected a number >= 0, got {text!r}")
+    return value
+
+
+def _count(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 1, got {text!r}")
+    return value
+
+
 def _lam(text: str) -> float:
     try:
         value = float(text)
@@ -56,13 +76,13 @@ def register(subparsers: Any) -> argparse.ArgumentParser:
                         help="panel thickness in mm (default 40)")
     parser.add_argument("--lam", type=_lam, default=0.5,
                         help="pattern parameter lambda in (0, 1): lam*D1 + (1-lam)*D2 (default 0.5)")
-    parser.add_argument("--gap", type=float, default=None, metavar="G",
+    parser.add_argument("--gap", type=_nonnegative, default=None, metavar="G",
                         help="joint gap between panels in mm (default: 0.2%% of the mean pattern "
                         "edge, raised where tilted prism panels need it)")
     parser.add_argument("--width", type=_positive, default=12000.0, help="facade width in mm")
     parser.add_argument("--height", type=_positive, default=6000.0, help="facade height in mm")
     parser.add_argument("--depth", type=float, default=1200.0, help="facade bulge in mm")
-    parser.add_argument("--max-iter", type=int, default=200, help="optimizer steps (default 200)")
+    parser.add_argument("--max-iter", type=_count, default=200, help="optimizer steps (default 200)")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     return parser
 
@@ -71,19 +91,26 @@ def run(args: argparse.Namespace) -> int:
     """Run the demo from parsed arguments; returns 0 on success, 1 if not converged."""
     from rich.console import Console
 
+    from checker_cad.errors import ExportError
+
+    if args.out.exists() and not args.out.is_dir():
+        raise ExportError(f"--out {args.out} is a file; give a folder (it is created if missing)")
     console = Console(stderr=True)
-    summary = run_demo(
-        args.out,
-        edge_length=args.edge_length,
-        thickness=args.thickness,
-        lam=args.lam,
-        gap=args.gap,
-        width=args.width,
-        height=args.height,
-        depth=args.depth,
-        max_iter=args.max_iter,
-        console=None if args.no_progress else console,
-    )
+    try:
+        summary = run_demo(
+            args.out,
+            edge_length=args.edge_length,
+            thickness=args.thickness,
+            lam=args.lam,
+            gap=args.gap,
+            width=args.width,
+            height=args.height,
+            depth=args.depth,
+            max_iter=args.max_iter,
+            console=None if args.no_progress else console,
+        )
+    except OSError as err:
+        raise ExportError(f"cannot write the demo into {args.out}: {err}") from err
     _print_summary(summary)
     return 0 if summary["success"] else 1
 

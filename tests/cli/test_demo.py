@@ -131,3 +131,8 @@ def test_bad_arguments_exit_with_an_error(tmp_path, capsys):
     assert code == 2
     assert "too small for edge_length" in capsys.readouterr().err
     assert not (tmp_path / "o").exists() or not any((tmp_path / "o").iterdir())
+    a_file = tmp_path / "file.txt"
+    a_file.write_text("x")
+    assert main(["demo", "--out", str(a_file), "--no-progress"]) == 2
+    assert "is a file" in capsys.readouterr().err
+    assert a_file.read_text() == "x"
