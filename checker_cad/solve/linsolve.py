@@ -97,6 +97,7 @@ class StepSolver:
         self._last_failed = False
         self.n_factor = 0
         self.n_reused = 0
+        self.min_reuse_size = 20000
 
     # ------------------------------------------------------------------ public
     def step(self, J: sp.csr_matrix, M: np.ndarray, c: np.ndarray) -> np.ndarray:
@@ -112,6 +113,8 @@ class StepSolver:
     # ----------------------------------------------------------------- helpers
     def _try_cg(self, matvec: Callable[[np.ndarray], np.ndarray], b: np.ndarray, key: Any
                 ) -> np.ndarray | None:
+        if b.shape[0] < self.min_reuse_size:  # small systems: factorising is cheaper than CG
+            return None
         if not (self.reuse and self._prec is not None and self._key == key) or self._last_failed:
             self._last_failed = False
             return None
