@@ -137,6 +137,8 @@ def build_model(
     hint: NDArray[np.int64] | None = None,
     fixed_search: bool = False,
     style_pairs: "tuple[NDArray[np.int64], NDArray[np.int64]] | None" = None,
+    edge_matching: bool = False,
+    point_rows: bool = False,
 ) -> TilingModel:
     """Build the CP-SAT model of Eq. 11 (see the module docstring).
 
@@ -160,6 +162,14 @@ def build_model(
     fixed_search : bool
         Add the bottom-to-top decision strategy (placements by anchor y, then x).
     style_pairs : optional precomputed smooth pairs ``(left, right)``.
+    edge_matching : bool
+        Add the redundant edge-matching rows: for every potential interior edge, the tiles
+        using it on its left and on its right are equally many (0 or 1); an edge with tiles
+        on one side only (and not on a loop) forbids them.
+    point_rows : bool
+        4D (corner) model: add ``2 X_p + 2 sum(tiles containing p) + sum(tiles with p on an
+        edge) = 2`` per candidate point (exact: a point of the domain is a vertex, inside one
+        tile, or on the common edge of two).
 
     Raises
     ------
@@ -204,6 +214,20 @@ def build_model(
         if corner and x_index[r // 12] >= 0:
             lits.append(-int(x_index[r // 12]) - 1)
         c.exactly_one.literals.extend(lits)
+    if corner and pl.inner_tile is not None and point_rows:
+        # every candidate point is a vertex, inside one tile or on the edge of two
+        it, ip, ie = pl.inner_tile, pl.inner_point, pl.inner_edge
+        o = np.argsort(ip, kind="stable")
+        it, ip, ie = it[o], ip[o], ie[o]
+        cuts = np.searchsorted(ip, np.arange(N + 1))
+        for p in np.flatnonzero(~pl.loop_vertex).tolist():
+            a, b = int(cuts[p]), int(cuts[p + 1])
+            c = proto.constraints.add()
+            c.linear.vars.extend([int(x_index[p])] + it[a:b].tolist())
+            c.linear.coeffs.extend([2] + np.where(ie[a:b], 1, 2).tolist())
+            c.linear.domain.extend([2, 2])
+    if edge_matching:
+        _add_edge_matching(proto, pl)
     # symmetry
     if sym_pairs is not None:
         a, b = sym_pairs
@@ -287,6 +311,44 @@ def build_model(
         nT, len(proto.constraints), len(pL), terms,
     )
     return TilingModel(model, pl, nT, x_index, pL, pR, pair_start, has_obj, terms)
+
+
+def _add_edge_matching(proto: Any, pl: Placements) -> None:
+    """Redundant rows sum(left tiles of e) == sum(right tiles of e) for interior edges e."""
+    from checker_cad.tiling.style import _DIRS
+
+    shape = pl.shape.astype(np.int64)
+    C = pl.corners
+    t = len(shape)
+    nc = np.where(C[:, 3] >= 0, 4, 3)
+    tid, key, left = [], [], []
+    for c in range(4):
+        has = np.flatnonzero(nc > c)
+        nxt = np.where(c + 1 < nc[has], c + 1, 0)
+        d = _DIRS[shape[has], c]
+        a, b = C[has, c], C[has, nxt]
+        lf = d < 6
+        tid.append(has)
+        key.append(np.where(lf, a * 6 + d % 6, b * 6 + (d - 6) % 6))
+        left.append(lf)
+    tid, key, left = np.concatenate(tid), np.concatenate(key), np.concatenate(left)
+    # loop edges (outer and holes) have tiles on their inner side only
+    lv = np.flatnonzero(pl.loop_vertex)
+    order = np.lexsort((tid, key))
+    tid, key, left = tid[order], key[order], left[order]
+    uk, start, cnt = np.unique(key, return_index=True, return_counts=True)
+    nl = np.add.reduceat(left.astype(np.int64), start)
+    nr = cnt - nl
+    both_loop = pl.loop_vertex[uk // 6]
+    for i in np.flatnonzero((nl > 0) & (nr > 0)).tolist():
+        s0, s1 = int(start[i]), int(start[i] + cnt[i])
+        ids = tid[s0:s1].tolist()
+        lf = left[s0:s1]
+        c = proto.constraints.add()
+        c.linear.vars.extend(ids)
+        c.linear.coeffs.extend(np.where(lf, 1, -1).tolist())
+        c.linear.domain.extend([0, 0])
+    del lv, both_loop, t
 
 
 def _add_hint(proto, pl, hint, x_index, pL, pR, pair_start, nT) -> None:

@@ -34,7 +34,7 @@ as ``(x, 0, y, 0)``.
 from __future__ import annotations
 
 import logging
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any, Literal
 
 import numpy as np
@@ -207,6 +207,11 @@ class Placements:
         Slice incidence: placement ``cover_cols[i]`` covers slice ``cover_rows[i] % 12`` at
         point ``cover_rows[i] // 12`` (corners; plus edges and interiors for ``"full"``).
     coverage : {"full", "corner"}
+    inner_tile, inner_point, inner_edge : (k,) arrays or None
+        ``"corner"`` coverage only: candidate point ``inner_point[i]`` lies strictly inside
+        placement ``inner_tile[i]`` (or on the interior of one of its edges when
+        ``inner_edge[i]``); the model's point rows ``2 X_p + 2 sum(inside) + sum(edge) = 2``
+        use them.
     """
 
     space: str
@@ -223,6 +228,9 @@ class Placements:
     key_span: NDArray[np.int64]
     point_key_sorted: NDArray[np.int64]
     point_key_order: NDArray[np.int64]
+    inner_tile: NDArray[np.int64] | None = None
+    inner_point: NDArray[np.int64] | None = None
+    inner_edge: NDArray[np.bool_] | None = None
 
     @property
     def n_placements(self) -> int:
@@ -451,6 +459,7 @@ def enumerate_placements(
     space: Space = "p2",
     triangles: bool = False,
     max_points: int = 200_000,
+    inner_incidence: bool = False,
 ) -> Placements:
     """Enumerate all placements of the tile set that lie inside ``boundary``.
 
@@ -465,6 +474,9 @@ def enumerate_placements(
         Add the 4 equilateral triangle orientations.
     max_points : int
         Refuse a 4D model with more candidate points than this.
+    inner_incidence : bool
+        4D only: also compute which candidate points lie inside / on an edge of each
+        placement (for the optional point rows of the model; costly beyond ~10^4 points).
 
     Returns
     -------
@@ -598,6 +610,9 @@ def enumerate_placements(
         point_key_sorted=sorted_keys,
         point_key_order=order,
     )
+    if inner_incidence and coverage == "corner" and len(shape):
+        it, ip, ie = _inner_incidence(pts, corners)
+        res = replace(res, inner_tile=it, inner_point=ip, inner_edge=ie)
     log.info("placements: %s", res.summary())
     return res
 
@@ -659,3 +674,36 @@ def find_placements(pl: Placements, tiles_embedded: NDArray[np.int64]) -> NDArra
     anchor = pl.lookup_points(anchor_pt)
     ids = pl.lookup_placements(np.where(shape < 0, 0, shape), anchor)
     return np.where(shape < 0, -1, ids)
+
+
+def _inner_incidence(pts: NDArray[np.int64], corners: NDArray[np.int64]) -> tuple[NDArray, NDArray, NDArray]:
+    """Exact (tile, point) pairs with the point strictly inside a tile or on an edge interior."""
+    from scipy.spatial import cKDTree
+
+    s3 = np.sqrt(3.0)
+    xy = np.stack([pts[:, 0] + s3 * pts[:, 1], pts[:, 2] + s3 * pts[:, 3]], axis=1)
+    valid = corners >= 0
+    cen = (xy[np.where(valid, corners, 0)] * valid[..., None]).sum(axis=1) / valid.sum(axis=1)[:, None]
+    pairs = cKDTree(cen).sparse_distance_matrix(cKDTree(xy), 1.95, output_type="ndarray")
+    ti = pairs["i"].astype(np.int64)
+    pi = pairs["j"].astype(np.int64)
+    keep = ~(corners[ti] == pi[:, None]).any(axis=1)
+    ti, pi = ti[keep], pi[keep]
+    out_t, out_p, out_e = [], [], []
+    step = 1 << 18
+    for s0 in range(0, len(ti), step):
+        t, p = ti[s0 : s0 + step], pi[s0 : s0 + step]
+        C = corners[t]
+        tri = C[:, 3] < 0
+        P = pts[np.where(C >= 0, C, C[:, :1])]
+        nxt = np.where(tri[:, None], np.array([1, 2, 0, 0])[None], np.array([1, 2, 3, 0])[None])
+        Pn = np.take_along_axis(P, nxt[..., None], axis=1)
+        o = orient(P, Pn, pts[p][:, None, :])
+        o[tri, 3] = 1
+        inside = (o > 0).all(axis=1)
+        edge = (o >= 0).all(axis=1) & ((o == 0).sum(axis=1) == 1)
+        m = inside | edge
+        out_t.append(t[m])
+        out_p.append(p[m])
+        out_e.append(edge[m])
+    return np.concatenate(out_t), np.concatenate(out_p), np.concatenate(out_e)

@@ -325,31 +325,27 @@ def _solve_once(prob: _Problem, params: TilingParams, bans, seed: int, t0: float
             hint, hint_ok = sol.chosen, True
             fixed = params.search == "fixed"
     if not big:
-        sol, pos = _global_solve(prob, params, bans, seed, t0, hint if hint_ok else None, fixed,
-                                 on_solution, first_only=False, with_style=True)
-        if sol.chosen is not None:
+        frac = 1.0 if not has_terms else (0.5 if only_tri else 0.4)
+        sol, pos = _global_solve(prob, replace(params, time_limit=params.time_limit * frac), bans, seed,
+                                 t0, hint if hint_ok else None, fixed, on_solution,
+                                 first_only=False, with_style=True)
+        if sol.chosen is not None and (sol.status == "OPTIMAL" or not has_terms):
             proven = sol.status == "OPTIMAL"
             msg = "proven optimal" if proven else "time limit reached: best solution found, not proven optimal"
             return _result(prob, sol.chosen, pos, status=sol.status, t0=t0, proven=proven,
                            method="cp-sat+hint" if hint_ok else "cp-sat", objective=sol.objective,
                            message=msg), sol.chosen
-        if not hint_ok:
+        if sol.chosen is not None:
+            start, method = sol.chosen, ("cp-sat+hint" if hint_ok else "cp-sat") + "+lns"
+        elif hint_ok:
+            start, method = hint, "constructive+lns"
+        else:
             raise TilingTimeoutError(
                 f"no complete tiling found within {params.time_limit:g} s ({sol.status}); raise "
                 "--time-limit, add --triangles, or try another --seed"
             )
-        start, method = hint, "constructive"
-        msg = "time limit reached: CP-SAT found no better tiling than the constructive warm start"
-        start_pos = None if pl.space == "4d" else _lift_p2(pl, start, prob.boundary)
-        obj = _lns_objective(prob)
-        from checker_cad.tiling.model_lns import objective_value
-
-        x = np.zeros(pl.n_placements, bool)
-        x[start] = True
-        return _result(prob, start, start_pos, status="FEASIBLE", t0=t0, proven=False, method=method,
-                       objective=float(objective_value(obj, x)), message=msg), start
     # big model: first solution, then LNS on the objective
-    if hint_ok:
+    elif hint_ok:
         start, method = hint, "constructive+lns"
     else:
         sol, _ = _global_solve(prob, params, bans, seed, t0, None, fixed, on_solution,
