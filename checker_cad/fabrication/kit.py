@@ -60,6 +60,9 @@ def write_kit(
     extrusion: Literal["auto", "vertex"] = "auto",
     align: Literal["bottom", "center", "top"] = "bottom",
     units: str = "mm",
+    step: bool = True,
+    stl: bool = True,
+    step_names: bool = True,
     preview: bool = False,
     control: Any = None,
     title: str | None = None,
@@ -88,6 +91,11 @@ def write_kit(
         See :func:`checker_cad.fabrication.thicken_pattern`.
     units : str
         Length unit recorded in the manifest (STEP is written in mm).
+    step, stl : bool
+        Write ``kit.step`` / ``kit.stl`` (STEP costs ~10 ms per panel; skip it for quick
+        iterations on large kits).
+    step_names : bool
+        Name and colour every STEP solid (an XCAF assembly), see :func:`write_step`.
     preview : bool
         Also render ``preview.png`` (:func:`checker_cad.render.render_preview`).
     control : QuadMesh, optional
@@ -136,14 +144,19 @@ def write_kit(
                              align=align, progress=stage("panels"))
     timings["thicken"] = time.perf_counter() - t0
     used_gap = float(panels[0].gap) if panels else float(gap or 0.0)
-    paths = {key: out / name for key, name in KIT_FILES.items() if key != "preview"}
+    wanted = {"step": step, "stl": stl, "manifest": True}
+    paths = {key: out / KIT_FILES[key] for key, on in wanted.items() if on}
 
-    t0 = time.perf_counter()
-    step_info = write_step(paths["step"], panels, progress=stage("step"))
-    timings["step"] = time.perf_counter() - t0
-    t0 = time.perf_counter()
-    stl_info = write_stl(paths["stl"], panels)
-    timings["stl"] = time.perf_counter() - t0
+    step_info: dict[str, Any] | None = None
+    stl_info: dict[str, Any] | None = None
+    if step:
+        t0 = time.perf_counter()
+        step_info = write_step(paths["step"], panels, names=step_names, progress=stage("step"))
+        timings["step"] = time.perf_counter() - t0
+    if stl:
+        t0 = time.perf_counter()
+        stl_info = write_stl(paths["stl"], panels)
+        timings["stl"] = time.perf_counter() - t0
     if preview:
         from checker_cad.render import render_preview
 

@@ -79,3 +79,14 @@ def test_a_failing_writer_leaves_the_old_file(tmp_path, monkeypatch):
         write_kit(tmp_path, pattern, up, 1.0)
     assert (tmp_path / "kit.stl").read_text() == "previous kit"
     assert sorted(f.name for f in tmp_path.iterdir()) == ["kit.step", "kit.stl"]
+
+
+def test_formats_can_be_skipped(tmp_path):
+    mesh = grid_mesh(2, 2)
+    pattern = checkerboard_pattern(mesh)
+    up = np.tile([0.0, 0.0, 1.0], (len(pattern.vertices), 1))
+    kit = write_kit(tmp_path, pattern, up, 2.0, step=False)
+    assert sorted(f.name for f in tmp_path.iterdir()) == ["kit.stl", "manifest.json"]
+    manifest = json.loads((tmp_path / "manifest.json").read_text())
+    assert manifest["files"] == {"stl": "kit.stl"} and manifest["step"] is None
+    assert set(kit.paths) == {"stl", "manifest"}
