@@ -108,6 +108,9 @@ class _FaceModel:
             d[:, :, 1, 0, c] = hu * spl(self.u, self.v, dx=1)
             d[:, :, 1, 1, c] = hu * hv * spl(self.u, self.v, dx=1, dy=1)
         self._nodes, self._hu, self._hv = d, hu, hv
+        # per cell: the four corners' data, (cells, p, q, a, b, 3) flattened to (cells, 16, 3)
+        c = np.stack([np.stack([d[:-1, :-1], d[:-1, 1:]], 2), np.stack([d[1:, :-1], d[1:, 1:]], 2)], 2)
+        self._cells = np.ascontiguousarray(c.reshape(-1, 16, 3))
 
     @staticmethod
     def _basis(s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -128,18 +131,17 @@ class _FaceModel:
         y = (np.asarray(v) - self.v[0]) / self._hv
         i = np.clip(np.floor(x).astype(np.int64), 0, nu - 2)
         j = np.clip(np.floor(y).astype(np.int64), 0, nv - 2)
-        Bs, dBs = self._basis(x - i)
-        Bt, dBt = self._basis(y - j)
-        G = np.stack(
-            [
-                np.stack([self._nodes[i, j], self._nodes[i, j + 1]], 1),
-                np.stack([self._nodes[i + 1, j], self._nodes[i + 1, j + 1]], 1),
-            ],
-            1,
-        )  # (k, p, q, ks, kt, 3)
-        S = np.einsum("kpa,kqb,kpqabc->kc", Bs, Bt, G, optimize=True)
-        Su = np.einsum("kpa,kqb,kpqabc->kc", dBs, Bt, G, optimize=True) / self._hu
-        Sv = np.einsum("kpa,kqb,kpqabc->kc", Bs, dBt, G, optimize=True) / self._hv
+        Bs, dBs = self._basis(x - i)  # (k, p, a)
+        Bt, dBt = self._basis(y - j)  # (k, q, b)
+        C = self._cells[i * (nv - 1) + j]  # (k, 16, 3) in (p, q, a, b) order
+        k = len(x)
+
+        def w(A: np.ndarray, B: np.ndarray) -> np.ndarray:  # (k, p, q, a, b) weights
+            return (A[:, :, None, :, None] * B[:, None, :, None, :]).reshape(k, 16, 1)
+
+        S = (w(Bs, Bt) * C).sum(axis=1)
+        Su = (w(dBs, Bt) * C).sum(axis=1) / self._hu
+        Sv = (w(Bs, dBt) * C).sum(axis=1) / self._hv
         return S, Su, Sv
 
     def clamp(self, u: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

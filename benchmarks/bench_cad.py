@@ -1,0 +1,78 @@
+"""CAD-layer benchmark: a 5k-quad freeform facade, remesh + optimise (E_orth + E_plan) + pattern.
+
+    python benchmarks/bench_cad.py [--n-faces 5000] [--depth 900] [--no-planar] [--json OUT]
+
+Prints the time of every stage and the distance of the optimised control mesh to the CAD
+surface (absolute, and relative to the bounding-box diagonal), measured independently of
+the projector with OCP's ``GeomAPI_ProjectPointOnSurf`` on every vertex. Targets (issue 5):
+total <= 10 s on the 2-core machine, distance <= 1e-3 x bbox diagonal.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+
+
+def main(argv: list[str] | None = None) -> dict:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--n-faces", type=int, default=5000)
+    parser.add_argument("--width", type=float, default=12000.0)
+    parser.add_argument("--height", type=float, default=6000.0)
+    parser.add_argument("--depth", type=float, default=900.0)
+    parser.add_argument("--no-planar", action="store_true")
+    parser.add_argument("--json", default=None, help="also write the figures to this file")
+    args = parser.parse_args(argv)
+
+    t_import = time.perf_counter()
+    import numpy as np
+    from OCP.BRep import BRep_Tool
+    from OCP.GeomAPI import GeomAPI_ProjectPointOnSurf
+    from OCP.gp import gp_Pnt
+
+    from checker_cad.adapters.build123d_surface import facade_surface
+    from checker_cad.pipeline import make_pattern, optimise, remesh
+
+    t_import = time.perf_counter() - t_import
+    face = facade_surface(args.width, args.height, args.depth)
+    t0 = time.perf_counter()
+    control = remesh(face, n_faces=args.n_faces)
+    t1 = time.perf_counter()
+    opt = optimise(control, planar=not args.no_planar)
+    t2 = time.perf_counter()
+    pattern, metrics, normals = make_pattern(opt.mesh, projector=control.projector)
+    t3 = time.perf_counter()
+
+    surf = BRep_Tool.Surface_s(face.wrapped)
+    d = np.array([GeomAPI_ProjectPointOnSurf(gp_Pnt(*map(float, p)), surf).LowerDistance() for p in opt.mesh.V])
+    r = opt.result
+    out = {
+        "n_faces": int(control.mesh.n_faces),
+        "n_vertices": int(control.mesh.n_vertices),
+        "planar": not args.no_planar,
+        "depth": args.depth,
+        "remesh_s": t1 - t0,
+        "optimise_s": t2 - t1,
+        "pattern_s": t3 - t2,
+        "total_s": t3 - t0,
+        "import_s": t_import,
+        "iterations": int(r.iterations),
+        "status": r.message,
+        "max_abs_cos": float(r.max_abs_cos),
+        "max_planarity": float(r.max_planarity),
+        "max_angle_dev_deg": float(metrics.max_angle_dev_deg),
+        "max_distance": float(d.max()),
+        "max_distance_rel": float(d.max() / control.bbox_diagonal),
+        "projector_max_distance_rel": opt.max_distance_rel,
+    }
+    for k, v in out.items():
+        print(f"{k:26s} {v:.4g}" if isinstance(v, float) else f"{k:26s} {v}")
+    if args.json:
+        with open(args.json, "w") as fh:
+            json.dump(out, fh, indent=1)
+    return out
+
+
+if __name__ == "__main__":
+    main()
