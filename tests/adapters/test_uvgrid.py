@@ -149,3 +149,14 @@ def test_trimmed_and_singular_faces_are_refused():
         uv_grid_mesh(disc, edge_length=-1.0)
     with pytest.raises(CadInputError, match="exactly one"):
         uv_grid_mesh(bd.Box(10, 10, 10), edge_length=1.0)
+
+
+def test_located_faces_are_sampled_where_they_are(facade):
+    moved = facade.moved(bd.Location((1000.0, 0.0, 500.0), (0, 0, 1), 30.0))
+    mesh, info = uv_grid_mesh(moved, n_u=6, n_v=4)
+    size = float(np.ptp(mesh.V, axis=0).max())
+    assert _brep_distances(moved, mesh.V).max() <= 1e-7 * size
+    base, _ = uv_grid_mesh(facade, n_u=6, n_v=4)
+    assert np.linalg.norm(mesh.V.mean(axis=0) - base.V.mean(axis=0)) > 500.0
+    n = surface_normals(moved, mesh.V)
+    assert np.all(np.einsum("ij,ij->i", n, mesh.vertex_normals) > 0.9)
