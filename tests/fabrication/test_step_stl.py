@@ -88,6 +88,10 @@ def test_step_names_every_panel_and_plain_mode_works(tmp_path, panels):
     assert products[0] == "checker_cad_kit"
     assert products[1:] == [f"{p.kind}_{p.id}" for p in panels]
     assert "COLOUR_RGB" in named.read_text()
+    bd = pytest.importorskip("build123d")
+    kit = bd.import_step(named)  # build123d sees one labelled solid per panel
+    assert len(kit.solids()) == len(panels)
+    assert [c.label for c in kit.children] == [f"{p.kind}_{p.id}" for p in panels]
     plain = tmp_path / "plain.step"
     info = write_step(plain, panels, names=False)
     assert not info["named"]
