@@ -32,6 +32,7 @@ __all__ = [
     "to_occ_shape",
     "read_cad_file",
     "write_brep",
+    "step_length_unit",
     "read_mesh_file",
     "shape_faces",
     "free_edge_count",
@@ -178,6 +179,9 @@ def read_cad_file(path: str | os.PathLike[str]) -> Any:
         status = reader.ReadFile(str(p))
         if status != IFSelect_RetDone:
             raise CadInputError(f"could not read {suffix[1:].upper()} file {p} (status {status})")
+        if suffix in (".step", ".stp"):
+            # keep the file's own length unit (OCP would convert everything to mm)
+            reader.SetSystemLengthUnit(step_length_unit(p)[1])
         reader.TransferRoots()
         shape = reader.OneShape()
         if shape is None or shape.IsNull():
@@ -188,6 +192,35 @@ def read_cad_file(path: str | os.PathLike[str]) -> Any:
         )
     require_faces(shape, what=str(p))
     return shape
+
+
+_SI_PREFIX = {"": 1e3, "$": 1e3, ".MILLI.": 1.0, ".CENTI.": 10.0, ".DECI.": 100.0, ".KILO.": 1e6,
+              ".MICRO.": 1e-3}
+_NAMED_UNITS = {"INCH": ("inch", 25.4), "FOOT": ("ft", 304.8), "FEET": ("ft", 304.8), "MIL": ("mil", 0.0254)}
+_SI_NAMES = {1e3: "m", 1.0: "mm", 10.0: "cm", 100.0: "dm", 1e6: "km", 1e-3: "um"}
+
+
+def step_length_unit(path: str | os.PathLike[str]) -> tuple[str, float]:
+    """The length unit a STEP file is written in: ``(name, size in mm)``.
+
+    Read from the file's ``LENGTH_UNIT`` entity (``SI_UNIT`` prefix or a
+    ``CONVERSION_BASED_UNIT`` name); ``("mm", 1.0)`` when none is found.
+    """
+    import re
+
+    with open(path, "rb") as fh:
+        text = fh.read(4_000_000).decode("latin-1", errors="replace")
+    for stmt in re.findall(r"=\s*\(([^;]*LENGTH_UNIT[^;]*)\)\s*;", text):
+        m = re.search(r"CONVERSION_BASED_UNIT\s*\(\s*'([^']+)'", stmt)
+        if m:
+            name = m.group(1).strip().upper()
+            if name in _NAMED_UNITS:
+                return _NAMED_UNITS[name]
+        m = re.search(r"SI_UNIT\s*\(\s*(\.\w+\.|\$)\s*,\s*\.METRE\.\s*\)", stmt)
+        if m and m.group(1) in _SI_PREFIX:
+            f = _SI_PREFIX[m.group(1)]
+            return _SI_NAMES[f], f
+    return "mm", 1.0
 
 
 def write_brep(shape: Any, path: str | os.PathLike[str]) -> Path:

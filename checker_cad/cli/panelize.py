@@ -151,7 +151,7 @@ def panelize(args: argparse.Namespace, progress: Any) -> dict[str, Any]:
     thickness = float(args.thickness) if args.thickness else 0.1 * float(control.mesh.mean_edge_length)
     result = CheckerboardResult(control, opt, pattern, metrics, normals, None, thickness, timings)
 
-    units = "model" if control.method in ("instant-meshes", "as-is") else "mm"
+    units = _input_units(args.input)
     write_obj(out / "control.obj", opt.mesh, header=f"checker_cad control mesh of {args.input.name}")
     write_pattern_json(out / "pattern.json", pattern, extra={"units": units, "source": str(args.input)})
 
@@ -209,6 +209,18 @@ def panelize(args: argparse.Namespace, progress: Any) -> dict[str, Any]:
         f"  time           {timings['total']:.1f} s",
     ]
     return {"success": bool(r.success), "lines": lines, "report": report}
+
+
+def _input_units(path: Path) -> str:
+    """Length unit of the input's numbers (pattern.json and control.obj keep them)."""
+    suffix = path.suffix.lower()
+    if suffix in (".step", ".stp"):
+        from checker_cad.adapters.inputs import step_length_unit
+
+        return step_length_unit(path)[0]
+    if suffix in (".iges", ".igs"):
+        return "mm"  # OCP's IGES reader converts to mm
+    return "model"  # BREP and mesh files carry no unit
 
 
 def _clean(obj: Any, np: Any) -> Any:

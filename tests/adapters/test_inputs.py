@@ -139,3 +139,19 @@ def test_triangle_files_via_trimesh(tmp_path, suffix):
     # the area is kept whatever the format (STL duplicates vertices, others do not)
     a = 0.5 * np.linalg.norm(np.cross(m.V[m.F[:, 1]] - m.V[m.F[:, 0]], m.V[m.F[:, 2]] - m.V[m.F[:, 0]]), axis=1).sum()
     assert a == pytest.approx(tm.area, rel=1e-5)
+
+
+def test_step_keeps_its_length_unit(tmp_path):
+    from checker_cad.adapters.inputs import shape_bbox, step_length_unit
+
+    mm = tmp_path / "box_mm.step"
+    bd.export_step(bd.Box(10, 20, 30), str(mm))
+    text = mm.read_text(encoding="latin-1")
+    assert "SI_UNIT(.MILLI.,.METRE.)" in text
+    metres = tmp_path / "box_m.step"
+    metres.write_text(text.replace("SI_UNIT(.MILLI.,.METRE.)", "SI_UNIT($,.METRE.)"), encoding="latin-1")
+    assert step_length_unit(mm) == ("mm", 1.0) and step_length_unit(metres) == ("m", 1000.0)
+    # the numbers in the file are kept (not converted to mm): same box extents either way
+    for path in (mm, metres):
+        lo, hi = shape_bbox(load_input(path))
+        np.testing.assert_allclose(hi - lo, [10, 20, 30], atol=1e-5)
