@@ -115,7 +115,8 @@ def run(out_dir: str | Path = "out/tiling_facade_dxf", *, module_mm: float = 600
     fit = fit_outline(DXF, edge_length=module_mm, balanced=True)
     print(f"balanced outline: {fit.message}")
     try:
-        result = tile(fit.boundary, params=params)
+        if fit.balanced:
+            result = tile(fit.boundary, params=params)
     except (TilingInfeasibleError, TilingTimeoutError) as err:
         print(f"  rhombi only: {err}")
     if result is None:

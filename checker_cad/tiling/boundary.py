@@ -369,6 +369,23 @@ class Boundary:
         """Number of half-edges of the outer loop."""
         return len(self.dirs)
 
+    def direction_counts(self) -> NDArray[np.int64]:
+        """(12,) int64: half-edges per direction over the outer loop and all holes."""
+        c = np.bincount(np.asarray(self.dirs, dtype=np.int64), minlength=12)
+        for h in self.holes:
+            c = c + np.bincount(np.asarray(h.dirs, dtype=np.int64), minlength=12)
+        return c.astype(np.int64)
+
+    def is_balanced(self) -> bool:
+        """Is every direction used as often as its opposite (over outer loop and holes)?
+
+        Necessary for a tiling with rhombi only: every strip of rhombi crossing edges of one
+        direction class runs from a boundary edge of direction ``k`` to one of ``k + 6``.
+        A boundary that is not balanced needs triangles.
+        """
+        c = self.direction_counts()
+        return bool(np.all(c[:6] == c[6:]))
+
     def vertices4d(self) -> NDArray[np.int64]:
         """(k, 4) int64 outer-loop vertices; the first is the origin, no repeat at the end."""
         return loop_vertices(self.dirs)[:-1]

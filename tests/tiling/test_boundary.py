@@ -128,3 +128,13 @@ def test_hole_errors():
         Hole((1, 0, 2, 0), (3, 0, 9, 6))
     with pytest.raises(BoundaryError, match="A,B,C,D"):
         parse_hole("1,2:3,0,9,6")
+
+
+def test_balance():
+    assert Boundary(SQUARE4).is_balanced()
+    assert Boundary(SQUARE4).direction_counts().tolist() == [4, 0, 0, 4, 0, 0, 4, 0, 0, 4, 0, 0]
+    tri = Boundary("0x2,4x2,8x2")
+    assert not tri.is_balanced()
+    # holes count too: a hole's directions are opposite to an outer loop of the same shape
+    b = Boundary(SQUARE4, holes=["2,0,2,0:3,0,9,6"])
+    assert b.is_balanced() and b.direction_counts()[0] == 5
