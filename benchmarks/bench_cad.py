@@ -22,6 +22,8 @@ def main(argv: list[str] | None = None) -> dict:
     parser.add_argument("--height", type=float, default=6000.0)
     parser.add_argument("--depth", type=float, default=900.0)
     parser.add_argument("--no-planar", action="store_true")
+    parser.add_argument("--surface", choices=["facade", "hypar"], default="facade",
+                        help="facade: facade_surface(width, height, depth); hypar: z = x y / (2 depth) roof")
     parser.add_argument("--json", default=None, help="also write the figures to this file")
     args = parser.parse_args(argv)
 
@@ -35,14 +37,24 @@ def main(argv: list[str] | None = None) -> dict:
     from checker_cad.pipeline import make_pattern, optimise, remesh
 
     t_import = time.perf_counter() - t_import
-    face = facade_surface(args.width, args.height, args.depth)
+    if args.surface == "facade":
+        face = facade_surface(args.width, args.height, args.depth)
+    else:
+        from build123d import Face
+
+        xs = np.linspace(-args.width / 2, args.width / 2, 5)
+        ys = np.linspace(-args.height / 2, args.height / 2, 5)
+        c = args.width * args.height / (8.0 * args.depth)
+        face = Face.make_surface_from_array_of_points([[(x, y, x * y / c) for y in ys] for x in xs])
     t0 = time.perf_counter()
+    c0 = time.process_time()
     control = remesh(face, n_faces=args.n_faces)
     t1 = time.perf_counter()
     opt = optimise(control, planar=not args.no_planar)
     t2 = time.perf_counter()
     pattern, metrics, normals = make_pattern(opt.mesh, projector=control.projector)
     t3 = time.perf_counter()
+    cpu = time.process_time() - c0
 
     surf = BRep_Tool.Surface_s(face.wrapped)
     d = np.array([GeomAPI_ProjectPointOnSurf(gp_Pnt(*map(float, p)), surf).LowerDistance() for p in opt.mesh.V])
@@ -56,6 +68,8 @@ def main(argv: list[str] | None = None) -> dict:
         "optimise_s": t2 - t1,
         "pattern_s": t3 - t2,
         "total_s": t3 - t0,
+        "cpu_s": cpu,
+        "surface": args.surface,
         "import_s": t_import,
         "iterations": int(r.iterations),
         "status": r.message,
