@@ -186,13 +186,18 @@ def _radius(name: str, value: object) -> float:
     return r
 
 
-def ellipse(a: float, b: float) -> Boundary:
+def ellipse(a: float, b: float, *, fine: bool = False) -> Boundary:
     """Best convex centrally symmetric admissible approximation of an axis-aligned ellipse.
 
     Parameters
     ----------
     a, b : float
         Semi-axes along x and y in edge counts (lengths ``2a`` and ``2b``).
+    fine : bool
+        Instead of the convex zonogon (whose 12 directions limit it to a few percent of the
+        radius), follow the curve with a balanced non-convex loop
+        (:func:`~checker_cad.tiling.outline.fit_outline`, ``balanced=True``): within about half
+        an edge at any size, but a rhombus tiling is then not guaranteed.
 
     Returns
     -------
@@ -200,21 +205,32 @@ def ellipse(a: float, b: float) -> Boundary:
         A zonogon (see the module docstring for the method); always closes exactly.
     """
     a, b = _radius("ellipse semi-axis a", a), _radius("ellipse semi-axis b", b)
+    if fine:
+        from checker_cad.tiling.outline import fit_outline
+
+        n = max(64, int(np.ceil(8 * (a + b))))
+        t = np.linspace(0.0, 2.0 * np.pi, n, endpoint=False) - 0.5 * np.pi  # start at the bottom
+        pts = np.stack([2.0 * a * np.cos(t), 2.0 * b * np.sin(t)], axis=1)
+        res = fit_outline(pts, edge_length=2.0, balanced=True)
+        log.info("ellipse(%g, %g, fine=True): %s", a, b, res.message)
+        return res.boundary
     X, dist = _fit_ellipse_runs(a, b)
     log.info("ellipse(%g, %g): runs %s, Hausdorff distance %.3f (edge length 2)", a, b, X.tolist(), dist)
     return zonogon(X.tolist())
 
 
-def circle(radius: float) -> Boundary:
+def circle(radius: float, *, fine: bool = False) -> Boundary:
     """Best convex centrally symmetric admissible approximation of a circle.
 
     Parameters
     ----------
     radius : float
         Radius in edge counts (length ``2 * radius``).
+    fine : bool
+        Follow the circle with a balanced non-convex loop instead (see :func:`ellipse`).
     """
     r = _radius("circle radius", radius)
-    return ellipse(r, r)
+    return ellipse(r, r, fine=fine)
 
 
 #: shape name -> builder; sizes "N" or "WxH"

@@ -87,3 +87,18 @@ def test_loop_self_intersections_and_lattice():
     assert len(bad) > 0 and all(j - i != 1 for i, j in bad.tolist())
     assert is_lattice_point(V).all()
     assert not is_lattice_point([1, 0, 0, 0]) and is_lattice_point([1, 0, 0, 1])
+
+
+def test_boundary_layer_imports_stay_light():
+    import subprocess
+    import sys
+
+    code = (
+        "import sys; import checker_cad.tiling.boundary, checker_cad.tiling.shapes, "
+        "checker_cad.tiling.outline, checker_cad.tiling.edit, checker_cad.io.pattern2d, "
+        "checker_cad.render.pattern2d; "
+        "heavy = [m for m in ('ortools', 'ezdxf', 'matplotlib', 'build123d', 'OCP', 'cadquery') "
+        "if m in sys.modules]; print(','.join(heavy))"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == ""

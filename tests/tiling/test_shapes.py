@@ -102,3 +102,18 @@ def test_shape_errors():
     for bad in ["hexagon", "hexagon:0", "hexagon:2x3", "rectangle:2x", "circle:-1", "12gon:1.5"]:
         with pytest.raises(BoundaryError):
             shape_boundary(bad)
+
+
+def test_fine_circle_is_closer_for_large_radii():
+    r = 30
+    coarse, fine = circle(r), circle(r, fine=True)
+    validate_loop(fine.dirs)
+    c = np.bincount(np.asarray(fine.dirs), minlength=12)
+    assert np.all(c[:6] == c[6:])  # balanced
+
+    def radial_dev(b):
+        xy = b.vertices_xy()
+        cen = 0.5 * (xy.max(axis=0) + xy.min(axis=0))
+        return float(np.abs(np.linalg.norm(xy - cen, axis=1) - 2 * r).max())
+
+    assert radial_dev(fine) < 1.0 < radial_dev(coarse)  # lattice units (an edge is 2)
