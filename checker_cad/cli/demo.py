@@ -28,16 +28,6 @@ def _positive(text: str) -> float:
     return value
 
 
-def _nonnegative(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
-    if not value >= 0:
-        raise argparse.ArgumentTypeError(f"expected a number >= 0, got {text!r}")
-    return value
-
-
 def _count(text: str) -> int:
     try:
         value = int(text)
@@ -76,9 +66,10 @@ def register(subparsers: Any) -> argparse.ArgumentParser:
                         help="panel thickness in mm (default 40)")
     parser.add_argument("--lam", type=_lam, default=0.5,
                         help="pattern parameter lambda in (0, 1): lam*D1 + (1-lam)*D2 (default 0.5)")
-    parser.add_argument("--gap", type=_nonnegative, default=None, metavar="G",
-                        help="joint gap between panels in mm (default: 0.2%% of the mean pattern "
-                        "edge, raised where tilted prism panels need it)")
+    parser.add_argument("--gap", type=_positive, default=None, metavar="G",
+                        help="joint gap between panels in mm, > 0 so that kit.stl stays "
+                        "watertight (default: 0.2%% of the mean pattern edge, raised where tilted "
+                        "panels need it)")
     parser.add_argument("--width", type=_positive, default=12000.0, help="facade width in mm")
     parser.add_argument("--height", type=_positive, default=6000.0, help="facade height in mm")
     parser.add_argument("--depth", type=float, default=1200.0, help="facade bulge in mm")

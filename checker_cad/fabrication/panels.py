@@ -144,8 +144,9 @@ def _manifold_volume(V: NDArray[np.float64], F: NDArray[np.int64], panel_id: int
     volume = float(solid.volume())
     if not volume > 0.0:
         raise ExportError(
-            f"panel {panel_id} has volume {volume:.3g} <= 0: its normals point the wrong way or "
-            "the thickness/gap is too large for the face"
+            f"panel {panel_id} has volume {volume:.3g} <= 0: its pattern face folds over "
+            "(a flipped control quad), its normals point the wrong way, or the thickness is too "
+            "large for it"
         )
     return volume
 
@@ -265,16 +266,30 @@ def thicken_pattern(
             k = polys.shape[1]
             for r, i in enumerate(sel.tolist()):
                 pid = i if is_black else len(black) + i
+                one = out
+                row = r
                 if out["inverted"][r]:
-                    raise ExportError(
-                        f"panel {pid} ({'black' if is_black else 'white'}) is too small for the "
-                        f"joint gap {gap_used:.4g}: its inset edges turn around; use a smaller gap"
-                    )
-                Vb, tris = out["V"][r], out["tris"][r]
-                if out["folded"][r]:
-                    Vb, tris = _ear_panel(Vb, k, out["n_f"][r], bool(out["flip"][r]))
-                built[pid] = (is_black, i, polys[r], Vb, tris, float(out["area"][r]),
-                              bool(out["planar"][r]), bool(out["flip"][r]))
+                    # a badly shaped panel whose inset turns around: halve its joint until
+                    # it does not (down to 0), instead of failing the whole kit
+                    n_reduced[0] += 1
+                    poly1 = polys[r : r + 1]
+                    e1 = None if edge_E is None else edge_E[r : r + 1]
+                    for local in [gap_used * 0.5**j for j in range(1, 8)] + [0.0]:
+                        one = _group_build(P[poly1], N[poly1], poly1, edge_E=e1, black=is_black,
+                                           **{**common, "gap": local})
+                        if not one["inverted"][0]:
+                            break
+                    else:
+                        raise ExportError(
+                            f"panel {pid} ({'black' if is_black else 'white'}) is degenerate: "
+                            "its edges turn around even without a joint gap"
+                        )
+                    row = 0
+                Vb, tris = one["V"][row], one["tris"][row]
+                if one["folded"][row]:
+                    Vb, tris = _ear_panel(Vb, k, one["n_f"][row], bool(one["flip"][row]))
+                built[pid] = (is_black, i, polys[r], Vb, tris, float(one["area"][row]),
+                              bool(one["planar"][row]), bool(one["flip"][row]))
         return built
 
     built = build_all(float(gap))
@@ -305,8 +320,8 @@ def thicken_pattern(
 
     if n_reduced[0]:
         warnings.warn(
-            f"{n_reduced[0]} panel(s) are narrower than twice the joint gap {gap:.4g}: their "
-            "joints were reduced to half their shortest edge (slivers in the pattern)",
+            f"{n_reduced[0]} panel(s) are too narrow or badly shaped for the joint gap "
+            f"{gap:.4g}: their joints were reduced (slivers in the pattern)",
             stacklevel=2,
         )
     panels: list[Panel] = []

@@ -169,7 +169,7 @@ def test_bad_arguments_are_refused():
     with pytest.raises(ValueError, match="non-zero"):
         thicken_pattern(pattern, bad, 1.0)
     # a joint gap wider than the rectangles: slivers keep half their width, with a warning
-    with pytest.warns(UserWarning, match="narrower than twice the joint gap"):
+    with pytest.warns(UserWarning, match="too narrow or badly shaped"):
         panels = thicken_pattern(pattern, up, 1.0, gap=200.0)
     side = 100.0 / np.sqrt(2.0)
     assert panels[0].volume == pytest.approx((0.5 * side) ** 2 * 1.0, rel=1e-9)
