@@ -173,3 +173,24 @@ def test_bad_arguments_are_refused():
         panels = thicken_pattern(pattern, up, 1.0, gap=200.0)
     side = 100.0 / np.sqrt(2.0)
     assert panels[0].volume == pytest.approx((0.5 * side) ** 2 * 1.0, rel=1e-9)
+
+
+def test_a_needle_triangle_gets_a_reduced_joint_instead_of_failing():
+    from types import SimpleNamespace
+
+    P = np.array([[0.0, 0.0, 0.0], [100.0, 0.0, 0.0], [50.0, 3.0, 0.0],
+                  [0.0, -40.0, 0.0], [100.0, -40.0, 0.0]])
+    pattern = SimpleNamespace(
+        vertices=P,
+        black=np.array([[3, 4, 1, 0]]),  # a 100 x 40 rectangle under the needle
+        white=[np.array([0, 1, 2])],
+        control_face=np.array([7]),
+        white_vertex=np.array([5]),
+    )
+    up = np.tile([0.0, 0.0, 1.0], (len(P), 1))
+    with pytest.warns(UserWarning, match="too narrow or badly shaped"):
+        panels = thicken_pattern(pattern, up, 2.0, gap=10.0)
+    black, needle = panels
+    assert black.volume == pytest.approx((100.0 - 10.0) * (40.0 - 10.0) * 2.0, rel=1e-9)
+    assert 0.0 < needle.volume < needle.area * 2.0
+    assert (needle.control_vertex, black.control_face) == (5, 7)
