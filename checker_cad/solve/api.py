@@ -191,7 +191,8 @@ def optimize(
        every soft weight at 0 the same test gives status -4 (conflict);
     4. diverged (status -3): the energy of an accepted iterate is not finite;
     5. conflict (status -4): every soft weight is 0 and the hard energy decreased by less than
-       a relative 1e-12 over the last 8 accepted steps (a stationary point with residual);
+       1 % over the last 10 accepted steps (a stationary point with residual, or progress so
+       slow that the targets conflict in practice);
     6. ``max_iter`` steps taken (status 0);
     7. ``time_limit`` seconds spent in the LM loop (status -5).
 
@@ -387,6 +388,14 @@ def _finish(out: Any, layout: Layout, F: np.ndarray, V_in: np.ndarray, X0: np.nd
             parts.append(f"white-face planarity {plan:.2e} x mean edge")
         if parts:
             message += " (" + "; ".join(parts) + ")"
+        hinge = out.figures.get("orient", 0.0)
+        if hinge > 0:
+            Xo, _ = layout.split(out.x)
+            s_area = OrientTerm(X0, F, tau=0.03).residual(Xo, Xo[:0])
+            n_hinge = int(np.count_nonzero(s_area < 0))
+            message += (f"; {n_hinge} quads press against the orientation limit (they would "
+                        "have to shrink below 3% of their input area or flip): the targets "
+                        "need a fold here; relax them, or pass orient=0 to allow it")
         if status == Status.CONFLICT and n_normals and cos1 <= 1e-8:
             message += (": orthogonality is met but planarity is not; the combinatorics of the "
                         "mesh may force a shape change (paper Fig. 24): lower 'close' or free "

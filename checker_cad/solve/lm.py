@@ -56,8 +56,8 @@ class LMSettings:
     mu_max: float = 1e16
     decay: float = 0.1
     soft_cutoff: float = 1e-4
-    stall_window: int = 8
-    stall_rtol: float = 1e-12
+    stall_window: int = 10
+    stall_rtol: float = 1e-2
     max_rejections: int = 40
     laplacian: sp.spmatrix | None = None
     guard: Callable[[np.ndarray], bool] | None = None
