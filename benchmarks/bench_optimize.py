@@ -43,12 +43,17 @@ TOL_COS = 1e-10
 TOL_PLAN = 1e-8
 
 
-def freeform_grid(nx: int, ny: int, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
-    """A doubly curved, sheared grid perturbed far from orthogonal (max |cos| ~ 0.8)."""
+def freeform_grid(nx: int, ny: int, seed: int = 0, shear: float = 0.0
+                  ) -> tuple[np.ndarray, np.ndarray]:
+    """A doubly curved grid perturbed far from orthogonal (max |cos| ~ 0.75).
+
+    ``shear > 0`` also shears it; with E_plan a sheared grid typically needs a fold (the
+    orientation limit then stops the optimizer with status -4), so the default is 0.
+    """
     rng = np.random.default_rng(seed)
     u, v = np.meshgrid(np.linspace(0, 1, nx + 1), np.linspace(0, 1, ny + 1), indexing="ij")
     h = 1.0 / max(nx, ny)
-    x = u + 0.35 * v
+    x = u + shear * v
     y = v
     z = 0.25 * np.sin(3.0 * u) * np.cos(2.0 * v) + 0.1 * u * v
     V = np.stack([x, y, z], -1).reshape(-1, 3)
@@ -228,6 +233,7 @@ def main() -> None:
                 plan += [(g, True, "scipy")]
     for m in meshes:
         plan += [(m, False, "ours"), (m, False, "scipy")]
+    plan.sort(key=lambda p: p[0] == "grid316" and p[1])  # the heaviest case last
     rows = []
     t0 = time.perf_counter()
     for case, planar, solver in plan:
