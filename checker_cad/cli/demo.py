@@ -210,7 +210,7 @@ def run_demo(
 
         result = optimize(mesh0, close=1.0, decay=0.5, reference=reference, boundary="slide",
                           max_iter=max_iter, callback=callback)
-        advance(tid, max_iter)
+        advance(tid, max(int(result.iterations), 1), max(int(result.iterations), 1))
         timings["optimize"] = time.perf_counter() - t0
         mesh = result.mesh
 
