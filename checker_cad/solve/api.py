@@ -92,8 +92,13 @@ def optimize(
     meshes. ``orth``, ``ratio``, ``planar``, ``congruent``, ``orient`` and ``slide`` are hard
     terms (they define convergence); ``close`` and ``fair`` are soft regularisers whose weights
     are multiplied by ``decay`` after every accepted step (and set to 0 once below 1e-4 of
-    their initial value), so that
-    they never stop the hard terms from converging.
+    their initial value), so that they never stop the hard terms from converging.
+
+    The damped step solves ``(J^T J + diag(w_id) + mu D) dx = -g`` with Marquardt scaling ``D``
+    (see :mod:`checker_cad.solve.linsolve` for the Woodbury and Schur forms); a failed full
+    step is retried at 1/2 and 1/4 of its length before ``mu`` is raised. The orientation
+    hinge (``orient``) is zero unless a quad shrinks below 3 % of its input vector area, so it
+    only acts against folding.
 
     Parameters
     ----------

@@ -15,7 +15,7 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from checker_cad.solve.linsolve import StepSolver, solve_spd
+from checker_cad.solve.linsolve import StepSolver
 from checker_cad.solve.problem import Problem
 from checker_cad.solve.result import STATUS_MESSAGES, Status
 
