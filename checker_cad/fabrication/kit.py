@@ -179,6 +179,7 @@ def write_kit(
             "align": align,
             "step": step_info,
             "stl": stl_info,
+            "timings_s": dict(timings),
             **dict(extra or {}),
         },
     )
