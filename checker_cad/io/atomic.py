@@ -36,12 +36,15 @@ def atomic_path(path: str | os.PathLike[str]) -> Iterator[Path]:
     )
     os.close(fd)
     tmp = Path(tmp_name)
+    # mkstemp creates 0600 files: give the result the permissions a plain open() would
+    umask = os.umask(0)
+    os.umask(umask)
+    os.chmod(tmp, 0o666 & ~umask)
     try:
         yield tmp
-        if not tmp.exists() or tmp.stat().st_size == 0 and target.suffix not in {".txt"}:
+        if not tmp.exists():
             # a writer that silently wrote nothing must not replace a good file
-            if not tmp.exists():
-                raise OSError(f"writer produced no file for {target}")
+            raise OSError(f"writer produced no file for {target}")
         os.replace(tmp, target)
     except BaseException:
         with contextlib.suppress(FileNotFoundError):

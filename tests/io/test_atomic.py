@@ -26,3 +26,12 @@ def test_temp_keeps_suffix(tmp_path):
         assert tmp.suffix == ".stl" and tmp.parent == tmp_path
         tmp.write_bytes(b"solid")
     assert (tmp_path / "kit.stl").read_bytes() == b"solid"
+
+
+def test_result_has_default_permissions(tmp_path):
+    import os
+
+    umask = os.umask(0)
+    os.umask(umask)
+    p = atomic_write_text(tmp_path / "perm.txt", "x")
+    assert (p.stat().st_mode & 0o777) == (0o666 & ~umask)
