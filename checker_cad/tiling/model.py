@@ -139,6 +139,7 @@ def build_model(
     style_pairs: "tuple[NDArray[np.int64], NDArray[np.int64]] | None" = None,
     edge_matching: bool = False,
     point_rows: bool = False,
+    search_order: str = "auto",
 ) -> TilingModel:
     """Build the CP-SAT model of Eq. 11 (see the module docstring).
 
@@ -160,7 +161,9 @@ def build_model(
     hint : (h,) int64 or None
         Placement ids of a complete tiling, given as a full CP-SAT hint.
     fixed_search : bool
-        Add the bottom-to-top decision strategy (placements by anchor y, then x).
+        Add a fixed decision strategy: placements bottom-to-top (anchor y, then x), or
+        outside-in (decreasing distance from the centre) for symmetric models.
+    search_order : {"auto", "bottom", "radial"}
     style_pairs : optional precomputed smooth pairs ``(left, right)``.
     edge_matching : bool
         Add the redundant edge-matching rows: for every potential interior edge, the tiles
@@ -301,7 +304,13 @@ def build_model(
         P = pl.points[pl.corners[:, 0]]
         y = P[:, 2] * 2.0 + P[:, 3] * 3.4641016151377544
         x = P[:, 0] * 1.0 + P[:, 1] * 1.7320508075688772
-        ordr = np.lexsort((pl.shape, x, y))
+        if sym_pairs is not None and search_order != "bottom":
+            # symmetric models: outside-in (boundary first, all symmetric copies together)
+            cx, cy = x.mean(), y.mean()
+            r = np.round(np.hypot(x - cx, y - cy), 6)
+            ordr = np.lexsort((pl.shape, np.arctan2(y - cy, x - cx), -r))
+        else:
+            ordr = np.lexsort((pl.shape, x, y))
         ds = proto.search_strategy.add()
         ds.variables.extend(ordr.tolist())
         ds.variable_selection_strategy = cp_model.CHOOSE_FIRST

@@ -401,7 +401,7 @@ def _grid_points_4d(boundary: Any, loops, max_points: int) -> NDArray[np.int64]:
     # too: a tiling vertex v satisfies pi(R^k v) in pi(R^k outer) for every k
     from checker_cad.tiling.lattice import linear_map_4d
 
-    for k in range(1, 12):
+    for k in range(1, 12 if len(P) <= 40_000 else 1):  # skipped on big sets (cost > gain)
         M, den = linear_map_4d(k)
         Ok = (outer @ M.T) // den
         for pq in _PROJ + _PROJ2:

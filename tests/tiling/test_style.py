@@ -62,3 +62,14 @@ def test_lns_improves_style_on_a_large_model():
     assert r.check().ok
     assert r.stats.smooth_pairs > first
     assert r.stats.smooth_pairs == _smooth_pairs_independent(r)
+
+
+def test_lns_keeps_symmetry():
+    from checker_cad.tiling.symmetry import resolve_symmetry
+
+    b = shape_boundary("12gon:4")
+    first = tile(b, symmetry="rot4").stats.smooth_pairs
+    r = tile(b, symmetry="rot4", style="smooth", params=TilingParams(time_limit=5, lns_threshold=1000))
+    assert r.check().ok and r.stats.method == "constructive+lns"
+    assert all(r.symmetric_under(iso) for iso in resolve_symmetry(b, "rot4"))
+    assert r.stats.smooth_pairs >= first
