@@ -1,7 +1,8 @@
 """A facade outline from a DXF drawing -> admissible boundary -> rhombic tiling -> DXF pattern.
 
 The facade (in millimetres) is a 9 m wide gable wall (eaves at 4.2 m, a 45-degree roof up
-to the ridge at 8.7 m) with a recessed entrance, drawn as one closed LWPOLYLINE. ``examples/data/facade.dxf``
+to the ridge at 8.7 m) with a recessed entrance, drawn as one closed LWPOLYLINE, and two
+windows (closed LWPOLYLINEs inside it) that become holes. ``examples/data/facade.dxf``
 is written by :func:`make_facade_dxf` when it is missing (it is also committed).
 
 The outline is approximated by an admissible boundary with one lattice edge = 600 mm (the
@@ -48,6 +49,10 @@ def make_facade_dxf(path: Path = DXF) -> Path:
         (0, 4200, 0, 0, 0),
     ]
     msp.add_lwpolyline(pts, format="xyseb", close=True, dxfattribs={"layer": "FACADE"})
+    # two upper-floor windows (1.2 m x 1.8 m): holes of the tiling
+    for x0 in (1200, 6600):
+        msp.add_lwpolyline([(x0, 1800), (x0 + 1200, 1800), (x0 + 1200, 3600), (x0, 3600)],
+                           close=True, dxfattribs={"layer": "WINDOWS"})
     path.parent.mkdir(parents=True, exist_ok=True)
     with atomic_path(path) as tmp:
         doc.saveas(tmp)

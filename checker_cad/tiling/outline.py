@@ -62,10 +62,17 @@ import numpy as np
 from numpy.typing import NDArray
 
 from checker_cad.errors import BoundaryError, CadInputError
-from checker_cad.tiling.boundary import Boundary
+from checker_cad.tiling.boundary import Boundary, Hole, validate_loop
 from checker_cad.tiling.lattice import DIRECTIONS_4D, SQRT3, to_xy
 
-__all__ = ["outline_boundary", "fit_outline", "OutlineResult", "read_outline", "parse_svg_path"]
+__all__ = [
+    "outline_boundary",
+    "fit_outline",
+    "OutlineResult",
+    "read_outline",
+    "read_outline_holes",
+    "parse_svg_path",
+]
 
 log = logging.getLogger("checker_cad.tiling.outline")
 
@@ -283,7 +290,7 @@ def _read_dxf_file(path: Path) -> NDArray[np.float64]:
         doc = ezdxf.readfile(str(path))
     except (OSError, ezdxf.DXFStructureError) as err:
         raise BoundaryError(f"cannot read DXF file {path}: {err}") from err
-    best, best_area = None, 0.0
+    loops: list[tuple[float, NDArray]] = []
     for e in doc.modelspace().query("LWPOLYLINE POLYLINE"):
         if not e.is_closed:
             continue
@@ -294,13 +301,35 @@ def _read_dxf_file(path: Path) -> NDArray[np.float64]:
             continue
         pts = np.array([(v.x, v.y) for v in p.flattening(span / 500.0)], dtype=float)
         if len(pts) >= 3:
-            x, y = pts[:, 0], pts[:, 1]
-            a = abs(0.5 * float(np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y)))
-            if a > best_area:
-                best, best_area = pts, a
-    if best is None:
+            loops.append((abs(_signed_area(pts)), pts))
+    if not loops:
         raise BoundaryError(f"DXF file {path} has no closed LWPOLYLINE or POLYLINE in its modelspace")
-    return best
+    loops.sort(key=lambda t: -t[0])
+    return [pts for _, pts in loops]
+
+
+def _inside(P: NDArray, poly: NDArray) -> NDArray[np.bool_]:
+    """Float even-odd point-in-polygon test (for sorting DXF loops into outer and holes)."""
+    A, B = poly, np.roll(poly, -1, axis=0)
+    y = P[:, None, 1]
+    cross = (A[None, :, 1] > y) != (B[None, :, 1] > y)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        xint = A[None, :, 0] + (y - A[None, :, 1]) * (B[None, :, 0] - A[None, :, 0]) / (B[None, :, 1] - A[None, :, 1])
+    return (np.sum(cross & (P[:, None, 0] < xint), axis=1) % 2) == 1
+
+
+def read_outline_holes(source: Any) -> list[NDArray[np.float64]]:
+    """Closed loops of a ``.dxf`` source that lie inside its outer loop (window openings...).
+
+    Returns an empty list for other sources.
+    """
+    if not isinstance(source, (str, os.PathLike)) or Path(str(source)).suffix.lower() != ".dxf":
+        return []
+    if not Path(str(source)).exists():
+        return []
+    loops = _read_dxf_file(Path(str(source)))
+    outer = loops[0]
+    return [L for L in loops[1:] if bool(np.all(_inside(L, outer)))]
 
 
 def _read_cad(obj: Any) -> NDArray[np.float64]:
@@ -358,7 +387,7 @@ def read_outline(source: Any) -> NDArray[np.float64]:
             if suf == ".svg":
                 P = _read_svg_file(path) * np.array([1.0, -1.0])
             elif suf == ".dxf":
-                P = _read_dxf_file(path)
+                P = _read_dxf_file(path)[0]
             else:
                 raise BoundaryError(f"outline file {path}: unknown type {suf!r}, expected .svg or .dxf")
     elif isinstance(source, np.ndarray) or isinstance(source, (list, tuple)):
@@ -608,6 +637,7 @@ def fit_outline(
     edge_length: float | None = None,
     corner_deg: float = 25.0,
     balanced: bool = False,
+    holes: Any = "auto",
 ) -> OutlineResult:
     """Approximate a closed outline by an admissible boundary; see the module docstring.
 
@@ -629,6 +659,11 @@ def fit_outline(
         directions bracketing the local tangent (so strips of rhombi run across the domain),
         then wider ones; an outline without opposite sides (a triangle) falls back to an
         unbalanced loop, with a warning (``result.balanced`` is False).
+    holes : "auto", None or sequence of outlines
+        Hole outlines (points, SVG paths, files), approximated the same way as clockwise
+        :class:`~checker_cad.tiling.boundary.Hole` loops starting at a lattice vertex near
+        their first point. ``"auto"`` (default): the closed polylines of a ``.dxf`` source
+        that lie inside its largest one (window openings); nothing for other sources.
 
     Returns
     -------
@@ -662,9 +697,57 @@ def fit_outline(
     if perim * scale > 20000:
         raise BoundaryError(f"outline would need about {perim * scale / 2:.0f} edges; use a smaller size")
     t0 = time.perf_counter()
+    dirs, bal = _approximate_loop(Q, corner_deg, balanced, what="the outline")
+    b = Boundary(tuple(dirs))
+    H, mean = _hausdorff(Q, b.vertices_xy(), 0.25)
+    hole_src = read_outline_holes(source) if isinstance(holes, str) and holes == "auto" else list(holes or [])
+    hole_objs = []
+    for i, hs in enumerate(hole_src):
+        Ph = read_outline(hs) if not isinstance(hs, np.ndarray) else np.asarray(hs, dtype=float)[:, :2]
+        if _signed_area(Ph) > 0:  # holes run clockwise
+            Ph = np.vstack([Ph[:1], Ph[1:][::-1]])
+        Qh = (Ph - origin) * scale
+        start = _nearest_lattice_point(Qh[0])
+        hd, hbal = _approximate_loop(Qh - to_xy(start), corner_deg, balanced, what=f"hole {i}")
+        bal = bal and hbal
+        hole = Hole(tuple(int(c) for c in start), tuple(hd))
+        hole_objs.append(hole)
+        Hh, _ = _hausdorff(Qh, to_xy(hole.vertices4d()), 0.25)
+        H = max(H, Hh)
+    if hole_objs:
+        b = Boundary(b.dirs, tuple(hole_objs))  # checks the holes against the loop, exactly
+    msg = (f"{b.n_edges} half-edges{f' and {len(hole_objs)} holes' if hole_objs else ''}, "
+           f"Hausdorff distance {H / 2:.3f} edges ({H / scale:.4g} outline units)")
+    if balanced and not bal:
+        msg += ("; no balanced approximation (the outline has no opposite sides, like a "
+                "triangle): a tiling will need triangles")
+        log.warning("outline: %s", msg)
+    log.info("outline: %s", msg)
+    return OutlineResult(b, scale, origin, H / scale, H / 2.0, mean / 2.0, b.n_edges,
+                         time.perf_counter() - t0, True, msg, b.is_balanced())
+
+
+def _nearest_lattice_point(t: NDArray) -> NDArray[np.int64]:
+    """A lattice vertex (A + D, B + C even) near the point ``t``, preferring small B and D."""
+    B, D = np.meshgrid(np.arange(-3, 4), np.arange(-3, 4), indexing="ij")
+    B, D = B.reshape(-1), D.reshape(-1)
+    A = 2 * np.round((t[0] - SQRT3 * B - D) / 2.0).astype(np.int64) + D  # A = D (mod 2)
+    C = 2 * np.round((t[1] - SQRT3 * D - B) / 2.0).astype(np.int64) + B  # C = B (mod 2)
+    P = np.stack([A, B, C, D], axis=1)
+    # prefer "rational" vertices (B = D = 0) unless an irrational one is much closer
+    err = np.linalg.norm(to_xy(P) - t, axis=1) + 0.25 * (np.abs(B) + np.abs(D))
+    return P[int(np.argmin(err))]
+
+
+def _approximate_loop(Q: NDArray, corner_deg: float, balanced: bool, *, what: str) -> tuple[list[int], bool]:
+    """Directions of a closed lattice walk from the origin following the closed polyline Q.
+
+    Returns ``(dirs, balanced_used)``; raises BoundaryError when every attempt fails.
+    """
     q = _chunk_points(Q, corner_deg, 2.0)
     w = np.roll(q, -1, axis=0) - q
     last = "no exactly closing walk inside the search corridor"
+    orientation = "ccw" if _signed_area(Q) > 0 else "cw"
     # (balanced, narrow candidates, corridor r_e, conjugate window r_c)
     exact = [(False, False, 2.5, 6.0), (False, False, 3.0, 10.0), (False, False, 4.0, 16.0)]
     tries = ([(True, True, 2.5, 6.0), (True, True, 3.5, 12.0), (True, False, 2.5, 6.0),
@@ -676,27 +759,16 @@ def fit_outline(
             continue
         dirs = _cancel_backtracks(dirs)
         try:
-            b = Boundary(tuple(dirs))
+            validate_loop(dirs, orientation=orientation, what=what)
         except BoundaryError as err:
             last = str(err)
-            log.info("outline walk (corridor %.1f / %.1f) rejected: %s", r_e, r_c, err)
+            log.info("%s: walk (corridor %.1f / %.1f) rejected: %s", what, r_e, r_c, err)
             continue
-        H, mean = _hausdorff(Q, b.vertices_xy(), 0.25)
-        msg = (f"{b.n_edges} half-edges, Hausdorff distance {H / 2:.3f} edges "
-               f"({H / scale:.4g} outline units)")
-        if balanced and not bal:
-            msg += ("; no balanced approximation (the outline has no opposite sides, like a "
-                    "triangle): a tiling will need triangles")
-            log.warning("outline: %s", msg)
-        log.info("outline: %s", msg)
-        cnt = np.bincount(np.asarray(b.dirs), minlength=12)
-        is_bal = bool(np.all(cnt[:6] == cnt[6:]))
-        return OutlineResult(b, scale, origin, H / scale, H / 2.0, mean / 2.0, b.n_edges,
-                             time.perf_counter() - t0, True, msg, is_bal)
+        return dirs, bal
+    L = float(np.linalg.norm(np.roll(Q, -1, axis=0) - Q, axis=1).sum())
     raise BoundaryError(
-        f"could not approximate the outline at {perim * scale / 2:.0f} edges: {last}; "
-        "try a larger size (or a smaller edge_length) so that its thinnest parts span "
-        "several edges",
+        f"could not approximate {what} at {L / 2:.0f} edges: {last}; try a larger size (or a "
+        "smaller edge_length) so that its thinnest parts span several edges",
     )
 
 

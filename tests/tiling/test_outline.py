@@ -134,3 +134,29 @@ def test_errors(tmp_path):
         p = tmp_path / "x.txt"
         p.write_text("hi")
         fit_outline(p)
+
+
+def test_dxf_inner_polylines_become_holes(tmp_path):
+    ezdxf = pytest.importorskip("ezdxf")
+    doc = ezdxf.new()
+    msp = doc.modelspace()
+    msp.add_lwpolyline([(0, 0), (4000, 0), (4000, 3000), (0, 3000)], close=True)
+    msp.add_lwpolyline([(1000, 1000), (2000, 1000), (2000, 2000), (1000, 2000)], close=True)
+    msp.add_lwpolyline([(9000, 0), (9500, 0), (9500, 500)], close=True)  # outside: ignored
+    dxf = tmp_path / "w.dxf"
+    doc.saveas(dxf)
+    r = fit_outline(dxf, edge_length=250.0)
+    b = r.boundary
+    assert len(b.holes) == 1
+    h = b.holes[0]
+    assert h.start == (8, 0, 8, 0)  # the window corner (1000, 1000) mm, 1 edge = 250 mm
+    assert h.dirs == (3,) * 4 + (0,) * 4 + (9,) * 4 + (6,) * 4  # clockwise 4 x 4 edges
+    assert b.twice_area() == (2 * (32 * 24 - 8 * 8), 0)
+    assert b.is_balanced()
+    assert fit_outline(dxf, edge_length=250.0, holes=None).boundary.holes == ()
+    # explicit hole outlines for point input
+    outer = np.array([[0, 0], [16, 0], [16, 12], [0, 12.0]])
+    hole = np.array([[4, 4], [8, 4], [8, 8], [4, 8.0]])
+    r2 = fit_outline(outer, edge_length=2.0, holes=[hole])
+    assert r2.boundary.holes[0].start == (4, 0, 4, 0)
+    assert r2.boundary.twice_area() == (2 * (16 * 12 - 16), 0)
