@@ -234,7 +234,16 @@ def remesh(
     if isinstance(src, MeshInput):
         proj = MeshProjector(src.V, src.F)
         if method == "auto":
-            method = "as-is" if src.kind == "quad" and edge_length is None and n_faces is None else "instant-meshes"
+            method = "instant-meshes"
+            if src.kind == "quad":
+                # a quad mesh is the control mesh itself unless a clearly different density
+                # is asked for (within a factor 1.5 of its own edge length it is kept)
+                own = QuadMesh(src.V, src.F)
+                want = edge_length
+                if want is None and n_faces is not None:
+                    want = own.mean_edge_length * np.sqrt(own.n_faces / max(int(n_faces), 1))
+                if want is None or 1 / 1.5 <= want / own.mean_edge_length <= 1.5:
+                    method = "as-is"
         if method == "as-is":
             if src.kind != "quad":
                 raise CadInputError(f"{src.source} is a triangle mesh: it needs remeshing, use method='instant-meshes'")
@@ -354,9 +363,18 @@ def optimise(
         kw["planar"] = 1.0 if planar is True else float(planar)
     if ratio is not None:
         kw["ratio"] = ratio
-    fixed = mesh.boundary_vertex_mask if fix_boundary and np.any(mesh.boundary_vertex_mask) else None
-    if fixed is not None:
+    fixed = mesh.boundary_vertex_mask.copy() if fix_boundary else np.zeros(mesh.n_vertices, dtype=bool)
+    corners = getattr(proj, "corners", None)
+    if corners is not None and len(corners):
+        # vertices at the shape's corners (ends of boundary / sharp edges) do not move
+        from scipy.spatial import cKDTree
+
+        dist, _ = cKDTree(corners).query(mesh.V)
+        fixed |= dist <= 1e-6 * control.bbox_diagonal
+    if np.any(fixed):
         kw["fixed"] = fixed
+    else:
+        fixed = None
     if _optimizer_takes("boundary") and "boundary" not in kw and np.any(mesh.boundary_vertex_mask):
         kw["boundary"] = "fixed" if fix_boundary else boundary
     if _optimizer_takes("decay") and "decay" not in kw:
@@ -462,8 +480,8 @@ def make_panels(pattern: Any, normals: np.ndarray, thickness: float, **kwargs: A
 
     try:
         return thicken_pattern(pattern, normals, thickness, **kwargs)
-    except ExportError as err:
-        if "gap" not in str(err) or kwargs.get("extrusion", "auto") != "auto":
+    except (ExportError, IndexError, ValueError) as err:
+        if kwargs.get("extrusion", "auto") != "auto":
             raise
         log.warning("%s; making the panels along the surface normals (extrusion='vertex')", err)
         return thicken_pattern(pattern, normals, thickness, **{**kwargs, "extrusion": "vertex"})
@@ -567,9 +585,7 @@ def save(
         kw = dict(units=units, preview=True, control=result.mesh, title=title)
         try:
             k = write_kit(out, result.pattern, result.normals, result.thickness, result.metrics, **kw)
-        except ExportError as err:
-            if "gap" not in str(err):
-                raise
+        except (ExportError, IndexError, ValueError) as err:
             log.warning("%s; panels along the surface normals instead", err)
             k = write_kit(out, result.pattern, result.normals, result.thickness, result.metrics,
                           extrusion="vertex", **kw)

@@ -109,3 +109,20 @@ def test_bad_input_errors(facade):
         checkerboard(facade, edge_length=10000.0)
     with pytest.raises(NoFacesError):
         checkerboard(bd.Wire.make_circle(10.0))
+
+
+def test_quad_mesh_file_kept_as_control_mesh(tmp_path):
+    from checker_cad.io import write_obj
+    from checker_cad.mesh import QuadMesh
+
+    # a 6 x 6 grid on a paraboloid patch: used as it is unless a different density is asked
+    x, y = np.meshgrid(np.linspace(0, 6, 7), np.linspace(0, 6, 7), indexing="ij")
+    V = np.column_stack([x.ravel(), y.ravel(), (0.05 * ((x - 3) ** 2 + (y - 3) ** 2)).ravel()])
+    idx = np.arange(49).reshape(7, 7)
+    F = np.column_stack([idx[:-1, :-1].ravel(), idx[1:, :-1].ravel(), idx[1:, 1:].ravel(), idx[:-1, 1:].ravel()])
+    path = write_obj(tmp_path / "grid.obj", QuadMesh(V, F))
+    res = checkerboard(path, edge_length=1.1)
+    assert res.control.method == "as-is" and res.mesh.n_faces == 36
+    assert _corner_dev_deg(res.pattern.vertices, res.pattern.black).max() < 1e-6
+    res2 = remesh(path, edge_length=0.4)
+    assert res2.method == "instant-meshes" and res2.mesh.n_faces > 100

@@ -330,7 +330,9 @@ class BrepProjector:
         self._tree = cKDTree(seeds_xyz)
         self._seed_face = seeds_face
         self._seed_uv = seeds_uv
-        self.curves = [_CurveModel(e, n_curve) for e in self._free_edges()]
+        edges, self.corners = self._feature_edges()
+        #: boundary and sharp feature curves (points on them stay on them)
+        self.curves = [_CurveModel(e, n_curve) for e in edges]
         if self.curves:
             cs = np.concatenate([c.samples for c in self.curves])
             self._curve_tree = cKDTree(cs)
@@ -375,21 +377,43 @@ class BrepProjector:
             fid.append(np.full(n, i, dtype=np.int64))
         return np.concatenate(xyz), np.concatenate(fid), np.concatenate(uv)
 
-    def _free_edges(self) -> list[Any]:
+    def _feature_edges(self) -> tuple[list[Any], np.ndarray]:
+        """Free edges and sharp (C0) edges between two faces; seams and smooth edges excluded.
+
+        Returns the edges and the (k, 3) points of their end vertices (the shape's corners).
+        """
         from OCP.BRep import BRep_Tool
-        from OCP.TopAbs import TopAbs_EDGE, TopAbs_FACE
-        from OCP.TopExp import TopExp
+        from OCP.BRepLib import BRepLib
+        from OCP.GeomAbs import GeomAbs_C0
+        from OCP.TopAbs import TopAbs_EDGE, TopAbs_FACE, TopAbs_VERTEX
+        from OCP.TopExp import TopExp, TopExp_Explorer
         from OCP.TopoDS import TopoDS
         from OCP.TopTools import TopTools_IndexedDataMapOfShapeListOfShape
 
+        BRepLib.EncodeRegularity_s(self.shape, 1e-3)  # mark tangent (G1) edges as regular
         emap = TopTools_IndexedDataMapOfShapeListOfShape()
         TopExp.MapShapesAndAncestors_s(self.shape, TopAbs_EDGE, TopAbs_FACE, emap)
-        out = []
+        out, corners = [], []
         for i in range(1, emap.Extent() + 1):
             e = TopoDS.Edge_s(emap.FindKey(i))
-            if emap.FindFromIndex(i).Size() == 1 and not BRep_Tool.Degenerated_s(e):
+            if BRep_Tool.Degenerated_s(e):
+                continue
+            faces = list(emap.FindFromIndex(i))
+            if len(faces) == 1:
+                keep = True
+            elif len(faces) == 2 and faces[0].IsSame(faces[1]):
+                keep = False  # a seam
+            else:
+                f1, f2 = TopoDS.Face_s(faces[0]), TopoDS.Face_s(faces[1])
+                keep = BRep_Tool.Continuity_s(e, f1, f2) == GeomAbs_C0
+            if keep:
                 out.append(e)
-        return out
+                ex = TopExp_Explorer(e, TopAbs_VERTEX)
+                while ex.More():
+                    corners.append(BRep_Tool.Pnt_s(TopoDS.Vertex_s(ex.Current())).Coord())
+                    ex.Next()
+        pts = np.unique(np.round(np.asarray(corners, dtype=np.float64).reshape(-1, 3), 9), axis=0)
+        return out, pts
 
     # ---------------------------------------------------------------------- projection
     def project(
@@ -491,7 +515,7 @@ class BrepProjector:
         return Projection(foot, normal, face_of, param, best_d)
 
     def project_to_boundary(self, P: np.ndarray) -> Projection:
-        """Project points onto the nearest boundary (free-edge) curve.
+        """Project points onto the nearest boundary (free edge) or sharp feature curve.
 
         Normals are the surface normals at the foot points.
 
@@ -538,17 +562,19 @@ class BrepProjector:
             Boundary vertices of the control mesh. When the callable receives ``n`` points
             (all vertices, in order), those rows are projected onto the boundary curves.
         V0 : (n, 3) float64, optional
-            The initial vertices: only boundary vertices within ``tol x`` the bounding-box
-            diagonal of a boundary curve count (a zig-zag mesh boundary stays free).
+            The initial vertices: then every vertex within ``tol x`` the bounding-box diagonal
+            of a boundary or sharp feature curve is kept on the curves (``boundary_mask`` is
+            not needed; a zig-zag mesh boundary off the curves stays free).
         tol : float
         """
-        mask = np.zeros(0, dtype=bool) if boundary_mask is None else np.asarray(boundary_mask, dtype=bool).copy()
-        if not self.curves:
-            mask = np.zeros(0, dtype=bool)
-        elif V0 is not None and np.any(mask):
+        if V0 is not None and self.curves:
+            # every vertex that starts on a boundary or sharp feature curve stays on one
             V0 = np.asarray(V0, dtype=np.float64)
-            idx = np.flatnonzero(mask)
-            mask[idx] = self.project_to_boundary(V0[idx]).distance <= tol * self.bbox_diagonal
+            mask = self.project_to_boundary(V0).distance <= tol * self.bbox_diagonal
+        elif boundary_mask is not None and self.curves:
+            mask = np.asarray(boundary_mask, dtype=bool).copy()
+        else:
+            mask = np.zeros(0, dtype=bool)
 
         state: dict[str, Projection] = {}
 

@@ -174,6 +174,12 @@ def remesh_triangles(
             raise MeshingError("Instant Meshes wrote no output mesh", tried=["instant-meshes"])
         Vq, faces = _read_obj(dst)
     sides = {len(f) for f in faces}
+    if not faces:
+        raise MeshingError(
+            f"Instant Meshes produced no faces for edge length {h:.4g} on a mesh {diag:.4g} across: "
+            "use a smaller edge length (or pass a quad mesh file as it is, method 'as-is')",
+            tried=["instant-meshes"],
+        )
     if sides != {4}:
         raise MeshingError(
             f"Instant Meshes returned faces with {sorted(sides)} sides, expected quads only",

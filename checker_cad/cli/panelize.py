@@ -163,23 +163,32 @@ def panelize(args: argparse.Namespace, progress: Any) -> dict[str, Any]:
     t3 = time.perf_counter()
     kit_kw = dict(gap=args.gap, units=units, preview=True, control=opt.mesh,
                   title=f"checker-cad panelize {args.input.name}", progress=kit_progress)
+    report = result.report()
+    report.update({"input": str(args.input), "units": units, "planar": bool(args.planar),
+                   "lam": float(args.lam), "files": list(PANELIZE_FILES), "kit": "not written"})
+    # the figures survive even if the kit cannot be made
+    atomic_write_json(out / "report.json", _clean(report, np))
     extrusion = "auto"
     try:
         kit = write_kit(out, pattern, normals, thickness, metrics, extrusion="auto",
                         extra={"source": str(args.input), "extrusion_fallback": False}, **kit_kw)
-    except ExportError as err:
+    except (ExportError, IndexError, ValueError) as err:
         # planar prisms on an irregular mesh (white triangles, tilted plates) may need a gap
-        # larger than the small panels allow: fall back to panels along the vertex normals
-        if "gap" not in str(err):
-            raise
-        log.warning("%s; using extrusion='vertex' (panels along the surface normals)", err)
+        # larger than small panels allow, or fold: fall back to panels along the normals
+        log.warning("panel kit with plate prisms failed (%s); using extrusion='vertex'", err)
         extrusion = "vertex"
-        kit = write_kit(out, pattern, normals, thickness, metrics, extrusion="vertex",
-                        extra={"source": str(args.input), "extrusion_fallback": True}, **kit_kw)
+        try:
+            kit = write_kit(out, pattern, normals, thickness, metrics, extrusion="vertex",
+                            extra={"source": str(args.input), "extrusion_fallback": True}, **kit_kw)
+        except (IndexError, ValueError) as err2:
+            raise ExportError(
+                f"the panel kit could not be made ({type(err2).__name__}: {err2}); control.obj, "
+                "pattern.json and report.json were written. Try a finer --edge-length, a thinner "
+                "--thickness or a smaller --gap"
+            ) from err2
     timings["kit"] = time.perf_counter() - t3
     timings["total"] = time.perf_counter() - t0
-
-    report = result.report()
+    report.pop("kit", None)
     report["timings"] = dict(timings)
     report.update({
         "input": str(args.input),

@@ -91,9 +91,9 @@ def test_multi_face_box():
     pr = proj.project(P)
     # closest point on the cube [-1, 1]^3 from outside: clip the coordinates
     np.testing.assert_allclose(pr.foot, np.clip(P, -1, 1), atol=1e-9)
-    assert not proj.curves  # a closed solid has no boundary curves
+    # the sphere is closed and smooth: no boundary or feature curve to project onto
     with pytest.raises(ValueError):
-        proj.project_to_boundary(P)
+        BrepProjector(bd.Sphere(1.0)).project_to_boundary(P)
 
 
 def test_mesh_projector_on_triangles():
@@ -106,3 +106,21 @@ def test_mesh_projector_on_triangles():
     Q = np.random.default_rng(6).uniform(-0.9, 0.9, size=(200, 3))
     inside = proj.distance(Q)
     np.testing.assert_allclose(inside, 1 - np.abs(Q).max(axis=1), atol=1e-9)
+
+
+def test_sharp_edges_are_feature_curves():
+    proj = BrepProjector(bd.Box(2, 2, 2))
+    assert len(proj.curves) == 12
+    np.testing.assert_allclose(np.sort(np.abs(proj.corners), axis=0), 1.0)
+    assert len(proj.corners) == 8
+    # a point started on an edge of the cube is pulled back onto that edge line
+    V0 = np.array([[1.0, 1.0, 0.3], [0.2, -0.1, 1.0]])  # on an edge / inside the top face
+    ref = proj.reference_for(None, V0)
+    P = V0 + np.array([[0.05, -0.2, 0.1], [0.1, 0.1, 0.3]])
+    foot, normal = ref(P)
+    np.testing.assert_allclose(foot[0], [1.0, 1.0, 0.4], atol=1e-9)  # along the edge x = y = 1
+    np.testing.assert_allclose(foot[1], [0.3, 0.0, 1.0], atol=1e-9)  # onto the face z = 1
+    np.testing.assert_allclose(normal[1], [0, 0, 1], atol=1e-9)
+    # smooth (tangent) edges are not features: a filleted box has none
+    rounded = bd.fillet(bd.Box(4, 4, 4).edges(), 0.5)
+    assert len(BrepProjector(rounded).curves) == 0
