@@ -39,6 +39,7 @@ def cases(quick: bool):
     rows.append(("12-gon side 4, rot4, triangles", shape_boundary("12gon:4"), {"symmetry": "rot4", "triangles": True}, warm(60)))
     rows.append(("12-gon side 4, rot4, triangles, CP-SAT only", shape_boundary("12gon:4"), {"symmetry": "rot4", "triangles": True}, cold(10 if q else 60)))
     rows.append(("12-gon side 4, rot3 (4D)", shape_boundary("12gon:4"), {"symmetry": "rot3"}, warm(60)))
+    rows.append(("12-gon side 3, rot3 (4D), CP-SAT only", shape_boundary("12gon:3"), {"symmetry": "rot3"}, cold(30 if q else 60)))
     rows.append(("12-gon side 4, rot3 (4D), CP-SAT only", shape_boundary("12gon:4"), {"symmetry": "rot3"}, cold(10 if q else 60)))
     rows.append(("12-gon side 2, rot12, CP-SAT only", shape_boundary("12gon:2"), {"symmetry": "rot12"}, cold(30)))
     rows.append(("12-gon side 8, rot6", shape_boundary("12gon:8"), {"symmetry": "rot6"}, warm(60)))
@@ -60,10 +61,13 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--quick", action="store_true", help="fewer and shorter cases")
     ap.add_argument("--markdown", action="store_true", help="print a Markdown table")
+    ap.add_argument("--only", default=None, help="run only the cases whose name contains this")
     args = ap.parse_args(argv)
     head = ["case", "space", "placements", "tiles", "triangles", "status", "method", "smooth", "time s"]
     out = []
     for name, b, kw, params in cases(args.quick):
+        if args.only and args.only not in name:
+            continue
         t = time.perf_counter()
         try:
             r = tile(b, params=params, **kw)
