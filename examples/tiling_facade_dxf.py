@@ -59,45 +59,6 @@ def make_facade_dxf(path: Path = DXF) -> Path:
     return path
 
 
-def split_pinched_vertices(V, F):
-    """Duplicate every vertex once per fan of quads around it (quads only, no triangles).
-
-    Dropping the triangle tiles from a tiling can leave a vertex where two fans of rhombi
-    touch only at a point; the quad-mesh core refuses such non-manifold vertices. Corners are
-    linked across every shared edge and each connected set of corners becomes one vertex.
-
-    Parameters
-    ----------
-    V : (n, 3) float64
-    F : (m, 4) int64
-
-    Returns
-    -------
-    V2 : (n2, 3) float64, F2 : (m, 4) int64
-    """
-    import numpy as np
-    from scipy.sparse import coo_matrix
-    from scipy.sparse.csgraph import connected_components
-
-    m = len(F)
-    a, b = F.reshape(-1), np.roll(F, -1, axis=1).reshape(-1)  # half-edge a -> b at corner c
-    corner = np.arange(4 * m)
-    nxt = (corner // 4) * 4 + (corner % 4 + 1) % 4  # corner of b in the same face
-    key = {(int(x), int(y)): int(c) for x, y, c in zip(a, b, corner)}
-    rows, cols = [], []
-    for x, y, c in zip(a, b, corner):
-        t = key.get((int(y), int(x)))  # the twin half-edge y -> x at corner t (vertex y)
-        if t is not None:
-            rows += [int(c), int(nxt[c])]
-            cols += [int((t // 4) * 4 + (t % 4 + 1) % 4), int(t)]
-    G = coo_matrix((np.ones(len(rows)), (rows, cols)), shape=(4 * m, 4 * m))
-    _, lab = connected_components(G, directed=False)
-    new_ids, first = np.unique(lab, return_index=True)
-    V2 = V[a[first]]
-    F2 = np.searchsorted(new_ids, lab).reshape(m, 4)
-    return V2, F2
-
-
 def run(out_dir: str | Path = "out/tiling_facade_dxf", *, module_mm: float = 600.0,
         time_limit: float = 30.0) -> dict:
     """Run the example; returns a summary dict (also printed)."""
@@ -135,7 +96,9 @@ def run(out_dir: str | Path = "out/tiling_facade_dxf", *, module_mm: float = 600
     if s.triangles:
         from checker_cad.mesh import QuadMesh, checkerboard_pattern
 
-        V, F, _ = result.control_mesh()
+        from checker_cad.tiling.geometry2d import split_pinched_vertices
+
+        V, F, _ = result.control_mesh()  # without the triangles: pinched vertices possible
         pattern = checkerboard_pattern(QuadMesh(*split_pinched_vertices(V, F)), 0.5)
     else:
         pattern = result.pattern(0.5)

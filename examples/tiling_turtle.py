@@ -107,9 +107,9 @@ def run(out_dir: str | Path = "out/tiling_turtle", *, time_limit: float = 120.0)
     if s.triangles:
         from checker_cad.mesh import QuadMesh, checkerboard_pattern
 
-        from tiling_facade_dxf import split_pinched_vertices  # same folder
+        from checker_cad.tiling.geometry2d import split_pinched_vertices
 
-        V, F, _ = result.control_mesh()
+        V, F, _ = result.control_mesh()  # without the triangles: pinched vertices possible
         pattern = checkerboard_pattern(QuadMesh(*split_pinched_vertices(V, F)), 0.5)
     else:
         pattern = result.pattern(0.5)
@@ -125,5 +125,4 @@ def run(out_dir: str | Path = "out/tiling_turtle", *, time_limit: float = 120.0)
 
 
 if __name__ == "__main__":
-    sys.path.insert(0, str(Path(__file__).resolve().parent))
     run(*(sys.argv[1:2] or []))

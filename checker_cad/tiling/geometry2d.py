@@ -7,7 +7,8 @@ loop self-intersection. Floats are used only to *pre-select* candidate pairs (a 
 edge midpoints with a generous radius); every decision is then taken exactly.
 
 The tiler engineer may import these too (e.g. :func:`points_in_polygon` to keep the lattice
-points inside a domain); they are part of the boundary layer's public API.
+points inside a domain, :func:`split_pinched_vertices` to make the quad control mesh of a
+tiling with triangles manifold); they are part of the boundary layer's public API.
 
 Integer range: products of coordinate differences are squared inside
 :func:`~checker_cad.tiling.lattice.sign_z3`, so coordinates must stay below ~10^4 in
@@ -32,6 +33,7 @@ __all__ = [
     "loop_self_intersections",
     "loops_intersections",
     "is_lattice_point",
+    "split_pinched_vertices",
 ]
 
 
@@ -294,3 +296,49 @@ def is_lattice_point(P4: ArrayLike) -> NDArray[np.bool_]:
     """
     P = _i64(P4)
     return ((P[..., 0] + P[..., 3]) % 2 == 0) & ((P[..., 1] + P[..., 2]) % 2 == 0)
+
+
+def split_pinched_vertices(V: ArrayLike, F: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
+    """Duplicate every vertex once per fan of quads around it; drop unused vertices.
+
+    Removing the triangle tiles from a tiling can leave a vertex where two fans of rhombi
+    touch only at a point (a non-manifold vertex, refused by
+    :class:`checker_cad.mesh.QuadMesh`). Corners are linked across every shared edge (a
+    half-edge and its twin), and each connected set of corners becomes one vertex.
+
+    Parameters
+    ----------
+    V : (n, d) float64
+        Vertex coordinates.
+    F : (m, 4) int64
+        Consistently oriented quads.
+
+    Returns
+    -------
+    V2 : (n2, d) float64
+        Vertices, one per fan (``n2 >= `` the number of used vertices).
+    F2 : (m, 4) int64
+        The same quads on the new vertices.
+    """
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    V = np.asarray(V, dtype=np.float64)
+    F = np.asarray(F, dtype=np.int64).reshape(-1, 4)
+    m, n = len(F), max(int(F.max()) + 1 if F.size else 0, len(V))
+    a = F.reshape(-1)
+    b = np.roll(F, -1, axis=1).reshape(-1)  # half-edge a -> b at corner c (vertex a)
+    corner = np.arange(4 * m)
+    nxt = (corner // 4) * 4 + (corner % 4 + 1) % 4  # corner of b in the same quad
+    key = a * n + b
+    order = np.argsort(key)
+    twin_key = b * n + a
+    pos = np.clip(np.searchsorted(key[order], twin_key), 0, max(len(key) - 1, 0))
+    has = key[order][pos] == twin_key if len(key) else np.zeros(0, dtype=bool)
+    c, t = corner[has], order[pos[has]]  # half-edge c: a -> b, its twin t: b -> a
+    rows = np.r_[c, nxt[c]]
+    cols = np.r_[nxt[t], t]  # a sits at corner nxt[t] of the twin, b at its corner t
+    G = coo_matrix((np.ones(len(rows)), (rows, cols)), shape=(4 * m, 4 * m))
+    _, lab = connected_components(G, directed=False)
+    new_ids, first = np.unique(lab, return_index=True)
+    return V[a[first]], np.searchsorted(new_ids, lab).reshape(m, 4).astype(np.int64)

@@ -102,3 +102,22 @@ def test_boundary_layer_imports_stay_light():
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == ""
+
+
+def test_split_pinched_vertices():
+    from checker_cad.mesh import QuadMesh
+    from checker_cad.tiling.geometry2d import split_pinched_vertices
+
+    # two unit squares touching at vertex 2 only (a bow tie), plus an unused vertex 7
+    V = np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0], [2, 1, 0], [2, 2, 0], [1, 2, 0],
+                  [9, 9, 9]], dtype=float)
+    F = np.array([[0, 1, 2, 3], [2, 4, 5, 6]])
+    V2, F2 = split_pinched_vertices(V, F)
+    assert len(V2) == 8  # vertex 2 split in two, vertex 7 dropped
+    assert np.allclose(V2[F2], V[F])  # every corner keeps its position
+    QuadMesh(V2, F2)  # now manifold
+    # a manifold grid keeps its vertex count and shared vertices
+    G = np.array([[0, 1, 4, 3], [1, 2, 5, 4]])
+    Vg = np.array([[0, 0, 0], [1, 0, 0], [2, 0, 0], [0, 1, 0], [1, 1, 0], [2, 1, 0]], dtype=float)
+    V3, F3 = split_pinched_vertices(Vg, G)
+    assert len(V3) == 6 and F3[0, 1] == F3[1, 0] and F3[0, 2] == F3[1, 3]
