@@ -38,6 +38,9 @@ def register(subparsers: Any) -> argparse.ArgumentParser:
                    "comma-separated to combine")
     p.add_argument("--style", choices=["smooth", "fractured"], default=None, help="global style (Eq. 10)")
     p.add_argument("--style-weight", type=int, default=1, help="weight of the style term")
+    p.add_argument("--control", metavar="FILE.json", default=None,
+                   help='local control: {"enforce": [tile...], "forbid": [tile...], '
+                   '"weights": [[tile, w]...]}, a tile being its 3-4 corners [[A,B,C,D], ...] CCW')
     p.add_argument("--solutions", type=int, default=1, metavar="K", help="K distinct solutions")
     p.add_argument("--time-limit", type=float, default=60.0, metavar="S", help="seconds per solve")
     p.add_argument("--seed", type=int, default=0)
@@ -67,6 +70,27 @@ def _boundary(args: argparse.Namespace) -> Any:
     if args.hole:
         b = b.with_holes(*[parse_hole(h) for h in args.hole])
     return b
+
+
+def _control(path: str | None) -> dict[str, Any]:
+    """Read the ``--control`` JSON file into ``enforce`` / ``forbid`` / ``weights`` arguments."""
+    if path is None:
+        return {}
+    import json
+
+    from checker_cad.errors import TilingError
+
+    try:
+        data = json.loads(Path(path).read_text())
+        out: dict[str, Any] = {
+            "enforce": [list(map(list, t)) for t in data.get("enforce", [])],
+            "forbid": [list(map(list, t)) for t in data.get("forbid", [])],
+        }
+        if data.get("weights"):
+            out["weights"] = [(list(map(list, t)), float(w)) for t, w in data["weights"]]
+    except (OSError, ValueError, TypeError) as err:
+        raise TilingError(f"--control {path}: {err}; expected JSON with enforce/forbid/weights") from err
+    return out
 
 
 def write_outputs(result: Any, out: Path, *, lam: float = 0.5, solution: int = 1) -> list[Path]:
@@ -115,10 +139,11 @@ def run(args: argparse.Namespace) -> int:
         def on_solution(obj: float, t: float) -> None:
             status.update(f"tiling: solution with objective {obj:g} after {t:.1f} s ...")
 
+        ctl = _control(args.control)
         results = tile_solutions(
             b, max(1, args.solutions), triangles=args.triangles, symmetry=args.symmetry,
             style=args.style, style_weight=args.style_weight, params=params, space=args.space,
-            on_solution=on_solution,
+            on_solution=on_solution, **ctl,
         )
         status.update("writing outputs ...")
         out = Path(args.out)

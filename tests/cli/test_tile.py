@@ -91,3 +91,18 @@ def test_console_script_runs(tmp_path):
                        capture_output=True, text=True, timeout=120)
     assert p.returncode == 0, p.stderr
     _check_tiling_json(out / "tiling.json")
+
+
+def test_cli_local_control_file(tmp_path):
+    from checker_cad.tiling import shape_boundary, tile
+
+    base = tile(shape_boundary("12gon:2"))
+    t0 = base.vertices4d[base.tiles[0]].tolist()
+    ctl = tmp_path / "control.json"
+    ctl.write_text(json.dumps({"forbid": [t0]}))
+    out = tmp_path / "c"
+    assert main(["tile", "--shape", "12gon:2", "--control", str(ctl), "--out", str(out)]) == 0
+    data = _check_tiling_json(out / "tiling.json")
+    V = np.array(data["vertices4d"])
+    keys = {tuple(sorted(map(tuple, V[t["vertices"]].tolist()))) for t in data["tiles"]}
+    assert tuple(sorted(map(tuple, t0))) not in keys
