@@ -439,6 +439,10 @@ def make_pattern(mesh: Any, *, lam: float = 0.5, projector: Any = None) -> tuple
 
     pattern = checkerboard_pattern(mesh, lam=lam)
     metrics = pattern_metrics(pattern, mesh)
+    if projector is not None and not hasattr(projector, "faces"):
+        # a triangle-mesh projector's normals are facet normals: on a coarse input the
+        # control mesh's own (smooth) vertex normals are the better panel directions
+        projector = None
     if projector is not None:
         _, normals = projector(pattern.vertices)
         # keep the pattern's orientation where the surface normal is ambiguous

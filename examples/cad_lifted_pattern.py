@@ -2,10 +2,11 @@
 
     python examples/cad_lifted_pattern.py [OUT_DIR]
 
-The planar control mesh is a rhombic grid with two rhombus (rectangle) types. On each
-surface every rectangle keeps its type's aspect ratio (E_ratio) while its size is free: a
-discrete conformal map (paper Sec. 3.2, 6.4, Figs. 21-22). Each surface gets its own folder
-with control.obj, pattern.json, report.json and preview.png.
+The planar control meshes are a rhombic grid with two rhombus (rectangle) types and a
+rhombic tiling of a 12-gon by the 2D tiler (three types). On each surface every rectangle
+keeps its type's aspect ratio (E_ratio) while its size is free: a discrete conformal map
+(paper Sec. 3.2, 6.4, Figs. 21-22). Each case gets its own folder with control.obj,
+pattern.json, report.json and preview.png.
 """
 
 from __future__ import annotations
@@ -15,7 +16,7 @@ from pathlib import Path
 
 
 def surfaces():
-    """The two target faces: a sphere cap (R 6 m) and a hypar (z = x y / 4500), in mm."""
+    """The target faces: a sphere cap (R 6 m) and a hypar (z = x y / 4500), in mm."""
     import numpy as np
     from build123d import Face
 
@@ -28,6 +29,17 @@ def surfaces():
     return {"sphere_cap": cap, "hypar": hyp}
 
 
+def _tiling():
+    """A rhombic tiling of a 12-gon by the 2D tiler (squares and two rhombi), or None."""
+    try:
+        from checker_cad.tiling import shape_boundary, tile
+
+        return tile(shape_boundary("12gon:3"))
+    except Exception as err:  # the tiler is optional for this example
+        print(f"(2D tiler unavailable, lifting the rhombic grid only: {err})")
+        return None
+
+
 def run(out_dir: str | Path = "out/cad_lifted_pattern", *, n_u: int = 14, n_v: int = 10) -> dict:
     """Lift a rhombic grid onto both surfaces -> {name: LiftResult} (files in ``out_dir/name``)."""
     import numpy as np
@@ -36,10 +48,14 @@ def run(out_dir: str | Path = "out/cad_lifted_pattern", *, n_u: int = 14, n_v: i
     from checker_cad.io import atomic_write_json, write_obj, write_pattern_json
     from checker_cad.render import render_preview
 
-    planar = rhombic_grid(n_u, n_v, angles_deg=(60.0, 90.0), row_angle_deg=120.0)
+    grid = rhombic_grid(n_u, n_v, angles_deg=(60.0, 90.0), row_angle_deg=120.0)
+    cases = [(name, face, grid) for name, face in surfaces().items()]
+    tiling = _tiling()
+    if tiling is not None:  # the 2D tiler's rhombic tiling (three rectangle types) on the cap
+        cases.append(("tiling_on_cap", surfaces()["sphere_cap"], tiling))
     out = Path(out_dir)
     results = {}
-    for name, face in surfaces().items():
+    for name, face, planar in cases:
         res = lift_pattern(planar, face)
         d = out / name
         d.mkdir(parents=True, exist_ok=True)

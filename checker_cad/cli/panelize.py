@@ -178,8 +178,17 @@ def panelize(args: argparse.Namespace, progress: Any) -> dict[str, Any]:
         log.warning("panel kit with plate prisms failed (%s); using extrusion='vertex'", err)
         extrusion = "vertex"
         try:
-            kit = write_kit(out, pattern, normals, thickness, metrics, extrusion="vertex",
-                            extra={"source": str(args.input), "extrusion_fallback": True}, **kit_kw)
+            try:
+                kit = write_kit(out, pattern, normals, thickness, metrics, extrusion="vertex",
+                                extra={"source": str(args.input), "extrusion_fallback": True}, **kit_kw)
+            except ExportError as err3:
+                if args.thickness:  # the user's thickness is kept
+                    raise
+                # the default thickness was too much for the smallest panels: a quarter of it
+                log.warning("%s; retrying with a quarter of the default thickness", err3)
+                thickness *= 0.25
+                kit = write_kit(out, pattern, normals, thickness, metrics, extrusion="vertex",
+                                extra={"source": str(args.input), "extrusion_fallback": True}, **kit_kw)
         except (IndexError, ValueError) as err2:
             raise ExportError(
                 f"the panel kit could not be made ({type(err2).__name__}: {err2}); control.obj, "
@@ -189,6 +198,7 @@ def panelize(args: argparse.Namespace, progress: Any) -> dict[str, Any]:
     timings["kit"] = time.perf_counter() - t3
     timings["total"] = time.perf_counter() - t0
     report.pop("kit", None)
+    report["thickness"] = thickness
     report["timings"] = dict(timings)
     report.update({
         "input": str(args.input),

@@ -69,7 +69,7 @@ def test_example(path, tmp_path):
             assert res.result.success, res.result.message
             assert res.max_ratio_error < 1e-6  # each rectangle type keeps its aspect ratio
             assert len(np.unique(res.types)) >= 2
-            face = module["surfaces"]()[name]
+            face = module["surfaces"]()["sphere_cap" if name == "tiling_on_cap" else name]
             _check_folder(out / name, face.wrapped, planar=False)
         return
     assert result.success, result.optimised.result.message
