@@ -168,6 +168,12 @@ def edit_boundary(
     Boundary
         The edited, re-validated boundary.
 
+    Notes
+    -----
+    Eq. 12 is four integer equations, so some magnitudes have no solution: on a straight run
+    of direction 0, 3, 6 or 9, magnitude +-1 would need the irrational directions on both
+    sides of it to cancel (use +-2, or a stretch that turns).
+
     Raises
     ------
     BoundaryError
@@ -177,9 +183,11 @@ def edit_boundary(
     Examples
     --------
     >>> from checker_cad.tiling.shapes import rectangle
-    >>> b = edit_boundary(rectangle(6, 4), 0, 5, 1)   # bulge out the bottom side
-    >>> b.twice_area()[0] + b.twice_area()[1] * 1.7320508 > rectangle(6, 4).twice_area()[0]
-    True
+    >>> b = edit_boundary(rectangle(6, 4), 0, 5, 2)   # bulge out the bottom side
+    >>> format_dirs(b.dirs)
+    '10,0x5,2,3x4,6x6,9x4'
+    >>> b.twice_area()  # was (192, 0): the bulge adds 22*sqrt3
+    (192, 22)
     """
     k = boundary.n_edges
     if int(magnitude) != magnitude or magnitude == 0:

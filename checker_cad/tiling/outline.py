@@ -180,7 +180,6 @@ def parse_svg_path(d: str, *, samples: int = 16) -> NDArray[np.float64]:
         raise BoundaryError(f"SVG path must start with M or m, got {d[:20]!r}")
     pts: list[NDArray] = []
     cur = np.zeros(2)
-    start = np.zeros(2)
     last_ctrl: NDArray | None = None
     cmd = ""
     i = 0
@@ -209,7 +208,6 @@ def parse_svg_path(d: str, *, samples: int = 16) -> NDArray[np.float64]:
             if pts:
                 break  # only the first sub-path
             cur = base + np.array([num(), num()])
-            start = cur.copy()
             pts.append(cur[None])
             cmd = "l" if rel else "L"
             last_ctrl = None
@@ -249,7 +247,6 @@ def parse_svg_path(d: str, *, samples: int = 16) -> NDArray[np.float64]:
             cur, last_ctrl = p, None
         else:
             raise BoundaryError(f"SVG path: unsupported command {cmd!r}")
-    _ = start
     return np.concatenate(pts, axis=0) if pts else np.zeros((0, 2))
 
 
