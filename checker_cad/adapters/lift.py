@@ -45,7 +45,8 @@ class LiftResult:
     ratios : (m,) float64
         Target diagonal ratio per quad (from the planar mesh).
     types : (m,) int64
-        Rectangle type of each quad (quads of equal planar ratio share a type).
+        Rectangle type of each quad (quads whose planar rectangles have the same shape,
+        ratio ``r`` or ``1 / r``, share a type).
     result : OptimizeResult
     pattern : Pattern
     metrics : PatternMetrics
@@ -255,7 +256,8 @@ def lift_pattern(
     t0 = time.perf_counter()
     flat = planar_control_mesh(planar_source)
     ratios = diagonal_ratios(flat.V, flat.F)
-    _, types = np.unique(np.round(ratios, 9), return_inverse=True)
+    # a type is a rectangle shape: ratios r and 1/r are the same rectangle turned
+    _, types = np.unique(np.round(np.maximum(ratios, 1.0 / ratios), 9), return_inverse=True)
     proj = BrepProjector(face)
     init = place_on_face(flat, face, margin=margin, projector=proj)
     kw = dict(optimizer_kwargs)
