@@ -226,7 +226,8 @@ def remesh(
     NoFacesError, OpenSurfaceError, FaceTooSmallError, MeshKindError, MeshingError
     """
     from checker_cad.adapters.inputs import MeshInput, load_input, shape_area, shape_bbox, shape_faces
-    from checker_cad.adapters.projector import BrepProjector, MeshProjector
+    from checker_cad.adapters.mesh_projector import MeshProjector
+    from checker_cad.adapters.projector import BrepProjector
     from checker_cad.mesh import QuadMesh
 
     t0 = time.perf_counter()

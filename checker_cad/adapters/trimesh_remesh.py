@@ -123,7 +123,7 @@ def remesh_triangles(
     import pyinstantmeshes
 
     from checker_cad.adapters.gmsh_quad import edge_length_for, merge_close_vertices, orient_quads
-    from checker_cad.adapters.projector import MeshProjector
+    from checker_cad.adapters.mesh_projector import MeshProjector
     from checker_cad.adapters.inputs import _read_obj
     from checker_cad.mesh import QuadMesh
 

@@ -5,7 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from checker_cad.adapters.projector import BrepProjector, MeshProjector
+from checker_cad.adapters.mesh_projector import MeshProjector
+from checker_cad.adapters.projector import BrepProjector
 
 bd = pytest.importorskip("build123d")
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from checker_cad.adapters.projector import MeshProjector
+from checker_cad.adapters.mesh_projector import MeshProjector
 from checker_cad.adapters.trimesh_remesh import remesh_triangles, triangle_area
 from checker_cad.errors import FaceTooSmallError, MeshKindError
 

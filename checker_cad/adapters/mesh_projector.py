@@ -1,0 +1,143 @@
+"""Closest points on a triangle mesh (the input surface of a mesh file), vectorised.
+
+:class:`MeshProjector` has the interface of :class:`~checker_cad.adapters.projector.BrepProjector`
+(``project``, ``__call__``, ``distance``, ``project_to_boundary``, ``reference_for``) with
+the mesh's boundary polyline(s) in the role of the B-rep's boundary curves.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Callable
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from checker_cad.adapters.projector import Projection
+
+__all__ = ["MeshProjector"]
+
+
+class MeshProjector:
+    """Closest points on a triangle mesh (the input surface of a mesh file).
+
+    Exact point-triangle distances against the ``k`` triangles whose centroids are nearest
+    (vectorised); normals are the triangle normals, optionally smoothed per vertex.
+
+    Parameters
+    ----------
+    V : (n, 3) float64
+    T : (t, 3) int64  (quads are split into two triangles)
+    k : int
+        Candidate triangles per point.
+    """
+
+    def __init__(self, V: np.ndarray, T: np.ndarray, *, k: int = 16) -> None:
+        V = np.asarray(V, dtype=np.float64)
+        T = np.asarray(T, dtype=np.int64)
+        if T.shape[1] == 4:
+            T = np.concatenate([T[:, [0, 1, 2]], T[:, [0, 2, 3]]])
+        self.V, self.T = V, T
+        self.A, self.B, self.C = V[T[:, 0]], V[T[:, 1]], V[T[:, 2]]
+        n = np.cross(self.B - self.A, self.C - self.A)
+        self.N = n / np.maximum(np.linalg.norm(n, axis=1), 1e-300)[:, None]
+        self._tree = cKDTree((self.A + self.B + self.C) / 3.0)
+        self.k = int(min(k, len(T)))
+        self.bbox_diagonal = float(np.linalg.norm(V.max(0) - V.min(0)))
+        # boundary polyline(s): triangle edges used once
+        e = np.sort(np.concatenate([T[:, [0, 1]], T[:, [1, 2]], T[:, [2, 0]]]), axis=1)
+        uniq, counts = np.unique(e, axis=0, return_counts=True)
+        self.boundary_edges = uniq[counts == 1]
+        if len(self.boundary_edges):
+            S0, S1 = V[self.boundary_edges[:, 0]], V[self.boundary_edges[:, 1]]
+            self._seg = (S0, S1)
+            self._seg_tree = cKDTree(0.5 * (S0 + S1))
+        self.curves = list(range(len(self.boundary_edges)))  # non-empty when there is a boundary
+
+    def project(self, P: np.ndarray, **_: Any) -> Projection:
+        """Closest points on the triangles (keyword options of the B-rep version are ignored)."""
+        P = np.asarray(P, dtype=np.float64).reshape(-1, 3)
+        _, cand = self._tree.query(P, k=self.k)
+        cand = cand.reshape(len(P), -1)
+        Q = _closest_on_triangles(
+            np.repeat(P, cand.shape[1], axis=0),
+            self.A[cand.ravel()],
+            self.B[cand.ravel()],
+            self.C[cand.ravel()],
+        ).reshape(len(P), -1, 3)
+        d = np.linalg.norm(Q - P[:, None, :], axis=2)
+        j = np.argmin(d, axis=1)
+        rows = np.arange(len(P))
+        tri = cand[rows, j]
+        foot = Q[rows, j]
+        return Projection(foot, self.N[tri], tri, np.full((len(P), 2), np.nan), d[rows, j])
+
+    def __call__(self, P: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        pr = self.project(P)
+        return pr.foot, pr.normal
+
+    def distance(self, P: np.ndarray) -> np.ndarray:
+        return self.project(P).distance
+
+    def project_to_boundary(self, P: np.ndarray) -> Projection:
+        """Closest points on the mesh's boundary polyline(s); normals of the nearest triangles."""
+        if not len(self.boundary_edges):
+            raise ValueError("the mesh is closed: it has no boundary to project onto")
+        P = np.asarray(P, dtype=np.float64).reshape(-1, 3)
+        k = int(min(8, len(self.boundary_edges)))
+        _, cand = self._seg_tree.query(P, k=k)
+        cand = cand.reshape(len(P), -1)
+        S0, S1 = self._seg[0][cand], self._seg[1][cand]  # (p, k, 3)
+        d = S1 - S0
+        t = np.einsum("pkj,pkj->pk", P[:, None, :] - S0, d) / np.maximum(np.einsum("pkj,pkj->pk", d, d), 1e-300)
+        Q = S0 + np.clip(t, 0.0, 1.0)[..., None] * d
+        dist = np.linalg.norm(Q - P[:, None, :], axis=2)
+        j = np.argmin(dist, axis=1)
+        rows = np.arange(len(P))
+        foot = Q[rows, j]
+        return Projection(foot, self.project(foot).normal, cand[rows, j], np.full((len(P), 2), np.nan), dist[rows, j])
+
+    def reference_for(
+        self, boundary_mask: np.ndarray | None, V0: np.ndarray | None = None, *, tol: float = 1e-6
+    ) -> Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]:
+        """Same interface as :meth:`BrepProjector.reference_for` (boundary polyline snapping)."""
+        from checker_cad.adapters.projector import BrepProjector
+
+        return BrepProjector.reference_for(self, boundary_mask, V0, tol=tol)  # type: ignore[arg-type]
+
+
+def _closest_on_triangles(P: np.ndarray, A: np.ndarray, B: np.ndarray, C: np.ndarray) -> np.ndarray:
+    """Closest points on triangles ``(A, B, C)`` to ``P`` (all (k, 3)), vectorised.
+
+    Region tests of Ericson, *Real-Time Collision Detection*, Sec. 5.1.5.
+    """
+    dot = lambda x, y: np.einsum("ij,ij->i", x, y)  # noqa: E731
+    ab, ac, ap = B - A, C - A, P - A
+    d1, d2 = dot(ab, ap), dot(ac, ap)
+    bp = P - B
+    d3, d4 = dot(ab, bp), dot(ac, bp)
+    cp = P - C
+    d5, d6 = dot(ab, cp), dot(ac, cp)
+    va = d3 * d6 - d5 * d4
+    vb = d5 * d2 - d1 * d6
+    vc = d1 * d4 - d3 * d2
+    denom = va + vb + vc
+    denom = np.where(np.abs(denom) > 1e-300, denom, 1e-300)
+    v = vb / denom
+    w = vc / denom
+    out = A + ab * v[:, None] + ac * w[:, None]  # interior
+    # edges
+    with np.errstate(divide="ignore", invalid="ignore"):
+        m_ab = (vc <= 0) & (d1 >= 0) & (d3 <= 0)
+        t = np.where(m_ab, d1 / (d1 - d3), 0)
+        out = np.where(m_ab[:, None], A + ab * t[:, None], out)
+        m_ac = (vb <= 0) & (d2 >= 0) & (d6 <= 0)
+        t = np.where(m_ac, d2 / (d2 - d6), 0)
+        out = np.where(m_ac[:, None], A + ac * t[:, None], out)
+        m_bc = (va <= 0) & ((d4 - d3) >= 0) & ((d5 - d6) >= 0)
+        t = np.where(m_bc, (d4 - d3) / ((d4 - d3) + (d5 - d6)), 0)
+        out = np.where(m_bc[:, None], B + (C - B) * t[:, None], out)
+    # vertices
+    out = np.where(((d1 <= 0) & (d2 <= 0))[:, None], A, out)
+    out = np.where(((d3 >= 0) & (d4 <= d3))[:, None], B, out)
+    out = np.where(((d6 >= 0) & (d5 <= d6))[:, None], C, out)
+    return out

@@ -1,0 +1,255 @@
+"""Vectorised models of one B-rep face (bicubic Hermite over a UV grid) and one edge curve.
+
+Used by :mod:`checker_cad.adapters.projector`: the face model gives points and first
+derivatives for many parameters at once, Gauss-Newton foot points on the model, and exact
+OCP evaluation (``BRepAdaptor_Surface.D1``) for the final foot points and normals.
+OCP is imported lazily.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from scipy.interpolate import CubicSpline, RectBivariateSpline
+
+__all__ = ["FaceModel", "CurveModel"]
+
+
+class FaceModel:
+    """Spline model of one face's surface over its UV bounds."""
+
+    def __init__(self, face: Any, n_grid: int) -> None:
+        from OCP.BRep import BRep_Tool
+        from OCP.BRepAdaptor import BRepAdaptor_Surface
+        from OCP.BRepTools import BRepTools
+        from OCP.TopAbs import TopAbs_REVERSED
+
+        self.face = face
+        self.adaptor = BRepAdaptor_Surface(face)
+        u0, u1, v0, v1 = BRepTools.UVBounds_s(face)
+        self.bounds = (u0, u1, v0, v1)
+        self.sign = -1.0 if face.Orientation() == TopAbs_REVERSED else 1.0
+        self.natural = bool(BRep_Tool.NaturalRestriction_s(face))
+        ad = self.adaptor
+        self.u_wrap = ad.IsUPeriodic() and abs((u1 - u0) - ad.UPeriod()) < 1e-9 * ad.UPeriod()
+        self.v_wrap = ad.IsVPeriodic() and abs((v1 - v0) - ad.VPeriod()) < 1e-9 * ad.VPeriod()
+        self.u = np.linspace(u0, u1, n_grid)
+        self.v = np.linspace(v0, v1, n_grid)
+        grid = self.evaluate_exact(
+            np.repeat(self.u, n_grid), np.tile(self.v, n_grid), with_normal=False
+        )[0].reshape(n_grid, n_grid, 3)
+        self.grid = grid
+        self.splines = [RectBivariateSpline(self.u, self.v, grid[:, :, c], kx=3, ky=3, s=0) for c in range(3)]
+        self.scale = float(np.linalg.norm(grid.max(axis=(0, 1)) - grid.min(axis=(0, 1)))) or 1.0
+        self._hermite_nodes()
+        # sides of the UV rectangle that are real edges (not collapsed to a pole)
+        ext = lambda row: float(np.ptp(row, axis=0).max())  # noqa: E731
+        tol = 1e-9 * self.scale
+        self.real_bounds = (ext(grid[0]) > tol, ext(grid[-1]) > tol, ext(grid[:, 0]) > tol, ext(grid[:, -1]) > tol)
+
+    # vectorised evaluation ------------------------------------------------------------
+    def _hermite_nodes(self) -> None:
+        """Bicubic Hermite data per grid node from the spline: (nu, nv, 2, 2, 3).
+
+        ``[ks, kt]`` = value, h_v d/dv, h_u d/du, h_u h_v d2/dudv (scaled to unit cells).
+        """
+        hu, hv = self.u[1] - self.u[0], self.v[1] - self.v[0]
+        d = np.empty((len(self.u), len(self.v), 2, 2, 3))
+        for c, spl in enumerate(self.splines):
+            d[:, :, 0, 0, c] = spl(self.u, self.v)
+            d[:, :, 0, 1, c] = hv * spl(self.u, self.v, dy=1)
+            d[:, :, 1, 0, c] = hu * spl(self.u, self.v, dx=1)
+            d[:, :, 1, 1, c] = hu * hv * spl(self.u, self.v, dx=1, dy=1)
+        self._nodes, self._hu, self._hv = d, hu, hv
+        # per cell: the four corners' data, (cells, p, q, a, b, 3) flattened to (cells, 16, 3)
+        c = np.stack([np.stack([d[:-1, :-1], d[:-1, 1:]], 2), np.stack([d[1:, :-1], d[1:, 1:]], 2)], 2)
+        self._cells = np.ascontiguousarray(c.reshape(-1, 16, 3))
+
+    @staticmethod
+    def _basis(s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Hermite basis (k, corner, kind) and its derivative, on s in [0, 1]."""
+        s2, s3 = s * s, s * s * s
+        B = np.stack(
+            [np.stack([2 * s3 - 3 * s2 + 1, s3 - 2 * s2 + s], -1), np.stack([-2 * s3 + 3 * s2, s3 - s2], -1)], 1
+        )
+        dB = np.stack(
+            [np.stack([6 * s2 - 6 * s, 3 * s2 - 4 * s + 1], -1), np.stack([-6 * s2 + 6 * s, 3 * s2 - 2 * s], -1)], 1
+        )
+        return B, dB
+
+    def eval(self, u: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Surface points and first derivatives (each (k, 3)) of the bicubic model."""
+        nu, nv = len(self.u), len(self.v)
+        x = (np.asarray(u) - self.u[0]) / self._hu
+        y = (np.asarray(v) - self.v[0]) / self._hv
+        i = np.clip(np.floor(x).astype(np.int64), 0, nu - 2)
+        j = np.clip(np.floor(y).astype(np.int64), 0, nv - 2)
+        Bs, dBs = self._basis(x - i)  # (k, p, a)
+        Bt, dBt = self._basis(y - j)  # (k, q, b)
+        C = self._cells[i * (nv - 1) + j]  # (k, 16, 3) in (p, q, a, b) order
+        k = len(x)
+
+        def w(A: np.ndarray, B: np.ndarray) -> np.ndarray:  # (k, p, q, a, b) weights
+            return (A[:, :, None, :, None] * B[:, None, :, None, :]).reshape(k, 16, 1)
+
+        S = (w(Bs, Bt) * C).sum(axis=1)
+        Su = (w(dBs, Bt) * C).sum(axis=1) / self._hu
+        Sv = (w(Bs, dBt) * C).sum(axis=1) / self._hv
+        return S, Su, Sv
+
+    def clamp(self, u: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        u0, u1, v0, v1 = self.bounds
+        u = u0 + np.mod(u - u0, u1 - u0) if self.u_wrap else np.clip(u, u0, u1)
+        v = v0 + np.mod(v - v0, v1 - v0) if self.v_wrap else np.clip(v, v0, v1)
+        return u, v
+
+    def on_bound(self, u: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """(k,) bool: the parameter sits on a non-periodic edge of the UV rectangle."""
+        u0, u1, v0, v1 = self.bounds
+        tu, tv = 1e-12 * (1.0 + abs(u1 - u0)), 1e-12 * (1.0 + abs(v1 - v0))
+        out = np.zeros(len(u), dtype=bool)
+        lo_u, hi_u, lo_v, hi_v = self.real_bounds
+        if not self.u_wrap:
+            out |= (lo_u & (u <= u0 + tu)) | (hi_u & (u >= u1 - tu))
+        if not self.v_wrap:
+            out |= (lo_v & (v <= v0 + tv)) | (hi_v & (v >= v1 - tv))
+        return out
+
+    def newton(self, P: np.ndarray, u: np.ndarray, v: np.ndarray, iters: int = 12) -> tuple[np.ndarray, np.ndarray]:
+        """Damped Gauss-Newton for min |S(u, v) - P|^2 on the spline, vectorised.
+
+        Only points that still move are iterated; a point stops when its (clamped) step
+        moves its foot by less than 1e-10 of the face's grid size.
+        """
+        u, v = u.copy(), v.copy()
+        active = np.arange(len(u))
+        tol = 1e-10 * self.scale
+        for _ in range(iters):
+            if len(active) == 0:
+                break
+            ua, va = u[active], v[active]
+            S, Su, Sv = self.eval(ua, va)
+            r = P[active] - S
+            a = np.einsum("ij,ij->i", Su, Su)
+            b = np.einsum("ij,ij->i", Su, Sv)
+            c = np.einsum("ij,ij->i", Sv, Sv)
+            g1 = np.einsum("ij,ij->i", Su, r)
+            g2 = np.einsum("ij,ij->i", Sv, r)
+            mu = 1e-12 * (a + c) + 1e-300
+            a, c = a + mu, c + mu
+            det = a * c - b * b
+            un, vn = self.clamp(ua + (c * g1 - b * g2) / det, va + (a * g2 - b * g1) / det)
+            du, dv = un - ua, vn - va
+            du = np.where(np.abs(du) > 0.5 * (self.bounds[1] - self.bounds[0]), 0.0, du)  # wrapped
+            dv = np.where(np.abs(dv) > 0.5 * (self.bounds[3] - self.bounds[2]), 0.0, dv)
+            step = np.sqrt(du * du * a + dv * dv * c)
+            u[active], v[active] = un, vn
+            active = active[step > tol]
+        return u, v
+
+    def exact_d1(self, u: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Exact OCP points and first derivatives at ``u, v`` (each (k,))."""
+        from OCP.gp import gp_Pnt, gp_Vec
+
+        k = len(u)
+        out, Su, Sv = np.empty((k, 3)), np.empty((k, 3)), np.empty((k, 3))
+        p, du, dv = gp_Pnt(), gp_Vec(), gp_Vec()
+        ad = self.adaptor
+        for i in range(k):
+            ad.D1(float(u[i]), float(v[i]), p, du, dv)
+            out[i] = p.X(), p.Y(), p.Z()
+            Su[i] = du.X(), du.Y(), du.Z()
+            Sv[i] = dv.X(), dv.Y(), dv.Z()
+        return out, Su, Sv
+
+    def refine_exact(
+        self, P: np.ndarray, u: np.ndarray, v: np.ndarray, iters: int = 1
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Gauss-Newton steps on the exact surface; returns ``u, v, foot, unit normal``."""
+        for it in range(iters + 1):
+            S, Su, Sv = self.exact_d1(u, v)
+            if it == iters:
+                break
+            r = P - S
+            a = np.einsum("ij,ij->i", Su, Su)
+            b = np.einsum("ij,ij->i", Su, Sv)
+            c = np.einsum("ij,ij->i", Sv, Sv)
+            g1 = np.einsum("ij,ij->i", Su, r)
+            g2 = np.einsum("ij,ij->i", Sv, r)
+            mu = 1e-12 * (a + c) + 1e-300
+            det = (a + mu) * (c + mu) - b * b
+            u, v = self.clamp(u + ((c + mu) * g1 - b * g2) / det, v + ((a + mu) * g2 - b * g1) / det)
+        return u, v, S, self._unit_normals(S, u, v, np.cross(Su, Sv))
+
+    def _unit_normals(self, out: np.ndarray, u: np.ndarray, v: np.ndarray, nrm: np.ndarray) -> np.ndarray:
+        length = np.linalg.norm(nrm, axis=1)
+        bad = length < 1e-14 * max(1.0, float(np.abs(out).max()))
+        if np.any(bad):  # singular points (sphere poles): normal from the spline nearby
+            eps = 1e-6 * max(self.bounds[1] - self.bounds[0], self.bounds[3] - self.bounds[2])
+            uu, vv = self.clamp(u[bad] + eps, v[bad] + eps)
+            _, Su, Sv = self.eval(uu, vv)
+            nrm[bad] = np.cross(Su, Sv)
+            length[bad] = np.linalg.norm(nrm[bad], axis=1)
+        return self.sign * nrm / np.maximum(length, 1e-300)[:, None]
+
+    def evaluate_exact(
+        self, u: np.ndarray, v: np.ndarray, *, with_normal: bool = True
+    ) -> tuple[np.ndarray, np.ndarray | None]:
+        """Exact OCP points (and unit normals) at parameters ``u, v`` (each (k,))."""
+        from OCP.gp import gp_Pnt
+
+        k = len(u)
+        out = np.empty((k, 3))
+        nrm = None
+        p = gp_Pnt()
+        ad = self.adaptor
+        if with_normal:
+            out, Su, Sv = self.exact_d1(u, v)
+            nrm = np.cross(Su, Sv)
+        else:
+            for i in range(k):
+                ad.D0(float(u[i]), float(v[i]), p)
+                out[i] = p.X(), p.Y(), p.Z()
+        if nrm is not None:
+            nrm = self._unit_normals(out, u, v, nrm)
+        return out, nrm
+
+
+class CurveModel:
+    """Spline model of one boundary edge curve."""
+
+    def __init__(self, edge: Any, n_samples: int) -> None:
+        from OCP.BRepAdaptor import BRepAdaptor_Curve
+
+        self.adaptor = BRepAdaptor_Curve(edge)
+        self.t0, self.t1 = self.adaptor.FirstParameter(), self.adaptor.LastParameter()
+        self.t = np.linspace(self.t0, self.t1, n_samples)
+        self.samples = self.evaluate_exact(self.t)
+        self.spline = CubicSpline(self.t, self.samples, axis=0)
+        self.d1 = self.spline.derivative()
+        self.d2 = self.d1.derivative()
+
+    def evaluate_exact(self, t: np.ndarray) -> np.ndarray:
+        from OCP.gp import gp_Pnt
+
+        p = gp_Pnt()
+        out = np.empty((len(t), 3))
+        for i in range(len(t)):
+            self.adaptor.D0(float(t[i]), p)
+            out[i] = p.X(), p.Y(), p.Z()
+        return out
+
+    def newton(self, P: np.ndarray, t: np.ndarray, iters: int = 12) -> np.ndarray:
+        for _ in range(iters):
+            r = self.spline(t) - P
+            d1 = self.d1(t)
+            d2 = self.d2(t)
+            g = np.einsum("ij,ij->i", r, d1)
+            h = np.einsum("ij,ij->i", d1, d1) + np.einsum("ij,ij->i", r, d2)
+            h = np.where(h > 1e-300, h, np.einsum("ij,ij->i", d1, d1) + 1e-300)
+            dt = -g / h
+            t = np.clip(t + dt, self.t0, self.t1)
+            if np.all(np.abs(dt) <= 1e-14 * (abs(self.t1) + abs(self.t0) + 1.0)):
+                break
+        return t
