@@ -316,10 +316,11 @@ def _inside(P: NDArray, poly: NDArray) -> NDArray[np.bool_]:
 
 
 def read_outline_holes(source: Any) -> list[NDArray[np.float64]]:
-    """Closed loops of a ``.dxf`` source that lie inside its outer loop (window openings...).
-
-    Returns an empty list for other sources.
+    """Hole loops of a source: closed polylines of a ``.dxf`` inside its outer loop (window
+    openings...), or the inner wires of a planar CAD face. Empty for other sources.
     """
+    if not isinstance(source, (str, os.PathLike, np.ndarray, list, tuple)):
+        return [L for L in _read_cad_loops(source)[1:] if len(L) >= 3]  # a CAD face's inner wires
     if not isinstance(source, (str, os.PathLike)) or Path(str(source)).suffix.lower() != ".dxf":
         return []
     if not Path(str(source)).exists():
@@ -329,32 +330,52 @@ def read_outline_holes(source: Any) -> list[NDArray[np.float64]]:
     return [L for L in loops[1:] if bool(np.all(_inside(L, outer)))]
 
 
-def _read_cad(obj: Any) -> NDArray[np.float64]:
-    wire = None
+def _sample_wire(wire: Any, n: int = 720) -> NDArray[np.float64]:
+    """(k, 3) points along a closed wire: uniform parameters plus every vertex (corners kept)."""
+    u = set(np.linspace(0.0, 1.0, n, endpoint=False).round(12).tolist())
+    for v in wire.vertices():
+        try:
+            t = float(wire.param_at_point(v))
+        except Exception:  # pragma: no cover - depends on the kernel's projection
+            continue
+        u.add(round(t % 1.0, 12))
+    us = sorted(u)
+    return np.array([[p.X, p.Y, p.Z] for p in wire.positions(us)], dtype=float)
+
+
+def _read_cad_loops(obj: Any) -> list[NDArray[np.float64]]:
+    """Outer loop then inner loops (holes) of a planar build123d Face/Sketch/Wire, in 2D."""
+    face = None
     if hasattr(obj, "outer_wire"):
-        wire = obj.outer_wire()
+        face = obj
     elif hasattr(obj, "faces") and callable(obj.faces) and len(obj.faces()) > 0:
-        faces = sorted(obj.faces(), key=lambda f: f.area, reverse=True)
-        wire = faces[0].outer_wire()
-    elif hasattr(obj, "position_at") or hasattr(obj, "positions"):
-        wire = obj
-    if wire is None:
+        face = sorted(obj.faces(), key=lambda f: f.area, reverse=True)[0]
+    if face is not None:
+        wires = [face.outer_wire()] + list(face.inner_wires())
+    elif hasattr(obj, "positions") and hasattr(obj, "vertices"):
+        wires = [obj]
+    else:
         raise CadInputError(f"cannot use {type(obj).__name__} as an outline: give a planar Face or closed Wire")
-    if hasattr(wire, "is_closed") and not (wire.is_closed if not callable(wire.is_closed) else wire.is_closed()):
+    closed = wires[0].is_closed
+    if not (closed() if callable(closed) else closed):
         raise CadInputError("the outline wire is not closed")
-    u = np.linspace(0.0, 1.0, 720, endpoint=False).tolist()
-    P = np.array([[v.X, v.Y, v.Z] for v in wire.positions(u)], dtype=float)
+    loops3 = [_sample_wire(w) for w in wires]
+    P = loops3[0]
     c = P.mean(axis=0)
     _, sv, Vt = np.linalg.svd(P - c)
     size = float(np.ptp(P, axis=0).max())
     if sv[-1] / math.sqrt(len(P)) > 1e-6 * max(size, 1e-12):
         raise CadInputError("the outline is not planar: give a planar Face or Wire")
-    n = Vt[2]
-    if abs(n[2]) > 1 - 1e-9:  # in an XY plane: keep x and y as they are
-        return P[:, :2] * np.array([1.0, np.sign(n[2])])
-    ex = Vt[0]
-    ey = np.cross(n, ex)
-    return np.stack([(P - c) @ ex, (P - c) @ ey], axis=1)
+    nrm = Vt[2]
+    if abs(nrm[2]) > 1 - 1e-9:  # in an XY plane: keep x and y as they are
+        return [L[:, :2].copy() for L in loops3]
+    if face is not None and hasattr(face, "normal_at"):
+        fn = face.normal_at()
+        nrm = np.array([fn.X, fn.Y, fn.Z], dtype=float)  # right-handed frame seen from the front
+    ex = Vt[0] - (Vt[0] @ nrm) * nrm
+    ex /= np.linalg.norm(ex)
+    ey = np.cross(nrm, ex)
+    return [np.stack([(L - c) @ ex, (L - c) @ ey], axis=1) for L in loops3]
 
 
 def read_outline(source: Any) -> NDArray[np.float64]:
@@ -393,7 +414,7 @@ def read_outline(source: Any) -> NDArray[np.float64]:
             raise BoundaryError(f"outline points must have shape (k, 2), got {P.shape}")
         P = P[:, :2]
     else:
-        P = _read_cad(source)
+        P = _read_cad_loops(source)[0]
     if not np.all(np.isfinite(P)):
         raise BoundaryError("outline has non-finite coordinates")
     # drop repeats (consecutive and the closing one)
@@ -610,20 +631,37 @@ def _cancel_backtracks(d: list[int]) -> list[int]:
 
 
 def _hausdorff(A: NDArray, B: NDArray, step: float) -> tuple[float, float]:
-    """Symmetric Hausdorff distance and mean A->B distance of two closed polylines (sampled)."""
+    """Symmetric Hausdorff distance and mean A->B distance of two closed polylines.
+
+    Both are sampled every ``step`` (and at their vertices); each sample's distance to the
+    other polyline is then measured exactly against the segment of its nearest sample and
+    the two neighbouring segments.
+    """
     from scipy.spatial import cKDTree
 
-    def dense(P: NDArray) -> NDArray:
+    def dense(P: NDArray) -> tuple[NDArray, NDArray]:
         Pn = np.roll(P, -1, axis=0)
         L = np.linalg.norm(Pn - P, axis=1)
         n = np.maximum(1, np.ceil(L / step).astype(int))
         idx = np.repeat(np.arange(len(P)), n)
         t = (np.arange(n.sum()) - np.repeat(np.cumsum(n) - n, n)) / np.repeat(n, n)
-        return P[idx] + t[:, None] * (Pn[idx] - P[idx])
+        return P[idx] + t[:, None] * (Pn[idx] - P[idx]), idx
 
-    a, b = dense(A), dense(B)
-    da, _ = cKDTree(b).query(a)
-    db, _ = cKDTree(a).query(b)
+    def dist(X: NDArray, P: NDArray, Y: NDArray, seg_of_Y: NDArray) -> NDArray:
+        _, j = cKDTree(Y).query(X)
+        k = len(P)
+        best = np.full(len(X), np.inf)
+        for off in (-1, 0, 1):
+            s = (seg_of_Y[j] + off) % k
+            p0, p1 = P[s], P[(s + 1) % k]
+            d = p1 - p0
+            t = np.clip(np.einsum("ij,ij->i", X - p0, d) / np.maximum(np.einsum("ij,ij->i", d, d), 1e-300), 0, 1)
+            best = np.minimum(best, np.linalg.norm(X - (p0 + t[:, None] * d), axis=1))
+        return best
+
+    (a, ia), (b, ib) = dense(A), dense(B)
+    da = dist(a, B, b, ib)
+    db = dist(b, A, a, ia)
     return float(max(da.max(), db.max())), float(da.mean())
 
 
@@ -660,7 +698,8 @@ def fit_outline(
         Hole outlines (points, SVG paths, files), approximated the same way as clockwise
         :class:`~checker_cad.tiling.boundary.Hole` loops starting at a lattice vertex near
         their first point. ``"auto"`` (default): the closed polylines of a ``.dxf`` source
-        that lie inside its largest one (window openings); nothing for other sources.
+        that lie inside its largest one (window openings), or the inner wires of a CAD face;
+        nothing for other sources.
 
     Returns
     -------
@@ -696,7 +735,7 @@ def fit_outline(
     t0 = time.perf_counter()
     dirs, bal = _approximate_loop(Q, corner_deg, balanced, what="the outline")
     b = Boundary(tuple(dirs))
-    H, mean = _hausdorff(Q, b.vertices_xy(), 0.25)
+    H, mean = _hausdorff(Q, b.vertices_xy(), 0.05)
     hole_src = read_outline_holes(source) if isinstance(holes, str) and holes == "auto" else list(holes or [])
     hole_objs = []
     for i, hs in enumerate(hole_src):
@@ -709,7 +748,7 @@ def fit_outline(
         bal = bal and hbal
         hole = Hole(tuple(int(c) for c in start), tuple(hd))
         hole_objs.append(hole)
-        Hh, _ = _hausdorff(Qh, to_xy(hole.vertices4d()), 0.25)
+        Hh, _ = _hausdorff(Qh, to_xy(hole.vertices4d()), 0.05)
         H = max(H, Hh)
     if hole_objs:
         b = Boundary(b.dirs, tuple(hole_objs))  # checks the holes against the loop, exactly

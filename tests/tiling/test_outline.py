@@ -160,3 +160,18 @@ def test_dxf_inner_polylines_become_holes(tmp_path):
     r2 = fit_outline(outer, edge_length=2.0, holes=[hole])
     assert r2.boundary.holes[0].start == (4, 0, 4, 0)
     assert r2.boundary.twice_area() == (2 * (16 * 12 - 16), 0)
+
+
+def test_build123d_face_with_hole_and_tilted_wire():
+    bd = pytest.importorskip("build123d")
+    sk = bd.Rectangle(20, 12) - bd.Rectangle(4, 4)  # centred 4 x 4 hole
+    r = fit_outline(sk, edge_length=2.0)
+    b = r.boundary
+    assert r.hausdorff_edges < 1e-9  # both loops recovered exactly
+    assert len(b.holes) == 1 and b.twice_area() == (2 * (240 - 16), 0)
+    assert b.is_balanced()
+    # a wire in the XZ plane: projected onto its own plane, same shape
+    r2 = fit_outline(bd.Plane.XZ * bd.Rectangle(20, 10), edge_length=2.0)
+    assert r2.boundary.twice_area() == (400, 0)
+    with pytest.raises(Exception, match="not planar|closed"):
+        fit_outline(bd.Wire.make_polygon([(0, 0, 0), (10, 0, 0), (10, 10, 5), (0, 10, 0)], close=True))
