@@ -99,7 +99,7 @@ class OptimiseStage:
         the surface's bounding-box diagonal.
     mean_distance : float
     rounds : int
-        Optimise-project rounds used (1 when the optimizer took the projector itself).
+        Optimizer runs: 2 when curve vertices were snapped and the rest re-converged.
     """
 
     mesh: Any
@@ -325,7 +325,7 @@ def optimise(
     fix_boundary: bool = False,
     boundary: str = "slide",
     max_iter: int = 200,
-    rounds: int = 4,
+    snap: bool = True,
     **optimizer_kwargs: Any,
 ) -> OptimiseStage:
     """Optimise the control mesh for orthogonal diagonals, staying on the input surface.
@@ -345,9 +345,9 @@ def optimise(
         How the optimizer treats boundary vertices (``"slide"``: along the input boundary;
         they are also pulled onto the surface's boundary curves by the projector).
     max_iter : int
-    rounds : int
-        Only with an optimizer that cannot take the projector: alternate optimise and
-        project this many times (the last step is always an optimisation).
+    snap : bool
+        After convergence, put the vertices that started on boundary or sharp feature curves
+        exactly onto those curves, hold them and re-converge the rest (a second, short run).
     **optimizer_kwargs
         Passed on to :func:`checker_cad.solve.optimize`.
 
@@ -384,26 +384,34 @@ def optimise(
         kw["decay"] = 0.6
     reference = proj.reference_for(mesh.boundary_vertex_mask, mesh.V) if hasattr(proj, "reference_for") else proj
     n_rounds = 1
-    res = None
-    if _optimizer_takes("reference"):
-        try:
-            res = optimize(mesh, reference=reference, close=close, max_iter=max_iter, **kw)
-        except SolverError as err:
-            if "not available" not in str(err):
-                raise
-            log.info("optimizer has no reference term yet (%s): alternating optimise/project", err)
-    if res is None:
-        cur = mesh
-        for r in range(rounds):
-            res = optimize(cur, max_iter=max_iter, **kw)
-            cur = res.mesh
-            if r == rounds - 1:
-                break
-            foot, _ = reference(cur.V)
-            if fixed is not None:
-                foot[fixed] = cur.V[fixed]
-            cur = cur.copy(V=foot)
-        n_rounds = rounds
+    res = optimize(mesh, reference=reference, close=close, max_iter=max_iter, **kw)
+    on_curve = getattr(reference, "on_curve", None)
+    if snap and res.success and on_curve is not None and np.any(on_curve):
+        # the closeness pull is soft: put the vertices that belong on boundary / feature
+        # curves exactly onto them, hold them there and let the rest re-converge
+        cur = res.mesh if res.mesh is not None else mesh.copy(V=res.V)
+        V = cur.V.copy()
+        V[on_curve] = proj.project_to_boundary(V[on_curve]).foot
+        hold = on_curve | (fixed if fixed is not None else False)
+        # converged means |cos| <= 1e-8 here (a corner-angle error below 6e-7 degrees): with the
+        # curve vertices held, the last digits of 1e-12 are not always reachable
+        kw2 = {**kw, "fixed": hold, "tol_cos": max(float(kw.get("tol_cos", 1e-12)), 1e-8)}
+        if "boundary" in kw2:
+            kw2["boundary"] = "free"
+        ref2 = proj.reference_for(None, V)
+        res2 = optimize(cur.copy(V=V), reference=ref2, close=close, max_iter=max_iter, **kw2)
+        # accepted when converged, or stalled this close to it: |cos| 1e-8 is a corner-angle
+        # error of 6e-7 degrees
+        near = (
+            res2.max_abs_cos <= 1e-8
+            and (not planar or res2.max_planarity <= 1e-7)
+            and (ratio is None or res2.max_ratio_error <= 1e-7)
+        )
+        if res2.success or near:
+            res, n_rounds = res2, 2
+            log.info("curve vertices snapped; re-converged: %s", res2.message)
+        else:
+            log.info("re-convergence with snapped curve vertices failed (%s); keeping the first result", res2.message)
     assert res is not None
     out = res.mesh if res.mesh is not None else mesh.copy(V=res.V)
     d = proj.distance(out.V)

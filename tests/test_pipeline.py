@@ -65,6 +65,16 @@ def test_one_call_with_panels(facade):
     assert res.max_distance_rel <= 1e-3
     assert len(res.panels) == res.pattern.n_black + res.pattern.n_white
     assert all(p.volume > 0 for p in res.panels)
+    # vertices on the facade's boundary curves stay on them (OCP distance to the outer wire)
+    from OCP.BRepBuilderAPI import BRepBuilderAPI_MakeVertex
+    from OCP.BRepExtrema import BRepExtrema_DistShapeShape
+    from OCP.gp import gp_Pnt
+
+    wire = facade.outer_wire().wrapped
+    b = res.mesh.boundary_vertex_mask
+    d_b = [BRepExtrema_DistShapeShape(BRepBuilderAPI_MakeVertex(gp_Pnt(*map(float, p))).Vertex(), wire).Value()
+           for p in res.mesh.V[b]]
+    assert max(d_b) <= 1e-9 * res.control.bbox_diagonal
     rep = res.report()
     assert rep["distance"]["max_distance_rel"] == pytest.approx(res.max_distance_rel)
     assert rep["meshing"]["method"] == "uv-grid" and rep["optimizer"]["success"]

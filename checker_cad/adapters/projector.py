@@ -357,6 +357,7 @@ class BrepProjector:
                 normal[mask] = nb
             return foot, normal
 
+        reference.on_curve = mask  # type: ignore[attr-defined]  # rows kept on the curves
         return reference
 
 
