@@ -56,6 +56,11 @@ class TilingParams:
         Use the constructive zonogon tiling (hint, and direct answer when it is optimal).
     log_search : bool
         Let CP-SAT log its search to stdout.
+    area_rows : bool
+        With triangles, add the exact area rows (see :func:`build_model` ``twice_area``);
+        measured: the facade outline with 2 holes, 7 triangles proven optimal in 12 s instead
+        of unproven after 30 s. (Rhombi-only feasibility is slower with them - 12-gon of side 3:
+        2 s -> time-out - so they are not used there.)
     lns_threshold : int
         Models with more placements are solved by a first solution (warm start or CP-SAT
         stopped at its first solution) followed by large-neighbourhood search
@@ -72,6 +77,7 @@ class TilingParams:
     search: str = "auto"
     warm_start: bool = True
     log_search: bool = False
+    area_rows: bool = True
     lns_threshold: int = 20000
     lns_window: int = 25
     lns_step: float = 0.3
@@ -140,6 +146,7 @@ def build_model(
     edge_matching: bool = False,
     point_rows: bool = False,
     search_order: str = "auto",
+    twice_area: "tuple[int, int] | None" = None,
 ) -> TilingModel:
     """Build the CP-SAT model of Eq. 11 (see the module docstring).
 
@@ -164,6 +171,10 @@ def build_model(
         Add a fixed decision strategy: placements bottom-to-top (anchor y, then x), or
         outside-in (decreasing distance from the centre) for symmetric models.
     search_order : {"auto", "bottom", "radial"}
+    twice_area : (int, int) or None
+        Exact twice area ``p + q sqrt3`` of the domain: adds the area rows
+        ``8 n_square + 4 n_30 = p`` and ``4 n_60 + 2 n_triangle = q`` (tile twice areas), which
+        give CP-SAT e.g. the parity of the number of triangles.
     style_pairs : optional precomputed smooth pairs ``(left, right)``.
     edge_matching : bool
         Add the redundant edge-matching rows: for every potential interior edge, the tiles
@@ -231,6 +242,15 @@ def build_model(
             c.linear.domain.extend([2, 2])
     if edge_matching:
         _add_edge_matching(proto, pl)
+    if twice_area is not None:
+        kind = pl.kind
+        for coef, target in (((8, 0, 4, 0), int(twice_area[0])), ((0, 4, 0, 2), int(twice_area[1]))):
+            cf = np.asarray(coef, dtype=np.int64)[kind]
+            nz = np.flatnonzero(cf)
+            c = proto.constraints.add()
+            c.linear.vars.extend(nz.tolist())
+            c.linear.coeffs.extend(cf[nz].tolist())
+            c.linear.domain.extend([target, target])
     # symmetry
     if sym_pairs is not None:
         a, b = sym_pairs

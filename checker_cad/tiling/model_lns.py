@@ -176,6 +176,17 @@ def lns_improve(
         ends_ = np.searchsorted(o2, rr, side="right")
         for a, b in zip(starts.tolist(), ends_.tolist()):
             proto.constraints.add().exactly_one.literals.extend(cols[a:b].tolist())
+        # local exact area rows: the new tiles have the freed tiles' area (8, 4 / 4 sqrt3, 2 sqrt3)
+        kind = pl.kind[sub]
+        xs0 = x[sub]
+        for coef in ((8, 0, 4, 0), (0, 4, 0, 2)):
+            cf = np.asarray(coef, dtype=np.int64)[kind]
+            nzc = np.flatnonzero(cf)
+            tgt = int(cf[xs0].sum())
+            cc = proto.constraints.add()
+            cc.linear.vars.extend(nzc.tolist())
+            cc.linear.coeffs.extend(cf[nzc].tolist())
+            cc.linear.domain.extend([tgt, tgt])
         for i in np.flatnonzero(on[sub]).tolist():
             proto.constraints.add().bool_and.literals.append(i)
         if sym_images:

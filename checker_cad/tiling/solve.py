@@ -268,6 +268,7 @@ def _global_solve(prob, params, bans, seed, t0, hint, fixed, on_solution, *, fir
             style_weight=prob.style_weight, enforce=prob.enforce, forbid=prob.forbid,
             weights=prob.weights, bans=extra_bans, hint=hint, fixed_search=fixed,
             style_pairs=prob.pairs if with_style else None,
+            twice_area=prob.boundary.twice_area() if params.area_rows and prob.triangles else None,
         )
         left = max(1.0, params.time_limit - (time.perf_counter() - t0))
         sol = solve_model(tm, time_limit=left, seed=seed, workers=params.workers,
