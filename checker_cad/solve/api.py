@@ -64,7 +64,7 @@ def optimize(
     ratio: Any = None,
     planar: float = 0.0,
     fair: float = 0.0,
-    close: float = 1e-2,
+    close: float | None = None,
     reference: Any = None,
     fixed: Any = None,
     method: str = "lm",
@@ -121,10 +121,13 @@ def optimize(
     fair : float
         Initial weight of the fairness term: squared second differences along the polylines
         of the diagonal meshes (Fig. 5c).
-    close : float
+    close : float, optional
         Initial weight of closeness. With ``reference=None`` it pulls every vertex to its input
         position (``|v_i - v_i^0|^2``); with a reference it is the point-to-plane distance to
-        the foot point on the reference surface, refreshed at every accepted step.
+        the foot point on the reference surface (point-to-point on boundary vertices),
+        refreshed at every accepted step. Default: 1e-2, or 1.0 with ``planar > 0`` (E_plan is
+        strongly non-linear; the weaker pull let the first steps throw quads into a fold on a
+        70 x 70 freeform grid: 40+ iterations instead of 10).
     reference : None, "input", callable or mesh
         Reference surface: ``"input"`` (the input mesh, triangulated), any mesh with
         ``V``/``F`` or ``vertices``/``faces``, or a projector callable
@@ -224,6 +227,8 @@ def optimize(
         raise SolverError(f"unknown method {method!r}: expected one of {_METHODS}")
     if boundary not in _BOUNDARY:
         raise SolverError(f"unknown boundary mode {boundary!r}: expected one of {_BOUNDARY}")
+    if close is None:
+        close = 1.0 if planar > 0 else 1e-2
     orth, planar, fair, close = (_weight(k, w) for k, w in
                                  (("orth", orth), ("planar", planar), ("fair", fair),
                                   ("close", close)))
