@@ -60,7 +60,7 @@ def make_facade_dxf(path: Path = DXF) -> Path:
 
 
 def run(out_dir: str | Path = "out/tiling_facade_dxf", *, module_mm: float = 600.0,
-        time_limit: float = 30.0) -> dict:
+        time_limit: float = 90.0) -> dict:
     """Run the example; returns a summary dict (also printed)."""
     from checker_cad.io.pattern2d import write_pattern_dxf, write_pattern_svg
     from checker_cad.render.pattern2d import render_pattern_png
@@ -74,17 +74,20 @@ def run(out_dir: str | Path = "out/tiling_facade_dxf", *, module_mm: float = 600
         make_facade_dxf()
     out = Path(out_dir)
     params = TilingParams(time_limit=time_limit, seed=0, workers=2)
+    quick = TilingParams(time_limit=min(20.0, time_limit), seed=0, workers=2)
     # 1) a balanced outline (each direction as often as its opposite) with rhombi only: three
     #    rectangle kinds, if the zigzags that balance it still admit a rhombus tiling;
     # 2) otherwise the most faithful outline, with triangles allowed (and minimised).
     result = None
-    fit = fit_outline(DXF, edge_length=module_mm, balanced=True)
-    print(f"balanced outline: {fit.message}")
-    try:
-        if fit.balanced:
-            result = tile(fit.boundary, params=params)
-    except (TilingInfeasibleError, TilingTimeoutError) as err:
-        print(f"  rhombi only: {err}")
+    for spread in (False, True):  # corrections where cheapest, then spread along the loop
+        fit = fit_outline(DXF, edge_length=module_mm, balanced=True, spread=spread)
+        print(f"balanced outline{' (spread)' if spread else ''}: {fit.message}")
+        try:
+            if fit.balanced:
+                result = tile(fit.boundary, params=quick)
+                break
+        except (TilingInfeasibleError, TilingTimeoutError) as err:
+            print(f"  rhombi only: {err}")
     if result is None:
         fit = fit_outline(DXF, edge_length=module_mm)
         print(f"faithful outline: {fit.message}")

@@ -18,8 +18,10 @@ Method
    whose Euclidean position is near the outline *and* whose Galois-conjugate position
    ``(A - B sqrt3, C - D sqrt3)`` is near a reference track are finitely many (a few dozen per
    chunk end). Closure is four integer equations, i.e. closure in the plane and in its
-   conjugate, so we follow the conjugate of the ideal real-valued walk, with its closing
-   error spread linearly along the loop. A dynamic programme over layers ``j`` (states: those
+   conjugate. The reference track is the conjugate of a real-valued walk along the chords
+   that closes in all four coordinates: a linear programme (scipy HiGHS) puts the necessary
+   corrections where they zigzag least (``spread=True``: a least-squares solution spreads
+   them along the loop). A dynamic programme over layers ``j`` (states: those
    4D points near ``q_j``; transitions: 0..3 candidate steps) minimises the squared distances
    of chunk ends to ``q_j`` and of intermediate vertices to the chords, plus a small cost per
    half-edge (no zigzags). The last layer holds only the origin, so the optimal walk closes
@@ -37,9 +39,11 @@ Method
 5. **Clean and validate**: steps immediately undone by the next one are cancelled, then the
    loop is validated exactly (closure, simplicity, orientation). A loop that touches itself
    (features thinner than about two edges) raises a :class:`BoundaryError` asking for a
-   larger size.
-6. **Report** the Hausdorff distance between the outline and the boundary (both densely
-   sampled, symmetric nearest-point distances), in outline units and in edge lengths.
+   larger size. Holes (inner DXF polylines, inner wires of a CAD face, or given outlines)
+   are approximated the same way as clockwise loops from a lattice vertex near their first
+   point, then checked exactly against the outer loop.
+6. **Report** the symmetric Hausdorff distance between the outline and the boundary (dense
+   samples, exact point-to-segment distances), in outline units and in edge lengths.
 
 A polygon that is already drawn with lattice directions (its vertices given as floats, at
 ``edge_length=2``) has a zero-deviation solution, which the programme recovers exactly
@@ -490,7 +494,7 @@ _MH6 = np.hstack([DIRECTIONS_4D[:6] @ _MH4,
 _SPACES = {"exact": (_STEP4, _MXY4, _MH4), "balanced": (_STEP6, _MXY6, _MH6)}
 
 
-def _reference_track(w: NDArray, cand: NDArray, MH_step: NDArray) -> NDArray[np.float64]:
+def _reference_track(w: NDArray, cand: NDArray, MH_step: NDArray, spread: bool = False) -> NDArray[np.float64]:
     """(M + 1, h) hidden-coordinate track of a real-valued closed walk, by linear programme.
 
     Each chord ``w_j`` is written as ``sum_i u_{j,i} E_{d_i}`` with ``u >= 0`` over the chunk's
@@ -500,6 +504,10 @@ def _reference_track(w: NDArray, cand: NDArray, MH_step: NDArray) -> NDArray[np.
     lateral zigzag it implies) is minimised (scipy HiGHS). The track puts the unavoidable
     corrections where they are cheapest, and :func:`_dp_walk` follows it. If the programme
     fails, the two-direction walk is used with its closing error spread linearly.
+
+    ``spread=True`` solves a weighted least-squares problem instead (closest to the natural
+    two-direction mix, same equality constraints, closed form by the KKT system), which
+    spreads the corrections along the whole loop rather than concentrating them.
     """
     from scipy.optimize import linprog
     from scipy.sparse import coo_matrix
@@ -517,6 +525,29 @@ def _reference_track(w: NDArray, cand: NDArray, MH_step: NDArray) -> NDArray[np.
     vals = [Exy[..., 0].reshape(-1), Exy[..., 1].reshape(-1)] + [Eh[..., c].reshape(-1) for c in range(h)]
     A = coo_matrix((np.concatenate(vals), (np.concatenate(rows), cols)), shape=(2 * M + h, 4 * M)).tocsr()
     rhs = np.r_[w.reshape(-1), np.zeros(h)]
+    if spread:
+        from scipy.sparse import diags
+        from scipy.sparse.linalg import spsolve
+
+        k = cand[:, 1]
+        E1, E2 = _E_XY[k], _E_XY[(k + 1) % 12]
+        det = E1[:, 0] * E2[:, 1] - E1[:, 1] * E2[:, 0]
+        a = (w[:, 0] * E2[:, 1] - w[:, 1] * E2[:, 0]) / det
+        bb = (E1[:, 0] * w[:, 1] - E1[:, 1] * w[:, 0]) / det
+        u0 = np.zeros((M, 4))
+        for i in range(4):
+            u0[:, i] += np.where(cand[:, i] == k, a, 0.0) + np.where(cand[:, i] == (k + 1) % 12, bb, 0.0)
+        cnt = np.zeros((M, 4))
+        for i in range(4):
+            cnt[:, i] = (cand == cand[:, i:i + 1]).sum(axis=1)
+        u0 = u0 / cnt
+        Winv = diags(1.0 / (1.0 + 4.0 * sin.reshape(-1)))
+        r = rhs - A @ u0.reshape(-1)
+        K = (A @ Winv @ A.T).tocsc()
+        lam = spsolve(K + 1e-10 * diags(np.ones(K.shape[0])), r)
+        u = u0.reshape(-1) + Winv @ (A.T @ lam)
+        inc = np.einsum("mi,mic->mc", u.reshape(M, 4), Eh)
+        return np.vstack([np.zeros(h), np.cumsum(inc, axis=0)])
     res = linprog(cost, A_eq=A, b_eq=rhs, bounds=(0, None), method="highs")
     if res.status == 0:
         inc = np.einsum("mi,mic->mc", res.x.reshape(M, 4), Eh)
@@ -542,7 +573,7 @@ def _sequences(max_len: int) -> list[NDArray[np.int64]]:
 
 def _dp_walk(q: NDArray, cand: NDArray, *, r_e: float, r_c: float, step_cost: float,
              space: str = "exact", r_k: float = 1.5, max_len: int = 3,
-             beam: int = 1500) -> list[int] | None:
+             beam: int = 1500, spread: bool = False) -> list[int] | None:
     """Least-cost lattice walk through the chunk ends that returns exactly to the origin.
 
     States of layer j are lattice states (4D points, or 6D net direction counts for
@@ -558,7 +589,7 @@ def _dp_walk(q: NDArray, cand: NDArray, *, r_e: float, r_c: float, step_cost: fl
     dim = STEP.shape[1]
     M = len(q)
     w = np.roll(q, -1, axis=0) - q
-    ref = _reference_track(w, cand, STEP @ MH)
+    ref = _reference_track(w, cand, STEP @ MH, spread)
     seqs = _sequences(max_len)
     S = np.zeros((1, dim), dtype=np.int64)
     C = np.zeros(1)
@@ -673,6 +704,7 @@ def fit_outline(
     corner_deg: float = 25.0,
     balanced: bool = False,
     holes: Any = "auto",
+    spread: bool = False,
 ) -> OutlineResult:
     """Approximate a closed outline by an admissible boundary; see the module docstring.
 
@@ -700,6 +732,11 @@ def fit_outline(
         their first point. ``"auto"`` (default): the closed polylines of a ``.dxf`` source
         that lie inside its largest one (window openings), or the inner wires of a CAD face;
         nothing for other sources.
+    spread : bool
+        Spread the corrections that make the loop close (and balance) evenly along it
+        (least squares) instead of placing them where they cost least (linear programme).
+        With ``balanced=True`` this is often rhombus-tileable where the default is not, at
+        up to about twice the deviation.
 
     Returns
     -------
@@ -733,7 +770,7 @@ def fit_outline(
     if perim * scale > 20000:
         raise BoundaryError(f"outline would need about {perim * scale / 2:.0f} edges; use a smaller size")
     t0 = time.perf_counter()
-    dirs, bal = _approximate_loop(Q, corner_deg, balanced, what="the outline")
+    dirs, bal = _approximate_loop(Q, corner_deg, balanced, what="the outline", spread=spread)
     b = Boundary(tuple(dirs))
     H, mean = _hausdorff(Q, b.vertices_xy(), 0.05)
     hole_src = read_outline_holes(source) if isinstance(holes, str) and holes == "auto" else list(holes or [])
@@ -744,7 +781,8 @@ def fit_outline(
             Ph = np.vstack([Ph[:1], Ph[1:][::-1]])
         Qh = (Ph - origin) * scale
         start = _nearest_lattice_point(Qh[0])
-        hd, hbal = _approximate_loop(Qh - to_xy(start), corner_deg, balanced, what=f"hole {i}")
+        hd, hbal = _approximate_loop(Qh - to_xy(start), corner_deg, balanced, what=f"hole {i}",
+                                     spread=spread)
         bal = bal and hbal
         hole = Hole(tuple(int(c) for c in start), tuple(hd))
         hole_objs.append(hole)
@@ -775,7 +813,8 @@ def _nearest_lattice_point(t: NDArray) -> NDArray[np.int64]:
     return P[int(np.argmin(err))]
 
 
-def _approximate_loop(Q: NDArray, corner_deg: float, balanced: bool, *, what: str) -> tuple[list[int], bool]:
+def _approximate_loop(Q: NDArray, corner_deg: float, balanced: bool, *, what: str,
+                      spread: bool = False) -> tuple[list[int], bool]:
     """Directions of a closed lattice walk from the origin following the closed polyline Q.
 
     Returns ``(dirs, balanced_used)``; raises BoundaryError when every attempt fails.
@@ -790,7 +829,7 @@ def _approximate_loop(Q: NDArray, corner_deg: float, balanced: bool, *, what: st
               (True, False, 3.5, 12.0)] + exact) if balanced else exact
     for bal, narrow, r_e, r_c in tries:
         dirs = _dp_walk(q, _candidates(w, narrow=narrow), r_e=r_e, r_c=r_c, step_cost=0.2,
-                        space="balanced" if bal else "exact")
+                        space="balanced" if bal else "exact", spread=spread)
         if dirs is None:
             continue
         dirs = _cancel_backtracks(dirs)

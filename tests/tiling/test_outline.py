@@ -175,3 +175,12 @@ def test_build123d_face_with_hole_and_tilted_wire():
     assert r2.boundary.twice_area() == (400, 0)
     with pytest.raises(Exception, match="not planar|closed"):
         fit_outline(bd.Wire.make_polygon([(0, 0, 0), (10, 0, 0), (10, 10, 5), (0, 10, 0)], close=True))
+
+
+def test_spread_corrections_still_exact_and_balanced():
+    arch = "M0,0 h9000 v6000 a12000,12000 0 0 1 -9000,0 z"
+    for spread in (False, True):
+        r = fit_outline(arch, edge_length=600.0, balanced=True, spread=spread)
+        validate_loop(r.boundary.dirs)
+        assert r.balanced and _balanced(r.boundary.dirs)
+        assert r.hausdorff_edges <= 2.0
