@@ -326,7 +326,9 @@ def _solve_once(prob: _Problem, params: TilingParams, bans, seed: int, t0: float
             hint, hint_ok = sol.chosen, True
             fixed = params.search == "fixed"
     if not big:
-        frac = 1.0 if not has_terms else (0.5 if only_tri else 0.4)
+        # with a warm start, part of the time goes to LNS afterwards; without one the global
+        # search keeps all of it (restarting CP-SAT would lose its progress)
+        frac = 1.0 if not has_terms or not hint_ok else (0.5 if only_tri else 0.4)
         sol, pos = _global_solve(prob, replace(params, time_limit=params.time_limit * frac), bans, seed,
                                  t0, hint if hint_ok else None, fixed, on_solution,
                                  first_only=False, with_style=True)
@@ -341,10 +343,18 @@ def _solve_once(prob: _Problem, params: TilingParams, bans, seed: int, t0: float
         elif hint_ok:
             start, method = hint, "constructive+lns"
         else:
-            raise TilingTimeoutError(
-                f"no complete tiling found within {params.time_limit:g} s ({sol.status}); raise "
-                "--time-limit, add --triangles, or try another --seed"
-            )
+            # nothing yet: keep searching (objective kept) for the rest of the time, then LNS
+            sol, pos = _global_solve(prob, params, bans, seed, t0, None, fixed, on_solution,
+                                     first_only=False, with_style=True)
+            if sol.chosen is None:
+                raise TilingTimeoutError(
+                    f"no complete tiling found within {params.time_limit:g} s ({sol.status}); raise "
+                    "--time-limit, add --triangles, or try another --seed"
+                )
+            if sol.status == "OPTIMAL":
+                return _result(prob, sol.chosen, pos, status="OPTIMAL", t0=t0, proven=True,
+                               method="cp-sat", objective=sol.objective, message="proven optimal"), sol.chosen
+            start, method = sol.chosen, "cp-sat+lns"
     # big model: first solution, then LNS on the objective
     elif hint_ok:
         start, method = hint, "constructive+lns"
