@@ -3,10 +3,11 @@
 Method
 ------
 1. **Read** the outline as a closed polyline: an ``(k, 2)`` array, an SVG path string or
-   ``.svg`` file (first ``<path>``/``<polygon>``/``<polyline>``/``<rect>``; SVG's y axis
-   points down, so y is flipped), a ``.dxf`` file (the closed LWPOLYLINE/POLYLINE of largest
-   area, bulges flattened by ezdxf), or a planar build123d ``Face``/``Wire`` (sampled,
-   projected onto its plane). It is made counter-clockwise, keeping its first point first.
+   ``.svg`` file (the largest sub-path / ``<polygon>`` / ``<rect>`` / ``<circle>``...; SVG's
+   y axis points down, so y is flipped; transforms are not applied), a ``.dxf`` file (the
+   closed LWPOLYLINE/POLYLINE of largest area, bulges flattened by ezdxf), or a planar
+   build123d ``Face``/``Wire`` (sampled, projected onto its plane). It is made
+   counter-clockwise, keeping its first point first.
 2. **Scale** it so that its perimeter is ``2 * size`` (about ``size`` half-edges of length 2)
    or so that one lattice edge is ``edge_length`` outline units, and translate it so that its
    first point is the lattice origin.
@@ -76,6 +77,7 @@ __all__ = [
     "read_outline",
     "read_outline_holes",
     "parse_svg_path",
+    "parse_svg_subpaths",
 ]
 
 log = logging.getLogger("checker_cad.tiling.outline")
@@ -170,7 +172,7 @@ def _arc(p0: NDArray, rx: float, ry: float, phi_deg: float, large: bool, sweep: 
 
 
 def parse_svg_path(d: str, *, samples: int = 16) -> NDArray[np.float64]:
-    """Points of the first closed sub-path of an SVG path ``d`` string (curves sampled).
+    """Points of the first sub-path of an SVG path ``d`` string (curves sampled).
 
     Supports M L H V C S Q T A Z (absolute and relative). Coordinates are returned as written
     (SVG y axis down); :func:`read_outline` flips them.
@@ -179,11 +181,18 @@ def parse_svg_path(d: str, *, samples: int = 16) -> NDArray[np.float64]:
     -------
     pts : (k, 2) float64
     """
+    return parse_svg_subpaths(d, samples=samples)[0]
+
+
+def parse_svg_subpaths(d: str, *, samples: int = 16) -> list[NDArray[np.float64]]:
+    """Points of every sub-path of an SVG path ``d`` string, as a list of (k, 2) arrays."""
     toks = _SVG_TOKEN.findall(d)
     if not toks or toks[0] not in "Mm":
         raise BoundaryError(f"SVG path must start with M or m, got {d[:20]!r}")
+    subpaths: list[NDArray] = []
     pts: list[NDArray] = []
     cur = np.zeros(2)
+    start = np.zeros(2)
     last_ctrl: NDArray | None = None
     cmd = ""
     i = 0
@@ -201,7 +210,9 @@ def parse_svg_path(d: str, *, samples: int = 16) -> NDArray[np.float64]:
             i += 1
             if cmd in "Zz":
                 if pts:
-                    break
+                    subpaths.append(np.concatenate(pts, axis=0))
+                    pts = []
+                cur = start.copy()
                 continue
         elif cmd == "":
             raise BoundaryError("SVG path: numbers before any command")
@@ -209,9 +220,11 @@ def parse_svg_path(d: str, *, samples: int = 16) -> NDArray[np.float64]:
         C = cmd.upper()
         base = cur if rel else np.zeros(2)
         if C == "M":
-            if pts:
-                break  # only the first sub-path
+            if pts:  # a new sub-path without a Z before it
+                subpaths.append(np.concatenate(pts, axis=0))
+                pts = []
             cur = base + np.array([num(), num()])
+            start = cur.copy()
             pts.append(cur[None])
             cmd = "l" if rel else "L"
             last_ctrl = None
@@ -251,32 +264,41 @@ def parse_svg_path(d: str, *, samples: int = 16) -> NDArray[np.float64]:
             cur, last_ctrl = p, None
         else:
             raise BoundaryError(f"SVG path: unsupported command {cmd!r}")
-    return np.concatenate(pts, axis=0) if pts else np.zeros((0, 2))
+    if pts:
+        subpaths.append(np.concatenate(pts, axis=0))
+    return subpaths or [np.zeros((0, 2))]
 
 
-def _read_svg_file(path: Path) -> NDArray[np.float64]:
+def _read_svg_file(path: Path) -> list[NDArray[np.float64]]:
+    """Every closed shape of an SVG file (paths' sub-paths, polygons, rects, circles,
+    ellipses), largest area first; ``transform`` attributes are not applied."""
     try:
         root = ET.parse(path).getroot()
     except ET.ParseError as err:
         raise BoundaryError(f"cannot parse SVG file {path}: {err}") from err
+    num_re = r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?"
+    loops: list[NDArray] = []
     for el in root.iter():
         tag = el.tag.rsplit("}", 1)[-1]
         if tag == "path" and el.get("d"):
-            return parse_svg_path(el.get("d", ""))
-        if tag in ("polygon", "polyline") and el.get("points"):
-            v = np.array([float(x) for x in re.findall(r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?", el.get("points", ""))])
-            return v[: len(v) // 2 * 2].reshape(-1, 2)
-        if tag == "rect":
+            loops += parse_svg_subpaths(el.get("d", ""))
+        elif tag in ("polygon", "polyline") and el.get("points"):
+            v = np.array([float(x) for x in re.findall(num_re, el.get("points", ""))])
+            loops.append(v[: len(v) // 2 * 2].reshape(-1, 2))
+        elif tag == "rect":
             x, y = float(el.get("x", 0)), float(el.get("y", 0))
             w, h = float(el.get("width", 0)), float(el.get("height", 0))
-            return np.array([[x, y], [x + w, y], [x + w, y + h], [x, y + h]])
-        if tag in ("circle", "ellipse"):
+            loops.append(np.array([[x, y], [x + w, y], [x + w, y + h], [x, y + h]]))
+        elif tag in ("circle", "ellipse"):
             cx, cy = float(el.get("cx", 0)), float(el.get("cy", 0))
             rx = float(el.get("r", el.get("rx", 0)))
             ry = float(el.get("r", el.get("ry", 0)))
             t = np.linspace(0, 2 * np.pi, 256, endpoint=False)
-            return np.stack([cx + rx * np.cos(t), cy + ry * np.sin(t)], axis=1)
-    raise BoundaryError(f"SVG file {path} has no <path>, <polygon>, <polyline>, <rect>, <circle> or <ellipse>")
+            loops.append(np.stack([cx + rx * np.cos(t), cy + ry * np.sin(t)], axis=1))
+    loops = [L for L in loops if len(L) >= 3]
+    if not loops:
+        raise BoundaryError(f"SVG file {path} has no <path>, <polygon>, <polyline>, <rect>, <circle> or <ellipse>")
+    return sorted(loops, key=lambda L: -abs(_signed_area(L)))
 
 
 def _read_dxf_file(path: Path) -> NDArray[np.float64]:
@@ -320,16 +342,25 @@ def _inside(P: NDArray, poly: NDArray) -> NDArray[np.bool_]:
 
 
 def read_outline_holes(source: Any) -> list[NDArray[np.float64]]:
-    """Hole loops of a source: closed polylines of a ``.dxf`` inside its outer loop (window
-    openings...), or the inner wires of a planar CAD face. Empty for other sources.
+    """Hole loops of a source: the closed shapes of a ``.dxf``/``.svg`` file (or sub-paths of
+    an SVG path string) that lie inside its largest one (window openings...), or the inner
+    wires of a planar CAD face. Empty for point arrays.
     """
     if not isinstance(source, (str, os.PathLike, np.ndarray, list, tuple)):
         return [L for L in _read_cad_loops(source)[1:] if len(L) >= 3]  # a CAD face's inner wires
-    if not isinstance(source, (str, os.PathLike)) or Path(str(source)).suffix.lower() != ".dxf":
+    if not isinstance(source, (str, os.PathLike)):
         return []
-    if not Path(str(source)).exists():
+    src = str(source)
+    flip = np.array([1.0, -1.0])
+    if isinstance(source, str) and src.lstrip()[:1] in ("M", "m") and not os.path.exists(src):
+        loops = sorted((L * flip for L in parse_svg_subpaths(src) if len(L) >= 3),
+                       key=lambda L: -abs(_signed_area(L)))
+    elif Path(src).suffix.lower() == ".dxf" and Path(src).exists():
+        loops = _read_dxf_file(Path(src))
+    elif Path(src).suffix.lower() == ".svg" and Path(src).exists():
+        loops = [L * flip for L in _read_svg_file(Path(src))]
+    else:
         return []
-    loops = _read_dxf_file(Path(str(source)))
     outer = loops[0]
     return [L for L in loops[1:] if bool(np.all(_inside(L, outer)))]
 
@@ -399,15 +430,15 @@ def read_outline(source: Any) -> NDArray[np.float64]:
     if isinstance(source, (str, os.PathLike)):
         s = str(source)
         if isinstance(source, str) and s.lstrip()[:1] in ("M", "m") and not os.path.exists(s):
-            P = parse_svg_path(s)
-            P = P * np.array([1.0, -1.0])
+            subs = [L for L in parse_svg_subpaths(s) if len(L) >= 3] or [parse_svg_path(s)]
+            P = max(subs, key=lambda L: abs(_signed_area(L))) * np.array([1.0, -1.0])
         else:
             path = Path(s)
             if not path.exists():
                 raise BoundaryError(f"outline file {path} does not exist")
             suf = path.suffix.lower()
             if suf == ".svg":
-                P = _read_svg_file(path) * np.array([1.0, -1.0])
+                P = _read_svg_file(path)[0] * np.array([1.0, -1.0])
             elif suf == ".dxf":
                 P = _read_dxf_file(path)[0]
             else:
@@ -729,9 +760,9 @@ def fit_outline(
     holes : "auto", None or sequence of outlines
         Hole outlines (points, SVG paths, files), approximated the same way as clockwise
         :class:`~checker_cad.tiling.boundary.Hole` loops starting at a lattice vertex near
-        their first point. ``"auto"`` (default): the closed polylines of a ``.dxf`` source
-        that lie inside its largest one (window openings), or the inner wires of a CAD face;
-        nothing for other sources.
+        their first point. ``"auto"`` (default): the closed shapes of a ``.dxf``/``.svg``
+        source (or sub-paths of an SVG path string) that lie inside its largest one (window
+        openings), or the inner wires of a CAD face; nothing for point arrays.
     spread : bool
         Spread the corrections that make the loop close (and balance) evenly along it
         (least squares) instead of placing them where they cost least (linear programme).

@@ -184,3 +184,17 @@ def test_spread_corrections_still_exact_and_balanced():
         validate_loop(r.boundary.dirs)
         assert r.balanced and _balanced(r.boundary.dirs)
         assert r.hausdorff_edges <= 2.0
+
+
+def test_svg_subpaths_and_shapes_become_holes(tmp_path):
+    r = fit_outline("M0,0 h16 v12 h-16 z M4,4 h4 v4 h-4 z", edge_length=2.0)
+    b = r.boundary
+    assert len(b.holes) == 1 and b.twice_area() == (2 * (16 * 12 - 16), 0)
+    assert r.hausdorff_edges < 1e-9
+    svg = tmp_path / "w.svg"
+    svg.write_text('<svg xmlns="http://www.w3.org/2000/svg"><rect x="0" y="0" width="40" '
+                   'height="20"/><circle cx="10" cy="10" r="4"/><rect x="24" y="4" width="8" '
+                   'height="8"/><rect x="50" y="0" width="4" height="4"/></svg>')
+    b2 = fit_outline(svg, edge_length=2.0).boundary
+    assert len(b2.holes) == 2  # the rect outside the outer one is ignored
+    assert b2.holes[0].twice_area() == (2 * 64, 0)  # the 8 x 8 window, exactly
