@@ -34,6 +34,7 @@ __all__ = [
     "CheckerboardResult",
     "remesh",
     "optimise",
+    "remesh_and_optimise",
     "make_pattern",
     "make_panels",
     "checkerboard",
@@ -201,6 +202,7 @@ def remesh(
     n_faces: int | None = None,
     method: Method = "auto",
     closed: bool | None = None,
+    gmsh_attempts: Any = None,
 ) -> ControlMesh:
     """Make a quad control mesh of the input and a projector onto its surface.
 
@@ -216,6 +218,8 @@ def remesh(
         untrimmed face as a UV grid, anything else through gmsh.
     closed : bool, optional
         Passed to gmsh: require a closed result (raises on open edges).
+    gmsh_attempts : sequence of str, optional
+        gmsh fallback order (default :data:`~checker_cad.adapters.gmsh_quad.DEFAULT_ATTEMPTS`).
 
     Returns
     -------
@@ -289,7 +293,8 @@ def remesh(
     if method == "gmsh":
         from checker_cad.adapters.gmsh_quad import gmsh_quad_mesh
 
-        mesh, gi = gmsh_quad_mesh(shape, edge_length=edge_length, n_faces=n_faces, closed=closed)
+        gkw = {} if gmsh_attempts is None else {"attempts": tuple(gmsh_attempts)}
+        mesh, gi = gmsh_quad_mesh(shape, edge_length=edge_length, n_faces=n_faces, closed=closed, **gkw)
         info, h = gi.to_dict(), gi.edge_length
     if mesh is None:
         raise CadInputError(f"unknown meshing method {method!r}: use auto, uv-grid or gmsh for CAD input")
@@ -383,9 +388,25 @@ def optimise(
         # hard terms converge (measured: facade 7e-3 -> 4e-3, torus 8e-3 -> 4e-7 x bbox)
         kw["decay"] = 0.6
     reference = proj.reference_for(mesh.boundary_vertex_mask, mesh.V) if hasattr(proj, "reference_for") else proj
-    n_rounds = 1
-    res = optimize(mesh, reference=reference, close=close, max_iter=max_iter, **kw)
     on_curve = getattr(reference, "on_curve", None)
+    if on_curve is not None and len(on_curve) == mesh.n_vertices:
+        # vertices on sharp feature edges inside the mesh (a cylinder's rims, a box's edges) have
+        # no hard sliding constraint: they keep their place, the others move around them
+        sharp = on_curve & ~mesh.boundary_vertex_mask
+    else:
+        sharp = np.zeros(mesh.n_vertices, dtype=bool)
+    n_rounds = 1
+    if np.any(sharp):
+        kw_sharp = {**kw, "fixed": sharp if fixed is None else (fixed | sharp)}
+        res = optimize(mesh, reference=reference, close=close, max_iter=max_iter, **kw_sharp)
+        if res.success:
+            fixed, kw = kw_sharp["fixed"], kw_sharp
+        else:  # e.g. a quad with all four corners on sharp edges: let them move after all
+            log.info("with the sharp-edge vertices held: %s; optimising with them free", res.message)
+            res = optimize(mesh, reference=proj.reference_for(mesh.boundary_vertex_mask, mesh.V),
+                           close=close, max_iter=max_iter, **kw)
+    else:
+        res = optimize(mesh, reference=reference, close=close, max_iter=max_iter, **kw)
     if snap and res.success and on_curve is not None and np.any(on_curve):
         # the closeness pull is soft: put the vertices that belong on boundary / feature
         # curves exactly onto them, hold them there and let the rest re-converge
@@ -423,6 +444,42 @@ def optimise(
         mean_distance=float(d.mean()),
         rounds=n_rounds,
     )
+
+
+def remesh_and_optimise(
+    shape_or_path: Any,
+    *,
+    edge_length: float | None = None,
+    n_faces: int | None = None,
+    method: Method = "auto",
+    closed: bool | None = None,
+    target_distance: float = 1e-3,
+    **optimise_kwargs: Any,
+) -> tuple[ControlMesh, OptimiseStage]:
+    """:func:`remesh` then :func:`optimise`, with one quality fallback.
+
+    gmsh's quasi-structured algorithm (11) is not deterministic run to run; when its mesh
+    ends farther than ``target_distance x`` the bounding-box diagonal from the surface (or the
+    optimizer fails), the shape is meshed again with the deterministic Frontal-Delaunay
+    attempts and the better result is kept (success first, then distance).
+    """
+    control = remesh(shape_or_path, edge_length=edge_length, n_faces=n_faces, method=method, closed=closed)
+    opt = optimise(control, **optimise_kwargs)
+    bad = (not opt.result.success) or opt.max_distance_rel > target_distance
+    if bad and control.method == "gmsh" and control.info.get("algorithm") == "11":
+        log.info("gmsh algorithm 11 result not good enough (%s, distance %.2e): trying 6 / 8",
+                 opt.result.message, opt.max_distance_rel)
+        try:
+            c2 = remesh(shape_or_path, edge_length=edge_length, n_faces=n_faces, method=method, closed=closed,
+                        gmsh_attempts=("6", "8", "6+subdivide"))
+            o2 = optimise(c2, **optimise_kwargs)
+        except Exception as err:  # the first result stands
+            log.info("fallback meshing failed: %s", err)
+        else:
+            key = lambda o: (not o.result.success, o.max_distance_rel)  # noqa: E731
+            if key(o2) < key(opt):
+                control, opt = c2, o2
+    return control, opt
 
 
 # ---------------------------------------------------------------------------- stage 3
@@ -540,14 +597,13 @@ def checkerboard(
     """
     t = {}
     t0 = time.perf_counter()
-    control = remesh(shape_or_path, edge_length=edge_length, n_faces=n_faces, method=method, closed=closed)
-    t["remesh"] = time.perf_counter() - t0
-    t1 = time.perf_counter()
-    opt = optimise(
-        control, planar=planar, ratio=ratio, close=close, fix_boundary=fix_boundary, max_iter=max_iter,
+    control, opt = remesh_and_optimise(
+        shape_or_path, edge_length=edge_length, n_faces=n_faces, method=method, closed=closed,
+        planar=planar, ratio=ratio, close=close, fix_boundary=fix_boundary, max_iter=max_iter,
         **optimizer_kwargs,
     )
-    t["optimise"] = time.perf_counter() - t1
+    t["remesh"] = control.seconds
+    t["optimise"] = time.perf_counter() - t0 - control.seconds
     t2 = time.perf_counter()
     pattern, metrics, normals = make_pattern(opt.mesh, lam=lam, projector=control.projector)
     t["pattern"] = time.perf_counter() - t2

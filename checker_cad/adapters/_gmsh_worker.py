@@ -31,6 +31,8 @@ def _mesh(args: argparse.Namespace) -> None:
     try:
         gmsh.option.setNumber("General.Terminal", 0)
         gmsh.option.setNumber("General.NumThreads", args.threads)
+        gmsh.option.setNumber("Mesh.MaxNumThreads2D", args.threads)
+        gmsh.option.setNumber("Mesh.RandomSeed", 1)  # repeatable meshes
         gmsh.model.add("checker_cad")
         gmsh.model.occ.importShapes(args.input, highestDimOnly=False)
         gmsh.model.occ.synchronize()

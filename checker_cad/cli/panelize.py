@@ -122,27 +122,27 @@ def panelize(args: argparse.Namespace, progress: Any) -> dict[str, Any]:
     from checker_cad.errors import ExportError
     from checker_cad.fabrication.kit import write_kit
     from checker_cad.io import atomic_write_json, write_obj, write_pattern_json
-    from checker_cad.pipeline import CheckerboardResult, make_pattern, optimise, remesh
+    from checker_cad.pipeline import CheckerboardResult, make_pattern, remesh_and_optimise
 
     t0 = time.perf_counter()
     out: Path = args.out
     out.mkdir(parents=True, exist_ok=True)
     task = progress.add_task("remesh", total=1, info=str(args.input.name))
-    control = remesh(args.input, edge_length=args.edge_length, n_faces=args.n_faces,
-                     method=args.method, closed=True if args.closed else None)
-    progress.update(task, completed=1, info=control.summary())
-    timings = {"remesh": time.perf_counter() - t0}
-
-    t1 = time.perf_counter()
     otask = progress.add_task("optimise", total=args.max_iter, info="")
 
     def callback(info: Any) -> None:
         cos = getattr(info, "max_abs_cos", None)
         progress.update(otask, advance=1, info="" if cos is None else f"max |cos| {cos:.2e}")
 
-    opt = optimise(control, planar=bool(args.planar), ratio=args.ratio, max_iter=args.max_iter,
-                   callback=callback)
+    control, opt = remesh_and_optimise(
+        args.input, edge_length=args.edge_length, n_faces=args.n_faces, method=args.method,
+        closed=True if args.closed else None, planar=bool(args.planar), ratio=args.ratio,
+        max_iter=args.max_iter, callback=callback,
+    )
+    progress.update(task, completed=1, info=control.summary())
     progress.update(otask, completed=args.max_iter, info=opt.result.message[:60])
+    timings = {"remesh": control.seconds}
+    t1 = t0 + control.seconds
     timings["optimise"] = time.perf_counter() - t1
 
     t2 = time.perf_counter()
