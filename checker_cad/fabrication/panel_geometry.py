@@ -10,6 +10,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from checker_cad.errors import ExportError
+
 _MITER_LIMIT = 0.1  # 1 + cos(corner turn) below this is clamped (very sharp corners)
 _MAX_TILT = np.radians(20.0)  # fitted corner directions tilted more than this use the normal
 
@@ -90,6 +92,11 @@ def _group_build(
         E = np.where(planar[:, None, None], E, E_fit)
     # an inset wider than the polygon turns its edges around: caught by the caller
     inverted = np.any(np.einsum("gki,gki->gk", B[:, nxt] - B, Qp[:, nxt] - Qp) <= 0.0, axis=1)
+    # a sliver narrower than its inset keeps its edge directions but turns its area around
+    def _oriented_area(X: NDArray[np.float64]) -> NDArray[np.float64]:
+        cX = X.mean(axis=1)[:, None]
+        return np.einsum("gki,gi->g", np.cross(X - cX, X[:, nxt] - cX), n_f)
+    inverted |= _oriented_area(B) * _oriented_area(Qp) <= 0.0
     shift = {"bottom": 0.0, "center": -0.5, "top": -1.0}[align] * thickness
     B = B + shift * E
     T = B + thickness * E
@@ -242,7 +249,7 @@ def _ear_caps(B2: NDArray[np.float64]) -> NDArray[np.int64]:
             break
     if len(idx) == 3:
         out.append((idx[0], idx[1], idx[2]))
-    return np.asarray(out, dtype=np.int64)
+    return np.asarray(out, dtype=np.int64).reshape(-1, 3)
 
 
 def _ear_panel(Vb: NDArray, k: int, n_f: NDArray, flip: bool) -> tuple[NDArray, NDArray]:
@@ -254,6 +261,11 @@ def _ear_panel(Vb: NDArray, k: int, n_f: NDArray, flip: bool) -> tuple[NDArray, 
     if flip:
         B2[:, 1] *= -1.0
     ears = _ear_caps(B2)
+    if len(ears) != k - 2:
+        raise ExportError(
+            f"a {k}-corner panel outline folds over itself (self-intersecting or turned around "
+            "in its plane) and cannot be capped; the pattern has a collapsed face there"
+        )
     ring = np.arange(k)
     nxt = np.roll(ring, -1)
     top = ears + k

@@ -194,3 +194,24 @@ def test_a_needle_triangle_gets_a_reduced_joint_instead_of_failing():
     assert black.volume == pytest.approx((100.0 - 10.0) * (40.0 - 10.0) * 2.0, rel=1e-9)
     assert 0.0 < needle.volume < needle.area * 2.0
     assert (needle.control_vertex, black.control_face) == (5, 7)
+
+
+def test_a_concave_sliver_narrower_than_its_joint_still_gives_a_closed_panel():
+    # regression (QA): a white quad of a collapsed control face, 1.6 long and 0.036 wide, non
+    # planar by 5 %: its inset kept the edge directions but turned the area around, and the
+    # ear-clipping fallback got no ears and crashed with an IndexError
+    import trimesh
+    from types import SimpleNamespace
+
+    Q = np.array([[669.07633545, 195.34149004, -6.43334065], [668.71162161, 196.07544709, -6.32311983],
+                  [668.43382525, 196.77574171, -5.92497797], [668.73827427, 196.10348941, -6.32503628]])
+    n = np.array([-0.28323727, 0.20517627, -0.93684542])
+    pattern = SimpleNamespace(vertices=Q, black=np.zeros((0, 4), np.int64), white=[np.arange(4)],
+                              control_face=np.zeros(0, np.int64), white_vertex=np.array([200]))
+    for gap in (3.75, 0.1):
+        with pytest.warns(UserWarning, match="too narrow or badly shaped"):
+            (panel,) = thicken_pattern(pattern, np.tile(n, (4, 1)), 6.0, gap=gap)
+        mesh = trimesh.Trimesh(panel.V, panel.F, process=False)
+        assert mesh.is_watertight and mesh.is_winding_consistent
+        assert signed_volume(panel.V, panel.F) == pytest.approx(panel.volume, rel=1e-6)  # far from 0
+        assert 0.0 < panel.volume <= panel.area * 6.0 * (1 + 1e-9)
