@@ -46,6 +46,7 @@ __all__ = [
     "parse_hole",
     "reverse_dirs",
     "rotate_dirs",
+    "closing_dirs",
 ]
 
 _TOKEN = re.compile(r"^\s*(-?\d+)\s*(?:[xX*]\s*(-?\d+))?\s*$")
@@ -136,6 +137,31 @@ def rotate_dirs(dirs: Iterable[int], m: int) -> tuple[int, ...]:
     return tuple((int(d) + m) % 12 for d in dirs)
 
 
+def closing_dirs(gap: ArrayLike) -> tuple[int, ...]:
+    """Fewest half-edges whose 4D sum is ``-gap`` (they close a loop that ends at ``gap``).
+
+    Net direction counts ``nu`` (``nu_k`` half-edges of direction ``k``, or ``-nu_k`` of
+    ``k + 6``) with ``sum nu_k E_k = -gap`` form a particular solution plus the 2D kernel
+    ``a (1,0,-1,0,1,0) + b (0,1,0,-1,0,1)``; the kernel offset of least ``sum |nu_k|`` is found
+    by a small search. Returns an empty tuple when the gap is not a lattice vector.
+    """
+    g = -np.asarray(gap, dtype=np.int64).reshape(4)
+    if (g[0] + g[3]) % 2 or (g[1] + g[2]) % 2:
+        return ()
+    nu0 = np.array([(g[0] - g[3]) // 2, g[1], g[3], (g[2] - g[1]) // 2, 0, 0], dtype=np.int64)
+    R = int(np.abs(nu0).sum()) + 1
+    a, b = np.meshgrid(np.arange(-R, R + 1), np.arange(-R, R + 1), indexing="ij")
+    k1 = np.array([1, 0, -1, 0, 1, 0])
+    k2 = np.array([0, 1, 0, -1, 0, 1])
+    nus = nu0[None] + a.reshape(-1, 1) * k1[None] + b.reshape(-1, 1) * k2[None]
+    nu = nus[int(np.argmin(np.abs(nus).sum(axis=1)))]
+    out: list[int] = []
+    for k in range(6):
+        out += [k] * int(nu[k]) if nu[k] > 0 else [k + 6] * int(-nu[k])
+    # order them counter-clockwise by angle so the completion is convex
+    return tuple(sorted(out))
+
+
 def validate_loop(
     dirs: Sequence[int] | ArrayLike,
     start: ArrayLike = (0, 0, 0, 0),
@@ -184,12 +210,15 @@ def validate_loop(
     if np.any(gap != 0):
         g = tuple(int(x) for x in gap)
         gx, gy = to_xy(gap)
+        fix = closing_dirs(gap)
+        hint = f"; appending '{format_dirs(fix)}' would close it" if fix else ""
         raise BoundaryError(
             f"{what} does not close: after {k} half-edges the end is at 4D offset "
             f"(A,B,C,D)={g} from the start (x={gx:+.4f}, y={gy:+.4f}); the direction counts must "
-            "balance exactly (e.g. as many 0 as 6 steps, or 0 + 4 = 2 steps)",
+            f"balance exactly (e.g. as many 0 as 6 steps, or 0 + 4 = 2 steps){hint}",
             index=k - 1,
             gap=g,
+            closing=fix,
         )
     verts = verts[:-1]
     bad = loop_self_intersections(verts)

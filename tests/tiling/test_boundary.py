@@ -15,7 +15,7 @@ from checker_cad.tiling.boundary import (
     reverse_dirs,
     validate_loop,
 )
-from checker_cad.tiling.lattice import to_xy
+from checker_cad.tiling.lattice import DIRECTIONS_4D, to_xy
 
 SQUARE4 = "0x4,3x4,6x4,9x4"  # 8 x 8 square, twice area 128
 
@@ -58,8 +58,7 @@ def test_self_intersection_names_edges():
     with pytest.raises(BoundaryError, match="not simple") as ei:
         validate_loop(eight)
     i, j = ei.value.evidence["pair"]
-    verts = to_xy(np.cumsum(np.r_[[[0, 0, 0, 0]], __import__("checker_cad.tiling.lattice",
-                                   fromlist=["x"]).DIRECTIONS_4D[list(eight)]], axis=0))
+    verts = to_xy(np.cumsum(np.r_[[[0, 0, 0, 0]], DIRECTIONS_4D[list(eight)]], axis=0))
     # edges i and j really share a point (the origin): their endpoints coincide
     ends_i = verts[[i, i + 1]]
     ends_j = verts[[j, j + 1]]
@@ -138,3 +137,18 @@ def test_balance():
     # holes count too: a hole's directions are opposite to an outer loop of the same shape
     b = Boundary(SQUARE4, holes=["2,0,2,0:3,0,9,6"])
     assert b.is_balanced() and b.direction_counts()[0] == 5
+
+
+def test_closing_suggestion_closes_exactly():
+    from checker_cad.tiling.boundary import closing_dirs
+
+    rng = np.random.default_rng(3)
+    for _ in range(40):
+        d = rng.integers(0, 12, size=int(rng.integers(1, 15)))
+        gap = DIRECTIONS_4D[d].sum(axis=0)
+        fix = closing_dirs(gap)
+        assert np.array_equal(DIRECTIONS_4D[list(d) + list(fix)].sum(axis=0), [0, 0, 0, 0])
+        assert len(fix) <= len(d)  # never longer than walking back
+    with pytest.raises(BoundaryError, match="appending '9x3'") as ei:
+        validate_loop(parse_dirs("0x4,3x4,6x4,9"))
+    assert ei.value.evidence["closing"] == (9, 9, 9)
