@@ -265,6 +265,10 @@ def remesh(
         return ControlMesh(mesh, method, h, info, proj, src, src.bbox_diagonal, time.perf_counter() - t0)
 
     shape = src
+    if closed:
+        from checker_cad.adapters.inputs import require_closed
+
+        require_closed(shape, what="the input shape")
     lo, hi = shape_bbox(shape)
     diag = float(np.linalg.norm(hi - lo))
     faces = shape_faces(shape)

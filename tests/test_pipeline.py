@@ -136,3 +136,13 @@ def test_quad_mesh_file_kept_as_control_mesh(tmp_path):
     assert _corner_dev_deg(res.pattern.vertices, res.pattern.black).max() < 1e-6
     res2 = remesh(path, edge_length=0.4)
     assert res2.method == "instant-meshes" and res2.mesh.n_faces > 100
+
+
+def test_gmsh_quality_fallback():
+    from checker_cad.pipeline import remesh_and_optimise
+
+    # target_distance < 0 forces the retry with the deterministic gmsh attempts
+    control, opt = remesh_and_optimise(bd.Sphere(1000.0), edge_length=400.0, target_distance=-1.0)
+    assert control.method == "gmsh" and control.info["algorithm"] in {"11", "6", "8", "6+subdivide"}
+    assert opt.result.success and opt.max_distance_rel <= 1e-3
+    assert not np.any(control.mesh.boundary_edge_mask)

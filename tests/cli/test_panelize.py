@@ -136,3 +136,6 @@ def test_bad_inputs_exit_2(tmp_path, capsys):
     write_brep(bd.Face.make_rect(1, 1).wrapped, face)
     assert main(["panelize", str(face), "--edge-length", "5", "--out", str(tmp_path / "o")]) == 2
     assert "too small" in capsys.readouterr().err
+    # an open surface where a closed one is required
+    assert main(["panelize", str(face), "--edge-length", "0.2", "--closed", "--out", str(tmp_path / "o")]) == 2
+    assert "open edge" in capsys.readouterr().err
