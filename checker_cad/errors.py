@@ -10,6 +10,7 @@ from typing import Any, Sequence
 
 __all__ = [
     "CheckerCadError",
+    "ParameterError",
     "MeshValidationError",
     "NonQuadFaceError",
     "IndexOutOfRangeError",
@@ -244,3 +245,7 @@ class MeshKindError(CadInputError):
 
 class TilingTimeoutError(TilingError):
     """The time limit ran out before any complete tiling was found (raise --time-limit)."""
+
+
+class ParameterError(CheckerCadError, ValueError):
+    """A parameter is outside its valid range (the message gives the range)."""

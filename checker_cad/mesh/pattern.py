@@ -23,7 +23,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from checker_cad.errors import MeshFormatError, NotBipartiteWarning
+from checker_cad.errors import MeshFormatError, NotBipartiteWarning, ParameterError
 from checker_cad.mesh.quadmesh import QuadMesh
 
 __all__ = ["Pattern", "checkerboard_pattern"]
@@ -125,7 +125,8 @@ def checkerboard_pattern(mesh: QuadMesh, lam: float = 0.5) -> Pattern:
         The control mesh ``C``; its quads should have orthogonal diagonals for black rectangles.
     lam : float
         Affine parameter of the family ``lam * D1 + (1 - lam) * D2`` (paper Fig. 4);
-        ``0.5`` is edge-midpoint subdivision. Values in ``(0, 1)`` give non-degenerate patterns.
+        ``0.5`` is edge-midpoint subdivision. It must lie strictly between 0 and 1: at the
+        ends the black faces collapse onto the diagonals.
 
     Returns
     -------
@@ -139,12 +140,15 @@ def checkerboard_pattern(mesh: QuadMesh, lam: float = 0.5) -> Pattern:
 
     Raises
     ------
-    ValueError
-        ``lam`` is not a finite number in ``[0, 1]``.
+    ParameterError
+        ``lam`` is not a finite number strictly between 0 and 1 (a ``ValueError``).
     """
     lam = float(lam)
-    if not np.isfinite(lam) or not 0.0 <= lam <= 1.0:
-        raise ValueError(f"lam = {lam} must lie in [0, 1] (0.5 is midpoint subdivision)")
+    if not np.isfinite(lam) or not 0.0 < lam < 1.0:
+        raise ParameterError(
+            f"lambda = {lam} must lie strictly between 0 and 1 (0.5 is midpoint subdivision; "
+            "at 0 or 1 the black rectangles collapse to segments)"
+        )
     V, F = mesh.V, mesh.F
     edges = mesh.edges
     colors, bipartite = mesh.coloring

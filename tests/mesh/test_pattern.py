@@ -103,9 +103,12 @@ def test_non_bipartite_warns_and_uses_half():
     assert np.allclose(p2.vertices[: e.shape[0]], 0.5 * (m.V[e[:, 0]] + m.V[e[:, 1]]))
 
 
-def test_bad_lambda():
-    with pytest.raises(ValueError, match="lam"):
-        checkerboard_pattern(grid(1, 1), lam=1.5)
+@pytest.mark.parametrize("lam", [1.5, 0.0, 1.0, -0.2, float("nan")])
+def test_bad_lambda(lam):
+    from checker_cad.errors import ParameterError
+
+    with pytest.raises(ParameterError, match="strictly between 0 and 1"):
+        checkerboard_pattern(grid(1, 1), lam=lam)
 
 
 def test_round_trip_dict():
