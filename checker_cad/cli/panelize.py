@@ -182,11 +182,15 @@ def panelize(args: argparse.Namespace, progress: Any) -> dict[str, Any]:
                 kit = write_kit(out, pattern, normals, thickness, metrics, extrusion="vertex",
                                 extra={"source": str(args.input), "extrusion_fallback": True}, **kit_kw)
             except ExportError as err3:
-                if args.thickness:  # the user's thickness is kept
+                if args.gap is not None:  # the user's gap is kept
                     raise
-                # the default thickness was too much for the smallest panels: a quarter of it
-                log.warning("%s; retrying with a quarter of the default thickness", err3)
-                thickness *= 0.25
+                # very thin rectangles (orthogonality alone may squeeze some) are narrower than
+                # the default joint: a joint of a quarter of the thinnest black panel
+                P = pattern.vertices
+                B = np.asarray(pattern.black)
+                sides = np.linalg.norm(P[np.roll(B, -1, axis=1)] - P[B], axis=2).min()
+                kit_kw["gap"] = 0.25 * float(sides)
+                log.warning("%s; retrying with a joint gap of %.3g", err3, kit_kw["gap"])
                 kit = write_kit(out, pattern, normals, thickness, metrics, extrusion="vertex",
                                 extra={"source": str(args.input), "extrusion_fallback": True}, **kit_kw)
         except (IndexError, ValueError) as err2:
