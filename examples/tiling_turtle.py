@@ -22,17 +22,17 @@ from pathlib import Path
 #: (name, start, stop, magnitude, circular): half-edge ranges of the initial shell. They are
 #: applied from the last to the first, so that the indices of the others stay valid.
 EDITS = [
-    ("head", 20, 24, 4, True),
-    ("front left flipper", 27, 30, 3, False),
-    ("front right flipper", 14, 17, 3, False),
-    ("back left flipper", 37, 40, 3, False),
-    ("back right flipper", 4, 7, 3, False),
-    ("tail", 1, 1, 2, False),
+    ("head", 16, 19, 4, True),
+    ("front left flipper", 21, 23, 3, False),
+    ("front right flipper", 11, 13, 3, False),
+    ("back left flipper", 29, 31, 3, False),
+    ("back right flipper", 3, 5, 3, False),
+    ("tail", 0, 0, 2, False),
 ]
 
 
 def turtle_boundary(verbose: bool = True):
-    """The turtle boundary: ``ellipse(6, 7)`` edited by :data:`EDITS`.
+    """The turtle boundary: ``ellipse(5, 6)`` edited by :data:`EDITS`.
 
     Returns
     -------
@@ -44,7 +44,7 @@ def turtle_boundary(verbose: bool = True):
     from checker_cad.tiling.edit import edit_boundary
     from checker_cad.tiling.shapes import ellipse
 
-    b = ellipse(6, 7)
+    b = ellipse(5, 6)
     history = [("shell", b)]
     if verbose:
         print(f"shell: {b.n_edges} edges  {format_dirs(b.dirs)}")
