@@ -142,13 +142,14 @@ def write_pattern_svg(
         f'<rect x="0" y="0" width="{W:.5f}" height="{H:.5f}" fill="#ffffff"/>',
         f'<g id="white" fill="#ffffff" stroke="#8c8c8c" stroke-width="{lw:.5f}" stroke-linejoin="round">',
     ]
-    out += [f'<polygon class="white" points="{pts_attr(p)}"/>' for p in polys["white"]]
+    # fills are repeated on every polygon so that readers which ignore group styles agree
+    out += [f'<polygon class="white" fill="#ffffff" points="{pts_attr(p)}"/>' for p in polys["white"]]
     out += ["</g>", f'<g id="black" fill="#000000" stroke="#000000" stroke-width="{lw * 0.5:.5f}">']
-    out += [f'<polygon class="black" points="{pts_attr(p)}"/>' for p in polys["black"]]
+    out += [f'<polygon class="black" fill="#000000" points="{pts_attr(p)}"/>' for p in polys["black"]]
     out += ["</g>", f'<g id="tiles" fill="none" stroke="#d1495b" stroke-width="{lw * 0.8:.5f}" stroke-opacity="0.7">']
-    out += [f'<polygon class="tile" points="{pts_attr(p)}"/>' for p in polys["tiles"]]
+    out += [f'<polygon class="tile" fill="none" points="{pts_attr(p)}"/>' for p in polys["tiles"]]
     out += ["</g>", f'<g id="boundary" fill="none" stroke="#1d3557" stroke-width="{lw * 2.5:.5f}">']
-    out += [f'<polygon class="boundary" points="{pts_attr(p)}"/>' for p in polys["boundary"]]
+    out += [f'<polygon class="boundary" fill="none" points="{pts_attr(p)}"/>' for p in polys["boundary"]]
     out += ["</g>", "</svg>", ""]
     return atomic_write_text(path, "\n".join(out))
 

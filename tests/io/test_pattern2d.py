@@ -43,6 +43,8 @@ def test_svg_counts_and_coordinates(tmp_path, pattern):
     assert len(_svg_polys(root, "tiles")) == 3
     assert len(_svg_polys(root, "boundary")) == 1
     assert root.find(".//s:g[@id='black']", NS).get("fill") == "#000000"
+    fills = [p.get("fill") for p in root.iter("{http://www.w3.org/2000/svg}polygon")]
+    assert fills.count("#000000") == 12  # black fill on each rectangle, nowhere else
     # y axis up: SVG coordinates are (x - x0, y1 - y), so differences are preserved in x and
     # flipped in y; check on the first black rectangle
     P = pattern.vertices[pattern.black[0], :2]
