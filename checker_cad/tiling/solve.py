@@ -299,6 +299,7 @@ def _solve_once(prob: _Problem, params: TilingParams, bans, seed: int, t0: float
     hint = _hint_ids(prob, seed) if params.warm_start else None
     only_tri = prob.style is None and prob.weights is None
     hint_ok = hint is not None and _satisfies(hint, prob, bans)
+    src = "constructive"
     if hint_ok and only_tri:
         return _result(prob, hint, None if pl.space == "4d" else _lift_p2(pl, hint, prob.boundary),
                        status="OPTIMAL", t0=t0, proven=True, method="constructive",
@@ -318,12 +319,22 @@ def _solve_once(prob: _Problem, params: TilingParams, bans, seed: int, t0: float
         except TilingInfeasibleError:
             sol = None
             log.info("rhombi only: infeasible, triangles are needed")
+        if sol is None or sol.chosen is None:
+            # phase 1b: a first tiling with triangles (no area rows: they slow the first
+            # solution down), used as the warm start of the optimisation below
+            tri_first = replace(params, time_limit=params.time_limit / 2, area_rows=False)
+            sol1, _ = _global_solve(prob, tri_first, bans, seed, t0, None, True, on_solution,
+                                    first_only=True, with_style=False)
+            if sol1.chosen is not None:
+                hint, hint_ok, src = sol1.chosen, True, "cp-sat"
+                fixed = params.search == "fixed"
+            sol = None
         if sol is not None and sol.chosen is not None:
             if only_tri:
                 return _result(prob, sol.chosen, pos, status="OPTIMAL", t0=t0, proven=True,
                                method="cp-sat", objective=0.0,
                                message="rhombi-only solution: 0 triangles is optimal"), sol.chosen
-            hint, hint_ok = sol.chosen, True
+            hint, hint_ok, src = sol.chosen, True, "cp-sat"
             fixed = params.search == "fixed"
     if not big:
         # with a warm start, part of the time goes to LNS afterwards; without one the global
@@ -336,12 +347,13 @@ def _solve_once(prob: _Problem, params: TilingParams, bans, seed: int, t0: float
             proven = sol.status == "OPTIMAL"
             msg = "proven optimal" if proven else "time limit reached: best solution found, not proven optimal"
             return _result(prob, sol.chosen, pos, status=sol.status, t0=t0, proven=proven,
-                           method="cp-sat+hint" if hint_ok else "cp-sat", objective=sol.objective,
-                           message=msg), sol.chosen
+                           method=("cp-sat+hint" if src == "constructive" else "cp-sat") if hint_ok else "cp-sat",
+                           objective=sol.objective, message=msg), sol.chosen
         if sol.chosen is not None:
-            start, method = sol.chosen, ("cp-sat+hint" if hint_ok else "cp-sat") + "+lns"
+            start = sol.chosen
+            method = (("cp-sat+hint" if src == "constructive" else "cp-sat") if hint_ok else "cp-sat") + "+lns"
         elif hint_ok:
-            start, method = hint, "constructive+lns"
+            start, method = hint, src + "+lns"
         else:
             # nothing yet: keep searching (objective kept) for the rest of the time, then LNS
             sol, pos = _global_solve(prob, params, bans, seed, t0, None, fixed, on_solution,
@@ -357,7 +369,7 @@ def _solve_once(prob: _Problem, params: TilingParams, bans, seed: int, t0: float
             start, method = sol.chosen, "cp-sat+lns"
     # big model: first solution, then LNS on the objective
     elif hint_ok:
-        start, method = hint, "constructive+lns"
+        start, method = hint, src + "+lns"
     else:
         sol, _ = _global_solve(prob, params, bans, seed, t0, None, fixed, on_solution,
                                first_only=True, with_style=False)
