@@ -425,6 +425,14 @@ def optimise(
             kw2["boundary"] = "free"
         ref2 = proj.reference_for(None, V)
         res2 = optimize(cur.copy(V=V), reference=ref2, close=close, max_iter=max_iter, **kw2)
+        if not res2.success and "boundary" in kw and np.any(mesh.boundary_vertex_mask):
+            # too stiff with every curve vertex held: let the mesh-boundary ones slide along
+            # the snapped boundary (chords of the curves) and snap them once more at the end
+            hold2 = (fixed if fixed is not None else np.zeros(mesh.n_vertices, bool)) | (on_curve & ~mesh.boundary_vertex_mask)
+            kw3 = {**kw2, "fixed": hold2, "boundary": "slide"}
+            res3 = optimize(cur.copy(V=V), reference=proj.reference_for(None, V), close=close, max_iter=max_iter, **kw3)
+            if res3.success:
+                res2 = res3
         # accepted when converged, or stalled this close to it: |cos| 1e-8 is a corner-angle
         # error of 6e-7 degrees
         near = (
