@@ -26,7 +26,7 @@ from typing import Any, Literal
 
 import numpy as np
 
-from checker_cad.errors import CadInputError, FaceTooSmallError, SolverError
+from checker_cad.errors import CadInputError, FaceTooSmallError
 
 __all__ = [
     "ControlMesh",
