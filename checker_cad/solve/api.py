@@ -137,7 +137,9 @@ def optimize(
     method : {"lm", "sobolev"}
         ``"lm"``: damped Gauss-Newton with Marquardt scaling. ``"sobolev"``: the paper's
         extension, the gradient ``g`` replaced by ``d`` with ``(L + 0.01 I) d = g`` (graph
-        Laplacian of the control mesh) while ``max |cos| > 1e-3``, then plain LM steps.
+        Laplacian of the control mesh) while ``max |cos| > 0.05``, then plain LM steps
+        (smoother results from inputs far from orthogonal; many more iterations, as in the
+        paper).
     max_iter : int
         Maximum number of LM steps (accepted or rejected).
     tol_cos : float

@@ -61,7 +61,7 @@ class LMSettings:
     max_rejections: int = 40
     laplacian: sp.spmatrix | None = None
     guard: Callable[[np.ndarray], bool] | None = None
-    sobolev_switch: float = 1e-3
+    sobolev_switch: float = 5e-2
     n_block: int = 0
     reuse: bool = True
     time_limit: float | None = None
