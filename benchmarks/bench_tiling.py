@@ -54,6 +54,19 @@ def cases(quick: bool):
     rows.append(("triangle side 4, triangles (min 4)", shape_boundary("triangle:4"), {"triangles": True}, cold(30)))
     rows.append(("Tokyo ring (12-gon 2 minus 12-gon 1)", Boundary(shape_boundary("12gon:2").dirs, (TOKYO_HOLE,)), {}, cold(30)))
     rows.append(("notched rectangle with hole, triangles", NOTCH, {"triangles": True}, cold(30)))
+    try:  # outline fitting and boundary editing belong to the boundary layer
+        from checker_cad.tiling.outline import fit_outline
+
+        facade = fit_outline(Path(__file__).resolve().parents[1] / "examples" / "data" / "facade.dxf",
+                             edge_length=600.0).boundary
+        rows.append(("facade DXF outline, 2 holes, triangles", facade, {"triangles": True}, warm(60)))
+        sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "examples"))
+        from tiling_turtle import turtle_boundary
+
+        rows.append(("turtle (edited boundary), triangles", turtle_boundary(verbose=False)[0],
+                     {"triangles": True}, warm(60)))
+    except Exception as err:  # pragma: no cover - reported, not fatal
+        print(f"(outline/turtle cases skipped: {err})")
     return rows
 
 

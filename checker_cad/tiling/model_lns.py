@@ -124,7 +124,9 @@ def lns_improve(
     tree = cKDTree(anchor_xy)
     n_tiles = int(x.sum())
     span = anchor_xy[chosen].max(axis=0) - anchor_xy[chosen].min(axis=0)
-    radius = float(np.sqrt(max(window_tiles, 4) / max(n_tiles, 1) * span[0] * span[1] / np.pi)) + 1.0
+    radius0 = float(np.sqrt(max(window_tiles, 4) / max(n_tiles, 1) * span[0] * span[1] / np.pi)) + 1.0
+    radius = radius0
+    stall = 0
     pair_ptr = pair_other = None
     if len(obj.pair_left) and obj.pair_cost:
         ends = np.concatenate([obj.pair_left, obj.pair_right])
@@ -139,6 +141,9 @@ def lns_improve(
     steps = accepted = 0
     while time.perf_counter() < deadline - 0.05:
         steps += 1
+        if stall >= 12:  # adaptive neighbourhood: grow the window when steps stop paying off
+            radius = min(radius * 1.25, radius0 * 3.0)
+            stall = 0
         c = anchor_xy[chosen[rng.integers(len(chosen))]] if len(chosen) else anchor_xy[0]
         near = np.asarray(tree.query_ball_point(c, radius + 4.0), dtype=np.int64)
         cand = near[np.linalg.norm(anchor_xy[near] - c, axis=1) <= radius]
@@ -238,7 +243,8 @@ def lns_improve(
         proto.solution_hint.vars.extend(range(len(sub)))
         proto.solution_hint.values.extend(hv.tolist())
         solver = cp_model.CpSolver()
-        solver.parameters.max_time_in_seconds = float(max(0.05, min(step_time, deadline - time.perf_counter())))
+        st_time = step_time * (radius / radius0) ** 2  # bigger windows get more time
+        solver.parameters.max_time_in_seconds = float(max(0.05, min(st_time, deadline - time.perf_counter())))
         solver.parameters.num_workers = int(workers)
         solver.parameters.random_seed = int(seed + steps)
         st = solver.status_name(solver.solve(m))
@@ -247,12 +253,15 @@ def lns_improve(
         if st not in ("OPTIMAL", "FEASIBLE"):
             continue
         new_val = float(solver.objective_value)
+        stall += 1
         if new_val < old_val - 0.5:
             sol = np.asarray(solver.response_proto.solution, dtype=np.int64)[: len(sub)].astype(bool)
             x[sub] = sol
             chosen = np.flatnonzero(x)
             cur = objective_value(obj, x)
             accepted += 1
+            stall = 0
+            radius = max(radius0, radius / 1.25)
             if on_solution is not None:
                 on_solution(float(cur), time.perf_counter() - t0)
     log.info("LNS: %d steps, %d accepted, objective %d", steps, accepted, cur)
