@@ -69,15 +69,17 @@ def register(subparsers: Any) -> argparse.ArgumentParser:
                    help="weight keeping all rectangles congruent (default 0: off)")
     p.add_argument("--fair", type=_nonneg, default=0.0, metavar="W",
                    help="initial weight of the fairness term on the diagonal meshes (decays)")
-    p.add_argument("--close", type=_nonneg, default=1.0, metavar="W",
+    p.add_argument("--close", type=_nonneg, default=None, metavar="W",
                    help="initial weight of closeness to the input (default 1; multiplied by "
                    "--decay after every accepted step)")
-    p.add_argument("--decay", type=float, default=0.5, metavar="D",
+    p.add_argument("--decay", type=float, default=None, metavar="D",
                    help="decay factor of the closeness and fairness weights, in (0, 1] "
-                   "(default 0.5)")
-    p.add_argument("--reference", choices=["surface", "positions"], default="surface",
+                   "(default 0.5 with --reference surface, 0.1 with positions)")
+    p.add_argument("--reference", choices=["auto", "surface", "positions"], default="auto",
                    help="closeness as distance to the input surface (point-to-plane to foot "
-                   "points, refreshed each step; default) or to the input vertex positions")
+                   "points, refreshed each step) or to the input vertex positions; auto "
+                   "(default): surface, but positions with --planar (planar white faces need "
+                   "the surface itself to change)")
     p.add_argument("--boundary", choices=["free", "slide", "fixed"], default="free",
                    help="boundary vertices move freely, slide along the boundary, or stay")
     p.add_argument("--fix", default=None, metavar="IDS",
@@ -167,8 +169,13 @@ def run(args: argparse.Namespace) -> int:
                               path=str(path))
     if args.max_iter < 0:
         raise SolverError(f"--max-iter {args.max_iter} must be >= 0")
-    if not 0.0 < args.decay <= 1.0:
-        raise SolverError(f"--decay {args.decay} must be in (0, 1]")
+    reference = args.reference
+    if reference == "auto":
+        reference = "positions" if args.planar else "surface"
+    close = 1.0 if args.close is None else args.close
+    decay = args.decay if args.decay is not None else (0.5 if reference == "surface" else 0.1)
+    if not 0.0 < decay <= 1.0:
+        raise SolverError(f"--decay {decay} must be in (0, 1]")
     if not 0.0 <= args.lam <= 1.0:
         raise SolverError(f"--lambda {args.lam} must be in [0, 1]")
     mesh = read_obj(path)
@@ -186,9 +193,9 @@ def run(args: argparse.Namespace) -> int:
             ratio=ratios,
             congruent=args.congruent,
             fair=args.fair,
-            close=args.close,
-            reference="input" if args.reference == "surface" else None,
-            decay=args.decay,
+            close=close,
+            reference="input" if reference == "surface" else None,
+            decay=decay,
             boundary=args.boundary,
             fixed=fixed,
             method=args.method,
@@ -206,9 +213,8 @@ def run(args: argparse.Namespace) -> int:
     report["options"] = {
         "planar": bool(args.planar), "planar_weight": args.planar_weight,
         "planar_boundary": bool(args.planar_boundary), "ratios": args.ratios,
-        "congruent": args.congruent, "fair": args.fair, "close": args.close,
-        "decay": args.decay,
-        "reference": args.reference, "boundary": args.boundary, "fix": args.fix,
+        "congruent": args.congruent, "fair": args.fair, "close": close, "decay": decay,
+        "reference": reference, "boundary": args.boundary, "fix": args.fix,
         "method": args.method, "max_iter": args.max_iter,
         "time_limit": args.time_limit, "tol_cos": args.tol_cos,
         "tol_planarity": args.tol_planarity, "lambda": args.lam,
