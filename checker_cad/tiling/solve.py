@@ -276,7 +276,8 @@ def _global_solve(prob, params, bans, seed, t0, hint, fixed, on_solution, *, fir
                           on_solution=on_solution, first_only=first_only)
         if sol.status == "INFEASIBLE":
             raise TilingInfeasibleError(
-                f"the domain cannot be tiled with {'rhombi and triangles' if prob.triangles else 'the three rhombi'}"
+                f"the domain ({len(prob.boundary.dirs)} boundary edges, {len(prob.boundary.holes)} holes) "
+                f"cannot be tiled with {'rhombi and triangles' if prob.triangles else 'the three rhombi'}"
                 f"{' under ' + ', '.join(i.name for i in prob.isos) if prob.isos else ''}"
                 f"{'' if prob.triangles else '; try --triangles (triangles=True)'}"
                 f"{'; or drop the symmetry' if prob.isos else ''}"

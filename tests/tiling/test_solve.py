@@ -93,3 +93,20 @@ def test_result_geometry_is_ccw_and_control_mesh_is_a_quad_mesh():
 
     QuadMesh(V, F)  # validates orientation and manifoldness
     assert (tile_directions(r.vertices4d[F]) >= 0).all()
+
+
+def test_tokyo_example_run(tmp_path):
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[2] / "examples" / "tiling_tokyo.py"
+    spec = importlib.util.spec_from_file_location("tiling_tokyo", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    r = mod.run(tmp_path / "tokyo")
+    assert len(r.pattern().black) == 45 and mod.rectangle_kinds(r) == 3
+    from checker_cad.tiling.tiling_json import read_tiling_json
+
+    back = read_tiling_json(tmp_path / "tokyo" / "tiling.json")
+    assert back.check().ok and len(back.tiles) == 45
+    assert (tmp_path / "tokyo" / "pattern.svg").is_file()
