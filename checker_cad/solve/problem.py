@@ -71,7 +71,10 @@ class Problem:
         for t in self.identity_terms:
             c = col_map[t.cols]
             keep = c >= 0
-            self._ident.append((keep, c[keep]))
+            ck = c[keep]
+            counts = np.bincount(ck, minlength=self.n_free).astype(np.float64)
+            unique = bool(counts.max(initial=0.0) <= 1.0)
+            self._ident.append((keep, ck, counts, unique))
         self.weights = {t.name: 0.0 for t in self.all_terms}
         self.set_weights(weights)
 
@@ -114,13 +117,16 @@ class Problem:
         dw = np.zeros(self.n_free)
         dwr = np.zeros(self.n_free)
         cost = 0.0
-        for t, (keep, c) in zip(self.identity_terms, self._ident):
+        for t, (keep, c, counts, unique) in zip(self.identity_terms, self._ident):
             w = self.weights[t.name]
             if w == 0.0:
                 continue
             d = t.residual(V, N)[keep]
-            dw += w * np.bincount(c, minlength=self.n_free)
-            dwr += np.bincount(c, weights=w * d, minlength=self.n_free)
+            dw += w * counts
+            if unique:
+                dwr[c] += w * d
+            else:
+                dwr += np.bincount(c, weights=w * d, minlength=self.n_free)
             cost += w * float(d @ d)
         return dw, dwr, cost
 
@@ -133,7 +139,14 @@ class Problem:
     def cost(self, x: np.ndarray) -> float:
         """Total weighted energy ``sum_t w_t |r_t|^2`` (identity terms included)."""
         r = self.residual(x)
-        return float(r @ r) + self.identity_part(x)[2]
+        V, N = self.layout.split(x)
+        c_id = 0.0
+        for t, (keep, _, _, _) in zip(self.identity_terms, self._ident):
+            w = self.weights[t.name]
+            if w != 0.0:
+                d = t.residual(V, N)[keep]
+                c_id += w * float(d @ d)
+        return float(r @ r) + c_id
 
     def evaluate(self, x: np.ndarray) -> tuple[np.ndarray, sp.csr_matrix]:
         """Weighted residuals ``(n_rows,)`` and Jacobian ``(n_rows, n_free)`` CSR of the
