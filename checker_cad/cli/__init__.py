@@ -64,6 +64,16 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     from checker_cad.errors import CheckerCadError
 
+    import signal
+
+    def _terminate(signum: int, frame: object) -> None:
+        # turn SIGTERM into SystemExit so atomic writers remove their temporary files
+        raise SystemExit(128 + signum)
+
+    try:
+        previous = signal.signal(signal.SIGTERM, _terminate)
+    except ValueError:  # not in the main thread (embedded use)
+        previous = None
     try:
         return int(args._run(args) or 0)
     except CheckerCadError as err:
@@ -72,6 +82,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("checker-cad: interrupted", file=sys.stderr)
         return 130
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
 
 
 if __name__ == "__main__":  # pragma: no cover
