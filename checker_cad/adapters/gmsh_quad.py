@@ -42,6 +42,7 @@ __all__ = [
     "edge_length_for",
     "merge_close_vertices",
     "orient_quads",
+    "remove_valence2",
 ]
 
 log = logging.getLogger("checker_cad.adapters.gmsh_quad")
@@ -157,6 +158,63 @@ def merge_close_vertices(
     return V[used].copy(), remap[F]
 
 
+def remove_valence2(F: np.ndarray, n_vertices: int, *, max_passes: int = 10) -> tuple[np.ndarray, int]:
+    """Merge the two quads around every interior vertex of valence 2.
+
+    Such a vertex would give a two-sided (degenerate) white face. Quads ``[v, a, x, b]`` and
+    ``[v, b, y, a]`` become ``[a, x, b, y]``; ``v`` is left unreferenced. The quads must be
+    consistently oriented.
+
+    Parameters
+    ----------
+    F : (m, 4) int64
+    n_vertices : int
+
+    Returns
+    -------
+    F2 : (m - k, 4) int64
+    k : int
+        Number of vertices removed.
+    """
+    removed = 0
+    F = np.asarray(F, dtype=np.int64)
+    for _ in range(max_passes):
+        n_faces_at = np.bincount(F.ravel(), minlength=n_vertices)
+        tail, head = F.reshape(-1), np.roll(F, -1, axis=1).reshape(-1)
+        key = np.minimum(tail, head) * np.int64(n_vertices) + np.maximum(tail, head)
+        uniq, counts = np.unique(key, return_counts=True)
+        on_boundary = np.zeros(n_vertices, dtype=bool)
+        b = uniq[counts == 1]
+        on_boundary[b // n_vertices] = True
+        on_boundary[b % n_vertices] = True
+        bad = np.flatnonzero((n_faces_at == 2) & ~on_boundary)
+        if len(bad) == 0:
+            break
+        drop: set[int] = set()
+        new_faces = []
+        used: set[int] = set()
+        for v in bad.tolist():  # rare defects, not every vertex
+            fs = np.flatnonzero(np.any(F == v, axis=1))
+            if len(fs) != 2 or used.intersection(fs.tolist()):
+                continue
+            q1 = np.roll(F[fs[0]], -int(np.flatnonzero(F[fs[0]] == v)[0]))  # [v, a, x, b]
+            q2 = np.roll(F[fs[1]], -int(np.flatnonzero(F[fs[1]] == v)[0]))  # [v, b, y, a]
+            if q1[1] != q2[3] or q1[3] != q2[1]:
+                continue
+            quad = [q1[1], q1[2], q1[3], q2[2]]
+            if len(set(quad)) != 4:
+                continue
+            new_faces.append(quad)
+            drop.update(fs.tolist())
+            used.update(fs.tolist())
+            removed += 1
+        if not new_faces:
+            break
+        keep = np.setdiff1d(np.arange(len(F)), np.fromiter(drop, dtype=np.int64))
+        F = np.concatenate([F[keep], np.asarray(new_faces, dtype=np.int64)])
+    return F, removed
+
+
 def orient_quads(V: np.ndarray, F: np.ndarray) -> tuple[np.ndarray, bool]:
     """Flip faces so that neighbours traverse shared edges in opposite directions.
 
@@ -267,6 +325,8 @@ def _accept(
     F, orientable = orient_quads(V, F)
     if not orientable:
         return "is not orientable"
+    F, _ = remove_valence2(F, len(V))
+    V, F = merge_close_vertices(V, F, 0.0)  # drop the removed vertices
     tail = F.reshape(-1)
     head = np.roll(F, -1, axis=1).reshape(-1)
     key = np.minimum(tail, head) * np.int64(len(V)) + np.maximum(tail, head)

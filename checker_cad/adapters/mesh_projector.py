@@ -20,15 +20,17 @@ __all__ = ["MeshProjector"]
 class MeshProjector:
     """Closest points on a triangle mesh (the input surface of a mesh file).
 
-    Exact point-triangle distances against the ``k`` triangles whose centroids are nearest
-    (vectorised); normals are the triangle normals, optionally smoothed per vertex.
+    Exact point-triangle distances against the triangles of the ``k`` nearest sample points
+    (vectorised). Every triangle is sampled on a grid no coarser than the median edge length
+    along both its length and its width, so long thin triangles (CAD STL exports) are found
+    as reliably as regular ones. Normals are the triangle normals.
 
     Parameters
     ----------
     V : (n, 3) float64
     T : (t, 3) int64  (quads are split into two triangles)
     k : int
-        Candidate triangles per point.
+        Nearest sample points (candidate triangles) per point.
     """
 
     def __init__(self, V: np.ndarray, T: np.ndarray, *, k: int = 16) -> None:
@@ -40,8 +42,9 @@ class MeshProjector:
         self.A, self.B, self.C = V[T[:, 0]], V[T[:, 1]], V[T[:, 2]]
         n = np.cross(self.B - self.A, self.C - self.A)
         self.N = n / np.maximum(np.linalg.norm(n, axis=1), 1e-300)[:, None]
-        self._tree = cKDTree((self.A + self.B + self.C) / 3.0)
-        self.k = int(min(k, len(T)))
+        samples, self._sample_tri = _triangle_samples(self.A, self.B, self.C)
+        self._tree = cKDTree(samples)
+        self.k = int(min(k, len(samples)))
         self.bbox_diagonal = float(np.linalg.norm(V.max(0) - V.min(0)))
         # boundary polyline(s): triangle edges used once
         e = np.sort(np.concatenate([T[:, [0, 1]], T[:, [1, 2]], T[:, [2, 0]]]), axis=1)
@@ -56,8 +59,8 @@ class MeshProjector:
     def project(self, P: np.ndarray, **_: Any) -> Projection:
         """Closest points on the triangles (keyword options of the B-rep version are ignored)."""
         P = np.asarray(P, dtype=np.float64).reshape(-1, 3)
-        _, cand = self._tree.query(P, k=self.k)
-        cand = cand.reshape(len(P), -1)
+        _, near = self._tree.query(P, k=self.k)
+        cand = self._sample_tri[near.reshape(len(P), -1)]
         Q = _closest_on_triangles(
             np.repeat(P, cand.shape[1], axis=0),
             self.A[cand.ravel()],
@@ -103,6 +106,35 @@ class MeshProjector:
         from checker_cad.adapters.projector import BrepProjector
 
         return BrepProjector.reference_for(self, boundary_mask, V0, tol=tol)  # type: ignore[arg-type]
+
+
+def _triangle_samples(A: np.ndarray, B: np.ndarray, C: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Sample points covering every triangle at about the median edge length, and their triangles.
+
+    From the vertex opposite the shortest edge (the tip), ``nl`` steps along the length and
+    ``nw`` across the width: slivers get many points along, few across.
+    """
+    P = np.stack([A, B, C], axis=1)  # (t, 3 corners, 3)
+    opp = np.stack([np.linalg.norm(B - C, axis=1), np.linalg.norm(C - A, axis=1), np.linalg.norm(A - B, axis=1)], 1)
+    h = max(float(np.median(opp)), 1e-300)
+    tip = np.argmin(opp, axis=1)
+    rows = np.arange(len(A))
+    T0 = P[rows, tip]
+    T1 = P[rows, (tip + 1) % 3]
+    T2 = P[rows, (tip + 2) % 3]
+    length = np.maximum(np.linalg.norm(T1 - T0, axis=1), np.linalg.norm(T2 - T0, axis=1))
+    nl = np.clip(np.ceil(length / h), 1, 256).astype(np.int64)
+    nw = np.clip(np.ceil(opp.min(axis=1) / h), 1, 64).astype(np.int64)
+    count = (nl + 1) * (nw + 1)
+    tri = np.repeat(rows, count)
+    start = np.concatenate([[0], np.cumsum(count)[:-1]])
+    local = np.arange(int(count.sum())) - np.repeat(start, count)
+    i = local // (nw[tri] + 1)
+    j = local % (nw[tri] + 1)
+    u = (i / nl[tri])[:, None]
+    w = (j / nw[tri])[:, None]
+    base = T1[tri] + w * (T2[tri] - T1[tri])
+    return T0[tri] + u * (base - T0[tri]), tri
 
 
 def _closest_on_triangles(P: np.ndarray, A: np.ndarray, B: np.ndarray, C: np.ndarray) -> np.ndarray:

@@ -41,7 +41,7 @@ class RemeshInfo:
     mean_edge_length : float
     n_faces, n_vertices : int
     n_removed : int
-        Degenerate quads dropped while cleaning.
+        Degenerate quads dropped and valence-2 vertices merged away while cleaning.
     seconds : float
     """
 
@@ -122,7 +122,7 @@ def remesh_triangles(
     """
     import pyinstantmeshes
 
-    from checker_cad.adapters.gmsh_quad import edge_length_for, merge_close_vertices, orient_quads
+    from checker_cad.adapters.gmsh_quad import edge_length_for, merge_close_vertices, orient_quads, remove_valence2
     from checker_cad.adapters.mesh_projector import MeshProjector
     from checker_cad.adapters.inputs import _read_obj
     from checker_cad.mesh import QuadMesh
@@ -195,6 +195,10 @@ def remesh_triangles(
     Fq, orientable = orient_quads(Vq, Fq)
     if not orientable:
         raise MeshingError("the quad remesh is not orientable", tried=["instant-meshes"])
+    Fq, n_val2 = remove_valence2(Fq, len(Vq))  # no two-sided white faces
+    if n_val2:
+        Vq, Fq = merge_close_vertices(Vq, Fq, 0.0)
+        n_removed += n_val2
     # put the vertices back on the input: interior ones on the triangles, boundary ones on
     # the input's boundary polyline (Instant Meshes leaves its boundary off the input)
     proj = MeshProjector(V, T)

@@ -193,11 +193,12 @@ def panelize(args: argparse.Namespace, progress: Any) -> dict[str, Any]:
                 log.warning("%s; retrying with a joint gap of %.3g", err3, kit_kw["gap"])
                 kit = write_kit(out, pattern, normals, thickness, metrics, extrusion="vertex",
                                 extra={"source": str(args.input), "extrusion_fallback": True}, **kit_kw)
-        except (IndexError, ValueError) as err2:
+        except (ExportError, IndexError, ValueError) as err2:
             raise ExportError(
-                f"the panel kit could not be made ({type(err2).__name__}: {err2}); control.obj, "
-                "pattern.json and report.json were written. Try a finer --edge-length, a thinner "
-                "--thickness or a smaller --gap"
+                f"the panel kit could not be made ({err2}); control.obj, pattern.json and "
+                "report.json were written. Try a finer --edge-length, a thinner --thickness, a "
+                "smaller --gap, or --ratio 1 (squares) when the control mesh is far from "
+                "orthogonal diagonals"
             ) from err2
     timings["kit"] = time.perf_counter() - t3
     timings["total"] = time.perf_counter() - t0

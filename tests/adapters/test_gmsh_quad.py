@@ -103,3 +103,21 @@ def test_merge_and_orient_helpers():
     assert ok
     n = [np.cross(V2[f[1]] - V2[f[0]], V2[f[2]] - V2[f[0]])[2] for f in F3]
     assert np.sign(n[0]) == np.sign(n[1])
+
+
+def test_valence2_vertices_are_merged_away():
+    from checker_cad.adapters.gmsh_quad import remove_valence2
+
+    # a closed cube of quads whose top face is split into two quads around vertex 6, which
+    # then has only two quads (and would give a two-sided white face)
+    quads = np.array([[6, 0, 1, 2], [6, 2, 3, 0]])
+    sides = [[0, 3, 7, 8], [3, 2, 9, 7], [2, 1, 10, 9], [1, 0, 8, 10], [8, 7, 9, 10]]
+    F2, k = remove_valence2(np.vstack([quads, sides]), 11)
+    assert k == 1 and len(F2) == 6
+    assert not np.any(F2 == 6)
+    assert any(sorted(f) == [0, 1, 2, 3] for f in F2.tolist())
+    # every edge of the result has exactly two quads, traversed in opposite directions
+    e = np.stack([F2, np.roll(F2, -1, axis=1)], -1).reshape(-1, 2)
+    _, c = np.unique(np.sort(e, axis=1), axis=0, return_counts=True)
+    assert np.all(c == 2)
+    assert len(np.unique(e, axis=0)) == len(e)

@@ -125,3 +125,20 @@ def test_sharp_edges_are_feature_curves():
     # smooth (tangent) edges are not features: a filleted box has none
     rounded = bd.fillet(bd.Box(4, 4, 4).edges(), 0.5)
     assert len(BrepProjector(rounded).curves) == 0
+
+
+def test_mesh_projector_finds_long_thin_triangles():
+    trimesh = pytest.importorskip("trimesh")
+    from checker_cad.adapters.mesh_projector import _closest_on_triangles
+
+    tm = trimesh.creation.cylinder(radius=1.0, height=20.0, sections=32)  # sides: slivers 20 x 0.2
+    proj = MeshProjector(tm.vertices, tm.faces)
+    rng = np.random.default_rng(7)
+    P = np.column_stack([rng.uniform(-1.5, 1.5, 300), rng.uniform(-1.5, 1.5, 300), rng.uniform(-11, 11, 300)])
+    # brute force over every triangle
+    T = np.asarray(tm.faces)
+    A, B, C = (np.asarray(tm.vertices)[T[:, k]] for k in range(3))
+    n, t = len(P), len(T)
+    Q = _closest_on_triangles(np.repeat(P, t, axis=0), np.tile(A, (n, 1)), np.tile(B, (n, 1)), np.tile(C, (n, 1)))
+    brute = np.linalg.norm(Q.reshape(n, t, 3) - P[:, None, :], axis=2).min(axis=1)
+    np.testing.assert_allclose(proj.distance(P), brute, atol=1e-12)
