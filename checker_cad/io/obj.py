@@ -66,6 +66,13 @@ def read_obj_arrays(path: str | os.PathLike[str]) -> tuple[np.ndarray, list[list
                         k = int(tok.split("/", 1)[0])
                     except ValueError as err:
                         raise MeshFormatError(f"{p}:{lineno}: bad face index {tok!r}", path=p, line=lineno) from err
+                    if k == 0:
+                        raise MeshFormatError(
+                            f"{p}:{lineno}: face {len(faces)} has vertex index 0; OBJ indices start "
+                            "at 1 (or count back from -1)",
+                            path=p,
+                            line=lineno,
+                        )
                     if k < 0:
                         k = len(verts) + k + 1
                     if k < 1 or k > len(verts):

@@ -50,6 +50,17 @@ def test_missing_file_and_bad_index(tmp_path):
         read_obj(p)
 
 
+
+def test_index_zero_is_called_invalid_not_out_of_range(tmp_path):
+    # regression (QA): "f 1 2 3 0" was reported as "refers to vertex 0 but only 4 vertices are
+    # defined", as if more vertices would help; OBJ indices start at 1
+    p = tmp_path / "zero.obj"
+    p.write_text("v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nf 1 2 3 0\n")
+    with pytest.raises(MeshFormatError, match="vertex index 0; OBJ indices start at 1") as ei:
+        read_obj(p)
+    assert "zero.obj:5" in str(ei.value)
+
+
 @pytest.mark.parametrize("path", shared_meshes(), ids=lambda p: p.name)
 def test_shared_meshes_load(path):
     m = read_obj(path)
