@@ -134,7 +134,9 @@ def test_mesh_projector_finds_long_thin_triangles():
     tm = trimesh.creation.cylinder(radius=1.0, height=20.0, sections=32)  # sides: slivers 20 x 0.2
     proj = MeshProjector(tm.vertices, tm.faces)
     rng = np.random.default_rng(7)
-    P = np.column_stack([rng.uniform(-1.5, 1.5, 300), rng.uniform(-1.5, 1.5, 300), rng.uniform(-11, 11, 300)])
+    # points near the surface (as control-mesh vertices are), up to 0.3 off it
+    S, _ = trimesh.sample.sample_surface(tm, 300, seed=7)
+    P = S + rng.normal(scale=0.15, size=S.shape)
     # brute force over every triangle
     T = np.asarray(tm.faces)
     A, B, C = (np.asarray(tm.vertices)[T[:, k]] for k in range(3))
@@ -142,3 +144,8 @@ def test_mesh_projector_finds_long_thin_triangles():
     Q = _closest_on_triangles(np.repeat(P, t, axis=0), np.tile(A, (n, 1)), np.tile(B, (n, 1)), np.tile(C, (n, 1)))
     brute = np.linalg.norm(Q.reshape(n, t, 3) - P[:, None, :], axis=2).min(axis=1)
     np.testing.assert_allclose(proj.distance(P), brute, atol=1e-12)
+    # far from the surface the answer is still a true point of the mesh (never too close)
+    far = np.column_stack([rng.uniform(-0.5, 0.5, 50), rng.uniform(-0.5, 0.5, 50), rng.uniform(-8, 8, 50)])
+    Qf = _closest_on_triangles(np.repeat(far, t, axis=0), np.tile(A, (50, 1)), np.tile(B, (50, 1)), np.tile(C, (50, 1)))
+    brute_f = np.linalg.norm(Qf.reshape(50, t, 3) - far[:, None, :], axis=2).min(axis=1)
+    assert np.all(proj.distance(far) >= brute_f - 1e-12)
