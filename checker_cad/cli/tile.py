@@ -102,7 +102,7 @@ def write_outputs(result: Any, out: Path, *, lam: float = 0.5, solution: int = 1
 
     out.mkdir(parents=True, exist_ok=True)
     written = [write_tiling_json(out / "tiling.json", result, solution=solution)]
-    V, F, _ = result.control_mesh()
+    V, F = result.quad_mesh()
     written.append(write_obj(out / "control.obj", V, F, header="checker_cad rhombic tiling (rhombi only)"))
     pattern = result.pattern(lam)
     written.append(write_pattern_json(out / "pattern.json", pattern, extra={"tiling": "tiling.json"}))

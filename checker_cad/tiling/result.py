@@ -300,22 +300,37 @@ class TilingResult:
         V[:, :2] = xy
         return V, self.quads, self.triangles
 
+    def quad_mesh(self) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
+        """The rhombi as a valid quad mesh (what ``control.obj`` holds).
+
+        Vertices used by no rhombus (corners of triangles only) are dropped, and a vertex
+        where two fans of rhombi touch only at a point (possible once triangles are left
+        out) is duplicated once per fan, so :class:`checker_cad.mesh.QuadMesh` accepts it.
+
+        Returns
+        -------
+        V : (n, 3) float64
+        F : (q, 4) int64
+        """
+        from checker_cad.tiling.geometry2d import split_pinched_vertices
+
+        V, F, _ = self.control_mesh()
+        if len(F) == 0:
+            return np.zeros((0, 3)), F
+        return split_pinched_vertices(V, F)
+
     def pattern(self, lam: float = 0.5) -> Any:
         """Checkerboard pattern of the rhombi (lead's :func:`checkerboard_pattern`).
 
         One black rectangle per rhombus (its corners are edge points at ratio ``lam``),
         so a rhombic tiling yields exactly three rectangle kinds. Triangle tiles are not in
-        the quad control mesh: they carry no rectangle and stay uncovered in the pattern
-        (draw them from ``control_mesh()[2]``). Unused vertices (corners of triangles only)
-        are dropped from the mesh first.
+        the quad control mesh (:meth:`quad_mesh`): they carry no rectangle and stay uncovered
+        in the pattern (draw them from ``control_mesh()[2]``).
         """
         from checker_cad.mesh import QuadMesh, checkerboard_pattern
 
-        V, F, _ = self.control_mesh()
-        used = np.unique(F)
-        remap = np.full(len(V), -1, dtype=np.int64)
-        remap[used] = np.arange(len(used))
-        return checkerboard_pattern(QuadMesh(V[used], remap[F]), lam)
+        V, F = self.quad_mesh()
+        return checkerboard_pattern(QuadMesh(V, F), lam)
 
     def symmetric_under(self, iso: Any) -> bool:
         """Exact test that the tile set maps onto itself under an :class:`Isometry`."""

@@ -106,3 +106,18 @@ def test_cli_local_control_file(tmp_path):
     V = np.array(data["vertices4d"])
     keys = {tuple(sorted(map(tuple, V[t["vertices"]].tolist()))) for t in data["tiles"]}
     assert tuple(sorted(map(tuple, t0))) not in keys
+
+
+def test_cli_triangles_symmetric_pinched_vertices(tmp_path):
+    # rot6 on a hexagon of odd side forces triangles; leaving them out of the quad mesh can
+    # pinch vertices, which control.obj must still represent as a valid quad mesh
+    out = tmp_path / "h"
+    assert main(["tile", "--shape", "hexagon:3", "--symmetry", "rot6", "--triangles", "--out", str(out)]) == 0
+    data = _check_tiling_json(out / "tiling.json")
+    n_tri = sum(t["kind"] == "triangle" for t in data["tiles"])
+    assert n_tri > 0 and data["stats"]["triangles"] == n_tri
+    from checker_cad.io import read_obj, read_pattern_json
+
+    mesh = read_obj(out / "control.obj")
+    assert mesh.n_faces == len(data["tiles"]) - n_tri
+    assert len(read_pattern_json(out / "pattern.json").black) == mesh.n_faces
