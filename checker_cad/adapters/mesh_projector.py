@@ -116,7 +116,7 @@ def _triangle_samples(A: np.ndarray, B: np.ndarray, C: np.ndarray) -> tuple[np.n
     """
     P = np.stack([A, B, C], axis=1)  # (t, 3 corners, 3)
     opp = np.stack([np.linalg.norm(B - C, axis=1), np.linalg.norm(C - A, axis=1), np.linalg.norm(A - B, axis=1)], 1)
-    h = max(float(np.median(opp)), 1e-300)
+    h = max(0.5 * float(np.median(opp)), 1e-300)
     tip = np.argmin(opp, axis=1)
     rows = np.arange(len(A))
     T0 = P[rows, tip]
