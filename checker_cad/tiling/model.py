@@ -178,8 +178,7 @@ def build_model(
     style_pairs : optional precomputed smooth pairs ``(left, right)``.
     edge_matching : bool
         Add the redundant edge-matching rows: for every potential interior edge, the tiles
-        using it on its left and on its right are equally many (0 or 1); an edge with tiles
-        on one side only (and not on a loop) forbids them.
+        using it on its left and on its right are equally many (0 or 1).
     point_rows : bool
         4D (corner) model: add ``2 X_p + 2 sum(tiles containing p) + sum(tiles with p on an
         edge) = 2`` per candidate point (exact: a point of the domain is a vertex, inside one
@@ -348,7 +347,6 @@ def _add_edge_matching(proto: Any, pl: Placements) -> None:
 
     shape = pl.shape.astype(np.int64)
     C = pl.corners
-    t = len(shape)
     nc = np.where(C[:, 3] >= 0, 4, 3)
     tid, key, left = [], [], []
     for c in range(4):
@@ -361,14 +359,11 @@ def _add_edge_matching(proto: Any, pl: Placements) -> None:
         key.append(np.where(lf, a * 6 + d % 6, b * 6 + (d - 6) % 6))
         left.append(lf)
     tid, key, left = np.concatenate(tid), np.concatenate(key), np.concatenate(left)
-    # loop edges (outer and holes) have tiles on their inner side only
-    lv = np.flatnonzero(pl.loop_vertex)
     order = np.lexsort((tid, key))
     tid, key, left = tid[order], key[order], left[order]
     uk, start, cnt = np.unique(key, return_index=True, return_counts=True)
     nl = np.add.reduceat(left.astype(np.int64), start)
     nr = cnt - nl
-    both_loop = pl.loop_vertex[uk // 6]
     for i in np.flatnonzero((nl > 0) & (nr > 0)).tolist():
         s0, s1 = int(start[i]), int(start[i] + cnt[i])
         ids = tid[s0:s1].tolist()
@@ -377,7 +372,6 @@ def _add_edge_matching(proto: Any, pl: Placements) -> None:
         c.linear.vars.extend(ids)
         c.linear.coeffs.extend(np.where(lf, 1, -1).tolist())
         c.linear.domain.extend([0, 0])
-    del lv, both_loop, t
 
 
 def _add_hint(proto, pl, hint, x_index, pL, pR, pair_start, nT) -> None:
