@@ -205,12 +205,24 @@ def run_demo(
             pass
         tid = task("optimise diagonals", max_iter)
 
-        def callback(it: Any) -> None:
-            advance(tid, it.iteration + 1)
+        done = [0]
 
-        result = optimize(mesh0, close=1.0, decay=0.5, reference=reference, boundary="slide",
+        def callback(it: Any) -> None:
+            advance(tid, done[0] + it.iteration + 1)
+
+        # point-to-plane closeness alone lets vertices slide along the surface (up to 240 mm,
+        # leaving a crease of 2.6:1 rectangles). Stage 1: closeness to the input *positions*
+        # (decaying) reaches orthogonal diagonals without sliding; stage 2: its vertices,
+        # projected onto the B-rep, re-converge with closeness to the surface. Measured: max
+        # rectangle aspect 1.86 instead of 2.63, 0.001 mm instead of 0.4 mm off the surface.
+        stage1 = optimize(mesh0, close=1.0, decay=0.7, reference=None, boundary="slide",
                           max_iter=max_iter, callback=callback)
-        advance(tid, max(int(result.iterations), 1), max(int(result.iterations), 1))
+        done[0] = int(stage1.iterations)
+        start = mesh0.copy(V=reference(stage1.mesh.V)[0]) if callable(reference) else stage1.mesh
+        result = optimize(start, close=1.0, decay=0.5, reference=reference, boundary="slide",
+                          max_iter=max_iter, callback=callback)
+        iterations = int(stage1.iterations) + int(result.iterations)
+        advance(tid, max(iterations, 1), max(iterations, 1))
         timings["optimize"] = time.perf_counter() - t0
         mesh = result.mesh
 
@@ -233,14 +245,14 @@ def run_demo(
             advance(tids[stage], done, total)
 
         t0 = time.perf_counter()
-        cos0, cos1 = float(result.max_abs_cos_initial), float(result.max_abs_cos)
+        cos0, cos1 = float(stage1.max_abs_cos_initial), float(result.max_abs_cos)
         before = float(np.degrees(np.arcsin(min(cos0, 1.0))))
         after = float(np.degrees(np.arcsin(min(cos1, 1.0))))
         optimizer = {
             "status": int(result.status),
             "message": str(result.message),
             "success": bool(result.success),
-            "iterations": int(result.iterations),
+            "iterations": iterations,
             "max_abs_cos_initial": cos0,
             "max_abs_cos": cos1,
             "angle_error_before_deg": before,
@@ -266,7 +278,7 @@ def run_demo(
         "n_u": info.n_u,
         "n_v": info.n_v,
         "mean_edge_length": float(mesh.mean_edge_length),
-        "iterations": int(result.iterations),
+        "iterations": iterations,
         "angle_error_before_deg": before,
         "angle_error_after_deg": after,
         "max_distance": float(dist.max()),

@@ -119,6 +119,34 @@ def test_rerun_keeps_foreign_files_and_leaves_no_temp_files(demo_dir):
     assert data["lambda"] == pytest.approx(0.4)
 
 
+@pytest.mark.slow
+def test_control_mesh_stays_on_the_facade_without_a_crease(demo_dir):
+    # regression (QA): with point-to-plane closeness only, vertices slid along the surface and
+    # left a crease of stretched rectangles (this small facade: diagonal ratio 4.75, 1.9 mm off)
+    from OCP.BRepBuilderAPI import BRepBuilderAPI_MakeVertex
+    from OCP.BRepExtrema import BRepExtrema_DistShapeShape
+    from OCP.gp import gp_Pnt
+
+    from checker_cad.adapters import facade_surface
+    from checker_cad.io import read_obj
+
+    out, _ = demo_dir
+    control = read_obj(out / "control.obj")
+    V, F = control.V, control.F
+    d1 = np.linalg.norm(V[F[:, 2]] - V[F[:, 0]], axis=1)
+    d2 = np.linalg.norm(V[F[:, 3]] - V[F[:, 1]], axis=1)
+    assert np.maximum(d1 / d2, d2 / d1).max() < 2.5
+    face = facade_surface(6000.0, 3000.0, 700.0)
+    dist = BRepExtrema_DistShapeShape()
+    dist.LoadS1(face.wrapped)
+    worst = 0.0
+    for p in V:
+        dist.LoadS2(BRepBuilderAPI_MakeVertex(gp_Pnt(*map(float, p))).Vertex())
+        dist.Perform()
+        worst = max(worst, dist.Value())
+    assert worst < 0.05  # mm
+
+
 def test_bad_arguments_exit_with_an_error(tmp_path, capsys):
     from checker_cad.cli import main
 
