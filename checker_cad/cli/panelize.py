@@ -165,7 +165,9 @@ def panelize(args: argparse.Namespace, progress: Any) -> dict[str, Any]:
                   title=f"checker-cad panelize {args.input.name}", progress=kit_progress)
     report = result.report()
     report.update({"input": str(args.input), "units": units, "planar": bool(args.planar),
-                   "lam": float(args.lam), "files": list(PANELIZE_FILES), "kit": "not written"})
+                   "lam": float(args.lam), "files": list(PANELIZE_FILES), "kit": "not written",
+                   "max_distance": report["distance"]["max_distance"],
+                   "max_distance_rel": report["distance"]["max_distance_rel"]})
     # the figures survive even if the kit cannot be made
     atomic_write_json(out / "report.json", _clean(report, np))
     extrusion = "auto"
