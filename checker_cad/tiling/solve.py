@@ -2,12 +2,25 @@
 
 Pipeline (paper Section 5, Fig. 11): resolve the symmetry on the exact lattice, enumerate
 placements (P^2, or 4D when a 60/120/30 degree symmetry needs it), build the CP-SAT model
-of Eq. 11, warm-start it with a constructive zonogon tiling when the boundary is a zonogon,
-solve, lift the P^2 solution to 4D and verify it exactly (:func:`check_cover`).
+of Eq. 11, solve, lift a P^2 solution to 4D and verify it exactly (:func:`check_cover`).
 
-When the objective is triangles only and the constructive tiling satisfies every hard
-constraint, it is returned directly: it has 0 triangles, the objective's lower bound, so it
-is proven optimal without a search (``stats.method == "constructive"``).
+Search strategy
+---------------
+1. *Warm start*: when the boundary is a zonogon (12-gons, hexagons, circles, ellipses...)
+   a de Bruijn tiling (symmetric if asked) is built in closed form. With the triangle
+   objective only it is returned at once: 0 triangles is the lower bound, so it is proven
+   optimal (``stats.method == "constructive"``).
+2. *Triangles without a warm start*: the rhombi-only model first (a solution is optimal;
+   INFEASIBLE proves triangles are needed), then a first tiling with triangles as warm start.
+3. *Global CP-SAT* with the full objective and the complete hint (fixed bottom-up or
+   outside-in search without a hint), for the whole time limit when no warm start exists,
+   else for part of it.
+4. *LNS* (:mod:`~checker_cad.tiling.model_lns`) on the rest of the time when an objective
+   (style, weights, triangles) is left unproven, and directly for models above
+   ``TilingParams.lns_threshold`` placements.
+
+The returned tiling is always complete and exactly verified; ``stats.proven`` tells whether
+its objective is proven optimal.
 """
 
 from __future__ import annotations
