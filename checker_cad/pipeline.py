@@ -101,6 +101,8 @@ class OptimiseStage:
     mean_distance : float
     rounds : int
         Optimizer runs: 2 when curve vertices were snapped and the rest re-converged.
+    first : OptimizeResult or None
+        The first run's result when there were two (``result`` is the last one).
     """
 
     mesh: Any
@@ -109,6 +111,17 @@ class OptimiseStage:
     max_distance_rel: float
     mean_distance: float
     rounds: int = 1
+    first: Any = None
+
+    @property
+    def iterations(self) -> int:
+        """LM steps over all runs."""
+        return int(self.result.iterations + (self.first.iterations if self.first is not None else 0))
+
+    @property
+    def max_abs_cos_initial(self) -> float:
+        """Max |cos| of the input control mesh (before the first run)."""
+        return float((self.first or self.result).max_abs_cos_initial)
 
 
 @dataclass(frozen=True)
@@ -164,7 +177,14 @@ class CheckerboardResult:
                 "n_vertices": int(self.control.mesh.n_vertices),
                 **{k: v for k, v in self.control.info.items() if _jsonable(v)},
             },
-            "optimizer": opt,
+            "optimizer": {
+                **opt,
+                "iterations_total": self.optimised.iterations,
+                "max_abs_cos_input": self.optimised.max_abs_cos_initial,
+                "first_run": None if self.optimised.first is None else {
+                    k: v for k, v in self.optimised.first.to_dict().items() if k != "history"
+                },
+            },
             "distance": {
                 "max_distance": self.optimised.max_distance,
                 "max_distance_rel": self.optimised.max_distance_rel,
@@ -183,8 +203,8 @@ class CheckerboardResult:
     def summary(self) -> str:
         r = self.optimised.result
         return (
-            f"{self.control.summary()}; optimiser {r.message} after {r.iterations} iterations, "
-            f"max |cos| {r.max_abs_cos_initial:.3g} -> {r.max_abs_cos:.3g}; max black angle "
+            f"{self.control.summary()}; optimiser {r.message} after {self.optimised.iterations} "
+            f"iterations, max |cos| {self.optimised.max_abs_cos_initial:.3g} -> {r.max_abs_cos:.3g}; max black angle "
             f"error {self.metrics.max_angle_dev_deg:.3g} deg; distance to surface "
             f"{self.optimised.max_distance:.3g} ({self.optimised.max_distance_rel:.2e} x bbox)"
         )
@@ -400,6 +420,7 @@ def optimise(
     else:
         sharp = np.zeros(mesh.n_vertices, dtype=bool)
     n_rounds = 1
+    first = None
     if np.any(sharp):
         kw_sharp = {**kw, "fixed": sharp if fixed is None else (fixed | sharp)}
         res = optimize(mesh, reference=reference, close=close, max_iter=max_iter, **kw_sharp)
@@ -441,7 +462,7 @@ def optimise(
             and (ratio is None or res2.max_ratio_error <= 1e-7)
         )
         if res2.success or near:
-            res, n_rounds = res2, 2
+            first, res, n_rounds = res, res2, 2
             log.info("curve vertices snapped; re-converged: %s", res2.message)
         else:
             log.info("re-convergence with snapped curve vertices failed (%s); keeping the first result", res2.message)
@@ -455,6 +476,7 @@ def optimise(
         max_distance_rel=float(d.max() / control.bbox_diagonal),
         mean_distance=float(d.mean()),
         rounds=n_rounds,
+        first=first,
     )
 
 

@@ -225,7 +225,7 @@ def panelize(args: argparse.Namespace, progress: Any) -> dict[str, Any]:
     lines = [
         f"checker-cad panelize: {r.message}",
         f"  control mesh   {control.summary()}",
-        f"  optimizer      {r.iterations} iterations, max |cos| {r.max_abs_cos_initial:.3g} -> "
+        f"  optimizer      {opt.iterations} iterations, max |cos| {opt.max_abs_cos_initial:.3g} -> "
         f"{r.max_abs_cos:.3g}" + (f", max planarity {r.max_planarity:.3g}" if args.planar else ""),
         f"  surface        max distance {opt.max_distance:.4g} ({opt.max_distance_rel:.2e} x bbox diagonal)",
         f"  pattern        {metrics.n_black} black rectangles (max angle deviation "
