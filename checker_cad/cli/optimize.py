@@ -7,6 +7,8 @@ Writes into ``--out DIR`` (only these files, each atomically):
 * ``report.json``: the optimizer's figures (``status``, ``message``, ``success``,
   ``iterations``, ``max_abs_cos``, ``max_abs_cos_initial``, ``max_planarity``,
   ``max_planarity_face``, ``max_ratio_error``, ``flipped_faces``, ``n_faces``, ``wall_s``,
+  ``max_diagonal_ratio`` (long / short diagonal, max over the quads),
+  ``min_diagonal_fraction``, ``n_diagonal_guard`` (quads at the ``--min-diagonal`` guard),
   ``history``...) and the pattern metrics.
 
 Exit code 0 when the optimizer converged, 1 when it did not (the files are still written,
@@ -84,6 +86,10 @@ def register(subparsers: Any) -> argparse.ArgumentParser:
                    help="boundary vertices move freely, slide along the boundary, or stay")
     p.add_argument("--fix", default=None, metavar="IDS",
                    help="comma-separated 0-based vertex indices that must not move")
+    p.add_argument("--min-diagonal", type=_nonneg, default=0.1, metavar="F",
+                   help="diagonal guard: every diagonal of a control quad keeps at least F "
+                   "times its input length, so orthogonality is not met by collapsing a "
+                   "diagonal (default 0.1; 0 disables it; must be < 1)")
     p.add_argument("--method", choices=["lm", "sobolev"], default="lm",
                    help="LM, or the Laplacian-preconditioned extension (paper Sec. 4)")
     p.add_argument("--max-iter", type=int, default=100, metavar="N", help="LM steps (default 100)")
@@ -176,6 +182,9 @@ def run(args: argparse.Namespace) -> int:
     decay = args.decay if args.decay is not None else (0.5 if reference == "surface" else 0.1)
     if not 0.0 < decay <= 1.0:
         raise SolverError(f"--decay {decay} must be in (0, 1]")
+    if not 0.0 <= args.min_diagonal < 1.0:
+        raise SolverError(f"--min-diagonal {args.min_diagonal} must be in [0, 1) (0 disables "
+                          "the diagonal guard)")
     if not 0.0 <= args.lam <= 1.0:
         raise SolverError(f"--lambda {args.lam} must be in [0, 1]")
     mesh = read_obj(path)
@@ -203,6 +212,7 @@ def run(args: argparse.Namespace) -> int:
             time_limit=args.time_limit,
             tol_cos=args.tol_cos,
             tol_planarity=args.tol_planarity,
+            min_diagonal=args.min_diagonal,
             callback=bar.update,
         )
     opt_mesh = result.mesh if result.mesh is not None else mesh.copy(V=result.V)
@@ -218,6 +228,7 @@ def run(args: argparse.Namespace) -> int:
         "method": args.method, "max_iter": args.max_iter,
         "time_limit": args.time_limit, "tol_cos": args.tol_cos,
         "tol_planarity": args.tol_planarity, "lambda": args.lam,
+        "min_diagonal": args.min_diagonal,
     }
     report["planarity_note"] = (
         "max_planarity: largest distance of a 4-corner white-face corner from its best-fit "
@@ -267,6 +278,9 @@ def _summary(r: dict[str, Any], out: Path, np: Any) -> None:
         "4-corner white faces)",
         f"  ratio error  {g('max_ratio_error')}",
         f"  flipped      {r.get('flipped_faces', 0)} faces",
+        f"  diagonals    long/short <= {g('max_diagonal_ratio')}, shortest "
+        f"{g('min_diagonal_fraction')} x its input length ({r.get('n_diagonal_guard', 0)} quads "
+        f"at the guard {g('min_diagonal_guard')})",
         f"  time         {r['wall_s']:.2f} s",
         f"  files        {', '.join(OUTPUT_FILES)} in {out}",
     ]

@@ -25,7 +25,13 @@ from checker_cad.solve.problem import Problem
 from checker_cad.solve.projector import PolylineProjector, TriangleMeshProjector
 from checker_cad.solve.residuals.base import Layout, Term
 from checker_cad.solve.residuals.close import AnchorTerm, ReferenceTerm, SlideTerm
-from checker_cad.solve.residuals.orth import OrientTerm, OrthTerm, diagonal_cos
+from checker_cad.solve.residuals.orth import (
+    DiagonalGuardTerm,
+    OrientTerm,
+    OrthTerm,
+    diagonal_cos,
+    diagonal_lengths,
+)
 from checker_cad.solve.residuals.planar import (
     PlanarTerm,
     UnitNormalTerm,
@@ -82,11 +88,12 @@ def optimize(
     decay: float = 0.1,
     planar_boundary: bool = False,
     time_limit: float | None = None,
+    min_diagonal: float = 0.1,
 ) -> OptimizeResult:
     """Optimise a quad control mesh for a checkerboard pattern with black rectangles (Sec. 4).
 
     Minimises ``orth E_orth + ratio_weight E_ratio + planar E_plan + congruent E_cong +
-    orient E_orient + [slide E_slide] + close E_close + fair E_fair`` by damped
+    orient E_orient + E_diagonal + [slide E_slide] + close E_close + fair E_fair`` by damped
     Levenberg-Marquardt on an analytic sparse Jacobian. The mesh is scaled to mean edge length
     1 (about its centroid) for the solve and restored afterwards, so weights compare between
     meshes. ``orth``, ``ratio``, ``planar``, ``congruent``, ``orient`` and ``slide`` are hard
@@ -98,7 +105,9 @@ def optimize(
     (see :mod:`checker_cad.solve.linsolve` for the Woodbury and Schur forms); a failed full
     step is retried at 1/2 and 1/4 of its length before ``mu`` is raised. The orientation
     hinge (``orient``) is zero unless a quad shrinks below 3 % of its input vector area, so it
-    only acts against folding.
+    only acts against folding. The diagonal guard (``min_diagonal``) is zero unless a diagonal
+    gets shorter than ``min_diagonal`` times its input length, so it only acts against
+    orthogonality being met by collapsing a diagonal.
 
     Parameters
     ----------
@@ -168,6 +177,13 @@ def optimize(
         (``[v_i, p(i,x), p(i,mid), p(i,y)]``). Off by default: like the paper (Sec. 3.3) only
         the white quads of interior vertices are constrained; boundary ones are reported in
         ``extra["max_planarity_boundary"]``. Often over-constrains the boundary.
+    min_diagonal : float
+        Diagonal guard: every diagonal of every quad keeps at least this fraction of its
+        input length, through the hard log-hinge ``min(0, ln(|d|^2 / (t^2 |d^0|^2)))`` (zero
+        above the limit, unbounded as a diagonal collapses). Default 0.1; 0 disables it.
+        The result reports ``extra["max_diagonal_ratio"]`` (long / short diagonal, max over
+        the quads), ``extra["min_diagonal_fraction"]`` and ``extra["n_diagonal_guard"]``
+        (quads pressing against the guard).
     time_limit : float, optional
         Stop after this many seconds of LM steps (status -5, best iterate returned).
     tol_planarity : float
@@ -237,6 +253,10 @@ def optimize(
     ratio_weight, congruent, orient = (_weight(k, w) for k, w in
                                        (("ratio_weight", ratio_weight), ("congruent", congruent),
                                         ("orient", orient)))
+    min_diagonal = float(min_diagonal)
+    if not (math.isfinite(min_diagonal) and 0.0 <= min_diagonal < 1.0):
+        raise SolverError(f"min_diagonal={min_diagonal!r} must be in [0, 1) (0 disables the "
+                          "diagonal guard)")
     if int(max_iter) < 0:
         raise SolverError(f"max_iter={max_iter} must be >= 0")
     if not 0 < decay <= 1:
@@ -275,6 +295,10 @@ def optimize(
     if orient > 0:
         terms.append(OrientTerm(X0, F, tau=0.03))
         weights["orient"] = orient
+    guard = DiagonalGuardTerm(X0, F, tau=min_diagonal) if min_diagonal > 0 else None
+    if guard is not None:
+        terms.append(guard)
+        weights["diagonal"] = 1.0
     if target_ratio is not None and ratio_weight > 0:
         terms.append(RatioTerm(F, target_ratio))
         weights["ratio"] = ratio_weight
@@ -367,19 +391,24 @@ def optimize(
     out = run_lm(problem, x0, soft_weights=soft, measure=measure, converged=converged,
                  settings=settings)
     return _finish(out, layout, F, V_in, X0, scale, center, mesh, ring, target_ratio,
-                   tol_cos, cos0, t_start, method, fixed_v, n_normals, m, stars)
+                   tol_cos, cos0, t_start, method, fixed_v, n_normals, m, stars, min_diagonal)
 
 
 def _finish(out: Any, layout: Layout, F: np.ndarray, V_in: np.ndarray, X0: np.ndarray,
             scale: float, center: np.ndarray, mesh: Any, ring: np.ndarray,
             target_ratio: np.ndarray | None, tol_cos: float, cos0: float, t_start: float,
-            method: str, fixed_v: np.ndarray, n_normals: int, m: int, stars: Any
-            ) -> OptimizeResult:
+            method: str, fixed_v: np.ndarray, n_normals: int, m: int, stars: Any,
+            min_diagonal: float = 0.0) -> OptimizeResult:
     """Restore the scale and collect the result figures."""
     Xs, _ = layout.split(out.x)
     V_out = Xs * scale + center
     still = ~np.isin(np.arange(V_in.shape[0]), F.ravel()) | fixed_v
     V_out[still] = V_in[still]  # exactly, not through the scaling round trip
+    L_in, L_out = diagonal_lengths(V_in, F), diagonal_lengths(V_out, F)
+    frac = L_out / L_in
+    n_guard = int(np.count_nonzero((frac < min_diagonal * (1 + 1e-9)).any(axis=1)))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        diag_ratio = L_out.max(axis=1) / L_out.min(axis=1)
     flipped = int(np.count_nonzero(
         np.einsum("ij,ij->i", quad_normals(V_in, F), quad_normals(V_out, F)) <= 0))
     cos1 = float(np.max(np.abs(diagonal_cos(V_out, F))))
@@ -408,6 +437,11 @@ def _finish(out: Any, layout: Layout, F: np.ndarray, V_in: np.ndarray, X0: np.nd
             message += (f"; {n_hinge} quads press against the orientation limit (they would "
                         "have to shrink below 3% of their input area or flip): the targets "
                         "need a fold here; relax them, or pass orient=0 to allow it")
+        if n_guard:
+            message += (f"; {n_guard} quads press against the diagonal guard (a diagonal would "
+                        f"have to shrink below {min_diagonal:g} of its input length): the "
+                        "targets need a collapsed quad here; relax them, or lower "
+                        "min_diagonal (0 disables the guard)")
         if status == Status.CONFLICT and n_normals and cos1 <= 1e-8:
             message += (": orthogonality is met but planarity is not; the combinatorics of the "
                         "mesh may force a shape change (paper Fig. 24): lower 'close' or free "
@@ -439,6 +473,10 @@ def _finish(out: Any, layout: Layout, F: np.ndarray, V_in: np.ndarray, X0: np.nd
         "max_surface_distance": float(surf.max()) if surf.size else 0.0,
         "max_surface_distance_rel_bbox": float(surf.max() / bbox) if surf.size and bbox else 0.0,
         "max_displacement": float(np.linalg.norm(V_out - V_in, axis=1).max()),
+        "max_diagonal_ratio": float(diag_ratio.max()) if m else 1.0,
+        "min_diagonal_fraction": float(frac.min()) if m else 1.0,
+        "min_diagonal_guard": float(min_diagonal),
+        "n_diagonal_guard": n_guard,
     }
     extra.update(extra_pl)
     if "max_congruence_error" in out.figures:

@@ -76,7 +76,16 @@ def test_optimize_writes_control_pattern_report(tmp_path, capsys):
     black = np.array(pat["black"])
     assert len(black) == len(F) and pat["control_face"] == list(range(len(F)))
     np.testing.assert_allclose(_angles_deg(P, black), 90.0, atol=1e-6)
-    assert "converged" in capsys.readouterr().out
+    # diagonal guard figures (QA F10), against an independent measure of control.obj
+    L = np.stack([np.linalg.norm(d1, axis=1), np.linalg.norm(d2, axis=1)], 1)
+    e1, e2 = V0[F[:, 2]] - V0[F[:, 0]], V0[F[:, 3]] - V0[F[:, 1]]
+    L0 = np.stack([np.linalg.norm(e1, axis=1), np.linalg.norm(e2, axis=1)], 1)
+    assert report["max_diagonal_ratio"] == pytest.approx((L.max(1) / L.min(1)).max(), rel=1e-6)
+    assert report["min_diagonal_fraction"] == pytest.approx((L / L0).min(), rel=1e-6)
+    assert report["min_diagonal_fraction"] >= 0.1 * (1 - 1e-6)
+    assert report["n_diagonal_guard"] >= 0 and report["options"]["min_diagonal"] == 0.1
+    text = capsys.readouterr().out
+    assert "converged" in text and "long/short" in text
 
 
 def test_optimize_planar_and_ratios(tmp_path):
@@ -103,7 +112,8 @@ def test_not_converged_exit_code_1(tmp_path):
 
 
 @pytest.mark.parametrize("bad", [["--ratios", "0"], ["--ratios", "1,-2"], ["--ratios", "abc"],
-                                 ["--max-iter", "-1"], ["--lambda", "2"]])
+                                 ["--max-iter", "-1"], ["--lambda", "2"],
+                                 ["--min-diagonal", "1"]])
 def test_bad_options_exit_2(tmp_path, bad, capsys):
     src = _grid_obj(tmp_path / "in.obj")
     rc = main(["optimize", str(src), "--out", str(tmp_path / "o"), "--no-progress", *bad])
@@ -139,7 +149,11 @@ def test_parse_ratios():
 @pytest.mark.skipif(not MESHES.is_dir(), reason="shared meshes not available")
 def test_real_mesh_through_cli(tmp_path):
     out = tmp_path / "spot"
+    # closeness to the input positions: with the default surface closeness, spot only met
+    # orthogonality by collapsing diagonals to 0.7% of their length (QA F10), which the
+    # default diagonal guard now refuses
     rc = main(["optimize", str(MESHES / "spot_quadrangulated.obj"), "--out", str(out),
-               "--no-progress"])
+               "--no-progress", "--reference", "positions"])
     r = json.loads((out / "report.json").read_text())
     assert rc == 0 and r["max_abs_cos"] <= 1e-10 and r["flipped_faces"] == 0
+    assert r["min_diagonal_fraction"] >= 0.1 * (1 - 1e-6)

@@ -9,7 +9,7 @@ from checker_cad.solve.problem import Problem
 from checker_cad.solve.projector import PolylineProjector, TriangleMeshProjector
 from checker_cad.solve.residuals.base import Layout
 from checker_cad.solve.residuals.close import AnchorTerm, ReferenceTerm, SlideTerm
-from checker_cad.solve.residuals.orth import OrientTerm, OrthTerm
+from checker_cad.solve.residuals.orth import DiagonalGuardTerm, OrientTerm, OrthTerm
 from checker_cad.solve.residuals.planar import PlanarTerm, UnitNormalTerm, initial_normals
 from checker_cad.solve.residuals.shape import CongruenceTerm, FairTerm, RatioTerm
 from checker_cad.solve.residuals.stars import boundary_edges, regular_stars, white_quads
@@ -66,6 +66,27 @@ def test_orient_hinge_jacobian(grid):
     # inactive at the reference with tau < 1
     t = OrientTerm(V, F, tau=0.1)
     assert np.all(t.residual(V, np.zeros((0, 3))) == 0.0)
+
+
+def test_diagonal_guard_jacobian(grid):
+    V, F = _mesh(grid)
+    layout = Layout(len(V), np.zeros(0, np.int64))
+    # tau above 1 makes every diagonal active so that the log-hinge's gradient is exercised
+    rng = np.random.default_rng(4)
+    _fd_check(layout, DiagonalGuardTerm(V, F, tau=1.5), (V + rng.normal(0, 0.05, V.shape)).ravel())
+    t = DiagonalGuardTerm(V, F, tau=0.1)
+    none = np.zeros((0, 3))
+    assert t.n_rows == 2 * len(F)
+    assert np.all(t.residual(V, none) == 0.0)  # inactive at the reference
+    # a diagonal shrunk to 5% of its input length: row 2k is ln(0.05^2 / 0.1^2) = ln(1/4)
+    Vs = V.copy()
+    k = 3
+    mid = 0.5 * (V[F[k, 0]] + V[F[k, 2]])
+    Vs[F[k, 0]] = mid + 0.05 * (V[F[k, 0]] - mid)
+    Vs[F[k, 2]] = mid + 0.05 * (V[F[k, 2]] - mid)
+    r = t.residual(Vs, none)
+    assert r[2 * k] == pytest.approx(np.log(0.25), abs=1e-12)
+    assert t.fractions(Vs)[k, 0] == pytest.approx(0.05, rel=1e-12)
 
 
 def test_ratio_jacobian(grid):

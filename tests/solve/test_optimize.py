@@ -250,6 +250,63 @@ def test_conflicting_targets_are_reported(grid):
     assert res.message
 
 
+def _tube(nu=24, nv=10, r=1.0, h=2.0):
+    """An open cylinder of nu x nv rectangles (not squares): its diagonals are not
+    orthogonal, and on the surface the easiest way to make them so is to collapse one."""
+    t = np.arange(nu) * 2 * np.pi / nu
+    T, Z = np.meshgrid(t, np.linspace(0.0, h, nv + 1), indexing="ij")
+    V = np.stack([r * np.cos(T), r * np.sin(T), Z], -1).reshape(-1, 3)
+    idx = np.arange(nu * (nv + 1)).reshape(nu, nv + 1)
+    nxt = np.roll(idx, -1, axis=0)
+    F = np.stack([idx[:, :-1], nxt[:, :-1], nxt[:, 1:], idx[:, 1:]], -1).reshape(-1, 4)
+    return V, F.astype(np.int64)
+
+
+def _diag_lengths(V, F):
+    return np.stack([np.linalg.norm(V[F[:, 2]] - V[F[:, 0]], axis=1),
+                     np.linalg.norm(V[F[:, 3]] - V[F[:, 1]], axis=1)], 1)
+
+
+def test_diagonal_guard_prevents_collapse_on_a_tube():
+    """QA F10: with surface closeness, orthogonality was met by collapsing a diagonal (long /
+    short diagonal ~140 on this tube). The default guard keeps every diagonal >= 0.1 of its
+    input length and the result reports the ratio and the quads at the guard."""
+    V, F = _tube()
+    L0 = _diag_lengths(V, F)
+    free = optimize(V, F, reference="input", close=1.0, decay=0.5, min_diagonal=0.0)
+    Lf = _diag_lengths(free.V, F)
+    assert free.success and (Lf / L0).min() < 0.05  # the failure mode this guards against
+    res = optimize(V, F, reference="input", close=1.0, decay=0.5)
+    assert res.success and res.max_abs_cos <= 1e-12
+    np.testing.assert_allclose(_angles_between_diagonals(res.V, F), 90.0, atol=1e-9)
+    L = _diag_lengths(res.V, F)
+    frac = L / L0
+    assert frac.min() >= 0.1 * (1 - 1e-6)
+    ratio = L.max(1) / L.min(1)
+    assert ratio.max() < 0.25 * (Lf.max(1) / Lf.min(1)).max()
+    assert res.extra["max_diagonal_ratio"] == pytest.approx(ratio.max(), rel=1e-9)
+    assert res.extra["min_diagonal_fraction"] == pytest.approx(frac.min(), rel=1e-9)
+    n_at = int(np.count_nonzero((frac < 0.1 * (1 + 1e-9)).any(1)))
+    assert res.extra["n_diagonal_guard"] == n_at
+    assert res.extra["min_diagonal_guard"] == 0.1
+    assert free.extra["n_diagonal_guard"] == 0 and free.extra["max_diagonal_ratio"] > 50
+    assert res.extra["flipped_faces"] == 0
+    d = json.loads(json.dumps(res.to_dict()))
+    assert d["max_diagonal_ratio"] == pytest.approx(ratio.max(), rel=1e-9)
+
+
+def test_diagonal_guard_with_planarity_keeps_diagonals(grid):
+    """The guard also holds with E_plan (noisy doubly curved grid; without it the shortest
+    diagonal ends at 0.77 of its input length, so a 0.9 guard is active)."""
+    V, F = grid(10, 10, amp=0.3, bump=1.0, seed=5)
+    res = optimize(V, F, planar=1.0, min_diagonal=0.9)
+    assert res.success and res.max_planarity <= 1e-8
+    frac = _diag_lengths(res.V, F) / _diag_lengths(V, F)
+    assert frac.min() >= 0.9 * (1 - 1e-6)
+    assert res.extra["n_diagonal_guard"] > 0
+    assert res.extra["min_diagonal_fraction"] == pytest.approx(frac.min(), rel=1e-9)
+
+
 def test_bad_input_errors(grid):
     V, F = grid(3, 3, amp=0.1, seed=17)
     with pytest.raises(EmptyMeshError):
@@ -280,3 +337,6 @@ def test_bad_input_errors(grid):
         optimize(V, F, close=-1.0)
     with pytest.raises(SolverError):
         optimize(V)
+    for bad in (-0.1, 1.0, math.nan):
+        with pytest.raises(SolverError):
+            optimize(V, F, min_diagonal=bad)

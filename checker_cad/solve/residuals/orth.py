@@ -6,7 +6,7 @@ import numpy as np
 
 from checker_cad.solve.residuals.base import Term, vertex_cols
 
-__all__ = ["OrthTerm", "OrientTerm", "diagonal_cos", "cross"]
+__all__ = ["OrthTerm", "OrientTerm", "DiagonalGuardTerm", "diagonal_cos", "diagonal_lengths", "cross"]
 
 
 def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -136,3 +136,69 @@ class OrientTerm(Term):
         g2 = cross(self.a, d1) * active  # d s / d d2
         vals = np.stack([-g1, -g2, g1, g2], axis=1).ravel()
         return np.minimum(s - self.tau, 0.0), vals
+
+
+def diagonal_lengths(V: np.ndarray, F: np.ndarray) -> np.ndarray:
+    """Lengths ``(m, 2)`` of the diagonals ``v0 - v2`` and ``v1 - v3`` of each quad."""
+    d1 = V[F[:, 0]] - V[F[:, 2]]
+    d2 = V[F[:, 1]] - V[F[:, 3]]
+    return np.stack([np.linalg.norm(d1, axis=1), np.linalg.norm(d2, axis=1)], axis=1)
+
+
+class DiagonalGuardTerm(Term):
+    """Log-hinge ``r = min(0, ln(q / t^2))`` on ``q = |d|^2 / |d^0|^2`` for both diagonals.
+
+    ``d`` is a diagonal of a quad (``v0 - v2`` or ``v1 - v3``), ``d^0`` the same diagonal on
+    the input and ``t`` the smallest admissible length fraction. Rows ``2 k`` and ``2 k + 1``
+    belong to quad ``k``. The term is zero while every diagonal keeps at least ``t`` of its
+    input length, so it never competes with E_orth there; it grows without bound as a
+    diagonal collapses (a barrier), which stops E_orth from being met by shrinking one
+    diagonal of a quad to nothing (QA F10).
+
+    Parameters
+    ----------
+    V0 : (n, 3) float64
+        Reference coordinates (the input, scaled).
+    F : (m, 4) int64
+    tau : float
+        Smallest admissible length of a diagonal relative to its input length, in (0, 1).
+    """
+
+    name = "diagonal"
+    hard = True
+
+    def __init__(self, V0: np.ndarray, F: np.ndarray, tau: float = 0.1) -> None:
+        self.F = np.asarray(F, dtype=np.int64)
+        m = self.F.shape[0]
+        L0 = diagonal_lengths(V0, self.F)
+        self.log_t = np.log(float(tau) ** 2 * L0**2)  # (m, 2): ln(t^2 |d0|^2)
+        self.tau = float(tau)
+        self.n_rows = 2 * m
+        ends = self.F[:, [0, 2, 1, 3]].reshape(m, 2, 2)  # quad, diagonal, (head, tail)
+        self.cols = vertex_cols(ends).reshape(-1)  # (m * 2 * 6,)
+        self.rows = np.repeat(np.arange(2 * m, dtype=np.int64), 6)
+
+    def _q(self, V: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        F = self.F
+        d = np.stack([V[F[:, 0]] - V[F[:, 2]], V[F[:, 1]] - V[F[:, 3]]], axis=1)  # (m, 2, 3)
+        L2 = np.einsum("ijk,ijk->ij", d, d)
+        with np.errstate(divide="ignore"):
+            s = np.log(L2) - self.log_t  # ln(q / t^2)
+        return s, d, L2
+
+    def fractions(self, V: np.ndarray) -> np.ndarray:
+        """``|d| / |d^0|`` per quad and diagonal, ``(m, 2)``."""
+        s, _, _ = self._q(V)
+        return self.tau * np.exp(0.5 * s)
+
+    def residual(self, V: np.ndarray, N: np.ndarray) -> np.ndarray:
+        s, _, _ = self._q(V)
+        return np.minimum(s, 0.0).ravel()
+
+    def evaluate(self, V: np.ndarray, N: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        s, d, L2 = self._q(V)
+        active = s < 0.0
+        with np.errstate(divide="ignore", invalid="ignore"):
+            g = np.where(active[..., None], 2.0 * d / L2[..., None], 0.0)  # d r / d head
+        vals = np.stack([g, -g], axis=2)  # (m, 2, 2, 3)
+        return np.minimum(s, 0.0).ravel(), vals.ravel()
