@@ -114,10 +114,47 @@ def _tile_ids(pl: Placements, tiles4d: Sequence[Any], what: str) -> NDArray[np.i
     return np.array(out, dtype=np.int64)
 
 
+def _necessary_conditions(boundary: Any, isos: tuple) -> None:
+    """Exact quick refusals of rhombi-only tilings (zone / de Bruijn ribbon arguments).
+
+    * Every zone of edge line ``l`` joins a boundary edge of direction ``l`` to one of
+      ``l + 6`` (or closes around a hole), so over all loops each direction must occur as
+      often as its opposite.
+    * In a zonogon every two zones of different lines cross exactly once. Under a 180 degree
+      rotation a line with an odd edge count has a self-symmetric zone; two self-symmetric
+      zones can only cross at the centre, and only one tile contains the centre, so at most
+      two lines may have odd counts.
+    """
+    from checker_cad.tiling.warmstart import zonogon_runs
+
+    d = np.concatenate([np.asarray(boundary.dirs)] + [np.asarray(h.dirs) for h in boundary.holes]) % 12
+    cnt = np.bincount(d, minlength=12)
+    bad = np.flatnonzero(cnt[:6] != cnt[6:])
+    if len(bad):
+        k = int(bad[0])
+        raise TilingInfeasibleError(
+            f"the domain cannot be tiled with the three rhombi: direction {k} occurs {cnt[k]} times "
+            f"but its opposite {k + 6} occurs {cnt[k + 6]} times (each rhombus zone joins opposite "
+            "edges); try --triangles (triangles=True), or balance the boundary"
+        )
+    group = group_closure(isos) if isos else []
+    info = zonogon_runs(boundary.dirs) if not boundary.holes else None
+    if info is not None and (6, False) in group:
+        odd = int((info[2] % 2 == 1).sum())
+        if odd >= 3:
+            raise TilingInfeasibleError(
+                f"the domain cannot be tiled with the three rhombi under a 180 degree rotation: "
+                f"{odd} edge directions have odd counts, so {odd} self-symmetric zones would all "
+                "have to cross at the centre; try --triangles (triangles=True), or drop the symmetry"
+            )
+
+
 def _prepare(
     boundary, *, triangles, symmetry, style, style_weight, enforce, forbid, weights, space
 ) -> _Problem:
     isos = resolve_symmetry(boundary, symmetry)
+    if not triangles:
+        _necessary_conditions(boundary, isos)
     if space == "auto":
         space = "p2" if all(i.acts_on_p2 for i in isos) and _p2_ok(boundary) else "4d"
     pl = enumerate_placements(boundary, space=space, triangles=triangles)

@@ -66,3 +66,12 @@ def test_nonconvex_boundary_with_hole():
     # the hole's corners are tiling vertices (loop vertices are covered by their sectors)
     V = {tuple(v) for v in r.vertices4d.tolist()}
     assert {(4, 0, 2, 0), (4, 0, 4, 0), (6, 0, 4, 0), (6, 0, 2, 0)} <= V
+
+
+def test_zone_arguments_refuse_impossible_domains_at_once():
+    with pytest.raises(TilingInfeasibleError, match="opposite"):
+        tile(shape_boundary("triangle:5"))
+    with pytest.raises(TilingInfeasibleError, match="180 degree"):
+        tile(shape_boundary("12gon:3"), symmetry="rot2")
+    # even sides are fine, and so is the same odd domain with triangles allowed
+    assert tile(shape_boundary("12gon:2"), symmetry="rot2").check().ok
