@@ -9,7 +9,9 @@ Writes into ``--out DIR`` (only these files, each atomically):
   ``max_planarity_face``, ``max_ratio_error``, ``flipped_faces``, ``n_faces``, ``wall_s``,
   ``max_diagonal_ratio`` (long / short diagonal, max over the quads),
   ``min_diagonal_fraction``, ``n_diagonal_guard`` (quads at the ``--min-diagonal`` guard),
-  ``history``...) and the pattern metrics.
+  ``warnings`` (a list, e.g. when the mesh drifted more than 1 % of the bounding-box diagonal
+  from the input surface; the status is not changed by it), ``history``...) and the pattern
+  metrics.
 
 Exit code 0 when the optimizer converged, 1 when it did not (the files are still written,
 with the best iterate), 2 on bad input.
@@ -269,8 +271,13 @@ def _summary(r: dict[str, Any], out: Path, np: Any) -> None:
         v = r.get(key)
         return "n/a" if v is None else f"{v:.3g}"
 
-    lines = [
-        f"checker-cad optimize: {r['message']}",
+    warn = r.get("warnings", [])
+    head = f"checker-cad optimize: {r['message']}"
+    if warn:
+        head += f" -- but with {len(warn)} warning(s):"
+    lines = [head]
+    lines += [f"  WARNING      {w}" for w in warn]
+    lines += [
         f"  mesh         {r['n_faces']} quads, {r['n_vertices']} vertices",
         f"  iterations   {r['iterations']} (status {r['status']})",
         f"  max |cos|    {g('max_abs_cos_initial')} -> {g('max_abs_cos')}",
@@ -281,6 +288,8 @@ def _summary(r: dict[str, Any], out: Path, np: Any) -> None:
         f"  diagonals    long/short <= {g('max_diagonal_ratio')}, shortest "
         f"{g('min_diagonal_fraction')} x its input length ({r.get('n_diagonal_guard', 0)} quads "
         f"at the guard {g('min_diagonal_guard')})",
+        f"  drift        {g('max_surface_distance')} max distance to the input surface "
+        f"({100 * (r.get('max_surface_distance_rel_bbox') or 0.0):.2f}% of its bbox diagonal)",
         f"  time         {r['wall_s']:.2f} s",
         f"  files        {', '.join(OUTPUT_FILES)} in {out}",
     ]

@@ -394,6 +394,27 @@ def optimize(
                    tol_cos, cos0, t_start, method, fixed_v, n_normals, m, stars, min_diagonal)
 
 
+DRIFT_WARNING_REL_BBOX = 0.01
+"""Drift from the input surface (fraction of its bounding-box diagonal) above which the
+result carries a warning (issue 3: a disk-like input with closeness stays within 1 %)."""
+
+
+def _warnings(extra: dict[str, Any]) -> list[str]:
+    """Warnings about a result that met (or missed) its targets in an unwanted way."""
+    out = []
+    rel = extra["max_surface_distance_rel_bbox"]
+    if rel > DRIFT_WARNING_REL_BBOX:
+        out.append(
+            f"the optimised mesh drifted from the input surface: max distance "
+            f"{extra['max_surface_distance']:.4g} = {100 * rel:.2f}% of the input's bounding-box "
+            f"diagonal (more than {100 * DRIFT_WARNING_REL_BBOX:g}%); to stay closer raise the "
+            "closeness weight (close / --close), decay it more slowly (decay / --decay closer "
+            "to 1) or measure it to the input surface (reference='input' / --reference "
+            "surface); with planar white faces the surface may have to change shape"
+        )
+    return out
+
+
 def _finish(out: Any, layout: Layout, F: np.ndarray, V_in: np.ndarray, X0: np.ndarray,
             scale: float, center: np.ndarray, mesh: Any, ring: np.ndarray,
             target_ratio: np.ndarray | None, tol_cos: float, cos0: float, t_start: float,
@@ -479,6 +500,7 @@ def _finish(out: Any, layout: Layout, F: np.ndarray, V_in: np.ndarray, X0: np.nd
         "n_diagonal_guard": n_guard,
     }
     extra.update(extra_pl)
+    extra["warnings"] = _warnings(extra)
     if "max_congruence_error" in out.figures:
         extra["max_congruence_error"] = float(out.figures["max_congruence_error"])
     return OptimizeResult(

@@ -84,7 +84,9 @@ class OptimizeResult:
     wall_s : float
         Wall-clock seconds spent in ``optimize``.
     extra : dict
-        Further JSON-safe figures (flipped faces, solver, scale, ...).
+        Further JSON-safe figures (flipped faces, solver, scale, ...), and ``warnings``: a
+        list of messages about a result to check although its status may be success (e.g.
+        the mesh drifted more than 1 % of the bounding-box diagonal from the input surface).
     """
 
     V: np.ndarray

@@ -86,6 +86,42 @@ def test_optimize_writes_control_pattern_report(tmp_path, capsys):
     assert report["n_diagonal_guard"] >= 0 and report["options"]["min_diagonal"] == 0.1
     text = capsys.readouterr().out
     assert "converged" in text and "long/short" in text
+    assert report["warnings"] == [] and "WARNING" not in text
+    assert report["max_surface_distance_rel_bbox"] <= 0.01
+
+
+def _tube_obj(path: Path, nu: int = 24, nv: int = 10) -> Path:
+    t = np.arange(nu) * 2 * np.pi / nu
+    T, Z = np.meshgrid(t, np.linspace(0.0, 2.0, nv + 1), indexing="ij")
+    V = np.stack([np.cos(T), np.sin(T), Z], -1).reshape(-1, 3)
+    idx = np.arange(nu * (nv + 1)).reshape(nu, nv + 1)
+    nxt = np.roll(idx, -1, axis=0)
+    F = np.stack([idx[:, :-1], nxt[:, :-1], nxt[:, 1:], idx[:, 1:]], -1).reshape(-1, 4)
+    lines = [f"v {x:.17g} {y:.17g} {z:.17g}" for x, y, z in V] + [
+        "f " + " ".join(str(i + 1) for i in q) for q in F]
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+def test_drift_from_the_input_surface_is_warned(tmp_path, capsys):
+    """QA F11: --planar on an open tube (r = 1, h = 2) converges but changes the radius by far
+    more than 1 % of the bbox diagonal: exit code and status stay 'converged', and the
+    summary and report.json say that the mesh drifted."""
+    src = _tube_obj(tmp_path / "tube.obj")
+    out = tmp_path / "o"
+    rc = main(["optimize", str(src), "--out", str(out), "--planar", "--no-progress"])
+    r = json.loads((out / "report.json").read_text())
+    V, _ = _read_obj(out / "control.obj")
+    bbox = np.sqrt(2.0**2 + 2.0**2 + 2.0**2)
+    # independent measure: radial distance of the vertices from the cylinder that the input
+    # quads are inscribed in (the quads lie within 1 - cos(pi/24) < 0.01 of it)
+    drift = np.abs(np.linalg.norm(V[:, :2], axis=1) - 1.0).max()
+    assert drift > 0.02 * bbox
+    assert rc == 0 and r["status"] == 1 and r["success"] is True  # status semantics kept
+    assert r["max_surface_distance_rel_bbox"] > 0.01
+    assert len(r["warnings"]) == 1 and "drifted from the input surface" in r["warnings"][0]
+    text = capsys.readouterr().out
+    assert "warning(s)" in text.splitlines()[0] and "WARNING" in text and "drifted" in text
 
 
 def test_optimize_planar_and_ratios(tmp_path):

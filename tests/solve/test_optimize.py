@@ -293,6 +293,20 @@ def test_diagonal_guard_prevents_collapse_on_a_tube():
     assert res.extra["flipped_faces"] == 0
     d = json.loads(json.dumps(res.to_dict()))
     assert d["max_diagonal_ratio"] == pytest.approx(ratio.max(), rel=1e-9)
+    assert d["warnings"] == []  # within 1 % of the bbox diagonal of the input surface
+    assert res.extra["max_surface_distance_rel_bbox"] <= 0.01
+
+
+def test_drift_warning_in_result():
+    """QA F11 at the API level: planarity on a tube (closeness to positions, decaying) moves
+    the surface; the result keeps status converged and carries a drift warning."""
+    V, F = _tube()
+    res = optimize(V, F, planar=1.0)
+    assert res.success
+    bbox = np.linalg.norm(V.max(0) - V.min(0))
+    assert np.abs(np.linalg.norm(res.V[:, :2], axis=1) - 1.0).max() > 0.02 * bbox
+    assert len(res.extra["warnings"]) == 1 and "drifted" in res.extra["warnings"][0]
+    assert res.to_dict()["warnings"] == res.extra["warnings"]
 
 
 def test_diagonal_guard_with_planarity_keeps_diagonals(grid):
