@@ -169,7 +169,20 @@ class CheckerboardResult:
         pattern_d = self.control.projector.distance(self.pattern.vertices)
         opt = self.optimised.result.to_dict()
         opt.pop("history", None)
+        r = self.optimised.result
+        headline = {  # the optimizer's figures at the top level, as `checker-cad optimize` writes them
+            "status": int(r.status),
+            "success": bool(r.success),
+            "message": str(r.message),
+            "iterations": int(self.optimised.iterations),
+            "max_abs_cos": float(r.max_abs_cos),
+            "max_abs_cos_initial": float(self.optimised.max_abs_cos_initial),
+            "max_planarity": float(r.max_planarity),
+            "max_ratio_error": float(r.max_ratio_error),
+            "wall_s": float(self.timings.get("optimise", r.wall_s)),
+        }
         return {
+            **headline,
             "meshing": {
                 "method": self.control.method,
                 "edge_length": self.control.edge_length,
@@ -212,6 +225,25 @@ class CheckerboardResult:
 
 def _jsonable(v: Any) -> bool:
     return isinstance(v, (int, float, str, bool, type(None), list, tuple, dict))
+
+
+def _require_closed_mesh(F: Any, source: Any) -> None:
+    """Raise :class:`OpenSurfaceError` when a triangle/quad mesh has open (single-face) edges."""
+    from checker_cad.errors import OpenSurfaceError
+
+    F = np.asarray(F, dtype=np.int64)
+    a = F.reshape(-1)
+    b = np.roll(F, -1, axis=1).reshape(-1)
+    key = np.minimum(a, b) * (int(F.max()) + 1) + np.maximum(a, b)
+    _, counts = np.unique(key, return_counts=True)
+    n_open = int(np.count_nonzero(counts == 1))
+    if n_open:
+        raise OpenSurfaceError(
+            f"{source} was expected to be a closed surface but its mesh has {n_open} open "
+            "edge(s): close the holes in the mesh, or drop --closed (closed=False) to panelize "
+            "it as an open surface",
+            n_open_edges=n_open,
+        )
 
 
 # ---------------------------------------------------------------------------- stage 1
@@ -257,6 +289,8 @@ def remesh(
     t0 = time.perf_counter()
     src = load_input(shape_or_path)
     if isinstance(src, MeshInput):
+        if closed:
+            _require_closed_mesh(src.F, src.source)
         proj = MeshProjector(src.V, src.F)
         if method == "auto":
             method = "instant-meshes"

@@ -104,6 +104,12 @@ def run(args: argparse.Namespace) -> int:
 
     if not args.input.is_file():
         raise CadInputError(f"input file not found: {args.input}")
+    if args.out.exists() and not args.out.is_dir():
+        raise CadInputError(f"--out {args.out} exists and is not a folder: give a folder path")
+    try:
+        args.out.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        raise CadInputError(f"cannot create the output folder {args.out}: {err.strerror}") from err
     console = Console(stderr=True)
     progress = Progress(
         TextColumn("{task.description:<10}"), BarColumn(), TextColumn("{task.fields[info]}"),

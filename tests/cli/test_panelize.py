@@ -76,6 +76,12 @@ def test_step_in_panels_out(facade_step, tmp_path):
     assert report["max_distance"] == pytest.approx(d.max(), rel=1e-3, abs=1e-6 * diag)
     assert report["max_distance_rel"] == pytest.approx(report["max_distance"] / diag)
     assert report["optimizer"]["success"] and report["optimizer"]["max_abs_cos"] < 1e-8
+    # the optimizer's headline figures also stand at the top level (as in `optimize`'s report)
+    for key in ("status", "iterations", "max_abs_cos", "max_planarity", "wall_s"):
+        assert key in report, key
+    assert report["status"] == report["optimizer"]["status"] == 1
+    assert report["max_abs_cos"] == report["optimizer"]["max_abs_cos"]
+    assert report["iterations"] >= report["optimizer"]["iterations"]
 
     # the kit: one valid solid of positive volume per manifest panel, watertight STL
     from OCP.BRepCheck import BRepCheck_Analyzer
@@ -143,3 +149,20 @@ def test_bad_inputs_exit_2(tmp_path, capsys):
     # an open surface where a closed one is required
     assert main(["panelize", str(face), "--edge-length", "0.2", "--closed", "--out", str(tmp_path / "o")]) == 2
     assert "open edge" in capsys.readouterr().err
+
+
+def test_out_is_a_file_and_closed_mesh_required(tmp_path, capsys):
+    trimesh = pytest.importorskip("trimesh")
+    src = tmp_path / "sheet.stl"
+    # an open triangulated sheet
+    V = np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0]], dtype=float)
+    trimesh.Trimesh(V, [[0, 1, 2], [0, 2, 3]], process=False).export(src)
+    not_a_dir = tmp_path / "file"
+    not_a_dir.write_text("x")
+    assert main(["panelize", str(src), "--edge-length", "0.2", "--out", str(not_a_dir)]) == 2
+    assert "is not a folder" in capsys.readouterr().err
+    assert not_a_dir.read_text() == "x"
+    out = tmp_path / "o"
+    assert main(["panelize", str(src), "--edge-length", "0.2", "--closed", "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert "closed surface" in err and "open edge" in err
