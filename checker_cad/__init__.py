@@ -35,4 +35,15 @@ __all__ = [
     "write_obj",
     "read_pattern_json",
     "write_pattern_json",
+    "checkerboard",
 ]
+
+
+def __getattr__(name: str):  # noqa: ANN202 - PEP 562 lazy attribute
+    # checker_cad.checkerboard (CAD surface -> panels in one call) needs the CAD stack:
+    # load it only when it is used
+    if name == "checkerboard":
+        from checker_cad.pipeline import checkerboard
+
+        return checkerboard
+    raise AttributeError(f"module 'checker_cad' has no attribute {name!r}")

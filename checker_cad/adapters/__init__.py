@@ -17,6 +17,17 @@ __all__ = [
     "UVGridInfo",
     "surface_normals",
     "arc_length_parameters",
+    "load_input",
+    "gmsh_quad_mesh",
+    "remesh_triangles",
+    "BrepProjector",
+    "MeshProjector",
+    "panels_compound",
+    "CheckerboardPanels",
+    "checkerboard_assembly",
+    "register_cadquery_plugin",
+    "lift_pattern",
+    "rhombic_grid",
 ]
 
 _LAZY = {
@@ -27,14 +38,26 @@ _LAZY = {
     "UVGridInfo": "checker_cad.adapters.uvgrid",
     "surface_normals": "checker_cad.adapters.uvgrid",
     "arc_length_parameters": "checker_cad.adapters.uvgrid",
+    "load_input": "checker_cad.adapters.inputs",
+    "gmsh_quad_mesh": "checker_cad.adapters.gmsh_quad",
+    "remesh_triangles": "checker_cad.adapters.trimesh_remesh",
+    "BrepProjector": "checker_cad.adapters.projector",
+    "MeshProjector": "checker_cad.adapters.mesh_projector",
+    "panels_compound": "checker_cad.adapters.build123d_objects",
+    "CheckerboardPanels": "checker_cad.adapters.build123d_objects",
+    "checkerboard_assembly": "checker_cad.adapters.cadquery_plugin",
+    "register_cadquery_plugin": "checker_cad.adapters.cadquery_plugin:register",
+    "lift_pattern": "checker_cad.adapters.lift",
+    "rhombic_grid": "checker_cad.adapters.lift",
 }
 
 
 def __getattr__(name: str) -> Any:
-    module = _LAZY.get(name)
-    if module is None:
+    target = _LAZY.get(name)
+    if target is None:
         raise AttributeError(f"module 'checker_cad.adapters' has no attribute {name!r}")
-    return getattr(importlib.import_module(module), name)
+    module, _, attr = target.partition(":")
+    return getattr(importlib.import_module(module), attr or name)
 
 
 def __dir__() -> list[str]:
