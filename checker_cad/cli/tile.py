@@ -129,6 +129,15 @@ def run(args: argparse.Namespace) -> int:
     from checker_cad.tiling.solve import tile_solutions
 
     err = Console(stderr=True)
+    from checker_cad.errors import ParameterError
+
+    out_dir = Path(args.out)
+    if out_dir.exists() and not out_dir.is_dir():
+        raise ParameterError(f"--out {out_dir} exists and is not a folder: give a folder path")
+    try:
+        out_dir.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise ParameterError(f"cannot create the output folder {out_dir}: {exc.strerror}") from exc
     b = _boundary(args)
     params = TilingParams(
         time_limit=args.time_limit, seed=args.seed, workers=args.workers, search=args.search,

@@ -121,3 +121,13 @@ def test_cli_triangles_symmetric_pinched_vertices(tmp_path):
     mesh = read_obj(out / "control.obj")
     assert mesh.n_faces == len(data["tiles"]) - n_tri
     assert len(read_pattern_json(out / "pattern.json").black) == mesh.n_faces
+
+
+def test_out_that_is_a_file_is_a_clear_error(tmp_path, capsys):
+    from checker_cad.cli import main
+
+    f = tmp_path / "file"
+    f.write_text("keep")
+    assert main(["tile", "--shape", "hexagon:1", "--out", str(f)]) == 2
+    assert "is not a folder" in capsys.readouterr().err
+    assert f.read_text() == "keep"
