@@ -390,7 +390,8 @@ def _solve_once(prob: _Problem, params: TilingParams, bans, seed: int, t0: float
     if not big:
         # with a warm start, part of the time goes to LNS afterwards; without one the global
         # search keeps all of it (restarting CP-SAT would lose its progress)
-        frac = 1.0 if not has_terms or not hint_ok else (0.5 if only_tri else 0.4)
+        frac = 1.0 if not has_terms or not hint_ok else (
+            (0.75 if src == "cp-sat" else 0.5) if only_tri else 0.4)
         sol, pos = _global_solve(prob, replace(params, time_limit=params.time_limit * frac), bans, seed,
                                  t0, hint if hint_ok else None, fixed, on_solution,
                                  first_only=False, with_style=True)
