@@ -49,7 +49,10 @@ def test_smooth_beats_fractured_and_counts_agree():
     for r in (s, f, base):
         assert r.check().ok
         assert r.stats.smooth_pairs == _smooth_pairs_independent(r)
-    assert s.stats.smooth_pairs > base.stats.smooth_pairs > f.stats.smooth_pairs
+    # the style objective moves the count in its direction (the unstyled tiling may already be
+    # smooth-optimal, so only the smooth/fractured gap is strict; a time limit keeps it robust)
+    assert s.stats.smooth_pairs >= base.stats.smooth_pairs >= f.stats.smooth_pairs
+    assert s.stats.smooth_pairs > f.stats.smooth_pairs
     assert s.stats.objective == -s.stats.smooth_pairs
     assert f.stats.objective == f.stats.smooth_pairs
 
