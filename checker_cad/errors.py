@@ -10,6 +10,7 @@ from typing import Any, Sequence
 
 __all__ = [
     "CheckerCadError",
+    "ProjectionError",
     "ParameterError",
     "MeshValidationError",
     "NonQuadFaceError",
@@ -249,3 +250,8 @@ class TilingTimeoutError(TilingError):
 
 class ParameterError(CheckerCadError, ValueError):
     """A parameter is outside its valid range (the message gives the range)."""
+
+
+class ProjectionError(TilingError):
+    """The integer projection P^2 cannot represent this domain's tiling; the 4D space can
+    (``space="4d"``, CLI ``--space 4d``). ``space="auto"`` switches to 4D by itself."""

@@ -40,7 +40,7 @@ from typing import Any, Literal
 import numpy as np
 from numpy.typing import NDArray
 
-from checker_cad.errors import TilingError
+from checker_cad.errors import ProjectionError, TilingError
 from checker_cad.tiling.geometry2d import orient, points_in_polygon
 from checker_cad.tiling.lattice import (
     DIRECTIONS_4D,
@@ -514,7 +514,10 @@ def enumerate_placements(
     keys = point_keys(pts, lo, span)
     uk, first = np.unique(keys, return_index=True)
     if len(uk) != len(keys):
-        raise TilingError("two loop vertices coincide in the projection; use space='4d'")
+        raise ProjectionError(
+            "two loop vertices coincide in the P^2 projection; use the 4D space "
+            "(space='4d', --space 4d)"
+        )
     order = np.argsort(keys, kind="stable")
     sorted_keys = keys[order]
     pts4d = pts if space == "4d" else None

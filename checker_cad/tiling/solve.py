@@ -33,7 +33,7 @@ from typing import Any, Callable, Sequence
 import numpy as np
 from numpy.typing import NDArray
 
-from checker_cad.errors import TilingError, TilingInfeasibleError, TilingTimeoutError
+from checker_cad.errors import ProjectionError, TilingError, TilingInfeasibleError, TilingTimeoutError
 from checker_cad.tiling.lattice import DIRECTIONS_4D
 from checker_cad.tiling.model import TilingParams, build_model, solve_model
 from checker_cad.tiling.placements import (
@@ -341,7 +341,10 @@ def _global_solve(prob, params, bans, seed, t0, hint, fixed, on_solution, *, fir
             return sol, pos
         log.info("P^2 solution does not lift to the domain (holes): banning it")
         extra_bans.append(sol.chosen)
-    raise TilingError("the P^2 solutions keep lifting with a hole misplaced; use space='4d'")
+    raise ProjectionError(
+        "the P^2 solutions keep lifting with a hole misplaced; use the 4D space "
+        "(space='4d', --space 4d)"
+    )
 
 
 def _solve_once(prob: _Problem, params: TilingParams, bans, seed: int, t0: float,
@@ -487,6 +490,21 @@ def tile_solutions(
     """
     params = params or TilingParams()
     b = as_boundary(boundary)
+    kw = dict(triangles=triangles, symmetry=symmetry, style=style, style_weight=style_weight,
+              enforce=enforce, forbid=forbid, weights=weights, params=params,
+              on_solution=on_solution)
+    try:
+        return _tile_solutions(b, k, space=space, **kw)
+    except ProjectionError as err:
+        if space != "auto":
+            raise
+        # P^2 cannot represent this domain (e.g. a hole lifts to the wrong place): 4D can
+        log.warning("%s; switching to the 4D placement space", err)
+        return _tile_solutions(b, k, space="4d", **kw)
+
+
+def _tile_solutions(b, k, *, triangles, symmetry, style, style_weight, enforce, forbid, weights,
+                    params, space, on_solution) -> list[TilingResult]:
     t0 = time.perf_counter()
     prob = _prepare(b, triangles=triangles, symmetry=symmetry, style=style, style_weight=style_weight,
                     enforce=enforce, forbid=forbid, weights=weights, space=space)

@@ -110,3 +110,14 @@ def test_tokyo_example_run(tmp_path):
     back = read_tiling_json(tmp_path / "tokyo" / "tiling.json")
     assert back.check().ok and len(back.tiles) == 45
     assert (tmp_path / "tokyo" / "pattern.svg").is_file()
+
+
+@pytest.mark.slow
+def test_auto_space_falls_back_to_4d_when_p2_misplaces_a_hole():
+    # QA F2: in P^2 this hole keeps lifting to the wrong place; 'auto' must switch to 4D itself
+    from checker_cad.tiling import Boundary, shape_boundary, tile
+
+    b = Boundary(shape_boundary("12gon:3").dirs, holes=["4,0,8,0:3,0,9,6"])
+    r = tile(b, params=TilingParams(time_limit=30))
+    assert r.stats.space == "4d"
+    assert r.check().ok and r.stats.triangles == 0
