@@ -43,6 +43,16 @@ def _positive(text: str) -> float:
     return value
 
 
+def _non_negative(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not (value >= 0 and value < float("inf")):
+        raise argparse.ArgumentTypeError(f"expected a number >= 0, got {text!r}")
+    return value
+
+
 def _positive_int(text: str) -> int:
     try:
         value = int(text)
@@ -89,7 +99,8 @@ def register(subparsers: Any) -> argparse.ArgumentParser:
                         default="auto", help="control-mesh method (default auto)")
     parser.add_argument("--closed", action="store_true",
                         help="require a closed surface (error on open edges)")
-    parser.add_argument("--gap", type=float, default=None, metavar="G", help="joint gap between panels")
+    parser.add_argument("--gap", type=_non_negative, default=None, metavar="G",
+                        help="joint gap between panels")
     parser.add_argument("--max-iter", type=_positive_int, default=200, help="optimizer steps (default 200)")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     return parser

@@ -27,7 +27,8 @@ def register(subparsers: Any) -> argparse.ArgumentParser:
     src = p.add_mutually_exclusive_group(required=True)
     src.add_argument("--boundary", metavar="DIRS", help="CCW loop of directions, e.g. '0x4,1x4,...'")
     src.add_argument("--shape", metavar="NAME:SIZE", help="12gon:4, hexagon:3, rectangle:6x3, circle:5 ...")
-    src.add_argument("--outline", metavar="FILE", help="closed outline (SVG path, DXF polyline, points)")
+    src.add_argument("--outline", metavar="FILE", help="closed outline: an .svg file (path/shapes) or a .dxf file (closed polyline); "
+                     "inner loops become holes")
     p.add_argument("--outline-size", type=int, default=None, metavar="EDGES",
                    help="target size of the outline approximation, in edge lengths")
     p.add_argument("--hole", action="append", default=[], metavar="A,B,C,D:DIRS",
@@ -41,16 +42,37 @@ def register(subparsers: Any) -> argparse.ArgumentParser:
     p.add_argument("--control", metavar="FILE.json", default=None,
                    help='local control: {"enforce": [tile...], "forbid": [tile...], '
                    '"weights": [[tile, w]...]}, a tile being its 3-4 corners [[A,B,C,D], ...] CCW')
-    p.add_argument("--solutions", type=int, default=1, metavar="K", help="K distinct solutions")
-    p.add_argument("--time-limit", type=float, default=60.0, metavar="S", help="seconds per solve")
+    p.add_argument("--solutions", type=_positive_int, default=1, metavar="K", help="K distinct solutions")
+    p.add_argument("--time-limit", type=_positive_float, default=60.0, metavar="S",
+                   help="seconds per solve")
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--workers", type=int, default=2, help="CP-SAT workers")
+    p.add_argument("--workers", type=_positive_int, default=2, help="CP-SAT workers")
     p.add_argument("--space", choices=["auto", "p2", "4d"], default="auto", help="placement space")
     p.add_argument("--search", choices=["auto", "fixed", "portfolio"], default="auto")
     p.add_argument("--no-warm-start", action="store_true", help="no constructive zonogon warm start")
     p.add_argument("--lam", type=float, default=0.5, help="pattern parameter lambda (0.5: midpoints)")
     p.add_argument("--out", required=True, metavar="DIR", help="output folder")
     return p
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}")
+    return value
+
+
+def _positive_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not (value > 0 and value < float("inf")):
+        raise argparse.ArgumentTypeError(f"expected a positive number of seconds, got {text!r}")
+    return value
 
 
 def _boundary(args: argparse.Namespace) -> Any:

@@ -166,3 +166,10 @@ def test_out_is_a_file_and_closed_mesh_required(tmp_path, capsys):
     assert main(["panelize", str(src), "--edge-length", "0.2", "--closed", "--out", str(out)]) == 2
     err = capsys.readouterr().err
     assert "closed surface" in err and "open edge" in err
+
+
+def test_negative_gap_is_refused_before_any_work(tmp_path, capsys):
+    with pytest.raises(SystemExit) as ei:
+        main(["panelize", str(tmp_path / "x.step"), "--gap", "-1", "--out", str(tmp_path / "o")])
+    assert ei.value.code == 2
+    assert "expected a number >= 0" in capsys.readouterr().err

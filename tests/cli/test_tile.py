@@ -131,3 +131,16 @@ def test_out_that_is_a_file_is_a_clear_error(tmp_path, capsys):
     assert main(["tile", "--shape", "hexagon:1", "--out", str(f)]) == 2
     assert "is not a folder" in capsys.readouterr().err
     assert f.read_text() == "keep"
+
+
+@pytest.mark.parametrize(
+    "extra", [["--solutions", "0"], ["--time-limit", "0"], ["--time-limit", "-5"], ["--workers", "0"]]
+)
+def test_cli_rejects_non_positive_counts(tmp_path, capsys, extra):
+    from checker_cad.cli import main
+
+    with pytest.raises(SystemExit) as ei:
+        main(["tile", "--shape", "hexagon:1", *extra, "--out", str(tmp_path / "o")])
+    assert ei.value.code == 2
+    assert "expected a positive" in capsys.readouterr().err
+    assert not (tmp_path / "o").exists()
