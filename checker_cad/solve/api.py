@@ -489,6 +489,7 @@ def _finish(out: Any, layout: Layout, F: np.ndarray, V_in: np.ndarray, X0: np.nd
         "solve_s": float(out.solve_s),
         "factorizations": int(out.n_factor),
         "factorization_reuses": int(out.n_reused),
+        "linear_solver": str(out.backend),
         "n_fixed": int(fixed_v.sum()),
         "n_planar_faces": int(n_normals),
         "max_surface_distance": float(surf.max()) if surf.size else 0.0,

@@ -82,6 +82,7 @@ class LMOutcome:
     solve_s: float = 0.0
     n_factor: int = 0
     n_reused: int = 0
+    backend: str = "superlu"
 
 
 def run_lm(
@@ -246,5 +247,5 @@ def run_lm(
     log.info("LM: status %d after %d steps (%d accepted)", status, it, accepted)
     return LMOutcome(
         x, status, STATUS_MESSAGES[status], it, accepted, history, figs, solve_s,
-        stepper.n_factor, stepper.n_reused,
+        stepper.n_factor, stepper.n_reused, stepper.backend,
     )

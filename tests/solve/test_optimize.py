@@ -354,3 +354,39 @@ def test_bad_input_errors(grid):
     for bad in (-0.1, 1.0, math.nan):
         with pytest.raises(SolverError):
             optimize(V, F, min_diagonal=bad)
+
+
+def test_linear_solver_backends_agree(grid, monkeypatch):
+    """The optional MKL PARDISO path (used when pypardiso is installed) and SuperLU give the
+    same iterates; CHECKER_CAD_LINSOLVE=superlu forces SuperLU."""
+    V, F = grid(8, 8, amp=0.3, bump=1.0, seed=7)
+    monkeypatch.setenv("CHECKER_CAD_LINSOLVE", "superlu")
+    ref = optimize(V, F, planar=1.0)
+    assert ref.success and ref.extra["linear_solver"] == "superlu"
+    pytest.importorskip("pypardiso")
+    monkeypatch.delenv("CHECKER_CAD_LINSOLVE")
+    res = optimize(V, F, planar=1.0)
+    assert res.success and res.extra["linear_solver"] == "pardiso"
+    assert res.iterations == ref.iterations
+    np.testing.assert_allclose(res.V, ref.V, atol=1e-8)
+
+
+def test_pardiso_reuses_its_analysis():
+    pytest.importorskip("pypardiso")
+    import scipy.sparse as sp
+
+    from checker_cad.solve.linsolve import PardisoSPD
+
+    rng = np.random.default_rng(0)
+    B = sp.random(60, 60, density=0.05, random_state=1, format="csr")
+    A = (B @ B.T + sp.identity(60)).tocsr()
+    f = PardisoSPD()
+    b = rng.normal(size=60)
+    for k in (1.0, 3.0):  # same pattern, new values: one analysis
+        x = f.factor(A * k)(b)
+        np.testing.assert_allclose((A * k) @ x, b, atol=1e-10)
+    assert f.n_analysis == 1
+    A2 = (A + sp.diags(np.ones(59), 1) + sp.diags(np.ones(59), -1) + 4 * sp.identity(60)).tocsr()
+    x = f.factor(A2)(b)
+    np.testing.assert_allclose(A2 @ x, b, atol=1e-10)
+    assert f.n_analysis == 2
