@@ -124,6 +124,7 @@ def run_ours(V: np.ndarray, F: np.ndarray, planar: bool, cap_s: float) -> dict[s
         "max_planarity": res.max_planarity,
         "flipped": res.extra["flipped_faces"],
         "factorizations": res.extra.get("factorizations"),
+        "linear_solver": res.extra.get("linear_solver"),
         "capped": res.status == -5,
     }
 

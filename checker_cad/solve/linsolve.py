@@ -15,7 +15,7 @@ gradients on the new system preconditioned by it: between nearby iterates (and w
 damping changed after a rejected step) a few CG iterations replace a new factorisation.
 
 When the optional package ``pypardiso`` (MKL PARDISO) is installed, the Schur-form systems
-(E_plan) are factorised by it instead, with its symbolic analysis reused while the sparsity
+(E_plan) with at least 15000 unknowns are factorised by it instead, with its symbolic analysis reused while the sparsity
 pattern stays the same (measured 2-3.6x faster LM solves at 10k quads); SuperLU is the
 fallback (any PARDISO error, or ``CHECKER_CAD_LINSOLVE=superlu``). It is not a dependency.
 """
@@ -164,13 +164,9 @@ class StepSolver:
         self.n_reused = 0
         self.min_reuse_size = 20000
         self._pardiso: PardisoSPD | None = None
+        self._want_pardiso = self.n_block > 0 and pardiso_available()
+        self.min_pardiso_size = 15000  # below, SuperLU was faster (MKL start-up, threads)
         self.backend = "superlu"
-        if self.n_block > 0 and pardiso_available():
-            try:
-                self._pardiso = PardisoSPD()
-                self.backend = "pardiso"
-            except Exception as err:  # pragma: no cover - MKL present but not loadable
-                log.info("PARDISO unavailable (%s); using SuperLU", err)
 
     # ------------------------------------------------------------------ public
     def step(self, J: sp.csr_matrix, M: np.ndarray, c: np.ndarray) -> np.ndarray:
@@ -244,6 +240,13 @@ class StepSolver:
         AvnB = (A_vn @ B).tocsr()
         A_nv = A_vn.T.tocsr()
         S = A_vv - AvnB @ A_nv
+        if self._want_pardiso and self._pardiso is None and S.shape[0] >= self.min_pardiso_size:
+            try:
+                self._pardiso = PardisoSPD()
+                self.backend = "pardiso"
+            except Exception as err:  # MKL present but not loadable
+                log.info("PARDISO unavailable (%s); using SuperLU", err)
+                self._want_pardiso = False
         fs = self._pardiso.factor(S) if self._pardiso is not None else None
         if fs is None:
             fs = factor_spd(S)

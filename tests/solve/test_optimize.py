@@ -364,7 +364,16 @@ def test_linear_solver_backends_agree(grid, monkeypatch):
     ref = optimize(V, F, planar=1.0)
     assert ref.success and ref.extra["linear_solver"] == "superlu"
     pytest.importorskip("pypardiso")
+    from checker_cad.solve import linsolve
+
     monkeypatch.delenv("CHECKER_CAD_LINSOLVE")
+    init = linsolve.StepSolver.__init__
+
+    def small_threshold(self, *a, **k):
+        init(self, *a, **k)
+        self.min_pardiso_size = 0  # this grid is far below the production threshold
+
+    monkeypatch.setattr(linsolve.StepSolver, "__init__", small_threshold)
     res = optimize(V, F, planar=1.0)
     assert res.success and res.extra["linear_solver"] == "pardiso"
     assert res.iterations == ref.iterations
