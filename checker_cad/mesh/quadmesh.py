@@ -38,7 +38,10 @@ def validate_quads(V: ArrayLike, F: Any) -> tuple[NDArray[np.float64], NDArray[n
     EmptyMeshError, NonQuadFaceError, IndexOutOfRangeError, RepeatedVertexError, NonFiniteError
         Each names the offending face or vertex index (0-based).
     """
-    Vf = np.asarray(V, dtype=np.float64)
+    try:
+        Vf = np.asarray(V, dtype=np.float64)
+    except (TypeError, ValueError) as err:
+        raise MeshValidationError(f"V cannot be read as (n, 3) float coordinates: {err}") from err
     if Vf.ndim != 2 or Vf.shape[1] != 3:
         raise MeshValidationError(f"V has shape {Vf.shape}, expected (n, 3) vertex coordinates")
     if isinstance(F, np.ndarray) and F.ndim == 2:
@@ -46,6 +49,12 @@ def validate_quads(V: ArrayLike, F: Any) -> tuple[NDArray[np.float64], NDArray[n
     else:
         faces = list(F)
         for k, face in enumerate(faces):
+            if np.ndim(face) != 1:
+                raise NonQuadFaceError(
+                    f"face {k} is {face!r}, not a list of vertex indices; F must be (m, 4) "
+                    "(one row of 4 vertex indices per quad)",
+                    faces=(k,),
+                )
             if len(face) != 4:
                 raise NonQuadFaceError(
                     f"face {k} has {len(face)} vertices; expected 4 (a quad mesh is required: "
@@ -58,6 +67,8 @@ def validate_quads(V: ArrayLike, F: Any) -> tuple[NDArray[np.float64], NDArray[n
         raise NonQuadFaceError(
             f"F has shape {Fa.shape}; expected (m, 4): every face must have 4 vertices", faces=(0,)
         )
+    if Fa.dtype == np.bool_:
+        raise MeshValidationError("F holds booleans, not vertex indices")
     if Fa.size and not np.issubdtype(Fa.dtype, np.integer):
         if not np.all(np.mod(Fa, 1) == 0):
             raise MeshValidationError("F holds non-integer vertex indices")

@@ -90,6 +90,21 @@ def test_nan_vertex_named(unit_square):
     assert ei.value.vertices == (2,)
 
 
+def test_flat_face_list_and_unreadable_arrays_get_mesh_errors(unit_square):
+    # regression (QA): a flat F crashed with "object of type 'numpy.int64' has no len()", text in
+    # V gave a bare ValueError, and boolean F was read as indices 0/1
+    from checker_cad.errors import MeshValidationError
+
+    V, _ = unit_square
+    with pytest.raises(NonQuadFaceError, match=r"face 0 is .*F must be \(m, 4\)") as ei:
+        QuadMesh(V, np.array([0, 1, 2, 3]))
+    assert ei.value.faces == (0,)
+    with pytest.raises(MeshValidationError, match="cannot be read as"):
+        QuadMesh([[0, 0, 0], [1, 0, 0], [1, 1, 0], ["a", 1, 0]], [[0, 1, 2, 3]])
+    with pytest.raises(MeshValidationError, match="booleans"):
+        QuadMesh(V, np.array([[True, False, True, False]]))
+
+
 def test_empty_mesh():
     with pytest.raises(EmptyMeshError):
         QuadMesh(np.zeros((0, 3)), np.zeros((0, 4), dtype=np.int64))
