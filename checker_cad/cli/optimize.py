@@ -27,6 +27,10 @@ from typing import Any
 
 __all__ = ["register", "run", "parse_ratios", "OUTPUT_FILES"]
 
+import logging
+
+log = logging.getLogger("checker_cad.cli.optimize")
+
 OUTPUT_FILES = ("control.obj", "pattern.json", "report.json")
 
 _RATIOS_HELP = (
@@ -187,8 +191,8 @@ def run(args: argparse.Namespace) -> int:
     if not 0.0 <= args.min_diagonal < 1.0:
         raise SolverError(f"--min-diagonal {args.min_diagonal} must be in [0, 1) (0 disables "
                           "the diagonal guard)")
-    if not 0.0 <= args.lam <= 1.0:
-        raise SolverError(f"--lambda {args.lam} must be in [0, 1]")
+    if not 0.0 < args.lam < 1.0:
+        raise SolverError(f"--lambda {args.lam} must lie strictly between 0 and 1")
     mesh = read_obj(path)
     ratios = parse_ratios(args.ratios, mesh.n_faces)
     fixed = _parse_fix(args.fix)
@@ -196,27 +200,45 @@ def run(args: argparse.Namespace) -> int:
     if out.exists() and not out.is_dir():
         raise SolverError(f"--out {str(out)!r} exists and is not a folder")
 
-    with _Progress(args.max_iter, enabled=not args.no_progress) as bar:
-        result = optimize(
-            mesh,
-            planar=args.planar_weight if args.planar else 0.0,
-            planar_boundary=args.planar_boundary,
-            ratio=ratios,
-            congruent=args.congruent,
-            fair=args.fair,
-            close=close,
-            reference="input" if reference == "surface" else None,
-            decay=decay,
-            boundary=args.boundary,
-            fixed=fixed,
-            method=args.method,
-            max_iter=args.max_iter,
-            time_limit=args.time_limit,
-            tol_cos=args.tol_cos,
-            tol_planarity=args.tol_planarity,
-            min_diagonal=args.min_diagonal,
-            callback=bar.update,
-        )
+    def solve(reference: str, decay: float) -> Any:
+        with _Progress(args.max_iter, enabled=not args.no_progress) as bar:
+            return optimize(
+                mesh,
+                planar=args.planar_weight if args.planar else 0.0,
+                planar_boundary=args.planar_boundary,
+                ratio=ratios,
+                congruent=args.congruent,
+                fair=args.fair,
+                close=close,
+                reference="input" if reference == "surface" else None,
+                decay=decay,
+                boundary=args.boundary,
+                fixed=fixed,
+                method=args.method,
+                max_iter=args.max_iter,
+                time_limit=args.time_limit,
+                tol_cos=args.tol_cos,
+                tol_planarity=args.tol_planarity,
+                min_diagonal=args.min_diagonal,
+                callback=bar.update,
+                )
+
+    result = solve(reference, decay)
+    fallback = None
+    if not result.success and args.reference == "auto" and reference == "surface":
+        # surface closeness with the diagonal guard can stall on closed or strongly curved
+        # inputs; closeness to the input positions converges there (measured on the shared
+        # meshes), so the automatic reference falls back to it and says so
+        first = result
+        reference = "positions"
+        if args.decay is None:
+            decay = 0.1
+        log.warning("surface closeness did not converge (%s); retrying with closeness to the "
+                    "input positions (--reference positions)", first.message)
+        result = solve(reference, decay)
+        fallback = {"reference": "surface", "status": int(first.status),
+                    "message": str(first.message), "iterations": int(first.iterations),
+                    "max_abs_cos": float(first.max_abs_cos)}
     opt_mesh = result.mesh if result.mesh is not None else mesh.copy(V=result.V)
     pattern = checkerboard_pattern(opt_mesh, lam=args.lam)
     metrics = pattern_metrics(pattern, opt_mesh)
@@ -232,6 +254,7 @@ def run(args: argparse.Namespace) -> int:
         "tol_planarity": args.tol_planarity, "lambda": args.lam,
         "min_diagonal": args.min_diagonal,
     }
+    report["fallback"] = fallback
     report["planarity_note"] = (
         "max_planarity: largest distance of a 4-corner white-face corner from its best-fit "
         "plane divided by the control mesh's mean edge length; max_planarity_face: divided by "

@@ -193,3 +193,27 @@ def test_real_mesh_through_cli(tmp_path):
     r = json.loads((out / "report.json").read_text())
     assert rc == 0 and r["max_abs_cos"] <= 1e-10 and r["flipped_faces"] == 0
     assert r["min_diagonal_fraction"] >= 0.1 * (1 - 1e-6)
+
+
+def test_auto_reference_falls_back_to_positions_and_says_so(tmp_path):
+    # the closed catmark torus stalls with surface closeness under the diagonal guard; the
+    # automatic reference retries with closeness to the input positions and records it
+    from tests.conftest import shared_mesh_dir
+
+    src = shared_mesh_dir() / "catmark_torus.obj"
+    if not src.is_file():
+        pytest.skip("shared meshes not available")
+    out = tmp_path / "o"
+    assert main(["optimize", str(src), "--out", str(out), "--no-progress"]) == 0
+    report = json.loads((out / "report.json").read_text())
+    assert report["status"] == 1 and report["options"]["reference"] == "positions"
+    assert report["fallback"]["reference"] == "surface" and report["fallback"]["status"] != 1
+    # independent check on the written control mesh: orthogonal diagonals
+    from checker_cad.io import read_obj
+
+    m = read_obj(out / "control.obj")
+    V, F = m.V, m.F
+    d1 = V[F[:, 2]] - V[F[:, 0]]
+    d2 = V[F[:, 3]] - V[F[:, 1]]
+    cos = np.abs(np.einsum("ij,ij->i", d1, d2)) / (np.linalg.norm(d1, axis=1) * np.linalg.norm(d2, axis=1))
+    assert cos.max() <= 1e-10
