@@ -43,6 +43,11 @@ def _positive(text: str) -> float:
     return value
 
 
+#: a kit whose control mesh ends further than this from the input (relative to the bounding-box
+#: diagonal) is not a success: exit code 1, with a warning in the summary and report.json
+MAX_DRIFT_REL = 0.01
+
+
 def _non_negative(text: str) -> float:
     try:
         value = float(text)
@@ -107,7 +112,8 @@ def register(subparsers: Any) -> argparse.ArgumentParser:
 
 
 def run(args: argparse.Namespace) -> int:
-    """Run panelize; returns 0 on success, 1 when the optimizer did not converge."""
+    """Run panelize; 0 on success, 1 when the optimizer did not converge or the mesh ended more
+    than 1 % of the bounding-box diagonal off the input surface (files are still written)."""
     from rich.console import Console
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
@@ -237,10 +243,23 @@ def panelize(args: argparse.Namespace, progress: Any) -> dict[str, Any]:
     # the headline figures at the top level too
     report["max_distance"] = report["distance"]["max_distance"]
     report["max_distance_rel"] = report["distance"]["max_distance_rel"]
+    warnings_ = []
+    drift = report["max_distance_rel"]
+    if drift is not None and drift > MAX_DRIFT_REL:
+        warnings_.append(
+            f"the control mesh ended {drift:.1%} of the bounding-box diagonal away from the input "
+            f"surface (more than {MAX_DRIFT_REL:.0%}): the panels do not follow the design. Sharp "
+            "edges and closed solids are the usual cause: try a finer --edge-length, or panelize "
+            "the faces of the solid separately"
+        )
+    report["warnings"] = warnings_
+    ok = bool(opt.result.success) and not warnings_
+    report["success"] = ok
     atomic_write_json(out / "report.json", _clean(report, np))
     r = opt.result
     lines = [
-        f"checker-cad panelize: {r.message}",
+        f"checker-cad panelize: {r.message}" + ("" if not warnings_ else " -- but off the surface"),
+        *[f"  WARNING        {w}" for w in warnings_],
         f"  control mesh   {control.summary()}",
         f"  optimizer      {opt.iterations} iterations, max |cos| {opt.max_abs_cos_initial:.3g} -> "
         f"{r.max_abs_cos:.3g}" + (f", max planarity {r.max_planarity:.3g}" if args.planar else ""),
@@ -251,7 +270,7 @@ def panelize(args: argparse.Namespace, progress: Any) -> dict[str, Any]:
         f"  files          {', '.join(PANELIZE_FILES)} in {out}",
         f"  time           {timings['total']:.1f} s",
     ]
-    return {"success": bool(r.success), "lines": lines, "report": report}
+    return {"success": ok, "lines": lines, "report": report}
 
 
 def _input_units(path: Path) -> str:

@@ -173,3 +173,26 @@ def test_negative_gap_is_refused_before_any_work(tmp_path, capsys):
         main(["panelize", str(tmp_path / "x.step"), "--gap", "-1", "--out", str(tmp_path / "o")])
     assert ei.value.code == 2
     assert "expected a number >= 0" in capsys.readouterr().err
+
+
+def test_drift_off_the_surface_is_not_a_success(tmp_path, monkeypatch, capsys):
+    # a kit whose control mesh leaves the input surface by more than MAX_DRIFT_REL is exit 1
+    # with a warning; with the limit at 0 any optimised (moved) mesh trips it
+    import checker_cad.cli.panelize as pz
+    from checker_cad.io import write_obj
+    from checker_cad.mesh.primitives import height_field
+
+    rng = np.random.default_rng(1)
+    m = height_field(8, 6, lambda x, y: 0.05 * x * y, size=(1.0, 1.0))
+    V = m.V.copy()
+    V[:, :2] += 0.12 * rng.standard_normal((m.n_vertices, 2))
+    src = tmp_path / "sheet.obj"
+    write_obj(src, V, m.F)
+    monkeypatch.setattr(pz, "MAX_DRIFT_REL", 0.0)
+    out = tmp_path / "o"
+    code = main(["panelize", str(src), "--thickness", "0.05", "--out", str(out), "--no-progress"])
+    report = json.loads((out / "report.json").read_text())
+    assert report["max_distance_rel"] > 0
+    assert code == 1 and report["success"] is False
+    assert report["warnings"] and "away from the input" in report["warnings"][0]
+    assert "WARNING" in capsys.readouterr().out
