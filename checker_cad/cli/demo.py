@@ -8,6 +8,8 @@ orthogonality (kept on the surface) -> checkerboard pattern -> thickened panels 
 from __future__ import annotations
 
 import argparse
+
+from checker_cad.cli._args import open_unit, positive_float
 import time
 from pathlib import Path
 from typing import Any
@@ -18,14 +20,6 @@ __all__ = ["register", "run", "run_demo", "DEMO_FILES"]
 DEMO_FILES = ("control.obj", "pattern.json", "kit.step", "kit.stl", "manifest.json", "preview.png")
 
 
-def _positive(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
-    if not value > 0:
-        raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}")
-    return value
 
 
 def _count(text: str) -> int:
@@ -38,14 +32,6 @@ def _count(text: str) -> int:
     return value
 
 
-def _lam(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
-    if not 0.0 < value < 1.0:
-        raise argparse.ArgumentTypeError(f"--lam must be in (0, 1), got {text!r}")
-    return value
 
 
 def register(subparsers: Any) -> argparse.ArgumentParser:
@@ -60,18 +46,18 @@ def register(subparsers: Any) -> argparse.ArgumentParser:
         "(other files there are left alone). Units: mm.",
     )
     parser.add_argument("--out", required=True, type=Path, metavar="DIR", help="output folder")
-    parser.add_argument("--edge-length", type=_positive, default=350.0, metavar="L",
+    parser.add_argument("--edge-length", type=positive_float, default=350.0, metavar="L",
                         help="target control-mesh edge length in mm (default 350: ~600 quads)")
-    parser.add_argument("--thickness", type=_positive, default=40.0, metavar="T",
+    parser.add_argument("--thickness", type=positive_float, default=40.0, metavar="T",
                         help="panel thickness in mm (default 40)")
-    parser.add_argument("--lam", type=_lam, default=0.5,
+    parser.add_argument("--lam", type=open_unit, default=0.5,
                         help="pattern parameter lambda in (0, 1): lam*D1 + (1-lam)*D2 (default 0.5)")
-    parser.add_argument("--gap", type=_positive, default=None, metavar="G",
+    parser.add_argument("--gap", type=positive_float, default=None, metavar="G",
                         help="joint gap between panels in mm, > 0 so that kit.stl stays "
                         "watertight (default: 0.2%% of the mean pattern edge, raised where tilted "
                         "panels need it)")
-    parser.add_argument("--width", type=_positive, default=12000.0, help="facade width in mm")
-    parser.add_argument("--height", type=_positive, default=6000.0, help="facade height in mm")
+    parser.add_argument("--width", type=positive_float, default=12000.0, help="facade width in mm")
+    parser.add_argument("--height", type=positive_float, default=6000.0, help="facade height in mm")
     parser.add_argument("--depth", type=float, default=1200.0, help="facade bulge in mm")
     parser.add_argument("--max-iter", type=_count, default=200, help="optimizer steps (default 200)")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")

@@ -12,6 +12,8 @@ Other files in the folder are never touched.
 from __future__ import annotations
 
 import argparse
+
+from checker_cad.cli._args import non_negative, open_unit, positive_float, positive_int
 import logging
 import time
 from pathlib import Path
@@ -33,14 +35,6 @@ PANELIZE_FILES = (
 )
 
 
-def _positive(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
-    if not value > 0 or value != value or value == float("inf"):
-        raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}")
-    return value
 
 
 #: a kit whose control mesh ends further than this from the input (relative to the bounding-box
@@ -48,31 +42,10 @@ def _positive(text: str) -> float:
 MAX_DRIFT_REL = 0.01
 
 
-def _non_negative(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
-    if not (value >= 0 and value < float("inf")):
-        raise argparse.ArgumentTypeError(f"expected a number >= 0, got {text!r}")
-    return value
 
 
-def _positive_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}")
-    return value
 
 
-def _lam(text: str) -> float:
-    value = _positive(text)
-    if not value < 1.0:
-        raise argparse.ArgumentTypeError(f"--lam must be in (0, 1), got {text!r}")
-    return value
 
 
 def register(subparsers: Any) -> argparse.ArgumentParser:
@@ -89,24 +62,24 @@ def register(subparsers: Any) -> argparse.ArgumentParser:
                         help="surface: .step/.stp, .brep, .iges/.igs, or mesh: .obj, .stl, .ply, .off")
     parser.add_argument("--out", required=True, type=Path, metavar="DIR", help="output folder")
     dens = parser.add_mutually_exclusive_group()
-    dens.add_argument("--edge-length", type=_positive, metavar="L",
+    dens.add_argument("--edge-length", type=positive_float, metavar="L",
                       help="target control-mesh edge length, in the input's units")
-    dens.add_argument("--n-faces", type=_positive_int, metavar="N",
+    dens.add_argument("--n-faces", type=positive_int, metavar="N",
                       help="target number of control quads instead (default about 400)")
     parser.add_argument("--planar", action="store_true", help="also make the white quads planar")
-    parser.add_argument("--thickness", type=_positive, metavar="T",
+    parser.add_argument("--thickness", type=positive_float, metavar="T",
                         help="panel thickness in the input's units (default: 10%% of the edge length)")
-    parser.add_argument("--ratio", type=_positive, metavar="R",
+    parser.add_argument("--ratio", type=positive_float, metavar="R",
                         help="aspect ratio of every black rectangle (diagonal ratio target)")
-    parser.add_argument("--lam", type=_lam, default=0.5,
+    parser.add_argument("--lam", type=open_unit, default=0.5,
                         help="pattern parameter lambda in (0, 1) (default 0.5: edge midpoints)")
     parser.add_argument("--method", choices=["auto", "uv-grid", "gmsh", "instant-meshes", "as-is"],
                         default="auto", help="control-mesh method (default auto)")
     parser.add_argument("--closed", action="store_true",
                         help="require a closed surface (error on open edges)")
-    parser.add_argument("--gap", type=_non_negative, default=None, metavar="G",
+    parser.add_argument("--gap", type=non_negative, default=None, metavar="G",
                         help="joint gap between panels")
-    parser.add_argument("--max-iter", type=_positive_int, default=200, help="optimizer steps (default 200)")
+    parser.add_argument("--max-iter", type=positive_int, default=200, help="optimizer steps (default 200)")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     return parser
 

@@ -9,6 +9,8 @@ Writes into ``--out DIR``: ``tiling.json``, ``control.obj`` (the rhombi as a qua
 from __future__ import annotations
 
 import argparse
+
+from checker_cad.cli._args import positive_float, positive_int
 import sys
 from pathlib import Path
 from typing import Any
@@ -42,11 +44,11 @@ def register(subparsers: Any) -> argparse.ArgumentParser:
     p.add_argument("--control", metavar="FILE.json", default=None,
                    help='local control: {"enforce": [tile...], "forbid": [tile...], '
                    '"weights": [[tile, w]...]}, a tile being its 3-4 corners [[A,B,C,D], ...] CCW')
-    p.add_argument("--solutions", type=_positive_int, default=1, metavar="K", help="K distinct solutions")
-    p.add_argument("--time-limit", type=_positive_float, default=60.0, metavar="S",
+    p.add_argument("--solutions", type=positive_int, default=1, metavar="K", help="K distinct solutions")
+    p.add_argument("--time-limit", type=positive_float, default=60.0, metavar="S",
                    help="seconds per solve")
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--workers", type=_positive_int, default=2, help="CP-SAT workers")
+    p.add_argument("--workers", type=positive_int, default=2, help="CP-SAT workers")
     p.add_argument("--space", choices=["auto", "p2", "4d"], default="auto", help="placement space")
     p.add_argument("--search", choices=["auto", "fixed", "portfolio"], default="auto")
     p.add_argument("--no-warm-start", action="store_true", help="no constructive zonogon warm start")
@@ -55,24 +57,8 @@ def register(subparsers: Any) -> argparse.ArgumentParser:
     return p
 
 
-def _positive_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}")
-    return value
 
 
-def _positive_float(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
-    if not (value > 0 and value < float("inf")):
-        raise argparse.ArgumentTypeError(f"expected a positive number of seconds, got {text!r}")
-    return value
 
 
 def _boundary(args: argparse.Namespace) -> Any:

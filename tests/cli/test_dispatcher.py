@@ -55,3 +55,19 @@ def test_sigterm_removes_temporary_files(tmp_path):
     assert rc == 128 + signal.SIGTERM
     time.sleep(0.1)
     assert list(tmp_path.iterdir()) == []
+
+
+def test_shared_argument_types():
+    import argparse
+
+    import pytest
+
+    from checker_cad.cli._args import non_negative, open_unit, positive_float, positive_int
+
+    assert positive_float("2.5") == 2.5 and positive_int("3") == 3 and non_negative("0") == 0.0
+    assert open_unit("0.25") == 0.25
+    for fn, bad in [(positive_float, "0"), (positive_float, "inf"), (positive_int, "0"),
+                    (positive_int, "1.5"), (non_negative, "-1"), (non_negative, "nan"),
+                    (open_unit, "1"), (open_unit, "x")]:
+        with pytest.raises(argparse.ArgumentTypeError):
+            fn(bad)
