@@ -11,7 +11,6 @@ from __future__ import annotations
 import argparse
 
 from checker_cad.cli._args import positive_float, positive_int
-import sys
 from pathlib import Path
 from typing import Any
 

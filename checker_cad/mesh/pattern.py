@@ -149,7 +149,7 @@ def checkerboard_pattern(mesh: QuadMesh, lam: float = 0.5) -> Pattern:
             f"lambda = {lam} must lie strictly between 0 and 1 (0.5 is midpoint subdivision; "
             "at 0 or 1 the black rectangles collapse to segments)"
         )
-    V, F = mesh.V, mesh.F
+    V = mesh.V
     edges = mesh.edges
     colors, bipartite = mesh.coloring
     if not bipartite and lam != 0.5:

@@ -9,7 +9,6 @@ of one search (``enumerate_all_solutions``), collecting placement sets through a
 from __future__ import annotations
 
 import logging
-from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray

@@ -45,7 +45,7 @@ from checker_cad.tiling.placements import (
     enumerate_placements,
     find_placements,
 )
-from checker_cad.tiling.result import TilingResult, TilingStats, check_cover
+from checker_cad.tiling.result import TilingResult, TilingStats
 from checker_cad.tiling.style import parse_style, smooth_pairs
 from checker_cad.tiling.symmetry import group_closure, placement_images, resolve_symmetry
 
