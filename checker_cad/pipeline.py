@@ -498,6 +498,8 @@ def optimise(
         if res2.success or near:
             first, res, n_rounds = res, res2, 2
             log.info("curve vertices snapped; re-converged: %s", res2.message)
+            if res2.max_abs_cos > POLISH_COS:
+                res = _polish(res2, cur, hold, kw2, max_iter)
         else:
             log.info("re-convergence with snapped curve vertices failed (%s); keeping the first result", res2.message)
     assert res is not None
@@ -512,6 +514,43 @@ def optimise(
         rounds=n_rounds,
         first=first,
     )
+
+
+#: after the curve-snapping round, meshes left above this max |cos| get a few pure hard-term
+#: LM steps (no closeness pull): |cos| 1e-11 is a corner-angle error of 6e-10 degrees
+POLISH_COS = 1e-11
+
+
+def _polish(res: Any, like: Any, hold: np.ndarray, kw: dict[str, Any], max_iter: int) -> Any:
+    """Finish a run that stalled near orthogonality under the soft closeness pull.
+
+    A few LM steps on the hard terms alone, with the curve vertices still held, move the mesh by
+    a tiny amount (it is already within ~1e-8 in |cos|) and bring the diagonals to
+    ``|cos| <= 1e-12``; the polished result is kept only if it is better.
+    """
+    from checker_cad.solve import optimize
+
+    cur = res.mesh if res.mesh is not None else like.copy(V=res.V)
+    base = {k: v for k, v in kw.items() if k not in ("decay", "tol_cos", "fixed", "boundary")}
+    best = res
+    # 1: curve vertices held; 2: mesh-boundary vertices sliding along the boundary polyline
+    # (a quad with all four corners held cannot change: seen on remeshed triangle inputs)
+    bmask = np.asarray(cur.boundary_vertex_mask)
+    for fixed, boundary in ((hold, "free"), (hold & ~bmask, "slide")):
+        try:
+            pol = optimize(cur, close=0.0, reference=None, max_iter=min(int(max_iter), 30),
+                           tol_cos=1e-12, fixed=fixed, boundary=boundary, **base)
+        except Exception as err:  # noqa: BLE001 - a polish must never lose a good result
+            log.info("polish step failed (%s); keeping the result", err)
+            continue
+        if np.isfinite(pol.max_abs_cos) and pol.max_abs_cos < best.max_abs_cos and (
+            not kw.get("planar") or pol.max_planarity <= max(res.max_planarity, 1e-7)
+        ):
+            log.info("polished: max |cos| %.2e -> %.2e", best.max_abs_cos, pol.max_abs_cos)
+            best = pol
+        if best.max_abs_cos <= POLISH_COS:
+            break
+    return best
 
 
 def remesh_and_optimise(

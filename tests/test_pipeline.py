@@ -146,3 +146,30 @@ def test_gmsh_quality_fallback():
     assert control.method == "gmsh" and control.info["algorithm"] in {"11", "6", "8", "6+subdivide"}
     assert opt.result.success and opt.max_distance_rel <= 1e-3
     assert not np.any(control.mesh.boundary_edge_mask)
+
+
+def test_polish_finishes_a_stalled_run_with_a_fully_held_quad():
+    # QA F21: a quad whose four corners are all held cannot change, so the polish lets the
+    # mesh-boundary vertices slide along the boundary and brings every |cos| below 1e-11
+    from checker_cad.mesh.primitives import grid
+    from checker_cad.pipeline import POLISH_COS, _polish
+    from checker_cad.solve import optimize
+
+    rng = np.random.default_rng(5)
+    m = grid(4, 4)
+    V = m.V.copy()
+    inner = ~m.boundary_vertex_mask
+    V[inner, :2] += 0.15 * rng.standard_normal((int(inner.sum()), 2))
+    V[m.boundary_vertex_mask & (V[:, 1] == 0) & (V[:, 0] > 0) & (V[:, 0] < 4), 0] += 0.2  # skew the bottom row
+    m = m.copy(V)
+    hold = m.boundary_vertex_mask.copy()
+    hold[6] = True  # vertex (1, 1) = index 1 * 5 + 1: corner quad 0 is now held at all four corners
+    start = optimize(m, max_iter=0)
+    assert start.max_abs_cos > 1e-3
+    out = _polish(start, m, hold, {}, 30)
+    assert out.max_abs_cos <= POLISH_COS
+    W = out.V
+    assert np.allclose(W[6], V[6])  # held interior vertex unchanged
+    b = m.boundary_vertex_mask
+    on_line = np.isclose(W[b, 0], 0) | np.isclose(W[b, 0], 4) | np.isclose(W[b, 1], 0) | np.isclose(W[b, 1], 4)
+    assert np.all(on_line)  # boundary vertices slid along the (straight) boundary
