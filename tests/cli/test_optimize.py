@@ -12,7 +12,9 @@ from checker_cad.cli import main
 from checker_cad.cli.optimize import parse_ratios
 from checker_cad.errors import TargetError
 
-MESHES = Path(__file__).resolve().parents[2].parent / "shared" / "data" / "meshes"
+from tests.conftest import shared_mesh_dir
+
+MESHES = shared_mesh_dir()
 
 
 def _grid_obj(path: Path, n: int = 8, seed: int = 0) -> Path:

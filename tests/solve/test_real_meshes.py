@@ -10,7 +10,9 @@ from scipy.spatial import cKDTree
 
 from checker_cad.solve import optimize
 
-MESHES = Path(__file__).resolve().parents[2].parent / "shared" / "data" / "meshes"
+from tests.conftest import shared_mesh_dir
+
+MESHES = shared_mesh_dir()
 ALL = sorted(MESHES.glob("*.obj")) if MESHES.is_dir() else []
 pytestmark = pytest.mark.skipif(not ALL, reason="shared meshes not available")
 
