@@ -65,6 +65,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     from checker_cad.errors import CheckerCadError
 
     import signal
+    import warnings
+
+    def _show(message, category, filename, lineno, file=None, line=None):  # noqa: ANN001
+        # user-facing warnings without source paths: "checker-cad CMD: warning: ..."
+        print(f"checker-cad {args.command}: warning: {message}", file=sys.stderr)
+
+    previous_show = warnings.showwarning
+    warnings.showwarning = _show
 
     def _terminate(signum: int, frame: object) -> None:
         # turn SIGTERM into SystemExit so atomic writers remove their temporary files
@@ -83,6 +91,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         print("checker-cad: interrupted", file=sys.stderr)
         return 130
     finally:
+        warnings.showwarning = previous_show
         if previous is not None:
             signal.signal(signal.SIGTERM, previous)
 

@@ -71,3 +71,17 @@ def test_shared_argument_types():
                     (open_unit, "1"), (open_unit, "x")]:
         with pytest.raises(argparse.ArgumentTypeError):
             fn(bad)
+
+
+def test_warnings_are_printed_without_source_paths(tmp_path, capsys):
+    # a non-bipartite control mesh warns (lambda falls back to 1/2): the CLI shows it plainly
+    from checker_cad.io import write_obj
+    from checker_cad.mesh.primitives import torus
+
+    src = tmp_path / "odd.obj"
+    write_obj(src, torus(5, 4))
+    code = main(["optimize", str(src), "--out", str(tmp_path / "o"), "--lambda", "0.3", "--no-progress"])
+    err = capsys.readouterr().err
+    assert code in (0, 1)
+    assert "checker-cad optimize: warning:" in err and "not bipartite" in err
+    assert ".py:" not in err
