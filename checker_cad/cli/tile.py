@@ -87,16 +87,36 @@ def _control(path: str | None) -> dict[str, Any]:
 
     from checker_cad.errors import TilingError
 
+    def tile_corners(t: Any, where: str) -> list[list[int]]:
+        # a tile is its 3 or 4 corners, each an exact 4D lattice point [A, B, C, D]
+        ok = isinstance(t, list) and len(t) in (3, 4) and all(
+            isinstance(p, list) and len(p) == 4 and all(isinstance(c, int) and not isinstance(c, bool) for c in p)
+            for p in t
+        )
+        if not ok:
+            raise TilingError(
+                f"--control {path}: {where} is {json.dumps(t)[:80]}; a tile must be a list of its "
+                "3 or 4 corners, each a 4D lattice point [A, B, C, D] of integers, counter-clockwise"
+            )
+        return [list(p) for p in t]
+
     try:
         data = json.loads(Path(path).read_text())
-        out: dict[str, Any] = {
-            "enforce": [list(map(list, t)) for t in data.get("enforce", [])],
-            "forbid": [list(map(list, t)) for t in data.get("forbid", [])],
-        }
-        if data.get("weights"):
-            out["weights"] = [(list(map(list, t)), float(w)) for t, w in data["weights"]]
-    except (OSError, ValueError, TypeError) as err:
+    except (OSError, ValueError) as err:
         raise TilingError(f"--control {path}: {err}; expected JSON with enforce/forbid/weights") from err
+    if not isinstance(data, dict):
+        raise TilingError(f"--control {path}: expected a JSON object with enforce/forbid/weights")
+    out: dict[str, Any] = {
+        key: [tile_corners(t, f"{key}[{i}]") for i, t in enumerate(data.get(key, []) or [])]
+        for key in ("enforce", "forbid")
+    }
+    if data.get("weights"):
+        weights = []
+        for i, item in enumerate(data["weights"]):
+            if not (isinstance(item, list) and len(item) == 2 and isinstance(item[1], (int, float))):
+                raise TilingError(f"--control {path}: weights[{i}] must be [tile, weight]")
+            weights.append((tile_corners(item[0], f"weights[{i}]"), float(item[1])))
+        out["weights"] = weights
     return out
 
 

@@ -144,3 +144,17 @@ def test_cli_rejects_non_positive_counts(tmp_path, capsys, extra):
     assert ei.value.code == 2
     assert "expected a positive" in capsys.readouterr().err
     assert not (tmp_path / "o").exists()
+
+
+@pytest.mark.parametrize(
+    "content",
+    ['{"enforce":[{"kind":"square","at":[0,0,0,0]}]}', '{"forbid":[[[0,0,0],[2,0,0,0],[2,0,2,0]]]}',
+     '{"weights":[[[[0,0,0,0],[2,0,0,0],[2,0,2,0],[0,0,2,0]]]]}', '[1, 2]'],
+)
+def test_cli_malformed_control_is_a_clear_error(tmp_path, capsys, content):
+    from checker_cad.cli import main
+
+    ctl = tmp_path / "c.json"
+    ctl.write_text(content)
+    assert main(["tile", "--shape", "12gon:1", "--control", str(ctl), "--out", str(tmp_path / "o")]) == 2
+    assert "--control" in capsys.readouterr().err
