@@ -3,7 +3,8 @@
 Writes into ``--out DIR``: ``tiling.json``, ``control.obj`` (the rhombi as a quad mesh),
 ``pattern.json``, ``pattern.svg``, ``pattern.png`` and ``pattern.dxf``. With
 ``--solutions K > 1`` solution ``k`` (1-based) is also written into ``DIR/solution_k/``
-(the first solution is in ``DIR`` itself and in ``DIR/solution_1``).
+(the first solution is in ``DIR`` itself and in ``DIR/solution_1``); ``solution_k`` folders left
+by an earlier run with more solutions lose their tiling files (a user's own files stay).
 """
 
 from __future__ import annotations
@@ -120,6 +121,30 @@ def _control(path: str | None) -> dict[str, Any]:
     return out
 
 
+#: the files a tiling writes into a solution folder
+SOLUTION_FILES = ("tiling.json", "control.obj", "pattern.json", "pattern.svg", "pattern.png", "pattern.dxf")
+
+
+def _remove_stale_solutions(out: Path, keep: int) -> None:
+    """Remove our files from ``solution_k`` folders of an earlier run with ``k > keep``.
+
+    Only our own output files are removed, and a folder only when it is empty afterwards, so
+    a user's files are never touched.
+    """
+    import re
+
+    for d in out.glob("solution_*"):
+        m = re.fullmatch(r"solution_(\d+)", d.name)
+        if not (m and d.is_dir() and int(m.group(1)) > keep):
+            continue
+        for name in SOLUTION_FILES:
+            f = d / name
+            if f.is_file():
+                f.unlink()
+        if not any(d.iterdir()):
+            d.rmdir()
+
+
 def write_outputs(result: Any, out: Path, *, lam: float = 0.5, solution: int = 1) -> list[Path]:
     """Write the six output files of one tiling into ``out`` (atomically)."""
     import logging
@@ -187,6 +212,7 @@ def run(args: argparse.Namespace) -> int:
         if args.solutions > 1:
             for k, r in enumerate(results, start=1):
                 write_outputs(r, out / f"solution_{k}", lam=args.lam, solution=k)
+        _remove_stale_solutions(out, len(results) if args.solutions > 1 else 0)
     for k, r in enumerate(results, start=1):
         s = r.stats
         kinds = r.kind_counts()

@@ -158,3 +158,19 @@ def test_cli_malformed_control_is_a_clear_error(tmp_path, capsys, content):
     ctl.write_text(content)
     assert main(["tile", "--shape", "12gon:1", "--control", str(ctl), "--out", str(tmp_path / "o")]) == 2
     assert "--control" in capsys.readouterr().err
+
+
+def test_cli_removes_stale_solution_folders_but_not_user_files(tmp_path):
+    import json
+
+    from checker_cad.cli import main
+
+    out = tmp_path / "o"
+    assert main(["tile", "--shape", "hexagon:2", "--solutions", "3", "--out", str(out)]) == 0
+    assert (out / "solution_3" / "tiling.json").is_file()
+    (out / "solution_2" / "notes.txt").write_text("mine")
+    assert main(["tile", "--shape", "hexagon:1", "--out", str(out)]) == 0
+    assert not (out / "solution_1").exists() and not (out / "solution_3").exists()
+    assert (out / "solution_2" / "notes.txt").read_text() == "mine"
+    assert not (out / "solution_2" / "tiling.json").exists()
+    assert json.loads((out / "tiling.json").read_text())["stats"]["tiles"] == 3
