@@ -16,9 +16,6 @@ def shared_mesh_dir() -> Path:
     env = os.environ.get("CHECKER_CAD_MESHES")
     if env:
         return Path(env)
-    for cand in (REPO.parent / "shared" / "data" / "meshes", Path("/work/shared/data/meshes")):
-        if cand.is_dir():
-            return cand
     return REPO.parent / "shared" / "data" / "meshes"
 
 

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import argparse
 
-from checker_cad.cli._args import open_unit, positive_float
+from checker_cad.cli._args import open_unit, positive_float, positive_int
 import time
 from pathlib import Path
 from typing import Any
@@ -18,18 +18,6 @@ __all__ = ["register", "run", "run_demo", "DEMO_FILES"]
 
 #: the files the demo owns in its output folder (nothing else there is touched)
 DEMO_FILES = ("control.obj", "pattern.json", "kit.step", "kit.stl", "manifest.json", "preview.png")
-
-
-
-
-def _count(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"expected an integer >= 1, got {text!r}")
-    return value
 
 
 
@@ -59,7 +47,7 @@ def register(subparsers: Any) -> argparse.ArgumentParser:
     parser.add_argument("--width", type=positive_float, default=12000.0, help="facade width in mm")
     parser.add_argument("--height", type=positive_float, default=6000.0, help="facade height in mm")
     parser.add_argument("--depth", type=float, default=1200.0, help="facade bulge in mm")
-    parser.add_argument("--max-iter", type=_count, default=200, help="optimizer steps (default 200)")
+    parser.add_argument("--max-iter", type=positive_int, default=200, help="optimizer steps (default 200)")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     return parser
 

@@ -7,6 +7,7 @@ unknowns ``x`` are laid out as ``[V.ravel(), N.ravel()]``: vertex ``v``, axis ``
 
 from __future__ import annotations
 
+import abc
 from dataclasses import dataclass
 
 import numpy as np
@@ -48,7 +49,7 @@ def vertex_cols(idx: np.ndarray, offset: int = 0) -> np.ndarray:
     return (offset + 3 * idx)[..., None] + np.arange(3, dtype=np.int64)
 
 
-class Term:
+class Term(abc.ABC):
     """A block of residuals with an analytic sparse Jacobian.
 
     Subclasses set ``name``, ``hard``, ``n_rows``, ``rows`` and ``cols`` (``(nnz,) int64``,
@@ -68,9 +69,12 @@ class Term:
     rows: np.ndarray
     cols: np.ndarray
 
+    @abc.abstractmethod
     def evaluate(self, V: np.ndarray, N: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Residuals ``(n_rows,)`` and Jacobian values ``(nnz,)`` aligned with rows/cols."""
-        raise NotImplementedError
+        """Residuals ``(n_rows,)`` and Jacobian values ``(nnz,)`` aligned with rows/cols.
+
+        Every term defines it; the base class has no residual of its own.
+        """
 
     def residual(self, V: np.ndarray, N: np.ndarray) -> np.ndarray:
         """Residuals only (default: through :meth:`evaluate`)."""
