@@ -20,6 +20,8 @@ with the best iterate), 2 on bad input.
 from __future__ import annotations
 
 import argparse
+
+from checker_cad.cli._args import non_negative
 import math
 import sys
 from pathlib import Path
@@ -42,16 +44,6 @@ _RATIOS_HELP = (
 )
 
 
-def _nonneg(text: str) -> float:
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
-    if not (math.isfinite(v) and v >= 0):
-        raise argparse.ArgumentTypeError(f"{text!r} must be a finite number >= 0")
-    return v
-
-
 def register(subparsers: Any) -> argparse.ArgumentParser:
     """Add the ``optimize`` parser (light imports only)."""
     p = subparsers.add_parser(
@@ -67,17 +59,17 @@ def register(subparsers: Any) -> argparse.ArgumentParser:
     p.add_argument("--out", required=True, metavar="DIR", help="output folder")
     p.add_argument("--planar", action="store_true",
                    help="also make the 4-corner white faces planar (E_plan)")
-    p.add_argument("--planar-weight", type=_nonneg, default=1.0, metavar="W",
+    p.add_argument("--planar-weight", type=non_negative, default=1.0, metavar="W",
                    help="weight of E_plan with --planar (default 1)")
     p.add_argument("--planar-boundary", action="store_true",
                    help="with --planar, also the 4-corner white faces of boundary vertices "
                    "(exempt by default, as in the paper; often over-constrains the boundary)")
     p.add_argument("--ratios", default=None, metavar="SPEC", help=_RATIOS_HELP.replace("%", "%%"))
-    p.add_argument("--congruent", type=_nonneg, default=0.0, metavar="W",
+    p.add_argument("--congruent", type=non_negative, default=0.0, metavar="W",
                    help="weight keeping all rectangles congruent (default 0: off)")
-    p.add_argument("--fair", type=_nonneg, default=0.0, metavar="W",
+    p.add_argument("--fair", type=non_negative, default=0.0, metavar="W",
                    help="initial weight of the fairness term on the diagonal meshes (decays)")
-    p.add_argument("--close", type=_nonneg, default=None, metavar="W",
+    p.add_argument("--close", type=non_negative, default=None, metavar="W",
                    help="initial weight of closeness to the input (default 1; multiplied by "
                    "--decay after every accepted step)")
     p.add_argument("--decay", type=float, default=None, metavar="D",
@@ -92,18 +84,18 @@ def register(subparsers: Any) -> argparse.ArgumentParser:
                    help="boundary vertices move freely, slide along the boundary, or stay")
     p.add_argument("--fix", default=None, metavar="IDS",
                    help="comma-separated 0-based vertex indices that must not move")
-    p.add_argument("--min-diagonal", type=_nonneg, default=0.1, metavar="F",
+    p.add_argument("--min-diagonal", type=non_negative, default=0.1, metavar="F",
                    help="diagonal guard: every diagonal of a control quad keeps at least F "
                    "times its input length, so orthogonality is not met by collapsing a "
                    "diagonal (default 0.1; 0 disables it; must be < 1)")
     p.add_argument("--method", choices=["lm", "sobolev"], default="lm",
                    help="LM, or the Laplacian-preconditioned extension (paper Sec. 4)")
     p.add_argument("--max-iter", type=int, default=100, metavar="N", help="LM steps (default 100)")
-    p.add_argument("--time-limit", type=_nonneg, default=None, metavar="S",
+    p.add_argument("--time-limit", type=non_negative, default=None, metavar="S",
                    help="stop after S seconds (status -5, best iterate written)")
-    p.add_argument("--tol-cos", type=_nonneg, default=1e-12, metavar="T",
+    p.add_argument("--tol-cos", type=non_negative, default=1e-12, metavar="T",
                    help="convergence: max |cos| of the diagonal angle (default 1e-12)")
-    p.add_argument("--tol-planarity", type=_nonneg, default=1e-8, metavar="T",
+    p.add_argument("--tol-planarity", type=non_negative, default=1e-8, metavar="T",
                    help="convergence with --planar: max white-face planarity / mean edge "
                    "(default 1e-8)")
     p.add_argument("--lambda", dest="lam", type=float, default=0.5, metavar="L",
