@@ -145,6 +145,13 @@ def parse_ratios(spec: str | None, n_faces: int) -> Any:
     return np.resize(np.asarray(values, dtype=np.float64), n_faces)
 
 
+def _attempt(reference: str, decay: float, close: float, result: Any) -> dict[str, Any]:
+    """The figures of one failed optimisation attempt, for ``report["fallback"]``."""
+    return {"reference": reference, "close": float(close), "decay": float(decay),
+            "status": int(result.status), "message": str(result.message),
+            "iterations": int(result.iterations), "max_abs_cos": float(result.max_abs_cos)}
+
+
 def _parse_fix(spec: str | None) -> Any:
     import numpy as np
 
@@ -192,7 +199,7 @@ def run(args: argparse.Namespace) -> int:
     if out.exists() and not out.is_dir():
         raise SolverError(f"--out {str(out)!r} exists and is not a folder")
 
-    def solve(reference: str, decay: float) -> Any:
+    def solve(reference: str, decay: float, close: float) -> Any:
         with _Progress(args.max_iter, enabled=not args.no_progress) as bar:
             return optimize(
                 mesh,
@@ -215,22 +222,31 @@ def run(args: argparse.Namespace) -> int:
                 callback=bar.update,
                 )
 
-    result = solve(reference, decay)
+    result = solve(reference, decay, close)
     fallback = None
+    attempts: list[dict[str, Any]] = []
     if not result.success and args.reference == "auto" and reference == "surface":
-        # surface closeness with the diagonal guard can stall on closed or strongly curved
-        # inputs; closeness to the input positions converges there (measured on the shared
-        # meshes), so the automatic reference falls back to it and says so
+        # Surface closeness with the diagonal guard can stall on closed or strongly curved
+        # inputs (and its path through the far-from-orthogonal start is sensitive to
+        # rounding). The automatic reference then retries with closeness to the input
+        # positions, first with the same pull, then (when the guard and the orientation
+        # hinge meet and stall it) with the library's weak default pull. Every attempt is
+        # recorded in the report.
         first = result
-        reference = "positions"
-        if args.decay is None:
-            decay = 0.1
-        log.warning("surface closeness did not converge (%s); retrying with closeness to the "
-                    "input positions (--reference positions)", first.message)
-        result = solve(reference, decay)
-        fallback = {"reference": "surface", "status": int(first.status),
-                    "message": str(first.message), "iterations": int(first.iterations),
-                    "max_abs_cos": float(first.max_abs_cos)}
+        ladder = [("positions", 0.1 if args.decay is None else decay, close)]
+        if args.close is None:
+            ladder.append(("positions", 0.1 if args.decay is None else decay, 1e-2))
+        attempts.append(_attempt("surface", decay, close, first))
+        for reference, decay, close in ladder:
+            log.warning("%s closeness did not converge (%s); retrying with closeness to the "
+                        "input positions (close=%g)", attempts[-1]["reference"],
+                        attempts[-1]["message"], close)
+            result = solve(reference, decay, close)
+            if result.success:
+                break
+            attempts.append(_attempt(reference, decay, close, result))
+        fallback = dict(attempts[0])
+        fallback["attempts"] = attempts
     opt_mesh = result.mesh if result.mesh is not None else mesh.copy(V=result.V)
     pattern = checkerboard_pattern(opt_mesh, lam=args.lam)
     metrics = pattern_metrics(pattern, opt_mesh)

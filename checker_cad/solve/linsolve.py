@@ -9,15 +9,20 @@ Two exact forms, chosen by shape, and a factorisation cache:
   couples to each other) eliminated first by a Schur complement, so only the vertex block is
   factorised.
 
-The sparse factorisation (SuperLU, symmetric mode, minimum-degree ordering on ``A + A^T``)
-is the expensive part. :class:`StepSolver` keeps the last one and first tries conjugate
-gradients on the new system preconditioned by it: between nearby iterates (and when only the
-damping changed after a rejected step) a few CG iterations replace a new factorisation.
+The sparse factorisation is the expensive part. It is a supernodal sparse Cholesky
+(CHOLMOD, through the ``cvxopt`` package) whose symbolic analysis (AMD ordering, supernodes)
+is kept while the sparsity pattern stays the same, so that each LM step only pays the numeric
+phase: measured 8x faster than scipy's SuperLU on the 30k x 30k Schur matrix of a 10k-quad
+E_plan problem (0.12 s against 1.07 s). SuperLU (symmetric mode, minimum-degree ordering on
+``A + A^T``) is the fallback when cvxopt cannot be loaded, when CHOLMOD finds the matrix not
+numerically positive definite, or on request (environment variable
+``CHECKER_CAD_LINSOLVE=superlu``).
 
-When the optional package ``pypardiso`` (MKL PARDISO) is installed, the Schur-form systems
-(E_plan) with at least 15000 unknowns are factorised by it instead, with its symbolic analysis reused while the sparsity
-pattern stays the same (measured 2-3.6x faster LM solves at 10k quads); SuperLU is the
-fallback (any PARDISO error, or ``CHECKER_CAD_LINSOLVE=superlu``). It is not a dependency.
+:class:`StepSolver` keeps the last factorisation and, on the Woodbury form, first tries
+conjugate gradients on the new system preconditioned by it: between nearby iterates (and when
+only the damping changed after a rejected step) a few CG iterations replace a new
+factorisation. On the Schur form this was measured not to pay (the decaying soft weights and
+the damping change the matrix too much between steps: CG stalled at 1e-2 after 20 iterations).
 """
 
 from __future__ import annotations
@@ -30,14 +35,13 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-__all__ = ["StepSolver", "factor_spd", "solve_spd", "block_inverse", "PardisoSPD",
-           "pardiso_available"]
+__all__ = ["StepSolver", "factor_spd", "solve_spd", "block_inverse", "CholmodSPD",
+           "cholmod_available"]
 
 log = logging.getLogger("checker_cad.solve.linsolve")
 
 
-def factor_spd(A: sp.spmatrix) -> Callable[[np.ndarray], np.ndarray] | None:
-    """Factorise a sparse SPD matrix; returns its solve function, or None if singular."""
+def _superlu(A: sp.spmatrix) -> Callable[[np.ndarray], np.ndarray] | None:
     try:
         lu = spla.splu(
             sp.csc_matrix(A),
@@ -50,62 +54,110 @@ def factor_spd(A: sp.spmatrix) -> Callable[[np.ndarray], np.ndarray] | None:
     return lu.solve
 
 
-def pardiso_available() -> bool:
-    """True when MKL PARDISO (``pypardiso``) can be used for the Schur-form factorisations.
+def cholmod_available() -> bool:
+    """True when the supernodal Cholesky (CHOLMOD through ``cvxopt``) can be used.
 
     The environment variable ``CHECKER_CAD_LINSOLVE=superlu`` forces scipy's SuperLU.
     """
     if os.environ.get("CHECKER_CAD_LINSOLVE", "").lower() == "superlu":
         return False
     try:
-        import pypardiso  # noqa: F401
-    except Exception:  # not installed, or MKL not loadable: SuperLU fallback
+        import cvxopt.cholmod  # noqa: F401
+    except Exception:  # not installed, or its shared libraries not loadable
         return False
     return True
 
 
-class PardisoSPD:
-    """Repeated sparse Cholesky-type factorisations of SPD matrices with MKL PARDISO.
+class CholmodSPD:
+    """Repeated supernodal Cholesky factorisations ``A = L L^T`` of SPD matrices (CHOLMOD).
 
-    The symbolic analysis (ordering, phase 11) is kept and reused while the sparsity pattern
-    of the upper triangle stays the same; each new matrix only costs the numeric phase (22).
-    Only one factorisation is alive at a time: a solve function returned by :meth:`factor`
-    is valid until the next call.
+    The symbolic analysis is kept and reused while the sparsity pattern stays the same; a new
+    matrix with that pattern then only costs the numeric factorisation. Only one
+    factorisation is alive at a time: a solve function returned by :meth:`factor` is valid
+    until the next call.
     """
 
     def __init__(self) -> None:
-        from pypardiso import PyPardisoSolver
+        import cvxopt
+        import cvxopt.cholmod as cholmod
 
-        self._ps = PyPardisoSolver(mtype=2)  # real symmetric positive definite
+        self._cvxopt, self._cholmod = cvxopt, cholmod
+        cholmod.options["supernodal"] = 2  # always supernodal (simplicial: 10x slower here)
         self._pattern: tuple[np.ndarray, np.ndarray] | None = None
+        self._lower = np.zeros(0, dtype=bool)
+        self._M: Any = None
+        self._symbolic: Any = None
         self.n_analysis = 0
 
-    def factor(self, A: sp.spmatrix) -> Callable[[np.ndarray], np.ndarray] | None:
-        """Factorise ``A``; its solve function, or None if PARDISO refuses it."""
-        U = sp.triu(A, format="csr")
-        U.sort_indices()
-        ps = self._ps
+    def factor(self, A: sp.spmatrix, *, symmetric_csr: bool = False
+               ) -> Callable[[np.ndarray], np.ndarray] | None:
+        """Factorise the SPD matrix ``A`` (only its lower triangle is read).
+
+        Parameters
+        ----------
+        A : (n, n) sparse matrix
+        symmetric_csr : bool
+            ``A`` is CSR and exactly symmetric, so its CSR arrays are used as CSC ones
+            (saves a conversion).
+
+        Returns
+        -------
+        callable or None
+            ``solve(b)`` for ``b`` of shape ``(n,)`` or ``(n, k)``; None if CHOLMOD finds
+            ``A`` not numerically positive definite.
+        """
+        n = A.shape[0]
+        C = A if (symmetric_csr and sp.isspmatrix_csr(A)) else sp.csc_matrix(A)
+        C.sort_indices()
+        cm = self._cholmod
+        pat = self._pattern
+        same = (pat is not None and pat[0].shape == C.indptr.shape
+                and pat[1].shape == C.indices.shape
+                and np.array_equal(pat[0], C.indptr) and np.array_equal(pat[1], C.indices))
         try:
-            ps._check_A(U)
-            same = (self._pattern is not None and np.array_equal(self._pattern[0], U.indptr)
-                    and np.array_equal(self._pattern[1], U.indices))
-            if not same:
-                ps.set_phase(11)
-                ps._call_pardiso(U, np.zeros(1))
-                self._pattern = (U.indptr.copy(), U.indices.copy())
+            if same:
+                # same pattern: only the values of the lower triangle are replaced
+                self._M.V = self._cvxopt.matrix(C.data[self._lower].astype(np.float64))
+            else:
+                cols = np.repeat(np.arange(n, dtype=np.int64), np.diff(C.indptr))
+                lower = C.indices >= cols
+                self._M = self._cvxopt.spmatrix(
+                    C.data[lower].astype(np.float64), C.indices[lower].astype(np.int64),
+                    cols[lower], (n, n))
+                self._symbolic = cm.symbolic(self._M, uplo="L")
+                self._pattern, self._lower = (C.indptr.copy(), C.indices.copy()), lower
                 self.n_analysis += 1
-            ps.set_phase(22)
-            ps._call_pardiso(U, np.zeros(1))
-        except Exception as err:  # PyPardisoError (not SPD...), or an API change
-            log.info("PARDISO factorisation failed (%s); SuperLU is used for this step", err)
+            cm.numeric(self._M, self._symbolic)
+        except ArithmeticError:  # a non-positive pivot
             self._pattern = None
             return None
+        Fs = self._symbolic
+        matrix = self._cvxopt.matrix
 
         def solve(b: np.ndarray) -> np.ndarray:
-            ps.set_phase(33)
-            return ps._call_pardiso(U, np.asfortranarray(b, dtype=np.float64))
+            B = matrix(np.array(b, dtype=np.float64, order="F"))
+            cm.solve(Fs, B)
+            return np.array(B).reshape(np.shape(b))
 
         return solve
+
+
+def factor_spd(A: sp.spmatrix, cholesky: CholmodSPD | None = None, *,
+               symmetric_csr: bool = False) -> Callable[[np.ndarray], np.ndarray] | None:
+    """Factorise a sparse SPD matrix; returns its solve function, or None if singular.
+
+    With ``cholesky`` (a :class:`CholmodSPD`) its symbolic analysis is reused; without, a
+    fresh CHOLMOD factorisation is made when cvxopt is available. When CHOLMOD is not
+    available, or finds a non-positive pivot (rounding on a nearly singular matrix), scipy's
+    SuperLU is used.
+    """
+    if cholesky is None and cholmod_available():
+        cholesky = CholmodSPD()
+    if cholesky is not None:
+        f = cholesky.factor(A, symmetric_csr=symmetric_csr)
+        if f is not None:
+            return f
+    return _superlu(A)
 
 
 def solve_spd(A: sp.spmatrix, b: np.ndarray) -> np.ndarray:
@@ -144,7 +196,7 @@ class StepSolver:
         Number of trailing unknowns that form uncoupled 3x3 blocks (the normals); 0 if none.
     reuse : bool
         Try CG preconditioned by the previous factorisation before factorising again
-        (Woodbury form only: on the Schur form measured slower, CG rarely converged in time).
+        (Woodbury form only: on the Schur form CG rarely converged, see the module notes).
     cg_rtol : float
         Relative residual at which a CG solve is accepted.
     cg_maxiter : int
@@ -163,10 +215,13 @@ class StepSolver:
         self.n_factor = 0
         self.n_reused = 0
         self.min_reuse_size = 20000
-        self._pardiso: PardisoSPD | None = None
-        self._want_pardiso = self.n_block > 0 and pardiso_available()
-        self.min_pardiso_size = 15000  # below, SuperLU was faster (MKL start-up, threads)
-        self.backend = "superlu"
+        self._chol: CholmodSPD | None = None
+        if cholmod_available():
+            try:
+                self._chol = CholmodSPD()
+            except Exception as err:  # cvxopt importable but its libraries broken
+                log.info("CHOLMOD unavailable (%s); using SuperLU", err)
+        self.backend = "cholmod" if self._chol is not None else "superlu"
 
     # ------------------------------------------------------------------ public
     def step(self, J: sp.csr_matrix, M: np.ndarray, c: np.ndarray) -> np.ndarray:
@@ -209,7 +264,7 @@ class StepSolver:
         y = self._try_cg(kv, b, key)
         if y is None:
             K = (J @ sp.diags(Minv) @ JT).tocsc() + sp.identity(J.shape[0], format="csc")
-            f = factor_spd(K)
+            f = factor_spd(K, self._chol)
             self.n_factor += 1
             if f is None:
                 self._prec = None
@@ -231,7 +286,7 @@ class StepSolver:
         A = (JT @ J).tocsr() + sp.diags(M, format="csr")
         self.n_factor += 1
         if self.n_block <= 0:
-            f = factor_spd(A)
+            f = factor_spd(A, self._chol, symmetric_csr=True)
             self._prec, self._key = f, key
             return np.full_like(c, np.nan) if f is None else f(-c)
         p = A.shape[0] - self.n_block
@@ -239,17 +294,8 @@ class StepSolver:
         B = block_inverse(A_nn)
         AvnB = (A_vn @ B).tocsr()
         A_nv = A_vn.T.tocsr()
-        S = A_vv - AvnB @ A_nv
-        if self._want_pardiso and self._pardiso is None and S.shape[0] >= self.min_pardiso_size:
-            try:
-                self._pardiso = PardisoSPD()
-                self.backend = "pardiso"
-            except Exception as err:  # MKL present but not loadable
-                log.info("PARDISO unavailable (%s); using SuperLU", err)
-                self._want_pardiso = False
-        fs = self._pardiso.factor(S) if self._pardiso is not None else None
-        if fs is None:
-            fs = factor_spd(S)
+        S = (A_vv - AvnB @ A_nv).tocsr()
+        fs = factor_spd(S, self._chol, symmetric_csr=True)
         if fs is None:
             self._prec = None
             return np.full_like(c, np.nan)

@@ -357,45 +357,48 @@ def test_bad_input_errors(grid):
 
 
 def test_linear_solver_backends_agree(grid, monkeypatch):
-    """The optional MKL PARDISO path (used when pypardiso is installed) and SuperLU give the
-    same iterates; CHECKER_CAD_LINSOLVE=superlu forces SuperLU."""
+    """The CHOLMOD path (cvxopt) and SuperLU (CHECKER_CAD_LINSOLVE=superlu) give the same
+    iterates, with E_plan (Schur form) and with E_orth alone (Woodbury form)."""
     V, F = grid(8, 8, amp=0.3, bump=1.0, seed=7)
-    monkeypatch.setenv("CHECKER_CAD_LINSOLVE", "superlu")
-    ref = optimize(V, F, planar=1.0)
-    assert ref.success and ref.extra["linear_solver"] == "superlu"
-    pytest.importorskip("pypardiso")
-    from checker_cad.solve import linsolve
-
-    monkeypatch.delenv("CHECKER_CAD_LINSOLVE")
-    init = linsolve.StepSolver.__init__
-
-    def small_threshold(self, *a, **k):
-        init(self, *a, **k)
-        self.min_pardiso_size = 0  # this grid is far below the production threshold
-
-    monkeypatch.setattr(linsolve.StepSolver, "__init__", small_threshold)
-    res = optimize(V, F, planar=1.0)
-    assert res.success and res.extra["linear_solver"] == "pardiso"
-    assert res.iterations == ref.iterations
-    np.testing.assert_allclose(res.V, ref.V, atol=1e-8)
+    for planar in (1.0, 0.0):
+        monkeypatch.setenv("CHECKER_CAD_LINSOLVE", "superlu")
+        ref = optimize(V, F, planar=planar)
+        assert ref.success and ref.extra["linear_solver"] == "superlu"
+        monkeypatch.delenv("CHECKER_CAD_LINSOLVE")
+        res = optimize(V, F, planar=planar)
+        assert res.success and res.extra["linear_solver"] == "cholmod"
+        assert res.iterations == ref.iterations
+        np.testing.assert_allclose(res.V, ref.V, atol=1e-8)
 
 
-def test_pardiso_reuses_its_analysis():
-    pytest.importorskip("pypardiso")
+def test_cholmod_reuses_its_analysis():
     import scipy.sparse as sp
 
-    from checker_cad.solve.linsolve import PardisoSPD
+    from checker_cad.solve.linsolve import CholmodSPD
 
     rng = np.random.default_rng(0)
     B = sp.random(60, 60, density=0.05, random_state=1, format="csr")
     A = (B @ B.T + sp.identity(60)).tocsr()
-    f = PardisoSPD()
+    f = CholmodSPD()
     b = rng.normal(size=60)
     for k in (1.0, 3.0):  # same pattern, new values: one analysis
         x = f.factor(A * k)(b)
         np.testing.assert_allclose((A * k) @ x, b, atol=1e-10)
     assert f.n_analysis == 1
     A2 = (A + sp.diags(np.ones(59), 1) + sp.diags(np.ones(59), -1) + 4 * sp.identity(60)).tocsr()
-    x = f.factor(A2)(b)
+    x = f.factor(A2, symmetric_csr=True)(b)
     np.testing.assert_allclose(A2 @ x, b, atol=1e-10)
     assert f.n_analysis == 2
+    X = f.factor(A2)(np.stack([b, 2 * b], axis=1))  # several right-hand sides
+    np.testing.assert_allclose(A2 @ X[:, 1], 2 * b, atol=1e-10)
+    assert f.factor(-A2) is None  # not positive definite
+
+
+def test_not_positive_definite_falls_back_to_superlu():
+    import scipy.sparse as sp
+
+    from checker_cad.solve.linsolve import factor_spd
+
+    A = sp.diags([2.0, -1.0, 3.0], format="csc")  # indefinite, but regular
+    x = factor_spd(A)(np.ones(3))
+    np.testing.assert_allclose(A @ x, np.ones(3), atol=1e-12)

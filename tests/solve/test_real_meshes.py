@@ -62,7 +62,7 @@ def _surface_samples(V, F, k=12):
     return np.concatenate([p.reshape(-1, 3) for p in pts])
 
 
-@pytest.mark.parametrize("name", ["botanic-garden-bubble-0", "tubemesh", "hypar"])
+@pytest.mark.parametrize("name", ["knet1", "tubemesh", "hypar"])
 def test_disk_like_input_stays_on_its_surface(name):
     m = _read(MESHES / f"{name}.obj")
     res = optimize(m, reference="input", close=1.0, decay=0.5)
