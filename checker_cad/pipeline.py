@@ -479,13 +479,18 @@ def optimise(
         if "boundary" in kw2:
             kw2["boundary"] = "free"
         ref2 = proj.reference_for(None, V)
-        res2 = optimize(cur.copy(V=V), reference=ref2, close=close, max_iter=max_iter, **kw2)
+        # the snap round starts converged up to the snap: when it needs more than SNAP_MAX_ITER
+        # steps it is stalling against the held curve vertices (measured on the 5k facade
+        # with E_plan: -4 after 151 and 161 steps, 60 s, both discarded), so it is cut short
+        snap_iter = min(int(max_iter), SNAP_MAX_ITER)
+        res2 = optimize(cur.copy(V=V), reference=ref2, close=close, max_iter=snap_iter, **kw2)
         if not res2.success and "boundary" in kw and np.any(mesh.boundary_vertex_mask):
             # too stiff with every curve vertex held: let the mesh-boundary ones slide along
             # the snapped boundary (chords of the curves) and snap them once more at the end
             hold2 = (fixed if fixed is not None else np.zeros(mesh.n_vertices, bool)) | (on_curve & ~mesh.boundary_vertex_mask)
             kw3 = {**kw2, "fixed": hold2, "boundary": "slide"}
-            res3 = optimize(cur.copy(V=V), reference=proj.reference_for(None, V), close=close, max_iter=max_iter, **kw3)
+            res3 = optimize(cur.copy(V=V), reference=proj.reference_for(None, V), close=close,
+                            max_iter=snap_iter, **kw3)
             if res3.success:
                 res2 = res3
         # accepted when converged, or stalled this close to it: |cos| 1e-8 is a corner-angle
@@ -515,6 +520,10 @@ def optimise(
         first=first,
     )
 
+
+#: LM steps allowed to the curve-snapping round (successful ones took 3-52 steps on the
+#: facade, dome, torus and hypar examples)
+SNAP_MAX_ITER = 70
 
 #: after the curve-snapping round, meshes left above this max |cos| get a few pure hard-term
 #: LM steps (no closeness pull): |cos| 1e-11 is a corner-angle error of 6e-10 degrees

@@ -12,10 +12,14 @@ __all__ = ["Stars", "regular_stars", "boundary_edges"]
 def boundary_edges(F: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Boundary edges ``(b, 2)`` and the boundary-vertex mask ``(n,) bool`` (n = F.max()+1)."""
     F = np.asarray(F, dtype=np.int64)
-    e = np.sort(np.stack([F, np.roll(F, -1, axis=1)], axis=-1).reshape(-1, 2), axis=1)
-    u, cnt = np.unique(e, axis=0, return_counts=True)
-    be = u[cnt == 1]
-    mask = np.zeros(int(F.max()) + 1, dtype=bool)
+    n = int(F.max()) + 1 if F.size else 0
+    a, b = F.ravel(), np.roll(F, -1, axis=1).ravel()
+    # one int64 key per undirected edge: a 1D sort, ~4x faster than np.unique(axis=0)
+    key = np.minimum(a, b) * n + np.maximum(a, b)
+    u, cnt = np.unique(key, return_counts=True)
+    single = u[cnt == 1]
+    be = np.stack([single // max(n, 1), single % max(n, 1)], axis=1)
+    mask = np.zeros(n, dtype=bool)
     mask[be.ravel()] = True
     return be, mask
 
