@@ -125,14 +125,13 @@ def parse_ratios(spec: str | None, n_faces: int) -> Any:
             parts = text[len("random:"):].split(":")
             if len(parts) > 2:
                 raise ValueError("too many ':'")
-            choices = [float(x) for x in parts[0].split(",") if x.strip()]
+            choices = _numbers(parts[0])
             seed = int(parts[1]) if len(parts) == 2 else 0
             if not choices:
                 raise ValueError("no ratios")
-            if any(not (math.isfinite(c) and c > 0) for c in choices):
-                raise TargetError(f"--ratios {spec!r}: every ratio must be finite and > 0")
+            _check_range(spec, choices)
             return random_ratios(n_faces, choices, seed=seed)
-        values = [float(x) for x in text.split(",") if x.strip()]
+        values = _numbers(text)
     except ValueError as err:
         raise TargetError(
             f"--ratios {spec!r} is not valid ({err}); expected '1.5', '1,1.414' or "
@@ -140,9 +139,33 @@ def parse_ratios(spec: str | None, n_faces: int) -> Any:
         ) from None
     if not values:
         raise TargetError(f"--ratios {spec!r} holds no number")
+    _check_range(spec, values)
+    return np.resize(np.asarray(values, dtype=np.float64), n_faces)
+
+
+#: diagonal ratios outside [1/RATIO_LIMIT, RATIO_LIMIT] are rejected up front: a black
+#: rectangle 1000 times longer than wide is no panel, and LM ran 100 steps into nothing (QA F7)
+RATIO_LIMIT = 1e3
+
+
+def _numbers(text: str) -> list[float]:
+    """The comma-separated numbers of ``text``; an empty item is an error (QA F7)."""
+    items = text.split(",")
+    if any(not x.strip() for x in items) and text.strip():
+        raise ValueError("an empty item between commas")
+    return [float(x) for x in items if x.strip()]
+
+
+def _check_range(spec: str, values: list[float]) -> None:
+    from checker_cad.errors import TargetError
+
     if any(not (math.isfinite(v) and v > 0) for v in values):
         raise TargetError(f"--ratios {spec!r}: every ratio must be finite and > 0 (unreachable)")
-    return np.resize(np.asarray(values, dtype=np.float64), n_faces)
+    bad = [v for v in values if not (1.0 / RATIO_LIMIT <= v <= RATIO_LIMIT)]
+    if bad:
+        raise TargetError(
+            f"--ratios {spec!r}: ratio {bad[0]:g} is out of range; a black rectangle's aspect "
+            f"ratio must lie in [{1.0 / RATIO_LIMIT:g}, {RATIO_LIMIT:g}]")
 
 
 def _attempt(reference: str, decay: float, close: float, result: Any) -> dict[str, Any]:

@@ -150,6 +150,8 @@ def test_not_converged_exit_code_1(tmp_path):
 
 
 @pytest.mark.parametrize("bad", [["--ratios", "0"], ["--ratios", "1,-2"], ["--ratios", "abc"],
+                                 ["--ratios", "1,,2"], ["--ratios", "1e-300"],
+                                 ["--ratios", "random:1,5000"],
                                  ["--max-iter", "-1"], ["--lambda", "2"],
                                  ["--min-diagonal", "1"]])
 def test_bad_options_exit_2(tmp_path, bad, capsys):
