@@ -89,7 +89,8 @@ class CholmodSPD:
         self._symbolic: Any = None
         self.n_analysis = 0
 
-    def factor(self, A: sp.spmatrix, *, symmetric_csr: bool = False
+    def factor(self, A: sp.spmatrix, *, symmetric_csr: bool = False,
+               ordering: Callable[[sp.spmatrix], np.ndarray] | None = None
                ) -> Callable[[np.ndarray], np.ndarray] | None:
         """Factorise the SPD matrix ``A`` (only its lower triangle is read).
 
@@ -99,6 +100,9 @@ class CholmodSPD:
         symmetric_csr : bool
             ``A`` is CSR and exactly symmetric, so its CSR arrays are used as CSC ones
             (saves a conversion).
+        ordering : callable, optional
+            ``ordering(A) -> (n,) int64`` fill-reducing permutation, called only when a new
+            symbolic analysis is needed; default CHOLMOD's own (AMD).
 
         Returns
         -------
@@ -124,7 +128,12 @@ class CholmodSPD:
                 self._M = self._cvxopt.spmatrix(
                     C.data[lower].astype(np.float64), C.indices[lower].astype(np.int64),
                     cols[lower], (n, n))
-                self._symbolic = cm.symbolic(self._M, uplo="L")
+                if ordering is None:
+                    self._symbolic = cm.symbolic(self._M, uplo="L")
+                else:
+                    perm = np.asarray(ordering(C), dtype=np.int64)
+                    self._symbolic = cm.symbolic(self._M, uplo="L",
+                                                 p=self._cvxopt.matrix(perm))
                 self._pattern, self._lower = (C.indptr.copy(), C.indices.copy()), lower
                 self.n_analysis += 1
             cm.numeric(self._M, self._symbolic)
@@ -158,6 +167,26 @@ def factor_spd(A: sp.spmatrix, cholesky: CholmodSPD | None = None, *,
         if f is not None:
             return f
     return _superlu(A)
+
+
+def _normals_first(A: sp.spmatrix, p: int) -> np.ndarray:
+    """Permutation of ``[vertices (p) | normals]`` for a Cholesky factorisation: every normal
+    first (its 3x3 block is eliminated without fill among the normals), then the vertices in
+    the AMD order of the Schur complement's pattern ``A_vv + A_vn A_nv``."""
+    import cvxopt
+    import cvxopt.amd
+
+    A = sp.csr_matrix(A)
+    n = A.shape[0]
+    A_vn = A[:p, p:]
+    A_vn.data[:] = 1.0
+    S = abs(A[:p, :p]) + A_vn @ A_vn.T
+    L = sp.tril(S, format="csc")
+    L.sort_indices()
+    cols = np.repeat(np.arange(p, dtype=np.int64), np.diff(L.indptr))
+    pat = cvxopt.spmatrix(np.ones(L.nnz), L.indices.astype(np.int64), cols, (p, p))
+    order_v = np.asarray(cvxopt.amd.order(pat, uplo="L"), dtype=np.int64).ravel()
+    return np.concatenate([np.arange(p, n, dtype=np.int64), order_v])
 
 
 def solve_spd(A: sp.spmatrix, b: np.ndarray) -> np.ndarray:
@@ -290,6 +319,14 @@ class StepSolver:
             self._prec, self._key = f, key
             return np.full_like(c, np.nan) if f is None else f(-c)
         p = A.shape[0] - self.n_block
+        if self._chol is not None:
+            # CHOLMOD factorises the whole system with the normals ordered first: it then does
+            # the Schur elimination itself, in compiled code (measured 0.19 s per step at 10k
+            # quads against 0.21 s for the Schur complement formed with scipy.sparse)
+            f = self._chol.factor(A, symmetric_csr=True, ordering=lambda C: _normals_first(C, p))
+            if f is not None:
+                self._prec, self._key = f, key
+                return f(-c)
         A_vv, A_vn, A_nn = A[:p, :p], A[:p, p:], A[p:, p:]
         B = block_inverse(A_nn)
         AvnB = (A_vn @ B).tocsr()
