@@ -227,6 +227,27 @@ class FaceTooSmallError(CadInputError):
         self.edge_length = float(edge_length)
 
 
+class TooDenseError(CadInputError):
+    """The requested density would give far more control quads than the limit.
+
+    Attributes
+    ----------
+    estimate : int
+        Estimated number of quads (surface area / edge length squared).
+    limit : int
+        The limit (``max_faces``).
+    min_edge_length : float
+        The smallest edge length that stays within the limit, in model units.
+    """
+
+    def __init__(self, message: str, *, estimate: int = 0, limit: int = 0,
+                 min_edge_length: float = 0.0) -> None:
+        super().__init__(message)
+        self.estimate = int(estimate)
+        self.limit = int(limit)
+        self.min_edge_length = float(min_edge_length)
+
+
 class MeshKindError(CadInputError):
     """A mesh file holds faces that are neither all triangles nor all quads.
 

@@ -26,7 +26,7 @@ from typing import Any, Literal
 
 import numpy as np
 
-from checker_cad.errors import CadInputError, FaceTooSmallError
+from checker_cad.errors import CadInputError, FaceTooSmallError, TooDenseError
 
 __all__ = [
     "ControlMesh",
@@ -247,6 +247,11 @@ def _require_closed_mesh(F: Any, source: Any) -> None:
 
 
 # ---------------------------------------------------------------------------- stage 1
+#: remesh() refuses densities above this many quads (about 0.5 GB and minutes of LM per
+#: 100k quads with E_plan; gmsh spent 4 x 120 s before failing on ~1e8 requested quads, QA F18)
+DEFAULT_MAX_FACES = 500_000
+
+
 def remesh(
     shape_or_path: Any,
     *,
@@ -255,6 +260,7 @@ def remesh(
     method: Method = "auto",
     closed: bool | None = None,
     gmsh_attempts: Any = None,
+    max_faces: int | None = DEFAULT_MAX_FACES,
 ) -> ControlMesh:
     """Make a quad control mesh of the input and a projector onto its surface.
 
@@ -272,6 +278,10 @@ def remesh(
         Passed to gmsh: require a closed result (raises on open edges).
     gmsh_attempts : sequence of str, optional
         gmsh fallback order (default :data:`~checker_cad.adapters.gmsh_quad.DEFAULT_ATTEMPTS`).
+    max_faces : int or None
+        Refuse (:class:`~checker_cad.errors.TooDenseError`, before any meshing) a density that
+        would give more than this many quads, estimated as surface area / edge length^2;
+        None disables the check.
 
     Returns
     -------
@@ -312,6 +322,7 @@ def remesh(
         elif method == "instant-meshes":
             from checker_cad.adapters.trimesh_remesh import remesh_triangles
 
+            _check_density(_mesh_area(src.V, src.F), edge_length, n_faces, max_faces, src.source)
             mesh, rinfo = remesh_triangles(src.V, src.F, edge_length=edge_length, n_faces=n_faces)
             info, h = rinfo.to_dict(), rinfo.edge_length
         else:
@@ -326,6 +337,7 @@ def remesh(
     lo, hi = shape_bbox(shape)
     diag = float(np.linalg.norm(hi - lo))
     faces = shape_faces(shape)
+    _check_density(shape_area(shape), edge_length, n_faces, max_faces, "the shape")
     auto = method == "auto"
     if auto:
         # one face: a UV grid if it is untrimmed (the UV mesher checks), else gmsh
@@ -359,6 +371,34 @@ def remesh(
     proj = BrepProjector(shape)
     mesh = _orient_like(mesh, proj)
     return ControlMesh(mesh, method, float(h), info, proj, shape, diag, time.perf_counter() - t0)
+
+
+def _mesh_area(V: np.ndarray, F: np.ndarray) -> float:
+    """Area of a triangle or quad mesh (quads split along 0-2)."""
+    F = np.asarray(F)
+    tris = F if F.shape[1] == 3 else np.concatenate([F[:, [0, 1, 2]], F[:, [0, 2, 3]]])
+    a, b, c = V[tris[:, 0]], V[tris[:, 1]], V[tris[:, 2]]
+    return float(0.5 * np.linalg.norm(np.cross(b - a, c - a), axis=1).sum())
+
+
+def _check_density(area: float, edge_length: float | None, n_faces: int | None,
+                   max_faces: int | None, what: str) -> None:
+    """Raise :class:`TooDenseError` when ``area / h^2`` quads would exceed ``max_faces``."""
+    if max_faces is None or area <= 0:
+        return
+    if n_faces is not None:
+        estimate, asked = float(n_faces), f"n_faces={int(n_faces)}"
+    elif edge_length is not None:
+        estimate, asked = area / float(edge_length) ** 2, f"edge length {float(edge_length):g}"
+    else:
+        return
+    if estimate > max_faces:
+        h_min = float(np.sqrt(area / max_faces))
+        raise TooDenseError(
+            f"{asked} would give about {estimate:,.0f} control quads on {what} (area "
+            f"{area:.4g}); the limit is {int(max_faces):,}: use an edge length of at least "
+            f"{h_min:.3g} (or n_faces <= {int(max_faces):,}), or raise the limit (max_faces, --max-quads)",
+            estimate=int(min(estimate, 2**62)), limit=int(max_faces), min_edge_length=h_min)
 
 
 def _orient_like(mesh: Any, projector: Any) -> Any:
@@ -570,6 +610,7 @@ def remesh_and_optimise(
     method: Method = "auto",
     closed: bool | None = None,
     target_distance: float = 1e-3,
+    max_faces: int | None = DEFAULT_MAX_FACES,
     **optimise_kwargs: Any,
 ) -> tuple[ControlMesh, OptimiseStage]:
     """:func:`remesh` then :func:`optimise`, with one quality fallback.
@@ -579,7 +620,8 @@ def remesh_and_optimise(
     optimizer fails), the shape is meshed again with the deterministic Frontal-Delaunay
     attempts and the better result is kept (success first, then distance).
     """
-    control = remesh(shape_or_path, edge_length=edge_length, n_faces=n_faces, method=method, closed=closed)
+    control = remesh(shape_or_path, edge_length=edge_length, n_faces=n_faces, method=method,
+                     closed=closed, max_faces=max_faces)
     opt = optimise(control, **optimise_kwargs)
     bad = (not opt.result.success) or opt.max_distance_rel > target_distance
     if bad and control.method == "gmsh" and control.info.get("algorithm") == "11":

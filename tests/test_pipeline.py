@@ -121,6 +121,27 @@ def test_bad_input_errors(facade):
         checkerboard(bd.Wire.make_circle(10.0))
 
 
+def test_far_too_dense_is_refused_before_meshing(facade):
+    import time
+
+    from checker_cad.errors import TooDenseError
+
+    area = facade.area
+    t0 = time.perf_counter()
+    with pytest.raises(TooDenseError) as ei:
+        remesh(bd.Sphere(1000.0), edge_length=0.15)  # ~5.6e8 quads: would go to gmsh
+    assert time.perf_counter() - t0 < 10.0  # refused up front, not after gmsh timeouts
+    err = ei.value
+    assert err.estimate > err.limit == 500_000
+    sphere_area = 4.0 * np.pi * 1000.0**2
+    assert err.min_edge_length == pytest.approx(np.sqrt(sphere_area / 500_000), rel=1e-3)
+    assert f"{err.min_edge_length:.3g}" in str(err)
+    with pytest.raises(TooDenseError):
+        remesh(facade, n_faces=10_000, max_faces=1000)
+    h = np.sqrt(area / 200)  # within a raised limit it meshes
+    assert remesh(facade, edge_length=h, max_faces=None).mesh.n_faces > 50
+
+
 def test_quad_mesh_file_kept_as_control_mesh(tmp_path):
     from checker_cad.io import write_obj
     from checker_cad.mesh import QuadMesh

@@ -248,7 +248,10 @@ def run(args: argparse.Namespace) -> int:
     result = solve(reference, decay, close)
     fallback = None
     attempts: list[dict[str, Any]] = []
-    if not result.success and args.reference == "auto" and reference == "surface":
+    # a run stopped by --time-limit (-5) or by the user (-1) is not retried: a retry would
+    # spend the time limit again
+    if (not result.success and args.reference == "auto" and reference == "surface"
+            and result.status not in (-1, -5)):
         # Surface closeness with the diagonal guard can stall on closed or strongly curved
         # inputs (and its path through the far-from-orthogonal start is sensitive to
         # rounding). The automatic reference then retries with closeness to the input
@@ -265,7 +268,7 @@ def run(args: argparse.Namespace) -> int:
                         "input positions (close=%g)", attempts[-1]["reference"],
                         attempts[-1]["message"], close)
             result = solve(reference, decay, close)
-            if result.success:
+            if result.success or result.status in (-1, -5):
                 break
             attempts.append(_attempt(reference, decay, close, result))
         fallback = dict(attempts[0])

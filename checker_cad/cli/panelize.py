@@ -66,6 +66,9 @@ def register(subparsers: Any) -> argparse.ArgumentParser:
                       help="target control-mesh edge length, in the input's units")
     dens.add_argument("--n-faces", type=positive_int, metavar="N",
                       help="target number of control quads instead (default about 400)")
+    parser.add_argument("--max-quads", type=positive_int, default=500_000, metavar="N",
+                        help="refuse, before meshing, a density estimated (area / L^2) to give "
+                             "more control quads than this (default 500000)")
     parser.add_argument("--planar", action="store_true", help="also make the white quads planar")
     parser.add_argument("--thickness", type=positive_float, metavar="T",
                         help="panel thickness in the input's units (default: 10%% of the edge length)")
@@ -133,7 +136,7 @@ def panelize(args: argparse.Namespace, progress: Any) -> dict[str, Any]:
     control, opt = remesh_and_optimise(
         args.input, edge_length=args.edge_length, n_faces=args.n_faces, method=args.method,
         closed=True if args.closed else None, planar=bool(args.planar), ratio=args.ratio,
-        max_iter=args.max_iter, callback=callback,
+        max_iter=args.max_iter, callback=callback, max_faces=args.max_quads,
     )
     progress.update(task, completed=1, info=control.summary())
     progress.update(otask, completed=args.max_iter, info=opt.result.message[:60])

@@ -85,6 +85,13 @@ class LMOutcome:
     backend: str = "superlu"
 
 
+def _rank(figs: dict[str, float]) -> tuple[float, float]:
+    """Order of iterates for "the best iterate": fewer quads flipped against the input first
+    (``n_flipped``, when measured: a folded mesh is no use for fabrication, QA F19), then the
+    hard energy ``merit``."""
+    return (float(figs.get("n_flipped", 0.0)), float(figs.get("merit", math.inf)))
+
+
 def run_lm(
     problem: Problem,
     x0: np.ndarray,
@@ -97,7 +104,7 @@ def run_lm(
     """Minimise the problem's energy from ``x0``.
 
     ``measure(x)`` returns the figures of an iterate, with at least ``merit`` (the hard energy
-    used to rank iterates) and ``max_abs_cos``; ``converged(figures)`` is the stopping test.
+    used to rank iterates, after ``n_flipped`` if present) and ``max_abs_cos``; ``converged(figures)`` is the stopping test.
     Soft terms start at ``soft_weights`` and are multiplied by ``settings.decay`` after every
     accepted step (and set to 0 below ``soft_cutoff``).
     """
@@ -118,7 +125,7 @@ def run_lm(
             history.setdefault(k, []).append(float(v))
 
     record(figs, math.nan)
-    best_x, best_merit, best_figs = x.copy(), figs["merit"], figs
+    best_x, best_key, best_figs = x.copy(), _rank(figs), figs
     if converged(figs):
         return LMOutcome(x, Status.CONVERGED, STATUS_MESSAGES[Status.CONVERGED], 0, 0, history, figs)
 
@@ -207,8 +214,8 @@ def run_lm(
                 status = Status.DIVERGED
                 record(figs, mu)
                 break
-            if figs["merit"] < best_merit:
-                best_x, best_merit, best_figs = x.copy(), figs["merit"], figs
+            if _rank(figs) < best_key:
+                best_x, best_key, best_figs = x.copy(), _rank(figs), figs
             merits.append(figs["merit"])
         else:
             rejections += 1
@@ -240,7 +247,7 @@ def run_lm(
             if old - merits[-1] <= settings.stall_rtol * max(old, 1e-300) + 1e-300:
                 status = Status.CONFLICT
                 break
-    if status != Status.CONVERGED and best_merit < figs.get("merit", math.inf):
+    if status != Status.CONVERGED and best_key < _rank(figs):
         x, figs = best_x, best_figs
     if not np.all(np.isfinite(x)):  # never hand back NaN geometry
         x, figs = best_x, best_figs

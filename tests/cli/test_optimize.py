@@ -221,3 +221,19 @@ def test_auto_reference_falls_back_to_positions_and_says_so(tmp_path):
     d2 = V[F[:, 3]] - V[F[:, 1]]
     cos = np.abs(np.einsum("ij,ij->i", d1, d2)) / (np.linalg.norm(d1, axis=1) * np.linalg.norm(d2, axis=1))
     assert cos.max() <= 1e-10
+
+
+def test_time_limit_is_not_retried(tmp_path):
+    # a run stopped by --time-limit is reported as it is: no fallback attempt spends the
+    # time limit again
+    from tests.conftest import shared_mesh_dir
+
+    src = shared_mesh_dir() / "spot_quadrangulated.obj"
+    if not src.is_file():
+        pytest.skip("shared meshes not available")
+    out = tmp_path / "o"
+    main(["optimize", str(src), "--out", str(out), "--no-progress", "--time-limit", "0.01",
+          "--max-iter", "50"])
+    report = json.loads((out / "report.json").read_text())
+    assert report["status"] in (-5, 1) and report["fallback"] is None
+    assert report["flipped_faces"] == 0

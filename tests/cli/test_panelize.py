@@ -125,7 +125,8 @@ def test_planar_mesh_file_in(tmp_path):
     from checker_cad.io import read_obj
 
     control = read_obj(out / "control.obj")
-    _, d, _ = trimesh.proximity.closest_point(cap, control.V)
+    surface = trimesh.load(src)  # the input as the file holds it (STL stores float32)
+    _, d, _ = trimesh.proximity.closest_point(surface, control.V)
     assert report["max_distance"] == pytest.approx(d.max(), rel=1e-6, abs=1e-9)
     assert report["max_distance_rel"] < 5e-2
 
@@ -166,6 +167,15 @@ def test_out_is_a_file_and_closed_mesh_required(tmp_path, capsys):
     assert main(["panelize", str(src), "--edge-length", "0.2", "--closed", "--out", str(out)]) == 2
     err = capsys.readouterr().err
     assert "closed surface" in err and "open edge" in err
+
+
+def test_far_too_small_edge_length_exits_2_up_front(facade_step, tmp_path, capsys):
+    out = tmp_path / "o"
+    rc = main(["panelize", str(facade_step), "--edge-length", "0.01", "--out", str(out)])
+    assert rc == 2
+    err = capsys.readouterr().err
+    assert "control quads" in err and "--max-quads" in err
+    assert not (out / "report.json").exists() and not (out / "kit.step").exists()
 
 
 def test_negative_gap_is_refused_before_any_work(tmp_path, capsys):

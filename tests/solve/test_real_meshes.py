@@ -82,3 +82,15 @@ def test_planar_on_real_mesh_converges_or_says_why():
     else:
         assert "planarity" in res.message or "max|cos|" in res.message
     assert np.all(np.isfinite(res.V))
+
+
+@pytest.mark.parametrize("max_iter", [1, 2, 3])
+def test_unfinished_runs_return_an_unflipped_iterate(max_iter):
+    # QA F19: stopped early, the returned "best iterate" must not be folded when the input
+    # is not (the input itself is always a candidate)
+    m = _read(MESHES / "spot_quadrangulated.obj")
+    res = optimize(m, reference="input", close=1.0, decay=0.5, max_iter=max_iter)
+    assert not res.success
+    n0, n1 = _signed_area_normals(m.V, m.F), _signed_area_normals(res.V, m.F)
+    assert np.all(np.einsum("ij,ij->i", n0, n1) > 0)
+    assert res.extra["flipped_faces"] == 0
