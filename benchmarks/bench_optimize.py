@@ -238,7 +238,10 @@ def main() -> None:
     rows = []
     t0 = time.perf_counter()
     for case, planar, solver in plan:
-        r = spawn(case, planar, solver, cap, timeout=cap * 3 + 120)
+        # the 100k planar case gets a longer cap so that its real time to the target shows
+        # (it is over the 30 s target anyway; scipy is not run on it)
+        c = 150.0 if (case == "grid316" and planar and not args.quick) else cap
+        r = spawn(case, planar, solver, c, timeout=c * 3 + 120)
         r["solver"] = "scipy least_squares trf" if solver == "scipy" else "checker_cad LM"
         rows.append(r)
         print(f"  {case:34s} {'plan' if planar else 'orth'} {solver:5s} "

@@ -341,9 +341,21 @@ def optimize(
 
     a0 = np.cross(X0[F[:, 2]] - X0[F[:, 0]], X0[F[:, 3]] - X0[F[:, 1]])  # input vector areas
 
+    current = {"cos": math.inf}
+
+    def skew_guard(x: np.ndarray) -> bool:
+        # a step may not make any quad much more skewed than the worst one so far: on a 100k
+        # freeform grid single GN steps threw a few quads from |cos| 0.57 to 0.99, after which
+        # LM crawled (58 steps in 300 s); such steps are shortened (the 1/2, 1/4 retries) or
+        # damped instead
+        Vx, _ = layout.split(x)
+        c = float(np.max(np.abs(diagonal_cos(Vx, F)), initial=0.0))
+        return c <= max(SKEW_GUARD_COS, current["cos"] + SKEW_GUARD_STEP)
+
     def measure(x: np.ndarray) -> dict[str, float]:
         Vx, _ = layout.split(x)
         c = np.abs(diagonal_cos(Vx, F))
+        current["cos"] = float(np.max(c, initial=0.0)) if np.all(np.isfinite(c)) else math.inf
         en = problem.energies(x)
         figs = {k: en[k] for k in names}
         a = np.cross(Vx[F[:, 2]] - Vx[F[:, 0]], Vx[F[:, 3]] - Vx[F[:, 1]])
@@ -387,6 +399,7 @@ def optimize(
         lap = sp.block_diag([lap, sp.identity(3 * n_normals)], format="csr")
     settings = LMSettings(max_iter=int(max_iter), method=method, laplacian=lap, callback=_cb,
                           decay=float(decay), n_block=3 * n_normals,
+                          guard=skew_guard if n_normals else None,
                           time_limit=None if time_limit is None else float(time_limit))
     x0 = X0.ravel()
     if n_normals:
@@ -397,6 +410,11 @@ def optimize(
     return _finish(out, layout, F, V_in, X0, scale, center, mesh, ring, target_ratio,
                    tol_cos, cos0, t_start, method, fixed_v, n_normals, m, stars, min_diagonal)
 
+
+SKEW_GUARD_COS = 0.9
+"""Steps that leave every quad at |cos| <= this are never refused by the skew guard."""
+SKEW_GUARD_STEP = 0.25
+"""Otherwise a step may raise the largest |cos| of the diagonals by at most this much."""
 
 DRIFT_WARNING_REL_BBOX = 0.01
 """Drift from the input surface (fraction of its bounding-box diagonal) above which the
