@@ -84,7 +84,7 @@ class CholmodSPD:
         self._cvxopt, self._cholmod = cvxopt, cholmod
         cholmod.options["supernodal"] = 2  # always supernodal (simplicial: 10x slower here)
         self._pattern: tuple[np.ndarray, np.ndarray] | None = None
-        self._lower = np.zeros(0, dtype=bool)
+        self._lower = np.zeros(0, dtype=np.int64)
         self._M: Any = None
         self._symbolic: Any = None
         self.n_analysis = 0
@@ -121,7 +121,7 @@ class CholmodSPD:
         try:
             if same:
                 # same pattern: only the values of the lower triangle are replaced
-                self._M.V = self._cvxopt.matrix(C.data[self._lower].astype(np.float64))
+                self._M.V = self._cvxopt.matrix(C.data.take(self._lower))
             else:
                 cols = np.repeat(np.arange(n, dtype=np.int64), np.diff(C.indptr))
                 lower = C.indices >= cols
@@ -134,7 +134,8 @@ class CholmodSPD:
                     perm = np.asarray(ordering(C), dtype=np.int64)
                     self._symbolic = cm.symbolic(self._M, uplo="L",
                                                  p=self._cvxopt.matrix(perm))
-                self._pattern, self._lower = (C.indptr.copy(), C.indices.copy()), lower
+                self._pattern = (C.indptr.copy(), C.indices.copy())
+                self._lower = np.flatnonzero(lower)  # positions of the lower triangle in data
                 self.n_analysis += 1
             cm.numeric(self._M, self._symbolic)
         except ArithmeticError:  # a non-positive pivot
@@ -167,6 +168,19 @@ def factor_spd(A: sp.spmatrix, cholesky: CholmodSPD | None = None, *,
         if f is not None:
             return f
     return _superlu(A)
+
+
+def _plus_diagonal(A: sp.csr_matrix, d: np.ndarray) -> sp.csr_matrix:
+    """``A + diag(d)`` for a square CSR ``A``, in place when every diagonal entry is stored
+    (the usual case for ``J^T J``: 3x faster than adding a sparse diagonal matrix)."""
+    A.sort_indices()
+    n = A.shape[0]
+    rows = np.repeat(np.arange(n, dtype=A.indices.dtype), np.diff(A.indptr))
+    pos = np.flatnonzero(A.indices == rows)
+    if pos.shape[0] != n:  # an empty column of J: no stored diagonal entry there
+        return (A + sp.diags(d, format="csr")).tocsr()
+    A.data[pos] += d
+    return A
 
 
 def _normals_first(A: sp.spmatrix, p: int) -> np.ndarray:
@@ -312,7 +326,7 @@ class StepSolver:
             x = self._try_cg(av, -c, key)
             if x is not None:
                 return x
-        A = (JT @ J).tocsr() + sp.diags(M, format="csr")
+        A = _plus_diagonal((JT @ J).tocsr(), M)
         self.n_factor += 1
         if self.n_block <= 0:
             f = factor_spd(A, self._chol, symmetric_csr=True)
