@@ -19,4 +19,5 @@ def test_import_is_light_and_top_level_checkerboard_is_lazy():
         "print(heavy, f.__module__)"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
-    assert out.stdout.strip() == "[] checker_cad.pipeline"
+    # checkerboard() is defined in checker_cad.pipeline.one_call (re-exported by checker_cad.pipeline)
+    assert out.stdout.strip() == "[] checker_cad.pipeline.one_call"

@@ -1,0 +1,64 @@
+"""Stage 3 of the pipeline: the checkerboard pattern of a control mesh, its metrics and normals."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+__all__ = ["make_pattern"]
+
+
+# ---------------------------------------------------------------------------- stage 3
+def make_pattern(mesh: Any, *, lam: float = 0.5, projector: Any = None) -> tuple[Any, Any, np.ndarray]:
+    """Checkerboard pattern of a control mesh, its metrics and normals at its vertices.
+
+    Parameters
+    ----------
+    mesh : QuadMesh
+    lam : float
+        The lambda-family parameter (0.5: edge midpoints).
+    projector : callable, optional
+        ``projector(P) -> (foot, normal)``; normals come from the surface when given, else
+        from the mesh's vertex normals interpolated like the pattern points.
+
+    Returns
+    -------
+    pattern : Pattern
+    metrics : PatternMetrics
+    normals : (p, 3) float64
+    """
+    from checker_cad.mesh import checkerboard_pattern, pattern_metrics
+
+    pattern = checkerboard_pattern(mesh, lam=lam)
+    metrics = pattern_metrics(pattern, mesh)
+    if projector is not None and not hasattr(projector, "faces"):
+        # a triangle-mesh projector's normals are facet normals: on a coarse input the
+        # control mesh's own (smooth) vertex normals are the better panel directions
+        projector = None
+    if projector is not None:
+        _, normals = projector(pattern.vertices)
+        # keep the pattern's orientation where the surface normal is ambiguous
+        vn = _pattern_vertex_normals(mesh, pattern)
+        flip = np.einsum("ij,ij->i", normals, vn) < 0
+        if flip.mean() > 0.5:
+            normals = -normals
+    else:
+        normals = _pattern_vertex_normals(mesh, pattern)
+    return pattern, metrics, np.asarray(normals, dtype=np.float64)
+
+
+def _pattern_vertex_normals(mesh: Any, pattern: Any) -> np.ndarray:
+    """Normals at pattern vertices: edge points average their edge's two vertex normals."""
+    vn = mesh.vertex_normals
+    E = mesh.edges
+    N = np.zeros_like(pattern.vertices)
+    N[pattern.edge_points] = vn[E[:, 0]] + vn[E[:, 1]]
+    rest = np.setdiff1d(np.arange(len(N)), pattern.edge_points)
+    if len(rest):
+        # boundary control vertices follow the edge points: the nearest control vertex
+        from scipy.spatial import cKDTree
+
+        _, j = cKDTree(mesh.V).query(pattern.vertices[rest])
+        N[rest] = vn[j]
+    return N / np.maximum(np.linalg.norm(N, axis=1), 1e-300)[:, None]

@@ -1,0 +1,250 @@
+"""Stage 1 of the pipeline: a quad control mesh of the input and a projector onto its surface.
+
+:func:`remesh` meshes a CAD shape (UV grid on an untrimmed face, gmsh for multi-face/trimmed/
+closed shapes) or a mesh file (Instant Meshes for triangle meshes, a quad mesh file as it is)
+and returns a :class:`ControlMesh`; the density check and the orientation helper live here too.
+
+CAD libraries are imported lazily inside the functions.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from dataclasses import dataclass
+from typing import Any, Literal
+
+import numpy as np
+
+from checker_cad.errors import CadInputError, FaceTooSmallError, TooDenseError
+
+__all__ = ["DEFAULT_MAX_FACES", "ControlMesh", "Method", "remesh"]
+
+# the package's one logger, named as before the split (not __name__)
+log = logging.getLogger("checker_cad.pipeline")
+
+Method = Literal["auto", "uv-grid", "gmsh", "instant-meshes", "as-is"]
+
+
+@dataclass(frozen=True)
+class ControlMesh:
+    """Result of :func:`remesh`.
+
+    Attributes
+    ----------
+    mesh : QuadMesh
+        The initial quad control mesh (model units).
+    method : str
+        ``"uv-grid"``, ``"gmsh"``, ``"instant-meshes"`` or ``"as-is"`` (a quad mesh file).
+    edge_length : float
+        The target edge length that was chosen (from ``edge_length`` or ``n_faces``).
+    info : dict
+        The mesher's own figures (counts, algorithm, attempts, ...).
+    projector : BrepProjector or MeshProjector
+        ``projector(P) -> (foot, normal)`` onto the input surface.
+    source : Any
+        The loaded input (``TopoDS_Shape`` or :class:`MeshInput`).
+    bbox_diagonal : float
+        Of the input surface.
+    seconds : float
+    """
+
+    mesh: Any
+    method: str
+    edge_length: float
+    info: dict[str, Any]
+    projector: Any
+    source: Any
+    bbox_diagonal: float
+    seconds: float = 0.0
+
+    def summary(self) -> str:
+        return (
+            f"{self.method}: {self.mesh.n_faces} quads, {self.mesh.n_vertices} vertices, target "
+            f"edge {self.edge_length:.4g} (mean {self.mesh.mean_edge_length:.4g})"
+        )
+
+
+def _require_closed_mesh(F: Any, source: Any) -> None:
+    """Raise :class:`OpenSurfaceError` when a triangle/quad mesh has open (single-face) edges."""
+    from checker_cad.errors import OpenSurfaceError
+
+    F = np.asarray(F, dtype=np.int64)
+    a = F.reshape(-1)
+    b = np.roll(F, -1, axis=1).reshape(-1)
+    key = np.minimum(a, b) * (int(F.max()) + 1) + np.maximum(a, b)
+    _, counts = np.unique(key, return_counts=True)
+    n_open = int(np.count_nonzero(counts == 1))
+    if n_open:
+        raise OpenSurfaceError(
+            f"{source} was expected to be a closed surface but its mesh has {n_open} open "
+            "edge(s): close the holes in the mesh, or drop --closed (closed=False) to panelize "
+            "it as an open surface",
+            n_open_edges=n_open,
+        )
+
+
+# ---------------------------------------------------------------------------- stage 1
+#: remesh() refuses densities above this many quads (about 0.5 GB and minutes of LM per
+#: 100k quads with E_plan; gmsh spent 4 x 120 s before failing on ~1e8 requested quads, QA F18)
+DEFAULT_MAX_FACES = 500_000
+
+
+def remesh(
+    shape_or_path: Any,
+    *,
+    edge_length: float | None = None,
+    n_faces: int | None = None,
+    method: Method = "auto",
+    closed: bool | None = None,
+    gmsh_attempts: Any = None,
+    max_faces: int | None = DEFAULT_MAX_FACES,
+) -> ControlMesh:
+    """Make a quad control mesh of the input and a projector onto its surface.
+
+    Parameters
+    ----------
+    shape_or_path : CAD object, CAD/mesh file path, or MeshInput
+    edge_length : float, optional
+        Target edge length (model units).
+    n_faces : int, optional
+        Target quad count instead (about 400 with neither).
+    method : {"auto", "uv-grid", "gmsh", "instant-meshes", "as-is"}
+        ``auto``: quad mesh files as they are, triangle meshes through Instant Meshes, one
+        untrimmed face as a UV grid, anything else through gmsh.
+    closed : bool, optional
+        Passed to gmsh: require a closed result (raises on open edges).
+    gmsh_attempts : sequence of str, optional
+        gmsh fallback order (default :data:`~checker_cad.adapters.gmsh_quad.DEFAULT_ATTEMPTS`).
+    max_faces : int or None
+        Refuse (:class:`~checker_cad.errors.TooDenseError`, before any meshing) a density that
+        would give more than this many quads, estimated as surface area / edge length^2;
+        None disables the check.
+
+    Returns
+    -------
+    ControlMesh
+
+    Raises
+    ------
+    NoFacesError, OpenSurfaceError, FaceTooSmallError, MeshKindError, MeshingError
+    """
+    from checker_cad.adapters.inputs import MeshInput, load_input, shape_area, shape_bbox, shape_faces
+    from checker_cad.adapters.mesh_projector import MeshProjector
+    from checker_cad.adapters.projector import BrepProjector
+    from checker_cad.mesh import QuadMesh
+
+    t0 = time.perf_counter()
+    src = load_input(shape_or_path)
+    if isinstance(src, MeshInput):
+        if closed:
+            _require_closed_mesh(src.F, src.source)
+        proj = MeshProjector(src.V, src.F)
+        if method == "auto":
+            method = "instant-meshes"
+            if src.kind == "quad":
+                # a quad mesh is the control mesh itself unless a clearly different density
+                # is asked for (within a factor 1.5 of its own edge length it is kept)
+                own = QuadMesh(src.V, src.F)
+                want = edge_length
+                if want is None and n_faces is not None:
+                    want = own.mean_edge_length * np.sqrt(own.n_faces / max(int(n_faces), 1))
+                if want is None or 1 / 1.5 <= want / own.mean_edge_length <= 1.5:
+                    method = "as-is"
+        if method == "as-is":
+            if src.kind != "quad":
+                raise CadInputError(f"{src.source} is a triangle mesh: it needs remeshing, use method='instant-meshes'")
+            mesh = QuadMesh(src.V, src.F)
+            info: dict[str, Any] = {"method": "as-is", "source": src.source}
+            h = float(mesh.mean_edge_length)
+        elif method == "instant-meshes":
+            from checker_cad.adapters.trimesh_remesh import remesh_triangles
+
+            _check_density(_mesh_area(src.V, src.F), edge_length, n_faces, max_faces, src.source)
+            mesh, rinfo = remesh_triangles(src.V, src.F, edge_length=edge_length, n_faces=n_faces)
+            info, h = rinfo.to_dict(), rinfo.edge_length
+        else:
+            raise CadInputError(f"method {method!r} needs a CAD shape; a mesh file takes 'instant-meshes' or 'as-is'")
+        return ControlMesh(mesh, method, h, info, proj, src, src.bbox_diagonal, time.perf_counter() - t0)
+
+    shape = src
+    if closed:
+        from checker_cad.adapters.inputs import require_closed
+
+        require_closed(shape, what="the input shape")
+    lo, hi = shape_bbox(shape)
+    diag = float(np.linalg.norm(hi - lo))
+    faces = shape_faces(shape)
+    _check_density(shape_area(shape), edge_length, n_faces, max_faces, "the shape")
+    auto = method == "auto"
+    if auto:
+        # one face: a UV grid if it is untrimmed (the UV mesher checks), else gmsh
+        method = "uv-grid" if len(faces) == 1 else "gmsh"
+    mesh = None
+    if method == "uv-grid":
+        from checker_cad.adapters.gmsh_quad import edge_length_for
+        from checker_cad.adapters.uvgrid import uv_grid_mesh
+
+        if len(faces) != 1:
+            raise CadInputError(f"method='uv-grid' needs exactly one face, the shape has {len(faces)}: use 'gmsh'")
+        h = edge_length_for(shape_area(shape), edge_length=edge_length, n_faces=n_faces)
+        try:
+            mesh, ginfo = uv_grid_mesh(faces[0], edge_length=h)
+            info = {"method": "uv-grid", **ginfo.to_dict()}
+        except FaceTooSmallError:
+            raise
+        except CadInputError as err:
+            if not auto:
+                raise
+            log.info("UV grid not possible (%s); meshing with gmsh", err)
+            method = "gmsh"
+    if method == "gmsh":
+        from checker_cad.adapters.gmsh_quad import gmsh_quad_mesh
+
+        gkw = {} if gmsh_attempts is None else {"attempts": tuple(gmsh_attempts)}
+        mesh, gi = gmsh_quad_mesh(shape, edge_length=edge_length, n_faces=n_faces, closed=closed, **gkw)
+        info, h = gi.to_dict(), gi.edge_length
+    if mesh is None:
+        raise CadInputError(f"unknown meshing method {method!r}: use auto, uv-grid or gmsh for CAD input")
+    proj = BrepProjector(shape)
+    mesh = _orient_like(mesh, proj)
+    return ControlMesh(mesh, method, float(h), info, proj, shape, diag, time.perf_counter() - t0)
+
+
+def _mesh_area(V: np.ndarray, F: np.ndarray) -> float:
+    """Area of a triangle or quad mesh (quads split along 0-2)."""
+    F = np.asarray(F)
+    tris = F if F.shape[1] == 3 else np.concatenate([F[:, [0, 1, 2]], F[:, [0, 2, 3]]])
+    a, b, c = V[tris[:, 0]], V[tris[:, 1]], V[tris[:, 2]]
+    return float(0.5 * np.linalg.norm(np.cross(b - a, c - a), axis=1).sum())
+
+
+def _check_density(area: float, edge_length: float | None, n_faces: int | None,
+                   max_faces: int | None, what: str) -> None:
+    """Raise :class:`TooDenseError` when ``area / h^2`` quads would exceed ``max_faces``."""
+    if max_faces is None or area <= 0:
+        return
+    if n_faces is not None:
+        estimate, asked = float(n_faces), f"n_faces={int(n_faces)}"
+    elif edge_length is not None:
+        estimate, asked = area / float(edge_length) ** 2, f"edge length {float(edge_length):g}"
+    else:
+        return
+    if estimate > max_faces:
+        h_min = float(np.sqrt(area / max_faces))
+        raise TooDenseError(
+            f"{asked} would give about {estimate:,.0f} control quads on {what} (area "
+            f"{area:.4g}); the limit is {int(max_faces):,}: use an edge length of at least "
+            f"{h_min:.3g} (or n_faces <= {int(max_faces):,}), or raise the limit (max_faces, --max-quads)",
+            estimate=int(min(estimate, 2**62)), limit=int(max_faces), min_edge_length=h_min)
+
+
+def _orient_like(mesh: Any, projector: Any) -> Any:
+    """Flip all faces if most quad normals disagree with the surface normals."""
+    from checker_cad.mesh import QuadMesh
+
+    c = mesh.V[mesh.F].mean(axis=1)
+    _, n = projector(c)
+    if np.einsum("ij,ij->i", mesh.face_normals, n).sum() < 0:
+        return QuadMesh(mesh.V, mesh.F[:, ::-1].copy())
+    return mesh
