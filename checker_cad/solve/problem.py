@@ -65,6 +65,7 @@ class Problem:
         # np.lexsort here (the entries arrive grouped by row, which timsort exploits)
         perm = np.argsort(rows.astype(np.int64) * max(self.n_free, 1) + cols, kind="stable")
         self._perm = perm
+        self._entry_term_csr = self._entry_term[perm]  # term of every CSR entry (one gather)
         self._indices = cols[perm].astype(np.int32 if self.n_free < 2**31 else np.int64)
         counts = np.bincount(rows, minlength=self.n_rows)
         self._indptr = np.concatenate([[0], np.cumsum(counts)]).astype(self._indices.dtype)
@@ -88,7 +89,7 @@ class Problem:
                 self.weights[name] = float(w)
         sw = np.sqrt(np.array([self.weights[t.name] for t in self.terms], dtype=np.float64))
         self._row_scale = sw[self._row_term] if self.terms else np.zeros(0)
-        self._entry_scale = sw[self._entry_term][self._perm] if self.terms else np.zeros(0)
+        self._entry_scale = sw[self._entry_term_csr] if self.terms else np.zeros(0)
 
     def term_slices(self) -> dict[str, slice]:
         """Row range of every term in the residual vector."""

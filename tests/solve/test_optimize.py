@@ -402,3 +402,38 @@ def test_not_positive_definite_falls_back_to_superlu():
     A = sp.diags([2.0, -1.0, 3.0], format="csc")  # indefinite, but regular
     x = factor_spd(A)(np.ones(3))
     np.testing.assert_allclose(A @ x, np.ones(3), atol=1e-12)
+
+
+@pytest.mark.parametrize("strict", [False, True])
+def test_skew_guard_bounds_every_accepted_step(monkeypatch, strict):
+    """With E_plan no accepted step raises the largest diagonal |cos| above
+    max(SKEW_GUARD_COS, previous + SKEW_GUARD_STEP); with both set to 0 the largest |cos|
+    never increases."""
+    from checker_cad.solve import api
+    from checker_cad.solve.residuals.orth import diagonal_cos
+
+    if strict:
+        monkeypatch.setattr(api, "SKEW_GUARD_COS", 0.0)
+        monkeypatch.setattr(api, "SKEW_GUARD_STEP", 0.0)
+    # a doubly curved 16 x 16 grid, every vertex moved by up to 0.3 edge lengths: unguarded,
+    # two accepted steps of this run raise the largest |cos| (measured), so the strict variant
+    # really exercises the guard
+    rng = np.random.default_rng(0)
+    u, v = np.meshgrid(np.linspace(0, 1, 17), np.linspace(0, 1, 17), indexing="ij")
+    V = np.stack([u, v, 0.25 * np.sin(3 * u) * np.cos(2 * v) + 0.1 * u * v], -1).reshape(-1, 3)
+    V[:, :2] += rng.uniform(-0.3 / 16, 0.3 / 16, (V.shape[0], 2))
+    idx = np.arange(17 * 17).reshape(17, 17)
+    F = np.stack([idx[:-1, :-1], idx[1:, :-1], idx[1:, 1:], idx[:-1, 1:]], -1).reshape(-1, 4)
+    seen = [float(np.abs(diagonal_cos(V, F)).max())]
+
+    def cb(info):
+        if info.accepted:
+            n = V.shape[0]
+            X = info.x[: 3 * n].reshape(n, 3)
+            seen.append(float(np.abs(diagonal_cos(X, F)).max()))  # independent of the figures
+
+    res = optimize(V, F, planar=1.0, callback=cb, max_iter=60)
+    assert len(seen) > 2
+    allowed = [max(api.SKEW_GUARD_COS, a + api.SKEW_GUARD_STEP) for a in seen[:-1]]
+    assert all(b <= lim + 1e-12 for b, lim in zip(seen[1:], allowed))
+    assert res.success  # the strict guard shortens steps here, it does not stop convergence
