@@ -511,6 +511,7 @@ def _finish(out: Any, layout: Layout, F: np.ndarray, V_in: np.ndarray, X0: np.nd
         "solve_s": float(out.solve_s),
         "factorizations": int(out.n_factor),
         "factorization_reuses": int(out.n_reused),
+        "chord_steps": int(out.n_chord),
         "linear_solver": str(out.backend),
         "n_fixed": int(fixed_v.sum()),
         "n_planar_faces": int(n_normals),

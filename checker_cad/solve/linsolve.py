@@ -265,10 +265,22 @@ class StepSolver:
             except Exception as err:  # cvxopt importable but its libraries broken
                 log.info("CHOLMOD unavailable (%s); using SuperLU", err)
         self.backend = "cholmod" if self._chol is not None else "superlu"
+        self._full: Callable[[np.ndarray], np.ndarray] | None = None
 
     # ------------------------------------------------------------------ public
+    def can_chord(self) -> bool:
+        """Whether :meth:`chord` can be used: the last step factorised the full normal
+        equations (E_plan, Schur or CHOLMOD form) and nothing has replaced it since."""
+        return self._full is not None
+
+    def chord(self, c: np.ndarray) -> np.ndarray:
+        """``dx`` with the LAST factorised matrix: ``A_old dx = -c`` (one solve)."""
+        assert self._full is not None
+        return self._full(-c)
+
     def step(self, J: sp.csr_matrix, M: np.ndarray, c: np.ndarray) -> np.ndarray:
         """``dx`` with ``(J^T J + diag(M)) dx = -c`` (``M > 0``)."""
+        self._full = None
         active = _active_rows(J)
         if not active.all():
             J = J[active]
@@ -340,6 +352,7 @@ class StepSolver:
             f = self._chol.factor(A, symmetric_csr=True, ordering=lambda C: _normals_first(C, p))
             if f is not None:
                 self._prec, self._key = f, key
+                self._full = f
                 return f(-c)
         A_vv, A_vn, A_nn = A[:p, :p], A[:p, p:], A[p:, p:]
         B = block_inverse(A_nn)
@@ -357,4 +370,5 @@ class StepSolver:
             return np.concatenate([xv, B @ (rn - A_nv @ xv)])
 
         self._prec, self._key = full_inverse, key
+        self._full = full_inverse
         return full_inverse(-c)

@@ -64,6 +64,7 @@ class LMSettings:
     sobolev_switch: float = 5e-2
     n_block: int = 0
     reuse: bool = True
+    chord: bool = True
     time_limit: float | None = None
     callback: Callable[[IterationInfo], Any] | None = None
 
@@ -82,7 +83,14 @@ class LMOutcome:
     solve_s: float = 0.0
     n_factor: int = 0
     n_reused: int = 0
+    n_chord: int = 0
     backend: str = "superlu"
+
+
+#: a chord step is tried only after a fresh step that moved no unknown by more than this (in
+#: the solver's units, mean edge length 1): far from the solution the Jacobian changes too much
+#: between steps and chord steps were rejected (10k grid: 3 of 4 rejected without this test)
+CHORD_MAX_STEP = 1e-2
 
 
 def _rank(figs: dict[str, float]) -> tuple[float, float]:
@@ -143,7 +151,10 @@ def run_lm(
     it = 0
     ident = problem.identity_part(x)
     stepper = StepSolver(settings.n_block, reuse=settings.reuse)
+    chord_next = False
+    n_chord = 0
     for it in range(1, settings.max_iter + 1):
+        use_chord = False
         dw, dwr, c_id = ident
         cost = float(r @ r) + c_id
         g = J.T @ r + dwr
@@ -156,10 +167,17 @@ def run_lm(
             c = L_lu.solve(g)
             dx = stepper.step(J, dw + mu * D, c)
         else:
-            colsq = np.bincount(J.indices, weights=J.data**2, minlength=problem.n_free) + dw
-            D = np.maximum(colsq, 1e-9 * max(float(colsq.max(initial=0.0)), 1e-300))
             c = g
-            dx = stepper.step(J, dw + mu * D, c)
+            use_chord = chord_next and stepper.can_chord()
+            if use_chord:
+                # a chord step: the previous factorisation applied to the new gradient (one
+                # solve instead of a factorisation); checked by the same gain ratio below
+                dx = stepper.chord(c)
+                n_chord += 1
+            else:
+                colsq = np.bincount(J.indices, weights=J.data**2, minlength=problem.n_free) + dw
+                D = np.maximum(colsq, 1e-9 * max(float(colsq.max(initial=0.0)), 1e-300))
+                dx = stepper.step(J, dw + mu * D, c)
         solve_s += time.perf_counter() - t0
         ok = bool(np.all(np.isfinite(dx)))
         pred = 0.0
@@ -188,11 +206,20 @@ def run_lm(
         else:
             rho = -1.0
         step_ok = ok and rho > 1e-4
+        # Shamanskii-type alternation: after a fresh, well-predicted step (rho > 0.5) with the
+        # soft regularisers gone (they change the matrix by x decay per step), the next step
+        # reuses its factorisation; a chord step that fails costs no damping, the next step
+        # is then a fresh one from the same point
+        chord_next = (settings.chord and step_ok and not use_chord and rho > 0.5
+                      and float(np.max(np.abs(step), initial=0.0)) < CHORD_MAX_STEP
+                      and not any(v > 0 for v in w_soft.values()))
         if step_ok:
             x = x_new
             accepted += 1
             rejections = 0
-            if backtracked:
+            if use_chord:
+                pass  # the damping of the reused factorisation stays in force
+            elif backtracked:
                 mu *= 2.0
             else:
                 mu = max(settings.mu_min, mu * max(1.0 / 3.0, 1.0 - (2.0 * rho - 1.0) ** 3))
@@ -217,7 +244,7 @@ def run_lm(
             if _rank(figs) < best_key:
                 best_x, best_key, best_figs = x.copy(), _rank(figs), figs
             merits.append(figs["merit"])
-        else:
+        elif not use_chord:
             rejections += 1
             mu *= nu
             nu *= 2.0
@@ -254,5 +281,5 @@ def run_lm(
     log.info("LM: status %d after %d steps (%d accepted)", status, it, accepted)
     return LMOutcome(
         x, status, STATUS_MESSAGES[status], it, accepted, history, figs, solve_s,
-        stepper.n_factor, stepper.n_reused, stepper.backend,
+        stepper.n_factor, stepper.n_reused, n_chord, stepper.backend,
     )
