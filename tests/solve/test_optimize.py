@@ -404,6 +404,18 @@ def test_not_positive_definite_falls_back_to_superlu():
     np.testing.assert_allclose(A @ x, np.ones(3), atol=1e-12)
 
 
+def _freeform(n: int, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
+    """An n x n doubly curved grid, every vertex moved in plane by up to 0.3 edge lengths
+    (the benchmark's freeform grid)."""
+    rng = np.random.default_rng(seed)
+    u, v = np.meshgrid(np.linspace(0, 1, n + 1), np.linspace(0, 1, n + 1), indexing="ij")
+    V = np.stack([u, v, 0.25 * np.sin(3 * u) * np.cos(2 * v) + 0.1 * u * v], -1).reshape(-1, 3)
+    V[:, :2] += rng.uniform(-0.3 / n, 0.3 / n, (V.shape[0], 2))
+    idx = np.arange((n + 1) ** 2).reshape(n + 1, n + 1)
+    F = np.stack([idx[:-1, :-1], idx[1:, :-1], idx[1:, 1:], idx[:-1, 1:]], -1).reshape(-1, 4)
+    return V, F.astype(np.int64)
+
+
 @pytest.mark.parametrize("strict", [False, True])
 def test_skew_guard_bounds_every_accepted_step(monkeypatch, strict):
     """With E_plan no accepted step raises the largest diagonal |cos| above
@@ -418,12 +430,7 @@ def test_skew_guard_bounds_every_accepted_step(monkeypatch, strict):
     # a doubly curved 16 x 16 grid, every vertex moved by up to 0.3 edge lengths: unguarded,
     # two accepted steps of this run raise the largest |cos| (measured), so the strict variant
     # really exercises the guard
-    rng = np.random.default_rng(0)
-    u, v = np.meshgrid(np.linspace(0, 1, 17), np.linspace(0, 1, 17), indexing="ij")
-    V = np.stack([u, v, 0.25 * np.sin(3 * u) * np.cos(2 * v) + 0.1 * u * v], -1).reshape(-1, 3)
-    V[:, :2] += rng.uniform(-0.3 / 16, 0.3 / 16, (V.shape[0], 2))
-    idx = np.arange(17 * 17).reshape(17, 17)
-    F = np.stack([idx[:-1, :-1], idx[1:, :-1], idx[1:, 1:], idx[:-1, 1:]], -1).reshape(-1, 4)
+    V, F = _freeform(16)
     seen = [float(np.abs(diagonal_cos(V, F)).max())]
 
     def cb(info):
@@ -437,3 +444,21 @@ def test_skew_guard_bounds_every_accepted_step(monkeypatch, strict):
     allowed = [max(api.SKEW_GUARD_COS, a + api.SKEW_GUARD_STEP) for a in seen[:-1]]
     assert all(b <= lim + 1e-12 for b, lim in zip(seen[1:], allowed))
     assert res.success  # the strict guard shortens steps here, it does not stop convergence
+
+
+def test_chord_steps_save_factorisations_without_changing_the_answer(monkeypatch):
+    """With E_plan a chord step (the last factorisation reused) replaces a factorisation near
+    convergence; switching chords off (CHORD_MAX_STEP = 0) gives the same converged figures."""
+    from checker_cad.solve import lm
+    from checker_cad.solve.residuals.orth import diagonal_cos
+
+    V, F = _freeform(24)  # measured: 9 factorisations with chords, 10 without
+    with_chord = optimize(V, F, planar=1.0)
+    monkeypatch.setattr(lm, "CHORD_MAX_STEP", 0.0)
+    without = optimize(V, F, planar=1.0)
+    assert with_chord.success and without.success
+    assert without.extra["chord_steps"] == 0 and with_chord.extra["chord_steps"] >= 1
+    assert with_chord.extra["factorizations"] < without.extra["factorizations"]
+    for res in (with_chord, without):  # independent check of the converged geometry
+        assert np.abs(diagonal_cos(res.V, F)).max() <= 1e-12
+        assert res.max_planarity <= 1e-8
