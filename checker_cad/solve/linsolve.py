@@ -5,9 +5,11 @@ Two exact forms, chosen by shape, and a factorisation cache:
 * fewer residual rows than unknowns (E_orth alone): the push-through (Woodbury) form
   ``dx = -(u - M^-1 J^T y)``, ``u = M^-1 c``, ``(I + J M^-1 J^T) y = J u``, which factorises
   one row per residual instead of one per unknown;
-* otherwise the normal equations, with the white-face normals (3x3 blocks that no residual
-  couples to each other) eliminated first by a Schur complement, so only the vertex block is
-  factorised.
+* otherwise the normal equations. The white-face normals are 3x3 blocks that no residual
+  couples to each other: with CHOLMOD the whole system is factorised with the normals ordered
+  first (CHOLMOD eliminates them itself; the vertices follow in the AMD order of the Schur
+  pattern); with SuperLU they are eliminated first by an explicit Schur complement, so only
+  the vertex block is factorised.
 
 The sparse factorisation is the expensive part. It is a supernodal sparse Cholesky
 (CHOLMOD, through the ``cvxopt`` package) whose symbolic analysis (AMD ordering, supernodes)
@@ -21,8 +23,10 @@ numerically positive definite, or on request (environment variable
 :class:`StepSolver` keeps the last factorisation and, on the Woodbury form, first tries
 conjugate gradients on the new system preconditioned by it: between nearby iterates (and when
 only the damping changed after a rejected step) a few CG iterations replace a new
-factorisation. On the Schur form this was measured not to pay (the decaying soft weights and
-the damping change the matrix too much between steps: CG stalled at 1e-2 after 20 iterations).
+factorisation. On the normal equations this was measured not to pay (the decaying soft weights
+and the damping change the matrix too much between steps: CG stalled at 1e-2 after 20
+iterations); there the LM loop instead asks for an occasional chord step (:meth:`StepSolver.chord`:
+the last factorisation applied to a new gradient) near convergence.
 """
 
 from __future__ import annotations
