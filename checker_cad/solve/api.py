@@ -103,7 +103,10 @@ def optimize(
 
     The damped step solves ``(J^T J + diag(w_id) + mu D) dx = -g`` with Marquardt scaling ``D``
     (see :mod:`checker_cad.solve.linsolve` for the Woodbury and Schur forms); a failed full
-    step is retried at 1/2 and 1/4 of its length before ``mu`` is raised. The orientation
+    step is retried at 1/2 and 1/4 of its length before ``mu`` is raised. With E_plan, a step
+    that would raise the largest diagonal |cos| above ``max(0.9, current + 0.25)`` counts as
+    failed (skew guard), and near convergence every other step may reuse the previous
+    factorisation (a chord step, ``extra["chord_steps"]``). The orientation
     hinge (``orient``) is zero unless a quad shrinks below 3 % of its input vector area, so it
     only acts against folding. The diagonal guard (``min_diagonal``) is zero unless a diagonal
     gets shorter than ``min_diagonal`` times its input length, so it only acts against
