@@ -20,12 +20,13 @@ with the best iterate), 2 on bad input.
 from __future__ import annotations
 
 import argparse
-
-from checker_cad.cli._args import non_negative
 import math
 import sys
+import time
 from pathlib import Path
 from typing import Any
+
+from checker_cad.cli._args import non_negative
 
 __all__ = ["register", "run", "parse_ratios", "OUTPUT_FILES"]
 
@@ -40,7 +41,7 @@ _RATIOS_HELP = (
     "each control quad). Syntax: a single number for every face ('1.5'); a comma list cycled "
     "over the faces in order ('1,1.414': face k gets item k mod len); or "
     "'random:1,1.414,1.732[:SEED]' for a random choice per face (seed default 0). Every "
-    "ratio must be > 0."
+    "ratio must lie in [0.001, 1000]."
 )
 
 
@@ -84,6 +85,9 @@ def register(subparsers: Any) -> argparse.ArgumentParser:
                    help="boundary vertices move freely, slide along the boundary, or stay")
     p.add_argument("--fix", default=None, metavar="IDS",
                    help="comma-separated 0-based vertex indices that must not move")
+    p.add_argument("--orient", type=non_negative, default=1.0, metavar="W",
+                   help="weight of the orientation hinge against flipped or vanishing quads "
+                        "(default 1; 0 allows folds)")
     p.add_argument("--min-diagonal", type=non_negative, default=0.1, metavar="F",
                    help="diagonal guard: every diagonal of a control quad keeps at least F "
                    "times its input length, so orthogonality is not met by collapsing a "
@@ -132,6 +136,8 @@ def parse_ratios(spec: str | None, n_faces: int) -> Any:
             _check_range(spec, choices)
             return random_ratios(n_faces, choices, seed=seed)
         values = _numbers(text)
+    except TargetError:
+        raise
     except ValueError as err:
         raise TargetError(
             f"--ratios {spec!r} is not valid ({err}); expected '1.5', '1,1.414' or "
@@ -160,7 +166,7 @@ def _check_range(spec: str, values: list[float]) -> None:
     from checker_cad.errors import TargetError
 
     if any(not (math.isfinite(v) and v > 0) for v in values):
-        raise TargetError(f"--ratios {spec!r}: every ratio must be finite and > 0 (unreachable)")
+        raise TargetError(f"--ratios {spec!r}: every ratio must be a finite number > 0")
     bad = [v for v in values if not (1.0 / RATIO_LIMIT <= v <= RATIO_LIMIT)]
     if bad:
         raise TargetError(
@@ -222,6 +228,15 @@ def run(args: argparse.Namespace) -> int:
     if out.exists() and not out.is_dir():
         raise SolverError(f"--out {str(out)!r} exists and is not a folder")
 
+    t_run = time.perf_counter()
+
+    def remaining() -> float | None:
+        """What is left of --time-limit for this attempt: the limit covers the whole run,
+        retries included."""
+        if args.time_limit is None:
+            return None
+        return max(float(args.time_limit) - (time.perf_counter() - t_run), 0.0)
+
     def solve(reference: str, decay: float, close: float) -> Any:
         with _Progress(args.max_iter, enabled=not args.no_progress) as bar:
             return optimize(
@@ -238,10 +253,11 @@ def run(args: argparse.Namespace) -> int:
                 fixed=fixed,
                 method=args.method,
                 max_iter=args.max_iter,
-                time_limit=args.time_limit,
+                time_limit=remaining(),
                 tol_cos=args.tol_cos,
                 tol_planarity=args.tol_planarity,
                 min_diagonal=args.min_diagonal,
+                orient=args.orient,
                 callback=bar.update,
                 )
 
@@ -264,6 +280,9 @@ def run(args: argparse.Namespace) -> int:
             ladder.append(("positions", 0.1 if args.decay is None else decay, 1e-2))
         attempts.append(_attempt("surface", decay, close, first))
         for reference, decay, close in ladder:
+            left = remaining()
+            if left is not None and left <= 0.0:
+                break  # --time-limit used up: the last attempt's result stands
             log.warning("%s closeness did not converge (%s); retrying with closeness to the "
                         "input positions (close=%g)", attempts[-1]["reference"],
                         attempts[-1]["message"], close)
@@ -286,9 +305,10 @@ def run(args: argparse.Namespace) -> int:
         "method": args.method, "max_iter": args.max_iter,
         "time_limit": args.time_limit, "tol_cos": args.tol_cos,
         "tol_planarity": args.tol_planarity, "lambda": args.lam,
-        "min_diagonal": args.min_diagonal,
+        "min_diagonal": args.min_diagonal, "orient": args.orient,
     }
     report["fallback"] = fallback
+    report["wall_s_total"] = time.perf_counter() - t_run  # every attempt (wall_s: the last)
     report["planarity_note"] = (
         "max_planarity: largest distance of a 4-corner white-face corner from its best-fit "
         "plane divided by the control mesh's mean edge length; max_planarity_face: divided by "

@@ -482,12 +482,12 @@ def _finish(out: Any, layout: Layout, F: np.ndarray, V_in: np.ndarray, X0: np.nd
             n_hinge = int(np.count_nonzero(s_area < 0))
             message += (f"; {n_hinge} quads press against the orientation limit (they would "
                         "have to shrink below 3% of their input area or flip): the targets "
-                        "need a fold here; relax them, or pass orient=0 to allow it")
+                        "need a fold here; relax them, or pass orient=0 (--orient 0) to allow it")
         if n_guard:
             message += (f"; {n_guard} quads press against the diagonal guard (a diagonal would "
                         f"have to shrink below {min_diagonal:g} of its input length): the "
                         "targets need a collapsed quad here; relax them, or lower "
-                        "min_diagonal (0 disables the guard)")
+                        "min_diagonal / --min-diagonal (0 disables the guard)")
         if status == Status.CONFLICT and n_normals and cos1 <= 1e-8:
             message += (": orthogonality is met but planarity is not; the combinatorics of the "
                         "mesh may force a shape change (paper Fig. 24): lower 'close' or free "

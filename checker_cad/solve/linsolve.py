@@ -31,8 +31,10 @@ the last factorisation applied to a new gradient) near convergence.
 
 from __future__ import annotations
 
+import functools
 import logging
 import os
+import warnings
 from typing import Any, Callable
 
 import numpy as np
@@ -58,13 +60,22 @@ def _superlu(A: sp.spmatrix) -> Callable[[np.ndarray], np.ndarray] | None:
     return lu.solve
 
 
+@functools.lru_cache(maxsize=None)
+def _warn_unknown_backend(choice: str) -> None:
+    warnings.warn(f"CHECKER_CAD_LINSOLVE={choice!r} is not a known backend (use 'cholmod' or "
+                  "'superlu'); using cholmod", UserWarning, stacklevel=3)
+
+
 def cholmod_available() -> bool:
     """True when the supernodal Cholesky (CHOLMOD through ``cvxopt``) can be used.
 
     The environment variable ``CHECKER_CAD_LINSOLVE=superlu`` forces scipy's SuperLU.
     """
-    if os.environ.get("CHECKER_CAD_LINSOLVE", "").lower() == "superlu":
+    choice = os.environ.get("CHECKER_CAD_LINSOLVE", "").strip().lower()
+    if choice == "superlu":
         return False
+    if choice not in ("", "cholmod"):
+        _warn_unknown_backend(choice)
     try:
         import cvxopt.cholmod  # noqa: F401
     except Exception:  # not installed, or its shared libraries not loadable

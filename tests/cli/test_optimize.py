@@ -237,3 +237,18 @@ def test_time_limit_is_not_retried(tmp_path):
     report = json.loads((out / "report.json").read_text())
     assert report["status"] in (-5, 1) and report["fallback"] is None
     assert report["flipped_faces"] == 0
+
+
+def test_time_limit_covers_every_attempt(tmp_path):
+    # the automatic fallback may retry, but --time-limit bounds the whole run
+    from tests.conftest import shared_mesh_dir
+
+    src = shared_mesh_dir() / "costa_mesh_free2.obj"
+    if not src.is_file():
+        pytest.skip("shared meshes not available")
+    out = tmp_path / "o"
+    main(["optimize", str(src), "--out", str(out), "--no-progress", "--time-limit", "0.5"])
+    report = json.loads((out / "report.json").read_text())
+    # the attempts together stay near the limit (slack: the last step in progress, writing)
+    assert report["wall_s_total"] < 0.5 + 1.5
+    assert report["options"]["orient"] == 1.0
