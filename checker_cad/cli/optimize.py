@@ -308,6 +308,14 @@ def run(args: argparse.Namespace) -> int:
         "min_diagonal": args.min_diagonal, "orient": args.orient,
     }
     report["fallback"] = fallback
+    if fallback is not None:
+        # the drift advice must not send the user back to the reference that just failed
+        hint = ("or measure it to the input surface (reference='input' / --reference "
+                "surface)")
+        report["warnings"] = [
+            w.replace(hint, "(measuring it to the input surface was tried first and did not "
+                            "converge: see fallback.attempts)")
+            for w in report.get("warnings", [])]
     report["wall_s_total"] = time.perf_counter() - t_run  # every attempt (wall_s: the last)
     report["planarity_note"] = (
         "max_planarity: largest distance of a 4-corner white-face corner from its best-fit "

@@ -212,6 +212,8 @@ def test_auto_reference_falls_back_to_positions_and_says_so(tmp_path):
     report = json.loads((out / "report.json").read_text())
     assert report["status"] == 1 and report["options"]["reference"] == "positions"
     assert report["fallback"]["reference"] == "surface" and report["fallback"]["status"] != 1
+    # after the fallback no advice points back to the reference that failed
+    assert not any("--reference surface" in w for w in report.get("warnings", []))
     # independent check on the written control mesh: orthogonal diagonals
     from checker_cad.io import read_obj
 
