@@ -11,14 +11,19 @@ Two exact forms, chosen by shape, and a factorisation cache:
   pattern); with SuperLU they are eliminated first by an explicit Schur complement, so only
   the vertex block is factorised.
 
-The sparse factorisation is the expensive part. It is a supernodal sparse Cholesky
+The sparse factorisation is the expensive part. Normal-equation systems of E_plan with at
+least :data:`PARDISO_MIN_SIZE` unknowns go to MKL PARDISO (``pypardiso``; METIS ordering,
+threaded, analysis kept while the pattern stays): measured 0.065-0.075 s per factorisation of
+the 60k-unknown system of a 10k-quad E_plan step against CHOLMOD's 0.14-0.16 s, and 1.7-1.8 s
+against 3.4-4.4 s at 100k quads. Everything else (and any PARDISO failure) uses a supernodal
+sparse Cholesky
 (CHOLMOD, through the ``cvxopt`` package) whose symbolic analysis (AMD ordering, supernodes)
 is kept while the sparsity pattern stays the same, so that each LM step only pays the numeric
 phase: measured 8x faster than scipy's SuperLU on the 30k x 30k Schur matrix of a 10k-quad
 E_plan problem (0.12 s against 1.07 s). SuperLU (symmetric mode, minimum-degree ordering on
 ``A + A^T``) is the fallback when cvxopt cannot be loaded, when CHOLMOD finds the matrix not
 numerically positive definite, or on request (environment variable
-``CHECKER_CAD_LINSOLVE=superlu``).
+``CHECKER_CAD_LINSOLVE=superlu``; ``=cholmod`` switches PARDISO off).
 
 :class:`StepSolver` keeps the last factorisation and, on the Woodbury form, first tries
 conjugate gradients on the new system preconditioned by it: between nearby iterates (and when
@@ -42,7 +47,13 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 __all__ = ["StepSolver", "factor_spd", "solve_spd", "block_inverse", "CholmodSPD",
-           "cholmod_available"]
+           "cholmod_available", "PardisoSPD", "pardiso_available"]
+
+#: normal-equation systems with at least this many unknowns go to PARDISO when it is there
+#: (below, MKL's start-up and threading cost more than CHOLMOD's serial factorisation)
+PARDISO_MIN_SIZE = 5000
+# (the Woodbury systems of E_orth stay with CHOLMOD: PARDISO measured 6.5 s against 6.0 s at
+# 100k quads and 1.3 s against 0.35 s at 10k, its analysis and threads cost more there)
 
 log = logging.getLogger("checker_cad.solve.linsolve")
 
@@ -60,10 +71,87 @@ def _superlu(A: sp.spmatrix) -> Callable[[np.ndarray], np.ndarray] | None:
     return lu.solve
 
 
+def pardiso_available() -> bool:
+    """True when MKL PARDISO (``pypardiso``) is used for the E_plan normal equations.
+
+    ``CHECKER_CAD_LINSOLVE=cholmod`` or ``=superlu`` switches it off.
+    """
+    if os.environ.get("CHECKER_CAD_LINSOLVE", "").strip().lower() in ("cholmod", "superlu"):
+        return False
+    try:
+        import pypardiso  # noqa: F401
+    except Exception:  # not installed, or MKL not loadable
+        return False
+    return True
+
+
+class PardisoSPD:
+    """Repeated factorisations of SPD matrices with MKL PARDISO (METIS ordering, threaded).
+
+    The analysis (ordering and symbolic factorisation, phase 11) is kept while the sparsity
+    pattern stays the same; a new matrix with that pattern only costs the numeric phase (22).
+    Only one factorisation is alive at a time: a solve function returned by :meth:`factor` is
+    valid until the next call. Uses pypardiso's solver object at its phase level
+    (``set_phase`` / ``_call_pardiso``), since its public ``factorize`` repeats the analysis.
+    """
+
+    def __init__(self) -> None:
+        from pypardiso import PyPardisoSolver
+
+        self._ps = PyPardisoSolver(mtype=2)  # real symmetric positive definite
+        self._ps.set_iparm(1, 1)  # iparm values below are set by us, not defaults
+        self._ps.set_iparm(2, 2)  # METIS nested-dissection ordering
+        self._pattern: tuple[np.ndarray, np.ndarray] | None = None
+        self._upper = np.zeros(0, dtype=np.int64)
+        self._U: sp.csr_matrix | None = None
+        self.n_analysis = 0
+
+    def factor(self, A: sp.csr_matrix) -> Callable[[np.ndarray], np.ndarray] | None:
+        """Factorise the symmetric CSR matrix ``A`` (its upper triangle is read); its solve
+        function, or None when PARDISO refuses it (then another backend is used)."""
+        A = A if sp.isspmatrix_csr(A) else sp.csr_matrix(A)
+        A.sort_indices()
+        ps = self._ps
+        pat = self._pattern
+        same = (pat is not None and pat[0].shape == A.indptr.shape
+                and pat[1].shape == A.indices.shape
+                and np.array_equal(pat[0], A.indptr) and np.array_equal(pat[1], A.indices))
+        try:
+            if same:
+                assert self._U is not None
+                self._U.data[:] = A.data.take(self._upper)
+            else:
+                n = A.shape[0]
+                rows = np.repeat(np.arange(n, dtype=A.indices.dtype), np.diff(A.indptr))
+                upper = np.flatnonzero(A.indices >= rows)
+                counts = np.bincount(rows[upper], minlength=n)
+                indptr = np.concatenate([[0], np.cumsum(counts)]).astype(np.int32)
+                self._U = sp.csr_matrix((A.data.take(upper), A.indices.take(upper).astype(np.int32),
+                                         indptr), shape=A.shape)
+                ps._check_A(self._U)
+                ps.set_phase(11)
+                ps._call_pardiso(self._U, np.zeros(1))
+                self._pattern, self._upper = (A.indptr.copy(), A.indices.copy()), upper
+                self.n_analysis += 1
+            ps.set_phase(22)
+            ps._call_pardiso(self._U, np.zeros(1))
+        except Exception as err:  # PyPardisoError (not positive definite...), API change
+            log.info("PARDISO factorisation failed (%s); CHOLMOD/SuperLU used for this step", err)
+            self._pattern = None
+            return None
+        U = self._U
+
+        def solve(b: np.ndarray) -> np.ndarray:
+            ps.set_phase(33)
+            return np.asarray(ps._call_pardiso(U, np.asfortranarray(b, dtype=np.float64)))
+
+        return solve
+
+
 @functools.lru_cache(maxsize=None)
 def _warn_unknown_backend(choice: str) -> None:
-    warnings.warn(f"CHECKER_CAD_LINSOLVE={choice!r} is not a known backend (use 'cholmod' or "
-                  "'superlu'); using cholmod", UserWarning, stacklevel=3)
+    warnings.warn(f"CHECKER_CAD_LINSOLVE={choice!r} is not a known backend (use 'pardiso', "
+                  "'cholmod' or 'superlu'); using the default order", UserWarning, stacklevel=3)
 
 
 def cholmod_available() -> bool:
@@ -74,7 +162,7 @@ def cholmod_available() -> bool:
     choice = os.environ.get("CHECKER_CAD_LINSOLVE", "").strip().lower()
     if choice == "superlu":
         return False
-    if choice not in ("", "cholmod"):
+    if choice not in ("", "cholmod", "pardiso"):
         _warn_unknown_backend(choice)
     try:
         import cvxopt.cholmod  # noqa: F401
@@ -281,6 +369,12 @@ class StepSolver:
                 log.info("CHOLMOD unavailable (%s); using SuperLU", err)
         self.backend = "cholmod" if self._chol is not None else "superlu"
         self._full: Callable[[np.ndarray], np.ndarray] | None = None
+        self._pardiso: PardisoSPD | None = None
+        if self.n_block > 0 and pardiso_available():
+            try:
+                self._pardiso = PardisoSPD()
+            except Exception as err:  # pypardiso importable, MKL not loadable
+                log.info("PARDISO unavailable (%s)", err)
 
     # ------------------------------------------------------------------ public
     def can_chord(self) -> bool:
@@ -360,6 +454,13 @@ class StepSolver:
             self._prec, self._key = f, key
             return np.full_like(c, np.nan) if f is None else f(-c)
         p = A.shape[0] - self.n_block
+        if self._pardiso is not None and A.shape[0] >= PARDISO_MIN_SIZE:
+            f = self._pardiso.factor(A)
+            if f is not None:
+                self.backend = "pardiso"
+                self._prec, self._key = f, key
+                self._full = f
+                return f(-c)
         if self._chol is not None:
             # CHOLMOD factorises the whole system with the normals ordered first: it then does
             # the Schur elimination itself, in compiled code (measured 0.19 s per step at 10k

@@ -371,6 +371,35 @@ def test_linear_solver_backends_agree(grid, monkeypatch):
         np.testing.assert_allclose(res.V, ref.V, atol=1e-8)
 
 
+def test_pardiso_agrees_with_cholmod_and_reuses_its_analysis(monkeypatch):
+    """Above PARDISO_MIN_SIZE the E_plan normal equations go to PARDISO; its iterates are
+    those of CHOLMOD (CHECKER_CAD_LINSOLVE=cholmod), and one analysis serves every step."""
+    pytest.importorskip("pypardiso")
+    from checker_cad.solve import linsolve
+
+    V, F = _freeform(24)
+    monkeypatch.setattr(linsolve, "PARDISO_MIN_SIZE", 0)
+    res = optimize(V, F, planar=1.0)
+    assert res.success and res.extra["linear_solver"] == "pardiso"
+    monkeypatch.setenv("CHECKER_CAD_LINSOLVE", "cholmod")
+    ref = optimize(V, F, planar=1.0)
+    assert ref.success and ref.extra["linear_solver"] == "cholmod"
+    assert res.iterations == ref.iterations
+    np.testing.assert_allclose(res.V, ref.V, atol=1e-8)
+
+    import scipy.sparse as sp
+
+    rng = np.random.default_rng(0)
+    B = sp.random(60, 60, density=0.05, random_state=1, format="csr")
+    A = (B @ B.T + sp.identity(60)).tocsr()
+    f = linsolve.PardisoSPD()
+    b = rng.normal(size=60)
+    for k in (1.0, 3.0):
+        x = f.factor((A * k).tocsr())(b)
+        np.testing.assert_allclose((A * k) @ x, b, atol=1e-10)
+    assert f.n_analysis == 1
+
+
 def test_cholmod_reuses_its_analysis():
     import scipy.sparse as sp
 
