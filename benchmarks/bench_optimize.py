@@ -178,9 +178,19 @@ def run_scipy(V: np.ndarray, F: np.ndarray, planar: bool, cap_s: float) -> dict[
 def child(case: str, planar: bool, solver: str, cap_s: float) -> None:
     Vw, Fw = freeform_grid(4, 4, seed=1)  # warm-up: imports and first-call costs
     run_ours(Vw, Fw, planar, cap_s) if solver == "ours" else run_scipy(Vw, Fw, planar, cap_s)
+    if solver == "ours" and planar:
+        # once per process: importing pypardiso and setting up its solver (~0.9 s; the 4x4
+        # warm-up is too small to use it). Measured separately and reported as pardiso_init_s.
+        from checker_cad.solve.linsolve import shared_pardiso
+
+        t_init = time.perf_counter()
+        shared_pardiso()
+        pardiso_init_s = time.perf_counter() - t_init
+    else:
+        pardiso_init_s = 0.0
     V, F = load_case(case)
     out = run_ours(V, F, planar, cap_s) if solver == "ours" else run_scipy(V, F, planar, cap_s)
-    out.update(case=case, n_faces=int(F.shape[0]), planar=planar,
+    out.update(case=case, n_faces=int(F.shape[0]), planar=planar, pardiso_init_s=pardiso_init_s,
                peak_rss_mb=resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0)
     print("RESULT " + json.dumps(out))
 

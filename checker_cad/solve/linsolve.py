@@ -47,11 +47,11 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 __all__ = ["StepSolver", "factor_spd", "solve_spd", "block_inverse", "CholmodSPD",
-           "cholmod_available", "PardisoSPD", "pardiso_available"]
+           "cholmod_available", "PardisoSPD", "pardiso_available", "shared_pardiso"]
 
 #: normal-equation systems with at least this many unknowns go to PARDISO when it is there
 #: (below, MKL's start-up and threading cost more than CHOLMOD's serial factorisation)
-PARDISO_MIN_SIZE = 5000
+PARDISO_MIN_SIZE = 20000
 # (the Woodbury systems of E_orth stay with CHOLMOD: PARDISO measured 6.5 s against 6.0 s at
 # 100k quads and 1.3 s against 0.35 s at 10k, its analysis and threads cost more there)
 
@@ -146,6 +146,27 @@ class PardisoSPD:
             return np.asarray(ps._call_pardiso(U, np.asfortranarray(b, dtype=np.float64)))
 
         return solve
+
+
+_SHARED_PARDISO: list[PardisoSPD] = []
+
+
+def shared_pardiso() -> PardisoSPD | None:
+    """The process's PARDISO solver (made on first use), or None when PARDISO is unavailable.
+
+    One object serves every optimisation of the process: setting one up costs ~0.3 s (MKL
+    initialisation), more than a whole factorisation at 10k quads. It is not thread-safe; LM
+    runs one after the other use it in turn (each new pattern gets a new analysis).
+    """
+    if not pardiso_available():
+        return None
+    if not _SHARED_PARDISO:
+        try:
+            _SHARED_PARDISO.append(PardisoSPD())
+        except Exception as err:  # pypardiso importable, MKL not loadable
+            log.info("PARDISO unavailable (%s)", err)
+            return None
+    return _SHARED_PARDISO[0]
 
 
 @functools.lru_cache(maxsize=None)
@@ -370,11 +391,10 @@ class StepSolver:
         self.backend = "cholmod" if self._chol is not None else "superlu"
         self._full: Callable[[np.ndarray], np.ndarray] | None = None
         self._pardiso: PardisoSPD | None = None
-        if self.n_block > 0 and pardiso_available():
-            try:
-                self._pardiso = PardisoSPD()
-            except Exception as err:  # pypardiso importable, MKL not loadable
-                log.info("PARDISO unavailable (%s)", err)
+        # looked up on the first large system only: importing pypardiso and setting up its
+        # solver cost ~0.9 s once per process (a 1k-quad E_plan run: 0.23 s -> 0.53 s when
+        # it was done up front)
+        self._want_pardiso = self.n_block > 0
 
     # ------------------------------------------------------------------ public
     def can_chord(self) -> bool:
@@ -454,6 +474,9 @@ class StepSolver:
             self._prec, self._key = f, key
             return np.full_like(c, np.nan) if f is None else f(-c)
         p = A.shape[0] - self.n_block
+        if self._want_pardiso and self._pardiso is None and A.shape[0] >= PARDISO_MIN_SIZE:
+            self._want_pardiso = False
+            self._pardiso = shared_pardiso()
         if self._pardiso is not None and A.shape[0] >= PARDISO_MIN_SIZE:
             f = self._pardiso.factor(A)
             if f is not None:
