@@ -71,6 +71,28 @@ def _superlu(A: sp.spmatrix) -> Callable[[np.ndarray], np.ndarray] | None:
     return lu.solve
 
 
+def _point_pypardiso_at_mkl() -> None:
+    """Tell pypardiso where the mkl wheel put ``libmkl_rt`` (``PYPARDISO_MKL_RT``).
+
+    Without it, pypardiso globs the whole environment recursively for the library (measured
+    1.5-2 s, once per process); the wheel's file list gives it in a few milliseconds. A path
+    the user set is kept.
+    """
+    if os.environ.get("PYPARDISO_MKL_RT"):
+        return
+    try:
+        import importlib.metadata as md
+
+        files = md.distribution("mkl").files or []
+        paths = sorted((str(f.locate()) for f in files if "mkl_rt" in f.name), key=len)
+    except Exception:  # no mkl distribution metadata: pypardiso searches itself
+        return
+    for path in paths:
+        if os.path.isfile(path):
+            os.environ["PYPARDISO_MKL_RT"] = path
+            return
+
+
 def pardiso_available() -> bool:
     """True when MKL PARDISO (``pypardiso``) is used for the E_plan normal equations.
 
@@ -78,6 +100,7 @@ def pardiso_available() -> bool:
     """
     if os.environ.get("CHECKER_CAD_LINSOLVE", "").strip().lower() in ("cholmod", "superlu"):
         return False
+    _point_pypardiso_at_mkl()  # before the import: pypardiso makes a solver when imported
     try:
         import pypardiso  # noqa: F401
     except Exception:  # not installed, or MKL not loadable
@@ -149,6 +172,8 @@ class PardisoSPD:
 
 
 _SHARED_PARDISO: list[PardisoSPD] = []
+
+
 
 
 def shared_pardiso() -> PardisoSPD | None:
