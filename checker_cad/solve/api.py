@@ -342,7 +342,7 @@ def optimize(
     names = [t.name for t in terms]
     ring = wq.poly if n_normals else np.zeros((0, 4), dtype=np.int64)
 
-    a0 = np.cross(X0[F[:, 2]] - X0[F[:, 0]], X0[F[:, 3]] - X0[F[:, 1]])  # input vector areas
+    n0 = quad_normals(X0, F)  # flips are counted as in the report's flipped_faces
 
     current = {"cos": math.inf}
 
@@ -361,8 +361,8 @@ def optimize(
         current["cos"] = float(np.max(c, initial=0.0)) if np.all(np.isfinite(c)) else math.inf
         en = problem.energies(x)
         figs = {k: en[k] for k in names}
-        a = np.cross(Vx[F[:, 2]] - Vx[F[:, 0]], Vx[F[:, 3]] - Vx[F[:, 1]])
-        figs["n_flipped"] = float(np.count_nonzero(np.einsum("ij,ij->i", a, a0) <= 0.0))
+        figs["n_flipped"] = float(np.count_nonzero(
+            np.einsum("ij,ij->i", quad_normals(Vx, F), n0) <= 0.0))
         figs["max_abs_cos"] = float(np.max(c)) if np.all(np.isfinite(c)) else math.inf
         if n_normals:
             d, _ = ring_planarity(Vx, ring)

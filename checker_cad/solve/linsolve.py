@@ -71,6 +71,13 @@ def _superlu(A: sp.spmatrix) -> Callable[[np.ndarray], np.ndarray] | None:
     return lu.solve
 
 
+def _same_pattern(pattern: tuple[np.ndarray, np.ndarray] | None, M: sp.spmatrix) -> bool:
+    """Whether the compressed matrix ``M`` has the stored sparsity ``(indptr, indices)``."""
+    return (pattern is not None and pattern[0].shape == M.indptr.shape
+            and pattern[1].shape == M.indices.shape
+            and np.array_equal(pattern[0], M.indptr) and np.array_equal(pattern[1], M.indices))
+
+
 def _point_pypardiso_at_mkl() -> None:
     """Tell pypardiso where the mkl wheel put ``libmkl_rt`` (``PYPARDISO_MKL_RT``).
 
@@ -135,10 +142,7 @@ class PardisoSPD:
         A = A if sp.isspmatrix_csr(A) else sp.csr_matrix(A)
         A.sort_indices()
         ps = self._ps
-        pat = self._pattern
-        same = (pat is not None and pat[0].shape == A.indptr.shape
-                and pat[1].shape == A.indices.shape
-                and np.array_equal(pat[0], A.indptr) and np.array_equal(pat[1], A.indices))
+        same = _same_pattern(self._pattern, A)
         try:
             if same:
                 assert self._U is not None
@@ -263,10 +267,7 @@ class CholmodSPD:
         C = A if (symmetric_csr and sp.isspmatrix_csr(A)) else sp.csc_matrix(A)
         C.sort_indices()
         cm = self._cholmod
-        pat = self._pattern
-        same = (pat is not None and pat[0].shape == C.indptr.shape
-                and pat[1].shape == C.indices.shape
-                and np.array_equal(pat[0], C.indptr) and np.array_equal(pat[1], C.indices))
+        same = _same_pattern(self._pattern, C)
         try:
             if same:
                 # same pattern: only the values of the lower triangle are replaced
