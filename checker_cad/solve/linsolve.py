@@ -15,7 +15,10 @@ The sparse factorisation is the expensive part. Normal-equation systems of E_pla
 least :data:`PARDISO_MIN_SIZE` unknowns go to MKL PARDISO (``pypardiso``; METIS ordering,
 threaded, analysis kept while the pattern stays): measured 0.065-0.075 s per factorisation of
 the 60k-unknown system of a 10k-quad E_plan step against CHOLMOD's 0.14-0.16 s, and 1.7-1.8 s
-against 3.4-4.4 s at 100k quads. Everything else (and any PARDISO failure) uses a supernodal
+against 3.4-4.4 s at 100k quads. PARDISO factorises in single precision (1.0 s at 100k) and
+the step is solved by conjugate gradients on the float64 system preconditioned by that factor
+(an inexact-Newton step, relative residual <= :data:`PARDISO_REFINE_RTOL`; 0-2 CG steps),
+with the float64 factorisation as fallback. Everything else (and any PARDISO failure) uses a supernodal
 sparse Cholesky
 (CHOLMOD, through the ``cvxopt`` package) whose symbolic analysis (AMD ordering, supernodes)
 is kept while the sparsity pattern stays the same, so that each LM step only pays the numeric
@@ -115,64 +118,292 @@ def pardiso_available() -> bool:
     return True
 
 
+#: mixed precision: the float32 factor's solutions are refined against the float64 matrix until
+#: the relative residual is below this (or the float64 factorisation is used)
+PARDISO_REFINE_RTOL = 1e-4
+#: relative diagonal shift of the float32 factor (CG on the unshifted float64 matrix corrects it)
+PARDISO_SHIFT = 1e-6
+#: conjugate-gradient steps (preconditioned by the float32 factor) allowed before falling back
+#: to the float64 factorisation
+PARDISO_REFINE_MAX = 6
+
+
+def _flush_denormals() -> Callable[[], None] | None:
+    """Set flush-to-zero and denormals-are-zero (MXCSR) on this thread; returns the restorer.
+
+    PARDISO's single-precision factor of a well-conditioned system has fill entries that
+    decay below float32's normal range, and denormal arithmetic is ~20x slower on x86
+    (measured: the 100k-quad factorisation at damping 0.1 took 22.8 s against 1.1 s with
+    FTZ/DAZ). Intel's OpenMP runtime copies the calling thread's floating-point control to
+    its workers at every parallel region (``KMP_INHERIT_FP_CONTROL``, on by default). Only on
+    x86-64 Linux with glibc (``fenv_t`` has MXCSR at byte 28); elsewhere None (no change).
+    """
+    import ctypes
+    import ctypes.util
+    import platform
+    import sys
+
+    if not (sys.platform.startswith("linux") and platform.machine() in ("x86_64", "AMD64")):
+        return None
+    global _LIBM
+    if _LIBM is None:
+        name = ctypes.util.find_library("m")
+        if name is None:
+            return None
+        _LIBM = ctypes.CDLL(name)
+    old = (ctypes.c_ubyte * 32)()
+    if _LIBM.fegetenv(old) != 0:
+        return None
+    new = (ctypes.c_ubyte * 32).from_buffer_copy(old)
+    mxcsr = int.from_bytes(bytes(new[28:32]), "little") | 0x8040  # FTZ | DAZ
+    new[28:32] = list(mxcsr.to_bytes(4, "little"))
+    if _LIBM.fesetenv(new) != 0:
+        return None
+
+    def restore() -> None:
+        _LIBM.fesetenv(old)
+
+    return restore
+
+
+_LIBM: Any = None
+
+
+class _PardisoHandle:
+    """One PARDISO instance (its ``pt`` handle and ``iparm``) at one precision.
+
+    Calls MKL's ``pardiso`` through the ctypes function pypardiso loaded (``_mkl_pardiso``,
+    with its argument types). The CSR index arrays are passed one-based (MKL's default: its
+    zero-based mode, ``iparm(35) = 1``, measured 9x slower in the METIS analysis).
+    """
+
+    def __init__(self, fn: Any, pt_type: tuple[Any, Any], single: bool) -> None:
+        import ctypes
+
+        self._ct = ctypes
+        self._fn = fn
+        self._pt = np.zeros(64, dtype=pt_type[1])
+        self._pt_ptr = self._pt.ctypes.data_as(ctypes.POINTER(pt_type[0]))
+        self.iparm = np.zeros(64, dtype=np.int32)
+        self.iparm[0] = 1  # iparm(1): the values below are ours, zeros mean defaults
+        self.iparm[1] = 2  # iparm(2): METIS nested-dissection ordering
+        self.iparm[27] = 1 if single else 0  # iparm(28): single-precision factor
+        self.dtype = np.float32 if single else np.float64
+        self._perm = np.zeros(1, dtype=np.int32)
+        self.analysed = False
+        self._keep: tuple[Any, ...] = ()
+
+    def call(self, phase: int, data: np.ndarray, indptr: np.ndarray, indices: np.ndarray,
+             b: np.ndarray | None = None) -> np.ndarray | None:
+        """Run ``phase`` (11 analysis, 22 factorisation, 33 solve, -1 release)."""
+        ct = self._ct
+        i32 = ct.POINTER(ct.c_int32)
+        n = indptr.shape[0] - 1
+        if b is None:
+            rhs = np.zeros(1, dtype=self.dtype)
+            x = np.zeros(1, dtype=self.dtype)
+            nrhs = 1
+        else:
+            rhs = np.asfortranarray(b, dtype=self.dtype)
+            x = np.zeros_like(rhs)
+            nrhs = 1 if rhs.ndim == 1 else rhs.shape[1]
+        err = ct.c_int32(0)
+        self._keep = (data, indptr, indices)  # PARDISO may keep pointers between phases
+        restore = _flush_denormals() if self.dtype == np.float32 else None
+        try:
+            self._fn(self._pt_ptr, ct.byref(ct.c_int32(1)), ct.byref(ct.c_int32(1)),
+                     ct.byref(ct.c_int32(2)), ct.byref(ct.c_int32(phase)), ct.byref(ct.c_int32(n)),
+                     data.ctypes.data_as(ct.c_void_p), indptr.ctypes.data_as(i32),
+                     indices.ctypes.data_as(i32), self._perm.ctypes.data_as(i32),
+                     ct.byref(ct.c_int32(nrhs)), self.iparm.ctypes.data_as(i32),
+                     ct.byref(ct.c_int32(0)), rhs.ctypes.data_as(ct.c_void_p),
+                     x.ctypes.data_as(ct.c_void_p), ct.byref(err))
+        finally:
+            if restore is not None:
+                restore()
+        if err.value != 0:
+            raise RuntimeError(f"PARDISO phase {phase} returned error {err.value}")
+        return x if b is not None else None
+
+
+def _pcg(A: sp.csr_matrix, b: np.ndarray, precond: Callable[[np.ndarray], np.ndarray],
+         rtol: float, maxiter: int) -> np.ndarray | None:
+    """Preconditioned conjugate gradients for ``A x = b``; None when ``rtol`` is not reached.
+
+    With the single-precision Cholesky factor of ``A`` as preconditioner, 1-3 iterations
+    reach ``rtol = 1e-10`` on the damped LM systems (measured at 10k and 100k quads).
+    """
+    nb = float(np.linalg.norm(b))
+    if nb == 0.0:
+        return np.zeros_like(b)
+    if not np.isfinite(nb):
+        return None
+    x = precond(b)
+    r = b - A @ x
+    z = None
+    p = None
+    rz_old = 0.0
+    for _ in range(maxiter):
+        if float(np.linalg.norm(r)) <= rtol * nb:
+            return x
+        z = precond(r)
+        rz = float(r @ z)
+        if not np.isfinite(rz) or rz <= 0.0:
+            return None
+        p = z if p is None else z + (rz / rz_old) * p
+        Ap = A @ p
+        pAp = float(p @ Ap)
+        if not np.isfinite(pAp) or pAp <= 0.0:
+            return None
+        alpha = rz / pAp
+        x = x + alpha * p
+        r = r - alpha * Ap
+        rz_old = rz
+    return x if float(np.linalg.norm(r)) <= rtol * nb else None
+
+
 class PardisoSPD:
     """Repeated factorisations of SPD matrices with MKL PARDISO (METIS ordering, threaded).
 
     The analysis (ordering and symbolic factorisation, phase 11) is kept while the sparsity
     pattern stays the same; a new matrix with that pattern only costs the numeric phase (22).
     Only one factorisation is alive at a time: a solve function returned by :meth:`factor` is
-    valid until the next call. Uses pypardiso's solver object at its phase level
-    (``set_phase`` / ``_call_pardiso``), since its public ``factorize`` repeats the analysis.
+    valid until the next call.
+
+    Parameters
+    ----------
+    mixed : bool
+        Factorise in single precision and solve by conjugate gradients on the float64
+        matrix, preconditioned by that factor (residual ``<= PARDISO_REFINE_RTOL`` x
+        right-hand side, at most :data:`PARDISO_REFINE_MAX` steps). Measured on the 600k-unknown system of a
+        100k-quad E_plan step: factorisation 1.0 s against 1.7 s in float64, one refinement
+        CG step 0.08 s. When CG does not converge (an ill-conditioned system, small
+        damping) or the single-precision factorisation fails, the float64 factorisation is made
+        and kept for the rest of this pattern.
+
+    Notes
+    -----
+    Uses MKL's ``pardiso`` routine through the ctypes function that pypardiso loads (its
+    public ``factorize`` repeats the analysis at every call and has no single precision).
     """
 
-    def __init__(self) -> None:
+    def __init__(self, mixed: bool = True) -> None:
         from pypardiso import PyPardisoSolver
 
-        self._ps = PyPardisoSolver(mtype=2)  # real symmetric positive definite
-        self._ps.set_iparm(1, 1)  # iparm values below are set by us, not defaults
-        self._ps.set_iparm(2, 2)  # METIS nested-dissection ordering
+        ps = PyPardisoSolver(mtype=2)  # finds and loads libmkl_rt
+        self._fn, self._pt_type = ps._mkl_pardiso, ps._pt_type
+        self.mixed = bool(mixed)
+        self._handles: dict[bool, _PardisoHandle] = {}
         self._pattern: tuple[np.ndarray, np.ndarray] | None = None
         self._upper = np.zeros(0, dtype=np.int64)
-        self._U: sp.csr_matrix | None = None
+        self._ia = np.zeros(1, dtype=np.int32)
+        self._ja = np.zeros(0, dtype=np.int32)
+        self._double_only = not self.mixed
         self.n_analysis = 0
+        self.n_double = 0
+        self.n_refine = 0
+
+    def _handle(self, single: bool) -> _PardisoHandle:
+        h = self._handles.get(single)
+        if h is None:
+            h = self._handles[single] = _PardisoHandle(self._fn, self._pt_type, single)
+        return h
+
+    def _release(self) -> None:
+        for h in self._handles.values():
+            if h.analysed:
+                try:
+                    h.call(-1, np.zeros(1, h.dtype), self._ia, self._ja)
+                except RuntimeError:
+                    pass
+                h.analysed = False
+
+    def _factor_with(self, single: bool, values: np.ndarray) -> tuple[_PardisoHandle, np.ndarray]:
+        h = self._handle(single)
+        data = values.astype(h.dtype)
+        if not h.analysed:
+            h.call(11, data, self._ia, self._ja)
+            h.analysed = True
+            self.n_analysis += 1
+        h.call(22, data, self._ia, self._ja)
+        return h, data
 
     def factor(self, A: sp.csr_matrix) -> Callable[[np.ndarray], np.ndarray] | None:
         """Factorise the symmetric CSR matrix ``A`` (its upper triangle is read); its solve
         function, or None when PARDISO refuses it (then another backend is used)."""
         A = A if sp.isspmatrix_csr(A) else sp.csr_matrix(A)
         A.sort_indices()
-        ps = self._ps
-        same = _same_pattern(self._pattern, A)
         try:
-            if same:
-                assert self._U is not None
-                self._U.data[:] = A.data.take(self._upper)
-            else:
+            if not _same_pattern(self._pattern, A):
+                self._release()
                 n = A.shape[0]
                 rows = np.repeat(np.arange(n, dtype=A.indices.dtype), np.diff(A.indptr))
                 upper = np.flatnonzero(A.indices >= rows)
                 counts = np.bincount(rows[upper], minlength=n)
-                indptr = np.concatenate([[0], np.cumsum(counts)]).astype(np.int32)
-                self._U = sp.csr_matrix((A.data.take(upper), A.indices.take(upper).astype(np.int32),
-                                         indptr), shape=A.shape)
-                ps._check_A(self._U)
-                ps.set_phase(11)
-                ps._call_pardiso(self._U, np.zeros(1))
+                self._ia = np.concatenate([[1], 1 + np.cumsum(counts)]).astype(np.int32)
+                self._ja = 1 + A.indices.take(upper).astype(np.int32)  # one-based
                 self._pattern, self._upper = (A.indptr.copy(), A.indices.copy()), upper
-                self.n_analysis += 1
-            ps.set_phase(22)
-            ps._call_pardiso(self._U, np.zeros(1))
-        except Exception as err:  # PyPardisoError (not positive definite...), API change
+                self._double_only = not self.mixed
+            values = A.data.take(self._upper)
+            h = None
+            if not self._double_only and float(np.abs(values).max(initial=0.0)) > 1e30:
+                self._double_only = True  # beyond float32's range (3.4e38 for the products)
+            if not self._double_only:
+                try:
+                    # the float32 factor is only CG's preconditioner: a relative diagonal shift
+                    # keeps its pivots positive when the damping is tiny (float32 rounding
+                    # otherwise meets a non-positive pivot: seen in the last steps at 100k)
+                    shifted = values.copy()
+                    diag = self._ia[:-1] - 1  # one-based rows: the diagonal comes first
+                    shifted[diag] *= 1.0 + PARDISO_SHIFT
+                    h, data = self._factor_with(True, shifted)
+                except RuntimeError as err:  # e.g. a non-positive pivot in single precision
+                    log.info("PARDISO single-precision factorisation failed (%s)", err)
+                    self._double_only = True
+            if h is None:
+                h, data = self._factor_with(False, values)
+                self.n_double += 1
+        except Exception as err:  # not positive definite, MKL or API change
             log.info("PARDISO factorisation failed (%s); CHOLMOD/SuperLU used for this step", err)
             self._pattern = None
             return None
-        U = self._U
+        ia, ja = self._ia, self._ja
+        if h.dtype == np.float64:
+            def solve64(b: np.ndarray) -> np.ndarray:
+                x = h.call(33, data, ia, ja, b)
+                assert x is not None
+                return np.ascontiguousarray(x)
+
+            return solve64
+
+        def precond(r: np.ndarray) -> np.ndarray:
+            nr = float(np.linalg.norm(r))
+            z = h.call(33, data, ia, ja, r / nr)
+            assert z is not None
+            self.n_refine += 1
+            return nr * np.ascontiguousarray(z, dtype=np.float64)
 
         def solve(b: np.ndarray) -> np.ndarray:
-            ps.set_phase(33)
-            return np.asarray(ps._call_pardiso(U, np.asfortranarray(b, dtype=np.float64)))
+            b = np.asarray(b, dtype=np.float64)
+            if b.ndim == 1:
+                x = _pcg(A, b, precond, PARDISO_REFINE_RTOL, PARDISO_REFINE_MAX)
+            else:
+                cols = [_pcg(A, b[:, j], precond, PARDISO_REFINE_RTOL, PARDISO_REFINE_MAX)
+                        for j in range(b.shape[1])]
+                x = None if any(c is None for c in cols) else np.stack(cols, axis=1)
+            if x is not None:
+                return x
+            # the single-precision factor is too inexact for this matrix: float64 from now on
+            log.info("PARDISO mixed precision: CG did not reach %.0e in %d steps; using float64",
+                     PARDISO_REFINE_RTOL, PARDISO_REFINE_MAX)
+            f64 = self._refactor_double(A)
+            return f64(b) if f64 is not None else np.full_like(b, np.nan)
 
         return solve
+
+    def _refactor_double(self, A: sp.csr_matrix) -> Callable[[np.ndarray], np.ndarray] | None:
+        self._double_only = True
+        return self.factor(A)
 
 
 _SHARED_PARDISO: list[PardisoSPD] = []

@@ -372,8 +372,10 @@ def test_linear_solver_backends_agree(grid, monkeypatch):
 
 
 def test_pardiso_agrees_with_cholmod_and_reuses_its_analysis(monkeypatch):
-    """Above PARDISO_MIN_SIZE the E_plan normal equations go to PARDISO; its iterates are
-    those of CHOLMOD (CHECKER_CAD_LINSOLVE=cholmod), and one analysis serves every step."""
+    """Above PARDISO_MIN_SIZE the E_plan normal equations go to PARDISO (single-precision
+    factor + CG); it converges like CHOLMOD (CHECKER_CAD_LINSOLVE=cholmod), in as many steps,
+    to a nearby solution (the solutions form a family: the steps differ by the CG tolerance),
+    and one analysis serves every step."""
     pytest.importorskip("pypardiso")
     from checker_cad.solve import linsolve
 
@@ -384,20 +386,60 @@ def test_pardiso_agrees_with_cholmod_and_reuses_its_analysis(monkeypatch):
     monkeypatch.setenv("CHECKER_CAD_LINSOLVE", "cholmod")
     ref = optimize(V, F, planar=1.0)
     assert ref.success and ref.extra["linear_solver"] == "cholmod"
-    assert res.iterations == ref.iterations
-    np.testing.assert_allclose(res.V, ref.V, atol=1e-8)
+    assert abs(res.iterations - ref.iterations) <= 1
+    assert res.max_abs_cos <= 1e-10 and res.max_planarity <= 1e-8
+    size = float(np.ptp(V, axis=0).max())
+    np.testing.assert_allclose(res.V, ref.V, atol=1e-3 * size)
 
     import scipy.sparse as sp
 
     rng = np.random.default_rng(0)
     B = sp.random(60, 60, density=0.05, random_state=1, format="csr")
     A = (B @ B.T + sp.identity(60)).tocsr()
+    for mixed in (True, False):
+        f = linsolve.PardisoSPD(mixed=mixed)
+        b = rng.normal(size=60)
+        for k in (1.0, 3.0):
+            x = f.factor((A * k).tocsr())(b)
+            rtol = linsolve.PARDISO_REFINE_RTOL if mixed else 1e-14
+            assert np.linalg.norm((A * k) @ x - b) <= rtol * np.linalg.norm(b)
+        assert f.n_analysis == 1
+        assert (f.n_double == 0) == mixed
+
+
+def test_pardiso_mixed_precision_accuracy_and_fallback():
+    """The float32 factor + CG meets PARDISO_REFINE_RTOL on a well-conditioned system and on
+    a nearly singular one (as well as float64 does); values beyond float32's range fall back
+    to the float64 factorisation. The thread's floating-point mode (FTZ/DAZ) is restored."""
+    pytest.importorskip("pypardiso")
+    import scipy.sparse as sp
+
+    from checker_cad.solve import linsolve
+
+    n = 400
+    L = sp.diags([-np.ones(n - 1), 2.0 * np.ones(n), -np.ones(n - 1)], [-1, 0, 1], format="csr")
+    b = np.random.default_rng(3).normal(size=n)
     f = linsolve.PardisoSPD()
-    b = rng.normal(size=60)
-    for k in (1.0, 3.0):
-        x = f.factor((A * k).tocsr())(b)
-        np.testing.assert_allclose((A * k) @ x, b, atol=1e-10)
-    assert f.n_analysis == 1
+    well = (L + 0.5 * sp.identity(n)).tocsr()
+    x = f.factor(well)(b)
+    assert np.linalg.norm(well @ x - b) <= linsolve.PARDISO_REFINE_RTOL * np.linalg.norm(b)
+    assert f.n_double == 0 and f.n_refine >= 1
+    # the singular 1D Neumann Laplacian + 1e-12 I: condition ~4e12, far beyond float32's reach
+    d = 2.0 * np.ones(n)
+    d[[0, -1]] = 1.0
+    neumann = sp.diags([-np.ones(n - 1), d, -np.ones(n - 1)], [-1, 0, 1], format="csr")
+    ill = (neumann + 1e-12 * sp.identity(n)).tocsr()
+    x = f.factor(ill)(b)
+    ref = sp.linalg.spsolve(ill.tocsc(), b)
+    assert np.linalg.norm(ill @ x - b) <= max(10 * np.linalg.norm(ill @ ref - b),
+                                              linsolve.PARDISO_REFINE_RTOL * np.linalg.norm(b))
+    # values beyond float32's range: the float64 factorisation takes over
+    huge = (well * 1e40).tocsr()
+    x = f.factor(huge)(b)
+    assert np.linalg.norm(huge @ x - b) <= 1e-12 * np.linalg.norm(b)
+    assert f.n_double >= 1
+    tiny = np.float32(1e-38) * np.float32(1e-3)  # a float32 denormal: not flushed to zero
+    assert tiny > 0
 
 
 def test_cholmod_reuses_its_analysis():
