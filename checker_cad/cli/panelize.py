@@ -240,6 +240,7 @@ def panelize(args: argparse.Namespace, progress: Any) -> dict[str, Any]:
         f"  optimizer      {opt.iterations} iterations, max |cos| {opt.max_abs_cos_initial:.3g} -> "
         f"{r.max_abs_cos:.3g}" + (f", max planarity {r.max_planarity:.3g}" if args.planar else ""),
         f"  surface        max distance {opt.max_distance:.4g} ({opt.max_distance_rel:.2e} x bbox diagonal)",
+        *_closeness_lines(report),
         f"  pattern        {metrics.n_black} black rectangles (max angle deviation "
         f"{metrics.max_angle_dev_deg:.3g} deg), {metrics.n_white} white faces",
         f"  panels         {len(kit.panels)} solids, thickness {thickness:.4g}, gap {kit.gap:.3g}",
@@ -247,6 +248,26 @@ def panelize(args: argparse.Namespace, progress: Any) -> dict[str, Any]:
         f"  time           {timings['total']:.1f} s",
     ]
     return {"success": ok, "lines": lines, "report": report}
+
+
+def _closeness_lines(report: dict[str, Any]) -> list[str]:
+    """The closeness schedule and the principal-direction diagnostic, when they say something."""
+    sched = report.get("closeness") or {}
+    al = (report.get("distance") or {}).get("alignment") or {}
+    out = []
+    if sched.get("mode") == "tolerance band":
+        out.append(
+            f"  closeness      held within {sched['band_abs']:.4g} of the surface (tolerance "
+            f"{sched['tolerance_abs']:.4g}) after drifting {sched['drift_at_handover_rel']:.2e} x bbox; "
+            + ("planar white faces NOT reached within it" if sched.get("planarity_blocked")
+               else "planar white faces reached within it"))
+    if al and al.get("principal_angle_mean_deg") is not None and (
+            sched.get("mode") == "tolerance band" or report.get("planarity_blocked")):
+        out.append(
+            f"  principal dirs diagonals off the principal curvature directions by "
+            f"{al['principal_angle_mean_deg']:.3g} deg on average (max {al['principal_angle_max_deg']:.3g}, "
+            f"{100 * al['fraction_over_10_deg']:.0f}% of quads over 10 deg)")
+    return out
 
 
 def _input_units(path: Path) -> str:

@@ -82,6 +82,7 @@ class CheckerboardResult:
             "max_abs_cos_initial": float(self.optimised.max_abs_cos_initial),
             "max_planarity": float(r.max_planarity),
             "max_ratio_error": float(r.max_ratio_error),
+            "planarity_blocked": bool(self.optimised.schedule.get("planarity_blocked", False)),
             "wall_s": float(self.timings.get("optimise", r.wall_s)),
         }
         return {
@@ -109,7 +110,9 @@ class CheckerboardResult:
                 "pattern_max_distance_rel": float(pattern_d.max() / self.control.bbox_diagonal),
                 "bbox_diagonal": self.control.bbox_diagonal,
                 "rounds": self.optimised.rounds,
+                "alignment": _alignment(self.control.projector, self.mesh),
             },
+            "closeness": _json_safe(self.optimised.schedule),
             "pattern": self.metrics.to_dict(),
             "thickness": self.thickness,
             "n_panels": None if self.panels is None else len(self.panels),
@@ -124,6 +127,20 @@ class CheckerboardResult:
             f"error {self.metrics.max_angle_dev_deg:.3g} deg; distance to surface "
             f"{self.optimised.max_distance:.3g} ({self.optimised.max_distance_rel:.2e} x bbox)"
         )
+
+
+def _alignment(projector: Any, mesh: Any) -> dict[str, Any] | None:
+    """How far the control mesh's diagonals are from the surface's principal directions
+    (:func:`checker_cad.adapters.principal.diagonal_alignment`), None for mesh inputs."""
+    if not hasattr(projector, "faces"):
+        return None
+    from checker_cad.adapters.principal import diagonal_alignment
+
+    try:
+        return diagonal_alignment(mesh.V, mesh.F, projector).summary()
+    except (RuntimeError, ValueError, TypeError) as err:  # a diagnostic never fails a report
+        log.info("principal-direction diagnostic failed: %s", err)
+        return None
 
 
 def _jsonable(v: Any) -> bool:

@@ -11,17 +11,21 @@ from __future__ import annotations
 
 import inspect
 import logging
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
 from checker_cad.pipeline.remeshing import ControlMesh
 
-__all__ = ["POLISH_COS", "SNAP_MAX_ITER", "OptimiseStage", "optimise"]
+__all__ = ["BAND_FRACTION", "DEFAULT_TOLERANCE", "POLISH_COS", "SNAP_MAX_ITER", "OptimiseStage", "optimise"]
 
 # the package's one logger, named as before the split (not __name__)
 log = logging.getLogger("checker_cad.pipeline")
+
+#: default distance tolerance of :func:`optimise` with planar white faces, as a fraction of the
+#: surface's bounding-box diagonal (issue 5)
+DEFAULT_TOLERANCE = 1e-3
 
 
 @dataclass(frozen=True)
@@ -42,6 +46,11 @@ class OptimiseStage:
         Optimizer runs: 2 when curve vertices were snapped and the rest re-converged.
     first : OptimizeResult or None
         The first run's result when there were two (``result`` is the last one).
+    schedule : dict
+        How closeness was handled (:func:`_run_within_tolerance`): ``"mode"`` is
+        ``"decaying pull"`` or ``"tolerance band"``, with the runs' iterations, why each
+        stopped, the band and the drift at the hand-over; ``"planarity_blocked"`` is true
+        when planar white faces were not reachable within the distance tolerance.
     """
 
     mesh: Any
@@ -51,11 +60,13 @@ class OptimiseStage:
     mean_distance: float
     rounds: int = 1
     first: Any = None
+    schedule: dict[str, Any] = field(default_factory=dict)
 
     @property
     def iterations(self) -> int:
         """LM steps over all runs."""
-        return int(self.result.iterations + (self.first.iterations if self.first is not None else 0))
+        extra = int(self.schedule.get("iterations_before", 0))
+        return int(self.result.iterations + (self.first.iterations if self.first is not None else 0) + extra)
 
     @property
     def max_abs_cos_initial(self) -> float:
@@ -80,6 +91,7 @@ def optimise(
     boundary: str = "slide",
     max_iter: int = 200,
     snap: bool = True,
+    tolerance: float | None = None,
     **optimizer_kwargs: Any,
 ) -> OptimiseStage:
     """Optimise the control mesh for orthogonal diagonals, staying on the input surface.
@@ -102,6 +114,14 @@ def optimise(
     snap : bool
         After convergence, put the vertices that started on boundary or sharp feature curves
         exactly onto those curves, hold them and re-converge the rest (a second, short run).
+    tolerance : float or None
+        With planar white faces: the largest distance from the surface allowed, as a fraction
+        of its bounding-box diagonal (issue 5: 1e-3). The closeness pull decays as usual; if
+        the mesh drifts past ``BAND_FRACTION x tolerance`` it is held within that band instead
+        (a dead-band pull at constant weight) and planarity is converged there, or, when the
+        band makes planarity unreachable, the result says so (``schedule["planarity_blocked"]``,
+        not converged). None (default): the decaying pull alone (the mesh may drift; coarse
+        meshes need to, e.g. a 63-quad hypar). Issue 5's figure is :data:`DEFAULT_TOLERANCE`.
     **optimizer_kwargs
         Passed on to :func:`checker_cad.solve.optimize`.
 
@@ -146,17 +166,29 @@ def optimise(
         sharp = np.zeros(mesh.n_vertices, dtype=bool)
     n_rounds = 1
     first = None
+    user_cb = kw.pop("callback", None)
+    tol_abs = None
+    if planar and tolerance is not None and tolerance > 0 and hasattr(proj, "distance"):
+        tol_abs = float(tolerance) * float(control.bbox_diagonal)
+
+    def first_run(mesh0: Any, ref: Any, kw_run: dict[str, Any]) -> tuple[Any, dict[str, Any]]:
+        return _run_within_tolerance(mesh0, ref, close=close, max_iter=max_iter, kw=kw_run,
+                                     tol_abs=tol_abs, user_callback=user_cb, distance=proj.distance,
+                                     bbox_diagonal=float(control.bbox_diagonal))
+
     if np.any(sharp):
         kw_sharp = {**kw, "fixed": sharp if fixed is None else (fixed | sharp)}
-        res = optimize(mesh, reference=reference, close=close, max_iter=max_iter, **kw_sharp)
+        res, schedule = first_run(mesh, reference, kw_sharp)
         if res.success:
             fixed, kw = kw_sharp["fixed"], kw_sharp
         else:  # e.g. a quad with all four corners on sharp edges: let them move after all
             log.info("with the sharp-edge vertices held: %s; optimising with them free", res.message)
-            res = optimize(mesh, reference=proj.reference_for(mesh.boundary_vertex_mask, mesh.V),
-                           close=close, max_iter=max_iter, **kw)
+            res, schedule = first_run(mesh, proj.reference_for(mesh.boundary_vertex_mask, mesh.V), kw)
     else:
-        res = optimize(mesh, reference=reference, close=close, max_iter=max_iter, **kw)
+        res, schedule = first_run(mesh, reference, kw)
+    if user_cb is not None:
+        kw["callback"] = user_cb
+    banded = schedule.get("mode") == "tolerance band"
     if snap and res.success and on_curve is not None and np.any(on_curve):
         # the closeness pull is soft: put the vertices that belong on boundary / feature
         # curves exactly onto them, hold them there and let the rest re-converge
@@ -170,11 +202,17 @@ def optimise(
         if "boundary" in kw2:
             kw2["boundary"] = "free"
         ref2 = proj.reference_for(None, V)
+        close2 = close
+        if banded:
+            # held within the band: no pull back to the surface (it would undo the planarity
+            # that the band allowed), the hard terms alone re-converge after the snap
+            ref2, close2 = None, 0.0
+            kw2.pop("decay", None)
         # the snap round starts converged up to the snap: when it needs more than SNAP_MAX_ITER
         # steps it is stalling against the held curve vertices (measured on the 5k facade
         # with E_plan: -4 after 151 and 161 steps, 60 s, both discarded), so it is cut short
         snap_iter = min(int(max_iter), SNAP_MAX_ITER)
-        res2 = optimize(cur.copy(V=V), reference=ref2, close=close, max_iter=snap_iter, **kw2)
+        res2 = optimize(cur.copy(V=V), reference=ref2, close=close2, max_iter=snap_iter, **kw2)
         if not res2.success and "boundary" in kw and np.any(mesh.boundary_vertex_mask):
             # too stiff with every curve vertex held: let the mesh-boundary ones slide along
             # the snapped boundary (chords of the curves) and snap them once more at the end
@@ -195,7 +233,8 @@ def optimise(
             first, res, n_rounds = res, res2, 2
             log.info("curve vertices snapped; re-converged: %s", res2.message)
             if res2.max_abs_cos > POLISH_COS:
-                res = _polish(res2, cur, hold, kw2, max_iter)
+                # with the band the snap round already was the held, pull-free variant
+                res = _polish(res2, cur, hold, kw2, max_iter, held=not banded)
         else:
             log.info("re-convergence with snapped curve vertices failed (%s); keeping the first result", res2.message)
     assert res is not None
@@ -209,6 +248,7 @@ def optimise(
         mean_distance=float(d.mean()),
         rounds=n_rounds,
         first=first,
+        schedule=schedule,
     )
 
 
@@ -221,12 +261,14 @@ SNAP_MAX_ITER = 70
 POLISH_COS = 1e-11
 
 
-def _polish(res: Any, like: Any, hold: np.ndarray, kw: dict[str, Any], max_iter: int) -> Any:
+def _polish(res: Any, like: Any, hold: np.ndarray, kw: dict[str, Any], max_iter: int,
+            held: bool = True) -> Any:
     """Finish a run that stalled near orthogonality under the soft closeness pull.
 
     A few LM steps on the hard terms alone, with the curve vertices still held, move the mesh by
     a tiny amount (it is already within ~1e-8 in |cos|) and bring the diagonals to
-    ``|cos| <= 1e-12``; the polished result is kept only if it is better.
+    ``|cos| <= 1e-12``; the polished result is kept only if it is better. ``held=False`` skips
+    the variant with every curve vertex held (when the caller's run was exactly that).
     """
     from checker_cad.solve import optimize
 
@@ -236,7 +278,8 @@ def _polish(res: Any, like: Any, hold: np.ndarray, kw: dict[str, Any], max_iter:
     # 1: curve vertices held; 2: mesh-boundary vertices sliding along the boundary polyline
     # (a quad with all four corners held cannot change: seen on remeshed triangle inputs)
     bmask = np.asarray(cur.boundary_vertex_mask)
-    for fixed, boundary in ((hold, "free"), (hold & ~bmask, "slide")):
+    variants = ((hold, "free"), (hold & ~bmask, "slide"))
+    for fixed, boundary in variants if held else variants[1:]:
         try:
             pol = optimize(cur, close=0.0, reference=None, max_iter=min(int(max_iter), 30),
                            tol_cos=1e-12, fixed=fixed, boundary=boundary, **base)
@@ -251,3 +294,177 @@ def _polish(res: Any, like: Any, hold: np.ndarray, kw: dict[str, Any], max_iter:
         if best.max_abs_cos <= POLISH_COS:
             break
     return best
+
+
+# ------------------------------------------------------------------- closeness schedule
+#: half-width of the dead band as a fraction of the tolerance: the rest is margin for the final
+#: run on the hard terms alone, which moves vertices a little past the band
+BAND_FRACTION = 0.8
+
+#: the decaying pull hands over to the dead band when the drift passes this fraction of the
+#: tolerance (5k facade, steps in the band run / after it: handover at 0.8: 15 / 7, at 0.5:
+#: 16 / 8, at 0.3: 179 / 8 -- an early handover leaves the band run crawling)
+HANDOVER_FRACTION = 0.8
+
+#: the banded run gets at most this many LM steps (beyond, it is reported as not converged)
+BAND_MAX_ITER = 60
+
+#: the banded run stops once max |cos| and the white-face planarity are below these; a run on
+#: the hard terms alone (no pull) finishes from there (5k facade: 9 steps, the mesh moved from
+#: 8.0e-4 to 8.2e-4 x bbox)
+NEAR_COS = 1e-4
+NEAR_PLANARITY = 1e-5
+
+#: the banded run counts as blocked (planarity not reachable within the band) when its hard
+#: energy fell by less than 1 % over BAND_STALL_WINDOW accepted steps (the optimizer's own test;
+#: a 10 % test stopped a run in its plateau before planarity converged)
+BAND_STALL_WINDOW = 10
+BAND_STALL_FACTOR = 0.99
+
+
+#: weight of E_plan (relative) while the black rectangles are finished in a blocked case
+BLOCKED_PLANAR_WEIGHT = 1e-2
+
+
+def _chain(*callbacks: Any) -> Any:
+    """One optimizer callback calling several (None entries skipped); True from any stops."""
+    cbs = [c for c in callbacks if c is not None]
+
+    def cb(info: Any) -> bool:
+        stop = False
+        for c in cbs:
+            try:
+                stop = bool(c(info)) or stop
+            except StopIteration:
+                stop = True
+        return stop
+
+    return cb
+
+
+def _summary(res: Any, reason: str | None, drift: float | None, diag: float) -> dict[str, Any]:
+    return {
+        "iterations": int(res.iterations),
+        "status": int(res.status),
+        "message": str(res.message),
+        "stopped": reason,
+        "max_abs_cos": float(res.max_abs_cos),
+        "max_planarity": float(res.max_planarity),
+        "max_distance_rel": None if drift is None else float(drift / diag),
+    }
+
+
+def _run_within_tolerance(
+    mesh0: Any,
+    reference: Any,
+    *,
+    close: float,
+    max_iter: int,
+    kw: dict[str, Any],
+    tol_abs: float | None,
+    user_callback: Any,
+    distance: Any = None,
+    bbox_diagonal: float = 1.0,
+) -> tuple[Any, dict[str, Any]]:
+    """The first optimizer round, kept within ``tol_abs`` of the surface when it is given.
+
+    1. The usual run with the decaying pull, stopped as soon as the mesh drifts past
+       ``HANDOVER_FRACTION x tol_abs`` (nothing changes for shapes that do not drift).
+    2. Otherwise, from there: the dead-band pull (:class:`TrackedReference`) at constant weight,
+       stopped when the hard targets are nearly met (:data:`NEAR_COS`, :data:`NEAR_PLANARITY`)
+       or when they stall (planarity and the tolerance conflict: ``planarity_blocked``).
+    3. When nearly met: the hard terms alone converge the rest (the mesh moves very little).
+
+    Returns the last run's result (never reported converged unless it is) and the schedule.
+    """
+    from checker_cad.pipeline.closeness import ProgressStop, TrackedReference
+    from checker_cad.solve import optimize
+
+    if tol_abs is None:
+        res = optimize(mesh0, reference=reference, close=close, max_iter=max_iter,
+                       callback=user_callback, **kw)
+        return res, {"mode": "decaying pull"}
+    sched: dict[str, Any] = {"mode": "decaying pull", "tolerance_abs": float(tol_abs),
+                             "band_abs": float(BAND_FRACTION * tol_abs), "runs": []}
+    tracked = TrackedReference(reference)
+    stop = ProgressStop(reference=tracked, drift_limit=HANDOVER_FRACTION * tol_abs)
+    res = optimize(mesh0, reference=tracked, close=close, max_iter=max_iter,
+                   callback=_chain(stop, user_callback), **kw)
+    sched["runs"].append(_summary(res, stop.reason, tracked.max_distance, bbox_diagonal))
+    if stop.reason != "drift":
+        return res, sched
+    # 2: held within the band
+    sched["mode"] = "tolerance band"
+    sched["drift_at_handover_rel"] = float(tracked.max_distance / bbox_diagonal)
+    tracked.band = BAND_FRACTION * tol_abs
+    done = int(res.iterations)
+    cur = res.mesh if res.mesh is not None else mesh0.copy(V=res.V)
+    stop1 = ProgressStop(near_cos=NEAR_COS, near_planarity=NEAR_PLANARITY,
+                         stall_window=BAND_STALL_WINDOW, stall_factor=BAND_STALL_FACTOR, stall_soft=True)
+    res1 = optimize(cur, reference=tracked, close=close,
+                    max_iter=max(min(int(max_iter) - done, BAND_MAX_ITER), 1),
+                    callback=_chain(stop1, user_callback), **{**kw, "decay": 1.0})
+    sched["runs"].append(_summary(res1, stop1.reason, tracked.max_distance, bbox_diagonal))
+    if not (res1.success or stop1.reason == "near"):
+        return _blocked(res1, sched, done, stop1.reason, tol_abs, bbox_diagonal, tracked=tracked,
+                        close=close, kw=kw, user_callback=user_callback), sched
+    if res1.success:
+        sched["iterations_before"] = done
+        sched["planarity_blocked"] = False
+        return res1, sched
+    # 3: the hard terms alone
+    done += int(res1.iterations)
+    cur1 = res1.mesh if res1.mesh is not None else cur.copy(V=res1.V)
+    kw2 = {k: v for k, v in kw.items() if k != "decay"}
+    res2 = optimize(cur1, reference=None, close=0.0, max_iter=max(int(max_iter) - done, 1),
+                    callback=user_callback, **kw2)
+    d2 = float(np.max(distance(res2.V))) if distance is not None else None
+    sched["runs"].append(_summary(res2, None, d2, bbox_diagonal))
+    if res2.success and (d2 is None or d2 <= tol_abs):
+        sched["iterations_before"] = done
+        sched["planarity_blocked"] = False
+        return res2, sched
+    return _blocked(res1, sched, done - int(res1.iterations), "finish", tol_abs, bbox_diagonal,
+                    tracked=tracked, close=close, kw=kw, user_callback=user_callback), sched
+
+
+def _blocked(res: Any, sched: dict[str, Any], before: int, reason: str | None, tol_abs: float,
+             diag: float, *, tracked: Any = None, close: float = 1.0, kw: dict[str, Any] | None = None,
+             user_callback: Any = None) -> Any:
+    """Planarity conflicts with the tolerance: the banded result, never reported converged.
+
+    With ``tracked`` (the band) the black rectangles are finished first: E_orth alone with the
+    band held (orthogonality needs no shape change), then the white-face planarity of that mesh
+    is measured by a zero-step optimizer run with E_plan.
+    """
+    import dataclasses
+
+    from checker_cad.solve import optimize
+    from checker_cad.solve.result import Status
+
+    sched["iterations_before"] = int(before)
+    sched["planarity_blocked"] = True
+    if tracked is not None and kw is not None:
+        cur = res.mesh
+        from checker_cad.pipeline.closeness import ProgressStop
+
+        # E_plan kept at a small weight so that the planarity reached is not thrown away
+        kw_o = {**{k: v for k, v in kw.items() if k != "decay"},
+                "planar": BLOCKED_PLANAR_WEIGHT * float(kw.get("planar", 1.0))}
+        stop = ProgressStop(near_cos=1e-8)
+        orth = optimize(cur, reference=tracked, close=close, decay=1.0, max_iter=30,
+                        callback=_chain(stop, user_callback), **kw_o)
+        sched["runs"].append(_summary(orth, "orthogonality with the band", tracked.max_distance, diag))
+        sched["iterations_before"] += int(res.iterations)
+        kw_m = {k: v for k, v in kw.items() if k not in ("decay", "boundary", "fixed")}
+        res = optimize(orth.mesh, reference=None, close=0.0, max_iter=0, **kw_m)
+        res = dataclasses.replace(res, iterations=int(orth.iterations), history=orth.history,
+                                  extra={**orth.extra, "measured_by": "zero-step E_plan run"})
+    why = {"stall": "its progress stalled", "finish": "the finishing run left the tolerance or "
+           "did not converge"}.get(str(reason), "it ran out of iterations")
+    msg = (f"planar white faces conflict with the distance tolerance: held within "
+           f"{BAND_FRACTION * tol_abs / diag:.2e} x bbox of the surface, {why}; result: max |cos| "
+           f"{res.max_abs_cos:.2e}, white-face planarity {res.max_planarity:.2e} x mean edge "
+           f"(the surface's principal directions do not follow the control mesh's diagonals; "
+           f"see distance.alignment in the report)")
+    return dataclasses.replace(res, status=int(Status.CONFLICT), success=False, message=msg)
