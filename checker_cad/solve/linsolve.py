@@ -49,8 +49,19 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
+from checker_cad.solve._sparse import same_pattern as _same_pattern
+from checker_cad.solve.pardiso import (  # re-exported: PARDISO's public names
+    PARDISO_REFINE_MAX,
+    PARDISO_REFINE_RTOL,
+    PARDISO_SHIFT,
+    PardisoSPD,
+    pardiso_available,
+    shared_pardiso,
+)
+
 __all__ = ["StepSolver", "factor_spd", "solve_spd", "block_inverse", "CholmodSPD",
-           "cholmod_available", "PardisoSPD", "pardiso_available", "shared_pardiso"]
+           "cholmod_available", "PardisoSPD", "pardiso_available", "shared_pardiso",
+           "PARDISO_REFINE_MAX", "PARDISO_REFINE_RTOL", "PARDISO_SHIFT"]
 
 #: normal-equation systems with at least this many unknowns go to PARDISO when it is there
 #: (below, MKL's start-up and threading cost more than CHOLMOD's serial factorisation)
@@ -72,361 +83,6 @@ def _superlu(A: sp.spmatrix) -> Callable[[np.ndarray], np.ndarray] | None:
     except RuntimeError:
         return None
     return lu.solve
-
-
-def _same_pattern(pattern: tuple[np.ndarray, np.ndarray] | None, M: sp.spmatrix) -> bool:
-    """Whether the compressed matrix ``M`` has the stored sparsity ``(indptr, indices)``."""
-    return (pattern is not None and pattern[0].shape == M.indptr.shape
-            and pattern[1].shape == M.indices.shape
-            and np.array_equal(pattern[0], M.indptr) and np.array_equal(pattern[1], M.indices))
-
-
-def _point_pypardiso_at_mkl() -> None:
-    """Tell pypardiso where the mkl wheel put ``libmkl_rt`` (``PYPARDISO_MKL_RT``).
-
-    Without it, pypardiso globs the whole environment recursively for the library (measured
-    1.5-2 s, once per process); the wheel's file list gives it in a few milliseconds. A path
-    the user set is kept.
-    """
-    if os.environ.get("PYPARDISO_MKL_RT"):
-        return
-    try:
-        import importlib.metadata as md
-
-        files = md.distribution("mkl").files or []
-        paths = sorted((str(f.locate()) for f in files if "mkl_rt" in f.name), key=len)
-    except Exception:  # no mkl distribution metadata: pypardiso searches itself
-        return
-    for path in paths:
-        if os.path.isfile(path):
-            os.environ["PYPARDISO_MKL_RT"] = path
-            return
-
-
-def pardiso_available() -> bool:
-    """True when MKL PARDISO (``pypardiso``) is used for the E_plan normal equations.
-
-    ``CHECKER_CAD_LINSOLVE=cholmod`` or ``=superlu`` switches it off.
-    """
-    if os.environ.get("CHECKER_CAD_LINSOLVE", "").strip().lower() in ("cholmod", "superlu"):
-        return False
-    _point_pypardiso_at_mkl()  # before the import: pypardiso makes a solver when imported
-    try:
-        import pypardiso  # noqa: F401
-    except Exception:  # not installed, or MKL not loadable
-        return False
-    return True
-
-
-#: mixed precision: the float32 factor's solutions are refined against the float64 matrix until
-#: the relative residual is below this (or the float64 factorisation is used)
-PARDISO_REFINE_RTOL = 1e-4
-#: relative diagonal shift of the float32 factor (CG on the unshifted float64 matrix corrects it)
-PARDISO_SHIFT = 1e-6
-#: conjugate-gradient steps (preconditioned by the float32 factor) allowed before falling back
-#: to the float64 factorisation
-PARDISO_REFINE_MAX = 6
-
-
-def _flush_denormals() -> Callable[[], None] | None:
-    """Set flush-to-zero and denormals-are-zero (MXCSR) on this thread; returns the restorer.
-
-    PARDISO's single-precision factor of a well-conditioned system has fill entries that
-    decay below float32's normal range, and denormal arithmetic is ~20x slower on x86
-    (measured: the 100k-quad factorisation at damping 0.1 took 22.8 s against 1.1 s with
-    FTZ/DAZ). Intel's OpenMP runtime copies the calling thread's floating-point control to
-    its workers at every parallel region (``KMP_INHERIT_FP_CONTROL``, on by default). Only on
-    x86-64 Linux with glibc (``fenv_t`` has MXCSR at byte 28); elsewhere None (no change).
-    """
-    import ctypes
-    import ctypes.util
-    import platform
-    import sys
-
-    if not (sys.platform.startswith("linux") and platform.machine() in ("x86_64", "AMD64")):
-        return None
-    global _LIBM
-    if _LIBM is None:
-        name = ctypes.util.find_library("m")
-        if name is None:
-            return None
-        _LIBM = ctypes.CDLL(name)
-    old = (ctypes.c_ubyte * 32)()
-    if _LIBM.fegetenv(old) != 0:
-        return None
-    new = (ctypes.c_ubyte * 32).from_buffer_copy(old)
-    mxcsr = int.from_bytes(bytes(new[28:32]), "little") | 0x8040  # FTZ | DAZ
-    new[28:32] = list(mxcsr.to_bytes(4, "little"))
-    if _LIBM.fesetenv(new) != 0:
-        return None
-
-    def restore() -> None:
-        _LIBM.fesetenv(old)
-
-    return restore
-
-
-_LIBM: Any = None
-
-
-class _PardisoHandle:
-    """One PARDISO instance (its ``pt`` handle and ``iparm``) at one precision.
-
-    Calls MKL's ``pardiso`` through the ctypes function pypardiso loaded (``_mkl_pardiso``,
-    with its argument types). The CSR index arrays are passed one-based (MKL's default: its
-    zero-based mode, ``iparm(35) = 1``, measured 9x slower in the METIS analysis).
-    """
-
-    def __init__(self, fn: Any, pt_type: tuple[Any, Any], single: bool) -> None:
-        import ctypes
-
-        self._ct = ctypes
-        self._fn = fn
-        self._pt = np.zeros(64, dtype=pt_type[1])
-        self._pt_ptr = self._pt.ctypes.data_as(ctypes.POINTER(pt_type[0]))
-        self.iparm = np.zeros(64, dtype=np.int32)
-        self.iparm[0] = 1  # iparm(1): the values below are ours, zeros mean defaults
-        self.iparm[1] = 2  # iparm(2): METIS nested-dissection ordering
-        self.iparm[27] = 1 if single else 0  # iparm(28): single-precision factor
-        self.dtype = np.float32 if single else np.float64
-        self._perm = np.zeros(1, dtype=np.int32)
-        self.analysed = False
-        self._keep: tuple[Any, ...] = ()
-
-    def call(self, phase: int, data: np.ndarray, indptr: np.ndarray, indices: np.ndarray,
-             b: np.ndarray | None = None) -> np.ndarray | None:
-        """Run ``phase`` (11 analysis, 22 factorisation, 33 solve, -1 release)."""
-        ct = self._ct
-        i32 = ct.POINTER(ct.c_int32)
-        n = indptr.shape[0] - 1
-        if b is None:
-            rhs = np.zeros(1, dtype=self.dtype)
-            x = np.zeros(1, dtype=self.dtype)
-            nrhs = 1
-        else:
-            rhs = np.asfortranarray(b, dtype=self.dtype)
-            x = np.zeros_like(rhs)
-            nrhs = 1 if rhs.ndim == 1 else rhs.shape[1]
-        err = ct.c_int32(0)
-        self._keep = (data, indptr, indices)  # PARDISO may keep pointers between phases
-        restore = _flush_denormals() if self.dtype == np.float32 else None
-        try:
-            self._fn(self._pt_ptr, ct.byref(ct.c_int32(1)), ct.byref(ct.c_int32(1)),
-                     ct.byref(ct.c_int32(2)), ct.byref(ct.c_int32(phase)), ct.byref(ct.c_int32(n)),
-                     data.ctypes.data_as(ct.c_void_p), indptr.ctypes.data_as(i32),
-                     indices.ctypes.data_as(i32), self._perm.ctypes.data_as(i32),
-                     ct.byref(ct.c_int32(nrhs)), self.iparm.ctypes.data_as(i32),
-                     ct.byref(ct.c_int32(0)), rhs.ctypes.data_as(ct.c_void_p),
-                     x.ctypes.data_as(ct.c_void_p), ct.byref(err))
-        finally:
-            if restore is not None:
-                restore()
-        if err.value != 0:
-            raise RuntimeError(f"PARDISO phase {phase} returned error {err.value}")
-        return x if b is not None else None
-
-
-def _pcg(A: sp.csr_matrix, b: np.ndarray, precond: Callable[[np.ndarray], np.ndarray],
-         rtol: float, maxiter: int) -> np.ndarray | None:
-    """Preconditioned conjugate gradients for ``A x = b``; None when ``rtol`` is not reached.
-
-    With the single-precision Cholesky factor of ``A`` as preconditioner, 1-3 iterations
-    reach ``rtol = 1e-10`` on the damped LM systems (measured at 10k and 100k quads).
-    """
-    nb = float(np.linalg.norm(b))
-    if nb == 0.0:
-        return np.zeros_like(b)
-    if not np.isfinite(nb):
-        return None
-    x = precond(b)
-    r = b - A @ x
-    z = None
-    p = None
-    rz_old = 0.0
-    for _ in range(maxiter):
-        if float(np.linalg.norm(r)) <= rtol * nb:
-            return x
-        z = precond(r)
-        rz = float(r @ z)
-        if not np.isfinite(rz) or rz <= 0.0:
-            return None
-        p = z if p is None else z + (rz / rz_old) * p
-        Ap = A @ p
-        pAp = float(p @ Ap)
-        if not np.isfinite(pAp) or pAp <= 0.0:
-            return None
-        alpha = rz / pAp
-        x = x + alpha * p
-        r = r - alpha * Ap
-        rz_old = rz
-    return x if float(np.linalg.norm(r)) <= rtol * nb else None
-
-
-class PardisoSPD:
-    """Repeated factorisations of SPD matrices with MKL PARDISO (METIS ordering, threaded).
-
-    The analysis (ordering and symbolic factorisation, phase 11) is kept while the sparsity
-    pattern stays the same; a new matrix with that pattern only costs the numeric phase (22).
-    Only one factorisation is alive at a time: a solve function returned by :meth:`factor` is
-    valid until the next call.
-
-    Parameters
-    ----------
-    mixed : bool
-        Factorise in single precision and solve by conjugate gradients on the float64
-        matrix, preconditioned by that factor (residual ``<= PARDISO_REFINE_RTOL`` x
-        right-hand side, at most :data:`PARDISO_REFINE_MAX` steps). Measured on the 600k-unknown system of a
-        100k-quad E_plan step: factorisation 1.0 s against 1.7 s in float64, one refinement
-        CG step 0.08 s. When CG does not converge (an ill-conditioned system, small
-        damping) or the single-precision factorisation fails, the float64 factorisation is made
-        and kept for the rest of this pattern.
-
-    Notes
-    -----
-    Uses MKL's ``pardiso`` routine through the ctypes function that pypardiso loads (its
-    public ``factorize`` repeats the analysis at every call and has no single precision).
-    """
-
-    def __init__(self, mixed: bool = True) -> None:
-        from pypardiso import PyPardisoSolver
-
-        ps = PyPardisoSolver(mtype=2)  # finds and loads libmkl_rt
-        self._fn, self._pt_type = ps._mkl_pardiso, ps._pt_type
-        self.mixed = bool(mixed)
-        self._handles: dict[bool, _PardisoHandle] = {}
-        self._pattern: tuple[np.ndarray, np.ndarray] | None = None
-        self._upper = np.zeros(0, dtype=np.int64)
-        self._ia = np.zeros(1, dtype=np.int32)
-        self._ja = np.zeros(0, dtype=np.int32)
-        self._double_only = not self.mixed
-        self.n_analysis = 0
-        self.n_double = 0
-        self.n_refine = 0
-
-    def _handle(self, single: bool) -> _PardisoHandle:
-        h = self._handles.get(single)
-        if h is None:
-            h = self._handles[single] = _PardisoHandle(self._fn, self._pt_type, single)
-        return h
-
-    def _release(self) -> None:
-        for h in self._handles.values():
-            if h.analysed:
-                try:
-                    h.call(-1, np.zeros(1, h.dtype), self._ia, self._ja)
-                except RuntimeError:
-                    pass
-                h.analysed = False
-
-    def _factor_with(self, single: bool, values: np.ndarray) -> tuple[_PardisoHandle, np.ndarray]:
-        h = self._handle(single)
-        data = values.astype(h.dtype)
-        if not h.analysed:
-            h.call(11, data, self._ia, self._ja)
-            h.analysed = True
-            self.n_analysis += 1
-        h.call(22, data, self._ia, self._ja)
-        return h, data
-
-    def factor(self, A: sp.csr_matrix) -> Callable[[np.ndarray], np.ndarray] | None:
-        """Factorise the symmetric CSR matrix ``A`` (its upper triangle is read); its solve
-        function, or None when PARDISO refuses it (then another backend is used)."""
-        A = A if sp.isspmatrix_csr(A) else sp.csr_matrix(A)
-        A.sort_indices()
-        try:
-            if not _same_pattern(self._pattern, A):
-                self._release()
-                n = A.shape[0]
-                rows = np.repeat(np.arange(n, dtype=A.indices.dtype), np.diff(A.indptr))
-                upper = np.flatnonzero(A.indices >= rows)
-                counts = np.bincount(rows[upper], minlength=n)
-                self._ia = np.concatenate([[1], 1 + np.cumsum(counts)]).astype(np.int32)
-                self._ja = 1 + A.indices.take(upper).astype(np.int32)  # one-based
-                self._pattern, self._upper = (A.indptr.copy(), A.indices.copy()), upper
-                self._double_only = not self.mixed
-            values = A.data.take(self._upper)
-            h = None
-            if not self._double_only and float(np.abs(values).max(initial=0.0)) > 1e30:
-                self._double_only = True  # beyond float32's range (3.4e38 for the products)
-            if not self._double_only:
-                try:
-                    # the float32 factor is only CG's preconditioner: a relative diagonal shift
-                    # keeps its pivots positive when the damping is tiny (float32 rounding
-                    # otherwise meets a non-positive pivot: seen in the last steps at 100k)
-                    shifted = values.copy()
-                    diag = self._ia[:-1] - 1  # one-based rows: the diagonal comes first
-                    shifted[diag] *= 1.0 + PARDISO_SHIFT
-                    h, data = self._factor_with(True, shifted)
-                except RuntimeError as err:  # e.g. a non-positive pivot in single precision
-                    log.info("PARDISO single-precision factorisation failed (%s)", err)
-                    self._double_only = True
-            if h is None:
-                h, data = self._factor_with(False, values)
-                self.n_double += 1
-        except Exception as err:  # not positive definite, MKL or API change
-            log.info("PARDISO factorisation failed (%s); CHOLMOD/SuperLU used for this step", err)
-            self._pattern = None
-            return None
-        ia, ja = self._ia, self._ja
-        if h.dtype == np.float64:
-            def solve64(b: np.ndarray) -> np.ndarray:
-                x = h.call(33, data, ia, ja, b)
-                assert x is not None
-                return np.ascontiguousarray(x)
-
-            return solve64
-
-        def precond(r: np.ndarray) -> np.ndarray:
-            nr = float(np.linalg.norm(r))
-            z = h.call(33, data, ia, ja, r / nr)
-            assert z is not None
-            self.n_refine += 1
-            return nr * np.ascontiguousarray(z, dtype=np.float64)
-
-        def solve(b: np.ndarray) -> np.ndarray:
-            b = np.asarray(b, dtype=np.float64)
-            if b.ndim == 1:
-                x = _pcg(A, b, precond, PARDISO_REFINE_RTOL, PARDISO_REFINE_MAX)
-            else:
-                cols = [_pcg(A, b[:, j], precond, PARDISO_REFINE_RTOL, PARDISO_REFINE_MAX)
-                        for j in range(b.shape[1])]
-                x = None if any(c is None for c in cols) else np.stack(cols, axis=1)
-            if x is not None:
-                return x
-            # the single-precision factor is too inexact for this matrix: float64 from now on
-            log.info("PARDISO mixed precision: CG did not reach %.0e in %d steps; using float64",
-                     PARDISO_REFINE_RTOL, PARDISO_REFINE_MAX)
-            f64 = self._refactor_double(A)
-            return f64(b) if f64 is not None else np.full_like(b, np.nan)
-
-        return solve
-
-    def _refactor_double(self, A: sp.csr_matrix) -> Callable[[np.ndarray], np.ndarray] | None:
-        self._double_only = True
-        return self.factor(A)
-
-
-_SHARED_PARDISO: list[PardisoSPD] = []
-
-
-
-
-def shared_pardiso() -> PardisoSPD | None:
-    """The process's PARDISO solver (made on first use), or None when PARDISO is unavailable.
-
-    One object serves every optimisation of the process: setting one up costs ~0.3 s (MKL
-    initialisation), more than a whole factorisation at 10k quads. It is not thread-safe; LM
-    runs one after the other use it in turn (each new pattern gets a new analysis).
-    """
-    if not pardiso_available():
-        return None
-    if not _SHARED_PARDISO:
-        try:
-            _SHARED_PARDISO.append(PardisoSPD())
-        except Exception as err:  # pypardiso importable, MKL not loadable
-            log.info("PARDISO unavailable (%s)", err)
-            return None
-    return _SHARED_PARDISO[0]
 
 
 @functools.lru_cache(maxsize=None)
@@ -551,15 +207,29 @@ def factor_spd(A: sp.spmatrix, cholesky: CholmodSPD | None = None, *,
     return _superlu(A)
 
 
-def _plus_diagonal(A: sp.csr_matrix, d: np.ndarray) -> sp.csr_matrix:
+def _plus_diagonal(A: sp.csr_matrix, d: np.ndarray, cache: dict[str, np.ndarray] | None = None
+                   ) -> sp.csr_matrix:
     """``A + diag(d)`` for a square CSR ``A``, in place when every diagonal entry is stored
-    (the usual case for ``J^T J``: 3x faster than adding a sparse diagonal matrix)."""
+    (the usual case for ``J^T J``: 3x faster than adding a sparse diagonal matrix).
+
+    ``cache`` keeps the positions of the diagonal entries for the next matrix: they are
+    reused after an O(n) check (each still lies in its row and holds its column), instead
+    of an O(nnz) search (measured 78 ms -> 6 ms at 100k quads with E_plan).
+    """
     A.sort_indices()
     n = A.shape[0]
-    rows = np.repeat(np.arange(n, dtype=A.indices.dtype), np.diff(A.indptr))
-    pos = np.flatnonzero(A.indices == rows)
-    if pos.shape[0] != n:  # an empty column of J: no stored diagonal entry there
-        return (A + sp.diags(d, format="csr")).tocsr()
+    pos = cache.get("diag") if cache is not None else None
+    if pos is not None and not (pos.shape[0] == n and A.indptr.shape[0] == n + 1
+                                and np.all(pos >= A.indptr[:-1]) and np.all(pos < A.indptr[1:])
+                                and np.array_equal(A.indices[pos], np.arange(n))):
+        pos = None
+    if pos is None:
+        rows = np.repeat(np.arange(n, dtype=A.indices.dtype), np.diff(A.indptr))
+        pos = np.flatnonzero(A.indices == rows)
+        if pos.shape[0] != n:  # an empty column of J: no stored diagonal entry there
+            return (A + sp.diags(d, format="csr")).tocsr()
+        if cache is not None:
+            cache["diag"] = pos
     A.data[pos] += d
     return A
 
@@ -647,6 +317,7 @@ class StepSolver:
                 log.info("CHOLMOD unavailable (%s); using SuperLU", err)
         self.backend = "cholmod" if self._chol is not None else "superlu"
         self._full: Callable[[np.ndarray], np.ndarray] | None = None
+        self._diag_cache: dict[str, np.ndarray] = {}
         self._pardiso: PardisoSPD | None = None
         # looked up on the first large system only: importing pypardiso and setting up its
         # solver cost ~0.9 s once per process (a 1k-quad E_plan run: 0.23 s -> 0.53 s when
@@ -715,7 +386,7 @@ class StepSolver:
         return -(u - Minv * (JT @ y))
 
     def _normal(self, J: sp.csr_matrix, M: np.ndarray, c: np.ndarray, key: Any) -> np.ndarray:
-        JT = J.T.tocsr()
+        JT = J.T  # a CSC view: enough for products with vectors
 
         def av(v: np.ndarray) -> np.ndarray:
             return JT @ (J @ v) + M * v
@@ -724,17 +395,29 @@ class StepSolver:
             x = self._try_cg(av, -c, key)
             if x is not None:
                 return x
-        A = _plus_diagonal((JT @ J).tocsr(), M)
         self.n_factor += 1
+        big = self.n_block > 0 and J.shape[1] >= PARDISO_MIN_SIZE
+        if big and self._want_pardiso and self._pardiso is None:
+            self._want_pardiso = False
+            self._pardiso = shared_pardiso()
+        if big and self._pardiso is not None:
+            # the upper triangle of J^T J from MKL's sparse BLAS, straight into PARDISO
+            U = self._pardiso.gram_upper(J)
+            if U is not None:
+                U.data[U.indptr[:-1]] += M  # the diagonal leads every row
+                f = self._pardiso.factor_upper(U, lambda v: JT @ (J @ v) + M * v)
+                if f is not None:
+                    self.backend = "pardiso"
+                    self._prec, self._key = f, key
+                    self._full = f
+                    return f(-c)
+        A = _plus_diagonal((JT.tocsr() @ J).tocsr(), M, self._diag_cache)
         if self.n_block <= 0:
             f = factor_spd(A, self._chol, symmetric_csr=True)
             self._prec, self._key = f, key
             return np.full_like(c, np.nan) if f is None else f(-c)
         p = A.shape[0] - self.n_block
-        if self._want_pardiso and self._pardiso is None and A.shape[0] >= PARDISO_MIN_SIZE:
-            self._want_pardiso = False
-            self._pardiso = shared_pardiso()
-        if self._pardiso is not None and A.shape[0] >= PARDISO_MIN_SIZE:
+        if big and self._pardiso is not None:
             f = self._pardiso.factor(A)
             if f is not None:
                 self.backend = "pardiso"

@@ -442,6 +442,30 @@ def test_pardiso_mixed_precision_accuracy_and_fallback():
     assert tiny > 0
 
 
+def test_pardiso_gram_upper_matches_scipy():
+    """MKL's syrk gives the upper triangle of J^T J exactly as scipy's product does."""
+    pytest.importorskip("pypardiso")
+    import scipy.sparse as sp
+
+    from checker_cad.solve import pardiso
+
+    J = sp.random(300, 120, density=0.04, random_state=2, format="csr")
+    J = (J + sp.eye(300, 120, format="csr")).tocsr()  # every column used: diagonal stored
+    f = pardiso.PardisoSPD()
+    U = f.gram_upper(J)
+    assert U is not None and f._gram_ok
+    ref = sp.triu((J.T @ J).tocsr(), format="csr")
+    assert U.shape == ref.shape
+    np.testing.assert_allclose(U.toarray(), ref.toarray(), rtol=1e-14, atol=1e-14)
+    assert np.array_equal(U.indices[U.indptr[:-1]], np.arange(120))  # diagonal first
+    # a column of J that nothing uses has no diagonal entry: None, the caller uses scipy
+    J0 = J.tolil()
+    J0[:, 7] = 0.0
+    J0 = J0.tocsr()
+    J0.eliminate_zeros()
+    assert f.gram_upper(J0) is None
+
+
 def test_cholmod_reuses_its_analysis():
     import scipy.sparse as sp
 
