@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import math
 
-__all__ = ["positive_float", "positive_int", "non_negative", "open_unit"]
+__all__ = ["positive_float", "positive_int", "non_negative", "open_unit", "bbox_fraction"]
 
 
 def _number(text: str) -> float:
@@ -42,6 +42,15 @@ def positive_int(text: str) -> int:
         raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
     if value < 1:
         raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}")
+    return value
+
+
+def bbox_fraction(text: str) -> float:
+    """A distance as a fraction of the bounding-box diagonal: a number in (0, 1)."""
+    value = _number(text)
+    if not 0.0 < value < 1.0:
+        raise argparse.ArgumentTypeError(
+            f"--tolerance is a fraction of the bounding-box diagonal in (0, 1), e.g. 0.001; got {text!r}")
     return value
 
 

@@ -13,7 +13,13 @@ from __future__ import annotations
 
 import argparse
 
-from checker_cad.cli._args import non_negative, open_unit, positive_float, positive_int
+from checker_cad.cli._args import (
+    bbox_fraction,
+    non_negative,
+    open_unit,
+    positive_float,
+    positive_int,
+)
 import logging
 import time
 from pathlib import Path
@@ -70,6 +76,11 @@ def register(subparsers: Any) -> argparse.ArgumentParser:
                         help="refuse, before meshing, a density estimated (area / L^2) to give "
                              "more control quads than this (default 500000)")
     parser.add_argument("--planar", action="store_true", help="also make the white quads planar")
+    parser.add_argument("--tolerance", type=bbox_fraction, default=None, metavar="REL",
+                        help="with --planar: keep the control mesh within REL x the bounding-box "
+                             "diagonal of the surface (e.g. 0.001); planarity is then reached "
+                             "inside that band or reported as blocked (default: planarity "
+                             "first, the drift is reported)")
     parser.add_argument("--thickness", type=positive_float, metavar="T",
                         help="panel thickness in the input's units (default: 10%% of the edge length)")
     parser.add_argument("--ratio", type=positive_float, metavar="R",
@@ -137,6 +148,7 @@ def panelize(args: argparse.Namespace, progress: Any) -> dict[str, Any]:
         args.input, edge_length=args.edge_length, n_faces=args.n_faces, method=args.method,
         closed=True if args.closed else None, planar=bool(args.planar), ratio=args.ratio,
         max_iter=args.max_iter, callback=callback, max_faces=args.max_quads,
+        tolerance=args.tolerance,
     )
     progress.update(task, completed=1, info=control.summary())
     progress.update(otask, completed=args.max_iter, info=opt.result.message[:60])

@@ -201,6 +201,7 @@ def checkerboard(
     close: float = 1.0,
     fix_boundary: bool = False,
     max_iter: int = 200,
+    tolerance: float | None = None,
     **optimizer_kwargs: Any,
 ) -> CheckerboardResult:
     """From a surface (or a mesh file) to a checkerboard pattern, and panels if asked.
@@ -218,6 +219,11 @@ def checkerboard(
     lam : float
         Pattern parameter (0.5: midpoints).
     method, closed : see :func:`remesh`
+    tolerance : float, optional
+        With ``planar``: keep the control mesh within ``tolerance`` x the surface's bounding-box
+        diagonal of the surface (e.g. 1e-3); planarity is then converged inside that band, or
+        the result says it was blocked (``opt.schedule["planarity_blocked"]``). Default None:
+        planarity first, the drift is reported.
     close, fix_boundary, max_iter, **optimizer_kwargs : see :func:`optimise`
 
     Returns
@@ -229,7 +235,7 @@ def checkerboard(
     control, opt = remesh_and_optimise(
         shape_or_path, edge_length=edge_length, n_faces=n_faces, method=method, closed=closed,
         planar=planar, ratio=ratio, close=close, fix_boundary=fix_boundary, max_iter=max_iter,
-        **optimizer_kwargs,
+        tolerance=tolerance, **optimizer_kwargs,
     )
     t["remesh"] = control.seconds
     t["optimise"] = time.perf_counter() - t0 - control.seconds

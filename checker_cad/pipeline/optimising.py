@@ -71,6 +71,8 @@ class OptimiseStage:
     @property
     def max_abs_cos_initial(self) -> float:
         """Max |cos| of the input control mesh (before the first run)."""
+        if "max_abs_cos_initial" in self.schedule:  # several runs in the tolerance band
+            return float(self.schedule["max_abs_cos_initial"])
         return float((self.first or self.result).max_abs_cos_initial)
 
 
@@ -391,6 +393,7 @@ def _run_within_tolerance(
     res = optimize(mesh0, reference=tracked, close=close, max_iter=max_iter,
                    callback=_chain(stop, user_callback), **kw)
     sched["runs"].append(_summary(res, stop.reason, tracked.max_distance, bbox_diagonal))
+    sched["max_abs_cos_initial"] = float(res.max_abs_cos_initial)  # of the input mesh
     if stop.reason != "drift":
         return res, sched
     # 2: held within the band

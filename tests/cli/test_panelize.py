@@ -97,6 +97,78 @@ def test_step_in_panels_out(facade_step, tmp_path):
     assert stl.is_watertight
 
 
+def _hypar_step(path, n=5):
+    W, H, D = 12000.0, 6000.0, 900.0
+    c = W * H / (8.0 * D)
+    xs, ys = np.linspace(-W / 2, W / 2, n), np.linspace(-H / 2, H / 2, n)
+    face = bd.Face.make_surface_from_array_of_points([[(x, y, x * y / c) for y in ys] for x in xs])
+    bd.export_step(face, str(path))
+    return path
+
+
+def _distances_and_diag(step, out):
+    from checker_cad.adapters.inputs import read_cad_file, shape_faces
+    from checker_cad.io import read_obj
+
+    control = read_obj(out / "control.obj")
+    face = shape_faces(read_cad_file(step))[0]
+    report = json.loads((out / "report.json").read_text())
+    return _occ_distance(face, control.V), report["distance"]["bbox_diagonal"], report
+
+
+def test_planar_within_tolerance(tmp_path):
+    """--planar --tolerance 0.001 on a 200-quad hypar roof: the mesh drifts past the band,
+    is held within it, and still converges to planar white faces and exact rectangles; the
+    distance, re-measured with OCP, stays within 1e-3 x the bounding-box diagonal."""
+    step = _hypar_step(tmp_path / "hypar.step")
+    out = tmp_path / "out"
+    code = main(["panelize", str(step), "--n-faces", "200", "--planar", "--tolerance", "0.001",
+                 "--out", str(out), "--no-progress"])
+    assert code == 0
+    d, diag, report = _distances_and_diag(step, out)
+    assert d.max() <= 1e-3 * diag
+    assert report["optimizer"]["success"] and report["planarity_blocked"] is False
+    assert report["closeness"]["mode"] in ("tolerance band", "decaying pull")
+    assert report["optimizer"]["max_planarity"] <= 1e-6
+    pattern = json.loads((out / "pattern.json").read_text())
+    P = np.asarray(pattern["vertices"], dtype=float)
+    assert np.abs(_corner_angles_deg(P, np.asarray(pattern["black"])) - 90.0).max() < 1e-6
+    # the white faces, re-measured on the written pattern: planar to 1e-6 x their edge length
+    for face in pattern["white"]:
+        Q = P[np.asarray(face)]
+        if len(Q) != 4:
+            continue
+        C = Q - Q.mean(axis=0)
+        normal = np.linalg.svd(C)[2][-1]
+        edge = np.linalg.norm(np.roll(Q, -1, axis=0) - Q, axis=1).mean()
+        assert np.abs(C @ normal).max() <= 1e-6 * edge
+
+
+def test_planar_blocked_by_tolerance_is_reported(facade_step, tmp_path, capsys):
+    """On the bulging facade at ~400 quads planar white faces need more drift than 1e-3 x
+    bbox: the mesh is held within the tolerance, and the run ends as a conflict (exit 1) that
+    says why, never as a success."""
+    out = tmp_path / "out"
+    code = main(["panelize", str(facade_step), "--n-faces", "400", "--planar", "--tolerance",
+                 "0.001", "--out", str(out), "--no-progress"])
+    assert code == 1
+    captured = capsys.readouterr()
+    assert "conflict with the distance tolerance" in captured.out + captured.err
+    d, diag, report = _distances_and_diag(facade_step, out)
+    assert d.max() <= 1e-3 * diag
+    assert report["planarity_blocked"] is True and not report["optimizer"]["success"]
+    assert report["optimizer"]["max_planarity"] > 1e-6
+    assert report["distance"]["alignment"]["principal_angle_max_deg"] > 10.0
+
+
+def test_tolerance_must_be_a_fraction(tmp_path, capsys):
+    with pytest.raises(SystemExit) as exc:
+        main(["panelize", str(tmp_path / "x.step"), "--planar", "--tolerance", "2",
+              "--out", str(tmp_path / "o")])
+    assert exc.value.code == 2
+    assert "fraction of the bounding-box diagonal" in capsys.readouterr().err
+
+
 @pytest.mark.slow
 def test_planar_mesh_file_in(tmp_path):
     trimesh = pytest.importorskip("trimesh")
