@@ -454,7 +454,9 @@ def _finish(out: Any, layout: Layout, F: np.ndarray, V_in: np.ndarray, X0: np.nd
     """Restore the scale and collect the result figures."""
     Xs, _ = layout.split(out.x)
     V_out = Xs * scale + center
-    still = ~np.isin(np.arange(V_in.shape[0]), F.ravel()) | fixed_v
+    still = np.ones(V_in.shape[0], dtype=bool)
+    still[F.ravel()] = False  # vertices of no face
+    still |= fixed_v
     V_out[still] = V_in[still]  # exactly, not through the scaling round trip
     L_in, L_out = diagonal_lengths(V_in, F), diagonal_lengths(V_out, F)
     frac = L_out / L_in

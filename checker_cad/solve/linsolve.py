@@ -318,6 +318,7 @@ class StepSolver:
         self.backend = "cholmod" if self._chol is not None else "superlu"
         self._full: Callable[[np.ndarray], np.ndarray] | None = None
         self._diag_cache: dict[str, np.ndarray] = {}
+        self._wood_cache: dict[str, np.ndarray] = {}
         self._pardiso: PardisoSPD | None = None
         # looked up on the first large system only: importing pypardiso and setting up its
         # solver cost ~0.9 s once per process (a 1k-quad E_plan run: 0.23 s -> 0.53 s when
@@ -375,8 +376,12 @@ class StepSolver:
 
         y = self._try_cg(kv, b, key)
         if y is None:
-            K = (J @ sp.diags(Minv) @ JT).tocsc() + sp.identity(J.shape[0], format="csc")
-            f = factor_spd(K, self._chol)
+            # K = I + (J M^-1/2)(J M^-1/2)^T: one product, the identity added in place, and
+            # symmetric CSR handed to CHOLMOD as CSC (no conversion)
+            Js = sp.csr_matrix((J.data * np.sqrt(Minv)[J.indices], J.indices, J.indptr),
+                               shape=J.shape)
+            K = _plus_diagonal((Js @ Js.T).tocsr(), np.ones(J.shape[0]), self._wood_cache)
+            f = factor_spd(K, self._chol, symmetric_csr=True)
             self.n_factor += 1
             if f is None:
                 self._prec = None

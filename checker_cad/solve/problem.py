@@ -57,7 +57,8 @@ class Problem:
             keep_l.append(keep)
             term_of_entry.append(np.full(int(keep.sum()), t_i, dtype=np.int64))
         self.n_rows = int(self.row_offsets[-1])
-        self._keep = keep_l
+        # None where a term keeps every entry (no fixed unknown in it): no gather needed
+        self._keep = [None if k.all() else k for k in keep_l]
         rows = np.concatenate(rows_l) if rows_l else np.zeros(0, np.int64)
         cols = np.concatenate(cols_l) if cols_l else np.zeros(0, np.int64)
         self._entry_term = np.concatenate(term_of_entry) if term_of_entry else rows[:0]
@@ -65,7 +66,6 @@ class Problem:
         # np.lexsort here (the entries arrive grouped by row, which timsort exploits)
         perm = np.argsort(rows.astype(np.int64) * max(self.n_free, 1) + cols, kind="stable")
         self._perm = perm
-        self._entry_term_csr = self._entry_term[perm]  # term of every CSR entry (one gather)
         self._indices = cols[perm].astype(np.int32 if self.n_free < 2**31 else np.int64)
         counts = np.bincount(rows, minlength=self.n_rows)
         self._indptr = np.concatenate([[0], np.cumsum(counts)]).astype(self._indices.dtype)
@@ -89,8 +89,8 @@ class Problem:
             if name in self.weights:
                 self.weights[name] = float(w)
         sw = np.sqrt(np.array([self.weights[t.name] for t in self.terms], dtype=np.float64))
+        self._sw = sw  # per term: residual blocks and Jacobian values are scaled term by term
         self._row_scale = sw[self._row_term] if self.terms else np.zeros(0)
-        self._entry_scale = sw[self._entry_term_csr] if self.terms else np.zeros(0)
 
     def term_slices(self) -> dict[str, slice]:
         """Row range of every term in the residual vector."""
@@ -156,18 +156,18 @@ class Problem:
         """Weighted residuals ``(n_rows,)`` and Jacobian ``(n_rows, n_free)`` CSR of the
         Jacobian terms (see :meth:`identity_part` for the others)."""
         V, N = self.layout.split(x)
-        rs, vals = [], []
-        for term, keep in zip(self.terms, self._keep):
+        rs, vals, scaled = [], [], []
+        for i, (term, keep) in enumerate(zip(self.terms, self._keep)):
             r, v = term.evaluate(V, N)
             rs.append(r)
-            vals.append(v[keep])
-        r = np.concatenate(rs) if rs else np.zeros(0)
+            scaled.append(r * self._sw[i])
+            vals.append((v if keep is None else v[keep]) * self._sw[i])
         self._evaluated = (x.copy(), rs)  # energies(x) reuses the raw residuals
-        data = (np.concatenate(vals) if vals else np.zeros(0))[self._perm] * self._entry_scale
+        data = (np.concatenate(vals) if vals else np.zeros(0))[self._perm]
         J = sp.csr_matrix(
             (data, self._indices, self._indptr), shape=(self.n_rows, self.n_free), copy=False
         )
-        return r * self._row_scale, J
+        return (np.concatenate(scaled) if scaled else np.zeros(0)), J
 
     def energies(self, x: np.ndarray) -> dict[str, float]:
         """Unweighted energy ``sum r_t^2`` of every term.

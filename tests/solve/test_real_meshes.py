@@ -65,8 +65,11 @@ def _surface_samples(V, F, k=12):
 @pytest.mark.parametrize("name", ["knet1", "tubemesh", "hypar"])
 def test_disk_like_input_stays_on_its_surface(name):
     m = _read(MESHES / f"{name}.obj")
-    res = optimize(m, reference="input", close=1.0, decay=0.5)
+    # the figure, 1e-10: tubemesh ends with quads at the diagonal guard and the
+    # orientation limit, where the last digits below 1e-12 depend on rounding (seen both ways)
+    res = optimize(m, reference="input", close=1.0, decay=0.5, tol_cos=1e-10)
     assert res.success, res.message
+    assert _independent_cos(res.V, m.F).max() <= 1e-10
     bbox = np.linalg.norm(m.V.max(0) - m.V.min(0))
     samples = _surface_samples(m.V, m.F)
     dist, _ = cKDTree(samples).query(res.V)

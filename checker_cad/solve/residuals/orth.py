@@ -131,11 +131,14 @@ class OrientTerm(Term):
 
     def evaluate(self, V: np.ndarray, N: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         s, d1, d2 = self._s(V)
-        active = (s < self.tau)[:, None]
-        g1 = cross(d2, self.a) * active  # d s / d d1
-        g2 = cross(self.a, d1) * active  # d s / d d2
-        vals = np.stack([-g1, -g2, g1, g2], axis=1).ravel()
-        return np.minimum(s - self.tau, 0.0), vals
+        # a hinge: only the (usually few) quads at the limit have a non-zero Jacobian row
+        act = np.flatnonzero(s < self.tau)
+        vals = np.zeros((s.shape[0], 4, 3))
+        if act.size:
+            g1 = cross(d2[act], self.a[act])  # d s / d d1
+            g2 = cross(self.a[act], d1[act])  # d s / d d2
+            vals[act] = np.stack([-g1, -g2, g1, g2], axis=1)
+        return np.minimum(s - self.tau, 0.0), vals.ravel()
 
 
 def diagonal_lengths(V: np.ndarray, F: np.ndarray) -> np.ndarray:
@@ -172,6 +175,8 @@ class DiagonalGuardTerm(Term):
         m = self.F.shape[0]
         L0 = diagonal_lengths(V0, self.F)
         self.log_t = np.log(float(tau) ** 2 * L0**2)  # (m, 2): ln(t^2 |d0|^2)
+        with np.errstate(divide="ignore"):
+            self._inv_t2 = 1.0 / (float(tau) ** 2 * L0**2)  # (m, 2): 1 / (t^2 |d0|^2)
         self.tau = float(tau)
         self.n_rows = 2 * m
         ends = self.F[:, [0, 2, 1, 3]].reshape(m, 2, 2)  # quad, diagonal, (head, tail)
@@ -192,13 +197,26 @@ class DiagonalGuardTerm(Term):
         return self.tau * np.exp(0.5 * s)
 
     def residual(self, V: np.ndarray, N: np.ndarray) -> np.ndarray:
-        s, _, _ = self._q(V)
-        return np.minimum(s, 0.0).ravel()
+        # the logarithm only where the hinge is active (it is zero elsewhere)
+        F = self.F
+        d1, d2 = V[F[:, 0]] - V[F[:, 2]], V[F[:, 1]] - V[F[:, 3]]
+        q = np.stack([np.einsum("ij,ij->i", d1, d1), np.einsum("ij,ij->i", d2, d2)], axis=1)
+        q *= self._inv_t2
+        r = np.zeros(q.shape)
+        low = q < 1.0
+        if np.any(low):
+            with np.errstate(divide="ignore"):
+                r[low] = np.log(q[low])
+        return r.ravel()
 
     def evaluate(self, V: np.ndarray, N: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         s, d, L2 = self._q(V)
-        active = s < 0.0
-        with np.errstate(divide="ignore", invalid="ignore"):
-            g = np.where(active[..., None], 2.0 * d / L2[..., None], 0.0)  # d r / d head
-        vals = np.stack([g, -g], axis=2)  # (m, 2, 2, 3)
+        # a barrier hinge: only the diagonals below the guard have a non-zero Jacobian row
+        q, k = np.nonzero(s < 0.0)
+        vals = np.zeros((s.shape[0], 2, 2, 3))
+        if q.size:
+            with np.errstate(divide="ignore", invalid="ignore"):
+                g = 2.0 * d[q, k] / L2[q, k, None]  # d r / d head
+            vals[q, k, 0] = g
+            vals[q, k, 1] = -g
         return np.minimum(s, 0.0).ravel(), vals.ravel()
