@@ -11,6 +11,8 @@ stopped by its callback as soon as an iterate meets the target, or after a time 
 Inputs: freeform grids of about 1k, 10k and 100k quads (sheared, bumped and randomly
 perturbed far from orthogonal) and every mesh in ``../shared/data/meshes``. Every case runs
 in its own subprocess, so that the peak resident memory (``ru_maxrss``) is that case's.
+Runs shorter than ``REPEAT_BELOW_S`` (2 s) are made three times in that process, for both
+solvers alike, and the median is reported (the table's wall time; all three are in the JSON).
 
 Usage::
 
@@ -41,6 +43,8 @@ REPO = Path(__file__).resolve().parents[1]
 MESHES = REPO.parent / "shared" / "data" / "meshes"
 TOL_COS = 1e-10
 TOL_PLAN = 1e-8
+#: runs shorter than this are repeated three times and their median is reported
+REPEAT_BELOW_S = 2.0
 
 
 def freeform_grid(nx: int, ny: int, seed: int = 0, shear: float = 0.0
@@ -189,7 +193,16 @@ def child(case: str, planar: bool, solver: str, cap_s: float) -> None:
     else:
         pardiso_init_s = 0.0
     V, F = load_case(case)
-    out = run_ours(V, F, planar, cap_s) if solver == "ours" else run_scipy(V, F, planar, cap_s)
+    run = run_ours if solver == "ours" else run_scipy
+    out = run(V, F, planar, cap_s)
+    if out["wall_s"] < REPEAT_BELOW_S:
+        # short runs are noisy (shared machine, first-call effects): the median of three, the
+        # same for both solvers; all three wall times are kept in the row
+        runs = [out] + [run(V, F, planar, cap_s) for _ in range(2)]
+        walls = [r["wall_s"] for r in runs]
+        out = sorted(runs, key=lambda r: r["wall_s"])[1]
+        out["wall_s_runs"] = walls
+        out["per_iter_s"] = out["wall_s"] / max(out["iterations"], 1)
     out.update(case=case, n_faces=int(F.shape[0]), planar=planar, pardiso_init_s=pardiso_init_s,
                peak_rss_mb=resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0)
     print("RESULT " + json.dumps(out))
