@@ -130,7 +130,7 @@ class _PardisoHandle:
         self._pt_ptr = self._pt.ctypes.data_as(ctypes.POINTER(pt_type[0]))
         self.iparm = np.zeros(64, dtype=np.int32)
         self.iparm[0] = 1  # iparm(1): the values below are ours, zeros mean defaults
-        self.iparm[1] = 2  # iparm(2): METIS nested-dissection ordering
+        self.iparm[1] = 3  # iparm(2): METIS nested dissection, OpenMP-parallel (analysis 2.0 -> 1.6 s at 100k)
         self.iparm[27] = 1 if single else 0  # iparm(28): single-precision factor
         self.dtype = np.float32 if single else np.float64
         self._perm = np.zeros(1, dtype=np.int32)
