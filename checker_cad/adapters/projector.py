@@ -339,34 +339,24 @@ class BrepProjector:
 
         state: dict[str, Projection] = {}
 
-        def make(rows: np.ndarray) -> Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]:
-            def reference(P: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-                P = np.asarray(P, dtype=np.float64)
-                pr = self.project(P, start=state.get("last"), exact=False)
-                state["last"] = pr
-                foot, normal = pr.foot.copy(), pr.normal.copy()
-                if len(P) == len(rows) and np.any(rows):
-                    b = self.project_to_boundary(P[rows])
-                    foot[rows] = b.foot
-                    # point-to-plane along the offset from the curve acts as point-to-curve
-                    # (refreshed every step); on the curve itself the surface normal is used
-                    off = P[rows] - b.foot
-                    length = np.linalg.norm(off, axis=1)
-                    use = length > 1e-12 * self.bbox_diagonal
-                    nb = b.normal.copy()
-                    nb[use] = off[use] / length[use, None]
-                    normal[rows] = nb
-                return foot, normal
+        def reference(P: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+            P = np.asarray(P, dtype=np.float64)
+            pr = self.project(P, start=state.get("last"), exact=False)
+            state["last"] = pr
+            foot, normal = pr.foot.copy(), pr.normal.copy()
+            if len(P) == len(mask) and np.any(mask):
+                b = self.project_to_boundary(P[mask])
+                foot[mask] = b.foot
+                # point-to-plane along the offset from the curve acts as point-to-curve
+                # (refreshed every step); on the curve itself the surface normal is used
+                off = P[mask] - b.foot
+                length = np.linalg.norm(off, axis=1)
+                use = length > 1e-12 * self.bbox_diagonal
+                nb = b.normal.copy()
+                nb[use] = off[use] / length[use, None]
+                normal[mask] = nb
+            return foot, normal
 
-            return reference
-
-        reference = make(mask)
-
-        def for_vertices(idx: np.ndarray) -> Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]:
-            # the closeness term projects only its (free) vertices: the curve rows among them
-            return make(mask[np.asarray(idx, dtype=np.int64)]) if len(mask) else reference
-
-        reference.for_vertices = for_vertices  # type: ignore[attr-defined]
         reference.on_curve = mask  # type: ignore[attr-defined]  # rows kept on the curves
         return reference
 

@@ -58,19 +58,10 @@ class TrackedReference:
     def __init__(self, reference: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]],
                  band: float | None = None) -> None:
         self.reference = reference
-        self._base = reference
         self.band = band
         self.max_distance = 0.0
         self.calls = 0
         self.on_curve = getattr(reference, "on_curve", None)
-
-    def for_vertices(self, idx: np.ndarray) -> TrackedReference:
-        """This tracker, projecting the points of the vertices ``idx`` (see the solver's
-        closeness term): the wrapped reference's own ``for_vertices`` selection, if it has one,
-        is used from now on; the drift is still recorded here."""
-        select = getattr(self._base, "for_vertices", None)
-        self.reference = select(idx) if callable(select) else self._base
-        return self
 
     def __call__(self, P: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         P = np.asarray(P, dtype=np.float64)

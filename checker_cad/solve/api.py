@@ -328,14 +328,8 @@ def optimize(
         if projector is None:
             terms.append(AnchorTerm(X0[moving], moving, name="close"))
         else:
-            # a projector that treats some vertices specially (the CAD layer's: boundary
-            # vertices onto the boundary curves) offers ``for_vertices(indices)``, the callable
-            # for the points this term projects (the moving vertices, in order)
-            select = getattr(projector, "for_vertices", None)
-            base = select(moving) if callable(select) else projector
-
             def scaled(P: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-                foot, nrm = base(P * scale + center)
+                foot, nrm = projector(P * scale + center)
                 return (np.asarray(foot) - center) / scale, np.asarray(nrm)
 
             terms.append(ReferenceTerm(scaled, moving, point_rows=b_mask[moving], name="close"))

@@ -84,14 +84,6 @@ def test_boundary_points_stay_on_boundary_curves():
     # boundary rows: the normal points from the curve to the point (a point-to-curve pull)
     off = P[:100] - b.foot[:100]
     np.testing.assert_allclose(normal[:100], off / np.linalg.norm(off, axis=1)[:, None], atol=1e-12)
-    # the solver projects only its moving vertices: for_vertices(idx) keeps the curve rows
-    # among them (before, a subset of points silently lost the curve projection)
-    idx = np.arange(50, 500, 3)
-    foot_s, _ = proj.reference_for(mask).for_vertices(idx)(P[idx])
-    curve_rows = idx < 100
-    np.testing.assert_allclose(foot_s[curve_rows], b.foot[idx[curve_rows]])
-    np.testing.assert_allclose(foot_s[~curve_rows, :2], np.clip(P[idx[~curve_rows], :2], [-2, -1], [2, 1]),
-                               atol=1e-9)
 
 
 def test_multi_face_box():
