@@ -11,8 +11,10 @@ stopped by its callback as soon as an iterate meets the target, or after a time 
 Inputs: freeform grids of about 1k, 10k and 100k quads (sheared, bumped and randomly
 perturbed far from orthogonal) and every mesh in ``../shared/data/meshes``. Every case runs
 in its own subprocess, so that the peak resident memory (``ru_maxrss``) is that case's.
-Runs shorter than ``REPEAT_BELOW_S`` (2 s) are made three times in that process, for both
-solvers alike, and the median is reported (the table's wall time; all three are in the JSON).
+Runs shorter than ``REPEAT_BELOW_S`` (45 s) and not stopped by the time cap are made three
+times in that process, for both solvers alike, and the median is reported (the table's wall
+time; the three times are in the JSON and the table's last column). PARDISO's analysis is
+dropped before each repeat, so that every run pays for it.
 
 Usage::
 
@@ -43,8 +45,9 @@ REPO = Path(__file__).resolve().parents[1]
 MESHES = REPO.parent / "shared" / "data" / "meshes"
 TOL_COS = 1e-10
 TOL_PLAN = 1e-8
-#: runs shorter than this are repeated three times and their median is reported
-REPEAT_BELOW_S = 2.0
+#: runs shorter than this (and not stopped by the time cap) are repeated three times and their
+#: median is reported
+REPEAT_BELOW_S = 45.0
 
 
 def freeform_grid(nx: int, ny: int, seed: int = 0, shear: float = 0.0
@@ -179,6 +182,15 @@ def run_scipy(V: np.ndarray, F: np.ndarray, planar: bool, cap_s: float) -> dict[
     }
 
 
+def _fresh(run: Any) -> Any:
+    """``run`` after dropping the shared PARDISO analysis (if PARDISO was used)."""
+    from checker_cad.solve import pardiso
+
+    for solver in pardiso._SHARED_PARDISO:
+        solver.reset()
+    return run
+
+
 def child(case: str, planar: bool, solver: str, cap_s: float) -> None:
     Vw, Fw = freeform_grid(4, 4, seed=1)  # warm-up: imports and first-call costs
     run_ours(Vw, Fw, planar, cap_s) if solver == "ours" else run_scipy(Vw, Fw, planar, cap_s)
@@ -195,10 +207,11 @@ def child(case: str, planar: bool, solver: str, cap_s: float) -> None:
     V, F = load_case(case)
     run = run_ours if solver == "ours" else run_scipy
     out = run(V, F, planar, cap_s)
-    if out["wall_s"] < REPEAT_BELOW_S:
-        # short runs are noisy (shared machine, first-call effects): the median of three, the
-        # same for both solvers; all three wall times are kept in the row
-        runs = [out] + [run(V, F, planar, cap_s) for _ in range(2)]
+    if out["wall_s"] < REPEAT_BELOW_S and not out.get("capped"):
+        # single runs are noisy (shared machine, first-call effects): the median of three, the
+        # same for both solvers; all three wall times are kept in the row. PARDISO's analysis
+        # is dropped before each repeat, so every run pays for it like the first one
+        runs = [out] + [_fresh(run)(V, F, planar, cap_s) for _ in range(2)]
         walls = [r["wall_s"] for r in runs]
         out = sorted(runs, key=lambda r: r["wall_s"])[1]
         out["wall_s_runs"] = walls
@@ -289,13 +302,13 @@ def table_rows(rows: list[dict[str, Any]]) -> str:
     for r in rows:
         pairs.setdefault((r["case"], r["planar"]), {})[r["_short"]] = r
     head = ("| case | quads | terms | solver | status | wall s | iters | s/iter | max abs cos "
-            "| planarity | peak RSS MB | ours / scipy time |")
-    lines = [head, "|" + "---|" * 12]
+            "| planarity | peak RSS MB | ours / scipy time | runs s |")
+    lines = [head, "|" + "---|" * 13]
     for r in rows:
         terms = "orth+plan" if r["planar"] else "orth"
         if "error" in r:
             lines.append(f"| {r['case']} | - | {terms} | {r['solver']} | {r['error']} |"
-                         + " - |" * 7)
+                         + " - |" * 8)
             continue
         ratio = "-"
         pair = pairs[(r["case"], r["planar"])]
@@ -311,7 +324,8 @@ def table_rows(rows: list[dict[str, Any]]) -> str:
             f"| {r['case']} | {r['n_faces']} | {terms} | {r['solver']} | {status} | "
             f"{_fmt(r['wall_s'])} | {r['iterations']} | {_fmt(r['per_iter_s'])} | "
             f"{_fmt(r['max_abs_cos'], '.1e')} | {_fmt(r['max_planarity'], '.1e')} | "
-            f"{_fmt(r['peak_rss_mb'], '.0f')} | {ratio} |"
+            f"{_fmt(r['peak_rss_mb'], '.0f')} | {ratio} | "
+            f"{', '.join(_fmt(w) for w in r.get('wall_s_runs', [r['wall_s']]))} |"
         )
     return "\n".join(lines)
 

@@ -251,6 +251,12 @@ class PardisoSPD:
         self.n_double = 0
         self.n_refine = 0
 
+    def reset(self) -> None:
+        """Forget the analysis (the next matrix is analysed afresh, even with the same
+        pattern): for benchmarks that time repeated runs like first ones."""
+        self._release()
+        self._pattern = None
+
     def _handle(self, single: bool) -> _PardisoHandle:
         h = self._handles.get(single)
         if h is None:
