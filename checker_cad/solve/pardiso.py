@@ -62,8 +62,9 @@ def pardiso_available() -> bool:
     return True
 
 
-#: mixed precision: the float32 factor's solutions are refined against the float64 matrix until
-#: the relative residual is below this (or the float64 factorisation is used)
+#: mixed precision: conjugate gradients on the float64 system, preconditioned by the float32
+#: factor, stop at this relative residual (an inexact-Newton step; the LM stopping tests are
+#: evaluated in float64 regardless)
 PARDISO_REFINE_RTOL = 1e-4
 #: relative diagonal shift of the float32 factor (CG on the unshifted float64 matrix corrects it)
 PARDISO_SHIFT = 1e-6
@@ -117,8 +118,8 @@ class _PardisoHandle:
     """One PARDISO instance (its ``pt`` handle and ``iparm``) at one precision.
 
     Calls MKL's ``pardiso`` through the ctypes function pypardiso loaded (``_mkl_pardiso``,
-    with its argument types). The CSR index arrays are passed one-based (MKL's default: its
-    zero-based mode, ``iparm(35) = 1``, measured 9x slower in the METIS analysis).
+    with its argument types). The CSR index arrays are passed one-based (MKL's default),
+    made once per sparsity pattern.
     """
 
     def __init__(self, fn: Any, pt_type: tuple[Any, Any], single: bool) -> None:
