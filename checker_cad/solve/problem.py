@@ -47,7 +47,7 @@ class Problem:
         col_map[self.free_idx] = np.arange(self.n_free, dtype=np.int64)
 
         self.row_offsets = np.zeros(len(self.terms) + 1, dtype=np.int64)
-        rows_l, cols_l, keep_l, term_of_entry = [], [], [], []
+        rows_l, cols_l, keep_l = [], [], []
         for t_i, term in enumerate(self.terms):
             self.row_offsets[t_i + 1] = self.row_offsets[t_i] + term.n_rows
             c = col_map[term.cols]
@@ -55,13 +55,11 @@ class Problem:
             rows_l.append(term.rows[keep] + self.row_offsets[t_i])
             cols_l.append(c[keep])
             keep_l.append(keep)
-            term_of_entry.append(np.full(int(keep.sum()), t_i, dtype=np.int64))
         self.n_rows = int(self.row_offsets[-1])
         # None where a term keeps every entry (no fixed unknown in it): no gather needed
         self._keep = [None if k.all() else k for k in keep_l]
         rows = np.concatenate(rows_l) if rows_l else np.zeros(0, np.int64)
         cols = np.concatenate(cols_l) if cols_l else np.zeros(0, np.int64)
-        self._entry_term = np.concatenate(term_of_entry) if term_of_entry else rows[:0]
         # CSR order (row, then column): one stable argsort of an int64 key, 5x faster than
         # np.lexsort here (the entries arrive grouped by row, which timsort exploits)
         perm = np.argsort(rows.astype(np.int64) * max(self.n_free, 1) + cols, kind="stable")
