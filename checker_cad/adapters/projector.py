@@ -144,29 +144,17 @@ class BrepProjector:
         Returns the edges and the (k, 3) points of their end vertices (the shape's corners).
         """
         from OCP.BRep import BRep_Tool
-        from OCP.BRepLib import BRepLib
-        from OCP.GeomAbs import GeomAbs_C0
-        from OCP.TopAbs import TopAbs_EDGE, TopAbs_FACE, TopAbs_VERTEX
-        from OCP.TopExp import TopExp, TopExp_Explorer
+        from OCP.TopAbs import TopAbs_VERTEX
+        from OCP.TopExp import TopExp_Explorer
         from OCP.TopoDS import TopoDS
-        from OCP.TopTools import TopTools_IndexedDataMapOfShapeListOfShape
 
-        BRepLib.EncodeRegularity_s(self.shape, 1e-3)  # mark tangent (G1) edges as regular
-        emap = TopTools_IndexedDataMapOfShapeListOfShape()
-        TopExp.MapShapesAndAncestors_s(self.shape, TopAbs_EDGE, TopAbs_FACE, emap)
+        from checker_cad.adapters.regions import edge_face_map, edge_kind
+
+        emap = edge_face_map(self.shape)  # tangent (G1) edges marked regular first
         out, corners = [], []
         for i in range(1, emap.Extent() + 1):
             e = TopoDS.Edge_s(emap.FindKey(i))
-            if BRep_Tool.Degenerated_s(e):
-                continue
-            faces = list(emap.FindFromIndex(i))
-            if len(faces) == 1:
-                keep = True
-            elif len(faces) == 2 and faces[0].IsSame(faces[1]):
-                keep = False  # a seam
-            else:
-                f1, f2 = TopoDS.Face_s(faces[0]), TopoDS.Face_s(faces[1])
-                keep = BRep_Tool.Continuity_s(e, f1, f2) == GeomAbs_C0
+            keep = edge_kind(e, list(emap.FindFromIndex(i))) in ("free", "sharp")
             if keep:
                 out.append(e)
                 ex = TopExp_Explorer(e, TopAbs_VERTEX)

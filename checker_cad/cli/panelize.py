@@ -133,6 +133,7 @@ def panelize(args: argparse.Namespace, progress: Any) -> dict[str, Any]:
     from checker_cad.fabrication.kit import write_kit
     from checker_cad.io import atomic_write_json, write_obj, write_pattern_json
     from checker_cad.pipeline import CheckerboardResult, make_pattern, remesh_and_optimise
+    from checker_cad.pipeline.regions import checkerboard_regions, split_regions
 
     t0 = time.perf_counter()
     out: Path = args.out
@@ -144,26 +145,44 @@ def panelize(args: argparse.Namespace, progress: Any) -> dict[str, Any]:
         cos = getattr(info, "max_abs_cos", None)
         progress.update(otask, advance=1, info="" if cos is None else f"max |cos| {cos:.2e}")
 
-    control, opt = remesh_and_optimise(
-        args.input, edge_length=args.edge_length, n_faces=args.n_faces, method=args.method,
-        closed=True if args.closed else None, planar=bool(args.planar), ratio=args.ratio,
-        max_iter=args.max_iter, callback=callback, max_faces=args.max_quads,
-        tolerance=args.tolerance,
-    )
-    progress.update(task, completed=1, info=control.summary())
-    progress.update(otask, completed=args.max_iter, info=opt.result.message[:60])
-    timings = {"remesh": control.seconds}
-    t1 = t0 + control.seconds
-    timings["optimise"] = time.perf_counter() - t1
+    regions = split_regions(args.input, args.method)
+    if regions is None:  # one smooth surface
+        control, opt = remesh_and_optimise(
+            args.input, edge_length=args.edge_length, n_faces=args.n_faces, method=args.method,
+            closed=True if args.closed else None, planar=bool(args.planar), ratio=args.ratio,
+            max_iter=args.max_iter, callback=callback, max_faces=args.max_quads,
+            tolerance=args.tolerance,
+        )
+        progress.update(task, completed=1, info=control.summary())
+        progress.update(otask, completed=args.max_iter, info=opt.result.message[:60])
+        timings = {"remesh": control.seconds}
+        t1 = t0 + control.seconds
+        timings["optimise"] = time.perf_counter() - t1
 
-    t2 = time.perf_counter()
-    pattern, metrics, normals = make_pattern(opt.mesh, lam=args.lam, projector=control.projector)
-    timings["pattern"] = time.perf_counter() - t2
-    thickness = float(args.thickness) if args.thickness else 0.1 * float(control.mesh.mean_edge_length)
-    result = CheckerboardResult(control, opt, pattern, metrics, normals, None, thickness, timings)
+        t2 = time.perf_counter()
+        pattern, metrics, normals = make_pattern(opt.mesh, lam=args.lam, projector=control.projector)
+        timings["pattern"] = time.perf_counter() - t2
+        thickness = float(args.thickness) if args.thickness else 0.1 * float(control.mesh.mean_edge_length)
+        result: Any = CheckerboardResult(control, opt, pattern, metrics, normals, None, thickness, timings)
+        control_line, mesh = control.summary(), opt.mesh
+    else:  # smooth regions split at sharp edges, one control mesh each, merged
+        progress.update(otask, total=args.max_iter * len(regions))
+        result = checkerboard_regions(
+            args.input, regions, edge_length=args.edge_length, n_faces=args.n_faces,
+            method=args.method, closed=True if args.closed else None, max_faces=args.max_quads,
+            lam=args.lam, planar=bool(args.planar), ratio=args.ratio, max_iter=args.max_iter,
+            callback=callback, tolerance=args.tolerance,
+        )
+        control_line, mesh = result.control_summary(), result.mesh
+        progress.update(task, completed=1, info=control_line)
+        progress.update(otask, completed=args.max_iter * len(regions), info=result.message[:60])
+        timings = {k: result.timings[k] for k in ("remesh", "optimise", "pattern")}
+        pattern, metrics, normals = result.pattern, result.metrics, result.normals
+        thickness = float(args.thickness) if args.thickness else 0.1 * float(
+            np.mean([r.control.mesh.mean_edge_length for r in result.regions]))
 
     units = _input_units(args.input)
-    write_obj(out / "control.obj", opt.mesh, header=f"checker_cad control mesh of {args.input.name}")
+    write_obj(out / "control.obj", mesh, header=f"checker_cad control mesh of {args.input.name}")
     write_pattern_json(out / "pattern.json", pattern, extra={"units": units, "source": str(args.input)})
 
     ktask = progress.add_task("kit", total=None, info="panels, STEP, STL, preview")
@@ -172,7 +191,7 @@ def panelize(args: argparse.Namespace, progress: Any) -> dict[str, Any]:
         progress.update(ktask, completed=done, total=total, info=stage)
 
     t3 = time.perf_counter()
-    kit_kw = dict(gap=args.gap, units=units, preview=True, control=opt.mesh,
+    kit_kw = dict(gap=args.gap, units=units, preview=True, control=mesh,
                   title=f"checker-cad panelize {args.input.name}", progress=kit_progress)
     report = result.report()
     report.update({"input": str(args.input), "units": units, "planar": bool(args.planar),
@@ -241,17 +260,16 @@ def panelize(args: argparse.Namespace, progress: Any) -> dict[str, Any]:
             "the faces of the solid separately"
         )
     report["warnings"] = warnings_
-    ok = bool(opt.result.success) and not warnings_
+    ok = bool(result.success) and not warnings_
     report["success"] = ok
     atomic_write_json(out / "report.json", _clean(report, np))
-    r = opt.result
     lines = [
-        f"checker-cad panelize: {r.message}" + ("" if not warnings_ else " -- but off the surface"),
+        f"checker-cad panelize: {report['message']}" + ("" if not warnings_ else " -- but off the surface"),
         *[f"  WARNING        {w}" for w in warnings_],
-        f"  control mesh   {control.summary()}",
-        f"  optimizer      {opt.iterations} iterations, max |cos| {opt.max_abs_cos_initial:.3g} -> "
-        f"{r.max_abs_cos:.3g}" + (f", max planarity {r.max_planarity:.3g}" if args.planar else ""),
-        f"  surface        max distance {opt.max_distance:.4g} ({opt.max_distance_rel:.2e} x bbox diagonal)",
+        f"  control mesh   {control_line}",
+        f"  optimizer      {report['iterations']} iterations, max |cos| {report['max_abs_cos_initial']:.3g} -> "
+        f"{report['max_abs_cos']:.3g}" + (f", max planarity {report['max_planarity']:.3g}" if args.planar else ""),
+        f"  surface        max distance {report['max_distance']:.4g} ({report['max_distance_rel']:.2e} x bbox diagonal)",
         *_closeness_lines(report),
         f"  pattern        {metrics.n_black} black rectangles (max angle deviation "
         f"{metrics.max_angle_dev_deg:.3g} deg), {metrics.n_white} white faces",

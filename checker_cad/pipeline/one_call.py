@@ -203,7 +203,7 @@ def checkerboard(
     max_iter: int = 200,
     tolerance: float | None = None,
     **optimizer_kwargs: Any,
-) -> CheckerboardResult:
+) -> Any:
     """From a surface (or a mesh file) to a checkerboard pattern, and panels if asked.
 
     Parameters
@@ -228,8 +228,20 @@ def checkerboard(
 
     Returns
     -------
-    CheckerboardResult
+    CheckerboardResult or RegionsResult
+        A shape whose faces meet at sharp edges (a box, a capped cylinder) is done one
+        smooth region at a time and merged (:func:`~checker_cad.pipeline.regions.checkerboard_regions`),
+        so that no quad or panel straddles a sharp edge; a smooth shape is one region.
     """
+    from checker_cad.pipeline.regions import checkerboard_regions, split_regions
+
+    regions = split_regions(shape_or_path, method)
+    if regions is not None:
+        return checkerboard_regions(
+            shape_or_path, regions, edge_length=edge_length, n_faces=n_faces, method=method,
+            closed=closed, lam=lam, thickness=thickness, planar=planar, ratio=ratio, close=close,
+            fix_boundary=fix_boundary, max_iter=max_iter, tolerance=tolerance, **optimizer_kwargs,
+        )
     t = {}
     t0 = time.perf_counter()
     control, opt = remesh_and_optimise(
