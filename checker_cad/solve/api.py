@@ -343,6 +343,7 @@ def optimize(
     ring = wq.poly if n_normals else np.zeros((0, 4), dtype=np.int64)
 
     n0 = quad_normals(X0, F)  # flips are counted as in the report's flipped_faces
+    orient_term = next((t for t in terms if isinstance(t, OrientTerm)), None)
 
     current = {"cos": math.inf}
 
@@ -361,8 +362,14 @@ def optimize(
         current["cos"] = float(np.max(c, initial=0.0)) if np.all(np.isfinite(c)) else math.inf
         en = problem.energies(x)
         figs = {k: en[k] for k in names}
-        figs["n_flipped"] = float(np.count_nonzero(
-            np.einsum("ij,ij->i", quad_normals(Vx, F), n0) <= 0.0))
+        if orient_term is not None:
+            # s_k <= 0 (a flip against the input) <=> the hinge residual s_k - tau <= -tau: the
+            # same sign test as quad_normals . n0, read off the evaluated residuals
+            r_or = problem.term_residual(orient_term, x)
+            figs["n_flipped"] = float(np.count_nonzero(r_or <= -orient_term.tau))
+        else:
+            figs["n_flipped"] = float(np.count_nonzero(
+                np.einsum("ij,ij->i", quad_normals(Vx, F), n0) <= 0.0))
         figs["max_abs_cos"] = float(np.max(c)) if np.all(np.isfinite(c)) else math.inf
         if n_normals:
             d, _ = ring_planarity(Vx, ring)

@@ -167,6 +167,17 @@ class Problem:
         )
         return (np.concatenate(scaled) if scaled else np.zeros(0)), J
 
+    def term_residual(self, term: Term, x: np.ndarray) -> np.ndarray:
+        """Unweighted residual block of one Jacobian term at ``x`` (the last :meth:`evaluate`'s
+        when it was at ``x``)."""
+        last = self._evaluated
+        if last is not None and last[0].shape == x.shape and np.array_equal(last[0], x):
+            for t, b in zip(self.terms, last[1]):
+                if t is term:
+                    return b
+        V, N = self.layout.split(x)
+        return term.residual(V, N)
+
     def energies(self, x: np.ndarray) -> dict[str, float]:
         """Unweighted energy ``sum r_t^2`` of every term.
 
