@@ -9,20 +9,13 @@ import sys
 import numpy as np
 import pytest
 
+from tests.cli._checks import corner_angles_deg as _corner_angles_deg
+
 pytest.importorskip("build123d")
 trimesh = pytest.importorskip("trimesh")
 
 DEMO_FILES = {"control.obj", "pattern.json", "kit.step", "kit.stl", "manifest.json", "preview.png"}
 SMALL = ["--edge-length", "600", "--width", "6000", "--height", "3000", "--depth", "700"]
-
-
-def _corner_angles_deg(P: np.ndarray, black: np.ndarray) -> np.ndarray:
-    """Independent corner angles of every quad, (m, 4) degrees."""
-    Q = P[black]
-    a = np.roll(Q, 1, axis=1) - Q
-    b = np.roll(Q, -1, axis=1) - Q
-    cos = np.einsum("mki,mki->mk", a, b) / (np.linalg.norm(a, axis=2) * np.linalg.norm(b, axis=2))
-    return np.degrees(np.arccos(np.clip(cos, -1.0, 1.0)))
 
 
 @pytest.fixture(scope="module")

@@ -8,32 +8,12 @@ import numpy as np
 import pytest
 
 from checker_cad.cli import main
+from tests.cli._checks import corner_angles_deg as _corner_angles_deg
+from tests.cli._checks import occ_distance as _occ_distance
 
 bd = pytest.importorskip("build123d")
 
 FILES = ("control.obj", "pattern.json", "report.json", "kit.step", "kit.stl", "manifest.json", "preview.png")
-
-
-def _corner_angles_deg(P, quads):
-    Q = P[quads]
-    a = np.roll(Q, 1, axis=1) - Q
-    b = np.roll(Q, -1, axis=1) - Q
-    cos = np.einsum("ijk,ijk->ij", a, b) / (np.linalg.norm(a, axis=2) * np.linalg.norm(b, axis=2))
-    return np.degrees(np.arccos(np.clip(cos, -1, 1)))
-
-
-def _occ_distance(face, P):
-    from OCP.BRep import BRep_Tool
-    from OCP.BRepExtrema import BRepExtrema_DistShapeShape
-    from OCP.BRepBuilderAPI import BRepBuilderAPI_MakeVertex
-    from OCP.gp import gp_Pnt
-
-    out = []
-    for p in P:
-        v = BRepBuilderAPI_MakeVertex(gp_Pnt(*map(float, p))).Vertex()
-        d = BRepExtrema_DistShapeShape(v, face)
-        out.append(d.Value())
-    return np.array(out)
 
 
 @pytest.fixture(scope="module")

@@ -8,30 +8,13 @@ import numpy as np
 import pytest
 
 from checker_cad.cli import main
+from tests.cli._checks import corner_angles_deg as _corner_angles_deg
+from tests.cli._checks import occ_distance as _occ_distance
 
 bd = pytest.importorskip("build123d")
 
 #: the box's half sizes: its faces are the planes x = +-1000, y = +-500, z = +-400
 HALF = np.array([1000.0, 500.0, 400.0])
-
-
-def _corner_angles_deg(P, quads):
-    Q = P[quads]
-    a = np.roll(Q, 1, axis=1) - Q
-    b = np.roll(Q, -1, axis=1) - Q
-    cos = np.einsum("ijk,ijk->ij", a, b) / (np.linalg.norm(a, axis=2) * np.linalg.norm(b, axis=2))
-    return np.degrees(np.arccos(np.clip(cos, -1, 1)))
-
-
-def _occ_distance(shape, P):
-    from OCP.BRepBuilderAPI import BRepBuilderAPI_MakeVertex
-    from OCP.BRepExtrema import BRepExtrema_DistShapeShape
-    from OCP.gp import gp_Pnt
-
-    return np.array([
-        BRepExtrema_DistShapeShape(BRepBuilderAPI_MakeVertex(gp_Pnt(*map(float, p))).Vertex(), shape).Value()
-        for p in P
-    ])
 
 
 @pytest.fixture(scope="module")
