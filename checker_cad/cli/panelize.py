@@ -94,6 +94,12 @@ def register(subparsers: Any) -> argparse.ArgumentParser:
     parser.add_argument("--gap", type=non_negative, default=None, metavar="G",
                         help="joint gap between panels")
     parser.add_argument("--max-iter", type=positive_int, default=200, help="optimizer steps (default 200)")
+    parser.add_argument("--orient", type=non_negative, default=None, metavar="W",
+                        help="weight of the optimizer's orientation hinge against flipped or "
+                             "vanishing quads (default 1; 0 allows folds)")
+    parser.add_argument("--min-diagonal", type=non_negative, default=None, metavar="F",
+                        help="diagonal guard: every control-quad diagonal keeps at least F times "
+                             "its input length (default 0.1; 0 disables it; must be < 1)")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     return parser
 
@@ -151,7 +157,7 @@ def panelize(args: argparse.Namespace, progress: Any) -> dict[str, Any]:
             args.input, edge_length=args.edge_length, n_faces=args.n_faces, method=args.method,
             closed=True if args.closed else None, planar=bool(args.planar), ratio=args.ratio,
             max_iter=args.max_iter, callback=callback, max_faces=args.max_quads,
-            tolerance=args.tolerance,
+            tolerance=args.tolerance, **_guard_kwargs(args),
         )
         progress.update(task, completed=1, info=control.summary())
         progress.update(otask, completed=args.max_iter, info=opt.result.message[:60])
@@ -171,7 +177,7 @@ def panelize(args: argparse.Namespace, progress: Any) -> dict[str, Any]:
             args.input, regions, edge_length=args.edge_length, n_faces=args.n_faces,
             method=args.method, closed=True if args.closed else None, max_faces=args.max_quads,
             lam=args.lam, planar=bool(args.planar), ratio=args.ratio, max_iter=args.max_iter,
-            callback=callback, tolerance=args.tolerance,
+            callback=callback, tolerance=args.tolerance, **_guard_kwargs(args),
         )
         control_line, mesh = result.control_summary(), result.mesh
         progress.update(task, completed=1, info=control_line)
@@ -250,6 +256,10 @@ def panelize(args: argparse.Namespace, progress: Any) -> dict[str, Any]:
     # the headline figures at the top level too
     report["max_distance"] = report["distance"]["max_distance"]
     report["max_distance_rel"] = report["distance"]["max_distance_rel"]
+    notes = []  # warnings that do not fail the run
+    if args.tolerance is not None and not args.planar:
+        notes.append("--tolerance only acts with --planar (without planar white faces the mesh "
+                     "stays on the surface anyway); it was ignored")
     warnings_ = []
     drift = report["max_distance_rel"]
     if drift is not None and drift > MAX_DRIFT_REL:
@@ -259,20 +269,24 @@ def panelize(args: argparse.Namespace, progress: Any) -> dict[str, Any]:
             "edges and closed solids are the usual cause: try a finer --edge-length, or panelize "
             "the faces of the solid separately"
         )
-    report["warnings"] = warnings_
+    report["warnings"] = warnings_ + notes
     ok = bool(result.success) and not warnings_
     report["success"] = ok
     atomic_write_json(out / "report.json", _clean(report, np))
     lines = [
         f"checker-cad panelize: {report['message']}" + ("" if not warnings_ else " -- but off the surface"),
-        *[f"  WARNING        {w}" for w in warnings_],
+        *[f"  WARNING        {w}" for w in warnings_ + notes],
         f"  control mesh   {control_line}",
         f"  optimizer      {report['iterations']} iterations, max |cos| {report['max_abs_cos_initial']:.3g} -> "
-        f"{report['max_abs_cos']:.3g}" + (f", max planarity {report['max_planarity']:.3g}" if args.planar else ""),
+        f"{report['max_abs_cos']:.3g}" + (f", max planarity {report['max_planarity']:.3g} (interior "
+                                          f"4-corner white faces)" if args.planar else ""),
         f"  surface        max distance {report['max_distance']:.4g} ({report['max_distance_rel']:.2e} x bbox diagonal)",
         *_closeness_lines(report),
         f"  pattern        {metrics.n_black} black rectangles (max angle deviation "
-        f"{metrics.max_angle_dev_deg:.3g} deg), {metrics.n_white} white faces",
+        f"{metrics.max_angle_dev_deg:.3g} deg), {metrics.n_white} white faces"
+        + (f"; white faces off-plane by at most {metrics.max_white_planarity:.3g} x their edge, all "
+           f"of them (boundary and irregular-vertex ones are exempt from E_plan, paper Sec. 3.3)"
+           if args.planar else ""),
         f"  panels         {len(kit.panels)} solids, thickness {thickness:.4g}, gap {kit.gap:.3g}",
         f"  files          {', '.join(PANELIZE_FILES)} in {out}",
         f"  time           {timings['total']:.1f} s",
@@ -286,11 +300,14 @@ def _closeness_lines(report: dict[str, Any]) -> list[str]:
     al = (report.get("distance") or {}).get("alignment") or {}
     out = []
     if sched.get("mode") == "tolerance band":
+        dist = float(report.get("max_distance") or 0.0)
+        inside = dist <= float(sched["tolerance_abs"]) * (1 + 1e-9)
         out.append(
-            f"  closeness      held within {sched['band_abs']:.4g} of the surface (tolerance "
+            f"  closeness      band of {sched['band_abs']:.4g} around the surface (tolerance "
             f"{sched['tolerance_abs']:.4g}) after drifting {sched['drift_at_handover_rel']:.2e} x bbox; "
-            + ("planar white faces NOT reached within it" if sched.get("planarity_blocked")
-               else "planar white faces reached within it"))
+            f"ends {dist:.4g} from it, " + ("within the tolerance" if inside else "OUTSIDE the tolerance")
+            + ("; the targets were NOT reached within it" if sched.get("planarity_blocked")
+               else "; the targets were reached within it"))
     if al and al.get("principal_angle_mean_deg") is not None and (
             sched.get("mode") == "tolerance band" or report.get("planarity_blocked")):
         out.append(
@@ -298,6 +315,21 @@ def _closeness_lines(report: dict[str, Any]) -> list[str]:
             f"{al['principal_angle_mean_deg']:.3g} deg on average (max {al['principal_angle_max_deg']:.3g}, "
             f"{100 * al['fraction_over_10_deg']:.0f}% of quads over 10 deg)")
     return out
+
+
+def _guard_kwargs(args: argparse.Namespace) -> dict[str, float]:
+    """The optimizer's --orient / --min-diagonal, when given."""
+    from checker_cad.errors import SolverError
+
+    kw: dict[str, float] = {}
+    if args.orient is not None:
+        kw["orient"] = float(args.orient)
+    if args.min_diagonal is not None:
+        if not args.min_diagonal < 1.0:
+            raise SolverError(f"--min-diagonal {args.min_diagonal} must be in [0, 1) (0 disables "
+                              "the diagonal guard)")
+        kw["min_diagonal"] = float(args.min_diagonal)
+    return kw
 
 
 def _input_units(path: Path) -> str:

@@ -169,6 +169,7 @@ def optimise(
     n_rounds = 1
     first = None
     user_cb = kw.pop("callback", None)
+    check_tolerance(tolerance)
     tol_abs = None
     if planar and tolerance is not None and tolerance > 0 and hasattr(proj, "distance"):
         tol_abs = float(tolerance) * float(control.bbox_diagonal)
@@ -242,6 +243,8 @@ def optimise(
     assert res is not None
     out = res.mesh if res.mesh is not None else mesh.copy(V=res.V)
     d = proj.distance(out.V)
+    if tol_abs is not None and schedule.get("planarity_blocked"):
+        res = _blocked_message(res, float(d.max()), tol_abs, float(control.bbox_diagonal))
     return OptimiseStage(
         mesh=out,
         result=res,
@@ -252,6 +255,19 @@ def optimise(
         first=first,
         schedule=schedule,
     )
+
+
+def check_tolerance(tolerance: float | None) -> None:
+    """Refuse a distance tolerance that is not None or a fraction in (0, 1).
+
+    Raises
+    ------
+    ValueError
+        ``tolerance`` is <= 0, >= 1 or not finite.
+    """
+    if tolerance is not None and not (np.isfinite(tolerance) and 0.0 < float(tolerance) < 1.0):
+        raise ValueError(f"tolerance={tolerance!r}: a distance tolerance is a fraction of the "
+                         "bounding-box diagonal in (0, 1), e.g. 1e-3, or None for none")
 
 
 #: LM steps allowed to the curve-snapping round (successful ones took 3-52 steps on the
@@ -471,3 +487,26 @@ def _blocked(res: Any, sched: dict[str, Any], before: int, reason: str | None, t
            f"(the surface's principal directions do not follow the control mesh's diagonals; "
            f"see distance.alignment in the report)")
     return dataclasses.replace(res, status=int(Status.CONFLICT), success=False, message=msg)
+
+
+def _blocked_message(res: Any, dist: float, tol_abs: float, diag: float) -> Any:
+    """The blocked result's message from what was measured on the final mesh: which targets are
+    unmet, and the true largest distance to the surface (also when it left the tolerance)."""
+    import dataclasses
+
+    unmet = []
+    if res.max_abs_cos > 1e-8:
+        unmet.append(f"orthogonal diagonals (max |cos| {res.max_abs_cos:.2e})")
+    if res.max_planarity > 1e-6:
+        unmet.append(f"planar white faces (planarity {res.max_planarity:.2e} x mean edge)")
+    what = " and ".join(unmet) if unmet else "the hard targets"
+    where = (f"the mesh is within {dist / diag:.2e} x bbox of the surface"
+             if dist <= tol_abs else
+             f"the mesh LEFT the tolerance: {dist / diag:.2e} x bbox from the surface (tolerance "
+             f"{tol_abs / diag:.2e})")
+    msg = (f"{what} could not be reached within the distance tolerance; {where}"
+           + ("; the surface's principal directions do not follow the control mesh's diagonals "
+              "(see distance.alignment in the report): a larger --tolerance, a finer mesh, or "
+              "none (planarity first) may reach them" if res.max_planarity > 1e-6 else
+              "; a larger --tolerance or a finer mesh may reach them"))
+    return dataclasses.replace(res, message=msg)

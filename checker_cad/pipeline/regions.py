@@ -148,7 +148,10 @@ class RegionsResult:
         if not bad:
             return str(self.regions[0].optimised.result.message)
         i = bad[0]
-        return f"region {i} of {len(self.regions)}: {self.regions[i].optimised.result.message}"
+        r = self.regions[i]
+        return (f"region {i + 1} of {len(self.regions)} ({r.control.mesh.n_faces} quads; "
+                f"{len(bad)} region(s) unfinished): {r.optimised.result.message}; a region only a "
+                f"few quads wide (a chamfer or fillet strip) often needs a finer --edge-length")
 
     def control_summary(self) -> str:
         methods = sorted({r.control.method for r in self.regions})
@@ -162,7 +165,7 @@ class RegionsResult:
         for i, r in enumerate(self.regions):
             res, o = r.optimised.result, r.optimised
             out.append({
-                "region": i, "n_source_faces": _n_faces(r.control.source),
+                "region": i + 1, "n_source_faces": _n_faces(r.control.source),
                 "method": r.control.method, "n_faces": int(r.mesh.n_faces),
                 "n_vertices": int(r.mesh.n_vertices), "success": bool(res.success),
                 "message": str(res.message), "iterations": int(o.iterations),
@@ -221,6 +224,17 @@ class RegionsResult:
                 f"distance to surface {self.max_distance:.3g} ({self.max_distance_rel:.2e} x bbox)")
 
 
+def _is_flat(shape: Any) -> bool:
+    """Whether every face of the shape lies on a plane."""
+    from OCP.BRepAdaptor import BRepAdaptor_Surface
+    from OCP.GeomAbs import GeomAbs_Plane
+
+    from checker_cad.adapters.inputs import shape_faces
+
+    faces = shape_faces(shape)
+    return bool(faces) and all(BRepAdaptor_Surface(f).GetType() == GeomAbs_Plane for f in faces)
+
+
 def _n_faces(shape: Any) -> int:
     from checker_cad.adapters.inputs import shape_faces
 
@@ -274,6 +288,7 @@ def checkerboard_regions(
     from checker_cad.adapters.inputs import load_input, require_closed, shape_area, shape_bbox
     from checker_cad.mesh import pattern_metrics
     from checker_cad.pipeline.one_call import CheckerboardResult, remesh_and_optimise
+    from checker_cad.pipeline.optimising import check_tolerance
     from checker_cad.pipeline.panels import make_panels
     from checker_cad.pipeline.pattern import make_pattern
     from checker_cad.pipeline.remeshing import _check_density
@@ -288,10 +303,30 @@ def checkerboard_regions(
     lo, hi = shape_bbox(shape)
     t: dict[str, float] = {"remesh": 0.0, "optimise": 0.0, "pattern": 0.0}
     done = []
+    diag_all = float(np.linalg.norm(np.asarray(hi) - np.asarray(lo)))
+    tolerance = optimise_kwargs.pop("tolerance", None)
+    check_tolerance(tolerance)
     for i, region in enumerate(regions):
         ts = time.perf_counter()
-        control, opt = remesh_and_optimise(region, edge_length=h, method=method, max_faces=None,
-                                           **optimise_kwargs)
+        kw = dict(optimise_kwargs)
+        if tolerance is not None and not _is_flat(region):
+            # the tolerance is a fraction of the WHOLE shape's diagonal; a flat region needs
+            # none (its white faces are planar while its vertices stay in the plane)
+            rlo, rhi = shape_bbox(region)
+            r_diag = float(np.linalg.norm(np.asarray(rhi) - np.asarray(rlo)))
+            kw["tolerance"] = min(float(tolerance) * diag_all / max(r_diag, 1e-300), 0.5)
+        try:
+            control, opt = remesh_and_optimise(region, edge_length=h, method=method,
+                                               max_faces=None, **kw)
+        except Exception as err:
+            # say which region failed (and how to help it), keeping the exception's type
+            where = (f"region {i + 1} of {len(regions)} ({_n_faces(region)} face(s), area "
+                     f"{shape_area(region):.4g}; a finer edge length than {h:.4g} may help)")
+            try:
+                wrapped = type(err)(f"{where}: {err}")
+            except Exception:  # an exception type that needs other arguments
+                raise err from None
+            raise wrapped from err
         t["remesh"] += control.seconds
         t["optimise"] += time.perf_counter() - ts - control.seconds
         tp = time.perf_counter()

@@ -133,12 +133,23 @@ def test_planar_blocked_by_tolerance_is_reported(facade_step, tmp_path, capsys):
                  "0.001", "--out", str(out), "--no-progress"])
     assert code == 1
     captured = capsys.readouterr()
-    assert "conflict with the distance tolerance" in captured.out + captured.err
+    assert "could not be reached within the distance tolerance" in captured.out + captured.err
     d, diag, report = _distances_and_diag(facade_step, out)
     assert d.max() <= 1e-3 * diag
     assert report["planarity_blocked"] is True and not report["optimizer"]["success"]
     assert report["optimizer"]["max_planarity"] > 1e-6
     assert report["distance"]["alignment"]["principal_angle_max_deg"] > 10.0
+
+
+def test_tolerance_without_planar_is_ignored_with_a_warning(tmp_path):
+    step = _hypar_step(tmp_path / "hypar.step")
+    out = tmp_path / "out"
+    code = main(["panelize", str(step), "--n-faces", "60", "--tolerance", "0.001",
+                 "--out", str(out), "--no-progress"])
+    assert code == 0  # a note, not a failure
+    report = json.loads((out / "report.json").read_text())
+    assert report["success"]
+    assert any("--tolerance only acts with --planar" in w for w in report["warnings"])
 
 
 def test_tolerance_must_be_a_fraction(tmp_path, capsys):

@@ -83,3 +83,22 @@ def test_box_pattern_is_exact_and_never_straddles_an_edge(box_kit):
         planes = [(ax, s) for ax in range(3) for s in (-1, 1)
                   if np.all(on[f, ax]) and np.all(side[f, ax] == s)]
         assert planes, f"pattern face {f} is not in one face of the box"
+
+
+def test_box_with_planar_and_a_tolerance(tmp_path):
+    """--planar --tolerance on a box: its flat regions need no band (their white faces are
+    planar while the vertices stay in the face planes), so it converges on the box exactly."""
+    step = tmp_path / "box.step"
+    bd.export_step(bd.Box(*(2 * HALF)), str(step))
+    out = tmp_path / "out"
+    code = main(["panelize", str(step), "--edge-length", "250", "--planar", "--tolerance", "0.001",
+                 "--out", str(out), "--no-progress"])
+    assert code == 0
+    report = json.loads((out / "report.json").read_text())
+    assert report["success"] and report["max_abs_cos"] < 1e-8
+    from checker_cad.io import read_obj
+
+    V = read_obj(out / "control.obj").V
+    # on the box's surface: on at least one face plane, inside the box's extent
+    on_plane = np.isclose(np.abs(V), HALF, rtol=0, atol=1e-6 * np.linalg.norm(2 * HALF)).any(axis=1)
+    assert on_plane.all() and np.all(np.abs(V) <= HALF + 1e-6)
