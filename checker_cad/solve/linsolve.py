@@ -111,10 +111,9 @@ def cholmod_available() -> bool:
 class CholmodSPD:
     """Repeated supernodal Cholesky factorisations ``A = L L^T`` of SPD matrices (CHOLMOD).
 
-    The symbolic analysis is kept and reused while the sparsity pattern stays the same; a new
-    matrix with that pattern then only costs the numeric factorisation. Only one
-    factorisation is alive at a time: a solve function returned by :meth:`factor` is valid
-    until the next call.
+    The symbolic analyses of the last :attr:`CACHE` sparsity patterns are kept; a new matrix
+    with one of those patterns only costs the numeric factorisation. A solve function returned
+    by :meth:`factor` is valid until the next factorisation with the same pattern.
     """
 
     def __init__(self) -> None:
@@ -123,11 +122,22 @@ class CholmodSPD:
 
         self._cvxopt, self._cholmod = cvxopt, cholmod
         cholmod.options["supernodal"] = 2  # always supernodal (simplicial: 10x slower here)
-        self._pattern: tuple[np.ndarray, np.ndarray] | None = None
-        self._lower = np.zeros(0, dtype=np.int64)
-        self._M: Any = None
-        self._symbolic: Any = None
+        # the analyses of the last CACHE patterns, newest first: [pattern, lower, M, symbolic]
+        # (E_orth's push-through matrix gains and loses a hinge row between steps: at 10k quads
+        # its pattern went A, B, A in the first three steps)
+        self._cache: list[list[Any]] = []
         self.n_analysis = 0
+
+    #: symbolic analyses kept per object
+    CACHE = 3
+
+    @property
+    def _pattern(self) -> tuple[np.ndarray, np.ndarray] | None:
+        return self._cache[0][0] if self._cache else None
+
+    @_pattern.setter
+    def _pattern(self, value: None) -> None:  # only ever reset: forget every analysis
+        self._cache = []
 
     def factor(self, A: sp.spmatrix, *, symmetric_csr: bool = False,
                ordering: Callable[[sp.spmatrix], np.ndarray] | None = None
@@ -154,31 +164,33 @@ class CholmodSPD:
         C = A if (symmetric_csr and sp.isspmatrix_csr(A)) else sp.csc_matrix(A)
         C.sort_indices()
         cm = self._cholmod
-        same = _same_pattern(self._pattern, C)
+        hit = next((e for e in self._cache if _same_pattern(e[0], C)), None)
         try:
-            if same:
-                # same pattern: only the values of the lower triangle are replaced
-                self._M.V = self._cvxopt.matrix(C.data.take(self._lower))
+            if hit is not None:
+                # a pattern analysed before: only the values of the lower triangle are replaced
+                self._cache = [e for e in self._cache if e is not hit]
+                hit[2].V = self._cvxopt.matrix(C.data.take(hit[1]))
             else:
                 cols = np.repeat(np.arange(n, dtype=np.int64), np.diff(C.indptr))
                 lower = C.indices >= cols
-                self._M = self._cvxopt.spmatrix(
+                M = self._cvxopt.spmatrix(
                     C.data[lower].astype(np.float64), C.indices[lower].astype(np.int64),
                     cols[lower], (n, n))
                 if ordering is None:
-                    self._symbolic = cm.symbolic(self._M, uplo="L")
+                    symbolic = cm.symbolic(M, uplo="L")
                 else:
                     perm = np.asarray(ordering(C), dtype=np.int64)
-                    self._symbolic = cm.symbolic(self._M, uplo="L",
-                                                 p=self._cvxopt.matrix(perm))
-                self._pattern = (C.indptr.copy(), C.indices.copy())
-                self._lower = np.flatnonzero(lower)  # positions of the lower triangle in data
+                    symbolic = cm.symbolic(M, uplo="L", p=self._cvxopt.matrix(perm))
+                # positions of the lower triangle in data
+                hit = [(C.indptr.copy(), C.indices.copy()), np.flatnonzero(lower), M, symbolic]
                 self.n_analysis += 1
-            cm.numeric(self._M, self._symbolic)
+            self._cache.insert(0, hit)
+            del self._cache[self.CACHE:]
+            cm.numeric(hit[2], hit[3])
         except ArithmeticError:  # a non-positive pivot
-            self._pattern = None
+            self._cache = [e for e in self._cache if e is not hit]
             return None
-        Fs = self._symbolic
+        Fs = hit[3]
         matrix = self._cvxopt.matrix
 
         def solve(b: np.ndarray) -> np.ndarray:
