@@ -72,6 +72,16 @@ def test_example(path, tmp_path):
             face = module["surfaces"]()["sphere_cap" if name == "tiling_on_cap" else name]
             _check_folder(out / name, face.wrapped, planar=False)
         return
+    if hasattr(result, "regions"):  # a solid with sharp edges, made region by region
+        assert result.success, result.message
+        assert len(result.regions) >= 2
+        _check_folder(out, module["make_pavilion"]().wrapped, planar=False)
+        report = json.loads((out / "report.json").read_text())
+        assert len(report["regions"]) == len(result.regions)
+        assert report["distance"]["max_distance_rel"] <= 1e-3
+        manifest = json.loads((out / "manifest.json").read_text())
+        assert len(manifest["panels"]) == result.pattern.n_black + result.pattern.n_white
+        return
     assert result.success, result.optimised.result.message
     planar = "planar" in path.stem
     _check_folder(out, result.control.source, planar=planar)
