@@ -93,11 +93,15 @@ class LMOutcome:
 CHORD_MAX_STEP = 1e-2
 
 
-def _rank(figs: dict[str, float]) -> tuple[float, float]:
+def _rank(figs: dict[str, float], cos_in: float = math.inf) -> tuple[float, bool, float]:
     """Order of iterates for "the best iterate": fewer quads flipped against the input first
-    (``n_flipped``, when measured: a folded mesh is no use for fabrication, QA F19), then the
-    hard energy ``merit``."""
-    return (float(figs.get("n_flipped", 0.0)), float(figs.get("merit", math.inf)))
+    (``n_flipped``, when measured: a folded mesh is no use for fabrication, QA F19), then not
+    more skewed than the input (``max_abs_cos <= cos_in``: a lower energy with a worse worst
+    rectangle is no improvement to the user; seen on a 6k-quad saddle grid with E_plan, 0.69
+    -> 0.998), then the hard energy ``merit``."""
+    return (float(figs.get("n_flipped", 0.0)),
+            bool(float(figs.get("max_abs_cos", 0.0)) > cos_in),
+            float(figs.get("merit", math.inf)))
 
 
 def run_lm(
@@ -133,7 +137,8 @@ def run_lm(
             history.setdefault(k, []).append(float(v))
 
     record(figs, math.nan)
-    best_x, best_key, best_figs = x.copy(), _rank(figs), figs
+    cos_in = float(figs.get("max_abs_cos", math.inf))
+    best_x, best_key, best_figs = x.copy(), _rank(figs, cos_in), figs
     if converged(figs):
         return LMOutcome(x, Status.CONVERGED, STATUS_MESSAGES[Status.CONVERGED], 0, 0, history, figs)
 
@@ -241,8 +246,8 @@ def run_lm(
                 status = Status.DIVERGED
                 record(figs, mu)
                 break
-            if _rank(figs) < best_key:
-                best_x, best_key, best_figs = x.copy(), _rank(figs), figs
+            if _rank(figs, cos_in) < best_key:
+                best_x, best_key, best_figs = x.copy(), _rank(figs, cos_in), figs
             merits.append(figs["merit"])
         elif not use_chord:
             rejections += 1
@@ -274,7 +279,7 @@ def run_lm(
             if old - merits[-1] <= settings.stall_rtol * max(old, 1e-300) + 1e-300:
                 status = Status.CONFLICT
                 break
-    if status != Status.CONVERGED and best_key < _rank(figs):
+    if status != Status.CONVERGED and best_key < _rank(figs, cos_in):
         x, figs = best_x, best_figs
     if not np.all(np.isfinite(x)):  # never hand back NaN geometry
         x, figs = best_x, best_figs

@@ -87,6 +87,17 @@ def test_planar_on_real_mesh_converges_or_says_why():
     assert np.all(np.isfinite(res.V))
 
 
+def test_a_failed_run_is_not_more_skewed_than_its_input():
+    """QA (session 3): a failed --planar run ranked its iterates by energy alone and could hand
+    back a mesh whose worst quad was more skewed than the input's (bubble: 0.916 -> 0.928; a
+    6k saddle grid: 0.69 -> 0.998). The best iterate is now never worse in max |cos|."""
+    m = _read(MESHES / "botanic-garden-bubble-0.obj")
+    res = optimize(m, planar=1.0)
+    assert not res.success
+    assert _independent_cos(res.V, m.F).max() <= _independent_cos(m.V, m.F).max() + 1e-12
+    assert res.max_abs_cos <= res.max_abs_cos_initial + 1e-12
+
+
 @pytest.mark.parametrize("max_iter", [1, 2, 3])
 def test_unfinished_runs_return_an_unflipped_iterate(max_iter):
     # QA F19: stopped early, the returned "best iterate" must not be folded when the input
