@@ -244,6 +244,11 @@ def optimise(
     out = res.mesh if res.mesh is not None else mesh.copy(V=res.V)
     d = proj.distance(out.V)
     if tol_abs is not None and schedule.get("planarity_blocked"):
+        if float(d.max()) > tol_abs and on_curve is not None and np.any(on_curve):
+            # the band run is not snapped: vertices that belong on the boundary / feature
+            # curves may have slid past them; put them back (the targets are unmet anyway, the
+            # tolerance was asked for) and re-measure the figures of the snapped mesh
+            res, out, d = _snap_blocked(res, out, on_curve, proj, kw, schedule)
         res = _blocked_message(res, float(d.max()), tol_abs, float(control.bbox_diagonal))
     return OptimiseStage(
         mesh=out,
@@ -487,6 +492,30 @@ def _blocked(res: Any, sched: dict[str, Any], before: int, reason: str | None, t
            f"(the surface's principal directions do not follow the control mesh's diagonals; "
            f"see distance.alignment in the report)")
     return dataclasses.replace(res, status=int(Status.CONFLICT), success=False, message=msg)
+
+
+def _snap_blocked(res: Any, out: Any, on_curve: np.ndarray, proj: Any, kw: dict[str, Any],
+                  schedule: dict[str, Any]) -> tuple[Any, Any, np.ndarray]:
+    """A blocked result with its curve vertices put back onto their curves, kept when that
+    brings it closer to the surface; its figures are measured by a zero-step optimizer run."""
+    import dataclasses
+
+    from checker_cad.solve import optimize
+
+    V = out.V.copy()
+    V[on_curve] = proj.project_to_boundary(V[on_curve]).foot
+    snapped = out.copy(V=V)
+    d_old, d_new = proj.distance(out.V), proj.distance(V)
+    if not float(d_new.max()) < float(d_old.max()):
+        return res, out, d_old
+    kw_m = {k: v for k, v in kw.items() if k not in ("decay", "boundary", "fixed")}
+    m = optimize(snapped, reference=None, close=0.0, max_iter=0, **kw_m)
+    schedule["snapped_after_block"] = int(np.count_nonzero(on_curve))
+    res = dataclasses.replace(res, V=m.V, mesh=m.mesh, max_abs_cos=m.max_abs_cos,
+                              max_planarity=m.max_planarity,
+                              max_planarity_face=m.max_planarity_face,
+                              max_ratio_error=m.max_ratio_error)
+    return res, (m.mesh if m.mesh is not None else snapped), d_new
 
 
 def _blocked_message(res: Any, dist: float, tol_abs: float, diag: float) -> Any:

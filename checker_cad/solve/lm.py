@@ -96,12 +96,18 @@ CHORD_MAX_STEP = 1e-2
 def _rank(figs: dict[str, float], cos_in: float = math.inf) -> tuple[float, bool, float]:
     """Order of iterates for "the best iterate": fewer quads flipped against the input first
     (``n_flipped``, when measured: a folded mesh is no use for fabrication, QA F19), then not
-    more skewed than the input (``max_abs_cos <= cos_in``: a lower energy with a worse worst
-    rectangle is no improvement to the user; seen on a 6k-quad saddle grid with E_plan, 0.69
-    -> 0.998), then the hard energy ``merit``."""
+    more skewed than the input (``max_abs_cos <= max(cos_in, BEST_SKEW_FREE)``: a lower energy
+    with a much worse worst rectangle is no improvement to the user; seen on a 6k-quad saddle
+    grid with E_plan, 0.69 -> 0.998), then the hard energy ``merit``."""
     return (float(figs.get("n_flipped", 0.0)),
-            bool(float(figs.get("max_abs_cos", 0.0)) > cos_in),
+            bool(float(figs.get("max_abs_cos", 0.0)) > max(cos_in, BEST_SKEW_FREE)),
             float(figs.get("merit", math.inf)))
+
+
+#: below this max |cos| an iterate never counts as "more skewed than the input" when ranking
+#: unfinished runs (a planar run that trades 3.6e-5 for 4.6e-4 while gaining planarity keeps
+#: its progress; one that goes from 0.69 to 0.998 does not)
+BEST_SKEW_FREE = 0.1
 
 
 def run_lm(

@@ -141,6 +141,25 @@ def test_planar_blocked_by_tolerance_is_reported(facade_step, tmp_path, capsys):
     assert report["distance"]["alignment"]["principal_angle_max_deg"] > 10.0
 
 
+def test_blocked_run_is_snapped_back_within_the_tolerance(tmp_path):
+    """QA (session 3): on a saddle z = c (x^2 - y^2) whose UV grid has its diagonals along the
+    asymptotic directions, planarity is blocked and the band run had pushed boundary vertices
+    past the surface's edge (1.2e-3 x bbox against 1e-3). The curve vertices are now put back
+    and the figures re-measured: the kit is within the tolerance, and the run still fails."""
+    pts = [[(x, y, 0.0003 * (x * x - y * y)) for x in np.linspace(-500, 500, 7)]
+           for y in np.linspace(-500, 500, 7)]
+    step = tmp_path / "saddle.step"
+    bd.export_step(bd.Face.make_surface_from_array_of_points(pts), str(step))
+    out = tmp_path / "out"
+    code = main(["panelize", str(step), "--n-faces", "150", "--planar", "--tolerance", "0.001",
+                 "--out", str(out), "--no-progress"])
+    assert code == 1
+    d, diag, report = _distances_and_diag(step, out)
+    assert d.max() <= 1e-3 * diag
+    assert report["planarity_blocked"] is True and not report["optimizer"]["success"]
+    assert report["max_distance"] == pytest.approx(d.max(), rel=1e-3, abs=1e-9 * diag)
+
+
 def test_tolerance_without_planar_is_ignored_with_a_warning(tmp_path):
     step = _hypar_step(tmp_path / "hypar.step")
     out = tmp_path / "out"
