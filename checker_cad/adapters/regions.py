@@ -12,7 +12,7 @@ from __future__ import annotations
 
 from typing import Any, Literal
 
-__all__ = ["REGULARITY_ANGLE", "edge_face_map", "edge_kind", "smooth_regions"]
+__all__ = ["REGULARITY_ANGLE", "edge_face_map", "edge_kind", "is_flat", "smooth_regions"]
 
 #: angular tolerance (radians) under which an edge between two faces counts as tangent
 REGULARITY_ANGLE = 1e-3
@@ -119,3 +119,14 @@ def smooth_regions(shape: Any) -> list[Any]:
         groups.setdefault(root(i), []).append(i)
     ordered = sorted(groups.values(), key=lambda g: (-len(g), g[0]))
     return [faces[g[0]] if len(g) == 1 else _compound([faces[i] for i in g]) for g in ordered]
+
+
+def is_flat(shape: Any) -> bool:
+    """Whether every face of the shape lies on a plane."""
+    from OCP.BRepAdaptor import BRepAdaptor_Surface
+    from OCP.GeomAbs import GeomAbs_Plane
+
+    from checker_cad.adapters.inputs import shape_faces
+
+    faces = shape_faces(shape)
+    return bool(faces) and all(BRepAdaptor_Surface(f).GetType() == GeomAbs_Plane for f in faces)

@@ -5,7 +5,8 @@ from __future__ import annotations
 import argparse
 import math
 
-__all__ = ["positive_float", "positive_int", "non_negative", "open_unit", "bbox_fraction"]
+__all__ = ["positive_float", "positive_int", "non_negative", "open_unit", "bbox_fraction",
+           "add_guard_options", "guard_kwargs"]
 
 
 def _number(text: str) -> float:
@@ -60,3 +61,39 @@ def open_unit(text: str) -> float:
     if not 0.0 < value < 1.0:
         raise argparse.ArgumentTypeError(f"--lam must be in (0, 1), got {text!r}")
     return value
+
+
+def add_guard_options(parser: argparse.ArgumentParser, *, orient: float | None = 1.0,
+                      min_diagonal: float | None = 0.1) -> None:
+    """The optimizer's escape hatches ``--orient`` and ``--min-diagonal`` (optimize, panelize).
+
+    ``None`` defaults leave the library's defaults (1 and 0.1) in force without passing them.
+    """
+    parser.add_argument("--orient", type=non_negative, default=orient, metavar="W",
+                        help="weight of the orientation hinge against flipped or vanishing quads "
+                             "(default 1; 0 allows folds)")
+    parser.add_argument("--min-diagonal", type=non_negative, default=min_diagonal, metavar="F",
+                        help="diagonal guard: every diagonal of a control quad keeps at least F "
+                             "times its input length, so orthogonality is not met by collapsing "
+                             "a diagonal (default 0.1; 0 disables it; must be < 1)")
+
+
+def guard_kwargs(args: argparse.Namespace) -> dict[str, float]:
+    """``orient`` / ``min_diagonal`` for the optimizer, as given (checked: the guard < 1).
+
+    Raises
+    ------
+    SolverError
+        ``--min-diagonal`` is 1 or more.
+    """
+    from checker_cad.errors import SolverError
+
+    kw: dict[str, float] = {}
+    if args.orient is not None:
+        kw["orient"] = float(args.orient)
+    if args.min_diagonal is not None:
+        if not 0.0 <= args.min_diagonal < 1.0:
+            raise SolverError(f"--min-diagonal {args.min_diagonal} must be in [0, 1) (0 disables "
+                              "the diagonal guard)")
+        kw["min_diagonal"] = float(args.min_diagonal)
+    return kw

@@ -26,7 +26,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from checker_cad.cli._args import non_negative
+from checker_cad.cli._args import add_guard_options, guard_kwargs, non_negative
 
 __all__ = ["register", "run", "parse_ratios", "OUTPUT_FILES"]
 
@@ -85,13 +85,7 @@ def register(subparsers: Any) -> argparse.ArgumentParser:
                    help="boundary vertices move freely, slide along the boundary, or stay")
     p.add_argument("--fix", default=None, metavar="IDS",
                    help="comma-separated 0-based vertex indices that must not move")
-    p.add_argument("--orient", type=non_negative, default=1.0, metavar="W",
-                   help="weight of the orientation hinge against flipped or vanishing quads "
-                        "(default 1; 0 allows folds)")
-    p.add_argument("--min-diagonal", type=non_negative, default=0.1, metavar="F",
-                   help="diagonal guard: every diagonal of a control quad keeps at least F "
-                   "times its input length, so orthogonality is not met by collapsing a "
-                   "diagonal (default 0.1; 0 disables it; must be < 1)")
+    add_guard_options(p)
     p.add_argument("--method", choices=["lm", "sobolev"], default="lm",
                    help="LM, or the Laplacian-preconditioned extension (paper Sec. 4)")
     p.add_argument("--max-iter", type=int, default=100, metavar="N", help="LM steps (default 100)")
@@ -216,9 +210,7 @@ def run(args: argparse.Namespace) -> int:
     decay = args.decay if args.decay is not None else (0.5 if reference == "surface" else 0.1)
     if not 0.0 < decay <= 1.0:
         raise SolverError(f"--decay {decay} must be in (0, 1]")
-    if not 0.0 <= args.min_diagonal < 1.0:
-        raise SolverError(f"--min-diagonal {args.min_diagonal} must be in [0, 1) (0 disables "
-                          "the diagonal guard)")
+    guard_kwargs(args)  # checks --min-diagonal
     if not 0.0 < args.lam < 1.0:
         raise SolverError(f"--lambda {args.lam} must lie strictly between 0 and 1")
     mesh = read_obj(path)

@@ -14,7 +14,9 @@ from __future__ import annotations
 import argparse
 
 from checker_cad.cli._args import (
+    add_guard_options,
     bbox_fraction,
+    guard_kwargs,
     non_negative,
     open_unit,
     positive_float,
@@ -94,12 +96,7 @@ def register(subparsers: Any) -> argparse.ArgumentParser:
     parser.add_argument("--gap", type=non_negative, default=None, metavar="G",
                         help="joint gap between panels")
     parser.add_argument("--max-iter", type=positive_int, default=200, help="optimizer steps (default 200)")
-    parser.add_argument("--orient", type=non_negative, default=None, metavar="W",
-                        help="weight of the optimizer's orientation hinge against flipped or "
-                             "vanishing quads (default 1; 0 allows folds)")
-    parser.add_argument("--min-diagonal", type=non_negative, default=None, metavar="F",
-                        help="diagonal guard: every control-quad diagonal keeps at least F times "
-                             "its input length (default 0.1; 0 disables it; must be < 1)")
+    add_guard_options(parser, orient=None, min_diagonal=None)
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     return parser
 
@@ -157,7 +154,7 @@ def panelize(args: argparse.Namespace, progress: Any) -> dict[str, Any]:
             args.input, edge_length=args.edge_length, n_faces=args.n_faces, method=args.method,
             closed=True if args.closed else None, planar=bool(args.planar), ratio=args.ratio,
             max_iter=args.max_iter, callback=callback, max_faces=args.max_quads,
-            tolerance=args.tolerance, **_guard_kwargs(args),
+            tolerance=args.tolerance, **guard_kwargs(args),
         )
         progress.update(task, completed=1, info=control.summary())
         progress.update(otask, completed=args.max_iter, info=opt.result.message[:60])
@@ -177,7 +174,7 @@ def panelize(args: argparse.Namespace, progress: Any) -> dict[str, Any]:
             args.input, regions, edge_length=args.edge_length, n_faces=args.n_faces,
             method=args.method, closed=True if args.closed else None, max_faces=args.max_quads,
             lam=args.lam, planar=bool(args.planar), ratio=args.ratio, max_iter=args.max_iter,
-            callback=callback, tolerance=args.tolerance, **_guard_kwargs(args),
+            callback=callback, tolerance=args.tolerance, **guard_kwargs(args),
         )
         control_line, mesh = result.control_summary(), result.mesh
         progress.update(task, completed=1, info=control_line)
@@ -315,21 +312,6 @@ def _closeness_lines(report: dict[str, Any]) -> list[str]:
             f"{al['principal_angle_mean_deg']:.3g} deg on average (max {al['principal_angle_max_deg']:.3g}, "
             f"{100 * al['fraction_over_10_deg']:.0f}% of quads over 10 deg)")
     return out
-
-
-def _guard_kwargs(args: argparse.Namespace) -> dict[str, float]:
-    """The optimizer's --orient / --min-diagonal, when given."""
-    from checker_cad.errors import SolverError
-
-    kw: dict[str, float] = {}
-    if args.orient is not None:
-        kw["orient"] = float(args.orient)
-    if args.min_diagonal is not None:
-        if not args.min_diagonal < 1.0:
-            raise SolverError(f"--min-diagonal {args.min_diagonal} must be in [0, 1) (0 disables "
-                              "the diagonal guard)")
-        kw["min_diagonal"] = float(args.min_diagonal)
-    return kw
 
 
 def _input_units(path: Path) -> str:

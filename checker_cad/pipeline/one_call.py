@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 
 from checker_cad.pipeline.optimising import OptimiseStage, optimise
-from checker_cad.pipeline.panels import make_panels
+from checker_cad.pipeline.panels import timed_panels
 from checker_cad.pipeline.pattern import make_pattern
 from checker_cad.pipeline.remeshing import DEFAULT_MAX_FACES, ControlMesh, Method, remesh
 
@@ -254,11 +254,7 @@ def checkerboard(
     t2 = time.perf_counter()
     pattern, metrics, normals = make_pattern(opt.mesh, lam=lam, projector=control.projector)
     t["pattern"] = time.perf_counter() - t2
-    panels = None
-    if thickness is not None:
-        t3 = time.perf_counter()
-        panels = make_panels(pattern, normals, float(thickness))
-        t["panels"] = time.perf_counter() - t3
+    panels = timed_panels(pattern, normals, thickness, t)
     t["total"] = time.perf_counter() - t0
     res = CheckerboardResult(control, opt, pattern, metrics, normals, panels, thickness, t)
     log.info("%s", res.summary())

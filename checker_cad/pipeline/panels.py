@@ -3,11 +3,12 @@
 from __future__ import annotations
 
 import logging
+import time
 from typing import Any
 
 import numpy as np
 
-__all__ = ["make_panels"]
+__all__ = ["make_panels", "timed_panels"]
 
 # the package's one logger, named as before the split (not __name__)
 log = logging.getLogger("checker_cad.pipeline")
@@ -31,3 +32,15 @@ def make_panels(pattern: Any, normals: np.ndarray, thickness: float, **kwargs: A
             raise
         log.warning("%s; making the panels along the surface normals (extrusion='vertex')", err)
         return thicken_pattern(pattern, normals, thickness, **{**kwargs, "extrusion": "vertex"})
+
+
+def timed_panels(pattern: Any, normals: np.ndarray, thickness: float | None,
+                 timings: dict[str, float]) -> list[Any] | None:
+    """:func:`make_panels` when a thickness is given (None otherwise), its time in
+    ``timings["panels"]``."""
+    if thickness is None:
+        return None
+    t = time.perf_counter()
+    panels = make_panels(pattern, normals, float(thickness))
+    timings["panels"] = time.perf_counter() - t
+    return panels

@@ -224,17 +224,6 @@ class RegionsResult:
                 f"distance to surface {self.max_distance:.3g} ({self.max_distance_rel:.2e} x bbox)")
 
 
-def _is_flat(shape: Any) -> bool:
-    """Whether every face of the shape lies on a plane."""
-    from OCP.BRepAdaptor import BRepAdaptor_Surface
-    from OCP.GeomAbs import GeomAbs_Plane
-
-    from checker_cad.adapters.inputs import shape_faces
-
-    faces = shape_faces(shape)
-    return bool(faces) and all(BRepAdaptor_Surface(f).GetType() == GeomAbs_Plane for f in faces)
-
-
 def _n_faces(shape: Any) -> int:
     from checker_cad.adapters.inputs import shape_faces
 
@@ -286,10 +275,11 @@ def checkerboard_regions(
     """
     from checker_cad.adapters.gmsh_quad import edge_length_for
     from checker_cad.adapters.inputs import load_input, require_closed, shape_area, shape_bbox
+    from checker_cad.adapters.regions import is_flat
     from checker_cad.mesh import pattern_metrics
     from checker_cad.pipeline.one_call import CheckerboardResult, remesh_and_optimise
     from checker_cad.pipeline.optimising import check_tolerance
-    from checker_cad.pipeline.panels import make_panels
+    from checker_cad.pipeline.panels import timed_panels
     from checker_cad.pipeline.pattern import make_pattern
     from checker_cad.pipeline.remeshing import _check_density
 
@@ -309,7 +299,7 @@ def checkerboard_regions(
     for i, region in enumerate(regions):
         ts = time.perf_counter()
         kw = dict(optimise_kwargs)
-        if tolerance is not None and not _is_flat(region):
+        if tolerance is not None and not is_flat(region):
             # the tolerance is a fraction of the WHOLE shape's diagonal; a flat region needs
             # none (its white faces are planar while its vertices stay in the plane)
             rlo, rhi = shape_bbox(region)
@@ -338,11 +328,7 @@ def checkerboard_regions(
     pattern = merge_patterns([r.pattern for r in done], [r.mesh for r in done])
     normals = np.concatenate([r.normals for r in done])
     metrics = pattern_metrics(pattern, mesh)
-    panels = None
-    if thickness is not None:
-        t3 = time.perf_counter()
-        panels = make_panels(pattern, normals, float(thickness))
-        t["panels"] = time.perf_counter() - t3
+    panels = timed_panels(pattern, normals, thickness, t)
     t["total"] = time.perf_counter() - t0
     res = RegionsResult(done, mesh, pattern, metrics, normals, panels, thickness,
                         float(np.linalg.norm(hi - lo)), t)

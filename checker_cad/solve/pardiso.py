@@ -275,7 +275,7 @@ class PardisoSPD:
 
     def _factor_with(self, single: bool, values: np.ndarray) -> tuple[_PardisoHandle, np.ndarray]:
         h = self._handle(single)
-        data = values.astype(h.dtype)
+        data = values.astype(h.dtype, copy=False)
         if not h.analysed:
             h.call(11, data, self._ia, self._ja)
             h.analysed = True
@@ -328,16 +328,18 @@ class PardisoSPD:
                        ) -> Callable[[np.ndarray], np.ndarray] | None:
         try:
             h = None
-            if not self._double_only and float(np.abs(values).max(initial=0.0)) > 1e30:
+            if not self._double_only and values.size and max(
+                    float(values.max()), -float(values.min())) > 1e30:
                 self._double_only = True  # beyond float32's range (3.4e38 for the products)
             if not self._double_only:
                 try:
                     # the float32 factor is only CG's preconditioner: a relative diagonal shift
                     # keeps its pivots positive when the damping is tiny (float32 rounding
-                    # otherwise meets a non-positive pivot: seen in the last steps at 100k)
-                    shifted = values.copy()
+                    # otherwise meets a non-positive pivot: seen in the last steps at 100k);
+                    # shifted on the float32 copy, the one copy of the values made per step
+                    shifted = values.astype(np.float32)
                     diag = self._ia[:-1] - 1  # one-based rows: the diagonal comes first
-                    shifted[diag] *= 1.0 + PARDISO_SHIFT
+                    shifted[diag] *= np.float32(1.0 + PARDISO_SHIFT)
                     h, data = self._factor_with(True, shifted)
                 except RuntimeError as err:  # e.g. a non-positive pivot in single precision
                     log.info("PARDISO single-precision factorisation failed (%s)", err)

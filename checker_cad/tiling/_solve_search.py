@@ -24,7 +24,7 @@ from checker_cad.errors import (
     TilingTimeoutError,
 )
 from checker_cad.tiling._solve_problem import _lift_p2, _Problem, _result
-from checker_cad.tiling.model import TilingParams, build_model, solve_model
+from checker_cad.tiling.model import ModelSolution, TilingParams, build_model, solve_model
 from checker_cad.tiling.placements import embed, find_placements
 from checker_cad.tiling.result import TilingResult
 from checker_cad.tiling.symmetry import group_closure
@@ -182,10 +182,7 @@ def _solve_once(prob: _Problem, params: TilingParams, bans, seed: int, t0: float
             sol, pos = _global_solve(prob, params, bans, seed, t0, None, fixed, on_solution,
                                      first_only=False, with_style=True)
             if sol.chosen is None:
-                raise TilingTimeoutError(
-                    f"no complete tiling found within {params.time_limit:g} s ({sol.status}); raise "
-                    "--time-limit, add --triangles, or try another --seed"
-                )
+                raise _no_tiling(params, sol)
             if sol.status == "OPTIMAL":
                 return _result(prob, sol.chosen, pos, status="OPTIMAL", t0=t0, proven=True,
                                method="cp-sat", objective=sol.objective, message="proven optimal"), sol.chosen
@@ -197,10 +194,7 @@ def _solve_once(prob: _Problem, params: TilingParams, bans, seed: int, t0: float
         sol, _ = _global_solve(prob, params, bans, seed, t0, None, fixed, on_solution,
                                first_only=True, with_style=False)
         if sol.chosen is None:
-            raise TilingTimeoutError(
-                f"no complete tiling found within {params.time_limit:g} s ({sol.status}); raise "
-                "--time-limit, add --triangles, or try another --seed"
-            )
+            raise _no_tiling(params, sol)
         start, method = sol.chosen, "cp-sat+lns"
     from checker_cad.tiling.model_lns import lns_improve, objective_value
 
@@ -234,3 +228,11 @@ def _solve_once(prob: _Problem, params: TilingParams, bans, seed: int, t0: float
     return _result(prob, chosen, pos, status="OPTIMAL" if proven else "FEASIBLE", t0=t0, proven=proven,
                    method=method, objective=float(val),
                    message=f"first solution objective {first_val}, after LNS {val}"), chosen
+
+
+def _no_tiling(params: TilingParams, sol: ModelSolution) -> TilingTimeoutError:
+    """The error for a search that found no complete tiling in its time."""
+    return TilingTimeoutError(
+        f"no complete tiling found within {params.time_limit:g} s ({sol.status}); raise "
+        "--time-limit, add --triangles, or try another --seed"
+    )
