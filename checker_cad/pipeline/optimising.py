@@ -133,6 +133,7 @@ def optimise(
     """
     from checker_cad.solve import optimize
 
+    check_tolerance(tolerance)
     mesh = control.mesh
     proj = control.projector
     kw: dict[str, Any] = dict(optimizer_kwargs)
@@ -169,9 +170,8 @@ def optimise(
     n_rounds = 1
     first = None
     user_cb = kw.pop("callback", None)
-    check_tolerance(tolerance)
     tol_abs = None
-    if planar and tolerance is not None and tolerance > 0 and hasattr(proj, "distance"):
+    if planar and tolerance is not None and hasattr(proj, "distance"):
         tol_abs = float(tolerance) * float(control.bbox_diagonal)
 
     def first_run(mesh0: Any, ref: Any, kw_run: dict[str, Any]) -> tuple[Any, dict[str, Any]]:

@@ -93,6 +93,12 @@ class LMOutcome:
 CHORD_MAX_STEP = 1e-2
 
 
+#: below this max |cos| an iterate never counts as "more skewed than the input" when ranking
+#: unfinished runs (a planar run that trades 3.6e-5 for 4.6e-4 while gaining planarity keeps
+#: its progress; one that goes from 0.69 to 0.998 does not)
+BEST_SKEW_FREE = 0.1
+
+
 def _rank(figs: dict[str, float], cos_in: float = math.inf) -> tuple[float, bool, float]:
     """Order of iterates for "the best iterate": fewer quads flipped against the input first
     (``n_flipped``, when measured: a folded mesh is no use for fabrication, QA F19), then not
@@ -103,11 +109,6 @@ def _rank(figs: dict[str, float], cos_in: float = math.inf) -> tuple[float, bool
             bool(float(figs.get("max_abs_cos", 0.0)) > max(cos_in, BEST_SKEW_FREE)),
             float(figs.get("merit", math.inf)))
 
-
-#: below this max |cos| an iterate never counts as "more skewed than the input" when ranking
-#: unfinished runs (a planar run that trades 3.6e-5 for 4.6e-4 while gaining planarity keeps
-#: its progress; one that goes from 0.69 to 0.998 does not)
-BEST_SKEW_FREE = 0.1
 
 
 def run_lm(
@@ -252,8 +253,9 @@ def run_lm(
                 status = Status.DIVERGED
                 record(figs, mu)
                 break
-            if _rank(figs, cos_in) < best_key:
-                best_x, best_key, best_figs = x.copy(), _rank(figs, cos_in), figs
+            key = _rank(figs, cos_in)
+            if key < best_key:
+                best_x, best_key, best_figs = x.copy(), key, figs
             merits.append(figs["merit"])
         elif not use_chord:
             rejections += 1
