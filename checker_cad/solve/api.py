@@ -393,6 +393,12 @@ def optimize(
         ok &= figs.get("max_congruence_error", 0.0) <= tol_ratio
         return bool(ok)
 
+    def near(figs: dict[str, float]) -> bool:
+        # inside Gauss-Newton's quadratic basin: the soft regularisers are dropped (see
+        # SOFT_RELEASE)
+        return all(figs.get(k, 0.0) <= SOFT_RELEASE for k in
+                   ("max_abs_cos", "max_planarity", "max_ratio_error", "max_congruence_error"))
+
     def _cb(info: IterationInfo) -> Any:
         if verbose:
             log.info("iter %d %s max|cos|=%.3e E=%.3e mu=%.1e", info.iteration,
@@ -410,6 +416,7 @@ def optimize(
     settings = LMSettings(max_iter=int(max_iter), method=method, laplacian=lap, callback=_cb,
                           decay=float(decay), n_block=3 * n_normals,
                           guard=skew_guard if n_normals else None,
+                          release=near if (decay < 1.0 and projector is None) else None,
                           time_limit=None if time_limit is None else float(time_limit))
     x0 = X0.ravel()
     if n_normals:
@@ -420,6 +427,15 @@ def optimize(
     return _finish(out, layout, F, V_in, X0, scale, center, mesh, ring, target_ratio,
                    tol_cos, cos0, t_start, method, fixed_v, n_normals, m, stars, min_diagonal)
 
+
+SOFT_RELEASE = 1e-4
+"""The soft weights (closeness, fairness) drop to zero once every hard figure (max |cos|,
+planarity, ratio and congruence errors) is at or below this: from there Gauss-Newton converges
+quadratically and the remaining moves are of the residual's size, while a weight decaying by
+``decay`` per step would hold the residual at its own size, one step per decade. Not with
+``decay=1`` (constant weights, as asked), and not with a reference surface: there the pull
+keeps the last Gauss-Newton steps on the surface (a box's flat faces: 0.02 mm off their planes
+without it, 0 with it)."""
 
 SKEW_GUARD_COS = 0.9
 """Steps that leave every quad at |cos| <= this are never refused by the skew guard."""

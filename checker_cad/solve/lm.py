@@ -65,6 +65,7 @@ class LMSettings:
     n_block: int = 0
     reuse: bool = True
     chord: bool = True
+    release: Callable[[dict[str, float]], bool] | None = None
     time_limit: float | None = None
     callback: Callable[[IterationInfo], Any] | None = None
 
@@ -148,6 +149,22 @@ def run_lm(
     best_x, best_key, best_figs = x.copy(), _rank(figs, cos_in), figs
     if converged(figs):
         return LMOutcome(x, Status.CONVERGED, STATUS_MESSAGES[Status.CONVERGED], 0, 0, history, figs)
+
+    def release(figures: dict[str, float]) -> bool:
+        # near the solution the regularisers only slow the end down: a weight decayed by 0.1
+        # per step holds the hard residual at its own size, one step per decade, where
+        # Gauss-Newton alone converges quadratically (hypar 64 quads: 6 -> 3 steps)
+        if settings.release is None or not any(v > 0 for v in w_soft.values()):
+            return False
+        if not settings.release(figures):
+            return False
+        for k in w_soft:
+            w_soft[k] = 0.0
+        problem.set_weights(w_soft)
+        return True
+
+    if release(figs):
+        r, J = problem.evaluate(x)
 
     L = settings.laplacian if settings.method == "sobolev" else None
     sobolev = L is not None
@@ -247,8 +264,10 @@ def run_lm(
                 problem.set_weights(w_soft)
             problem.refresh(x)
             r, J = problem.evaluate(x)
-            ident = problem.identity_part(x)
             figs = measure(x)
+            if release(figs):
+                r, J = problem.evaluate(x)
+            ident = problem.identity_part(x)
             if not math.isfinite(figs["merit"]):
                 status = Status.DIVERGED
                 record(figs, mu)
