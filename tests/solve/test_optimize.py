@@ -50,6 +50,21 @@ def test_perturbed_rhombic_grid_converges_back(rhombi):
     assert np.abs(res.V - Vp).max() < 0.2
 
 
+
+def test_regularisers_released_near_the_solution(rhombi):
+    """Near orthogonality the decaying closeness pull is dropped, so the end converges
+    quadratically: a 1e-5 perturbation needs at most 2 steps (it held the residual at the
+    weight's size before, one decade per step); with decay=1 the pull stays and costs steps."""
+    V, F = rhombi(8, 7)
+    rng = np.random.default_rng(3)
+    Vp = V + np.concatenate([rng.uniform(-1e-5, 1e-5, (len(V), 2)), np.zeros((len(V), 1))], 1)
+    fast = optimize(Vp, F, tol_cos=1e-12)
+    assert fast.success and 1 <= fast.iterations <= 2
+    np.testing.assert_allclose(_angles_between_diagonals(fast.V, F), 90.0, atol=1e-9)
+    assert np.abs(fast.V - Vp).max() < 1e-3  # moved by the perturbation's size only
+    held = optimize(Vp, F, tol_cos=1e-12, decay=1.0, close=1e-2, max_iter=30)
+    assert held.iterations > fast.iterations
+
 def test_freeform_grid_history_and_result_fields(grid):
     V, F = grid(12, 10, amp=0.3, bump=1.0, seed=2)
     seen = []
