@@ -380,7 +380,7 @@ class StepSolver:
     def _woodbury(self, J: sp.csr_matrix, M: np.ndarray, c: np.ndarray, key: Any) -> np.ndarray:
         Minv = 1.0 / M
         u = c * Minv
-        JT = J.T.tocsr()
+        JT = J.T  # a CSC view: products with vectors need no conversion
         b = J @ u
 
         def kv(y: np.ndarray) -> np.ndarray:
