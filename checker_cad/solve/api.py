@@ -442,10 +442,6 @@ SKEW_GUARD_COS = 0.9
 SKEW_GUARD_STEP = 0.25
 """Otherwise a step may raise the largest |cos| of the diagonals by at most this much."""
 
-REPORT_CANDIDATES = 4
-"""Candidate triangles per vertex (nearest centroids) for the reported distance to the input
-surface: the distance to the nearest of them, never below the true distance."""
-
 DRIFT_WARNING_REL_BBOX = 0.01
 """Drift from the input surface (fraction of its bounding-box diagonal) above which the
 result carries a warning (issue 3: a disk-like input with closeness stays within 1 %)."""
@@ -531,10 +527,7 @@ def _finish(out: Any, layout: Layout, F: np.ndarray, V_in: np.ndarray, X0: np.nd
             extra_pl = {"n_exempt_boundary_white_quads": int(exempt.shape[0]),
                         "max_planarity_boundary": float(d_b.max()),
                         "max_planarity_boundary_face": float(pf_b.max())}
-    # an upper bound of each distance (the nearest of REPORT_CANDIDATES candidate triangles):
-    # on the shared meshes and grids its maximum equals that of 8 candidates to 6 digits, at
-    # half the cost (10k quads: 43 -> 20 ms, a sixth of an E_orth run)
-    surf = TriangleMeshProjector(V_in, F, k=REPORT_CANDIDATES).distance(V_out)
+    surf = TriangleMeshProjector(V_in, F).distance(V_out)
     bbox = float(np.linalg.norm(V_in.max(axis=0) - V_in.min(axis=0)))
     out_mesh = mesh.copy(V=V_out) if (mesh is not None and hasattr(mesh, "copy")) else None
     extra = {
