@@ -6,7 +6,10 @@ normal term with ``planar``), the same start and the same stopping target
 (``max |cos| <= 1e-10`` and, with planarity, white-face planarity ``<= 1e-8`` x mean edge).
 Ours is the public ``optimize()`` call (with its decaying closeness regulariser); scipy gets
 the hard residuals only (a fixed regulariser would stop it from reaching the target) and is
-stopped by its callback as soon as an iterate meets the target, or after a time cap.
+stopped by its callback as soon as an iterate meets the target, or after a time cap. Both
+are timed from the input arrays: ours is the whole ``optimize()`` call (checks, set-up, LM,
+report), scipy's time includes building its residual objects (the ``setup s`` column, part of
+its wall time).
 
 Inputs: freeform grids of about 1k, 10k and 100k quads (sheared, bumped and randomly
 perturbed far from orthogonal) and every mesh in ``../shared/data/meshes``. Every case runs
@@ -143,8 +146,11 @@ class _Done(Exception):
 def run_scipy(V: np.ndarray, F: np.ndarray, planar: bool, cap_s: float) -> dict[str, Any]:
     from scipy.optimize import least_squares
 
-    problem, x0, measure = _hard_problem(V, F, planar)
+    # timed from the arrays, like ours (whose optimize() builds the same problem inside it):
+    # scaling, the white quads and the residual objects with their sparsity pattern
     t0 = time.perf_counter()
+    problem, x0, measure = _hard_problem(V, F, planar)
+    setup = time.perf_counter() - t0
     state: dict[str, Any] = {"nit": 0, "x": x0, "met": False, "capped": False}
 
     def fun(x: np.ndarray) -> np.ndarray:
@@ -179,6 +185,7 @@ def run_scipy(V: np.ndarray, F: np.ndarray, planar: bool, cap_s: float) -> dict[
         "max_planarity": p,
         "capped": state["capped"],
         "nfev": int(res.nfev),
+        "setup_s": setup,
     }
 
 
@@ -302,13 +309,13 @@ def table_rows(rows: list[dict[str, Any]]) -> str:
     for r in rows:
         pairs.setdefault((r["case"], r["planar"]), {})[r["_short"]] = r
     head = ("| case | quads | terms | solver | status | wall s | iters | s/iter | max abs cos "
-            "| planarity | peak RSS MB | ours / scipy time | runs s |")
-    lines = [head, "|" + "---|" * 13]
+            "| planarity | peak RSS MB | ours / scipy time | runs s | setup s |")
+    lines = [head, "|" + "---|" * 14]
     for r in rows:
         terms = "orth+plan" if r["planar"] else "orth"
         if "error" in r:
             lines.append(f"| {r['case']} | - | {terms} | {r['solver']} | {r['error']} |"
-                         + " - |" * 8)
+                         + " - |" * 9)
             continue
         ratio = "-"
         pair = pairs[(r["case"], r["planar"])]
@@ -325,7 +332,8 @@ def table_rows(rows: list[dict[str, Any]]) -> str:
             f"{_fmt(r['wall_s'])} | {r['iterations']} | {_fmt(r['per_iter_s'])} | "
             f"{_fmt(r['max_abs_cos'], '.1e')} | {_fmt(r['max_planarity'], '.1e')} | "
             f"{_fmt(r['peak_rss_mb'], '.0f')} | {ratio} | "
-            f"{', '.join(_fmt(w) for w in r.get('wall_s_runs', [r['wall_s']]))} |"
+            f"{', '.join(_fmt(w) for w in r.get('wall_s_runs', [r['wall_s']]))} | "
+            f"{_fmt(r['setup_s'], '.2g') if 'setup_s' in r else 'in wall'} |"
         )
     return "\n".join(lines)
 

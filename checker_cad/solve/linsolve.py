@@ -293,6 +293,21 @@ def _active_rows(J: sp.csr_matrix) -> np.ndarray:
     return mag > 0
 
 
+def active_rows(r: np.ndarray, J: sp.csr_matrix
+                ) -> tuple[np.ndarray, sp.csr_matrix, np.ndarray | None]:
+    """``(r, J)`` without the rows that are zero in both (inactive hinge rows), and the mask.
+
+    Such rows change neither the energy, nor the gradient, nor the Gauss-Newton model, so the
+    LM loop drops them once per evaluation instead of carrying them through every product (on
+    E_orth grids the two hinges are 3/4 of the rows and 2/3 of the Jacobian's entries).
+    The mask is None when every row is kept.
+    """
+    keep = _active_rows(J) | (r != 0.0)
+    if keep.all():
+        return r, J, None
+    return r[keep], J[keep], keep
+
+
 class StepSolver:
     """Solves successive damped normal equations, reusing the last factorisation.
 
@@ -348,12 +363,18 @@ class StepSolver:
         assert self._full is not None
         return self._full(-c)
 
-    def step(self, J: sp.csr_matrix, M: np.ndarray, c: np.ndarray) -> np.ndarray:
-        """``dx`` with ``(J^T J + diag(M)) dx = -c`` (``M > 0``)."""
+    def step(self, J: sp.csr_matrix, M: np.ndarray, c: np.ndarray,
+             active: np.ndarray | None = None) -> np.ndarray:
+        """``dx`` with ``(J^T J + diag(M)) dx = -c`` (``M > 0``).
+
+        ``active``: when given, ``J`` holds only these rows of the full Jacobian already
+        (:func:`active_rows`); the mask identifies the system for the reuse of factorisations.
+        """
         self._full = None
-        active = _active_rows(J)
-        if not active.all():
-            J = J[active]
+        if active is None:
+            active = _active_rows(J)
+            if not active.all():
+                J = J[active]
         n_rows, n_cols = J.shape
         if n_rows < n_cols and self.n_block <= 0:
             return self._woodbury(J, M, c, key=("rows", active.tobytes()))

@@ -15,7 +15,7 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from checker_cad.solve.linsolve import StepSolver
+from checker_cad.solve.linsolve import StepSolver, active_rows
 from checker_cad.solve.problem import Problem
 from checker_cad.solve.result import STATUS_MESSAGES, Status
 
@@ -112,6 +112,11 @@ def _rank(figs: dict[str, float], cos_in: float = math.inf) -> tuple[float, bool
 
 
 
+def _mask(keep: np.ndarray | None, J: sp.csr_matrix) -> np.ndarray:
+    """The row mask of the reduced Jacobian (all True when nothing was dropped)."""
+    return keep if keep is not None else np.ones(J.shape[0], dtype=bool)
+
+
 def run_lm(
     problem: Problem,
     x0: np.ndarray,
@@ -134,7 +139,7 @@ def run_lm(
     w_soft = {k: float(v) for k, v in soft_weights.items()}
     problem.set_weights(w_soft)
     problem.refresh(x)
-    r, J = problem.evaluate(x)
+    r, J, keep = active_rows(*problem.evaluate(x))
     figs = measure(x)
     history: dict[str, list[float]] = {}
 
@@ -164,7 +169,7 @@ def run_lm(
         return True
 
     if release(figs):
-        r, J = problem.evaluate(x)
+        r, J, keep = active_rows(*problem.evaluate(x))
 
     L = settings.laplacian if settings.method == "sobolev" else None
     sobolev = L is not None
@@ -194,7 +199,7 @@ def run_lm(
         if sobolev:
             D = np.ones(problem.n_free)
             c = L_lu.solve(g)
-            dx = stepper.step(J, dw + mu * D, c)
+            dx = stepper.step(J, dw + mu * D, c, _mask(keep, J))
         else:
             c = g
             use_chord = chord_next and stepper.can_chord()
@@ -206,7 +211,7 @@ def run_lm(
             else:
                 colsq = np.bincount(J.indices, weights=J.data**2, minlength=problem.n_free) + dw
                 D = np.maximum(colsq, 1e-9 * max(float(colsq.max(initial=0.0)), 1e-300))
-                dx = stepper.step(J, dw + mu * D, c)
+                dx = stepper.step(J, dw + mu * D, c, _mask(keep, J))
         solve_s += time.perf_counter() - t0
         ok = bool(np.all(np.isfinite(dx)))
         pred = 0.0
@@ -263,10 +268,10 @@ def run_lm(
             if changed:
                 problem.set_weights(w_soft)
             problem.refresh(x)
-            r, J = problem.evaluate(x)
+            r, J, keep = active_rows(*problem.evaluate(x))
             figs = measure(x)
             if release(figs):
-                r, J = problem.evaluate(x)
+                r, J, keep = active_rows(*problem.evaluate(x))
             ident = problem.identity_part(x)
             if not math.isfinite(figs["merit"]):
                 status = Status.DIVERGED
