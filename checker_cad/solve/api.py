@@ -99,14 +99,16 @@ def optimize(
     meshes. ``orth``, ``ratio``, ``planar``, ``congruent``, ``orient`` and ``slide`` are hard
     terms (they define convergence); ``close`` and ``fair`` are soft regularisers whose weights
     are multiplied by ``decay`` after every accepted step (and set to 0 once below 1e-4 of
-    their initial value), so that they never stop the hard terms from converging.
+    their initial value), so that they never stop the hard terms from converging. Without a
+    reference surface and with ``decay < 1`` they are also set to 0 as soon as every hard
+    figure is at most ``SOFT_RELEASE`` (1e-4): from there Gauss-Newton converges
+    quadratically.
 
     The damped step solves ``(J^T J + diag(w_id) + mu D) dx = -g`` with Marquardt scaling ``D``
     (see :mod:`checker_cad.solve.linsolve` for the Woodbury and Schur forms); a failed full
     step is retried at 1/2 and 1/4 of its length before ``mu`` is raised. With E_plan, a step
     that would raise the largest diagonal |cos| above ``max(0.9, current + 0.25)`` counts as
-    failed (skew guard), and near convergence every other step may reuse the previous
-    factorisation (a chord step, ``extra["chord_steps"]``). The orientation
+    failed (skew guard). The orientation
     hinge (``orient``) is zero unless a quad shrinks below 3 % of its input vector area, so it
     only acts against folding. The diagonal guard (``min_diagonal``) is zero unless a diagonal
     gets shorter than ``min_diagonal`` times its input length, so it only acts against
@@ -414,6 +416,7 @@ def optimize(
 
         lap = sp.block_diag([lap, sp.identity(3 * n_normals)], format="csr")
     settings = LMSettings(max_iter=int(max_iter), method=method, laplacian=lap, callback=_cb,
+                          chord=CHORD_STEPS,
                           decay=float(decay), n_block=3 * n_normals,
                           guard=skew_guard if n_normals else None,
                           release=near if (decay < 1.0 and projector is None) else None,
@@ -427,6 +430,13 @@ def optimize(
     return _finish(out, layout, F, V_in, X0, scale, center, mesh, ring, target_ratio,
                    tol_cos, cos0, t_start, method, fixed_v, n_normals, m, stars, min_diagonal)
 
+
+CHORD_STEPS = False
+"""Chord steps (reuse of the last factorisation near convergence, ``extra["chord_steps"]``) are
+off: since the E_plan factorisations are mixed-precision PARDISO (1.1 s at 100k quads) they no
+longer pay for the weaker steps. Measured with them / without: 10k quads 12 steps and 10
+factorisations / 10 and 10 (2.3-2.6 s / 2.4-2.5 s), 100k 13 and 11 / 12 and 12 (30.1-31.3 s /
+29.2-29.5 s), 1k 12 and 10 / 10 and 10 (0.19-0.21 s / 0.18 s)."""
 
 SOFT_RELEASE = 1e-4
 """The soft weights (closeness, fairness) drop to zero once every hard figure (max |cos|,

@@ -558,14 +558,15 @@ def test_skew_guard_bounds_every_accepted_step(monkeypatch, strict):
 
 def test_chord_steps_save_factorisations_without_changing_the_answer(monkeypatch):
     """With E_plan a chord step (the last factorisation reused) replaces a factorisation near
-    convergence; switching chords off (CHORD_MAX_STEP = 0) gives the same converged figures."""
-    from checker_cad.solve import lm
+    convergence (off by default: ``api.CHORD_STEPS``); without chords the converged figures are
+    the same."""
+    from checker_cad.solve import api
     from checker_cad.solve.residuals.orth import diagonal_cos
 
     V, F = _freeform(24)  # measured: 9 factorisations with chords, 10 without
-    with_chord = optimize(V, F, planar=1.0)
-    monkeypatch.setattr(lm, "CHORD_MAX_STEP", 0.0)
     without = optimize(V, F, planar=1.0)
+    monkeypatch.setattr(api, "CHORD_STEPS", True)
+    with_chord = optimize(V, F, planar=1.0)
     assert with_chord.success and without.success
     assert without.extra["chord_steps"] == 0 and with_chord.extra["chord_steps"] >= 1
     assert with_chord.extra["factorizations"] < without.extra["factorizations"]
