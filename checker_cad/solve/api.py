@@ -537,7 +537,7 @@ def _finish(out: Any, layout: Layout, F: np.ndarray, V_in: np.ndarray, X0: np.nd
             extra_pl = {"n_exempt_boundary_white_quads": int(exempt.shape[0]),
                         "max_planarity_boundary": float(d_b.max()),
                         "max_planarity_boundary_face": float(pf_b.max())}
-    surf = TriangleMeshProjector(V_in, F).distance(V_out)
+    surf = TriangleMeshProjector(V_in, F).max_distance(V_out)
     bbox = float(np.linalg.norm(V_in.max(axis=0) - V_in.min(axis=0)))
     out_mesh = mesh.copy(V=V_out) if (mesh is not None and hasattr(mesh, "copy")) else None
     extra = {
@@ -553,8 +553,8 @@ def _finish(out: Any, layout: Layout, F: np.ndarray, V_in: np.ndarray, X0: np.nd
         "linear_solver": str(out.backend),
         "n_fixed": int(fixed_v.sum()),
         "n_planar_faces": int(n_normals),
-        "max_surface_distance": float(surf.max()) if surf.size else 0.0,
-        "max_surface_distance_rel_bbox": float(surf.max() / bbox) if surf.size and bbox else 0.0,
+        "max_surface_distance": surf,
+        "max_surface_distance_rel_bbox": surf / bbox if bbox else 0.0,
         "max_displacement": float(np.linalg.norm(V_out - V_in, axis=1).max()),
         "max_diagonal_ratio": float(diag_ratio.max()) if m else 1.0,
         "min_diagonal_fraction": float(frac.min()) if m else 1.0,
