@@ -374,7 +374,7 @@ def optimize(
                 np.einsum("ij,ij->i", quad_normals(Vx, F), n0) <= 0.0))
         figs["max_abs_cos"] = float(np.max(c)) if np.all(np.isfinite(c)) else math.inf
         if n_normals:
-            d, _ = ring_planarity(Vx, ring)
+            d, _ = ring_planarity(Vx, ring, per_face=False)
             figs["max_planarity"] = float(d.max())  # scaled units = / mean edge length
         if target_ratio is not None:
             figs["max_ratio_error"] = float(

@@ -402,8 +402,8 @@ class PardisoSPD:
         lib = self._lib
         J = J if sp.isspmatrix_csr(J) else sp.csr_matrix(J)
         m, n = J.shape
-        indptr = J.indptr.astype(np.int32)
-        indices = J.indices.astype(np.int32)
+        indptr = np.asarray(J.indptr, dtype=np.int32)  # no copy when already 32-bit
+        indices = np.asarray(J.indices, dtype=np.int32)
         data = np.ascontiguousarray(J.data, dtype=np.float64)
         i32p, dp = ct.POINTER(ct.c_int32), ct.POINTER(ct.c_double)
         h, C = ct.c_void_p(), ct.c_void_p()

@@ -17,7 +17,8 @@ from checker_cad.solve.residuals.stars import WhiteQuads
 __all__ = ["PlanarTerm", "UnitNormalTerm", "ring_planarity", "initial_normals"]
 
 
-def ring_planarity(V: np.ndarray, ring: np.ndarray, lam: float = 0.5) -> tuple[np.ndarray, np.ndarray]:
+def ring_planarity(V: np.ndarray, ring: np.ndarray, lam: float = 0.5, *, per_face: bool = True
+                   ) -> tuple[np.ndarray, np.ndarray]:
     """Planarity of the 4-corner white faces of the stars.
 
     Parameters
@@ -27,6 +28,9 @@ def ring_planarity(V: np.ndarray, ring: np.ndarray, lam: float = 0.5) -> tuple[n
         Cyclic ring neighbours (white face corners lie on the edges to them).
     lam : float
         Pattern parameter: the corners are ``c + (1 - lam) (v_j - c)`` (homothety ratio).
+    per_face : bool
+        Also compute ``per_face`` (else it is returned empty: the optimizer's per-step figure
+        needs only ``dist``).
 
     Returns
     -------
@@ -43,6 +47,8 @@ def ring_planarity(V: np.ndarray, ring: np.ndarray, lam: float = 0.5) -> tuple[n
     # (as accurate as the SVD here: the gap to the middle eigenvalue is of order 1; 1.6x faster)
     _, U = np.linalg.eigh(np.einsum("ksi,ksj->kij", C, C))
     d = np.abs(np.einsum("ksj,kj->ks", C, U[:, :, 0])).max(axis=1)
+    if not per_face:
+        return d * (1.0 - lam), np.zeros(0)
     el = np.linalg.norm(np.roll(Q, -1, axis=1) - Q, axis=2).mean(axis=1)
     with np.errstate(divide="ignore", invalid="ignore"):
         per = np.where(el > 0, d / el, 0.0)
