@@ -284,6 +284,19 @@ def block_inverse(A_nn: sp.spmatrix) -> sp.csr_matrix:
     return sp.csr_matrix((inv.ravel(), (r, c)), shape=A_nn.shape)
 
 
+#: value given to stored zeros of the scaled Jacobian in the push-through matrix (see
+#: :meth:`StepSolver._woodbury`); squares stay normal doubles (1e-300 > 2.2e-308)
+WOODBURY_TINY = 1e-150
+
+#: from this many kept Jacobian rows the LM loop keeps every row it kept once (``active_rows``'
+#: ``sticky``) and the push-through matrix keeps its stored zeros, so that its sparsity
+#: pattern, and CHOLMOD's symbolic analysis, survive hinges switching off (100k quads:
+#: 4 analyses instead of 8, E_orth 3.5 -> 3.2 s). Smaller systems are left as they were: an
+#: analysis costs little there, and their rounding (and so the path of chaotic runs such as
+#: a closed torus under surface closeness) stays the same
+STABLE_PATTERN_MIN_ROWS = 20000
+
+
 def _active_rows(J: sp.csr_matrix) -> np.ndarray:
     """Rows of ``J`` with a non-zero entry (inactive hinge rows do not change the step)."""
     if J.nnz == 0:
@@ -293,16 +306,20 @@ def _active_rows(J: sp.csr_matrix) -> np.ndarray:
     return mag > 0
 
 
-def active_rows(r: np.ndarray, J: sp.csr_matrix
+def active_rows(r: np.ndarray, J: sp.csr_matrix, sticky: np.ndarray | None = None
                 ) -> tuple[np.ndarray, sp.csr_matrix, np.ndarray | None]:
     """``(r, J)`` without the rows that are zero in both (inactive hinge rows), and the mask.
 
     Such rows change neither the energy, nor the gradient, nor the Gauss-Newton model, so the
     LM loop drops them once per evaluation instead of carrying them through every product (on
     E_orth grids the two hinges are 3/4 of the rows and 2/3 of the Jacobian's entries).
+    Rows in ``sticky`` (those kept before) are kept even when zero, so that the system keeps
+    its sparsity pattern while hinges switch off again (see :meth:`StepSolver._woodbury`).
     The mask is None when every row is kept.
     """
     keep = _active_rows(J) | (r != 0.0)
+    if sticky is not None:
+        keep |= sticky
     if keep.all():
         return r, J, None
     return r[keep], J[keep], keep
@@ -413,6 +430,12 @@ class StepSolver:
             # symmetric CSR handed to CHOLMOD as CSC (no conversion)
             Js = sp.csr_matrix((J.data * np.sqrt(Minv)[J.indices], J.indices, J.indptr),
                                shape=J.shape)
+            if J.shape[0] >= STABLE_PATTERN_MIN_ROWS:
+                # stored zeros (a hinge that switched off, a coordinate that does not enter)
+                # would be dropped by the product, changing K's pattern and forcing a new
+                # symbolic analysis (100k quads: every step, 43 ms each); at 1e-150 they
+                # change K by 1e-150 x its entries, far below rounding, and keep the pattern
+                Js.data[Js.data == 0.0] = WOODBURY_TINY
             K = _plus_diagonal((Js @ Js.T).tocsr(), np.ones(J.shape[0]), self._wood_cache)
             f = factor_spd(K, self._chol, symmetric_csr=True)
             self.n_factor += 1

@@ -15,7 +15,7 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from checker_cad.solve.linsolve import StepSolver, active_rows
+from checker_cad.solve.linsolve import STABLE_PATTERN_MIN_ROWS, StepSolver, active_rows
 from checker_cad.solve.problem import Problem
 from checker_cad.solve.result import STATUS_MESSAGES, Status
 
@@ -63,7 +63,11 @@ class LMSettings:
     guard: Callable[[np.ndarray], bool] | None = None
     sobolev_switch: float = 5e-2
     n_block: int = 0
-    reuse: bool = True
+    #: conjugate gradients preconditioned by the previous factorisation before factorising
+    #: again (Woodbury systems of >= 20k rows). Off: at 100k quads none of 7 attempts
+    #: converged in 10 iterations (each failure ~0.1 s), now that the systems keep their
+    #: pattern between steps and the attempts are made at all
+    reuse: bool = False
     chord: bool = True
     release: Callable[[dict[str, float]], bool] | None = None
     time_limit: float | None = None
@@ -139,7 +143,17 @@ def run_lm(
     w_soft = {k: float(v) for k, v in soft_weights.items()}
     problem.set_weights(w_soft)
     problem.refresh(x)
-    r, J, keep = active_rows(*problem.evaluate(x))
+    sticky: list[np.ndarray] = []
+
+    def reduced(rJ: tuple[np.ndarray, sp.csr_matrix]
+                ) -> tuple[np.ndarray, sp.csr_matrix, np.ndarray | None]:
+        # the rows kept once stay kept (a stable sparsity pattern for the step solver)
+        r_, J_, keep_ = active_rows(*rJ, sticky[0] if sticky else None)
+        if keep_ is not None and J_.shape[0] >= STABLE_PATTERN_MIN_ROWS:
+            sticky[:] = [keep_]
+        return r_, J_, keep_
+
+    r, J, keep = reduced(problem.evaluate(x))
     figs = measure(x)
     history: dict[str, list[float]] = {}
 
@@ -169,7 +183,7 @@ def run_lm(
         return True
 
     if release(figs):
-        r, J, keep = active_rows(*problem.evaluate(x))
+        r, J, keep = reduced(problem.evaluate(x))
 
     L = settings.laplacian if settings.method == "sobolev" else None
     sobolev = L is not None
@@ -268,10 +282,10 @@ def run_lm(
             if changed:
                 problem.set_weights(w_soft)
             problem.refresh(x)
-            r, J, keep = active_rows(*problem.evaluate(x))
+            r, J, keep = reduced(problem.evaluate(x))
             figs = measure(x)
             if release(figs):
-                r, J, keep = active_rows(*problem.evaluate(x))
+                r, J, keep = reduced(problem.evaluate(x))
             ident = problem.identity_part(x)
             if not math.isfinite(figs["merit"]):
                 status = Status.DIVERGED
