@@ -28,13 +28,14 @@ E_plan problem (0.12 s against 1.07 s). SuperLU (symmetric mode, minimum-degree 
 numerically positive definite, or on request (environment variable
 ``CHECKER_CAD_LINSOLVE=superlu``; ``=cholmod`` switches PARDISO off).
 
-:class:`StepSolver` keeps the last factorisation and, on the Woodbury form, first tries
-conjugate gradients on the new system preconditioned by it: between nearby iterates (and when
-only the damping changed after a rejected step) a few CG iterations replace a new
-factorisation. On the normal equations this was measured not to pay (the decaying soft weights
-and the damping change the matrix too much between steps: CG stalled at 1e-2 after 20
-iterations); there the LM loop instead asks for an occasional chord step (:meth:`StepSolver.chord`:
-the last factorisation applied to a new gradient) near convergence.
+:class:`StepSolver` keeps the last factorisation. Two ways of reusing it are implemented and
+switched off by default, because they were measured not to pay: conjugate gradients on the new
+Woodbury system preconditioned by it (``reuse``; none of 7 attempts converged at 100k quads),
+and chord steps on the normal equations (:meth:`StepSolver.chord`, the last factorisation
+applied to a new gradient; with mixed-precision PARDISO the weaker steps cost more than the
+factorisations they save, see ``checker_cad.solve.api.CHORD_STEPS``). On the normal equations
+CG with the old factor also stalled (at 1e-2 after 20 iterations: the decaying soft weights and
+the damping change the matrix too much between steps).
 """
 
 from __future__ import annotations
