@@ -172,7 +172,7 @@ def run_lm(
     def release(figures: dict[str, float]) -> bool:
         # near the solution the regularisers only slow the end down: a weight decayed by 0.1
         # per step holds the hard residual at its own size, one step per decade, where
-        # Gauss-Newton alone converges quadratically (hypar 64 quads: 6 -> 3 steps)
+        # Gauss-Newton alone converges quadratically (hypar 64 quads: 6 -> 4 steps)
         if settings.release is None or not any(v > 0 for v in w_soft.values()):
             return False
         if not settings.release(figures):
