@@ -428,7 +428,8 @@ def optimize(
     out = run_lm(problem, x0, soft_weights=soft, measure=measure, converged=converged,
                  settings=settings)
     return _finish(out, layout, F, V_in, X0, scale, center, mesh, ring, target_ratio,
-                   tol_cos, cos0, t_start, method, fixed_v, n_normals, m, stars, min_diagonal)
+                   tol_cos, cos0, t_start, method, fixed_v, n_normals, m, stars, min_diagonal,
+                   reference_used=projector is not None)
 
 
 CHORD_STEPS = False
@@ -457,18 +458,25 @@ DRIFT_WARNING_REL_BBOX = 0.01
 result carries a warning (issue 3: a disk-like input with closeness stays within 1 %)."""
 
 
-def _warnings(extra: dict[str, Any]) -> list[str]:
-    """Warnings about a result that met (or missed) its targets in an unwanted way."""
+def _warnings(extra: dict[str, Any], reference_used: bool = False) -> list[str]:
+    """Warnings about a result that met (or missed) its targets in an unwanted way.
+
+    ``reference_used``: closeness was measured to a reference surface already, so the advice
+    does not suggest it.
+    """
     out = []
     rel = extra["max_surface_distance_rel_bbox"]
     if rel > DRIFT_WARNING_REL_BBOX:
+        how = ("raise the closeness weight (close / --close) or decay it more slowly (decay / "
+               "--decay closer to 1)" if reference_used else
+               "raise the closeness weight (close / --close), decay it more slowly (decay / "
+               "--decay closer to 1) or measure it to the input surface (reference='input' / "
+               "--reference surface)")
         out.append(
             f"the optimised mesh drifted from the input surface: max distance "
             f"{extra['max_surface_distance']:.4g} = {100 * rel:.2f}% of the input's bounding-box "
-            f"diagonal (more than {100 * DRIFT_WARNING_REL_BBOX:g}%); to stay closer raise the "
-            "closeness weight (close / --close), decay it more slowly (decay / --decay closer "
-            "to 1) or measure it to the input surface (reference='input' / --reference "
-            "surface); with planar white faces the surface may have to change shape"
+            f"diagonal (more than {100 * DRIFT_WARNING_REL_BBOX:g}%); to stay closer {how}; "
+            "with planar white faces the surface may have to change shape"
         )
     return out
 
@@ -477,7 +485,7 @@ def _finish(out: Any, layout: Layout, F: np.ndarray, V_in: np.ndarray, X0: np.nd
             scale: float, center: np.ndarray, mesh: Any, ring: np.ndarray,
             target_ratio: np.ndarray | None, tol_cos: float, cos0: float, t_start: float,
             method: str, fixed_v: np.ndarray, n_normals: int, m: int, stars: Any,
-            min_diagonal: float = 0.0) -> OptimizeResult:
+            min_diagonal: float = 0.0, reference_used: bool = False) -> OptimizeResult:
     """Restore the scale and collect the result figures."""
     Xs, _ = layout.split(out.x)
     V_out = Xs * scale + center
@@ -562,7 +570,7 @@ def _finish(out: Any, layout: Layout, F: np.ndarray, V_in: np.ndarray, X0: np.nd
         "n_diagonal_guard": n_guard,
     }
     extra.update(extra_pl)
-    extra["warnings"] = _warnings(extra)
+    extra["warnings"] = _warnings(extra, reference_used)
     if "max_congruence_error" in out.figures:
         extra["max_congruence_error"] = float(out.figures["max_congruence_error"])
     return OptimizeResult(

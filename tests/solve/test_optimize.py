@@ -322,6 +322,12 @@ def test_drift_warning_in_result():
     assert np.abs(np.linalg.norm(res.V[:, :2], axis=1) - 1.0).max() > 0.02 * bbox
     assert len(res.extra["warnings"]) == 1 and "drifted" in res.extra["warnings"][0]
     assert res.to_dict()["warnings"] == res.extra["warnings"]
+    assert "reference='input'" in res.extra["warnings"][0]  # the advice: measure to the surface
+    # measured to the surface already (a weak pull lets it drift): no advice to do so
+    ref = optimize(V, F, planar=1.0, reference="input", close=0.1, decay=0.5)
+    assert ref.success and ref.extra["max_surface_distance_rel_bbox"] > 0.01
+    assert len(ref.extra["warnings"]) == 1 and "drifted" in ref.extra["warnings"][0]
+    assert "reference=" not in ref.extra["warnings"][0]
 
 
 def test_diagonal_guard_with_planarity_keeps_diagonals(grid):
