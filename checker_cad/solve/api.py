@@ -36,6 +36,7 @@ from checker_cad.solve.residuals.planar import (
     PlanarTerm,
     UnitNormalTerm,
     initial_normals,
+    max_ring_planarity,
     ring_planarity,
 )
 from checker_cad.solve.residuals.shape import CongruenceTerm, FairTerm, RatioTerm, diagonal_ratio
@@ -374,8 +375,7 @@ def optimize(
                 np.einsum("ij,ij->i", quad_normals(Vx, F), n0) <= 0.0))
         figs["max_abs_cos"] = float(np.max(c)) if np.all(np.isfinite(c)) else math.inf
         if n_normals:
-            d, _ = ring_planarity(Vx, ring, per_face=False)
-            figs["max_planarity"] = float(d.max())  # scaled units = / mean edge length
+            figs["max_planarity"] = max_ring_planarity(Vx, ring)  # scaled: / mean edge
         if target_ratio is not None:
             figs["max_ratio_error"] = float(
                 np.max(np.abs(diagonal_ratio(Vx, F) - target_ratio) / target_ratio)
