@@ -68,7 +68,7 @@ class LMSettings:
     #: converged in 10 iterations (each failure ~0.1 s), now that the systems keep their
     #: pattern between steps and the attempts are made at all
     reuse: bool = False
-    chord: bool = True
+    chord: bool = False  # see checker_cad.solve.api.CHORD_STEPS
     release: Callable[[dict[str, float]], bool] | None = None
     time_limit: float | None = None
     callback: Callable[[IterationInfo], Any] | None = None
@@ -143,14 +143,15 @@ def run_lm(
     w_soft = {k: float(v) for k, v in soft_weights.items()}
     problem.set_weights(w_soft)
     problem.refresh(x)
-    sticky: list[np.ndarray] = []
+    sticky: np.ndarray | None = None
 
     def reduced(rJ: tuple[np.ndarray, sp.csr_matrix]
                 ) -> tuple[np.ndarray, sp.csr_matrix, np.ndarray | None]:
         # the rows kept once stay kept (a stable sparsity pattern for the step solver)
-        r_, J_, keep_ = active_rows(*rJ, sticky[0] if sticky else None)
+        nonlocal sticky
+        r_, J_, keep_ = active_rows(*rJ, sticky)
         if keep_ is not None and J_.shape[0] >= STABLE_PATTERN_MIN_ROWS:
-            sticky[:] = [keep_]
+            sticky = keep_
         return r_, J_, keep_
 
     r, J, keep = reduced(problem.evaluate(x))

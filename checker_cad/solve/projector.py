@@ -13,6 +13,8 @@ from concurrent.futures import ThreadPoolExecutor
 import numpy as np
 from scipy.spatial import cKDTree
 
+from checker_cad.solve._bounds import max_under_bound
+
 __all__ = ["TriangleMeshProjector", "PolylineProjector", "closest_point_on_triangles",
            "quads_to_triangles"]
 
@@ -161,14 +163,8 @@ class TriangleMeshProjector:
         _, i1 = self.tree.query(P, k=1)
         Q1 = closest_point_on_triangles(P, self.A[i1], self.B[i1], self.C[i1])
         bound = np.linalg.norm(P - Q1, axis=1)
-        order = np.argsort(-bound, kind="stable")
-        best, start, size = 0.0, 0, max(64, q // 64)
-        while start < q and bound[order[start]] > best:
-            idx = order[start:start + size]
-            best = max(best, float(self.distance(P[idx]).max()))
-            start += size
-            size *= 2
-        return best
+        return max_under_bound(bound, lambda idx: float(self.distance(P[idx]).max()),
+                               max(64, q // 64))
 
 
 class PolylineProjector:

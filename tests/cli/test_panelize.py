@@ -96,14 +96,19 @@ def _distances_and_diag(step, out):
     return _occ_distance(face, control.V), report["distance"]["bbox_diagonal"], report
 
 
+def _panelize_planar(step, n_faces: int, out) -> int:
+    """``panelize STEP --n-faces N --planar --tolerance 0.001``: the exit code."""
+    return main(["panelize", str(step), "--n-faces", str(n_faces), "--planar", "--tolerance",
+                 "0.001", "--out", str(out), "--no-progress"])
+
+
 def test_planar_within_tolerance(tmp_path):
     """--planar --tolerance 0.001 on a 200-quad hypar roof: the mesh drifts past the band,
     is held within it, and still converges to planar white faces and exact rectangles; the
     distance, re-measured with OCP, stays within 1e-3 x the bounding-box diagonal."""
     step = _hypar_step(tmp_path / "hypar.step")
     out = tmp_path / "out"
-    code = main(["panelize", str(step), "--n-faces", "200", "--planar", "--tolerance", "0.001",
-                 "--out", str(out), "--no-progress"])
+    code = _panelize_planar(step, 200, out)
     assert code == 0
     d, diag, report = _distances_and_diag(step, out)
     assert d.max() <= 1e-3 * diag
@@ -129,8 +134,7 @@ def test_planar_blocked_by_tolerance_is_reported(facade_step, tmp_path, capsys):
     bbox: the mesh is held within the tolerance, and the run ends as a conflict (exit 1) that
     says why, never as a success."""
     out = tmp_path / "out"
-    code = main(["panelize", str(facade_step), "--n-faces", "400", "--planar", "--tolerance",
-                 "0.001", "--out", str(out), "--no-progress"])
+    code = _panelize_planar(facade_step, 400, out)
     assert code == 1
     captured = capsys.readouterr()
     assert "could not be reached within the distance tolerance" in captured.out + captured.err
@@ -151,8 +155,7 @@ def test_blocked_run_is_snapped_back_within_the_tolerance(tmp_path):
     step = tmp_path / "saddle.step"
     bd.export_step(bd.Face.make_surface_from_array_of_points(pts), str(step))
     out = tmp_path / "out"
-    code = main(["panelize", str(step), "--n-faces", "150", "--planar", "--tolerance", "0.001",
-                 "--out", str(out), "--no-progress"])
+    code = _panelize_planar(step, 150, out)
     assert code == 1
     d, diag, report = _distances_and_diag(step, out)
     assert d.max() <= 1e-3 * diag

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from checker_cad.solve._bounds import max_under_bound
 from checker_cad.solve.residuals.base import Term, vertex_cols
 from checker_cad.solve.residuals.stars import WhiteQuads
 
@@ -79,13 +80,9 @@ def max_ring_planarity(V: np.ndarray, ring: np.ndarray, lam: float = 0.5) -> flo
     # a degenerate diagonal pair gives no plane: such rings are solved exactly first; the
     # bound is in the units of ring_planarity's result (corners at (1 - lam) of the ring)
     bound = np.where(np.isfinite(bound), bound, np.inf) * ((1.0 + 1e-9) * (1.0 - lam))
-    order = np.argsort(-bound, kind="stable")
-    best, start, size = -1.0, 0, max(64, k // 256)
-    while start < k and bound[order[start]] > best:
-        idx = order[start:start + size]
-        best = max(best, float(ring_planarity(V, ring[idx], lam, per_face=False)[0].max()))
-        start += size
-        size *= 2
+    best = max_under_bound(
+        bound, lambda idx: float(ring_planarity(V, ring[idx], lam, per_face=False)[0].max()),
+        max(64, k // 256))
     return max(best, 0.0)
 
 
