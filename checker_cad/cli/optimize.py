@@ -13,6 +13,11 @@ Writes into ``--out DIR`` (only these files, each atomically):
   from the input surface; the status is not changed by it), ``history``...) and the pattern
   metrics.
 
+With ``--reference auto`` (the default without ``--planar``) a first attempt with decaying
+surface closeness that does not converge, or converges more than 1 % of the bounding-box
+diagonal off the input surface, is retried: see :func:`_ladder`. The attempts not kept are in
+``report["fallback"]["attempts"]`` (or ``report["drift_retry"]`` when the first result stands).
+
 Exit code 0 when the optimizer converged, 1 when it did not (the files are still written,
 with the best iterate), 2 on bad input.
 """
@@ -23,6 +28,7 @@ import argparse
 import math
 import sys
 import time
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -88,7 +94,9 @@ def register(subparsers: Any) -> argparse.ArgumentParser:
     add_guard_options(p)
     p.add_argument("--method", choices=["lm", "sobolev"], default="lm",
                    help="LM, or the Laplacian-preconditioned extension (paper Sec. 4)")
-    p.add_argument("--max-iter", type=int, default=100, metavar="N", help="LM steps (default 100)")
+    p.add_argument("--max-iter", type=int, default=None, metavar="N",
+                   help="LM steps per attempt (default 100; 400 for the automatic low-drift "
+                   "retry with --method sobolev)")
     p.add_argument("--time-limit", type=non_negative, default=None, metavar="S",
                    help="stop after S seconds (status -5, best iterate written)")
     p.add_argument("--tol-cos", type=non_negative, default=1e-12, metavar="T",
@@ -168,11 +176,88 @@ def _check_range(spec: str, values: list[float]) -> None:
             f"ratio must lie in [{1.0 / RATIO_LIMIT:g}, {RATIO_LIMIT:g}]")
 
 
-def _attempt(reference: str, decay: float, close: float, result: Any) -> dict[str, Any]:
-    """The figures of one failed optimisation attempt, for ``report["fallback"]``."""
-    return {"reference": reference, "close": float(close), "decay": float(decay),
-            "status": int(result.status), "message": str(result.message),
-            "iterations": int(result.iterations), "max_abs_cos": float(result.max_abs_cos)}
+DEFAULT_MAX_ITER = 100
+"""LM steps per attempt when ``--max-iter`` is not given."""
+
+SOBOLEV_MAX_ITER = 400
+"""Steps of the automatic low-drift retry (``--method sobolev``, constant pull to the input
+surface) when ``--max-iter`` is not given: the Laplacian-preconditioned phase is slow (the
+botanic-garden bubble: 258 steps, 2 s)."""
+
+SOBOLEV_PATIENCE = 50
+"""The low-drift retry is abandoned when its max |cos| is still above the input's after this
+many steps (spot: 0.937 -> 0.999 at step 50, no convergence in 400 steps, 11 s)."""
+
+DRIFT_LIMIT = 0.01
+"""Drift (fraction of the input's bounding-box diagonal) above which a converged first attempt
+with the automatic reference is retried with the low-drift rung (issue 3: a disk-like input with
+closeness stays within 1 %)."""
+
+
+@dataclass(frozen=True)
+class _Rung:
+    """One automatic retry: closeness reference, its weight and decay, method, step budget."""
+
+    reference: str
+    decay: float
+    close: float
+    method: str
+    max_iter: int
+    low_drift: bool = False  # only accepted when it converges within DRIFT_LIMIT
+
+    @property
+    def reference_name(self) -> str:
+        return "surface" if self.reference == "surface" else "positions"
+
+
+def _drift(result: Any) -> float:
+    return float(result.extra.get("max_surface_distance_rel_bbox", 0.0))
+
+
+def _ladder(first: Any, args: argparse.Namespace, decay: float, close: float,
+            max_iter: int) -> list[_Rung]:
+    """The automatic retries after the first attempt (surface closeness, ``--reference auto``).
+
+    * The low-drift rung, when the first attempt did not converge or drifted more than
+      :data:`DRIFT_LIMIT` (and ``--decay`` was not given): the Laplacian-preconditioned method
+      with a constant pull to the input surface. Plain LM from a far-from-orthogonal start
+      throws quads into folds in its first steps; the smoothed steps do not. Measured with CLI
+      defaults: the disk-like bubble converged with 0.00 % drift (258 steps; the positions
+      fallback: 2.9 %), six_quad 0.00 % (1.59 %).
+    * When the first attempt did not converge: closeness to the input positions, first with
+      the same pull, then (when the guard and the orientation hinge meet and stall it) with
+      the library's weak default pull (closed or strongly curved inputs, where surface
+      closeness with the diagonal guard can stall).
+    """
+    drifted = first.success and _drift(first) > DRIFT_LIMIT
+    if first.success and not drifted:
+        return []
+    rungs = []
+    if args.decay is None:
+        rungs.append(_Rung("surface", 1.0, close, "sobolev",
+                           SOBOLEV_MAX_ITER if args.max_iter is None else max_iter,
+                           low_drift=True))
+    if not first.success:
+        d = 0.1 if args.decay is None else decay
+        rungs.append(_Rung("positions", d, close, args.method, max_iter))
+        if args.close is None:
+            rungs.append(_Rung("positions", d, 1e-2, args.method, max_iter))
+    return rungs
+
+
+def _attempt(reference: str, decay: float, close: float, method: str, result: Any,
+             reason: str | None = None) -> dict[str, Any]:
+    """The figures of one optimisation attempt that was not kept, for the report."""
+    out = {"reference": reference, "close": float(close), "decay": float(decay),
+           "method": method, "status": int(result.status), "message": str(result.message),
+           "iterations": int(result.iterations), "max_abs_cos": float(result.max_abs_cos),
+           "max_surface_distance_rel_bbox": _drift(result)}
+    out["reason"] = reason or (f"{reference} closeness did not converge ({result.message})"
+                     if not result.success else
+                     f"{reference} closeness converged but drifted {100 * _drift(result):.2f}% "
+                     f"of the bounding-box diagonal from the input surface (more than "
+                     f"{100 * DRIFT_LIMIT:g}%)")
+    return out
 
 
 def _parse_fix(spec: str | None) -> Any:
@@ -201,7 +286,7 @@ def run(args: argparse.Namespace) -> int:
     if not path.is_file():
         raise MeshFormatError(f"input mesh {str(path)!r} does not exist or is not a file",
                               path=str(path))
-    if args.max_iter < 0:
+    if args.max_iter is not None and args.max_iter < 0:
         raise SolverError(f"--max-iter {args.max_iter} must be >= 0")
     reference = args.reference
     if reference == "auto":
@@ -229,8 +314,9 @@ def run(args: argparse.Namespace) -> int:
             return None
         return max(float(args.time_limit) - (time.perf_counter() - t_run), 0.0)
 
-    def solve(reference: str, decay: float, close: float) -> Any:
-        with _Progress(args.max_iter, enabled=not args.no_progress) as bar:
+    def solve(reference: str, decay: float, close: float, method: str, max_iter: int,
+              watch: Any = None) -> Any:
+        with _Progress(max_iter, enabled=not args.no_progress, watch=watch) as bar:
             return optimize(
                 mesh,
                 planar=args.planar_weight if args.planar else 0.0,
@@ -243,8 +329,8 @@ def run(args: argparse.Namespace) -> int:
                 decay=decay,
                 boundary=args.boundary,
                 fixed=fixed,
-                method=args.method,
-                max_iter=args.max_iter,
+                method=method,
+                max_iter=max_iter,
                 time_limit=remaining(),
                 tol_cos=args.tol_cos,
                 tol_planarity=args.tol_planarity,
@@ -253,37 +339,58 @@ def run(args: argparse.Namespace) -> int:
                 callback=bar.update,
                 )
 
-    result = solve(reference, decay, close)
-    fallback = None
-    attempts: list[dict[str, Any]] = []
+    max_iter = DEFAULT_MAX_ITER if args.max_iter is None else args.max_iter
+    method = args.method
+    result = solve(reference, decay, close, method, max_iter)
+    fallback, drift_retry = None, None
     # a run stopped by --time-limit (-5) or by the user (-1) is not retried: a retry would
     # spend the time limit again
-    if (not result.success and args.reference == "auto" and reference == "surface"
+    if (args.reference == "auto" and reference == "surface"
             and result.status not in (-1, -5)):
-        # Surface closeness with the diagonal guard can stall on closed or strongly curved
-        # inputs (and its path through the far-from-orthogonal start is sensitive to
-        # rounding). The automatic reference then retries with closeness to the input
-        # positions, first with the same pull, then (when the guard and the orientation
-        # hinge meet and stall it) with the library's weak default pull. Every attempt is
-        # recorded in the report.
         first = result
-        ladder = [("positions", 0.1 if args.decay is None else decay, close)]
-        if args.close is None:
-            ladder.append(("positions", 0.1 if args.decay is None else decay, 1e-2))
-        attempts.append(_attempt("surface", decay, close, first))
-        for reference, decay, close in ladder:
+        ladder = _ladder(first, args, decay, close, max_iter)
+        attempts = [_attempt("surface", decay, close, method, first)]
+        tried: list[tuple[Any, Any]] = [(first, None)]
+        stop = False
+        for rung in ladder:
             left = remaining()
             if left is not None and left <= 0.0:
-                break  # --time-limit used up: the last attempt's result stands
-            log.warning("%s closeness did not converge (%s); retrying with closeness to the "
-                        "input positions (close=%g)", attempts[-1]["reference"],
-                        attempts[-1]["message"], close)
-            result = solve(reference, decay, close)
-            if result.success or result.status in (-1, -5):
+                break  # --time-limit used up: the results so far stand
+            log.warning("%s; retrying with closeness to the input %s (close=%g, decay=%g, "
+                        "method %s)", attempts[-1]["reason"], rung.reference_name, rung.close,
+                        rung.decay, rung.method)
+            cos_in = first.max_abs_cos_initial
+            watch = ((lambda info: info.iteration >= SOBOLEV_PATIENCE
+                      and info.figures["max_abs_cos"] > cos_in) if rung.low_drift else None)
+            res = solve(rung.reference, rung.decay, rung.close, rung.method, rung.max_iter,
+                        watch)
+            if res.status == -1 and watch is not None:
+                # stopped by the watch, not by the user: no progress, the ladder goes on
+                attempts.append(_attempt(rung.reference, rung.decay, rung.close, rung.method,
+                                         res, f"no progress: max|cos| still above the input's "
+                                         f"{cos_in:.3g} after {SOBOLEV_PATIENCE} steps"))
+                continue
+            tried.append((res, rung))
+            # stopped by the user or the time limit, or converged (close enough, where the rung
+            # is there for the drift): this result stands
+            stop = res.status in (-1, -5) or (
+                res.success and (not rung.low_drift or _drift(res) <= DRIFT_LIMIT))
+            if stop:
                 break
-            attempts.append(_attempt(reference, decay, close, result))
-        fallback = dict(attempts[0])
-        fallback["attempts"] = attempts
+            attempts.append(_attempt(rung.reference, rung.decay, rung.close, rung.method, res))
+        if tried[-1][0].status not in (-1, -5):
+            # the converged result that stays closest to the input surface, else the last
+            done = [t for t in tried if t[0].success]
+            tried = [min(done, key=lambda t: _drift(t[0]))] if done else tried
+        res, rung = tried[-1]
+        if rung is not None:
+            result = res
+            reference, decay, close, method = rung.reference, rung.decay, rung.close, rung.method
+            max_iter = rung.max_iter
+            fallback = dict(attempts[0])
+            fallback["attempts"] = attempts
+        elif ladder:
+            drift_retry = attempts[1:]  # the first result stands: it converged, the retry not
     opt_mesh = result.mesh if result.mesh is not None else mesh.copy(V=result.V)
     pattern = checkerboard_pattern(opt_mesh, lam=args.lam)
     metrics = pattern_metrics(pattern, opt_mesh)
@@ -294,20 +401,29 @@ def run(args: argparse.Namespace) -> int:
         "planar_boundary": bool(args.planar_boundary), "ratios": args.ratios,
         "congruent": args.congruent, "fair": args.fair, "close": close, "decay": decay,
         "reference": reference, "boundary": args.boundary, "fix": args.fix,
-        "method": args.method, "max_iter": args.max_iter,
+        "method": method, "max_iter": max_iter,
         "time_limit": args.time_limit, "tol_cos": args.tol_cos,
         "tol_planarity": args.tol_planarity, "lambda": args.lam,
         "min_diagonal": args.min_diagonal, "orient": args.orient,
     }
     report["fallback"] = fallback
-    if fallback is not None:
-        # the drift advice must not send the user back to the reference that just failed
-        hint = ("or measure it to the input surface (reference='input' / --reference "
-                "surface)")
-        report["warnings"] = [
-            w.replace(hint, "(measuring it to the input surface was tried first and did not "
-                            "converge: see fallback.attempts)")
-            for w in report.get("warnings", [])]
+    report["drift_retry"] = drift_retry
+    if fallback is not None or drift_retry:
+        # the drift advice must not send the user back to what was just tried
+        from checker_cad.solve.api import DRIFT_HINT_SOBOLEV, DRIFT_HINT_SURFACE
+
+        where = "fallback.attempts" if fallback is not None else "drift_retry"
+        sob = any(a["method"] == "sobolev" and a["reference"] == "surface" and a["decay"] == 1.0
+                  for a in (fallback or {}).get("attempts", []) + (drift_retry or []))
+        warnings = []
+        for w in report.get("warnings", []):
+            w = w.replace(DRIFT_HINT_SURFACE, "(measuring it to the input surface was tried "
+                                              f"first and did not converge: see {where})")
+            if sob:
+                w = w.replace(DRIFT_HINT_SOBOLEV, "the constant pull to the input surface with "
+                                                  f"--method sobolev was tried: see {where}")
+            warnings.append(w)
+        report["warnings"] = warnings
     report["wall_s_total"] = time.perf_counter() - t_run  # every attempt (wall_s: the last)
     report["planarity_note"] = (
         "max_planarity: largest distance of a 4-corner white-face corner from its best-fit "
@@ -376,8 +492,9 @@ def _summary(r: dict[str, Any], out: Path, np: Any) -> None:
 class _Progress:
     """A rich progress bar on stderr showing the current residuals (no-op when disabled)."""
 
-    def __init__(self, total: int, enabled: bool = True) -> None:
+    def __init__(self, total: int, enabled: bool = True, watch: Any = None) -> None:
         self.total = max(int(total), 1)
+        self.watch = watch  # watch(info) -> True stops the run (status -1)
         self.enabled = enabled and sys.stderr is not None
         self._progress: Any = None
         self._task: Any = None
@@ -397,9 +514,10 @@ class _Progress:
             self._task = self._progress.add_task("optimize", total=self.total, info="")
         return self
 
-    def update(self, info: Any) -> None:
+    def update(self, info: Any) -> bool:
+        stop = bool(self.watch is not None and self.watch(info))
         if self._progress is None:
-            return
+            return stop
         f = info.figures
         text = f"max|cos| {f.get('max_abs_cos', float('nan')):.2e}"
         if "max_planarity" in f:
@@ -408,6 +526,7 @@ class _Progress:
             text += f"  ratio err {f['max_ratio_error']:.2e}"
         text += f"  E {f.get('total', float('nan')):.2e}"
         self._progress.update(self._task, completed=info.iteration, info=text)
+        return stop
 
     def __exit__(self, *exc: Any) -> None:
         if self._progress is not None:

@@ -429,7 +429,7 @@ def optimize(
                  settings=settings)
     return _finish(out, layout, F, V_in, X0, scale, center, mesh, ring, target_ratio,
                    tol_cos, cos0, t_start, method, fixed_v, n_normals, m, stars, min_diagonal,
-                   reference_used=projector is not None)
+                   reference_used=projector is not None, decay=float(decay))
 
 
 CHORD_STEPS = False
@@ -458,20 +458,33 @@ DRIFT_WARNING_REL_BBOX = 0.01
 result carries a warning (issue 3: a disk-like input with closeness stays within 1 %)."""
 
 
-def _warnings(extra: dict[str, Any], reference_used: bool = False) -> list[str]:
+DRIFT_HINT_SURFACE = ("measure it to the input surface (reference='input' / --reference "
+                      "surface)")
+"""Part of the drift warning (the CLI replaces it when it tried this already)."""
+DRIFT_HINT_SOBOLEV = ("on inputs far from orthogonal, a constant pull to the input surface with "
+                      "the Laplacian-preconditioned method often converges on it (method="
+                      "'sobolev', reference='input', decay=1, max_iter=400 / --method sobolev "
+                      "--reference surface --decay 1 --max-iter 400)")
+"""Part of the drift warning: measured on the botanic-garden bubble, 2.9 % -> 0.00 %."""
+
+
+def _warnings(extra: dict[str, Any], reference_used: bool = False,
+              sobolev_hint: bool = False) -> list[str]:
     """Warnings about a result that met (or missed) its targets in an unwanted way.
 
     ``reference_used``: closeness was measured to a reference surface already, so the advice
-    does not suggest it.
+    does not suggest it. ``sobolev_hint``: also suggest the constant pull to the surface with
+    the Laplacian-preconditioned method (:data:`DRIFT_HINT_SOBOLEV`).
     """
     out = []
     rel = extra["max_surface_distance_rel_bbox"]
     if rel > DRIFT_WARNING_REL_BBOX:
         how = ("raise the closeness weight (close / --close) or decay it more slowly (decay / "
-               "--decay closer to 1)" if reference_used else
-               "raise the closeness weight (close / --close), decay it more slowly (decay / "
-               "--decay closer to 1) or measure it to the input surface (reference='input' / "
-               "--reference surface)")
+               "--decay closer to 1)")
+        if not reference_used:
+            how += " or " + DRIFT_HINT_SURFACE
+        if sobolev_hint:
+            how += "; " + DRIFT_HINT_SOBOLEV
         out.append(
             f"the optimised mesh drifted from the input surface: max distance "
             f"{extra['max_surface_distance']:.4g} = {100 * rel:.2f}% of the input's bounding-box "
@@ -485,7 +498,8 @@ def _finish(out: Any, layout: Layout, F: np.ndarray, V_in: np.ndarray, X0: np.nd
             scale: float, center: np.ndarray, mesh: Any, ring: np.ndarray,
             target_ratio: np.ndarray | None, tol_cos: float, cos0: float, t_start: float,
             method: str, fixed_v: np.ndarray, n_normals: int, m: int, stars: Any,
-            min_diagonal: float = 0.0, reference_used: bool = False) -> OptimizeResult:
+            min_diagonal: float = 0.0, reference_used: bool = False, decay: float = 0.1
+            ) -> OptimizeResult:
     """Restore the scale and collect the result figures."""
     Xs, _ = layout.split(out.x)
     V_out = Xs * scale + center
@@ -570,7 +584,10 @@ def _finish(out: Any, layout: Layout, F: np.ndarray, V_in: np.ndarray, X0: np.nd
         "n_diagonal_guard": n_guard,
     }
     extra.update(extra_pl)
-    extra["warnings"] = _warnings(extra, reference_used)
+    # the Sobolev advice only where it applies: not with planar white faces (the surface
+    # itself has to change there), not when it was this run
+    tried = method == "sobolev" and decay == 1.0 and reference_used
+    extra["warnings"] = _warnings(extra, reference_used, sobolev_hint=not n_normals and not tried)
     if "max_congruence_error" in out.figures:
         extra["max_congruence_error"] = float(out.figures["max_congruence_error"])
     return OptimizeResult(

@@ -212,6 +212,11 @@ def test_auto_reference_falls_back_to_positions_and_says_so(tmp_path):
     report = json.loads((out / "report.json").read_text())
     assert report["status"] == 1 and report["options"]["reference"] == "positions"
     assert report["fallback"]["reference"] == "surface" and report["fallback"]["status"] != 1
+    # the low-drift rung (Sobolev, constant pull to the surface) was tried in between and
+    # abandoned by its progress watch (the torus gets more skewed than its input first)
+    tried = report["fallback"]["attempts"]
+    assert [a["method"] for a in tried[:2]] == ["lm", "sobolev"]
+    assert tried[1]["decay"] == 1.0 and "no progress" in tried[1]["reason"]
     # after the fallback no advice points back to the reference that failed
     assert not any("--reference surface" in w for w in report.get("warnings", []))
     # independent check on the written control mesh: orthogonal diagonals
@@ -254,3 +259,75 @@ def test_time_limit_covers_every_attempt(tmp_path):
     # the attempts together stay near the limit (slack: the last step in progress, writing)
     assert report["wall_s_total"] < 0.5 + 1.5
     assert report["options"]["orient"] == 1.0
+
+
+def _sampled_surface_distance(V_in, F, P, k=12):
+    """Distance of the points P to dense samples of the input quads (two triangles each): an
+    upper bound of the true distance to the input surface, independent of the solver's."""
+    from scipy.spatial import cKDTree
+
+    u = np.linspace(0.0, 1.0, k + 1)
+    U, W = np.meshgrid(u, u)
+    keep = U + W <= 1.0
+    U, W = U[keep], W[keep]
+    pts = []
+    for a, b, c in ((0, 1, 2), (0, 2, 3)):
+        A, B, C = V_in[F[:, a]], V_in[F[:, b]], V_in[F[:, c]]
+        pts.append((A[:, None] + (B - A)[:, None] * U[None, :, None]
+                    + (C - A)[:, None] * W[None, :, None]).reshape(-1, 3))
+    return cKDTree(np.concatenate(pts)).query(P)[0]
+
+
+def test_disk_like_bubble_stays_on_its_surface_with_defaults(tmp_path):
+    # the botanic-garden bubble (disk-like, max|cos| 0.916): plain LM with surface closeness
+    # folds in its first steps and stalls; the positions fallback converged 2.9 % of the bbox
+    # diagonal off the surface. The low-drift rung keeps it on the surface (issue 3: <= 1 %)
+    src = MESHES / "botanic-garden-bubble-0.obj"
+    if not src.is_file():
+        pytest.skip("shared meshes not available")
+    out = tmp_path / "o"
+    assert main(["optimize", str(src), "--out", str(out), "--no-progress"]) == 0
+    report = json.loads((out / "report.json").read_text())
+    assert report["options"]["method"] == "sobolev" and report["options"]["decay"] == 1.0
+    assert report["fallback"]["status"] != 1 and report["warnings"] == []
+    V0, F0 = _read_obj(src)
+    V, F = _read_obj(out / "control.obj")
+    np.testing.assert_array_equal(F, F0)
+    d1, d2 = V[F[:, 2]] - V[F[:, 0]], V[F[:, 3]] - V[F[:, 1]]
+    cos = np.abs(np.einsum("ij,ij->i", d1, d2)) / (np.linalg.norm(d1, axis=1)
+                                                   * np.linalg.norm(d2, axis=1))
+    assert cos.max() <= 1e-10
+    bbox = np.linalg.norm(V0.max(0) - V0.min(0))
+    assert _sampled_surface_distance(V0, F0, V).max() <= 0.01 * bbox
+    # no quad flipped against the input (independent: sum of the two triangle normals)
+    def normals(X):
+        return (np.cross(X[F[:, 1]] - X[F[:, 0]], X[F[:, 2]] - X[F[:, 0]])
+                + np.cross(X[F[:, 2]] - X[F[:, 0]], X[F[:, 3]] - X[F[:, 0]]))
+    assert np.all(np.einsum("ij,ij->i", normals(V0), normals(V)) > 0)
+
+
+def test_drift_retry_that_fails_keeps_the_first_result(tmp_path, monkeypatch):
+    # six_quad converges at once with surface closeness but 1.59 % off the surface; with the
+    # retry's budget cut to 5 steps the retry cannot converge, so the first result stands,
+    # with its drift warning and the retry on record
+    import checker_cad.cli.optimize as cli_opt
+
+    src = MESHES / "planarizednormalized_six_quad.obj"
+    if not src.is_file():
+        pytest.skip("shared meshes not available")
+    monkeypatch.setattr(cli_opt, "SOBOLEV_MAX_ITER", 5)
+    out = tmp_path / "o"
+    assert main(["optimize", str(src), "--out", str(out), "--no-progress"]) == 0
+    report = json.loads((out / "report.json").read_text())
+    assert report["fallback"] is None
+    assert report["options"]["method"] == "lm" and report["options"]["decay"] == 0.5
+    retry = report["drift_retry"]
+    assert len(retry) == 1 and retry[0]["method"] == "sobolev" and retry[0]["status"] == 0
+    assert report["max_surface_distance_rel_bbox"] > 0.01
+    (w,) = report["warnings"]
+    assert "drifted" in w and "was tried: see drift_retry" in w and "--method sobolev --" not in w
+    V0, F0 = _read_obj(src)
+    V, _ = _read_obj(out / "control.obj")
+    bbox = np.linalg.norm(V0.max(0) - V0.min(0))
+    # the written mesh is the drifted first result (sampled distance bounds the true one)
+    assert _sampled_surface_distance(V0, F0, V).max() >= 0.0099 * bbox

@@ -77,6 +77,33 @@ def test_disk_like_input_stays_on_its_surface(name):
     assert dist.max() <= 0.01 * bbox
 
 
+def test_constant_surface_pull_with_sobolev_keeps_the_bubble_on_its_surface():
+    # plain LM (surface closeness, decaying) folds the bubble in its first steps; the
+    # Laplacian-preconditioned steps with a constant pull converge on the surface (258 steps)
+    m = _read(MESHES / "botanic-garden-bubble-0.obj")
+    lm = optimize(m, reference="input", close=1.0, decay=1.0, max_iter=60)
+    assert not lm.success
+    res = optimize(m, reference="input", close=1.0, decay=1.0, method="sobolev", max_iter=400)
+    assert res.success, res.message
+    assert _independent_cos(res.V, m.F).max() <= 1e-10
+    n0, n1 = _signed_area_normals(m.V, m.F), _signed_area_normals(res.V, m.F)
+    assert np.all(np.einsum("ij,ij->i", n0, n1) > 0)
+    bbox = np.linalg.norm(m.V.max(0) - m.V.min(0))
+    dist, _ = cKDTree(_surface_samples(m.V, m.F)).query(res.V)
+    assert dist.max() <= 0.01 * bbox
+    assert res.extra["warnings"] == []
+
+
+def test_drift_warning_suggests_the_constant_surface_pull():
+    # closeness to the positions with a weak pull lets the bubble drift ~3 %: the warning
+    # names the settings of the test above
+    m = _read(MESHES / "botanic-garden-bubble-0.obj")
+    res = optimize(m)
+    assert res.success and res.extra["max_surface_distance_rel_bbox"] > 0.01
+    (w,) = res.extra["warnings"]
+    assert "method='sobolev', reference='input', decay=1" in w
+
+
 def test_planar_on_real_mesh_converges_or_says_why():
     m = _read(MESHES / "tubemesh.obj")
     res = optimize(m, planar=1.0)
