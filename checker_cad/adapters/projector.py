@@ -325,36 +325,27 @@ class BrepProjector:
         else:
             mask = np.zeros(0, dtype=bool)
 
-        state: dict[str, Any] = {}
+        state: dict[str, Projection] = {}
 
-        def reference(P: np.ndarray, rows: np.ndarray | None = None
-                      ) -> tuple[np.ndarray, np.ndarray]:
-            # rows: the vertex index of each point (the optimizer passes only the vertices
-            # that move: with fixed vertices the points are a subset, in vertex order)
+        def reference(P: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
             P = np.asarray(P, dtype=np.float64)
-            key = (len(P), None if rows is None else np.asarray(rows).tobytes())
-            last = state.get("last")
-            # warm start from the last call when it projected the same vertices
-            pr = self.project(P, start=last[1] if last is not None and last[0] == key else None,
-                              exact=False)
-            state["last"] = (key, pr)
+            pr = self.project(P, start=state.get("last"), exact=False)
+            state["last"] = pr
             foot, normal = pr.foot.copy(), pr.normal.copy()
-            sel = mask if (rows is None or not len(mask)) else mask[np.asarray(rows)]
-            if len(P) == len(sel) and np.any(sel):
-                b = self.project_to_boundary(P[sel])
-                foot[sel] = b.foot
+            if len(P) == len(mask) and np.any(mask):
+                b = self.project_to_boundary(P[mask])
+                foot[mask] = b.foot
                 # point-to-plane along the offset from the curve acts as point-to-curve
                 # (refreshed every step); on the curve itself the surface normal is used
-                off = P[sel] - b.foot
+                off = P[mask] - b.foot
                 length = np.linalg.norm(off, axis=1)
                 use = length > 1e-12 * self.bbox_diagonal
                 nb = b.normal.copy()
                 nb[use] = off[use] / length[use, None]
-                normal[sel] = nb
+                normal[mask] = nb
             return foot, normal
 
         reference.on_curve = mask  # type: ignore[attr-defined]  # rows kept on the curves
-        reference.takes_rows = True  # type: ignore[attr-defined]  # see ReferenceTerm.refresh
         return reference
 
 

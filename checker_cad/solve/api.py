@@ -331,15 +331,9 @@ def optimize(
         if projector is None:
             terms.append(AnchorTerm(X0[moving], moving, name="close"))
         else:
-            takes_rows = bool(getattr(projector, "takes_rows", False))
-
-            def scaled(P: np.ndarray, rows: np.ndarray | None = None
-                       ) -> tuple[np.ndarray, np.ndarray]:
-                Q = P * scale + center
-                foot, nrm = projector(Q, rows) if takes_rows else projector(Q)
+            def scaled(P: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+                foot, nrm = projector(P * scale + center)
                 return (np.asarray(foot) - center) / scale, np.asarray(nrm)
-
-            scaled.takes_rows = takes_rows  # type: ignore[attr-defined]
 
             terms.append(ReferenceTerm(scaled, moving, point_rows=b_mask[moving], name="close"))
         soft["close"] = close

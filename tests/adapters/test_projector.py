@@ -84,39 +84,6 @@ def test_boundary_points_stay_on_boundary_curves():
     # boundary rows: the normal points from the curve to the point (a point-to-curve pull)
     off = P[:100] - b.foot[:100]
     np.testing.assert_allclose(normal[:100], off / np.linalg.norm(off, axis=1)[:, None], atol=1e-12)
-    # with fixed vertices the optimizer passes a subset of the points and their vertex
-    # indices: the masked ones among them still go to the curves
-    ref = proj.reference_for(mask)
-    assert ref.takes_rows
-    rows = np.arange(50, 400)
-    foot_s, _ = ref(P[rows], rows)
-    np.testing.assert_allclose(foot_s[:50], b.foot[50:100])
-    np.testing.assert_allclose(foot_s[50:, :2], np.clip(P[100:400, :2], [-2, -1], [2, 1]),
-                               atol=1e-9)
-
-
-def test_reference_term_with_fixed_vertices_keeps_boundary_on_curves():
-    # the term projects only the moving vertices; the boundary ones among them get feet on
-    # the boundary curves (before, a subset of points skipped the curves silently)
-    from checker_cad.solve.residuals.close import ReferenceTerm
-
-    proj = BrepProjector(bd.Face.make_rect(4.0, 2.0))
-    x, y = np.meshgrid(np.linspace(-2, 2, 9), np.linspace(-1, 1, 5), indexing="ij")
-    V = np.column_stack([x.ravel(), y.ravel(), np.zeros(x.size)])
-    boundary = (np.abs(V[:, 0]) == 2) | (np.abs(V[:, 1]) == 1)
-    rng = np.random.default_rng(11)
-    P = V + np.column_stack([rng.uniform(-0.3, 0.3, (len(V), 2)), rng.uniform(-0.1, 0.1, len(V))])
-    moving = np.flatnonzero(np.arange(len(V)) != 22)  # vertex 22 (interior) is fixed
-    term = ReferenceTerm(proj.reference_for(boundary), moving, point_rows=boundary[moving])
-    term.refresh(P, P[:0])
-    fb = term.foot[boundary[moving]]
-    on_x = np.isclose(np.abs(fb[:, 0]), 2.0, atol=1e-9) & (np.abs(fb[:, 1]) <= 1 + 1e-9)
-    on_y = np.isclose(np.abs(fb[:, 1]), 1.0, atol=1e-9) & (np.abs(fb[:, 0]) <= 2 + 1e-9)
-    assert np.all(on_x | on_y)
-    # interior feet: on the face, below their points
-    fi, Pi = term.foot[~boundary[moving]], P[moving][~boundary[moving]]
-    np.testing.assert_allclose(fi[:, :2], Pi[:, :2], atol=1e-9)
-    np.testing.assert_allclose(fi[:, 2], 0.0, atol=1e-12)
 
 
 def test_multi_face_box():

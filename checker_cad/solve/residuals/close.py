@@ -54,8 +54,6 @@ class ReferenceTerm(Term):
     ----------
     projector : callable
         ``projector(P (k, 3)) -> (foot (k, 3), normal (k, 3))`` in the solver's (scaled) units.
-        With an attribute ``takes_rows = True`` it is called as ``projector(P, rows)``, ``rows
-        (k,) int64`` the vertex index of each point.
     vertices : (k,) int64
     point_rows : (k,) bool, optional
         Which of ``vertices`` use point-to-point rows.
@@ -90,12 +88,7 @@ class ReferenceTerm(Term):
         self.normal = np.zeros((k, 3))
 
     def refresh(self, V: np.ndarray, N: np.ndarray) -> None:
-        if getattr(self.projector, "takes_rows", False):
-            # the projector needs to know which vertices the points are (e.g. to send the
-            # boundary ones to boundary curves while other vertices are fixed)
-            foot, nrm = self.projector(V[self.vertices], self.vertices)
-        else:
-            foot, nrm = self.projector(V[self.vertices])
+        foot, nrm = self.projector(V[self.vertices])
         nrm = np.asarray(nrm, dtype=np.float64)
         ln = np.linalg.norm(nrm, axis=1, keepdims=True)
         self.foot = np.asarray(foot, dtype=np.float64)
