@@ -309,7 +309,13 @@ class BrepProjector:
         ----------
         boundary_mask : (n,) bool or None
             Boundary vertices of the control mesh. When the callable receives ``n`` points
-            (all vertices, in order), those rows are projected onto the boundary curves.
+            (all vertices, in order), those rows are projected onto the boundary curves. With
+            fewer points (the optimizer passes only the vertices that move: with fixed
+            vertices, e.g. the shape's corners) every point goes to the surface; the pipeline
+            then puts the curve vertices onto their curves in its snap round. (Passing the
+            vertex indices and pulling to the curves during the run was tried: on the dome
+            example the first run ended 1.35e-2 x bbox off the surface and its snap round
+            stalled, so it is not done.)
         V0 : (n, 3) float64, optional
             The initial vertices: then every vertex within ``tol x`` the bounding-box diagonal
             of a boundary or sharp feature curve is kept on the curves (``boundary_mask`` is
