@@ -323,7 +323,18 @@ def active_rows(r: np.ndarray, J: sp.csr_matrix, sticky: np.ndarray | None = Non
         keep |= sticky
     if keep.all():
         return r, J, None
-    return r[keep], J[keep], keep
+    return r[keep], _keep_rows(J, keep), keep
+
+
+def _keep_rows(J: sp.csr_matrix, keep: np.ndarray) -> sp.csr_matrix:
+    """``J[keep]`` for a boolean row mask, straight on the CSR arrays (scipy's row indexing
+    costs 0.15 ms at 1k quads, this a third of it); the same arrays, in the same order."""
+    counts = np.diff(J.indptr)
+    entries = np.repeat(keep, counts)
+    indptr = np.zeros(int(np.count_nonzero(keep)) + 1, dtype=J.indptr.dtype)
+    np.cumsum(counts[keep], out=indptr[1:])
+    return sp.csr_matrix((J.data[entries], J.indices[entries], indptr),
+                         shape=(indptr.shape[0] - 1, J.shape[1]), copy=False)
 
 
 class StepSolver:

@@ -239,7 +239,7 @@ def run_lm(
                 step = alpha * dx
                 x_new = x.copy()
                 x_new[free] += step
-                cost_new = problem.cost(x_new)
+                cost_new = problem.trial_cost(x_new)
                 lin = r + alpha * Jdx
                 model = (float(lin @ lin) + c_id + 2.0 * float(step @ dwr)
                          + float((dw * step) @ step))

@@ -78,6 +78,9 @@ class Problem:
             self._ident.append((keep, ck, counts, unique))
         self.weights = {t.name: 0.0 for t in self.all_terms}
         self._evaluated: tuple[np.ndarray, list[np.ndarray]] | None = None
+        self._trial: tuple[np.ndarray, tuple[list[np.ndarray], list[np.ndarray]]] | None = None
+        # Jacobian terms with per-iteration data (Term.refresh overridden, e.g. foot points)
+        self._refreshing = any(type(t).refresh is not Term.refresh for t in self.terms)
         self.set_weights(weights)
 
     # ------------------------------------------------------------------ weights
@@ -138,9 +141,7 @@ class Problem:
         r = np.concatenate(blocks) if blocks else np.zeros(0)
         return r * self._row_scale
 
-    def cost(self, x: np.ndarray) -> float:
-        """Total weighted energy ``sum_t w_t |r_t|^2`` (identity terms included)."""
-        r = self.residual(x)
+    def _identity_cost(self, x: np.ndarray) -> float:
         V, N = self.layout.split(x)
         c_id = 0.0
         for t, (keep, _, _, _) in zip(self.identity_terms, self._ident):
@@ -148,18 +149,45 @@ class Problem:
             if w != 0.0:
                 d = t.residual(V, N)[keep]
                 c_id += w * float(d @ d)
-        return float(r @ r) + c_id
+        return c_id
+
+    def cost(self, x: np.ndarray) -> float:
+        """Total weighted energy ``sum_t w_t |r_t|^2`` (identity terms included)."""
+        r = self.residual(x)
+        return float(r @ r) + self._identity_cost(x)
+
+    def trial_cost(self, x: np.ndarray) -> float:
+        """:meth:`cost` at a trial point, through a full evaluation that is kept: when the
+        point is accepted, the next :meth:`evaluate` there reuses its residuals and Jacobian
+        values (rescaled to the weights then in force) unless a term's per-iteration data
+        changed in between (:meth:`refresh` of a term that has any). Saves one residual
+        evaluation per accepted LM step (1k quads: 0.3 ms of 3 ms)."""
+        raw = self._raw(x)
+        self._trial = (x.copy(), raw)
+        r = np.concatenate([b * w for b, w in zip(raw[0], self._sw)]) if raw[0] else np.zeros(0)
+        return float(r @ r) + self._identity_cost(x)
+
+    def _raw(self, x: np.ndarray) -> tuple[list[np.ndarray], list[np.ndarray]]:
+        """Unweighted residual blocks and Jacobian values (fixed unknowns' entries dropped)."""
+        V, N = self.layout.split(x)
+        rs, vals = [], []
+        for term, keep in zip(self.terms, self._keep):
+            r, v = term.evaluate(V, N)
+            rs.append(r)
+            vals.append(v if keep is None else v[keep])
+        return rs, vals
 
     def evaluate(self, x: np.ndarray) -> tuple[np.ndarray, sp.csr_matrix]:
         """Weighted residuals ``(n_rows,)`` and Jacobian ``(n_rows, n_free)`` CSR of the
         Jacobian terms (see :meth:`identity_part` for the others)."""
-        V, N = self.layout.split(x)
-        rs, vals, scaled = [], [], []
-        for i, (term, keep) in enumerate(zip(self.terms, self._keep)):
-            r, v = term.evaluate(V, N)
-            rs.append(r)
-            scaled.append(r * self._sw[i])
-            vals.append((v if keep is None else v[keep]) * self._sw[i])
+        trial = self._trial
+        if trial is not None and trial[0].shape == x.shape and np.array_equal(trial[0], x):
+            rs, raw_vals = trial[1]
+        else:
+            rs, raw_vals = self._raw(x)
+            self._trial = (x.copy(), (rs, raw_vals))  # e.g. evaluated again after new weights
+        scaled = [r * w for r, w in zip(rs, self._sw)]
+        vals = [v * w for v, w in zip(raw_vals, self._sw)]
         self._evaluated = (x.copy(), rs)  # energies(x) reuses the raw residuals
         data = (np.concatenate(vals) if vals else np.zeros(0))[self._perm]
         J = sp.csr_matrix(
@@ -198,6 +226,8 @@ class Problem:
     def refresh(self, x: np.ndarray) -> None:
         """Let the terms update per-iteration data (foot points) at an accepted iterate."""
         self._evaluated = None  # the residuals may change with the refreshed data
+        if self._refreshing:
+            self._trial = None  # a term with per-iteration data: its kept values are stale
         V, N = self.layout.split(x)
         for t in self.all_terms:
             t.refresh(V, N)
