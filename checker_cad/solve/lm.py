@@ -15,7 +15,7 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from checker_cad.solve.linsolve import STABLE_PATTERN_MIN_ROWS, StepSolver, active_rows
+from checker_cad.solve.linsolve import STABLE_PATTERN_MIN_ROWS, StepSolver
 from checker_cad.solve.problem import Problem
 from checker_cad.solve.result import STATUS_MESSAGES, Status
 
@@ -145,16 +145,16 @@ def run_lm(
     problem.refresh(x)
     sticky: np.ndarray | None = None
 
-    def reduced(rJ: tuple[np.ndarray, sp.csr_matrix]
-                ) -> tuple[np.ndarray, sp.csr_matrix, np.ndarray | None]:
+    def reduced(x_: np.ndarray) -> tuple[np.ndarray, sp.csr_matrix, np.ndarray | None]:
+        # residuals and Jacobian without inactive hinge rows; from STABLE_PATTERN_MIN_ROWS
         # the rows kept once stay kept (a stable sparsity pattern for the step solver)
         nonlocal sticky
-        r_, J_, keep_ = active_rows(*rJ, sticky)
+        r_, J_, keep_ = problem.evaluate_active(x_, sticky)
         if keep_ is not None and J_.shape[0] >= STABLE_PATTERN_MIN_ROWS:
             sticky = keep_
         return r_, J_, keep_
 
-    r, J, keep = reduced(problem.evaluate(x))
+    r, J, keep = reduced(x)
     figs = measure(x)
     history: dict[str, list[float]] = {}
 
@@ -184,7 +184,7 @@ def run_lm(
         return True
 
     if release(figs):
-        r, J, keep = reduced(problem.evaluate(x))
+        r, J, keep = reduced(x)
 
     L = settings.laplacian if settings.method == "sobolev" else None
     sobolev = L is not None
@@ -283,10 +283,10 @@ def run_lm(
             if changed:
                 problem.set_weights(w_soft)
             problem.refresh(x)
-            r, J, keep = reduced(problem.evaluate(x))
+            r, J, keep = reduced(x)
             figs = measure(x)
             if release(figs):
-                r, J, keep = reduced(problem.evaluate(x))
+                r, J, keep = reduced(x)
             ident = problem.identity_part(x)
             if not math.isfinite(figs["merit"]):
                 status = Status.DIVERGED

@@ -6,7 +6,7 @@ The sparsity is fixed: the CSR index arrays are built once and every evaluation 
 
 from __future__ import annotations
 
-from typing import Sequence
+from typing import Any, Sequence
 
 import numpy as np
 import scipy.sparse as sp
@@ -68,6 +68,7 @@ class Problem:
         counts = np.bincount(rows, minlength=self.n_rows)
         self._indptr = np.concatenate([[0], np.cumsum(counts)]).astype(self._indices.dtype)
         self._row_term = np.repeat(np.arange(len(self.terms)), np.diff(self.row_offsets))
+        self._blocks = self._row_blocks(col_map)
         self._ident = []
         for t in self.identity_terms:
             c = col_map[t.cols]
@@ -82,6 +83,30 @@ class Problem:
         # Jacobian terms with per-iteration data (Term.refresh overridden, e.g. foot points)
         self._refreshing = any(type(t).refresh is not Term.refresh for t in self.terms)
         self.set_weights(weights)
+
+    def _row_blocks(self, col_map: np.ndarray) -> list[tuple[Any, ...]]:
+        """Per term, what :meth:`evaluate_active` needs to assemble its rows.
+
+        Ordinary terms: ``("rows", start, stop, perm)``, their entries' range in the full CSR
+        arrays and the order of their values there. Hinges: ``("hinge", order (n_rows, width), cols (n_rows, width), counts
+        (n_rows,))``: each row's entries in CSR order (by column, fixed unknowns last) and
+        how many are kept.
+        """
+        out: list[tuple[Any, ...]] = []
+        for t_i, term in enumerate(self.terms):
+            r0, r1 = int(self.row_offsets[t_i]), int(self.row_offsets[t_i + 1])
+            if getattr(term, "hinge", False):
+                w = int(term.width)
+                c = col_map[term.cols].reshape(term.n_rows, w)
+                key = np.where(c >= 0, c, np.iinfo(np.int64).max)
+                order = np.argsort(key, axis=1, kind="stable")
+                cols = np.take_along_axis(c, order, axis=1).astype(self._indices.dtype)
+                out.append(("hinge", order, cols, np.count_nonzero(c >= 0, axis=1)))
+            else:
+                a, b = int(self._indptr[r0]), int(self._indptr[r1])
+                # the term's entries are the a-th to b-th of the concatenated values
+                out.append(("rows", a, b, self._perm[a:b] - a))
+        return out
 
     # ------------------------------------------------------------------ weights
     def set_weights(self, weights: dict[str, float]) -> None:
@@ -167,33 +192,110 @@ class Problem:
         r = np.concatenate([b * w for b, w in zip(raw[0], self._sw)]) if raw[0] else np.zeros(0)
         return float(r @ r) + self._identity_cost(x)
 
-    def _raw(self, x: np.ndarray) -> tuple[list[np.ndarray], list[np.ndarray]]:
-        """Unweighted residual blocks and Jacobian values (fixed unknowns' entries dropped)."""
+    def _raw(self, x: np.ndarray) -> tuple[list[np.ndarray], list[Any]]:
+        """Unweighted residual blocks and Jacobian values: the kept entries (fixed unknowns'
+        dropped) of ordinary terms, ``(act, vals (k, width))`` of hinges."""
         V, N = self.layout.split(x)
         rs, vals = [], []
         for term, keep in zip(self.terms, self._keep):
-            r, v = term.evaluate(V, N)
+            if getattr(term, "hinge", False):
+                r, act, v = term.evaluate_active(V, N)
+                vals.append((act, v))
+            else:
+                r, v = term.evaluate(V, N)
+                vals.append(v if keep is None else v[keep])
             rs.append(r)
-            vals.append(v if keep is None else v[keep])
         return rs, vals
+
+    def _raw_at(self, x: np.ndarray) -> tuple[list[np.ndarray], list[Any]]:
+        trial = self._trial
+        if trial is not None and trial[0].shape == x.shape and np.array_equal(trial[0], x):
+            raw = trial[1]
+        else:
+            raw = self._raw(x)
+            self._trial = (x.copy(), raw)  # e.g. evaluated again after new weights
+        self._evaluated = (x.copy(), raw[0])  # energies(x) reuses the raw residuals
+        return raw
 
     def evaluate(self, x: np.ndarray) -> tuple[np.ndarray, sp.csr_matrix]:
         """Weighted residuals ``(n_rows,)`` and Jacobian ``(n_rows, n_free)`` CSR of the
         Jacobian terms (see :meth:`identity_part` for the others)."""
-        trial = self._trial
-        if trial is not None and trial[0].shape == x.shape and np.array_equal(trial[0], x):
-            rs, raw_vals = trial[1]
-        else:
-            rs, raw_vals = self._raw(x)
-            self._trial = (x.copy(), (rs, raw_vals))  # e.g. evaluated again after new weights
+        rs, raw_vals = self._raw_at(x)
+        vals = []
+        for term, keep, v, w in zip(self.terms, self._keep, raw_vals, self._sw):
+            if isinstance(v, tuple):  # a hinge's non-zero rows: spread over all its rows
+                full = np.zeros((term.n_rows, term.width))
+                full[v[0]] = v[1]
+                v = full.ravel() if keep is None else full.ravel()[keep]
+            vals.append(v * w)
         scaled = [r * w for r, w in zip(rs, self._sw)]
-        vals = [v * w for v, w in zip(raw_vals, self._sw)]
-        self._evaluated = (x.copy(), rs)  # energies(x) reuses the raw residuals
         data = (np.concatenate(vals) if vals else np.zeros(0))[self._perm]
         J = sp.csr_matrix(
             (data, self._indices, self._indptr), shape=(self.n_rows, self.n_free), copy=False
         )
         return (np.concatenate(scaled) if scaled else np.zeros(0)), J
+
+    def evaluate_active(self, x: np.ndarray, sticky: np.ndarray | None = None
+                        ) -> tuple[np.ndarray, sp.csr_matrix, np.ndarray | None]:
+        """:meth:`evaluate` without the rows that are zero in both ``r`` and ``J`` (inactive
+        hinge rows), as :func:`checker_cad.solve.linsolve.active_rows` gives them, but
+        assembled without them: the hinges' zero rows are never built (on E_orth grids the
+        two hinges are 3/4 of the rows and 2/3 of the entries).
+
+        Returns ``(r (k,), J (k, n_free), keep (n_rows,) bool or None when every row is
+        kept)``; rows in ``sticky`` are kept even when zero (explicit zeros in ``J``).
+        """
+        from checker_cad.solve.linsolve import active_rows
+
+        rs, raw_vals = self._raw_at(x)
+        r_parts, d_parts, i_parts, n_parts, k_parts = [], [], [], [], []
+        for t_i, (term, blk, r, v, w) in enumerate(zip(self.terms, self._blocks, rs, raw_vals,
+                                                       self._sw)):
+            if blk[0] == "rows":
+                r0, r1 = int(self.row_offsets[t_i]), int(self.row_offsets[t_i + 1])
+                a, b, local = blk[1], blk[2], blk[3]
+                d_parts.append((v * w)[local])
+                i_parts.append(self._indices[a:b])
+                n_parts.append(np.diff(self._indptr[r0:r1 + 1]))
+                r_parts.append(r * w)
+                k_parts.append(np.ones(term.n_rows, dtype=bool))
+                continue
+            _, order, cols, counts = blk
+            act, va = v
+            used = np.zeros(term.n_rows, dtype=bool)
+            used[act] = True
+            if sticky is not None:
+                r0 = int(self.row_offsets[t_i])
+                used |= sticky[r0:r0 + term.n_rows]
+            rows = np.flatnonzero(used)
+            vals = np.zeros((rows.shape[0], term.width))
+            vals[np.searchsorted(rows, act)] = va * w
+            vals = np.take_along_axis(vals, order[rows], axis=1)
+            cnt = counts[rows]
+            if np.all(cnt == term.width):
+                d_parts.append(vals.ravel())
+                i_parts.append(cols[rows].ravel())
+            else:
+                m = np.arange(term.width)[None, :] < cnt[:, None]
+                d_parts.append(vals[m])
+                i_parts.append(cols[rows][m])
+            n_parts.append(cnt)
+            r_parts.append(r[rows] * w)
+            k_parts.append(used)
+        keep = np.concatenate(k_parts) if k_parts else np.zeros(0, dtype=bool)
+        counts_all = np.concatenate(n_parts) if n_parts else np.zeros(0, np.int64)
+        indptr = np.zeros(counts_all.shape[0] + 1, dtype=self._indptr.dtype)
+        np.cumsum(counts_all, out=indptr[1:])
+        J = sp.csr_matrix(
+            (np.concatenate(d_parts) if d_parts else np.zeros(0),
+             np.concatenate(i_parts) if i_parts else np.zeros(0, self._indices.dtype), indptr),
+            shape=(counts_all.shape[0], self.n_free), copy=False)
+        r_k = np.concatenate(r_parts) if r_parts else np.zeros(0)
+        # the ordinary terms' zero rows (rare): dropped as active_rows does
+        r2, J2, keep2 = active_rows(r_k, J, None if sticky is None else sticky[keep])
+        if keep2 is not None:
+            keep[np.flatnonzero(keep)[~keep2]] = False
+        return r2, J2, (None if keep.all() else keep)
 
     def term_residual(self, term: Term, x: np.ndarray) -> np.ndarray:
         """Unweighted residual block of one Jacobian term at ``x`` (the last :meth:`evaluate`'s

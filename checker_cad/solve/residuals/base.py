@@ -68,6 +68,11 @@ class Term(abc.ABC):
     n_rows: int = 0
     rows: np.ndarray
     cols: np.ndarray
+    hinge: bool = False
+    """True for a hinge whose rows are mostly zero: it then has ``width`` (entries per row,
+    ``rows``/``cols`` row-major with that many each) and ``evaluate_active(V, N) -> (r (n_rows,),
+    act (k,) int64, vals (k, width))``, so that only the non-zero rows are assembled."""
+    width: int = 0
 
     @abc.abstractmethod
     def evaluate(self, V: np.ndarray, N: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -129,16 +129,27 @@ class OrientTerm(Term):
         s, _, _ = self._s(V)
         return np.minimum(s - self.tau, 0.0)
 
-    def evaluate(self, V: np.ndarray, N: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    #: a hinge: most rows are zero; ``evaluate_active`` gives the others (12 entries per row)
+    hinge = True
+    width = 12
+
+    def evaluate_active(self, V: np.ndarray, N: np.ndarray
+                        ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Residuals ``(m,)``, the rows with a non-zero Jacobian row ``act (k,)`` and their
+        values ``(k, 12)`` (row-major, aligned with ``rows``/``cols``)."""
         s, d1, d2 = self._s(V)
-        # a hinge: only the (usually few) quads at the limit have a non-zero Jacobian row
+        # only the (usually few) quads at the limit have a non-zero Jacobian row
         act = np.flatnonzero(s < self.tau)
-        vals = np.zeros((s.shape[0], 4, 3))
-        if act.size:
-            g1 = cross(d2[act], self.a[act])  # d s / d d1
-            g2 = cross(self.a[act], d1[act])  # d s / d d2
-            vals[act] = np.stack([-g1, -g2, g1, g2], axis=1)
-        return np.minimum(s - self.tau, 0.0), vals.ravel()
+        g1 = cross(d2[act], self.a[act])  # d s / d d1
+        g2 = cross(self.a[act], d1[act])  # d s / d d2
+        vals = np.stack([-g1, -g2, g1, g2], axis=1).reshape(-1, 12)
+        return np.minimum(s - self.tau, 0.0), act, vals
+
+    def evaluate(self, V: np.ndarray, N: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        r, act, v = self.evaluate_active(V, N)
+        vals = np.zeros((r.shape[0], 12))
+        vals[act] = v
+        return r, vals.ravel()
 
 
 def diagonal_lengths(V: np.ndarray, F: np.ndarray) -> np.ndarray:
@@ -209,14 +220,23 @@ class DiagonalGuardTerm(Term):
                 r[low] = np.log(q[low])
         return r.ravel()
 
-    def evaluate(self, V: np.ndarray, N: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    #: a hinge: most rows are zero; ``evaluate_active`` gives the others (6 entries per row)
+    hinge = True
+    width = 6
+
+    def evaluate_active(self, V: np.ndarray, N: np.ndarray
+                        ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Residuals ``(2m,)``, the rows with a non-zero Jacobian row ``act (k,)`` (row
+        ``2 q + k`` is diagonal ``k`` of quad ``q``) and their values ``(k, 6)``."""
         s, d, L2 = self._q(V)
-        # a barrier hinge: only the diagonals below the guard have a non-zero Jacobian row
+        # only the diagonals below the guard have a non-zero Jacobian row
         q, k = np.nonzero(s < 0.0)
-        vals = np.zeros((s.shape[0], 2, 2, 3))
-        if q.size:
-            with np.errstate(divide="ignore", invalid="ignore"):
-                g = 2.0 * d[q, k] / L2[q, k, None]  # d r / d head
-            vals[q, k, 0] = g
-            vals[q, k, 1] = -g
-        return np.minimum(s, 0.0).ravel(), vals.ravel()
+        with np.errstate(divide="ignore", invalid="ignore"):
+            g = 2.0 * d[q, k] / L2[q, k, None]  # d r / d head
+        return np.minimum(s, 0.0).ravel(), 2 * q + k, np.concatenate([g, -g], axis=1)
+
+    def evaluate(self, V: np.ndarray, N: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        r, act, v = self.evaluate_active(V, N)
+        vals = np.zeros((r.shape[0], 6))
+        vals[act] = v
+        return r, vals.ravel()

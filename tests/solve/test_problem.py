@@ -1,0 +1,66 @@
+"""Problem assembly: the reduced system without inactive hinge rows, and the kept trial."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from checker_cad.solve.linsolve import active_rows
+from checker_cad.solve.problem import Problem
+from checker_cad.solve.residuals.base import Layout
+from checker_cad.solve.residuals.close import AnchorTerm
+from checker_cad.solve.residuals.orth import DiagonalGuardTerm, OrientTerm, OrthTerm
+from checker_cad.solve.residuals.shape import RatioTerm
+
+
+def _problem(grid, fixed_every=0):
+    V, F = grid(6, 5, amp=0.25, bump=0.7, seed=5)
+    n = V.shape[0]
+    terms = [OrthTerm(F), OrientTerm(V, F, tau=0.5), DiagonalGuardTerm(V, F, tau=0.8),
+             RatioTerm(F, np.full(F.shape[0], 1.3)), AnchorTerm(V, np.arange(n))]
+    free = np.ones(3 * n, dtype=bool)
+    if fixed_every:
+        free[: 3 * n].reshape(n, 3)[::fixed_every] = False
+    w = {"orth": 1.0, "orient": 2.0, "diagonal": 0.5, "ratio": 1.5, "close": 0.1}
+    return Problem(Layout(n, np.zeros(0, dtype=np.int64)), terms, w, free), V
+
+
+@pytest.mark.parametrize("fixed_every", [0, 4])
+@pytest.mark.parametrize("with_sticky", [False, True])
+def test_evaluate_active_equals_active_rows_of_evaluate(grid, fixed_every, with_sticky):
+    # the hinges are tight (tau 0.5 / 0.8) and the points perturbed, so that some rows of
+    # each hinge are active and most are not; the reduced system must be the same arrays
+    prob, V = _problem(grid, fixed_every)
+    rng = np.random.default_rng(1)
+    seen_active = 0
+    for scale in (0.0, 0.2, 0.5):
+        x = (V + rng.normal(scale=scale, size=V.shape)).ravel()
+        sticky = (rng.random(prob.n_rows) < 0.2) if with_sticky else None
+        r1, J1, k1 = active_rows(*prob.evaluate(x), sticky)
+        r2, J2, k2 = prob.evaluate_active(x, sticky)
+        np.testing.assert_array_equal(r1, r2)
+        assert J1.shape == J2.shape
+        for a in ("data", "indices", "indptr"):
+            np.testing.assert_array_equal(getattr(J1, a), getattr(J2, a))
+        assert (k1 is None) == (k2 is None)
+        if k1 is not None:
+            np.testing.assert_array_equal(k1, k2)
+            sl = prob.term_slices()
+            seen_active += int(k2[sl["orient"]].sum() + k2[sl["diagonal"]].sum())
+            # an inactive hinge row is dropped unless sticky
+            assert not k2[sl["orient"]].all()
+    assert seen_active > 0
+
+
+def test_trial_evaluation_is_reused_with_the_new_weights(grid):
+    prob, V = _problem(grid)
+    x = (V + np.random.default_rng(2).normal(scale=0.2, size=V.shape)).ravel()
+    c = prob.trial_cost(x)
+    assert c == pytest.approx(prob.cost(x), rel=1e-12)
+    prob.set_weights({"orth": 3.0, "close": 0.0})
+    r, J = prob.evaluate(x)  # from the kept trial, rescaled
+    fresh, _ = _problem(grid)
+    fresh.set_weights({"orth": 3.0, "close": 0.0})
+    r2, J2 = fresh.evaluate(x)
+    np.testing.assert_allclose(r, r2, rtol=1e-15, atol=0)
+    np.testing.assert_allclose(J.toarray(), J2.toarray(), rtol=1e-15, atol=0)
