@@ -88,20 +88,28 @@ class Problem:
         """Per term, what :meth:`evaluate_active` needs to assemble its rows.
 
         Ordinary terms: ``("rows", start, stop, perm)``, their entries' range in the full CSR
-        arrays and the order of their values there. Hinges: ``("hinge", order (n_rows, width), cols (n_rows, width), counts
-        (n_rows,))``: each row's entries in CSR order (by column, fixed unknowns last) and
-        how many are kept.
+        arrays and the order of their values there. Hinges: ``("hinge", order (n_rows,
+        width), cols (n_rows, width), counts (n_rows,))``: each row's kept entries in CSR
+        order (by column; the padding after ``counts`` is unused) and how many are kept.
         """
         out: list[tuple[Any, ...]] = []
         for t_i, term in enumerate(self.terms):
             r0, r1 = int(self.row_offsets[t_i]), int(self.row_offsets[t_i + 1])
             if getattr(term, "hinge", False):
+                # read off the CSR order of the whole problem (sorted by row, then column):
+                # entry p of row i is raw entry order[i, p] of that row
                 w = int(term.width)
-                c = col_map[term.cols].reshape(term.n_rows, w)
-                key = np.where(c >= 0, c, np.iinfo(np.int64).max)
-                order = np.argsort(key, axis=1, kind="stable")
-                cols = np.take_along_axis(c, order, axis=1).astype(self._indices.dtype)
-                out.append(("hinge", order, cols, np.count_nonzero(c >= 0, axis=1)))
+                a, b = int(self._indptr[r0]), int(self._indptr[r1])
+                kept = np.flatnonzero(col_map[term.cols] >= 0)  # raw entries kept, in order
+                raw = kept[self._perm[a:b] - a]
+                row = raw // w
+                counts = np.diff(self._indptr[r0:r1 + 1])
+                pos = np.arange(b - a) - np.repeat(self._indptr[r0:r1] - a, counts)
+                order = np.zeros((term.n_rows, w), dtype=np.int64)
+                cols = np.zeros((term.n_rows, w), dtype=self._indices.dtype)
+                order[row, pos] = raw - row * w
+                cols[row, pos] = self._indices[a:b]
+                out.append(("hinge", order, cols, counts))
             else:
                 a, b = int(self._indptr[r0]), int(self._indptr[r1])
                 # the term's entries are the a-th to b-th of the concatenated values
