@@ -109,7 +109,8 @@ def optimize(
     (see :mod:`checker_cad.solve.linsolve` for the Woodbury and Schur forms); a failed full
     step is retried at 1/2 and 1/4 of its length before ``mu`` is raised. With E_plan, a step
     that would raise the largest diagonal |cos| above ``max(0.9, current + 0.25)`` counts as
-    failed (skew guard). The orientation
+    failed (skew guard), and so does one that would make the bounding-box diagonal more than
+    3x the input's (size guard). The orientation
     hinge (``orient``) is zero unless a quad shrinks below 3 % of its input vector area, so it
     only acts against folding. The diagonal guard (``min_diagonal``) is zero unless a diagonal
     gets shorter than ``min_diagonal`` times its input length, so it only acts against
@@ -349,6 +350,7 @@ def optimize(
     orient_term = next((t for t in terms if isinstance(t, OrientTerm)), None)
 
     current = {"cos": math.inf}
+    bbox0 = float(np.linalg.norm(np.ptp(X0[used], axis=0))) if used.any() else 0.0
 
     def skew_guard(x: np.ndarray) -> bool:
         # a step may not make any quad much more skewed than the worst one so far: on a 100k
@@ -357,7 +359,12 @@ def optimize(
         # damped instead
         Vx, _ = layout.split(x)
         c = float(np.max(np.abs(diagonal_cos(Vx, F)), initial=0.0))
-        return c <= max(SKEW_GUARD_COS, current["cos"] + SKEW_GUARD_STEP)
+        if c > max(SKEW_GUARD_COS, current["cos"] + SKEW_GUARD_STEP):
+            return False
+        # nor grow the mesh without bound: E_orth and E_plan are scale-invariant here, and
+        # once the pull has decayed nothing else holds the size (the torus with
+        # method="sobolev" grew 94x while its energy fell, and that was the "best iterate")
+        return float(np.linalg.norm(np.ptp(Vx[used], axis=0))) <= SIZE_GUARD * bbox0
 
     def measure(x: np.ndarray) -> dict[str, float]:
         Vx, _ = layout.split(x)
@@ -447,6 +454,10 @@ quadratically and the remaining moves are of the residual's size, while a weight
 ``decay=1`` (constant weights, as asked), and not with a reference surface: there the pull
 keeps the last Gauss-Newton steps on the surface (a box's flat faces: 0.02 mm off their planes
 without it, 0 with it)."""
+
+SIZE_GUARD = 3.0
+"""With E_plan a step may not make the mesh's bounding-box diagonal more than this many times
+the input's (the scale-invariant residuals do not hold the size once the pull has decayed)."""
 
 SKEW_GUARD_COS = 0.9
 """Steps that leave every quad at |cos| <= this are never refused by the skew guard."""

@@ -104,6 +104,18 @@ def test_drift_warning_suggests_the_constant_surface_pull():
     assert "method='sobolev', reference='input', decay=1" in w
 
 
+def test_planar_sobolev_on_the_torus_does_not_blow_the_mesh_up():
+    # E_orth and E_plan are scale-invariant with planarity: once the pull had decayed the
+    # Laplacian-preconditioned steps grew the torus 94x while its energy fell, and that was
+    # handed back as the best iterate; the size guard refuses such steps
+    m = _read(MESHES / "catmark_torus.obj")
+    res = optimize(m, planar=1.0, method="sobolev")
+    grow = np.linalg.norm(np.ptp(res.V, axis=0)) / np.linalg.norm(np.ptp(m.V, axis=0))
+    assert grow <= 3.0 + 1e-9
+    assert res.success or "conflict" in res.message or "planarity" in res.message
+    assert np.all(np.isfinite(res.V))
+
+
 def test_planar_on_real_mesh_converges_or_says_why():
     m = _read(MESHES / "tubemesh.obj")
     res = optimize(m, planar=1.0)
