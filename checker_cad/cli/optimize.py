@@ -188,6 +188,11 @@ SOBOLEV_PATIENCE = 50
 """The low-drift retry is abandoned when its max |cos| is still above the input's after this
 many steps (spot: 0.937 -> 0.999 at step 50, no convergence in 400 steps, 11 s)."""
 
+RUNG_MIN_S = 20.0
+RUNG_TIME_FACTOR = 5.0
+"""The low-drift retry stops after ``max(RUNG_MIN_S, RUNG_TIME_FACTOR x the first attempt's
+wall time)`` seconds (and within ``--time-limit``), and then counts as failed."""
+
 DRIFT_LIMIT = 0.01
 """Drift (fraction of the input's bounding-box diagonal) above which a converged first attempt
 with the automatic reference is retried with the low-drift rung (issue 3: a disk-like input with
@@ -315,7 +320,9 @@ def run(args: argparse.Namespace) -> int:
         return max(float(args.time_limit) - (time.perf_counter() - t_run), 0.0)
 
     def solve(reference: str, decay: float, close: float, method: str, max_iter: int,
-              watch: Any = None) -> Any:
+              watch: Any = None, budget: float | None = None) -> Any:
+        left = remaining()
+        limit = left if budget is None else (budget if left is None else min(left, budget))
         with _Progress(max_iter, enabled=not args.no_progress, watch=watch) as bar:
             return optimize(
                 mesh,
@@ -331,7 +338,7 @@ def run(args: argparse.Namespace) -> int:
                 fixed=fixed,
                 method=method,
                 max_iter=max_iter,
-                time_limit=remaining(),
+                time_limit=limit,
                 tol_cos=args.tol_cos,
                 tol_planarity=args.tol_planarity,
                 min_diagonal=args.min_diagonal,
@@ -362,13 +369,24 @@ def run(args: argparse.Namespace) -> int:
             cos_in = first.max_abs_cos_initial
             watch = ((lambda info: info.iteration >= SOBOLEV_PATIENCE
                       and info.figures["max_abs_cos"] > cos_in) if rung.low_drift else None)
+            # the slow low-drift rung gets a time budget of its own (a few times the first
+            # attempt's), so that it cannot turn a 100k-quad run into minutes
+            budget = (max(RUNG_MIN_S, RUNG_TIME_FACTOR * first.wall_s) if rung.low_drift
+                      else None)
             res = solve(rung.reference, rung.decay, rung.close, rung.method, rung.max_iter,
-                        watch)
+                        watch, budget)
+            user_left = remaining()
             if res.status == -1 and watch is not None:
                 # stopped by the watch, not by the user: no progress, the ladder goes on
                 attempts.append(_attempt(rung.reference, rung.decay, rung.close, rung.method,
                                          res, f"no progress: max|cos| still above the input's "
                                          f"{cos_in:.3g} after {SOBOLEV_PATIENCE} steps"))
+                continue
+            if res.status == -5 and budget is not None and (user_left is None or user_left > 0):
+                # its own budget ran out, not --time-limit: a failed attempt
+                attempts.append(_attempt(rung.reference, rung.decay, rung.close, rung.method,
+                                         res, f"not converged within its time budget of "
+                                         f"{budget:.3g} s"))
                 continue
             tried.append((res, rung))
             # stopped by the user or the time limit, or converged (close enough, where the rung

@@ -331,3 +331,21 @@ def test_drift_retry_that_fails_keeps_the_first_result(tmp_path, monkeypatch):
     bbox = np.linalg.norm(V0.max(0) - V0.min(0))
     # the written mesh is the drifted first result (sampled distance bounds the true one)
     assert _sampled_surface_distance(V0, F0, V).max() >= 0.0099 * bbox
+
+
+def test_low_drift_retry_has_its_own_time_budget(tmp_path, monkeypatch):
+    # a budget too small for the Sobolev rung: it counts as failed and the ladder goes on to
+    # the positions fallback (the bubble's first attempt stalls)
+    import checker_cad.cli.optimize as cli_opt
+
+    src = MESHES / "botanic-garden-bubble-0.obj"
+    if not src.is_file():
+        pytest.skip("shared meshes not available")
+    monkeypatch.setattr(cli_opt, "RUNG_MIN_S", 0.05)
+    monkeypatch.setattr(cli_opt, "RUNG_TIME_FACTOR", 0.0)
+    out = tmp_path / "o"
+    assert main(["optimize", str(src), "--out", str(out), "--no-progress"]) == 0
+    report = json.loads((out / "report.json").read_text())
+    tried = report["fallback"]["attempts"]
+    assert tried[1]["method"] == "sobolev" and "time budget" in tried[1]["reason"]
+    assert report["options"]["reference"] == "positions"
