@@ -320,10 +320,11 @@ def run(args: argparse.Namespace) -> int:
         return max(float(args.time_limit) - (time.perf_counter() - t_run), 0.0)
 
     def solve(reference: str, decay: float, close: float, method: str, max_iter: int,
-              watch: Any = None, budget: float | None = None) -> Any:
+              watch: Any = None, budget: float | None = None, label: str = "optimize") -> Any:
         left = remaining()
         limit = left if budget is None else (budget if left is None else min(left, budget))
-        with _Progress(max_iter, enabled=not args.no_progress, watch=watch) as bar:
+        with _Progress(max_iter, enabled=not args.no_progress, watch=watch,
+                       label=label) as bar:
             return optimize(
                 mesh,
                 planar=args.planar_weight if args.planar else 0.0,
@@ -374,7 +375,7 @@ def run(args: argparse.Namespace) -> int:
             budget = (max(RUNG_MIN_S, RUNG_TIME_FACTOR * first.wall_s) if rung.low_drift
                       else None)
             res = solve(rung.reference, rung.decay, rung.close, rung.method, rung.max_iter,
-                        watch, budget)
+                        watch, budget, label=f"retry ({rung.reference_name}, {rung.method})")
             user_left = remaining()
             if res.status == -1 and watch is not None:
                 # stopped by the watch, not by the user: no progress, the ladder goes on
@@ -510,8 +511,10 @@ def _summary(r: dict[str, Any], out: Path, np: Any) -> None:
 class _Progress:
     """A rich progress bar on stderr showing the current residuals (no-op when disabled)."""
 
-    def __init__(self, total: int, enabled: bool = True, watch: Any = None) -> None:
+    def __init__(self, total: int, enabled: bool = True, watch: Any = None,
+                 label: str = "optimize") -> None:
         self.total = max(int(total), 1)
+        self.label = label
         self.watch = watch  # watch(info) -> True stops the run (status -1)
         self.enabled = enabled and sys.stderr is not None
         self._progress: Any = None
@@ -524,12 +527,12 @@ class _Progress:
                 TimeElapsedColumn
 
             self._progress = Progress(
-                TextColumn("optimize"), BarColumn(), MofNCompleteColumn(),
+                TextColumn(self.label), BarColumn(), MofNCompleteColumn(),
                 TextColumn("{task.fields[info]}"), TimeElapsedColumn(),
                 console=Console(stderr=True), transient=False,
             )
             self._progress.__enter__()
-            self._task = self._progress.add_task("optimize", total=self.total, info="")
+            self._task = self._progress.add_task(self.label, total=self.total, info="")
         return self
 
     def update(self, info: Any) -> bool:
