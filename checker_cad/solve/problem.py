@@ -205,12 +205,14 @@ class Problem:
         dropped) of ordinary terms, ``(act, vals (k, width))`` of hinges."""
         V, N = self.layout.split(x)
         rs, vals = [], []
+        shared: dict = {}  # quantities several terms need, computed once (quad diagonals)
         for term, keep in zip(self.terms, self._keep):
+            kw = {"shared": shared} if getattr(term, "takes_shared", False) else {}
             if getattr(term, "hinge", False):
-                r, act, v = term.evaluate_active(V, N)
+                r, act, v = term.evaluate_active(V, N, **kw)
                 vals.append((act, v))
             else:
-                r, v = term.evaluate(V, N)
+                r, v = term.evaluate(V, N, **kw)
                 vals.append(v if keep is None else v[keep])
             rs.append(r)
         return rs, vals

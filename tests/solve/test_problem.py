@@ -64,3 +64,25 @@ def test_trial_evaluation_is_reused_with_the_new_weights(grid):
     r2, J2 = fresh.evaluate(x)
     np.testing.assert_allclose(r, r2, rtol=1e-15, atol=0)
     np.testing.assert_allclose(J.toarray(), J2.toarray(), rtol=1e-15, atol=0)
+
+
+def test_shared_quad_diagonals_give_the_same_values(grid):
+    # E_orth and its two hinges gather the quad diagonals once per evaluation; the values
+    # must be exactly those of each term on its own
+    V, F = grid(6, 5, amp=0.25, bump=0.7, seed=7)
+    Vp = V + np.random.default_rng(3).normal(scale=0.4, size=V.shape)
+    N = np.zeros((0, 3))
+    shared: dict = {}
+    orth = OrthTerm(F, normalized=True)
+    r0, v0 = orth.evaluate(Vp, N)
+    r1, v1 = orth.evaluate(Vp, N, shared=shared)
+    assert len(shared) == 1
+    for term in (OrientTerm(V, F, tau=0.5), DiagonalGuardTerm(V, F, tau=0.8)):
+        a = term.evaluate_active(Vp, N)
+        b = term.evaluate_active(Vp, N, shared=shared)
+        assert a[1].size > 0  # some rows active
+        for x, y in zip(a, b):
+            np.testing.assert_array_equal(x, y)
+    assert len(shared) == 1  # gathered once for the three terms
+    np.testing.assert_array_equal(r0, r1)
+    np.testing.assert_array_equal(v0, v1)

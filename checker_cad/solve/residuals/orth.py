@@ -6,7 +6,8 @@ import numpy as np
 
 from checker_cad.solve.residuals.base import Term, vertex_cols
 
-__all__ = ["OrthTerm", "OrientTerm", "DiagonalGuardTerm", "diagonal_cos", "diagonal_lengths", "cross"]
+__all__ = ["OrthTerm", "OrientTerm", "DiagonalGuardTerm", "diagonal_cos", "diagonal_lengths", "cross",
+           "quad_diagonals"]
 
 
 def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -16,6 +17,23 @@ def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     out[:, 1] = a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2]
     out[:, 2] = a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
     return out
+
+
+def quad_diagonals(V: np.ndarray, F: np.ndarray, shared: dict | None = None
+                   ) -> tuple[np.ndarray, np.ndarray]:
+    """``d1 = v0 - v2`` and ``d2 = v1 - v3`` of every quad, ``(m, 3)`` each.
+
+    ``shared``: a dict that lives for one evaluation of the problem (see ``Problem``); the
+    terms on the same quads then gather them once instead of once each (E_orth and its two
+    hinges: a fifth of a 10k-quad E_orth run went into the hinges' residuals).
+    """
+    if shared is None:
+        return V[F[:, 0]] - V[F[:, 2]], V[F[:, 1]] - V[F[:, 3]]
+    key = ("quad_diagonals", id(F))
+    d = shared.get(key)
+    if d is None:
+        d = shared[key] = (V[F[:, 0]] - V[F[:, 2]], V[F[:, 1]] - V[F[:, 3]])
+    return d
 
 
 def diagonal_cos(V: np.ndarray, F: np.ndarray) -> np.ndarray:
@@ -60,10 +78,11 @@ class OrthTerm(Term):
         self.cols = vertex_cols(self.F).reshape(m, 12).ravel()
         self.rows = np.repeat(np.arange(m, dtype=np.int64), 12)
 
-    def evaluate(self, V: np.ndarray, N: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        F = self.F
-        d1 = V[F[:, 0]] - V[F[:, 2]]
-        d2 = V[F[:, 1]] - V[F[:, 3]]
+    takes_shared = True
+
+    def evaluate(self, V: np.ndarray, N: np.ndarray, shared: dict | None = None
+                 ) -> tuple[np.ndarray, np.ndarray]:
+        d1, d2 = quad_diagonals(V, self.F, shared)
         r = np.einsum("ij,ij->i", d1, d2)
         if self.normalized:
             # r = cos = d1.d2 / (a b): dr/dd1 = d2/(ab) - r d1/a^2, dr/dd2 = d1/(ab) - r d2/b^2
@@ -118,12 +137,13 @@ class OrientTerm(Term):
         self.cols = vertex_cols(self.F).reshape(m, 12).ravel()
         self.rows = np.repeat(np.arange(m, dtype=np.int64), 12)
 
-    def _s(self, V: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        F = self.F
-        d1 = V[F[:, 2]] - V[F[:, 0]]
-        d2 = V[F[:, 3]] - V[F[:, 1]]
-        s = np.einsum("ij,ij->i", cross(d1, d2), self.a)
-        return s, d1, d2
+    def _s(self, V: np.ndarray, shared: dict | None = None
+           ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``s``, and ``v0 - v2``, ``v1 - v3`` (the negated ``d1``, ``d2``: the same cross
+        product, exactly)."""
+        e1, e2 = quad_diagonals(V, self.F, shared)
+        s = np.einsum("ij,ij->i", cross(e1, e2), self.a)
+        return s, e1, e2
 
     def residual(self, V: np.ndarray, N: np.ndarray) -> np.ndarray:
         s, _, _ = self._s(V)
@@ -133,15 +153,18 @@ class OrientTerm(Term):
     hinge = True
     width = 12
 
-    def evaluate_active(self, V: np.ndarray, N: np.ndarray
+    takes_shared = True
+
+    def evaluate_active(self, V: np.ndarray, N: np.ndarray, shared: dict | None = None
                         ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Residuals ``(m,)``, the rows with a non-zero Jacobian row ``act (k,)`` and their
         values ``(k, 12)`` (row-major, aligned with ``rows``/``cols``)."""
-        s, d1, d2 = self._s(V)
+        s, e1, e2 = self._s(V, shared)
         # only the (usually few) quads at the limit have a non-zero Jacobian row
         act = np.flatnonzero(s < self.tau)
-        g1 = cross(d2[act], self.a[act])  # d s / d d1
-        g2 = cross(self.a[act], d1[act])  # d s / d d2
+        # d s / d d1 = d2 x a and d s / d d2 = a x d1 with d1 = -e1, d2 = -e2
+        g1 = -cross(e2[act], self.a[act])
+        g2 = -cross(self.a[act], e1[act])
         vals = np.stack([-g1, -g2, g1, g2], axis=1).reshape(-1, 12)
         return np.minimum(s - self.tau, 0.0), act, vals
 
@@ -194,9 +217,9 @@ class DiagonalGuardTerm(Term):
         self.cols = vertex_cols(ends).reshape(-1)  # (m * 2 * 6,)
         self.rows = np.repeat(np.arange(2 * m, dtype=np.int64), 6)
 
-    def _q(self, V: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        F = self.F
-        d = np.stack([V[F[:, 0]] - V[F[:, 2]], V[F[:, 1]] - V[F[:, 3]]], axis=1)  # (m, 2, 3)
+    def _q(self, V: np.ndarray, shared: dict | None = None
+           ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        d = np.stack(quad_diagonals(V, self.F, shared), axis=1)  # (m, 2, 3)
         L2 = np.einsum("ijk,ijk->ij", d, d)
         with np.errstate(divide="ignore"):
             s = np.log(L2) - self.log_t  # ln(q / t^2)
@@ -224,11 +247,13 @@ class DiagonalGuardTerm(Term):
     hinge = True
     width = 6
 
-    def evaluate_active(self, V: np.ndarray, N: np.ndarray
+    takes_shared = True
+
+    def evaluate_active(self, V: np.ndarray, N: np.ndarray, shared: dict | None = None
                         ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Residuals ``(2m,)``, the rows with a non-zero Jacobian row ``act (k,)`` (row
         ``2 q + k`` is diagonal ``k`` of quad ``q``) and their values ``(k, 6)``."""
-        s, d, L2 = self._q(V)
+        s, d, L2 = self._q(V, shared)
         # only the diagonals below the guard have a non-zero Jacobian row
         q, k = np.nonzero(s < 0.0)
         with np.errstate(divide="ignore", invalid="ignore"):
