@@ -9,7 +9,10 @@ the hard residuals only (a fixed regulariser would stop it from reaching the tar
 stopped by its callback as soon as an iterate meets the target, or after a time cap. Both
 are timed from the input arrays: ours is the whole ``optimize()`` call (checks, set-up, LM,
 report), scipy's time includes building its residual objects (the ``setup s`` column, part of
-its wall time).
+its wall time). On the E_orth cases a third row, ``checker_cad run_lm, same problem``, runs
+our LM (``checker_cad.solve.lm.run_lm``) on the very problem object scipy gets, timed the same
+way: the two solvers without our interface around them (its checks, the regulariser, the
+report).
 
 Inputs: freeform grids of about 1k, 10k and 100k quads (sheared, bumped and randomly
 perturbed far from orthogonal) and every mesh in ``../shared/data/meshes``. Every case runs
@@ -139,6 +142,37 @@ def run_ours(V: np.ndarray, F: np.ndarray, planar: bool, cap_s: float) -> dict[s
     }
 
 
+def run_core(V: np.ndarray, F: np.ndarray, planar: bool, cap_s: float) -> dict[str, Any]:
+    """Our LM (``run_lm``) on the very problem object scipy gets (the hard residuals only, no
+    regulariser, no input checks, no report), timed from the arrays like scipy: the solvers
+    compared without the interface around them."""
+    from checker_cad.solve.lm import LMSettings, run_lm
+
+    t0 = time.perf_counter()
+    problem, x0, measure = _hard_problem(V, F, planar)
+
+    def figures(x: np.ndarray) -> dict[str, float]:
+        c, p = measure(x)
+        return {"max_abs_cos": c, "max_planarity": p, "merit": problem.cost(x)}
+
+    out = run_lm(problem, x0, soft_weights={}, measure=figures,
+                 converged=lambda f: f["max_abs_cos"] <= TOL_COS and f["max_planarity"] <= TOL_PLAN,
+                 settings=LMSettings(max_iter=200, time_limit=cap_s))
+    wall = time.perf_counter() - t0
+    c, p = measure(out.x)
+    return {
+        "solver": "checker_cad run_lm, same problem",
+        "status": out.status,
+        "success": bool(c <= TOL_COS and p <= TOL_PLAN),
+        "wall_s": wall,
+        "iterations": out.iterations,
+        "per_iter_s": wall / max(out.iterations, 1),
+        "max_abs_cos": c,
+        "max_planarity": p,
+        "capped": out.status == -5,
+    }
+
+
 class _Done(Exception):
     pass
 
@@ -200,7 +234,8 @@ def _fresh(run: Any) -> Any:
 
 def child(case: str, planar: bool, solver: str, cap_s: float) -> None:
     Vw, Fw = freeform_grid(4, 4, seed=1)  # warm-up: imports and first-call costs
-    run_ours(Vw, Fw, planar, cap_s) if solver == "ours" else run_scipy(Vw, Fw, planar, cap_s)
+    run = {"ours": run_ours, "core": run_core, "scipy": run_scipy}[solver]
+    run(Vw, Fw, planar, cap_s)
     if solver == "ours" and planar:
         # once per process: importing pypardiso and setting up its solver (~0.9 s; the 4x4
         # warm-up is too small to use it). Measured separately and reported as pardiso_init_s.
@@ -212,7 +247,6 @@ def child(case: str, planar: bool, solver: str, cap_s: float) -> None:
     else:
         pardiso_init_s = 0.0
     V, F = load_case(case)
-    run = run_ours if solver == "ours" else run_scipy
     out = run(V, F, planar, cap_s)
     if out["wall_s"] < REPEAT_BELOW_S and not out.get("capped"):
         # single runs are noisy (shared machine, first-call effects): the median of three, the
@@ -233,7 +267,7 @@ def spawn(case: str, planar: bool, solver: str, cap_s: float, timeout: float) ->
     if planar:
         cmd.append("--planar")
     try:
-        p = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout,
+        p = subprocess.run(cmd, check=False, capture_output=True, text=True, timeout=timeout,
                            env=dict(os.environ, PYTHONWARNINGS="ignore"))
     except subprocess.TimeoutExpired:
         return {"case": case, "solver": solver, "planar": planar, "error": f"timeout {timeout}s"}
@@ -277,6 +311,9 @@ def main() -> None:
                 plan += [(g, True, "scipy")]
     for m in meshes:
         plan += [(m, False, "ours"), (m, False, "scipy")]
+    # our LM on scipy's problem object (E_orth cases): the solvers without the interface
+    plan = [q for p in plan for q in ([p, (p[0], False, "core")]
+                                      if p[2] == "scipy" and not p[1] else [p])]
     plan.sort(key=lambda p: p[0] == "grid316" and p[1])  # the heaviest case last
     rows = []
     t0 = time.perf_counter()
@@ -285,13 +322,13 @@ def main() -> None:
         # (it is over the 30 s target anyway; scipy is not run on it)
         c = 150.0 if (case == "grid316" and planar and not args.quick) else cap
         r = spawn(case, planar, solver, c, timeout=c * 3 + 120)
-        r["solver"] = "scipy least_squares trf" if solver == "scipy" else "checker_cad LM"
+        r["solver"] = {"scipy": "scipy least_squares trf", "ours": "checker_cad LM",
+                       "core": "checker_cad run_lm, same problem"}[solver]
+        r["_short"] = solver
         rows.append(r)
         print(f"  {case:34s} {'plan' if planar else 'orth'} {solver:5s} "
               f"{_fmt(r.get('wall_s'))} s status {r.get('status', r.get('error'))}",
               file=sys.stderr, flush=True)
-    for r in rows:
-        r["_short"] = "scipy" if r["solver"].startswith("scipy") else "ours"
     md = table_rows(rows)
     cpu = _cpu_model()
     header = (f"Machine: {cpu}, {os.cpu_count()} cores; Python {platform.python_version()}; "
@@ -319,7 +356,7 @@ def table_rows(rows: list[dict[str, Any]]) -> str:
             continue
         ratio = "-"
         pair = pairs[(r["case"], r["planar"])]
-        if r["_short"] == "ours" and "scipy" in pair and "wall_s" in pair["scipy"]:
+        if r["_short"] != "scipy" and "scipy" in pair and "wall_s" in pair["scipy"]:
             s = pair["scipy"]
             ratio = f"{r['wall_s'] / s['wall_s']:.3f}"
             if not s.get("success"):
@@ -340,7 +377,7 @@ def table_rows(rows: list[dict[str, Any]]) -> str:
 
 def _cpu_model() -> str:
     try:
-        out = subprocess.run(["lscpu"], capture_output=True, text=True).stdout
+        out = subprocess.run(["lscpu"], check=False, capture_output=True, text=True).stdout
         for line in out.splitlines():
             if line.startswith("Model name"):
                 return line.split(":", 1)[1].strip()

@@ -1,6 +1,5 @@
 """The CP-SAT model on its own (no warm start): exact cover, triangles, enumeration, bans."""
 
-import numpy as np
 import pytest
 
 from checker_cad.errors import TilingInfeasibleError

@@ -1,6 +1,5 @@
 """Smooth / fractured styles: pair counting checked independently, objective direction."""
 
-import numpy as np
 import pytest
 
 from checker_cad.tiling.model import TilingParams

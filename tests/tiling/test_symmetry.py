@@ -1,6 +1,5 @@
 """Symmetry imposed exactly as T_x = T_R(x): every symmetric solution maps onto itself."""
 
-import numpy as np
 import pytest
 
 from checker_cad.errors import SymmetryError
