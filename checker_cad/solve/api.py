@@ -436,7 +436,8 @@ def optimize(
                  settings=settings)
     return _finish(out, layout, F, V_in, X0, scale, center, mesh, ring, target_ratio,
                    tol_cos, cos0, t_start, method, fixed_v, n_normals, m, stars, min_diagonal,
-                   reference_used=projector is not None, decay=float(decay))
+                   reference_used=projector is not None, decay=float(decay),
+                   regularised=close > 0 or fair > 0)
 
 
 CHORD_STEPS = False
@@ -509,8 +510,8 @@ def _finish(out: Any, layout: Layout, F: np.ndarray, V_in: np.ndarray, X0: np.nd
             scale: float, center: np.ndarray, mesh: Any, ring: np.ndarray,
             target_ratio: np.ndarray | None, tol_cos: float, cos0: float, t_start: float,
             method: str, fixed_v: np.ndarray, n_normals: int, m: int, stars: Any,
-            min_diagonal: float = 0.0, reference_used: bool = False, decay: float = 0.1
-            ) -> OptimizeResult:
+            min_diagonal: float = 0.0, reference_used: bool = False, decay: float = 0.1,
+            regularised: bool = True) -> OptimizeResult:
     """Restore the scale and collect the result figures."""
     Xs, _ = layout.split(out.x)
     V_out = Xs * scale + center
@@ -544,17 +545,26 @@ def _finish(out: Any, layout: Layout, F: np.ndarray, V_in: np.ndarray, X0: np.nd
         if parts:
             message += " (" + "; ".join(parts) + ")"
         hinge = out.figures.get("orient", 0.0)
+        # without a soft regulariser the first, large steps can run into a fold or a
+        # collapsed diagonal that the targets do not need (bubble mesh, close=0: stuck at
+        # max|cos| 0.68 after 200 steps; 14 steps with the default close=1e-2)
+        need = "need" if regularised else "may need"
+        path = ("" if regularised else
+                ", or the steps ran into it (this run had no regulariser, close=0 and fair=0: "
+                "the default closeness weight keeps the first steps from folding quads)")
         if hinge > 0:
             Xo, _ = layout.split(out.x)
             s_area = OrientTerm(X0, F, tau=0.03).residual(Xo, Xo[:0])
             n_hinge = int(np.count_nonzero(s_area < 0))
             message += (f"; {n_hinge} quads press against the orientation limit (they would "
                         "have to shrink below 3% of their input area or flip): the targets "
-                        "need a fold here; relax them, or pass orient=0 (--orient 0) to allow it")
+                        f"{need} a fold here{path}; relax them, or pass orient=0 (--orient 0) "
+                        "to allow it")
         if n_guard:
             message += (f"; {n_guard} quads press against the diagonal guard (a diagonal would "
                         f"have to shrink below {min_diagonal:g} of its input length): the "
-                        "targets need a collapsed quad here; relax them, or lower "
+                        f"targets {need} a collapsed quad here{path if not hinge > 0 else ''}; "
+                        "relax them, or lower "
                         "min_diagonal / --min-diagonal (0 disables the guard)")
         if status == Status.CONFLICT and n_normals and cos1 <= 1e-8:
             message += (": orthogonality is met but planarity is not; the combinatorics of the "

@@ -146,3 +146,14 @@ def test_unfinished_runs_return_an_unflipped_iterate(max_iter):
     n0, n1 = _signed_area_normals(m.V, m.F), _signed_area_normals(res.V, m.F)
     assert np.all(np.einsum("ij,ij->i", n0, n1) > 0)
     assert res.extra["flipped_faces"] == 0
+
+
+def test_an_unregularised_failure_does_not_blame_the_targets():
+    # without the closeness regulariser the bubble's first steps fold quads against the
+    # orientation limit; the same targets are met with the default weight, so the message
+    # must not claim that they need a fold
+    m = _read(MESHES / "botanic-garden-bubble-0.obj")
+    res = optimize(m, close=0.0, tol_cos=1e-10, max_iter=200)
+    assert not res.success
+    assert "may need a fold" in res.message and "no regulariser" in res.message
+    assert optimize(m).success
