@@ -3,6 +3,7 @@
 Imports no CAD library.
 """
 
+from checker_cad.mesh.curvature import FaceCurvature, diagonal_principal_angle, face_curvature
 from checker_cad.mesh.diagonal import DiagonalMesh, diagonal_meshes
 from checker_cad.mesh.geometry import (
     diagonal_abs_cos,
@@ -59,4 +60,7 @@ __all__ = [
     "per_face_normals",
     "per_vertex_normals",
     "quad_areas",
+    "FaceCurvature",
+    "face_curvature",
+    "diagonal_principal_angle",
 ]

@@ -10,6 +10,7 @@ from typing import Any, Callable
 import numpy as np
 
 from checker_cad.errors import SolverError
+from checker_cad.mesh.curvature import diagonal_principal_angle
 from checker_cad.solve.inputs import (
     as_arrays,
     check_diagonals,
@@ -208,7 +209,12 @@ def optimize(
         -2 stalled, -3 diverged, -4 stationary with residual (targets conflict), -5 time
         limit. On every
         status other than 1 the best iterate (lowest hard energy) is returned; the geometry is
-        never NaN.
+        never NaN. A planar run that failed also reports how far the input's diagonals are
+        from the principal curvature directions of the input mesh
+        (``extra["diagonal_principal_angle_median_deg"]``, ``..._p90_deg``, see
+        :func:`checker_cad.mesh.curvature.diagonal_principal_angle`), and says so in its
+        message above 5 degrees: planar white faces need the diagonals along the curvature
+        lines (Sec. 3.3).
 
     Notes
     -----
@@ -506,6 +512,23 @@ def _warnings(extra: dict[str, Any], reference_used: bool = False,
     return out
 
 
+#: a planar run that failed says how far the input's diagonals are from the principal
+#: directions when their median angle is above this (degrees). On the shared meshes: hypar
+#: 1.6 and knet1 0.0 (both converge with planarity), the seven others 32-43 (none does)
+ALIGN_NOTE_DEG = 5.0
+
+
+def _principal_alignment(V: np.ndarray, F: np.ndarray) -> dict[str, float | int | None]:
+    """Median and 90th percentile of :func:`diagonal_principal_angle` on ``(V, F)``, and how
+    many quads have defined principal directions (None where none has)."""
+    ang = diagonal_principal_angle(V, F)
+    ang = ang[np.isfinite(ang)]
+    has = ang.size > 0
+    return {"diagonal_principal_angle_median_deg": float(np.median(ang)) if has else None,
+            "diagonal_principal_angle_p90_deg": float(np.percentile(ang, 90)) if has else None,
+            "n_principal_defined": int(ang.size)}
+
+
 def _finish(out: Any, layout: Layout, F: np.ndarray, V_in: np.ndarray, X0: np.ndarray,
             scale: float, center: np.ndarray, mesh: Any, ring: np.ndarray,
             target_ratio: np.ndarray | None, tol_cos: float, cos0: float, t_start: float,
@@ -528,6 +551,7 @@ def _finish(out: Any, layout: Layout, F: np.ndarray, V_in: np.ndarray, X0: np.nd
         np.einsum("ij,ij->i", quad_normals(V_in, F), quad_normals(V_out, F)) <= 0))
     cos1 = float(np.max(np.abs(diagonal_cos(V_out, F))))
     status, message = int(out.status), out.message
+    extra_align: dict[str, Any] = {}
     if n_normals:
         d, per_face = ring_planarity(Xs, ring)
         plan, plan_face = float(d.max()), float(per_face.max())
@@ -570,6 +594,19 @@ def _finish(out: Any, layout: Layout, F: np.ndarray, V_in: np.ndarray, X0: np.nd
             message += (": orthogonality is met but planarity is not; the combinatorics of the "
                         "mesh may force a shape change (paper Fig. 24): lower 'close' or free "
                         "the boundary")
+        if n_normals:
+            align = _principal_alignment(V_in, F)
+            extra_align.update(align)
+            med = align["diagonal_principal_angle_median_deg"]
+            if med is not None and med > ALIGN_NOTE_DEG:
+                message += (f"; the input's diagonals are a median {med:.0f} deg (90 % of the "
+                            "quads within "
+                            f"{align['diagonal_principal_angle_p90_deg']:.0f} deg) from the "
+                            "principal curvature directions of the input surface: planar "
+                            "white faces with orthogonal diagonals need the diagonals along "
+                            "the curvature lines (paper Sec. 3.3), so here they need a large "
+                            "change of shape, or a control mesh laid out along the curvature "
+                            "lines")
     extra_pl: dict[str, Any] = {}
     if n_normals:
         wq_all = white_quads(F, V_in.shape[0], boundary=True)
@@ -605,6 +642,7 @@ def _finish(out: Any, layout: Layout, F: np.ndarray, V_in: np.ndarray, X0: np.nd
         "n_diagonal_guard": n_guard,
     }
     extra.update(extra_pl)
+    extra.update(extra_align)
     # the Sobolev advice only where it applies: not with planar white faces (the surface
     # itself has to change there), not when it was this run
     tried = method == "sobolev" and decay == 1.0 and reference_used

@@ -125,6 +125,27 @@ def test_planar_on_real_mesh_converges_or_says_why():
     assert np.all(np.isfinite(res.V))
 
 
+@pytest.mark.parametrize("name", ["tubemesh", "free_negshell_marc_anet"])
+def test_a_failed_planar_run_names_the_principal_directions(name):
+    # planar white faces with orthogonal diagonals need the diagonals along the curvature
+    # lines (Sec. 3.3); these inputs' diagonals are 30-40 deg off them, and a failed run says so
+    m = _read(MESHES / f"{name}.obj")
+    res = optimize(m, planar=1.0, max_iter=30)
+    assert not res.success
+    med = res.extra["diagonal_principal_angle_median_deg"]
+    assert med > 20.0
+    assert f"median {med:.0f} deg" in res.message and "principal curvature" in res.message
+
+
+def test_the_meshes_that_become_planar_follow_their_principal_directions():
+    from checker_cad.mesh.curvature import diagonal_principal_angle
+
+    for name in ("hypar", "knet1"):
+        m = _read(MESHES / f"{name}.obj")
+        assert np.nanmedian(diagonal_principal_angle(m.V, m.F)) < 5.0
+        assert optimize(m, planar=1.0).success
+
+
 def test_a_failed_run_is_not_more_skewed_than_its_input():
     """QA (session 3): a failed --planar run ranked its iterates by energy alone and could hand
     back a mesh whose worst quad was more skewed than the input's (bubble: 0.916 -> 0.928; a
