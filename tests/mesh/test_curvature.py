@@ -26,12 +26,12 @@ def _cylinder(s, t):
 
 
 F = _grid_faces(N)
-I, J = np.meshgrid(np.arange(N + 1), np.arange(N + 1), indexing="ij")
+GI, GJ = np.meshgrid(np.arange(N + 1), np.arange(N + 1), indexing="ij")
 INNER = _interior(N)
 
 
 def test_cylinder_curvatures_and_directions():
-    V = _cylinder(I * H, J * H)
+    V = _cylinder(GI * H, GJ * H)
     c = face_curvature(V, F)
     assert np.allclose(np.abs(c.k_max[INNER]), 1.0 / R, rtol=1e-6)
     assert np.allclose(c.k_min[INNER], 0.0, atol=1e-6)
@@ -52,9 +52,9 @@ SQUARE_QUAD = np.degrees(np.arctan2(CHORD, H))  # 44.997 deg
                                               ("diagonals along the axis", 0.0)])
 def test_cylinder_diagonal_angles(layout, expected):
     if layout == "edges along the axis":
-        V = _cylinder(I * H, J * H)
+        V = _cylinder(GI * H, GJ * H)
     else:  # edges at 45 degrees: one diagonal axial, the other around the cylinder
-        V = _cylinder((I - J) * H, (I + J) * H)
+        V = _cylinder((GI - GJ) * H, (GI + GJ) * H)
     a = diagonal_principal_angle(V, F)
     assert np.allclose(a[INNER], expected, atol=1e-6)
 
@@ -62,17 +62,17 @@ def test_cylinder_diagonal_angles(layout, expected):
 def test_rotated_layout_gives_its_angle():
     # edges turned 20 deg from the axis: the diagonals (45 deg from the edges) are 25 deg off
     th = np.radians(20.0)
-    s = (I * np.cos(th) - J * np.sin(th)) * H
-    t = (I * np.sin(th) + J * np.cos(th)) * H
+    s = (GI * np.cos(th) - GJ * np.sin(th)) * H
+    t = (GI * np.sin(th) + GJ * np.cos(th)) * H
     a = diagonal_principal_angle(_cylinder(s, t), F)
     assert abs(np.median(a[INNER]) - 25.0) < 0.5
 
 
 def test_sphere_and_plane_have_no_principal_directions():
-    u, v = 0.3 + I * 0.12, J * 0.15
+    u, v = 0.3 + GI * 0.12, GJ * 0.15
     S = 3.0 * np.stack([np.sin(u) * np.cos(v), np.sin(u) * np.sin(v), np.cos(u)], -1)
     c = face_curvature(S.reshape(-1, 3), F)
     assert not c.defined[INNER].any()  # umbilic
     assert np.allclose(np.abs(c.k_max[INNER]), 1 / 3.0, rtol=2e-2)
-    P = np.stack([I * H, J * H, 0.0 * I], -1).reshape(-1, 3)
+    P = np.stack([GI * H, GJ * H, 0.0 * GI], -1).reshape(-1, 3)
     assert np.isnan(diagonal_principal_angle(P, F)).all()
