@@ -505,6 +505,11 @@ def _summary(r: dict[str, Any], out: Path, np: Any) -> None:
         f"  time         {r['wall_s']:.2f} s",
         f"  files        {', '.join(OUTPUT_FILES)} in {out}",
     ]
+    if r.get("diagonal_principal_angle_median_deg") is not None:
+        lines.insert(-2, f"  curvature    the input's diagonals are a median "
+                         f"{r['diagonal_principal_angle_median_deg']:.1f} deg (p90 "
+                         f"{r['diagonal_principal_angle_p90_deg']:.1f}) from its principal "
+                         "directions (planar white faces need about 0)")
     print("\n".join(lines))
 
 

@@ -199,6 +199,18 @@ def test_real_mesh_through_cli(tmp_path):
     assert r["min_diagonal_fraction"] >= 0.1 * (1 - 1e-6)
 
 
+@pytest.mark.skipif(not MESHES.is_dir(), reason="shared meshes not available")
+def test_failed_planar_run_reports_the_principal_directions(tmp_path, capsys):
+    out = tmp_path / "tube"
+    rc = main(["optimize", str(MESHES / "tubemesh.obj"), "--out", str(out), "--planar",
+               "--no-progress", "--max-iter", "30"])
+    r = json.loads((out / "report.json").read_text())
+    assert rc == 1 and r["status"] != 1
+    med = r["diagonal_principal_angle_median_deg"]
+    assert 20.0 < med <= 45.0 and med <= r["diagonal_principal_angle_p90_deg"] <= 45.0
+    assert f"median {med:.1f} deg" in capsys.readouterr().out
+
+
 def test_auto_reference_falls_back_to_positions_and_says_so(tmp_path):
     # the closed catmark torus stalls with surface closeness under the diagonal guard; the
     # automatic reference retries with closeness to the input positions and records it
