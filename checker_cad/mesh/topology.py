@@ -11,6 +11,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 from numpy.typing import NDArray
+from scipy.sparse.csgraph import connected_components
 
 from checker_cad.errors import NonManifoldError, OrientationError
 
@@ -21,6 +22,8 @@ __all__ = [
     "vertex_rings",
     "boundary_loops",
     "two_coloring",
+    "SurfaceTopology",
+    "surface_topology",
 ]
 
 
@@ -342,3 +345,63 @@ def two_coloring(edges: NDArray[np.int64], n_vertices: int) -> tuple[NDArray[np.
     colors[colors < 0] = 0  # isolated vertices
     ok = bool(np.all(colors[edges[:, 0]] != colors[edges[:, 1]]))
     return colors, ok
+
+
+@dataclass(frozen=True)
+class SurfaceTopology:
+    """Topological type of an (orientable, edge-manifold) quad mesh.
+
+    Attributes
+    ----------
+    euler : int
+        ``V - E + F`` over the vertices used by faces.
+    n_boundary_loops : int
+    n_components : int
+        Edge-connected components.
+    genus : int
+        Total genus, ``(2 n_components - euler - n_boundary_loops) / 2``.
+    """
+
+    euler: int
+    n_boundary_loops: int
+    n_components: int
+    genus: int
+
+    @property
+    def disk_or_sphere(self) -> bool:
+        """One component of genus 0 with at most one boundary loop."""
+        return self.n_components == 1 and self.genus == 0 and self.n_boundary_loops <= 1
+
+    def describe(self) -> str:
+        """E.g. ``"genus 1, 3 boundary loops"``."""
+        return f"genus {self.genus}, {self.n_boundary_loops} boundary loops"
+
+
+def surface_topology(F: NDArray[np.int64], n_vertices: int) -> SurfaceTopology:
+    """Euler characteristic, boundary loops, components and genus of a quad mesh.
+
+    Parameters
+    ----------
+    F : (m, 4) int64
+    n_vertices : int
+
+    Returns
+    -------
+    SurfaceTopology
+
+    Raises
+    ------
+    NonManifoldError, OrientationError
+        As :func:`edge_topology`.
+    """
+    F = np.asarray(F, dtype=np.int64)
+    topo = edge_topology(F, n_vertices)
+    used = np.unique(F)
+    euler = int(used.size - topo.edges.shape[0] + F.shape[0])
+    b = len(boundary_loops(topo.edges, topo.boundary_edge_mask, F))
+    E = topo.edges
+    adj = sp.coo_matrix((np.ones(E.shape[0]), (E[:, 0], E[:, 1])), shape=(n_vertices, n_vertices))
+    labels = connected_components(adj, directed=False)[1]
+    comps = int(np.unique(labels[used]).size)
+    return SurfaceTopology(euler=euler, n_boundary_loops=b, n_components=comps,
+                           genus=(2 * comps - euler - b) // 2)

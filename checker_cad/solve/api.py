@@ -11,6 +11,7 @@ import numpy as np
 
 from checker_cad.errors import SolverError
 from checker_cad.mesh.curvature import diagonal_principal_angle
+from checker_cad.mesh.topology import SurfaceTopology, surface_topology
 from checker_cad.solve.inputs import (
     as_arrays,
     check_diagonals,
@@ -443,7 +444,7 @@ def optimize(
     return _finish(out, layout, F, V_in, X0, scale, center, mesh, ring, target_ratio,
                    tol_cos, cos0, t_start, method, fixed_v, n_normals, m, stars, min_diagonal,
                    reference_used=projector is not None, decay=float(decay),
-                   regularised=close > 0 or fair > 0)
+                   regularised=close > 0 or fair > 0, congruent=congruent > 0)
 
 
 CHORD_STEPS = False
@@ -487,12 +488,15 @@ DRIFT_HINT_SOBOLEV = ("on inputs far from orthogonal, a constant pull to the inp
 
 
 def _warnings(extra: dict[str, Any], reference_used: bool = False,
-              sobolev_hint: bool = False) -> list[str]:
+              sobolev_hint: bool = False, topology: SurfaceTopology | None = None
+              ) -> list[str]:
     """Warnings about a result that met (or missed) its targets in an unwanted way.
 
     ``reference_used``: closeness was measured to a reference surface already, so the advice
     does not suggest it. ``sobolev_hint``: also suggest the constant pull to the surface with
-    the Laplacian-preconditioned method (:data:`DRIFT_HINT_SOBOLEV`).
+    the Laplacian-preconditioned method (:data:`DRIFT_HINT_SOBOLEV`). ``topology``: given for
+    runs with prescribed aspect ratios, whose shape change is forced by the topology unless
+    the mesh is a disk or a sphere (paper Sec. 3.2 (5), Fig. 24).
     """
     out = []
     rel = extra["max_surface_distance_rel_bbox"]
@@ -506,8 +510,15 @@ def _warnings(extra: dict[str, Any], reference_used: bool = False,
         out.append(
             f"the optimised mesh drifted from the input surface: max distance "
             f"{extra['max_surface_distance']:.4g} = {100 * rel:.2f}% of the input's bounding-box "
-            f"diagonal (more than {100 * DRIFT_WARNING_REL_BBOX:g}%); to stay closer {how}; "
-            "with planar white faces the surface may have to change shape"
+            f"diagonal (more than {100 * DRIFT_WARNING_REL_BBOX:g}%); to stay closer {how}"
+            + ("; with planar white faces the surface may have to change shape"
+               if extra.get("n_planar_faces") else "")
+            + ("" if topology is None else
+               "; a disk or a sphere can keep its shape with prescribed aspect ratios (paper "
+               "Sec. 3.2)" if topology.disk_or_sphere else
+               f"; with prescribed aspect ratios a mesh of this topology "
+               f"({topology.describe()}) has to change shape in general: its combinatorics "
+               "fixes the conformal class (paper Sec. 3.2, Fig. 24)")
         )
     return out
 
@@ -534,7 +545,7 @@ def _finish(out: Any, layout: Layout, F: np.ndarray, V_in: np.ndarray, X0: np.nd
             target_ratio: np.ndarray | None, tol_cos: float, cos0: float, t_start: float,
             method: str, fixed_v: np.ndarray, n_normals: int, m: int, stars: Any,
             min_diagonal: float = 0.0, reference_used: bool = False, decay: float = 0.1,
-            regularised: bool = True) -> OptimizeResult:
+            regularised: bool = True, congruent: bool = False) -> OptimizeResult:
     """Restore the scale and collect the result figures."""
     Xs, _ = layout.split(out.x)
     V_out = Xs * scale + center
@@ -646,7 +657,14 @@ def _finish(out: Any, layout: Layout, F: np.ndarray, V_in: np.ndarray, X0: np.nd
     # the Sobolev advice only where it applies: not with planar white faces (the surface
     # itself has to change there), not when it was this run
     tried = method == "sobolev" and decay == 1.0 and reference_used
-    extra["warnings"] = _warnings(extra, reference_used, sobolev_hint=not n_normals and not tried)
+    topology = None
+    if target_ratio is not None or congruent:
+        topology = surface_topology(F, V_in.shape[0])
+        extra["topology"] = {"genus": topology.genus, "euler": topology.euler,
+                             "n_boundary_loops": topology.n_boundary_loops,
+                             "n_components": topology.n_components}
+    extra["warnings"] = _warnings(extra, reference_used, sobolev_hint=not n_normals and not tried,
+                                  topology=topology)
     if "max_congruence_error" in out.figures:
         extra["max_congruence_error"] = float(out.figures["max_congruence_error"])
     return OptimizeResult(

@@ -178,3 +178,18 @@ def test_an_unregularised_failure_does_not_blame_the_targets():
     assert not res.success
     assert "may need a fold" in res.message and "no regulariser" in res.message
     assert optimize(m).success
+
+
+@pytest.mark.parametrize("name, forced", [("catmark_torus", True), ("spot_quadrangulated", False)])
+def test_ratio_drift_warning_names_the_topology(name, forced):
+    # squares on a torus must change its shape (the combinatorics fixes the conformal class,
+    # Sec. 3.2 (5), Fig. 24); on a sphere they need not, and the warning says which
+    m = _read(MESHES / f"{name}.obj")
+    res = optimize(m, ratio=1.0)
+    assert res.success and res.max_ratio_error <= 1e-8
+    topo = res.extra["topology"]
+    assert (topo["genus"], topo["n_boundary_loops"]) == ((1, 0) if forced else (0, 0))
+    (w,) = res.extra["warnings"]
+    assert ("has to change shape in general" in w) == forced
+    assert ("a disk or a sphere can keep its shape" in w) == (not forced)
+    assert "planar white faces" not in w  # not a planar run
