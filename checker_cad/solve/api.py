@@ -9,7 +9,7 @@ from typing import Any, Callable
 
 import numpy as np
 
-from checker_cad.errors import SolverError
+from checker_cad.errors import NonManifoldError, OrientationError, SolverError
 from checker_cad.mesh.curvature import diagonal_principal_angle
 from checker_cad.mesh.topology import SurfaceTopology, surface_topology
 from checker_cad.solve.inputs import (
@@ -659,10 +659,14 @@ def _finish(out: Any, layout: Layout, F: np.ndarray, V_in: np.ndarray, X0: np.nd
     tried = method == "sobolev" and decay == 1.0 and reference_used
     topology = None
     if target_ratio is not None or congruent:
-        topology = surface_topology(F, V_in.shape[0])
-        extra["topology"] = {"genus": topology.genus, "euler": topology.euler,
-                             "n_boundary_loops": topology.n_boundary_loops,
-                             "n_components": topology.n_components}
+        try:
+            topology = surface_topology(F, V_in.shape[0])
+        except (NonManifoldError, OrientationError):  # optimize takes such meshes; no genus
+            extra["topology"] = None
+        else:
+            extra["topology"] = {"genus": topology.genus, "euler": topology.euler,
+                                 "n_boundary_loops": topology.n_boundary_loops,
+                                 "n_components": topology.n_components}
     extra["warnings"] = _warnings(extra, reference_used, sobolev_hint=not n_normals and not tried,
                                   topology=topology)
     if "max_congruence_error" in out.figures:

@@ -579,3 +579,22 @@ def test_chord_steps_save_factorisations_without_changing_the_answer(monkeypatch
     for res in (with_chord, without):  # independent check of the converged geometry
         assert np.abs(diagonal_cos(res.V, F)).max() <= 1e-12
         assert res.max_planarity <= 1e-8
+
+
+def test_ratio_run_on_an_inconsistently_oriented_mesh_reports_no_topology():
+    # optimize accepts meshes whose faces are not oriented alike; the genus in the report of
+    # ratio runs is then undefined and must not turn into an error
+    from checker_cad.mesh.primitives import grid as make_grid
+
+    m = make_grid(3, 3)
+    V, F = m.V.copy(), m.F.copy()
+    V[:, 2] = 0.1 * np.sin(3.0 * V[:, 0])
+    V[5, :2] += 0.05
+    F[4] = F[4][::-1]
+    res = optimize(V, F, ratio=1.0)
+    assert res.success and res.extra["topology"] is None
+    d1, d2 = res.V[F[:, 2]] - res.V[F[:, 0]], res.V[F[:, 3]] - res.V[F[:, 1]]
+    ratio = np.linalg.norm(d1, axis=1) / np.linalg.norm(d2, axis=1)
+    assert np.allclose(ratio, 1.0, atol=1e-8)
+    ok = make_grid(3, 3)
+    assert optimize(ok, ratio=1.0).extra["topology"]["genus"] == 0
