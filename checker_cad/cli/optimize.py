@@ -1,6 +1,6 @@
 """``checker-cad optimize``: optimise a quad control mesh (paper Sec. 4) and subdivide it.
 
-Writes into ``--out DIR`` (only these files, each atomically):
+Writes into ``--out DIR`` (only these files, each atomically; ``preview.png`` too, see below):
 
 * ``control.obj``: the optimised control mesh (same vertex and face order as the input);
 * ``pattern.json``: its checkerboard pattern (the foundation's schema, plus ``optimizer``);
@@ -11,7 +11,10 @@ Writes into ``--out DIR`` (only these files, each atomically):
   ``min_diagonal_fraction``, ``n_diagonal_guard`` (quads at the ``--min-diagonal`` guard),
   ``warnings`` (a list, e.g. when the mesh drifted more than 1 % of the bounding-box diagonal
   from the input surface; the status is not changed by it), ``history``...) and the pattern
-  metrics.
+  metrics;
+* ``preview.png``: the pattern on its surface with the control mesh (matplotlib), by default
+  for meshes of at most :data:`PREVIEW_MAX_FACES` quads (rendering takes about 1.5 s at 3.5k
+  quads, 5 s at 10k); ``--preview`` always, ``--no-preview`` never.
 
 With ``--reference auto`` (the default without ``--planar``) a first attempt with decaying
 surface closeness that does not converge, or converges more than 1 % of the bounding-box
@@ -41,6 +44,8 @@ import logging
 log = logging.getLogger("checker_cad.cli.optimize")
 
 OUTPUT_FILES = ("control.obj", "pattern.json", "report.json")
+#: ``preview.png`` is rendered by default up to this many quads (``--preview`` / ``--no-preview``)
+PREVIEW_MAX_FACES = 5000
 
 _RATIOS_HELP = (
     "target aspect ratio |d1|/|d2| of the black rectangles (diagonals v0-v2 over v1-v3 of "
@@ -107,6 +112,9 @@ def register(subparsers: Any) -> argparse.ArgumentParser:
     p.add_argument("--lambda", dest="lam", type=float, default=0.5, metavar="L",
                    help="pattern parameter lambda of lambda*D1+(1-lambda)*D2 (default 0.5)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--preview", action=argparse.BooleanOptionalAction, default=None,
+                   help="render preview.png (default: for meshes of at most "
+                   f"{PREVIEW_MAX_FACES} quads)")
     return p
 
 
@@ -460,6 +468,19 @@ def run(args: argparse.Namespace) -> int:
     brief = {k: report[k] for k in ("status", "message", "success", "iterations", "max_abs_cos",
                                     "max_planarity", "max_ratio_error")}
     write_pattern_json(out / "pattern.json", pattern, extra={"optimizer": brief})
+    preview = (args.preview if args.preview is not None
+               else opt_mesh.F.shape[0] <= PREVIEW_MAX_FACES)
+    report["preview"] = None
+    if preview:
+        from checker_cad.render import render_preview
+
+        dev = report["pattern_metrics"].get("max_angle_dev_deg")
+        sub = (f"{pattern.n_black} black rectangles, {len(pattern.white)} white faces"
+               + (f"; corners within {dev:.1g} deg of 90" if dev is not None else "")
+               + ("" if result.success else f"; not converged (status {result.status})"))
+        render_preview(out / "preview.png", pattern, control=opt_mesh,
+                       title=f"{path.stem}, optimised", subtitle=sub)
+        report["preview"] = "preview.png"
     atomic_write_json(out / "report.json", _json_safe(report))
     _summary(report, out, np)
     return 0 if result.success else 1
@@ -503,7 +524,8 @@ def _summary(r: dict[str, Any], out: Path, np: Any) -> None:
         f"  drift        {g('max_surface_distance')} max distance to the input surface "
         f"({100 * (r.get('max_surface_distance_rel_bbox') or 0.0):.2f}% of its bbox diagonal)",
         f"  time         {r['wall_s']:.2f} s",
-        f"  files        {', '.join(OUTPUT_FILES)} in {out}",
+        f"  files        {', '.join(OUTPUT_FILES + (('preview.png',) if r.get('preview') else ()))}"
+        f" in {out}",
     ]
     if r.get("diagonal_principal_angle_median_deg") is not None:
         lines.insert(-2, f"  curvature    the input's diagonals are a median "

@@ -173,14 +173,21 @@ def render_preview(
         c0, c1 = max(ink[1][0] - pad, 0), min(ink[1][-1] + pad + 1, image.shape[1])
         image = image[r0:r1, c0:c1]
     head = 0.12 if (title or subtitle) else 0.0
+    if subtitle is None:
+        subtitle = f"{len(black)} black rectangles, {len(white)} white faces"
+    # a tall, narrow scene must not clip the titles: widen it with white margins to about
+    # the titles' width (~0.55 em per character, 17 and 11 pt)
+    need_in = max(0.55 * 17 / 72 * len(title or ""), 0.55 * 11 / 72 * len(subtitle or "")) + 0.4
+    extra = int(np.ceil(need_in * hires)) - image.shape[1]
+    if extra > 0:
+        image = np.pad(image, ((0, 0), (extra // 2, extra - extra // 2), (0, 0)),
+                       constant_values=255)
     h_in, w_in = image.shape[0] / hires, image.shape[1] / hires
     out = plt.figure(figsize=(w_in, h_in / (1.0 - head)), dpi=hires, facecolor="white")
     try:
         ax2 = out.add_axes((0.0, 0.0, 1.0, 1.0 - head))
         ax2.imshow(image, interpolation="lanczos")
         ax2.set_axis_off()
-        if subtitle is None:
-            subtitle = f"{len(black)} black rectangles, {len(white)} white faces"
         if title:
             out.text(0.5, 1.0 - 0.35 * head, title, ha="center", va="center", fontsize=17,
                      color="0.1")

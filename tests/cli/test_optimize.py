@@ -59,7 +59,7 @@ def test_optimize_writes_control_pattern_report(tmp_path, capsys):
     assert rc == 0
     assert (out / "keep.txt").read_text() == "not ours"
     assert sorted(p.name for p in out.iterdir()) == ["control.obj", "keep.txt", "pattern.json",
-                                                      "report.json"]
+                                                      "preview.png", "report.json"]
     V0, F0 = _read_obj(src)
     V, F = _read_obj(out / "control.obj")
     np.testing.assert_array_equal(F, F0)
@@ -90,6 +90,31 @@ def test_optimize_writes_control_pattern_report(tmp_path, capsys):
     assert "converged" in text and "long/short" in text
     assert report["warnings"] == [] and "WARNING" not in text
     assert report["max_surface_distance_rel_bbox"] <= 0.01
+
+
+def test_preview_is_a_picture_of_the_pattern_and_can_be_switched(tmp_path, monkeypatch):
+    import matplotlib.image
+
+    import checker_cad.cli.optimize as cli_opt
+
+    src = _grid_obj(tmp_path / "in.obj")
+    assert main(["optimize", str(src), "--out", str(tmp_path / "a"), "--no-progress"]) == 0
+    report = json.loads((tmp_path / "a" / "report.json").read_text())
+    assert report["preview"] == "preview.png"
+    image = matplotlib.image.imread(tmp_path / "a" / "preview.png")[..., :3]
+    lum = image.mean(axis=2)
+    assert image.shape[0] > 100 and (lum < 0.3).mean() > 0.02 and (lum > 0.6).mean() > 0.2
+    assert main(["optimize", str(src), "--out", str(tmp_path / "b"), "--no-progress",
+                 "--no-preview"]) == 0
+    assert not (tmp_path / "b" / "preview.png").exists()
+    assert json.loads((tmp_path / "b" / "report.json").read_text())["preview"] is None
+    # above the size limit only on request
+    monkeypatch.setattr(cli_opt, "PREVIEW_MAX_FACES", 1)
+    assert main(["optimize", str(src), "--out", str(tmp_path / "c"), "--no-progress"]) == 0
+    assert not (tmp_path / "c" / "preview.png").exists()
+    assert main(["optimize", str(src), "--out", str(tmp_path / "d"), "--no-progress",
+                 "--preview"]) == 0
+    assert (tmp_path / "d" / "preview.png").stat().st_size > 1000
 
 
 def _tube_obj(path: Path, nu: int = 24, nv: int = 10) -> Path:

@@ -37,3 +37,18 @@ def test_shading_is_lambertian_and_two_sided():
     c = shade(np.array([1.0, 0.5, 0.0]), n, light, ambient=0.2, diffuse=0.8)
     np.testing.assert_allclose(c[0], c[1])
     np.testing.assert_allclose(c[0], np.array([1.0, 0.5, 0.0]) * (0.2 + 0.8 * 0.8))
+
+
+def test_long_titles_widen_a_narrow_scene(tmp_path):
+    import matplotlib.image
+
+    mesh = grid_mesh(2, 12, bend=5e-4)  # tall and narrow
+    pattern = checkerboard_pattern(mesh)
+    short = matplotlib.image.imread(render_preview(tmp_path / "s.png", pattern, title="t",
+                                                   subtitle="s", dpi=60))
+    title = "a title much wider than the scene itself, " * 2
+    wide = matplotlib.image.imread(render_preview(tmp_path / "w.png", pattern, title=title,
+                                                  subtitle="s", dpi=60))
+    # 17 pt at ~0.55 em per character, at the renderer's 2 x 60 dpi
+    assert wide.shape[1] >= 0.55 * 17 / 72 * len(title) * 120 > short.shape[1]
+    assert wide.shape[0] == short.shape[0]
