@@ -524,17 +524,29 @@ def _warnings(extra: dict[str, Any], reference_used: bool = False,
 
 
 #: a planar run that failed says how far the input's diagonals are from the principal
-#: directions when their median angle is above this (degrees). On the shared meshes: hypar
-#: 1.6 and knet1 0.0 (both converge with planarity), the seven others 32-43 (none does)
+#: directions when their median angle is above this (degrees). On the shared meshes (interior
+#: quads): hypar 0.6 and knet1 0.02 (both converge with planarity), the seven others 33-43
+#: (none does)
 ALIGN_NOTE_DEG = 5.0
 
 
+#: ... and only when at least this fraction of the quads considered has defined principal
+#: directions (a sphere has none: its boundary quads' estimates are noise)
+ALIGN_MIN_DEFINED = 0.25
+
+
 def _principal_alignment(V: np.ndarray, F: np.ndarray) -> dict[str, float | int | None]:
-    """Median and 90th percentile of :func:`diagonal_principal_angle` on ``(V, F)``, and how
-    many quads have defined principal directions (None where none has)."""
+    """Median and 90th percentile of :func:`diagonal_principal_angle` on ``(V, F)`` over the
+    interior quads (no boundary vertex; all quads if there are none), and how many of them
+    have defined principal directions; None where too few have (:data:`ALIGN_MIN_DEFINED`).
+    The vertex normals of boundary vertices are one-sided, which biases their quads."""
     ang = diagonal_principal_angle(V, F)
+    inner = ~boundary_edges(F)[1][F].any(axis=1)
+    if inner.any():
+        ang = ang[inner]
+    n_used = ang.size
     ang = ang[np.isfinite(ang)]
-    has = ang.size > 0
+    has = ang.size > 0 and ang.size >= ALIGN_MIN_DEFINED * n_used
     return {"diagonal_principal_angle_median_deg": float(np.median(ang)) if has else None,
             "diagonal_principal_angle_p90_deg": float(np.percentile(ang, 90)) if has else None,
             "n_principal_defined": int(ang.size)}

@@ -598,3 +598,22 @@ def test_ratio_run_on_an_inconsistently_oriented_mesh_reports_no_topology():
     assert np.allclose(ratio, 1.0, atol=1e-8)
     ok = make_grid(3, 3)
     assert optimize(ok, ratio=1.0).extra["topology"]["genus"] == 0
+
+
+def test_principal_alignment_makes_no_claim_on_a_sphere():
+    # every direction is principal on a sphere: the figures are None, so a failed planar run
+    # says nothing about curvature lines; on a cylinder with edges along its axis the
+    # diagonals are 45 deg off
+    from checker_cad.mesh.primitives import grid_faces
+    from checker_cad.solve.api import _principal_alignment
+
+    F = grid_faces(20, 20)
+    i, j = np.meshgrid(np.arange(21), np.arange(21), indexing="ij")
+    u, v = 0.3 + 0.12 * i, 0.15 * j
+    S = 3.0 * np.stack([np.sin(u) * np.cos(v), np.sin(u) * np.sin(v), np.cos(u)], -1)
+    a = _principal_alignment(S.reshape(-1, 3), F)
+    assert a["diagonal_principal_angle_median_deg"] is None and a["n_principal_defined"] == 0
+    C = np.stack([0.1 * i, 2.0 * np.cos(0.05 * j), 2.0 * np.sin(0.05 * j)], -1).reshape(-1, 3)
+    a = _principal_alignment(C, F)
+    assert abs(a["diagonal_principal_angle_median_deg"] - 45.0) < 0.01
+    assert a["n_principal_defined"] == 18 * 18  # the interior quads
