@@ -222,6 +222,10 @@ class _Rung:
     def reference_name(self) -> str:
         return "surface" if self.reference == "surface" else "positions"
 
+    def attempt(self, result: Any, reason: str | None = None) -> dict[str, Any]:
+        """:func:`_attempt` of this rung's run."""
+        return _attempt(self.reference, self.decay, self.close, self.method, result, reason)
+
 
 def _drift(result: Any) -> float:
     return float(result.extra.get("max_surface_distance_rel_bbox", 0.0))
@@ -367,7 +371,7 @@ def run(args: argparse.Namespace) -> int:
         ladder = _ladder(first, args, decay, close, max_iter)
         attempts = [_attempt("surface", decay, close, method, first)]
         tried: list[tuple[Any, Any]] = [(first, None)]
-        stop = False
+        cos_in = first.max_abs_cos_initial
         for rung in ladder:
             left = remaining()
             if left is not None and left <= 0.0:
@@ -375,7 +379,6 @@ def run(args: argparse.Namespace) -> int:
             log.warning("%s; retrying with closeness to the input %s (close=%g, decay=%g, "
                         "method %s)", attempts[-1]["reason"], rung.reference_name, rung.close,
                         rung.decay, rung.method)
-            cos_in = first.max_abs_cos_initial
             watch = ((lambda info: info.iteration >= SOBOLEV_PATIENCE
                       and info.figures["max_abs_cos"] > cos_in) if rung.low_drift else None)
             # the slow low-drift rung gets a time budget of its own (a few times the first
@@ -387,24 +390,22 @@ def run(args: argparse.Namespace) -> int:
             user_left = remaining()
             if res.status == -1 and watch is not None:
                 # stopped by the watch, not by the user: no progress, the ladder goes on
-                attempts.append(_attempt(rung.reference, rung.decay, rung.close, rung.method,
-                                         res, f"no progress: max|cos| still above the input's "
-                                         f"{cos_in:.3g} after {SOBOLEV_PATIENCE} steps"))
+                attempts.append(rung.attempt(res, f"no progress: max|cos| still above the "
+                                             f"input's {cos_in:.3g} after {SOBOLEV_PATIENCE} "
+                                             "steps"))
                 continue
             if res.status == -5 and budget is not None and (user_left is None or user_left > 0):
                 # its own budget ran out, not --time-limit: a failed attempt
-                attempts.append(_attempt(rung.reference, rung.decay, rung.close, rung.method,
-                                         res, f"not converged within its time budget of "
-                                         f"{budget:.3g} s"))
+                attempts.append(rung.attempt(res, f"not converged within its time budget of "
+                                             f"{budget:.3g} s"))
                 continue
             tried.append((res, rung))
             # stopped by the user or the time limit, or converged (close enough, where the rung
             # is there for the drift): this result stands
-            stop = res.status in (-1, -5) or (
-                res.success and (not rung.low_drift or _drift(res) <= DRIFT_LIMIT))
-            if stop:
+            if res.status in (-1, -5) or (
+                    res.success and (not rung.low_drift or _drift(res) <= DRIFT_LIMIT)):
                 break
-            attempts.append(_attempt(rung.reference, rung.decay, rung.close, rung.method, res))
+            attempts.append(rung.attempt(res))
         if tried[-1][0].status not in (-1, -5):
             # the converged result that stays closest to the input surface, else the last
             done = [t for t in tried if t[0].success]
@@ -474,9 +475,9 @@ def run(args: argparse.Namespace) -> int:
     if preview:
         from checker_cad.render import render_preview
 
-        dev = report["pattern_metrics"].get("max_angle_dev_deg")
+        dev = float(metrics.max_angle_dev_deg)
         sub = (f"{pattern.n_black} black rectangles, {len(pattern.white)} white faces"
-               + (f"; corners within {dev:.1g} deg of 90" if dev is not None else "")
+               + (f"; corners within {dev:.1g} deg of 90" if math.isfinite(dev) else "")
                + ("" if result.success else f"; not converged (status {result.status})"))
         render_preview(out / "preview.png", pattern, control=opt_mesh,
                        title=f"{path.stem}, optimised", subtitle=sub)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import math
 import time
@@ -513,14 +514,22 @@ def _warnings(extra: dict[str, Any], reference_used: bool = False,
             f"diagonal (more than {100 * DRIFT_WARNING_REL_BBOX:g}%); to stay closer {how}"
             + ("; with planar white faces the surface may have to change shape"
                if extra.get("n_planar_faces") else "")
-            + ("" if topology is None else
-               "; a disk or a sphere can keep its shape with prescribed aspect ratios (paper "
-               "Sec. 3.2)" if topology.disk_or_sphere else
-               f"; with prescribed aspect ratios a mesh of this topology "
-               f"({topology.describe()}) has to change shape in general: its combinatorics "
-               "fixes the conformal class (paper Sec. 3.2, Fig. 24)")
+            + _topology_clause(topology)
         )
     return out
+
+
+def _topology_clause(topology: SurfaceTopology | None) -> str:
+    """What the topology says about the shape change of a run with prescribed aspect ratios
+    (paper Sec. 3.2 (5), Fig. 24); empty without one."""
+    if topology is None:
+        return ""
+    if topology.disk_or_sphere:
+        return ("; a disk or a sphere can keep its shape with prescribed aspect ratios (paper "
+                "Sec. 3.2)")
+    return (f"; with prescribed aspect ratios a mesh of this topology ({topology.describe()}) "
+            "has to change shape in general: its combinatorics fixes the conformal class (paper "
+            "Sec. 3.2, Fig. 24)")
 
 
 #: a planar run that failed says how far the input's diagonals are from the principal
@@ -676,9 +685,7 @@ def _finish(out: Any, layout: Layout, F: np.ndarray, V_in: np.ndarray, X0: np.nd
         except (NonManifoldError, OrientationError):  # optimize takes such meshes; no genus
             extra["topology"] = None
         else:
-            extra["topology"] = {"genus": topology.genus, "euler": topology.euler,
-                                 "n_boundary_loops": topology.n_boundary_loops,
-                                 "n_components": topology.n_components}
+            extra["topology"] = dataclasses.asdict(topology)
     extra["warnings"] = _warnings(extra, reference_used, sobolev_hint=not n_normals and not tried,
                                   topology=topology)
     if "max_congruence_error" in out.figures:

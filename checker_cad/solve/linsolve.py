@@ -403,7 +403,7 @@ class StepSolver:
         if active is None:
             active = _active_rows(J)
             if not active.all():
-                J = J[active]
+                J = _keep_rows(J, active)
         n_rows, n_cols = J.shape
         if n_rows < n_cols and self.n_block <= 0:
             return self._woodbury(J, M, c, key=("rows", active.tobytes()))

@@ -95,7 +95,7 @@ class Problem:
         out: list[tuple[Any, ...]] = []
         for t_i, term in enumerate(self.terms):
             r0, r1 = int(self.row_offsets[t_i]), int(self.row_offsets[t_i + 1])
-            if getattr(term, "hinge", False):
+            if term.hinge:
                 # read off the CSR order of the whole problem (sorted by row, then column):
                 # entry p of row i is raw entry order[i, p] of that row
                 w = int(term.width)
@@ -207,8 +207,8 @@ class Problem:
         rs, vals = [], []
         shared: dict = {}  # quantities several terms need, computed once (quad diagonals)
         for term, keep in zip(self.terms, self._keep):
-            kw = {"shared": shared} if getattr(term, "takes_shared", False) else {}
-            if getattr(term, "hinge", False):
+            kw = {"shared": shared} if term.takes_shared else {}
+            if term.hinge:
                 r, act, v = term.evaluate_active(V, N, **kw)
                 vals.append((act, v))
             else:

@@ -73,6 +73,9 @@ class Term(abc.ABC):
     ``rows``/``cols`` row-major with that many each) and ``evaluate_active(V, N) -> (r (n_rows,),
     act (k,) int64, vals (k, width))``, so that only the non-zero rows are assembled."""
     width: int = 0
+    takes_shared: bool = False
+    """True when ``evaluate`` (and ``evaluate_active``) take ``shared=``, a dict that lives for
+    one evaluation of the problem, to compute what several terms need once (quad diagonals)."""
 
     @abc.abstractmethod
     def evaluate(self, V: np.ndarray, N: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
