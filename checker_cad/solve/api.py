@@ -433,6 +433,7 @@ def optimize(
     settings = LMSettings(max_iter=int(max_iter), method=method, laplacian=lap, callback=_cb,
                           chord=CHORD_STEPS,
                           decay=float(decay), n_block=3 * n_normals,
+                          mu_shrink=PLANAR_MU_SHRINK if n_normals else 1.0 / 3.0,
                           guard=skew_guard if n_normals else None,
                           release=near if (decay < 1.0 and projector is None) else None,
                           time_limit=None if time_limit is None else float(time_limit))
@@ -451,9 +452,20 @@ def optimize(
 CHORD_STEPS = False
 """Chord steps (reuse of the last factorisation near convergence, ``extra["chord_steps"]``) are
 off: since the E_plan factorisations are mixed-precision PARDISO (1.1 s at 100k quads) they no
-longer pay for the weaker steps. Measured with them / without: 10k quads 12 steps and 10
-factorisations / 10 and 10 (2.3-2.6 s / 2.4-2.5 s), 100k 13 and 11 / 12 and 12 (30.1-31.3 s /
-29.2-29.5 s), 1k 12 and 10 / 10 and 10 (0.19-0.21 s / 0.18 s)."""
+longer pay for the weaker steps. Measured with them / without (before :data:`PLANAR_MU_SHRINK`):
+10k quads 12 steps and 10 factorisations / 10 and 10 (2.3-2.6 s / 2.4-2.5 s), 100k 13 and 11 /
+12 and 12 (30.1-31.3 s / 29.2-29.5 s), 1k 12 and 10 / 10 and 10 (0.19-0.21 s / 0.18 s)."""
+
+PLANAR_MU_SHRINK = 0.1
+"""With E_plan, an accepted step with gain ratio near 1 lowers the damping ``mu`` by up to 10x
+(Nielsen's rule with floor 0.1 instead of 1/3). The E_plan systems are square-ish (vertices and
+normals against orthogonality, planarity and unit rows); their smallest eigenvalues fall with
+the mesh size, so at 100k quads a damping that falls only 3x per step held the last steps to
+linear convergence (about 100x per step). Measured on the 100k freeform grid: 12 -> 10 steps
+(32.1 -> 23.1 s); 1k and 10k grids unchanged (10 steps); tubemesh and
+planarizednormalized_six_quad now converge (15 and 98 steps; 100 steps without reaching
+the target before). E_orth runs keep 1/3: with 0.1 the 1k grid and the bubble mesh took one
+step more."""
 
 SOFT_RELEASE = 1e-4
 """The soft weights (closeness, fairness) drop to zero once every hard figure (max |cos|,

@@ -54,6 +54,9 @@ class LMSettings:
     mu0: float = 1e-4
     mu_min: float = 1e-12
     mu_max: float = 1e16
+    #: smallest factor by which an accepted step lowers ``mu`` (Nielsen's rule
+    #: ``mu *= max(mu_shrink, 1 - (2 rho - 1)^3)``; the classical floor is 1/3)
+    mu_shrink: float = 1.0 / 3.0
     decay: float = 0.1
     soft_cutoff: float = 1e-4
     stall_window: int = 10
@@ -271,7 +274,8 @@ def run_lm(
             elif backtracked:
                 mu *= 2.0
             else:
-                mu = max(settings.mu_min, mu * max(1.0 / 3.0, 1.0 - (2.0 * rho - 1.0) ** 3))
+                mu = max(settings.mu_min,
+                         mu * max(settings.mu_shrink, 1.0 - (2.0 * rho - 1.0) ** 3))
             nu = 2.0
             changed = False
             for k in w_soft:

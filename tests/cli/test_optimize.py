@@ -226,8 +226,8 @@ def test_real_mesh_through_cli(tmp_path):
 
 @pytest.mark.skipif(not MESHES.is_dir(), reason="shared meshes not available")
 def test_failed_planar_run_reports_the_principal_directions(tmp_path, capsys):
-    out = tmp_path / "tube"
-    rc = main(["optimize", str(MESHES / "tubemesh.obj"), "--out", str(out), "--planar",
+    out = tmp_path / "bubble"
+    rc = main(["optimize", str(MESHES / "botanic-garden-bubble-0.obj"), "--out", str(out), "--planar",
                "--no-progress", "--max-iter", "30"])
     r = json.loads((out / "report.json").read_text())
     assert rc == 1 and r["status"] != 1

@@ -563,19 +563,25 @@ def test_skew_guard_bounds_every_accepted_step(monkeypatch, strict):
 
 
 def test_chord_steps_save_factorisations_without_changing_the_answer(monkeypatch):
-    """With E_plan a chord step (the last factorisation reused) replaces a factorisation near
-    convergence (off by default: ``api.CHORD_STEPS``); without chords the converged figures are
+    """With E_plan a chord step (the last factorisation reused) takes the place of a
+    factorisation near convergence (off by default: ``api.CHORD_STEPS``); without chords the converged figures are
     the same."""
     from checker_cad.solve import api
     from checker_cad.solve.residuals.orth import diagonal_cos
 
-    V, F = _freeform(24)  # measured: 9 factorisations with chords, 10 without
+    # measured: 9 steps and 9 factorisations without chords; 10 steps, 9 factorisations and
+    # 1 chord with them (since E_plan runs lower the damping faster, api.PLANAR_MU_SHRINK,
+    # chords no longer save a factorisation here: one reason they are off)
+    V, F = _freeform(24)
     without = optimize(V, F, planar=1.0)
     monkeypatch.setattr(api, "CHORD_STEPS", True)
     with_chord = optimize(V, F, planar=1.0)
     assert with_chord.success and without.success
     assert without.extra["chord_steps"] == 0 and with_chord.extra["chord_steps"] >= 1
-    assert with_chord.extra["factorizations"] < without.extra["factorizations"]
+    # every step either factorised or reused the last factorisation
+    assert without.extra["factorizations"] == without.iterations
+    assert (with_chord.extra["factorizations"]
+            == with_chord.iterations - with_chord.extra["chord_steps"])
     for res in (with_chord, without):  # independent check of the converged geometry
         assert np.abs(diagonal_cos(res.V, F)).max() <= 1e-12
         assert res.max_planarity <= 1e-8

@@ -125,7 +125,7 @@ def test_planar_on_real_mesh_converges_or_says_why():
     assert np.all(np.isfinite(res.V))
 
 
-@pytest.mark.parametrize("name", ["tubemesh", "free_negshell_marc_anet"])
+@pytest.mark.parametrize("name", ["botanic-garden-bubble-0", "free_negshell_marc_anet"])
 def test_a_failed_planar_run_names_the_principal_directions(name):
     # planar white faces with orthogonal diagonals need the diagonals along the curvature
     # lines (Sec. 3.3); these inputs' diagonals are 30-40 deg off them, and a failed run says so
