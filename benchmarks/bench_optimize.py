@@ -20,13 +20,17 @@ in its own subprocess, so that the peak resident memory (``ru_maxrss``) is that 
 Runs shorter than ``REPEAT_BELOW_S`` (45 s) and not stopped by the time cap are made three
 times in that process, for both solvers alike, and the median is reported (the table's wall
 time; the three times are in the JSON and the table's last column). PARDISO's analysis is
-dropped before each repeat, so that every run pays for it.
+dropped before each repeat, so that every run pays for it. Before the first case, 3 GB of
+memory are touched once in a throw-away process (``--warm-memory``, see :func:`warm_memory`):
+on a virtual machine whose memory the host backs on first touch this would otherwise be paid
+by whichever large case comes first.
 
 Usage::
 
     python benchmarks/bench_optimize.py            # full run (< 10 minutes on 2 cores)
     python benchmarks/bench_optimize.py --quick    # 1k/10k grids and the meshes, short caps
     python benchmarks/bench_optimize.py --out bench.md
+    python benchmarks/bench_optimize.py --warm-memory 0   # no memory warm-up
 
 Prints a Markdown table (and writes it with ``--out``).
 """
@@ -278,6 +282,26 @@ def spawn(case: str, planar: bool, solver: str, cap_s: float, timeout: float) ->
             "error": (p.stderr.strip().splitlines() or ["no output"])[-1][:120]}
 
 
+def warm_memory(gb: float) -> tuple[float, float]:
+    """Touch ``gb`` GB of fresh memory in a throw-away process; ``(seconds, MB/s)``.
+
+    On the virtual machines we benchmark on, memory the guest has never used is backed by the
+    host on first touch, at 100-180 MB/s instead of 2-5 GB/s (measured: 80 MB blocks took
+    0.02 s each up to ~300 MB, then 0.6-0.8 s each; after 6 GB had been touched once, 0.02 s
+    again). A 100k-quad E_plan run (2.1 GB peak) paid 10-20 s of that on a cold machine,
+    which is the machine, not the solver. Touching the memory once up front, for both solvers
+    alike, takes that out; the header reports the rate, so a cold machine shows.
+    """
+    if gb <= 0:
+        return 0.0, math.nan
+    code = ("import numpy as np\n"
+            f"k = [np.ones(32 * 1024 * 1024) for _ in range({max(1, int(gb * 4))})]\n")
+    t = time.perf_counter()
+    subprocess.run([sys.executable, "-c", code], check=False, timeout=900)
+    dt = time.perf_counter() - t
+    return dt, max(1, int(gb * 4)) * 256.0 / dt
+
+
 def _fmt(v: Any, spec: str = ".3g") -> str:
     if v is None:
         return "-"
@@ -290,6 +314,9 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--quick", action="store_true", help="1k/10k grids and the meshes only")
     ap.add_argument("--out", default=None, help="also write the Markdown table here")
+    ap.add_argument("--warm-memory", type=float, default=3.0, metavar="GB",
+                    help="touch this much memory once before the runs (see warm_memory; "
+                         "default 3, 0 to skip)")
     ap.add_argument("--child", default=None, help=argparse.SUPPRESS)
     ap.add_argument("--solver", default="ours", help=argparse.SUPPRESS)
     ap.add_argument("--planar", action="store_true", help=argparse.SUPPRESS)
@@ -315,11 +342,15 @@ def main() -> None:
     plan = [q for p in plan for q in ([p, (p[0], False, "core")]
                                       if p[2] == "scipy" and not p[1] else [p])]
     plan.sort(key=lambda p: p[0] == "grid316" and p[1])  # the heaviest case last
-    rows = []
     t0 = time.perf_counter()
+    warm_s, warm_rate = warm_memory(args.warm_memory)
+    if args.warm_memory > 0:
+        print(f"  memory warm-up: {args.warm_memory:g} GB in {warm_s:.1f} s "
+              f"({warm_rate:.0f} MB/s)", file=sys.stderr, flush=True)
+    rows = []
     for case, planar, solver in plan:
         # the 100k planar case gets a longer cap so that its real time to the target shows
-        # (it is over the 30 s target anyway; scipy is not run on it)
+        # (scipy is not run on it: at 10k it does not reach the target in 60 s)
         c = 150.0 if (case == "grid316" and planar and not args.quick) else cap
         r = spawn(case, planar, solver, c, timeout=c * 3 + 120)
         r["solver"] = {"scipy": "scipy least_squares trf", "ours": "checker_cad LM",
@@ -334,11 +365,16 @@ def main() -> None:
     header = (f"Machine: {cpu}, {os.cpu_count()} cores; Python {platform.python_version()}; "
               f"date {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}; total "
               f"{time.perf_counter() - t0:.0f} s; target max|cos| <= {TOL_COS:g}, planarity "
-              f"<= {TOL_PLAN:g} x mean edge.\n\n")
+              f"<= {TOL_PLAN:g} x mean edge; memory warm-up "
+              + (f"{args.warm_memory:g} GB at {warm_rate:.0f} MB/s" if args.warm_memory > 0
+                 else "skipped") + ".\n\n")
     text = header + md + "\n"
     print(text)
     if args.out:
-        Path(args.out).write_text(text)
+        out = Path(args.out)
+        tmp = out.with_name(out.name + ".tmp")
+        tmp.write_text(text)
+        tmp.replace(out)
 
 
 def table_rows(rows: list[dict[str, Any]]) -> str:

@@ -307,6 +307,20 @@ def _active_rows(J: sp.csr_matrix) -> np.ndarray:
     return mag > 0
 
 
+def _rows_nonzero(J: sp.csr_matrix, rows: np.ndarray) -> np.ndarray:
+    """Whether each of ``rows`` of ``J`` has a non-zero entry: ``(k,) int -> (k,) bool``."""
+    start = J.indptr[rows].astype(np.int64)
+    counts = J.indptr[rows + 1].astype(np.int64) - start
+    total = int(counts.sum())
+    if total == 0:
+        return np.zeros(rows.shape[0], dtype=bool)
+    owner = np.repeat(np.arange(rows.shape[0]), counts)
+    entries = np.arange(total) + np.repeat(start - (np.cumsum(counts) - counts), counts)
+    hit = np.zeros(rows.shape[0], dtype=bool)
+    hit[owner[J.data[entries] != 0.0]] = True
+    return hit
+
+
 def active_rows(r: np.ndarray, J: sp.csr_matrix, sticky: np.ndarray | None = None
                 ) -> tuple[np.ndarray, sp.csr_matrix, np.ndarray | None]:
     """``(r, J)`` without the rows that are zero in both (inactive hinge rows), and the mask.
@@ -318,9 +332,14 @@ def active_rows(r: np.ndarray, J: sp.csr_matrix, sticky: np.ndarray | None = Non
     its sparsity pattern while hinges switch off again (see :meth:`StepSolver._woodbury`).
     The mask is None when every row is kept.
     """
-    keep = _active_rows(J) | (r != 0.0)
+    keep = r != 0.0
     if sticky is not None:
         keep |= sticky
+    cand = np.flatnonzero(~keep)
+    if cand.size:
+        # only rows with a zero residual can be dropped: look at their entries alone (at 100k
+        # quads with E_plan a pass over every entry cost 50 ms per evaluation)
+        keep[cand] = _rows_nonzero(J, cand)
     if keep.all():
         return r, J, None
     return r[keep], _keep_rows(J, keep), keep

@@ -86,3 +86,27 @@ def test_shared_quad_diagonals_give_the_same_values(grid):
     assert len(shared) == 1  # gathered once for the three terms
     np.testing.assert_array_equal(r0, r1)
     np.testing.assert_array_equal(v0, v1)
+
+
+def test_active_rows_keeps_exactly_the_rows_that_are_not_zero_in_both():
+    # an independent dense check: a row is dropped iff its residual is 0 and every stored
+    # entry of its Jacobian row is 0 (explicit zeros included), unless it is sticky
+    import scipy.sparse as sp
+
+    rng = np.random.default_rng(3)
+    dense = rng.normal(size=(40, 12)) * (rng.random((40, 12)) < 0.3)
+    dense[::5] = 0.0  # empty rows
+    J = sp.csr_matrix(dense)
+    J.data[::7] = 0.0  # explicit zeros, some rows entirely so
+    r = rng.normal(size=40)
+    r[rng.random(40) < 0.6] = 0.0
+    sticky = rng.random(40) < 0.1
+    for st in (None, sticky):
+        r2, J2, keep = active_rows(r, J, st)
+        want = (r != 0.0) | (np.abs(J.toarray()).sum(axis=1) > 0)
+        if st is not None:
+            want |= st
+        assert keep is not None and 0 < want.sum() < 40
+        np.testing.assert_array_equal(keep, want)
+        np.testing.assert_array_equal(r2, r[want])
+        np.testing.assert_array_equal(J2.toarray(), J.toarray()[want])
