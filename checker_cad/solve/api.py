@@ -89,7 +89,7 @@ def optimize(
     orient: float = 1.0,
     tol_planarity: float = 1e-8,
     tol_ratio: float = 1e-8,
-    decay: float = 0.1,
+    decay: float | None = None,
     planar_boundary: bool = False,
     time_limit: float | None = None,
     min_diagonal: float = 0.1,
@@ -201,8 +201,9 @@ def optimize(
         corners from the best-fit plane / mean edge length of the control mesh).
     tol_ratio : float
         Convergence of E_ratio and congruence: max relative error ``<= tol_ratio``.
-    decay : float
-        Factor applied to the soft weights after every accepted step, in (0, 1].
+    decay : float, optional
+        Factor applied to the soft weights after every accepted step, in (0, 1]. Default
+        (None): :data:`DECAY_PLANAR` (0.1) with ``planar > 0``, :data:`DECAY` (0.03) without.
 
     Returns
     -------
@@ -274,6 +275,8 @@ def optimize(
                           "diagonal guard)")
     if int(max_iter) < 0:
         raise SolverError(f"max_iter={max_iter} must be >= 0")
+    if decay is None:
+        decay = DECAY_PLANAR if planar > 0 else DECAY
     if not 0 < decay <= 1:
         raise SolverError(f"decay={decay} must be in (0, 1]")
     if tol_cos < 0 or tol_planarity < 0 or tol_ratio < 0:
@@ -455,6 +458,18 @@ off: since the E_plan factorisations are mixed-precision PARDISO (1.1 s at 100k 
 longer pay for the weaker steps. Measured with them / without (before :data:`PLANAR_MU_SHRINK`):
 10k quads 12 steps and 10 factorisations / 10 and 10 (2.3-2.6 s / 2.4-2.5 s), 100k 13 and 11 /
 12 and 12 (30.1-31.3 s / 29.2-29.5 s), 1k 12 and 10 / 10 and 10 (0.19-0.21 s / 0.18 s)."""
+
+DECAY = 0.03
+"""Default decay of the soft weights without E_plan. Measured against 0.1 on the 1k and 10k
+grids and the nine shared meshes (closeness to the input positions, weight 1e-2): E_orth 92 ->
+75 steps in all (negshell 13 -> 8, bubble 14 -> 11, the grids 7 -> 6), the largest distance to
+the input within +-0.4 % of the bounding-box diagonal of what it was (0.3-4.4 % with either);
+with fairness 0.1, 70 -> 62 steps; with random ratios (1, sqrt 2, sqrt 3) 114 -> 113."""
+
+DECAY_PLANAR = 0.1
+"""Default decay with E_plan. 0.03 saves a step or two there too (10k grid 10 -> 9) but lets
+the meshes that must change shape drift much further (planarizednormalized_six_quad 15 -> 29 %
+of the bounding-box diagonal, the closed torus 15 -> 65 %)."""
 
 PLANAR_MU_SHRINK = 0.1
 """With E_plan, an accepted step with gain ratio near 1 lowers the damping ``mu`` by up to 10x
