@@ -16,6 +16,85 @@ from checker_cad.solve.residuals.base import Layout, Term
 __all__ = ["Problem"]
 
 
+def _row_major_width(term: Term) -> int:
+    """``w`` when the term's entries are ``w`` per row in row order (``rows`` is
+    ``repeat(arange(n_rows), w)``), else 0."""
+    n, k = int(term.n_rows), int(term.rows.shape[0])
+    if n == 0 or k % n:
+        return 0
+    w = k // n
+    r = term.rows.reshape(n, w)
+    if not (np.array_equal(r[:, 0], np.arange(n)) and bool(np.all(r == r[:, :1]))):
+        return 0
+    return w
+
+
+def _csr_layout(terms: Sequence[Term], row_offsets: np.ndarray, col_map: np.ndarray,
+                n_free: int) -> tuple[list[np.ndarray], np.ndarray, np.ndarray, np.ndarray]:
+    """The fixed CSR structure of the stacked Jacobian.
+
+    Returns
+    -------
+    keep : list of (nnz_t,) bool
+        Per term, which of its entries are on free unknowns.
+    perm : (nnz,) int64
+        Entry ``p`` in CSR order is entry ``perm[p]`` of the terms' kept values, concatenated.
+    cols : (nnz,) int64
+        Column of every entry, in CSR order (by row, then column).
+    counts : (n_rows,) int64
+        Entries per row.
+
+    Terms whose entries come ``w`` per row in row order (every term here) are sorted row by
+    row, ``w`` columns at a time; others by one stable argsort of a ``row * n + col`` key over
+    all their entries. At 100k quads with E_plan (7.5M entries) the one global argsort took
+    0.25-1.3 s and 450 MB of temporaries.
+    """
+    keep_l, perm_l, cols_l, counts_l = [], [], [], []
+    offset = 0
+    for t_i, term in enumerate(terms):
+        c = col_map[term.cols]
+        keep = c >= 0
+        keep_l.append(keep)
+        n = int(term.n_rows)
+        w = _row_major_width(term)
+        all_kept = bool(keep.all())
+        if w and all_kept:  # the usual case: no fixed unknown in the term
+            c2 = c.reshape(n, w)
+            order = np.argsort(c2, axis=1, kind="stable")
+            cols_t = np.take_along_axis(c2, order, axis=1).ravel()
+            order += np.arange(0, n * w, w, dtype=order.dtype)[:, None]
+            raw = order.ravel()
+            cnt = np.full(n, w, dtype=np.int64)
+        elif w:
+            c2 = c.reshape(n, w)
+            k2 = keep.reshape(n, w)
+            key = np.where(k2, c2, n_free)  # fixed unknowns sort last and are cut off
+            order = np.argsort(key, axis=1, kind="stable")
+            cnt = k2.sum(axis=1)
+            inside = np.arange(w)[None, :] < cnt[:, None]
+            cols_t = np.take_along_axis(key, order, axis=1)[inside]
+            raw = (np.arange(n, dtype=np.int64)[:, None] * w + order)[inside]
+        else:
+            rows_t = term.rows[keep]
+            local = np.argsort(rows_t.astype(np.int64) * max(n_free, 1) + c[keep], kind="stable")
+            cols_t = c[keep][local]
+            raw = np.flatnonzero(keep)[local]
+            cnt = np.bincount(rows_t, minlength=n)
+        if all_kept:
+            perm_l.append(raw + offset)
+        else:
+            rank = np.cumsum(keep) - 1  # raw entry -> its index among the kept ones
+            perm_l.append(rank[raw] + offset)
+        cols_l.append(cols_t)
+        counts_l.append(cnt)
+        offset += int(keep.sum())
+    if not terms:
+        z = np.zeros(0, np.int64)
+        return [], z, z, z
+    return (keep_l, np.concatenate(perm_l).astype(np.int64), np.concatenate(cols_l),
+            np.concatenate(counts_l).astype(np.int64))
+
+
 class Problem:
     """Weighted least-squares problem ``0.5 * sum_t w_t |r_t(x)|^2`` over the free unknowns.
 
@@ -47,25 +126,15 @@ class Problem:
         col_map[self.free_idx] = np.arange(self.n_free, dtype=np.int64)
 
         self.row_offsets = np.zeros(len(self.terms) + 1, dtype=np.int64)
-        rows_l, cols_l, keep_l = [], [], []
         for t_i, term in enumerate(self.terms):
             self.row_offsets[t_i + 1] = self.row_offsets[t_i] + term.n_rows
-            c = col_map[term.cols]
-            keep = c >= 0
-            rows_l.append(term.rows[keep] + self.row_offsets[t_i])
-            cols_l.append(c[keep])
-            keep_l.append(keep)
         self.n_rows = int(self.row_offsets[-1])
+        keep_l, perm, cols, counts = _csr_layout(self.terms, self.row_offsets, col_map,
+                                                 self.n_free)
         # None where a term keeps every entry (no fixed unknown in it): no gather needed
         self._keep = [None if k.all() else k for k in keep_l]
-        rows = np.concatenate(rows_l) if rows_l else np.zeros(0, np.int64)
-        cols = np.concatenate(cols_l) if cols_l else np.zeros(0, np.int64)
-        # CSR order (row, then column): one stable argsort of an int64 key, 5x faster than
-        # np.lexsort here (the entries arrive grouped by row, which timsort exploits)
-        perm = np.argsort(rows.astype(np.int64) * max(self.n_free, 1) + cols, kind="stable")
         self._perm = perm
-        self._indices = cols[perm].astype(np.int32 if self.n_free < 2**31 else np.int64)
-        counts = np.bincount(rows, minlength=self.n_rows)
+        self._indices = cols.astype(np.int32 if self.n_free < 2**31 else np.int64)
         self._indptr = np.concatenate([[0], np.cumsum(counts)]).astype(self._indices.dtype)
         self._row_term = np.repeat(np.arange(len(self.terms)), np.diff(self.row_offsets))
         self._blocks = self._row_blocks(col_map)

@@ -110,3 +110,65 @@ def test_active_rows_keeps_exactly_the_rows_that_are_not_zero_in_both():
         np.testing.assert_array_equal(keep, want)
         np.testing.assert_array_equal(r2, r[want])
         np.testing.assert_array_equal(J2.toarray(), J.toarray()[want])
+
+
+class _ShuffledOrth(OrthTerm):
+    """E_orth with its entries listed in a scrambled order (rows not grouped): the CSR layout
+    must then take its general path."""
+
+    name = "shuffled"
+
+    def __init__(self, F: np.ndarray, seed: int = 0) -> None:
+        super().__init__(F)
+        self._order = np.random.default_rng(seed).permutation(self.cols.shape[0])
+        self.cols = self.cols[self._order]
+        self.rows = self.rows[self._order]
+
+    def evaluate(self, V, N, shared=None):
+        r, v = super().evaluate(V, N, shared)
+        return r, v[self._order]
+
+
+@pytest.mark.parametrize("fixed_every", [0, 3])
+def test_jacobian_equals_the_terms_assembled_independently(grid, fixed_every):
+    # every term's (rows, cols, values) summed into a dense matrix by hand, weighted, fixed
+    # unknowns' columns dropped: the problem's CSR assembly (row-major terms sorted row by
+    # row, others by one global sort) must give the same matrix and residuals
+    from checker_cad.solve.residuals.shape import FairTerm
+    from checker_cad.solve.residuals.stars import regular_stars
+
+    V, F = grid(5, 4, amp=0.25, bump=0.7, seed=2)
+    n = V.shape[0]
+    terms = [OrthTerm(F), _ShuffledOrth(F), OrientTerm(V, F, tau=1.5),
+             RatioTerm(F, np.full(F.shape[0], 1.2)), FairTerm(regular_stars(F, n))]
+    w = {"orth": 1.0, "shuffled": 0.7, "orient": 2.0, "ratio": 1.5, "fair": 0.3}
+    free = np.ones(3 * n, dtype=bool)
+    if fixed_every:
+        free.reshape(n, 3)[::fixed_every] = False
+    prob = Problem(Layout(n, np.zeros(0, dtype=np.int64)), terms, w, free)
+    x = V.ravel() + np.random.default_rng(4).normal(scale=0.1, size=3 * n)
+    r, J = prob.evaluate(x)
+    Vx = x.reshape(-1, 3)
+    N0 = np.zeros((0, 3))
+    want_J, want_r, row0 = [], [], 0
+    for t in terms:
+        if t.hinge:
+            rt, act, va = t.evaluate_active(Vx, N0)
+            vals = np.zeros((t.n_rows, t.width))
+            vals[act] = va
+            vals = vals.ravel()
+        else:
+            rt, vals = t.evaluate(Vx, N0)
+        D = np.zeros((t.n_rows, 3 * n))
+        np.add.at(D, (t.rows, t.cols), vals)
+        s = np.sqrt(w[t.name])
+        want_J.append(s * D[:, free])
+        want_r.append(s * rt)
+        row0 += t.n_rows
+    np.testing.assert_allclose(J.toarray(), np.vstack(want_J), rtol=0, atol=1e-14)
+    np.testing.assert_allclose(r, np.concatenate(want_r), rtol=0, atol=1e-14)
+    assert J.has_sorted_indices and np.all(np.diff(J.indptr) >= 0)
+    # CSR order: strictly increasing columns within every row
+    rows = np.repeat(np.arange(J.shape[0]), np.diff(J.indptr))
+    same = rows[1:] == rows[:-1]
+    assert np.all(np.diff(J.indices)[same] > 0)
