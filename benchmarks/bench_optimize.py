@@ -20,17 +20,18 @@ in its own subprocess, so that the peak resident memory (``ru_maxrss``) is that 
 Runs shorter than ``REPEAT_BELOW_S`` (45 s) and not stopped by the time cap are made three
 times in that process, for both solvers alike, and the median is reported (the table's wall
 time; the three times are in the JSON and the table's last column). PARDISO's analysis is
-dropped before each repeat, so that every run pays for it. Before the first case, 3 GB of
-memory are touched once in a throw-away process (``--warm-memory``, see :func:`warm_memory`):
-on a virtual machine whose memory the host backs on first touch this would otherwise be paid
-by whichever large case comes first.
+dropped before each repeat, so that every run pays for it. Before the first case, the rate at
+which this machine backs fresh memory is measured (``--memory-probe``, see
+:func:`probe_memory`) and printed in the header: on a virtual machine whose host backs guest
+memory on first touch (and takes freed memory back within seconds), every case pays for the
+memory it touches first, and the first of its three runs shows it.
 
 Usage::
 
     python benchmarks/bench_optimize.py            # full run (< 10 minutes on 2 cores)
     python benchmarks/bench_optimize.py --quick    # 1k/10k grids and the meshes, short caps
     python benchmarks/bench_optimize.py --out bench.md
-    python benchmarks/bench_optimize.py --warm-memory 0   # no memory warm-up
+    python benchmarks/bench_optimize.py --memory-probe 0  # no memory probe
 
 Prints a Markdown table (and writes it with ``--out``).
 """
@@ -282,15 +283,15 @@ def spawn(case: str, planar: bool, solver: str, cap_s: float, timeout: float) ->
             "error": (p.stderr.strip().splitlines() or ["no output"])[-1][:120]}
 
 
-def warm_memory(gb: float) -> tuple[float, float]:
+def probe_memory(gb: float) -> tuple[float, float]:
     """Touch ``gb`` GB of fresh memory in a throw-away process; ``(seconds, MB/s)``.
 
-    On the virtual machines we benchmark on, memory the guest has never used is backed by the
-    host on first touch, at 100-180 MB/s instead of 2-5 GB/s (measured: 80 MB blocks took
-    0.02 s each up to ~300 MB, then 0.6-0.8 s each; after 6 GB had been touched once, 0.02 s
-    again). A 100k-quad E_plan run (2.1 GB peak) paid 10-20 s of that on a cold machine,
-    which is the machine, not the solver. Touching the memory once up front, for both solvers
-    alike, takes that out; the header reports the rate, so a cold machine shows.
+    On the virtual machines we benchmark on, guest memory is backed by the host on first
+    touch, at 100-180 MB/s instead of 2-5 GB/s: 80 MB blocks took 0.02 s each up to about
+    300 MB, then 0.4-0.8 s each. Memory freed by a process is cold again within 20 s (the
+    host takes it back), so touching memory up front does not warm it for later cases; the
+    rate only tells the reader what the first run of each large case paid (the 100k E_plan
+    run peaks at 2.1 GB: its first run took 29-30 s against 22-24 s for the repeats).
     """
     if gb <= 0:
         return 0.0, math.nan
@@ -314,9 +315,9 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--quick", action="store_true", help="1k/10k grids and the meshes only")
     ap.add_argument("--out", default=None, help="also write the Markdown table here")
-    ap.add_argument("--warm-memory", type=float, default=3.0, metavar="GB",
-                    help="touch this much memory once before the runs (see warm_memory; "
-                         "default 3, 0 to skip)")
+    ap.add_argument("--memory-probe", type=float, default=0.5, metavar="GB",
+                    help="measure the first-touch rate of this much memory before the runs "
+                         "(see probe_memory; default 0.5, 0 to skip)")
     ap.add_argument("--child", default=None, help=argparse.SUPPRESS)
     ap.add_argument("--solver", default="ours", help=argparse.SUPPRESS)
     ap.add_argument("--planar", action="store_true", help=argparse.SUPPRESS)
@@ -343,10 +344,10 @@ def main() -> None:
                                       if p[2] == "scipy" and not p[1] else [p])]
     plan.sort(key=lambda p: p[0] == "grid316" and p[1])  # the heaviest case last
     t0 = time.perf_counter()
-    warm_s, warm_rate = warm_memory(args.warm_memory)
-    if args.warm_memory > 0:
-        print(f"  memory warm-up: {args.warm_memory:g} GB in {warm_s:.1f} s "
-              f"({warm_rate:.0f} MB/s)", file=sys.stderr, flush=True)
+    probe_s, probe_rate = probe_memory(args.memory_probe)
+    if args.memory_probe > 0:
+        print(f"  memory probe: {args.memory_probe:g} GB of fresh memory in {probe_s:.1f} s "
+              f"({probe_rate:.0f} MB/s)", file=sys.stderr, flush=True)
     rows = []
     for case, planar, solver in plan:
         # the 100k planar case gets a longer cap so that its real time to the target shows
@@ -365,9 +366,9 @@ def main() -> None:
     header = (f"Machine: {cpu}, {os.cpu_count()} cores; Python {platform.python_version()}; "
               f"date {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}; total "
               f"{time.perf_counter() - t0:.0f} s; target max|cos| <= {TOL_COS:g}, planarity "
-              f"<= {TOL_PLAN:g} x mean edge; memory warm-up "
-              + (f"{args.warm_memory:g} GB at {warm_rate:.0f} MB/s" if args.warm_memory > 0
-                 else "skipped") + ".\n\n")
+              f"<= {TOL_PLAN:g} x mean edge; fresh memory backed at "
+              + (f"{probe_rate:.0f} MB/s" if args.memory_probe > 0 else "(not probed)")
+              + ".\n\n")
     text = header + md + "\n"
     print(text)
     if args.out:
