@@ -541,9 +541,21 @@ def _warnings(extra: dict[str, Any], reference_used: bool = False,
             f"diagonal (more than {100 * DRIFT_WARNING_REL_BBOX:g}%); to stay closer {how}"
             + ("; with planar white faces the surface may have to change shape"
                if extra.get("n_planar_faces") else "")
+            + _alignment_clause(extra)
             + _topology_clause(topology)
         )
     return out
+
+
+def _alignment_clause(extra: dict[str, Any]) -> str:
+    """Why a planar run moved: how far the input's diagonals are from its principal
+    directions (when measured and above :data:`ALIGN_NOTE_DEG`); empty otherwise."""
+    med = extra.get("diagonal_principal_angle_median_deg")
+    if not extra.get("n_planar_faces") or med is None or med <= ALIGN_NOTE_DEG:
+        return ""
+    return (f": the input's diagonals are a median {med:.0f} deg from its principal curvature "
+            "directions, and planar white faces with orthogonal diagonals need them along the "
+            "curvature lines (paper Sec. 3.3)")
 
 
 def _topology_clause(topology: SurfaceTopology | None) -> str:
@@ -559,10 +571,12 @@ def _topology_clause(topology: SurfaceTopology | None) -> str:
             "Sec. 3.2, Fig. 24)")
 
 
-#: a planar run that failed says how far the input's diagonals are from the principal
+#: a planar run that failed, or that met its targets more than 1 % of the bounding-box
+#: diagonal off the input, says how far the input's diagonals are from the principal
 #: directions when their median angle is above this (degrees). On the shared meshes (interior
-#: quads): hypar 0.6 and knet1 0.02 (both converge with planarity), the seven others 33-43
-#: (none does)
+#: quads): hypar 0.6 and knet1 0.02 (both converge with planarity and stay on the surface),
+#: the seven others 33-43 (five fail; tubemesh and planarizednormalized_six_quad converge
+#: after moving 15-16 % of the bounding-box diagonal)
 ALIGN_NOTE_DEG = 5.0
 
 
@@ -701,6 +715,10 @@ def _finish(out: Any, layout: Layout, F: np.ndarray, V_in: np.ndarray, X0: np.nd
         "n_diagonal_guard": n_guard,
     }
     extra.update(extra_pl)
+    if (n_normals and not extra_align
+            and extra["max_surface_distance_rel_bbox"] > DRIFT_WARNING_REL_BBOX):
+        # a planar run that met its targets by moving far: its drift warning says why
+        extra_align.update(_principal_alignment(V_in, F))
     extra.update(extra_align)
     # the Sobolev advice only where it applies: not with planar white faces (the surface
     # itself has to change there), not when it was this run

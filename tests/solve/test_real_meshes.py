@@ -193,3 +193,18 @@ def test_ratio_drift_warning_names_the_topology(name, forced):
     assert ("has to change shape in general" in w) == forced
     assert ("a disk or a sphere can keep its shape" in w) == (not forced)
     assert "planar white faces" not in w  # not a planar run
+
+
+def test_a_planar_run_that_moved_far_says_why():
+    # tubemesh converges with planar white faces, but only after moving ~16 % of its bounding
+    # box: its diagonals are ~35 deg off the principal directions, and the warning says so
+    m = _read(MESHES / "tubemesh.obj")
+    res = optimize(m, planar=1.0)
+    assert res.success and res.extra["max_surface_distance_rel_bbox"] > 0.05
+    med = res.extra["diagonal_principal_angle_median_deg"]
+    assert med > 20.0
+    (w,) = [w for w in res.extra["warnings"] if "drifted" in w]
+    assert f"median {med:.0f} deg" in w and "principal curvature" in w
+    # a planar run that stays on its surface makes no such claim
+    h = optimize(_read(MESHES / "hypar.obj"), planar=1.0)
+    assert h.success and not any("principal" in w for w in h.extra["warnings"])
