@@ -29,8 +29,8 @@ def _row_major_width(term: Term) -> int:
     return w
 
 
-def _csr_layout(terms: Sequence[Term], row_offsets: np.ndarray, col_map: np.ndarray,
-                n_free: int) -> tuple[list[np.ndarray], np.ndarray, np.ndarray, np.ndarray]:
+def _csr_layout(terms: Sequence[Term], col_map: np.ndarray, n_free: int
+                ) -> tuple[list[np.ndarray], np.ndarray, np.ndarray, np.ndarray]:
     """The fixed CSR structure of the stacked Jacobian.
 
     Returns
@@ -51,7 +51,7 @@ def _csr_layout(terms: Sequence[Term], row_offsets: np.ndarray, col_map: np.ndar
     """
     keep_l, perm_l, cols_l, counts_l = [], [], [], []
     offset = 0
-    for t_i, term in enumerate(terms):
+    for term in terms:
         c = col_map[term.cols]
         keep = c >= 0
         keep_l.append(keep)
@@ -91,8 +91,8 @@ def _csr_layout(terms: Sequence[Term], row_offsets: np.ndarray, col_map: np.ndar
     if not terms:
         z = np.zeros(0, np.int64)
         return [], z, z, z
-    return (keep_l, np.concatenate(perm_l).astype(np.int64), np.concatenate(cols_l),
-            np.concatenate(counts_l).astype(np.int64))
+    return (keep_l, np.concatenate(perm_l).astype(np.int64, copy=False), np.concatenate(cols_l),
+            np.concatenate(counts_l).astype(np.int64, copy=False))
 
 
 class Problem:
@@ -129,8 +129,7 @@ class Problem:
         for t_i, term in enumerate(self.terms):
             self.row_offsets[t_i + 1] = self.row_offsets[t_i] + term.n_rows
         self.n_rows = int(self.row_offsets[-1])
-        keep_l, perm, cols, counts = _csr_layout(self.terms, self.row_offsets, col_map,
-                                                 self.n_free)
+        keep_l, perm, cols, counts = _csr_layout(self.terms, col_map, self.n_free)
         # None where a term keeps every entry (no fixed unknown in it): no gather needed
         self._keep = [None if k.all() else k for k in keep_l]
         self._perm = perm
