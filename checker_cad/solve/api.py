@@ -554,8 +554,7 @@ def _alignment_clause(extra: dict[str, Any]) -> str:
     if not extra.get("n_planar_faces") or med is None or med <= ALIGN_NOTE_DEG:
         return ""
     return (f": the input's diagonals are a median {med:.0f} deg from its principal curvature "
-            "directions, and planar white faces with orthogonal diagonals need them along the "
-            "curvature lines (paper Sec. 3.3)")
+            f"directions, and {ALIGN_REASON}")
 
 
 def _topology_clause(topology: SurfaceTopology | None) -> str:
@@ -578,6 +577,10 @@ def _topology_clause(topology: SurfaceTopology | None) -> str:
 #: the seven others 33-43 (five fail; tubemesh and planarizednormalized_six_quad converge
 #: after moving 15-16 % of the bounding-box diagonal)
 ALIGN_NOTE_DEG = 5.0
+
+#: why the principal directions matter, in the messages that report them
+ALIGN_REASON = ("planar white faces with orthogonal diagonals need the diagonals along the "
+                "curvature lines (paper Sec. 3.3)")
 
 
 #: ... and only when at least this fraction of the quads considered has defined principal
@@ -675,11 +678,9 @@ def _finish(out: Any, layout: Layout, F: np.ndarray, V_in: np.ndarray, X0: np.nd
                 message += (f"; the input's diagonals are a median {med:.0f} deg (90 % of the "
                             "quads within "
                             f"{align['diagonal_principal_angle_p90_deg']:.0f} deg) from the "
-                            "principal curvature directions of the input surface: planar "
-                            "white faces with orthogonal diagonals need the diagonals along "
-                            "the curvature lines (paper Sec. 3.3), so here they need a large "
-                            "change of shape, or a control mesh laid out along the curvature "
-                            "lines")
+                            f"principal curvature directions of the input surface: "
+                            f"{ALIGN_REASON}, so here they need a large change of shape, or a "
+                            "control mesh laid out along the curvature lines")
     extra_pl: dict[str, Any] = {}
     if n_normals:
         wq_all = white_quads(F, V_in.shape[0], boundary=True)

@@ -11,7 +11,8 @@ from typing import Any, Sequence
 import numpy as np
 import scipy.sparse as sp
 
-from checker_cad.solve.residuals.base import Layout, Term
+from checker_cad.solve.linsolve import active_rows
+from checker_cad.solve.residuals.base import Layout, Term, hinge_values
 
 __all__ = ["Problem"]
 
@@ -136,7 +137,7 @@ class Problem:
         self._indices = cols.astype(np.int32 if self.n_free < 2**31 else np.int64)
         self._indptr = np.concatenate([[0], np.cumsum(counts)]).astype(self._indices.dtype)
         self._row_term = np.repeat(np.arange(len(self.terms)), np.diff(self.row_offsets))
-        self._blocks = self._row_blocks(col_map)
+        self._blocks = self._row_blocks(keep_l)
         self._ident = []
         for t in self.identity_terms:
             c = col_map[t.cols]
@@ -152,13 +153,14 @@ class Problem:
         self._refreshing = any(type(t).refresh is not Term.refresh for t in self.terms)
         self.set_weights(weights)
 
-    def _row_blocks(self, col_map: np.ndarray) -> list[tuple[Any, ...]]:
+    def _row_blocks(self, keep_l: list[np.ndarray]) -> list[tuple[Any, ...]]:
         """Per term, what :meth:`evaluate_active` needs to assemble its rows.
 
         Ordinary terms: ``("rows", start, stop, perm)``, their entries' range in the full CSR
         arrays and the order of their values there. Hinges: ``("hinge", order (n_rows,
         width), cols (n_rows, width), counts (n_rows,))``: each row's kept entries in CSR
         order (by column; the padding after ``counts`` is unused) and how many are kept.
+        ``keep_l``: per term, which of its entries are on free unknowns (from the layout).
         """
         out: list[tuple[Any, ...]] = []
         for t_i, term in enumerate(self.terms):
@@ -168,7 +170,7 @@ class Problem:
                 # entry p of row i is raw entry order[i, p] of that row
                 w = int(term.width)
                 a, b = int(self._indptr[r0]), int(self._indptr[r1])
-                kept = np.flatnonzero(col_map[term.cols] >= 0)  # raw entries kept, in order
+                kept = np.flatnonzero(keep_l[t_i])  # raw entries kept, in order
                 raw = kept[self._perm[a:b] - a]
                 row = raw // w
                 counts = np.diff(self._indptr[r0:r1 + 1])
@@ -302,9 +304,8 @@ class Problem:
         vals = []
         for term, keep, v, w in zip(self.terms, self._keep, raw_vals, self._sw):
             if isinstance(v, tuple):  # a hinge's non-zero rows: spread over all its rows
-                full = np.zeros((term.n_rows, term.width))
-                full[v[0]] = v[1]
-                v = full.ravel() if keep is None else full.ravel()[keep]
+                v = hinge_values(term.n_rows, term.width, *v)
+                v = v if keep is None else v[keep]
             vals.append(v * w)
         scaled = [r * w for r, w in zip(rs, self._sw)]
         data = (np.concatenate(vals) if vals else np.zeros(0))[self._perm]
@@ -323,8 +324,6 @@ class Problem:
         Returns ``(r (k,), J (k, n_free), keep (n_rows,) bool or None when every row is
         kept)``; rows in ``sticky`` are kept even when zero (explicit zeros in ``J``).
         """
-        from checker_cad.solve.linsolve import active_rows
-
         rs, raw_vals = self._raw_at(x)
         r_parts, d_parts, i_parts, n_parts, k_parts = [], [], [], [], []
         for t_i, (term, blk, r, v, w) in enumerate(zip(self.terms, self._blocks, rs, raw_vals,

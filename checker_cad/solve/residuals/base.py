@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["Layout", "Term", "vertex_cols"]
+__all__ = ["Layout", "Term", "vertex_cols", "hinge_values"]
 
 
 @dataclass(frozen=True)
@@ -41,6 +41,14 @@ class Layout:
         """``x (n_vars,)`` -> ``(V (n,3), N (q,3))`` views."""
         n3 = 3 * self.n_vertices
         return x[:n3].reshape(-1, 3), x[n3:].reshape(-1, 3)
+
+
+def hinge_values(n_rows: int, width: int, act: np.ndarray, vals: np.ndarray) -> np.ndarray:
+    """A hinge's Jacobian values over all its rows, zero outside ``act``:
+    ``(k,) rows, (k, width) values -> (n_rows * width,)`` (row-major, as ``rows``/``cols``)."""
+    full = np.zeros((n_rows, width))
+    full[act] = vals
+    return full.ravel()
 
 
 def vertex_cols(idx: np.ndarray, offset: int = 0) -> np.ndarray:

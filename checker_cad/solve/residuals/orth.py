@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from checker_cad.solve.residuals.base import Term, vertex_cols
+from checker_cad.solve.residuals.base import Term, hinge_values, vertex_cols
 
 __all__ = ["OrthTerm", "OrientTerm", "DiagonalGuardTerm", "diagonal_cos", "diagonal_lengths", "cross",
            "quad_diagonals"]
@@ -170,9 +170,7 @@ class OrientTerm(Term):
 
     def evaluate(self, V: np.ndarray, N: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         r, act, v = self.evaluate_active(V, N)
-        vals = np.zeros((r.shape[0], 12))
-        vals[act] = v
-        return r, vals.ravel()
+        return r, hinge_values(r.shape[0], self.width, act, v)
 
 
 def diagonal_lengths(V: np.ndarray, F: np.ndarray) -> np.ndarray:
@@ -262,6 +260,4 @@ class DiagonalGuardTerm(Term):
 
     def evaluate(self, V: np.ndarray, N: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         r, act, v = self.evaluate_active(V, N)
-        vals = np.zeros((r.shape[0], 6))
-        vals[act] = v
-        return r, vals.ravel()
+        return r, hinge_values(r.shape[0], self.width, act, v)
