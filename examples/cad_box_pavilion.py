@@ -13,6 +13,11 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
+from checker_cad.cad.show import example_out_dir
+
+#: where the files go: examples/out/cad_box_pavilion beside this script (gitignored), or $CHECKER_CAD_OUT
+OUT = example_out_dir("cad_box_pavilion", globals().get("__file__"))
+
 
 def make_pavilion(width: float = 3000.0, depth: float = 2000.0, height: float = 2400.0,
                   chamfer: float = 500.0):
@@ -24,7 +29,7 @@ def make_pavilion(width: float = 3000.0, depth: float = 2000.0, height: float = 
     return make_chamfer(roof_edge, chamfer)
 
 
-def run(out_dir: str | Path = "out/cad_box_pavilion", *, edge_length: float = 250.0,
+def run(out_dir: str | Path = OUT, *, edge_length: float = 250.0,
         thickness: float = 20.0):
     """Pavilion -> a region-by-region checkerboard with panels (files in ``out_dir``)."""
     from checker_cad.pipeline import checkerboard, save
@@ -35,20 +40,15 @@ def run(out_dir: str | Path = "out/cad_box_pavilion", *, edge_length: float = 25
     return result
 
 
-def show(result) -> None:
-    from checker_cad.adapters.build123d_objects import panels_compound
+def show(result, out_dir: str | Path = OUT):
+    """Show the panels in CQ-editor or ocp_vscode (black and white), else say where the files are."""
+    from checker_cad.cad import show as show_result
 
-    shower = globals().get("show_object")
-    if shower is None:
-        try:
-            from ocp_vscode import show_object as shower  # type: ignore[no-redef]
-        except ImportError:
-            return
-    shower(make_pavilion(), name="pavilion", options={"alpha": 0.3})
-    shower(panels_compound(result), name="panels")
+    return show_result(result, name="pavilion", out_dir=out_dir, surface=make_pavilion())
 
 
 if __name__ in ("__main__", "__cq_main__") or "show_object" in globals():
-    res = run(sys.argv[1] if len(sys.argv) > 1 and __name__ == "__main__" else "out/cad_box_pavilion")
+    out = sys.argv[1] if len(sys.argv) > 1 and __name__ == "__main__" else OUT
+    res = run(out)
     print(res.summary())
-    show(res)
+    show(res, out)

@@ -11,6 +11,11 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
+from checker_cad.cad.show import example_out_dir
+
+#: where the files go: examples/out/cad_dome beside this script (gitignored), or $CHECKER_CAD_OUT
+OUT = example_out_dir("cad_dome", globals().get("__file__"))
+
 
 def make_dome(radius: float = 5000.0, rise: float = 2500.0):
     """The dome surface: the part of a sphere of ``radius`` above ``z = radius - rise``."""
@@ -20,7 +25,7 @@ def make_dome(radius: float = 5000.0, rise: float = 2500.0):
     return cut.faces().filter_by(GeomType.SPHERE)[0]
 
 
-def run(out_dir: str | Path = "out/cad_dome", *, edge_length: float = 750.0, thickness: float = 50.0):
+def run(out_dir: str | Path = OUT, *, edge_length: float = 750.0, thickness: float = 50.0):
     """Dome of radius 5 m rising 2.5 m -> CheckerboardResult (files in ``out_dir``)."""
     from checker_cad.pipeline import checkerboard, save
 
@@ -30,27 +35,15 @@ def run(out_dir: str | Path = "out/cad_dome", *, edge_length: float = 750.0, thi
     return result
 
 
-def _surface(result):
-    """The input surface as a build123d shape (for display)."""
-    from build123d import Shape
+def show(result, out_dir: str | Path = OUT):
+    """Show the panels in CQ-editor or ocp_vscode (black and white), else say where the files are."""
+    from checker_cad.cad import show as show_result
 
-    return Shape.cast(result.control.source)
-
-
-def show(result) -> None:
-    from checker_cad.adapters.build123d_objects import panels_compound
-
-    shower = globals().get("show_object")
-    if shower is None:
-        try:
-            from ocp_vscode import show_object as shower  # type: ignore[no-redef]
-        except ImportError:
-            return
-    shower(_surface(result), name="dome", options={"alpha": 0.3})
-    shower(panels_compound(result), name="panels")
+    return show_result(result, name="dome", out_dir=out_dir)
 
 
 if __name__ in ("__main__", "__cq_main__") or "show_object" in globals():
-    res = run(sys.argv[1] if len(sys.argv) > 1 and __name__ == "__main__" else "out/cad_dome")
+    out = sys.argv[1] if len(sys.argv) > 1 and __name__ == "__main__" else OUT
+    res = run(out)
     print(res.summary())
-    show(res)
+    show(res, out)

@@ -12,8 +12,13 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
+from checker_cad.cad.show import example_out_dir
 
-def run(out_dir: str | Path = "out/cad_facade", *, edge_length: float = 600.0, thickness: float = 40.0):
+#: where the files go: examples/out/cad_facade beside this script (gitignored), or $CHECKER_CAD_OUT
+OUT = example_out_dir("cad_facade", globals().get("__file__"))
+
+
+def run(out_dir: str | Path = OUT, *, edge_length: float = 600.0, thickness: float = 40.0):
     """Facade 9 m x 4.5 m, bulge 0.7 m -> CheckerboardResult (files in ``out_dir``)."""
     from checker_cad.adapters.build123d_surface import facade_surface
     from checker_cad.pipeline import checkerboard, save
@@ -24,28 +29,15 @@ def run(out_dir: str | Path = "out/cad_facade", *, edge_length: float = 600.0, t
     return result
 
 
-def _surface(result):
-    """The input surface as a build123d shape (for display)."""
-    from build123d import Shape
+def show(result, out_dir: str | Path = OUT):
+    """Show the panels in CQ-editor or ocp_vscode (black and white), else say where the files are."""
+    from checker_cad.cad import show as show_result
 
-    return Shape.cast(result.control.source)
-
-
-def show(result) -> None:
-    """Display in CQ-editor or ocp_vscode when available."""
-    from checker_cad.adapters.build123d_objects import panels_compound
-
-    shower = globals().get("show_object")
-    if shower is None:
-        try:
-            from ocp_vscode import show_object as shower  # type: ignore[no-redef]
-        except ImportError:
-            return
-    shower(_surface(result), name="facade", options={"alpha": 0.3})
-    shower(panels_compound(result), name="panels")
+    return show_result(result, name="facade", out_dir=out_dir)
 
 
 if __name__ in ("__main__", "__cq_main__") or "show_object" in globals():
-    res = run(sys.argv[1] if len(sys.argv) > 1 and __name__ == "__main__" else "out/cad_facade")
+    out = sys.argv[1] if len(sys.argv) > 1 and __name__ == "__main__" else OUT
+    res = run(out)
     print(res.summary())
-    show(res)
+    show(res, out)

@@ -12,6 +12,11 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
+from checker_cad.cad.show import example_out_dir
+
+#: where the files go: examples/out/cad_hypar_planar beside this script (gitignored), or $CHECKER_CAD_OUT
+OUT = example_out_dir("cad_hypar_planar", globals().get("__file__"))
+
 
 def make_hypar(a: float = 6000.0, b: float = 4000.0, c: float = 6000.0):
     """The roof surface z = x y / c over [-a/2, a/2] x [-b/2, b/2] (a build123d B-spline face)."""
@@ -23,7 +28,7 @@ def make_hypar(a: float = 6000.0, b: float = 4000.0, c: float = 6000.0):
     return Face.make_surface_from_array_of_points([[(x, y, x * y / c) for y in ys] for x in xs])
 
 
-def run(out_dir: str | Path = "out/cad_hypar_planar", *, edge_length: float = 500.0, thickness: float = 30.0):
+def run(out_dir: str | Path = OUT, *, edge_length: float = 500.0, thickness: float = 30.0):
     """Hypar roof 6 m x 4 m -> CheckerboardResult with planar white faces (files in ``out_dir``)."""
     from checker_cad.pipeline import checkerboard, save
 
@@ -33,27 +38,15 @@ def run(out_dir: str | Path = "out/cad_hypar_planar", *, edge_length: float = 50
     return result
 
 
-def _surface(result):
-    """The input surface as a build123d shape (for display)."""
-    from build123d import Shape
+def show(result, out_dir: str | Path = OUT):
+    """Show the panels in CQ-editor or ocp_vscode (black and white), else say where the files are."""
+    from checker_cad.cad import show as show_result
 
-    return Shape.cast(result.control.source)
-
-
-def show(result) -> None:
-    from checker_cad.adapters.build123d_objects import panels_compound
-
-    shower = globals().get("show_object")
-    if shower is None:
-        try:
-            from ocp_vscode import show_object as shower  # type: ignore[no-redef]
-        except ImportError:
-            return
-    shower(_surface(result), name="roof", options={"alpha": 0.3})
-    shower(panels_compound(result), name="panels")
+    return show_result(result, name="roof", out_dir=out_dir)
 
 
 if __name__ in ("__main__", "__cq_main__") or "show_object" in globals():
-    res = run(sys.argv[1] if len(sys.argv) > 1 and __name__ == "__main__" else "out/cad_hypar_planar")
+    out = sys.argv[1] if len(sys.argv) > 1 and __name__ == "__main__" else OUT
+    res = run(out)
     print(res.summary())
-    show(res)
+    show(res, out)

@@ -14,6 +14,11 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
+from checker_cad.cad.show import example_out_dir
+
+#: where the files go: examples/out/cad_lifted_pattern beside this script (gitignored), or $CHECKER_CAD_OUT
+OUT = example_out_dir("cad_lifted_pattern", globals().get("__file__"))
+
 
 def surfaces():
     """The target faces: a sphere cap (R 6 m) and a hypar (z = x y / 4500), in mm."""
@@ -40,7 +45,7 @@ def _tiling():
         return None
 
 
-def run(out_dir: str | Path = "out/cad_lifted_pattern", *, n_u: int = 14, n_v: int = 10) -> dict:
+def run(out_dir: str | Path = OUT, *, n_u: int = 14, n_v: int = 10) -> dict:
     """Lift a rhombic grid onto both surfaces -> {name: LiftResult} (files in ``out_dir/name``)."""
     import numpy as np
 
@@ -76,18 +81,21 @@ def run(out_dir: str | Path = "out/cad_lifted_pattern", *, n_u: int = 14, n_v: i
     return results
 
 
+def show(results: dict, out_dir: str | Path = OUT) -> None:
+    """Show each lifted pattern (black and white faces), side by side, in CQ-editor or
+    ocp_vscode; else say where the files are."""
+    from checker_cad.cad import show as show_result
+
+    x = 0.0
+    for name, res in results.items():
+        P = res.pattern.vertices
+        show_result(res, name=name, out_dir=Path(out_dir) / name, offset=(x - P[:, 0].min(), 0.0, 0.0))
+        x += 1.2 * float(P[:, 0].max() - P[:, 0].min())
+
+
 if __name__ in ("__main__", "__cq_main__") or "show_object" in globals():
-    all_res = run(sys.argv[1] if len(sys.argv) > 1 and __name__ == "__main__" else "out/cad_lifted_pattern")
+    out = sys.argv[1] if len(sys.argv) > 1 and __name__ == "__main__" else OUT
+    all_res = run(out)
     for key, r in all_res.items():
         print(key, r.summary())
-    shower = globals().get("show_object")
-    if shower is None:
-        try:
-            from ocp_vscode import show_object as shower  # type: ignore[no-redef]
-        except ImportError:
-            shower = None
-    if shower is not None:
-        from checker_cad.adapters.build123d_objects import panels_compound
-
-        for key, r in all_res.items():
-            shower(panels_compound(r.pattern), name=key)
+    show(all_res, out)

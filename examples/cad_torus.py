@@ -11,8 +11,13 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
+from checker_cad.cad.show import example_out_dir
 
-def run(out_dir: str | Path = "out/cad_torus", *, edge_length: float = 350.0, thickness: float = 25.0,
+#: where the files go: examples/out/cad_torus beside this script (gitignored), or $CHECKER_CAD_OUT
+OUT = example_out_dir("cad_torus", globals().get("__file__"))
+
+
+def run(out_dir: str | Path = OUT, *, edge_length: float = 350.0, thickness: float = 25.0,
         method: str = "auto"):
     """Torus R = 1.6 m, r = 0.5 m -> CheckerboardResult (files in ``out_dir``)."""
     from build123d import Torus
@@ -25,27 +30,16 @@ def run(out_dir: str | Path = "out/cad_torus", *, edge_length: float = 350.0, th
     return result
 
 
-def _surface(result):
-    """The input surface as a build123d shape (for display)."""
-    from build123d import Shape
+def show(result, out_dir: str | Path = OUT):
+    """Show the panels in CQ-editor or ocp_vscode (black and white), else say where the files are."""
+    from checker_cad.cad import show as show_result
 
-    return Shape.cast(result.control.source)
-
-
-def show(result) -> None:
-    from checker_cad.adapters.build123d_objects import panels_compound
-
-    shower = globals().get("show_object")
-    if shower is None:
-        try:
-            from ocp_vscode import show_object as shower  # type: ignore[no-redef]
-        except ImportError:
-            return
-    shower(panels_compound(result), name="panels")
+    return show_result(result, name="torus", out_dir=out_dir)
 
 
 if __name__ in ("__main__", "__cq_main__") or "show_object" in globals():
     args = [a for a in sys.argv[1:] if not a.startswith("--")] if __name__ == "__main__" else []
-    res = run(args[0] if args else "out/cad_torus", method="gmsh" if "--gmsh" in sys.argv else "auto")
+    out = args[0] if args else OUT
+    res = run(out, method="gmsh" if "--gmsh" in sys.argv else "auto")
     print(res.summary())
-    show(res)
+    show(res, out)

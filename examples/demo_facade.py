@@ -22,8 +22,13 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
+from checker_cad.cad.show import example_out_dir
 
-def run(out_dir: str | Path = "out/demo_facade", *, edge_length: float = 500.0,
+#: where the files go: examples/out/demo_facade beside this script (gitignored), or $CHECKER_CAD_OUT
+OUT = example_out_dir("demo_facade", globals().get("__file__"))
+
+
+def run(out_dir: str | Path = OUT, *, edge_length: float = 500.0,
         thickness: float = 30.0, lam: float = 0.5) -> dict:
     """Build the kit into ``out_dir``; return the headline figures (and check them)."""
     import numpy as np
@@ -62,26 +67,17 @@ def run(out_dir: str | Path = "out/demo_facade", *, edge_length: float = 500.0,
     assert figures["max_corner_error_deg"] <= 1e-6
     print(", ".join(f"{k} {v:.4g}" if isinstance(v, float) else f"{k} {v}"
                     for k, v in figures.items()))
-    _show(face, out / "kit.step")
+    show(kit.panels, face, out)
     return figures
 
 
-def _show(face, step_path: Path) -> None:
-    """Display in CQ-editor or ocp_vscode when one of them is around (no-op otherwise)."""
-    show = globals().get("show_object")
-    if show is None:
-        try:
-            from ocp_vscode import show_object as show  # type: ignore[no-redef]
-        except ImportError:
-            return
-    from build123d import import_step
+def show(panels, face, out_dir: str | Path = OUT) -> str:
+    """The panels (black and white) on the facade in CQ-editor or ocp_vscode, else a line
+    saying where the files are."""
+    from checker_cad.cad import show as show_result
 
-    try:
-        show(face, name="facade", options={"alpha": 0.3})
-        show(import_step(step_path), name="panel kit")
-    except Exception:  # a viewer that is installed but not running
-        return
+    return show_result(panels, name="facade kit", surface=face, out_dir=out_dir)
 
 
-if __name__ in ("__main__", "__cq_main__"):
+if __name__ in ("__main__", "__cq_main__") or "show_object" in globals():
     run(*sys.argv[1:2])

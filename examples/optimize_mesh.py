@@ -13,6 +13,11 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
+from checker_cad.cad.show import example_out_dir
+
+#: where the files go: examples/out/optimize_mesh beside this script (gitignored), or $CHECKER_CAD_OUT
+OUT = example_out_dir("optimize_mesh", globals().get("__file__"))
+
 import numpy as np
 
 
@@ -27,7 +32,7 @@ def freeform_grid(nx: int = 24, ny: int = 16, seed: int = 0) -> tuple[np.ndarray
     return V, F
 
 
-def run(mesh_path: str | Path | None = None, out_dir: str | Path = "out/optimize_mesh") -> dict:
+def run(mesh_path: str | Path | None = None, out_dir: str | Path = OUT) -> dict:
     """Optimise ``mesh_path`` (or the built-in grid); returns ``{"orth": res, "planar": res}``."""
     from checker_cad.io import read_obj, write_obj, write_pattern_json
     from checker_cad.mesh import QuadMesh, checkerboard_pattern
@@ -51,4 +56,4 @@ def run(mesh_path: str | Path | None = None, out_dir: str | Path = "out/optimize
 
 if __name__ == "__main__":
     args = sys.argv[1:]
-    run(args[0] if args else None, args[1] if len(args) > 1 else "out/optimize_mesh")
+    run(args[0] if args else None, args[1] if len(args) > 1 else OUT)

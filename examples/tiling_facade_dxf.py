@@ -22,6 +22,11 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
+from checker_cad.cad.show import example_out_dir
+
+#: where the files go: examples/out/tiling_facade_dxf beside this script (gitignored), or $CHECKER_CAD_OUT
+OUT = example_out_dir("tiling_facade_dxf", globals().get("__file__"))
+
 HERE = Path(__file__).resolve().parent
 DXF = HERE / "data" / "facade.dxf"
 
@@ -59,7 +64,7 @@ def make_facade_dxf(path: Path = DXF) -> Path:
     return path
 
 
-def run(out_dir: str | Path = "out/tiling_facade_dxf", *, module_mm: float = 600.0,
+def run(out_dir: str | Path = OUT, *, module_mm: float = 600.0,
         time_limit: float = 90.0) -> dict:
     """Run the example; returns a summary dict (also printed)."""
     from checker_cad.io.pattern2d import write_pattern_dxf, write_pattern_svg
@@ -122,8 +127,17 @@ def run(out_dir: str | Path = "out/tiling_facade_dxf", *, module_mm: float = 600
         "out": str(out),
     }
     print(summary)
+    summary["pattern"] = pattern  # for show(): the pattern's faces
     return summary
 
 
-if __name__ == "__main__":
-    run(*(sys.argv[1:2] or []))
+def show(result, out_dir: str | Path = OUT):
+    """Show the pattern as black and white faces in CQ-editor or ocp_vscode, else say where."""
+    from checker_cad.cad import show as show_result
+
+    return show_result(result, name="gable facade", out_dir=out_dir)
+
+
+if __name__ in ("__main__", "__cq_main__") or "show_object" in globals():
+    out = sys.argv[1] if len(sys.argv) > 1 and __name__ == "__main__" else OUT
+    show(run(out), out)

@@ -16,6 +16,11 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
+from checker_cad.cad.show import example_out_dir
+
+#: where the files go: examples/out/tiling_fig14 beside this script (gitignored), or $CHECKER_CAD_OUT
+OUT = example_out_dir("tiling_fig14", globals().get("__file__"))
+
 SET = (
     ("a_mirror_lr", "mirror-y", None),
     ("b_mirror_lr_ud", "mirror-y,mirror-x", None),
@@ -25,7 +30,7 @@ SET = (
 )
 
 
-def run(out_dir: str | Path = "out/tiling_fig14", *, side: int = 4, time_limit: float = 20.0):
+def run(out_dir: str | Path = OUT, *, side: int = 4, time_limit: float = 20.0):
     """Tile the five designs and write each into ``out_dir/<name>``; return the results."""
     from checker_cad.cli.tile import write_outputs
     from checker_cad.tiling import TilingParams, resolve_symmetry, shape_boundary, tile
@@ -43,5 +48,18 @@ def run(out_dir: str | Path = "out/tiling_fig14", *, side: int = 4, time_limit: 
     return results
 
 
-if __name__ == "__main__":
-    run(*sys.argv[1:2])
+def show(results: dict, out_dir: str | Path = OUT) -> None:
+    """Show each design's pattern as black and white faces, side by side, in CQ-editor or
+    ocp_vscode; else say where the files are."""
+    from checker_cad.cad import show as show_result
+
+    x = 0.0
+    for name, result in results.items():
+        P = result.pattern().vertices
+        show_result(result, name=name, out_dir=Path(out_dir) / name, offset=(x - P[:, 0].min(), 0.0, 0.0))
+        x += 1.2 * float(P[:, 0].max() - P[:, 0].min())
+
+
+if __name__ in ("__main__", "__cq_main__") or "show_object" in globals():
+    out = sys.argv[1] if len(sys.argv) > 1 and __name__ == "__main__" else OUT
+    show(run(out), out)

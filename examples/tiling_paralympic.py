@@ -17,8 +17,13 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
+from checker_cad.cad.show import example_out_dir
 
-def run(out_dir: str | Path = "out/tiling_paralympic", *, time_limit: float = 20.0):
+#: where the files go: examples/out/tiling_paralympic beside this script (gitignored), or $CHECKER_CAD_OUT
+OUT = example_out_dir("tiling_paralympic", globals().get("__file__"))
+
+
+def run(out_dir: str | Path = OUT, *, time_limit: float = 20.0):
     """Write ``ring_fractured``, ``ring_smooth`` and ``12gon3_fractured`` into ``out_dir``."""
     sys.path.insert(0, str(Path(__file__).resolve().parent))
     from tiling_tokyo import tokyo_ring
@@ -42,5 +47,18 @@ def run(out_dir: str | Path = "out/tiling_paralympic", *, time_limit: float = 20
     return results
 
 
-if __name__ == "__main__":
-    run(*sys.argv[1:2])
+def show(results: dict, out_dir: str | Path = OUT) -> None:
+    """Show each design's pattern as black and white faces, side by side, in CQ-editor or
+    ocp_vscode; else say where the files are."""
+    from checker_cad.cad import show as show_result
+
+    x = 0.0
+    for name, result in results.items():
+        P = result.pattern().vertices
+        show_result(result, name=name, out_dir=Path(out_dir) / name, offset=(x - P[:, 0].min(), 0.0, 0.0))
+        x += 1.2 * float(P[:, 0].max() - P[:, 0].min())
+
+
+if __name__ in ("__main__", "__cq_main__") or "show_object" in globals():
+    out = sys.argv[1] if len(sys.argv) > 1 and __name__ == "__main__" else OUT
+    show(run(out), out)

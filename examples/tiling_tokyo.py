@@ -17,6 +17,11 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
+from checker_cad.cad.show import example_out_dir
+
+#: where the files go: examples/out/tiling_tokyo beside this script (gitignored), or $CHECKER_CAD_OUT
+OUT = example_out_dir("tiling_tokyo", globals().get("__file__"))
+
 #: CW hole: the 12-gon of side 1 whose lowest-left vertex is (1, 0, 2, 1) - the ring's centre
 #: (2, 0, 4, 2) minus the half-sum (1, 0, 2, 1) of the six half-turn directions
 TOKYO_HOLE = "1,0,2,1:5,4,3,2,1,0,11,10,9,8,7,6"
@@ -42,7 +47,7 @@ def rectangle_kinds(result) -> int:
     return len(kinds)
 
 
-def run(out_dir: str | Path = "out/tiling_tokyo", *, seed: int = 0):
+def run(out_dir: str | Path = OUT, *, seed: int = 0):
     """Tile the ring, write tiling.json, control.obj and the pattern files; return the result."""
     from checker_cad.cli.tile import write_outputs
     from checker_cad.tiling import TilingParams, tile
@@ -55,5 +60,13 @@ def run(out_dir: str | Path = "out/tiling_tokyo", *, seed: int = 0):
     return result
 
 
-if __name__ == "__main__":
-    run(*sys.argv[1:2])
+def show(result, out_dir: str | Path = OUT):
+    """Show the pattern as black and white faces in CQ-editor or ocp_vscode, else say where."""
+    from checker_cad.cad import show as show_result
+
+    return show_result(result, name="Tokyo ring", out_dir=out_dir)
+
+
+if __name__ in ("__main__", "__cq_main__") or "show_object" in globals():
+    out = sys.argv[1] if len(sys.argv) > 1 and __name__ == "__main__" else OUT
+    show(run(out), out)

@@ -19,6 +19,11 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
+from checker_cad.cad.show import example_out_dir
+
+#: where the files go: examples/out/tiling_turtle beside this script (gitignored), or $CHECKER_CAD_OUT
+OUT = example_out_dir("tiling_turtle", globals().get("__file__"))
+
 #: (name, start, stop, magnitude, circular): half-edge ranges of the initial shell. They are
 #: applied from the last to the first, so that the indices of the others stay valid.
 EDITS = [
@@ -79,7 +84,7 @@ def draw_history(path: str | Path, history) -> Path:
     return Path(path)
 
 
-def run(out_dir: str | Path = "out/tiling_turtle", *, time_limit: float = 120.0) -> dict:
+def run(out_dir: str | Path = OUT, *, time_limit: float = 120.0) -> dict:
     """Build, tile and write the turtle; returns a summary dict (also printed)."""
     from checker_cad.errors import TilingInfeasibleError, TilingTimeoutError
     from checker_cad.io.pattern2d import write_pattern_dxf, write_pattern_svg
@@ -121,8 +126,17 @@ def run(out_dir: str | Path = "out/tiling_turtle", *, time_limit: float = 120.0)
     summary = {"edges": b.n_edges, "tiles": s.tiles, "triangles": s.triangles,
                "black": pattern.n_black, "status": s.status, "out": str(out)}
     print(summary)
+    summary["pattern"] = pattern  # for show(): the pattern's faces
     return summary
 
 
-if __name__ == "__main__":
-    run(*(sys.argv[1:2] or []))
+def show(result, out_dir: str | Path = OUT):
+    """Show the pattern as black and white faces in CQ-editor or ocp_vscode, else say where."""
+    from checker_cad.cad import show as show_result
+
+    return show_result(result, name="turtle", out_dir=out_dir)
+
+
+if __name__ in ("__main__", "__cq_main__") or "show_object" in globals():
+    out = sys.argv[1] if len(sys.argv) > 1 and __name__ == "__main__" else OUT
+    show(run(out), out)

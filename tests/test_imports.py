@@ -26,7 +26,29 @@ def test_core_subpackages_are_light():
     assert "checker_cad.mesh.quadmesh" in mods
 
 
+#: what ``checker-cad --help`` must not load (the issue's list: each costs 0.1-2 s to import)
+HELP_FORBIDDEN = {"build123d", "cadquery", "OCP", "gmsh", "ortools", "manifold3d", "trimesh",
+                  "scipy", "matplotlib"}
+
+
+def _help_modules(argv: list[str]) -> set[str]:
+    stmt = ("from checker_cad.cli import main\n"
+            "try:\n"
+            f"    main({argv!r})\n"
+            "except SystemExit:\n"
+            "    pass")
+    return {m.split(".")[0] for m in _modules_after(stmt)}
+
+
 def test_cli_help_is_light():
-    mods = _modules_after("import checker_cad.cli as c; c.build_parser()")
-    roots = {m.split(".")[0] for m in mods}
-    assert not roots & {"build123d", "cadquery", "OCP", "gmsh", "ortools"}
+    roots = _help_modules(["--help"])
+    assert not roots & HELP_FORBIDDEN, roots & HELP_FORBIDDEN
+    assert "checker_cad" in roots
+
+
+def test_every_subcommand_help_is_light():
+    from checker_cad.cli import COMMANDS
+
+    for name in COMMANDS:
+        roots = _help_modules([name, "--help"])
+        assert not roots & HELP_FORBIDDEN, (name, roots & HELP_FORBIDDEN)

@@ -121,16 +121,17 @@ def test_bad_input_errors(facade):
         checkerboard(bd.Wire.make_circle(10.0))
 
 
-def test_far_too_dense_is_refused_before_meshing(facade):
-    import time
-
+def test_far_too_dense_is_refused_before_meshing(facade, monkeypatch):
+    import checker_cad.adapters.gmsh_quad as gq
     from checker_cad.errors import TooDenseError
 
+    def no_gmsh(*args, **kwargs):
+        raise AssertionError("gmsh was called for a request refused up front")
+
     area = facade.area
-    t0 = time.perf_counter()
+    monkeypatch.setattr(gq, "gmsh_quad_mesh", no_gmsh)  # refused before meshing, not after it
     with pytest.raises(TooDenseError) as ei:
         remesh(bd.Sphere(1000.0), edge_length=0.15)  # ~5.6e8 quads: would go to gmsh
-    assert time.perf_counter() - t0 < 10.0  # refused up front, not after gmsh timeouts
     err = ei.value
     assert err.estimate > err.limit == 500_000
     sphere_area = 4.0 * np.pi * 1000.0**2

@@ -30,8 +30,20 @@ BLACK = (0.08, 0.08, 0.1, 1.0)
 WHITE = (0.93, 0.92, 0.88, 1.0)
 
 
+#: OpenCASCADE's Precision::Confusion (model units): the absolute flatness a planar face must
+#: meet, whatever the model's size (BRepLib_FindSurface tests the wire's points against it)
+OCC_CONFUSION = 1e-7
+
+
 def _polygon_shape(P: np.ndarray, planar_tol: float) -> Any:
-    """A planar ``Face`` when the polygon is planar, else a ``Shell`` of fan triangles."""
+    """A planar ``Face`` when OpenCASCADE takes the polygon as planar, else a ``Shell`` of
+    fan triangles.
+
+    ``planar_tol`` (relative to the mean edge) decides whether a face is attempted at all;
+    OpenCASCADE's own test is absolute, in model units (:data:`OCC_CONFUSION`), so a polygon
+    within ``planar_tol`` but not within that gets the fan, and so does any polygon that
+    OpenCASCADE still refuses as a face.
+    """
     from build123d import Face, Shell, Wire
 
     pts = [tuple(map(float, p)) for p in P]
@@ -39,8 +51,11 @@ def _polygon_shape(P: np.ndarray, planar_tol: float) -> Any:
     _, s, vt = np.linalg.svd(P - c)
     size = float(np.linalg.norm(np.roll(P, -1, axis=0) - P, axis=1).mean())
     dev = float(np.abs((P - c) @ vt[2]).max()) if len(P) > 3 else 0.0
-    if dev <= planar_tol * size:
-        return Face(Wire.make_polygon(pts, close=True))
+    if dev <= min(planar_tol * size, OCC_CONFUSION) or len(P) == 3:
+        try:
+            return Face(Wire.make_polygon(pts, close=True))
+        except ValueError:  # OpenCASCADE found the wire not planar after all: use the fan
+            pass
     cc = tuple(map(float, c))
     tris = [Face(Wire.make_polygon([pts[i], pts[(i + 1) % len(pts)], cc], close=True)) for i in range(len(pts))]
     return Shell(tris)

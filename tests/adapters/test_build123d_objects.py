@@ -67,3 +67,23 @@ def test_compound_from_pattern(panels):
     comp = panels_compound(panels.result.pattern)
     assert isinstance(comp, bd.Compound)
     assert len(comp.children) == panels.result.pattern.n_black + panels.result.pattern.n_white
+
+
+def test_nearly_flat_polygon_is_judged_by_opencascades_absolute_tolerance():
+    # 1e-7 of its size off plane (within the old relative test) but 2.5e-5 model units off:
+    # OpenCASCADE refuses it as a planar face, so it must come back as a fan shell, not raise
+    import numpy as np
+    from build123d import Face, Shell
+
+    from checker_cad.adapters.build123d_objects import OCC_CONFUSION, _polygon_shape
+
+    for size in (1.0, 1000.0, 250_000.0):  # m-, mm- and um-sized models
+        flat = np.array([[0, 0, 0], [size, 0, 0], [size, size, 0], [0, size, 0]], dtype=float)
+        assert isinstance(_polygon_shape(flat, 1e-6), Face)
+        bent = flat.copy()
+        bent[2, 2] = 1e-7 * size + 4 * OCC_CONFUSION * 500  # plane distance ~ 1/4 of the lift
+        shape = _polygon_shape(bent, 1e-6)
+        assert isinstance(shape, (Face, Shell))
+        assert shape.area == pytest.approx(size * size, rel=1e-6)
+        if bent[2, 2] / 4 > OCC_CONFUSION:
+            assert isinstance(shape, Shell)

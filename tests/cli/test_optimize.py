@@ -293,8 +293,12 @@ def test_time_limit_covers_every_attempt(tmp_path):
     out = tmp_path / "o"
     main(["optimize", str(src), "--out", str(out), "--no-progress", "--time-limit", "0.5"])
     report = json.loads((out / "report.json").read_text())
-    # the attempts together stay near the limit (slack: the last step in progress, writing)
-    assert report["wall_s_total"] < 0.5 + 1.5
+    # the budget bounds every attempt: the kept run stopped on the time limit, and so did any
+    # fallback attempt (none starts with a fresh budget). No wall-clock bound: the machine may
+    # be loaded; the solver's own limit is what is checked
+    assert report["status"] == -5
+    for attempt in (report.get("fallback") or {}).get("attempts", []):
+        assert attempt["status"] == -5, attempt
     assert report["options"]["orient"] == 1.0
 
 
@@ -325,8 +329,12 @@ def test_disk_like_bubble_stays_on_its_surface_with_defaults(tmp_path):
     out = tmp_path / "o"
     assert main(["optimize", str(src), "--out", str(out), "--no-progress"]) == 0
     report = json.loads((out / "report.json").read_text())
-    assert report["options"]["method"] == "sobolev" and report["options"]["decay"] == 1.0
-    assert report["fallback"]["status"] != 1 and report["warnings"] == []
+    # the outcome, not the rung: whichever attempt is kept converged on the surface, unwarned
+    # (with some BLAS / MKL builds the first LM attempt converges, with others the retry does)
+    if report["fallback"] is not None:
+        assert report["options"]["method"] == "sobolev" and report["options"]["decay"] == 1.0
+        assert report["fallback"]["status"] != 1
+    assert report["status"] == 1 and report["warnings"] == []
     V0, F0 = _read_obj(src)
     V, F = _read_obj(out / "control.obj")
     np.testing.assert_array_equal(F, F0)

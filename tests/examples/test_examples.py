@@ -2,12 +2,15 @@
 
 from __future__ import annotations
 
+import importlib.util
 import json
 import runpy
 from pathlib import Path
 
 import numpy as np
 import pytest
+
+from tests.examples._cq_editor import check_shown, cq_editor_globals
 
 EXAMPLES = sorted((Path(__file__).resolve().parents[2] / "examples").glob("cad_*.py"))
 
@@ -63,6 +66,16 @@ def test_example(path, tmp_path):
     module = runpy.run_path(str(path), run_name="checker_cad_example")
     out = tmp_path / path.stem
     result = module["run"](out)
+    _check_outputs(path, module, result, out)
+    if importlib.util.find_spec("cq_editor") is not None:
+        # the example's own show(), with CQ-editor's show_object, as CQ-editor would call it
+        g, shown = cq_editor_globals()
+        module["show"].__globals__["show_object"] = g["show_object"]
+        module["show"](result, out)
+        check_shown(shown)
+
+
+def _check_outputs(path, module, result, out) -> None:
     if isinstance(result, dict):  # lifted patterns: one LiftResult per surface
         assert result
         for name, res in result.items():

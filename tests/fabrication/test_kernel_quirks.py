@@ -9,16 +9,26 @@ import pytest
 pytest.importorskip("OCP")
 
 
-def test_manifold3d_mesh64_refuses_read_only_arrays():
-    """Arrays returned by manifold3d are read-only views, and Mesh64 refuses read-only input
-    (a TypeError about incompatible arguments): panels.py always passes fresh arrays."""
+def _major(module) -> int:
+    from importlib.metadata import version
+
+    return int(version(module).split(".")[0])
+
+
+def test_manifold3d_mesh64_read_only_arrays_by_version():
+    """Arrays returned by manifold3d are read-only views. manifold3d 3.x's Mesh64 refuses
+    read-only input (a TypeError about incompatible arguments), 4.x accepts it; panels.py
+    always passes fresh arrays, which both accept."""
     manifold3d = pytest.importorskip("manifold3d")
     cube = manifold3d.Manifold.cube([1.0, 2.0, 3.0]).to_mesh64()
     v = np.ascontiguousarray(cube.vert_properties, dtype=np.float64)
     t = np.ascontiguousarray(cube.tri_verts, dtype=np.uint64)
     assert not v.flags.writeable
-    with pytest.raises(TypeError):
-        manifold3d.Mesh64(v, t)
+    if _major("manifold3d") < 4:
+        with pytest.raises(TypeError):
+            manifold3d.Mesh64(v, t)
+    else:
+        assert manifold3d.Manifold(manifold3d.Mesh64(v, t)).volume() == pytest.approx(6.0)
     solid = manifold3d.Manifold(manifold3d.Mesh64(v.copy(), t.copy()))
     assert solid.status() == manifold3d.Error.NoError
     assert solid.volume() == pytest.approx(6.0)

@@ -118,6 +118,7 @@ def test_auto_space_falls_back_to_4d_when_p2_misplaces_a_hole():
     from checker_cad.tiling import Boundary, shape_boundary, tile
 
     b = Boundary(shape_boundary("12gon:3").dirs, holes=["4,0,8,0:3,0,9,6"])
-    r = tile(b, params=TilingParams(time_limit=30))
+    # the time limit is only a safety cap (a loaded machine is slower): the results are asserted
+    r = tile(b, params=TilingParams(time_limit=600))
     assert r.stats.space == "4d"
     assert r.check().ok and r.stats.triangles == 0
