@@ -25,10 +25,9 @@ TILING = sorted((ROOT / "examples").glob("tiling_*.py"))
 pytest.importorskip("build123d")
 
 
-@pytest.mark.slow
-@pytest.mark.parametrize("path", TILING, ids=[p.stem for p in TILING])
-def test_tiling_example_shows_black_and_white_faces_in_cq_editor(path, tmp_path, monkeypatch):
-    # executed as CQ-editor executes a script (the cad_* examples: tests/examples/test_examples.py)
+def test_tokyo_example_executed_as_cq_editor_executes_a_script(tmp_path, monkeypatch):
+    # the whole script, as module __cq_main__ with CQ-editor's globals: its own main block runs
+    path = ROOT / "examples" / "tiling_tokyo.py"
     g, shown = cq_editor_globals()
     out = tmp_path / "out"
     monkeypatch.setenv("CHECKER_CAD_OUT", str(out))
@@ -37,7 +36,25 @@ def test_tiling_example_shows_black_and_white_faces_in_cq_editor(path, tmp_path,
     g["__file__"] = str(path)
     exec(compile(path.read_text(), str(path), "exec"), g, g)
     check_shown(shown)
-    assert any(out.rglob("pattern.*")), "the example wrote no pattern"
+    assert len(shown) == 2  # the ring's black and white faces
+    assert (out / "tiling_tokyo" / "tiling.json").is_file()
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("path", TILING, ids=[p.stem for p in TILING])
+def test_tiling_example_shows_black_and_white_faces_in_cq_editor(path, tmp_path):
+    # each tiling example's run() and its own show(), with CQ-editor's show_object and make_AIS;
+    # the examples that solve one design after another get a shorter solver limit per design
+    # (the shown faces are what is checked; the outline examples need their default limits)
+    import runpy
+
+    module = runpy.run_path(str(path), run_name="checker_cad_example")
+    kwargs = {"time_limit": 10.0} if path.stem in ("tiling_fig14", "tiling_paralympic") else {}
+    result = module["run"](tmp_path / "out", **kwargs)
+    g, shown = cq_editor_globals()
+    module["show"].__globals__["show_object"] = g["show_object"]
+    module["show"](result, tmp_path / "out")
+    check_shown(shown)
 
 
 def test_show_without_viewer_says_where_the_files_are(capsys, tmp_path):
