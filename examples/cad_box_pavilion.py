@@ -36,7 +36,7 @@ def run(out_dir: str | Path = "out/cad_box_pavilion", *, edge_length: float = 25
 
 
 def show(result) -> None:
-    from checker_cad.adapters.build123d_objects import panels_compound
+    from checker_cad.cad.build123d_objects import panels_compound
 
     shower = globals().get("show_object")
     if shower is None:

@@ -33,7 +33,7 @@ def _surface(result):
 
 def show(result) -> None:
     """Display in CQ-editor or ocp_vscode when available."""
-    from checker_cad.adapters.build123d_objects import panels_compound
+    from checker_cad.cad.build123d_objects import panels_compound
 
     shower = globals().get("show_object")
     if shower is None:

@@ -87,7 +87,7 @@ if __name__ in ("__main__", "__cq_main__") or "show_object" in globals():
         except ImportError:
             shower = None
     if shower is not None:
-        from checker_cad.adapters.build123d_objects import panels_compound
+        from checker_cad.cad.build123d_objects import panels_compound
 
         for key, r in all_res.items():
             shower(panels_compound(r.pattern), name=key)

@@ -2,12 +2,15 @@
 
 Importing this package is light: the CAD libraries are imported only when a function that
 needs them is first used (attribute access loads the submodule lazily).
+
+Adapters import neither :mod:`checker_cad.pipeline` nor :mod:`checker_cad.cad`: the CAD
+objects that run the pipeline (``CheckerboardPanels``, the cadquery plugin) are in
+:mod:`checker_cad.cad`.
 """
 
 from __future__ import annotations
 
-import importlib
-from typing import Any
+from checker_cad._lazy import lazy_exports
 
 __all__ = [
     "facade_surface",
@@ -22,10 +25,6 @@ __all__ = [
     "remesh_triangles",
     "BrepProjector",
     "MeshProjector",
-    "panels_compound",
-    "CheckerboardPanels",
-    "checkerboard_assembly",
-    "register_cadquery_plugin",
     "lift_pattern",
     "rhombic_grid",
 ]
@@ -43,22 +42,9 @@ _LAZY = {
     "remesh_triangles": "checker_cad.adapters.trimesh_remesh",
     "BrepProjector": "checker_cad.adapters.projector",
     "MeshProjector": "checker_cad.adapters.mesh_projector",
-    "panels_compound": "checker_cad.adapters.build123d_objects",
-    "CheckerboardPanels": "checker_cad.adapters.build123d_objects",
-    "checkerboard_assembly": "checker_cad.adapters.cadquery_plugin",
-    "register_cadquery_plugin": "checker_cad.adapters.cadquery_plugin:register",
     "lift_pattern": "checker_cad.adapters.lift",
     "rhombic_grid": "checker_cad.adapters.lift",
 }
 
 
-def __getattr__(name: str) -> Any:
-    target = _LAZY.get(name)
-    if target is None:
-        raise AttributeError(f"module 'checker_cad.adapters' has no attribute {name!r}")
-    module, _, attr = target.partition(":")
-    return getattr(importlib.import_module(module), attr or name)
-
-
-def __dir__() -> list[str]:
-    return sorted(set(globals()) | set(__all__))
+__getattr__, __dir__ = lazy_exports(__name__, _LAZY, __all__)

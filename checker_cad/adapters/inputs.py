@@ -433,7 +433,7 @@ def read_mesh_file(path: str | os.PathLike[str]) -> MeshInput:
         kind = "tri"
         if np.all(np.isfinite(V)) and len(V):
             # STL stores every triangle's corners separately: weld coincident corners
-            from checker_cad.adapters.gmsh_quad import merge_close_vertices
+            from checker_cad.mesh.cleanup import merge_close_vertices
 
             diag = float(np.linalg.norm(V.max(axis=0) - V.min(axis=0)))
             V, F = merge_close_vertices(V, F, 1e-10 * diag)

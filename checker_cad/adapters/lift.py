@@ -207,9 +207,9 @@ def place_on_face(planar: Any, face: Any, *, margin: float = 0.05, projector: An
     u = np.interp(xu, su, tu)
     v = np.interp(yv, sv, tv)
     X, _ = fm.evaluate_exact(u, v, with_normal=False)
-    from checker_cad.pipeline import _orient_like
+    from checker_cad.mesh.cleanup import orient_like
 
-    return _orient_like(planar.copy(V=X), proj)
+    return orient_like(planar.copy(V=X), proj)
 
 
 def lift_pattern(

@@ -7,12 +7,13 @@ the mesh's boundary polyline(s) in the role of the B-rep's boundary curves.
 
 from __future__ import annotations
 
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
 from scipy.spatial import cKDTree
 
-from checker_cad.adapters.projector import Projection
+from checker_cad.mesh.closest import closest_point_on_triangles, quads_to_triangles
+from checker_cad.projection import Projection, ProjectorFn, boundary_reference
 
 __all__ = ["MeshProjector"]
 
@@ -37,7 +38,7 @@ class MeshProjector:
         V = np.asarray(V, dtype=np.float64)
         T = np.asarray(T, dtype=np.int64)
         if T.shape[1] == 4:
-            T = np.concatenate([T[:, [0, 1, 2]], T[:, [0, 2, 3]]])
+            T = quads_to_triangles(T)
         self.V, self.T = V, T
         self.A, self.B, self.C = V[T[:, 0]], V[T[:, 1]], V[T[:, 2]]
         n = np.cross(self.B - self.A, self.C - self.A)
@@ -61,7 +62,7 @@ class MeshProjector:
         P = np.asarray(P, dtype=np.float64).reshape(-1, 3)
         _, near = self._tree.query(P, k=self.k)
         cand = self._sample_tri[near.reshape(len(P), -1)]
-        Q = _closest_on_triangles(
+        Q = closest_point_on_triangles(
             np.repeat(P, cand.shape[1], axis=0),
             self.A[cand.ravel()],
             self.B[cand.ravel()],
@@ -101,11 +102,9 @@ class MeshProjector:
 
     def reference_for(
         self, boundary_mask: np.ndarray | None, V0: np.ndarray | None = None, *, tol: float = 1e-6
-    ) -> Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]:
+    ) -> ProjectorFn:
         """Same interface as :meth:`BrepProjector.reference_for` (boundary polyline snapping)."""
-        from checker_cad.adapters.projector import BrepProjector
-
-        return BrepProjector.reference_for(self, boundary_mask, V0, tol=tol)  # type: ignore[arg-type]
+        return boundary_reference(self, boundary_mask, V0, tol=tol)
 
 
 def _triangle_samples(A: np.ndarray, B: np.ndarray, C: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -135,41 +134,3 @@ def _triangle_samples(A: np.ndarray, B: np.ndarray, C: np.ndarray) -> tuple[np.n
     w = (j / nw[tri])[:, None]
     base = T1[tri] + w * (T2[tri] - T1[tri])
     return T0[tri] + u * (base - T0[tri]), tri
-
-
-def _closest_on_triangles(P: np.ndarray, A: np.ndarray, B: np.ndarray, C: np.ndarray) -> np.ndarray:
-    """Closest points on triangles ``(A, B, C)`` to ``P`` (all (k, 3)), vectorised.
-
-    Region tests of Ericson, *Real-Time Collision Detection*, Sec. 5.1.5.
-    """
-    dot = lambda x, y: np.einsum("ij,ij->i", x, y)  # noqa: E731
-    ab, ac, ap = B - A, C - A, P - A
-    d1, d2 = dot(ab, ap), dot(ac, ap)
-    bp = P - B
-    d3, d4 = dot(ab, bp), dot(ac, bp)
-    cp = P - C
-    d5, d6 = dot(ab, cp), dot(ac, cp)
-    va = d3 * d6 - d5 * d4
-    vb = d5 * d2 - d1 * d6
-    vc = d1 * d4 - d3 * d2
-    denom = va + vb + vc
-    denom = np.where(np.abs(denom) > 1e-300, denom, 1e-300)
-    v = vb / denom
-    w = vc / denom
-    out = A + ab * v[:, None] + ac * w[:, None]  # interior
-    # edges
-    with np.errstate(divide="ignore", invalid="ignore"):
-        m_ab = (vc <= 0) & (d1 >= 0) & (d3 <= 0)
-        t = np.where(m_ab, d1 / (d1 - d3), 0)
-        out = np.where(m_ab[:, None], A + ab * t[:, None], out)
-        m_ac = (vb <= 0) & (d2 >= 0) & (d6 <= 0)
-        t = np.where(m_ac, d2 / (d2 - d6), 0)
-        out = np.where(m_ac[:, None], A + ac * t[:, None], out)
-        m_bc = (va <= 0) & ((d4 - d3) >= 0) & ((d5 - d6) >= 0)
-        t = np.where(m_bc, (d4 - d3) / ((d4 - d3) + (d5 - d6)), 0)
-        out = np.where(m_bc[:, None], B + (C - B) * t[:, None], out)
-    # vertices
-    out = np.where(((d1 <= 0) & (d2 <= 0))[:, None], A, out)
-    out = np.where(((d3 >= 0) & (d4 <= d3))[:, None], B, out)
-    out = np.where(((d6 >= 0) & (d5 <= d6))[:, None], C, out)
-    return out

@@ -24,43 +24,18 @@ CAD libraries are imported lazily (this module is imported only by CAD-facing co
 from __future__ import annotations
 
 import logging
-from dataclasses import dataclass
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
 from scipy.spatial import cKDTree
 
 from checker_cad.adapters.surface_model import CurveModel, FaceModel
+from checker_cad.projection import Projection, ProjectorFn, boundary_reference
 
-__all__ = ["Projection", "BrepProjector", "MeshProjector"]
+__all__ = ["Projection", "BrepProjector"]
 
 log = logging.getLogger("checker_cad.adapters.projector")
 
-
-@dataclass(frozen=True)
-class Projection:
-    """Result of projecting ``k`` points.
-
-    Attributes
-    ----------
-    foot : (k, 3) float64
-        Closest points found on the surface (or curve).
-    normal : (k, 3) float64
-        Unit surface normals at the foot points (outward for solids, the face orientation
-        otherwise).
-    index : (k,) int64
-        Face (or boundary-curve) index of each foot point.
-    param : (k, 2) float64
-        (u, v) of the foot on its face; for curves ``(t, nan)``.
-    distance : (k,) float64
-        ``|P - foot|``.
-    """
-
-    foot: np.ndarray
-    normal: np.ndarray
-    index: np.ndarray
-    param: np.ndarray
-    distance: np.ndarray
 
 class BrepProjector:
     """Closest points on a B-rep's faces (and on its boundary curves).
@@ -302,63 +277,7 @@ class BrepProjector:
 
     def reference_for(
         self, boundary_mask: np.ndarray | None, V0: np.ndarray | None = None, *, tol: float = 1e-6
-    ) -> Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]:
-        """A projector callable that sends the mesh's boundary vertices to boundary curves.
-
-        Parameters
-        ----------
-        boundary_mask : (n,) bool or None
-            Boundary vertices of the control mesh. When the callable receives ``n`` points
-            (all vertices, in order), those rows are projected onto the boundary curves. With
-            fewer points (the optimizer passes only the vertices that move: with fixed
-            vertices, e.g. the shape's corners) every point goes to the surface; the pipeline
-            then puts the curve vertices onto their curves in its snap round. (Passing the
-            vertex indices and pulling to the curves during the run was tried: on the dome
-            example the first run ended 1.35e-2 x bbox off the surface and its snap round
-            stalled, so it is not done.)
-        V0 : (n, 3) float64, optional
-            The initial vertices: then every vertex within ``tol x`` the bounding-box diagonal
-            of a boundary or sharp feature curve is kept on the curves (``boundary_mask`` is
-            not needed; a zig-zag mesh boundary off the curves stays free).
-        tol : float
-        """
-        if V0 is not None and self.curves:
-            # every vertex that starts on a boundary or sharp feature curve stays on one
-            V0 = np.asarray(V0, dtype=np.float64)
-            mask = self.project_to_boundary(V0).distance <= tol * self.bbox_diagonal
-        elif boundary_mask is not None and self.curves:
-            mask = np.asarray(boundary_mask, dtype=bool).copy()
-        else:
-            mask = np.zeros(0, dtype=bool)
-
-        state: dict[str, Projection] = {}
-
-        def reference(P: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-            P = np.asarray(P, dtype=np.float64)
-            pr = self.project(P, start=state.get("last"), exact=False)
-            state["last"] = pr
-            foot, normal = pr.foot.copy(), pr.normal.copy()
-            if len(P) == len(mask) and np.any(mask):
-                b = self.project_to_boundary(P[mask])
-                foot[mask] = b.foot
-                # point-to-plane along the offset from the curve acts as point-to-curve
-                # (refreshed every step); on the curve itself the surface normal is used
-                off = P[mask] - b.foot
-                length = np.linalg.norm(off, axis=1)
-                use = length > 1e-12 * self.bbox_diagonal
-                nb = b.normal.copy()
-                nb[use] = off[use] / length[use, None]
-                normal[mask] = nb
-            return foot, normal
-
-        reference.on_curve = mask  # type: ignore[attr-defined]  # rows kept on the curves
-        return reference
-
-
-def __getattr__(name: str) -> Any:
-    # MeshProjector lives in its own module; kept importable from here
-    if name == "MeshProjector":
-        from checker_cad.adapters.mesh_projector import MeshProjector
-
-        return MeshProjector
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    ) -> ProjectorFn:
+        """A projector callable that sends the mesh's boundary vertices to boundary curves
+        (:func:`checker_cad.projection.boundary_reference`)."""
+        return boundary_reference(self, boundary_mask, V0, tol=tol)

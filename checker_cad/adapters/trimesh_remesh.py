@@ -122,10 +122,11 @@ def remesh_triangles(
     """
     import pyinstantmeshes
 
-    from checker_cad.adapters.gmsh_quad import edge_length_for, merge_close_vertices, orient_quads, remove_valence2
+    from checker_cad.adapters.gmsh_quad import edge_length_for
     from checker_cad.adapters.mesh_projector import MeshProjector
     from checker_cad.adapters.inputs import _read_obj
     from checker_cad.mesh import QuadMesh
+    from checker_cad.mesh.cleanup import merge_close_vertices, orient_quads, remove_valence2
 
     t0 = time.perf_counter()
     V = np.asarray(V, dtype=np.float64)

@@ -5,8 +5,7 @@ Importing this package is light; manifold3d, OCP and trimesh load when first use
 
 from __future__ import annotations
 
-import importlib
-from typing import Any
+from checker_cad._lazy import lazy_exports
 
 __all__ = [
     "Panel",
@@ -25,28 +24,20 @@ __all__ = [
 ]
 
 _LAZY = {
-    "Panel": "panels",
-    "thicken_pattern": "panels",
-    "default_gap": "panels",
-    "write_step": "step",
-    "read_step_solids": "step",
-    "panel_solid": "step",
-    "write_stl": "stl",
-    "panels_mesh": "stl",
-    "build_manifest": "manifest",
-    "write_manifest": "manifest",
-    "write_kit": "kit",
-    "KitResult": "kit",
-    "KIT_FILES": "kit",
+    "Panel": "checker_cad.fabrication.panels",
+    "thicken_pattern": "checker_cad.fabrication.panels",
+    "default_gap": "checker_cad.fabrication.panels",
+    "write_step": "checker_cad.fabrication.step",
+    "read_step_solids": "checker_cad.fabrication.step",
+    "panel_solid": "checker_cad.fabrication.step",
+    "write_stl": "checker_cad.fabrication.stl",
+    "panels_mesh": "checker_cad.fabrication.stl",
+    "build_manifest": "checker_cad.fabrication.manifest",
+    "write_manifest": "checker_cad.fabrication.manifest",
+    "write_kit": "checker_cad.fabrication.kit",
+    "KitResult": "checker_cad.fabrication.kit",
+    "KIT_FILES": "checker_cad.fabrication.kit",
 }
 
 
-def __getattr__(name: str) -> Any:
-    module = _LAZY.get(name)
-    if module is None:
-        raise AttributeError(f"module 'checker_cad.fabrication' has no attribute {name!r}")
-    return getattr(importlib.import_module(f"checker_cad.fabrication.{module}"), name)
-
-
-def __dir__() -> list[str]:
-    return sorted(set(globals()) | set(__all__))
+__getattr__, __dir__ = lazy_exports(__name__, _LAZY, __all__)

@@ -17,6 +17,7 @@ from typing import Any, Literal
 import numpy as np
 
 from checker_cad.errors import CadInputError, FaceTooSmallError, TooDenseError
+from checker_cad.mesh.cleanup import orient_like as _orient_like
 
 __all__ = ["DEFAULT_MAX_FACES", "ControlMesh", "Method", "remesh"]
 
@@ -237,14 +238,3 @@ def _check_density(area: float, edge_length: float | None, n_faces: int | None,
             f"{area:.4g}); the limit is {int(max_faces):,}: use an edge length of at least "
             f"{h_min:.3g} (or n_faces <= {int(max_faces):,}), or raise the limit (max_faces, --max-quads)",
             estimate=int(min(estimate, 2**62)), limit=int(max_faces), min_edge_length=h_min)
-
-
-def _orient_like(mesh: Any, projector: Any) -> Any:
-    """Flip all faces if most quad normals disagree with the surface normals."""
-    from checker_cad.mesh import QuadMesh
-
-    c = mesh.V[mesh.F].mean(axis=1)
-    _, n = projector(c)
-    if np.einsum("ij,ij->i", mesh.face_normals, n).sum() < 0:
-        return QuadMesh(mesh.V, mesh.F[:, ::-1].copy())
-    return mesh

@@ -129,7 +129,7 @@ def test_sharp_edges_are_feature_curves():
 
 def test_mesh_projector_finds_long_thin_triangles():
     trimesh = pytest.importorskip("trimesh")
-    from checker_cad.adapters.mesh_projector import _closest_on_triangles
+    from checker_cad.mesh.closest import closest_point_on_triangles as _closest_on_triangles
 
     tm = trimesh.creation.cylinder(radius=1.0, height=20.0, sections=32)  # sides: slivers 20 x 0.2
     proj = MeshProjector(tm.vertices, tm.faces)

@@ -1,4 +1,4 @@
-"""Panels as build123d objects (checker_cad.adapters.build123d_objects)."""
+"""Panels as build123d objects (checker_cad.cad.build123d_objects)."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ import pytest
 
 bd = pytest.importorskip("build123d")
 
-from checker_cad.adapters.build123d_objects import CheckerboardPanels, panels_compound  # noqa: E402
+from checker_cad.cad.build123d_objects import CheckerboardPanels, panels_compound  # noqa: E402
 
 
 @pytest.fixture(scope="module")

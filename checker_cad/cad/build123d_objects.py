@@ -23,7 +23,7 @@ import numpy as np
 
 __all__ = ["BLACK", "WHITE", "panels_compound", "pattern_faces", "CheckerboardPanels"]
 
-log = logging.getLogger("checker_cad.adapters.build123d_objects")
+log = logging.getLogger("checker_cad.cad.build123d_objects")
 
 #: RGBA colours of the two panel kinds
 BLACK = (0.08, 0.08, 0.1, 1.0)

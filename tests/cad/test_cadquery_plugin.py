@@ -1,4 +1,4 @@
-"""cadquery: a Workplane in, a coloured cq.Assembly out (checker_cad.adapters.cadquery_plugin)."""
+"""cadquery: a Workplane in, a coloured cq.Assembly out (checker_cad.cad.cadquery_plugin)."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ import pytest
 
 cq = pytest.importorskip("cadquery")
 
-from checker_cad.adapters.cadquery_plugin import checkerboard_assembly, register  # noqa: E402
+from checker_cad.cad.cadquery_plugin import checkerboard_assembly, register  # noqa: E402
 
 
 def test_workplane_plugin_gives_coloured_assembly(tmp_path):

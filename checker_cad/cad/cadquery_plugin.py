@@ -1,7 +1,7 @@
 """Checkerboard panels for cadquery: a function and a ``Workplane`` plugin giving a ``cq.Assembly``.
 
 >>> import cadquery as cq                                                  # doctest: +SKIP
->>> from checker_cad.adapters.cadquery_plugin import register
+>>> from checker_cad.cad.cadquery_plugin import register
 >>> register()                       # adds Workplane.checkerboard
 >>> assy = (cq.Workplane().sphere(1000).faces().checkerboard(edge_length=200, thickness=20))
 >>> show_object(assy)                # CQ-editor shows black and white panels
@@ -17,10 +17,9 @@ from __future__ import annotations
 
 from typing import Any, Sequence
 
-__all__ = ["checkerboard_assembly", "assembly_from_result", "register", "workplane_checkerboard"]
+from checker_cad.cad.build123d_objects import BLACK, WHITE
 
-BLACK = (0.08, 0.08, 0.1, 1.0)
-WHITE = (0.93, 0.92, 0.88, 1.0)
+__all__ = ["checkerboard_assembly", "assembly_from_result", "register", "workplane_checkerboard"]
 
 
 def assembly_from_result(
@@ -33,7 +32,7 @@ def assembly_from_result(
     """A ``cq.Assembly`` of the panels (solids) or pattern faces of a pipeline result."""
     import cadquery as cq
 
-    from checker_cad.adapters.build123d_objects import pattern_faces
+    from checker_cad.cad.build123d_objects import pattern_faces
     from checker_cad.fabrication.step import panel_solid
 
     assy = cq.Assembly(name=name)
