@@ -19,6 +19,8 @@ from typing import Any
 
 import numpy as np
 
+from checker_cad.projection import BrepSurfaceProjector
+
 __all__ = ["PrincipalFrames", "AlignmentReport", "principal_frames", "diagonal_alignment"]
 
 #: quads where ``|k1 - k2|`` is below this fraction of the largest ``|k1 - k2|`` on the mesh are
@@ -50,7 +52,7 @@ class PrincipalFrames:
     defined: np.ndarray
 
 
-def principal_frames(projector: Any, P: np.ndarray) -> PrincipalFrames:
+def principal_frames(projector: BrepSurfaceProjector, P: np.ndarray) -> PrincipalFrames:
     """Principal curvature frames of the projector's B-rep at the foot points of ``P``.
 
     Parameters
@@ -71,7 +73,7 @@ def principal_frames(projector: Any, P: np.ndarray) -> PrincipalFrames:
     from OCP.BRepLProp import BRepLProp_SLProps
     from OCP.gp import gp_Dir
 
-    if not hasattr(projector, "faces") or not hasattr(projector, "project"):
+    if not isinstance(projector, BrepSurfaceProjector):
         raise TypeError(f"principal_frames needs a BrepProjector, got {type(projector).__name__}")
     P = np.asarray(P, dtype=np.float64).reshape(-1, 3)
     pr = projector.project(P)
@@ -80,7 +82,7 @@ def principal_frames(projector: Any, P: np.ndarray) -> PrincipalFrames:
     k_max, k_min = np.zeros(k), np.zeros(k)
     defined = np.zeros(k, dtype=bool)
     dx, dn = gp_Dir(), gp_Dir()
-    res = 1e-9 * max(float(getattr(projector, "bbox_diagonal", 1.0)), 1.0)
+    res = 1e-9 * max(float(projector.bbox_diagonal), 1.0)
     for f in np.unique(pr.index):
         rows = np.flatnonzero(pr.index == f)
         props = BRepLProp_SLProps(projector.faces[int(f)].adaptor, 2, res)

@@ -48,9 +48,8 @@ def _boundary_loops(boundary: Any) -> list[NDArray[np.float64]]:
     if boundary is None:
         return []
     if hasattr(boundary, "vertices_xy") and hasattr(boundary, "holes"):
-        from checker_cad.tiling.lattice import to_xy
-
-        return [boundary.vertices_xy()] + [to_xy(h.vertices4d()) for h in boundary.holes]
+        # a tiling Boundary (duck-typed: io does not import the tiler)
+        return [boundary.vertices_xy()] + [h.vertices_xy() for h in boundary.holes]
     arr = boundary if isinstance(boundary, (list, tuple)) else [boundary]
     if len(arr) and np.ndim(arr[0]) == 1:  # a single (k, 2) polygon given as a list of points
         arr = [np.asarray(arr, dtype=float)]

@@ -31,7 +31,7 @@ from checker_cad.pipeline.one_call import (
     save,
 )
 from checker_cad.pipeline.one_call import _json_safe as _json_safe
-from checker_cad.pipeline.one_call import _jsonable as _jsonable
+from checker_cad.pipeline.single import _jsonable as _jsonable
 from checker_cad.pipeline.optimising import POLISH_COS as POLISH_COS
 from checker_cad.pipeline.optimising import SNAP_MAX_ITER as SNAP_MAX_ITER
 from checker_cad.pipeline.optimising import OptimiseStage, optimise

@@ -1,6 +1,6 @@
-"""The one-call pipeline: :func:`checkerboard`, its :class:`CheckerboardResult` and :func:`save`.
+"""The one-call pipeline: :func:`checkerboard` and :func:`save`.
 
-:func:`remesh_and_optimise` chains stages 1 and 2 with one quality fallback (gmsh meshed
+:func:`~checker_cad.pipeline.single.remesh_and_optimise` chains stages 1 and 2 with one quality fallback (gmsh meshed
 again with its deterministic algorithms); :func:`checkerboard` adds the pattern and, with a
 thickness, the panels; :func:`save` writes a result to a directory.
 
@@ -11,179 +11,17 @@ from __future__ import annotations
 
 import logging
 import time
-from dataclasses import dataclass, field
 from typing import Any
 
-import numpy as np
-
-from checker_cad.pipeline.optimising import OptimiseStage, optimise
 from checker_cad.pipeline.panels import timed_panels
 from checker_cad.pipeline.pattern import make_pattern
-from checker_cad.pipeline.remeshing import DEFAULT_MAX_FACES, ControlMesh, Method, remesh
+from checker_cad.pipeline.remeshing import DEFAULT_MAX_FACES, Method
+from checker_cad.pipeline.single import CheckerboardResult, _json_safe, remesh_and_optimise
 
 __all__ = ["CheckerboardResult", "checkerboard", "remesh_and_optimise", "save"]
 
 # the package's one logger, named as before the split (not __name__)
 log = logging.getLogger("checker_cad.pipeline")
-
-
-@dataclass(frozen=True)
-class CheckerboardResult:
-    """Everything :func:`checkerboard` made, with the figures a user wants.
-
-    Attributes
-    ----------
-    control : ControlMesh
-    optimised : OptimiseStage
-    pattern : Pattern
-    metrics : PatternMetrics
-    normals : (p, 3) float64
-        Surface normals at the pattern vertices.
-    panels : list of Panel or None
-        Thickened panels when ``thickness`` was given.
-    thickness : float or None
-    timings : dict of str to float
-    """
-
-    control: ControlMesh
-    optimised: OptimiseStage
-    pattern: Any
-    metrics: Any
-    normals: np.ndarray
-    panels: list[Any] | None
-    thickness: float | None
-    timings: dict[str, float] = field(default_factory=dict)
-
-    @property
-    def mesh(self) -> Any:
-        """The optimised control mesh."""
-        return self.optimised.mesh
-
-    @property
-    def success(self) -> bool:
-        return bool(self.optimised.result.success)
-
-    @property
-    def max_distance_rel(self) -> float:
-        return self.optimised.max_distance_rel
-
-    def report(self) -> dict[str, Any]:
-        """JSON-safe report: meshing, optimizer figures, distances, pattern metrics, timings."""
-        pattern_d = self.control.projector.distance(self.pattern.vertices)
-        opt = self.optimised.result.to_dict()
-        opt.pop("history", None)
-        r = self.optimised.result
-        headline = {  # the optimizer's figures at the top level, as `checker-cad optimize` writes them
-            "status": int(r.status),
-            "success": bool(r.success),
-            "message": str(r.message),
-            "iterations": int(self.optimised.iterations),
-            "max_abs_cos": float(r.max_abs_cos),
-            "max_abs_cos_initial": float(self.optimised.max_abs_cos_initial),
-            "max_planarity": float(r.max_planarity),
-            "max_ratio_error": float(r.max_ratio_error),
-            "planarity_blocked": bool(self.optimised.schedule.get("planarity_blocked", False)),
-            "wall_s": float(self.timings.get("optimise", r.wall_s)),
-        }
-        return {
-            **headline,
-            "meshing": {
-                "method": self.control.method,
-                "edge_length": self.control.edge_length,
-                "n_faces": int(self.control.mesh.n_faces),
-                "n_vertices": int(self.control.mesh.n_vertices),
-                **{k: v for k, v in self.control.info.items() if _jsonable(v)},
-            },
-            "optimizer": {
-                **opt,
-                "iterations_total": self.optimised.iterations,
-                "max_abs_cos_input": self.optimised.max_abs_cos_initial,
-                "first_run": None if self.optimised.first is None else {
-                    k: v for k, v in self.optimised.first.to_dict().items() if k != "history"
-                },
-            },
-            "distance": {
-                "max_distance": self.optimised.max_distance,
-                "max_distance_rel": self.optimised.max_distance_rel,
-                "mean_distance": self.optimised.mean_distance,
-                "pattern_max_distance": float(pattern_d.max()),
-                "pattern_max_distance_rel": float(pattern_d.max() / self.control.bbox_diagonal),
-                "bbox_diagonal": self.control.bbox_diagonal,
-                "rounds": self.optimised.rounds,
-                "alignment": _alignment(self.control.projector, self.mesh),
-            },
-            "closeness": _json_safe(self.optimised.schedule),
-            "pattern": self.metrics.to_dict(),
-            "thickness": self.thickness,
-            "n_panels": None if self.panels is None else len(self.panels),
-            "timings": dict(self.timings),
-        }
-
-    def summary(self) -> str:
-        r = self.optimised.result
-        return (
-            f"{self.control.summary()}; optimiser {r.message} after {self.optimised.iterations} "
-            f"iterations, max |cos| {self.optimised.max_abs_cos_initial:.3g} -> {r.max_abs_cos:.3g}; max black angle "
-            f"error {self.metrics.max_angle_dev_deg:.3g} deg; distance to surface "
-            f"{self.optimised.max_distance:.3g} ({self.optimised.max_distance_rel:.2e} x bbox)"
-        )
-
-
-def _alignment(projector: Any, mesh: Any) -> dict[str, Any] | None:
-    """How far the control mesh's diagonals are from the surface's principal directions
-    (:func:`checker_cad.adapters.principal.diagonal_alignment`), None for mesh inputs."""
-    if not hasattr(projector, "faces"):
-        return None
-    from checker_cad.adapters.principal import diagonal_alignment
-
-    try:
-        return diagonal_alignment(mesh.V, mesh.F, projector).summary()
-    except (RuntimeError, ValueError, TypeError) as err:  # a diagnostic never fails a report
-        log.info("principal-direction diagnostic failed: %s", err)
-        return None
-
-
-def _jsonable(v: Any) -> bool:
-    return isinstance(v, (int, float, str, bool, type(None), list, tuple, dict))
-
-
-
-def remesh_and_optimise(
-    shape_or_path: Any,
-    *,
-    edge_length: float | None = None,
-    n_faces: int | None = None,
-    method: Method = "auto",
-    closed: bool | None = None,
-    target_distance: float = 1e-3,
-    max_faces: int | None = DEFAULT_MAX_FACES,
-    **optimise_kwargs: Any,
-) -> tuple[ControlMesh, OptimiseStage]:
-    """:func:`remesh` then :func:`optimise`, with one quality fallback.
-
-    gmsh's quasi-structured algorithm (11) is not deterministic run to run; when its mesh
-    ends farther than ``target_distance x`` the bounding-box diagonal from the surface (or the
-    optimizer fails), the shape is meshed again with the deterministic Frontal-Delaunay
-    attempts and the better result is kept (success first, then distance).
-    """
-    control = remesh(shape_or_path, edge_length=edge_length, n_faces=n_faces, method=method,
-                     closed=closed, max_faces=max_faces)
-    opt = optimise(control, **optimise_kwargs)
-    bad = (not opt.result.success) or opt.max_distance_rel > target_distance
-    if bad and control.method == "gmsh" and control.info.get("algorithm") == "11":
-        log.info("gmsh algorithm 11 result not good enough (%s, distance %.2e): trying 6 / 8",
-                 opt.result.message, opt.max_distance_rel)
-        try:
-            c2 = remesh(shape_or_path, edge_length=edge_length, n_faces=n_faces, method=method, closed=closed,
-                        gmsh_attempts=("6", "8", "6+subdivide"))
-            o2 = optimise(c2, **optimise_kwargs)
-        except Exception as err:  # the first result stands
-            log.info("fallback meshing failed: %s", err)
-        else:
-            key = lambda o: (not o.result.success, o.max_distance_rel)  # noqa: E731
-            if key(o2) < key(opt):
-                control, opt = c2, o2
-    return control, opt
 
 
 # ---------------------------------------------------------------------------- one call
@@ -309,17 +147,3 @@ def save(
     rep = result.report()
     paths["report"] = atomic_write_json(out / "report.json", _json_safe(rep))
     return paths
-
-
-def _json_safe(obj: Any) -> Any:
-    if isinstance(obj, dict):
-        return {str(k): _json_safe(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_json_safe(v) for v in obj]
-    if isinstance(obj, np.ndarray):
-        return _json_safe(obj.tolist())
-    if isinstance(obj, np.integer):
-        return int(obj)
-    if isinstance(obj, (float, np.floating)):
-        return float(obj) if np.isfinite(obj) else None
-    return obj

@@ -6,6 +6,8 @@ from typing import Any
 
 import numpy as np
 
+from checker_cad.projection import BrepSurfaceProjector
+
 __all__ = ["make_pattern"]
 
 
@@ -32,7 +34,7 @@ def make_pattern(mesh: Any, *, lam: float = 0.5, projector: Any = None) -> tuple
 
     pattern = checkerboard_pattern(mesh, lam=lam)
     metrics = pattern_metrics(pattern, mesh)
-    if projector is not None and not hasattr(projector, "faces"):
+    if projector is not None and not isinstance(projector, BrepSurfaceProjector):
         # a triangle-mesh projector's normals are facet normals: on a coarse input the
         # control mesh's own (smooth) vertex normals are the better panel directions
         projector = None

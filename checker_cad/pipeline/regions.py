@@ -262,7 +262,7 @@ def checkerboard_regions(
     thickness : float, optional
         Make panels of the merged pattern.
     **optimise_kwargs
-        Passed to :func:`~checker_cad.pipeline.one_call.remesh_and_optimise` (planar, ratio,
+        Passed to :func:`~checker_cad.pipeline.single.remesh_and_optimise` (planar, ratio,
         max_iter, callback, tolerance, ...).
 
     Returns
@@ -277,7 +277,7 @@ def checkerboard_regions(
     from checker_cad.adapters.inputs import load_input, require_closed, shape_area, shape_bbox
     from checker_cad.adapters.regions import is_flat
     from checker_cad.mesh import pattern_metrics
-    from checker_cad.pipeline.one_call import CheckerboardResult, remesh_and_optimise
+    from checker_cad.pipeline.single import CheckerboardResult, remesh_and_optimise
     from checker_cad.pipeline.optimising import check_tolerance
     from checker_cad.pipeline.panels import timed_panels
     from checker_cad.pipeline.pattern import make_pattern

@@ -293,6 +293,10 @@ class Hole:
         """(k, 4) int64 vertices, the first at ``start``, no repeat at the end."""
         return loop_vertices(self.dirs, self.start)[:-1]
 
+    def vertices_xy(self) -> NDArray[np.float64]:
+        """(k, 2) float64 hole vertices in the Euclidean plane (drawing only)."""
+        return to_xy(self.vertices4d())
+
     def twice_area(self) -> tuple[int, int]:
         """Exact twice the hole's (positive) area, ``p + q*sqrt3``."""
         p, q = twice_area_z3(self.vertices4d())
