@@ -10,6 +10,7 @@ from __future__ import annotations
 import argparse
 
 from checker_cad.cli._args import open_unit, positive_float, positive_int
+from checker_cad.fabrication.exporters import KIT_KEYS, file_names
 import time
 from pathlib import Path
 from typing import Any
@@ -17,7 +18,7 @@ from typing import Any
 __all__ = ["register", "run", "run_demo", "DEMO_FILES"]
 
 #: the files the demo owns in its output folder (nothing else there is touched)
-DEMO_FILES = ("control.obj", "pattern.json", "kit.step", "kit.stl", "manifest.json", "preview.png")
+DEMO_FILES = file_names("control", "pattern", *KIT_KEYS)
 
 
 

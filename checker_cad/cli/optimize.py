@@ -36,6 +36,7 @@ from pathlib import Path
 from typing import Any
 
 from checker_cad.cli._args import add_guard_options, guard_kwargs, non_negative
+from checker_cad.fabrication.exporters import file_names
 
 __all__ = ["register", "run", "parse_ratios", "OUTPUT_FILES"]
 
@@ -43,7 +44,7 @@ import logging
 
 log = logging.getLogger("checker_cad.cli.optimize")
 
-OUTPUT_FILES = ("control.obj", "pattern.json", "report.json")
+OUTPUT_FILES = file_names("control", "pattern", "report")
 #: ``preview.png`` is rendered by default up to this many quads (``--preview`` / ``--no-preview``)
 PREVIEW_MAX_FACES = 5000
 

@@ -22,6 +22,7 @@ from checker_cad.cli._args import (
     positive_float,
     positive_int,
 )
+from checker_cad.fabrication.exporters import KIT_KEYS, file_names
 import logging
 import time
 from pathlib import Path
@@ -32,15 +33,7 @@ __all__ = ["register", "run", "PANELIZE_FILES"]
 log = logging.getLogger("checker_cad.cli.panelize")
 
 #: the files panelize owns in its output folder
-PANELIZE_FILES = (
-    "control.obj",
-    "pattern.json",
-    "report.json",
-    "kit.step",
-    "kit.stl",
-    "manifest.json",
-    "preview.png",
-)
+PANELIZE_FILES = file_names("control", "pattern", "report", *KIT_KEYS)
 
 
 

@@ -12,6 +12,7 @@ from __future__ import annotations
 import argparse
 
 from checker_cad.cli._args import positive_float, positive_int
+from checker_cad.fabrication.exporters import file_names
 from pathlib import Path
 from typing import Any
 
@@ -122,7 +123,7 @@ def _control(path: str | None) -> dict[str, Any]:
 
 
 #: the files a tiling writes into a solution folder
-SOLUTION_FILES = ("tiling.json", "control.obj", "pattern.json", "pattern.svg", "pattern.png", "pattern.dxf")
+SOLUTION_FILES = file_names("tiling", "control", "pattern", "svg", "png", "dxf")
 
 
 def _remove_stale_solutions(out: Path, keep: int) -> None:

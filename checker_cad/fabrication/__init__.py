@@ -1,5 +1,7 @@
 """Fabrication: thicken patterns into closed solid panels and write STEP/STL kits.
 
+Every file the package writes is registered in :data:`~checker_cad.fabrication.exporters.EXPORTERS`.
+
 Importing this package is light; manifold3d, OCP and trimesh load when first used.
 """
 
@@ -21,6 +23,8 @@ __all__ = [
     "write_kit",
     "KitResult",
     "KIT_FILES",
+    "EXPORTERS",
+    "Exporter",
 ]
 
 _LAZY = {
@@ -37,6 +41,8 @@ _LAZY = {
     "write_kit": "checker_cad.fabrication.kit",
     "KitResult": "checker_cad.fabrication.kit",
     "KIT_FILES": "checker_cad.fabrication.kit",
+    "EXPORTERS": "checker_cad.fabrication.exporters",
+    "Exporter": "checker_cad.fabrication.exporters",
 }
 
 

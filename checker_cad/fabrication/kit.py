@@ -12,12 +12,14 @@ from typing import Any, Callable, Literal, Mapping
 import numpy as np
 from numpy.typing import NDArray
 
+from checker_cad.fabrication.exporters import EXPORTERS, KIT_KEYS, PANEL_FORMATS, file_names
+
 __all__ = ["KitResult", "write_kit", "KIT_FILES"]
 
 log = logging.getLogger("checker_cad.fabrication.kit")
 
-#: the file names write_kit owns in its output folder
-KIT_FILES = {"step": "kit.step", "stl": "kit.stl", "manifest": "manifest.json", "preview": "preview.png"}
+#: the file names write_kit owns in its output folder (from the exporters registry)
+KIT_FILES = dict(zip(KIT_KEYS, file_names(*KIT_KEYS)))
 
 Progress = Callable[[str, int, int], None]
 
@@ -127,8 +129,6 @@ def write_kit(
     """
     from checker_cad.fabrication.manifest import build_manifest, write_manifest
     from checker_cad.fabrication.panels import thicken_pattern
-    from checker_cad.fabrication.step import write_step
-    from checker_cad.fabrication.stl import write_stl
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -144,19 +144,18 @@ def write_kit(
                              align=align, progress=stage("panels"))
     timings["thicken"] = time.perf_counter() - t0
     used_gap = float(panels[0].gap) if panels else float(gap or 0.0)
-    wanted = {"step": step, "stl": stl, "manifest": True}
+    formats = {**{key: True for key in PANEL_FORMATS}, "step": step, "stl": stl}
+    options: dict[str, dict[str, Any]] = {"step": {"names": step_names, "progress": stage("step")}}
+    wanted = {**formats, "manifest": True}
     paths = {key: out / KIT_FILES[key] for key, on in wanted.items() if on}
 
-    step_info: dict[str, Any] | None = None
-    stl_info: dict[str, Any] | None = None
-    if step:
-        t0 = time.perf_counter()
-        step_info = write_step(paths["step"], panels, names=step_names, progress=stage("step"))
-        timings["step"] = time.perf_counter() - t0
-    if stl:
-        t0 = time.perf_counter()
-        stl_info = write_stl(paths["stl"], panels)
-        timings["stl"] = time.perf_counter() - t0
+    # the panel formats of the registry, each with its own info in the manifest
+    infos: dict[str, dict[str, Any] | None] = {key: None for key in PANEL_FORMATS}
+    for key in PANEL_FORMATS:
+        if formats[key]:
+            t0 = time.perf_counter()
+            infos[key] = EXPORTERS[key].write(paths[key], panels, **options.get(key, {}))
+            timings[key] = time.perf_counter() - t0
     if preview:
         from checker_cad.render import render_preview
 
@@ -177,8 +176,7 @@ def write_kit(
             "gap": used_gap,
             "extrusion": extrusion,
             "align": align,
-            "step": step_info,
-            "stl": stl_info,
+            **infos,
             "timings_s": dict(timings),
             **dict(extra or {}),
         },

@@ -120,13 +120,15 @@ def save(
     """
     from pathlib import Path
 
+    from checker_cad.fabrication.exporters import EXPORTERS
     from checker_cad.io import atomic_write_json, write_obj, write_pattern_json
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     paths: dict[str, Any] = {
-        "control": write_obj(out / "control.obj", result.mesh, header=title or "checker_cad control mesh"),
-        "pattern": write_pattern_json(out / "pattern.json", result.pattern, extra={"units": units}),
+        "control": write_obj(out / EXPORTERS["control"].filename, result.mesh,
+                             header=title or "checker_cad control mesh"),
+        "pattern": write_pattern_json(out / EXPORTERS["pattern"].filename, result.pattern, extra={"units": units}),
     }
     if kit and result.thickness is not None:
         from checker_cad.errors import ExportError
@@ -143,7 +145,8 @@ def save(
     else:
         from checker_cad.render import render_preview
 
-        paths["preview"] = render_preview(out / "preview.png", result.pattern, control=result.mesh, title=title)
+        paths["preview"] = render_preview(out / EXPORTERS["preview"].filename, result.pattern,
+                                          control=result.mesh, title=title)
     rep = result.report()
-    paths["report"] = atomic_write_json(out / "report.json", _json_safe(rep))
+    paths["report"] = atomic_write_json(out / EXPORTERS["report"].filename, _json_safe(rep))
     return paths

@@ -1,0 +1,109 @@
+"""The exporters registry: every file checker_cad writes, its default name and its writer.
+
+Modelled on trimesh's exporter tables (``_stl_exporters = {"stl": export_stl}``): one
+table, :data:`EXPORTERS`, from which every file list of the package is built
+(:data:`~checker_cad.fabrication.kit.KIT_FILES`, ``save``'s files, the CLI commands' lists).
+A new format is one entry here and its writer.
+
+Writers are named as ``"module:function"`` and imported on first use, so reading the table
+imports no CAD library.
+
+>>> EXPORTERS["step"].filename
+'kit.step'
+>>> file_names("control", "pattern", "report")
+('control.obj', 'pattern.json', 'report.json')
+"""
+
+from __future__ import annotations
+
+import importlib
+from dataclasses import dataclass
+from typing import Any, Callable, Literal
+
+__all__ = ["Exporter", "EXPORTERS", "KIT_KEYS", "PANEL_FORMATS", "file_names", "exporter"]
+
+#: what an exporter writes
+Source = Literal["mesh", "pattern", "report", "panels", "manifest", "image", "tiling"]
+
+
+@dataclass(frozen=True)
+class Exporter:
+    """One output file.
+
+    Attributes
+    ----------
+    key : str
+        Registry key; also the key of the file in ``paths`` dicts and manifests.
+    filename : str
+        Default file name in an output folder.
+    writer : str
+        ``"module:function"`` that writes it (``function(path, source, ...)``).
+    source : str
+        What it writes: ``mesh``, ``pattern``, ``report``, ``panels``, ``manifest``,
+        ``image`` or ``tiling``.
+    description : str
+    """
+
+    key: str
+    filename: str
+    writer: str
+    source: Source
+    description: str
+
+    def load(self) -> Callable[..., Any]:
+        """The writer function (its module is imported now)."""
+        module, _, name = self.writer.partition(":")
+        return getattr(importlib.import_module(module), name)
+
+    def write(self, path: Any, obj: Any, **options: Any) -> Any:
+        """``writer(path, obj, **options)``."""
+        return self.load()(path, obj, **options)
+
+
+def _table(*entries: Exporter) -> dict[str, Exporter]:
+    return {e.key: e for e in entries}
+
+
+#: every file checker_cad writes, by key
+EXPORTERS: dict[str, Exporter] = _table(
+    Exporter("control", "control.obj", "checker_cad.io.obj:write_obj", "mesh",
+             "control quad mesh (Wavefront OBJ)"),
+    Exporter("pattern", "pattern.json", "checker_cad.io.pattern_json:write_pattern_json", "pattern",
+             "checkerboard pattern (vertices, black quads, white polygons)"),
+    Exporter("report", "report.json", "checker_cad.io.atomic:atomic_write_json", "report",
+             "figures of the run (JSON)"),
+    Exporter("step", "kit.step", "checker_cad.fabrication.step:write_step", "panels",
+             "one named, coloured solid per panel (STEP AP214)"),
+    Exporter("stl", "kit.stl", "checker_cad.fabrication.stl:write_stl", "panels",
+             "all panels, watertight (binary STL)"),
+    Exporter("manifest", "manifest.json", "checker_cad.fabrication.manifest:write_manifest", "manifest",
+             "panel list with ids, areas, volumes and the files (JSON)"),
+    Exporter("preview", "preview.png", "checker_cad.render.preview:render_preview", "image",
+             "shaded picture of the pattern (PNG)"),
+    Exporter("tiling", "tiling.json", "checker_cad.tiling.tiling_json:write_tiling_json", "tiling",
+             "exact rhombic tiling (JSON)"),
+    Exporter("svg", "pattern.svg", "checker_cad.io.pattern2d:write_pattern_svg", "pattern",
+             "planar pattern drawing (SVG)"),
+    Exporter("png", "pattern.png", "checker_cad.render.pattern2d:render_pattern_png", "image",
+             "planar pattern picture (PNG)"),
+    Exporter("dxf", "pattern.dxf", "checker_cad.io.pattern2d:write_pattern_dxf", "pattern",
+             "planar pattern drawing (DXF)"),
+)
+
+#: the panel formats of a fabrication kit, in the order they are written
+PANEL_FORMATS: tuple[str, ...] = tuple(k for k, e in EXPORTERS.items() if e.source == "panels")
+#: the files of a fabrication kit (:func:`~checker_cad.fabrication.kit.write_kit`)
+KIT_KEYS: tuple[str, ...] = (*PANEL_FORMATS, "manifest", "preview")
+
+
+def exporter(key: str) -> Exporter:
+    """The registry entry for ``key``; ``KeyError`` names the known keys."""
+    try:
+        return EXPORTERS[key]
+    except KeyError:
+        raise KeyError(f"no exporter {key!r}; known: {', '.join(EXPORTERS)}") from None
+
+
+def file_names(*keys: str) -> tuple[str, ...]:
+    """Default file names of the exporters ``keys``, in order."""
+    return tuple(exporter(k).filename for k in keys)

@@ -1,0 +1,37 @@
+"""The exporters registry: one table from which every file list of the package is built."""
+
+import pytest
+
+from checker_cad.fabrication.exporters import EXPORTERS, KIT_KEYS, PANEL_FORMATS, exporter, file_names
+
+
+def test_every_writer_resolves_and_names_are_unique():
+    names = [e.filename for e in EXPORTERS.values()]
+    assert len(set(names)) == len(names)
+    for key, e in EXPORTERS.items():
+        assert e.key == key
+        assert callable(e.load()), key
+
+
+def test_file_lists_come_from_the_registry():
+    from checker_cad.cli.demo import DEMO_FILES
+    from checker_cad.cli.optimize import OUTPUT_FILES
+    from checker_cad.cli.panelize import PANELIZE_FILES
+    from checker_cad.cli.tile import SOLUTION_FILES
+    from checker_cad.fabrication.kit import KIT_FILES
+
+    assert PANEL_FORMATS == ("step", "stl")
+    assert KIT_FILES == {"step": "kit.step", "stl": "kit.stl", "manifest": "manifest.json",
+                         "preview": "preview.png"}
+    assert PANELIZE_FILES == file_names("control", "pattern", "report", *KIT_KEYS)
+    assert DEMO_FILES == ("control.obj", "pattern.json", "kit.step", "kit.stl", "manifest.json", "preview.png")
+    assert OUTPUT_FILES == ("control.obj", "pattern.json", "report.json")
+    assert SOLUTION_FILES == ("tiling.json", "control.obj", "pattern.json", "pattern.svg", "pattern.png",
+                              "pattern.dxf")
+    every = set(e.filename for e in EXPORTERS.values())
+    assert set(PANELIZE_FILES + DEMO_FILES + OUTPUT_FILES + SOLUTION_FILES) <= every
+
+
+def test_unknown_key_names_the_known_ones():
+    with pytest.raises(KeyError, match="known: control"):
+        exporter("3mf")
