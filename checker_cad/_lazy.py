@@ -1,7 +1,7 @@
 """PEP 562 lazy attributes for the sub-packages: public names load their module on first use.
 
->>> __getattr__, __dir__ = lazy_exports(__name__, {"write_step": "checker_cad.fabrication.step"}, __all__)
-...     # doctest: +SKIP
+>>> _LAZY = {"write_step": "checker_cad.fabrication.step"}        # doctest: +SKIP
+>>> __getattr__, __dir__ = lazy_exports(__name__, _LAZY, __all__)  # doctest: +SKIP
 
 A target ``"package.module:attr"`` names an attribute that differs from the public name.
 """

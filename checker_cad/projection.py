@@ -18,7 +18,8 @@ from typing import Any, Callable, Protocol, Sequence, runtime_checkable
 
 import numpy as np
 
-__all__ = ["Projection", "ProjectorFn", "SurfaceProjector", "BrepSurfaceProjector", "boundary_reference"]
+__all__ = ["Projection", "ProjectorFn", "SurfaceProjector", "BrepSurfaceProjector",
+           "boundary_reference"]
 
 #: ``projector(P (k, 3)) -> (foot (k, 3), normal (k, 3))``, the optimizer's reference callable
 ProjectorFn = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]

@@ -57,7 +57,7 @@ ROOT_RANK = 3
 
 
 def module_files(package_dir: Path) -> dict[str, tuple[Path, bool]]:
-    """Module name -> (file, is a package ``__init__``) for every ``.py`` file below ``package_dir``."""
+    """Module name -> (file, is a package ``__init__``) for each ``.py`` file in ``package_dir``."""
     out: dict[str, tuple[Path, bool]] = {}
     for p in sorted(package_dir.rglob("*.py")):
         parts = list(p.relative_to(package_dir.parent).with_suffix("").parts)
@@ -105,7 +105,8 @@ def import_graph(package_dir: Path) -> dict[str, set[str]]:
                 raw += [a.name for a in node.names]
             elif isinstance(node, ast.ImportFrom):
                 base = _absolute(node, mod, is_pkg)
-                raw += [f"{base}.{a.name}" if f"{base}.{a.name}" in mods else base for a in node.names]
+                for a in node.names:
+                    raw.append(f"{base}.{a.name}" if f"{base}.{a.name}" in mods else base)
         deps: set[str] = set()
         for name in raw:
             if name.split(".")[0] != root:
@@ -243,9 +244,10 @@ def test_walk_catches_planted_violations_in_source(tmp_path):
         (pkg / sub).mkdir(parents=True)
         (pkg / sub / "__init__.py").write_text("")
     (pkg / "__init__.py").write_text("")
-    (pkg / "mesh" / "a.py").write_text("def f():\n    from checker_cad.pipeline import b\n")  # lazy, upward
-    (pkg / "pipeline" / "b.py").write_text("from . import c\n")  # relative
-    (pkg / "pipeline" / "c.py").write_text("import checker_cad.pipeline.b\n")  # cycle b <-> c
+    # a lazy upward import, a relative import, a cycle b <-> c and an upward lazy-export table
+    (pkg / "mesh" / "a.py").write_text("def f():\n    from checker_cad.pipeline import b\n")
+    (pkg / "pipeline" / "b.py").write_text("from . import c\n")
+    (pkg / "pipeline" / "c.py").write_text("import checker_cad.pipeline.b\n")
     (pkg / "adapters" / "__init__.py").write_text('_LAZY = {"x": "checker_cad.pipeline.b:x"}\n')
     g = import_graph(pkg)
     assert g["checker_cad.mesh.a"] == {"checker_cad.pipeline", "checker_cad.pipeline.b"}

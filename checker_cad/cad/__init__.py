@@ -8,7 +8,12 @@ from __future__ import annotations
 
 from checker_cad._lazy import lazy_exports
 
-__all__ = ["CheckerboardPanels", "panels_compound", "checkerboard_assembly", "register_cadquery_plugin"]
+__all__ = [
+    "CheckerboardPanels",
+    "panels_compound",
+    "checkerboard_assembly",
+    "register_cadquery_plugin",
+]
 
 _LAZY = {
     "CheckerboardPanels": "checker_cad.cad.build123d_objects",

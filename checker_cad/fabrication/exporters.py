@@ -20,7 +20,8 @@ import importlib
 from dataclasses import dataclass
 from typing import Any, Callable, Literal
 
-__all__ = ["Exporter", "EXPORTERS", "KIT_KEYS", "PANEL_FORMATS", "file_names", "exporter"]
+__all__ = ["Exporter", "EXPORTERS", "KIT_KEYS", "PANEL_FORMATS", "file_names",
+           "exporter"]
 
 #: what an exporter writes
 Source = Literal["mesh", "pattern", "report", "panels", "manifest", "image", "tiling"]
@@ -41,14 +42,12 @@ class Exporter:
     source : str
         What it writes: ``mesh``, ``pattern``, ``report``, ``panels``, ``manifest``,
         ``image`` or ``tiling``.
-    description : str
     """
 
     key: str
     filename: str
     writer: str
     source: Source
-    description: str
 
     def load(self) -> Callable[..., Any]:
         """The writer function (its module is imported now)."""
@@ -60,35 +59,31 @@ class Exporter:
         return self.load()(path, obj, **options)
 
 
-def _table(*entries: Exporter) -> dict[str, Exporter]:
-    return {e.key: e for e in entries}
+def _table(*rows: tuple[str, str, str, Source]) -> dict[str, Exporter]:
+    return {row[0]: Exporter(*row) for row in rows}
 
+
+# key, default file name, writer, source; in three groups by where they are used
+_RUN = _table(  # every pipeline run and `checker-cad optimize`
+    ("control", "control.obj", "checker_cad.io.obj:write_obj", "mesh"),
+    ("pattern", "pattern.json", "checker_cad.io.pattern_json:write_pattern_json", "pattern"),
+    ("report", "report.json", "checker_cad.io.atomic:atomic_write_json", "report"),
+)
+_KIT = _table(  # the fabrication kit: the panel formats first, in the order they are written
+    ("step", "kit.step", "checker_cad.fabrication.step:write_step", "panels"),  # STEP AP214
+    ("stl", "kit.stl", "checker_cad.fabrication.stl:write_stl", "panels"),  # binary, watertight
+    ("manifest", "manifest.json", "checker_cad.fabrication.manifest:write_manifest", "manifest"),
+    ("preview", "preview.png", "checker_cad.render.preview:render_preview", "image"),
+)
+_PLANAR = _table(  # `checker-cad tile`: a 2D tiling and its drawings
+    ("tiling", "tiling.json", "checker_cad.tiling.tiling_json:write_tiling_json", "tiling"),
+    ("svg", "pattern.svg", "checker_cad.io.pattern2d:write_pattern_svg", "pattern"),
+    ("png", "pattern.png", "checker_cad.render.pattern2d:render_pattern_png", "image"),
+    ("dxf", "pattern.dxf", "checker_cad.io.pattern2d:write_pattern_dxf", "pattern"),
+)
 
 #: every file checker_cad writes, by key
-EXPORTERS: dict[str, Exporter] = _table(
-    Exporter("control", "control.obj", "checker_cad.io.obj:write_obj", "mesh",
-             "control quad mesh (Wavefront OBJ)"),
-    Exporter("pattern", "pattern.json", "checker_cad.io.pattern_json:write_pattern_json", "pattern",
-             "checkerboard pattern (vertices, black quads, white polygons)"),
-    Exporter("report", "report.json", "checker_cad.io.atomic:atomic_write_json", "report",
-             "figures of the run (JSON)"),
-    Exporter("step", "kit.step", "checker_cad.fabrication.step:write_step", "panels",
-             "one named, coloured solid per panel (STEP AP214)"),
-    Exporter("stl", "kit.stl", "checker_cad.fabrication.stl:write_stl", "panels",
-             "all panels, watertight (binary STL)"),
-    Exporter("manifest", "manifest.json", "checker_cad.fabrication.manifest:write_manifest", "manifest",
-             "panel list with ids, areas, volumes and the files (JSON)"),
-    Exporter("preview", "preview.png", "checker_cad.render.preview:render_preview", "image",
-             "shaded picture of the pattern (PNG)"),
-    Exporter("tiling", "tiling.json", "checker_cad.tiling.tiling_json:write_tiling_json", "tiling",
-             "exact rhombic tiling (JSON)"),
-    Exporter("svg", "pattern.svg", "checker_cad.io.pattern2d:write_pattern_svg", "pattern",
-             "planar pattern drawing (SVG)"),
-    Exporter("png", "pattern.png", "checker_cad.render.pattern2d:render_pattern_png", "image",
-             "planar pattern picture (PNG)"),
-    Exporter("dxf", "pattern.dxf", "checker_cad.io.pattern2d:write_pattern_dxf", "pattern",
-             "planar pattern drawing (DXF)"),
-)
+EXPORTERS: dict[str, Exporter] = {**_RUN, **_KIT, **_PLANAR}
 
 #: the panel formats of a fabrication kit, in the order they are written
 PANEL_FORMATS: tuple[str, ...] = tuple(k for k, e in EXPORTERS.items() if e.source == "panels")

@@ -163,7 +163,9 @@ def orient_quads(V: np.ndarray, F: np.ndarray) -> tuple[np.ndarray, bool]:
     return F2, orientable
 
 
-def orient_like(mesh: Any, projector: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]) -> Any:
+def orient_like(
+    mesh: Any, projector: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]
+) -> Any:
     """Flip all faces if most quad normals disagree with the surface normals.
 
     Parameters

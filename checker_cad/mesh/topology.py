@@ -380,19 +380,12 @@ class SurfaceTopology:
 def surface_topology(F: NDArray[np.int64], n_vertices: int) -> SurfaceTopology:
     """Euler characteristic, boundary loops, components and genus of a quad mesh.
 
-    Parameters
-    ----------
-    F : (m, 4) int64
-    n_vertices : int
+    ``F`` ((m, 4) int64) and ``n_vertices`` are those of :func:`edge_topology`, and so are the
+    errors raised (``NonManifoldError``, ``OrientationError``).
 
     Returns
     -------
     SurfaceTopology
-
-    Raises
-    ------
-    NonManifoldError, OrientationError
-        As :func:`edge_topology`.
     """
     F = np.asarray(F, dtype=np.int64)
     topo = edge_topology(F, n_vertices)

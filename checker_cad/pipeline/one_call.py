@@ -1,8 +1,9 @@
 """The one-call pipeline: :func:`checkerboard` and :func:`save`.
 
-:func:`~checker_cad.pipeline.single.remesh_and_optimise` chains stages 1 and 2 with one quality fallback (gmsh meshed
-again with its deterministic algorithms); :func:`checkerboard` adds the pattern and, with a
-thickness, the panels; :func:`save` writes a result to a directory.
+:func:`~checker_cad.pipeline.single.remesh_and_optimise` chains stages 1 and 2 with one
+quality fallback (gmsh meshed again with its deterministic algorithms); :func:`checkerboard`
+adds the pattern and, with a thickness, the panels; :func:`save` writes a result to a
+directory.
 
 CAD libraries are imported lazily inside the functions.
 """
@@ -15,7 +16,7 @@ from typing import Any
 
 from checker_cad.pipeline.panels import timed_panels
 from checker_cad.pipeline.pattern import make_pattern
-from checker_cad.pipeline.remeshing import DEFAULT_MAX_FACES, Method
+from checker_cad.pipeline.remeshing import Method
 from checker_cad.pipeline.single import CheckerboardResult, _json_safe, remesh_and_optimise
 
 __all__ = ["CheckerboardResult", "checkerboard", "remesh_and_optimise", "save"]
@@ -128,7 +129,8 @@ def save(
     paths: dict[str, Any] = {
         "control": write_obj(out / EXPORTERS["control"].filename, result.mesh,
                              header=title or "checker_cad control mesh"),
-        "pattern": write_pattern_json(out / EXPORTERS["pattern"].filename, result.pattern, extra={"units": units}),
+        "pattern": write_pattern_json(out / EXPORTERS["pattern"].filename, result.pattern,
+                                      extra={"units": units}),
     }
     if kit and result.thickness is not None:
         from checker_cad.errors import ExportError

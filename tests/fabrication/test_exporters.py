@@ -2,7 +2,13 @@
 
 import pytest
 
-from checker_cad.fabrication.exporters import EXPORTERS, KIT_KEYS, PANEL_FORMATS, exporter, file_names
+from checker_cad.fabrication.exporters import (
+    EXPORTERS,
+    KIT_KEYS,
+    PANEL_FORMATS,
+    exporter,
+    file_names,
+)
 
 
 def test_every_writer_resolves_and_names_are_unique():
@@ -24,11 +30,12 @@ def test_file_lists_come_from_the_registry():
     assert KIT_FILES == {"step": "kit.step", "stl": "kit.stl", "manifest": "manifest.json",
                          "preview": "preview.png"}
     assert PANELIZE_FILES == file_names("control", "pattern", "report", *KIT_KEYS)
-    assert DEMO_FILES == ("control.obj", "pattern.json", "kit.step", "kit.stl", "manifest.json", "preview.png")
+    assert DEMO_FILES == ("control.obj", "pattern.json", "kit.step", "kit.stl", "manifest.json",
+                          "preview.png")
     assert OUTPUT_FILES == ("control.obj", "pattern.json", "report.json")
-    assert SOLUTION_FILES == ("tiling.json", "control.obj", "pattern.json", "pattern.svg", "pattern.png",
-                              "pattern.dxf")
-    every = set(e.filename for e in EXPORTERS.values())
+    assert SOLUTION_FILES == ("tiling.json", "control.obj", "pattern.json", "pattern.svg",
+                              "pattern.png", "pattern.dxf")
+    every = {e.filename for e in EXPORTERS.values()}
     assert set(PANELIZE_FILES + DEMO_FILES + OUTPUT_FILES + SOLUTION_FILES) <= every
 
 
