@@ -149,3 +149,23 @@ def test_mesh_projector_finds_long_thin_triangles():
     Qf = _closest_on_triangles(np.repeat(far, t, axis=0), np.tile(A, (50, 1)), np.tile(B, (50, 1)), np.tile(C, (50, 1)))
     brute_f = np.linalg.norm(Qf.reshape(50, t, 3) - far[:, None, :], axis=2).min(axis=1)
     assert np.all(proj.distance(far) >= brute_f - 1e-12)
+
+
+def test_projectors_satisfy_the_protocols():
+    from checker_cad.projection import BrepSurfaceProjector, SurfaceProjector
+    from checker_cad.solve.projector import TriangleMeshProjector
+
+    brep = BrepProjector(bd.Box(4, 4, 4))
+    V = np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0]], dtype=np.float64)
+    mesh = MeshProjector(V, np.array([[0, 1, 2], [0, 2, 3]]))
+    assert isinstance(brep, BrepSurfaceProjector) and isinstance(brep, SurfaceProjector)
+    assert isinstance(mesh, SurfaceProjector) and not isinstance(mesh, BrepSurfaceProjector)
+    # the optimizer's plain callables are not surface projectors
+    assert not isinstance(TriangleMeshProjector(V, np.array([[0, 1, 2, 3]])), SurfaceProjector)
+    ref = mesh.reference_for(None, V)
+    assert not isinstance(ref, SurfaceProjector)
+    assert ref.on_curve.all()  # every vertex of the square is on its boundary polyline
+    foot, normal = ref(V + [0.0, 0.0, 0.5])
+    np.testing.assert_allclose(foot, V, atol=1e-12)
+    # rows on a curve: point-to-plane along the offset from the curve acts as point-to-curve
+    np.testing.assert_allclose(normal, np.tile([0.0, 0.0, 1.0], (4, 1)), atol=1e-12)
