@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 
 from checker_cad.pipeline.remeshing import ControlMesh
+from checker_cad.projection import BrepSurfaceProjector, SurfaceProjector
 
 __all__ = ["BAND_FRACTION", "DEFAULT_TOLERANCE", "POLISH_COS", "SNAP_MAX_ITER", "OptimiseStage", "optimise"]
 
@@ -142,7 +143,7 @@ def optimise(
     if ratio is not None:
         kw["ratio"] = ratio
     fixed = mesh.boundary_vertex_mask.copy() if fix_boundary else np.zeros(mesh.n_vertices, dtype=bool)
-    corners = getattr(proj, "corners", None)
+    corners = proj.corners if isinstance(proj, BrepSurfaceProjector) else None
     if corners is not None and len(corners):
         # vertices at the shape's corners (ends of boundary / sharp edges) do not move
         from scipy.spatial import cKDTree
@@ -159,7 +160,7 @@ def optimise(
         # a slower decay of the closeness term keeps the mesh on the surface while the
         # hard terms converge (measured: facade 7e-3 -> 4e-3, torus 8e-3 -> 4e-7 x bbox)
         kw["decay"] = 0.6
-    reference = proj.reference_for(mesh.boundary_vertex_mask, mesh.V) if hasattr(proj, "reference_for") else proj
+    reference = proj.reference_for(mesh.boundary_vertex_mask, mesh.V) if isinstance(proj, SurfaceProjector) else proj
     on_curve = getattr(reference, "on_curve", None)
     if on_curve is not None and len(on_curve) == mesh.n_vertices:
         # vertices on sharp feature edges inside the mesh (a cylinder's rims, a box's edges) have
@@ -171,7 +172,7 @@ def optimise(
     first = None
     user_cb = kw.pop("callback", None)
     tol_abs = None
-    if planar and tolerance is not None and hasattr(proj, "distance"):
+    if planar and tolerance is not None and isinstance(proj, SurfaceProjector):
         tol_abs = float(tolerance) * float(control.bbox_diagonal)
 
     def first_run(mesh0: Any, ref: Any, kw_run: dict[str, Any]) -> tuple[Any, dict[str, Any]]:
