@@ -2,7 +2,8 @@
 
 The top-level namespace holds the pure numpy/scipy core; CAD adapters, the optimizer and
 the tiler live in sub-packages imported on demand (``checker_cad.solve``,
-``checker_cad.tiling``, ``checker_cad.adapters``, ``checker_cad.fabrication``).
+``checker_cad.tiling``, ``checker_cad.adapters``, ``checker_cad.fabrication``, and the CAD
+objects in ``checker_cad.cad``).
 ``import checker_cad`` never imports build123d, cadquery, OCP, gmsh or ortools.
 """
 
