@@ -17,8 +17,10 @@ CAD libraries are imported lazily inside the functions.
 
 The package has one module per stage (:mod:`~checker_cad.pipeline.remeshing`,
 :mod:`~checker_cad.pipeline.optimising`, :mod:`~checker_cad.pipeline.pattern`,
-:mod:`~checker_cad.pipeline.panels`) and :mod:`~checker_cad.pipeline.one_call` for
-:func:`checkerboard`, :func:`remesh_and_optimise` and :func:`save`; every name is
+:mod:`~checker_cad.pipeline.panels`), :mod:`~checker_cad.pipeline.single` for
+:func:`remesh_and_optimise` and :class:`CheckerboardResult` (one smooth surface),
+:mod:`~checker_cad.pipeline.regions` for solids split into smooth regions, and
+:mod:`~checker_cad.pipeline.one_call` for :func:`checkerboard` and :func:`save`; every name is
 re-exported here. To monkeypatch a helper, patch it in the submodule that looks it up.
 """
 
