@@ -37,6 +37,7 @@ def test_cli_help_is_light():
 # and the targets of the packages' lazy-export tables), checked for upward imports between
 # layers and for cycles between modules.
 import ast
+import re
 from pathlib import Path
 
 import pytest
@@ -76,15 +77,17 @@ def _absolute(node: ast.ImportFrom, module: str, is_pkg: bool) -> str:
     return ".".join(base + ([node.module] if node.module else []))
 
 
-def _lazy_targets(tree: ast.Module) -> list[str]:
-    """Module names in the module-level lazy-export tables (``{"name": "pkg.mod[:attr]"}``)."""
-    out = []
-    for node in tree.body:
-        if isinstance(node, (ast.Assign, ast.AnnAssign)) and isinstance(node.value, ast.Dict):
-            for v in node.value.values:
-                if isinstance(v, ast.Constant) and isinstance(v.value, str):
-                    out.append(v.value.partition(":")[0])
-    return out
+def _lazy_targets(tree: ast.Module, root: str) -> list[str]:
+    """Modules named by string constants that are nothing but a module path, optionally with
+    ``:attribute`` (lazy-export tables ``{"name": "pkg.mod"}``, registries' ``"pkg.mod:func"``);
+    logger names (``logging.getLogger("pkg.mod")``) are names, not imports."""
+    pattern = re.compile(rf"{root}(\.\w+)+(:\w+)?")
+    loggers = {id(arg) for node in ast.walk(tree) if isinstance(node, ast.Call)
+               and getattr(node.func, "attr", getattr(node.func, "id", None)) == "getLogger"
+               for arg in node.args}
+    return [node.value.partition(":")[0] for node in ast.walk(tree)
+            if isinstance(node, ast.Constant) and isinstance(node.value, str)
+            and id(node) not in loggers and pattern.fullmatch(node.value)]
 
 
 def import_graph(package_dir: Path) -> dict[str, set[str]]:
@@ -99,7 +102,7 @@ def import_graph(package_dir: Path) -> dict[str, set[str]]:
     graph: dict[str, set[str]] = {}
     for mod, (path, is_pkg) in mods.items():
         tree = ast.parse(path.read_text(encoding="utf-8"), filename=str(path))
-        raw: list[str] = [t for t in _lazy_targets(tree) if t.split(".")[0] == root]
+        raw: list[str] = _lazy_targets(tree, root)
         for node in ast.walk(tree):
             if isinstance(node, ast.Import):
                 raw += [a.name for a in node.names]
@@ -200,6 +203,7 @@ def test_graph_sees_the_package(graph):
     assert "checker_cad.pipeline" in graph["checker_cad.cad.build123d_objects"]  # lazy, in a method
     assert "checker_cad.mesh.cleanup" in graph["checker_cad.adapters.inputs"]  # lazy, in a function
     assert "checker_cad.adapters.projector" in graph["checker_cad.adapters"]  # lazy-export table
+    assert "checker_cad.fabrication.step" in graph["checker_cad.fabrication.exporters"]  # registry
 
 
 def test_no_upward_imports(graph):
@@ -248,9 +252,11 @@ def test_walk_catches_planted_violations_in_source(tmp_path):
     (pkg / "mesh" / "a.py").write_text("def f():\n    from checker_cad.pipeline import b\n")
     (pkg / "pipeline" / "b.py").write_text("from . import c\n")
     (pkg / "pipeline" / "c.py").write_text("import checker_cad.pipeline.b\n")
-    (pkg / "adapters" / "__init__.py").write_text('_LAZY = {"x": "checker_cad.pipeline.b:x"}\n')
+    (pkg / "adapters" / "__init__.py").write_text(
+        '_LAZY = {"x": "checker_cad.pipeline.b:x"}\nlog = logging.getLogger("checker_cad.cli")\n')
     g = import_graph(pkg)
     assert g["checker_cad.mesh.a"] == {"checker_cad.pipeline", "checker_cad.pipeline.b"}
     assert g["checker_cad.pipeline.b"] == {"checker_cad.pipeline.c"}
+    assert g["checker_cad.adapters"] == {"checker_cad.pipeline", "checker_cad.pipeline.b"}  # no logger
     assert {m for m, _ in upward_imports(g)} == {"checker_cad.adapters", "checker_cad.mesh.a"}
     assert cycles(g) == [["checker_cad.pipeline.b", "checker_cad.pipeline.c"]]
