@@ -257,6 +257,7 @@ def test_walk_catches_planted_violations_in_source(tmp_path):
     g = import_graph(pkg)
     assert g["checker_cad.mesh.a"] == {"checker_cad.pipeline", "checker_cad.pipeline.b"}
     assert g["checker_cad.pipeline.b"] == {"checker_cad.pipeline.c"}
-    assert g["checker_cad.adapters"] == {"checker_cad.pipeline", "checker_cad.pipeline.b"}  # no logger
+    # the table counts, the logger name does not
+    assert g["checker_cad.adapters"] == {"checker_cad.pipeline", "checker_cad.pipeline.b"}
     assert {m for m, _ in upward_imports(g)} == {"checker_cad.adapters", "checker_cad.mesh.a"}
     assert cycles(g) == [["checker_cad.pipeline.b", "checker_cad.pipeline.c"]]
