@@ -11,7 +11,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from checker_cad.cad.show import example_out_dir
+from checker_cad.cad.viewers import example_out_dir
 
 #: where the files go: examples/out/cad_torus beside this script (gitignored), or $CHECKER_CAD_OUT
 OUT = example_out_dir("cad_torus", globals().get("__file__"))

@@ -19,7 +19,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from checker_cad.cad.show import example_out_dir
+from checker_cad.cad.viewers import example_out_dir
 
 #: where the files go: examples/out/tiling_turtle beside this script (gitignored), or $CHECKER_CAD_OUT
 OUT = example_out_dir("tiling_turtle", globals().get("__file__"))

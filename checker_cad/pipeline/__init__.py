@@ -17,8 +17,10 @@ CAD libraries are imported lazily inside the functions.
 
 The package has one module per stage (:mod:`~checker_cad.pipeline.remeshing`,
 :mod:`~checker_cad.pipeline.optimising`, :mod:`~checker_cad.pipeline.pattern`,
-:mod:`~checker_cad.pipeline.panels`) and :mod:`~checker_cad.pipeline.one_call` for
-:func:`checkerboard`, :func:`remesh_and_optimise` and :func:`save`; every name is
+:mod:`~checker_cad.pipeline.panels`), :mod:`~checker_cad.pipeline.single` for
+:func:`remesh_and_optimise` and :class:`CheckerboardResult` (one smooth surface),
+:mod:`~checker_cad.pipeline.regions` for solids split into smooth regions, and
+:mod:`~checker_cad.pipeline.one_call` for :func:`checkerboard` and :func:`save`; every name is
 re-exported here. To monkeypatch a helper, patch it in the submodule that looks it up.
 """
 
@@ -31,7 +33,7 @@ from checker_cad.pipeline.one_call import (
     save,
 )
 from checker_cad.pipeline.one_call import _json_safe as _json_safe
-from checker_cad.pipeline.one_call import _jsonable as _jsonable
+from checker_cad.pipeline.single import _jsonable as _jsonable
 from checker_cad.pipeline.optimising import POLISH_COS as POLISH_COS
 from checker_cad.pipeline.optimising import SNAP_MAX_ITER as SNAP_MAX_ITER
 from checker_cad.pipeline.optimising import OptimiseStage, optimise

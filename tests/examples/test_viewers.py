@@ -61,7 +61,7 @@ def test_show_without_viewer_says_where_the_files_are(capsys, tmp_path):
     # ocp_vscode installed, nothing listening: one short line, no traceback
     pytest.importorskip("ocp_vscode")
     from checker_cad.cad import show
-    from checker_cad.cad.show import ocp_viewer_port
+    from checker_cad.cad.viewers import ocp_viewer_port
     from checker_cad.mesh import checkerboard_pattern
     from checker_cad.mesh.primitives import rhombic_grid
 
@@ -76,7 +76,7 @@ def test_show_without_viewer_says_where_the_files_are(capsys, tmp_path):
 
 def test_example_with_ocp_vscode_and_no_viewer_prints_no_traceback(tmp_path):
     pytest.importorskip("ocp_vscode")
-    from checker_cad.cad.show import ocp_viewer_port
+    from checker_cad.cad.viewers import ocp_viewer_port
 
     if ocp_viewer_port() is not None:
         pytest.skip("an ocp_vscode viewer is listening on this machine")

@@ -1,4 +1,4 @@
-"""Panels as build123d objects (checker_cad.adapters.build123d_objects)."""
+"""Panels as build123d objects (checker_cad.cad.build123d_objects)."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ import pytest
 
 bd = pytest.importorskip("build123d")
 
-from checker_cad.adapters.build123d_objects import CheckerboardPanels, panels_compound  # noqa: E402
+from checker_cad.cad.build123d_objects import CheckerboardPanels, panels_compound  # noqa: E402
 
 
 @pytest.fixture(scope="module")
@@ -75,7 +75,7 @@ def test_nearly_flat_polygon_is_judged_by_opencascades_absolute_tolerance():
     import numpy as np
     from build123d import Face, Shell
 
-    from checker_cad.adapters.build123d_objects import OCC_CONFUSION, _polygon_shape
+    from checker_cad.cad.build123d_objects import OCC_CONFUSION, _polygon_shape
 
     for size in (1.0, 1000.0, 250_000.0):  # m-, mm- and um-sized models
         flat = np.array([[0, 0, 0], [size, 0, 0], [size, size, 0], [0, size, 0]], dtype=float)

@@ -124,7 +124,7 @@ def _panel_shapes(obj: Any) -> tuple[list[Any], list[Any]] | None:
 
 def _face_shapes(obj: Any) -> tuple[list[Any], list[Any]]:
     """OCP faces (or shells) of a pattern's black and white faces."""
-    from checker_cad.adapters.build123d_objects import pattern_faces
+    from checker_cad.cad.build123d_objects import pattern_faces
 
     black, white = pattern_faces(_as_3d(_pattern_of(obj)))
     return [_as_topods(f) for f in black], [_as_topods(f) for f in white]
