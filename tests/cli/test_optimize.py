@@ -95,7 +95,7 @@ def test_optimize_writes_control_pattern_report(tmp_path, capsys):
 def test_preview_is_a_picture_of_the_pattern_and_can_be_switched(tmp_path, monkeypatch):
     import matplotlib.image
 
-    import checker_cad.cli.optimize as cli_opt
+    import checker_cad.pipeline.optimize_mesh as cli_opt  # the preview rule lives in the pipeline
 
     src = _grid_obj(tmp_path / "in.obj")
     assert main(["optimize", str(src), "--out", str(tmp_path / "a"), "--no-progress"]) == 0
@@ -347,7 +347,7 @@ def test_drift_retry_that_fails_keeps_the_first_result(tmp_path, monkeypatch):
     # six_quad converges at once with surface closeness but 1.59 % off the surface; with the
     # retry's budget cut to 5 steps the retry cannot converge, so the first result stands,
     # with its drift warning and the retry on record
-    import checker_cad.cli.optimize as cli_opt
+    import checker_cad.pipeline.retry as cli_opt  # the retry ladder lives in the pipeline
 
     src = MESHES / "planarizednormalized_six_quad.obj"
     if not src.is_file():
@@ -373,7 +373,7 @@ def test_drift_retry_that_fails_keeps_the_first_result(tmp_path, monkeypatch):
 def test_low_drift_retry_has_its_own_time_budget(tmp_path, monkeypatch):
     # a budget too small for the Sobolev rung: it counts as failed and the ladder goes on to
     # the positions fallback (the bubble's first attempt stalls)
-    import checker_cad.cli.optimize as cli_opt
+    import checker_cad.pipeline.retry as cli_opt  # the retry ladder lives in the pipeline
 
     src = MESHES / "botanic-garden-bubble-0.obj"
     if not src.is_file():

@@ -1,0 +1,407 @@
+"""Optimise a quad control mesh file and write it out (what ``checker-cad optimize`` does).
+
+:func:`optimize_mesh` reads an OBJ quad mesh, runs :func:`checker_cad.solve.optimize` (paper
+Sec. 4) with the retry ladder of :mod:`checker_cad.pipeline.retry` and writes into ``out``
+(only these files, each atomically):
+
+* ``control.obj``: the optimised control mesh (same vertex and face order as the input);
+* ``pattern.json``: its checkerboard pattern (the foundation's schema, plus ``optimizer``);
+* ``report.json``: :meth:`OptimizeReport.to_json`, the optimizer's figures (``status``,
+  ``message``, ``success``, ``iterations``, ``max_abs_cos``, ``max_planarity``, the diagonal
+  guard figures, ``warnings``, ``history``...), the options, the retries and the pattern
+  metrics;
+* ``preview.png``: the pattern on its surface with the control mesh, by default for meshes of
+  at most :data:`PREVIEW_MAX_FACES` quads (rendering takes about 1.5 s at 3.5k quads, 5 s at
+  10k).
+
+Every default of the command line is here (:class:`MeshOptions`), so that a script gets the
+command's files.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from checker_cad.pipeline.jsonsafe import json_safe
+from checker_cad.pipeline.progress import ProgressLike
+from checker_cad.pipeline.retry import DEFAULT_MAX_ITER, Attempts, LadderOutcome, Rung, run_ladder
+
+__all__ = ["OUTPUT_FILES", "PREVIEW_MAX_FACES", "RATIO_LIMIT", "MeshOptions", "OptimizeReport",
+           "optimize_mesh", "parse_fix", "parse_ratios"]
+
+OUTPUT_FILES = ("control.obj", "pattern.json", "report.json")
+#: ``preview.png`` is rendered by default up to this many quads
+PREVIEW_MAX_FACES = 5000
+
+#: diagonal ratios outside [1/RATIO_LIMIT, RATIO_LIMIT] are rejected up front: a black
+#: rectangle 1000 times longer than wide is no panel, and LM ran 100 steps into nothing (QA F7)
+RATIO_LIMIT = 1e3
+
+PLANARITY_NOTE = (
+    "max_planarity: largest distance of a 4-corner white-face corner from its best-fit "
+    "plane divided by the control mesh's mean edge length; max_planarity_face: divided by "
+    "that white face's own mean edge length (as checker_cad.mesh.white_planarity). Only "
+    "the white quads of interior vertices with four quads are constrained (paper Sec. 3.3)"
+    "; the 4-corner white faces of boundary vertices in two quads are exempt unless "
+    "--planar-boundary is given, and reported as max_planarity_boundary(_face); white "
+    "faces with more than four corners are always exempt"
+)
+
+
+@dataclass(frozen=True)
+class MeshOptions:
+    """The options of :func:`optimize_mesh`, with the command line's defaults.
+
+    ``close``, ``decay`` and ``max_iter`` left at None take the defaults below *and* leave
+    the retry ladder free to change them (a given value is kept by every retry).
+
+    Attributes
+    ----------
+    planar, planar_weight, planar_boundary
+        Planar white faces (E_plan), its weight, and the boundary vertices' white faces too.
+    ratios : str or None
+        Target aspect ratios: ``"1.5"``, ``"1,1.414"`` (cycled) or ``"random:1,1.414[:SEED]"``.
+    congruent, fair : float
+        Weights of the congruence and fairness terms (0: off).
+    close : float or None
+        Initial closeness weight (default 1).
+    decay : float or None
+        Decay of closeness and fairness, in (0, 1] (default 0.5 with the surface reference,
+        0.1 with positions).
+    reference : {"auto", "surface", "positions"}
+        ``auto``: surface, but positions with ``planar``; the retries need ``auto``.
+    boundary : {"free", "slide", "fixed"}
+    fix : str or None
+        Comma-separated 0-based vertex indices that must not move.
+    method : {"lm", "sobolev"}
+    max_iter : int or None
+        Steps per attempt (default :data:`~checker_cad.pipeline.retry.DEFAULT_MAX_ITER`).
+    time_limit : float or None
+        Seconds for the whole run, retries included.
+    tol_cos, tol_planarity : float
+        Convergence tolerances.
+    lam : float
+        Pattern parameter lambda in (0, 1).
+    orient, min_diagonal : float or None
+        Orientation hinge weight and diagonal guard (None: the library's defaults).
+    preview : bool or None
+        Render ``preview.png`` (None: up to :data:`PREVIEW_MAX_FACES` quads).
+    """
+
+    planar: bool = False
+    planar_weight: float = 1.0
+    planar_boundary: bool = False
+    ratios: str | None = None
+    congruent: float = 0.0
+    fair: float = 0.0
+    close: float | None = None
+    decay: float | None = None
+    reference: str = "auto"
+    boundary: str = "free"
+    fix: str | None = None
+    method: str = "lm"
+    max_iter: int | None = None
+    time_limit: float | None = None
+    tol_cos: float = 1e-12
+    tol_planarity: float = 1e-8
+    lam: float = 0.5
+    orient: float | None = 1.0
+    min_diagonal: float | None = 0.1
+    preview: bool | None = None
+
+    @property
+    def first_rung(self) -> Rung:
+        """The first attempt, with every default resolved."""
+        reference = self.reference
+        if reference == "auto":
+            reference = "positions" if self.planar else "surface"
+        close = 1.0 if self.close is None else float(self.close)
+        decay = self.decay if self.decay is not None else (0.5 if reference == "surface" else 0.1)
+        max_iter = DEFAULT_MAX_ITER if self.max_iter is None else int(self.max_iter)
+        return Rung(reference, decay, close, self.method, max_iter)
+
+    def check(self) -> None:
+        """Refuse values out of range (the command line's messages).
+
+        Raises
+        ------
+        SolverError
+        """
+        from checker_cad.errors import SolverError
+
+        if self.max_iter is not None and self.max_iter < 0:
+            raise SolverError(f"--max-iter {self.max_iter} must be >= 0")
+        decay = self.first_rung.decay
+        if not 0.0 < decay <= 1.0:
+            raise SolverError(f"--decay {decay} must be in (0, 1]")
+        if self.min_diagonal is not None and not 0.0 <= self.min_diagonal < 1.0:
+            raise SolverError(f"--min-diagonal {self.min_diagonal} must be in [0, 1) (0 "
+                              "disables the diagonal guard)")
+        if not 0.0 < self.lam < 1.0:
+            raise SolverError(f"--lambda {self.lam} must lie strictly between 0 and 1")
+
+    def solver_kwargs(self, ratios: Any, fixed: Any) -> dict[str, Any]:
+        """The arguments of :func:`checker_cad.solve.optimize` that every attempt shares."""
+        return {
+            "planar": self.planar_weight if self.planar else 0.0,
+            "planar_boundary": self.planar_boundary, "ratio": ratios,
+            "congruent": self.congruent, "fair": self.fair, "boundary": self.boundary,
+            "fixed": fixed, "tol_cos": self.tol_cos, "tol_planarity": self.tol_planarity,
+            "min_diagonal": self.min_diagonal, "orient": self.orient,
+        }
+
+    def report_options(self, rung: Rung) -> dict[str, Any]:
+        """The options as reported, with the attempt that stands."""
+        return {
+            "planar": bool(self.planar), "planar_weight": self.planar_weight,
+            "planar_boundary": bool(self.planar_boundary), "ratios": self.ratios,
+            "congruent": self.congruent, "fair": self.fair, "close": rung.close,
+            "decay": rung.decay, "reference": rung.reference, "boundary": self.boundary,
+            "fix": self.fix, "method": rung.method, "max_iter": rung.max_iter,
+            "time_limit": self.time_limit, "tol_cos": self.tol_cos,
+            "tol_planarity": self.tol_planarity, "lambda": self.lam,
+            "min_diagonal": self.min_diagonal, "orient": self.orient,
+        }
+
+
+# ---------------------------------------------------------------------------- parsing
+def parse_ratios(spec: str | None, n_faces: int) -> Any:
+    """Target ratio per face ``(n_faces,)`` from the ``ratios`` syntax (None if no spec).
+
+    Raises
+    ------
+    TargetError
+        Malformed spec, or a ratio <= 0 or out of :data:`RATIO_LIMIT`.
+    """
+    import numpy as np
+
+    from checker_cad.errors import TargetError
+    from checker_cad.solve import random_ratios
+
+    if spec is None:
+        return None
+    text = spec.strip()
+    try:
+        if text.startswith("random:"):
+            parts = text[len("random:"):].split(":")
+            if len(parts) > 2:
+                raise ValueError("too many ':'")
+            choices = _numbers(parts[0])
+            seed = int(parts[1]) if len(parts) == 2 else 0
+            if not choices:
+                raise ValueError("no ratios")
+            _check_range(spec, choices)
+            return random_ratios(n_faces, choices, seed=seed)
+        values = _numbers(text)
+    except TargetError:
+        raise
+    except ValueError as err:
+        raise TargetError(
+            f"--ratios {spec!r} is not valid ({err}); expected '1.5', '1,1.414' or "
+            "'random:1,1.414,1.732[:SEED]'"
+        ) from None
+    if not values:
+        raise TargetError(f"--ratios {spec!r} holds no number")
+    _check_range(spec, values)
+    return np.resize(np.asarray(values, dtype=np.float64), n_faces)
+
+
+def _numbers(text: str) -> list[float]:
+    """The comma-separated numbers of ``text``; an empty item is an error (QA F7)."""
+    items = text.split(",")
+    if any(not x.strip() for x in items) and text.strip():
+        raise ValueError("an empty item between commas")
+    return [float(x) for x in items if x.strip()]
+
+
+def _check_range(spec: str, values: list[float]) -> None:
+    from checker_cad.errors import TargetError
+
+    if any(not (math.isfinite(v) and v > 0) for v in values):
+        raise TargetError(f"--ratios {spec!r}: every ratio must be a finite number > 0")
+    bad = [v for v in values if not (1.0 / RATIO_LIMIT <= v <= RATIO_LIMIT)]
+    if bad:
+        raise TargetError(
+            f"--ratios {spec!r}: ratio {bad[0]:g} is out of range; a black rectangle's aspect "
+            f"ratio must lie in [{1.0 / RATIO_LIMIT:g}, {RATIO_LIMIT:g}]")
+
+
+def parse_fix(spec: str | None) -> Any:
+    """The vertex indices of a comma-separated ``fix`` spec (None if empty)."""
+    import numpy as np
+
+    from checker_cad.errors import SolverError
+
+    if not spec:
+        return None
+    try:
+        return np.array([int(x) for x in spec.split(",") if x.strip()], dtype=np.int64)
+    except ValueError:
+        raise SolverError(f"--fix {spec!r}: expected comma-separated vertex indices") from None
+
+
+# ---------------------------------------------------------------------------- report
+@dataclass
+class OptimizeReport:
+    """What :func:`optimize_mesh` did; :meth:`to_json` is ``report.json``.
+
+    Attributes
+    ----------
+    input : str
+    options : MeshOptions
+    outcome : LadderOutcome
+        The result that stands, its attempt and the retries.
+    mesh : QuadMesh
+        The optimised control mesh.
+    pattern : Pattern
+    metrics : PatternMetrics
+    wall_s_total : float
+        Every attempt (the result's ``wall_s``: the last).
+    preview : str or None
+        ``"preview.png"`` when rendered.
+    out : Path
+    """
+
+    input: str
+    options: MeshOptions
+    outcome: LadderOutcome
+    mesh: Any
+    pattern: Any
+    metrics: Any
+    wall_s_total: float
+    preview: str | None = None
+    out: Path | None = None
+
+    @property
+    def success(self) -> bool:
+        return bool(self.outcome.result.success)
+
+    @property
+    def files(self) -> tuple[str, ...]:
+        return OUTPUT_FILES + (("preview.png",) if self.preview else ())
+
+    def to_json(self) -> dict[str, Any]:
+        """The JSON-safe report (``report.json``)."""
+        o = self.outcome
+        report = o.result.to_dict()
+        report["input"] = self.input
+        report["options"] = self.options.report_options(o.rung)
+        report["fallback"] = o.fallback
+        report["drift_retry"] = o.drift_retry
+        if o.fallback is not None or o.drift_retry:
+            report["warnings"] = _retried_warnings(report.get("warnings", []), o)
+        report["wall_s_total"] = self.wall_s_total
+        report["planarity_note"] = PLANARITY_NOTE
+        report["mean_edge_length"] = float(self.mesh.mean_edge_length)
+        report["pattern_metrics"] = json_safe(self.metrics.to_dict())
+        report["preview"] = self.preview
+        return json_safe(report)
+
+
+def _retried_warnings(warnings: list[str], o: LadderOutcome) -> list[str]:
+    """The drift advice, without sending the user back to what the retries just tried."""
+    from checker_cad.solve.api import DRIFT_HINT_SOBOLEV, DRIFT_HINT_SURFACE
+
+    where = "fallback.attempts" if o.fallback is not None else "drift_retry"
+    tried = (o.fallback or {}).get("attempts", []) + (o.drift_retry or [])
+    sob = any(a["method"] == "sobolev" and a["reference"] == "surface" and a["decay"] == 1.0
+              for a in tried)
+    out = []
+    for w in warnings:
+        w = w.replace(DRIFT_HINT_SURFACE, "(measuring it to the input surface was tried "
+                                          f"first and did not converge: see {where})")
+        if sob:
+            w = w.replace(DRIFT_HINT_SOBOLEV, "the constant pull to the input surface with "
+                                              f"--method sobolev was tried: see {where}")
+        out.append(w)
+    return out
+
+
+# ---------------------------------------------------------------------------- the run
+def optimize_mesh(mesh_path: str | Path, out: str | Path, *,
+                  progress: ProgressLike | None = None, **options: Any) -> OptimizeReport:
+    """Optimise the quad mesh of an OBJ file and write the files above into ``out``.
+
+    Parameters
+    ----------
+    mesh_path : path-like
+        OBJ file with only quads.
+    out : path-like
+        Output folder (created; other files there are left alone).
+    progress : ProgressLike, optional
+        One task per optimizer attempt.
+    **options
+        :class:`MeshOptions` fields.
+
+    Returns
+    -------
+    OptimizeReport
+        ``success`` is False (the files are still written, with the best iterate) when the
+        optimizer did not converge.
+
+    Raises
+    ------
+    MeshFormatError, SolverError, TargetError
+        Bad input, before any work.
+    """
+    from checker_cad.errors import MeshFormatError, SolverError
+    from checker_cad.io import read_obj
+    from checker_cad.mesh import checkerboard_pattern, pattern_metrics
+
+    opts = MeshOptions(**options)
+    path = Path(mesh_path)
+    if not path.is_file():
+        raise MeshFormatError(f"input mesh {str(path)!r} does not exist or is not a file",
+                              path=str(path))
+    opts.check()
+    mesh = read_obj(path)
+    ratios = parse_ratios(opts.ratios, mesh.n_faces)
+    fixed = parse_fix(opts.fix)
+    out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise SolverError(f"--out {str(out)!r} exists and is not a folder")
+    attempts = Attempts(mesh, opts.solver_kwargs(ratios, fixed), opts.time_limit, progress)
+    outcome = run_ladder(attempts, opts.first_rung, auto=opts.reference == "auto",
+                         decay_given=opts.decay is not None, close_given=opts.close is not None,
+                         max_iter_given=opts.max_iter is not None)
+    result = outcome.result
+    opt_mesh = result.mesh if result.mesh is not None else mesh.copy(V=result.V)
+    pattern = checkerboard_pattern(opt_mesh, lam=opts.lam)
+    report = OptimizeReport(str(path), opts, outcome, opt_mesh, pattern,
+                            pattern_metrics(pattern, opt_mesh), attempts.elapsed(), out=out)
+    _write(report, path, out)
+    return report
+
+
+def _write(report: OptimizeReport, path: Path, out: Path) -> None:
+    """control.obj, pattern.json, preview.png (when wanted) and report.json."""
+    from checker_cad.io import atomic_write_json, write_obj, write_pattern_json
+
+    out.mkdir(parents=True, exist_ok=True)
+    write_obj(out / "control.obj", report.mesh,
+              header=f"checker_cad optimized control mesh of {path.name}")
+    data = report.to_json()
+    brief = {k: data[k] for k in ("status", "message", "success", "iterations", "max_abs_cos",
+                                  "max_planarity", "max_ratio_error")}
+    write_pattern_json(out / "pattern.json", report.pattern, extra={"optimizer": brief})
+    wanted = report.options.preview
+    if wanted if wanted is not None else report.mesh.F.shape[0] <= PREVIEW_MAX_FACES:
+        _render_preview(report, path, out)
+        report.preview = "preview.png"
+    atomic_write_json(out / "report.json", report.to_json())
+
+
+def _render_preview(report: OptimizeReport, path: Path, out: Path) -> None:
+    from checker_cad.render import render_preview
+
+    result, pattern = report.outcome.result, report.pattern
+    dev = float(report.metrics.max_angle_dev_deg)
+    sub = (f"{pattern.n_black} black rectangles, {len(pattern.white)} white faces"
+           + (f"; corners within {dev:.1g} deg of 90" if math.isfinite(dev) else "")
+           + ("" if result.success else f"; not converged (status {result.status})"))
+    render_preview(out / "preview.png", pattern, control=report.mesh,
+                   title=f"{path.stem}, optimised", subtitle=sub)
+
