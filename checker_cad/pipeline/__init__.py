@@ -17,9 +17,12 @@ CAD libraries are imported lazily inside the functions.
 
 The package has one module per stage (:mod:`~checker_cad.pipeline.remeshing`,
 :mod:`~checker_cad.pipeline.optimising`, :mod:`~checker_cad.pipeline.pattern`,
-:mod:`~checker_cad.pipeline.panels`) and :mod:`~checker_cad.pipeline.one_call` for
-:func:`checkerboard`, :func:`remesh_and_optimise` and :func:`save`; every name is
-re-exported here. To monkeypatch a helper, patch it in the submodule that looks it up.
+:mod:`~checker_cad.pipeline.panels`), :mod:`~checker_cad.pipeline.one_call` for
+:func:`checkerboard` and :func:`remesh_and_optimise`, and :mod:`~checker_cad.pipeline.saving`
+for :func:`save` and :func:`panelize` (``checker-cad panelize``); every name is re-exported
+here. The other commands' functions are in :mod:`~checker_cad.pipeline.optimize_mesh`
+(``optimize``, with the retry ladder of :mod:`~checker_cad.pipeline.retry`),
+:mod:`~checker_cad.pipeline.demo` and :mod:`~checker_cad.pipeline.tile`. To monkeypatch a helper, patch it in the submodule that looks it up.
 """
 
 # the stages' names, re-exported; those outside __all__ (constants, the logger, private helpers
@@ -28,7 +31,6 @@ from checker_cad.pipeline.one_call import (
     CheckerboardResult,
     checkerboard,
     remesh_and_optimise,
-    save,
 )
 from checker_cad.pipeline.one_call import _json_safe as _json_safe
 from checker_cad.pipeline.one_call import _jsonable as _jsonable
@@ -48,6 +50,7 @@ from checker_cad.pipeline.remeshing import _mesh_area as _mesh_area
 from checker_cad.pipeline.remeshing import _orient_like as _orient_like
 from checker_cad.pipeline.remeshing import _require_closed_mesh as _require_closed_mesh
 from checker_cad.pipeline.remeshing import log as log
+from checker_cad.pipeline.saving import PanelizeReport, panelize, save
 
 __all__ = [
     "ControlMesh",
@@ -60,4 +63,6 @@ __all__ = [
     "make_panels",
     "checkerboard",
     "save",
+    "panelize",
+    "PanelizeReport",
 ]

@@ -9,6 +9,7 @@ CAD libraries are imported lazily inside the functions.
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import time
 from dataclasses import dataclass, field
@@ -16,12 +17,13 @@ from typing import Any
 
 import numpy as np
 
+from checker_cad.pipeline.jsonsafe import json_safe
 from checker_cad.pipeline.optimising import OptimiseStage, optimise
 from checker_cad.pipeline.panels import timed_panels
 from checker_cad.pipeline.pattern import make_pattern
 from checker_cad.pipeline.remeshing import DEFAULT_MAX_FACES, ControlMesh, Method, remesh
 
-__all__ = ["CheckerboardResult", "checkerboard", "remesh_and_optimise", "save"]
+__all__ = ["CheckerboardResult", "checkerboard", "remesh_and_optimise"]
 
 # the package's one logger, named as before the split (not __name__)
 log = logging.getLogger("checker_cad.pipeline")
@@ -43,6 +45,9 @@ class CheckerboardResult:
         Thickened panels when ``thickness`` was given.
     thickness : float or None
     timings : dict of str to float
+    settings : dict
+        What :func:`save` needs to know of the call: ``source`` (the input file, None for a
+        shape), ``planar``, ``lam`` and ``tolerance``.
     """
 
     control: ControlMesh
@@ -53,11 +58,19 @@ class CheckerboardResult:
     panels: list[Any] | None
     thickness: float | None
     timings: dict[str, float] = field(default_factory=dict)
+    settings: dict[str, Any] = field(default_factory=dict)
 
     @property
     def mesh(self) -> Any:
         """The optimised control mesh."""
         return self.optimised.mesh
+
+    @property
+    def message(self) -> str:
+        return str(self.optimised.result.message)
+
+    def control_summary(self) -> str:
+        return self.control.summary()
 
     @property
     def success(self) -> bool:
@@ -112,7 +125,7 @@ class CheckerboardResult:
                 "rounds": self.optimised.rounds,
                 "alignment": _alignment(self.control.projector, self.mesh),
             },
-            "closeness": _json_safe(self.optimised.schedule),
+            "closeness": json_safe(self.optimised.schedule),
             "pattern": self.metrics.to_dict(),
             "thickness": self.thickness,
             "n_panels": None if self.panels is None else len(self.panels),
@@ -202,6 +215,7 @@ def checkerboard(
     fix_boundary: bool = False,
     max_iter: int = 200,
     tolerance: float | None = None,
+    max_faces: int | None = DEFAULT_MAX_FACES,
     **optimizer_kwargs: Any,
 ) -> Any:
     """From a surface (or a mesh file) to a checkerboard pattern, and panels if asked.
@@ -224,6 +238,8 @@ def checkerboard(
         diagonal of the surface (e.g. 1e-3); planarity is then converged inside that band, or
         the result says it was blocked (``opt.schedule["planarity_blocked"]``). Default None:
         planarity first, the drift is reported.
+    max_faces : int, optional
+        Refuse, before meshing, a density estimated to give more control quads than this.
     close, fix_boundary, max_iter, **optimizer_kwargs : see :func:`optimise`
 
     Returns
@@ -235,19 +251,23 @@ def checkerboard(
     """
     from checker_cad.pipeline.regions import checkerboard_regions, split_regions
 
+    settings = {"source": _source(shape_or_path), "planar": bool(planar), "lam": float(lam),
+                "tolerance": tolerance}
     regions = split_regions(shape_or_path, method)
     if regions is not None:
-        return checkerboard_regions(
+        res = checkerboard_regions(
             shape_or_path, regions, edge_length=edge_length, n_faces=n_faces, method=method,
-            closed=closed, lam=lam, thickness=thickness, planar=planar, ratio=ratio, close=close,
-            fix_boundary=fix_boundary, max_iter=max_iter, tolerance=tolerance, **optimizer_kwargs,
+            closed=closed, max_faces=max_faces, lam=lam, thickness=thickness, planar=planar,
+            ratio=ratio, close=close, fix_boundary=fix_boundary, max_iter=max_iter,
+            tolerance=tolerance, **optimizer_kwargs,
         )
+        return dataclasses.replace(res, settings=settings)
     t = {}
     t0 = time.perf_counter()
     control, opt = remesh_and_optimise(
         shape_or_path, edge_length=edge_length, n_faces=n_faces, method=method, closed=closed,
-        planar=planar, ratio=ratio, close=close, fix_boundary=fix_boundary, max_iter=max_iter,
-        tolerance=tolerance, **optimizer_kwargs,
+        max_faces=max_faces, planar=planar, ratio=ratio, close=close, fix_boundary=fix_boundary,
+        max_iter=max_iter, tolerance=tolerance, **optimizer_kwargs,
     )
     t["remesh"] = control.seconds
     t["optimise"] = time.perf_counter() - t0 - control.seconds
@@ -256,70 +276,20 @@ def checkerboard(
     t["pattern"] = time.perf_counter() - t2
     panels = timed_panels(pattern, normals, thickness, t)
     t["total"] = time.perf_counter() - t0
-    res = CheckerboardResult(control, opt, pattern, metrics, normals, panels, thickness, t)
+    res = CheckerboardResult(control, opt, pattern, metrics, normals, panels, thickness, t,
+                             settings)
     log.info("%s", res.summary())
     return res
 
 
+def _source(shape_or_path: Any) -> str | None:
+    """The input file's path as given, None for a shape."""
+    import os
+
+    return str(shape_or_path) if isinstance(shape_or_path, (str, os.PathLike)) else None
+
+
 # ---------------------------------------------------------------------------- output
-def save(
-    result: CheckerboardResult,
-    out_dir: Any,
-    *,
-    title: str | None = None,
-    kit: bool = True,
-    units: str = "mm",
-) -> dict[str, Any]:
-    """Write a result: ``control.obj``, ``pattern.json``, ``report.json``, ``preview.png`` and,
-    with ``kit`` and a thickness, ``kit.step``, ``kit.stl`` and ``manifest.json``.
-
-    Files are written atomically; other files in ``out_dir`` are left alone.
-
-    Returns
-    -------
-    dict of str to Path
-        The files written.
-    """
-    from pathlib import Path
-
-    from checker_cad.io import atomic_write_json, write_obj, write_pattern_json
-
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    paths: dict[str, Any] = {
-        "control": write_obj(out / "control.obj", result.mesh, header=title or "checker_cad control mesh"),
-        "pattern": write_pattern_json(out / "pattern.json", result.pattern, extra={"units": units}),
-    }
-    if kit and result.thickness is not None:
-        from checker_cad.errors import ExportError
-        from checker_cad.fabrication.kit import write_kit
-
-        kw = dict(units=units, preview=True, control=result.mesh, title=title)
-        try:
-            k = write_kit(out, result.pattern, result.normals, result.thickness, result.metrics, **kw)
-        except (ExportError, IndexError, ValueError) as err:
-            log.warning("%s; panels along the surface normals instead", err)
-            k = write_kit(out, result.pattern, result.normals, result.thickness, result.metrics,
-                          extrusion="vertex", **kw)
-        paths.update({key: Path(v) for key, v in k.paths.items()})
-    else:
-        from checker_cad.render import render_preview
-
-        paths["preview"] = render_preview(out / "preview.png", result.pattern, control=result.mesh, title=title)
-    rep = result.report()
-    paths["report"] = atomic_write_json(out / "report.json", _json_safe(rep))
-    return paths
-
-
-def _json_safe(obj: Any) -> Any:
-    if isinstance(obj, dict):
-        return {str(k): _json_safe(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_json_safe(v) for v in obj]
-    if isinstance(obj, np.ndarray):
-        return _json_safe(obj.tolist())
-    if isinstance(obj, np.integer):
-        return int(obj)
-    if isinstance(obj, (float, np.floating)):
-        return float(obj) if np.isfinite(obj) else None
-    return obj
+# :func:`save` lives in :mod:`checker_cad.pipeline.saving`; the one JSON conversion in
+# :mod:`checker_cad.pipeline.jsonsafe` (its old private name stays importable)
+_json_safe = json_safe

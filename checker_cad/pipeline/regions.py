@@ -125,6 +125,7 @@ class RegionsResult:
     thickness: float | None
     bbox_diagonal: float
     timings: dict[str, float] = field(default_factory=dict)
+    settings: dict[str, Any] = field(default_factory=dict)  # see CheckerboardResult.settings
 
     @property
     def success(self) -> bool:

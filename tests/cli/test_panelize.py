@@ -273,7 +273,7 @@ def test_negative_gap_is_refused_before_any_work(tmp_path, capsys):
 def test_drift_off_the_surface_is_not_a_success(tmp_path, monkeypatch, capsys):
     # a kit whose control mesh leaves the input surface by more than MAX_DRIFT_REL is exit 1
     # with a warning; with the limit at 0 any optimised (moved) mesh trips it
-    import checker_cad.cli.panelize as pz
+    import checker_cad.pipeline.saving as pz  # the drift rule lives in the pipeline
     from checker_cad.io import write_obj
     from checker_cad.mesh.primitives import height_field
 

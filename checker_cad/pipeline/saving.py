@@ -1,0 +1,267 @@
+"""Write a checkerboard result to a folder: :func:`save`, and :func:`panelize` (one call from
+an input file to the folder, what ``checker-cad panelize`` does).
+
+:func:`save` writes ``control.obj``, ``pattern.json`` (in the input's units), ``report.json``
+(:meth:`PanelizeReport.to_json`: meshing and optimizer figures, distances to the input
+surface), ``kit.step``, ``kit.stl``, ``manifest.json`` and ``preview.png`` (the files of
+:data:`PANELIZE_FILES`); other files in the folder are never touched. The report is written
+before the kit too, so that its figures survive a kit that cannot be made.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from checker_cad.pipeline.jsonsafe import json_safe
+from checker_cad.pipeline.kit import KitOutcome, default_thickness, input_units, write_kit_with_fallback
+from checker_cad.pipeline.progress import ProgressLike, or_null
+
+__all__ = ["MAX_DRIFT_REL", "PANELIZE_FILES", "PanelizeReport", "panelize", "save"]
+
+#: the files :func:`save` owns in its output folder
+PANELIZE_FILES = ("control.obj", "pattern.json", "report.json", "kit.step", "kit.stl",
+                  "manifest.json", "preview.png")
+
+#: a kit whose control mesh ends further than this from the input (relative to the bounding-box
+#: diagonal) is not a success (exit code 1), with a warning in the report
+MAX_DRIFT_REL = 0.01
+
+
+@dataclass
+class PanelizeReport:
+    """What :func:`save` wrote; :meth:`to_json` is ``report.json``.
+
+    Attributes
+    ----------
+    result : CheckerboardResult or RegionsResult
+    units : str
+    thickness : float
+        The panels' (given, or :func:`~checker_cad.pipeline.kit.default_thickness`).
+    kit : KitOutcome or None
+        None until the kit is written (or with ``kit=False``).
+    timings : dict of str to float
+        The result's stages, ``kit`` and ``total``.
+    paths : dict of str to Path
+        The files written.
+    """
+
+    result: Any
+    units: str
+    thickness: float
+    kit: KitOutcome | None = None
+    timings: dict[str, float] = field(default_factory=dict)
+    paths: dict[str, Path] = field(default_factory=dict)
+
+    @property
+    def settings(self) -> dict[str, Any]:
+        return dict(getattr(self.result, "settings", None) or {})
+
+    @property
+    def warnings(self) -> list[str]:
+        """Warnings that fail the run: the mesh drifted off the input surface."""
+        drift = self.result.max_distance_rel
+        if drift is None or not drift > MAX_DRIFT_REL:
+            return []
+        return [
+            f"the control mesh ended {drift:.1%} of the bounding-box diagonal away from the input "
+            f"surface (more than {MAX_DRIFT_REL:.0%}): the panels do not follow the design. Sharp "
+            "edges and closed solids are the usual cause: try a finer --edge-length, or panelize "
+            "the faces of the solid separately"]
+
+    @property
+    def notes(self) -> list[str]:
+        """Warnings that do not fail the run."""
+        s = self.settings
+        if s.get("tolerance") is not None and not s.get("planar"):
+            return ["--tolerance only acts with --planar (without planar white faces the mesh "
+                    "stays on the surface anyway); it was ignored"]
+        return []
+
+    @property
+    def success(self) -> bool:
+        return bool(self.result.success) and not self.warnings
+
+    def to_json(self) -> dict[str, Any]:
+        """The JSON-safe report (``report.json``); before the kit, ``"kit": "not written"``."""
+        report = self.result.report()
+        s = self.settings
+        report["thickness"] = self.thickness
+        if self.kit is not None:
+            report["n_panels"] = len(self.kit.kit.panels)
+            report["timings"] = dict(self.timings)
+        report.update({"input": s.get("source"), "units": self.units,
+                       "planar": bool(s.get("planar")), "lam": float(s.get("lam", 0.5)),
+                       "files": list(PANELIZE_FILES)})
+        if self.kit is None:
+            report["kit"] = "not written"
+        # the headline figures at the top level too
+        report["max_distance"] = report["distance"]["max_distance"]
+        report["max_distance_rel"] = report["distance"]["max_distance_rel"]
+        if self.kit is not None:
+            report.update({"gap": float(self.kit.kit.gap), "extrusion": self.kit.extrusion,
+                           "warnings": self.warnings + self.notes, "success": self.success})
+        return json_safe(report)
+
+
+def save(result: Any, out_dir: Any, *, title: str | None = None, kit: bool = True,
+         units: str | None = None, gap: float | None = None,
+         progress: ProgressLike | None = None) -> PanelizeReport:
+    """Write a result: ``control.obj``, ``pattern.json``, ``report.json`` and, with ``kit``,
+    ``kit.step``, ``kit.stl``, ``manifest.json`` and ``preview.png`` (without: ``preview.png``
+    alone). The files ``checker-cad panelize`` writes for the same input and options.
+
+    Parameters
+    ----------
+    result : CheckerboardResult or RegionsResult
+        From :func:`~checker_cad.pipeline.one_call.checkerboard`.
+    out_dir : path-like
+        Created if missing; files are written atomically, others there are left alone.
+    title : str, optional
+        The control mesh's header and the preview's title (default: from the input file name).
+    kit : bool
+        Write the panel kit, ``result.thickness`` thick (default: 10 % of the control mesh's
+        mean edge length).
+    units : str, optional
+        Default: the input file's (:func:`~checker_cad.pipeline.kit.input_units`), mm for a
+        shape.
+    gap : float, optional
+        Joint gap between panels.
+    progress : ProgressLike, optional
+
+    Returns
+    -------
+    PanelizeReport
+        Also ``report.json``; its ``paths`` are the files written.
+
+    Raises
+    ------
+    ExportError
+        The kit could not be made (``report.json`` is still written).
+    """
+    t0 = time.perf_counter()
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    source = (getattr(result, "settings", None) or {}).get("source")
+    name = Path(source).name if source else None
+    units = units or (input_units(source) if source else "mm")
+    thickness = result.thickness if result.thickness else default_thickness(result)
+    report = PanelizeReport(result, units, float(thickness))
+    report.paths.update(_write_mesh_and_pattern(result, out, title, units, name, source))
+    report.paths["report"] = _write_report(report, out)
+    if not kit:
+        from checker_cad.render import render_preview
+
+        report.paths["preview"] = render_preview(out / "preview.png", result.pattern,
+                                                 control=result.mesh, title=title)
+        return report
+    report.kit = _kit(report, out, gap=gap, source=source,
+                      title=title or (f"checker-cad panelize {name}" if name else None),
+                      progress=progress)
+    report.paths.update({k: Path(v) for k, v in report.kit.kit.paths.items()})
+    timings = {k: v for k, v in result.timings.items() if k != "total"}
+    timings["kit"] = time.perf_counter() - t0
+    timings["total"] = float(result.timings.get("total", 0.0)) + timings["kit"]
+    report.timings = timings
+    report.paths["report"] = _write_report(report, out)
+    return report
+
+
+def _write_mesh_and_pattern(result: Any, out: Path, title: str | None, units: str,
+                            name: str | None, source: str | None) -> dict[str, Path]:
+    from checker_cad.io import write_obj, write_pattern_json
+
+    header = title or (f"checker_cad control mesh of {name}" if name else "checker_cad control mesh")
+    extra = {"units": units, **({"source": source} if source else {})}
+    return {"control": write_obj(out / "control.obj", result.mesh, header=header),
+            "pattern": write_pattern_json(out / "pattern.json", result.pattern, extra=extra)}
+
+
+def _write_report(report: PanelizeReport, out: Path) -> Path:
+    from checker_cad.io import atomic_write_json
+
+    return atomic_write_json(out / "report.json", report.to_json())
+
+
+def _kit(report: PanelizeReport, out: Path, *, gap: float | None, source: str | None,
+         title: str | None, progress: ProgressLike | None) -> KitOutcome:
+    bar = or_null(progress)
+    task = bar.add_task("kit", total=None, info="panels, STEP, STL, preview")
+
+    def kit_progress(stage: str, done: int, total: int) -> None:
+        bar.update(task, completed=done, total=total, info=stage)
+
+    return write_kit_with_fallback(out, report.result, report.thickness, gap=gap,
+                                   units=report.units, source=source, title=title,
+                                   progress=kit_progress)
+
+
+def panelize(input_path: str | Path, out: str | Path, *, thickness: float | None = None,
+             gap: float | None = None, max_iter: int = 200,
+             progress: ProgressLike | None = None, **checkerboard_kwargs: Any) -> PanelizeReport:
+    """From an input file to a folder with the pattern and the panel kit: what
+    ``checker-cad panelize`` does, :func:`~checker_cad.pipeline.one_call.checkerboard` then
+    :func:`save`.
+
+    Parameters
+    ----------
+    input_path : path-like
+        .step/.stp, .brep, .iges/.igs, or a mesh: .obj, .stl, .ply, .off.
+    out : path-like
+        Output folder.
+    thickness : float, optional
+        Panel thickness (default: 10 % of the control mesh's mean edge length).
+    gap : float, optional
+        Joint gap between panels.
+    max_iter : int
+    progress : ProgressLike, optional
+        Tasks ``remesh``, ``optimise`` and ``kit``.
+    **checkerboard_kwargs
+        :func:`~checker_cad.pipeline.one_call.checkerboard`'s (edge_length, n_faces, planar,
+        tolerance, ratio, lam, method, closed, max_faces, orient, min_diagonal...).
+
+    Returns
+    -------
+    PanelizeReport
+
+    Raises
+    ------
+    CadInputError
+        The input is missing or ``out`` is not a folder (before any work).
+    """
+    from checker_cad.errors import CadInputError
+    from checker_cad.pipeline.one_call import checkerboard
+
+    input_path, out = Path(input_path), Path(out)
+    if not input_path.is_file():
+        raise CadInputError(f"input file not found: {input_path}")
+    _make_folder(out)
+    bar = or_null(progress)
+    task = bar.add_task("remesh", total=1, info=str(input_path.name))
+    otask = bar.add_task("optimise", total=max_iter, info="")
+
+    def callback(info: Any) -> None:
+        cos = info.figures.get("max_abs_cos")
+        bar.update(otask, advance=1, info="" if cos is None else f"max |cos| {cos:.2e}")
+
+    # the panels are made by the kit: none in the result (the same files, made once)
+    result = checkerboard(input_path, max_iter=max_iter, callback=callback, **checkerboard_kwargs)
+    result = dataclasses.replace(result, thickness=thickness)
+    n_runs = max_iter * len(getattr(result, "regions", None) or [None])
+    bar.update(task, completed=1, info=result.control_summary())
+    bar.update(otask, completed=n_runs, total=n_runs, info=result.message[:60])
+    return save(result, out, gap=gap, progress=progress)
+
+
+def _make_folder(out: Path) -> None:
+    from checker_cad.errors import CadInputError
+
+    if out.exists() and not out.is_dir():
+        raise CadInputError(f"--out {out} exists and is not a folder: give a folder path")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        raise CadInputError(f"cannot create the output folder {out}: {err.strerror}") from err
