@@ -27,7 +27,7 @@ SET = (
 
 def run(out_dir: str | Path = "out/tiling_fig14", *, side: int = 4, time_limit: float = 20.0):
     """Tile the five designs and write each into ``out_dir/<name>``; return the results."""
-    from checker_cad.cli.tile import write_outputs
+    from checker_cad.pipeline.tile import write_outputs
     from checker_cad.tiling import TilingParams, resolve_symmetry, shape_boundary, tile
 
     b = shape_boundary(f"12gon:{side}")

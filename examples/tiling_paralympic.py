@@ -23,7 +23,7 @@ def run(out_dir: str | Path = "out/tiling_paralympic", *, time_limit: float = 20
     sys.path.insert(0, str(Path(__file__).resolve().parent))
     from tiling_tokyo import tokyo_ring
 
-    from checker_cad.cli.tile import write_outputs
+    from checker_cad.pipeline.tile import write_outputs
     from checker_cad.tiling import TilingParams, shape_boundary, tile
 
     out = Path(out_dir)

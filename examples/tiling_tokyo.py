@@ -44,7 +44,7 @@ def rectangle_kinds(result) -> int:
 
 def run(out_dir: str | Path = "out/tiling_tokyo", *, seed: int = 0):
     """Tile the ring, write tiling.json, control.obj and the pattern files; return the result."""
-    from checker_cad.cli.tile import write_outputs
+    from checker_cad.pipeline.tile import write_outputs
     from checker_cad.tiling import TilingParams, tile
 
     result = tile(tokyo_ring(), params=TilingParams(time_limit=30, seed=seed))

@@ -1,0 +1,270 @@
+"""Rhombic tiling of an admissible boundary and its 2D pattern, written to a folder (what
+``checker-cad tile`` does).
+
+:func:`tile_to_folder` builds the boundary (:func:`make_boundary`), reads the local control
+file (:func:`read_control`), runs :func:`checker_cad.tiling.solve.tile_solutions` and writes
+:data:`SOLUTION_FILES` (:func:`write_outputs`): ``tiling.json``, ``control.obj`` (the rhombi as
+a quad mesh), ``pattern.json``, ``pattern.svg``, ``pattern.png`` and ``pattern.dxf``. With
+``solutions > 1`` solution ``k`` (1-based) is also written into ``out/solution_k/`` (the first
+solution is in ``out`` itself and in ``out/solution_1``); ``solution_k`` folders left by an
+earlier run with more solutions lose their tiling files (a user's own files stay).
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import re
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Callable, Sequence
+
+__all__ = ["SOLUTION_FILES", "TileReport", "make_boundary", "read_control", "tile_to_folder",
+           "write_outputs"]
+
+log = logging.getLogger("checker_cad.cli.tile")
+
+#: the files a tiling writes into a solution folder
+SOLUTION_FILES = ("tiling.json", "control.obj", "pattern.json", "pattern.svg", "pattern.png",
+                  "pattern.dxf")
+
+
+@dataclass
+class TileReport:
+    """What :func:`tile_to_folder` found and wrote.
+
+    Attributes
+    ----------
+    results : list of TilingResult
+        One per distinct solution (fewer than asked when the domain has fewer).
+    asked : int
+        Solutions asked for.
+    out : Path
+    seconds : float
+    """
+
+    results: list[Any]
+    asked: int
+    out: Path
+    seconds: float
+
+    @property
+    def success(self) -> bool:
+        return all(r.stats.success for r in self.results)
+
+    def to_json(self) -> dict[str, Any]:
+        """Per solution its statistics and kind counts (the tilings are in the files)."""
+        return {
+            "asked": self.asked, "out": str(self.out), "seconds": self.seconds,
+            "success": self.success,
+            "solutions": [{"status": r.stats.status, "proven": bool(r.stats.proven),
+                           "method": r.stats.method, "tiles": r.stats.tiles,
+                           "kinds": r.kind_counts(), "triangles": r.stats.triangles,
+                           "placements": r.stats.placements, "space": r.stats.space,
+                           "smooth_pairs": r.stats.smooth_pairs, "solve_s": r.stats.solve_s}
+                          for r in self.results],
+        }
+
+
+def make_boundary(*, boundary: str | None = None, shape: str | None = None,
+                  outline: str | Path | None = None, outline_size: int | None = None,
+                  holes: Sequence[str] = ()) -> Any:
+    """The domain from exactly one of a direction loop (``"0x4,1x4,..."``), a named shape
+    (``"12gon:4"``) or an outline file (.svg / .dxf), with the given hole loops."""
+    from checker_cad.tiling.boundary import Boundary, parse_dirs, parse_hole
+
+    if boundary is not None:
+        b = Boundary(parse_dirs(boundary))
+    elif shape is not None:
+        from checker_cad.tiling.shapes import shape_boundary
+
+        b = shape_boundary(shape)
+    else:
+        from checker_cad.tiling.outline import outline_boundary
+
+        kw = {} if outline_size is None else {"size": outline_size}
+        b = outline_boundary(outline, **kw)
+    if holes:
+        b = b.with_holes(*[parse_hole(h) for h in holes])
+    return b
+
+
+def read_control(path: str | Path | None) -> dict[str, Any]:
+    """Read a local-control JSON file into ``enforce`` / ``forbid`` / ``weights`` arguments.
+
+    Raises
+    ------
+    TilingError
+        The file cannot be read or a tile is not 3-4 integer 4D corners.
+    """
+    if path is None:
+        return {}
+    from checker_cad.errors import TilingError
+
+    try:
+        data = json.loads(Path(path).read_text())
+    except (OSError, ValueError) as err:
+        raise TilingError(f"--control {path}: {err}; expected JSON with enforce/forbid/weights") from err
+    if not isinstance(data, dict):
+        raise TilingError(f"--control {path}: expected a JSON object with enforce/forbid/weights")
+    out: dict[str, Any] = {
+        key: [_tile_corners(path, t, f"{key}[{i}]") for i, t in enumerate(data.get(key, []) or [])]
+        for key in ("enforce", "forbid")
+    }
+    if data.get("weights"):
+        weights = []
+        for i, item in enumerate(data["weights"]):
+            if not (isinstance(item, list) and len(item) == 2 and isinstance(item[1], (int, float))):
+                raise TilingError(f"--control {path}: weights[{i}] must be [tile, weight]")
+            weights.append((_tile_corners(path, item[0], f"weights[{i}]"), float(item[1])))
+        out["weights"] = weights
+    return out
+
+
+def _tile_corners(path: Any, t: Any, where: str) -> list[list[int]]:
+    """A tile of a control file: its 3 or 4 corners, each an exact 4D lattice point."""
+    from checker_cad.errors import TilingError
+
+    ok = isinstance(t, list) and len(t) in (3, 4) and all(
+        isinstance(p, list) and len(p) == 4
+        and all(isinstance(c, int) and not isinstance(c, bool) for c in p)
+        for p in t
+    )
+    if not ok:
+        raise TilingError(
+            f"--control {path}: {where} is {json.dumps(t)[:80]}; a tile must be a list of its "
+            "3 or 4 corners, each a 4D lattice point [A, B, C, D] of integers, counter-clockwise"
+        )
+    return [list(p) for p in t]
+
+
+def _remove_stale_solutions(out: Path, keep: int) -> None:
+    """Remove our files from ``solution_k`` folders of an earlier run with ``k > keep``.
+
+    Only our own output files are removed, and a folder only when it is empty afterwards, so
+    a user's files are never touched.
+    """
+    for d in out.glob("solution_*"):
+        m = re.fullmatch(r"solution_(\d+)", d.name)
+        if not (m and d.is_dir() and int(m.group(1)) > keep):
+            continue
+        for name in SOLUTION_FILES:
+            f = d / name
+            if f.is_file():
+                f.unlink()
+        if not any(d.iterdir()):
+            d.rmdir()
+
+
+def write_outputs(result: Any, out: Path, *, lam: float = 0.5, solution: int = 1) -> list[Path]:
+    """Write the six output files of one tiling into ``out`` (atomically)."""
+    from checker_cad.io import write_obj, write_pattern_json
+    from checker_cad.tiling.tiling_json import write_tiling_json
+
+    out.mkdir(parents=True, exist_ok=True)
+    written = [write_tiling_json(out / "tiling.json", result, solution=solution)]
+    V, F = result.quad_mesh()
+    written.append(write_obj(out / "control.obj", V, F, header="checker_cad rhombic tiling (rhombi only)"))
+    pattern = result.pattern(lam)
+    written.append(write_pattern_json(out / "pattern.json", pattern, extra={"tiling": "tiling.json"}))
+    tiles_xy = [result.vertices[t] for t in result.tiles]
+    try:
+        from checker_cad.io.pattern2d import write_pattern_dxf, write_pattern_svg
+        from checker_cad.render.pattern2d import render_pattern_png
+    except ImportError as err:  # the 2D writers are not part of this build
+        log.warning("2D writers unavailable: %s", err)
+        return written
+    written.append(write_pattern_svg(out / "pattern.svg", pattern, tiles_xy=tiles_xy))
+    written.append(render_pattern_png(out / "pattern.png", pattern, tiles_xy=tiles_xy))
+    written.append(write_pattern_dxf(out / "pattern.dxf", pattern, tiles_xy=tiles_xy))
+    return [Path(w) for w in written]
+
+
+def _make_folder(out: Path) -> None:
+    from checker_cad.errors import ParameterError
+
+    if out.exists() and not out.is_dir():
+        raise ParameterError(f"--out {out} exists and is not a folder: give a folder path")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise ParameterError(f"cannot create the output folder {out}: {exc.strerror}") from exc
+
+
+def tile_to_folder(
+    out: str | Path,
+    *,
+    boundary: str | None = None,
+    shape: str | None = None,
+    outline: str | Path | None = None,
+    outline_size: int | None = None,
+    holes: Sequence[str] = (),
+    triangles: bool = False,
+    symmetry: str | None = None,
+    style: str | None = None,
+    style_weight: int = 1,
+    control: str | Path | None = None,
+    solutions: int = 1,
+    time_limit: float = 60.0,
+    seed: int = 0,
+    workers: int = 2,
+    space: str = "auto",
+    search: str = "auto",
+    warm_start: bool = True,
+    lam: float = 0.5,
+    status: Callable[[str], None] | None = None,
+) -> TileReport:
+    """Tile a domain and write the files above into ``out``.
+
+    Parameters
+    ----------
+    out : path-like
+    boundary, shape, outline, outline_size, holes
+        The domain (:func:`make_boundary`).
+    triangles, symmetry, style, style_weight
+        See :func:`checker_cad.tiling.solve.tile`.
+    control : path-like, optional
+        Local control JSON (:func:`read_control`).
+    solutions : int
+        Distinct solutions wanted.
+    time_limit, seed, workers, search, warm_start
+        :class:`~checker_cad.tiling.model.TilingParams` (``time_limit`` per solve).
+    space : {"auto", "p2", "4d"}
+    lam : float
+        Pattern parameter.
+    status : callable, optional
+        ``status(text)`` is called as the run goes.
+
+    Returns
+    -------
+    TileReport
+    """
+    from checker_cad.tiling.model import TilingParams
+    from checker_cad.tiling.solve import tile_solutions
+
+    say = status or (lambda text: None)
+    out = Path(out)
+    _make_folder(out)
+    b = make_boundary(boundary=boundary, shape=shape, outline=outline, outline_size=outline_size,
+                      holes=holes)
+    params = TilingParams(time_limit=time_limit, seed=seed, workers=workers, search=search,
+                          warm_start=warm_start)
+    t0 = time.perf_counter()
+    say(f"tiling: {len(b.dirs)} boundary edges, {len(b.holes)} holes ...")
+
+    def on_solution(obj: float, t: float) -> None:
+        say(f"tiling: solution with objective {obj:g} after {t:.1f} s ...")
+
+    results = tile_solutions(
+        b, max(1, solutions), triangles=triangles, symmetry=symmetry, style=style,
+        style_weight=style_weight, params=params, space=space, on_solution=on_solution,
+        **read_control(control),
+    )
+    say("writing outputs ...")
+    write_outputs(results[0], out, lam=lam, solution=1)
+    if solutions > 1:
+        for k, r in enumerate(results, start=1):
+            write_outputs(r, out / f"solution_{k}", lam=lam, solution=k)
+    _remove_stale_solutions(out, len(results) if solutions > 1 else 0)
+    return TileReport(results, solutions, out, time.perf_counter() - t0)
