@@ -3,7 +3,10 @@
 Each sub-command lives in its own module ``checker_cad.cli.<name>`` that defines
 
 * ``register(subparsers) -> argparse.ArgumentParser``: adds its parser (light imports only);
-* ``run(args) -> int``: does the work (heavy imports inside) and returns the exit code.
+* ``run(args) -> int``: calls ONE pipeline function (heavy imports inside), prints its
+  summary and returns the exit code (0 success, 1 targets missed).
+
+:func:`main` maps errors to exit code 2 (bad input), with a one-line message and no traceback.
 
 ``main`` imports the modules lazily so that ``checker-cad --help`` stays fast.
 """
@@ -90,6 +93,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("checker-cad: interrupted", file=sys.stderr)
         return 130
+    except OSError as err:  # a file that cannot be read or written
+        print(f"checker-cad {args.command}: error: {err}", file=sys.stderr)
+        return 2
+    except Exception as err:  # noqa: BLE001 - never a traceback for a user; -v logs it
+        logging.getLogger("checker_cad.cli").info("unexpected error", exc_info=True)
+        print(f"checker-cad {args.command}: error: unexpected {type(err).__name__}: {err} "
+              "(run with -v for the traceback)", file=sys.stderr)
+        return 2
     finally:
         warnings.showwarning = previous_show
         if previous is not None:

@@ -1,0 +1,211 @@
+"""The Python API writes what the command line writes (issue 19): for every sub-command, the
+CLI (in process) and the public pipeline function write into two folders, and the files are
+compared byte for byte after masking what legitimately differs run to run:
+
+* JSON: parsed and compared as dicts without the timing keys (:data:`TIMING_KEYS`, at any
+  depth) and without the output folder's own path;
+* STEP: the header's ``FILE_NAME`` record (it holds the writing time) is dropped and the id of
+  every ``NEXT_ASSEMBLY_USAGE_OCCURRENCE`` masked (OCCT numbers them with a counter that runs
+  on over a process's STEP files); the geometry and the assembly (every line before the first
+  ``MECHANICAL_DESIGN_GEOMETRIC_PRESENTATION_REPRESENTATION``) are compared line by line; the
+  colour section after it, which OCCT writes in a hash-map order that changes run to run, is
+  compared as the sorted list of its records with their ``#n`` references masked;
+* DXF: ezdxf writes creation times and fresh GUIDs into the header, so the model-space
+  entities are compared instead (type, layer, closedness, points);
+* OBJ, STL, SVG, PNG: raw bytes.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from checker_cad.cli import main
+
+#: keys holding wall-clock times (or dicts of them), masked at any depth
+TIMING_KEYS = {"wall_s", "wall_s_total", "time_s", "timings", "timings_s", "solve_s", "seconds"}
+
+
+def _mask(obj, out_dir: str):
+    if isinstance(obj, dict):
+        return {k: _mask(v, out_dir) for k, v in obj.items() if k not in TIMING_KEYS}
+    if isinstance(obj, list):
+        return [_mask(v, out_dir) for v in obj]
+    if isinstance(obj, str):
+        return obj.replace(out_dir, "<out>")
+    return obj
+
+
+def _step_lines(path: Path) -> tuple[list[str], list[str]]:
+    text = path.read_text(errors="replace")
+    text = re.sub(r"NEXT_ASSEMBLY_USAGE_OCCURRENCE\('\d+'", "NEXT_ASSEMBLY_USAGE_OCCURRENCE('<id>'", text)
+    lines = [line for line in text.splitlines() if not line.startswith("FILE_NAME(")]
+    cut = next((i for i, line in enumerate(lines)
+                if "MECHANICAL_DESIGN_GEOMETRIC_PRESENTATION_REPRESENTATION" in line), len(lines))
+    styles = re.sub(r"#\d+", "#", "\n".join(lines[cut:])).split(";\n")
+    return lines[:cut], sorted(styles)
+
+
+def _dxf_entities(path: Path) -> list[tuple]:
+    ezdxf = pytest.importorskip("ezdxf")
+    doc = ezdxf.readfile(str(path))
+    out = []
+    for e in doc.modelspace():
+        pts = tuple(map(tuple, np.round(np.asarray(list(e.get_points("xy"))), 12).tolist())) \
+            if e.dxftype() == "LWPOLYLINE" else ()
+        out.append((e.dxftype(), e.dxf.layer, bool(getattr(e, "closed", False)), pts))
+    return out
+
+
+def assert_same_files(a: Path, b: Path) -> set[str]:
+    """Every file under ``a`` equals its twin under ``b`` (and no file is missing); returns the
+    relative names compared."""
+    names_a = {str(p.relative_to(a)) for p in a.rglob("*") if p.is_file()}
+    names_b = {str(p.relative_to(b)) for p in b.rglob("*") if p.is_file()}
+    assert names_a == names_b
+    for name in sorted(names_a):
+        fa, fb = a / name, b / name
+        suffix = fa.suffix.lower()
+        if suffix == ".json":
+            ja = _mask(json.loads(fa.read_text()), str(a))
+            jb = _mask(json.loads(fb.read_text()), str(b))
+            assert ja == jb, name
+        elif suffix in (".step", ".stp"):
+            assert _step_lines(fa) == _step_lines(fb), name
+        elif suffix == ".dxf":
+            ea, eb = _dxf_entities(fa), _dxf_entities(fb)
+            assert ea and ea == eb, name
+        else:
+            assert fa.read_bytes() == fb.read_bytes(), name
+    return names_a
+
+
+def test_masking_sees_a_real_difference(tmp_path):
+    # the comparison itself can fail: one changed number in a report is caught
+    for d, v in (("a", 1.0), ("b", 2.0)):
+        (tmp_path / d).mkdir()
+        (tmp_path / d / "report.json").write_text(json.dumps({"x": v, "wall_s": v}))
+    with pytest.raises(AssertionError):
+        assert_same_files(tmp_path / "a", tmp_path / "b")
+    (tmp_path / "b" / "report.json").write_text(json.dumps({"x": 1.0, "wall_s": 9.0}))
+    assert assert_same_files(tmp_path / "a", tmp_path / "b") == {"report.json"}
+
+
+# ---------------------------------------------------------------------------- optimize
+def _grid_obj(path: Path, n: int = 5) -> Path:
+    rng = np.random.default_rng(3)
+    x, y = np.meshgrid(np.arange(n + 1.0), np.arange(n + 1.0), indexing="ij")
+    V = np.stack([x + 0.3 * y, y, 0.4 * np.sin(x / 2.0) * np.cos(y / 3.0)], -1).reshape(-1, 3)
+    V[:, :2] += rng.uniform(-0.2, 0.2, (V.shape[0], 2))
+    idx = np.arange((n + 1) ** 2).reshape(n + 1, n + 1)
+    F = np.stack([idx[:-1, :-1], idx[1:, :-1], idx[1:, 1:], idx[:-1, 1:]], -1).reshape(-1, 4)
+    lines = [f"v {a:.17g} {b:.17g} {c:.17g}" for a, b, c in V]
+    lines += ["f " + " ".join(str(i + 1) for i in f) for f in F]
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+def test_optimize_api_equals_cli(tmp_path):
+    from checker_cad.pipeline.optimize_mesh import optimize_mesh
+
+    src = _grid_obj(tmp_path / "grid.obj")
+    argv = ["--ratios", "1,1.2", "--max-iter", "40"]
+    code = main(["optimize", str(src), "--out", str(tmp_path / "cli"), "--no-progress", *argv])
+    report = optimize_mesh(src, tmp_path / "api", ratios="1,1.2", max_iter=40)
+    assert code == (0 if report.success else 1)
+    names = assert_same_files(tmp_path / "cli", tmp_path / "api")
+    assert names == {"control.obj", "pattern.json", "report.json", "preview.png"}
+    data = json.loads((tmp_path / "api" / "report.json").read_text())
+    assert data == json.loads(json.dumps(report.to_json()))  # the file is to_json()
+    assert data["options"]["max_iter"] == 40 and data["options"]["ratios"] == "1,1.2"
+
+
+def test_optimize_retry_ladder_is_the_pipeline_s(tmp_path):
+    # a first attempt stopped at 2 steps does not converge: the ladder (in the pipeline) runs
+    # the low-drift rung and the positions fallbacks; the API and the CLI record the same
+    from checker_cad.pipeline.optimize_mesh import optimize_mesh
+
+    src = _grid_obj(tmp_path / "grid.obj")
+    main(["optimize", str(src), "--out", str(tmp_path / "cli"), "--no-progress", "--max-iter",
+          "2", "--no-preview"])
+    report = optimize_mesh(src, tmp_path / "api", max_iter=2, preview=False)
+    assert_same_files(tmp_path / "cli", tmp_path / "api")
+    data = report.to_json()
+    tried = (data["fallback"] or {}).get("attempts") or data["drift_retry"]
+    assert tried and tried[0]["reference"] == "surface"
+    assert any(a["method"] == "sobolev" for a in tried)
+
+
+# ---------------------------------------------------------------------------- panelize
+@pytest.fixture(scope="module")
+def facade_step(tmp_path_factory):
+    bd = pytest.importorskip("build123d")
+    from checker_cad.adapters.build123d_surface import facade_surface
+
+    path = tmp_path_factory.mktemp("in") / "facade.step"
+    bd.export_step(facade_surface(3000.0, 1500.0, 300.0, nu=5, nv=4), str(path))
+    return path
+
+
+def test_panelize_api_equals_cli(facade_step, tmp_path):
+    from checker_cad.pipeline import checkerboard, save
+
+    code = main(["panelize", str(facade_step), "--edge-length", "600", "--planar", "--max-iter",
+                 "40", "--out", str(tmp_path / "cli"), "--no-progress"])
+    res = checkerboard(str(facade_step), edge_length=600.0, planar=True, max_iter=40)
+    report = save(res, tmp_path / "api")
+    assert code == (0 if report.success else 1)
+    names = assert_same_files(tmp_path / "cli", tmp_path / "api")
+    assert names == {"control.obj", "pattern.json", "report.json", "kit.step", "kit.stl",
+                     "manifest.json", "preview.png"}
+    data = json.loads((tmp_path / "api" / "report.json").read_text())
+    # the default thickness: 10 % of the control mesh's mean edge length, made in the pipeline
+    assert data["thickness"] == pytest.approx(0.1 * res.control.mesh.mean_edge_length)
+    assert data["planar"] is True and data["n_panels"] > 0 and "kit" not in data
+
+
+# ---------------------------------------------------------------------------- demo
+def test_demo_api_equals_cli(tmp_path):
+    pytest.importorskip("build123d")
+    from checker_cad.pipeline.demo import run_demo
+
+    small = dict(edge_length=900.0, width=4000.0, height=2000.0, depth=400.0, max_iter=30,
+                 thickness=30.0)
+    argv = [x for k, v in small.items() for x in (f"--{k.replace('_', '-')}", str(v))]
+    code = main(["demo", "--out", str(tmp_path / "cli"), "--no-progress", *argv])
+    report = run_demo(tmp_path / "api", **small)
+    assert code == (0 if report.success else 1)
+    names = assert_same_files(tmp_path / "cli", tmp_path / "api")
+    assert names == {"control.obj", "pattern.json", "kit.step", "kit.stl", "manifest.json",
+                     "preview.png"}
+    assert report.n_panels == report.n_black + report.n_white > 0
+
+
+# ---------------------------------------------------------------------------- tile
+def test_tile_api_equals_cli(tmp_path):
+    pytest.importorskip("ortools")
+    from checker_cad.pipeline.tile import tile_to_folder
+
+    code = main(["tile", "--shape", "hexagon:2", "--solutions", "2", "--workers", "1",
+                 "--out", str(tmp_path / "cli")])
+    report = tile_to_folder(tmp_path / "api", shape="hexagon:2", solutions=2, workers=1)
+    assert code == (0 if report.success else 1)
+    names = assert_same_files(tmp_path / "cli", tmp_path / "api")
+    assert {"tiling.json", "pattern.dxf", "solution_2/pattern.png"} <= names
+    assert len(report.results) == 2 and report.to_json()["solutions"][0]["tiles"] > 0
+
+
+def test_tile_control_errors_come_from_the_pipeline(tmp_path):
+    from checker_cad.errors import TilingError
+    from checker_cad.pipeline.tile import read_control
+
+    bad = tmp_path / "c.json"
+    bad.write_text(json.dumps({"enforce": [[[0, 0, 0]]]}))
+    with pytest.raises(TilingError, match="4D lattice point"):
+        read_control(bad)
+    assert main(["tile", "--shape", "hexagon:2", "--control", str(bad), "--out",
+                 str(tmp_path / "o")]) == 2
