@@ -9,16 +9,16 @@ round, :data:`SNAP_MAX_ITER`), polishing a stalled result (:func:`_polish`,
 
 from __future__ import annotations
 
-import inspect
 import logging
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Mapping
 
 import numpy as np
 
 from checker_cad.pipeline.remeshing import ControlMesh
 
-__all__ = ["BAND_FRACTION", "DEFAULT_TOLERANCE", "POLISH_COS", "SNAP_MAX_ITER", "OptimiseStage", "optimise"]
+__all__ = ["BAND_FRACTION", "DEFAULT_TOLERANCE", "POLISH_COS", "SNAP_MAX_ITER", "OptimiseStage",
+           "OptimizerOptions", "optimise"]
 
 # the package's one logger, named as before the split (not __name__)
 log = logging.getLogger("checker_cad.pipeline")
@@ -76,13 +76,61 @@ class OptimiseStage:
         return float((self.first or self.result).max_abs_cos_initial)
 
 
+# ---------------------------------------------------------------------------- options
+@dataclass(frozen=True)
+class OptimizerOptions:
+    """The keyword arguments of :func:`checker_cad.solve.optimize` that the runs of one
+    :func:`optimise` call share, built in one place (:func:`_setup`).
+
+    Each run varies them with :meth:`with_` / :meth:`without` and calls :meth:`run`, the one
+    place that calls the optimizer; :meth:`measure` gives a mesh's figures.
+    """
+
+    kwargs: Mapping[str, Any] = field(default_factory=dict)
+
+    @classmethod
+    def of(cls, kw: "OptimizerOptions | Mapping[str, Any] | None") -> "OptimizerOptions":
+        return kw if isinstance(kw, OptimizerOptions) else cls(dict(kw or {}))
+
+    def __contains__(self, name: str) -> bool:
+        return name in self.kwargs
+
+    def get(self, name: str, default: Any = None) -> Any:
+        return self.kwargs.get(name, default)
+
+    def with_(self, **changes: Any) -> "OptimizerOptions":
+        return OptimizerOptions({**self.kwargs, **changes})
+
+    def without(self, *names: str) -> "OptimizerOptions":
+        return OptimizerOptions({k: v for k, v in self.kwargs.items() if k not in names})
+
+    def run(self, mesh: Any, *, reference: Any, close: float, max_iter: int, **more: Any) -> Any:
+        """:func:`checker_cad.solve.optimize` with these options (``more`` overrides them)."""
+        from checker_cad.solve import optimize
+
+        return optimize(mesh, reference=reference, close=close, max_iter=int(max_iter),
+                        **{**self.kwargs, **more})
+
+    def measure(self, mesh: Any) -> Any:
+        """The figures of ``mesh`` under the hard terms, by a zero-step optimizer run."""
+        return self.without("decay", "boundary", "fixed").run(mesh, reference=None, close=0.0,
+                                                             max_iter=0)
+
+
+@dataclass
+class _Setup:
+    """What :func:`optimise` derives from its arguments before the first run."""
+
+    opts: OptimizerOptions
+    fixed: np.ndarray | None  # vertices that never move (boundary with fix_boundary, corners)
+    reference: Any  # the closeness reference for the first run
+    on_curve: np.ndarray | None  # vertices that belong on boundary / feature curves
+    sharp: np.ndarray  # of those, the ones on sharp edges inside the mesh
+    callback: Any  # the user's optimizer callback
+    tol_abs: float | None  # the distance tolerance in model units (planar only)
+
+
 # ---------------------------------------------------------------------------- stage 2
-def _optimizer_takes(name: str) -> bool:
-    from checker_cad.solve import optimize
-
-    return name in inspect.signature(optimize).parameters
-
-
 def optimise(
     control: ControlMesh,
     *,
@@ -131,124 +179,29 @@ def optimise(
     -------
     OptimiseStage
     """
-    from checker_cad.solve import optimize
-
     check_tolerance(tolerance)
-    mesh = control.mesh
-    proj = control.projector
-    kw: dict[str, Any] = dict(optimizer_kwargs)
-    if planar:
-        kw["planar"] = 1.0 if planar is True else float(planar)
-    if ratio is not None:
-        kw["ratio"] = ratio
-    fixed = mesh.boundary_vertex_mask.copy() if fix_boundary else np.zeros(mesh.n_vertices, dtype=bool)
-    corners = getattr(proj, "corners", None)
-    if corners is not None and len(corners):
-        # vertices at the shape's corners (ends of boundary / sharp edges) do not move
-        from scipy.spatial import cKDTree
-
-        dist, _ = cKDTree(corners).query(mesh.V)
-        fixed |= dist <= 1e-6 * control.bbox_diagonal
-    if np.any(fixed):
-        kw["fixed"] = fixed
-    else:
-        fixed = None
-    if _optimizer_takes("boundary") and "boundary" not in kw and np.any(mesh.boundary_vertex_mask):
-        kw["boundary"] = "fixed" if fix_boundary else boundary
-    if _optimizer_takes("decay") and "decay" not in kw:
-        # a slower decay of the closeness term keeps the mesh on the surface while the
-        # hard terms converge (measured: facade 7e-3 -> 4e-3, torus 8e-3 -> 4e-7 x bbox)
-        kw["decay"] = 0.6
-    reference = proj.reference_for(mesh.boundary_vertex_mask, mesh.V) if hasattr(proj, "reference_for") else proj
-    on_curve = getattr(reference, "on_curve", None)
-    if on_curve is not None and len(on_curve) == mesh.n_vertices:
-        # vertices on sharp feature edges inside the mesh (a cylinder's rims, a box's edges) have
-        # no hard sliding constraint: they keep their place, the others move around them
-        sharp = on_curve & ~mesh.boundary_vertex_mask
-    else:
-        sharp = np.zeros(mesh.n_vertices, dtype=bool)
-    n_rounds = 1
-    first = None
-    user_cb = kw.pop("callback", None)
-    tol_abs = None
-    if planar and tolerance is not None and hasattr(proj, "distance"):
-        tol_abs = float(tolerance) * float(control.bbox_diagonal)
-
-    def first_run(mesh0: Any, ref: Any, kw_run: dict[str, Any]) -> tuple[Any, dict[str, Any]]:
-        return _run_within_tolerance(mesh0, ref, close=close, max_iter=max_iter, kw=kw_run,
-                                     tol_abs=tol_abs, user_callback=user_cb, distance=proj.distance,
-                                     bbox_diagonal=float(control.bbox_diagonal))
-
-    if np.any(sharp):
-        kw_sharp = {**kw, "fixed": sharp if fixed is None else (fixed | sharp)}
-        res, schedule = first_run(mesh, reference, kw_sharp)
-        if res.success:
-            fixed, kw = kw_sharp["fixed"], kw_sharp
-        else:  # e.g. a quad with all four corners on sharp edges: let them move after all
-            log.info("with the sharp-edge vertices held: %s; optimising with them free", res.message)
-            res, schedule = first_run(mesh, proj.reference_for(mesh.boundary_vertex_mask, mesh.V), kw)
-    else:
-        res, schedule = first_run(mesh, reference, kw)
-    if user_cb is not None:
-        kw["callback"] = user_cb
+    mesh, proj = control.mesh, control.projector
+    setup = _setup(control, planar, ratio, fix_boundary, boundary, tolerance, optimizer_kwargs)
+    res, schedule = _first_round(control, setup, close, max_iter)
+    if setup.callback is not None:
+        setup.opts = setup.opts.with_(callback=setup.callback)
     banded = schedule.get("mode") == "tolerance band"
+    on_curve = setup.on_curve
+    n_rounds, first = 1, None
     if snap and res.success and on_curve is not None and np.any(on_curve):
-        # the closeness pull is soft: put the vertices that belong on boundary / feature
-        # curves exactly onto them, hold them there and let the rest re-converge
-        cur = res.mesh if res.mesh is not None else mesh.copy(V=res.V)
-        V = cur.V.copy()
-        V[on_curve] = proj.project_to_boundary(V[on_curve]).foot
-        hold = on_curve | (fixed if fixed is not None else False)
-        # converged means |cos| <= 1e-8 here (a corner-angle error below 6e-7 degrees): with the
-        # curve vertices held, the last digits of 1e-12 are not always reachable
-        kw2 = {**kw, "fixed": hold, "tol_cos": max(float(kw.get("tol_cos", 1e-12)), 1e-8)}
-        if "boundary" in kw2:
-            kw2["boundary"] = "free"
-        ref2 = proj.reference_for(None, V)
-        close2 = close
-        if banded:
-            # held within the band: no pull back to the surface (it would undo the planarity
-            # that the band allowed), the hard terms alone re-converge after the snap
-            ref2, close2 = None, 0.0
-            kw2.pop("decay", None)
-        # the snap round starts converged up to the snap: when it needs more than SNAP_MAX_ITER
-        # steps it is stalling against the held curve vertices (measured on the 5k facade
-        # with E_plan: -4 after 151 and 161 steps, 60 s, both discarded), so it is cut short
-        snap_iter = min(int(max_iter), SNAP_MAX_ITER)
-        res2 = optimize(cur.copy(V=V), reference=ref2, close=close2, max_iter=snap_iter, **kw2)
-        if not res2.success and "boundary" in kw and np.any(mesh.boundary_vertex_mask):
-            # too stiff with every curve vertex held: let the mesh-boundary ones slide along
-            # the snapped boundary (chords of the curves) and snap them once more at the end
-            hold2 = (fixed if fixed is not None else np.zeros(mesh.n_vertices, bool)) | (on_curve & ~mesh.boundary_vertex_mask)
-            kw3 = {**kw2, "fixed": hold2, "boundary": "slide"}
-            res3 = optimize(cur.copy(V=V), reference=proj.reference_for(None, V), close=close,
-                            max_iter=snap_iter, **kw3)
-            if res3.success:
-                res2 = res3
-        # accepted when converged, or stalled this close to it: |cos| 1e-8 is a corner-angle
-        # error of 6e-7 degrees
-        near = (
-            res2.max_abs_cos <= 1e-8
-            and (not planar or res2.max_planarity <= 1e-7)
-            and (ratio is None or res2.max_ratio_error <= 1e-7)
-        )
-        if res2.success or near:
-            first, res, n_rounds = res, res2, 2
-            log.info("curve vertices snapped; re-converged: %s", res2.message)
-            if res2.max_abs_cos > POLISH_COS:
-                # with the band the snap round already was the held, pull-free variant
-                res = _polish(res2, cur, hold, kw2, max_iter, held=not banded)
-        else:
-            log.info("re-convergence with snapped curve vertices failed (%s); keeping the first result", res2.message)
-    assert res is not None
+        snapped = _snap_round(control, setup, res, close, max_iter, banded,
+                              planar=bool(planar), ratio=ratio)
+        if snapped is not None:
+            first, res, n_rounds = res, snapped, 2
     out = res.mesh if res.mesh is not None else mesh.copy(V=res.V)
     d = proj.distance(out.V)
+    tol_abs = setup.tol_abs
     if tol_abs is not None and schedule.get("planarity_blocked"):
         if float(d.max()) > tol_abs and on_curve is not None and np.any(on_curve):
             # the band run is not snapped: vertices that belong on the boundary / feature
             # curves may have slid past them; put them back (the targets are unmet anyway, the
             # tolerance was asked for) and re-measure the figures of the snapped mesh
-            res, out, d = _snap_blocked(res, out, on_curve, proj, kw, schedule)
+            res, out, d = _snap_blocked(res, out, on_curve, proj, setup.opts, schedule)
         res = _blocked_message(res, float(d.max()), tol_abs, float(control.bbox_diagonal))
     return OptimiseStage(
         mesh=out,
@@ -260,6 +213,124 @@ def optimise(
         first=first,
         schedule=schedule,
     )
+
+
+def _setup(control: ControlMesh, planar: bool | float, ratio: Any, fix_boundary: bool,
+           boundary: str, tolerance: float | None, optimizer_kwargs: dict[str, Any]) -> _Setup:
+    """The optimizer options, the held vertices and the reference of :func:`optimise`."""
+    mesh, proj = control.mesh, control.projector
+    bmask = mesh.boundary_vertex_mask
+    kw: dict[str, Any] = dict(optimizer_kwargs)
+    user_cb = kw.pop("callback", None)
+    if planar:
+        kw["planar"] = 1.0 if planar is True else float(planar)
+    if ratio is not None:
+        kw["ratio"] = ratio
+    fixed = bmask.copy() if fix_boundary else np.zeros(mesh.n_vertices, dtype=bool)
+    corners = getattr(proj, "corners", None)
+    if corners is not None and len(corners):
+        # vertices at the shape's corners (ends of boundary / sharp edges) do not move
+        from scipy.spatial import cKDTree
+
+        dist, _ = cKDTree(corners).query(mesh.V)
+        fixed |= dist <= 1e-6 * control.bbox_diagonal
+    if np.any(fixed):
+        kw["fixed"] = fixed
+    if "boundary" not in kw and np.any(bmask):
+        kw["boundary"] = "fixed" if fix_boundary else boundary
+    # a slower decay of the closeness term keeps the mesh on the surface while the hard terms
+    # converge (measured: facade 7e-3 -> 4e-3, torus 8e-3 -> 4e-7 x bbox)
+    kw.setdefault("decay", 0.6)
+    reference = proj.reference_for(bmask, mesh.V) if hasattr(proj, "reference_for") else proj
+    on_curve = getattr(reference, "on_curve", None)
+    if on_curve is not None and len(on_curve) == mesh.n_vertices:
+        # vertices on sharp feature edges inside the mesh (a cylinder's rims, a box's edges)
+        # have no hard sliding constraint: they keep their place, the others move around them
+        sharp = on_curve & ~bmask
+    else:
+        sharp = np.zeros(mesh.n_vertices, dtype=bool)
+    tol_abs = None
+    if planar and tolerance is not None and hasattr(proj, "distance"):
+        tol_abs = float(tolerance) * float(control.bbox_diagonal)
+    return _Setup(OptimizerOptions(kw), fixed if np.any(fixed) else None, reference, on_curve,
+                  sharp, user_cb, tol_abs)
+
+
+def _first_round(control: ControlMesh, setup: _Setup, close: float,
+                 max_iter: int) -> tuple[Any, dict[str, Any]]:
+    """The first run (:func:`_run_within_tolerance`), with the sharp-edge vertices held when
+    there are any and that converges (``setup`` keeps them held then)."""
+    mesh, proj = control.mesh, control.projector
+
+    def first_run(ref: Any, opts: OptimizerOptions) -> tuple[Any, dict[str, Any]]:
+        return _run_within_tolerance(mesh, ref, close=close, max_iter=max_iter, kw=opts,
+                                     tol_abs=setup.tol_abs, user_callback=setup.callback,
+                                     distance=proj.distance,
+                                     bbox_diagonal=float(control.bbox_diagonal))
+
+    if not np.any(setup.sharp):
+        return first_run(setup.reference, setup.opts)
+    held = setup.sharp if setup.fixed is None else (setup.fixed | setup.sharp)
+    res, schedule = first_run(setup.reference, setup.opts.with_(fixed=held))
+    if res.success:
+        setup.fixed, setup.opts = held, setup.opts.with_(fixed=held)
+        return res, schedule
+    # e.g. a quad with all four corners on sharp edges: let them move after all
+    log.info("with the sharp-edge vertices held: %s; optimising with them free", res.message)
+    return first_run(proj.reference_for(mesh.boundary_vertex_mask, mesh.V), setup.opts)
+
+
+def _snap_round(control: ControlMesh, setup: _Setup, res: Any, close: float, max_iter: int,
+                banded: bool, *, planar: bool, ratio: Any) -> Any:
+    """Put the curve vertices onto their curves, hold them and re-converge the rest.
+
+    The closeness pull is soft: the vertices that belong on boundary / feature curves are put
+    exactly onto them. Returns the re-converged (and maybe polished) result, or None when it
+    failed (the first result stands).
+    """
+    mesh, proj = control.mesh, control.projector
+    bmask = mesh.boundary_vertex_mask
+    on_curve, fixed, opts = setup.on_curve, setup.fixed, setup.opts
+    cur = res.mesh if res.mesh is not None else mesh.copy(V=res.V)
+    V = cur.V.copy()
+    V[on_curve] = proj.project_to_boundary(V[on_curve]).foot
+    hold = on_curve | (fixed if fixed is not None else False)
+    # converged means |cos| <= 1e-8 here (a corner-angle error below 6e-7 degrees): with the
+    # curve vertices held, the last digits of 1e-12 are not always reachable
+    opts2 = opts.with_(fixed=hold, tol_cos=max(float(opts.get("tol_cos", 1e-12)), 1e-8))
+    if "boundary" in opts2:
+        opts2 = opts2.with_(boundary="free")
+    ref2, close2 = proj.reference_for(None, V), close
+    if banded:
+        # held within the band: no pull back to the surface (it would undo the planarity that
+        # the band allowed), the hard terms alone re-converge after the snap
+        ref2, close2, opts2 = None, 0.0, opts2.without("decay")
+    # the snap round starts converged up to the snap: when it needs more than SNAP_MAX_ITER
+    # steps it is stalling against the held curve vertices (measured on the 5k facade with
+    # E_plan: -4 after 151 and 161 steps, 60 s, both discarded), so it is cut short
+    snap_iter = min(int(max_iter), SNAP_MAX_ITER)
+    res2 = opts2.run(cur.copy(V=V), reference=ref2, close=close2, max_iter=snap_iter)
+    if not res2.success and "boundary" in opts and np.any(bmask):
+        # too stiff with every curve vertex held: let the mesh-boundary ones slide along the
+        # snapped boundary (chords of the curves) and snap them once more at the end
+        hold2 = (fixed if fixed is not None else np.zeros(mesh.n_vertices, bool)) | (on_curve & ~bmask)
+        res3 = opts2.with_(fixed=hold2, boundary="slide").run(
+            cur.copy(V=V), reference=proj.reference_for(None, V), close=close, max_iter=snap_iter)
+        if res3.success:
+            res2 = res3
+    # accepted when converged, or stalled this close to it: |cos| 1e-8 is a corner-angle
+    # error of 6e-7 degrees
+    near = (res2.max_abs_cos <= 1e-8 and (not planar or res2.max_planarity <= 1e-7)
+            and (ratio is None or res2.max_ratio_error <= 1e-7))
+    if not (res2.success or near):
+        log.info("re-convergence with snapped curve vertices failed (%s); keeping the first "
+                 "result", res2.message)
+        return None
+    log.info("curve vertices snapped; re-converged: %s", res2.message)
+    if res2.max_abs_cos > POLISH_COS:
+        # with the band the snap round already was the held, pull-free variant
+        return _polish(res2, cur, hold, opts2, max_iter, held=not banded)
+    return res2
 
 
 def check_tolerance(tolerance: float | None) -> None:
@@ -284,8 +355,8 @@ SNAP_MAX_ITER = 70
 POLISH_COS = 1e-11
 
 
-def _polish(res: Any, like: Any, hold: np.ndarray, kw: dict[str, Any], max_iter: int,
-            held: bool = True) -> Any:
+def _polish(res: Any, like: Any, hold: np.ndarray, kw: OptimizerOptions | Mapping[str, Any],
+            max_iter: int, held: bool = True) -> Any:
     """Finish a run that stalled near orthogonality under the soft closeness pull.
 
     A few LM steps on the hard terms alone, with the curve vertices still held, move the mesh by
@@ -293,10 +364,9 @@ def _polish(res: Any, like: Any, hold: np.ndarray, kw: dict[str, Any], max_iter:
     ``|cos| <= 1e-12``; the polished result is kept only if it is better. ``held=False`` skips
     the variant with every curve vertex held (when the caller's run was exactly that).
     """
-    from checker_cad.solve import optimize
-
+    opts = OptimizerOptions.of(kw)
     cur = res.mesh if res.mesh is not None else like.copy(V=res.V)
-    base = {k: v for k, v in kw.items() if k not in ("decay", "tol_cos", "fixed", "boundary")}
+    base = opts.without("decay", "tol_cos", "fixed", "boundary")
     best = res
     # 1: curve vertices held; 2: mesh-boundary vertices sliding along the boundary polyline
     # (a quad with all four corners held cannot change: seen on remeshed triangle inputs)
@@ -304,13 +374,13 @@ def _polish(res: Any, like: Any, hold: np.ndarray, kw: dict[str, Any], max_iter:
     variants = ((hold, "free"), (hold & ~bmask, "slide"))
     for fixed, boundary in variants if held else variants[1:]:
         try:
-            pol = optimize(cur, close=0.0, reference=None, max_iter=min(int(max_iter), 30),
-                           tol_cos=1e-12, fixed=fixed, boundary=boundary, **base)
+            pol = base.run(cur, reference=None, close=0.0, max_iter=min(int(max_iter), 30),
+                           tol_cos=1e-12, fixed=fixed, boundary=boundary)
         except Exception as err:  # noqa: BLE001 - a polish must never lose a good result
             log.info("polish step failed (%s); keeping the result", err)
             continue
         if np.isfinite(pol.max_abs_cos) and pol.max_abs_cos < best.max_abs_cos and (
-            not kw.get("planar") or pol.max_planarity <= max(res.max_planarity, 1e-7)
+            not opts.get("planar") or pol.max_planarity <= max(res.max_planarity, 1e-7)
         ):
             log.info("polished: max |cos| %.2e -> %.2e", best.max_abs_cos, pol.max_abs_cos)
             best = pol
@@ -383,7 +453,7 @@ def _run_within_tolerance(
     *,
     close: float,
     max_iter: int,
-    kw: dict[str, Any],
+    kw: OptimizerOptions | Mapping[str, Any],
     tol_abs: float | None,
     user_callback: Any,
     distance: Any = None,
@@ -401,87 +471,113 @@ def _run_within_tolerance(
     Returns the last run's result (never reported converged unless it is) and the schedule.
     """
     from checker_cad.pipeline.closeness import ProgressStop, TrackedReference
-    from checker_cad.solve import optimize
 
+    opts = OptimizerOptions.of(kw)
     if tol_abs is None:
-        res = optimize(mesh0, reference=reference, close=close, max_iter=max_iter,
-                       callback=user_callback, **kw)
+        res = opts.run(mesh0, reference=reference, close=close, max_iter=max_iter,
+                       callback=user_callback)
         return res, {"mode": "decaying pull"}
     sched: dict[str, Any] = {"mode": "decaying pull", "tolerance_abs": float(tol_abs),
                              "band_abs": float(BAND_FRACTION * tol_abs), "runs": []}
     tracked = TrackedReference(reference)
     stop = ProgressStop(reference=tracked, drift_limit=HANDOVER_FRACTION * tol_abs)
-    res = optimize(mesh0, reference=tracked, close=close, max_iter=max_iter,
-                   callback=_chain(stop, user_callback), **kw)
+    res = opts.run(mesh0, reference=tracked, close=close, max_iter=max_iter,
+                   callback=_chain(stop, user_callback))
     sched["runs"].append(_summary(res, stop.reason, tracked.max_distance, bbox_diagonal))
     sched["max_abs_cos_initial"] = float(res.max_abs_cos_initial)  # of the input mesh
     if stop.reason != "drift":
         return res, sched
-    # 2: held within the band
-    sched["mode"] = "tolerance band"
-    sched["drift_at_handover_rel"] = float(tracked.max_distance / bbox_diagonal)
-    tracked.band = BAND_FRACTION * tol_abs
-    done = int(res.iterations)
-    cur = res.mesh if res.mesh is not None else mesh0.copy(V=res.V)
-    stop1 = ProgressStop(near_cos=NEAR_COS, near_planarity=NEAR_PLANARITY,
-                         stall_window=BAND_STALL_WINDOW, stall_factor=BAND_STALL_FACTOR, stall_soft=True)
-    res1 = optimize(cur, reference=tracked, close=close,
-                    max_iter=max(min(int(max_iter) - done, BAND_MAX_ITER), 1),
-                    callback=_chain(stop1, user_callback), **{**kw, "decay": 1.0})
-    sched["runs"].append(_summary(res1, stop1.reason, tracked.max_distance, bbox_diagonal))
-    if not (res1.success or stop1.reason == "near"):
-        return _blocked(res1, sched, done, stop1.reason, tol_abs, bbox_diagonal, tracked=tracked,
-                        close=close, kw=kw, user_callback=user_callback), sched
-    if res1.success:
-        sched["iterations_before"] = done
-        sched["planarity_blocked"] = False
-        return res1, sched
-    # 3: the hard terms alone
-    done += int(res1.iterations)
-    cur1 = res1.mesh if res1.mesh is not None else cur.copy(V=res1.V)
-    kw2 = {k: v for k, v in kw.items() if k != "decay"}
-    res2 = optimize(cur1, reference=None, close=0.0, max_iter=max(int(max_iter) - done, 1),
-                    callback=user_callback, **kw2)
-    d2 = float(np.max(distance(res2.V))) if distance is not None else None
-    sched["runs"].append(_summary(res2, None, d2, bbox_diagonal))
-    if res2.success and (d2 is None or d2 <= tol_abs):
-        sched["iterations_before"] = done
-        sched["planarity_blocked"] = False
-        return res2, sched
-    return _blocked(res1, sched, done - int(res1.iterations), "finish", tol_abs, bbox_diagonal,
-                    tracked=tracked, close=close, kw=kw, user_callback=user_callback), sched
+    band = _Band(opts, tracked, sched, close, max_iter, tol_abs, user_callback, distance,
+                 bbox_diagonal)
+    return band.run(res, mesh0), sched
+
+
+@dataclass
+class _Band:
+    """Steps 2 and 3 of :func:`_run_within_tolerance`: the run held within the dead band, then
+    the hard terms alone; the schedule ``sched`` records them."""
+
+    opts: OptimizerOptions
+    tracked: Any
+    sched: dict[str, Any]
+    close: float
+    max_iter: int
+    tol_abs: float
+    user_callback: Any
+    distance: Any
+    diag: float
+
+    def blocked(self, res: Any, before: int, reason: str | None) -> Any:
+        return _blocked(res, self.sched, before, reason, self.tol_abs, self.diag,
+                        tracked=self.tracked, close=self.close, kw=self.opts,
+                        user_callback=self.user_callback)
+
+    def run(self, res: Any, mesh0: Any) -> Any:
+        from checker_cad.pipeline.closeness import ProgressStop
+
+        sched, tracked = self.sched, self.tracked
+        sched["mode"] = "tolerance band"
+        sched["drift_at_handover_rel"] = float(tracked.max_distance / self.diag)
+        tracked.band = BAND_FRACTION * self.tol_abs
+        done = int(res.iterations)
+        cur = res.mesh if res.mesh is not None else mesh0.copy(V=res.V)
+        stop1 = ProgressStop(near_cos=NEAR_COS, near_planarity=NEAR_PLANARITY,
+                             stall_window=BAND_STALL_WINDOW, stall_factor=BAND_STALL_FACTOR,
+                             stall_soft=True)
+        res1 = self.opts.run(cur, reference=tracked, close=self.close,
+                             max_iter=max(min(int(self.max_iter) - done, BAND_MAX_ITER), 1),
+                             callback=_chain(stop1, self.user_callback), decay=1.0)
+        sched["runs"].append(_summary(res1, stop1.reason, tracked.max_distance, self.diag))
+        if not (res1.success or stop1.reason == "near"):
+            return self.blocked(res1, done, stop1.reason)
+        if res1.success:
+            sched["iterations_before"] = done
+            sched["planarity_blocked"] = False
+            return res1
+        # 3: the hard terms alone
+        done += int(res1.iterations)
+        cur1 = res1.mesh if res1.mesh is not None else cur.copy(V=res1.V)
+        res2 = self.opts.without("decay").run(cur1, reference=None, close=0.0,
+                                              max_iter=max(int(self.max_iter) - done, 1),
+                                              callback=self.user_callback)
+        d2 = float(np.max(self.distance(res2.V))) if self.distance is not None else None
+        sched["runs"].append(_summary(res2, None, d2, self.diag))
+        if res2.success and (d2 is None or d2 <= self.tol_abs):
+            sched["iterations_before"] = done
+            sched["planarity_blocked"] = False
+            return res2
+        return self.blocked(res1, done - int(res1.iterations), "finish")
 
 
 def _blocked(res: Any, sched: dict[str, Any], before: int, reason: str | None, tol_abs: float,
-             diag: float, *, tracked: Any = None, close: float = 1.0, kw: dict[str, Any] | None = None,
+             diag: float, *, tracked: Any = None, close: float = 1.0,
+             kw: OptimizerOptions | Mapping[str, Any] | None = None,
              user_callback: Any = None) -> Any:
     """Planarity conflicts with the tolerance: the banded result, never reported converged.
 
     With ``tracked`` (the band) the black rectangles are finished first: E_orth alone with the
     band held (orthogonality needs no shape change), then the white-face planarity of that mesh
-    is measured by a zero-step optimizer run with E_plan.
+    is measured (:meth:`OptimizerOptions.measure`, with E_plan).
     """
     import dataclasses
 
-    from checker_cad.solve import optimize
     from checker_cad.solve.result import Status
 
     sched["iterations_before"] = int(before)
     sched["planarity_blocked"] = True
     if tracked is not None and kw is not None:
-        cur = res.mesh
         from checker_cad.pipeline.closeness import ProgressStop
 
+        opts = OptimizerOptions.of(kw)
         # E_plan kept at a small weight so that the planarity reached is not thrown away
-        kw_o = {**{k: v for k, v in kw.items() if k != "decay"},
-                "planar": BLOCKED_PLANAR_WEIGHT * float(kw.get("planar", 1.0))}
+        opts_o = opts.without("decay").with_(
+            planar=BLOCKED_PLANAR_WEIGHT * float(opts.get("planar", 1.0)))
         stop = ProgressStop(near_cos=1e-8)
-        orth = optimize(cur, reference=tracked, close=close, decay=1.0, max_iter=30,
-                        callback=_chain(stop, user_callback), **kw_o)
+        orth = opts_o.run(res.mesh, reference=tracked, close=close, max_iter=30, decay=1.0,
+                          callback=_chain(stop, user_callback))
         sched["runs"].append(_summary(orth, "orthogonality with the band", tracked.max_distance, diag))
         sched["iterations_before"] += int(res.iterations)
-        kw_m = {k: v for k, v in kw.items() if k not in ("decay", "boundary", "fixed")}
-        res = optimize(orth.mesh, reference=None, close=0.0, max_iter=0, **kw_m)
+        res = opts.measure(orth.mesh)
         res = dataclasses.replace(res, iterations=int(orth.iterations), history=orth.history,
                                   extra={**orth.extra, "measured_by": "zero-step E_plan run"})
     why = {"stall": "its progress stalled", "finish": "the finishing run left the tolerance or "
@@ -494,13 +590,12 @@ def _blocked(res: Any, sched: dict[str, Any], before: int, reason: str | None, t
     return dataclasses.replace(res, status=int(Status.CONFLICT), success=False, message=msg)
 
 
-def _snap_blocked(res: Any, out: Any, on_curve: np.ndarray, proj: Any, kw: dict[str, Any],
+def _snap_blocked(res: Any, out: Any, on_curve: np.ndarray, proj: Any,
+                  kw: OptimizerOptions | Mapping[str, Any],
                   schedule: dict[str, Any]) -> tuple[Any, Any, np.ndarray]:
     """A blocked result with its curve vertices put back onto their curves, kept when that
     brings it closer to the surface; its figures are measured by a zero-step optimizer run."""
     import dataclasses
-
-    from checker_cad.solve import optimize
 
     V = out.V.copy()
     V[on_curve] = proj.project_to_boundary(V[on_curve]).foot
@@ -508,8 +603,7 @@ def _snap_blocked(res: Any, out: Any, on_curve: np.ndarray, proj: Any, kw: dict[
     d_old, d_new = proj.distance(out.V), proj.distance(V)
     if not float(d_new.max()) < float(d_old.max()):
         return res, out, d_old
-    kw_m = {k: v for k, v in kw.items() if k not in ("decay", "boundary", "fixed")}
-    m = optimize(snapped, reference=None, close=0.0, max_iter=0, **kw_m)
+    m = OptimizerOptions.of(kw).measure(snapped)
     schedule["snapped_after_block"] = int(np.count_nonzero(on_curve))
     res = dataclasses.replace(res, V=m.V, mesh=m.mesh, max_abs_cos=m.max_abs_cos,
                               max_planarity=m.max_planarity,
