@@ -180,7 +180,6 @@ def optimise(
     OptimiseStage
     """
     check_tolerance(tolerance)
-    mesh, proj = control.mesh, control.projector
     setup = _setup(control, planar, ratio, fix_boundary, boundary, tolerance, optimizer_kwargs)
     res, schedule = _first_round(control, setup, close, max_iter)
     if setup.callback is not None:
@@ -193,16 +192,7 @@ def optimise(
                               planar=bool(planar), ratio=ratio)
         if snapped is not None:
             first, res, n_rounds = res, snapped, 2
-    out = res.mesh if res.mesh is not None else mesh.copy(V=res.V)
-    d = proj.distance(out.V)
-    tol_abs = setup.tol_abs
-    if tol_abs is not None and schedule.get("planarity_blocked"):
-        if float(d.max()) > tol_abs and on_curve is not None and np.any(on_curve):
-            # the band run is not snapped: vertices that belong on the boundary / feature
-            # curves may have slid past them; put them back (the targets are unmet anyway, the
-            # tolerance was asked for) and re-measure the figures of the snapped mesh
-            res, out, d = _snap_blocked(res, out, on_curve, proj, setup.opts, schedule)
-        res = _blocked_message(res, float(d.max()), tol_abs, float(control.bbox_diagonal))
+    res, out, d = _final_mesh(control, setup, res, schedule)
     return OptimiseStage(
         mesh=out,
         result=res,
@@ -213,6 +203,23 @@ def optimise(
         first=first,
         schedule=schedule,
     )
+
+
+def _final_mesh(control: ControlMesh, setup: _Setup, res: Any,
+                schedule: dict[str, Any]) -> tuple[Any, Any, np.ndarray]:
+    """The result, its mesh and its vertices' distances to the surface; a result blocked by
+    the tolerance gets its curve vertices back on their curves and its message."""
+    proj, on_curve, tol_abs = control.projector, setup.on_curve, setup.tol_abs
+    out = res.mesh if res.mesh is not None else control.mesh.copy(V=res.V)
+    d = proj.distance(out.V)
+    if tol_abs is not None and schedule.get("planarity_blocked"):
+        if float(d.max()) > tol_abs and on_curve is not None and np.any(on_curve):
+            # the band run is not snapped: vertices that belong on the boundary / feature
+            # curves may have slid past them; put them back (the targets are unmet anyway, the
+            # tolerance was asked for) and re-measure the figures of the snapped mesh
+            res, out, d = _snap_blocked(res, out, on_curve, proj, setup.opts, schedule)
+        res = _blocked_message(res, float(d.max()), tol_abs, float(control.bbox_diagonal))
+    return res, out, d
 
 
 def _setup(control: ControlMesh, planar: bool | float, ratio: Any, fix_boundary: bool,

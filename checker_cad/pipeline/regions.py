@@ -276,12 +276,9 @@ def checkerboard_regions(
     """
     from checker_cad.adapters.gmsh_quad import edge_length_for
     from checker_cad.adapters.inputs import load_input, require_closed, shape_area, shape_bbox
-    from checker_cad.adapters.regions import is_flat
     from checker_cad.mesh import pattern_metrics
-    from checker_cad.pipeline.one_call import CheckerboardResult, remesh_and_optimise
     from checker_cad.pipeline.optimising import check_tolerance
     from checker_cad.pipeline.panels import timed_panels
-    from checker_cad.pipeline.pattern import make_pattern
     from checker_cad.pipeline.remeshing import _check_density
 
     t0 = time.perf_counter()
@@ -293,38 +290,15 @@ def checkerboard_regions(
     h = edge_length_for(area, edge_length=edge_length, n_faces=n_faces)
     lo, hi = shape_bbox(shape)
     t: dict[str, float] = {"remesh": 0.0, "optimise": 0.0, "pattern": 0.0}
-    done = []
     diag_all = float(np.linalg.norm(np.asarray(hi) - np.asarray(lo)))
     tolerance = optimise_kwargs.pop("tolerance", None)
     check_tolerance(tolerance)
+    done = []
     for i, region in enumerate(regions):
-        ts = time.perf_counter()
         kw = dict(optimise_kwargs)
-        if tolerance is not None and not is_flat(region):
-            # the tolerance is a fraction of the WHOLE shape's diagonal; a flat region needs
-            # none (its white faces are planar while its vertices stay in the plane)
-            rlo, rhi = shape_bbox(region)
-            r_diag = float(np.linalg.norm(np.asarray(rhi) - np.asarray(rlo)))
-            kw["tolerance"] = min(float(tolerance) * diag_all / max(r_diag, 1e-300), 0.5)
-        try:
-            control, opt = remesh_and_optimise(region, edge_length=h, method=method,
-                                               max_faces=None, **kw)
-        except Exception as err:
-            # say which region failed (and how to help it), keeping the exception's type
-            where = (f"region {i + 1} of {len(regions)} ({_n_faces(region)} face(s), area "
-                     f"{shape_area(region):.4g}; a finer edge length than {h:.4g} may help)")
-            try:
-                wrapped = type(err)(f"{where}: {err}")
-            except Exception:  # an exception type that needs other arguments
-                raise err from None
-            raise wrapped from err
-        t["remesh"] += control.seconds
-        t["optimise"] += time.perf_counter() - ts - control.seconds
-        tp = time.perf_counter()
-        pattern, metrics, normals = make_pattern(opt.mesh, lam=lam, projector=control.projector)
-        t["pattern"] += time.perf_counter() - tp
-        done.append(CheckerboardResult(control, opt, pattern, metrics, normals, None, thickness, {}))
-        log.info("region %d/%d: %s", i + 1, len(regions), done[-1].summary())
+        if tolerance is not None:
+            kw["tolerance"] = _region_tolerance(region, float(tolerance), diag_all)
+        done.append(_one_region(region, i, len(regions), h, method, lam, thickness, kw, t))
     mesh = merge_meshes([r.mesh for r in done])
     pattern = merge_patterns([r.pattern for r in done], [r.mesh for r in done])
     normals = np.concatenate([r.normals for r in done])
@@ -334,4 +308,48 @@ def checkerboard_regions(
     res = RegionsResult(done, mesh, pattern, metrics, normals, panels, thickness,
                         float(np.linalg.norm(hi - lo)), t)
     log.info("%s", res.summary())
+    return res
+
+
+def _region_tolerance(region: Any, tolerance: float, diag_all: float) -> float | None:
+    """A region's distance tolerance: ``tolerance`` is a fraction of the WHOLE shape's
+    diagonal; a flat region needs none (its white faces are planar while its vertices stay in
+    the plane)."""
+    from checker_cad.adapters.inputs import shape_bbox
+    from checker_cad.adapters.regions import is_flat
+
+    if is_flat(region):
+        return None
+    rlo, rhi = shape_bbox(region)
+    r_diag = float(np.linalg.norm(np.asarray(rhi) - np.asarray(rlo)))
+    return min(tolerance * diag_all / max(r_diag, 1e-300), 0.5)
+
+
+def _one_region(region: Any, i: int, n: int, h: float, method: Any, lam: float,
+                thickness: float | None, kw: dict[str, Any], t: dict[str, float]) -> Any:
+    """remesh -> optimise -> pattern of region ``i`` of ``n`` (its seconds added to ``t``)."""
+    from checker_cad.adapters.inputs import shape_area
+    from checker_cad.pipeline.one_call import CheckerboardResult, remesh_and_optimise
+    from checker_cad.pipeline.pattern import make_pattern
+
+    ts = time.perf_counter()
+    try:
+        control, opt = remesh_and_optimise(region, edge_length=h, method=method,
+                                           max_faces=None, **kw)
+    except Exception as err:
+        # say which region failed (and how to help it), keeping the exception's type
+        where = (f"region {i + 1} of {n} ({_n_faces(region)} face(s), area "
+                 f"{shape_area(region):.4g}; a finer edge length than {h:.4g} may help)")
+        try:
+            wrapped = type(err)(f"{where}: {err}")
+        except Exception:  # an exception type that needs other arguments
+            raise err from None
+        raise wrapped from err
+    t["remesh"] += control.seconds
+    t["optimise"] += time.perf_counter() - ts - control.seconds
+    tp = time.perf_counter()
+    pattern, metrics, normals = make_pattern(opt.mesh, lam=lam, projector=control.projector)
+    t["pattern"] += time.perf_counter() - tp
+    res = CheckerboardResult(control, opt, pattern, metrics, normals, None, thickness, {})
+    log.info("region %d/%d: %s", i + 1, n, res.summary())
     return res
