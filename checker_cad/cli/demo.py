@@ -14,7 +14,7 @@ from typing import Any
 
 from checker_cad.cli._args import open_unit, positive_float, positive_int
 
-__all__ = ["register", "run", "DEMO_FILES"]
+__all__ = ["register", "run", "options_from_args", "DEMO_FILES"]
 
 #: the files the demo owns in its output folder (the pipeline's
 #: :data:`~checker_cad.pipeline.demo.DEMO_FILES`; repeated here so that ``--help`` stays light)
@@ -51,6 +51,12 @@ def register(subparsers: Any) -> argparse.ArgumentParser:
     return parser
 
 
+def options_from_args(args: argparse.Namespace) -> dict[str, Any]:
+    """The keyword arguments of :func:`checker_cad.pipeline.demo.run_demo`."""
+    return {name: getattr(args, name) for name in ("edge_length", "thickness", "lam", "gap",
+                                                    "width", "height", "depth", "max_iter")}
+
+
 def run(args: argparse.Namespace) -> int:
     """Run the demo from parsed arguments; returns 0 on success, 1 if not converged."""
     from rich.console import Console
@@ -66,11 +72,7 @@ def run(args: argparse.Namespace) -> int:
                         disable=args.no_progress)
     try:
         with progress:
-            report = run_demo(
-                args.out, edge_length=args.edge_length, thickness=args.thickness, lam=args.lam,
-                gap=args.gap, width=args.width, height=args.height, depth=args.depth,
-                max_iter=args.max_iter, progress=progress,
-            )
+            report = run_demo(args.out, progress=progress, **options_from_args(args))
     except OSError as err:
         raise ExportError(f"cannot write the demo into {args.out}: {err}") from err
     _print_summary(report.to_json())

@@ -13,7 +13,7 @@ from typing import Any
 
 from checker_cad.cli._args import positive_float, positive_int
 
-__all__ = ["register", "run", "write_outputs"]
+__all__ = ["register", "run", "options_from_args", "write_outputs"]
 
 
 def register(subparsers: Any) -> argparse.ArgumentParser:
@@ -62,6 +62,18 @@ def write_outputs(result: Any, out: Any, *, lam: float = 0.5, solution: int = 1)
     return write(result, out, lam=lam, solution=solution)
 
 
+def options_from_args(args: argparse.Namespace) -> dict[str, Any]:
+    """The keyword arguments of :func:`checker_cad.pipeline.tile.tile_to_folder`."""
+    return {
+        "boundary": args.boundary, "shape": args.shape, "outline": args.outline,
+        "outline_size": args.outline_size, "holes": args.hole, "triangles": args.triangles,
+        "symmetry": args.symmetry, "style": args.style, "style_weight": args.style_weight,
+        "control": args.control, "solutions": args.solutions, "time_limit": args.time_limit,
+        "seed": args.seed, "workers": args.workers, "space": args.space, "search": args.search,
+        "warm_start": not args.no_warm_start, "lam": args.lam,
+    }
+
+
 def run(args: argparse.Namespace) -> int:
     """Run the tiler and write the outputs; 0 when every solve succeeded."""
     from rich.console import Console
@@ -69,14 +81,7 @@ def run(args: argparse.Namespace) -> int:
     from checker_cad.pipeline.tile import tile_to_folder
 
     with Console(stderr=True).status("tiling ...") as status:
-        report = tile_to_folder(
-            args.out, boundary=args.boundary, shape=args.shape, outline=args.outline,
-            outline_size=args.outline_size, holes=args.hole, triangles=args.triangles,
-            symmetry=args.symmetry, style=args.style, style_weight=args.style_weight,
-            control=args.control, solutions=args.solutions, time_limit=args.time_limit,
-            seed=args.seed, workers=args.workers, space=args.space, search=args.search,
-            warm_start=not args.no_warm_start, lam=args.lam, status=status.update,
-        )
+        report = tile_to_folder(args.out, status=status.update, **options_from_args(args))
     for k, r in enumerate(report.results, start=1):
         s = r.stats
         kinds = r.kind_counts()
