@@ -19,8 +19,8 @@ import numpy as np
 __all__ = ["DEFAULT_THICKNESS_FRACTION", "KitOutcome", "default_thickness", "input_units",
            "write_kit_with_fallback"]
 
-# the CLI's logger name, as before the move
-log = logging.getLogger("checker_cad.cli.panelize")
+# the package's one logger
+log = logging.getLogger("checker_cad.pipeline")
 
 #: panel thickness when none is given, as a fraction of the control mesh's mean edge length
 DEFAULT_THICKNESS_FRACTION = 0.1

@@ -21,8 +21,8 @@ __all__ = ["DEFAULT_MAX_ITER", "DRIFT_LIMIT", "RUNG_MIN_S", "RUNG_TIME_FACTOR", 
            "SOBOLEV_PATIENCE", "STOPPED", "Attempts", "LadderOutcome", "Rung", "ladder",
            "run_ladder"]
 
-# the CLI's logger name, as before the move (warnings about retries)
-log = logging.getLogger("checker_cad.cli.optimize")
+# the package's one logger
+log = logging.getLogger("checker_cad.pipeline")
 
 DEFAULT_MAX_ITER = 100
 """LM steps per attempt when ``max_iter`` is not given."""

@@ -10,6 +10,7 @@ before the kit too, so that its figures survive a kit that cannot be made.
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import time
 from dataclasses import dataclass, field
@@ -55,6 +56,13 @@ class PanelizeReport:
     kit: KitOutcome | None = None
     timings: dict[str, float] = field(default_factory=dict)
     paths: dict[str, Path] = field(default_factory=dict)
+    _figures: dict[str, Any] | None = field(default=None, repr=False)
+
+    def _result_report(self) -> dict[str, Any]:
+        """``result.report()``, measured once (the alignment diagnostic is not free)."""
+        if self._figures is None:
+            self._figures = self.result.report()
+        return copy.deepcopy(self._figures)
 
     @property
     def settings(self) -> dict[str, Any]:
@@ -87,7 +95,7 @@ class PanelizeReport:
 
     def to_json(self) -> dict[str, Any]:
         """The JSON-safe report (``report.json``); before the kit, ``"kit": "not written"``."""
-        report = self.result.report()
+        report = self._result_report()
         s = self.settings
         report["thickness"] = self.thickness
         if self.kit is not None:

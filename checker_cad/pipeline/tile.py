@@ -23,7 +23,8 @@ from typing import Any, Callable, Sequence
 __all__ = ["SOLUTION_FILES", "TileReport", "make_boundary", "read_control", "tile_to_folder",
            "write_outputs"]
 
-log = logging.getLogger("checker_cad.cli.tile")
+# the package's one logger
+log = logging.getLogger("checker_cad.pipeline")
 
 #: the files a tiling writes into a solution folder
 SOLUTION_FILES = ("tiling.json", "control.obj", "pattern.json", "pattern.svg", "pattern.png",

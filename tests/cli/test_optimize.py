@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from checker_cad.cli import main
-from checker_cad.cli.optimize import parse_ratios
+from checker_cad.pipeline.optimize_mesh import parse_ratios  # moved from the CLI
 from checker_cad.errors import TargetError
 
 from tests.conftest import shared_mesh_dir
