@@ -5,30 +5,15 @@ from __future__ import annotations
 import os
 from typing import Any, Mapping, Sequence
 
-import numpy as np
+from checker_cad.io.jsonsafe import json_safe
 
 __all__ = ["SCHEMA", "build_manifest", "write_manifest"]
 
 SCHEMA = "checker_cad.kit/1"
 
 
-def _jsonable(value: Any) -> Any:
-    if isinstance(value, Mapping):
-        return {str(k): _jsonable(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_jsonable(v) for v in value]
-    if isinstance(value, np.ndarray):
-        return _jsonable(value.tolist())
-    if isinstance(value, (np.bool_, bool)):
-        return bool(value)
-    if isinstance(value, (np.integer,)):
-        return int(value)
-    if isinstance(value, (np.floating, float)):
-        v = float(value)
-        return v if np.isfinite(v) else None
-    if hasattr(value, "to_dict"):
-        return _jsonable(value.to_dict())
-    return value
+#: the package's one JSON-safe conversion (its old private name here)
+_jsonable = json_safe
 
 
 def build_manifest(

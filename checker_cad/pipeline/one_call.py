@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from checker_cad.pipeline.jsonsafe import json_safe
+from checker_cad.io.jsonsafe import json_safe
 from checker_cad.pipeline.optimising import OptimiseStage, optimise
 from checker_cad.pipeline.panels import timed_panels
 from checker_cad.pipeline.pattern import make_pattern
@@ -291,5 +291,5 @@ def _source(shape_or_path: Any) -> str | None:
 
 # ---------------------------------------------------------------------------- output
 # :func:`save` lives in :mod:`checker_cad.pipeline.saving`; the one JSON conversion in
-# :mod:`checker_cad.pipeline.jsonsafe` (its old private name stays importable)
+# :mod:`checker_cad.io.jsonsafe` (its old private name stays importable)
 _json_safe = json_safe

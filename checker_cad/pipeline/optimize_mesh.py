@@ -25,7 +25,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from checker_cad.pipeline.jsonsafe import json_safe
+from checker_cad.io.jsonsafe import json_safe
 from checker_cad.pipeline.progress import ProgressLike
 from checker_cad.pipeline.retry import DEFAULT_MAX_ITER, Attempts, LadderOutcome, Rung, run_ladder
 

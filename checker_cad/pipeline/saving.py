@@ -17,7 +17,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from checker_cad.pipeline.jsonsafe import json_safe
+from checker_cad.io.jsonsafe import json_safe
 from checker_cad.pipeline.kit import KitOutcome, default_thickness, input_units, write_kit_with_fallback
 from checker_cad.pipeline.progress import ProgressLike, or_null
 
@@ -241,12 +241,13 @@ def panelize(input_path: str | Path, out: str | Path, *, thickness: float | None
         The input is missing or ``out`` is not a folder (before any work).
     """
     from checker_cad.errors import CadInputError
+    from checker_cad.pipeline.folders import make_folder
     from checker_cad.pipeline.one_call import checkerboard
 
     input_path, out = Path(input_path), Path(out)
     if not input_path.is_file():
         raise CadInputError(f"input file not found: {input_path}")
-    _make_folder(out)
+    make_folder(out, CadInputError)
     bar = or_null(progress)
     task = bar.add_task("remesh", total=1, info=str(input_path.name))
     otask = bar.add_task("optimise", total=max_iter, info="")
@@ -262,14 +263,3 @@ def panelize(input_path: str | Path, out: str | Path, *, thickness: float | None
     bar.update(task, completed=1, info=result.control_summary())
     bar.update(otask, completed=n_runs, total=n_runs, info=result.message[:60])
     return save(result, out, gap=gap, progress=progress)
-
-
-def _make_folder(out: Path) -> None:
-    from checker_cad.errors import CadInputError
-
-    if out.exists() and not out.is_dir():
-        raise CadInputError(f"--out {out} exists and is not a folder: give a folder path")
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as err:
-        raise CadInputError(f"cannot create the output folder {out}: {err.strerror}") from err

@@ -182,16 +182,6 @@ def write_outputs(result: Any, out: Path, *, lam: float = 0.5, solution: int = 1
     return [Path(w) for w in written]
 
 
-def _make_folder(out: Path) -> None:
-    from checker_cad.errors import ParameterError
-
-    if out.exists() and not out.is_dir():
-        raise ParameterError(f"--out {out} exists and is not a folder: give a folder path")
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise ParameterError(f"cannot create the output folder {out}: {exc.strerror}") from exc
-
 
 def tile_to_folder(
     out: str | Path,
@@ -241,12 +231,14 @@ def tile_to_folder(
     -------
     TileReport
     """
+    from checker_cad.errors import ParameterError
+    from checker_cad.pipeline.folders import make_folder
     from checker_cad.tiling.model import TilingParams
     from checker_cad.tiling.solve import tile_solutions
 
     say = status or (lambda text: None)
     out = Path(out)
-    _make_folder(out)
+    make_folder(out, ParameterError)
     b = make_boundary(boundary=boundary, shape=shape, outline=outline, outline_size=outline_size,
                       holes=holes)
     params = TilingParams(time_limit=time_limit, seed=seed, workers=workers, search=search,

@@ -96,17 +96,10 @@ def test_masking_sees_a_real_difference(tmp_path):
 
 
 # ---------------------------------------------------------------------------- optimize
-def _grid_obj(path: Path, n: int = 5) -> Path:
-    rng = np.random.default_rng(3)
-    x, y = np.meshgrid(np.arange(n + 1.0), np.arange(n + 1.0), indexing="ij")
-    V = np.stack([x + 0.3 * y, y, 0.4 * np.sin(x / 2.0) * np.cos(y / 3.0)], -1).reshape(-1, 3)
-    V[:, :2] += rng.uniform(-0.2, 0.2, (V.shape[0], 2))
-    idx = np.arange((n + 1) ** 2).reshape(n + 1, n + 1)
-    F = np.stack([idx[:-1, :-1], idx[1:, :-1], idx[1:, 1:], idx[:-1, 1:]], -1).reshape(-1, 4)
-    lines = [f"v {a:.17g} {b:.17g} {c:.17g}" for a, b, c in V]
-    lines += ["f " + " ".join(str(i + 1) for i in f) for f in F]
-    path.write_text("\n".join(lines) + "\n")
-    return path
+def _grid_obj(path: Path) -> Path:
+    from tests.cli.test_optimize import _grid_obj as grid
+
+    return grid(path, n=5, seed=3)
 
 
 def test_optimize_api_equals_cli(tmp_path):

@@ -1,9 +1,9 @@
-"""One JSON-safe conversion for every report the pipeline writes."""
+"""One JSON-safe conversion for every report and manifest the package writes."""
 
 from __future__ import annotations
 
 import math
-from typing import Any
+from typing import Any, Mapping
 
 import numpy as np
 
@@ -11,9 +11,9 @@ __all__ = ["json_safe"]
 
 
 def json_safe(obj: Any) -> Any:
-    """Recursively: str keys, lists for tuples and arrays, Python scalars for numpy ones, None
-    for non-finite floats."""
-    if isinstance(obj, dict):
+    """Recursively: str keys, lists for tuples and arrays, Python scalars for numpy ones,
+    ``obj.to_dict()`` for objects that have it, None for non-finite floats."""
+    if isinstance(obj, Mapping):
         return {str(k): json_safe(v) for k, v in obj.items()}
     if isinstance(obj, (list, tuple)):
         return [json_safe(v) for v in obj]
@@ -23,4 +23,6 @@ def json_safe(obj: Any) -> Any:
         obj = obj.item()
     if isinstance(obj, float) and not math.isfinite(obj):
         return None
+    if hasattr(obj, "to_dict"):
+        return json_safe(obj.to_dict())
     return obj
