@@ -28,7 +28,7 @@ def run(out_dir: str | Path = OUT, *, time_limit: float = 20.0):
     sys.path.insert(0, str(Path(__file__).resolve().parent))
     from tiling_tokyo import tokyo_ring
 
-    from checker_cad.cli.tile import write_outputs
+    from checker_cad.pipeline.tile import write_outputs
     from checker_cad.tiling import TilingParams, shape_boundary, tile
 
     out = Path(out_dir)

@@ -1,25 +1,27 @@
-"""The one-call pipeline: :func:`checkerboard` and :func:`save`.
+"""The one-call pipeline: :func:`checkerboard`.
 
 :func:`~checker_cad.pipeline.single.remesh_and_optimise` chains stages 1 and 2 with one
 quality fallback (gmsh meshed again with its deterministic algorithms); :func:`checkerboard`
-adds the pattern and, with a thickness, the panels; :func:`save` writes a result to a
-directory.
+adds the pattern and, with a thickness, the panels; :func:`~checker_cad.pipeline.saving.save`
+writes a result to a directory.
 
 CAD libraries are imported lazily inside the functions.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import time
 from typing import Any
 
+from checker_cad.io.jsonsafe import json_safe
 from checker_cad.pipeline.panels import timed_panels
 from checker_cad.pipeline.pattern import make_pattern
-from checker_cad.pipeline.remeshing import Method
-from checker_cad.pipeline.single import CheckerboardResult, _json_safe, remesh_and_optimise
+from checker_cad.pipeline.remeshing import DEFAULT_MAX_FACES, Method
+from checker_cad.pipeline.single import CheckerboardResult, remesh_and_optimise
 
-__all__ = ["CheckerboardResult", "checkerboard", "remesh_and_optimise", "save"]
+__all__ = ["CheckerboardResult", "checkerboard", "remesh_and_optimise"]
 
 # the package's one logger, named as before the split (not __name__)
 log = logging.getLogger("checker_cad.pipeline")
@@ -41,6 +43,7 @@ def checkerboard(
     fix_boundary: bool = False,
     max_iter: int = 200,
     tolerance: float | None = None,
+    max_faces: int | None = DEFAULT_MAX_FACES,
     **optimizer_kwargs: Any,
 ) -> Any:
     """From a surface (or a mesh file) to a checkerboard pattern, and panels if asked.
@@ -63,6 +66,8 @@ def checkerboard(
         diagonal of the surface (e.g. 1e-3); planarity is then converged inside that band, or
         the result says it was blocked (``opt.schedule["planarity_blocked"]``). Default None:
         planarity first, the drift is reported.
+    max_faces : int, optional
+        Refuse, before meshing, a density estimated to give more control quads than this.
     close, fix_boundary, max_iter, **optimizer_kwargs : see :func:`optimise`
 
     Returns
@@ -74,19 +79,23 @@ def checkerboard(
     """
     from checker_cad.pipeline.regions import checkerboard_regions, split_regions
 
+    settings = {"source": _source(shape_or_path), "planar": bool(planar), "lam": float(lam),
+                "tolerance": tolerance}
     regions = split_regions(shape_or_path, method)
     if regions is not None:
-        return checkerboard_regions(
+        res = checkerboard_regions(
             shape_or_path, regions, edge_length=edge_length, n_faces=n_faces, method=method,
-            closed=closed, lam=lam, thickness=thickness, planar=planar, ratio=ratio, close=close,
-            fix_boundary=fix_boundary, max_iter=max_iter, tolerance=tolerance, **optimizer_kwargs,
+            closed=closed, max_faces=max_faces, lam=lam, thickness=thickness, planar=planar,
+            ratio=ratio, close=close, fix_boundary=fix_boundary, max_iter=max_iter,
+            tolerance=tolerance, **optimizer_kwargs,
         )
+        return dataclasses.replace(res, settings=settings)
     t = {}
     t0 = time.perf_counter()
     control, opt = remesh_and_optimise(
         shape_or_path, edge_length=edge_length, n_faces=n_faces, method=method, closed=closed,
-        planar=planar, ratio=ratio, close=close, fix_boundary=fix_boundary, max_iter=max_iter,
-        tolerance=tolerance, **optimizer_kwargs,
+        max_faces=max_faces, planar=planar, ratio=ratio, close=close, fix_boundary=fix_boundary,
+        max_iter=max_iter, tolerance=tolerance, **optimizer_kwargs,
     )
     t["remesh"] = control.seconds
     t["optimise"] = time.perf_counter() - t0 - control.seconds
@@ -95,60 +104,20 @@ def checkerboard(
     t["pattern"] = time.perf_counter() - t2
     panels = timed_panels(pattern, normals, thickness, t)
     t["total"] = time.perf_counter() - t0
-    res = CheckerboardResult(control, opt, pattern, metrics, normals, panels, thickness, t)
+    res = CheckerboardResult(control, opt, pattern, metrics, normals, panels, thickness, t,
+                             settings)
     log.info("%s", res.summary())
     return res
 
 
+def _source(shape_or_path: Any) -> str | None:
+    """The input file's path as given, None for a shape."""
+    import os
+
+    return str(shape_or_path) if isinstance(shape_or_path, (str, os.PathLike)) else None
+
+
 # ---------------------------------------------------------------------------- output
-def save(
-    result: CheckerboardResult,
-    out_dir: Any,
-    *,
-    title: str | None = None,
-    kit: bool = True,
-    units: str = "mm",
-) -> dict[str, Any]:
-    """Write a result: ``control.obj``, ``pattern.json``, ``report.json``, ``preview.png`` and,
-    with ``kit`` and a thickness, ``kit.step``, ``kit.stl`` and ``manifest.json``.
-
-    Files are written atomically; other files in ``out_dir`` are left alone.
-
-    Returns
-    -------
-    dict of str to Path
-        The files written.
-    """
-    from pathlib import Path
-
-    from checker_cad.fabrication.exporters import EXPORTERS
-    from checker_cad.io import atomic_write_json, write_obj, write_pattern_json
-
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    paths: dict[str, Any] = {
-        "control": write_obj(out / EXPORTERS["control"].filename, result.mesh,
-                             header=title or "checker_cad control mesh"),
-        "pattern": write_pattern_json(out / EXPORTERS["pattern"].filename, result.pattern,
-                                      extra={"units": units}),
-    }
-    if kit and result.thickness is not None:
-        from checker_cad.errors import ExportError
-        from checker_cad.fabrication.kit import write_kit
-
-        kw = dict(units=units, preview=True, control=result.mesh, title=title)
-        try:
-            k = write_kit(out, result.pattern, result.normals, result.thickness, result.metrics, **kw)
-        except (ExportError, IndexError, ValueError) as err:
-            log.warning("%s; panels along the surface normals instead", err)
-            k = write_kit(out, result.pattern, result.normals, result.thickness, result.metrics,
-                          extrusion="vertex", **kw)
-        paths.update({key: Path(v) for key, v in k.paths.items()})
-    else:
-        from checker_cad.render import render_preview
-
-        paths["preview"] = render_preview(out / EXPORTERS["preview"].filename, result.pattern,
-                                          control=result.mesh, title=title)
-    rep = result.report()
-    paths["report"] = atomic_write_json(out / EXPORTERS["report"].filename, _json_safe(rep))
-    return paths
+# :func:`save` lives in :mod:`checker_cad.pipeline.saving`; the one JSON conversion in
+# :mod:`checker_cad.io.jsonsafe` (its old private name stays importable)
+_json_safe = json_safe

@@ -15,6 +15,7 @@ from typing import Any
 
 import numpy as np
 
+from checker_cad.io.jsonsafe import json_safe
 from checker_cad.pipeline.optimising import OptimiseStage, optimise
 from checker_cad.pipeline.remeshing import DEFAULT_MAX_FACES, ControlMesh, Method, remesh
 from checker_cad.projection import BrepSurfaceProjector
@@ -41,6 +42,9 @@ class CheckerboardResult:
         Thickened panels when ``thickness`` was given.
     thickness : float or None
     timings : dict of str to float
+    settings : dict
+        What :func:`~checker_cad.pipeline.saving.save` needs to know of the call: ``source``
+        (the input file, None for a shape), ``planar``, ``lam`` and ``tolerance``.
     """
 
     control: ControlMesh
@@ -51,11 +55,19 @@ class CheckerboardResult:
     panels: list[Any] | None
     thickness: float | None
     timings: dict[str, float] = field(default_factory=dict)
+    settings: dict[str, Any] = field(default_factory=dict)
 
     @property
     def mesh(self) -> Any:
         """The optimised control mesh."""
         return self.optimised.mesh
+
+    @property
+    def message(self) -> str:
+        return str(self.optimised.result.message)
+
+    def control_summary(self) -> str:
+        return self.control.summary()
 
     @property
     def success(self) -> bool:
@@ -110,7 +122,7 @@ class CheckerboardResult:
                 "rounds": self.optimised.rounds,
                 "alignment": _alignment(self.control.projector, self.mesh),
             },
-            "closeness": _json_safe(self.optimised.schedule),
+            "closeness": json_safe(self.optimised.schedule),
             "pattern": self.metrics.to_dict(),
             "thickness": self.thickness,
             "n_panels": None if self.panels is None else len(self.panels),
@@ -143,7 +155,6 @@ def _alignment(projector: Any, mesh: Any) -> dict[str, Any] | None:
 
 def _jsonable(v: Any) -> bool:
     return isinstance(v, (int, float, str, bool, type(None), list, tuple, dict))
-
 
 
 def remesh_and_optimise(
@@ -184,15 +195,5 @@ def remesh_and_optimise(
     return control, opt
 
 
-def _json_safe(obj: Any) -> Any:
-    if isinstance(obj, dict):
-        return {str(k): _json_safe(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_json_safe(v) for v in obj]
-    if isinstance(obj, np.ndarray):
-        return _json_safe(obj.tolist())
-    if isinstance(obj, np.integer):
-        return int(obj)
-    if isinstance(obj, (float, np.floating)):
-        return float(obj) if np.isfinite(obj) else None
-    return obj
+#: the package's one JSON conversion, under its old private name
+_json_safe = json_safe

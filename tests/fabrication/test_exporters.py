@@ -20,11 +20,17 @@ def test_every_writer_resolves_and_names_are_unique():
 
 
 def test_file_lists_come_from_the_registry():
-    from checker_cad.cli.demo import DEMO_FILES
-    from checker_cad.cli.optimize import OUTPUT_FILES
-    from checker_cad.cli.panelize import PANELIZE_FILES
-    from checker_cad.cli.tile import SOLUTION_FILES
+    from checker_cad.cli import demo as cli_demo
+    from checker_cad.cli import panelize as cli_panelize
     from checker_cad.fabrication.kit import KIT_FILES
+    from checker_cad.pipeline.demo import DEMO_FILES
+    from checker_cad.pipeline.optimize_mesh import OUTPUT_FILES
+    from checker_cad.pipeline.saving import PANELIZE_FILES
+    from checker_cad.pipeline.tile import SOLUTION_FILES
+
+    # the CLI's lists (kept light for --help) are the pipeline's
+    assert cli_demo.DEMO_FILES == DEMO_FILES
+    assert cli_panelize.PANELIZE_FILES == PANELIZE_FILES
 
     assert PANEL_FORMATS == ("step", "stl")
     assert KIT_FILES == {"step": "kit.step", "stl": "kit.stl", "manifest": "manifest.json",
