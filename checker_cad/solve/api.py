@@ -1,8 +1,14 @@
-"""Public interface of the Section 4 optimizer: :func:`optimize`."""
+"""Public interface of the Section 4 optimizer: :func:`optimize` and :func:`measure`.
+
+``optimize`` is validate (:func:`checker_cad.solve.assemble.validate`, against the term
+registry :data:`~checker_cad.solve.registry.TERMS`) -> assemble
+(:func:`~checker_cad.solve.assemble.assemble`) -> :func:`~checker_cad.solve.lm.run_lm` ->
+report (:func:`~checker_cad.solve.report.report`). The solver settings that depend on the
+run (skew guard, damping floor, release of the soft weights) are made here.
+"""
 
 from __future__ import annotations
 
-import dataclasses
 import logging
 import math
 import time
@@ -10,89 +16,45 @@ from typing import Any, Callable
 
 import numpy as np
 
-from checker_cad.errors import NonManifoldError, OrientationError, SolverError
-from checker_cad.mesh.curvature import diagonal_principal_angle
-from checker_cad.mesh.topology import SurfaceTopology, surface_topology
-from checker_cad.solve.inputs import (
-    as_arrays,
-    check_diagonals,
-    fixed_mask,
-    mean_edge_length,
-    quad_normals,
-    resolve_ratio,
-    resolve_reference,
-    sobolev_matrix,
-)
+from checker_cad.errors import SolverError
+from checker_cad.solve.assemble import Assembly, Below, Figures, TermChoice, assemble, validate
+from checker_cad.solve.inputs import as_arrays, sobolev_matrix
 from checker_cad.solve.lm import IterationInfo, LMSettings, run_lm
-from checker_cad.solve.problem import Problem
-from checker_cad.solve.projector import PolylineProjector, TriangleMeshProjector
-from checker_cad.solve.residuals.base import Layout, Term
-from checker_cad.solve.residuals.close import AnchorTerm, ReferenceTerm, SlideTerm
-from checker_cad.solve.residuals.orth import (
-    DiagonalGuardTerm,
-    OrientTerm,
-    OrthTerm,
-    diagonal_cos,
-    diagonal_lengths,
+from checker_cad.solve.registry import TERMS, UnknownTermError, register_term
+from checker_cad.solve.report import (  # noqa: F401  (re-exported: the CLI and tests use them)
+    ALIGN_MIN_DEFINED,
+    ALIGN_NOTE_DEG,
+    ALIGN_REASON,
+    DRIFT_HINT_SOBOLEV,
+    DRIFT_HINT_SURFACE,
+    DRIFT_WARNING_REL_BBOX,
+    report,
 )
-from checker_cad.solve.residuals.planar import (
-    PlanarTerm,
-    UnitNormalTerm,
-    initial_normals,
-    max_ring_planarity,
-    ring_planarity,
-)
-from checker_cad.solve.residuals.shape import CongruenceTerm, FairTerm, RatioTerm, diagonal_ratio
-from checker_cad.solve.residuals.stars import (
-    boundary_corners,
-    boundary_edges,
-    regular_stars,
-    white_quads,
-)
-from checker_cad.solve.result import OptimizeResult, Status
+from checker_cad.solve.report import principal_alignment as _principal_alignment  # noqa: F401
+from checker_cad.solve.residuals.orth import diagonal_cos
+from checker_cad.solve.result import OptimizeResult
 
-__all__ = ["optimize", "IterationInfo"]
+__all__ = ["optimize", "measure", "IterationInfo", "TERMS", "register_term", "UnknownTermError"]
 
 log = logging.getLogger("checker_cad.solve.api")
 
 _METHODS = ("lm", "sobolev")
-_BOUNDARY = ("free", "slide", "fixed")
-
-
-def _weight(name: str, w: float) -> float:
-    w = float(w)
-    if not (math.isfinite(w) and w >= 0):
-        raise SolverError(f"weight {name}={w!r} must be finite and >= 0")
-    return w
 
 
 def optimize(
     mesh_or_V: Any,
     F: np.ndarray | None = None,
     *,
-    orth: float = 1.0,
-    ratio: Any = None,
-    planar: float = 0.0,
-    fair: float = 0.0,
-    close: float | None = None,
     reference: Any = None,
     fixed: Any = None,
+    boundary: str = "free",
     method: str = "lm",
     max_iter: int = 100,
-    tol_cos: float = 1e-12,
+    decay: float | None = None,
+    time_limit: float | None = None,
     callback: Callable[[IterationInfo], Any] | None = None,
     verbose: bool = False,
-    face_types: Any = None,
-    ratio_weight: float = 1.0,
-    congruent: float = 0.0,
-    boundary: str = "free",
-    orient: float = 1.0,
-    tol_planarity: float = 1e-8,
-    tol_ratio: float = 1e-8,
-    decay: float | None = None,
-    planar_boundary: bool = False,
-    time_limit: float | None = None,
-    min_diagonal: float = 0.1,
+    **terms: Any,
 ) -> OptimizeResult:
     """Optimise a quad control mesh for a checkerboard pattern with black rectangles (Sec. 4).
 
@@ -125,34 +87,16 @@ def optimize(
         The control mesh, or its vertex coordinates (then ``F`` is required).
     F : (m, 4) int64, optional
         Quads, when ``mesh_or_V`` is an array.
-    orth : float
-        Weight of E_orth (Eq. 1): ``sum_k ((v_k1 - v_k3) . (v_k2 - v_k4))^2``.
-    ratio : None, float, (m,) float64 or mapping
-        Target ratio ``|v0 - v2| / |v1 - v3|`` of the diagonals per quad (= aspect ratio of the
-        black rectangle) for E_ratio (Eq. 2): a number, an array, or a mapping
-        ``type -> ratio`` with ``face_types``. See :func:`random_ratios` for Fig. 23(c).
-    planar : float
-        Weight of E_plan (Eq. 3) on the 4-corner white faces (interior vertices with four
-        quads), with their normals as extra unknowns and the unit-length term; other white
-        faces are exempt. With ``planar > 0`` both E_orth and E_plan use scale-invariant
-        residuals (the cosine of the diagonal angle; ``(v_j - v_k) . n_i / |v_j - v_k|``):
-        the raw forms are also minimised by shrinking quads to nothing.
-    fair : float
-        Initial weight of the fairness term: squared second differences along the polylines
-        of the diagonal meshes (Fig. 5c).
-    close : float, optional
-        Initial weight of closeness. With ``reference=None`` it pulls every vertex to its input
-        position (``|v_i - v_i^0|^2``); with a reference it is the point-to-plane distance to
-        the foot point on the reference surface (point-to-point on boundary vertices),
-        refreshed at every accepted step. Default: 1e-2, or 1.0 with ``planar > 0`` (E_plan is
-        strongly non-linear; the weaker pull let the first steps throw quads into a fold on a
-        70 x 70 freeform grid: 40+ iterations instead of 10).
     reference : None, "input", callable or mesh
         Reference surface: ``"input"`` (the input mesh, triangulated), any mesh with
         ``V``/``F`` or ``vertices``/``faces``, or a projector callable
         ``projector(P (k, 3)) -> (foot (k, 3), normal (k, 3))`` in the input's units.
     fixed : (k,) int or (n,) bool, optional
         Vertices that must not move.
+    boundary : {"free", "slide", "fixed"}
+        Boundary vertices move freely, slide along the input boundary polyline (a hard
+        point-to-polyline term, refreshed each step; corners where the boundary turns by more
+        than 30 degrees stay fixed), or are fixed.
     method : {"lm", "sobolev"}
         ``"lm"``: damped Gauss-Newton with Marquardt scaling. ``"sobolev"``: the paper's
         extension, the gradient ``g`` replaced by ``d`` with ``(L + 0.01 I) d = g`` (graph
@@ -161,32 +105,58 @@ def optimize(
         paper).
     max_iter : int
         Maximum number of LM steps (accepted or rejected).
-    tol_cos : float
-        Convergence of E_orth: ``max_k |cos angle(d1_k, d2_k)| <= tol_cos``.
+    decay : float, optional
+        Factor applied to the soft weights after every accepted step, in (0, 1]. Default
+        (None): :data:`DECAY_PLANAR` (0.1) with ``planar > 0``, :data:`DECAY` (0.03) without.
+
+    time_limit : float, optional
+        Stop after this many seconds of LM steps (status -5, best iterate returned).
     callback : callable, optional
         ``callback(info: IterationInfo)`` after every step; raising ``StopIteration`` or
         returning ``True`` stops the run with status -1 (``Status.CALLBACK``).
     verbose : bool
         Log every iteration at INFO level on ``checker_cad.solve.api``.
-    face_types : (m,) array, optional
-        Rectangle type per quad, for a ratio mapping and for ``congruent``.
+    **terms
+        The weights, tolerances and options of the registered energy terms
+        (:data:`checker_cad.solve.registry.TERMS`; see Other Parameters for the built-in
+        ones). A keyword that no registered term declares raises :class:`UnknownTermError`.
+
+    Other Parameters
+    ----------------
+    orth : float
+        Weight of E_orth (Eq. 1): ``sum_k ((v_k1 - v_k3) . (v_k2 - v_k4))^2``.
+    tol_cos : float
+        Convergence of E_orth: ``max_k |cos angle(d1_k, d2_k)| <= tol_cos``.
+    ratio : None, float, (m,) float64 or mapping
+        Target ratio ``|v0 - v2| / |v1 - v3|`` of the diagonals per quad (= aspect ratio of the
+        black rectangle) for E_ratio (Eq. 2): a number, an array, or a mapping
+        ``type -> ratio`` with ``face_types``. See :func:`random_ratios` for Fig. 23(c).
     ratio_weight : float
         Weight of E_ratio.
+    face_types : (m,) array, optional
+        Rectangle type per quad, for a ratio mapping and for ``congruent``.
+    tol_ratio : float
+        Convergence of E_ratio and congruence: max relative error ``<= tol_ratio``.
     congruent : float
         Weight of the congruence term: every rectangle of one type (``face_types``, or all
         quads) keeps the same diagonal lengths (developable patterns, Fig. 5).
-    boundary : {"free", "slide", "fixed"}
-        Boundary vertices move freely, slide along the input boundary polyline (a hard
-        point-to-polyline term, refreshed each step; corners where the boundary turns by more
-        than 30 degrees stay fixed), or are fixed.
-    orient : float
-        Weight of a hinge on the signed area ratio of every quad (zero unless a quad shrinks
-        below 3 % of its input vector area or flips); 0 disables it.
+    planar : float
+        Weight of E_plan (Eq. 3) on the 4-corner white faces (interior vertices with four
+        quads), with their normals as extra unknowns and the unit-length term; other white
+        faces are exempt. With ``planar > 0`` both E_orth and E_plan use scale-invariant
+        residuals (the cosine of the diagonal angle; ``(v_j - v_k) . n_i / |v_j - v_k|``):
+        the raw forms are also minimised by shrinking quads to nothing.
+    tol_planarity : float
+        Convergence of E_plan: max white-face planarity ``<= tol_planarity`` (distance of the
+        corners from the best-fit plane / mean edge length of the control mesh).
     planar_boundary : bool
         Also make planar the 4-corner white faces of boundary vertices in two quads
         (``[v_i, p(i,x), p(i,mid), p(i,y)]``). Off by default: like the paper (Sec. 3.3) only
         the white quads of interior vertices are constrained; boundary ones are reported in
         ``extra["max_planarity_boundary"]``. Often over-constrains the boundary.
+    orient : float
+        Weight of a hinge on the signed area ratio of every quad (zero unless a quad shrinks
+        below 3 % of its input vector area or flips); 0 disables it.
     min_diagonal : float
         Diagonal guard: every diagonal of every quad keeps at least this fraction of its
         input length, through the hard log-hinge ``min(0, ln(|d|^2 / (t^2 |d^0|^2)))`` (zero
@@ -194,16 +164,16 @@ def optimize(
         The result reports ``extra["max_diagonal_ratio"]`` (long / short diagonal, max over
         the quads), ``extra["min_diagonal_fraction"]`` and ``extra["n_diagonal_guard"]``
         (quads pressing against the guard).
-    time_limit : float, optional
-        Stop after this many seconds of LM steps (status -5, best iterate returned).
-    tol_planarity : float
-        Convergence of E_plan: max white-face planarity ``<= tol_planarity`` (distance of the
-        corners from the best-fit plane / mean edge length of the control mesh).
-    tol_ratio : float
-        Convergence of E_ratio and congruence: max relative error ``<= tol_ratio``.
-    decay : float, optional
-        Factor applied to the soft weights after every accepted step, in (0, 1]. Default
-        (None): :data:`DECAY_PLANAR` (0.1) with ``planar > 0``, :data:`DECAY` (0.03) without.
+    close : float, optional
+        Initial weight of closeness. With ``reference=None`` it pulls every vertex to its input
+        position (``|v_i - v_i^0|^2``); with a reference it is the point-to-plane distance to
+        the foot point on the reference surface (point-to-point on boundary vertices),
+        refreshed at every accepted step. Default: 1e-2, or 1.0 with ``planar > 0`` (E_plan is
+        strongly non-linear; the weaker pull let the first steps throw quads into a fold on a
+        70 x 70 freeform grid: 40+ iterations instead of 10).
+    fair : float
+        Initial weight of the fairness term: squared second differences along the polylines
+        of the diagonal meshes (Fig. 5c).
 
     Returns
     -------
@@ -221,6 +191,11 @@ def optimize(
 
     Notes
     -----
+    The energy terms come from :data:`checker_cad.solve.registry.TERMS`: a term class that
+    declares a ``key``, a weight keyword, a figure and a tolerance is one line in that table,
+    and ``optimize(..., key=weight)`` then adds it, measures its figure every step and needs
+    ``figure <= tolerance`` to converge.
+
     Stopping tests, checked once before the first step (zero iterations if the input already
     meets the targets) and after every step:
 
@@ -246,6 +221,8 @@ def optimize(
         A quad with a zero-length diagonal.
     TargetError
         An unreachable target (a ratio <= 0 or non-finite, bad face types).
+    UnknownTermError
+        A keyword that no registered term declares (a :class:`SolverError`).
     SolverError
         Invalid option values.
 
@@ -254,202 +231,135 @@ def optimize(
     >>> res = optimize(V, F, planar=1.0)            # doctest: +SKIP
     >>> res.success, res.max_abs_cos, res.max_planarity  # doctest: +SKIP
     """
+
     t_start = time.perf_counter()
     V_in, F, mesh = as_arrays(mesh_or_V, F)
-    m, n = F.shape[0], V_in.shape[0]
     if method not in _METHODS:
         raise SolverError(f"unknown method {method!r}: expected one of {_METHODS}")
-    if boundary not in _BOUNDARY:
-        raise SolverError(f"unknown boundary mode {boundary!r}: expected one of {_BOUNDARY}")
-    if close is None:
-        close = 1.0 if planar > 0 else 1e-2
-    orth, planar, fair, close = (_weight(k, w) for k, w in
-                                 (("orth", orth), ("planar", planar), ("fair", fair),
-                                  ("close", close)))
-    ratio_weight, congruent, orient = (_weight(k, w) for k, w in
-                                       (("ratio_weight", ratio_weight), ("congruent", congruent),
-                                        ("orient", orient)))
-    min_diagonal = float(min_diagonal)
-    if not (math.isfinite(min_diagonal) and 0.0 <= min_diagonal < 1.0):
-        raise SolverError(f"min_diagonal={min_diagonal!r} must be in [0, 1) (0 disables the "
-                          "diagonal guard)")
+    choice = validate(terms, F.shape[0])
     if int(max_iter) < 0:
         raise SolverError(f"max_iter={max_iter} must be >= 0")
     if decay is None:
-        decay = DECAY_PLANAR if planar > 0 else DECAY
+        decay = DECAY_PLANAR if choice.weights["planar"] > 0 else DECAY
     if not 0 < decay <= 1:
         raise SolverError(f"decay={decay} must be in (0, 1]")
-    if tol_cos < 0 or tol_planarity < 0 or tol_ratio < 0:
-        raise SolverError("tolerances must be >= 0")
-    target_ratio = resolve_ratio(ratio, face_types, m)
-    check_diagonals(V_in, F)
-    projector = resolve_reference(reference, V_in, F)
+    asm = assemble(V_in, F, mesh, choice, reference=reference, fixed=fixed, boundary=boundary)
+    return _run(asm, t_start, method=method, max_iter=int(max_iter), decay=float(decay),
+                time_limit=time_limit, callback=_Progress(verbose, callback))
 
-    center = V_in.mean(axis=0)
-    scale = mean_edge_length(V_in, F)
-    X0 = (V_in - center) / scale
 
-    used = np.zeros(n, dtype=bool)
-    used[F.ravel()] = True
-    b_edges, b_mask = boundary_edges(F)
-    b_mask = np.pad(b_mask, (0, n - b_mask.shape[0]))
-    fixed_v = fixed_mask(fixed, n)
-    if boundary == "fixed":
-        fixed_v |= b_mask
-    elif boundary == "slide":
-        fixed_v[boundary_corners(V_in, F)] = True  # corners cannot slide along one line
-    stars = regular_stars(F, n) if (planar > 0 or fair > 0) else None
-    wq = white_quads(F, n, stars, boundary=planar_boundary) if planar > 0 else None
-    n_normals = wq.center.shape[0] if wq is not None else 0
-    layout = Layout(n, wq.center if n_normals else np.zeros(0, dtype=np.int64))
-    free = np.concatenate([np.repeat(~fixed_v & used, 3), np.ones(3 * n_normals, dtype=bool)])
+def measure(mesh_or_V: Any, F: np.ndarray | None = None, **terms: Any) -> OptimizeResult:
+    """The figures of a mesh as :func:`optimize` would report them after zero steps.
 
-    # With planarity the raw Eq. 1 / Eq. 3 residuals are minimised by shrinking quads; the
-    # scale-invariant forms (cosine, sine of edge-plane angle) remove that collapse.
-    invariant = n_normals > 0
-    terms: list[Term] = [OrthTerm(F, normalized=invariant)]
-    weights: dict[str, float] = {"orth": orth}
-    soft: dict[str, float] = {}
-    if orient > 0:
-        terms.append(OrientTerm(X0, F, tau=0.03))
-        weights["orient"] = orient
-    guard = DiagonalGuardTerm(X0, F, tau=min_diagonal) if min_diagonal > 0 else None
-    if guard is not None:
-        terms.append(guard)
-        weights["diagonal"] = 1.0
-    if target_ratio is not None and ratio_weight > 0:
-        terms.append(RatioTerm(F, target_ratio))
-        weights["ratio"] = ratio_weight
-    cong = None
-    if congruent > 0:
-        types = np.zeros(m, dtype=np.int64) if face_types is None else np.asarray(face_types)
-        if types.shape[0] != m:
-            raise SolverError(f"face_types has {types.shape[0]} entries, expected {m}")
-        cong = CongruenceTerm(F, types)
-        terms.append(cong)
-        weights["congruent"] = congruent
-    if n_normals:
-        terms.append(PlanarTerm(wq, n, normalized=invariant))
-        terms.append(UnitNormalTerm(n_normals, n))
-        weights["planar"] = planar
-        weights["unit"] = planar
-    moving = np.flatnonzero(used & ~fixed_v)
-    if boundary == "slide" and b_edges.shape[0]:
-        slide_v = np.flatnonzero(b_mask & ~fixed_v)
-        poly = PolylineProjector(X0, b_edges)
-        terms.append(SlideTerm(poly, slide_v))
-        weights["slide"] = 1.0
-    if close > 0:
-        if projector is None:
-            terms.append(AnchorTerm(X0[moving], moving, name="close"))
-        else:
-            def scaled(P: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-                foot, nrm = projector(P * scale + center)
-                return (np.asarray(foot) - center) / scale, np.asarray(nrm)
+    The same validation, assembly and report as ``optimize(mesh_or_V, F, max_iter=0,
+    close=0, reference=None, **terms)``, which callers used as a measuring tool: max |cos|,
+    the white-face planarity (with ``planar > 0``), the ratio and congruence errors, and the
+    further figures of ``extra``. ``status`` says whether the mesh already meets the targets
+    (1) or not (0); the geometry is the input's.
 
-            terms.append(ReferenceTerm(scaled, moving, point_rows=b_mask[moving], name="close"))
-        soft["close"] = close
-    if fair > 0 and stars.center.shape[0]:
-        terms.append(FairTerm(stars))
-        soft["fair"] = fair
-    problem = Problem(layout, terms, {**weights, **soft}, free)
-    hard_names = list(weights)
-    names = [t.name for t in terms]
-    ring = wq.poly if n_normals else np.zeros((0, 4), dtype=np.int64)
+    Parameters
+    ----------
+    mesh_or_V : QuadMesh or (n, 3) float64
+    F : (m, 4) int64, optional
+    **terms
+        Weights, tolerances and options of the registered terms, as for :func:`optimize`
+        (a positive weight switches a term's figure on, e.g. ``planar=1``).
 
-    n0 = quad_normals(X0, F)  # flips are counted as in the report's flipped_faces
-    orient_term = next((t for t in terms if isinstance(t, OrientTerm)), None)
+    Returns
+    -------
+    OptimizeResult
+    """
+    t_start = time.perf_counter()
+    V_in, F, mesh = as_arrays(mesh_or_V, F)
+    choice = validate({"close": 0.0, **terms}, F.shape[0])
+    asm = assemble(V_in, F, mesh, choice)
+    decay = DECAY_PLANAR if choice.weights["planar"] > 0 else DECAY
+    return _run(asm, t_start, method="lm", max_iter=0, decay=decay, time_limit=None,
+                callback=None)
 
-    current = {"cos": math.inf}
-    bbox0 = float(np.linalg.norm(np.ptp(X0[used], axis=0))) if used.any() else 0.0
 
-    def skew_guard(x: np.ndarray) -> bool:
-        # a step may not make any quad much more skewed than the worst one so far: on a 100k
-        # freeform grid single GN steps threw a few quads from |cos| 0.57 to 0.99, after which
-        # LM crawled (58 steps in 300 s); such steps are shortened (the 1/2, 1/4 retries) or
-        # damped instead
-        Vx, _ = layout.split(x)
-        c = float(np.max(np.abs(diagonal_cos(Vx, F)), initial=0.0))
-        if c > max(SKEW_GUARD_COS, current["cos"] + SKEW_GUARD_STEP):
-            return False
-        # nor grow the mesh without bound: E_orth and E_plan are scale-invariant here, and
-        # once the pull has decayed nothing else holds the size (the torus with
-        # method="sobolev" grew 94x while its energy fell, and that was the "best iterate")
-        return float(np.linalg.norm(np.ptp(Vx[used], axis=0))) <= SIZE_GUARD * bbox0
+def _run(asm: Assembly, t_start: float, *, method: str, max_iter: int, decay: float,
+         time_limit: float | None, callback: Callable[[IterationInfo], Any] | None
+         ) -> OptimizeResult:
+    """run_lm -> report."""
+    settings = _settings(asm, method=method, max_iter=max_iter, decay=decay,
+                         time_limit=time_limit, callback=callback)
+    figures = Figures(asm)
+    if settings.guard is not None:
+        settings.guard.figures = figures  # type: ignore[attr-defined]
+    cos0 = float(np.max(np.abs(diagonal_cos(asm.ctx.X0, asm.F))))
+    out = run_lm(asm.problem, asm.x0, soft_weights=asm.soft, measure=figures,
+                 converged=Below(asm.limits), settings=settings)
+    return report(out, asm, t_start=t_start, method=method, decay=decay, cos0=cos0)
 
-    def measure(x: np.ndarray) -> dict[str, float]:
-        Vx, _ = layout.split(x)
-        c = np.abs(diagonal_cos(Vx, F))
-        current["cos"] = float(np.max(c, initial=0.0)) if np.all(np.isfinite(c)) else math.inf
-        en = problem.energies(x)
-        figs = {k: en[k] for k in names}
-        if orient_term is not None:
-            # s_k <= 0 (a flip against the input) <=> the hinge residual s_k - tau <= -tau: the
-            # same sign test as quad_normals . n0, read off the evaluated residuals
-            r_or = problem.term_residual(orient_term, x)
-            figs["n_flipped"] = float(np.count_nonzero(r_or <= -orient_term.tau))
-        else:
-            figs["n_flipped"] = float(np.count_nonzero(
-                np.einsum("ij,ij->i", quad_normals(Vx, F), n0) <= 0.0))
-        figs["max_abs_cos"] = float(np.max(c)) if np.all(np.isfinite(c)) else math.inf
+
+def _settings(asm: Assembly, *, method: str, max_iter: int, decay: float,
+              time_limit: float | None, callback: Callable[[IterationInfo], Any] | None
+              ) -> LMSettings:
+    """The LM settings of a run: the Sobolev metric, and with E_plan the Schur block, the
+    faster damping decrease and the skew / size guard."""
+    n_normals = asm.n_normals
+    lap = None
+    if method == "sobolev":
+        n = asm.ctx.n_vertices
+        lap = sobolev_matrix(asm.F, n, asm.free[: 3 * n])
         if n_normals:
-            figs["max_planarity"] = max_ring_planarity(Vx, ring)  # scaled: / mean edge
-        if target_ratio is not None:
-            figs["max_ratio_error"] = float(
-                np.max(np.abs(diagonal_ratio(Vx, F) - target_ratio) / target_ratio)
-            )
-        if cong is not None:
-            figs["max_congruence_error"] = cong.max_error(Vx)
-        figs["merit"] = sum(weights[k] * en[k] for k in hard_names)
-        figs["total"] = sum(problem.weights[k] * en[k] for k in names)
-        if not all(math.isfinite(v) for v in figs.values()):
-            figs["merit"] = math.inf
-        return figs
+            import scipy.sparse as sp
 
-    def converged(figs: dict[str, float]) -> bool:
-        ok = figs["max_abs_cos"] <= tol_cos
-        ok &= figs.get("max_planarity", 0.0) <= tol_planarity
-        ok &= figs.get("max_ratio_error", 0.0) <= tol_ratio
-        ok &= figs.get("max_congruence_error", 0.0) <= tol_ratio
-        return bool(ok)
+            lap = sp.block_diag([lap, sp.identity(3 * n_normals)], format="csr")
+    # inside Gauss-Newton's quadratic basin the soft regularisers are dropped (SOFT_RELEASE)
+    near = Below({cls.figure: SOFT_RELEASE for cls in asm.figure_terms})  # type: ignore[misc]
+    return LMSettings(max_iter=max_iter, method=method, laplacian=lap, callback=callback,
+                      chord=CHORD_STEPS, decay=decay, n_block=3 * n_normals,
+                      mu_shrink=PLANAR_MU_SHRINK if n_normals else 1.0 / 3.0,
+                      guard=_SkewGuard(asm) if n_normals else None,
+                      release=near if (decay < 1.0 and asm.ctx.projector is None) else None,
+                      time_limit=None if time_limit is None else float(time_limit))
 
-    def near(figs: dict[str, float]) -> bool:
-        # inside Gauss-Newton's quadratic basin: the soft regularisers are dropped (see
-        # SOFT_RELEASE)
-        return all(figs.get(k, 0.0) <= SOFT_RELEASE for k in
-                   ("max_abs_cos", "max_planarity", "max_ratio_error", "max_congruence_error"))
 
-    def _cb(info: IterationInfo) -> Any:
-        if verbose:
+class _SkewGuard:
+    """``x -> bool``: whether a trial step is admissible (see :data:`SKEW_GUARD_COS`,
+    :data:`SKEW_GUARD_STEP` and :data:`SIZE_GUARD`).
+
+    A step may not make any quad much more skewed than the worst one so far: on a 100k
+    freeform grid single GN steps threw a few quads from |cos| 0.57 to 0.99, after which LM
+    crawled (58 steps in 300 s); such steps are shortened (the 1/2, 1/4 retries) or damped
+    instead. Nor may it grow the mesh without bound: E_orth and E_plan are scale-invariant
+    here, and once the pull has decayed nothing else holds the size (the torus with
+    ``method="sobolev"`` grew 94x while its energy fell, and that was the "best iterate").
+    """
+
+    def __init__(self, asm: Assembly) -> None:
+        self.layout, self.F, self.used = asm.layout, asm.F, asm.ctx.used
+        X0 = asm.ctx.X0
+        self.bbox0 = (float(np.linalg.norm(np.ptp(X0[self.used], axis=0)))
+                      if self.used.any() else 0.0)
+        self.figures: Figures | None = None  # the run's figures: the last max |cos|
+
+    def __call__(self, x: np.ndarray) -> bool:
+        Vx, _ = self.layout.split(x)
+        c = float(np.max(np.abs(diagonal_cos(Vx, self.F)), initial=0.0))
+        current = self.figures.last_cos if self.figures is not None else math.inf
+        if c > max(SKEW_GUARD_COS, current + SKEW_GUARD_STEP):
+            return False
+        return float(np.linalg.norm(np.ptp(Vx[self.used], axis=0))) <= SIZE_GUARD * self.bbox0
+
+
+class _Progress:
+    """The callback of :func:`run_lm`: logs every step with ``verbose``, then calls the
+    user's callback."""
+
+    def __init__(self, verbose: bool, callback: Callable[[IterationInfo], Any] | None) -> None:
+        self.verbose, self.callback = bool(verbose), callback
+
+    def __call__(self, info: IterationInfo) -> Any:
+        if self.verbose:
             log.info("iter %d %s max|cos|=%.3e E=%.3e mu=%.1e", info.iteration,
                      "ok " if info.accepted else "rej", info.figures["max_abs_cos"],
                      info.figures["total"], info.figures["mu"])
-        if callback is not None:
-            return callback(info)
+        if self.callback is not None:
+            return self.callback(info)
         return None
-
-    lap = sobolev_matrix(F, n, free[: 3 * n]) if method == "sobolev" else None
-    if lap is not None and n_normals:
-        import scipy.sparse as sp
-
-        lap = sp.block_diag([lap, sp.identity(3 * n_normals)], format="csr")
-    settings = LMSettings(max_iter=int(max_iter), method=method, laplacian=lap, callback=_cb,
-                          chord=CHORD_STEPS,
-                          decay=float(decay), n_block=3 * n_normals,
-                          mu_shrink=PLANAR_MU_SHRINK if n_normals else 1.0 / 3.0,
-                          guard=skew_guard if n_normals else None,
-                          release=near if (decay < 1.0 and projector is None) else None,
-                          time_limit=None if time_limit is None else float(time_limit))
-    x0 = X0.ravel()
-    if n_normals:
-        x0 = np.concatenate([x0, initial_normals(X0, ring).ravel()])
-    cos0 = float(np.max(np.abs(diagonal_cos(X0, F))))
-    out = run_lm(problem, x0, soft_weights=soft, measure=measure, converged=converged,
-                 settings=settings)
-    return _finish(out, layout, F, V_in, X0, scale, center, mesh, ring, target_ratio,
-                   tol_cos, cos0, t_start, method, fixed_v, n_normals, m, stars, min_diagonal,
-                   reference_used=projector is not None, decay=float(decay),
-                   regularised=close > 0 or fair > 0, congruent=congruent > 0)
 
 
 CHORD_STEPS = False
@@ -500,244 +410,3 @@ SKEW_GUARD_COS = 0.9
 SKEW_GUARD_STEP = 0.25
 """Otherwise a step may raise the largest |cos| of the diagonals by at most this much."""
 
-DRIFT_WARNING_REL_BBOX = 0.01
-"""Drift from the input surface (fraction of its bounding-box diagonal) above which the
-result carries a warning (issue 3: a disk-like input with closeness stays within 1 %)."""
-
-
-DRIFT_HINT_SURFACE = ("measure it to the input surface (reference='input' / --reference "
-                      "surface)")
-"""Part of the drift warning (the CLI replaces it when it tried this already)."""
-DRIFT_HINT_SOBOLEV = ("on inputs far from orthogonal, a constant pull to the input surface with "
-                      "the Laplacian-preconditioned method often converges on it (method="
-                      "'sobolev', reference='input', decay=1, max_iter=400 / --method sobolev "
-                      "--reference surface --decay 1 --max-iter 400)")
-"""Part of the drift warning: measured on the botanic-garden bubble, 2.9 % -> 0.00 %."""
-
-
-def _warnings(extra: dict[str, Any], reference_used: bool = False,
-              sobolev_hint: bool = False, topology: SurfaceTopology | None = None
-              ) -> list[str]:
-    """Warnings about a result that met (or missed) its targets in an unwanted way.
-
-    ``reference_used``: closeness was measured to a reference surface already, so the advice
-    does not suggest it. ``sobolev_hint``: also suggest the constant pull to the surface with
-    the Laplacian-preconditioned method (:data:`DRIFT_HINT_SOBOLEV`). ``topology``: given for
-    runs with prescribed aspect ratios, whose shape change is forced by the topology unless
-    the mesh is a disk or a sphere (paper Sec. 3.2 (5), Fig. 24).
-    """
-    out = []
-    rel = extra["max_surface_distance_rel_bbox"]
-    if rel > DRIFT_WARNING_REL_BBOX:
-        how = ("raise the closeness weight (close / --close) or decay it more slowly (decay / "
-               "--decay closer to 1)")
-        if not reference_used:
-            how += " or " + DRIFT_HINT_SURFACE
-        if sobolev_hint:
-            how += "; " + DRIFT_HINT_SOBOLEV
-        out.append(
-            f"the optimised mesh drifted from the input surface: max distance "
-            f"{extra['max_surface_distance']:.4g} = {100 * rel:.2f}% of the input's bounding-box "
-            f"diagonal (more than {100 * DRIFT_WARNING_REL_BBOX:g}%); to stay closer {how}"
-            + ("; with planar white faces the surface may have to change shape"
-               if extra.get("n_planar_faces") else "")
-            + _alignment_clause(extra)
-            + _topology_clause(topology)
-        )
-    return out
-
-
-def _alignment_clause(extra: dict[str, Any]) -> str:
-    """Why a planar run moved: how far the input's diagonals are from its principal
-    directions (when measured and above :data:`ALIGN_NOTE_DEG`); empty otherwise."""
-    med = extra.get("diagonal_principal_angle_median_deg")
-    if not extra.get("n_planar_faces") or med is None or med <= ALIGN_NOTE_DEG:
-        return ""
-    return (f": the input's diagonals are a median {med:.0f} deg from its principal curvature "
-            f"directions, and {ALIGN_REASON}")
-
-
-def _topology_clause(topology: SurfaceTopology | None) -> str:
-    """What the topology says about the shape change of a run with prescribed aspect ratios
-    (paper Sec. 3.2 (5), Fig. 24); empty without one."""
-    if topology is None:
-        return ""
-    if topology.disk_or_sphere:
-        return ("; a disk or a sphere can keep its shape with prescribed aspect ratios (paper "
-                "Sec. 3.2)")
-    return (f"; with prescribed aspect ratios a mesh of this topology ({topology.describe()}) "
-            "has to change shape in general: its combinatorics fixes the conformal class (paper "
-            "Sec. 3.2, Fig. 24)")
-
-
-#: a planar run that failed, or that met its targets more than 1 % of the bounding-box
-#: diagonal off the input, says how far the input's diagonals are from the principal
-#: directions when their median angle is above this (degrees). On the shared meshes (interior
-#: quads): hypar 0.6 and knet1 0.02 (both converge with planarity and stay on the surface),
-#: the seven others 33-43 (five fail; tubemesh and planarizednormalized_six_quad converge
-#: after moving 15-16 % of the bounding-box diagonal)
-ALIGN_NOTE_DEG = 5.0
-
-#: why the principal directions matter, in the messages that report them
-ALIGN_REASON = ("planar white faces with orthogonal diagonals need the diagonals along the "
-                "curvature lines (paper Sec. 3.3)")
-
-
-#: ... and only when at least this fraction of the quads considered has defined principal
-#: directions (a sphere has none: its boundary quads' estimates are noise)
-ALIGN_MIN_DEFINED = 0.25
-
-
-def _principal_alignment(V: np.ndarray, F: np.ndarray) -> dict[str, float | int | None]:
-    """Median and 90th percentile of :func:`diagonal_principal_angle` on ``(V, F)`` over the
-    interior quads (no boundary vertex; all quads if there are none), and how many of them
-    have defined principal directions; None where too few have (:data:`ALIGN_MIN_DEFINED`).
-    The vertex normals of boundary vertices are one-sided, which biases their quads."""
-    ang = diagonal_principal_angle(V, F)
-    inner = ~boundary_edges(F)[1][F].any(axis=1)
-    if inner.any():
-        ang = ang[inner]
-    n_used = ang.size
-    ang = ang[np.isfinite(ang)]
-    has = ang.size > 0 and ang.size >= ALIGN_MIN_DEFINED * n_used
-    return {"diagonal_principal_angle_median_deg": float(np.median(ang)) if has else None,
-            "diagonal_principal_angle_p90_deg": float(np.percentile(ang, 90)) if has else None,
-            "n_principal_defined": int(ang.size)}
-
-
-def _finish(out: Any, layout: Layout, F: np.ndarray, V_in: np.ndarray, X0: np.ndarray,
-            scale: float, center: np.ndarray, mesh: Any, ring: np.ndarray,
-            target_ratio: np.ndarray | None, tol_cos: float, cos0: float, t_start: float,
-            method: str, fixed_v: np.ndarray, n_normals: int, m: int, stars: Any,
-            min_diagonal: float = 0.0, reference_used: bool = False, decay: float = 0.1,
-            regularised: bool = True, congruent: bool = False) -> OptimizeResult:
-    """Restore the scale and collect the result figures."""
-    Xs, _ = layout.split(out.x)
-    V_out = Xs * scale + center
-    still = np.ones(V_in.shape[0], dtype=bool)
-    still[F.ravel()] = False  # vertices of no face
-    still |= fixed_v
-    V_out[still] = V_in[still]  # exactly, not through the scaling round trip
-    L_in, L_out = diagonal_lengths(V_in, F), diagonal_lengths(V_out, F)
-    frac = L_out / L_in
-    n_guard = int(np.count_nonzero((frac < min_diagonal * (1 + 1e-9)).any(axis=1)))
-    with np.errstate(divide="ignore", invalid="ignore"):
-        diag_ratio = L_out.max(axis=1) / L_out.min(axis=1)
-    flipped = int(np.count_nonzero(
-        np.einsum("ij,ij->i", quad_normals(V_in, F), quad_normals(V_out, F)) <= 0))
-    cos1 = float(np.max(np.abs(diagonal_cos(V_out, F))))
-    status, message = int(out.status), out.message
-    extra_align: dict[str, Any] = {}
-    if n_normals:
-        d, per_face = ring_planarity(Xs, ring)
-        plan, plan_face = float(d.max()), float(per_face.max())
-    else:
-        plan = plan_face = 0.0
-    ratio_err = 0.0
-    if target_ratio is not None:
-        ratio_err = float(np.max(np.abs(diagonal_ratio(V_out, F) - target_ratio) / target_ratio))
-    if status != Status.CONVERGED:
-        parts = []
-        if cos1 > tol_cos:
-            parts.append(f"max|cos| {cos1:.2e} > tol_cos {tol_cos:.0e}")
-        if n_normals and out.figures.get("max_planarity", 0) > 0:
-            parts.append(f"white-face planarity {plan:.2e} x mean edge")
-        if parts:
-            message += " (" + "; ".join(parts) + ")"
-        hinge = out.figures.get("orient", 0.0)
-        # without a soft regulariser the first, large steps can run into a fold or a
-        # collapsed diagonal that the targets do not need (bubble mesh, close=0: stuck at
-        # max|cos| 0.68 after 200 steps; 14 steps with the default close=1e-2)
-        need = "need" if regularised else "may need"
-        path = ("" if regularised else
-                ", or the steps ran into it (this run had no regulariser, close=0 and fair=0: "
-                "the default closeness weight keeps the first steps from folding quads)")
-        if hinge > 0:
-            Xo, _ = layout.split(out.x)
-            s_area = OrientTerm(X0, F, tau=0.03).residual(Xo, Xo[:0])
-            n_hinge = int(np.count_nonzero(s_area < 0))
-            message += (f"; {n_hinge} quads press against the orientation limit (they would "
-                        "have to shrink below 3% of their input area or flip): the targets "
-                        f"{need} a fold here{path}; relax them, or pass orient=0 (--orient 0) "
-                        "to allow it")
-        if n_guard:
-            message += (f"; {n_guard} quads press against the diagonal guard (a diagonal would "
-                        f"have to shrink below {min_diagonal:g} of its input length): the "
-                        f"targets {need} a collapsed quad here{path if not hinge > 0 else ''}; "
-                        "relax them, or lower "
-                        "min_diagonal / --min-diagonal (0 disables the guard)")
-        if status == Status.CONFLICT and n_normals and cos1 <= 1e-8:
-            message += (": orthogonality is met but planarity is not; the combinatorics of the "
-                        "mesh may force a shape change (paper Fig. 24): lower 'close' or free "
-                        "the boundary")
-        if n_normals:
-            align = _principal_alignment(V_in, F)
-            extra_align.update(align)
-            med = align["diagonal_principal_angle_median_deg"]
-            if med is not None and med > ALIGN_NOTE_DEG:
-                message += (f"; the input's diagonals are a median {med:.0f} deg (90 % of the "
-                            "quads within "
-                            f"{align['diagonal_principal_angle_p90_deg']:.0f} deg) from the "
-                            f"principal curvature directions of the input surface: "
-                            f"{ALIGN_REASON}, so here they need a large change of shape, or a "
-                            "control mesh laid out along the curvature lines")
-    extra_pl: dict[str, Any] = {}
-    if n_normals:
-        wq_all = white_quads(F, V_in.shape[0], boundary=True)
-        nb = wq_all.center.shape[0] - stars.center.shape[0]
-        exempt = wq_all.poly[stars.center.shape[0]:] if nb > 0 else wq_all.poly[:0]
-        if n_normals < wq_all.center.shape[0] and exempt.shape[0]:
-            d_b, pf_b = ring_planarity(Xs, exempt)
-            extra_pl = {"n_exempt_boundary_white_quads": int(exempt.shape[0]),
-                        "max_planarity_boundary": float(d_b.max()),
-                        "max_planarity_boundary_face": float(pf_b.max())}
-    surf = TriangleMeshProjector(V_in, F).max_distance(V_out)
-    bbox = float(np.linalg.norm(V_in.max(axis=0) - V_in.min(axis=0)))
-    out_mesh = mesh.copy(V=V_out) if (mesh is not None and hasattr(mesh, "copy")) else None
-    extra = {
-        "n_faces": int(m),
-        "flipped_faces": flipped,
-        "accepted_steps": int(out.accepted),
-        "method": method,
-        "scale": float(scale),
-        "solve_s": float(out.solve_s),
-        "factorizations": int(out.n_factor),
-        "factorization_reuses": int(out.n_reused),
-        "chord_steps": int(out.n_chord),
-        "linear_solver": str(out.backend),
-        "n_fixed": int(fixed_v.sum()),
-        "n_planar_faces": int(n_normals),
-        "max_surface_distance": surf,
-        "max_surface_distance_rel_bbox": surf / bbox if bbox else 0.0,
-        "max_displacement": float(np.linalg.norm(V_out - V_in, axis=1).max()),
-        "max_diagonal_ratio": float(diag_ratio.max()) if m else 1.0,
-        "min_diagonal_fraction": float(frac.min()) if m else 1.0,
-        "min_diagonal_guard": float(min_diagonal),
-        "n_diagonal_guard": n_guard,
-    }
-    extra.update(extra_pl)
-    if (n_normals and not extra_align
-            and extra["max_surface_distance_rel_bbox"] > DRIFT_WARNING_REL_BBOX):
-        # a planar run that met its targets by moving far: its drift warning says why
-        extra_align.update(_principal_alignment(V_in, F))
-    extra.update(extra_align)
-    # the Sobolev advice only where it applies: not with planar white faces (the surface
-    # itself has to change there), not when it was this run
-    tried = method == "sobolev" and decay == 1.0 and reference_used
-    topology = None
-    if target_ratio is not None or congruent:
-        try:
-            topology = surface_topology(F, V_in.shape[0])
-        except (NonManifoldError, OrientationError):  # optimize takes such meshes; no genus
-            extra["topology"] = None
-        else:
-            extra["topology"] = dataclasses.asdict(topology)
-    extra["warnings"] = _warnings(extra, reference_used, sobolev_hint=not n_normals and not tried,
-                                  topology=topology)
-    if "max_congruence_error" in out.figures:
-        extra["max_congruence_error"] = float(out.figures["max_congruence_error"])
-    return OptimizeResult(
-        V=V_out, mesh=out_mesh, status=status, message=message, success=status > 0,
-        iterations=int(out.iterations), history=out.history, max_abs_cos=cos1,
-        max_abs_cos_initial=cos0, max_planarity=plan, max_planarity_face=plan_face,
-        max_ratio_error=ratio_err, wall_s=time.perf_counter() - t_start, extra=extra)

@@ -136,206 +136,269 @@ def run_lm(
     """Minimise the problem's energy from ``x0``.
 
     ``measure(x)`` returns the figures of an iterate, with at least ``merit`` (the hard energy
-    used to rank iterates, after ``n_flipped`` if present) and ``max_abs_cos``; ``converged(figures)`` is the stopping test.
-    Soft terms start at ``soft_weights`` and are multiplied by ``settings.decay`` after every
-    accepted step (and set to 0 below ``soft_cutoff``).
+    used to rank iterates, after ``n_flipped`` if present) and ``max_abs_cos``;
+    ``converged(figures)`` is the stopping test. Soft terms start at ``soft_weights`` and are
+    multiplied by ``settings.decay`` after every accepted step (and set to 0 below
+    ``soft_cutoff``).
     """
-    t_begin = time.perf_counter()
-    free = problem.free_idx
-    x = np.array(x0, dtype=np.float64)
-    w_soft = {k: float(v) for k, v in soft_weights.items()}
-    problem.set_weights(w_soft)
-    problem.refresh(x)
-    sticky: np.ndarray | None = None
+    return _LMRun(problem, x0, soft_weights, measure, converged, settings).run()
 
-    def reduced(x_: np.ndarray) -> tuple[np.ndarray, sp.csr_matrix, np.ndarray | None]:
-        # residuals and Jacobian without inactive hinge rows; from STABLE_PATTERN_MIN_ROWS
-        # the rows kept once stay kept (a stable sparsity pattern for the step solver)
-        nonlocal sticky
-        r_, J_, keep_ = problem.evaluate_active(x_, sticky)
-        if keep_ is not None and J_.shape[0] >= STABLE_PATTERN_MIN_ROWS:
-            sticky = keep_
-        return r_, J_, keep_
 
-    r, J, keep = reduced(x)
-    figs = measure(x)
-    history: dict[str, list[float]] = {}
+@dataclass
+class _Trial:
+    """A candidate step: the new point, its cost and the model's predicted decrease."""
 
-    def record(figures: dict[str, float], mu: float) -> None:
-        row = dict(figures)
+    ok: bool
+    x_new: np.ndarray | None = None
+    cost_new: float = math.inf
+    pred: float = 0.0
+    step: np.ndarray | None = None
+    backtracked: bool = False
+
+
+class _LMRun:
+    """The state of one :func:`run_lm` run; :meth:`run` is the loop."""
+
+    def __init__(self, problem: Problem, x0: np.ndarray, soft_weights: dict[str, float],
+                 measure: Callable[[np.ndarray], dict[str, float]],
+                 converged: Callable[[dict[str, float]], bool], settings: LMSettings) -> None:
+        self.t_begin = time.perf_counter()
+        self.problem, self.measure, self.converged, self.s = problem, measure, converged, settings
+        self.soft0 = soft_weights
+        self.x = np.array(x0, dtype=np.float64)
+        self.w_soft = {k: float(v) for k, v in soft_weights.items()}
+        problem.set_weights(self.w_soft)
+        problem.refresh(self.x)
+        self.sticky: np.ndarray | None = None
+        self.history: dict[str, list[float]] = {}
+        self.status = Status.MAX_ITER
+        self.it = self.accepted = self.rejections = self.n_chord = 0
+        self.solve_s = 0.0
+        self.chord_next = False
+        self.nu = 2.0
+        self.stepper = StepSolver(settings.n_block, reuse=settings.reuse)
+
+    # ---------------------------------------------------------------- evaluation
+    def reduced(self) -> None:
+        """Residuals and Jacobian at ``x`` without inactive hinge rows; from
+        STABLE_PATTERN_MIN_ROWS the rows kept once stay kept (a stable sparsity pattern for
+        the step solver)."""
+        r, J, keep = self.problem.evaluate_active(self.x, self.sticky)
+        if keep is not None and J.shape[0] >= STABLE_PATTERN_MIN_ROWS:
+            self.sticky = keep
+        self.r, self.J, self.keep = r, J, keep
+
+    def record(self, mu: float) -> None:
+        row = dict(self.figs)
         row["mu"] = mu
         for k, v in row.items():
-            history.setdefault(k, []).append(float(v))
+            self.history.setdefault(k, []).append(float(v))
 
-    record(figs, math.nan)
-    cos_in = float(figs.get("max_abs_cos", math.inf))
-    best_x, best_key, best_figs = x.copy(), _rank(figs, cos_in), figs
-    if converged(figs):
-        return LMOutcome(x, Status.CONVERGED, STATUS_MESSAGES[Status.CONVERGED], 0, 0, history, figs)
-
-    def release(figures: dict[str, float]) -> bool:
-        # near the solution the regularisers only slow the end down: a weight decayed by 0.1
-        # per step holds the hard residual at its own size, one step per decade, where
-        # Gauss-Newton alone converges quadratically (hypar 64 quads: 6 -> 4 steps)
-        if settings.release is None or not any(v > 0 for v in w_soft.values()):
+    def release(self) -> bool:
+        """Near the solution the regularisers only slow the end down: a weight decayed by 0.1
+        per step holds the hard residual at its own size, one step per decade, where
+        Gauss-Newton alone converges quadratically (hypar 64 quads: 6 -> 4 steps)."""
+        if self.s.release is None or not self.soft_left():
             return False
-        if not settings.release(figures):
+        if not self.s.release(self.figs):
             return False
-        for k in w_soft:
-            w_soft[k] = 0.0
-        problem.set_weights(w_soft)
+        for k in self.w_soft:
+            self.w_soft[k] = 0.0
+        self.problem.set_weights(self.w_soft)
         return True
 
-    if release(figs):
-        r, J, keep = reduced(x)
+    def soft_left(self) -> bool:
+        return any(v > 0 for v in self.w_soft.values())
 
-    L = settings.laplacian if settings.method == "sobolev" else None
-    sobolev = L is not None
-    if sobolev:
-        L_lu = spla.splu(sp.csc_matrix(L), permc_spec="MMD_AT_PLUS_A")
-    mu = settings.mu0 if not sobolev else 1e-2
-    nu = 2.0
-    status = Status.MAX_ITER
-    rejections = 0
-    accepted = 0
-    merits: list[float] = [figs["merit"]]
-    solve_s = 0.0
-    it = 0
-    ident = problem.identity_part(x)
-    stepper = StepSolver(settings.n_block, reuse=settings.reuse)
-    chord_next = False
-    n_chord = 0
-    for it in range(1, settings.max_iter + 1):
-        use_chord = False
-        dw, dwr, c_id = ident
-        cost = float(r @ r) + c_id
-        g = J.T @ r + dwr
+    def start(self) -> bool:
+        """Evaluate ``x0``; True when it already meets the targets."""
+        self.reduced()
+        self.figs = self.measure(self.x)
+        self.record(math.nan)
+        self.cos_in = float(self.figs.get("max_abs_cos", math.inf))
+        self.best_x, self.best_key, self.best_figs = (self.x.copy(), _rank(self.figs, self.cos_in),
+                                                      self.figs)
+        if self.converged(self.figs):
+            return True
+        if self.release():
+            self.reduced()
+        L = self.s.laplacian if self.s.method == "sobolev" else None
+        self.sobolev = L is not None
+        if self.sobolev:
+            self.L_lu = spla.splu(sp.csc_matrix(L), permc_spec="MMD_AT_PLUS_A")
+        self.mu = self.s.mu0 if not self.sobolev else 1e-2
+        self.merits: list[float] = [self.figs["merit"]]
+        self.ident = self.problem.identity_part(self.x)
+        return False
+
+    # --------------------------------------------------------------------- steps
+    def direction(self, g: np.ndarray) -> tuple[np.ndarray, bool]:
+        """The step ``dx`` (Sobolev, chord or fresh damped Gauss-Newton) and whether it was a
+        chord step."""
+        dw = self.ident[0]
+        J, n_free = self.J, self.problem.n_free
+        if self.sobolev and self.figs["max_abs_cos"] <= self.s.sobolev_switch:
+            self.sobolev = False
+            self.mu = self.s.mu0
+        if self.sobolev:
+            D = np.ones(n_free)
+            c = self.L_lu.solve(g)
+            return self.stepper.step(J, dw + self.mu * D, c, _mask(self.keep, J)), False
+        if self.chord_next and self.stepper.can_chord():
+            # a chord step: the previous factorisation applied to the new gradient (one
+            # solve instead of a factorisation); checked by the same gain ratio below
+            self.n_chord += 1
+            return self.stepper.chord(g), True
+        colsq = np.bincount(J.indices, weights=J.data**2, minlength=n_free) + dw
+        D = np.maximum(colsq, 1e-9 * max(float(colsq.max(initial=0.0)), 1e-300))
+        return self.stepper.step(J, dw + self.mu * D, g, _mask(self.keep, J)), False
+
+    def try_step(self, dx: np.ndarray, cost: float) -> _Trial:
+        """A failed full step is retried shorter along the same direction (cheap: no new
+        factorisation) before the damping is raised."""
+        if not bool(np.all(np.isfinite(dx))):
+            return _Trial(False)
+        dw, dwr, c_id = self.ident
+        r = self.r
+        Jdx = self.J @ dx
+        free = self.problem.free_idx
+        trial = _Trial(False)
+        for alpha in (1.0, 0.5, 0.25):
+            step = alpha * dx
+            x_new = self.x.copy()
+            x_new[free] += step
+            cost_new = self.problem.trial_cost(x_new)
+            lin = r + alpha * Jdx
+            model = (float(lin @ lin) + c_id + 2.0 * float(step @ dwr)
+                     + float((dw * step) @ step))
+            pred = cost - model
+            ok = math.isfinite(cost_new)
+            if ok and self.s.guard is not None and not self.s.guard(x_new):
+                ok = False  # e.g. the step would flip a face: retry with more damping
+            trial = _Trial(ok, x_new, cost_new, pred, step, False)
+            if ok and pred > 0 and cost_new < cost and (cost - cost_new) / pred > 1e-4:
+                trial.backtracked = alpha < 1.0
+                break
+        return trial
+
+    def accept(self, t: _Trial, rho: float, use_chord: bool) -> bool:
+        """Move to an accepted step: damping, soft weights, new evaluation and figures.
+        False when the new energy is not finite (diverged)."""
+        assert t.x_new is not None
+        s = self.s
+        self.x = t.x_new
+        self.accepted += 1
+        self.rejections = 0
+        if use_chord:
+            pass  # the damping of the reused factorisation stays in force
+        elif t.backtracked:
+            self.mu *= 2.0
+        else:
+            self.mu = max(s.mu_min, self.mu * max(s.mu_shrink, 1.0 - (2.0 * rho - 1.0) ** 3))
+        self.nu = 2.0
+        self.decay_soft()
+        self.problem.refresh(self.x)
+        self.reduced()
+        self.figs = self.measure(self.x)
+        if self.release():
+            self.reduced()
+        self.ident = self.problem.identity_part(self.x)
+        if not math.isfinite(self.figs["merit"]):
+            return False
+        key = _rank(self.figs, self.cos_in)
+        if key < self.best_key:
+            self.best_x, self.best_key, self.best_figs = self.x.copy(), key, self.figs
+        self.merits.append(self.figs["merit"])
+        return True
+
+    def decay_soft(self) -> None:
+        changed = False
+        for k in self.w_soft:
+            if self.w_soft[k] > 0.0:
+                self.w_soft[k] *= self.s.decay
+                if self.w_soft[k] < self.s.soft_cutoff * self.soft0[k]:
+                    self.w_soft[k] = 0.0
+                changed = True
+        if changed:
+            self.problem.set_weights(self.w_soft)
+
+    def iterate(self) -> bool:
+        """One LM step; True when the run stops (``status`` set)."""
+        s = self.s
+        r = self.r
+        cost = float(r @ r) + self.ident[2]
+        g = self.J.T @ r + self.ident[1]
         t0 = time.perf_counter()
-        if sobolev and figs["max_abs_cos"] <= settings.sobolev_switch:
-            sobolev = False
-            mu = settings.mu0
-        if sobolev:
-            D = np.ones(problem.n_free)
-            c = L_lu.solve(g)
-            dx = stepper.step(J, dw + mu * D, c, _mask(keep, J))
-        else:
-            c = g
-            use_chord = chord_next and stepper.can_chord()
-            if use_chord:
-                # a chord step: the previous factorisation applied to the new gradient (one
-                # solve instead of a factorisation); checked by the same gain ratio below
-                dx = stepper.chord(c)
-                n_chord += 1
-            else:
-                colsq = np.bincount(J.indices, weights=J.data**2, minlength=problem.n_free) + dw
-                D = np.maximum(colsq, 1e-9 * max(float(colsq.max(initial=0.0)), 1e-300))
-                dx = stepper.step(J, dw + mu * D, c, _mask(keep, J))
-        solve_s += time.perf_counter() - t0
-        ok = bool(np.all(np.isfinite(dx)))
-        pred = 0.0
-        if ok:
-            Jdx = J @ dx
-            backtracked = False
-            for alpha in (1.0, 0.5, 0.25):
-                # a failed full step is retried shorter along the same direction (cheap: no new
-                # factorisation) before the damping is raised
-                step = alpha * dx
-                x_new = x.copy()
-                x_new[free] += step
-                cost_new = problem.trial_cost(x_new)
-                lin = r + alpha * Jdx
-                model = (float(lin @ lin) + c_id + 2.0 * float(step @ dwr)
-                         + float((dw * step) @ step))
-                pred = cost - model
-                ok = math.isfinite(cost_new)
-                if ok and settings.guard is not None and not settings.guard(x_new):
-                    ok = False  # e.g. the step would flip a face: retry with more damping
-                if ok and pred > 0 and cost_new < cost and (cost - cost_new) / pred > 1e-4:
-                    backtracked = alpha < 1.0
-                    break
-        if ok and pred > 0 and cost_new < cost:
-            rho = (cost - cost_new) / pred
-        else:
-            rho = -1.0
-        step_ok = ok and rho > 1e-4
+        dx, use_chord = self.direction(g)
+        self.solve_s += time.perf_counter() - t0
+        t = self.try_step(dx, cost)
+        rho = (cost - t.cost_new) / t.pred if (t.ok and t.pred > 0 and t.cost_new < cost) else -1.0
+        step_ok = t.ok and rho > 1e-4
         # Shamanskii-type alternation: after a fresh, well-predicted step (rho > 0.5) with the
         # soft regularisers gone (they change the matrix by x decay per step), the next step
         # reuses its factorisation; a chord step that fails costs no damping, the next step
         # is then a fresh one from the same point
-        chord_next = (settings.chord and step_ok and not use_chord and rho > 0.5
-                      and float(np.max(np.abs(step), initial=0.0)) < CHORD_MAX_STEP
-                      and not any(v > 0 for v in w_soft.values()))
+        self.chord_next = (s.chord and step_ok and not use_chord and rho > 0.5
+                           and float(np.max(np.abs(t.step), initial=0.0)) < CHORD_MAX_STEP
+                           and not self.soft_left())
         if step_ok:
-            x = x_new
-            accepted += 1
-            rejections = 0
-            if use_chord:
-                pass  # the damping of the reused factorisation stays in force
-            elif backtracked:
-                mu *= 2.0
-            else:
-                mu = max(settings.mu_min,
-                         mu * max(settings.mu_shrink, 1.0 - (2.0 * rho - 1.0) ** 3))
-            nu = 2.0
-            changed = False
-            for k in w_soft:
-                if w_soft[k] > 0.0:
-                    w_soft[k] *= settings.decay
-                    if w_soft[k] < settings.soft_cutoff * soft_weights[k]:
-                        w_soft[k] = 0.0
-                    changed = True
-            if changed:
-                problem.set_weights(w_soft)
-            problem.refresh(x)
-            r, J, keep = reduced(x)
-            figs = measure(x)
-            if release(figs):
-                r, J, keep = reduced(x)
-            ident = problem.identity_part(x)
-            if not math.isfinite(figs["merit"]):
-                status = Status.DIVERGED
-                record(figs, mu)
-                break
-            key = _rank(figs, cos_in)
-            if key < best_key:
-                best_x, best_key, best_figs = x.copy(), key, figs
-            merits.append(figs["merit"])
+            if not self.accept(t, rho, use_chord):
+                self.status = Status.DIVERGED
+                self.record(self.mu)
+                return True
         elif not use_chord:
-            rejections += 1
-            mu *= nu
-            nu *= 2.0
-        record(figs, mu)
-        if settings.callback is not None:
+            self.rejections += 1
+            self.mu *= self.nu
+            self.nu *= 2.0
+        self.record(self.mu)
+        return self.stopped(step_ok)
+
+    def stopped(self, step_ok: bool) -> bool:
+        """The stopping tests after a step (see ``optimize``); sets ``status``."""
+        s = self.s
+        if s.callback is not None:
             try:
-                stop = settings.callback(IterationInfo(it, step_ok, x, dict(figs, mu=mu)))
+                stop = s.callback(IterationInfo(self.it, step_ok, self.x,
+                                                dict(self.figs, mu=self.mu)))
             except StopIteration:
                 stop = True
             if stop:
-                status = Status.CALLBACK
+                self.status = Status.CALLBACK
+                return True
+        if self.converged(self.figs):
+            self.status = Status.CONVERGED
+            return True
+        if s.time_limit is not None and time.perf_counter() - self.t_begin > s.time_limit:
+            self.status = Status.TIME_LIMIT
+            return True
+        w_left = self.soft_left()
+        if self.mu > s.mu_max or self.rejections >= s.max_rejections:
+            # no step reduces the energy: with the regularisers gone this is a stationary
+            # point with residual, i.e. the hard targets conflict
+            self.status = Status.STALLED if w_left else Status.CONFLICT
+            return True
+        if step_ok and not w_left and len(self.merits) > s.stall_window:
+            old = self.merits[-s.stall_window - 1]
+            if old - self.merits[-1] <= s.stall_rtol * max(old, 1e-300) + 1e-300:
+                self.status = Status.CONFLICT
+                return True
+        return False
+
+    def run(self) -> LMOutcome:
+        if self.start():
+            return LMOutcome(self.x, Status.CONVERGED, STATUS_MESSAGES[Status.CONVERGED], 0, 0,
+                             self.history, self.figs)
+        for self.it in range(1, self.s.max_iter + 1):
+            if self.iterate():
                 break
-        if converged(figs):
-            status = Status.CONVERGED
-            break
-        if settings.time_limit is not None and time.perf_counter() - t_begin > settings.time_limit:
-            status = Status.TIME_LIMIT
-            break
-        w_left = any(v > 0 for v in w_soft.values())
-        if mu > settings.mu_max or rejections >= settings.max_rejections:
-            # no step reduces the energy: with the regularisers gone this is a stationary point
-            # with residual, i.e. the hard targets conflict
-            status = Status.STALLED if w_left else Status.CONFLICT
-            break
-        if step_ok and not w_left and len(merits) > settings.stall_window:
-            old = merits[-settings.stall_window - 1]
-            if old - merits[-1] <= settings.stall_rtol * max(old, 1e-300) + 1e-300:
-                status = Status.CONFLICT
-                break
-    if status != Status.CONVERGED and best_key < _rank(figs, cos_in):
-        x, figs = best_x, best_figs
-    if not np.all(np.isfinite(x)):  # never hand back NaN geometry
-        x, figs = best_x, best_figs
-    log.info("LM: status %d after %d steps (%d accepted)", status, it, accepted)
-    return LMOutcome(
-        x, status, STATUS_MESSAGES[status], it, accepted, history, figs, solve_s,
-        stepper.n_factor, stepper.n_reused, n_chord, stepper.backend,
-    )
+        x, figs = self.x, self.figs
+        if self.status != Status.CONVERGED and self.best_key < _rank(figs, self.cos_in):
+            x, figs = self.best_x, self.best_figs
+        if not np.all(np.isfinite(x)):  # never hand back NaN geometry
+            x, figs = self.best_x, self.best_figs
+        log.info("LM: status %d after %d steps (%d accepted)", self.status, self.it,
+                 self.accepted)
+        st = self.stepper
+        return LMOutcome(x, self.status, STATUS_MESSAGES[self.status], self.it, self.accepted,
+                         self.history, figs, self.solve_s, st.n_factor, st.n_reused,
+                         self.n_chord, st.backend)

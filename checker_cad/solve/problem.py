@@ -12,6 +12,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from checker_cad.solve.linsolve import active_rows
+from checker_cad.solve.registry import UnknownTermError
 from checker_cad.solve.residuals.base import Layout, Term, hinge_values
 
 __all__ = ["Problem"]
@@ -188,10 +189,21 @@ class Problem:
 
     # ------------------------------------------------------------------ weights
     def set_weights(self, weights: dict[str, float]) -> None:
-        """Update term weights (by name); unknown names are ignored."""
+        """Update term weights (by name).
+
+        Raises
+        ------
+        UnknownTermError
+            A name is no term of this problem (nothing is changed then).
+        """
+        unknown = [name for name in weights if name not in self.weights]
+        if unknown:
+            known = tuple(self.weights)
+            raise UnknownTermError(
+                f"set_weights: {unknown[0]!r} is no term of this problem (its terms: "
+                f"{', '.join(known)})", name=unknown[0], known=known)
         for name, w in weights.items():
-            if name in self.weights:
-                self.weights[name] = float(w)
+            self.weights[name] = float(w)
         sw = np.sqrt(np.array([self.weights[t.name] for t in self.terms], dtype=np.float64))
         self._sw = sw  # per term: residual blocks and Jacobian values are scaled term by term
         self._row_scale = sw[self._row_term] if self.terms else np.zeros(0)

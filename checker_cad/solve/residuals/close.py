@@ -6,9 +6,22 @@ from typing import Callable
 
 import numpy as np
 
-from checker_cad.solve.residuals.base import Term, vertex_cols
+from checker_cad.solve.projector import PolylineProjector
+from checker_cad.solve.residuals.base import Projector, Term, TermContext, vertex_cols
 
-__all__ = ["AnchorTerm"]
+__all__ = ["AnchorTerm", "ReferenceTerm", "SlideTerm", "ScaledProjector"]
+
+
+class ScaledProjector:
+    """A projector in the input's units seen in the solver's: ``P -> (foot, normal)`` with
+    ``P`` and ``foot`` in units of ``(X - center) / scale``."""
+
+    def __init__(self, projector: Projector, scale: float, center: np.ndarray) -> None:
+        self.projector, self.scale, self.center = projector, scale, center
+
+    def __call__(self, P: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        foot, nrm = self.projector(P * self.scale + self.center)
+        return (np.asarray(foot) - self.center) / self.scale, np.asarray(nrm)
 
 
 class AnchorTerm(Term):
@@ -25,6 +38,27 @@ class AnchorTerm(Term):
 
     hard = False
     identity = True
+    key = "close"
+    default_weight = None  # 1.0 with planar white faces, else 1e-2 (see resolve_weight)
+
+    @classmethod
+    def resolve_weight(cls, weight: float | None, given: dict) -> float | None:
+        # E_plan is strongly non-linear: a weaker pull let the first steps throw quads into a
+        # fold on a 70 x 70 freeform grid (40+ iterations instead of 10)
+        if weight is None:
+            return 1.0 if float(given.get("planar", 0.0)) > 0 else 1e-2
+        return weight
+
+    @classmethod
+    def build(cls, ctx: TermContext, weight: float) -> list[Term]:
+        """Closeness to the input positions, or to the reference surface
+        (:class:`ReferenceTerm`, point-to-point on the boundary)."""
+        moving = ctx.moving
+        if ctx.projector is None:
+            return [cls(ctx.X0[moving], moving, name="close")]
+        scaled = ScaledProjector(ctx.projector, ctx.scale, ctx.center)
+        return [ReferenceTerm(scaled, moving, point_rows=ctx.boundary_mask[moving],
+                              name="close")]
 
     def __init__(self, P: np.ndarray, vertices: np.ndarray, name: str = "close") -> None:
         self.name = name
@@ -119,6 +153,18 @@ class SlideTerm(Term):
 
     name = "slide"
     hard = True
+    key = "slide"
+    weight_option = None  # weight 1, switched by boundary="slide"
+    default_weight = 1.0
+
+    @classmethod
+    def enabled(cls, ctx: TermContext, weight: float) -> bool:
+        return ctx.boundary == "slide" and ctx.boundary_edges.shape[0] > 0
+
+    @classmethod
+    def build(cls, ctx: TermContext, weight: float) -> list[Term]:
+        slide_v = np.flatnonzero(ctx.boundary_mask & ~ctx.fixed)
+        return [cls(PolylineProjector(ctx.X0, ctx.boundary_edges), slide_v)]
 
     def __init__(
         self, projector: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]], vertices: np.ndarray

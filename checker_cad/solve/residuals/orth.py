@@ -2,9 +2,12 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
-from checker_cad.solve.residuals.base import Term, hinge_values, vertex_cols
+from checker_cad.errors import SolverError
+from checker_cad.solve.residuals.base import Term, TermContext, hinge_values, vertex_cols
 
 __all__ = ["OrthTerm", "OrientTerm", "DiagonalGuardTerm", "diagonal_cos", "diagonal_lengths", "cross",
            "quad_diagonals"]
@@ -68,6 +71,36 @@ class OrthTerm(Term):
 
     name = "orth"
     hard = True
+    key = "orth"
+    default_weight = 1.0
+    figure = "max_abs_cos"
+    figure_units = "input"
+    tolerance = "tol_cos"
+    tolerance_default = 1e-12
+
+    @classmethod
+    def enabled(cls, ctx: TermContext, weight: float) -> bool:
+        return True  # max |cos| is always measured; orth=0 keeps the rows at weight 0
+
+    @classmethod
+    def build(cls, ctx: TermContext, weight: float) -> list[Term]:
+        return [cls(ctx.F, normalized=ctx.invariant)]
+
+    @classmethod
+    def figure_value(cls, ctx: TermContext, V: np.ndarray) -> float:
+        c = np.abs(diagonal_cos(V, ctx.F))
+        return float(np.max(c)) if np.all(np.isfinite(c)) else math.inf
+
+    @classmethod
+    def report_figures(cls, ctx: TermContext, V_out: np.ndarray, Xs: np.ndarray
+                       ) -> dict[str, float]:
+        return {"max_abs_cos": float(np.max(np.abs(diagonal_cos(V_out, ctx.F))))}
+
+    @classmethod
+    def shortfall(cls, report: dict[str, float], tol: float, figures: dict[str, float]
+                  ) -> str | None:
+        cos1 = report["max_abs_cos"]
+        return f"max|cos| {cos1:.2e} > tol_cos {tol:.0e}" if cos1 > tol else None
 
     def __init__(self, F: np.ndarray, normalized: bool = False) -> None:
         self.normalized = bool(normalized)
@@ -126,6 +159,14 @@ class OrientTerm(Term):
 
     name = "orient"
     hard = True
+    key = "orient"
+    default_weight = 1.0
+    #: smallest admissible area ratio of the optimizer's hinge
+    TAU = 0.03
+
+    @classmethod
+    def build(cls, ctx: TermContext, weight: float) -> list[Term]:
+        return [cls(ctx.X0, ctx.F, tau=cls.TAU)]
 
     def __init__(self, V0: np.ndarray, F: np.ndarray, tau: float = 0.1) -> None:
         self.F = np.asarray(F, dtype=np.int64)
@@ -201,6 +242,26 @@ class DiagonalGuardTerm(Term):
 
     name = "diagonal"
     hard = True
+    key = "diagonal"
+    weight_option = None  # weight 1, switched by min_diagonal
+    default_weight = 1.0
+    options = {"min_diagonal": 0.1}
+
+    @classmethod
+    def check_options(cls, options: dict, n_faces: int) -> None:
+        t = float(options["min_diagonal"])
+        if not (math.isfinite(t) and 0.0 <= t < 1.0):
+            raise SolverError(f"min_diagonal={t!r} must be in [0, 1) (0 disables the "
+                              "diagonal guard)")
+        options["min_diagonal"] = t
+
+    @classmethod
+    def enabled(cls, ctx: TermContext, weight: float) -> bool:
+        return ctx.options["min_diagonal"] > 0
+
+    @classmethod
+    def build(cls, ctx: TermContext, weight: float) -> list[Term]:
+        return [cls(ctx.X0, ctx.F, tau=ctx.options["min_diagonal"])]
 
     def __init__(self, V0: np.ndarray, F: np.ndarray, tau: float = 0.1) -> None:
         self.F = np.asarray(F, dtype=np.int64)

@@ -12,8 +12,8 @@ from __future__ import annotations
 import numpy as np
 
 from checker_cad.solve._bounds import max_under_bound
-from checker_cad.solve.residuals.base import Term, vertex_cols
-from checker_cad.solve.residuals.stars import WhiteQuads
+from checker_cad.solve.residuals.base import Term, TermContext, vertex_cols
+from checker_cad.solve.residuals.stars import WhiteQuads, white_quads
 
 __all__ = ["PlanarTerm", "UnitNormalTerm", "ring_planarity", "max_ring_planarity",
            "initial_normals"]
@@ -114,6 +114,48 @@ class PlanarTerm(Term):
 
     name = "planar"
     hard = True
+    key = "planar"
+    figure = "max_planarity"
+    tolerance = "tol_planarity"
+    tolerance_default = 1e-8
+    options = {"planar_boundary": False}
+
+    @classmethod
+    def prepare(cls, ctx: TermContext, weight: float) -> None:
+        # the white faces get normal unknowns: this fixes the layout of the unknowns
+        if weight > 0:
+            wq = white_quads(ctx.F, ctx.n_vertices, ctx.stars,
+                             boundary=bool(ctx.options["planar_boundary"]))
+            ctx.white = wq if wq.center.shape[0] else None
+
+    @classmethod
+    def enabled(cls, ctx: TermContext, weight: float) -> bool:
+        return weight > 0 and ctx.n_normals > 0
+
+    @classmethod
+    def build(cls, ctx: TermContext, weight: float) -> list[Term]:
+        assert ctx.white is not None
+        n = ctx.n_vertices
+        return [cls(ctx.white, n, normalized=ctx.invariant), UnitNormalTerm(ctx.n_normals, n)]
+
+    @classmethod
+    def figure_value(cls, ctx: TermContext, V: np.ndarray) -> float:
+        assert ctx.white is not None
+        return max_ring_planarity(V, ctx.white.poly)  # scaled: / mean edge
+
+    @classmethod
+    def report_figures(cls, ctx: TermContext, V_out: np.ndarray, Xs: np.ndarray
+                       ) -> dict[str, float]:
+        assert ctx.white is not None
+        d, per_face = ring_planarity(Xs, ctx.white.poly)
+        return {"max_planarity": float(d.max()), "max_planarity_face": float(per_face.max())}
+
+    @classmethod
+    def shortfall(cls, report: dict[str, float], tol: float, figures: dict[str, float]
+                  ) -> str | None:
+        if figures.get("max_planarity", 0) > 0:
+            return f"white-face planarity {report['max_planarity']:.2e} x mean edge"
+        return None
 
     def __init__(self, wq: WhiteQuads, n_vertices: int, normalized: bool = False) -> None:
         self.normalized = bool(normalized)

@@ -4,7 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from checker_cad.solve.residuals.base import Term, vertex_cols
+from checker_cad.errors import SolverError
+from checker_cad.solve.inputs import resolve_ratio
+from checker_cad.solve.residuals.base import Term, TermContext, vertex_cols
 from checker_cad.solve.residuals.stars import Stars
 
 __all__ = ["RatioTerm", "CongruenceTerm", "FairTerm", "diagonal_ratio"]
@@ -29,6 +31,42 @@ class RatioTerm(Term):
 
     name = "ratio"
     hard = True
+    key = "ratio"
+    weight_option = "ratio_weight"  # ``ratio`` is the target
+    default_weight = 1.0
+    figure = "max_ratio_error"
+    figure_units = "input"
+    tolerance = "tol_ratio"
+    tolerance_default = 1e-8
+    options = {"ratio": None, "face_types": None}
+
+    @classmethod
+    def check_options(cls, options: dict, n_faces: int) -> None:
+        # the resolved target replaces the number / array / mapping given
+        options["_target_ratio"] = resolve_ratio(options["ratio"], options["face_types"],
+                                                 n_faces)
+
+    @classmethod
+    def prepare(cls, ctx: TermContext, weight: float) -> None:
+        ctx.target_ratio = ctx.options["_target_ratio"]
+
+    @classmethod
+    def enabled(cls, ctx: TermContext, weight: float) -> bool:
+        return ctx.target_ratio is not None and weight > 0
+
+    @classmethod
+    def figure_active(cls, ctx: TermContext, weight: float) -> bool:
+        return ctx.target_ratio is not None  # measured (and tested) even at weight 0
+
+    @classmethod
+    def build(cls, ctx: TermContext, weight: float) -> list[Term]:
+        assert ctx.target_ratio is not None
+        return [cls(ctx.F, ctx.target_ratio)]
+
+    @classmethod
+    def figure_value(cls, ctx: TermContext, V: np.ndarray) -> float:
+        t = ctx.target_ratio
+        return float(np.max(np.abs(diagonal_ratio(V, ctx.F) - t) / t))
 
     def __init__(self, F: np.ndarray, target: np.ndarray) -> None:
         self.F = np.asarray(F, dtype=np.int64)
@@ -69,6 +107,32 @@ class CongruenceTerm(Term):
 
     name = "congruent"
     hard = True
+    key = "congruent"
+    figure = "max_congruence_error"
+    tolerance = "tol_ratio"
+    tolerance_default = 1e-8
+    options = {"face_types": None}
+
+    @classmethod
+    def prepare(cls, ctx: TermContext, weight: float) -> None:
+        if weight <= 0:
+            return
+        m = ctx.n_faces
+        ft = ctx.options["face_types"]
+        types = np.zeros(m, dtype=np.int64) if ft is None else np.asarray(ft)
+        if types.shape[0] != m:
+            raise SolverError(f"face_types has {types.shape[0]} entries, expected {m}")
+        ctx.state["congruence_types"] = types
+
+    @classmethod
+    def build(cls, ctx: TermContext, weight: float) -> list[Term]:
+        term = cls(ctx.F, ctx.state["congruence_types"])
+        ctx.state["congruence_term"] = term
+        return [term]
+
+    @classmethod
+    def figure_value(cls, ctx: TermContext, V: np.ndarray) -> float:
+        return ctx.state["congruence_term"].max_error(V)
 
     def __init__(self, F: np.ndarray, types: np.ndarray) -> None:
         self.F = np.asarray(F, dtype=np.int64)
@@ -126,6 +190,15 @@ class FairTerm(Term):
 
     name = "fair"
     hard = False
+    key = "fair"
+
+    @classmethod
+    def enabled(cls, ctx: TermContext, weight: float) -> bool:
+        return weight > 0 and ctx.stars.center.shape[0] > 0
+
+    @classmethod
+    def build(cls, ctx: TermContext, weight: float) -> list[Term]:
+        return [cls(ctx.stars)]
 
     def __init__(self, stars: Stars) -> None:
         c = np.repeat(stars.center, 2)
