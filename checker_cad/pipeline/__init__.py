@@ -35,7 +35,6 @@ from checker_cad.pipeline.one_call import _jsonable as _jsonable
 from checker_cad.pipeline.optimising import POLISH_COS as POLISH_COS
 from checker_cad.pipeline.optimising import SNAP_MAX_ITER as SNAP_MAX_ITER
 from checker_cad.pipeline.optimising import OptimiseStage, optimise
-from checker_cad.pipeline.optimising import _optimizer_takes as _optimizer_takes
 from checker_cad.pipeline.optimising import _polish as _polish
 from checker_cad.pipeline.panels import make_panels
 from checker_cad.pipeline.pattern import _pattern_vertex_normals as _pattern_vertex_normals

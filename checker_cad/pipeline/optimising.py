@@ -9,7 +9,6 @@ round, :data:`SNAP_MAX_ITER`), polishing a stalled result (:func:`_polish`,
 
 from __future__ import annotations
 
-import inspect
 import logging
 from dataclasses import dataclass, field
 from typing import Any
@@ -77,10 +76,14 @@ class OptimiseStage:
 
 
 # ---------------------------------------------------------------------------- stage 2
-def _optimizer_takes(name: str) -> bool:
-    from checker_cad.solve import optimize
+def _measure(mesh: Any, kw: dict[str, Any]) -> Any:
+    """The figures of ``mesh`` as a zero-step run of the optimizer with the term options of
+    ``kw`` (:func:`checker_cad.solve.measure`; the solver settings in ``kw`` are left out)."""
+    from checker_cad.solve import measure
+    from checker_cad.solve.registry import term_keywords
 
-    return name in inspect.signature(optimize).parameters
+    terms = term_keywords()
+    return measure(mesh, **{k: v for k, v in kw.items() if k in terms and k != "close"})
 
 
 def optimise(
@@ -153,9 +156,9 @@ def optimise(
         kw["fixed"] = fixed
     else:
         fixed = None
-    if _optimizer_takes("boundary") and "boundary" not in kw and np.any(mesh.boundary_vertex_mask):
+    if "boundary" not in kw and np.any(mesh.boundary_vertex_mask):
         kw["boundary"] = "fixed" if fix_boundary else boundary
-    if _optimizer_takes("decay") and "decay" not in kw:
+    if "decay" not in kw:
         # a slower decay of the closeness term keeps the mesh on the surface while the
         # hard terms converge (measured: facade 7e-3 -> 4e-3, torus 8e-3 -> 4e-7 x bbox)
         kw["decay"] = 0.6
@@ -480,8 +483,7 @@ def _blocked(res: Any, sched: dict[str, Any], before: int, reason: str | None, t
                         callback=_chain(stop, user_callback), **kw_o)
         sched["runs"].append(_summary(orth, "orthogonality with the band", tracked.max_distance, diag))
         sched["iterations_before"] += int(res.iterations)
-        kw_m = {k: v for k, v in kw.items() if k not in ("decay", "boundary", "fixed")}
-        res = optimize(orth.mesh, reference=None, close=0.0, max_iter=0, **kw_m)
+        res = _measure(orth.mesh, kw)
         res = dataclasses.replace(res, iterations=int(orth.iterations), history=orth.history,
                                   extra={**orth.extra, "measured_by": "zero-step E_plan run"})
     why = {"stall": "its progress stalled", "finish": "the finishing run left the tolerance or "
@@ -508,8 +510,7 @@ def _snap_blocked(res: Any, out: Any, on_curve: np.ndarray, proj: Any, kw: dict[
     d_old, d_new = proj.distance(out.V), proj.distance(V)
     if not float(d_new.max()) < float(d_old.max()):
         return res, out, d_old
-    kw_m = {k: v for k, v in kw.items() if k not in ("decay", "boundary", "fixed")}
-    m = optimize(snapped, reference=None, close=0.0, max_iter=0, **kw_m)
+    m = _measure(snapped, kw)
     schedule["snapped_after_block"] = int(np.count_nonzero(on_curve))
     res = dataclasses.replace(res, V=m.V, mesh=m.mesh, max_abs_cos=m.max_abs_cos,
                               max_planarity=m.max_planarity,
