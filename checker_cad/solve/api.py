@@ -5,6 +5,110 @@ registry :data:`~checker_cad.solve.registry.TERMS`) -> assemble
 (:func:`~checker_cad.solve.assemble.assemble`) -> :func:`~checker_cad.solve.lm.run_lm` ->
 report (:func:`~checker_cad.solve.report.report`). The solver settings that depend on the
 run (skew guard, damping floor, release of the soft weights) are made here.
+
+Minimises ``orth E_orth + ratio_weight E_ratio + planar E_plan + congruent E_cong +
+orient E_orient + E_diagonal + [slide E_slide] + close E_close + fair E_fair`` by damped
+Levenberg-Marquardt on an analytic sparse Jacobian. The mesh is scaled to mean edge length
+1 (about its centroid) for the solve and restored afterwards, so weights compare between
+meshes. ``orth``, ``ratio``, ``planar``, ``congruent``, ``orient`` and ``slide`` are hard
+terms (they define convergence); ``close`` and ``fair`` are soft regularisers whose weights
+are multiplied by ``decay`` after every accepted step (and set to 0 once below 1e-4 of
+their initial value), so that they never stop the hard terms from converging. Without a
+reference surface and with ``decay < 1`` they are also set to 0 as soon as every hard
+figure is at most ``SOFT_RELEASE`` (1e-4): from there Gauss-Newton converges
+quadratically.
+
+The damped step solves ``(J^T J + diag(w_id) + mu D) dx = -g`` with Marquardt scaling ``D``
+(see :mod:`checker_cad.solve.linsolve` for the Woodbury and Schur forms); a failed full
+step is retried at 1/2 and 1/4 of its length before ``mu`` is raised. With E_plan, a step
+that would raise the largest diagonal |cos| above ``max(0.9, current + 0.25)`` counts as
+failed (skew guard), and so does one that would make the bounding-box diagonal more than
+3x the input's (size guard). The orientation
+hinge (``orient``) is zero unless a quad shrinks below 3 % of its input vector area, so it
+only acts against folding. The diagonal guard (``min_diagonal``) is zero unless a diagonal
+gets shorter than ``min_diagonal`` times its input length, so it only acts against
+orthogonality being met by collapsing a diagonal.
+
+Keywords of the built-in terms
+------------------------------
+The ``**terms`` of :func:`optimize` and :func:`measure` (from
+:data:`~checker_cad.solve.registry.TERMS`):
+
+orth : float
+    Weight of E_orth (Eq. 1): ``sum_k ((v_k1 - v_k3) . (v_k2 - v_k4))^2``.
+tol_cos : float
+    Convergence of E_orth: ``max_k |cos angle(d1_k, d2_k)| <= tol_cos``.
+ratio : None, float, (m,) float64 or mapping
+    Target ratio ``|v0 - v2| / |v1 - v3|`` of the diagonals per quad (= aspect ratio of the
+    black rectangle) for E_ratio (Eq. 2): a number, an array, or a mapping
+    ``type -> ratio`` with ``face_types``. See :func:`random_ratios` for Fig. 23(c).
+ratio_weight : float
+    Weight of E_ratio.
+face_types : (m,) array, optional
+    Rectangle type per quad, for a ratio mapping and for ``congruent``.
+tol_ratio : float
+    Convergence of E_ratio and congruence: max relative error ``<= tol_ratio``.
+congruent : float
+    Weight of the congruence term: every rectangle of one type (``face_types``, or all
+    quads) keeps the same diagonal lengths (developable patterns, Fig. 5).
+planar : float
+    Weight of E_plan (Eq. 3) on the 4-corner white faces (interior vertices with four
+    quads), with their normals as extra unknowns and the unit-length term; other white
+    faces are exempt. With ``planar > 0`` both E_orth and E_plan use scale-invariant
+    residuals (the cosine of the diagonal angle; ``(v_j - v_k) . n_i / |v_j - v_k|``):
+    the raw forms are also minimised by shrinking quads to nothing.
+tol_planarity : float
+    Convergence of E_plan: max white-face planarity ``<= tol_planarity`` (distance of the
+    corners from the best-fit plane / mean edge length of the control mesh).
+planar_boundary : bool
+    Also make planar the 4-corner white faces of boundary vertices in two quads
+    (``[v_i, p(i,x), p(i,mid), p(i,y)]``). Off by default: like the paper (Sec. 3.3) only
+    the white quads of interior vertices are constrained; boundary ones are reported in
+    ``extra["max_planarity_boundary"]``. Often over-constrains the boundary.
+orient : float
+    Weight of a hinge on the signed area ratio of every quad (zero unless a quad shrinks
+    below 3 % of its input vector area or flips); 0 disables it.
+min_diagonal : float
+    Diagonal guard: every diagonal of every quad keeps at least this fraction of its
+    input length, through the hard log-hinge ``min(0, ln(|d|^2 / (t^2 |d^0|^2)))`` (zero
+    above the limit, unbounded as a diagonal collapses). Default 0.1; 0 disables it.
+    The result reports ``extra["max_diagonal_ratio"]`` (long / short diagonal, max over
+    the quads), ``extra["min_diagonal_fraction"]`` and ``extra["n_diagonal_guard"]``
+    (quads pressing against the guard).
+close : float, optional
+    Initial weight of closeness. With ``reference=None`` it pulls every vertex to its input
+    position (``|v_i - v_i^0|^2``); with a reference it is the point-to-plane distance to
+    the foot point on the reference surface (point-to-point on boundary vertices),
+    refreshed at every accepted step. Default: 1e-2, or 1.0 with ``planar > 0`` (E_plan is
+    strongly non-linear; the weaker pull let the first steps throw quads into a fold on a
+    70 x 70 freeform grid: 40+ iterations instead of 10).
+fair : float
+    Initial weight of the fairness term: squared second differences along the polylines
+    of the diagonal meshes (Fig. 5c).
+
+Terms and stopping tests
+------------------------
+The energy terms come from :data:`checker_cad.solve.registry.TERMS`: a term class that
+declares a ``key``, a weight keyword, a figure and a tolerance is one line in that table,
+and ``optimize(..., key=weight)`` then adds it, measures its figure every step and needs
+``figure <= tolerance`` to converge.
+
+Stopping tests, checked once before the first step (zero iterations if the input already
+meets the targets) and after every step:
+
+1. converged (status 1): ``max |cos| <= tol_cos`` and, when enabled, max planarity
+   ``<= tol_planarity``, max ratio error ``<= tol_ratio``, congruence error
+   ``<= tol_ratio``;
+2. the callback returned True or raised StopIteration (status -1);
+3. stalled (status -2): the damping ``mu`` exceeds 1e16, or 40 steps in a row were
+   rejected (no step reduces the energy), while a soft weight is still active; with
+   every soft weight at 0 the same test gives status -4 (conflict);
+4. diverged (status -3): the energy of an accepted iterate is not finite;
+5. conflict (status -4): every soft weight is 0 and the hard energy decreased by less than
+   1 % over the last 10 accepted steps (a stationary point with residual, or progress so
+   slow that the targets conflict in practice);
+6. ``max_iter`` steps taken (status 0);
+7. ``time_limit`` seconds spent in the LM loop (status -5).
 """
 
 from __future__ import annotations
@@ -58,28 +162,12 @@ def optimize(
 ) -> OptimizeResult:
     """Optimise a quad control mesh for a checkerboard pattern with black rectangles (Sec. 4).
 
-    Minimises ``orth E_orth + ratio_weight E_ratio + planar E_plan + congruent E_cong +
-    orient E_orient + E_diagonal + [slide E_slide] + close E_close + fair E_fair`` by damped
-    Levenberg-Marquardt on an analytic sparse Jacobian. The mesh is scaled to mean edge length
-    1 (about its centroid) for the solve and restored afterwards, so weights compare between
-    meshes. ``orth``, ``ratio``, ``planar``, ``congruent``, ``orient`` and ``slide`` are hard
-    terms (they define convergence); ``close`` and ``fair`` are soft regularisers whose weights
-    are multiplied by ``decay`` after every accepted step (and set to 0 once below 1e-4 of
-    their initial value), so that they never stop the hard terms from converging. Without a
-    reference surface and with ``decay < 1`` they are also set to 0 as soon as every hard
-    figure is at most ``SOFT_RELEASE`` (1e-4): from there Gauss-Newton converges
-    quadratically.
 
-    The damped step solves ``(J^T J + diag(w_id) + mu D) dx = -g`` with Marquardt scaling ``D``
-    (see :mod:`checker_cad.solve.linsolve` for the Woodbury and Schur forms); a failed full
-    step is retried at 1/2 and 1/4 of its length before ``mu`` is raised. With E_plan, a step
-    that would raise the largest diagonal |cos| above ``max(0.9, current + 0.25)`` counts as
-    failed (skew guard), and so does one that would make the bounding-box diagonal more than
-    3x the input's (size guard). The orientation
-    hinge (``orient``) is zero unless a quad shrinks below 3 % of its input vector area, so it
-    only acts against folding. The diagonal guard (``min_diagonal``) is zero unless a diagonal
-    gets shorter than ``min_diagonal`` times its input length, so it only acts against
-    orthogonality being met by collapsing a diagonal.
+    Minimises the weighted sum of the registered energy terms (E_orth, E_ratio, E_plan,
+    congruence, the orientation hinge, the diagonal guard, sliding, closeness, fairness) by
+    damped Levenberg-Marquardt on an analytic sparse Jacobian, in the units of the mesh
+    scaled to mean edge length 1. The method, the term keywords and the stopping tests are
+    described in the module docstring (``help(checker_cad.solve.api)``).
 
     Parameters
     ----------
@@ -108,7 +196,6 @@ def optimize(
     decay : float, optional
         Factor applied to the soft weights after every accepted step, in (0, 1]. Default
         (None): :data:`DECAY_PLANAR` (0.1) with ``planar > 0``, :data:`DECAY` (0.03) without.
-
     time_limit : float, optional
         Stop after this many seconds of LM steps (status -5, best iterate returned).
     callback : callable, optional
@@ -118,62 +205,11 @@ def optimize(
         Log every iteration at INFO level on ``checker_cad.solve.api``.
     **terms
         The weights, tolerances and options of the registered energy terms
-        (:data:`checker_cad.solve.registry.TERMS`; see Other Parameters for the built-in
-        ones). A keyword that no registered term declares raises :class:`UnknownTermError`.
-
-    Other Parameters
-    ----------------
-    orth : float
-        Weight of E_orth (Eq. 1): ``sum_k ((v_k1 - v_k3) . (v_k2 - v_k4))^2``.
-    tol_cos : float
-        Convergence of E_orth: ``max_k |cos angle(d1_k, d2_k)| <= tol_cos``.
-    ratio : None, float, (m,) float64 or mapping
-        Target ratio ``|v0 - v2| / |v1 - v3|`` of the diagonals per quad (= aspect ratio of the
-        black rectangle) for E_ratio (Eq. 2): a number, an array, or a mapping
-        ``type -> ratio`` with ``face_types``. See :func:`random_ratios` for Fig. 23(c).
-    ratio_weight : float
-        Weight of E_ratio.
-    face_types : (m,) array, optional
-        Rectangle type per quad, for a ratio mapping and for ``congruent``.
-    tol_ratio : float
-        Convergence of E_ratio and congruence: max relative error ``<= tol_ratio``.
-    congruent : float
-        Weight of the congruence term: every rectangle of one type (``face_types``, or all
-        quads) keeps the same diagonal lengths (developable patterns, Fig. 5).
-    planar : float
-        Weight of E_plan (Eq. 3) on the 4-corner white faces (interior vertices with four
-        quads), with their normals as extra unknowns and the unit-length term; other white
-        faces are exempt. With ``planar > 0`` both E_orth and E_plan use scale-invariant
-        residuals (the cosine of the diagonal angle; ``(v_j - v_k) . n_i / |v_j - v_k|``):
-        the raw forms are also minimised by shrinking quads to nothing.
-    tol_planarity : float
-        Convergence of E_plan: max white-face planarity ``<= tol_planarity`` (distance of the
-        corners from the best-fit plane / mean edge length of the control mesh).
-    planar_boundary : bool
-        Also make planar the 4-corner white faces of boundary vertices in two quads
-        (``[v_i, p(i,x), p(i,mid), p(i,y)]``). Off by default: like the paper (Sec. 3.3) only
-        the white quads of interior vertices are constrained; boundary ones are reported in
-        ``extra["max_planarity_boundary"]``. Often over-constrains the boundary.
-    orient : float
-        Weight of a hinge on the signed area ratio of every quad (zero unless a quad shrinks
-        below 3 % of its input vector area or flips); 0 disables it.
-    min_diagonal : float
-        Diagonal guard: every diagonal of every quad keeps at least this fraction of its
-        input length, through the hard log-hinge ``min(0, ln(|d|^2 / (t^2 |d^0|^2)))`` (zero
-        above the limit, unbounded as a diagonal collapses). Default 0.1; 0 disables it.
-        The result reports ``extra["max_diagonal_ratio"]`` (long / short diagonal, max over
-        the quads), ``extra["min_diagonal_fraction"]`` and ``extra["n_diagonal_guard"]``
-        (quads pressing against the guard).
-    close : float, optional
-        Initial weight of closeness. With ``reference=None`` it pulls every vertex to its input
-        position (``|v_i - v_i^0|^2``); with a reference it is the point-to-plane distance to
-        the foot point on the reference surface (point-to-point on boundary vertices),
-        refreshed at every accepted step. Default: 1e-2, or 1.0 with ``planar > 0`` (E_plan is
-        strongly non-linear; the weaker pull let the first steps throw quads into a fold on a
-        70 x 70 freeform grid: 40+ iterations instead of 10).
-    fair : float
-        Initial weight of the fairness term: squared second differences along the polylines
-        of the diagonal meshes (Fig. 5c).
+        (:data:`checker_cad.solve.registry.TERMS`): ``orth``, ``tol_cos``, ``ratio``,
+        ``ratio_weight``, ``face_types``, ``tol_ratio``, ``congruent``, ``planar``,
+        ``tol_planarity``, ``planar_boundary``, ``orient``, ``min_diagonal``, ``close``,
+        ``fair``, and those of any term registered since; see the module docstring. A
+        keyword that no registered term declares raises :class:`UnknownTermError`.
 
     Returns
     -------
@@ -188,30 +224,6 @@ def optimize(
         :func:`checker_cad.mesh.curvature.diagonal_principal_angle`), and says so in its
         message above 5 degrees: planar white faces need the diagonals along the curvature
         lines (Sec. 3.3).
-
-    Notes
-    -----
-    The energy terms come from :data:`checker_cad.solve.registry.TERMS`: a term class that
-    declares a ``key``, a weight keyword, a figure and a tolerance is one line in that table,
-    and ``optimize(..., key=weight)`` then adds it, measures its figure every step and needs
-    ``figure <= tolerance`` to converge.
-
-    Stopping tests, checked once before the first step (zero iterations if the input already
-    meets the targets) and after every step:
-
-    1. converged (status 1): ``max |cos| <= tol_cos`` and, when enabled, max planarity
-       ``<= tol_planarity``, max ratio error ``<= tol_ratio``, congruence error
-       ``<= tol_ratio``;
-    2. the callback returned True or raised StopIteration (status -1);
-    3. stalled (status -2): the damping ``mu`` exceeds 1e16, or 40 steps in a row were
-       rejected (no step reduces the energy), while a soft weight is still active; with
-       every soft weight at 0 the same test gives status -4 (conflict);
-    4. diverged (status -3): the energy of an accepted iterate is not finite;
-    5. conflict (status -4): every soft weight is 0 and the hard energy decreased by less than
-       1 % over the last 10 accepted steps (a stationary point with residual, or progress so
-       slow that the targets conflict in practice);
-    6. ``max_iter`` steps taken (status 0);
-    7. ``time_limit`` seconds spent in the LM loop (status -5).
 
     Raises
     ------
