@@ -15,8 +15,10 @@
 * bans of earlier solutions (``sum_{i in S} T_i <= |S| - 1``);
 * an optional complete solution hint and a fixed bottom-to-top search strategy.
 
-OR-Tools is imported inside the functions only. Constraints are appended to the model's
-proto directly (vectorised index lists), which keeps models of 10^5 placements quick to build.
+Every constraint but the exact cover is a :class:`~checker_cad.tiling.constraints.Constraint`
+of the registry :data:`~checker_cad.tiling.constraints.CONSTRAINTS`, which adds its own rows.
+OR-Tools is imported inside the functions only; rows go through ``model.add_exactly_one`` and
+friends on the placement literals (``~T`` for a negation).
 """
 
 from __future__ import annotations
@@ -30,6 +32,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from checker_cad.errors import TilingInfeasibleError
+from checker_cad.tiling.constraints import Constraint, ConstraintInput, Symmetry, constraints_for
 from checker_cad.tiling.placements import Placements
 
 __all__ = ["TilingParams", "TilingModel", "ModelSolution", "build_model", "solve_model"]
@@ -100,17 +103,31 @@ class TilingModel:
     pair_start : int
     objective_terms : dict
         Names of the objective's parts and their weights.
+    variables : list of ortools BoolVar
+        Every variable by proto index (:meth:`lit`).
     """
 
     model: Any
     placements: Placements
     n_t: int
     x_index: NDArray[np.int64]
-    pair_left: NDArray[np.int64]
-    pair_right: NDArray[np.int64]
-    pair_start: int
-    has_objective: bool
+    pair_left: NDArray[np.int64] = field(default_factory=lambda: np.zeros(0, np.int64))
+    pair_right: NDArray[np.int64] = field(default_factory=lambda: np.zeros(0, np.int64))
+    pair_start: int = 0
+    has_objective: bool = False
     objective_terms: dict[str, int] = field(default_factory=dict)
+    variables: list[Any] = field(default_factory=list, repr=False)
+
+    def lit(self, i: int) -> Any:
+        """The Boolean variable of proto index ``i`` (placement ``i`` for ``i < n_t``)."""
+        return self.variables[i]
+
+    def new_vars(self, n: int) -> int:
+        """Add ``n`` Boolean variables; returns the proto index of the first."""
+        first = len(self.variables)
+        new = self.model.new_bool_var
+        self.variables.extend(new("") for _ in range(n))
+        return first
 
 
 @dataclass(frozen=True)
@@ -125,27 +142,23 @@ class ModelSolution:
     first_solution_s: float | None
 
 
-def _add_vars(proto: Any, n: int, lo: int = 0, hi: int = 1) -> None:
-    for _ in range(n):
-        proto.variables.add().domain.extend([lo, hi])
-
-
 def build_model(
     pl: Placements,
+    constraints: Sequence[Constraint] | None = None,
     *,
-    sym_pairs: "tuple[NDArray[np.int64], NDArray[np.int64]] | None" = None,
     style: str | None = None,
     style_weight: int = 1,
-    enforce: Sequence[int] = (),
-    forbid: Sequence[int] = (),
     weights: "tuple[NDArray[np.int64], NDArray[np.int64]] | None" = None,
-    bans: Sequence[NDArray[np.int64]] = (),
+    style_pairs: "tuple[NDArray[np.int64], NDArray[np.int64]] | None" = None,
     hint: NDArray[np.int64] | None = None,
     fixed_search: bool = False,
-    style_pairs: "tuple[NDArray[np.int64], NDArray[np.int64]] | None" = None,
+    search_order: str = "auto",
+    sym_pairs: "tuple[NDArray[np.int64], NDArray[np.int64]] | None" = None,
+    enforce: Sequence[int] = (),
+    forbid: Sequence[int] = (),
+    bans: Sequence[NDArray[np.int64]] = (),
     edge_matching: bool = False,
     point_rows: bool = False,
-    search_order: str = "auto",
     twice_area: "tuple[int, int] | None" = None,
 ) -> TilingModel:
     """Build the CP-SAT model of Eq. 11 (see the module docstring).
@@ -153,48 +166,99 @@ def build_model(
     Parameters
     ----------
     pl : Placements
-    sym_pairs : ((s,) int64, (s,) int64) or None
-        ``T_a = T_b``; ``b = -1`` fixes ``T_a = 0``.
+    constraints : sequence of Constraint, optional
+        The constraints besides the exact cover, in row order. Default: those that the
+        keywords ``sym_pairs`` ... ``twice_area`` ask for, from the registry
+        (:func:`~checker_cad.tiling.constraints.constraints_for`).
     style : {"smooth", "fractured"} or None
     style_weight : int
         Weight ``W_s`` of the style sum.
-    enforce, forbid : sequence of int
-        Placement ids fixed to 1 / 0.
     weights : ((w,) int64 ids, (w,) int64 weights) or None
         Soft local control: a positive weight rewards the placement, a negative one
         penalises it (objective ``-sum w_i T_i``).
-    bans : sequence of (s,) int64
-        Placement sets of earlier solutions; each is forbidden as a whole.
+    style_pairs : optional precomputed smooth pairs ``(left, right)``.
     hint : (h,) int64 or None
         Placement ids of a complete tiling, given as a full CP-SAT hint.
     fixed_search : bool
         Add a fixed decision strategy: placements bottom-to-top (anchor y, then x), or
         outside-in (decreasing distance from the centre) for symmetric models.
     search_order : {"auto", "bottom", "radial"}
-    twice_area : (int, int) or None
-        Exact twice area ``p + q sqrt3`` of the domain: adds the area rows
-        ``8 n_square + 4 n_30 = p`` and ``4 n_60 + 2 n_triangle = q`` (tile twice areas), which
-        give CP-SAT e.g. the parity of the number of triangles.
-    style_pairs : optional precomputed smooth pairs ``(left, right)``.
+    sym_pairs : ((s,) int64, (s,) int64) or None
+        ``T_a = T_b``; ``b = -1`` fixes ``T_a = 0`` (``a`` is ``0 .. T-1`` once per
+        symmetry generator, :class:`~checker_cad.tiling.constraints.Symmetry`).
+    enforce, forbid : sequence of int
+        Placement ids fixed to 1 / 0.
+    bans : sequence of (s,) int64
+        Placement sets of earlier solutions; each is forbidden as a whole.
     edge_matching : bool
         Add the redundant edge-matching rows: for every potential interior edge, the tiles
         using it on its left and on its right are equally many (0 or 1).
     point_rows : bool
         4D (corner) model: add ``2 X_p + 2 sum(tiles containing p) + sum(tiles with p on an
-        edge) = 2`` per candidate point (exact: a point of the domain is a vertex, inside one
-        tile, or on the common edge of two).
+        edge) = 2`` per candidate point.
+    twice_area : (int, int) or None
+        Exact twice area ``p + q sqrt3`` of the domain: adds the area rows
+        ``8 n_square + 4 n_30 = p`` and ``4 n_60 + 2 n_triangle = q`` (tile twice areas), which
+        give CP-SAT e.g. the parity of the number of triangles.
 
     Raises
     ------
     TilingInfeasibleError
         A slice inside the domain has no placement at all (the message gives the point).
     """
+    if constraints is None:
+        constraints = constraints_for(ConstraintInput(
+            pl, sym_images=_images(sym_pairs, pl.n_placements),
+            enforce=np.asarray(enforce, dtype=np.int64), forbid=np.asarray(forbid, dtype=np.int64),
+            bans=tuple(np.asarray(S, dtype=np.int64) for S in bans), twice_area=twice_area,
+            edge_matching=edge_matching, point_rows=point_rows))
+    tm = _new_model(pl)
+    _add_cover(tm)
+    for c in constraints:
+        c.add_to(tm)
+    tm.pair_start = len(tm.variables)
+    if style is not None:
+        _add_style_pairs(tm, style, style_pairs)
+    _add_objective(tm, style, style_weight, weights)
+    if hint is not None:
+        _add_hint(tm, np.asarray(hint, dtype=np.int64))
+    if fixed_search:
+        symmetric = any(isinstance(c, Symmetry) for c in constraints)
+        _add_search(tm, radial=symmetric and search_order != "bottom")
+    log.info(
+        "model: %d placements, %d constraints, %d style pairs, objective %s",
+        tm.n_t, len(tm.model.proto.constraints), len(tm.pair_left), tm.objective_terms,
+    )
+    return tm
+
+
+def _images(sym_pairs: "tuple[NDArray[np.int64], NDArray[np.int64]] | None", n: int
+            ) -> tuple[NDArray[np.int64], ...]:
+    """The per-generator images of ``sym_pairs`` (``a`` is ``0 .. n-1`` per generator)."""
+    if sym_pairs is None:
+        return ()
+    b = np.asarray(sym_pairs[1], dtype=np.int64)
+    return tuple(b[k * n:(k + 1) * n] for k in range(len(b) // max(n, 1)))
+
+
+def _new_model(pl: Placements) -> TilingModel:
+    """The model with one variable per placement and, in 4D, one corner indicator ``X_p``
+    per point that is no loop vertex."""
     from ortools.sat.python import cp_model
 
-    model = cp_model.CpModel()
-    proto = model.proto
-    nT = pl.n_placements
-    _add_vars(proto, nT)
+    nT, N = pl.n_placements, pl.n_points
+    tm = TilingModel(cp_model.CpModel(), pl, nT, np.full(N, -1, dtype=np.int64))
+    tm.new_vars(nT)
+    if pl.coverage == "corner":
+        inner = np.flatnonzero(~pl.loop_vertex)
+        tm.x_index[inner] = tm.new_vars(len(inner)) + np.arange(len(inner))
+    return tm
+
+
+def _add_cover(tm: TilingModel) -> None:
+    """The slice exact cover (Eq. 7): every slice inside the domain is covered exactly once
+    (in 4D: once by a tile at the point, or its point is a corner, ``not X_p``)."""
+    pl, x_index = tm.placements, tm.x_index
     N = pl.n_points
     rows, cols = pl.cover_rows, pl.cover_cols
     order = np.argsort(rows, kind="stable")
@@ -205,11 +269,6 @@ def build_model(
     sl = np.tile(np.arange(12), N)
     need = ((pl.allowed[pts] >> sl) & 1).astype(bool)
     corner = pl.coverage == "corner"
-    x_index = np.full(N, -1, dtype=np.int64)
-    if corner:
-        inner = np.flatnonzero(~pl.loop_vertex)
-        x_index[inner] = nT + np.arange(len(inner))
-        _add_vars(proto, len(inner))
     empty = need & (counts == 0)
     if corner:
         empty &= pl.loop_vertex[pts]
@@ -221,75 +280,39 @@ def build_model(
             f"{p.tolist()} ({pl.space}) cannot be covered by any tile of the set: the domain "
             "cannot be tiled; try --triangles, or change the boundary"
         )
-    for r in np.flatnonzero(need):
-        c = proto.constraints.add()
-        lits = cols[start[r] : start[r + 1]].tolist()
+    var = tm.variables
+    add = tm.model.add_exactly_one
+    for r in np.flatnonzero(need).tolist():
+        lits = [var[j] for j in cols[start[r]: start[r + 1]].tolist()]
         if corner and x_index[r // 12] >= 0:
-            lits.append(-int(x_index[r // 12]) - 1)
-        c.exactly_one.literals.extend(lits)
-    if corner and pl.inner_tile is not None and point_rows:
-        # every candidate point is a vertex, inside one tile or on the edge of two
-        it, ip, ie = pl.inner_tile, pl.inner_point, pl.inner_edge
-        o = np.argsort(ip, kind="stable")
-        it, ip, ie = it[o], ip[o], ie[o]
-        cuts = np.searchsorted(ip, np.arange(N + 1))
-        for p in np.flatnonzero(~pl.loop_vertex).tolist():
-            a, b = int(cuts[p]), int(cuts[p + 1])
-            c = proto.constraints.add()
-            c.linear.vars.extend([int(x_index[p])] + it[a:b].tolist())
-            c.linear.coeffs.extend([2] + np.where(ie[a:b], 1, 2).tolist())
-            c.linear.domain.extend([2, 2])
-    if edge_matching:
-        _add_edge_matching(proto, pl)
-    if twice_area is not None:
-        kind = pl.kind
-        for coef, target in (((8, 0, 4, 0), int(twice_area[0])), ((0, 4, 0, 2), int(twice_area[1]))):
-            cf = np.asarray(coef, dtype=np.int64)[kind]
-            nz = np.flatnonzero(cf)
-            c = proto.constraints.add()
-            c.linear.vars.extend(nz.tolist())
-            c.linear.coeffs.extend(cf[nz].tolist())
-            c.linear.domain.extend([target, target])
-    # symmetry
-    if sym_pairs is not None:
-        a, b = sym_pairs
-        for i in np.flatnonzero(b < 0):
-            c = proto.constraints.add()
-            c.bool_and.literals.append(-int(a[i]) - 1)
-        for ai, bi in zip(a[b >= 0].tolist(), b[b >= 0].tolist()):
-            if ai == bi:
-                continue
-            c = proto.constraints.add()
-            c.linear.vars.extend([ai, bi])
-            c.linear.coeffs.extend([1, -1])
-            c.linear.domain.extend([0, 0])
-    for i in enforce:
-        proto.constraints.add().bool_and.literals.append(int(i))
-    for i in forbid:
-        proto.constraints.add().bool_and.literals.append(-int(i) - 1)
-    for S in bans:
-        proto.constraints.add().bool_or.literals.extend((-np.asarray(S, dtype=np.int64) - 1).tolist())
-    # style pairs
-    pair_start = len(proto.variables)
-    pL = np.zeros(0, np.int64)
-    pR = np.zeros(0, np.int64)
-    if style is not None:
-        if style_pairs is None:
-            from checker_cad.tiling.style import smooth_pairs
+            lits.append(~var[int(x_index[r // 12])])
+        add(lits)
 
-            pL, pR = smooth_pairs(pl.shape.astype(np.int64), pl.corners)
+
+def _add_style_pairs(tm: TilingModel, style: str, style_pairs: Any) -> None:
+    """One variable per smooth pair (Eq. 10, one-sided): smooth ``v -> (p and q)``,
+    fractured ``(p and q) -> v``."""
+    if style_pairs is None:
+        from checker_cad.tiling.style import smooth_pairs
+
+        pL, pR = smooth_pairs(tm.placements.shape.astype(np.int64), tm.placements.corners)
+    else:
+        pL, pR = style_pairs
+    tm.pair_start = tm.new_vars(len(pL))
+    tm.pair_left, tm.pair_right = pL, pR
+    lit, cp = tm.lit, tm.model
+    for k, (p, q) in enumerate(zip(pL.tolist(), pR.tolist())):
+        v = lit(tm.pair_start + k)
+        if style == "smooth":
+            cp.add_bool_and([lit(p), lit(q)]).only_enforce_if(v)
         else:
-            pL, pR = style_pairs
-        _add_vars(proto, len(pL))
-        for k, (p, q) in enumerate(zip(pL.tolist(), pR.tolist())):
-            v = pair_start + k
-            if style == "smooth":
-                c = proto.constraints.add()
-                c.enforcement_literal.append(v)
-                c.bool_and.literals.extend([p, q])
-            else:
-                proto.constraints.add().bool_or.literals.extend([-p - 1, -q - 1, v])
-    # objective
+            cp.add_bool_or([~lit(p), ~lit(q), v])
+
+
+def _add_objective(tm: TilingModel, style: str | None, style_weight: int, weights: Any) -> None:
+    """Triangles (Eq. 8, a weight above every other term), the style sum and the soft local
+    weights."""
+    pl, pL = tm.placements, tm.pair_left
     obj_vars: list[int] = []
     obj_coef: list[int] = []
     terms: dict[str, int] = {}
@@ -306,85 +329,56 @@ def build_model(
         terms["triangles"] = W_t
     if style is not None and len(pL):
         sgn = -1 if style == "smooth" else 1
-        obj_vars += list(range(pair_start, pair_start + len(pL)))
+        obj_vars += list(range(tm.pair_start, tm.pair_start + len(pL)))
         obj_coef += [sgn * int(style_weight)] * len(pL)
         terms[style] = sgn * int(style_weight)
     if len(w_ids):
         obj_vars += w_ids.tolist()
         obj_coef += (-w_val).tolist()
         terms["local"] = 1
-    has_obj = bool(obj_vars)
-    if has_obj:
+    tm.has_objective = bool(obj_vars)
+    tm.objective_terms = terms
+    if tm.has_objective:
+        proto = tm.model.proto
         proto.objective.vars.extend(obj_vars)
         proto.objective.coeffs.extend(obj_coef)
-    if hint is not None:
-        _add_hint(proto, pl, np.asarray(hint, dtype=np.int64), x_index, pL, pR, pair_start, nT)
-    if fixed_search:
-        P = pl.points[pl.corners[:, 0]]
-        y = P[:, 2] * 2.0 + P[:, 3] * 3.4641016151377544
-        x = P[:, 0] * 1.0 + P[:, 1] * 1.7320508075688772
-        if sym_pairs is not None and search_order != "bottom":
-            # symmetric models: outside-in (boundary first, all symmetric copies together)
-            cx, cy = x.mean(), y.mean()
-            r = np.round(np.hypot(x - cx, y - cy), 6)
-            ordr = np.lexsort((pl.shape, np.arctan2(y - cy, x - cx), -r))
-        else:
-            ordr = np.lexsort((pl.shape, x, y))
-        ds = proto.search_strategy.add()
-        ds.variables.extend(ordr.tolist())
-        ds.variable_selection_strategy = cp_model.CHOOSE_FIRST
-        ds.domain_reduction_strategy = cp_model.SELECT_MAX_VALUE
-    log.info(
-        "model: %d placements, %d constraints, %d style pairs, objective %s",
-        nT, len(proto.constraints), len(pL), terms,
-    )
-    return TilingModel(model, pl, nT, x_index, pL, pR, pair_start, has_obj, terms)
 
 
-def _add_edge_matching(proto: Any, pl: Placements) -> None:
-    """Redundant rows sum(left tiles of e) == sum(right tiles of e) for interior edges e."""
-    from checker_cad.tiling.style import _DIRS
-
-    shape = pl.shape.astype(np.int64)
-    C = pl.corners
-    nc = np.where(C[:, 3] >= 0, 4, 3)
-    tid, key, left = [], [], []
-    for c in range(4):
-        has = np.flatnonzero(nc > c)
-        nxt = np.where(c + 1 < nc[has], c + 1, 0)
-        d = _DIRS[shape[has], c]
-        a, b = C[has, c], C[has, nxt]
-        lf = d < 6
-        tid.append(has)
-        key.append(np.where(lf, a * 6 + d % 6, b * 6 + (d - 6) % 6))
-        left.append(lf)
-    tid, key, left = np.concatenate(tid), np.concatenate(key), np.concatenate(left)
-    order = np.lexsort((tid, key))
-    tid, key, left = tid[order], key[order], left[order]
-    uk, start, cnt = np.unique(key, return_index=True, return_counts=True)
-    nl = np.add.reduceat(left.astype(np.int64), start)
-    nr = cnt - nl
-    for i in np.flatnonzero((nl > 0) & (nr > 0)).tolist():
-        s0, s1 = int(start[i]), int(start[i] + cnt[i])
-        ids = tid[s0:s1].tolist()
-        lf = left[s0:s1]
-        c = proto.constraints.add()
-        c.linear.vars.extend(ids)
-        c.linear.coeffs.extend(np.where(lf, 1, -1).tolist())
-        c.linear.domain.extend([0, 0])
-
-
-def _add_hint(proto, pl, hint, x_index, pL, pR, pair_start, nT) -> None:
-    val = np.zeros(len(proto.variables), dtype=np.int64)
+def _add_hint(tm: TilingModel, hint: NDArray[np.int64]) -> None:
+    """A complete solution hint: the tiles, their corners in 4D and their pairs."""
+    pl, x_index, pL, pR = tm.placements, tm.x_index, tm.pair_left, tm.pair_right
+    val = np.zeros(len(tm.variables), dtype=np.int64)
     val[hint] = 1
     if (x_index >= 0).any():
         used = np.unique(pl.corners[hint][pl.corners[hint] >= 0])
         xi = x_index[used]
         val[xi[xi >= 0]] = 1
     if len(pL):
-        val[pair_start : pair_start + len(pL)] = val[pL] & val[pR]
+        val[tm.pair_start: tm.pair_start + len(pL)] = val[pL] & val[pR]
+    proto = tm.model.proto
     proto.solution_hint.vars.extend(range(len(val)))
     proto.solution_hint.values.extend(val.tolist())
+
+
+def _add_search(tm: TilingModel, radial: bool) -> None:
+    """A fixed decision strategy: placements bottom-to-top (anchor y, then x), or outside-in
+    (``radial``: decreasing distance from the centre, all symmetric copies together)."""
+    from ortools.sat.python import cp_model
+
+    pl = tm.placements
+    P = pl.points[pl.corners[:, 0]]
+    y = P[:, 2] * 2.0 + P[:, 3] * 3.4641016151377544
+    x = P[:, 0] * 1.0 + P[:, 1] * 1.7320508075688772
+    if radial:
+        cx, cy = x.mean(), y.mean()
+        r = np.round(np.hypot(x - cx, y - cy), 6)
+        ordr = np.lexsort((pl.shape, np.arctan2(y - cy, x - cx), -r))
+    else:
+        ordr = np.lexsort((pl.shape, x, y))
+    ds = tm.model.proto.search_strategy.add()
+    ds.variables.extend(ordr.tolist())
+    ds.variable_selection_strategy = cp_model.CHOOSE_FIRST
+    ds.domain_reduction_strategy = cp_model.SELECT_MAX_VALUE
 
 
 def solve_model(
