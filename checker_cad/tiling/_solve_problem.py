@@ -21,6 +21,13 @@ import numpy as np
 from numpy.typing import NDArray
 
 from checker_cad.errors import TilingError, TilingInfeasibleError
+from checker_cad.tiling.constraints import (
+    Constraint,
+    ConstraintInput,
+    LnsFixings,
+    TilingSpec,
+    constraints_for,
+)
 from checker_cad.tiling.lattice import DIRECTIONS_4D
 from checker_cad.tiling.placements import (
     KIND_NAMES,
@@ -56,6 +63,8 @@ def _p2_ok(boundary: Any) -> bool:
 
 @dataclass
 class _Problem:
+    """A prepared tiling problem: the placements, and the request as placement ids."""
+
     boundary: Any
     isos: tuple
     pl: Placements
@@ -67,6 +76,25 @@ class _Problem:
     weights: tuple | None
     pairs: tuple | None
     triangles: bool
+
+    @property
+    def sym_images(self) -> tuple[NDArray[np.int64], ...]:
+        """The placement images under each symmetry generator (``-1``: none)."""
+        if self.sym_pairs is None:
+            return ()
+        n = self.pl.n_placements
+        return tuple(self.sym_pairs[1][k * n:(k + 1) * n] for k in range(len(self.isos)))
+
+    def constraints(self, bans: Sequence[NDArray[np.int64]] = (),
+                    twice_area: tuple[int, int] | None = None) -> list[Constraint]:
+        """The registered constraints of this problem (and of the bans and area rows)."""
+        return constraints_for(ConstraintInput(
+            self.pl, sym_images=self.sym_images, enforce=self.enforce, forbid=self.forbid,
+            bans=tuple(np.asarray(S, dtype=np.int64) for S in bans), twice_area=twice_area))
+
+    def lns_fixings(self) -> LnsFixings:
+        """What every LNS step keeps: the merged fixings of the constraints."""
+        return LnsFixings.merge([c.lns_fixings() for c in self.constraints()])
 
 
 def _tile_ids(pl: Placements, tiles4d: Sequence[Any], what: str) -> NDArray[np.int64]:
@@ -120,10 +148,11 @@ def _necessary_conditions(boundary: Any, isos: tuple) -> None:
             )
 
 
-def _prepare(
-    boundary, *, triangles, symmetry, style, style_weight, enforce, forbid, weights, space
-) -> _Problem:
-    isos = resolve_symmetry(boundary, symmetry)
+def _prepare(boundary: Any, spec: TilingSpec) -> _Problem:
+    """The placements and the request of ``spec`` as placement ids (see the module
+    docstring)."""
+    triangles, style, weights, space = spec.triangles, spec.style, spec.weights, spec.space
+    isos = resolve_symmetry(boundary, spec.symmetry)
     if not triangles:
         _necessary_conditions(boundary, isos)
     if space == "auto":
@@ -148,8 +177,8 @@ def _prepare(
         w = (_tile_ids(pl, tiles, "weighted"), vals)
     pairs = smooth_pairs(pl.shape.astype(np.int64), pl.corners) if st else None
     return _Problem(
-        boundary, isos, pl, sym_pairs, st, int(style_weight),
-        _tile_ids(pl, list(enforce), "enforced"), _tile_ids(pl, list(forbid), "forbidden"),
+        boundary, isos, pl, sym_pairs, st, int(spec.style_weight),
+        _tile_ids(pl, list(spec.enforce), "enforced"), _tile_ids(pl, list(spec.forbid), "forbidden"),
         w, pairs, bool(triangles),
     )
 

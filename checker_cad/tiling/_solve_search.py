@@ -24,6 +24,7 @@ from checker_cad.errors import (
     TilingTimeoutError,
 )
 from checker_cad.tiling._solve_problem import _lift_p2, _Problem, _result
+from checker_cad.tiling.constraints import satisfied
 from checker_cad.tiling.model import ModelSolution, TilingParams, build_model, solve_model
 from checker_cad.tiling.placements import embed, find_placements
 from checker_cad.tiling.result import TilingResult
@@ -48,16 +49,8 @@ def _hint_ids(prob: _Problem, seed: int) -> NDArray[np.int64] | None:
 
 
 def _satisfies(ids, prob: _Problem, bans) -> bool:
-    s = set(ids.tolist())
-    if any(int(i) not in s for i in prob.enforce) or any(int(i) in s for i in prob.forbid):
-        return False
-    if prob.sym_pairs is not None:
-        a, b = prob.sym_pairs
-        x = np.zeros(prob.pl.n_placements, bool)
-        x[ids] = True
-        if ((b < 0) & x[a]).any() or (x[a[b >= 0]] != x[b[b >= 0]]).any():
-            return False
-    return all(not set(np.asarray(B).tolist()) <= s for B in bans)
+    """Whether the tiling ``ids`` meets every constraint of the problem and the bans."""
+    return satisfied(prob.constraints(bans), ids, prob.pl.n_placements)
 
 
 def _lns_objective(prob: _Problem):
@@ -81,12 +74,11 @@ def _global_solve(prob, params, bans, seed, t0, hint, fixed, on_solution, *, fir
     """Global CP-SAT solve; returns (ModelSolution, lifted positions)."""
     extra_bans = list(bans)
     for attempt in range(6):
+        area = prob.boundary.twice_area() if params.area_rows and prob.triangles else None
         tm = build_model(
-            prob.pl, sym_pairs=prob.sym_pairs, style=prob.style if with_style else None,
-            style_weight=prob.style_weight, enforce=prob.enforce, forbid=prob.forbid,
-            weights=prob.weights, bans=extra_bans, hint=hint, fixed_search=fixed,
+            prob.pl, prob.constraints(extra_bans, area), style=prob.style if with_style else None,
+            style_weight=prob.style_weight, weights=prob.weights, hint=hint, fixed_search=fixed,
             style_pairs=prob.pairs if with_style else None,
-            twice_area=prob.boundary.twice_area() if params.area_rows and prob.triangles else None,
         )
         left = max(1.0, params.time_limit - (time.perf_counter() - t0))
         sol = solve_model(tm, time_limit=left, seed=seed, workers=params.workers,
@@ -204,16 +196,12 @@ def _solve_once(prob: _Problem, params: TilingParams, bans, seed: int, t0: float
     first_val = objective_value(obj, x)
     chosen, val = start, first_val
     if has_terms:
-        images = None
-        if prob.sym_pairs is not None:
-            n = pl.n_placements
-            images = [prob.sym_pairs[1][k * n:(k + 1) * n] for k in range(len(prob.isos))]
         chosen, val, acc = lns_improve(
             pl, start, obj, deadline=t0 + params.time_limit, seed=seed, window_tiles=params.lns_window,
-            step_time=params.lns_step, sym_images=images, fixed_on=prob.enforce, fixed_off=prob.forbid,
-            workers=1, on_solution=on_solution, t0=t0,
+            step_time=params.lns_step, fixings=prob.lns_fixings(), workers=1,
+            on_solution=on_solution, t0=t0,
         )
-        if any(set(np.asarray(B).tolist()) <= set(chosen.tolist()) for B in bans):
+        if not _satisfies(chosen, prob, bans):
             chosen, val = start, first_val  # LNS walked onto a banned tiling: keep the start
     if not has_terms:
         method = method.replace("+lns", "")

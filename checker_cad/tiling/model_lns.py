@@ -8,20 +8,23 @@ covers no other row can replace ``W`` and the result is again a complete tiling.
 sub-model is the global one (:mod:`checker_cad.tiling.model`) restricted to those
 placements, with the same objective (triangles, style pairs - pairs with a fixed
 neighbour become unary terms - and soft weights) and symmetry (windows are closed under the
-symmetry group). A step is accepted only when it strictly lowers the objective, so the run
+symmetry group): the constraints' :meth:`~checker_cad.tiling.constraints.Constraint.lns_fixings`
+(:class:`~checker_cad.tiling.constraints.LnsFixings`). A step is accepted only when it strictly lowers the objective, so the run
 improves monotonically and always holds a complete, exactly verified tiling.
 """
 
 from __future__ import annotations
 
 import logging
+import math
 import time
 from dataclasses import dataclass
-from typing import Callable
+from typing import Any, Callable
 
 import numpy as np
 from numpy.typing import NDArray
 
+from checker_cad.tiling.constraints import AREA_COEFFS, LnsFixings
 from checker_cad.tiling.placements import Placements
 
 __all__ = ["LnsObjective", "objective_value", "lns_improve"]
@@ -80,6 +83,7 @@ def lns_improve(
     seed: int = 0,
     window_tiles: int = 90,
     step_time: float = 1.0,
+    fixings: LnsFixings | None = None,
     sym_images: "list[NDArray[np.int64]] | None" = None,
     fixed_on: NDArray[np.int64] | None = None,
     fixed_off: NDArray[np.int64] | None = None,
@@ -98,171 +102,249 @@ def lns_improve(
     deadline : float
     window_tiles : int
         Approximate number of tiles freed per step.
-    sym_images : list of (T,) int64
-        Placement images under each symmetry generator (``-1``: none); windows are closed
-        under them and the sub-model keeps ``T_x = T_image(x)``.
-    fixed_on, fixed_off : placement ids that must stay selected / unselected.
+    fixings : LnsFixings, optional
+        What every step keeps (the constraints' ``lns_fixings``): placements that stay
+        selected / unselected, and symmetry images (windows are closed under them and the
+        sub-model keeps ``T_x = T_image(x)``).
+    sym_images, fixed_on, fixed_off
+        The same as separate keywords (added to ``fixings``).
 
     Returns
     -------
     (chosen, objective, steps_accepted)
     """
-    from ortools.sat.python import cp_model
-    from scipy.spatial import cKDTree
-
+    parts = [fixings] if fixings is not None else []
+    parts.append(LnsFixings(
+        on=np.asarray(fixed_on if fixed_on is not None else [], dtype=np.int64),
+        off=np.asarray(fixed_off if fixed_off is not None else [], dtype=np.int64),
+        images=tuple(sym_images or ())))
+    run = _Lns(pl, chosen, obj, LnsFixings.merge(parts), seed=seed, window_tiles=window_tiles,
+               step_time=step_time, workers=workers)
     t0 = time.perf_counter() if t0 is None else t0
-    rng = np.random.default_rng(seed)
-    T = pl.n_placements
-    x = np.zeros(T, dtype=bool)
-    x[chosen] = True
-    cur = objective_value(obj, x)
-    col_ptr, col_rows = _csr(pl.cover_cols, pl.cover_rows, T)
-    row_ptr, row_cols = _csr(pl.cover_rows, pl.cover_cols, 12 * pl.n_points)
-    P = pl.points
-    xy = np.stack([P[:, 0] + P[:, 1] * 1.7320508075688772, P[:, 2] + P[:, 3] * 1.7320508075688772], axis=1)
-    anchor_xy = xy[pl.corners[:, 0]]
-    tree = cKDTree(anchor_xy)
-    n_tiles = int(x.sum())
-    span = anchor_xy[chosen].max(axis=0) - anchor_xy[chosen].min(axis=0)
-    radius0 = float(np.sqrt(max(window_tiles, 4) / max(n_tiles, 1) * span[0] * span[1] / np.pi)) + 1.0
-    radius = radius0
-    stall = 0
-    pair_ptr = pair_other = None
-    if len(obj.pair_left) and obj.pair_cost:
-        ends = np.concatenate([obj.pair_left, obj.pair_right])
-        others = np.concatenate([obj.pair_right, obj.pair_left])
-        pair_ptr, pair_other = _csr(ends, others, T)
-    on = np.zeros(T, bool)
-    off = np.zeros(T, bool)
-    if fixed_on is not None:
-        on[np.asarray(fixed_on, dtype=np.int64)] = True
-    if fixed_off is not None:
-        off[np.asarray(fixed_off, dtype=np.int64)] = True
-    steps = accepted = 0
     while time.perf_counter() < deadline - 0.05:
-        steps += 1
-        if stall >= 12:  # adaptive neighbourhood: grow the window when steps stop paying off
-            radius = min(radius * 1.25, radius0 * 3.0)
-            stall = 0
-        c = anchor_xy[chosen[rng.integers(len(chosen))]] if len(chosen) else anchor_xy[0]
-        near = np.asarray(tree.query_ball_point(c, radius + 4.0), dtype=np.int64)
-        cand = near[np.linalg.norm(anchor_xy[near] - c, axis=1) <= radius]
-        W = cand[x[cand]]
-        if sym_images:
+        run.steps += 1
+        if not run.step(deadline):
+            break
+        if run.improved and on_solution is not None:
+            on_solution(float(run.cur), time.perf_counter() - t0)
+    log.info("LNS: %d steps, %d accepted, objective %d", run.steps, run.accepted, run.cur)
+    return np.flatnonzero(run.x), run.cur, run.accepted
+
+
+class _Lns:
+    """The state of an LNS run: the selection, the lookup structures and the window size."""
+
+    def __init__(self, pl: Placements, chosen: NDArray[np.int64], obj: LnsObjective,
+                 fix: LnsFixings, *, seed: int, window_tiles: int, step_time: float,
+                 workers: int) -> None:
+        from scipy.spatial import cKDTree
+
+        self.pl, self.obj, self.seed, self.step_time, self.workers = (pl, obj, seed, step_time,
+                                                                      workers)
+        self.rng = np.random.default_rng(seed)
+        T = self.T = pl.n_placements
+        self.x = np.zeros(T, dtype=bool)
+        self.x[chosen] = True
+        self.chosen = chosen
+        self.cur = objective_value(obj, self.x)
+        self.col_ptr, self.col_rows = _csr(pl.cover_cols, pl.cover_rows, T)
+        self.row_ptr, self.row_cols = _csr(pl.cover_rows, pl.cover_cols, 12 * pl.n_points)
+        P = pl.points
+        xy = np.stack([P[:, 0] + P[:, 1] * 1.7320508075688772,
+                       P[:, 2] + P[:, 3] * 1.7320508075688772], axis=1)
+        self.anchor_xy = xy[pl.corners[:, 0]]
+        self.tree = cKDTree(self.anchor_xy)
+        n_tiles = int(self.x.sum())
+        span = self.anchor_xy[chosen].max(axis=0) - self.anchor_xy[chosen].min(axis=0)
+        self.radius0 = float(np.sqrt(max(window_tiles, 4) / max(n_tiles, 1) * span[0] * span[1]
+                                     / np.pi)) + 1.0
+        self.radius = self.radius0
+        self.stall = self.steps = self.accepted = 0
+        self.improved = False
+        self.pair_ptr = self.pair_other = None
+        if len(obj.pair_left) and obj.pair_cost:
+            ends = np.concatenate([obj.pair_left, obj.pair_right])
+            others = np.concatenate([obj.pair_right, obj.pair_left])
+            self.pair_ptr, self.pair_other = _csr(ends, others, T)
+        self.on = np.zeros(T, bool)
+        self.off = np.zeros(T, bool)
+        self.on[fix.on] = True
+        self.off[fix.off] = True
+        self.images = list(fix.images)
+
+    def window(self) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+        """The tiles ``W`` freed this step (a random disc, closed under the symmetry) and the
+        placements anchored near it."""
+        if self.stall >= 12:  # adaptive neighbourhood: grow the window when steps stop paying off
+            self.radius = min(self.radius * 1.25, self.radius0 * 3.0)
+            self.stall = 0
+        axy, chosen, radius = self.anchor_xy, self.chosen, self.radius
+        c = axy[chosen[self.rng.integers(len(chosen))]] if len(chosen) else axy[0]
+        near = np.asarray(self.tree.query_ball_point(c, radius + 4.0), dtype=np.int64)
+        cand = near[np.linalg.norm(axy[near] - c, axis=1) <= radius]
+        W = cand[self.x[cand]]
+        if self.images:
             for _ in range(24):
-                imgs = [im[W] for im in sym_images]
+                imgs = [im[W] for im in self.images]
                 W2 = np.unique(np.concatenate([W] + [i[i >= 0] for i in imgs]))
                 if len(W2) == len(W):
                     break
                 W = W2
-            lists = tree.query_ball_point(anchor_xy[W], 4.5)
-            near = np.unique(np.concatenate([near] + [np.asarray(q, dtype=np.int64) for q in lists]))
-        if len(W) < 2:
-            continue
-        _, rows = _gather(col_ptr, col_rows, W)
-        row_in = np.zeros(12 * pl.n_points, dtype=bool)
+            lists = self.tree.query_ball_point(axy[W], 4.5)
+            near = np.unique(np.concatenate([near] + [np.asarray(q, dtype=np.int64)
+                                                      for q in lists]))
+        return W, near
+
+    def candidates(self, W: NDArray[np.int64], near: NDArray[np.int64]
+                   ) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+        """``(sub, rows)``: the placements anchored near the window whose rows all lie in
+        ``R_W`` (and that are not fixed off), with ``W``; the rows covered by ``W``."""
+        _, rows = _gather(self.col_ptr, self.col_rows, W)
+        row_in = np.zeros(12 * self.pl.n_points, dtype=bool)
         row_in[rows] = True
-        # candidate placements: anchored near the window, all their rows inside R_W
-        own, r = _gather(col_ptr, col_rows, near)
-        bad = np.bincount(own, weights=~row_in[r], minlength=T)[near] > 0
-        sub = near[~bad & ~off[near]]
-        sub = np.union1d(sub, W)
-        idx = np.full(T, -1, dtype=np.int64)
-        idx[sub] = np.arange(len(sub))
-        m = cp_model.CpModel()
-        proto = m.proto
-        for _ in range(len(sub)):
-            proto.variables.add().domain.extend([0, 1])
-        rr = np.unique(rows)
-        o2, cols = _gather(row_ptr, row_cols, rr)
+        own, r = _gather(self.col_ptr, self.col_rows, near)
+        bad = np.bincount(own, weights=~row_in[r], minlength=self.T)[near] > 0
+        sub = near[~bad & ~self.off[near]]
+        return np.union1d(sub, W), rows
+
+    def step(self, deadline: float) -> bool:
+        """One LNS step; False when there is no objective left to improve (stop)."""
+        self.improved = False
+        W, near = self.window()
+        if len(W) < 2:
+            return True
+        sub, rows = self.candidates(W, near)
+        built = _SubModel(self, sub, rows)
+        if built.empty_objective:
+            return False
+        st_time = self.step_time * (self.radius / self.radius0) ** 2  # bigger windows: more time
+        limit = float(max(0.05, min(st_time, deadline - time.perf_counter())))
+        new_val, sol = built.solve(limit, seed=self.seed + self.steps, workers=self.workers)
+        log.debug("LNS step %d: %d free tiles, %d placements, %d rows, %s", self.steps, len(W),
+                  len(sub), len(built.rr), "solved" if sol is not None else "no solution")
+        if sol is None:
+            return True
+        self.stall += 1
+        if new_val < built.old_val - 0.5:
+            self.x[sub] = sol
+            self.chosen = np.flatnonzero(self.x)
+            self.cur = objective_value(self.obj, self.x)
+            self.accepted += 1
+            self.stall = 0
+            self.radius = max(self.radius0, self.radius / 1.25)
+            self.improved = True
+        return True
+
+
+class _SubModel:
+    """The CP-SAT model of one LNS step: exactly cover the rows ``R_W`` with the placements
+    ``sub``, keep the window's area, the fixings and the symmetry, with the objective
+    restricted to ``sub`` (pairs with a fixed neighbour become unary terms)."""
+
+    def __init__(self, run: _Lns, sub: NDArray[np.int64], rows: NDArray[np.int64]) -> None:
+        from ortools.sat.python import cp_model
+
+        self.run, self.sub = run, sub
+        self.idx = np.full(run.T, -1, dtype=np.int64)
+        self.idx[sub] = np.arange(len(sub))
+        self.m = cp_model.CpModel()
+        self.lits = [self.m.new_bool_var("") for _ in range(len(sub))]
+        self.rr = np.unique(rows)
+        self._cover_rows()
+        self._area_rows()
+        for i in np.flatnonzero(run.on[sub]).tolist():
+            self.m.add_bool_and([self.lits[i]])
+        self._symmetry()
+        self._objective()
+
+    def _cover_rows(self) -> None:
+        run, idx = self.run, self.idx
+        o2, cols = _gather(run.row_ptr, run.row_cols, self.rr)
         keep = idx[cols] >= 0
         o2, cols = o2[keep], idx[cols[keep]]
-        starts = np.searchsorted(o2, rr)
-        ends_ = np.searchsorted(o2, rr, side="right")
+        starts = np.searchsorted(o2, self.rr)
+        ends_ = np.searchsorted(o2, self.rr, side="right")
+        lits = self.lits
         for a, b in zip(starts.tolist(), ends_.tolist()):
-            proto.constraints.add().exactly_one.literals.extend(cols[a:b].tolist())
+            self.m.add_exactly_one([lits[j] for j in cols[a:b].tolist()])
+
+    def _area_rows(self) -> None:
         # local exact area rows: the new tiles have the freed tiles' area (8, 4 / 4 sqrt3, 2 sqrt3)
-        kind = pl.kind[sub]
-        xs0 = x[sub]
-        for coef in ((8, 0, 4, 0), (0, 4, 0, 2)):
+        kind = self.run.pl.kind[self.sub]
+        xs0 = self.run.x[self.sub]
+        for coef in AREA_COEFFS:
             cf = np.asarray(coef, dtype=np.int64)[kind]
             nzc = np.flatnonzero(cf)
-            tgt = int(cf[xs0].sum())
-            cc = proto.constraints.add()
-            cc.linear.vars.extend(nzc.tolist())
-            cc.linear.coeffs.extend(cf[nzc].tolist())
-            cc.linear.domain.extend([tgt, tgt])
-        for i in np.flatnonzero(on[sub]).tolist():
-            proto.constraints.add().bool_and.literals.append(i)
-        if sym_images:
-            for im in sym_images:
-                img = im[sub]
-                ok = img >= 0
-                j = np.where(ok, idx[np.where(ok, img, 0)], -1)
-                for a_ in np.flatnonzero(j < 0).tolist():
-                    proto.constraints.add().bool_and.literals.append(-a_ - 1)
-                for a_, b_ in zip(np.flatnonzero(j >= 0).tolist(), j[j >= 0].tolist()):
-                    if a_ != b_:
-                        cc = proto.constraints.add()
-                        cc.linear.vars.extend([a_, b_])
-                        cc.linear.coeffs.extend([1, -1])
-                        cc.linear.domain.extend([0, 0])
+            _linear_eq(self.m, nzc.tolist(), cf[nzc].tolist(), int(cf[xs0].sum()))
+
+    def _symmetry(self) -> None:
+        for im in self.run.images:
+            img = im[self.sub]
+            ok = img >= 0
+            j = np.where(ok, self.idx[np.where(ok, img, 0)], -1)
+            for a_ in np.flatnonzero(j < 0).tolist():
+                self.m.add_bool_and([~self.lits[a_]])
+            for a_, b_ in zip(np.flatnonzero(j >= 0).tolist(), j[j >= 0].tolist()):
+                if a_ != b_:
+                    _linear_eq(self.m, [a_, b_], [1, -1], 0)
+
+    def _objective(self) -> None:
+        run, sub, idx, obj = self.run, self.sub, self.idx, self.run.obj
+        x = run.x
         unary = obj.unary[sub].astype(np.int64).copy()
         ovars: list[int] = []
         ocoef: list[int] = []
         old_pairs_val = 0
-        if pair_ptr is not None:
-            po, pt = _gather(pair_ptr, pair_other, sub)
+        if run.pair_ptr is not None:
+            po, pt = _gather(run.pair_ptr, run.pair_other, sub)
             fixed_nb = x[pt] & (idx[pt] < 0)
             np.add.at(unary, idx[po[fixed_nb]], obj.pair_cost)
             inner = (idx[pt] >= 0) & (po < pt)
             pa, pb = idx[po[inner]], idx[pt[inner]]
             base = len(sub)
             for k, (a_, b_) in enumerate(zip(pa.tolist(), pb.tolist())):
-                proto.variables.add().domain.extend([0, 1])
-                v = base + k
+                v = self.m.new_bool_var("")
+                la, lb = self.lits[a_], self.lits[b_]
                 if obj.pair_cost < 0:
-                    cc = proto.constraints.add()
-                    cc.enforcement_literal.append(v)
-                    cc.bool_and.literals.extend([a_, b_])
+                    self.m.add_bool_and([la, lb]).only_enforce_if(v)
                 else:
-                    proto.constraints.add().bool_or.literals.extend([-a_ - 1, -b_ - 1, v])
-                ovars.append(v)
+                    self.m.add_bool_or([~la, ~lb, v])
+                ovars.append(base + k)
                 ocoef.append(obj.pair_cost)
             xs = x[sub]
             old_pairs_val = obj.pair_cost * int((xs[pa] & xs[pb]).sum())
         nz = np.flatnonzero(unary)
         ovars = nz.tolist() + ovars
         ocoef = unary[nz].tolist() + ocoef
-        old_val = int(unary[x[sub]].sum()) + old_pairs_val
-        if not ovars:
-            break
-        proto.objective.vars.extend(ovars)
-        proto.objective.coeffs.extend(ocoef)
-        hv = x[sub].astype(np.int64)
-        proto.solution_hint.vars.extend(range(len(sub)))
-        proto.solution_hint.values.extend(hv.tolist())
+        self.old_val = int(unary[x[sub]].sum()) + old_pairs_val
+        self.empty_objective = not ovars
+        if ovars:
+            proto = self.m.proto
+            proto.objective.vars.extend(ovars)
+            proto.objective.coeffs.extend(ocoef)
+            proto.solution_hint.vars.extend(range(len(sub)))
+            proto.solution_hint.values.extend(x[sub].astype(np.int64).tolist())
+
+    def solve(self, limit: float, *, seed: int, workers: int
+              ) -> tuple[float, NDArray[np.bool_] | None]:
+        """``(objective, selection of sub)``; selection None without a solution."""
+        from ortools.sat.python import cp_model
+
         solver = cp_model.CpSolver()
-        st_time = step_time * (radius / radius0) ** 2  # bigger windows get more time
-        solver.parameters.max_time_in_seconds = float(max(0.05, min(st_time, deadline - time.perf_counter())))
+        solver.parameters.max_time_in_seconds = limit
         solver.parameters.num_workers = int(workers)
-        solver.parameters.random_seed = int(seed + steps)
-        st = solver.status_name(solver.solve(m))
-        log.debug("LNS step %d: %d free tiles, %d placements, %d rows, %s in %.3fs", steps, len(W),
-                  len(sub), len(rr), st, solver.wall_time)
+        solver.parameters.random_seed = int(seed)
+        st = solver.status_name(solver.solve(self.m))
         if st not in ("OPTIMAL", "FEASIBLE"):
-            continue
-        new_val = float(solver.objective_value)
-        stall += 1
-        if new_val < old_val - 0.5:
-            sol = np.asarray(solver.response_proto.solution, dtype=np.int64)[: len(sub)].astype(bool)
-            x[sub] = sol
-            chosen = np.flatnonzero(x)
-            cur = objective_value(obj, x)
-            accepted += 1
-            stall = 0
-            radius = max(radius0, radius / 1.25)
-            if on_solution is not None:
-                on_solution(float(cur), time.perf_counter() - t0)
-    log.info("LNS: %d steps, %d accepted, objective %d", steps, accepted, cur)
-    return np.flatnonzero(x), cur, accepted
+            return math.inf, None
+        sol = np.asarray(solver.response_proto.solution, dtype=np.int64)[: len(self.sub)]
+        return float(solver.objective_value), sol.astype(bool)
+
+
+def _linear_eq(m: Any, ids: list[int], coeffs: list[int], target: int) -> None:
+    """``sum coeffs_i T_i == target`` on the proto, in the order given (see
+    :func:`checker_cad.tiling.constraints._linear_eq`)."""
+    c = m.proto.constraints.add()
+    c.linear.vars.extend(ids)
+    c.linear.coeffs.extend(coeffs)
+    c.linear.domain.extend([target, target])

@@ -32,6 +32,7 @@ from __future__ import annotations
 
 import logging
 import time
+from dataclasses import replace
 from typing import Any, Callable, Sequence
 
 import numpy as np
@@ -59,10 +60,12 @@ from checker_cad.tiling._solve_search import (  # noqa: F401
     _satisfies,
     _solve_once,
 )
+from checker_cad.errors import TilingError
+from checker_cad.tiling.constraints import TilingSpec
 from checker_cad.tiling.model import TilingParams
 from checker_cad.tiling.result import TilingResult
 
-__all__ = ["tile", "tile_solutions", "as_boundary", "TilingParams"]
+__all__ = ["tile", "tile_solutions", "as_boundary", "TilingParams", "TilingSpec"]
 
 log = logging.getLogger("checker_cad.tiling.solve")
 
@@ -92,6 +95,7 @@ def tile_solutions(
     params: TilingParams | None = None,
     space: str = "auto",
     on_solution: Callable[[float, float], None] | None = None,
+    spec: TilingSpec | None = None,
 ) -> list[TilingResult]:
     """Up to ``k`` distinct tilings, each solve banning all previous solutions.
 
@@ -100,24 +104,33 @@ def tile_solutions(
     """
     params = params or TilingParams()
     b = as_boundary(boundary)
-    kw = dict(triangles=triangles, symmetry=symmetry, style=style, style_weight=style_weight,
-              enforce=enforce, forbid=forbid, weights=weights, params=params,
-              on_solution=on_solution)
+    spec = _spec(spec, TilingSpec(triangles=triangles, symmetry=symmetry, style=style,
+                                  style_weight=style_weight, enforce=enforce, forbid=forbid,
+                                  weights=weights, space=space))
     try:
-        return _tile_solutions(b, k, space=space, **kw)
+        return _tile_solutions(b, k, spec, params, on_solution)
     except ProjectionError as err:
-        if space != "auto":
+        if spec.space != "auto":
             raise
         # P^2 cannot represent this domain (e.g. a hole lifts to the wrong place): 4D can
         log.warning("%s; switching to the 4D placement space", err)
-        return _tile_solutions(b, k, space="4d", **kw)
+        return _tile_solutions(b, k, replace(spec, space="4d"), params, on_solution)
 
 
-def _tile_solutions(b, k, *, triangles, symmetry, style, style_weight, enforce, forbid, weights,
-                    params, space, on_solution) -> list[TilingResult]:
+def _spec(spec: TilingSpec | None, from_keywords: TilingSpec) -> TilingSpec:
+    """``spec``, or the keywords' spec; not both."""
+    if spec is None:
+        return from_keywords
+    if from_keywords != TilingSpec():
+        raise TilingError("give the tiling request either as spec=TilingSpec(...) or as "
+                          "keywords, not both")
+    return spec
+
+
+def _tile_solutions(b: Any, k: int, spec: TilingSpec, params: TilingParams,
+                    on_solution: Callable[[float, float], None] | None) -> list[TilingResult]:
     t0 = time.perf_counter()
-    prob = _prepare(b, triangles=triangles, symmetry=symmetry, style=style, style_weight=style_weight,
-                    enforce=enforce, forbid=forbid, weights=weights, space=space)
+    prob = _prepare(b, spec)
     out: list[TilingResult] = []
     bans: list[NDArray[np.int64]] = []
     for i in range(int(k)):
@@ -146,6 +159,7 @@ def tile(
     params: TilingParams | None = None,
     space: str = "auto",
     on_solution: Callable[[float, float], None] | None = None,
+    spec: TilingSpec | None = None,
 ) -> TilingResult:
     """Tile a boundary with the three rhombi (and optionally triangles), paper Eq. 11.
 
@@ -171,6 +185,8 @@ def tile(
         Placement space (auto: P^2 unless the symmetry needs 4D).
     on_solution : callable(objective, seconds), optional
         Called on every improving CP-SAT solution.
+    spec : TilingSpec, optional
+        The request (``triangles`` ... ``space``) as one object, instead of the keywords.
 
     Returns
     -------
@@ -197,5 +213,5 @@ def tile(
     return tile_solutions(
         boundary, 1, triangles=triangles, symmetry=symmetry, style=style, style_weight=style_weight,
         enforce=enforce, forbid=forbid, weights=weights, params=params, space=space,
-        on_solution=on_solution,
+        on_solution=on_solution, spec=spec,
     )[0]
