@@ -18,7 +18,8 @@
 Every constraint but the exact cover is a :class:`~checker_cad.tiling.constraints.Constraint`
 of the registry :data:`~checker_cad.tiling.constraints.CONSTRAINTS`, which adds its own rows.
 OR-Tools is imported inside the functions only; rows go through ``model.add_exactly_one`` and
-friends on the placement literals (``~T`` for a negation).
+friends on the placement literals (``~T`` for a negation), except the exact cover's many rows,
+which are literal lists appended to the proto (vectorised, quick at 10^5 placements).
 """
 
 from __future__ import annotations
@@ -103,8 +104,6 @@ class TilingModel:
     pair_start : int
     objective_terms : dict
         Names of the objective's parts and their weights.
-    variables : list of ortools BoolVar
-        Every variable by proto index (:meth:`lit`).
     """
 
     model: Any
@@ -116,17 +115,26 @@ class TilingModel:
     pair_start: int = 0
     has_objective: bool = False
     objective_terms: dict[str, int] = field(default_factory=dict)
-    variables: list[Any] = field(default_factory=list, repr=False)
+    _lits: dict[int, Any] = field(default_factory=dict, repr=False)
+
+    @property
+    def n_vars(self) -> int:
+        return len(self.model.proto.variables)
 
     def lit(self, i: int) -> Any:
         """The Boolean variable of proto index ``i`` (placement ``i`` for ``i < n_t``)."""
-        return self.variables[i]
+        v = self._lits.get(i)
+        if v is None:
+            v = self._lits[i] = self.model.get_bool_var_from_proto_index(int(i))
+        return v
 
     def new_vars(self, n: int) -> int:
-        """Add ``n`` Boolean variables; returns the proto index of the first."""
-        first = len(self.variables)
-        new = self.model.new_bool_var
-        self.variables.extend(new("") for _ in range(n))
+        """Add ``n`` Boolean variables; returns the proto index of the first. (On the proto:
+        ``new_bool_var`` takes twice as long, 1.8 s for the 300k of a 4D 12-gon of side 6.)"""
+        proto = self.model.proto
+        first = len(proto.variables)
+        for _ in range(n):
+            proto.variables.add().domain.extend([0, 1])
         return first
 
 
@@ -216,7 +224,7 @@ def build_model(
     _add_cover(tm)
     for c in constraints:
         c.add_to(tm)
-    tm.pair_start = len(tm.variables)
+    tm.pair_start = tm.n_vars
     if style is not None:
         _add_style_pairs(tm, style, style_pairs)
     _add_objective(tm, style, style_weight, weights)
@@ -280,13 +288,19 @@ def _add_cover(tm: TilingModel) -> None:
             f"{p.tolist()} ({pl.space}) cannot be covered by any tile of the set: the domain "
             "cannot be tiled; try --triangles, or change the boundary"
         )
-    var = tm.variables
-    add = tm.model.add_exactly_one
+    # the hot loop of the model (10^5 - 10^6 rows): literal lists straight into the proto,
+    # 2x quicker than add_exactly_one on BoolVar lists; "not X_p" is the literal index of
+    # ~X_p as the API encodes it
+    not_x = np.full(N, 0, dtype=np.int64)
+    has_x = x_index >= 0
+    for p in np.flatnonzero(has_x).tolist():
+        not_x[p] = (~tm.lit(int(x_index[p]))).index
+    proto = tm.model.proto
     for r in np.flatnonzero(need).tolist():
-        lits = [var[j] for j in cols[start[r]: start[r + 1]].tolist()]
-        if corner and x_index[r // 12] >= 0:
-            lits.append(~var[int(x_index[r // 12])])
-        add(lits)
+        lits = cols[start[r]: start[r + 1]].tolist()
+        if corner and has_x[r // 12]:
+            lits.append(int(not_x[r // 12]))
+        proto.constraints.add().exactly_one.literals.extend(lits)
 
 
 def _add_style_pairs(tm: TilingModel, style: str, style_pairs: Any) -> None:
@@ -347,7 +361,7 @@ def _add_objective(tm: TilingModel, style: str | None, style_weight: int, weight
 def _add_hint(tm: TilingModel, hint: NDArray[np.int64]) -> None:
     """A complete solution hint: the tiles, their corners in 4D and their pairs."""
     pl, x_index, pL, pR = tm.placements, tm.x_index, tm.pair_left, tm.pair_right
-    val = np.zeros(len(tm.variables), dtype=np.int64)
+    val = np.zeros(tm.n_vars, dtype=np.int64)
     val[hint] = 1
     if (x_index >= 0).any():
         used = np.unique(pl.corners[hint][pl.corners[hint] >= 0])
