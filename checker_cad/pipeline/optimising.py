@@ -113,9 +113,14 @@ class OptimizerOptions:
                         **{**self.kwargs, **more})
 
     def measure(self, mesh: Any) -> Any:
-        """The figures of ``mesh`` under the hard terms, by a zero-step optimizer run."""
-        return self.without("decay", "boundary", "fixed").run(mesh, reference=None, close=0.0,
-                                                             max_iter=0)
+        """The figures of ``mesh`` under these options' term settings
+        (:func:`checker_cad.solve.measure`; the solver settings are left out)."""
+        from checker_cad.solve import measure
+        from checker_cad.solve.registry import term_keywords
+
+        terms = term_keywords()
+        return measure(mesh, **{k: v for k, v in self.kwargs.items()
+                                if k in terms and k != "close"})
 
 
 @dataclass
@@ -587,7 +592,7 @@ def _blocked(res: Any, sched: dict[str, Any], before: int, reason: str | None, t
         sched["iterations_before"] += int(res.iterations)
         res = opts.measure(orth.mesh)
         res = dataclasses.replace(res, iterations=int(orth.iterations), history=orth.history,
-                                  extra={**orth.extra, "measured_by": "zero-step E_plan run"})
+                                  extra={**orth.extra, "measured_by": "solve.measure with E_plan"})
     why = {"stall": "its progress stalled", "finish": "the finishing run left the tolerance or "
            "did not converge"}.get(str(reason), "it ran out of iterations")
     msg = (f"planar white faces conflict with the distance tolerance: held within "
@@ -602,7 +607,7 @@ def _snap_blocked(res: Any, out: Any, on_curve: np.ndarray, proj: Any,
                   kw: OptimizerOptions | Mapping[str, Any],
                   schedule: dict[str, Any]) -> tuple[Any, Any, np.ndarray]:
     """A blocked result with its curve vertices put back onto their curves, kept when that
-    brings it closer to the surface; its figures are measured by a zero-step optimizer run."""
+    brings it closer to the surface; its figures are measured by solve.measure."""
     import dataclasses
 
     V = out.V.copy()
