@@ -89,8 +89,13 @@ def register(subparsers: Any) -> argparse.ArgumentParser:
                         help="aspect ratio of every black rectangle (diagonal ratio target)")
     parser.add_argument("--lam", type=open_unit, default=0.5,
                         help="pattern parameter lambda in (0, 1) (default 0.5: edge midpoints)")
-    parser.add_argument("--method", choices=["auto", "uv-grid", "gmsh", "instant-meshes", "as-is"],
-                        default="auto", help="control-mesh method (default auto)")
+    parser.add_argument("--method", "--remesher", dest="method",
+                        choices=["auto", "principal", "uv-grid", "gmsh", "instant-meshes", "as-is"],
+                        default="auto", help="control-mesh method (default auto: principal "
+                        "curvature lines for one face with --planar)")
+    parser.add_argument("--max-aspect", type=positive_float, default=4.0, metavar="A",
+                        help="with --planar: black rectangles longer than A x their width fail "
+                             "the run (exit 1, panel ids in report.json; default 4)")
     parser.add_argument("--closed", action="store_true",
                         help="require a closed surface (error on open edges)")
     parser.add_argument("--gap", type=non_negative, default=None, metavar="G",
@@ -266,6 +271,12 @@ def panelize(args: argparse.Namespace, progress: Any) -> dict[str, Any]:
             "edges and closed solids are the usual cause: try a finer --edge-length, or panelize "
             "the faces of the solid separately"
         )
+    from checker_cad.pipeline.quality import aspect_failure, aspect_section
+
+    report["aspect"] = aspect_section(pattern, args.max_aspect)
+    sliver = aspect_failure(report["aspect"], bool(args.planar))
+    if sliver:
+        warnings_.append(sliver)
     report["warnings"] = warnings_ + notes
     ok = bool(result.success) and not warnings_
     report["success"] = ok
@@ -284,11 +295,29 @@ def panelize(args: argparse.Namespace, progress: Any) -> dict[str, Any]:
         + (f"; white faces off-plane by at most {metrics.max_white_planarity:.3g} x their edge, all "
            f"of them (boundary and irregular-vertex ones are exempt from E_plan, paper Sec. 3.3)"
            if args.planar else ""),
+        f"  black aspect   {report['aspect']['min']:.3g} to {report['aspect']['max']:.3g} "
+        f"(limit {args.max_aspect:g}{' with --planar' if not args.planar else ''})",
+        *_remesh_lines(report),
         f"  panels         {len(kit.panels)} solids, thickness {thickness:.4g}, gap {kit.gap:.3g}",
         f"  files          {', '.join(PANELIZE_FILES)} in {out}",
         f"  time           {timings['total']:.1f} s",
     ]
     return {"success": ok, "lines": lines, "report": report}
+
+
+def _remesh_lines(report: dict[str, Any]) -> list[str]:
+    """The principal remesher's alignment and coverage, or why it was not used."""
+    r = report.get("remesh") or {}
+    out = []
+    if r.get("fallback_reason"):
+        out.append(f"  WARNING        {r['requested']} remesher not used: {r['fallback_reason']}")
+    al = r.get("alignment") or {}
+    if al.get("median_deg") is not None:
+        cov = r.get("coverage")
+        out.append(f"  remesh         diagonals {al['median_deg']:.3g} deg (median), {al['p90_deg']:.3g} "
+                   f"(p90), {al['max_deg']:.3g} (max) off the principal directions"
+                   + ("" if cov is None else f"; coverage {100 * cov:.2f}%"))
+    return out
 
 
 def _closeness_lines(report: dict[str, Any]) -> list[str]:

@@ -19,6 +19,7 @@ import numpy as np
 from checker_cad.pipeline.optimising import OptimiseStage, optimise
 from checker_cad.pipeline.panels import timed_panels
 from checker_cad.pipeline.pattern import make_pattern
+from checker_cad.pipeline.quality import aspect_section, remesh_section
 from checker_cad.pipeline.remeshing import DEFAULT_MAX_FACES, ControlMesh, Method, remesh
 
 __all__ = ["CheckerboardResult", "checkerboard", "remesh_and_optimise", "save"]
@@ -113,6 +114,8 @@ class CheckerboardResult:
                 "alignment": _alignment(self.control.projector, self.mesh),
             },
             "closeness": _json_safe(self.optimised.schedule),
+            "remesh": remesh_section(self.control, self.pattern),
+            "aspect": aspect_section(self.pattern),
             "pattern": self.metrics.to_dict(),
             "thickness": self.thickness,
             "n_panels": None if self.panels is None else len(self.panels),
@@ -167,7 +170,7 @@ def remesh_and_optimise(
     attempts and the better result is kept (success first, then distance).
     """
     control = remesh(shape_or_path, edge_length=edge_length, n_faces=n_faces, method=method,
-                     closed=closed, max_faces=max_faces)
+                     closed=closed, max_faces=max_faces, planar=bool(optimise_kwargs.get("planar")))
     opt = optimise(control, **optimise_kwargs)
     bad = (not opt.result.success) or opt.max_distance_rel > target_distance
     if bad and control.method == "gmsh" and control.info.get("algorithm") == "11":

@@ -23,7 +23,7 @@ __all__ = ["DEFAULT_MAX_FACES", "ControlMesh", "Method", "remesh"]
 # the package's one logger, named as before the split (not __name__)
 log = logging.getLogger("checker_cad.pipeline")
 
-Method = Literal["auto", "uv-grid", "gmsh", "instant-meshes", "as-is"]
+Method = Literal["auto", "principal", "uv-grid", "gmsh", "instant-meshes", "as-is"]
 
 
 @dataclass(frozen=True)
@@ -35,7 +35,9 @@ class ControlMesh:
     mesh : QuadMesh
         The initial quad control mesh (model units).
     method : str
-        ``"uv-grid"``, ``"gmsh"``, ``"instant-meshes"`` or ``"as-is"`` (a quad mesh file).
+        ``"principal"``, ``"uv-grid"``, ``"gmsh"``, ``"instant-meshes"`` or ``"as-is"`` (a quad
+        mesh file): the method that made the mesh (``info["requested"]`` and
+        ``info["fallback_reason"]`` say when principal was asked for but not possible).
     edge_length : float
         The target edge length that was chosen (from ``edge_length`` or ``n_faces``).
     info : dict
@@ -99,6 +101,7 @@ def remesh(
     closed: bool | None = None,
     gmsh_attempts: Any = None,
     max_faces: int | None = DEFAULT_MAX_FACES,
+    planar: bool = False,
 ) -> ControlMesh:
     """Make a quad control mesh of the input and a projector onto its surface.
 
@@ -109,9 +112,12 @@ def remesh(
         Target edge length (model units).
     n_faces : int, optional
         Target quad count instead (about 400 with neither).
-    method : {"auto", "uv-grid", "gmsh", "instant-meshes", "as-is"}
+    method : {"auto", "principal", "uv-grid", "gmsh", "instant-meshes", "as-is"}
         ``auto``: quad mesh files as they are, triangle meshes through Instant Meshes, one
-        untrimmed face as a UV grid, anything else through gmsh.
+        face with ``planar`` through the principal remesher, one untrimmed face as a UV grid,
+        anything else through gmsh. ``principal``: diagonals along the principal curvature
+        lines (:func:`~checker_cad.adapters.principal_remesh.principal_quad_mesh`); on a face
+        with umbilics it falls back to the UV grid (or gmsh) and says so in ``info``.
     closed : bool, optional
         Passed to gmsh: require a closed result (raises on open edges).
     gmsh_attempts : sequence of str, optional
@@ -120,6 +126,8 @@ def remesh(
         Refuse (:class:`~checker_cad.errors.TooDenseError`, before any meshing) a density that
         would give more than this many quads, estimated as surface area / edge length^2;
         None disables the check.
+    planar : bool
+        The mesh is for planar white faces: ``auto`` then picks ``principal`` for one face.
 
     Returns
     -------
@@ -178,9 +186,21 @@ def remesh(
     _check_density(shape_area(shape), edge_length, n_faces, max_faces, "the shape")
     auto = method == "auto"
     if auto:
-        # one face: a UV grid if it is untrimmed (the UV mesher checks), else gmsh
-        method = "uv-grid" if len(faces) == 1 else "gmsh"
+        # one face: principal for planar panels, else a UV grid if it is untrimmed (the UV
+        # mesher checks), else gmsh
+        method = ("principal" if planar else "uv-grid") if len(faces) == 1 else "gmsh"
     mesh = None
+    info = {}
+    if method == "principal":
+        from checker_cad.adapters.gmsh_quad import edge_length_for
+
+        if len(faces) != 1:
+            raise CadInputError(f"method='principal' needs exactly one face, the shape has {len(faces)}: "
+                                "use 'auto' (smooth regions are then done one at a time) or 'gmsh'")
+        h = edge_length_for(shape_area(shape), edge_length=edge_length, n_faces=n_faces)
+        mesh, info = _principal_or_fallback(faces[0], h, explicit=not auto)
+        if mesh is None:
+            method, auto = "uv-grid", True
     if method == "uv-grid":
         from checker_cad.adapters.gmsh_quad import edge_length_for
         from checker_cad.adapters.uvgrid import uv_grid_mesh
@@ -190,7 +210,7 @@ def remesh(
         h = edge_length_for(shape_area(shape), edge_length=edge_length, n_faces=n_faces)
         try:
             mesh, ginfo = uv_grid_mesh(faces[0], edge_length=h)
-            info = {"method": "uv-grid", **ginfo.to_dict()}
+            info = {**info, "method": "uv-grid", **ginfo.to_dict()}
         except FaceTooSmallError:
             raise
         except CadInputError as err:
@@ -203,12 +223,63 @@ def remesh(
 
         gkw = {} if gmsh_attempts is None else {"attempts": tuple(gmsh_attempts)}
         mesh, gi = gmsh_quad_mesh(shape, edge_length=edge_length, n_faces=n_faces, closed=closed, **gkw)
-        info, h = gi.to_dict(), gi.edge_length
+        info, h = {**info, **gi.to_dict()}, gi.edge_length
     if mesh is None:
         raise CadInputError(f"unknown meshing method {method!r}: use auto, uv-grid or gmsh for CAD input")
     proj = BrepProjector(shape)
     mesh = _orient_like(mesh, proj)
     return ControlMesh(mesh, method, float(h), info, proj, shape, diag, time.perf_counter() - t0)
+
+
+#: the principal remesher tries edge lengths down to this fraction of the asked one before
+#: saying which one works
+_COARSE_STEPS = (1 / 1.5, 1 / 2.25, 1 / 3.4, 1 / 5.1, 1 / 7.6)
+
+
+def _principal_or_fallback(face: Any, h: float, *, explicit: bool) -> tuple[Any, dict[str, Any]]:
+    """The principal quad mesh of one face, or ``(None, info)`` when the UV grid must do.
+
+    A face without principal directions (plane, sphere) is an error when principal was asked for
+    explicitly, else the UV grid with the reason in ``info``; a face with umbilics falls back in
+    both cases (``info["fallback_reason"]``, ``info["umbilics"]``); an edge length too coarse
+    for the lattice is an error naming the coarsest one that works.
+
+    Returns
+    -------
+    mesh : QuadMesh or None
+    info : dict
+    """
+    from checker_cad.adapters.principal_remesh import (
+        EdgeTooCoarseError,
+        NoPrincipalDirectionsError,
+        UmbilicError,
+        principal_quad_mesh,
+    )
+
+    try:
+        mesh, pinfo = principal_quad_mesh(face, edge_length=h)
+        return mesh, {"method": "principal", **pinfo.to_dict()}
+    except NoPrincipalDirectionsError as err:
+        if explicit:
+            raise
+        reason = str(err)
+        info: dict[str, Any] = {"requested": "principal", "fallback_reason": reason, "umbilics": []}
+    except UmbilicError as err:
+        reason = str(err)
+        info = {"requested": "principal", "fallback_reason": reason, "umbilics": err.umbilics.tolist()}
+    except EdgeTooCoarseError as err:
+        for f in _COARSE_STEPS:
+            try:
+                principal_quad_mesh(face, edge_length=h * f)
+            except EdgeTooCoarseError:
+                continue
+            raise EdgeTooCoarseError(
+                f"{err}: the edge length is too coarse for the principal lattice on this face; the "
+                f"coarsest that works is about {h * f:.4g} (use --edge-length {h * f:.4g} or less)",
+                h * f) from err
+        raise
+    log.warning("principal remesher not possible (%s): using the UV grid", reason)
+    return None, info
 
 
 def _mesh_area(V: np.ndarray, F: np.ndarray) -> float:

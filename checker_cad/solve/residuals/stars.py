@@ -152,13 +152,49 @@ def white_quads(
     y = np.where(prev[:, 1] == mid, nxt[:, 1], prev[:, 1])
     good = (x != y) & (x != mid) & (y != mid)
     bc, x, y, mid = bc[good], x[good], y[good], mid[good]
+    polys = np.stack([bc, x, mid, y], axis=1)
+    if boundary:  # boundary vertices in three or more quads: overlapping 4-point windows
+        polys = np.concatenate([polys, _boundary_fan_windows(F, bmask, count)])
+    bc, x, mid, y = polys.T
     ki, kb = stars.center.shape[0], bc.shape[0]
     center = np.concatenate([stars.center, bc])
-    poly = np.concatenate([stars.ring, np.stack([bc, x, mid, y], axis=1)])
+    poly = np.concatenate([stars.ring, polys])
     a = np.concatenate([stars.next.ravel(), np.stack([x, mid, y], axis=1).ravel()])
     b = np.concatenate([stars.prev.ravel(), np.repeat(bc, 3)])
     slot = np.concatenate([np.repeat(np.arange(ki), 4), np.repeat(ki + np.arange(kb), 3)])
     return WhiteQuads(center, poly, a, b, slot.astype(np.int64))
+
+
+def _boundary_fan_windows(F: np.ndarray, bmask: np.ndarray, count: np.ndarray) -> np.ndarray:
+    """``(w, 4)`` windows ``[v, n_j, n_j+1, n_j+2]`` of the white faces of boundary vertices in
+    three or more quads.
+
+    Such a white face is a homothetic copy of ``[v, n_1, ..., n_k]`` (``v`` and its neighbours in
+    fan order); it is planar iff every window of four consecutive points starting at ``v`` is,
+    since neighbouring windows share the three points ``v, n_j+1, n_j+2`` (not collinear on a
+    valid mesh), so each window gets its own normal and the windows' planes coincide.
+    """
+    verts = np.flatnonzero(bmask & (count >= 3))
+    if verts.size == 0:
+        return np.zeros((0, 4), dtype=np.int64)
+    v = F.ravel()
+    k = np.tile(np.arange(4), F.shape[0])
+    f = np.repeat(np.arange(F.shape[0]), 4)
+    sel = np.isin(v, verts)
+    order = np.argsort(v[sel], kind="stable")
+    vv, ff, kk = v[sel][order], f[sel][order], k[sel][order]
+    starts = np.concatenate([[0], np.flatnonzero(np.diff(vv)) + 1, [vv.size]])
+    out = []
+    for lo, hi in zip(starts[:-1].tolist(), starts[1:].tolist()):
+        prev = dict(zip(F[ff[lo:hi], (kk[lo:hi] + 3) % 4].tolist(), F[ff[lo:hi], (kk[lo:hi] + 1) % 4].tolist()))
+        first = [p for p in prev if p not in set(prev.values())]
+        if len(first) != 1:
+            continue  # not a single fan (non-manifold vertex): left exempt
+        ring = [first[0]]
+        while ring[-1] in prev and len(ring) <= hi - lo:
+            ring.append(prev[ring[-1]])
+        out.extend([vv[lo], *ring[j:j + 3]] for j in range(len(ring) - 2))
+    return np.array(out, dtype=np.int64).reshape(-1, 4)
 
 
 def boundary_corners(V: np.ndarray, F: np.ndarray, angle_deg: float = 30.0) -> np.ndarray:

@@ -1,0 +1,129 @@
+"""Shape-quality figures of a run: the ``remesh`` section of report.json and the black aspect check.
+
+* :func:`remesh_section` -- the method (and a fallback's reason), how far the remeshed input's
+  diagonals are from the principal curvature directions (median / p90 / max), the umbilics,
+  the irregular vertices and the coverage (pattern area / face area);
+* :func:`aspect_section` -- the black rectangles' aspect range and the panels over a limit;
+  a planar kit of slivers is not a success (:func:`aspect_failure`).
+
+CAD libraries are imported lazily inside the functions.
+"""
+
+from __future__ import annotations
+
+import logging
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+__all__ = ["DEFAULT_MAX_ASPECT", "remesh_section", "aspect_section", "aspect_failure", "pattern_area"]
+
+log = logging.getLogger("checker_cad.pipeline")
+
+#: a planar run whose black rectangles are longer than this times their width fails
+DEFAULT_MAX_ASPECT = 4.0
+
+
+def pattern_area(vertices: NDArray[np.float64], faces: list[Any]) -> float:
+    """Total area of polygons ``faces`` (each fanned from its centroid) over ``(p, 3)`` vertices."""
+    total = 0.0
+    for f in faces:
+        Q = vertices[np.asarray(f, dtype=np.int64)]
+        c = Q.mean(axis=0)
+        total += 0.5 * float(np.linalg.norm(np.cross(Q - c, np.roll(Q, -1, axis=0) - c), axis=1).sum())
+    return total
+
+
+def _alignment_figures(projector: Any, mesh: Any) -> dict[str, Any] | None:
+    """Median / p90 / max angle (degrees) of a mesh's diagonals to the principal directions."""
+    if not hasattr(projector, "faces"):
+        return None
+    from checker_cad.adapters.principal import diagonal_alignment
+
+    try:
+        al = diagonal_alignment(mesh.V, mesh.F, projector)
+    except (RuntimeError, ValueError, TypeError) as err:  # a diagnostic never fails a report
+        log.info("principal-direction diagnostic failed: %s", err)
+        return None
+    a = al.angle_deg[np.isfinite(al.angle_deg)]
+    inner = ~np.asarray(mesh.boundary_vertex_mask)[mesh.F].any(axis=1) & np.isfinite(al.angle_deg)
+    ai = al.angle_deg[inner]
+
+    def fig(x: NDArray) -> dict[str, float | None]:
+        if not x.size:
+            return {"median_deg": None, "p90_deg": None, "max_deg": None}
+        return {"median_deg": float(np.median(x)), "p90_deg": float(np.percentile(x, 90)), "max_deg": float(x.max())}
+
+    return {**fig(a), "interior_quads": fig(ai), "n_near_umbilic_quads": int(al.umbilic.sum())}
+
+
+def remesh_section(control: Any, pattern: Any) -> dict[str, Any]:
+    """The report's ``remesh`` section.
+
+    Parameters
+    ----------
+    control : ControlMesh
+        The remeshed input (its mesh before optimisation).
+    pattern : Pattern
+        The final pattern (for the coverage).
+
+    Returns
+    -------
+    dict
+        ``method``, ``requested``, ``fallback_reason``, ``alignment`` (of the remeshed input),
+        ``umbilics`` (3D points), ``irregular_vertices`` (3D points), ``coverage``,
+        ``pattern_area``, ``face_area``, ``boundary_max_distance``.
+    """
+    info = control.info
+    mesh = control.mesh
+    irr = info.get("irregular_vertices")
+    if irr is None:
+        val = np.bincount(mesh.F.ravel(), minlength=mesh.n_vertices)
+        irr = mesh.V[(~np.asarray(mesh.boundary_vertex_mask)) & (val != 4)].tolist()
+    face_area = None
+    if hasattr(control.projector, "faces"):
+        from checker_cad.adapters.inputs import shape_area
+
+        face_area = float(shape_area(control.source))
+    p_area = pattern_area(pattern.vertices, [*pattern.black, *pattern.white])
+    return {
+        "method": control.method,
+        "requested": info.get("requested", control.method),
+        "fallback_reason": info.get("fallback_reason"),
+        "alignment": _alignment_figures(control.projector, mesh),
+        "umbilics": info.get("umbilics", []),
+        "irregular_vertices": irr,
+        "coverage": None if not face_area else p_area / face_area,
+        "pattern_area": p_area,
+        "face_area": face_area,
+        "boundary_max_distance": info.get("boundary_max_distance"),
+    }
+
+
+def aspect_section(pattern: Any, max_aspect: float = DEFAULT_MAX_ASPECT) -> dict[str, Any]:
+    """Black aspect range and the black panels (ids as in manifest.json) over ``max_aspect``."""
+    from checker_cad.mesh.metrics import black_aspect_ratio
+
+    black = np.asarray(pattern.black, dtype=np.int64)
+    asp = black_aspect_ratio(pattern.vertices, black) if len(black) else np.ones(0)
+    over = np.flatnonzero(asp > max_aspect)
+    return {
+        "min": float(asp.min()) if asp.size else None,
+        "max": float(asp.max()) if asp.size else None,
+        "max_allowed": float(max_aspect),
+        "n_over": int(over.size),
+        "panels_over": over.tolist(),
+    }
+
+
+def aspect_failure(aspect: dict[str, Any], planar: bool) -> str | None:
+    """The warning that fails a planar run with black rectangles over the limit, else None."""
+    if not planar or not aspect.get("n_over"):
+        return None
+    ids = aspect["panels_over"]
+    shown = ", ".join(str(i) for i in ids[:20]) + (", ..." if len(ids) > 20 else "")
+    return (f"{aspect['n_over']} black rectangle(s) are longer than {aspect['max_allowed']:g} x their "
+            f"width (up to {aspect['max']:.3g}): slivers are not panels a fabricator wants; black "
+            f"panel ids {shown}. Try a finer --edge-length, the principal remesher "
+            "(--remesher principal), or raise --max-aspect")
