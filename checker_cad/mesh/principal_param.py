@@ -415,13 +415,11 @@ def extract_lattice(
     out = np.flatnonzero(~is_in)
     _snap(out, pos, bary, edge, bnd)
     _snap_corners(out, pos, bary, edge, st, bnd, corners)
-    rep = np.arange(len(uniq))
-    if out.size:
-        rep[out] = out[_merge_close(pos[out], MERGE_DISTANCE)]
-    F = rep[inv].reshape(-1, 4)
     on_b = ~is_in
+    F = inv.reshape(-1, 4)
     n_cells = len(F)
     for _ in range(max_passes):
+        F = _merge_boundary(F, pos, on_b)
         F = _drop_bad_cells(F, pos)
         if len(F) == 0:
             break
@@ -435,9 +433,20 @@ def extract_lattice(
             _snap(exposed, pos, bary, edge, bnd)
             tri[exposed] = -1
             on_b[exposed] = True
+    F = _drop_bad_cells(_merge_boundary(F, pos, on_b), pos)
     used, F = np.unique(F, return_inverse=True)
     F = F.reshape(-1, 4)
     return LatticeMesh(F, pos[used], tri[used], bary[used], edge[used], on_b[used], n_cells - len(F))
+
+
+def _merge_boundary(F: NDArray[np.int64], pos: NDArray[np.float64], on_b: NDArray[np.bool_]) -> NDArray[np.int64]:
+    """Replace boundary vertices closer than :data:`MERGE_DISTANCE` by one of them in ``F``."""
+    rows = np.flatnonzero(on_b)
+    if rows.size < 2:
+        return F
+    rep = np.arange(len(pos))
+    rep[rows] = rows[_merge_close(pos[rows], MERGE_DISTANCE)]
+    return rep[F]
 
 
 def _snap(rows: NDArray[np.int64], pos: NDArray, bary: NDArray, edge: NDArray, bnd: _Boundary) -> None:
