@@ -1,0 +1,174 @@
+"""``panelize --planar --remesher principal``: the written files checked with independent code."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from checker_cad.cli import main
+from tests.cli._checks import corner_angles_deg, occ_distance
+
+bd = pytest.importorskip("build123d")
+
+
+def grid_face(fz, w: float, h: float, n: int = 7):
+    """A B-spline face through an ``n x n`` grid over ``[0, w] x [0, h]`` with heights ``fz(s, t)``."""
+    s, t = np.meshgrid(np.linspace(0, 1, n), np.linspace(0, 1, n), indexing="ij")
+    z = fz(s, t)
+    pts = [[(float(w * s[i, j]), float(h * t[i, j]), float(z[i, j])) for j in range(n)] for i in range(n)]
+    return bd.Face.make_surface_from_array_of_points(pts)
+
+
+def hypar(w: float = 4000.0, h: float = 3000.0, a: float = 500.0):
+    """A twisted freeform face (negative curvature: no umbilics), principal lines at ~45 deg to its sides."""
+    return grid_face(lambda s, t: a * 4 * (s - 0.5) * (t - 0.5) + 0.15 * a * (s - 0.3) ** 2, w, h)
+
+
+def trimmed_hypar():
+    """The same surface trimmed by a cylinder: a round face whose boundary is no iso-curve."""
+    cyl = bd.Solid.make_cylinder(1300, 2000, bd.Plane((2000, 1500, -1000)))
+    return hypar().intersect(cyl).faces()[0]
+
+
+def planar_figures(pattern: dict) -> tuple[np.ndarray, np.ndarray]:
+    """Off-plane distance / mean edge of every white face, and whether it has 4 corners off the boundary."""
+    P = np.asarray(pattern["vertices"], dtype=float)
+    out, four = [], []
+    for f in pattern["white"]:
+        Q = P[np.asarray(f)]
+        C = Q - Q.mean(axis=0)
+        n = np.linalg.svd(C)[2][-1]
+        edge = np.linalg.norm(np.roll(Q, -1, axis=0) - Q, axis=1).mean()
+        out.append(np.abs(C @ n).max() / edge)
+        four.append(len(f) == 4)
+    return np.array(out), np.array(four)
+
+
+def aspect_from(P: np.ndarray, black: np.ndarray) -> np.ndarray:
+    Q = P[black]
+    a = np.linalg.norm(Q[:, 1] - Q[:, 0], axis=1)
+    b = np.linalg.norm(Q[:, 2] - Q[:, 1], axis=1)
+    return np.maximum(a, b) / np.minimum(a, b)
+
+
+def face_area(face) -> float:
+    from OCP.BRepGProp import BRepGProp
+    from OCP.GProp import GProp_GProps
+
+    props = GProp_GProps()
+    BRepGProp.SurfaceProperties_s(face.wrapped, props)
+    return props.Mass()
+
+
+def polygon_area(P: np.ndarray, faces) -> float:
+    total = 0.0
+    for f in faces:
+        Q = P[np.asarray(f)]
+        c = Q.mean(axis=0)
+        total += 0.5 * np.linalg.norm(np.cross(Q - c, np.roll(Q, -1, axis=0) - c), axis=1).sum()
+    return total
+
+
+def boundary_edge_distance(face, P: np.ndarray) -> np.ndarray:
+    """Distance of points to the face's boundary edges (OCP)."""
+    from OCP.BRep import BRep_Builder
+    from OCP.TopoDS import TopoDS_Compound
+
+    comp = TopoDS_Compound()
+    builder = BRep_Builder()
+    builder.MakeCompound(comp)
+    for e in face.edges():
+        builder.Add(comp, e.wrapped)
+    return occ_distance(comp, P)
+
+
+@pytest.fixture(scope="module", params=["hypar_mm", "trimmed_mm"])
+def principal_run(request, tmp_path_factory):
+    face = hypar() if request.param == "hypar_mm" else trimmed_hypar()
+    d = tmp_path_factory.mktemp(request.param)
+    step = d / "face.step"
+    bd.export_step(face, str(step))
+    out = d / "out"
+    length = "300" if request.param == "hypar_mm" else "200"
+    code = main(["panelize", str(step), "--edge-length", length, "--planar", "--remesher", "principal",
+                 "--max-iter", "120", "--out", str(out), "--no-progress"])
+    return face, out, code
+
+
+def test_principal_kit_from_written_files(principal_run):
+    face, out, code = principal_run
+    report = json.loads((out / "report.json").read_text())
+    pattern = json.loads((out / "pattern.json").read_text())
+    P = np.asarray(pattern["vertices"], dtype=float)
+    black = np.asarray(pattern["black"], dtype=np.int64)
+    rem = report["remesh"]
+    assert rem["method"] == "principal" and rem["fallback_reason"] is None
+    # the remeshed input: interior diagonals on the principal directions
+    assert rem["alignment"]["interior_quads"]["median_deg"] <= 0.5
+    assert rem["umbilics"] == [] and rem["irregular_vertices"] == []
+    # black rectangles: corners at 90 degrees
+    assert np.abs(corner_angles_deg(P, black) - 90.0).max() < 1e-6
+    # interior (4-corner) white faces planar
+    pl, four = planar_figures(pattern)
+    from checker_cad.io import read_obj
+
+    control = read_obj(out / "control.obj")
+    interior_white = four & ~control.boundary_vertex_mask[np.asarray(pattern["white_vertex"])]
+    assert pl[interior_white].max() <= 1e-6
+    # control mesh and pattern on the B-rep (OCP distance)
+    diag = report["distance"]["bbox_diagonal"]
+    assert occ_distance(face.wrapped, control.V).max() <= 1e-3 * diag
+    assert occ_distance(face.wrapped, P).max() <= 1e-3 * diag
+    # boundary control vertices on the boundary curves
+    bv = control.V[control.boundary_vertex_mask]
+    assert boundary_edge_distance(face, bv).max() <= 1e-5 * diag
+    # coverage: pattern area against BRepGProp's face area
+    cov = polygon_area(P, [*pattern["black"], *pattern["white"]]) / face_area(face)
+    assert cov >= 0.99
+    assert rem["coverage"] == pytest.approx(cov, rel=1e-6)
+    # the aspect in the report is the one in the file, and it decides the exit code
+    asp = aspect_from(P, black)
+    assert report["aspect"]["max"] == pytest.approx(asp.max(), rel=1e-6)
+    over = np.flatnonzero(asp > 4.0).tolist()
+    assert report["aspect"]["panels_over"] == over
+    assert code == (1 if over or report["max_distance_rel"] > 0.01 or not report["optimizer"]["success"] else 0)
+
+
+@pytest.mark.xfail(strict=True, reason="boundary white faces are exempt from E_plan: with boundary "
+                   "vertices on planar, curved boundary curves they cannot be flat (see BENCHMARKS)")
+def test_boundary_white_faces_planar(principal_run):
+    _, out, _ = principal_run
+    pl, _ = planar_figures(json.loads((out / "pattern.json").read_text()))
+    assert pl.max() <= 1e-6
+
+
+def test_bad_inputs_say_what_to_do(tmp_path):
+    from checker_cad.adapters.principal_remesh import NoPrincipalDirectionsError
+    from checker_cad.pipeline import remesh
+
+    plane = bd.Face.make_rect(1000, 800)
+    with pytest.raises(NoPrincipalDirectionsError, match="plane.*uv-grid") as err:
+        remesh(plane, edge_length=100, method="principal")
+    assert err.value.kind == "plane"
+    sphere = bd.Sphere(1000).faces()[0]
+    with pytest.raises(Exception, match="pole|umbilic everywhere"):
+        remesh(sphere, edge_length=200, method="principal")
+    # auto with planar on a plane: the UV grid, with the reason in the report's fields
+    c = remesh(plane, edge_length=100, planar=True)
+    assert c.method == "uv-grid" and "plane" in c.info["fallback_reason"]
+    # too coarse: the error names the coarsest edge length that works
+    from checker_cad.adapters.principal_remesh import EdgeTooCoarseError
+
+    small = hypar(400.0, 300.0, 50.0)
+    with pytest.raises(EdgeTooCoarseError, match="coarsest that works") as err:
+        remesh(small, edge_length=350.0, method="principal")
+    assert 0 < err.value.max_edge_length < 350.0
+    remesh(small, edge_length=err.value.max_edge_length, method="principal")
+    # exit code 2 and no files from the CLI
+    step = tmp_path / "plane.step"
+    bd.export_step(plane, str(step))
+    assert main(["panelize", str(step), "--edge-length", "100", "--planar", "--remesher", "principal",
+                 "--out", str(tmp_path / "o"), "--no-progress"]) == 2
+    assert not (tmp_path / "o" / "report.json").exists()
