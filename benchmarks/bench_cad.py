@@ -1,6 +1,11 @@
 """CAD-layer benchmark: a 5k-quad freeform facade, remesh + optimise (E_orth + E_plan) + pattern.
 
     python benchmarks/bench_cad.py [--n-faces 5000] [--depth 900] [--no-planar] [--tolerance 1e-3] [--json OUT]
+    python benchmarks/bench_cad.py --compare [--json OUT]
+
+``--compare`` runs the principal remesher, the UV grid and gmsh on the same faces in one run
+(remesh + planar optimisation + pattern each) and prints a markdown table (see
+:func:`compare`).
 
 Prints the time of every stage and the distance of the optimised control mesh to the CAD
 surface (absolute, and relative to the bounding-box diagonal), measured independently of
@@ -30,7 +35,11 @@ def main(argv: list[str] | None = None) -> dict:
     parser.add_argument("--tolerance", type=float, default=1e-3,
                         help="distance tolerance of optimise() as a fraction of the bbox diagonal (0: none)")
     parser.add_argument("--json", default=None, help="also write the figures to this file")
+    parser.add_argument("--compare", action="store_true",
+                        help="principal vs uv-grid vs gmsh on the same faces (markdown table)")
     args = parser.parse_args(argv)
+    if args.compare:
+        return compare(args.json)
 
     t_import = time.perf_counter()
     import numpy as np
@@ -100,6 +109,118 @@ def main(argv: list[str] | None = None) -> dict:
         with open(args.json, "w") as fh:
             json.dump(out, fh, indent=1)
     return out
+
+
+def _grid_face(fz, w: float, h: float, n: int = 7):
+    import numpy as np
+    from build123d import Face
+
+    s, t = np.meshgrid(np.linspace(0, 1, n), np.linspace(0, 1, n), indexing="ij")
+    z = fz(s, t)
+    return Face.make_surface_from_array_of_points(
+        [[(float(w * s[i, j]), float(h * t[i, j]), float(z[i, j])) for j in range(n)] for i in range(n)])
+
+
+def compare_faces() -> list[tuple[str, object, float]]:
+    """``(name, face, edge length)``: freeform faces with and without umbilics, trimmed, large."""
+    import numpy as np
+    from build123d import Plane, Solid
+
+    from checker_cad.adapters.build123d_surface import facade_surface
+
+    def twist(s, t, a=500.0):
+        return a * 4 * (s - 0.5) * (t - 0.5) + 0.15 * a * (s - 0.3) ** 2
+
+    def saddle(s, t, a=600.0):
+        return a * ((s - 0.45) ** 2 - 0.8 * (t - 0.55) ** 2) + 0.1 * a * s * t
+
+    def wave(s, t, a=300.0):
+        return a * np.sin(np.pi * s) * (1 + 0.3 * t) + 0.7 * a * np.sin(np.pi * t * 0.8 + 0.3) * (1 - 0.2 * s)
+
+    tw = _grid_face(twist, 4000.0, 3000.0)
+    trimmed = tw.intersect(Solid.make_cylinder(1300, 2000, Plane((2000, 1500, -1000)))).faces()[0]
+    big = _grid_face(lambda s, t: twist(s, t, 1500.0), 12000.0, 6000.0)
+    return [
+        ("twist 4x3 m (no umbilics)", tw, 200.0),
+        ("saddle 4x3 m (no umbilics)", _grid_face(saddle, 4000.0, 3000.0), 200.0),
+        ("twist trimmed round (no umbilics)", trimmed, 200.0),
+        ("wave 4x3 m (elliptic, fanning lines)", _grid_face(wave, 4000.0, 3000.0), 200.0),
+        ("facade 4x2 m (umbilics)", facade_surface(4000.0, 2000.0, 400.0, nu=6, nv=5), 200.0),
+        ("twist 12x6 m, ~5k quads", big, 120.0),
+    ]
+
+
+def _one_run(face, method: str, h: float) -> dict:
+    """Remesh with ``method``, optimise with planar white faces, make the pattern; the figures."""
+    import numpy as np
+
+    from checker_cad.adapters.inputs import shape_area
+    from checker_cad.mesh.metrics import white_planarity
+    from checker_cad.pipeline import make_pattern, optimise, remesh
+    from checker_cad.pipeline.quality import aspect_section, remesh_section
+
+    t0 = time.perf_counter()
+    try:
+        control = remesh(face, edge_length=h, method=method, planar=True)
+    except Exception as err:  # a method that cannot mesh this face: say so in the table
+        return {"method": method, "error": f"{type(err).__name__}: {str(err)[:70]}"}
+    t1 = time.perf_counter()
+    opt = optimise(control, planar=True, max_iter=200)
+    t2 = time.perf_counter()
+    pattern, metrics, _ = make_pattern(opt.mesh, projector=control.projector)
+    t3 = time.perf_counter()
+    rem = remesh_section(control, pattern)
+    pl = white_planarity(pattern.vertices, pattern.white)
+    d = control.projector.distance(opt.mesh.V)
+    return {
+        "method": control.method, "requested": method, "n_faces": int(control.mesh.n_faces),
+        "remesh_s": t1 - t0, "optimise_s": t2 - t1, "pattern_s": t3 - t2,
+        "iterations": int(opt.iterations), "success": bool(opt.result.success),
+        "align": rem["alignment"], "coverage": float(pattern_area_ratio(pattern, shape_area(face))),
+        "max_planarity_interior": float(opt.result.max_planarity), "max_planarity_all": float(pl.max()),
+        "max_angle_dev_deg": float(metrics.max_angle_dev_deg), "aspect_max": aspect_section(pattern)["max"],
+        "drift_rel": float(d.max() / control.bbox_diagonal), "fallback": rem["fallback_reason"],
+        "n_umbilics": len(rem["umbilics"] or []),
+    }
+
+
+def pattern_area_ratio(pattern, face_area: float) -> float:
+    from checker_cad.pipeline.quality import pattern_area
+
+    return pattern_area(pattern.vertices, [*pattern.black, *pattern.white]) / face_area
+
+
+def compare(json_out: str | None = None) -> dict:
+    """Principal vs uv-grid vs gmsh, same faces, same run: a markdown table on stdout."""
+    import os
+
+    rows = []
+    print(f"load average at start: {os.getloadavg()[0]:.1f}")
+    print("| face | method | quads | diag-principal angle median / p90 / max (deg) | remesh s | "
+          "planar LM s (iter) | converged | interior planarity | all white faces planarity | "
+          "max black corner error (deg) | max aspect | drift / bbox | coverage |")
+    print("|---|---|---:|---|---:|---:|---|---:|---:|---:|---:|---:|---:|")
+    for name, face, h in compare_faces():
+        for method in ("principal", "uv-grid", "gmsh"):
+            r = _one_run(face, method, h)
+            r["face"] = name
+            rows.append(r)
+            if "error" in r:
+                print(f"| {name} | {method} | - | {r['error']} | | | | | | | | | |")
+                continue
+            al = r["align"] or {}
+            ang = "/".join(f"{al.get(k) or float('nan'):.2f}" for k in ("median_deg", "p90_deg", "max_deg"))
+            meth = r["method"] if r["method"] == method else f"{method} -> {r['method']} ({r['n_umbilics']} umbilics)"
+            print(f"| {name} | {meth} | {r['n_faces']} | {ang} | {r['remesh_s']:.2f} | "
+                  f"{r['optimise_s']:.1f} ({r['iterations']}) | {'yes' if r['success'] else 'NO'} | "
+                  f"{r['max_planarity_interior']:.1e} | {r['max_planarity_all']:.1e} | "
+                  f"{r['max_angle_dev_deg']:.1e} | {r['aspect_max']:.2f} | {r['drift_rel']:.1e} | "
+                  f"{100 * r['coverage']:.2f}% |", flush=True)
+    print(f"load average at end: {os.getloadavg()[0]:.1f}")
+    if json_out:
+        with open(json_out, "w") as fh:
+            json.dump(rows, fh, indent=1, default=str)
+    return {"rows": rows}
 
 
 if __name__ == "__main__":

@@ -37,7 +37,7 @@ __all__ = [
 log = logging.getLogger("checker_cad.adapters.principal_remesh")
 
 #: field samples per target edge length
-SAMPLES_PER_EDGE = 3.0
+SAMPLES_PER_EDGE = 2.0
 #: ``max |k1 - k2| x bbox diagonal`` below this: no usable principal directions
 MIN_ANISOTROPY = 1e-6
 #: a turn of the boundary tangent above this (degrees) makes a patch corner

@@ -171,7 +171,7 @@ def remesh_and_optimise(
     """
     control = remesh(shape_or_path, edge_length=edge_length, n_faces=n_faces, method=method,
                      closed=closed, max_faces=max_faces, planar=bool(optimise_kwargs.get("planar")))
-    opt = optimise(control, **optimise_kwargs)
+    opt = _optimise_principal(control, optimise_kwargs)
     bad = (not opt.result.success) or opt.max_distance_rel > target_distance
     if bad and control.method == "gmsh" and control.info.get("algorithm") == "11":
         log.info("gmsh algorithm 11 result not good enough (%s, distance %.2e): trying 6 / 8",
@@ -187,6 +187,27 @@ def remesh_and_optimise(
             if key(o2) < key(opt):
                 control, opt = c2, o2
     return control, opt
+
+
+#: diagonal guard of a planar run on a principal control mesh: no diagonal shrinks below this
+#: fraction of its input length (the half cells along a boundary that follows a curvature line
+#: otherwise collapse into slivers: black aspect 16.8 with the default 0.1, 3.4 with 0.7)
+PRINCIPAL_MIN_DIAGONAL = 0.7
+
+
+def _optimise_principal(control: ControlMesh, optimise_kwargs: dict[str, Any]) -> OptimiseStage:
+    """:func:`optimise`; a planar run on a principal mesh first with a stiff diagonal guard
+    (:data:`PRINCIPAL_MIN_DIAGONAL`), then, if that does not converge, with the caller's."""
+    if control.method != "principal" or not optimise_kwargs.get("planar") or "min_diagonal" in optimise_kwargs:
+        return optimise(control, **optimise_kwargs)
+    opt = optimise(control, **optimise_kwargs, min_diagonal=PRINCIPAL_MIN_DIAGONAL)
+    if opt.result.success:
+        return opt
+    log.info("planar run with diagonal guard %.2g did not converge (%s): again with the default guard",
+             PRINCIPAL_MIN_DIAGONAL, opt.result.message[:80])
+    o2 = optimise(control, **optimise_kwargs)
+    key = lambda o: (not o.result.success, o.max_distance_rel)  # noqa: E731
+    return o2 if key(o2) < key(opt) else opt
 
 
 # ---------------------------------------------------------------------------- one call
