@@ -196,11 +196,24 @@ PRINCIPAL_MIN_DIAGONAL = 0.7
 
 
 def _optimise_principal(control: ControlMesh, optimise_kwargs: dict[str, Any]) -> OptimiseStage:
-    """:func:`optimise`; a planar run on a principal mesh first with a stiff diagonal guard
-    (:data:`PRINCIPAL_MIN_DIAGONAL`), then, if that does not converge, with the caller's."""
+    """:func:`optimise`; a planar run on a principal mesh with a stiff diagonal guard
+    (:data:`PRINCIPAL_MIN_DIAGONAL`), continued once from where it stopped if it ran out of
+    steps, then, if that does not converge either, with the caller's guard (the better kept)."""
+    from dataclasses import replace
+
     if control.method != "principal" or not optimise_kwargs.get("planar") or "min_diagonal" in optimise_kwargs:
         return optimise(control, **optimise_kwargs)
     opt = optimise(control, **optimise_kwargs, min_diagonal=PRINCIPAL_MIN_DIAGONAL)
+    if not opt.result.success:
+        mesh = opt.mesh
+        b = np.asarray(mesh.boundary_vertex_mask)
+        if b.any() and getattr(control.projector, "curves", None):
+            V = mesh.V.copy()  # back onto the boundary curves, so that the next run keeps them there
+            V[b] = control.projector.project_to_boundary(V[b]).foot
+            mesh = mesh.copy(V=V)
+        more = optimise(replace(control, mesh=mesh), **optimise_kwargs, min_diagonal=PRINCIPAL_MIN_DIAGONAL)
+        opt = replace(more, schedule={**more.schedule, "max_abs_cos_initial": opt.max_abs_cos_initial,
+                                      "iterations_before": int(more.schedule.get("iterations_before", 0)) + opt.iterations})
     if opt.result.success:
         return opt
     log.info("planar run with diagonal guard %.2g did not converge (%s): again with the default guard",

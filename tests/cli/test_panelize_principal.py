@@ -26,6 +26,11 @@ def hypar(w: float = 4000.0, h: float = 3000.0, a: float = 500.0):
     return grid_face(lambda s, t: a * 4 * (s - 0.5) * (t - 0.5) + 0.15 * a * (s - 0.3) ** 2, w, h)
 
 
+def saddle(w: float = 4000.0, h: float = 3000.0, a: float = 600.0):
+    """A saddle whose curvature lines run along its sides (the UV grid's diagonals bisect them)."""
+    return grid_face(lambda s, t: a * ((s - 0.45) ** 2 - 0.8 * (t - 0.55) ** 2) + 0.1 * a * s * t, w, h)
+
+
 def trimmed_hypar():
     """The same surface trimmed by a cylinder: a round face whose boundary is no iso-curve."""
     cyl = bd.Solid.make_cylinder(1300, 2000, bd.Plane((2000, 1500, -1000)))
@@ -84,16 +89,16 @@ def boundary_edge_distance(face, P: np.ndarray) -> np.ndarray:
     return occ_distance(comp, P)
 
 
-@pytest.fixture(scope="module", params=["hypar_mm", "trimmed_mm"])
+@pytest.fixture(scope="module", params=["hypar_mm", "trimmed_mm", "saddle_mm"])
 def principal_run(request, tmp_path_factory):
-    face = hypar() if request.param == "hypar_mm" else trimmed_hypar()
+    face = {"hypar_mm": hypar, "trimmed_mm": trimmed_hypar, "saddle_mm": saddle}[request.param]()
     d = tmp_path_factory.mktemp(request.param)
     step = d / "face.step"
     bd.export_step(face, str(step))
     out = d / "out"
     length = "300" if request.param == "hypar_mm" else "200"
     code = main(["panelize", str(step), "--edge-length", length, "--planar", "--remesher", "principal",
-                 "--max-iter", "120", "--out", str(out), "--no-progress"])
+                 "--out", str(out), "--no-progress"])
     return face, out, code
 
 
@@ -134,6 +139,8 @@ def test_principal_kit_from_written_files(principal_run):
     over = np.flatnonzero(asp > 4.0).tolist()
     assert report["aspect"]["panels_over"] == over
     assert code == (1 if over or report["max_distance_rel"] > 0.01 or not report["optimizer"]["success"] else 0)
+    # on these umbilic-free faces every target is met
+    assert code == 0 and asp.max() <= 4.0
 
 
 @pytest.mark.xfail(strict=True, reason="boundary white faces are exempt from E_plan: with boundary "
@@ -172,3 +179,32 @@ def test_bad_inputs_say_what_to_do(tmp_path):
     assert main(["panelize", str(step), "--edge-length", "100", "--planar", "--remesher", "principal",
                  "--out", str(tmp_path / "o"), "--no-progress"]) == 2
     assert not (tmp_path / "o" / "report.json").exists()
+
+
+def test_umbilics_fall_back_to_the_uv_grid_and_say_where():
+    from checker_cad.adapters.build123d_surface import facade_surface
+    from checker_cad.pipeline import remesh
+
+    face = facade_surface(4000.0, 2000.0, 400.0, nu=6, nv=5)  # two umbilics
+    c = remesh(face, edge_length=250.0, method="principal")
+    assert c.method == "uv-grid" and c.info["requested"] == "principal"
+    assert "umbilic" in c.info["fallback_reason"]
+    U = np.asarray(c.info["umbilics"], dtype=float)
+    assert U.shape[0] >= 1 and U.shape[1] == 3
+    assert occ_distance(face.wrapped, U).max() < 1.0  # 3D points on the face
+
+
+def test_closed_face_is_meshed_open_at_its_seam():
+    from checker_cad.pipeline import remesh
+
+    cyl = [f for f in bd.Cylinder(1000, 2000).faces() if f.geom_type == bd.GeomType.CYLINDER][0]
+    c = remesh(cyl, edge_length=200.0, method="principal")
+    assert c.method == "principal"
+    r = np.hypot(c.mesh.V[:, 0], c.mesh.V[:, 1])
+    np.testing.assert_allclose(r, 1000.0, rtol=1e-9)
+    # the diagonals follow the circles and the rulings
+    from checker_cad.adapters.principal import diagonal_alignment
+
+    al = diagonal_alignment(c.mesh.V, c.mesh.F, c.projector)
+    assert np.nanmedian(al.angle_deg) < 0.5
+    assert 0.99 <= c.info["coverage"]
