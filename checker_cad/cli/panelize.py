@@ -31,7 +31,7 @@ __all__ = ["register", "run", "PANELIZE_FILES", "REMESHERS", "options_from_args"
 PANELIZE_FILES = file_names("control", "pattern", "report", *KIT_KEYS)
 
 #: the ``--method`` choices (the control-mesh methods of :func:`checker_cad.pipeline.remesh`)
-REMESHERS = ["auto", "uv-grid", "gmsh", "instant-meshes", "as-is"]
+REMESHERS = ["auto", "principal", "uv-grid", "gmsh", "instant-meshes", "as-is"]
 
 
 def register(subparsers: Any) -> argparse.ArgumentParser:
@@ -67,8 +67,12 @@ def register(subparsers: Any) -> argparse.ArgumentParser:
                         help="aspect ratio of every black rectangle (diagonal ratio target)")
     parser.add_argument("--lam", type=open_unit, default=0.5,
                         help="pattern parameter lambda in (0, 1) (default 0.5: edge midpoints)")
-    parser.add_argument("--method", choices=REMESHERS,
-                        default="auto", help="control-mesh method (default auto)")
+    parser.add_argument("--method", "--remesher", dest="method", choices=REMESHERS,
+                        default="auto", help="control-mesh method (default auto: principal "
+                        "curvature lines for one face with --planar)")
+    parser.add_argument("--max-aspect", type=positive_float, default=4.0, metavar="A",
+                        help="with --planar: black rectangles longer than A x their width fail "
+                             "the run (exit 1, panel ids in report.json; default 4)")
     parser.add_argument("--closed", action="store_true",
                         help="require a closed surface (error on open edges)")
     parser.add_argument("--gap", type=non_negative, default=None, metavar="G",
@@ -87,6 +91,7 @@ def options_from_args(args: argparse.Namespace) -> dict[str, Any]:
         "planar": bool(args.planar), "tolerance": args.tolerance, "thickness": args.thickness,
         "ratio": args.ratio, "lam": args.lam, "method": args.method,
         "closed": True if args.closed else None, "gap": args.gap, "max_iter": args.max_iter,
+        "max_aspect": args.max_aspect,
     }
     kw.update(guard_kwargs(args))  # the optimizer's guards only when given (checked)
     return kw
@@ -118,7 +123,7 @@ def summary_lines(report: Any, out: Path) -> list[str]:
     warnings_, notes = report.warnings, report.notes
     planar = bool(r["planar"])
     return [
-        f"checker-cad panelize: {r['message']}" + ("" if not warnings_ else " -- but off the surface"),
+        f"checker-cad panelize: {r['message']}" + ("" if not warnings_ else " -- but see the warnings"),
         *[f"  WARNING        {w}" for w in warnings_ + notes],
         f"  control mesh   {report.result.control_summary()}",
         f"  optimizer      {r['iterations']} iterations, max |cos| {r['max_abs_cos_initial']:.3g} -> "
@@ -131,10 +136,34 @@ def summary_lines(report: Any, out: Path) -> list[str]:
         + (f"; white faces off-plane by at most {m.max_white_planarity:.3g} x their edge, all "
            f"of them (boundary and irregular-vertex ones are exempt from E_plan, paper Sec. 3.3)"
            if planar else ""),
+        _aspect_line(r["aspect"], planar),
+        *_remesh_lines(r),
         f"  panels         {r['n_panels']} solids, thickness {r['thickness']:.4g}, gap {r['gap']:.3g}",
         f"  files          {', '.join(r['files'])} in {out}",
         f"  time           {r['timings']['total']:.1f} s",
     ]
+
+
+def _aspect_line(aspect: dict[str, Any], planar: bool) -> str:
+    if aspect.get("min") is None:
+        return "  black aspect   no black rectangles"
+    return (f"  black aspect   {aspect['min']:.3g} to {aspect['max']:.3g} (limit "
+            f"{aspect['max_allowed']:g}{'' if planar else ' with --planar'})")
+
+
+def _remesh_lines(report: dict[str, Any]) -> list[str]:
+    """The principal remesher's alignment and coverage, or why it was not used."""
+    r = report.get("remesh") or {}
+    out = []
+    if r.get("fallback_reason"):
+        out.append(f"  WARNING        {r['requested']} remesher not used: {r['fallback_reason']}")
+    al = r.get("alignment") or {}
+    if al.get("median_deg") is not None:
+        cov = r.get("coverage")
+        out.append(f"  remesh         diagonals {al['median_deg']:.3g} deg (median), "
+                   f"{al['p90_deg']:.3g} (p90), {al['max_deg']:.3g} (max) off the principal "
+                   "directions" + ("" if cov is None else f"; coverage {100 * cov:.2f}%"))
+    return out
 
 
 def _closeness_lines(report: dict[str, Any]) -> list[str]:

@@ -18,6 +18,7 @@ from typing import Any
 from checker_cad.io.jsonsafe import json_safe
 from checker_cad.pipeline.panels import timed_panels
 from checker_cad.pipeline.pattern import make_pattern
+from checker_cad.pipeline.quality import DEFAULT_MAX_ASPECT
 from checker_cad.pipeline.remeshing import DEFAULT_MAX_FACES, Method
 from checker_cad.pipeline.single import CheckerboardResult, remesh_and_optimise
 
@@ -44,6 +45,7 @@ def checkerboard(
     max_iter: int = 200,
     tolerance: float | None = None,
     max_faces: int | None = DEFAULT_MAX_FACES,
+    max_aspect: float = DEFAULT_MAX_ASPECT,
     **optimizer_kwargs: Any,
 ) -> Any:
     """From a surface (or a mesh file) to a checkerboard pattern, and panels if asked.
@@ -68,6 +70,10 @@ def checkerboard(
         planarity first, the drift is reported.
     max_faces : int, optional
         Refuse, before meshing, a density estimated to give more control quads than this.
+    max_aspect : float
+        With ``planar``: black rectangles longer than this times their width fail the run
+        (:func:`~checker_cad.pipeline.quality.aspect_failure`; the report's ``aspect`` section
+        names them).
     close, fix_boundary, max_iter, **optimizer_kwargs : see :func:`optimise`
 
     Returns
@@ -80,7 +86,7 @@ def checkerboard(
     from checker_cad.pipeline.regions import checkerboard_regions, split_regions
 
     settings = {"source": _source(shape_or_path), "planar": bool(planar), "lam": float(lam),
-                "tolerance": tolerance}
+                "tolerance": tolerance, "max_aspect": float(max_aspect)}
     regions = split_regions(shape_or_path, method)
     if regions is not None:
         res = checkerboard_regions(

@@ -21,6 +21,7 @@ from checker_cad.fabrication.exporters import KIT_KEYS, file_names
 from checker_cad.io.jsonsafe import json_safe
 from checker_cad.pipeline.kit import KitOutcome, default_thickness, input_units, write_kit_with_fallback
 from checker_cad.pipeline.progress import ProgressLike, or_null
+from checker_cad.pipeline.quality import DEFAULT_MAX_ASPECT, aspect_failure, aspect_section
 
 __all__ = ["MAX_DRIFT_REL", "PANELIZE_FILES", "PanelizeReport", "panelize", "save"]
 
@@ -69,16 +70,30 @@ class PanelizeReport:
         return dict(getattr(self.result, "settings", None) or {})
 
     @property
+    def aspect(self) -> dict[str, Any]:
+        """The black rectangles' aspect range and the panels over the call's ``max_aspect``."""
+        got = self._result_report().get("aspect")
+        limit = float(self.settings.get("max_aspect", DEFAULT_MAX_ASPECT))
+        if got is None or got.get("max_allowed") != limit:
+            got = aspect_section(self.result.pattern, limit)
+        return got
+
+    @property
     def warnings(self) -> list[str]:
-        """Warnings that fail the run: the mesh drifted off the input surface."""
+        """Warnings that fail the run: the mesh drifted off the input surface, or a planar run
+        made black slivers (longer than ``max_aspect`` x their width)."""
+        out = []
         drift = self.result.max_distance_rel
-        if drift is None or not drift > MAX_DRIFT_REL:
-            return []
-        return [
-            f"the control mesh ended {drift:.1%} of the bounding-box diagonal away from the input "
-            f"surface (more than {MAX_DRIFT_REL:.0%}): the panels do not follow the design. Sharp "
-            "edges and closed solids are the usual cause: try a finer --edge-length, or panelize "
-            "the faces of the solid separately"]
+        if drift is not None and drift > MAX_DRIFT_REL:
+            out.append(
+                f"the control mesh ended {drift:.1%} of the bounding-box diagonal away from the "
+                f"input surface (more than {MAX_DRIFT_REL:.0%}): the panels do not follow the "
+                "design. Sharp edges and closed solids are the usual cause: try a finer "
+                "--edge-length, or panelize the faces of the solid separately")
+        sliver = aspect_failure(self.aspect, bool(self.settings.get("planar")))
+        if sliver:
+            out.append(sliver)
+        return out
 
     @property
     def notes(self) -> list[str]:
@@ -98,6 +113,7 @@ class PanelizeReport:
         report = self._result_report()
         s = self.settings
         report["thickness"] = self.thickness
+        report["aspect"] = self.aspect
         if self.kit is not None:
             report["n_panels"] = len(self.kit.kit.panels)
             report["timings"] = dict(self.timings)

@@ -17,6 +17,7 @@ import numpy as np
 
 from checker_cad.io.jsonsafe import json_safe
 from checker_cad.pipeline.optimising import OptimiseStage, optimise
+from checker_cad.pipeline.quality import DEFAULT_MAX_ASPECT, aspect_section, remesh_section
 from checker_cad.pipeline.remeshing import DEFAULT_MAX_FACES, ControlMesh, Method, remesh
 from checker_cad.projection import BrepSurfaceProjector
 
@@ -123,6 +124,9 @@ class CheckerboardResult:
                 "alignment": _alignment(self.control.projector, self.mesh),
             },
             "closeness": json_safe(self.optimised.schedule),
+            "remesh": remesh_section(self.control, self.pattern),
+            "aspect": aspect_section(self.pattern,
+                                     self.settings.get("max_aspect", DEFAULT_MAX_ASPECT)),
             "pattern": self.metrics.to_dict(),
             "thickness": self.thickness,
             "n_panels": None if self.panels is None else len(self.panels),
@@ -176,8 +180,8 @@ def remesh_and_optimise(
     attempts and the better result is kept (success first, then distance).
     """
     control = remesh(shape_or_path, edge_length=edge_length, n_faces=n_faces, method=method,
-                     closed=closed, max_faces=max_faces)
-    opt = optimise(control, **optimise_kwargs)
+                     closed=closed, max_faces=max_faces, planar=bool(optimise_kwargs.get("planar")))
+    opt = _optimise_principal(control, optimise_kwargs)
     bad = (not opt.result.success) or opt.max_distance_rel > target_distance
     if bad and control.method == "gmsh" and control.info.get("algorithm") == "11":
         log.info("gmsh algorithm 11 result not good enough (%s, distance %.2e): trying 6 / 8",
@@ -193,6 +197,40 @@ def remesh_and_optimise(
             if key(o2) < key(opt):
                 control, opt = c2, o2
     return control, opt
+
+
+#: diagonal guard of a planar run on a principal control mesh: no diagonal shrinks below this
+#: fraction of its input length (the half cells along a boundary that follows a curvature line
+#: otherwise collapse into slivers: black aspect 16.8 with the default 0.1, 3.4 with 0.7)
+PRINCIPAL_MIN_DIAGONAL = 0.7
+
+
+def _optimise_principal(control: ControlMesh, optimise_kwargs: dict[str, Any]) -> OptimiseStage:
+    """:func:`optimise`; a planar run on a principal mesh with a stiff diagonal guard
+    (:data:`PRINCIPAL_MIN_DIAGONAL`), continued once from where it stopped if it ran out of
+    steps, then, if that does not converge either, with the caller's guard (the better kept)."""
+    from dataclasses import replace
+
+    if control.method != "principal" or not optimise_kwargs.get("planar") or "min_diagonal" in optimise_kwargs:
+        return optimise(control, **optimise_kwargs)
+    opt = optimise(control, **optimise_kwargs, min_diagonal=PRINCIPAL_MIN_DIAGONAL)
+    if not opt.result.success:
+        mesh = opt.mesh
+        b = np.asarray(mesh.boundary_vertex_mask)
+        if b.any() and getattr(control.projector, "curves", None):
+            V = mesh.V.copy()  # back onto the boundary curves, so that the next run keeps them there
+            V[b] = control.projector.project_to_boundary(V[b]).foot
+            mesh = mesh.copy(V=V)
+        more = optimise(replace(control, mesh=mesh), **optimise_kwargs, min_diagonal=PRINCIPAL_MIN_DIAGONAL)
+        opt = replace(more, schedule={**more.schedule, "max_abs_cos_initial": opt.max_abs_cos_initial,
+                                      "iterations_before": int(more.schedule.get("iterations_before", 0)) + opt.iterations})
+    if opt.result.success:
+        return opt
+    log.info("planar run with diagonal guard %.2g did not converge (%s): again with the default guard",
+             PRINCIPAL_MIN_DIAGONAL, opt.result.message[:80])
+    o2 = optimise(control, **optimise_kwargs)
+    key = lambda o: (not o.result.success, o.max_distance_rel)  # noqa: E731
+    return o2 if key(o2) < key(opt) else opt
 
 
 #: the package's one JSON conversion, under its old private name
