@@ -319,12 +319,17 @@ def _settings(asm: Assembly, *, method: str, max_iter: int, decay: float,
             import scipy.sparse as sp
 
             lap = sp.block_diag([lap, sp.identity(3 * n_normals)], format="csr")
+    smooth = None
+    if method == "lm" and not n_normals and SMOOTH_WEIGHT > 0:
+        n = asm.ctx.n_vertices
+        smooth = sobolev_matrix(asm.F, n, asm.free[: 3 * n], eps=0.0)
     # inside Gauss-Newton's quadratic basin the soft regularisers are dropped (SOFT_RELEASE)
     near = Below({cls.figure: SOFT_RELEASE for cls in asm.figure_terms})  # type: ignore[misc]
     return LMSettings(max_iter=max_iter, method=method, laplacian=lap, callback=callback,
                       chord=CHORD_STEPS, decay=decay, n_block=3 * n_normals,
                       mu_shrink=PLANAR_MU_SHRINK if n_normals else 1.0 / 3.0,
-                      guard=_SkewGuard(asm) if n_normals else None,
+                      guard=_SkewGuard(asm) if n_normals else _barrier_guard(asm),
+                      smooth=smooth, smooth_weight=SMOOTH_WEIGHT, smooth_until=SMOOTH_UNTIL,
                       release=near if (decay < 1.0 and asm.ctx.projector is None) else None,
                       time_limit=None if time_limit is None else float(time_limit))
 
@@ -355,6 +360,59 @@ class _SkewGuard:
         if c > max(SKEW_GUARD_COS, current + SKEW_GUARD_STEP):
             return False
         return float(np.linalg.norm(np.ptp(Vx[self.used], axis=0))) <= SIZE_GUARD * self.bbox0
+
+
+def _barrier_guard(asm: Assembly) -> "_BarrierGuard | None":
+    """The step bound of an E_orth run (None without the orientation hinge and the
+    diagonal guard, or with ``BARRIER_GUARD`` off)."""
+    if not BARRIER_GUARD:
+        return None
+    from checker_cad.solve.residuals.orth import DiagonalGuardTerm, OrientTerm
+
+    orient = next((t for t in asm.terms if isinstance(t, OrientTerm)), None)
+    diag = next((t for t in asm.terms if isinstance(t, DiagonalGuardTerm)), None)
+    if orient is None and diag is None:
+        return None
+    return _BarrierGuard(asm, orient, diag)
+
+
+class _BarrierGuard:
+    """``x -> bool``: the orientation limit and the diagonal guard as bounds of the step.
+
+    A trial step is inadmissible when it takes a quad's signed area ratio ``s`` (see
+    :class:`~checker_cad.solve.residuals.orth.OrientTerm`) below ``min(tau, s_now) *
+    BARRIER_KEEP``, or a diagonal's length fraction below ``min(t, f_now) * BARRIER_KEEP``:
+    the hinges then only see quads that are already at their limit, and a step that would
+    throw a quad over (a fold) is shortened (the 1/2, 1/4 retries) or damped, like a
+    trust region, instead of being accepted and undone by the hinge over many steps.
+    """
+
+    def __init__(self, asm: Assembly, orient: Any, diag: Any) -> None:
+        self.layout, self.orient, self.diag = asm.layout, orient, diag
+        self.s_min: np.ndarray | None = None
+        self.f_min: np.ndarray | None = None
+        self.update(asm.x0)
+
+    def _state(self, x: np.ndarray) -> tuple[np.ndarray | None, np.ndarray | None]:
+        Vx, _ = self.layout.split(x)
+        s = self.orient._s(Vx)[0] if self.orient is not None else None
+        f = self.diag._q(Vx)[0] if self.diag is not None else None  # ln(q / t^2)
+        return s, f
+
+    def update(self, x: np.ndarray) -> None:
+        """The accepted iterate ``x``: the bounds of the next step."""
+        s, f = self._state(x)
+        if s is not None:
+            self.s_min = np.minimum(s, self.orient.tau) * BARRIER_KEEP
+        if f is not None:
+            # in log terms: ln(q / t^2) >= min(0, now) + 2 ln(keep)
+            self.f_min = np.minimum(f, 0.0) + 2.0 * math.log(BARRIER_KEEP)
+
+    def __call__(self, x: np.ndarray) -> bool:
+        s, f = self._state(x)
+        if s is not None and bool(np.any(s < self.s_min)):
+            return False
+        return not (f is not None and bool(np.any(f < self.f_min)))
 
 
 class _Progress:
@@ -412,6 +470,17 @@ quadratically and the remaining moves are of the residual's size, while a weight
 ``decay=1`` (constant weights, as asked), and not with a reference surface: there the pull
 keeps the last Gauss-Newton steps on the surface (a box's flat faces: 0.02 mm off their planes
 without it, 0 with it)."""
+
+SMOOTH_WEIGHT = 1.0
+SMOOTH_UNTIL = 0.05
+
+BARRIER_GUARD = True
+"""E_orth runs treat the orientation limit and the diagonal guard as bounds of the step
+(:class:`_BarrierGuard`)."""
+
+BARRIER_KEEP = 0.5
+"""A step may take a quad at most this far (as a fraction) below the limit or its current
+value, whichever is lower."""
 
 SIZE_GUARD = 3.0
 """With E_plan a step may not make the mesh's bounding-box diagonal more than this many times

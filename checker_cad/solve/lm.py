@@ -63,6 +63,11 @@ class LMSettings:
     stall_rtol: float = 1e-2
     max_rejections: int = 40
     laplacian: sp.spmatrix | None = None
+    #: with ``method="lm"``: the graph Laplacian (kron I_3, free unknowns) added to the
+    #: damping, ``mu (D + smooth_weight * mean(D) * L)``, while max |cos| > ``smooth_until``
+    smooth: sp.spmatrix | None = None
+    smooth_weight: float = 1.0
+    smooth_until: float = 0.05
     guard: Callable[[np.ndarray], bool] | None = None
     sobolev_switch: float = 5e-2
     n_block: int = 0
@@ -251,7 +256,22 @@ class _LMRun:
             return self.stepper.chord(g), True
         colsq = np.bincount(J.indices, weights=J.data**2, minlength=n_free) + dw
         D = np.maximum(colsq, 1e-9 * max(float(colsq.max(initial=0.0)), 1e-300))
+        if self.s.smooth is not None and self.figs["max_abs_cos"] > self.s.smooth_until:
+            return self.smooth_step(J, dw + self.mu * D, g, float(np.mean(D))), False
         return self.stepper.step(J, dw + self.mu * D, g, _mask(self.keep, J)), False
+
+    def smooth_step(self, J: sp.csr_matrix, M: np.ndarray, g: np.ndarray, d_mean: float
+                    ) -> np.ndarray:
+        """``(J^T J + diag(M) + mu w mean(D) L) dx = -g``: the damping also penalises
+        displacements that differ between neighbours."""
+        from checker_cad.solve.linsolve import factor_spd
+
+        A = (J.T @ J + sp.diags(M) + (self.mu * self.s.smooth_weight * d_mean) * self.s.smooth
+             ).tocsr()
+        A.sort_indices()
+        f = factor_spd(A, self.stepper._chol, symmetric_csr=True)
+        self.stepper.n_factor += 1
+        return np.full_like(g, np.nan) if f is None else f(-g)
 
     def try_step(self, dx: np.ndarray, cost: float) -> _Trial:
         """A failed full step is retried shorter along the same direction (cheap: no new
@@ -298,6 +318,9 @@ class _LMRun:
         self.nu = 2.0
         self.decay_soft()
         self.problem.refresh(self.x)
+        update = getattr(s.guard, "update", None)
+        if update is not None:
+            update(self.x)  # a guard with per-iterate bounds (the barrier guard)
         self.reduced()
         self.figs = self.measure(self.x)
         if self.release():
