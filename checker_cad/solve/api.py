@@ -330,6 +330,9 @@ def _settings(asm: Assembly, *, method: str, max_iter: int, decay: float,
                       mu_shrink=PLANAR_MU_SHRINK if n_normals else 1.0 / 3.0,
                       guard=_SkewGuard(asm) if n_normals else _barrier_guard(asm),
                       smooth=smooth, smooth_weight=SMOOTH_WEIGHT, smooth_until=SMOOTH_UNTIL,
+                      near_decay=(Below({cls.figure: NEAR_AT for cls in asm.figure_terms}),  # type: ignore[misc]
+                                  NEAR_DECAY) if asm.ctx.projector is not None else None,
+                      mu0=SMOOTH_MU0 if smooth is not None else LMSettings.mu0,
                       release=near if (decay < 1.0 and asm.ctx.projector is None) else None,
                       time_limit=None if time_limit is None else float(time_limit))
 
@@ -471,8 +474,11 @@ quadratically and the remaining moves are of the residual's size, while a weight
 keeps the last Gauss-Newton steps on the surface (a box's flat faces: 0.02 mm off their planes
 without it, 0 with it)."""
 
-SMOOTH_WEIGHT = 1.0
-SMOOTH_UNTIL = 0.05
+SMOOTH_WEIGHT = 100.0
+SMOOTH_UNTIL = 0.2
+SMOOTH_MU0 = 1e-2
+NEAR_DECAY = 0.1
+NEAR_AT = 1e-2
 
 BARRIER_GUARD = True
 """E_orth runs treat the orientation limit and the diagonal guard as bounds of the step
