@@ -81,7 +81,46 @@ def freeform_grid(nx: int, ny: int, seed: int = 0, shear: float = 0.0
     return V, F.astype(np.int64)
 
 
+def jittered_grid(n: int, jitter: float, seed: int = 0, shear: float = 0.0, curve: str = "saddle"
+                  ) -> tuple[np.ndarray, np.ndarray]:
+    """An ``n x n`` quad grid on a surface with every interior vertex moved at random by up to
+    ``jitter`` x the edge length in both parameter directions (a noisy scan, a hand-edited
+    mesh), lifted back onto the surface.
+
+    ``curve``: ``"saddle"`` (``z = (x^2 - y^2) / 2`` over ``[-1, 1]^2``) or ``"wave"``
+    (``z = 0.15 sin(2 pi x)``, a corrugated facade). ``shear`` shears the grid
+    (``x += shear * y``): a parallelogram grid, its diagonals off the principal directions.
+    """
+    rng = np.random.default_rng(seed)
+    u, v = np.meshgrid(np.linspace(-1, 1, n + 1), np.linspace(-1, 1, n + 1), indexing="ij")
+    h = 2.0 / n
+    inner = np.zeros(u.shape, dtype=bool)
+    inner[1:-1, 1:-1] = True
+    x = u + shear * v + rng.uniform(-jitter * h, jitter * h, u.shape) * inner
+    y = v + rng.uniform(-jitter * h, jitter * h, u.shape) * inner
+    z = (x**2 - y**2) / 2.0 if curve == "saddle" else 0.15 * np.sin(2.0 * np.pi * x)
+    V = np.stack([x, y, z], -1).reshape(-1, 3)
+    idx = np.arange((n + 1) ** 2).reshape(n + 1, n + 1)
+    F = np.stack([idx[:-1, :-1], idx[1:, :-1], idx[1:, 1:], idx[:-1, 1:]], -1).reshape(-1, 4)
+    return V, F.astype(np.int64)
+
+
+def hard_case(name: str) -> tuple[np.ndarray, np.ndarray]:
+    """``saddle<n>-j<pct>-s<seed>``, ``shear<n>-h<pct>-j<pct>-s<seed>`` (sheared saddle grid)
+    and ``wave<n>`` (the parallelogram facade on a wave: shear 0.5, 5 % jitter)."""
+    parts = name.split("-")
+    kw = {p[0]: int(p[1:]) for p in parts[1:]}
+    if parts[0].startswith("saddle"):
+        return jittered_grid(int(parts[0][6:]), kw["j"] / 100.0, kw.get("s", 0))
+    if parts[0].startswith("shear"):
+        return jittered_grid(int(parts[0][5:]), kw["j"] / 100.0, kw.get("s", 0),
+                             shear=kw["h"] / 100.0)
+    return jittered_grid(int(parts[0][4:]), 0.05, 0, shear=0.5, curve="wave")
+
+
 def load_case(name: str) -> tuple[np.ndarray, np.ndarray]:
+    if name.startswith(("saddle", "shear", "wave")):
+        return hard_case(name)
     if name.startswith("grid"):
         n = int(name[4:])
         return freeform_grid(n, n)
@@ -144,6 +183,7 @@ def run_ours(V: np.ndarray, F: np.ndarray, planar: bool, cap_s: float) -> dict[s
         "factorizations": res.extra.get("factorizations"),
         "linear_solver": res.extra.get("linear_solver"),
         "capped": res.status == -5,
+        **_geometry(V, F, res.V),
     }
 
 
@@ -178,12 +218,110 @@ def run_core(V: np.ndarray, F: np.ndarray, planar: bool, cap_s: float) -> dict[s
     }
 
 
+def _geometry(V: np.ndarray, F: np.ndarray, X: np.ndarray) -> dict[str, Any]:
+    """Figures of a result ``X`` against its input ``V``, measured independently of the
+    solvers: flipped quads, drift to the input surface (/ bounding-box diagonal) and the
+    smallest diagonal length fraction."""
+    from checker_cad.solve.projector import TriangleMeshProjector
+
+    def cross_n(P: np.ndarray) -> np.ndarray:
+        return np.cross(P[F[:, 2]] - P[F[:, 0]], P[F[:, 3]] - P[F[:, 1]])
+
+    def diag(P: np.ndarray) -> np.ndarray:
+        return np.stack([np.linalg.norm(P[F[:, 2]] - P[F[:, 0]], axis=1),
+                         np.linalg.norm(P[F[:, 3]] - P[F[:, 1]], axis=1)], 1)
+
+    flips = int(np.count_nonzero(np.einsum("ij,ij->i", cross_n(X), cross_n(V)) <= 0.0))
+    bbox = float(np.linalg.norm(np.ptp(V, axis=0)))
+    drift = TriangleMeshProjector(V, F).max_distance(X) / bbox
+    return {"flipped": flips, "drift_rel_bbox": float(drift),
+            "min_diagonal_fraction": float((diag(X) / diag(V)).min())}
+
+
+def run_cli(V: np.ndarray, F: np.ndarray, planar: bool, cap_s: float) -> dict[str, Any]:
+    """The command line's default path: ``pipeline.optimize_mesh`` on an OBJ file (read, the
+    retry ladder with surface closeness, pattern, files), timed as a whole."""
+    import tempfile
+
+    from checker_cad.io import read_obj, write_obj
+    from checker_cad.pipeline.optimize_mesh import optimize_mesh
+
+    with tempfile.TemporaryDirectory() as tmp:
+        src = Path(tmp) / "in.obj"
+        write_obj(src, V, F)
+        t0 = time.perf_counter()
+        rep = optimize_mesh(src, Path(tmp) / "out", planar=planar, tol_cos=TOL_COS,
+                            time_limit=cap_s)
+        wall = time.perf_counter() - t0
+        X = read_obj(Path(tmp) / "out" / "control.obj").V
+    res = rep.outcome.result
+    attempts = (rep.outcome.fallback or {}).get("attempts", [])
+    steps = sum(a["iterations"] for a in attempts[:-1]) if attempts else 0
+    out = {"solver": "checker-cad optimize (CLI path)", "status": res.status,
+           "success": bool(res.success), "wall_s": wall, "iterations": res.iterations + steps,
+           "per_iter_s": wall / max(res.iterations + steps, 1), "max_abs_cos": res.max_abs_cos,
+           "max_planarity": res.max_planarity, "capped": res.status == -5,
+           "attempts": 1 + len(attempts[1:]) if attempts else 1, "solver_s": res.wall_s}
+    out.update(_geometry(V, F, X))
+    return out
+
+
+def run_scipy_close(V: np.ndarray, F: np.ndarray, planar: bool, cap_s: float,
+                    close: float = 1.0, decay: float = 0.5) -> dict[str, Any]:
+    """``least_squares`` (trf, lsmr, analytic sparse Jacobian) on the hard residuals plus a
+    closeness to the input positions of weight ``close``, multiplied by ``decay`` at every
+    Jacobian evaluation (what the issue measured against)."""
+    import scipy.sparse as sp
+    from scipy.optimize import least_squares
+
+    from checker_cad.solve.inputs import mean_edge_length
+
+    t0 = time.perf_counter()
+    problem, x0, measure = _hard_problem(V, F, planar)
+    n = x0.shape[0]
+    eye = sp.identity(n, format="csr")
+    state: dict[str, Any] = {"w": close, "nit": 0, "met": False, "capped": False}
+
+    def fun(x: np.ndarray) -> np.ndarray:
+        return np.concatenate([problem.residual(x), math.sqrt(state["w"]) * (x - x0)])
+
+    def jac(x: np.ndarray) -> Any:
+        J = sp.vstack([problem.evaluate(x)[1], math.sqrt(state["w"]) * eye], format="csr")
+        state["w"] *= decay
+        return J
+
+    def callback(intermediate_result: Any) -> None:
+        state["nit"] += 1
+        c, p = measure(intermediate_result.x)
+        if c <= TOL_COS and p <= TOL_PLAN:
+            state["met"] = True
+            raise StopIteration
+        if time.perf_counter() - t0 > cap_s:
+            state["capped"] = True
+            raise StopIteration
+
+    res = least_squares(fun, x0, jac=jac, method="trf", tr_solver="lsmr", x_scale="jac",
+                        ftol=1e-15, xtol=1e-15, gtol=1e-15, max_nfev=2000, callback=callback)
+    wall = time.perf_counter() - t0
+    c, p = measure(res.x)
+    Vx = res.x[: 3 * V.shape[0]].reshape(-1, 3) * mean_edge_length(V, F) + V.mean(axis=0)
+    out = {"solver": "scipy least_squares trf + decaying closeness", "status": res.status,
+           "success": bool(state["met"] or (c <= TOL_COS and p <= TOL_PLAN)), "wall_s": wall,
+           "iterations": state["nit"], "per_iter_s": wall / max(state["nit"], 1),
+           "max_abs_cos": c, "max_planarity": p, "capped": state["capped"],
+           "nfev": int(res.nfev)}
+    out.update(_geometry(V, F, Vx))
+    return out
+
+
 class _Done(Exception):
     pass
 
 
 def run_scipy(V: np.ndarray, F: np.ndarray, planar: bool, cap_s: float) -> dict[str, Any]:
     from scipy.optimize import least_squares
+
+    from checker_cad.solve.inputs import mean_edge_length
 
     # timed from the arrays, like ours (whose optimize() builds the same problem inside it):
     # scaling, the white quads and the residual objects with their sparsity pattern
@@ -225,6 +363,8 @@ def run_scipy(V: np.ndarray, F: np.ndarray, planar: bool, cap_s: float) -> dict[
         "capped": state["capped"],
         "nfev": int(res.nfev),
         "setup_s": setup,
+        **_geometry(V, F, res.x[: 3 * V.shape[0]].reshape(-1, 3) * mean_edge_length(V, F)
+                    + V.mean(axis=0)),
     }
 
 
@@ -239,7 +379,8 @@ def _fresh(run: Any) -> Any:
 
 def child(case: str, planar: bool, solver: str, cap_s: float) -> None:
     Vw, Fw = freeform_grid(4, 4, seed=1)  # warm-up: imports and first-call costs
-    run = {"ours": run_ours, "core": run_core, "scipy": run_scipy}[solver]
+    run = {"ours": run_ours, "core": run_core, "scipy": run_scipy, "cli": run_cli,
+           "scipy_close": run_scipy_close}[solver]
     run(Vw, Fw, planar, cap_s)
     if solver == "ours" and planar:
         # once per process: importing pypardiso and setting up its solver (~0.9 s; the 4x4
@@ -322,9 +463,14 @@ def main() -> None:
     ap.add_argument("--solver", default="ours", help=argparse.SUPPRESS)
     ap.add_argument("--planar", action="store_true", help=argparse.SUPPRESS)
     ap.add_argument("--cap", type=float, default=60.0, help=argparse.SUPPRESS)
+    ap.add_argument("--hard", action="store_true",
+                    help="the hard inputs (jittered, sheared, wave facade) against scipy")
     args = ap.parse_args()
     if args.child:
         child(args.child, args.planar, args.solver, args.cap)
+        return
+    if args.hard:
+        hard_main(args)
         return
     cap = 20.0 if args.quick else 60.0
     grids = ["grid32", "grid100"] + ([] if args.quick else ["grid316"])
@@ -409,6 +555,70 @@ def table_rows(rows: list[dict[str, Any]]) -> str:
             f"{', '.join(_fmt(w) for w in r.get('wall_s_runs', [r['wall_s']]))} | "
             f"{_fmt(r['setup_s'], '.2g') if 'setup_s' in r else 'in wall'} |"
         )
+    return "\n".join(lines)
+
+
+HARD_CASES = (["saddle100-j20-s0", "saddle100-j20-s1", "saddle100-j20-s2",
+               "saddle100-j10-s0", "saddle100-j10-s1", "saddle100-j30-s0", "saddle100-j30-s1",
+               "shear100-h50-j10-s0", "shear100-h100-j10-s0", "wave50"])
+"""The hard inputs of ``--hard`` (10k quads, the wave facade 2.5k), each run by the CLI's
+default path, by ``optimize()`` with its defaults, by scipy on the hard residuals and by scipy
+with the decaying closeness; then the 100k jittered grid (E_orth, ``optimize()`` and scipy)."""
+
+
+def hard_main(args: Any) -> None:
+    """``--hard``: the table of the hard inputs."""
+    cap = 60.0
+    plan = [(c, s) for c in HARD_CASES for s in ("cli", "ours", "scipy", "scipy_close")]
+    if not args.quick:
+        plan += [("saddle316-j20-s0", s) for s in ("ours", "cli", "scipy")]
+    t0 = time.perf_counter()
+    rows = []
+    for case, solver in plan:
+        r = spawn(case, False, solver, cap, timeout=cap * 3 + 120)
+        r["_short"] = solver
+        r.setdefault("solver", solver)
+        rows.append(r)
+        print(f"  {case:24s} {solver:11s} {_fmt(r.get('wall_s'))} s status "
+              f"{r.get('status', r.get('error'))} iters {r.get('iterations')}",
+              file=sys.stderr, flush=True)
+    header = (f"Machine: {_cpu_model()}, {os.cpu_count()} cores; Python "
+              f"{platform.python_version()}; date {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}"
+              f"; load average at the end {os.getloadavg()[0]:.1f}; total "
+              f"{time.perf_counter() - t0:.0f} s; target max|cos| <= {TOL_COS:g}.\n\n")
+    text = header + hard_table(rows) + "\n"
+    print(text)
+    if args.out:
+        out = Path(args.out)
+        tmp = out.with_name(out.name + ".tmp")
+        tmp.write_text(text)
+        tmp.replace(out)
+
+
+def hard_table(rows: list[dict[str, Any]]) -> str:
+    """Markdown table of ``--hard``: time ratios against scipy with closeness (``/ scipy+c``)
+    and on the hard residuals alone (``/ scipy``)."""
+    by = {(r["case"] if "case" in r else "?", r["_short"]): r for r in rows}
+    head = ("| case | quads | solver | status | wall s | steps | max abs cos | flips | drift / bbox "
+            "| min diag frac | / scipy+c | / scipy | runs s |")
+    lines = [head, "|" + "---|" * 13]
+    for r in rows:
+        if "error" in r:
+            lines.append(f"| {r['case']} | - | {r['_short']} | {r['error']} |" + " - |" * 9)
+            continue
+        ratios = []
+        for ref in ("scipy_close", "scipy"):
+            s = by.get((r["case"], ref))
+            ok = s is not None and "wall_s" in s and r["_short"] not in ("scipy", "scipy_close")
+            ratios.append(f"{r['wall_s'] / s['wall_s']:.2f}" + ("" if s.get("success") else " (x)")
+                          if ok else "-")
+        status = f"{r['status']} {'ok' if r.get('success') else 'FAIL'}"
+        lines.append(
+            f"| {r['case']} | {r['n_faces']} | {r['_short']} | {status} | {_fmt(r['wall_s'])} | "
+            f"{r['iterations']} | {_fmt(r['max_abs_cos'], '.1e')} | {r.get('flipped', '-')} | "
+            f"{_fmt(r.get('drift_rel_bbox'), '.1e')} | {_fmt(r.get('min_diagonal_fraction'), '.3f')}"
+            f" | {ratios[0]} | {ratios[1]} | "
+            f"{', '.join(_fmt(w) for w in r.get('wall_s_runs', [r['wall_s']]))} |")
     return "\n".join(lines)
 
 

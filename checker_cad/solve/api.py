@@ -25,7 +25,11 @@ that would raise the largest diagonal |cos| above ``max(0.9, current + 0.25)`` c
 failed (skew guard), and so does one that would make the bounding-box diagonal more than
 3x the input's (size guard). The orientation
 hinge (``orient``) is zero unless a quad shrinks below 3 % of its input vector area, so it
-only acts against folding. The diagonal guard (``min_diagonal``) is zero unless a diagonal
+only acts against folding; without E_plan a step that would take a quad below that limit,
+or a diagonal below the guard's (by more than half, :data:`BARRIER_KEEP`), counts as failed
+too (the limits as bounds of the step, :class:`_BarrierGuard`). From an input with max |cos|
+above :data:`SMOOTH_UNTIL` an E_orth run's damping also holds the graph Laplacian
+(:data:`SMOOTH_WEIGHT`) until it gets there. The diagonal guard (``min_diagonal``) is zero unless a diagonal
 gets shorter than ``min_diagonal`` times its input length, so it only acts against
 orthogonality being met by collapsing a diagonal.
 
@@ -320,7 +324,8 @@ def _settings(asm: Assembly, *, method: str, max_iter: int, decay: float,
 
             lap = sp.block_diag([lap, sp.identity(3 * n_normals)], format="csr")
     smooth = None
-    if method == "lm" and not n_normals and SMOOTH_WEIGHT > 0:
+    if method == "lm" and not n_normals and SMOOTH_WEIGHT > 0 and float(
+            np.max(np.abs(diagonal_cos(asm.ctx.X0, asm.F)), initial=0.0)) > SMOOTH_UNTIL:
         n = asm.ctx.n_vertices
         smooth = sobolev_matrix(asm.F, n, asm.free[: 3 * n], eps=0.0)
     # inside Gauss-Newton's quadratic basin the soft regularisers are dropped (SOFT_RELEASE)
@@ -330,9 +335,9 @@ def _settings(asm: Assembly, *, method: str, max_iter: int, decay: float,
                       mu_shrink=PLANAR_MU_SHRINK if n_normals else 1.0 / 3.0,
                       guard=_SkewGuard(asm) if n_normals else _barrier_guard(asm),
                       smooth=smooth, smooth_weight=SMOOTH_WEIGHT, smooth_until=SMOOTH_UNTIL,
-                      near_decay=(Below({cls.figure: NEAR_AT for cls in asm.figure_terms}),  # type: ignore[misc]
-                                  NEAR_DECAY) if asm.ctx.projector is not None else None,
-                      mu0=SMOOTH_MU0 if smooth is not None else LMSettings.mu0,
+                      near_decay=(Below({cls.figure: NEAR_AT  # type: ignore[misc]
+                                         for cls in asm.figure_terms}), NEAR_DECAY)
+                      if asm.ctx.projector is not None else None,
                       release=near if (decay < 1.0 and asm.ctx.projector is None) else None,
                       time_limit=None if time_limit is None else float(time_limit))
 
@@ -475,14 +480,34 @@ keeps the last Gauss-Newton steps on the surface (a box's flat faces: 0.02 mm of
 without it, 0 with it)."""
 
 SMOOTH_WEIGHT = 100.0
+"""E_orth runs with ``method="lm"`` from an input with max |cos| > :data:`SMOOTH_UNTIL` damp
+their first steps with the graph Laplacian too: ``(J^T J + mu (D + SMOOTH_WEIGHT mean(D) L))
+dx = -g`` (``D`` Marquardt's diagonal, ``L`` the graph Laplacian of the edges, kron I_3), so
+that a step moves neighbours alike instead of collapsing single quads. Issue 21, a 10k-quad
+saddle grid with 20 % in-plane jitter, surface closeness (the CLI's first attempt), three
+seeds: 22, 20, 28 steps with 96, 9, 83 quads at the diagonal guard, long / short diagonal up to
+35 and 0.6 % drift from the surface without it; 7-8 steps, none at the guard, ratio 3.8, drift
+< 1e-8 with it (weight 10: 8-9 steps, ratio 18-27; 1000: 8 steps, ratio 3.6, but the tube of
+tests/solve 17 steps and 1.2 % drift against 8 and 0 %). The smoothed system is factorised
+in normal-equation form (about 2.5x the cost of the Woodbury form at 10k quads), so it is
+used only while max |cos| > SMOOTH_UNTIL."""
+
 SMOOTH_UNTIL = 0.2
-SMOOTH_MU0 = 1e-2
+"""The smoothed damping stops at this max |cos| (0.05 measured the same step counts)."""
+
 NEAR_DECAY = 0.1
 NEAR_AT = 1e-2
+"""With a reference surface the soft weights decay by at least NEAR_DECAY per accepted step
+once every hard figure is at most NEAR_AT: the pull, decaying by 0.5 (the CLI's default),
+held the last steps to linear convergence (saddle above: 10 -> 8 steps). They are never
+dropped there (see :data:`SOFT_RELEASE`)."""
 
 BARRIER_GUARD = True
 """E_orth runs treat the orientation limit and the diagonal guard as bounds of the step
-(:class:`_BarrierGuard`)."""
+(:class:`_BarrierGuard`). On the jittered saddle with plain damping the first accepted step
+flipped 75 quads (the hinges' energy was smaller than E_orth's gain), and the next 12 steps
+undid the folds; with the bound no quad flipped (28, 24, 12 steps for the three seeds against
+22, 20, 28; drift 0.03 % against 0.6 %). With the smoothed damping it rarely acts."""
 
 BARRIER_KEEP = 0.5
 """A step may take a quad at most this far (as a fraction) below the limit or its current

@@ -8,6 +8,7 @@ import pytest
 from scipy.spatial import cKDTree
 
 from checker_cad.solve import optimize
+from checker_cad.solve import api as api_module
 
 from tests.conftest import shared_mesh_dir
 
@@ -77,11 +78,16 @@ def test_disk_like_input_stays_on_its_surface(name):
 
 
 def test_constant_surface_pull_with_sobolev_keeps_the_bubble_on_its_surface():
-    # plain LM (surface closeness, decaying) folds the bubble in its first steps; the
-    # Laplacian-preconditioned steps with a constant pull converge on the surface (258 steps)
+    # plain damping (surface closeness, constant) folds the bubble in its first steps; LM with
+    # the smoothed first steps (issue 21) does not; the Laplacian-preconditioned steps with a
+    # constant pull converge on the surface (258 steps)
     m = _read(MESHES / "botanic-garden-bubble-0.obj")
-    lm = optimize(m, reference="input", close=1.0, decay=1.0, max_iter=60)
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(api_module, "SMOOTH_WEIGHT", 0.0)
+        lm = optimize(m, reference="input", close=1.0, decay=1.0, max_iter=60)
     assert not lm.success
+    smooth = optimize(m, reference="input", close=1.0, decay=1.0, max_iter=60)
+    assert smooth.success and smooth.extra["flipped_faces"] == 0
     res = optimize(m, reference="input", close=1.0, decay=1.0, method="sobolev", max_iter=400)
     assert res.success, res.message
     assert _independent_cos(res.V, m.F).max() <= 1e-10
@@ -174,7 +180,12 @@ def test_an_unregularised_failure_does_not_blame_the_targets():
     # orientation limit; the same targets are met with the default weight, so the message
     # must not claim that they need a fold
     m = _read(MESHES / "botanic-garden-bubble-0.obj")
-    res = optimize(m, close=0.0, tol_cos=1e-10, max_iter=200)
+    with pytest.MonkeyPatch.context() as mp:
+        # plain damping, hinges as walls: the smoothed first steps (issue 21) converge here
+        # without the regulariser too, and the step bounds keep quads off the limit
+        mp.setattr(api_module, "SMOOTH_WEIGHT", 0.0)
+        mp.setattr(api_module, "BARRIER_GUARD", False)
+        res = optimize(m, close=0.0, tol_cos=1e-10, max_iter=200)
     assert not res.success
     assert "may need a fold" in res.message and "no regulariser" in res.message
     assert optimize(m).success
