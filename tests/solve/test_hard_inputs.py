@@ -1,0 +1,117 @@
+"""Noisy and sheared inputs (issue 21): jittered saddle grids and parallelogram grids converge
+in few LM steps, without flipped quads, on the input surface."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.spatial import cKDTree
+
+from checker_cad.solve import Status, optimize
+from checker_cad.solve import api as api_module
+
+
+def jittered_saddle(n: int, jitter: float, seed: int, shear: float = 0.0
+                    ) -> tuple[np.ndarray, np.ndarray]:
+    """``n x n`` quads on ``z = (x^2 - y^2) / 2``, interior vertices moved by up to ``jitter`` x
+    the edge in x and y (then lifted onto the saddle), the grid sheared by ``x += shear y``."""
+    rng = np.random.default_rng(seed)
+    u, v = np.meshgrid(np.linspace(-1, 1, n + 1), np.linspace(-1, 1, n + 1), indexing="ij")
+    h = 2.0 / n
+    inner = np.zeros(u.shape, dtype=bool)
+    inner[1:-1, 1:-1] = True
+    x = u + shear * v + rng.uniform(-jitter * h, jitter * h, u.shape) * inner
+    y = v + rng.uniform(-jitter * h, jitter * h, u.shape) * inner
+    V = np.stack([x, y, (x**2 - y**2) / 2.0], -1).reshape(-1, 3)
+    idx = np.arange((n + 1) ** 2).reshape(n + 1, n + 1)
+    F = np.stack([idx[:-1, :-1], idx[1:, :-1], idx[1:, 1:], idx[:-1, 1:]], -1).reshape(-1, 4)
+    return V, F.astype(np.int64)
+
+
+def _cos(V, F):
+    d1, d2 = V[F[:, 2]] - V[F[:, 0]], V[F[:, 3]] - V[F[:, 1]]
+    return np.abs(np.einsum("ij,ij->i", d1, d2)) / (np.linalg.norm(d1, axis=1)
+                                                    * np.linalg.norm(d2, axis=1))
+
+
+def _n_flipped(V0, V, F):
+    def area(P):
+        return np.cross(P[F[:, 2]] - P[F[:, 0]], P[F[:, 3]] - P[F[:, 1]])
+    return int(np.count_nonzero(np.einsum("ij,ij->i", area(V0), area(V)) <= 0))
+
+
+def _surface_distance(V0, F, P, k=40):
+    """Distance of ``P`` to dense samples of the input's triangles (>= the true distance)."""
+    a, b = np.meshgrid(np.linspace(0, 1, k), np.linspace(0, 1, k), indexing="ij")
+    keep = a + b <= 1
+    a, b = a[keep], b[keep]
+    pts = []
+    for t in (F[:, [0, 1, 2]], F[:, [0, 2, 3]]):
+        A, B, C = V0[t[:, 0]], V0[t[:, 1]], V0[t[:, 2]]
+        pts.append((A[:, None] + a[None, :, None] * (B - A)[:, None]
+                    + b[None, :, None] * (C - A)[:, None]).reshape(-1, 3))
+    return cKDTree(np.concatenate(pts)).query(P)[0]
+
+
+def _check(V0, F, res, max_steps, drift=1e-3):
+    assert res.status == Status.CONVERGED, res.message
+    assert res.iterations <= max_steps
+    assert _cos(res.V, F).max() <= 1e-10
+    assert _n_flipped(V0, res.V, F) == 0
+    bbox = np.linalg.norm(np.ptp(V0, axis=0))
+    # the sampling adds at most 1.3e-3 (k=40 on edges up to 0.1), a third of 1e-3 x bbox
+    assert _surface_distance(V0, F, res.V).max() <= drift * bbox
+
+
+@pytest.mark.parametrize("jitter, seed", [(0.2, 0), (0.2, 1), (0.3, 0)])
+def test_jittered_saddle_with_surface_closeness(jitter, seed):
+    """The CLI's first attempt (surface closeness 1, decay 0.5): plain damping ran into the
+    orientation limit and the diagonal guard on these (10k quads: 20-28 steps, up to 96 quads
+    at the guard, 0.6 % drift); the smoothed first steps converge in 7 here."""
+    V, F = jittered_saddle(30, jitter, seed)
+    res = optimize(V, F, reference="input", close=1.0, decay=0.5, tol_cos=1e-12)
+    _check(V, F, res, max_steps=9)
+    assert res.extra["n_diagonal_guard"] == 0
+    assert res.extra["max_diagonal_ratio"] < 6.0  # the input's largest is 2.6-3.1
+
+
+def test_jittered_saddle_with_the_library_defaults():
+    V, F = jittered_saddle(30, 0.2, 2)
+    res = optimize(V, F)
+    assert res.status == Status.CONVERGED and res.iterations <= 8
+    assert _cos(res.V, F).max() <= 1e-12 and _n_flipped(V, res.V, F) == 0
+
+
+def test_sheared_grid_converges_in_few_steps():
+    """A parallelogram grid (shear 0.5, 10 % jitter): 91 steps with plain damping, 8 now."""
+    V, F = jittered_saddle(30, 0.1, 0, shear=0.5)
+    res = optimize(V, F, reference="input", close=1.0, decay=0.5, tol_cos=1e-12)
+    _check(V, F, res, max_steps=12)
+
+
+def test_strongly_sheared_grid_converges_where_plain_damping_did_not():
+    """Shear 1 (the diagonals 63 degrees apart): plain damping stops with max |cos| 0.68
+    (status -4 with the step bounds, 100 steps without); the smoothed steps converge (the
+    shape must change: the drift is reported, 2 % here)."""
+    V, F = jittered_saddle(30, 0.1, 1, shear=1.0)
+    kw = dict(reference="input", close=1.0, decay=0.5, tol_cos=1e-12, max_iter=40)
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(api_module, "SMOOTH_WEIGHT", 0.0)
+        plain = optimize(V, F, **kw)
+    assert not plain.success and plain.max_abs_cos > 0.1
+    res = optimize(V, F, **kw)
+    _check(V, F, res, max_steps=35, drift=0.05)
+    assert res.extra["max_surface_distance_rel_bbox"] <= 0.05
+
+
+def test_step_bounds_keep_every_iterate_unfolded():
+    """With the orientation limit as a bound of the step no accepted iterate is folded (plain
+    damping's first step flipped 75 of 10k quads on the jittered saddle)."""
+    V, F = jittered_saddle(30, 0.3, 1)
+    flips = []
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(api_module, "SMOOTH_WEIGHT", 0.0)  # the bound alone
+        res = optimize(V, F, reference="input", close=1.0, decay=0.5, tol_cos=1e-12,
+                       callback=lambda info: flips.append(info.figures["n_flipped"]))
+    assert res.success and res.iterations <= 40
+    assert flips and max(flips) == 0
