@@ -27,11 +27,11 @@ failed (skew guard), and so does one that would make the bounding-box diagonal m
 hinge (``orient``) is zero unless a quad shrinks below 3 % of its input vector area, so it
 only acts against folding; without E_plan a step that would take a quad below that limit,
 or a diagonal below the guard's (by more than half, :data:`BARRIER_KEEP`), counts as failed
-too (the limits as bounds of the step, :class:`_BarrierGuard`). From an input with max |cos|
-above :data:`SMOOTH_UNTIL` an E_orth run's damping also holds the graph Laplacian
-(:data:`SMOOTH_WEIGHT`) until it gets there. The diagonal guard (``min_diagonal``) is zero unless a diagonal
-gets shorter than ``min_diagonal`` times its input length, so it only acts against
-orthogonality being met by collapsing a diagonal.
+too (the limits as bounds of the step, :class:`_BarrierGuard`), and the damping also holds
+the graph Laplacian (:data:`SMOOTH_WEIGHT`) until max |cos| falls to :data:`SMOOTH_UNTIL`
+-- both for inputs with max |cos| above :data:`SMOOTH_FROM` only. The diagonal guard
+(``min_diagonal``) is zero unless a diagonal gets shorter than ``min_diagonal`` times its
+input length, so it only acts against orthogonality being met by collapsing a diagonal.
 
 Keywords of the built-in terms
 ------------------------------
@@ -324,8 +324,10 @@ def _settings(asm: Assembly, *, method: str, max_iter: int, decay: float,
 
             lap = sp.block_diag([lap, sp.identity(3 * n_normals)], format="csr")
     smooth = None
-    if method == "lm" and not n_normals and SMOOTH_WEIGHT > 0 and float(
-            np.max(np.abs(diagonal_cos(asm.ctx.X0, asm.F)), initial=0.0)) > SMOOTH_UNTIL:
+    # an input far from orthogonal: smoothed damping and step bounds (issue 21)
+    far = method == "lm" and not n_normals and float(
+        np.max(np.abs(diagonal_cos(asm.ctx.X0, asm.F)), initial=0.0)) > SMOOTH_FROM
+    if far and SMOOTH_WEIGHT > 0:
         n = asm.ctx.n_vertices
         smooth = sobolev_matrix(asm.F, n, asm.free[: 3 * n], eps=0.0)
     # inside Gauss-Newton's quadratic basin the soft regularisers are dropped (SOFT_RELEASE)
@@ -333,7 +335,8 @@ def _settings(asm: Assembly, *, method: str, max_iter: int, decay: float,
     return LMSettings(max_iter=max_iter, method=method, laplacian=lap, callback=callback,
                       chord=CHORD_STEPS, decay=decay, n_block=3 * n_normals,
                       mu_shrink=PLANAR_MU_SHRINK if n_normals else 1.0 / 3.0,
-                      guard=_SkewGuard(asm) if n_normals else _barrier_guard(asm),
+                      guard=(_SkewGuard(asm) if n_normals
+                             else _barrier_guard(asm) if far else None),
                       smooth=smooth, smooth_weight=SMOOTH_WEIGHT, smooth_until=SMOOTH_UNTIL,
                       near_decay=(Below({cls.figure: NEAR_AT  # type: ignore[misc]
                                          for cls in asm.figure_terms}), NEAR_DECAY)
@@ -495,19 +498,28 @@ used only while max |cos| > SMOOTH_UNTIL."""
 SMOOTH_UNTIL = 0.2
 """The smoothed damping stops at this max |cos| (0.05 measured the same step counts)."""
 
+SMOOTH_FROM = 0.3
+"""Only inputs with max |cos| above this get the smoothed damping: near-rectangular small
+meshes (a 3 x 3 rectangle grid of 1000 x 800 with sliding boundary, max |cos| 0.22, in
+tests/pipeline/test_regions.py) were led into a stall by it (weights 30 and 100; 10 was
+fine)."""
+
 NEAR_DECAY = 0.1
-NEAR_AT = 1e-2
+NEAR_AT = 1e-4
 """With a reference surface the soft weights decay by at least NEAR_DECAY per accepted step
 once every hard figure is at most NEAR_AT: the pull, decaying by 0.5 (the CLI's default),
-held the last steps to linear convergence (saddle above: 10 -> 8 steps). They are never
-dropped there (see :data:`SOFT_RELEASE`)."""
+held the last steps to linear convergence (saddle above: 10 -> 9 steps; from 1e-2 on: 8, but
+the 3 x 3 region of SMOOTH_FROM then drifted 18 % and stalled). They are never dropped there
+(see :data:`SOFT_RELEASE`)."""
 
 BARRIER_GUARD = True
 """E_orth runs treat the orientation limit and the diagonal guard as bounds of the step
 (:class:`_BarrierGuard`). On the jittered saddle with plain damping the first accepted step
 flipped 75 quads (the hinges' energy was smaller than E_orth's gain), and the next 12 steps
 undid the folds; with the bound no quad flipped (28, 24, 12 steps for the three seeds against
-22, 20, 28; drift 0.03 % against 0.6 %). With the smoothed damping it rarely acts."""
+22, 20, 28; drift 0.03 % against 0.6 %). With the smoothed damping it rarely acts. Used with
+the smoothed damping only (inputs with max |cos| > :data:`SMOOTH_FROM`): on the 24 x 10 tube
+of tests/solve (max |cos| 0.26) it raised the drift from 0.7 % to 1.3 %."""
 
 BARRIER_KEEP = 0.5
 """A step may take a quad at most this far (as a fraction) below the limit or its current

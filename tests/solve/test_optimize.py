@@ -17,7 +17,6 @@ from checker_cad.errors import (
     TargetError,
 )
 from checker_cad.solve import Status, optimize, random_ratios
-from checker_cad.solve import api as api_module
 
 
 def _angles_between_diagonals(V, F):
@@ -289,15 +288,9 @@ def test_diagonal_guard_prevents_collapse_on_a_tube():
     input length and the result reports the ratio and the quads at the guard."""
     V, F = _tube()
     L0 = _diag_lengths(V, F)
-    with pytest.MonkeyPatch.context() as mp:
-        # the failure mode this guards against, seen with plain damping (the smoothed first
-        # steps of issue 21 alone already keep the diagonals >= 0.2 of their length here)
-        mp.setattr(api_module, "SMOOTH_WEIGHT", 0.0)
-        free = optimize(V, F, reference="input", close=1.0, decay=0.5, min_diagonal=0.0)
+    free = optimize(V, F, reference="input", close=1.0, decay=0.5, min_diagonal=0.0)
     Lf = _diag_lengths(free.V, F)
-    assert free.success and (Lf / L0).min() < 0.05
-    smoothed = optimize(V, F, reference="input", close=1.0, decay=0.5, min_diagonal=0.0)
-    assert smoothed.success and (_diag_lengths(smoothed.V, F) / L0).min() > 0.1
+    assert free.success and (Lf / L0).min() < 0.05  # the failure mode this guards against
     res = optimize(V, F, reference="input", close=1.0, decay=0.5)
     assert res.success and res.max_abs_cos <= 1e-12
     np.testing.assert_allclose(_angles_between_diagonals(res.V, F), 90.0, atol=1e-9)
