@@ -240,7 +240,8 @@ def _geometry(V: np.ndarray, F: np.ndarray, X: np.ndarray) -> dict[str, Any]:
 
 def run_cli(V: np.ndarray, F: np.ndarray, planar: bool, cap_s: float) -> dict[str, Any]:
     """The command line's default path: ``pipeline.optimize_mesh`` on an OBJ file (read, the
-    retry ladder with surface closeness, pattern, files), timed as a whole."""
+    retry ladder with surface closeness, pattern, files; no preview), timed as a whole; the
+    target is the benchmark's (``tol_cos`` 1e-10 instead of the command's 1e-12)."""
     import tempfile
 
     from checker_cad.io import read_obj, write_obj
@@ -250,8 +251,10 @@ def run_cli(V: np.ndarray, F: np.ndarray, planar: bool, cap_s: float) -> dict[st
         src = Path(tmp) / "in.obj"
         write_obj(src, V, F)
         t0 = time.perf_counter()
+        # without preview.png (rendering is no optimisation: 6 s of the 2.5k-quad facade's 8 s;
+        # the command renders it by default up to 5k quads)
         rep = optimize_mesh(src, Path(tmp) / "out", planar=planar, tol_cos=TOL_COS,
-                            time_limit=cap_s)
+                            time_limit=cap_s, preview=False)
         wall = time.perf_counter() - t0
         X = read_obj(Path(tmp) / "out" / "control.obj").V
     res = rep.outcome.result

@@ -338,9 +338,6 @@ def _settings(asm: Assembly, *, method: str, max_iter: int, decay: float,
                       guard=(_SkewGuard(asm) if n_normals
                              else _barrier_guard(asm) if far else None),
                       smooth=smooth, smooth_weight=SMOOTH_WEIGHT, smooth_until=SMOOTH_UNTIL,
-                      near_decay=(Below({cls.figure: NEAR_AT  # type: ignore[misc]
-                                         for cls in asm.figure_terms}), NEAR_DECAY)
-                      if asm.ctx.projector is not None else None,
                       release=near if (decay < 1.0 and asm.ctx.projector is None) else None,
                       time_limit=None if time_limit is None else float(time_limit))
 
@@ -489,9 +486,9 @@ dx = -g`` (``D`` Marquardt's diagonal, ``L`` the graph Laplacian of the edges, k
 that a step moves neighbours alike instead of collapsing single quads. Issue 21, a 10k-quad
 saddle grid with 20 % in-plane jitter, surface closeness (the CLI's first attempt), three
 seeds: 22, 20, 28 steps with 96, 9, 83 quads at the diagonal guard, long / short diagonal up to
-35 and 0.6 % drift from the surface without it; 7-8 steps, none at the guard, ratio 3.8, drift
-< 1e-8 with it (weight 10: 8-9 steps, ratio 18-27; 1000: 8 steps, ratio 3.6, but the tube of
-tests/solve 17 steps and 1.2 % drift against 8 and 0 %). The smoothed system is factorised
+35 and 0.6 % drift from the surface without it; 10-11 steps to max |cos| 1e-12, none at the
+guard, ratio 3.8, drift < 1e-11 with it (weight 10: ratio 8-12; 1000: ratio 3.6, but the tube
+of tests/solve 17 steps and 1.2 % drift against 8 and 0 %). The smoothed system is factorised
 in normal-equation form (about 2.5x the cost of the Woodbury form at 10k quads), so it is
 used only while max |cos| > SMOOTH_UNTIL."""
 
@@ -503,14 +500,6 @@ SMOOTH_FROM = 0.3
 meshes (a 3 x 3 rectangle grid of 1000 x 800 with sliding boundary, max |cos| 0.22, in
 tests/pipeline/test_regions.py) were led into a stall by it (weights 30 and 100; 10 was
 fine)."""
-
-NEAR_DECAY = 0.1
-NEAR_AT = 1e-4
-"""With a reference surface the soft weights decay by at least NEAR_DECAY per accepted step
-once every hard figure is at most NEAR_AT: the pull, decaying by 0.5 (the CLI's default),
-held the last steps to linear convergence (saddle above: 10 -> 9 steps; from 1e-2 on: 8, but
-the 3 x 3 region of SMOOTH_FROM then drifted 18 % and stalled). They are never dropped there
-(see :data:`SOFT_RELEASE`)."""
 
 BARRIER_GUARD = True
 """E_orth runs treat the orientation limit and the diagonal guard as bounds of the step

@@ -78,9 +78,6 @@ class LMSettings:
     reuse: bool = False
     chord: bool = False  # see checker_cad.solve.api.CHORD_STEPS
     release: Callable[[dict[str, float]], bool] | None = None
-    #: ``(near, factor)``: while ``near(figures)``, the soft weights decay by ``factor``
-    #: per accepted step (when it is below ``decay``) instead of ``decay``
-    near_decay: tuple[Callable[[dict[str, float]], bool], float] | None = None
     time_limit: float | None = None
     callback: Callable[[IterationInfo], Any] | None = None
 
@@ -340,8 +337,6 @@ class _LMRun:
     def decay_soft(self) -> None:
         changed = False
         decay = self.s.decay
-        if self.s.near_decay is not None and self.s.near_decay[0](self.figs):
-            decay = min(decay, self.s.near_decay[1])
         for k in self.w_soft:
             if self.w_soft[k] > 0.0:
                 self.w_soft[k] *= decay

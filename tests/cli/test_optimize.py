@@ -243,8 +243,21 @@ def test_auto_reference_falls_back_to_positions_and_says_so(tmp_path):
     src = shared_mesh_dir() / "catmark_torus.obj"
     if not src.is_file():
         pytest.skip("shared meshes not available")
+    import checker_cad.solve.api as api
+
+    # with the smoothed first steps (issue 21) the surface attempt converges on the torus
+    # (2.8 % drift; the low-drift retry is tried and the first result stands): the ladder is
+    # exercised with plain damping
+    out0 = tmp_path / "o0"
+    assert main(["optimize", str(src), "--out", str(out0), "--no-progress"]) == 0
+    first = json.loads((out0 / "report.json").read_text())
+    assert first["status"] == 1 and first["options"]["reference"] == "surface"
+    assert first["fallback"] is None and first["flipped_faces"] == 0
     out = tmp_path / "o"
-    assert main(["optimize", str(src), "--out", str(out), "--no-progress"]) == 0
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(api, "SMOOTH_WEIGHT", 0.0)
+        mp.setattr(api, "BARRIER_GUARD", False)
+        assert main(["optimize", str(src), "--out", str(out), "--no-progress"]) == 0
     report = json.loads((out / "report.json").read_text())
     assert report["status"] == 1 and report["options"]["reference"] == "positions"
     assert report["fallback"]["reference"] == "surface" and report["fallback"]["status"] != 1
