@@ -327,7 +327,7 @@ def _settings(asm: Assembly, *, method: str, max_iter: int, decay: float,
     # an input far from orthogonal: smoothed damping and step bounds (issue 21)
     far = method == "lm" and not n_normals and float(
         np.max(np.abs(diagonal_cos(asm.ctx.X0, asm.F)), initial=0.0)) > SMOOTH_FROM
-    if far and SMOOTH_WEIGHT > 0:
+    if far and SMOOTH_WEIGHT > 0 and asm.F.shape[0] <= SMOOTH_MAX_FACES:
         n = asm.ctx.n_vertices
         smooth = sobolev_matrix(asm.F, n, asm.free[: 3 * n], eps=0.0)
     # inside Gauss-Newton's quadratic basin the soft regularisers are dropped (SOFT_RELEASE)
@@ -338,6 +338,7 @@ def _settings(asm: Assembly, *, method: str, max_iter: int, decay: float,
                       guard=(_SkewGuard(asm) if n_normals
                              else _barrier_guard(asm) if far else None),
                       smooth=smooth, smooth_weight=SMOOTH_WEIGHT, smooth_until=SMOOTH_UNTIL,
+                      smooth_cg=SMOOTH_CG,
                       release=near if (decay < 1.0 and asm.ctx.projector is None) else None,
                       time_limit=None if time_limit is None else float(time_limit))
 
@@ -494,6 +495,18 @@ used only while max |cos| > SMOOTH_UNTIL."""
 
 SMOOTH_UNTIL = 0.2
 """The smoothed damping stops at this max |cos| (0.05 measured the same step counts)."""
+
+SMOOTH_CG = 10
+"""The smoothed steps are solved inexactly: at most this many conjugate-gradient steps on the
+smoothed system, preconditioned by the plain system's factorisation (the Woodbury form) and
+started from the plain step. Jittered 10k-quad saddle, two seeds, surface closeness: 10 and
+10 steps, 2.7 and 2.1 s in the linear solves with the smoothed system factorised; 9 and 9
+steps, 0.95 and 1.13 s with 10 CG steps (5: 10 and 9, 0.97 and 0.86 s; 20 and 30: 1.2-1.6 s)."""
+
+SMOOTH_MAX_FACES = 50000
+"""No smoothed damping above this many quads: on the 100k-quad jittered saddle (the library
+defaults) the smoothed steps cost 49 s of linear solves factorised (13 steps; 12 s without
+them, also 13 steps and no flip) and 37 steps with the CG solves."""
 
 SMOOTH_FROM = 0.3
 """Only inputs with max |cos| above this get the smoothed damping: near-rectangular small

@@ -68,6 +68,7 @@ class LMSettings:
     smooth: sp.spmatrix | None = None
     smooth_weight: float = 1.0
     smooth_until: float = 0.05
+    smooth_cg: int = 0
     guard: Callable[[np.ndarray], bool] | None = None
     sobolev_switch: float = 5e-2
     n_block: int = 0
@@ -182,6 +183,8 @@ class _LMRun:
         self.chord_next = False
         self.nu = 2.0
         self.stepper = StepSolver(settings.n_block, reuse=settings.reuse)
+        # a rejected inexact smoothed step: the smoothed steps are factorised from then on
+        self.cg_used = self.cg_failed = False
 
     # ---------------------------------------------------------------- evaluation
     def reduced(self) -> None:
@@ -263,11 +266,37 @@ class _LMRun:
     def smooth_step(self, J: sp.csr_matrix, M: np.ndarray, g: np.ndarray, d_mean: float
                     ) -> np.ndarray:
         """``(J^T J + diag(M) + mu w mean(D) L) dx = -g``: the damping also penalises
-        displacements that differ between neighbours."""
+        displacements that differ between neighbours.
+
+        With ``smooth_cg > 0``: at most that many conjugate-gradient steps on this system,
+        preconditioned by the factorisation of the plain system ``J^T J + diag(M)`` and started
+        from its step (an inexact smoothed step for the price of one plain factorisation);
+        else a factorisation of the smoothed normal equations."""
+        c = self.mu * self.s.smooth_weight * d_mean
+        L = self.s.smooth
+        if self.s.smooth_cg > 0 and not self.cg_failed:
+            self.cg_used = True
+            dx0 = self.stepper.step(J, M, g, _mask(self.keep, J))
+            f = self.stepper._prec
+            if f is not None and bool(np.all(np.isfinite(dx0))):
+                Minv = 1.0 / M
+                JT = J.T
+                if J.shape[0] < J.shape[1]:  # the push-through form: f solves I + J M^-1 J^T
+                    def prec(v: np.ndarray) -> np.ndarray:
+                        u = Minv * v
+                        return u - Minv * (JT @ f(J @ u))
+                else:
+                    prec = f
+                n = g.shape[0]
+                op = spla.LinearOperator((n, n), dtype=np.float64,
+                                         matvec=lambda v: JT @ (J @ v) + M * v + c * (L @ v))
+                pre = spla.LinearOperator((n, n), dtype=np.float64, matvec=prec)
+                dx, _ = spla.cg(op, -g, x0=dx0, rtol=1e-3, atol=0.0,
+                                maxiter=self.s.smooth_cg, M=pre)
+                return dx
         from checker_cad.solve.linsolve import factor_spd
 
-        A = (J.T @ J + sp.diags(M) + (self.mu * self.s.smooth_weight * d_mean) * self.s.smooth
-             ).tocsr()
+        A = (J.T @ J + sp.diags(M) + c * L).tocsr()
         A.sort_indices()
         f = factor_spd(A, self.stepper._chol, symmetric_csr=True)
         self.stepper.n_factor += 1
@@ -353,6 +382,7 @@ class _LMRun:
         cost = float(r @ r) + self.ident[2]
         g = self.J.T @ r + self.ident[1]
         t0 = time.perf_counter()
+        self.cg_used = False
         dx, use_chord = self.direction(g)
         self.solve_s += time.perf_counter() - t0
         t = self.try_step(dx, cost)
@@ -371,6 +401,7 @@ class _LMRun:
                 self.record(self.mu)
                 return True
         elif not use_chord:
+            self.cg_failed = self.cg_failed or self.cg_used
             self.rejections += 1
             self.mu *= self.nu
             self.nu *= 2.0
