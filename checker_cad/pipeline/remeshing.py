@@ -265,9 +265,11 @@ def _principal_or_fallback(face: Any, h: float, *, explicit: bool) -> tuple[Any,
             raise
         reason = str(err)
         info: dict[str, Any] = {"requested": "principal", "fallback_reason": reason, "umbilics": []}
+        level = logging.INFO  # a plane under ``auto``: expected, any orthogonal net is principal
     except UmbilicError as err:
         reason = str(err)
         info = {"requested": "principal", "fallback_reason": reason, "umbilics": err.umbilics.tolist()}
+        level = logging.WARNING
     except EdgeTooCoarseError as err:
         for f in _COARSE_STEPS:
             try:
@@ -279,7 +281,7 @@ def _principal_or_fallback(face: Any, h: float, *, explicit: bool) -> tuple[Any,
                 f"coarsest that works is about {h * f:.4g} (use --edge-length {h * f:.4g} or less)",
                 h * f) from err
         raise
-    log.warning("principal remesher not possible (%s): using the UV grid", reason)
+    log.log(level, "principal remesher not possible (%s): using the UV grid", reason)
     return None, info
 
 
