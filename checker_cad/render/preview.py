@@ -114,14 +114,24 @@ def render_preview(
     import matplotlib
 
     matplotlib.use("Agg", force=False)
-    import matplotlib.pyplot as plt
-    from mpl_toolkits.mplot3d.art3d import Line3DCollection, Poly3DCollection
-
-    from checker_cad.io.atomic import atomic_path
 
     P = np.asarray(pattern.vertices, dtype=np.float64)
     black = [np.asarray(f, dtype=np.int64) for f in np.asarray(pattern.black).reshape(-1, 4)]
     white = [np.asarray(f, dtype=np.int64) for f in pattern.white]
+    hires = 2 * dpi  # the scene is rendered at twice the resolution and cropped
+    # 1) the 3D scene alone, then 2) crop it to its content and compose it with the titles
+    image = _crop_to_ink(_render_scene(P, black, white, control, size, hires))
+    if subtitle is None:
+        subtitle = f"{len(black)} black rectangles, {len(white)} white faces"
+    _compose(path, image, title, subtitle, hires)
+    from pathlib import Path
+
+    return Path(path)
+
+
+def _shaded_view(P: np.ndarray, black: list[np.ndarray], white: list[np.ndarray]
+                 ) -> tuple[float, float, np.ndarray]:
+    """The view (elevation, azimuth in degrees) and the ``(b + w, 3)`` shaded face colours."""
     polys = black + white
     normals = polygon_normals(P, polys)
     mean_n = normals.sum(axis=0)
@@ -137,15 +147,21 @@ def render_preview(
         [shade(BLACK_RGB, normals[: len(black)], light, ambient=0.55, diffuse=0.9),
          shade(WHITE_RGB, normals[len(black):], light)]
     )
+    return elev, azim, colors
 
-    # 1) the 3D scene alone, then 2) crop it to its content and compose it with the titles
-    hires = 2 * dpi  # the scene is rendered at twice the resolution and cropped
+
+def _render_scene(P: np.ndarray, black: list[np.ndarray], white: list[np.ndarray],
+                  control: Any, size: tuple[float, float], hires: int) -> np.ndarray:
+    """The 3D scene (pattern, control mesh lines) as an ``(h, w, 3)`` uint8 image."""
+    import matplotlib.pyplot as plt
+    from mpl_toolkits.mplot3d.art3d import Line3DCollection, Poly3DCollection
+
+    elev, azim, colors = _shaded_view(P, black, white)
     fig = plt.figure(figsize=size, dpi=hires, facecolor="white")
     ax = fig.add_axes((0.0, 0.0, 1.0, 1.0), projection="3d")
     ax.set_facecolor("white")
-    collection = Poly3DCollection([P[f] for f in polys], facecolors=colors, edgecolors=colors,
-                                  linewidths=0.25)
-    ax.add_collection3d(collection)
+    ax.add_collection3d(Poly3DCollection([P[f] for f in black + white], facecolors=colors,
+                                         edgecolors=colors, linewidths=0.25))
     if control is not None:
         Vc = np.asarray(control.V, dtype=np.float64)
         segs = Vc[np.asarray(control.edges)]
@@ -162,9 +178,13 @@ def render_preview(
     ax.set_axis_off()
     try:
         fig.canvas.draw()
-        image = np.asarray(fig.canvas.buffer_rgba())[..., :3].copy()
+        return np.asarray(fig.canvas.buffer_rgba())[..., :3].copy()
     finally:
         plt.close(fig)
+
+
+def _crop_to_ink(image: np.ndarray) -> np.ndarray:
+    """``image`` cropped to its non-white content with a 2 % margin."""
     ink = np.flatnonzero((image < 250).any(axis=2).any(axis=1)), np.flatnonzero(
         (image < 250).any(axis=2).any(axis=0))
     if len(ink[0]) and len(ink[1]):
@@ -172,9 +192,17 @@ def render_preview(
         r0, r1 = max(ink[0][0] - pad, 0), min(ink[0][-1] + pad + 1, image.shape[0])
         c0, c1 = max(ink[1][0] - pad, 0), min(ink[1][-1] + pad + 1, image.shape[1])
         image = image[r0:r1, c0:c1]
+    return image
+
+
+def _compose(path: str | os.PathLike[str], image: np.ndarray, title: str | None,
+             subtitle: str | None, hires: int) -> None:
+    """Write ``image`` under its title and subtitle to ``path`` (PNG, atomically)."""
+    import matplotlib.pyplot as plt
+
+    from checker_cad.io.atomic import atomic_path
+
     head = 0.12 if (title or subtitle) else 0.0
-    if subtitle is None:
-        subtitle = f"{len(black)} black rectangles, {len(white)} white faces"
     # a tall, narrow scene must not clip the titles: widen it with white margins to about
     # the titles' width (~0.55 em per character, 17 and 11 pt)
     need_in = max(0.55 * 17 / 72 * len(title or ""), 0.55 * 11 / 72 * len(subtitle or "")) + 0.4
@@ -198,6 +226,3 @@ def render_preview(
             out.savefig(tmp, format="png", dpi=hires, facecolor="white")
     finally:
         plt.close(out)
-    from pathlib import Path
-
-    return Path(path)
