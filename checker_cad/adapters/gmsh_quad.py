@@ -231,15 +231,7 @@ def gmsh_quad_mesh(
     MeshingError
         Every attempt failed; ``err.tried`` names them.
     """
-    from checker_cad.adapters.inputs import (
-        free_edge_count,
-        require_faces,
-        shape_area,
-        shape_bbox,
-        to_occ_shape,
-        write_brep,
-    )
-    from checker_cad.mesh import QuadMesh
+    from checker_cad.adapters.inputs import require_faces, shape_area, shape_bbox, to_occ_shape, write_brep
 
     t0 = time.perf_counter()
     occ = to_occ_shape(shape)
@@ -247,28 +239,12 @@ def gmsh_quad_mesh(
     lo, hi = shape_bbox(occ)
     diag = float(np.linalg.norm(hi - lo))
     h = edge_length_for(shape_area(occ), edge_length=edge_length, n_faces=n_faces)
-    if diag < 2.0 * h:
-        raise FaceTooSmallError(
-            f"the shape is {diag:.4g} across (bounding-box diagonal), too small for edge length "
-            f"{h:.4g}: use an edge length below {diag / 2:.4g}",
-            size=diag,
-            edge_length=h,
-        )
-    n_open = free_edge_count(occ)
-    if closed is None:
-        closed = n_open == 0
-    elif closed and n_open:
-        raise OpenSurfaceError(
-            f"a closed surface was expected but the shape has {n_open} open edge(s): sew it "
-            "into a closed shell/solid, or pass closed=False",
-            n_open_edges=n_open,
-        )
+    closed = _check_shape(occ, diag, h, closed)
     unknown = [a for a in attempts if a not in _ATTEMPT_SPECS]
     if unknown:
         raise ValueError(f"unknown gmsh attempts {unknown}: choose from {list(_ATTEMPT_SPECS)}")
     tried: list[tuple[str, str]] = []
-    tol = 1e-7 * diag
-    projector = None
+    projector: list[Any] = []  # the shape's BrepProjector, made on first use
     with tempfile.TemporaryDirectory(prefix="checker_cad_gmsh_") as tmp:
         brep = write_brep(occ, Path(tmp) / "shape.brep")
         for name in attempts:
@@ -276,30 +252,13 @@ def gmsh_quad_mesh(
                 tried.append((name, "skipped: not every face is 4-sided"))
                 continue
             out = Path(tmp) / f"mesh_{len(tried)}.npz"
-            ta = time.perf_counter()
-            res = _run_attempt(brep, out, name, h, timeout)
-            if not isinstance(res, str):
-                res = _accept(*res, closed=closed, tol=tol)
-            if isinstance(res, str):
-                log.info("gmsh attempt %s rejected: %s", name, res)
-                tried.append((name, res))
-                continue
-            V, F = res
-            if project:
-                # some algorithms (11) smooth nodes off the surface: put them back on it,
-                # boundary vertices onto the boundary curves
-                from checker_cad.adapters.projector import BrepProjector
-
-                if projector is None:
-                    projector = BrepProjector(occ)
-                V = _project_vertices(projector, V, F)
-            try:
-                mesh = QuadMesh(V, F)
-            except Exception as err:  # validation of the core (manifold vertices etc.)
-                tried.append((name, f"invalid quad mesh: {err}"))
+            mesh = _attempt(occ, brep, out, name, h, timeout, closed, 1e-7 * diag,
+                            projector if project else None)
+            if isinstance(mesh, str):
+                log.info("gmsh attempt %s rejected: %s", name, mesh)
+                tried.append((name, mesh))
                 continue
             tried.append((name, "ok"))
-            log.info("gmsh attempt %s: %d quads in %.2f s", name, len(F), time.perf_counter() - ta)
             info = GmshInfo(
                 algorithm=name,
                 edge_length=h,
@@ -318,6 +277,59 @@ def gmsh_quad_mesh(
         "with checker_cad.adapters.trimesh_remesh",
         tried=[n for n, _ in tried],
     )
+
+
+def _check_shape(occ: Any, diag: float, h: float, closed: bool | None) -> bool:
+    """Refuse a shape too small for edge length ``h`` or open when ``closed``; the closedness
+    to require (default: closed exactly when the shape has no open edge)."""
+    from checker_cad.adapters.inputs import free_edge_count
+
+    if diag < 2.0 * h:
+        raise FaceTooSmallError(
+            f"the shape is {diag:.4g} across (bounding-box diagonal), too small for edge length "
+            f"{h:.4g}: use an edge length below {diag / 2:.4g}",
+            size=diag,
+            edge_length=h,
+        )
+    n_open = free_edge_count(occ)
+    if closed is None:
+        return n_open == 0
+    if closed and n_open:
+        raise OpenSurfaceError(
+            f"a closed surface was expected but the shape has {n_open} open edge(s): sew it "
+            "into a closed shell/solid, or pass closed=False",
+            n_open_edges=n_open,
+        )
+    return bool(closed)
+
+
+def _attempt(occ: Any, brep: Path, out: Path, name: str, h: float, timeout: float,
+             closed: bool, tol: float, projector: list[Any] | None) -> Any:
+    """One gmsh attempt: a :class:`QuadMesh`, or the reason it was rejected (str).
+    ``projector`` (a one-item cache, None: no projection) puts the nodes back on the surface."""
+    from checker_cad.mesh import QuadMesh
+
+    ta = time.perf_counter()
+    res = _run_attempt(brep, out, name, h, timeout)
+    if not isinstance(res, str):
+        res = _accept(*res, closed=closed, tol=tol)
+    if isinstance(res, str):
+        return res
+    V, F = res
+    if projector is not None:
+        # some algorithms (11) smooth nodes off the surface: put them back on it, boundary
+        # vertices onto the boundary curves
+        from checker_cad.adapters.projector import BrepProjector
+
+        if not projector:
+            projector.append(BrepProjector(occ))
+        V = _project_vertices(projector[0], V, F)
+    try:
+        mesh = QuadMesh(V, F)
+    except Exception as err:  # validation of the core (manifold vertices etc.)
+        return f"invalid quad mesh: {err}"
+    log.info("gmsh attempt %s: %d quads in %.2f s", name, len(F), time.perf_counter() - ta)
+    return mesh
 
 
 def _project_vertices(projector: Any, V: np.ndarray, F: np.ndarray) -> np.ndarray:
