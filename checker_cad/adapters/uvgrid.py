@@ -204,7 +204,6 @@ def uv_grid_mesh(
     (25, 12)
     """
     from checker_cad.adapters.build123d_surface import SurfaceEvaluator
-    from checker_cad.mesh import QuadMesh
 
     if edge_length is not None and not (np.isfinite(edge_length) and edge_length > 0):
         raise CadInputError(f"edge_length must be a positive number, got {edge_length!r}")
@@ -217,8 +216,56 @@ def uv_grid_mesh(
             "the face has holes (more than one wire): a UV grid cannot follow them; "
             "use the gmsh quad mesher for trimmed faces"
         )
-    k_guess = max(n_u or 0, n_v or 0)
-    k = int(samples or max(129, 4 * k_guess + 1))
+    k = int(samples or max(129, 4 * max(n_u or 0, n_v or 0) + 1))
+    smp = _sample(ev, k)
+    edge_length, n_u, n_v = _counts(smp, edge_length, n_u, n_v)
+    if k < 4 * max(n_u, n_v) + 1:  # refine the arc-length tables for dense grids
+        smp = _sample(ev, 4 * max(n_u, n_v) + 1, check=False)
+    u, length_u = arc_length_parameters(smp.us, smp.seg_u, n_u)
+    v, length_v = arc_length_parameters(smp.vs, smp.seg_v, n_v)
+    mesh, uv = _grid(ev, u, v, smp.closed_u, smp.closed_v)
+    Q = mesh.V[mesh.F]  # (m, 4, 3)
+    e_u = 0.5 * (np.linalg.norm(Q[:, 1] - Q[:, 0], axis=1) + np.linalg.norm(Q[:, 2] - Q[:, 3], axis=1))
+    e_v = 0.5 * (np.linalg.norm(Q[:, 3] - Q[:, 0], axis=1) + np.linalg.norm(Q[:, 2] - Q[:, 1], axis=1))
+    ratio = e_u / np.maximum(e_v, 1e-300)
+    info = UVGridInfo(
+        n_u=n_u,
+        n_v=n_v,
+        edge_length=edge_length,
+        mean_edge_length=float(mesh.mean_edge_length),
+        length_u=length_u,
+        length_v=length_v,
+        aspect_min=float(ratio.min()),
+        aspect_max=float(ratio.max()),
+        closed_u=smp.closed_u,
+        closed_v=smp.closed_v,
+        u=u,
+        v=v,
+        uv=uv,
+    )
+    log.info("UV grid %d x %d quads, target edge %.4g, mean edge %.4g", n_u, n_v, edge_length,
+             info.mean_edge_length)
+    return mesh, info
+
+
+@dataclass(frozen=True)
+class _Samples:
+    """A ``k x k`` fine sampling of a face: parameters, points, segment lengths, closedness."""
+
+    us: NDArray[np.float64]
+    vs: NDArray[np.float64]
+    seg_u: NDArray[np.float64]  # (k-1, k) lengths along u, per v column
+    seg_v: NDArray[np.float64]  # (k-1, k) lengths along v, per u row
+    area_grid: float
+    length_u: float
+    length_v: float
+    closed_u: bool
+    closed_v: bool
+
+
+def _sample(ev: Any, k: int, check: bool = True) -> _Samples:
+    """Sample the face on a ``k x k`` UV grid; with ``check``, refuse degenerate, pole and
+    trimmed faces (:class:`CadInputError`)."""
     us, vs, P = _fine_grid(ev, k, k)
     size = float(np.ptp(P.reshape(-1, 3), axis=0).max())
     if size <= 0:
@@ -226,33 +273,39 @@ def uv_grid_mesh(
     tol = 1e-7 * size
     seg_u = np.linalg.norm(np.diff(P, axis=0), axis=-1)  # (k-1, k)
     seg_v = np.linalg.norm(np.diff(P, axis=1), axis=-1).T  # (k-1, k)
-    for name, seg, idx in (("v", seg_u, (0, -1)), ("u", seg_v, (0, -1))):
-        lengths = seg.sum(axis=0)[list(idx)]
-        if np.any(lengths <= tol):
-            raise CadInputError(
-                f"the face has a collapsed boundary (a pole at {name} = const): a UV grid would "
-                "make degenerate quads there; use the gmsh quad mesher for this shape"
-            )
-    area_face = _face_area(ev.face)
     area_grid = _grid_area(P)
-    if abs(area_face - area_grid) > 1e-2 * max(area_face, area_grid):
-        raise CadInputError(
-            f"the face looks trimmed (face area {area_face:.6g} but its UV rectangle covers "
-            f"{area_grid:.6g}): a UV grid needs an untrimmed face; use the gmsh quad mesher"
-        )
-    length_u = float(seg_u.sum(axis=0).mean())
-    length_v = float(seg_v.sum(axis=0).mean())
-    closed_u = bool(np.max(np.linalg.norm(P[0] - P[-1], axis=-1)) <= tol)
-    closed_v = bool(np.max(np.linalg.norm(P[:, 0] - P[:, -1], axis=-1)) <= tol)
+    if check:
+        for name, seg in (("v", seg_u), ("u", seg_v)):
+            if np.any(seg.sum(axis=0)[[0, -1]] <= tol):
+                raise CadInputError(
+                    f"the face has a collapsed boundary (a pole at {name} = const): a UV grid "
+                    "would make degenerate quads there; use the gmsh quad mesher for this shape"
+                )
+        area_face = _face_area(ev.face)
+        if abs(area_face - area_grid) > 1e-2 * max(area_face, area_grid):
+            raise CadInputError(
+                f"the face looks trimmed (face area {area_face:.6g} but its UV rectangle covers "
+                f"{area_grid:.6g}): a UV grid needs an untrimmed face; use the gmsh quad mesher"
+            )
+    return _Samples(
+        us=us, vs=vs, seg_u=seg_u, seg_v=seg_v, area_grid=area_grid,
+        length_u=float(seg_u.sum(axis=0).mean()), length_v=float(seg_v.sum(axis=0).mean()),
+        closed_u=bool(np.max(np.linalg.norm(P[0] - P[-1], axis=-1)) <= tol),
+        closed_v=bool(np.max(np.linalg.norm(P[:, 0] - P[:, -1], axis=-1)) <= tol),
+    )
 
-    # ---- choose the counts
+
+def _counts(smp: _Samples, edge_length: float | None, n_u: int | None,
+            n_v: int | None) -> tuple[float, int, int]:
+    """The target edge length and the quad counts along u and v."""
+    length_u, length_v = smp.length_u, smp.length_v
     if edge_length is None:
         if n_u is not None:
             edge_length = length_u / int(n_u)
         elif n_v is not None:
             edge_length = length_v / int(n_v)
         else:
-            edge_length = float(np.sqrt(area_grid / DEFAULT_FACES))
+            edge_length = float(np.sqrt(smp.area_grid / DEFAULT_FACES))
     edge_length = float(edge_length)
     if n_u is None or n_v is None:
         shortest = min(length_u, length_v)
@@ -266,19 +319,16 @@ def uv_grid_mesh(
             )
     n_u = int(n_u) if n_u is not None else max(1, int(round(length_u / edge_length)))
     n_v = int(n_v) if n_v is not None else max(1, int(round(length_v / edge_length)))
-    if closed_u:
-        n_u = max(n_u, 3)
-    if closed_v:
-        n_v = max(n_v, 3)
-    if k < 4 * max(n_u, n_v) + 1:  # refine the arc-length tables for dense grids
-        k = 4 * max(n_u, n_v) + 1
-        us, vs, P = _fine_grid(ev, k, k)
-        seg_u = np.linalg.norm(np.diff(P, axis=0), axis=-1)
-        seg_v = np.linalg.norm(np.diff(P, axis=1), axis=-1).T
-    u, length_u = arc_length_parameters(us, seg_u, n_u)
-    v, length_v = arc_length_parameters(vs, seg_v, n_v)
+    return edge_length, max(n_u, 3) if smp.closed_u else n_u, max(n_v, 3) if smp.closed_v else n_v
 
-    # ---- the grid
+
+def _grid(ev: Any, u: NDArray[np.float64], v: NDArray[np.float64], closed_u: bool,
+          closed_v: bool) -> tuple[Any, NDArray[np.float64]]:
+    """The quad mesh of the iso-parameter lines ``u (n_u+1,)`` x ``v (n_v+1,)`` (seams merged)
+    and its vertices' ``(n, 2)`` UV parameters."""
+    from checker_cad.mesh import QuadMesh
+
+    n_u, n_v = len(u) - 1, len(v) - 1
     uu, vv = np.meshgrid(u, v, indexing="ij")
     V = ev.points(uu.ravel(), vv.ravel())
     uv = np.stack([uu.ravel(), vv.ravel()], axis=1)
@@ -295,31 +345,7 @@ def uv_grid_mesh(
     used = np.unique(F)
     remap = np.full(len(V), -1, dtype=np.int64)
     remap[used] = np.arange(len(used))
-    V, uv, F = V[used], uv[used], remap[F]
-    mesh = QuadMesh(V, F)
-
-    Q = mesh.V[mesh.F]  # (m, 4, 3)
-    e_u = 0.5 * (np.linalg.norm(Q[:, 1] - Q[:, 0], axis=1) + np.linalg.norm(Q[:, 2] - Q[:, 3], axis=1))
-    e_v = 0.5 * (np.linalg.norm(Q[:, 3] - Q[:, 0], axis=1) + np.linalg.norm(Q[:, 2] - Q[:, 1], axis=1))
-    ratio = e_u / np.maximum(e_v, 1e-300)
-    info = UVGridInfo(
-        n_u=n_u,
-        n_v=n_v,
-        edge_length=edge_length,
-        mean_edge_length=float(mesh.mean_edge_length),
-        length_u=length_u,
-        length_v=length_v,
-        aspect_min=float(ratio.min()),
-        aspect_max=float(ratio.max()),
-        closed_u=closed_u,
-        closed_v=closed_v,
-        u=u,
-        v=v,
-        uv=uv,
-    )
-    log.info("UV grid %d x %d quads, target edge %.4g, mean edge %.4g", n_u, n_v, edge_length,
-             info.mean_edge_length)
-    return mesh, info
+    return QuadMesh(V[used], remap[F]), uv[used]
 
 
 def surface_normals(
