@@ -120,13 +120,8 @@ def remesh_triangles(
     MeshingError
         Instant Meshes produced no usable all-quad mesh.
     """
-    import pyinstantmeshes
-
     from checker_cad.adapters.gmsh_quad import edge_length_for
-    from checker_cad.adapters.mesh_projector import MeshProjector
-    from checker_cad.adapters.inputs import _read_obj
     from checker_cad.mesh import QuadMesh
-    from checker_cad.mesh.cleanup import merge_close_vertices, orient_quads, remove_valence2
 
     t0 = time.perf_counter()
     V = np.asarray(V, dtype=np.float64)
@@ -149,6 +144,37 @@ def remesh_triangles(
             edge_length=h,
         )
     target_quads = max(4, int(round(area / (h * h) / 4.0)))  # pure-quad mode subdivides once
+    Vq, faces = _instant_meshes(V, T, target_quads, crease_angle, align_to_boundaries,
+                                smooth_iterations)
+    Vq, Fq, n_removed = _clean_quads(Vq, faces, h, diag)
+    Vq, Fq = _back_onto_input(V, T, Vq, Fq)
+    try:
+        mesh = QuadMesh(Vq, Fq)
+    except Exception as err:
+        raise MeshingError(
+            f"the quad remesh is not a valid quad mesh ({err}); try another edge length",
+            tried=["instant-meshes"],
+        ) from err
+    info = RemeshInfo(
+        edge_length=h,
+        mean_edge_length=float(mesh.mean_edge_length),
+        n_faces=int(mesh.n_faces),
+        n_vertices=int(mesh.n_vertices),
+        n_removed=n_removed,
+        seconds=time.perf_counter() - t0,
+    )
+    log.info("instant meshes: %d quads (target edge %.4g, mean %.4g)", info.n_faces, h, info.mean_edge_length)
+    return mesh, info
+
+
+def _instant_meshes(V: np.ndarray, T: np.ndarray, target_quads: int, crease_angle: float | None,
+                    align_to_boundaries: bool, smooth_iterations: int
+                    ) -> tuple[np.ndarray, list[list[int]]]:
+    """Run Instant Meshes (pure quads) on triangles ``T (t, 3)``: its vertices and faces."""
+    import pyinstantmeshes
+
+    from checker_cad.adapters.inputs import _read_obj
+
     with tempfile.TemporaryDirectory(prefix="checker_cad_im_") as tmp:
         src, dst = Path(tmp) / "in.obj", Path(tmp) / "out.obj"
         lines = [f"v {x!r} {y!r} {z!r}" for x, y, z in V.tolist()]
@@ -173,7 +199,15 @@ def remesh_triangles(
             ) from err
         if not dst.is_file():
             raise MeshingError("Instant Meshes wrote no output mesh", tried=["instant-meshes"])
-        Vq, faces = _read_obj(dst)
+        return _read_obj(dst)
+
+
+def _clean_quads(Vq: np.ndarray, faces: list[list[int]], h: float, diag: float
+                 ) -> tuple[np.ndarray, np.ndarray, int]:
+    """Quads only, merged, without degenerate or valence-2 faces, oriented consistently; the
+    number of faces removed."""
+    from checker_cad.mesh.cleanup import merge_close_vertices, orient_quads, remove_valence2
+
     sides = {len(f) for f in faces}
     if not faces:
         raise MeshingError(
@@ -200,8 +234,16 @@ def remesh_triangles(
     if n_val2:
         Vq, Fq = merge_close_vertices(Vq, Fq, 0.0)
         n_removed += n_val2
-    # put the vertices back on the input: interior ones on the triangles, boundary ones on
-    # the input's boundary polyline (Instant Meshes leaves its boundary off the input)
+    return Vq, Fq, n_removed
+
+
+def _back_onto_input(V: np.ndarray, T: np.ndarray, Vq: np.ndarray, Fq: np.ndarray
+                     ) -> tuple[np.ndarray, np.ndarray]:
+    """Quad vertices put back on the input (interior ones on the triangles, boundary ones on
+    its boundary polyline: Instant Meshes leaves its boundary off the input), and the quads
+    oriented like the input (a majority vote against the nearest input triangles)."""
+    from checker_cad.adapters.mesh_projector import MeshProjector
+
     proj = MeshProjector(V, T)
     Vq = proj.project(Vq).foot
     tail, head = Fq.reshape(-1), np.roll(Fq, -1, axis=1).reshape(-1)
@@ -212,26 +254,9 @@ def remesh_triangles(
     bnd[uniq[counts == 1] % len(Vq)] = True
     if np.any(bnd) and len(proj.boundary_edges):
         Vq[bnd] = proj.project_to_boundary(Vq[bnd]).foot
-    # agree with the input's orientation (majority vote against the nearest input triangles)
     c = Vq[Fq].mean(axis=1)
     nq = np.cross(Vq[Fq[:, 2]] - Vq[Fq[:, 0]], Vq[Fq[:, 3]] - Vq[Fq[:, 1]])
     _, n_in = proj(c)
     if np.einsum("ij,ij->i", nq, n_in).sum() < 0:
         Fq = Fq[:, ::-1].copy()
-    try:
-        mesh = QuadMesh(Vq, Fq)
-    except Exception as err:
-        raise MeshingError(
-            f"the quad remesh is not a valid quad mesh ({err}); try another edge length",
-            tried=["instant-meshes"],
-        ) from err
-    info = RemeshInfo(
-        edge_length=h,
-        mean_edge_length=float(mesh.mean_edge_length),
-        n_faces=int(mesh.n_faces),
-        n_vertices=int(mesh.n_vertices),
-        n_removed=n_removed,
-        seconds=time.perf_counter() - t0,
-    )
-    log.info("instant meshes: %d quads (target edge %.4g, mean %.4g)", info.n_faces, h, info.mean_edge_length)
-    return mesh, info
+    return Vq, Fq
