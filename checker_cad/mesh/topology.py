@@ -167,67 +167,13 @@ def vertex_rings(F: NDArray[np.int64], n_vertices: int) -> VertexRings:
     vertex of ``f``. Turning counter-clockwise around ``v`` goes from edge ``(v, a)`` to edge
     ``(v, b)`` inside ``f``; the next corner around ``v`` is the one whose next vertex is ``b``.
     """
-    m = F.shape[0]
     v = F.reshape(-1)
     a = np.roll(F, -1, axis=1).reshape(-1)
     b = np.roll(F, 1, axis=1).reshape(-1)
-    nc = 4 * m
-    N = np.int64(n_vertices)
-    # lookup corner by (vertex, next vertex)
-    key_next = v * N + a
-    order = np.argsort(key_next)
-    sorted_keys = key_next[order]
-    want = v * N + b
-    pos = np.searchsorted(sorted_keys, want)
-    pos_c = np.minimum(pos, nc - 1)
-    found = sorted_keys[pos_c] == want
-    succ = np.where(found, order[pos_c], -1)  # CCW successor corner around v
-    has_pred = np.zeros(nc, dtype=bool)
-    has_pred[succ[succ >= 0]] = True
-
-    # chain heads: corners without predecessor (boundary fans); cycles get their min corner
-    heads = np.flatnonzero(~has_pred)
-    visited = np.zeros(nc, dtype=bool)
-    seq_corner: list[NDArray[np.int64]] = []
-    seq_rank: list[NDArray[np.int64]] = []
-
-    def walk(start: NDArray[np.int64]) -> None:
-        cur = start.copy()
-        rank = 0
-        alive = np.ones(cur.shape[0], dtype=bool)
-        while np.any(alive):
-            idx = cur[alive]
-            visited[idx] = True
-            seq_corner.append(idx)
-            seq_rank.append(np.full(idx.shape[0], rank, dtype=np.int64))
-            nxt = succ[idx]
-            ok = nxt >= 0
-            ok[ok] = ~visited[nxt[ok]]
-            new_alive = np.zeros_like(alive)
-            new_alive[np.flatnonzero(alive)[ok]] = True
-            cur[new_alive] = nxt[ok]
-            alive = new_alive
-            rank += 1
-
-    walk(heads)
+    succ = _ccw_successors(v, a, b, np.int64(n_vertices))
+    corners, ranks, heads = _walk_fans(v, succ)
     open_vertex = np.zeros(n_vertices, dtype=bool)
     open_vertex[v[heads]] = True
-    rest = np.flatnonzero(~visited)
-    if rest.size:
-        # one head per vertex: its smallest unvisited corner
-        rv = v[rest]
-        first_idx = np.unique(rv, return_index=True)[1]
-        walk(rest[first_idx])
-    if not np.all(visited):
-        c = int(np.flatnonzero(~visited)[0])
-        raise NonManifoldError(
-            f"vertex {int(v[c])} has more than one fan of faces (a non-manifold 'bow-tie' "
-            "vertex); duplicate the vertex for each fan",
-            vertices=(int(v[c]),),
-            faces=(c // 4,),
-        )
-    corners = np.concatenate(seq_corner)
-    ranks = np.concatenate(seq_rank)
     cv = v[corners]
     counts_per_vertex = np.bincount(v[heads], minlength=n_vertices)
     if np.any(counts_per_vertex > 1):
@@ -255,6 +201,74 @@ def vertex_rings(F: NDArray[np.int64], n_vertices: int) -> VertexRings:
     neighbors[offsets[ov + 1] - 1] = b[corners[last_corner_idx[ov]]]
     closed = ~open_vertex & (n_corner_per_v > 0)
     return VertexRings(offsets, neighbors, closed)
+
+
+def _ccw_successors(v: NDArray[np.int64], a: NDArray[np.int64], b: NDArray[np.int64],
+                    N: np.int64) -> NDArray[np.int64]:
+    """For each of the ``(4m,)`` corners (vertex ``v``, next ``a``, previous ``b``), the
+    counter-clockwise successor corner around ``v`` (the one whose next vertex is ``b``), -1
+    at a boundary."""
+    nc = v.shape[0]
+    key_next = v * N + a  # lookup corner by (vertex, next vertex)
+    order = np.argsort(key_next)
+    sorted_keys = key_next[order]
+    want = v * N + b
+    pos_c = np.minimum(np.searchsorted(sorted_keys, want), nc - 1)
+    return np.where(sorted_keys[pos_c] == want, order[pos_c], -1)
+
+
+def _walk_fans(v: NDArray[np.int64], succ: NDArray[np.int64]
+               ) -> tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.int64]]:
+    """Walk every corner fan (vectorised over fans): the corners in walk order, their rank in
+    their fan, and the heads of the open fans (corners without a predecessor).
+
+    Raises
+    ------
+    NonManifoldError
+        Some corner is on no walk: its vertex has more than one fan.
+    """
+    nc = v.shape[0]
+    has_pred = np.zeros(nc, dtype=bool)
+    has_pred[succ[succ >= 0]] = True
+    # chain heads: corners without predecessor (boundary fans); cycles get their min corner
+    heads = np.flatnonzero(~has_pred)
+    visited = np.zeros(nc, dtype=bool)
+    seq_corner: list[NDArray[np.int64]] = []
+    seq_rank: list[NDArray[np.int64]] = []
+
+    def walk(start: NDArray[np.int64]) -> None:
+        cur = start.copy()
+        rank = 0
+        alive = np.ones(cur.shape[0], dtype=bool)
+        while np.any(alive):
+            idx = cur[alive]
+            visited[idx] = True
+            seq_corner.append(idx)
+            seq_rank.append(np.full(idx.shape[0], rank, dtype=np.int64))
+            nxt = succ[idx]
+            ok = nxt >= 0
+            ok[ok] = ~visited[nxt[ok]]
+            new_alive = np.zeros_like(alive)
+            new_alive[np.flatnonzero(alive)[ok]] = True
+            cur[new_alive] = nxt[ok]
+            alive = new_alive
+            rank += 1
+
+    walk(heads)
+    rest = np.flatnonzero(~visited)
+    if rest.size:
+        # one head per vertex: its smallest unvisited corner
+        first_idx = np.unique(v[rest], return_index=True)[1]
+        walk(rest[first_idx])
+    if not np.all(visited):
+        c = int(np.flatnonzero(~visited)[0])
+        raise NonManifoldError(
+            f"vertex {int(v[c])} has more than one fan of faces (a non-manifold 'bow-tie' "
+            "vertex); duplicate the vertex for each fan",
+            vertices=(int(v[c]),),
+            faces=(c // 4,),
+        )
+    return np.concatenate(seq_corner), np.concatenate(seq_rank), heads
 
 
 def boundary_loops(
