@@ -24,6 +24,7 @@ CAD libraries are imported lazily (this module is imported only by CAD-facing co
 from __future__ import annotations
 
 import logging
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -172,71 +173,69 @@ class BrepProjector:
         P = np.asarray(P, dtype=np.float64).reshape(-1, 3)
         k = len(P)
         k_seeds = max(1, min(k_seeds, len(self._seed_face)))
-        best_d = np.full(k, np.inf)
-        foot = np.zeros((k, 3))
-        normal = np.zeros((k, 3))
-        face_of = np.zeros(k, dtype=np.int64)
-        param = np.zeros((k, 2))
-        on_bound = np.zeros(k, dtype=bool)
-
-        def run(rows: np.ndarray, fids: np.ndarray, uv_rows: np.ndarray) -> None:
-            for f in np.unique(fids):
-                pick = fids == f
-                sel = rows[pick]
-                fm = self.faces[int(f)]
-                uv = uv_rows[pick]
-                u, v = fm.newton(P[sel], uv[:, 0], uv[:, 1])
-                if exact:
-                    u, v, X, N = fm.refine_exact(P[sel], u, v)
-                else:
-                    X, Su, Sv = fm.eval(u, v)
-                    N = fm._unit_normals(X, u, v, np.cross(Su, Sv))
-                d = np.linalg.norm(P[sel] - X, axis=1)
-                better = d < best_d[sel]
-                s = sel[better]
-                best_d[s] = d[better]
-                foot[s] = X[better]
-                normal[s] = N[better]  # type: ignore[index]
-                face_of[s] = f
-                param[s, 0] = u[better]
-                param[s, 1] = v[better]
-                on_bound[s] = fm.on_bound(u[better], v[better])
-
-        def stuck() -> np.ndarray:
-            # not a stationary point: tangential residual left (at a pole, across a seam)
-            r = P - foot
-            tang = r - np.einsum("ij,ij->i", r, normal)[:, None] * normal
-            out = np.linalg.norm(tang, axis=1) > 1e-6 * (best_d + 1e-3 * self.bbox_diagonal)
-            return out & ~on_bound
-
+        best = _Feet.empty(k)
         all_rows = np.arange(k)
         warm = start is not None and len(start.index) == k
         if warm:
-            run(all_rows, start.index, start.param)  # type: ignore[union-attr]
+            self._newton(P, best, all_rows, start.index, start.param, exact)  # type: ignore[union-attr]
             # only points that are stuck, or at a face edge of a multi-face shape, look further
-            rows = np.flatnonzero(stuck() | (on_bound & (len(self.faces) > 1)))
+            rows = np.flatnonzero(self._stuck(P, best) | (best.on_bound & (len(self.faces) > 1)))
             if len(rows) == 0:
-                return Projection(foot, normal, face_of, param, best_d)
+                return best.projection()
             _, idx = self._tree.query(P[rows], k=k_seeds)
             idx = idx.reshape(len(rows), -1)
-            first_face = face_of[rows]
+            first_face = best.face_of[rows]
             first_col = 0
         else:
             rows = all_rows
             _, idx = self._tree.query(P, k=k_seeds)
             idx = idx.reshape(k, -1)
             first_face = self._seed_face[idx[:, 0]]
-            run(rows, first_face, self._seed_uv[idx[:, 0]])
+            self._newton(P, best, rows, first_face, self._seed_uv[idx[:, 0]], exact)
             first_col = 1
         # further seeds: those on another face than the first, and every seed of stuck points
         for col in range(first_col, idx.shape[1]):
             sid = idx[:, col]
             fids = self._seed_face[sid]
-            want = (fids != first_face) | stuck()[rows]
+            want = (fids != first_face) | self._stuck(P, best)[rows]
             if not np.any(want):
                 break
-            run(rows[want], fids[want], self._seed_uv[sid[want]])
-        return Projection(foot, normal, face_of, param, best_d)
+            self._newton(P, best, rows[want], fids[want], self._seed_uv[sid[want]], exact)
+        return best.projection()
+
+    def _newton(self, P: np.ndarray, best: "_Feet", rows: np.ndarray, fids: np.ndarray,
+                uv_rows: np.ndarray, exact: bool) -> None:
+        """Newton projections of ``P[rows]`` from seeds (face ``fids``, parameters ``uv_rows
+        (r, 2)``); feet closer than ``best``'s replace them."""
+        for f in np.unique(fids):
+            pick = fids == f
+            sel = rows[pick]
+            fm = self.faces[int(f)]
+            uv = uv_rows[pick]
+            u, v = fm.newton(P[sel], uv[:, 0], uv[:, 1])
+            if exact:
+                u, v, X, N = fm.refine_exact(P[sel], u, v)
+            else:
+                X, Su, Sv = fm.eval(u, v)
+                N = fm._unit_normals(X, u, v, np.cross(Su, Sv))
+            d = np.linalg.norm(P[sel] - X, axis=1)
+            better = d < best.d[sel]
+            s = sel[better]
+            best.d[s] = d[better]
+            best.foot[s] = X[better]
+            best.normal[s] = N[better]  # type: ignore[index]
+            best.face_of[s] = f
+            best.param[s, 0] = u[better]
+            best.param[s, 1] = v[better]
+            best.on_bound[s] = fm.on_bound(u[better], v[better])
+
+    def _stuck(self, P: np.ndarray, best: "_Feet") -> np.ndarray:
+        """Feet that are not stationary points: a tangential residual is left (at a pole,
+        across a seam), away from the face bounds."""
+        r = P - best.foot
+        tang = r - np.einsum("ij,ij->i", r, best.normal)[:, None] * best.normal
+        out = np.linalg.norm(tang, axis=1) > 1e-6 * (best.d + 1e-3 * self.bbox_diagonal)
+        return out & ~best.on_bound
 
     def project_to_boundary(self, P: np.ndarray) -> Projection:
         """Project points onto the nearest boundary (free edge) or sharp feature curve.
@@ -281,3 +280,23 @@ class BrepProjector:
         """A projector callable that sends the mesh's boundary vertices to boundary curves
         (:func:`checker_cad.projection.boundary_reference`)."""
         return boundary_reference(self, boundary_mask, V0, tol=tol)
+
+
+@dataclass
+class _Feet:
+    """The closest feet found so far for ``k`` points (:meth:`BrepProjector.project`)."""
+
+    d: np.ndarray  # (k,) distances, inf before the first foot
+    foot: np.ndarray  # (k, 3)
+    normal: np.ndarray  # (k, 3)
+    face_of: np.ndarray  # (k,) int64
+    param: np.ndarray  # (k, 2)
+    on_bound: np.ndarray  # (k,) bool: the foot is on its face's parameter bounds
+
+    @classmethod
+    def empty(cls, k: int) -> "_Feet":
+        return cls(np.full(k, np.inf), np.zeros((k, 3)), np.zeros((k, 3)),
+                   np.zeros(k, dtype=np.int64), np.zeros((k, 2)), np.zeros(k, dtype=bool))
+
+    def projection(self) -> Projection:
+        return Projection(self.foot, self.normal, self.face_of, self.param, self.d)
