@@ -167,18 +167,45 @@ def checkerboard_pattern(mesh: QuadMesh, lam: float = 0.5) -> Pattern:
     edge_pts = wi * V[i] + (1.0 - wi) * V[j]
     E = edges.shape[0]
 
+    black = mesh.face_edges.copy()  # edge id == pattern vertex id of its point
+    bverts, wverts, white = _white_faces(mesh)
+    vertices = np.concatenate([edge_pts, V[bverts]], axis=0)
+    return Pattern(
+        vertices=vertices,
+        black=black,
+        white=white,
+        control_face=np.arange(mesh.n_faces, dtype=np.int64),
+        white_vertex=wverts,
+        edge_points=np.arange(E, dtype=np.int64),
+        lam=lam,
+        bipartite=bool(bipartite),
+    )
+
+
+def _white_faces(mesh: QuadMesh) -> tuple[NDArray[np.int64], NDArray[np.int64],
+                                           list[NDArray[np.int64]]]:
+    """The white faces of a control mesh's pattern: one per used vertex, the pattern vertices
+    of its ring edges in ring order (edge id = pattern vertex id), a boundary vertex's own
+    pattern vertex (numbered ``E + k`` after the edge points) first.
+
+    Returns
+    -------
+    bverts : (b,) int64
+        Boundary vertices, in the order their own pattern vertices are numbered.
+    wverts : (w,) int64
+        The vertex of each white face.
+    white : list of (s,) int64
+    """
+    edges = mesh.edges
+    E = edges.shape[0]
     rings = mesh.rings
     deg = rings.degree
     used = deg > 0
     boundary = used & ~rings.closed
     bverts = np.flatnonzero(boundary).astype(np.int64)
-    vertices = np.concatenate([edge_pts, V[bverts]], axis=0)
     self_index = np.full(mesh.n_vertices, -1, dtype=np.int64)
     self_index[bverts] = E + np.arange(bverts.size, dtype=np.int64)
-
-    black = mesh.face_edges.copy()  # edge id == pattern vertex id of its point
-
-    # white faces: edge ids of (v, ring neighbour) in ring order
+    # edge ids of (v, ring neighbour) in ring order
     n = np.int64(mesh.n_vertices)
     owner = np.repeat(np.arange(mesh.n_vertices, dtype=np.int64), deg)
     nb = rings.neighbors
@@ -199,14 +226,4 @@ def checkerboard_pattern(mesh: QuadMesh, lam: float = 0.5) -> Pattern:
     pos_map = np.zeros(mesh.n_vertices, dtype=np.int64)
     pos_map[wverts] = starts[:-1]
     flat[pos_map[owner] + shift[owner] + local] = eid
-    white = np.split(flat, starts[1:-1])
-    return Pattern(
-        vertices=vertices,
-        black=black,
-        white=white,
-        control_face=np.arange(mesh.n_faces, dtype=np.int64),
-        white_vertex=wverts,
-        edge_points=np.arange(E, dtype=np.int64),
-        lam=lam,
-        bipartite=bool(bipartite),
-    )
+    return bverts, wverts, np.split(flat, starts[1:-1])
