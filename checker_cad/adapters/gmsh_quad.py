@@ -239,10 +239,7 @@ def gmsh_quad_mesh(
     lo, hi = shape_bbox(occ)
     diag = float(np.linalg.norm(hi - lo))
     h = edge_length_for(shape_area(occ), edge_length=edge_length, n_faces=n_faces)
-    closed = _check_shape(occ, diag, h, closed)
-    unknown = [a for a in attempts if a not in _ATTEMPT_SPECS]
-    if unknown:
-        raise ValueError(f"unknown gmsh attempts {unknown}: choose from {list(_ATTEMPT_SPECS)}")
+    closed = _check_shape(occ, diag, h, closed, attempts)
     tried: list[tuple[str, str]] = []
     projector: list[Any] = []  # the shape's BrepProjector, made on first use
     with tempfile.TemporaryDirectory(prefix="checker_cad_gmsh_") as tmp:
@@ -259,17 +256,12 @@ def gmsh_quad_mesh(
                 tried.append((name, mesh))
                 continue
             tried.append((name, "ok"))
-            info = GmshInfo(
-                algorithm=name,
-                edge_length=h,
-                mean_edge_length=float(mesh.mean_edge_length),
-                n_faces=int(mesh.n_faces),
-                n_vertices=int(mesh.n_vertices),
-                closed=bool(not np.any(mesh.boundary_edge_mask)),
-                tried=tuple(tried),
+            return mesh, GmshInfo(
+                algorithm=name, edge_length=h, mean_edge_length=float(mesh.mean_edge_length),
+                n_faces=int(mesh.n_faces), n_vertices=int(mesh.n_vertices),
+                closed=bool(not np.any(mesh.boundary_edge_mask)), tried=tuple(tried),
                 seconds=time.perf_counter() - t0,
             )
-            return mesh, info
     detail = "; ".join(f"{n}: {why}" for n, why in tried)
     raise MeshingError(
         f"gmsh could not make an all-quad mesh with edge length {h:.4g} (tried {detail}). "
@@ -279,11 +271,15 @@ def gmsh_quad_mesh(
     )
 
 
-def _check_shape(occ: Any, diag: float, h: float, closed: bool | None) -> bool:
+def _check_shape(occ: Any, diag: float, h: float, closed: bool | None,
+                 attempts: Sequence[str]) -> bool:
     """Refuse a shape too small for edge length ``h`` or open when ``closed``; the closedness
     to require (default: closed exactly when the shape has no open edge)."""
     from checker_cad.adapters.inputs import free_edge_count
 
+    unknown = [a for a in attempts if a not in _ATTEMPT_SPECS]
+    if unknown:
+        raise ValueError(f"unknown gmsh attempts {unknown}: choose from {list(_ATTEMPT_SPECS)}")
     if diag < 2.0 * h:
         raise FaceTooSmallError(
             f"the shape is {diag:.4g} across (bounding-box diagonal), too small for edge length "

@@ -155,14 +155,9 @@ def remesh_triangles(
             f"the quad remesh is not a valid quad mesh ({err}); try another edge length",
             tried=["instant-meshes"],
         ) from err
-    info = RemeshInfo(
-        edge_length=h,
-        mean_edge_length=float(mesh.mean_edge_length),
-        n_faces=int(mesh.n_faces),
-        n_vertices=int(mesh.n_vertices),
-        n_removed=n_removed,
-        seconds=time.perf_counter() - t0,
-    )
+    info = RemeshInfo(edge_length=h, mean_edge_length=float(mesh.mean_edge_length),
+                      n_faces=int(mesh.n_faces), n_vertices=int(mesh.n_vertices),
+                      n_removed=n_removed, seconds=time.perf_counter() - t0)
     log.info("instant meshes: %d quads (target edge %.4g, mean %.4g)", info.n_faces, h, info.mean_edge_length)
     return mesh, info
 

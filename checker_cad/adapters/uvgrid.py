@@ -224,28 +224,24 @@ def uv_grid_mesh(
     u, length_u = arc_length_parameters(smp.us, smp.seg_u, n_u)
     v, length_v = arc_length_parameters(smp.vs, smp.seg_v, n_v)
     mesh, uv = _grid(ev, u, v, smp.closed_u, smp.closed_v)
-    Q = mesh.V[mesh.F]  # (m, 4, 3)
-    e_u = 0.5 * (np.linalg.norm(Q[:, 1] - Q[:, 0], axis=1) + np.linalg.norm(Q[:, 2] - Q[:, 3], axis=1))
-    e_v = 0.5 * (np.linalg.norm(Q[:, 3] - Q[:, 0], axis=1) + np.linalg.norm(Q[:, 2] - Q[:, 1], axis=1))
-    ratio = e_u / np.maximum(e_v, 1e-300)
+    ratio = _uv_aspect(mesh)
     info = UVGridInfo(
-        n_u=n_u,
-        n_v=n_v,
-        edge_length=edge_length,
-        mean_edge_length=float(mesh.mean_edge_length),
-        length_u=length_u,
-        length_v=length_v,
-        aspect_min=float(ratio.min()),
-        aspect_max=float(ratio.max()),
-        closed_u=smp.closed_u,
-        closed_v=smp.closed_v,
-        u=u,
-        v=v,
+        n_u=n_u, n_v=n_v, edge_length=edge_length, mean_edge_length=float(mesh.mean_edge_length),
+        length_u=length_u, length_v=length_v, aspect_min=float(ratio.min()),
+        aspect_max=float(ratio.max()), closed_u=smp.closed_u, closed_v=smp.closed_v, u=u, v=v,
         uv=uv,
     )
     log.info("UV grid %d x %d quads, target edge %.4g, mean edge %.4g", n_u, n_v, edge_length,
              info.mean_edge_length)
     return mesh, info
+
+
+def _uv_aspect(mesh: Any) -> NDArray[np.float64]:
+    """Per quad: its mean u-edge length over its mean v-edge length, ``(m,)``."""
+    Q = mesh.V[mesh.F]  # (m, 4, 3)
+    e_u = 0.5 * (np.linalg.norm(Q[:, 1] - Q[:, 0], axis=1) + np.linalg.norm(Q[:, 2] - Q[:, 3], axis=1))
+    e_v = 0.5 * (np.linalg.norm(Q[:, 3] - Q[:, 0], axis=1) + np.linalg.norm(Q[:, 2] - Q[:, 1], axis=1))
+    return e_u / np.maximum(e_v, 1e-300)
 
 
 @dataclass(frozen=True)

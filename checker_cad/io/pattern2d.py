@@ -273,19 +273,19 @@ def parse_svg_subpaths(d: str, *, samples: int = 16) -> list[NDArray[np.float64]
     start = np.zeros(2)
     last_ctrl: NDArray | None = None
     cmd = ""
-    i = 0
+    pos = [0]  # the next token
 
     def num() -> float:
-        nonlocal i
+        i = pos[0]
         if i >= len(toks) or toks[i].isalpha():
             raise BoundaryError(f"SVG path: command {cmd!r} is missing numbers near token {i}")
-        i += 1
-        return float(toks[i - 1])
+        pos[0] = i + 1
+        return float(toks[i])
 
-    while i < len(toks):
-        if toks[i].isalpha():
-            cmd = toks[i]
-            i += 1
+    while pos[0] < len(toks):
+        if toks[pos[0]].isalpha():
+            cmd = toks[pos[0]]
+            pos[0] += 1
             if cmd in "Zz":
                 if pts:
                     subpaths.append(np.concatenate(pts, axis=0))
@@ -295,56 +295,55 @@ def parse_svg_subpaths(d: str, *, samples: int = 16) -> list[NDArray[np.float64]
         elif cmd == "":
             raise BoundaryError("SVG path: numbers before any command")
         rel = cmd.islower()
-        C = cmd.upper()
-        base = cur if rel else np.zeros(2)
-        if C == "M":
+        if cmd.upper() == "M":
             if pts:  # a new sub-path without a Z before it
                 subpaths.append(np.concatenate(pts, axis=0))
                 pts = []
-            cur = base + np.array([num(), num()])
+            cur = (cur if rel else np.zeros(2)) + np.array([num(), num()])
             start = cur.copy()
             pts.append(cur[None])
             cmd = "l" if rel else "L"
             last_ctrl = None
-        elif C == "L":
-            cur = base + np.array([num(), num()])
-            pts.append(cur[None])
-            last_ctrl = None
-        elif C == "H":
-            cur = np.array([(cur[0] if rel else 0.0) + num(), cur[1]])
-            pts.append(cur[None])
-            last_ctrl = None
-        elif C == "V":
-            cur = np.array([cur[0], (cur[1] if rel else 0.0) + num()])
-            pts.append(cur[None])
-            last_ctrl = None
-        elif C in "CS":
-            if C == "C":
-                c1 = base + np.array([num(), num()])
-            else:
-                c1 = 2 * cur - last_ctrl if last_ctrl is not None else cur.copy()
-            c2 = base + np.array([num(), num()])
-            p = base + np.array([num(), num()])
-            pts.append(_bezier(np.array([cur, c1, c2, p]), samples))
-            last_ctrl, cur = c2, p
-        elif C in "QT":
-            if C == "Q":
-                c1 = base + np.array([num(), num()])
-            else:
-                c1 = 2 * cur - last_ctrl if last_ctrl is not None else cur.copy()
-            p = base + np.array([num(), num()])
-            pts.append(_bezier(np.array([cur, c1, p]), samples))
-            last_ctrl, cur = c1, p
-        elif C == "A":
-            rx, ry, rot, la, sw = num(), num(), num(), num(), num()
-            p = base + np.array([num(), num()])
-            pts.append(_arc(cur, rx, ry, rot, bool(la), bool(sw), p, samples))
-            cur, last_ctrl = p, None
-        else:
-            raise BoundaryError(f"SVG path: unsupported command {cmd!r}")
+            continue
+        piece, cur, last_ctrl = _svg_segment(cmd, cur, last_ctrl, num, samples)
+        pts.append(piece)
     if pts:
         subpaths.append(np.concatenate(pts, axis=0))
     return subpaths or [np.zeros((0, 2))]
+
+
+def _svg_segment(cmd: str, cur: NDArray, last_ctrl: NDArray | None, num: Any,
+                 samples: int) -> tuple[NDArray, NDArray, NDArray | None]:
+    """One drawing segment of SVG path command ``cmd`` (not M or Z) from ``cur``: its sampled
+    points ``(k, 2)``, the new current point and the last control point (for S and T)."""
+    rel = cmd.islower()
+    C = cmd.upper()
+    base = cur if rel else np.zeros(2)
+    if C == "L":
+        p = base + np.array([num(), num()])
+        return p[None], p, None
+    if C == "H":
+        p = np.array([(cur[0] if rel else 0.0) + num(), cur[1]])
+        return p[None], p, None
+    if C == "V":
+        p = np.array([cur[0], (cur[1] if rel else 0.0) + num()])
+        return p[None], p, None
+    if C in "CSQT":
+        if C in "CQ":
+            c1 = base + np.array([num(), num()])
+        else:
+            c1 = 2 * cur - last_ctrl if last_ctrl is not None else cur.copy()
+        if C in "CS":
+            c2 = base + np.array([num(), num()])
+            p = base + np.array([num(), num()])
+            return _bezier(np.array([cur, c1, c2, p]), samples), p, c2
+        p = base + np.array([num(), num()])
+        return _bezier(np.array([cur, c1, p]), samples), p, c1
+    if C == "A":
+        rx, ry, rot, la, sw = num(), num(), num(), num(), num()
+        p = base + np.array([num(), num()])
+        return _arc(cur, rx, ry, rot, bool(la), bool(sw), p, samples), p, None
+    raise BoundaryError(f"SVG path: unsupported command {cmd!r}")
 
 
 def _read_svg_file(path: Path) -> list[NDArray[np.float64]]:

@@ -18,6 +18,17 @@ from checker_cad.io.atomic import atomic_path
 __all__ = ["render_pattern_png"]
 
 
+def _black_tones(black: list[np.ndarray]) -> np.ndarray:
+    """A dark tone per black rectangle ``(4, 2)`` by its aspect-ratio class, ``(m,)`` str."""
+    B = np.stack(black)
+    a = np.linalg.norm(B[:, 1] - B[:, 0], axis=1)
+    b = np.linalg.norm(B[:, 2] - B[:, 1], axis=1)
+    r = np.round(np.maximum(a, b) / np.maximum(np.minimum(a, b), 1e-12), 2)
+    kinds = np.unique(r, return_inverse=True)[1].reshape(-1)
+    tones = np.array(["#111111", "#2b2d42", "#3d2b1f", "#1b3a2f"])
+    return tones[kinds % len(tones)]
+
+
 def render_pattern_png(
     path: str | os.PathLike[str],
     pattern: Any,
@@ -73,16 +84,7 @@ def render_pattern_png(
     if polys["white"]:
         ax.add_collection(PolyCollection(polys["white"], facecolors="#f6f3ec", edgecolors="#a0a0a0", linewidths=lw))
     if polys["black"]:
-        if tint_kinds:
-            B = np.stack(polys["black"])
-            a = np.linalg.norm(B[:, 1] - B[:, 0], axis=1)
-            b = np.linalg.norm(B[:, 2] - B[:, 1], axis=1)
-            r = np.round(np.maximum(a, b) / np.maximum(np.minimum(a, b), 1e-12), 2)
-            kinds = np.unique(r, return_inverse=True)[1].reshape(-1)
-            tones = np.array(["#111111", "#2b2d42", "#3d2b1f", "#1b3a2f"])
-            face = tones[kinds % len(tones)]
-        else:
-            face = "#121212"
+        face = _black_tones(polys["black"]) if tint_kinds else "#121212"
         ax.add_collection(PolyCollection(polys["black"], facecolors=face, edgecolors="none"))
     if polys["tiles"]:
         ax.add_collection(PolyCollection(polys["tiles"], facecolors="none", edgecolors="#d1495b",
