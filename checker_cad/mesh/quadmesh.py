@@ -21,29 +21,9 @@ from checker_cad.mesh import geometry, topology
 __all__ = ["QuadMesh", "validate_quads"]
 
 
-def validate_quads(V: ArrayLike, F: Any) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
-    """Coerce and check vertex and face arrays.
-
-    Parameters
-    ----------
-    V : (n, 3) array_like of float
-    F : (m, 4) array_like of int, or a sequence of faces (checked for length 4 each)
-
-    Returns
-    -------
-    V : (n, 3) float64, F : (m, 4) int64
-
-    Raises
-    ------
-    EmptyMeshError, NonQuadFaceError, IndexOutOfRangeError, RepeatedVertexError, NonFiniteError
-        Each names the offending face or vertex index (0-based).
-    """
-    try:
-        Vf = np.asarray(V, dtype=np.float64)
-    except (TypeError, ValueError) as err:
-        raise MeshValidationError(f"V cannot be read as (n, 3) float coordinates: {err}") from err
-    if Vf.ndim != 2 or Vf.shape[1] != 3:
-        raise MeshValidationError(f"V has shape {Vf.shape}, expected (n, 3) vertex coordinates")
+def _face_array(F: Any) -> NDArray[np.int64]:
+    """``F`` as an ``(m, 4)`` int64 array (rows of 4 integral vertex indices), or the error
+    naming the first bad face."""
     if isinstance(F, np.ndarray) and F.ndim == 2:
         Fa = F
     else:
@@ -72,7 +52,33 @@ def validate_quads(V: ArrayLike, F: Any) -> tuple[NDArray[np.float64], NDArray[n
     if Fa.size and not np.issubdtype(Fa.dtype, np.integer):
         if not np.all(np.mod(Fa, 1) == 0):
             raise MeshValidationError("F holds non-integer vertex indices")
-    Fi = Fa.astype(np.int64).reshape(-1, 4)
+    return Fa.astype(np.int64).reshape(-1, 4)
+
+
+def validate_quads(V: ArrayLike, F: Any) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
+    """Coerce and check vertex and face arrays.
+
+    Parameters
+    ----------
+    V : (n, 3) array_like of float
+    F : (m, 4) array_like of int, or a sequence of faces (checked for length 4 each)
+
+    Returns
+    -------
+    V : (n, 3) float64, F : (m, 4) int64
+
+    Raises
+    ------
+    EmptyMeshError, NonQuadFaceError, IndexOutOfRangeError, RepeatedVertexError, NonFiniteError
+        Each names the offending face or vertex index (0-based).
+    """
+    try:
+        Vf = np.asarray(V, dtype=np.float64)
+    except (TypeError, ValueError) as err:
+        raise MeshValidationError(f"V cannot be read as (n, 3) float coordinates: {err}") from err
+    if Vf.ndim != 2 or Vf.shape[1] != 3:
+        raise MeshValidationError(f"V has shape {Vf.shape}, expected (n, 3) vertex coordinates")
+    Fi = _face_array(F)
     if Fi.shape[0] == 0 or Vf.shape[0] == 0:
         raise EmptyMeshError(
             f"the mesh is empty ({Vf.shape[0]} vertices, {Fi.shape[0]} faces); give at least one quad"
