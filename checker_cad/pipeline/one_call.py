@@ -85,6 +85,7 @@ def checkerboard(
     """
     from checker_cad.pipeline.regions import checkerboard_regions, split_regions
 
+    t0 = time.perf_counter()
     settings = {"source": _source(shape_or_path), "planar": bool(planar), "lam": float(lam),
                 "tolerance": tolerance, "max_aspect": float(max_aspect)}
     regions = split_regions(shape_or_path, method)
@@ -96,24 +97,28 @@ def checkerboard(
             tolerance=tolerance, **optimizer_kwargs,
         )
         return dataclasses.replace(res, settings=settings)
-    t = {}
-    t0 = time.perf_counter()
     control, opt = remesh_and_optimise(
         shape_or_path, edge_length=edge_length, n_faces=n_faces, method=method, closed=closed,
         max_faces=max_faces, planar=planar, ratio=ratio, close=close, fix_boundary=fix_boundary,
         max_iter=max_iter, tolerance=tolerance, **optimizer_kwargs,
     )
-    t["remesh"] = control.seconds
-    t["optimise"] = time.perf_counter() - t0 - control.seconds
+    res = _pattern_and_panels(control, opt, lam, thickness, settings, t0)
+    log.info("%s", res.summary())
+    return res
+
+
+def _pattern_and_panels(control: Any, opt: Any, lam: float, thickness: float | None,
+                        settings: dict[str, Any], t0: float) -> CheckerboardResult:
+    """Stages 3 and 4 after :func:`remesh_and_optimise` (started at ``t0``): the pattern and,
+    with a thickness, the panels, with the stages' seconds."""
+    t = {"remesh": control.seconds, "optimise": time.perf_counter() - t0 - control.seconds}
     t2 = time.perf_counter()
     pattern, metrics, normals = make_pattern(opt.mesh, lam=lam, projector=control.projector)
     t["pattern"] = time.perf_counter() - t2
     panels = timed_panels(pattern, normals, thickness, t)
     t["total"] = time.perf_counter() - t0
-    res = CheckerboardResult(control, opt, pattern, metrics, normals, panels, thickness, t,
-                             settings)
-    log.info("%s", res.summary())
-    return res
+    return CheckerboardResult(control, opt, pattern, metrics, normals, panels, thickness, t,
+                              settings)
 
 
 def _source(shape_or_path: Any) -> str | None:
