@@ -23,15 +23,24 @@ from __future__ import annotations
 import abc
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any, ClassVar
+from typing import Any, ClassVar, Protocol
 
 import numpy as np
 from numpy.typing import NDArray
 
 from checker_cad.tiling.placements import Placements
 
-if TYPE_CHECKING:
-    from checker_cad.tiling.model import TilingModel
+class TilingModel(Protocol):
+    """What a constraint sees of :class:`checker_cad.tiling.model.TilingModel` (a Protocol,
+    so that this module does not import the model module, which imports it)."""
+
+    model: Any  # the CP-SAT CpModel
+    placements: Placements
+    x_index: NDArray[np.int64]  # (N,) proto index of each point's auxiliary variable
+
+    def lit(self, i: int) -> Any: ...
+
+    def new_vars(self, n: int) -> int: ...
 
 __all__ = [
     "CONSTRAINTS",
