@@ -414,13 +414,13 @@ def extract_lattice(
         tri[v], bary[v] = found[tuple(uniq[v].tolist())]
     out = np.flatnonzero(~is_in)
     _snap(out, pos, bary, edge, bnd)
-    _snap_corners(out, pos, bary, edge, st, bnd, corners)
+    pinned = _snap_corners(out, pos, bary, edge, st, bnd, corners)
     on_b = ~is_in
     F = inv.reshape(-1, 4)
     n_cells = len(F)
     for _ in range(max_passes):
         F = _merge_boundary(F, pos, on_b)
-        F = _drop_bad_cells(F, pos)
+        F = _drop_bad_cells(_absorb_triangles(F, pos, on_b, pinned), pos)
         if len(F) == 0:
             break
         be, nb = _quad_boundary_edges(F)
@@ -433,7 +433,7 @@ def extract_lattice(
             _snap(exposed, pos, bary, edge, bnd)
             tri[exposed] = -1
             on_b[exposed] = True
-    F = _drop_bad_cells(_merge_boundary(F, pos, on_b), pos)
+    F = _drop_bad_cells(_absorb_triangles(_merge_boundary(F, pos, on_b), pos, on_b, pinned), pos)
     used, F = np.unique(F, return_inverse=True)
     F = F.reshape(-1, 4)
     return LatticeMesh(F, pos[used], tri[used], bary[used], edge[used], on_b[used], n_cells - len(F))
@@ -460,10 +460,12 @@ def _snap(rows: NDArray[np.int64], pos: NDArray, bary: NDArray, edge: NDArray, b
 
 
 def _snap_corners(rows: NDArray[np.int64], pos: NDArray, bary: NDArray, edge: NDArray,
-                  st: NDArray, bnd: _Boundary, corners: NDArray[np.int64] | None) -> None:
-    """Put the boundary vertex nearest to each patch corner exactly on it (in place)."""
+                  st: NDArray, bnd: _Boundary, corners: NDArray[np.int64] | None) -> set[int]:
+    """Put the boundary vertex nearest to each patch corner exactly on it (in place); the set of
+    the vertices so pinned."""
+    pinned: set[int] = set()
     if corners is None or len(corners) == 0 or rows.size == 0:
-        return
+        return pinned
     tree = cKDTree(pos[rows])
     for c in np.asarray(corners, dtype=np.int64).tolist():
         d, k = tree.query(st[c])
@@ -476,6 +478,67 @@ def _snap_corners(rows: NDArray[np.int64], pos: NDArray, bary: NDArray, edge: ND
         pos[v] = st[c]
         bary[v] = (1.0, 0.0, 0.0)
         edge[v] = bnd.edges[e[0]]
+        pinned.add(int(v))
+    return pinned
+
+
+def _absorb_triangles(F: NDArray[np.int64], pos: NDArray[np.float64], on_b: NDArray[np.bool_],
+                      pinned: set[int]) -> NDArray[np.int64]:
+    """Merge each boundary cell that has collapsed into a triangle into its neighbour.
+
+    Where the boundary crosses a lattice row obliquely (a *step* of the staircase), two snapped
+    corners of one cell merge and leave a triangle ``(a, c, v)`` with ``a, c`` on the boundary.
+    Dropping it would expose ``v``, snap it, and collapse the next cell: a cascade that ends
+    in a notch (a boundary vertex in one cell, between collinear boundary edges, whose white
+    face is degenerate). Instead, when the boundary vertex ``c`` belongs to the triangle and
+    one other cell ``(v, c, d, w)`` only, the two become the quad ``(a, d, w, v)``: ``c`` is
+    removed and ``v`` becomes an interior vertex of valence 3.
+
+    Parameters
+    ----------
+    F : (m, 4) int64
+        Cells; a triangle repeats one corner.
+    pos : (k, 2) float64
+    on_b : (k,) bool
+    pinned : set of int
+        Vertices on patch corners (never removed).
+
+    Returns
+    -------
+    (m', 4) int64
+    """
+    F = F.copy()
+    alive = np.ones(len(F), dtype=bool)
+    cells_of: dict[int, list[int]] = {}
+    for k, f in enumerate(F.tolist()):
+        for v in set(f):
+            cells_of.setdefault(v, []).append(k)
+    for k, f in enumerate(F.tolist()):
+        ring = [v for j, v in enumerate(f) if v != f[j - 1]]
+        if not alive[k] or len(ring) != 3 or int(on_b[ring].sum()) != 2:
+            continue
+        i = next(j for j in range(3) if not on_b[ring[j]])
+        v, a_, c_ = ring[i], ring[(i + 1) % 3], ring[(i + 2) % 3]  # ccw (v, a, c)
+        for a, c, back in ((a_, c_, False), (c_, a_, True)):
+            if c in pinned:
+                continue
+            other = [q for q in cells_of.get(c, []) if q != k and alive[q]]
+            if len(other) != 1:
+                continue
+            g = F[other[0]].tolist()
+            j = g.index(c)
+            # the shared edge (c, v) runs the other way in the neighbour: v just before
+            # (triangle edge c -> v) or just after (v -> c) c
+            if not back and g[j - 1] != v or back and g[(j + 1) % 4] != v:
+                continue
+            quad = g[:j] + [a] + g[j + 1:]
+            if _cell_area(pos[quad][None])[0] <= MIN_CELL_AREA or len(set(quad)) != 4:
+                continue
+            F[other[0]] = quad
+            alive[k] = False
+            cells_of.setdefault(a, []).append(other[0])
+            break
+    return F[alive]
 
 
 def _drop_bad_cells(F: NDArray[np.int64], pos: NDArray[np.float64]) -> NDArray[np.int64]:

@@ -112,7 +112,7 @@ def test_principal_kit_from_written_files(principal_run):
     assert rem["method"] == "principal" and rem["fallback_reason"] is None
     # the remeshed input: interior diagonals on the principal directions
     assert rem["alignment"]["interior_quads"]["median_deg"] <= 0.5
-    assert rem["umbilics"] == [] and rem["irregular_vertices"] == []
+    assert rem["umbilics"] == []
     # black rectangles: corners at 90 degrees
     assert np.abs(corner_angles_deg(P, black) - 90.0).max() < 1e-6
     # interior (4-corner) white faces planar
@@ -121,6 +121,11 @@ def test_principal_kit_from_written_files(principal_run):
 
     control = read_obj(out / "control.obj")
     interior_white = four & ~control.boundary_vertex_mask[np.asarray(pattern["white_vertex"])]
+    # irregular vertices only where the boundary steps across a lattice row: valence 3, next
+    # to the boundary, and the report lists them
+    val = np.bincount(control.F.ravel(), minlength=control.n_vertices)
+    irregular = np.flatnonzero(~control.boundary_vertex_mask & (val != 4))
+    assert len(rem["irregular_vertices"]) == len(irregular) and set(val[irregular].tolist()) <= {3}
     assert pl[interior_white].max() <= 1e-6
     # control mesh and pattern on the B-rep (OCP distance)
     diag = report["distance"]["bbox_diagonal"]
