@@ -33,6 +33,7 @@ __all__ = [
     "CadInputError",
     "MeshingError",
     "ExportError",
+    "OutputLockedError",
     "BackendNotInstalledError",
     "NoFacesError",
     "OpenSurfaceError",
@@ -186,6 +187,20 @@ class MeshingError(CheckerCadError, RuntimeError):
 
 class ExportError(CheckerCadError, RuntimeError):
     """Writing an output file failed."""
+
+
+class OutputLockedError(ExportError):
+    """Another live run writes into the same output folder.
+
+    Attributes
+    ----------
+    pid : int
+        The process holding the lock.
+    """
+
+    def __init__(self, message: str, *, pid: int = 0) -> None:
+        super().__init__(message)
+        self.pid = int(pid)
 
 
 class BackendNotInstalledError(CheckerCadError, ImportError):

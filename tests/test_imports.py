@@ -225,7 +225,7 @@ def test_graph_sees_the_package(graph):
     assert "checker_cad.pipeline" in graph["checker_cad.cad.build123d_objects"]  # lazy, in a method
     assert "checker_cad.mesh.cleanup" in graph["checker_cad.adapters.inputs"]  # lazy, in a function
     assert "checker_cad.adapters.projector" in graph["checker_cad.adapters"]  # lazy-export table
-    assert "checker_cad.fabrication.step" in graph["checker_cad.fabrication.exporters"]  # registry
+    assert "checker_cad.fabrication.kit_exporters" in graph["checker_cad.fabrication.exporters"]  # registry
 
 
 def test_no_upward_imports(graph):

@@ -5,8 +5,17 @@ table, :data:`EXPORTERS`, from which every file list of the package is built
 (:data:`~checker_cad.fabrication.kit.KIT_FILES`, ``save``'s files, the CLI commands' lists).
 A new format is one entry here and its writer.
 
-Writers are named as ``"module:function"`` and imported on first use, so reading the table
-imports no CAD library.
+Writers are named as ``"module:function"`` (or ``"module:Class"`` for kit exporters) and
+imported on first use, so reading the table imports no CAD library.
+
+**Kit exporters** (``source == "kit"``) are classes derived from :class:`KitExporter`.
+:func:`~checker_cad.fabrication.kit.write_kit` thickens the panels, builds the manifest dict,
+then, for the enabled entries in registry order, calls every exporter's
+:meth:`KitExporter.prepare` (add manifest fields here) and afterwards every
+:meth:`KitExporter.write` (write ``path`` inside the staging folder, return a JSON-safe info
+dict stored in the manifest under the key). ``manifest`` is always the last one: it records
+the sha256 of every file written before it. A new kit file is one class and one row of
+``_KIT``.
 
 >>> EXPORTERS["step"].filename
 'kit.step'
@@ -20,11 +29,13 @@ import importlib
 from dataclasses import dataclass
 from typing import Any, Callable, Literal
 
-__all__ = ["Exporter", "EXPORTERS", "KIT_KEYS", "PANEL_FORMATS", "file_names",
-           "exporter"]
+from checker_cad.fabrication.kit_context import KitContext, KitExporter
 
-#: what an exporter writes
-Source = Literal["mesh", "pattern", "report", "panels", "manifest", "image", "tiling"]
+__all__ = ["Exporter", "EXPORTERS", "KIT_KEYS", "PANEL_FORMATS", "KitContext", "KitExporter",
+           "file_names", "exporter", "kit_exporters"]
+
+#: what an exporter writes (``kit``: a :class:`KitExporter` class fed a :class:`KitContext`)
+Source = Literal["mesh", "pattern", "report", "panels", "manifest", "image", "tiling", "kit"]
 
 
 @dataclass(frozen=True)
@@ -58,6 +69,12 @@ class Exporter:
         """``writer(path, obj, **options)``."""
         return self.load()(path, obj, **options)
 
+    def kit_writer(self) -> KitExporter:
+        """A new instance of a kit exporter's class (``source == "kit"``)."""
+        if self.source != "kit":
+            raise TypeError(f"exporter {self.key!r} is not a kit exporter")
+        return self.load()()
+
 
 def _table(*rows: tuple[str, str, str, Source]) -> dict[str, Exporter]:
     return {row[0]: Exporter(*row) for row in rows}
@@ -69,11 +86,14 @@ _RUN = _table(  # every pipeline run and `checker-cad optimize`
     ("pattern", "pattern.json", "checker_cad.io.pattern_json:write_pattern_json", "pattern"),
     ("report", "report.json", "checker_cad.io.atomic:atomic_write_json", "report"),
 )
-_KIT = _table(  # the fabrication kit: the panel formats first, in the order they are written
-    ("step", "kit.step", "checker_cad.fabrication.step:write_step", "panels"),  # STEP AP214
-    ("stl", "kit.stl", "checker_cad.fabrication.stl:write_stl", "panels"),  # binary, watertight
-    ("manifest", "manifest.json", "checker_cad.fabrication.manifest:write_manifest", "manifest"),
-    ("preview", "preview.png", "checker_cad.render.preview:render_preview", "image"),
+_KIT = _table(  # the fabrication kit, in the order written; manifest.json last (checksums)
+    ("step", "kit.step", "checker_cad.fabrication.kit_exporters:StepExporter", "kit"),  # AP214
+    ("stl", "kit.stl", "checker_cad.fabrication.kit_exporters:StlExporter", "kit"),  # watertight
+    ("3mf", "kit.3mf", "checker_cad.fabrication.kit_exporters:ThreeMfExporter", "kit"),
+    ("bom", "manifest.csv", "checker_cad.fabrication.kit_exporters:BomExporter", "kit"),
+    ("preview", "preview.png", "checker_cad.fabrication.kit_exporters:PreviewExporter", "kit"),
+    ("manifest", "manifest.json", "checker_cad.fabrication.kit_exporters:ManifestExporter",
+     "kit"),
 )
 _PLANAR = _table(  # `checker-cad tile`: a 2D tiling and its drawings
     ("tiling", "tiling.json", "checker_cad.tiling.tiling_json:write_tiling_json", "tiling"),
@@ -85,10 +105,17 @@ _PLANAR = _table(  # `checker-cad tile`: a 2D tiling and its drawings
 #: every file checker_cad writes, by key
 EXPORTERS: dict[str, Exporter] = {**_RUN, **_KIT, **_PLANAR}
 
-#: the panel formats of a fabrication kit, in the order they are written
-PANEL_FORMATS: tuple[str, ...] = tuple(k for k, e in EXPORTERS.items() if e.source == "panels")
-#: the files of a fabrication kit (:func:`~checker_cad.fabrication.kit.write_kit`)
-KIT_KEYS: tuple[str, ...] = (*PANEL_FORMATS, "manifest", "preview")
+#: the files of a fabrication kit (:func:`~checker_cad.fabrication.kit.write_kit`), in the
+#: order they are written (``manifest`` last)
+KIT_KEYS: tuple[str, ...] = tuple(k for k, e in EXPORTERS.items() if e.source == "kit")
+#: the panel formats of a fabrication kit (the solids / meshes of every panel)
+PANEL_FORMATS: tuple[str, ...] = ("step", "stl", "3mf")
+
+
+def kit_exporters(keys: Any = None) -> list[tuple[str, Exporter]]:
+    """The kit exporters ``(key, entry)`` in registry order (``keys``: only those)."""
+    wanted = None if keys is None else set(keys)
+    return [(k, EXPORTERS[k]) for k in KIT_KEYS if wanted is None or k in wanted]
 
 
 def exporter(key: str) -> Exporter:

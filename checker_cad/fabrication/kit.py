@@ -1,4 +1,12 @@
-"""write_kit: thicken a pattern and write kit.step, kit.stl and manifest.json (+ preview.png)."""
+"""write_kit: thicken a pattern and write the fabrication kit, all or nothing.
+
+The files are those of the kit rows of the exporters registry
+(:func:`~checker_cad.fabrication.exporters.kit_exporters`): ``kit.step``, ``kit.stl``,
+``kit.3mf``, ``manifest.csv``, ``preview.png`` and ``manifest.json`` (last: it holds the run id
+and the sha256 of every other file). They are written into a staging folder and swapped in
+(:class:`~checker_cad.io.runfolder.RunFolder`), so the output folder holds either the previous
+complete kit or the new one.
+"""
 
 from __future__ import annotations
 
@@ -7,19 +15,27 @@ import os
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable, Literal, Mapping
+from typing import Any, Callable, Collection, Literal, Mapping
 
 import numpy as np
 from numpy.typing import NDArray
 
-from checker_cad.fabrication.exporters import EXPORTERS, KIT_KEYS, PANEL_FORMATS, file_names
+from checker_cad.fabrication.exporters import (
+    EXPORTERS,
+    KIT_KEYS,
+    KitContext,
+    file_names,
+    kit_exporters,
+)
 
-__all__ = ["KitResult", "write_kit", "KIT_FILES"]
+__all__ = ["KitResult", "write_kit", "KIT_FILES", "KIT_OWNED"]
 
 log = logging.getLogger("checker_cad.fabrication.kit")
 
 #: the file names write_kit owns in its output folder (from the exporters registry)
 KIT_FILES = dict(zip(KIT_KEYS, file_names(*KIT_KEYS)))
+#: every name a run may own in an output folder: the registry's files, and ``panels/``
+KIT_OWNED = frozenset({e.filename for e in EXPORTERS.values()} | {"panels"})
 
 Progress = Callable[[str, int, int], None]
 
@@ -31,28 +47,45 @@ class KitResult:
     Attributes
     ----------
     panels : list of Panel
-    paths : dict of str to Path
-        ``step``, ``stl``, ``manifest`` (and ``preview`` when rendered).
+    files : dict of str to str
+        Key -> file name in :attr:`folder` (``step``, ``stl``, ..., ``manifest``).
+    folder : Path
+        Where the files are (the output folder once committed).
     gap : float
         Joint gap used.
     total_volume : float
     timings : dict of str to float
-        Seconds per stage (``thicken``, ``step``, ``stl``, ``manifest``, ``preview``).
+        Seconds per stage (``thicken`` and one per file key).
+    manifest : dict
+        The manifest as written.
     """
 
     panels: list = field(repr=False)
-    paths: dict
+    files: dict
+    folder: Path
     gap: float
     total_volume: float
     timings: dict
+    manifest: dict = field(default_factory=dict, repr=False)
 
     @property
     def n_panels(self) -> int:
         return len(self.panels)
 
+    @property
+    def paths(self) -> dict[str, Path]:
+        """Key -> path of every file written (the manifest included)."""
+        return {key: self.folder / name for key, name in self.files.items()}
+
+    def moved(self, folder: Path) -> KitResult:
+        """The same kit, its files now in ``folder`` (after the staging folder is swapped in)."""
+        import dataclasses
+
+        return dataclasses.replace(self, folder=Path(folder))
+
 
 def write_kit(
-    out_dir: str | os.PathLike[str],
+    out_dir: Any,
     pattern: Any,
     normals: NDArray[np.float64],
     thickness: float,
@@ -68,19 +101,26 @@ def write_kit(
     preview: bool = False,
     control: Any = None,
     title: str | None = None,
+    density: float | None = None,
+    run_id: str | None = None,
+    formats: Collection[str] | None = None,
+    options: Mapping[str, Any] | None = None,
     extra: Mapping[str, Any] | None = None,
     extra_files: Mapping[str, str] | None = None,
     progress: Progress | None = None,
 ) -> KitResult:
     """Thicken ``pattern`` into panels and write the fabrication kit into ``out_dir``.
 
-    Writes (atomically, overwriting only these names) ``kit.step`` (one solid per panel),
-    ``kit.stl`` (all panels, watertight), ``manifest.json`` and, with ``preview=True``,
-    ``preview.png``.  Other files in ``out_dir`` are never touched.
+    Writes the kit exporters' files (``kit.step``, ``kit.stl``, ``kit.3mf``, ``manifest.csv``,
+    ``preview.png`` with ``preview=True``, and ``manifest.json``) all or nothing: into a staging
+    folder swapped in as ``out_dir`` at the end; other files in ``out_dir`` are kept, the
+    previous kit's files are replaced as a whole. Given a
+    :class:`~checker_cad.io.runfolder.RunFolder` (a caller writing more files in the same
+    run), the kit goes into its staging folder and the caller commits.
 
     Parameters
     ----------
-    out_dir : path-like
+    out_dir : path-like or RunFolder
         Output folder (created if missing).
     pattern : checker_cad.mesh.Pattern
     normals : (p, 3) float64
@@ -90,12 +130,11 @@ def write_kit(
     metrics : PatternMetrics or mapping, optional
         Stored under ``"metrics"`` in the manifest (``.to_dict()`` is used when present).
     gap, extrusion, align
-        See :func:`checker_cad.fabrication.thicken_pattern`.
+        See :func:`checker_cad.fabrication.thicken_pattern` (``gap`` must be > 0 when given).
     units : str
-        Length unit recorded in the manifest (STEP is written in mm).
+        Length unit recorded in the manifest, the BOM and the 3MF (STEP is written in mm).
     step, stl : bool
-        Write ``kit.step`` / ``kit.stl`` (STEP costs ~10 ms per panel; skip it for quick
-        iterations on large kits).
+        Write ``kit.step`` / ``kit.stl``.
     step_names : bool
         Name and colour every STEP solid (an XCAF assembly), see :func:`write_step`.
     preview : bool
@@ -104,11 +143,20 @@ def write_kit(
         Control mesh drawn thinly in the preview.
     title : str, optional
         Preview title.
+    density : float, optional
+        Mass per cubed length unit: the BOM's ``mass`` column.
+    run_id : str, optional
+        Recorded in the manifest (default: a hash of the panels and options, so the same kit
+        gets the same id).
+    formats : collection of str, optional
+        Only these kit keys (``manifest`` is always written).
+    options : mapping, optional
+        More exporter options (:attr:`KitContext.options`), e.g. those of added exporters.
     extra : mapping, optional
         More top-level manifest entries.
     extra_files : mapping, optional
-        More entries for the manifest's ``"files"`` map (e.g. ``{"pattern": "pattern.json"}``
-        for files the caller writes into the same folder).
+        Files the caller wrote into the same (staging) folder, key -> name, e.g.
+        ``{"pattern": "pattern.json"}``: listed and checksummed in the manifest.
     progress : callable, optional
         ``progress(stage, n_done, n_total)`` with stages ``"panels"`` and ``"step"``.
 
@@ -119,72 +167,105 @@ def write_kit(
     Raises
     ------
     ExportError
-        A panel that is not a closed manifold / valid OCP solid, or a writer failing.
-
-    Examples
-    --------
-    >>> kit = write_kit("out", pattern, normals, thickness=40.0, metrics=pattern_metrics(pattern))  # doctest: +SKIP
-    >>> kit.paths["step"]  # doctest: +SKIP
-    PosixPath('out/kit.step')
+        A panel that is not a closed manifold / valid OCP solid (named), a writer failing, a
+        locked output folder; the previous kit is then left as it was.
+    ParameterError
+        ``thickness <= 0`` or ``gap <= 0``.
     """
-    from checker_cad.fabrication.manifest import build_manifest, write_manifest
+    from checker_cad.io.runfolder import RunFolder
+
+    args = dict(gap=gap, extrusion=extrusion, align=align, units=units, step=step, stl=stl,
+                step_names=step_names, preview=preview, control=control, title=title,
+                density=density, run_id=run_id, formats=formats, options=options, extra=extra,
+                extra_files=extra_files, progress=progress)
+    _check_values(thickness, gap, density)
+    if isinstance(out_dir, RunFolder):
+        return _write_into(out_dir.staging, pattern, normals, thickness, metrics, **args)
+    with RunFolder(out_dir, owned=KIT_OWNED, run_id=run_id or "kit") as run:
+        kit = _write_into(run.staging, pattern, normals, thickness, metrics, **args)
+        run.commit()
+    return kit.moved(run.out)
+
+
+def _check_values(thickness: float, gap: float | None, density: float | None) -> None:
+    from checker_cad.errors import ParameterError
+
+    if not np.isfinite(thickness) or thickness <= 0:
+        raise ParameterError(f"thickness must be > 0, got {thickness!r}")
+    if gap is not None and (not np.isfinite(gap) or gap <= 0):
+        raise ParameterError(f"the joint gap must be > 0 (panels would touch and the STL "
+                             f"would not be watertight), got {gap!r}")
+    if density is not None and (not np.isfinite(density) or density <= 0):
+        raise ParameterError(f"density must be > 0, got {density!r}")
+
+
+def _write_into(folder: Path, pattern: Any, normals: Any, thickness: float, metrics: Any, *,
+                gap: float | None, extrusion: str, align: str, units: str, step: bool,
+                stl: bool, step_names: bool, preview: bool, control: Any, title: str | None,
+                density: float | None, run_id: str | None, formats: Collection[str] | None,
+                options: Mapping[str, Any] | None, extra: Mapping[str, Any] | None,
+                extra_files: Mapping[str, str] | None, progress: Progress | None
+                ) -> KitResult:
+    """Thicken, build the manifest, run the kit exporters into ``folder``."""
+    from checker_cad.fabrication.manifest import build_manifest
     from checker_cad.fabrication.panels import thicken_pattern
 
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
     timings: dict[str, float] = {}
-
-    def stage(name: str) -> Callable[[int, int], None] | None:
-        if progress is None:
-            return None
-        return lambda done, total: progress(name, done, total)
-
     t0 = time.perf_counter()
+    stage = None if progress is None else (lambda d, t: progress("panels", d, t))
     panels = thicken_pattern(pattern, normals, thickness, gap=gap, extrusion=extrusion,
-                             align=align, progress=stage("panels"))
+                             align=align, progress=stage)
     timings["thicken"] = time.perf_counter() - t0
     used_gap = float(panels[0].gap) if panels else float(gap or 0.0)
-    formats = {**{key: True for key in PANEL_FORMATS}, "step": step, "stl": stl}
-    options: dict[str, dict[str, Any]] = {"step": {"names": step_names, "progress": stage("step")}}
-    wanted = {**formats, "manifest": True}
-    paths = {key: out / KIT_FILES[key] for key, on in wanted.items() if on}
-
-    # the panel formats of the registry, each with its own info in the manifest
-    infos: dict[str, dict[str, Any] | None] = {key: None for key in PANEL_FORMATS}
-    for key in PANEL_FORMATS:
-        if formats[key]:
-            t0 = time.perf_counter()
-            infos[key] = EXPORTERS[key].write(paths[key], panels, **options.get(key, {}))
-            timings[key] = time.perf_counter() - t0
-    if preview:
-        from checker_cad.render import render_preview
-
+    opts: dict[str, Any] = {"step": step, "stl": stl, "step_names": step_names,
+                            "preview": preview, "control": control, "title": title,
+                            "density": density, **dict(options or {})}
+    recorded = {"gap": used_gap, "extrusion": extrusion, "align": align,
+                "density": density, **{k: v for k, v in (options or {}).items()
+                                       if isinstance(v, (str, int, float, bool, type(None)))}}
+    rid = run_id or kit_run_id(panels, units, recorded)
+    manifest = build_manifest(panels, metrics if metrics is not None else {}, units=units,
+                              extra={"run_id": rid, **recorded, **dict(extra or {})})
+    ctx = KitContext(folder=Path(folder), pattern=pattern, normals=normals, panels=panels,
+                     units=units, thickness=float(thickness), gap=used_gap, options=opts,
+                     manifest=manifest, files=dict(extra_files or {}), progress=progress)
+    chosen = [(key, e, e.kit_writer()) for key, e in kit_exporters(formats)
+              if key != "manifest"]
+    chosen = [(key, e, w) for key, e, w in chosen if w.enabled(ctx)]
+    last = EXPORTERS["manifest"]
+    chosen.append(("manifest", last, last.kit_writer()))
+    for _, _, writer in chosen:
+        writer.prepare(ctx)
+    for key, entry, writer in chosen:
+        if key == "manifest":
+            break
         t0 = time.perf_counter()
-        paths["preview"] = out / KIT_FILES["preview"]
-        render_preview(paths["preview"], pattern, control=control, title=title)
-        timings["preview"] = time.perf_counter() - t0
-
-    t0 = time.perf_counter()
-    files = {key: path.name for key, path in paths.items() if key != "manifest"}
-    files.update(dict(extra_files or {}))
-    manifest = build_manifest(
-        panels,
-        metrics if metrics is not None else {},
-        files=files,
-        units=units,
-        extra={
-            "gap": used_gap,
-            "extrusion": extrusion,
-            "align": align,
-            **infos,
-            "timings_s": dict(timings),
-            **dict(extra or {}),
-        },
-    )
-    write_manifest(paths["manifest"], manifest)
-    timings["manifest"] = time.perf_counter() - t0
+        info = writer.write(ctx.folder / entry.filename, ctx)
+        ctx.infos[key] = None if info is None else dict(info)
+        ctx.files[key] = entry.filename
+        timings[key] = time.perf_counter() - t0
+    for key in ("step", "stl", "3mf"):  # the panel formats' info, None when not written
+        manifest[key] = ctx.infos.get(key)
+    manifest.update({k: v for k, v in ctx.infos.items() if k not in manifest})
+    chosen[-1][2].write(ctx.folder / last.filename, ctx)
+    files = {**ctx.files, "manifest": last.filename}
     total_volume = float(sum(p.volume for p in panels))
-    log.info("kit: %d panels into %s (%s)", len(panels), out,
+    log.info("kit: %d panels into %s (%s)", len(panels), folder,
              ", ".join(f"{k} {v:.2f}s" for k, v in timings.items()))
-    return KitResult(panels=panels, paths=paths, gap=used_gap, total_volume=total_volume,
-                     timings=timings)
+    return KitResult(panels=panels, files=files, folder=Path(folder), gap=used_gap,
+                     total_volume=total_volume, timings=timings, manifest=ctx.manifest)
+
+
+def kit_run_id(panels: Any, units: str, options: Mapping[str, Any]) -> str:
+    """A run id made from the kit's content: the hash of every panel's vertices and faces, the
+    units and the options (16 hex digits). The same input and options give the same id, so
+    the manifest is byte-reproducible."""
+    import hashlib
+    import json
+
+    digest = hashlib.sha256()
+    digest.update(json.dumps({"units": units, **options}, sort_keys=True, default=str).encode())
+    for p in panels:
+        digest.update(np.ascontiguousarray(p.V, dtype=np.float64).tobytes())
+        digest.update(np.ascontiguousarray(p.F, dtype=np.int64).tobytes())
+    return digest.hexdigest()[:16]

@@ -17,6 +17,10 @@ def test_every_writer_resolves_and_names_are_unique():
     for key, e in EXPORTERS.items():
         assert e.key == key
         assert callable(e.load()), key
+        if e.source == "kit":  # a KitExporter class, made with no arguments
+            from checker_cad.fabrication.exporters import KitExporter
+
+            assert isinstance(e.kit_writer(), KitExporter), key
 
 
 def test_file_lists_come_from_the_registry():
@@ -32,12 +36,14 @@ def test_file_lists_come_from_the_registry():
     assert cli_demo.DEMO_FILES == DEMO_FILES
     assert cli_panelize.PANELIZE_FILES == PANELIZE_FILES
 
-    assert PANEL_FORMATS == ("step", "stl")
-    assert KIT_FILES == {"step": "kit.step", "stl": "kit.stl", "manifest": "manifest.json",
-                         "preview": "preview.png"}
+    assert PANEL_FORMATS == ("step", "stl", "3mf")
+    assert KIT_FILES == {"step": "kit.step", "stl": "kit.stl", "3mf": "kit.3mf",
+                         "bom": "manifest.csv", "preview": "preview.png",
+                         "manifest": "manifest.json"}
+    assert KIT_KEYS[-1] == "manifest"  # written last: it checksums the others
     assert PANELIZE_FILES == file_names("control", "pattern", "report", *KIT_KEYS)
-    assert DEMO_FILES == ("control.obj", "pattern.json", "kit.step", "kit.stl", "manifest.json",
-                          "preview.png")
+    assert DEMO_FILES == ("control.obj", "pattern.json", "kit.step", "kit.stl", "kit.3mf",
+                          "manifest.csv", "preview.png", "manifest.json")
     assert OUTPUT_FILES == ("control.obj", "pattern.json", "report.json")
     assert SOLUTION_FILES == ("tiling.json", "control.obj", "pattern.json", "pattern.svg",
                               "pattern.png", "pattern.dxf")
@@ -47,4 +53,4 @@ def test_file_lists_come_from_the_registry():
 
 def test_unknown_key_names_the_known_ones():
     with pytest.raises(KeyError, match="known: control"):
-        exporter("3mf")
+        exporter("obj2")

@@ -32,7 +32,7 @@ def test_write_kit_writes_its_files_only(tmp_path):
     assert names == sorted(["notes.txt", *KIT_FILES.values()])  # no temp files left
     manifest = json.loads((tmp_path / "manifest.json").read_text())
     assert manifest["units"] == "mm" and manifest["source"] == "test"
-    assert manifest["files"] == {"step": "kit.step", "stl": "kit.stl", "preview": "preview.png"}
+    assert manifest["files"] == {k: v for k, v in KIT_FILES.items() if k != "manifest"}
     assert manifest["n_panels"] == len(manifest["panels"]) == pattern.n_black + pattern.n_white
     assert manifest["metrics"]["n_black"] == pattern.n_black
     assert manifest["gap"] == pytest.approx(kit.gap) and kit.gap > 0
@@ -78,7 +78,9 @@ def test_a_failing_writer_leaves_the_old_file(tmp_path, monkeypatch):
     with pytest.raises(ExportError, match="disk full"):
         write_kit(tmp_path, pattern, up, 1.0)
     assert (tmp_path / "kit.stl").read_text() == "previous kit"
-    assert sorted(f.name for f in tmp_path.iterdir()) == ["kit.step", "kit.stl"]
+    # the kit is all or nothing: nothing of the failed run is left, the old file is kept
+    assert sorted(f.name for f in tmp_path.iterdir()) == ["kit.stl"]
+    assert not [f for f in tmp_path.parent.iterdir() if f.name.startswith(f".{tmp_path.name}.")]
 
 
 def test_formats_can_be_skipped(tmp_path):
@@ -86,7 +88,9 @@ def test_formats_can_be_skipped(tmp_path):
     pattern = checkerboard_pattern(mesh)
     up = np.tile([0.0, 0.0, 1.0], (len(pattern.vertices), 1))
     kit = write_kit(tmp_path, pattern, up, 2.0, step=False)
-    assert sorted(f.name for f in tmp_path.iterdir()) == ["kit.stl", "manifest.json"]
+    assert sorted(f.name for f in tmp_path.iterdir()) == ["kit.3mf", "kit.stl", "manifest.csv",
+                                                          "manifest.json"]
     manifest = json.loads((tmp_path / "manifest.json").read_text())
-    assert manifest["files"] == {"stl": "kit.stl"} and manifest["step"] is None
-    assert set(kit.paths) == {"stl", "manifest"}
+    assert manifest["files"] == {"stl": "kit.stl", "3mf": "kit.3mf", "bom": "manifest.csv"}
+    assert manifest["step"] is None
+    assert set(kit.paths) == {"stl", "3mf", "bom", "manifest"}

@@ -1,0 +1,145 @@
+"""The kit exporters of the registry (``source == "kit"``): one :class:`KitExporter` per file.
+
+Each is fed the :class:`~checker_cad.fabrication.exporters.KitContext` of one kit and writes
+its file into the kit's staging folder. ``ManifestExporter`` is the registry's last kit row:
+it records the sha256 of every file written before it.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any, Mapping
+
+import numpy as np
+
+from checker_cad.fabrication.kit_context import KitContext, KitExporter
+
+__all__ = ["StepExporter", "StlExporter", "ThreeMfExporter", "BomExporter", "PreviewExporter",
+           "ManifestExporter", "panel_sizes", "BOM_COLUMNS"]
+
+
+class StepExporter(KitExporter):
+    """``kit.step``: one named solid per panel (:func:`~checker_cad.fabrication.step.write_step`)."""
+
+    def enabled(self, ctx: KitContext) -> bool:
+        return bool(ctx.option("step", True))
+
+    def write(self, path: Path, ctx: KitContext) -> Mapping[str, Any] | None:
+        from checker_cad.fabrication.step import write_step
+
+        return write_step(path, ctx.panels, names=bool(ctx.option("step_names", True)),
+                          progress=ctx.stage("step"))
+
+
+class StlExporter(KitExporter):
+    """``kit.stl``: every panel in one binary STL, watertight."""
+
+    def enabled(self, ctx: KitContext) -> bool:
+        return bool(ctx.option("stl", True))
+
+    def write(self, path: Path, ctx: KitContext) -> Mapping[str, Any] | None:
+        from checker_cad.fabrication.stl import write_stl
+
+        return write_stl(path, ctx.panels)
+
+
+class ThreeMfExporter(KitExporter):
+    """``kit.3mf``: one named mesh object per panel (:func:`~checker_cad.fabrication.threemf.write_3mf`)."""
+
+    def enabled(self, ctx: KitContext) -> bool:
+        return bool(ctx.option("3mf", True))
+
+    def write(self, path: Path, ctx: KitContext) -> Mapping[str, Any] | None:
+        from checker_cad.fabrication.threemf import write_3mf
+
+        return write_3mf(path, ctx.panels, units=ctx.units)
+
+
+#: the columns of manifest.csv
+BOM_COLUMNS = ("id", "name", "kind", "class", "width", "height", "area", "thickness", "volume",
+               "mass")
+
+
+def panel_sizes(panel: Any) -> tuple[float | None, float | None]:
+    """Width x height (longer side first) of a black panel's bottom rectangle (after the joint
+    gap: the plate as cut); ``(None, None)`` for white panels."""
+    if panel.kind != "black":
+        return None, None
+    B = np.asarray(panel.V[: len(panel.pattern_face)], dtype=np.float64)
+    a = float(np.linalg.norm(B[1] - B[0]))
+    b = float(np.linalg.norm(B[2] - B[1]))
+    return max(a, b), min(a, b)
+
+
+class BomExporter(KitExporter):
+    """``manifest.csv``: the bill of materials, one row per panel and a ``total`` row.
+
+    Width and height (black plates, as cut) also go into the manifest's panel entries (in
+    ``prepare``); ``class`` is the panel entry's ``class`` when a congruence step set it.
+    ``mass`` = volume x ``density`` (option; mass per cubed length unit), blank without it.
+    """
+
+    def prepare(self, ctx: KitContext) -> None:
+        for entry, panel in zip(ctx.manifest.get("panels", []), ctx.panels):
+            if "width" not in entry:
+                entry["width"], entry["height"] = panel_sizes(panel)
+
+    def write(self, path: Path, ctx: KitContext) -> Mapping[str, Any] | None:
+        import csv
+        import io
+
+        density = ctx.option("density")
+        buf = io.StringIO()
+        out = csv.writer(buf, lineterminator="\n")
+        out.writerow([*BOM_COLUMNS, f"units: {ctx.units}"])
+        total_area = total_volume = 0.0
+        for entry in ctx.manifest.get("panels", []):
+            volume = float(entry["volume"])
+            total_area += float(entry["area"])
+            total_volume += volume
+            out.writerow([entry["id"], f"{entry['kind']}_{entry['id']}", entry["kind"],
+                          _cell(entry.get("class")), _num(entry.get("width")),
+                          _num(entry.get("height")), _num(entry["area"]),
+                          _num(entry["thickness"]), _num(volume),
+                          "" if density is None else _num(volume * float(density))])
+        total_mass = None if density is None else total_volume * float(density)
+        n = len(ctx.manifest.get("panels", []))
+        out.writerow(["total", f"{n} panels", "", "", "", "", _num(total_area), "",
+                      _num(total_volume), "" if total_mass is None else _num(total_mass)])
+        path.write_text(buf.getvalue(), encoding="utf-8")
+        return {"rows": n, "density": density, "total_mass": total_mass}
+
+
+def _num(x: Any) -> str:
+    return "" if x is None else repr(float(x))
+
+
+def _cell(x: Any) -> str:
+    return "" if x is None else str(x)
+
+
+class PreviewExporter(KitExporter):
+    """``preview.png``: the pattern on its surface (with ``options["preview"]``)."""
+
+    def enabled(self, ctx: KitContext) -> bool:
+        return bool(ctx.option("preview", False))
+
+    def write(self, path: Path, ctx: KitContext) -> Mapping[str, Any] | None:
+        from checker_cad.render import render_preview
+
+        render_preview(path, ctx.pattern, control=ctx.option("control"),
+                       title=ctx.option("title"))
+        return None
+
+
+class ManifestExporter(KitExporter):
+    """``manifest.json``: the manifest dict, with ``files`` and the ``sha256`` of each file."""
+
+    def write(self, path: Path, ctx: KitContext) -> Mapping[str, Any] | None:
+        from checker_cad.fabrication.manifest import write_manifest
+        from checker_cad.io.checksums import folder_checksums
+
+        ctx.manifest["files"] = dict(ctx.files)
+        ctx.manifest["sha256"] = folder_checksums(ctx.folder, ctx.files.values())
+        write_manifest(path, ctx.manifest)
+        return None
