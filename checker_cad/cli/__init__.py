@@ -27,6 +27,8 @@ COMMANDS: dict[str, str] = {
     "optimize": "checker_cad.cli.optimize",
     "tile": "checker_cad.cli.tile",
     "panelize": "checker_cad.cli.panelize",
+    "kit": "checker_cad.cli.kit",
+    "verify": "checker_cad.cli.verify",
 }
 
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import math
 
-__all__ = ["positive_float", "positive_int", "non_negative", "open_unit", "bbox_fraction",
+__all__ = ["positive_float", "positive_int", "non_negative", "joint_gap", "open_unit", "bbox_fraction",
            "add_guard_options", "guard_kwargs"]
 
 
@@ -32,6 +32,17 @@ def non_negative(text: str) -> float:
     value = _number(text)
     if not value >= 0:
         raise argparse.ArgumentTypeError(f"expected a number >= 0, got {text!r}")
+    return value
+
+
+def joint_gap(text: str) -> float:
+    """A joint gap: a finite number > 0 (with no gap the panels touch: kit.stl would not be
+    watertight)."""
+    value = _number(text)
+    if not value > 0:
+        raise argparse.ArgumentTypeError(
+            f"the joint gap must be > 0 (with no gap neighbouring panels touch and kit.stl is "
+            f"not watertight), got {text!r}")
     return value
 
 

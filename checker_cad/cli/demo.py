@@ -13,7 +13,7 @@ from pathlib import Path
 from typing import Any
 
 from checker_cad.fabrication.exporters import KIT_KEYS, file_names
-from checker_cad.cli._args import open_unit, positive_float, positive_int
+from checker_cad.cli._args import joint_gap, open_unit, positive_float, positive_int
 
 __all__ = ["register", "run", "options_from_args", "DEMO_FILES"]
 
@@ -39,7 +39,7 @@ def register(subparsers: Any) -> argparse.ArgumentParser:
                         help="panel thickness in mm (default 40)")
     parser.add_argument("--lam", type=open_unit, default=0.5,
                         help="pattern parameter lambda in (0, 1): lam*D1 + (1-lam)*D2 (default 0.5)")
-    parser.add_argument("--gap", type=positive_float, default=None, metavar="G",
+    parser.add_argument("--gap", type=joint_gap, default=None, metavar="G",
                         help="joint gap between panels in mm, > 0 so that kit.stl stays "
                         "watertight (default: 0.2%% of the mean pattern edge, raised where tilted "
                         "panels need it)")

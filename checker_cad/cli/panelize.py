@@ -18,6 +18,7 @@ from checker_cad.fabrication.exporters import KIT_KEYS, file_names
 from checker_cad.cli._args import (
     add_guard_options,
     bbox_fraction,
+    joint_gap,
     guard_kwargs,
     non_negative,
     open_unit,
@@ -75,8 +76,10 @@ def register(subparsers: Any) -> argparse.ArgumentParser:
                              "the run (exit 1, panel ids in report.json; default 4)")
     parser.add_argument("--closed", action="store_true",
                         help="require a closed surface (error on open edges)")
-    parser.add_argument("--gap", type=non_negative, default=None, metavar="G",
-                        help="joint gap between panels")
+    parser.add_argument("--gap", type=joint_gap, default=None, metavar="G",
+                        help="joint gap between panels, > 0")
+    parser.add_argument("--density", type=positive_float, default=None, metavar="RHO",
+                        help="mass per cubed unit, for the mass column of manifest.csv")
     parser.add_argument("--max-iter", type=positive_int, default=200, help="optimizer steps (default 200)")
     add_guard_options(parser, orient=None, min_diagonal=None)
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -91,6 +94,7 @@ def options_from_args(args: argparse.Namespace) -> dict[str, Any]:
         "planar": bool(args.planar), "tolerance": args.tolerance, "thickness": args.thickness,
         "ratio": args.ratio, "lam": args.lam, "method": args.method,
         "closed": True if args.closed else None, "gap": args.gap, "max_iter": args.max_iter,
+        "density": args.density,
         "max_aspect": args.max_aspect,
     }
     kw.update(guard_kwargs(args))  # the optimizer's guards only when given (checked)

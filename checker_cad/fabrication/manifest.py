@@ -7,7 +7,7 @@ from typing import Any, Mapping, Sequence
 
 from checker_cad.io.jsonsafe import json_safe
 
-__all__ = ["SCHEMA", "build_manifest", "write_manifest"]
+__all__ = ["SCHEMA", "RUN_SCHEMA", "build_manifest", "write_manifest", "write_run_manifest"]
 
 SCHEMA = "checker_cad.kit/1"
 
@@ -55,3 +55,26 @@ def write_manifest(path: str | os.PathLike[str], manifest: Mapping[str, Any]) ->
     from checker_cad.io.atomic import atomic_write_json
 
     atomic_write_json(path, _jsonable(manifest))
+
+
+RUN_SCHEMA = "checker_cad.run/1"
+
+
+def write_run_manifest(folder: str | os.PathLike[str], files: Mapping[str, str], *,
+                       run_id: str, extra: Mapping[str, Any] | None = None) -> dict[str, Any]:
+    """``manifest.json`` of a run without a kit (``checker-cad optimize``, ``save(kit=False)``):
+    ``schema``, ``run_id``, ``files`` and the ``sha256`` of each, written into ``folder``.
+
+    Returns
+    -------
+    dict
+        The manifest as written.
+    """
+    from pathlib import Path
+
+    from checker_cad.io.checksums import folder_checksums
+
+    manifest = {"schema": RUN_SCHEMA, "run_id": run_id, **dict(extra or {}),
+                "files": dict(files), "sha256": folder_checksums(folder, files.values())}
+    write_manifest(Path(folder) / "manifest.json", manifest)
+    return _jsonable(manifest)

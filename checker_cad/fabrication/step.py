@@ -220,7 +220,20 @@ def write_step(
         with atomic_path(path) as tmp:
             if not _write_ok(writer.Write(str(tmp))):
                 raise ExportError(f"OCP's STEP writer failed for {path}")
+            _make_reproducible(tmp)
     return {"n_solids": n, "volume": total_volume, "named": bool(names)}
+
+
+def _make_reproducible(path: Any) -> None:
+    """Rewrite OCCT's file in canonical form: fixed header time, occurrence ids counted from
+    1, the colour section in a content order (:func:`~checker_cad.io.step_text.canonical_step`)."""
+    from checker_cad.io.reproducible import iso_timestamp
+    from checker_cad.io.step_text import canonical_step
+
+    with open(path, encoding="latin-1", newline="") as fh:
+        text = fh.read()
+    with open(path, "w", encoding="latin-1", newline="") as fh:
+        fh.write(canonical_step(text, iso_timestamp()))
 
 
 def _write_ok(status: Any) -> bool:

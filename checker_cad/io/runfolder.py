@@ -126,6 +126,11 @@ class RunFolder:
         self.committed = False
         self._locked = False
 
+    @property
+    def active(self) -> bool:
+        """True between ``__enter__`` and ``__exit__`` (the lock is held)."""
+        return self._locked
+
     # ------------------------------------------------------------------ lock
     def _acquire(self) -> None:
         for _ in range(3):

@@ -106,11 +106,25 @@ def run_demo(
     -------
     DemoReport
     """
+    from checker_cad.fabrication.kit import _check_values
+    from checker_cad.pipeline.folders import run_folder, run_id
+
+    _check_values(thickness, gap, None)
+    options = dict(edge_length=edge_length, thickness=thickness, lam=lam, gap=gap, width=width,
+                   height=height, depth=depth, max_iter=max_iter)
+    with run_folder(Path(out), run_id("demo", **options)) as run:
+        report = _run_demo(run, Path(out), progress=progress, **options)
+        run.commit()
+    return report
+
+
+def _run_demo(run: Any, out: Path, *, edge_length: float, thickness: float, lam: float,
+              gap: float | None, width: float, height: float, depth: float, max_iter: int,
+              progress: ProgressLike | None) -> DemoReport:
+    """The demo's stages, writing into the staging folder of ``run``."""
     from checker_cad.adapters import facade_surface, uv_grid_mesh
 
     t_start = time.perf_counter()
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
     bar = _Bar(or_null(progress))
     timings: dict[str, float] = {}
 
@@ -140,7 +154,7 @@ def run_demo(
     optimizer["max_distance_to_surface"] = float(dist.max())
 
     t0 = time.perf_counter()
-    kit = _write_files(out, mesh, pattern, metrics, normals, thickness, gap, bar, extra={
+    kit = _write_files(run, mesh, pattern, metrics, normals, thickness, gap, bar, extra={
         "optimizer": optimizer, "control_mesh": info.to_dict(),
         "surface": {"width": width, "height": height, "depth": depth}})
     timings["kit"] = time.perf_counter() - t0
@@ -210,17 +224,19 @@ def _pattern(face: Any, mesh: Any, lam: float) -> tuple[Any, Any, Any, Any]:
     return pattern, metrics, normals, dist
 
 
-def _write_files(out: Path, mesh: Any, pattern: Any, metrics: Any, normals: Any,
+def _write_files(run: Any, mesh: Any, pattern: Any, metrics: Any, normals: Any,
                  thickness: float, gap: float | None, bar: _Bar, extra: dict[str, Any]) -> Any:
-    """control.obj, pattern.json and the kit (its manifest gets ``extra``)."""
+    """control.obj, pattern.json and the kit (its manifest gets ``extra``), into the staging
+    folder of ``run``."""
     from checker_cad.fabrication import write_kit
     from checker_cad.io import write_obj, write_pattern_json
 
+    out = run.staging
     write_obj(out / "control.obj", mesh, header="checker_cad demo control mesh (mm)")
     write_pattern_json(out / "pattern.json", pattern,
                        extra={"units": "mm", "metrics": metrics.to_dict()})
     return write_kit(
-        out, pattern, normals, thickness, metrics, gap=gap, preview=True, control=mesh,
+        run, pattern, normals, thickness, metrics, gap=gap, preview=True, control=mesh,
         title="checker_cad demo: freeform facade", extra=extra,
         extra_files={"control": "control.obj", "pattern": "pattern.json"}, progress=bar.kit,
     )

@@ -16,8 +16,8 @@ from typing import Any, Callable
 
 import numpy as np
 
-__all__ = ["DEFAULT_THICKNESS_FRACTION", "KitOutcome", "default_thickness", "input_units",
-           "write_kit_with_fallback"]
+__all__ = ["DEFAULT_THICKNESS_FRACTION", "KitOutcome", "KitReport", "default_thickness",
+           "input_units", "kit_from_pattern", "read_kit_pattern", "write_kit_with_fallback"]
 
 # the package's one logger
 log = logging.getLogger("checker_cad.pipeline")
@@ -68,11 +68,14 @@ class KitOutcome:
     extrusion: str
 
 
-def write_kit_with_fallback(out: Path, result: Any, thickness: float, *, gap: float | None,
+def write_kit_with_fallback(out: Any, result: Any, thickness: float, *, gap: float | None,
                             units: str, source: str | None, title: str | None,
-                            progress: Callable[[str, int, int], None] | None = None
-                            ) -> KitOutcome:
-    """Write ``kit.step``, ``kit.stl``, ``manifest.json`` and ``preview.png`` for a result.
+                            progress: Callable[[str, int, int], None] | None = None,
+                            run_id: str | None = None, density: float | None = None,
+                            extra_files: dict[str, str] | None = None,
+                            extra: dict[str, Any] | None = None) -> KitOutcome:
+    """Write the kit files (:data:`~checker_cad.fabrication.kit.KIT_FILES`) for a result into
+    ``out`` (a folder, or the :class:`~checker_cad.io.runfolder.RunFolder` of the whole run).
 
     Planar prisms on an irregular mesh (white triangles, tilted plates) may need a gap larger
     than small panels allow, or fold: the panels are then made along the normals; when that
@@ -85,19 +88,22 @@ def write_kit_with_fallback(out: Path, result: Any, thickness: float, *, gap: fl
     ExportError
         No kit could be made (the message says what to try).
     """
-    from checker_cad.errors import ExportError
+    from checker_cad.errors import ExportError, OutputLockedError, ParameterError
     from checker_cad.fabrication.kit import write_kit
 
     kw = dict(gap=gap, units=units, preview=True, control=result.mesh, title=title,
-              progress=progress)
+              progress=progress, run_id=run_id, density=density, extra_files=extra_files)
 
     def attempt(extrusion: str, **more: Any) -> Any:
         return write_kit(out, result.pattern, result.normals, thickness, result.metrics,
                          extrusion=extrusion, **{**kw, **more},
-                         extra={"source": source, "extrusion_fallback": extrusion != "auto"})
+                         extra={"source": source, "extrusion_fallback": extrusion != "auto",
+                                **dict(extra or {})})
 
     try:
         return KitOutcome(attempt("auto"), "auto")
+    except (OutputLockedError, ParameterError, OSError):
+        raise  # not the panels' fault: no fallback helps
     except (ExportError, IndexError, ValueError) as err:
         log.warning("panel kit with plate prisms failed (%s); using extrusion='vertex'", err)
     try:
@@ -111,8 +117,8 @@ def write_kit_with_fallback(out: Path, result: Any, thickness: float, *, gap: fl
             return KitOutcome(attempt("vertex", gap=thin), "vertex")
     except (ExportError, IndexError, ValueError) as err2:
         raise ExportError(
-            f"the panel kit could not be made ({err2}); control.obj, pattern.json and "
-            "report.json were written. Try a finer --edge-length, a thinner --thickness, a "
+            f"the panel kit could not be made ({err2}); nothing was written (the output "
+            "folder keeps its previous files). Try a finer --edge-length, a thinner --thickness, a "
             "smaller --gap, or --ratio 1 (squares) when the control mesh is far from "
             "orthogonal diagonals"
         ) from err2
@@ -123,3 +129,197 @@ def _thinnest_side(pattern: Any) -> float:
     P = pattern.vertices
     B = np.asarray(pattern.black)
     return float(np.linalg.norm(P[np.roll(B, -1, axis=1)] - P[B], axis=2).min())
+
+
+# ---------------------------------------------------------------------------- checker-cad kit
+#: the files of ``checker-cad kit``: the pattern it was made from, the kit and the report
+KIT_RUN_FILES = ("pattern.json", "report.json")
+
+
+@dataclass
+class KitReport:
+    """What :func:`kit_from_pattern` wrote; :meth:`to_json` is ``report.json``.
+
+    Attributes
+    ----------
+    input : str
+    out : Path
+    kit : KitResult
+    units : str
+    planar_input : bool
+        The pattern was flat (a tiler's 2D facade): the panels are flat plates along +z.
+    timings : dict of str to float
+    seal : dict
+        ``run_id`` and ``manifest_sha256`` once written.
+    """
+
+    input: str
+    out: Path
+    kit: Any
+    units: str
+    planar_input: bool
+    timings: dict[str, float]
+    seal: dict[str, Any]
+
+    @property
+    def success(self) -> bool:
+        return True
+
+    @property
+    def files(self) -> list[str]:
+        return sorted({*self.kit.files.values(), *KIT_RUN_FILES})
+
+    def to_json(self) -> dict[str, Any]:
+        from checker_cad.io.jsonsafe import json_safe
+
+        m = self.kit.manifest
+        return json_safe({
+            "status": "ok", "success": True, "input": self.input, "units": self.units,
+            "planar_input": self.planar_input, "n_panels": self.kit.n_panels,
+            "n_black": m.get("n_black"), "n_white": m.get("n_white"),
+            "thickness": m.get("thickness"), "gap": self.kit.gap,
+            "total_volume": self.kit.total_volume, "total_area": m.get("total_area"),
+            "density": m.get("density"), "files": self.files,
+            "timings": dict(self.timings), **self.seal})
+
+
+def read_kit_pattern(path: str | Path) -> tuple[Any, np.ndarray, bool, dict[str, Any]]:
+    """A pattern.json for a kit: the pattern, its vertex normals, whether it is flat, and the
+    file's other keys (``units``...).
+
+    2D vertices (``(p, 2)``) get ``z = 0``. Normals: the area-weighted normals of the faces
+    around each vertex (faces are consistently oriented); a flat pattern gets ``+z`` (or
+    ``-z`` when its faces run clockwise).
+
+    Raises
+    ------
+    MeshFormatError
+        Not JSON, a missing field (named), non-finite or badly shaped vertices, an index out
+        of range, or a face of zero area (named).
+    """
+    import json
+
+    from checker_cad.errors import MeshFormatError
+    from checker_cad.mesh.pattern import Pattern
+
+    try:
+        data = json.loads(Path(path).read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as err:
+        raise MeshFormatError(f"cannot read pattern JSON {str(path)!r}: {err}",
+                              path=str(path)) from err
+    if not isinstance(data, dict):
+        raise MeshFormatError(f"{path}: a pattern JSON is an object with vertices, black, "
+                              "white and control_face", path=str(path))
+    missing = [k for k in ("vertices", "black", "white", "control_face") if k not in data]
+    if missing:
+        raise MeshFormatError(f"{path}: the pattern JSON has no {', '.join(map(repr, missing))} "
+                              "field (a pattern.json of checker-cad has vertices, black, white "
+                              "and control_face)", path=str(path), missing=missing)
+    try:
+        P = np.asarray(data["vertices"], dtype=np.float64)
+    except (TypeError, ValueError) as err:
+        raise MeshFormatError(f"{path}: vertices are not a list of points ({err})") from err
+    if P.ndim != 2 or P.shape[1] not in (2, 3) or not np.isfinite(P).all():
+        raise MeshFormatError(f"{path}: vertices must be finite (p, 2) or (p, 3) points, got "
+                              f"shape {P.shape}", path=str(path))
+    if P.shape[1] == 2:
+        P = np.column_stack([P, np.zeros(len(P))])
+    data = {**data, "vertices": P.tolist()}
+    data.setdefault("white_vertex", [-1] * len(data["white"]))
+    try:
+        pattern = Pattern.from_dict(data)
+    except (TypeError, ValueError) as err:
+        raise MeshFormatError(f"{path}: {err}", path=str(path)) from err
+    normals, flat = _pattern_normals(pattern, str(path))
+    rest = {k: v for k, v in data.items() if k not in ("vertices", "black", "white",
+                                                      "control_face", "white_vertex")}
+    return pattern, normals, flat, rest
+
+
+def _pattern_normals(pattern: Any, where: str) -> tuple[np.ndarray, bool]:
+    """Area-weighted vertex normals of the pattern's faces, and whether it is flat."""
+    from checker_cad.errors import MeshFormatError
+
+    P = pattern.vertices
+    faces = [np.asarray(f) for f in np.asarray(pattern.black)] + list(pattern.white)
+    N = np.zeros_like(P)
+    for k, f in enumerate(faces):
+        q, r = P[f], P[np.roll(f, -1)]
+        n = 0.5 * np.cross(q, r).sum(axis=0)  # the polygon's vector area
+        if not np.linalg.norm(n) > 0:
+            kind = "black" if k < len(pattern.black) else "white"
+            raise MeshFormatError(f"{where}: {kind} face {k} has zero area (no panel can be "
+                                  "made of it)", faces=[k])
+        N[f] += n
+    size = float(np.ptp(P, axis=0).max()) or 1.0
+    flat = bool(np.ptp(P[:, 2]) <= 1e-9 * size)
+    if flat:
+        up = 1.0 if N[:, 2].sum() >= 0 else -1.0
+        return np.tile([0.0, 0.0, up], (len(P), 1)), True
+    length = np.linalg.norm(N, axis=1)
+    if not (length > 0).all():
+        raise MeshFormatError(f"{where}: vertex {int(np.argmin(length))} is in no face")
+    return N / length[:, None], False
+
+
+def kit_from_pattern(pattern_path: str | Path, out: str | Path, *, thickness: float,
+                     gap: float | None = None, density: float | None = None,
+                     units: str | None = None, options: dict[str, Any] | None = None,
+                     progress: Callable[[str, int, int], None] | None = None) -> KitReport:
+    """A fabrication kit from any pattern.json (what ``checker-cad kit`` does).
+
+    Writes ``pattern.json`` (the input, as read), the kit files
+    (:data:`~checker_cad.fabrication.kit.KIT_FILES`) and ``report.json`` into ``out``, all or
+    nothing, with the same writers as ``panelize`` and ``demo``.
+
+    Parameters
+    ----------
+    pattern_path : path-like
+        A pattern.json (``checker-cad tile``'s flat facade, or ``optimize``/``panelize``'s 3D
+        pattern).
+    out : path-like
+    thickness : float
+        Panel thickness (> 0, the pattern's units).
+    gap : float, optional
+        Joint gap (> 0; default: 0.2 % of the mean pattern edge).
+    density : float, optional
+        Mass per cubed unit (the BOM's mass).
+    units : str, optional
+        Default: the pattern file's ``units``, else ``model``.
+    options : dict, optional
+        More kit exporter options.
+
+    Raises
+    ------
+    MeshFormatError
+        A bad pattern file (before any work).
+    ParameterError
+        thickness or gap not > 0.
+    ExportError
+        A panel that cannot be made solid (named), a locked or unwritable folder; the
+        previous kit is left as it was.
+    """
+    import time
+
+    from checker_cad.fabrication.kit import _check_values, write_kit
+    from checker_cad.io import write_pattern_json
+    from checker_cad.pipeline.folders import finish_run, run_folder, run_id
+
+    t0 = time.perf_counter()
+    _check_values(thickness, gap, density)
+    pattern, normals, flat, rest = read_kit_pattern(pattern_path)
+    units = units or str(rest.get("units") or "model")
+    rid = run_id("kit", [pattern_path], thickness=thickness, gap=gap, density=density,
+                 units=units, options=options)
+    with run_folder(Path(out), rid) as run:
+        write_pattern_json(run.staging / "pattern.json", pattern, extra={"units": units})
+        kit = write_kit(run, pattern, normals, thickness, rest.get("metrics"), gap=gap,
+                        units=units, preview=True, density=density, run_id=rid,
+                        options=options, title=f"checker-cad kit {Path(pattern_path).name}",
+                        extra={"source": str(pattern_path), "planar_input": flat},
+                        extra_files={"pattern": "pattern.json"}, progress=progress)
+        timings = {**kit.timings, "total": time.perf_counter() - t0}
+        report = KitReport(str(pattern_path), Path(out), kit, units, flat, timings, {})
+        done = finish_run(run, report, rid=rid)
+    report.kit = kit.moved(done)
+    return report

@@ -21,7 +21,7 @@ command's files.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -33,7 +33,7 @@ from checker_cad.pipeline.retry import DEFAULT_MAX_ITER, Attempts, LadderOutcome
 __all__ = ["OUTPUT_FILES", "PREVIEW_MAX_FACES", "RATIO_LIMIT", "MeshOptions", "OptimizeReport",
            "optimize_mesh", "parse_fix", "parse_ratios"]
 
-OUTPUT_FILES = file_names("control", "pattern", "report")
+OUTPUT_FILES = file_names("control", "pattern", "report", "manifest")
 #: ``preview.png`` is rendered by default up to this many quads
 PREVIEW_MAX_FACES = 5000
 
@@ -275,6 +275,7 @@ class OptimizeReport:
     wall_s_total: float
     preview: str | None = None
     out: Path | None = None
+    seal: dict = field(default_factory=dict)
 
     @property
     def success(self) -> bool:
@@ -299,6 +300,7 @@ class OptimizeReport:
         report["mean_edge_length"] = float(self.mesh.mean_edge_length)
         report["pattern_metrics"] = json_safe(self.metrics.to_dict())
         report["preview"] = self.preview
+        report.update(self.seal)  # run_id, manifest_sha256 (once written)
         return json_safe(report)
 
 
@@ -364,24 +366,32 @@ def optimize_mesh(mesh_path: str | Path, out: str | Path, *,
     out = Path(out)
     if out.exists() and not out.is_dir():
         raise SolverError(f"--out {str(out)!r} exists and is not a folder")
-    attempts = Attempts(mesh, opts.solver_kwargs(ratios, fixed), opts.time_limit, progress)
-    outcome = run_ladder(attempts, opts.first_rung, auto=opts.reference == "auto",
-                         decay_given=opts.decay is not None, close_given=opts.close is not None,
-                         max_iter_given=opts.max_iter is not None)
-    result = outcome.result
-    opt_mesh = result.mesh if result.mesh is not None else mesh.copy(V=result.V)
-    pattern = checkerboard_pattern(opt_mesh, lam=opts.lam)
-    report = OptimizeReport(str(path), opts, outcome, opt_mesh, pattern,
-                            pattern_metrics(pattern, opt_mesh), attempts.elapsed(), out=out)
-    _write(report, path, out)
+    from checker_cad.pipeline.folders import finish_run, run_folder, run_id
+
+    rid = run_id("optimize", [path], **{k: getattr(opts, k) for k in opts.__dataclass_fields__})
+    with run_folder(out, rid) as run:  # the lock is held for the whole run
+        attempts = Attempts(mesh, opts.solver_kwargs(ratios, fixed), opts.time_limit, progress)
+        outcome = run_ladder(attempts, opts.first_rung, auto=opts.reference == "auto",
+                             decay_given=opts.decay is not None,
+                             close_given=opts.close is not None,
+                             max_iter_given=opts.max_iter is not None)
+        result = outcome.result
+        opt_mesh = result.mesh if result.mesh is not None else mesh.copy(V=result.V)
+        pattern = checkerboard_pattern(opt_mesh, lam=opts.lam)
+        report = OptimizeReport(str(path), opts, outcome, opt_mesh, pattern,
+                                pattern_metrics(pattern, opt_mesh), attempts.elapsed(), out=out)
+        _write(report, path, run.staging)
+        files = {"control": "control.obj", "pattern": "pattern.json",
+                 **({"preview": "preview.png"} if report.preview else {})}
+        finish_run(run, report, files=files, rid=rid)
     return report
 
 
 def _write(report: OptimizeReport, path: Path, out: Path) -> None:
-    """control.obj, pattern.json, preview.png (when wanted) and report.json."""
-    from checker_cad.io import atomic_write_json, write_obj, write_pattern_json
+    """control.obj, pattern.json and preview.png (when wanted) into the staging folder ``out``
+    (report.json and manifest.json follow in :func:`~checker_cad.pipeline.folders.finish_run`)."""
+    from checker_cad.io import write_obj, write_pattern_json
 
-    out.mkdir(parents=True, exist_ok=True)
     write_obj(out / "control.obj", report.mesh,
               header=f"checker_cad optimized control mesh of {path.name}")
     data = report.to_json()
@@ -392,7 +402,6 @@ def _write(report: OptimizeReport, path: Path, out: Path) -> None:
     if wanted if wanted is not None else report.mesh.F.shape[0] <= PREVIEW_MAX_FACES:
         _render_preview(report, path, out)
         report.preview = "preview.png"
-    atomic_write_json(out / "report.json", report.to_json())
 
 
 def _render_preview(report: OptimizeReport, path: Path, out: Path) -> None:

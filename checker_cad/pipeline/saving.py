@@ -57,6 +57,7 @@ class PanelizeReport:
     kit: KitOutcome | None = None
     timings: dict[str, float] = field(default_factory=dict)
     paths: dict[str, Path] = field(default_factory=dict)
+    seal: dict[str, Any] = field(default_factory=dict)
     _figures: dict[str, Any] | None = field(default=None, repr=False)
 
     def _result_report(self) -> dict[str, Any]:
@@ -128,22 +129,25 @@ class PanelizeReport:
         if self.kit is not None:
             report.update({"gap": float(self.kit.kit.gap), "extrusion": self.kit.extrusion,
                            "warnings": self.warnings + self.notes, "success": self.success})
+        report.update(self.seal)  # run_id, manifest_sha256 (once written)
         return json_safe(report)
 
 
 def save(result: Any, out_dir: Any, *, title: str | None = None, kit: bool = True,
-         units: str | None = None, gap: float | None = None,
+         units: str | None = None, gap: float | None = None, density: float | None = None,
          progress: ProgressLike | None = None) -> PanelizeReport:
-    """Write a result: ``control.obj``, ``pattern.json``, ``report.json`` and, with ``kit``,
-    ``kit.step``, ``kit.stl``, ``manifest.json`` and ``preview.png`` (without: ``preview.png``
-    alone). The files ``checker-cad panelize`` writes for the same input and options.
+    """Write a result: ``control.obj``, ``pattern.json``, ``report.json``, ``manifest.json`` and,
+    with ``kit``, the kit files (``kit.step``, ``kit.stl``, ``kit.3mf``, ``manifest.csv``,
+    ``preview.png``; without: ``preview.png`` alone). The files ``checker-cad panelize``
+    writes for the same input and options, all or nothing (one staging folder swapped in).
 
     Parameters
     ----------
     result : CheckerboardResult or RegionsResult
         From :func:`~checker_cad.pipeline.one_call.checkerboard`.
-    out_dir : path-like
-        Created if missing; files are written atomically, others there are left alone.
+    out_dir : path-like or RunFolder
+        The output folder (the run's files replace the previous run's as a whole; other files
+        there are kept).
     title : str, optional
         The control mesh's header and the preview's title (default: from the input file name).
     kit : bool
@@ -153,7 +157,9 @@ def save(result: Any, out_dir: Any, *, title: str | None = None, kit: bool = Tru
         Default: the input file's (:func:`~checker_cad.pipeline.kit.input_units`), mm for a
         shape.
     gap : float, optional
-        Joint gap between panels.
+        Joint gap between panels (> 0).
+    density : float, optional
+        Mass per cubed unit for the bill of materials (``manifest.csv``).
     progress : ProgressLike, optional
 
     Returns
@@ -164,34 +170,65 @@ def save(result: Any, out_dir: Any, *, title: str | None = None, kit: bool = Tru
     Raises
     ------
     ExportError
-        The kit could not be made (``report.json`` is still written).
+        The kit could not be made, or the folder is locked by another run (nothing written).
     """
+    from checker_cad.pipeline.folders import finish_run, run_folder, run_id
+
     t0 = time.perf_counter()
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
     source = (getattr(result, "settings", None) or {}).get("source")
     name = Path(source).name if source else None
     units = units or (input_units(source) if source else "mm")
     thickness = result.thickness if result.thickness else default_thickness(result)
     report = PanelizeReport(result, units, float(thickness))
-    report.paths.update(_write_mesh_and_pattern(result, out, title, units, name, source))
-    report.paths["report"] = _write_report(report, out)
-    if not kit:
-        from checker_cad.render import render_preview
+    rid = run_id("panelize", [source] if source else [], settings=report.settings,
+                 thickness=float(thickness), gap=gap, units=units, density=density, kit=kit)
+    run = run_folder(out_dir, rid)
+    with run if not run.active else _entered(run):
+        stage = run.staging
+        report.paths.update(_write_mesh_and_pattern(result, stage, title, units, name, source))
+        files = {"control": "control.obj", "pattern": "pattern.json"}
+        if not kit:
+            from checker_cad.render import render_preview
 
-        report.paths["preview"] = render_preview(out / "preview.png", result.pattern,
-                                                 control=result.mesh, title=title)
-        return report
-    report.kit = _kit(report, out, gap=gap, source=source,
-                      title=title or (f"checker-cad panelize {name}" if name else None),
-                      progress=progress)
-    report.paths.update({k: Path(v) for k, v in report.kit.kit.paths.items()})
-    timings = {k: v for k, v in result.timings.items() if k != "total"}
-    timings["kit"] = time.perf_counter() - t0
-    timings["total"] = float(result.timings.get("total", 0.0)) + timings["kit"]
-    report.timings = timings
-    report.paths["report"] = _write_report(report, out)
+            report.paths["preview"] = render_preview(stage / "preview.png", result.pattern,
+                                                     control=result.mesh, title=title)
+            files["preview"] = "preview.png"
+        else:
+            report.kit = _kit(report, run, gap=gap, source=source,
+                              title=title or (f"checker-cad panelize {name}" if name else None),
+                              progress=progress, run_id=rid, density=density, files=files)
+            report.paths.update(report.kit.kit.paths)
+            timings = {k: v for k, v in result.timings.items() if k != "total"}
+            timings["kit"] = time.perf_counter() - t0
+            timings["total"] = float(result.timings.get("total", 0.0)) + timings["kit"]
+            report.timings = timings
+        out = finish_run(run, report, files=files, rid=rid)
+    report.paths = {k: out / Path(p).relative_to(stage) for k, p in report.paths.items()}
+    report.paths["report"] = out / "report.json"
+    report.paths["manifest"] = out / "manifest.json"
+    if report.kit is not None:
+        report.kit = KitOutcome(report.kit.kit.moved(out), report.kit.extrusion)
     return report
+
+
+def _check_kit_values(thickness: float | None, gap: float | None, density: float | None) -> None:
+    """Refuse a thickness, gap or density that is not > 0 before any work."""
+    from checker_cad.fabrication.kit import _check_values
+
+    _check_values(1.0 if thickness is None else float(thickness), gap, density)
+
+
+class _entered:
+    """A RunFolder the caller entered already: leave its lock to the caller."""
+
+    def __init__(self, run: Any) -> None:
+        self.run = run
+
+    def __enter__(self) -> Any:
+        return self.run
+
+    def __exit__(self, *exc: Any) -> None:
+        return None
 
 
 def _write_mesh_and_pattern(result: Any, out: Path, title: str | None, units: str,
@@ -210,8 +247,9 @@ def _write_report(report: PanelizeReport, out: Path) -> Path:
     return atomic_write_json(out / "report.json", report.to_json())
 
 
-def _kit(report: PanelizeReport, out: Path, *, gap: float | None, source: str | None,
-         title: str | None, progress: ProgressLike | None) -> KitOutcome:
+def _kit(report: PanelizeReport, out: Any, *, gap: float | None, source: str | None,
+         title: str | None, progress: ProgressLike | None, run_id: str,
+         density: float | None, files: dict[str, str]) -> KitOutcome:
     bar = or_null(progress)
     task = bar.add_task("kit", total=None, info="panels, STEP, STL, preview")
 
@@ -220,11 +258,12 @@ def _kit(report: PanelizeReport, out: Path, *, gap: float | None, source: str | 
 
     return write_kit_with_fallback(out, report.result, report.thickness, gap=gap,
                                    units=report.units, source=source, title=title,
-                                   progress=kit_progress)
+                                   progress=kit_progress, run_id=run_id, density=density,
+                                   extra_files=files)
 
 
 def panelize(input_path: str | Path, out: str | Path, *, thickness: float | None = None,
-             gap: float | None = None, max_iter: int = 200,
+             gap: float | None = None, density: float | None = None, max_iter: int = 200,
              progress: ProgressLike | None = None, **checkerboard_kwargs: Any) -> PanelizeReport:
     """From an input file to a folder with the pattern and the panel kit: what
     ``checker-cad panelize`` does, :func:`~checker_cad.pipeline.one_call.checkerboard` then
@@ -239,7 +278,9 @@ def panelize(input_path: str | Path, out: str | Path, *, thickness: float | None
     thickness : float, optional
         Panel thickness (default: 10 % of the control mesh's mean edge length).
     gap : float, optional
-        Joint gap between panels.
+        Joint gap between panels (> 0).
+    density : float, optional
+        Mass per cubed unit (the bill of materials' ``mass``).
     max_iter : int
     progress : ProgressLike, optional
         Tasks ``remesh``, ``optimise`` and ``kit``.
@@ -255,15 +296,20 @@ def panelize(input_path: str | Path, out: str | Path, *, thickness: float | None
     ------
     CadInputError
         The input is missing or ``out`` is not a folder (before any work).
+    OutputLockedError
+        Another live run writes into ``out`` (before any work).
+    ParameterError
+        ``thickness`` or ``gap`` not > 0 (before any work).
     """
     from checker_cad.errors import CadInputError
-    from checker_cad.pipeline.folders import make_folder
+    from checker_cad.pipeline.folders import make_folder, run_folder
     from checker_cad.pipeline.one_call import checkerboard
 
     input_path, out = Path(input_path), Path(out)
     if not input_path.is_file():
         raise CadInputError(f"input file not found: {input_path}")
     make_folder(out, CadInputError)
+    _check_kit_values(thickness, gap, density)
     bar = or_null(progress)
     task = bar.add_task("remesh", total=1, info=str(input_path.name))
     otask = bar.add_task("optimise", total=max_iter, info="")
@@ -272,10 +318,13 @@ def panelize(input_path: str | Path, out: str | Path, *, thickness: float | None
         cos = info.figures.get("max_abs_cos")
         bar.update(otask, advance=1, info="" if cos is None else f"max |cos| {cos:.2e}")
 
-    # the panels are made by the kit: none in the result (the same files, made once)
-    result = checkerboard(input_path, max_iter=max_iter, callback=callback, **checkerboard_kwargs)
-    result = dataclasses.replace(result, thickness=thickness)
-    n_runs = max_iter * len(getattr(result, "regions", None) or [None])
-    bar.update(task, completed=1, info=result.control_summary())
-    bar.update(otask, completed=n_runs, total=n_runs, info=result.message[:60])
-    return save(result, out, gap=gap, progress=progress)
+    # the folder is locked for the whole run (a second run into it is refused before any work)
+    with run_folder(out, "panelize") as run:
+        # the panels are made by the kit: none in the result (the same files, made once)
+        result = checkerboard(input_path, max_iter=max_iter, callback=callback,
+                              **checkerboard_kwargs)
+        result = dataclasses.replace(result, thickness=thickness)
+        n_runs = max_iter * len(getattr(result, "regions", None) or [None])
+        bar.update(task, completed=1, info=result.control_summary())
+        bar.update(otask, completed=n_runs, total=n_runs, info=result.message[:60])
+        return save(result, run, gap=gap, density=density, progress=progress)

@@ -111,7 +111,7 @@ def test_optimize_api_equals_cli(tmp_path):
     report = optimize_mesh(src, tmp_path / "api", ratios="1,1.2", max_iter=40)
     assert code == (0 if report.success else 1)
     names = assert_same_files(tmp_path / "cli", tmp_path / "api")
-    assert names == {"control.obj", "pattern.json", "report.json", "preview.png"}
+    assert names == {"control.obj", "pattern.json", "report.json", "preview.png", "manifest.json"}
     data = json.loads((tmp_path / "api" / "report.json").read_text())
     assert data == json.loads(json.dumps(report.to_json()))  # the file is to_json()
     assert data["options"]["max_iter"] == 40 and data["options"]["ratios"] == "1,1.2"
