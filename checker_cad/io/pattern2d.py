@@ -187,7 +187,9 @@ def write_pattern_dxf(
 
         raise BackendNotInstalledError("ezdxf is required for DXF output: pip install ezdxf") from err
     polys = pattern_polygons(pattern, _tiles_arg(tiles, tiles_xy), boundary)
-    doc = ezdxf.new("R2010")
+    from checker_cad.io.reproducible import new_dxf, save_dxf
+
+    doc = new_dxf("R2010")  # no creation time in its metadata
     colors = {"BLACK": 250, "WHITE": 8, "TILES": 1, "BOUNDARY": 5}
     for name, col in colors.items():
         doc.layers.add(name, color=col)
@@ -198,7 +200,7 @@ def write_pattern_dxf(
             q = off + float(scale) * p
             msp.add_lwpolyline([(float(x), float(y)) for x, y in q], close=True, dxfattribs={"layer": layer})
     with atomic_path(path) as tmp:
-        doc.saveas(tmp)
+        save_dxf(doc, tmp)  # no dates or random GUIDs: the same pattern gives the same bytes
     return Path(path)
 
 

@@ -11,8 +11,9 @@ from __future__ import annotations
 import os
 import time
 import zipfile
+from typing import Any
 
-__all__ = ["FIXED_EPOCH", "source_date_epoch", "iso_timestamp", "zip_member"]
+__all__ = ["FIXED_EPOCH", "source_date_epoch", "iso_timestamp", "zip_member", "new_dxf", "save_dxf"]
 
 #: 2026-01-01T00:00:00Z, the time stamp of every file when SOURCE_DATE_EPOCH is not set
 FIXED_EPOCH = 1767225600
@@ -42,3 +43,30 @@ def zip_member(name: str, compress: int = zipfile.ZIP_DEFLATED) -> zipfile.ZipIn
     info.external_attr = 0o644 << 16
     info.create_system = 3
     return info
+
+
+def save_dxf(doc: Any, path: str | os.PathLike[str]) -> None:
+    """``doc.saveas(path)`` with ezdxf's fixed metadata: no creation/update times, fixed
+    ``$FINGERPRINTGUID`` / ``$VERSIONGUID`` and marker, so the same drawing gives the same
+    bytes (ezdxf dates such files 2000-01-01)."""
+    import ezdxf
+
+    previous = ezdxf.options.write_fixed_meta_data_for_testing
+    ezdxf.options.write_fixed_meta_data_for_testing = True
+    try:
+        doc.saveas(path)
+    finally:
+        ezdxf.options.write_fixed_meta_data_for_testing = previous
+
+
+def new_dxf(version: str = "R2010") -> Any:
+    """``ezdxf.new(version)`` with ezdxf's fixed metadata (ezdxf stamps the creation time into
+    the document's metadata when it is made); save it with :func:`save_dxf`."""
+    import ezdxf
+
+    previous = ezdxf.options.write_fixed_meta_data_for_testing
+    ezdxf.options.write_fixed_meta_data_for_testing = True
+    try:
+        return ezdxf.new(version)
+    finally:
+        ezdxf.options.write_fixed_meta_data_for_testing = previous

@@ -2,32 +2,27 @@
 CLI (in process) and the public pipeline function write into two folders, and the files are
 compared byte for byte after masking what legitimately differs run to run:
 
-* JSON: parsed and compared as dicts without the timing keys (:data:`TIMING_KEYS`, at any
-  depth) and without the output folder's own path;
-* STEP: the header's ``FILE_NAME`` record (it holds the writing time) is dropped and the id of
-  every ``NEXT_ASSEMBLY_USAGE_OCCURRENCE`` masked (OCCT numbers them with a counter that runs
-  on over a process's STEP files); the geometry and the assembly (every line before the first
-  ``MECHANICAL_DESIGN_GEOMETRIC_PRESENTATION_REPRESENTATION``) are compared line by line; the
-  colour section after it, which OCCT writes in a hash-map order that changes run to run, is
-  compared as the sorted list of its records with their ``#n`` references masked;
-* DXF: ezdxf writes creation times and fresh GUIDs into the header, so the model-space
-  entities are compared instead (type, layer, closedness, points);
-* OBJ, STL, SVG, PNG: raw bytes.
+* ``report.json`` and ``tiling.json`` (which hold wall-clock times): parsed and compared as
+  dicts without the timing keys (:data:`TIMING_KEYS`, at any depth) and without the output
+  folder's own path;
+* every other file, STEP, DXF, 3MF and the other JSON files included, byte for byte: the kit is
+  byte-reproducible (issue 17: fixed STEP header time and colour order, no DXF dates or GUIDs).
 """
 
 from __future__ import annotations
 
 import json
-import re
 from pathlib import Path
 
-import numpy as np
 import pytest
 
 from checker_cad.cli import main
+from checker_cad.fabrication.kit import KIT_FILES
 
 #: keys holding wall-clock times (or dicts of them), masked at any depth
 TIMING_KEYS = {"wall_s", "wall_s_total", "time_s", "timings", "timings_s", "solve_s", "seconds"}
+#: the files with wall-clock times (compared masked); every other file byte for byte
+MASKED_JSON = {"report.json", "tiling.json"}
 
 
 def _mask(obj, out_dir: str):
@@ -40,27 +35,6 @@ def _mask(obj, out_dir: str):
     return obj
 
 
-def _step_lines(path: Path) -> tuple[list[str], list[str]]:
-    text = path.read_text(errors="replace")
-    text = re.sub(r"NEXT_ASSEMBLY_USAGE_OCCURRENCE\('\d+'", "NEXT_ASSEMBLY_USAGE_OCCURRENCE('<id>'", text)
-    lines = [line for line in text.splitlines() if not line.startswith("FILE_NAME(")]
-    cut = next((i for i, line in enumerate(lines)
-                if "MECHANICAL_DESIGN_GEOMETRIC_PRESENTATION_REPRESENTATION" in line), len(lines))
-    styles = re.sub(r"#\d+", "#", "\n".join(lines[cut:])).split(";\n")
-    return lines[:cut], sorted(styles)
-
-
-def _dxf_entities(path: Path) -> list[tuple]:
-    ezdxf = pytest.importorskip("ezdxf")
-    doc = ezdxf.readfile(str(path))
-    out = []
-    for e in doc.modelspace():
-        pts = tuple(map(tuple, np.round(np.asarray(list(e.get_points("xy"))), 12).tolist())) \
-            if e.dxftype() == "LWPOLYLINE" else ()
-        out.append((e.dxftype(), e.dxf.layer, bool(getattr(e, "closed", False)), pts))
-    return out
-
-
 def assert_same_files(a: Path, b: Path) -> set[str]:
     """Every file under ``a`` equals its twin under ``b`` (and no file is missing); returns the
     relative names compared."""
@@ -69,16 +43,10 @@ def assert_same_files(a: Path, b: Path) -> set[str]:
     assert names_a == names_b
     for name in sorted(names_a):
         fa, fb = a / name, b / name
-        suffix = fa.suffix.lower()
-        if suffix == ".json":
+        if fa.name in MASKED_JSON:
             ja = _mask(json.loads(fa.read_text()), str(a))
             jb = _mask(json.loads(fb.read_text()), str(b))
             assert ja == jb, name
-        elif suffix in (".step", ".stp"):
-            assert _step_lines(fa) == _step_lines(fb), name
-        elif suffix == ".dxf":
-            ea, eb = _dxf_entities(fa), _dxf_entities(fb)
-            assert ea and ea == eb, name
         else:
             assert fa.read_bytes() == fb.read_bytes(), name
     return names_a
@@ -153,8 +121,7 @@ def test_panelize_api_equals_cli(facade_step, tmp_path):
     report = save(res, tmp_path / "api")
     assert code == (0 if report.success else 1)
     names = assert_same_files(tmp_path / "cli", tmp_path / "api")
-    assert names == {"control.obj", "pattern.json", "report.json", "kit.step", "kit.stl",
-                     "manifest.json", "preview.png"}
+    assert names == {"control.obj", "pattern.json", "report.json", *KIT_FILES.values()}
     data = json.loads((tmp_path / "api" / "report.json").read_text())
     # the default thickness: 10 % of the control mesh's mean edge length, made in the pipeline
     assert data["thickness"] == pytest.approx(0.1 * res.control.mesh.mean_edge_length)
@@ -173,8 +140,7 @@ def test_demo_api_equals_cli(tmp_path):
     report = run_demo(tmp_path / "api", **small)
     assert code == (0 if report.success else 1)
     names = assert_same_files(tmp_path / "cli", tmp_path / "api")
-    assert names == {"control.obj", "pattern.json", "kit.step", "kit.stl", "manifest.json",
-                     "preview.png"}
+    assert names == {"control.obj", "pattern.json", *KIT_FILES.values()}
     assert report.n_panels == report.n_black + report.n_white > 0
 
 
