@@ -210,11 +210,22 @@ def _write_into(folder: Path, pattern: Any, normals: Any, thickness: float, metr
     from checker_cad.fabrication.manifest import build_manifest
     from checker_cad.fabrication.panels import thicken_pattern
 
+    from checker_cad.errors import ExportError
+
     timings: dict[str, float] = {}
     t0 = time.perf_counter()
     stage = None if progress is None else (lambda d, t: progress("panels", d, t))
-    panels = thicken_pattern(pattern, normals, thickness, gap=gap, extrusion=extrusion,
-                             align=align, progress=stage)
+    try:
+        panels = thicken_pattern(pattern, normals, thickness, gap=gap, extrusion=extrusion,
+                                 align=align, progress=stage)
+    except ExportError as err:
+        limit, face = max_thickness(pattern, normals)
+        if thickness >= limit:
+            raise ExportError(
+                f"thickness {thickness:g} is too thick for this pattern: along the normals the "
+                f"top face of panel {face} turns over (self-intersects) from a thickness of "
+                f"{limit:.4g}; use a thickness below that or a smoother pattern ({err})") from err
+        raise
     timings["thicken"] = time.perf_counter() - t0
     used_gap = float(panels[0].gap) if panels else float(gap or 0.0)
     opts: dict[str, Any] = {"step": step, "stl": stl, "step_names": step_names,
@@ -254,6 +265,32 @@ def _write_into(folder: Path, pattern: Any, normals: Any, thickness: float, metr
              ", ".join(f"{k} {v:.2f}s" for k, v in timings.items()))
     return KitResult(panels=panels, files=files, folder=Path(folder), gap=used_gap,
                      total_volume=total_volume, timings=timings, manifest=ctx.manifest)
+
+
+def max_thickness(pattern: Any, normals: NDArray[np.float64]) -> tuple[float, int]:
+    """The thickness from which a panel's top face, its corners moved along ``normals``,
+    turns over (self-intersects), and that panel's id (``inf, -1`` when none does).
+
+    For a face with corners ``p_i`` and normals ``d_i`` the vector area of ``p_i + s d_i`` is
+    ``A + s B + s^2 C``; its component along ``A`` is a quadratic in ``s`` whose smallest
+    positive root is where the face turns over.
+    """
+    P = np.asarray(pattern.vertices, dtype=np.float64)
+    D = np.asarray(normals, dtype=np.float64)
+    faces = [np.asarray(f, np.int64) for f in np.asarray(pattern.black)] + \
+        [np.asarray(f, np.int64) for f in pattern.white]
+    best, which = np.inf, -1
+    for k, f in enumerate(faces):
+        p, d = P[f], D[f]
+        pn, dn = np.roll(p, -1, axis=0), np.roll(d, -1, axis=0)
+        A = 0.5 * np.cross(p, pn).sum(axis=0)
+        B = 0.5 * (np.cross(p, dn) + np.cross(d, pn)).sum(axis=0)
+        C = 0.5 * np.cross(d, dn).sum(axis=0)
+        roots = np.roots([C @ A, B @ A, A @ A]) if abs(C @ A) + abs(B @ A) > 0 else []
+        pos = [float(r.real) for r in roots if abs(r.imag) < 1e-12 and r.real > 0]
+        if pos and min(pos) < best:
+            best, which = min(pos), k
+    return best, which
 
 
 def kit_run_id(panels: Any, units: str, options: Mapping[str, Any]) -> str:

@@ -244,7 +244,11 @@ class RunFolder:
                 return self.out
             old = self.parent / f".{self.out.name}.old-{os.getpid()}"
             os.rename(self.out, old)
-            os.rename(self.staging, self.out)
+            try:
+                os.rename(self.staging, self.out)
+            except BaseException:
+                os.rename(old, self.out)  # put the previous run back
+                raise
             self.committed = True
             _rmtree(old)
             return self.out
