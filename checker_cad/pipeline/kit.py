@@ -214,7 +214,7 @@ def read_kit_pattern(path: str | Path) -> tuple[Any, np.ndarray, bool, dict[str,
     if missing:
         raise MeshFormatError(f"{path}: the pattern JSON has no {', '.join(map(repr, missing))} "
                               "field (a pattern.json of checker-cad has vertices, black, white "
-                              "and control_face)", path=str(path), missing=missing)
+                              "and control_face)", path=str(path))
     try:
         P = np.asarray(data["vertices"], dtype=np.float64)
     except (TypeError, ValueError) as err:
@@ -249,7 +249,7 @@ def _pattern_normals(pattern: Any, where: str) -> tuple[np.ndarray, bool]:
         if not np.linalg.norm(n) > 0:
             kind = "black" if k < len(pattern.black) else "white"
             raise MeshFormatError(f"{where}: {kind} face {k} has zero area (no panel can be "
-                                  "made of it)", faces=[k])
+                                  "made of it)", path=where)
         N[f] += n
     size = float(np.ptp(P, axis=0).max()) or 1.0
     flat = bool(np.ptp(P[:, 2]) <= 1e-9 * size)
@@ -258,7 +258,7 @@ def _pattern_normals(pattern: Any, where: str) -> tuple[np.ndarray, bool]:
         return np.tile([0.0, 0.0, up], (len(P), 1)), True
     length = np.linalg.norm(N, axis=1)
     if not (length > 0).all():
-        raise MeshFormatError(f"{where}: vertex {int(np.argmin(length))} is in no face")
+        raise MeshFormatError(f"{where}: vertex {int(np.argmin(length))} is in no face", path=where)
     return N / length[:, None], False
 
 
