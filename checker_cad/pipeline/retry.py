@@ -92,7 +92,9 @@ def ladder(first: Any, first_rung: Rung, *, decay_given: bool, close_given: bool
     * The low-drift rung, when the first attempt did not converge or drifted more than
       :data:`DRIFT_LIMIT` (and no decay was given): the Laplacian-preconditioned method with a
       constant pull to the input surface. Plain LM from a far-from-orthogonal start throws
-      quads into folds in its first steps; the smoothed steps do not. Measured with the
+      quads into folds in its first steps; the smoothed steps do not (the first attempt's own
+      smoothed first steps, ``checker_cad.solve.api.SMOOTH_WEIGHT``, make this rung rarer on
+      inputs far from orthogonal: the torus now converges at once). Measured with the
       defaults: the disk-like bubble converged with 0.00 % drift (258 steps; the positions
       fallback: 2.9 %), six_quad 0.00 % (1.59 %).
     * When the first attempt did not converge: closeness to the input positions, first with
