@@ -496,12 +496,15 @@ used only while max |cos| > SMOOTH_UNTIL."""
 SMOOTH_UNTIL = 0.2
 """The smoothed damping stops at this max |cos| (0.05 measured the same step counts)."""
 
-SMOOTH_CG = 10
-"""The smoothed steps are solved inexactly: at most this many conjugate-gradient steps on the
-smoothed system, preconditioned by the plain system's factorisation (the Woodbury form) and
-started from the plain step. Jittered 10k-quad saddle, two seeds, surface closeness: 10 and
-10 steps, 2.7 and 2.1 s in the linear solves with the smoothed system factorised; 9 and 9
-steps, 0.95 and 1.13 s with 10 CG steps (5: 10 and 9, 0.97 and 0.86 s; 20 and 30: 1.2-1.6 s)."""
+SMOOTH_CG = 0
+"""With ``n > 0`` the smoothed steps are solved inexactly: at most ``n`` conjugate-gradient
+steps on the smoothed system, preconditioned by the plain system's factorisation (the Woodbury
+form) and started from the plain step (factorised after a rejected one). Off: jittered
+10k-quad saddle, two seeds, surface closeness: 10 and 10 steps, 2.7 and 2.1 s of linear solves
+factorised; 9 and 9 steps, 0.95 and 1.13 s with 10 CG steps (5: 0.86-0.97 s; 20 and 30:
+1.2-1.6 s); but with 10 spot_quadrangulated (closeness to positions) stalled at max |cos| 0.39
+(12 steps to the target factorised, 15 with 20 CG steps) and the grid sheared by 1 of
+tests/solve took 43 steps instead of 29."""
 
 SMOOTH_MAX_FACES = 50000
 """No smoothed damping above this many quads: on the 100k-quad jittered saddle (the library

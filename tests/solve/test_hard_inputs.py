@@ -100,7 +100,7 @@ def test_strongly_sheared_grid_converges_where_plain_damping_did_not():
         plain = optimize(V, F, **kw)
     assert not plain.success and plain.max_abs_cos > 0.1
     res = optimize(V, F, **kw)
-    _check(V, F, res, max_steps=50, drift=0.05)  # 43 (29 with the smoothed steps factorised)
+    _check(V, F, res, max_steps=35, drift=0.05)  # 29
     assert res.extra["max_surface_distance_rel_bbox"] <= 0.05
 
 
