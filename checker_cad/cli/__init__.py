@@ -27,6 +27,7 @@ COMMANDS: dict[str, str] = {
     "optimize": "checker_cad.cli.optimize",
     "tile": "checker_cad.cli.tile",
     "panelize": "checker_cad.cli.panelize",
+    "study": "checker_cad.cli.study",
 }
 
 
