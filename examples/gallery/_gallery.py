@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import math
 import runpy
+import textwrap
 from pathlib import Path
 from typing import Any, Sequence
 
@@ -40,7 +41,7 @@ def panels(png: str | Path, pictures: Sequence[tuple[Path | None, str]], title: 
     for ax, (pic, caption) in zip(axes.ravel(), pictures):
         if pic is not None and Path(pic).is_file():
             ax.imshow(mpimg.imread(str(pic)))
-        ax.set_title(caption, fontsize=8)
+        ax.set_title(textwrap.fill(caption, 52), fontsize=8)
     fig.suptitle(title, fontsize=11)
     fig.tight_layout()
     Path(png).parent.mkdir(parents=True, exist_ok=True)

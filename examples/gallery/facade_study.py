@@ -1,6 +1,7 @@
-"""A real facade study: the gable facade of examples/data/facade.dxf (two windows as holes)
-tiled for every combination of lambda and style, on a local Dask cluster, with
-``checker-cad study``'s spec (this file's SPEC); the picture is its contact sheet.
+"""A real facade study: the built-in doubly curved facade (``checker-cad demo``: pattern and
+panel kit) for every combination of control-mesh density and lambda, on a local Dask cluster,
+from ``facade_study.toml`` (the spec ``checker-cad study`` reads); the picture is its contact
+sheet.
 
     python examples/gallery/facade_study.py [PNG]
     checker-cad study examples/gallery/facade_study.toml --out facade_study   # the same

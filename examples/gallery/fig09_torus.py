@@ -45,8 +45,9 @@ def run(png: str | Path = PNG, *, max_iter: int = 100) -> dict:
     pics = [(work / "a" / "preview.png", f"(a) input: max |cos| {a['max_abs_cos_initial']:.2f}")]
     figures = {}
     for tag, method in (("b", "lm"), ("c", "sobolev")):
+        # reference="surface": no automatic retry with the other method (the comparison)
         r = optimize_mesh(work / "torus.obj", work / tag, method=method, max_iter=max_iter,
-                          preview=True)
+                          reference="surface", preview=True)
         d = r.to_json()
         figures[method] = {"success": r.success, "iterations": d["iterations"],
                            "wall_s": d["wall_s_total"], "max_abs_cos": d["max_abs_cos"]}

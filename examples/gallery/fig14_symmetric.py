@@ -16,7 +16,7 @@ from _gallery import DOCS, example, panels  # noqa: E402
 PNG = DOCS / "fig14_symmetric.png"
 
 
-def run(png: str | Path = PNG, *, side: int = 3, time_limit: float = 10.0) -> dict:
+def run(png: str | Path = PNG, *, side: int = 4, time_limit: float = 20.0) -> dict:
     """examples/tiling_fig14.py's five designs on a 12-gon of ``side`` -> their figures."""
     fig14 = example("tiling_fig14")
     work = Path(tempfile.mkdtemp(prefix="gallery_fig14_"))
