@@ -72,7 +72,11 @@ def run(args: argparse.Namespace) -> int:
 
     from checker_cad.pipeline.study import run_study
 
+    import logging
+
     spec = load_spec(args.spec)
+    if not getattr(args, "verbose", False):  # Dask's own chatter; our lines say what matters
+        logging.getLogger("distributed").setLevel(logging.ERROR)
     console = Console(stderr=True)
     progress = Progress(TextColumn("study"), BarColumn(), MofNCompleteColumn(),
                         TextColumn("{task.fields[info]}"), TimeElapsedColumn(),

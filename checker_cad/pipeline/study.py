@@ -160,9 +160,13 @@ def _run(client: Any, spec: StudySpec, todo: list[Variant], rows_dir: Path, var_
         try:
             row = fut.result()
             failed += row.get("status") == "failed"
+            if row.get("status") == "busy":  # still running for an earlier, lost client
+                report.lost.append(futures[fut])
         except Exception as err:  # noqa: BLE001 - the task catches its own: a worker or the
-            log.warning("variant %s lost: %s: %s", futures[fut], type(err).__name__, err)
-            report.lost.append(futures[fut])  # scheduler died (KilledWorker, CancelledError)
+            key = futures[fut]      # scheduler died (KilledWorker, CancelledError, CommClosed)
+            if not (rows_dir / f"{key}.json").is_file():  # else it finished all the same
+                log.warning("variant %s lost: %s: %s", key, type(err).__name__, err)
+                report.lost.append(key)
         done += 1
         tell(_state(report, done, failed, min(len(futures) - done, _threads(client))))
 
@@ -230,7 +234,10 @@ class _connect:
 
 
 def _dashboard(client: Any) -> str | None:
+    """The dashboard's address when the scheduler serves one."""
     try:
+        if "dashboard" not in client.scheduler_info().get("services", {}):
+            return None
         return client.dashboard_link or None
     except Exception:  # noqa: BLE001 - no dashboard (bokeh missing, or none served)
         return None

@@ -7,7 +7,8 @@ then its row of figures, written atomically.
 :func:`~checker_cad.pipeline.optimize_mesh.optimize_mesh`, ``demo`` ->
 :func:`~checker_cad.pipeline.demo.run_demo`) with the keywords of the command's
 ``options_from_args``, so the folder holds the files the command writes. The folder's
-``study_runs.json`` counts the starts and the completions; the row goes to ``rows/KEY.json``
+``study_runs.json`` counts the starts and the completions, and ``study_running.json`` is held
+by the process running it (so a task left running by a lost client is not started twice); the row goes to ``rows/KEY.json``
 by rename, last, so a row on disk is a finished variant and a crash never leaves half a row.
 A variant whose function raises gets a ``failed`` row with the error; the study goes on.
 """
@@ -22,10 +23,13 @@ import traceback
 from pathlib import Path
 from typing import Any
 
-__all__ = ["RUNS_FILE", "run_variant", "pattern_figures", "read_runs"]
+__all__ = ["CLAIM_FILE", "RUNS_FILE", "run_variant", "pattern_figures", "read_runs"]
 
 #: the per-variant record of how often it started and finished
 RUNS_FILE = "study_runs.json"
+
+#: held by the process running the variant: ``{"host", "pid", "created"}``
+CLAIM_FILE = "study_running.json"
 
 #: the preview a command writes (the contact sheet's picture)
 PREVIEW = {"tile": "pattern.png", "panelize": "preview.png", "optimize": "preview.png",
@@ -52,6 +56,18 @@ def run_variant(task: dict[str, Any]) -> dict[str, Any]:
         return json.loads(row_path.read_text(encoding="utf-8"))
     folder = Path(task["folder"])
     folder.mkdir(parents=True, exist_ok=True)
+    holder = _take(folder)
+    if holder is not None:  # a live process on this host runs it (a task left by a lost client)
+        return {"key": task["key"], "status": "busy", "held_by": holder}
+    try:
+        if row_path.is_file():  # finished while we were claiming it
+            return json.loads(row_path.read_text(encoding="utf-8"))
+        return _run_held(task, folder, row_path)
+    finally:
+        (folder / CLAIM_FILE).unlink(missing_ok=True)
+
+
+def _run_held(task: dict[str, Any], folder: Path, row_path: Path) -> dict[str, Any]:
     _count(folder, "starts")
     t0 = time.perf_counter()
     figures: dict[str, Any] = {}
@@ -62,7 +78,9 @@ def run_variant(task: dict[str, Any]) -> dict[str, Any]:
         status = "ok" if report.success else "missed"
     except Exception as err:  # noqa: BLE001 - a failed variant is a row, the study goes on
         status, error = "failed", f"{type(err).__name__}: {err}"
-        (folder / "error.txt").write_text(traceback.format_exc(), encoding="utf-8")
+        from checker_cad.io import atomic_write_text
+
+        atomic_write_text(folder / "error.txt", traceback.format_exc())
     runs = _count(folder, "completions")
     row = {"key": task["key"], "status": status, "error": error, **task["params"], **figures,
            "wall_s": time.perf_counter() - t0, "worker": _worker_name(),
@@ -109,6 +127,42 @@ def _count(folder: Path, what: str) -> dict[str, int]:
     runs[what] = int(runs.get(what, 0)) + 1
     atomic_write_json(folder / RUNS_FILE, runs)
     return runs
+
+
+def _take(folder: Path) -> dict[str, Any] | None:
+    """Claim the variant (create CLAIM_FILE exclusively); the holder when a live process on
+    this host has it. A claim of a dead process (same pid and start time gone) is taken over,
+    and so is one from another host (its liveness cannot be checked from here)."""
+    import psutil
+
+    me = psutil.Process()
+    mine = json.dumps({"host": socket.gethostname(), "pid": me.pid, "created": me.create_time()})
+    path = folder / CLAIM_FILE
+    for _ in range(2):
+        try:
+            fd = os.open(path, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)
+        except FileExistsError:
+            try:
+                held = json.loads(path.read_text(encoding="utf-8"))
+            except (OSError, ValueError):  # being written, or gone: look again
+                held = {}
+            if held and held.get("host") == socket.gethostname() and _alive(held):
+                return held
+            path.unlink(missing_ok=True)
+            continue
+        with os.fdopen(fd, "w", encoding="utf-8") as fh:
+            fh.write(mine)
+        return None
+    return {"host": "?", "pid": None}
+
+
+def _alive(held: dict[str, Any]) -> bool:
+    import psutil
+
+    try:
+        return abs(psutil.Process(int(held["pid"])).create_time() - float(held["created"])) < 1e-3
+    except (psutil.Error, KeyError, TypeError, ValueError):
+        return False
 
 
 def _worker_name() -> str:

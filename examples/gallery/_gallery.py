@@ -76,3 +76,20 @@ def parquet_rows(path: Path) -> list[dict[str, Any]]:
     import pyarrow.parquet as pq
 
     return pq.read_table(path).to_pylist()
+
+
+def input_preview(obj: str | Path, png: str | Path, title: str) -> dict[str, Any]:
+    """The preview of a control mesh as it is (its pattern before any optimisation) and the
+    largest |cos| of its diagonal angles."""
+    import numpy as np
+
+    from checker_cad.io import read_obj
+    from checker_cad.mesh import checkerboard_pattern
+    from checker_cad.render import render_preview
+
+    mesh = read_obj(obj)
+    Q = mesh.V[mesh.F]
+    d1, d2 = Q[:, 2] - Q[:, 0], Q[:, 3] - Q[:, 1]
+    cos = np.abs((d1 * d2).sum(1)) / (np.linalg.norm(d1, axis=1) * np.linalg.norm(d2, axis=1))
+    render_preview(png, checkerboard_pattern(mesh), control=mesh, title=title)
+    return {"max_abs_cos": float(cos.max())}

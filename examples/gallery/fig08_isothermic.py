@@ -11,7 +11,7 @@ import tempfile
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _gallery import DOCS, panels  # noqa: E402
+from _gallery import DOCS, input_preview, panels  # noqa: E402
 
 PNG = DOCS / "fig08_isothermic.png"
 
@@ -37,12 +37,11 @@ def run(png: str | Path = PNG, *, n: int = 12, max_iter: int = 200) -> dict:
 
     work = Path(tempfile.mkdtemp(prefix="gallery_fig08_"))
     write_obj(work / "cap.obj", QuadMesh(*cap_grid(n)))
-    a = optimize_mesh(work / "cap.obj", work / "a", max_iter=1, preview=True).to_json()
+    a = input_preview(work / "cap.obj", work / "input.png", "sphere-cap grid, input")
     r = optimize_mesh(work / "cap.obj", work / "b", planar=True, ratios="1", max_iter=max_iter,
                       preview=True)
     b = r.to_json()
-    pics = [(work / "a" / "preview.png", f"(a) input control mesh: max |cos| "
-             f"{a['max_abs_cos_initial']:.2f}"),
+    pics = [(work / "input.png", f"(a) input control mesh: max |cos| {a['max_abs_cos']:.2f}"),
             (work / "b" / "preview.png", f"(b) squares, planar white: "
              f"{'converged' if r.success else 'NOT converged'}, max |cos| {b['max_abs_cos']:.1e},"
              f" ratio error {b['max_ratio_error']:.1e}, planarity {b['max_planarity']:.1e}")]

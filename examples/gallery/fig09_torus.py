@@ -11,7 +11,7 @@ import tempfile
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _gallery import DOCS, panels  # noqa: E402
+from _gallery import DOCS, input_preview, panels  # noqa: E402
 
 PNG = DOCS / "fig09_torus.png"
 
@@ -41,8 +41,8 @@ def run(png: str | Path = PNG, *, max_iter: int = 100) -> dict:
 
     work = Path(tempfile.mkdtemp(prefix="gallery_fig09_"))
     write_obj(work / "torus.obj", QuadMesh(*elongated_torus()))
-    a = optimize_mesh(work / "torus.obj", work / "a", max_iter=1, preview=True).to_json()
-    pics = [(work / "a" / "preview.png", f"(a) input: max |cos| {a['max_abs_cos_initial']:.2f}")]
+    a = input_preview(work / "torus.obj", work / "input.png", "torus, input")
+    pics = [(work / "input.png", f"(a) input: max |cos| {a['max_abs_cos']:.2f}")]
     figures = {}
     for tag, method in (("b", "lm"), ("c", "sobolev")):
         # reference="surface": no automatic retry with the other method (the comparison)

@@ -54,73 +54,19 @@ def _corner_dev(pattern_json: Path) -> float:
     return worst
 
 
-def test_six_variants_on_a_local_cluster(tmp_path):
-    """rot4 is no symmetry of the hexagon: those two variants fail, are recorded, and the
-    study goes on; re-running the spec runs nothing."""
-    import matplotlib.image as mpimg
-    import pyarrow.parquet as pq
-
-    spec = load_spec({"base": {"tile": "hexagon:2"},
-                      "grid": {"lam": [0.4, 0.6], "symmetry": ["none", "rot2", "rot4"]},
-                      "options": {"time_limit": 5, "workers": 1},
-                      "report": {"sort_by": "max_angle_dev_deg", "pareto": ["classes", "wall_s"]}})
-    out = tmp_path / "study"
-    states = []
-    report = run_study(spec, out=out, workers=2, on_progress=states.append)
-    assert report.total == 6 and report.skipped == 0 and not report.lost
-    assert report.counts == {"ok": 4, "failed": 2} and not report.success
-    assert states[-1]["done"] == 6 and states[-1]["failed"] == 2
-
-    table = pq.read_table(out / "results.parquet").to_pylist()
-    with open(out / "results.csv", newline="") as fh:
-        csv_rows = list(csv.DictReader(fh))
-    assert len(table) == len(csv_rows) == 6
-    assert [r["key"] for r in table] == [r["key"] for r in csv_rows] == [v.key for v in spec.variants]
-    workers = set()
-    for r, v in zip(table, spec.variants):
-        folder = out / "variants" / v.key
-        assert r["lam"] == v.params["lam"] and r["symmetry"] == v.params["symmetry"]
-        assert _runs(out, v.key) == {"starts": 1, "completions": 1}
-        workers.add(r["worker"])
-        if v.params["symmetry"] == "rot4":
-            assert r["status"] == "failed" and "SymmetryError" in r["error"] and "rot4" in r["error"]
-            assert r["max_angle_dev_deg"] is None and not (folder / "tiling.json").exists()
-            continue
-        assert r["status"] == "ok" and r["error"] is None
-        # the files `checker-cad tile` writes, re-read
-        for name in ("tiling.json", "control.obj", "pattern.json", "pattern.svg", "pattern.png",
-                     "pattern.dxf"):
-            assert (folder / name).stat().st_size > 0, name
-        assert abs(r["max_angle_dev_deg"] - _corner_dev(folder / "pattern.json")) < 1e-9
-        assert r["n_black"] == len(json.loads((folder / "pattern.json").read_text())["black"])
-        assert r["tiles"] == len(json.loads((folder / "tiling.json").read_text())["tiles"])
-        assert float(csv_rows[r["variant"] - 1]["lam"]) == v.params["lam"]
-    assert len(workers) == 2 and all(w.startswith("tcp://") for w in workers)
-    for png in ("contact_sheet.png", "pareto.png"):
-        img = mpimg.imread(str(out / png))
-        assert img.shape[0] > 200 and img.std() > 0.05  # a picture, not a blank page
-
-    again = run_study(spec, out=out, workers=2)
-    assert again.skipped == 6 and again.counts == {"ok": 4, "failed": 2}
-    assert all(_runs(out, v.key)["starts"] == 1 for v in spec.variants)
-
-    other = load_spec({"base": {"tile": "hexagon:2"}, "grid": {"lam": [0.5]}})
-    with pytest.raises(StudyError, match="holds another study's results.*--force"):
-        run_study(other, out=out)
-    took = run_study(other, out=out, force=True)
-    assert took.counts == {"ok": 1} and len(_rows_on_disk(out)) == 1
-    assert sorted(p.name for p in (out / "variants").iterdir()) == [other.variants[0].key]
-
-
-SLOW_SPEC = """
+SPEC = """
 [base]
 tile = "12gon:2"
 [grid]
 lam = [0.4, 0.6]
-time_limit = [0.5, 1.0, 1.5]
+symmetry = ["none", "rot2", "rot5"]   # rot5 is no symmetry: those two variants raise
 [options]
 style = "smooth"
+time_limit = 1.5
 workers = 1
+[report]
+sort_by = "max_angle_dev_deg"
+pareto = ["classes", "wall_s"]
 """
 
 
@@ -133,26 +79,32 @@ def _children(pid: int) -> list:
         return []
 
 
-def test_killed_study_resumes_and_loses_nothing(tmp_path):
+def _wait_for_first_row(proc, out: Path) -> list:
+    """Wait until ``proc`` has a first row on disk; its child processes seen meanwhile."""
+    kids: list = []
+    while proc.poll() is None and not ((out / "rows").is_dir() and _rows_on_disk(out)):
+        kids = _children(proc.pid) or kids
+        time.sleep(0.05)
+    assert proc.poll() is None, proc.communicate()  # still running with a first row on disk
+    return _children(proc.pid) or kids
+
+
+def test_six_variants_killed_half_way_and_resumed(tmp_path):
+    """A 6-variant study on a LocalCluster of 2 workers, SIGKILLed after its first row and run
+    again: every variant has exactly one completed run, failures are rows, files are there."""
+    import matplotlib.image as mpimg
     import psutil
     import pyarrow.parquet as pq
 
-    spec_path = tmp_path / "slow.toml"
-    spec_path.write_text(SLOW_SPEC)
+    spec_path = tmp_path / "s.toml"
+    spec_path.write_text(SPEC)
+    spec = load_spec(spec_path)
     out = tmp_path / "study"
     proc = _cli(spec_path, "--out", out, "--workers", 2, "--no-progress")
-    before: dict = {}
-    kids: list = []
-    while proc.poll() is None:
-        kids = _children(proc.pid) or kids
-        before = _rows_on_disk(out) if (out / "rows").is_dir() else {}
-        if before:
-            break
-        time.sleep(0.05)
-    assert proc.poll() is None, proc.communicate()  # still running with a first row on disk
+    kids = _wait_for_first_row(proc, out)
     os.kill(proc.pid, signal.SIGKILL)
     proc.wait()
-    gone, alive = psutil.wait_procs(kids, timeout=60)
+    _, alive = psutil.wait_procs(kids, timeout=60)
     assert not alive  # the cluster's worker processes die with the client
     before = _rows_on_disk(out)
     assert 1 <= len(before) < 6
@@ -160,17 +112,71 @@ def test_killed_study_resumes_and_loses_nothing(tmp_path):
 
     proc = _cli(spec_path, "--out", out, "--workers", 2, "--no-progress")
     stdout, stderr = proc.communicate(timeout=600)
-    assert proc.returncode == 0, stderr
-    assert f"{len(before)} finished earlier (skipped)" in stdout
+    assert proc.returncode == 1, stderr  # two variants failed
+    assert f"6: 2 failed, 4 ok; {len(before)} finished earlier (skipped)" in stdout
     after = _rows_on_disk(out)
-    assert len(after) == 6  # none lost
+    assert sorted(after) == sorted(v.key for v in spec.variants)  # none lost
     for key, row in after.items():
         runs = _runs(out, key)
         assert runs["completions"] == 1  # no variant ran to the end twice
         if key in before:
             assert runs["starts"] == 1 and row == before[key]  # finished ones were not re-run
-        assert row["status"] == "ok"
-    assert sorted(r["key"] for r in pq.read_table(out / "results.parquet").to_pylist()) == sorted(after)
+
+    table = pq.read_table(out / "results.parquet").to_pylist()
+    with open(out / "results.csv", newline="") as fh:
+        csv_rows = list(csv.DictReader(fh))
+    assert [r["key"] for r in table] == [r["key"] for r in csv_rows] == [v.key for v in spec.variants]
+    workers = set()
+    for r, v in zip(table, spec.variants):
+        folder = out / "variants" / v.key
+        assert r["lam"] == v.params["lam"] and r["symmetry"] == v.params["symmetry"]
+        assert float(csv_rows[r["variant"] - 1]["lam"]) == v.params["lam"]
+        workers.add(r["worker"])
+        if v.params["symmetry"] == "rot5":
+            assert r["status"] == "failed" and "rot5" in r["error"], r["error"]
+            assert r["max_angle_dev_deg"] is None and not (folder / "tiling.json").exists()
+            assert "Traceback" in (folder / "error.txt").read_text()
+            continue
+        assert r["status"] == "ok" and r["error"] is None
+        for name in ("tiling.json", "control.obj", "pattern.json", "pattern.svg", "pattern.png",
+                     "pattern.dxf"):  # the files `checker-cad tile` writes
+            assert (folder / name).stat().st_size > 0, name
+        assert abs(r["max_angle_dev_deg"] - _corner_dev(folder / "pattern.json")) < 1e-9
+        assert r["n_black"] == len(json.loads((folder / "pattern.json").read_text())["black"])
+        assert r["tiles"] == len(json.loads((folder / "tiling.json").read_text())["tiles"])
+    assert len(workers) >= 2 and all(w.startswith("tcp://127.0.0.1:") for w in workers)
+    for png in ("contact_sheet.png", "pareto.png"):
+        img = mpimg.imread(str(out / png))
+        assert img.shape[0] > 200 and img.std() > 0.05  # a picture, not a blank page
+
+    proc = _cli(spec_path, "--out", out, "--no-progress")  # all finished: nothing runs
+    stdout, _ = proc.communicate(timeout=300)
+    assert "6 finished earlier (skipped)" in stdout
+    assert all(_runs(out, k)["starts"] == after[k]["starts"] for k in after)
+
+
+def test_force_takes_over_another_study(tmp_path):
+    from distributed import Client, LocalCluster
+
+    out = tmp_path / "study"
+    first = load_spec({"base": {"tile": "hexagon:2"}, "grid": {"lam": [0.4, 0.6]},
+                       "options": {"time_limit": 5, "workers": 1}})
+    other = load_spec({"base": {"tile": "hexagon:2"}, "grid": {"lam": [0.6, 0.5]},
+                       "options": {"time_limit": 5, "workers": 1}})
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=False) as cluster, \
+            Client(cluster) as client:
+        states = []
+        r = run_study(first, client, out=out, on_progress=states.append)
+        assert r.counts == {"ok": 2} and r.success and states[-1]["done"] == 2
+        with pytest.raises(StudyError, match="holds another study's results.*--force"):
+            run_study(other, client, out=out)
+        r = run_study(other, client, out=out, force=True)
+    shared = first.variants[1].key  # lam 0.6 is in both: kept, not run again
+    assert other.variants[0].key == shared and r.skipped == 1 and r.counts == {"ok": 2}
+    assert _runs(out, shared)["starts"] == 1
+    assert sorted(_rows_on_disk(out)) == sorted(v.key for v in other.variants)
+    assert sorted(p.name for p in (out / "variants").iterdir()) == sorted(
+        v.key for v in other.variants)
 
 
 def _free_port() -> int:
@@ -179,44 +185,66 @@ def _free_port() -> int:
         return s.getsockname()[1]
 
 
-def _wait_for_workers(address: str, n: int) -> None:
+def _start_dask(port: int, n_workers: int = 2) -> list:
+    """``dask scheduler`` on 127.0.0.1:port and ``n_workers`` ``dask worker`` subprocesses."""
     from distributed import Client
 
-    with Client(address, timeout="60s") as c:
-        c.wait_for_workers(n, timeout=120)
-
-
-def test_study_on_a_scheduler_and_two_worker_subprocesses(tmp_path):
-    port = _free_port()
     address = f"tcp://127.0.0.1:{port}"
     procs = [subprocess.Popen([sys.executable, "-m", "dask", "scheduler", "--host", "127.0.0.1",
                                "--port", str(port), "--no-dashboard"], env=ENV,
                               stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)]
+    procs += [subprocess.Popen([sys.executable, "-m", "dask", "worker", address, "--nthreads",
+                                "1", "--no-dashboard"], env=ENV, stdout=subprocess.DEVNULL,
+                               stderr=subprocess.DEVNULL) for _ in range(n_workers)]
+    with Client(address, timeout="60s") as c:
+        c.wait_for_workers(n_workers, timeout=120)
+    return procs
+
+
+def _stop(procs: list, sig: int = signal.SIGTERM) -> None:
+    for p in procs:
+        if p.poll() is None:
+            p.send_signal(sig)
+    for p in procs:
+        try:
+            p.wait(timeout=30)
+        except subprocess.TimeoutExpired:
+            p.kill()
+            p.wait()
+
+
+def test_scheduler_and_workers_as_subprocesses_lost_and_resumed(tmp_path):
+    """--scheduler with a real scheduler and two workers; the scheduler SIGKILLed after the
+    first row: the study says what was lost, and a re-run on a new scheduler finishes it with
+    no variant run twice."""
+    spec_path = tmp_path / "s.toml"
+    spec_path.write_text(SPEC.replace('"rot2", "rot5"', '"rot2"'))  # 4 variants, all fine
+    out = tmp_path / "study"
+    port = _free_port()
+    address = f"tcp://127.0.0.1:{port}"
+    procs = _start_dask(port)
     try:
-        for _ in range(2):
-            procs.append(subprocess.Popen(
-                [sys.executable, "-m", "dask", "worker", address, "--nthreads", "1",
-                 "--nworkers", "1", "--no-dashboard"], env=ENV, stdout=subprocess.DEVNULL,
-                stderr=subprocess.DEVNULL))
-        _wait_for_workers(address, 2)
-        spec_path = tmp_path / "s.toml"
-        spec_path.write_text('[base]\ntile = "hexagon:2"\n[grid]\nlam = [0.3, 0.5, 0.7]\n'
-                             '[options]\ntime_limit = 5\nworkers = 1\n')
-        out = tmp_path / "study"
+        proc = _cli(spec_path, "--out", out, "--scheduler", address, "--no-progress")
+        _wait_for_first_row(proc, out)
+        procs[0].kill()  # the scheduler dies
+        stdout, stderr = proc.communicate(timeout=300)
+        _stop(procs[1:])  # its workers, with whatever they were running
+        first = _rows_on_disk(out)
+        if len(first) < 4:  # (the workers may finish everything before they hear of it)
+            assert proc.returncode == 1 and "LOST" in stdout, (stdout, stderr)
+        procs = _start_dask(port)
         proc = _cli(spec_path, "--out", out, "--scheduler", address, "--no-progress")
         stdout, stderr = proc.communicate(timeout=600)
         assert proc.returncode == 0, stderr
-        rows = _rows_on_disk(out)
-        assert len(rows) == 3 and {r["status"] for r in rows.values()} == {"ok"}
-        assert sorted(r["lam"] for r in rows.values()) == [0.3, 0.5, 0.7]
-        # the tasks ran in the worker subprocesses, not in the client
-        assert all(r["worker"].startswith("tcp://127.0.0.1:") for r in rows.values())
-        assert all(r["worker"] != address for r in rows.values())
     finally:
-        for p in reversed(procs):
-            p.terminate()
-        for p in procs:
-            try:
-                p.wait(timeout=30)
-            except subprocess.TimeoutExpired:
-                p.kill()
+        _stop(procs)
+    rows = _rows_on_disk(out)
+    assert len(rows) == 4 and {r["status"] for r in rows.values()} == {"ok"}
+    assert sorted((r["lam"], r["symmetry"]) for r in rows.values()) == [
+        (0.4, "none"), (0.4, "rot2"), (0.6, "none"), (0.6, "rot2")]
+    for key, row in rows.items():
+        assert _runs(out, key)["completions"] == 1
+        # the tasks ran in the worker subprocesses, not in the client or the scheduler
+        assert row["worker"].startswith("tcp://127.0.0.1:") and row["worker"] != address
+        if key in first:
+            assert row == first[key]
