@@ -14,7 +14,7 @@ from typing import Any
 
 from checker_cad.cli._args import positive_int
 
-__all__ = ["register", "run", "command_forms", "load_spec"]
+__all__ = ["command_forms", "load_spec", "register", "run"]
 
 #: the commands a study can vary (their parsers check the spec)
 STUDY_COMMANDS = ("tile", "panelize", "optimize", "demo")
@@ -66,13 +66,19 @@ def load_spec(source: Any, **kw: Any) -> Any:
 
 def run(args: argparse.Namespace) -> int:
     """Run the study; 0 when every variant is ok."""
+    import logging
+
     from rich.console import Console
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, \
-        TimeElapsedColumn, TimeRemainingColumn
+    from rich.progress import (
+        BarColumn,
+        MofNCompleteColumn,
+        Progress,
+        TextColumn,
+        TimeElapsedColumn,
+        TimeRemainingColumn,
+    )
 
     from checker_cad.pipeline.study import run_study
-
-    import logging
 
     spec = load_spec(args.spec)
     if not getattr(args, "verbose", False):  # Dask's own chatter; our lines say what matters

@@ -25,9 +25,10 @@ import json
 import logging
 import shutil
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 from checker_cad.pipeline.study_spec import (
     FIGURES,
@@ -225,12 +226,12 @@ class _connect:
         self.owned = [c, cluster]
         return c
 
-    def __exit__(self, *exc: Any) -> None:
+    def __exit__(self, *exc: object) -> None:
         for thing in self.owned:
             try:
                 thing.close()
-            except Exception:  # noqa: BLE001 - closing after a lost scheduler
-                pass
+            except Exception as err:  # noqa: BLE001 - closing after a lost scheduler
+                log.debug("closing %s: %s", type(thing).__name__, err)
 
 
 def _dashboard(client: Any) -> str | None:

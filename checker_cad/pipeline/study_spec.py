@@ -37,14 +37,23 @@ import hashlib
 import itertools
 import json
 import math
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable, Mapping
+from typing import Any
 
 from checker_cad.errors import CheckerCadError
 
-__all__ = ["BASE_KINDS", "FIGURES", "CommandForm", "StudyError", "StudySpec", "Variant",
-           "load_spec", "file_sha256"]
+__all__ = [
+    "BASE_KINDS",
+    "FIGURES",
+    "CommandForm",
+    "StudyError",
+    "StudySpec",
+    "Variant",
+    "file_sha256",
+    "load_spec",
+]
 
 #: the [base] keys, and the command each runs (``surface`` runs demo or panelize)
 BASE_KINDS: dict[str, str] = {"tile": "tile", "outline": "tile", "boundary": "tile",

@@ -23,7 +23,7 @@ import traceback
 from pathlib import Path
 from typing import Any
 
-__all__ = ["CLAIM_FILE", "RUNS_FILE", "run_variant", "pattern_figures", "read_runs"]
+__all__ = ["CLAIM_FILE", "RUNS_FILE", "pattern_figures", "read_runs", "run_variant"]
 
 #: the per-variant record of how often it started and finished
 RUNS_FILE = "study_runs.json"

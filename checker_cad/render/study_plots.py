@@ -4,8 +4,9 @@ figures (matplotlib, Agg; written atomically)."""
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any
 
 __all__ = ["pareto_front", "render_contact_sheet", "render_pareto"]
 

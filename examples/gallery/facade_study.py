@@ -15,7 +15,7 @@ import tempfile
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _gallery import DOCS, HERE, parquet_rows  # noqa: E402
+from _gallery import DOCS, HERE, parquet_rows
 
 PNG = DOCS / "facade_study.png"
 SPEC = HERE / "facade_study.toml"

@@ -11,7 +11,7 @@ import tempfile
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _gallery import DOCS, example, panels  # noqa: E402
+from _gallery import DOCS, example, panels
 
 PNG = DOCS / "fig02_17_tokyo.png"
 
@@ -27,8 +27,8 @@ def run(png: str | Path = PNG, *, variants: int = 3, time_limit: float = 20.0) -
     work = Path(tempfile.mkdtemp(prefix="gallery_tokyo_"))
     emblem = tokyo["run"](work / "emblem")
     pics = [(work / "emblem" / "pattern.png",
-             f"(a) emblem: {len(emblem.pattern().black)} rectangles, "
-             f"{tokyo['rectangle_kinds'](emblem)} kinds")]
+             (f"(a) emblem: {len(emblem.pattern().black)} rectangles, "
+             f"{tokyo['rectangle_kinds'](emblem)} kinds"))]
     sols = tile_solutions(ring, variants, symmetry="rot3",
                           params=TilingParams(time_limit=time_limit, seed=1))
     isos = resolve_symmetry(ring, "rot3")
@@ -36,8 +36,8 @@ def run(png: str | Path = PNG, *, variants: int = 3, time_limit: float = 20.0) -
         assert all(r.symmetric_under(iso) for iso in isos)  # exactly 3-fold
         write_outputs(r, work / f"rot3_{k}", solution=k)
         pics.append((work / f"rot3_{k}" / "pattern.png",
-                     f"({'bcd'[k - 1]}) rot3 variant {k}: {tokyo['rectangle_kinds'](r)} kinds, "
-                     f"{r.stats.status}"))
+                     (f"({'bcd'[k - 1]}) rot3 variant {k}: {tokyo['rectangle_kinds'](r)} kinds, "
+                     f"{r.stats.status}")))
     panels(png, pics, "Figs. 2, 17: the Tokyo 2020 ring and its 3-fold symmetric variants",
            ncols=2)
     return {"png": Path(png), "variants": len(sols), "rectangles": len(emblem.pattern().black)}

@@ -11,7 +11,7 @@ import tempfile
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _gallery import DOCS, input_preview, panels  # noqa: E402
+from _gallery import DOCS, input_preview, panels
 
 PNG = DOCS / "fig08_isothermic.png"
 
@@ -42,9 +42,9 @@ def run(png: str | Path = PNG, *, n: int = 12, max_iter: int = 200) -> dict:
                       preview=True)
     b = r.to_json()
     pics = [(work / "input.png", f"(a) input control mesh: max |cos| {a['max_abs_cos']:.2f}"),
-            (work / "b" / "preview.png", f"(b) squares, planar white: "
+            (work / "b" / "preview.png", (f"(b) squares, planar white: "
              f"{'converged' if r.success else 'NOT converged'}, max |cos| {b['max_abs_cos']:.1e},"
-             f" ratio error {b['max_ratio_error']:.1e}, planarity {b['max_planarity']:.1e}")]
+             f" ratio error {b['max_ratio_error']:.1e}, planarity {b['max_planarity']:.1e}"))]
     panels(png, pics, "Fig. 8: a discrete isothermic pattern (black squares, planar white faces)",
            ncols=2)
     return {"png": Path(png), "success": r.success, "max_planarity": b["max_planarity"]}

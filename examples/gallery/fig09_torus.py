@@ -11,7 +11,7 @@ import tempfile
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _gallery import DOCS, input_preview, panels  # noqa: E402
+from _gallery import DOCS, input_preview, panels
 
 PNG = DOCS / "fig09_torus.png"
 
@@ -52,8 +52,8 @@ def run(png: str | Path = PNG, *, max_iter: int = 100) -> dict:
         figures[method] = {"success": r.success, "iterations": d["iterations"],
                            "wall_s": d["wall_s_total"], "max_abs_cos": d["max_abs_cos"]}
         pics.append((work / tag / "preview.png",
-                     f"({tag}) {method}: {d['iterations']} iterations, {d['wall_s_total']:.2f} s, "
-                     f"max |cos| {d['max_abs_cos']:.1e}"))
+                     (f"({tag}) {method}: {d['iterations']} iterations, {d['wall_s_total']:.2f} s, "
+                     f"max |cos| {d['max_abs_cos']:.1e}")))
     panels(png, pics, "Fig. 9: elongated torus, LM against the extension")
     return {"png": Path(png), "runs": figures}
 

@@ -11,7 +11,7 @@ import tempfile
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _gallery import DOCS, example, panels  # noqa: E402
+from _gallery import DOCS, example, panels
 
 PNG = DOCS / "fig14_symmetric.png"
 
@@ -22,8 +22,8 @@ def run(png: str | Path = PNG, *, side: int = 4, time_limit: float = 20.0) -> di
     work = Path(tempfile.mkdtemp(prefix="gallery_fig14_"))
     results = fig14["run"](work, side=side, time_limit=time_limit)  # checks each symmetry
     pics = [(work / name / "pattern.png",
-             f"({name[0]}) {sym}{'' if style is None else ', ' + style}: {results[name].stats.tiles}"
-             f" tiles, {results[name].stats.smooth_pairs} smooth pairs")
+             (f"({name[0]}) {sym}{'' if style is None else ', ' + style}: {results[name].stats.tiles}"
+             f" tiles, {results[name].stats.smooth_pairs} smooth pairs"))
             for name, sym, style in fig14["SET"]]
     panels(png, pics, f"Fig. 14: symmetric patterns on a 12-gon of side {side}")
     return {"png": Path(png), "designs": len(results)}

@@ -13,7 +13,7 @@ import tempfile
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _gallery import DOCS, panels  # noqa: E402
+from _gallery import DOCS, panels
 
 PNG = DOCS / "fig19_rectangles.png"
 
@@ -34,9 +34,9 @@ def run(png: str | Path = PNG, *, shape: str = "12gon:2", seeds: tuple[int, ...]
         d = r.to_json()
         figures[seed] = {"success": r.success, "max_abs_cos": d["max_abs_cos"],
                          "max_ratio_error": d["max_ratio_error"]}
-        pics.append((out / "preview.png", f"({'bcd'[k]}) ratios 1, 1.414, 1.732 at random (seed "
+        pics.append((out / "preview.png", (f"({'bcd'[k]}) ratios 1, 1.414, 1.732 at random (seed "
                      f"{seed}): max |cos| {d['max_abs_cos']:.1e}, ratio error "
-                     f"{d['max_ratio_error']:.1e}"))
+                     f"{d['max_ratio_error']:.1e}")))
     panels(png, pics, "Fig. 19: arbitrary rectangles from one rhombic control mesh")
     return {"png": Path(png), "runs": figures}
 

@@ -11,7 +11,7 @@ import tempfile
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _gallery import DOCS, example, panels  # noqa: E402
+from _gallery import DOCS, example, panels
 
 PNG = DOCS / "fig21_22_lifts.png"
 
@@ -22,8 +22,8 @@ def run(png: str | Path = PNG, *, n_u: int = 12, n_v: int = 8) -> dict:
     work = Path(tempfile.mkdtemp(prefix="gallery_lift_"))
     results = lifted["run"](work, n_u=n_u, n_v=n_v)
     pics = [(work / name / "preview.png",
-             f"{name}: ratio error {res.max_ratio_error:.1e}, distance "
-             f"{res.max_distance_rel:.1e} x bbox")
+             (f"{name}: ratio error {res.max_ratio_error:.1e}, distance "
+             f"{res.max_distance_rel:.1e} x bbox"))
             for name, res in results.items()]
     panels(png, pics, "Figs. 21-22: patterns lifted to a sphere cap and a hyperbolic paraboloid")
     return {"png": Path(png), "lifts": {n: float(r.max_ratio_error) for n, r in results.items()}}

@@ -12,7 +12,7 @@ import tempfile
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _gallery import DOCS, example, panels  # noqa: E402
+from _gallery import DOCS, example, panels
 
 PNG = DOCS / "fig23_planar.png"
 

@@ -14,7 +14,7 @@ import sys
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _gallery import DOCS, not_landed  # noqa: E402
+from _gallery import DOCS, not_landed
 
 PNG = DOCS / "fig24_double_torus.png"
 

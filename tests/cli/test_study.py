@@ -57,7 +57,8 @@ def test_unreachable_scheduler_exits_with_a_message(tmp_path):
     p = _spec(tmp_path, '[base]\ntile = "hexagon:2"\n[grid]\nlam = [0.3, 0.5]\n')
     r = subprocess.run([sys.executable, "-m", "checker_cad.cli", "study", str(p), "--out",
                         str(tmp_path / "o"), "--scheduler", f"tcp://127.0.0.1:{port}",
-                        "--no-progress"], env=ENV, capture_output=True, text=True, timeout=120)
+                        "--no-progress"], env=ENV, capture_output=True, text=True, timeout=120,
+                       check=False)
     assert r.returncode == 2
     assert f"cannot reach the Dask scheduler at tcp://127.0.0.1:{port} within 3 s" in r.stderr
     assert "Traceback" not in r.stderr

@@ -21,8 +21,8 @@ import pytest
 pytest.importorskip("distributed")
 pytest.importorskip("pyarrow")
 
-from checker_cad.cli.study import load_spec  # noqa: E402
-from checker_cad.pipeline.study import StudyError, run_study  # noqa: E402
+from checker_cad.cli.study import load_spec
+from checker_cad.pipeline.study import StudyError, run_study
 
 ROOT = Path(__file__).resolve().parents[2]
 ENV = {**os.environ, "PYTHONPATH": str(ROOT), "OMP_NUM_THREADS": "1", "MPLBACKEND": "Agg"}
