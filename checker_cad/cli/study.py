@@ -82,6 +82,9 @@ def run(args: argparse.Namespace) -> int:
 
     spec = load_spec(args.spec)
     if not getattr(args, "verbose", False):  # Dask's own chatter; our lines say what matters
+        import os
+
+        os.environ.setdefault("DASK_LOGGING__DISTRIBUTED", "error")  # read when dask loads
         logging.getLogger("distributed").setLevel(logging.ERROR)
     console = Console(stderr=True)
     progress = Progress(TextColumn("study"), BarColumn(), MofNCompleteColumn(),

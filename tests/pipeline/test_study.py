@@ -79,10 +79,11 @@ def _children(pid: int) -> list:
         return []
 
 
-def _wait_for_first_row(proc, out: Path) -> list:
-    """Wait until ``proc`` has a first row on disk; its child processes seen meanwhile."""
+def _wait_for_first_row(proc, out: Path, more_than: int = 0) -> list:
+    """Wait until ``proc`` has more than ``more_than`` rows on disk; its child processes."""
     kids: list = []
-    while proc.poll() is None and not ((out / "rows").is_dir() and _rows_on_disk(out)):
+    while proc.poll() is None and not ((out / "rows").is_dir()
+                                       and len(_rows_on_disk(out)) > more_than):
         kids = _children(proc.pid) or kids
         time.sleep(0.05)
     assert proc.poll() is None, proc.communicate()  # still running with a first row on disk
@@ -90,8 +91,9 @@ def _wait_for_first_row(proc, out: Path) -> list:
 
 
 def test_six_variants_killed_half_way_and_resumed(tmp_path):
-    """A 6-variant study on a LocalCluster of 2 workers, SIGKILLed after its first row and run
-    again: every variant has exactly one completed run, failures are rows, files are there."""
+    """A 6-variant study on a LocalCluster of 2 workers, interrupted (SIGINT) after its first
+    row, SIGKILLed after a further row and run again: every variant has exactly one completed
+    run, finished ones never start again, failures are rows, the files are there."""
     import matplotlib.image as mpimg
     import psutil
     import pyarrow.parquet as pq
@@ -101,13 +103,21 @@ def test_six_variants_killed_half_way_and_resumed(tmp_path):
     spec = load_spec(spec_path)
     out = tmp_path / "study"
     proc = _cli(spec_path, "--out", out, "--workers", 2, "--no-progress")
-    kids = _wait_for_first_row(proc, out)
+    _wait_for_first_row(proc, out)
+    proc.send_signal(signal.SIGINT)  # Ctrl-C
+    _, stderr = proc.communicate(timeout=300)
+    assert proc.returncode == 130 and "checker-cad: interrupted" in stderr, stderr
+    interrupted = _rows_on_disk(out)
+    assert 1 <= len(interrupted) < 6
+
+    proc = _cli(spec_path, "--out", out, "--workers", 2, "--no-progress")
+    kids = _wait_for_first_row(proc, out, more_than=len(interrupted))
     os.kill(proc.pid, signal.SIGKILL)
     proc.wait()
     _, alive = psutil.wait_procs(kids, timeout=60)
     assert not alive  # the cluster's worker processes die with the client
     before = _rows_on_disk(out)
-    assert 1 <= len(before) < 6
+    assert len(interrupted) < len(before) < 6 and all(before[k] == r for k, r in interrupted.items())
     assert not list((out / "rows").glob(".*"))  # no half-written row left behind
 
     proc = _cli(spec_path, "--out", out, "--workers", 2, "--no-progress")
