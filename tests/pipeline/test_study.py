@@ -228,7 +228,8 @@ def test_scheduler_and_workers_as_subprocesses_lost_and_resumed(tmp_path):
     first row: the study says what was lost, and a re-run on a new scheduler finishes it with
     no variant run twice."""
     spec_path = tmp_path / "s.toml"
-    spec_path.write_text(SPEC.replace('"rot2", "rot5"', '"rot2"'))  # 4 variants, all fine
+    spec_path.write_text(SPEC.replace('"rot2", "rot5"', '"rot2"')  # 4 variants, all fine
+                         .replace("time_limit = 1.5", "time_limit = 1.0"))
     out = tmp_path / "study"
     port = _free_port()
     address = f"tcp://127.0.0.1:{port}"
@@ -238,7 +239,7 @@ def test_scheduler_and_workers_as_subprocesses_lost_and_resumed(tmp_path):
         _wait_for_first_row(proc, out)
         procs[0].kill()  # the scheduler dies
         stdout, stderr = proc.communicate(timeout=300)
-        _stop(procs[1:])  # its workers, with whatever they were running
+        _stop(procs[1:], signal.SIGKILL)  # its workers die too, with whatever they ran
         first = _rows_on_disk(out)
         if len(first) < 4:  # (the workers may finish everything before they hear of it)
             assert proc.returncode == 1 and "LOST" in stdout, (stdout, stderr)
