@@ -54,7 +54,17 @@ def command_forms() -> dict[str, Any]:
     for name in STUDY_COMMANDS:
         module = importlib.import_module(COMMANDS[name])
         forms[name] = CommandForm(module.register(sub), module.options_from_args)
+    if "kit" in COMMANDS:  # [kit]: the options of `checker-cad kit`
+        module = importlib.import_module(COMMANDS["kit"])
+        forms["kit"] = CommandForm(module.register(sub), _kit_options)
     return forms
+
+
+def _kit_options(args: argparse.Namespace) -> dict[str, Any]:
+    """The keywords of :func:`checker_cad.pipeline.kit.kit_from_pattern` (``checker-cad kit``'s
+    ``run`` passes these four)."""
+    return {"thickness": args.thickness, "gap": args.gap, "density": args.density,
+            "units": args.units}
 
 
 def load_spec(source: Any, **kw: Any) -> Any:

@@ -67,7 +67,9 @@ FIGURES = ("max_angle_dev_deg", "max_planarity", "max_distance", "max_distance_r
            "aspect_min", "aspect_max", "n_panels", "n_black", "n_white", "classes", "sheets",
            "total_area", "mass", "tiles", "wall_s")
 
-_TABLES = ("base", "grid", "sample", "options", "report")
+_TABLES = ("base", "grid", "sample", "options", "kit", "report")
+#: the commands whose variants can be thickened into a kit by ``[kit]`` (the others write theirs)
+KIT_COMMANDS = ("tile", "optimize")
 _SAMPLE_KEYS = ("n", "method", "seed")
 _SAMPLERS = ("random", "latin-hypercube")
 #: parser destinations a spec never sets (the study owns the output and the progress)
@@ -134,6 +136,7 @@ class StudySpec:
     varied: list[str]
     fixed: dict[str, Any]
     variants: list[Variant]
+    kit: dict[str, Any] | None = None
     sort_by: str = "classes"
     pareto: tuple[str, str] = ("classes", "max_distance_rel")
     raw: dict[str, Any] = field(default_factory=dict, repr=False)
@@ -200,12 +203,13 @@ def load_spec(source: str | Path | Mapping[str, Any], commands: Mapping[str, Com
         _argv_for(key, table[key], value, "options")
     points = _combine(grid, _draws(sample, table))
     base_argv = _base_argv(kind, base, command, input_path)
-    variants = [_variant(form, command, base_argv, table, {**p, **options}, p, sha, i)
+    kit_argv, kit = _kit(raw.get("kit"), command, commands)
+    variants = [_variant(form, command, base_argv, table, {**p, **options}, p, sha, i, kit_argv)
                 for i, p in enumerate(points)]
     _unique(variants)
     spec = StudySpec(name, kind, base, command, input_path, sha,
                      varied=list(grid) + [k for k in sample if k not in _SAMPLE_KEYS],
-                     fixed=dict(options), variants=variants, raw=raw)
+                     fixed=dict(options), variants=variants, kit=kit, raw=raw)
     _report_table(raw.get("report"), spec)
     return spec
 
@@ -392,27 +396,53 @@ def _combine(grid: Mapping[str, list[Any]], draws: list[dict[str, Any]]) -> list
 
 
 # --------------------------------------------------------------------------- variants
+def _kit(kit: Any, command: str,
+         commands: Mapping[str, CommandForm]) -> tuple[list[str], dict[str, Any] | None]:
+    """``[kit]``: the options of ``checker-cad kit`` for every variant's pattern.json."""
+    if kit is None:
+        return [], None
+    if not isinstance(kit, dict):
+        raise StudyError(f"[kit] must be a table of `checker-cad kit` options, got {kit!r}")
+    if command not in KIT_COMMANDS:
+        raise StudyError(f"[kit] is for tile and optimize bases: `checker-cad {command}` writes "
+                         "its own kit (vary its thickness and gap options instead)")
+    form = commands["kit"]
+    table = _option_table(form.parser, "kit")
+    argv: list[str] = []
+    for key in sorted(kit):
+        _check_key(key, "kit", table, "kit")
+        argv += _argv_for(key, table[key], kit[key], "kit")
+    ns = _parse(form.parser, ["<pattern.json>", "--out", "<kit folder>", *argv], "[kit]")
+    try:
+        return argv, form.options_from_args(ns)
+    except CheckerCadError as err:
+        raise StudyError(f"[kit]: {err}") from err
+
+
 def _variant(form: CommandForm, command: str, base_argv: list[str],
              table: Mapping[str, argparse.Action], values: dict[str, Any],
-             varied: dict[str, Any], sha: str, index: int) -> Variant:
+             varied: dict[str, Any], sha: str, index: int, kit_argv: list[str]) -> Variant:
     argv = list(base_argv)
     for key in sorted(values):
         argv += _argv_for(key, table[key], values[key], "options")
-    ns = _parse(form.parser, argv + ["--out", "<variant folder>"], varied, index)
+    ns = _parse(form.parser, argv + ["--out", "<variant folder>"],
+                f"variant {index + 1} ({_label(varied)})")
     try:
         kwargs = form.options_from_args(ns)
     except CheckerCadError as err:
         raise StudyError(f"variant {index + 1} ({_label(varied)}): {err}") from err
     kwargs = {k: (str(v) if isinstance(v, Path) else v) for k, v in kwargs.items()}
-    data = json.dumps({"command": command, "argv": argv, "input": sha}, sort_keys=True)
+    what = {"command": command, "argv": argv, "input": sha}
+    if kit_argv:  # the kit's options too (a study without [kit] keeps its keys)
+        what["kit"] = kit_argv
+    data = json.dumps(what, sort_keys=True)
     return Variant(hashlib.sha256(data.encode()).hexdigest()[:12], dict(varied), argv, kwargs)
 
 
-def _parse(parser: argparse.ArgumentParser, argv: list[str], varied: dict[str, Any],
-           index: int) -> argparse.Namespace:
+def _parse(parser: argparse.ArgumentParser, argv: list[str], where: str) -> argparse.Namespace:
     """``parser.parse_args(argv)``, its errors raised as StudyError instead of exiting."""
     def fail(message: str) -> None:
-        raise StudyError(f"variant {index + 1} ({_label(varied)}): {parser.prog}: {message}")
+        raise StudyError(f"{where}: {parser.prog}: {message}")
 
     previous = parser.__dict__.get("error")
     parser.error = fail  # type: ignore[method-assign]

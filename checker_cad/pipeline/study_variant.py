@@ -76,6 +76,11 @@ def _run_held(task: dict[str, Any], folder: Path, row_path: Path) -> dict[str, A
         report = _call(task["command"], task["input"], folder, task["kwargs"])
         figures = _figures(task["command"], report, folder)
         status = "ok" if report.success else "missed"
+        if task.get("kit") is not None:  # [kit]: `checker-cad kit` of the pattern, in kit/
+            from checker_cad.pipeline.kit import kit_from_pattern
+
+            kit_from_pattern(folder / "pattern.json", folder / "kit", **task["kit"])
+            figures.update(_manifest_figures(folder / "kit" / "manifest.json"))
     except Exception as err:  # noqa: BLE001 - a failed variant is a row, the study goes on
         status, error = "failed", f"{type(err).__name__}: {err}"
         from checker_cad.io import atomic_write_text
@@ -202,9 +207,11 @@ def _manifest_figures(path: Path) -> dict[str, Any]:
         return {}
     m = json.loads(path.read_text(encoding="utf-8"))
     sheets = m.get("sheets")
-    return {"total_area": m.get("total_area"),
-            "sheets": len(sheets) if isinstance(sheets, list) else sheets,
-            "mass": m.get("mass", m.get("total_mass"))}
+    mass = m.get("mass", m.get("total_mass"))
+    if mass is None and m.get("density") is not None and m.get("total_volume") is not None:
+        mass = float(m["density"]) * float(m["total_volume"])
+    return {"n_panels": m.get("n_panels"), "total_area": m.get("total_area"),
+            "sheets": len(sheets) if isinstance(sheets, list) else sheets, "mass": mass}
 
 
 def pattern_figures(path: str | Path) -> dict[str, Any]:

@@ -169,24 +169,35 @@ def test_force_takes_over_another_study(tmp_path):
     from distributed import Client, LocalCluster
 
     out = tmp_path / "study"
-    first = load_spec({"base": {"tile": "hexagon:2"}, "grid": {"lam": [0.4, 0.6]},
-                       "options": {"time_limit": 5, "workers": 1}})
+    kit = {"thickness": 0.05, "density": 2.5}  # `checker-cad kit` of each tiling
+    first = load_spec({"base": {"tile": "hexagon:2"}, "grid": {"lam": [0.6]},
+                       "options": {"time_limit": 5, "workers": 1}, "kit": kit})
     other = load_spec({"base": {"tile": "hexagon:2"}, "grid": {"lam": [0.6, 0.5]},
-                       "options": {"time_limit": 5, "workers": 1}})
+                       "options": {"time_limit": 5, "workers": 1}, "kit": kit})
     with LocalCluster(n_workers=1, threads_per_worker=1, processes=False) as cluster, \
             Client(cluster) as client:
         states = []
         r = run_study(first, client, out=out, on_progress=states.append)
-        assert r.counts == {"ok": 2} and r.success and states[-1]["done"] == 2
+        assert r.counts == {"ok": 1} and r.success and states[-1]["done"] == 1
         with pytest.raises(StudyError, match="holds another study's results.*--force"):
             run_study(other, client, out=out)
         r = run_study(other, client, out=out, force=True)
-    shared = first.variants[1].key  # lam 0.6 is in both: kept, not run again
+    shared = first.variants[0].key  # lam 0.6 is in both: kept, not run again
     assert other.variants[0].key == shared and r.skipped == 1 and r.counts == {"ok": 2}
     assert _runs(out, shared)["starts"] == 1
     assert sorted(_rows_on_disk(out)) == sorted(v.key for v in other.variants)
-    assert sorted(p.name for p in (out / "variants").iterdir()) == sorted(
-        v.key for v in other.variants)
+    assert sorted(p.name for p in (out / "variants").iterdir() if p.is_dir()
+                  and not p.name.startswith(".")) == sorted(v.key for v in other.variants)
+    import trimesh
+
+    for key, row in _rows_on_disk(out).items():
+        kit_dir = out / "variants" / key / "kit"
+        manifest = json.loads((kit_dir / "manifest.json").read_text())
+        stl = trimesh.load(kit_dir / "kit.stl", force="mesh")
+        assert stl.is_watertight and abs(stl.volume - manifest["total_volume"]) < 1e-6 * stl.volume
+        assert row["n_panels"] == manifest["n_panels"] == row["n_black"] + row["n_white"]
+        assert row["mass"] == pytest.approx(2.5 * stl.volume, rel=1e-6)
+        assert row["total_area"] == pytest.approx(manifest["total_area"])
 
 
 def _free_port() -> int:

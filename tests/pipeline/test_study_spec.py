@@ -95,7 +95,7 @@ def test_surface_demo_and_panelize_bases(tmp_path):
     ({"sample": {"n": 2, "lam": [0.5, 0.1]}}, ["low < high"]),
     ({"sample": {"n": 2}}, ["no ranges"]),
     ({"report": {"sort_by": "beauty"}}, ["sort_by", "classes", "max_distance_rel"]),
-    ({"grids": {}}, ["unknown table 'grids'", "base, grid, sample, options, report"]),
+    ({"grids": {}}, ["unknown table 'grids'", "base, grid, sample, options, kit, report"]),
 ])
 def test_bad_specs_name_the_problem(tables, words):
     with pytest.raises(StudyError) as err:
@@ -132,3 +132,19 @@ def test_toml_file(tmp_path):
     with pytest.raises(StudyError, match="not valid TOML"):
         load_spec(p)
 
+
+
+def test_kit_table_uses_the_kit_commands_options():
+    spec = _spec(grid={"lam": [0.4, 0.6]}, kit={"thickness": 0.05, "density": 2.5})
+    assert spec.kit == {"thickness": 0.05, "gap": None, "density": 2.5, "units": None}
+    plain = _spec(grid={"lam": [0.4, 0.6]})
+    assert plain.kit is None
+    assert {v.key for v in spec.variants}.isdisjoint(v.key for v in plain.variants)
+    with pytest.raises(StudyError, match=r"\[kit\].*required: --thickness"):
+        _spec(kit={"density": 2.5})
+    with pytest.raises(StudyError, match="unknown option 'thick' in \\[kit\\].*thickness"):
+        _spec(kit={"thick": 1})
+    with pytest.raises(StudyError, match="gap"):
+        _spec(kit={"thickness": 1, "gap": 0})
+    with pytest.raises(StudyError, match="writes its own kit"):
+        load_spec({"base": {"surface": "demo"}, "kit": {"thickness": 1}})
