@@ -267,7 +267,7 @@ def test_negative_gap_is_refused_before_any_work(tmp_path, capsys):
     with pytest.raises(SystemExit) as ei:
         main(["panelize", str(tmp_path / "x.step"), "--gap", "-1", "--out", str(tmp_path / "o")])
     assert ei.value.code == 2
-    assert "expected a number >= 0" in capsys.readouterr().err
+    assert "the joint gap must be > 0" in capsys.readouterr().err  # issue 17: no gap 0 either
 
 
 def test_drift_off_the_surface_is_not_a_success(tmp_path, monkeypatch, capsys):
