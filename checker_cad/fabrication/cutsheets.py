@@ -1,0 +1,262 @@
+"""cutsheets.dxf: the flat cut outline of every planar panel, nested on stock sheets.
+
+Every planar panel (``Panel.planar``: a flat plate) is unfolded into its plane
+(:func:`flat_outlines`): its bottom ring in a frame of that plane, turned so that its
+smallest bounding rectangle is axis-aligned with the long side along x, counter-clockwise.
+The bounding boxes are nested (:func:`~checker_cad.fabrication.nesting.nest_rectangles`) on
+``sheet = (W, H)`` sheets laid side by side along x, ``sheet_gap`` apart.
+
+DXF layout (ezdxf, R2010, units from the kit): layer ``SHEETS`` holds the sheet borders and
+their numbers; one layer per congruence class (``B1``, ``W3``, ...) holds its closed
+``LWPOLYLINE`` outlines; layer ``LABELS`` holds each outline's panel id as ``TEXT`` at its
+centre (and the class name).  The file is byte-reproducible (fixed header dates and GUIDs).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+from dataclasses import dataclass
+from typing import Any, Iterator, Sequence
+
+import numpy as np
+from numpy.typing import NDArray
+
+from checker_cad.errors import ExportError
+
+__all__ = ["FlatOutlines", "flat_outlines", "write_cutsheets", "DXF_UNITS"]
+
+#: DXF $INSUNITS codes of the kit units
+DXF_UNITS = {"mm": 4, "cm": 5, "m": 6, "in": 1, "ft": 2, "model": 0}
+
+
+@dataclass(frozen=True)
+class FlatOutlines:
+    """Cut outlines of the planar panels of a kit.
+
+    Attributes
+    ----------
+    ids : (n,) int64
+        Panel ids (the planar panels, in the order given).
+    polygons : list of (k, 2) float64
+        Outlines in their own frame, counter-clockwise, bounding box from (0, 0) to ``size``.
+    size : (n, 2) float64
+        Bounding box width (the longer side) and height.
+    skipped : (s,) int64
+        Ids of the panels that are not flat (not unfolded).
+    """
+
+    ids: NDArray[np.int64]
+    polygons: list[NDArray[np.float64]]
+    size: NDArray[np.float64]
+    skipped: NDArray[np.int64]
+
+
+def flat_outlines(panels: Sequence[Any]) -> FlatOutlines:
+    """Unfold the bottom face of every planar panel into its plane, vectorised per corner count.
+
+    Parameters
+    ----------
+    panels : sequence of Panel
+        ``V`` (bottom ring first), ``pattern_face``, ``planar``, ``id``.
+
+    Returns
+    -------
+    FlatOutlines
+    """
+    is_flat = [bool(p.planar) or _flat_bottom(p) for p in panels]
+    flat = [i for i, f in enumerate(is_flat) if f]
+    skipped = np.array([p.id for p, f in zip(panels, is_flat) if not f], dtype=np.int64)
+    ks = np.array([len(panels[i].pattern_face) for i in flat], dtype=np.int64)
+    polygons: list[NDArray[np.float64]] = [np.zeros((0, 2))] * len(flat)
+    size = np.zeros((len(flat), 2))
+    for k in np.unique(ks):
+        sel = np.flatnonzero(ks == k)
+        B = np.stack([np.asarray(panels[flat[i]].V[:k], dtype=np.float64) for i in sel])
+        xy = _unfold(B)
+        for j, i in enumerate(sel.tolist()):
+            polygons[i] = xy[j]
+        size[sel] = xy.max(axis=1)
+    ids = np.array([panels[i].id for i in flat], dtype=np.int64)
+    return FlatOutlines(ids=ids, polygons=polygons, size=size, skipped=skipped)
+
+
+def _flat_bottom(panel: Any, rel_tol: float = 1e-6) -> bool:
+    """True when the bottom ring of ``panel`` lies in a plane (within ``rel_tol`` x its size)
+    and its walls stand square on it (a triangle of a flat tiling, a fitted flat panel)."""
+    k = len(panel.pattern_face)
+    B, T = np.asarray(panel.V[:k], float), np.asarray(panel.V[k:2 * k], float)
+    c = B.mean(axis=0)
+    n = np.cross(B - c, np.roll(B, -1, axis=0) - c).sum(axis=0)
+    size = float(np.ptp(B, axis=0).max())
+    if not np.linalg.norm(n) > 0 or size <= 0:
+        return False
+    n /= np.linalg.norm(n)
+    rise = T - B
+    slant = rise - np.outer(rise @ n, n)
+    return bool(np.abs((B - c) @ n).max() <= rel_tol * size
+                and np.abs(slant).max() <= rel_tol * size)
+
+
+def _unfold(B: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Planar rings ``(g, k, 3)`` -> 2D rings ``(g, k, 2)``: in-plane frame (Newell normal),
+    counter-clockwise, smallest bounding rectangle axis-aligned (long side on x), at (0, 0)."""
+    g, k, _ = B.shape
+    nxt = np.roll(np.arange(k), -1)
+    c = B.mean(axis=1, keepdims=True)
+    n = np.cross(B - c, B[:, nxt] - c).sum(axis=1)
+    n /= np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-300)
+    x = B[:, 1] - B[:, 0]
+    x -= np.einsum("gi,gi->g", x, n)[:, None] * n
+    x /= np.maximum(np.linalg.norm(x, axis=1, keepdims=True), 1e-300)
+    y = np.cross(n, x)  # (x, y, n) right-handed: the ring is counter-clockwise in (x, y)
+    P = np.stack([np.einsum("gki,gi->gk", B - c, x), np.einsum("gki,gi->gk", B - c, y)], axis=-1)
+    # smallest-area bounding rectangle: one of its sides lies along an edge
+    e = P[:, nxt] - P
+    ang = np.arctan2(e[..., 1], e[..., 0])  # (g, k)
+    cs, sn = np.cos(ang), np.sin(ang)
+    u = np.einsum("gkd,gjd->gjk", P, np.stack([cs, sn], axis=-1))  # (g, edge j, corner k)
+    v = np.einsum("gkd,gjd->gjk", P, np.stack([-sn, cs], axis=-1))
+    w, h = np.ptp(u, axis=2), np.ptp(v, axis=2)
+    best = np.argmin(w * h + 1e-12 * np.abs(ang), axis=1)  # ties: the smaller turn
+    r = np.arange(g)
+    U, Vv = u[r, best], v[r, best]
+    long_y = h[r, best] > w[r, best] * (1 + 1e-12)
+    U, Vv = np.where(long_y[:, None], -Vv, U), np.where(long_y[:, None], U, Vv)  # turn 90 deg
+    out = np.stack([U, Vv], axis=-1)
+    return out - out.min(axis=1, keepdims=True)
+
+
+def _fix_class_order(doc: Any) -> None:
+    """Register the CLASSES section in a fixed order (ezdxf adds the classes of the entity
+    types in use from a set, in an order that changes between runs)."""
+    from ezdxf.sections.classes import REQ_R2004, REQUIRED_CLASSES
+
+    for name in REQUIRED_CLASSES.get(doc.dxfversion, REQ_R2004):
+        doc.classes.add_class(name)
+    for name in sorted(doc.entitydb.dxf_types_in_use()):
+        doc.classes.add_class(name)
+
+
+@contextlib.contextmanager
+def _fixed_dxf_metadata() -> Iterator[None]:
+    """ezdxf's fixed header dates, GUIDs and creator marker (no clock in the file)."""
+    import ezdxf
+    saved = ezdxf.options.write_fixed_meta_data_for_testing
+    ezdxf.options.write_fixed_meta_data_for_testing = True
+    try:
+        yield
+    finally:
+        ezdxf.options.write_fixed_meta_data_for_testing = saved
+
+
+def write_cutsheets(
+    path: str | os.PathLike[str],
+    panels: Sequence[Any],
+    classes: Any,
+    *,
+    sheet: tuple[float, float],
+    spacing: float = 0.0,
+    units: str = "mm",
+    sheet_gap: float | None = None,
+    text_height: float | None = None,
+) -> dict[str, Any]:
+    """Write the nested cut outlines of the planar panels as DXF, atomically.
+
+    Parameters
+    ----------
+    path : path-like
+    panels : sequence of Panel
+    classes : CongruenceResult
+        Classes of ``panels`` (same order): one DXF layer each.
+    sheet : (W, H)
+        Stock sheet size, model units.
+    spacing : float
+        Clearance between outlines and to the sheet border.
+    units : str
+        Kit units (the DXF ``$INSUNITS``).
+    sheet_gap : float, optional
+        Space between sheets in the drawing (default a tenth of ``W``).
+    text_height : float, optional
+        Label height (default a quarter of the median outline height, at most ``W / 50``).
+
+    Returns
+    -------
+    dict
+        ``n_sheets``, ``n_outlines``, ``n_skipped`` (non-flat panels), ``skipped`` (their ids),
+        ``utilisation``, ``sheet``, ``method``.
+
+    Raises
+    ------
+    ExportError
+        An outline larger than the sheet, or the file not written.
+    """
+    from checker_cad.fabrication.nesting import nest_rectangles
+    from checker_cad.io.atomic import atomic_path
+
+    flat = flat_outlines(panels)
+    try:
+        nest = nest_rectangles(flat.size, sheet, spacing=spacing)
+    except ValueError as err:
+        raise ExportError(f"cut sheets: {err}") from err
+    W, H = float(sheet[0]), float(sheet[1])
+    step = W + (0.1 * W if sheet_gap is None else float(sheet_gap))
+    if text_height is None:
+        med = float(np.median(flat.size[:, 1])) if len(flat.ids) else W
+        text_height = min(0.25 * med, W / 50.0)
+    name_of = dict(zip((p.id for p in panels), classes.names()))
+    try:
+        with _fixed_dxf_metadata():
+            doc = _drawing(flat, nest, classes, name_of, step, float(text_height), units)
+            _fix_class_order(doc)
+            with atomic_path(path) as tmp:
+                doc.saveas(tmp)
+    except OSError as err:
+        raise ExportError(f"cannot write cut sheets {path}: {err}") from err
+    return {"n_sheets": nest.n_sheets, "n_outlines": int(len(flat.ids)),
+            "n_skipped": int(len(flat.skipped)), "skipped": [int(i) for i in flat.skipped],
+            "utilisation": nest.utilisation(flat.size), "sheet": [W, H], "method": nest.method,
+            "spacing": float(spacing)}
+
+
+def _drawing(flat: FlatOutlines, nest: Any, classes: Any, name_of: dict, step: float,
+             text_height: float, units: str) -> Any:
+    """The ezdxf document: sheets, one layer per class, outlines and labels."""
+    import ezdxf
+    from ezdxf.enums import TextEntityAlignment
+
+    W, H = (float(x) for x in nest.sheet_size)
+    doc = ezdxf.new("R2010", setup=False)
+    doc.header["$INSUNITS"] = DXF_UNITS.get(units, 0)
+    doc.layers.add("SHEETS", color=8)
+    doc.layers.add("LABELS", color=7)
+    for j, c in enumerate(classes.classes):
+        doc.layers.add(c.name, color=1 + j % 6)
+    msp = doc.modelspace()
+    for s in range(nest.n_sheets):
+        x0 = s * step
+        msp.add_lwpolyline([(x0, 0), (x0 + W, 0), (x0 + W, H), (x0, H)], close=True,
+                           dxfattribs={"layer": "SHEETS"})
+        msp.add_text(f"sheet {s + 1}/{nest.n_sheets}", height=2 * text_height,
+                     dxfattribs={"layer": "SHEETS", "insert": (x0, H + text_height)})
+    for pid, ring, centre in _placed_outlines(flat, nest, step):
+        layer = name_of[int(pid)]
+        msp.add_lwpolyline(ring.tolist(), close=True, dxfattribs={"layer": layer})
+        label = msp.add_text(f"{pid} {layer}", height=text_height, dxfattribs={"layer": "LABELS"})
+        label.set_placement(tuple(centre), align=TextEntityAlignment.MIDDLE_CENTER)
+    return doc
+
+
+def _placed_outlines(flat: FlatOutlines, nest: Any, step: float
+                     ) -> list[tuple[int, NDArray[np.float64], NDArray[np.float64]]]:
+    """``(panel id, ring (k, 2), label point (2,))`` of every outline on its sheet."""
+    out = []
+    for j, (pid, ring) in enumerate(zip(flat.ids.tolist(), flat.polygons)):
+        P = ring
+        if nest.turned[j]:  # a quarter turn: (x, y) -> (h - y, x)
+            P = np.stack([flat.size[j, 1] - ring[:, 1], ring[:, 0]], axis=1)
+        P = P + nest.origin[j] + np.array([nest.sheet[j] * step, 0.0])
+        centre = nest.origin[j] + np.array([nest.sheet[j] * step, 0.0]) + 0.5 * (
+            flat.size[j, ::-1] if nest.turned[j] else flat.size[j])
+        out.append((int(pid), P, centre))
+    return out

@@ -1,0 +1,176 @@
+"""kit_preview.png: the thickened kit, coloured by congruence class, with a scale bar.
+
+An orthographic view (matplotlib, Agg): the kit is seen along its mean panel normal tilted
+by ``tilt`` degrees about the screen's horizontal axis, so panel thickness shows while
+horizontal lengths keep their true size: the scale bar is exact along x.  Faces are drawn
+back to front (painter's algorithm) with back faces culled and a simple Lambert shading.
+The largest classes get their own colour and a legend entry; the rest share grey.
+"""
+
+from __future__ import annotations
+
+import os
+from typing import Any, Sequence
+
+import numpy as np
+from numpy.typing import NDArray
+
+__all__ = ["render_kit_preview", "view_frame"]
+
+#: classes with a colour (and a legend entry) of their own
+MAX_COLOURED = 20
+
+
+def view_frame(V: NDArray[np.float64], normals: NDArray[np.float64], tilt: float
+               ) -> NDArray[np.float64]:
+    """Rows ``(screen x, screen y, towards the viewer)`` of the view rotation ``(3, 3)``.
+
+    V : (n, 3) points (their principal axis is the screen x); normals : (m, 3) panel normals.
+    """
+    z = normals.sum(axis=0)
+    z = z / np.linalg.norm(z) if np.linalg.norm(z) > 0 else np.array([0.0, 0.0, 1.0])
+    c = V - V.mean(axis=0)
+    flat = c - np.outer(c @ z, z)
+    _, _, vt = np.linalg.svd(flat[:: max(1, len(flat) // 20000)], full_matrices=False)
+    x = vt[0] - (vt[0] @ z) * z
+    x /= np.linalg.norm(x)
+    y = np.cross(z, x)
+    a = np.radians(tilt)  # tilt about screen x: the viewer moves towards -y
+    return np.stack([x, np.cos(a) * y + np.sin(a) * z, -np.sin(a) * y + np.cos(a) * z])
+
+
+def _faces(panels: Sequence[Any]) -> tuple[list[NDArray[np.float64]], NDArray[np.int64]]:
+    """Every B-rep face polygon ``(s, 3)`` of the kit and the index of its panel."""
+    polys, owner = [], []
+    for j, p in enumerate(panels):
+        V = np.asarray(p.V)
+        for f in p.faces:
+            polys.append(V[np.asarray(f)])
+            owner.append(j)
+    return polys, np.asarray(owner, dtype=np.int64)
+
+
+def render_kit_preview(
+    path: str | os.PathLike[str],
+    panels: Sequence[Any],
+    classes: Any,
+    *,
+    units: str = "mm",
+    tilt: float = 35.0,
+    title: str | None = None,
+    size: tuple[float, float] = (9.0, 7.0),
+    dpi: int = 110,
+) -> dict[str, Any]:
+    """Render the kit coloured by class into a PNG, atomically.
+
+    Parameters
+    ----------
+    path : path-like
+    panels : sequence of Panel
+    classes : CongruenceResult
+        Classes of ``panels`` (same order).
+    units : str
+        Label of the scale bar.
+    tilt : float
+        Degrees between the view direction and the mean panel normal.
+
+    Returns
+    -------
+    dict
+        ``{"scale_bar": length, "n_faces": drawn faces}``.
+    """
+    import matplotlib
+
+    matplotlib.use("Agg", force=False)
+    import matplotlib.pyplot as plt
+    from matplotlib.collections import PolyCollection
+    from matplotlib.patches import Patch
+
+    from checker_cad.io.atomic import atomic_path
+
+    polys, owner = _faces(panels)
+    allV = np.concatenate([np.asarray(p.V) for p in panels])
+    tops = np.array([_top_normal(p) for p in panels])
+    R = view_frame(allV, tops, tilt)
+    screen = [q @ R.T for q in polys]
+    # outward normal (Newell) towards the viewer: visible
+    nz = np.array([np.sum((s[:, 0] - np.roll(s[:, 0], -1)) * (s[:, 1] + np.roll(s[:, 1], -1)))
+                   for s in screen])
+    keep = np.flatnonzero(nz > 0)
+    depth = np.array([screen[i][:, 2].mean() for i in keep])
+    keep = keep[np.argsort(depth, kind="stable")]
+    colours = _class_colours(classes)
+    base = colours[classes.panel_class[owner[keep]]]
+    n3 = np.array([_normal(polys[i]) for i in keep]).reshape(-1, 3)
+    light = _unit(np.array([-0.3, 0.4, 1.0]) @ R)
+    shade = 0.55 + 0.45 * np.clip(n3 @ light, 0.0, 1.0)
+    fig, ax = plt.subplots(figsize=size)
+    ax.add_collection(PolyCollection([screen[i][:, :2] for i in keep], facecolors=base[:, :3]
+                                     * shade[:, None], edgecolors=(0, 0, 0, 0.35),
+                                     linewidths=0.2))
+    pts = allV @ R.T
+    ax.set_xlim(pts[:, 0].min(), pts[:, 0].max())
+    ax.set_ylim(pts[:, 1].min(), pts[:, 1].max())
+    ax.set_aspect("equal")
+    ax.margins(0.03)
+    ax.set_axis_off()
+    bar = _scale_bar(ax, float(np.ptp(pts[:, 0])), units)
+    shown = classes.classes[:MAX_COLOURED]
+    handles = [Patch(color=colours[i][:3], label=f"{c.name} x{c.count}") for i, c in enumerate(shown)]
+    if len(classes.classes) > MAX_COLOURED:
+        handles.append(Patch(color=(0.6, 0.6, 0.6), label=f"{len(classes.classes) - MAX_COLOURED} more"))
+    ax.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.0, 1.0), fontsize=7,
+              title=f"{classes.n_classes} classes", frameon=False)
+    ax.set_title(title or f"{len(panels)} panels, {classes.n_classes} congruence classes")
+    fig.tight_layout()
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=dpi, format="png", metadata={"Software": None})
+    plt.close(fig)
+    return {"scale_bar": bar, "n_faces": int(len(keep))}
+
+
+def _unit(x: NDArray[np.float64]) -> NDArray[np.float64]:
+    return x / max(float(np.linalg.norm(x)), 1e-300)
+
+
+def _normal(q: NDArray[np.float64]) -> NDArray[np.float64]:
+    return _unit(np.cross(q - q.mean(axis=0), np.roll(q, -1, axis=0) - q.mean(axis=0)).sum(axis=0))
+
+
+def _top_normal(panel: Any) -> NDArray[np.float64]:
+    k = len(panel.pattern_face)
+    return _normal(np.asarray(panel.V[k:2 * k]))
+
+
+def _class_colours(classes: Any) -> NDArray[np.float64]:
+    """RGBA per class: dark tones for black classes, light ones for white, grey past
+    :data:`MAX_COLOURED`."""
+    import matplotlib
+
+    dark, light = matplotlib.colormaps["tab20b"], matplotlib.colormaps["Pastel1"]
+    out = np.full((len(classes.classes), 4), 0.6)
+    out[:, 3] = 1.0
+    nb = nw = 0
+    for i, c in enumerate(classes.classes[:MAX_COLOURED]):
+        if c.kind == "black":
+            out[i] = dark((nb * 4) % 20 / 20.0 + 0.01)
+            nb += 1
+        else:
+            out[i] = light(nw % 9 / 9.0 + 0.01)
+            nw += 1
+    return out
+
+
+def _scale_bar(ax: Any, width: float, units: str) -> float:
+    """Draw a 1-2-5 scale bar about a fifth of ``width`` long at the lower left; its length."""
+    target = 0.2 * width
+    mag = 10.0 ** np.floor(np.log10(target))
+    length = float(max(m * mag for m in (1, 2, 5) if m * mag <= target))
+    x0, _ = ax.get_xlim()
+    y0, y1 = ax.get_ylim()
+    y = y0 - 0.04 * (y1 - y0)
+    ax.plot([x0, x0 + length], [y, y], color="k", lw=3, solid_capstyle="butt", clip_on=False)
+    ax.text(x0 + 0.5 * length, y - 0.015 * (y1 - y0), f"{length:g} {units}", ha="center",
+            va="top", fontsize=8, clip_on=False)
+    ax.set_ylim(y - 0.08 * (y1 - y0), y1)
+    return length

@@ -1,0 +1,144 @@
+"""cutsheets.dxf, panels/ and kit_preview.png, re-read with ezdxf, trimesh and matplotlib."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+ezdxf = pytest.importorskip("ezdxf")
+trimesh = pytest.importorskip("trimesh")
+
+from checker_cad.errors import ExportError  # noqa: E402
+from checker_cad.fabrication import thicken_pattern  # noqa: E402
+from checker_cad.fabrication.congruence import congruence_classes  # noqa: E402
+from checker_cad.fabrication.cutsheets import write_cutsheets  # noqa: E402
+from checker_cad.fabrication.nesting import nest_rectangles  # noqa: E402
+from checker_cad.fabrication.panel_stls import write_panel_stls  # noqa: E402
+
+from tests.fabrication.kitfab_cases import flat_normals, tiler_pattern  # noqa: E402
+
+
+@pytest.fixture(scope="module")
+def kit(tmp_path_factory):
+    pattern = tiler_pattern(tmp_path_factory.mktemp("tile"), "12gon:1")
+    panels = thicken_pattern(pattern, flat_normals(pattern), 0.2)
+    return panels, congruence_classes(panels)
+
+
+def _area_3d(P):
+    c = P.mean(axis=0)
+    return 0.5 * np.linalg.norm(np.cross(P - c, np.roll(P, -1, axis=0) - c).sum(axis=0))
+
+
+def _shoelace(Q):
+    x, y = Q[:, 0], Q[:, 1]
+    return 0.5 * float(np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y))
+
+
+def test_cutsheets_reread_closed_outlines_matching_the_panels(kit, tmp_path):
+    panels, classes = kit
+    path = tmp_path / "cutsheets.dxf"
+    sheet = (6.0, 3.0)
+    info = write_cutsheets(path, panels, classes, sheet=sheet, spacing=0.05)
+    assert info["n_outlines"] == len(panels) and info["n_skipped"] == 0  # a flat facade
+    doc = ezdxf.readfile(path)
+    msp = doc.modelspace()
+    layers = {c.name for c in classes.classes}
+    assert layers <= {layer.dxf.name for layer in doc.layers}
+    outlines = [e for e in msp.query("LWPOLYLINE") if e.dxf.layer in layers]
+    sheets = [e for e in msp.query("LWPOLYLINE") if e.dxf.layer == "SHEETS"]
+    assert len(outlines) == len(panels) and len(sheets) == info["n_sheets"] >= 2
+    labels = {e.dxf.text.split()[0]: np.array(e.dxf.align_point)[:2]
+              for e in msp.query("TEXT") if e.dxf.layer == "LABELS"}
+    assert set(labels) == {str(p.id) for p in panels}
+    names = dict(zip((p.id for p in panels), classes.names()))
+    boxes = [np.array([(x, y) for x, y, *_ in s.get_points()]) for s in sheets]
+    seen = {}
+    for e in outlines:
+        assert e.closed
+        Q = np.array([(x, y) for x, y, *_ in e.get_points()])
+        # the label inside the outline's box names the panel; its layer is the panel's class
+        lab = [t for t, at in labels.items()
+               if np.all(Q.min(0) - 1e-9 <= at) and np.all(at <= Q.max(0) + 1e-9)]
+        pid = int(next(t for t in lab if names[int(t)] == e.dxf.layer))
+        seen[pid] = Q
+        p = panels[pid]
+        k = len(p.pattern_face)
+        assert len(Q) == k
+        assert _shoelace(Q) == pytest.approx(_area_3d(p.V[:k]), rel=1e-9)  # unfolded, not flipped
+        edges2 = np.linalg.norm(np.roll(Q, -1, 0) - Q, axis=1)
+        edges3 = np.linalg.norm(np.roll(p.V[:k], -1, 0) - p.V[:k], axis=1)
+        assert np.allclose(np.sort(edges2), np.sort(edges3), atol=1e-9)
+        c = classes.classes[classes.panel_class[pid]]
+        if c.kind == "black":
+            assert sorted(edges2[:2]) == pytest.approx([c.height, c.width], abs=1e-9)
+        # inside one sheet, at least the spacing from its border
+        inside = [b for b in boxes if np.all(Q.min(0) >= b.min(0) + 0.05 - 1e-9)
+                  and np.all(Q.max(0) <= b.max(0) - 0.05 + 1e-9)]
+        assert len(inside) == 1
+    assert len(seen) == len(panels)
+
+
+def test_cutsheets_are_byte_reproducible_and_refuse_a_small_sheet(kit, tmp_path):
+    panels, classes = kit
+    a, b = tmp_path / "a.dxf", tmp_path / "b.dxf"
+    write_cutsheets(a, panels, classes, sheet=(6.0, 3.0))
+    write_cutsheets(b, panels, classes, sheet=(6.0, 3.0))
+    assert a.read_bytes() == b.read_bytes()
+    with pytest.raises(ExportError, match="do not fit"):
+        write_cutsheets(tmp_path / "c.dxf", panels, classes, sheet=(1.0, 1.0))
+    assert not (tmp_path / "c.dxf").exists()
+
+
+@pytest.mark.parametrize("method", ["rectpack", "shelf"])
+def test_nesting_places_every_rectangle_apart_on_its_sheet(method):
+    if method == "rectpack":
+        pytest.importorskip("rectpack")
+    rng = np.random.default_rng(1)
+    sizes = rng.uniform(0.5, 4.0, (300, 2))
+    sizes[:5] = [9.5, 0.3]  # only fits lying along x
+    nest = nest_rectangles(sizes, (10.0, 6.0), spacing=0.1, method=method)
+    wh = np.where(nest.turned[:, None], sizes[:, ::-1], sizes)
+    lo, hi = nest.origin, nest.origin + wh
+    assert np.all(lo >= 0.1 - 1e-9) and np.all(hi <= np.array([10.0, 6.0]) - 0.1 + 1e-9)
+    for s in range(nest.n_sheets):
+        i = np.flatnonzero(nest.sheet == s)
+        a, b = lo[i], hi[i]
+        apart = ((a[:, None, 0] >= b[None, :, 0] + 0.1 - 1e-9) | (b[:, None, 0] + 0.1 - 1e-9 <= a[None, :, 0])
+                 | (a[:, None, 1] >= b[None, :, 1] + 0.1 - 1e-9) | (b[:, None, 1] + 0.1 - 1e-9 <= a[None, :, 1]))
+        np.fill_diagonal(apart, True)
+        assert apart.all()
+    assert nest.n_sheets >= np.ceil(np.prod(sizes, 1).sum() / 60.0)
+    assert 0.3 < nest.utilisation(sizes) <= 1.0
+    with pytest.raises(ValueError, match="do not fit"):
+        nest_rectangles(np.array([[11.0, 7.0]]), (10.0, 6.0), method=method)
+
+
+@pytest.mark.parametrize("per", ["class", "panel"])
+def test_panel_stls_are_watertight_copies_of_the_panels(kit, tmp_path, per):
+    panels, classes = kit
+    info = write_panel_stls(tmp_path / "panels", panels, classes, per=per)
+    files = sorted((tmp_path / "panels").glob("*.stl"))
+    assert len(files) == info["n_files"] == (classes.n_classes if per == "class" else len(panels))
+    for c in classes.classes[:6]:
+        pid = int(c.members[0])
+        name = f"{c.name}.stl" if per == "class" else f"{c.name}_{pid}.stl"
+        mesh = trimesh.load(tmp_path / "panels" / name)
+        assert mesh.is_watertight
+        assert mesh.volume == pytest.approx(panels[pid].volume, rel=1e-5)  # float32 STL
+        assert mesh.bounds[0] == pytest.approx([0, 0, 0], abs=1e-5)
+        assert mesh.extents[2] == pytest.approx(0.2, rel=1e-5)  # lying flat on z = 0
+
+
+def test_kit_preview_is_coloured_by_class(kit, tmp_path):
+    import matplotlib.image as mpimg
+
+    from checker_cad.fabrication.preview_kit import render_kit_preview
+
+    panels, classes = kit
+    info = render_kit_preview(tmp_path / "kit_preview.png", panels, classes, units="mm")
+    img = mpimg.imread(tmp_path / "kit_preview.png")
+    assert img.shape[0] > 300 and img.shape[1] > 300
+    colours = np.unique((img[..., :3] * 255).astype(np.uint8).reshape(-1, 3), axis=0)
+    assert len(colours) > 3 * classes.n_kind("black")
+    assert info["scale_bar"] in (1.0, 2.0, 5.0) and info["n_faces"] >= len(panels)
