@@ -28,7 +28,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 __all__ = ["PanelClass", "CongruenceResult", "congruence_classes", "black_dimensions",
-           "corner_rings", "DEFAULT_TOL_FRACTION"]
+           "corner_rings", "kit_classes", "DEFAULT_TOL_FRACTION"]
 
 #: default tolerance as a fraction of the median panel edge
 DEFAULT_TOL_FRACTION = 1e-4
@@ -312,3 +312,22 @@ def _white_labels(R: NDArray[np.float64], tol: float, mirror: bool) -> NDArray[n
         return err.min(axis=1) <= tol
 
     return _group(keys, 2.0 * tol, exact)
+
+
+def kit_classes(ctx: Any) -> CongruenceResult:
+    """The congruence classes of a kit (a :class:`~checker_cad.fabrication.kit_context.KitContext`),
+    computed once per kit, and recorded in its manifest.
+
+    Options: ``congruence_tol`` (model units, default see :func:`congruence_classes`) and
+    ``mirror``.  The manifest gets ``classes`` (count, dimensions and members of each class,
+    and ``n_classes``) and every panel entry its ``class`` name (manifest.csv's column).
+    """
+    def compute() -> CongruenceResult:
+        result = congruence_classes(ctx.panels, tol=ctx.option("congruence_tol"),
+                                    mirror=bool(ctx.option("mirror", False)))
+        ctx.manifest["classes"] = result.to_json()
+        for entry, name in zip(ctx.manifest.get("panels", []), result.names()):
+            entry["class"] = name
+        return result
+
+    return ctx.cached("classes", compute)

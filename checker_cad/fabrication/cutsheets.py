@@ -23,8 +23,15 @@ import numpy as np
 from numpy.typing import NDArray
 
 from checker_cad.errors import ExportError
+from checker_cad.fabrication.kit_context import KitContext, KitExporter
 
-__all__ = ["FlatOutlines", "flat_outlines", "write_cutsheets", "DXF_UNITS"]
+__all__ = ["FlatOutlines", "flat_outlines", "write_cutsheets", "default_sheet",
+           "CutSheetsExporter", "DXF_UNITS", "MM_SHEET"]
+
+#: default stock sheet of a kit in millimetres (when every outline fits on it)
+MM_SHEET = (2500.0, 1250.0)
+#: mm per kit unit, for the default sheet
+_MM_PER = {"mm": 1.0, "cm": 10.0, "m": 1000.0, "in": 25.4, "ft": 304.8}
 
 #: DXF $INSUNITS codes of the kit units
 DXF_UNITS = {"mm": 4, "cm": 5, "m": 6, "in": 1, "ft": 2, "model": 0}
@@ -260,3 +267,38 @@ def _placed_outlines(flat: FlatOutlines, nest: Any, step: float
             flat.size[j, ::-1] if nest.turned[j] else flat.size[j])
         out.append((int(pid), P, centre))
     return out
+
+
+def default_sheet(sizes: NDArray[np.float64], units: str) -> tuple[float, float]:
+    """A stock sheet for outlines ``(n, 2)``: :data:`MM_SHEET` (in the kit's units) when every
+    outline fits on it with room to spare, else a 2:1 sheet 1.25 x the largest outline high."""
+    per = _MM_PER.get(units)
+    big = float(sizes.max()) if len(sizes) else 1.0
+    if per is not None:
+        W, H = MM_SHEET[0] / per, MM_SHEET[1] / per
+        if np.all(np.sort(sizes, axis=1)[:, ::-1] <= 0.9 * np.array([W, H])):
+            return W, H
+    return 2.5 * big, 1.25 * big
+
+
+class CutSheetsExporter(KitExporter):
+    """``cutsheets.dxf``. Options: ``sheet`` ``(W, H)`` (default :func:`default_sheet`),
+    ``sheet_spacing`` (default twice the joint gap), ``cutsheets`` (False: not written)."""
+
+    def enabled(self, ctx: KitContext) -> bool:
+        return bool(ctx.option("cutsheets", True))
+
+    def prepare(self, ctx: KitContext) -> None:
+        from checker_cad.fabrication.congruence import kit_classes
+
+        kit_classes(ctx)
+
+    def write(self, path: Any, ctx: KitContext) -> dict[str, Any]:
+        from checker_cad.fabrication.congruence import kit_classes
+
+        sheet = ctx.option("sheet")
+        if sheet is None:
+            sheet = default_sheet(flat_outlines(ctx.panels).size, ctx.units)
+        spacing = float(ctx.option("sheet_spacing", 2.0 * ctx.gap))
+        return write_cutsheets(path, ctx.panels, kit_classes(ctx), sheet=tuple(sheet),
+                               spacing=spacing, units=ctx.units)

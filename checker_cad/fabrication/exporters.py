@@ -92,6 +92,10 @@ _KIT = _table(  # the fabrication kit, in the order written; manifest.json last 
     ("3mf", "kit.3mf", "checker_cad.fabrication.kit_exporters:ThreeMfExporter", "kit"),
     ("bom", "manifest.csv", "checker_cad.fabrication.kit_exporters:BomExporter", "kit"),
     ("preview", "preview.png", "checker_cad.fabrication.kit_exporters:PreviewExporter", "kit"),
+    ("cutsheets", "cutsheets.dxf", "checker_cad.fabrication.cutsheets:CutSheetsExporter", "kit"),
+    ("panel_stls", "panels", "checker_cad.fabrication.panel_stls:PanelStlsExporter", "kit"),  # dir
+    ("kit_preview", "kit_preview.png", "checker_cad.fabrication.preview_kit:KitPreviewExporter",
+     "kit"),
     ("manifest", "manifest.json", "checker_cad.fabrication.kit_exporters:ManifestExporter",
      "kit"),
 )

@@ -16,8 +16,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from checker_cad.errors import ExportError
+from checker_cad.fabrication.kit_context import KitContext, KitExporter
 
-__all__ = ["panel_frame", "stl_bytes", "write_panel_stls"]
+__all__ = ["panel_frame", "stl_bytes", "write_panel_stls", "PanelStlsExporter"]
 
 _STL_DTYPE = np.dtype([("normal", "<f4", (3,)), ("v", "<f4", (3, 3)), ("attr", "<u2")])
 
@@ -93,3 +94,23 @@ def write_panel_stls(
     except OSError as err:
         raise ExportError(f"cannot write panel STLs into {out}: {err}") from err
     return {"per": per, "n_files": len(jobs), "files": [j[0] for j in jobs]}
+
+
+class PanelStlsExporter(KitExporter):
+    """``panels/``. Options: ``stl_per`` (``"class"``, default, or ``"panel"``),
+    ``panel_stls`` (False: not written)."""
+
+    def enabled(self, ctx: KitContext) -> bool:
+        return bool(ctx.option("panel_stls", True))
+
+    def prepare(self, ctx: KitContext) -> None:
+        from checker_cad.fabrication.congruence import kit_classes
+
+        kit_classes(ctx)
+
+    def write(self, path: Path, ctx: KitContext) -> dict[str, Any]:
+        from checker_cad.fabrication.congruence import kit_classes
+
+        info = write_panel_stls(path, ctx.panels, kit_classes(ctx),
+                                per=ctx.option("stl_per", "class"))
+        return {"per": info["per"], "n_files": info["n_files"]}

@@ -15,7 +15,9 @@ from typing import Any, Sequence
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["render_kit_preview", "view_frame"]
+from checker_cad.fabrication.kit_context import KitContext, KitExporter
+
+__all__ = ["render_kit_preview", "view_frame", "KitPreviewExporter"]
 
 #: classes with a colour (and a legend entry) of their own
 MAX_COLOURED = 20
@@ -174,3 +176,21 @@ def _scale_bar(ax: Any, width: float, units: str) -> float:
             va="top", fontsize=8, clip_on=False)
     ax.set_ylim(y - 0.08 * (y1 - y0), y1)
     return length
+
+
+class KitPreviewExporter(KitExporter):
+    """``kit_preview.png``. Options: ``kit_preview`` (False: not rendered), ``title``."""
+
+    def enabled(self, ctx: KitContext) -> bool:
+        return bool(ctx.option("kit_preview", True))
+
+    def prepare(self, ctx: KitContext) -> None:
+        from checker_cad.fabrication.congruence import kit_classes
+
+        kit_classes(ctx)
+
+    def write(self, path: Any, ctx: KitContext) -> dict[str, Any]:
+        from checker_cad.fabrication.congruence import kit_classes
+
+        return render_kit_preview(path, ctx.panels, kit_classes(ctx), units=ctx.units,
+                                  title=ctx.option("title"))

@@ -142,3 +142,30 @@ def test_kit_preview_is_coloured_by_class(kit, tmp_path):
     colours = np.unique((img[..., :3] * 255).astype(np.uint8).reshape(-1, 3), axis=0)
     assert len(colours) > 3 * classes.n_kind("black")
     assert info["scale_bar"] in (1.0, 2.0, 5.0) and info["n_faces"] >= len(panels)
+
+
+def test_write_kit_adds_classes_cutsheets_panels_and_preview(tmp_path):
+    import csv
+    import json
+
+    from checker_cad.fabrication import write_kit
+    from checker_cad.io.checksums import sha256_file
+
+    pattern = tiler_pattern(tmp_path / "tile", "12gon:1")
+    out = tmp_path / "kit"
+    write_kit(out, pattern, flat_normals(pattern), 0.1, units="model", step=False,
+              options={"sheet": (6.0, 3.0)})
+    m = json.loads((out / "manifest.json").read_text())
+    assert m["classes"]["n_black_classes"] == 3
+    counts = {c["name"]: c["count"] for c in m["classes"]["classes"]}
+    assert sum(counts.values()) == m["n_panels"]
+    named = [e["class"] for e in m["panels"]]
+    assert {n: named.count(n) for n in counts} == counts
+    assert m["cutsheets"]["n_sheets"] >= 1 and m["cutsheets"]["n_outlines"] == m["n_panels"]
+    assert m["panel_stls"]["n_files"] == len(counts)
+    stls = sorted(p.name for p in (out / "panels").iterdir())
+    assert stls == sorted(f"{n}.stl" for n in counts)
+    for name in ["cutsheets.dxf", "kit_preview.png", *(f"panels/{s}" for s in stls)]:
+        assert m["sha256"][name] == sha256_file(out / name)
+    rows = list(csv.reader((out / "manifest.csv").open()))
+    assert [r[3] for r in rows[1:-1]] == named  # the BOM's class column

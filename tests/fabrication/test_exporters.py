@@ -39,11 +39,13 @@ def test_file_lists_come_from_the_registry():
     assert PANEL_FORMATS == ("step", "stl", "3mf")
     assert KIT_FILES == {"step": "kit.step", "stl": "kit.stl", "3mf": "kit.3mf",
                          "bom": "manifest.csv", "preview": "preview.png",
-                         "manifest": "manifest.json"}
+                         "cutsheets": "cutsheets.dxf", "panel_stls": "panels",
+                         "kit_preview": "kit_preview.png", "manifest": "manifest.json"}
     assert KIT_KEYS[-1] == "manifest"  # written last: it checksums the others
     assert PANELIZE_FILES == file_names("control", "pattern", "report", *KIT_KEYS)
     assert DEMO_FILES == ("control.obj", "pattern.json", "kit.step", "kit.stl", "kit.3mf",
-                          "manifest.csv", "preview.png", "manifest.json")
+                          "manifest.csv", "preview.png", "cutsheets.dxf", "panels",
+                          "kit_preview.png", "manifest.json")
     assert OUTPUT_FILES == ("control.obj", "pattern.json", "report.json")
     assert SOLUTION_FILES == ("tiling.json", "control.obj", "pattern.json", "pattern.svg",
                               "pattern.png", "pattern.dxf")

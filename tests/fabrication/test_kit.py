@@ -87,7 +87,8 @@ def test_formats_can_be_skipped(tmp_path):
     mesh = grid_mesh(2, 2)
     pattern = checkerboard_pattern(mesh)
     up = np.tile([0.0, 0.0, 1.0], (len(pattern.vertices), 1))
-    kit = write_kit(tmp_path, pattern, up, 2.0, step=False)
+    kit = write_kit(tmp_path, pattern, up, 2.0, step=False,
+                    options={"cutsheets": False, "panel_stls": False, "kit_preview": False})
     assert sorted(f.name for f in tmp_path.iterdir()) == ["kit.3mf", "kit.stl", "manifest.csv",
                                                           "manifest.json"]
     manifest = json.loads((tmp_path / "manifest.json").read_text())
