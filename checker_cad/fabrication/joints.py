@@ -33,12 +33,15 @@ from numpy.typing import NDArray
 
 from checker_cad.errors import ExportError
 
-__all__ = ["mitre_panels", "joint_planes", "corner_mismatch", "OFFSET_LEVELS"]
+__all__ = ["mitre_panels", "make_panels", "joint_planes", "corner_mismatch", "OFFSET_LEVELS",
+           "ALIGN_OF_OFFSET"]
 
 log = logging.getLogger("checker_cad.fabrication.joints")
 
 #: panel levels (bottom, top) in thicknesses above the pattern surface, per offset
 OFFSET_LEVELS = {"outside": (0.0, 1.0), "inside": (-1.0, 0.0), "centred": (-0.5, 0.5)}
+#: thicken_pattern's ``align`` of every offset (gap joints)
+ALIGN_OF_OFFSET = {"outside": "bottom", "inside": "top", "centred": "center"}
 #: walls meeting at a corner closer to parallel than this (|sin|) use the panel normal
 _PARALLEL = 1e-3
 
@@ -242,3 +245,54 @@ def corner_mismatch(panels: list[Any]) -> float:
         hi = np.maximum.reduceat(X, starts, axis=0)
         worst = max(worst, float(np.linalg.norm(hi - lo, axis=1).max()))
     return worst
+
+
+def make_panels(pattern: Any, normals: NDArray[np.float64], thickness: float, *,
+                joint: Literal["gap", "mitre"] = "gap", offset: str | None = None,
+                gap: float | None = None, extrusion: str = "auto", align: str = "bottom",
+                clash_check: bool = True, progress: Any = None) -> tuple[list[Any], dict]:
+    """The panels of a kit for a joint kind, checked for clashes.
+
+    ``joint="gap"``: :func:`~checker_cad.fabrication.thicken_pattern` (``offset``, when given,
+    sets its ``align``); ``joint="mitre"``: :func:`mitre_panels` (``gap`` must be None).  With
+    ``clash_check`` every pair of neighbouring panels is checked
+    (:func:`~checker_cad.fabrication.clash.check_clashes`).
+
+    Returns
+    -------
+    panels : list of Panel
+    info : dict
+        ``joint``, ``offset`` and the clash report (``clash``), for the manifest.
+
+    Raises
+    ------
+    ExportError
+        Clashing panels (their ids), or a panel that cannot be made solid.
+    ParameterError
+        An unknown joint or offset, or a gap given with mitred joints.
+    """
+    from checker_cad.errors import ParameterError
+    from checker_cad.fabrication.clash import check_clashes
+    from checker_cad.fabrication.panels import thicken_pattern
+
+    if joint not in ("gap", "mitre"):
+        raise ParameterError(f"joint must be 'gap' or 'mitre', got {joint!r}")
+    if offset is not None and offset not in OFFSET_LEVELS:
+        raise ParameterError(f"offset must be one of {', '.join(OFFSET_LEVELS)}, got {offset!r}")
+    if joint == "mitre":
+        if gap is not None:
+            raise ParameterError("mitred panels meet without a joint gap: drop --gap")
+        panels = mitre_panels(pattern, normals, thickness, offset=offset or "outside",
+                              progress=progress)
+    else:
+        if offset is not None:
+            align = ALIGN_OF_OFFSET[offset]
+        panels = thicken_pattern(pattern, normals, thickness, gap=gap, extrusion=extrusion,
+                                 align=align, progress=progress)
+    info: dict[str, Any] = {"joint": joint, "offset": offset or {
+        "bottom": "outside", "top": "inside", "center": "centred"}.get(align, align)}
+    if clash_check:
+        info["clash"] = check_clashes(panels).to_json()
+    if joint == "mitre":
+        info["corner_mismatch"] = corner_mismatch(panels)
+    return panels, info

@@ -208,13 +208,16 @@ def _write_into(folder: Path, pattern: Any, normals: Any, thickness: float, metr
                 ) -> KitResult:
     """Thicken, build the manifest, run the kit exporters into ``folder``."""
     from checker_cad.fabrication.manifest import build_manifest
-    from checker_cad.fabrication.panels import thicken_pattern
+    from checker_cad.fabrication.joints import make_panels
 
     timings: dict[str, float] = {}
     t0 = time.perf_counter()
     stage = None if progress is None else (lambda d, t: progress("panels", d, t))
-    panels = thicken_pattern(pattern, normals, thickness, gap=gap, extrusion=extrusion,
-                             align=align, progress=stage)
+    o = dict(options or {})  # joints: options joint, offset, clash_check (fabrication.joints)
+    panels, joint_info = make_panels(
+        pattern, normals, thickness, joint=o.get("joint") or "gap", offset=o.get("offset"),
+        gap=gap, extrusion=extrusion, align=align, clash_check=o.get("clash_check", True),
+        progress=stage)
     timings["thicken"] = time.perf_counter() - t0
     used_gap = float(panels[0].gap) if panels else float(gap or 0.0)
     opts: dict[str, Any] = {"step": step, "stl": stl, "step_names": step_names,
@@ -225,7 +228,8 @@ def _write_into(folder: Path, pattern: Any, normals: Any, thickness: float, metr
                                        if isinstance(v, (str, int, float, bool, type(None)))}}
     rid = run_id or kit_run_id(panels, units, recorded)
     manifest = build_manifest(panels, metrics if metrics is not None else {}, units=units,
-                              extra={"run_id": rid, **recorded, **dict(extra or {})})
+                              extra={"run_id": rid, **recorded, **joint_info,
+                                     **dict(extra or {})})
     ctx = KitContext(folder=Path(folder), pattern=pattern, normals=normals, panels=panels,
                      units=units, thickness=float(thickness), gap=used_gap, options=opts,
                      manifest=manifest, files=dict(extra_files or {}), progress=progress)
