@@ -19,7 +19,10 @@ __all__ = ["StepExporter", "StlExporter", "ThreeMfExporter", "BomExporter", "Pre
 
 
 class StepExporter(KitExporter):
-    """``kit.step``: one named solid per panel (:func:`~checker_cad.fabrication.step.write_step`)."""
+    """``kit.step``: one named solid per panel, by the direct text writer
+    (:func:`~checker_cad.fabrication.step_writer.write_step_direct`) or, with option
+    ``step_writer="ocp"`` or ``step_names=False``, OCP's translator
+    (:func:`~checker_cad.fabrication.step.write_step`)."""
 
     def enabled(self, ctx: KitContext) -> bool:
         return bool(ctx.option("step", True))
@@ -27,6 +30,13 @@ class StepExporter(KitExporter):
     def write(self, path: Path, ctx: KitContext) -> Mapping[str, Any] | None:
         from checker_cad.fabrication.step import write_step
 
+        if ctx.option("step_writer", "direct") == "direct" and ctx.option("step_names", True):
+            # faceted planar B-rep as text, ~30x OCP's translator (fabrication.step_writer)
+            from checker_cad.fabrication.congruence import kit_classes
+            from checker_cad.fabrication.step_writer import write_step_direct
+
+            return write_step_direct(path, ctx.panels, classes=kit_classes(ctx),
+                                     progress=ctx.stage("step"))
         return write_step(path, ctx.panels, names=bool(ctx.option("step_names", True)),
                           progress=ctx.stage("step"))
 
