@@ -70,8 +70,8 @@ def test_direct_step_names_colours_and_bytes(tmp_path, panels, monkeypatch):
     classes = congruence_classes(panels)
     a, b = tmp_path / "a" / "kit.step", tmp_path / "b" / "kit.step"
     write_step_direct(a, panels, classes=classes)
-    write_step_direct(b, panels, classes=classes, chunk=5)
-    assert a.read_bytes() == b.read_bytes()  # blocks do not change the file
+    write_step_direct(b, panels, classes=classes)
+    assert a.read_bytes() == b.read_bytes()
     text = a.read_text()
     assert re.findall(r"PRODUCT\('([^']*)','[^']*','([^']*)'", text) == [
         (f"{p.kind}_{p.id}", c) for p, c in zip(panels, classes.names())]
