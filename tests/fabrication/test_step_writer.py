@@ -79,7 +79,7 @@ def test_direct_step_names_colours_and_bytes(tmp_path, panels, monkeypatch):
     kit = bd.import_step(a)  # the XCAF reader: one labelled, coloured solid per panel
     assert len(kit.solids()) == len(panels)
     assert [c.label for c in kit.children] == [f"{p.kind}_{p.id}" for p in panels]
-    dark = [c.color.to_tuple()[0] < 0.5 for c in kit.children]
+    dark = [tuple(c.color)[0] < 0.5 for c in kit.children]
     assert dark == [p.kind == "black" for p in panels]
     monkeypatch.setenv("SOURCE_DATE_EPOCH", "86400")
     write_step_direct(b, panels, classes=classes)
