@@ -1,77 +1,110 @@
-"""Benchmarks of the panel-kit path: surface evaluation, UV grids, thickening, STEP/STL, preview.
+"""Benchmark of the full fabrication kit at 1k / 10k / 100k panels, direct STEP vs OCP's.
+
+Each case runs in its own subprocess (so its peak memory, ``ru_maxrss``, is its own): a bent
+``n x n`` control grid -> checkerboard pattern (about ``2 n^2`` panels) -> ``write_kit`` with
+every kit file (kit.step by the direct writer, kit.stl, kit.3mf, manifest.csv, cutsheets.dxf,
+panels/, kit_preview.png, preview.png, manifest.json).  The baseline in the same run is OCP's
+STEP translator (``write_step``) on the same panels.
 
 Run::
 
-    python benchmarks/bench_kit.py [--large]
+    python benchmarks/bench_kit.py [--large] [--no-ocp-10k]
 
-Prints a markdown table (the ``## Panel kit`` section of BENCHMARKS.md).  ``--large`` adds a
-~5k-quad grid (about 10k panels).
+``--large`` adds the 100k-panel case.  Prints a markdown table (BENCHMARKS.md, "Panel kit").
 """
 
 from __future__ import annotations
 
+import json
+import os
+import subprocess
 import sys
 import tempfile
 import time
 from pathlib import Path
 
-
-def _timed(fn, *args, **kwargs):
-    t0 = time.perf_counter()
-    out = fn(*args, **kwargs)
-    return out, time.perf_counter() - t0
+ROOT = Path(__file__).resolve().parents[1]
 
 
-def main(large: bool = False) -> list[tuple[str, str]]:
+def _grid_pattern(n: int, h: float = 100.0, bend: float = 2e-5):
+    """Pattern and exact normals of an ``n x n`` grid bent into ``z = bend (x^2 - y^2 / 2)``."""
     import numpy as np
 
-    from checker_cad.adapters import SurfaceEvaluator, facade_surface, surface_normals, uv_grid_mesh
-    from checker_cad.fabrication import thicken_pattern, write_step, write_stl
-    from checker_cad.mesh import checkerboard_pattern
-    from checker_cad.render import render_preview
+    from checker_cad.mesh import QuadMesh, checkerboard_pattern
 
-    rows: list[tuple[str, str]] = []
-    face = facade_surface()
-    ev = SurfaceEvaluator(face)
-    u0, u1, v0, v1 = ev.bounds
-    rng = np.random.default_rng(0)
-    n = 50_000
-    u, v = rng.uniform(u0, u1, n), rng.uniform(v0, v1, n)
-    _, t = _timed(ev.d1, u, v)
-    rows.append(("Geom_Surface.D1 loop, 50k points", f"{t:.2f} s ({1e6 * t / n:.1f} us/point)"))
-    P = ev.points(u[:5000], v[:5000]) + 20.0 * ev.normals(u[:5000], v[:5000])
-    _, t = _timed(ev.project, P)
-    rows.append(("projection (ShapeAnalysis_Surface, warm start), 5k points",
-                 f"{t:.2f} s ({1e6 * t / 5000:.0f} us/point)"))
+    x, y = np.meshgrid(np.arange(n + 1) * h, np.arange(n + 1) * h, indexing="ij")
+    x, y = x - x.mean(), y - y.mean()
+    V = np.stack([x, y, bend * (x**2 - 0.5 * y**2)], axis=-1).reshape(-1, 3)
+    idx = np.arange(V.shape[0]).reshape(n + 1, n + 1)
+    F = np.stack([idx[:-1, :-1], idx[1:, :-1], idx[1:, 1:], idx[:-1, 1:]], axis=-1).reshape(-1, 4)
+    pattern = checkerboard_pattern(QuadMesh(V, F))
+    P = pattern.vertices
+    N = np.stack([-2 * bend * P[:, 0], bend * P[:, 1], np.ones(len(P))], axis=1)
+    return pattern, N / np.linalg.norm(N, axis=1)[:, None]
 
-    sizes = [350.0, 125.0] if large else [350.0]
+
+def run_case(n: int, ocp: bool) -> dict:
+    """One case in this process: the full kit, then (``ocp``) OCP's STEP writer alone."""
+    import resource
+
+    from checker_cad.fabrication import write_kit, write_step
+
+    t0 = time.perf_counter()
+    pattern, normals = _grid_pattern(n)
+    t_pattern = time.perf_counter() - t0
     with tempfile.TemporaryDirectory() as tmp:
-        for h in sizes:
-            (mesh, info), t = _timed(uv_grid_mesh, face, edge_length=h)
-            rows.append((f"uv_grid_mesh, edge {h:g} mm: {info.n_u} x {info.n_v} = {mesh.n_faces} quads",
-                         f"{t:.2f} s (aspect {info.aspect_min:.3f}..{info.aspect_max:.3f})"))
-            pattern = checkerboard_pattern(mesh)
-            normals, t = _timed(surface_normals, face, pattern.vertices)
-            rows.append((f"surface_normals at {len(pattern.vertices)} pattern vertices", f"{t:.2f} s"))
-            panels, t = _timed(thicken_pattern, pattern, normals, 40.0)
-            rows.append((f"thicken_pattern + manifold3d checks, {len(panels)} panels",
-                         f"{t:.2f} s (gap {panels[0].gap:.2f} mm)"))
-            step = Path(tmp) / "kit.step"
-            info_step, t = _timed(write_step, step, panels)
-            rows.append((f"write_step (named XCAF assembly), {len(panels)} solids",
-                         f"{t:.2f} s, {step.stat().st_size / 1e6:.1f} MB"))
-            _, t = _timed(write_step, step, panels, names=False)
-            rows.append((f"write_step (plain compound), {len(panels)} solids",
-                         f"{t:.2f} s, {step.stat().st_size / 1e6:.1f} MB"))
-            _, t = _timed(write_stl, Path(tmp) / "kit.stl", panels)
-            rows.append((f"write_stl, {len(panels)} panels", f"{t:.2f} s"))
-            _, t = _timed(render_preview, Path(tmp) / "preview.png", pattern, control=mesh)
-            rows.append((f"render_preview, {len(panels)} faces", f"{t:.2f} s"))
+        t0 = time.perf_counter()
+        kit = write_kit(Path(tmp) / "kit", pattern, normals, 8.0, preview=True,
+                        options={"sheet": (2500.0, 1250.0)})
+        t_kit = time.perf_counter() - t0
+        sizes = {f.name: f.stat().st_size for f in (Path(tmp) / "kit").iterdir() if f.is_file()}
+        rss_kit = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+        out = {"n": n, "panels": kit.n_panels, "pattern_s": t_pattern, "kit_s": t_kit,
+               "stages": kit.timings, "peak_mb": rss_kit, "step_mb": sizes["kit.step"] / 1e6,
+               "classes": kit.manifest["classes"]["n_classes"],
+               "sheets": kit.manifest["cutsheets"]["n_sheets"]}
+        if ocp:
+            t0 = time.perf_counter()
+            write_step(Path(tmp) / "ocp.step", kit.panels)
+            out["ocp_step_s"] = time.perf_counter() - t0
+            out["ocp_step_mb"] = (Path(tmp) / "ocp.step").stat().st_size / 1e6
+    return out
+
+
+def main(large: bool = False, ocp_10k: bool = True) -> list[dict]:
+    cases = [(22, True), (70, ocp_10k)] + ([(223, False)] if large else [])
+    rows = []
+    env = {**os.environ, "PYTHONPATH": str(ROOT), "OMP_NUM_THREADS": "1", "MPLBACKEND": "Agg"}
+    for n, ocp in cases:
+        proc = subprocess.run([sys.executable, __file__, "--case", str(n), *(["--ocp"] if ocp else [])],
+                              capture_output=True, text=True, env=env, timeout=3600)
+        if proc.returncode != 0:
+            raise RuntimeError(proc.stderr[-2000:])
+        rows.append(json.loads(proc.stdout.strip().splitlines()[-1]))
     return rows
 
 
+def table(rows: list[dict]) -> str:
+    lines = ["| panels | full kit | direct STEP | OCP STEP (baseline) | STL | 3MF | cut sheets | "
+             "panels/ | kit preview | preview | clash + thicken | peak RSS | classes / sheets |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        s = r["stages"]
+        ocp = f"{r['ocp_step_s']:.1f} s ({r['ocp_step_s'] / s['step']:.0f}x)" if "ocp_step_s" in r else "not run"
+        lines.append(
+            f"| {r['panels']:,} | **{r['kit_s']:.1f} s** | {s['step']:.2f} s ({r['step_mb']:.0f} MB) | "
+            f"{ocp} | {s.get('stl', 0):.2f} s | {s.get('3mf', 0):.2f} s | {s.get('cutsheets', 0):.2f} s | "
+            f"{s.get('panel_stls', 0):.2f} s | {s.get('kit_preview', 0):.2f} s | "
+            f"{s.get('preview', 0):.2f} s | {s['thicken']:.2f} s | {r['peak_mb']:.0f} MB | "
+            f"{r['classes']} / {r['sheets']} |")
+    return "\n".join(lines)
+
+
 if __name__ == "__main__":
-    table = main(large="--large" in sys.argv[1:])
-    print("| stage | time |\n|---|---|")
-    for name, value in table:
-        print(f"| {name} | {value} |")
+    args = sys.argv[1:]
+    if "--case" in args:
+        n = int(args[args.index("--case") + 1])
+        print(json.dumps(run_case(n, "--ocp" in args)))
+    else:
+        result = main(large="--large" in args, ocp_10k="--no-ocp-10k" not in args)
+        print(table(result))

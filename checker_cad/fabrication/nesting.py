@@ -3,9 +3,12 @@
 :func:`nest_rectangles` places ``n`` rectangles (the cut outlines' smallest bounding boxes,
 grown by a spacing) on as few ``W x H`` sheets as it can:
 
-* with the ``rectpack`` package: MaxRects (best short side fit), sheets filled one after the
-  other, largest rectangles first, 90 degree turns allowed;
-* without it: a shelf packer (rectangles sorted by height, laid in rows).
+* up to :data:`RECTPACK_MAX` rectangles, with the ``rectpack`` package: guillotine packing
+  (best short side fit, shorter axis split), sheets filled one after the other, largest
+  rectangles first, 90 degree turns allowed (its cost grows with the square of the
+  rectangles per sheet: MaxRects took 115 s for 1,000 rectangles on two sheets);
+* beyond that, or without rectpack: a shelf packer (rectangles sorted by height, laid in
+  rows), linear in the count.
 
 Both work on an integer grid (:data:`GRID` steps across the larger sheet side, rounded
 outwards), so results are exact and the same on every machine.
@@ -20,12 +23,14 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["Nesting", "nest_rectangles", "GRID"]
+__all__ = ["Nesting", "nest_rectangles", "GRID", "RECTPACK_MAX"]
 
 log = logging.getLogger("checker_cad.fabrication.nesting")
 
 #: integer grid steps across the larger sheet side
 GRID = 1 << 20
+#: ``method="auto"`` uses rectpack up to this many rectangles, the shelf packer beyond
+RECTPACK_MAX = 300
 
 
 @dataclass(frozen=True)
@@ -43,7 +48,7 @@ class Nesting:
     n_sheets : int
     sheet_size : (2,) float64
     method : str
-        ``"rectpack-maxrects"`` or ``"shelf"``.
+        ``"rectpack-guillotine"`` or ``"shelf"``.
     """
 
     sheet: NDArray[np.int64]
@@ -77,7 +82,8 @@ def nest_rectangles(sizes: NDArray[np.float64], sheet: tuple[float, float], *,
     spacing : float
         Clearance kept between rectangles and to the sheet edge (saw kerf, margin).
     method : {"auto", "rectpack", "shelf"}
-        ``auto`` uses rectpack when it is installed.
+        ``auto``: rectpack when it is installed and there are at most :data:`RECTPACK_MAX`
+        rectangles, else the shelf packer.
 
     Returns
     -------
@@ -103,15 +109,17 @@ def nest_rectangles(sizes: NDArray[np.float64], sheet: tuple[float, float], *,
             f"{len(bad)} outline(s) do not fit on a {W:g} x {H:g} sheet (first: #{int(bad[0])}, "
             f"{S[bad[0], 0]:.4g} x {S[bad[0], 1]:.4g}); use a larger --sheet")
     if method == "auto":
-        try:
-            import rectpack  # noqa: F401
+        method = "shelf"
+        if len(S) <= RECTPACK_MAX:
+            try:
+                import rectpack  # noqa: F401
 
-            method = "rectpack"
-        except ImportError:
-            method = "shelf"
+                method = "rectpack"
+            except ImportError:
+                pass
     if method == "rectpack":
         sheet_i, xy, turned = _rectpack(grown, bins)
-        name = "rectpack-maxrects"
+        name = "rectpack-guillotine"
     elif method == "shelf":
         sheet_i, xy, turned = _shelf(grown, bins)
         name = "shelf"
@@ -125,10 +133,10 @@ def nest_rectangles(sizes: NDArray[np.float64], sheet: tuple[float, float], *,
 
 def _rectpack(grown: NDArray[np.int64], bins: tuple[int, int]
               ) -> tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.bool_]]:
-    from rectpack import SORT_AREA, MaxRectsBssf, PackingBin, PackingMode, newPacker
+    from rectpack import SORT_AREA, GuillotineBssfSas, PackingBin, PackingMode, newPacker
 
     packer = newPacker(mode=PackingMode.Offline, bin_algo=PackingBin.BNF,
-                       pack_algo=MaxRectsBssf, sort_algo=SORT_AREA, rotation=True)
+                       pack_algo=GuillotineBssfSas, sort_algo=SORT_AREA, rotation=True)
     for i, (w, h) in enumerate(grown.tolist()):
         packer.add_rect(w, h, rid=i)
     packer.add_bin(bins[0], bins[1], count=float("inf"))

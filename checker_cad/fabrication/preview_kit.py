@@ -41,15 +41,14 @@ def view_frame(V: NDArray[np.float64], normals: NDArray[np.float64], tilt: float
     return np.stack([x, np.cos(a) * y + np.sin(a) * z, -np.sin(a) * y + np.cos(a) * z])
 
 
-def _faces(panels: Sequence[Any]) -> tuple[list[NDArray[np.float64]], NDArray[np.int64]]:
-    """Every B-rep face polygon ``(s, 3)`` of the kit and the index of its panel."""
-    polys, owner = [], []
-    for j, p in enumerate(panels):
-        V = np.asarray(p.V)
-        for f in p.faces:
-            polys.append(V[np.asarray(f)])
-            owner.append(j)
-    return polys, np.asarray(owner, dtype=np.int64)
+def _newell(X: NDArray[np.float64], Y: NDArray[np.float64], start: NDArray[np.int64]
+            ) -> NDArray[np.float64]:
+    """Newell normals ``(f, 3)`` of faces given by corner slots ``X -> Y`` (each corner and the
+    next one), faces starting at ``start``."""
+    terms = np.stack([(X[:, 1] - Y[:, 1]) * (X[:, 2] + Y[:, 2]),
+                      (X[:, 2] - Y[:, 2]) * (X[:, 0] + Y[:, 0]),
+                      (X[:, 0] - Y[:, 0]) * (X[:, 1] + Y[:, 1])], axis=1)
+    return np.add.reduceat(terms, start, axis=0)
 
 
 def render_kit_preview(
@@ -90,27 +89,29 @@ def render_kit_preview(
 
     from checker_cad.io.atomic import atomic_path
 
-    polys, owner = _faces(panels)
-    allV = np.concatenate([np.asarray(p.V) for p in panels])
-    tops = np.array([_top_normal(p) for p in panels])
-    R = view_frame(allV, tops, tilt)
-    screen = [q @ R.T for q in polys]
-    # outward normal (Newell) towards the viewer: visible
-    nz = np.array([np.sum((s[:, 0] - np.roll(s[:, 0], -1)) * (s[:, 1] + np.roll(s[:, 1], -1)))
-                   for s in screen])
-    keep = np.flatnonzero(nz > 0)
-    depth = np.array([screen[i][:, 2].mean() for i in keep])
-    keep = keep[np.argsort(depth, kind="stable")]
+    from checker_cad.fabrication.step_writer import _topology
+
+    t = _topology(panels)  # every B-rep face as corner slots, vectorised
+    P, start, owner = t["P"], t["face_start"], t["face_owner"]
+    k = len(panels)
+    tops = _unit_rows(np.stack([_top_normal(p) for p in panels])) if k else np.zeros((0, 3))
+    R = view_frame(P, tops, tilt)
+    S = P @ R.T  # screen coordinates, z towards the viewer
+    n_screen = _newell(S[t["slot_v"]], S[t["slot_next"]], start)
+    keep = np.flatnonzero(n_screen[:, 2] > 0)  # back faces culled
+    depth = np.add.reduceat(S[t["slot_v"], 2], start) / t["face_sizes"]
+    keep = keep[np.argsort(depth[keep], kind="stable")]
+    n3 = _unit_rows(_newell(P[t["slot_v"]], P[t["slot_next"]], start)[keep])
     colours = _class_colours(classes)
     base = colours[classes.panel_class[owner[keep]]]
-    n3 = np.array([_normal(polys[i]) for i in keep]).reshape(-1, 3)
     light = _unit(np.array([-0.3, 0.4, 1.0]) @ R)
     shade = 0.55 + 0.45 * np.clip(n3 @ light, 0.0, 1.0)
+    xy = np.split(S[t["slot_v"], :2], start[1:])
+    polys = [xy[i] for i in keep.tolist()]
     fig, ax = plt.subplots(figsize=size)
-    ax.add_collection(PolyCollection([screen[i][:, :2] for i in keep], facecolors=base[:, :3]
-                                     * shade[:, None], edgecolors=(0, 0, 0, 0.35),
-                                     linewidths=0.2))
-    pts = allV @ R.T
+    ax.add_collection(PolyCollection(polys, facecolors=base[:, :3] * shade[:, None],
+                                     edgecolors=(0, 0, 0, 0.35), linewidths=0.2))
+    pts = S
     ax.set_xlim(pts[:, 0].min(), pts[:, 0].max())
     ax.set_ylim(pts[:, 1].min(), pts[:, 1].max())
     ax.set_aspect("equal")
@@ -133,6 +134,10 @@ def render_kit_preview(
 
 def _unit(x: NDArray[np.float64]) -> NDArray[np.float64]:
     return x / max(float(np.linalg.norm(x)), 1e-300)
+
+
+def _unit_rows(x: NDArray[np.float64]) -> NDArray[np.float64]:
+    return x / np.maximum(np.linalg.norm(x, axis=1, keepdims=True), 1e-300)
 
 
 def _normal(q: NDArray[np.float64]) -> NDArray[np.float64]:

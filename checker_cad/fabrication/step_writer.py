@@ -13,7 +13,10 @@ block at once:
   and its ``PRODUCT`` (named ``<kind>_<id>``; its description holds the class name when
   given), and a ``STYLED_ITEM`` that gives the solid its colour.
 
-Every part is a top-level product (no assembly), in millimetres, with the header time from
+The parts are the components of one root assembly ``checker_cad_kit`` (each placed once,
+in place: ``NEXT_ASSEMBLY_USAGE_OCCURRENCE`` + ``CONTEXT_DEPENDENT_SHAPE_REPRESENTATION``
+with an identity ``ITEM_DEFINED_TRANSFORMATION``), as OCP's XCAF writer lays them out; in
+millimetres, with the header time from
 :func:`~checker_cad.io.reproducible.iso_timestamp`: the same panels give the same bytes.
 """
 
@@ -33,6 +36,12 @@ __all__ = ["write_step_direct", "DARK", "LIGHT"]
 DARK = (0.10, 0.11, 0.13)
 LIGHT = (0.95, 0.93, 0.88)
 _F = "%.12E"
+#: entities written per panel after its faces
+_PER_PANEL = 14
+#: ids of the root assembly's entities (see :func:`_header`)
+_ORIGIN, _ROOT_PD, _ROOT_REP = 13, 16, 18
+#: first free id after the header's entities
+_FIRST = 20
 
 
 def _header(name: str, timestamp: str) -> str:
@@ -53,6 +62,14 @@ def _header(name: str, timestamp: str) -> str:
         "#9=(GEOMETRIC_REPRESENTATION_CONTEXT(3)GLOBAL_UNCERTAINTY_ASSIGNED_CONTEXT((#8))"
         "GLOBAL_UNIT_ASSIGNED_CONTEXT((#5,#6,#7))REPRESENTATION_CONTEXT('Context #1',"
         "'3D Context with UNIT and UNCERTAINTY'));\n"
+        "#10=CARTESIAN_POINT('',(0.,0.,0.));\n#11=DIRECTION('',(0.,0.,1.));\n"
+        "#12=DIRECTION('',(1.,0.,0.));\n#13=AXIS2_PLACEMENT_3D('',#10,#11,#12);\n"
+        "#14=PRODUCT('checker_cad_kit','checker_cad_kit','',(#3));\n"
+        "#15=PRODUCT_DEFINITION_FORMATION('','',#14);\n"
+        "#16=PRODUCT_DEFINITION('design','',#15,#4);\n"
+        "#17=PRODUCT_DEFINITION_SHAPE('','',#16);\n"
+        "#18=SHAPE_REPRESENTATION('checker_cad_kit',(#13),#9);\n"
+        "#19=SHAPE_DEFINITION_REPRESENTATION(#17,#18);\n"
     )
 
 
@@ -126,8 +143,8 @@ def _block(out: TextIO, panels: Sequence[Any], start: int, names: list[str], des
     ax = fx + nf
     pl = ax + nf
     af = pl + nf
-    per = af + nf  # 9 entities per panel
-    nxt_id = per + 9 * npn
+    per = af + nf
+    nxt_id = per + _PER_PANEL * npn
     w = out.write
     w("".join(f"#{cp + i}=CARTESIAN_POINT('',({s}));\n" for i, s in enumerate(_fmt3(P))))
     w("".join(f"#{vp + i}=VERTEX_POINT('',#{cp + i});\n" for i in range(nv)))
@@ -161,17 +178,25 @@ def _block(out: TextIO, panels: Sequence[Any], start: int, names: list[str], des
     fo = np.concatenate([[0], np.cumsum(np.bincount(t["face_owner"], minlength=npn))])
     styled = []
     for k in range(npn):
-        i = per + 9 * k
+        i = per + _PER_PANEL * k
         shell = ",".join(f"#{af + f}" for f in range(int(fo[k]), int(fo[k + 1])))
         nm = names[k]
         w(f"#{i}=CLOSED_SHELL('',({shell}));\n#{i + 1}=MANIFOLD_SOLID_BREP('{nm}',#{i});\n"
-          f"#{i + 2}=ADVANCED_BREP_SHAPE_REPRESENTATION('{nm}',(#{i + 1}),#9);\n"
+          f"#{i + 2}=ADVANCED_BREP_SHAPE_REPRESENTATION('{nm}',(#{i + 1},#{_ORIGIN}),#9);\n"
           f"#{i + 3}=PRODUCT('{nm}','{nm}','{descr[k]}',(#3));\n"
           f"#{i + 4}=PRODUCT_DEFINITION_FORMATION('','',#{i + 3});\n"
           f"#{i + 5}=PRODUCT_DEFINITION('design','',#{i + 4},#4);\n"
           f"#{i + 6}=PRODUCT_DEFINITION_SHAPE('','',#{i + 5});\n"
           f"#{i + 7}=SHAPE_DEFINITION_REPRESENTATION(#{i + 6},#{i + 2});\n"
-          f"#{i + 8}=STYLED_ITEM('color',(#{style_of[k]}),#{i + 1});\n")
+          f"#{i + 8}=STYLED_ITEM('color',(#{style_of[k]}),#{i + 1});\n"
+          # the part's occurrence in the root assembly, in place (identity transformation)
+          f"#{i + 9}=NEXT_ASSEMBLY_USAGE_OCCURRENCE('{nm}','{nm}','',#{_ROOT_PD},#{i + 5},$);\n"
+          f"#{i + 10}=PRODUCT_DEFINITION_SHAPE('','',#{i + 9});\n"
+          f"#{i + 11}=ITEM_DEFINED_TRANSFORMATION('','',#{_ORIGIN},#{_ORIGIN});\n"
+          f"#{i + 12}=(REPRESENTATION_RELATIONSHIP('','',#{i + 2},#{_ROOT_REP})"
+          f"REPRESENTATION_RELATIONSHIP_WITH_TRANSFORMATION(#{i + 11})"
+          f"SHAPE_REPRESENTATION_RELATIONSHIP());\n"
+          f"#{i + 13}=CONTEXT_DEPENDENT_SHAPE_REPRESENTATION(#{i + 12},#{i + 10});\n")
         styled.append(i + 8)
     return nxt_id, styled
 
@@ -228,9 +253,9 @@ def write_step_direct(
     try:
         with atomic_path(path) as tmp, open(tmp, "w", encoding="ascii", newline="\n") as out:
             out.write(_header(os.path.basename(os.fspath(path)), iso_timestamp()))
-            style = _styles(out, [DARK, LIGHT], 10)
+            style = _styles(out, [DARK, LIGHT], _FIRST)
             style_of = [style[0] if p.kind == "black" else style[1] for p in panels]
-            nid, styled = 10 + 7 * 2, []
+            nid, styled = _FIRST + 7 * 2, []
             for lo in range(0, len(panels), chunk):
                 hi = min(lo + chunk, len(panels))
                 nid, s = _block(out, panels[lo:hi], nid, names[lo:hi], descr[lo:hi],

@@ -141,13 +141,14 @@ CHILD = textwrap.dedent('''
             path.write_bytes(b"solid half")
             hang()
         kit_exporters.StlExporter.write = write
-    elif point == "step-tmp":  # inside OCP's STEP write: its hidden temporary file exists
-        import checker_cad.fabrication.step as step
-        real = step._make_reproducible
-        def stop(path):
-            real(path)
+    elif point == "step-tmp":  # inside the STEP write: its hidden temporary file exists
+        import checker_cad.fabrication.step_writer as step_writer
+        real = step_writer._block
+        def stop(*args):
+            out = real(*args)
             hang()
-        step._make_reproducible = stop
+            return out
+        step_writer._block = stop
     elif point == "manifest":
         kit_exporters.ManifestExporter.write = lambda self, path, ctx: hang()
     elif point == "after-swap":  # the new kit is in, the previous one not yet removed

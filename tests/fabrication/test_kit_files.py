@@ -38,7 +38,10 @@ def test_every_file_is_listed_and_its_sha256_matches(kit_dir):
     m = manifest(kit_dir)
     assert sorted(p.name for p in kit_dir.iterdir()) == sorted(KIT_FILES.values())
     assert m["files"] == {k: v for k, v in KIT_FILES.items() if k != "manifest"}
-    assert sorted(m["sha256"]) == sorted(m["files"].values())
+    listed = sorted(f.relative_to(kit_dir).as_posix() for name in m["files"].values()
+                    for f in ([kit_dir / name] if (kit_dir / name).is_file()
+                              else (kit_dir / name).rglob("*")) if f.is_file())
+    assert sorted(m["sha256"]) == listed  # a folder (panels/) stands for its files
     assert len(m["run_id"]) == 16
     self_consistent(kit_dir)
 
@@ -100,7 +103,7 @@ def test_the_same_kit_twice_is_the_same_bytes(tmp_path, monkeypatch):
     for name in ("a", "b"):
         write_kit(tmp_path / name, pattern, normals, 6.0, metrics, preview=True, control=mesh)
     a, b = folder_bytes(tmp_path / "a"), folder_bytes(tmp_path / "b")
-    assert sorted(a) == sorted(KIT_FILES.values())
+    assert sorted({name.split("/")[0] for name in a}) == sorted(KIT_FILES.values())
     assert a == b  # every file, byte for byte
     assert b"2026-01-01T00:00:00" in a["kit.step"][:400]  # the fixed header time
     # another option is another kit, with another run id

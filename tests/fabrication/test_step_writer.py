@@ -73,7 +73,7 @@ def test_direct_step_names_colours_and_bytes(tmp_path, panels, monkeypatch):
     write_step_direct(b, panels, classes=classes)
     assert a.read_bytes() == b.read_bytes()
     text = a.read_text()
-    assert re.findall(r"PRODUCT\('([^']*)','[^']*','([^']*)'", text) == [
+    assert re.findall(r"PRODUCT\('([^']*)','[^']*','([^']*)'", text) == [("checker_cad_kit", "")] + [
         (f"{p.kind}_{p.id}", c) for p, c in zip(panels, classes.names())]
     assert "'2026-01-01T00:00:00'" in text
     kit = bd.import_step(a)  # the XCAF reader: one labelled, coloured solid per panel
