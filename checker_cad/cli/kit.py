@@ -37,7 +37,35 @@ def register(subparsers: Any) -> argparse.ArgumentParser:
                         help="mass per cubed unit, for the mass column of manifest.csv")
     parser.add_argument("--units", default=None, metavar="U",
                         help="length unit (default: the pattern file's, else 'model')")
+    add_fabrication_options(parser)
     return parser
+
+
+def add_fabrication_options(parser: argparse.ArgumentParser) -> None:
+    """Joints, cut sheets, panel STLs and congruence classes (fabrication kit options)."""
+    parser.add_argument("--joint", choices=("gap", "mitre"), default="gap",
+                        help="gap: panels inset by the joint gap (default); mitre: side faces "
+                        "on the bisector planes of neighbouring panels, meeting without a gap")
+    parser.add_argument("--offset", choices=("outside", "inside", "centred"), default=None,
+                        help="where the pattern surface lies in the panels' thickness "
+                        "(default outside: panels grow along the normals)")
+    parser.add_argument("--sheet", type=positive_float, nargs=2, default=None,
+                        metavar=("W", "H"), help="stock sheet size for cutsheets.dxf "
+                        "(default 2500 x 1250 mm when the outlines fit)")
+    parser.add_argument("--stl-per", choices=("class", "panel"), default="class",
+                        help="panels/: one STL per congruence class (default) or per panel")
+    parser.add_argument("--mirror", action="store_true",
+                        help="congruence classes also group mirror images")
+    parser.add_argument("--congruence-tol", type=positive_float, default=None, metavar="TOL",
+                        help="largest corner deviation within a congruence class, model units")
+
+
+def fabrication_options(args: argparse.Namespace) -> dict[str, Any]:
+    """The kit options of :func:`add_fabrication_options` (``write_kit(options=...)``)."""
+    return {"joint": args.joint, "offset": args.offset,
+            "sheet": None if args.sheet is None else tuple(args.sheet),
+            "stl_per": args.stl_per, "mirror": bool(args.mirror),
+            "congruence_tol": args.congruence_tol}
 
 
 def run(args: argparse.Namespace) -> int:
@@ -45,7 +73,8 @@ def run(args: argparse.Namespace) -> int:
     from checker_cad.pipeline.kit import kit_from_pattern
 
     report = kit_from_pattern(args.pattern, args.out, thickness=args.thickness, gap=args.gap,
-                              density=args.density, units=args.units)
+                              density=args.density, units=args.units,
+                              options=fabrication_options(args))
     r = report.to_json()
     u = r["units"]
     print("\n".join([
@@ -56,6 +85,8 @@ def run(args: argparse.Namespace) -> int:
         f"  totals         area {r['total_area']:.6g} {u}^2, volume {r['total_volume']:.6g} {u}^3"
         + ("" if r["density"] is None else
            f", mass {r['total_volume'] * r['density']:.6g} (density {r['density']:g})"),
+        f"  classes        {r['n_classes']} congruence classes ({r['n_black_classes']} black), "
+        f"{r['joint']} joints; cut sheets: {r['n_sheets']}",
         f"  files          {', '.join(r['files'])} in {args.out} (run {r['run_id']})",
         f"  time           {r['timings']['total']:.1f} s",
     ]))

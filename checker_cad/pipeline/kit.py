@@ -180,6 +180,9 @@ class KitReport:
             "thickness": m.get("thickness"), "gap": self.kit.gap,
             "total_volume": self.kit.total_volume, "total_area": m.get("total_area"),
             "density": m.get("density"), "files": self.files,
+            "n_classes": (m.get("classes") or {}).get("n_classes"),
+            "n_black_classes": (m.get("classes") or {}).get("n_black_classes"),
+            "joint": m.get("joint"), "n_sheets": (m.get("cutsheets") or {}).get("n_sheets"),
             "timings": dict(self.timings), **self.seal})
 
 
