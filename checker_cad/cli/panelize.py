@@ -142,7 +142,8 @@ def summary_lines(report: Any, out: Path) -> list[str]:
            if planar else ""),
         _aspect_line(r["aspect"], planar),
         *_remesh_lines(r),
-        f"  panels         {r['n_panels']} solids, thickness {r['thickness']:.4g}, gap {r['gap']:.3g}",
+        f"  panels         {r['n_panels']} solids in {r.get('n_classes')} congruence classes, "
+        f"thickness {r['thickness']:.4g}, gap {r['gap']:.3g}",
         f"  files          {', '.join(r['files'])} in {out}",
         f"  time           {r['timings']['total']:.1f} s",
     ]

@@ -117,6 +117,8 @@ class PanelizeReport:
         report["aspect"] = self.aspect
         if self.kit is not None:
             report["n_panels"] = len(self.kit.kit.panels)
+            classes = (getattr(self.kit.kit, "manifest", None) or {}).get("classes") or {}
+            report["n_classes"] = classes.get("n_classes")  # congruence classes
             report["timings"] = dict(self.timings)
         report.update({"input": s.get("source"), "units": self.units,
                        "planar": bool(s.get("planar")), "lam": float(s.get("lam", 0.5)),
