@@ -81,6 +81,7 @@ def main(large: bool = False, ocp_10k: bool = True) -> list[dict]:
         if proc.returncode != 0:
             raise RuntimeError(proc.stderr[-2000:])
         rows.append(json.loads(proc.stdout.strip().splitlines()[-1]))
+        print(json.dumps(rows[-1]), file=sys.stderr, flush=True)  # progress: one case done
     return rows
 
 

@@ -144,7 +144,9 @@ def find_clashes(panels: Sequence[Any], *, tol: float | None = None,
     pairs = neighbour_pairs(panels)
     V, planes, tvalid, _ = _padded(panels)
     a, b = pairs[:, 0], pairs[:, 1]
-    apart = _separated(V, planes, tvalid, a, b, tol) | _separated(V, planes, tvalid, b, a, tol)
+    apart = _separated(V, planes, tvalid, a, b, tol)
+    rest = np.flatnonzero(~apart)
+    apart[rest] = _separated(V, planes, tvalid, b[rest], a[rest], tol)
     todo = pairs[~apart]
     centre = allV.mean(axis=0)
     solids: dict[int, Any] = {}

@@ -136,26 +136,29 @@ def black_dimensions(R: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArr
     return np.maximum(a, b), np.minimum(a, b)
 
 
-def _extent(R: NDArray[np.float64]) -> NDArray[np.float64]:
-    """Cut extent of one panel ``(2, k, 3)``: the smallest-area rectangle around its bottom
-    ring in the ring's best-fit plane (long side first), then its depth along the normal."""
-    B = R[0] - R[0].mean(axis=0)
-    _, _, vt = np.linalg.svd(B, full_matrices=False)
-    xy = B @ vt[:2].T
-    e = np.roll(xy, -1, axis=0) - xy
-    ang = np.arctan2(e[:, 1], e[:, 0])
-    c, s = np.cos(ang), np.sin(ang)
-    u = xy @ np.stack([c, s])  # (k, k): coordinates along every edge direction
-    v = xy @ np.stack([-s, c])
-    area = np.ptp(u, axis=0) * np.ptp(v, axis=0)
-    best = int(np.argmin(area))
-    a, b = float(np.ptp(u[:, best])), float(np.ptp(v[:, best]))
-    depth = float(np.ptp((R.reshape(-1, 3) - R[0].mean(axis=0)) @ vt[2]))
-    return np.array([max(a, b), min(a, b), depth])
+def _extents(R: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Cut extents ``(g, 3)`` of panels ``(g, 2, k, 3)``: the smallest-area rectangle around
+    each bottom ring in its best-fit plane (long side first), then the depth along the normal."""
+    c = R[:, 0].mean(axis=1, keepdims=True)
+    B = R[:, 0] - c
+    _, _, vt = np.linalg.svd(B, full_matrices=False)  # (g, 3, 3)
+    xy = np.einsum("gki,gji->gkj", B, vt[:, :2])
+    e = np.roll(xy, -1, axis=1) - xy
+    ang = np.arctan2(e[..., 1], e[..., 0])  # (g, k)
+    cs, sn = np.cos(ang), np.sin(ang)
+    u = np.einsum("gkd,gjd->gjk", xy, np.stack([cs, sn], axis=-1))
+    v = np.einsum("gkd,gjd->gjk", xy, np.stack([-sn, cs], axis=-1))
+    w, h = np.ptp(u, axis=2), np.ptp(v, axis=2)
+    best = np.argmin(w * h, axis=1)
+    r = np.arange(len(R))
+    a, b = w[r, best], h[r, best]
+    depth = np.ptp(np.einsum("gni,gi->gn", R.reshape(len(R), -1, 3) - c, vt[:, 2]), axis=1)
+    return np.stack([np.maximum(a, b), np.minimum(a, b), depth], axis=1)
 
 
-def _distance_keys(R: NDArray[np.float64]) -> NDArray[np.float64]:
-    """Pre-filter keys ``(g, _N_KEYS)``: order statistics of sorted pairwise corner distances.
+def _distance_keys(R: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Pre-filter keys: the sorted pairwise corner distances ``(g, m)`` and a few of their
+    order statistics ``(g, _N_KEYS)`` (for the k-d tree).
 
     Rigid motions and reflections keep them; moving every corner by at most ``tol`` changes
     each by at most ``2 tol``.
@@ -165,7 +168,7 @@ def _distance_keys(R: NDArray[np.float64]) -> NDArray[np.float64]:
     i, j = np.triu_indices(X.shape[1], 1)
     d = np.sort(np.linalg.norm(X[:, i] - X[:, j], axis=-1), axis=1)
     pick = np.unique(np.linspace(0, d.shape[1] - 1, _N_KEYS).round().astype(int))
-    return d[:, pick]
+    return d, d[:, pick]
 
 
 def _relabellings(k: int) -> NDArray[np.int64]:
@@ -268,7 +271,12 @@ def congruence_classes(
     classes: list[PanelClass] = []
     panel_class = np.full(len(panels), -1, dtype=np.int64)
     counter = {"black": 0, "white": 0}
-    for kind, members in raw:
+    firsts = np.array([int(m[0]) for _, m in raw], dtype=np.int64)
+    extent = np.zeros((len(raw), 3))
+    for k in np.unique(sizes[firsts]) if len(raw) else []:
+        sel = np.flatnonzero(sizes[firsts] == k)
+        extent[sel] = _extents(np.stack([rings[int(firsts[j])] for j in sel]))
+    for j, (kind, members) in enumerate(raw):
         counter[kind] += 1
         first = rings[int(members[0])]
         w = h = None
@@ -279,8 +287,7 @@ def congruence_classes(
         panel_class[members] = len(classes)
         classes.append(PanelClass(name=f"{kind[0].upper()}{counter[kind]}", kind=kind,
                                   members=ids, n_corners=int(first.shape[1]), width=w, height=h,
-                                  area=float(panels[int(members[0])].area),
-                                  extent=_extent(first)))
+                                  area=float(panels[int(members[0])].area), extent=extent[j]))
     return CongruenceResult(panel_class=panel_class, classes=classes, tol=float(tol),
                             mirror=bool(mirror))
 
@@ -301,15 +308,26 @@ def _white_labels(R: NDArray[np.float64], tol: float, mirror: bool) -> NDArray[n
     """Classes of panels ``(g, 2, k, 3)`` congruent within ``tol`` (see the module docstring)."""
     g, _, k, _ = R.shape
     X = R.reshape(g, 2 * k, 3)
-    keys = _distance_keys(R)
+    full, keys = _distance_keys(R)
     perms = _relabellings(k)
+    D = np.linalg.norm(X[:, :, None] - X[:, None], axis=-1)  # (g, 2k, 2k) corner distances
 
     def exact(i: int, cand: NDArray[np.int64]) -> NDArray[np.bool_]:
-        c = len(cand)
-        A = np.broadcast_to(X[i], (c * len(perms), 2 * k, 3))
-        B = X[cand][:, perms].reshape(c * len(perms), 2 * k, 3)
-        err = _fit_error(A, B, mirror).reshape(c, len(perms))
-        return err.min(axis=1) <= tol
+        ok = np.zeros(len(cand), dtype=bool)
+        near = np.flatnonzero(np.abs(full[cand] - full[i]).max(axis=1) <= 2.0 * tol)
+        if len(near) == 0:
+            return ok
+        # relabellings under which every corner distance matches within 2 tol (necessary)
+        Dp = D[cand[near]][:, perms[:, :, None], perms[:, None, :]]  # (c, q, 2k, 2k)
+        fits = np.abs(Dp - D[i]).max(axis=(2, 3)) <= 2.0 * tol
+        c_idx, p_idx = np.nonzero(fits)
+        if len(c_idx) == 0:
+            return ok
+        B = X[cand[near][c_idx][:, None], perms[p_idx]]  # (r, 2k, 3)
+        A = np.broadcast_to(X[i], B.shape)
+        good = _fit_error(A, B, mirror) <= tol
+        ok[near[np.unique(c_idx[good])]] = True
+        return ok
 
     return _group(keys, 2.0 * tol, exact)
 

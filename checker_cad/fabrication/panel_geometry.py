@@ -152,17 +152,23 @@ def _brep_faces(Vb: NDArray[np.float64], tris: NDArray[np.int64], k: int) -> tup
     n_caps = len(tris) - 2 * k
     faces: list[NDArray[np.int64]] = [np.asarray(t, dtype=np.int64) for t in tris[:n_caps]]
     size = float(np.ptp(Vb, axis=0).max())
+    quads = [_merge_triangles(tris[n_caps + j], tris[n_caps + k + j]) for j in range(k)]
+    have = [j for j, q in enumerate(quads) if q is not None]
+    planar = np.zeros(k, dtype=bool)
+    if have:  # the planarity of every candidate quad at once
+        Qw = Vb[np.array([quads[j] for j in have])]  # (m, 4, 3)
+        n = (np.cross(Qw[:, 1] - Qw[:, 0], Qw[:, 2] - Qw[:, 0])
+             + np.cross(Qw[:, 2] - Qw[:, 0], Qw[:, 3] - Qw[:, 0]))
+        norm = np.linalg.norm(n, axis=1)
+        dev = np.abs(np.einsum("mki,mi->mk", Qw - Qw.mean(axis=1, keepdims=True),
+                               n / np.maximum(norm, 1e-300)[:, None])).max(axis=1)
+        planar[have] = (norm > 0) & (dev <= 1e-9 * size)
     for j in range(k):
-        t1, t2 = tris[n_caps + j], tris[n_caps + k + j]
-        quad = _merge_triangles(t1, t2)
-        if quad is not None:
-            Qw = Vb[quad]
-            n = np.cross(Qw[1] - Qw[0], Qw[2] - Qw[0]) + np.cross(Qw[2] - Qw[0], Qw[3] - Qw[0])
-            norm = np.linalg.norm(n)
-            if norm > 0 and np.abs((Qw - Qw.mean(axis=0)) @ (n / norm)).max() <= 1e-9 * size:
-                faces.append(quad)
-                continue
-        faces.extend([np.asarray(t1, dtype=np.int64), np.asarray(t2, dtype=np.int64)])
+        if planar[j]:
+            faces.append(quads[j])
+        else:
+            faces.extend([np.asarray(tris[n_caps + j], dtype=np.int64),
+                          np.asarray(tris[n_caps + k + j], dtype=np.int64)])
     return tuple(faces)
 
 

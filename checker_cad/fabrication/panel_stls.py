@@ -63,7 +63,8 @@ def write_panel_stls(
     Parameters
     ----------
     folder : path-like
-        Created if missing; the kit's staging folder holds it, so it is swapped in whole.
+        Created if missing. Files are written in place: inside a kit's staging folder the
+        whole folder is swapped in at the end.
     panels : sequence of Panel
     classes : CongruenceResult
         Classes of ``panels`` (same order).
@@ -74,8 +75,6 @@ def write_panel_stls(
     dict
         ``{"per": per, "n_files": int, "files": [names]}``.
     """
-    from checker_cad.io.atomic import atomic_write_bytes
-
     if per not in ("class", "panel"):
         raise ValueError(f"per must be 'class' or 'panel', got {per!r}")
     out = Path(folder)
@@ -87,10 +86,10 @@ def write_panel_stls(
         for pid in members.tolist():
             name = f"{c.name}.stl" if per == "class" else f"{c.name}_{pid}.stl"
             jobs.append((name, by_id[pid], f"checker_cad class {c.name} panel {pid} x{c.count}"))
-    try:
+    try:  # plain writes: the kit's staging folder is swapped in as a whole
         for name, panel, header in jobs:
-            atomic_write_bytes(out / name, stl_bytes(panel_frame(panel),
-                                                     np.asarray(panel.F, np.int64), header))
+            (out / name).write_bytes(stl_bytes(panel_frame(panel),
+                                               np.asarray(panel.F, np.int64), header))
     except OSError as err:
         raise ExportError(f"cannot write panel STLs into {out}: {err}") from err
     return {"per": per, "n_files": len(jobs), "files": [j[0] for j in jobs]}
