@@ -61,10 +61,15 @@ def command_forms() -> dict[str, Any]:
 
 
 def _kit_options(args: argparse.Namespace) -> dict[str, Any]:
-    """The keywords of :func:`checker_cad.pipeline.kit.kit_from_pattern` (``checker-cad kit``'s
-    ``run`` passes these four)."""
-    return {"thickness": args.thickness, "gap": args.gap, "density": args.density,
-            "units": args.units}
+    """The keywords of :func:`checker_cad.pipeline.kit.kit_from_pattern`, as ``checker-cad
+    kit``'s ``run`` passes them."""
+    from checker_cad.cli import kit
+
+    kw = {"thickness": args.thickness, "gap": args.gap, "density": args.density,
+          "units": args.units}
+    if hasattr(kit, "fabrication_options"):
+        kw["options"] = kit.fabrication_options(args)
+    return kw
 
 
 def load_spec(source: Any, **kw: Any) -> Any:

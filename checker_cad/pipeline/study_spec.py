@@ -64,7 +64,8 @@ _TILE_SOURCE = {"tile": "--shape", "outline": "--outline", "boundary": "--bounda
 
 #: the figures of a row (:mod:`checker_cad.pipeline.study_variant`), for sort_by / pareto
 FIGURES = ("max_angle_dev_deg", "max_planarity", "max_distance", "max_distance_rel",
-           "aspect_min", "aspect_max", "n_panels", "n_black", "n_white", "classes", "sheets",
+           "aspect_min", "aspect_max", "n_panels", "n_black", "n_white", "rect_classes",
+           "classes", "sheets",
            "total_area", "mass", "tiles", "wall_s")
 
 _TABLES = ("base", "grid", "sample", "options", "kit", "report")
@@ -137,8 +138,8 @@ class StudySpec:
     fixed: dict[str, Any]
     variants: list[Variant]
     kit: dict[str, Any] | None = None
-    sort_by: str = "classes"
-    pareto: tuple[str, str] = ("classes", "max_distance_rel")
+    sort_by: str = "rect_classes"
+    pareto: tuple[str, str] = ("rect_classes", "max_distance_rel")
     raw: dict[str, Any] = field(default_factory=dict, repr=False)
 
     @property

@@ -202,16 +202,19 @@ def _figures(command: str, report: Any, folder: Path) -> dict[str, Any]:
 
 
 def _manifest_figures(path: Path) -> dict[str, Any]:
-    """Total area, and sheets / mass when the kit writes them (None otherwise)."""
+    """A kit manifest's panels, total area, congruence classes, cut sheets and mass (with a
+    density); nothing for a run manifest."""
     if not path.is_file():
         return {}
     m = json.loads(path.read_text(encoding="utf-8"))
-    sheets = m.get("sheets")
-    mass = m.get("mass", m.get("total_mass"))
-    if mass is None and m.get("density") is not None and m.get("total_volume") is not None:
+    if "n_panels" not in m:  # a run manifest (checksums), not a kit's
+        return {}
+    mass = None
+    if m.get("density") is not None and m.get("total_volume") is not None:
         mass = float(m["density"]) * float(m["total_volume"])
     return {"n_panels": m.get("n_panels"), "total_area": m.get("total_area"),
-            "sheets": len(sheets) if isinstance(sheets, list) else sheets, "mass": mass}
+            "classes": (m.get("classes") or {}).get("n_classes"),
+            "sheets": (m.get("cutsheets") or {}).get("n_sheets"), "mass": mass}
 
 
 def pattern_figures(path: str | Path) -> dict[str, Any]:
@@ -221,8 +224,9 @@ def pattern_figures(path: str | Path) -> dict[str, Any]:
     -------
     dict
         ``max_angle_dev_deg`` (largest corner-angle deviation from 90 degrees of the black
-        rectangles), ``aspect_min`` / ``aspect_max`` (long side / short side), ``classes``
-        (black rectangles' congruence classes: sorted sides equal to 1e-6 of the mean side),
+        rectangles), ``aspect_min`` / ``aspect_max`` (long side / short side),
+        ``rect_classes`` (black rectangles' congruence classes: sorted sides equal to 1e-6 of
+        the mean side; the kit's panel classes are ``classes``),
         ``n_black``, ``n_white``; empty when the file is missing.
     """
     import numpy as np
@@ -236,7 +240,7 @@ def pattern_figures(path: str | Path) -> dict[str, Any]:
     out: dict[str, Any] = {"n_black": len(data["black"]), "n_white": len(data["white"])}
     if not black:
         return {**out, "max_angle_dev_deg": None, "aspect_min": None, "aspect_max": None,
-                "classes": 0}
+                "rect_classes": 0}
     Q = P[np.asarray(black)]                                    # (n, 4, 3) or (n, 4, 2)
     e = np.roll(Q, -1, axis=1) - Q                              # (n, 4, d) edges
     lengths = np.linalg.norm(e, axis=2)                         # (n, 4)
@@ -250,5 +254,5 @@ def pattern_figures(path: str | Path) -> dict[str, Any]:
     scale = 1e-6 * float(sides.mean())
     classes = len(np.unique(np.round(sides / scale).astype(np.int64), axis=0))
     out.update(max_angle_dev_deg=float(dev.max()), aspect_min=float(aspect.min()),
-               aspect_max=float(aspect.max()), classes=int(classes))
+               aspect_max=float(aspect.max()), rect_classes=int(classes))
     return out

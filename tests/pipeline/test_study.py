@@ -66,7 +66,7 @@ time_limit = 1.5
 workers = 1
 [report]
 sort_by = "max_angle_dev_deg"
-pareto = ["classes", "wall_s"]
+pareto = ["rect_classes", "wall_s"]
 """
 
 
@@ -198,6 +198,8 @@ def test_force_takes_over_another_study(tmp_path):
         assert row["n_panels"] == manifest["n_panels"] == row["n_black"] + row["n_white"]
         assert row["mass"] == pytest.approx(2.5 * stl.volume, rel=1e-6)
         assert row["total_area"] == pytest.approx(manifest["total_area"])
+        assert row["classes"] == len(manifest["classes"]["classes"]) >= 1  # the kit's classes
+        assert row["rect_classes"] >= 1
 
 
 def _free_port() -> int:

@@ -22,7 +22,7 @@ def test_pattern_figures_of_known_faces(tmp_path):
                              "white": [[12, 13, 14, 15]]}))
     f = pattern_figures(p)
     assert f["n_black"] == 3 and f["n_white"] == 1
-    assert f["classes"] == 2 and f["max_angle_dev_deg"] < 1e-9
+    assert f["rect_classes"] == 2 and f["max_angle_dev_deg"] < 1e-9
     assert f["aspect_min"] == pytest.approx(1.0) and f["aspect_max"] == pytest.approx(2.0)
     # the same file with the parallelogram black: its corners are 63.4 / 116.6 degrees
     d = json.loads(p.read_text())

@@ -136,7 +136,9 @@ def test_toml_file(tmp_path):
 
 def test_kit_table_uses_the_kit_commands_options():
     spec = _spec(grid={"lam": [0.4, 0.6]}, kit={"thickness": 0.05, "density": 2.5})
-    assert spec.kit == {"thickness": 0.05, "gap": None, "density": 2.5, "units": None}
+    assert {k: spec.kit[k] for k in ("thickness", "gap", "density", "units")} == {
+        "thickness": 0.05, "gap": None, "density": 2.5, "units": None}
+    assert spec.kit["options"]["joint"] == "gap"  # the kit command's own defaults
     plain = _spec(grid={"lam": [0.4, 0.6]})
     assert plain.kit is None
     assert {v.key for v in spec.variants}.isdisjoint(v.key for v in plain.variants)
