@@ -33,7 +33,10 @@ def run(out_dir: str | Path = OUT, *, edge_length: float = 500.0, thickness: flo
     from checker_cad.pipeline import checkerboard, save
 
     roof = make_hypar()
-    result = checkerboard(roof, edge_length=edge_length, planar=True, thickness=thickness)
+    # the UV grid of this face runs along the rulings: its diagonals are already principal
+    # (planar's automatic choice, the principal remesher, is for faces without such a grid)
+    result = checkerboard(roof, edge_length=edge_length, planar=True, thickness=thickness,
+                          method="uv-grid")
     save(result, out_dir, title="hypar roof, planar white faces")
     return result
 
