@@ -269,6 +269,27 @@ class TilingTimeoutError(TilingError):
     """The time limit ran out before any complete tiling was found (raise --time-limit)."""
 
 
+class TilingSizeError(TilingError, ValueError):
+    """The domain's model would not fit in the available memory (refused before enumeration).
+
+    Attributes
+    ----------
+    estimate : SizeEstimate or None
+        Predicted points, placements, tiles and bytes.
+    available : int or None
+        Bytes available.
+    scale : float or None
+        Largest linear scale of the domain that fits.
+    """
+
+    def __init__(self, message: str, *, estimate: object = None, available: int | None = None,
+                 scale: float | None = None) -> None:
+        super().__init__(message)
+        self.estimate = estimate
+        self.available = available
+        self.scale = scale
+
+
 class ParameterError(CheckerCadError, ValueError):
     """A parameter is outside its valid range (the message gives the range)."""
 

@@ -157,6 +157,7 @@ def _prepare(boundary: Any, spec: TilingSpec) -> _Problem:
         _necessary_conditions(boundary, isos)
     if space == "auto":
         space = "p2" if all(i.acts_on_p2 for i in isos) and _p2_ok(boundary) else "4d"
+    check_size(boundary, triangles=triangles, space=space)
     pl = enumerate_placements(boundary, space=space, triangles=triangles)
     if pl.n_placements == 0:
         raise TilingInfeasibleError(
@@ -181,6 +182,37 @@ def _prepare(boundary: Any, spec: TilingSpec) -> _Problem:
         _tile_ids(pl, list(spec.enforce), "enforced"), _tile_ids(pl, list(spec.forbid), "forbidden"),
         w, pairs, bool(triangles),
     )
+
+
+def check_size(boundary: Any, *, triangles: bool, space: str = "p2",
+               memory: int | None = None) -> None:
+    """Refuse a domain whose model would not fit in memory, before enumerating anything.
+
+    Raises
+    ------
+    TilingSizeError
+        With the estimate (points, placements, tiles, memory), the memory available and the
+        largest linear scale of the domain that fits.
+    """
+    from checker_cad.errors import TilingSizeError
+    from checker_cad.tiling.bounds import available_memory, estimate_size
+
+    est = estimate_size(boundary, triangles=triangles)
+    factor = 3 if space == "4d" else 1  # 4D models carry more points and rows
+    need = est.bytes * factor
+    avail = int(memory if memory is not None else available_memory())
+    if need <= avail:
+        return
+    from checker_cad.tiling.bounds import BASE_BYTES
+
+    scale = float(np.sqrt(max(avail - BASE_BYTES, 0) / max(need - BASE_BYTES, 1)))
+    raise TilingSizeError(
+        f"the domain is too big for this machine: about {est.tiles:,} tiles, {est.points:,} "
+        f"candidate points and {est.placements:,} placements, an estimated {need / 2**30:.1f} GiB "
+        f"of memory against {avail / 2**30:.1f} GiB available; the largest domain that fits is "
+        f"about {scale:.2f} times this one in each direction (scale the shape's size or "
+        f"--outline-size by {scale:.2f})",
+        estimate=est, available=avail, scale=scale)
 
 
 _SD = np.array([list(s) + [0] * (4 - len(s)) for s in SHAPE_DIRS], dtype=np.int64)
@@ -240,7 +272,8 @@ def _lift_p2(pl: Placements, chosen: NDArray[np.int64], boundary: Any) -> NDArra
     return pos
 
 
-def _result(prob: _Problem, chosen, pos4d, *, status, t0, proven, method, objective, message) -> TilingResult:
+def _result(prob: _Problem, chosen, pos4d, *, status, t0, proven, method, objective, message,
+            lower_bound: int | None = None, interrupted: bool = False) -> TilingResult:
     pl = prob.pl
     C = pl.corners[chosen]
     shp = pl.shape[chosen].astype(np.int64)
@@ -257,6 +290,9 @@ def _result(prob: _Problem, chosen, pos4d, *, status, t0, proven, method, object
         placements=pl.n_placements, tiles=len(chosen), triangles=ntri, status=status,
         solve_s=time.perf_counter() - t0, proven=proven, method=method, objective=objective,
         smooth_pairs=int(len(sL)), space=pl.space, message=message,
+        lower_bound=(ntri if proven and prob.style is None and prob.weights is None else
+                     lower_bound) if prob.triangles else 0,
+        interrupted=interrupted,
     )
     res = TilingResult(prob.boundary, V, tiles, kinds, stats, tuple(i.name for i in prob.isos))
     chk = res.check()

@@ -80,7 +80,7 @@ def _global_solve(prob, params, bans, seed, t0, hint, fixed, on_solution, *, fir
             style_weight=prob.style_weight, weights=prob.weights, hint=hint, fixed_search=fixed,
             style_pairs=prob.pairs if with_style else None,
         )
-        left = max(1.0, params.time_limit - (time.perf_counter() - t0))
+        left = max(0.1, params.time_limit - (time.perf_counter() - t0))
         sol = solve_model(tm, time_limit=left, seed=seed, workers=params.workers,
                           fixed_search=fixed, log_search=params.log_search,
                           on_solution=on_solution, first_only=first_only)
@@ -107,99 +107,242 @@ def _global_solve(prob, params, bans, seed, t0, hint, fixed, on_solution, *, fir
     )
 
 
+class _Run:
+    """One search: the deadline, the best complete tiling so far, the lower bound, the
+    phases tried (for the time-out message) and the progress callback."""
+
+    def __init__(self, prob: _Problem, params: TilingParams, t0: float, on_progress) -> None:
+        from checker_cad.tiling.bounds import triangle_lower_bound
+
+        self.prob, self.params, self.t0 = prob, params, t0
+        self.deadline = t0 + params.time_limit
+        self.best: NDArray[np.int64] | None = None
+        self.best_pos = None
+        self.tried: list[str] = []
+        self.on_progress = on_progress
+        zb = triangle_lower_bound(prob.boundary)
+        self.lower_bound = zb.value if prob.triangles else 0
+
+    def left(self) -> float:
+        return self.deadline - time.perf_counter()
+
+    def report(self, phase: str, triangles: int | None = None) -> None:
+        if self.on_progress is not None:
+            self.on_progress(phase, {"placements": self.prob.pl.n_placements, "triangles": triangles,
+                                     "lower_bound": self.lower_bound,
+                                     "elapsed": time.perf_counter() - self.t0})
+
+    def offer(self, ids: NDArray[np.int64] | None, pos=None) -> bool:
+        """Keep ``ids`` as the incumbent when it is a complete tiling that lifts; True if kept."""
+        if ids is None:
+            return False
+        pl = self.prob.pl
+        if pl.space == "p2" and pos is None:
+            pos = _lift_p2(pl, ids, self.prob.boundary)
+            if pos is None:
+                return False
+        ntri = int(pl.is_triangle[ids].sum())
+        if self.best is None or ntri <= int(pl.is_triangle[self.best].sum()):
+            self.best, self.best_pos = np.asarray(ids, dtype=np.int64), pos
+        return True
+
+    def raise_bound(self, sol: ModelSolution, only_tri: bool) -> None:
+        """Use CP-SAT's objective bound (triangles only: the objective counts triangles)."""
+        if only_tri and self.prob.triangles and sol.bound is not None:
+            self.lower_bound = max(self.lower_bound, int(np.ceil(sol.bound - 1e-6)))
+
+    def finish(self, chosen, pos, *, status, proven, method, objective, message,
+               interrupted=False) -> tuple[TilingResult, NDArray[np.int64]]:
+        prob = self.prob
+        ntri = int(prob.pl.is_triangle[chosen].sum())
+        only_tri = prob.style is None and prob.weights is None
+        if prob.triangles and only_tri and ntri <= self.lower_bound:
+            proven, status = True, "OPTIMAL"
+            message = (f"{ntri} triangles = the lower bound: proven optimal" if ntri else
+                       "no triangles: proven optimal")
+        return _result(prob, chosen, pos, status=status, t0=self.t0, proven=proven, method=method,
+                       objective=objective, message=message, lower_bound=self.lower_bound,
+                       interrupted=interrupted), chosen
+
+
 def _solve_once(prob: _Problem, params: TilingParams, bans, seed: int, t0: float,
-                on_solution=None) -> tuple[TilingResult, NDArray[np.int64]]:
+                on_solution=None, on_progress=None) -> tuple[TilingResult, NDArray[np.int64]]:
+    """One tiling (module docstring of :mod:`checker_cad.tiling.solve`); Ctrl-C returns the
+    best complete tiling so far (``stats.interrupted``), or re-raises without one."""
+    run = _Run(prob, params, t0, on_progress)
+    try:
+        return _search(run, bans, seed, on_solution)
+    except KeyboardInterrupt as err:
+        best = getattr(err, "chosen", None)
+        if best is not None:
+            run.offer(best)
+        if run.best is None:
+            raise
+        log.warning("interrupted: keeping the best complete tiling found so far")
+        return run.finish(run.best, run.best_pos, status="FEASIBLE", proven=False,
+                          method="interrupted", objective=None, interrupted=True,
+                          message="interrupted (Ctrl-C): the best complete tiling found so far")
+
+
+def _first_tiling(run: _Run, bans, seed: int) -> NDArray[np.int64] | None:
+    """The quick first complete tiling of :mod:`checker_cad.tiling.front` (P^2, triangles,
+    no symmetry, no enforced tiles), or None."""
+    prob = run.prob
     pl = prob.pl
+    if not (prob.triangles and pl.coverage == "full" and not prob.isos and not len(prob.enforce)
+            and pl.is_triangle.any()):
+        return None
+    from checker_cad.tiling.front import front_tiling
+
+    run.report("first tiling")
+    run.tried.append("the greedy first tiling with repair")
+    budget = run.deadline - 0.15 * run.params.time_limit  # keep time for the improvement
+    ids, fs = front_tiling(pl, deadline=budget, off=prob.forbid, seed=seed)
+    if fs.reason == "infeasible":
+        raise TilingInfeasibleError(
+            f"the domain ({len(prob.boundary.dirs)} boundary edges, {len(prob.boundary.holes)} "
+            "holes) cannot be tiled with rhombi and triangles: the whole domain was solved "
+            "exactly and has no tiling; change the boundary")
+    if ids is None or not _satisfies(ids, prob, bans) or not run.offer(ids):
+        return None
+    run.report("first tiling", int(pl.is_triangle[ids].sum()))
+    return ids
+
+
+def _search(run: _Run, bans, seed: int, on_solution) -> tuple[TilingResult, NDArray[np.int64]]:
+    prob, params = run.prob, run.params
+    pl = prob.pl
+    t0 = run.t0
     hint = _hint_ids(prob, seed) if params.warm_start else None
     only_tri = prob.style is None and prob.weights is None
     hint_ok = hint is not None and _satisfies(hint, prob, bans)
     src = "constructive"
+    if hint_ok:
+        run.offer(hint)
+        run.tried.append("the constructive zonogon tiling")
     if hint_ok and only_tri:
-        return _result(prob, hint, None if pl.space == "4d" else _lift_p2(pl, hint, prob.boundary),
-                       status="OPTIMAL", t0=t0, proven=True, method="constructive",
-                       objective=0.0, message="constructive zonogon tiling: 0 triangles is optimal"), hint
+        return run.finish(hint, run.best_pos, status="OPTIMAL", proven=True, method="constructive",
+                          objective=0.0, message="constructive zonogon tiling: 0 triangles is optimal")
+    if not hint_ok:
+        first = _first_tiling(run, bans, seed)
+        if first is not None:
+            hint, hint_ok, src = first, True, "front"
+            if only_tri and int(pl.is_triangle[first].sum()) <= run.lower_bound:
+                return run.finish(first, run.best_pos, status="OPTIMAL", proven=True,
+                                  method="front", objective=None, message="")
     fixed = params.search == "fixed" or (params.search == "auto" and not hint_ok)
     has_terms = prob.style is not None or prob.weights is not None or prob.triangles
     big = pl.n_placements > params.lns_threshold
     if prob.triangles and not hint_ok and pl.is_triangle.any():
-        # phase 1: the rhombi-only model (triangles fixed to 0) is much easier; a solution has
-        # the objective's lower bound 0 triangles, INFEASIBLE proves that triangles are needed
-        rh = replace(prob, forbid=np.concatenate([prob.forbid, np.flatnonzero(pl.is_triangle)]),
-                     style=None, pairs=None, weights=None, triangles=False)
-        phase = replace(params, time_limit=params.time_limit / 3)
-        try:
-            sol, pos = _global_solve(rh, phase, bans, seed, t0, None, True, on_solution,
-                                     first_only=True, with_style=False)
-        except TilingInfeasibleError:
-            sol = None
-            log.info("rhombi only: infeasible, triangles are needed")
-        if sol is None or sol.chosen is None:
-            # phase 1b: a first tiling with triangles (no area rows: they slow the first
-            # solution down), used as the warm start of the optimisation below
-            tri_first = replace(params, time_limit=params.time_limit / 2, area_rows=False)
-            sol1, _ = _global_solve(prob, tri_first, bans, seed, t0, None, True, on_solution,
-                                    first_only=True, with_style=False)
-            if sol1.chosen is not None:
-                hint, hint_ok, src = sol1.chosen, True, "cp-sat"
-                fixed = params.search == "fixed"
-            sol = None
-        if sol is not None and sol.chosen is not None:
-            if only_tri:
-                return _result(prob, sol.chosen, pos, status="OPTIMAL", t0=t0, proven=True,
-                               method="cp-sat", objective=0.0,
-                               message="rhombi-only solution: 0 triangles is optimal"), sol.chosen
-            hint, hint_ok, src = sol.chosen, True, "cp-sat"
+        out = _rhombi_phase(run, bans, seed, on_solution, only_tri)
+        if isinstance(out, tuple):
+            return out
+        if out is not None:
+            hint, hint_ok, src = out, True, "cp-sat"
             fixed = params.search == "fixed"
-    if not big:
-        # with a warm start, part of the time goes to LNS afterwards; without one the global
-        # search keeps all of it (restarting CP-SAT would lose its progress)
+    start, method = None, ""
+    if not big and run.left() > 0.5:
         frac = 1.0 if not has_terms or not hint_ok else (
-            (0.75 if src == "cp-sat" else 0.5) if only_tri else 0.4)
-        sol, pos = _global_solve(prob, replace(params, time_limit=params.time_limit * frac), bans, seed,
-                                 t0, hint if hint_ok else None, fixed, on_solution,
+            (0.75 if src != "constructive" else 0.5) if only_tri else 0.4)
+        run.report("global CP-SAT", None if run.best is None else int(pl.is_triangle[run.best].sum()))
+        run.tried.append("the global CP-SAT model")
+        sol, pos = _global_solve(prob, replace(params, time_limit=run.left() * frac), bans, seed,
+                                 time.perf_counter(), hint if hint_ok else None, fixed, on_solution,
                                  first_only=False, with_style=True)
-        if sol.chosen is not None and (sol.status == "OPTIMAL" or not has_terms):
-            proven = sol.status == "OPTIMAL"
-            msg = "proven optimal" if proven else "time limit reached: best solution found, not proven optimal"
-            return _result(prob, sol.chosen, pos, status=sol.status, t0=t0, proven=proven,
-                           method=("cp-sat+hint" if src == "constructive" else "cp-sat") if hint_ok else "cp-sat",
-                           objective=sol.objective, message=msg), sol.chosen
+        run.raise_bound(sol, only_tri)
+        tag = ("cp-sat+hint" if src == "constructive" else f"{src}+cp-sat") if hint_ok else "cp-sat"
         if sol.chosen is not None:
-            start = sol.chosen
-            method = (("cp-sat+hint" if src == "constructive" else "cp-sat") if hint_ok else "cp-sat") + "+lns"
+            run.offer(sol.chosen, pos)
+            if sol.status == "OPTIMAL" or not has_terms:
+                proven = sol.status == "OPTIMAL"
+                msg = "proven optimal" if proven else "time limit reached: best solution found, not proven optimal"
+                return run.finish(sol.chosen, pos, status=sol.status, proven=proven, method=tag,
+                                  objective=sol.objective, message=msg)
+            start, method = sol.chosen, tag + "+lns"
         elif hint_ok:
             start, method = hint, src + "+lns"
-        else:
-            # nothing yet: keep searching (objective kept) for the rest of the time, then LNS
-            sol, pos = _global_solve(prob, params, bans, seed, t0, None, fixed, on_solution,
-                                     first_only=False, with_style=True)
-            if sol.chosen is None:
-                raise _no_tiling(params, sol)
-            if sol.status == "OPTIMAL":
-                return _result(prob, sol.chosen, pos, status="OPTIMAL", t0=t0, proven=True,
-                               method="cp-sat", objective=sol.objective, message="proven optimal"), sol.chosen
-            start, method = sol.chosen, "cp-sat+lns"
-    # big model: first solution, then LNS on the objective
     elif hint_ok:
         start, method = hint, src + "+lns"
-    else:
-        sol, _ = _global_solve(prob, params, bans, seed, t0, None, fixed, on_solution,
+    if start is None:
+        start, method = _last_chance(run, bans, seed, on_solution, fixed)
+    return _improve(run, start, method, bans, seed, on_solution, has_terms, only_tri)
+
+
+def _rhombi_phase(run: _Run, bans, seed, on_solution, only_tri):
+    """The rhombi-only model (triangles fixed to 0) for a third of the time left: a solution
+    is optimal; INFEASIBLE proves triangles are needed (the bound rises by 2, parity). Then a
+    first tiling with triangles. Returns a finished result, a start tiling or None."""
+    prob, params = run.prob, run.params
+    pl = prob.pl
+    rh = replace(prob, forbid=np.concatenate([prob.forbid, np.flatnonzero(pl.is_triangle)]),
+                 style=None, pairs=None, weights=None, triangles=False)
+    run.report("rhombi only")
+    run.tried.append("the rhombi-only model")
+    try:
+        sol, pos = _global_solve(rh, replace(params, time_limit=max(0.2, run.left() / 3)), bans,
+                                 seed, time.perf_counter(), None, True, on_solution,
+                                 first_only=True, with_style=False)
+    except TilingInfeasibleError:
+        sol = None
+        run.lower_bound = max(run.lower_bound, 2)
+        log.info("rhombi only: infeasible, triangles are needed")
+    if sol is not None and sol.chosen is not None:
+        run.offer(sol.chosen, pos)
+        if only_tri:
+            return run.finish(sol.chosen, pos, status="OPTIMAL", proven=True, method="cp-sat",
+                              objective=0.0, message="rhombi-only solution: 0 triangles is optimal")
+        return sol.chosen
+    if run.left() < 0.5:
+        return None
+    run.report("first tiling (CP-SAT)")
+    run.tried.append("a first CP-SAT tiling with triangles")
+    sol1, pos1 = _global_solve(prob, replace(params, time_limit=run.left() / 2, area_rows=False),
+                               bans, seed, time.perf_counter(), None, True, on_solution,
                                first_only=True, with_style=False)
-        if sol.chosen is None:
-            raise _no_tiling(params, sol)
-        start, method = sol.chosen, "cp-sat+lns"
+    if sol1.chosen is not None and run.offer(sol1.chosen, pos1):
+        return sol1.chosen
+    return None
+
+
+def _last_chance(run: _Run, bans, seed, on_solution, fixed):
+    """Nothing yet: the global search with the objective for the rest of the time."""
+    prob, params = run.prob, run.params
+    if run.left() > 0.5:
+        run.tried.append("the global CP-SAT model (rest of the time)")
+        sol, pos = _global_solve(prob, replace(params, time_limit=run.left()), bans, seed,
+                                 time.perf_counter(), None, fixed, on_solution,
+                                 first_only=prob.pl.n_placements > params.lns_threshold,
+                                 with_style=True)
+        if sol.chosen is not None and run.offer(sol.chosen, pos):
+            return sol.chosen, "cp-sat+lns"
+    if run.best is not None:
+        return run.best, "best+lns"
+    raise _no_tiling(run)
+
+
+def _improve(run: _Run, start, method, bans, seed, on_solution, has_terms, only_tri):
+    """LNS on the objective until the deadline, from the complete tiling ``start``."""
     from checker_cad.tiling.model_lns import lns_improve, objective_value
 
+    prob, params = run.prob, run.params
+    pl = prob.pl
     obj = _lns_objective(prob)
     x = np.zeros(pl.n_placements, bool)
     x[start] = True
     first_val = objective_value(obj, x)
     chosen, val = start, first_val
-    if has_terms:
-        chosen, val, acc = lns_improve(
-            pl, start, obj, deadline=t0 + params.time_limit, seed=seed, window_tiles=params.lns_window,
+    if has_terms and run.left() > 0.1:
+        run.report("LNS", int(pl.is_triangle[start].sum()))
+
+        def lns_progress(v: float, t: float) -> None:
+            if on_solution is not None:
+                on_solution(v, t)
+            run.report("LNS", None)
+
+        chosen, val, _ = lns_improve(
+            pl, start, obj, deadline=run.deadline, seed=seed, window_tiles=params.lns_window,
             step_time=params.lns_step, fixings=prob.lns_fixings(), workers=1,
-            on_solution=on_solution, t0=t0,
+            on_solution=lns_progress, t0=run.t0,
         )
         if not _satisfies(chosen, prob, bans):
             chosen, val = start, first_val  # LNS walked onto a banned tiling: keep the start
@@ -212,15 +355,23 @@ def _solve_once(prob: _Problem, params: TilingParams, bans, seed: int, t0: float
             chosen, val = start, first_val
             pos = _lift_p2(pl, chosen, prob.boundary)
     ntri = int(pl.is_triangle[chosen].sum())
-    proven = only_tri and ntri == 0
-    return _result(prob, chosen, pos, status="OPTIMAL" if proven else "FEASIBLE", t0=t0, proven=proven,
-                   method=method, objective=float(val),
-                   message=f"first solution objective {first_val}, after LNS {val}"), chosen
+    proven = only_tri and ntri <= (run.lower_bound if prob.triangles else 0)
+    return run.finish(chosen, pos, status="OPTIMAL" if proven else "FEASIBLE", proven=proven,
+                      method=method, objective=float(val),
+                      message=f"first solution objective {first_val}, after LNS {val}")
 
 
-def _no_tiling(params: TilingParams, sol: ModelSolution) -> TilingTimeoutError:
-    """The error for a search that found no complete tiling in its time."""
+def _no_tiling(run: _Run) -> TilingTimeoutError:
+    """The error for a search that found no complete tiling in its time: what was tried,
+    and only suggestions that are not already in use."""
+    prob, params = run.prob, run.params
+    hints = [f"raise --time-limit (now {params.time_limit:g} s)"]
+    if not prob.triangles:
+        hints.append("add --triangles")
+    if prob.isos:
+        hints.append("drop --symmetry")
+    hints.append(f"try another --seed (now {params.seed})")
+    tried = ", ".join(run.tried) if run.tried else "nothing (the time ran out while preparing)"
     return TilingTimeoutError(
-        f"no complete tiling found within {params.time_limit:g} s ({sol.status}); raise "
-        "--time-limit, add --triangles, or try another --seed"
-    )
+        f"no complete tiling found within {params.time_limit:g} s "
+        f"({prob.pl.n_placements} placements); tried {tried}; " + ", or ".join(hints))

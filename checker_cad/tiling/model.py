@@ -36,7 +36,7 @@ from checker_cad.errors import TilingInfeasibleError
 from checker_cad.tiling.constraints import Constraint, ConstraintInput, Symmetry, constraints_for
 from checker_cad.tiling.placements import Placements
 
-__all__ = ["TilingParams", "TilingModel", "ModelSolution", "build_model", "solve_model"]
+__all__ = ["TilingParams", "TilingModel", "ModelSolution", "build_model", "solve_model", "run_solver"]
 
 log = logging.getLogger("checker_cad.tiling.model")
 
@@ -48,7 +48,11 @@ class TilingParams:
     Attributes
     ----------
     time_limit : float
-        Seconds for each CP-SAT solve.
+        Seconds for the whole run (enumeration, model building, every phase), counted from
+        ``started``.
+    started : float or None
+        ``time.perf_counter()`` at the start of the run (default: when ``tile`` is called),
+        so that a caller's own preparation counts too.
     seed : int
         CP-SAT ``random_seed`` and the seed of the constructive warm start.
     workers : int
@@ -76,6 +80,7 @@ class TilingParams:
     """
 
     time_limit: float = 60.0
+    started: float | None = None
     seed: int = 0
     workers: int = 2
     search: str = "auto"
@@ -395,6 +400,38 @@ def _add_search(tm: TilingModel, radial: bool) -> None:
     ds.domain_reduction_strategy = cp_model.SELECT_MAX_VALUE
 
 
+def run_solver(solver: Any, model: Any, callback: Any = None) -> str:
+    """``solver.solve(model, callback)`` in a worker thread; returns the status name.
+
+    CP-SAT's own SIGINT handler is switched off and the main thread waits in short joins, so
+    Ctrl-C reaches Python at once: the search is stopped (``stop_search``), the thread
+    joined and :class:`KeyboardInterrupt` re-raised for the caller to save what it has.
+    """
+    import threading
+
+    solver.parameters.catch_sigint_signal = False
+    box: dict[str, Any] = {}
+
+    def work() -> None:
+        try:
+            box["status"] = solver.solve(model, callback) if callback is not None else solver.solve(model)
+        except BaseException as err:  # noqa: BLE001 - handed to the caller's thread
+            box["error"] = err
+
+    th = threading.Thread(target=work, name="cp-sat", daemon=True)
+    th.start()
+    try:
+        while th.is_alive():
+            th.join(0.05)
+    except KeyboardInterrupt:
+        solver.stop_search()
+        th.join()
+        raise
+    if "error" in box:
+        raise box["error"]
+    return solver.status_name(box["status"])
+
+
 def solve_model(
     tm: TilingModel,
     *,
@@ -438,9 +475,8 @@ def solve_model(
             if on_solution is not None:
                 on_solution(self.objective_value if tm.has_objective else 0.0, now)
 
-    status = solver.solve(tm.model, _Progress())
+    name = run_solver(solver, tm.model, _Progress())
     wall = time.perf_counter() - t0
-    name = solver.status_name(status)
     chosen = None
     obj = bound = None
     if name in ("OPTIMAL", "FEASIBLE"):

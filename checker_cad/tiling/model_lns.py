@@ -121,12 +121,16 @@ def lns_improve(
     run = _Lns(pl, chosen, obj, LnsFixings.merge(parts), seed=seed, window_tiles=window_tiles,
                step_time=step_time, workers=workers)
     t0 = time.perf_counter() if t0 is None else t0
-    while time.perf_counter() < deadline - 0.05:
-        run.steps += 1
-        if not run.step(deadline):
-            break
-        if run.improved and on_solution is not None:
-            on_solution(float(run.cur), time.perf_counter() - t0)
+    try:
+        while time.perf_counter() < deadline - 0.05:
+            run.steps += 1
+            if not run.step(deadline):
+                break
+            if run.improved and on_solution is not None:
+                on_solution(float(run.cur), time.perf_counter() - t0)
+    except KeyboardInterrupt as err:
+        err.chosen = np.flatnonzero(run.x)  # type: ignore[attr-defined] - the caller saves it
+        raise
     log.info("LNS: %d steps, %d accepted, objective %d", run.steps, run.accepted, run.cur)
     return np.flatnonzero(run.x), run.cur, run.accepted
 
@@ -334,7 +338,9 @@ class _SubModel:
         solver.parameters.max_time_in_seconds = limit
         solver.parameters.num_workers = int(workers)
         solver.parameters.random_seed = int(seed)
-        st = solver.status_name(solver.solve(self.m))
+        from checker_cad.tiling.model import run_solver
+
+        st = run_solver(solver, self.m)
         if st not in ("OPTIMAL", "FEASIBLE"):
             return math.inf, None
         sol = np.asarray(solver.response_proto.solution, dtype=np.int64)[: len(self.sub)]

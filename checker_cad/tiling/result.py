@@ -191,6 +191,11 @@ class TilingStats:
     space : str
         ``"p2"`` or ``"4d"``.
     message : str
+    lower_bound : int or None
+        Proven lower bound on the number of triangles (zone balance, parity, CP-SAT's bound,
+        local infeasibility); ``None`` when unknown.
+    interrupted : bool
+        The run was stopped by Ctrl-C; this is the best complete tiling found until then.
     """
 
     placements: int
@@ -204,6 +209,13 @@ class TilingStats:
     smooth_pairs: int = 0
     space: str = "p2"
     message: str = ""
+    lower_bound: int | None = None
+    interrupted: bool = False
+
+    @property
+    def gap(self) -> int | None:
+        """``triangles - lower_bound`` (0: the triangle count is proven minimal)."""
+        return None if self.lower_bound is None else self.triangles - self.lower_bound
 
     @property
     def success(self) -> bool:
@@ -224,6 +236,9 @@ class TilingStats:
             "smooth_pairs": self.smooth_pairs,
             "space": self.space,
             "message": self.message,
+            "lower_bound": self.lower_bound,
+            "gap": self.gap,
+            "interrupted": self.interrupted,
         }
 
 

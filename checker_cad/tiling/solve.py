@@ -38,7 +38,7 @@ from typing import Any, Callable, Sequence
 import numpy as np
 from numpy.typing import NDArray
 
-from checker_cad.errors import ProjectionError, TilingInfeasibleError
+from checker_cad.errors import ProjectionError, TilingInfeasibleError, TilingTimeoutError
 
 # problem set-up, P^2 lift and result assembly (_solve_problem); search strategy: warm start,
 # CP-SAT, LNS (_solve_search). Every helper is re-exported (noqa: F401 for the ones no code here
@@ -96,6 +96,7 @@ def tile_solutions(
     space: str = "auto",
     on_solution: Callable[[float, float], None] | None = None,
     spec: TilingSpec | None = None,
+    on_progress: Callable[[str, dict], None] | None = None,
 ) -> list[TilingResult]:
     """Up to ``k`` distinct tilings, each solve banning all previous solutions.
 
@@ -108,13 +109,13 @@ def tile_solutions(
                                   style_weight=style_weight, enforce=enforce, forbid=forbid,
                                   weights=weights, space=space))
     try:
-        return _tile_solutions(b, k, spec, params, on_solution)
+        return _tile_solutions(b, k, spec, params, on_solution, on_progress)
     except ProjectionError as err:
         if spec.space != "auto":
             raise
         # P^2 cannot represent this domain (e.g. a hole lifts to the wrong place): 4D can
         log.warning("%s; switching to the 4D placement space", err)
-        return _tile_solutions(b, k, replace(spec, space="4d"), params, on_solution)
+        return _tile_solutions(b, k, replace(spec, space="4d"), params, on_solution, on_progress)
 
 
 def _spec(spec: TilingSpec | None, from_keywords: TilingSpec) -> TilingSpec:
@@ -128,16 +129,31 @@ def _spec(spec: TilingSpec | None, from_keywords: TilingSpec) -> TilingSpec:
 
 
 def _tile_solutions(b: Any, k: int, spec: TilingSpec, params: TilingParams,
-                    on_solution: Callable[[float, float], None] | None) -> list[TilingResult]:
-    t0 = time.perf_counter()
+                    on_solution: Callable[[float, float], None] | None,
+                    on_progress: Callable[[str, dict], None] | None = None) -> list[TilingResult]:
+    """The solves of :func:`tile_solutions` under one time limit: ``params.time_limit``
+    counts from ``params.started`` (or now) and covers the enumeration and every solve;
+    the time left is shared evenly by the solutions still to find."""
+    t0 = params.started if params.started is not None else time.perf_counter()
+    deadline = t0 + params.time_limit
+    if on_progress is not None:
+        on_progress("enumerating placements", {"elapsed": time.perf_counter() - t0})
     prob = _prepare(b, spec)
     out: list[TilingResult] = []
     bans: list[NDArray[np.int64]] = []
     for i in range(int(k)):
-        ti = time.perf_counter() if i else t0
+        ti = t0 if i == 0 else time.perf_counter()
+        share = (deadline - ti) / (int(k) - i) if i else deadline - t0
+        if i and share < 0.2:
+            break
+        p_i = replace(params, time_limit=max(share, 0.05))
         try:
-            res, ids = _solve_once(prob, params, bans, params.seed + i, ti, on_solution)
+            res, ids = _solve_once(prob, p_i, bans, params.seed + i, ti, on_solution, on_progress)
         except TilingInfeasibleError:
+            if i == 0:
+                raise
+            break
+        except TilingTimeoutError:
             if i == 0:
                 raise
             break
@@ -160,6 +176,7 @@ def tile(
     space: str = "auto",
     on_solution: Callable[[float, float], None] | None = None,
     spec: TilingSpec | None = None,
+    on_progress: Callable[[str, dict], None] | None = None,
 ) -> TilingResult:
     """Tile a boundary with the three rhombi (and optionally triangles), paper Eq. 11.
 
@@ -187,6 +204,9 @@ def tile(
         Called on every improving CP-SAT solution.
     spec : TilingSpec, optional
         The request (``triangles`` ... ``space``) as one object, instead of the keywords.
+    on_progress : callable(phase, figures), optional
+        Called at every phase and improvement; ``figures`` holds ``placements``,
+        ``triangles``, ``lower_bound`` and ``elapsed`` (seconds) where known.
 
     Returns
     -------
@@ -213,5 +233,5 @@ def tile(
     return tile_solutions(
         boundary, 1, triangles=triangles, symmetry=symmetry, style=style, style_weight=style_weight,
         enforce=enforce, forbid=forbid, weights=weights, params=params, space=space,
-        on_solution=on_solution, spec=spec,
+        on_solution=on_solution, spec=spec, on_progress=on_progress,
     )[0]

@@ -73,6 +73,8 @@ def read_tiling_json(path: "str | os.PathLike[str]") -> TilingResult:
             method=str(s.get("method", "")), objective=s.get("objective"),
             smooth_pairs=int(s.get("smooth_pairs", 0)), space=str(s.get("space", "")),
             message=str(s.get("message", "")),
+            lower_bound=None if s.get("lower_bound") is None else int(s["lower_bound"]),
+            interrupted=bool(s.get("interrupted", False)),
         )
     except (KeyError, TypeError, ValueError) as err:
         raise MeshFormatError(f"{path}: not a tiling.json ({err})", path=str(path)) from err

@@ -1,0 +1,130 @@
+"""Exact lower bounds on the number of triangles of a tiling, and a size estimate.
+
+Zone balance
+------------
+Walk the boundary of every tile counter-clockwise: interior edges are walked once in each
+direction, so summed over all tiles the edges of line ``l`` (directions ``l`` and ``l + 6``)
+give the boundary's balance ``b_l = n_l - n_{l+6}`` (outer loop counter-clockwise, holes
+clockwise). A rhombus has edges ``a, b, a + 6, b + 6``: balance 0. The four triangles have
+balances ``+v0`` (directions 0, 4, 8), ``+v1`` (1, 5, 9), ``-v0`` (2, 6, 10) and ``-v1``
+(3, 7, 11) with ``v0 = e0 - e2 + e4`` and ``v1 = e1 - e3 + e5``. So ``b = k0 v0 + k1 v1``
+with ``k0 = n_tri(0) - n_tri(2)`` and ``k1 = n_tri(1) - n_tri(3)``, and every tiling has at
+least ``|k0| + |k1|`` triangles, with the same parity (the exact area row
+``4 n_60 + 2 n_tri = q`` gives the parity too). A proven-infeasible tiling with that many
+triangles raises the bound by 2.
+
+Size
+----
+:func:`estimate_size` predicts the number of candidate points and placements of the P^2
+model from the projected area (exact integer shoelace) before anything is enumerated, and
+the peak memory of the run, so that a domain too big for the machine is refused at once.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from checker_cad.tiling.lattice import loop_vertices, to_p2
+
+__all__ = ["TriangleBound", "triangle_lower_bound", "SizeEstimate", "estimate_size",
+           "available_memory"]
+
+
+@dataclass(frozen=True)
+class TriangleBound:
+    """A lower bound on the number of triangles.
+
+    Attributes
+    ----------
+    value : int
+    k0, k1 : int
+        The net triangle counts of the two orientation pairs the boundary forces.
+    reason : str
+    """
+
+    value: int
+    k0: int
+    k1: int
+    reason: str
+
+
+def triangle_lower_bound(boundary: Any) -> TriangleBound:
+    """The zone-balance bound of the module docstring (exact, from the directions only)."""
+    d = np.concatenate([np.asarray(boundary.dirs, dtype=np.int64)]
+                       + [np.asarray(h.dirs, dtype=np.int64) for h in boundary.holes]) % 12
+    cnt = np.bincount(d, minlength=12)
+    b = cnt[:6] - cnt[6:]
+    k0, k1 = int(b[0]), int(b[1])
+    # a closed loop always satisfies b = k0 v0 + k1 v1 (the kernel of the 6 edge lines)
+    lb = abs(k0) + abs(k1)
+    reason = ("zone balance: every direction occurs as often as its opposite" if lb == 0 else
+              f"zone balance: the boundary's direction counts force {abs(k0)} + {abs(k1)} "
+              "net triangles")
+    return TriangleBound(lb, k0, k1, reason)
+
+
+@dataclass(frozen=True)
+class SizeEstimate:
+    """What a domain will cost before it is enumerated.
+
+    Attributes
+    ----------
+    points : int
+        Candidate points of the P^2 model (lattice points of the projected domain).
+    placements : int
+    tiles : int
+        Expected number of tiles.
+    bytes : int
+        Expected peak memory of the tiling run.
+    """
+
+    points: int
+    placements: int
+    tiles: int
+    bytes: int
+
+
+#: measured on outlines and 12-gons: placements per P^2 point (with / without triangles)
+PLACEMENTS_PER_POINT = (13.0, 17.5)
+#: measured peak memory per placement (placements, incidence, CP-SAT model), bytes
+BYTES_PER_PLACEMENT = 2600
+#: the interpreter, numpy, OR-Tools
+BASE_BYTES = 250 * 2**20
+
+
+def estimate_size(boundary: Any, *, triangles: bool) -> SizeEstimate:
+    """Estimate points, placements, tiles and peak memory of ``boundary`` (module docstring)."""
+    def p2_area(V4: Any) -> int:
+        P = to_p2(V4)
+        x, y = P[:, 0], P[:, 1]
+        return int(abs((x * np.roll(y, -1) - np.roll(x, -1) * y).sum())) // 2
+
+    area = p2_area(loop_vertices(boundary.dirs)[:-1])
+    for h in boundary.holes:
+        area -= p2_area(loop_vertices(h.dirs, h.start)[:-1])
+    area = max(area, 0)
+    points = area + len(boundary.dirs) // 2 + 1
+    placements = int(points * PLACEMENTS_PER_POINT[1 if triangles else 0])
+    # twice the Euclidean area over an average tile of area ~3 (P^2 stretches sqrt3 to 2)
+    tiles = int(float(boundary.area()) / 3.0) + 1
+    return SizeEstimate(points, placements, tiles, BASE_BYTES + BYTES_PER_PLACEMENT * placements)
+
+
+def available_memory() -> int:
+    """Bytes of memory available to this process (``MemAvailable``; 4 GiB if unknown)."""
+    try:
+        import psutil
+
+        return int(psutil.virtual_memory().available)
+    except Exception:  # noqa: BLE001 - psutil missing or unsupported platform
+        try:
+            with open("/proc/meminfo") as fh:
+                for line in fh:
+                    if line.startswith("MemAvailable:"):
+                        return int(line.split()[1]) * 1024
+        except OSError:
+            pass
+    return 4 * 2**30
