@@ -44,7 +44,8 @@ def register(subparsers: Any) -> argparse.ArgumentParser:
                    '"weights": [[tile, w]...]}, a tile being its 3-4 corners [[A,B,C,D], ...] CCW')
     p.add_argument("--solutions", type=positive_int, default=1, metavar="K", help="K distinct solutions")
     p.add_argument("--time-limit", type=positive_float, default=60.0, metavar="S",
-                   help="seconds per solve")
+                   help="seconds for the whole run (enumeration, search, writes); at the limit the "
+                   "best complete tiling is written")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--workers", type=positive_int, default=2, help="CP-SAT workers")
     p.add_argument("--space", choices=["auto", "p2", "4d"], default="auto", help="placement space")
@@ -52,6 +53,7 @@ def register(subparsers: Any) -> argparse.ArgumentParser:
     p.add_argument("--no-warm-start", action="store_true", help="no constructive zonogon warm start")
     p.add_argument("--lam", type=float, default=0.5, help="pattern parameter lambda (0.5: midpoints)")
     p.add_argument("--out", required=True, metavar="DIR", help="output folder")
+    p.add_argument("--no-progress", action="store_true", help="no progress display on stderr")
     return p
 
 
@@ -75,23 +77,49 @@ def options_from_args(args: argparse.Namespace) -> dict[str, Any]:
 
 
 def run(args: argparse.Namespace) -> int:
-    """Run the tiler and write the outputs; 0 when every solve succeeded."""
-    from rich.console import Console
+    """Run the tiler and write the outputs: 0 when every solve succeeded, 1 when no complete
+    tiling was found in the time limit, 130 on Ctrl-C (the best tiling so far is written)."""
+    import sys
 
+    from rich.console import Console
+    from rich.progress import Progress, SpinnerColumn, TextColumn, TimeElapsedColumn
+
+    from checker_cad.errors import TilingTimeoutError
     from checker_cad.pipeline.tile import tile_to_folder
 
-    with Console(stderr=True).status("tiling ...") as status:
-        report = tile_to_folder(args.out, status=status.update, **options_from_args(args))
+    progress = Progress(SpinnerColumn(), TextColumn("{task.description}"),
+                        TextColumn("{task.fields[info]}"), TimeElapsedColumn(),
+                        console=Console(stderr=True), transient=True, disable=args.no_progress)
+    try:
+        with progress:
+            report = tile_to_folder(args.out, progress=progress, **options_from_args(args))
+    except TilingTimeoutError as err:
+        print(f"checker-cad tile: {err}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        print("checker-cad tile: interrupted before any complete tiling was found; nothing "
+              "was written", file=sys.stderr)
+        return 130
     for k, r in enumerate(report.results, start=1):
-        s = r.stats
-        kinds = r.kind_counts()
-        print(
-            f"solution {k}: {s.status}{' (proven)' if s.proven else ''} via {s.method} - "
-            f"{s.tiles} tiles ({kinds['square']} squares, {kinds['rhombus60']} rhombus60, "
-            f"{kinds['rhombus30']} rhombus30, {s.triangles} triangles), {s.placements} placements "
-            f"[{s.space}], {s.smooth_pairs} smooth pairs, {s.solve_s:.2f} s"
-        )
+        print(_line(k, r))
     if len(report.results) < args.solutions:
-        print(f"only {len(report.results)} distinct solutions exist (asked for {args.solutions})")
+        print(f"only {len(report.results)} distinct solutions found (asked for {args.solutions})")
+    if report.interrupted:
+        print(f"interrupted: saved the best complete tiling found so far to {report.out}")
+        return 130
     print(f"wrote {report.out} in {report.seconds:.2f} s")
     return 0 if report.success else 1
+
+
+def _line(k: int, r: Any) -> str:
+    """One summary line of a solution: status, tiles by kind, triangles against the bound."""
+    s = r.stats
+    kinds = r.kind_counts()
+    tri = f"{s.triangles} triangles"
+    if s.lower_bound is not None:
+        tri += (f" = lower bound {s.lower_bound}, proven minimal" if s.gap == 0 else
+                f", lower bound {s.lower_bound}, gap {s.gap}")
+    return (f"solution {k}: {s.status}{' (proven)' if s.proven else ''} via {s.method} - "
+            f"{s.tiles} tiles ({kinds['square']} squares, {kinds['rhombus60']} rhombus60, "
+            f"{kinds['rhombus30']} rhombus30, {tri}), {s.placements} placements "
+            f"[{s.space}], {s.smooth_pairs} smooth pairs, {s.solve_s:.2f} s")

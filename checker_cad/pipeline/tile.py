@@ -22,7 +22,7 @@ from typing import Any, Callable, Sequence
 from checker_cad.fabrication.exporters import file_names
 
 __all__ = ["SOLUTION_FILES", "TileReport", "make_boundary", "read_control", "tile_to_folder",
-           "write_outputs"]
+           "validate_options", "write_outputs"]
 
 # the package's one logger
 log = logging.getLogger("checker_cad.pipeline")
@@ -54,6 +54,11 @@ class TileReport:
     def success(self) -> bool:
         return all(r.stats.success for r in self.results)
 
+    @property
+    def interrupted(self) -> bool:
+        """The run was stopped by Ctrl-C (the files hold the best tiling found until then)."""
+        return any(r.stats.interrupted for r in self.results)
+
     def to_json(self) -> dict[str, Any]:
         """Per solution its statistics and kind counts (the tilings are in the files)."""
         return {
@@ -63,7 +68,9 @@ class TileReport:
                            "method": r.stats.method, "tiles": r.stats.tiles,
                            "kinds": r.kind_counts(), "triangles": r.stats.triangles,
                            "placements": r.stats.placements, "space": r.stats.space,
-                           "smooth_pairs": r.stats.smooth_pairs, "solve_s": r.stats.solve_s}
+                           "smooth_pairs": r.stats.smooth_pairs, "solve_s": r.stats.solve_s,
+                           "lower_bound": r.stats.lower_bound, "gap": r.stats.gap,
+                           "interrupted": r.stats.interrupted}
                           for r in self.results],
         }
 
@@ -159,7 +166,7 @@ def _remove_stale_solutions(out: Path, keep: int) -> None:
 
 
 def write_outputs(result: Any, out: Path, *, lam: float = 0.5, solution: int = 1) -> list[Path]:
-    """Write the six output files of one tiling into ``out`` (atomically)."""
+    """Write the six output files of one tiling into ``out`` (each atomically)."""
     from checker_cad.io import write_obj, write_pattern_json
     from checker_cad.tiling.tiling_json import write_tiling_json
 
@@ -181,6 +188,59 @@ def write_outputs(result: Any, out: Path, *, lam: float = 0.5, solution: int = 1
     written.append(write_pattern_dxf(out / "pattern.dxf", pattern, tiles_xy=tiles_xy))
     return [Path(w) for w in written]
 
+
+def _write_staged(results: list[Any], out: Path, *, lam: float, solutions: int) -> None:
+    """Write every solution folder into a staging folder inside ``out``, then move the files
+    into place: a run that fails while writing leaves an earlier run's files untouched."""
+    import shutil
+    import tempfile
+
+    stage = Path(tempfile.mkdtemp(prefix=".tile-staging-", dir=out))
+    try:
+        folders = [(stage, out, results[0], 1)]
+        if solutions > 1:
+            folders += [(stage / f"solution_{k}", out / f"solution_{k}", r, k)
+                        for k, r in enumerate(results, start=1)]
+        for src, _, r, k in folders:
+            write_outputs(r, src, lam=lam, solution=k)
+        for src, dst, _, _ in folders:
+            dst.mkdir(parents=True, exist_ok=True)
+            for f in src.iterdir():
+                if f.is_file():
+                    f.replace(dst / f.name)  # atomic per file, after every file was written
+        _remove_stale_solutions(out, len(results) if solutions > 1 else 0)
+    finally:
+        shutil.rmtree(stage, ignore_errors=True)
+
+
+def validate_options(*, lam: float, time_limit: float, solutions: int, workers: int,
+                     style_weight: int, space: str, search: str) -> None:
+    """Check every option before anything is computed or written.
+
+    Raises
+    ------
+    ParameterError
+        An option outside its range (the message gives the range).
+    """
+    import math
+
+    from checker_cad.errors import ParameterError
+
+    checks = [
+        (isinstance(lam, (int, float)) and math.isfinite(lam) and 0.0 < lam < 1.0,
+         f"--lam must lie strictly between 0 and 1 (got {lam})"),
+        (isinstance(time_limit, (int, float)) and math.isfinite(time_limit) and time_limit > 0,
+         f"--time-limit must be a positive number of seconds (got {time_limit})"),
+        (int(solutions) >= 1, f"--solutions must be at least 1 (got {solutions})"),
+        (int(workers) >= 1, f"--workers must be at least 1 (got {workers})"),
+        (int(style_weight) == style_weight, f"--style-weight must be an integer (got {style_weight})"),
+        (space in ("auto", "p2", "4d"), f"--space must be auto, p2 or 4d (got {space})"),
+        (search in ("auto", "fixed", "portfolio"),
+         f"--search must be auto, fixed or portfolio (got {search})"),
+    ]
+    for ok, message in checks:
+        if not ok:
+            raise ParameterError(message)
 
 
 def tile_to_folder(
@@ -205,6 +265,7 @@ def tile_to_folder(
     warm_start: bool = True,
     lam: float = 0.5,
     status: Callable[[str], None] | None = None,
+    progress: Any = None,
 ) -> TileReport:
     """Tile a domain and write the files above into ``out``.
 
@@ -220,31 +281,63 @@ def tile_to_folder(
     solutions : int
         Distinct solutions wanted.
     time_limit, seed, workers, search, warm_start
-        :class:`~checker_cad.tiling.model.TilingParams` (``time_limit`` per solve).
+        :class:`~checker_cad.tiling.model.TilingParams`; ``time_limit`` bounds the whole
+        call (outline fitting, enumeration, model building, every phase and the writes).
     space : {"auto", "p2", "4d"}
     lam : float
         Pattern parameter.
     status : callable, optional
         ``status(text)`` is called as the run goes.
+    progress : ProgressLike, optional
+        A progress display (:mod:`checker_cad.pipeline.progress`): the phase, placements,
+        triangles / lower bound and elapsed time.
+
+    Every option is checked before anything is computed or written, and the files are
+    written through a staging folder, so a failed run never replaces part of an earlier
+    run's files. Ctrl-C keeps the best complete tiling found so far: it is written and
+    ``stats.interrupted`` is set.
 
     Returns
     -------
     TileReport
+
+    Raises
+    ------
+    ParameterError
+        An option out of range (before anything is written).
+    TilingSizeError
+        The domain would not fit in memory (refused before enumeration).
+    TilingTimeoutError
+        No complete tiling within the time limit (the message says what was tried).
     """
     from checker_cad.errors import ParameterError
     from checker_cad.pipeline.folders import make_folder
+    from checker_cad.pipeline.progress import or_null
     from checker_cad.tiling.model import TilingParams
     from checker_cad.tiling.solve import tile_solutions
 
+    t0 = time.perf_counter()
+    validate_options(lam=lam, time_limit=time_limit, solutions=solutions, workers=workers,
+                     style_weight=style_weight, space=space, search=search)
     say = status or (lambda text: None)
+    bar = or_null(progress)
+    task = bar.add_task("tiling", total=None, info="")
     out = Path(out)
-    make_folder(out, ParameterError)
     b = make_boundary(boundary=boundary, shape=shape, outline=outline, outline_size=outline_size,
                       holes=holes)
-    params = TilingParams(time_limit=time_limit, seed=seed, workers=workers, search=search,
-                          warm_start=warm_start)
-    t0 = time.perf_counter()
+    control_args = read_control(control)
+    _check_size(b, triangles=triangles, shape=shape, outline_size=outline_size)
+    make_folder(out, ParameterError)
+    # the writes get their share of the one time limit: 5 % (at least 0.3 s, at most 5 s)
+    reserve = min(5.0, max(0.3, 0.05 * time_limit))
+    params = TilingParams(time_limit=time_limit, reserve=reserve, started=t0, seed=seed,
+                          workers=workers, search=search, warm_start=warm_start)
     say(f"tiling: {len(b.dirs)} boundary edges, {len(b.holes)} holes ...")
+
+    def on_progress(phase: str, fig: dict) -> None:
+        info = _progress_text(fig)
+        bar.update(task, description=f"tiling: {phase}", info=info)
+        say(f"tiling: {phase} {info}")
 
     def on_solution(obj: float, t: float) -> None:
         say(f"tiling: solution with objective {obj:g} after {t:.1f} s ...")
@@ -252,12 +345,48 @@ def tile_to_folder(
     results = tile_solutions(
         b, max(1, solutions), triangles=triangles, symmetry=symmetry, style=style,
         style_weight=style_weight, params=params, space=space, on_solution=on_solution,
-        **read_control(control),
+        on_progress=on_progress, **control_args,
     )
+    bar.update(task, description="tiling: writing outputs")
     say("writing outputs ...")
-    write_outputs(results[0], out, lam=lam, solution=1)
-    if solutions > 1:
-        for k, r in enumerate(results, start=1):
-            write_outputs(r, out / f"solution_{k}", lam=lam, solution=k)
-    _remove_stale_solutions(out, len(results) if solutions > 1 else 0)
+    _write_staged(results, out, lam=lam, solutions=solutions)
     return TileReport(results, solutions, out, time.perf_counter() - t0)
+
+
+def _check_size(b: Any, *, triangles: bool, shape: str | None, outline_size: int | None) -> None:
+    """The tiler's size guard, with the largest ``--shape`` / ``--outline-size`` that fits."""
+    import re
+
+    from checker_cad.errors import TilingSizeError
+    from checker_cad.tiling.solve import check_size
+
+    try:
+        check_size(b, triangles=triangles)
+    except TilingSizeError as err:
+        scale = err.scale or 0.0
+        m = re.fullmatch(r"\s*([A-Za-z0-9]+):([0-9.]+)(?:x([0-9.]+))?\s*", shape or "")
+        if m:
+            dims = [float(g) for g in m.groups()[1:] if g]
+            fit = "x".join(f"{max(1, int(d * scale))}" for d in dims)
+            hint = f"; the largest that fits is about --shape {m.group(1)}:{fit}"
+        elif outline_size is not None:
+            hint = f"; the largest that fits is about --outline-size {max(4, int(outline_size * scale))}"
+        else:
+            hint = ""
+        raise TilingSizeError(str(err) + hint, estimate=err.estimate, available=err.available,
+                              scale=err.scale) from None
+
+
+def _progress_text(fig: dict) -> str:
+    """One line of the search's figures: placements, triangles / bound, elapsed time."""
+    parts = []
+    if fig.get("placements") is not None:
+        parts.append(f"{fig['placements']:,} placements")
+    if fig.get("triangles") is not None:
+        lb = fig.get("lower_bound")
+        parts.append(f"{fig['triangles']} triangles" + (f" (bound {lb})" if lb is not None else ""))
+    elif fig.get("lower_bound") is not None:
+        parts.append(f"triangle bound {fig['lower_bound']}")
+    if fig.get("elapsed") is not None:
+        parts.append(f"{fig['elapsed']:.1f} s")
+    return ", ".join(parts)

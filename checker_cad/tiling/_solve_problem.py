@@ -195,23 +195,23 @@ def check_size(boundary: Any, *, triangles: bool, space: str = "p2",
         largest linear scale of the domain that fits.
     """
     from checker_cad.errors import TilingSizeError
-    from checker_cad.tiling.bounds import available_memory, estimate_size
+    from checker_cad.tiling.bounds import estimate_size, memory_budget
 
     est = estimate_size(boundary, triangles=triangles)
     factor = 3 if space == "4d" else 1  # 4D models carry more points and rows
     need = est.bytes * factor
-    avail = int(memory if memory is not None else available_memory())
+    avail = int(memory if memory is not None else memory_budget())
     if need <= avail:
         return
     from checker_cad.tiling.bounds import BASE_BYTES
 
     scale = float(np.sqrt(max(avail - BASE_BYTES, 0) / max(need - BASE_BYTES, 1)))
+    fits = " (scale the domain, e.g. --outline-size, by that factor)"
     raise TilingSizeError(
         f"the domain is too big for this machine: about {est.tiles:,} tiles, {est.points:,} "
         f"candidate points and {est.placements:,} placements, an estimated {need / 2**30:.1f} GiB "
-        f"of memory against {avail / 2**30:.1f} GiB available; the largest domain that fits is "
-        f"about {scale:.2f} times this one in each direction (scale the shape's size or "
-        f"--outline-size by {scale:.2f})",
+        f"of memory against {avail / 2**30:.1f} GiB available to the tiler (the smaller of the free memory and CHECKER_CAD_TILING_MEMORY_GB, default 4); the largest domain that fits is "
+        f"about {scale:.3g} times this one in each direction{fits}",
         estimate=est, available=avail, scale=scale)
 
 

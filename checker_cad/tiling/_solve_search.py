@@ -111,10 +111,12 @@ class _Run:
     """One search: the deadline, the best complete tiling so far, the lower bound, the
     phases tried (for the time-out message) and the progress callback."""
 
-    def __init__(self, prob: _Problem, params: TilingParams, t0: float, on_progress) -> None:
+    def __init__(self, prob: _Problem, params: TilingParams, t0: float, on_progress,
+                 label: float | None = None) -> None:
         from checker_cad.tiling.bounds import triangle_lower_bound
 
         self.prob, self.params, self.t0 = prob, params, t0
+        self.label = params.time_limit if label is None else label  # the user's time limit
         self.deadline = t0 + params.time_limit
         self.best: NDArray[np.int64] | None = None
         self.best_pos = None
@@ -125,6 +127,11 @@ class _Run:
 
     def left(self) -> float:
         return self.deadline - time.perf_counter()
+
+    def room(self) -> bool:
+        """Enough time left to build the global model and search a little (measured: about
+        1 s per 12,000 placements to build)."""
+        return self.left() > self.prob.pl.n_placements / 12000.0 + 0.5
 
     def report(self, phase: str, triangles: int | None = None) -> None:
         if self.on_progress is not None:
@@ -166,10 +173,11 @@ class _Run:
 
 
 def _solve_once(prob: _Problem, params: TilingParams, bans, seed: int, t0: float,
-                on_solution=None, on_progress=None) -> tuple[TilingResult, NDArray[np.int64]]:
+                on_solution=None, on_progress=None, label: float | None = None
+                ) -> tuple[TilingResult, NDArray[np.int64]]:
     """One tiling (module docstring of :mod:`checker_cad.tiling.solve`); Ctrl-C returns the
     best complete tiling so far (``stats.interrupted``), or re-raises without one."""
-    run = _Run(prob, params, t0, on_progress)
+    run = _Run(prob, params, t0, on_progress, label)
     try:
         return _search(run, bans, seed, on_solution)
     except KeyboardInterrupt as err:
@@ -241,7 +249,7 @@ def _search(run: _Run, bans, seed: int, on_solution) -> tuple[TilingResult, NDAr
             hint, hint_ok, src = out, True, "cp-sat"
             fixed = params.search == "fixed"
     start, method = None, ""
-    if not big and run.left() > 0.5:
+    if not big and run.room():
         frac = 1.0 if not has_terms or not hint_ok else (
             (0.75 if src != "constructive" else 0.5) if only_tri else 0.4)
         run.report("global CP-SAT", None if run.best is None else int(pl.is_triangle[run.best].sum()))
@@ -276,6 +284,8 @@ def _rhombi_phase(run: _Run, bans, seed, on_solution, only_tri):
     pl = prob.pl
     rh = replace(prob, forbid=np.concatenate([prob.forbid, np.flatnonzero(pl.is_triangle)]),
                  style=None, pairs=None, weights=None, triangles=False)
+    if not run.room():
+        return None
     run.report("rhombi only")
     run.tried.append("the rhombi-only model")
     try:
@@ -292,7 +302,7 @@ def _rhombi_phase(run: _Run, bans, seed, on_solution, only_tri):
             return run.finish(sol.chosen, pos, status="OPTIMAL", proven=True, method="cp-sat",
                               objective=0.0, message="rhombi-only solution: 0 triangles is optimal")
         return sol.chosen
-    if run.left() < 0.5:
+    if not run.room():
         return None
     run.report("first tiling (CP-SAT)")
     run.tried.append("a first CP-SAT tiling with triangles")
@@ -307,7 +317,7 @@ def _rhombi_phase(run: _Run, bans, seed, on_solution, only_tri):
 def _last_chance(run: _Run, bans, seed, on_solution, fixed):
     """Nothing yet: the global search with the objective for the rest of the time."""
     prob, params = run.prob, run.params
-    if run.left() > 0.5:
+    if run.room():
         run.tried.append("the global CP-SAT model (rest of the time)")
         sol, pos = _global_solve(prob, replace(params, time_limit=run.left()), bans, seed,
                                  time.perf_counter(), None, fixed, on_solution,
@@ -365,7 +375,7 @@ def _no_tiling(run: _Run) -> TilingTimeoutError:
     """The error for a search that found no complete tiling in its time: what was tried,
     and only suggestions that are not already in use."""
     prob, params = run.prob, run.params
-    hints = [f"raise --time-limit (now {params.time_limit:g} s)"]
+    hints = [f"raise --time-limit (now {run.label:g} s)"]
     if not prob.triangles:
         hints.append("add --triangles")
     if prob.isos:
@@ -373,5 +383,5 @@ def _no_tiling(run: _Run) -> TilingTimeoutError:
     hints.append(f"try another --seed (now {params.seed})")
     tried = ", ".join(run.tried) if run.tried else "nothing (the time ran out while preparing)"
     return TilingTimeoutError(
-        f"no complete tiling found within {params.time_limit:g} s "
+        f"no complete tiling found within {run.label:g} s "
         f"({prob.pl.n_placements} placements); tried {tried}; " + ", or ".join(hints))

@@ -30,7 +30,7 @@ import numpy as np
 from checker_cad.tiling.lattice import loop_vertices, to_p2
 
 __all__ = ["TriangleBound", "triangle_lower_bound", "SizeEstimate", "estimate_size",
-           "available_memory"]
+           "available_memory", "memory_budget"]
 
 
 @dataclass(frozen=True)
@@ -111,6 +111,26 @@ def estimate_size(boundary: Any, *, triangles: bool) -> SizeEstimate:
     # twice the Euclidean area over an average tile of area ~3 (P^2 stretches sqrt3 to 2)
     tiles = int(float(boundary.area()) / 3.0) + 1
     return SizeEstimate(points, placements, tiles, BASE_BYTES + BYTES_PER_PLACEMENT * placements)
+
+
+#: the default memory budget of one tiling run (the issue's target: 10,000 tiles in 4 GiB);
+#: the environment variable ``CHECKER_CAD_TILING_MEMORY_GB`` overrides it
+DEFAULT_BUDGET = 4 * 2**30
+
+
+def memory_budget() -> int:
+    """Bytes one tiling run may use: the smaller of the available memory and the budget
+    (:data:`DEFAULT_BUDGET` or ``CHECKER_CAD_TILING_MEMORY_GB``)."""
+    import os
+
+    budget = DEFAULT_BUDGET
+    env = os.environ.get("CHECKER_CAD_TILING_MEMORY_GB")
+    if env:
+        try:
+            budget = int(float(env) * 2**30)
+        except ValueError:
+            pass
+    return min(budget, available_memory())
 
 
 def available_memory() -> int:

@@ -178,7 +178,7 @@ class _Search:
                 self.repairs = repairs
                 return True, np.flatnonzero(self.selected)
             steps += 1
-            if steps % 32 == 0 and time.perf_counter() > deadline:
+            if steps % 8 == 0 and time.perf_counter() > deadline:
                 break
             done, conflict = self.try_row(r) if self.cnt[r] > 0 else (False, np.array([r]))
             if done:
@@ -223,9 +223,11 @@ def _repair(S: _Search, partial: NDArray[np.int64], deadline: float, seed: int,
         region[open_rows] = True
         _, fr = _gather(S.col_ptr, S.col_rows, freed)
         region[fr] = True
-        own, r = _gather(S.col_ptr, S.col_rows, np.arange(pl.n_placements))
-        bad = np.bincount(own, weights=~region[r], minlength=pl.n_placements) > 0
+        bad = np.bincount(pl.cover_cols, weights=~region[pl.cover_rows],
+                          minlength=pl.n_placements) > 0
         cand = np.flatnonzero(~bad & ~S.off)
+        if deadline - time.perf_counter() < len(cand) / 15000.0 + 0.2:
+            break  # no time to build and solve this region
         status, sol = _solve_region(S, cand, np.flatnonzero(region), deadline, seed + fs.repairs)
         log.debug("repair %d: radius %.0f, %d freed tiles, %d candidates: %s", fs.repairs,
                   radius, len(freed), len(cand), status)
@@ -321,7 +323,7 @@ def front_tiling(
         fs.reason = "4D placements"
         return None, fs
     S = _Search(pl, off if off is not None else np.zeros(0, np.int64), seed)
-    budget = max_nodes if max_nodes is not None else pl.n_points // 4 + 200
+    budget = max_nodes if max_nodes is not None else pl.n_points // 40 + 20
     complete, tiles = S.run(deadline, budget)
     fs.greedy_repairs = S.repairs
     fs.greedy_tiles = int(len(tiles))

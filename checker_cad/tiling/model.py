@@ -53,6 +53,8 @@ class TilingParams:
     started : float or None
         ``time.perf_counter()`` at the start of the run (default: when ``tile`` is called),
         so that a caller's own preparation counts too.
+    reserve : float
+        Seconds of ``time_limit`` kept for the caller after the search (writing files).
     seed : int
         CP-SAT ``random_seed`` and the seed of the constructive warm start.
     workers : int
@@ -81,6 +83,7 @@ class TilingParams:
 
     time_limit: float = 60.0
     started: float | None = None
+    reserve: float = 0.0
     seed: int = 0
     workers: int = 2
     search: str = "auto"

@@ -44,6 +44,7 @@ from checker_cad.errors import ProjectionError, TilingInfeasibleError, TilingTim
 # CP-SAT, LNS (_solve_search). Every helper is re-exported (noqa: F401 for the ones no code here
 # uses), so all names of this module before the split stay importable from it
 from checker_cad.tiling._solve_problem import (  # noqa: F401
+    check_size,
     _SD,
     _lift_p2,
     _necessary_conditions,
@@ -65,7 +66,7 @@ from checker_cad.tiling.constraints import TilingSpec
 from checker_cad.tiling.model import TilingParams
 from checker_cad.tiling.result import TilingResult
 
-__all__ = ["tile", "tile_solutions", "as_boundary", "TilingParams", "TilingSpec"]
+__all__ = ["tile", "tile_solutions", "as_boundary", "check_size", "TilingParams", "TilingSpec"]
 
 log = logging.getLogger("checker_cad.tiling.solve")
 
@@ -135,7 +136,7 @@ def _tile_solutions(b: Any, k: int, spec: TilingSpec, params: TilingParams,
     counts from ``params.started`` (or now) and covers the enumeration and every solve;
     the time left is shared evenly by the solutions still to find."""
     t0 = params.started if params.started is not None else time.perf_counter()
-    deadline = t0 + params.time_limit
+    deadline = t0 + params.time_limit - params.reserve
     if on_progress is not None:
         on_progress("enumerating placements", {"elapsed": time.perf_counter() - t0})
     prob = _prepare(b, spec)
@@ -146,9 +147,10 @@ def _tile_solutions(b: Any, k: int, spec: TilingSpec, params: TilingParams,
         share = (deadline - ti) / (int(k) - i) if i else deadline - t0
         if i and share < 0.2:
             break
-        p_i = replace(params, time_limit=max(share, 0.05))
+        p_i = replace(params, time_limit=max(share, 0.05), reserve=0.0)
         try:
-            res, ids = _solve_once(prob, p_i, bans, params.seed + i, ti, on_solution, on_progress)
+            res, ids = _solve_once(prob, p_i, bans, params.seed + i, ti, on_solution, on_progress,
+                                   params.time_limit)
         except TilingInfeasibleError:
             if i == 0:
                 raise
