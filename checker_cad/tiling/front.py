@@ -77,8 +77,9 @@ class _Search:
         self.off = np.zeros(T, bool)
         self.off[np.asarray(off, dtype=np.int64)] = True
         self.rng = np.random.default_rng(seed)
-        # choice order at a row: rhombi before triangles, random among equals
-        self.pref = np.lexsort((self.rng.random(T), pl.is_triangle))
+        # choice order at a row: squares, then 60 and 30 degree rhombi, then triangles (a
+        # lattice-aligned fill closes most domains), random among equals
+        self.pref = np.lexsort((self.rng.random(T), pl.kind))
         self.pos = np.empty(T, np.int64)
         self.pos[self.pref] = np.arange(T)
         cy = pl.points[:, 2].astype(np.int64)[np.where(pl.corners >= 0, pl.corners, pl.corners[:, :1])]
