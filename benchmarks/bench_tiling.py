@@ -67,6 +67,41 @@ def cases(quick: bool):
                      {"triangles": True}, warm(60)))
     except Exception as err:  # pragma: no cover - reported, not fatal
         print(f"(outline/turtle cases skipped: {err})")
+    rows += outline_cases(quick)
+    return rows
+
+
+#: the paper's Table 1 (Gurobi, 16 cores) for the sizes the outline rows mimic
+PAPER = {"Fig. 18(a)": "211 tiles, 5.9 s", "Fig. 17(c)": "180 tiles, 49.6 s",
+         "Fig. 21(b)": "1,068 tiles, 53.5 s"}
+
+
+def outline_cases(quick: bool):
+    """Outlines drawn for issue 16 (non-zonogon, non-convex, with holes), first tiling in 10 s
+    and 30 s, next to the paper's Table 1 sizes."""
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+    from tests.tiling.test_front import blob_with_hole, facade, letter
+    from checker_cad.tiling.outline import outline_boundary
+    import numpy as np
+
+    t = np.linspace(0, 2 * np.pi, 200, endpoint=False)
+    r = 1 + 0.25 * np.cos(3 * t) + 0.1 * np.sin(5 * t)
+    blob = np.stack([r * np.cos(t), r * np.sin(t)], 1) * 100
+    p = lambda s: TilingParams(time_limit=s, workers=2)  # noqa: E731
+    rows = [
+        ("letter F, outline 40, triangles", letter(40), {"triangles": True}, p(10)),
+        ("blob 6x4 with a hole, triangles", blob_with_hole(6, 4), {"triangles": True}, p(10)),
+        ("facade 14x8, 3 windows, triangles", facade(1), {"triangles": True}, p(10)),
+        ("facade 28x16, 3 windows (~Fig. 18(a) size x2)", facade(2), {"triangles": True}, p(10)),
+        ("blob outline 40 (~Fig. 17(c) size), triangles", outline_boundary(blob, size=40), {"triangles": True}, p(30)),
+    ]
+    if not quick:
+        rows += [
+            ("facade 42x24, 3 windows (~Fig. 21(b) size)", facade(3), {"triangles": True}, p(30)),
+            ("blob outline 80 (~500 tiles), triangles", outline_boundary(blob, size=80), {"triangles": True}, p(30)),
+            ("blob outline 120 (~1,000 tiles), triangles", outline_boundary(blob, size=120), {"triangles": True}, p(30)),
+            ("blob 10x7 with a hole, triangles", blob_with_hole(10, 7), {"triangles": True}, p(30)),
+        ]
     return rows
 
 
@@ -76,7 +111,7 @@ def main(argv=None) -> int:
     ap.add_argument("--markdown", action="store_true", help="print a Markdown table")
     ap.add_argument("--only", default=None, help="run only the cases whose name contains this")
     args = ap.parse_args(argv)
-    head = ["case", "space", "placements", "tiles", "triangles", "status", "method", "smooth", "time s"]
+    head = ["case", "space", "placements", "tiles", "triangles", "bound", "status", "method", "smooth", "time s"]
     out = []
     for name, b, kw, params in cases(args.quick):
         if args.only and args.only not in name:
@@ -86,11 +121,11 @@ def main(argv=None) -> int:
             r = tile(b, params=params, **kw)
             ok = r.check().ok
             s = r.stats
-            row = [name, s.space, s.placements, s.tiles, s.triangles,
+            row = [name, s.space, s.placements, s.tiles, s.triangles, s.lower_bound,
                    s.status + ("" if ok else " BAD COVER") + (" proven" if s.proven else ""),
                    s.method, s.smooth_pairs, f"{time.perf_counter() - t:.2f}"]
         except TilingError as err:
-            row = [name, "", "", "", "", type(err).__name__, "", "", f"{time.perf_counter() - t:.2f}"]
+            row = [name, "", "", "", "", "", type(err).__name__, "", "", f"{time.perf_counter() - t:.2f}"]
         out.append(row)
         if args.markdown:
             if len(out) == 1:
@@ -98,7 +133,7 @@ def main(argv=None) -> int:
                 print("|" + "---|" * len(head))
             print("| " + " | ".join(str(x) for x in row) + " |", flush=True)
         else:
-            print("  ".join(f"{x!s:>{w}}" for x, w in zip(row, (44, 3, 7, 5, 4, 16, 17, 6, 7))), flush=True)
+            print("  ".join(f"{x!s:>{w}}" for x, w in zip(row, (44, 3, 7, 5, 4, 4, 16, 17, 6, 7))), flush=True)
     return 0
 
 

@@ -174,3 +174,45 @@ def test_cli_removes_stale_solution_folders_but_not_user_files(tmp_path):
     assert (out / "solution_2" / "notes.txt").read_text() == "mine"
     assert not (out / "solution_2" / "tiling.json").exists()
     assert json.loads((out / "tiling.json").read_text())["stats"]["tiles"] == 3
+
+
+def test_bad_lam_leaves_an_earlier_run_untouched(tmp_path, capsys):
+    out = tmp_path / "run"
+    assert main(["tile", "--shape", "hexagon:2", "--out", str(out)]) == 0
+    before = {p.name: p.read_bytes() for p in out.iterdir() if p.is_file()}
+    assert "tiling.json" in before
+    code = main(["tile", "--shape", "12gon:2", "--lam", "1.5", "--out", str(out)])
+    assert code == 2
+    assert "--lam" in capsys.readouterr().err
+    after = {p.name: p.read_bytes() for p in out.iterdir() if p.is_file()}
+    assert after == before  # nothing replaced, nothing added
+    assert not [p for p in out.iterdir() if p.name.startswith(".tile-staging")]
+
+
+def test_huge_shape_refused_up_front(tmp_path, capsys):
+    out = tmp_path / "huge"
+    code = main(["tile", "--shape", "12gon:80", "--time-limit", "5", "--out", str(out)])
+    assert code == 2
+    err = capsys.readouterr().err
+    assert "too big" in err and "placements" in err and "--shape 12gon:" in err
+    assert "Traceback" not in err
+    assert not out.exists() or not any(out.iterdir())
+
+
+def test_time_out_without_tiling_exits_1_and_names_no_given_option(tmp_path, capsys):
+    # an ellipse with a hole that the first-tiling search cannot finish in 2 s
+    from tests.tiling.test_front import blob_with_hole
+
+    b = blob_with_hole(10, 7)
+    hole = b.holes[0]
+    out = tmp_path / "t"
+    code = main(["tile", "--boundary", ",".join(str(d) for d in b.dirs),
+                 "--hole", ",".join(str(x) for x in hole.start) + ":" + ",".join(str(d) for d in hole.dirs),
+                 "--triangles", "--time-limit", "2", "--workers", "1", "--out", str(out)])
+    err = capsys.readouterr().err
+    if code == 0:  # solved after all: nothing to check about the time-out message
+        return
+    assert code == 1, err
+    assert "no complete tiling" in err and "tried" in err
+    assert "add --triangles" not in err  # already given
+    assert not (out / "tiling.json").exists()
