@@ -87,9 +87,13 @@ def run(args: argparse.Namespace) -> int:
     from checker_cad.errors import TilingTimeoutError
     from checker_cad.pipeline.tile import tile_to_folder
 
-    progress = Progress(SpinnerColumn(), TextColumn("{task.description}"),
-                        TextColumn("{task.fields[info]}"), TimeElapsedColumn(),
-                        console=Console(stderr=True), transient=True, disable=args.no_progress)
+    if sys.stderr.isatty():
+        progress: Any = Progress(SpinnerColumn(), TextColumn("{task.description}"),
+                                 TextColumn("{task.fields[info]}"), TimeElapsedColumn(),
+                                 console=Console(stderr=True), transient=True,
+                                 disable=args.no_progress)
+    else:  # a log, not a terminal: one line per phase, at most one every 2 s within it
+        progress = _LineProgress(disabled=args.no_progress)
     try:
         with progress:
             report = tile_to_folder(args.out, progress=progress, **options_from_args(args))
@@ -109,6 +113,34 @@ def run(args: argparse.Namespace) -> int:
         return 130
     print(f"wrote {report.out} in {report.seconds:.2f} s")
     return 0 if report.success else 1
+
+
+class _LineProgress:
+    """The progress protocol of :mod:`checker_cad.pipeline.progress` as plain stderr lines."""
+
+    def __init__(self, disabled: bool) -> None:
+        self.disabled, self.last, self.when = disabled, "", 0.0
+
+    def __enter__(self) -> "_LineProgress":
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        return None
+
+    def add_task(self, description: str, *, total: float | None = None, **fields: Any) -> int:
+        return 0
+
+    def update(self, task_id: Any, **fields: Any) -> None:
+        import sys
+        import time
+
+        desc = str(fields.get("description", self.last))
+        now = time.monotonic()
+        if self.disabled or (desc == self.last and now - self.when < 2.0):
+            return
+        self.last, self.when = desc, now
+        info = fields.get("info")
+        print(f"{desc}{' - ' + info if info else ''}", file=sys.stderr, flush=True)
 
 
 def _line(k: int, r: Any) -> str:
