@@ -428,7 +428,11 @@ def run_solver(solver: Any, model: Any, callback: Any = None) -> str:
             th.join(0.05)
     except KeyboardInterrupt:
         solver.stop_search()
-        th.join()
+        while th.is_alive():  # a second Ctrl-C must not leave the search running
+            try:
+                th.join(0.05)
+            except KeyboardInterrupt:
+                solver.stop_search()
         raise
     if "error" in box:
         raise box["error"]
