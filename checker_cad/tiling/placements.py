@@ -119,9 +119,9 @@ class Placements:
         12-bit mask of the slices at each point that lie inside the domain.
     shape : (T,) int16
         Shape of each placement (index into :data:`SHAPE_DIRS`).
-    corners : (T, 4) int64
+    corners : (T, 4) int32
         Point ids of the corners, counter-clockwise from the anchor (``-1`` pads triangles).
-    cover_rows, cover_cols : (nnz,) int64
+    cover_rows, cover_cols : (nnz,) int32
         Slice incidence: placement ``cover_cols[i]`` covers slice ``cover_rows[i] % 12`` at
         point ``cover_rows[i] // 12`` (corners; plus edges and interiors for ``"full"``).
     coverage : {"full", "corner"}
@@ -178,7 +178,7 @@ class Placements:
         """Placement ids of ``(shape (t,), anchor point id (t,))`` pairs; ``-1`` if absent."""
         shape = np.asarray(shape, dtype=np.int64)
         anchor = np.asarray(anchor, dtype=np.int64)
-        key = self.corners[:, 0] * 32 + self.shape
+        key = self.corners[:, 0].astype(np.int64) * 32 + self.shape
         order = np.argsort(key, kind="stable")
         ks = key[order]
         q = anchor * 32 + shape
@@ -352,6 +352,11 @@ def enumerate_placements(
         m = keep[cover_cols]
         cover_rows, cover_cols = cover_rows[m], remap[cover_cols[m]]
         shape, corners = shape[keep], corners[keep]
+    # compact storage: the incidence and the corners as int32 (half the memory of int64;
+    # ids stay far below 2^31), shapes as int16
+    cover_rows = cover_rows.astype(np.int32)
+    cover_cols = cover_cols.astype(np.int32)
+    corners = corners.astype(np.int32)
     res = Placements(
         space=space,
         points=pts,
