@@ -312,16 +312,13 @@ def tile_to_folder(
     """
     from checker_cad.errors import ParameterError
     from checker_cad.pipeline.folders import make_folder
-    from checker_cad.pipeline.progress import or_null
     from checker_cad.tiling.model import TilingParams
     from checker_cad.tiling.solve import tile_solutions
 
     t0 = time.perf_counter()
     validate_options(lam=lam, time_limit=time_limit, solutions=solutions, workers=workers,
                      style_weight=style_weight, space=space, search=search)
-    say = status or (lambda text: None)
-    bar = or_null(progress)
-    task = bar.add_task("tiling", total=None, info="")
+    say, bar, task, on_progress, on_solution = _callbacks(status, progress)
     out = Path(out)
     b = make_boundary(boundary=boundary, shape=shape, outline=outline, outline_size=outline_size,
                       holes=holes)
@@ -333,15 +330,6 @@ def tile_to_folder(
     params = TilingParams(time_limit=time_limit, reserve=reserve, started=t0, seed=seed,
                           workers=workers, search=search, warm_start=warm_start)
     say(f"tiling: {len(b.dirs)} boundary edges, {len(b.holes)} holes ...")
-
-    def on_progress(phase: str, fig: dict) -> None:
-        info = _progress_text(fig)
-        bar.update(task, description=f"tiling: {phase}", info=info)
-        say(f"tiling: {phase} {info}")
-
-    def on_solution(obj: float, t: float) -> None:
-        say(f"tiling: solution with objective {obj:g} after {t:.1f} s ...")
-
     results = tile_solutions(
         b, max(1, solutions), triangles=triangles, symmetry=symmetry, style=style,
         style_weight=style_weight, params=params, space=space, on_solution=on_solution,
@@ -351,6 +339,26 @@ def tile_to_folder(
     say("writing outputs ...")
     _write_staged(results, out, lam=lam, solutions=solutions)
     return TileReport(results, solutions, out, time.perf_counter() - t0)
+
+
+def _callbacks(status: Callable[[str], None] | None, progress: Any):
+    """``(say, bar, task, on_progress, on_solution)``: the run's reporting, on a status
+    callback and a progress display (either may be None)."""
+    from checker_cad.pipeline.progress import or_null
+
+    say = status or (lambda text: None)
+    bar = or_null(progress)
+    task = bar.add_task("tiling", total=None, info="")
+
+    def on_progress(phase: str, fig: dict) -> None:
+        info = _progress_text(fig)
+        bar.update(task, description=f"tiling: {phase}", info=info)
+        say(f"tiling: {phase} {info}")
+
+    def on_solution(obj: float, t: float) -> None:
+        say(f"tiling: solution with objective {obj:g} after {t:.1f} s ...")
+
+    return say, bar, task, on_progress, on_solution
 
 
 def _check_size(b: Any, *, triangles: bool, shape: str | None, outline_size: int | None) -> None:
