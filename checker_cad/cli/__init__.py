@@ -29,6 +29,7 @@ COMMANDS: dict[str, str] = {
     "panelize": "checker_cad.cli.panelize",
     "kit": "checker_cad.cli.kit",
     "verify": "checker_cad.cli.verify",
+    "study": "checker_cad.cli.study",
 }
 
 
