@@ -39,11 +39,30 @@ __all__ = [
     "FaceTooSmallError",
     "MeshKindError",
     "TilingTimeoutError",
+    "TooDenseError",
+    "OutputPathError",
+    "WriteError",
+    "InterruptedRunError",
+    "InternalError",
+    "EXIT_BAD_INPUT",
+    "exit_code",
 ]
+
+#: exit code of every :class:`CheckerCadError` unless the class says otherwise
+EXIT_BAD_INPUT = 2
 
 
 class CheckerCadError(Exception):
-    """Base class of every checker_cad error."""
+    """Base class of every checker_cad error.
+
+    Attributes
+    ----------
+    exit_code : int
+        What ``checker-cad`` exits with on this error (2: bad input or an output that cannot
+        be written; 130 / 143: interrupted by SIGINT / SIGTERM).
+    """
+
+    exit_code: int = EXIT_BAD_INPUT
 
 
 # --------------------------------------------------------------------------- mesh
@@ -185,7 +204,30 @@ class MeshingError(CheckerCadError, RuntimeError):
 
 
 class ExportError(CheckerCadError, RuntimeError):
-    """Writing an output file failed."""
+    """Writing an output file failed.
+
+    Attributes
+    ----------
+    path : str or None
+        The file (or folder) that could not be written.
+    errno : int or None
+        The operating system's error number (``errno.ENOSPC``: the disk is full), where known.
+    """
+
+    def __init__(self, message: str, *, path: str | None = None, errno: int | None = None) -> None:
+        super().__init__(message)
+        self.path = None if path is None else str(path)
+        self.errno = errno
+
+
+class OutputPathError(ExportError):
+    """The output folder cannot hold the outputs: it is a file, sits under a file, cannot be
+    created or written, or a folder has the name of an output file. Raised before any work."""
+
+
+class WriteError(ExportError):
+    """The operating system refused a write while the outputs were being saved (disk full,
+    quota, I/O error); nothing partial is left behind."""
 
 
 class BackendNotInstalledError(CheckerCadError, ImportError):
@@ -276,3 +318,37 @@ class ParameterError(CheckerCadError, ValueError):
 class ProjectionError(TilingError):
     """The integer projection P^2 cannot represent this domain's tiling; the 4D space can
     (``space="4d"``, CLI ``--space 4d``). ``space="auto"`` switches to 4D by itself."""
+
+
+class InterruptedRunError(CheckerCadError):
+    """The run was interrupted by SIGINT (Ctrl-C) or SIGTERM; no partial file was left.
+
+    Attributes
+    ----------
+    signum : int
+        The signal number; the exit code is ``128 + signum`` (130, 143).
+    """
+
+    def __init__(self, message: str, *, signum: int = 2) -> None:
+        super().__init__(message)
+        self.signum = int(signum)
+        self.exit_code = 128 + self.signum
+
+
+class InternalError(CheckerCadError, RuntimeError):
+    """A failure that no specific check anticipated (a bug: please report it with the input).
+
+    Attributes
+    ----------
+    original : BaseException
+        The exception that was raised (``--debug`` prints its traceback).
+    """
+
+    def __init__(self, message: str, *, original: BaseException) -> None:
+        super().__init__(message)
+        self.original = original
+
+
+def exit_code(err: BaseException) -> int:
+    """The documented exit code of an error (2 for a :class:`CheckerCadError` by default)."""
+    return int(getattr(err, "exit_code", EXIT_BAD_INPUT))

@@ -6,7 +6,9 @@ Each sub-command lives in its own module ``checker_cad.cli.<name>`` that defines
 * ``run(args) -> int``: calls ONE pipeline function (heavy imports inside), prints its
   summary and returns the exit code (0 success, 1 targets missed).
 
-:func:`main` maps errors to exit code 2 (bad input), with a one-line message and no traceback.
+:func:`main` maps every error to a :class:`~checker_cad.errors.CheckerCadError` and its exit
+code (2 bad input or an output that cannot be written, 130 / 143 interrupted by SIGINT /
+SIGTERM), with a one-line message and no traceback (``--debug``: with the traceback).
 
 ``main`` imports the modules lazily so that ``checker-cad --help`` stays fast.
 """
@@ -54,57 +56,127 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of the ``checker-cad`` console script."""
-    parser = build_parser()
-    args = parser.parse_args(argv)
-    logging.basicConfig(
-        level=logging.INFO if args.verbose else logging.WARNING,
-        format="%(levelname)s %(name)s: %(message)s",
-    )
-    if getattr(args, "_run", None) is None:
-        parser.print_help()
-        return 2
-    from checker_cad.errors import CheckerCadError
+#: the signals that interrupted the run (appended by :func:`_on_signal`)
+_SIGNAL: list[int] = []
 
+
+class _Signalled(KeyboardInterrupt):
+    """Raised by :func:`_on_signal`. A subclass, because CPython marks a plain
+    KeyboardInterrupt that escapes a nested ``exec`` (scipy's imports use one) as unhandled
+    and then exits by SIGINT (130) whatever ``main`` returned."""
+
+
+def _on_signal(signum: int, frame: object) -> None:
+    """SIGINT / SIGTERM: remember the signal, then unwind (atomic writers remove their
+    temporary files on the way out)."""
+    _SIGNAL.append(signum)
+    if len(_SIGNAL) == 1:  # a second signal while unwinding must not raise again
+        raise _Signalled
+
+
+def _install_signals() -> dict[int, object]:
+    """Route SIGINT and SIGTERM to :func:`_on_signal`; returns the previous handlers."""
     import signal
+
+    previous: dict[int, object] = {}
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        try:
+            previous[sig] = signal.signal(sig, _on_signal)
+        except ValueError:  # not in the main thread (embedded use)
+            pass
+    return previous
+
+
+def _restore_signals(previous: dict[int, object]) -> None:
+    import signal
+
+    for sig, handler in previous.items():
+        signal.signal(sig, handler)  # type: ignore[arg-type]
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``checker-cad`` console script.
+
+    Every failure ends as one line on stderr and an exit code (no traceback, unless
+    ``--debug`` is given anywhere on the command line): 2 for a
+    :class:`~checker_cad.errors.CheckerCadError` (bad input, an output that cannot be
+    written), 130 / 143 when interrupted by SIGINT / SIGTERM.
+    """
+    argv = list(sys.argv[1:] if argv is None else argv)
+    debug = "--debug" in argv
+    argv = [a for a in argv if a != "--debug"]
+    del _SIGNAL[:]
+    previous = _install_signals()
+    command = "checker-cad"
+    try:
+        parser = build_parser()
+        args = parser.parse_args(argv)
+        command = f"checker-cad {args.command}" if getattr(args, "command", None) else command
+        logging.basicConfig(
+            level=logging.INFO if args.verbose else logging.WARNING,
+            format="%(levelname)s %(name)s: %(message)s",
+        )
+        if getattr(args, "_run", None) is None:
+            parser.print_help()
+            return 2
+        return _run(args, command)
+    except BaseException as err:  # noqa: BLE001 - one line and an exit code, never a traceback
+        if isinstance(err, SystemExit) and not _SIGNAL:
+            raise  # argparse's exit (--help, a usage error)
+        return _report(_as_error(err), command, debug)
+    finally:
+        _restore_signals(previous)
+
+
+def _run(args: argparse.Namespace, command: str) -> int:
+    """Run a sub-command with user-facing warnings (no source paths)."""
     import warnings
 
     def _show(message, category, filename, lineno, file=None, line=None):  # noqa: ANN001
-        # user-facing warnings without source paths: "checker-cad CMD: warning: ..."
-        print(f"checker-cad {args.command}: warning: {message}", file=sys.stderr)
+        print(f"{command}: warning: {message}", file=sys.stderr)
 
     previous_show = warnings.showwarning
     warnings.showwarning = _show
-
-    def _terminate(signum: int, frame: object) -> None:
-        # turn SIGTERM into SystemExit so atomic writers remove their temporary files
-        raise SystemExit(128 + signum)
-
-    try:
-        previous = signal.signal(signal.SIGTERM, _terminate)
-    except ValueError:  # not in the main thread (embedded use)
-        previous = None
     try:
         return int(args._run(args) or 0)
-    except CheckerCadError as err:
-        print(f"checker-cad {args.command}: error: {err}", file=sys.stderr)
-        return 2
-    except KeyboardInterrupt:
-        print("checker-cad: interrupted", file=sys.stderr)
-        return 130
-    except OSError as err:  # a file that cannot be read or written
-        print(f"checker-cad {args.command}: error: {err}", file=sys.stderr)
-        return 2
-    except Exception as err:  # noqa: BLE001 - never a traceback for a user; -v logs it
-        logging.getLogger("checker_cad.cli").info("unexpected error", exc_info=True)
-        print(f"checker-cad {args.command}: error: unexpected {type(err).__name__}: {err} "
-              "(run with -v for the traceback)", file=sys.stderr)
-        return 2
     finally:
         warnings.showwarning = previous_show
-        if previous is not None:
-            signal.signal(signal.SIGTERM, previous)
+
+
+def _as_error(err: BaseException) -> Exception:
+    """Every failure as a :class:`~checker_cad.errors.CheckerCadError` carrying its evidence."""
+    from checker_cad.errors import CheckerCadError, InternalError, InterruptedRunError, WriteError
+
+    if _SIGNAL or isinstance(err, KeyboardInterrupt):
+        # a signal during an import surfaces as "ImportError: initialization failed"
+        signum = _SIGNAL[0] if _SIGNAL else 2
+        name = {2: "SIGINT", 15: "SIGTERM"}.get(signum, f"signal {signum}")
+        new: Exception = InterruptedRunError(f"interrupted by {name}; no partial file was left",
+                                             signum=signum)
+    elif isinstance(err, CheckerCadError):
+        return err
+    elif isinstance(err, OSError):
+        where = err.filename if err.filename is not None else None
+        new = WriteError(f"{err.strerror or err}" + (f": {where}" if where else ""),
+                         path=where, errno=err.errno)
+    else:
+        new = InternalError(f"unexpected {type(err).__name__}: {err} (a bug: run with --debug "
+                            "for the traceback and report it with the input)", original=err)
+    new.__cause__ = err
+    return new
+
+
+def _report(err: Exception, command: str, debug: bool) -> int:
+    """Print the one-line message (and, with ``--debug``, the traceback); the exit code."""
+    import traceback
+
+    from checker_cad.errors import exit_code
+
+    if debug:
+        traceback.print_exception(err.__cause__ or err)
+    text = " ".join(str(err).split())  # one line
+    print(f"{command}: error: {text}", file=sys.stderr)
+    return exit_code(err)
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -5,8 +5,30 @@ from __future__ import annotations
 import argparse
 import math
 
-__all__ = ["positive_float", "positive_int", "non_negative", "open_unit", "bbox_fraction",
-           "add_guard_options", "guard_kwargs"]
+from checker_cad.limits import (
+    DEFAULT_MAX_QUADS,
+    DEPTH_LIMIT,
+    RATIO_MAX,
+    RATIO_MIN,
+    SEED_MAX,
+    STYLE_WEIGHT_MAX,
+)
+
+__all__ = [
+    "add_guard_options",
+    "add_max_quads_option",
+    "aspect_ratio",
+    "bbox_fraction",
+    "depth",
+    "finite_float",
+    "guard_kwargs",
+    "non_negative",
+    "open_unit",
+    "positive_float",
+    "positive_int",
+    "seed",
+    "style_weight",
+]
 
 
 def _number(text: str) -> float:
@@ -16,6 +38,52 @@ def _number(text: str) -> float:
         raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
     if not math.isfinite(value):
         raise argparse.ArgumentTypeError(f"expected a finite number, got {text!r}")
+    return value
+
+
+def finite_float(text: str) -> float:
+    """Any finite number (``nan`` and ``inf`` are refused, naming the value)."""
+    return _number(text)
+
+
+def depth(text: str) -> float:
+    """The demo facade's bulge: a finite number of magnitude at most :data:`DEPTH_LIMIT`."""
+    value = _number(text)
+    if abs(value) > DEPTH_LIMIT:
+        raise argparse.ArgumentTypeError(f"expected a depth within +-{DEPTH_LIMIT:g} mm, got {text!r}")
+    return value
+
+
+def seed(text: str) -> int:
+    """A random seed: an integer in [0, 2**31 - 1]."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer seed, got {text!r}") from None
+    if not 0 <= value <= SEED_MAX:
+        raise argparse.ArgumentTypeError(f"a seed is an integer in [0, {SEED_MAX}], got {text!r}")
+    return value
+
+
+def style_weight(text: str) -> int:
+    """The tiler's style weight: an integer in [0, :data:`STYLE_WEIGHT_MAX`]."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer weight, got {text!r}") from None
+    if not 0 <= value <= STYLE_WEIGHT_MAX:
+        raise argparse.ArgumentTypeError(
+            f"the style weight is an integer in [0, {STYLE_WEIGHT_MAX}], got {text!r}")
+    return value
+
+
+def aspect_ratio(text: str) -> float:
+    """A black rectangle's aspect ratio, in [:data:`RATIO_MIN`, :data:`RATIO_MAX`] (as the
+    pipeline's ``--ratios`` check)."""
+    value = _number(text)
+    if not RATIO_MIN <= value <= RATIO_MAX:
+        raise argparse.ArgumentTypeError(
+            f"a black rectangle's aspect ratio must lie in [{RATIO_MIN:g}, {RATIO_MAX:g}], got {text!r}")
     return value
 
 
@@ -76,6 +144,14 @@ def add_guard_options(parser: argparse.ArgumentParser, *, orient: float | None =
                         help="diagonal guard: every diagonal of a control quad keeps at least F "
                              "times its input length, so orthogonality is not met by collapsing "
                              "a diagonal (default 0.1; 0 disables it; must be < 1)")
+
+
+def add_max_quads_option(parser: argparse.ArgumentParser) -> None:
+    """``--max-quads N``: refuse, before any work, a density estimated to exceed N quads."""
+    parser.add_argument("--max-quads", type=positive_int, default=DEFAULT_MAX_QUADS, metavar="N",
+                        help="refuse, before meshing, a density that would give more than N "
+                        f"control quads (default {DEFAULT_MAX_QUADS:,}; the message gives the "
+                        "estimate and the smallest edge length within the limit)")
 
 
 def guard_kwargs(args: argparse.Namespace) -> dict[str, float]:

@@ -13,7 +13,8 @@ from pathlib import Path
 from typing import Any
 
 from checker_cad.fabrication.exporters import KIT_KEYS, file_names
-from checker_cad.cli._args import open_unit, positive_float, positive_int
+from checker_cad.cli._args import add_max_quads_option, depth, open_unit, positive_float, \
+    positive_int
 
 __all__ = ["register", "run", "options_from_args", "DEMO_FILES"]
 
@@ -45,7 +46,8 @@ def register(subparsers: Any) -> argparse.ArgumentParser:
                         "panels need it)")
     parser.add_argument("--width", type=positive_float, default=12000.0, help="facade width in mm")
     parser.add_argument("--height", type=positive_float, default=6000.0, help="facade height in mm")
-    parser.add_argument("--depth", type=float, default=1200.0, help="facade bulge in mm")
+    parser.add_argument("--depth", type=depth, default=1200.0, help="facade bulge in mm")
+    add_max_quads_option(parser)
     parser.add_argument("--max-iter", type=positive_int, default=200, help="optimizer steps (default 200)")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     return parser
@@ -54,7 +56,8 @@ def register(subparsers: Any) -> argparse.ArgumentParser:
 def options_from_args(args: argparse.Namespace) -> dict[str, Any]:
     """The keyword arguments of :func:`checker_cad.pipeline.demo.run_demo`."""
     return {name: getattr(args, name) for name in ("edge_length", "thickness", "lam", "gap",
-                                                    "width", "height", "depth", "max_iter")}
+                                                    "width", "height", "depth", "max_iter")} | {
+        "max_quads": args.max_quads}
 
 
 def run(args: argparse.Namespace) -> int:

@@ -17,6 +17,8 @@ from typing import Any
 from checker_cad.fabrication.exporters import KIT_KEYS, file_names
 from checker_cad.cli._args import (
     add_guard_options,
+    add_max_quads_option,
+    aspect_ratio,
     bbox_fraction,
     guard_kwargs,
     non_negative,
@@ -52,9 +54,7 @@ def register(subparsers: Any) -> argparse.ArgumentParser:
                       help="target control-mesh edge length, in the input's units")
     dens.add_argument("--n-faces", type=positive_int, metavar="N",
                       help="target number of control quads instead (default about 400)")
-    parser.add_argument("--max-quads", type=positive_int, default=500_000, metavar="N",
-                        help="refuse, before meshing, a density estimated (area / L^2) to give "
-                             "more control quads than this (default 500000)")
+    add_max_quads_option(parser)
     parser.add_argument("--planar", action="store_true", help="also make the white quads planar")
     parser.add_argument("--tolerance", type=bbox_fraction, default=None, metavar="REL",
                         help="with --planar: keep the control mesh within REL x the bounding-box "
@@ -63,7 +63,7 @@ def register(subparsers: Any) -> argparse.ArgumentParser:
                              "first, the drift is reported)")
     parser.add_argument("--thickness", type=positive_float, metavar="T",
                         help="panel thickness in the input's units (default: 10%% of the edge length)")
-    parser.add_argument("--ratio", type=positive_float, metavar="R",
+    parser.add_argument("--ratio", type=aspect_ratio, metavar="R",
                         help="aspect ratio of every black rectangle (diagonal ratio target)")
     parser.add_argument("--lam", type=open_unit, default=0.5,
                         help="pattern parameter lambda in (0, 1) (default 0.5: edge midpoints)")

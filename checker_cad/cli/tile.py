@@ -11,7 +11,7 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
-from checker_cad.cli._args import positive_float, positive_int
+from checker_cad.cli._args import positive_float, positive_int, seed, style_weight
 
 __all__ = ["register", "run", "options_from_args", "write_outputs"]
 
@@ -38,14 +38,14 @@ def register(subparsers: Any) -> argparse.ArgumentParser:
                    help="rot2|rot3|rot4|rot6|rot12|mirror-x|mirror-y|mirror-d|mirror-a|mirror@DEG, "
                    "comma-separated to combine")
     p.add_argument("--style", choices=["smooth", "fractured"], default=None, help="global style (Eq. 10)")
-    p.add_argument("--style-weight", type=int, default=1, help="weight of the style term")
+    p.add_argument("--style-weight", type=style_weight, default=1, help="weight of the style term")
     p.add_argument("--control", metavar="FILE.json", default=None,
                    help='local control: {"enforce": [tile...], "forbid": [tile...], '
                    '"weights": [[tile, w]...]}, a tile being its 3-4 corners [[A,B,C,D], ...] CCW')
     p.add_argument("--solutions", type=positive_int, default=1, metavar="K", help="K distinct solutions")
     p.add_argument("--time-limit", type=positive_float, default=60.0, metavar="S",
                    help="seconds per solve")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=seed, default=0)
     p.add_argument("--workers", type=positive_int, default=2, help="CP-SAT workers")
     p.add_argument("--space", choices=["auto", "p2", "4d"], default="auto", help="placement space")
     p.add_argument("--search", choices=["auto", "fixed", "portfolio"], default="auto")
