@@ -312,7 +312,17 @@ class TilingTimeoutError(TilingError):
 
 
 class ParameterError(CheckerCadError, ValueError):
-    """A parameter is outside its valid range (the message gives the range)."""
+    """A parameter is outside its valid range (the message gives the range).
+
+    Attributes
+    ----------
+    evidence : dict
+        The offending value and the bound or estimate it was checked against.
+    """
+
+    def __init__(self, message: str, **evidence: Any) -> None:
+        super().__init__(message)
+        self.evidence = evidence
 
 
 class ProjectionError(TilingError):

@@ -317,25 +317,12 @@ def shape_area(shape: Any) -> float:
 
 # ------------------------------------------------------------------------------ mesh files
 def _read_obj(path: Path) -> tuple[np.ndarray, list[list[int]]]:
-    verts: list[list[float]] = []
-    faces: list[list[int]] = []
-    with open(path, encoding="utf-8", errors="replace") as fh:
-        for lineno, line in enumerate(fh, 1):
-            parts = line.split()
-            if not parts:
-                continue
-            if parts[0] == "v":
-                try:
-                    verts.append([float(x) for x in parts[1:4]])
-                except ValueError as err:
-                    raise CadInputError(f"{path}:{lineno}: bad vertex line {line.strip()!r}") from err
-            elif parts[0] == "f":
-                idx = []
-                for tok in parts[1:]:
-                    i = int(tok.split("/")[0])
-                    idx.append(i - 1 if i > 0 else len(verts) + i)
-                faces.append(idx)
-    return np.asarray(verts, dtype=np.float64).reshape(-1, 3), faces
+    """The one OBJ parser (:func:`checker_cad.io.obj.read_obj_arrays`: refuses binary and
+    UTF-16 files, bad numbers and indices, with the line)."""
+    from checker_cad.io.obj import read_obj_arrays
+
+    V, faces, _ = read_obj_arrays(path)
+    return V, faces
 
 
 def _read_off(path: Path) -> tuple[np.ndarray, list[list[int]]]:

@@ -60,6 +60,9 @@ class MeshProjector:
     def project(self, P: np.ndarray, **_: Any) -> Projection:
         """Closest points on the triangles (keyword options of the B-rep version are ignored)."""
         P = np.asarray(P, dtype=np.float64).reshape(-1, 3)
+        if len(P) == 0:  # e.g. a mesh without interior vertices
+            return Projection(np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0, np.int64),
+                              np.zeros((0, 2)), np.zeros(0))
         _, near = self._tree.query(P, k=self.k)
         cand = self._sample_tri[near.reshape(len(P), -1)]
         Q = closest_point_on_triangles(

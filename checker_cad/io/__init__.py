@@ -1,6 +1,7 @@
 """File input and output: quad OBJ, pattern JSON and atomic writes."""
 
-from checker_cad.io.atomic import atomic_path, atomic_write_bytes, atomic_write_json, atomic_write_text
+from checker_cad.io.atomic import atomic_path, atomic_write_bytes, atomic_write_json, \
+    atomic_write_text, check_output_folder, staged_outputs
 from checker_cad.io.obj import read_obj, write_obj
 from checker_cad.io.pattern_json import read_pattern_json, write_pattern_json
 
@@ -9,6 +10,8 @@ __all__ = [
     "atomic_write_bytes",
     "atomic_write_json",
     "atomic_write_text",
+    "check_output_folder",
+    "staged_outputs",
     "read_obj",
     "write_obj",
     "read_pattern_json",

@@ -33,12 +33,14 @@ def read_obj_arrays(path: str | os.PathLike[str]) -> tuple[np.ndarray, list[list
     Raises
     ------
     MeshFormatError
-        Unreadable numbers or references to missing vertices.
+        Not a text file (binary, UTF-16), unreadable numbers or references to missing vertices.
     """
     p = str(path)
     verts: list[list[float]] = []
     faces: list[list[int]] = []
     lines: list[int] = []
+    _check_text(p)
+    records = 0
     try:
         fh = open(p, encoding="utf-8", errors="replace")
     except OSError as err:
@@ -48,6 +50,7 @@ def read_obj_arrays(path: str | os.PathLike[str]) -> tuple[np.ndarray, list[list
             line = raw.split("#", 1)[0].strip()
             if not line:
                 continue
+            records += 1
             tag, _, rest = line.partition(" ")
             if tag == "v":
                 parts = rest.split()
@@ -85,8 +88,34 @@ def read_obj_arrays(path: str | os.PathLike[str]) -> tuple[np.ndarray, list[list
                     idx.append(k - 1)
                 faces.append(idx)
                 lines.append(lineno)
+    if records and not verts and not faces:
+        raise MeshFormatError(f"{p} is not a text OBJ file: none of its {records} lines is a "
+                              "'v' or 'f' record", path=p)
     V = np.asarray(verts, dtype=np.float64).reshape(-1, 3)
     return V, faces, lines
+
+
+#: byte-order marks of the encodings an OBJ file must not be in
+_WIDE_BOMS = (b"\xff\xfe", b"\xfe\xff", b"\x00\x00\xfe\xff")
+
+
+def _check_text(p: str) -> None:
+    """Refuse a binary or UTF-16/32 file before parsing it (it would read as an empty mesh).
+
+    Raises
+    ------
+    MeshFormatError
+    """
+    try:
+        with open(p, "rb") as fh:
+            head = fh.read(1 << 16)
+    except OSError as err:
+        raise MeshFormatError(f"cannot open mesh file {p!r}: {err.strerror}", path=p) from err
+    if head.startswith(_WIDE_BOMS) or b"\x00" in head:
+        kind = "UTF-16/32 text" if head.startswith(_WIDE_BOMS) or head[1:2] == b"\x00" else "binary"
+        raise MeshFormatError(
+            f"{p} is not a text OBJ file (it looks {kind}); save it as plain ASCII / UTF-8 OBJ",
+            path=p)
 
 
 def read_obj(path: str | os.PathLike[str], *, validate: bool = True) -> Any:

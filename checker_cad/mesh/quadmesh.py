@@ -9,6 +9,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from checker_cad.errors import (
+    DegenerateFaceError,
     EmptyMeshError,
     IndexOutOfRangeError,
     MeshValidationError,
@@ -103,7 +104,40 @@ def validate_quads(V: ArrayLike, F: Any) -> tuple[NDArray[np.float64], NDArray[n
             "vertices); fix or remove them",
             vertices=nonfinite[:20],
         )
+    _check_degenerate(Vf, Fi)
     return np.ascontiguousarray(Vf), np.ascontiguousarray(Fi)
+
+
+#: a quad whose diagonals are parallel to within this sine (all four corners collinear, or a
+#: bow-tie folded onto itself) has no normal and no area: it is refused
+DEGENERATE_SINE = 1e-10
+
+
+def _check_degenerate(V: NDArray[np.float64], F: NDArray[np.int64]) -> None:
+    """Refuse quads with a zero-length diagonal or parallel diagonals (collinear corners).
+
+    Raises
+    ------
+    DegenerateFaceError
+        Names the first such face, its vertices and how many there are.
+    """
+    d1 = V[F[:, 2]] - V[F[:, 0]]
+    d2 = V[F[:, 3]] - V[F[:, 1]]
+    n1 = np.linalg.norm(d1, axis=1)
+    n2 = np.linalg.norm(d2, axis=1)
+    cross = np.linalg.norm(np.cross(d1, d2), axis=1)
+    scale = max(float(np.max(np.maximum(n1, n2))), 1e-300)
+    short = np.minimum(n1, n2) <= 1e-12 * scale
+    parallel = cross <= DEGENERATE_SINE * n1 * n2
+    bad = np.flatnonzero(short | parallel)
+    if bad.size:
+        f = int(bad[0])
+        what = ("a zero-length diagonal" if short[f] else
+                "parallel diagonals (its corners are collinear, or it is folded onto itself)")
+        raise DegenerateFaceError(
+            f"face {f} = {F[f].tolist()} has {what}, so it has no area and no normal "
+            f"({bad.size} such faces); merge or remove degenerate quads first",
+            faces=bad[:20])
 
 
 class QuadMesh:

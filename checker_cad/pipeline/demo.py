@@ -16,6 +16,7 @@ from typing import Any
 import numpy as np
 
 from checker_cad.fabrication.exporters import KIT_KEYS, file_names
+from checker_cad.limits import DEFAULT_MAX_QUADS, DEPTH_LIMIT
 from checker_cad.pipeline.progress import ProgressLike, or_null
 
 __all__ = ["DEMO_FILES", "DemoReport", "run_demo"]
@@ -89,6 +90,7 @@ def run_demo(
     height: float = 6000.0,
     depth: float = 1200.0,
     max_iter: int = 200,
+    max_quads: int | None = DEFAULT_MAX_QUADS,
     progress: ProgressLike | None = None,
 ) -> DemoReport:
     """The demo pipeline as a function.
@@ -99,18 +101,34 @@ def run_demo(
         Output folder; only :data:`DEMO_FILES` are (over)written there, each atomically.
     edge_length, thickness, lam, gap, width, height, depth, max_iter
         See ``checker-cad demo --help`` (mm).
+    max_quads : int or None
+        Refuse, before any work, an ``edge_length`` estimated to give more control quads
+        (None: no limit).
     progress : ProgressLike, optional
         One task per stage.
 
     Returns
     -------
     DemoReport
+
+    Raises
+    ------
+    ParameterError
+        A value that is not a finite number in its range (the message names it).
+    TooDenseError
+        ``edge_length`` would give more than ``max_quads`` quads (with the estimate).
+    OutputPathError, WriteError
+        ``out`` cannot hold the files (before any work), or writing them failed (nothing
+        partial is left: the files are staged and moved into ``out`` together).
     """
     from checker_cad.adapters import facade_surface, uv_grid_mesh
+    from checker_cad.io import check_output_folder, staged_outputs
 
     t_start = time.perf_counter()
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
+    _check_demo_values(edge_length=edge_length, thickness=thickness, lam=lam, gap=gap,
+                       width=width, height=height, depth=depth, max_iter=max_iter)
+    _check_density(width, height, depth, edge_length, max_quads)
+    out = check_output_folder(out, DEMO_FILES)
     bar = _Bar(or_null(progress))
     timings: dict[str, float] = {}
 
@@ -140,9 +158,10 @@ def run_demo(
     optimizer["max_distance_to_surface"] = float(dist.max())
 
     t0 = time.perf_counter()
-    kit = _write_files(out, mesh, pattern, metrics, normals, thickness, gap, bar, extra={
-        "optimizer": optimizer, "control_mesh": info.to_dict(),
-        "surface": {"width": width, "height": height, "depth": depth}})
+    with staged_outputs(out, DEMO_FILES) as stage:
+        kit = _write_files(stage, mesh, pattern, metrics, normals, thickness, gap, bar, extra={
+            "optimizer": optimizer, "control_mesh": info.to_dict(),
+            "surface": {"width": width, "height": height, "depth": depth}})
     timings["kit"] = time.perf_counter() - t0
 
     return DemoReport(
@@ -158,6 +177,62 @@ def run_demo(
         files=list(DEMO_FILES), out=str(out), timings=timings,
         time_s=time.perf_counter() - t_start,
     )
+
+
+def _check_demo_values(**values: Any) -> None:
+    """Refuse a value that is not a finite number in its range, naming it (``nan`` too).
+
+    Raises
+    ------
+    ParameterError
+    """
+    import math
+
+    from checker_cad.errors import ParameterError
+
+    for name, v in values.items():
+        if v is None and name == "gap":
+            continue
+        ok = isinstance(v, (int, float)) and math.isfinite(float(v))
+        if ok and name == "lam":
+            ok = 0.0 < float(v) < 1.0
+        elif ok and name == "depth":
+            ok = abs(float(v)) <= DEPTH_LIMIT
+        elif ok and name == "max_iter":
+            ok = float(v) >= 0 and float(v) == int(v)
+        elif ok:
+            ok = float(v) > 0
+        if not ok:
+            want = {"lam": "a number in (0, 1)", "depth": f"a finite number within +-{DEPTH_LIMIT:g}",
+                    "max_iter": "an integer >= 0"}.get(name, "a finite number > 0")
+            raise ParameterError(f"demo: {name.replace('_', '-')} must be {want}, got {v!r}",
+                                 name=name, value=v)
+
+
+def _check_density(width: float, height: float, depth: float, edge_length: float,
+                   max_quads: int | None) -> None:
+    """Refuse, before any work, a grid estimated to exceed ``max_quads`` quads.
+
+    The estimate is the facade's area (the bulge adds at most its depth to both sides' arc
+    lengths) over ``edge_length ** 2``.
+
+    Raises
+    ------
+    TooDenseError
+    """
+    from checker_cad.errors import TooDenseError
+
+    if max_quads is None:
+        return
+    area = (float(width) + 2 * abs(float(depth))) * (float(height) + 2 * abs(float(depth)))
+    estimate = area / float(edge_length) ** 2
+    if estimate > max_quads:
+        h_min = float(np.sqrt(area / max_quads))
+        raise TooDenseError(
+            f"--edge-length {float(edge_length):g} would give about {estimate:,.0f} control quads "
+            f"on the {width:g} x {height:g} mm facade; the limit is {int(max_quads):,} "
+            f"(--max-quads): use --edge-length {h_min:.3g} or more, or raise --max-quads",
+            estimate=int(min(estimate, 2**62)), limit=int(max_quads), min_edge_length=h_min)
 
 
 def _optimise_on_surface(face: Any, mesh0: Any, max_iter: int, bar: _Bar) -> tuple[Any, Any, int]:

@@ -21,11 +21,13 @@ command's files.
 from __future__ import annotations
 
 import math
+import time
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 from checker_cad.fabrication.exporters import file_names
+from checker_cad.limits import RATIO_LIMIT as _RATIO_LIMIT
 from checker_cad.io.jsonsafe import json_safe
 from checker_cad.pipeline.progress import ProgressLike
 from checker_cad.pipeline.retry import DEFAULT_MAX_ITER, Attempts, LadderOutcome, Rung, run_ladder
@@ -38,8 +40,9 @@ OUTPUT_FILES = file_names("control", "pattern", "report")
 PREVIEW_MAX_FACES = 5000
 
 #: diagonal ratios outside [1/RATIO_LIMIT, RATIO_LIMIT] are rejected up front: a black
-#: rectangle 1000 times longer than wide is no panel, and LM ran 100 steps into nothing (QA F7)
-RATIO_LIMIT = 1e3
+#: rectangle 1000 times longer than wide is no panel, and LM ran 100 steps into nothing (QA F7);
+#: the one definition is :data:`checker_cad.limits.RATIO_LIMIT` (panelize --ratio uses it too)
+RATIO_LIMIT = _RATIO_LIMIT
 
 PLANARITY_NOTE = (
     "max_planarity: largest distance of a 4-corner white-face corner from its best-fit "
@@ -275,6 +278,7 @@ class OptimizeReport:
     wall_s_total: float
     preview: str | None = None
     out: Path | None = None
+    wall_s_command: float | None = None
 
     @property
     def success(self) -> bool:
@@ -348,23 +352,26 @@ def optimize_mesh(mesh_path: str | Path, out: str | Path, *,
     MeshFormatError, SolverError, TargetError
         Bad input, before any work.
     """
-    from checker_cad.errors import MeshFormatError, SolverError
-    from checker_cad.io import read_obj
+    from checker_cad.errors import MeshFormatError
+    from checker_cad.io import check_output_folder, read_obj
     from checker_cad.mesh import checkerboard_pattern, pattern_metrics
 
+    t_start = time.perf_counter()
     opts = MeshOptions(**options)
     path = Path(mesh_path)
     if not path.is_file():
         raise MeshFormatError(f"input mesh {str(path)!r} does not exist or is not a file",
                               path=str(path))
     opts.check()
+    out = check_output_folder(out, OUTPUT_FILES + ("preview.png",))
+    t_read = time.perf_counter()
     mesh = read_obj(path)
+    read_s = time.perf_counter() - t_read
     ratios = parse_ratios(opts.ratios, mesh.n_faces)
     fixed = parse_fix(opts.fix)
-    out = Path(out)
-    if out.exists() and not out.is_dir():
-        raise SolverError(f"--out {str(out)!r} exists and is not a folder")
-    attempts = Attempts(mesh, opts.solver_kwargs(ratios, fixed), opts.time_limit, progress)
+    budget = _solver_budget(opts.time_limit, time.perf_counter() - t_start, read_s, mesh.n_faces)
+    attempts = _Budgeted(mesh, opts.solver_kwargs(ratios, fixed), budget, progress)
+    attempts.step_s = _STEP_PER_READ * read_s
     outcome = run_ladder(attempts, opts.first_rung, auto=opts.reference == "auto",
                          decay_given=opts.decay is not None, close_given=opts.close is not None,
                          max_iter_given=opts.max_iter is not None)
@@ -373,26 +380,101 @@ def optimize_mesh(mesh_path: str | Path, out: str | Path, *,
     pattern = checkerboard_pattern(opt_mesh, lam=opts.lam)
     report = OptimizeReport(str(path), opts, outcome, opt_mesh, pattern,
                             pattern_metrics(pattern, opt_mesh), attempts.elapsed(), out=out)
-    _write(report, path, out)
+    _write(report, path, out, t_start)
+    report.wall_s_command = time.perf_counter() - t_start
     return report
 
 
-def _write(report: OptimizeReport, path: Path, out: Path) -> None:
-    """control.obj, pattern.json, preview.png (when wanted) and report.json."""
-    from checker_cad.io import atomic_write_json, write_obj, write_pattern_json
+#: the optimizer's first step and the files after it, in units of the time spent reading the
+#: mesh (measured at 100k quads: reading 1.5 s, one step with its set-up 5.6 s, pattern, metrics
+#: and files 6.7 s), so that the estimate follows the machine it runs on
+_STEP_PER_READ = 4.0
+_AFTER_PER_READ = 4.5
+#: seconds every run spends regardless of the size (imports, report)
+_FIXED_S = 0.3
 
-    out.mkdir(parents=True, exist_ok=True)
-    write_obj(out / "control.obj", report.mesh,
-              header=f"checker_cad optimized control mesh of {path.name}")
-    data = report.to_json()
-    brief = {k: data[k] for k in ("status", "message", "success", "iterations", "max_abs_cos",
-                                  "max_planarity", "max_ratio_error")}
-    write_pattern_json(out / "pattern.json", report.pattern, extra={"optimizer": brief})
+
+class _Budgeted(Attempts):
+    """Attempts that start no retry unless one more step fits in what is left (a step
+    overshoots the limit by its own length, the optimizer checking its clock after each)."""
+
+    step_s: float = 0.0
+
+    def remaining(self) -> float | None:
+        left = super().remaining()
+        return 0.0 if left is not None and left < self.step_s else left
+
+
+def _solver_budget(time_limit: float | None, elapsed: float, read_s: float,
+                   n_faces: int) -> float | None:
+    """The optimizer's share of the command's ``time_limit``.
+
+    The optimizer checks its clock after each step, so its share is what is left after reading
+    the mesh, minus one step (its overshoot) and the pattern and files that follow.
+
+    Parameters
+    ----------
+    time_limit : float or None
+        Seconds for the whole command (None: no limit).
+    elapsed : float
+        Seconds spent so far (options, reading).
+    read_s : float
+        Of which reading the mesh.
+    n_faces : int
+
+    Returns
+    -------
+    float or None
+
+    Raises
+    ------
+    ParameterError
+        Not even one step and the files fit in ``time_limit`` (the message gives the estimate).
+    """
+    from checker_cad.errors import ParameterError
+
+    if time_limit is None:
+        return None
+    after = (_STEP_PER_READ + _AFTER_PER_READ) * read_s + _FIXED_S
+    budget = float(time_limit) - elapsed - after
+    if budget < 0.0:
+        need = elapsed + after
+        raise ParameterError(
+            f"--time-limit {float(time_limit):g} s cannot hold one optimizer step and the output "
+            f"files of {n_faces:,} quads: they take about {need:.3g} s on this machine (estimated "
+            f"from the {read_s:.2g} s it took to read the mesh); give --time-limit {need * 1.2:.2g} "
+            "or more, or leave it out", time_limit=float(time_limit), estimate=need)
+    return budget
+
+
+def _preview_wanted(report: OptimizeReport, t_start: float) -> bool:
+    """``preview`` as given; by default up to :data:`PREVIEW_MAX_FACES` quads and only while
+    the time limit leaves room for it."""
     wanted = report.options.preview
-    if wanted if wanted is not None else report.mesh.F.shape[0] <= PREVIEW_MAX_FACES:
-        _render_preview(report, path, out)
-        report.preview = "preview.png"
-    atomic_write_json(out / "report.json", report.to_json())
+    if wanted is not None:
+        return bool(wanted)
+    limit = report.options.time_limit
+    if limit is not None and time.perf_counter() - t_start > 0.8 * float(limit):
+        return False
+    return report.mesh.F.shape[0] <= PREVIEW_MAX_FACES
+
+
+def _write(report: OptimizeReport, path: Path, out: Path, t_start: float) -> None:
+    """control.obj, pattern.json, preview.png (when wanted) and report.json, staged and moved
+    into ``out`` together; an old preview.png is removed when none is rendered."""
+    from checker_cad.io import atomic_write_json, staged_outputs, write_obj, write_pattern_json
+
+    with staged_outputs(out, OUTPUT_FILES + ("preview.png",)) as stage:
+        write_obj(stage / "control.obj", report.mesh,
+                  header=f"checker_cad optimized control mesh of {path.name}")
+        data = report.to_json()
+        brief = {k: data[k] for k in ("status", "message", "success", "iterations",
+                                      "max_abs_cos", "max_planarity", "max_ratio_error")}
+        write_pattern_json(stage / "pattern.json", report.pattern, extra={"optimizer": brief})
+        if _preview_wanted(report, t_start):
+            _render_preview(report, path, stage)
+            report.preview = "preview.png"
+        atomic_write_json(stage / "report.json", report.to_json())
 
 
 def _render_preview(report: OptimizeReport, path: Path, out: Path) -> None:

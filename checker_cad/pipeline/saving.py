@@ -263,7 +263,7 @@ def panelize(input_path: str | Path, out: str | Path, *, thickness: float | None
     input_path, out = Path(input_path), Path(out)
     if not input_path.is_file():
         raise CadInputError(f"input file not found: {input_path}")
-    make_folder(out, CadInputError)
+    make_folder(out, CadInputError, PANELIZE_FILES)
     bar = or_null(progress)
     task = bar.add_task("remesh", total=1, info=str(input_path.name))
     otask = bar.add_task("optimise", total=max_iter, info="")

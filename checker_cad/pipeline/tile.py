@@ -238,7 +238,7 @@ def tile_to_folder(
 
     say = status or (lambda text: None)
     out = Path(out)
-    make_folder(out, ParameterError)
+    make_folder(out, ParameterError, SOLUTION_FILES)
     b = make_boundary(boundary=boundary, shape=shape, outline=outline, outline_size=outline_size,
                       holes=holes)
     params = TilingParams(time_limit=time_limit, seed=seed, workers=workers, search=search,
