@@ -85,7 +85,7 @@ def write_kit_with_fallback(out: Path, result: Any, thickness: float, *, gap: fl
     ExportError
         No kit could be made (the message says what to try).
     """
-    from checker_cad.errors import ExportError
+    from checker_cad.errors import ExportError, WriteError
     from checker_cad.fabrication.kit import write_kit
 
     kw = dict(gap=gap, units=units, preview=True, control=result.mesh, title=title,
@@ -98,6 +98,8 @@ def write_kit_with_fallback(out: Path, result: Any, thickness: float, *, gap: fl
 
     try:
         return KitOutcome(attempt("auto"), "auto")
+    except WriteError:  # the disk, not the geometry: no other extrusion helps
+        raise
     except (ExportError, IndexError, ValueError) as err:
         log.warning("panel kit with plate prisms failed (%s); using extrusion='vertex'", err)
     try:

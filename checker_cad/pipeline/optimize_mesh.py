@@ -429,7 +429,8 @@ def _solver_budget(time_limit: float | None, elapsed: float, read_s: float,
     Raises
     ------
     ParameterError
-        Not even one step and the files fit in ``time_limit`` (the message gives the estimate).
+        Not even one step and the files fit in ``time_limit`` plus :func:`time_slack` (the
+        message gives the estimate).
     """
     from checker_cad.errors import ParameterError
 
@@ -437,14 +438,19 @@ def _solver_budget(time_limit: float | None, elapsed: float, read_s: float,
         return None
     after = (_STEP_PER_READ + _AFTER_PER_READ) * read_s + _FIXED_S
     budget = float(time_limit) - elapsed - after
-    if budget < 0.0:
-        need = elapsed + after
+    need = elapsed + after
+    if need > float(time_limit) + time_slack(float(time_limit)):
         raise ParameterError(
             f"--time-limit {float(time_limit):g} s cannot hold one optimizer step and the output "
             f"files of {n_faces:,} quads: they take about {need:.3g} s on this machine (estimated "
             f"from the {read_s:.2g} s it took to read the mesh); give --time-limit {need * 1.2:.2g} "
             "or more, or leave it out", time_limit=float(time_limit), estimate=need)
-    return budget
+    return max(budget, 0.0)
+
+
+def time_slack(time_limit: float) -> float:
+    """How far a command may overrun ``time_limit``: 10 % of it or 2 s, whichever is more."""
+    return max(0.1 * float(time_limit), 2.0)
 
 
 def _preview_wanted(report: OptimizeReport, t_start: float) -> bool:
