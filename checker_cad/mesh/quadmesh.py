@@ -114,7 +114,7 @@ DEGENERATE_SINE = 1e-10
 
 
 def _check_degenerate(V: NDArray[np.float64], F: NDArray[np.int64]) -> None:
-    """Refuse quads with a zero-length diagonal or parallel diagonals (collinear corners).
+    """Refuse quads with parallel diagonals (collinear corners, or folded onto themselves).
 
     Raises
     ------
@@ -127,13 +127,14 @@ def _check_degenerate(V: NDArray[np.float64], F: NDArray[np.int64]) -> None:
     n2 = np.linalg.norm(d2, axis=1)
     cross = np.linalg.norm(np.cross(d1, d2), axis=1)
     scale = max(float(np.max(np.maximum(n1, n2))), 1e-300)
+    # a zero-length diagonal (two corners at one point) is left to the optimizer's own check:
+    # remeshers build such quads at the seam of a closed face and weld them afterwards
     short = np.minimum(n1, n2) <= 1e-12 * scale
-    parallel = cross <= DEGENERATE_SINE * n1 * n2
-    bad = np.flatnonzero(short | parallel)
+    parallel = (cross <= DEGENERATE_SINE * n1 * n2) & ~short
+    bad = np.flatnonzero(parallel)
     if bad.size:
         f = int(bad[0])
-        what = ("a zero-length diagonal" if short[f] else
-                "parallel diagonals (its corners are collinear, or it is folded onto itself)")
+        what = "parallel diagonals (its corners are collinear, or it is folded onto itself)"
         raise DegenerateFaceError(
             f"face {f} = {F[f].tolist()} has {what}, so it has no area and no normal "
             f"({bad.size} such faces); merge or remove degenerate quads first",

@@ -1,4 +1,4 @@
-"""The output folder of a file-writing pipeline function, checked and made before any work."""
+"""The output folder of a file-writing pipeline function, checked before any work."""
 
 from __future__ import annotations
 
@@ -9,22 +9,22 @@ __all__ = ["make_folder"]
 
 
 def make_folder(out: Path, error: type[Exception], names: Iterable[str] = ()) -> None:
-    """Create ``out`` (and its parents); ``error`` when it is a file or cannot be made.
+    """Check, before any work, that ``out`` can receive the files ``names``.
+
+    The folder itself is made by the writers, so that a run refused later (bad input found
+    while reading) leaves no empty folder behind.
 
     Raises
     ------
     error
-        ``out`` is a file, or cannot be created.
+        ``out`` is a file.
     OutputPathError
         A folder in ``out`` has the name of one of the output files ``names``, or ``out`` lies
-        under a file or on a file system that cannot be written (:func:`check_output_folder`).
+        under a file or cannot be created or written
+        (:func:`~checker_cad.io.atomic.check_output_folder`).
     """
     from checker_cad.io.atomic import check_output_folder
 
     if out.exists() and not out.is_dir():
         raise error(f"--out {out} exists and is not a folder: give a folder path")
     check_output_folder(out, names)
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as err:
-        raise error(f"cannot create the output folder {out}: {err.strerror}") from err

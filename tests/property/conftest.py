@@ -19,5 +19,5 @@ def pytest_configure(config) -> None:  # noqa: ANN001
     config.addinivalue_line("markers", "hypothesis_long: the property-based tests (1,000 "
                             "examples each when selected with -m hypothesis_long)")
     long = os.environ.get("CHECKER_CAD_HYPOTHESIS") == "long" or \
-        "hypothesis_long" in (config.getoption("-m", default="") or "")
+        "hypothesis_long" in (getattr(config.option, "markexpr", "") or "")
     settings.load_profile("long" if long else "default")
