@@ -33,6 +33,7 @@ __all__ = [
     "CadInputError",
     "MeshingError",
     "ExportError",
+    "OutputLockedError",
     "BackendNotInstalledError",
     "NoFacesError",
     "OpenSurfaceError",
@@ -228,6 +229,20 @@ class OutputPathError(ExportError):
 class WriteError(ExportError):
     """The operating system refused a write while the outputs were being saved (disk full,
     quota, I/O error); nothing partial is left behind."""
+
+
+class OutputLockedError(ExportError):
+    """Another live run writes into the same output folder.
+
+    Attributes
+    ----------
+    pid : int
+        The process holding the lock.
+    """
+
+    def __init__(self, message: str, *, pid: int = 0) -> None:
+        super().__init__(message)
+        self.pid = int(pid)
 
 
 class BackendNotInstalledError(CheckerCadError, ImportError):

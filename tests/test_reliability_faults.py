@@ -50,7 +50,7 @@ def commands(tmp: Path) -> dict[str, tuple[list[str], tuple[str, ...], bool]]:
         "tile": (["tile", "--shape", "hexagon:2", "--time-limit", "10", "--workers", "1"],
                  tuple(SOLUTION_FILES), False),
         "panelize": (["panelize", str(mesh), "--method", "as-is", "--max-iter", "3",
-                      "--no-progress"], tuple(PANELIZE_FILES), False),
+                      "--no-progress"], tuple(PANELIZE_FILES), True),
     }
 
 
@@ -88,6 +88,8 @@ def check_clean(out: Path, names: tuple[str, ...], staged: bool, err: str, code:
     assert err.strip().splitlines()[-1].startswith(f"checker-cad {command}: error:")
     left = sorted(os.listdir(out)) if out.exists() else []
     assert [n for n in left if n.startswith(".")] == [], left  # no temp file or staging folder
+    beside = [n for n in os.listdir(out.parent) if n.startswith(f".{out.name}.")]
+    assert beside == [], beside  # no staging folder, half swap or lock beside it
     assert set(left) <= set(names) | {f"solution_{k}" for k in range(2, 10)}, left
     if staged:
         assert sorted(left) == sorted(names)

@@ -160,40 +160,6 @@ def test_check_output_folder(tmp_path):
     assert sorted(os.listdir(tmp_path)) == ["file", "o"]
 
 
-def test_staged_outputs_commit_together_and_remove_stale(tmp_path):
-    from checker_cad.io import staged_outputs
-
-    out = tmp_path / "o"
-    out.mkdir()
-    (out / "a.txt").write_text("old a")
-    (out / "b.png").write_text("old b")
-    (out / "mine.txt").write_text("user file")
-    with staged_outputs(out, ["a.txt", "b.png"]) as stage:
-        (stage / "a.txt").write_text("new a")
-        assert (out / "a.txt").read_text() == "old a"  # nothing moves before the end
-    assert (out / "a.txt").read_text() == "new a"
-    assert not (out / "b.png").exists()  # not written this time: the stale one is gone
-    assert (out / "mine.txt").read_text() == "user file"
-    assert sorted(os.listdir(out)) == ["a.txt", "mine.txt"]
-
-
-def test_staged_outputs_leave_nothing_on_failure(tmp_path):
-    from checker_cad.errors import WriteError
-    from checker_cad.io import staged_outputs
-
-    out = tmp_path / "new" / "o"
-    with pytest.raises(KeyboardInterrupt):
-        with staged_outputs(out, ["a.txt"]) as stage:
-            (stage / "a.txt").write_text("half")
-            raise KeyboardInterrupt
-    assert not (tmp_path / "new").exists()  # the folders it made are removed again
-    with pytest.raises(WriteError) as err:
-        with staged_outputs(out, ["a.txt"]):
-            raise OSError(errno.ENOSPC, "No space left on device")
-    assert err.value.errno == errno.ENOSPC and "no space left" in str(err.value)
-    assert not (tmp_path / "new").exists()
-
-
 def test_atomic_write_errors_are_write_errors(tmp_path, monkeypatch):
     from checker_cad.errors import WriteError
     from checker_cad.io import atomic_path, atomic_write_text

@@ -22,6 +22,7 @@ __all__ = [
     "depth",
     "finite_float",
     "guard_kwargs",
+    "joint_gap",
     "non_negative",
     "open_unit",
     "positive_float",
@@ -100,6 +101,17 @@ def non_negative(text: str) -> float:
     value = _number(text)
     if not value >= 0:
         raise argparse.ArgumentTypeError(f"expected a number >= 0, got {text!r}")
+    return value
+
+
+def joint_gap(text: str) -> float:
+    """A joint gap: a finite number > 0 (with no gap the panels touch: kit.stl would not be
+    watertight)."""
+    value = _number(text)
+    if not value > 0:
+        raise argparse.ArgumentTypeError(
+            f"the joint gap must be > 0 (with no gap neighbouring panels touch and kit.stl is "
+            f"not watertight), got {text!r}")
     return value
 
 

@@ -14,10 +14,7 @@ from pathlib import Path
 from typing import Any, Iterable, Iterator
 
 __all__ = ["atomic_path", "atomic_write_text", "atomic_write_bytes", "atomic_write_json",
-           "check_output_folder", "staged_outputs", "write_error"]
-
-#: prefix of the staging folders of :func:`staged_outputs` (inside the output folder)
-STAGING_PREFIX = ".checker-cad-staging-"
+           "check_output_folder", "write_error"]
 
 
 def _os_error(err: BaseException) -> OSError | None:
@@ -177,54 +174,3 @@ def check_output_folder(out: str | os.PathLike[str], names: Iterable[str] = ()) 
         raise OutputPathError(f"--out {out} cannot be written ({err.strerror or err} in {base})",
                               path=str(out), errno=err.errno) from err
     return out
-
-
-@contextlib.contextmanager
-def staged_outputs(out: str | os.PathLike[str], names: Iterable[str]) -> Iterator[Path]:
-    """Write a command's files into a staging folder, and move them into ``out`` together.
-
-    On success every staged file in ``names`` replaces its namesake in ``out``, and a file of
-    ``names`` this run did not write (``preview.png`` skipped on a large mesh) is removed, so
-    that no stale output stays beside the new ones. On any error (an interrupt too) the staging
-    folder is removed, ``out`` keeps its old files, and a folder this call created is removed
-    again if it is empty.
-
-    Parameters
-    ----------
-    out : path-like
-        The output folder (created if missing).
-    names : iterable of str
-        The files the command owns in ``out``; nothing else there is touched.
-
-    Yields
-    ------
-    Path
-        The staging folder (inside ``out``, hence on the same file system).
-    """
-    import shutil
-
-    out = Path(out)
-    names = tuple(names)
-    created = [p for p in (out, *out.parents) if not p.exists()]
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-        stage = Path(tempfile.mkdtemp(prefix=STAGING_PREFIX, dir=out))
-    except OSError as err:
-        raise write_error(err, out) from err
-    try:
-        yield stage
-        for name in names:
-            src, dst = stage / name, out / name
-            if src.exists():
-                os.replace(src, dst)
-            elif dst.is_file():
-                dst.unlink()
-    except BaseException as err:
-        shutil.rmtree(stage, ignore_errors=True)
-        for p in created:  # deepest first
-            with contextlib.suppress(OSError):
-                p.rmdir()
-        if _convertible(err):
-            raise write_error(err, out) from err
-        raise
-    shutil.rmtree(stage, ignore_errors=True)

@@ -118,65 +118,24 @@ def run_demo(
     TooDenseError
         ``edge_length`` would give more than ``max_quads`` quads (with the estimate).
     OutputPathError, WriteError
-        ``out`` cannot hold the files (before any work), or writing them failed (nothing
-        partial is left: the files are staged and moved into ``out`` together).
+        ``out`` cannot hold the files (before any work), or writing them failed (``out`` keeps
+        its previous complete run).
     """
-    from checker_cad.adapters import facade_surface, uv_grid_mesh
-    from checker_cad.io import check_output_folder, staged_outputs
+    from checker_cad.fabrication.kit import _check_values
+    from checker_cad.io import check_output_folder
+    from checker_cad.pipeline.folders import run_folder, run_id
 
-    t_start = time.perf_counter()
     _check_demo_values(edge_length=edge_length, thickness=thickness, lam=lam, gap=gap,
                        width=width, height=height, depth=depth, max_iter=max_iter)
     _check_density(width, height, depth, edge_length, max_quads)
-    out = check_output_folder(out, DEMO_FILES)
-    bar = _Bar(or_null(progress))
-    timings: dict[str, float] = {}
-
-    t0 = time.perf_counter()
-    tid = bar.task("facade surface", 2)
-    face = facade_surface(width, height, depth)
-    bar.advance(tid, 1)
-    mesh0, info = uv_grid_mesh(face, edge_length=edge_length)
-    bar.advance(tid, 2)
-    timings["surface_and_mesh"] = time.perf_counter() - t0
-
-    t0 = time.perf_counter()
-    stage1, result, iterations = _optimise_on_surface(face, mesh0, max_iter, bar)
-    timings["optimize"] = time.perf_counter() - t0
-    mesh = result.mesh
-    cos0, cos1 = float(stage1.max_abs_cos_initial), float(result.max_abs_cos)
-    before = float(np.degrees(np.arcsin(min(cos0, 1.0))))
-    after = float(np.degrees(np.arcsin(min(cos1, 1.0))))
-    optimizer = {"status": int(result.status), "message": str(result.message),
-                 "success": bool(result.success), "iterations": iterations,
-                 "max_abs_cos_initial": cos0, "max_abs_cos": cos1,
-                 "angle_error_before_deg": before, "angle_error_after_deg": after}
-
-    t0 = time.perf_counter()
-    pattern, metrics, normals, dist = _pattern(face, mesh, lam)
-    timings["pattern"] = time.perf_counter() - t0
-    optimizer["max_distance_to_surface"] = float(dist.max())
-
-    t0 = time.perf_counter()
-    with staged_outputs(out, DEMO_FILES) as stage:
-        kit = _write_files(stage, mesh, pattern, metrics, normals, thickness, gap, bar, extra={
-            "optimizer": optimizer, "control_mesh": info.to_dict(),
-            "surface": {"width": width, "height": height, "depth": depth}})
-    timings["kit"] = time.perf_counter() - t0
-
-    return DemoReport(
-        success=bool(result.success),
-        status_message=str(result.message) if result.success
-        else f"NOT converged (status {result.status}): {result.message}",
-        n_faces=int(mesh.n_faces), n_vertices=int(mesh.n_vertices), n_u=info.n_u, n_v=info.n_v,
-        mean_edge_length=float(mesh.mean_edge_length), iterations=iterations,
-        angle_error_before_deg=before, angle_error_after_deg=after,
-        max_distance=float(dist.max()), max_angle_dev_deg=float(metrics.max_angle_dev_deg),
-        n_black=int(pattern.n_black), n_white=int(pattern.n_white), n_panels=kit.n_panels,
-        thickness=float(thickness), gap=kit.gap, total_volume=kit.total_volume,
-        files=list(DEMO_FILES), out=str(out), timings=timings,
-        time_s=time.perf_counter() - t_start,
-    )
+    check_output_folder(out, DEMO_FILES)
+    _check_values(thickness, gap, None)
+    options = dict(edge_length=edge_length, thickness=thickness, lam=lam, gap=gap, width=width,
+                   height=height, depth=depth, max_iter=max_iter)
+    with run_folder(Path(out), run_id("demo", **options)) as run:
+        report = _run_demo(run, Path(out), progress=progress, **options)
+        run.commit()
+    return report
 
 
 def _check_demo_values(**values: Any) -> None:
@@ -235,6 +194,62 @@ def _check_density(width: float, height: float, depth: float, edge_length: float
             estimate=int(min(estimate, 2**62)), limit=int(max_quads), min_edge_length=h_min)
 
 
+def _run_demo(run: Any, out: Path, *, edge_length: float, thickness: float, lam: float,
+              gap: float | None, width: float, height: float, depth: float, max_iter: int,
+              progress: ProgressLike | None) -> DemoReport:
+    """The demo's stages, writing into the staging folder of ``run``."""
+    from checker_cad.adapters import facade_surface, uv_grid_mesh
+
+    t_start = time.perf_counter()
+    bar = _Bar(or_null(progress))
+    timings: dict[str, float] = {}
+
+    t0 = time.perf_counter()
+    tid = bar.task("facade surface", 2)
+    face = facade_surface(width, height, depth)
+    bar.advance(tid, 1)
+    mesh0, info = uv_grid_mesh(face, edge_length=edge_length)
+    bar.advance(tid, 2)
+    timings["surface_and_mesh"] = time.perf_counter() - t0
+
+    t0 = time.perf_counter()
+    stage1, result, iterations = _optimise_on_surface(face, mesh0, max_iter, bar)
+    timings["optimize"] = time.perf_counter() - t0
+    mesh = result.mesh
+    cos0, cos1 = float(stage1.max_abs_cos_initial), float(result.max_abs_cos)
+    before = float(np.degrees(np.arcsin(min(cos0, 1.0))))
+    after = float(np.degrees(np.arcsin(min(cos1, 1.0))))
+    optimizer = {"status": int(result.status), "message": str(result.message),
+                 "success": bool(result.success), "iterations": iterations,
+                 "max_abs_cos_initial": cos0, "max_abs_cos": cos1,
+                 "angle_error_before_deg": before, "angle_error_after_deg": after}
+
+    t0 = time.perf_counter()
+    pattern, metrics, normals, dist = _pattern(face, mesh, lam)
+    timings["pattern"] = time.perf_counter() - t0
+    optimizer["max_distance_to_surface"] = float(dist.max())
+
+    t0 = time.perf_counter()
+    kit = _write_files(run, mesh, pattern, metrics, normals, thickness, gap, bar, extra={
+        "optimizer": optimizer, "control_mesh": info.to_dict(),
+        "surface": {"width": width, "height": height, "depth": depth}})
+    timings["kit"] = time.perf_counter() - t0
+
+    return DemoReport(
+        success=bool(result.success),
+        status_message=str(result.message) if result.success
+        else f"NOT converged (status {result.status}): {result.message}",
+        n_faces=int(mesh.n_faces), n_vertices=int(mesh.n_vertices), n_u=info.n_u, n_v=info.n_v,
+        mean_edge_length=float(mesh.mean_edge_length), iterations=iterations,
+        angle_error_before_deg=before, angle_error_after_deg=after,
+        max_distance=float(dist.max()), max_angle_dev_deg=float(metrics.max_angle_dev_deg),
+        n_black=int(pattern.n_black), n_white=int(pattern.n_white), n_panels=kit.n_panels,
+        thickness=float(thickness), gap=kit.gap, total_volume=kit.total_volume,
+        files=list(DEMO_FILES), out=str(out), timings=timings,
+        time_s=time.perf_counter() - t_start,
+    )
+
+
 def _optimise_on_surface(face: Any, mesh0: Any, max_iter: int, bar: _Bar) -> tuple[Any, Any, int]:
     """Two optimizer stages; returns both results and the steps of both.
 
@@ -285,17 +300,19 @@ def _pattern(face: Any, mesh: Any, lam: float) -> tuple[Any, Any, Any, Any]:
     return pattern, metrics, normals, dist
 
 
-def _write_files(out: Path, mesh: Any, pattern: Any, metrics: Any, normals: Any,
+def _write_files(run: Any, mesh: Any, pattern: Any, metrics: Any, normals: Any,
                  thickness: float, gap: float | None, bar: _Bar, extra: dict[str, Any]) -> Any:
-    """control.obj, pattern.json and the kit (its manifest gets ``extra``)."""
+    """control.obj, pattern.json and the kit (its manifest gets ``extra``), into the staging
+    folder of ``run``."""
     from checker_cad.fabrication import write_kit
     from checker_cad.io import write_obj, write_pattern_json
 
+    out = run.staging
     write_obj(out / "control.obj", mesh, header="checker_cad demo control mesh (mm)")
     write_pattern_json(out / "pattern.json", pattern,
                        extra={"units": "mm", "metrics": metrics.to_dict()})
     return write_kit(
-        out, pattern, normals, thickness, metrics, gap=gap, preview=True, control=mesh,
+        run, pattern, normals, thickness, metrics, gap=gap, preview=True, control=mesh,
         title="checker_cad demo: freeform facade", extra=extra,
         extra_files={"control": "control.obj", "pattern": "pattern.json"}, progress=bar.kit,
     )

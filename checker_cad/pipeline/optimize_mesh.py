@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -35,7 +35,7 @@ from checker_cad.pipeline.retry import DEFAULT_MAX_ITER, Attempts, LadderOutcome
 __all__ = ["OUTPUT_FILES", "PREVIEW_MAX_FACES", "RATIO_LIMIT", "MeshOptions", "OptimizeReport",
            "optimize_mesh", "parse_fix", "parse_ratios"]
 
-OUTPUT_FILES = file_names("control", "pattern", "report")
+OUTPUT_FILES = file_names("control", "pattern", "report", "manifest")
 #: ``preview.png`` is rendered by default up to this many quads
 PREVIEW_MAX_FACES = 5000
 
@@ -278,7 +278,7 @@ class OptimizeReport:
     wall_s_total: float
     preview: str | None = None
     out: Path | None = None
-    wall_s_command: float | None = None
+    seal: dict = field(default_factory=dict)
 
     @property
     def success(self) -> bool:
@@ -303,6 +303,7 @@ class OptimizeReport:
         report["mean_edge_length"] = float(self.mesh.mean_edge_length)
         report["pattern_metrics"] = json_safe(self.metrics.to_dict())
         report["preview"] = self.preview
+        report.update(self.seal)  # run_id, manifest_sha256 (once written)
         return json_safe(report)
 
 
@@ -349,12 +350,18 @@ def optimize_mesh(mesh_path: str | Path, out: str | Path, *,
 
     Raises
     ------
-    MeshFormatError, SolverError, TargetError
-        Bad input, before any work.
+    MeshFormatError, SolverError, TargetError, ParameterError
+        Bad input, before any work (ParameterError: ``time_limit`` cannot hold one step and
+        the files).
+    OutputPathError
+        ``out`` cannot receive the files (before any work).
+    WriteError
+        Writing failed (disk full...): ``out`` keeps its previous complete run.
     """
     from checker_cad.errors import MeshFormatError
     from checker_cad.io import check_output_folder, read_obj
     from checker_cad.mesh import checkerboard_pattern, pattern_metrics
+    from checker_cad.pipeline.folders import finish_run, run_folder, run_id
 
     t_start = time.perf_counter()
     opts = MeshOptions(**options)
@@ -370,27 +377,32 @@ def optimize_mesh(mesh_path: str | Path, out: str | Path, *,
     ratios = parse_ratios(opts.ratios, mesh.n_faces)
     fixed = parse_fix(opts.fix)
     budget = _solver_budget(opts.time_limit, time.perf_counter() - t_start, read_s, mesh.n_faces)
-    attempts = _Budgeted(mesh, opts.solver_kwargs(ratios, fixed), budget, progress)
-    attempts.step_s = _STEP_PER_READ * read_s
-    outcome = run_ladder(attempts, opts.first_rung, auto=opts.reference == "auto",
-                         decay_given=opts.decay is not None, close_given=opts.close is not None,
-                         max_iter_given=opts.max_iter is not None)
-    result = outcome.result
-    opt_mesh = result.mesh if result.mesh is not None else mesh.copy(V=result.V)
-    pattern = checkerboard_pattern(opt_mesh, lam=opts.lam)
-    report = OptimizeReport(str(path), opts, outcome, opt_mesh, pattern,
-                            pattern_metrics(pattern, opt_mesh), attempts.elapsed(), out=out)
-    _write(report, path, out, t_start)
-    report.wall_s_command = time.perf_counter() - t_start
+    rid = run_id("optimize", [path], **{k: getattr(opts, k) for k in opts.__dataclass_fields__})
+    with run_folder(out, rid) as run:  # the lock is held for the whole run
+        attempts = _Budgeted(mesh, opts.solver_kwargs(ratios, fixed), budget, progress)
+        attempts.step_s = _STEP_PER_READ * read_s
+        outcome = run_ladder(attempts, opts.first_rung, auto=opts.reference == "auto",
+                             decay_given=opts.decay is not None,
+                             close_given=opts.close is not None,
+                             max_iter_given=opts.max_iter is not None)
+        result = outcome.result
+        opt_mesh = result.mesh if result.mesh is not None else mesh.copy(V=result.V)
+        pattern = checkerboard_pattern(opt_mesh, lam=opts.lam)
+        report = OptimizeReport(str(path), opts, outcome, opt_mesh, pattern,
+                                pattern_metrics(pattern, opt_mesh), attempts.elapsed(), out=out)
+        _write(report, path, run.staging, t_start)
+        files = {"control": "control.obj", "pattern": "pattern.json",
+                 **({"preview": "preview.png"} if report.preview else {})}
+        finish_run(run, report, files=files, rid=rid)
     return report
 
 
 #: the optimizer's first step and the files after it, in units of the time spent reading the
-#: mesh (measured at 100k quads: reading 1.5 s, one step with its set-up 5.6 s, pattern, metrics
-#: and files 6.7 s), so that the estimate follows the machine it runs on
+#: mesh (measured at 100k quads: reading 1.5-3.4 s, one step with its set-up 3.1-3.7 times
+#: that, pattern, metrics and files 2.9-4.5 times), so that the estimate follows the machine
 _STEP_PER_READ = 4.0
 _AFTER_PER_READ = 4.5
-#: seconds every run spends regardless of the size (imports, report)
+#: seconds every run spends regardless of its size (report, manifest, swapping the folder in)
 _FIXED_S = 0.3
 
 
@@ -403,6 +415,11 @@ class _Budgeted(Attempts):
     def remaining(self) -> float | None:
         left = super().remaining()
         return 0.0 if left is not None and left < self.step_s else left
+
+
+def time_slack(time_limit: float) -> float:
+    """How far a command may overrun ``time_limit``: 10 % of it or 2 s, whichever is more."""
+    return max(0.1 * float(time_limit), 2.0)
 
 
 def _solver_budget(time_limit: float | None, elapsed: float, read_s: float,
@@ -448,11 +465,6 @@ def _solver_budget(time_limit: float | None, elapsed: float, read_s: float,
     return max(budget, 0.0)
 
 
-def time_slack(time_limit: float) -> float:
-    """How far a command may overrun ``time_limit``: 10 % of it or 2 s, whichever is more."""
-    return max(0.1 * float(time_limit), 2.0)
-
-
 def _preview_wanted(report: OptimizeReport, t_start: float) -> bool:
     """``preview`` as given; by default up to :data:`PREVIEW_MAX_FACES` quads and only while
     the time limit leaves room for it."""
@@ -466,21 +478,19 @@ def _preview_wanted(report: OptimizeReport, t_start: float) -> bool:
 
 
 def _write(report: OptimizeReport, path: Path, out: Path, t_start: float) -> None:
-    """control.obj, pattern.json, preview.png (when wanted) and report.json, staged and moved
-    into ``out`` together; an old preview.png is removed when none is rendered."""
-    from checker_cad.io import atomic_write_json, staged_outputs, write_obj, write_pattern_json
+    """control.obj, pattern.json and preview.png (when wanted) into the staging folder ``out``
+    (report.json and manifest.json follow in :func:`~checker_cad.pipeline.folders.finish_run`)."""
+    from checker_cad.io import write_obj, write_pattern_json
 
-    with staged_outputs(out, OUTPUT_FILES + ("preview.png",)) as stage:
-        write_obj(stage / "control.obj", report.mesh,
-                  header=f"checker_cad optimized control mesh of {path.name}")
-        data = report.to_json()
-        brief = {k: data[k] for k in ("status", "message", "success", "iterations",
-                                      "max_abs_cos", "max_planarity", "max_ratio_error")}
-        write_pattern_json(stage / "pattern.json", report.pattern, extra={"optimizer": brief})
-        if _preview_wanted(report, t_start):
-            _render_preview(report, path, stage)
-            report.preview = "preview.png"
-        atomic_write_json(stage / "report.json", report.to_json())
+    write_obj(out / "control.obj", report.mesh,
+              header=f"checker_cad optimized control mesh of {path.name}")
+    data = report.to_json()
+    brief = {k: data[k] for k in ("status", "message", "success", "iterations", "max_abs_cos",
+                                  "max_planarity", "max_ratio_error")}
+    write_pattern_json(out / "pattern.json", report.pattern, extra={"optimizer": brief})
+    if _preview_wanted(report, t_start):
+        _render_preview(report, path, out)
+        report.preview = "preview.png"
 
 
 def _render_preview(report: OptimizeReport, path: Path, out: Path) -> None:
