@@ -58,7 +58,7 @@ class WriteFault:
     """Make the ``k``-th file opened for writing under ``root`` fail with ``exc``."""
 
     def __init__(self, root: Path, k: int | None, exc: BaseException | None) -> None:
-        self.root, self.k, self.exc = str(root), k, exc
+        self.root, self.k, self.exc = str(root) + os.sep, k, exc
         self.count = 0
         self._open = builtins.open
 
@@ -100,8 +100,8 @@ def check_clean(out: Path, names: tuple[str, ...], staged: bool, err: str, code:
 def count_writes(tmp: Path, name: str) -> int:
     """How many files the command opens for writing in a clean run."""
     argv, names, _ = commands(tmp)[name]
-    out = tmp / f"count_{name}"
-    fault = WriteFault(out, None, None)
+    out = tmp / f"count_{name}" / "out"
+    fault = WriteFault(out.parent, None, None)
     mp = pytest.MonkeyPatch()
     mp.setattr(builtins, "open", fault)
     try:
@@ -135,10 +135,11 @@ def test_write_faults_leave_no_partial_file(tmp_path, capsys, name):
     assert n >= 3
     for kind, (make, want) in FAULTS.items():
         for k in positions(n, cheap=name in ("optimize", "tile")):
-            out = tmp_path / f"{name}_{kind}_{k}"
+            out = tmp_path / f"{name}_{kind}_{k}" / "out"
             seed_old_files(out, names)
             mp = pytest.MonkeyPatch()
-            mp.setattr(builtins, "open", WriteFault(out, k, make()))
+            # the run's staging folder sits beside out: every write below the parent counts
+            mp.setattr(builtins, "open", WriteFault(out.parent, k, make()))
             try:
                 code = main(argv + ["--out", str(out)])
             finally:

@@ -208,4 +208,4 @@ def test_optimize_preview_skipped_removes_an_old_one(tmp_path, capsys):
     assert not (out / "preview.png").exists()
     report = json.loads((out / "report.json").read_text())
     assert report["preview"] is None
-    assert sorted(os.listdir(out)) == ["control.obj", "pattern.json", "report.json"]
+    assert sorted(os.listdir(out)) == ["control.obj", "manifest.json", "pattern.json", "report.json"]
