@@ -31,7 +31,7 @@ def grid_obj(path: Path, n: int = 4) -> Path:
     x = np.linspace(0.0, 1.0, n + 1)
     X, Y = np.meshgrid(x, x, indexing="ij")
     V = np.c_[X.ravel(), Y.ravel(), (0.2 * (X - 0.5) ** 2 - 0.1 * (Y - 0.5) ** 2).ravel()]
-    k = lambda i, j: i * (n + 1) + j  # noqa: E731
+    k = lambda i, j: i * (n + 1) + j
     F = [[k(i, j), k(i + 1, j), k(i + 1, j + 1), k(i, j + 1)] for i in range(n) for j in range(n)]
     lines = [f"v {a!r} {b!r} {c!r}" for a, b, c in V.tolist()]
     lines += ["f " + " ".join(str(v + 1) for v in f) for f in F]
@@ -62,7 +62,7 @@ class WriteFault:
         self.count = 0
         self._open = builtins.open
 
-    def __call__(self, file, mode="r", *args, **kwargs):  # noqa: ANN001
+    def __call__(self, file, mode="r", *args, **kwargs):
         if isinstance(file, (str, os.PathLike)) and any(c in mode for c in "wax+"):
             if os.path.abspath(os.fspath(file)).startswith(self.root):
                 self.count += 1
@@ -202,7 +202,7 @@ def test_a_signal_at_each_stage_exits_cleanly(tmp_path, capsys, monkeypatch, nam
             pytest.fail(f"{module}.{attr} is gone: update STAGES")
         real = getattr(mod, attr)
 
-        def stage(*args, _real=real, **kwargs):  # noqa: ANN002, ANN003
+        def stage(*args, _real=real, **kwargs):
             os.kill(os.getpid(), signum)  # the handler of main raises here
             return _real(*args, **kwargs)
 

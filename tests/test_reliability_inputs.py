@@ -21,7 +21,7 @@ def grid_obj(path: Path, n: int = 3) -> Path:
     x = np.linspace(0.0, 1.0, n + 1)
     X, Y = np.meshgrid(x, x, indexing="ij")
     V = np.c_[X.ravel(), Y.ravel(), 0.1 * (X.ravel() - 0.5) ** 2]
-    k = lambda i, j: i * (n + 1) + j  # noqa: E731
+    k = lambda i, j: i * (n + 1) + j
     lines = [f"v {a!r} {b!r} {c!r}" for a, b, c in V.tolist()]
     lines += [f"f {k(i, j) + 1} {k(i + 1, j) + 1} {k(i + 1, j + 1) + 1} {k(i, j + 1) + 1}"
               for i in range(n) for j in range(n)]
@@ -174,9 +174,8 @@ def test_atomic_write_errors_are_write_errors(tmp_path, monkeypatch):
         except OSError:
             raise AttributeError("'_idat' object has no attribute 'fileno'")  # matplotlib
 
-    with pytest.raises(WriteError) as err:
-        with atomic_path(tmp_path / "p.png") as tmp:
-            writer_that_hides_the_oserror(tmp)
+    with pytest.raises(WriteError) as err, atomic_path(tmp_path / "p.png") as tmp:
+        writer_that_hides_the_oserror(tmp)
     assert err.value.errno == errno.ENOSPC
     assert sorted(os.listdir(tmp_path)) == ["d.txt"]
 

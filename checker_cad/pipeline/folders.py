@@ -6,10 +6,11 @@ from __future__ import annotations
 
 import hashlib
 import json
+from collections.abc import Iterable
 from pathlib import Path
-from typing import Any, Iterable
+from typing import Any
 
-__all__ = ["make_folder", "run_folder", "run_id", "finish_run", "MANIFEST_SHA_KEY"]
+__all__ = ["MANIFEST_SHA_KEY", "finish_run", "make_folder", "run_folder", "run_id"]
 
 #: the key of report.json holding the sha256 of manifest.json (the chain verify checks)
 MANIFEST_SHA_KEY = "manifest_sha256"

@@ -17,6 +17,7 @@ from typing import Any, Literal
 import numpy as np
 
 from checker_cad.errors import CadInputError, FaceTooSmallError, TooDenseError
+from checker_cad.limits import DEFAULT_MAX_QUADS
 from checker_cad.mesh.cleanup import orient_like as _orient_like
 
 __all__ = ["DEFAULT_MAX_FACES", "ControlMesh", "Method", "remesh"]
@@ -90,7 +91,7 @@ def _require_closed_mesh(F: Any, source: Any) -> None:
 # ---------------------------------------------------------------------------- stage 1
 #: remesh() refuses densities above this many quads (about 0.5 GB and minutes of LM per
 #: 100k quads with E_plan; gmsh spent 4 x 120 s before failing on ~1e8 requested quads, QA F18)
-DEFAULT_MAX_FACES = 500_000
+DEFAULT_MAX_FACES = DEFAULT_MAX_QUADS  # the one definition (checker_cad.limits)
 
 
 def remesh(

@@ -15,7 +15,7 @@ settings.register_profile("default", max_examples=100, **_COMMON)
 settings.register_profile("long", max_examples=1000, **_COMMON)
 
 
-def pytest_configure(config) -> None:  # noqa: ANN001
+def pytest_configure(config) -> None:
     config.addinivalue_line("markers", "hypothesis_long: the property-based tests (1,000 "
                             "examples each when selected with -m hypothesis_long)")
     long = os.environ.get("CHECKER_CAD_HYPOTHESIS") == "long" or \

@@ -45,7 +45,7 @@ def z3_sign(v: tuple[int, int]) -> int:
     return (1 if p > 0 else -1) * (1 if p * p > 3 * q * q else -1 if p * p < 3 * q * q else 0)
 
 
-def cross(o, a, b) -> int:  # noqa: ANN001
+def cross(o, a, b) -> int:
     """Sign of (a - o) x (b - o), exactly."""
     ax, ay = (a[0] - o[0], a[1] - o[1]), (a[2] - o[2], a[3] - o[3])
     bx, by = (b[0] - o[0], b[1] - o[1]), (b[2] - o[2], b[3] - o[3])
@@ -53,7 +53,7 @@ def cross(o, a, b) -> int:  # noqa: ANN001
     return z3_sign((l[0] - r[0], l[1] - r[1]))
 
 
-def twice_area(P) -> tuple[int, int]:  # noqa: ANN001
+def twice_area(P) -> tuple[int, int]:
     s = (0, 0)
     for i in range(len(P)):
         a, b = P[i], P[(i + 1) % len(P)]
@@ -62,7 +62,7 @@ def twice_area(P) -> tuple[int, int]:  # noqa: ANN001
     return s
 
 
-def simple(P) -> bool:  # noqa: ANN001
+def simple(P) -> bool:
     """No two non-adjacent edges meet, and no vertex repeats (exact orientation tests)."""
     n = len(P)
     if len(set(P)) != n:

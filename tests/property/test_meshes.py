@@ -33,7 +33,7 @@ def grid(nu: int, nv: int, amp: float, seed: int) -> tuple[np.ndarray, np.ndarra
     Z = 0.15 * ((X - nu / 2) ** 2 - (Y - nv / 2) ** 2) / max(nu, nv)
     V = np.c_[X.ravel(), Y.ravel(), Z.ravel()]
     V[:, :2] += amp * rng.uniform(-1, 1, (len(V), 2))
-    k = lambda i, j: i * (nv + 1) + j  # noqa: E731
+    k = lambda i, j: i * (nv + 1) + j
     F = np.array([[k(i, j), k(i + 1, j), k(i + 1, j + 1), k(i, j + 1)]
                   for i in range(nu) for j in range(nv)], dtype=np.int64)
     return V, F

@@ -15,7 +15,6 @@ from checker_cad.errors import TilingInfeasibleError
 from checker_cad.tiling.boundary import Boundary
 from checker_cad.tiling.model import TilingParams
 from checker_cad.tiling.solve import tile
-
 from tests.property.test_boundaries import twice_area, vertices, z3_sign
 
 pytestmark = pytest.mark.hypothesis_long
@@ -29,7 +28,7 @@ def zonogon(dirs3: tuple[int, int, int], counts: tuple[int, int, int]) -> list[i
 
 
 @st.composite
-def domains(draw):  # noqa: ANN001, ANN201
+def domains(draw):
     d0 = draw(st.integers(0, 11))
     steps = sorted(draw(st.lists(st.integers(1, 5), min_size=2, max_size=2, unique=True)))
     counts = tuple(draw(st.integers(0, 2)) for _ in range(3))
@@ -37,7 +36,7 @@ def domains(draw):  # noqa: ANN001, ANN201
     return zonogon((d0, (d0 + steps[0]) % 12, (d0 + steps[1]) % 12), counts)
 
 
-def check_tiling(dirs: list[int], res) -> None:  # noqa: ANN001
+def check_tiling(dirs: list[int], res) -> None:
     P4 = [tuple(int(c) for c in v) for v in res.vertices4d.tolist()]
     total = (0, 0)
     half_edges: Counter = Counter()
