@@ -208,3 +208,24 @@ def test_optimize_preview_skipped_removes_an_old_one(tmp_path, capsys):
     report = json.loads((out / "report.json").read_text())
     assert report["preview"] is None
     assert sorted(os.listdir(out)) == ["control.obj", "manifest.json", "pattern.json", "report.json"]
+
+
+def test_manifest_gap_is_the_gap_used(tmp_path, capsys):
+    # --gap 1000 on a unit grid: every joint is reduced to the slivers' width; the manifest
+    # says what was used, not the 1000 asked for
+    import json
+
+    mesh = grid_obj(tmp_path / "m.obj")
+    out = tmp_path / "o"
+    code = run(["panelize", str(mesh), "--method", "as-is", "--gap", "1000", "--max-iter", "3",
+                "--out", str(out), "--no-progress"])
+    assert code in (0, 1), capsys.readouterr().err
+    m = json.loads((out / "manifest.json").read_text())
+    pattern = json.loads((out / "pattern.json").read_text())
+    P = np.asarray(pattern["vertices"], dtype=float)
+    edges = [np.linalg.norm(P[f[i]] - P[f[(i + 1) % len(f)]])
+             for f in pattern["black"] + pattern["white"] for i in range(len(f))]
+    assert 0 < m["gap_min"] <= m["gap"] <= 0.5 * max(edges) < 1000
+    assert len(m["reduced_joints"]) > 0
+    report = json.loads((out / "report.json").read_text())
+    assert report["gap"] == pytest.approx(m["gap"])

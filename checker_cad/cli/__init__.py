@@ -45,6 +45,9 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("--version", action="version", version=f"checker_cad {__version__}")
     parser.add_argument("-v", "--verbose", action="store_true", help="log diagnostics")
+    parser.add_argument("--debug", action="store_true",
+                        help="on an error, print the traceback too (accepted anywhere on the "
+                        "command line)")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for name, module_name in COMMANDS.items():
         try:

@@ -227,7 +227,8 @@ def _write_into(folder: Path, pattern: Any, normals: Any, thickness: float, metr
                 f"{limit:.4g}; use a thickness below that or a smoother pattern ({err})") from err
         raise
     timings["thicken"] = time.perf_counter() - t0
-    used_gap = float(panels[0].gap) if panels else float(gap or 0.0)
+    # the joint actually used: slivers get less than the nominal gap (their panels say so)
+    used_gap = max(float(p.gap) for p in panels) if panels else float(gap or 0.0)
     opts: dict[str, Any] = {"step": step, "stl": stl, "step_names": step_names,
                             "preview": preview, "control": control, "title": title,
                             "density": density, **dict(options or {})}
@@ -235,8 +236,10 @@ def _write_into(folder: Path, pattern: Any, normals: Any, thickness: float, metr
                 "density": density, **{k: v for k, v in (options or {}).items()
                                        if isinstance(v, (str, int, float, bool, type(None)))}}
     rid = run_id or kit_run_id(panels, units, recorded)
+    joints = {"gap_min": min((float(p.gap) for p in panels), default=used_gap),
+              "reduced_joints": [int(p.id) for p in panels if p.gap < used_gap]}
     manifest = build_manifest(panels, metrics if metrics is not None else {}, units=units,
-                              extra={"run_id": rid, **recorded, **dict(extra or {})})
+                              extra={"run_id": rid, **recorded, **joints, **dict(extra or {})})
     ctx = KitContext(folder=Path(folder), pattern=pattern, normals=normals, panels=panels,
                      units=units, thickness=float(thickness), gap=used_gap, options=opts,
                      manifest=manifest, files=dict(extra_files or {}), progress=progress)

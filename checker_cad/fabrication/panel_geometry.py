@@ -138,7 +138,7 @@ def _group_build(
     folded = np.any(dots <= 0.0, axis=1)
     return {
         "V": Vb, "tris": tris, "area": area, "planar": planar, "flip": flip, "folded": folded,
-        "n_f": n_f, "E": E, "inverted": inverted, "reduced": reduced,
+        "n_f": n_f, "E": E, "inverted": inverted, "reduced": reduced, "gap": g_loc,
     }
 
 
@@ -289,7 +289,7 @@ def _corner_gap(built: dict, gap: float) -> float:
     if gap <= 0 or not built:
         return 0.0
     vid, bot, top = [], [], []
-    for pid, (is_black, i, poly, Vb, tris, area, planar, flip) in built.items():
+    for pid, (is_black, i, poly, Vb, tris, area, planar, flip, _) in built.items():
         k = len(poly)
         vid.append(poly)
         bot.append(Vb[:k])
@@ -328,7 +328,7 @@ def _needed_gap(built: dict, neighbour_E: Any, thickness: float, extrusion: str)
     if extrusion == "vertex" or not built:
         return 0.0
     worst = 0.0
-    for is_black, i, poly, Vb, tris, area, planar, flip in built.values():
+    for is_black, i, poly, Vb, tris, area, planar, flip, _ in built.values():
         if is_black or not planar:
             continue
         k = len(poly)

@@ -87,7 +87,7 @@ class Panel:
     pattern_face : (k0,) int64
         Pattern vertex ids of the polygon this panel was made from.
     gap : float
-        Joint gap used for the whole kit.
+        The joint gap this panel got: the kit's, or less on a sliver narrower than twice it.
     """
 
     id: int
@@ -289,7 +289,8 @@ def thicken_pattern(
                 if one["folded"][row]:
                     Vb, tris = _ear_panel(Vb, k, one["n_f"][row], bool(one["flip"][row]))
                 built[pid] = (is_black, i, polys[r], Vb, tris, float(one["area"][row]),
-                              bool(one["planar"][row]), bool(one["flip"][row]))
+                              bool(one["planar"][row]), bool(one["flip"][row]),
+                              float(one["gap"][row]))
         return built
 
     built = build_all(float(gap))
@@ -327,7 +328,7 @@ def thicken_pattern(
     panels: list[Panel] = []
     total = len(built)
     for done, pid in enumerate(sorted(built)):
-        is_black, i, poly, Vb, tris, area, planar, flip = built[pid]
+        is_black, i, poly, Vb, tris, area, planar, flip, local_gap = built[pid]
         volume = _manifold_volume(Vb, tris, pid)
         k = len(poly)
         if planar:
@@ -353,7 +354,7 @@ def thicken_pattern(
                 control_face=int(control_face[i]) if is_black else -1,
                 control_vertex=-1 if is_black else int(white_vertex[i]),
                 pattern_face=np.asarray(poly, dtype=np.int64),
-                gap=float(gap),
+                gap=local_gap,  # the joint this panel got (less than ``gap`` on slivers)
             )
         )
         if progress is not None and (done % 64 == 0 or done == total - 1):
