@@ -195,7 +195,7 @@ STAGES = {
 def test_a_signal_at_each_stage_exits_cleanly(tmp_path, capsys, monkeypatch, name, signum):
     import importlib
 
-    argv, names, staged = commands(tmp_path)[name]
+    argv, names, _staged = commands(tmp_path)[name]
     for i, (module, attr) in enumerate(STAGES[name]):
         mod = importlib.import_module(module)
         if not hasattr(mod, attr):

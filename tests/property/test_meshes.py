@@ -151,7 +151,7 @@ def test_optimiser_is_equivariant(log_scale, quat, shift, seed):
     R, s = rotation(q), 10.0 ** log_scale
     t = np.asarray(shift) * s
     V, F = grid(3, 3, 0.25, seed)
-    kw = dict(max_iter=4, reference=None, decay=0.5, planar=1.0)
+    kw = {"max_iter": 4, "reference": None, "decay": 0.5, "planar": 1.0}
     a = optimize(V, F, **kw)
     b = optimize(s * V @ R.T + t, F, **kw)
     assert a.iterations == b.iterations
