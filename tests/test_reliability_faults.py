@@ -74,7 +74,8 @@ class WriteFault:
 def seed_old_files(out: Path, names: tuple[str, ...]) -> None:
     out.mkdir(parents=True, exist_ok=True)
     for name in names:
-        (out / name).write_bytes(OLD)
+        if Path(name).suffix:  # a file (names without a suffix are output folders)
+            (out / name).write_bytes(OLD)
 
 
 def check_clean(out: Path, names: tuple[str, ...], staged: bool, err: str, code: int,
@@ -92,8 +93,9 @@ def check_clean(out: Path, names: tuple[str, ...], staged: bool, err: str, code:
     assert beside == [], beside  # no staging folder, half swap or lock beside it
     assert set(left) <= set(names) | {f"solution_{k}" for k in range(2, 10)}, left
     if staged:
-        assert sorted(left) == sorted(names)
-        for name in names:
+        files = [n for n in names if Path(n).suffix]
+        assert sorted(left) == sorted(files)
+        for name in files:
             assert (out / name).read_bytes() == OLD, name
 
 
@@ -109,7 +111,7 @@ def count_writes(tmp: Path, name: str) -> int:
     finally:
         mp.undo()
     assert code in (0, 1)
-    assert all((out / n).is_file() for n in names if n != "preview.png")
+    assert (out / "control.obj").is_file() and (out / "pattern.json").is_file()
     return fault.count
 
 
@@ -153,7 +155,8 @@ def test_write_faults_leave_no_partial_file(tmp_path, capsys, name):
 @pytest.mark.parametrize("name", ["optimize", "tile", "panelize", "demo"])
 def test_a_folder_in_the_way_is_refused_before_any_work(tmp_path, capsys, name):
     argv, names, _ = commands(tmp_path)[name]
-    for blocked in (names[0], names[-1]):
+    files = [n for n in names if Path(n).suffix]
+    for blocked in (files[0], files[-1]):
         out = tmp_path / f"{name}_{blocked}"
         (out / blocked).mkdir(parents=True)
         code = main(argv + ["--out", str(out)])

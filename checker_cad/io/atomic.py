@@ -170,7 +170,8 @@ def check_output_folder(out: str | os.PathLike[str], names: Iterable[str] = ()) 
         raise OutputPathError(f"--out {out}: {base} is a file, so no folder can be made under it",
                               path=str(out))
     for name in names:
-        if (out / name).is_dir():
+        # names without a suffix are output folders (the kit's ``panels``): a folder is theirs
+        if Path(name).suffix and (out / name).is_dir():
             raise OutputPathError(f"--out {out}: a folder named {name!r} is in the way of the "
                                   "output file of that name; move it away", path=str(out / name))
     try:
