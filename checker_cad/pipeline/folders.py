@@ -6,23 +6,36 @@ from __future__ import annotations
 
 import hashlib
 import json
+from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
 
-__all__ = ["make_folder", "run_folder", "run_id", "finish_run", "MANIFEST_SHA_KEY"]
+__all__ = ["MANIFEST_SHA_KEY", "finish_run", "make_folder", "run_folder", "run_id"]
 
 #: the key of report.json holding the sha256 of manifest.json (the chain verify checks)
 MANIFEST_SHA_KEY = "manifest_sha256"
 
 
-def make_folder(out: Path, error: type[Exception]) -> None:
-    """Create ``out`` (and its parents); ``error`` when it is a file or cannot be made."""
+def make_folder(out: Path, error: type[Exception], names: Iterable[str] = ()) -> None:
+    """Check, before any work, that ``out`` can receive the files ``names``.
+
+    The folder itself is made when the run's files are swapped in, so that a run refused later
+    (bad input found while reading) leaves no empty folder behind.
+
+    Raises
+    ------
+    error
+        ``out`` is a file.
+    OutputPathError
+        A folder in ``out`` has the name of one of the output files ``names``, or ``out`` lies
+        under a file or cannot be created or written
+        (:func:`~checker_cad.io.atomic.check_output_folder`).
+    """
+    from checker_cad.io.atomic import check_output_folder
+
     if out.exists() and not out.is_dir():
         raise error(f"--out {out} exists and is not a folder: give a folder path")
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as err:
-        raise error(f"cannot create the output folder {out}: {err.strerror}") from err
+    check_output_folder(out, names)
 
 
 def run_id(command: str, inputs: Any = (), **options: Any) -> str:

@@ -324,7 +324,7 @@ def tile_to_folder(
                       holes=holes)
     control_args = read_control(control)
     _check_size(b, triangles=triangles, shape=shape, outline_size=outline_size)
-    make_folder(out, ParameterError)
+    make_folder(out, ParameterError, SOLUTION_FILES)
     # the writes get their share of the one time limit: 5 % (at least 0.3 s, at most 5 s)
     reserve = min(5.0, max(0.3, 0.05 * time_limit))
     params = TilingParams(time_limit=time_limit, reserve=reserve, started=t0, seed=seed,
