@@ -16,6 +16,7 @@ from typing import Any
 import numpy as np
 
 from checker_cad.fabrication.exporters import KIT_KEYS, file_names
+from checker_cad.limits import DEFAULT_MAX_QUADS, DEPTH_LIMIT
 from checker_cad.pipeline.progress import ProgressLike, or_null
 
 __all__ = ["DEMO_FILES", "DemoReport", "run_demo"]
@@ -89,6 +90,7 @@ def run_demo(
     height: float = 6000.0,
     depth: float = 1200.0,
     max_iter: int = 200,
+    max_quads: int | None = DEFAULT_MAX_QUADS,
     progress: ProgressLike | None = None,
 ) -> DemoReport:
     """The demo pipeline as a function.
@@ -99,16 +101,34 @@ def run_demo(
         Output folder; only :data:`DEMO_FILES` are (over)written there, each atomically.
     edge_length, thickness, lam, gap, width, height, depth, max_iter
         See ``checker-cad demo --help`` (mm).
+    max_quads : int or None
+        Refuse, before any work, an ``edge_length`` estimated to give more control quads
+        (None: no limit).
     progress : ProgressLike, optional
         One task per stage.
 
     Returns
     -------
     DemoReport
+
+    Raises
+    ------
+    ParameterError
+        A value that is not a finite number in its range (the message names it).
+    TooDenseError
+        ``edge_length`` would give more than ``max_quads`` quads (with the estimate).
+    OutputPathError, WriteError
+        ``out`` cannot hold the files (before any work), or writing them failed (``out`` keeps
+        its previous complete run).
     """
     from checker_cad.fabrication.kit import _check_values
+    from checker_cad.io import check_output_folder
     from checker_cad.pipeline.folders import run_folder, run_id
 
+    _check_demo_values(edge_length=edge_length, thickness=thickness, lam=lam, gap=gap,
+                       width=width, height=height, depth=depth, max_iter=max_iter)
+    _check_density(width, height, depth, edge_length, max_quads)
+    check_output_folder(out, DEMO_FILES)
     _check_values(thickness, gap, None)
     options = dict(edge_length=edge_length, thickness=thickness, lam=lam, gap=gap, width=width,
                    height=height, depth=depth, max_iter=max_iter)
@@ -116,6 +136,62 @@ def run_demo(
         report = _run_demo(run, Path(out), progress=progress, **options)
         run.commit()
     return report
+
+
+def _check_demo_values(**values: Any) -> None:
+    """Refuse a value that is not a finite number in its range, naming it (``nan`` too).
+
+    Raises
+    ------
+    ParameterError
+    """
+    import math
+
+    from checker_cad.errors import ParameterError
+
+    for name, v in values.items():
+        if v is None and name == "gap":
+            continue
+        ok = isinstance(v, (int, float)) and math.isfinite(float(v))
+        if ok and name == "lam":
+            ok = 0.0 < float(v) < 1.0
+        elif ok and name == "depth":
+            ok = abs(float(v)) <= DEPTH_LIMIT
+        elif ok and name == "max_iter":
+            ok = float(v) >= 0 and float(v) == int(v)
+        elif ok:
+            ok = float(v) > 0
+        if not ok:
+            want = {"lam": "a number in (0, 1)", "depth": f"a finite number within +-{DEPTH_LIMIT:g}",
+                    "max_iter": "an integer >= 0"}.get(name, "a finite number > 0")
+            raise ParameterError(f"demo: {name.replace('_', '-')} must be {want}, got {v!r}",
+                                 name=name, value=v)
+
+
+def _check_density(width: float, height: float, depth: float, edge_length: float,
+                   max_quads: int | None) -> None:
+    """Refuse, before any work, a grid estimated to exceed ``max_quads`` quads.
+
+    The estimate is the facade's area (the bulge adds at most its depth to both sides' arc
+    lengths) over ``edge_length ** 2``.
+
+    Raises
+    ------
+    TooDenseError
+    """
+    from checker_cad.errors import TooDenseError
+
+    if max_quads is None:
+        return
+    area = (float(width) + 2 * abs(float(depth))) * (float(height) + 2 * abs(float(depth)))
+    estimate = area / float(edge_length) ** 2
+    if estimate > max_quads:
+        h_min = float(np.sqrt(area / max_quads))
+        raise TooDenseError(
+            f"--edge-length {float(edge_length):g} would give about {estimate:,.0f} control quads "
+            f"on the {width:g} x {height:g} mm facade; the limit is {int(max_quads):,} "
+            f"(--max-quads): use --edge-length {h_min:.3g} or more, or raise --max-quads",
+            estimate=int(min(estimate, 2**62)), limit=int(max_quads), min_edge_length=h_min)
 
 
 def _run_demo(run: Any, out: Path, *, edge_length: float, thickness: float, lam: float,

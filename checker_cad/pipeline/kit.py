@@ -88,7 +88,7 @@ def write_kit_with_fallback(out: Any, result: Any, thickness: float, *, gap: flo
     ExportError
         No kit could be made (the message says what to try).
     """
-    from checker_cad.errors import ExportError, OutputLockedError, ParameterError
+    from checker_cad.errors import ExportError, OutputLockedError, ParameterError, WriteError
     from checker_cad.fabrication.kit import write_kit
 
     kw = dict(gap=gap, units=units, preview=True, control=result.mesh, title=title,
@@ -102,7 +102,7 @@ def write_kit_with_fallback(out: Any, result: Any, thickness: float, *, gap: flo
 
     try:
         return KitOutcome(attempt("auto"), "auto")
-    except (OutputLockedError, ParameterError, OSError):
+    except (OutputLockedError, ParameterError, OSError, WriteError):
         raise  # not the panels' fault: no fallback helps
     except (ExportError, IndexError, ValueError) as err:
         log.warning("panel kit with plate prisms failed (%s); using extrusion='vertex'", err)
@@ -180,6 +180,9 @@ class KitReport:
             "thickness": m.get("thickness"), "gap": self.kit.gap,
             "total_volume": self.kit.total_volume, "total_area": m.get("total_area"),
             "density": m.get("density"), "files": self.files,
+            "n_classes": (m.get("classes") or {}).get("n_classes"),
+            "n_black_classes": (m.get("classes") or {}).get("n_black_classes"),
+            "joint": m.get("joint"), "n_sheets": (m.get("cutsheets") or {}).get("n_sheets"),
             "timings": dict(self.timings), **self.seal})
 
 

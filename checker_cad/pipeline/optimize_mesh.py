@@ -21,11 +21,13 @@ command's files.
 from __future__ import annotations
 
 import math
+import time
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 from checker_cad.fabrication.exporters import file_names
+from checker_cad.limits import RATIO_LIMIT as _RATIO_LIMIT
 from checker_cad.io.jsonsafe import json_safe
 from checker_cad.pipeline.progress import ProgressLike
 from checker_cad.pipeline.retry import DEFAULT_MAX_ITER, Attempts, LadderOutcome, Rung, run_ladder
@@ -38,8 +40,9 @@ OUTPUT_FILES = file_names("control", "pattern", "report", "manifest")
 PREVIEW_MAX_FACES = 5000
 
 #: diagonal ratios outside [1/RATIO_LIMIT, RATIO_LIMIT] are rejected up front: a black
-#: rectangle 1000 times longer than wide is no panel, and LM ran 100 steps into nothing (QA F7)
-RATIO_LIMIT = 1e3
+#: rectangle 1000 times longer than wide is no panel, and LM ran 100 steps into nothing (QA F7);
+#: the one definition is :data:`checker_cad.limits.RATIO_LIMIT` (panelize --ratio uses it too)
+RATIO_LIMIT = _RATIO_LIMIT
 
 PLANARITY_NOTE = (
     "max_planarity: largest distance of a 4-corner white-face corner from its best-fit "
@@ -347,30 +350,37 @@ def optimize_mesh(mesh_path: str | Path, out: str | Path, *,
 
     Raises
     ------
-    MeshFormatError, SolverError, TargetError
-        Bad input, before any work.
+    MeshFormatError, SolverError, TargetError, ParameterError
+        Bad input, before any work (ParameterError: ``time_limit`` cannot hold one step and
+        the files).
+    OutputPathError
+        ``out`` cannot receive the files (before any work).
+    WriteError
+        Writing failed (disk full...): ``out`` keeps its previous complete run.
     """
-    from checker_cad.errors import MeshFormatError, SolverError
-    from checker_cad.io import read_obj
+    from checker_cad.errors import MeshFormatError
+    from checker_cad.io import check_output_folder, read_obj
     from checker_cad.mesh import checkerboard_pattern, pattern_metrics
+    from checker_cad.pipeline.folders import finish_run, run_folder, run_id
 
+    t_start = time.perf_counter()
     opts = MeshOptions(**options)
     path = Path(mesh_path)
     if not path.is_file():
         raise MeshFormatError(f"input mesh {str(path)!r} does not exist or is not a file",
                               path=str(path))
     opts.check()
+    out = check_output_folder(out, OUTPUT_FILES + ("preview.png",))
+    t_read = time.perf_counter()
     mesh = read_obj(path)
+    read_s = time.perf_counter() - t_read
     ratios = parse_ratios(opts.ratios, mesh.n_faces)
     fixed = parse_fix(opts.fix)
-    out = Path(out)
-    if out.exists() and not out.is_dir():
-        raise SolverError(f"--out {str(out)!r} exists and is not a folder")
-    from checker_cad.pipeline.folders import finish_run, run_folder, run_id
-
+    budget = _solver_budget(opts.time_limit, time.perf_counter() - t_start, read_s, mesh.n_faces)
     rid = run_id("optimize", [path], **{k: getattr(opts, k) for k in opts.__dataclass_fields__})
     with run_folder(out, rid) as run:  # the lock is held for the whole run
-        attempts = Attempts(mesh, opts.solver_kwargs(ratios, fixed), opts.time_limit, progress)
+        attempts = _Budgeted(mesh, opts.solver_kwargs(ratios, fixed), budget, progress)
+        attempts.step_s = _STEP_PER_READ * read_s
         outcome = run_ladder(attempts, opts.first_rung, auto=opts.reference == "auto",
                              decay_given=opts.decay is not None,
                              close_given=opts.close is not None,
@@ -380,14 +390,94 @@ def optimize_mesh(mesh_path: str | Path, out: str | Path, *,
         pattern = checkerboard_pattern(opt_mesh, lam=opts.lam)
         report = OptimizeReport(str(path), opts, outcome, opt_mesh, pattern,
                                 pattern_metrics(pattern, opt_mesh), attempts.elapsed(), out=out)
-        _write(report, path, run.staging)
+        _write(report, path, run.staging, t_start)
         files = {"control": "control.obj", "pattern": "pattern.json",
                  **({"preview": "preview.png"} if report.preview else {})}
         finish_run(run, report, files=files, rid=rid)
     return report
 
 
-def _write(report: OptimizeReport, path: Path, out: Path) -> None:
+#: the optimizer's first step and the files after it, in units of the time spent reading the
+#: mesh (measured at 100k quads: reading 1.5-3.4 s, one step with its set-up 3.1-3.7 times
+#: that, pattern, metrics and files 2.9-4.5 times), so that the estimate follows the machine
+_STEP_PER_READ = 4.0
+_AFTER_PER_READ = 4.5
+#: seconds every run spends regardless of its size (report, manifest, swapping the folder in)
+_FIXED_S = 0.3
+
+
+class _Budgeted(Attempts):
+    """Attempts that start no retry unless one more step fits in what is left (a step
+    overshoots the limit by its own length, the optimizer checking its clock after each)."""
+
+    step_s: float = 0.0
+
+    def remaining(self) -> float | None:
+        left = super().remaining()
+        return 0.0 if left is not None and left < self.step_s else left
+
+
+def time_slack(time_limit: float) -> float:
+    """How far a command may overrun ``time_limit``: 10 % of it or 2 s, whichever is more."""
+    return max(0.1 * float(time_limit), 2.0)
+
+
+def _solver_budget(time_limit: float | None, elapsed: float, read_s: float,
+                   n_faces: int) -> float | None:
+    """The optimizer's share of the command's ``time_limit``.
+
+    The optimizer checks its clock after each step, so its share is what is left after reading
+    the mesh, minus one step (its overshoot) and the pattern and files that follow.
+
+    Parameters
+    ----------
+    time_limit : float or None
+        Seconds for the whole command (None: no limit).
+    elapsed : float
+        Seconds spent so far (options, reading).
+    read_s : float
+        Of which reading the mesh.
+    n_faces : int
+
+    Returns
+    -------
+    float or None
+
+    Raises
+    ------
+    ParameterError
+        Not even one step and the files fit in ``time_limit`` plus :func:`time_slack` (the
+        message gives the estimate).
+    """
+    from checker_cad.errors import ParameterError
+
+    if time_limit is None:
+        return None
+    after = (_STEP_PER_READ + _AFTER_PER_READ) * read_s + _FIXED_S
+    budget = float(time_limit) - elapsed - after
+    need = elapsed + after
+    if need > float(time_limit) + time_slack(float(time_limit)):
+        raise ParameterError(
+            f"--time-limit {float(time_limit):g} s cannot hold one optimizer step and the output "
+            f"files of {n_faces:,} quads: they take about {need:.3g} s on this machine (estimated "
+            f"from the {read_s:.2g} s it took to read the mesh); give --time-limit {need * 1.2:.2g} "
+            "or more, or leave it out", time_limit=float(time_limit), estimate=need)
+    return max(budget, 0.0)
+
+
+def _preview_wanted(report: OptimizeReport, t_start: float) -> bool:
+    """``preview`` as given; by default up to :data:`PREVIEW_MAX_FACES` quads and only while
+    the time limit leaves room for it."""
+    wanted = report.options.preview
+    if wanted is not None:
+        return bool(wanted)
+    limit = report.options.time_limit
+    if limit is not None and time.perf_counter() - t_start > 0.8 * float(limit):
+        return False
+    return report.mesh.F.shape[0] <= PREVIEW_MAX_FACES
+
+
+def _write(report: OptimizeReport, path: Path, out: Path, t_start: float) -> None:
     """control.obj, pattern.json and preview.png (when wanted) into the staging folder ``out``
     (report.json and manifest.json follow in :func:`~checker_cad.pipeline.folders.finish_run`)."""
     from checker_cad.io import write_obj, write_pattern_json
@@ -398,8 +488,7 @@ def _write(report: OptimizeReport, path: Path, out: Path) -> None:
     brief = {k: data[k] for k in ("status", "message", "success", "iterations", "max_abs_cos",
                                   "max_planarity", "max_ratio_error")}
     write_pattern_json(out / "pattern.json", report.pattern, extra={"optimizer": brief})
-    wanted = report.options.preview
-    if wanted if wanted is not None else report.mesh.F.shape[0] <= PREVIEW_MAX_FACES:
+    if _preview_wanted(report, t_start):
         _render_preview(report, path, out)
         report.preview = "preview.png"
 

@@ -117,6 +117,8 @@ class PanelizeReport:
         report["aspect"] = self.aspect
         if self.kit is not None:
             report["n_panels"] = len(self.kit.kit.panels)
+            classes = (getattr(self.kit.kit, "manifest", None) or {}).get("classes") or {}
+            report["n_classes"] = classes.get("n_classes")  # congruence classes
             report["timings"] = dict(self.timings)
         report.update({"input": s.get("source"), "units": self.units,
                        "planar": bool(s.get("planar")), "lam": float(s.get("lam", 0.5)),
@@ -308,7 +310,7 @@ def panelize(input_path: str | Path, out: str | Path, *, thickness: float | None
     input_path, out = Path(input_path), Path(out)
     if not input_path.is_file():
         raise CadInputError(f"input file not found: {input_path}")
-    make_folder(out, CadInputError)
+    make_folder(out, CadInputError, PANELIZE_FILES)
     _check_kit_values(thickness, gap, density)
     bar = or_null(progress)
     task = bar.add_task("remesh", total=1, info=str(input_path.name))
