@@ -220,7 +220,8 @@ def _write_into(folder: Path, pattern: Any, normals: Any, thickness: float, metr
                                  align=align, progress=stage)
     except ExportError as err:
         limit, face = max_thickness(pattern, normals)
-        if thickness >= limit:
+        # a face that turns over at once is degenerate, not too thin: keep the panel's message
+        if 0.01 * thickness < limit <= thickness:
             raise ExportError(
                 f"thickness {thickness:g} is too thick for this pattern: along the normals the "
                 f"top face of panel {face} turns over (self-intersects) from a thickness of "

@@ -57,8 +57,8 @@ def test_optimize_writes_control_pattern_report(tmp_path, capsys):
     rc = main(["optimize", str(src), "--out", str(out), "--no-progress"])
     assert rc == 0
     assert (out / "keep.txt").read_text() == "not ours"
-    assert sorted(p.name for p in out.iterdir()) == ["control.obj", "keep.txt", "pattern.json",
-                                                      "preview.png", "report.json"]
+    assert sorted(p.name for p in out.iterdir()) == ["control.obj", "keep.txt", "manifest.json",
+                                                      "pattern.json", "preview.png", "report.json"]
     V0, F0 = _read_obj(src)
     V, F = _read_obj(out / "control.obj")
     np.testing.assert_array_equal(F, F0)

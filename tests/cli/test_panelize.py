@@ -13,7 +13,8 @@ from tests.cli._checks import occ_distance as _occ_distance
 
 bd = pytest.importorskip("build123d")
 
-FILES = ("control.obj", "pattern.json", "report.json", "kit.step", "kit.stl", "manifest.json", "preview.png")
+FILES = ("control.obj", "pattern.json", "report.json", "kit.step", "kit.stl", "kit.3mf",
+         "manifest.csv", "manifest.json", "preview.png")
 
 
 @pytest.fixture(scope="module")
@@ -267,7 +268,7 @@ def test_negative_gap_is_refused_before_any_work(tmp_path, capsys):
     with pytest.raises(SystemExit) as ei:
         main(["panelize", str(tmp_path / "x.step"), "--gap", "-1", "--out", str(tmp_path / "o")])
     assert ei.value.code == 2
-    assert "expected a number >= 0" in capsys.readouterr().err
+    assert "the joint gap must be > 0" in capsys.readouterr().err
 
 
 def test_drift_off_the_surface_is_not_a_success(tmp_path, monkeypatch, capsys):
