@@ -151,3 +151,22 @@ def test_kit_of_a_tiler_facade(tmp_path):
     assert m["n_black"] == len(tiling["black"]) and m["n_white"] == len(tiling["white"])
     assert stl_z_range(out / "kit.stl") == pytest.approx((0.0, 0.1), abs=1e-6)
     self_consistent(out)
+
+
+def test_a_full_disk_exits_2_and_keeps_the_kit(curved_json, tmp_path, monkeypatch, capsys):
+    import errno
+
+    out = tmp_path / "kit"
+    assert main(["kit", str(curved_json), "--thickness", "4", "--out", str(out)]) == 0
+    before = folder_bytes(out)
+
+    def full(path, panels, **kw):
+        Path(path).write_bytes(b"PK partial")
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr("checker_cad.fabrication.threemf.write_3mf", full)
+    capsys.readouterr()
+    assert main(["kit", str(curved_json), "--thickness", "5", "--out", str(out)]) == 2
+    assert "No space left on device" in capsys.readouterr().err
+    assert folder_bytes(out) == before
+    assert not [p for p in tmp_path.iterdir() if p.name.startswith(".kit.")]
