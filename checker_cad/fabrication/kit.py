@@ -232,9 +232,11 @@ def _write_into(folder: Path, pattern: Any, normals: Any, thickness: float, metr
     opts: dict[str, Any] = {"step": step, "stl": stl, "step_names": step_names,
                             "preview": preview, "control": control, "title": title,
                             "density": density, **dict(options or {})}
-    recorded = {"gap": used_gap, "extrusion": extrusion, "align": align,
-                "density": density, **{k: v for k, v in (options or {}).items()
-                                       if isinstance(v, (str, int, float, bool, type(None)))}}
+    # the exporters' own options (scalars) go under "options", away from the manifest's keys
+    extra_opts = {k: v for k, v in (options or {}).items()
+                  if isinstance(v, (str, int, float, bool, type(None)))}
+    recorded = {"gap": used_gap, "extrusion": extrusion, "align": align, "density": density,
+                **({"options": extra_opts} if extra_opts else {})}
     rid = run_id or kit_run_id(panels, units, recorded)
     manifest = build_manifest(panels, metrics if metrics is not None else {}, units=units,
                               extra={"run_id": rid, **recorded, **dict(extra or {})})
@@ -258,7 +260,7 @@ def _write_into(folder: Path, pattern: Any, normals: Any, thickness: float, metr
         timings[key] = time.perf_counter() - t0
     for key in ("step", "stl", "3mf"):  # the panel formats' info, None when not written
         manifest[key] = ctx.infos.get(key)
-    manifest.update({k: v for k, v in ctx.infos.items() if k not in manifest})
+    manifest.update(ctx.infos)  # every exporter's info under its key
     chosen[-1][2].write(ctx.folder / last.filename, ctx)
     files = {**ctx.files, "manifest": last.filename}
     total_volume = float(sum(p.volume for p in panels))
