@@ -113,8 +113,9 @@ def write_kit(
 
     Writes the kit exporters' files (``kit.step``, ``kit.stl``, ``kit.3mf``, ``manifest.csv``,
     ``preview.png`` with ``preview=True``, and ``manifest.json``) all or nothing: into a staging
-    folder swapped in as ``out_dir`` at the end; other files in ``out_dir`` are kept, the
-    previous kit's files are replaced as a whole. Given a
+    folder swapped in as ``out_dir`` at the end; other files in ``out_dir`` (e.g. a
+    ``control.obj`` the caller wrote) are kept, the previous kit's files are replaced as a
+    whole. Given a
     :class:`~checker_cad.io.runfolder.RunFolder` (a caller writing more files in the same
     run), the kit goes into its staging folder and the caller commits.
 
@@ -181,7 +182,9 @@ def write_kit(
     _check_values(thickness, gap, density)
     if isinstance(out_dir, RunFolder):
         return _write_into(out_dir.staging, pattern, normals, thickness, metrics, **args)
-    with RunFolder(out_dir, owned=KIT_OWNED, run_id=run_id or "kit") as run:
+    # alone, the kit replaces only the kit's files: the caller's others (control.obj...) stay
+    owned = {e.filename for _, e in kit_exporters()} | {"panels"}
+    with RunFolder(out_dir, owned=owned, run_id=run_id or "kit", inherit=False) as run:
         kit = _write_into(run.staging, pattern, normals, thickness, metrics, **args)
         run.commit()
     return kit.moved(run.out)

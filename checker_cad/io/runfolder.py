@@ -107,6 +107,10 @@ class RunFolder:
         ``out`` is kept.
     run_id : str
         Part of the staging folder's name.
+    inherit : bool
+        Also own the files the previous ``manifest.json`` lists (a whole run replaces the
+        previous run). False for a writer of part of a folder (``write_kit`` alone: the
+        caller's other files, even a previous run's ``control.obj``, are kept).
 
     Examples
     --------
@@ -116,9 +120,10 @@ class RunFolder:
     """
 
     def __init__(self, out: str | os.PathLike[str], *, owned: Iterable[str] = (),
-                 run_id: str = "run") -> None:
+                 run_id: str = "run", inherit: bool = True) -> None:
         self.out = Path(out).absolute()
         self.owned = set(owned)
+        self.inherit = inherit
         self.run_id = re.sub(r"[^A-Za-z0-9_-]", "", run_id)[:32] or "run"
         self.parent = self.out.parent
         self.staging = self.parent / f".{self.out.name}.staging-{self.run_id}-{os.getpid()}"
@@ -231,7 +236,9 @@ class RunFolder:
     def commit(self) -> Path:
         """Swap the staging folder in as ``out``; returns ``out``."""
         if self.out.is_dir():
-            owned = self.owned | self.previous_owned() | {"manifest.json"}
+            owned = self.owned | {"manifest.json"}
+            if self.inherit:
+                owned |= self.previous_owned()
             for entry in self.out.iterdir():
                 name = entry.name
                 if name in owned or TEMP_FILE.match(name) or (self.staging / name).exists():

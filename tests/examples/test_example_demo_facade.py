@@ -25,5 +25,7 @@ def test_demo_facade_example(tmp_path):
     from checker_cad.fabrication import read_step_solids
 
     assert len(read_step_solids(tmp_path / "kit.step")) == figures["panels"]
-    assert {p.name for p in tmp_path.iterdir()} == {
-        "control.obj", "pattern.json", "kit.step", "kit.stl", "manifest.json", "preview.png"}
+    from checker_cad.fabrication.kit import KIT_FILES
+
+    # the files written before write_kit stay beside the kit
+    assert {p.name for p in tmp_path.iterdir()} == {"control.obj", "pattern.json", *KIT_FILES.values()}

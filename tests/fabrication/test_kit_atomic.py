@@ -287,3 +287,18 @@ def test_too_thick_for_the_curvature_is_named(tmp_path):
     with pytest.raises(ExportError, match=rf"too thick.*panel {face}\b.*{limit:.4g}"):
         write_kit(out, pattern, normals, 2.5 * limit, extrusion="vertex")
     assert folder_bytes(out) == before and leftovers(out) == []
+
+
+def test_write_kit_alone_keeps_the_caller_s_files(tmp_path, small):
+    # a script writes control.obj, then the kit: the kit's swap keeps control.obj, also when
+    # the previous manifest (of a whole run) listed it
+    pattern, normals, metrics, _ = small
+    out = tmp_path / "out"
+    write_kit(out, pattern, normals, 4.0, metrics, extra_files={})
+    m = manifest(out)
+    m["files"]["control"] = "control.obj"
+    (out / "manifest.json").write_text(json.dumps(m))
+    (out / "control.obj").write_text("v 0 0 0\n")
+    write_kit(out, pattern, normals, 5.0, metrics)
+    assert (out / "control.obj").read_text() == "v 0 0 0\n"
+    assert manifest(out)["thickness"] == 5.0 and leftovers(out) == []
