@@ -18,7 +18,7 @@ from checker_cad.cli._args import joint_gap, open_unit, positive_float, positive
 __all__ = ["register", "run", "options_from_args", "DEMO_FILES"]
 
 #: the files the demo owns in its output folder (from the exporters registry, which is light)
-DEMO_FILES = file_names("control", "pattern", *KIT_KEYS)
+DEMO_FILES = file_names("control", "pattern", *KIT_KEYS, "report")
 
 
 def register(subparsers: Any) -> argparse.ArgumentParser:

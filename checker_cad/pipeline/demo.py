@@ -21,12 +21,13 @@ from checker_cad.pipeline.progress import ProgressLike, or_null
 __all__ = ["DEMO_FILES", "DemoReport", "run_demo"]
 
 #: the files the demo owns in its output folder (nothing else there is touched)
-DEMO_FILES = file_names("control", "pattern", *KIT_KEYS)
+DEMO_FILES = file_names("control", "pattern", *KIT_KEYS, "report")
 
 
 @dataclass
 class DemoReport:
-    """The demo's figures (:meth:`to_json`; the optimizer's are in manifest.json too).
+    """The demo's figures (:meth:`to_json` is ``report.json``; the optimizer's are in
+    manifest.json too).
 
     Angle errors are in degrees, ``90 - angle`` between the diagonals; lengths in mm.
     """
@@ -53,9 +54,14 @@ class DemoReport:
     out: str
     timings: dict[str, float] = field(default_factory=dict)
     time_s: float = 0.0
+    seal: dict[str, Any] = field(default_factory=dict)
 
     def to_json(self) -> dict[str, Any]:
-        return asdict(self)
+        from checker_cad.io.jsonsafe import json_safe
+
+        out = asdict(self)
+        out.update(out.pop("seal"))  # run_id, manifest_sha256 at the top level
+        return json_safe(out)
 
 
 @dataclass
@@ -107,14 +113,15 @@ def run_demo(
     DemoReport
     """
     from checker_cad.fabrication.kit import _check_values
-    from checker_cad.pipeline.folders import run_folder, run_id
+    from checker_cad.pipeline.folders import finish_run, run_folder, run_id
 
     _check_values(thickness, gap, None)
     options = dict(edge_length=edge_length, thickness=thickness, lam=lam, gap=gap, width=width,
                    height=height, depth=depth, max_iter=max_iter)
-    with run_folder(Path(out), run_id("demo", **options)) as run:
+    rid = run_id("demo", **options)
+    with run_folder(Path(out), rid) as run:
         report = _run_demo(run, Path(out), progress=progress, **options)
-        run.commit()
+        finish_run(run, report, rid=rid)  # report.json sealing the kit's manifest, then the swap
     return report
 
 
@@ -237,6 +244,7 @@ def _write_files(run: Any, mesh: Any, pattern: Any, metrics: Any, normals: Any,
                        extra={"units": "mm", "metrics": metrics.to_dict()})
     return write_kit(
         run, pattern, normals, thickness, metrics, gap=gap, preview=True, control=mesh,
+        run_id=run.run_id,
         title="checker_cad demo: freeform facade", extra=extra,
         extra_files={"control": "control.obj", "pattern": "pattern.json"}, progress=bar.kit,
     )

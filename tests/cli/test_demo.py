@@ -15,7 +15,7 @@ pytest.importorskip("build123d")
 trimesh = pytest.importorskip("trimesh")
 
 DEMO_FILES = {"control.obj", "pattern.json", "kit.step", "kit.stl", "kit.3mf", "manifest.csv",
-              "manifest.json", "preview.png"}
+              "manifest.json", "preview.png", "report.json"}
 SMALL = ["--edge-length", "600", "--width", "6000", "--height", "3000", "--depth", "700"]
 
 
@@ -158,3 +158,14 @@ def test_bad_arguments_exit_with_an_error(tmp_path, capsys):
     assert main(["demo", "--out", str(a_file), "--no-progress"]) == 2
     assert "is a file" in capsys.readouterr().err
     assert a_file.read_text() == "x"
+
+
+@pytest.mark.slow
+def test_demo_folder_verifies_and_ids_agree(demo_dir):
+    from checker_cad.cli import main
+
+    out, _ = demo_dir
+    report = json.loads((out / "report.json").read_text())
+    manifest = json.loads((out / "manifest.json").read_text())
+    assert report["run_id"] == manifest["run_id"] and len(report["run_id"]) == 16
+    assert main(["verify", str(out)]) == 0

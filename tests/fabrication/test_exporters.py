@@ -43,7 +43,7 @@ def test_file_lists_come_from_the_registry():
     assert KIT_KEYS[-1] == "manifest"  # written last: it checksums the others
     assert PANELIZE_FILES == file_names("control", "pattern", "report", *KIT_KEYS)
     assert DEMO_FILES == ("control.obj", "pattern.json", "kit.step", "kit.stl", "kit.3mf",
-                          "manifest.csv", "preview.png", "manifest.json")
+                          "manifest.csv", "preview.png", "manifest.json", "report.json")
     assert OUTPUT_FILES == ("control.obj", "pattern.json", "report.json", "manifest.json")
     assert SOLUTION_FILES == ("tiling.json", "control.obj", "pattern.json", "pattern.svg",
                               "pattern.png", "pattern.dxf")

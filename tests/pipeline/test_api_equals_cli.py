@@ -140,7 +140,7 @@ def test_demo_api_equals_cli(tmp_path):
     report = run_demo(tmp_path / "api", **small)
     assert code == (0 if report.success else 1)
     names = assert_same_files(tmp_path / "cli", tmp_path / "api")
-    assert names == {"control.obj", "pattern.json", *KIT_FILES.values()}
+    assert names == {"control.obj", "pattern.json", "report.json", *KIT_FILES.values()}
     assert report.n_panels == report.n_black + report.n_white > 0
 
 
