@@ -113,8 +113,9 @@ def write_kit(
 
     Writes the kit exporters' files (``kit.step``, ``kit.stl``, ``kit.3mf``, ``manifest.csv``,
     ``preview.png`` with ``preview=True``, and ``manifest.json``) all or nothing: into a staging
-    folder swapped in as ``out_dir`` at the end; other files in ``out_dir`` are kept, the
-    previous kit's files are replaced as a whole. Given a
+    folder swapped in as ``out_dir`` at the end; other files in ``out_dir`` (e.g. a
+    ``control.obj`` the caller wrote) are kept, the previous kit's files are replaced as a
+    whole. Given a
     :class:`~checker_cad.io.runfolder.RunFolder` (a caller writing more files in the same
     run), the kit goes into its staging folder and the caller commits.
 
@@ -181,7 +182,9 @@ def write_kit(
     _check_values(thickness, gap, density)
     if isinstance(out_dir, RunFolder):
         return _write_into(out_dir.staging, pattern, normals, thickness, metrics, **args)
-    with RunFolder(out_dir, owned=KIT_OWNED, run_id=run_id or "kit") as run:
+    # alone, the kit replaces only the kit's files: the caller's others (control.obj...) stay
+    owned = {e.filename for _, e in kit_exporters()} | {"panels"}
+    with RunFolder(out_dir, owned=owned, run_id=run_id or "kit", inherit=False) as run:
         kit = _write_into(run.staging, pattern, normals, thickness, metrics, **args)
         run.commit()
     return kit.moved(run.out)
@@ -223,7 +226,8 @@ def _write_into(folder: Path, pattern: Any, normals: Any, thickness: float, metr
             progress=stage)
     except ExportError as err:
         limit, face = max_thickness(pattern, normals)
-        if thickness >= limit:
+        # a face that turns over at once is degenerate, not too thin: keep the panel's message
+        if 0.01 * thickness < limit <= thickness:
             raise ExportError(
                 f"thickness {thickness:g} is too thick for this pattern: along the normals the "
                 f"top face of panel {face} turns over (self-intersects) from a thickness of "
@@ -235,9 +239,11 @@ def _write_into(folder: Path, pattern: Any, normals: Any, thickness: float, metr
     opts: dict[str, Any] = {"step": step, "stl": stl, "step_names": step_names,
                             "preview": preview, "control": control, "title": title,
                             "density": density, **dict(options or {})}
-    recorded = {"gap": used_gap, "extrusion": extrusion, "align": align,
-                "density": density, **{k: v for k, v in (options or {}).items()
-                                       if isinstance(v, (str, int, float, bool, type(None)))}}
+    # the exporters' own options (scalars) go under "options", away from the manifest's keys
+    extra_opts = {k: v for k, v in (options or {}).items()
+                  if isinstance(v, (str, int, float, bool, type(None)))}
+    recorded = {"gap": used_gap, "extrusion": extrusion, "align": align, "density": density,
+                **({"options": extra_opts} if extra_opts else {})}
     rid = run_id or kit_run_id(panels, units, recorded)
     joints = {"gap_min": min((float(p.gap) for p in panels), default=used_gap),
               "reduced_joints": [int(p.id) for p in panels if p.gap < used_gap]}
@@ -264,7 +270,7 @@ def _write_into(folder: Path, pattern: Any, normals: Any, thickness: float, metr
         timings[key] = time.perf_counter() - t0
     for key in ("step", "stl", "3mf"):  # the panel formats' info, None when not written
         manifest[key] = ctx.infos.get(key)
-    manifest.update({k: v for k, v in ctx.infos.items() if k not in manifest})
+    manifest.update(ctx.infos)  # every exporter's info under its key
     chosen[-1][2].write(ctx.folder / last.filename, ctx)
     files = {**ctx.files, "manifest": last.filename}
     total_volume = float(sum(p.volume for p in panels))
