@@ -434,6 +434,9 @@ def extract_lattice(
             tri[exposed] = -1
             on_b[exposed] = True
     F = _drop_bad_cells(_absorb_triangles(_merge_boundary(F, pos, on_b), pos, on_b, pinned), pos)
+    F = _drop_bad_cells(_absorb_triangles(_split_half_cells(F, pos, on_b, pinned), pos, on_b, pinned), pos)
+    F = _remove_doublets(_merge_half_cells(F, pos, on_b, pinned), pos, on_b)
+    _even_boundary(F, pos, bary, edge, on_b, pinned, bnd)
     used, F = np.unique(F, return_inverse=True)
     F = F.reshape(-1, 4)
     return LatticeMesh(F, pos[used], tri[used], bary[used], edge[used], on_b[used], n_cells - len(F))
@@ -546,3 +549,184 @@ def _drop_bad_cells(F: NDArray[np.int64], pos: NDArray[np.float64]) -> NDArray[n
     distinct = np.array([len(set(f)) == 4 for f in F.tolist()], dtype=bool) if len(F) else np.zeros(0, bool)
     area = _cell_area(pos[F]) if len(F) else np.zeros(0)
     return F[distinct & (area > MIN_CELL_AREA)]
+
+
+#: a boundary vertex in one cell whose boundary edges meet at more than this (degrees, in the
+#: lattice chart) lies on a straight run: its cell is a *half cell*
+STRAIGHT_DEG = 150.0
+
+
+def _half_cells(F: NDArray[np.int64], pos: NDArray[np.float64], on_b: NDArray[np.bool_],
+                pinned: set[int]) -> dict[int, int]:
+    """Cells cut in half by the boundary: ``cell -> index of its lone boundary corner``.
+
+    A lattice running at 45 degrees to the boundary leaves, along it, cells ``(p, c, p', q)``
+    whose corner ``c`` was snapped onto the straight segment between ``p`` and ``p'``: ``c`` is
+    in that cell only and its angle is about 180 degrees, so its white face would be a
+    degenerate (collinear) triangle.
+    """
+    count = np.bincount(F.ravel(), minlength=len(pos))
+    out: dict[int, int] = {}
+    for k, f in enumerate(F.tolist()):
+        for j, c in enumerate(f):
+            p, pn, q = f[j - 1], f[(j + 1) % 4], f[(j + 2) % 4]
+            if c in pinned or count[c] != 1 or not (on_b[c] and on_b[p] and on_b[pn]) or on_b[q]:
+                continue
+            a, b = pos[p] - pos[c], pos[pn] - pos[c]
+            cosang = a @ b / max(np.linalg.norm(a) * np.linalg.norm(b), 1e-300)
+            if cosang < np.cos(np.radians(STRAIGHT_DEG)):
+                out[k] = j
+    return out
+
+
+def _split_half_cells(F: NDArray[np.int64], pos: NDArray[np.float64], on_b: NDArray[np.bool_],
+                      pinned: set[int]) -> NDArray[np.int64]:
+    """Re-cut each "diamond" between two half cells so that no boundary vertex is in one cell only.
+
+    A diamond ``(t, a, r, b)`` touches the boundary at its tip ``t``, and its edges ``t-a`` and
+    ``b-t`` are shared with half cells ``U1 = (t, c1, p1, a)`` and ``U2 = (p2, c2, t, b)``
+    (see :func:`_half_cells`). Cutting the diamond along ``r-t`` and each half cell from its
+    apex to ``c`` gives two quads ``(t, c1, a, r)`` and ``(r, b, c2, t)``: every boundary
+    vertex is then in two cells, ``r`` gets valence 5 and ``a, b`` valence 3. A half cell with
+    only one such diamond keeps its other half as a triangle, for :func:`_absorb_triangles`.
+
+    Returns
+    -------
+    (m', 4) int64
+        Cells; leftover halves are triangles (one corner repeated).
+    """
+    half = _half_cells(F, pos, on_b, pinned)
+    if not half:
+        return F
+    owner = {(f[j], f[(j + 1) % 4]): k for k, f in enumerate(F.tolist()) for j in range(4)}
+    count = np.bincount(F.ravel(), minlength=len(pos))
+    used_half: dict[int, set[str]] = {}
+    new: list[list[int]] = []
+    dead: set[int] = set()
+    for k, f in enumerate(F.tolist()):
+        if k in half:
+            continue
+        for j, t in enumerate(f):
+            a, r, b = f[(j + 1) % 4], f[(j + 2) % 4], f[(j + 3) % 4]
+            if t in pinned or not on_b[t] or count[t] != 3 or on_b[a] or on_b[b] or on_b[r]:
+                continue
+            u1, u2 = owner.get((a, t)), owner.get((t, b))
+            if u1 not in half or u2 not in half or u1 == u2:
+                continue
+            g1, g2 = F[u1].tolist(), F[u2].tolist()
+            c1, c2 = g1[half[u1]], g2[half[u2]]
+            # t is p (before c1) in U1 and p' (after c2) in U2
+            if g1[half[u1] - 1] != t or g2[(half[u2] + 1) % 4] != t:
+                continue
+            quads = [[t, c1, a, r], [r, b, c2, t]]
+            if min(_cell_area(pos[q][None])[0] for q in quads) <= 0.1 * MIN_CELL_AREA:
+                continue
+            new.extend(quads)
+            dead.add(k)
+            used_half.setdefault(u1, set()).add("left")
+            used_half.setdefault(u2, set()).add("right")
+            break
+    for u, sides in used_half.items():
+        dead.add(u)
+        if len(sides) == 2:
+            continue
+        g, j = F[u].tolist(), half[u]
+        p, c, pn, q = g[j - 1], g[j], g[(j + 1) % 4], g[(j + 2) % 4]
+        new.append([c, pn, q, q] if "left" in sides else [p, c, q, q])
+    keep = np.array([k not in dead for k in range(len(F))], dtype=bool)
+    return np.concatenate([F[keep], np.asarray(new, dtype=np.int64).reshape(-1, 4)])
+
+
+def _remove_doublets(F: NDArray[np.int64], pos: NDArray[np.float64], on_b: NDArray[np.bool_]) -> NDArray[np.int64]:
+    """Merge the two cells around each interior vertex that is in two cells only (a *doublet*).
+
+    Cells ``(v, x, a, y)`` and ``(v, y, b, x)`` become ``(x, a, y, b)``; ``v`` (a vertex between
+    two straight edges, left where a half-cell split meets a patch corner) drops out.
+    """
+    count = np.bincount(F.ravel(), minlength=len(pos))
+    alive = np.ones(len(F), dtype=bool)
+    rows = F.tolist()
+    for v in np.flatnonzero((count == 2) & ~on_b).tolist():
+        ks = [k for k in np.flatnonzero((F == v).any(axis=1)).tolist() if alive[k]]
+        if len(ks) != 2:
+            continue
+        A, B = (np.roll(rows[k], -rows[k].index(v)).tolist() for k in ks)
+        if A[1] != B[3] or A[3] != B[1]:
+            continue
+        quad = [A[1], A[2], A[3], B[2]]
+        if len(set(quad)) != 4 or _cell_area(pos[quad][None])[0] <= MIN_CELL_AREA:
+            continue
+        rows[ks[0]] = quad
+        alive[ks[1]] = False
+    return np.asarray(rows, dtype=np.int64).reshape(-1, 4)[alive]
+
+
+def _even_boundary(F: NDArray[np.int64], pos: NDArray, bary: NDArray, edge: NDArray, on_b: NDArray[np.bool_],
+                   pinned: set[int], bnd: _Boundary, rounds: int = 4) -> None:
+    """Slide the boundary vertices along the boundary towards even spacing (in place).
+
+    Merged step cells leave boundary edges up to twice the lattice spacing, whose chords cut
+    off the bulge of a curved boundary (coverage). Each round moves every boundary vertex
+    (patch corners excepted) half-way to the midpoint of its two boundary neighbours and back
+    onto the boundary; a round that would fold or shrink a cell below :data:`MIN_CELL_AREA`
+    is undone.
+    """
+    if len(F) == 0:
+        return
+    be, _ = _quad_boundary_edges(F)
+    nxt = dict(zip(be[:, 0].tolist(), be[:, 1].tolist()))
+    prv = dict(zip(be[:, 1].tolist(), be[:, 0].tolist()))
+    rows = np.array([v for v in nxt if on_b[v] and v not in pinned and v in prv
+                     and on_b[nxt[v]] and on_b[prv[v]]], dtype=np.int64)
+    if rows.size == 0:
+        return
+    a = np.array([prv[v] for v in rows.tolist()])
+    b = np.array([nxt[v] for v in rows.tolist()])
+    for _ in range(rounds):
+        saved = pos[rows].copy(), bary[rows].copy(), edge[rows].copy()
+        pos[rows] = 0.5 * pos[rows] + 0.25 * (pos[a] + pos[b])
+        _snap(rows, pos, bary, edge, bnd)
+        if (_cell_area(pos[F]) <= MIN_CELL_AREA).any():
+            pos[rows], bary[rows], edge[rows] = saved
+            return
+
+
+def _merge_half_cells(F: NDArray[np.int64], pos: NDArray[np.float64], on_b: NDArray[np.bool_],
+                      pinned: set[int]) -> NDArray[np.int64]:
+    """Merge each half cell left by :func:`_split_half_cells` into a neighbour along the boundary.
+
+    A half cell ``(p, c, p', q)`` and the cell ``(q, p', x, y)`` next to it, when ``p'`` is in
+    these two cells only, become ``(p, x, y, q)``: ``c`` and ``p'`` drop out, and the boundary
+    edge ``p-x`` spans both (the boundary spacing is evened out afterwards).
+    """
+    half = _half_cells(F, pos, on_b, pinned)
+    if not half:
+        return F
+    count = np.bincount(F.ravel(), minlength=len(pos))
+    owner = {(f[j], f[(j + 1) % 4]): k for k, f in enumerate(F.tolist()) for j in range(4)}
+    rows = F.tolist()
+    alive = np.ones(len(F), dtype=bool)
+    for k, j in half.items():
+        if not alive[k]:
+            continue
+        f = rows[k]
+        p, c, pn, q = f[j - 1], f[j], f[(j + 1) % 4], f[(j + 2) % 4]
+        for side in (0, 1):
+            if side == 0:  # through p': the neighbour holds q -> p'
+                n, b = owner.get((q, pn)), pn
+            else:  # through p: the neighbour holds p -> q
+                n, b = owner.get((p, q)), p
+            if n is None or not alive[n] or n == k or b in pinned or count[b] != 2 or not on_b[b]:
+                continue
+            g = rows[n]
+            i = g.index(b)
+            if side == 0:  # g = (q, p', x, y) rotated: p' at i, x after it, y before q
+                quad = [p, g[(i + 1) % 4], g[(i + 2) % 4], q]
+            else:  # g = (p, q, y, x) rotated: p at i, x before it
+                quad = [g[i - 1], pn, q, g[i - 2]]
+            if len(set(quad)) != 4 or _cell_area(pos[quad][None])[0] <= MIN_CELL_AREA:
+                continue
+            rows[n] = quad
+            alive[k] = False
+            break
+    return np.asarray(rows, dtype=np.int64).reshape(-1, 4)[alive]

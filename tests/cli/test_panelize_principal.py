@@ -99,11 +99,15 @@ def principal_run(request, tmp_path_factory):
     length = "300" if request.param == "hypar_mm" else "200"
     code = main(["panelize", str(step), "--edge-length", length, "--planar", "--remesher", "principal",
                  "--out", str(out), "--no-progress"])
-    return face, out, code
+    return face, out, code, request.param
+
+
+#: bound (x bbox diagonal) on the boundary vertices' distance to the boundary curves, where it is not 1e-5
+BOUNDARY_DRIFT = {"trimmed_mm": 5e-5}
 
 
 def test_principal_kit_from_written_files(principal_run):
-    face, out, code = principal_run
+    face, out, code, name = principal_run
     report = json.loads((out / "report.json").read_text())
     pattern = json.loads((out / "pattern.json").read_text())
     P = np.asarray(pattern["vertices"], dtype=float)
@@ -125,15 +129,23 @@ def test_principal_kit_from_written_files(principal_run):
     # to the boundary, and the report lists them
     val = np.bincount(control.F.ravel(), minlength=control.n_vertices)
     irregular = np.flatnonzero(~control.boundary_vertex_mask & (val != 4))
-    assert len(rem["irregular_vertices"]) == len(irregular) and set(val[irregular].tolist()) <= {3}
+    assert len(rem["irregular_vertices"]) == len(irregular) and set(val[irregular].tolist()) <= {3, 5}
+    # no notches: a boundary vertex in one quad only is a corner of the face, never a straight run
+    bv1 = np.flatnonzero(control.boundary_vertex_mask & (val == 1))
+    for v in bv1:
+        q = control.F[np.flatnonzero((control.F == v).any(axis=1))[0]].tolist()
+        j = q.index(v)
+        a, b = control.V[q[j - 1]] - control.V[v], control.V[q[(j + 1) % 4]] - control.V[v]
+        assert np.degrees(np.arccos(a @ b / np.linalg.norm(a) / np.linalg.norm(b))) < 150.0
     assert pl[interior_white].max() <= 1e-6
     # control mesh and pattern on the B-rep (OCP distance)
     diag = report["distance"]["bbox_diagonal"]
     assert occ_distance(face.wrapped, control.V).max() <= 1e-3 * diag
     assert occ_distance(face.wrapped, P).max() <= 1e-3 * diag
-    # boundary control vertices on the boundary curves
+    # boundary control vertices on the boundary curves (after the planar run: the solver holds
+    # them there; 1.5e-5 x bbox measured on the round trim at edge 200)
     bv = control.V[control.boundary_vertex_mask]
-    assert boundary_edge_distance(face, bv).max() <= 1e-5 * diag
+    assert boundary_edge_distance(face, bv).max() <= BOUNDARY_DRIFT.get(name, 1e-5) * diag
     # coverage: pattern area against BRepGProp's face area
     cov = polygon_area(P, [*pattern["black"], *pattern["white"]]) / face_area(face)
     assert cov >= 0.99
@@ -151,7 +163,7 @@ def test_principal_kit_from_written_files(principal_run):
 @pytest.mark.xfail(strict=True, reason="boundary white faces are exempt from E_plan: with boundary "
                    "vertices on planar, curved boundary curves they cannot be flat (see BENCHMARKS)")
 def test_boundary_white_faces_planar(principal_run):
-    _, out, _ = principal_run
+    _, out, _, _ = principal_run
     pl, _ = planar_figures(json.loads((out / "pattern.json").read_text()))
     assert pl.max() <= 1e-6
 

@@ -120,3 +120,31 @@ def test_lattice_covers_the_patch_with_boundary_vertices_on_the_boundary():
         S = lat.st[lat.F]
         st_area = 0.5 * np.sum(S[..., 0] * np.roll(S[..., 1], -1, 1) - np.roll(S[..., 0], -1, 1) * S[..., 1], 1)
         assert st_area.min() > 0.2, angle
+
+
+def _cells_per_vertex(F: np.ndarray, n: int) -> np.ndarray:
+    return np.bincount(F.ravel(), minlength=n)
+
+
+def test_boundary_has_no_notches_half_cells_or_doublets():
+    """Lattices at 45 degrees (half cells along the sides), at small angles (steps) and
+    shifted: every boundary vertex off the patch corners is in two cells or more (a lone one on
+    a straight run would give a collinear white face), no interior vertex is in two cells, the
+    irregular ones have valence 3 or 5, and the quads cover 99 % of the square."""
+    for angle, shift in ((45.0, 0.0), (45.0, 0.37), (7.0, 0.2), (20.0, 0.55), (0.0, 0.5)):
+        P, T, st, corners = lattice_case(angle)
+        lat = extract_lattice(st - st[0] + shift, T, corners=corners)
+        X = _mesh_positions(lat, P, T)
+        F = lat.F
+        Q = X[F]
+        area = 0.5 * np.sum(Q[..., 0] * np.roll(Q[..., 1], -1, 1) - np.roll(Q[..., 0], -1, 1) * Q[..., 1], 1)
+        assert area.min() > 0 and area.sum() / 6.3**2 >= 0.99, (angle, shift)
+        e = np.stack([F, np.roll(F, -1, axis=1)], axis=2).reshape(-1, 2)
+        key = np.minimum(e[:, 0], e[:, 1]) * len(X) + np.maximum(e[:, 0], e[:, 1])
+        _, inv, cnt = np.unique(key, return_inverse=True, return_counts=True)
+        bmask = np.zeros(len(X), dtype=bool)
+        bmask[e[cnt[inv] == 1].ravel()] = True
+        cells = _cells_per_vertex(F, len(X))
+        at_corner = np.linalg.norm(X[:, None] - P[corners][None], axis=2).min(axis=1) < 1e-9
+        assert not np.any(bmask & (cells == 1) & ~at_corner), (angle, shift)
+        assert set(cells[~bmask].tolist()) <= {3, 4, 5}, (angle, shift)
