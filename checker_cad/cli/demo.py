@@ -47,6 +47,9 @@ def register(subparsers: Any) -> argparse.ArgumentParser:
     parser.add_argument("--height", type=positive_float, default=6000.0, help="facade height in mm")
     parser.add_argument("--depth", type=float, default=1200.0, help="facade bulge in mm")
     parser.add_argument("--max-iter", type=positive_int, default=200, help="optimizer steps (default 200)")
+    parser.add_argument("--planar", action=argparse.BooleanOptionalAction, default=True,
+                        help="also make the white faces planar, for panels cut from flat sheet "
+                        "(default; --no-planar: rectangles only, closer to the surface)")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     return parser
 
@@ -54,7 +57,7 @@ def register(subparsers: Any) -> argparse.ArgumentParser:
 def options_from_args(args: argparse.Namespace) -> dict[str, Any]:
     """The keyword arguments of :func:`checker_cad.pipeline.demo.run_demo`."""
     return {name: getattr(args, name) for name in ("edge_length", "thickness", "lam", "gap",
-                                                    "width", "height", "depth", "max_iter")}
+                                                    "width", "height", "depth", "max_iter", "planar")}
 
 
 def run(args: argparse.Namespace) -> int:
@@ -88,7 +91,8 @@ def _print_summary(s: dict[str, Any]) -> None:
         f"{s['angle_error_before_deg']:.4g} deg -> {s['angle_error_after_deg']:.3g} deg "
         f"(90 - angle), max distance to surface {s['max_distance']:.3g} mm",
         f"  pattern        {s['n_black']} black rectangles (max corner-angle deviation "
-        f"{s['max_angle_dev_deg']:.3g} deg), {s['n_white']} white faces",
+        f"{s['max_angle_dev_deg']:.3g} deg), {s['n_white']} white faces"
+        + (f", planar to {s['max_planarity']:.3g} (interior 4-corner ones)" if s["planar"] else ""),
         f"  panels         {s['n_panels']} solids, thickness {s['thickness']:g} mm, joint gap "
         f"{s['gap']:.3g} mm, total volume {s['total_volume'] / 1e9:.4g} m^3",
         f"  files          {', '.join(s['files'])} in {s['out']}",

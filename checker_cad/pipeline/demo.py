@@ -1,7 +1,8 @@
 """The end-to-end demo on a built-in doubly curved facade (what ``checker-cad demo`` does).
 
 facade B-spline surface (build123d) -> arc-length UV quad grid -> optimise diagonal
-orthogonality (kept on the surface) -> checkerboard pattern -> thickened panels ->
+orthogonality and, by default, planar white faces (kept close to the surface) -> checkerboard
+pattern -> thickened panels ->
 ``control.obj``, ``pattern.json``, ``kit.step``, ``kit.stl``, ``manifest.json``, ``preview.png``
 (:data:`DEMO_FILES`). :func:`run_demo` returns a :class:`DemoReport`.
 """
@@ -46,6 +47,8 @@ class DemoReport:
     n_black: int
     n_white: int
     n_panels: int
+    planar: bool
+    max_planarity: float
     thickness: float
     gap: float
     total_volume: float
@@ -89,6 +92,7 @@ def run_demo(
     height: float = 6000.0,
     depth: float = 1200.0,
     max_iter: int = 200,
+    planar: bool = True,
     progress: ProgressLike | None = None,
 ) -> DemoReport:
     """The demo pipeline as a function.
@@ -99,6 +103,10 @@ def run_demo(
         Output folder; only :data:`DEMO_FILES` are (over)written there, each atomically.
     edge_length, thickness, lam, gap, width, height, depth, max_iter
         See ``checker-cad demo --help`` (mm).
+    planar : bool
+        Also make the white faces planar (a kit cut from flat sheet; the default). The facade
+        has umbilics, so its control mesh is the UV grid, not the principal lattice: the
+        planar faces cost distance to the surface (reported in ``max_distance``).
     progress : ProgressLike, optional
         One task per stage.
 
@@ -123,7 +131,7 @@ def run_demo(
     timings["surface_and_mesh"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
-    stage1, result, iterations = _optimise_on_surface(face, mesh0, max_iter, bar)
+    stage1, result, iterations = _optimise_on_surface(face, mesh0, max_iter, bar, planar)
     timings["optimize"] = time.perf_counter() - t0
     mesh = result.mesh
     cos0, cos1 = float(stage1.max_abs_cos_initial), float(result.max_abs_cos)
@@ -132,7 +140,8 @@ def run_demo(
     optimizer = {"status": int(result.status), "message": str(result.message),
                  "success": bool(result.success), "iterations": iterations,
                  "max_abs_cos_initial": cos0, "max_abs_cos": cos1,
-                 "angle_error_before_deg": before, "angle_error_after_deg": after}
+                 "angle_error_before_deg": before, "angle_error_after_deg": after,
+                 "planar": bool(planar), "max_planarity": _max_planarity(result)}
 
     t0 = time.perf_counter()
     pattern, metrics, normals, dist = _pattern(face, mesh, lam)
@@ -154,14 +163,29 @@ def run_demo(
         angle_error_before_deg=before, angle_error_after_deg=after,
         max_distance=float(dist.max()), max_angle_dev_deg=float(metrics.max_angle_dev_deg),
         n_black=int(pattern.n_black), n_white=int(pattern.n_white), n_panels=kit.n_panels,
+        planar=bool(planar), max_planarity=optimizer["max_planarity"],
         thickness=float(thickness), gap=kit.gap, total_volume=kit.total_volume,
         files=list(DEMO_FILES), out=str(out), timings=timings,
         time_s=time.perf_counter() - t_start,
     )
 
 
-def _optimise_on_surface(face: Any, mesh0: Any, max_iter: int, bar: _Bar) -> tuple[Any, Any, int]:
+#: diagonal guard of the planar demo: no diagonal shrinks below this fraction of its input
+#: length (without it the small facade's planar run ends with black rectangles of 25:1)
+PLANAR_MIN_DIAGONAL = 0.7
+
+
+def _max_planarity(result: Any) -> float:
+    """The largest interior white-face planarity the optimizer measured (nan if none)."""
+    value = getattr(result, "max_planarity", None)
+    return float("nan") if value is None else float(value)
+
+
+def _optimise_on_surface(face: Any, mesh0: Any, max_iter: int, bar: _Bar,
+                         planar: bool = True) -> tuple[Any, Any, int]:
     """Two optimizer stages; returns both results and the steps of both.
+
+    With ``planar`` both stages also make the interior white faces planar (E_plan, weight 1).
 
     Point-to-plane closeness alone lets vertices slide along the surface (up to 240 mm,
     leaving a crease of 2.6:1 rectangles). Stage 1: closeness to the input *positions*
@@ -185,12 +209,13 @@ def _optimise_on_surface(face: Any, mesh0: Any, max_iter: int, bar: _Bar) -> tup
     def callback(it: Any) -> None:
         bar.advance(tid, done[0] + it.iteration + 1)
 
+    plan = {"planar": 1.0, "min_diagonal": PLANAR_MIN_DIAGONAL} if planar else {}
     stage1 = optimize(mesh0, close=1.0, decay=0.7, reference=None, boundary="slide",
-                      max_iter=max_iter, callback=callback)
+                      max_iter=max_iter, callback=callback, **plan)
     done[0] = int(stage1.iterations)
     start = mesh0.copy(V=reference(stage1.mesh.V)[0]) if callable(reference) else stage1.mesh
     result = optimize(start, close=1.0, decay=0.5, reference=reference, boundary="slide",
-                      max_iter=max_iter, callback=callback)
+                      max_iter=max_iter, callback=callback, **plan)
     iterations = int(stage1.iterations) + int(result.iterations)
     bar.advance(tid, max(iterations, 1), max(iterations, 1))
     return stage1, result, iterations

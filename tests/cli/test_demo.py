@@ -40,6 +40,53 @@ def test_demo_prints_a_summary(demo_dir):
     assert "converged" in text and "NOT converged" not in text
 
 
+def _worst_distance(face, V) -> float:
+    from OCP.BRepBuilderAPI import BRepBuilderAPI_MakeVertex
+    from OCP.BRepExtrema import BRepExtrema_DistShapeShape
+    from OCP.gp import gp_Pnt
+
+    dist = BRepExtrema_DistShapeShape()
+    dist.LoadS1(face.wrapped)
+    worst = 0.0
+    for p in V:
+        dist.LoadS2(BRepBuilderAPI_MakeVertex(gp_Pnt(*map(float, p))).Vertex())
+        dist.Perform()
+        worst = max(worst, dist.Value())
+    return worst
+
+
+@pytest.mark.slow
+def test_the_default_kit_is_planar(demo_dir):
+    """The demo makes planar white faces by default (a kit cut from flat sheet): re-measured
+    on pattern.json, every interior 4-corner white face is planar to 1e-6 x its edge, the black
+    rectangles stay within an aspect of 4, and the control mesh stays near the facade. The
+    facade has umbilics, so its mesh is the UV grid: planarity costs distance (measured
+    9.5e-3 x bbox here, 6.2e-3 on the default 12 m facade)."""
+    from checker_cad.adapters import facade_surface
+    from checker_cad.io import read_obj
+
+    out, proc = demo_dir
+    assert "planar to" in proc.stdout
+    data = json.loads((out / "pattern.json").read_text())
+    P = np.asarray(data["vertices"], dtype=np.float64)
+    control = read_obj(out / "control.obj")
+    interior = ~control.boundary_vertex_mask[np.asarray(data["white_vertex"])]
+    worst_plan = 0.0
+    for face, inner in zip(data["white"], interior):
+        Q = P[np.asarray(face)]
+        if len(Q) != 4 or not inner:
+            continue
+        C = Q - Q.mean(axis=0)
+        n = np.linalg.svd(C)[2][-1]
+        worst_plan = max(worst_plan, np.abs(C @ n).max() / np.linalg.norm(np.roll(Q, -1, 0) - Q, axis=1).mean())
+    assert worst_plan <= 1e-6
+    Q = P[np.asarray(data["black"])]
+    a, b = np.linalg.norm(Q[:, 1] - Q[:, 0], axis=1), np.linalg.norm(Q[:, 2] - Q[:, 1], axis=1)
+    assert (np.maximum(a, b) / np.minimum(a, b)).max() <= 4.0
+    diag = float(np.linalg.norm([6000.0, 3000.0, 700.0]))
+    assert _worst_distance(facade_surface(6000.0, 3000.0, 700.0), control.V) <= 1.5e-2 * diag
+
+
 @pytest.mark.slow
 def test_black_faces_are_rectangles_to_1e6_degrees(demo_dir):
     out, _ = demo_dir
@@ -113,31 +160,22 @@ def test_rerun_keeps_foreign_files_and_leaves_no_temp_files(demo_dir):
 
 
 @pytest.mark.slow
-def test_control_mesh_stays_on_the_facade_without_a_crease(demo_dir):
+def test_control_mesh_stays_on_the_facade_without_a_crease(tmp_path):
     # regression (QA): with point-to-plane closeness only, vertices slid along the surface and
-    # left a crease of stretched rectangles (this small facade: diagonal ratio 4.75, 1.9 mm off)
-    from OCP.BRepBuilderAPI import BRepBuilderAPI_MakeVertex
-    from OCP.BRepExtrema import BRepExtrema_DistShapeShape
-    from OCP.gp import gp_Pnt
-
+    # left a crease of stretched rectangles (this small facade: diagonal ratio 4.75, 1.9 mm off);
+    # without planar faces (--no-planar) the mesh stays on the facade
     from checker_cad.adapters import facade_surface
+    from checker_cad.cli import main
     from checker_cad.io import read_obj
 
-    out, _ = demo_dir
+    out = tmp_path / "out"
+    assert main(["demo", "--out", str(out), *SMALL, "--no-planar", "--no-progress"]) == 0
     control = read_obj(out / "control.obj")
     V, F = control.V, control.F
     d1 = np.linalg.norm(V[F[:, 2]] - V[F[:, 0]], axis=1)
     d2 = np.linalg.norm(V[F[:, 3]] - V[F[:, 1]], axis=1)
     assert np.maximum(d1 / d2, d2 / d1).max() < 2.5
-    face = facade_surface(6000.0, 3000.0, 700.0)
-    dist = BRepExtrema_DistShapeShape()
-    dist.LoadS1(face.wrapped)
-    worst = 0.0
-    for p in V:
-        dist.LoadS2(BRepBuilderAPI_MakeVertex(gp_Pnt(*map(float, p))).Vertex())
-        dist.Perform()
-        worst = max(worst, dist.Value())
-    assert worst < 0.05  # mm
+    assert _worst_distance(facade_surface(6000.0, 3000.0, 700.0), V) < 0.05  # mm
 
 
 def test_bad_arguments_exit_with_an_error(tmp_path, capsys):
