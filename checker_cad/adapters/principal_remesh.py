@@ -308,13 +308,7 @@ def _principal_field(fr: dict[str, NDArray], dom: _Domain, diag: float, h: float
 
     T, X = dom.T, fr["X"]
     gap = np.abs(fr["k_max"] - fr["k_min"])
-    kabs = np.maximum(np.abs(fr["k_max"]), np.abs(fr["k_min"]))
-    if gap.max(initial=0.0) * diag < MIN_ANISOTROPY:
-        kind = "plane" if kabs.max(initial=0.0) * diag < MIN_ANISOTROPY else "umbilic everywhere"
-        what = ("has no curvature (a plane): its principal directions are undefined" if kind == "plane"
-                else "is umbilic everywhere (a sphere): every orthogonal net on it is principal")
-        raise NoPrincipalDirectionsError(f"the face {what}; the principal remesher has nothing to "
-                                         "follow, use the UV grid (method 'uv-grid')", kind)
+    _require_directions(fr, diag)
     bad = np.linalg.norm(fr["d_max"], axis=1) < 0.5
     theta = _uv_angle(fr, fr["d_max"], dom.scale)
     sing = line_field_singularities(dom.uv, T, theta)
@@ -334,6 +328,34 @@ def _principal_field(fr: dict[str, NDArray], dom: _Domain, diag: float, h: float
     d2 = np.cross(tn, d1)
     g = gap[T].mean(axis=1)
     return d1, d2, np.clip(g / (0.2 * g.max()), 1e-3, 1.0)
+
+
+def _require_directions(fr: dict[str, NDArray], diag: float) -> None:
+    """Raise :class:`NoPrincipalDirectionsError` when ``|k1 - k2|`` vanishes on all samples.
+
+    Raises
+    ------
+    NoPrincipalDirectionsError
+        ``kind`` "plane" (no curvature) or "umbilic everywhere" (a sphere).
+    """
+    gap = np.abs(fr["k_max"] - fr["k_min"])
+    kabs = np.maximum(np.abs(fr["k_max"]), np.abs(fr["k_min"]))
+    if gap.max(initial=0.0) * diag >= MIN_ANISOTROPY:
+        return
+    kind = "plane" if kabs.max(initial=0.0) * diag < MIN_ANISOTROPY else "umbilic everywhere"
+    what = ("has no curvature (a plane): its principal directions are undefined" if kind == "plane"
+            else "is umbilic everywhere (a sphere): every orthogonal net on it is principal")
+    raise NoPrincipalDirectionsError(f"the face {what}; the principal remesher has nothing to "
+                                     "follow, use the UV grid (method 'uv-grid')", kind)
+
+
+def _precheck_directions(ev: Any) -> None:
+    """The plane / sphere test on a 9 x 9 grid of the UV bounds, before any triangulation (a
+    sphere's poles would otherwise be reported first)."""
+    u0, u1, v0, v1 = ev.bounds
+    uu, vv = np.meshgrid(np.linspace(u0, u1, 9)[1:-1], np.linspace(v0, v1, 9)[1:-1], indexing="ij")
+    fr = _frames_at(ev, np.stack([uu.ravel(), vv.ravel()], axis=1))
+    _require_directions(fr, float(np.linalg.norm(np.ptp(fr["X"], axis=0))) or 1.0)
 
 
 def _boundary_vertices(T: NDArray[np.int64]) -> NDArray[np.int64]:
@@ -400,6 +422,7 @@ def principal_quad_mesh(face: Any, *, edge_length: float) -> tuple[Any, Principa
 
     L = float(edge_length)
     ev = SurfaceEvaluator(face)
+    _precheck_directions(ev)
     dom = _triangulate_domain(ev, L / SAMPLES_PER_EDGE)
     fr = _frames_at(ev, dom.uv)
     X = fr["X"]

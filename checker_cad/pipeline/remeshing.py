@@ -240,8 +240,9 @@ _COARSE_STEPS = (1 / 1.5, 1 / 2.25, 1 / 3.4, 1 / 5.1, 1 / 7.6)
 def _principal_or_fallback(face: Any, h: float, *, explicit: bool) -> tuple[Any, dict[str, Any]]:
     """The principal quad mesh of one face, or ``(None, info)`` when the UV grid must do.
 
-    A face without principal directions (plane, sphere) is an error when principal was asked for
-    explicitly, else the UV grid with the reason in ``info``; a face with umbilics falls back in
+    A face without principal directions (plane, sphere), or one the lattice cannot be made on
+    (a pole, a folded parametrisation), is an error when principal was asked for explicitly,
+    else the UV grid with the reason in ``info``; a face with umbilics falls back in
     both cases (``info["fallback_reason"]``, ``info["umbilics"]``); an edge length too coarse
     for the lattice is an error naming the coarsest one that works.
 

@@ -177,8 +177,11 @@ def test_bad_inputs_say_what_to_do(tmp_path):
         remesh(plane, edge_length=100, method="principal")
     assert err.value.kind == "plane"
     sphere = bd.Sphere(1000).faces()[0]
-    with pytest.raises(Exception, match="pole|umbilic everywhere"):
+    with pytest.raises(NoPrincipalDirectionsError, match="umbilic everywhere.*uv-grid") as err:
         remesh(sphere, edge_length=200, method="principal")
+    assert err.value.kind == "umbilic everywhere"
+    c = remesh(sphere, edge_length=200, planar=True)  # auto: another mesher, and the reason
+    assert c.method != "principal" and "umbilic everywhere" in c.info["fallback_reason"]
     # auto with planar on a plane: the UV grid, with the reason in the report's fields
     c = remesh(plane, edge_length=100, planar=True)
     assert c.method == "uv-grid" and "plane" in c.info["fallback_reason"]
@@ -225,3 +228,19 @@ def test_closed_face_is_meshed_open_at_its_seam():
     al = diagonal_alignment(c.mesh.V, c.mesh.F, c.projector)
     assert np.nanmedian(al.angle_deg) < 0.5
     assert 0.99 <= c.info["coverage"]
+
+
+def test_metres_and_millimetres_give_the_same_lattice():
+    """The same face in m and in mm (edge 0.3 m / 300 mm): the same quads, scaled, the same
+    alignment and coverage (nothing in the remesher depends on the unit)."""
+    from checker_cad.pipeline import remesh
+
+    mm = remesh(hypar(), edge_length=300.0, method="principal")
+    m = remesh(hypar(4.0, 3.0, 0.5), edge_length=0.3, method="principal")
+    assert m.method == mm.method == "principal"
+    assert m.mesh.n_faces == mm.mesh.n_faces and m.mesh.n_vertices == mm.mesh.n_vertices
+    # the same to 1e-4 of the size (measured 4e-5: OCP's curvature probe has an absolute tolerance)
+    np.testing.assert_allclose(m.mesh.V * 1000.0, mm.mesh.V, atol=1e-4 * 5000.0)
+    assert m.info["coverage"] == pytest.approx(mm.info["coverage"], abs=1e-6)
+    assert m.info["coverage"] >= 0.99
+    assert occ_distance(hypar(4.0, 3.0, 0.5).wrapped, m.mesh.V).max() < 1e-7
