@@ -710,7 +710,7 @@ def _merge_half_cells(F: NDArray[np.int64], pos: NDArray[np.float64], on_b: NDAr
         if not alive[k]:
             continue
         f = rows[k]
-        p, c, pn, q = f[j - 1], f[j], f[(j + 1) % 4], f[(j + 2) % 4]
+        p, pn, q = f[j - 1], f[(j + 1) % 4], f[(j + 2) % 4]
         for side in (0, 1):
             if side == 0:  # through p': the neighbour holds q -> p'
                 n, b = owner.get((q, pn)), pn

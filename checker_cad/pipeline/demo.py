@@ -119,7 +119,7 @@ def run_demo(
 
     _check_values(thickness, gap, None)
     options = dict(edge_length=edge_length, thickness=thickness, lam=lam, gap=gap, width=width,
-                   height=height, depth=depth, max_iter=max_iter)
+                   height=height, depth=depth, max_iter=max_iter, planar=bool(planar))
     with run_folder(Path(out), run_id("demo", **options)) as run:
         report = _run_demo(run, Path(out), progress=progress, **options)
         run.commit()
@@ -128,7 +128,7 @@ def run_demo(
 
 def _run_demo(run: Any, out: Path, *, edge_length: float, thickness: float, lam: float,
               gap: float | None, width: float, height: float, depth: float, max_iter: int,
-              progress: ProgressLike | None) -> DemoReport:
+              planar: bool, progress: ProgressLike | None) -> DemoReport:
     """The demo's stages, writing into the staging folder of ``run``."""
     from checker_cad.adapters import facade_surface, uv_grid_mesh
 
