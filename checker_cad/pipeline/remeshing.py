@@ -237,14 +237,20 @@ def remesh(
 _COARSE_STEPS = (1 / 1.5, 1 / 2.25, 1 / 3.4, 1 / 5.1, 1 / 7.6)
 
 
+#: ``auto`` keeps a principal lattice only when it covers at least this fraction of the face
+#: (the wave of the benchmark, whose curvature lines fan out, gives 95 %: the UV grid then)
+AUTO_MIN_COVERAGE = 0.98
+
+
 def _principal_or_fallback(face: Any, h: float, *, explicit: bool) -> tuple[Any, dict[str, Any]]:
     """The principal quad mesh of one face, or ``(None, info)`` when the UV grid must do.
 
     A face without principal directions (plane, sphere), or one the lattice cannot be made on
     (a pole, a folded parametrisation), is an error when principal was asked for explicitly,
     else the UV grid with the reason in ``info``; a face with umbilics falls back in
-    both cases (``info["fallback_reason"]``, ``info["umbilics"]``); an edge length too coarse
-    for the lattice is an error naming the coarsest one that works.
+    both cases (``info["fallback_reason"]``, ``info["umbilics"]``); under ``auto`` a lattice that
+    covers less than :data:`AUTO_MIN_COVERAGE` of the face falls back too; an edge length too
+    coarse for the lattice is an error naming the coarsest one that works.
 
     Returns
     -------
@@ -260,7 +266,13 @@ def _principal_or_fallback(face: Any, h: float, *, explicit: bool) -> tuple[Any,
 
     try:
         mesh, pinfo = principal_quad_mesh(face, edge_length=h)
-        return mesh, {"method": "principal", **pinfo.to_dict()}
+        if explicit or pinfo.coverage >= AUTO_MIN_COVERAGE:
+            return mesh, {"method": "principal", **pinfo.to_dict()}
+        reason = (f"the principal lattice covers only {pinfo.coverage:.1%} of the face (curvature "
+                  "lines fan out or the boundary cuts it coarsely); asked for by auto, at least "
+                  f"{AUTO_MIN_COVERAGE:.0%} is needed")
+        info = {"requested": "principal", "fallback_reason": reason, "umbilics": []}
+        level = logging.WARNING
     except NoPrincipalDirectionsError as err:
         if explicit:
             raise
@@ -282,6 +294,12 @@ def _principal_or_fallback(face: Any, h: float, *, explicit: bool) -> tuple[Any,
                 f"coarsest that works is about {h * f:.4g} (use --edge-length {h * f:.4g} or less)",
                 h * f) from err
         raise
+    except CadInputError as err:  # a pole, a fold: the lattice is not possible on this face
+        if explicit:
+            raise
+        reason = str(err)
+        info = {"requested": "principal", "fallback_reason": reason, "umbilics": []}
+        level = logging.WARNING
     log.log(level, "principal remesher not possible (%s): using the UV grid", reason)
     return None, info
 

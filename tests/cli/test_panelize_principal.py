@@ -244,3 +244,17 @@ def test_metres_and_millimetres_give_the_same_lattice():
     assert m.info["coverage"] == pytest.approx(mm.info["coverage"], abs=1e-6)
     assert m.info["coverage"] >= 0.99
     assert occ_distance(hypar(4.0, 3.0, 0.5).wrapped, m.mesh.V).max() < 1e-7
+
+
+def test_auto_drops_a_lattice_that_does_not_cover_the_face():
+    """Where the curvature lines fan out (an elliptic wave) the direct lattice covers ~95 % of
+    the face: asked for explicitly it is returned with that coverage; under auto the UV grid
+    is used instead and the report says why."""
+    from checker_cad.pipeline import remesh
+
+    wave = grid_face(lambda s, t: 300.0 * np.sin(np.pi * s) * (1 + 0.3 * t)
+                     + 210.0 * np.sin(np.pi * t * 0.8 + 0.3) * (1 - 0.2 * s), 4000.0, 3000.0)
+    explicit = remesh(wave, edge_length=200.0, method="principal")
+    assert explicit.method == "principal" and explicit.info["coverage"] < 0.98
+    auto = remesh(wave, edge_length=200.0, planar=True)
+    assert auto.method == "uv-grid" and "covers only" in auto.info["fallback_reason"]
