@@ -14,7 +14,8 @@ from tests.cli._checks import corner_angles_deg as _corner_angles_deg
 pytest.importorskip("build123d")
 trimesh = pytest.importorskip("trimesh")
 
-DEMO_FILES = {"control.obj", "pattern.json", "kit.step", "kit.stl", "manifest.json", "preview.png"}
+DEMO_FILES = {"control.obj", "pattern.json", "kit.step", "kit.stl", "kit.3mf", "manifest.csv", "manifest.json",
+              "preview.png"}
 SMALL = ["--edge-length", "600", "--width", "6000", "--height", "3000", "--depth", "700"]
 
 
