@@ -155,7 +155,9 @@ def test_blocked_run_is_snapped_back_within_the_tolerance(tmp_path):
     step = tmp_path / "saddle.step"
     bd.export_step(bd.Face.make_surface_from_array_of_points(pts), str(step))
     out = tmp_path / "out"
-    code = _panelize_planar(step, 150, out)
+    # the UV grid (auto now takes the principal lattice for --planar, which is not blocked here)
+    code = main(["panelize", str(step), "--n-faces", "150", "--planar", "--tolerance", "0.001",
+                 "--remesher", "uv-grid", "--out", str(out), "--no-progress"])
     assert code == 1
     d, diag, report = _distances_and_diag(step, out)
     assert d.max() <= 1e-3 * diag
