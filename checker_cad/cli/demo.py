@@ -19,7 +19,7 @@ from checker_cad.cli._args import add_max_quads_option, depth, joint_gap, open_u
 __all__ = ["register", "run", "options_from_args", "DEMO_FILES"]
 
 #: the files the demo owns in its output folder (from the exporters registry, which is light)
-DEMO_FILES = file_names("control", "pattern", *KIT_KEYS)
+DEMO_FILES = file_names("control", "pattern", *KIT_KEYS, "report")
 
 
 def register(subparsers: Any) -> argparse.ArgumentParser:
@@ -49,6 +49,9 @@ def register(subparsers: Any) -> argparse.ArgumentParser:
     parser.add_argument("--depth", type=depth, default=1200.0, help="facade bulge in mm")
     add_max_quads_option(parser)
     parser.add_argument("--max-iter", type=positive_int, default=200, help="optimizer steps (default 200)")
+    parser.add_argument("--planar", action=argparse.BooleanOptionalAction, default=True,
+                        help="also make the white faces planar, for panels cut from flat sheet "
+                        "(default; --no-planar: rectangles only, closer to the surface)")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     return parser
 
@@ -56,8 +59,8 @@ def register(subparsers: Any) -> argparse.ArgumentParser:
 def options_from_args(args: argparse.Namespace) -> dict[str, Any]:
     """The keyword arguments of :func:`checker_cad.pipeline.demo.run_demo`."""
     return {name: getattr(args, name) for name in ("edge_length", "thickness", "lam", "gap",
-                                                    "width", "height", "depth", "max_iter")} | {
-        "max_quads": args.max_quads}
+                                                    "width", "height", "depth", "max_iter",
+                                                    "planar")} | {"max_quads": args.max_quads}
 
 
 def run(args: argparse.Namespace) -> int:
@@ -91,7 +94,8 @@ def _print_summary(s: dict[str, Any]) -> None:
         f"{s['angle_error_before_deg']:.4g} deg -> {s['angle_error_after_deg']:.3g} deg "
         f"(90 - angle), max distance to surface {s['max_distance']:.3g} mm",
         f"  pattern        {s['n_black']} black rectangles (max corner-angle deviation "
-        f"{s['max_angle_dev_deg']:.3g} deg), {s['n_white']} white faces",
+        f"{s['max_angle_dev_deg']:.3g} deg), {s['n_white']} white faces"
+        + (f", planar to {s['max_planarity']:.3g} (interior 4-corner ones)" if s["planar"] else ""),
         f"  panels         {s['n_panels']} solids, thickness {s['thickness']:g} mm, joint gap "
         f"{s['gap']:.3g} mm, total volume {s['total_volume'] / 1e9:.4g} m^3",
         f"  files          {', '.join(s['files'])} in {s['out']}",

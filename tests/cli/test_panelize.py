@@ -13,7 +13,8 @@ from tests.cli._checks import occ_distance as _occ_distance
 
 bd = pytest.importorskip("build123d")
 
-FILES = ("control.obj", "pattern.json", "report.json", "kit.step", "kit.stl", "manifest.json", "preview.png")
+FILES = ("control.obj", "pattern.json", "report.json", "kit.step", "kit.stl", "kit.3mf",
+         "manifest.csv", "manifest.json", "preview.png")
 
 
 @pytest.fixture(scope="module")
@@ -155,7 +156,9 @@ def test_blocked_run_is_snapped_back_within_the_tolerance(tmp_path):
     step = tmp_path / "saddle.step"
     bd.export_step(bd.Face.make_surface_from_array_of_points(pts), str(step))
     out = tmp_path / "out"
-    code = _panelize_planar(step, 150, out)
+    # the UV grid (auto now takes the principal lattice for --planar, which is not blocked here)
+    code = main(["panelize", str(step), "--n-faces", "150", "--planar", "--tolerance", "0.001",
+                 "--remesher", "uv-grid", "--out", str(out), "--no-progress"])
     assert code == 1
     d, diag, report = _distances_and_diag(step, out)
     assert d.max() <= 1e-3 * diag
