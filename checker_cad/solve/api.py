@@ -25,9 +25,13 @@ that would raise the largest diagonal |cos| above ``max(0.9, current + 0.25)`` c
 failed (skew guard), and so does one that would make the bounding-box diagonal more than
 3x the input's (size guard). The orientation
 hinge (``orient``) is zero unless a quad shrinks below 3 % of its input vector area, so it
-only acts against folding. The diagonal guard (``min_diagonal``) is zero unless a diagonal
-gets shorter than ``min_diagonal`` times its input length, so it only acts against
-orthogonality being met by collapsing a diagonal.
+only acts against folding; without E_plan a step that would take a quad below that limit,
+or a diagonal below the guard's (by more than half, :data:`BARRIER_KEEP`), counts as failed
+too (the limits as bounds of the step, :class:`_BarrierGuard`), and the damping also holds
+the graph Laplacian (:data:`SMOOTH_WEIGHT`) until max |cos| falls to :data:`SMOOTH_UNTIL`
+-- both for inputs with max |cos| above :data:`SMOOTH_FROM` only. The diagonal guard
+(``min_diagonal``) is zero unless a diagonal gets shorter than ``min_diagonal`` times its
+input length, so it only acts against orthogonality being met by collapsing a diagonal.
 
 Keywords of the built-in terms
 ------------------------------
@@ -319,12 +323,22 @@ def _settings(asm: Assembly, *, method: str, max_iter: int, decay: float,
             import scipy.sparse as sp
 
             lap = sp.block_diag([lap, sp.identity(3 * n_normals)], format="csr")
+    smooth = None
+    # an input far from orthogonal: smoothed damping and step bounds (issue 21)
+    far = method == "lm" and not n_normals and float(
+        np.max(np.abs(diagonal_cos(asm.ctx.X0, asm.F)), initial=0.0)) > SMOOTH_FROM
+    if far and SMOOTH_WEIGHT > 0 and asm.F.shape[0] <= SMOOTH_MAX_FACES:
+        n = asm.ctx.n_vertices
+        smooth = sobolev_matrix(asm.F, n, asm.free[: 3 * n], eps=0.0)
     # inside Gauss-Newton's quadratic basin the soft regularisers are dropped (SOFT_RELEASE)
     near = Below({cls.figure: SOFT_RELEASE for cls in asm.figure_terms})  # type: ignore[misc]
     return LMSettings(max_iter=max_iter, method=method, laplacian=lap, callback=callback,
                       chord=CHORD_STEPS, decay=decay, n_block=3 * n_normals,
                       mu_shrink=PLANAR_MU_SHRINK if n_normals else 1.0 / 3.0,
-                      guard=_SkewGuard(asm) if n_normals else None,
+                      guard=(_SkewGuard(asm) if n_normals
+                             else _barrier_guard(asm) if far else None),
+                      smooth=smooth, smooth_weight=SMOOTH_WEIGHT, smooth_until=SMOOTH_UNTIL,
+                      smooth_cg=SMOOTH_CG,
                       release=near if (decay < 1.0 and asm.ctx.projector is None) else None,
                       time_limit=None if time_limit is None else float(time_limit))
 
@@ -355,6 +369,59 @@ class _SkewGuard:
         if c > max(SKEW_GUARD_COS, current + SKEW_GUARD_STEP):
             return False
         return float(np.linalg.norm(np.ptp(Vx[self.used], axis=0))) <= SIZE_GUARD * self.bbox0
+
+
+def _barrier_guard(asm: Assembly) -> "_BarrierGuard | None":
+    """The step bound of an E_orth run (None without the orientation hinge and the
+    diagonal guard, or with ``BARRIER_GUARD`` off)."""
+    if not BARRIER_GUARD:
+        return None
+    from checker_cad.solve.residuals.orth import DiagonalGuardTerm, OrientTerm
+
+    orient = next((t for t in asm.terms if isinstance(t, OrientTerm)), None)
+    diag = next((t for t in asm.terms if isinstance(t, DiagonalGuardTerm)), None)
+    if orient is None and diag is None:
+        return None
+    return _BarrierGuard(asm, orient, diag)
+
+
+class _BarrierGuard:
+    """``x -> bool``: the orientation limit and the diagonal guard as bounds of the step.
+
+    A trial step is inadmissible when it takes a quad's signed area ratio ``s`` (see
+    :class:`~checker_cad.solve.residuals.orth.OrientTerm`) below ``min(tau, s_now) *
+    BARRIER_KEEP``, or a diagonal's length fraction below ``min(t, f_now) * BARRIER_KEEP``:
+    the hinges then only see quads that are already at their limit, and a step that would
+    throw a quad over (a fold) is shortened (the 1/2, 1/4 retries) or damped, like a
+    trust region, instead of being accepted and undone by the hinge over many steps.
+    """
+
+    def __init__(self, asm: Assembly, orient: Any, diag: Any) -> None:
+        self.layout, self.orient, self.diag = asm.layout, orient, diag
+        self.s_min: np.ndarray | None = None
+        self.f_min: np.ndarray | None = None
+        self.update(asm.x0)
+
+    def _state(self, x: np.ndarray) -> tuple[np.ndarray | None, np.ndarray | None]:
+        Vx, _ = self.layout.split(x)
+        s = self.orient._s(Vx)[0] if self.orient is not None else None
+        f = self.diag._q(Vx)[0] if self.diag is not None else None  # ln(q / t^2)
+        return s, f
+
+    def update(self, x: np.ndarray) -> None:
+        """The accepted iterate ``x``: the bounds of the next step."""
+        s, f = self._state(x)
+        if s is not None:
+            self.s_min = np.minimum(s, self.orient.tau) * BARRIER_KEEP
+        if f is not None:
+            # in log terms: ln(q / t^2) >= min(0, now) + 2 ln(keep)
+            self.f_min = np.minimum(f, 0.0) + 2.0 * math.log(BARRIER_KEEP)
+
+    def __call__(self, x: np.ndarray) -> bool:
+        s, f = self._state(x)
+        if s is not None and bool(np.any(s < self.s_min)):
+            return False
+        return not (f is not None and bool(np.any(f < self.f_min)))
 
 
 class _Progress:
@@ -412,6 +479,56 @@ quadratically and the remaining moves are of the residual's size, while a weight
 ``decay=1`` (constant weights, as asked), and not with a reference surface: there the pull
 keeps the last Gauss-Newton steps on the surface (a box's flat faces: 0.02 mm off their planes
 without it, 0 with it)."""
+
+SMOOTH_WEIGHT = 100.0
+"""E_orth runs with ``method="lm"`` from an input with max |cos| > :data:`SMOOTH_UNTIL` damp
+their first steps with the graph Laplacian too: ``(J^T J + mu (D + SMOOTH_WEIGHT mean(D) L))
+dx = -g`` (``D`` Marquardt's diagonal, ``L`` the graph Laplacian of the edges, kron I_3), so
+that a step moves neighbours alike instead of collapsing single quads. Issue 21, a 10k-quad
+saddle grid with 20 % in-plane jitter, surface closeness (the CLI's first attempt), three
+seeds: 22, 20, 28 steps with 96, 9, 83 quads at the diagonal guard, long / short diagonal up to
+35 and 0.6 % drift from the surface without it; 10-11 steps to max |cos| 1e-12, none at the
+guard, ratio 3.8, drift < 1e-11 with it (weight 10: ratio 8-12; 1000: ratio 3.6, but the tube
+of tests/solve 17 steps and 1.2 % drift against 8 and 0 %). The smoothed system is factorised
+in normal-equation form (about 2.5x the cost of the Woodbury form at 10k quads), so it is
+used only while max |cos| > SMOOTH_UNTIL."""
+
+SMOOTH_UNTIL = 0.2
+"""The smoothed damping stops at this max |cos| (0.05 measured the same step counts)."""
+
+SMOOTH_CG = 0
+"""With ``n > 0`` the smoothed steps are solved inexactly: at most ``n`` conjugate-gradient
+steps on the smoothed system, preconditioned by the plain system's factorisation (the Woodbury
+form) and started from the plain step (factorised after a rejected one). Off: jittered
+10k-quad saddle, two seeds, surface closeness: 10 and 10 steps, 2.7 and 2.1 s of linear solves
+factorised; 9 and 9 steps, 0.95 and 1.13 s with 10 CG steps (5: 0.86-0.97 s; 20 and 30:
+1.2-1.6 s); but with 10 spot_quadrangulated (closeness to positions) stalled at max |cos| 0.39
+(12 steps to the target factorised, 15 with 20 CG steps) and the grid sheared by 1 of
+tests/solve took 43 steps instead of 29."""
+
+SMOOTH_MAX_FACES = 50000
+"""No smoothed damping above this many quads: on the 100k-quad jittered saddle (the library
+defaults) the smoothed steps cost 49 s of linear solves factorised (13 steps; 12 s without
+them, also 13 steps and no flip) and 37 steps with the CG solves."""
+
+SMOOTH_FROM = 0.3
+"""Only inputs with max |cos| above this get the smoothed damping: near-rectangular small
+meshes (a 3 x 3 rectangle grid of 1000 x 800 with sliding boundary, max |cos| 0.22, in
+tests/pipeline/test_regions.py) were led into a stall by it (weights 30 and 100; 10 was
+fine)."""
+
+BARRIER_GUARD = True
+"""E_orth runs treat the orientation limit and the diagonal guard as bounds of the step
+(:class:`_BarrierGuard`). On the jittered saddle with plain damping the first accepted step
+flipped 75 quads (the hinges' energy was smaller than E_orth's gain), and the next 12 steps
+undid the folds; with the bound no quad flipped (28, 24, 12 steps for the three seeds against
+22, 20, 28; drift 0.03 % against 0.6 %). With the smoothed damping it rarely acts. Used with
+the smoothed damping only (inputs with max |cos| > :data:`SMOOTH_FROM`): on the 24 x 10 tube
+of tests/solve (max |cos| 0.26) it raised the drift from 0.7 % to 1.3 %."""
+
+BARRIER_KEEP = 0.5
+"""A step may take a quad at most this far (as a fraction) below the limit or its current
+value, whichever is lower."""
 
 SIZE_GUARD = 3.0
 """With E_plan a step may not make the mesh's bounding-box diagonal more than this many times
