@@ -195,6 +195,7 @@ def _write_staged(results: list[Any], out: Path, *, lam: float, solutions: int) 
     import shutil
     import tempfile
 
+    out.mkdir(parents=True, exist_ok=True)  # checked before any work (make_folder), made now
     stage = Path(tempfile.mkdtemp(prefix=".tile-staging-", dir=out))
     try:
         folders = [(stage, out, results[0], 1)]
