@@ -71,7 +71,7 @@ def flat_outlines(panels: Sequence[Any]) -> FlatOutlines:
     -------
     FlatOutlines
     """
-    is_flat = [bool(p.planar) or _flat_bottom(p) for p in panels]
+    is_flat = _flat_bottoms(panels)
     flat = [i for i, f in enumerate(is_flat) if f]
     skipped = np.array([p.id for p, f in zip(panels, is_flat) if not f], dtype=np.int64)
     ks = np.array([len(panels[i].pattern_face) for i in flat], dtype=np.int64)
@@ -88,21 +88,30 @@ def flat_outlines(panels: Sequence[Any]) -> FlatOutlines:
     return FlatOutlines(ids=ids, polygons=polygons, size=size, skipped=skipped)
 
 
-def _flat_bottom(panel: Any, rel_tol: float = 1e-6) -> bool:
-    """True when the bottom ring of ``panel`` lies in a plane (within ``rel_tol`` x its size)
-    and its walls stand square on it (a triangle of a flat tiling, a fitted flat panel)."""
-    k = len(panel.pattern_face)
-    B, T = np.asarray(panel.V[:k], float), np.asarray(panel.V[k:2 * k], float)
-    c = B.mean(axis=0)
-    n = np.cross(B - c, np.roll(B, -1, axis=0) - c).sum(axis=0)
-    size = float(np.ptp(B, axis=0).max())
-    if not np.linalg.norm(n) > 0 or size <= 0:
-        return False
-    n /= np.linalg.norm(n)
-    rise = T - B
-    slant = rise - np.outer(rise @ n, n)
-    return bool(np.abs((B - c) @ n).max() <= rel_tol * size
-                and np.abs(slant).max() <= rel_tol * size)
+def _flat_bottoms(panels: Sequence[Any], rel_tol: float = 1e-6) -> list[bool]:
+    """Per panel: a prism (``planar``), or a bottom ring in a plane (within ``rel_tol`` x its
+    size) with walls standing square on it (a triangle of a flat tiling, a fitted flat
+    panel); vectorised per corner count."""
+    flat = [bool(p.planar) for p in panels]
+    ks = np.array([len(p.pattern_face) for p in panels], dtype=np.int64)
+    todo = np.flatnonzero(~np.array(flat, dtype=bool)) if panels else np.zeros(0, np.int64)
+    for k in np.unique(ks[todo]):
+        sel = todo[ks[todo] == k]
+        R = np.stack([np.asarray(panels[i].V[: 2 * k], dtype=np.float64) for i in sel])
+        B, T = R[:, :k], R[:, k:]
+        c = B.mean(axis=1, keepdims=True)
+        n = np.cross(B - c, np.roll(B, -1, axis=1) - c).sum(axis=1)
+        norm = np.linalg.norm(n, axis=1)
+        n /= np.maximum(norm, 1e-300)[:, None]
+        size = np.ptp(B, axis=1).max(axis=1)
+        rise = T - B
+        slant = rise - np.einsum("gki,gi->gk", rise, n)[..., None] * n[:, None]
+        ok = ((norm > 0) & (size > 0)
+              & (np.abs(np.einsum("gki,gi->gk", B - c, n)).max(axis=1) <= rel_tol * size)
+              & (np.abs(slant).max(axis=(1, 2)) <= rel_tol * size))
+        for i, f in zip(sel.tolist(), ok.tolist()):
+            flat[i] = f
+    return flat
 
 
 def _unfold(B: NDArray[np.float64]) -> NDArray[np.float64]:

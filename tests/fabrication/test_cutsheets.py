@@ -169,3 +169,29 @@ def test_write_kit_adds_classes_cutsheets_panels_and_preview(tmp_path):
         assert m["sha256"][name] == sha256_file(out / name)
     rows = list(csv.reader((out / "manifest.csv").open()))
     assert [r[3] for r in rows[1:-1]] == named  # the BOM's class column
+
+
+def test_curved_panels_are_left_off_the_cut_sheets(tmp_path):
+    from checker_cad.mesh import checkerboard_pattern
+
+    from tests.fabrication.test_panels import grid_mesh, grid_normals
+
+    bend = 3e-4
+    pattern = checkerboard_pattern(grid_mesh(4, 3, bend=bend))
+    panels = thicken_pattern(pattern, grid_normals(pattern.vertices, bend), 8.0)
+    info = write_cutsheets(tmp_path / "c.dxf", panels, congruence_classes(panels),
+                           sheet=(2500.0, 1250.0))
+    skipped = set(info["skipped"])
+    assert skipped and info["n_outlines"] + len(skipped) == len(panels)
+    for p in panels:  # independent: skipped = not a prism, and a curved or bevelled bottom
+        k = len(p.pattern_face)
+        B = p.V[:k] - p.V[:k].mean(axis=0)
+        n = np.linalg.svd(B)[2][-1]
+        size = np.ptp(B, axis=0).max()
+        rise = p.V[k:2 * k] - p.V[:k]
+        bevel = np.abs(rise - np.outer(rise @ n, n)).max()
+        off = np.abs(B @ n).max()
+        assert (p.id in skipped) == (not p.planar and max(off, bevel) > 1e-6 * size)
+    doc = ezdxf.readfile(tmp_path / "c.dxf")
+    layers = {c.name for c in congruence_classes(panels).classes}
+    assert len([e for e in doc.modelspace().query("LWPOLYLINE") if e.dxf.layer in layers]) == info["n_outlines"]
