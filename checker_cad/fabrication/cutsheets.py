@@ -290,8 +290,30 @@ def default_sheet(sizes: NDArray[np.float64], units: str) -> tuple[float, float]
     return 2.5 * big, 1.25 * big
 
 
+def _sheet_size(value: Any) -> tuple[float, float] | None:
+    """A sheet option as ``(W, H)``: two numbers, or a ``"WxH"`` string; None when unset.
+
+    Raises
+    ------
+    ParameterError
+        Anything else.
+    """
+    from checker_cad.errors import ParameterError
+
+    if value is None:
+        return None
+    parts = value.lower().replace("*", "x").split("x") if isinstance(value, str) else value
+    try:
+        W, H = (float(x) for x in parts)
+    except (TypeError, ValueError):
+        raise ParameterError(f"sheet must be W x H (two numbers), got {value!r}") from None
+    if not (W > 0 and H > 0 and np.isfinite(W) and np.isfinite(H)):
+        raise ParameterError(f"sheet must be two positive numbers, got {value!r}")
+    return W, H
+
+
 class CutSheetsExporter(KitExporter):
-    """``cutsheets.dxf``. Options: ``sheet`` ``(W, H)`` (default :func:`default_sheet`),
+    """``cutsheets.dxf``. Options: ``sheet`` ``(W, H)`` or ``"WxH"`` (default :func:`default_sheet`),
     ``sheet_spacing`` (default twice the joint gap), ``cutsheets`` (False: not written)."""
 
     def enabled(self, ctx: KitContext) -> bool:
@@ -305,7 +327,7 @@ class CutSheetsExporter(KitExporter):
     def write(self, path: Any, ctx: KitContext) -> dict[str, Any]:
         from checker_cad.fabrication.congruence import kit_classes
 
-        sheet = ctx.option("sheet")
+        sheet = _sheet_size(ctx.option("sheet"))
         if sheet is None:
             sheet = default_sheet(flat_outlines(ctx.panels).size, ctx.units)
         spacing = float(ctx.option("sheet_spacing", 2.0 * ctx.gap))

@@ -16,7 +16,7 @@ trimesh = pytest.importorskip("trimesh")
 
 # the demo's files (from the exporters registry; issue 17 added kit.3mf and manifest.csv)
 DEMO_FILES = {"control.obj", "pattern.json", "kit.step", "kit.stl", "kit.3mf", "manifest.csv",
-              "manifest.json", "preview.png"}
+              "manifest.json", "preview.png", "cutsheets.dxf", "panels", "kit_preview.png"}
 SMALL = ["--edge-length", "600", "--width", "6000", "--height", "3000", "--depth", "700"]
 
 

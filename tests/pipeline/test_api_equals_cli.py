@@ -120,7 +120,7 @@ def test_panelize_api_equals_cli(facade_step, tmp_path):
     res = checkerboard(str(facade_step), edge_length=600.0, planar=True, max_iter=40)
     report = save(res, tmp_path / "api")
     assert code == (0 if report.success else 1)
-    names = assert_same_files(tmp_path / "cli", tmp_path / "api")
+    names = {n.split("/")[0] for n in assert_same_files(tmp_path / "cli", tmp_path / "api")}
     assert names == {"control.obj", "pattern.json", "report.json", *KIT_FILES.values()}
     data = json.loads((tmp_path / "api" / "report.json").read_text())
     # the default thickness: 10 % of the control mesh's mean edge length, made in the pipeline
@@ -139,7 +139,7 @@ def test_demo_api_equals_cli(tmp_path):
     code = main(["demo", "--out", str(tmp_path / "cli"), "--no-progress", *argv])
     report = run_demo(tmp_path / "api", **small)
     assert code == (0 if report.success else 1)
-    names = assert_same_files(tmp_path / "cli", tmp_path / "api")
+    names = {n.split("/")[0] for n in assert_same_files(tmp_path / "cli", tmp_path / "api")}
     assert names == {"control.obj", "pattern.json", *KIT_FILES.values()}
     assert report.n_panels == report.n_black + report.n_white > 0
 
