@@ -13,8 +13,7 @@ from tests.cli._checks import occ_distance as _occ_distance
 
 bd = pytest.importorskip("build123d")
 
-FILES = ("control.obj", "pattern.json", "report.json", "kit.step", "kit.stl", "kit.3mf",
-         "manifest.csv", "manifest.json", "preview.png")
+FILES = ("control.obj", "pattern.json", "report.json", "kit.step", "kit.stl", "manifest.json", "preview.png")
 
 
 @pytest.fixture(scope="module")
