@@ -45,12 +45,21 @@ def register(subparsers: Any) -> argparse.ArgumentParser:
     p.add_argument("mesh", metavar="MESH.obj", help="input quad mesh (OBJ with only quads)")
     p.add_argument("--out", required=True, metavar="DIR", help="output folder")
     p.add_argument("--planar", action="store_true",
-                   help="also make the 4-corner white faces planar (E_plan)")
+                   help="also make every white face planar (E_plan): interior, boundary and "
+                   "n-gon ones; those that cannot be flat are named (exit 1)")
     p.add_argument("--planar-weight", type=non_negative, default=1.0, metavar="W",
                    help="weight of E_plan with --planar (default 1)")
     p.add_argument("--planar-boundary", action="store_true",
-                   help="with --planar, also the 4-corner white faces of boundary vertices "
-                   "(exempt by default, as in the paper; often over-constrains the boundary)")
+                   help="kept for old scripts: boundary white faces are now constrained by "
+                   "default with --planar")
+    p.add_argument("--planar-interior-only", action="store_true",
+                   help="with --planar, only the interior 4-corner white faces (the paper's "
+                   "Sec. 3.3 exemption of boundary and n-gon white faces)")
+    p.add_argument("--free-shape", action="store_true",
+                   help="with --planar: the closeness pull decays to zero and the mesh may "
+                   "leave the input surface as far as flat white faces need (paper Fig. 24); "
+                   "without it a planar run needing more than 1%% of shape change is held "
+                   "near the surface, keeps orthogonal diagonals and exits 1")
     p.add_argument("--ratios", default=None, metavar="SPEC", help=_RATIOS_HELP.replace("%", "%%"))
     p.add_argument("--congruent", type=non_negative, default=0.0, metavar="W",
                    help="weight keeping all rectangles congruent (default 0: off)")
@@ -108,7 +117,10 @@ _OPTIONS = ("planar", "planar_weight", "planar_boundary", "ratios", "congruent",
 
 def options_from_args(args: argparse.Namespace) -> dict[str, Any]:
     """The :class:`~checker_cad.pipeline.optimize_mesh.MeshOptions` of parsed arguments."""
-    return {name: getattr(args, name) for name in _OPTIONS}
+    kw = {name: getattr(args, name) for name in _OPTIONS}
+    kw["planar_boundary"] = kw["planar_ngons"] = not args.planar_interior_only
+    kw["free_shape"] = bool(args.free_shape)
+    return kw
 
 
 def run(args: argparse.Namespace) -> int:
@@ -146,7 +158,8 @@ def _summary(r: dict[str, Any], out: Path, files: tuple[str, ...]) -> None:
         f"  iterations   {r['iterations']} (status {r['status']})",
         f"  max |cos|    {g('max_abs_cos_initial')} -> {g('max_abs_cos')}",
         f"  planarity    {g('max_planarity')} x mean edge ({r.get('n_planar_faces', 0)} "
-        "4-corner white faces)",
+        "white faces / windows held by E_plan)",
+        *_planar_lines(r),
         f"  ratio error  {g('max_ratio_error')}",
         f"  flipped      {r.get('flipped_faces', 0)} faces",
         f"  diagonals    long/short <= {g('max_diagonal_ratio')}, shortest "
@@ -164,3 +177,32 @@ def _summary(r: dict[str, Any], out: Path, files: tuple[str, ...]) -> None:
                          f"{r['diagonal_principal_angle_p90_deg']:.1f}) from its principal "
                          "directions (planar white faces need about 0)")
     print("\n".join(lines))
+
+
+def _planar_lines(r: dict[str, Any]) -> list[str]:
+    """With --planar: the white panels that are not flat, the orthogonality polish and the
+    shape change that planarity needed."""
+    fl = r.get("flatness")
+    if fl is None:
+        return []
+    rows = fl["non_flat"]
+    line = (f"  flat panels  {fl['n_white'] - len(rows)} of {fl['n_white']} white faces within "
+            f"{fl['limit']:.0e} x their edge")
+    if rows:
+        ids = ", ".join(str(x["white"]) for x in rows[:12])
+        line += (f"; NOT flat (pattern.json white ids): {ids}"
+                 + (f" and {len(rows) - 12} more" if len(rows) > 12 else "")
+                 + f" (worst {fl['max']:.2e})")
+    out = [line]
+    pr = r.get("planar_priorities") or {}
+    orth = pr.get("orthogonality_first")
+    if orth:
+        out.append(f"  orthogonal   first: max |cos| {orth['max_abs_cos_before']:.2e} -> "
+                   f"{orth['max_abs_cos']:.2e} in {orth['steps']} E_orth steps; planarity "
+                   f"{orth['max_planarity_before']:.2e} -> {orth['max_planarity']:.2e}")
+    need = pr.get("free_shape_needed")
+    if need:
+        out.append(f"  shape change flat white faces needed {100 * need['max_distance_rel']:.2f}% "
+                   "of the bbox diagonal of drift; held near the surface instead "
+                   "(--free-shape allows it)")
+    return out

@@ -61,6 +61,11 @@ def register(subparsers: Any) -> argparse.ArgumentParser:
                              "diagonal of the surface (e.g. 0.001); planarity is then reached "
                              "inside that band or reported as blocked (default: planarity "
                              "first, the drift is reported)")
+    parser.add_argument("--free-shape", action="store_true",
+                        help="with --planar: let the closeness pull decay to zero, so that the "
+                             "surface may change shape as far as flat white panels with "
+                             "rectangular black ones need (paper Fig. 24); the drift is reported, "
+                             "not a failure (--tolerance is ignored)")
     parser.add_argument("--thickness", type=positive_float, metavar="T",
                         help="panel thickness in the input's units (default: 10%% of the edge length)")
     parser.add_argument("--ratio", type=positive_float, metavar="R",
@@ -93,6 +98,8 @@ def options_from_args(args: argparse.Namespace) -> dict[str, Any]:
         "closed": True if args.closed else None, "gap": args.gap, "max_iter": args.max_iter,
         "max_aspect": args.max_aspect,
     }
+    if args.free_shape:
+        kw["free_shape"] = True
     kw.update(guard_kwargs(args))  # the optimizer's guards only when given (checked)
     return kw
 
@@ -127,21 +134,48 @@ def summary_lines(report: Any, out: Path) -> list[str]:
         *[f"  WARNING        {w}" for w in warnings_ + notes],
         f"  control mesh   {report.result.control_summary()}",
         f"  optimizer      {r['iterations']} iterations, max |cos| {r['max_abs_cos_initial']:.3g} -> "
-        f"{r['max_abs_cos']:.3g}" + (f", max planarity {r['max_planarity']:.3g} (interior "
-                                     f"4-corner white faces)" if planar else ""),
+        f"{r['max_abs_cos']:.3g}" + (f", max planarity {r['max_planarity']:.3g} (the white "
+                                     f"faces E_plan held)" if planar else ""),
         f"  surface        max distance {r['max_distance']:.4g} ({r['max_distance_rel']:.2e} x bbox diagonal)",
         *_closeness_lines(r),
         f"  pattern        {m.n_black} black rectangles (max angle deviation "
         f"{m.max_angle_dev_deg:.3g} deg), {m.n_white} white faces"
-        + (f"; white faces off-plane by at most {m.max_white_planarity:.3g} x their edge, all "
-           f"of them (boundary and irregular-vertex ones are exempt from E_plan, paper Sec. 3.3)"
+        + (f"; white faces off-plane by at most {m.max_white_planarity:.3g} x their edge"
            if planar else ""),
+        *_flatness_lines(r),
         _aspect_line(r["aspect"], planar),
         *_remesh_lines(r),
         f"  panels         {r['n_panels']} solids, thickness {r['thickness']:.4g}, gap {r['gap']:.3g}",
         f"  files          {', '.join(r['files'])} in {out}",
         f"  time           {r['timings']['total']:.1f} s",
     ]
+
+
+def _flatness_lines(report: dict[str, Any]) -> list[str]:
+    """Planar runs: how many white panels are flat, the others by id, and the shape change."""
+    fl = report.get("flatness")
+    if fl is None:
+        return []
+    rows = fl["non_flat"]
+    line = (f"  white panels   {fl['n_white'] - len(rows)} of {fl['n_white']} flat within "
+            f"{fl['limit']:.0e} x their edge")
+    if rows:
+        ids = ", ".join(str(r["panel_id"]) for r in rows[:12])
+        line += (f"; NOT flat: panels {ids}" + (f" and {len(rows) - 12} more" if len(rows) > 12
+                                                 else "") + f" (worst {fl['max']:.2e})")
+    out = [line]
+    sched = report.get("closeness") or {}
+    orth = sched.get("orthogonality_first")
+    if orth:
+        out.append(f"  orthogonality  first: max |cos| {orth['max_abs_cos_before']:.2e} -> "
+                   f"{orth['max_abs_cos']:.2e} in {orth['steps']} E_orth steps from the best "
+                   f"planar state (planarity {orth['max_planarity_before']:.2e} -> "
+                   f"{orth['max_planarity']:.2e})")
+    free = sched.get("free_shape")
+    if free:
+        out.append(f"  shape change   flat panels needed {free['max_distance_rel']:.2e} x bbox "
+                   "of drift; the mesh was held near the surface instead (--free-shape allows it)")
+    return out
 
 
 def _aspect_line(aspect: dict[str, Any], planar: bool) -> str:

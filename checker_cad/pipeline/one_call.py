@@ -86,7 +86,8 @@ def checkerboard(
     from checker_cad.pipeline.regions import checkerboard_regions, split_regions
 
     settings = {"source": _source(shape_or_path), "planar": bool(planar), "lam": float(lam),
-                "tolerance": tolerance, "max_aspect": float(max_aspect)}
+                "tolerance": tolerance, "max_aspect": float(max_aspect),
+                "free_shape": bool(optimizer_kwargs.get("free_shape", False))}
     regions = split_regions(shape_or_path, method)
     if regions is not None:
         res = checkerboard_regions(

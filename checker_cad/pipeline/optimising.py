@@ -18,7 +18,8 @@ import numpy as np
 from checker_cad.pipeline.remeshing import ControlMesh
 from checker_cad.projection import BrepSurfaceProjector, SurfaceProjector
 
-__all__ = ["BAND_FRACTION", "DEFAULT_TOLERANCE", "POLISH_COS", "SNAP_MAX_ITER", "OptimiseStage",
+__all__ = ["BAND_FRACTION", "DEFAULT_TOLERANCE", "FLAT_FACE", "NEAR_SURFACE", "ORTH_TARGET",
+           "POLISH_COS", "SNAP_MAX_ITER", "OptimiseStage", "special_white_planarity",
            "OptimizerOptions", "optimise"]
 
 # the package's one logger, named as before the split (not __name__)
@@ -148,6 +149,7 @@ def optimise(
     max_iter: int = 200,
     snap: bool = True,
     tolerance: float | None = None,
+    free_shape: bool = False,
     **optimizer_kwargs: Any,
 ) -> OptimiseStage:
     """Optimise the control mesh for orthogonal diagonals, staying on the input surface.
@@ -178,14 +180,59 @@ def optimise(
         band makes planarity unreachable, the result says so (``schedule["planarity_blocked"]``,
         not converged). None (default): the decaying pull alone (the mesh may drift; coarse
         meshes need to, e.g. a 63-quad hypar). Issue 5's figure is :data:`DEFAULT_TOLERANCE`.
+        A planar run that would end more than :data:`NEAR_SURFACE` x bbox off the surface
+        without a tolerance is run again held within that band (planarity first would leave
+        the design); ``free_shape`` allows the shape change.
+    free_shape : bool
+        With ``planar``: the closeness pull decays to zero and the mesh may leave the surface
+        as far as planar white faces need (paper Fig. 24); ``tolerance`` is ignored and the
+        drift is reported (``max_distance_rel``).
     **optimizer_kwargs
         Passed on to :func:`checker_cad.solve.optimize`.
 
     Returns
     -------
     OptimiseStage
+        With ``planar``, every white face is constrained (``planar_boundary`` and
+        ``planar_ngons`` default to True): the interior ones first, then all of them from the
+        converged state (:func:`_all_faces`); boundary / n-gon white faces that cannot be made
+        flat are left out and named (``schedule["exempt_white"]``; the report fails them). Orthogonal diagonals come first: a planar run that misses
+        planarity still ends with max |cos| <= :data:`ORTH_TARGET` when it can
+        (``schedule["orthogonality_first"]``).
     """
     check_tolerance(tolerance)
+    args = dict(planar=planar, ratio=ratio, close=close, fix_boundary=fix_boundary,
+                boundary=boundary, max_iter=max_iter, snap=snap)
+    if not planar:
+        return _optimise_core(control, tolerance=tolerance, **args, **optimizer_kwargs)
+    kw = dict(optimizer_kwargs)
+    # --planar means every white panel is flat (issue 14): the boundary and n-gon ones too
+    kw.setdefault("planar_boundary", True)
+    kw.setdefault("planar_ngons", True)
+    if free_shape:
+        tolerance = None  # the pull decays to zero: the shape may change (paper Fig. 24)
+    stage = _staged(control, tolerance, args, kw)
+    limit = None if free_shape or tolerance is not None else NEAR_SURFACE
+    if limit is not None and stage.result.success and stage.max_distance_rel > limit:
+        # planar only by leaving the surface: the best planar state near it instead
+        stage = _near_surface(control, stage, limit, args, kw)
+    return _orthogonality_first(control, stage, args, kw)
+
+
+def _optimise_core(
+    control: ControlMesh,
+    *,
+    planar: bool | float = False,
+    ratio: Any = None,
+    close: float = 1.0,
+    fix_boundary: bool = False,
+    boundary: str = "slide",
+    max_iter: int = 200,
+    snap: bool = True,
+    tolerance: float | None = None,
+    **optimizer_kwargs: Any,
+) -> OptimiseStage:
+    """One :func:`optimise` round for the white faces its keywords name (see there)."""
     setup = _setup(control, planar, ratio, fix_boundary, boundary, tolerance, optimizer_kwargs)
     res, schedule = _first_round(control, setup, close, max_iter)
     if setup.callback is not None:
@@ -646,3 +693,233 @@ def _blocked_message(res: Any, dist: float, tol_abs: float, diag: float) -> Any:
               "none (planarity first) may reach them" if res.max_planarity > 1e-6 else
               "; a larger --tolerance or a finer mesh may reach them"))
     return dataclasses.replace(res, message=msg)
+
+
+# ------------------------------------------------------- every white face, orthogonality first
+#: the all-faces rounds of a planar run (from the converged interior-only result) stop when
+#: their hard energy fell by less than 10 % over ALL_FACES_STALL_WINDOW accepted steps with no
+#: pull left (saddle, 50 boundary white faces that cannot be flat: the energy creeps down 4 %
+#: per 10 steps), and after at most ALL_FACES_MAX_ITER steps (wave facade: 9 steps)
+ALL_FACES_STALL_WINDOW = 10
+ALL_FACES_STALL_FACTOR = 0.9
+ALL_FACES_MAX_ITER = 60
+
+#: a white face is flat when its corners lie within this times its own mean edge length of
+#: their best-fit plane (issue 14's target)
+FLAT_FACE = 1e-6
+
+#: max |cos| every planar run ends with when it can (black corners within 6e-9 deg of 90):
+#: orthogonal diagonals are hard targets, planarity gives way (issue 21)
+ORTH_TARGET = 1e-10
+
+#: without a tolerance (and without ``free_shape``) a planar run that converged only by moving
+#: further than this x bbox from the surface is run again held within it: the kit's own drift
+#: limit (:data:`checker_cad.pipeline.saving.MAX_DRIFT_REL`)
+NEAR_SURFACE = 0.01
+
+
+def special_white_planarity(V: np.ndarray, F: np.ndarray) -> dict[int, float]:
+    """Planarity (per-face, / its mean edge) of the white faces that the paper exempts: those
+    of boundary vertices and the n-gons of interior vertices in five or more quads.
+
+    Returns
+    -------
+    dict of int to float
+        Control vertex -> the largest planarity of its white face's 4-point windows.
+    """
+    from checker_cad.solve.residuals.planar import ring_planarity
+    from checker_cad.solve.residuals.stars import regular_stars, white_quads
+
+    n = int(V.shape[0])
+    stars = regular_stars(F, n)
+    wq = white_quads(F, n, stars, boundary=True, ngons=True)
+    k = stars.center.shape[0]
+    if wq.center.shape[0] == k:
+        return {}
+    _, per = ring_planarity(V, wq.poly[k:])
+    worst = np.zeros(n)
+    np.maximum.at(worst, wq.center[k:], per)
+    owners = np.unique(wq.center[k:])
+    return {int(v): float(worst[v]) for v in owners}
+
+
+def _staged(control: ControlMesh, tolerance: float | None, args: dict[str, Any],
+            kw: dict[str, Any]) -> OptimiseStage:
+    """Interior white faces first (the paper's E_plan), then every white face from there
+    (:func:`_all_faces`): from the input at once the boundary rows can hold LM (wave facade,
+    free shape: 100 steps, max |cos| 0.13; staged: 41 + 9 steps, both targets)."""
+    if "planar_exempt" in kw or not (kw["planar_boundary"] or kw["planar_ngons"]):
+        return _optimise_core(control, tolerance=tolerance, **args, **kw)
+    inner = {**kw, "planar_boundary": False, "planar_ngons": False}
+    stage = _optimise_core(control, tolerance=tolerance, **args, **inner)
+    if stage.result.success:
+        stage = _all_faces(control, stage, tolerance, args, kw)
+    return stage
+
+
+def _nonflat_special(mesh: Any) -> np.ndarray:
+    """Control vertices whose boundary / n-gon white face is above :data:`FLAT_FACE`."""
+    special = special_white_planarity(mesh.V, mesh.F)
+    return np.array(sorted(v for v, p in special.items() if p > FLAT_FACE), dtype=np.int64)
+
+
+def _all_faces(control: ControlMesh, inner: OptimiseStage, tolerance: float | None,
+               args: dict[str, Any], kw: dict[str, Any]) -> OptimiseStage:
+    """From the converged interior-only result: every white face (rounds cut short once they
+    stall, :data:`ALL_FACES_MAX_ITER`); if that fails, every one but those it left non-flat;
+    if that fails too, the interior-only result with its non-flat boundary / n-gon white faces
+    named (``schedule["exempt_white"]``)."""
+    import dataclasses
+    from dataclasses import replace
+
+    from checker_cad.pipeline.closeness import ProgressStop
+
+    bad1 = _nonflat_special(inner.mesh)
+    if bad1.size == 0:
+        return inner
+    cont = replace(control, mesh=inner.mesh)
+    more = {**args, "max_iter": min(int(args["max_iter"]), ALL_FACES_MAX_ITER)}
+    done = int(inner.iterations)
+    tried: list[dict[str, Any]] = []
+
+    def run(**extra: Any) -> OptimiseStage:
+        stall = ProgressStop(stall_window=ALL_FACES_STALL_WINDOW,
+                             stall_factor=ALL_FACES_STALL_FACTOR)
+        out = _optimise_core(cont, tolerance=tolerance, **more,
+                             **{**kw, **extra, "callback": _chain(stall, kw.get("callback"))})
+        tried.append({"status": int(out.result.status), "iterations": int(out.iterations),
+                      "stopped": stall.reason, "max_abs_cos": float(out.result.max_abs_cos),
+                      "max_planarity": float(out.result.max_planarity),
+                      "n_exempt": int(len(extra.get("planar_exempt", ())))})
+        return out
+
+    def done_with(st: OptimiseStage, exempt: np.ndarray, before: int) -> OptimiseStage:
+        sched = {**st.schedule, "all_faces_rounds": tried,
+                 "iterations_before": int(st.schedule.get("iterations_before", 0)) + before}
+        if exempt.size:
+            sched["exempt_white"] = exempt.tolist()
+            note = (f"; {exempt.size} boundary / n-gon white faces could not be made flat and "
+                    "were left out of E_plan (report: flatness)")
+            st = replace(st, result=dataclasses.replace(st.result,
+                                                        message=st.result.message + note))
+        return replace(st, schedule=sched)
+
+    log.info("%d boundary / n-gon white faces are not flat: every white face from here",
+             bad1.size)
+    second = run()
+    if second.result.success:
+        return done_with(second, np.zeros(0, np.int64), done)
+    bad2 = _nonflat_special(second.mesh)
+    if 0 < bad2.size < bad1.size:
+        third = run(planar_exempt=bad2)
+        if third.result.success:
+            return done_with(third, bad2, done + int(second.iterations))
+        done += int(third.iterations)
+    return done_with(inner, bad1, int(second.iterations) + (done - int(inner.iterations)))
+
+
+def _near_surface(control: ControlMesh, stage: OptimiseStage, limit: float,
+                  args: dict[str, Any], kw: dict[str, Any]) -> OptimiseStage:
+    """A planar run that converged only by leaving the surface: again, held within ``limit``
+    x bbox of it (the tolerance band); the free shape's drift is kept on record."""
+    from dataclasses import replace
+
+    log.info("planar white faces need %.2e x bbox of shape change (more than %.0e): "
+             "again within that band", stage.max_distance_rel, limit)
+    near = _staged(control, limit, args, kw)
+    sched = {**near.schedule,
+             "free_shape": {"max_distance_rel": float(stage.max_distance_rel),
+                            "iterations": int(stage.iterations),
+                            "max_abs_cos": float(stage.result.max_abs_cos),
+                            "max_planarity": float(stage.result.max_planarity)},
+             "iterations_before": int(near.schedule.get("iterations_before", 0))
+             + int(stage.iterations)}
+    return replace(near, schedule=sched)
+
+
+def _orthogonality_first(control: ControlMesh, stage: OptimiseStage, args: dict[str, Any],
+                         kw: dict[str, Any]) -> OptimiseStage:
+    """A planar result above :data:`ORTH_TARGET`: E_orth alone from it (curve vertices held,
+    then sliding, then the usual surface pull), kept when it is better; the white-face
+    planarity of the polished mesh is measured and the result says what it reached and why."""
+    import dataclasses
+
+    res = stage.result
+    if not res.max_abs_cos > ORTH_TARGET:
+        return stage
+    ex = stage.schedule.get("exempt_white")
+    kw2 = {**kw, **({"planar_exempt": np.asarray(ex, dtype=np.int64)} if ex else {})}
+    setup = _setup(control, args["planar"], args["ratio"], args["fix_boundary"],
+                   args["boundary"], None, kw2)
+    cur = stage.mesh
+    bmask = np.asarray(cur.boundary_vertex_mask)
+    fixed = setup.fixed if setup.fixed is not None else np.zeros(cur.n_vertices, dtype=bool)
+    hold = fixed | (setup.on_curve if setup.on_curve is not None else False)
+    base = setup.opts.with_(planar=0.0, tol_cos=1e-12).without("decay")
+    steps, best = 0, None
+    variants = [dict(reference=None, close=0.0, fixed=hold, boundary="free"),
+                dict(reference=None, close=0.0, fixed=hold & ~bmask, boundary="slide")]
+    for var in variants:
+        if not np.any(bmask) and var["boundary"] == "slide":
+            continue
+        try:
+            pol = base.run(cur, max_iter=30, **{k: v for k, v in var.items()
+                                                if k != "fixed" or np.any(v)})
+        except Exception as err:  # noqa: BLE001 - a polish must never lose the result
+            log.info("orthogonality polish failed (%s)", err)
+            continue
+        steps += int(pol.iterations)
+        if best is None or pol.max_abs_cos < best.max_abs_cos:
+            best = pol
+        if best.max_abs_cos <= ORTH_TARGET:
+            break
+    if best is None or best.max_abs_cos > ORTH_TARGET:
+        # far from orthogonal (a run held near a surface it cannot be planar on): E_orth with
+        # a dead band round the surface as wide as the planar state is from it (at least the
+        # tolerance band, or 0.8 x the kit's drift limit), from the best planar state
+        from checker_cad.pipeline.closeness import TrackedReference
+
+        diag = float(control.bbox_diagonal)
+        tol = stage.schedule.get("tolerance_abs")
+        width = BAND_FRACTION * float(tol) if tol else BAND_FRACTION * NEAR_SURFACE * diag
+        band = TrackedReference(setup.reference, band=max(float(stage.max_distance), width))
+        pol = setup.opts.with_(planar=0.0, tol_cos=1e-12).run(
+            cur, reference=band, close=args["close"], max_iter=args["max_iter"], decay=1.0)
+        steps += int(pol.iterations)
+        if best is None or pol.max_abs_cos < best.max_abs_cos:
+            best = pol
+    if best is None or not best.max_abs_cos < res.max_abs_cos:
+        return stage
+    return _polished_stage(control, stage, best, steps, setup)
+
+
+def _polished_stage(control: ControlMesh, stage: OptimiseStage, pol: Any, steps: int,
+                    setup: _Setup) -> OptimiseStage:
+    """The stage of the orthogonality polish ``pol``: planarity measured with E_plan on, the
+    message says what was reached and why."""
+    import dataclasses
+
+    from checker_cad.solve.result import Status
+
+    res = stage.result
+    mesh = pol.mesh if pol.mesh is not None else stage.mesh.copy(V=pol.V)
+    m = setup.opts.measure(mesh)
+    d = control.projector.distance(mesh.V)
+    why = res.message
+    msg = (f"orthogonal diagonals first: max |cos| {res.max_abs_cos:.2e} -> {m.max_abs_cos:.2e} "
+           f"by {steps} E_orth steps from the best planar state; white-face planarity "
+           f"{res.max_planarity:.2e} -> {m.max_planarity:.2e} x mean edge, not reached "
+           f"because: {why}")
+    ok = m.success
+    out = dataclasses.replace(
+        m, status=int(Status.CONVERGED) if ok else int(Status.CONFLICT), success=ok,
+        message=msg if not ok else m.message, iterations=int(res.iterations) + steps,
+        history=res.history, max_abs_cos_initial=res.max_abs_cos_initial,
+        extra={**res.extra, **m.extra, "measured_by": "solve.measure with E_plan"})
+    sched = {**stage.schedule, "orthogonality_first": {
+        "steps": int(steps), "max_abs_cos_before": float(res.max_abs_cos),
+        "max_planarity_before": float(res.max_planarity),
+        "max_abs_cos": float(m.max_abs_cos), "max_planarity": float(m.max_planarity)}}
+    return dataclasses.replace(stage, mesh=mesh, result=out, max_distance=float(d.max()),
+                               max_distance_rel=float(d.max() / control.bbox_diagonal),
+                               mean_distance=float(d.mean()), schedule=sched)

@@ -44,11 +44,10 @@ RATIO_LIMIT = 1e3
 PLANARITY_NOTE = (
     "max_planarity: largest distance of a 4-corner white-face corner from its best-fit "
     "plane divided by the control mesh's mean edge length; max_planarity_face: divided by "
-    "that white face's own mean edge length (as checker_cad.mesh.white_planarity). Only "
-    "the white quads of interior vertices with four quads are constrained (paper Sec. 3.3)"
-    "; the 4-corner white faces of boundary vertices in two quads are exempt unless "
-    "--planar-boundary is given, and reported as max_planarity_boundary(_face); white "
-    "faces with more than four corners are always exempt"
+    "that white face's own mean edge length (as checker_cad.mesh.white_planarity). Every "
+    "white face is constrained: the interior 4-corner ones (paper Sec. 3.3), the boundary "
+    "vertices' and the n-gons of irregular vertices (4-point windows); --planar-interior-only "
+    "keeps the paper's exemption. White faces that cannot be flat are listed in flatness"
 )
 
 
@@ -61,8 +60,15 @@ class MeshOptions:
 
     Attributes
     ----------
-    planar, planar_weight, planar_boundary
-        Planar white faces (E_plan), its weight, and the boundary vertices' white faces too.
+    planar, planar_weight, planar_boundary, planar_ngons
+        Planar white faces (E_plan), its weight, and the boundary vertices' white faces and
+        the n-gon ones of irregular vertices too (default: every white face is flat).
+    free_shape : bool
+        With ``planar``: the mesh may leave the input surface as far as planar white faces
+        need (closeness decaying to zero, paper Fig. 24); without it a planar run that needs
+        more than :data:`~checker_cad.pipeline.retry.DRIFT_LIMIT` of shape change is held
+        near the surface and fails, with orthogonal diagonals
+        (:func:`~checker_cad.pipeline.planar_mesh.finish_planar`).
     ratios : str or None
         Target aspect ratios: ``"1.5"``, ``"1,1.414"`` (cycled) or ``"random:1,1.414[:SEED]"``.
     congruent, fair : float
@@ -94,7 +100,9 @@ class MeshOptions:
 
     planar: bool = False
     planar_weight: float = 1.0
-    planar_boundary: bool = False
+    planar_boundary: bool = True
+    planar_ngons: bool = True
+    free_shape: bool = False
     ratios: str | None = None
     congruent: float = 0.0
     fair: float = 0.0
@@ -148,7 +156,8 @@ class MeshOptions:
         """The arguments of :func:`checker_cad.solve.optimize` that every attempt shares."""
         return {
             "planar": self.planar_weight if self.planar else 0.0,
-            "planar_boundary": self.planar_boundary, "ratio": ratios,
+            "planar_boundary": self.planar_boundary, "planar_ngons": self.planar_ngons,
+            "ratio": ratios,
             "congruent": self.congruent, "fair": self.fair, "boundary": self.boundary,
             "fixed": fixed, "tol_cos": self.tol_cos, "tol_planarity": self.tol_planarity,
             "min_diagonal": self.min_diagonal, "orient": self.orient,
@@ -158,7 +167,9 @@ class MeshOptions:
         """The options as reported, with the attempt that stands."""
         return {
             "planar": bool(self.planar), "planar_weight": self.planar_weight,
-            "planar_boundary": bool(self.planar_boundary), "ratios": self.ratios,
+            "planar_boundary": bool(self.planar_boundary),
+            "planar_ngons": bool(self.planar_ngons), "free_shape": bool(self.free_shape),
+            "ratios": self.ratios,
             "congruent": self.congruent, "fair": self.fair, "close": rung.close,
             "decay": rung.decay, "reference": rung.reference, "boundary": self.boundary,
             "fix": self.fix, "method": rung.method, "max_iter": rung.max_iter,
@@ -275,10 +286,26 @@ class OptimizeReport:
     wall_s_total: float
     preview: str | None = None
     out: Path | None = None
+    priorities: dict[str, Any] | None = None
+    _flatness: dict[str, Any] | None = None
+
+    @property
+    def flatness(self) -> dict[str, Any] | None:
+        """With ``planar``: the white panels that are not flat
+        (:func:`~checker_cad.pipeline.flatness.flatness_section`)."""
+        if not self.options.planar:
+            return None
+        if self._flatness is None:
+            from checker_cad.pipeline.flatness import flatness_section
+
+            self._flatness = flatness_section(self.pattern, self.mesh,
+                                              schedule=self.priorities)
+        return self._flatness
 
     @property
     def success(self) -> bool:
-        return bool(self.outcome.result.success)
+        flat = self.flatness
+        return bool(self.outcome.result.success) and not (flat and flat["non_flat"])
 
     @property
     def files(self) -> tuple[str, ...]:
@@ -299,6 +326,14 @@ class OptimizeReport:
         report["mean_edge_length"] = float(self.mesh.mean_edge_length)
         report["pattern_metrics"] = json_safe(self.metrics.to_dict())
         report["preview"] = self.preview
+        if self.options.planar:
+            report["planar_priorities"] = self.priorities
+            report["flatness"] = self.flatness
+            if self.flatness["non_flat"]:
+                from checker_cad.pipeline.flatness import flatness_failure
+
+                report["success"] = False
+                report["warnings"] = [*report.get("warnings", []), flatness_failure(self.flatness)]
         return json_safe(report)
 
 
@@ -364,15 +399,26 @@ def optimize_mesh(mesh_path: str | Path, out: str | Path, *,
     out = Path(out)
     if out.exists() and not out.is_dir():
         raise SolverError(f"--out {str(out)!r} exists and is not a folder")
-    attempts = Attempts(mesh, opts.solver_kwargs(ratios, fixed), opts.time_limit, progress)
+    kwargs = opts.solver_kwargs(ratios, fixed)
+    # planar: the ladder on the interior white faces, the others from its result
+    # (:func:`~checker_cad.pipeline.planar_mesh.finish_planar`)
+    inner = {**kwargs, "planar_boundary": False, "planar_ngons": False} if opts.planar else kwargs
+    attempts = Attempts(mesh, inner, opts.time_limit, progress)
     outcome = run_ladder(attempts, opts.first_rung, auto=opts.reference == "auto",
                          decay_given=opts.decay is not None, close_given=opts.close is not None,
                          max_iter_given=opts.max_iter is not None)
+    priorities = None
+    if opts.planar:
+        from checker_cad.pipeline.planar_mesh import finish_planar
+
+        outcome, priorities = finish_planar(outcome, attempts, kwargs,
+                                            free_shape=opts.free_shape)
     result = outcome.result
     opt_mesh = result.mesh if result.mesh is not None else mesh.copy(V=result.V)
     pattern = checkerboard_pattern(opt_mesh, lam=opts.lam)
     report = OptimizeReport(str(path), opts, outcome, opt_mesh, pattern,
-                            pattern_metrics(pattern, opt_mesh), attempts.elapsed(), out=out)
+                            pattern_metrics(pattern, opt_mesh), attempts.elapsed(), out=out,
+                            priorities=priorities)
     _write(report, path, out)
     return report
 

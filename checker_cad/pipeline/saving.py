@@ -58,6 +58,7 @@ class PanelizeReport:
     timings: dict[str, float] = field(default_factory=dict)
     paths: dict[str, Path] = field(default_factory=dict)
     _figures: dict[str, Any] | None = field(default=None, repr=False)
+    _flatness: dict[str, Any] | None = field(default=None, repr=False)
 
     def _result_report(self) -> dict[str, Any]:
         """``result.report()``, measured once (the alignment diagnostic is not free)."""
@@ -84,7 +85,7 @@ class PanelizeReport:
         made black slivers (longer than ``max_aspect`` x their width)."""
         out = []
         drift = self.result.max_distance_rel
-        if drift is not None and drift > MAX_DRIFT_REL:
+        if drift is not None and drift > MAX_DRIFT_REL and not self.settings.get("free_shape"):
             out.append(
                 f"the control mesh ended {drift:.1%} of the bounding-box diagonal away from the "
                 f"input surface (more than {MAX_DRIFT_REL:.0%}): the panels do not follow the "
@@ -93,12 +94,37 @@ class PanelizeReport:
         sliver = aspect_failure(self.aspect, bool(self.settings.get("planar")))
         if sliver:
             out.append(sliver)
+        flat = self.flatness
+        if flat is not None:
+            from checker_cad.pipeline.flatness import flatness_failure
+
+            why = flatness_failure(flat)
+            if why:
+                out.append(why)
         return out
+
+    @property
+    def flatness(self) -> dict[str, Any] | None:
+        """Planar runs: which white panels are not flat (:func:`~checker_cad.pipeline.flatness.
+        flatness_section`), measured once; None without ``planar``."""
+        if not self.settings.get("planar"):
+            return None
+        if self._flatness is None:
+            from checker_cad.pipeline.flatness import flatness_section
+
+            opt = getattr(self.result, "optimised", None)
+            self._flatness = flatness_section(self.result.pattern, self.result.mesh,
+                                              schedule=getattr(opt, "schedule", None))
+        return self._flatness
 
     @property
     def notes(self) -> list[str]:
         """Warnings that do not fail the run."""
         s = self.settings
+        drift = self.result.max_distance_rel
+        if s.get("free_shape") and drift is not None and drift > MAX_DRIFT_REL:
+            return [f"--free-shape: the surface changed shape, the control mesh ends {drift:.1%} "
+                    "of the bounding-box diagonal away from the input surface"]
         if s.get("tolerance") is not None and not s.get("planar"):
             return ["--tolerance only acts with --planar (without planar white faces the mesh "
                     "stays on the surface anyway); it was ignored"]
@@ -114,6 +140,8 @@ class PanelizeReport:
         s = self.settings
         report["thickness"] = self.thickness
         report["aspect"] = self.aspect
+        if self.flatness is not None:
+            report["flatness"] = self.flatness
         if self.kit is not None:
             report["n_panels"] = len(self.kit.kit.panels)
             report["timings"] = dict(self.timings)

@@ -65,6 +65,13 @@ planar_boundary : bool
     (``[v_i, p(i,x), p(i,mid), p(i,y)]``). Off by default: like the paper (Sec. 3.3) only
     the white quads of interior vertices are constrained; boundary ones are reported in
     ``extra["max_planarity_boundary"]``. Often over-constrains the boundary.
+planar_ngons : bool
+    Also make planar the n-gon white faces of interior vertices in five or more quads (each
+    window of four consecutive ring neighbours gets a normal). Off by default (paper
+    Sec. 3.3); the pipeline's ``--planar`` turns it and ``planar_boundary`` on.
+planar_exempt : (k,) int64 or (n,) bool, optional
+    Control vertices whose white faces E_plan leaves out (the pipeline exempts the white
+    faces it found unreachable, to converge the others).
 orient : float
     Weight of a hinge on the signed area ratio of every quad (zero unless a quad shrinks
     below 3 % of its input vector area or flips); 0 disables it.

@@ -237,7 +237,7 @@ def _exempt_planarity(asm: Assembly, Xs: np.ndarray) -> dict[str, Any]:
     """The planarity of the boundary white faces that E_plan left out (planar runs without
     ``planar_boundary``)."""
     n_normals = asm.n_normals
-    if not n_normals:
+    if not n_normals or asm.ctx.options.get("planar_boundary"):
         return {}
     stars = asm.ctx.stars
     wq_all = white_quads(asm.F, asm.V_in.shape[0], boundary=True)

@@ -138,17 +138,50 @@ def test_principal_kit_from_written_files(principal_run):
     assert report["aspect"]["max"] == pytest.approx(asp.max(), rel=1e-6)
     over = np.flatnonzero(asp > 4.0).tolist()
     assert report["aspect"]["panels_over"] == over
-    assert code == (1 if over or report["max_distance_rel"] > 0.01 or not report["optimizer"]["success"] else 0)
-    # on these umbilic-free faces every target is met
-    assert code == 0 and asp.max() <= 4.0
+    non_flat = np.flatnonzero(pl > 1e-6).tolist()
+    assert code == (1 if over or non_flat or report["max_distance_rel"] > 0.01
+                    or not report["optimizer"]["success"] else 0)
+    # on these umbilic-free faces every target is met but the flatness of the boundary white
+    # faces on curved boundary curves (test_boundary_white_faces_flat_or_named)
+    assert asp.max() <= 4.0 and report["optimizer"]["success"] and non_flat
+    assert code == 1
 
 
-@pytest.mark.xfail(strict=True, reason="boundary white faces are exempt from E_plan: with boundary "
-                   "vertices on planar, curved boundary curves they cannot be flat (see BENCHMARKS)")
-def test_boundary_white_faces_planar(principal_run):
-    _, out, _ = principal_run
-    pl, _ = planar_figures(json.loads((out / "pattern.json").read_text()))
-    assert pl.max() <= 1e-6
+def test_boundary_white_faces_flat_or_named(principal_run):
+    """--planar constrains every white face. Those that cannot be flat are the boundary white
+    faces whose three boundary corners ``x, v, y`` (held on the boundary curve) lie on a
+    curved planar curve: they span that curve's plane, which meets the surface only along the
+    curve, so the inner corner cannot join it. The run names exactly them and exits 1."""
+    face, out, code = principal_run
+    report = json.loads((out / "report.json").read_text())
+    pattern = json.loads((out / "pattern.json").read_text())
+    manifest = json.loads((out / "manifest.json").read_text())
+    pl, _ = planar_figures(pattern)
+    from checker_cad.io import read_obj
+
+    control = read_obj(out / "control.obj")
+    wv = np.asarray(pattern["white_vertex"])
+    bnd = control.boundary_vertex_mask[wv]
+    # every white face off the boundary is flat, the n-gon ones too
+    assert pl[~bnd].max() <= 1e-6
+    bad = np.flatnonzero(pl > 1e-6)
+    fl = report["flatness"]
+    assert sorted(r["white"] for r in fl["non_flat"]) == bad.tolist()
+    assert bad.size and np.all(bnd[bad]) and {r["kind"] for r in fl["non_flat"]} == {"boundary"}
+    # the ids are the manifest's: white panels follow the black ones
+    panels = {p["id"]: p for p in manifest["panels"]}
+    for r in fl["non_flat"]:
+        p = panels[r["panel_id"]]
+        assert p["kind"] == "white" and p["control_vertex"] == r["control_vertex"] == wv[r["white"]]
+        assert r["planarity"] == pytest.approx(pl[r["white"]], rel=1e-6)
+    assert code == 1
+    if out.parent.name.startswith("hypar_mm"):  # two straight sides (x = 0, x = w), two parabolas
+        V = control.V[wv]
+        diag = report["distance"]["bbox_diagonal"]
+        on_x = (np.abs(V[:, 0]) < 1e-6 * diag) | (np.abs(V[:, 0] - 4000.0) < 1e-6 * diag)
+        on_y = (np.abs(V[:, 1]) < 1e-6 * diag) | (np.abs(V[:, 1] - 3000.0) < 1e-6 * diag)
+        assert np.all(pl[on_x & ~on_y] <= 1e-6)  # straight boundary: flat
+        assert np.all(pl[on_y & ~on_x & (np.array([len(f) for f in pattern["white"]]) == 4)] > 1e-6)
 
 
 def test_bad_inputs_say_what_to_do(tmp_path):

@@ -3,14 +3,21 @@
 The white face of control vertex ``i`` is a homothetic copy of its ring of neighbours, so it
 is planar iff the NEIGHBOURS are coplanar (they form a face of the other diagonal mesh). The
 residuals are ``(v_next - v_prev) . n_i`` for the four consecutive ring pairs of ``i`` plus
-``n_i . n_i - 1``; ``v_i`` itself is not constrained to the plane. Only interior vertices with
-four quads (4-corner white faces) get a normal; the others are exempt (paper Sec. 3.3).
+``n_i . n_i - 1``; ``v_i`` itself is not constrained to the plane. By default only interior
+vertices with four quads (4-corner white faces) get a normal, as in the paper (Sec. 3.3);
+``planar_boundary`` adds the boundary vertices' white faces and ``planar_ngons`` the n-gon
+white faces of interior vertices in five or more quads (4-point windows, see
+:func:`~checker_cad.solve.residuals.stars.white_quads`); ``planar_exempt`` (control vertex
+ids) leaves chosen white faces out. The pipeline's ``--planar`` asks for all of them.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
+from typing import Any
+
+from checker_cad.errors import SolverError
 from checker_cad.solve._bounds import max_under_bound
 from checker_cad.solve.residuals.base import Term, TermContext, vertex_cols
 from checker_cad.solve.residuals.stars import WhiteQuads, white_quads
@@ -118,14 +125,31 @@ class PlanarTerm(Term):
     figure = "max_planarity"
     tolerance = "tol_planarity"
     tolerance_default = 1e-8
-    options = {"planar_boundary": False}
+    options = {"planar_boundary": False, "planar_ngons": False, "planar_exempt": None}
+
+    @classmethod
+    def check_options(cls, options: dict[str, Any], n_faces: int) -> None:
+        ex = options.get("planar_exempt")
+        if ex is not None:
+            arr = np.asarray(ex)
+            if arr.dtype == bool:
+                arr = np.flatnonzero(arr)
+            arr = arr.astype(np.int64).ravel()
+            if arr.size and arr.min() < 0:
+                raise SolverError("planar_exempt: vertex ids must be >= 0")
+            options["planar_exempt"] = arr
 
     @classmethod
     def prepare(cls, ctx: TermContext, weight: float) -> None:
         # the white faces get normal unknowns: this fixes the layout of the unknowns
         if weight > 0:
+            ex = ctx.options.get("planar_exempt")
+            if ex is not None and ex.size and ex.max() >= ctx.n_vertices:
+                raise SolverError(f"planar_exempt: vertex {int(ex.max())} out of range "
+                                  f"({ctx.n_vertices} vertices)")
             wq = white_quads(ctx.F, ctx.n_vertices, ctx.stars,
-                             boundary=bool(ctx.options["planar_boundary"]))
+                             boundary=bool(ctx.options["planar_boundary"]),
+                             ngons=bool(ctx.options.get("planar_ngons", False)), exempt=ex)
             ctx.white = wq if wq.center.shape[0] else None
 
     @classmethod

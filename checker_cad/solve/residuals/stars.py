@@ -128,10 +128,26 @@ class WhiteQuads:
 
 
 def white_quads(
-    F: np.ndarray, n: int, stars: Stars | None = None, boundary: bool = True
+    F: np.ndarray, n: int, stars: Stars | None = None, boundary: bool = True,
+    ngons: bool = False, exempt: np.ndarray | None = None,
 ) -> WhiteQuads:
-    """Collect the 4-corner white faces of a quad mesh: interior ones, and with ``boundary``
-    also those of boundary vertices in exactly two quads."""
+    """Collect the white faces of a quad mesh that E_plan constrains, as 4-point polygons.
+
+    Parameters
+    ----------
+    F : (m, 4) int64
+    n : int
+    stars : Stars, optional
+    boundary : bool
+        Also the white faces of boundary vertices: in exactly two quads (4 corners), and in
+        three or more (overlapping 4-point windows, :func:`_boundary_fan_windows`).
+    ngons : bool
+        Also the n-gon white faces of interior vertices in five or more quads (overlapping
+        4-point windows of the ring, :func:`_ngon_windows`; three quads give a triangle, which
+        is always planar).
+    exempt : (k,) int64, optional
+        Control vertices whose white faces are left out (white faces found unreachable).
+    """
     F = np.asarray(F, dtype=np.int64)
     stars = regular_stars(F, n) if stars is None else stars
     _, bmask = boundary_edges(F)
@@ -155,14 +171,82 @@ def white_quads(
     polys = np.stack([bc, x, mid, y], axis=1)
     if boundary:  # boundary vertices in three or more quads: overlapping 4-point windows
         polys = np.concatenate([polys, _boundary_fan_windows(F, bmask, count)])
+    owner = polys[:, 0]  # the control vertex of each window (a boundary one: its first)
+    if ngons:  # interior vertices in five or more quads: windows of their rings
+        win, win_owner = _ngon_windows(F, bmask, count)
+        polys, owner = np.concatenate([polys, win]), np.concatenate([owner, win_owner])
+    ring_c, ring = stars.center, stars.ring
+    if exempt is not None and len(exempt):
+        ex = np.zeros(max(n, 1), dtype=bool)
+        ex[np.asarray(exempt, dtype=np.int64)] = True
+        polys, owner = polys[~ex[owner]], owner[~ex[owner]]
+        keep = ~ex[ring_c]
+        ring_c, ring = ring_c[keep], ring[keep]
+        stars = Stars(ring_c, stars.prev[keep], stars.next[keep], stars.opp[keep], ring,
+                      stars.pairs[keep])
     bc, x, mid, y = polys.T
-    ki, kb = stars.center.shape[0], bc.shape[0]
-    center = np.concatenate([stars.center, bc])
-    poly = np.concatenate([stars.ring, polys])
+    ki, kb = ring_c.shape[0], bc.shape[0]
+    center = np.concatenate([ring_c, owner])
+    poly = np.concatenate([ring, polys])
     a = np.concatenate([stars.next.ravel(), np.stack([x, mid, y], axis=1).ravel()])
     b = np.concatenate([stars.prev.ravel(), np.repeat(bc, 3)])
     slot = np.concatenate([np.repeat(np.arange(ki), 4), np.repeat(ki + np.arange(kb), 3)])
     return WhiteQuads(center, poly, a, b, slot.astype(np.int64))
+
+
+def _vertex_fans(F: np.ndarray, verts: np.ndarray) -> list[tuple[int, list[int], bool]]:
+    """``(v, neighbours in fan order, closed)`` for every vertex of ``verts`` whose quads form
+    one fan (a cycle round an interior vertex, a chain at a boundary vertex); others are
+    skipped (non-manifold vertices stay exempt)."""
+    if verts.size == 0:
+        return []
+    v = F.ravel()
+    k = np.tile(np.arange(4), F.shape[0])
+    f = np.repeat(np.arange(F.shape[0]), 4)
+    sel = np.isin(v, verts)
+    order = np.argsort(v[sel], kind="stable")
+    vv, ff, kk = v[sel][order], f[sel][order], k[sel][order]
+    starts = np.concatenate([[0], np.flatnonzero(np.diff(vv)) + 1, [vv.size]])
+    out = []
+    for lo, hi in zip(starts[:-1].tolist(), starts[1:].tolist()):
+        nxt = dict(zip(F[ff[lo:hi], (kk[lo:hi] + 3) % 4].tolist(),
+                       F[ff[lo:hi], (kk[lo:hi] + 1) % 4].tolist()))
+        if len(nxt) != hi - lo:
+            continue
+        first = [p for p in nxt if p not in set(nxt.values())]
+        closed = not first
+        if len(first) > 1:
+            continue
+        ring = [first[0] if first else next(iter(nxt))]
+        while ring[-1] in nxt and len(ring) <= hi - lo:
+            ring.append(nxt[ring[-1]])
+        if closed:
+            if ring[-1] != ring[0] or len(ring) != hi - lo + 1:
+                continue
+            ring = ring[:-1]
+        elif len(ring) != hi - lo + 1:
+            continue
+        out.append((int(vv[lo]), ring, closed))
+    return out
+
+
+def _ngon_windows(F: np.ndarray, bmask: np.ndarray, count: np.ndarray
+                  ) -> tuple[np.ndarray, np.ndarray]:
+    """``(w, 4)`` windows ``[n_j, n_j+1, n_j+2, n_j+3]`` (cyclic) of the rings of interior
+    vertices in five or more quads.
+
+    Their white face is a homothetic copy of the ring ``n_1 .. n_k``; it is planar iff every
+    window of four consecutive ring points is, since neighbouring windows share three points
+    (not collinear on a valid mesh). Each window gets its own normal, like the boundary fans.
+    """
+    verts = np.flatnonzero(~bmask & (count >= 5))
+    out, owner = [], []
+    for v, ring, closed in _vertex_fans(F, verts):
+        if closed:
+            k = len(ring)
+            out.extend([ring[(j + i) % k] for i in range(4)] for j in range(k))
+            owner.extend([v] * k)
+    return (np.array(out, dtype=np.int64).reshape(-1, 4), np.array(owner, dtype=np.int64))
 
 
 def _boundary_fan_windows(F: np.ndarray, bmask: np.ndarray, count: np.ndarray) -> np.ndarray:

@@ -1,0 +1,99 @@
+"""Which white panels are flat: the report section behind "--planar means every white panel
+is flat" (issue 14).
+
+:func:`flatness_section` measures every white face of a pattern (largest distance of its
+corners from their best-fit plane / its own mean edge length,
+:func:`checker_cad.mesh.white_planarity`) and names those above :data:`FLAT_FACE` by the ids
+that ``pattern.json`` (index in its ``white`` list) and ``manifest.json`` (panel id: the black
+panels first) use, with what kind of white face each is and why it could not be flat.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from checker_cad.pipeline.optimising import FLAT_FACE
+
+__all__ = ["FLAT_FACE", "LISTED_MAX", "flatness_section", "flatness_failure"]
+
+#: panels listed by name in the printed summary (report.json lists all)
+LISTED_MAX = 12
+
+_WHY = {
+    "boundary": ("a boundary white face: its corners on the boundary curve (where the "
+                 "boundary vertices are held) span the plane of that curve wherever it is curved, "
+                 "and its inner corner lies off that plane while it stays on the surface"),
+    "n-gon": ("the n-gon white face of an irregular vertex (valence 5 or more): its ring of "
+              "neighbours must be coplanar, which the surface's curvature there does not allow "
+              "near the surface"),
+    "interior": ("an interior 4-corner white face: the control mesh's diagonals do not follow "
+                 "the principal curvature directions there (paper Sec. 3.3)"),
+}
+
+
+def flatness_section(pattern: Any, mesh: Any, *, schedule: dict[str, Any] | None = None,
+                     limit: float = FLAT_FACE) -> dict[str, Any]:
+    """The ``flatness`` section of report.json.
+
+    Parameters
+    ----------
+    pattern : Pattern
+    mesh : QuadMesh
+        The control mesh the pattern was made from (white face ``j`` belongs to its vertex
+        ``pattern.white_vertex[j]``).
+    schedule : dict, optional
+        The optimiser's schedule: ``exempt_white`` (control vertices whose white faces E_plan
+        left out after they could not be made flat).
+    limit : float
+
+    Returns
+    -------
+    dict
+        ``limit``, ``n_white``, ``max``, ``n_non_flat`` and ``non_flat``: one entry per white
+        panel above ``limit`` (``white``: index in pattern.json's white list, ``panel_id``:
+        manifest.json's id, ``control_vertex``, ``corners``, ``kind``, ``planarity``),
+        ``exempt_control_vertices`` and ``why`` per kind found.
+    """
+    from checker_cad.mesh import white_planarity
+
+    P = np.asarray(pattern.vertices, dtype=np.float64)
+    pl = white_planarity(P, pattern.white)
+    wv = np.asarray(pattern.white_vertex, dtype=np.int64)
+    bmask = np.asarray(mesh.boundary_vertex_mask)
+    bad = np.flatnonzero(pl > limit)
+    n_black = int(pattern.n_black)
+    rows, kinds = [], set()
+    for j in bad.tolist():
+        k = len(pattern.white[j])
+        v = int(wv[j])
+        kind = "boundary" if bmask[v] else ("n-gon" if k > 4 else "interior")
+        kinds.add(kind)
+        rows.append({"white": int(j), "panel_id": n_black + int(j), "control_vertex": v,
+                     "corners": int(k), "kind": kind, "planarity": float(pl[j])})
+    rows.sort(key=lambda r: -r["planarity"])
+    ex = (schedule or {}).get("exempt_white") or []
+    return {"limit": float(limit), "n_white": int(len(pattern.white)),
+            "max": float(pl.max()) if pl.size else 0.0, "n_non_flat": len(rows),
+            "non_flat": rows, "exempt_control_vertices": [int(v) for v in ex],
+            "why": {k: _WHY[k] for k in sorted(kinds)}}
+
+
+def flatness_failure(section: dict[str, Any]) -> str | None:
+    """The warning that fails a planar run whose white panels are not all flat (None: they
+    are)."""
+    rows = section["non_flat"]
+    if not rows:
+        return None
+    by_kind: dict[str, int] = {}
+    for r in rows:
+        by_kind[r["kind"]] = by_kind.get(r["kind"], 0) + 1
+    kinds = ", ".join(f"{n} {k}" for k, n in sorted(by_kind.items()))
+    shown = ", ".join(f"{r['panel_id']} ({r['planarity']:.1e})" for r in rows[:LISTED_MAX])
+    more = f" and {len(rows) - LISTED_MAX} more" if len(rows) > LISTED_MAX else ""
+    why = "; ".join(f"{k}: {w}" for k, w in section["why"].items())
+    return (f"{len(rows)} of {section['n_white']} white panels are not flat within "
+            f"{section['limit']:.0e} x their edge ({kinds}); panel ids (manifest.json; planarity "
+            f"x edge): {shown}{more}; largest {section['max']:.2e}. Why: {why}. The list is "
+            "report.json's flatness.non_flat")

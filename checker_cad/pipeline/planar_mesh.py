@@ -1,0 +1,221 @@
+"""Priorities of ``checker-cad optimize --planar`` (issue 21): orthogonal diagonals first.
+
+:func:`finish_planar` takes the outcome of the retry ladder of
+:func:`~checker_cad.pipeline.optimize_mesh.optimize_mesh` and, with planar white faces:
+
+1. when not every white face could be made flat, exempts the boundary / n-gon white faces
+   that stayed non-flat (they are named in the report) and converges the others again;
+2. without ``free_shape``, when planarity was only reached by moving the mesh further than
+   :data:`~checker_cad.pipeline.retry.DRIFT_LIMIT` x bbox from the input surface, runs again
+   held within that band of it (:func:`~checker_cad.pipeline.optimising._run_within_tolerance`)
+   and records what the free shape needed;
+3. brings a result above :data:`~checker_cad.pipeline.optimising.ORTH_TARGET` to it with
+   E_orth alone, and measures the white-face planarity it leaves (never reported converged
+   unless every target is met).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import logging
+from typing import Any
+
+import numpy as np
+
+from checker_cad.pipeline.optimising import (FLAT_FACE, ORTH_TARGET, OptimizerOptions,
+                                             _run_within_tolerance, special_white_planarity)
+from checker_cad.pipeline.retry import DRIFT_LIMIT, Attempts, LadderOutcome, drift
+
+__all__ = ["finish_planar"]
+
+log = logging.getLogger("checker_cad.pipeline")
+
+#: below this max |cos| the E_orth polish starts with pure hard-term steps (they move the
+#: mesh by about that much); above, it keeps the dead-band pull to the input surface
+POLISH_FROM = 1e-5
+
+#: decay of the pull to the input surface in the near-surface run (as optimise's)
+NEAR_DECAY = 0.6
+
+#: the figures of the polished mesh taken from solve.measure (the others are the run's)
+_MEASURED = ("n_planar_faces", "max_planarity_boundary", "max_planarity_boundary_face",
+             "n_exempt_boundary_white_quads", "flipped_faces", "max_diagonal_ratio",
+             "min_diagonal_fraction", "n_diagonal_guard")
+
+#: the run's solver options that are not term options (measure leaves them out)
+_RUN_ONLY = ("fixed", "boundary")
+
+
+def finish_planar(outcome: LadderOutcome, attempts: Attempts, all_kwargs: dict[str, Any], *,
+                  free_shape: bool) -> tuple[LadderOutcome, dict[str, Any]]:
+    """Steps 1-3 of the module docstring, after a ladder run on the interior white faces
+    (``attempts``); ``all_kwargs`` constrain every white face. Returns the outcome that
+    stands and what was done (report.json's ``planar_priorities``)."""
+    kw = dict(attempts.solver_kwargs)
+    mesh = attempts.mesh
+    res = outcome.result
+    info: dict[str, Any] = {"free_shape": bool(free_shape)}
+    if res.success and (all_kwargs.get("planar_boundary") or all_kwargs.get("planar_ngons")):
+        res = _all_faces(res, outcome, attempts, all_kwargs, info)
+    if not free_shape and res.success and drift(res) > DRIFT_LIMIT:
+        res = _near_surface(res, outcome, mesh, kw, info)
+    if res.max_abs_cos > ORTH_TARGET:
+        res = _orthogonality_first(res, mesh, kw, info)
+    return dataclasses.replace(outcome, result=res), info
+
+
+def _nonflat(res: Any, F: np.ndarray) -> np.ndarray:
+    special = special_white_planarity(res.V, F)
+    return np.array(sorted(v for v, p in special.items() if p > FLAT_FACE), dtype=np.int64)
+
+
+def _all_faces(res: Any, outcome: LadderOutcome, attempts: Attempts, kw: dict[str, Any],
+               info: dict[str, Any]) -> Any:
+    """From the converged interior-only result: every white face; if that fails, every one
+    but those it left non-flat; else the interior-only result, the others named."""
+    from checker_cad.pipeline.closeness import ProgressStop
+    from checker_cad.pipeline.optimising import (ALL_FACES_MAX_ITER, ALL_FACES_STALL_FACTOR,
+                                                 ALL_FACES_STALL_WINDOW)
+    from checker_cad.solve.projector import TriangleMeshProjector
+
+    mesh = attempts.mesh
+    bad1 = _nonflat(res, mesh.F)
+    if bad1.size == 0:
+        return res
+    cur = res.mesh if res.mesh is not None else mesh.copy(V=res.V)
+    rung = dataclasses.replace(outcome.rung, max_iter=min(int(outcome.rung.max_iter),
+                                                          ALL_FACES_MAX_ITER))
+    tried: list[dict[str, Any]] = []
+    proj = TriangleMeshProjector(mesh.V, mesh.F)
+    bbox = float(np.linalg.norm(mesh.V.max(axis=0) - mesh.V.min(axis=0)))
+
+    def run(extra: dict[str, Any]) -> Any:
+        stall = ProgressStop(stall_window=ALL_FACES_STALL_WINDOW,
+                             stall_factor=ALL_FACES_STALL_FACTOR)
+        out = Attempts(cur, {**kw, **extra}, attempts.remaining(), None).run(
+            rung, watch=stall, label="all faces")
+        tried.append({**_record(out), "stopped": stall.reason,
+                      "n_exempt": int(len(extra.get("planar_exempt", ())))})
+        # the drift is the input's, not the interior-only result's
+        d = proj.max_distance(out.V)
+        return dataclasses.replace(out, max_abs_cos_initial=res.max_abs_cos_initial,
+                                   extra={**out.extra, "max_surface_distance": d,
+                                          "max_surface_distance_rel_bbox": d / bbox})
+
+    before = int(res.iterations)
+    second = run({})
+    info["all_faces_rounds"] = tried
+    if second.success:
+        return dataclasses.replace(second, iterations=before + int(second.iterations))
+    before += int(second.iterations)
+    bad2 = _nonflat(second, mesh.F)
+    if 0 < bad2.size < bad1.size:
+        third = run({"planar_exempt": bad2})
+        if third.success:
+            info["exempt_white"] = bad2.tolist()
+            return _noted(dataclasses.replace(third, iterations=before + int(third.iterations)),
+                          bad2.size)
+        before += int(third.iterations)
+    info["exempt_white"] = bad1.tolist()
+    return _noted(dataclasses.replace(res, iterations=before), bad1.size)
+
+
+def _noted(res: Any, n: int) -> Any:
+    return dataclasses.replace(res, message=res.message + (
+        f"; {n} boundary / n-gon white faces could not be made flat and were left out of E_plan "
+        "(report: flatness)"))
+
+
+def _near_surface(res: Any, outcome: LadderOutcome, mesh: Any, kw: dict[str, Any],
+                  info: dict[str, Any]) -> Any:
+    from checker_cad.solve.projector import TriangleMeshProjector
+
+    proj = TriangleMeshProjector(mesh.V, mesh.F)
+    bbox = float(np.linalg.norm(mesh.V.max(axis=0) - mesh.V.min(axis=0)))
+
+    def distance(P: np.ndarray) -> np.ndarray:
+        return np.linalg.norm(np.asarray(P) - proj(np.asarray(P))[0], axis=1)
+
+    log.info("planar white faces needed %.2e x bbox of shape change: again held within %.0e",
+             drift(res), DRIFT_LIMIT)
+    info["free_shape_needed"] = {**_record(res), "max_distance_rel": drift(res)}
+    opts = OptimizerOptions({**kw, "decay": NEAR_DECAY, "method": outcome.rung.method})
+    near, sched = _run_within_tolerance(mesh, proj, close=max(float(outcome.rung.close), 1.0),
+                                        max_iter=int(outcome.rung.max_iter), kw=opts,
+                                        tol_abs=DRIFT_LIMIT * bbox, user_callback=None,
+                                        distance=distance, bbox_diagonal=bbox)
+    info["near_surface"] = sched
+    it = int(sched.get("iterations_before", 0)) + int(near.iterations) + int(res.iterations)
+    why = (f"; planar white faces need the surface to change shape by {drift(res):.2%} of the "
+           f"bounding-box diagonal (more than {DRIFT_LIMIT:.0%}): --free-shape allows it")
+    if near.success:
+        return dataclasses.replace(near, iterations=it)
+    return dataclasses.replace(near, iterations=it, message=near.message + why)
+
+
+def _orthogonality_first(res: Any, mesh: Any, kw: dict[str, Any], info: dict[str, Any]) -> Any:
+    """E_orth alone from the best planar state: pure hard terms, then with the pull to the
+    input surface; the planarity of the result is measured with E_plan."""
+    from checker_cad.solve import measure, optimize
+    from checker_cad.solve.registry import term_keywords
+
+    from checker_cad.pipeline.closeness import TrackedReference
+    from checker_cad.solve.projector import TriangleMeshProjector
+
+    cur = res.mesh if res.mesh is not None else mesh.copy(V=res.V)
+    orth_kw = {**kw, "planar": 0.0, "tol_cos": min(float(kw.get("tol_cos", 1e-12)), 1e-12)}
+    proj = TriangleMeshProjector(mesh.V, mesh.F)
+    bbox = float(np.linalg.norm(mesh.V.max(axis=0) - mesh.V.min(axis=0)))
+    here = float(np.linalg.norm(cur.V - proj(cur.V)[0], axis=1).max())
+    # the dead band round the input surface: as far as the planar state is, or 0.8 x the
+    # drift limit (free shape: as far as it went)
+    band = TrackedReference(proj, band=max(here, 0.8 * DRIFT_LIMIT * bbox))
+    steps, best = 0, None
+    pure = {"reference": None, "close": 0.0, "max_iter": 30}
+    held = {"reference": band, "close": 1.0, "decay": 1.0, "max_iter": 100}
+    # near orthogonal: pure hard-term steps; else the band first, and pure steps to finish
+    for extra in ([pure, held] if res.max_abs_cos <= POLISH_FROM else [held, pure]):
+        start = cur if best is None else best.mesh
+        if extra is pure and best is not None and best.max_abs_cos > POLISH_FROM:
+            break
+        try:
+            pol = optimize(start, **extra, **orth_kw)
+        except Exception as err:  # noqa: BLE001 - a polish must never lose the result
+            log.info("orthogonality polish failed (%s)", err)
+            continue
+        steps += int(pol.iterations)
+        if best is None or pol.max_abs_cos < best.max_abs_cos:
+            best = pol
+        if best.max_abs_cos <= ORTH_TARGET:
+            break
+    if best is None or not best.max_abs_cos < res.max_abs_cos:
+        return res
+    terms = term_keywords()
+    m = measure(best.mesh, **{k: v for k, v in kw.items() if k in terms and k not in _RUN_ONLY})
+    info["orthogonality_first"] = {"steps": steps, "max_abs_cos_before": float(res.max_abs_cos),
+                                   "max_planarity_before": float(res.max_planarity),
+                                   "max_abs_cos": float(m.max_abs_cos),
+                                   "max_planarity": float(m.max_planarity)}
+    msg = (f"orthogonal diagonals first: max |cos| {res.max_abs_cos:.2e} -> {m.max_abs_cos:.2e} "
+           f"by {steps} E_orth steps from the best planar state; white-face planarity "
+           f"{res.max_planarity:.2e} -> {m.max_planarity:.2e} x mean edge, not reached because: "
+           f"{res.message}")
+    from checker_cad.solve.projector import TriangleMeshProjector
+
+    surf = TriangleMeshProjector(mesh.V, mesh.F).max_distance(m.V)
+    bbox = float(np.linalg.norm(mesh.V.max(axis=0) - mesh.V.min(axis=0)))
+    extra = {**res.extra, **{k: v for k, v in m.extra.items() if k in _MEASURED},
+             "max_surface_distance": surf,
+             "max_surface_distance_rel_bbox": surf / bbox if bbox else 0.0,
+             "max_displacement": float(np.linalg.norm(m.V - mesh.V, axis=1).max()),
+             "measured_by": "solve.measure with E_plan"}
+    return dataclasses.replace(m, status=m.status if m.success else -4, success=m.success,
+                               message=m.message if m.success else msg,
+                               iterations=int(res.iterations) + steps, history=res.history,
+                               max_abs_cos_initial=res.max_abs_cos_initial, extra=extra)
+
+
+def _record(res: Any) -> dict[str, Any]:
+    return {"status": int(res.status), "iterations": int(res.iterations),
+            "max_abs_cos": float(res.max_abs_cos), "max_planarity": float(res.max_planarity),
+            "message": str(res.message)}
