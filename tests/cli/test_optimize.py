@@ -130,12 +130,14 @@ def _tube_obj(path: Path, nu: int = 24, nv: int = 10) -> Path:
 
 
 def test_drift_from_the_input_surface_is_warned(tmp_path, capsys):
-    """QA F11: --planar on an open tube (r = 1, h = 2) converges but changes the radius by far
-    more than 1 % of the bbox diagonal: exit code and status stay 'converged', and the
-    summary and report.json say that the mesh drifted."""
+    """QA F11: --planar --free-shape on an open tube (r = 1, h = 2) converges but changes the
+    radius by far more than 1 % of the bbox diagonal: exit code and status stay 'converged',
+    and the summary and report.json say that the mesh drifted (without --free-shape the run
+    is held near the surface instead: test_optimize_planar_priorities)."""
     src = _tube_obj(tmp_path / "tube.obj")
     out = tmp_path / "o"
-    rc = main(["optimize", str(src), "--out", str(out), "--planar", "--no-progress"])
+    rc = main(["optimize", str(src), "--out", str(out), "--planar", "--free-shape",
+               "--no-progress"])
     r = json.loads((out / "report.json").read_text())
     V, _ = _read_obj(out / "control.obj")
     bbox = np.sqrt(2.0**2 + 2.0**2 + 2.0**2)
