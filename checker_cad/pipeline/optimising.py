@@ -216,7 +216,7 @@ def optimise(
     if limit is not None and stage.result.success and stage.max_distance_rel > limit:
         # planar only by leaving the surface: the best planar state near it instead
         stage = _near_surface(control, stage, limit, args, kw)
-    return _orthogonality_first(control, stage, args, kw)
+    return _orthogonality_first(control, stage, {**args, "free_shape": bool(free_shape)}, kw)
 
 
 def _optimise_core(
@@ -712,6 +712,10 @@ FLAT_FACE = 1e-6
 #: orthogonal diagonals are hard targets, planarity gives way (issue 21)
 ORTH_TARGET = 1e-10
 
+#: below this max |cos| the E_orth polish starts with pure hard-term steps (they move the mesh
+#: by about that much); above, it keeps a dead-band pull to the surface first
+POLISH_FROM = 1e-5
+
 #: without a tolerance (and without ``free_shape``) a planar run that converged only by moving
 #: further than this x bbox from the surface is run again held within it: the kit's own drift
 #: limit (:data:`checker_cad.pipeline.saving.MAX_DRIFT_REL`)
@@ -857,37 +861,46 @@ def _orthogonality_first(control: ControlMesh, stage: OptimiseStage, args: dict[
     hold = fixed | (setup.on_curve if setup.on_curve is not None else False)
     base = setup.opts.with_(planar=0.0, tol_cos=1e-12).without("decay")
     steps, best = 0, None
-    variants = [dict(reference=None, close=0.0, fixed=hold, boundary="free"),
-                dict(reference=None, close=0.0, fixed=hold & ~bmask, boundary="slide")]
-    for var in variants:
-        if not np.any(bmask) and var["boundary"] == "slide":
-            continue
-        try:
-            pol = base.run(cur, max_iter=30, **{k: v for k, v in var.items()
-                                                if k != "fixed" or np.any(v)})
-        except Exception as err:  # noqa: BLE001 - a polish must never lose the result
-            log.info("orthogonality polish failed (%s)", err)
-            continue
-        steps += int(pol.iterations)
-        if best is None or pol.max_abs_cos < best.max_abs_cos:
-            best = pol
-        if best.max_abs_cos <= ORTH_TARGET:
-            break
+
+    def pure(start: Any) -> None:
+        """Hard-term steps (they move the mesh about as much as |cos|): curve vertices held,
+        then the boundary ones sliding."""
+        nonlocal steps, best
+        for var in (dict(fixed=hold, boundary="free"), dict(fixed=hold & ~bmask, boundary="slide")):
+            if (not np.any(bmask) and var["boundary"] == "slide") or (
+                    best is not None and best.max_abs_cos <= ORTH_TARGET):
+                continue
+            try:
+                pol = base.run(start, reference=None, close=0.0, max_iter=30,
+                               **{k: v for k, v in var.items() if k != "fixed" or np.any(v)})
+            except Exception as err:  # noqa: BLE001 - a polish must never lose the result
+                log.info("orthogonality polish failed (%s)", err)
+                continue
+            steps += int(pol.iterations)
+            if best is None or pol.max_abs_cos < best.max_abs_cos:
+                best = pol
+
+    if res.max_abs_cos <= POLISH_FROM:
+        pure(cur)
     if best is None or best.max_abs_cos > ORTH_TARGET:
-        # far from orthogonal (a run held near a surface it cannot be planar on): E_orth with
-        # a dead band round the surface as wide as the planar state is from it (at least the
-        # tolerance band, or 0.8 x the kit's drift limit), from the best planar state
+        # far from orthogonal (a run held near a surface it cannot be planar on): E_orth in a
+        # dead band round the surface (the tolerance band, or 0.8 x the kit's drift limit),
+        # from the best planar state, then hard-term steps from there
         from checker_cad.pipeline.closeness import TrackedReference
 
         diag = float(control.bbox_diagonal)
         tol = stage.schedule.get("tolerance_abs")
         width = BAND_FRACTION * float(tol) if tol else BAND_FRACTION * NEAR_SURFACE * diag
-        band = TrackedReference(setup.reference, band=max(float(stage.max_distance), width))
+        # free shape: as far as the planar state went; else the pull brings it back within
+        band = TrackedReference(setup.reference, band=max(float(stage.max_distance), width)
+                                if args.get("free_shape") else width)
         pol = setup.opts.with_(planar=0.0, tol_cos=1e-12).run(
             cur, reference=band, close=args["close"], max_iter=args["max_iter"], decay=1.0)
         steps += int(pol.iterations)
         if best is None or pol.max_abs_cos < best.max_abs_cos:
             best = pol
+        if ORTH_TARGET < best.max_abs_cos <= POLISH_FROM:
+            pure(best.mesh)
     if best is None or not best.max_abs_cos < res.max_abs_cos:
         return stage
     return _polished_stage(control, stage, best, steps, setup)

@@ -58,7 +58,7 @@ def finish_planar(outcome: LadderOutcome, attempts: Attempts, all_kwargs: dict[s
     if res.success and (all_kwargs.get("planar_boundary") or all_kwargs.get("planar_ngons")):
         res = _all_faces(res, outcome, attempts, all_kwargs, info)
     if not free_shape and res.success and drift(res) > DRIFT_LIMIT:
-        res = _near_surface(res, outcome, mesh, kw, info)
+        res = _near_surface(res, outcome, mesh, kw, info, all_kwargs)
     if res.max_abs_cos > ORTH_TARGET:
         res = _orthogonality_first(res, mesh, kw, info)
     return dataclasses.replace(outcome, result=res), info
@@ -127,7 +127,7 @@ def _noted(res: Any, n: int) -> Any:
 
 
 def _near_surface(res: Any, outcome: LadderOutcome, mesh: Any, kw: dict[str, Any],
-                  info: dict[str, Any]) -> Any:
+                  info: dict[str, Any], all_kwargs: dict[str, Any]) -> Any:
     from checker_cad.solve.projector import TriangleMeshProjector
 
     proj = TriangleMeshProjector(mesh.V, mesh.F)
@@ -146,9 +146,28 @@ def _near_surface(res: Any, outcome: LadderOutcome, mesh: Any, kw: dict[str, Any
                                         distance=distance, bbox_diagonal=bbox)
     info["near_surface"] = sched
     it = int(sched.get("iterations_before", 0)) + int(near.iterations) + int(res.iterations)
+    if near.success and (all_kwargs.get("planar_boundary") or all_kwargs.get("planar_ngons")):
+        bad = _nonflat(near, mesh.F)
+        if bad.size:  # every white face too, from there and within the band
+            start = near.mesh if near.mesh is not None else mesh.copy(V=near.V)
+            more, sched2 = _run_within_tolerance(
+                start, proj, close=max(float(outcome.rung.close), 1.0),
+                max_iter=int(outcome.rung.max_iter),
+                kw=OptimizerOptions({**all_kwargs, "decay": NEAR_DECAY,
+                                     "method": outcome.rung.method}),
+                tol_abs=DRIFT_LIMIT * bbox, user_callback=None, distance=distance,
+                bbox_diagonal=bbox)
+            info["near_surface_all_faces"] = sched2
+            it += int(sched2.get("iterations_before", 0)) + int(more.iterations)
+            if more.success:
+                info.pop("exempt_white", None)
+                near = more
+            else:
+                info["exempt_white"] = bad.tolist()
+                near = _noted(near, bad.size)
     why = (f"; planar white faces need the surface to change shape by {drift(res):.2%} of the "
            f"bounding-box diagonal (more than {DRIFT_LIMIT:.0%}): --free-shape allows it")
-    if near.success:
+    if near.success and not info.get("exempt_white"):
         return dataclasses.replace(near, iterations=it)
     return dataclasses.replace(near, iterations=it, message=near.message + why)
 
@@ -167,9 +186,10 @@ def _orthogonality_first(res: Any, mesh: Any, kw: dict[str, Any], info: dict[str
     proj = TriangleMeshProjector(mesh.V, mesh.F)
     bbox = float(np.linalg.norm(mesh.V.max(axis=0) - mesh.V.min(axis=0)))
     here = float(np.linalg.norm(cur.V - proj(cur.V)[0], axis=1).max())
-    # the dead band round the input surface: as far as the planar state is, or 0.8 x the
-    # drift limit (free shape: as far as it went)
-    band = TrackedReference(proj, band=max(here, 0.8 * DRIFT_LIMIT * bbox))
+    # the dead band round the input surface: 0.8 x the drift limit (free shape: as far as
+    # the planar state went)
+    width = 0.8 * DRIFT_LIMIT * bbox
+    band = TrackedReference(proj, band=max(here, width) if info.get("free_shape") else width)
     steps, best = 0, None
     pure = {"reference": None, "close": 0.0, "max_iter": 30}
     held = {"reference": band, "close": 1.0, "decay": 1.0, "max_iter": 100}

@@ -155,9 +155,14 @@ def test_drift_from_the_input_surface_is_warned(tmp_path, capsys):
 def test_optimize_planar_and_ratios(tmp_path):
     src = _grid_obj(tmp_path / "in.obj", n=8, seed=1)
     out = tmp_path / "o"
-    rc = main(["optimize", str(src), "--out", str(out), "--planar", "--no-progress"])
+    # every white face flat needs 1.9 % of shape change here: with --free-shape it is allowed
+    # (without, the run is held within 1 % and names the boundary white faces, exit 1)
+    rc = main(["optimize", str(src), "--out", str(out), "--planar", "--free-shape",
+               "--no-progress"])
     r = json.loads((out / "report.json").read_text())
-    assert rc == 0 and r["max_planarity"] <= 1e-8 and r["n_planar_faces"] == 49
+    # every white face: the 49 interior ones and the boundary ones (4-point windows)
+    assert rc == 0 and r["max_planarity"] <= 1e-8 and r["n_planar_faces"] > 49
+    assert r["flatness"]["n_non_flat"] == 0 and r["flatness"]["n_white"] == 81
     out2 = tmp_path / "o2"
     rc = main(["optimize", str(src), "--out", str(out2), "--ratios", "random:1,1.414,1.732:3",
                "--no-progress", "--max-iter", "200"])
