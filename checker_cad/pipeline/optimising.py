@@ -712,9 +712,16 @@ FLAT_FACE = 1e-6
 #: orthogonal diagonals are hard targets, planarity gives way (issue 21)
 ORTH_TARGET = 1e-10
 
-#: below this max |cos| the E_orth polish starts with pure hard-term steps (they move the mesh
-#: by about that much); above, it keeps a dead-band pull to the surface first
+#: the E_orth polish ends with pure hard-term steps once max |cos| is below this (they move
+#: the mesh by about that much)
 POLISH_FROM = 1e-5
+
+#: E_plan's relative weight in the successive runs of the E_orth polish (each at most
+#: POLISH_STEPS steps, stopped once max |cos| <= ORTH_TARGET / 10): the planarity reached is
+#: given up gradually (hypar roof at --tolerance 0.001: E_orth alone took its planarity from
+#: 2.4e-7 to 8.9e-3 in 4 steps)
+POLISH_PLANAR_WEIGHTS = (1e-2, 1e-4, 1e-6, 0.0)
+POLISH_STEPS = 25
 
 #: without a tolerance (and without ``free_shape``) a planar run that converged only by moving
 #: further than this x bbox from the surface is run again held within it: the kit's own drift
@@ -843,9 +850,10 @@ def _near_surface(control: ControlMesh, stage: OptimiseStage, limit: float,
 
 def _orthogonality_first(control: ControlMesh, stage: OptimiseStage, args: dict[str, Any],
                          kw: dict[str, Any]) -> OptimiseStage:
-    """A planar result above :data:`ORTH_TARGET`: E_orth alone from it (curve vertices held,
-    then sliding, then the usual surface pull), kept when it is better; the white-face
-    planarity of the polished mesh is measured and the result says what it reached and why."""
+    """A planar result above :data:`ORTH_TARGET`: E_orth from it with E_plan fading out
+    (:data:`POLISH_PLANAR_WEIGHTS`) in a dead band round the surface, then pure hard-term
+    steps; kept when it is better. The white-face planarity of the polished mesh is measured
+    and the result says what it reached and why."""
     import dataclasses
 
     res = stage.result
@@ -880,27 +888,35 @@ def _orthogonality_first(control: ControlMesh, stage: OptimiseStage, args: dict[
             if best is None or pol.max_abs_cos < best.max_abs_cos:
                 best = pol
 
-    if res.max_abs_cos <= POLISH_FROM:
-        pure(cur)
-    if best is None or best.max_abs_cos > ORTH_TARGET:
-        # far from orthogonal (a run held near a surface it cannot be planar on): E_orth in a
-        # dead band round the surface (the tolerance band, or 0.8 x the kit's drift limit),
-        # from the best planar state, then hard-term steps from there
-        from checker_cad.pipeline.closeness import TrackedReference
+    # E_orth with E_plan fading out (POLISH_PLANAR_WEIGHTS), in a dead band round the surface
+    # (the tolerance band, or 0.8 x the kit's drift limit; free shape: as far as the planar
+    # state went): the planarity reached is given up as little as the black rectangles need
+    from checker_cad.pipeline.closeness import ProgressStop, TrackedReference
 
-        diag = float(control.bbox_diagonal)
-        tol = stage.schedule.get("tolerance_abs")
-        width = BAND_FRACTION * float(tol) if tol else BAND_FRACTION * NEAR_SURFACE * diag
-        # free shape: as far as the planar state went; else the pull brings it back within
-        band = TrackedReference(setup.reference, band=max(float(stage.max_distance), width)
-                                if args.get("free_shape") else width)
-        pol = setup.opts.with_(planar=0.0, tol_cos=1e-12).run(
-            cur, reference=band, close=args["close"], max_iter=args["max_iter"], decay=1.0)
+    diag = float(control.bbox_diagonal)
+    tol = stage.schedule.get("tolerance_abs")
+    width = BAND_FRACTION * float(tol) if tol else BAND_FRACTION * NEAR_SURFACE * diag
+    band = TrackedReference(setup.reference, band=max(float(stage.max_distance), width)
+                            if args.get("free_shape") else width)
+    w0 = float(setup.opts.get("planar", 1.0))
+    start = cur
+    for w in POLISH_PLANAR_WEIGHTS:
+        stop = ProgressStop(near_cos=0.1 * ORTH_TARGET)
+        try:
+            pol = setup.opts.with_(planar=w * w0, tol_cos=1e-12).run(
+                start, reference=band, close=args["close"], max_iter=POLISH_STEPS, decay=1.0,
+                callback=_chain(stop, setup.callback))
+        except Exception as err:  # noqa: BLE001 - a polish must never lose the result
+            log.info("orthogonality polish failed (%s)", err)
+            break
         steps += int(pol.iterations)
+        start = pol.mesh if pol.mesh is not None else start.copy(V=pol.V)
         if best is None or pol.max_abs_cos < best.max_abs_cos:
             best = pol
-        if ORTH_TARGET < best.max_abs_cos <= POLISH_FROM:
-            pure(best.mesh)
+        if best.max_abs_cos <= ORTH_TARGET:
+            break
+    if best is not None and ORTH_TARGET < best.max_abs_cos <= POLISH_FROM:
+        pure(best.mesh if best.mesh is not None else cur.copy(V=best.V))
     if best is None or not best.max_abs_cos < res.max_abs_cos:
         return stage
     return _polished_stage(control, stage, best, steps, setup)

@@ -30,8 +30,8 @@ __all__ = ["finish_planar"]
 
 log = logging.getLogger("checker_cad.pipeline")
 
-#: below this max |cos| the E_orth polish starts with pure hard-term steps (they move the
-#: mesh by about that much); above, it keeps the dead-band pull to the input surface
+#: the E_orth polish ends with pure hard-term steps once max |cos| is below this (they move
+#: the mesh by about that much)
 POLISH_FROM = 1e-5
 
 #: decay of the pull to the input surface in the near-surface run (as optimise's)
@@ -178,7 +178,8 @@ def _orthogonality_first(res: Any, mesh: Any, kw: dict[str, Any], info: dict[str
     from checker_cad.solve import measure, optimize
     from checker_cad.solve.registry import term_keywords
 
-    from checker_cad.pipeline.closeness import TrackedReference
+    from checker_cad.pipeline.closeness import ProgressStop, TrackedReference
+    from checker_cad.pipeline.optimising import POLISH_PLANAR_WEIGHTS, POLISH_STEPS
     from checker_cad.solve.projector import TriangleMeshProjector
 
     cur = res.mesh if res.mesh is not None else mesh.copy(V=res.V)
@@ -191,19 +192,24 @@ def _orthogonality_first(res: Any, mesh: Any, kw: dict[str, Any], info: dict[str
     width = 0.8 * DRIFT_LIMIT * bbox
     band = TrackedReference(proj, band=max(here, width) if info.get("free_shape") else width)
     steps, best = 0, None
-    pure = {"reference": None, "close": 0.0, "max_iter": 30}
-    held = {"reference": band, "close": 1.0, "decay": 1.0, "max_iter": 100}
-    # near orthogonal: pure hard-term steps; else the band first, and pure steps to finish
-    for extra in ([pure, held] if res.max_abs_cos <= POLISH_FROM else [held, pure]):
-        start = cur if best is None else best.mesh
-        if extra is pure and best is not None and best.max_abs_cos > POLISH_FROM:
+    w0 = float(kw.get("planar", 1.0))
+    start = cur
+    # E_plan fading out in the dead band, then pure hard-term steps once nearly orthogonal
+    runs = [({**kw, "planar": w * w0, "tol_cos": orth_kw["tol_cos"]},
+             {"reference": band, "close": 1.0, "decay": 1.0, "max_iter": POLISH_STEPS})
+            for w in POLISH_PLANAR_WEIGHTS]
+    runs.append((orth_kw, {"reference": None, "close": 0.0, "max_iter": 30}))
+    for i, (kwi, extra) in enumerate(runs):
+        if i == len(runs) - 1 and not (best is not None and best.max_abs_cos <= POLISH_FROM):
             break
+        stop = ProgressStop(near_cos=0.1 * ORTH_TARGET)
         try:
-            pol = optimize(start, **extra, **orth_kw)
+            pol = optimize(start, **extra, **kwi, callback=stop)
         except Exception as err:  # noqa: BLE001 - a polish must never lose the result
             log.info("orthogonality polish failed (%s)", err)
-            continue
+            break
         steps += int(pol.iterations)
+        start = pol.mesh if pol.mesh is not None else start.copy(V=pol.V)
         if best is None or pol.max_abs_cos < best.max_abs_cos:
             best = pol
         if best.max_abs_cos <= ORTH_TARGET:
