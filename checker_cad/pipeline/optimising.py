@@ -19,7 +19,8 @@ from checker_cad.pipeline.remeshing import ControlMesh
 from checker_cad.projection import BrepSurfaceProjector, SurfaceProjector
 
 __all__ = ["BAND_FRACTION", "DEFAULT_TOLERANCE", "FLAT_FACE", "NEAR_SURFACE", "ORTH_TARGET",
-           "POLISH_COS", "SNAP_MAX_ITER", "OptimiseStage", "special_white_planarity",
+           "POLISH_COS", "SNAP_MAX_ITER", "OptimiseStage", "polish_orthogonality",
+           "special_white_planarity",
            "OptimizerOptions", "optimise"]
 
 # the package's one logger, named as before the split (not __name__)
@@ -150,6 +151,7 @@ def optimise(
     snap: bool = True,
     tolerance: float | None = None,
     free_shape: bool = False,
+    orthogonality_first: bool = True,
     **optimizer_kwargs: Any,
 ) -> OptimiseStage:
     """Optimise the control mesh for orthogonal diagonals, staying on the input surface.
@@ -183,6 +185,9 @@ def optimise(
         A planar run that would end more than :data:`NEAR_SURFACE` x bbox off the surface
         without a tolerance is run again held within that band (planarity first would leave
         the design); ``free_shape`` allows the shape change.
+    orthogonality_first : bool
+        With ``planar``: polish a result that misses max |cos| <= :data:`ORTH_TARGET`
+        (False: a caller that retries does it at the end, :func:`polish_orthogonality`).
     free_shape : bool
         With ``planar``: the closeness pull decays to zero and the mesh may leave the surface
         as far as planar white faces need (paper Fig. 24); ``tolerance`` is ignored and the
@@ -216,7 +221,27 @@ def optimise(
     if limit is not None and stage.result.success and stage.max_distance_rel > limit:
         # planar only by leaving the surface: the best planar state near it instead
         stage = _near_surface(control, stage, limit, args, kw)
+    if not orthogonality_first:
+        return stage
     return _orthogonality_first(control, stage, {**args, "free_shape": bool(free_shape)}, kw)
+
+
+def polish_orthogonality(control: ControlMesh, stage: OptimiseStage, *,
+                         planar: bool | float = False, ratio: Any = None, close: float = 1.0,
+                         fix_boundary: bool = False, boundary: str = "slide",
+                         max_iter: int = 200, snap: bool = True,
+                         tolerance: float | None = None, free_shape: bool = False,
+                         **optimizer_kwargs: Any) -> OptimiseStage:
+    """The E_orth polish of :func:`optimise` (``orthogonality_first``) on ``stage``, with
+    :func:`optimise`'s arguments; a non-planar stage is returned as it is."""
+    if not planar:
+        return stage
+    kw = dict(optimizer_kwargs)
+    kw.setdefault("planar_boundary", True)
+    kw.setdefault("planar_ngons", True)
+    args = dict(planar=planar, ratio=ratio, close=close, fix_boundary=fix_boundary,
+                boundary=boundary, max_iter=max_iter, snap=snap, free_shape=bool(free_shape))
+    return _orthogonality_first(control, stage, args, kw)
 
 
 def _optimise_core(
@@ -815,15 +840,24 @@ def _all_faces(control: ControlMesh, inner: OptimiseStage, tolerance: float | No
                                                         message=st.result.message + note))
         return replace(st, schedule=sched)
 
+    from checker_cad.pipeline.quality import DEFAULT_MAX_ASPECT
+
+    # a round is kept only if it makes no black sliver the interior-only result did not have
+    limit = max(float(inner.result.extra.get("max_diagonal_ratio", 1.0)), DEFAULT_MAX_ASPECT)
+
+    def good(st: OptimiseStage) -> bool:
+        return bool(st.result.success) and float(
+            st.result.extra.get("max_diagonal_ratio", 1.0)) <= limit
+
     log.info("%d boundary / n-gon white faces are not flat: every white face from here",
              bad1.size)
     second = run()
-    if second.result.success:
+    if good(second):
         return done_with(second, np.zeros(0, np.int64), done)
     bad2 = _nonflat_special(second.mesh)
     if 0 < bad2.size < bad1.size:
         third = run(planar_exempt=bad2)
-        if third.result.success:
+        if good(third):
             return done_with(third, bad2, done + int(second.iterations))
         done += int(third.iterations)
     return done_with(inner, bad1, int(second.iterations) + (done - int(inner.iterations)))

@@ -209,10 +209,22 @@ def _optimise_principal(control: ControlMesh, optimise_kwargs: dict[str, Any]) -
     """:func:`optimise`; a planar run on a principal mesh with a stiff diagonal guard
     (:data:`PRINCIPAL_MIN_DIAGONAL`), continued once from where it stopped if it ran out of
     steps, then, if that does not converge either, with the caller's guard (the better kept)."""
-    from dataclasses import replace
-
     if control.method != "principal" or not optimise_kwargs.get("planar") or "min_diagonal" in optimise_kwargs:
         return optimise(control, **optimise_kwargs)
+    from checker_cad.pipeline.optimising import polish_orthogonality
+
+    # the retries start from unpolished results; the one that stands is polished at the end
+    opt = _optimise_principal_runs(control, optimise_kwargs)
+    return polish_orthogonality(control, opt, **optimise_kwargs, min_diagonal=PRINCIPAL_MIN_DIAGONAL) \
+        if opt.schedule.get("guard") == "principal" else polish_orthogonality(control, opt, **optimise_kwargs)
+
+
+def _optimise_principal_runs(control: ControlMesh, optimise_kwargs: dict[str, Any]) -> OptimiseStage:
+    """The runs of :func:`_optimise_principal`, unpolished (``schedule["guard"]`` says which
+    diagonal guard the one that stands had)."""
+    from dataclasses import replace
+
+    optimise_kwargs = {**optimise_kwargs, "orthogonality_first": False}
     opt = optimise(control, **optimise_kwargs, min_diagonal=PRINCIPAL_MIN_DIAGONAL)
     if not opt.result.success:
         mesh = opt.mesh
@@ -224,6 +236,7 @@ def _optimise_principal(control: ControlMesh, optimise_kwargs: dict[str, Any]) -
         more = optimise(replace(control, mesh=mesh), **optimise_kwargs, min_diagonal=PRINCIPAL_MIN_DIAGONAL)
         opt = replace(more, schedule={**more.schedule, "max_abs_cos_initial": opt.max_abs_cos_initial,
                                       "iterations_before": int(more.schedule.get("iterations_before", 0)) + opt.iterations})
+    opt = replace(opt, schedule={**opt.schedule, "guard": "principal"})
     if opt.result.success:
         return opt
     log.info("planar run with diagonal guard %.2g did not converge (%s): again with the default guard",
