@@ -929,9 +929,12 @@ def _orthogonality_first(control: ControlMesh, stage: OptimiseStage, args: dict[
 
     diag = float(control.bbox_diagonal)
     tol = stage.schedule.get("tolerance_abs")
-    width = BAND_FRACTION * float(tol) if tol else BAND_FRACTION * NEAR_SURFACE * diag
-    band = TrackedReference(setup.reference, band=max(float(stage.max_distance), width)
-                            if args.get("free_shape") else width)
+    # as far from the surface as the planar state is (at least the issue-5 band, at most the
+    # tolerance band or the kit's drift limit; free shape: no upper limit)
+    width = max(float(stage.max_distance), BAND_FRACTION * DEFAULT_TOLERANCE * diag)
+    if not args.get("free_shape"):
+        width = min(width, BAND_FRACTION * (float(tol) if tol else NEAR_SURFACE * diag))
+    band = TrackedReference(setup.reference, band=width)
     w0 = float(setup.opts.get("planar", 1.0))
     start = cur
     for w in POLISH_PLANAR_WEIGHTS:
