@@ -941,7 +941,8 @@ def _orthogonality_first(control: ControlMesh, stage: OptimiseStage, args: dict[
         stop = ProgressStop(near_cos=0.1 * ORTH_TARGET)
         try:
             pol = setup.opts.with_(planar=w * w0, tol_cos=1e-12).run(
-                start, reference=band, close=args["close"], max_iter=POLISH_STEPS, decay=1.0,
+                start, reference=band, close=args["close"], decay=1.0,
+                max_iter=POLISH_STEPS if w > 0 else int(args["max_iter"]),
                 callback=_chain(stop, setup.callback))
         except Exception as err:  # noqa: BLE001 - a polish must never lose the result
             log.info("orthogonality polish failed (%s)", err)

@@ -196,7 +196,8 @@ def _orthogonality_first(res: Any, mesh: Any, kw: dict[str, Any], info: dict[str
     start = cur
     # E_plan fading out in the dead band, then pure hard-term steps once nearly orthogonal
     runs = [({**kw, "planar": w * w0, "tol_cos": orth_kw["tol_cos"]},
-             {"reference": band, "close": 1.0, "decay": 1.0, "max_iter": POLISH_STEPS})
+             {"reference": band, "close": 1.0, "decay": 1.0,
+              "max_iter": POLISH_STEPS if w > 0 else 100})
             for w in POLISH_PLANAR_WEIGHTS]
     runs.append((orth_kw, {"reference": None, "close": 0.0, "max_iter": 30}))
     for i, (kwi, extra) in enumerate(runs):
