@@ -87,7 +87,8 @@ def checkerboard(
 
     t0 = time.perf_counter()
     settings = {"source": _source(shape_or_path), "planar": bool(planar), "lam": float(lam),
-                "tolerance": tolerance, "max_aspect": float(max_aspect)}
+                "tolerance": tolerance, "max_aspect": float(max_aspect),
+                "free_shape": bool(optimizer_kwargs.get("free_shape", False))}
     regions = split_regions(shape_or_path, method)
     if regions is not None:
         res = checkerboard_regions(
