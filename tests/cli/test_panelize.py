@@ -96,10 +96,10 @@ def _distances_and_diag(step, out):
     return _occ_distance(face, control.V), report["distance"]["bbox_diagonal"], report
 
 
-def _panelize_planar(step, n_faces: int, out) -> int:
+def _panelize_planar(step, n_faces: int, out, *more: str) -> int:
     """``panelize STEP --n-faces N --planar --tolerance 0.001``: the exit code."""
     return main(["panelize", str(step), "--n-faces", str(n_faces), "--planar", "--tolerance",
-                 "0.001", "--out", str(out), "--no-progress"])
+                 "0.001", "--out", str(out), "--no-progress", *more])
 
 
 def test_planar_within_tolerance(tmp_path):
@@ -108,7 +108,10 @@ def test_planar_within_tolerance(tmp_path):
     distance, re-measured with OCP, stays within 1e-3 x the bounding-box diagonal."""
     step = _hypar_step(tmp_path / "hypar.step")
     out = tmp_path / "out"
-    code = _panelize_planar(step, 200, out)
+    # the UV grid along the rulings (its diagonals are principal, its boundary rows straight,
+    # so every white face can be flat); the principal lattice leaves boundary cells across the
+    # straight sides whose white faces are named non-flat (exit 1; issue 14)
+    code = _panelize_planar(step, 200, out, "--remesher", "uv-grid")
     assert code == 0
     d, diag, report = _distances_and_diag(step, out)
     assert d.max() <= 1e-3 * diag

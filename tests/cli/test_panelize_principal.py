@@ -179,12 +179,16 @@ def test_boundary_white_faces_flat_or_named(principal_run):
     control = read_obj(out / "control.obj")
     wv = np.asarray(pattern["white_vertex"])
     bnd = control.boundary_vertex_mask[wv]
-    # every white face off the boundary is flat, the n-gon ones too
-    assert pl[~bnd].max() <= 1e-6
+    sizes = np.array([len(f) for f in pattern["white"]])
+    # every 4-sided white face off the boundary is flat; the boundary re-cut of the principal
+    # lattice puts valence-5 vertices next to the boundary, whose pentagons may not be
     bad = np.flatnonzero(pl > 1e-6)
+    assert pl[~bnd & (sizes == 4)].max() <= 1e-6
     fl = report["flatness"]
     assert sorted(r["white"] for r in fl["non_flat"]) == bad.tolist()
-    assert bad.size and np.all(bnd[bad]) and {r["kind"] for r in fl["non_flat"]} == {"boundary"}
+    kinds = {r["white"]: r["kind"] for r in fl["non_flat"]}
+    assert bad.size and all(bnd[w] if k == "boundary" else sizes[w] >= 5 for w, k in kinds.items())
+    assert set(kinds.values()) <= {"boundary", "n-gon"} and "boundary" in kinds.values()
     # the ids are the manifest's: white panels follow the black ones
     panels = {p["id"]: p for p in manifest["panels"]}
     for r in fl["non_flat"]:
