@@ -140,43 +140,12 @@ def remesh(
     NoFacesError, OpenSurfaceError, FaceTooSmallError, MeshKindError, MeshingError
     """
     from checker_cad.adapters.inputs import MeshInput, load_input, shape_area, shape_bbox, shape_faces
-    from checker_cad.adapters.mesh_projector import MeshProjector
     from checker_cad.adapters.projector import BrepProjector
-    from checker_cad.mesh import QuadMesh
 
     t0 = time.perf_counter()
     src = load_input(shape_or_path)
     if isinstance(src, MeshInput):
-        if closed:
-            _require_closed_mesh(src.F, src.source)
-        proj = MeshProjector(src.V, src.F)
-        if method == "auto":
-            method = "instant-meshes"
-            if src.kind == "quad":
-                # a quad mesh is the control mesh itself unless a clearly different density
-                # is asked for (within a factor 1.5 of its own edge length it is kept)
-                own = QuadMesh(src.V, src.F)
-                want = edge_length
-                if want is None and n_faces is not None:
-                    want = own.mean_edge_length * np.sqrt(own.n_faces / max(int(n_faces), 1))
-                if want is None or 1 / 1.5 <= want / own.mean_edge_length <= 1.5:
-                    method = "as-is"
-        if method == "as-is":
-            if src.kind != "quad":
-                raise CadInputError(f"{src.source} is a triangle mesh: it needs remeshing, use method='instant-meshes'")
-            mesh = QuadMesh(src.V, src.F)
-            info: dict[str, Any] = {"method": "as-is", "source": src.source}
-            h = float(mesh.mean_edge_length)
-        elif method == "instant-meshes":
-            from checker_cad.adapters.trimesh_remesh import remesh_triangles
-
-            _check_density(_mesh_area(src.V, src.F), edge_length, n_faces, max_faces, src.source)
-            mesh, rinfo = remesh_triangles(src.V, src.F, edge_length=edge_length, n_faces=n_faces)
-            info, h = rinfo.to_dict(), rinfo.edge_length
-        else:
-            raise CadInputError(f"method {method!r} needs a CAD shape; a mesh file takes 'instant-meshes' or 'as-is'")
-        return ControlMesh(mesh, method, h, info, proj, src, src.bbox_diagonal, time.perf_counter() - t0)
-
+        return _remesh_mesh_input(src, edge_length, n_faces, method, closed, max_faces, t0)
     shape = src
     if closed:
         from checker_cad.adapters.inputs import require_closed
@@ -191,35 +160,7 @@ def remesh(
         # one face: principal for planar panels, else a UV grid if it is untrimmed (the UV
         # mesher checks), else gmsh
         method = ("principal" if planar else "uv-grid") if len(faces) == 1 else "gmsh"
-    mesh = None
-    info = {}
-    if method == "principal":
-        from checker_cad.adapters.gmsh_quad import edge_length_for
-
-        if len(faces) != 1:
-            raise CadInputError(f"method='principal' needs exactly one face, the shape has {len(faces)}: "
-                                "use 'auto' (smooth regions are then done one at a time) or 'gmsh'")
-        h = edge_length_for(shape_area(shape), edge_length=edge_length, n_faces=n_faces)
-        mesh, info = _principal_or_fallback(faces[0], h, explicit=not auto)
-        if mesh is None:
-            method, auto = "uv-grid", True
-    if method == "uv-grid":
-        from checker_cad.adapters.gmsh_quad import edge_length_for
-        from checker_cad.adapters.uvgrid import uv_grid_mesh
-
-        if len(faces) != 1:
-            raise CadInputError(f"method='uv-grid' needs exactly one face, the shape has {len(faces)}: use 'gmsh'")
-        h = edge_length_for(shape_area(shape), edge_length=edge_length, n_faces=n_faces)
-        try:
-            mesh, ginfo = uv_grid_mesh(faces[0], edge_length=h)
-            info = {**info, "method": "uv-grid", **ginfo.to_dict()}
-        except FaceTooSmallError:
-            raise
-        except CadInputError as err:
-            if not auto:
-                raise
-            log.info("UV grid not possible (%s); meshing with gmsh", err)
-            method = "gmsh"
+    mesh, info, h, method = _one_face_mesh(shape, faces, method, auto, edge_length, n_faces)
     if method == "gmsh":
         from checker_cad.adapters.gmsh_quad import gmsh_quad_mesh
 
@@ -231,6 +172,79 @@ def remesh(
     proj = BrepProjector(shape)
     mesh = _orient_like(mesh, proj)
     return ControlMesh(mesh, method, float(h), info, proj, shape, diag, time.perf_counter() - t0)
+
+
+def _remesh_mesh_input(src: Any, edge_length: float | None, n_faces: int | None, method: str,
+                       closed: bool | None, max_faces: int | None, t0: float) -> ControlMesh:
+    """:func:`remesh` of a mesh file's ``MeshInput``: as it is, or through Instant Meshes."""
+    from checker_cad.adapters.mesh_projector import MeshProjector
+    from checker_cad.mesh import QuadMesh
+
+    if closed:
+        _require_closed_mesh(src.F, src.source)
+    proj = MeshProjector(src.V, src.F)
+    if method == "auto":
+        method = "instant-meshes"
+        if src.kind == "quad":
+            # a quad mesh is the control mesh itself unless a clearly different density is
+            # asked for (within a factor 1.5 of its own edge length it is kept)
+            own = QuadMesh(src.V, src.F)
+            want = edge_length
+            if want is None and n_faces is not None:
+                want = own.mean_edge_length * np.sqrt(own.n_faces / max(int(n_faces), 1))
+            if want is None or 1 / 1.5 <= want / own.mean_edge_length <= 1.5:
+                method = "as-is"
+    if method == "as-is":
+        if src.kind != "quad":
+            raise CadInputError(f"{src.source} is a triangle mesh: it needs remeshing, use method='instant-meshes'")
+        mesh = QuadMesh(src.V, src.F)
+        info: dict[str, Any] = {"method": "as-is", "source": src.source}
+        h = float(mesh.mean_edge_length)
+    elif method == "instant-meshes":
+        from checker_cad.adapters.trimesh_remesh import remesh_triangles
+
+        _check_density(_mesh_area(src.V, src.F), edge_length, n_faces, max_faces, src.source)
+        mesh, rinfo = remesh_triangles(src.V, src.F, edge_length=edge_length, n_faces=n_faces)
+        info, h = rinfo.to_dict(), rinfo.edge_length
+    else:
+        raise CadInputError(f"method {method!r} needs a CAD shape; a mesh file takes 'instant-meshes' or 'as-is'")
+    return ControlMesh(mesh, method, h, info, proj, src, src.bbox_diagonal, time.perf_counter() - t0)
+
+
+def _one_face_mesh(shape: Any, faces: list[Any], method: str, auto: bool,
+                   edge_length: float | None, n_faces: int | None
+                   ) -> tuple[Any, dict[str, Any], float, str]:
+    """The principal or UV-grid mesh of a one-face shape: ``(mesh or None, info, h, method)``,
+    the method ``"gmsh"`` (mesh None) when ``auto`` falls through to it."""
+    from checker_cad.adapters.gmsh_quad import edge_length_for
+    from checker_cad.adapters.inputs import shape_area
+
+    mesh, info, h = None, {}, float("nan")
+    if method in ("principal", "uv-grid") and len(faces) != 1:
+        other = "use 'auto' (smooth regions are then done one at a time) or 'gmsh'" \
+            if method == "principal" else "use 'gmsh'"
+        raise CadInputError(f"method={method!r} needs exactly one face, the shape has "
+                            f"{len(faces)}: {other}")
+    if method == "principal":
+        h = edge_length_for(shape_area(shape), edge_length=edge_length, n_faces=n_faces)
+        mesh, info = _principal_or_fallback(faces[0], h, explicit=not auto)
+        if mesh is None:
+            method, auto = "uv-grid", True
+    if method == "uv-grid":
+        from checker_cad.adapters.uvgrid import uv_grid_mesh
+
+        h = edge_length_for(shape_area(shape), edge_length=edge_length, n_faces=n_faces)
+        try:
+            mesh, ginfo = uv_grid_mesh(faces[0], edge_length=h)
+            info = {**info, "method": "uv-grid", **ginfo.to_dict()}
+        except FaceTooSmallError:
+            raise
+        except CadInputError as err:
+            if not auto:
+                raise
+            log.info("UV grid not possible (%s); meshing with gmsh", err)
+            method = "gmsh"
+    return mesh, info, h, method
 
 
 #: the principal remesher tries edge lengths down to this fraction of the asked one before
