@@ -245,10 +245,57 @@ def enumerate_placements(
     Domain points on a loop edge that are not loop vertices are never tiling vertices, so
     they are not candidates.
     """
-    from scipy.spatial import cKDTree
-
     loops = _loops(boundary)
     loopP = [embed(V, space) for V, _ in loops]
+    cp = _candidate_points(boundary, loops, loopP, space, max_points)
+    n_shapes = len(SHAPE_DIRS) if triangles else N_RHOMBUS_SHAPES
+    shape, corners = _shape_candidates(cp, space, n_shapes)
+    shape, corners = _drop_tiles_entered_by_loops(cp.pts, shape, corners, loopP, space)
+    cover_rows, cover_cols = _slice_incidence(cp, space, shape, corners, n_shapes)
+    # a slice row outside the allowed mask is a tile poking out of the domain: drop the tile
+    pt, sl = cover_rows // 12, cover_rows % 12
+    outside = ((cp.allowed[pt] >> sl) & 1) == 0
+    if outside.any():
+        dead = np.unique(cover_cols[outside])
+        keep = np.ones(len(shape), bool)
+        keep[dead] = False
+        remap = np.cumsum(keep) - 1
+        m = keep[cover_cols]
+        cover_rows, cover_cols = cover_rows[m], remap[cover_cols[m]]
+        shape, corners = shape[keep], corners[keep]
+    # compact storage: the incidence and the corners as int32 (half the memory of int64;
+    # ids stay far below 2^31), shapes as int16
+    res = Placements(
+        space=space, points=cp.pts, points4d=cp.pts if space == "4d" else None,
+        loop_vertex=cp.is_loop, allowed=cp.allowed, shape=shape,
+        corners=corners.astype(np.int32), cover_rows=cover_rows.astype(np.int32),
+        cover_cols=cover_cols.astype(np.int32), coverage=cp.coverage, key_lo=cp.lo,
+        key_span=cp.span, point_key_sorted=cp.sorted_keys, point_key_order=cp.order,
+    )
+    if inner_incidence and cp.coverage == "corner" and len(shape):
+        it, ip, ie = _inner_incidence(cp.pts, res.corners)
+        res = replace(res, inner_tile=it, inner_point=ip, inner_edge=ie)
+    log.info("placements: %s", res.summary())
+    return res
+
+
+@dataclass(frozen=True)
+class _Candidates:
+    """The candidate points of a domain and their key lookup table."""
+
+    pts: NDArray[np.int64]  # (N, 4) loop vertices first, then inner points
+    allowed: NDArray[np.int64]  # (N,) 12-bit masks of the slices inside the domain
+    is_loop: NDArray[np.bool_]  # (N,)
+    coverage: str  # "full" (P^2: every lattice point) or "corner" (4D: corners only)
+    lo: NDArray[np.int64]
+    span: NDArray[np.int64]
+    sorted_keys: NDArray[np.int64]
+    order: NDArray[np.int64]
+
+
+def _candidate_points(boundary: Any, loops: list[Any], loopP: list[NDArray[np.int64]],
+                      space: str, max_points: int) -> _Candidates:
+    """Loop vertices (with their sector masks) and the inner lattice points, deduplicated."""
     loop_masks = [corner_slice_masks(d) for _, d in loops]
     if space == "p2":
         inner = _grid_points_p2(loops)
@@ -259,49 +306,56 @@ def enumerate_placements(
     else:
         raise ValueError(f"space must be 'p2' or '4d', got {space!r}")
     LV = np.vstack(loopP)
-    LM = np.concatenate(loop_masks)
     pts = np.vstack([LV, inner])
-    allowed = np.concatenate([LM, np.full(len(inner), _FULL, dtype=np.int64)])
+    allowed = np.concatenate([np.concatenate(loop_masks),
+                              np.full(len(inner), _FULL, dtype=np.int64)])
     is_loop = np.concatenate([np.ones(len(LV), bool), np.zeros(len(inner), bool)])
     # dedupe (P^2 images of distinct loop vertices cannot coincide for simple P^2 loops)
     lo = pts.min(axis=0) - 8
     span = pts.max(axis=0) - lo + 9
     keys = point_keys(pts, lo, span)
-    uk, first = np.unique(keys, return_index=True)
+    uk = np.unique(keys)
     if len(uk) != len(keys):
         raise ProjectionError(
             "two loop vertices coincide in the P^2 projection; use the 4D space "
             "(space='4d', --space 4d)"
         )
     order = np.argsort(keys, kind="stable")
-    sorted_keys = keys[order]
-    pts4d = pts if space == "4d" else None
+    return _Candidates(pts, allowed, is_loop, coverage, lo, span, keys[order], order)
 
+
+def _shape_candidates(cp: _Candidates, space: str, n_shapes: int
+                      ) -> tuple[NDArray[np.int16], NDArray[np.int64]]:
+    """Every tile of the first ``n_shapes`` shapes anchored at a candidate point whose corners
+    are candidate points inside their sectors: its shape ``(T,)`` and corners ``(T, 4)`` (-1
+    for a triangle's fourth)."""
     offsets = _shape_offsets(space)
-    n_shapes = len(SHAPE_DIRS) if triangles else N_RHOMBUS_SHAPES
     all_shape, all_corners = [], []
     for s in range(n_shapes):
-        C = pts[:, None, :] + offsets[s][None]  # (N, c, 4)
-        ids = _lookup(C, lo, span, sorted_keys, order)
-        ok = (ids >= 0).all(axis=1)
-        ids = ids[ok]
+        C = cp.pts[:, None, :] + offsets[s][None]  # (N, c, 4)
+        ids = _lookup(C, cp.lo, cp.span, cp.sorted_keys, cp.order)
+        ids = ids[(ids >= 0).all(axis=1)]
         cm = _CORNER_MASK[s]
-        ok2 = ((allowed[ids] & cm[None]) == cm[None]).all(axis=1)
-        ids = ids[ok2]
+        ids = ids[((cp.allowed[ids] & cm[None]) == cm[None]).all(axis=1)]
         if ids.shape[1] == 3:
             ids = np.hstack([ids, np.full((len(ids), 1), -1, np.int64)])
         all_corners.append(ids)
         all_shape.append(np.full(len(ids), s, dtype=np.int16))
-    shape = np.concatenate(all_shape)
-    corners = np.vstack(all_corners)
+    return np.concatenate(all_shape), np.vstack(all_corners)
 
-    # exact "no loop edge enters the tile" test on tiles near a loop edge
+
+def _drop_tiles_entered_by_loops(pts: NDArray[np.int64], shape: NDArray[np.int16],
+                                 corners: NDArray[np.int64], loopP: list[NDArray[np.int64]],
+                                 space: str) -> tuple[NDArray[np.int16], NDArray[np.int64]]:
+    """The exact "no loop edge enters the tile" test, on the tiles near a loop edge."""
+    from scipy.spatial import cKDTree
+
     xy = pts[:, [0, 2]].astype(float) + (
         pts[:, [1, 3]].astype(float) * np.sqrt(3.0) if space == "4d" else 0.0
     )
     cvalid = corners >= 0
     cen = (xy[np.where(cvalid, corners, 0)] * cvalid[..., None]).sum(axis=1) / cvalid.sum(axis=1)[:, None]
-    E1 = np.vstack([V for V in loopP])
+    E1 = np.vstack(list(loopP))
     E2 = np.vstack([np.roll(V, -1, axis=0) for V in loopP])
     exy1 = E1[:, [0, 2]].astype(float) + (E1[:, [1, 3]] * np.sqrt(3.0) if space == "4d" else 0.0)
     exy2 = E2[:, [0, 2]].astype(float) + (E2[:, [1, 3]] * np.sqrt(3.0) if space == "4d" else 0.0)
@@ -311,11 +365,16 @@ def enumerate_placements(
     if len(pairs):
         ti = pairs["i"].astype(np.int64)
         ei = pairs["j"].astype(np.int64)
-        bad_pairs = _tile_hit(pts, corners[ti], E1[ei], E2[ei])
-        bad[ti[bad_pairs]] = True
-    shape, corners = shape[~bad], corners[~bad]
+        bad[ti[_tile_hit(pts, corners[ti], E1[ei], E2[ei])]] = True
+    return shape[~bad], corners[~bad]
 
-    # slice incidence
+
+def _slice_incidence(cp: _Candidates, space: str, shape: NDArray[np.int16],
+                     corners: NDArray[np.int64], n_shapes: int
+                     ) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+    """The exact-cover incidence: slice row ``point * 12 + slice`` and tile column of every
+    slice a tile covers (its corners' sectors, and in P^2 its inner points too)."""
+    offsets = _shape_offsets(space)
     rows, cols = [], []
     T = np.arange(len(shape), dtype=np.int64)
     for s in range(n_shapes):
@@ -328,11 +387,12 @@ def enumerate_placements(
                 if cm[c] >> j & 1:
                     rows.append(corners[sel, c] * 12 + j)
                     cols.append(sel)
-        if coverage == "full":
+        if cp.coverage == "full":
             P_in, m_in = _p2_inner_points(offsets[s], SHAPE_DIRS[s])
             if len(P_in):
-                anchor = pts[corners[sel, 0]]
-                ids = _lookup(anchor[:, None, :] + P_in[None], lo, span, sorted_keys, order)
+                anchor = cp.pts[corners[sel, 0]]
+                ids = _lookup(anchor[:, None, :] + P_in[None], cp.lo, cp.span, cp.sorted_keys,
+                              cp.order)
                 for k in range(len(P_in)):
                     ok = ids[:, k] >= 0
                     for j in range(12):
@@ -341,43 +401,7 @@ def enumerate_placements(
                             cols.append(sel[ok])
     cover_rows = np.concatenate(rows) if rows else np.zeros(0, np.int64)
     cover_cols = np.concatenate(cols) if cols else np.zeros(0, np.int64)
-    # a slice row outside the allowed mask is a tile poking out of the domain: drop the tile
-    pt, sl = cover_rows // 12, cover_rows % 12
-    outside = ((allowed[pt] >> sl) & 1) == 0
-    if outside.any():
-        dead = np.unique(cover_cols[outside])
-        keep = np.ones(len(shape), bool)
-        keep[dead] = False
-        remap = np.cumsum(keep) - 1
-        m = keep[cover_cols]
-        cover_rows, cover_cols = cover_rows[m], remap[cover_cols[m]]
-        shape, corners = shape[keep], corners[keep]
-    # compact storage: the incidence and the corners as int32 (half the memory of int64;
-    # ids stay far below 2^31), shapes as int16
-    cover_rows = cover_rows.astype(np.int32)
-    cover_cols = cover_cols.astype(np.int32)
-    corners = corners.astype(np.int32)
-    res = Placements(
-        space=space,
-        points=pts,
-        points4d=pts4d,
-        loop_vertex=is_loop,
-        allowed=allowed,
-        shape=shape,
-        corners=corners,
-        cover_rows=cover_rows,
-        cover_cols=cover_cols,
-        coverage=coverage,
-        key_lo=lo,
-        key_span=span,
-        point_key_sorted=sorted_keys,
-        point_key_order=order,
-    )
-    if inner_incidence and coverage == "corner" and len(shape):
-        it, ip, ie = _inner_incidence(pts, corners)
-        res = replace(res, inner_tile=it, inner_point=ip, inner_edge=ie)
-    log.info("placements: %s", res.summary())
-    return res
+    return cover_rows, cover_cols
 
 
 def find_placements(pl: Placements, tiles_embedded: NDArray[np.int64]) -> NDArray[np.int64]:
