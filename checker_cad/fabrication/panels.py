@@ -208,7 +208,6 @@ def thicken_pattern(
         raise ValueError(f"normals has shape {N.shape}, expected {P.shape} (one per pattern vertex)")
     if not np.all(np.isfinite(N)) or np.any(np.linalg.norm(N, axis=1) < 1e-12):
         raise ValueError("normals must be finite and non-zero at every pattern vertex")
-    N = _unit(N)
     if not (np.isfinite(thickness) and thickness > 0):
         raise ValueError(f"thickness must be > 0, got {thickness!r}")
     auto_gap = gap is None
@@ -218,73 +217,118 @@ def thicken_pattern(
         raise ValueError(f"gap must be >= 0, got {gap!r}")
     if extrusion not in ("auto", "vertex") or align not in ("bottom", "center", "top"):
         raise ValueError(f"unknown extrusion={extrusion!r} or align={align!r}")
+    th = _Thickener(pattern, P, _unit(N), dict(thickness=float(thickness), extrusion=extrusion,
+                                               planar_tol=planar_tol, align=align))
+    built = th.build_all(float(gap))
+    need = max(_needed_gap(built, th.neighbour_E, float(thickness), extrusion),
+               _corner_gap(built, float(gap)))
+    if need > gap:
+        if auto_gap:
+            gap = _raised_gap(pattern, need, float(gap))
+            built = th.build_all(float(gap))
+        else:
+            warnings.warn(
+                f"joint gap {gap:.4g} may be too small: over the thickness, tilted panels "
+                f"approach their neighbours by up to {need:.4g}; pass a larger gap or gap=None",
+                stacklevel=2,
+            )
+    if th.n_reduced:
+        warnings.warn(
+            f"{th.n_reduced} panel(s) are too narrow or badly shaped for the joint gap "
+            f"{gap:.4g}: their joints were reduced (slivers in the pattern)",
+            stacklevel=2,
+        )
+    panels = th.panels(built, float(thickness), progress)
+    log.info("thickened %d panels (%d black), thickness %.4g, gap %.4g", len(panels),
+             len(th.black), thickness, gap)
+    return panels
 
-    black = np.asarray(pattern.black, dtype=np.int64).reshape(-1, 4)
-    white = [np.asarray(w, dtype=np.int64) for w in pattern.white]
-    control_face = np.asarray(pattern.control_face, dtype=np.int64)
-    white_vertex = np.asarray(getattr(pattern, "white_vertex", np.full(len(white), -1)), np.int64)
-    groups: list[tuple[bool, NDArray[np.int64], NDArray[np.int64]]] = []
-    if len(black):
-        groups.append((True, np.arange(len(black)), black))
-    sizes = np.array([len(w) for w in white], dtype=np.int64)
-    for k in np.unique(sizes):
-        sel = np.flatnonzero(sizes == k)
-        groups.append((False, sel, np.stack([white[i] for i in sel])))
 
-    # extrusion direction of every black face (its oriented plane normal) for each of its edges
-    n_p = len(P)
-    if len(black):
-        Qb = P[black]
-        nb = _unit(np.cross(Qb, np.roll(Qb, -1, axis=1)).sum(axis=1))
-        nb *= np.where(np.einsum("gi,gi->g", nb, N[black].sum(axis=1)) < 0, -1.0, 1.0)[:, None]
-        a, b = black, np.roll(black, -1, axis=1)
-        keys = (np.minimum(a, b) * n_p + np.maximum(a, b)).ravel()
-        order = np.argsort(keys)
-        black_keys, black_E = keys[order], np.repeat(nb, 4, axis=0)[order]
-    else:
-        black_keys, black_E = np.zeros(0, np.int64), np.zeros((0, 3))
+def _raised_gap(pattern: Any, need: float, gap: float) -> float:
+    """The automatic joint gap raised so that tilted panels never touch (capped at
+    :data:`MAX_AUTO_GAP_FRACTION` of the mean pattern edge, with a warning)."""
+    cap = MAX_AUTO_GAP_FRACTION / DEFAULT_GAP_FRACTION * default_gap(pattern)
+    wanted = 1.1 * need
+    if wanted > cap:
+        warnings.warn(
+            f"tilted panels would need a joint gap of {wanted:.4g}; capped at {cap:.4g} "
+            f"({MAX_AUTO_GAP_FRACTION:.0%} of the mean pattern edge), so some panel "
+            "corners may touch: use thinner panels, a finer or smoother control mesh, "
+            "or extrusion='vertex'",
+            stacklevel=3,
+        )
+    log.info("joint gap raised from %.4g to %.4g so tilted panels never touch", gap,
+             min(wanted, cap))
+    return min(wanted, cap)
 
-    def neighbour_E(polys: NDArray[np.int64]) -> NDArray[np.float64]:
+
+class _Thickener:
+    """The faces of a pattern grouped by kind and size, built into panel solids.
+
+    ``P (p, 3)`` pattern vertices, ``N (p, 3)`` unit normals; ``common`` the
+    :func:`_group_build` options but the gap.
+    """
+
+    def __init__(self, pattern: Any, P: NDArray[np.float64], N: NDArray[np.float64],
+                 common: dict[str, Any]) -> None:
+        self.P, self.N, self.common = P, N, common
+        self.black = black = np.asarray(pattern.black, dtype=np.int64).reshape(-1, 4)
+        white = [np.asarray(w, dtype=np.int64) for w in pattern.white]
+        self.control_face = np.asarray(pattern.control_face, dtype=np.int64)
+        self.white_vertex = np.asarray(getattr(pattern, "white_vertex",
+                                               np.full(len(white), -1)), np.int64)
+        self.groups: list[tuple[bool, NDArray[np.int64], NDArray[np.int64]]] = []
+        if len(black):
+            self.groups.append((True, np.arange(len(black)), black))
+        sizes = np.array([len(w) for w in white], dtype=np.int64)
+        for k in np.unique(sizes):
+            sel = np.flatnonzero(sizes == k)
+            self.groups.append((False, sel, np.stack([white[i] for i in sel])))
+        # extrusion direction of every black face (its oriented plane normal) for each edge
+        n_p = len(P)
+        if len(black):
+            Qb = P[black]
+            nb = _unit(np.cross(Qb, np.roll(Qb, -1, axis=1)).sum(axis=1))
+            nb *= np.where(np.einsum("gi,gi->g", nb, N[black].sum(axis=1)) < 0, -1.0, 1.0)[:, None]
+            a, b = black, np.roll(black, -1, axis=1)
+            keys = (np.minimum(a, b) * n_p + np.maximum(a, b)).ravel()
+            order = np.argsort(keys)
+            self.black_keys, self.black_E = keys[order], np.repeat(nb, 4, axis=0)[order]
+        else:
+            self.black_keys, self.black_E = np.zeros(0, np.int64), np.zeros((0, 3))
+        self.n_reduced = 0
+
+    def neighbour_E(self, polys: NDArray[np.int64]) -> NDArray[np.float64]:
+        """Per edge of ``polys (g, k)``: the black neighbour's extrusion direction, or the mean
+        normal of its ends on a free edge, ``(g, k, 3)``."""
+        n_p, N = len(self.P), self.N
         a, b = polys, np.roll(polys, -1, axis=1)
         keys = np.minimum(a, b) * n_p + np.maximum(a, b)
-        pos = np.clip(np.searchsorted(black_keys, keys), 0, max(len(black_keys) - 1, 0))
-        found = (black_keys[pos] == keys) if len(black_keys) else np.zeros(keys.shape, bool)
+        bk = self.black_keys
+        pos = np.clip(np.searchsorted(bk, keys), 0, max(len(bk) - 1, 0))
+        found = (bk[pos] == keys) if len(bk) else np.zeros(keys.shape, bool)
         free = _unit(N[a] + N[b])
-        return np.where(found[..., None], black_E[pos] if len(black_keys) else free, free)
+        return np.where(found[..., None], self.black_E[pos] if len(bk) else free, free)
 
-    n_reduced = [0]
-
-    def build_all(gap_used: float) -> dict[int, tuple]:
-        common = dict(thickness=float(thickness), gap=gap_used, extrusion=extrusion,
-                      planar_tol=planar_tol, align=align)
+    def build_all(self, gap_used: float) -> dict[int, tuple]:
+        """Every panel's solid at joint gap ``gap_used``, by panel id: ``(is_black, i, poly, V,
+        tris, area, planar, flip, gap)``."""
+        P, N = self.P, self.N
         built: dict[int, tuple] = {}
-        n_reduced[0] = 0
-        for is_black, sel, polys in groups:
-            edge_E = None if is_black else neighbour_E(polys)
-            out = _group_build(P[polys], N[polys], polys, edge_E=edge_E, black=is_black, **common)
-            n_reduced[0] += int(np.count_nonzero(out["reduced"]))
+        self.n_reduced = 0
+        for is_black, sel, polys in self.groups:
+            edge_E = None if is_black else self.neighbour_E(polys)
+            out = _group_build(P[polys], N[polys], polys, edge_E=edge_E, black=is_black,
+                               gap=gap_used, **self.common)
+            self.n_reduced += int(np.count_nonzero(out["reduced"]))
             k = polys.shape[1]
             for r, i in enumerate(sel.tolist()):
-                pid = i if is_black else len(black) + i
-                one = out
-                row = r
+                pid = i if is_black else len(self.black) + i
+                one, row = out, r
                 if out["inverted"][r]:
-                    # a badly shaped panel whose inset turns around: halve its joint until
-                    # it does not (down to 0), instead of failing the whole kit
-                    n_reduced[0] += 1
-                    poly1 = polys[r : r + 1]
-                    e1 = None if edge_E is None else edge_E[r : r + 1]
-                    for local in [gap_used * 0.5**j for j in range(1, 8)] + [0.0]:
-                        one = _group_build(P[poly1], N[poly1], poly1, edge_E=e1, black=is_black,
-                                           **{**common, "gap": local})
-                        if not one["inverted"][0]:
-                            break
-                    else:
-                        raise ExportError(
-                            f"panel {pid} ({'black' if is_black else 'white'}) is degenerate: "
-                            "its edges turn around even without a joint gap"
-                        )
-                    row = 0
+                    self.n_reduced += 1
+                    one, row = self._rebuild_inverted(pid, polys[r : r + 1], None if edge_E is None
+                                                      else edge_E[r : r + 1], is_black, gap_used), 0
                 Vb, tris = one["V"][row], one["tris"][row]
                 if one["folded"][row]:
                     Vb, tris = _ear_panel(Vb, k, one["n_f"][row], bool(one["flip"][row]))
@@ -293,72 +337,48 @@ def thicken_pattern(
                               float(one["gap"][row]))
         return built
 
-    built = build_all(float(gap))
-    need = max(_needed_gap(built, neighbour_E, float(thickness), extrusion),
-               _corner_gap(built, float(gap)))
-    if need > gap:
-        if auto_gap:
-            cap = MAX_AUTO_GAP_FRACTION / DEFAULT_GAP_FRACTION * default_gap(pattern)
-            wanted = 1.1 * need
-            if wanted > cap:
-                warnings.warn(
-                    f"tilted panels would need a joint gap of {wanted:.4g}; capped at {cap:.4g} "
-                    f"({MAX_AUTO_GAP_FRACTION:.0%} of the mean pattern edge), so some panel "
-                    "corners may touch: use thinner panels, a finer or smoother control mesh, "
-                    "or extrusion='vertex'",
-                    stacklevel=2,
-                )
-            log.info("joint gap raised from %.4g to %.4g so tilted panels never touch",
-                     gap, min(wanted, cap))
-            gap = min(wanted, cap)
-            built = build_all(float(gap))
-        else:
-            warnings.warn(
-                f"joint gap {gap:.4g} may be too small: over the thickness, tilted panels "
-                f"approach their neighbours by up to {need:.4g}; pass a larger gap or gap=None",
-                stacklevel=2,
-            )
-
-    if n_reduced[0]:
-        warnings.warn(
-            f"{n_reduced[0]} panel(s) are too narrow or badly shaped for the joint gap "
-            f"{gap:.4g}: their joints were reduced (slivers in the pattern)",
-            stacklevel=2,
+    def _rebuild_inverted(self, pid: int, poly1: NDArray[np.int64], e1: Any, is_black: bool,
+                          gap_used: float) -> dict[str, Any]:
+        """A badly shaped panel whose inset turns around: its joint halved until it does not
+        (down to 0), instead of failing the whole kit."""
+        P, N = self.P, self.N
+        for local in [gap_used * 0.5**j for j in range(1, 8)] + [0.0]:
+            one = _group_build(P[poly1], N[poly1], poly1, edge_E=e1, black=is_black,
+                               **{**self.common, "gap": local})
+            if not one["inverted"][0]:
+                return one
+        raise ExportError(
+            f"panel {pid} ({'black' if is_black else 'white'}) is degenerate: "
+            "its edges turn around even without a joint gap"
         )
-    panels: list[Panel] = []
-    total = len(built)
-    for done, pid in enumerate(sorted(built)):
-        is_black, i, poly, Vb, tris, area, planar, flip, local_gap = built[pid]
-        volume = _manifold_volume(Vb, tris, pid)
-        k = len(poly)
-        if planar:
-            ring = np.arange(k)
-            nxt = np.roll(ring, -1)
-            faces = [ring[::-1], k + ring] + [np.array([a, b, k + b, k + a]) for a, b in zip(ring, nxt)]
-            if flip:
-                faces = [f[::-1] for f in faces]
-            faces_t = tuple(np.asarray(f, dtype=np.int64) for f in faces)
-        else:
-            faces_t = _brep_faces(Vb, tris, k)
-        panels.append(
-            Panel(
-                id=pid,
-                kind="black" if is_black else "white",
-                area=area,
-                thickness=float(thickness),
-                volume=volume,
-                V=np.ascontiguousarray(Vb, dtype=np.float64),
-                F=np.ascontiguousarray(tris, dtype=np.int64),
-                faces=faces_t,
-                planar=planar,
-                control_face=int(control_face[i]) if is_black else -1,
-                control_vertex=-1 if is_black else int(white_vertex[i]),
+
+    def panels(self, built: dict[int, tuple], thickness: float, progress: Any) -> list[Panel]:
+        """The :class:`Panel` records of ``built``, volumes checked by manifold3d."""
+        panels: list[Panel] = []
+        total = len(built)
+        for done, pid in enumerate(sorted(built)):
+            is_black, i, poly, Vb, tris, area, planar, flip, local_gap = built[pid]
+            volume = _manifold_volume(Vb, tris, pid)
+            k = len(poly)
+            if planar:
+                ring = np.arange(k)
+                nxt = np.roll(ring, -1)
+                faces = [ring[::-1], k + ring] + [np.array([a, b, k + b, k + a])
+                                                  for a, b in zip(ring, nxt)]
+                if flip:
+                    faces = [f[::-1] for f in faces]
+                faces_t = tuple(np.asarray(f, dtype=np.int64) for f in faces)
+            else:
+                faces_t = _brep_faces(Vb, tris, k)
+            panels.append(Panel(
+                id=pid, kind="black" if is_black else "white", area=area, thickness=thickness,
+                volume=volume, V=np.ascontiguousarray(Vb, dtype=np.float64),
+                F=np.ascontiguousarray(tris, dtype=np.int64), faces=faces_t, planar=planar,
+                control_face=int(self.control_face[i]) if is_black else -1,
+                control_vertex=-1 if is_black else int(self.white_vertex[i]),
                 pattern_face=np.asarray(poly, dtype=np.int64),
                 gap=local_gap,  # the joint this panel got (less than ``gap`` on slivers)
-            )
-        )
-        if progress is not None and (done % 64 == 0 or done == total - 1):
-            progress(done + 1, total)
-    log.info("thickened %d panels (%d black), thickness %.4g, gap %.4g", len(panels), len(black),
-             thickness, gap)
-    return panels
+            ))
+            if progress is not None and (done % 64 == 0 or done == total - 1):
+                progress(done + 1, total)
+        return panels
