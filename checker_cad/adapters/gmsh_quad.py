@@ -263,12 +263,10 @@ def gmsh_quad_mesh(
                 seconds=time.perf_counter() - t0,
             )
     detail = "; ".join(f"{n}: {why}" for n, why in tried)
-    raise MeshingError(
-        f"gmsh could not make an all-quad mesh with edge length {h:.4g} (tried {detail}). "
-        "Try another edge length, simplify or sew the shape, or remesh a triangulation of it "
-        "with checker_cad.adapters.trimesh_remesh",
-        tried=[n for n, _ in tried],
-    )
+    raise MeshingError(f"gmsh could not make an all-quad mesh with edge length {h:.4g} (tried "
+                       f"{detail}). Try another edge length, simplify or sew the shape, or remesh "
+                       "a triangulation of it with checker_cad.adapters.trimesh_remesh",
+                       tried=[n for n, _ in tried])
 
 
 def _check_shape(occ: Any, diag: float, h: float, closed: bool | None,

@@ -151,10 +151,8 @@ def remesh_triangles(
     try:
         mesh = QuadMesh(Vq, Fq)
     except Exception as err:
-        raise MeshingError(
-            f"the quad remesh is not a valid quad mesh ({err}); try another edge length",
-            tried=["instant-meshes"],
-        ) from err
+        raise MeshingError(f"the quad remesh is not a valid quad mesh ({err}); try another edge "
+                           "length", tried=["instant-meshes"]) from err
     info = RemeshInfo(edge_length=h, mean_edge_length=float(mesh.mean_edge_length),
                       n_faces=int(mesh.n_faces), n_vertices=int(mesh.n_vertices),
                       n_removed=n_removed, seconds=time.perf_counter() - t0)

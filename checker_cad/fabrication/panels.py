@@ -204,19 +204,9 @@ def thicken_pattern(
     """
     P = np.asarray(pattern.vertices, dtype=np.float64)
     N = np.asarray(normals, dtype=np.float64)
-    if N.shape != P.shape:
-        raise ValueError(f"normals has shape {N.shape}, expected {P.shape} (one per pattern vertex)")
-    if not np.all(np.isfinite(N)) or np.any(np.linalg.norm(N, axis=1) < 1e-12):
-        raise ValueError("normals must be finite and non-zero at every pattern vertex")
-    if not (np.isfinite(thickness) and thickness > 0):
-        raise ValueError(f"thickness must be > 0, got {thickness!r}")
     auto_gap = gap is None
-    if gap is None:
-        gap = default_gap(pattern)
-    if not (np.isfinite(gap) and gap >= 0):
-        raise ValueError(f"gap must be >= 0, got {gap!r}")
-    if extrusion not in ("auto", "vertex") or align not in ("bottom", "center", "top"):
-        raise ValueError(f"unknown extrusion={extrusion!r} or align={align!r}")
+    gap = default_gap(pattern) if gap is None else gap
+    _check_arguments(P, N, thickness, gap, extrusion, align)
     th = _Thickener(pattern, P, _unit(N), dict(thickness=float(thickness), extrusion=extrusion,
                                                planar_tol=planar_tol, align=align))
     built = th.build_all(float(gap))
@@ -242,6 +232,22 @@ def thicken_pattern(
     log.info("thickened %d panels (%d black), thickness %.4g, gap %.4g", len(panels),
              len(th.black), thickness, gap)
     return panels
+
+
+def _check_arguments(P: NDArray[np.float64], N: NDArray[np.float64], thickness: float,
+                     gap: float, extrusion: str, align: str) -> None:
+    """:class:`ValueError` for bad normals ``N`` (one finite, non-zero per vertex of ``P``),
+    thickness, gap, extrusion or alignment."""
+    if N.shape != P.shape:
+        raise ValueError(f"normals has shape {N.shape}, expected {P.shape} (one per pattern vertex)")
+    if not np.all(np.isfinite(N)) or np.any(np.linalg.norm(N, axis=1) < 1e-12):
+        raise ValueError("normals must be finite and non-zero at every pattern vertex")
+    if not (np.isfinite(thickness) and thickness > 0):
+        raise ValueError(f"thickness must be > 0, got {thickness!r}")
+    if not (np.isfinite(gap) and gap >= 0):
+        raise ValueError(f"gap must be >= 0, got {gap!r}")
+    if extrusion not in ("auto", "vertex") or align not in ("bottom", "center", "top"):
+        raise ValueError(f"unknown extrusion={extrusion!r} or align={align!r}")
 
 
 def _raised_gap(pattern: Any, need: float, gap: float) -> float:
