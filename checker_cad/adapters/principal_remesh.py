@@ -125,20 +125,12 @@ class PrincipalRemeshInfo:
         return self.mesh_area / self.face_area if self.face_area > 0 else float("nan")
 
     def to_dict(self) -> dict[str, Any]:
-        """JSON-ready figures."""
-        return {
-            "edge_length": self.edge_length,
-            "n_samples": self.n_samples,
-            "n_triangles": self.n_triangles,
-            "n_boundary_vertices": self.n_boundary_vertices,
-            "n_dropped_cells": self.n_dropped_cells,
-            "face_area": self.face_area,
-            "mesh_area": self.mesh_area,
-            "coverage": self.coverage,
-            "boundary_max_distance": self.boundary_max_distance,
-            "umbilics": self.umbilics.tolist(),
-            "irregular_vertices": self.irregular_vertices.tolist(),
-        }
+        """JSON-ready figures: the scalar fields, the coverage and the points as lists."""
+        from dataclasses import fields
+
+        return {**{f.name: getattr(self, f.name) for f in fields(self) if f.repr},
+                "coverage": self.coverage, "umbilics": self.umbilics.tolist(),
+                "irregular_vertices": self.irregular_vertices.tolist()}
 
 
 @dataclass(frozen=True)

@@ -70,20 +70,11 @@ class UVGridInfo:
         return self.n_u * self.n_v
 
     def to_dict(self) -> dict[str, Any]:
-        """JSON-ready summary (without the per-vertex arrays)."""
-        return {
-            "n_u": self.n_u,
-            "n_v": self.n_v,
-            "n_faces": self.n_faces,
-            "edge_length": self.edge_length,
-            "mean_edge_length": self.mean_edge_length,
-            "length_u": self.length_u,
-            "length_v": self.length_v,
-            "aspect_min": self.aspect_min,
-            "aspect_max": self.aspect_max,
-            "closed_u": self.closed_u,
-            "closed_v": self.closed_v,
-        }
+        """JSON-ready summary (the scalar fields and ``n_faces``, without the arrays)."""
+        from dataclasses import fields
+
+        return {**{f.name: getattr(self, f.name) for f in fields(self) if f.repr},
+                "n_faces": self.n_faces}
 
 
 def arc_length_parameters(

@@ -86,29 +86,26 @@ def tile_solutions(
     boundary: Any,
     k: int = 1,
     *,
-    triangles: bool = False,
-    symmetry: "str | Sequence[str] | None" = None,
-    style: str | None = None,
-    style_weight: int = 1,
-    enforce: Sequence[Any] = (),
-    forbid: Sequence[Any] = (),
-    weights: Sequence[tuple[Any, float]] | None = None,
     params: TilingParams | None = None,
-    space: str = "auto",
     on_solution: Callable[[float, float], None] | None = None,
     spec: TilingSpec | None = None,
     on_progress: Callable[[str, dict], None] | None = None,
+    **request: Any,
 ) -> list[TilingResult]:
     """Up to ``k`` distinct tilings, each solve banning all previous solutions.
 
-    Parameters are those of :func:`tile`. Fewer than ``k`` results are returned when the
-    domain has fewer tilings (the next solve is INFEASIBLE).
+    Parameters are those of :func:`tile`; ``request`` holds its :class:`TilingSpec` keywords
+    (``triangles``, ``symmetry``, ``style``, ``style_weight``, ``enforce``, ``forbid``,
+    ``weights``, ``space``). Fewer than ``k`` results are returned when the domain has fewer
+    tilings (the next solve is INFEASIBLE).
     """
     params = params or TilingParams()
     b = as_boundary(boundary)
-    spec = _spec(spec, TilingSpec(triangles=triangles, symmetry=symmetry, style=style,
-                                  style_weight=style_weight, enforce=enforce, forbid=forbid,
-                                  weights=weights, space=space))
+    try:
+        keywords = TilingSpec(**request)
+    except TypeError as err:
+        raise TilingError(f"tile_solutions: {err}") from err
+    spec = _spec(spec, keywords)
     try:
         return _tile_solutions(b, k, spec, params, on_solution, on_progress)
     except ProjectionError as err:
@@ -232,8 +229,8 @@ def tile(
     >>> r.stats.tiles, r.stats.triangles
     (60, 0)
     """
-    return tile_solutions(
-        boundary, 1, triangles=triangles, symmetry=symmetry, style=style, style_weight=style_weight,
-        enforce=enforce, forbid=forbid, weights=weights, params=params, space=space,
-        on_solution=on_solution, spec=spec, on_progress=on_progress,
-    )[0]
+    keywords = TilingSpec(triangles=triangles, symmetry=symmetry, style=style,
+                          style_weight=style_weight, enforce=enforce, forbid=forbid,
+                          weights=weights, space=space)
+    return tile_solutions(boundary, 1, params=params, on_solution=on_solution,
+                          spec=_spec(spec, keywords), on_progress=on_progress)[0]
