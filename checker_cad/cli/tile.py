@@ -100,10 +100,6 @@ def run(args: argparse.Namespace) -> int:
     except TilingTimeoutError as err:
         print(f"checker-cad tile: {err}", file=sys.stderr)
         return 1
-    except KeyboardInterrupt:
-        print("checker-cad tile: interrupted before any complete tiling was found; nothing "
-              "was written", file=sys.stderr)
-        return 130
     for k, r in enumerate(report.results, start=1):
         print(_line(k, r))
     if len(report.results) < args.solutions:
