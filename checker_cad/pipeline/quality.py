@@ -17,6 +17,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from checker_cad.projection import BrepSurfaceProjector
+
 __all__ = ["DEFAULT_MAX_ASPECT", "remesh_section", "aspect_section", "aspect_failure", "pattern_area"]
 
 log = logging.getLogger("checker_cad.pipeline")
@@ -37,7 +39,7 @@ def pattern_area(vertices: NDArray[np.float64], faces: list[Any]) -> float:
 
 def _alignment_figures(projector: Any, mesh: Any) -> dict[str, Any] | None:
     """Median / p90 / max angle (degrees) of a mesh's diagonals to the principal directions."""
-    if not hasattr(projector, "faces"):
+    if not isinstance(projector, BrepSurfaceProjector):
         return None
     from checker_cad.adapters.principal import diagonal_alignment
 
@@ -82,7 +84,7 @@ def remesh_section(control: Any, pattern: Any) -> dict[str, Any]:
         val = np.bincount(mesh.F.ravel(), minlength=mesh.n_vertices)
         irr = mesh.V[(~np.asarray(mesh.boundary_vertex_mask)) & (val != 4)].tolist()
     face_area = None
-    if hasattr(control.projector, "faces"):
+    if isinstance(control.projector, BrepSurfaceProjector):
         from checker_cad.adapters.inputs import shape_area
 
         face_area = float(shape_area(control.source))

@@ -19,7 +19,7 @@ from checker_cad.io.jsonsafe import json_safe
 from checker_cad.pipeline.optimising import OptimiseStage, optimise
 from checker_cad.pipeline.quality import DEFAULT_MAX_ASPECT, aspect_section, remesh_section
 from checker_cad.pipeline.remeshing import DEFAULT_MAX_FACES, ControlMesh, Method, remesh
-from checker_cad.projection import BrepSurfaceProjector
+from checker_cad.projection import BrepSurfaceProjector, SurfaceProjector
 
 __all__ = ["CheckerboardResult", "remesh_and_optimise"]
 
@@ -229,7 +229,8 @@ def _optimise_principal_runs(control: ControlMesh, optimise_kwargs: dict[str, An
     if not opt.result.success:
         mesh = opt.mesh
         b = np.asarray(mesh.boundary_vertex_mask)
-        if b.any() and getattr(control.projector, "curves", None):
+        proj = control.projector
+        if b.any() and isinstance(proj, SurfaceProjector) and len(proj.curves):
             V = mesh.V.copy()  # back onto the boundary curves, so that the next run keeps them there
             V[b] = control.projector.project_to_boundary(V[b]).foot
             mesh = mesh.copy(V=V)
