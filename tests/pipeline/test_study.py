@@ -106,7 +106,7 @@ def test_six_variants_killed_half_way_and_resumed(tmp_path):
     _wait_for_first_row(proc, out)
     proc.send_signal(signal.SIGINT)  # Ctrl-C
     _, stderr = proc.communicate(timeout=300)
-    assert proc.returncode == 130 and "checker-cad: interrupted" in stderr, stderr
+    assert proc.returncode == 130 and "interrupted by SIGINT" in stderr, stderr
     interrupted = _rows_on_disk(out)
     assert 1 <= len(interrupted) < 6
 
