@@ -117,7 +117,10 @@ def test_six_variants_killed_half_way_and_resumed(tmp_path):
     _, alive = psutil.wait_procs(kids, timeout=60)
     assert not alive  # the cluster's worker processes die with the client
     before = _rows_on_disk(out)
-    assert len(interrupted) < len(before) < 6 and all(before[k] == r for k, r in interrupted.items())
+    # on an idle machine the variants in flight may finish before the kill lands (the two
+    # failing ones fail at once): all 6 may be done, the resume below then skips them all
+    assert len(interrupted) < len(before) <= 6
+    assert all(before[k] == r for k, r in interrupted.items())
     assert not list((out / "rows").glob(".*"))  # no half-written row left behind
 
     proc = _cli(spec_path, "--out", out, "--workers", 2, "--no-progress")
