@@ -318,50 +318,46 @@ class Symmetry(Constraint):
         return LnsFixings(images=self.images)
 
 
-class Enforce(Constraint):
+class _PlacementSet(Constraint):
+    """Placements that must (``present``) or must not be in the tiling (hard local control),
+    read from the request's attribute ``source``."""
+
+    present: ClassVar[bool]
+    source: ClassVar[str]
+
+    def __init__(self, ids: NDArray[np.int64]) -> None:
+        self.ids = np.asarray(ids, dtype=np.int64)
+
+    @classmethod
+    def from_input(cls, spec: ConstraintInput) -> list[Constraint]:
+        ids = getattr(spec, cls.source)
+        return [cls(ids)] if len(ids) else []
+
+    def add_to(self, model: TilingModel) -> None:
+        for i in self.ids.tolist():
+            lit = model.lit(i)
+            model.model.add_bool_and([lit if self.present else ~lit])
+
+    def holds(self, tiling: NDArray[np.bool_]) -> bool:
+        chosen = tiling[self.ids]
+        return bool(chosen.all()) if self.present else not bool(chosen.any())
+
+    def lns_fixings(self) -> LnsFixings:
+        return LnsFixings(on=self.ids) if self.present else LnsFixings(off=self.ids)
+
+
+class Enforce(_PlacementSet):
     """Placements that must be in the tiling (hard local control)."""
 
     name = "enforce"
-
-    def __init__(self, ids: NDArray[np.int64]) -> None:
-        self.ids = np.asarray(ids, dtype=np.int64)
-
-    @classmethod
-    def from_input(cls, spec: ConstraintInput) -> list[Constraint]:
-        return [cls(spec.enforce)] if len(spec.enforce) else []
-
-    def add_to(self, model: TilingModel) -> None:
-        for i in self.ids.tolist():
-            model.model.add_bool_and([model.lit(i)])
-
-    def holds(self, tiling: NDArray[np.bool_]) -> bool:
-        return bool(tiling[self.ids].all())
-
-    def lns_fixings(self) -> LnsFixings:
-        return LnsFixings(on=self.ids)
+    present, source = True, "enforce"
 
 
-class Forbid(Constraint):
+class Forbid(_PlacementSet):
     """Placements that must not be in the tiling (hard local control)."""
 
     name = "forbid"
-
-    def __init__(self, ids: NDArray[np.int64]) -> None:
-        self.ids = np.asarray(ids, dtype=np.int64)
-
-    @classmethod
-    def from_input(cls, spec: ConstraintInput) -> list[Constraint]:
-        return [cls(spec.forbid)] if len(spec.forbid) else []
-
-    def add_to(self, model: TilingModel) -> None:
-        for i in self.ids.tolist():
-            model.model.add_bool_and([~model.lit(i)])
-
-    def holds(self, tiling: NDArray[np.bool_]) -> bool:
-        return not bool(tiling[self.ids].any())
-
-    def lns_fixings(self) -> LnsFixings:
-        return LnsFixings(off=self.ids)
+    present, source = False, "forbid"
 
 
 class Ban(Constraint):
