@@ -22,7 +22,6 @@ from checker_cad.cli._args import (
     bbox_fraction,
     joint_gap,
     guard_kwargs,
-    non_negative,
     open_unit,
     positive_float,
     positive_int,
@@ -114,6 +113,7 @@ def run(args: argparse.Namespace) -> int:
     from rich.console import Console
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
+    from checker_cad.pipeline.panelize_summary import summary_lines
     from checker_cad.pipeline.saving import panelize
 
     progress = Progress(
@@ -125,104 +125,3 @@ def run(args: argparse.Namespace) -> int:
         report = panelize(args.input, args.out, progress=progress, **options_from_args(args))
     print("\n".join(summary_lines(report, args.out)))
     return 0 if report.success else 1
-
-
-def summary_lines(report: Any, out: Path) -> list[str]:
-    """The printed summary of a :class:`~checker_cad.pipeline.saving.PanelizeReport`."""
-    r = report.to_json()
-    m = report.result.metrics
-    warnings_, notes = report.warnings, report.notes
-    planar = bool(r["planar"])
-    return [
-        f"checker-cad panelize: {r['message']}" + ("" if not warnings_ else " -- but see the warnings"),
-        *[f"  WARNING        {w}" for w in warnings_ + notes],
-        f"  control mesh   {report.result.control_summary()}",
-        f"  optimizer      {r['iterations']} iterations, max |cos| {r['max_abs_cos_initial']:.3g} -> "
-        f"{r['max_abs_cos']:.3g}" + (f", max planarity {r['max_planarity']:.3g} (the white "
-                                     f"faces E_plan held)" if planar else ""),
-        f"  surface        max distance {r['max_distance']:.4g} ({r['max_distance_rel']:.2e} x bbox diagonal)",
-        *_closeness_lines(r),
-        f"  pattern        {m.n_black} black rectangles (max angle deviation "
-        f"{m.max_angle_dev_deg:.3g} deg), {m.n_white} white faces"
-        + (f"; white faces off-plane by at most {m.max_white_planarity:.3g} x their edge"
-           if planar else ""),
-        *_flatness_lines(r),
-        _aspect_line(r["aspect"], planar),
-        *_remesh_lines(r),
-        f"  panels         {r['n_panels']} solids in {r.get('n_classes')} congruence classes, "
-        f"thickness {r['thickness']:.4g}, gap {r['gap']:.3g}",
-        f"  files          {', '.join(r['files'])} in {out}",
-        f"  time           {r['timings']['total']:.1f} s",
-    ]
-
-
-def _flatness_lines(report: dict[str, Any]) -> list[str]:
-    """Planar runs: how many white panels are flat, the others by id, and the shape change."""
-    fl = report.get("flatness")
-    if fl is None:
-        return []
-    rows = fl["non_flat"]
-    line = (f"  white panels   {fl['n_white'] - len(rows)} of {fl['n_white']} flat within "
-            f"{fl['limit']:.0e} x their edge")
-    if rows:
-        ids = ", ".join(str(r["panel_id"]) for r in rows[:12])
-        line += (f"; NOT flat: panels {ids}" + (f" and {len(rows) - 12} more" if len(rows) > 12
-                                                 else "") + f" (worst {fl['max']:.2e})")
-    out = [line]
-    sched = report.get("closeness") or {}
-    orth = sched.get("orthogonality_first")
-    if orth:
-        out.append(f"  orthogonality  first: max |cos| {orth['max_abs_cos_before']:.2e} -> "
-                   f"{orth['max_abs_cos']:.2e} in {orth['steps']} E_orth steps from the best "
-                   f"planar state (planarity {orth['max_planarity_before']:.2e} -> "
-                   f"{orth['max_planarity']:.2e})")
-    free = sched.get("free_shape")
-    if free:
-        out.append(f"  shape change   flat panels needed {free['max_distance_rel']:.2e} x bbox "
-                   "of drift; the mesh was held near the surface instead (--free-shape allows it)")
-    return out
-
-
-def _aspect_line(aspect: dict[str, Any], planar: bool) -> str:
-    if aspect.get("min") is None:
-        return "  black aspect   no black rectangles"
-    return (f"  black aspect   {aspect['min']:.3g} to {aspect['max']:.3g} (limit "
-            f"{aspect['max_allowed']:g}{'' if planar else ' with --planar'})")
-
-
-def _remesh_lines(report: dict[str, Any]) -> list[str]:
-    """The principal remesher's alignment and coverage, or why it was not used."""
-    r = report.get("remesh") or {}
-    out = []
-    if r.get("fallback_reason"):
-        out.append(f"  WARNING        {r['requested']} remesher not used: {r['fallback_reason']}")
-    al = r.get("alignment") or {}
-    if al.get("median_deg") is not None:
-        cov = r.get("coverage")
-        out.append(f"  remesh         diagonals {al['median_deg']:.3g} deg (median), "
-                   f"{al['p90_deg']:.3g} (p90), {al['max_deg']:.3g} (max) off the principal "
-                   "directions" + ("" if cov is None else f"; coverage {100 * cov:.2f}%"))
-    return out
-
-
-def _closeness_lines(report: dict[str, Any]) -> list[str]:
-    """The closeness schedule and the principal-direction diagnostic, when they say something."""
-    sched = report.get("closeness") or {}
-    al = (report.get("distance") or {}).get("alignment") or {}
-    out = []
-    if sched.get("mode") == "tolerance band":
-        dist = float(report.get("max_distance") or 0.0)
-        inside = dist <= float(sched["tolerance_abs"]) * (1 + 1e-9)
-        out.append(
-            f"  closeness      band of {sched['band_abs']:.4g} around the surface (tolerance "
-            f"{sched['tolerance_abs']:.4g}) after drifting {sched['drift_at_handover_rel']:.2e} x bbox; "
-            f"ends {dist:.4g} from it, " + ("within the tolerance" if inside else "OUTSIDE the tolerance")
-            + ("; the targets were NOT reached within it" if sched.get("planarity_blocked")
-               else "; the targets were reached within it"))
-    if al and al.get("principal_angle_mean_deg") is not None and (
-            sched.get("mode") == "tolerance band" or report.get("planarity_blocked")):
-        out.append(
-            f"  principal dirs diagonals off the principal curvature directions by "
-            f"{al['principal_angle_mean_deg']:.3g} deg on average (max {al['principal_angle_max_deg']:.3g}, "
-            f"{100 * al['fraction_over_10_deg']:.0f}% of quads over 10 deg)")
-    return out
