@@ -4,6 +4,7 @@
 
 from __future__ import annotations
 
+import abc
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Mapping
@@ -78,7 +79,7 @@ class KitContext:
         return lambda done, total: report(name, done, total)
 
 
-class KitExporter:
+class KitExporter(abc.ABC):
     """Base class of the kit files' writers (registry rows with ``source == "kit"``).
 
     Subclass it, override :meth:`write` (and :meth:`enabled` / :meth:`prepare` when needed),
@@ -93,7 +94,7 @@ class KitExporter:
         """Runs for every enabled exporter, in registry order, before any ``write``: add
         manifest fields (per panel: ``ctx.manifest["panels"][i]``) here."""
 
+    @abc.abstractmethod
     def write(self, path: Path, ctx: KitContext) -> Mapping[str, Any] | None:
         """Write the file at ``path`` (inside ``ctx.folder``; the caller renames the folder,
         so writing in place is fine) and return an info dict for the manifest, or None."""
-        raise NotImplementedError

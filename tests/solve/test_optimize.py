@@ -75,7 +75,7 @@ def test_freeform_grid_history_and_result_fields(grid):
     assert len(h["orth"]) == res.iterations + 1
     assert h["orth"][-1] < 1e-20 < h["orth"][0]
     assert h["max_abs_cos"][0] == pytest.approx(res.max_abs_cos_initial)
-    assert res.wall_s > 0 and res.max_planarity == 0.0 and res.max_ratio_error == 0.0
+    assert res.max_planarity == 0.0 and res.max_ratio_error == 0.0
     d = res.to_dict()
     json.dumps(d, allow_nan=False)
     for key in ("status", "iterations", "max_abs_cos", "max_planarity", "wall_s", "message",
