@@ -52,6 +52,8 @@ from typing import Any
 
 import numpy as np
 
+from checker_cad.mesh.primitives import jittered_grid
+
 REPO = Path(__file__).resolve().parents[1]
 MESHES = REPO.parent / "shared" / "data" / "meshes"
 TOL_COS = 1e-10
@@ -77,30 +79,6 @@ def freeform_grid(nx: int, ny: int, seed: int = 0, shear: float = 0.0
     V = np.stack([x, y, z], -1).reshape(-1, 3)
     V[:, :2] += rng.uniform(-0.3 * h, 0.3 * h, (V.shape[0], 2))
     idx = np.arange((nx + 1) * (ny + 1)).reshape(nx + 1, ny + 1)
-    F = np.stack([idx[:-1, :-1], idx[1:, :-1], idx[1:, 1:], idx[:-1, 1:]], -1).reshape(-1, 4)
-    return V, F.astype(np.int64)
-
-
-def jittered_grid(n: int, jitter: float, seed: int = 0, shear: float = 0.0, curve: str = "saddle"
-                  ) -> tuple[np.ndarray, np.ndarray]:
-    """An ``n x n`` quad grid on a surface with every interior vertex moved at random by up to
-    ``jitter`` x the edge length in both parameter directions (a noisy scan, a hand-edited
-    mesh), lifted back onto the surface.
-
-    ``curve``: ``"saddle"`` (``z = (x^2 - y^2) / 2`` over ``[-1, 1]^2``) or ``"wave"``
-    (``z = 0.15 sin(2 pi x)``, a corrugated facade). ``shear`` shears the grid
-    (``x += shear * y``): a parallelogram grid, its diagonals off the principal directions.
-    """
-    rng = np.random.default_rng(seed)
-    u, v = np.meshgrid(np.linspace(-1, 1, n + 1), np.linspace(-1, 1, n + 1), indexing="ij")
-    h = 2.0 / n
-    inner = np.zeros(u.shape, dtype=bool)
-    inner[1:-1, 1:-1] = True
-    x = u + shear * v + rng.uniform(-jitter * h, jitter * h, u.shape) * inner
-    y = v + rng.uniform(-jitter * h, jitter * h, u.shape) * inner
-    z = (x**2 - y**2) / 2.0 if curve == "saddle" else 0.15 * np.sin(2.0 * np.pi * x)
-    V = np.stack([x, y, z], -1).reshape(-1, 3)
-    idx = np.arange((n + 1) ** 2).reshape(n + 1, n + 1)
     F = np.stack([idx[:-1, :-1], idx[1:, :-1], idx[1:, 1:], idx[:-1, 1:]], -1).reshape(-1, 4)
     return V, F.astype(np.int64)
 

@@ -7,7 +7,7 @@ from numpy.typing import NDArray
 
 from checker_cad.mesh.quadmesh import QuadMesh
 
-__all__ = ["grid_faces", "grid", "rhombic_grid", "torus", "height_field"]
+__all__ = ["grid_faces", "grid", "rhombic_grid", "torus", "height_field", "jittered_grid"]
 
 
 def grid_faces(nu: int, nv: int, *, wrap_u: bool = False, wrap_v: bool = False) -> NDArray[np.int64]:
@@ -62,3 +62,28 @@ def torus(nu: int, nv: int, *, R: float = 2.0, r: float = 1.0) -> QuadMesh:
     U, W = U.ravel(), W.ravel()
     V = np.stack([(R + r * np.cos(W)) * np.cos(U), (R + r * np.cos(W)) * np.sin(U), r * np.sin(W)], axis=1)
     return QuadMesh(V, grid_faces(nu, nv, wrap_u=True, wrap_v=True))
+
+
+def jittered_grid(n: int, jitter: float, seed: int = 0, shear: float = 0.0, curve: str = "saddle"
+                  ) -> tuple[np.ndarray, np.ndarray]:
+    """An ``n x n`` quad grid on a surface with every interior vertex moved at random by up to
+    ``jitter`` x the edge length in both parameter directions (a noisy scan, a hand-edited
+    mesh), lifted back onto the surface.
+
+    Returns ``V (n+1)^2 x 3`` float64 and ``F (n^2, 4)`` int64 (one row of vertices per u).
+    ``curve``: ``"saddle"`` (``z = (x^2 - y^2) / 2`` over ``[-1, 1]^2``) or ``"wave"``
+    (``z = 0.15 sin(2 pi x)``, a corrugated facade). ``shear`` shears the grid
+    (``x += shear * y``): a parallelogram grid, its diagonals off the principal directions.
+    """
+    rng = np.random.default_rng(seed)
+    u, v = np.meshgrid(np.linspace(-1, 1, n + 1), np.linspace(-1, 1, n + 1), indexing="ij")
+    h = 2.0 / n
+    inner = np.zeros(u.shape, dtype=bool)
+    inner[1:-1, 1:-1] = True
+    x = u + shear * v + rng.uniform(-jitter * h, jitter * h, u.shape) * inner
+    y = v + rng.uniform(-jitter * h, jitter * h, u.shape) * inner
+    z = (x**2 - y**2) / 2.0 if curve == "saddle" else 0.15 * np.sin(2.0 * np.pi * x)
+    V = np.stack([x, y, z], -1).reshape(-1, 3)
+    idx = np.arange((n + 1) ** 2).reshape(n + 1, n + 1)
+    F = np.stack([idx[:-1, :-1], idx[1:, :-1], idx[1:, 1:], idx[:-1, 1:]], -1).reshape(-1, 4)
+    return V, F.astype(np.int64)

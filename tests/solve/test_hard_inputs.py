@@ -13,19 +13,10 @@ from checker_cad.solve import api as api_module
 
 def jittered_saddle(n: int, jitter: float, seed: int, shear: float = 0.0
                     ) -> tuple[np.ndarray, np.ndarray]:
-    """``n x n`` quads on ``z = (x^2 - y^2) / 2``, interior vertices moved by up to ``jitter`` x
-    the edge in x and y (then lifted onto the saddle), the grid sheared by ``x += shear y``."""
-    rng = np.random.default_rng(seed)
-    u, v = np.meshgrid(np.linspace(-1, 1, n + 1), np.linspace(-1, 1, n + 1), indexing="ij")
-    h = 2.0 / n
-    inner = np.zeros(u.shape, dtype=bool)
-    inner[1:-1, 1:-1] = True
-    x = u + shear * v + rng.uniform(-jitter * h, jitter * h, u.shape) * inner
-    y = v + rng.uniform(-jitter * h, jitter * h, u.shape) * inner
-    V = np.stack([x, y, (x**2 - y**2) / 2.0], -1).reshape(-1, 3)
-    idx = np.arange((n + 1) ** 2).reshape(n + 1, n + 1)
-    F = np.stack([idx[:-1, :-1], idx[1:, :-1], idx[1:, 1:], idx[:-1, 1:]], -1).reshape(-1, 4)
-    return V, F.astype(np.int64)
+    """``n x n`` quads on ``z = (x^2 - y^2) / 2``, jittered and sheared (the benchmark's grids)."""
+    from checker_cad.mesh.primitives import jittered_grid
+
+    return jittered_grid(n, jitter, seed, shear=shear, curve="saddle")
 
 
 def _cos(V, F):
