@@ -295,14 +295,19 @@ class TooDenseError(CadInputError):
         The limit (``max_faces``).
     min_edge_length : float
         The smallest edge length that stays within the limit, in model units.
+    memory, available : int or None
+        When the memory is the limit: the estimated peak bytes and the bytes available.
     """
 
     def __init__(self, message: str, *, estimate: int = 0, limit: int = 0,
-                 min_edge_length: float = 0.0) -> None:
+                 min_edge_length: float = 0.0, memory: int | None = None,
+                 available: int | None = None) -> None:
         super().__init__(message)
         self.estimate = int(estimate)
         self.limit = int(limit)
         self.min_edge_length = float(min_edge_length)
+        self.memory = memory
+        self.available = available
 
 
 class MeshKindError(CadInputError):

@@ -8,15 +8,15 @@ import math
 from checker_cad.limits import (
     DEFAULT_MAX_QUADS,
     DEPTH_LIMIT,
-    RATIO_MAX,
-    RATIO_MIN,
-    SEED_MAX,
-    STYLE_WEIGHT_MAX,
+    ratio_problem,
+    seed_problem,
+    style_weight_problem,
 )
 
 __all__ = [
     "add_guard_options",
     "add_max_quads_option",
+    "add_time_limit_option",
     "aspect_ratio",
     "bbox_fraction",
     "depth",
@@ -56,35 +56,37 @@ def depth(text: str) -> float:
 
 
 def seed(text: str) -> int:
-    """A random seed: an integer in [0, 2**31 - 1]."""
+    """A random seed: an integer in [0, 2**31 - 1] (:func:`checker_cad.limits.seed_problem`)."""
     try:
         value = int(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"expected an integer seed, got {text!r}") from None
-    if not 0 <= value <= SEED_MAX:
-        raise argparse.ArgumentTypeError(f"a seed is an integer in [0, {SEED_MAX}], got {text!r}")
+    problem = seed_problem(value)
+    if problem:
+        raise argparse.ArgumentTypeError(problem)
     return value
 
 
 def style_weight(text: str) -> int:
-    """The tiler's style weight: an integer in [0, :data:`STYLE_WEIGHT_MAX`]."""
+    """The tiler's style weight: an integer in [0, 10000]
+    (:func:`checker_cad.limits.style_weight_problem`)."""
     try:
         value = int(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"expected an integer weight, got {text!r}") from None
-    if not 0 <= value <= STYLE_WEIGHT_MAX:
-        raise argparse.ArgumentTypeError(
-            f"the style weight is an integer in [0, {STYLE_WEIGHT_MAX}], got {text!r}")
+    problem = style_weight_problem(value)
+    if problem:
+        raise argparse.ArgumentTypeError(problem)
     return value
 
 
 def aspect_ratio(text: str) -> float:
-    """A black rectangle's aspect ratio, in [:data:`RATIO_MIN`, :data:`RATIO_MAX`] (as the
-    pipeline's ``--ratios`` check)."""
+    """A black rectangle's aspect ratio, in [0.001, 1000] (as the pipeline's ``--ratios`` check
+    and the API's: :func:`checker_cad.limits.ratio_problem`)."""
     value = _number(text)
-    if not RATIO_MIN <= value <= RATIO_MAX:
-        raise argparse.ArgumentTypeError(
-            f"a black rectangle's aspect ratio must lie in [{RATIO_MIN:g}, {RATIO_MAX:g}], got {text!r}")
+    problem = ratio_problem(value)
+    if problem:
+        raise argparse.ArgumentTypeError(problem)
     return value
 
 
@@ -161,9 +163,18 @@ def add_guard_options(parser: argparse.ArgumentParser, *, orient: float | None =
 def add_max_quads_option(parser: argparse.ArgumentParser) -> None:
     """``--max-quads N``: refuse, before any work, a density estimated to exceed N quads."""
     parser.add_argument("--max-quads", type=positive_int, default=DEFAULT_MAX_QUADS, metavar="N",
-                        help="refuse, before meshing, a density that would give more than N "
-                        f"control quads (default {DEFAULT_MAX_QUADS:,}; the message gives the "
-                        "estimate and the smallest edge length within the limit)")
+                        help="refuse, before any heavy work, an input or a density estimated "
+                        f"to give more than N control quads (default {DEFAULT_MAX_QUADS:,}), "
+                        "or more than the available memory holds; the message gives the "
+                        "estimate and the limit")
+
+
+def add_time_limit_option(parser: argparse.ArgumentParser) -> None:
+    """``--time-limit S``: the whole command within S seconds (10 %% or 2 s over at most)."""
+    parser.add_argument("--time-limit", type=positive_float, default=None, metavar="S",
+                        help="seconds for the whole command, within 10%% or 2 s: a limit that "
+                        "cannot hold the required stages is refused with the estimate; "
+                        "previews are skipped when they do not fit (the report says so)")
 
 
 def guard_kwargs(args: argparse.Namespace) -> dict[str, float]:

@@ -13,8 +13,8 @@ from pathlib import Path
 from typing import Any
 
 from checker_cad.fabrication.exporters import KIT_KEYS, file_names
-from checker_cad.cli._args import add_max_quads_option, depth, joint_gap, open_unit, \
-    positive_float, positive_int
+from checker_cad.cli._args import add_max_quads_option, add_time_limit_option, depth, \
+    joint_gap, open_unit, positive_float, positive_int
 
 __all__ = ["register", "run", "options_from_args", "DEMO_FILES"]
 
@@ -48,6 +48,7 @@ def register(subparsers: Any) -> argparse.ArgumentParser:
     parser.add_argument("--height", type=positive_float, default=6000.0, help="facade height in mm")
     parser.add_argument("--depth", type=depth, default=1200.0, help="facade bulge in mm")
     add_max_quads_option(parser)
+    add_time_limit_option(parser)
     parser.add_argument("--max-iter", type=positive_int, default=200, help="optimizer steps (default 200)")
     parser.add_argument("--planar", action=argparse.BooleanOptionalAction, default=True,
                         help="also make the white faces planar, for panels cut from flat sheet "
@@ -60,7 +61,8 @@ def options_from_args(args: argparse.Namespace) -> dict[str, Any]:
     """The keyword arguments of :func:`checker_cad.pipeline.demo.run_demo`."""
     return {name: getattr(args, name) for name in ("edge_length", "thickness", "lam", "gap",
                                                     "width", "height", "depth", "max_iter",
-                                                    "planar")} | {"max_quads": args.max_quads}
+                                                    "planar")} | {
+        "max_quads": args.max_quads, "time_limit": args.time_limit}
 
 
 def run(args: argparse.Namespace) -> int:
@@ -99,6 +101,8 @@ def _print_summary(s: dict[str, Any]) -> None:
         f"  panels         {s['n_panels']} solids, thickness {s['thickness']:g} mm, joint gap "
         f"{s['gap']:.3g} mm, total volume {s['total_volume'] / 1e9:.4g} m^3",
         f"  files          {', '.join(s['files'])} in {s['out']}",
-        f"  time           {s['time_s']:.1f} s",
+        f"  time           {s['time_s']:.1f} s"
+        + ("" if s.get("time_limit") is None else f" (--time-limit {s['time_limit']:g} s)"),
+        *(f"  skipped        {name}: {why}" for name, why in (s.get("skipped") or {}).items()),
     ]
     print("\n".join(lines))

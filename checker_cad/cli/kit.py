@@ -11,7 +11,8 @@ import argparse
 from pathlib import Path
 from typing import Any
 
-from checker_cad.cli._args import joint_gap, positive_float
+from checker_cad.cli._args import add_max_quads_option, add_time_limit_option, joint_gap, \
+    positive_float
 from checker_cad.fabrication.exporters import KIT_KEYS, file_names
 
 __all__ = ["register", "run", "KIT_COMMAND_FILES"]
@@ -38,6 +39,8 @@ def register(subparsers: Any) -> argparse.ArgumentParser:
     parser.add_argument("--units", default=None, metavar="U",
                         help="length unit (default: the pattern file's, else 'model')")
     add_fabrication_options(parser)
+    add_max_quads_option(parser)
+    add_time_limit_option(parser)
     return parser
 
 
@@ -74,7 +77,8 @@ def run(args: argparse.Namespace) -> int:
 
     report = kit_from_pattern(args.pattern, args.out, thickness=args.thickness, gap=args.gap,
                               density=args.density, units=args.units,
-                              options=fabrication_options(args))
+                              options=fabrication_options(args), max_quads=args.max_quads,
+                              time_limit=args.time_limit)
     r = report.to_json()
     u = r["units"]
     print("\n".join([
@@ -88,6 +92,8 @@ def run(args: argparse.Namespace) -> int:
         f"  classes        {r['n_classes']} congruence classes ({r['n_black_classes']} black), "
         f"{r['joint']} joints; cut sheets: {r['n_sheets']}",
         f"  files          {', '.join(r['files'])} in {args.out} (run {r['run_id']})",
-        f"  time           {r['timings']['total']:.1f} s",
+        f"  time           {r['timings']['total']:.1f} s"
+        + ("" if r.get("time_limit") is None else f" (--time-limit {r['time_limit']:g} s)"),
+        *(f"  skipped        {name}: {why}" for name, why in (r.get("skipped") or {}).items()),
     ]))
     return 0

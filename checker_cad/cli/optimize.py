@@ -14,7 +14,7 @@ import argparse
 from pathlib import Path
 from typing import Any
 
-from checker_cad.cli._args import add_guard_options, non_negative
+from checker_cad.cli._args import add_guard_options, add_max_quads_option, non_negative
 
 __all__ = ["register", "run", "parse_ratios", "options_from_args"]
 
@@ -99,6 +99,7 @@ def register(subparsers: Any) -> argparse.ArgumentParser:
     p.add_argument("--preview", action=argparse.BooleanOptionalAction, default=None,
                    help="render preview.png (default: for meshes of at most "
                    f"{_PREVIEW_MAX_FACES_HELP} quads)")
+    add_max_quads_option(p)
     return p
 
 
@@ -112,7 +113,8 @@ def parse_ratios(spec: str | None, n_faces: int) -> Any:
 #: parser destination -> MeshOptions field, for the options that are passed as they are
 _OPTIONS = ("planar", "planar_weight", "planar_boundary", "ratios", "congruent", "fair", "close",
             "decay", "reference", "boundary", "fix", "method", "max_iter", "time_limit",
-            "tol_cos", "tol_planarity", "lam", "orient", "min_diagonal", "preview")
+            "tol_cos", "tol_planarity", "lam", "orient", "min_diagonal", "preview",
+            "max_quads")
 
 
 def options_from_args(args: argparse.Namespace) -> dict[str, Any]:

@@ -66,7 +66,7 @@ def _kit_options(args: argparse.Namespace) -> dict[str, Any]:
     from checker_cad.cli import kit
 
     kw = {"thickness": args.thickness, "gap": args.gap, "density": args.density,
-          "units": args.units}
+          "units": args.units, "max_quads": args.max_quads, "time_limit": args.time_limit}
     if hasattr(kit, "fabrication_options"):
         kw["options"] = kit.fabrication_options(args)
     return kw

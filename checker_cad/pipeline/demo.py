@@ -17,7 +17,9 @@ from typing import Any
 import numpy as np
 
 from checker_cad.fabrication.exporters import KIT_KEYS, file_names
-from checker_cad.limits import DEFAULT_MAX_QUADS, DEPTH_LIMIT
+from checker_cad.limits import DEFAULT_MAX_QUADS, DEPTH_LIMIT, TimeBudget, check_size, \
+    optimizer_memory
+from checker_cad.pipeline.kit import KIT_BYTES_PER_QUAD, kit_seconds
 from checker_cad.pipeline.progress import ProgressLike, or_null
 
 __all__ = ["DEMO_FILES", "DemoReport", "run_demo"]
@@ -58,6 +60,9 @@ class DemoReport:
     out: str
     timings: dict[str, float] = field(default_factory=dict)
     time_s: float = 0.0
+    time_limit: float | None = None
+    #: optional outputs left out for ``time_limit``: name -> why
+    skipped: dict[str, str] = field(default_factory=dict)
     seal: dict[str, Any] = field(default_factory=dict)
 
     def to_json(self) -> dict[str, Any]:
@@ -101,6 +106,7 @@ def run_demo(
     max_iter: int = 200,
     max_quads: int | None = DEFAULT_MAX_QUADS,
     planar: bool = True,
+    time_limit: float | None = None,
     progress: ProgressLike | None = None,
 ) -> DemoReport:
     """The demo pipeline as a function.
@@ -113,11 +119,16 @@ def run_demo(
         See ``checker-cad demo --help`` (mm).
     max_quads : int or None
         Refuse, before any work, an ``edge_length`` estimated to give more control quads
-        (None: no limit).
+        (None: no limit), or more than the available memory holds.
     planar : bool
         Also make the white faces planar (a kit cut from flat sheet; the default). The facade
         has umbilics, so its control mesh is the UV grid, not the principal lattice: the
         planar faces cost distance to the surface (reported in ``max_distance``).
+    time_limit : float, optional
+        Seconds for the whole run (within 10 % or 2 s): the optimizer gets what the kit
+        (estimated per panel, :func:`kit_seconds`) leaves, the previews are skipped when they
+        do not fit (``skipped`` says so); a limit that cannot hold the surface, one step and
+        the kit is refused with the estimate.
     progress : ProgressLike, optional
         One task per stage.
 
@@ -130,7 +141,8 @@ def run_demo(
     ParameterError
         A value that is not a finite number in its range (the message names it).
     TooDenseError
-        ``edge_length`` would give more than ``max_quads`` quads (with the estimate).
+        ``edge_length`` would give more than ``max_quads`` quads, or need more memory than
+        there is (with the estimate and the limit).
     OutputPathError, WriteError
         ``out`` cannot hold the files (before any work), or writing them failed (``out`` keeps
         its previous complete run).
@@ -139,16 +151,19 @@ def run_demo(
     from checker_cad.io import check_output_folder
     from checker_cad.pipeline.folders import finish_run, run_folder, run_id
 
+    t_start = time.perf_counter()
     _check_demo_values(edge_length=edge_length, thickness=thickness, lam=lam, gap=gap,
-                       width=width, height=height, depth=depth, max_iter=max_iter)
-    _check_density(width, height, depth, edge_length, max_quads)
+                       width=width, height=height, depth=depth, max_iter=max_iter,
+                       time_limit=time_limit)
+    _check_density(width, height, depth, edge_length, max_quads, planar)
     check_output_folder(out, DEMO_FILES)
     _check_values(thickness, gap, None)
     options = dict(edge_length=edge_length, thickness=thickness, lam=lam, gap=gap, width=width,
                    height=height, depth=depth, max_iter=max_iter, planar=bool(planar))
     rid = run_id("demo", **options)
+    budget = TimeBudget(time_limit, t_start)
     with run_folder(Path(out), rid) as run:
-        report = _run_demo(run, Path(out), progress=progress, **options)
+        report = _run_demo(run, Path(out), progress=progress, budget=budget, **options)
         finish_run(run, report, rid=rid)  # report.json sealing the kit's manifest, then the swap
     return report
 
@@ -165,7 +180,7 @@ def _check_demo_values(**values: Any) -> None:
     from checker_cad.errors import ParameterError
 
     for name, v in values.items():
-        if v is None and name == "gap":
+        if v is None and name in ("gap", "time_limit"):
             continue
         ok = isinstance(v, (int, float)) and math.isfinite(float(v))
         if ok and name == "lam":
@@ -184,8 +199,9 @@ def _check_demo_values(**values: Any) -> None:
 
 
 def _check_density(width: float, height: float, depth: float, edge_length: float,
-                   max_quads: int | None) -> None:
-    """Refuse, before any work, a grid estimated to exceed ``max_quads`` quads.
+                   max_quads: int | None, planar: bool = True) -> None:
+    """Refuse, before any work, a grid estimated to exceed ``max_quads`` quads or the memory
+    (:func:`checker_cad.limits.optimizer_memory`).
 
     The estimate is the facade's area (the bulge adds at most its depth to both sides' arc
     lengths) over ``edge_length ** 2``.
@@ -196,26 +212,28 @@ def _check_density(width: float, height: float, depth: float, edge_length: float
     """
     from checker_cad.errors import TooDenseError
 
-    if max_quads is None:
-        return
     area = (float(width) + 2 * abs(float(depth))) * (float(height) + 2 * abs(float(depth)))
     estimate = area / float(edge_length) ** 2
-    if estimate > max_quads:
+    if max_quads is not None and estimate > max_quads:
         h_min = float(np.sqrt(area / max_quads))
         raise TooDenseError(
             f"--edge-length {float(edge_length):g} would give about {estimate:,.0f} control quads "
             f"on the {width:g} x {height:g} mm facade; the limit is {int(max_quads):,} "
             f"(--max-quads): use --edge-length {h_min:.3g} or more, or raise --max-quads",
             estimate=int(min(estimate, 2**62)), limit=int(max_quads), min_edge_length=h_min)
+    n = int(min(estimate, 2**62))
+    check_size(f"--edge-length {float(edge_length):g} on the {width:g} x {height:g} mm facade",
+               n, None, memory=optimizer_memory(n, planar=planar) + n * KIT_BYTES_PER_QUAD,
+               hint="use a larger --edge-length")
 
 
 def _run_demo(run: Any, out: Path, *, edge_length: float, thickness: float, lam: float,
               gap: float | None, width: float, height: float, depth: float, max_iter: int,
-              planar: bool, progress: ProgressLike | None) -> DemoReport:
-    """The demo's stages, writing into the staging folder of ``run``."""
+              planar: bool, progress: ProgressLike | None, budget: TimeBudget) -> DemoReport:
+    """The demo's stages, writing into the staging folder of ``run``, within ``budget``."""
     from checker_cad.adapters import facade_surface, uv_grid_mesh
 
-    t_start = time.perf_counter()
+    t_start = budget.start
     bar = _Bar(or_null(progress))
     timings: dict[str, float] = {}
 
@@ -226,9 +244,14 @@ def _run_demo(run: Any, out: Path, *, edge_length: float, thickness: float, lam:
     mesh0, info = uv_grid_mesh(face, edge_length=edge_length)
     bar.advance(tid, 2)
     timings["surface_and_mesh"] = time.perf_counter() - t0
+    kit_s, preview_s = kit_seconds(2 * mesh0.n_faces)
+    budget.require(kit_s + STEP_S_PER_QUAD * mesh0.n_faces,
+                   f"one optimizer step and the kit of {mesh0.n_faces:,} quads")
 
     t0 = time.perf_counter()
-    stage1, result, iterations = _optimise_on_surface(face, mesh0, max_iter, bar, planar)
+    opt_limit = _optimizer_share(budget, kit_s, preview_s, STEP_S_PER_QUAD * mesh0.n_faces)
+    stage1, result, iterations = _optimise_on_surface(face, mesh0, max_iter, bar, planar,
+                                                      time_limit=opt_limit)
     timings["optimize"] = time.perf_counter() - t0
     mesh = result.mesh
     cos0, cos1 = float(stage1.max_abs_cos_initial), float(result.max_abs_cos)
@@ -246,9 +269,13 @@ def _run_demo(run: Any, out: Path, *, edge_length: float, thickness: float, lam:
     optimizer["max_distance_to_surface"] = float(dist.max())
 
     t0 = time.perf_counter()
+    previews = budget.allows("preview", kit_s + preview_s)
+    if not previews:
+        budget.skipped["kit_preview"] = budget.skipped["preview"]
     kit = _write_files(run, mesh, pattern, metrics, normals, thickness, gap, bar, extra={
         "optimizer": optimizer, "control_mesh": info.to_dict(),
-        "surface": {"width": width, "height": height, "depth": depth}})
+        "surface": {"width": width, "height": height, "depth": depth},
+        **({"skipped": dict(budget.skipped)} if budget.skipped else {})}, previews=previews)
     timings["kit"] = time.perf_counter() - t0
 
     return DemoReport(
@@ -262,9 +289,33 @@ def _run_demo(run: Any, out: Path, *, edge_length: float, thickness: float, lam:
         n_black=int(pattern.n_black), n_white=int(pattern.n_white), n_panels=kit.n_panels,
         planar=bool(planar), max_planarity=optimizer["max_planarity"],
         thickness=float(thickness), gap=kit.gap, total_volume=kit.total_volume,
-        files=list(DEMO_FILES), out=str(out), timings=timings,
-        time_s=time.perf_counter() - t_start,
+        files=[f for f in DEMO_FILES if f not in _skipped_files(budget.skipped)],
+        out=str(out), timings=timings, time_s=time.perf_counter() - t_start,
+        time_limit=budget.limit, skipped=dict(budget.skipped),
     )
+
+
+#: seconds of one optimizer step per control quad (the time limit's estimate)
+STEP_S_PER_QUAD = 0.0005
+
+
+def _optimizer_share(budget: TimeBudget, kit_s: float, preview_s: float,
+                     step_s: float) -> float | None:
+    """The optimizer's seconds: what the kit and its previews leave, else what the kit leaves
+    (the previews are then skipped), and at least one step."""
+    left = budget.remaining()
+    if left is None:
+        return None
+    room = left - kit_s - preview_s
+    if room < step_s:
+        room = left - kit_s
+    return max(room, step_s)
+
+
+def _skipped_files(skipped: dict[str, str]) -> set[str]:
+    from checker_cad.fabrication.exporters import EXPORTERS
+
+    return {EXPORTERS[k].filename for k in skipped if k in EXPORTERS}
 
 
 #: diagonal guard of the planar demo: no diagonal shrinks below this fraction of its input
@@ -279,8 +330,12 @@ def _max_planarity(result: Any) -> float:
 
 
 def _optimise_on_surface(face: Any, mesh0: Any, max_iter: int, bar: _Bar,
-                         planar: bool = True) -> tuple[Any, Any, int]:
+                         planar: bool = True, time_limit: float | None = None
+                         ) -> tuple[Any, Any, int]:
     """Two optimizer stages; returns both results and the steps of both.
+
+    ``time_limit`` (seconds, both stages): stage 1 gets 60 % of it, stage 2 what is left
+    (at least a tenth, so that it takes a step).
 
     With ``planar`` both stages also make the interior white faces planar (E_plan, weight 1).
 
@@ -307,12 +362,16 @@ def _optimise_on_surface(face: Any, mesh0: Any, max_iter: int, bar: _Bar,
         bar.advance(tid, done[0] + it.iteration + 1)
 
     plan = {"planar": 1.0, "min_diagonal": PLANAR_MIN_DIAGONAL} if planar else {}
+    t0 = time.perf_counter()
     stage1 = optimize(mesh0, close=1.0, decay=0.7, reference=None, boundary="slide",
-                      max_iter=max_iter, callback=callback, **plan)
+                      max_iter=max_iter, callback=callback,
+                      time_limit=None if time_limit is None else 0.6 * time_limit, **plan)
     done[0] = int(stage1.iterations)
     start = mesh0.copy(V=reference(stage1.mesh.V)[0]) if callable(reference) else stage1.mesh
+    left = None if time_limit is None else max(time_limit - (time.perf_counter() - t0),
+                                               0.1 * time_limit)
     result = optimize(start, close=1.0, decay=0.5, reference=reference, boundary="slide",
-                      max_iter=max_iter, callback=callback, **plan)
+                      max_iter=max_iter, callback=callback, time_limit=left, **plan)
     iterations = int(stage1.iterations) + int(result.iterations)
     bar.advance(tid, max(iterations, 1), max(iterations, 1))
     return stage1, result, iterations
@@ -333,9 +392,10 @@ def _pattern(face: Any, mesh: Any, lam: float) -> tuple[Any, Any, Any, Any]:
 
 
 def _write_files(run: Any, mesh: Any, pattern: Any, metrics: Any, normals: Any,
-                 thickness: float, gap: float | None, bar: _Bar, extra: dict[str, Any]) -> Any:
-    """control.obj, pattern.json and the kit (its manifest gets ``extra``), into the staging
-    folder of ``run``."""
+                 thickness: float, gap: float | None, bar: _Bar, extra: dict[str, Any],
+                 previews: bool = True) -> Any:
+    """control.obj, pattern.json and the kit (its manifest gets ``extra``; ``previews``: with
+    preview.png and kit_preview.png), into the staging folder of ``run``."""
     from checker_cad.fabrication import write_kit
     from checker_cad.io import write_obj, write_pattern_json
 
@@ -344,8 +404,8 @@ def _write_files(run: Any, mesh: Any, pattern: Any, metrics: Any, normals: Any,
     write_pattern_json(out / "pattern.json", pattern,
                        extra={"units": "mm", "metrics": metrics.to_dict()})
     return write_kit(
-        run, pattern, normals, thickness, metrics, gap=gap, preview=True, control=mesh,
-        run_id=run.run_id,
+        run, pattern, normals, thickness, metrics, gap=gap, preview=previews, control=mesh,
+        run_id=run.run_id, options=None if previews else {"kit_preview": False},
         title="checker_cad demo: freeform facade", extra=extra,
         extra_files={"control": "control.obj", "pattern": "pattern.json"}, progress=bar.kit,
     )

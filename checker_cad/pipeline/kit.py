@@ -10,11 +10,13 @@ of the thinnest black panel wide (:class:`KitOutcome`).
 from __future__ import annotations
 
 import logging
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable
 
 import numpy as np
+
+from checker_cad.limits import DEFAULT_MAX_QUADS, TimeBudget
 
 __all__ = ["DEFAULT_THICKNESS_FRACTION", "KitOutcome", "KitReport", "default_thickness",
            "input_units", "kit_from_pattern", "read_kit_pattern", "write_kit_with_fallback"]
@@ -151,6 +153,9 @@ class KitReport:
     timings : dict of str to float
     seal : dict
         ``run_id`` and ``manifest_sha256`` once written.
+    time_limit : float or None
+    skipped : dict of str to str
+        Optional outputs left out for ``time_limit`` (name -> why).
     """
 
     input: str
@@ -160,6 +165,8 @@ class KitReport:
     planar_input: bool
     timings: dict[str, float]
     seal: dict[str, Any]
+    time_limit: float | None = None
+    skipped: dict[str, str] = field(default_factory=dict)
 
     @property
     def success(self) -> bool:
@@ -183,7 +190,8 @@ class KitReport:
             "n_classes": (m.get("classes") or {}).get("n_classes"),
             "n_black_classes": (m.get("classes") or {}).get("n_black_classes"),
             "joint": m.get("joint"), "n_sheets": (m.get("cutsheets") or {}).get("n_sheets"),
-            "timings": dict(self.timings), **self.seal})
+            "timings": dict(self.timings), "time_limit": self.time_limit,
+            "skipped": dict(self.skipped), **self.seal})
 
 
 def read_kit_pattern(path: str | Path) -> tuple[Any, np.ndarray, bool, dict[str, Any]]:
@@ -268,7 +276,9 @@ def _pattern_normals(pattern: Any, where: str) -> tuple[np.ndarray, bool]:
 def kit_from_pattern(pattern_path: str | Path, out: str | Path, *, thickness: float,
                      gap: float | None = None, density: float | None = None,
                      units: str | None = None, options: dict[str, Any] | None = None,
-                     progress: Callable[[str, int, int], None] | None = None) -> KitReport:
+                     progress: Callable[[str, int, int], None] | None = None,
+                     max_quads: int | None = DEFAULT_MAX_QUADS,
+                     time_limit: float | None = None) -> KitReport:
     """A fabrication kit from any pattern.json (what ``checker-cad kit`` does).
 
     Writes ``pattern.json`` (the input, as read), the kit files
@@ -291,11 +301,21 @@ def kit_from_pattern(pattern_path: str | Path, out: str | Path, *, thickness: fl
         Default: the pattern file's ``units``, else ``model``.
     options : dict, optional
         More kit exporter options.
+    max_quads : int or None
+        Refuse, before parsing, a pattern file larger than the memory holds, and, before any
+        panel is made, one of more black rectangles (= control quads) than this or whose kit
+        would need more than the available memory.
+    time_limit : float, optional
+        Seconds for the whole command (within 10 % or 2 s): refused up front when the kit is
+        estimated (per panel, :func:`kit_seconds`) not to fit; the
+        previews are skipped when only they do not (``skipped`` says so).
 
     Raises
     ------
     MeshFormatError
         A bad pattern file (before any work).
+    TooDenseError
+        Beyond ``max_quads`` or the memory (with the estimate and the limit).
     ParameterError
         thickness or gap not > 0.
     ExportError
@@ -310,19 +330,115 @@ def kit_from_pattern(pattern_path: str | Path, out: str | Path, *, thickness: fl
 
     t0 = time.perf_counter()
     _check_values(thickness, gap, density)
+    budget = TimeBudget(_checked_limit(time_limit), t0)
+    _check_file_size(Path(pattern_path))
     pattern, normals, flat, rest = read_kit_pattern(pattern_path)
+    options = _kit_budget(pattern, max_quads, budget, options)
     units = units or str(rest.get("units") or "model")
     rid = run_id("kit", [pattern_path], thickness=thickness, gap=gap, density=density,
                  units=units, options=options)
     with run_folder(Path(out), rid) as run:
         write_pattern_json(run.staging / "pattern.json", pattern, extra={"units": units})
         kit = write_kit(run, pattern, normals, thickness, rest.get("metrics"), gap=gap,
-                        units=units, preview=True, density=density, run_id=rid,
+                        units=units, preview="preview" not in budget.skipped,
+                        density=density, run_id=rid,
                         options=options, title=f"checker-cad kit {Path(pattern_path).name}",
-                        extra={"source": str(pattern_path), "planar_input": flat},
+                        extra={"source": str(pattern_path), "planar_input": flat,
+               **({"skipped": dict(budget.skipped)} if budget.skipped else {})},
                         extra_files={"pattern": "pattern.json"}, progress=progress)
         timings = {**kit.timings, "total": time.perf_counter() - t0}
-        report = KitReport(str(pattern_path), Path(out), kit, units, flat, timings, {})
+        report = KitReport(str(pattern_path), Path(out), kit, units, flat, timings, {},
+                           budget.limit, dict(budget.skipped))
         done = finish_run(run, report, rid=rid)
     report.kit = kit.moved(done)
     return report
+
+
+#: the time limit's estimates of a kit, measured on the shared 2-core machine (load 8, 352
+#: panels: thickening 0.31 s, STEP 0.15, STL 0.85, 3MF 0.07, cut sheets 1.08, panel STLs
+#: 0.32; preview.png 3.6 and kit_preview.png 1.0), rounded up: seconds per panel without and
+#: of the previews, and the previews' fixed cost (matplotlib's set-up)
+KIT_S_PER_PANEL = 0.012
+PREVIEW_S_PER_PANEL = 0.006
+PREVIEW_FIXED_S = 3.0
+#: seconds of every kit regardless of its size (writers' set-up, the folder swap)
+KIT_FIXED_S = 1.0
+#: bytes per control quad of the kit (two panels: their OCP solids, STEP and STL buffers)
+KIT_BYTES_PER_QUAD = 20_000
+
+
+def kit_seconds(n_panels: int) -> tuple[float, float]:
+    """Estimated seconds of a kit of ``n_panels`` panels: without its previews, and of the
+    previews (``preview.png``, ``kit_preview.png``)."""
+    return (KIT_FIXED_S + KIT_S_PER_PANEL * n_panels,
+            PREVIEW_FIXED_S + PREVIEW_S_PER_PANEL * n_panels)
+
+
+#: bytes of the parsed pattern per byte of its JSON text (Python lists of floats and ints,
+#: then numpy arrays): measured 6-7 on a 20k-quad pattern.json, rounded up
+JSON_BYTES_PER_BYTE = 10
+
+
+def _checked_limit(time_limit: float | None) -> float | None:
+    """``time_limit`` if it is a finite number > 0 (or None).
+
+    Raises
+    ------
+    ParameterError
+    """
+    import math
+
+    from checker_cad.errors import ParameterError
+
+    if time_limit is None:
+        return None
+    if not (isinstance(time_limit, (int, float)) and math.isfinite(time_limit)
+            and time_limit > 0):
+        raise ParameterError(f"--time-limit must be a positive number of seconds, got "
+                             f"{time_limit!r}", time_limit=time_limit)
+    return float(time_limit)
+
+
+def _check_file_size(path: Path) -> None:
+    """Refuse, before parsing, a pattern file whose parsed form would not fit in memory.
+
+    Raises
+    ------
+    TooDenseError
+    """
+    from checker_cad.errors import TooDenseError
+    from checker_cad.limits import available_memory
+
+    try:
+        size = path.stat().st_size
+    except OSError:
+        return  # read_kit_pattern names the missing file
+    need, avail = size * JSON_BYTES_PER_BYTE, available_memory()
+    if need > avail:
+        raise TooDenseError(
+            f"{path.name!r}: a pattern file of {size / 2**20:,.0f} MiB needs an estimated "
+            f"{need / 2**30:.1f} GiB to read, {avail / 2**30:.1f} GiB are available: split it",
+            estimate=0, limit=0, memory=int(need), available=int(avail))
+
+
+def _kit_budget(pattern: Any, max_quads: int | None, budget: TimeBudget,
+                options: dict[str, Any] | None) -> dict[str, Any] | None:
+    """Refuse a pattern beyond ``max_quads`` black rectangles, the memory or the time limit;
+    the kit options, with the previews off when only they do not fit.
+
+    Raises
+    ------
+    TooDenseError, ParameterError
+    """
+    from checker_cad.limits import check_size
+
+    n_black, n_panels = len(pattern.black), len(pattern.black) + len(pattern.white)
+    check_size(f"the pattern has {n_black:,} black rectangles ({n_panels:,} panels)", n_black,
+               max_quads, memory=n_black * KIT_BYTES_PER_QUAD,
+               hint="split the pattern or use a coarser control mesh")
+    kit_s, preview_s = kit_seconds(n_panels)
+    budget.require(kit_s, f"the kit of {n_panels:,} panels")
+    if budget.allows("preview", kit_s + preview_s):
+        return options
+    budget.skipped["kit_preview"] = budget.skipped["preview"]
+    return {**dict(options or {}), "kit_preview": False}

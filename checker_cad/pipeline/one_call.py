@@ -86,6 +86,7 @@ def checkerboard(
     from checker_cad.pipeline.regions import checkerboard_regions, split_regions
 
     t0 = time.perf_counter()
+    check_ratios(ratio)
     settings = {"source": _source(shape_or_path), "planar": bool(planar), "lam": float(lam),
                 "tolerance": tolerance, "max_aspect": float(max_aspect),
                 "free_shape": bool(optimizer_kwargs.get("free_shape", False))}
@@ -106,6 +107,33 @@ def checkerboard(
     res = _pattern_and_panels(control, opt, lam, thickness, settings, t0)
     log.info("%s", res.summary())
     return res
+
+
+def check_ratios(ratio: Any) -> None:
+    """Refuse, before any work, a ratio target outside the one bound of ``--ratio``
+    (:func:`checker_cad.limits.ratio_problem`): a number, an array or a mapping's values.
+
+    Raises
+    ------
+    TargetError
+    """
+    import numpy as np
+
+    from checker_cad.errors import TargetError
+    from checker_cad.limits import ratio_problem
+
+    if ratio is None:
+        return
+    values = list(ratio.values()) if isinstance(ratio, dict) else ratio
+    try:
+        flat = np.asarray(values, dtype=np.float64).ravel()
+    except (TypeError, ValueError):
+        raise TargetError(f"ratio {ratio!r} is not a number, an array or a mapping of "
+                          "numbers") from None
+    for v in flat:
+        problem = ratio_problem(float(v))
+        if problem:
+            raise TargetError(f"ratio: {problem}")
 
 
 def _pattern_and_panels(control: Any, opt: Any, lam: float, thickness: float | None,

@@ -27,6 +27,7 @@ from pathlib import Path
 from typing import Any
 
 from checker_cad.fabrication.exporters import file_names
+from checker_cad.limits import DEFAULT_MAX_QUADS, time_slack
 from checker_cad.limits import RATIO_LIMIT as _RATIO_LIMIT
 from checker_cad.io.jsonsafe import json_safe
 from checker_cad.pipeline.progress import ProgressLike
@@ -99,6 +100,10 @@ class MeshOptions:
         Orientation hinge weight and diagonal guard (None: the library's defaults).
     preview : bool or None
         Render ``preview.png`` (None: up to :data:`PREVIEW_MAX_FACES` quads).
+    max_quads : int or None
+        Refuse, before reading the mesh, a file of more control quads (its ``f`` lines,
+        counted), or one whose optimizer would need more than the available memory
+        (:func:`checker_cad.limits.optimizer_memory`; None: no quad limit, memory still checked).
     """
 
     planar: bool = False
@@ -123,6 +128,7 @@ class MeshOptions:
     orient: float | None = 1.0
     min_diagonal: float | None = 0.1
     preview: bool | None = None
+    max_quads: int | None = DEFAULT_MAX_QUADS
 
     @property
     def first_rung(self) -> Rung:
@@ -234,14 +240,14 @@ def _numbers(text: str) -> list[float]:
 
 def _check_range(spec: str, values: list[float]) -> None:
     from checker_cad.errors import TargetError
+    from checker_cad.limits import ratio_problem
 
     if any(not (math.isfinite(v) and v > 0) for v in values):
         raise TargetError(f"--ratios {spec!r}: every ratio must be a finite number > 0")
-    bad = [v for v in values if not (1.0 / RATIO_LIMIT <= v <= RATIO_LIMIT)]
+    bad = [v for v in values if ratio_problem(v)]
     if bad:
-        raise TargetError(
-            f"--ratios {spec!r}: ratio {bad[0]:g} is out of range; a black rectangle's aspect "
-            f"ratio must lie in [{1.0 / RATIO_LIMIT:g}, {RATIO_LIMIT:g}]")
+        raise TargetError(f"--ratios {spec!r}: ratio {bad[0]:g} is out of range; "
+                          f"{ratio_problem(bad[0])}")
 
 
 def parse_fix(spec: str | None) -> Any:
@@ -388,6 +394,9 @@ def optimize_mesh(mesh_path: str | Path, out: str | Path, *,
     MeshFormatError, SolverError, TargetError, ParameterError
         Bad input, before any work (ParameterError: ``time_limit`` cannot hold one step and
         the files).
+    TooDenseError
+        More than ``max_quads`` quads, or more than the memory holds (before reading the mesh;
+        the message gives the estimate and the limit).
     OutputPathError
         ``out`` cannot receive the files (before any work).
     WriteError
@@ -405,6 +414,7 @@ def optimize_mesh(mesh_path: str | Path, out: str | Path, *,
         raise MeshFormatError(f"input mesh {str(path)!r} does not exist or is not a file",
                               path=str(path))
     opts.check()
+    _check_mesh_size(path, opts)
     out = check_output_folder(out, OUTPUT_FILES + ("preview.png",))
     t_read = time.perf_counter()
     mesh = read_obj(path)
@@ -412,7 +422,8 @@ def optimize_mesh(mesh_path: str | Path, out: str | Path, *,
     ratios = parse_ratios(opts.ratios, mesh.n_faces)
     fixed = parse_fix(opts.fix)
     budget = _solver_budget(opts.time_limit, time.perf_counter() - t_start, read_s, mesh.n_faces)
-    rid = run_id("optimize", [path], **{k: getattr(opts, k) for k in opts.__dataclass_fields__})
+    rid = run_id("optimize", [path], **{k: getattr(opts, k) for k in opts.__dataclass_fields__
+                                        if k != "max_quads"})  # a guard, not a result's input
     with run_folder(out, rid) as run:  # the lock is held for the whole run
         kwargs = opts.solver_kwargs(ratios, fixed)
         # planar: the ladder on the interior white faces, the others from its result
@@ -444,6 +455,34 @@ def optimize_mesh(mesh_path: str | Path, out: str | Path, *,
     return report
 
 
+def count_obj_faces(path: str | Path) -> int:
+    """The number of ``f`` records of an OBJ file, counted in 8 MiB chunks (memory-flat: a
+    1 GB file is counted in about a second, before any parsing)."""
+    count, last = 0, b"\n"
+    with open(path, "rb") as fh:
+        while chunk := fh.read(1 << 23):
+            text = last + chunk
+            count += text.count(b"\nf ") + text.count(b"\nf\t")
+            last = chunk[-1:]
+    return count
+
+
+def _check_mesh_size(path: Path, opts: MeshOptions) -> None:
+    """Refuse, before reading, a mesh of more than ``opts.max_quads`` quads or one whose
+    optimizer run would exceed the available memory.
+
+    Raises
+    ------
+    TooDenseError
+    """
+    from checker_cad.limits import check_size, optimizer_memory
+
+    n = count_obj_faces(path)
+    check_size(f"the mesh {path.name!r}", n, opts.max_quads,
+               memory=optimizer_memory(n, planar=opts.planar),
+               hint="coarsen it (e.g. panelize with a larger --edge-length) or split it")
+
+
 #: the optimizer's first step and the files after it, in units of the time spent reading the
 #: mesh (measured at 100k quads: reading 1.5-3.4 s, one step with its set-up 3.1-3.7 times
 #: that, pattern, metrics and files 2.9-4.5 times), so that the estimate follows the machine
@@ -462,11 +501,6 @@ class _Budgeted(Attempts):
     def remaining(self) -> float | None:
         left = super().remaining()
         return 0.0 if left is not None and left < self.step_s else left
-
-
-def time_slack(time_limit: float) -> float:
-    """How far a command may overrun ``time_limit``: 10 % of it or 2 s, whichever is more."""
-    return max(0.1 * float(time_limit), 2.0)
 
 
 def _solver_budget(time_limit: float | None, elapsed: float, read_s: float,

@@ -43,6 +43,7 @@ from pathlib import Path
 from typing import Any
 
 from checker_cad.errors import CheckerCadError
+from checker_cad.limits import MAX_STUDY_VARIANTS, seed_problem
 
 __all__ = [
     "BASE_KINDS",
@@ -86,10 +87,14 @@ class StudyError(CheckerCadError, ValueError):
         The offending spec key, when there is one.
     valid : tuple of str
         The valid keys, for an unknown one.
+    estimate, limit : int or None
+        For a spec of too many variants: their number and the limit.
     """
 
-    def __init__(self, message: str, *, key: str | None = None, valid: tuple[str, ...] = ()):
+    def __init__(self, message: str, *, key: str | None = None, valid: tuple[str, ...] = (),
+                 estimate: int | None = None, limit: int | None = None):
         super().__init__(message)
+        self.estimate, self.limit = estimate, limit
         self.key = key
         self.valid = tuple(valid)
 
@@ -354,8 +359,12 @@ def _draws(sample: Mapping[str, Any], table: Mapping[str, argparse.Action]) -> l
     if method not in _SAMPLERS:
         raise StudyError(f"[sample] method = {method!r}: choose from " + ", ".join(_SAMPLERS),
                          key="method", valid=_SAMPLERS)
-    if not (isinstance(seed, int) and not isinstance(seed, bool)):
-        raise StudyError(f"[sample] seed must be an integer, got {seed!r}", key="seed")
+    if seed_problem(seed):
+        raise StudyError(f"[sample] seed: {seed_problem(seed)}", key="seed")
+    if n > MAX_STUDY_VARIANTS:
+        raise StudyError(f"[sample] n = {n:,} draws: the limit is {MAX_STUDY_VARIANTS:,} "
+                         "variants per study (split it)", key="n", estimate=n,
+                         limit=MAX_STUDY_VARIANTS)
     if not ranges:
         raise StudyError("[sample] has no ranges: give option = [low, high] or "
                          "option = {choices = [...]}")
@@ -391,7 +400,15 @@ def _from_unit(key: str, spec: Any, u: Any) -> list[Any]:
 
 
 def _combine(grid: Mapping[str, list[Any]], draws: list[dict[str, Any]]) -> list[dict[str, Any]]:
-    """Every grid combination, each with every draw."""
+    """Every grid combination, each with every draw (refused beyond
+    :data:`~checker_cad.limits.MAX_STUDY_VARIANTS`, counted before any is made)."""
+    count = math.prod(len(v) for v in grid.values()) * max(len(draws), 1)
+    if count > MAX_STUDY_VARIANTS:
+        raise StudyError(f"the spec gives {count:,} variants ([grid] "
+                         + " x ".join(str(len(v)) for v in grid.values())
+                         + (f" x {len(draws)} draws" if draws else "")
+                         + f"): the limit is {MAX_STUDY_VARIANTS:,} per study (split it)",
+                         estimate=count, limit=MAX_STUDY_VARIANTS)
     combos = [dict(zip(grid, c)) for c in itertools.product(*grid.values())] if grid else [{}]
     return [{**c, **d} for c in combos for d in (draws or [{}])]
 

@@ -215,7 +215,7 @@ def _write_staged(results: list[Any], out: Path, *, lam: float, solutions: int) 
 
 
 def validate_options(*, lam: float, time_limit: float, solutions: int, workers: int,
-                     style_weight: int, space: str, search: str) -> None:
+                     style_weight: int, space: str, search: str, seed: int = 0) -> None:
     """Check every option before anything is computed or written.
 
     Raises
@@ -226,6 +226,7 @@ def validate_options(*, lam: float, time_limit: float, solutions: int, workers: 
     import math
 
     from checker_cad.errors import ParameterError
+    from checker_cad.limits import seed_problem, style_weight_problem
 
     checks = [
         (isinstance(lam, (int, float)) and math.isfinite(lam) and 0.0 < lam < 1.0,
@@ -234,7 +235,9 @@ def validate_options(*, lam: float, time_limit: float, solutions: int, workers: 
          f"--time-limit must be a positive number of seconds (got {time_limit})"),
         (int(solutions) >= 1, f"--solutions must be at least 1 (got {solutions})"),
         (int(workers) >= 1, f"--workers must be at least 1 (got {workers})"),
-        (int(style_weight) == style_weight, f"--style-weight must be an integer (got {style_weight})"),
+        (style_weight_problem(style_weight) is None,
+         f"--style-weight: {style_weight_problem(style_weight)}"),
+        (seed_problem(seed) is None, f"--seed: {seed_problem(seed)}"),
         (space in ("auto", "p2", "4d"), f"--space must be auto, p2 or 4d (got {space})"),
         (search in ("auto", "fixed", "portfolio"),
          f"--search must be auto, fixed or portfolio (got {search})"),
@@ -318,7 +321,7 @@ def tile_to_folder(
 
     t0 = time.perf_counter()
     validate_options(lam=lam, time_limit=time_limit, solutions=solutions, workers=workers,
-                     style_weight=style_weight, space=space, search=search)
+                     style_weight=style_weight, space=space, search=search, seed=seed)
     say, bar, task, on_progress, on_solution = _callbacks(status, progress)
     out = Path(out)
     b = make_boundary(boundary=boundary, shape=shape, outline=outline, outline_size=outline_size,

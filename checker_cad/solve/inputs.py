@@ -16,6 +16,7 @@ from checker_cad.errors import (
     SolverError,
     TargetError,
 )
+from checker_cad.limits import RATIO_MAX, RATIO_MIN, ratio_problem
 
 __all__ = [
     "as_arrays",
@@ -156,6 +157,9 @@ def random_ratios(
     c = np.asarray(list(choices), dtype=np.float64)
     if c.size == 0 or not np.all(np.isfinite(c)) or np.any(c <= 0):
         raise TargetError(f"ratio choices {c.tolist()} must be finite and > 0")
+    for x in c:
+        if ratio_problem(float(x)):
+            raise TargetError(f"ratio choice {float(x):g}: {ratio_problem(float(x))}")
     rng = np.random.default_rng(seed)
     return c[rng.integers(0, c.size, size=n_faces)]
 
@@ -197,6 +201,9 @@ def resolve_ratio(ratio: Any, face_types: Any, m: int) -> np.ndarray | None:
             f"target ratio {r[bad[0]]!r} of face {bad[0]} is unreachable: ratios must be finite "
             "and > 0"
         )
+    out = np.flatnonzero((r < RATIO_MIN) | (r > RATIO_MAX))  # the one bound (checker_cad.limits)
+    if out.size:
+        raise TargetError(f"target ratio of face {out[0]}: {ratio_problem(float(r[out[0]]))}")
     return r
 
 
