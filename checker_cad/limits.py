@@ -2,7 +2,7 @@
 
 One definition, no import at module level (the command line's ``--help`` reads it): the
 command line's argument types (:mod:`checker_cad.cli._args`), the pipeline's checks and the
-Python API (``checkerboard(ratio=...)``, ``optimize_mesh``, ``run_tile``) all call the
+Python API (``checkerboard(ratio=...)``, ``optimize_mesh``, ``tile_to_folder``) all call the
 ``*_problem`` functions below, so that ``optimize --ratios``, ``panelize --ratio`` and
 ``solve.optimize(ratio=...)`` refuse the same values with the same words.
 
