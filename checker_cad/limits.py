@@ -27,6 +27,7 @@ __all__ = [
            "available_memory",
            "check_size",
            "optimizer_memory",
+           "process_started",
            "ratio_problem",
            "seed_problem",
            "style_weight_problem",
@@ -237,12 +238,36 @@ class TimeBudget:
                 f"{total:.3g} s on this machine; give {option} {total * 1.2:.2g} or more, or "
                 "leave it out", time_limit=self.limit, estimate=total)
 
-    def allows(self, name: str, need_s: float) -> bool:
-        """Whether the optional output ``name`` (``need_s`` seconds) fits in what is left;
-        when it does not it is recorded in :attr:`skipped`."""
+    def allows(self, name: str, need_s: float, *, after_s: float = 0.0) -> bool:
+        """Whether the optional output ``name`` (``need_s`` seconds) fits in what is left
+        once the required ``after_s`` seconds are kept; when it does not it is recorded in
+        :attr:`skipped`."""
         left = self.remaining()
-        if left is None or need_s <= left:
+        if left is None or need_s + after_s <= left:
             return True
-        self.skipped[name] = (f"skipped for --time-limit {self.limit:g} s: about "
-                              f"{need_s:.2g} s needed, {left:.2g} s left")
+        self.skipped[name] = (f"skipped for --time-limit {self.limit:g} s: it takes about "
+                              f"{need_s:.2g} s, {max(left - after_s, 0.0):.2g} s were left")
         return False
+
+
+def process_started() -> float:
+    """The ``time.perf_counter()`` reading at which this process started (its interpreter
+    start and imports count towards a command's ``--time-limit``); now if unknown."""
+    import os
+    import time
+
+    now = time.perf_counter()
+    try:
+        with open("/proc/self/stat", encoding="ascii") as fh:
+            fields = fh.read().rsplit(")", 1)[1].split()
+        with open("/proc/uptime", encoding="ascii") as fh:
+            uptime = float(fh.read().split()[0])
+        age = uptime - int(fields[19]) / os.sysconf("SC_CLK_TCK")
+    except (OSError, ValueError, IndexError):
+        try:
+            import psutil
+
+            age = time.time() - psutil.Process().create_time()
+        except Exception:  # noqa: BLE001 - psutil missing or unsupported platform
+            age = 0.0
+    return now - min(max(age, 0.0), 3600.0)

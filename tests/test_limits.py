@@ -208,7 +208,7 @@ def test_kit_time_limit_skips_the_previews_and_says_so(tmp_path, monkeypatch):
     assert not (out / "preview.png").exists() and not (out / "kit_preview.png").exists()
     assert (out / "kit.step").is_file()
     data = json.loads((out / "report.json").read_text())
-    assert data["time_limit"] == 600.0 and "skipped for --time-limit" in data["skipped"]["preview"]
+    assert data["time_limit"] == 600.0 and "skipped for --time-limit 600 s: it takes about" in data["skipped"]["preview"]
     assert "preview" in json.loads((out / "manifest.json").read_text())["skipped"]
 
 
@@ -229,7 +229,7 @@ def test_demo_time_limit_refused_with_the_estimate(tmp_path, monkeypatch):
     from checker_cad.pipeline import demo
 
     monkeypatch.setattr(demo, "kit_seconds", lambda n: (1e4, 1.0))
-    with pytest.raises(ParameterError, match="cannot hold one optimizer step and the kit"):
+    with pytest.raises(ParameterError, match="cannot hold the surface, one optimizer step"):
         demo.run_demo(tmp_path / "o", edge_length=3000.0, time_limit=30.0)
     assert not (tmp_path / "o").exists()
     with pytest.raises(ParameterError, match="time-limit"):

@@ -131,6 +131,7 @@ def run(args: argparse.Namespace) -> int:
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, \
         TimeElapsedColumn
 
+    from checker_cad.limits import process_started
     from checker_cad.pipeline.optimize_mesh import optimize_mesh
 
     progress = Progress(
@@ -139,7 +140,8 @@ def run(args: argparse.Namespace) -> int:
         console=Console(stderr=True), transient=False, disable=args.no_progress,
     )
     with progress:
-        report = optimize_mesh(args.mesh, args.out, progress=progress, **options_from_args(args))
+        report = optimize_mesh(args.mesh, args.out, progress=progress,
+                               started=process_started(), **options_from_args(args))
     _summary(report.to_json(), Path(args.out), report.files)
     return 0 if report.success else 1
 

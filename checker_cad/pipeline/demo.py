@@ -107,6 +107,7 @@ def run_demo(
     max_quads: int | None = DEFAULT_MAX_QUADS,
     planar: bool = True,
     time_limit: float | None = None,
+    started: float | None = None,
     progress: ProgressLike | None = None,
 ) -> DemoReport:
     """The demo pipeline as a function.
@@ -129,6 +130,9 @@ def run_demo(
         (estimated per panel, :func:`kit_seconds`) leaves, the previews are skipped when they
         do not fit (``skipped`` says so); a limit that cannot hold the surface, one step and
         the kit is refused with the estimate.
+    started : float, optional
+        ``time.perf_counter()`` when the command started (the command line passes its
+        process's start, :func:`checker_cad.limits.process_started`); default: this call.
     progress : ProgressLike, optional
         One task per stage.
 
@@ -151,7 +155,7 @@ def run_demo(
     from checker_cad.io import check_output_folder
     from checker_cad.pipeline.folders import finish_run, run_folder, run_id
 
-    t_start = time.perf_counter()
+    t_start = time.perf_counter() if started is None else float(started)
     _check_demo_values(edge_length=edge_length, thickness=thickness, lam=lam, gap=gap,
                        width=width, height=height, depth=depth, max_iter=max_iter,
                        time_limit=time_limit)
@@ -162,6 +166,9 @@ def run_demo(
                    height=height, depth=depth, max_iter=max_iter, planar=bool(planar))
     rid = run_id("demo", **options)
     budget = TimeBudget(time_limit, t_start)
+    n_est = _estimated_quads(width, height, depth, edge_length)
+    budget.require(SURFACE_S + STEP_S_PER_QUAD * n_est + kit_seconds(2 * n_est)[0],
+                   f"the surface, one optimizer step and the kit of about {n_est:,} quads")
     with run_folder(Path(out), rid) as run:
         report = _run_demo(run, Path(out), progress=progress, budget=budget, **options)
         finish_run(run, report, rid=rid)  # report.json sealing the kit's manifest, then the swap
@@ -213,7 +220,7 @@ def _check_density(width: float, height: float, depth: float, edge_length: float
     from checker_cad.errors import TooDenseError
 
     area = (float(width) + 2 * abs(float(depth))) * (float(height) + 2 * abs(float(depth)))
-    estimate = area / float(edge_length) ** 2
+    estimate = _estimated_quads(width, height, depth, edge_length)
     if max_quads is not None and estimate > max_quads:
         h_min = float(np.sqrt(area / max_quads))
         raise TooDenseError(
@@ -225,6 +232,13 @@ def _check_density(width: float, height: float, depth: float, edge_length: float
     check_size(f"--edge-length {float(edge_length):g} on the {width:g} x {height:g} mm facade",
                n, None, memory=optimizer_memory(n, planar=planar) + n * KIT_BYTES_PER_QUAD,
                hint="use a larger --edge-length")
+
+
+def _estimated_quads(width: float, height: float, depth: float, edge_length: float) -> int:
+    """Control quads of the facade's grid: its area (the bulge adds at most its depth to both
+    sides' arc lengths) over ``edge_length ** 2``, an upper bound (measured 612 for 987)."""
+    area = (float(width) + 2 * abs(float(depth))) * (float(height) + 2 * abs(float(depth)))
+    return int(min(area / float(edge_length) ** 2, 2**62))
 
 
 def _run_demo(run: Any, out: Path, *, edge_length: float, thickness: float, lam: float,
@@ -245,6 +259,7 @@ def _run_demo(run: Any, out: Path, *, edge_length: float, thickness: float, lam:
     bar.advance(tid, 2)
     timings["surface_and_mesh"] = time.perf_counter() - t0
     kit_s, preview_s = kit_seconds(2 * mesh0.n_faces)
+    kit_s += PATTERN_S_PER_QUAD * mesh0.n_faces  # the pattern and its distances come first
     budget.require(kit_s + STEP_S_PER_QUAD * mesh0.n_faces,
                    f"one optimizer step and the kit of {mesh0.n_faces:,} quads")
 
@@ -269,7 +284,7 @@ def _run_demo(run: Any, out: Path, *, edge_length: float, thickness: float, lam:
     optimizer["max_distance_to_surface"] = float(dist.max())
 
     t0 = time.perf_counter()
-    previews = budget.allows("preview", kit_s + preview_s)
+    previews = budget.allows("preview", preview_s, after_s=kit_s)
     if not previews:
         budget.skipped["kit_preview"] = budget.skipped["preview"]
     kit = _write_files(run, mesh, pattern, metrics, normals, thickness, gap, bar, extra={
@@ -295,8 +310,14 @@ def _run_demo(run: Any, out: Path, *, edge_length: float, thickness: float, lam:
     )
 
 
-#: seconds of one optimizer step per control quad (the time limit's estimate)
+#: seconds of one optimizer step per control quad, and of the facade surface and its grid
+#: (the CAD kernel's import, mostly: 3 s on an idle machine, 13-18 s at load 8), for the
+#: time limit's estimates
 STEP_S_PER_QUAD = 0.0005
+SURFACE_S = 3.0
+#: seconds of the pattern, its metrics and its distances to the B-rep per control quad
+#: (0.76-0.90 s at 612 quads)
+PATTERN_S_PER_QUAD = 0.0015
 
 
 def _optimizer_share(budget: TimeBudget, kit_s: float, preview_s: float,

@@ -278,7 +278,8 @@ def kit_from_pattern(pattern_path: str | Path, out: str | Path, *, thickness: fl
                      units: str | None = None, options: dict[str, Any] | None = None,
                      progress: Callable[[str, int, int], None] | None = None,
                      max_quads: int | None = DEFAULT_MAX_QUADS,
-                     time_limit: float | None = None) -> KitReport:
+                     time_limit: float | None = None,
+                     started: float | None = None) -> KitReport:
     """A fabrication kit from any pattern.json (what ``checker-cad kit`` does).
 
     Writes ``pattern.json`` (the input, as read), the kit files
@@ -309,6 +310,8 @@ def kit_from_pattern(pattern_path: str | Path, out: str | Path, *, thickness: fl
         Seconds for the whole command (within 10 % or 2 s): refused up front when the kit is
         estimated (per panel, :func:`kit_seconds`) not to fit; the
         previews are skipped when only they do not (``skipped`` says so).
+    started : float, optional
+        ``time.perf_counter()`` when the command started (default: this call).
 
     Raises
     ------
@@ -328,7 +331,7 @@ def kit_from_pattern(pattern_path: str | Path, out: str | Path, *, thickness: fl
     from checker_cad.io import write_pattern_json
     from checker_cad.pipeline.folders import finish_run, run_folder, run_id
 
-    t0 = time.perf_counter()
+    t0 = time.perf_counter() if started is None else float(started)
     _check_values(thickness, gap, density)
     budget = TimeBudget(_checked_limit(time_limit), t0)
     _check_file_size(Path(pattern_path))
@@ -354,15 +357,16 @@ def kit_from_pattern(pattern_path: str | Path, out: str | Path, *, thickness: fl
     return report
 
 
-#: the time limit's estimates of a kit, measured on the shared 2-core machine (load 8, 352
+#: the time limit's estimates of a kit, measured on the shared 2-core machine (load 8; 352
 #: panels: thickening 0.31 s, STEP 0.15, STL 0.85, 3MF 0.07, cut sheets 1.08, panel STLs
-#: 0.32; preview.png 3.6 and kit_preview.png 1.0), rounded up: seconds per panel without and
-#: of the previews, and the previews' fixed cost (matplotlib's set-up)
-KIT_S_PER_PANEL = 0.012
-PREVIEW_S_PER_PANEL = 0.006
+#: 0.32, preview.png 3.6 and kit_preview.png 1.0; 1,278 panels: 15.9 s in all), rounded up:
+#: seconds per panel without and of the previews, and the previews' fixed cost
+KIT_S_PER_PANEL = 0.008
+PREVIEW_S_PER_PANEL = 0.004
 PREVIEW_FIXED_S = 3.0
-#: seconds of every kit regardless of its size (writers' set-up, the folder swap)
-KIT_FIXED_S = 1.0
+#: seconds of every kit regardless of its size: the writers' set-up, report.json, the folder
+#: swap and the interpreter's exit (3 s after the demo's last stage at load 8)
+KIT_FIXED_S = 2.5
 #: bytes per control quad of the kit (two panels: their OCP solids, STEP and STL buffers)
 KIT_BYTES_PER_QUAD = 20_000
 
@@ -438,7 +442,7 @@ def _kit_budget(pattern: Any, max_quads: int | None, budget: TimeBudget,
                hint="split the pattern or use a coarser control mesh")
     kit_s, preview_s = kit_seconds(n_panels)
     budget.require(kit_s, f"the kit of {n_panels:,} panels")
-    if budget.allows("preview", kit_s + preview_s):
+    if budget.allows("preview", preview_s, after_s=kit_s):
         return options
     budget.skipped["kit_preview"] = budget.skipped["preview"]
     return {**dict(options or {}), "kit_preview": False}

@@ -369,7 +369,8 @@ def _retried_warnings(warnings: list[str], o: LadderOutcome) -> list[str]:
 
 # ---------------------------------------------------------------------------- the run
 def optimize_mesh(mesh_path: str | Path, out: str | Path, *,
-                  progress: ProgressLike | None = None, **options: Any) -> OptimizeReport:
+                  progress: ProgressLike | None = None, started: float | None = None,
+                  **options: Any) -> OptimizeReport:
     """Optimise the quad mesh of an OBJ file and write the files above into ``out``.
 
     Parameters
@@ -380,6 +381,9 @@ def optimize_mesh(mesh_path: str | Path, out: str | Path, *,
         Output folder (created; other files there are left alone).
     progress : ProgressLike, optional
         One task per optimizer attempt.
+    started : float, optional
+        ``time.perf_counter()`` when the command started, for ``time_limit`` (the command line
+        passes its process's start, :func:`checker_cad.limits.process_started`); default: now.
     **options
         :class:`MeshOptions` fields.
 
@@ -407,7 +411,7 @@ def optimize_mesh(mesh_path: str | Path, out: str | Path, *,
     from checker_cad.mesh import checkerboard_pattern, pattern_metrics
     from checker_cad.pipeline.folders import finish_run, run_folder, run_id
 
-    t_start = time.perf_counter()
+    t_start = time.perf_counter() if started is None else float(started)
     opts = MeshOptions(**options)
     path = Path(mesh_path)
     if not path.is_file():
