@@ -317,6 +317,9 @@ def kit_from_pattern(pattern_path: str | Path, out: str | Path, *, thickness: fl
     ------
     MeshFormatError
         A bad pattern file (before any work).
+    OutputPathError
+        ``out`` cannot receive the files (a file, a folder named like one of them; before
+        any work).
     TooDenseError
         Beyond ``max_quads`` or the memory (with the estimate and the limit).
     ParameterError
@@ -327,13 +330,15 @@ def kit_from_pattern(pattern_path: str | Path, out: str | Path, *, thickness: fl
     """
     import time
 
+    from checker_cad.fabrication.exporters import KIT_KEYS, file_names
     from checker_cad.fabrication.kit import _check_values, write_kit
-    from checker_cad.io import write_pattern_json
+    from checker_cad.io import check_output_folder, write_pattern_json
     from checker_cad.pipeline.folders import finish_run, run_folder, run_id
 
     t0 = time.perf_counter() if started is None else float(started)
     _check_values(thickness, gap, density)
     budget = TimeBudget(_checked_limit(time_limit), t0)
+    check_output_folder(out, file_names("pattern", *KIT_KEYS, "report"))  # a folder in the way
     _check_file_size(Path(pattern_path))
     pattern, normals, flat, rest = read_kit_pattern(pattern_path)
     options = _kit_budget(pattern, max_quads, budget, options)
