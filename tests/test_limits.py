@@ -248,3 +248,12 @@ def test_demo_optimizer_gets_what_the_kit_leaves(monkeypatch):
     b = limits.TimeBudget(25.0, start)
     assert 0.5 <= _optimizer_share(b, 20.0, 10.0, 0.5) <= 5.0  # previews will not fit
     assert _optimizer_share(limits.TimeBudget(None, start), 20.0, 10.0, 0.5) is None
+
+
+def test_process_started_is_before_now():
+    import time
+
+    started = limits.process_started()
+    assert started <= time.perf_counter()
+    # this test process started before pytest collected this module
+    assert time.perf_counter() - started > 0.05

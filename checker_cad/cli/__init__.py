@@ -19,6 +19,7 @@ import argparse
 import importlib
 import logging
 import sys
+import time
 from typing import Sequence
 
 __all__ = ["main", "build_parser"]
@@ -108,6 +109,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     :class:`~checker_cad.errors.CheckerCadError` (bad input, an output that cannot be
     written), 130 / 143 when interrupted by SIGINT / SIGTERM.
     """
+    from checker_cad.limits import process_started
+
+    # --time-limit counts from the process's start when this is the program, else from now
+    started = process_started() if argv is None else time.perf_counter()
     argv = list(sys.argv[1:] if argv is None else argv)
     debug = "--debug" in argv
     argv = [a for a in argv if a != "--debug"]
@@ -125,6 +130,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         if getattr(args, "_run", None) is None:
             parser.print_help()
             return 2
+        args._started = started
         return _run(args, command)
     except BaseException as err:  # noqa: BLE001 - one line and an exit code, never a traceback
         if isinstance(err, SystemExit) and not _SIGNAL:

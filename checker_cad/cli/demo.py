@@ -71,7 +71,6 @@ def run(args: argparse.Namespace) -> int:
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
     from checker_cad.errors import ExportError
-    from checker_cad.limits import process_started
     from checker_cad.pipeline.demo import run_demo
 
     if args.out.exists() and not args.out.is_dir():
@@ -81,8 +80,8 @@ def run(args: argparse.Namespace) -> int:
                         disable=args.no_progress)
     try:
         with progress:
-            report = run_demo(args.out, progress=progress, started=process_started(),
-                              **options_from_args(args))
+            report = run_demo(args.out, progress=progress,
+                              started=getattr(args, "_started", None), **options_from_args(args))
     except OSError as err:
         raise ExportError(f"cannot write the demo into {args.out}: {err}") from err
     _print_summary(report.to_json())

@@ -73,13 +73,13 @@ def fabrication_options(args: argparse.Namespace) -> dict[str, Any]:
 
 def run(args: argparse.Namespace) -> int:
     """Write the kit; 0 on success."""
-    from checker_cad.limits import process_started
     from checker_cad.pipeline.kit import kit_from_pattern
 
     report = kit_from_pattern(args.pattern, args.out, thickness=args.thickness, gap=args.gap,
                               density=args.density, units=args.units,
                               options=fabrication_options(args), max_quads=args.max_quads,
-                              time_limit=args.time_limit, started=process_started())
+                              time_limit=args.time_limit,
+                              started=getattr(args, "_started", None))
     r = report.to_json()
     u = r["units"]
     print("\n".join([

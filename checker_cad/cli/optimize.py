@@ -131,7 +131,6 @@ def run(args: argparse.Namespace) -> int:
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, \
         TimeElapsedColumn
 
-    from checker_cad.limits import process_started
     from checker_cad.pipeline.optimize_mesh import optimize_mesh
 
     progress = Progress(
@@ -141,7 +140,8 @@ def run(args: argparse.Namespace) -> int:
     )
     with progress:
         report = optimize_mesh(args.mesh, args.out, progress=progress,
-                               started=process_started(), **options_from_args(args))
+                               started=getattr(args, "_started", None),
+                               **options_from_args(args))
     _summary(report.to_json(), Path(args.out), report.files)
     return 0 if report.success else 1
 

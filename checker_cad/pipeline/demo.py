@@ -258,13 +258,9 @@ def _run_demo(run: Any, out: Path, *, edge_length: float, thickness: float, lam:
     mesh0, info = uv_grid_mesh(face, edge_length=edge_length)
     bar.advance(tid, 2)
     timings["surface_and_mesh"] = time.perf_counter() - t0
-    kit_s, preview_s = kit_seconds(2 * mesh0.n_faces)
-    kit_s += PATTERN_S_PER_QUAD * mesh0.n_faces  # the pattern and its distances come first
-    budget.require(kit_s + STEP_S_PER_QUAD * mesh0.n_faces,
-                   f"one optimizer step and the kit of {mesh0.n_faces:,} quads")
+    kit_s, preview_s, opt_limit = _stage_budget(budget, mesh0.n_faces)
 
     t0 = time.perf_counter()
-    opt_limit = _optimizer_share(budget, kit_s, preview_s, STEP_S_PER_QUAD * mesh0.n_faces)
     stage1, result, iterations = _optimise_on_surface(face, mesh0, max_iter, bar, planar,
                                                       time_limit=opt_limit)
     timings["optimize"] = time.perf_counter() - t0
@@ -318,6 +314,22 @@ SURFACE_S = 3.0
 #: seconds of the pattern, its metrics and its distances to the B-rep per control quad
 #: (0.76-0.90 s at 612 quads)
 PATTERN_S_PER_QUAD = 0.0015
+
+
+def _stage_budget(budget: TimeBudget, n_faces: int) -> tuple[float, float, float | None]:
+    """The seconds of the pattern and kit, of the previews, and the optimizer's share, once
+    the grid has ``n_faces`` quads.
+
+    Raises
+    ------
+    ParameterError
+        Not even one step and the kit fit.
+    """
+    kit_s, preview_s = kit_seconds(2 * n_faces)
+    kit_s += PATTERN_S_PER_QUAD * n_faces  # the pattern and its distances come first
+    step_s = STEP_S_PER_QUAD * n_faces
+    budget.require(kit_s + step_s, f"one optimizer step and the kit of {n_faces:,} quads")
+    return kit_s, preview_s, _optimizer_share(budget, kit_s, preview_s, step_s)
 
 
 def _optimizer_share(budget: TimeBudget, kit_s: float, preview_s: float,
