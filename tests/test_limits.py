@@ -257,3 +257,19 @@ def test_process_started_is_before_now():
     assert started <= time.perf_counter()
     # this test process started before pytest collected this module
     assert time.perf_counter() - started > 0.05
+
+
+def test_optimize_time_limit_refused_before_reading(tmp_path, monkeypatch):
+    from checker_cad.pipeline import optimize_mesh as om
+
+    mesh = grid_obj(tmp_path / "m.obj", 5)
+    monkeypatch.setattr(om, "_READ_S_PER_QUAD_MIN", 10.0)  # 25 quads: at least 250 s to read
+
+    def no_read(*a, **k):
+        raise AssertionError("read_obj was called")
+
+    monkeypatch.setattr("checker_cad.io.read_obj", no_read)
+    with pytest.raises(ParameterError, match="reading it would take at least") as err:
+        om.optimize_mesh(mesh, tmp_path / "o", time_limit=5.0)
+    assert err.value.evidence["time_limit"] == 5.0 and err.value.evidence["estimate"] > 250
+    assert not (tmp_path / "o").exists()

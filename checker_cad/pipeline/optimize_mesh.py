@@ -418,7 +418,11 @@ def optimize_mesh(mesh_path: str | Path, out: str | Path, *,
         raise MeshFormatError(f"input mesh {str(path)!r} does not exist or is not a file",
                               path=str(path))
     opts.check()
-    _check_mesh_size(path, opts)
+    n_counted = _check_mesh_size(path, opts)
+    if opts.time_limit is not None:  # refused before reading when even a fast read cannot fit
+        read_min = _READ_S_PER_QUAD_MIN * n_counted
+        _solver_budget(opts.time_limit, time.perf_counter() - t_start + read_min, read_min,
+                       n_counted, read="reading it would take at least")
     out = check_output_folder(out, OUTPUT_FILES + ("preview.png",))
     t_read = time.perf_counter()
     mesh = read_obj(path)
@@ -471,9 +475,9 @@ def count_obj_faces(path: str | Path) -> int:
     return count
 
 
-def _check_mesh_size(path: Path, opts: MeshOptions) -> None:
+def _check_mesh_size(path: Path, opts: MeshOptions) -> int:
     """Refuse, before reading, a mesh of more than ``opts.max_quads`` quads or one whose
-    optimizer run would exceed the available memory.
+    optimizer run would exceed the available memory; the number of its faces.
 
     Raises
     ------
@@ -485,6 +489,7 @@ def _check_mesh_size(path: Path, opts: MeshOptions) -> None:
     check_size(f"the mesh {path.name!r}", n, opts.max_quads,
                memory=optimizer_memory(n, planar=opts.planar),
                hint="coarsen it (e.g. panelize with a larger --edge-length) or split it")
+    return n
 
 
 #: the optimizer's first step and the files after it, in units of the time spent reading the
@@ -494,6 +499,9 @@ _STEP_PER_READ = 4.0
 _AFTER_PER_READ = 4.5
 #: seconds every run spends regardless of its size (report, manifest, swapping the folder in)
 _FIXED_S = 0.3
+#: the fastest reading measured, seconds per quad (1.5 s at 100k quads on an idle machine):
+#: a time limit that cannot hold even that is refused before the mesh is read
+_READ_S_PER_QUAD_MIN = 1.5e-5
 
 
 class _Budgeted(Attempts):
@@ -508,7 +516,7 @@ class _Budgeted(Attempts):
 
 
 def _solver_budget(time_limit: float | None, elapsed: float, read_s: float,
-                   n_faces: int) -> float | None:
+                   n_faces: int, *, read: str = "it took to read the mesh") -> float | None:
     """The optimizer's share of the command's ``time_limit``.
 
     The optimizer checks its clock after each step, so its share is what is left after reading
@@ -521,8 +529,10 @@ def _solver_budget(time_limit: float | None, elapsed: float, read_s: float,
     elapsed : float
         Seconds spent so far (options, reading).
     read_s : float
-        Of which reading the mesh.
+        Of which reading the mesh (or, before it, the least it can take).
     n_faces : int
+    read : str
+        How ``read_s`` was found, for the message.
 
     Returns
     -------
@@ -545,7 +555,7 @@ def _solver_budget(time_limit: float | None, elapsed: float, read_s: float,
         raise ParameterError(
             f"--time-limit {float(time_limit):g} s cannot hold one optimizer step and the output "
             f"files of {n_faces:,} quads: they take about {need:.3g} s on this machine (estimated "
-            f"from the {read_s:.2g} s it took to read the mesh); give --time-limit {need * 1.2:.2g} "
+            f"from the {read_s:.2g} s {read}); give --time-limit {need * 1.2:.2g} "
             "or more, or leave it out", time_limit=float(time_limit), estimate=need)
     return max(budget, 0.0)
 
