@@ -7,7 +7,8 @@ from numpy.typing import NDArray
 
 from checker_cad.mesh.quadmesh import QuadMesh
 
-__all__ = ["grid_faces", "grid", "rhombic_grid", "torus", "height_field", "jittered_grid"]
+__all__ = ["grid_faces", "grid", "rhombic_grid", "torus", "height_field", "jittered_grid",
+           "slab_with_holes", "double_torus"]
 
 
 def grid_faces(nu: int, nv: int, *, wrap_u: bool = False, wrap_v: bool = False) -> NDArray[np.int64]:
@@ -87,3 +88,59 @@ def jittered_grid(n: int, jitter: float, seed: int = 0, shear: float = 0.0, curv
     idx = np.arange((n + 1) ** 2).reshape(n + 1, n + 1)
     F = np.stack([idx[:-1, :-1], idx[1:, :-1], idx[1:, 1:], idx[:-1, 1:]], -1).reshape(-1, 4)
     return V, F.astype(np.int64)
+
+
+def slab_with_holes(nx: int, ny: int, holes: list[tuple[int, int, int, int]], *,
+                    thickness: float = 1.0) -> QuadMesh:
+    """The closed boundary of a one-cell-thick slab of ``nx x ny`` unit cells with rectangular
+    holes cut through it: a quad mesh of genus ``len(holes)``, outward oriented.
+
+    Parameters
+    ----------
+    nx, ny : int
+    holes : list of (i0, j0, i1, j1)
+        Cells ``i0 <= i < i1, j0 <= j < j1`` are removed. Keep every hole at least one cell from
+        the outer border and from the other holes (the surface is then edge-manifold).
+    thickness : float
+        Height of the slab (its cells are ``1 x 1 x thickness``).
+    """
+    solid = np.ones((nx, ny), dtype=bool)
+    for i0, j0, i1, j1 in holes:
+        solid[i0:i1, j0:j1] = False
+    pad = np.pad(solid, 1)  # pad[i + 1, j + 1] is cell (i, j); outside is empty
+    idx = lambda i, j, k: (i * (ny + 1) + j) * 2 + k  # noqa: E731
+    ci, cj = np.nonzero(solid)
+    faces = [np.stack([idx(ci, cj, 1), idx(ci + 1, cj, 1), idx(ci + 1, cj + 1, 1), idx(ci, cj + 1, 1)], 1),
+             np.stack([idx(ci, cj, 0), idx(ci, cj + 1, 0), idx(ci + 1, cj + 1, 0), idx(ci + 1, cj, 0)], 1)]
+    for di, dj in ((1, 0), (-1, 0), (0, 1), (0, -1)):
+        open_side = ~pad[ci + 1 + di, cj + 1 + dj]
+        i, j = ci[open_side], cj[open_side]
+        if di == 1:
+            q = [idx(i + 1, j, 0), idx(i + 1, j + 1, 0), idx(i + 1, j + 1, 1), idx(i + 1, j, 1)]
+        elif di == -1:
+            q = [idx(i, j, 0), idx(i, j, 1), idx(i, j + 1, 1), idx(i, j + 1, 0)]
+        elif dj == 1:
+            q = [idx(i, j + 1, 0), idx(i, j + 1, 1), idx(i + 1, j + 1, 1), idx(i + 1, j + 1, 0)]
+        else:
+            q = [idx(i, j, 0), idx(i + 1, j, 0), idx(i + 1, j, 1), idx(i, j, 1)]
+        faces.append(np.stack(q, 1))
+    F = np.concatenate(faces).astype(np.int64)
+    used, F = np.unique(F, return_inverse=True)
+    k, rest = used % 2, used // 2
+    V = np.stack([rest // (ny + 1), rest % (ny + 1), k * thickness], axis=1).astype(np.float64)
+    return QuadMesh(V, F.reshape(-1, 4))
+
+
+def double_torus(subdivisions: int = 2, *, size: float = 1.0) -> QuadMesh:
+    """A smooth closed genus-2 quad mesh (a "double torus"): a slab of 8 x 4 cells with two
+    2 x 2 holes, smoothed by ``subdivisions`` Catmull-Clark steps and scaled so that its
+    length along x is about ``8 size``.
+
+    The control mesh has irregular vertices (valence 3 and 5) at the slab's corners, and its
+    vertices are 2-colourable after one step, so it has diagonal meshes (paper Fig. 24).
+    """
+    from checker_cad.mesh.subdivision import catmull_clark
+
+    slab = slab_with_holes(8, 4, [(1, 1, 3, 3), (5, 1, 7, 3)], thickness=1.5)
+    V, F = catmull_clark(slab.V - slab.V.mean(axis=0), slab.F, max(int(subdivisions), 1))
+    return QuadMesh(V * (8.0 * size / np.ptp(V[:, 0])), F)

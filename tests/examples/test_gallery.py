@@ -45,10 +45,15 @@ def test_arbitrary_rectangles(tmp_path):
     _picture(tmp_path / "r.png")
 
 
-def test_double_torus_says_it_is_not_landed(tmp_path):
-    got = _script("fig24_double_torus")["run"](tmp_path / "d.png")
-    assert got["landed"] is False and "genus-2" in got["reason"]
-    _picture(tmp_path / "d.png", min_height=100)
+def test_double_torus_changes_shape(tmp_path):
+    """Squares on a genus-2 mesh are exact but move it off its input surface, more than the
+    same options move the genus-0 slab (paper Sec. 3.2, Fig. 24)."""
+    got = _script("fig24_double_torus")["run"](tmp_path / "d.png", max_iter=60)
+    g2, g0 = got["runs"]["genus2"], got["runs"]["genus0"]
+    assert got["landed"] is True and g2["success"] and g0["success"]
+    assert g2["max_abs_cos"] < 1e-8 and g2["ratio_error"] < 1e-8
+    assert g2["drift_rel"] > 1.5 * g0["drift_rel"] > 0
+    _picture(tmp_path / "d.png")
 
 
 @pytest.mark.slow
