@@ -52,6 +52,10 @@ def register(subparsers: Any) -> argparse.ArgumentParser:
     parser.add_argument("--planar", action=argparse.BooleanOptionalAction, default=True,
                         help="also make the white faces planar, for panels cut from flat sheet "
                         "(default; --no-planar: rectangles only, closer to the surface)")
+    parser.add_argument("--fold-boundary", action=argparse.BooleanOptionalAction, default=True,
+                        help="with --planar, cut the boundary white panels that cannot be flat on "
+                        "the facade's curved boundary as flat triangles (default; "
+                        "--no-fold-boundary: keep them whole, and the run fails on them)")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     return parser
 
@@ -60,7 +64,7 @@ def options_from_args(args: argparse.Namespace) -> dict[str, Any]:
     """The keyword arguments of :func:`checker_cad.pipeline.demo.run_demo`."""
     return {name: getattr(args, name) for name in ("edge_length", "thickness", "lam", "gap",
                                                     "width", "height", "depth", "max_iter",
-                                                    "planar")} | {"max_quads": args.max_quads}
+                                                    "planar", "fold_boundary")} | {"max_quads": args.max_quads}
 
 
 def run(args: argparse.Namespace) -> int:
@@ -85,6 +89,18 @@ def run(args: argparse.Namespace) -> int:
     return 0 if report.success else 1
 
 
+def _flat_line(s: dict[str, Any]) -> str:
+    """How flat the white panels are, all of them."""
+    f, folded = s.get("flatness") or {}, s.get("folded")
+    if not f:
+        return ""
+    flat = f["n_white"] - f["n_non_flat"]
+    text = f"; {flat} of {f['n_white']} white panels flat within {f['limit']:.0e} x their edge"
+    if folded:
+        text += f" ({folded['n_folded']} boundary ones cut as {folded['n_triangles']} flat triangles)"
+    return text + ("" if s["planar"] else " (--no-planar)")
+
+
 def _print_summary(s: dict[str, Any]) -> None:
     lines = [
         f"checker-cad demo: {s['status_message']}",
@@ -95,7 +111,7 @@ def _print_summary(s: dict[str, Any]) -> None:
         f"(90 - angle), max distance to surface {s['max_distance']:.3g} mm",
         f"  pattern        {s['n_black']} black rectangles (max corner-angle deviation "
         f"{s['max_angle_dev_deg']:.3g} deg), {s['n_white']} white faces"
-        + (f", planar to {s['max_planarity']:.3g} (interior 4-corner ones)" if s["planar"] else ""),
+        + _flat_line(s),
         f"  panels         {s['n_panels']} solids, thickness {s['thickness']:g} mm, joint gap "
         f"{s['gap']:.3g} mm, total volume {s['total_volume'] / 1e9:.4g} m^3",
         f"  files          {', '.join(s['files'])} in {s['out']}",

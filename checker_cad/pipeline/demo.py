@@ -59,6 +59,10 @@ class DemoReport:
     timings: dict[str, float] = field(default_factory=dict)
     time_s: float = 0.0
     seal: dict[str, Any] = field(default_factory=dict)
+    #: every white panel measured (:func:`~checker_cad.pipeline.flatness.flatness_section`)
+    flatness: dict[str, Any] = field(default_factory=dict)
+    #: the boundary white panels cut as flat triangles (None: none, or not asked)
+    folded: dict[str, Any] | None = None
 
     def to_json(self) -> dict[str, Any]:
         from checker_cad.io.jsonsafe import json_safe
@@ -101,6 +105,7 @@ def run_demo(
     max_iter: int = 200,
     max_quads: int | None = DEFAULT_MAX_QUADS,
     planar: bool = True,
+    fold_boundary: bool = True,
     progress: ProgressLike | None = None,
 ) -> DemoReport:
     """The demo pipeline as a function.
@@ -118,6 +123,11 @@ def run_demo(
         Also make the white faces planar (a kit cut from flat sheet; the default). The facade
         has umbilics, so its control mesh is the UV grid, not the principal lattice: the
         planar faces cost distance to the surface (reported in ``max_distance``).
+    fold_boundary : bool
+        With ``planar``: cut each boundary white panel that cannot be flat (the facade's
+        boundary curves are curved, and not asymptotic) as a fan of flat triangles, so that
+        every panel of the kit is flat (report.json ``folded`` names them). False: they stay
+        whole, and the run fails on them.
     progress : ProgressLike, optional
         One task per stage.
 
@@ -145,7 +155,8 @@ def run_demo(
     check_output_folder(out, DEMO_FILES)
     _check_values(thickness, gap, None)
     options = dict(edge_length=edge_length, thickness=thickness, lam=lam, gap=gap, width=width,
-                   height=height, depth=depth, max_iter=max_iter, planar=bool(planar))
+                   height=height, depth=depth, max_iter=max_iter, planar=bool(planar),
+                   fold_boundary=bool(fold_boundary))
     rid = run_id("demo", **options)
     with run_folder(Path(out), rid) as run:
         report = _run_demo(run, Path(out), progress=progress, **options)
@@ -211,7 +222,7 @@ def _check_density(width: float, height: float, depth: float, edge_length: float
 
 def _run_demo(run: Any, out: Path, *, edge_length: float, thickness: float, lam: float,
               gap: float | None, width: float, height: float, depth: float, max_iter: int,
-              planar: bool, progress: ProgressLike | None) -> DemoReport:
+              planar: bool, fold_boundary: bool, progress: ProgressLike | None) -> DemoReport:
     """The demo's stages, writing into the staging folder of ``run``."""
     from checker_cad.adapters import facade_surface, uv_grid_mesh
 
@@ -242,29 +253,57 @@ def _run_demo(run: Any, out: Path, *, edge_length: float, thickness: float, lam:
 
     t0 = time.perf_counter()
     pattern, metrics, normals, dist = _pattern(face, mesh, lam)
+    pattern, flat, folded = _flat_panels(pattern, mesh, planar, fold_boundary)
     timings["pattern"] = time.perf_counter() - t0
     optimizer["max_distance_to_surface"] = float(dist.max())
 
     t0 = time.perf_counter()
     kit = _write_files(run, mesh, pattern, metrics, normals, thickness, gap, bar, extra={
-        "optimizer": optimizer, "control_mesh": info.to_dict(),
+        "optimizer": optimizer, "control_mesh": info.to_dict(), "folded": folded,
         "surface": {"width": width, "height": height, "depth": depth}})
     timings["kit"] = time.perf_counter() - t0
 
+    flat_ok = not planar or flat["n_non_flat"] == 0
     return DemoReport(
-        success=bool(result.success),
-        status_message=str(result.message) if result.success
-        else f"NOT converged (status {result.status}): {result.message}",
+        success=bool(result.success) and flat_ok,
+        status_message=_status(result, flat, folded, flat_ok),
         n_faces=int(mesh.n_faces), n_vertices=int(mesh.n_vertices), n_u=info.n_u, n_v=info.n_v,
         mean_edge_length=float(mesh.mean_edge_length), iterations=iterations,
         angle_error_before_deg=before, angle_error_after_deg=after,
         max_distance=float(dist.max()), max_angle_dev_deg=float(metrics.max_angle_dev_deg),
         n_black=int(pattern.n_black), n_white=int(pattern.n_white), n_panels=kit.n_panels,
-        planar=bool(planar), max_planarity=optimizer["max_planarity"],
+        planar=bool(planar), max_planarity=float(flat["max"]), flatness=flat, folded=folded,
         thickness=float(thickness), gap=kit.gap, total_volume=kit.total_volume,
         files=list(DEMO_FILES), out=str(out), timings=timings,
         time_s=time.perf_counter() - t_start,
     )
+
+
+def _flat_panels(pattern: Any, mesh: Any, planar: bool, fold: bool) -> tuple[Any, dict, dict | None]:
+    """Measure every white panel; with ``planar`` and ``fold``, cut the boundary ones that are
+    not flat as flat triangles. Returns the pattern, its ``flatness`` section and the
+    ``folded`` one."""
+    from checker_cad.pipeline.flatness import flatness_section, fold_boundary
+
+    flat = flatness_section(pattern, mesh)
+    if not (planar and fold and flat["n_non_flat"]):
+        return pattern, flat, None
+    pattern, folded = fold_boundary(pattern, mesh, flat)
+    return pattern, flatness_section(pattern, mesh), folded
+
+
+def _status(result: Any, flat: dict[str, Any], folded: dict[str, Any] | None, flat_ok: bool) -> str:
+    """The demo's one-line status."""
+    from checker_cad.pipeline.flatness import flatness_failure
+
+    if not result.success:
+        return f"NOT converged (status {result.status}): {result.message}"
+    if not flat_ok:
+        return f"targets missed: {flatness_failure(flat)}"
+    if folded:
+        return (f"{result.message}; {folded['n_folded']} curved-boundary white panels cut as "
+                f"{folded['n_triangles']} flat triangles (report.json folded)")
+    return str(result.message)
 
 
 #: diagonal guard of the planar demo: no diagonal shrinks below this fraction of its input

@@ -16,7 +16,7 @@ import numpy as np
 
 from checker_cad.pipeline.optimising import FLAT_FACE
 
-__all__ = ["FLAT_FACE", "LISTED_MAX", "flatness_section", "flatness_failure"]
+__all__ = ["FLAT_FACE", "LISTED_MAX", "flatness_section", "flatness_failure", "fold_boundary"]
 
 #: panels listed by name in the printed summary (report.json lists all)
 LISTED_MAX = 12
@@ -24,7 +24,9 @@ LISTED_MAX = 12
 _WHY = {
     "boundary": ("a boundary white face: its corners on the boundary curve (where the "
                  "boundary vertices are held) span the plane of that curve wherever it is curved, "
-                 "and its inner corner lies off that plane while it stays on the surface"),
+                 "and its inner corner lies off that plane while it stays on the surface (such a "
+                 "face is flat only where the boundary is straight or an asymptotic curve of the "
+                 "surface; --fold-boundary cuts it as flat triangles)"),
     "n-gon": ("the n-gon white face of an irregular vertex (valence 5 or more): its ring of "
               "neighbours must be coplanar, which the surface's curvature there does not allow "
               "near the surface"),
@@ -97,3 +99,36 @@ def flatness_failure(section: dict[str, Any]) -> str | None:
             f"{section['limit']:.0e} x their edge ({kinds}); panel ids (manifest.json; planarity "
             f"x edge): {shown}{more}; largest {section['max']:.2e}. Why: {why}. The list is "
             "report.json's flatness.non_flat")
+
+
+def fold_boundary(pattern: Any, mesh: Any, section: dict[str, Any]) -> tuple[Any, dict[str, Any]]:
+    """Cut every non-flat *boundary* white panel of ``section`` as a fan of flat triangles
+    around its boundary vertex (:func:`checker_cad.mesh.fold.fold_white_faces`).
+
+    Parameters
+    ----------
+    pattern : Pattern
+    mesh : QuadMesh
+        Its control mesh.
+    section : dict
+        :func:`flatness_section` of ``pattern``.
+
+    Returns
+    -------
+    folded : Pattern
+        Interior and n-gon white faces are left as they are (folding them would hide a
+        failure of the optimisation).
+    info : dict
+        The report's ``folded`` section: ``n_folded``, ``n_triangles`` and ``panels``
+        (``{"white", "panel_id", "planarity", "triangles": [panel ids]}`` per folded face).
+    """
+    from checker_cad.mesh.fold import fold_white_faces
+
+    rows = [r for r in section["non_flat"] if r["kind"] == "boundary"]
+    folded, pieces = fold_white_faces(pattern, [r["white"] for r in rows])
+    n_black = int(pattern.n_black)
+    panels = [{"white": r["white"], "panel_id": r["panel_id"], "planarity": r["planarity"],
+               "triangles": [n_black + i for i in pieces.get(r["white"], [r["white"]])]}
+              for r in rows]
+    return folded, {"n_folded": len(pieces), "n_triangles": sum(len(v) for v in pieces.values()),
+                    "panels": panels, "why": _WHY["boundary"] if rows else None}

@@ -59,36 +59,69 @@ def _worst_distance(face, V) -> float:
     return worst
 
 
+def _planarity(P: np.ndarray, face) -> float:
+    """Largest corner distance from the best-fit plane / mean edge (0 for a triangle)."""
+    Q = P[np.asarray(face)]
+    C = Q - Q.mean(axis=0)
+    n = np.linalg.svd(C)[2][-1]
+    return float(np.abs(C @ n).max() / np.linalg.norm(np.roll(Q, -1, 0) - Q, axis=1).mean())
+
+
 @pytest.mark.slow
 def test_the_default_kit_is_planar(demo_dir):
-    """The demo makes planar white faces by default (a kit cut from flat sheet): re-measured
-    on pattern.json, every interior 4-corner white face is planar to 1e-6 x its edge, the black
-    rectangles stay within an aspect of 4, and the control mesh stays near the facade. The
-    facade has umbilics, so its mesh is the UV grid: planarity costs distance (measured
-    9.5e-3 x bbox here, 6.2e-3 on the default 12 m facade)."""
+    """The demo makes every white panel flat by default (a kit cut from flat sheet): re-measured
+    on pattern.json, every white face is planar to 1e-6 x its edge; the boundary ones that
+    could not be flat on the facade's curved boundary are cut as flat triangles, and report.json
+    names them with the manifest's ids. The black rectangles stay within an aspect of 4, and
+    the control mesh stays near the facade. The facade has umbilics, so its mesh is the UV
+    grid: planarity costs distance (measured 9.5e-3 x bbox here, 6.2e-3 on the default 12 m
+    facade)."""
     from checker_cad.adapters import facade_surface
     from checker_cad.io import read_obj
 
     out, proc = demo_dir
-    assert "planar to" in proc.stdout
+    assert "white panels flat within" in proc.stdout
     data = json.loads((out / "pattern.json").read_text())
     P = np.asarray(data["vertices"], dtype=np.float64)
     control = read_obj(out / "control.obj")
-    interior = ~control.boundary_vertex_mask[np.asarray(data["white_vertex"])]
-    worst_plan = 0.0
-    for face, inner in zip(data["white"], interior):
-        Q = P[np.asarray(face)]
-        if len(Q) != 4 or not inner:
-            continue
-        C = Q - Q.mean(axis=0)
-        n = np.linalg.svd(C)[2][-1]
-        worst_plan = max(worst_plan, np.abs(C @ n).max() / np.linalg.norm(np.roll(Q, -1, 0) - Q, axis=1).mean())
-    assert worst_plan <= 1e-6
+    assert max(_planarity(P, face) for face in data["white"]) <= 1e-6
+    report = json.loads((out / "report.json").read_text())
+    manifest = json.loads((out / "manifest.json").read_text())
+    assert report["flatness"]["n_non_flat"] == 0 and report["success"]
+    folded = report["folded"]
+    if folded:  # each folded panel: triangles around a boundary control vertex, in the manifest
+        ids = {p["id"] for p in manifest["panels"]}
+        n_black = len(data["black"])
+        for row in folded["panels"]:
+            assert len(row["triangles"]) >= 2 and set(row["triangles"]) <= ids
+            verts = {data["white_vertex"][t - n_black] for t in row["triangles"]}
+            assert len(verts) == 1 and control.boundary_vertex_mask[verts.pop()]
+        assert len(data["white"]) == len(data["white_vertex"]) == report["n_white"]
     Q = P[np.asarray(data["black"])]
     a, b = np.linalg.norm(Q[:, 1] - Q[:, 0], axis=1), np.linalg.norm(Q[:, 2] - Q[:, 1], axis=1)
     assert (np.maximum(a, b) / np.minimum(a, b)).max() <= 4.0
     diag = float(np.linalg.norm([6000.0, 3000.0, 700.0]))
     assert _worst_distance(facade_surface(6000.0, 3000.0, 700.0), control.V) <= 1.5e-2 * diag
+
+
+def test_without_folding_the_curved_boundary_fails_the_planar_demo(tmp_path):
+    """--no-fold-boundary keeps the boundary white panels whole: they cannot be flat on the
+    curved boundary, so the run exits 1 and names them (kind boundary) in report.json."""
+    proc = subprocess.run(
+        [sys.executable, "-m", "checker_cad.cli", "demo", "--out", str(tmp_path / "o"),
+         "--edge-length", "900", "--width", "4000", "--height", "2000", "--depth", "400",
+         "--max-iter", "60", "--thickness", "30", "--no-progress", "--no-fold-boundary"],
+        capture_output=True, text=True, timeout=300,
+    )
+    assert proc.returncode == 1, proc.stderr
+    report = json.loads((tmp_path / "o" / "report.json").read_text())
+    rows = report["flatness"]["non_flat"]
+    assert rows and report["folded"] is None and {r["kind"] for r in rows} == {"boundary"}
+    data = json.loads((tmp_path / "o" / "pattern.json").read_text())
+    P = np.asarray(data["vertices"], dtype=np.float64)
+    for r in rows:  # the report's figures are the panels' own
+        assert _planarity(P, data["white"][r["white"]]) == pytest.approx(r["planarity"], rel=1e-6)
+    assert "targets missed" in proc.stdout
 
 
 @pytest.mark.slow
