@@ -66,6 +66,11 @@ def register(subparsers: Any) -> argparse.ArgumentParser:
                              "surface may change shape as far as flat white panels with "
                              "rectangular black ones need (paper Fig. 24); the drift is reported, "
                              "not a failure (--tolerance is ignored)")
+    parser.add_argument("--fold-boundary", action="store_true",
+                        help="with --planar: cut each boundary white panel that cannot be flat "
+                             "(a curved boundary that is not an asymptotic curve) as flat "
+                             "triangles around its boundary vertex; report.json 'folded' names "
+                             "them (default: they stay whole and fail the run)")
     parser.add_argument("--thickness", type=positive_float, metavar="T",
                         help="panel thickness in the input's units (default: 10%% of the edge length)")
     parser.add_argument("--ratio", type=aspect_ratio, metavar="R",
@@ -103,6 +108,8 @@ def options_from_args(args: argparse.Namespace) -> dict[str, Any]:
     }
     if args.free_shape:
         kw["free_shape"] = True
+    if args.fold_boundary:
+        kw["fold_boundary"] = True
     kw.update(guard_kwargs(args))  # the optimizer's guards only when given (checked)
     return kw
 

@@ -86,7 +86,9 @@ def checkerboard(
     from checker_cad.pipeline.regions import checkerboard_regions, split_regions
 
     t0 = time.perf_counter()
+    fold = bool(optimizer_kwargs.pop("fold_boundary", False))
     settings = {"source": _source(shape_or_path), "planar": bool(planar), "lam": float(lam),
+                "fold_boundary": fold,
                 "tolerance": tolerance, "max_aspect": float(max_aspect),
                 "free_shape": bool(optimizer_kwargs.get("free_shape", False))}
     regions = split_regions(shape_or_path, method)
@@ -97,6 +99,8 @@ def checkerboard(
             ratio=ratio, close=close, fix_boundary=fix_boundary, max_iter=max_iter,
             tolerance=tolerance, **optimizer_kwargs,
         )
+        if planar and fold:
+            return _fold_regions(res, settings)
         return dataclasses.replace(res, settings=settings)
     control, opt = remesh_and_optimise(
         shape_or_path, edge_length=edge_length, n_faces=n_faces, method=method, closed=closed,
@@ -115,11 +119,39 @@ def _pattern_and_panels(control: Any, opt: Any, lam: float, thickness: float | N
     t = {"remesh": control.seconds, "optimise": time.perf_counter() - t0 - control.seconds}
     t2 = time.perf_counter()
     pattern, metrics, normals = make_pattern(opt.mesh, lam=lam, projector=control.projector)
+    if settings.get("planar") and settings.get("fold_boundary"):
+        pattern, metrics, settings = _fold(pattern, opt.mesh, opt.schedule, settings)
     t["pattern"] = time.perf_counter() - t2
     panels = timed_panels(pattern, normals, thickness, t)
     t["total"] = time.perf_counter() - t0
     return CheckerboardResult(control, opt, pattern, metrics, normals, panels, thickness, t,
                               settings)
+
+
+def _fold(pattern: Any, mesh: Any, schedule: dict[str, Any] | None, settings: dict[str, Any]
+          ) -> tuple[Any, Any, dict[str, Any]]:
+    """``fold_boundary``: the boundary white panels that are not flat, cut as flat triangles
+    (:func:`~checker_cad.pipeline.flatness.fold_boundary`); the pattern's metrics re-measured,
+    the ``folded`` section in ``settings`` (None when every boundary panel was flat)."""
+    from checker_cad.mesh import pattern_metrics
+    from checker_cad.pipeline.flatness import flatness_section, fold_boundary
+
+    section = flatness_section(pattern, mesh, schedule=schedule)
+    folded_pattern, folded = fold_boundary(pattern, mesh, section)
+    if not folded["n_folded"]:
+        return pattern, pattern_metrics(pattern, mesh), {**settings, "folded": None}
+    return folded_pattern, pattern_metrics(folded_pattern, mesh), {**settings, "folded": folded}
+
+
+def _fold_regions(res: Any, settings: dict[str, Any]) -> Any:
+    """:func:`_fold` on the merged pattern of a :class:`RegionsResult` (its panels re-made
+    when it has them)."""
+    pattern, metrics, settings = _fold(res.pattern, res.mesh, None, settings)
+    panels = res.panels
+    if panels is not None and settings.get("folded"):
+        panels = timed_panels(pattern, res.normals, res.thickness, dict(res.timings))
+    return dataclasses.replace(res, pattern=pattern, metrics=metrics, panels=panels,
+                               settings=settings)
 
 
 def _source(shape_or_path: Any) -> str | None:

@@ -47,6 +47,10 @@ def _flatness_lines(report: dict[str, Any]) -> list[str]:
     rows = fl["non_flat"]
     line = (f"  white panels   {fl['n_white'] - len(rows)} of {fl['n_white']} flat within "
             f"{fl['limit']:.0e} x their edge")
+    folded = report.get("folded")
+    if folded:
+        line += (f" ({folded['n_folded']} curved-boundary ones cut as {folded['n_triangles']} "
+                 "flat triangles, --fold-boundary)")
     if rows:
         ids = ", ".join(str(r["panel_id"]) for r in rows[:12])
         line += (f"; NOT flat: panels {ids}" + (f" and {len(rows) - 12} more" if len(rows) > 12

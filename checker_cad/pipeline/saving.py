@@ -143,6 +143,8 @@ class PanelizeReport:
         report["aspect"] = self.aspect
         if self.flatness is not None:
             report["flatness"] = self.flatness
+        if s.get("fold_boundary"):
+            report["folded"] = s.get("folded")  # boundary white panels cut as flat triangles
         if self.kit is not None:
             report["n_panels"] = len(self.kit.kit.panels)
             classes = (getattr(self.kit.kit, "manifest", None) or {}).get("classes") or {}

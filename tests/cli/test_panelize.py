@@ -296,3 +296,52 @@ def test_drift_off_the_surface_is_not_a_success(tmp_path, monkeypatch, capsys):
     assert code == 1 and report["success"] is False
     assert report["warnings"] and "away from the input" in report["warnings"][0]
     assert "WARNING" in capsys.readouterr().out
+
+
+def _white_planarity(P: np.ndarray, face) -> float:
+    Q = P[np.asarray(face)]
+    C = Q - Q.mean(axis=0)
+    n = np.linalg.svd(C)[2][-1]
+    return float(np.abs(C @ n).max() / np.linalg.norm(np.roll(Q, -1, 0) - Q, axis=1).mean())
+
+
+def test_fold_boundary_cuts_the_curved_boundary_panels_as_flat_triangles(facade_step, tmp_path):
+    """--planar --fold-boundary on the bulging facade (curved, non-asymptotic boundary): every
+    white panel of pattern.json is flat, the folded ones are the report's, they are triangles
+    around boundary control vertices, and kit.step has one positive-volume solid per panel."""
+    from OCP.BRepGProp import BRepGProp
+    from OCP.GProp import GProp_GProps
+
+    from checker_cad.adapters.inputs import read_cad_file
+    from checker_cad.io import read_obj
+
+    out = tmp_path / "out"
+    code = main(["panelize", str(facade_step), "--edge-length", "600", "--planar",
+                 "--fold-boundary", "--max-aspect", "1000", "--thickness", "20",
+                 "--max-iter", "150", "--out", str(out), "--no-progress"])
+    report = json.loads((out / "report.json").read_text())
+    data = json.loads((out / "pattern.json").read_text())
+    P = np.asarray(data["vertices"], dtype=float)
+    assert max(_white_planarity(P, w) for w in data["white"]) <= 1e-6
+    folded = report["folded"]
+    assert folded and folded["n_folded"] >= 4 and report["flatness"]["n_non_flat"] == 0
+    control = read_obj(out / "control.obj")
+    n_black = len(data["black"])
+    for row in folded["panels"]:
+        tris = [data["white"][t - n_black] for t in row["triangles"]]
+        assert all(len(t) == 3 for t in tris)
+        assert control.boundary_vertex_mask[data["white_vertex"][row["white"]]]
+    assert code == (0 if report["success"] else 1)
+    manifest = json.loads((out / "manifest.json").read_text())
+    assert len(manifest["panels"]) == n_black + len(data["white"])
+    shape = read_cad_file(out / "kit.step")
+    from OCP.TopAbs import TopAbs_SOLID
+    from OCP.TopExp import TopExp_Explorer
+
+    exp, vols = TopExp_Explorer(shape.wrapped if hasattr(shape, "wrapped") else shape, TopAbs_SOLID), []
+    while exp.More():
+        props = GProp_GProps()
+        BRepGProp.VolumeProperties_s(exp.Current(), props)
+        vols.append(props.Mass())
+        exp.Next()
+    assert len(vols) == len(manifest["panels"]) and min(vols) > 0
