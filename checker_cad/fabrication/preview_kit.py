@@ -85,7 +85,6 @@ def render_kit_preview(
     matplotlib.use("Agg", force=False)
     import matplotlib.pyplot as plt
     from matplotlib.collections import PolyCollection
-    from matplotlib.patches import Patch
 
     from checker_cad.io.atomic import atomic_path
 
@@ -118,12 +117,8 @@ def render_kit_preview(
     ax.margins(0.03)
     ax.set_axis_off()
     bar = _scale_bar(ax, float(np.ptp(pts[:, 0])), units)
-    shown = classes.classes[:MAX_COLOURED]
-    handles = [Patch(color=colours[i][:3], label=f"{c.name} x{c.count}") for i, c in enumerate(shown)]
-    if len(classes.classes) > MAX_COLOURED:
-        handles.append(Patch(color=(0.6, 0.6, 0.6), label=f"{len(classes.classes) - MAX_COLOURED} more"))
-    ax.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.0, 1.0), fontsize=7,
-              title=f"{classes.n_classes} classes", frameon=False)
+    ax.legend(handles=_legend(classes, colours), loc="upper left", bbox_to_anchor=(1.0, 1.0),
+              fontsize=7, title=f"{classes.n_classes} classes", frameon=False)
     ax.set_title(title or f"{len(panels)} panels, {classes.n_classes} congruence classes")
     fig.tight_layout()
     with atomic_path(path) as tmp:
@@ -149,23 +144,51 @@ def _top_normal(panel: Any) -> NDArray[np.float64]:
     return _normal(np.asarray(panel.V[k:2 * k]))
 
 
+#: the tones of panels whose class has no colour of its own (by kind)
+KIND_TONES = {"black": (0.22, 0.22, 0.25, 1.0), "white": (0.86, 0.84, 0.79, 1.0)}
+
+
+def _coloured(classes: Any) -> list[int]:
+    """Indices of the classes that get a colour: those of two or more panels, the largest
+    first, at most :data:`MAX_COLOURED` (a class of one panel says nothing in a picture)."""
+    many = [i for i, c in enumerate(classes.classes) if c.count >= 2]
+    return sorted(many, key=lambda i: (-classes.classes[i].count, i))[:MAX_COLOURED]
+
+
 def _class_colours(classes: Any) -> NDArray[np.float64]:
-    """RGBA per class: dark tones for black classes, light ones for white, grey past
-    :data:`MAX_COLOURED`."""
+    """RGBA per class: dark tones for repeated black classes, light ones for repeated white
+    ones, and every other class its kind's tone (:data:`KIND_TONES`)."""
     import matplotlib
 
     dark, light = matplotlib.colormaps["tab20b"], matplotlib.colormaps["Pastel1"]
-    out = np.full((len(classes.classes), 4), 0.6)
-    out[:, 3] = 1.0
+    out = np.array([KIND_TONES.get(c.kind, (0.6, 0.6, 0.6, 1.0)) for c in classes.classes],
+                   dtype=np.float64).reshape(-1, 4)
     nb = nw = 0
-    for i, c in enumerate(classes.classes[:MAX_COLOURED]):
-        if c.kind == "black":
+    for i in _coloured(classes):
+        if classes.classes[i].kind == "black":
             out[i] = dark((nb * 4) % 20 / 20.0 + 0.01)
             nb += 1
         else:
             out[i] = light(nw % 9 / 9.0 + 0.01)
             nw += 1
     return out
+
+
+def _legend(classes: Any, colours: NDArray[np.float64]) -> list[Any]:
+    """One entry per coloured class, then one per kind for the rest (panels and classes)."""
+    from matplotlib.patches import Patch
+
+    shown = _coloured(classes)
+    handles = [Patch(color=colours[i][:3], label=f"{classes.classes[i].name} x{classes.classes[i].count}")
+               for i in shown]
+    for kind, tone in KIND_TONES.items():
+        rest = [c for i, c in enumerate(classes.classes) if c.kind == kind and i not in set(shown)]
+        if rest:
+            n = sum(c.count for c in rest)
+            label = (f"{n} other {kind} panels ({len(rest)} classes)" if n > len(rest)
+                     else f"1 {kind} panel" if n == 1 else f"{n} {kind} panels, each unique")
+            handles.append(Patch(color=tone[:3], label=label))
+    return handles
 
 
 def _scale_bar(ax: Any, width: float, units: str) -> float:

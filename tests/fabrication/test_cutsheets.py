@@ -195,3 +195,25 @@ def test_curved_panels_are_left_off_the_cut_sheets(tmp_path):
     doc = ezdxf.readfile(tmp_path / "c.dxf")
     layers = {c.name for c in congruence_classes(panels).classes}
     assert len([e for e in doc.modelspace().query("LWPOLYLINE") if e.dxf.layer in layers]) == info["n_outlines"]
+
+
+def test_kit_preview_colours_only_repeated_classes():
+    """A class of one panel gets its kind's tone, not a colour of its own; the legend counts
+    the rest by kind (a freeform kit of unique panels reads 'N black panels, each unique')."""
+    from types import SimpleNamespace as NS
+
+    from checker_cad.fabrication.preview_kit import KIND_TONES, _class_colours, _legend
+
+    cls = [NS(name="B1", kind="black", count=5), NS(name="B2", kind="black", count=1),
+           NS(name="B3", kind="black", count=1), NS(name="W1", kind="white", count=3),
+           NS(name="W2", kind="white", count=1)]
+    classes = NS(classes=cls, n_classes=len(cls))
+    colours = _class_colours(classes)
+    assert tuple(colours[1]) == tuple(colours[2]) == KIND_TONES["black"]
+    assert tuple(colours[4]) == KIND_TONES["white"]
+    assert tuple(colours[0]) != KIND_TONES["black"] and tuple(colours[3]) != KIND_TONES["white"]
+    labels = [h.get_label() for h in _legend(classes, colours)]
+    assert labels == ["B1 x5", "W1 x3", "2 black panels, each unique", "1 white panel"]
+    many = NS(classes=[NS(name="B1", kind="black", count=2), NS(name="B2", kind="black", count=2)],
+              n_classes=2)
+    assert _legend(many, _class_colours(many))[-1].get_label() == "B2 x2"
