@@ -26,6 +26,7 @@ __all__ = [
            "TimeBudget",
            "available_memory",
            "check_size",
+           "lam_problem",
            "optimizer_memory",
            "process_started",
            "ratio_problem",
@@ -83,6 +84,13 @@ def ratio_problem(value: object) -> str | None:
         return (f"a black rectangle's aspect ratio must lie in [{RATIO_MIN:g}, {RATIO_MAX:g}], "
                 f"got {value!r}")
     return None
+
+
+def lam_problem(value: object) -> str | None:
+    """Why ``value`` is no pattern parameter lambda (None: a number strictly between 0 and 1;
+    ``--lam`` of tile, demo and panelize, ``--lambda`` of optimize)."""
+    ok = _is_number(value) and 0.0 < float(value) < 1.0  # type: ignore[arg-type]
+    return None if ok else f"lambda must lie strictly between 0 and 1, got {value!r}"
 
 
 def seed_problem(value: object) -> str | None:

@@ -273,3 +273,17 @@ def test_optimize_time_limit_refused_before_reading(tmp_path, monkeypatch):
         om.optimize_mesh(mesh, tmp_path / "o", time_limit=5.0)
     assert err.value.evidence["time_limit"] == 5.0 and err.value.evidence["estimate"] > 250
     assert not (tmp_path / "o").exists()
+
+
+def test_lambda_has_one_bound():
+    from checker_cad.pipeline.optimize_mesh import MeshOptions
+    from checker_cad.pipeline.tile import validate_options
+
+    for bad in (0.0, 1.0, 1.5, float("nan")):
+        assert "strictly between 0 and 1" in limits.lam_problem(bad)
+        with pytest.raises(Exception, match="strictly between 0 and 1"):
+            MeshOptions(lam=bad).check()
+        with pytest.raises(ParameterError, match="strictly between 0 and 1"):
+            validate_options(lam=bad, time_limit=1.0, solutions=1, workers=1, style_weight=1,
+                             space="auto", search="auto")
+    assert limits.lam_problem(0.5) is None

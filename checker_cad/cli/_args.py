@@ -8,6 +8,7 @@ import math
 from checker_cad.limits import (
     DEFAULT_MAX_QUADS,
     DEPTH_LIMIT,
+    lam_problem,
     ratio_problem,
     seed_problem,
     style_weight_problem,
@@ -138,9 +139,10 @@ def bbox_fraction(text: str) -> float:
 
 
 def open_unit(text: str) -> float:
-    """The pattern parameter lambda: a number strictly between 0 and 1."""
+    """The pattern parameter lambda: a number strictly between 0 and 1
+    (:func:`checker_cad.limits.lam_problem`)."""
     value = _number(text)
-    if not 0.0 < value < 1.0:
+    if lam_problem(value):
         raise argparse.ArgumentTypeError(f"--lam must be in (0, 1), got {text!r}")
     return value
 

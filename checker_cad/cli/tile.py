@@ -51,7 +51,8 @@ def register(subparsers: Any) -> argparse.ArgumentParser:
     p.add_argument("--space", choices=["auto", "p2", "4d"], default="auto", help="placement space")
     p.add_argument("--search", choices=["auto", "fixed", "portfolio"], default="auto")
     p.add_argument("--no-warm-start", action="store_true", help="no constructive zonogon warm start")
-    p.add_argument("--lam", type=float, default=0.5, help="pattern parameter lambda (0.5: midpoints)")
+    p.add_argument("--lam", type=float, default=0.5,
+                   help="pattern parameter lambda in (0, 1) (0.5: midpoints)")
     p.add_argument("--out", required=True, metavar="DIR", help="output folder")
     p.add_argument("--no-progress", action="store_true", help="no progress display on stderr")
     return p

@@ -18,7 +18,7 @@ import numpy as np
 
 from checker_cad.fabrication.exporters import KIT_KEYS, file_names
 from checker_cad.limits import DEFAULT_MAX_QUADS, DEPTH_LIMIT, TimeBudget, check_size, \
-    optimizer_memory
+    lam_problem, optimizer_memory
 from checker_cad.pipeline.kit import KIT_BYTES_PER_QUAD, kit_seconds
 from checker_cad.pipeline.progress import ProgressLike, or_null
 
@@ -202,7 +202,7 @@ def _check_demo_values(**values: Any) -> None:
             continue
         ok = isinstance(v, (int, float)) and math.isfinite(float(v))
         if ok and name == "lam":
-            ok = 0.0 < float(v) < 1.0
+            ok = lam_problem(v) is None
         elif ok and name == "depth":
             ok = abs(float(v)) <= DEPTH_LIMIT
         elif ok and name == "max_iter":

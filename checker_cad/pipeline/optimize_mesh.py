@@ -149,6 +149,7 @@ class MeshOptions:
         SolverError
         """
         from checker_cad.errors import SolverError
+        from checker_cad.limits import lam_problem
 
         if self.max_iter is not None and self.max_iter < 0:
             raise SolverError(f"--max-iter {self.max_iter} must be >= 0")
@@ -158,8 +159,8 @@ class MeshOptions:
         if self.min_diagonal is not None and not 0.0 <= self.min_diagonal < 1.0:
             raise SolverError(f"--min-diagonal {self.min_diagonal} must be in [0, 1) (0 "
                               "disables the diagonal guard)")
-        if not 0.0 < self.lam < 1.0:
-            raise SolverError(f"--lambda {self.lam} must lie strictly between 0 and 1")
+        if lam_problem(self.lam):
+            raise SolverError(f"--lambda: {lam_problem(self.lam)}")
 
     def solver_kwargs(self, ratios: Any, fixed: Any) -> dict[str, Any]:
         """The arguments of :func:`checker_cad.solve.optimize` that every attempt shares."""

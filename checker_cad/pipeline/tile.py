@@ -226,11 +226,10 @@ def validate_options(*, lam: float, time_limit: float, solutions: int, workers: 
     import math
 
     from checker_cad.errors import ParameterError
-    from checker_cad.limits import seed_problem, style_weight_problem
+    from checker_cad.limits import lam_problem, seed_problem, style_weight_problem
 
     checks = [
-        (isinstance(lam, (int, float)) and math.isfinite(lam) and 0.0 < lam < 1.0,
-         f"--lam must lie strictly between 0 and 1 (got {lam})"),
+        (lam_problem(lam) is None, f"--lam: {lam_problem(lam)}"),
         (isinstance(time_limit, (int, float)) and math.isfinite(time_limit) and time_limit > 0,
          f"--time-limit must be a positive number of seconds (got {time_limit})"),
         (int(solutions) >= 1, f"--solutions must be at least 1 (got {solutions})"),
