@@ -103,6 +103,16 @@ def cases() -> list[Case]:
               ["--time-limit", "0"], ["--max-quads", "0"]):
         add("option value", ["kit", "{d}/p.json", "--out", "{o}"]
             + (a if a[0] == "--thickness" else ["--thickness", "0.01", *a]), pj)
+    for a in (["--boundary", "0x4,1x4"], ["--boundary", "garbage"], ["--shape", "nogon:3"],
+              ["--shape", "hexagon:-2"], ["--outline", "{d}/missing.svg"],
+              ["--hole", "1,2:0x1"], ["--symmetry", "rot5"]):
+        add("tile domain", ["tile", *a, "--out", "{o}", "--time-limit", "5"])
+    add("tile domain", ["tile", "--outline", "{d}/o.svg", "--out", "{o}"], {"o.svg": b"<svg>"})
+    for a in (["--n-faces", "0"], ["--edge-length", "0"], ["--edge-length", "nan"],
+              ["--thickness", "-1"], ["--tolerance", "2"], ["--max-aspect", "0"]):
+        add("option value", ["panelize", "{d}/m.obj", "--out", "{o}", *a], g)
+    add("unparsable OBJ", ["panelize", "{d}/missing.step", "--out", "{o}"])
+    add("option value", opt + ["--fix", "999"], g)
     # pattern files
     add("bad pattern file", kit, {"p.json": b"not json"})
     add("bad pattern file", kit, {"p.json": b'{"vertices": []}'})
