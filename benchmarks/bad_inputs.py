@@ -105,7 +105,8 @@ def cases() -> list[Case]:
             + (a if a[0] == "--thickness" else ["--thickness", "0.01", *a]), pj)
     for a in (["--boundary", "0x4,1x4"], ["--boundary", "garbage"], ["--shape", "nogon:3"],
               ["--shape", "hexagon:-2"], ["--outline", "{d}/missing.svg"],
-              ["--hole", "1,2:0x1"], ["--symmetry", "rot5"]):
+              ["--shape", "hexagon:3", "--hole", "1,2:0x1"],
+              ["--shape", "hexagon:3", "--symmetry", "rot5"]):
         add("tile domain", ["tile", *a, "--out", "{o}", "--time-limit", "5"])
     add("tile domain", ["tile", "--outline", "{d}/o.svg", "--out", "{o}"], {"o.svg": b"<svg>"})
     for a in (["--n-faces", "0"], ["--edge-length", "0"], ["--edge-length", "nan"],
