@@ -41,7 +41,7 @@ def grid_obj(n: int = 3) -> bytes:
     x = np.linspace(0.0, 1.0, n + 1)
     X, Y = np.meshgrid(x, x, indexing="ij")
     V = np.c_[X.ravel(), Y.ravel(), 0.1 * (X.ravel() - 0.5) ** 2]
-    k = lambda i, j: i * (n + 1) + j  # noqa: E731
+    k = lambda i, j: i * (n + 1) + j
     lines = [f"v {a!r} {b!r} {c!r}" for a, b, c in V.tolist()]
     lines += [f"f {k(i, j) + 1} {k(i + 1, j) + 1} {k(i + 1, j + 1) + 1} {k(i, j + 1) + 1}"
               for i in range(n) for j in range(n)]
@@ -64,7 +64,7 @@ def cases() -> list[Case]:
     kit = ["kit", "{d}/p.json", "--thickness", "0.01", "--out", "{o}"]
     pj = {"p.json": PATTERN}
     out: list[Case] = []
-    add = lambda k, argv, files=None, **kw: out.append(Case(k, argv, files or {}, **kw))  # noqa
+    add = lambda k, argv, files=None, **kw: out.append(Case(k, argv, files or {}, **kw))
     # input files
     add("not a text OBJ", opt, {"m.obj": "v 0 0 0\n".encode("utf-16")})
     add("not a text OBJ", opt, {"m.obj": bytes(range(256)) * 4})
@@ -177,7 +177,7 @@ def run_case(case: Case, root: Path) -> tuple[bool, str, int, float]:
     t0 = time.perf_counter()
     p = subprocess.run(["checker-cad", *argv, "--no-progress"] if _has_progress(argv) else
                        ["checker-cad", *argv], capture_output=True, text=True, env=env,
-                       timeout=300)
+                       timeout=300, check=False)
     dt = time.perf_counter() - t0
     err = p.stderr.strip().splitlines()
     last = err[-1] if err else ""

@@ -69,8 +69,11 @@ BASE_BYTES = 300 * 2**20
 
 
 def _is_number(value: object) -> bool:
+    """A finite int or float (not a bool)."""
+    import math
+
     return isinstance(value, (int, float)) and not isinstance(value, bool) \
-        and value == value and abs(value) != float("inf")
+        and math.isfinite(value)
 
 
 def ratio_problem(value: object) -> str | None:
@@ -80,7 +83,7 @@ def ratio_problem(value: object) -> str | None:
         v = float(value)  # type: ignore[arg-type]
     except (TypeError, ValueError):
         return f"a black rectangle's aspect ratio is a number, got {value!r}"
-    if not (v == v and RATIO_MIN <= v <= RATIO_MAX):
+    if not RATIO_MIN <= v <= RATIO_MAX:  # nan compares False
         return (f"a black rectangle's aspect ratio must lie in [{RATIO_MIN:g}, {RATIO_MAX:g}], "
                 f"got {value!r}")
     return None

@@ -17,8 +17,14 @@ from typing import Any
 import numpy as np
 
 from checker_cad.fabrication.exporters import KIT_KEYS, file_names
-from checker_cad.limits import DEFAULT_MAX_QUADS, DEPTH_LIMIT, TimeBudget, check_size, \
-    lam_problem, optimizer_memory
+from checker_cad.limits import (
+    DEFAULT_MAX_QUADS,
+    DEPTH_LIMIT,
+    TimeBudget,
+    check_size,
+    lam_problem,
+    optimizer_memory,
+)
 from checker_cad.pipeline.kit import KIT_BYTES_PER_QUAD, kit_seconds
 from checker_cad.pipeline.progress import ProgressLike, or_null
 
