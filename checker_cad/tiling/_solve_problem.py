@@ -155,6 +155,12 @@ def _prepare(boundary: Any, spec: TilingSpec) -> _Problem:
     isos = resolve_symmetry(boundary, spec.symmetry)
     if not triangles:
         _necessary_conditions(boundary, isos)
+    from checker_cad.tiling.bounds import area_obstruction
+
+    why = area_obstruction(boundary)
+    if why is not None:
+        raise TilingInfeasibleError(f"the domain cannot be tiled at all: {why}; change the boundary "
+                                    "(for an outline, another --outline-size)")
     if space == "auto":
         space = "p2" if all(i.acts_on_p2 for i in isos) and _p2_ok(boundary) else "4d"
     check_size(boundary, triangles=triangles, space=space)

@@ -13,6 +13,16 @@ least ``|k0| + |k1|`` triangles, with the same parity (the exact area row
 ``4 n_60 + 2 n_tri = q`` gives the parity too). A proven-infeasible tiling with that many
 triangles raises the bound by 2.
 
+Exact area
+----------
+Twice the area of a tiling is ``p + q sqrt3`` with ``p = 8 n_90 + 4 n_30`` and
+``q = 4 n_60 + 2 n_tri`` (squares 4, 30 degree rhombi 2, 60 degree rhombi ``2 sqrt3``,
+triangles ``sqrt3``). So a domain whose exact twice area has ``q < 2 * lower bound`` (in
+particular ``q < 0``) or ``p < 0`` has **no tiling at all**, and ``n_tri <= q / 2``
+(:func:`area_obstruction`). Outlines fitted mostly along the 0/90 degree lines (letters,
+facades) often close with a few irrational correction edges that make ``q`` negative:
+:func:`checker_cad.tiling.outline.fit_outline` screens its fits with this test.
+
 Size
 ----
 :func:`estimate_size` predicts the number of candidate points and placements of the P^2
@@ -29,7 +39,7 @@ import numpy as np
 
 from checker_cad.tiling.lattice import loop_vertices, to_p2
 
-__all__ = ["TriangleBound", "triangle_lower_bound", "SizeEstimate", "estimate_size",
+__all__ = ["TriangleBound", "triangle_lower_bound", "area_obstruction", "SizeEstimate", "estimate_size",
            "available_memory", "memory_budget"]
 
 
@@ -64,6 +74,30 @@ def triangle_lower_bound(boundary: Any) -> TriangleBound:
               f"zone balance: the boundary's direction counts force {abs(k0)} + {abs(k1)} "
               "net triangles")
     return TriangleBound(lb, k0, k1, reason)
+
+
+def area_obstruction(boundary: Any) -> str | None:
+    """Why the exact area proves that ``boundary`` has no tiling, or None (module docstring).
+
+    Parameters
+    ----------
+    boundary : Boundary
+        With ``twice_area() -> (p, q)`` (exact, ``p + q sqrt3``) and ``dirs`` / ``holes``.
+
+    Returns
+    -------
+    str or None
+        A sentence with the evidence; None when the area allows a tiling (necessary only).
+    """
+    p, q = boundary.twice_area()
+    lb = triangle_lower_bound(boundary).value
+    if p < 0 or p % 4:
+        return (f"the exact area's rational part p = {p} (twice the area is p + q*sqrt3) is not "
+                "8 n_90 + 4 n_30 >= 0 for any tile counts")
+    if q < 2 * lb or (q // 2 - lb) % 2:
+        return (f"the exact area's irrational part q = {q} (twice the area is p + q*sqrt3) must "
+                f"be 4 n_60 + 2 n_tri with n_tri >= {lb} (zone balance), so no tiling exists")
+    return None
 
 
 @dataclass(frozen=True)

@@ -400,6 +400,7 @@ def fit_outline(
     balanced: bool = False,
     holes: Any = "auto",
     spread: bool = False,
+    tileable: bool = True,
 ) -> OutlineResult:
     """Approximate a closed outline by an admissible boundary; see the module docstring.
 
@@ -432,6 +433,11 @@ def fit_outline(
         (least squares) instead of placing them where they cost least (linear programme).
         With ``balanced=True`` this is often rhombus-tileable where the default is not, at
         up to about twice the deviation.
+    tileable : bool
+        Screen the fit with the exact area (``q < 2 * bound`` proves there is no tiling, see
+        :mod:`checker_cad.tiling.bounds`; a fit without slack for any 60 degree tile off the
+        0/90 degree lines is refused too) and refit up to three edges larger or smaller
+        (default True). The result keeps the first fit that passes.
 
     Returns
     -------
@@ -461,31 +467,38 @@ def fit_outline(
             raise BoundaryError(f"size must be at least 3 edges, got {size}")
         scale = 2.0 * n / perim
     origin = P[0].copy()
-    Q = (P - origin) * scale
     if perim * scale > 20000:
         raise BoundaryError(f"outline would need about {perim * scale / 2:.0f} edges; use a smaller size")
     t0 = time.perf_counter()
-    dirs, bal = _approximate_loop(Q, corner_deg, balanced, what="the outline", spread=spread)
-    b = Boundary(tuple(dirs))
-    H, mean = _hausdorff(Q, b.vertices_xy(), 0.05)
-    hole_src = read_outline_holes(source) if isinstance(holes, str) and holes == "auto" else list(holes or [])
-    hole_objs = []
-    for i, hs in enumerate(hole_src):
-        Ph = read_outline(hs) if not isinstance(hs, np.ndarray) else np.asarray(hs, dtype=float)[:, :2]
-        if _signed_area(Ph) > 0:  # holes run clockwise
-            Ph = np.vstack([Ph[:1], Ph[1:][::-1]])
-        Qh = (Ph - origin) * scale
-        start = _nearest_lattice_point(Qh[0])
-        hd, hbal = _approximate_loop(Qh - to_xy(start), corner_deg, balanced, what=f"hole {i}",
-                                     spread=spread)
-        bal = bal and hbal
-        hole = Hole(tuple(int(c) for c in start), tuple(hd))
-        hole_objs.append(hole)
-        Hh, _ = _hausdorff(Qh, to_xy(hole.vertices4d()), 0.05)
-        H = max(H, Hh)
-    if hole_objs:
-        b = Boundary(b.dirs, tuple(hole_objs))  # checks the holes against the loop, exactly
-    msg = (f"{b.n_edges} half-edges{f' and {len(hole_objs)} holes' if hole_objs else ''}, "
+    n_edges = perim * scale / 2.0
+    first = chosen = None
+    last_err: BoundaryError | None = None
+    # exact-area screening (bounds.area_obstruction): a fit whose area no tile counts can
+    # produce is refitted a little larger or smaller, first the same size spread evenly
+    for k, (grow, spr, rational) in enumerate(_REFITS if tileable else _REFITS[:1]):
+        sc = scale * (1.0 + grow / max(n_edges, 1.0))
+        try:
+            fit = _fit_at(P, origin, sc, source, corner_deg, balanced, holes, spread or spr,
+                          rational)
+        except BoundaryError as err:
+            last_err = err
+            continue
+        why = _untileable(fit[0]) if tileable else None
+        first = first or (fit, sc, why)
+        if why is None:
+            chosen = (fit, sc, why)
+            if k:
+                log.info("outline: refitted %d times (exact area), %d half-edges", k, fit[0].n_edges)
+            break
+        log.info("outline: fit of %d half-edges rejected: %s", fit[0].n_edges, why)
+    chosen = chosen or first
+    if chosen is None:
+        assert last_err is not None
+        raise last_err
+    (b, H, mean, bal), scale, why = chosen
+    if why is not None:
+        log.warning("outline: no nearby size gives a tileable area (%s); the tiler will refuse it", why)
+    msg = (f"{b.n_edges} half-edges{f' and {len(b.holes)} holes' if b.holes else ''}, "
            f"Hausdorff distance {H / 2:.3f} edges ({H / scale:.4g} outline units)")
     if balanced and not bal:
         msg += ("; no balanced approximation (the outline has no opposite sides, like a "
@@ -496,9 +509,70 @@ def fit_outline(
                          time.perf_counter() - t0, True, msg, b.is_balanced())
 
 
-def _nearest_lattice_point(t: NDArray) -> NDArray[np.int64]:
-    """A lattice vertex (A + D, B + C even) near the point ``t``, preferring small B and D."""
-    B, D = np.meshgrid(np.arange(-3, 4), np.arange(-3, 4), indexing="ij")
+#: refits of :func:`fit_outline` when the exact area rules a tiling out: (edges added to the
+#: perimeter, spread corrections, holes start at a rational vertex B = D = 0). The last one
+#: walks along the 0/90 degree lines only: a union of 2x2 squares, tileable by construction
+_REFITS = ((0.0, False, False), (0.0, False, True), (0.0, True, True), (1.0, False, True),
+           (-1.0, False, True), (0.0, False, "square"))
+
+
+def _untileable(b: Boundary) -> str | None:
+    """Why ``b`` cannot be tiled (exact area), or None. A domain whose area leaves no room
+    for a 60 degree rhombus or a triangle beyond the bound is also refused unless it runs
+    along the 0/90 degree lines only (then 2x2 squares tile it)."""
+    from checker_cad.tiling.bounds import area_obstruction, triangle_lower_bound
+
+    why = area_obstruction(b)
+    if why is not None:
+        return why
+    _, q = b.twice_area()
+    d = np.concatenate([np.asarray(b.dirs)] + [np.asarray(h.dirs) for h in b.holes])
+    if q < 2 * triangle_lower_bound(b).value + 4 and (d % 3).any():
+        return f"the exact area's irrational part q = {q} leaves no slack for 60 degree tiles"
+    return None
+
+
+def _fit_at(P: NDArray, origin: NDArray, scale: float, source: Any, corner_deg: float,
+            balanced: bool, holes: Any, spread: bool, rational: bool = False
+            ) -> tuple[Boundary, float, float, bool]:
+    """One fit of :func:`fit_outline` at ``scale``: ``(boundary, Hausdorff, mean deviation,
+    balanced)`` in lattice units; ``rational``: holes start at a vertex with B = D = 0, or
+    ``"square"``: every loop runs along the 0/90 degree lines from such a vertex with even
+    A and C (the domain is a union of 2x2 squares)."""
+    Q = (P - origin) * scale
+    square = rational == "square"
+    dirs, bal = _approximate_loop(Q, corner_deg, balanced, what="the outline", spread=spread,
+                                  square=square)
+    b = Boundary(tuple(dirs))
+    H, mean = _hausdorff(Q, b.vertices_xy(), 0.05)
+    hole_src = read_outline_holes(source) if isinstance(holes, str) and holes == "auto" else list(holes or [])
+    hole_objs = []
+    for i, hs in enumerate(hole_src):
+        Ph = read_outline(hs) if not isinstance(hs, np.ndarray) else np.asarray(hs, dtype=float)[:, :2]
+        if _signed_area(Ph) > 0:  # holes run clockwise
+            Ph = np.vstack([Ph[:1], Ph[1:][::-1]])
+        Qh = (Ph - origin) * scale
+        start = _nearest_lattice_point(Qh[0], bool(rational))
+        if square:
+            start = 2 * np.round(to_xy(start) / 2.0).astype(np.int64)[[0, 0, 1, 1]] * [1, 0, 1, 0]
+        hd, hbal = _approximate_loop(Qh - to_xy(start), corner_deg, balanced, what=f"hole {i}",
+                                     spread=spread, square=square)
+        bal = bal and hbal
+        hole = Hole(tuple(int(c) for c in start), tuple(hd))
+        hole_objs.append(hole)
+        Hh, _ = _hausdorff(Qh, to_xy(hole.vertices4d()), 0.05)
+        H = max(H, Hh)
+    if hole_objs:
+        b = Boundary(b.dirs, tuple(hole_objs))  # checks the holes against the loop, exactly
+    return b, H, mean, bal
+
+
+def _nearest_lattice_point(t: NDArray, rational: bool = False) -> NDArray[np.int64]:
+    """A lattice vertex (A + D, B + C even) near the point ``t``, preferring small B and D
+    (``rational``: B = D = 0, so that a loop along the 0/90 degree lines needs no
+    irrational correction edges)."""
+    r = np.arange(0, 1) if rational else np.arange(-3, 4)
+    B, D = np.meshgrid(r, r, indexing="ij")
     B, D = B.reshape(-1), D.reshape(-1)
     A = 2 * np.round((t[0] - SQRT3 * B - D) / 2.0).astype(np.int64) + D  # A = D (mod 2)
     C = 2 * np.round((t[1] - SQRT3 * D - B) / 2.0).astype(np.int64) + B  # C = B (mod 2)
@@ -509,13 +583,29 @@ def _nearest_lattice_point(t: NDArray) -> NDArray[np.int64]:
 
 
 def _approximate_loop(Q: NDArray, corner_deg: float, balanced: bool, *, what: str,
-                      spread: bool = False) -> tuple[list[int], bool]:
-    """Directions of a closed lattice walk from the origin following the closed polyline Q.
+                      spread: bool = False, square: bool = False) -> tuple[list[int], bool]:
+    """Directions of a closed lattice walk from the origin following the closed polyline Q
+    (``square``: along the 0/90 degree lines only).
 
     Returns ``(dirs, balanced_used)``; raises BoundaryError when every attempt fails.
     """
     q = _chunk_points(Q, corner_deg, 2.0)
     w = np.roll(q, -1, axis=0) - q
+    if square:
+        phi = np.degrees(np.arctan2(w[:, 1], w[:, 0])) % 360.0
+        k = np.floor(phi / 90.0 + 1e-7).astype(np.int64)
+        cand = (3 * np.stack([k, k, k + 1, k + 1], axis=1)) % 12
+        for r_e, r_c in ((2.5, 6.0), (3.5, 12.0)):
+            dirs = _dp_walk(q, cand, r_e=r_e, r_c=r_c, step_cost=0.2, space="exact")
+            if dirs is None:
+                continue
+            dirs = _cancel_backtracks(dirs)
+            try:
+                validate_loop(dirs, orientation="ccw" if _signed_area(Q) > 0 else "cw", what=what)
+            except BoundaryError:
+                continue
+            return dirs, False
+        raise BoundaryError(f"could not approximate {what} along the 0/90 degree lines")
     last = "no exactly closing walk inside the search corridor"
     orientation = "ccw" if _signed_area(Q) > 0 else "cw"
     # (balanced, narrow candidates, corridor r_e, conjugate window r_c)
