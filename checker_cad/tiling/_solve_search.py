@@ -83,7 +83,8 @@ def _global_solve(prob, params, bans, seed, t0, hint, fixed, on_solution, *, fir
         left = max(0.1, params.time_limit - (time.perf_counter() - t0))
         sol = solve_model(tm, time_limit=left, seed=seed, workers=params.workers,
                           fixed_search=fixed, log_search=params.log_search,
-                          on_solution=on_solution, first_only=first_only)
+                          on_solution=on_solution, first_only=first_only,
+                          deterministic_time=params.deterministic_time)
         if sol.status == "INFEASIBLE":
             raise TilingInfeasibleError(
                 f"the domain ({len(prob.boundary.dirs)} boundary edges, {len(prob.boundary.holes)} holes) "
@@ -203,7 +204,7 @@ def _first_tiling(run: _Run, bans, seed: int) -> NDArray[np.int64] | None:
     from checker_cad.tiling.front import front_tiling
 
     run.report("first tiling")
-    run.tried.append("the greedy first tiling with repair")
+    run.tried.append("the first tiling (greedy cover, then the window sweep)")
     budget = run.deadline - 0.15 * run.params.time_limit  # keep time for the improvement
     ids, fs = front_tiling(pl, deadline=budget, off=prob.forbid, seed=seed)
     if fs.reason == "infeasible":

@@ -28,6 +28,10 @@ proof that the domain has no tiling with these placements. So the sweep always e
 a complete exact cover when one exists, the time allowing; on the outlines above it needs
 no backtracking at all in most windows.
 
+Before the sweep, a greedy exact cover (:mod:`checker_cad.tiling._front_greedy`) gets a
+small budget: on lattice-aligned domains it fills everything in seconds, squares first; on
+curved outlines it stalls early and the sweep starts afresh.
+
 Triangles are allowed, so windows rarely fail; the first tiling is then improved by the
 global CP-SAT search (as a complete hint) and by LNS (:mod:`checker_cad.tiling.model_lns`),
 which only ever accept better complete tilings. Every window runs on one worker with a
@@ -61,8 +65,10 @@ class FrontStats:
 
     Attributes
     ----------
+    greedy_tiles : int
+        Tiles of the greedy pass (all of them when it completed the cover).
     windows : int
-        CP-SAT window solves (successful and failed).
+        CP-SAT window solves of the sweep (successful and failed).
     backtracks : int
         Windows that failed and freed committed tiles.
     max_window : int
@@ -75,6 +81,7 @@ class FrontStats:
         ``"time limit"``.
     """
 
+    greedy_tiles: int = 0
     windows: int = 0
     backtracks: int = 0
     max_window: int = 0
@@ -98,12 +105,16 @@ class SweepParams:
         Height below a failed window whose committed tiles are freed (first failure).
     det_per_placement : float
         CP-SAT deterministic time per candidate placement of a window (plus 0.2).
+    greedy : bool
+        First try the greedy cover of :mod:`checker_cad.tiling._front_greedy` (seconds on
+        lattice-aligned domains, where the sweep needs more); the sweep runs when it stalls.
     """
 
     window_points: int = 40
     lookahead: float = 4.0
     back: float = 4.0
     det_per_placement: float = 2e-4
+    greedy: bool = True
 
 
 class _Sweep:
@@ -241,7 +252,7 @@ def _solve_window(cand: NDArray[np.int64], owner: NDArray[np.int64], rows: NDArr
             proto.constraints.add().at_most_one.literals.extend(lists[a:b])
     # decisions bottom-up, then left to right, rhombi before triangles at the same corner: a
     # depth-first fill with CP-SAT's propagation and clause learning, stopped at its first cover
-    order = np.lexsort((tri, key[:, 1], key[:, 0]))
+    order = np.lexsort((key[:, 2], key[:, 1], key[:, 0]))
     ds = proto.search_strategy.add()
     ds.variables.extend(order.tolist())
     ds.variable_selection_strategy = cp_model.CHOOSE_FIRST
@@ -303,7 +314,21 @@ def front_tiling(
         fs.reason = "4D placements"
         return None, fs
     sp = params or SweepParams()
-    S = _Sweep(pl, off if off is not None else np.zeros(0, np.int64), seed, sp)
+    off = off if off is not None else np.zeros(0, np.int64)
+    if sp.greedy:
+        from checker_cad.tiling._front_greedy import GreedyCover
+
+        G = GreedyCover(pl, off, seed)
+        done, ids = G.run(deadline, pl.n_points // 40 + 20)
+        fs.greedy_tiles = int(len(ids))
+        if done:
+            fs.seconds = time.perf_counter() - t0
+            fs.triangles = int(pl.is_triangle[ids].sum())
+            log.info("first tiling: greedy, %d tiles, %d triangles, %.2f s", len(ids), fs.triangles,
+                     fs.seconds)
+            return ids, fs
+        log.info("first tiling: the greedy cover stalled after %d tiles; sweeping", len(ids))
+    S = _Sweep(pl, off, seed, sp)
     scale, fails, hold = 1.0, 0, -np.inf
     y_top = float(S.row_y[S.need].max()) if S.need.any() else 0.0
     while True:

@@ -79,6 +79,9 @@ class TilingParams:
         Tiles freed per LNS step.
     lns_step : float
         Seconds per LNS sub-solve.
+    deterministic_time : float or None
+        CP-SAT ``max_deterministic_time`` of every global solve (None: wall clock only). With
+        ``workers=1`` such a solve does the same search on any machine load (tests).
     """
 
     time_limit: float = 60.0
@@ -93,6 +96,7 @@ class TilingParams:
     lns_threshold: int = 20000
     lns_window: int = 25
     lns_step: float = 0.3
+    deterministic_time: float | None = None
 
 
 @dataclass
@@ -449,6 +453,7 @@ def solve_model(
     log_search: bool = False,
     on_solution: Callable[[float, float], None] | None = None,
     first_only: bool = False,
+    deterministic_time: float | None = None,
 ) -> ModelSolution:
     """Solve a :class:`TilingModel` with CP-SAT; statuses are compared by name.
 
@@ -470,6 +475,8 @@ def solve_model(
         prm.search_branching = cp_model.FIXED_SEARCH
     if first_only:
         prm.stop_after_first_solution = True
+    if deterministic_time is not None:
+        prm.max_deterministic_time = float(deterministic_time)
 
     t0 = time.perf_counter()
     first: list[float] = []

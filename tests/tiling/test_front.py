@@ -114,15 +114,20 @@ def test_complete_exact_cover_and_bound(name):
     assert r.stats.triangles == sum(1 for k in r.kinds if k == "triangle")
 
 
-def test_front_tiling_alone_is_complete():
+@pytest.mark.parametrize("name", ["facade-1", "blob-hole-6x4", "letter-40"])
+def test_front_tiling_alone_is_complete(name):
+    """The sweep alone, bounded by its window count (deterministic: one CP-SAT worker and a
+    deterministic limit per window), ends in a complete exact cover, the same one twice."""
     from checker_cad.tiling.placements import enumerate_placements
     from checker_cad.tiling.front import front_tiling
     import time
 
-    b = facade(1)
+    b = CASES[name]()
     pl = enumerate_placements(b, triangles=True)
-    ids, fs = front_tiling(pl, deadline=time.perf_counter() + 30)
-    assert ids is not None and fs.reason == ""
+    ids, fs = front_tiling(pl, deadline=time.perf_counter() + 600, max_windows=200)
+    assert ids is not None and fs.reason == "" and fs.windows <= 200
+    again, _ = front_tiling(pl, deadline=time.perf_counter() + 600, max_windows=200)
+    assert np.array_equal(np.sort(ids), np.sort(again))
     # every needed slice row covered exactly once by the chosen placements
     sel = np.zeros(pl.n_placements, bool)
     sel[ids] = True
@@ -160,3 +165,45 @@ def test_huge_shape_refused_before_enumeration():
     assert err.value.estimate.placements > 1_000_000 and 0 < err.value.scale < 1
     assert "placements" in str(err.value) and "GiB" in str(err.value)
     check_size(shape_boundary("12gon:4"), triangles=True, memory=4 * 2**30)  # fits: no error
+
+
+def _notched_square() -> Boundary:
+    """A 3 x 3 edge square whose bottom has a triangular notch (2, 10 replaces one 0)."""
+    return Boundary((0, 2, 10, 0) + (3,) * 3 + (6,) * 3 + (9,) * 3)
+
+
+def test_exact_area_proves_no_tiling():
+    """Twice the area is p + q sqrt3 with q = 4 n_60 + 2 n_tri >= 0: the notched square has
+    q = -2, so no tiling exists, even with triangles; refused before any search."""
+    from checker_cad.errors import TilingInfeasibleError
+    from checker_cad.tiling.bounds import area_obstruction
+
+    b = _notched_square()
+    assert _twice_area(loop_vertices(b.dirs)[:-1]) == (72, -2)  # independent shoelace
+    assert "q = -2" in area_obstruction(b)
+    assert area_obstruction(Boundary((0,) * 3 + (3,) * 3 + (6,) * 3 + (9,) * 3)) is None
+    with pytest.raises(TilingInfeasibleError, match="exact area"):
+        tile(b, triangles=True, params=TilingParams(time_limit=20, workers=1))
+
+
+@pytest.mark.parametrize("name,size", [("letter", 80), ("facade", 80), ("facade", 120)])
+def test_outline_fits_pass_the_area_test(name, size):
+    """The shipped letter and facade outlines fit (before the refits) to loops whose exact area
+    rules out any tiling at these sizes; the fitter refits until the area allows one."""
+    from pathlib import Path
+
+    from checker_cad.tiling.bounds import area_obstruction
+    from checker_cad.tiling.outline import fit_outline
+
+    src = Path(__file__).resolve().parents[2] / "examples" / "data" / "outlines" / f"{name}.svg"
+    raw = fit_outline(src, size=size, tileable=False).boundary
+    fit = fit_outline(src, size=size)
+    assert area_obstruction(fit.boundary) is None
+    assert fit.hausdorff_edges < 2.0 and abs(fit.n_edges - size) <= size // 10 + 3
+    P = loop_vertices(fit.boundary.dirs)[:-1]
+    p, q = _twice_area(P)
+    for h in fit.boundary.holes:
+        hp, hq = _twice_area(loop_vertices(h.dirs, h.start)[:-1])
+        p, q = p + hp, q + hq
+    assert q >= 0 and p >= 0  # independently
+    assert area_obstruction(raw) is not None  # what the refits repaired

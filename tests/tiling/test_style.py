@@ -41,7 +41,9 @@ def test_parse_style():
 
 def test_smooth_beats_fractured_and_counts_agree():
     b = shape_boundary("12gon:2")
-    p = TilingParams(time_limit=4)
+    # one worker and a deterministic CP-SAT limit: the same search under any machine load (the
+    # wall-clock limit is only a safety net)
+    p = TilingParams(time_limit=60, workers=1, deterministic_time=3.0)
     s = tile(b, style="smooth", params=p)
     f = tile(b, style="fractured", params=p)
     base = tile(b)
