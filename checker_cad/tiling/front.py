@@ -251,8 +251,11 @@ def _solve_window(cand: NDArray[np.int64], owner: NDArray[np.int64], rows: NDArr
         elif b - a > 1:
             proto.constraints.add().at_most_one.literals.extend(lists[a:b])
     # decisions bottom-up, then left to right, rhombi before triangles at the same corner: a
-    # depth-first fill with CP-SAT's propagation and clause learning, stopped at its first cover
-    order = np.lexsort((key[:, 2], key[:, 1], key[:, 0]))
+    # depth-first fill with CP-SAT's propagation and clause learning, stopped at its first
+    # cover (measured: squares first, as in the greedy pass, costs 5x more conflicts on
+    # curved outlines; an integer "which candidate" per row with the fewest-candidates rule
+    # is 10x slower still)
+    order = np.lexsort((tri, key[:, 1], key[:, 0]))
     ds = proto.search_strategy.add()
     ds.variables.extend(order.tolist())
     ds.variable_selection_strategy = cp_model.CHOOSE_FIRST

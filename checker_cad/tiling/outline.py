@@ -519,7 +519,8 @@ _REFITS = ((0.0, False, False), (0.0, False, True), (0.0, True, True), (1.0, Fal
 def _untileable(b: Boundary) -> str | None:
     """Why ``b`` cannot be tiled (exact area), or None. A domain whose area leaves no room
     for a 60 degree rhombus or a triangle beyond the bound is also refused unless it runs
-    along the 0/90 degree lines only (then 2x2 squares tile it)."""
+    along the 0/90 degree lines only, its holes starting at even rational vertices (then 2x2
+    squares tile it)."""
     from checker_cad.tiling.bounds import area_obstruction, triangle_lower_bound
 
     why = area_obstruction(b)
@@ -527,7 +528,9 @@ def _untileable(b: Boundary) -> str | None:
         return why
     _, q = b.twice_area()
     d = np.concatenate([np.asarray(b.dirs)] + [np.asarray(h.dirs) for h in b.holes])
-    if q < 2 * triangle_lower_bound(b).value + 4 and (d % 3).any():
+    squares = not (d % 3).any() and all(
+        h.start[1] == h.start[3] == 0 and h.start[0] % 2 == h.start[2] % 2 == 0 for h in b.holes)
+    if q < 2 * triangle_lower_bound(b).value + 4 and not squares:
         return f"the exact area's irrational part q = {q} leaves no slack for 60 degree tiles"
     return None
 
