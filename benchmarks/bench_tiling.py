@@ -77,32 +77,47 @@ PAPER = {"Fig. 18(a)": "211 tiles, 5.9 s", "Fig. 17(c)": "180 tiles, 49.6 s",
 
 
 def outline_cases(quick: bool):
-    """Outlines drawn for issue 16 (non-zonogon, non-convex, with holes), first tiling in 10 s
-    and 30 s, next to the paper's Table 1 sizes."""
+    """Outlines for issue 16 (non-zonogon, non-convex, with holes) at several sizes, next to the
+    paper's Table 1 sizes: the shipped SVG outlines (curved blob with a hole, letter, facade
+    with three windows) fitted at 40 / 80 / 120 edges, and lattice facades up to 3,384 tiles."""
     sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
     from tests.tiling.test_front import blob_with_hole, facade, letter
-    from checker_cad.tiling.outline import outline_boundary
-    import numpy as np
+    from checker_cad.tiling.outline import fit_outline
 
-    t = np.linspace(0, 2 * np.pi, 200, endpoint=False)
-    r = 1 + 0.25 * np.cos(3 * t) + 0.1 * np.sin(5 * t)
-    blob = np.stack([r * np.cos(t), r * np.sin(t)], 1) * 100
+    svg = Path(__file__).resolve().parents[1] / "examples" / "data" / "outlines"
     p = lambda s: TilingParams(time_limit=s, workers=2)  # noqa: E731
+    tri = {"triangles": True}
     rows = [
-        ("letter F, outline 40, triangles", letter(40), {"triangles": True}, p(10)),
-        ("blob 6x4 with a hole, triangles", blob_with_hole(6, 4), {"triangles": True}, p(10)),
-        ("facade 14x8, 3 windows, triangles", facade(1), {"triangles": True}, p(10)),
-        ("facade 28x16, 3 windows (~Fig. 18(a) size x2)", facade(2), {"triangles": True}, p(10)),
-        ("blob outline 40 (~Fig. 17(c) size), triangles", outline_boundary(blob, size=40), {"triangles": True}, p(30)),
+        ("letter F, outline 40, triangles", letter(40), tri, p(10)),
+        ("blob 6x4 with a hole, triangles", blob_with_hole(6, 4), tri, p(10)),
+        ("facade 14x8, 3 windows, triangles", facade(1), tri, p(10)),
+        ("facade 28x16, 3 windows (~Fig. 18(a) size)", facade(2), tri, p(10)),
     ]
+    sizes = (40, 80) if quick else (40, 80, 120)
+    for name in ("blob_hole", "letter", "facade"):
+        for n in sizes:
+            try:
+                b = fit_outline(svg / f"{name}.svg", size=n).boundary
+            except TilingError as err:
+                print(f"({name}.svg at {n} edges skipped: {err})")
+                continue
+            rows.append((f"{name}.svg, outline {n}, triangles", b, tri, p(10 if n <= 40 else 30)))
     if not quick:
         rows += [
-            ("facade 42x24, 3 windows (~Fig. 21(b) size)", facade(3), {"triangles": True}, p(30)),
-            ("blob outline 80 (~500 tiles), triangles", outline_boundary(blob, size=80), {"triangles": True}, p(30)),
-            ("blob outline 120 (~1,000 tiles), triangles", outline_boundary(blob, size=120), {"triangles": True}, p(30)),
-            ("blob 10x7 with a hole, triangles", blob_with_hole(10, 7), {"triangles": True}, p(30)),
+            ("facade 42x24, 3 windows (~Fig. 21(b) size)", facade(3), tri, p(30)),
+            ("facade 84x48, 3 windows (3,000+ tiles)", facade(6), tri, p(30)),
+            ("blob 10x7 with a hole, triangles", blob_with_hole(10, 7), tri, p(30)),
         ]
     return rows
+
+
+def paper_column(name: str, tiles) -> str:
+    """The paper's Table 1 row nearest in size to an outline row (Gurobi, 16 cores)."""
+    if not isinstance(tiles, int) or "outline" not in name and "facade" not in name and "blob" not in name:
+        return ""
+    ref = min(((k, int(v.split()[0].replace(",", ""))) for k, v in PAPER.items()),
+              key=lambda kv: abs(kv[1] - tiles))
+    return f"{ref[0]}: {PAPER[ref[0]]}" if abs(ref[1] - tiles) <= 0.35 * ref[1] else ""
 
 
 def main(argv=None) -> int:
@@ -111,7 +126,8 @@ def main(argv=None) -> int:
     ap.add_argument("--markdown", action="store_true", help="print a Markdown table")
     ap.add_argument("--only", default=None, help="run only the cases whose name contains this")
     args = ap.parse_args(argv)
-    head = ["case", "space", "placements", "tiles", "triangles", "bound", "status", "method", "smooth", "time s"]
+    head = ["case", "space", "placements", "tiles", "triangles", "bound", "status", "method", "smooth",
+            "time s", "paper, Table 1"]
     out = []
     for name, b, kw, params in cases(args.quick):
         if args.only and args.only not in name:
@@ -124,8 +140,9 @@ def main(argv=None) -> int:
             row = [name, s.space, s.placements, s.tiles, s.triangles, s.lower_bound,
                    s.status + ("" if ok else " BAD COVER") + (" proven" if s.proven else ""),
                    s.method, s.smooth_pairs, f"{time.perf_counter() - t:.2f}"]
+            row.append(paper_column(name, s.tiles))
         except TilingError as err:
-            row = [name, "", "", "", "", "", type(err).__name__, "", "", f"{time.perf_counter() - t:.2f}"]
+            row = [name, "", "", "", "", "", type(err).__name__, "", "", f"{time.perf_counter() - t:.2f}", ""]
         out.append(row)
         if args.markdown:
             if len(out) == 1:
@@ -133,7 +150,7 @@ def main(argv=None) -> int:
                 print("|" + "---|" * len(head))
             print("| " + " | ".join(str(x) for x in row) + " |", flush=True)
         else:
-            print("  ".join(f"{x!s:>{w}}" for x, w in zip(row, (44, 3, 7, 5, 4, 4, 16, 17, 6, 7))), flush=True)
+            print("  ".join(f"{x!s:>{w}}" for x, w in zip(row, (44, 3, 7, 5, 4, 4, 16, 17, 6, 7, 1))), flush=True)
     return 0
 
 

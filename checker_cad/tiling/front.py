@@ -322,7 +322,8 @@ def front_tiling(
         from checker_cad.tiling._front_greedy import GreedyCover
 
         G = GreedyCover(pl, off, seed)
-        done, ids = G.run(deadline, pl.n_points // 40 + 20)
+        # a quarter of the time at most: on curved outlines the sweep needs the rest
+        done, ids = G.run(t0 + 0.25 * (deadline - t0), pl.n_points // 40 + 20)
         fs.greedy_tiles = int(len(ids))
         if done:
             fs.seconds = time.perf_counter() - t0
