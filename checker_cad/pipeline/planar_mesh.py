@@ -25,6 +25,7 @@ import numpy as np
 from checker_cad.pipeline.optimising import (FLAT_FACE, ORTH_TARGET, OptimizerOptions,
                                              _run_within_tolerance, special_white_planarity)
 from checker_cad.pipeline.retry import DRIFT_LIMIT, Attempts, LadderOutcome, drift
+from checker_cad.solve.report import DRIFT_WARNING_REL_BBOX
 
 __all__ = ["finish_planar"]
 
@@ -192,6 +193,7 @@ def _orthogonality_first(res: Any, mesh: Any, kw: dict[str, Any], info: dict[str
     width = 0.8 * DRIFT_LIMIT * bbox
     band = TrackedReference(proj, band=max(here, width) if info.get("free_shape") else width)
     steps, best = 0, None
+    origin = "the best planar state"
     w0 = float(kw.get("planar", 1.0))
     start = cur
     # E_plan fading out in the dead band, then pure hard-term steps once nearly orthogonal
@@ -215,6 +217,20 @@ def _orthogonality_first(res: Any, mesh: Any, kw: dict[str, Any], info: dict[str
             best = pol
         if best.max_abs_cos <= ORTH_TARGET:
             break
+    if best is None or best.max_abs_cos > ORTH_TARGET:
+        # the best planar state can be a trap for E_orth (a shared mesh: 0.55 after 175
+        # steps): the non-planar route from the input, as the ladder's last rung
+        before = best
+        best, steps = _orthogonal_from_input(mesh, orth_kw, band, best, steps)
+        origin = "the input (E_orth stalled from the best planar state)" if best is not before else origin
+        if best is not None and ORTH_TARGET < best.max_abs_cos <= POLISH_FROM:
+            kwi, extra = runs[-1]  # the pure hard-term steps
+            try:
+                pol = optimize(best.mesh, **extra, **kwi)
+                steps += int(pol.iterations)
+                best = pol if pol.max_abs_cos < best.max_abs_cos else best
+            except Exception as err:  # noqa: BLE001 - a polish must never lose the result
+                log.info("orthogonality polish failed (%s)", err)
     if best is None or not best.max_abs_cos < res.max_abs_cos:
         return res
     terms = term_keywords()
@@ -222,24 +238,49 @@ def _orthogonality_first(res: Any, mesh: Any, kw: dict[str, Any], info: dict[str
     info["orthogonality_first"] = {"steps": steps, "max_abs_cos_before": float(res.max_abs_cos),
                                    "max_planarity_before": float(res.max_planarity),
                                    "max_abs_cos": float(m.max_abs_cos),
-                                   "max_planarity": float(m.max_planarity)}
+                                   "max_planarity": float(m.max_planarity), "from": origin}
     msg = (f"orthogonal diagonals first: max |cos| {res.max_abs_cos:.2e} -> {m.max_abs_cos:.2e} "
-           f"by {steps} E_orth steps from the best planar state; white-face planarity "
+           f"by {steps} E_orth steps from {origin}; white-face planarity "
            f"{res.max_planarity:.2e} -> {m.max_planarity:.2e} x mean edge, not reached because: "
            f"{res.message}")
     from checker_cad.solve.projector import TriangleMeshProjector
 
     surf = TriangleMeshProjector(mesh.V, mesh.F).max_distance(m.V)
     bbox = float(np.linalg.norm(mesh.V.max(axis=0) - mesh.V.min(axis=0)))
+    rel = surf / bbox if bbox else 0.0
+    warnings = [w for w in res.extra.get("warnings", [])
+                if rel > DRIFT_WARNING_REL_BBOX or not w.startswith("the optimised mesh drifted")]
     extra = {**res.extra, **{k: v for k, v in m.extra.items() if k in _MEASURED},
-             "max_surface_distance": surf,
-             "max_surface_distance_rel_bbox": surf / bbox if bbox else 0.0,
+             "max_surface_distance": surf, "warnings": warnings,
+             "max_surface_distance_rel_bbox": rel,
              "max_displacement": float(np.linalg.norm(m.V - mesh.V, axis=1).max()),
              "measured_by": "solve.measure with E_plan"}
     return dataclasses.replace(m, status=m.status if m.success else -4, success=m.success,
                                message=m.message if m.success else msg,
                                iterations=int(res.iterations) + steps, history=res.history,
                                max_abs_cos_initial=res.max_abs_cos_initial, extra=extra)
+
+
+#: steps of the E_orth run from the input when the polish from the planar state is stuck
+FROM_INPUT_STEPS = 400
+
+
+def _orthogonal_from_input(mesh: Any, orth_kw: dict[str, Any], band: Any, best: Any,
+                           steps: int) -> tuple[Any, int]:
+    """E_orth from the input mesh with the Laplacian-preconditioned method and a constant pull
+    into the dead band round the input surface; returns the better of it and ``best``, and the
+    steps taken so far."""
+    from checker_cad.solve import optimize
+
+    kw = {k: v for k, v in orth_kw.items() if k != "method"}
+    try:
+        pol = optimize(mesh, **kw, method="sobolev", reference=band, close=1.0, decay=1.0,
+                       max_iter=FROM_INPUT_STEPS)
+    except Exception as err:  # noqa: BLE001 - a polish must never lose the result
+        log.info("orthogonality from the input failed (%s)", err)
+        return best, steps
+    steps += int(pol.iterations)
+    return (pol if best is None or pol.max_abs_cos < best.max_abs_cos else best), steps
 
 
 def _record(res: Any) -> dict[str, Any]:

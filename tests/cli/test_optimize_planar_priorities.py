@@ -105,3 +105,27 @@ def test_planar_near_the_surface_keeps_orthogonality_and_says_why(wave, capsys):
     assert "--free-shape" in r["message"] and "planarity" in r["message"]
     text = capsys.readouterr().out
     assert "NOT flat" in text and "--free-shape" in text
+
+
+def test_a_planar_state_that_traps_e_orth_still_ends_orthogonal(tmp_path, capsys):
+    """A 24 x 24 wave grid sheared by 1.0 with 30 % jitter: E_orth from the best planar state
+    stalls there, so the polish starts again from the input (Laplacian-preconditioned, pulled
+    into the band round the input surface). Re-measured from control.obj: max |cos| <= 1e-10,
+    on the input surface within 1 % of the bbox, and the report says where the polish began."""
+    from checker_cad.mesh.primitives import jittered_grid
+    from checker_cad.solve.projector import TriangleMeshProjector
+
+    V0, F = jittered_grid(24, 0.3, seed=1, shear=1.0, curve="wave")
+    obj = tmp_path / "trap.obj"
+    obj.write_text("".join(f"v {a:.17g} {b:.17g} {c:.17g}\n" for a, b, c in V0)
+                   + "".join("f " + " ".join(str(k + 1) for k in q) + "\n" for q in F))
+    code = main(["optimize", str(obj), "--planar", "--out", str(tmp_path / "o"), "--no-progress"])
+    V = read_obj(tmp_path / "o" / "control.obj")
+    assert max_abs_cos(V, F) <= 1e-10
+    bbox = float(np.linalg.norm(np.ptp(V0, axis=0)))
+    assert TriangleMeshProjector(V0, F).max_distance(V) <= 0.01 * bbox
+    report = json.loads((tmp_path / "o" / "report.json").read_text())
+    first = report["planar_priorities"]["orthogonality_first"]
+    assert first["from"] in ("the best planar state",
+                             "the input (E_orth stalled from the best planar state)")
+    assert code == (0 if report["success"] else 1)
