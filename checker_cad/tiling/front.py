@@ -254,7 +254,8 @@ def _solve_window(cand: NDArray[np.int64], owner: NDArray[np.int64], rows: NDArr
     # depth-first fill with CP-SAT's propagation and clause learning, stopped at its first
     # cover (measured: squares first, as in the greedy pass, costs 5x more conflicts on
     # curved outlines; an integer "which candidate" per row with the fewest-candidates rule
-    # is 10x slower still)
+    # is 10x slower still; CP-SAT's other branchings and presolve change little: the cost
+    # grows like candidates^1.5, 0.12 deterministic s at 850 candidates, 0.48 at 2,300)
     order = np.lexsort((tri, key[:, 1], key[:, 0]))
     ds = proto.search_strategy.add()
     ds.variables.extend(order.tolist())

@@ -471,10 +471,37 @@ def fit_outline(
         raise BoundaryError(f"outline would need about {perim * scale / 2:.0f} edges; use a smaller size")
     t0 = time.perf_counter()
     n_edges = perim * scale / 2.0
+    (b, H, mean, bal), scale, why = _fit_screened(P, origin, scale, n_edges, source, corner_deg,
+                                                    balanced, holes, spread, tileable)
+    if why is not None:
+        log.warning("outline: no nearby size gives a tileable area (%s); the tiler will refuse it", why)
+    msg = (f"{b.n_edges} half-edges{f' and {len(b.holes)} holes' if b.holes else ''}, "
+           f"Hausdorff distance {H / 2:.3f} edges ({H / scale:.4g} outline units)")
+    if balanced and not bal:
+        msg += ("; no balanced approximation (the outline has no opposite sides, like a "
+                "triangle): a tiling will need triangles")
+        log.warning("outline: %s", msg)
+    log.info("outline: %s", msg)
+    return OutlineResult(b, scale, origin, H / scale, H / 2.0, mean / 2.0, b.n_edges,
+                         time.perf_counter() - t0, True, msg, b.is_balanced())
+
+
+#: refits of :func:`fit_outline` when the exact area rules a tiling out: (edges added to the
+#: perimeter, spread corrections, holes start at a rational vertex B = D = 0). The last one
+#: walks along the 0/90 degree lines only: a union of 2x2 squares, tileable by construction
+_REFITS = ((0.0, False, False), (0.0, False, True), (0.0, True, True), (1.0, False, True),
+           (-1.0, False, True), (0.0, False, "square"))
+
+
+def _fit_screened(P: NDArray, origin: NDArray, scale: float, n_edges: float, source: Any,
+                  corner_deg: float, balanced: bool, holes: Any, spread: bool, tileable: bool
+                  ) -> tuple[tuple[Boundary, float, float, bool], float, str | None]:
+    """The fits of :data:`_REFITS` until one passes :func:`_untileable` (else the first):
+    ``((boundary, Hausdorff, mean deviation, balanced), scale, why rejected or None)``."""
     first = chosen = None
     last_err: BoundaryError | None = None
     # exact-area screening (bounds.area_obstruction): a fit whose area no tile counts can
-    # produce is refitted a little larger or smaller, first the same size spread evenly
+    # produce is refitted: holes from rational vertices, corrections spread, +-1 edge, staircase
     for k, (grow, spr, rational) in enumerate(_REFITS if tileable else _REFITS[:1]):
         sc = scale * (1.0 + grow / max(n_edges, 1.0))
         try:
@@ -495,25 +522,7 @@ def fit_outline(
     if chosen is None:
         assert last_err is not None
         raise last_err
-    (b, H, mean, bal), scale, why = chosen
-    if why is not None:
-        log.warning("outline: no nearby size gives a tileable area (%s); the tiler will refuse it", why)
-    msg = (f"{b.n_edges} half-edges{f' and {len(b.holes)} holes' if b.holes else ''}, "
-           f"Hausdorff distance {H / 2:.3f} edges ({H / scale:.4g} outline units)")
-    if balanced and not bal:
-        msg += ("; no balanced approximation (the outline has no opposite sides, like a "
-                "triangle): a tiling will need triangles")
-        log.warning("outline: %s", msg)
-    log.info("outline: %s", msg)
-    return OutlineResult(b, scale, origin, H / scale, H / 2.0, mean / 2.0, b.n_edges,
-                         time.perf_counter() - t0, True, msg, b.is_balanced())
-
-
-#: refits of :func:`fit_outline` when the exact area rules a tiling out: (edges added to the
-#: perimeter, spread corrections, holes start at a rational vertex B = D = 0). The last one
-#: walks along the 0/90 degree lines only: a union of 2x2 squares, tileable by construction
-_REFITS = ((0.0, False, False), (0.0, False, True), (0.0, True, True), (1.0, False, True),
-           (-1.0, False, True), (0.0, False, "square"))
+    return chosen
 
 
 def _untileable(b: Boundary) -> str | None:
