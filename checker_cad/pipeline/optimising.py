@@ -328,7 +328,9 @@ def _setup(control: ControlMesh, planar: bool | float, ratio: Any, fix_boundary:
     kw.setdefault("decay", 0.6)
     reference = proj.reference_for(bmask, mesh.V) if isinstance(proj, SurfaceProjector) else proj
     on_curve = getattr(reference, "on_curve", None)
-    if on_curve is not None and len(on_curve) == mesh.n_vertices:
+    if on_curve is not None and len(on_curve) != mesh.n_vertices:
+        on_curve = None  # a shape without boundary / feature curves (a closed mesh): none
+    if on_curve is not None:
         # vertices on sharp feature edges inside the mesh (a cylinder's rims, a box's edges)
         # have no hard sliding constraint: they keep their place, the others move around them
         sharp = on_curve & ~bmask

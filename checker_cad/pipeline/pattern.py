@@ -8,7 +8,12 @@ import numpy as np
 
 from checker_cad.projection import BrepSurfaceProjector
 
-__all__ = ["make_pattern"]
+__all__ = ["MIN_NORMAL_AGREEMENT", "make_pattern"]
+
+#: a surface normal at a pattern vertex whose cosine with the pattern's own vertex normal is
+#: below this (more than about 78 degrees apart, or pointing the other way) is not used for
+#: the panels: the pattern's normal is (the surface folds or is degenerate there)
+MIN_NORMAL_AGREEMENT = 0.2
 
 
 # ---------------------------------------------------------------------------- stage 3
@@ -42,9 +47,15 @@ def make_pattern(mesh: Any, *, lam: float = 0.5, projector: Any = None) -> tuple
         _, normals = projector(pattern.vertices)
         # keep the pattern's orientation where the surface normal is ambiguous
         vn = _pattern_vertex_normals(mesh, pattern)
-        flip = np.einsum("ij,ij->i", normals, vn) < 0
-        if flip.mean() > 0.5:
-            normals = -normals
+        agree = np.einsum("ij,ij->i", normals, vn)
+        if np.mean(agree < 0) > 0.5:
+            normals, agree = -normals, -agree
+        # where the surface folds or its normal is undefined (a B-spline corner with collinear
+        # control points) its normal may point the other way: the pattern's own is used there
+        off = agree < MIN_NORMAL_AGREEMENT
+        if np.any(off):
+            normals = np.array(normals, dtype=np.float64)
+            normals[off] = vn[off]
     else:
         normals = _pattern_vertex_normals(mesh, pattern)
     return pattern, metrics, np.asarray(normals, dtype=np.float64)
