@@ -32,6 +32,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from checker_cad.errors import ExportError
+from checker_cad.fabrication.degenerate import clean_faces
 
 __all__ = ["mitre_panels", "make_panels", "joint_planes", "corner_mismatch", "OFFSET_LEVELS",
            "ALIGN_OF_OFFSET"]
@@ -247,6 +248,16 @@ def corner_mismatch(panels: list[Any]) -> float:
     return worst
 
 
+def _renumbered(panels: list[Any], cleanup: Any) -> list[Any]:
+    """The panels of a cleaned pattern with the input pattern's ids (black first, white
+    after; dropped faces leave gaps in the numbering)."""
+    import dataclasses
+
+    n_black = len(cleanup.black_ids)
+    return [dataclasses.replace(p, id=cleanup.panel_id(p.id < n_black, p.id if p.id < n_black
+                                                       else p.id - n_black)) for p in panels]
+
+
 def make_panels(pattern: Any, normals: NDArray[np.float64], thickness: float, *,
                 joint: Literal["gap", "mitre"] = "gap", offset: str | None = None,
                 gap: float | None = None, extrusion: str = "auto", align: str = "bottom",
@@ -279,18 +290,27 @@ def make_panels(pattern: Any, normals: NDArray[np.float64], thickness: float, *,
         raise ParameterError(f"joint must be 'gap' or 'mitre', got {joint!r}")
     if offset is not None and offset not in OFFSET_LEVELS:
         raise ParameterError(f"offset must be one of {', '.join(OFFSET_LEVELS)}, got {offset!r}")
+    if joint == "mitre" and gap is not None:
+        raise ParameterError("mitred panels meet without a joint gap: drop --gap")
+    # degenerate faces (collinear / coincident corners, no or folded area) are cleaned first
+    cleanup = clean_faces(pattern, normals)
     if joint == "mitre":
-        if gap is not None:
-            raise ParameterError("mitred panels meet without a joint gap: drop --gap")
-        panels = mitre_panels(pattern, normals, thickness, offset=offset or "outside",
+        panels = mitre_panels(cleanup.pattern, normals, thickness, offset=offset or "outside",
                               progress=progress)
     else:
         if offset is not None:
             align = ALIGN_OF_OFFSET[offset]
-        panels = thicken_pattern(pattern, normals, thickness, gap=gap, extrusion=extrusion,
-                                 align=align, progress=progress)
+        panels = thicken_pattern(cleanup.pattern, normals, thickness, gap=gap,
+                                 extrusion=extrusion, align=align, progress=progress)
+    if cleanup.changed:
+        panels = _renumbered(panels, cleanup)
+        log.warning("%d degenerate pattern face(s) left out of the kit (panel ids %s); %d "
+                    "simplified (collinear corners removed)", len(cleanup.dropped),
+                    ", ".join(str(d["id"]) for d in cleanup.dropped[:12]) or "none",
+                    len(cleanup.simplified))
     info: dict[str, Any] = {"joint": joint, "offset": offset or {
-        "bottom": "outside", "top": "inside", "center": "centred"}.get(align, align)}
+        "bottom": "outside", "top": "inside", "center": "centred"}.get(align, align),
+        "degenerate": cleanup.to_json()}
     if clash_check:
         info["clash"] = check_clashes(panels).to_json()
     if joint == "mitre":

@@ -101,6 +101,7 @@ def write_kit(
     preview: bool = False,
     control: Any = None,
     title: str | None = None,
+    subtitle: str | None = None,
     density: float | None = None,
     run_id: str | None = None,
     formats: Collection[str] | None = None,
@@ -144,6 +145,8 @@ def write_kit(
         Control mesh drawn thinly in the preview.
     title : str, optional
         Preview title.
+    subtitle : str, optional
+        Preview subtitle (default: the face counts).
     density : float, optional
         Mass per cubed length unit: the BOM's ``mass`` column.
     run_id : str, optional
@@ -177,7 +180,7 @@ def write_kit(
 
     args = dict(gap=gap, extrusion=extrusion, align=align, units=units, step=step, stl=stl,
                 step_names=step_names, preview=preview, control=control, title=title,
-                density=density, run_id=run_id, formats=formats, options=options, extra=extra,
+                subtitle=subtitle, density=density, run_id=run_id, formats=formats, options=options, extra=extra,
                 extra_files=extra_files, progress=progress)
     _check_values(thickness, gap, density)
     if isinstance(out_dir, RunFolder):
@@ -205,7 +208,7 @@ def _check_values(thickness: float, gap: float | None, density: float | None) ->
 def _write_into(folder: Path, pattern: Any, normals: Any, thickness: float, metrics: Any, *,
                 gap: float | None, extrusion: str, align: str, units: str, step: bool,
                 stl: bool, step_names: bool, preview: bool, control: Any, title: str | None,
-                density: float | None, run_id: str | None, formats: Collection[str] | None,
+                subtitle: str | None, density: float | None, run_id: str | None, formats: Collection[str] | None,
                 options: Mapping[str, Any] | None, extra: Mapping[str, Any] | None,
                 extra_files: Mapping[str, str] | None, progress: Progress | None
                 ) -> KitResult:
@@ -238,7 +241,7 @@ def _write_into(folder: Path, pattern: Any, normals: Any, thickness: float, metr
     used_gap = max(float(p.gap) for p in panels) if panels else float(gap or 0.0)
     opts: dict[str, Any] = {"step": step, "stl": stl, "step_names": step_names,
                             "preview": preview, "control": control, "title": title,
-                            "density": density, **dict(options or {})}
+                            "subtitle": subtitle, "density": density, **dict(options or {})}
     # the exporters' own options (scalars) go under "options", away from the manifest's keys
     extra_opts = {k: v for k, v in (options or {}).items()
                   if isinstance(v, (str, int, float, bool, type(None)))}

@@ -24,7 +24,8 @@ class KitContext:
     normals : (p, 3) float64
         Unit normal at every pattern vertex.
     panels : list of Panel
-        The thickened panels; ``panels[i].id == i``, blacks first.
+        The thickened panels, blacks first; ``id`` is the pattern face's panel id (black
+        ``0 .. m - 1``, then white), with gaps where a degenerate face was left out.
     units : str
         Length unit of every coordinate (recorded in the manifest).
     thickness, gap : float

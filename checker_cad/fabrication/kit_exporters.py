@@ -138,7 +138,7 @@ class PreviewExporter(KitExporter):
         from checker_cad.render import render_preview
 
         render_preview(path, ctx.pattern, control=ctx.option("control"),
-                       title=ctx.option("title"))
+                       title=ctx.option("title"), subtitle=ctx.option("subtitle"))
         return None
 
 

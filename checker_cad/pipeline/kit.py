@@ -62,18 +62,24 @@ class KitOutcome:
     kit : KitResult
     extrusion : str
         ``"auto"`` (plate prisms) or ``"vertex"`` (along the surface normals, the fallback).
+    thickness_reduced_from : float or None
+        The default thickness when it was too thick for the pattern (its panels would turn
+        over) and the kit was made thinner (``kit.panels[0].thickness``); None otherwise.
     """
 
     kit: Any
     extrusion: str
+    thickness_reduced_from: float | None = None
 
 
 def write_kit_with_fallback(out: Any, result: Any, thickness: float, *, gap: float | None,
                             units: str, source: str | None, title: str | None,
+                            subtitle: str | None = None,
                             progress: Callable[[str, int, int], None] | None = None,
                             run_id: str | None = None, density: float | None = None,
                             extra_files: dict[str, str] | None = None,
-                            extra: dict[str, Any] | None = None) -> KitOutcome:
+                            extra: dict[str, Any] | None = None,
+                            thinner: bool = False) -> KitOutcome:
     """Write the kit files (:data:`~checker_cad.fabrication.kit.KIT_FILES`) for a result into
     ``out`` (a folder, or the :class:`~checker_cad.io.runfolder.RunFolder` of the whole run).
 
@@ -81,7 +87,9 @@ def write_kit_with_fallback(out: Any, result: Any, thickness: float, *, gap: flo
     than small panels allow, or fold: the panels are then made along the normals; when that
     fails too and no ``gap`` was given, with a joint of :data:`THIN_PANEL_GAP_FRACTION` of the
     thinnest black panel (orthogonality alone may squeeze some rectangles thinner than the
-    default joint).
+    default joint). With ``thinner`` (the thickness is the default, not the user's) a pattern
+    whose panels turn over below ``thickness`` is made :data:`THINNER_FRACTION` x that limit
+    thick instead (down to :data:`MIN_THICKNESS_FRACTION` x ``thickness``).
 
     Raises
     ------
@@ -92,9 +100,10 @@ def write_kit_with_fallback(out: Any, result: Any, thickness: float, *, gap: flo
     from checker_cad.fabrication.kit import write_kit
 
     kw = dict(gap=gap, units=units, preview=True, control=result.mesh, title=title,
+              subtitle=subtitle,
               progress=progress, run_id=run_id, density=density, extra_files=extra_files)
 
-    def attempt(extrusion: str, **more: Any) -> Any:
+    def attempt(extrusion: str, thickness: float = thickness, **more: Any) -> Any:
         return write_kit(out, result.pattern, result.normals, thickness, result.metrics,
                          extrusion=extrusion, **{**kw, **more},
                          extra={"source": source, "extrusion_fallback": extrusion != "auto",
@@ -116,12 +125,44 @@ def write_kit_with_fallback(out: Any, result: Any, thickness: float, *, gap: flo
             log.warning("%s; retrying with a joint gap of %.3g", err3, thin)
             return KitOutcome(attempt("vertex", gap=thin), "vertex")
     except (ExportError, IndexError, ValueError) as err2:
+        if thinner:
+            got = _thinner_kit(result, thickness, attempt, err2)
+            if got is not None:
+                return got
         raise ExportError(
-            f"the panel kit could not be made ({err2}); nothing was written (the output "
-            "folder keeps its previous files). Try a finer --edge-length, a thinner --thickness, a "
+            f"the panel kit could not be made ({err2}); no kit file was written. Try a finer "
+            "--edge-length, a thinner --thickness, a "
             "smaller --gap, or --ratio 1 (squares) when the control mesh is far from "
             "orthogonal diagonals"
         ) from err2
+
+
+#: a default thickness too thick for the pattern is replaced by this fraction of its limit
+THINNER_FRACTION = 0.8
+#: ... but not below this fraction of the default (thinner panels are not worth making)
+MIN_THICKNESS_FRACTION = 0.2
+
+
+def _thinner_kit(result: Any, thickness: float, attempt: Callable[..., Any],
+                 err: Exception) -> KitOutcome | None:
+    """The kit at :data:`THINNER_FRACTION` x the thickness from which a panel turns over, when
+    that is below ``thickness`` and above :data:`MIN_THICKNESS_FRACTION` of it; None when it
+    is not or the kit fails there too."""
+    from checker_cad.errors import ExportError
+    from checker_cad.fabrication.kit import max_thickness
+
+    limit, face = max_thickness(result.pattern, result.normals)
+    thin = THINNER_FRACTION * float(limit)
+    if not (MIN_THICKNESS_FRACTION * thickness <= thin < thickness):
+        return None
+    log.warning("%s; the default thickness %.4g is too thick for this pattern (panel %d turns "
+                "over from %.4g): %.4g instead", err, thickness, face, limit, thin)
+    for extrusion in ("auto", "vertex"):
+        try:
+            return KitOutcome(attempt(extrusion, thickness=thin), extrusion, float(thickness))
+        except (ExportError, IndexError, ValueError) as err2:
+            log.warning("thinner kit (%s) failed: %s", extrusion, err2)
+    return None
 
 
 def _thinnest_side(pattern: Any) -> float:

@@ -32,11 +32,26 @@ def summary_lines(report: Any, out: Path) -> list[str]:
         *_flatness_lines(r),
         _aspect_line(r["aspect"], planar),
         *_remesh_lines(r),
-        f"  panels         {r['n_panels']} solids in {r.get('n_classes')} congruence classes, "
-        f"thickness {r['thickness']:.4g}, gap {r['gap']:.3g}",
+        *_panel_lines(r),
         f"  files          {', '.join(r['files'])} in {out}",
-        f"  time           {r['timings']['total']:.1f} s",
+        *([f"  time           {r['timings']['total']:.1f} s"] if r.get("timings") else []),
     ]
+
+
+def _panel_lines(report: dict[str, Any]) -> list[str]:
+    """The kit's panels and the degenerate faces left out of it, or that no kit was made."""
+    if report.get("n_panels") is None:
+        return ["  panels         NO KIT (see the warning; report.json: kit_error)"]
+    out = [f"  panels         {report['n_panels']} solids in {report.get('n_classes')} congruence "
+           f"classes, thickness {report['thickness']:.4g}, gap {report['gap']:.3g}"]
+    deg = report.get("degenerate_panels") or {}
+    if deg.get("n_dropped") or deg.get("n_simplified"):
+        ids = ", ".join(f"{d['id']} ({d['reason']})" for d in deg["dropped"][:12])
+        more = f" and {deg['n_dropped'] - 12} more" if deg["n_dropped"] > 12 else ""
+        out.append(f"  degenerate     {deg['n_dropped']} pattern face(s) left out of the kit"
+                   + (f": panels {ids}{more}" if ids else "")
+                   + f"; {deg['n_simplified']} with collinear corners simplified")
+    return out
 
 
 def _flatness_lines(report: dict[str, Any]) -> list[str]:

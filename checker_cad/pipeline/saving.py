@@ -49,6 +49,11 @@ class PanelizeReport:
         The result's stages, ``kit`` and ``total``.
     paths : dict of str to Path
         The files written.
+    kit_error : str or None
+        Why no kit could be made (the run then fails, exit code 1; the other files are
+        written).
+    written : list of str
+        The names of the files the run wrote (``report.json``'s ``files``).
     """
 
     result: Any
@@ -58,6 +63,8 @@ class PanelizeReport:
     timings: dict[str, float] = field(default_factory=dict)
     paths: dict[str, Path] = field(default_factory=dict)
     seal: dict[str, Any] = field(default_factory=dict)
+    kit_error: str | None = None
+    written: list[str] = field(default_factory=list)
     _figures: dict[str, Any] | None = field(default=None, repr=False)
     _flatness: dict[str, Any] | None = field(default=None, repr=False)
 
@@ -85,6 +92,8 @@ class PanelizeReport:
         """Warnings that fail the run: the mesh drifted off the input surface, or a planar run
         made black slivers (longer than ``max_aspect`` x their width)."""
         out = []
+        if self.kit_error:
+            out.append(f"no panel kit: {self.kit_error}")
         drift = self.result.max_distance_rel
         if drift is not None and drift > MAX_DRIFT_REL and not self.settings.get("free_shape"):
             out.append(
@@ -121,6 +130,18 @@ class PanelizeReport:
     @property
     def notes(self) -> list[str]:
         """Warnings that do not fail the run."""
+        out = []
+        if self.kit is not None and self.kit.thickness_reduced_from is not None:
+            out.append(f"the default thickness {self.kit.thickness_reduced_from:.4g} was too thick "
+                       "for this pattern (panels would turn over): the panels are "
+                       f"{self.kit.kit.panels[0].thickness:.4g} thick (give --thickness to choose)")
+        deg = (self.kit.kit.manifest or {}).get("degenerate") if self.kit is not None else None
+        if deg and deg.get("n_dropped"):
+            out.append(f"{deg['n_dropped']} degenerate pattern face(s) (collinear corners, no or "
+                       "folded area) are not in the kit: report.json degenerate_panels")
+        return out + self._shape_notes()
+
+    def _shape_notes(self) -> list[str]:
         s = self.settings
         drift = self.result.max_distance_rel
         if s.get("free_shape") and drift is not None and drift > MAX_DRIFT_REL:
@@ -145,14 +166,22 @@ class PanelizeReport:
             report["flatness"] = self.flatness
         if self.kit is not None:
             report["n_panels"] = len(self.kit.kit.panels)
+            if self.kit.thickness_reduced_from is not None:
+                report["thickness"] = float(self.kit.kit.panels[0].thickness)
+                report["thickness_reduced_from"] = self.kit.thickness_reduced_from
             classes = (getattr(self.kit.kit, "manifest", None) or {}).get("classes") or {}
             report["n_classes"] = classes.get("n_classes")  # congruence classes
             report["timings"] = dict(self.timings)
         report.update({"input": s.get("source"), "units": self.units,
                        "planar": bool(s.get("planar")), "lam": float(s.get("lam", 0.5)),
-                       "files": list(PANELIZE_FILES)})
+                       "files": list(self.written)})
         if self.kit is None:
-            report["kit"] = "not written"
+            report["kit"] = "not written" if self.kit_error is None else "failed"
+            if self.kit_error is not None:
+                report.update({"kit_error": self.kit_error, "warnings": self.warnings + self.notes,
+                               "success": False})
+        else:
+            report["degenerate_panels"] = (self.kit.kit.manifest or {}).get("degenerate")
         # the headline figures at the top level too
         report["max_distance"] = report["distance"]["max_distance"]
         report["max_distance_rel"] = report["distance"]["max_distance_rel"]
@@ -202,6 +231,8 @@ def save(result: Any, out_dir: Any, *, title: str | None = None, kit: bool = Tru
     ExportError
         The kit could not be made, or the folder is locked by another run (nothing written).
     """
+    from checker_cad.errors import (ExportError, OutputLockedError, OutputPathError,
+                                    ParameterError, WriteError)
     from checker_cad.pipeline.folders import finish_run, run_folder, run_id
 
     t0 = time.perf_counter()
@@ -217,28 +248,59 @@ def save(result: Any, out_dir: Any, *, title: str | None = None, kit: bool = Tru
         stage = run.staging
         report.paths.update(_write_mesh_and_pattern(result, stage, title, units, name, source))
         files = {"control": "control.obj", "pattern": "pattern.json"}
-        if not kit:
-            from checker_cad.render import render_preview
-
-            report.paths["preview"] = render_preview(stage / "preview.png", result.pattern,
-                                                     control=result.mesh, title=title)
-            files["preview"] = "preview.png"
-        else:
-            report.kit = _kit(report, run, gap=gap, source=source,
-                              title=title or (f"checker-cad panelize {name}" if name else None),
-                              progress=progress, run_id=rid, density=density, files=files)
+        if kit:
+            try:
+                report.kit = _kit(report, run, gap=gap, source=source,
+                                  title=title or (f"checker-cad panelize {name}" if name else None),
+                                  progress=progress, run_id=rid, density=density, files=files)
+            except (OutputPathError, WriteError, OutputLockedError, ParameterError):
+                raise  # not the panels' fault
+            except ExportError as err:
+                # the pattern is there: its files, the preview and a report that says why
+                report.kit_error = str(err)
+        if report.kit is not None:
             report.paths.update(report.kit.kit.paths)
             timings = {k: v for k, v in result.timings.items() if k != "total"}
             timings["kit"] = time.perf_counter() - t0
             timings["total"] = float(result.timings.get("total", 0.0)) + timings["kit"]
             report.timings = timings
+        else:
+            from checker_cad.render import render_preview
+
+            report.paths["preview"] = render_preview(
+                stage / "preview.png", result.pattern, control=result.mesh, title=title,
+                subtitle=_preview_subtitle(result))
+            files["preview"] = "preview.png"
+        report.written = _written(report.paths)
         out = finish_run(run, report, files=files, rid=rid)
     report.paths = {k: out / Path(p).relative_to(stage) for k, p in report.paths.items()}
     report.paths["report"] = out / "report.json"
     report.paths["manifest"] = out / "manifest.json"
     if report.kit is not None:
-        report.kit = KitOutcome(report.kit.kit.moved(out), report.kit.extrusion)
+        report.kit = dataclasses.replace(report.kit, kit=report.kit.kit.moved(out))
     return report
+
+
+#: black faces further than this from rectangles (degrees) are not called rectangles
+RECTANGLE_DEG = 0.01
+
+
+def _preview_subtitle(result: Any) -> str:
+    """The preview's second line: the face counts, and "not optimised" (with the black faces'
+    largest angle deviation) when the optimizer did not reach its targets."""
+    m = result.metrics
+    dev = float(m.max_angle_dev_deg)
+    black = (f"{m.n_black} black rectangles" if dev <= RECTANGLE_DEG
+             else f"{m.n_black} black quads (up to {dev:.3g} deg off rectangles)")
+    head = "" if result.success else "not optimised: "
+    return f"{head}{black}, {m.n_white} white faces"
+
+
+def _written(paths: dict[str, Path]) -> list[str]:
+    """The names of the files of a run (``paths``, plus report.json and manifest.json), in
+    :data:`PANELIZE_FILES` order."""
+    names = {Path(p).name for p in paths.values()} | {"report.json", "manifest.json"}
+    return [n for n in PANELIZE_FILES if n in names] + sorted(names - set(PANELIZE_FILES))
 
 
 def _check_kit_values(thickness: float | None, gap: float | None, density: float | None) -> None:
@@ -288,7 +350,8 @@ def _kit(report: PanelizeReport, out: Any, *, gap: float | None, source: str | N
 
     return write_kit_with_fallback(out, report.result, report.thickness, gap=gap,
                                    units=report.units, source=source, title=title,
-                                   progress=kit_progress, run_id=run_id, density=density,
+                                   subtitle=_preview_subtitle(report.result),
+                                   thinner=not report.result.thickness, progress=kit_progress, run_id=run_id, density=density,
                                    extra_files=files)
 
 

@@ -78,6 +78,20 @@ class CheckerboardResult:
     def max_distance_rel(self) -> float:
         return self.optimised.max_distance_rel
 
+    def _max_planarity(self) -> float:
+        """The white faces' planarity: the optimizer's with E_plan, else measured on the mesh
+        (a run without ``planar`` has not made them flat; 0.0 would read as flat)."""
+        r = self.optimised.result
+        if self.settings.get("planar"):
+            return float(r.max_planarity)
+        from checker_cad.solve import measure
+
+        try:
+            return float(measure(self.mesh, planar=1.0).max_planarity)
+        except Exception as err:  # noqa: BLE001 - a figure of the report, never its failure
+            log.info("white-face planarity not measured (%s)", err)
+            return float("nan")
+
     def report(self) -> dict[str, Any]:
         """JSON-safe report: meshing, optimizer figures, distances, pattern metrics, timings."""
         pattern_d = self.control.projector.distance(self.pattern.vertices)
@@ -91,7 +105,7 @@ class CheckerboardResult:
             "iterations": int(self.optimised.iterations),
             "max_abs_cos": float(r.max_abs_cos),
             "max_abs_cos_initial": float(self.optimised.max_abs_cos_initial),
-            "max_planarity": float(r.max_planarity),
+            "max_planarity": self._max_planarity(),
             "max_ratio_error": float(r.max_ratio_error),
             "planarity_blocked": bool(self.optimised.schedule.get("planarity_blocked", False)),
             "wall_s": float(self.timings.get("optimise", r.wall_s)),
