@@ -143,6 +143,7 @@ def mitre_panels(
         Bad thickness, offset or normals.
     """
     from checker_cad.fabrication.panels import Panel, _manifold_volume
+    from checker_cad.fabrication.panel_geometry import _outward_faces
 
     if not (np.isfinite(thickness) and thickness > 0):
         raise ValueError(f"thickness must be > 0, got {thickness!r}")
@@ -165,6 +166,7 @@ def mitre_panels(
             volume = _manifold_volume(V, F, pid)
         except ExportError as err:
             raise ExportError(f"mitred {err}; try a thinner panel") from err
+        brep = _outward_faces(V, brep, F, volume)
         Q = P[ring]
         c = Q.mean(axis=0)
         area = 0.5 * float(np.linalg.norm(np.cross(Q - c, np.roll(Q, -1, axis=0) - c), axis=1).sum())

@@ -35,10 +35,49 @@ class StepExporter(KitExporter):
             from checker_cad.fabrication.congruence import kit_classes
             from checker_cad.fabrication.step_writer import write_step_direct
 
-            return write_step_direct(path, ctx.panels, classes=kit_classes(ctx),
+            info = write_step_direct(path, ctx.panels, classes=kit_classes(ctx),
                                      progress=ctx.stage("step"))
+            return {**info, "reread": check_step_solids(path, ctx.panels)}
         return write_step(path, ctx.panels, names=bool(ctx.option("step_names", True)),
                           progress=ctx.stage("step"))
+
+
+def check_step_solids(path: Path, panels: Any) -> dict[str, Any]:
+    """Re-read a direct-written STEP file (its text, :func:`~checker_cad.io.step_text.
+    faceted_solid_volumes`): one solid per panel, each named as its panel and enclosing a
+    positive volume with every face wound as its plane's normal (issue 15: no inside-out
+    solid in a kit).
+
+    Returns
+    -------
+    dict
+        ``{"n_solids", "min_volume", "max_volume_error"}`` (the largest relative difference
+        from the panels' manifold volumes).
+
+    Raises
+    ------
+    ExportError
+        Naming the solids that are missing, inside out or wound against their planes.
+    """
+    import numpy as np
+
+    from checker_cad.errors import ExportError
+    from checker_cad.io.step_text import faceted_solid_volumes
+
+    names, volumes, against = faceted_solid_volumes(Path(path).read_text(encoding="ascii"))
+    want = [f"{p.kind}_{p.id}" for p in panels]
+    if names != want:
+        raise ExportError(f"{path}: re-read {len(names)} solids, expected the {len(want)} "
+                          "panels in order")
+    vol = np.asarray(volumes, dtype=np.float64)
+    bad = [names[i] for i in np.flatnonzero(vol <= 0)]
+    if bad or against:
+        raise ExportError(f"{path}: {len(bad)} STEP solid(s) inside out ({', '.join(bad[:10])}) "
+                          f"and {against} face(s) wound against their plane")
+    ref = np.array([float(p.volume) for p in panels])
+    err = np.abs(vol - ref) / np.maximum(ref, 1e-300)
+    return {"n_solids": len(names), "min_volume": float(vol.min(initial=np.inf)),
+            "max_volume_error": float(err.max(initial=0.0))}
 
 
 class StlExporter(KitExporter):

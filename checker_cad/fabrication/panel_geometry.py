@@ -342,3 +342,30 @@ def _needed_gap(built: dict, neighbour_E: Any, thickness: float, extrusion: str)
         E_b = neighbour_E(poly[None])[0]
         worst = max(worst, float(np.linalg.norm(E_b - E_w, axis=1).max()))
     return thickness * worst
+
+
+def _faces_volume(V: NDArray[np.float64], faces: tuple[NDArray[np.int64], ...]) -> float:
+    """Signed volume enclosed by the polygons ``faces`` of ``V`` (divergence theorem on a fan
+    of every polygon; positive when they wind counter-clockwise seen from outside)."""
+    c = V.mean(axis=0)
+    X = V - c
+    total = 0.0
+    for f in faces:
+        Q = X[np.asarray(f, dtype=np.int64)]
+        total += float(np.einsum("ti,ti->t", Q[0][None], np.cross(Q[1:-1], Q[2:])).sum())
+    return total / 6.0
+
+
+def _outward_faces(V: NDArray[np.float64], faces: tuple[NDArray[np.int64], ...],
+                   tris: NDArray[np.int64], volume: float) -> tuple[NDArray[np.int64], ...]:
+    """The B-rep faces of a panel wound outwards: reversed when they enclose a negative
+    volume, the (checked, outward) triangles when they do not enclose the panel's ``volume``
+    (an inconsistent polygon list). The STEP solids are made of these (issue 15: no
+    inside-out solid)."""
+    got = _faces_volume(V, faces)
+    if got < 0:
+        faces = tuple(np.ascontiguousarray(f[::-1]) for f in faces)
+        got = -got
+    if abs(got - volume) <= 1e-6 * max(abs(volume), 1e-300) + 1e-12 * float(np.ptp(V, axis=0).max()) ** 3:
+        return faces
+    return tuple(np.asarray(t, dtype=np.int64) for t in tris)

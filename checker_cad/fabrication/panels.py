@@ -44,6 +44,7 @@ from checker_cad.fabrication.panel_geometry import (
     _ear_panel,
     _group_build,
     _needed_gap,
+    _outward_faces,
     _unit,
 )
 
@@ -376,6 +377,7 @@ class _Thickener:
                 faces_t = tuple(np.asarray(f, dtype=np.int64) for f in faces)
             else:
                 faces_t = _brep_faces(Vb, tris, k)
+            faces_t = _outward_faces(Vb, faces_t, tris, volume)
             panels.append(Panel(
                 id=pid, kind="black" if is_black else "white", area=area, thickness=thickness,
                 volume=volume, V=np.ascontiguousarray(Vb, dtype=np.float64),
