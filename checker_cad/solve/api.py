@@ -133,7 +133,7 @@ import numpy as np
 
 from checker_cad.errors import SolverError
 from checker_cad.solve.assemble import Assembly, Below, Figures, TermChoice, assemble, validate
-from checker_cad.solve.inputs import as_arrays, sobolev_matrix
+from checker_cad.solve.inputs import as_arrays, quad_normals, sobolev_matrix
 from checker_cad.solve.lm import IterationInfo, LMSettings, run_lm
 from checker_cad.solve.registry import TERMS, UnknownTermError, register_term
 from checker_cad.solve.report import (  # noqa: F401  (re-exported: the CLI and tests use them)
@@ -368,12 +368,26 @@ class _SkewGuard:
         self.bbox0 = (float(np.linalg.norm(np.ptp(X0[self.used], axis=0)))
                       if self.used.any() else 0.0)
         self.figures: Figures | None = None  # the run's figures: the last max |cos|
+        self.n0 = quad_normals(X0, self.F)
+        self.n_flipped = self._flipped(X0)
+
+    def _flipped(self, Vx: np.ndarray) -> int:
+        return int(np.count_nonzero(np.einsum("ij,ij->i", quad_normals(Vx, self.F), self.n0) <= 0.0))
+
+    def update(self, x: np.ndarray) -> None:
+        """After an accepted step: its flipped quads are the new allowance."""
+        self.n_flipped = self._flipped(self.layout.split(x)[0])
 
     def __call__(self, x: np.ndarray) -> bool:
         Vx, _ = self.layout.split(x)
         c = float(np.max(np.abs(diagonal_cos(Vx, self.F)), initial=0.0))
         current = self.figures.last_cos if self.figures is not None else math.inf
         if c > max(SKEW_GUARD_COS, current + SKEW_GUARD_STEP):
+            return False
+        if self._flipped(Vx) > self.n_flipped:
+            # a step that folds a quad over is no progress: every later iterate would rank
+            # below the input (its flipped quad first) and the run would hand back its input
+            # unchanged after all its accepted steps (issue 15: --planar a silent no-op)
             return False
         return float(np.linalg.norm(np.ptp(Vx[self.used], axis=0))) <= SIZE_GUARD * self.bbox0
 

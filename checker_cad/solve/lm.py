@@ -224,6 +224,7 @@ class _LMRun:
         self.figs = self.measure(self.x)
         self.record(math.nan)
         self.cos_in = float(self.figs.get("max_abs_cos", math.inf))
+        self.x_start = self.x.copy()
         self.best_x, self.best_key, self.best_figs = (self.x.copy(), _rank(self.figs, self.cos_in),
                                                       self.figs)
         if self.converged(self.figs):
@@ -451,9 +452,18 @@ class _LMRun:
             x, figs = self.best_x, self.best_figs
         if not np.all(np.isfinite(x)):  # never hand back NaN geometry
             x, figs = self.best_x, self.best_figs
+        message = STATUS_MESSAGES[self.status]
+        if (self.status != Status.CONVERGED and self.accepted > 0
+                and np.array_equal(x, self.x_start)):
+            # accepted steps that end where they began move nothing: a stall, not "N
+            # iterations" (issue 15: a planar run returning its input bit for bit)
+            self.status = Status.STALLED
+            message = (f"stalled: {self.accepted} of {self.it} steps were accepted but none "
+                       "improved on the input (flipped quads or a worse max |cos| than the "
+                       "input ranks every iterate below it): the input is returned unchanged")
         log.info("LM: status %d after %d steps (%d accepted)", self.status, self.it,
                  self.accepted)
         st = self.stepper
-        return LMOutcome(x, self.status, STATUS_MESSAGES[self.status], self.it, self.accepted,
+        return LMOutcome(x, self.status, message, self.it, self.accepted,
                          self.history, figs, self.solve_s, st.n_factor, st.n_reused,
                          self.n_chord, st.backend)
