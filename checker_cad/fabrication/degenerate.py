@@ -7,9 +7,10 @@ whole face is such a segment (zero area), and where the control quad at a 180-de
 surface corner turns reflex the face folds onto its black neighbour. Such faces give
 panels of zero or negative volume, or panels that overlap their neighbours.
 
-:func:`clean_faces` removes coincident and collinear corners (the polygon keeps its shape)
-and drops the faces left with fewer than three corners, no area, or an area turned against
-the pattern's normals (folded). Panel ids stay those of the pattern (black ``0 .. m - 1``,
+:func:`clean_faces` removes the coincident and collinear corners of the boundary white faces
+(the polygon keeps its shape) and drops those left with fewer than three corners, no area,
+or an area turned against the pattern's normals (folded). Black faces and interior white
+faces are left as they are (a degenerate one is a defect of the pattern: the kit names it). Panel ids stay those of the pattern (black ``0 .. m - 1``,
 then white); the dropped ones are named in the manifest (``degenerate``).
 
 Pure numpy.
@@ -40,7 +41,7 @@ class FaceCleanup:
     ----------
     pattern : Pattern
         The pattern without the dropped faces and the removed corners.
-    black_ids, white_ids : (m',) int64 and (w',) int64
+    black_ids, white_ids : (m,) int64 and (w',) int64
         Panel id (in the input pattern's numbering) of every face kept.
     dropped : list of dict
         ``{"id", "kind", "reason", "area"}`` per dropped face.
@@ -106,6 +107,20 @@ def _suspect_white(P: NDArray[np.float64], white: list[Any], scale: float) -> ND
     return out
 
 
+def _on_boundary(B: NDArray[np.int64], white: list[Any], n_p: int) -> NDArray[np.bool_]:
+    """(w,) bool: the white faces with an edge no other face shares (on the boundary)."""
+    faces = [*B, *[np.asarray(w, dtype=np.int64) for w in white]]
+    a = np.concatenate(faces) if faces else np.zeros(0, np.int64)
+    b = np.concatenate([np.roll(f, -1) for f in faces]) if faces else a
+    keys = np.minimum(a, b) * n_p + np.maximum(a, b)
+    uniq, inv, count = np.unique(keys, return_inverse=True, return_counts=True)
+    free = count[inv] == 1
+    owner = np.repeat(np.arange(len(faces)), [len(f) for f in faces])
+    out = np.zeros(len(faces), dtype=bool)
+    np.logical_or.at(out, owner, free)
+    return out[len(B):]
+
+
 def _oriented_area(Q: NDArray[np.float64], N: NDArray[np.float64]) -> float:
     """The polygon's vector area along the mean of its corner normals."""
     A = 0.5 * np.cross(Q, np.roll(Q, -1, axis=0)).sum(axis=0)
@@ -114,7 +129,8 @@ def _oriented_area(Q: NDArray[np.float64], N: NDArray[np.float64]) -> float:
 
 
 def clean_faces(pattern: Any, normals: NDArray[np.float64]) -> FaceCleanup:
-    """Remove coincident / collinear corners, drop faces with no or folded area.
+    """Remove coincident / collinear corners of the boundary white faces, drop those with no
+    or folded area.
 
     Parameters
     ----------
@@ -141,19 +157,16 @@ def clean_faces(pattern: Any, normals: NDArray[np.float64]) -> FaceCleanup:
         scale, min_area = float(np.ptp(P, axis=0).max() or 1.0), 0.0
     dropped: list[dict[str, Any]] = []
     simplified: list[int] = []
-    keep_black = []
-    for i, f in enumerate(B):
-        area = _oriented_area(P[f], N[f])
-        if area <= min_area:
-            dropped.append({"id": i, "kind": "black", "area": area,
-                            "reason": "folded" if area < 0 else "no area"})
-        else:
-            keep_black.append(i)
+    boundary = _on_boundary(B, pattern.white, len(P))
     suspect = _suspect_white(P, pattern.white, scale)
     white, keep_white = [], []
     for i, f in enumerate(pattern.white):
         f = np.asarray(f, dtype=np.int64)
         pid = n_black + i
+        if not boundary[i]:
+            white.append(f)
+            keep_white.append(i)
+            continue
         g = f[_essential_corners(P[f], scale)] if suspect[i] else f
         area = _oriented_area(P[g], N[g]) if len(g) >= 3 else 0.0
         if len(g) < 3 or area <= min_area:
@@ -164,12 +177,11 @@ def clean_faces(pattern: Any, normals: NDArray[np.float64]) -> FaceCleanup:
             simplified.append(pid)
         white.append(g)
         keep_white.append(i)
-    kb = np.asarray(keep_black, dtype=np.int64)
+    kb = np.arange(n_black)
     kw = np.asarray(keep_white, dtype=np.int64)
     if not dropped and not simplified:
-        return FaceCleanup(pattern, np.arange(n_black), n_black + np.arange(len(pattern.white)))
+        return FaceCleanup(pattern, kb, n_black + np.arange(len(pattern.white)))
     wv = np.asarray(pattern.white_vertex, dtype=np.int64)
-    cleaned = replace(pattern, black=B[kb], white=white,
-                      control_face=np.asarray(pattern.control_face, dtype=np.int64)[kb],
+    cleaned = replace(pattern, white=white,
                       white_vertex=wv[kw] if len(wv) == len(pattern.white) else wv)
     return FaceCleanup(cleaned, kb, n_black + kw, dropped, simplified)

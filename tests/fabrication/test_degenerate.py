@@ -1,0 +1,109 @@
+"""Degenerate pattern faces are cleaned before thickening, and kit.step is re-read (issue 15)."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from checker_cad.fabrication.degenerate import clean_faces
+from checker_cad.mesh.pattern import checkerboard_pattern
+from checker_cad.mesh.primitives import grid
+
+
+def _flat_pattern(nu: int = 4, nv: int = 3):
+    pattern = checkerboard_pattern(grid(nu, nv, size=(4.0, 3.0)))
+    N = np.tile([0.0, 0.0, 1.0], (len(pattern.vertices), 1))
+    return pattern, N
+
+
+def test_collinear_boundary_corners_are_removed_and_named():
+    pattern, N = _flat_pattern()
+    got = clean_faces(pattern, N)
+    P = pattern.vertices
+    # a flat grid: every boundary vertex but the corners lies between its two edge points
+    expect = [pattern.n_black + i for i, f in enumerate(pattern.white)
+              if len(f) > 3 and len(got.pattern.white[i]) == len(f) - 1]
+    assert got.simplified == expect and len(expect) == 2 * (4 - 1) + 2 * (3 - 1)
+    assert not got.dropped
+    for f_old, f_new in zip(pattern.white, got.pattern.white):
+        a_old = 0.5 * np.cross(P[f_old], P[np.roll(f_old, -1)]).sum(axis=0)[2]
+        a_new = 0.5 * np.cross(P[f_new], P[np.roll(f_new, -1)]).sum(axis=0)[2]
+        assert a_new == pytest.approx(a_old, rel=1e-12)  # the same polygon, fewer corners
+
+
+def test_zero_area_and_folded_faces_are_dropped_with_ids():
+    pattern, N = _flat_pattern()
+    P = pattern.vertices.copy()
+    corner = next(i for i, f in enumerate(pattern.white) if len(f) == 3)
+    tri = np.asarray(pattern.white[corner])
+    # the corner vertex onto the segment of its two edge points: a zero-area triangle
+    P[tri[0]] = 0.5 * (P[tri[1]] + P[tri[2]])
+    folded = dataclasses.replace(pattern, vertices=P)
+    got = clean_faces(folded, N)
+    ids = [d["id"] for d in got.dropped]
+    assert ids == [pattern.n_black + corner]
+    assert got.dropped[0]["reason"] in ("collinear corners", "no area")
+    assert len(got.pattern.white) == len(pattern.white) - 1
+    assert got.panel_id(False, corner) == pattern.n_black + corner + 1
+    # beyond the segment: the triangle turns against the normals (folded)
+    P2 = pattern.vertices.copy()
+    P2[tri[0]] = P[tri[0]] + 0.5 * (P[tri[0]] - pattern.vertices[tri[0]])
+    got2 = clean_faces(dataclasses.replace(pattern, vertices=P2), N)
+    assert [(d["id"], d["reason"]) for d in got2.dropped] == [(pattern.n_black + corner, "folded")]
+    assert got2.dropped[0]["area"] < 0
+
+
+def test_kit_leaves_out_the_dropped_face_and_keeps_the_ids(tmp_path):
+    import trimesh
+
+    from checker_cad.fabrication.kit import write_kit
+
+    pattern, N = _flat_pattern()
+    P = pattern.vertices.copy()
+    corner = next(i for i, f in enumerate(pattern.white) if len(f) == 3)
+    tri = np.asarray(pattern.white[corner])
+    P[tri[0]] = P[tri[0]] + 1.5 * (0.5 * (P[tri[1]] + P[tri[2]]) - P[tri[0]])  # folded over
+    kit = write_kit(tmp_path / "kit", dataclasses.replace(pattern, vertices=P), N, 0.05,
+                    units="mm")
+    ids = [p.id for p in kit.panels]
+    assert pattern.n_black + corner not in ids
+    assert len(ids) == pattern.n_black + pattern.n_white - 1 and ids == sorted(ids)
+    assert kit.manifest["degenerate"]["dropped"][0]["id"] == pattern.n_black + corner
+    mesh = trimesh.load(tmp_path / "kit" / "kit.stl")
+    assert mesh.is_watertight and mesh.volume > 0
+    assert kit.manifest["step"]["reread"]["n_solids"] == len(ids)
+
+
+def test_step_reread_catches_an_inside_out_solid(tmp_path):
+    from checker_cad.errors import ExportError
+    from checker_cad.fabrication.kit_exporters import check_step_solids
+    from checker_cad.fabrication.panels import thicken_pattern
+    from checker_cad.fabrication.step_writer import write_step_direct
+    from checker_cad.io.step_text import faceted_solid_volumes
+
+    pattern, N = _flat_pattern()
+    panels = thicken_pattern(pattern, N, 0.05)
+    path = tmp_path / "kit.step"
+    write_step_direct(path, panels)
+    info = check_step_solids(path, panels)
+    assert info["n_solids"] == len(panels) and info["max_volume_error"] < 1e-9
+    inside_out = dataclasses.replace(panels[3], faces=tuple(f[::-1] for f in panels[3].faces))
+    write_step_direct(path, [*panels[:3], inside_out, *panels[4:]])
+    names, volumes, _ = faceted_solid_volumes(path.read_text())
+    assert volumes[3] == pytest.approx(-panels[3].volume, rel=1e-9)
+    with pytest.raises(ExportError, match=r"inside out \(black_3\)"):
+        check_step_solids(path, panels)
+
+
+def test_panel_faces_are_wound_outwards():
+    from checker_cad.fabrication.panel_geometry import _faces_volume, _outward_faces
+    from checker_cad.fabrication.panels import thicken_pattern
+
+    pattern, N = _flat_pattern()
+    p = thicken_pattern(pattern, N, 0.05)[0]
+    assert _faces_volume(p.V, p.faces) == pytest.approx(p.volume, rel=1e-9)
+    turned = tuple(f[::-1] for f in p.faces)
+    fixed = _outward_faces(p.V, turned, p.F, p.volume)
+    assert _faces_volume(p.V, fixed) == pytest.approx(p.volume, rel=1e-9)
