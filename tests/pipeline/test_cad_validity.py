@@ -180,3 +180,28 @@ def test_triangle_mesh_torus(mesh_torus, tmp_path, planar):
         assert not {"kit.step", "kit.stl"} & set(report["files"])
     if not planar:
         assert proc.returncode == 0 and report.get("n_panels")
+
+
+def test_preview_subtitle_says_not_optimised():
+    from types import SimpleNamespace
+
+    from checker_cad.pipeline.saving import _preview_subtitle
+
+    def result(success: bool, dev: float) -> SimpleNamespace:
+        metrics = SimpleNamespace(n_black=12, n_white=20, max_angle_dev_deg=dev)
+        return SimpleNamespace(success=success, metrics=metrics)
+
+    assert _preview_subtitle(result(True, 1e-9)) == "12 black rectangles, 20 white faces"
+    got = _preview_subtitle(result(False, 23.5))
+    assert got.startswith("not optimised: ") and "rectangles, " not in got
+    assert "12 black quads (up to 23.5 deg off rectangles)" in got
+    assert _preview_subtitle(result(False, 1e-9)).startswith("not optimised: 12 black rectangles")
+
+
+def test_written_files_are_the_ones_on_disk(tmp_path):
+    from checker_cad.pipeline.saving import _written
+
+    names = _written({"control": tmp_path / "control.obj", "preview": tmp_path / "preview.png"})
+    assert set(names) == {"control.obj", "report.json", "preview.png", "manifest.json"}
+    assert names.index("control.obj") < names.index("manifest.json")  # PANELIZE_FILES order
+    assert "kit.step" not in names
