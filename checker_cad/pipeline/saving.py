@@ -184,6 +184,11 @@ class PanelizeReport:
                                "success": False})
         else:
             report["degenerate_panels"] = (self.kit.kit.manifest or {}).get("degenerate")
+        if not s.get("planar") and not report.get("max_planarity"):
+            # without E_plan nothing made the white faces flat: their measured planarity
+            from checker_cad.pipeline.single import measured_planarity
+
+            report["max_planarity"] = measured_planarity(self.result.mesh)
         # the headline figures at the top level too
         report["max_distance"] = report["distance"]["max_distance"]
         report["max_distance_rel"] = report["distance"]["max_distance_rel"]

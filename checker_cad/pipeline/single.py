@@ -21,10 +21,22 @@ from checker_cad.pipeline.quality import DEFAULT_MAX_ASPECT, aspect_section, rem
 from checker_cad.pipeline.remeshing import DEFAULT_MAX_FACES, ControlMesh, Method, remesh
 from checker_cad.projection import BrepSurfaceProjector, SurfaceProjector
 
-__all__ = ["CheckerboardResult", "remesh_and_optimise"]
+__all__ = ["CheckerboardResult", "measured_planarity", "remesh_and_optimise"]
 
 # the package's one logger, named as before the split (not __name__)
 log = logging.getLogger("checker_cad.pipeline")
+
+
+def measured_planarity(mesh: Any) -> float:
+    """The white faces' largest planarity (x mean edge) of a control mesh, as the optimizer
+    measures it with E_plan (NaN when it cannot be measured)."""
+    from checker_cad.solve import measure
+
+    try:
+        return float(measure(mesh, planar=1.0).max_planarity)
+    except Exception as err:  # noqa: BLE001 - a figure of the report, never its failure
+        log.info("white-face planarity not measured (%s)", err)
+        return float("nan")
 
 
 @dataclass(frozen=True)
@@ -84,13 +96,7 @@ class CheckerboardResult:
         r = self.optimised.result
         if self.settings.get("planar"):
             return float(r.max_planarity)
-        from checker_cad.solve import measure
-
-        try:
-            return float(measure(self.mesh, planar=1.0).max_planarity)
-        except Exception as err:  # noqa: BLE001 - a figure of the report, never its failure
-            log.info("white-face planarity not measured (%s)", err)
-            return float("nan")
+        return measured_planarity(self.mesh)
 
     def report(self) -> dict[str, Any]:
         """JSON-safe report: meshing, optimizer figures, distances, pattern metrics, timings."""
