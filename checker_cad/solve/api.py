@@ -368,15 +368,16 @@ class _SkewGuard:
         self.bbox0 = (float(np.linalg.norm(np.ptp(X0[self.used], axis=0)))
                       if self.used.any() else 0.0)
         self.figures: Figures | None = None  # the run's figures: the last max |cos|
-        self.n0 = quad_normals(X0, self.F)
-        self.n_flipped = self._flipped(X0)
+        self.n_now = quad_normals(X0, self.F)  # the quads' normals at the current iterate
 
     def _flipped(self, Vx: np.ndarray) -> int:
-        return int(np.count_nonzero(np.einsum("ij,ij->i", quad_normals(Vx, self.F), self.n0) <= 0.0))
+        """Quads a trial step turns over: normal against the current iterate's."""
+        return int(np.count_nonzero(np.einsum("ij,ij->i", quad_normals(Vx, self.F),
+                                              self.n_now) <= 0.0))
 
     def update(self, x: np.ndarray) -> None:
-        """After an accepted step: its flipped quads are the new allowance."""
-        self.n_flipped = self._flipped(self.layout.split(x)[0])
+        """After an accepted step: its quad normals are the reference of the next."""
+        self.n_now = quad_normals(self.layout.split(x)[0], self.F)
 
     def __call__(self, x: np.ndarray) -> bool:
         Vx, _ = self.layout.split(x)
@@ -384,10 +385,11 @@ class _SkewGuard:
         current = self.figures.last_cos if self.figures is not None else math.inf
         if c > max(SKEW_GUARD_COS, current + SKEW_GUARD_STEP):
             return False
-        if self._flipped(Vx) > self.n_flipped:
-            # a step that folds a quad over is no progress: every later iterate would rank
-            # below the input (its flipped quad first) and the run would hand back its input
-            # unchanged after all its accepted steps (issue 15: --planar a silent no-op)
+        if self._flipped(Vx):
+            # one step that turns a quad over (a fold, not the gradual turn of a changing
+            # shape) is refused: the fold would rank every later iterate below the input and
+            # the run would hand back its input unchanged after all its accepted steps
+            # (issue 15: --planar a silent no-op)
             return False
         return float(np.linalg.norm(np.ptp(Vx[self.used], axis=0))) <= SIZE_GUARD * self.bbox0
 
