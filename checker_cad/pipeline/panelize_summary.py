@@ -9,6 +9,9 @@ from typing import Any
 
 __all__ = ["summary_lines"]
 
+#: black faces further than this from rectangles (degrees) are not called rectangles
+RECTANGLE_DEG = 0.01
+
 
 def summary_lines(report: Any, out: Path) -> list[str]:
     """The printed summary of a :class:`~checker_cad.pipeline.saving.PanelizeReport`."""
@@ -25,8 +28,9 @@ def summary_lines(report: Any, out: Path) -> list[str]:
                                      f"faces E_plan held)" if planar else ""),
         f"  surface        max distance {r['max_distance']:.4g} ({r['max_distance_rel']:.2e} x bbox diagonal)",
         *_closeness_lines(r),
-        f"  pattern        {m.n_black} black rectangles (max angle deviation "
-        f"{m.max_angle_dev_deg:.3g} deg), {m.n_white} white faces"
+        f"  pattern        {m.n_black} black "
+        f"{'rectangles' if m.max_angle_dev_deg <= RECTANGLE_DEG else 'quads, NOT rectangles'} "
+        f"(max angle deviation {m.max_angle_dev_deg:.3g} deg), {m.n_white} white faces"
         + (f"; white faces off-plane by at most {m.max_white_planarity:.3g} x their edge"
            if planar else ""),
         *_flatness_lines(r),

@@ -288,13 +288,11 @@ def save(result: Any, out_dir: Any, *, title: str | None = None, kit: bool = Tru
     return report
 
 
-#: black faces further than this from rectangles (degrees) are not called rectangles
-RECTANGLE_DEG = 0.01
-
-
 def _preview_subtitle(result: Any) -> str:
     """The preview's second line: the face counts, and "not optimised" (with the black faces'
     largest angle deviation) when the optimizer did not reach its targets."""
+    from checker_cad.pipeline.panelize_summary import RECTANGLE_DEG
+
     m = result.metrics
     dev = float(m.max_angle_dev_deg)
     black = (f"{m.n_black} black rectangles" if dev <= RECTANGLE_DEG
