@@ -205,11 +205,13 @@ def test_planar_mesh_file_in(tmp_path):
     pattern = json.loads((out / "pattern.json").read_text())
     P = np.asarray(pattern["vertices"], dtype=float)
     if report["optimizer"]["success"]:
-        assert code in (0, 2)  # 2 only if the panel kit could not be built
+        # 1 when the run missed a target (slivers, non-flat boundary panels) or no kit could
+        # be made (issue 15: that is not bad input); 0 only with every target met
+        assert code == (0 if report["success"] else 1)
         assert report["optimizer"]["max_planarity"] < 1e-6
         assert np.abs(_corner_angles_deg(P, np.asarray(pattern["black"])) - 90.0).max() < 1e-6
     else:  # planarity and orthogonality on an irregular remesh may conflict: exit code says so
-        assert code in (1, 2)
+        assert code == 1
     # planarity on an irregular remesh changes the shape a little (paper Sec. 3.2 (5));
     # the reported distance is the true one (trimesh's own closest points)
     from checker_cad.io import read_obj
