@@ -306,10 +306,12 @@ def make_panels(pattern: Any, normals: NDArray[np.float64], thickness: float, *,
                                  extrusion=extrusion, align=align, progress=progress)
     if cleanup.changed:
         panels = _renumbered(panels, cleanup)
-        log.warning("%d degenerate pattern face(s) left out of the kit (panel ids %s); %d "
-                    "simplified (collinear corners removed)", len(cleanup.dropped),
-                    ", ".join(str(d["id"]) for d in cleanup.dropped[:12]) or "none",
-                    len(cleanup.simplified))
+        # a dropped face is news (a warning), a straight corner removed is not
+        (log.warning if cleanup.dropped else log.info)(
+            "%d degenerate pattern face(s) left out of the kit (panel ids %s); %d simplified "
+            "(collinear corners removed)", len(cleanup.dropped),
+            ", ".join(str(d["id"]) for d in cleanup.dropped[:12]) or "none",
+            len(cleanup.simplified))
     info: dict[str, Any] = {"joint": joint, "offset": offset or {
         "bottom": "outside", "top": "inside", "center": "centred"}.get(align, align),
         "degenerate": cleanup.to_json()}
