@@ -3,7 +3,8 @@
 from __future__ import annotations
 
 import math
-from typing import Any, Mapping
+from collections.abc import Mapping
+from typing import Any
 
 import numpy as np
 
@@ -13,6 +14,15 @@ __all__ = ["json_safe"]
 def json_safe(obj: Any) -> Any:
     """Recursively: str keys, lists for tuples and arrays, Python scalars for numpy ones,
     ``obj.to_dict()`` for objects that have it, None for non-finite floats."""
+    kind = type(obj)  # the plain types first: a 10k-panel manifest has ~500k values
+    if kind is str or kind is int or kind is bool or obj is None:
+        return obj
+    if kind is float:
+        return obj if math.isfinite(obj) else None
+    if kind is dict:
+        return {str(k): json_safe(v) for k, v in obj.items()}
+    if kind is list or kind is tuple:
+        return [json_safe(v) for v in obj]
     if isinstance(obj, Mapping):
         return {str(k): json_safe(v) for k, v in obj.items()}
     if isinstance(obj, (list, tuple)):
