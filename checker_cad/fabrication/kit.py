@@ -240,8 +240,9 @@ def _write_into(folder: Path, pattern: Any, normals: Any, thickness: float, metr
                             "preview": preview, "control": control, "title": title,
                             "density": density, **dict(options or {})}
     # the exporters' own options (scalars) go under "options", away from the manifest's keys
+    # (not ``parallel``: how the files are written, not what they hold)
     extra_opts = {k: v for k, v in (options or {}).items()
-                  if isinstance(v, (str, int, float, bool, type(None)))}
+                  if isinstance(v, (str, int, float, bool, type(None))) and k != "parallel"}
     recorded = {"gap": used_gap, "extrusion": extrusion, "align": align, "density": density,
                 **({"options": extra_opts} if extra_opts else {})}
     rid = run_id or kit_run_id(panels, units, recorded)
@@ -260,14 +261,11 @@ def _write_into(folder: Path, pattern: Any, normals: Any, thickness: float, metr
     chosen.append(("manifest", last, last.kit_writer()))
     for _, _, writer in chosen:
         writer.prepare(ctx)
-    for key, entry, writer in chosen:
-        if key == "manifest":
-            break
-        t0 = time.perf_counter()
-        info = writer.write(ctx.folder / entry.filename, ctx)
-        ctx.infos[key] = None if info is None else dict(info)
-        ctx.files[key] = entry.filename
-        timings[key] = time.perf_counter() - t0
+    from checker_cad.fabrication.kit_lanes import run_writers, use_side_lane
+
+    # the renderers in a forked child meanwhile, from 400 panels on 2+ cores (kit_lanes)
+    run_writers(chosen[:-1], ctx, timings,
+                fork=use_side_lane(o.get("parallel", "auto"), len(panels)))
     for key in ("step", "stl", "3mf"):  # the panel formats' info, None when not written
         manifest[key] = ctx.infos.get(key)
     manifest.update(ctx.infos)  # every exporter's info under its key

@@ -84,7 +84,13 @@ class KitExporter(abc.ABC):
 
     Subclass it, override :meth:`write` (and :meth:`enabled` / :meth:`prepare` when needed),
     and add one row to ``_KIT``. Instances are made with no arguments, once per kit.
+
+    ``side_lane = True`` marks a writer that reads the context only and may run in a forked
+    child process while the others run (:mod:`~checker_cad.fabrication.kit_lanes`): its
+    ``write`` must not change ``ctx`` and must return a JSON-able info.
     """
+
+    side_lane: bool = False
 
     def enabled(self, ctx: KitContext) -> bool:
         """Whether this kit writes the file (default: always)."""

@@ -131,6 +131,8 @@ def _cell(x: Any) -> str:
 class PreviewExporter(KitExporter):
     """``preview.png``: the pattern on its surface (with ``options["preview"]``)."""
 
+    side_lane = True  # a renderer: may run in a forked child (kit_lanes)
+
     def enabled(self, ctx: KitContext) -> bool:
         return bool(ctx.option("preview", False))
 

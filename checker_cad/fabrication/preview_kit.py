@@ -186,6 +186,8 @@ def _scale_bar(ax: Any, width: float, units: str) -> float:
 class KitPreviewExporter(KitExporter):
     """``kit_preview.png``. Options: ``kit_preview`` (False: not rendered), ``title``."""
 
+    side_lane = True  # a renderer: may run in a forked child (kit_lanes)
+
     def enabled(self, ctx: KitContext) -> bool:
         return bool(ctx.option("kit_preview", True))
 

@@ -1,0 +1,166 @@
+"""Run a kit's file writers in two lanes: the renderers in a forked child process, the rest here.
+
+The two PNG renderers (``preview.png``, ``kit_preview.png``, :attr:`KitExporter.side_lane`)
+are matplotlib-bound and independent of the other files, so on a machine with two or more
+cores they run in a child made by ``os.fork`` (it inherits the panels, the classes and the
+imported modules; nothing is pickled) while this process writes STEP, STL, 3MF, the BOM, the
+cut sheets and the panel STLs. The child writes into the same staging folder and sends back
+each writer's info and seconds as JSON through a pipe.
+
+Nothing changes in the files: the writers are the same functions on the same data. Any
+failure of the child (an exception, a crash, a signal) makes this process run those writers
+itself afterwards, so an error surfaces here with its own exception and message. The child
+dies with this process (``PR_SET_PDEATHSIG``), so a killed kit run leaves no renderer behind.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import sys
+import time
+from pathlib import Path
+from typing import Any, Sequence
+
+__all__ = ["PARALLEL_MIN_PANELS", "run_writers", "use_side_lane"]
+
+#: ``options["parallel"] = "auto"`` forks the renderers from this many panels (a fork and the
+#: pipe cost a few ms; small kits gain nothing)
+PARALLEL_MIN_PANELS = 400
+
+Chosen = Sequence[tuple[str, Any, Any]]  # (key, registry entry, writer)
+
+
+def use_side_lane(setting: Any, n_panels: int) -> bool:
+    """Whether to fork: ``setting`` True / False, or ``"auto"`` / None (Linux, two or more
+    usable cores and at least :data:`PARALLEL_MIN_PANELS` panels)."""
+    if setting is False or not hasattr(os, "fork") or not sys.platform.startswith("linux"):
+        return False
+    if setting is True:
+        return True
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
+    return (cores or 1) > 1 and n_panels >= PARALLEL_MIN_PANELS
+
+
+def run_writers(chosen: Chosen, ctx: Any, timings: dict[str, float], *, fork: bool) -> None:
+    """Run every writer of ``chosen`` (the manifest excluded) into ``ctx.folder``; record each
+    one's info in ``ctx.infos``, its file in ``ctx.files`` and its seconds in ``timings``.
+
+    With ``fork`` the side-lane writers run in a child process meanwhile (see the module).
+    """
+    side = [c for c in chosen if fork and getattr(c[2], "side_lane", False)]
+    main = [c for c in chosen if c not in side]
+    child = _start(side, ctx) if side else None
+    try:
+        for key, entry, writer in main:
+            _run_one(key, entry, writer, ctx, timings)
+    except BaseException:
+        if child is not None:
+            _stop(child)
+        raise
+    done = _join(child) if child is not None else {}
+    for key, entry, writer in side:  # in registry order, whichever lane wrote them
+        if key in done:
+            info = done[key]["info"]
+            ctx.infos[key] = None if info is None else dict(info)
+            ctx.files[key] = entry.filename
+            timings[key] = float(done[key]["seconds"])
+        else:  # the child failed: write it here (its own error, if any, is raised here)
+            _run_one(key, entry, writer, ctx, timings)
+    if side:  # registry order in ctx.files / ctx.infos, as the single lane gives
+        order = [c[0] for c in chosen]
+        for table in (ctx.infos, ctx.files, timings):
+            moved = {k: table.pop(k) for k in order if k in table}
+            table.update(moved)
+
+
+def _run_one(key: str, entry: Any, writer: Any, ctx: Any, timings: dict[str, float]) -> None:
+    t0 = time.perf_counter()
+    info = writer.write(ctx.folder / entry.filename, ctx)
+    ctx.infos[key] = None if info is None else dict(info)
+    ctx.files[key] = entry.filename
+    timings[key] = time.perf_counter() - t0
+
+
+def _start(side: Chosen, ctx: Any) -> tuple[int, int]:
+    """Fork the child running ``side``; (pid, read end of its pipe)."""
+    read, write = os.pipe()
+    parent = os.getpid()
+    pid = os.fork()
+    if pid == 0:  # the child: never returns
+        os.close(read)
+        _child(side, ctx, write, parent)
+    os.close(write)
+    return pid, read
+
+
+def _child(side: Chosen, ctx: Any, fd: int, parent: int) -> None:
+    """Write the side lane's files, send ``{key: {info, seconds}}`` (or an error), exit."""
+    payload: dict[str, Any]
+    try:
+        _die_with(parent)
+        ctx.progress = None  # the parent owns the terminal
+        from checker_cad.io.jsonsafe import json_safe
+
+        done = {}
+        for key, entry, writer in side:
+            t0 = time.perf_counter()
+            info = writer.write(Path(ctx.folder) / entry.filename, ctx)
+            done[key] = {"info": json_safe(info), "seconds": time.perf_counter() - t0}
+        payload = {"done": done}
+    except BaseException as err:  # noqa: BLE001 - reported; the parent redoes the lane
+        payload = {"error": f"{type(err).__name__}: {err}"}
+    try:
+        data = json.dumps(payload).encode()
+        while data:
+            data = data[os.write(fd, data):]
+    finally:
+        os._exit(0)  # no atexit handlers, no flush of the parent's buffers
+
+
+def _die_with(parent: int) -> None:
+    """Ask the kernel for SIGKILL when the parent dies (Linux); exit if it already has."""
+    try:
+        import ctypes
+
+        ctypes.CDLL(None).prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
+    except (OSError, AttributeError):
+        pass
+    if os.getppid() != parent:
+        os._exit(1)
+
+
+def _join(child: tuple[int, int]) -> dict[str, Any]:
+    """The child's results (empty when it failed), once it has exited."""
+    pid, fd = child
+    chunks = []
+    try:
+        while True:
+            chunk = os.read(fd, 1 << 16)
+            if not chunk:
+                break
+            chunks.append(chunk)
+    finally:
+        os.close(fd)
+        os.waitpid(pid, 0)
+    try:
+        payload = json.loads(b"".join(chunks) or b"{}")
+    except ValueError:
+        return {}
+    if "error" in payload:
+        import logging
+
+        logging.getLogger("checker_cad.fabrication.kit").info(
+            "kit renderers failed in the side process (%s); rendering here", payload["error"])
+    return dict(payload.get("done") or {})
+
+
+def _stop(child: tuple[int, int]) -> None:
+    pid, fd = child
+    try:
+        os.kill(pid, signal.SIGKILL)
+    except ProcessLookupError:
+        pass
+    os.close(fd)
+    os.waitpid(pid, 0)
