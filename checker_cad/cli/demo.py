@@ -13,8 +13,8 @@ from pathlib import Path
 from typing import Any
 
 from checker_cad.fabrication.exporters import KIT_KEYS, file_names
-from checker_cad.cli._args import add_max_quads_option, depth, joint_gap, open_unit, \
-    positive_float, positive_int
+from checker_cad.cli._args import add_kit_options, add_max_quads_option, depth, kit_args, \
+    open_unit, positive_float, positive_int
 
 __all__ = ["register", "run", "options_from_args", "DEMO_FILES"]
 
@@ -40,10 +40,6 @@ def register(subparsers: Any) -> argparse.ArgumentParser:
                         help="panel thickness in mm (default 40)")
     parser.add_argument("--lam", type=open_unit, default=0.5,
                         help="pattern parameter lambda in (0, 1): lam*D1 + (1-lam)*D2 (default 0.5)")
-    parser.add_argument("--gap", type=joint_gap, default=None, metavar="G",
-                        help="joint gap between panels in mm, > 0 so that kit.stl stays "
-                        "watertight (default: 0.2%% of the mean pattern edge, raised where tilted "
-                        "panels need it)")
     parser.add_argument("--width", type=positive_float, default=12000.0, help="facade width in mm")
     parser.add_argument("--height", type=positive_float, default=6000.0, help="facade height in mm")
     parser.add_argument("--depth", type=depth, default=1200.0, help="facade bulge in mm")
@@ -52,15 +48,17 @@ def register(subparsers: Any) -> argparse.ArgumentParser:
     parser.add_argument("--planar", action=argparse.BooleanOptionalAction, default=True,
                         help="also make the white faces planar, for panels cut from flat sheet "
                         "(default; --no-planar: rectangles only, closer to the surface)")
+    add_kit_options(parser)  # --gap, --density, --joint, --sheet... as `checker-cad kit`
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     return parser
 
 
 def options_from_args(args: argparse.Namespace) -> dict[str, Any]:
     """The keyword arguments of :func:`checker_cad.pipeline.demo.run_demo`."""
-    return {name: getattr(args, name) for name in ("edge_length", "thickness", "lam", "gap",
+    return {name: getattr(args, name) for name in ("edge_length", "thickness", "lam",
                                                     "width", "height", "depth", "max_iter",
-                                                    "planar")} | {"max_quads": args.max_quads}
+                                                    "planar")} | {"max_quads": args.max_quads,
+                                                                  **kit_args(args)}
 
 
 def run(args: argparse.Namespace) -> int:

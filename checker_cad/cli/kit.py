@@ -11,7 +11,7 @@ import argparse
 from pathlib import Path
 from typing import Any
 
-from checker_cad.cli._args import joint_gap, positive_float
+from checker_cad.cli._args import add_kit_options, kit_args, positive_float
 from checker_cad.fabrication.exporters import KIT_KEYS, file_names
 
 __all__ = ["register", "run", "KIT_COMMAND_FILES"]
@@ -31,41 +31,16 @@ def register(subparsers: Any) -> argparse.ArgumentParser:
     parser.add_argument("--out", required=True, type=Path, metavar="DIR", help="output folder")
     parser.add_argument("--thickness", required=True, type=positive_float, metavar="T",
                         help="panel thickness, in the pattern's units")
-    parser.add_argument("--gap", type=joint_gap, default=None, metavar="G",
-                        help="joint gap between panels, > 0 (default 0.2%% of the mean edge)")
-    parser.add_argument("--density", type=positive_float, default=None, metavar="RHO",
-                        help="mass per cubed unit, for the mass column of manifest.csv")
     parser.add_argument("--units", default=None, metavar="U",
                         help="length unit (default: the pattern file's, else 'model')")
-    add_fabrication_options(parser)
+    add_kit_options(parser)
     return parser
 
 
-def add_fabrication_options(parser: argparse.ArgumentParser) -> None:
-    """Joints, cut sheets, panel STLs and congruence classes (fabrication kit options)."""
-    parser.add_argument("--joint", choices=("gap", "mitre"), default="gap",
-                        help="gap: panels inset by the joint gap (default); mitre: side faces "
-                        "on the bisector planes of neighbouring panels, meeting without a gap")
-    parser.add_argument("--offset", choices=("outside", "inside", "centred"), default=None,
-                        help="where the pattern surface lies in the panels' thickness "
-                        "(default outside: panels grow along the normals)")
-    parser.add_argument("--sheet", type=positive_float, nargs=2, default=None,
-                        metavar=("W", "H"), help="stock sheet size for cutsheets.dxf "
-                        "(default 2500 x 1250 mm when the outlines fit)")
-    parser.add_argument("--stl-per", choices=("class", "panel"), default="class",
-                        help="panels/: one STL per congruence class (default) or per panel")
-    parser.add_argument("--mirror", action="store_true",
-                        help="congruence classes also group mirror images")
-    parser.add_argument("--congruence-tol", type=positive_float, default=None, metavar="TOL",
-                        help="largest corner deviation within a congruence class, model units")
-
-
 def fabrication_options(args: argparse.Namespace) -> dict[str, Any]:
-    """The kit options of :func:`add_fabrication_options` (``write_kit(options=...)``)."""
-    return {"joint": args.joint, "offset": args.offset,
-            "sheet": None if args.sheet is None else tuple(args.sheet),
-            "stl_per": args.stl_per, "mirror": bool(args.mirror),
-            "congruence_tol": args.congruence_tol}
+    """The kit options of :func:`~checker_cad.cli._args.add_kit_options` (``write_kit(options=...)``;
+    unset ones None: the pipeline fills in the defaults)."""
+    return dict(kit_args(args)["kit_options"])
 
 
 def run(args: argparse.Namespace) -> int:

@@ -17,11 +17,12 @@ from typing import Any
 from checker_cad.fabrication.exporters import KIT_KEYS, file_names
 from checker_cad.cli._args import (
     add_guard_options,
+    add_kit_options,
     add_max_quads_option,
     aspect_ratio,
     bbox_fraction,
-    joint_gap,
     guard_kwargs,
+    kit_args,
     open_unit,
     positive_float,
     positive_int,
@@ -80,10 +81,7 @@ def register(subparsers: Any) -> argparse.ArgumentParser:
                              "the run (exit 1, panel ids in report.json; default 4)")
     parser.add_argument("--closed", action="store_true",
                         help="require a closed surface (error on open edges)")
-    parser.add_argument("--gap", type=joint_gap, default=None, metavar="G",
-                        help="joint gap between panels, > 0")
-    parser.add_argument("--density", type=positive_float, default=None, metavar="RHO",
-                        help="mass per cubed unit, for the mass column of manifest.csv")
+    add_kit_options(parser)  # --gap, --density, --joint, --sheet... as `checker-cad kit`
     parser.add_argument("--max-iter", type=positive_int, default=200, help="optimizer steps (default 200)")
     add_guard_options(parser, orient=None, min_diagonal=None)
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -97,9 +95,8 @@ def options_from_args(args: argparse.Namespace) -> dict[str, Any]:
         "edge_length": args.edge_length, "n_faces": args.n_faces, "max_faces": args.max_quads,
         "planar": bool(args.planar), "tolerance": args.tolerance, "thickness": args.thickness,
         "ratio": args.ratio, "lam": args.lam, "method": args.method,
-        "closed": True if args.closed else None, "gap": args.gap, "max_iter": args.max_iter,
-        "density": args.density,
-        "max_aspect": args.max_aspect,
+        "closed": True if args.closed else None, "max_iter": args.max_iter,
+        "max_aspect": args.max_aspect, **kit_args(args),
     }
     if args.free_shape:
         kw["free_shape"] = True

@@ -12,12 +12,13 @@ from __future__ import annotations
 import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Mapping
 
 import numpy as np
 
 from checker_cad.fabrication.exporters import KIT_KEYS, file_names
 from checker_cad.limits import DEFAULT_MAX_QUADS, DEPTH_LIMIT
+from checker_cad.pipeline.kit import kit_options
 from checker_cad.pipeline.progress import ProgressLike, or_null
 
 __all__ = ["DEMO_FILES", "DemoReport", "run_demo"]
@@ -101,6 +102,8 @@ def run_demo(
     max_iter: int = 200,
     max_quads: int | None = DEFAULT_MAX_QUADS,
     planar: bool = True,
+    density: float | None = None,
+    kit_options: Mapping[str, Any] | None = None,
     progress: ProgressLike | None = None,
 ) -> DemoReport:
     """The demo pipeline as a function.
@@ -118,6 +121,12 @@ def run_demo(
         Also make the white faces planar (a kit cut from flat sheet; the default). The facade
         has umbilics, so its control mesh is the UV grid, not the principal lattice: the
         planar faces cost distance to the surface (reported in ``max_distance``).
+    density : float, optional
+        Mass per cubed mm, for the bill of materials' mass.
+    kit_options : mapping, optional
+        The kit's fabrication options (joint, offset, sheet, stl_per, mirror,
+        congruence_tol; :func:`~checker_cad.pipeline.kit.kit_options` fills in the
+        defaults), as ``checker-cad kit`` and ``panelize`` take them.
     progress : ProgressLike, optional
         One task per stage.
 
@@ -143,12 +152,14 @@ def run_demo(
                        width=width, height=height, depth=depth, max_iter=max_iter)
     _check_density(width, height, depth, edge_length, max_quads)
     check_output_folder(out, DEMO_FILES)
-    _check_values(thickness, gap, None)
+    _check_values(thickness, gap, density)
+    fab = kit_options(kit_options)
     options = dict(edge_length=edge_length, thickness=thickness, lam=lam, gap=gap, width=width,
                    height=height, depth=depth, max_iter=max_iter, planar=bool(planar))
-    rid = run_id("demo", **options)
+    rid = run_id("demo", **options, density=density, kit_options=fab)
     with run_folder(Path(out), rid) as run:
-        report = _run_demo(run, Path(out), progress=progress, **options)
+        report = _run_demo(run, Path(out), progress=progress, kit=dict(density=density,
+                                                                       options=fab), **options)
         finish_run(run, report, rid=rid)  # report.json sealing the kit's manifest, then the swap
     return report
 
@@ -211,7 +222,7 @@ def _check_density(width: float, height: float, depth: float, edge_length: float
 
 def _run_demo(run: Any, out: Path, *, edge_length: float, thickness: float, lam: float,
               gap: float | None, width: float, height: float, depth: float, max_iter: int,
-              planar: bool, progress: ProgressLike | None) -> DemoReport:
+              planar: bool, progress: ProgressLike | None, kit: dict[str, Any]) -> DemoReport:
     """The demo's stages, writing into the staging folder of ``run``."""
     from checker_cad.adapters import facade_surface, uv_grid_mesh
 
@@ -248,7 +259,7 @@ def _run_demo(run: Any, out: Path, *, edge_length: float, thickness: float, lam:
     t0 = time.perf_counter()
     kit = _write_files(run, mesh, pattern, metrics, normals, thickness, gap, bar, extra={
         "optimizer": optimizer, "control_mesh": info.to_dict(),
-        "surface": {"width": width, "height": height, "depth": depth}})
+        "surface": {"width": width, "height": height, "depth": depth}}, **kit)
     timings["kit"] = time.perf_counter() - t0
 
     return DemoReport(
@@ -333,7 +344,8 @@ def _pattern(face: Any, mesh: Any, lam: float) -> tuple[Any, Any, Any, Any]:
 
 
 def _write_files(run: Any, mesh: Any, pattern: Any, metrics: Any, normals: Any,
-                 thickness: float, gap: float | None, bar: _Bar, extra: dict[str, Any]) -> Any:
+                 thickness: float, gap: float | None, bar: _Bar, extra: dict[str, Any],
+                 density: float | None = None, options: dict[str, Any] | None = None) -> Any:
     """control.obj, pattern.json and the kit (its manifest gets ``extra``), into the staging
     folder of ``run``."""
     from checker_cad.fabrication import write_kit
@@ -345,7 +357,7 @@ def _write_files(run: Any, mesh: Any, pattern: Any, metrics: Any, normals: Any,
                        extra={"units": "mm", "metrics": metrics.to_dict()})
     return write_kit(
         run, pattern, normals, thickness, metrics, gap=gap, preview=True, control=mesh,
-        run_id=run.run_id,
+        run_id=run.run_id, density=density, options=options,
         title="checker_cad demo: freeform facade", extra=extra,
         extra_files={"control": "control.obj", "pattern": "pattern.json"}, progress=bar.kit,
     )

@@ -12,12 +12,13 @@ from __future__ import annotations
 import logging
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any, Callable, Mapping
 
 import numpy as np
 
-__all__ = ["DEFAULT_THICKNESS_FRACTION", "KitOutcome", "KitReport", "default_thickness",
-           "input_units", "kit_from_pattern", "read_kit_pattern", "write_kit_with_fallback"]
+__all__ = ["DEFAULT_THICKNESS_FRACTION", "KIT_OPTION_DEFAULTS", "KitOutcome", "KitReport",
+           "default_thickness", "input_units", "kit_from_pattern", "kit_options",
+           "read_kit_pattern", "write_kit_with_fallback"]
 
 # the package's one logger
 log = logging.getLogger("checker_cad.pipeline")
@@ -28,6 +29,58 @@ DEFAULT_THICKNESS_FRACTION = 0.1
 #: without a joint gap of the user's, a kit that fails along the normals is tried once more
 #: with a joint of this fraction of the thinnest black panel's shortest side
 THIN_PANEL_GAP_FRACTION = 0.25
+
+
+#: the fabrication options of every kit (``checker-cad kit``, ``panelize``, ``demo``) and their
+#: defaults, in the order the manifest records them (``write_kit(options=...)``)
+KIT_OPTION_DEFAULTS: dict[str, Any] = {
+    "joint": "gap",          # gap | mitre (fabrication.joints)
+    "offset": None,          # outside (default) | inside | centred
+    "sheet": None,           # (W, H) of the cut sheets (default: cutsheets.default_sheet)
+    "stl_per": "class",      # panels/: one STL per congruence class | per panel
+    "mirror": False,         # congruence classes also group mirror images
+    "congruence_tol": None,  # largest corner deviation within a class (default: relative)
+}
+
+
+#: the choices of the kit's string options
+KIT_OPTION_CHOICES: dict[str, tuple[str, ...]] = {
+    "joint": ("gap", "mitre"), "offset": ("outside", "inside", "centred"),
+    "stl_per": ("class", "panel")}
+
+
+def kit_options(options: Mapping[str, Any] | None = None, **given: Any) -> dict[str, Any]:
+    """The kit's fabrication options: every one of :data:`KIT_OPTION_DEFAULTS`, from
+    ``options`` and ``given`` where not None and the default otherwise, then any other
+    exporter options of ``options`` (``parallel``, ``sheet_spacing``...) as given. The one
+    place the kit's defaults are filled in, so ``kit``, ``panelize`` and ``demo`` (CLI or
+    Python) pass the same options for the same choices.
+
+    Raises
+    ------
+    ParameterError
+        A ``joint``, ``offset`` or ``stl_per`` not among its choices, or a ``sheet`` that is
+        not two positive numbers.
+    """
+    from checker_cad.errors import ParameterError
+
+    chosen = {**dict(options or {}), **given}
+    out = {k: (d if chosen.get(k) is None else chosen[k]) for k, d in KIT_OPTION_DEFAULTS.items()}
+    for name, choices in KIT_OPTION_CHOICES.items():
+        if out[name] is not None and out[name] not in choices:
+            raise ParameterError(f"kit option {name} = {out[name]!r}: choose from "
+                                 + ", ".join(choices), name=name, value=out[name])
+    if out["sheet"] is not None:
+        try:
+            sheet = tuple(float(x) for x in out["sheet"])
+        except (TypeError, ValueError):
+            sheet = ()
+        if len(sheet) != 2 or not all(np.isfinite(x) and x > 0 for x in sheet):
+            raise ParameterError(f"sheet must be two positive numbers W H, got {out['sheet']!r}",
+                                 name="sheet", value=out["sheet"])
+        out["sheet"] = sheet
+    out["mirror"] = bool(out["mirror"])
+    return {**out, **{k: v for k, v in chosen.items() if k not in out}}
 
 
 def default_thickness(result: Any) -> float:
@@ -73,9 +126,12 @@ def write_kit_with_fallback(out: Any, result: Any, thickness: float, *, gap: flo
                             progress: Callable[[str, int, int], None] | None = None,
                             run_id: str | None = None, density: float | None = None,
                             extra_files: dict[str, str] | None = None,
-                            extra: dict[str, Any] | None = None) -> KitOutcome:
+                            extra: dict[str, Any] | None = None,
+                            options: Mapping[str, Any] | None = None) -> KitOutcome:
     """Write the kit files (:data:`~checker_cad.fabrication.kit.KIT_FILES`) for a result into
     ``out`` (a folder, or the :class:`~checker_cad.io.runfolder.RunFolder` of the whole run).
+
+    ``options`` are the kit's fabrication options (:func:`kit_options`, defaults filled in).
 
     Planar prisms on an irregular mesh (white triangles, tilted plates) may need a gap larger
     than small panels allow, or fold: the panels are then made along the normals; when that
@@ -92,7 +148,8 @@ def write_kit_with_fallback(out: Any, result: Any, thickness: float, *, gap: flo
     from checker_cad.fabrication.kit import write_kit
 
     kw = dict(gap=gap, units=units, preview=True, control=result.mesh, title=title,
-              progress=progress, run_id=run_id, density=density, extra_files=extra_files)
+              progress=progress, run_id=run_id, density=density, extra_files=extra_files,
+              options=kit_options(options))
 
     def attempt(extrusion: str, **more: Any) -> Any:
         return write_kit(out, result.pattern, result.normals, thickness, result.metrics,
@@ -290,7 +347,8 @@ def kit_from_pattern(pattern_path: str | Path, out: str | Path, *, thickness: fl
     units : str, optional
         Default: the pattern file's ``units``, else ``model``.
     options : dict, optional
-        More kit exporter options.
+        The kit's fabrication options (:func:`kit_options`: joint, offset, sheet, stl_per,
+        mirror, congruence_tol; defaults filled in) and any other exporter options.
 
     Raises
     ------
@@ -310,6 +368,7 @@ def kit_from_pattern(pattern_path: str | Path, out: str | Path, *, thickness: fl
 
     t0 = time.perf_counter()
     _check_values(thickness, gap, density)
+    options = kit_options(options)
     pattern, normals, flat, rest = read_kit_pattern(pattern_path)
     units = units or str(rest.get("units") or "model")
     rid = run_id("kit", [pattern_path], thickness=thickness, gap=gap, density=density,

@@ -15,11 +15,17 @@ import dataclasses
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Mapping
 
 from checker_cad.fabrication.exporters import KIT_KEYS, file_names
 from checker_cad.io.jsonsafe import json_safe
-from checker_cad.pipeline.kit import KitOutcome, default_thickness, input_units, write_kit_with_fallback
+from checker_cad.pipeline.kit import (
+    KitOutcome,
+    default_thickness,
+    input_units,
+    write_kit_with_fallback,
+)
+from checker_cad.pipeline.kit import kit_options as _kit_options
 from checker_cad.pipeline.progress import ProgressLike, or_null
 from checker_cad.pipeline.quality import DEFAULT_MAX_ASPECT, aspect_failure, aspect_section
 
@@ -165,6 +171,7 @@ class PanelizeReport:
 
 def save(result: Any, out_dir: Any, *, title: str | None = None, kit: bool = True,
          units: str | None = None, gap: float | None = None, density: float | None = None,
+         kit_options: Mapping[str, Any] | None = None,
          progress: ProgressLike | None = None) -> PanelizeReport:
     """Write a result: ``control.obj``, ``pattern.json``, ``report.json``, ``manifest.json`` and,
     with ``kit``, the kit files (``kit.step``, ``kit.stl``, ``kit.3mf``, ``manifest.csv``,
@@ -190,6 +197,10 @@ def save(result: Any, out_dir: Any, *, title: str | None = None, kit: bool = Tru
         Joint gap between panels (> 0).
     density : float, optional
         Mass per cubed unit for the bill of materials (``manifest.csv``).
+    kit_options : mapping, optional
+        The kit's fabrication options (joint, offset, sheet, stl_per, mirror, congruence_tol;
+        :func:`~checker_cad.pipeline.kit.kit_options` fills in the defaults), as
+        ``checker-cad kit`` takes them.
     progress : ProgressLike, optional
 
     Returns
@@ -210,8 +221,10 @@ def save(result: Any, out_dir: Any, *, title: str | None = None, kit: bool = Tru
     units = units or (input_units(source) if source else "mm")
     thickness = result.thickness if result.thickness else default_thickness(result)
     report = PanelizeReport(result, units, float(thickness))
+    fab = _kit_options(kit_options)
     rid = run_id("panelize", [source] if source else [], settings=report.settings,
-                 thickness=float(thickness), gap=gap, units=units, density=density, kit=kit)
+                 thickness=float(thickness), gap=gap, units=units, density=density, kit=kit,
+                 kit_options=fab)
     run = run_folder(out_dir, rid)
     with run if not run.active else _entered(run):
         stage = run.staging
@@ -226,7 +239,8 @@ def save(result: Any, out_dir: Any, *, title: str | None = None, kit: bool = Tru
         else:
             report.kit = _kit(report, run, gap=gap, source=source,
                               title=title or (f"checker-cad panelize {name}" if name else None),
-                              progress=progress, run_id=rid, density=density, files=files)
+                              progress=progress, run_id=rid, density=density, files=files,
+                              options=fab)
             report.paths.update(report.kit.kit.paths)
             timings = {k: v for k, v in result.timings.items() if k != "total"}
             timings["kit"] = time.perf_counter() - t0
@@ -279,7 +293,7 @@ def _write_report(report: PanelizeReport, out: Path) -> Path:
 
 def _kit(report: PanelizeReport, out: Any, *, gap: float | None, source: str | None,
          title: str | None, progress: ProgressLike | None, run_id: str,
-         density: float | None, files: dict[str, str]) -> KitOutcome:
+         density: float | None, files: dict[str, str], options: dict[str, Any]) -> KitOutcome:
     bar = or_null(progress)
     task = bar.add_task("kit", total=None, info="panels, STEP, STL, preview")
 
@@ -289,11 +303,12 @@ def _kit(report: PanelizeReport, out: Any, *, gap: float | None, source: str | N
     return write_kit_with_fallback(out, report.result, report.thickness, gap=gap,
                                    units=report.units, source=source, title=title,
                                    progress=kit_progress, run_id=run_id, density=density,
-                                   extra_files=files)
+                                   extra_files=files, options=options)
 
 
 def panelize(input_path: str | Path, out: str | Path, *, thickness: float | None = None,
              gap: float | None = None, density: float | None = None, max_iter: int = 200,
+             kit_options: Mapping[str, Any] | None = None,
              progress: ProgressLike | None = None, **checkerboard_kwargs: Any) -> PanelizeReport:
     """From an input file to a folder with the pattern and the panel kit: what
     ``checker-cad panelize`` does, :func:`~checker_cad.pipeline.one_call.checkerboard` then
@@ -312,6 +327,9 @@ def panelize(input_path: str | Path, out: str | Path, *, thickness: float | None
     density : float, optional
         Mass per cubed unit (the bill of materials' ``mass``).
     max_iter : int
+    kit_options : mapping, optional
+        The kit's fabrication options (joint, offset, sheet, stl_per, mirror,
+        congruence_tol), as ``checker-cad kit`` takes them (see :func:`save`).
     progress : ProgressLike, optional
         Tasks ``remesh``, ``optimise`` and ``kit``.
     **checkerboard_kwargs
@@ -340,6 +358,7 @@ def panelize(input_path: str | Path, out: str | Path, *, thickness: float | None
         raise CadInputError(f"input file not found: {input_path}")
     make_folder(out, CadInputError, PANELIZE_FILES)
     _check_kit_values(thickness, gap, density)
+    _kit_options(kit_options)  # a bad option is refused before any work
     bar = or_null(progress)
     task = bar.add_task("remesh", total=1, info=str(input_path.name))
     otask = bar.add_task("optimise", total=max_iter, info="")
@@ -357,4 +376,5 @@ def panelize(input_path: str | Path, out: str | Path, *, thickness: float | None
         n_runs = max_iter * len(getattr(result, "regions", None) or [None])
         bar.update(task, completed=1, info=result.control_summary())
         bar.update(otask, completed=n_runs, total=n_runs, info=result.message[:60])
-        return save(result, run, gap=gap, density=density, progress=progress)
+        return save(result, run, gap=gap, density=density, kit_options=kit_options,
+                    progress=progress)

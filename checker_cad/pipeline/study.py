@@ -180,7 +180,9 @@ def _task_fn() -> Callable[[dict[str, Any]], dict[str, Any]]:
 
 def _task(spec: StudySpec, v: Variant, rows_dir: Path, var_dir: Path) -> dict[str, Any]:
     return {"key": v.key, "command": spec.command, "input": spec.input_path,
-            "kwargs": v.kwargs, "params": v.params, "kit": spec.kit, "folder": str((var_dir / v.key).resolve()),
+            "kwargs": v.kwargs, "params": v.params,
+            "kit": spec.kit if v.kit is None else v.kit,  # a variant's own kit options
+            "folder": str((var_dir / v.key).resolve()),
             "row": str((rows_dir / f"{v.key}.json").resolve())}
 
 

@@ -116,12 +116,16 @@ class Variant:
         The command line (without ``--out``), as ``checker-cad`` would be called.
     kwargs : dict
         The pipeline function's keywords (``options_from_args`` of the parsed ``argv``).
+    kit : dict or None
+        The keywords of :func:`~checker_cad.pipeline.kit.kit_from_pattern` for this variant's
+        kit (tile and optimize bases: ``[kit]`` and the varied kit options), None for none.
     """
 
     key: str
     params: dict[str, Any]
     argv: list[str]
     kwargs: dict[str, Any]
+    kit: dict[str, Any] | None = None
 
 
 @dataclass
@@ -182,7 +186,11 @@ def load_spec(source: str | Path | Mapping[str, Any], commands: Mapping[str, Com
     _only(raw, _TABLES, "the spec", "tables")
     kind, base, command, input_path, sha = _base(raw.get("base"), folder)
     form = commands[command]
-    table = _option_table(form.parser, command)
+    own = _option_table(form.parser, command)
+    # tile and optimize bases: `checker-cad kit`'s options may vary too (each variant's kit)
+    kit_table = (_option_table(commands["kit"].parser, "kit")
+                 if command in KIT_COMMANDS and "kit" in commands else {})
+    table = {**kit_table, **own}
     grid = _table(raw, "grid")
     options = _table(raw, "options")
     sample = _table(raw, "sample")
@@ -191,6 +199,12 @@ def load_spec(source: str | Path | Mapping[str, Any], commands: Mapping[str, Com
                      ("sample", {k: v for k, v in sample.items() if k not in _SAMPLE_KEYS})):
         for key in t:
             _check_key(key, tname, table, command)
+            if key in kit_table and key not in own and raw.get("kit") is None:
+                raise StudyError(f"[{tname}] {key} is an option of `checker-cad kit`: add a [kit] "
+                                 "table (with the thickness) for every variant's kit", key=key)
+            fixed_kit = raw.get("kit") if isinstance(raw.get("kit"), dict) else {}
+            if key not in seen and key in fixed_kit and key in kit_table:
+                seen[key] = "kit"
             if key in seen:
                 raise StudyError(f"option {key!r} is in both [{seen[key]}] and [{tname}]", key=key)
             seen[key] = tname
@@ -205,7 +219,9 @@ def load_spec(source: str | Path | Mapping[str, Any], commands: Mapping[str, Com
     points = _combine(grid, _draws(sample, table))
     base_argv = _base_argv(kind, base, command, input_path)
     kit_argv, kit = _kit(raw.get("kit"), command, commands)
-    variants = [_variant(form, command, base_argv, table, {**p, **options}, p, sha, i, kit_argv)
+    kit_keys = set(kit_table) - set(own)
+    variants = [_variant(form, command, base_argv, table, {**p, **options}, p, sha, i,
+                         (kit_argv, kit_keys, commands.get("kit")))
                 for i, p in enumerate(points)]
     _unique(variants)
     spec = StudySpec(name, kind, base, command, input_path, sha,
@@ -312,6 +328,14 @@ def _argv_for(key: str, action: argparse.Action, value: Any, where: str) -> list
             raise StudyError(f"[{where}] {key} = {value!r}: {opt} is a switch, expected true "
                              "or false", key=key)
         return [opt] if value else []
+    if isinstance(action.nargs, int) and action.nargs > 1:  # e.g. sheet = [2500, 1250]
+        if not (isinstance(value, list) and len(value) == action.nargs
+                and not any(isinstance(x, (bool, list, dict)) for x in value)):
+            raise StudyError(f"[{where}] {key} = {value!r}: expected a list of {action.nargs} "
+                             "values", key=key)
+        for x in value:
+            _convert(key, action, _text(x), where)
+        return [opt, *(_text(x) for x in value)]
     items = value if isinstance(action, argparse._AppendAction) and isinstance(value, list) else [value]
     words: list[str] = []
     for item in items:
@@ -406,7 +430,8 @@ def _kit(kit: Any, command: str,
         raise StudyError(f"[kit] must be a table of `checker-cad kit` options, got {kit!r}")
     if command not in KIT_COMMANDS:
         raise StudyError(f"[kit] is for tile and optimize bases: `checker-cad {command}` writes "
-                         "its own kit (vary its thickness and gap options instead)")
+                         "its own kit (give its kit options, e.g. thickness, gap, joint, sheet, "
+                         "in [options] or vary them in [grid] / [sample])")
     form = commands["kit"]
     table = _option_table(form.parser, "kit")
     argv: list[str] = []
@@ -422,10 +447,20 @@ def _kit(kit: Any, command: str,
 
 def _variant(form: CommandForm, command: str, base_argv: list[str],
              table: Mapping[str, argparse.Action], values: dict[str, Any],
-             varied: dict[str, Any], sha: str, index: int, kit_argv: list[str]) -> Variant:
+             varied: dict[str, Any], sha: str, index: int,
+             kit_spec: tuple[list[str], set[str], CommandForm | None]) -> Variant:
+    kit_argv, kit_keys, kit_form = kit_spec
     argv = list(base_argv)
-    for key in sorted(values):
+    for key in sorted(k for k in values if k not in kit_keys):
         argv += _argv_for(key, table[key], values[key], "options")
+    kit_kwargs = None
+    mine = {k: v for k, v in values.items() if k in kit_keys}
+    if mine and kit_form is not None:  # this variant's kit: [kit] and its own kit options
+        for key in sorted(mine):
+            kit_argv = kit_argv + _argv_for(key, table[key], mine[key], "options")
+        ns = _parse(kit_form.parser, ["<pattern.json>", "--out", "<kit folder>", *kit_argv],
+                    f"variant {index + 1} ({_label(varied)}) [kit]")
+        kit_kwargs = kit_form.options_from_args(ns)
     ns = _parse(form.parser, argv + ["--out", "<variant folder>"],
                 f"variant {index + 1} ({_label(varied)})")
     try:
@@ -437,7 +472,8 @@ def _variant(form: CommandForm, command: str, base_argv: list[str],
     if kit_argv:  # the kit's options too (a study without [kit] keeps its keys)
         what["kit"] = kit_argv
     data = json.dumps(what, sort_keys=True)
-    return Variant(hashlib.sha256(data.encode()).hexdigest()[:12], dict(varied), argv, kwargs)
+    return Variant(hashlib.sha256(data.encode()).hexdigest()[:12], dict(varied), argv, kwargs,
+                   kit_kwargs)
 
 
 def _parse(parser: argparse.ArgumentParser, argv: list[str], where: str) -> argparse.Namespace:

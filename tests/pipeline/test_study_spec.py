@@ -138,7 +138,10 @@ def test_kit_table_uses_the_kit_commands_options():
     spec = _spec(grid={"lam": [0.4, 0.6]}, kit={"thickness": 0.05, "density": 2.5})
     assert {k: spec.kit[k] for k in ("thickness", "gap", "density", "units")} == {
         "thickness": 0.05, "gap": None, "density": 2.5, "units": None}
-    assert spec.kit["options"]["joint"] == "gap"  # the kit command's own defaults
+    assert spec.kit["options"]["joint"] is None  # unset: the pipeline fills in the default
+    from checker_cad.pipeline.kit import kit_options
+
+    assert kit_options(spec.kit["options"])["joint"] == "gap"
     plain = _spec(grid={"lam": [0.4, 0.6]})
     assert plain.kit is None
     assert {v.key for v in spec.variants}.isdisjoint(v.key for v in plain.variants)
@@ -150,3 +153,37 @@ def test_kit_table_uses_the_kit_commands_options():
         _spec(kit={"thickness": 1, "gap": 0})
     with pytest.raises(StudyError, match="writes its own kit"):
         load_spec({"base": {"surface": "demo"}, "kit": {"thickness": 1}})
+
+
+def test_kit_options_vary_in_grid_and_sample():
+    """Issue 20: `checker-cad kit`'s options (joint, sheet, offset, density...) vary like any
+    other key; for a tile base each variant gets its own kit keywords and its own key."""
+    spec = _spec(grid={"joint": ["gap", "mitre"]}, kit={"thickness": 0.05},
+                 sample={"n": 2, "seed": 3, "density": [1.0, 3.0]})
+    assert len(spec.variants) == 4 and spec.varied == ["joint", "density"]
+    joints = sorted(v.kit["options"]["joint"] for v in spec.variants)
+    assert joints == ["gap", "gap", "mitre", "mitre"]
+    for v in spec.variants:
+        assert "--joint" not in v.argv  # not tile's option: the kit's
+        assert v.kit["thickness"] == 0.05 and v.kit["density"] == v.params["density"]
+    assert len({v.key for v in spec.variants}) == 4
+    sheets = _spec(grid={"sheet": [[2500, 1250], [1200, 600]]}, kit={"thickness": 0.05})
+    assert [v.kit["options"]["sheet"] for v in sheets.variants] == [(2500.0, 1250.0),
+                                                                   (1200.0, 600.0)]
+    with pytest.raises(StudyError, match=r"\[grid\] joint is an option of `checker-cad kit`"):
+        _spec(grid={"joint": ["gap", "mitre"]})
+    with pytest.raises(StudyError, match=r"'joint' is in both \[kit\] and \[grid\]"):
+        _spec(grid={"joint": ["gap", "mitre"]}, kit={"thickness": 1, "joint": "gap"})
+    with pytest.raises(StudyError, match="choose from gap, mitre"):
+        _spec(grid={"joint": ["gap", "butt"]}, kit={"thickness": 1})
+    with pytest.raises(StudyError, match="expected a list of 2 values"):
+        _spec(grid={"sheet": [2500]}, kit={"thickness": 1})
+
+
+def test_panelize_and_demo_bases_take_the_kit_options_as_their_own():
+    spec = load_spec({"base": {"surface": "demo"}, "grid": {"joint": ["gap", "mitre"]},
+                      "options": {"offset": "centred", "sheet": [1200, 600], "max_iter": 5}})
+    assert [v.kwargs["kit_options"]["joint"] for v in spec.variants] == ["gap", "mitre"]
+    assert all(v.kwargs["kit_options"]["offset"] == "centred" and v.kit is None
+               and v.kwargs["kit_options"]["sheet"] == (1200.0, 600.0) for v in spec.variants)
+    assert all("--joint" in v.argv for v in spec.variants)
