@@ -18,7 +18,7 @@ import numpy as np
 
 from checker_cad.fabrication.exporters import KIT_KEYS, file_names
 from checker_cad.limits import DEFAULT_MAX_QUADS, DEPTH_LIMIT
-from checker_cad.pipeline.kit import kit_options
+from checker_cad.pipeline.kit import kit_options as _kit_options
 from checker_cad.pipeline.progress import ProgressLike, or_null
 
 __all__ = ["DEMO_FILES", "DemoReport", "run_demo"]
@@ -153,7 +153,7 @@ def run_demo(
     _check_density(width, height, depth, edge_length, max_quads)
     check_output_folder(out, DEMO_FILES)
     _check_values(thickness, gap, density)
-    fab = kit_options(kit_options)
+    fab = _kit_options(kit_options)
     options = dict(edge_length=edge_length, thickness=thickness, lam=lam, gap=gap, width=width,
                    height=height, depth=depth, max_iter=max_iter, planar=bool(planar))
     rid = run_id("demo", **options, density=density, kit_options=fab)

@@ -167,8 +167,8 @@ def write_kit_with_fallback(out: Any, result: Any, thickness: float, *, gap: flo
         try:
             return KitOutcome(attempt("vertex"), "vertex")
         except ExportError as err3:
-            if gap is not None:  # the user's gap is kept
-                raise
+            if gap is not None or kw["options"]["joint"] == "mitre":  # the user's gap is
+                raise  # kept, and mitred panels take none
             thin = THIN_PANEL_GAP_FRACTION * _thinnest_side(result.pattern)
             log.warning("%s; retrying with a joint gap of %.3g", err3, thin)
             return KitOutcome(attempt("vertex", gap=thin), "vertex")

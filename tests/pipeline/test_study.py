@@ -275,3 +275,34 @@ def test_scheduler_and_workers_as_subprocesses_lost_and_resumed(tmp_path):
         assert row["worker"].startswith("tcp://127.0.0.1:") and row["worker"] != address
         if key in first:
             assert row == first[key]
+
+
+def test_kit_options_vary_in_a_study(tmp_path):
+    """Issue 20: a `checker-cad kit` option varies in [grid] (joint = gap, mitre): one row per
+    joint, and each variant's kit/ was made with its own joint (manifest, STL volumes)."""
+    import trimesh
+    from distributed import Client, LocalCluster
+
+    spec = load_spec({"base": {"tile": "hexagon:2"}, "grid": {"joint": ["gap", "mitre"]},
+                      "options": {"time_limit": 5, "workers": 1},
+                      "kit": {"thickness": 0.05, "density": 2.0}})
+    out = tmp_path / "study"
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=False) as cluster, \
+            Client(cluster) as client:
+        r = run_study(spec, client, out=out)
+    assert r.counts == {"ok": 2}
+    rows = {row["joint"]: row for row in _rows_on_disk(out).values()}
+    assert sorted(rows) == ["gap", "mitre"]
+    with open(out / "results.csv", newline="") as fh:
+        assert sorted(row["joint"] for row in csv.DictReader(fh)) == ["gap", "mitre"]
+    volume = {}
+    for joint, row in rows.items():
+        kit_dir = Path(row["folder"]) / "kit"
+        manifest = json.loads((kit_dir / "manifest.json").read_text())
+        assert manifest["joint"] == joint and row["n_panels"] == manifest["n_panels"]
+        stl = trimesh.load(kit_dir / "kit.stl", force="mesh", process=False)
+        volume[joint] = float(stl.volume)
+        assert volume[joint] == pytest.approx(manifest["total_volume"], rel=1e-6)
+        assert row["mass"] == pytest.approx(2.0 * volume[joint], rel=1e-6)
+    assert rows["gap"]["n_panels"] == rows["mitre"]["n_panels"]
+    assert volume["mitre"] > volume["gap"]  # mitred panels fill the joints the gaps leave
