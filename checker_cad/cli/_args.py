@@ -224,9 +224,11 @@ def add_kit_options(parser: argparse.ArgumentParser) -> None:
 
 
 def kit_args(args: argparse.Namespace) -> dict[str, object]:
-    """``gap``, ``density`` and ``kit_options`` (the :data:`KIT_FLAGS` as given, None when
-    unset) of :func:`add_kit_options`, for the pipeline's kit functions."""
-    options = {name: getattr(args, name) for name in KIT_FLAGS}
-    if options["sheet"] is not None:
+    """``gap``, ``density`` and ``kit_options`` of :func:`add_kit_options`, for the pipeline's
+    kit functions: ``kit_options`` holds the :data:`KIT_FLAGS` given (None when none is, the
+    pipeline functions' own default)."""
+    options = {name: getattr(args, name) for name in KIT_FLAGS
+               if getattr(args, name) is not None}
+    if "sheet" in options:
         options["sheet"] = tuple(options["sheet"])
-    return {"gap": args.gap, "density": args.density, "kit_options": options}
+    return {"gap": args.gap, "density": args.density, "kit_options": options or None}

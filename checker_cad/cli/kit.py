@@ -40,7 +40,7 @@ def register(subparsers: Any) -> argparse.ArgumentParser:
 def fabrication_options(args: argparse.Namespace) -> dict[str, Any]:
     """The kit options of :func:`~checker_cad.cli._args.add_kit_options` (``write_kit(options=...)``;
     unset ones None: the pipeline fills in the defaults)."""
-    return dict(kit_args(args)["kit_options"])
+    return dict(kit_args(args)["kit_options"] or {})
 
 
 def run(args: argparse.Namespace) -> int:

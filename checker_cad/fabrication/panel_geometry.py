@@ -172,6 +172,62 @@ def _brep_faces(Vb: NDArray[np.float64], tris: NDArray[np.int64], k: int) -> tup
     return tuple(faces)
 
 
+def brep_faces_batch(items: list[tuple[int, NDArray[np.float64], NDArray[np.int64], int]]
+                     ) -> dict[int, tuple[NDArray[np.int64], ...]]:
+    """:func:`_brep_faces` of many panels at once: ``{panel id: faces}`` for ``items`` of
+    ``(id, V (n, 3), tris (t, 3), k)``, panels of the same shape done as one array each.
+
+    The same faces as one call per panel: the quads are merged and their planarity measured
+    with the same formulas, over ``(m, ...)`` stacks instead of one panel at a time.
+    """
+    groups: dict[tuple, list[int]] = {}
+    for j, (_, Vb, tris, k) in enumerate(items):
+        groups.setdefault((k, Vb.shape, tris.shape), []).append(j)
+    out: dict[int, tuple[NDArray[np.int64], ...]] = {}
+    for (k, _, tshape), members in groups.items():
+        V = np.stack([items[j][1] for j in members])                      # (m, n, 3)
+        T = np.stack([np.asarray(items[j][2], np.int64) for j in members])  # (m, t, 3)
+        n_caps = tshape[0] - 2 * k
+        quads, ok = _merge_triangles_batch(T[:, n_caps:n_caps + k], T[:, n_caps + k:])
+        m = len(members)
+        Qw = V[np.arange(m)[:, None, None], quads]                         # (m, k, 4, 3)
+        n = (np.cross(Qw[..., 1, :] - Qw[..., 0, :], Qw[..., 2, :] - Qw[..., 0, :])
+             + np.cross(Qw[..., 2, :] - Qw[..., 0, :], Qw[..., 3, :] - Qw[..., 0, :]))
+        norm = np.linalg.norm(n, axis=-1)
+        unit = n / np.maximum(norm, 1e-300)[..., None]
+        dev = np.abs(np.einsum("mwki,mwi->mwk", Qw - Qw.mean(axis=2, keepdims=True),
+                               unit)).max(axis=2)
+        size = np.ptp(V, axis=1).max(axis=1)                               # (m,)
+        planar = ok & (norm > 0) & (dev <= 1e-9 * size[:, None])
+        for r, j in enumerate(members):
+            faces = list(T[r, :n_caps])
+            for w in range(k):
+                if planar[r, w]:
+                    faces.append(quads[r, w])
+                else:
+                    faces.extend([T[r, n_caps + w], T[r, n_caps + k + w]])
+            out[items[j][0]] = tuple(np.array(f, dtype=np.int64) for f in faces)
+    return out
+
+
+def _merge_triangles_batch(t1: NDArray[np.int64], t2: NDArray[np.int64]
+                           ) -> tuple[NDArray[np.int64], NDArray[np.bool_]]:
+    """:func:`_merge_triangles` of ``(..., 3)`` triangle pairs: quads ``(..., 4)`` and whether
+    each pair merges (the first rotation of ``t1`` that matches, as there)."""
+    quads = np.zeros(t1.shape[:-1] + (4,), dtype=np.int64)
+    found = np.zeros(t1.shape[:-1], dtype=bool)
+    for r in range(3):
+        p, q, o = t1[..., r], t1[..., (r + 1) % 3], t1[..., (r + 2) % 3]
+        is_q = t2 == q[..., None]
+        pos = np.argmax(is_q, axis=-1)
+        after = np.take_along_axis(t2, ((pos + 1) % 3)[..., None], axis=-1)[..., 0]
+        other = np.take_along_axis(t2, ((pos + 2) % 3)[..., None], axis=-1)[..., 0]
+        hit = ~found & is_q.any(axis=-1) & (t2 == p[..., None]).any(axis=-1) & (after == p)
+        quads[hit] = np.stack([o, p, other, q], axis=-1)[hit]
+        found |= hit
+    return quads, found
+
+
 def _merge_triangles(t1: NDArray[np.int64], t2: NDArray[np.int64]) -> NDArray[np.int64] | None:
     """The quad made of two consistently oriented triangles sharing an edge, or None."""
     a = [int(x) for x in t1]

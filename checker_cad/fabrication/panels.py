@@ -39,7 +39,7 @@ from numpy.typing import NDArray
 
 from checker_cad.errors import ExportError
 from checker_cad.fabrication.panel_geometry import (
-    _brep_faces,
+    brep_faces_batch,
     _corner_gap,
     _ear_panel,
     _group_build,
@@ -362,6 +362,8 @@ class _Thickener:
         """The :class:`Panel` records of ``built``, volumes checked by manifold3d."""
         panels: list[Panel] = []
         total = len(built)
+        curved = brep_faces_batch([(pid, b[3], b[4], len(b[2])) for pid, b in built.items()
+                                   if not b[6]])  # the non-planar panels' faces, batched
         for done, pid in enumerate(sorted(built)):
             is_black, i, poly, Vb, tris, area, planar, flip, local_gap = built[pid]
             volume = _manifold_volume(Vb, tris, pid)
@@ -375,7 +377,7 @@ class _Thickener:
                     faces = [f[::-1] for f in faces]
                 faces_t = tuple(np.asarray(f, dtype=np.int64) for f in faces)
             else:
-                faces_t = _brep_faces(Vb, tris, k)
+                faces_t = curved[pid]
             panels.append(Panel(
                 id=pid, kind="black" if is_black else "white", area=area, thickness=thickness,
                 volume=volume, V=np.ascontiguousarray(Vb, dtype=np.float64),

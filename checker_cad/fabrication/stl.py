@@ -92,7 +92,13 @@ def write_stl(path: str | os.PathLike[str], panels: Sequence[Any]) -> dict[str, 
         raise ExportError("the panel kit mesh is not watertight; check the panels' thickness and gap")
     try:
         with atomic_path(path) as tmp:
-            Path(tmp).write_bytes(stl_binary(V, F))
+            _write_bytes(Path(tmp), stl_binary(V, F))
     except OSError as err:
         raise ExportError(f"cannot write STL file {path}: {err}") from err
     return {"n_triangles": int(len(F)), "watertight": bool(watertight or not len(F))}
+
+
+def _write_bytes(path: Path, data: bytes) -> None:
+    """Write ``data`` to ``path`` (the temporary file of :func:`write_stl`)."""
+    with open(path, "wb") as fh:
+        fh.write(data)

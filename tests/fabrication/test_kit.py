@@ -60,7 +60,7 @@ def test_write_kit_writes_its_files_only(tmp_path):
 
 
 def test_a_failing_writer_leaves_the_old_file(tmp_path, monkeypatch):
-    import trimesh as tm
+    from checker_cad.fabrication import stl as stl_module
 
     from checker_cad.errors import ExportError
 
@@ -69,12 +69,12 @@ def test_a_failing_writer_leaves_the_old_file(tmp_path, monkeypatch):
     up = np.tile([0.0, 0.0, 1.0], (len(pattern.vertices), 1))
     (tmp_path / "kit.stl").write_text("previous kit")
 
-    def broken_export(self, file_obj=None, file_type=None, **kw):
-        with open(file_obj, "wb") as fh:  # half a file, then the disk "fails"
-            fh.write(b"solid partial")
+    def broken_write(path, data):
+        with open(path, "wb") as fh:  # half a file, then the disk "fails"
+            fh.write(data[: len(data) // 2])
         raise OSError("disk full")
 
-    monkeypatch.setattr(tm.Trimesh, "export", broken_export)
+    monkeypatch.setattr(stl_module, "_write_bytes", broken_write)
     with pytest.raises(ExportError, match="disk full"):
         write_kit(tmp_path, pattern, up, 1.0)
     assert (tmp_path / "kit.stl").read_text() == "previous kit"

@@ -215,3 +215,23 @@ def test_a_concave_sliver_narrower_than_its_joint_still_gives_a_closed_panel():
         assert mesh.is_watertight and mesh.is_winding_consistent
         assert signed_volume(panel.V, panel.F) == pytest.approx(panel.volume, rel=1e-6)  # far from 0
         assert 0.0 < panel.volume <= panel.area * 6.0 * (1 + 1e-9)
+
+
+def test_batched_brep_faces_are_the_per_panel_ones():
+    """panels(): the faces of the non-planar panels made for all panels at once
+    (brep_faces_batch) are those of _brep_faces, one panel at a time."""
+    from checker_cad.fabrication.panel_geometry import _brep_faces, brep_faces_batch
+
+    mesh = grid_mesh(5, 4, bend=0.05)
+    pattern = checkerboard_pattern(mesh)
+    panels = thicken_pattern(pattern, grid_normals(pattern.vertices, 0.05), 0.05)
+    curved = [p for p in panels if not p.planar]
+    assert len(curved) >= 5
+    got = brep_faces_batch([(p.id, p.V, p.F, len(p.pattern_face)) for p in curved])
+    n_quads = 0
+    for p in curved:
+        want = _brep_faces(p.V, p.F, len(p.pattern_face))
+        assert [f.tolist() for f in got[p.id]] == [f.tolist() for f in want]
+        assert [f.tolist() for f in p.faces] == [f.tolist() for f in want]
+        n_quads += sum(len(f) == 4 for f in want)
+    assert n_quads > 0  # some walls merged into quads: both branches are compared

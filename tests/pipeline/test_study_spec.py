@@ -138,7 +138,7 @@ def test_kit_table_uses_the_kit_commands_options():
     spec = _spec(grid={"lam": [0.4, 0.6]}, kit={"thickness": 0.05, "density": 2.5})
     assert {k: spec.kit[k] for k in ("thickness", "gap", "density", "units")} == {
         "thickness": 0.05, "gap": None, "density": 2.5, "units": None}
-    assert spec.kit["options"]["joint"] is None  # unset: the pipeline fills in the default
+    assert "joint" not in spec.kit["options"]  # unset: the pipeline fills in the default
     from checker_cad.pipeline.kit import kit_options
 
     assert kit_options(spec.kit["options"])["joint"] == "gap"
