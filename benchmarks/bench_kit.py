@@ -58,7 +58,9 @@ def run_case(n: int, ocp: bool) -> dict:
                         options={"sheet": (2500.0, 1250.0)})
         t_kit = time.perf_counter() - t0
         sizes = {f.name: f.stat().st_size for f in (Path(tmp) / "kit").iterdir() if f.is_file()}
-        rss_kit = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+        # the renderers' forked child (fabrication.kit_lanes) counts too: self + child peaks
+        rss_kit = (resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+                   + resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss) / 1024.0
         out = {"n": n, "panels": kit.n_panels, "pattern_s": t_pattern, "kit_s": t_kit,
                "stages": kit.timings, "peak_mb": rss_kit, "step_mb": sizes["kit.step"] / 1e6,
                "classes": kit.manifest["classes"]["n_classes"],

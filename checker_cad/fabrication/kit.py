@@ -20,6 +20,7 @@ from typing import Any, Callable, Collection, Literal, Mapping
 import numpy as np
 from numpy.typing import NDArray
 
+from checker_cad.fabrication.kit_lanes import run_writers, start_lane, stop_lane, use_side_lane
 from checker_cad.fabrication.exporters import (
     EXPORTERS,
     KIT_KEYS,
@@ -210,15 +211,43 @@ def _write_into(folder: Path, pattern: Any, normals: Any, thickness: float, metr
                 extra_files: Mapping[str, str] | None, progress: Progress | None
                 ) -> KitResult:
     """Thicken, build the manifest, run the kit exporters into ``folder``."""
-    from checker_cad.fabrication.manifest import build_manifest
-    from checker_cad.fabrication.joints import make_panels
+    o = dict(options or {})  # joints: options joint, offset, clash_check (fabrication.joints)
+    opts: dict[str, Any] = {"step": step, "stl": stl, "step_names": step_names,
+                            "preview": preview, "control": control, "title": title,
+                            "density": density, **o}
+    n_faces = len(np.asarray(pattern.black).reshape(-1, 4)) + len(pattern.white)
+    fork = use_side_lane(o.get("parallel", "auto"), n_faces)
+    # preview.png needs the pattern only: rendered in a child while the panels are made
+    early = _start_preview(folder, pattern, normals, units, float(thickness), opts, formats,
+                           fork)
+    try:
+        return _make_and_write(folder, pattern, normals, thickness, metrics, gap=gap,
+                               extrusion=extrusion, align=align, units=units, run_id=run_id,
+                               formats=formats, options=options, opts=opts, extra=extra,
+                               extra_files=extra_files, progress=progress, fork=fork,
+                               early=early)
+    except BaseException:
+        if early is not None:
+            stop_lane(early)  # (a no-op when the writers stopped it)
+        raise
 
+
+def _make_and_write(folder: Path, pattern: Any, normals: Any, thickness: float, metrics: Any,
+                    *, gap: float | None, extrusion: str, align: str, units: str,
+                    run_id: str | None, formats: Collection[str] | None,
+                    options: Mapping[str, Any] | None, opts: dict[str, Any],
+                    extra: Mapping[str, Any] | None, extra_files: Mapping[str, str] | None,
+                    progress: Progress | None, fork: bool, early: Any) -> KitResult:
+    """The panels, the manifest, and every kit file (``early``: the lane already rendering
+    ``preview.png``)."""
     from checker_cad.errors import ExportError
+    from checker_cad.fabrication.joints import make_panels
+    from checker_cad.fabrication.manifest import build_manifest
 
+    o = dict(options or {})
     timings: dict[str, float] = {}
     t0 = time.perf_counter()
     stage = None if progress is None else (lambda d, t: progress("panels", d, t))
-    o = dict(options or {})  # joints: options joint, offset, clash_check (fabrication.joints)
     try:
         panels, joint_info = make_panels(
             pattern, normals, thickness, joint=o.get("joint") or "gap", offset=o.get("offset"),
@@ -236,14 +265,12 @@ def _write_into(folder: Path, pattern: Any, normals: Any, thickness: float, metr
     timings["thicken"] = time.perf_counter() - t0
     # the joint actually used: slivers get less than the nominal gap (their panels say so)
     used_gap = max(float(p.gap) for p in panels) if panels else float(gap or 0.0)
-    opts: dict[str, Any] = {"step": step, "stl": stl, "step_names": step_names,
-                            "preview": preview, "control": control, "title": title,
-                            "density": density, **dict(options or {})}
     # the exporters' own options (scalars) go under "options", away from the manifest's keys
     # (not ``parallel``: how the files are written, not what they hold)
     extra_opts = {k: v for k, v in (options or {}).items()
                   if isinstance(v, (str, int, float, bool, type(None))) and k != "parallel"}
-    recorded = {"gap": used_gap, "extrusion": extrusion, "align": align, "density": density,
+    recorded = {"gap": used_gap, "extrusion": extrusion, "align": align,
+                "density": opts["density"],
                 **({"options": extra_opts} if extra_opts else {})}
     rid = run_id or kit_run_id(panels, units, recorded)
     joints = {"gap_min": min((float(p.gap) for p in panels), default=used_gap),
@@ -259,13 +286,10 @@ def _write_into(folder: Path, pattern: Any, normals: Any, thickness: float, metr
     chosen = [(key, e, w) for key, e, w in chosen if w.enabled(ctx)]
     last = EXPORTERS["manifest"]
     chosen.append(("manifest", last, last.kit_writer()))
+    # the renderers in forked children meanwhile, from 400 panels on 2+ cores (kit_lanes)
     for _, _, writer in chosen:
         writer.prepare(ctx)
-    from checker_cad.fabrication.kit_lanes import run_writers, use_side_lane
-
-    # the renderers in a forked child meanwhile, from 400 panels on 2+ cores (kit_lanes)
-    run_writers(chosen[:-1], ctx, timings,
-                fork=use_side_lane(o.get("parallel", "auto"), len(panels)))
+    run_writers(chosen[:-1], ctx, timings, fork=fork, early=early)
     for key in ("step", "stl", "3mf"):  # the panel formats' info, None when not written
         manifest[key] = ctx.infos.get(key)
     manifest.update(ctx.infos)  # every exporter's info under its key
@@ -276,6 +300,18 @@ def _write_into(folder: Path, pattern: Any, normals: Any, thickness: float, metr
              ", ".join(f"{k} {v:.2f}s" for k, v in timings.items()))
     return KitResult(panels=panels, files=files, folder=Path(folder), gap=used_gap,
                      total_volume=total_volume, timings=timings, manifest=ctx.manifest)
+
+
+def _start_preview(folder: Path, pattern: Any, normals: Any, units: str, thickness: float,
+                   opts: dict[str, Any], formats: Collection[str] | None, fork: bool) -> Any:
+    """The lane rendering ``preview.png`` (a forked child), or None (no fork, no preview)."""
+    if not fork:
+        return None
+    chosen = [(key, e, e.kit_writer()) for key, e in kit_exporters(formats) if key == "preview"]
+    ctx = KitContext(folder=Path(folder), pattern=pattern, normals=normals, panels=[],
+                     units=units, thickness=thickness, gap=0.0, options=opts)
+    chosen = [c for c in chosen if c[2].enabled(ctx)]
+    return start_lane(chosen, ctx) if chosen else None
 
 
 def max_thickness(pattern: Any, normals: NDArray[np.float64]) -> tuple[float, int]:

@@ -20,10 +20,11 @@ import os
 import signal
 import sys
 import time
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Sequence
 
-__all__ = ["PARALLEL_MIN_PANELS", "run_writers", "use_side_lane"]
+__all__ = ["PARALLEL_MIN_PANELS", "Lane", "run_writers", "start_lane", "stop_lane", "use_side_lane"]
 
 #: ``options["parallel"] = "auto"`` forks the renderers from this many panels (a fork and the
 #: pipe cost a few ms; small kits gain nothing)
@@ -43,24 +44,35 @@ def use_side_lane(setting: Any, n_panels: int) -> bool:
     return (cores or 1) > 1 and n_panels >= PARALLEL_MIN_PANELS
 
 
-def run_writers(chosen: Chosen, ctx: Any, timings: dict[str, float], *, fork: bool) -> None:
+def run_writers(chosen: Chosen, ctx: Any, timings: dict[str, float], *, fork: bool,
+                early: Lane | None = None) -> None:
     """Run every writer of ``chosen`` (the manifest excluded) into ``ctx.folder``; record each
     one's info in ``ctx.infos``, its file in ``ctx.files`` and its seconds in ``timings``.
 
-    With ``fork`` the side-lane writers run in a child process meanwhile (see the module).
+    With ``fork`` the side-lane writers run in a child process meanwhile (see the module);
+    ``early`` is a lane started before the panels were made (:func:`start_lane`), whose
+    writers are then not run again.
     """
-    side = [c for c in chosen if fork and getattr(c[2], "side_lane", False)]
-    main = [c for c in chosen if c not in side]
-    child = _start(side, ctx) if side else None
+    started = [] if early is None else [early]
+    taken = {key for lane in started for key in lane.keys}
+    side = [c for c in chosen if fork and getattr(c[2], "side_lane", False)
+            and c[0] not in taken]
+    main = [c for c in chosen if c not in side and c[0] not in taken]
     try:
+        if side:
+            started.append(start_lane(side, ctx))
         for key, entry, writer in main:
             _run_one(key, entry, writer, ctx, timings)
     except BaseException:
-        if child is not None:
-            _stop(child)
+        for lane in started:
+            stop_lane(lane)
         raise
-    done = _join(child) if child is not None else {}
-    for key, entry, writer in side:  # in registry order, whichever lane wrote them
+    done: dict[str, Any] = {}
+    for lane in started:
+        done.update(_join(lane))
+    for key, entry, writer in chosen:  # in registry order, whichever lane wrote them
+        if key not in taken and (key not in {c[0] for c in side}):
+            continue
         if key in done:
             info = done[key]["info"]
             ctx.infos[key] = None if info is None else dict(info)
@@ -68,7 +80,7 @@ def run_writers(chosen: Chosen, ctx: Any, timings: dict[str, float], *, fork: bo
             timings[key] = float(done[key]["seconds"])
         else:  # the child failed: write it here (its own error, if any, is raised here)
             _run_one(key, entry, writer, ctx, timings)
-    if side:  # registry order in ctx.files / ctx.infos, as the single lane gives
+    if started:  # registry order in ctx.files / ctx.infos, as the single lane gives
         order = [c[0] for c in chosen]
         for table in (ctx.infos, ctx.files, timings):
             moved = {k: table.pop(k) for k in order if k in table}
@@ -83,8 +95,18 @@ def _run_one(key: str, entry: Any, writer: Any, ctx: Any, timings: dict[str, flo
     timings[key] = time.perf_counter() - t0
 
 
-def _start(side: Chosen, ctx: Any) -> tuple[int, int]:
-    """Fork the child running ``side``; (pid, read end of its pipe)."""
+@dataclass
+class Lane:
+    """A forked child writing ``keys``: its pid and the read end of its result pipe."""
+
+    pid: int
+    fd: int
+    keys: tuple[str, ...]
+    closed: bool = False
+
+
+def start_lane(side: Chosen, ctx: Any) -> Lane:
+    """Fork a child that runs the writers ``side`` into ``ctx.folder`` (see the module)."""
     read, write = os.pipe()
     parent = os.getpid()
     pid = os.fork()
@@ -92,7 +114,7 @@ def _start(side: Chosen, ctx: Any) -> tuple[int, int]:
         os.close(read)
         _child(side, ctx, write, parent)
     os.close(write)
-    return pid, read
+    return Lane(pid, read, tuple(c[0] for c in side))
 
 
 def _child(side: Chosen, ctx: Any, fd: int, parent: int) -> None:
@@ -131,9 +153,10 @@ def _die_with(parent: int) -> None:
         os._exit(1)
 
 
-def _join(child: tuple[int, int]) -> dict[str, Any]:
+def _join(lane: Lane) -> dict[str, Any]:
     """The child's results (empty when it failed), once it has exited."""
-    pid, fd = child
+    pid, fd = lane.pid, lane.fd
+    lane.closed = True
     chunks = []
     try:
         while True:
@@ -156,8 +179,12 @@ def _join(child: tuple[int, int]) -> dict[str, Any]:
     return dict(payload.get("done") or {})
 
 
-def _stop(child: tuple[int, int]) -> None:
-    pid, fd = child
+def stop_lane(lane: Lane) -> None:
+    """Kill and reap a lane's child (the run failed); nothing when already joined or stopped."""
+    if lane.closed:
+        return
+    lane.closed = True
+    pid, fd = lane.pid, lane.fd
     try:
         os.kill(pid, signal.SIGKILL)
     except ProcessLookupError:
