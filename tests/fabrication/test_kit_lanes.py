@@ -13,7 +13,7 @@ pytestmark = pytest.mark.skipif(not sys.platform.startswith("linux"), reason="fo
 
 from checker_cad.errors import ExportError  # noqa: E402
 from checker_cad.fabrication import write_kit  # noqa: E402
-from checker_cad.fabrication.kit_exporters import StepExporter  # noqa: E402
+from checker_cad.fabrication.kit_exporters import PreviewExporter, StepExporter  # noqa: E402
 from checker_cad.fabrication.preview_kit import KitPreviewExporter  # noqa: E402
 from tests.fabrication._kit_helpers import folder_bytes, manifest, self_consistent, small_pattern  # noqa: E402
 
@@ -36,20 +36,23 @@ def test_two_lanes_write_the_same_bytes_as_one(tmp_path, monkeypatch):
     self_consistent(tmp_path / "two")
 
 
-def test_a_failing_child_is_redone_in_the_parent(tmp_path, monkeypatch):
+@pytest.mark.parametrize("exporter, name", [(KitPreviewExporter, "kit_preview.png"),
+                                            (PreviewExporter, "preview.png")])
+def test_a_failing_child_is_redone_in_the_parent(tmp_path, monkeypatch, exporter, name):
+    """kit_preview.png's child forks after the classes, preview.png's before the panels."""
     import matplotlib.image as mpimg
 
     parent = os.getpid()
-    real = KitPreviewExporter.write
+    real = exporter.write
 
     def only_here(self, path, ctx):
         if os.getpid() != parent:
             raise RuntimeError("renderer crashed in the child")
         return real(self, path, ctx)
 
-    monkeypatch.setattr(KitPreviewExporter, "write", only_here)
+    monkeypatch.setattr(exporter, "write", only_here)
     _kit(tmp_path / "kit", True)
-    image = mpimg.imread(tmp_path / "kit" / "kit_preview.png")
+    image = mpimg.imread(tmp_path / "kit" / name)
     assert image.shape[0] > 100 and np.ptp(image[..., :3]) > 0.5  # drawn, not blank
     self_consistent(tmp_path / "kit")
 
