@@ -88,16 +88,21 @@ def _padded(panels: Sequence[Any]) -> tuple[NDArray, NDArray, NDArray, NDArray]:
     planes = np.zeros((n, tmax, 4))
     planes[:, :, 3] = -np.inf  # n . x - d <= ... : padding rows separate nothing
     tvalid = np.zeros((n, tmax), dtype=bool)
-    for i, p in enumerate(panels):
-        Vi = np.asarray(p.V, dtype=np.float64)
-        V[i, : len(Vi)] = Vi
-        V[i, len(Vi):] = Vi[0]
-        T = Vi[np.asarray(p.F)]
-        nrm = np.cross(T[:, 1] - T[:, 0], T[:, 2] - T[:, 0])
-        nrm /= np.maximum(np.linalg.norm(nrm, axis=1, keepdims=True), 1e-300)
-        planes[i, : len(T), :3] = nrm
-        planes[i, : len(T), 3] = np.einsum("ti,ti->t", nrm, T[:, 0])
-        tvalid[i, : len(T)] = True
+    shapes: dict[tuple[int, int], list[int]] = {}
+    for i, p in enumerate(panels):  # panels of one shape at once
+        shapes.setdefault((len(p.V), len(p.F)), []).append(i)
+    for (nv, nt), members in shapes.items():
+        rows = np.asarray(members)
+        Vg = np.stack([np.asarray(panels[i].V, dtype=np.float64) for i in members])  # (g, nv, 3)
+        Fg = np.stack([np.asarray(panels[i].F, dtype=np.int64) for i in members])    # (g, nt, 3)
+        V[rows, :nv] = Vg
+        V[rows, nv:] = Vg[:, :1]
+        T = Vg[np.arange(len(members))[:, None, None], Fg]                            # (g, nt, 3, 3)
+        nrm = np.cross(T[:, :, 1] - T[:, :, 0], T[:, :, 2] - T[:, :, 0])
+        nrm /= np.maximum(np.linalg.norm(nrm, axis=2, keepdims=True), 1e-300)
+        planes[rows, :nt, :3] = nrm
+        planes[rows, :nt, 3] = np.einsum("gti,gti->gt", nrm, T[:, :, 0])
+        tvalid[rows, :nt] = True
     return V, planes, tvalid, np.array([len(p.V) for p in panels])
 
 
