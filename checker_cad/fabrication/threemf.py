@@ -78,8 +78,9 @@ def write_3mf(path: str | os.PathLike[str], panels: Sequence[Any], *,
                 z.writestr(zip_member("_rels/.rels"), _RELS)
                 with z.open(zip_member("3D/3dmodel.model"), "w") as fh:
                     fh.write(head.encode())
-                    for k, panel in enumerate(panels):
-                        fh.write(_object_xml(k + 1, panel).encode())
+                    for lo in range(0, len(panels), 512):  # fewer, larger deflate calls
+                        fh.write("".join(_object_xml(k + 1, panels[k]) for k in
+                                         range(lo, min(lo + 512, len(panels)))).encode())
                     fh.write(f"</resources>\n<build>{items}</build>\n</model>\n".encode())
     except OSError as err:
         raise ExportError(f"cannot write 3MF file {path}: {err}") from err
