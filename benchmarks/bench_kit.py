@@ -8,9 +8,12 @@ STEP translator (``write_step``) on the same panels.
 
 Run::
 
-    python benchmarks/bench_kit.py [--large] [--no-ocp-10k]
+    python benchmarks/bench_kit.py [--large] [--no-ocp-10k] [--parallel | --serial]
 
-``--large`` adds the 100k-panel case.  Prints a markdown table (BENCHMARKS.md, "Panel kit").
+``--large`` adds the 100k-panel case; ``--parallel`` / ``--serial`` force the kit's renderers
+into child processes or keep them in one (default: the kit's ``auto``).  Prints a markdown
+table (BENCHMARKS.md, "Panel kit"); each case also records its CPU seconds (its own and its
+children's) and the load average, since on a shared machine the wall time is mostly the share.
 """
 
 from __future__ import annotations
@@ -24,6 +27,8 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
+#: the kit's ``parallel`` option (``--parallel`` / ``--serial`` force the renderers' fork on/off)
+PARALLEL = True if "--parallel" in sys.argv else False if "--serial" in sys.argv else "auto"
 
 
 def _grid_pattern(n: int, h: float = 100.0, bend: float = 2e-5):
@@ -55,13 +60,16 @@ def run_case(n: int, ocp: bool) -> dict:
     with tempfile.TemporaryDirectory() as tmp:
         t0 = time.perf_counter()
         kit = write_kit(Path(tmp) / "kit", pattern, normals, 8.0, preview=True,
-                        options={"sheet": (2500.0, 1250.0)})
+                        options={"sheet": (2500.0, 1250.0), "parallel": PARALLEL})
         t_kit = time.perf_counter() - t0
         sizes = {f.name: f.stat().st_size for f in (Path(tmp) / "kit").iterdir() if f.is_file()}
         # the renderers' forked child (fabrication.kit_lanes) counts too: self + child peaks
         rss_kit = (resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
                    + resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss) / 1024.0
+        me, kids = (resource.getrusage(w) for w in (resource.RUSAGE_SELF, resource.RUSAGE_CHILDREN))
         out = {"n": n, "panels": kit.n_panels, "pattern_s": t_pattern, "kit_s": t_kit,
+               "cpu_s": me.ru_utime + me.ru_stime, "cpu_children_s": kids.ru_utime + kids.ru_stime,
+               "load": os.getloadavg()[0],
                "stages": kit.timings, "peak_mb": rss_kit, "step_mb": sizes["kit.step"] / 1e6,
                "classes": kit.manifest["classes"]["n_classes"],
                "sheets": kit.manifest["cutsheets"]["n_sheets"]}
@@ -77,8 +85,10 @@ def main(large: bool = False, ocp_10k: bool = True) -> list[dict]:
     cases = [(22, True), (70, ocp_10k)] + ([(223, False)] if large else [])
     rows = []
     env = {**os.environ, "PYTHONPATH": str(ROOT), "OMP_NUM_THREADS": "1", "MPLBACKEND": "Agg"}
+    lanes = [a for a in sys.argv[1:] if a in ("--parallel", "--serial")]
     for n, ocp in cases:
-        proc = subprocess.run([sys.executable, __file__, "--case", str(n), *(["--ocp"] if ocp else [])],
+        proc = subprocess.run([sys.executable, __file__, "--case", str(n), *lanes,
+                               *(["--ocp"] if ocp else [])],
                               capture_output=True, text=True, env=env, timeout=3600)
         if proc.returncode != 0:
             raise RuntimeError(proc.stderr[-2000:])
@@ -89,8 +99,9 @@ def main(large: bool = False, ocp_10k: bool = True) -> list[dict]:
 
 def table(rows: list[dict]) -> str:
     lines = ["| panels | full kit | direct STEP | OCP STEP (baseline) | STL | 3MF | cut sheets | "
-             "panels/ | kit preview | preview | clash + thicken | peak RSS | classes / sheets |",
-             "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+             "panels/ | kit preview | preview | clash + thicken | CPU (children) | load | "
+             "peak RSS | classes / sheets |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         s = r["stages"]
         ocp = f"{r['ocp_step_s']:.1f} s ({r['ocp_step_s'] / s['step']:.0f}x)" if "ocp_step_s" in r else "not run"
@@ -98,7 +109,9 @@ def table(rows: list[dict]) -> str:
             f"| {r['panels']:,} | **{r['kit_s']:.1f} s** | {s['step']:.2f} s ({r['step_mb']:.0f} MB) | "
             f"{ocp} | {s.get('stl', 0):.2f} s | {s.get('3mf', 0):.2f} s | {s.get('cutsheets', 0):.2f} s | "
             f"{s.get('panel_stls', 0):.2f} s | {s.get('kit_preview', 0):.2f} s | "
-            f"{s.get('preview', 0):.2f} s | {s['thicken']:.2f} s | {r['peak_mb']:.0f} MB | "
+            f"{s.get('preview', 0):.2f} s | {s['thicken']:.2f} s | "
+            f"{r['cpu_s']:.1f} s ({r['cpu_children_s']:.1f} s) | {r['load']:.1f} | "
+            f"{r['peak_mb']:.0f} MB | "
             f"{r['classes']} / {r['sheets']} |")
     return "\n".join(lines)
 
