@@ -38,8 +38,8 @@ def register(subparsers: Any) -> argparse.ArgumentParser:
 
 
 def fabrication_options(args: argparse.Namespace) -> dict[str, Any]:
-    """The kit options of :func:`~checker_cad.cli._args.add_kit_options` (``write_kit(options=...)``;
-    unset ones None: the pipeline fills in the defaults)."""
+    """The kit options given (:func:`~checker_cad.cli._args.add_kit_options`), for
+    ``write_kit(options=...)``; the pipeline fills in the defaults of the others."""
     return dict(kit_args(args)["kit_options"] or {})
 
 

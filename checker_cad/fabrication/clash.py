@@ -93,11 +93,11 @@ def _padded(panels: Sequence[Any]) -> tuple[NDArray, NDArray, NDArray, NDArray]:
         shapes.setdefault((len(p.V), len(p.F)), []).append(i)
     for (nv, nt), members in shapes.items():
         rows = np.asarray(members)
-        Vg = np.stack([np.asarray(panels[i].V, dtype=np.float64) for i in members])  # (g, nv, 3)
+        Vg = np.stack([np.asarray(panels[i].V, dtype=np.float64) for i in members])  # (g,nv,3)
         Fg = np.stack([np.asarray(panels[i].F, dtype=np.int64) for i in members])    # (g, nt, 3)
         V[rows, :nv] = Vg
         V[rows, nv:] = Vg[:, :1]
-        T = Vg[np.arange(len(members))[:, None, None], Fg]                            # (g, nt, 3, 3)
+        T = Vg[np.arange(len(members))[:, None, None], Fg]  # (g, nt, 3, 3)
         nrm = np.cross(T[:, :, 1] - T[:, :, 0], T[:, :, 2] - T[:, :, 0])
         nrm /= np.maximum(np.linalg.norm(nrm, axis=2, keepdims=True), 1e-300)
         planes[rows, :nt, :3] = nrm

@@ -11,7 +11,6 @@ complete kit or the new one.
 from __future__ import annotations
 
 import logging
-import os
 import time
 from dataclasses import dataclass, field
 from pathlib import Path

@@ -17,7 +17,12 @@ bd = pytest.importorskip("build123d")
 
 from checker_cad.cli import main  # noqa: E402
 from checker_cad.cli._args import KIT_FLAGS  # noqa: E402
-from tests.fabrication._kit_helpers import occ_valid, occ_volume, self_consistent, step_parts  # noqa: E402
+from tests.fabrication._kit_helpers import (  # noqa: E402
+    occ_valid,
+    occ_volume,
+    self_consistent,
+    step_parts,
+)
 
 
 def _kit_actions(command: str) -> dict[str, tuple]:

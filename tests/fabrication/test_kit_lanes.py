@@ -15,7 +15,12 @@ from checker_cad.errors import ExportError  # noqa: E402
 from checker_cad.fabrication import write_kit  # noqa: E402
 from checker_cad.fabrication.kit_exporters import PreviewExporter, StepExporter  # noqa: E402
 from checker_cad.fabrication.preview_kit import KitPreviewExporter  # noqa: E402
-from tests.fabrication._kit_helpers import folder_bytes, manifest, self_consistent, small_pattern  # noqa: E402
+from tests.fabrication._kit_helpers import (  # noqa: E402
+    folder_bytes,
+    manifest,
+    self_consistent,
+    small_pattern,
+)
 
 
 def _kit(folder, parallel):
