@@ -36,15 +36,20 @@ Chosen = Sequence[tuple[str, Any, Any]]  # (key, registry entry, writer)
 def use_side_lane(setting: Any, n_panels: int) -> bool:
     """Whether to fork: ``setting`` True / False, or ``"auto"`` / None: Linux, at least
     :data:`PARALLEL_MIN_PANELS` panels, and a core to spare (two or more usable cores and a
-    1-minute load average below ``cores - 0.5``). On a saturated machine a child only takes
-    CPU from the parent (the kernel shares a session's CPU among its processes) and imports
-    matplotlib a second time, so the kit stays in one process."""
+    1-minute load average below ``cores - 0.5``), outside daemonic worker processes (a Dask
+    worker runs its kits in one process). On a saturated machine a child only takes CPU from
+    the parent (the kernel shares a session's CPU among its processes) and imports matplotlib
+    a second time, so the kit stays in one process."""
     if setting is False or not hasattr(os, "fork") or not sys.platform.startswith("linux"):
         return False
     if setting is True:
         return True
     cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
     cores = cores or 1
+    import multiprocessing
+
+    if multiprocessing.current_process().daemon:  # e.g. a study's Dask worker
+        return False
     return cores > 1 and n_panels >= PARALLEL_MIN_PANELS and os.getloadavg()[0] < cores - 0.5
 
 
