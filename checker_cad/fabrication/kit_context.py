@@ -24,7 +24,8 @@ class KitContext:
     normals : (p, 3) float64
         Unit normal at every pattern vertex.
     panels : list of Panel
-        The thickened panels; ``panels[i].id == i``, blacks first.
+        The thickened panels, blacks first; ``id`` is the pattern face's panel id (black
+        ``0 .. m - 1``, then white), with gaps where a degenerate face was left out.
     units : str
         Length unit of every coordinate (recorded in the manifest).
     thickness, gap : float
@@ -84,7 +85,13 @@ class KitExporter(abc.ABC):
 
     Subclass it, override :meth:`write` (and :meth:`enabled` / :meth:`prepare` when needed),
     and add one row to ``_KIT``. Instances are made with no arguments, once per kit.
+
+    ``side_lane = True`` marks a writer that reads the context only and may run in a forked
+    child process while the others run (:mod:`~checker_cad.fabrication.kit_lanes`): its
+    ``write`` must not change ``ctx`` and must return a JSON-able info.
     """
+
+    side_lane: bool = False
 
     def enabled(self, ctx: KitContext) -> bool:
         """Whether this kit writes the file (default: always)."""

@@ -12,7 +12,7 @@ from __future__ import annotations
 import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Mapping
 
 import numpy as np
 
@@ -26,6 +26,7 @@ from checker_cad.limits import (
     optimizer_memory,
 )
 from checker_cad.pipeline.kit import KIT_BYTES_PER_QUAD, kit_seconds
+from checker_cad.pipeline.kit import kit_options as _kit_options
 from checker_cad.pipeline.progress import ProgressLike, or_null
 
 __all__ = ["DEMO_FILES", "DemoReport", "run_demo"]
@@ -119,6 +120,8 @@ def run_demo(
     time_limit: float | None = None,
     started: float | None = None,
     fold_boundary: bool = True,
+    density: float | None = None,
+    kit_options: Mapping[str, Any] | None = None,
     progress: ProgressLike | None = None,
 ) -> DemoReport:
     """The demo pipeline as a function.
@@ -149,6 +152,12 @@ def run_demo(
         boundary curves are curved, and not asymptotic) as a fan of flat triangles, so that
         every panel of the kit is flat (report.json ``folded`` names them). False: they stay
         whole, and the run fails on them.
+    density : float, optional
+        Mass per cubed mm, for the bill of materials' mass.
+    kit_options : mapping, optional
+        The kit's fabrication options (joint, offset, sheet, stl_per, mirror,
+        congruence_tol; :func:`~checker_cad.pipeline.kit.kit_options` fills in the
+        defaults), as ``checker-cad kit`` and ``panelize`` take them.
     progress : ProgressLike, optional
         One task per stage.
 
@@ -177,17 +186,19 @@ def run_demo(
                        time_limit=time_limit)
     _check_density(width, height, depth, edge_length, max_quads, planar)
     check_output_folder(out, DEMO_FILES)
-    _check_values(thickness, gap, None)
+    _check_values(thickness, gap, density)
+    fab = _kit_options(kit_options)
     options = dict(edge_length=edge_length, thickness=thickness, lam=lam, gap=gap, width=width,
                    height=height, depth=depth, max_iter=max_iter, planar=bool(planar),
                    fold_boundary=bool(fold_boundary))
-    rid = run_id("demo", **options)
+    rid = run_id("demo", **options, density=density, kit_options=fab)
     budget = TimeBudget(time_limit, t_start)
     n_est = _estimated_quads(width, height, depth, edge_length)
     budget.require(SURFACE_S + STEP_S_PER_QUAD * n_est + kit_seconds(2 * n_est)[0],
                    f"the surface, one optimizer step and the kit of about {n_est:,} quads")
     with run_folder(Path(out), rid) as run:
-        report = _run_demo(run, Path(out), progress=progress, budget=budget, **options)
+        report = _run_demo(run, Path(out), progress=progress, budget=budget,
+                           kit_kw=dict(density=density, options=fab), **options)
         finish_run(run, report, rid=rid)  # report.json sealing the kit's manifest, then the swap
     return report
 
@@ -261,7 +272,7 @@ def _estimated_quads(width: float, height: float, depth: float, edge_length: flo
 def _run_demo(run: Any, out: Path, *, edge_length: float, thickness: float, lam: float,
               gap: float | None, width: float, height: float, depth: float, max_iter: int,
               planar: bool, fold_boundary: bool, progress: ProgressLike | None,
-              budget: TimeBudget) -> DemoReport:
+              budget: TimeBudget, kit_kw: dict[str, Any]) -> DemoReport:
     """The demo's stages, writing into the staging folder of ``run``, within ``budget``."""
     from checker_cad.adapters import facade_surface, uv_grid_mesh
 
@@ -305,7 +316,8 @@ def _run_demo(run: Any, out: Path, *, edge_length: float, thickness: float, lam:
     kit = _write_files(run, mesh, pattern, metrics, normals, thickness, gap, bar, extra={
         "optimizer": optimizer, "control_mesh": info.to_dict(), "folded": folded,
         "surface": {"width": width, "height": height, "depth": depth},
-        **({"skipped": dict(budget.skipped)} if budget.skipped else {})}, previews=previews)
+        **({"skipped": dict(budget.skipped)} if budget.skipped else {})}, previews=previews,
+        **kit_kw)
     timings["kit"] = time.perf_counter() - t0
 
     flat_ok = not planar or flat["n_non_flat"] == 0
@@ -472,7 +484,8 @@ def _pattern(face: Any, mesh: Any, lam: float) -> tuple[Any, Any, Any, Any]:
 
 def _write_files(run: Any, mesh: Any, pattern: Any, metrics: Any, normals: Any,
                  thickness: float, gap: float | None, bar: _Bar, extra: dict[str, Any],
-                 previews: bool = True) -> Any:
+                 previews: bool = True, density: float | None = None,
+                 options: dict[str, Any] | None = None) -> Any:
     """control.obj, pattern.json and the kit (its manifest gets ``extra``; ``previews``: with
     preview.png and kit_preview.png), into the staging folder of ``run``."""
     from checker_cad.fabrication import write_kit
@@ -484,7 +497,8 @@ def _write_files(run: Any, mesh: Any, pattern: Any, metrics: Any, normals: Any,
                        extra={"units": "mm", "metrics": metrics.to_dict()})
     return write_kit(
         run, pattern, normals, thickness, metrics, gap=gap, preview=previews, control=mesh,
-        run_id=run.run_id, options=None if previews else {"kit_preview": False},
+        run_id=run.run_id, density=density,
+        options=options if previews else {**dict(options or {}), "kit_preview": False},
         title="checker_cad demo: freeform facade", extra=extra,
         extra_files={"control": "control.obj", "pattern": "pattern.json"}, progress=bar.kit,
     )

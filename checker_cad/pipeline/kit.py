@@ -12,14 +12,15 @@ from __future__ import annotations
 import logging
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any, Callable, Mapping
 
 import numpy as np
 
 from checker_cad.limits import DEFAULT_MAX_QUADS, TimeBudget
 
-__all__ = ["DEFAULT_THICKNESS_FRACTION", "KitOutcome", "KitReport", "default_thickness",
-           "input_units", "kit_from_pattern", "read_kit_pattern", "write_kit_with_fallback"]
+__all__ = ["DEFAULT_THICKNESS_FRACTION", "KIT_OPTION_DEFAULTS", "KitOutcome", "KitReport",
+           "default_thickness", "input_units", "kit_from_pattern", "kit_options",
+           "read_kit_pattern", "write_kit_with_fallback"]
 
 # the package's one logger
 log = logging.getLogger("checker_cad.pipeline")
@@ -30,6 +31,58 @@ DEFAULT_THICKNESS_FRACTION = 0.1
 #: without a joint gap of the user's, a kit that fails along the normals is tried once more
 #: with a joint of this fraction of the thinnest black panel's shortest side
 THIN_PANEL_GAP_FRACTION = 0.25
+
+
+#: the fabrication options of every kit (``checker-cad kit``, ``panelize``, ``demo``) and their
+#: defaults, in the order the manifest records them (``write_kit(options=...)``)
+KIT_OPTION_DEFAULTS: dict[str, Any] = {
+    "joint": "gap",          # gap | mitre (fabrication.joints)
+    "offset": None,          # outside (default) | inside | centred
+    "sheet": None,           # (W, H) of the cut sheets (default: cutsheets.default_sheet)
+    "stl_per": "class",      # panels/: one STL per congruence class | per panel
+    "mirror": False,         # congruence classes also group mirror images
+    "congruence_tol": None,  # largest corner deviation within a class (default: relative)
+}
+
+
+#: the choices of the kit's string options
+KIT_OPTION_CHOICES: dict[str, tuple[str, ...]] = {
+    "joint": ("gap", "mitre"), "offset": ("outside", "inside", "centred"),
+    "stl_per": ("class", "panel")}
+
+
+def kit_options(options: Mapping[str, Any] | None = None, **given: Any) -> dict[str, Any]:
+    """The kit's fabrication options: every one of :data:`KIT_OPTION_DEFAULTS`, from
+    ``options`` and ``given`` where not None and the default otherwise, then any other
+    exporter options of ``options`` (``parallel``, ``sheet_spacing``...) as given. The one
+    place the kit's defaults are filled in, so ``kit``, ``panelize`` and ``demo`` (CLI or
+    Python) pass the same options for the same choices.
+
+    Raises
+    ------
+    ParameterError
+        A ``joint``, ``offset`` or ``stl_per`` not among its choices, or a ``sheet`` that is
+        not two positive numbers.
+    """
+    from checker_cad.errors import ParameterError
+
+    chosen = {**dict(options or {}), **given}
+    out = {k: (d if chosen.get(k) is None else chosen[k]) for k, d in KIT_OPTION_DEFAULTS.items()}
+    for name, choices in KIT_OPTION_CHOICES.items():
+        if out[name] is not None and out[name] not in choices:
+            raise ParameterError(f"kit option {name} = {out[name]!r}: choose from "
+                                 + ", ".join(choices), name=name, value=out[name])
+    if out["sheet"] is not None:
+        try:
+            sheet = tuple(float(x) for x in out["sheet"])
+        except (TypeError, ValueError):
+            sheet = ()
+        if len(sheet) != 2 or not all(np.isfinite(x) and x > 0 for x in sheet):
+            raise ParameterError(f"sheet must be two positive numbers W H, got {out['sheet']!r}",
+                                 name="sheet", value=out["sheet"])
+        out["sheet"] = sheet
+    out["mirror"] = bool(out["mirror"])
+    return {**out, **{k: v for k, v in chosen.items() if k not in out}}
 
 
 def default_thickness(result: Any) -> float:
@@ -64,26 +117,37 @@ class KitOutcome:
     kit : KitResult
     extrusion : str
         ``"auto"`` (plate prisms) or ``"vertex"`` (along the surface normals, the fallback).
+    thickness_reduced_from : float or None
+        The default thickness when it was too thick for the pattern (its panels would turn
+        over) and the kit was made thinner (``kit.panels[0].thickness``); None otherwise.
     """
 
     kit: Any
     extrusion: str
+    thickness_reduced_from: float | None = None
 
 
 def write_kit_with_fallback(out: Any, result: Any, thickness: float, *, gap: float | None,
                             units: str, source: str | None, title: str | None,
+                            subtitle: str | None = None,
                             progress: Callable[[str, int, int], None] | None = None,
                             run_id: str | None = None, density: float | None = None,
                             extra_files: dict[str, str] | None = None,
-                            extra: dict[str, Any] | None = None) -> KitOutcome:
+                            extra: dict[str, Any] | None = None,
+                            thinner: bool = False,
+                            options: Mapping[str, Any] | None = None) -> KitOutcome:
     """Write the kit files (:data:`~checker_cad.fabrication.kit.KIT_FILES`) for a result into
     ``out`` (a folder, or the :class:`~checker_cad.io.runfolder.RunFolder` of the whole run).
+
+    ``options`` are the kit's fabrication options (:func:`kit_options`, defaults filled in).
 
     Planar prisms on an irregular mesh (white triangles, tilted plates) may need a gap larger
     than small panels allow, or fold: the panels are then made along the normals; when that
     fails too and no ``gap`` was given, with a joint of :data:`THIN_PANEL_GAP_FRACTION` of the
     thinnest black panel (orthogonality alone may squeeze some rectangles thinner than the
-    default joint).
+    default joint). With ``thinner`` (the thickness is the default, not the user's) a pattern
+    whose panels turn over below ``thickness`` is made :data:`THINNER_FRACTION` x that limit
+    thick instead (down to :data:`MIN_THICKNESS_FRACTION` x ``thickness``).
 
     Raises
     ------
@@ -94,9 +158,10 @@ def write_kit_with_fallback(out: Any, result: Any, thickness: float, *, gap: flo
     from checker_cad.fabrication.kit import write_kit
 
     kw = dict(gap=gap, units=units, preview=True, control=result.mesh, title=title,
-              progress=progress, run_id=run_id, density=density, extra_files=extra_files)
+              subtitle=subtitle, progress=progress, run_id=run_id, density=density,
+              extra_files=extra_files, options=kit_options(options))
 
-    def attempt(extrusion: str, **more: Any) -> Any:
+    def attempt(extrusion: str, thickness: float = thickness, **more: Any) -> Any:
         return write_kit(out, result.pattern, result.normals, thickness, result.metrics,
                          extrusion=extrusion, **{**kw, **more},
                          extra={"source": source, "extrusion_fallback": extrusion != "auto",
@@ -112,18 +177,50 @@ def write_kit_with_fallback(out: Any, result: Any, thickness: float, *, gap: flo
         try:
             return KitOutcome(attempt("vertex"), "vertex")
         except ExportError as err3:
-            if gap is not None:  # the user's gap is kept
-                raise
+            if gap is not None or kw["options"]["joint"] == "mitre":  # the user's gap is
+                raise  # kept, and mitred panels take none
             thin = THIN_PANEL_GAP_FRACTION * _thinnest_side(result.pattern)
             log.warning("%s; retrying with a joint gap of %.3g", err3, thin)
             return KitOutcome(attempt("vertex", gap=thin), "vertex")
     except (ExportError, IndexError, ValueError) as err2:
+        if thinner:
+            got = _thinner_kit(result, thickness, attempt, err2)
+            if got is not None:
+                return got
         raise ExportError(
-            f"the panel kit could not be made ({err2}); nothing was written (the output "
-            "folder keeps its previous files). Try a finer --edge-length, a thinner --thickness, a "
+            f"the panel kit could not be made ({err2}); no kit file was written. Try a finer "
+            "--edge-length, a thinner --thickness, a "
             "smaller --gap, or --ratio 1 (squares) when the control mesh is far from "
             "orthogonal diagonals"
         ) from err2
+
+
+#: a default thickness too thick for the pattern is replaced by this fraction of its limit
+THINNER_FRACTION = 0.8
+#: ... but not below this fraction of the default (thinner panels are not worth making)
+MIN_THICKNESS_FRACTION = 0.2
+
+
+def _thinner_kit(result: Any, thickness: float, attempt: Callable[..., Any],
+                 err: Exception) -> KitOutcome | None:
+    """The kit at :data:`THINNER_FRACTION` x the thickness from which a panel turns over, when
+    that is below ``thickness`` and above :data:`MIN_THICKNESS_FRACTION` of it; None when it
+    is not or the kit fails there too."""
+    from checker_cad.errors import ExportError
+    from checker_cad.fabrication.kit import max_thickness
+
+    limit, face = max_thickness(result.pattern, result.normals)
+    thin = THINNER_FRACTION * float(limit)
+    if not (MIN_THICKNESS_FRACTION * thickness <= thin < thickness):
+        return None
+    log.warning("%s; the default thickness %.4g is too thick for this pattern (panel %d turns "
+                "over from %.4g): %.4g instead", err, thickness, face, limit, thin)
+    for extrusion in ("auto", "vertex"):
+        try:
+            return KitOutcome(attempt(extrusion, thickness=thin), extrusion, float(thickness))
+        except (ExportError, IndexError, ValueError) as err2:
+            log.warning("thinner kit (%s) failed: %s", extrusion, err2)
+    return None
 
 
 def _thinnest_side(pattern: Any) -> float:
@@ -301,7 +398,8 @@ def kit_from_pattern(pattern_path: str | Path, out: str | Path, *, thickness: fl
     units : str, optional
         Default: the pattern file's ``units``, else ``model``.
     options : dict, optional
-        More kit exporter options.
+        The kit's fabrication options (:func:`kit_options`: joint, offset, sheet, stl_per,
+        mirror, congruence_tol; defaults filled in) and any other exporter options.
     max_quads : int or None
         Refuse, before parsing, a pattern file larger than the memory holds, and, before any
         panel is made, one of more black rectangles (= control quads) than this or whose kit
@@ -340,6 +438,7 @@ def kit_from_pattern(pattern_path: str | Path, out: str | Path, *, thickness: fl
     budget = TimeBudget(_checked_limit(time_limit), t0)
     check_output_folder(out, file_names("pattern", *KIT_KEYS, "report"))  # a folder in the way
     _check_file_size(Path(pattern_path))
+    options = kit_options(options)
     pattern, normals, flat, rest = read_kit_pattern(pattern_path)
     options = _kit_budget(pattern, max_quads, budget, options)
     units = units or str(rest.get("units") or "model")
