@@ -339,6 +339,9 @@ def _settings(asm: Assembly, *, method: str, max_iter: int, decay: float,
         smooth = sobolev_matrix(asm.F, n, asm.free[: 3 * n], eps=0.0)
     # inside Gauss-Newton's quadratic basin the soft regularisers are dropped (SOFT_RELEASE)
     near = Below({cls.figure: SOFT_RELEASE for cls in asm.figure_terms})  # type: ignore[misc]
+    # with a reference surface the pull is never released, but fades faster once close
+    near_surface = Below({cls.figure: NEAR_SURFACE_FROM  # type: ignore[misc]
+                          for cls in asm.figure_terms})
     return LMSettings(max_iter=max_iter, method=method, laplacian=lap, callback=callback,
                       chord=CHORD_STEPS, decay=decay, n_block=3 * n_normals,
                       mu_shrink=PLANAR_MU_SHRINK if n_normals else 1.0 / 3.0,
@@ -347,6 +350,8 @@ def _settings(asm: Assembly, *, method: str, max_iter: int, decay: float,
                       smooth=smooth, smooth_weight=SMOOTH_WEIGHT, smooth_until=SMOOTH_UNTIL,
                       smooth_cg=SMOOTH_CG,
                       release=near if (decay < 1.0 and asm.ctx.projector is None) else None,
+                      near=near_surface if asm.ctx.projector is not None else None,
+                      near_decay=NEAR_SURFACE_DECAY,
                       time_limit=None if time_limit is None else float(time_limit))
 
 
@@ -486,6 +491,15 @@ quadratically and the remaining moves are of the residual's size, while a weight
 ``decay=1`` (constant weights, as asked), and not with a reference surface: there the pull
 keeps the last Gauss-Newton steps on the surface (a box's flat faces: 0.02 mm off their planes
 without it, 0 with it)."""
+
+NEAR_SURFACE_FROM = 1e-2
+NEAR_SURFACE_DECAY = 0.1
+"""With a reference surface (the command's default closeness) the soft weights decay by at
+most NEAR_SURFACE_DECAY per step (instead of ``decay``, 0.5 by default) once every hard figure
+is at or below NEAR_SURFACE_FROM. The pull is not released there (see :data:`SOFT_RELEASE`),
+but at 0.5 per step it held the last steps to about one decade of max |cos| each. Issue 21,
+10k-quad saddle, 20 % / 30 % jitter, seeds 0-1, to max |cos| 1e-10: 10, 10, 10 steps -> 7, 8,
+7; drift to the surface 1e-11 -> 3e-9 x bbox (the 30 % one 3.5e-4 either way)."""
 
 SMOOTH_WEIGHT = 100.0
 """E_orth runs with ``method="lm"`` from an input with max |cos| > :data:`SMOOTH_UNTIL` damp

@@ -79,6 +79,10 @@ class LMSettings:
     reuse: bool = False
     chord: bool = False  # see checker_cad.solve.api.CHORD_STEPS
     release: Callable[[dict[str, float]], bool] | None = None
+    #: once ``near(figures)``, the soft weights decay by ``min(decay, near_decay)`` per step
+    #: (a reference surface's pull, which is never released, fades faster near the solution)
+    near: Callable[[dict[str, float]], bool] | None = None
+    near_decay: float = 1.0
     time_limit: float | None = None
     callback: Callable[[IterationInfo], Any] | None = None
 
@@ -366,6 +370,8 @@ class _LMRun:
     def decay_soft(self) -> None:
         changed = False
         decay = self.s.decay
+        if self.s.near is not None and self.s.near(self.figs):
+            decay = min(decay, self.s.near_decay)
         for k in self.w_soft:
             if self.w_soft[k] > 0.0:
                 self.w_soft[k] *= decay
