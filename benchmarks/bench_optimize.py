@@ -247,6 +247,37 @@ def run_cli(V: np.ndarray, F: np.ndarray, planar: bool, cap_s: float) -> dict[st
     return out
 
 
+def run_cmd(V: np.ndarray, F: np.ndarray, planar: bool, cap_s: float) -> dict[str, Any]:
+    """The command itself, ``checker-cad optimize in.obj --out DIR --tol-cos 1e-10`` (its
+    defaults otherwise: no preview above 5k quads), as a fresh process timed from its start to
+    its exit: interpreter start-up, imports, reading, the ladder, pattern, every file. The
+    honest user-facing figure; scipy's rows are timed from arrays already in memory."""
+    import tempfile
+
+    from checker_cad.io import read_obj, write_obj
+
+    with tempfile.TemporaryDirectory() as tmp:
+        src = Path(tmp) / "in.obj"
+        write_obj(src, V, F)
+        cmd = [sys.executable, "-m", "checker_cad.cli", "optimize", str(src), "--out",
+               str(Path(tmp) / "out"), "--tol-cos", str(TOL_COS), "--no-progress",
+               "--time-limit", str(cap_s)] + (["--planar"] if planar else [])
+        t0 = time.perf_counter()
+        p = subprocess.run(cmd, check=False, capture_output=True, text=True)
+        wall = time.perf_counter() - t0
+        rep = json.loads((Path(tmp) / "out" / "report.json").read_text())
+        X = read_obj(Path(tmp) / "out" / "control.obj").V
+    steps = rep["iterations"] + sum(a["iterations"] for a in
+                                    ((rep.get("fallback") or {}).get("attempts") or [])[:-1])
+    out = {"solver": "checker-cad optimize (command, cold)", "status": rep["status"],
+           "success": p.returncode == 0, "wall_s": wall, "iterations": steps,
+           "per_iter_s": wall / max(steps, 1), "max_abs_cos": rep["max_abs_cos"],
+           "max_planarity": rep["max_planarity"], "capped": rep["status"] == -5,
+           "solver_s": rep["wall_s"], "exit": p.returncode}
+    out.update(_geometry(V, F, X))
+    return out
+
+
 def run_scipy_close(V: np.ndarray, F: np.ndarray, planar: bool, cap_s: float,
                     close: float = 1.0, decay: float = 0.5) -> dict[str, Any]:
     """``least_squares`` (trf, lsmr, analytic sparse Jacobian) on the hard residuals plus a
@@ -361,7 +392,7 @@ def _fresh(run: Any) -> Any:
 def child(case: str, planar: bool, solver: str, cap_s: float) -> None:
     Vw, Fw = freeform_grid(4, 4, seed=1)  # warm-up: imports and first-call costs
     run = {"ours": run_ours, "core": run_core, "scipy": run_scipy, "cli": run_cli,
-           "scipy_close": run_scipy_close}[solver]
+           "scipy_close": run_scipy_close, "cmd": run_cmd}[solver]
     run(Vw, Fw, planar, cap_s)
     if solver == "ours" and planar:
         # once per process: importing pypardiso and setting up its solver (~0.9 s; the 4x4
@@ -444,6 +475,8 @@ def main() -> None:
     ap.add_argument("--solver", default="ours", help=argparse.SUPPRESS)
     ap.add_argument("--planar", action="store_true", help=argparse.SUPPRESS)
     ap.add_argument("--cap", type=float, default=60.0, help=argparse.SUPPRESS)
+    ap.add_argument("--cases", default=None,
+                    help="with --hard: only these comma-separated cases (e.g. saddle100-j20-s0)")
     ap.add_argument("--hard", action="store_true",
                     help="the hard inputs (jittered, sheared, wave facade) against scipy")
     args = ap.parse_args()
@@ -550,8 +583,9 @@ with the decaying closeness; then the 100k jittered grid (E_orth, ``optimize()``
 def hard_main(args: Any) -> None:
     """``--hard``: the table of the hard inputs."""
     cap = 60.0
-    plan = [(c, s) for c in HARD_CASES for s in ("cli", "ours", "scipy", "scipy_close")]
-    if not args.quick:
+    cases = HARD_CASES if not args.cases else args.cases.split(",")
+    plan = [(c, s) for c in cases for s in ("cli", "cmd", "ours", "scipy", "scipy_close")]
+    if not args.quick and not args.cases:
         plan += [("saddle316-j20-s0", s) for s in ("ours", "cli", "scipy")]
     t0 = time.perf_counter()
     rows = []
@@ -578,27 +612,31 @@ def hard_main(args: Any) -> None:
 
 def hard_table(rows: list[dict[str, Any]]) -> str:
     """Markdown table of ``--hard``: time ratios against scipy with closeness (``/ scipy+c``)
-    and on the hard residuals alone (``/ scipy``)."""
+    and on the hard residuals alone (``/ scipy``); ``solver s`` is the optimizer's own time
+    inside the CLI rows (``wall s`` is the whole path)."""
     by = {(r["case"] if "case" in r else "?", r["_short"]): r for r in rows}
-    head = ("| case | quads | solver | status | wall s | steps | max abs cos | flips | drift / bbox "
-            "| min diag frac | / scipy+c | / scipy | runs s |")
-    lines = [head, "|" + "---|" * 13]
+    head = ("| case | quads | solver | status | wall s | solver s | steps | max abs cos | flips "
+            "| drift / bbox | min diag frac | / scipy+c | solver / scipy+c | / scipy | runs s |")
+    lines = [head, "|" + "---|" * 15]
     for r in rows:
         if "error" in r:
-            lines.append(f"| {r['case']} | - | {r['_short']} | {r['error']} |" + " - |" * 9)
+            lines.append(f"| {r['case']} | - | {r['_short']} | {r['error']} |" + " - |" * 11)
             continue
         ratios = []
-        for ref in ("scipy_close", "scipy"):
+        for ref, key in (("scipy_close", "wall_s"), ("scipy_close", "solver_s"),
+                         ("scipy", "wall_s")):
             s = by.get((r["case"], ref))
-            ok = s is not None and "wall_s" in s and r["_short"] not in ("scipy", "scipy_close")
-            ratios.append(f"{r['wall_s'] / s['wall_s']:.2f}" + ("" if s.get("success") else " (x)")
+            ok = (s is not None and "wall_s" in s and r.get(key) is not None
+                  and r["_short"] not in ("scipy", "scipy_close"))
+            ratios.append(f"{r[key] / s['wall_s']:.2f}" + ("" if s.get("success") else " (x)")
                           if ok else "-")
         status = f"{r['status']} {'ok' if r.get('success') else 'FAIL'}"
         lines.append(
             f"| {r['case']} | {r['n_faces']} | {r['_short']} | {status} | {_fmt(r['wall_s'])} | "
+            f"{_fmt(r.get('solver_s'))} | "
             f"{r['iterations']} | {_fmt(r['max_abs_cos'], '.1e')} | {r.get('flipped', '-')} | "
             f"{_fmt(r.get('drift_rel_bbox'), '.1e')} | {_fmt(r.get('min_diagonal_fraction'), '.3f')}"
-            f" | {ratios[0]} | {ratios[1]} | "
+            f" | {ratios[0]} | {ratios[1]} | {ratios[2]} | "
             f"{', '.join(_fmt(w) for w in r.get('wall_s_runs', [r['wall_s']]))} |")
     return "\n".join(lines)
 

@@ -8,79 +8,13 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["TriangleFrames", "closest_on_frames", "closest_point_on_triangles",
-           "quads_to_triangles"]
+__all__ = ["closest_point_on_triangles", "quads_to_triangles"]
 
 
 def quads_to_triangles(F: np.ndarray) -> np.ndarray:
     """Split each quad ``(a, b, c, d)`` into ``(a, b, c)`` and ``(a, c, d)``: ``(m,4) -> (2m,3)``."""
     F = np.asarray(F, dtype=np.int64)
     return np.concatenate([F[:, [0, 1, 2]], F[:, [0, 2, 3]]], axis=0)
-
-
-class TriangleFrames:
-    """Per-triangle data of :func:`closest_on_frames`, computed once for many queries.
-
-    Parameters
-    ----------
-    A, B, C : (m, 3) float64
-        The corners.
-    """
-
-    def __init__(self, A: np.ndarray, B: np.ndarray, C: np.ndarray) -> None:
-        self.A = np.ascontiguousarray(A, dtype=np.float64)
-        self.ab = np.ascontiguousarray(B - A, dtype=np.float64)
-        self.ac = np.ascontiguousarray(C - A, dtype=np.float64)
-        #: (m, 3): ab.ab, ab.ac, ac.ac
-        self.gram = np.stack([np.einsum("ij,ij->i", self.ab, self.ab),
-                              np.einsum("ij,ij->i", self.ab, self.ac),
-                              np.einsum("ij,ij->i", self.ac, self.ac)], axis=1)
-
-
-def closest_on_frames(P: np.ndarray, frames: TriangleFrames, t: np.ndarray) -> np.ndarray:
-    """Closest point of triangle ``t_k`` of ``frames`` to ``P_k``: ``(k, 3), (k,) -> (k, 3)``.
-
-    The Voronoi-region test of :func:`closest_point_on_triangles` on two dot products per
-    pair: the other four follow from the triangle's Gram matrix (``(P-B).ab = d1 - ab.ab``,
-    ...), and each region gives the two barycentric weights ``(s, w)`` of ``A + s ab + w ac``.
-    """
-    A, ab, ac = frames.A[t], frames.ab[t], frames.ac[t]
-    g = frames.gram[t]
-    ap = P - A
-    d1 = np.einsum("ij,ij->i", ab, ap)
-    d2 = np.einsum("ij,ij->i", ac, ap)
-    s, w = _region_weights(d1, d2, d1 - g[:, 0], d2 - g[:, 1], d1 - g[:, 1], d2 - g[:, 2])
-    return A + ab * s[:, None] + ac * w[:, None]
-
-
-def _region_weights(d1: np.ndarray, d2: np.ndarray, d3: np.ndarray, d4: np.ndarray,
-                    d5: np.ndarray, d6: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Barycentric weights ``(s, w)`` (``A + s ab + w ac``) of the closest point, from the six
-    dot products of Ericson's Voronoi-region test (vertices win over edges over the face)."""
-    va = d3 * d6 - d5 * d4
-    vb = d5 * d2 - d1 * d6
-    vc = d1 * d4 - d3 * d2
-    with np.errstate(divide="ignore", invalid="ignore"):
-        den = va + vb + vc
-        s = np.where(den != 0, vb / den, 0.0)
-        w = np.where(den != 0, vc / den, 0.0)
-        m_ab = (vc <= 0) & (d1 >= 0) & (d3 <= 0)
-        s = np.where(m_ab, np.where(d1 - d3 != 0, d1 / (d1 - d3), 0.0), s)
-        w = np.where(m_ab, 0.0, w)
-        m_ac = (vb <= 0) & (d2 >= 0) & (d6 <= 0)
-        s = np.where(m_ac, 0.0, s)
-        w = np.where(m_ac, np.where(d2 - d6 != 0, d2 / (d2 - d6), 0.0), w)
-        den_bc = (d4 - d3) + (d5 - d6)
-        m_bc = (va <= 0) & ((d4 - d3) >= 0) & ((d5 - d6) >= 0)
-        t_bc = np.where(den_bc != 0, (d4 - d3) / den_bc, 0.0)
-        s = np.where(m_bc, 1.0 - t_bc, s)
-        w = np.where(m_bc, t_bc, w)
-    m_a = (d1 <= 0) & (d2 <= 0)
-    m_b = (d3 >= 0) & (d4 <= d3)
-    m_c = (d6 >= 0) & (d5 <= d6)
-    s = np.where(m_c, 0.0, np.where(m_b, 1.0, np.where(m_a, 0.0, s)))
-    w = np.where(m_c, 1.0, np.where(m_b, 0.0, np.where(m_a, 0.0, w)))
-    return s, w
 
 
 def closest_point_on_triangles(P: np.ndarray, A: np.ndarray, B: np.ndarray, C: np.ndarray

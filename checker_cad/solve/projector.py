@@ -13,12 +13,7 @@ from concurrent.futures import ThreadPoolExecutor
 import numpy as np
 from scipy.spatial import cKDTree
 
-from checker_cad.mesh.closest import (
-    TriangleFrames,
-    closest_on_frames,
-    closest_point_on_triangles,
-    quads_to_triangles,
-)
+from checker_cad.mesh.closest import closest_point_on_triangles, quads_to_triangles
 from checker_cad.solve._bounds import max_under_bound
 
 __all__ = ["TriangleMeshProjector", "PolylineProjector", "closest_point_on_triangles",
@@ -69,7 +64,6 @@ class TriangleMeshProjector:
         self.N = nrm[keep] / ln[keep, None]
         self.k = int(min(k, self.A.shape[0]))
         self.tree = cKDTree((self.A + self.B + self.C) / 3.0)
-        self.frames = TriangleFrames(self.A, self.B, self.C)
 
     def __call__(self, P: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """``P (q, 3) -> (foot (q, 3), normal (q, 3))``.
@@ -89,7 +83,8 @@ class TriangleMeshProjector:
         _, idx = self.tree.query(P, k=self.k)
         idx = idx.reshape(P.shape[0], self.k)
         Pr = np.repeat(P, self.k, axis=0)
-        Q = closest_on_frames(Pr, self.frames, idx.ravel())
+        t = idx.ravel()
+        Q = closest_point_on_triangles(Pr, self.A[t], self.B[t], self.C[t])
         d = np.einsum("ij,ij->i", Q - Pr, Q - Pr).reshape(-1, self.k)
         best = np.argmin(d, axis=1)
         rows = np.arange(P.shape[0])
@@ -114,7 +109,7 @@ class TriangleMeshProjector:
         if q == 0:
             return 0.0
         _, i1 = self.tree.query(P, k=1)
-        Q1 = closest_on_frames(P, self.frames, i1)
+        Q1 = closest_point_on_triangles(P, self.A[i1], self.B[i1], self.C[i1])
         bound = np.linalg.norm(P - Q1, axis=1)
         return max_under_bound(bound, lambda idx: float(self.distance(P[idx]).max()),
                                max(64, q // 64))
