@@ -237,12 +237,13 @@ def run_cli(V: np.ndarray, F: np.ndarray, planar: bool, cap_s: float) -> dict[st
         X = read_obj(Path(tmp) / "out" / "control.obj").V
     res = rep.outcome.result
     attempts = (rep.outcome.fallback or {}).get("attempts", [])
-    steps = sum(a["iterations"] for a in attempts[:-1]) if attempts else 0
+    # ``attempts`` lists the attempts that did not stand (the first one included)
+    steps = sum(a["iterations"] for a in attempts)
     out = {"solver": "checker-cad optimize (CLI path)", "status": res.status,
            "success": bool(res.success), "wall_s": wall, "iterations": res.iterations + steps,
            "per_iter_s": wall / max(res.iterations + steps, 1), "max_abs_cos": res.max_abs_cos,
            "max_planarity": res.max_planarity, "capped": res.status == -5,
-           "attempts": 1 + len(attempts[1:]) if attempts else 1, "solver_s": res.wall_s}
+           "attempts": 1 + len(attempts), "solver_s": res.wall_s}
     out.update(_geometry(V, F, X))
     return out
 
@@ -268,7 +269,7 @@ def run_cmd(V: np.ndarray, F: np.ndarray, planar: bool, cap_s: float) -> dict[st
         rep = json.loads((Path(tmp) / "out" / "report.json").read_text())
         X = read_obj(Path(tmp) / "out" / "control.obj").V
     steps = rep["iterations"] + sum(a["iterations"] for a in
-                                    ((rep.get("fallback") or {}).get("attempts") or [])[:-1])
+                                    ((rep.get("fallback") or {}).get("attempts") or []))
     out = {"solver": "checker-cad optimize (command, cold)", "status": rep["status"],
            "success": p.returncode == 0, "wall_s": wall, "iterations": steps,
            "per_iter_s": wall / max(steps, 1), "max_abs_cos": rep["max_abs_cos"],

@@ -1,0 +1,105 @@
+"""The command's default path (``pipeline.optimize_mesh`` on an OBJ file: surface closeness,
+the retry ladder, the files) on noisy and sheared meshes (issue 21).
+
+Every figure is re-measured from the written ``control.obj`` with numpy and scipy alone (not
+the package's reader or projector); step counts are asserted, never times.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+from scipy.spatial import cKDTree
+
+from checker_cad.io import write_obj
+from checker_cad.mesh.primitives import jittered_grid
+from checker_cad.pipeline.optimize_mesh import optimize_mesh
+
+
+def _read_obj_plain(path: Path) -> tuple[np.ndarray, np.ndarray]:
+    """An independent OBJ reader (``v`` and quad ``f`` records only)."""
+    V, F = [], []
+    for line in path.read_text().splitlines():
+        tok = line.split()
+        if tok and tok[0] == "v":
+            V.append([float(t) for t in tok[1:4]])
+        elif tok and tok[0] == "f":
+            F.append([int(t.split("/")[0]) - 1 for t in tok[1:]])
+    return np.array(V), np.array(F)
+
+
+def _abs_cos(V: np.ndarray, F: np.ndarray) -> np.ndarray:
+    d1, d2 = V[F[:, 2]] - V[F[:, 0]], V[F[:, 3]] - V[F[:, 1]]
+    return np.abs(np.einsum("ij,ij->i", d1, d2)) / (np.linalg.norm(d1, axis=1)
+                                                    * np.linalg.norm(d2, axis=1))
+
+
+def _n_flipped(V0: np.ndarray, V: np.ndarray, F: np.ndarray) -> int:
+    def area(P: np.ndarray) -> np.ndarray:
+        return np.cross(P[F[:, 2]] - P[F[:, 0]], P[F[:, 3]] - P[F[:, 1]])
+    return int(np.count_nonzero(np.einsum("ij,ij->i", area(V0), area(V)) <= 0))
+
+
+def _surface_distance(V0: np.ndarray, F: np.ndarray, P: np.ndarray, k: int = 40) -> np.ndarray:
+    """Distance of ``P`` to dense samples of the input's triangles (>= the true distance)."""
+    a, b = np.meshgrid(np.linspace(0, 1, k), np.linspace(0, 1, k), indexing="ij")
+    keep = a + b <= 1
+    a, b = a[keep], b[keep]
+    pts = []
+    for t in (F[:, [0, 1, 2]], F[:, [0, 2, 3]]):
+        A, B, C = V0[t[:, 0]], V0[t[:, 1]], V0[t[:, 2]]
+        pts.append((A[:, None] + a[None, :, None] * (B - A)[:, None]
+                    + b[None, :, None] * (C - A)[:, None]).reshape(-1, 3))
+    return cKDTree(np.concatenate(pts)).query(P)[0]
+
+
+def _run(tmp_path: Path, V: np.ndarray, F: np.ndarray, **options):
+    src = write_obj(tmp_path / "in.obj", V, F)
+    rep = optimize_mesh(src, tmp_path / "out", preview=False, **options)
+    X, FX = _read_obj_plain(tmp_path / "out" / "control.obj")
+    assert np.array_equal(FX, F)
+    return rep, X
+
+
+# measured 7, 7, 7, 7, 7 steps (CLI defaults, max |cos| <= 1e-12); 10 each before the
+# closeness faded faster near the solution (solve.api.NEAR_SURFACE_DECAY)
+@pytest.mark.parametrize("jitter, seed, shear", [(0.1, 0, 0.0), (0.2, 0, 0.0), (0.2, 1, 0.0),
+                                                 (0.3, 0, 0.0), (0.1, 0, 0.5)])
+def test_cli_path_converges_on_jittered_and_sheared_grids(tmp_path, jitter, seed, shear):
+    V, F = jittered_grid(30, jitter, seed, shear=shear)
+    rep, X = _run(tmp_path, V, F)
+    res = rep.outcome.result
+    assert res.success and res.status == 1
+    assert not (rep.outcome.fallback or {}).get("attempts")  # the first attempt
+    assert res.iterations <= 9
+    assert _abs_cos(X, F).max() <= 1e-12
+    assert _n_flipped(V, X, F) == 0
+    bbox = float(np.linalg.norm(np.ptp(V, axis=0)))
+    # the sampling adds at most ~1.3e-3 (k=40, edges up to 0.1 here), under 1e-3 x bbox (3.2)
+    assert _surface_distance(V, F, X).max() <= 1e-3 * bbox
+
+
+def test_cli_path_to_the_benchmark_target_in_fewer_steps(tmp_path):
+    """To max |cos| 1e-10 (the benchmark's target) the 20 % grid takes 7 steps."""
+    V, F = jittered_grid(30, 0.2, 2)
+    rep, X = _run(tmp_path, V, F, tol_cos=1e-10)
+    assert rep.outcome.result.success and rep.outcome.result.iterations <= 8
+    assert _abs_cos(X, F).max() <= 1e-10 and _n_flipped(V, X, F) == 0
+
+
+def test_cli_path_on_a_grid_sheared_by_one(tmp_path):
+    """Shear 1 (diagonals 63 deg apart): the first attempt converges but leaves the surface
+    (2.2 % of the bbox, rows slide past the input's edge); the ladder's second rung (Sobolev
+    steps, constant pull to the surface) converges on it (28 + 121 steps measured)."""
+    V, F = jittered_grid(30, 0.1, 1, shear=1.0)
+    rep, X = _run(tmp_path, V, F, tol_cos=1e-10)
+    res = rep.outcome.result
+    failed = (rep.outcome.fallback or {}).get("attempts") or []  # the attempts not kept
+    assert res.success and len(failed) == 1 and failed[0]["iterations"] <= 35
+    assert res.extra["method"] == "sobolev" if "method" in res.extra else True
+    assert failed[0]["iterations"] + res.iterations <= 180
+    assert _abs_cos(X, F).max() <= 1e-10 and _n_flipped(V, X, F) == 0
+    bbox = float(np.linalg.norm(np.ptp(V, axis=0)))
+    assert _surface_distance(V, F, X).max() <= 1e-3 * bbox
