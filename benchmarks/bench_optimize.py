@@ -478,6 +478,9 @@ def main() -> None:
     ap.add_argument("--cap", type=float, default=60.0, help=argparse.SUPPRESS)
     ap.add_argument("--cases", default=None,
                     help="with --hard: only these comma-separated cases (e.g. saddle100-j20-s0)")
+    ap.add_argument("--solvers", default=None,
+                    help="with --hard: only these comma-separated solvers (cli, cmd, ours, "
+                         "scipy, scipy_close)")
     ap.add_argument("--hard", action="store_true",
                     help="the hard inputs (jittered, sheared, wave facade) against scipy")
     args = ap.parse_args()
@@ -585,7 +588,10 @@ def hard_main(args: Any) -> None:
     """``--hard``: the table of the hard inputs."""
     cap = 60.0
     cases = HARD_CASES if not args.cases else args.cases.split(",")
-    plan = [(c, s) for c in cases for s in ("cli", "cmd", "ours", "scipy", "scipy_close")]
+    solvers = (args.solvers.split(",") if args.solvers
+               else ["cli", "cmd", "ours", "scipy", "scipy_close"])
+    # interleaved (case by case, solver by solver): a change of machine load hits both sides
+    plan = [(c, s) for c in cases for s in solvers]
     if not args.quick and not args.cases:
         plan += [("saddle316-j20-s0", s) for s in ("ours", "cli", "scipy")]
     t0 = time.perf_counter()
