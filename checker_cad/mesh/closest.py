@@ -28,6 +28,10 @@ def closest_point_on_triangles(P: np.ndarray, A: np.ndarray, B: np.ndarray, C: n
     Returns
     -------
     (k, 3) float64
+
+    Each pair's Voronoi region is found first and its closest point computed only for the
+    pairs in it (the same arithmetic per pair as evaluating every region's point for every
+    pair and selecting, bit for bit: ties between triangles break the same way).
     """
     ab, ac, ap = B - A, C - A, P - A
     d1 = np.einsum("ij,ij->i", ab, ap)
@@ -41,24 +45,32 @@ def closest_point_on_triangles(P: np.ndarray, A: np.ndarray, B: np.ndarray, C: n
     va = d3 * d6 - d5 * d4
     vb = d5 * d2 - d1 * d6
     vc = d1 * d4 - d3 * d2
+    # the region of each pair: the last test that holds wins (vertices over edges over face)
+    region = np.zeros(P.shape[0], dtype=np.int8)
+    region[(vc <= 0) & (d1 >= 0) & (d3 <= 0)] = 1
+    region[(vb <= 0) & (d2 >= 0) & (d6 <= 0)] = 2
+    region[(va <= 0) & ((d4 - d3) >= 0) & ((d5 - d6) >= 0)] = 3
+    region[(d1 <= 0) & (d2 <= 0)] = 4
+    region[(d3 >= 0) & (d4 <= d3)] = 5
+    region[(d6 >= 0) & (d5 <= d6)] = 6
+    out = np.empty_like(P)
     with np.errstate(divide="ignore", invalid="ignore"):
-        den = va + vb + vc
-        v = np.where(den != 0, vb / den, 0.0)
-        w = np.where(den != 0, vc / den, 0.0)
-        out = A + ab * v[:, None] + ac * w[:, None]  # interior
-        # edge regions
-        t_ab = np.where(d1 - d3 != 0, d1 / (d1 - d3), 0.0)
-        m_ab = (vc <= 0) & (d1 >= 0) & (d3 <= 0)
-        out = np.where(m_ab[:, None], A + ab * t_ab[:, None], out)
-        t_ac = np.where(d2 - d6 != 0, d2 / (d2 - d6), 0.0)
-        m_ac = (vb <= 0) & (d2 >= 0) & (d6 <= 0)
-        out = np.where(m_ac[:, None], A + ac * t_ac[:, None], out)
-        den_bc = (d4 - d3) + (d5 - d6)
-        t_bc = np.where(den_bc != 0, (d4 - d3) / den_bc, 0.0)
-        m_bc = (va <= 0) & ((d4 - d3) >= 0) & ((d5 - d6) >= 0)
-        out = np.where(m_bc[:, None], B + (C - B) * t_bc[:, None], out)
-    # vertex regions
-    out = np.where(((d1 <= 0) & (d2 <= 0))[:, None], A, out)
-    out = np.where(((d3 >= 0) & (d4 <= d3))[:, None], B, out)
-    out = np.where(((d6 >= 0) & (d5 <= d6))[:, None], C, out)
+        i = np.flatnonzero(region == 0)
+        den = va[i] + vb[i] + vc[i]
+        v = np.where(den != 0, vb[i] / den, 0.0)
+        w = np.where(den != 0, vc[i] / den, 0.0)
+        out[i] = A[i] + ab[i] * v[:, None] + ac[i] * w[:, None]
+        i = np.flatnonzero(region == 1)
+        e = d1[i] - d3[i]
+        out[i] = A[i] + ab[i] * np.where(e != 0, d1[i] / e, 0.0)[:, None]
+        i = np.flatnonzero(region == 2)
+        e = d2[i] - d6[i]
+        out[i] = A[i] + ac[i] * np.where(e != 0, d2[i] / e, 0.0)[:, None]
+        i = np.flatnonzero(region == 3)
+        e = (d4[i] - d3[i]) + (d5[i] - d6[i])
+        t = np.where(e != 0, (d4[i] - d3[i]) / e, 0.0)
+        out[i] = B[i] + (C[i] - B[i]) * t[:, None]
+    for code, X in ((4, A), (5, B), (6, C)):
+        i = np.flatnonzero(region == code)
+        out[i] = X[i]
     return out
