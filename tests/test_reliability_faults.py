@@ -183,7 +183,7 @@ def test_an_unwritable_out_is_refused(tmp_path, capsys, name, where):
 
 #: a function each command calls at one of its stages (module, attribute)
 STAGES = {
-    "optimize": [("checker_cad.io.obj", "read_obj_arrays"), ("checker_cad.solve", "optimize"),
+    "optimize": [("checker_cad.io.obj", "read_obj_flat"), ("checker_cad.solve", "optimize"),
                  ("checker_cad.mesh", "checkerboard_pattern")],
     "tile": [("checker_cad.pipeline.tile", "make_boundary"),
              ("checker_cad.tiling.solve", "tile_solutions")],

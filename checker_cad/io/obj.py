@@ -24,7 +24,7 @@ from numpy.typing import ArrayLike
 from checker_cad.errors import MeshFormatError, NonQuadFaceError
 from checker_cad.io.atomic import atomic_write_text
 
-__all__ = ["read_obj", "read_obj_arrays", "write_obj"]
+__all__ = ["read_obj", "read_obj_arrays", "read_obj_flat", "write_obj"]
 
 #: byte-order marks of the encodings an OBJ file must not be in
 _WIDE_BOMS = (b"\xff\xfe", b"\xfe\xff", b"\x00\x00\xfe\xff")
@@ -47,18 +47,34 @@ def read_obj_arrays(path: str | os.PathLike[str]) -> tuple[np.ndarray, list[list
     MeshFormatError
         Not a text file (binary, UTF-16), unreadable numbers or references to missing vertices.
     """
-    V, idx, sizes, lines = _parse(str(path))
+    V, idx, sizes, lines = read_obj_flat(path)
     starts = np.concatenate([[0], np.cumsum(sizes)]).tolist()
     flat = idx.tolist()
     faces = [flat[a:b] for a, b in zip(starts[:-1], starts[1:])]
     return V, faces, lines.tolist()
 
 
-def _parse(p: str) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Bulk parse: ``(V (n, 3), indices (sum sizes,) 0-based, sizes (m,), lines (m,))``.
+def read_obj_flat(path: str | os.PathLike[str]
+                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Parse an OBJ file into flat arrays (the bulk reader under :func:`read_obj`).
 
-    Falls back to :func:`_parse_lines` (which raises the exact error) on anything irregular.
+    Returns
+    -------
+    V : (n, 3) float64
+    indices : (sum(sizes),) int64
+        Every face's 0-based vertex indices, face after face.
+    sizes : (m,) int64
+        Vertices of each face.
+    lines : (m,) int64
+        1-based line number of each face.
+
+    Raises
+    ------
+    MeshFormatError
+        As :func:`read_obj_arrays` (anything irregular is parsed again line by line, which
+        names the line).
     """
+    p = os.fspath(path)
     text = _read_text(p)
     rows = text.replace("\r\n", "\n").replace("\r", "\n").split("\n")
     if "#" in text:
@@ -204,7 +220,7 @@ def read_obj(path: str | os.PathLike[str], *, validate: bool = True) -> Any:
     """
     from checker_cad.mesh.quadmesh import QuadMesh
 
-    V, idx, sizes, lines = _parse(os.fspath(path))
+    V, idx, sizes, lines = read_obj_flat(path)
     bad = np.flatnonzero(sizes != 4)
     if bad.size:
         k, n = int(bad[0]), int(sizes[bad[0]])
