@@ -350,8 +350,7 @@ def _settings(asm: Assembly, *, method: str, max_iter: int, decay: float,
                       smooth=smooth, smooth_weight=SMOOTH_WEIGHT, smooth_until=SMOOTH_UNTIL,
                       smooth_cg=SMOOTH_CG,
                       release=near if (decay < 1.0 and asm.ctx.projector is None) else None,
-                      near=near_surface if (asm.ctx.projector is not None and (
-                          far or asm.ctx.boundary == "free")) else None,
+                      near=near_surface if (far and asm.ctx.projector is not None) else None,
                       near_decay=NEAR_SURFACE_DECAY,
                       time_limit=None if time_limit is None else float(time_limit))
 
@@ -493,19 +492,20 @@ quadratically and the remaining moves are of the residual's size, while a weight
 keeps the last Gauss-Newton steps on the surface (a box's flat faces: 0.02 mm off their planes
 without it, 0 with it)."""
 
-NEAR_SURFACE_FROM = 1e-2
-NEAR_SURFACE_DECAY = 0.1
+NEAR_SURFACE_FROM = 1e-4
+NEAR_SURFACE_DECAY = 0.01
 """With a reference surface (the command's default closeness) the soft weights decay by at
 most NEAR_SURFACE_DECAY per step (instead of ``decay``, 0.5 by default) once every hard figure
-is at or below NEAR_SURFACE_FROM -- on inputs far from orthogonal (max |cos| >
-:data:`SMOOTH_FROM`) or with a free boundary. Not on near-orthogonal inputs with a sliding
-boundary: two faces of a box (3 x 3 quads each, tests/pipeline/test_regions.py) stalled at
-max |cos| 3e-7 with 2.7 % drift. The wave facade (``--planar --free-shape``, issue 21): 275
-steps, 589 of 2601 white faces flat, status -4 -> 135 steps, every interior white face flat
-(the 196 boundary ones cannot be), orthogonality-first polish 175 -> 35 steps. The pull is not released there (see :data:`SOFT_RELEASE`),
-but at 0.5 per step it held the last steps to about one decade of max |cos| each. Issue 21,
-10k-quad saddle, 20 % / 30 % jitter, seeds 0-1, to max |cos| 1e-10: 10, 10, 10 steps -> 7, 8,
-7; drift to the surface 1e-11 -> 3e-9 x bbox (the 30 % one 3.5e-4 either way)."""
+is at or below NEAR_SURFACE_FROM, on inputs far from orthogonal (max |cos| >
+:data:`SMOOTH_FROM`). The pull is not released there (see :data:`SOFT_RELEASE`), but at 0.5 per
+step it held the last steps to about one decade of max |cos| each. Issue 21, 10k-quad saddle,
+20 % jitter, seeds 0-1, 30 % seed 0, to max |cos| 1e-10: 10, 10, 10 steps -> 7, 7, 8; drift
+1e-11 -> <= 6e-7 x bbox (the 30 % one 3.5e-4 either way). From 1e-2 at 0.1 per step the
+closed torus of tests/test_pipeline.py drifted 2.3e-3 x bbox (now 3.3e-5, 21 steps instead
+of 23). Not for near-orthogonal inputs: two faces of a box (3 x 3 quads, sliding boundary,
+tests/pipeline/test_regions.py) stalled at max |cos| 3e-7. With a free boundary it helped the
+wave facade (``--planar --free-shape``: 275 -> 135 steps, every interior white face flat)
+but took the torus off its surface, so that case is left out."""
 
 SMOOTH_WEIGHT = 100.0
 """E_orth runs with ``method="lm"`` from an input with max |cos| > :data:`SMOOTH_UNTIL` damp
