@@ -63,7 +63,7 @@ def _run(tmp_path: Path, V: np.ndarray, F: np.ndarray, **options):
     return rep, X
 
 
-# measured 7, 7, 7, 7, 7 steps (CLI defaults, max |cos| <= 1e-12); 10 each before the
+# measured 7-8 steps each (CLI defaults, max |cos| <= 1e-12); 10 each before the
 # closeness faded faster near the solution (solve.api.NEAR_SURFACE_DECAY)
 @pytest.mark.parametrize("jitter, seed, shear", [(0.1, 0, 0.0), (0.2, 0, 0.0), (0.2, 1, 0.0),
                                                  (0.3, 0, 0.0), (0.1, 0, 0.5)])
@@ -82,7 +82,7 @@ def test_cli_path_converges_on_jittered_and_sheared_grids(tmp_path, jitter, seed
 
 
 def test_cli_path_to_the_benchmark_target_in_fewer_steps(tmp_path):
-    """To max |cos| 1e-10 (the benchmark's target) the 20 % grid takes 7 steps."""
+    """To max |cos| 1e-10 (the benchmark's target) the 20 % grid takes 7-8 steps."""
     V, F = jittered_grid(30, 0.2, 2)
     rep, X = _run(tmp_path, V, F, tol_cos=1e-10)
     assert rep.outcome.result.success and rep.outcome.result.iterations <= 8
