@@ -42,6 +42,10 @@ SAMPLES_PER_EDGE = 2.0
 MIN_ANISOTROPY = 1e-6
 #: a turn of the boundary tangent above this (degrees) makes a patch corner
 CORNER_DEG = 25.0
+#: ``|k1 - k2|`` (as a fraction of its maximum on the face) above which the field is taken as
+#: it is; below it, near umbilics, the split route smooths it (any orthogonal net is nearly
+#: conjugate there)
+ANISOTROPY_FULL = 0.5
 #: fewest quads a principal lattice must give
 MIN_QUADS = 4
 
@@ -107,6 +111,12 @@ class PrincipalRemeshInfo:
     umbilics : (k, 3) float64
     irregular_vertices : (j, 3) float64
         Interior control vertices of valence other than 4.
+    route : str
+        ``"direct"`` (one lattice) or ``"split"`` (the face cut through its umbilics, one
+        lattice per patch: :mod:`checker_cad.adapters.umbilic_split`).
+    n_patches : int
+    seams : dict or None
+        For the split route: ``{"axis": "u" | "v", "parameters": [...]}``, the cuts.
     """
 
     edge_length: float
@@ -119,6 +129,9 @@ class PrincipalRemeshInfo:
     boundary_max_distance: float
     umbilics: NDArray[np.float64] = field(repr=False)
     irregular_vertices: NDArray[np.float64] = field(repr=False)
+    route: str = "direct"
+    n_patches: int = 1
+    seams: dict[str, Any] | None = None
 
     @property
     def coverage(self) -> float:
@@ -288,9 +301,12 @@ def _cluster(P: NDArray[np.float64], radius: float) -> NDArray[np.float64]:
     return np.array([P[lab == i].mean(axis=0) for i in range(n)])
 
 
-def _principal_field(fr: dict[str, NDArray], dom: _Domain, diag: float, h: float
-                     ) -> tuple[NDArray, NDArray, NDArray]:
+def _principal_field(fr: dict[str, NDArray], dom: _Domain, diag: float, h: float,
+                     on_boundary: NDArray[np.float64] | None = None) -> tuple[NDArray, NDArray, NDArray]:
     """Combed per-triangle principal directions ``d1, d2 (t, 3)`` and weights ``(t,)``.
+
+    ``on_boundary (k, 3)``: umbilics known to lie on the face's boundary (a cut through them);
+    the winding of the field within ``h`` of them is sampling noise, not an umbilic inside.
 
     Raises
     ------
@@ -305,6 +321,11 @@ def _principal_field(fr: dict[str, NDArray], dom: _Domain, diag: float, h: float
     theta = _uv_angle(fr, fr["d_max"], dom.scale)
     sing = line_field_singularities(dom.uv, T, theta)
     sing = np.union1d(sing, np.flatnonzero(bad[T].any(axis=1) & ~np.isin(T, _boundary_vertices(T)).any(axis=1)))
+    if sing.size and on_boundary is not None and len(on_boundary):
+        from scipy.spatial import cKDTree
+
+        near, _ = cKDTree(np.asarray(on_boundary, float).reshape(-1, 3)).query(X[T[sing]].mean(axis=1))
+        sing = sing[near > h]
     if sing.size:
         um = _cluster(X[T[sing]].mean(axis=1), 2.0 * h)
         raise UmbilicError(
@@ -312,6 +333,10 @@ def _principal_field(fr: dict[str, NDArray], dom: _Domain, diag: float, h: float
             "principal lattice needs irregular vertices there, which this remesher does not make "
             "yet; use the UV grid or gmsh, or split the face away from the umbilics", um)
     d1v = comb_directions(T, np.where(bad[:, None], 0.0, fr["d_max"]), weight=gap)
+    if on_boundary is not None and len(on_boundary):
+        from checker_cad.mesh.principal_param import smooth_direction_field
+
+        d1v = smooth_direction_field(T, d1v, fr["normal"], np.clip(gap / (ANISOTROPY_FULL * gap.max()), 0, 1) ** 2)
     tn = np.cross(X[T[:, 1]] - X[T[:, 0]], X[T[:, 2]] - X[T[:, 0]])
     tn /= np.maximum(np.linalg.norm(tn, axis=1, keepdims=True), 1e-300)
     d1 = d1v[T].sum(axis=1)
@@ -386,7 +411,8 @@ def _lattice_coordinates(X: NDArray, dom: _Domain, d1: NDArray, d2: NDArray, w: 
     return st
 
 
-def principal_quad_mesh(face: Any, *, edge_length: float) -> tuple[Any, PrincipalRemeshInfo]:
+def principal_quad_mesh(face: Any, *, edge_length: float, boundary_umbilics: NDArray[np.float64] | None = None
+                        ) -> tuple[Any, PrincipalRemeshInfo]:
     """A quad control mesh of one face with diagonals along its principal curvature lines.
 
     Parameters
@@ -395,6 +421,9 @@ def principal_quad_mesh(face: Any, *, edge_length: float) -> tuple[Any, Principa
         Trimmed or not, without umbilics and poles.
     edge_length : float
         Target edge length (model units).
+    boundary_umbilics : (k, 3) float64, optional
+        Umbilics on the face's boundary (a patch cut through them by
+        :mod:`checker_cad.adapters.umbilic_split`): not reported as umbilics inside.
 
     Returns
     -------
@@ -419,7 +448,7 @@ def principal_quad_mesh(face: Any, *, edge_length: float) -> tuple[Any, Principa
     fr = _frames_at(ev, dom.uv)
     X = fr["X"]
     diag = float(np.linalg.norm(np.ptp(X, axis=0)))
-    d1, d2, w = _principal_field(fr, dom, diag, L)
+    d1, d2, w = _principal_field(fr, dom, diag, L, boundary_umbilics)
     st = _lattice_coordinates(X, dom, d1, d2, w, L)
     lat = extract_lattice(st, dom.T, corners=dom.corners)
     if len(lat.F) < MIN_QUADS:

@@ -37,6 +37,7 @@ __all__ = [
     "comb_directions",
     "line_field_singularities",
     "principal_parametrisation",
+    "smooth_direction_field",
     "extract_lattice",
     "boundary_loop_edges",
 ]
@@ -45,6 +46,8 @@ __all__ = [
 SNAP_DISTANCE = 0.5
 #: snapped vertices closer than this (lattice units) along the boundary are merged
 MERGE_DISTANCE = 0.3
+#: edge weight of :func:`smooth_direction_field` (the trusted vertices have weight 1)
+SMOOTHNESS = 1.0
 #: cells whose (s, t) area falls below this fraction of a full cell are dropped
 MIN_CELL_AREA = 0.2
 
@@ -131,6 +134,43 @@ def comb_directions(T: NDArray[np.int64], d: NDArray[np.float64], weight: NDArra
             seen[nb] = True
             queue.extend(nb[np.argsort(-w[nb])].tolist())
     return out
+
+
+def smooth_direction_field(T: NDArray[np.int64], d: NDArray[np.float64], normal: NDArray[np.float64],
+                           weight: NDArray[np.float64], *, smoothness: float = SMOOTHNESS) -> NDArray[np.float64]:
+    """A combed direction field kept where it is trusted and interpolated smoothly where it is not.
+
+    Minimises ``sum_i w_i |z_i - d_i|^2 + smoothness * sum_(i,j) |z_i - z_j|^2`` over the
+    vertex vectors ``z`` (edges of the triangulation), then projects each ``z_i`` onto its
+    tangent plane and normalises it. Where ``w`` vanishes (near an umbilic, where the
+    principal directions are noise) ``z`` is the harmonic interpolation of its surroundings.
+
+    Parameters
+    ----------
+    T : (t, 3) int64
+    d : (n, 3) float64
+        Combed (sign-consistent) unit directions; zero rows where undefined.
+    normal : (n, 3) float64
+        Unit surface normals.
+    weight : (n,) float64
+        Trust in ``d`` (``>= 0``; 1 keeps ``d`` nearly exactly).
+    smoothness : float
+        Weight of the edge differences.
+
+    Returns
+    -------
+    (n, 3) float64
+        Unit tangent directions.
+    """
+    n = len(d)
+    A = _vertex_graph(T, n)
+    A.data[:] = 1.0
+    Lap = sp.diags(np.asarray(A.sum(axis=1)).ravel()) - A
+    w = np.asarray(weight, float) + 1e-9
+    Z = spla.factorized((sp.diags(w) + smoothness * Lap).tocsc())
+    out = np.stack([Z(w * d[:, c]) for c in range(3)], axis=1)
+    out -= np.einsum("ij,ij->i", out, normal)[:, None] * normal
+    return out / np.maximum(np.linalg.norm(out, axis=1, keepdims=True), 1e-300)
 
 
 def line_field_singularities(uv: NDArray[np.float64], T: NDArray[np.int64], theta: NDArray[np.float64]

@@ -75,7 +75,9 @@ def remesh_section(control: Any, pattern: Any) -> dict[str, Any]:
     dict
         ``method``, ``requested``, ``fallback_reason``, ``alignment`` (of the remeshed input),
         ``umbilics`` (3D points), ``irregular_vertices`` (3D points), ``coverage``,
-        ``pattern_area``, ``face_area``, ``boundary_max_distance``.
+        ``pattern_area``, ``face_area``, ``boundary_max_distance``, and for the principal
+        remesher its ``route`` (``"direct"``, or ``"split"``: cut through the umbilics),
+        ``n_patches`` and ``seams``.
     """
     info = control.info
     mesh = control.mesh
@@ -100,6 +102,9 @@ def remesh_section(control: Any, pattern: Any) -> dict[str, Any]:
         "pattern_area": p_area,
         "face_area": face_area,
         "boundary_max_distance": info.get("boundary_max_distance"),
+        "route": info.get("route"),
+        "n_patches": info.get("n_patches"),
+        "seams": info.get("seams"),
     }
 
 

@@ -295,8 +295,17 @@ def _principal_or_fallback(face: Any, h: float, *, explicit: bool) -> tuple[Any,
         info: dict[str, Any] = {"requested": "principal", "fallback_reason": reason, "umbilics": []}
         level = logging.INFO  # a plane under ``auto``: expected, any orthogonal net is principal
     except UmbilicError as err:
-        reason = str(err)
-        info = {"requested": "principal", "fallback_reason": reason, "umbilics": err.umbilics.tolist()}
+        split = _split_or_reason(face, h, err)
+        if isinstance(split, tuple):
+            mesh, pinfo = split
+            if explicit or pinfo.coverage >= AUTO_MIN_COVERAGE:
+                return mesh, {"method": "principal", **pinfo.to_dict()}
+            reason = (f"cut through its umbilics, the principal lattices cover only {pinfo.coverage:.1%} "
+                      f"of the face; asked for by auto, at least {AUTO_MIN_COVERAGE:.0%} is needed")
+            umb = pinfo.umbilics.tolist()
+        else:
+            reason, umb = split, err.umbilics.tolist()
+        info = {"requested": "principal", "fallback_reason": reason, "umbilics": umb}
         level = logging.WARNING
     except EdgeTooCoarseError as err:
         for f in _COARSE_STEPS:
@@ -317,6 +326,17 @@ def _principal_or_fallback(face: Any, h: float, *, explicit: bool) -> tuple[Any,
         level = logging.WARNING
     log.log(level, "principal remesher not possible (%s): using the UV grid", reason)
     return None, info
+
+
+def _split_or_reason(face: Any, h: float, err: Exception) -> tuple[Any, Any] | str:
+    """The split route on a face with umbilics (:mod:`checker_cad.adapters.umbilic_split`):
+    ``(mesh, info)``, or why it was not possible (the UV grid then)."""
+    from checker_cad.adapters.umbilic_split import umbilic_split_mesh
+
+    try:
+        return umbilic_split_mesh(face, edge_length=h, umbilics=err.umbilics)  # type: ignore[attr-defined]
+    except CadInputError as split_err:
+        return f"{err}; cutting the face through them did not work either: {split_err}"
 
 
 def _mesh_area(V: np.ndarray, F: np.ndarray) -> float:
