@@ -44,7 +44,9 @@ MIN_ANISOTROPY = 1e-6
 CORNER_DEG = 25.0
 #: ``|k1 - k2|`` (as a fraction of its maximum on the face) above which the field is taken as
 #: it is; below it, near umbilics, the split route smooths it (any orthogonal net is nearly
-#: conjugate there)
+#: conjugate there). Measured on a loft with one umbilic (edge 150): 0.5 with smoothness 1
+#: gives interior diagonals 0.9 deg (median) off principal and a planar run to 4e-6; 0.3 with
+#: smoothness 0.3 gives 0.36 deg, a planar run stalled at 4e-3 (and a fold without smoothing)
 ANISOTROPY_FULL = 0.5
 #: fewest quads a principal lattice must give
 MIN_QUADS = 4

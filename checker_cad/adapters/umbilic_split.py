@@ -32,12 +32,14 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["MAX_UMBILICS", "refine_umbilics", "cut_parameters", "split_face", "umbilic_split_mesh"]
+__all__ = ["MAX_UMBILICS", "UMBILIC_GAP", "refine_umbilics", "true_umbilics", "cut_parameters", "split_face", "umbilic_split_mesh"]
 
 log = logging.getLogger("checker_cad.adapters.umbilic_split")
 
 #: faces with more umbilics than this are not cut (the patches would be too narrow)
 MAX_UMBILICS = 6
+#: ``|k1 - k2| x bbox diagonal`` below this at a refined point: an umbilic
+UMBILIC_GAP = 1e-6
 #: iterations of the Nelder-Mead search per umbilic
 REFINE_ITERATIONS = 400
 #: a cut closer than this many edge lengths (3D) to another cut or to the face's side
@@ -46,7 +48,7 @@ MIN_GAP_EDGES = 1.5
 
 
 def refine_umbilics(face: Any, points: NDArray[np.float64], *, max_iter: int = REFINE_ITERATIONS
-                    ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+                    ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
     """Exact umbilics near approximate ones: the minima of ``(k1 - k2)^2`` over the UV domain.
 
     Parameters
@@ -63,6 +65,10 @@ def refine_umbilics(face: Any, points: NDArray[np.float64], *, max_iter: int = R
         Parameters of the umbilics (clipped to the face's UV bounds).
     X : (k, 3) float64
         Their points on the surface.
+    gap : (k,) float64
+        ``|k1 - k2|`` there times the face's bbox diagonal: below :data:`UMBILIC_GAP` the point
+        is an umbilic; above it the estimate was no umbilic (the search ran to a minimum that
+        is not zero, e.g. on the boundary, where the sampled field's winding is noise).
     """
     from OCP.BRep import BRep_Tool
     from OCP.GeomAPI import GeomAPI_ProjectPointOnSurf
@@ -95,7 +101,10 @@ def refine_umbilics(face: Any, points: NDArray[np.float64], *, max_iter: int = R
         uv.append(np.clip(res.x, lo, hi))
     uv_arr = np.array(uv, dtype=float).reshape(-1, 2)
     X = ev.points(uv_arr[:, 0], uv_arr[:, 1]) if len(uv_arr) else np.zeros((0, 3))
-    return uv_arr, X
+    uu, vv = np.meshgrid(np.linspace(u0, u1, 9), np.linspace(v0, v1, 9), indexing="ij")
+    diag = float(np.linalg.norm(np.ptp(ev.points(uu.ravel(), vv.ravel()), axis=0)))
+    gap = np.sqrt([gap2(x) for x in uv_arr]) * diag
+    return uv_arr, X, gap
 
 
 def cut_parameters(uv: NDArray[np.float64], bounds: tuple[float, float, float, float],
@@ -231,7 +240,7 @@ def umbilic_split_mesh(face: Any, *, edge_length: float, umbilics: NDArray[np.fl
         raise UmbilicError(f"the face has {len(pts)} umbilics; cutting it through more than "
                            f"{MAX_UMBILICS} is not done (the patches get too narrow)", pts)
     ev = SurfaceEvaluator(face)
-    uv, X = refine_umbilics(ev.face, pts)
+    uv, X, noise = true_umbilics(ev, pts, L)
     try:
         axis, vals = cut_parameters(uv, ev.bounds, _uv_scale(ev), L)
     except UmbilicError as err:
@@ -239,7 +248,7 @@ def umbilic_split_mesh(face: Any, *, edge_length: float, umbilics: NDArray[np.fl
     Vs, Fs, infos, base = [], [], [], 0
     for patch in split_face(ev.face, axis, vals):
         try:
-            m, pinfo = principal_quad_mesh(patch, edge_length=L, boundary_umbilics=X)
+            m, pinfo = principal_quad_mesh(patch, edge_length=L, boundary_umbilics=np.concatenate([X, noise]))
         except UmbilicError as err:
             raise UmbilicError(f"a patch between the cuts through the umbilics still has "
                                f"{len(err.umbilics)} umbilic(s) inside: {err}", X) from err
@@ -261,3 +270,30 @@ def umbilic_split_mesh(face: Any, *, edge_length: float, umbilics: NDArray[np.fl
     log.info("principal remesh of a face with %d umbilic(s): %d patches cut along %s", len(X),
              len(infos), "u" if axis == 0 else "v")
     return mesh, info
+
+
+def true_umbilics(ev: Any, pts: NDArray[np.float64], L: float
+                   ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+    """The refined umbilics ``uv (k, 2)``, ``X (k, 3)``, and the *noise* points ``(j, 3)``:
+    estimates that refined to no umbilic and lie within an edge length of the face's boundary
+    (the sampled field winds there without an umbilic; the patches ignore it).
+
+    Raises
+    ------
+    UmbilicError
+        An estimate inside the face that refines to no umbilic (the search did not find it).
+    """
+    from checker_cad.adapters.principal_remesh import UmbilicError
+    from checker_cad.adapters.projector import BrepProjector
+
+    uv, X, gap = refine_umbilics(ev.face, pts)
+    true = gap < UMBILIC_GAP
+    noise = X[~true]
+    if len(noise):
+        dist = BrepProjector(ev.face).project_to_boundary(noise).distance
+        if (dist > L).any():
+            raise UmbilicError(f"{int((dist > L).sum())} of the face's umbilic estimates could not be "
+                               "located (no zero of k1 - k2 near them)", pts)
+    if not true.any():
+        raise UmbilicError("the face's umbilic estimates are all boundary noise, none is an umbilic", pts)
+    return uv[true], X[true], noise.reshape(-1, 3)

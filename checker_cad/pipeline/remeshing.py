@@ -262,9 +262,12 @@ def _principal_or_fallback(face: Any, h: float, *, explicit: bool) -> tuple[Any,
 
     A face without principal directions (plane, sphere), or one the lattice cannot be made on
     (a pole, a folded parametrisation), is an error when principal was asked for explicitly,
-    else the UV grid with the reason in ``info``; a face with umbilics falls back in
-    both cases (``info["fallback_reason"]``, ``info["umbilics"]``); under ``auto`` a lattice that
-    covers less than :data:`AUTO_MIN_COVERAGE` of the face falls back too; an edge length too
+    else the UV grid with the reason in ``info``. A face with umbilics is cut through them,
+    one lattice per patch (:func:`~checker_cad.adapters.umbilic_split.umbilic_split_mesh`);
+    when principal was asked for explicitly; under ``auto``, or where the cut fails, it falls
+    back to the UV grid (``info["fallback_reason"]``, ``info["umbilics"]``). Under ``auto`` a
+    lattice that covers
+    less than :data:`AUTO_MIN_COVERAGE` of the face falls back too; an edge length too
     coarse for the lattice is an error naming the coarsest one that works.
 
     Returns
@@ -295,17 +298,15 @@ def _principal_or_fallback(face: Any, h: float, *, explicit: bool) -> tuple[Any,
         info: dict[str, Any] = {"requested": "principal", "fallback_reason": reason, "umbilics": []}
         level = logging.INFO  # a plane under ``auto``: expected, any orthogonal net is principal
     except UmbilicError as err:
-        split = _split_or_reason(face, h, err)
+        split = _split_or_reason(face, h, err) if explicit else (
+            f"{err}; auto keeps the UV grid on faces with umbilics (--remesher principal cuts the "
+            "face through them, one principal lattice per patch, but planar runs on those were "
+            "measured to stall or fold: docs/known-limits.md)")
         if isinstance(split, tuple):
-            mesh, pinfo = split
-            if explicit or pinfo.coverage >= AUTO_MIN_COVERAGE:
-                return mesh, {"method": "principal", **pinfo.to_dict()}
-            reason = (f"cut through its umbilics, the principal lattices cover only {pinfo.coverage:.1%} "
-                      f"of the face; asked for by auto, at least {AUTO_MIN_COVERAGE:.0%} is needed")
-            umb = pinfo.umbilics.tolist()
-        else:
-            reason, umb = split, err.umbilics.tolist()
-        info = {"requested": "principal", "fallback_reason": reason, "umbilics": umb}
+            return split[0], {"method": "principal", **split[1].to_dict()}
+        reason = split
+        info = {"requested": "principal", "fallback_reason": reason,
+                "umbilics": _exact_umbilics(face, err.umbilics, h).tolist()}
         level = logging.WARNING
     except EdgeTooCoarseError as err:
         for f in _COARSE_STEPS:
@@ -326,6 +327,18 @@ def _principal_or_fallback(face: Any, h: float, *, explicit: bool) -> tuple[Any,
         level = logging.WARNING
     log.log(level, "principal remesher not possible (%s): using the UV grid", reason)
     return None, info
+
+
+def _exact_umbilics(face: Any, points: np.ndarray, h: float) -> np.ndarray:
+    """The umbilics located exactly (:func:`~checker_cad.adapters.umbilic_split.refine_umbilics`),
+    or the sampled estimates when that fails."""
+    from checker_cad.adapters.build123d_surface import SurfaceEvaluator
+    from checker_cad.adapters.umbilic_split import true_umbilics
+
+    try:
+        return true_umbilics(SurfaceEvaluator(face), points, h)[1]
+    except CadInputError:
+        return np.asarray(points, dtype=float).reshape(-1, 3)
 
 
 def _split_or_reason(face: Any, h: float, err: Exception) -> tuple[Any, Any] | str:

@@ -239,11 +239,12 @@ def test_bad_inputs_say_what_to_do(tmp_path):
 
 
 def test_umbilics_fall_back_to_the_uv_grid_and_say_where():
+    """Under auto; an explicit principal request cuts the face (tests/adapters/test_umbilic_split.py)."""
     from checker_cad.adapters.build123d_surface import facade_surface
     from checker_cad.pipeline import remesh
 
     face = facade_surface(4000.0, 2000.0, 400.0, nu=6, nv=5)  # two umbilics
-    c = remesh(face, edge_length=250.0, method="principal")
+    c = remesh(face, edge_length=250.0, method="auto", planar=True)
     assert c.method == "uv-grid" and c.info["requested"] == "principal"
     assert "umbilic" in c.info["fallback_reason"]
     U = np.asarray(c.info["umbilics"], dtype=float)

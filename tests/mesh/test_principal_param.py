@@ -148,3 +148,29 @@ def test_boundary_has_no_notches_half_cells_or_doublets():
         at_corner = np.linalg.norm(X[:, None] - P[corners][None], axis=2).min(axis=1) < 1e-9
         assert not np.any(bmask & (cells == 1) & ~at_corner), (angle, shift)
         assert set(cells[~bmask].tolist()) <= {3, 4, 5}, (angle, shift)
+
+
+def test_smooth_direction_field_keeps_trusted_and_fills_untrusted():
+    """Trusted vertices keep their direction; untrusted ones are interpolated smoothly."""
+    from scipy.spatial import Delaunay
+
+    from checker_cad.mesh.principal_param import smooth_direction_field
+
+    g = np.linspace(-1.0, 1.0, 21)
+    P = np.stack(np.meshgrid(g, g, indexing="ij"), axis=-1).reshape(-1, 2)
+    T = Delaunay(P).simplices.astype(np.int64)
+    ang = 0.4 * P[:, 0]  # a slowly turning field
+    d = np.stack([np.cos(ang), np.sin(ang), np.zeros(len(P))], axis=1)
+    r = np.linalg.norm(P, axis=1)
+    noisy = d.copy()
+    rng = np.random.default_rng(1)
+    hole = r < 0.3
+    noisy[hole] = np.stack([*rng.normal(size=(2, int(hole.sum()))), np.zeros(int(hole.sum()))], axis=1)
+    w = np.where(hole, 0.0, 1.0)
+    normal = np.tile([0.0, 0.0, 1.0], (len(P), 1))
+    out = smooth_direction_field(T, noisy, normal, w, smoothness=0.05)
+    np.testing.assert_allclose(np.linalg.norm(out, axis=1), 1.0, atol=1e-12)
+    assert np.abs(out[:, 2]).max() < 1e-12  # tangent
+    cosang = np.einsum("ij,ij->i", out, d)
+    assert cosang[~hole & (r > 0.5)].min() > 0.999  # trusted: kept
+    assert cosang[hole].min() > 0.99  # untrusted: the smooth field, not the noise
