@@ -35,11 +35,13 @@ def main(argv: list[str] | None = None) -> dict:
     parser.add_argument("--tolerance", type=float, default=1e-3,
                         help="distance tolerance of optimise() as a fraction of the bbox diagonal (0: none)")
     parser.add_argument("--json", default=None, help="also write the figures to this file")
+    parser.add_argument("--only", default=None,
+                        help="with --compare: only the faces whose name contains this (e.g. umbilic)")
     parser.add_argument("--compare", action="store_true",
                         help="principal vs uv-grid vs gmsh on the same faces (markdown table)")
     args = parser.parse_args(argv)
     if args.compare:
-        return compare(args.json)
+        return compare(args.json, only=args.only)
 
     t_import = time.perf_counter()
     import numpy as np
@@ -121,6 +123,22 @@ def _grid_face(fz, w: float, h: float, n: int = 7):
         [[(float(w * s[i, j]), float(h * t[i, j]), float(z[i, j])) for j in range(n)] for i in range(n)])
 
 
+def _loft3(w: float = 3000.0, d: float = 2000.0):
+    """A face lofted through three splines (mm), with one umbilic."""
+    import numpy as np
+    from build123d import Edge, Shell, Vector, Wire
+    from OCP.BRepOffsetAPI import BRepOffsetAPI_ThruSections
+
+    ts = BRepOffsetAPI_ThruSections(False, False)
+    for j, y in enumerate((0.0, d / 2, d)):
+        amp, ph = (300.0, -250.0, 350.0)[j], (0.0, 0.9, 1.7)[j]
+        pts = [Vector(x, y, amp * np.sin(np.pi * x / w * 1.3 + ph) + 150 * np.cos(2 * np.pi * y / d))
+               for x in np.linspace(0, w, 6)]
+        ts.AddWire(Wire([Edge.make_spline(pts)]).wrapped)
+    ts.Build()
+    return Shell(ts.Shape()).faces()[0]
+
+
 def compare_faces() -> list[tuple[str, object, float]]:
     """``(name, face, edge length)``: freeform faces with and without umbilics, trimmed, large."""
     import numpy as np
@@ -146,6 +164,7 @@ def compare_faces() -> list[tuple[str, object, float]]:
         ("twist trimmed round (no umbilics)", trimmed, 200.0),
         ("wave 4x3 m (elliptic, fanning lines)", _grid_face(wave, 4000.0, 3000.0), 200.0),
         ("facade 4x2 m (umbilics)", facade_surface(4000.0, 2000.0, 400.0, nu=6, nv=5), 200.0),
+        ("loft 3x2 m through 3 splines (umbilics)", _loft3(), 150.0),
         ("twist 12x6 m, ~5k quads", big, 120.0),
     ]
 
@@ -180,7 +199,7 @@ def _one_run(face, method: str, h: float) -> dict:
         "max_planarity_interior": float(opt.result.max_planarity), "max_planarity_all": float(pl.max()),
         "max_angle_dev_deg": float(metrics.max_angle_dev_deg), "aspect_max": aspect_section(pattern)["max"],
         "drift_rel": float(d.max() / control.bbox_diagonal), "fallback": rem["fallback_reason"],
-        "n_umbilics": len(rem["umbilics"] or []),
+        "n_umbilics": len(rem["umbilics"] or []), "route": rem.get("route"), "n_patches": rem.get("n_patches"),
     }
 
 
@@ -190,8 +209,11 @@ def pattern_area_ratio(pattern, face_area: float) -> float:
     return pattern_area(pattern.vertices, [*pattern.black, *pattern.white]) / face_area
 
 
-def compare(json_out: str | None = None) -> dict:
-    """Principal vs uv-grid vs gmsh, same faces, same run: a markdown table on stdout."""
+def compare(json_out: str | None = None, only: str | None = None) -> dict:
+    """Principal vs uv-grid vs gmsh, same faces, same run: a markdown table on stdout.
+
+    On a face with umbilics, ``principal`` (asked for explicitly) is the split route: the face
+    cut through its umbilics, one lattice per patch (``principal (split, k patches)``)."""
     import os
 
     rows = []
@@ -201,6 +223,8 @@ def compare(json_out: str | None = None) -> dict:
           "max black corner error (deg) | max aspect | drift / bbox | coverage |")
     print("|---|---|---:|---|---:|---:|---|---:|---:|---:|---:|---:|---:|")
     for name, face, h in compare_faces():
+        if only and only not in name:
+            continue
         for method in ("principal", "uv-grid", "gmsh"):
             r = _one_run(face, method, h)
             r["face"] = name
@@ -211,6 +235,8 @@ def compare(json_out: str | None = None) -> dict:
             al = r["align"] or {}
             ang = "/".join(f"{al.get(k) or float('nan'):.2f}" for k in ("median_deg", "p90_deg", "max_deg"))
             meth = r["method"] if r["method"] == method else f"{method} -> {r['method']} ({r['n_umbilics']} umbilics)"
+            if r.get("route") == "split":
+                meth = f"principal (split, {r['n_patches']} patches)"
             print(f"| {name} | {meth} | {r['n_faces']} | {ang} | {r['remesh_s']:.2f} | "
                   f"{r['optimise_s']:.1f} ({r['iterations']}) | {'yes' if r['success'] else 'NO'} | "
                   f"{r['max_planarity_interior']:.1e} | {r['max_planarity_all']:.1e} | "
