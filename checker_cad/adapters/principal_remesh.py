@@ -119,6 +119,8 @@ class PrincipalRemeshInfo:
     n_patches : int
     seams : dict or None
         For the split route: ``{"axis": "u" | "v", "parameters": [...]}``, the cuts.
+    patches : TopoDS_Compound or None
+        For the split route: the patches, unshared, for the projector (not in :meth:`to_dict`).
     """
 
     edge_length: float
@@ -134,6 +136,7 @@ class PrincipalRemeshInfo:
     route: str = "direct"
     n_patches: int = 1
     seams: dict[str, Any] | None = None
+    patches: Any = field(default=None, repr=False)
 
     @property
     def coverage(self) -> float:

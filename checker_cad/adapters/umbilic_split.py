@@ -220,7 +220,9 @@ def umbilic_split_mesh(face: Any, *, edge_length: float, umbilics: NDArray[np.fl
         cut are not shared).
     info : PrincipalRemeshInfo
         Summed over the patches, with ``umbilics`` the exact umbilics, ``route`` ``"split"``,
-        ``n_patches`` and the ``seams`` (cut axis and parameters).
+        ``n_patches``, the ``seams`` (cut axis and parameters) and ``patches``: a compound of
+        copies of the patches, whose cut edges are free edges, for the projector (the
+        control vertices on a cut stay on the cut).
 
     Raises
     ------
@@ -246,7 +248,8 @@ def umbilic_split_mesh(face: Any, *, edge_length: float, umbilics: NDArray[np.fl
     except UmbilicError as err:
         raise UmbilicError(str(err), X) from err
     Vs, Fs, infos, base = [], [], [], 0
-    for patch in split_face(ev.face, axis, vals):
+    faces = split_face(ev.face, axis, vals)
+    for patch in faces:
         try:
             m, pinfo = principal_quad_mesh(patch, edge_length=L, boundary_umbilics=np.concatenate([X, noise]))
         except UmbilicError as err:
@@ -257,6 +260,7 @@ def umbilic_split_mesh(face: Any, *, edge_length: float, umbilics: NDArray[np.fl
         base += len(m.V)
         infos.append(pinfo)
     mesh = QuadMesh(np.concatenate(Vs), np.concatenate(Fs))
+    patches = _patch_compound(faces)
     first = infos[0]
     info = replace(
         first, n_samples=sum(i.n_samples for i in infos), n_triangles=sum(i.n_triangles for i in infos),
@@ -266,7 +270,7 @@ def umbilic_split_mesh(face: Any, *, edge_length: float, umbilics: NDArray[np.fl
         boundary_max_distance=max(i.boundary_max_distance for i in infos), umbilics=X,
         irregular_vertices=np.concatenate([i.irregular_vertices for i in infos]),
         route="split", n_patches=len(infos),
-        seams={"axis": "u" if axis == 0 else "v", "parameters": vals.tolist()})
+        seams={"axis": "u" if axis == 0 else "v", "parameters": vals.tolist()}, patches=patches)
     log.info("principal remesh of a face with %d umbilic(s): %d patches cut along %s", len(X),
              len(infos), "u" if axis == 0 else "v")
     return mesh, info
@@ -297,3 +301,18 @@ def true_umbilics(ev: Any, pts: NDArray[np.float64], L: float
     if not true.any():
         raise UmbilicError("the face's umbilic estimates are all boundary noise, none is an umbilic", pts)
     return uv[true], X[true], noise.reshape(-1, 3)
+
+
+def _patch_compound(faces: list[Any]) -> Any:
+    """A compound of independent copies of the patches: their cut edges are not shared, so a
+    :class:`~checker_cad.adapters.projector.BrepProjector` on it counts them as boundary curves."""
+    from OCP.BRep import BRep_Builder
+    from OCP.BRepBuilderAPI import BRepBuilderAPI_Copy
+    from OCP.TopoDS import TopoDS_Compound
+
+    comp = TopoDS_Compound()
+    builder = BRep_Builder()
+    builder.MakeCompound(comp)
+    for f in faces:
+        builder.Add(comp, BRepBuilderAPI_Copy(f).Shape())
+    return comp

@@ -169,7 +169,8 @@ def remesh(
         info, h = {**info, **gi.to_dict()}, gi.edge_length
     if mesh is None:
         raise CadInputError(f"unknown meshing method {method!r}: use auto, uv-grid or gmsh for CAD input")
-    proj = BrepProjector(shape)
+    # the split route's patches (cut edges unshared): control vertices on a cut stay on it
+    proj = BrepProjector(info.pop(PATCHES_KEY, shape))
     mesh = _orient_like(mesh, proj)
     return ControlMesh(mesh, method, float(h), info, proj, shape, diag, time.perf_counter() - t0)
 
@@ -247,6 +248,11 @@ def _one_face_mesh(shape: Any, faces: list[Any], method: str, auto: bool,
     return mesh, info, h, method
 
 
+#: ``info`` key (removed before the ControlMesh is made) of the shape the projector is built on
+#: when it is not the input: the patches of a face cut through its umbilics
+PATCHES_KEY = "_projector_shape"
+
+
 #: the principal remesher tries edge lengths down to this fraction of the asked one before
 #: saying which one works
 _COARSE_STEPS = (1 / 1.5, 1 / 2.25, 1 / 3.4, 1 / 5.1, 1 / 7.6)
@@ -303,7 +309,7 @@ def _principal_or_fallback(face: Any, h: float, *, explicit: bool) -> tuple[Any,
             "face through them, one principal lattice per patch, but planar runs on those were "
             "measured to stall or fold: docs/known-limits.md)")
         if isinstance(split, tuple):
-            return split[0], {"method": "principal", **split[1].to_dict()}
+            return split[0], {"method": "principal", **split[1].to_dict(), PATCHES_KEY: split[1].patches}
         reason = split
         info = {"requested": "principal", "fallback_reason": reason,
                 "umbilics": _exact_umbilics(face, err.umbilics, h).tolist()}
