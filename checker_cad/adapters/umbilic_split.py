@@ -16,9 +16,12 @@ turns by a half turn there). This module takes the practical route of issue 14 i
 The patches' lattices are independent: along a cut the two sides' boundary vertices lie on
 the same curve but do not coincide, so the control mesh has one edge-connected component
 per patch (each with its boundary vertices on the cut), not irregular vertices at the
-umbilics. A face whose umbilics cannot be separated this way raises
+umbilics; the projector is built on unshared copies of the patches, so that the vertices on
+a cut stay on it. A face whose umbilics cannot be separated this way raises
 :class:`~checker_cad.adapters.principal_remesh.UmbilicError` with the reason, and the
-pipeline falls back to the UV grid.
+pipeline falls back to the UV grid. The pipeline uses this route only when the principal
+remesher is asked for explicitly: planar runs on the cut lattices were measured to stall or
+fold (BENCHMARKS.md), so ``auto`` keeps the UV grid on faces with umbilics.
 
 OCP is imported lazily.
 """
@@ -32,7 +35,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["MAX_UMBILICS", "UMBILIC_GAP", "refine_umbilics", "true_umbilics", "cut_parameters", "split_face", "umbilic_split_mesh"]
+__all__ = ["MAX_UMBILICS", "UMBILIC_GAP", "refine_umbilics", "true_umbilics", "cut_parameters",
+           "split_face", "umbilic_split_mesh"]
 
 log = logging.getLogger("checker_cad.adapters.umbilic_split")
 
