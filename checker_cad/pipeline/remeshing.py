@@ -118,8 +118,11 @@ def remesh(
         ``auto``: quad mesh files as they are, triangle meshes through Instant Meshes, one
         face with ``planar`` through the principal remesher, one untrimmed face as a UV grid,
         anything else through gmsh. ``principal``: diagonals along the principal curvature
-        lines (:func:`~checker_cad.adapters.principal_remesh.principal_quad_mesh`); on a face
-        with umbilics it falls back to the UV grid (or gmsh) and says so in ``info``.
+        lines (:func:`~checker_cad.adapters.principal_remesh.principal_quad_mesh`); a face
+        with umbilics is cut through them, one lattice per patch
+        (:func:`~checker_cad.adapters.umbilic_split.umbilic_split_mesh`, ``info["route"]``
+        ``"split"``), where that works; else, and always under ``auto``, it falls back to the
+        UV grid (or gmsh) and says so in ``info``.
     closed : bool, optional
         Passed to gmsh: require a closed result (raises on open edges).
     gmsh_attempts : sequence of str, optional
