@@ -12,12 +12,13 @@ from __future__ import annotations
 import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Mapping
 
 import numpy as np
 
 from checker_cad.fabrication.exporters import KIT_KEYS, file_names
 from checker_cad.limits import DEFAULT_MAX_QUADS, DEPTH_LIMIT
+from checker_cad.pipeline.kit import kit_options as _kit_options
 from checker_cad.pipeline.progress import ProgressLike, or_null
 
 __all__ = ["DEMO_FILES", "DemoReport", "run_demo"]
@@ -106,6 +107,8 @@ def run_demo(
     max_quads: int | None = DEFAULT_MAX_QUADS,
     planar: bool = True,
     fold_boundary: bool = True,
+    density: float | None = None,
+    kit_options: Mapping[str, Any] | None = None,
     progress: ProgressLike | None = None,
 ) -> DemoReport:
     """The demo pipeline as a function.
@@ -128,6 +131,12 @@ def run_demo(
         boundary curves are curved, and not asymptotic) as a fan of flat triangles, so that
         every panel of the kit is flat (report.json ``folded`` names them). False: they stay
         whole, and the run fails on them.
+    density : float, optional
+        Mass per cubed mm, for the bill of materials' mass.
+    kit_options : mapping, optional
+        The kit's fabrication options (joint, offset, sheet, stl_per, mirror,
+        congruence_tol; :func:`~checker_cad.pipeline.kit.kit_options` fills in the
+        defaults), as ``checker-cad kit`` and ``panelize`` take them.
     progress : ProgressLike, optional
         One task per stage.
 
@@ -153,13 +162,15 @@ def run_demo(
                        width=width, height=height, depth=depth, max_iter=max_iter)
     _check_density(width, height, depth, edge_length, max_quads)
     check_output_folder(out, DEMO_FILES)
-    _check_values(thickness, gap, None)
+    _check_values(thickness, gap, density)
+    fab = _kit_options(kit_options)
     options = dict(edge_length=edge_length, thickness=thickness, lam=lam, gap=gap, width=width,
                    height=height, depth=depth, max_iter=max_iter, planar=bool(planar),
                    fold_boundary=bool(fold_boundary))
-    rid = run_id("demo", **options)
+    rid = run_id("demo", **options, density=density, kit_options=fab)
     with run_folder(Path(out), rid) as run:
-        report = _run_demo(run, Path(out), progress=progress, **options)
+        report = _run_demo(run, Path(out), progress=progress,
+                           kit_kw=dict(density=density, options=fab), **options)
         finish_run(run, report, rid=rid)  # report.json sealing the kit's manifest, then the swap
     return report
 
@@ -222,7 +233,8 @@ def _check_density(width: float, height: float, depth: float, edge_length: float
 
 def _run_demo(run: Any, out: Path, *, edge_length: float, thickness: float, lam: float,
               gap: float | None, width: float, height: float, depth: float, max_iter: int,
-              planar: bool, fold_boundary: bool, progress: ProgressLike | None) -> DemoReport:
+              planar: bool, fold_boundary: bool, progress: ProgressLike | None,
+              kit_kw: dict[str, Any]) -> DemoReport:
     """The demo's stages, writing into the staging folder of ``run``."""
     from checker_cad.adapters import facade_surface, uv_grid_mesh
 
@@ -260,7 +272,7 @@ def _run_demo(run: Any, out: Path, *, edge_length: float, thickness: float, lam:
     t0 = time.perf_counter()
     kit = _write_files(run, mesh, pattern, metrics, normals, thickness, gap, bar, extra={
         "optimizer": optimizer, "control_mesh": info.to_dict(), "folded": folded,
-        "surface": {"width": width, "height": height, "depth": depth}})
+        "surface": {"width": width, "height": height, "depth": depth}}, **kit_kw)
     timings["kit"] = time.perf_counter() - t0
 
     flat_ok = not planar or flat["n_non_flat"] == 0
@@ -372,7 +384,8 @@ def _pattern(face: Any, mesh: Any, lam: float) -> tuple[Any, Any, Any, Any]:
 
 
 def _write_files(run: Any, mesh: Any, pattern: Any, metrics: Any, normals: Any,
-                 thickness: float, gap: float | None, bar: _Bar, extra: dict[str, Any]) -> Any:
+                 thickness: float, gap: float | None, bar: _Bar, extra: dict[str, Any],
+                 density: float | None = None, options: dict[str, Any] | None = None) -> Any:
     """control.obj, pattern.json and the kit (its manifest gets ``extra``), into the staging
     folder of ``run``."""
     from checker_cad.fabrication import write_kit
@@ -384,7 +397,7 @@ def _write_files(run: Any, mesh: Any, pattern: Any, metrics: Any, normals: Any,
                        extra={"units": "mm", "metrics": metrics.to_dict()})
     return write_kit(
         run, pattern, normals, thickness, metrics, gap=gap, preview=True, control=mesh,
-        run_id=run.run_id,
+        run_id=run.run_id, density=density, options=options,
         title="checker_cad demo: freeform facade", extra=extra,
         extra_files={"control": "control.obj", "pattern": "pattern.json"}, progress=bar.kit,
     )

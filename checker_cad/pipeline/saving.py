@@ -15,11 +15,17 @@ import dataclasses
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Mapping
 
 from checker_cad.fabrication.exporters import KIT_KEYS, file_names
 from checker_cad.io.jsonsafe import json_safe
-from checker_cad.pipeline.kit import KitOutcome, default_thickness, input_units, write_kit_with_fallback
+from checker_cad.pipeline.kit import (
+    KitOutcome,
+    default_thickness,
+    input_units,
+    write_kit_with_fallback,
+)
+from checker_cad.pipeline.kit import kit_options as _kit_options
 from checker_cad.pipeline.progress import ProgressLike, or_null
 from checker_cad.pipeline.quality import DEFAULT_MAX_ASPECT, aspect_failure, aspect_section
 
@@ -49,6 +55,11 @@ class PanelizeReport:
         The result's stages, ``kit`` and ``total``.
     paths : dict of str to Path
         The files written.
+    kit_error : str or None
+        Why no kit could be made (the run then fails, exit code 1; the other files are
+        written).
+    written : list of str
+        The names of the files the run wrote (``report.json``'s ``files``).
     """
 
     result: Any
@@ -58,6 +69,8 @@ class PanelizeReport:
     timings: dict[str, float] = field(default_factory=dict)
     paths: dict[str, Path] = field(default_factory=dict)
     seal: dict[str, Any] = field(default_factory=dict)
+    kit_error: str | None = None
+    written: list[str] = field(default_factory=list)
     _figures: dict[str, Any] | None = field(default=None, repr=False)
     _flatness: dict[str, Any] | None = field(default=None, repr=False)
 
@@ -85,6 +98,8 @@ class PanelizeReport:
         """Warnings that fail the run: the mesh drifted off the input surface, or a planar run
         made black slivers (longer than ``max_aspect`` x their width)."""
         out = []
+        if self.kit_error:
+            out.append(f"no panel kit: {self.kit_error}")
         drift = self.result.max_distance_rel
         if drift is not None and drift > MAX_DRIFT_REL and not self.settings.get("free_shape"):
             out.append(
@@ -121,6 +136,18 @@ class PanelizeReport:
     @property
     def notes(self) -> list[str]:
         """Warnings that do not fail the run."""
+        out = []
+        if self.kit is not None and self.kit.thickness_reduced_from is not None:
+            out.append(f"the default thickness {self.kit.thickness_reduced_from:.4g} was too thick "
+                       "for this pattern (panels would turn over): the panels are "
+                       f"{self.kit.kit.panels[0].thickness:.4g} thick (give --thickness to choose)")
+        deg = (self.kit.kit.manifest or {}).get("degenerate") if self.kit is not None else None
+        if deg and deg.get("n_dropped"):
+            out.append(f"{deg['n_dropped']} degenerate pattern face(s) (collinear corners, no or "
+                       "folded area) are not in the kit: report.json degenerate_panels")
+        return out + self._shape_notes()
+
+    def _shape_notes(self) -> list[str]:
         s = self.settings
         drift = self.result.max_distance_rel
         if s.get("free_shape") and drift is not None and drift > MAX_DRIFT_REL:
@@ -147,14 +174,27 @@ class PanelizeReport:
             report["folded"] = s.get("folded")  # boundary white panels cut as flat triangles
         if self.kit is not None:
             report["n_panels"] = len(self.kit.kit.panels)
+            if self.kit.thickness_reduced_from is not None:
+                report["thickness"] = float(self.kit.kit.panels[0].thickness)
+                report["thickness_reduced_from"] = self.kit.thickness_reduced_from
             classes = (getattr(self.kit.kit, "manifest", None) or {}).get("classes") or {}
             report["n_classes"] = classes.get("n_classes")  # congruence classes
             report["timings"] = dict(self.timings)
         report.update({"input": s.get("source"), "units": self.units,
                        "planar": bool(s.get("planar")), "lam": float(s.get("lam", 0.5)),
-                       "files": list(PANELIZE_FILES)})
+                       "files": list(self.written)})
         if self.kit is None:
-            report["kit"] = "not written"
+            report["kit"] = "not written" if self.kit_error is None else "failed"
+            if self.kit_error is not None:
+                report.update({"kit_error": self.kit_error, "warnings": self.warnings + self.notes,
+                               "success": False})
+        else:
+            report["degenerate_panels"] = (self.kit.kit.manifest or {}).get("degenerate")
+        if not s.get("planar") and not report.get("max_planarity"):
+            # without E_plan nothing made the white faces flat: their measured planarity
+            from checker_cad.pipeline.single import measured_planarity
+
+            report["max_planarity"] = measured_planarity(self.result.mesh)
         # the headline figures at the top level too
         report["max_distance"] = report["distance"]["max_distance"]
         report["max_distance_rel"] = report["distance"]["max_distance_rel"]
@@ -167,6 +207,7 @@ class PanelizeReport:
 
 def save(result: Any, out_dir: Any, *, title: str | None = None, kit: bool = True,
          units: str | None = None, gap: float | None = None, density: float | None = None,
+         kit_options: Mapping[str, Any] | None = None,
          progress: ProgressLike | None = None) -> PanelizeReport:
     """Write a result: ``control.obj``, ``pattern.json``, ``report.json``, ``manifest.json`` and,
     with ``kit``, the kit files (``kit.step``, ``kit.stl``, ``kit.3mf``, ``manifest.csv``,
@@ -192,6 +233,10 @@ def save(result: Any, out_dir: Any, *, title: str | None = None, kit: bool = Tru
         Joint gap between panels (> 0).
     density : float, optional
         Mass per cubed unit for the bill of materials (``manifest.csv``).
+    kit_options : mapping, optional
+        The kit's fabrication options (joint, offset, sheet, stl_per, mirror, congruence_tol;
+        :func:`~checker_cad.pipeline.kit.kit_options` fills in the defaults), as
+        ``checker-cad kit`` takes them.
     progress : ProgressLike, optional
 
     Returns
@@ -204,6 +249,8 @@ def save(result: Any, out_dir: Any, *, title: str | None = None, kit: bool = Tru
     ExportError
         The kit could not be made, or the folder is locked by another run (nothing written).
     """
+    from checker_cad.errors import (ExportError, OutputLockedError, OutputPathError,
+                                    ParameterError, WriteError)
     from checker_cad.pipeline.folders import finish_run, run_folder, run_id
 
     t0 = time.perf_counter()
@@ -212,35 +259,67 @@ def save(result: Any, out_dir: Any, *, title: str | None = None, kit: bool = Tru
     units = units or (input_units(source) if source else "mm")
     thickness = result.thickness if result.thickness else default_thickness(result)
     report = PanelizeReport(result, units, float(thickness))
+    fab = _kit_options(kit_options)
     rid = run_id("panelize", [source] if source else [], settings=report.settings,
-                 thickness=float(thickness), gap=gap, units=units, density=density, kit=kit)
+                 thickness=float(thickness), gap=gap, units=units, density=density, kit=kit,
+                 kit_options=fab)
     run = run_folder(out_dir, rid)
     with run if not run.active else _entered(run):
         stage = run.staging
         report.paths.update(_write_mesh_and_pattern(result, stage, title, units, name, source))
         files = {"control": "control.obj", "pattern": "pattern.json"}
-        if not kit:
-            from checker_cad.render import render_preview
-
-            report.paths["preview"] = render_preview(stage / "preview.png", result.pattern,
-                                                     control=result.mesh, title=title)
-            files["preview"] = "preview.png"
-        else:
-            report.kit = _kit(report, run, gap=gap, source=source,
-                              title=title or (f"checker-cad panelize {name}" if name else None),
-                              progress=progress, run_id=rid, density=density, files=files)
+        if kit:
+            try:
+                report.kit = _kit(report, run, gap=gap, source=source,
+                                  title=title or (f"checker-cad panelize {name}" if name else None),
+                                  progress=progress, run_id=rid, density=density, files=files,
+                                  options=fab)
+            except (OutputPathError, WriteError, OutputLockedError, ParameterError):
+                raise  # not the panels' fault
+            except ExportError as err:
+                # the pattern is there: its files, the preview and a report that says why
+                report.kit_error = str(err)
+        if report.kit is not None:
             report.paths.update(report.kit.kit.paths)
             timings = {k: v for k, v in result.timings.items() if k != "total"}
             timings["kit"] = time.perf_counter() - t0
             timings["total"] = float(result.timings.get("total", 0.0)) + timings["kit"]
             report.timings = timings
+        else:
+            from checker_cad.render import render_preview
+
+            report.paths["preview"] = render_preview(
+                stage / "preview.png", result.pattern, control=result.mesh, title=title,
+                subtitle=_preview_subtitle(result))
+            files["preview"] = "preview.png"
+        report.written = _written(report.paths)
         out = finish_run(run, report, files=files, rid=rid)
     report.paths = {k: out / Path(p).relative_to(stage) for k, p in report.paths.items()}
     report.paths["report"] = out / "report.json"
     report.paths["manifest"] = out / "manifest.json"
     if report.kit is not None:
-        report.kit = KitOutcome(report.kit.kit.moved(out), report.kit.extrusion)
+        report.kit = dataclasses.replace(report.kit, kit=report.kit.kit.moved(out))
     return report
+
+
+def _preview_subtitle(result: Any) -> str:
+    """The preview's second line: the face counts, and "not optimised" (with the black faces'
+    largest angle deviation) when the optimizer did not reach its targets."""
+    from checker_cad.pipeline.panelize_summary import RECTANGLE_DEG
+
+    m = result.metrics
+    dev = float(m.max_angle_dev_deg)
+    black = (f"{m.n_black} black rectangles" if dev <= RECTANGLE_DEG
+             else f"{m.n_black} black quads (up to {dev:.3g} deg off rectangles)")
+    head = "" if result.success else "not optimised: "
+    return f"{head}{black}, {m.n_white} white faces"
+
+
+def _written(paths: dict[str, Path]) -> list[str]:
+    """The names of the files of a run (``paths``, plus report.json and manifest.json), in
+    :data:`PANELIZE_FILES` order."""
+    names = {Path(p).name for p in paths.values()} | {"report.json", "manifest.json"}
+    return [n for n in PANELIZE_FILES if n in names] + sorted(names - set(PANELIZE_FILES))
 
 
 def _check_kit_values(thickness: float | None, gap: float | None, density: float | None) -> None:
@@ -281,7 +360,7 @@ def _write_report(report: PanelizeReport, out: Path) -> Path:
 
 def _kit(report: PanelizeReport, out: Any, *, gap: float | None, source: str | None,
          title: str | None, progress: ProgressLike | None, run_id: str,
-         density: float | None, files: dict[str, str]) -> KitOutcome:
+         density: float | None, files: dict[str, str], options: dict[str, Any]) -> KitOutcome:
     bar = or_null(progress)
     task = bar.add_task("kit", total=None, info="panels, STEP, STL, preview")
 
@@ -290,12 +369,15 @@ def _kit(report: PanelizeReport, out: Any, *, gap: float | None, source: str | N
 
     return write_kit_with_fallback(out, report.result, report.thickness, gap=gap,
                                    units=report.units, source=source, title=title,
-                                   progress=kit_progress, run_id=run_id, density=density,
-                                   extra_files=files)
+                                   subtitle=_preview_subtitle(report.result),
+                                   thinner=not report.result.thickness, progress=kit_progress,
+                                   run_id=run_id, density=density, extra_files=files,
+                                   options=options)
 
 
 def panelize(input_path: str | Path, out: str | Path, *, thickness: float | None = None,
              gap: float | None = None, density: float | None = None, max_iter: int = 200,
+             kit_options: Mapping[str, Any] | None = None,
              progress: ProgressLike | None = None, **checkerboard_kwargs: Any) -> PanelizeReport:
     """From an input file to a folder with the pattern and the panel kit: what
     ``checker-cad panelize`` does, :func:`~checker_cad.pipeline.one_call.checkerboard` then
@@ -314,6 +396,9 @@ def panelize(input_path: str | Path, out: str | Path, *, thickness: float | None
     density : float, optional
         Mass per cubed unit (the bill of materials' ``mass``).
     max_iter : int
+    kit_options : mapping, optional
+        The kit's fabrication options (joint, offset, sheet, stl_per, mirror,
+        congruence_tol), as ``checker-cad kit`` takes them (see :func:`save`).
     progress : ProgressLike, optional
         Tasks ``remesh``, ``optimise`` and ``kit``.
     **checkerboard_kwargs
@@ -342,6 +427,7 @@ def panelize(input_path: str | Path, out: str | Path, *, thickness: float | None
         raise CadInputError(f"input file not found: {input_path}")
     make_folder(out, CadInputError, PANELIZE_FILES)
     _check_kit_values(thickness, gap, density)
+    _kit_options(kit_options)  # a bad option is refused before any work
     bar = or_null(progress)
     task = bar.add_task("remesh", total=1, info=str(input_path.name))
     otask = bar.add_task("optimise", total=max_iter, info="")
@@ -359,4 +445,5 @@ def panelize(input_path: str | Path, out: str | Path, *, thickness: float | None
         n_runs = max_iter * len(getattr(result, "regions", None) or [None])
         bar.update(task, completed=1, info=result.control_summary())
         bar.update(otask, completed=n_runs, total=n_runs, info=result.message[:60])
-        return save(result, run, gap=gap, density=density, progress=progress)
+        return save(result, run, gap=gap, density=density, kit_options=kit_options,
+                    progress=progress)
