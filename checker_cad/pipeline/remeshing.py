@@ -118,8 +118,11 @@ def remesh(
         ``auto``: quad mesh files as they are, triangle meshes through Instant Meshes, one
         face with ``planar`` through the principal remesher, one untrimmed face as a UV grid,
         anything else through gmsh. ``principal``: diagonals along the principal curvature
-        lines (:func:`~checker_cad.adapters.principal_remesh.principal_quad_mesh`); on a face
-        with umbilics it falls back to the UV grid (or gmsh) and says so in ``info``.
+        lines (:func:`~checker_cad.adapters.principal_remesh.principal_quad_mesh`); a face
+        with umbilics is cut through them, one lattice per patch
+        (:func:`~checker_cad.adapters.umbilic_split.umbilic_split_mesh`, ``info["route"]``
+        ``"split"``), where that works; else, and always under ``auto``, it falls back to the
+        UV grid (or gmsh) and says so in ``info``.
     closed : bool, optional
         Passed to gmsh: require a closed result (raises on open edges).
     gmsh_attempts : sequence of str, optional
@@ -169,7 +172,8 @@ def remesh(
         info, h = {**info, **gi.to_dict()}, gi.edge_length
     if mesh is None:
         raise CadInputError(f"unknown meshing method {method!r}: use auto, uv-grid or gmsh for CAD input")
-    proj = BrepProjector(shape)
+    # the split route's patches (cut edges unshared): control vertices on a cut stay on it
+    proj = BrepProjector(info.pop(PATCHES_KEY, shape))
     mesh = _orient_like(mesh, proj)
     return ControlMesh(mesh, method, float(h), info, proj, shape, diag, time.perf_counter() - t0)
 
@@ -247,6 +251,11 @@ def _one_face_mesh(shape: Any, faces: list[Any], method: str, auto: bool,
     return mesh, info, h, method
 
 
+#: ``info`` key (removed before the ControlMesh is made) of the shape the projector is built on
+#: when it is not the input: the patches of a face cut through its umbilics
+PATCHES_KEY = "_projector_shape"
+
+
 #: the principal remesher tries edge lengths down to this fraction of the asked one before
 #: saying which one works
 _COARSE_STEPS = (1 / 1.5, 1 / 2.25, 1 / 3.4, 1 / 5.1, 1 / 7.6)
@@ -262,9 +271,12 @@ def _principal_or_fallback(face: Any, h: float, *, explicit: bool) -> tuple[Any,
 
     A face without principal directions (plane, sphere), or one the lattice cannot be made on
     (a pole, a folded parametrisation), is an error when principal was asked for explicitly,
-    else the UV grid with the reason in ``info``; a face with umbilics falls back in
-    both cases (``info["fallback_reason"]``, ``info["umbilics"]``); under ``auto`` a lattice that
-    covers less than :data:`AUTO_MIN_COVERAGE` of the face falls back too; an edge length too
+    else the UV grid with the reason in ``info``. A face with umbilics is cut through them,
+    one lattice per patch (:func:`~checker_cad.adapters.umbilic_split.umbilic_split_mesh`);
+    when principal was asked for explicitly; under ``auto``, or where the cut fails, it falls
+    back to the UV grid (``info["fallback_reason"]``, ``info["umbilics"]``). Under ``auto`` a
+    lattice that covers
+    less than :data:`AUTO_MIN_COVERAGE` of the face falls back too; an edge length too
     coarse for the lattice is an error naming the coarsest one that works.
 
     Returns
@@ -295,8 +307,15 @@ def _principal_or_fallback(face: Any, h: float, *, explicit: bool) -> tuple[Any,
         info: dict[str, Any] = {"requested": "principal", "fallback_reason": reason, "umbilics": []}
         level = logging.INFO  # a plane under ``auto``: expected, any orthogonal net is principal
     except UmbilicError as err:
-        reason = str(err)
-        info = {"requested": "principal", "fallback_reason": reason, "umbilics": err.umbilics.tolist()}
+        split = _split_or_reason(face, h, err) if explicit else (
+            f"{err}; auto keeps the UV grid on faces with umbilics (--remesher principal cuts the "
+            "face through them, one principal lattice per patch, but planar runs on those were "
+            "measured to stall or fold: docs/known-limits.md)")
+        if isinstance(split, tuple):
+            return split[0], {"method": "principal", **split[1].to_dict(), PATCHES_KEY: split[1].patches}
+        reason = split
+        info = {"requested": "principal", "fallback_reason": reason,
+                "umbilics": _exact_umbilics(face, err.umbilics, h).tolist()}
         level = logging.WARNING
     except EdgeTooCoarseError as err:
         for f in _COARSE_STEPS:
@@ -317,6 +336,29 @@ def _principal_or_fallback(face: Any, h: float, *, explicit: bool) -> tuple[Any,
         level = logging.WARNING
     log.log(level, "principal remesher not possible (%s): using the UV grid", reason)
     return None, info
+
+
+def _exact_umbilics(face: Any, points: np.ndarray, h: float) -> np.ndarray:
+    """The umbilics located exactly (:func:`~checker_cad.adapters.umbilic_split.refine_umbilics`),
+    or the sampled estimates when that fails."""
+    from checker_cad.adapters.build123d_surface import SurfaceEvaluator
+    from checker_cad.adapters.umbilic_split import true_umbilics
+
+    try:
+        return true_umbilics(SurfaceEvaluator(face), points, h)[1]
+    except CadInputError:
+        return np.asarray(points, dtype=float).reshape(-1, 3)
+
+
+def _split_or_reason(face: Any, h: float, err: Exception) -> tuple[Any, Any] | str:
+    """The split route on a face with umbilics (:mod:`checker_cad.adapters.umbilic_split`):
+    ``(mesh, info)``, or why it was not possible (the UV grid then)."""
+    from checker_cad.adapters.umbilic_split import umbilic_split_mesh
+
+    try:
+        return umbilic_split_mesh(face, edge_length=h, umbilics=err.umbilics)  # type: ignore[attr-defined]
+    except CadInputError as split_err:
+        return f"{err}; cutting the face through them did not work either: {split_err}"
 
 
 def _mesh_area(V: np.ndarray, F: np.ndarray) -> float:
