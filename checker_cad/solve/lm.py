@@ -459,10 +459,11 @@ class _LMRun:
         if not np.all(np.isfinite(x)):  # never hand back NaN geometry
             x, figs = self.best_x, self.best_figs
         message = STATUS_MESSAGES[self.status]
-        if (self.status != Status.CONVERGED and self.accepted > 0
-                and np.array_equal(x, self.x_start)):
+        if (self.status in (Status.MAX_ITER, Status.STALLED, Status.CONFLICT)
+                and self.accepted > 0 and np.array_equal(x, self.x_start)):
             # accepted steps that end where they began move nothing: a stall, not "N
-            # iterations" (issue 15: a planar run returning its input bit for bit)
+            # iterations" (issue 15: a planar run returning its input bit for bit); a run
+            # stopped from outside (time limit, callback) keeps its own status
             self.status = Status.STALLED
             message = (f"stalled: {self.accepted} of {self.it} steps were accepted but none "
                        "improved on the input (flipped quads or a worse max |cos| than the "

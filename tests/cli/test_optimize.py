@@ -273,7 +273,8 @@ def test_auto_reference_falls_back_to_positions_and_says_so(tmp_path):
     # abandoned by its progress watch (the torus gets more skewed than its input first)
     tried = report["fallback"]["attempts"]
     assert [a["method"] for a in tried[:2]] == ["lm", "sobolev"]
-    assert tried[1]["decay"] == 1.0 and "no progress" in tried[1]["reason"]
+    # (by the progress watch, or as a stall: steps accepted, none better than the input)
+    assert tried[1]["decay"] == 1.0 and any(w in tried[1]["reason"] for w in ("no progress", "stalled"))
     # after the fallback no advice points back to the reference that failed
     assert not any("--reference surface" in w for w in report.get("warnings", []))
     # independent check on the written control mesh: orthogonal diagonals
