@@ -46,6 +46,8 @@ __all__ = [
     "InterruptedRunError",
     "InternalError",
     "EXIT_BAD_INPUT",
+    "NothingPanellableError",
+    "TimeLimitReachedError",
     "exit_code",
 ]
 
@@ -282,6 +284,36 @@ class FaceTooSmallError(CadInputError):
         super().__init__(message)
         self.size = float(size)
         self.edge_length = float(edge_length)
+
+
+class NothingPanellableError(CadInputError):
+    """No smooth region of a shape could be panelled (each was too narrow or failed).
+
+    Attributes
+    ----------
+    skipped : list of dict
+        Per region: ``region``, ``faces``, ``area``, ``reason``.
+    """
+
+    def __init__(self, message: str, *, skipped: list | None = None) -> None:
+        super().__init__(message)
+        self.skipped = list(skipped or [])
+
+
+class TimeLimitReachedError(CheckerCadError):
+    """The run's time limit (``--time-limit``) ran out; exit code 1 (a target missed).
+
+    Attributes
+    ----------
+    stage : str
+        The stage the run had reached (``"remesh"``, ``"optimise"``, ...).
+    """
+
+    exit_code = 1
+
+    def __init__(self, message: str, *, stage: str = "") -> None:
+        super().__init__(message)
+        self.stage = str(stage)
 
 
 class TooDenseError(CadInputError):

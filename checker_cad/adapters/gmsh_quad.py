@@ -122,6 +122,22 @@ def edge_length_for(area: float, *, edge_length: float | None, n_faces: int | No
 
 
 # ------------------------------------------------------------------------------ meshing
+#: an accepted mesh whose quad count is off area / edge length^2 by more than this factor is
+#: made again once with the element size corrected (the fallbacks' size factors are rough:
+#: a closed torus got 7x the quads through "6+subdivide")
+DENSITY_TOLERANCE = 1.2
+
+#: seconds per gmsh attempt: this much, plus :data:`ATTEMPT_SECONDS_PER_QUAD` per expected
+#: quad, capped by the caller's ``timeout`` and the run's time limit
+ATTEMPT_BASE_SECONDS = 15.0
+ATTEMPT_SECONDS_PER_QUAD = 0.02
+
+
+def attempt_timeout(n_expected: float, timeout: float) -> float:
+    """Seconds allowed to one gmsh attempt meant to give about ``n_expected`` quads."""
+    return float(min(timeout, ATTEMPT_BASE_SECONDS + ATTEMPT_SECONDS_PER_QUAD * n_expected))
+
+
 def _run_attempt(
     brep: Path, out: Path, name: str, size: float, timeout: float
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | str:
@@ -242,15 +258,16 @@ def gmsh_quad_mesh(
     closed = _check_shape(occ, diag, h, closed, attempts)
     tried: list[tuple[str, str]] = []
     projector: list[Any] = []  # the shape's BrepProjector, made on first use
+    n_expected = shape_area(occ) / h ** 2
     with tempfile.TemporaryDirectory(prefix="checker_cad_gmsh_") as tmp:
         brep = write_brep(occ, Path(tmp) / "shape.brep")
         for name in attempts:
             if name == "transfinite" and not _all_four_sided(faces):
                 tried.append((name, "skipped: not every face is 4-sided"))
                 continue
-            out = Path(tmp) / f"mesh_{len(tried)}.npz"
-            mesh = _attempt(occ, brep, out, name, h, timeout, closed, 1e-7 * diag,
-                            projector if project else None)
+            run = _Run(occ, brep, Path(tmp), name, h, attempt_timeout(n_expected, timeout),
+                       closed, 1e-7 * diag, projector if project else None)
+            mesh = _attempt_at_density(run, n_expected, tried)
             if isinstance(mesh, str):
                 log.info("gmsh attempt %s rejected: %s", name, mesh)
                 tried.append((name, mesh))
@@ -295,6 +312,54 @@ def _check_shape(occ: Any, diag: float, h: float, closed: bool | None,
             n_open_edges=n_open,
         )
     return bool(closed)
+
+
+@dataclass
+class _Run:
+    """What one gmsh attempt needs (see :func:`_attempt`)."""
+
+    occ: Any
+    brep: Path
+    tmp: Path
+    name: str
+    h: float
+    timeout: float
+    closed: bool
+    tol: float
+    projector: list[Any] | None
+    n_runs: int = 0
+
+    def __call__(self, h: float) -> Any:
+        from checker_cad.deadline import remaining
+
+        left = remaining()
+        if left is not None and left <= 0:
+            from checker_cad.errors import TimeLimitReachedError
+
+            raise TimeLimitReachedError("the time limit ran out while meshing with gmsh",
+                                        stage="remesh")
+        self.n_runs += 1
+        out = self.tmp / f"mesh_{self.name}_{self.n_runs}.npz"
+        limit = self.timeout if left is None else min(self.timeout, left)
+        return _attempt(self.occ, self.brep, out, self.name, h, limit, self.closed, self.tol,
+                        self.projector)
+
+
+def _attempt_at_density(run: _Run, n_expected: float, tried: list[tuple[str, str]]) -> Any:
+    """One attempt; made again once with a corrected size when its quad count is off
+    ``n_expected`` by more than :data:`DENSITY_TOLERANCE` (the closer mesh is kept)."""
+    mesh = run(run.h)
+    if isinstance(mesh, str) or n_expected < 4:
+        return mesh
+    ratio = mesh.n_faces / n_expected
+    if 1 / DENSITY_TOLERANCE <= ratio <= DENSITY_TOLERANCE:
+        return mesh
+    tried.append((run.name, f"{mesh.n_faces} quads for about {n_expected:.0f}: made again at "
+                            "a corrected size"))
+    again = run(run.h * float(np.sqrt(ratio)))
+    if isinstance(again, str):
+        return mesh
+    return again if abs(np.log(again.n_faces / n_expected)) < abs(np.log(ratio)) else mesh
 
 
 def _attempt(occ: Any, brep: Path, out: Path, name: str, h: float, timeout: float,

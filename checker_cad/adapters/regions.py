@@ -10,9 +10,13 @@ CAD libraries are imported lazily (this module is imported only by CAD-facing co
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Any, Literal
 
-__all__ = ["REGULARITY_ANGLE", "edge_face_map", "edge_kind", "is_flat", "smooth_regions"]
+import numpy as np
+
+__all__ = ["REGULARITY_ANGLE", "FaceGraph", "edge_face_map", "edge_kind", "face_graph",
+           "group_shape", "is_flat", "smooth_groups", "smooth_regions"]
 
 #: angular tolerance (radians) under which an edge between two faces counts as tangent
 REGULARITY_ANGLE = 1e-3
@@ -65,6 +69,139 @@ def edge_face_map(shape: Any) -> Any:
     return emap
 
 
+@dataclass(frozen=True)
+class FaceGraph:
+    """The faces of a B-rep and the edges between them, with the cheap measures of both.
+
+    Attributes
+    ----------
+    faces : list of TopoDS_Face
+        In ``TopExp.MapShapes`` order (the shape's face numbering, from 0).
+    area : (n,) float64
+        Area of each face.
+    pairs : (e, 2) int64
+        The two faces of each edge (``i == j`` for a seam; ``-1`` as the second entry for a
+        free edge, an edge of more than two faces keeps its first two).
+    length : (e,) float64
+        Length of each edge.
+    kind : list of str
+        :func:`edge_kind` of each edge.
+    edges : list of TopoDS_Edge
+    """
+
+    faces: list[Any]
+    area: np.ndarray
+    pairs: np.ndarray
+    length: np.ndarray
+    kind: list[str]
+    edges: list[Any]
+
+    def dihedral_deg(self, k: int, n_samples: int = 5) -> float:
+        """The largest angle (degrees) between the two faces' outward normals along edge ``k``
+        (0 on a tangent edge, 90 on a box edge); ``nan`` for a free, seam or degenerate edge."""
+        i, j = (int(x) for x in self.pairs[k])
+        if j < 0 or i == j or self.kind[k] == "degenerate":
+            return float("nan")
+        return _edge_angle_deg(self.edges[k], self.faces[i], self.faces[j], n_samples)
+
+
+def face_graph(shape: Any) -> FaceGraph:
+    """The :class:`FaceGraph` of a shape (regularity encoded first, see :func:`edge_face_map`).
+
+    Cost: one area per face and one length per edge (milliseconds for a few hundred faces).
+    """
+    from OCP.BRepGProp import BRepGProp
+    from OCP.GProp import GProp_GProps
+    from OCP.TopAbs import TopAbs_FACE
+    from OCP.TopExp import TopExp
+    from OCP.TopoDS import TopoDS
+    from OCP.TopTools import TopTools_IndexedMapOfShape
+
+    from checker_cad.adapters.inputs import require_faces, to_occ_shape
+
+    shape = to_occ_shape(shape)
+    faces = require_faces(shape)
+    fmap = TopTools_IndexedMapOfShape()
+    TopExp.MapShapes_s(shape, TopAbs_FACE, fmap)
+    area = np.empty(len(faces))
+    for i, f in enumerate(faces):
+        props = GProp_GProps()
+        BRepGProp.SurfaceProperties_s(f, props)
+        area[i] = props.Mass()
+    emap = edge_face_map(shape)
+    pairs, length, kind, edges = [], [], [], []
+    for k in range(1, emap.Extent() + 1):
+        edge = TopoDS.Edge_s(emap.FindKey(k))
+        anc = list(emap.FindFromIndex(k))
+        idx = [fmap.FindIndex(f) - 1 for f in anc] + [-1]
+        props = GProp_GProps()
+        BRepGProp.LinearProperties_s(edge, props)
+        pairs.append(idx[:2])
+        length.append(props.Mass())
+        kind.append(edge_kind(edge, anc))
+        edges.append(edge)
+    return FaceGraph(faces, area, np.asarray(pairs, dtype=np.int64).reshape(-1, 2),
+                     np.asarray(length, dtype=np.float64), kind, edges)
+
+
+def _edge_angle_deg(edge: Any, f1: Any, f2: Any, n_samples: int) -> float:
+    """Largest angle between the oriented normals of ``f1`` and ``f2`` at ``n_samples``
+    points along their common ``edge`` (read through the edge's curves on both faces)."""
+    from OCP.BRepAdaptor import BRepAdaptor_Curve2d, BRepAdaptor_Surface
+    from OCP.gp import gp_Pnt, gp_Vec
+    from OCP.TopAbs import TopAbs_REVERSED
+    from OCP.TopoDS import TopoDS
+
+    def normals(face: Any) -> np.ndarray:
+        face = TopoDS.Face_s(face)
+        c2d, surf = BRepAdaptor_Curve2d(edge, face), BRepAdaptor_Surface(face, False)
+        t = np.linspace(c2d.FirstParameter(), c2d.LastParameter(), n_samples + 2)[1:-1]
+        out = np.zeros((len(t), 3))
+        for m, ti in enumerate(t):
+            uv, p, du, dv = c2d.Value(float(ti)), gp_Pnt(), gp_Vec(), gp_Vec()
+            surf.D1(uv.X(), uv.Y(), p, du, dv)
+            n = du.Crossed(dv)
+            out[m] = (n.X(), n.Y(), n.Z())
+        if face.Orientation() == TopAbs_REVERSED:
+            out = -out
+        return out / np.maximum(np.linalg.norm(out, axis=1, keepdims=True), 1e-300)
+
+    try:
+        a, b = normals(f1), normals(f2)
+    except Exception:  # no curve of the edge on a face (a bad B-rep): count it as sharp
+        return 180.0
+    cos = np.clip(np.sum(a * b, axis=1), -1.0, 1.0)
+    return float(np.degrees(np.arccos(cos.min())))
+
+
+def smooth_groups(graph: FaceGraph) -> list[list[int]]:
+    """The faces of each smooth region (see :func:`smooth_regions`), as face indices."""
+    n = len(graph.faces)
+    parent = list(range(n))
+
+    def root(i: int) -> int:
+        while parent[i] != i:
+            parent[i] = parent[parent[i]]
+            i = parent[i]
+        return i
+
+    for k, kind in enumerate(graph.kind):
+        if kind == "smooth":
+            a, b = (root(int(x)) for x in graph.pairs[k])
+            parent[max(a, b)] = min(a, b)
+    groups: dict[int, list[int]] = {}
+    for i in range(n):
+        groups.setdefault(root(i), []).append(i)
+    return sorted(groups.values(), key=lambda g: (-len(g), g[0]))
+
+
+def group_shape(graph: FaceGraph, group: list[int]) -> Any:
+    """One region as a shape: the face itself for one face, else a compound of its faces."""
+    from checker_cad.adapters.inputs import _compound
+
+    return graph.faces[group[0]] if len(group) == 1 else _compound([graph.faces[i] for i in group])
+
+
 def smooth_regions(shape: Any) -> list[Any]:
     """Group the faces of ``shape`` into smooth regions.
 
@@ -88,37 +225,8 @@ def smooth_regions(shape: Any) -> list[Any]:
     NoFacesError
         The shape has no faces.
     """
-    from OCP.TopAbs import TopAbs_FACE
-    from OCP.TopExp import TopExp
-    from OCP.TopoDS import TopoDS
-    from OCP.TopTools import TopTools_IndexedMapOfShape
-
-    from checker_cad.adapters.inputs import _compound, require_faces, to_occ_shape
-
-    shape = to_occ_shape(shape)
-    faces = require_faces(shape)
-    fmap = TopTools_IndexedMapOfShape()
-    TopExp.MapShapes_s(shape, TopAbs_FACE, fmap)
-    parent = list(range(len(faces)))
-
-    def root(i: int) -> int:
-        while parent[i] != i:
-            parent[i] = parent[parent[i]]
-            i = parent[i]
-        return i
-
-    emap = edge_face_map(shape)
-    for k in range(1, emap.Extent() + 1):
-        anc = list(emap.FindFromIndex(k))
-        if edge_kind(TopoDS.Edge_s(emap.FindKey(k)), anc) != "smooth":
-            continue
-        a, b = (root(fmap.FindIndex(f) - 1) for f in anc)
-        parent[max(a, b)] = min(a, b)
-    groups: dict[int, list[int]] = {}
-    for i in range(len(faces)):
-        groups.setdefault(root(i), []).append(i)
-    ordered = sorted(groups.values(), key=lambda g: (-len(g), g[0]))
-    return [faces[g[0]] if len(g) == 1 else _compound([faces[i] for i in g]) for g in ordered]
+    graph = face_graph(shape)
+    return [group_shape(graph, g) for g in smooth_groups(graph)]
 
 
 def is_flat(shape: Any) -> bool:

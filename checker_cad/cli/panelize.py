@@ -85,6 +85,9 @@ def register(subparsers: Any) -> argparse.ArgumentParser:
     parser.add_argument("--density", type=positive_float, default=None, metavar="RHO",
                         help="mass per cubed unit, for the mass column of manifest.csv")
     parser.add_argument("--max-iter", type=positive_int, default=200, help="optimizer steps (default 200)")
+    parser.add_argument("--time-limit", type=positive_float, default=None, metavar="S",
+                        help="seconds for the whole run: at the limit report.json names the "
+                             "stage reached, preview.png shows the pattern so far, exit 1")
     add_guard_options(parser, orient=None, min_diagonal=None)
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     return parser
@@ -101,6 +104,8 @@ def options_from_args(args: argparse.Namespace) -> dict[str, Any]:
         "density": args.density,
         "max_aspect": args.max_aspect,
     }
+    if getattr(args, "time_limit", None) is not None:
+        kw["time_limit"] = args.time_limit
     if args.free_shape:
         kw["free_shape"] = True
     kw.update(guard_kwargs(args))  # the optimizer's guards only when given (checked)
@@ -123,5 +128,8 @@ def run(args: argparse.Namespace) -> int:
     )
     with progress:
         report = panelize(args.input, args.out, progress=progress, **options_from_args(args))
+    if getattr(report, "time_limited", False):
+        print(f"{report.message}\nreport: {args.out / 'report.json'}")
+        return 1
     print("\n".join(summary_lines(report, args.out)))
     return 0 if report.success else 1

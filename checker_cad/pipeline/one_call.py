@@ -83,9 +83,12 @@ def checkerboard(
         smooth region at a time and merged (:func:`~checker_cad.pipeline.regions.checkerboard_regions`),
         so that no quad or panel straddles a sharp edge; a smooth shape is one region.
     """
+    from checker_cad.deadline import stage
     from checker_cad.pipeline.regions import checkerboard_regions, split_regions
 
     t0 = time.perf_counter()
+    optimizer_kwargs["callback"] = _until_deadline(optimizer_kwargs.get("callback"))
+    stage("read input")
     settings = {"source": _source(shape_or_path), "planar": bool(planar), "lam": float(lam),
                 "tolerance": tolerance, "max_aspect": float(max_aspect),
                 "free_shape": bool(optimizer_kwargs.get("free_shape", False))}
@@ -98,6 +101,7 @@ def checkerboard(
             tolerance=tolerance, **optimizer_kwargs,
         )
         return dataclasses.replace(res, settings=settings)
+    stage("remesh and optimise")
     control, opt = remesh_and_optimise(
         shape_or_path, edge_length=edge_length, n_faces=n_faces, method=method, closed=closed,
         max_faces=max_faces, planar=planar, ratio=ratio, close=close, fix_boundary=fix_boundary,
@@ -106,6 +110,18 @@ def checkerboard(
     res = _pattern_and_panels(control, opt, lam, thickness, settings, t0)
     log.info("%s", res.summary())
     return res
+
+
+def _until_deadline(callback: Any) -> Any:
+    """The optimizer callback, returning True (stop) once the run's time limit has passed
+    (:mod:`checker_cad.deadline`); the user's callback is still called first."""
+    from checker_cad.deadline import expired
+
+    def wrapped(info: Any) -> Any:
+        stop = callback(info) if callback is not None else None
+        return True if expired() else stop
+
+    return wrapped
 
 
 def _pattern_and_panels(control: Any, opt: Any, lam: float, thickness: float | None,

@@ -126,10 +126,19 @@ class RegionsResult:
     bbox_diagonal: float
     timings: dict[str, float] = field(default_factory=dict)
     settings: dict[str, Any] = field(default_factory=dict)  # see CheckerboardResult.settings
+    planned: list[Any] = field(default_factory=list)  # PlannedRegion per entry of ``regions``
+    skipped: list[dict[str, Any]] = field(default_factory=list)  # regions left out, and why
+    plan: dict[str, Any] = field(default_factory=dict)  # RegionPlan.to_dict()
+    total_area: float = 0.0  # of the whole input
 
     @property
     def success(self) -> bool:
-        return all(r.success for r in self.regions)
+        """Every region converged and none was skipped."""
+        return all(r.success for r in self.regions) and not self.skipped
+
+    @property
+    def skipped_area(self) -> float:
+        return float(sum(s["area"] for s in self.skipped))
 
     @property
     def iterations(self) -> int:
@@ -146,6 +155,12 @@ class RegionsResult:
     @property
     def message(self) -> str:
         bad = [i for i, r in enumerate(self.regions) if not r.success]
+        if not bad and self.skipped:
+            first = self.skipped[0]
+            units = first.get("area_units", "")
+            return (f"{len(self.skipped)} region(s) not panelled ({self.skipped_area:.4g} "
+                    f"{units} of {self.total_area:.4g}, named in report.json 'skipped_regions'"
+                    f"), e.g. region {first['region']}: {first['reason']}")
         if not bad:
             return str(self.regions[0].optimised.result.message)
         i = bad[0]
@@ -165,8 +180,12 @@ class RegionsResult:
         out = []
         for i, r in enumerate(self.regions):
             res, o = r.optimised.result, r.optimised
+            pr = self.planned[i] if i < len(self.planned) else None
             out.append({
                 "region": i + 1, "n_source_faces": _n_faces(r.control.source),
+                **({} if pr is None else {
+                    "smooth_regions": list(pr.merged_from), "faces": [f + 1 for f in pr.faces],
+                    "area": pr.area, "width": pr.width, "edge_length": float(r.control.edge_length)}),
                 "method": r.control.method, "n_faces": int(r.mesh.n_faces),
                 "n_vertices": int(r.mesh.n_vertices), "success": bool(res.success),
                 "message": str(res.message), "iterations": int(o.iterations),
@@ -217,6 +236,11 @@ class RegionsResult:
             "n_panels": None if self.panels is None else len(self.panels),
             "timings": dict(self.timings),
             "regions": self.region_reports(),
+            "skipped_regions": list(self.skipped),
+            "merged_regions": list(self.plan.get("merged", [])),
+            "finer_regions": list(self.plan.get("finer", [])),
+            "region_plan": {k: v for k, v in self.plan.items()
+                            if k not in ("merged", "finer", "skipped")},
         }
 
     def summary(self) -> str:
@@ -246,6 +270,12 @@ def checkerboard_regions(
 ) -> RegionsResult:
     """Run remesh -> optimise -> pattern on every region and merge the results.
 
+    Before any meshing, :func:`~checker_cad.pipeline.region_plan.plan_regions` merges each
+    region narrower than about two edge lengths into a tangent neighbour, or gives it a finer
+    edge length, or skips it (named in ``RegionsResult.skipped``); a region whose meshing or
+    optimisation fails is skipped too (with the error as its reason), and the rest of the
+    shape is still panelled.
+
     Parameters
     ----------
     shape_or_path : CAD object or path
@@ -254,7 +284,7 @@ def checkerboard_regions(
         Its smooth regions (:func:`split_regions`).
     edge_length, n_faces : float, int, optional
         Density of the whole shape: ``n_faces`` (about 400 with neither) is turned into one
-        edge length over the total area, used in every region.
+        edge length over the total area, used in every region but the narrow ones.
     method, max_faces : see :func:`~checker_cad.pipeline.remeshing.remesh`
     closed : bool, optional
         Require the whole shape to be closed (its regions are open by construction).
@@ -272,33 +302,33 @@ def checkerboard_regions(
 
     Raises
     ------
-    TooDenseError, OpenSurfaceError, and what the per-region stages raise
+    TooDenseError, OpenSurfaceError
+        Before any meshing.
+    NothingPanellableError
+        No region could be panelled (each one's reason in ``err.skipped``).
     """
     from checker_cad.adapters.gmsh_quad import edge_length_for
     from checker_cad.adapters.inputs import load_input, require_closed, shape_area, shape_bbox
+    from checker_cad.deadline import stage
     from checker_cad.mesh import pattern_metrics
     from checker_cad.pipeline.optimising import check_tolerance
     from checker_cad.pipeline.panels import timed_panels
-    from checker_cad.pipeline.remeshing import _check_density
 
     t0 = time.perf_counter()
     shape = load_input(shape_or_path)
     if closed:
         require_closed(shape, what="the input shape")
     area = shape_area(shape)
-    _check_density(area, edge_length, n_faces, max_faces, "the shape")
     h = edge_length_for(area, edge_length=edge_length, n_faces=n_faces)
+    stage("plan regions")
+    plan = _plan(shape, regions, h, _units(shape_or_path), max_faces, edge_length, n_faces)
     lo, hi = shape_bbox(shape)
-    t: dict[str, float] = {"remesh": 0.0, "optimise": 0.0, "pattern": 0.0}
+    t: dict[str, float] = {"plan": plan.seconds, "remesh": 0.0, "optimise": 0.0, "pattern": 0.0}
     diag_all = float(np.linalg.norm(np.asarray(hi) - np.asarray(lo)))
     tolerance = optimise_kwargs.pop("tolerance", None)
     check_tolerance(tolerance)
-    done = []
-    for i, region in enumerate(regions):
-        kw = dict(optimise_kwargs)
-        if tolerance is not None:
-            kw["tolerance"] = _region_tolerance(region, float(tolerance), diag_all)
-        done.append(_one_region(region, i, len(regions), h, method, lam, thickness, kw, t))
+    done, kept, skipped = _run_planned(plan, method, lam, thickness, tolerance, diag_all,
+                                       optimise_kwargs, t)
     mesh = merge_meshes([r.mesh for r in done])
     pattern = merge_patterns([r.pattern for r in done], [r.mesh for r in done])
     normals = np.concatenate([r.normals for r in done])
@@ -306,9 +336,144 @@ def checkerboard_regions(
     panels = timed_panels(pattern, normals, thickness, t)
     t["total"] = time.perf_counter() - t0
     res = RegionsResult(done, mesh, pattern, metrics, normals, panels, thickness,
-                        float(np.linalg.norm(hi - lo)), t)
+                        float(np.linalg.norm(hi - lo)), t, planned=kept, skipped=skipped,
+                        plan=plan.to_dict(), total_area=float(area))
     log.info("%s", res.summary())
     return res
+
+
+def _units(shape_or_path: Any) -> str:
+    """The input's length unit (``model`` for a shape or an unknown file)."""
+    import os
+
+    if isinstance(shape_or_path, (str, os.PathLike)):
+        from checker_cad.pipeline.kit import input_units
+
+        try:
+            return input_units(shape_or_path)
+        except Exception:  # an unreadable header: the numbers are still the file's
+            return "model"
+    return "model"
+
+
+def _plan(shape: Any, regions: list[Any], h: float, units: str, max_faces: int | None,
+          edge_length: float | None, n_faces: int | None) -> Any:
+    """The :class:`~checker_cad.pipeline.region_plan.RegionPlan` of ``regions`` at edge
+    length ``h``, its density checked (all before any meshing)."""
+    from checker_cad.adapters.regions import face_graph
+    from checker_cad.errors import NothingPanellableError
+    from checker_cad.pipeline.region_plan import plan_regions
+    from checker_cad.pipeline.remeshing import _check_density
+
+    graph = face_graph(shape)
+    plan = plan_regions(graph, _groups_of(graph, regions), h, units=units)
+    plan.extra["units"] = units
+    if not plan.regions:
+        raise NothingPanellableError(
+            f"no region of the shape can be panelled at edge length {h:.4g}: "
+            + "; ".join(f"region {s['region']} ({s['reason']})" for s in plan.skipped[:5])
+            + ". Use a finer --edge-length", skipped=plan.skipped)
+    est = plan.estimate_quads()
+    if n_faces is None:
+        _check_density(est * h ** 2, h, None, max_faces, "the shape's panelled regions")
+    else:
+        _check_density(sum(r.area for r in plan.regions), edge_length, n_faces, max_faces,
+                       "the shape")
+    log.info("regions: %d smooth, %d to mesh (%d merged, %d finer, %d skipped), about %.0f "
+             "quads, planned in %.2f s", plan.n_smooth_regions, len(plan.regions),
+             len(plan.merged), len(plan.finer), len(plan.skipped), est, plan.seconds)
+    return plan
+
+
+def _groups_of(graph: Any, regions: list[Any]) -> list[list[int]]:
+    """The face indices of each region shape in ``graph``'s numbering."""
+    from OCP.TopTools import TopTools_IndexedMapOfShape
+
+    from checker_cad.adapters.inputs import shape_faces
+
+    fmap = TopTools_IndexedMapOfShape()
+    for f in graph.faces:
+        fmap.Add(f)
+    groups = []
+    for region in regions:
+        idx = [fmap.FindIndex(f) - 1 for f in shape_faces(region)]
+        groups.append([i for i in idx if i >= 0])
+    return [g for g in groups if g]
+
+
+def _region_errors() -> tuple[tuple[type[BaseException], ...], tuple[type[BaseException], ...]]:
+    """The errors that skip one region instead of refusing the model (bad geometry of that
+    region), and those that always end the run."""
+    from checker_cad.errors import (CheckerCadError, InterruptedRunError, OutputLockedError,
+                                    TimeLimitReachedError)
+
+    return (CheckerCadError, ValueError, RuntimeError, IndexError, ArithmeticError), \
+        (InterruptedRunError, TimeLimitReachedError, OutputLockedError)
+
+
+def _run_planned(plan: Any, method: Any, lam: float, thickness: float | None,
+                 tolerance: float | None, diag_all: float, optimise_kwargs: dict[str, Any],
+                 t: dict[str, float]) -> tuple[list[Any], list[Any], list[dict[str, Any]]]:
+    """Mesh and optimise each planned region; the results, their planned regions, and the
+    skipped regions (the plan's and those that failed, with the error as the reason).
+
+    Raises
+    ------
+    NothingPanellableError
+        Every region was skipped.
+    """
+    from checker_cad.deadline import expired, stage
+    from checker_cad.errors import NothingPanellableError
+    from checker_cad.pipeline.region_plan import _skip_entry
+
+    catch, passthrough = _region_errors()
+    done, kept, skipped = [], [], list(plan.skipped)
+    n = len(plan.regions)
+    for i, pr in enumerate(plan.regions):
+        if expired():
+            skipped.append(_skip_entry(pr.merged_from, pr.faces, pr.area, pr.width,
+                                       plan.extra.get("units", "model"),
+                                       "not started: the time limit ran out"))
+            continue
+        stage(f"region {i + 1} of {n}")
+        kw = dict(optimise_kwargs)
+        if tolerance is not None:
+            kw["tolerance"] = _region_tolerance(pr.shape, float(tolerance), diag_all)
+        try:
+            res = _one_region_finer(pr, i, n, method, lam, thickness, kw, t)
+        except passthrough:
+            raise
+        except catch as err:
+            log.warning("region %d of %d skipped: %s", i + 1, n, err)
+            skipped.append(_skip_entry(pr.merged_from, pr.faces, pr.area, pr.width,
+                                       plan.extra.get("units", "model"),
+                                       f"{type(err).__name__}: {err}"))
+            continue
+        done.append(res)
+        kept.append(pr)
+    if not done:
+        raise NothingPanellableError(
+            "no region of the shape could be panelled: " + "; ".join(
+                f"region {s['region']} ({s['reason']})" for s in skipped[:5]), skipped=skipped)
+    return done, kept, skipped
+
+
+def _one_region_finer(pr: Any, i: int, n: int, method: Any, lam: float,
+                      thickness: float | None, kw: dict[str, Any], t: dict[str, float]) -> Any:
+    """:func:`_one_region` at the planned edge length; a face the UV grid finds too small
+    along one direction is tried once more at half that size (if not below a quarter of the
+    planned edge length)."""
+    from checker_cad.errors import FaceTooSmallError
+    from checker_cad.pipeline.region_plan import MIN_LOCAL_FRACTION
+
+    try:
+        return _one_region(pr.shape, i, n, pr.edge_length, method, lam, thickness, kw, t)
+    except FaceTooSmallError as err:
+        h2 = 0.5 * float(getattr(err.__cause__, "size", 0.0) or getattr(err, "size", 0.0))
+        if not h2 >= MIN_LOCAL_FRACTION * pr.edge_length or h2 >= pr.edge_length:
+            raise
+        log.info("region %d of %d: meshed at the finer edge length %.4g (%s)", i + 1, n, h2, err)
+        return _one_region(pr.shape, i, n, h2, method, lam, thickness, kw, t)
 
 
 def _region_tolerance(region: Any, tolerance: float, diag_all: float) -> float | None:

@@ -294,7 +294,8 @@ def _kit(report: PanelizeReport, out: Any, *, gap: float | None, source: str | N
 
 def panelize(input_path: str | Path, out: str | Path, *, thickness: float | None = None,
              gap: float | None = None, density: float | None = None, max_iter: int = 200,
-             progress: ProgressLike | None = None, **checkerboard_kwargs: Any) -> PanelizeReport:
+             progress: ProgressLike | None = None, time_limit: float | None = None,
+             **checkerboard_kwargs: Any) -> Any:
     """From an input file to a folder with the pattern and the panel kit: what
     ``checker-cad panelize`` does, :func:`~checker_cad.pipeline.one_call.checkerboard` then
     :func:`save`.
@@ -314,13 +315,17 @@ def panelize(input_path: str | Path, out: str | Path, *, thickness: float | None
     max_iter : int
     progress : ProgressLike, optional
         Tasks ``remesh``, ``optimise`` and ``kit``.
+    time_limit : float, optional
+        Seconds for the whole run: when they run out (meshing, optimising, between regions)
+        the run stops and writes a report naming the stage it reached, and a preview of the
+        pattern it had (:func:`~checker_cad.pipeline.time_limited.write_time_limited`).
     **checkerboard_kwargs
         :func:`~checker_cad.pipeline.one_call.checkerboard`'s (edge_length, n_faces, planar,
         tolerance, ratio, lam, method, closed, max_faces, orient, min_diagonal...).
 
     Returns
     -------
-    PanelizeReport
+    PanelizeReport, or TimeLimitReport when ``time_limit`` ran out (``success`` False)
 
     Raises
     ------
@@ -348,11 +353,26 @@ def panelize(input_path: str | Path, out: str | Path, *, thickness: float | None
         cos = info.figures.get("max_abs_cos")
         bar.update(otask, advance=1, info="" if cos is None else f"max |cos| {cos:.2e}")
 
+    from checker_cad.deadline import current_stage, expired
+    from checker_cad.deadline import time_limit as limit_time
+    from checker_cad.errors import ParameterError, TimeLimitReachedError
+    from checker_cad.pipeline.time_limited import write_time_limited
+
+    if time_limit is not None and not time_limit > 0:
+        raise ParameterError(f"time_limit must be > 0 seconds, got {time_limit!r}")
+    t0 = time.perf_counter()
     # the folder is locked for the whole run (a second run into it is refused before any work)
-    with run_folder(out, "panelize") as run:
+    with run_folder(out, "panelize") as run, limit_time(time_limit):
         # the panels are made by the kit: none in the result (the same files, made once)
-        result = checkerboard(input_path, max_iter=max_iter, callback=callback,
-                              **checkerboard_kwargs)
+        try:
+            result = checkerboard(input_path, max_iter=max_iter, callback=callback,
+                                  **checkerboard_kwargs)
+        except TimeLimitReachedError as err:
+            return write_time_limited(run, input_path, err.stage or current_stage(),
+                                      float(time_limit or 0), time.perf_counter() - t0)
+        if expired():
+            return write_time_limited(run, input_path, current_stage(), float(time_limit or 0),
+                                      time.perf_counter() - t0, result)
         result = dataclasses.replace(result, thickness=thickness)
         n_runs = max_iter * len(getattr(result, "regions", None) or [None])
         bar.update(task, completed=1, info=result.control_summary())
