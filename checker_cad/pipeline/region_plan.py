@@ -103,7 +103,7 @@ class RegionPlan:
         return {"edge_length": self.edge_length, "n_smooth_regions": self.n_smooth_regions,
                 "n_regions": len(self.regions), "merged": list(self.merged),
                 "finer": list(self.finer), "skipped": list(self.skipped),
-                "seconds": self.seconds}
+                "estimated_quads": self.estimate_quads(), "seconds": self.seconds}
 
 
 def region_widths(graph: Any, groups: list[list[int]]) -> tuple[np.ndarray, np.ndarray]:

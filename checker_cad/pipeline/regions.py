@@ -386,10 +386,12 @@ def _plan(shape: Any, regions: list[Any], h: float, units: str, max_faces: int |
 
 
 def _groups_of(graph: Any, regions: list[Any]) -> list[list[int]]:
-    """The face indices of each region shape in ``graph``'s numbering."""
+    """The face indices of each region shape in ``graph``'s numbering; the graph's own
+    smooth regions when the shapes are not its faces (the file was read again)."""
     from OCP.TopTools import TopTools_IndexedMapOfShape
 
     from checker_cad.adapters.inputs import shape_faces
+    from checker_cad.adapters.regions import smooth_groups
 
     fmap = TopTools_IndexedMapOfShape()
     for f in graph.faces:
@@ -397,8 +399,10 @@ def _groups_of(graph: Any, regions: list[Any]) -> list[list[int]]:
     groups = []
     for region in regions:
         idx = [fmap.FindIndex(f) - 1 for f in shape_faces(region)]
-        groups.append([i for i in idx if i >= 0])
-    return [g for g in groups if g]
+        if min(idx, default=-1) < 0:
+            return smooth_groups(graph)
+        groups.append(idx)
+    return groups
 
 
 def _region_errors() -> tuple[tuple[type[BaseException], ...], tuple[type[BaseException], ...]]:
