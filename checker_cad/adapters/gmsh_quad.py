@@ -345,21 +345,33 @@ class _Run:
                         self.projector)
 
 
+#: corrected re-runs of an off-density gmsh attempt (each one a whole gmsh run)
+DENSITY_RETRIES = 2
+
+
 def _attempt_at_density(run: _Run, n_expected: float, tried: list[tuple[str, str]]) -> Any:
-    """One attempt; made again once with a corrected size when its quad count is off
-    ``n_expected`` by more than :data:`DENSITY_TOLERANCE` (the closer mesh is kept)."""
-    mesh = run(run.h)
+    """One attempt; made again (up to :data:`DENSITY_RETRIES` times) with the element size
+    corrected by ``sqrt(quads / n_expected)`` while its quad count is off ``n_expected`` by more
+    than :data:`DENSITY_TOLERANCE`; the closest mesh is kept."""
+    h = run.h
+    mesh = run(h)
     if isinstance(mesh, str) or n_expected < 4:
         return mesh
-    ratio = mesh.n_faces / n_expected
-    if 1 / DENSITY_TOLERANCE <= ratio <= DENSITY_TOLERANCE:
-        return mesh
-    tried.append((run.name, f"{mesh.n_faces} quads for about {n_expected:.0f}: made again at "
-                            "a corrected size"))
-    again = run(run.h * float(np.sqrt(ratio)))
-    if isinstance(again, str):
-        return mesh
-    return again if abs(np.log(again.n_faces / n_expected)) < abs(np.log(ratio)) else mesh
+    best, last = mesh, mesh
+    for _ in range(DENSITY_RETRIES):
+        ratio = last.n_faces / n_expected
+        if 1 / DENSITY_TOLERANCE <= ratio <= DENSITY_TOLERANCE:
+            break
+        tried.append((run.name, f"{last.n_faces} quads for about {n_expected:.0f}: made again "
+                                "at a corrected size"))
+        h *= float(np.sqrt(ratio))
+        again = run(h)
+        if isinstance(again, str):
+            break
+        last = again
+        if abs(np.log(again.n_faces / n_expected)) < abs(np.log(best.n_faces / n_expected)):
+            best = again
+    return best
 
 
 def _attempt(occ: Any, brep: Path, out: Path, name: str, h: float, timeout: float,
