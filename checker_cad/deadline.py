@@ -12,24 +12,30 @@ from __future__ import annotations
 import time
 from contextlib import contextmanager
 from contextvars import ContextVar
-from typing import Iterator
+from typing import Callable, Iterator
 
 __all__ = ["current_stage", "expired", "remaining", "stage", "time_limit"]
 
 _DEADLINE: ContextVar[float | None] = ContextVar("checker_cad_deadline", default=None)
 _STAGE: ContextVar[list[str] | None] = ContextVar("checker_cad_stage", default=None)
+_LISTENER: ContextVar[Callable[[str], None] | None] = ContextVar("checker_cad_stage_listener",
+                                                                 default=None)
 
 
 @contextmanager
-def time_limit(seconds: float | None) -> Iterator[None]:
-    """Run the body with a deadline ``seconds`` from now (None: no limit, stages still kept)."""
+def time_limit(seconds: float | None,
+               on_stage: Callable[[str], None] | None = None) -> Iterator[None]:
+    """Run the body with a deadline ``seconds`` from now (None: no limit, stages still kept);
+    ``on_stage(name)`` is called at every :func:`stage` (a progress display)."""
     tok = _DEADLINE.set(None if seconds is None else time.perf_counter() + float(seconds))
     tok2 = _STAGE.set(["start"])
+    tok3 = _LISTENER.set(on_stage)
     try:
         yield
     finally:
         _DEADLINE.reset(tok)
         _STAGE.reset(tok2)
+        _LISTENER.reset(tok3)
 
 
 def remaining() -> float | None:
@@ -49,6 +55,9 @@ def stage(name: str) -> None:
     box = _STAGE.get()
     if box is not None:
         box[0] = str(name)
+    listener = _LISTENER.get()
+    if listener is not None:
+        listener(str(name))
 
 
 def current_stage() -> str:

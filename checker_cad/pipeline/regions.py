@@ -426,7 +426,7 @@ def _run_planned(plan: Any, method: Any, lam: float, thickness: float | None,
     NothingPanellableError
         Every region was skipped.
     """
-    from checker_cad.deadline import expired, stage
+    from checker_cad.deadline import current_stage, expired, stage
     from checker_cad.errors import NothingPanellableError
     from checker_cad.pipeline.region_plan import _skip_entry
 
@@ -439,7 +439,7 @@ def _run_planned(plan: Any, method: Any, lam: float, thickness: float | None,
                                        plan.extra.get("units", "model"),
                                        "not started: the time limit ran out"))
             continue
-        stage(f"region {i + 1} of {n}")
+        stage(f"region {i + 1} of {n} ({len(pr.faces)} face(s), meshing and optimising)")
         kw = dict(optimise_kwargs)
         if tolerance is not None:
             kw["tolerance"] = _region_tolerance(pr.shape, float(tolerance), diag_all)
@@ -455,6 +455,11 @@ def _run_planned(plan: Any, method: Any, lam: float, thickness: float | None,
             continue
         done.append(res)
         kept.append(pr)
+    if not done and expired():
+        from checker_cad.errors import TimeLimitReachedError
+
+        raise TimeLimitReachedError("the time limit ran out before any region was panelled",
+                                    stage=current_stage())
     if not done:
         raise NothingPanellableError(
             "no region of the shape could be panelled: " + "; ".join(

@@ -362,7 +362,8 @@ def panelize(input_path: str | Path, out: str | Path, *, thickness: float | None
         raise ParameterError(f"time_limit must be > 0 seconds, got {time_limit!r}")
     t0 = time.perf_counter()
     # the folder is locked for the whole run (a second run into it is refused before any work)
-    with run_folder(out, "panelize") as run, limit_time(time_limit):
+    on_stage = (lambda name: bar.update(task, info=name)) if progress is not None else None
+    with run_folder(out, "panelize") as run, limit_time(time_limit, on_stage):
         # the panels are made by the kit: none in the result (the same files, made once)
         try:
             result = checkerboard(input_path, max_iter=max_iter, callback=callback,
