@@ -352,15 +352,18 @@ DENSITY_RETRIES = 2
 def _attempt_at_density(run: _Run, n_expected: float, tried: list[tuple[str, str]]) -> Any:
     """One attempt; made again (up to :data:`DENSITY_RETRIES` times) with the element size
     corrected by ``sqrt(quads / n_expected)`` while its quad count is off ``n_expected`` by more
-    than :data:`DENSITY_TOLERANCE`; the closest mesh is kept."""
+    than :data:`DENSITY_TOLERANCE` (``+ 1.5 / sqrt(n_expected)``); the closest mesh is kept."""
     h = run.h
     mesh = run(h)
     if isinstance(mesh, str) or n_expected < 4:
         return mesh
     best, last = mesh, mesh
+    # a few quads cannot hit the count closely (one quad more per side is +1/sqrt(n)): the
+    # band widens on small meshes, so that retries are spent only where they can help
+    band = DENSITY_TOLERANCE + 1.5 / np.sqrt(n_expected)
     for _ in range(DENSITY_RETRIES):
         ratio = last.n_faces / n_expected
-        if 1 / DENSITY_TOLERANCE <= ratio <= DENSITY_TOLERANCE:
+        if 1 / band <= ratio <= band:
             break
         tried.append((run.name, f"{last.n_faces} quads for about {n_expected:.0f}: made again "
                                 "at a corrected size"))

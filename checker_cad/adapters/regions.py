@@ -126,14 +126,14 @@ def face_graph(shape: Any) -> FaceGraph:
     area = np.empty(len(faces))
     for i, f in enumerate(faces):
         props = GProp_GProps()
-        BRepGProp.SurfaceProperties_s(f, props)
+        BRepGProp.SurfaceProperties_s(f, props, 1e-3)  # 0.1 % is plenty for planning
         area[i] = props.Mass()
     emap = edge_face_map(shape)
     pairs, length, kind, edges = [], [], [], []
     for k in range(1, emap.Extent() + 1):
         edge = TopoDS.Edge_s(emap.FindKey(k))
-        anc = list(emap.FindFromIndex(k))
-        idx = [fmap.FindIndex(f) - 1 for f in anc] + [-1]
+        anc = _ancestors(emap.FindFromIndex(k))
+        idx = [fmap.FindIndex(f) - 1 for f in anc[:2]] + [-1]
         props = GProp_GProps()
         BRepGProp.LinearProperties_s(edge, props)
         pairs.append(idx[:2])
@@ -142,6 +142,15 @@ def face_graph(shape: Any) -> FaceGraph:
         edges.append(edge)
     return FaceGraph(faces, area, np.asarray(pairs, dtype=np.int64).reshape(-1, 2),
                      np.asarray(length, dtype=np.float64), kind, edges)
+
+
+def _ancestors(faces: Any) -> list[Any]:
+    """The faces of a ``TopTools_ListOfShape`` (first and last, padded to its length: iterating
+    the list through the bindings costs about 0.5 ms per edge)."""
+    n = faces.Extent()
+    if n <= 1:
+        return [faces.First()] if n else []
+    return [faces.First(), faces.Last()] + [faces.First()] * (n - 2)
 
 
 def _edge_angle_deg(edge: Any, f1: Any, f2: Any, n_samples: int) -> float:

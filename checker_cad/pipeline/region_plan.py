@@ -187,32 +187,42 @@ def _skip_entry(members: list[int], faces: list[int], area: float, width: float,
 
 def _merge_narrow(graph: Any, groups: list[list[int]], members: list[list[int]], h: float,
                   max_angle: float) -> tuple[list[list[int]], list[list[int]], list[dict[str, Any]]]:
-    """Join narrow groups to their most tangent-connected neighbour until none can be."""
+    """Join narrow groups to their most tangent-connected neighbour, in rounds (every narrow
+    group of a round at once, narrowest first), until a round joins none."""
     merges: list[dict[str, Any]] = []
     angle_cache: dict[int, float] = {}
     while True:
-        area, width = region_widths(graph, groups)
+        _, width = region_widths(graph, groups)
         label = np.full(len(graph.faces), -1, dtype=np.int64)
         for g, faces in enumerate(groups):
             label[faces] = g
-        done = False
+        parent = list(range(len(groups)))
+
+        def root(x: int) -> int:
+            while parent[x] != x:
+                parent[x] = parent[parent[x]]
+                x = parent[x]
+            return x
+
         for g in np.argsort(width, kind="stable"):
             g = int(g)
             if width[g] >= NARROW_EDGES * h:
                 break
             target = _best_neighbour(graph, label, g, max_angle, angle_cache)
-            if target is None:
+            if target is None or root(target[0]) == root(g):
                 continue
-            other, angle = target
-            merges.append({"region": members[g][0], "into": members[other][0],
-                           "angle_deg": angle, "width": float(width[g])})
-            groups[other] = groups[other] + groups[g]
-            members[other] = members[other] + members[g]
-            del groups[g], members[g]
-            done = True
-            break
-        if not done:
+            merges.append({"region": members[g][0], "into": members[target[0]][0],
+                           "angle_deg": target[1], "width": float(width[g])})
+            parent[root(g)] = root(target[0])
+        if all(parent[g] == g for g in range(len(groups))):
             return groups, members, merges
+        joined: dict[int, tuple[list[int], list[int]]] = {}
+        for g in range(len(groups)):
+            faces, names = joined.setdefault(root(g), ([], []))
+            faces += groups[g]
+            names += members[g]
+        groups = [v[0] for v in joined.values()]
+        members = [v[1] for v in joined.values()]
 
 
 def _best_neighbour(graph: Any, label: np.ndarray, g: int, max_angle: float,

@@ -1,0 +1,71 @@
+"""The CAD shapes of issue 15, built with build123d (shared by the region tests)."""
+
+from __future__ import annotations
+
+import math
+
+
+def fillet_box():
+    """A 200 x 160 x 120 box with every edge filleted (radius 10): 26 faces, one smooth
+    region (the fillets are tangent to the sides)."""
+    import build123d as bd
+
+    return bd.fillet(bd.Box(200, 160, 120).edges(), radius=10)
+
+
+def narrow_strip():
+    """A block with a 6 wide step face (200 x 6) and a 20 high riser, between sharp edges."""
+    import build123d as bd
+
+    a = bd.Box(200, 120, 100, align=(bd.Align.MIN,) * 3)
+    b = bd.Box(200, 114, 20, align=(bd.Align.MIN,) * 3).moved(bd.Location((0, 0, 100)))
+    return a + b
+
+
+def nurbs_torus():
+    """A closed torus (R 300, r 100) converted to a B-spline surface."""
+    import build123d as bd
+    from OCP.BRepBuilderAPI import BRepBuilderAPI_NurbsConvert
+
+    return bd.Solid(BRepBuilderAPI_NurbsConvert(bd.Torus(300, 100).wrapped, True).Shape())
+
+
+def patch_shell(nx: int = 10, ny: int = 5, size: float = 100.0, amp: float = 30.0):
+    """``nx * ny`` ruled patches over a bumpy grid, sewn into one shell (50 faces by
+    default); neighbouring patches meet at small kinks (up to about 11 degrees)."""
+    import build123d as bd
+    from OCP.BRepBuilderAPI import BRepBuilderAPI_Sewing
+
+    def z(i: int, j: int) -> float:
+        return amp * math.sin(i * 0.7) * math.cos(j * 0.9)
+
+    sew = BRepBuilderAPI_Sewing(1e-4)
+    for i in range(nx):
+        for j in range(ny):
+            pts = [(i, j), (i + 1, j), (i + 1, j + 1), (i, j + 1)]
+            wire = bd.Wire.make_polygon([bd.Vector(a * size, b * size, z(a, b)) for a, b in pts],
+                                        close=True)
+            sew.Add(bd.Face.make_surface(wire).wrapped)
+    sew.Perform()
+    return bd.Shell(sew.SewedShape())
+
+
+def kinked_strip(angle_deg: float = 2.0, width: float = 8.0):
+    """A 200 x 100 plate with an 8 wide strip along one side, tilted by ``angle_deg``: two
+    faces meeting at a nearly tangent edge that CAD rates C0."""
+    import build123d as bd
+    from OCP.BRepBuilderAPI import BRepBuilderAPI_Sewing
+
+    t = math.radians(angle_deg)
+    plate = bd.Face(bd.Wire.make_polygon([bd.Vector(0, 0, 0), bd.Vector(200, 0, 0),
+                                           bd.Vector(200, 100, 0), bd.Vector(0, 100, 0)],
+                                          close=True))
+    y1, z1 = 100 + width * math.cos(t), width * math.sin(t)
+    strip = bd.Face(bd.Wire.make_polygon([bd.Vector(0, 100, 0), bd.Vector(200, 100, 0),
+                                           bd.Vector(200, y1, z1), bd.Vector(0, y1, z1)],
+                                          close=True))
+    sew = BRepBuilderAPI_Sewing(1e-4)
+    sew.Add(plate.wrapped)
+    sew.Add(strip.wrapped)
+    sew.Perform()
+    return bd.Shell(sew.SewedShape())
