@@ -155,19 +155,21 @@ class RegionsResult:
     @property
     def message(self) -> str:
         bad = [i for i, r in enumerate(self.regions) if not r.success]
-        if not bad and self.skipped:
+        parts = []
+        if bad:
+            i = bad[0]
+            r = self.regions[i]
+            parts.append(f"region {i + 1} of {len(self.regions)} ({r.control.mesh.n_faces} quads; "
+                         f"{len(bad)} region(s) unfinished): {r.optimised.result.message}; a "
+                         "region only a few quads wide (a chamfer or fillet strip) often needs "
+                         "a finer --edge-length")
+        if self.skipped:
             first = self.skipped[0]
-            units = first.get("area_units", "")
-            return (f"{len(self.skipped)} region(s) not panelled ({self.skipped_area:.4g} "
-                    f"{units} of {self.total_area:.4g}, named in report.json 'skipped_regions'"
-                    f"), e.g. region {first['region']}: {first['reason']}")
-        if not bad:
-            return str(self.regions[0].optimised.result.message)
-        i = bad[0]
-        r = self.regions[i]
-        return (f"region {i + 1} of {len(self.regions)} ({r.control.mesh.n_faces} quads; "
-                f"{len(bad)} region(s) unfinished): {r.optimised.result.message}; a region only a "
-                f"few quads wide (a chamfer or fillet strip) often needs a finer --edge-length")
+            parts.append(f"{len(self.skipped)} region(s) not panelled ({self.skipped_area:.4g} "
+                         f"{first.get('area_units', '')} of {self.total_area:.4g}, named in "
+                         f"report.json 'skipped_regions'), e.g. region {first['region']}: "
+                         f"{first['reason']}")
+        return "; ".join(parts) or str(self.regions[0].optimised.result.message)
 
     def control_summary(self) -> str:
         methods = sorted({r.control.method for r in self.regions})
