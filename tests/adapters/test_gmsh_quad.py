@@ -121,3 +121,25 @@ def test_valence2_vertices_are_merged_away():
     _, c = np.unique(np.sort(e, axis=1), axis=0, return_counts=True)
     assert np.all(c == 2)
     assert len(np.unique(e, axis=0)) == len(e)
+
+
+@pytest.mark.parametrize("attempt", ["6+subdivide", "11"])
+def test_every_fallback_lands_near_area_over_edge_squared(attempt):
+    """Issue 15: a closed B-spline torus got 7x the quads through the subdivision fallback;
+    an off-density attempt is now made again at a corrected size."""
+    from OCP.BRepBuilderAPI import BRepBuilderAPI_NurbsConvert
+
+    torus = bd.Solid(BRepBuilderAPI_NurbsConvert(bd.Torus(300, 100).wrapped, True).Shape())
+    h = 60.0
+    mesh, info = gmsh_quad_mesh(torus, edge_length=h, attempts=(attempt,))
+    want = torus.area / h**2
+    assert 0.75 * want <= mesh.n_faces <= 1.25 * want, (mesh.n_faces, want, info.tried)
+    assert info.algorithm == attempt and info.tried[-1] == (attempt, "ok")
+    assert _check_closed_quad_mesh(mesh) == 0
+
+
+def test_attempt_timeout_grows_with_the_mesh_and_is_capped():
+    from checker_cad.adapters.gmsh_quad import attempt_timeout
+
+    assert attempt_timeout(100, 120.0) < attempt_timeout(2000, 120.0) < 120.0
+    assert attempt_timeout(1e7, 120.0) == 120.0

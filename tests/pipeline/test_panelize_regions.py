@@ -1,0 +1,117 @@
+"""Issue 15 acceptance: ``checker-cad panelize`` on filleted, narrow-faced, closed and
+many-faced solids, in subprocesses: exit 0 or 1 (never 2), the kit re-read with OCP, the
+report's skipped/merged regions, the quad count against area / L^2, and --time-limit."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+bd = pytest.importorskip("build123d")
+pytest.importorskip("gmsh")
+
+from tests.pipeline import _issue15_shapes as shapes  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[2]
+
+#: (shape builder, edge length): about 150-350 quads each, small enough for a loaded machine
+CASES = {
+    "fillet_box": (shapes.fillet_box, 25.0),
+    "narrow_strip": (shapes.narrow_strip, 20.0),
+    "torus": (shapes.nurbs_torus, 60.0),
+    "shell50": (shapes.patch_shell, 50.0),
+}
+
+
+@pytest.fixture(scope="module")
+def step_files(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("issue15")
+    out = {}
+    for name, (make, _) in CASES.items():
+        out[name] = folder / f"{name}.step"
+        bd.export_step(make(), str(out[name]))
+    return out
+
+
+def _panelize(step: Path, out: Path, h: float, *extra: str) -> subprocess.CompletedProcess:
+    env = {**os.environ, "PYTHONPATH": str(ROOT), "OMP_NUM_THREADS": "1", "MPLBACKEND": "Agg"}
+    cmd = [sys.executable, "-m", "checker_cad.cli", "panelize", str(step), "--out", str(out),
+           "--edge-length", str(h), "--no-progress", *extra]
+    return subprocess.run(cmd, capture_output=True, text=True, env=env, cwd=str(ROOT))
+
+
+def _step_solids(path: Path) -> list[float]:
+    from OCP.BRepGProp import BRepGProp
+    from OCP.GProp import GProp_GProps
+    from OCP.IFSelect import IFSelect_RetDone
+    from OCP.STEPControl import STEPControl_Reader
+    from OCP.TopAbs import TopAbs_SOLID
+    from OCP.TopExp import TopExp_Explorer
+
+    reader = STEPControl_Reader()
+    assert reader.ReadFile(str(path)) == IFSelect_RetDone
+    reader.TransferRoots()
+    ex = TopExp_Explorer(reader.OneShape(), TopAbs_SOLID)
+    volumes = []
+    while ex.More():
+        props = GProp_GProps()
+        BRepGProp.VolumeProperties_s(ex.Current(), props)
+        volumes.append(props.Mass())
+        ex.Next()
+    return volumes
+
+
+def _expected_quads(report: dict, area: float, h: float) -> float:
+    """area / L^2, or the plan's estimate when regions were meshed finer or skipped."""
+    plan = report.get("region_plan")
+    return float(plan["estimated_quads"]) if plan else area / h**2
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("planar", [False, True], ids=["plain", "planar"])
+@pytest.mark.parametrize("name", list(CASES))
+def test_panelize_issue15_shapes(step_files, tmp_path, name, planar):
+    make, h = CASES[name]
+    out = tmp_path / "out"
+    extra = ["--max-iter", "8", "--time-limit", "240"] + (["--planar"] if planar else [])
+    proc = _panelize(step_files[name], out, h, *extra)
+    assert proc.returncode in (0, 1), proc.stderr[-2000:]
+    assert "Traceback" not in proc.stderr
+    report = json.loads((out / "report.json").read_text())
+    assert report.get("status") != "time limit", report.get("stage")
+    # the kit re-read with OCP: one solid per manifest panel
+    manifest = json.loads((out / "manifest.json").read_text())
+    volumes = _step_solids(out / "kit.step")
+    assert len(volumes) == manifest["n_panels"] == len(manifest["panels"]) > 0
+    assert all(abs(v) > 0 for v in volumes)
+    # the density: within 25 % of area / L^2 (of the plan's estimate with finer regions)
+    n = report["meshing"]["n_faces"]
+    want = _expected_quads(report, make().area, h)
+    assert 0.75 * want <= n <= 1.25 * want, (n, want)
+    if name == "narrow_strip":
+        (skip,) = report["skipped_regions"]
+        assert skip["area"] == pytest.approx(1200.0, rel=1e-3) and skip["reason"]
+        assert skip["area_units"] == "mm^2" and proc.returncode == 1
+        assert report["finer_regions"][0]["edge_length"] == pytest.approx(10.0)
+    if name == "shell50":
+        assert report["region_plan"]["n_smooth_regions"] >= 40
+
+
+@pytest.mark.slow
+def test_time_limit_writes_a_report_naming_the_stage(step_files, tmp_path):
+    out = tmp_path / "out"
+    proc = _panelize(step_files["shell50"], out, 50.0, "--max-iter", "8", "--time-limit", "1")
+    assert proc.returncode == 1, proc.stderr[-2000:]
+    assert "Traceback" not in proc.stderr
+    report = json.loads((out / "report.json").read_text())
+    assert report["status"] == "time limit" and report["success"] is False
+    assert report["stage"] and report["stage"] in report["message"]
+    assert report["time_limit"] == 1.0 and report["kit"] == "not written"
+    written = sorted(p.name for p in out.iterdir())
+    assert written == report["files"]
+    assert not (out / "kit.step").exists()
