@@ -900,7 +900,8 @@ def _orthogonality_first(control: ControlMesh, stage: OptimiseStage, args: dict[
     cur = stage.mesh
     bmask = np.asarray(cur.boundary_vertex_mask)
     fixed = setup.fixed if setup.fixed is not None else np.zeros(cur.n_vertices, dtype=bool)
-    hold = fixed | (setup.on_curve if setup.on_curve is not None else False)
+    oc = setup.on_curve  # empty on a closed surface (no boundary or feature curve)
+    hold = fixed | (oc if oc is not None and len(oc) == cur.n_vertices else False)
     base = setup.opts.with_(planar=0.0, tol_cos=1e-12).without("decay")
     steps, best = 0, None
 

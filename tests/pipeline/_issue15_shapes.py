@@ -69,3 +69,28 @@ def kinked_strip(angle_deg: float = 2.0, width: float = 8.0):
     sew.Add(strip.wrapped)
     sew.Perform()
     return bd.Shell(sew.SewedShape())
+
+
+def split_bspline_shell(nu: int = 10, nv: int = 5, size: float = 1000.0, amp: float = 120.0):
+    """One smooth B-spline surface (``size`` x ``size / 2``, a bump of ``amp``) cut into
+    ``nu * nv`` four-sided faces (50 by default), sewn into a shell: exactly tangent edges,
+    one smooth region of many faces."""
+    import build123d as bd
+    from OCP.BRep import BRep_Tool
+    from OCP.BRepBuilderAPI import BRepBuilderAPI_MakeFace, BRepBuilderAPI_Sewing
+
+    k = 7
+    pts = [[bd.Vector(size * i / (k - 1), 0.5 * size * j / (k - 1),
+                      amp * math.sin(math.pi * i / (k - 1)) * math.sin(math.pi * j / (k - 1)))
+            for j in range(k)] for i in range(k)]
+    base = bd.Face.make_surface_from_array_of_points(pts)
+    surf = BRep_Tool.Surface_s(base.wrapped)
+    u0, u1, v0, v1 = surf.Bounds()
+    sew = BRepBuilderAPI_Sewing(1e-6)
+    for i in range(nu):
+        for j in range(nv):
+            ua, ub = u0 + (u1 - u0) * i / nu, u0 + (u1 - u0) * (i + 1) / nu
+            va, vb = v0 + (v1 - v0) * j / nv, v0 + (v1 - v0) * (j + 1) / nv
+            sew.Add(BRepBuilderAPI_MakeFace(surf, ua, ub, va, vb, 1e-7).Face())
+    sew.Perform()
+    return bd.Shell(sew.SewedShape())

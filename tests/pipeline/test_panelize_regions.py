@@ -21,10 +21,10 @@ ROOT = Path(__file__).resolve().parents[2]
 
 #: (shape builder, edge length): about 150-350 quads each, small enough for a loaded machine
 CASES = {
-    "fillet_box": (shapes.fillet_box, 25.0),
+    "fillet_box": (shapes.fillet_box, 15.0),  # fillet radius 10 < 15
     "narrow_strip": (shapes.narrow_strip, 20.0),
     "torus": (shapes.nurbs_torus, 60.0),
-    "shell50": (shapes.patch_shell, 50.0),
+    "shell50": (shapes.split_bspline_shell, 40.0),
 }
 
 
@@ -98,14 +98,14 @@ def test_panelize_issue15_shapes(step_files, tmp_path, name, planar):
         assert skip["area"] == pytest.approx(1200.0, rel=1e-3) and skip["reason"]
         assert skip["area_units"] == "mm^2" and proc.returncode == 1
         assert report["finer_regions"][0]["edge_length"] == pytest.approx(10.0)
-    if name == "shell50":
-        assert report["region_plan"]["n_smooth_regions"] >= 40
+    if name == "shell50":  # 50 faces, one smooth region: one mesh across the face edges
+        assert "region_plan" not in report and report["meshing"]["method"] == "gmsh"
 
 
 @pytest.mark.slow
 def test_time_limit_writes_a_report_naming_the_stage(step_files, tmp_path):
     out = tmp_path / "out"
-    proc = _panelize(step_files["shell50"], out, 50.0, "--max-iter", "8", "--time-limit", "1")
+    proc = _panelize(step_files["narrow_strip"], out, 20.0, "--max-iter", "8", "--time-limit", "1")
     assert proc.returncode == 1, proc.stderr[-2000:]
     assert "Traceback" not in proc.stderr
     report = json.loads((out / "report.json").read_text())
