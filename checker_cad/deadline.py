@@ -10,9 +10,9 @@ the optimiser's callback read it; nothing polls a clock in between.
 from __future__ import annotations
 
 import time
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from contextvars import ContextVar
-from typing import Callable, Iterator
 
 __all__ = ["current_stage", "expired", "remaining", "stage", "time_limit"]
 

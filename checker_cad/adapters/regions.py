@@ -96,7 +96,7 @@ class FaceGraph:
     kind: list[str]
     edges: list[Any]
 
-    def dihedral_deg(self, k: int, n_samples: int = 5) -> float:
+    def dihedral_deg(self, k: int, n_samples: int = 3) -> float:
         """The largest angle (degrees) between the two faces' outward normals along edge ``k``
         (0 on a tangent edge, 90 on a box edge); ``nan`` for a free, seam or degenerate edge."""
         i, j = (int(x) for x in self.pairs[k])

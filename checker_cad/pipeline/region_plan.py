@@ -197,13 +197,7 @@ def _merge_narrow(graph: Any, groups: list[list[int]], members: list[list[int]],
         for g, faces in enumerate(groups):
             label[faces] = g
         parent = list(range(len(groups)))
-
-        def root(x: int) -> int:
-            while parent[x] != x:
-                parent[x] = parent[parent[x]]
-                x = parent[x]
-            return x
-
+        root = _finder(parent)
         for g in np.argsort(width, kind="stable"):
             g = int(g)
             if width[g] >= NARROW_EDGES * h:
@@ -223,6 +217,17 @@ def _merge_narrow(graph: Any, groups: list[list[int]], members: list[list[int]],
             names += members[g]
         groups = [v[0] for v in joined.values()]
         members = [v[1] for v in joined.values()]
+
+
+def _finder(parent: list[int]) -> Any:
+    """The root-finding function of the union-find forest ``parent`` (paths halved)."""
+    def root(x: int) -> int:
+        while parent[x] != x:
+            parent[x] = parent[parent[x]]
+            x = parent[x]
+        return x
+
+    return root
 
 
 def _best_neighbour(graph: Any, label: np.ndarray, g: int, max_angle: float,

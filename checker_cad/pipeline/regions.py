@@ -410,8 +410,12 @@ def _groups_of(graph: Any, regions: list[Any]) -> list[list[int]]:
 def _region_errors() -> tuple[tuple[type[BaseException], ...], tuple[type[BaseException], ...]]:
     """The errors that skip one region instead of refusing the model (bad geometry of that
     region), and those that always end the run."""
-    from checker_cad.errors import (CheckerCadError, InterruptedRunError, OutputLockedError,
-                                    TimeLimitReachedError)
+    from checker_cad.errors import (
+        CheckerCadError,
+        InterruptedRunError,
+        OutputLockedError,
+        TimeLimitReachedError,
+    )
 
     return (CheckerCadError, ValueError, RuntimeError, IndexError, ArithmeticError), \
         (InterruptedRunError, TimeLimitReachedError, OutputLockedError)

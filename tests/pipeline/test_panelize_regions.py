@@ -15,7 +15,7 @@ import pytest
 bd = pytest.importorskip("build123d")
 pytest.importorskip("gmsh")
 
-from tests.pipeline import _issue15_shapes as shapes  # noqa: E402
+from tests.pipeline import _issue15_shapes as shapes
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -42,7 +42,7 @@ def _panelize(step: Path, out: Path, h: float, *extra: str) -> subprocess.Comple
     env = {**os.environ, "PYTHONPATH": str(ROOT), "OMP_NUM_THREADS": "1", "MPLBACKEND": "Agg"}
     cmd = [sys.executable, "-m", "checker_cad.cli", "panelize", str(step), "--out", str(out),
            "--edge-length", str(h), "--no-progress", *extra]
-    return subprocess.run(cmd, capture_output=True, text=True, env=env, cwd=str(ROOT))
+    return subprocess.run(cmd, check=False, capture_output=True, text=True, env=env, cwd=str(ROOT))
 
 
 def _step_solids(path: Path) -> list[float]:

@@ -7,7 +7,7 @@ import pytest
 
 pytest.importorskip("build123d")
 
-from tests.pipeline import _issue15_shapes as shapes  # noqa: E402
+from tests.pipeline import _issue15_shapes as shapes
 
 
 def _plan(shape, h):
