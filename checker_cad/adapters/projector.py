@@ -172,6 +172,8 @@ class BrepProjector:
         """
         P = np.asarray(P, dtype=np.float64).reshape(-1, 3)
         k = len(P)
+        if k == 0:  # no points (e.g. no vertex on a curve): nothing to search
+            return _empty_projection()
         k_seeds = max(1, min(k_seeds, len(self._seed_face)))
         best = _Feet.empty(k)
         all_rows = np.arange(k)
@@ -251,6 +253,8 @@ class BrepProjector:
             raise ValueError("the shape is closed: it has no boundary curves to project onto")
         P = np.asarray(P, dtype=np.float64).reshape(-1, 3)
         k = len(P)
+        if k == 0:
+            return _empty_projection()
         _, idx = self._curve_tree.query(P, k=1)
         cid = self._curve_seed[idx]
         t_all = self._curve_t[idx].copy()
@@ -300,3 +304,9 @@ class _Feet:
 
     def projection(self) -> Projection:
         return Projection(self.foot, self.normal, self.face_of, self.param, self.d)
+
+
+def _empty_projection() -> Projection:
+    """The :class:`Projection` of no points."""
+    return Projection(np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0, dtype=np.int64),
+                      np.zeros((0, 2)), np.zeros(0))
