@@ -352,8 +352,8 @@ DENSITY_RETRIES = 2
 def _attempt_at_density(run: _Run, n_expected: float, tried: list[tuple[str, str]]) -> Any:
     """One attempt; made again (up to :data:`DENSITY_RETRIES` times) with the element size
     corrected by ``sqrt(quads / n_expected)`` while its quad count is off ``n_expected`` by more
-    than :data:`DENSITY_TOLERANCE` (``+ 1.5 / sqrt(n_expected)``); the closest mesh is kept,
-    except for ``transfinite``, which is rejected then (the reason, a str)."""
+    than :data:`DENSITY_TOLERANCE` (``+ 1.5 / sqrt(n_expected)``); the closest mesh is kept
+    (a structured transfinite grid is kept too: on a box its exact grids matter more)."""
     h = run.h
     mesh = run(h)
     if isinstance(mesh, str) or n_expected < 4:
@@ -375,11 +375,6 @@ def _attempt_at_density(run: _Run, n_expected: float, tried: list[tuple[str, str
         last = again
         if abs(np.log(again.n_faces / n_expected)) < abs(np.log(best.n_faces / n_expected)):
             best = again
-    if run.name == "transfinite" and not 1 / band <= best.n_faces / n_expected <= band:
-        # structured grids keep their own counts per face whatever the size: let the next
-        # algorithm, which follows the size, have the shape
-        return (f"{best.n_faces} quads for about {n_expected:.0f} at every size tried (its "
-                "grids keep their own counts)")
     return best
 
 
