@@ -88,6 +88,9 @@ def register(subparsers: Any) -> argparse.ArgumentParser:
                         help="require a closed surface (error on open edges)")
     add_kit_options(parser)  # --gap, --density, --joint, --sheet... as `checker-cad kit`
     parser.add_argument("--max-iter", type=positive_int, default=200, help="optimizer steps (default 200)")
+    parser.add_argument("--time-limit", type=positive_float, default=None, metavar="S",
+                        help="seconds for the whole run: at the limit report.json names the "
+                             "stage reached, preview.png shows the pattern so far, exit 1")
     add_guard_options(parser, orient=None, min_diagonal=None)
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     return parser
@@ -103,6 +106,8 @@ def options_from_args(args: argparse.Namespace) -> dict[str, Any]:
         "closed": True if args.closed else None, "max_iter": args.max_iter,
         "max_aspect": args.max_aspect, **kit_args(args),
     }
+    if getattr(args, "time_limit", None) is not None:
+        kw["time_limit"] = args.time_limit
     if args.free_shape:
         kw["free_shape"] = True
     if args.fold_boundary:
@@ -127,5 +132,8 @@ def run(args: argparse.Namespace) -> int:
     )
     with progress:
         report = panelize(args.input, args.out, progress=progress, **options_from_args(args))
+    if getattr(report, "time_limited", False):
+        print(f"{report.message}\nreport: {args.out / 'report.json'}")
+        return 1
     print("\n".join(summary_lines(report, args.out)))
     return 0 if report.success else 1
