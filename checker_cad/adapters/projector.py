@@ -304,3 +304,4 @@ class _Feet:
 
     def projection(self) -> Projection:
         return Projection(self.foot, self.normal, self.face_of, self.param, self.d)
+

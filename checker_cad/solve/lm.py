@@ -79,6 +79,10 @@ class LMSettings:
     reuse: bool = False
     chord: bool = False  # see checker_cad.solve.api.CHORD_STEPS
     release: Callable[[dict[str, float]], bool] | None = None
+    #: once ``near(figures)``, the soft weights decay by ``min(decay, near_decay)`` per step
+    #: (a reference surface's pull, which is never released, fades faster near the solution)
+    near: Callable[[dict[str, float]], bool] | None = None
+    near_decay: float = 1.0
     time_limit: float | None = None
     callback: Callable[[IterationInfo], Any] | None = None
 
@@ -367,6 +371,8 @@ class _LMRun:
     def decay_soft(self) -> None:
         changed = False
         decay = self.s.decay
+        if self.s.near is not None and self.s.near(self.figs):
+            decay = min(decay, self.s.near_decay)
         for k in self.w_soft:
             if self.w_soft[k] > 0.0:
                 self.w_soft[k] *= decay
@@ -453,10 +459,11 @@ class _LMRun:
         if not np.all(np.isfinite(x)):  # never hand back NaN geometry
             x, figs = self.best_x, self.best_figs
         message = STATUS_MESSAGES[self.status]
-        if (self.status != Status.CONVERGED and self.accepted > 0
-                and np.array_equal(x, self.x_start)):
+        if (self.status in (Status.MAX_ITER, Status.STALLED, Status.CONFLICT)
+                and self.accepted > 0 and np.array_equal(x, self.x_start)):
             # accepted steps that end where they began move nothing: a stall, not "N
-            # iterations" (issue 15: a planar run returning its input bit for bit)
+            # iterations" (issue 15: a planar run returning its input bit for bit); a run
+            # stopped from outside (time limit, callback) keeps its own status
             self.status = Status.STALLED
             message = (f"stalled: {self.accepted} of {self.it} steps were accepted but none "
                        "improved on the input (flipped quads or a worse max |cos| than the "
