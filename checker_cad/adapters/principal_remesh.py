@@ -24,6 +24,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from checker_cad.adapters.remesh_info import RemeshInfo
 from checker_cad.errors import CadInputError
 
 __all__ = [
@@ -95,7 +96,7 @@ class EdgeTooCoarseError(CadInputError):
 
 
 @dataclass(frozen=True)
-class PrincipalRemeshInfo:
+class PrincipalRemeshInfo(RemeshInfo):
     """What :func:`principal_quad_mesh` did and measured.
 
     Attributes
@@ -123,7 +124,6 @@ class PrincipalRemeshInfo:
         For the split route: the patches, unshared, for the projector (not in :meth:`to_dict`).
     """
 
-    edge_length: float
     n_samples: int
     n_triangles: int
     n_boundary_vertices: int
@@ -142,12 +142,9 @@ class PrincipalRemeshInfo:
     def coverage(self) -> float:
         return self.mesh_area / self.face_area if self.face_area > 0 else float("nan")
 
-    def to_dict(self) -> dict[str, Any]:
-        """JSON-ready figures: the scalar fields, the coverage and the points as lists."""
-        from dataclasses import fields
-
-        return {**{f.name: getattr(self, f.name) for f in fields(self) if f.repr},
-                "coverage": self.coverage, "umbilics": self.umbilics.tolist(),
+    def derived(self) -> dict[str, Any]:
+        """The coverage, and the points as lists."""
+        return {"coverage": self.coverage, "umbilics": self.umbilics.tolist(),
                 "irregular_vertices": self.irregular_vertices.tolist()}
 
 

@@ -15,6 +15,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from checker_cad.adapters.remesh_info import RemeshInfo
 from checker_cad.errors import CadInputError, FaceTooSmallError
 
 __all__ = ["UVGridInfo", "uv_grid_mesh", "surface_normals", "arc_length_parameters"]
@@ -26,7 +27,7 @@ DEFAULT_FACES = 600
 
 
 @dataclass(frozen=True)
-class UVGridInfo:
+class UVGridInfo(RemeshInfo):
     """What :func:`uv_grid_mesh` chose and measured.
 
     Attributes
@@ -52,7 +53,6 @@ class UVGridInfo:
 
     n_u: int
     n_v: int
-    edge_length: float
     mean_edge_length: float
     length_u: float
     length_v: float
@@ -69,12 +69,9 @@ class UVGridInfo:
         """Number of quads."""
         return self.n_u * self.n_v
 
-    def to_dict(self) -> dict[str, Any]:
-        """JSON-ready summary (the scalar fields and ``n_faces``, without the arrays)."""
-        from dataclasses import fields
-
-        return {**{f.name: getattr(self, f.name) for f in fields(self) if f.repr},
-                "n_faces": self.n_faces}
+    def derived(self) -> dict[str, Any]:
+        """``n_faces`` (the arrays stay out of the JSON)."""
+        return {"n_faces": self.n_faces}
 
 
 def arc_length_parameters(

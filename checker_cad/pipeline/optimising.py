@@ -244,28 +244,26 @@ def polish_orthogonality(control: ControlMesh, stage: OptimiseStage, *,
     return _orthogonality_first(control, stage, args, kw)
 
 
-def _optimise_core(
-    control: ControlMesh,
-    *,
-    planar: bool | float = False,
-    ratio: Any = None,
-    close: float = 1.0,
-    fix_boundary: bool = False,
-    boundary: str = "slide",
-    max_iter: int = 200,
-    snap: bool = True,
-    tolerance: float | None = None,
-    **optimizer_kwargs: Any,
-) -> OptimiseStage:
-    """One :func:`optimise` round for the white faces its keywords name (see there)."""
-    setup = _setup(control, planar, ratio, fix_boundary, boundary, tolerance, optimizer_kwargs)
+#: the keywords of one optimise round and their defaults (those of :func:`optimise`)
+ROUND_DEFAULTS: dict[str, Any] = {"planar": False, "ratio": None, "close": 1.0,
+                                  "fix_boundary": False, "boundary": "slide", "max_iter": 200,
+                                  "snap": True, "tolerance": None}
+
+
+def _optimise_core(control: ControlMesh, **kwargs: Any) -> OptimiseStage:
+    """One :func:`optimise` round for the white faces its keywords name: the
+    :data:`ROUND_DEFAULTS` keywords, the rest go to :func:`checker_cad.solve.optimize`."""
+    a = {k: kwargs.pop(k, v) for k, v in ROUND_DEFAULTS.items()}
+    planar, ratio, close, max_iter = a["planar"], a["ratio"], a["close"], a["max_iter"]
+    setup = _setup(control, planar, ratio, a["fix_boundary"], a["boundary"], a["tolerance"],
+                   kwargs)
     res, schedule = _first_round(control, setup, close, max_iter)
     if setup.callback is not None:
         setup.opts = setup.opts.with_(callback=setup.callback)
     banded = schedule.get("mode") == "tolerance band"
     on_curve = setup.on_curve
     n_rounds, first = 1, None
-    if snap and res.success and on_curve is not None and np.any(on_curve):
+    if a["snap"] and res.success and on_curve is not None and np.any(on_curve):
         snapped = _snap_round(control, setup, res, close, max_iter, banded,
                               planar=bool(planar), ratio=ratio)
         if snapped is not None:
@@ -890,8 +888,6 @@ def _orthogonality_first(control: ControlMesh, stage: OptimiseStage, args: dict[
     (:data:`POLISH_PLANAR_WEIGHTS`) in a dead band round the surface, then pure hard-term
     steps; kept when it is better. The white-face planarity of the polished mesh is measured
     and the result says what it reached and why."""
-    import dataclasses
-
     res = stage.result
     if not res.max_abs_cos > ORTH_TARGET:
         return stage
