@@ -90,11 +90,8 @@ def checkerboard(
     check_ratios(ratio)
     optimizer_kwargs["callback"] = _until_deadline(optimizer_kwargs.get("callback"))
     stage("read input")
-    fold = bool(optimizer_kwargs.pop("fold_boundary", False))
-    settings = {"source": _source(shape_or_path), "planar": bool(planar), "lam": float(lam),
-                "fold_boundary": fold,
-                "tolerance": tolerance, "max_aspect": float(max_aspect),
-                "free_shape": bool(optimizer_kwargs.get("free_shape", False))}
+    settings = _settings(shape_or_path, planar, lam, tolerance, max_aspect, optimizer_kwargs)
+    fold = settings["fold_boundary"]
     regions = split_regions(shape_or_path, method)
     if regions is not None:
         res = checkerboard_regions(
@@ -115,6 +112,16 @@ def checkerboard(
     res = _pattern_and_panels(control, opt, lam, thickness, settings, t0)
     log.info("%s", res.summary())
     return res
+
+
+def _settings(shape_or_path: Any, planar: Any, lam: float, tolerance: float | None,
+              max_aspect: float, optimizer_kwargs: dict[str, Any]) -> dict[str, Any]:
+    """What :func:`~checker_cad.pipeline.saving.save` needs to know of the call (the result's
+    ``settings``); ``fold_boundary`` is taken out of ``optimizer_kwargs``."""
+    return {"source": _source(shape_or_path), "planar": bool(planar), "lam": float(lam),
+            "fold_boundary": bool(optimizer_kwargs.pop("fold_boundary", False)),
+            "tolerance": tolerance, "max_aspect": float(max_aspect),
+            "free_shape": bool(optimizer_kwargs.get("free_shape", False))}
 
 
 def check_ratios(ratio: Any) -> None:

@@ -176,10 +176,7 @@ def _near_surface(res: Any, outcome: LadderOutcome, mesh: Any, kw: dict[str, Any
 def _orthogonality_first(res: Any, mesh: Any, kw: dict[str, Any], info: dict[str, Any]) -> Any:
     """E_orth alone from the best planar state: pure hard terms, then with the pull to the
     input surface; the planarity of the result is measured with E_plan."""
-    from checker_cad.solve import measure, optimize
-    from checker_cad.solve.registry import term_keywords
-
-    from checker_cad.pipeline.closeness import ProgressStop, TrackedReference
+    from checker_cad.pipeline.closeness import TrackedReference
     from checker_cad.pipeline.optimising import POLISH_PLANAR_WEIGHTS, POLISH_STEPS
     from checker_cad.solve.projector import TriangleMeshProjector
 
@@ -192,18 +189,43 @@ def _orthogonality_first(res: Any, mesh: Any, kw: dict[str, Any], info: dict[str
     # the planar state went)
     width = 0.8 * DRIFT_LIMIT * bbox
     band = TrackedReference(proj, band=max(here, width) if info.get("free_shape") else width)
-    steps, best = 0, None
-    origin = "the best planar state"
     w0 = float(kw.get("planar", 1.0))
-    start = cur
     # E_plan fading out in the dead band, then pure hard-term steps once nearly orthogonal
     runs = [({**kw, "planar": w * w0, "tol_cos": orth_kw["tol_cos"]},
              {"reference": band, "close": 1.0, "decay": 1.0,
               "max_iter": POLISH_STEPS if w > 0 else 100})
             for w in POLISH_PLANAR_WEIGHTS]
     runs.append((orth_kw, {"reference": None, "close": 0.0, "max_iter": 30}))
+    best, steps = _polish_runs(cur, runs)
+    origin = "the best planar state"
+    if best is None or best.max_abs_cos > ORTH_TARGET:
+        # the best planar state can be a trap for E_orth (a shared mesh: 0.55 after 175
+        # steps): the non-planar route from the input, as the ladder's last rung
+        before = best
+        best, steps = _orthogonal_from_input(mesh, orth_kw, band, best, steps)
+        if best is not before:
+            origin = "the input (E_orth stalled from the best planar state)"
+        if best is not None and ORTH_TARGET < best.max_abs_cos <= POLISH_FROM:
+            more, n = _polish_runs(best.mesh, runs[-1:])  # the pure hard-term steps
+            steps += n
+            best = more if more is not None and more.max_abs_cos < best.max_abs_cos else best
+    if best is None or not best.max_abs_cos < res.max_abs_cos:
+        return res
+    return _polished(res, best, mesh, kw, info, steps, origin)
+
+
+def _polish_runs(start: Any, runs: list[tuple[dict[str, Any], dict[str, Any]]]
+                 ) -> tuple[Any, int]:
+    """Run ``runs`` (solver keywords, closeness keywords) one after the other from ``start``,
+    each from the last one's mesh; the last run only once max |cos| <= :data:`POLISH_FROM`
+    (when there is more than one). Returns the best result (None if none ran) and the steps."""
+    from checker_cad.pipeline.closeness import ProgressStop
+    from checker_cad.solve import optimize
+
+    steps, best = 0, None
     for i, (kwi, extra) in enumerate(runs):
-        if i == len(runs) - 1 and not (best is not None and best.max_abs_cos <= POLISH_FROM):
+        if len(runs) > 1 and i == len(runs) - 1 and not (
+                best is not None and best.max_abs_cos <= POLISH_FROM):
             break
         stop = ProgressStop(near_cos=0.1 * ORTH_TARGET)
         try:
@@ -217,22 +239,18 @@ def _orthogonality_first(res: Any, mesh: Any, kw: dict[str, Any], info: dict[str
             best = pol
         if best.max_abs_cos <= ORTH_TARGET:
             break
-    if best is None or best.max_abs_cos > ORTH_TARGET:
-        # the best planar state can be a trap for E_orth (a shared mesh: 0.55 after 175
-        # steps): the non-planar route from the input, as the ladder's last rung
-        before = best
-        best, steps = _orthogonal_from_input(mesh, orth_kw, band, best, steps)
-        origin = "the input (E_orth stalled from the best planar state)" if best is not before else origin
-        if best is not None and ORTH_TARGET < best.max_abs_cos <= POLISH_FROM:
-            kwi, extra = runs[-1]  # the pure hard-term steps
-            try:
-                pol = optimize(best.mesh, **extra, **kwi)
-                steps += int(pol.iterations)
-                best = pol if pol.max_abs_cos < best.max_abs_cos else best
-            except Exception as err:  # noqa: BLE001 - a polish must never lose the result
-                log.info("orthogonality polish failed (%s)", err)
-    if best is None or not best.max_abs_cos < res.max_abs_cos:
-        return res
+    return best, steps
+
+
+def _polished(res: Any, best: Any, mesh: Any, kw: dict[str, Any], info: dict[str, Any],
+              steps: int, origin: str) -> Any:
+    """The polished result ``best`` measured with E_plan, re-measured against the input surface
+    (drift warnings of the planar state that no longer hold are dropped), with the message
+    and ``info["orthogonality_first"]``."""
+    from checker_cad.solve import measure
+    from checker_cad.solve.projector import TriangleMeshProjector
+    from checker_cad.solve.registry import term_keywords
+
     terms = term_keywords()
     m = measure(best.mesh, **{k: v for k, v in kw.items() if k in terms and k not in _RUN_ONLY})
     info["orthogonality_first"] = {"steps": steps, "max_abs_cos_before": float(res.max_abs_cos),
@@ -243,8 +261,6 @@ def _orthogonality_first(res: Any, mesh: Any, kw: dict[str, Any], info: dict[str
            f"by {steps} E_orth steps from {origin}; white-face planarity "
            f"{res.max_planarity:.2e} -> {m.max_planarity:.2e} x mean edge, not reached because: "
            f"{res.message}")
-    from checker_cad.solve.projector import TriangleMeshProjector
-
     surf = TriangleMeshProjector(mesh.V, mesh.F).max_distance(m.V)
     bbox = float(np.linalg.norm(mesh.V.max(axis=0) - mesh.V.min(axis=0)))
     rel = surf / bbox if bbox else 0.0
