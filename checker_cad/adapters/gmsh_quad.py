@@ -273,17 +273,58 @@ def gmsh_quad_mesh(
                 tried.append((name, mesh))
                 continue
             tried.append((name, "ok"))
-            return mesh, GmshInfo(
-                algorithm=name, edge_length=h, mean_edge_length=float(mesh.mean_edge_length),
-                n_faces=int(mesh.n_faces), n_vertices=int(mesh.n_vertices),
-                closed=bool(not np.any(mesh.boundary_edge_mask)), tried=tuple(tried),
-                seconds=time.perf_counter() - t0,
-            )
+            return mesh, _mesh_info(mesh, name, h, tried, t0)
+    raise _meshing_error(h, tried)
+
+
+def _mesh_info(mesh: Any, name: str, h: float, tried: list[tuple[str, str]],
+               t0: float) -> GmshInfo:
+    """Record of a successful attempt.
+
+    Parameters
+    ----------
+    mesh : QuadMesh
+        The accepted mesh.
+    name : str
+        The attempt that made it.
+    h : float
+        Target edge length.
+    tried : list of (str, str)
+        Every attempt so far with its outcome, ``name`` last.
+    t0 : float
+        ``time.perf_counter()`` at the start of the call.
+
+    Returns
+    -------
+    GmshInfo
+    """
+    return GmshInfo(
+        algorithm=name, edge_length=h, mean_edge_length=float(mesh.mean_edge_length),
+        n_faces=int(mesh.n_faces), n_vertices=int(mesh.n_vertices),
+        closed=bool(not np.any(mesh.boundary_edge_mask)), tried=tuple(tried),
+        seconds=time.perf_counter() - t0,
+    )
+
+
+def _meshing_error(h: float, tried: list[tuple[str, str]]) -> MeshingError:
+    """The error raised when every attempt failed, naming each with its reason.
+
+    Parameters
+    ----------
+    h : float
+        Target edge length.
+    tried : list of (str, str)
+        Every attempt with why it was rejected or skipped.
+
+    Returns
+    -------
+    MeshingError
+    """
     detail = "; ".join(f"{n}: {why}" for n, why in tried)
-    raise MeshingError(f"gmsh could not make an all-quad mesh with edge length {h:.4g} (tried "
-                       f"{detail}). Try another edge length, simplify or sew the shape, or remesh "
-                       "a triangulation of it with checker_cad.adapters.trimesh_remesh",
-                       tried=[n for n, _ in tried])
+    return MeshingError(f"gmsh could not make an all-quad mesh with edge length {h:.4g} (tried "
+                        f"{detail}). Try another edge length, simplify or sew the shape, or remesh "
+                        "a triangulation of it with checker_cad.adapters.trimesh_remesh",
+                        tried=[n for n, _ in tried])
 
 
 def _check_shape(occ: Any, diag: float, h: float, closed: bool | None,
