@@ -210,19 +210,7 @@ def thicken_pattern(
     _check_arguments(P, N, thickness, gap, extrusion, align)
     th = _Thickener(pattern, P, _unit(N), dict(thickness=float(thickness), extrusion=extrusion,
                                                planar_tol=planar_tol, align=align))
-    built = th.build_all(float(gap))
-    need = max(_needed_gap(built, th.neighbour_E, float(thickness), extrusion),
-               _corner_gap(built, float(gap)))
-    if need > gap:
-        if auto_gap:
-            gap = _raised_gap(pattern, need, float(gap))
-            built = th.build_all(float(gap))
-        else:
-            warnings.warn(
-                f"joint gap {gap:.4g} may be too small: over the thickness, tilted panels "
-                f"approach their neighbours by up to {need:.4g}; pass a larger gap or gap=None",
-                stacklevel=2,
-            )
+    built, gap = _settle_gap(th, pattern, float(gap), auto_gap, float(thickness), extrusion)
     if th.n_reduced:
         warnings.warn(
             f"{th.n_reduced} panel(s) are too narrow or badly shaped for the joint gap "
@@ -233,6 +221,51 @@ def thicken_pattern(
     log.info("thickened %d panels (%d black), thickness %.4g, gap %.4g", len(panels),
              len(th.black), thickness, gap)
     return panels
+
+
+def _settle_gap(th: Any, pattern: Any, gap: float, auto_gap: bool, thickness: float,
+                extrusion: str) -> tuple[dict[int, tuple], float]:
+    """Build every polygon at joint gap ``gap``, raising the gap once when tilted panels need more.
+
+    Over the thickness, tilted neighbours approach each other by up to the needed gap; when
+    it exceeds ``gap`` an automatic gap (``auto_gap``) is raised and the polygons rebuilt,
+    while an explicit gap is kept with a warning (attributed to :func:`thicken_pattern`'s caller).
+
+    Parameters
+    ----------
+    th : _Thickener
+        The pattern's thickener.
+    pattern : checker_cad.mesh.Pattern
+        The pattern being thickened.
+    gap : float
+        Joint width to start from.
+    auto_gap : bool
+        True when the caller passed ``gap=None``.
+    thickness : float
+        Panel thickness.
+    extrusion : str
+        ``"auto"`` or ``"vertex"``.
+
+    Returns
+    -------
+    built : dict of int to tuple
+        ``th.build_all(gap)`` at the final gap.
+    gap : float
+        The final joint gap.
+    """
+    built = th.build_all(gap)
+    need = max(_needed_gap(built, th.neighbour_E, thickness, extrusion), _corner_gap(built, gap))
+    if need > gap:
+        if auto_gap:
+            gap = _raised_gap(pattern, need, gap)
+            built = th.build_all(gap)
+        else:
+            warnings.warn(
+                f"joint gap {gap:.4g} may be too small: over the thickness, tilted panels "
+                f"approach their neighbours by up to {need:.4g}; pass a larger gap or gap=None",
+                stacklevel=3,
+            )
+    return built, gap
 
 
 def _check_arguments(P: NDArray[np.float64], N: NDArray[np.float64], thickness: float,
@@ -262,7 +295,7 @@ def _raised_gap(pattern: Any, need: float, gap: float) -> float:
             f"({MAX_AUTO_GAP_FRACTION:.0%} of the mean pattern edge), so some panel "
             "corners may touch: use thinner panels, a finer or smoother control mesh, "
             "or extrusion='vertex'",
-            stacklevel=3,
+            stacklevel=4,
         )
     log.info("joint gap raised from %.4g to %.4g so tilted panels never touch", gap,
              min(wanted, cap))
