@@ -208,18 +208,7 @@ def validate_loop(
     verts = loop_vertices(d, start4)
     gap = verts[-1] - verts[0]
     if np.any(gap != 0):
-        g = tuple(int(x) for x in gap)
-        gx, gy = to_xy(gap)
-        fix = closing_dirs(gap)
-        hint = f"; appending '{format_dirs(fix)}' would close it" if fix else ""
-        raise BoundaryError(
-            f"{what} does not close: after {k} half-edges the end is at 4D offset "
-            f"(A,B,C,D)={g} from the start (x={gx:+.4f}, y={gy:+.4f}); the direction counts must "
-            f"balance exactly (e.g. as many 0 as 6 steps, or 0 + 4 = 2 steps){hint}",
-            index=k - 1,
-            gap=g,
-            closing=fix,
-        )
+        raise _not_closed(what, k, gap)
     verts = verts[:-1]
     bad = loop_self_intersections(verts)
     if len(bad):
@@ -248,6 +237,38 @@ def validate_loop(
             twice_area=(p, q),
         )
     return verts
+
+
+def _not_closed(what: str, k: int, gap: NDArray[np.int64]) -> BoundaryError:
+    """The error for a loop whose end misses its start, with the gap and a closing hint.
+
+    Parameters
+    ----------
+    what : str
+        The loop's name in the message.
+    k : int
+        Its number of half-edges.
+    gap : (4,) int64
+        4D offset from the start to the end, not all zero.
+
+    Returns
+    -------
+    BoundaryError
+        ``index`` the last half-edge, ``evidence["gap"]`` and ``evidence["closing"]`` (the
+        directions that would close it, if any).
+    """
+    g = tuple(int(x) for x in gap)
+    gx, gy = to_xy(gap)
+    fix = closing_dirs(gap)
+    hint = f"; appending '{format_dirs(fix)}' would close it" if fix else ""
+    return BoundaryError(
+        f"{what} does not close: after {k} half-edges the end is at 4D offset "
+        f"(A,B,C,D)={g} from the start (x={gx:+.4f}, y={gy:+.4f}); the direction counts must "
+        f"balance exactly (e.g. as many 0 as 6 steps, or 0 + 4 = 2 steps){hint}",
+        index=k - 1,
+        gap=g,
+        closing=fix,
+    )
 
 
 def _dirs_tuple(dirs: Any) -> tuple[int, ...]:
