@@ -162,17 +162,7 @@ def zonogon_tiling(
             [(val[i] * b[:, 1] - val[j] * a[:, 1]) / det, (a[:, 0] * val[j] - b[:, 0] * val[i]) / det],
             axis=1,
         )
-        K = np.zeros((len(i), 6), dtype=np.int64)
-        margin = np.inf
-        for f, g in enumerate(gam):
-            if len(g) == 0:
-                continue
-            proj = x @ U[f]
-            K[:, f] = np.searchsorted(g, proj)
-            other = (fi != f) & (fj != f)
-            if other.any():
-                d = np.abs(proj[other, None] - g[None, :]).min(axis=1)
-                margin = min(margin, float(d.min()))
+        K, margin = _cell_counts(x, U, gam, fi, fj)
         rows = np.arange(len(i))
         K[rows, fi] = idx[i]
         K[rows, fj] = idx[j]
@@ -187,3 +177,41 @@ def zonogon_tiling(
             return C, dirs
     log.info("zonogon tiling: no valid draw in %d attempts", attempts)
     return None
+
+
+def _cell_counts(x: NDArray[np.float64], U: NDArray[np.float64], gam: list[NDArray[np.float64]],
+                 fi: NDArray[np.int64], fj: NDArray[np.int64]) -> tuple[NDArray[np.int64], float]:
+    """Per crossing, how many lines of each family lie below it, and the draw's margin.
+
+    Parameters
+    ----------
+    x : (c, 2) float64
+        The crossings of two lines of families ``fi`` and ``fj``.
+    U : (6, 2) float64
+        Unit normal of each family's lines.
+    gam : list of 6 sorted float64 arrays
+        Each family's line offsets.
+    fi, fj : (c,) int64
+        The two families through each crossing.
+
+    Returns
+    -------
+    K : (c, 6) int64
+        ``K[c, f]``: lines of family ``f`` below crossing ``c`` (the caller overwrites the
+        columns ``fi`` and ``fj``).
+    margin : float
+        Smallest distance of a crossing to a line of a third family (``inf`` when none): a
+        draw with a tiny margin is degenerate.
+    """
+    K = np.zeros((len(x), 6), dtype=np.int64)
+    margin = np.inf
+    for f, g in enumerate(gam):
+        if len(g) == 0:
+            continue
+        proj = x @ U[f]
+        K[:, f] = np.searchsorted(g, proj)
+        other = (fi != f) & (fj != f)
+        if other.any():
+            d = np.abs(proj[other, None] - g[None, :]).min(axis=1)
+            margin = min(margin, float(d.min()))
+    return K, margin
