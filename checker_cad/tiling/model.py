@@ -227,16 +227,9 @@ def build_model(
         A slice inside the domain has no placement at all (the message gives the point).
     """
     if constraints is None:
-        constraints = constraints_for(ConstraintInput(
-            pl, sym_images=_images(sym_pairs, pl.n_placements),
-            enforce=np.asarray(enforce, dtype=np.int64), forbid=np.asarray(forbid, dtype=np.int64),
-            bans=tuple(np.asarray(S, dtype=np.int64) for S in bans), twice_area=twice_area,
-            edge_matching=edge_matching, point_rows=point_rows))
-    tm = _new_model(pl)
-    _add_cover(tm)
-    for c in constraints:
-        c.add_to(tm)
-    tm.pair_start = tm.n_vars
+        constraints = _default_constraints(pl, sym_pairs, enforce, forbid, bans, twice_area,
+                                           edge_matching, point_rows)
+    tm = _covered_model(pl, constraints)
     if style is not None:
         _add_style_pairs(tm, style, style_pairs)
     _add_objective(tm, style, style_weight, weights)
@@ -245,10 +238,62 @@ def build_model(
     if fixed_search:
         symmetric = any(isinstance(c, Symmetry) for c in constraints)
         _add_search(tm, radial=symmetric and search_order != "bottom")
-    log.info(
-        "model: %d placements, %d constraints, %d style pairs, objective %s",
-        tm.n_t, len(tm.model.proto.constraints), len(tm.pair_left), tm.objective_terms,
-    )
+    log.info("model: %d placements, %d constraints, %d style pairs, objective %s", tm.n_t,
+             len(tm.model.proto.constraints), len(tm.pair_left), tm.objective_terms)
+    return tm
+
+
+def _default_constraints(pl: Placements,
+                         sym_pairs: "tuple[NDArray[np.int64], NDArray[np.int64]] | None",
+                         enforce: Sequence[int], forbid: Sequence[int],
+                         bans: Sequence[NDArray[np.int64]], twice_area: "tuple[int, int] | None",
+                         edge_matching: bool, point_rows: bool) -> Sequence[Constraint]:
+    """The registry's constraints that :func:`build_model`'s keywords ask for, in row order.
+
+    Parameters
+    ----------
+    pl : Placements
+        The candidate placements.
+    sym_pairs, enforce, forbid, bans, twice_area, edge_matching, point_rows
+        As in :func:`build_model`.
+
+    Returns
+    -------
+    sequence of Constraint
+        From :func:`~checker_cad.tiling.constraints.constraints_for`.
+    """
+    return constraints_for(ConstraintInput(
+        pl, sym_images=_images(sym_pairs, pl.n_placements),
+        enforce=np.asarray(enforce, dtype=np.int64), forbid=np.asarray(forbid, dtype=np.int64),
+        bans=tuple(np.asarray(S, dtype=np.int64) for S in bans), twice_area=twice_area,
+        edge_matching=edge_matching, point_rows=point_rows))
+
+
+def _covered_model(pl: Placements, constraints: Sequence[Constraint]) -> TilingModel:
+    """A new model with the exact-cover rows and then each constraint's rows.
+
+    Parameters
+    ----------
+    pl : Placements
+        The candidate placements (one boolean ``T_i`` each).
+    constraints : sequence of Constraint
+        Added in order after the cover.
+
+    Returns
+    -------
+    TilingModel
+        ``pair_start`` set to the first variable after them (the style pairs come next).
+
+    Raises
+    ------
+    TilingInfeasibleError
+        A slice inside the domain has no placement at all.
+    """
+    tm = _new_model(pl)
+    _add_cover(tm)
+    for c in constraints:
+        c.add_to(tm)
+    tm.pair_start = tm.n_vars
     return tm
 
 
