@@ -449,6 +449,53 @@ def fit_outline(
         Unreadable outline, both ``size`` and ``edge_length`` given, no exactly closing walk
         in the search corridor, or an approximation that touches itself (give a larger size).
     """
+    P, perim, scale = _read_scaled(source, size, edge_length)
+    origin = P[0].copy()
+    t0 = time.perf_counter()
+    n_edges = perim * scale / 2.0
+    (b, H, mean, bal), scale, why = _fit_screened(P, origin, scale, n_edges, source, corner_deg,
+                                                    balanced, holes, spread, tileable)
+    if why is not None:
+        log.warning("outline: no nearby size gives a tileable area (%s); the tiler will refuse it", why)
+    msg = (f"{b.n_edges} half-edges{f' and {len(b.holes)} holes' if b.holes else ''}, "
+           f"Hausdorff distance {H / 2:.3f} edges ({H / scale:.4g} outline units)")
+    if balanced and not bal:
+        msg += ("; no balanced approximation (the outline has no opposite sides, like a "
+                "triangle): a tiling will need triangles")
+        log.warning("outline: %s", msg)
+    log.info("outline: %s", msg)
+    return OutlineResult(b, scale, origin, H / scale, H / 2.0, mean / 2.0, b.n_edges,
+                         time.perf_counter() - t0, True, msg, b.is_balanced())
+
+
+def _read_scaled(source: Any, size: int | None,
+                 edge_length: float | None) -> tuple[NDArray[np.float64], float, float]:
+    """Read the outline counter-clockwise and choose the scale from ``size`` or ``edge_length``.
+
+    Parameters
+    ----------
+    source : array_like, path or CAD face/wire
+        As in :func:`fit_outline`.
+    size : int, optional
+        Target number of half-edges (64 when neither is given).
+    edge_length : float, optional
+        One lattice edge in outline units.
+
+    Returns
+    -------
+    P : (k, 2) float64
+        The outline, counter-clockwise.
+    perim : float
+        Its perimeter.
+    scale : float
+        Outline units to half lattice edges.
+
+    Raises
+    ------
+    BoundaryError
+        Both ``size`` and ``edge_length``, a non-positive ``edge_length``, ``size < 3``, a
+        zero-area outline, or more than 10000 edges.
+    """
     if size is not None and edge_length is not None:
         raise BoundaryError("give either size (number of edges) or edge_length, not both")
     P = read_outline(source)
@@ -466,24 +513,9 @@ def fit_outline(
         if n < 3:
             raise BoundaryError(f"size must be at least 3 edges, got {size}")
         scale = 2.0 * n / perim
-    origin = P[0].copy()
     if perim * scale > 20000:
         raise BoundaryError(f"outline would need about {perim * scale / 2:.0f} edges; use a smaller size")
-    t0 = time.perf_counter()
-    n_edges = perim * scale / 2.0
-    (b, H, mean, bal), scale, why = _fit_screened(P, origin, scale, n_edges, source, corner_deg,
-                                                    balanced, holes, spread, tileable)
-    if why is not None:
-        log.warning("outline: no nearby size gives a tileable area (%s); the tiler will refuse it", why)
-    msg = (f"{b.n_edges} half-edges{f' and {len(b.holes)} holes' if b.holes else ''}, "
-           f"Hausdorff distance {H / 2:.3f} edges ({H / scale:.4g} outline units)")
-    if balanced and not bal:
-        msg += ("; no balanced approximation (the outline has no opposite sides, like a "
-                "triangle): a tiling will need triangles")
-        log.warning("outline: %s", msg)
-    log.info("outline: %s", msg)
-    return OutlineResult(b, scale, origin, H / scale, H / 2.0, mean / 2.0, b.n_edges,
-                         time.perf_counter() - t0, True, msg, b.is_balanced())
+    return P, perim, scale
 
 
 #: refits of :func:`fit_outline` when the exact area rules a tiling out: (edges added to the
