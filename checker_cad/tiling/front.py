@@ -320,19 +320,9 @@ def front_tiling(
     sp = params or SweepParams()
     off = off if off is not None else np.zeros(0, np.int64)
     if sp.greedy:
-        from checker_cad.tiling._front_greedy import GreedyCover
-
-        G = GreedyCover(pl, off, seed)
-        # a quarter of the time at most: on curved outlines the sweep needs the rest
-        done, ids = G.run(t0 + 0.25 * (deadline - t0), pl.n_points // 40 + 20)
-        fs.greedy_tiles = int(len(ids))
-        if done:
-            fs.seconds = time.perf_counter() - t0
-            fs.triangles = int(pl.is_triangle[ids].sum())
-            log.info("first tiling: greedy, %d tiles, %d triangles, %.2f s", len(ids), fs.triangles,
-                     fs.seconds)
+        ids = _greedy_first(pl, off, seed, t0, deadline, fs)
+        if ids is not None:
             return ids, fs
-        log.info("first tiling: the greedy cover stalled after %d tiles; sweeping", len(ids))
     S = _Sweep(pl, off, seed, sp)
     scale, fails, hold = 1.0, 0, -np.inf
     y_top = float(S.row_y[S.need].max()) if S.need.any() else 0.0
@@ -365,6 +355,67 @@ def front_tiling(
         freed = S.free_above(y_lo - sp.back * 1.6 ** (fails - 1))
         log.debug("window at y %.0f: %s (%d candidates), freed %d tiles, scale %.2f",
                   y_lo, status, n_cand, freed, scale)
+    return _swept(pl, S, fs, t0)
+
+
+def _greedy_first(pl: Placements, off: NDArray[np.int64], seed: int, t0: float, deadline: float,
+                  fs: FrontStats) -> NDArray[np.int64] | None:
+    """Try the greedy cover first, in at most a quarter of the time left.
+
+    Parameters
+    ----------
+    pl : Placements
+        P^2 placements.
+    off : (k,) int64
+        Placements that must not be used.
+    seed : int
+        The cover's seed.
+    t0, deadline : float
+        ``time.perf_counter()`` at the start and at the deadline.
+    fs : FrontStats
+        Updated: ``greedy_tiles``, and ``seconds`` / ``triangles`` on success.
+
+    Returns
+    -------
+    (t,) int64 or None
+        A complete tiling's placement ids, None when the cover stalled (sweep then).
+    """
+    from checker_cad.tiling._front_greedy import GreedyCover
+
+    G = GreedyCover(pl, off, seed)
+    # a quarter of the time at most: on curved outlines the sweep needs the rest
+    done, ids = G.run(t0 + 0.25 * (deadline - t0), pl.n_points // 40 + 20)
+    fs.greedy_tiles = int(len(ids))
+    if done:
+        fs.seconds = time.perf_counter() - t0
+        fs.triangles = int(pl.is_triangle[ids].sum())
+        log.info("first tiling: greedy, %d tiles, %d triangles, %.2f s", len(ids), fs.triangles,
+                 fs.seconds)
+        return ids
+    log.info("first tiling: the greedy cover stalled after %d tiles; sweeping", len(ids))
+    return None
+
+
+def _swept(pl: Placements, S: "_Sweep", fs: FrontStats,
+           t0: float) -> tuple[NDArray[np.int64] | None, FrontStats]:
+    """The sweep's outcome: its committed tiles, or None with ``fs.reason``.
+
+    Parameters
+    ----------
+    pl : Placements
+        The placements swept.
+    S : _Sweep
+        The finished sweep.
+    fs : FrontStats
+        Its statistics; ``seconds`` and ``triangles`` are set here.
+    t0 : float
+        ``time.perf_counter()`` at the start of :func:`front_tiling`.
+
+    Returns
+    -------
+    chosen : (t,) int64 or None
+    stats : FrontStats
+    """
     fs.seconds = time.perf_counter() - t0
     if fs.reason:
         log.info("first tiling: none (%s) after %d windows, %.2f s", fs.reason, fs.windows, fs.seconds)
