@@ -165,17 +165,45 @@ def remesh(
         method = ("principal" if planar else "uv-grid") if len(faces) == 1 else "gmsh"
     mesh, info, h, method = _one_face_mesh(shape, faces, method, auto, edge_length, n_faces)
     if method == "gmsh":
-        from checker_cad.adapters.gmsh_quad import gmsh_quad_mesh
-
-        gkw = {} if gmsh_attempts is None else {"attempts": tuple(gmsh_attempts)}
-        mesh, gi = gmsh_quad_mesh(shape, edge_length=edge_length, n_faces=n_faces, closed=closed, **gkw)
-        info, h = {**info, **gi.to_dict()}, gi.edge_length
+        mesh, info, h = _gmsh_mesh(shape, edge_length, n_faces, closed, gmsh_attempts, info)
     if mesh is None:
         raise CadInputError(f"unknown meshing method {method!r}: use auto, uv-grid or gmsh for CAD input")
     # the split route's patches (cut edges unshared): control vertices on a cut stay on it
     proj = BrepProjector(info.pop(PATCHES_KEY, shape))
     mesh = _orient_like(mesh, proj)
     return ControlMesh(mesh, method, float(h), info, proj, shape, diag, time.perf_counter() - t0)
+
+
+def _gmsh_mesh(shape: Any, edge_length: float | None, n_faces: int | None, closed: bool | None,
+               gmsh_attempts: Any, info: dict[str, Any]) -> tuple[Any, dict[str, Any], float]:
+    """Mesh ``shape`` with gmsh, adding its record to the fallbacks' ``info``.
+
+    Parameters
+    ----------
+    shape : OCP shape
+        The CAD input.
+    edge_length, n_faces : float or int, optional
+        Target density, as in :func:`remesh`.
+    closed : bool, optional
+        Require a closed result.
+    gmsh_attempts : sequence of str, optional
+        gmsh fallback order (None: gmsh's default).
+    info : dict
+        What earlier routes recorded (their fallback reasons).
+
+    Returns
+    -------
+    mesh : QuadMesh
+    info : dict
+        ``info`` updated with :meth:`GmshInfo.to_dict`.
+    h : float
+        The edge length gmsh targeted.
+    """
+    from checker_cad.adapters.gmsh_quad import gmsh_quad_mesh
+
+    gkw = {} if gmsh_attempts is None else {"attempts": tuple(gmsh_attempts)}
+    mesh, gi = gmsh_quad_mesh(shape, edge_length=edge_length, n_faces=n_faces, closed=closed, **gkw)
+    return mesh, {**info, **gi.to_dict()}, gi.edge_length
 
 
 def _remesh_mesh_input(src: Any, edge_length: float | None, n_faces: int | None, method: str,
