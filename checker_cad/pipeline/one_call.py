@@ -84,25 +84,21 @@ def checkerboard(
         so that no quad or panel straddles a sharp edge; a smooth shape is one region.
     """
     from checker_cad.deadline import stage
-    from checker_cad.pipeline.regions import checkerboard_regions, split_regions
+    from checker_cad.pipeline.regions import split_regions
 
     t0 = time.perf_counter()
     check_ratios(ratio)
     optimizer_kwargs["callback"] = _until_deadline(optimizer_kwargs.get("callback"))
     stage("read input")
     settings = _settings(shape_or_path, planar, lam, tolerance, max_aspect, optimizer_kwargs)
-    fold = settings["fold_boundary"]
     regions = split_regions(shape_or_path, method)
     if regions is not None:
-        res = checkerboard_regions(
-            shape_or_path, regions, edge_length=edge_length, n_faces=n_faces, method=method,
-            closed=closed, max_faces=max_faces, lam=lam, thickness=thickness, planar=planar,
-            ratio=ratio, close=close, fix_boundary=fix_boundary, max_iter=max_iter,
-            tolerance=tolerance, **optimizer_kwargs,
+        return _by_regions(
+            shape_or_path, regions, settings, edge_length=edge_length, n_faces=n_faces,
+            method=method, closed=closed, max_faces=max_faces, lam=lam, thickness=thickness,
+            planar=planar, ratio=ratio, close=close, fix_boundary=fix_boundary,
+            max_iter=max_iter, tolerance=tolerance, **optimizer_kwargs,
         )
-        if planar and fold:
-            return _fold_regions(res, settings)
-        return dataclasses.replace(res, settings=settings)
     stage("remesh and optimise")
     control, opt = remesh_and_optimise(
         shape_or_path, edge_length=edge_length, n_faces=n_faces, method=method, closed=closed,
@@ -112,6 +108,35 @@ def checkerboard(
     res = _pattern_and_panels(control, opt, lam, thickness, settings, t0)
     log.info("%s", res.summary())
     return res
+
+
+def _by_regions(shape_or_path: Any, regions: Any, settings: dict[str, Any], **kwargs: Any) -> Any:
+    """:func:`checkerboard` on a shape with sharp edges, one smooth region at a time.
+
+    Parameters
+    ----------
+    shape_or_path : CAD object or path
+        The input.
+    regions : list
+        Its smooth regions, from :func:`~checker_cad.pipeline.regions.split_regions`.
+    settings : dict
+        The call's settings (:func:`_settings`); with ``planar`` and ``fold_boundary`` the
+        merged pattern's boundary is folded (:func:`_fold_regions`).
+    **kwargs
+        :func:`~checker_cad.pipeline.regions.checkerboard_regions`'s keywords (``planar``
+        among them).
+
+    Returns
+    -------
+    RegionsResult
+        Carrying ``settings``.
+    """
+    from checker_cad.pipeline.regions import checkerboard_regions
+
+    res = checkerboard_regions(shape_or_path, regions, **kwargs)
+    if kwargs["planar"] and settings["fold_boundary"]:
+        return _fold_regions(res, settings)
+    return dataclasses.replace(res, settings=settings)
 
 
 def _settings(shape_or_path: Any, planar: Any, lam: float, tolerance: float | None,
