@@ -210,7 +210,39 @@ def optimise(
                 boundary=boundary, max_iter=max_iter, snap=snap)
     if not planar:
         return _optimise_core(control, tolerance=tolerance, **args, **optimizer_kwargs)
-    kw = dict(optimizer_kwargs)
+    return _optimise_planar(control, tolerance, free_shape, orthogonality_first, args,
+                            dict(optimizer_kwargs))
+
+
+def _optimise_planar(control: ControlMesh, tolerance: float | None, free_shape: bool,
+                     orthogonality_first: bool, args: dict[str, Any],
+                     kw: dict[str, Any]) -> OptimiseStage:
+    """:func:`optimise` with planar white faces: staged, held near the surface, polished.
+
+    Every white face is constrained (``planar_boundary`` and ``planar_ngons`` default to
+    True in ``kw``); a run that ends planar only by leaving the surface farther than
+    :data:`NEAR_SURFACE` without a tolerance is re-run held near it; then orthogonality is
+    polished unless ``orthogonality_first`` is False.
+
+    Parameters
+    ----------
+    control : ControlMesh
+        The control mesh and its projector.
+    tolerance : float or None
+        As in :func:`optimise` (ignored with ``free_shape``).
+    free_shape : bool
+        Let the mesh leave the surface as far as planarity needs.
+    orthogonality_first : bool
+        Polish orthogonality at the end.
+    args : dict
+        :func:`optimise`'s term and boundary arguments (``planar``, ``ratio``, ``close``, ...).
+    kw : dict
+        A copy of the optimizer keywords, updated here.
+
+    Returns
+    -------
+    OptimiseStage
+    """
     # --planar means every white panel is flat (issue 14): the boundary and n-gon ones too
     kw.setdefault("planar_boundary", True)
     kw.setdefault("planar_ngons", True)
