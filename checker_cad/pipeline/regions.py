@@ -312,9 +312,7 @@ def checkerboard_regions(
     from checker_cad.adapters.gmsh_quad import edge_length_for
     from checker_cad.adapters.inputs import load_input, require_closed, shape_area, shape_bbox
     from checker_cad.deadline import stage
-    from checker_cad.mesh import pattern_metrics
     from checker_cad.pipeline.optimising import check_tolerance
-    from checker_cad.pipeline.panels import timed_panels
 
     t0 = time.perf_counter()
     shape = load_input(shape_or_path)
@@ -331,17 +329,50 @@ def checkerboard_regions(
     check_tolerance(tolerance)
     done, kept, skipped = _run_planned(plan, method, lam, thickness, tolerance, diag_all,
                                        optimise_kwargs, t)
-    mesh = merge_meshes([r.mesh for r in done])
-    pattern = merge_patterns([r.pattern for r in done], [r.mesh for r in done])
-    normals = np.concatenate([r.normals for r in done])
-    metrics = pattern_metrics(pattern, mesh)
-    panels = timed_panels(pattern, normals, thickness, t)
+    mesh, pattern, normals, metrics, panels = _merged(done, thickness, t)
     t["total"] = time.perf_counter() - t0
     res = RegionsResult(done, mesh, pattern, metrics, normals, panels, thickness,
                         float(np.linalg.norm(hi - lo)), t, planned=kept, skipped=skipped,
                         plan=plan.to_dict(), total_area=float(area))
     log.info("%s", res.summary())
     return res
+
+
+def _merged(done: list[Any], thickness: float | None,
+            t: dict[str, float]) -> tuple[Any, Any, np.ndarray, dict[str, Any], Any]:
+    """Merge the panelled regions into one mesh and pattern, with its metrics and panels.
+
+    Parameters
+    ----------
+    done : list of CheckerboardResult
+        The regions' results (``mesh``, ``pattern``, ``normals``), in order.
+    thickness : float or None
+        Panel thickness (None: no panels).
+    t : dict of str to float
+        Stage timings, updated with the panels' time.
+
+    Returns
+    -------
+    mesh : QuadMesh
+        The merged control mesh.
+    pattern : Pattern
+        The merged pattern.
+    normals : (p, 3) float64
+        Surface normals at the pattern vertices.
+    metrics : dict
+        :func:`~checker_cad.mesh.pattern_metrics` of the merged pattern.
+    panels : list of Panel or None
+        From :func:`~checker_cad.pipeline.panels.timed_panels`.
+    """
+    from checker_cad.mesh import pattern_metrics
+    from checker_cad.pipeline.panels import timed_panels
+
+    mesh = merge_meshes([r.mesh for r in done])
+    pattern = merge_patterns([r.pattern for r in done], [r.mesh for r in done])
+    normals = np.concatenate([r.normals for r in done])
+    metrics = pattern_metrics(pattern, mesh)
+    panels = timed_panels(pattern, normals, thickness, t)
+    return mesh, pattern, normals, metrics, panels
 
 
 def _units(shape_or_path: Any) -> str:
