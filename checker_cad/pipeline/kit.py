@@ -10,6 +10,7 @@ of the thinnest black panel wide (:class:`KitOutcome`).
 from __future__ import annotations
 
 import logging
+import time
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Mapping
@@ -426,32 +427,24 @@ def kit_from_pattern(pattern_path: str | Path, out: str | Path, *, thickness: fl
         A panel that cannot be made solid (named), a locked or unwritable folder; the
         previous kit is left as it was.
     """
-    import time
-
-    from checker_cad.fabrication.exporters import KIT_KEYS, file_names
-    from checker_cad.fabrication.kit import _check_values, write_kit
-    from checker_cad.io import check_output_folder, write_pattern_json
+    from checker_cad.fabrication.kit import write_kit
+    from checker_cad.io import write_pattern_json
     from checker_cad.pipeline.folders import finish_run, run_folder, run_id
 
     t0 = time.perf_counter() if started is None else float(started)
-    _check_values(thickness, gap, density)
-    budget = TimeBudget(_checked_limit(time_limit), t0)
-    check_output_folder(out, file_names("pattern", *KIT_KEYS, "report"))  # a folder in the way
-    _check_file_size(Path(pattern_path))
-    options = kit_options(options)
-    pattern, normals, flat, rest = read_kit_pattern(pattern_path)
-    options = _kit_budget(pattern, max_quads, budget, options)
+    budget, options, (pattern, normals, flat, rest) = _preflight(
+        pattern_path, out, thickness, gap, density, options, max_quads, time_limit, t0)
     units = units or str(rest.get("units") or "model")
     rid = run_id("kit", [pattern_path], thickness=thickness, gap=gap, density=density,
                  units=units, options=options)
     with run_folder(Path(out), rid) as run:
         write_pattern_json(run.staging / "pattern.json", pattern, extra={"units": units})
         kit = write_kit(run, pattern, normals, thickness, rest.get("metrics"), gap=gap,
-                        units=units, preview="preview" not in budget.skipped,
-                        density=density, run_id=rid,
-                        options=options, title=f"checker-cad kit {Path(pattern_path).name}",
+                        units=units, preview="preview" not in budget.skipped, density=density,
+                        run_id=rid, options=options,
+                        title=f"checker-cad kit {Path(pattern_path).name}",
                         extra={"source": str(pattern_path), "planar_input": flat,
-               **({"skipped": dict(budget.skipped)} if budget.skipped else {})},
+                               **({"skipped": dict(budget.skipped)} if budget.skipped else {})},
                         extra_files={"pattern": "pattern.json"}, progress=progress)
         timings = {**kit.timings, "total": time.perf_counter() - t0}
         report = KitReport(str(pattern_path), Path(out), kit, units, flat, timings, {},
@@ -485,6 +478,49 @@ def kit_seconds(n_panels: int) -> tuple[float, float]:
 #: bytes of the parsed pattern per byte of its JSON text (Python lists of floats and ints,
 #: then numpy arrays): measured 6-7 on a 20k-quad pattern.json, rounded up
 JSON_BYTES_PER_BYTE = 10
+
+
+def _preflight(pattern_path: str | Path, out: str | Path, thickness: float, gap: float | None,
+               density: float | None, options: dict[str, Any] | None, max_quads: int | None,
+               time_limit: float | None,
+               t0: float) -> tuple[TimeBudget, dict[str, Any] | None, tuple[Any, ...]]:
+    """:func:`kit_from_pattern`'s checks before any work, and the pattern read.
+
+    The values, the output folder, the file's size, then (once read) the pattern's size, memory
+    and time against ``max_quads`` and the time limit, in that order.
+
+    Parameters
+    ----------
+    pattern_path, out, thickness, gap, density, options, max_quads, time_limit
+        As in :func:`kit_from_pattern`.
+    t0 : float
+        ``time.perf_counter()`` when the command started.
+
+    Returns
+    -------
+    budget : TimeBudget
+        The command's time budget (``skipped`` names what will not fit).
+    options : dict
+        The kit options, defaults filled in (previews off when only they do not fit).
+    read : tuple
+        :func:`read_kit_pattern`'s ``(pattern, normals, flat, rest)``.
+
+    Raises
+    ------
+    MeshFormatError, OutputPathError, TooDenseError, ParameterError
+        As in :func:`kit_from_pattern`.
+    """
+    from checker_cad.fabrication.exporters import KIT_KEYS, file_names
+    from checker_cad.fabrication.kit import _check_values
+    from checker_cad.io import check_output_folder
+
+    _check_values(thickness, gap, density)
+    budget = TimeBudget(_checked_limit(time_limit), t0)
+    check_output_folder(out, file_names("pattern", *KIT_KEYS, "report"))  # a folder in the way
+    _check_file_size(Path(pattern_path))
+    options = kit_options(options)
+    read = read_kit_pattern(pattern_path)
+    return budget, _kit_budget(read[0], max_quads, budget, options), read
 
 
 def _checked_limit(time_limit: float | None) -> float | None:
