@@ -434,23 +434,8 @@ def optimize_mesh(mesh_path: str | Path, out: str | Path, *,
     rid = run_id("optimize", [path], **{k: getattr(opts, k) for k in opts.__dataclass_fields__
                                         if k != "max_quads"})  # a guard, not a result's input
     with run_folder(out, rid) as run:  # the lock is held for the whole run
-        kwargs = opts.solver_kwargs(ratios, fixed)
-        # planar: the ladder on the interior white faces, the others from its result
-        # (:func:`~checker_cad.pipeline.planar_mesh.finish_planar`)
-        inner = ({**kwargs, "planar_boundary": False, "planar_ngons": False} if opts.planar
-                 else kwargs)
-        attempts = _Budgeted(mesh, inner, budget, progress)
-        attempts.step_s = _STEP_PER_READ * read_s
-        outcome = run_ladder(attempts, opts.first_rung, auto=opts.reference == "auto",
-                             decay_given=opts.decay is not None,
-                             close_given=opts.close is not None,
-                             max_iter_given=opts.max_iter is not None)
-        priorities = None
-        if opts.planar:
-            from checker_cad.pipeline.planar_mesh import finish_planar
-
-            outcome, priorities = finish_planar(outcome, attempts, kwargs,
-                                                free_shape=opts.free_shape)
+        outcome, priorities, attempts = _optimised(mesh, opts, ratios, fixed, budget, progress,
+                                                   read_s)
         result = outcome.result
         opt_mesh = result.mesh if result.mesh is not None else mesh.copy(V=result.V)
         pattern = checkerboard_pattern(opt_mesh, lam=opts.lam)
@@ -462,6 +447,56 @@ def optimize_mesh(mesh_path: str | Path, out: str | Path, *,
                  **({"preview": "preview.png"} if report.preview else {})}
         finish_run(run, report, files=files, rid=rid)
     return report
+
+
+def _optimised(mesh: Any, opts: MeshOptions, ratios: Any, fixed: Any, budget: float | None,
+               progress: ProgressLike | None,
+               read_s: float) -> tuple[LadderOutcome, dict[str, Any] | None, "_Budgeted"]:
+    """Run the retry ladder on the read mesh, then (planar) the remaining white faces.
+
+    With ``planar`` the ladder constrains the interior white faces only; the boundary and
+    n-gon ones are added from its result
+    (:func:`~checker_cad.pipeline.planar_mesh.finish_planar`).
+
+    Parameters
+    ----------
+    mesh : QuadMesh
+        The input mesh.
+    opts : MeshOptions
+        The command's options.
+    ratios, fixed : array or None
+        Parsed ``ratios`` and ``fix`` (:func:`parse_ratios`, :func:`parse_fix`).
+    budget : float or None
+        Solver seconds (:func:`_solver_budget`).
+    progress : ProgressLike, optional
+        One task per attempt.
+    read_s : float
+        Seconds the read took (sets the per-step time estimate).
+
+    Returns
+    -------
+    outcome : LadderOutcome
+    priorities : dict or None
+        The planar run's priorities (None without ``planar``).
+    attempts : _Budgeted
+        The attempts made (for their elapsed time).
+    """
+    kwargs = opts.solver_kwargs(ratios, fixed)
+    inner = ({**kwargs, "planar_boundary": False, "planar_ngons": False} if opts.planar
+             else kwargs)
+    attempts = _Budgeted(mesh, inner, budget, progress)
+    attempts.step_s = _STEP_PER_READ * read_s
+    outcome = run_ladder(attempts, opts.first_rung, auto=opts.reference == "auto",
+                         decay_given=opts.decay is not None,
+                         close_given=opts.close is not None,
+                         max_iter_given=opts.max_iter is not None)
+    priorities = None
+    if opts.planar:
+        from checker_cad.pipeline.planar_mesh import finish_planar
+
+        outcome, priorities = finish_planar(outcome, attempts, kwargs,
+                                            free_shape=opts.free_shape)
+    return outcome, priorities, attempts
 
 
 def count_obj_faces(path: str | Path) -> int:
