@@ -375,6 +375,22 @@ def _kit(report: PanelizeReport, out: Any, *, gap: float | None, source: str | N
                                    options=options)
 
 
+def _kit_fits(result: Any, time_limit: float | None, t0: float) -> str | None:
+    """None when the kit (its estimate, :func:`~checker_cad.pipeline.kit.kit_seconds`, previews
+    included) fits in what is left of ``time_limit``; else the stage the run stops at."""
+    if time_limit is None:
+        return None
+    from checker_cad.pipeline.kit import kit_seconds
+
+    n_panels = len(result.pattern.black) + len(result.pattern.white)
+    kit_s, preview_s = kit_seconds(n_panels)
+    left = float(time_limit) - (time.perf_counter() - t0)
+    if kit_s + preview_s <= left:
+        return None
+    return (f"kit (not started: {n_panels:,} panels take about {kit_s + preview_s:.0f} s, "
+            f"{max(left, 0.0):.0f} s were left)")
+
+
 def panelize(input_path: str | Path, out: str | Path, *, thickness: float | None = None,
              gap: float | None = None, density: float | None = None, max_iter: int = 200,
              kit_options: Mapping[str, Any] | None = None,
@@ -463,6 +479,10 @@ def panelize(input_path: str | Path, out: str | Path, *, thickness: float | None
             return write_time_limited(run, input_path, current_stage(), float(time_limit or 0),
                                       time.perf_counter() - t0, result)
         result = dataclasses.replace(result, thickness=thickness)
+        kit_stage = _kit_fits(result, time_limit, t0)
+        if kit_stage is not None:  # the kit's estimate does not fit in what is left
+            return write_time_limited(run, input_path, kit_stage, float(time_limit or 0),
+                                      time.perf_counter() - t0, result)
         n_runs = max_iter * len(getattr(result, "regions", None) or [None])
         bar.update(task, completed=1, info=result.control_summary())
         bar.update(otask, completed=n_runs, total=n_runs, info=result.message[:60])

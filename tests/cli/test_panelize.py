@@ -347,3 +347,20 @@ def test_fold_boundary_cuts_the_curved_boundary_panels_as_flat_triangles(facade_
         vols.append(props.Mass())
         exp.Next()
     assert len(vols) == len(manifest["panels"]) and min(vols) > 0
+
+
+def test_time_limit_that_cannot_hold_the_kit_stops_before_it(facade_step, tmp_path, monkeypatch):
+    """--time-limit bounds the kit stage too: when the kit's estimate does not fit in what is
+    left, the run stops before it (exit 1) with a report naming the kit stage and a preview of
+    the pattern, and no kit file. (The estimate is made huge here: no wall-clock in the test.)"""
+    import checker_cad.pipeline.kit as kit_mod
+
+    monkeypatch.setattr(kit_mod, "kit_seconds", lambda n: (1e6, 1.0))
+    out = tmp_path / "out"
+    code = main(["panelize", str(facade_step), "--edge-length", "600", "--max-iter", "20",
+                 "--time-limit", "600", "--out", str(out), "--no-progress"])
+    assert code == 1
+    report = json.loads((out / "report.json").read_text())
+    assert report["status"] == "time limit" and report["stage"].startswith("kit (not started")
+    assert not (out / "kit.step").exists() and (out / "preview.png").is_file()
+    assert sorted(p.name for p in out.iterdir()) == report["files"]
