@@ -124,13 +124,15 @@ def aspect_section(pattern: Any, max_aspect: float = DEFAULT_MAX_ASPECT) -> dict
     }
 
 
-def aspect_failure(aspect: dict[str, Any], planar: bool) -> str | None:
-    """The warning that fails a planar run with black rectangles over the limit, else None."""
+def aspect_failure(aspect: dict[str, Any], planar: bool, method: str | None = None) -> str | None:
+    """The warning that fails a planar run with black rectangles over the limit, else None
+    (``method``: the remesher used, which the advice then does not suggest again)."""
     if not planar or not aspect.get("n_over"):
         return None
     ids = aspect["panels_over"]
     shown = ", ".join(str(i) for i in ids[:20]) + (", ..." if len(ids) > 20 else "")
     return (f"{aspect['n_over']} black rectangle(s) are longer than {aspect['max_allowed']:g} x their "
             f"width (up to {aspect['max']:.3g}): slivers are not panels a fabricator wants; black "
-            f"panel ids {shown}. Try a finer --edge-length, the principal remesher "
-            "(--remesher principal), or raise --max-aspect")
+            f"panel ids {shown}. Try a finer --edge-length, "
+            + ("" if method == "principal" else "the principal remesher (--remesher principal), ")
+            + "or raise --max-aspect")

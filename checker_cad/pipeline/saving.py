@@ -107,7 +107,9 @@ class PanelizeReport:
                 f"input surface (more than {MAX_DRIFT_REL:.0%}): the panels do not follow the "
                 "design. Sharp edges and closed solids are the usual cause: try a finer "
                 "--edge-length, or panelize the faces of the solid separately")
-        sliver = aspect_failure(self.aspect, bool(self.settings.get("planar")))
+        control = getattr(self.result, "control", None)
+        sliver = aspect_failure(self.aspect, bool(self.settings.get("planar")),
+                                getattr(control, "method", None))
         if sliver:
             out.append(sliver)
         flat = self.flatness

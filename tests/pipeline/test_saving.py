@@ -66,3 +66,13 @@ def test_panelize_refuses_a_locked_folder_before_any_work(tmp_path, monkeypatch)
     monkeypatch.setattr(one_call, "checkerboard", lambda *a, **k: pytest.fail("work was done"))
     with pytest.raises(OutputLockedError, match="another checker-cad run"):
         panelize(src, out)
+
+
+def test_sliver_advice_does_not_repeat_the_remesher_in_use():
+    """The aspect warning suggests the principal remesher only to a run that did not use it."""
+    from checker_cad.pipeline.quality import aspect_failure
+
+    aspect = {"n_over": 2, "panels_over": [1, 2], "max_allowed": 4.0, "max": 9.0}
+    assert "--remesher principal" not in aspect_failure(aspect, True, "principal")
+    assert "--remesher principal" in aspect_failure(aspect, True, "uv-grid")
+    assert aspect_failure(aspect, False, "uv-grid") is None
