@@ -439,10 +439,9 @@ def kit_from_pattern(pattern_path: str | Path, out: str | Path, *, thickness: fl
                  units=units, options=options)
     with run_folder(Path(out), rid) as run:
         write_pattern_json(run.staging / "pattern.json", pattern, extra={"units": units})
-        kit = write_kit(run, pattern, normals, thickness, rest.get("metrics"), gap=gap,
-                        units=units, preview="preview" not in budget.skipped, density=density,
-                        run_id=rid, options=options,
-                        title=f"checker-cad kit {Path(pattern_path).name}",
+        kit = write_kit(run, pattern, normals, thickness, rest.get("metrics"), gap=gap, units=units,
+                        preview="preview" not in budget.skipped, density=density, run_id=rid,
+                        options=options, title=f"checker-cad kit {Path(pattern_path).name}",
                         extra={"source": str(pattern_path), "planar_input": flat,
                                **({"skipped": dict(budget.skipped)} if budget.skipped else {})},
                         extra_files={"pattern": "pattern.json"}, progress=progress)

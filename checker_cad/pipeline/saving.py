@@ -441,28 +441,16 @@ def panelize(input_path: str | Path, out: str | Path, *, thickness: float | None
     ParameterError
         ``thickness`` or ``gap`` not > 0 (before any work).
     """
-    from checker_cad.errors import CadInputError
-    from checker_cad.pipeline.folders import make_folder, run_folder
+    from checker_cad.pipeline.folders import run_folder
     from checker_cad.pipeline.one_call import checkerboard
 
     input_path, out = Path(input_path), Path(out)
-    if not input_path.is_file():
-        raise CadInputError(f"input file not found: {input_path}")
-    make_folder(out, CadInputError, PANELIZE_FILES)
-    _check_kit_values(thickness, gap, density)
-    _kit_options(kit_options)  # a bad option is refused before any work
+    _check_panelize_input(input_path, out, thickness, gap, density, kit_options)
     bar = or_null(progress)
-    task = bar.add_task("remesh", total=1, info=str(input_path.name))
-    otask = bar.add_task("optimise", total=max_iter, info="")
-
-    def callback(info: Any) -> None:
-        cos = info.figures.get("max_abs_cos")
-        bar.update(otask, advance=1, info="" if cos is None else f"max |cos| {cos:.2e}")
-
+    task, otask, callback = _progress_tasks(bar, input_path.name, max_iter)
     from checker_cad.deadline import current_stage, expired
     from checker_cad.deadline import time_limit as limit_time
     from checker_cad.errors import ParameterError, TimeLimitReachedError
-    from checker_cad.pipeline.time_limited import write_time_limited
 
     if time_limit is not None and not time_limit > 0:
         raise ParameterError(f"time_limit must be > 0 seconds, got {time_limit!r}")
@@ -475,18 +463,124 @@ def panelize(input_path: str | Path, out: str | Path, *, thickness: float | None
             result = checkerboard(input_path, max_iter=max_iter, callback=callback,
                                   **checkerboard_kwargs)
         except TimeLimitReachedError as err:
-            return write_time_limited(run, input_path, err.stage or current_stage(),
-                                      float(time_limit or 0), time.perf_counter() - t0)
+            return _time_limited(run, input_path, err.stage or current_stage(), time_limit, t0)
         if expired():
-            return write_time_limited(run, input_path, current_stage(), float(time_limit or 0),
-                                      time.perf_counter() - t0, result)
+            return _time_limited(run, input_path, current_stage(), time_limit, t0, result)
         result = dataclasses.replace(result, thickness=thickness)
         kit_stage = _kit_fits(result, time_limit, t0)
         if kit_stage is not None:  # the kit's estimate does not fit in what is left
-            return write_time_limited(run, input_path, kit_stage, float(time_limit or 0),
-                                      time.perf_counter() - t0, result)
-        n_runs = max_iter * len(getattr(result, "regions", None) or [None])
-        bar.update(task, completed=1, info=result.control_summary())
-        bar.update(otask, completed=n_runs, total=n_runs, info=result.message[:60])
+            return _time_limited(run, input_path, kit_stage, time_limit, t0, result)
+        _progress_done(bar, task, otask, result, max_iter)
         return save(result, run, gap=gap, density=density, kit_options=kit_options,
                     progress=progress)
+
+
+def _check_panelize_input(input_path: Path, out: Path, thickness: float | None,
+                          gap: float | None, density: float | None,
+                          kit_options: Mapping[str, Any] | None) -> None:
+    """:func:`panelize`'s refusals before any work: the input file, the output folder, the
+    kit values and options.
+
+    Parameters
+    ----------
+    input_path : Path
+        The input file (must exist).
+    out : Path
+        The output folder (created when missing, refused when it cannot take the files).
+    thickness, gap, density : float, optional
+        The kit values (each > 0 when given).
+    kit_options : mapping, optional
+        The kit's fabrication options.
+
+    Raises
+    ------
+    CadInputError, OutputPathError, ParameterError
+        As in :func:`panelize`.
+    """
+    from checker_cad.errors import CadInputError
+    from checker_cad.pipeline.folders import make_folder
+
+    if not input_path.is_file():
+        raise CadInputError(f"input file not found: {input_path}")
+    make_folder(out, CadInputError, PANELIZE_FILES)
+    _check_kit_values(thickness, gap, density)
+    _kit_options(kit_options)  # a bad option is refused before any work
+
+
+def _progress_tasks(bar: Any, name: str, max_iter: int) -> tuple[Any, Any, Any]:
+    """:func:`panelize`'s "remesh" and "optimise" progress tasks and the optimizer callback.
+
+    Parameters
+    ----------
+    bar : progress bar
+        From :func:`~checker_cad.pipeline.progress.or_null`.
+    name : str
+        The input file's name (shown on the "remesh" task).
+    max_iter : int
+        The "optimise" task's total.
+
+    Returns
+    -------
+    task, otask : task ids
+        The "remesh" and "optimise" tasks.
+    callback : callable
+        ``callback(info)``: advances ``otask`` by one iteration, showing the iterate's
+        max |cos| when it has one.
+    """
+    task = bar.add_task("remesh", total=1, info=str(name))
+    otask = bar.add_task("optimise", total=max_iter, info="")
+
+    def callback(info: Any) -> None:
+        cos = info.figures.get("max_abs_cos")
+        bar.update(otask, advance=1, info="" if cos is None else f"max |cos| {cos:.2e}")
+
+    return task, otask, callback
+
+
+def _time_limited(run: Any, input_path: Path, stage: str, time_limit: float | None, t0: float,
+                  result: Any = None) -> Any:
+    """:func:`panelize`'s stop at the time limit: the report of the stage it reached.
+
+    Parameters
+    ----------
+    run : staging run
+        The locked output folder's run.
+    input_path : Path
+        The input file.
+    stage : str
+        The stage the run stops at.
+    time_limit : float or None
+        The limit in seconds.
+    t0 : float
+        ``time.perf_counter()`` when the run started.
+    result : CheckerboardResult or RegionsResult, optional
+        What was done before the stop.
+
+    Returns
+    -------
+    TimeLimitReport
+        From :func:`~checker_cad.pipeline.time_limited.write_time_limited`.
+    """
+    from checker_cad.pipeline.time_limited import write_time_limited
+
+    return write_time_limited(run, input_path, stage, float(time_limit or 0),
+                              time.perf_counter() - t0, result)
+
+
+def _progress_done(bar: Any, task: Any, otask: Any, result: Any, max_iter: int) -> None:
+    """Complete :func:`panelize`'s two tasks with the result's summary and message.
+
+    Parameters
+    ----------
+    bar : progress bar
+        The run's bar.
+    task, otask : task ids
+        The "remesh" and "optimise" tasks.
+    result : CheckerboardResult or RegionsResult
+        The finished run (``max_iter`` iterations per region at most).
+    max_iter : int
+        Iterations per optimiser run.
+    """
+    n_runs = max_iter * len(getattr(result, "regions", None) or [None])
+    bar.update(task, completed=1, info=result.control_summary())
+    bar.update(otask, completed=n_runs, total=n_runs, info=result.message[:60])
