@@ -281,27 +281,63 @@ def save(result: Any, out_dir: Any, *, title: str | None = None, kit: bool = Tru
             except ExportError as err:
                 # the pattern is there: its files, the preview and a report that says why
                 report.kit_error = str(err)
-        if report.kit is not None:
-            report.paths.update(report.kit.kit.paths)
-            timings = {k: v for k, v in result.timings.items() if k != "total"}
-            timings["kit"] = time.perf_counter() - t0
-            timings["total"] = float(result.timings.get("total", 0.0)) + timings["kit"]
-            report.timings = timings
-        else:
-            from checker_cad.render import render_preview
-
-            report.paths["preview"] = render_preview(
-                stage / "preview.png", result.pattern, control=result.mesh, title=title,
-                subtitle=_preview_subtitle(result))
-            files["preview"] = "preview.png"
+        _kit_paths_or_preview(report, stage, files, title, t0)
         report.written = _written(report.paths)
         out = finish_run(run, report, files=files, rid=rid)
+    _moved(report, out, stage)
+    return report
+
+
+def _kit_paths_or_preview(report: PanelizeReport, stage: Path, files: dict[str, str],
+                          title: str | None, t0: float) -> None:
+    """After the kit: its paths and timings into ``report``, or, without a kit, the preview.
+
+    Parameters
+    ----------
+    report : PanelizeReport
+        The report being written (``report.kit`` None when no kit was made or it failed).
+    stage : Path
+        The staging folder.
+    files : dict of str to str
+        The run's files by key; ``"preview"`` is added when the preview is rendered here.
+    title : str, optional
+        The preview's title.
+    t0 : float
+        ``time.perf_counter()`` when :func:`save` started (the kit's time).
+    """
+    result = report.result
+    if report.kit is not None:
+        report.paths.update(report.kit.kit.paths)
+        timings = {k: v for k, v in result.timings.items() if k != "total"}
+        timings["kit"] = time.perf_counter() - t0
+        timings["total"] = float(result.timings.get("total", 0.0)) + timings["kit"]
+        report.timings = timings
+    else:
+        from checker_cad.render import render_preview
+
+        report.paths["preview"] = render_preview(
+            stage / "preview.png", result.pattern, control=result.mesh, title=title,
+            subtitle=_preview_subtitle(result))
+        files["preview"] = "preview.png"
+
+
+def _moved(report: PanelizeReport, out: Path, stage: Path) -> None:
+    """Point ``report``'s paths (and its kit's) from the staging folder to ``out``.
+
+    Parameters
+    ----------
+    report : PanelizeReport
+        The finished run's report, updated in place.
+    out : Path
+        The output folder the staging folder became.
+    stage : Path
+        The staging folder the paths were written in.
+    """
     report.paths = {k: out / Path(p).relative_to(stage) for k, p in report.paths.items()}
     report.paths["report"] = out / "report.json"
     report.paths["manifest"] = out / "manifest.json"
     if report.kit is not None:
         report.kit = dataclasses.replace(report.kit, kit=report.kit.kit.moved(out))
-    return report
 
 
 def _preview_subtitle(result: Any) -> str:
