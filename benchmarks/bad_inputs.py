@@ -125,7 +125,9 @@ def cases() -> list[Case]:
     add("density", demo + ["--edge-length", "100", "--max-quads", "1000"])
     add("size", opt + ["--max-quads", "4"], g)
     add("size", kit + ["--max-quads", "1"], {"p.json": PATTERN2})
-    add("time limit", opt + ["--time-limit", "0.000001"], {"m.obj": grid_obj(40)})
+    # 40,000 quads: refused from the face count before reading, on any machine (a 1,600-quad
+    # grid fits in the 2 s slack of a fast machine: it then runs one step and exits 1)
+    add("time limit", opt + ["--time-limit", "0.000001"], {"m.obj": grid_obj(200)})
     # study and verify
     add("study spec", ["study", "{d}/missing.toml", "--out", "{o}"])
     add("study spec", ["study", "{d}/s.toml", "--out", "{o}"], {"s.toml": b"[base\n"})
