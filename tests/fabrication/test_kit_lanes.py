@@ -71,9 +71,21 @@ def test_a_failing_main_lane_stops_the_child_and_keeps_the_old_kit(tmp_path, mon
     def boom(self, path, ctx):
         raise ExportError("STEP writer failed")
 
+    def alive() -> set[int]:
+        """This process's live python children (e.g. a resource tracker an earlier test's
+        multiprocessing left behind is alive before and after, and does not count)."""
+        out = set()
+        for c in psutil.Process().children():
+            try:
+                if c.status() != psutil.STATUS_ZOMBIE and "python" in c.name():
+                    out.add(c.pid)
+            except psutil.NoSuchProcess:
+                pass
+        return out
+
     monkeypatch.setattr(StepExporter, "write", boom)
+    earlier = alive()
     with pytest.raises(ExportError, match="STEP writer failed"):
         _kit(tmp_path / "kit", True)
     assert folder_bytes(tmp_path / "kit") == before
-    assert not [c for c in psutil.Process().children() if c.status() != psutil.STATUS_ZOMBIE
-                and "python" in c.name()]  # the renderer child was killed and reaped
+    assert not alive() - earlier  # the renderer child was killed and reaped
