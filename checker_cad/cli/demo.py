@@ -13,8 +13,9 @@ from pathlib import Path
 from typing import Any
 
 from checker_cad.fabrication.exporters import KIT_KEYS, file_names
-from checker_cad.cli._args import add_kit_options, add_max_quads_option, \
-    add_time_limit_option, depth, kit_args, open_unit, positive_float, positive_int
+from checker_cad.cli._args import add_max_quads_option, add_time_limit_option, depth, \
+    open_unit, positive_float, positive_int
+from checker_cad.cli._kit_args import add_kit_options, kit_args
 
 __all__ = ["register", "run", "options_from_args", "DEMO_FILES"]
 

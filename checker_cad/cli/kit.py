@@ -11,8 +11,8 @@ import argparse
 from pathlib import Path
 from typing import Any
 
-from checker_cad.cli._args import add_kit_options, add_max_quads_option, \
-    add_time_limit_option, kit_args, positive_float
+from checker_cad.cli._args import add_max_quads_option, add_time_limit_option, positive_float
+from checker_cad.cli._kit_args import add_kit_options, kit_args
 from checker_cad.fabrication.exporters import KIT_KEYS, file_names
 
 __all__ = ["register", "run", "KIT_COMMAND_FILES"]

@@ -17,16 +17,15 @@ from typing import Any
 from checker_cad.fabrication.exporters import KIT_KEYS, file_names
 from checker_cad.cli._args import (
     add_guard_options,
-    add_kit_options,
     add_max_quads_option,
     aspect_ratio,
     bbox_fraction,
     guard_kwargs,
-    kit_args,
     open_unit,
     positive_float,
     positive_int,
 )
+from checker_cad.cli._kit_args import add_kit_options, kit_args
 
 __all__ = ["register", "run", "PANELIZE_FILES", "REMESHERS", "options_from_args"]
 

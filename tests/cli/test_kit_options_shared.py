@@ -16,7 +16,7 @@ pytest.importorskip("OCP")
 bd = pytest.importorskip("build123d")
 
 from checker_cad.cli import main  # noqa: E402
-from checker_cad.cli._args import KIT_FLAGS  # noqa: E402
+from checker_cad.cli._kit_args import KIT_FLAGS  # noqa: E402
 from tests.fabrication._kit_helpers import (  # noqa: E402
     occ_valid,
     occ_volume,
