@@ -42,3 +42,19 @@ def cube():
         dtype=np.int64,
     )
     return V, F
+
+
+def grid_obj(path, n: int = 3):
+    """An ``n x n`` quad grid on a gentle paraboloid written as OBJ text to ``path`` (returned):
+    the small valid input of the CLI's bad-input and limit tests."""
+    import numpy as np
+
+    x = np.linspace(0.0, 1.0, n + 1)
+    X, Y = np.meshgrid(x, x, indexing="ij")
+    V = np.c_[X.ravel(), Y.ravel(), 0.1 * (X.ravel() - 0.5) ** 2]
+    k = lambda i, j: i * (n + 1) + j  # noqa: E731
+    lines = [f"v {a!r} {b!r} {c!r}" for a, b, c in V.tolist()]
+    lines += [f"f {k(i, j) + 1} {k(i + 1, j) + 1} {k(i + 1, j + 1) + 1} {k(i, j + 1) + 1}"
+              for i in range(n) for j in range(n)]
+    path.write_text("\n".join(lines) + "\n")
+    return path

@@ -17,19 +17,12 @@ from checker_cad import limits
 from checker_cad.cli import main
 from checker_cad.errors import ParameterError, TargetError, TooDenseError
 from checker_cad.limits import MAX_STUDY_VARIANTS, RATIO_MAX, RATIO_MIN, SEED_MAX, STYLE_WEIGHT_MAX
+from tests.conftest import grid_obj as _grid_obj
 
 
 def grid_obj(path: Path, n: int = 4) -> Path:
-    """An n x n quad grid on a gentle paraboloid, written as OBJ text."""
-    x = np.linspace(0.0, 1.0, n + 1)
-    X, Y = np.meshgrid(x, x, indexing="ij")
-    V = np.c_[X.ravel(), Y.ravel(), 0.1 * (X.ravel() - 0.5) ** 2]
-    k = lambda i, j: i * (n + 1) + j
-    lines = [f"v {a!r} {b!r} {c!r}" for a, b, c in V.tolist()]
-    lines += [f"f {k(i, j) + 1} {k(i + 1, j) + 1} {k(i + 1, j + 1) + 1} {k(i, j + 1) + 1}"
-              for i in range(n) for j in range(n)]
-    path.write_text("\n".join(lines) + "\n")
-    return path
+    """:func:`tests.conftest.grid_obj` with this file's default size."""
+    return _grid_obj(path, n)
 
 
 def pattern_json(path: Path, n: int = 3) -> Path:

@@ -15,18 +15,12 @@ import pytest
 
 from checker_cad.cli import main
 from checker_cad.limits import RATIO_MAX, RATIO_MIN, STYLE_WEIGHT_MAX
+from tests.conftest import grid_obj as _grid_obj
 
 
 def grid_obj(path: Path, n: int = 3) -> Path:
-    x = np.linspace(0.0, 1.0, n + 1)
-    X, Y = np.meshgrid(x, x, indexing="ij")
-    V = np.c_[X.ravel(), Y.ravel(), 0.1 * (X.ravel() - 0.5) ** 2]
-    k = lambda i, j: i * (n + 1) + j
-    lines = [f"v {a!r} {b!r} {c!r}" for a, b, c in V.tolist()]
-    lines += [f"f {k(i, j) + 1} {k(i + 1, j) + 1} {k(i + 1, j + 1) + 1} {k(i, j + 1) + 1}"
-              for i in range(n) for j in range(n)]
-    path.write_text("\n".join(lines) + "\n")
-    return path
+    """:func:`tests.conftest.grid_obj` with this file's default size."""
+    return _grid_obj(path, n)
 
 
 def run(argv: list[str]) -> int:
