@@ -143,3 +143,21 @@ def test_the_built_in_terms_declare_their_keywords():
     # every figure with a tolerance is in the stopping test of a run that measures it
     for cls in TERMS.values():
         assert (cls.figure is None) == (cls.tolerance is None)
+
+
+def test_a_term_declared_without_build_or_figure_value_is_refused_at_definition():
+    """A registry term that cannot be built, or declares a figure it cannot measure, is a
+    TypeError when its class is defined, not a failure deep inside an optimisation."""
+    from checker_cad.solve.residuals.base import Term
+
+    with pytest.raises(TypeError, match="no build"):
+        class NoBuild(Term):  # noqa: F841
+            key = "no_build"
+    with pytest.raises(TypeError, match="no figure_value"):
+        class NoFigure(Term):  # noqa: F841
+            key = "no_figure"
+            figure = "max_nothing"
+
+            @classmethod
+            def build(cls, ctx, weight):
+                return []

@@ -207,6 +207,18 @@ class Term(abc.ABC):
     options: ClassVar[dict[str, Any]] = {}
     """Further keywords of ``optimize`` the term reads, with their defaults."""
 
+    def __init_subclass__(cls, **kwargs: Any) -> None:
+        """Refuse, when the class is defined, a registry term that cannot be built or measured:
+        a ``key`` without its own :meth:`build`, a ``figure`` without its own
+        :meth:`figure_value` (a ``TypeError``, like an abstract method left out)."""
+        super().__init_subclass__(**kwargs)
+        if cls.key and cls.build.__func__ is Term.build.__func__:
+            raise TypeError(f"term {cls.__name__} has the registry key {cls.key!r} but no "
+                            "build(ctx, weight) classmethod")
+        if cls.figure and cls.figure_value.__func__ is Term.figure_value.__func__:
+            raise TypeError(f"term {cls.__name__} declares the figure {cls.figure!r} but no "
+                            "figure_value(ctx, V) classmethod")
+
     @classmethod
     def resolve_weight(cls, weight: float | None, given: dict[str, Any]) -> float | None:
         """The weight when the default is context dependent (``given``: the raw keywords)."""
@@ -228,8 +240,11 @@ class Term(abc.ABC):
 
     @classmethod
     def build(cls, ctx: TermContext, weight: float) -> list["Term"]:
-        """The term instances (each gets ``weight``), in the order of the problem's rows."""
-        raise NotImplementedError(f"{cls.__name__} declares no build(ctx, weight)")
+        """The term instances (each gets ``weight``), in the order of the problem's rows.
+
+        Every class with a registry ``key`` overrides it (checked when the class is defined,
+        :meth:`__init_subclass__`); an unkeyed helper term builds nothing itself."""
+        return []
 
     @classmethod
     def figure_active(cls, ctx: TermContext, weight: float) -> bool:
@@ -238,8 +253,11 @@ class Term(abc.ABC):
 
     @classmethod
     def figure_value(cls, ctx: TermContext, V: np.ndarray) -> float:
-        """The figure at vertex positions ``V (n, 3)`` (scaled or input units)."""
-        raise NotImplementedError(f"{cls.__name__} declares a figure but no figure_value")
+        """The figure at vertex positions ``V (n, 3)`` (scaled or input units).
+
+        Every class that declares a ``figure`` overrides it (checked when the class is
+        defined); without a figure there is nothing to measure (nan)."""
+        return float("nan")
 
     @classmethod
     def report_figures(cls, ctx: TermContext, V_out: np.ndarray, Xs: np.ndarray
