@@ -204,9 +204,13 @@ def _first_tiling(run: _Run, bans, seed: int) -> NDArray[np.int64] | None:
     from checker_cad.tiling.front import front_tiling
 
     run.report("first tiling")
-    run.tried.append("the first tiling (greedy cover, then the window sweep)")
+    run.tried.append("the first tiling (depth-first cover, greedy cover, window sweep)")
     budget = run.deadline - 0.15 * run.params.time_limit  # keep time for the improvement
-    ids, fs = front_tiling(pl, deadline=budget, off=prob.forbid, seed=seed)
+    def lifts(ids: NDArray[np.int64]) -> bool:
+        # a P^2 cover of a domain with holes may lift with a hole moved by (2 - sqrt3) k
+        return not prob.boundary.holes or _lift_p2(pl, ids, prob.boundary) is not None
+
+    ids, fs = front_tiling(pl, deadline=budget, off=prob.forbid, seed=seed, accept=lifts)
     if fs.reason == "infeasible":
         raise TilingInfeasibleError(
             f"the domain ({len(prob.boundary.dirs)} boundary edges, {len(prob.boundary.holes)} "

@@ -47,6 +47,7 @@ from __future__ import annotations
 import logging
 import time
 from dataclasses import dataclass
+from typing import Callable
 
 import numpy as np
 from numpy.typing import NDArray
@@ -57,6 +58,10 @@ from checker_cad.tiling.placements import Placements
 __all__ = ["FrontStats", "SweepParams", "front_tiling"]
 
 log = logging.getLogger("checker_cad.tiling.front")
+
+#: depth-first nodes per second, measured low (loaded 2-core machine, 30k-350k placements):
+#: caps a window's node budget by the time left, since the compiled search has no clock
+_NODES_PER_SECOND = 10_000
 
 
 @dataclass
@@ -79,6 +84,12 @@ class FrontStats:
     reason : str
         ``""`` on success, ``"infeasible"`` (proven: the whole domain has no tiling) or
         ``"time limit"``.
+    dfs_runs : int
+        Runs of the depth-first cover of the whole domain (first stage).
+    dfs_windows : int
+        Windows the depth-first solver settled (the rest went to CP-SAT).
+    stage : str
+        Which stage found the tiling: ``"depth-first"``, ``"greedy"`` or ``"sweep"``.
     """
 
     greedy_tiles: int = 0
@@ -88,6 +99,9 @@ class FrontStats:
     seconds: float = 0.0
     triangles: int = 0
     reason: str = ""
+    dfs_runs: int = 0
+    dfs_windows: int = 0
+    stage: str = ""
 
 
 @dataclass(frozen=True)
@@ -105,6 +119,12 @@ class SweepParams:
         Height below a failed window whose committed tiles are freed (first failure).
     det_per_placement : float
         CP-SAT deterministic time per candidate placement of a window (plus 0.2).
+    dfs_per_placement : float
+        Node budget of the depth-first window solver per candidate placement (times the
+        attempt); CP-SAT gets the window when the budget is spent.
+    first_dfs : float
+        Share of the time given first to the depth-first cover of the whole domain with
+        local restarts (:func:`checker_cad.tiling.cover.dfs_tiling`), 0 to skip.
     greedy : bool
         First try the greedy cover of :mod:`checker_cad.tiling._front_greedy` (seconds on
         lattice-aligned domains, where the sweep needs more); the sweep runs when it stalls.
@@ -115,6 +135,8 @@ class SweepParams:
     back: float = 4.0
     det_per_placement: float = 2e-4
     greedy: bool = True
+    dfs_per_placement: float = 3.0
+    first_dfs: float = 0.2
 
 
 class _Sweep:
@@ -144,6 +166,13 @@ class _Sweep:
         self.committed = np.zeros(T, bool)
         self.covered = np.zeros(self.R, bool)
         self.alive = ~self.off
+        # the depth-first window solver: rows in scan order, squares first (random among equals)
+        sl = np.tile(np.arange(12), N)
+        self.row_rank = np.empty(self.R, np.int64)
+        self.row_rank[np.lexsort((sl, np.repeat(pl.points[:, 0], 12), self.row_y))] = np.arange(self.R)
+        self.pref = np.empty(T, np.int64)
+        self.pref[np.lexsort((np.random.default_rng(seed).random(T), pl.kind))] = np.arange(T)
+        self.dfs_solved = 0
 
     def refresh(self) -> None:
         """Covered rows and live placements from the committed tiles."""
@@ -182,6 +211,12 @@ class _Sweep:
         left = deadline - time.perf_counter()
         if left <= 0.02:
             return "UNKNOWN", None, len(cand)
+        status, sol = _dfs_window(cand, owner, rows, must, self.row_rank, self.pref,
+                                  budget=int(min(self.sp.dfs_per_placement * len(cand) * (1 + attempt),
+                                                 left * _NODES_PER_SECOND)))
+        if status != "UNKNOWN":
+            self.dfs_solved += 1
+            return status, None if sol is None else cand[sol], len(cand)
         status, sol = _solve_window(cand, owner, rows, must, pl.is_triangle[cand], self.t_key[cand],
                                     det=0.2 + self.sp.det_per_placement * len(cand) * (1 + attempt),
                                     seconds=left, seed=self.seed + attempt)
@@ -202,6 +237,35 @@ class _Sweep:
         self.committed[ids] = False
         self.refresh()
         return int(len(ids))
+
+
+def _dfs_window(cand: NDArray[np.int64], owner: NDArray[np.int64], rows: NDArray[np.int64],
+                must: NDArray[np.bool_], row_rank: NDArray[np.int64], pref: NDArray[np.int64], *,
+                budget: int) -> tuple[str, NDArray[np.int64] | None]:
+    """The window of :func:`_solve_window` by the compiled depth-first exact cover
+    (:mod:`checker_cad.tiling._cover_dfs`): fewest candidates first, squares first.
+
+    Returns
+    -------
+    status : {"FEASIBLE", "INFEASIBLE", "UNKNOWN"}
+        INFEASIBLE is a proof (the whole tree was searched); UNKNOWN: ``budget`` spent.
+    chosen : (t,) int64 or None
+        Indices into ``cand``.
+    """
+    from checker_cad.tiling._cover_dfs import DONE, EXHAUSTED, dfs_cover
+
+    local = np.searchsorted(cand, owner)
+    ur, rl = np.unique(rows, return_inverse=True)
+    cp, cr = _csr(local, rl, len(cand))
+    rp, rc = _csr(rl, local, len(ur))
+    need = must[ur]
+    nr = np.flatnonzero(need)
+    scan = nr[np.argsort(row_rank[ur[nr]])]
+    code, chosen, _, _ = dfs_cover(cp, cr, rp, rc, need, scan, pref[cand],
+                                   np.zeros(len(cand), bool), max(1000, budget))
+    if code == DONE:
+        return "FEASIBLE", np.flatnonzero(chosen)
+    return ("INFEASIBLE", None) if code == EXHAUSTED else ("UNKNOWN", None)
 
 
 def _solve_window(cand: NDArray[np.int64], owner: NDArray[np.int64], rows: NDArray[np.int64],
@@ -288,6 +352,7 @@ def front_tiling(
     seed: int = 0,
     params: SweepParams | None = None,
     max_windows: int | None = None,
+    accept: Callable[[NDArray[np.int64]], bool] | None = None,
 ) -> tuple[NDArray[np.int64] | None, FrontStats]:
     """A complete tiling of ``pl``'s domain by the sweep of the module docstring.
 
@@ -304,6 +369,9 @@ def front_tiling(
     params : SweepParams, optional
     max_windows : int, optional
         Bound on the window solves (a deterministic budget for tests); default unbounded.
+    accept : callable, optional
+        ``accept(ids)`` tells whether a complete cover is usable (e.g. whether a P^2 cover
+        of a domain with holes lifts); a stage whose cover is refused hands over to the next.
 
     Returns
     -------
@@ -319,9 +387,19 @@ def front_tiling(
         return None, fs
     sp = params or SweepParams()
     off = off if off is not None else np.zeros(0, np.int64)
+    if sp.first_dfs > 0:
+        from checker_cad.tiling.cover import dfs_tiling
+
+        ids, cs = dfs_tiling(pl, deadline=t0 + sp.first_dfs * (deadline - t0), off=off, seed=seed,
+                             max_runs=None if max_windows is None else max_windows)
+        fs.dfs_runs = cs.runs
+        if cs.reason == "infeasible" or (ids is not None and _usable(ids, accept, "depth-first")):
+            fs.stage, fs.reason = "depth-first", cs.reason
+            fs.seconds, fs.triangles = time.perf_counter() - t0, cs.triangles
+            return ids, fs
     if sp.greedy:
         ids = _greedy_first(pl, off, seed, t0, deadline, fs)
-        if ids is not None:
+        if ids is not None and _usable(ids, accept, "greedy"):
             return ids, fs
     S = _Sweep(pl, off, seed, sp)
     scale, fails, hold = 1.0, 0, -np.inf
@@ -358,6 +436,15 @@ def front_tiling(
     return _swept(pl, S, fs, t0)
 
 
+def _usable(ids: NDArray[np.int64], accept: Callable[[NDArray[np.int64]], bool] | None,
+            stage: str) -> bool:
+    """Whether a stage's complete cover passes ``accept`` (logged when it does not)."""
+    if accept is None or accept(ids):
+        return True
+    log.info("first tiling: the %s cover was refused (it does not lift); next stage", stage)
+    return False
+
+
 def _greedy_first(pl: Placements, off: NDArray[np.int64], seed: int, t0: float, deadline: float,
                   fs: FrontStats) -> NDArray[np.int64] | None:
     """Try the greedy cover first, in at most a quarter of the time left.
@@ -387,6 +474,7 @@ def _greedy_first(pl: Placements, off: NDArray[np.int64], seed: int, t0: float, 
     done, ids = G.run(t0 + 0.25 * (deadline - t0), pl.n_points // 40 + 20)
     fs.greedy_tiles = int(len(ids))
     if done:
+        fs.stage = "greedy"
         fs.seconds = time.perf_counter() - t0
         fs.triangles = int(pl.is_triangle[ids].sum())
         log.info("first tiling: greedy, %d tiles, %d triangles, %.2f s", len(ids), fs.triangles,
@@ -417,10 +505,12 @@ def _swept(pl: Placements, S: "_Sweep", fs: FrontStats,
     stats : FrontStats
     """
     fs.seconds = time.perf_counter() - t0
+    fs.dfs_windows = S.dfs_solved
     if fs.reason:
         log.info("first tiling: none (%s) after %d windows, %.2f s", fs.reason, fs.windows, fs.seconds)
         return None, fs
     chosen = np.flatnonzero(S.committed)
+    fs.stage = "sweep"
     fs.triangles = int(pl.is_triangle[chosen].sum())
     log.info("first tiling: %d tiles, %d triangles, %d windows (%d backtracks), %.2f s",
              len(chosen), fs.triangles, fs.windows, fs.backtracks, fs.seconds)
