@@ -111,9 +111,68 @@ def outline_cases(quick: bool):
     return rows
 
 
+def issue16_cases():
+    """Curved outlines for issue 16 item 1: Fourier-series blobs (no hole) and the shipped
+    blob with a hole at 40-240 edges, the letter at 120, and a ~3,000-tile curved outline;
+    30 s per run, CP-SAT 2 workers."""
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+    from tests.tiling.test_cover_dfs import fourier_blob
+    from checker_cad.tiling.outline import fit_outline
+
+    svg = Path(__file__).resolve().parents[1] / "examples" / "data" / "outlines"
+    p = TilingParams(time_limit=30, workers=2)
+    tri = {"triangles": True}
+    rows = [(f"Fourier blob, outline {n}", fit_outline(fourier_blob(0), size=n).boundary, tri, p)
+            for n in (40, 48, 80, 100, 120, 160, 240)]
+    rows += [(f"blob_hole.svg, outline {n}", fit_outline(svg / "blob_hole.svg", size=n).boundary,
+              tri, p) for n in (40, 80, 120, 240)]
+    rows.append(("letter.svg, outline 120", fit_outline(svg / "letter.svg", size=120).boundary, tri, p))
+    return rows
+
+
+def run_isolated(name: str, b, kw: dict, params) -> list:
+    """One row in a child process: its figures, the time to the first complete tiling and the
+    child's peak memory (MB)."""
+    import multiprocessing as mp
+
+    ctx = mp.get_context("fork")
+    q = ctx.Queue()
+    proc = ctx.Process(target=_child, args=(q, name, b, kw, params))
+    proc.start()
+    row = q.get()
+    proc.join()
+    return row
+
+
+def _child(q, name, b, kw, params) -> None:
+    import resource
+
+    first = []
+
+    def on_progress(phase: str, fig: dict) -> None:
+        if fig.get("triangles") is not None and not first:
+            first.append(fig["elapsed"])
+
+    t = time.perf_counter()
+    try:
+        r = tile(b, params=params, on_progress=on_progress, **kw)
+        ok = r.check().ok
+        s = r.stats
+        row = [name, s.placements, s.tiles, s.triangles, s.lower_bound,
+               s.status + ("" if ok else " BAD COVER") + (" proven" if s.proven else ""), s.method,
+               f"{first[0]:.2f}" if first else "", f"{time.perf_counter() - t:.2f}"]
+        tiles = s.tiles
+    except TilingError as err:
+        row = [name, "", "", "", "", type(err).__name__, "", "", f"{time.perf_counter() - t:.2f}"]
+        tiles = None
+    row.append(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss // 1024)
+    row.append(paper_column(name, tiles))
+    q.put(row)
+
+
 def paper_column(name: str, tiles) -> str:
     """The paper's Table 1 row nearest in size to an outline row (Gurobi, 16 cores)."""
-    if not isinstance(tiles, int) or "outline" not in name and "facade" not in name and "blob" not in name:
+    if not isinstance(tiles, int) or "outline" not in name and "facade" not in name and "blob" not in name:  # noqa: E501
         return ""
     ref = min(((k, int(v.split()[0].replace(",", ""))) for k, v in PAPER.items()),
               key=lambda kv: abs(kv[1] - tiles))
@@ -125,7 +184,20 @@ def main(argv=None) -> int:
     ap.add_argument("--quick", action="store_true", help="fewer and shorter cases")
     ap.add_argument("--markdown", action="store_true", help="print a Markdown table")
     ap.add_argument("--only", default=None, help="run only the cases whose name contains this")
+    ap.add_argument("--issue16", action="store_true",
+                    help="the curved outlines of issue 16, each in its own process (peak memory)")
     args = ap.parse_args(argv)
+    if args.issue16:
+        head = ["case", "placements", "tiles", "triangles", "bound", "status", "method",
+                "first tiling s", "time s", "peak MB", "paper, Table 1"]
+        print("| " + " | ".join(head) + " |")
+        print("|" + "---|" * len(head))
+        for name, b, kw, params in issue16_cases():
+            if args.only and args.only not in name:
+                continue
+            row = run_isolated(name, b, kw, params)
+            print("| " + " | ".join(str(x) for x in row) + " |", flush=True)
+        return 0
     head = ["case", "space", "placements", "tiles", "triangles", "bound", "status", "method", "smooth",
             "time s", "paper, Table 1"]
     out = []

@@ -398,6 +398,8 @@ def _progress_text(fig: dict) -> str:
         parts.append(f"{fig['triangles']} triangles" + (f" (bound {lb})" if lb is not None else ""))
     elif fig.get("lower_bound") is not None:
         parts.append(f"triangle bound {fig['lower_bound']}")
+    if fig.get("detail"):
+        parts.append(str(fig["detail"]))
     if fig.get("elapsed") is not None:
         parts.append(f"{fig['elapsed']:.1f} s")
     return ", ".join(parts)

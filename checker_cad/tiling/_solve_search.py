@@ -134,11 +134,13 @@ class _Run:
         1 s per 12,000 placements to build)."""
         return self.left() > self.prob.pl.n_placements / 12000.0 + 0.5
 
-    def report(self, phase: str, triangles: int | None = None) -> None:
+    def report(self, phase: str, triangles: int | None = None, detail: str | None = None) -> None:
         if self.on_progress is not None:
-            self.on_progress(phase, {"placements": self.prob.pl.n_placements, "triangles": triangles,
-                                     "lower_bound": self.lower_bound,
-                                     "elapsed": time.perf_counter() - self.t0})
+            fig = {"placements": self.prob.pl.n_placements, "triangles": triangles,
+                   "lower_bound": self.lower_bound, "elapsed": time.perf_counter() - self.t0}
+            if detail:
+                fig["detail"] = detail
+            self.on_progress(phase, fig)
 
     def offer(self, ids: NDArray[np.int64] | None, pos=None) -> bool:
         """Keep ``ids`` as the incumbent when it is a complete tiling that lifts; True if kept."""
@@ -210,7 +212,8 @@ def _first_tiling(run: _Run, bans, seed: int) -> NDArray[np.int64] | None:
         # a P^2 cover of a domain with holes may lift with a hole moved by (2 - sqrt3) k
         return not prob.boundary.holes or _lift_p2(pl, ids, prob.boundary) is not None
 
-    ids, fs = front_tiling(pl, deadline=budget, off=prob.forbid, seed=seed, accept=lifts)
+    ids, fs = front_tiling(pl, deadline=budget, off=prob.forbid, seed=seed, accept=lifts,
+                           on_progress=lambda text: run.report("first tiling", detail=text))
     if fs.reason == "infeasible":
         raise TilingInfeasibleError(
             f"the domain ({len(prob.boundary.dirs)} boundary edges, {len(prob.boundary.holes)} "

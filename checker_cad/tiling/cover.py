@@ -34,6 +34,7 @@ from __future__ import annotations
 import logging
 import time
 from dataclasses import dataclass
+from typing import Callable
 
 import numpy as np
 from numpy.typing import NDArray
@@ -91,6 +92,7 @@ class _Incidence:
         C = np.where(pl.corners >= 0, pl.corners, pl.corners[:, :1])
         self.centre = xy[C].mean(axis=1)
         self.size = np.diff(self.col_ptr)  # rows a placement covers
+        self.n_need = int(self.need.sum())
         self.point_xy = xy
 
 
@@ -104,6 +106,7 @@ def dfs_tiling(
     radius: float = 5.0,
     max_runs: int | None = None,
     shuffle: float = 0.1,
+    on_progress: Callable[[str], None] | None = None,
 ) -> tuple[NDArray[np.int64] | None, CoverStats]:
     """A complete tiling of ``pl``'s domain (module docstring), or None.
 
@@ -127,6 +130,8 @@ def dfs_tiling(
     shuffle : float
         Share of the placements whose kind rank is drawn at random in each run after the
         first (which keeps squares, 60 and 30 degree rhombi, triangles in this order).
+    on_progress : callable(text), optional
+        Called after every run with the share of the domain covered so far.
 
     Returns
     -------
@@ -185,6 +190,9 @@ def dfs_tiling(
         n = fails[cell] = fails.get(cell, 0) + 1
         r = radius * 1.15 ** min(n - 1, 12)
         fixed = best & (np.hypot(*(inc.centre - where).T) > r)
+        if on_progress is not None:
+            on_progress(f"depth-first run {cs.runs}, {100.0 * best_n / max(inc.n_need, 1):.0f} % "
+                        "covered at best")
         log.debug("run %d: code %d, partial %d (best %d), stuck at %s, radius %.1f, keep %d",
                   cs.runs, code, n_now, best_n, where, r, fixed.sum())
     cs.seconds = time.perf_counter() - t0

@@ -353,6 +353,7 @@ def front_tiling(
     params: SweepParams | None = None,
     max_windows: int | None = None,
     accept: Callable[[NDArray[np.int64]], bool] | None = None,
+    on_progress: Callable[[str], None] | None = None,
 ) -> tuple[NDArray[np.int64] | None, FrontStats]:
     """A complete tiling of ``pl``'s domain by the sweep of the module docstring.
 
@@ -391,7 +392,8 @@ def front_tiling(
         from checker_cad.tiling.cover import dfs_tiling
 
         ids, cs = dfs_tiling(pl, deadline=t0 + sp.first_dfs * (deadline - t0), off=off, seed=seed,
-                             max_runs=None if max_windows is None else max_windows)
+                             max_runs=None if max_windows is None else max_windows,
+                             on_progress=on_progress)
         fs.dfs_runs = cs.runs
         if cs.reason == "infeasible" or (ids is not None and _usable(ids, accept, "depth-first")):
             fs.stage, fs.reason = "depth-first", cs.reason
@@ -416,6 +418,9 @@ def front_tiling(
             y_hi = max(y_hi, hold)
             y_look = max(y_look, hold + sp.lookahead)
         fs.windows += 1
+        if on_progress is not None:
+            on_progress(f"sweep at height {y_lo:.0f} of {y_top:.0f}, window {fs.windows}, "
+                        f"{int(S.committed.sum())} tiles")
         status, chosen, n_cand = S.solve(y_hi, y_look, deadline, fails)
         fs.max_window = max(fs.max_window, n_cand)
         if chosen is not None:
