@@ -1,15 +1,18 @@
 """Compiled exact-cover depth-first search (Knuth's Algorithm X, counters instead of links).
 
-The kernel of :mod:`checker_cad.tiling.cover`: the open slice row that comes first in a
-fixed scan order (bottom-up, then left to right) is covered next, by each of its live
-placements in preference order; a placement that leaves some open row without any live
-candidate is undone at once (forward checking), and an exhausted row backtracks
-chronologically. ``max_nodes`` bounds the work (a deterministic budget), so a run either
-ends with a complete cover, with a proof that none exists (the whole tree was searched) or
-with the budget spent.
+The kernel of :mod:`checker_cad.tiling.cover` and of the sweep's windows
+(:mod:`checker_cad.tiling.front`): the open slice row with the fewest live placements is
+covered next (ties: first in a fixed scan order, bottom-up then left to right; a min
+segment tree over ``count * n + scan position`` keeps that row at its root), by each of
+its live placements in preference order. A placement that leaves some open row without
+any live candidate is undone at once (forward checking), and an exhausted row backtracks
+chronologically. ``max_nodes`` bounds the work (a deterministic budget), so a run ends
+with a complete cover, with a proof that none exists (the whole tree was searched) or
+with the budget spent and its deepest partial cover.
 
-numba compiles the kernel on first use (cached on disk); without numba the same code runs
-as plain Python, about 100x slower.
+Cost: about 50-200 us per node on P^2 placements (a square covers up to 48 slice rows,
+each shared by 20-60 placements). numba compiles the kernel on first use (about 15 s,
+then cached on disk); without numba the same code runs as plain Python, far slower.
 """
 
 from __future__ import annotations

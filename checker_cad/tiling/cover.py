@@ -115,7 +115,8 @@ def dfs_tiling(
     pl : Placements
         P^2 placements (``coverage="full"``); with triangles the search rarely needs to undo.
     deadline : float
-        ``time.perf_counter()`` value after which no new run starts.
+        ``time.perf_counter()`` value after which no new run starts; after the first run,
+        each run's node budget is cut to what the measured speed allows before it.
     off : (k,) int64, optional
         Placements that must not be used.
     seed : int
@@ -156,6 +157,7 @@ def dfs_tiling(
     best, best_n, where = fixed.copy(), -1, np.zeros(2)
     fails: dict[tuple[int, int], int] = {}
     kind = pl.kind.astype(np.int64)
+    rate = 1e9  # nodes per second, measured after the first run
     while max_runs is None or cs.runs < max_runs:
         if cs.runs and time.perf_counter() >= deadline:
             break
@@ -166,9 +168,14 @@ def dfs_tiling(
         order = np.lexsort((rng.random(T), k))
         pref = np.empty(T, np.int64)
         pref[order] = np.arange(T)
+        budget = node_budget
+        if cs.runs and max_runs is None:  # the search has no clock: fit the run to the time left
+            budget = int(min(node_budget, max(200.0, (deadline - time.perf_counter()) * rate)))
+        t_run = time.perf_counter()
         code, chosen, nodes, stuck = dfs_cover(inc.col_ptr, inc.col_rows, inc.row_ptr,
                                                inc.row_cols, inc.need, inc.scan, pref, off_mask,
-                                               node_budget, fixed=fixed)
+                                               budget, fixed=fixed)
+        rate = max(nodes, 1) / max(time.perf_counter() - t_run, 1e-3)
         cs.runs += 1
         cs.nodes += nodes
         if code == DONE:

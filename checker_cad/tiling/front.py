@@ -28,9 +28,16 @@ proof that the domain has no tiling with these placements. So the sweep always e
 a complete exact cover when one exists, the time allowing; on the outlines above it needs
 no backtracking at all in most windows.
 
-Before the sweep, a greedy exact cover (:mod:`checker_cad.tiling._front_greedy`) gets a
-small budget: on lattice-aligned domains it fills everything in seconds, squares first; on
-curved outlines it stalls early and the sweep starts afresh.
+Before the sweep, the compiled depth-first cover of the whole domain with local restarts
+(:func:`checker_cad.tiling.cover.dfs_tiling`, fewest-candidates row first, squares first)
+gets ``SweepParams.first_dfs`` of the time (curved outlines of a few hundred tiles in
+0.1-5 s), then a greedy exact cover (:mod:`checker_cad.tiling._front_greedy`) a small
+budget: on lattice-aligned domains it fills everything in seconds, squares first; on curved
+outlines it stalls early and the sweep starts afresh. The sweep's windows are solved by the
+same depth-first search first (node budget ``dfs_per_placement`` per candidate, capped by
+the time left), CP-SAT only when that budget runs out. A stage's cover that the caller
+refuses (``accept``: a P^2 cover of a domain with holes that does not lift) hands over to
+the next stage.
 
 Triangles are allowed, so windows rarely fail; the first tiling is then improved by the
 global CP-SAT search (as a complete hint) and by LNS (:mod:`checker_cad.tiling.model_lns`),
@@ -59,9 +66,10 @@ __all__ = ["FrontStats", "SweepParams", "front_tiling"]
 
 log = logging.getLogger("checker_cad.tiling.front")
 
-#: depth-first nodes per second, measured low (loaded 2-core machine, 30k-350k placements):
-#: caps a window's node budget by the time left, since the compiled search has no clock
-_NODES_PER_SECOND = 10_000
+#: depth-first nodes per second (measured 5,300 at 30k placements on the 2 shared cores at
+#: load 8): caps a window's node budget by the time left, since the compiled search has no
+#: clock
+_NODES_PER_SECOND = 5_000
 
 
 @dataclass
