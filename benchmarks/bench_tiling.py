@@ -163,7 +163,11 @@ def _child(q, name, b, kw, params) -> None:
                f"{first[0]:.2f}" if first else "", f"{time.perf_counter() - t:.2f}"]
         tiles = s.tiles
     except TilingError as err:
-        row = [name, "", "", "", "", type(err).__name__, "", "", f"{time.perf_counter() - t:.2f}"]
+        from checker_cad.tiling.bounds import estimate_size, triangle_lower_bound
+
+        est = estimate_size(b, triangles=True)
+        row = [name, f"~{est.placements}", f"~{est.tiles}", "", triangle_lower_bound(b).value,
+               type(err).__name__, "", "", f"{time.perf_counter() - t:.2f}"]
         tiles = None
     row.append(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss // 1024)
     row.append(paper_column(name, tiles))
