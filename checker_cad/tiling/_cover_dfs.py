@@ -101,9 +101,11 @@ def _unselect(t, col_ptr, col_rows, row_ptr, row_cols, covered, cnt, block, tree
 
 
 @njit(cache=True, nogil=True)
-def _dfs(col_ptr, col_rows, row_ptr, row_cols, need, scan, pref, block, max_nodes, mrv, fixed):
-    """The search of :func:`dfs_cover` (same arguments, CSR incidences); returns
-    ``(code, chosen mask, nodes)``."""
+def _start(col_ptr, col_rows, row_ptr, row_cols, need, scan, block, fixed):
+    """The search state before the first decision: live-candidate counts, the segment tree
+    over the scan, and the ``fixed`` placements selected. Returns ``(ok, covered, cnt,
+    chosen, tree, S, posr)``; ``ok`` is False when the fixed placements overlap or leave a
+    needed row without candidates."""
     T = len(col_ptr) - 1
     R = len(row_ptr) - 1
     covered = np.zeros(R, np.uint8)
@@ -125,15 +127,29 @@ def _dfs(col_ptr, col_rows, row_ptr, row_cols, need, scan, pref, block, max_node
         tree[S + q] = cnt[scan[q]] * S + q
     for i in range(S - 1, 0, -1):
         tree[i] = min(tree[2 * i], tree[2 * i + 1])
+    ok = True
     for c in range(T):
         if fixed[c]:
             if block[c] != 0:
-                return EXHAUSTED, chosen, 0, 0, -1
+                ok = False
+                break
             chosen[c] = 1
             _select(c, col_ptr, col_rows, row_ptr, row_cols, covered, cnt, block, need, tree, S, posr)
     for r in range(R):
         if need[r] and covered[r] == 0 and cnt[r] == 0:
-            return EXHAUSTED, chosen, 0, 0, -1
+            ok = False
+    return ok, covered, cnt, chosen, tree, S, posr
+
+
+@njit(cache=True, nogil=True)
+def _dfs(col_ptr, col_rows, row_ptr, row_cols, need, scan, pref, block, max_nodes, mrv, fixed):
+    """The search of :func:`dfs_cover` (same arguments, CSR incidences); returns
+    ``(code, chosen mask, nodes, depth, stuck row)``."""
+    ok, covered, cnt, chosen, tree, S, posr = _start(col_ptr, col_rows, row_ptr, row_cols, need,
+                                                     scan, block, fixed)
+    if not ok:
+        return EXHAUSTED, chosen, 0, 0, -1
+    n_scan = len(scan)
     depth_cap = n_scan + 1
     lvl_p = np.zeros(depth_cap, np.int64)
     lvl_start = np.zeros(depth_cap, np.int64)

@@ -96,6 +96,51 @@ class _Incidence:
         self.point_xy = xy
 
 
+class _Restarts:
+    """The local restarts of :func:`dfs_tiling`: the largest partial cover met, where it got
+    stuck, how often, and each run's placement order."""
+
+    def __init__(self, inc: _Incidence, kind: NDArray[np.int8], seed: int, radius: float,
+                 shuffle: float) -> None:
+        self.inc, self.radius, self.shuffle = inc, radius, shuffle
+        self.kind = kind.astype(np.int64)
+        self.rng = np.random.default_rng(seed)
+        self.fixed = np.zeros(len(kind), bool)
+        self.best, self.best_n, self.where = self.fixed.copy(), -1, np.zeros(2)
+        self.fails: dict[tuple[int, int], int] = {}
+
+    def order(self, first: bool) -> NDArray[np.int64]:
+        """Placement preferences: squares, 60 and 30 degree rhombi, triangles, random among
+        equals; after the first run ``shuffle`` of the placements get a random kind rank."""
+        T = len(self.kind)
+        k = self.kind.copy()
+        if not first:
+            flip = self.rng.random(T) < self.shuffle
+            k[flip] = self.rng.integers(0, 4, int(flip.sum()))
+        pref = np.empty(T, np.int64)
+        pref[np.lexsort((self.rng.random(T), k))] = np.arange(T)
+        return pref
+
+    def restart(self, partial: NDArray[np.bool_] | None, stuck: int) -> None:
+        """Keep the larger of ``partial`` (None: the fixed tiles were dead) and the best
+        partial cover; fix it except a disc around where it got stuck, wider each time."""
+        inc = self.inc
+        n_now = int(inc.size[partial].sum()) if partial is not None else -1  # rows covered
+        if n_now > self.best_n and stuck >= 0:
+            self.best, self.best_n, self.where = partial, n_now, inc.point_xy[stuck // 12]
+        cell = (int(self.where[0] // 6), int(self.where[1] // 6))
+        n = self.fails[cell] = self.fails.get(cell, 0) + 1
+        r = self.radius * 1.15 ** min(n - 1, 12)
+        self.fixed = self.best & (np.hypot(*(inc.centre - self.where).T) > r)
+        log.debug("restart: partial %d rows (best %d), stuck at %s, radius %.1f, keep %d",
+                  n_now, self.best_n, self.where, r, int(self.fixed.sum()))
+
+    @property
+    def share(self) -> float:
+        """Per cent of the needed rows the best partial cover covers."""
+        return 100.0 * max(self.best_n, 0) / max(self.inc.n_need, 1)
+
+
 def dfs_tiling(
     pl: Placements,
     *,
@@ -148,33 +193,22 @@ def dfs_tiling(
         cs.reason = "4D placements"
         return None, cs
     inc = _Incidence(pl)
-    T = pl.n_placements
-    off_mask = np.zeros(T, bool)
+    off_mask = np.zeros(pl.n_placements, bool)
     if off is not None:
         off_mask[np.asarray(off, dtype=np.int64)] = True
-    rng = np.random.default_rng(seed)
-    fixed = np.zeros(T, bool)
-    best, best_n, where = fixed.copy(), -1, np.zeros(2)
-    fails: dict[tuple[int, int], int] = {}
-    kind = pl.kind.astype(np.int64)
+    st = _Restarts(inc, pl.kind, seed, radius, shuffle)
     rate = 1e9  # nodes per second, measured after the first run
     while max_runs is None or cs.runs < max_runs:
         if cs.runs and time.perf_counter() >= deadline:
             break
-        k = kind.copy()
-        if cs.runs:  # squares first, 60 and 30 degree rhombi, triangles; some shuffled
-            flip = rng.random(T) < shuffle
-            k[flip] = rng.integers(0, 4, int(flip.sum()))
-        order = np.lexsort((rng.random(T), k))
-        pref = np.empty(T, np.int64)
-        pref[order] = np.arange(T)
         budget = node_budget
         if cs.runs and max_runs is None:  # the search has no clock: fit the run to the time left
             budget = int(min(node_budget, max(200.0, (deadline - time.perf_counter()) * rate)))
         t_run = time.perf_counter()
         code, chosen, nodes, stuck = dfs_cover(inc.col_ptr, inc.col_rows, inc.row_ptr,
-                                               inc.row_cols, inc.need, inc.scan, pref, off_mask,
-                                               budget, fixed=fixed)
+                                               inc.row_cols, inc.need, inc.scan,
+                                               st.order(first=cs.runs == 0), off_mask, budget,
+                                               fixed=st.fixed)
         rate = max(nodes, 1) / max(time.perf_counter() - t_run, 1e-3)
         cs.runs += 1
         cs.nodes += nodes
@@ -185,23 +219,12 @@ def dfs_tiling(
             log.info("first tiling: depth-first cover, %d tiles, %d triangles, %d runs, "
                      "%d nodes, %.2f s", len(ids), cs.triangles, cs.runs, cs.nodes, cs.seconds)
             return ids, cs
-        if not fixed.any() and code != BUDGET:
+        if not st.fixed.any() and code != BUDGET:
             cs.reason = "infeasible"
             break
-        # keep the largest partial tiling met; free a disc around where it got stuck, wider
-        # each time the search fails to get further there
-        n_now = int(inc.size[chosen].sum()) if code == BUDGET else -1  # rows covered
-        if n_now > best_n and stuck >= 0:
-            best, best_n, where = chosen, n_now, inc.point_xy[stuck // 12]
-        cell = (int(where[0] // 6), int(where[1] // 6))
-        n = fails[cell] = fails.get(cell, 0) + 1
-        r = radius * 1.15 ** min(n - 1, 12)
-        fixed = best & (np.hypot(*(inc.centre - where).T) > r)
+        st.restart(chosen if code == BUDGET else None, stuck)
         if on_progress is not None:
-            on_progress(f"depth-first run {cs.runs}, {100.0 * best_n / max(inc.n_need, 1):.0f} % "
-                        "covered at best")
-        log.debug("run %d: code %d, partial %d (best %d), stuck at %s, radius %.1f, keep %d",
-                  cs.runs, code, n_now, best_n, where, r, fixed.sum())
+            on_progress(f"depth-first run {cs.runs}, {st.share:.0f} % covered at best")
     cs.seconds = time.perf_counter() - t0
     cs.reason = cs.reason or "budget"
     log.info("first tiling: depth-first cover stopped (%s) after %d runs, %.2f s", cs.reason,

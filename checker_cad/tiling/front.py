@@ -397,15 +397,8 @@ def front_tiling(
     sp = params or SweepParams()
     off = off if off is not None else np.zeros(0, np.int64)
     if sp.first_dfs > 0:
-        from checker_cad.tiling.cover import dfs_tiling
-
-        ids, cs = dfs_tiling(pl, deadline=t0 + sp.first_dfs * (deadline - t0), off=off, seed=seed,
-                             max_runs=None if max_windows is None else max_windows,
-                             on_progress=on_progress)
-        fs.dfs_runs = cs.runs
-        if cs.reason == "infeasible" or (ids is not None and _usable(ids, accept, "depth-first")):
-            fs.stage, fs.reason = "depth-first", cs.reason
-            fs.seconds, fs.triangles = time.perf_counter() - t0, cs.triangles
+        ids = _dfs_first(pl, off, seed, t0, deadline, sp, max_windows, accept, on_progress, fs)
+        if ids is not None or fs.reason == "infeasible":
             return ids, fs
     if sp.greedy:
         ids = _greedy_first(pl, off, seed, t0, deadline, fs)
@@ -447,6 +440,25 @@ def front_tiling(
         log.debug("window at y %.0f: %s (%d candidates), freed %d tiles, scale %.2f",
                   y_lo, status, n_cand, freed, scale)
     return _swept(pl, S, fs, t0)
+
+
+def _dfs_first(pl: Placements, off: NDArray[np.int64], seed: int, t0: float, deadline: float,
+               sp: SweepParams, max_runs: int | None,
+               accept: Callable[[NDArray[np.int64]], bool] | None,
+               on_progress: Callable[[str], None] | None, fs: FrontStats) -> NDArray[np.int64] | None:
+    """The depth-first cover of the whole domain (:func:`checker_cad.tiling.cover.dfs_tiling`)
+    for ``sp.first_dfs`` of the time; its tiling when usable, else None (``fs.reason`` is
+    ``"infeasible"`` when it proved that there is none)."""
+    from checker_cad.tiling.cover import dfs_tiling
+
+    ids, cs = dfs_tiling(pl, deadline=t0 + sp.first_dfs * (deadline - t0), off=off, seed=seed,
+                         max_runs=max_runs, on_progress=on_progress)
+    fs.dfs_runs = cs.runs
+    if cs.reason == "infeasible" or (ids is not None and _usable(ids, accept, "depth-first")):
+        fs.stage, fs.reason = "depth-first", cs.reason
+        fs.seconds, fs.triangles = time.perf_counter() - t0, cs.triangles
+        return ids
+    return None
 
 
 def _usable(ids: NDArray[np.int64], accept: Callable[[NDArray[np.int64]], bool] | None,
