@@ -66,9 +66,9 @@ __all__ = ["FrontStats", "SweepParams", "front_tiling"]
 
 log = logging.getLogger("checker_cad.tiling.front")
 
-#: depth-first nodes per second (measured 5,300 at 30k placements on the 2 shared cores at
-#: load 8): caps a window's node budget by the time left, since the compiled search has no
-#: clock
+#: depth-first nodes per second before any is measured (5,300 at 30k placements on the 2
+#: shared cores at load 8): caps a window's node budget by the time left, since the compiled
+#: search has no clock; later windows use the rate measured on the previous one
 _NODES_PER_SECOND = 5_000
 
 
@@ -181,6 +181,7 @@ class _Sweep:
         self.pref = np.empty(T, np.int64)
         self.pref[np.lexsort((np.random.default_rng(seed).random(T), pl.kind))] = np.arange(T)
         self.dfs_solved = 0
+        self.rate = float(_NODES_PER_SECOND)
 
     def refresh(self) -> None:
         """Covered rows and live placements from the committed tiles."""
@@ -219,12 +220,18 @@ class _Sweep:
         left = deadline - time.perf_counter()
         if left <= 0.02:
             return "UNKNOWN", None, len(cand)
-        status, sol = _dfs_window(cand, owner, rows, must, self.row_rank, self.pref,
-                                  budget=int(min(self.sp.dfs_per_placement * len(cand) * (1 + attempt),
-                                                 left * _NODES_PER_SECOND)))
+        t_dfs = time.perf_counter()
+        status, sol, nodes = _dfs_window(
+            cand, owner, rows, must, self.row_rank, self.pref,
+            budget=int(min(self.sp.dfs_per_placement * len(cand) * (1 + attempt), left * self.rate)))
+        # the search has no clock: the next budgets follow the speed measured here
+        self.rate = 0.8 * max(nodes, 1) / max(time.perf_counter() - t_dfs, 1e-3)
         if status != "UNKNOWN":
             self.dfs_solved += 1
             return status, None if sol is None else cand[sol], len(cand)
+        left = deadline - time.perf_counter()
+        if left <= 0.02:
+            return "UNKNOWN", None, len(cand)
         status, sol = _solve_window(cand, owner, rows, must, pl.is_triangle[cand], self.t_key[cand],
                                     det=0.2 + self.sp.det_per_placement * len(cand) * (1 + attempt),
                                     seconds=left, seed=self.seed + attempt)
@@ -249,7 +256,7 @@ class _Sweep:
 
 def _dfs_window(cand: NDArray[np.int64], owner: NDArray[np.int64], rows: NDArray[np.int64],
                 must: NDArray[np.bool_], row_rank: NDArray[np.int64], pref: NDArray[np.int64], *,
-                budget: int) -> tuple[str, NDArray[np.int64] | None]:
+                budget: int) -> tuple[str, NDArray[np.int64] | None, int]:
     """The window of :func:`_solve_window` by the compiled depth-first exact cover
     (:mod:`checker_cad.tiling._cover_dfs`): fewest candidates first, squares first.
 
@@ -259,6 +266,8 @@ def _dfs_window(cand: NDArray[np.int64], owner: NDArray[np.int64], rows: NDArray
         INFEASIBLE is a proof (the whole tree was searched); UNKNOWN: ``budget`` spent.
     chosen : (t,) int64 or None
         Indices into ``cand``.
+    nodes : int
+        Placements tried.
     """
     from checker_cad.tiling._cover_dfs import DONE, EXHAUSTED, dfs_cover
 
@@ -269,11 +278,11 @@ def _dfs_window(cand: NDArray[np.int64], owner: NDArray[np.int64], rows: NDArray
     need = must[ur]
     nr = np.flatnonzero(need)
     scan = nr[np.argsort(row_rank[ur[nr]])]
-    code, chosen, _, _ = dfs_cover(cp, cr, rp, rc, need, scan, pref[cand],
-                                   np.zeros(len(cand), bool), max(1000, budget))
+    code, chosen, nodes, _ = dfs_cover(cp, cr, rp, rc, need, scan, pref[cand],
+                                       np.zeros(len(cand), bool), max(200, budget))
     if code == DONE:
-        return "FEASIBLE", np.flatnonzero(chosen)
-    return ("INFEASIBLE", None) if code == EXHAUSTED else ("UNKNOWN", None)
+        return "FEASIBLE", np.flatnonzero(chosen), nodes
+    return ("INFEASIBLE", None, nodes) if code == EXHAUSTED else ("UNKNOWN", None, nodes)
 
 
 def _solve_window(cand: NDArray[np.int64], owner: NDArray[np.int64], rows: NDArray[np.int64],
