@@ -208,9 +208,14 @@ def _first_tiling(run: _Run, bans, seed: int) -> NDArray[np.int64] | None:
     run.report("first tiling")
     run.tried.append("the first tiling (depth-first cover, greedy cover, window sweep)")
     budget = run.deadline - 0.15 * run.params.time_limit  # keep time for the improvement
+    refused: list[int] = []
+
     def lifts(ids: NDArray[np.int64]) -> bool:
         # a P^2 cover of a domain with holes may lift with a hole moved by (2 - sqrt3) k
-        return not prob.boundary.holes or _lift_p2(pl, ids, prob.boundary) is not None
+        ok = not prob.boundary.holes or _lift_p2(pl, ids, prob.boundary) is not None
+        if not ok:
+            refused.append(len(ids))
+        return ok
 
     ids, fs = front_tiling(pl, deadline=budget, off=prob.forbid, seed=seed, accept=lifts,
                            on_progress=lambda text: run.report("first tiling", detail=text))
@@ -219,7 +224,12 @@ def _first_tiling(run: _Run, bans, seed: int) -> NDArray[np.int64] | None:
             f"the domain ({len(prob.boundary.dirs)} boundary edges, {len(prob.boundary.holes)} "
             "holes) cannot be tiled with rhombi and triangles: the whole domain was solved "
             "exactly and has no tiling; change the boundary")
-    if ids is None or not _satisfies(ids, prob, bans) or not run.offer(ids):
+    if ids is not None and not run.offer(ids):
+        refused.append(len(ids))
+    if refused:
+        run.tried.append(f"{len(refused)} complete P^2 covers refused: they lift with a hole "
+                         "moved (P^2 does not fix a hole's 4D position)")
+    if ids is None or not _satisfies(ids, prob, bans) or run.best is None:
         return None
     run.report("first tiling", int(pl.is_triangle[ids].sum()))
     return ids
