@@ -345,6 +345,7 @@ def _settings(asm: Assembly, *, method: str, max_iter: int, decay: float,
     return LMSettings(max_iter=max_iter, method=method, laplacian=lap, callback=callback,
                       chord=CHORD_STEPS, decay=decay, n_block=3 * n_normals,
                       mu_shrink=PLANAR_MU_SHRINK if n_normals else 1.0 / 3.0,
+                      mu_shrink_hard=PLANAR_MU_SHRINK if n_normals else HARD_MU_SHRINK,
                       guard=(_SkewGuard(asm) if n_normals
                              else _barrier_guard(asm) if far else None),
                       smooth=smooth, smooth_weight=SMOOTH_WEIGHT, smooth_until=SMOOTH_UNTIL,
@@ -428,12 +429,21 @@ class _BarrierGuard:
         self.layout, self.orient, self.diag = asm.layout, orient, diag
         self.s_min: np.ndarray | None = None
         self.f_min: np.ndarray | None = None
+        self._last: tuple[np.ndarray, Any, Any] | None = None
         self.update(asm.x0)
 
     def _state(self, x: np.ndarray) -> tuple[np.ndarray | None, np.ndarray | None]:
+        """``s`` and ``ln(q / t^2)`` at ``x``; the last point's are kept (the accepted
+        iterate's bounds are those of its trial, 2 of 3 such evaluations per step at 100k
+        quads), and both terms share one gather of the diagonals."""
+        last = self._last
+        if last is not None and last[0].shape == x.shape and np.array_equal(last[0], x):
+            return last[1], last[2]
         Vx, _ = self.layout.split(x)
-        s = self.orient._s(Vx)[0] if self.orient is not None else None
-        f = self.diag._q(Vx)[0] if self.diag is not None else None  # ln(q / t^2)
+        shared: dict = {}
+        s = self.orient._s(Vx, shared)[0] if self.orient is not None else None
+        f = self.diag._q(Vx, shared)[0] if self.diag is not None else None  # ln(q / t^2)
+        self._last = (x.copy(), s, f)
         return s, f
 
     def update(self, x: np.ndarray) -> None:
@@ -498,6 +508,15 @@ linear convergence (about 100x per step). Measured on the 100k freeform grid: 12
 planarizednormalized_six_quad now converge (15 and 98 steps; 100 steps without reaching
 the target before). E_orth runs keep 1/3: with 0.1 the 1k grid and the bubble mesh took one
 step more."""
+
+HARD_MU_SHRINK = 0.1
+"""E_orth runs lower the damping by up to 10x per well-predicted step (instead of 3x) once the
+soft weights are released (:data:`SOFT_RELEASE`; never with a reference surface): the last steps are then
+Gauss-Newton's, not held to about one decade of max |cos| per step by the damping. Issue 21,
+100k-quad saddle, 20 % jitter, library defaults: 13 -> 10 steps (the tail 2.6e-5, 3.7e-6,
+3.9e-7, 1.9e-8, 8.4e-10, 1.3e-11 -> 2.3e-5, 2.2e-8, 2.1e-11). From the first step on the 1k
+grid and the bubble mesh took one step more; once the decayed surface pull reached 0, the grid
+sheared by 1 of tests/solve took 37 steps instead of 29."""
 
 SOFT_RELEASE = 1e-4
 """The soft weights (closeness, fairness) drop to zero once every hard figure (max |cos|,

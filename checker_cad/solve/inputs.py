@@ -76,13 +76,18 @@ def as_arrays(mesh_or_V: Any, F: Any) -> tuple[np.ndarray, np.ndarray, Any]:
 def unique_edges(F: np.ndarray) -> np.ndarray:
     """The undirected edges of the faces, once each: ``(m, k) -> (e, 2)`` int64, ``a < b``.
 
-    One int64 key per edge and a 1D ``np.unique`` (5x faster than ``np.unique(axis=0)``
+    One int64 key per edge and a 1D sort (5x faster than ``np.unique(axis=0)``
     on the sorted pairs: 4 ms against 20 ms at 10k quads).
     """
     F = np.asarray(F, dtype=np.int64)
     a, b = F.ravel(), np.roll(F, -1, axis=1).ravel()
     n = int(F.max()) + 1 if F.size else 1
-    key = np.unique(np.minimum(a, b) * n + np.maximum(a, b))
+    key = np.sort(np.minimum(a, b) * n + np.maximum(a, b))
+    # the distinct keys of the sorted array (np.unique's hash path: 0.29 s at 100k quads,
+    # this 0.025 s, the same result)
+    first = np.ones(key.shape, dtype=bool)
+    np.not_equal(key[1:], key[:-1], out=first[1:])
+    key = key[first]
     return np.stack([key // n, key % n], axis=1)
 
 
