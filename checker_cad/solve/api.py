@@ -345,7 +345,8 @@ def _settings(asm: Assembly, *, method: str, max_iter: int, decay: float,
     return LMSettings(max_iter=max_iter, method=method, laplacian=lap, callback=callback,
                       chord=CHORD_STEPS, decay=decay, n_block=3 * n_normals,
                       mu_shrink=PLANAR_MU_SHRINK if n_normals else 1.0 / 3.0,
-                      mu_shrink_hard=PLANAR_MU_SHRINK if n_normals else HARD_MU_SHRINK,
+                      mu_shrink_hard=(PLANAR_MU_SHRINK if n_normals else HARD_MU_SHRINK
+                                      if asm.ctx.projector is None else None),
                       guard=(_SkewGuard(asm) if n_normals
                              else _barrier_guard(asm) if far else None),
                       smooth=smooth, smooth_weight=SMOOTH_WEIGHT, smooth_until=SMOOTH_UNTIL,
@@ -510,9 +511,9 @@ the target before). E_orth runs keep 1/3: with 0.1 the 1k grid and the bubble me
 step more."""
 
 HARD_MU_SHRINK = 0.1
-"""E_orth runs lower the damping by up to 10x per well-predicted step (instead of 3x) once the
-soft weights are released (:data:`SOFT_RELEASE`; never with a reference surface): the last steps are then
-Gauss-Newton's, not held to about one decade of max |cos| per step by the damping. Issue 21,
+"""E_orth runs without a reference surface lower the damping by up to 10x per well-predicted step
+(instead of 3x) once every soft weight is 0 (released at :data:`SOFT_RELEASE` or decayed below
+its cutoff): the last steps are then Gauss-Newton's, not held to about one decade of max |cos| per step by the damping. Issue 21,
 100k-quad saddle, 20 % jitter, library defaults: 13 -> 10 steps (the tail 2.6e-5, 3.7e-6,
 3.9e-7, 1.9e-8, 8.4e-10, 1.3e-11 -> 2.3e-5, 2.2e-8, 2.1e-11). From the first step on the 1k
 grid and the bubble mesh took one step more; once the decayed surface pull reached 0, the grid

@@ -57,7 +57,7 @@ class LMSettings:
     #: smallest factor by which an accepted step lowers ``mu`` (Nielsen's rule
     #: ``mu *= max(mu_shrink, 1 - (2 rho - 1)^3)``; the classical floor is 1/3)
     mu_shrink: float = 1.0 / 3.0
-    #: the floor of that factor once ``release`` has set the soft weights to 0: from there
+    #: the floor of that factor once every soft weight is 0 (released or decayed): from there
     #: Gauss-Newton converges quadratically unless the damping holds it back (None: as
     #: ``mu_shrink``)
     mu_shrink_hard: float | None = None
@@ -193,7 +193,6 @@ class _LMRun:
         self.stepper = StepSolver(settings.n_block, reuse=settings.reuse)
         # a rejected inexact smoothed step: the smoothed steps are factorised from then on
         self.cg_used = self.cg_failed = False
-        self.released = False  # the soft weights were set to 0 by ``release``
 
     # ---------------------------------------------------------------- evaluation
     def reduced(self) -> None:
@@ -222,7 +221,6 @@ class _LMRun:
         for k in self.w_soft:
             self.w_soft[k] = 0.0
         self.problem.set_weights(self.w_soft)
-        self.released = True
         return True
 
     def soft_left(self) -> bool:
@@ -355,7 +353,7 @@ class _LMRun:
             self.mu *= 2.0
         else:
             floor = s.mu_shrink
-            if s.mu_shrink_hard is not None and self.released:
+            if s.mu_shrink_hard is not None and not self.soft_left():
                 floor = s.mu_shrink_hard
             self.mu = max(s.mu_min, self.mu * max(floor, 1.0 - (2.0 * rho - 1.0) ** 3))
         self.nu = 2.0

@@ -627,15 +627,21 @@ def test_principal_alignment_makes_no_claim_on_a_sphere():
 
 def test_planar_runs_lower_the_damping_faster_than_orth_runs():
     """Nielsen's rule ``mu *= max(floor, 1 - (2 rho - 1)^3)`` after an accepted step: the floor
-    is 1/3 for E_orth alone and ``api.PLANAR_MU_SHRINK`` (0.1) with E_plan, read off the
-    recorded damping (rejected steps raise it, backtracked ones double it)."""
+    is 1/3 for E_orth alone while its closeness is on, ``api.HARD_MU_SHRINK`` (0.1) once it is
+    0, and ``api.PLANAR_MU_SHRINK`` (0.1) with E_plan, read off the recorded damping (rejected
+    steps raise it, backtracked ones double it)."""
     from checker_cad.solve import api
 
     V, F = _freeform(24)
-    for planar, floor in ((0.0, 1.0 / 3.0), (1.0, api.PLANAR_MU_SHRINK)):
+    for planar, floor in ((0.0, api.HARD_MU_SHRINK), (1.0, api.PLANAR_MU_SHRINK)):
         res = optimize(V, F, planar=planar)
         assert res.success
         mu = np.asarray(res.history["mu"][1:])  # the first entry is the start (no mu)
         falls = mu[1:] / mu[:-1]
         assert np.all(falls >= floor * (1 - 1e-12))  # never lowered by more than the floor
         assert np.any(np.isclose(falls, floor, rtol=1e-9))  # and the floor is reached
+        if not planar:
+            # the closeness (weight x DECAY per step, cut below 1e-4 of its start) is on for
+            # the first steps: there the damping falls by at most 3x
+            n_soft = int(math.ceil(math.log(1e-4) / math.log(api.DECAY)))
+            assert np.all(falls[:n_soft - 1] >= (1.0 / 3.0) * (1 - 1e-12))

@@ -185,6 +185,9 @@ def test_an_unregularised_failure_does_not_blame_the_targets():
         # without the regulariser too, and the step bounds keep quads off the limit
         mp.setattr(api_module, "SMOOTH_WEIGHT", 0.0)
         mp.setattr(api_module, "BARRIER_GUARD", False)
+        # and the damping falling 3x per step: with no soft weight at all the 10x floor of
+        # HARD_MU_SHRINK applies from the first step, and the bubble then converges
+        mp.setattr(api_module, "HARD_MU_SHRINK", 1.0 / 3.0)
         res = optimize(m, close=0.0, tol_cos=1e-10, max_iter=200)
     assert not res.success
     assert "may need a fold" in res.message and "no regulariser" in res.message
