@@ -63,7 +63,15 @@ class TriangleMeshProjector:
         self.A, self.B, self.C = self.A[keep], self.B[keep], self.C[keep]
         self.N = nrm[keep] / ln[keep, None]
         self.k = int(min(k, self.A.shape[0]))
-        self.tree = cKDTree((self.A + self.B + self.C) / 3.0)
+        centroid = (self.A + self.B + self.C) / 3.0
+        self.tree = cKDTree(centroid)
+        # per triangle: its largest distance from the centroid (for the lower bounds of
+        # _project, with a margin), and the size of the mesh (the margin's absolute part)
+        self.radius = np.sqrt(np.max(np.stack([np.einsum("ij,ij->i", X - centroid, X - centroid)
+                                               for X in (self.A, self.B, self.C)]), axis=0)
+                              ) * (1.0 + 1e-9) if self.A.shape[0] else np.zeros(0)
+        self.extent = (float(np.linalg.norm(np.ptp(np.concatenate([self.A, self.B, self.C]),
+                                                   axis=0))) if self.A.shape[0] else 0.0)
 
     def __call__(self, P: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """``P (q, 3) -> (foot (q, 3), normal (q, 3))``.
@@ -80,16 +88,42 @@ class TriangleMeshProjector:
         return self._project(P)
 
     def _project(self, P: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        _, idx = self.tree.query(P, k=self.k)
-        idx = idx.reshape(P.shape[0], self.k)
-        Pr = np.repeat(P, self.k, axis=0)
-        t = idx.ravel()
-        Q = closest_point_on_triangles(Pr, self.A[t], self.B[t], self.C[t])
-        d = np.einsum("ij,ij->i", Q - Pr, Q - Pr).reshape(-1, self.k)
+        """The nearest of the ``k`` candidates of every point.
+
+        The candidate with the nearest centroid is projected first. Another is projected only
+        where a lower bound of the distance to it, the larger of the distance to its plane and
+        the distance to its centroid less its radius about the centroid, does not exceed that
+        first distance (margin 1e-9 relative). The ones left out are strictly farther, so the
+        result is that of projecting every candidate, bit for bit, with about half of the
+        projections (10k points near the surface).
+        """
+        q, k = P.shape[0], self.k
+        dc, idx = self.tree.query(P, k=k)
+        idx, dc = idx.reshape(q, k), dc.reshape(q, k)
+        i0 = idx[:, 0]
+        Q0 = closest_point_on_triangles(P, self.A[i0], self.B[i0], self.C[i0])
+        d = np.full((q, k), np.inf)
+        d[:, 0] = np.einsum("ij,ij->i", Q0 - P, Q0 - P)
+        foot = Q0
+        if k > 1:
+            rest = idx[:, 1:]
+            plane = np.abs(np.einsum("ijk,ijk->ij", P[:, None, :] - self.A[rest], self.N[rest]))
+            low = np.maximum(plane, dc[:, 1:] - self.radius[rest])
+            reach = np.sqrt(d[:, 0]) * (1.0 + 1e-9) + 1e-9 * self.extent
+            rows, cols = np.nonzero(low <= reach[:, None])
+            if rows.size:
+                t = rest[rows, cols]
+                Pr = P[rows]
+                Q = closest_point_on_triangles(Pr, self.A[t], self.B[t], self.C[t])
+                d[rows, cols + 1] = np.einsum("ij,ij->i", Q - Pr, Q - Pr)
+                pos = np.zeros((q, k), dtype=np.int64)
+                pos[rows, cols + 1] = np.arange(rows.shape[0])
         best = np.argmin(d, axis=1)
-        rows = np.arange(P.shape[0])
-        foot = Q.reshape(-1, self.k, 3)[rows, best]
-        return foot, self.N[idx[rows, best]]
+        moved = np.flatnonzero(best > 0)
+        if moved.size:
+            foot = Q0.copy()
+            foot[moved] = Q[pos[moved, best[moved]]]
+        return foot, self.N[idx[np.arange(q), best]]
 
     def distance(self, P: np.ndarray) -> np.ndarray:
         """Distance of each point to the mesh: ``(q, 3) -> (q,)``."""
