@@ -88,6 +88,7 @@ class MeshOptions:
     fix : str or None
         Comma-separated 0-based vertex indices that must not move.
     method : {"lm", "sobolev"}
+        ``lm`` with ``planar`` and ``free_shape`` runs ``solve.optimize``'s ``"smooth"``.
     max_iter : int or None
         Steps per attempt (default :data:`~checker_cad.pipeline.retry.DEFAULT_MAX_ITER`).
     time_limit : float or None
@@ -139,7 +140,12 @@ class MeshOptions:
         close = 1.0 if self.close is None else float(self.close)
         decay = self.decay if self.decay is not None else (0.5 if reference == "surface" else 0.1)
         max_iter = DEFAULT_MAX_ITER if self.max_iter is None else int(self.max_iter)
-        return Rung(reference, decay, close, self.method, max_iter)
+        method = self.method
+        if self.planar and self.free_shape and method == "lm":
+            # the shape change of planar white faces: LM with the Laplacian in its damping
+            # (issue 21, the wave facade: 275 -> FREE_SHAPE_STEPS steps, see solve.api)
+            method = "smooth"
+        return Rung(reference, decay, close, method, max_iter)
 
     def check(self) -> None:
         """Refuse values out of range (the command line's messages).

@@ -153,7 +153,7 @@ __all__ = ["optimize", "measure", "IterationInfo", "TERMS", "register_term", "Un
 
 log = logging.getLogger("checker_cad.solve.api")
 
-_METHODS = ("lm", "sobolev")
+_METHODS = ("lm", "sobolev", "smooth")
 
 
 def optimize(
@@ -196,12 +196,15 @@ def optimize(
         Boundary vertices move freely, slide along the input boundary polyline (a hard
         point-to-polyline term, refreshed each step; corners where the boundary turns by more
         than 30 degrees stay fixed), or are fixed.
-    method : {"lm", "sobolev"}
+    method : {"lm", "sobolev", "smooth"}
         ``"lm"``: damped Gauss-Newton with Marquardt scaling. ``"sobolev"``: the paper's
         extension, the gradient ``g`` replaced by ``d`` with ``(L + 0.01 I) d = g`` (graph
         Laplacian of the control mesh) while ``max |cos| > 0.05``, then plain LM steps
         (smoother results from inputs far from orthogonal; many more iterations, as in the
-        paper).
+        paper). ``"smooth"``: LM whose damping also holds the graph Laplacian,
+        ``mu (D + 100 mean(D) L)``, while any hard figure is above :data:`SMOOTH_METHOD_UNTIL`
+        (neighbours move alike: the shape change of planar white faces, ``--free-shape``;
+        factorised in normal-equation form, so slower per step than ``"lm"``).
     max_iter : int
         Maximum number of LM steps (accepted or rejected).
     decay : float, optional
@@ -331,25 +334,36 @@ def _settings(asm: Assembly, *, method: str, max_iter: int, decay: float,
 
             lap = sp.block_diag([lap, sp.identity(3 * n_normals)], format="csr")
     smooth = None
+    smooth_until, smooth_figures = SMOOTH_UNTIL, ("max_abs_cos",)
     # an input far from orthogonal: smoothed damping and step bounds (issue 21)
     far = method == "lm" and not n_normals and float(
         np.max(np.abs(diagonal_cos(asm.ctx.X0, asm.F)), initial=0.0)) > SMOOTH_FROM
-    if far and SMOOTH_WEIGHT > 0 and asm.F.shape[0] <= SMOOTH_MAX_FACES:
+    if (far and SMOOTH_WEIGHT > 0 and asm.F.shape[0] <= SMOOTH_MAX_FACES) or method == "smooth":
         n = asm.ctx.n_vertices
         smooth = sobolev_matrix(asm.F, n, asm.free[: 3 * n], eps=0.0)
+        if n_normals:  # the normals are not smoothed
+            import scipy.sparse as sp
+
+            smooth = sp.block_diag([smooth, sp.csr_matrix((3 * n_normals, 3 * n_normals))],
+                                   format="csr")
+    if method == "smooth":
+        smooth_until = SMOOTH_METHOD_UNTIL
+        smooth_figures = tuple(cls.figure for cls in asm.figure_terms)  # type: ignore[misc]
     # inside Gauss-Newton's quadratic basin the soft regularisers are dropped (SOFT_RELEASE)
     near = Below({cls.figure: SOFT_RELEASE for cls in asm.figure_terms})  # type: ignore[misc]
     # with a reference surface the pull is never released, but fades faster once close
     near_surface = Below({cls.figure: NEAR_SURFACE_FROM  # type: ignore[misc]
                           for cls in asm.figure_terms})
-    return LMSettings(max_iter=max_iter, method=method, laplacian=lap, callback=callback,
+    return LMSettings(max_iter=max_iter, method="lm" if method == "smooth" else method,
+                      laplacian=lap, callback=callback,
                       chord=CHORD_STEPS, decay=decay, n_block=3 * n_normals,
                       mu_shrink=PLANAR_MU_SHRINK if n_normals else 1.0 / 3.0,
                       mu_shrink_hard=(PLANAR_MU_SHRINK if n_normals else HARD_MU_SHRINK
                                       if asm.ctx.projector is None else None),
                       guard=(_SkewGuard(asm) if n_normals
                              else _barrier_guard(asm) if far else None),
-                      smooth=smooth, smooth_weight=SMOOTH_WEIGHT, smooth_until=SMOOTH_UNTIL,
+                      smooth=smooth, smooth_weight=SMOOTH_WEIGHT, smooth_until=smooth_until,
+                      smooth_figures=smooth_figures,
                       smooth_cg=SMOOTH_CG,
                       release=near if (decay < 1.0 and asm.ctx.projector is None) else None,
                       near=near_surface if (far and asm.ctx.projector is not None) else None,
@@ -558,6 +572,18 @@ used only while max |cos| > SMOOTH_UNTIL."""
 
 SMOOTH_UNTIL = 0.2
 """The smoothed damping stops at this max |cos| (0.05 measured the same step counts)."""
+
+SMOOTH_METHOD_UNTIL = 1e-3
+"""With ``method="smooth"`` the damping holds the Laplacian (weight :data:`SMOOTH_WEIGHT`)
+while any hard figure (max |cos|, planarity, ...) is above this; then plain LM steps converge
+quadratically. Issue 21, the 50 x 50 parallelogram facade on a wave (diagonals 33 deg off the
+principal directions), interior white faces planar, closeness to the positions decaying by
+0.1: ``"lm"`` 100 steps without converging (max |cos| 9e-5, planarity 3e-5), ``"sobolev"``
+64 steps; ``"smooth"`` 22 steps smoothed throughout, 14 with this switch (weights 1, 10, 300,
+1000: 100+, 74, 57, 27 steps). Not the default for planar runs: the 100 x 100 freeform grid
+drifted 1.1 % of its bounding-box diagonal instead of 0.3 % (and factorised without PARDISO,
+10 s instead of 6.3 s); the 656-quad planarizednormalized_six_quad took 121 steps against
+98, the closed torus 18 against 33 (drift 16 % against 69 %)."""
 
 SMOOTH_CG = 0
 """With ``n > 0`` the smoothed steps are solved inexactly: at most ``n`` conjugate-gradient

@@ -72,6 +72,8 @@ class LMSettings:
     smooth: sp.spmatrix | None = None
     smooth_weight: float = 1.0
     smooth_until: float = 0.05
+    #: the figures compared with ``smooth_until`` (the smoothing lasts while any is above)
+    smooth_figures: tuple[str, ...] = ("max_abs_cos",)
     smooth_cg: int = 0
     guard: Callable[[np.ndarray], bool] | None = None
     sobolev_switch: float = 5e-2
@@ -268,7 +270,9 @@ class _LMRun:
             return self.stepper.chord(g), True
         colsq = np.bincount(J.indices, weights=J.data**2, minlength=n_free) + dw
         D = np.maximum(colsq, 1e-9 * max(float(colsq.max(initial=0.0)), 1e-300))
-        if self.s.smooth is not None and self.figs["max_abs_cos"] > self.s.smooth_until:
+        if self.s.smooth is not None and max(
+                (float(self.figs.get(k, 0.0)) for k in self.s.smooth_figures),
+                default=0.0) > self.s.smooth_until:
             return self.smooth_step(J, dw + self.mu * D, g, float(np.mean(D))), False
         return self.stepper.step(J, dw + self.mu * D, g, _mask(self.keep, J)), False
 
@@ -303,11 +307,18 @@ class _LMRun:
                 dx, _ = spla.cg(op, -g, x0=dx0, rtol=1e-3, atol=0.0,
                                 maxiter=self.s.smooth_cg, M=pre)
                 return dx
-        from checker_cad.solve.linsolve import factor_spd
+        from checker_cad.solve.linsolve import _normals_first, factor_spd
 
         A = (J.T @ J + sp.diags(M) + c * L).tocsr()
         A.sort_indices()
-        f = factor_spd(A, self.stepper._chol, symmetric_csr=True)
+        nb, chol = self.stepper.n_block, self.stepper._chol
+        f = None
+        if nb > 0 and chol is not None:
+            # with white-face normals: CHOLMOD eliminates them first (as the plain steps)
+            p = A.shape[0] - nb
+            f = chol.factor(A, symmetric_csr=True, ordering=lambda C: _normals_first(C, p))
+        if f is None:
+            f = factor_spd(A, chol, symmetric_csr=True)
         self.stepper.n_factor += 1
         return np.full_like(g, np.nan) if f is None else f(-g)
 

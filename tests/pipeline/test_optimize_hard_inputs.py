@@ -103,3 +103,23 @@ def test_cli_path_on_a_grid_sheared_by_one(tmp_path):
     assert _abs_cos(X, F).max() <= 1e-10 and _n_flipped(V, X, F) == 0
     bbox = float(np.linalg.norm(np.ptp(V, axis=0)))
     assert _surface_distance(V, F, X).max() <= 1e-3 * bbox
+
+
+def test_free_shape_planar_run_on_the_jittered_wave_facade(tmp_path):
+    """``--planar --free-shape`` on the 50 x 50 parallelogram facade on a wave (5 % jitter):
+    275 steps with plain LM and 589 of 2,601 white faces flat (exit 1); with the Laplacian in
+    the damping every white face is flat and the diagonals orthogonal in 22 (14 + 8)."""
+    V, F = jittered_grid(50, 0.05, 0, shear=0.5, curve="wave")
+    rep, X = _run(tmp_path, V, F, planar=True, free_shape=True)
+    res = rep.outcome.result
+    assert res.success and res.status == 1
+    assert res.iterations <= 30
+    assert _abs_cos(X, F).max() <= 1e-10 and _n_flipped(V, X, F) == 0
+    assert res.max_planarity <= 1e-8
+    rounds = rep.priorities["all_faces_rounds"]  # the boundary white faces too
+    assert rounds and rounds[-1]["status"] == 1
+    # the shape changed (paper Fig. 24) and the report says by how much
+    bbox = float(np.linalg.norm(np.ptp(V, axis=0)))
+    drift = float(_surface_distance(V, F, X).max()) / bbox
+    assert drift > 0.01
+    assert res.extra["max_surface_distance_rel_bbox"] == pytest.approx(drift, abs=2e-3)

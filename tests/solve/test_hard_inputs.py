@@ -106,3 +106,39 @@ def test_step_bounds_keep_every_iterate_unfolded():
                        callback=lambda info: flips.append(info.figures["n_flipped"]))
     assert res.success and res.iterations <= 40
     assert flips and max(flips) == 0
+
+
+def _white_planarity(V, F):
+    """Largest planarity (distance from the best-fit plane / mean edge) of the 4-corner white
+    faces of the interior grid vertices, measured independently (SVD)."""
+    n = int(round(np.sqrt(F.shape[0])))
+    idx = np.arange((n + 1) ** 2).reshape(n + 1, n + 1)
+    # the white face of vertex (i, j): the edge midpoints towards its four neighbours (flat
+    # iff those neighbours are coplanar)
+    worst = 0.0
+    for i in range(1, n):
+        for j in range(1, n):
+            c = V[idx[i, j]]
+            Q = np.array([(c + V[idx[i + a, j + b]]) / 2.0
+                          for a, b in ((1, 0), (0, 1), (-1, 0), (0, -1))])
+            C = Q - Q.mean(axis=0)
+            e = np.linalg.norm(np.roll(Q, -1, axis=0) - Q, axis=1).mean()
+            worst = max(worst, float(np.abs(C @ np.linalg.svd(C)[2][-1]).max() / e))
+    return worst
+
+
+def test_smooth_method_reaches_both_planar_targets_on_the_wave_facade():
+    """The 50 x 50 parallelogram facade on a wave (diagonals ~33 deg off the principal
+    directions), interior white faces planar, closeness decaying: plain LM stops after 100
+    steps at max |cos| 9e-5, planarity 3e-5; the Laplacian in the damping converges in 14."""
+    from checker_cad.mesh.primitives import jittered_grid
+
+    V, F = jittered_grid(50, 0.05, 0, shear=0.5, curve="wave")
+    kw = dict(planar=1.0, close=1.0, decay=0.1, tol_cos=1e-12, tol_planarity=1e-8)
+    res = optimize(V, F, method="smooth", max_iter=40, **kw)
+    assert res.status == Status.CONVERGED and res.iterations <= 20
+    assert _cos(res.V, F).max() <= 1e-10 and _n_flipped(V, res.V, F) == 0
+    assert bool(np.all(np.isfinite(res.V)))
+    assert _white_planarity(res.V, F) <= 1e-6
+    plain = optimize(V, F, max_iter=20, **kw)
+    assert not plain.success  # the same budget without the smoothing
