@@ -89,6 +89,9 @@ def ladder(first: Any, first_rung: Rung, *, decay_given: bool, close_given: bool
            max_iter_given: bool) -> list[Rung]:
     """The automatic retries after the first attempt (surface closeness, reference ``auto``).
 
+    * When an LM first attempt did not converge: the same closeness with ``method="smooth"``
+      (a low-drift rung: a result that converges further than :data:`DRIFT_LIMIT` from the
+      surface is kept only if no later rung converges closer).
     * The low-drift rung, when the first attempt did not converge or drifted more than
       :data:`DRIFT_LIMIT` (and no decay was given): the Laplacian-preconditioned method with a
       constant pull to the input surface. Plain LM from a far-from-orthogonal start throws
@@ -107,6 +110,11 @@ def ladder(first: Any, first_rung: Rung, *, decay_given: bool, close_given: bool
         return []
     f = first_rung
     rungs = []
+    if not first.success and f.method == "lm":
+        # the same closeness with the Laplacian in the damping until the targets are near
+        # (``solve.optimize(method="smooth")``): a shape change that plain LM cannot find
+        # (issue 21: the 100 x 100 grid sheared by 1 stalls at its input; this converges)
+        rungs.append(Rung(f.reference, f.decay, f.close, "smooth", f.max_iter, low_drift=True))
     if not decay_given:
         rungs.append(Rung("surface", 1.0, f.close, "sobolev",
                           f.max_iter if max_iter_given else SOBOLEV_MAX_ITER, low_drift=True))

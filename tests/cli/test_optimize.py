@@ -269,12 +269,15 @@ def test_auto_reference_falls_back_to_positions_and_says_so(tmp_path):
     report = json.loads((out / "report.json").read_text())
     assert report["status"] == 1 and report["options"]["reference"] == "positions"
     assert report["fallback"]["reference"] == "surface" and report["fallback"]["status"] != 1
-    # the low-drift rung (Sobolev, constant pull to the surface) was tried in between and
-    # abandoned by its progress watch (the torus gets more skewed than its input first)
+    # the smoothed-damping rung (the same surface closeness, issue 21; plain here, with the
+    # smoothing weight patched to 0) and the low-drift rung (Sobolev, constant pull to the
+    # surface) were tried in between; the latter was abandoned by its progress watch (the
+    # torus gets more skewed than its input first)
     tried = report["fallback"]["attempts"]
-    assert [a["method"] for a in tried[:2]] == ["lm", "sobolev"]
+    assert [a["method"] for a in tried[:3]] == ["lm", "smooth", "sobolev"]
+    assert tried[1]["reference"] == "surface" and tried[1]["status"] != 1
     # (by the progress watch, or as a stall: steps accepted, none better than the input)
-    assert tried[1]["decay"] == 1.0 and any(w in tried[1]["reason"] for w in ("no progress", "stalled"))
+    assert tried[2]["decay"] == 1.0 and any(w in tried[2]["reason"] for w in ("no progress", "stalled"))
     # after the fallback no advice points back to the reference that failed
     assert not any("--reference surface" in w for w in report.get("warnings", []))
     # independent check on the written control mesh: orthogonal diagonals
@@ -425,5 +428,7 @@ def test_low_drift_retry_has_its_own_time_budget(tmp_path, monkeypatch):
     assert main(["optimize", str(src), "--out", str(out), "--no-progress"]) == 0
     report = json.loads((out / "report.json").read_text())
     tried = report["fallback"]["attempts"]
-    assert tried[1]["method"] == "sobolev" and "time budget" in tried[1]["reason"]
+    # both low-drift rungs (smoothed damping, then Sobolev) ran out of their own budget
+    assert [a["method"] for a in tried[1:3]] == ["smooth", "sobolev"]
+    assert all("time budget" in a["reason"] for a in tried[1:3])
     assert report["options"]["reference"] == "positions"

@@ -123,3 +123,19 @@ def test_free_shape_planar_run_on_the_jittered_wave_facade(tmp_path):
     drift = float(_surface_distance(V, F, X).max()) / bbox
     assert drift > 0.01
     assert res.extra["max_surface_distance_rel_bbox"] == pytest.approx(drift, abs=2e-3)
+
+
+def test_cli_path_on_a_larger_grid_sheared_by_one(tmp_path):
+    """A 70 x 70 grid sheared by 1 (10 % jitter): the first attempt (plain LM, surface
+    closeness) stalls at its input; the ladder's next rung, the same closeness with the
+    Laplacian in the damping (``method="smooth"``), converges on the surface (26 + 32 steps
+    measured; before it, every rung of the ladder stalled on the 100 x 100 one)."""
+    V, F = jittered_grid(70, 0.1, 0, shear=1.0)
+    rep, X = _run(tmp_path, V, F, tol_cos=1e-10)
+    res = rep.outcome.result
+    failed = (rep.outcome.fallback or {}).get("attempts") or []
+    assert res.success and [a["method"] for a in failed] == ["lm"]
+    assert res.extra["method"] == "smooth" and res.iterations <= 45
+    assert _abs_cos(X, F).max() <= 1e-10 and _n_flipped(V, X, F) == 0
+    bbox = float(np.linalg.norm(np.ptp(V, axis=0)))
+    assert _surface_distance(V, F, X).max() <= 1.1e-2 * bbox  # the ladder's 1 % (+ sampling)
