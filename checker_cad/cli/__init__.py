@@ -145,7 +145,10 @@ def _run(args: argparse.Namespace, command: str) -> int:
     import warnings
 
     def _show(message, category, filename, lineno, file=None, line=None):  # noqa: ANN001
-        print(f"{command}: warning: {message}", file=sys.stderr)
+        # numpy's floating-point warnings are ours to fix: say where they came from
+        where = (f" (at {_package_path(filename)}:{lineno})"
+                 if issubclass(category, RuntimeWarning) and "checker_cad" in str(filename) else "")
+        print(f"{command}: warning: {message}{where}", file=sys.stderr)
 
     previous_show = warnings.showwarning
     warnings.showwarning = _show
@@ -172,10 +175,37 @@ def _as_error(err: BaseException) -> Exception:
         new = WriteError(f"{err.strerror or err}" + (f": {where}" if where else ""),
                          path=where, errno=err.errno)
     else:
-        new = InternalError(f"unexpected {type(err).__name__}: {err} (a bug: run with --debug "
-                            "for the traceback and report it with the input)", original=err)
+        new = InternalError(f"unexpected {type(err).__name__}: {err}{_where(err)} (a bug: run "
+                            "with --debug for the traceback and report it with the input)",
+                            original=err)
     new.__cause__ = err
     return new
+
+
+def _package_path(filename: str) -> str:
+    """``.../checker_cad/render/preview.py`` as ``checker_cad/render/preview.py``."""
+    text = str(filename).replace("\\", "/")
+    i = text.rfind("checker_cad/")
+    return text[i:] if i >= 0 else text.rsplit("/", 1)[-1]
+
+
+def _where(err: BaseException) -> str:
+    """`` at checker_cad/x.py:12 in f``: the innermost frame of the package (not the CLI)
+    that ``err`` passed through, or ``""``."""
+    import os
+    import traceback
+
+    import checker_cad
+
+    root = os.path.dirname(os.path.abspath(checker_cad.__file__))
+    cli = os.path.join(root, "cli")
+    frames = [f for f in traceback.extract_tb(err.__traceback__)
+              if os.path.abspath(f.filename).startswith(root + os.sep)
+              and not os.path.abspath(f.filename).startswith(cli + os.sep)]
+    if not frames:
+        return ""
+    f = frames[-1]
+    return f" at {_package_path(f.filename)}:{f.lineno} in {f.name}"
 
 
 def _report(err: Exception, command: str, debug: bool) -> int:

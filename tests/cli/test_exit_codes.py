@@ -27,3 +27,16 @@ def test_bad_input_from_the_pipeline_is_exit_2(tmp_path, capsys):
                  "--no-progress"]) == 2
     assert "input file not found" in capsys.readouterr().err
     assert not (tmp_path / "o").exists()
+
+
+def test_an_internal_error_names_where_it_happened(tmp_path, monkeypatch, capsys):
+    # a CI machine's one-line message must be enough to find the bug without --debug
+    import checker_cad.pipeline.tile as tile
+    from checker_cad.fabrication.preview_kit import _scale_bar
+
+    monkeypatch.setattr(tile, "tile_to_folder", lambda *a, **k: _scale_bar(None, 1.0, "mm"))
+    assert main(["tile", "--shape", "hexagon:2", "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert "unexpected AttributeError" in err and "Traceback" not in err
+    assert "at checker_cad/fabrication/preview_kit.py:" in err and "in _scale_bar" in err
+    assert len(err.strip().splitlines()) == 1
