@@ -113,8 +113,9 @@ def _print_summary(s: dict[str, Any]) -> None:
         f"  pattern        {s['n_black']} black rectangles (max corner-angle deviation "
         f"{s['max_angle_dev_deg']:.3g} deg), {s['n_white']} white faces"
         + _flat_line(s),
-        f"  panels         {s['n_panels']} solids, thickness {s['thickness']:g} mm, joint gap "
-        f"{s['gap']:.3g} mm, total volume {s['total_volume'] / 1e9:.4g} m^3",
+        (f"  panels         {s['n_panels']} solids, thickness {s['thickness']:g} mm, joint gap "
+         f"{s['gap']:.3g} mm, total volume {s['total_volume'] / 1e9:.4g} m^3"
+         if not s.get("kit_error") else "  panels         NO KIT (see the warning; report.json: kit_error)"),
         f"  files          {', '.join(s['files'])} in {s['out']}",
         f"  time           {s['time_s']:.1f} s"
         + ("" if s.get("time_limit") is None else f" (--time-limit {s['time_limit']:g} s)"),

@@ -183,6 +183,7 @@ def write_kit(
                 subtitle=subtitle, density=density, run_id=run_id, formats=formats, options=options, extra=extra,
                 extra_files=extra_files, progress=progress)
     _check_values(thickness, gap, density)
+    _check_geometry(pattern, normals)
     if isinstance(out_dir, RunFolder):
         return _write_into(out_dir.staging, pattern, normals, thickness, metrics, **args)
     # alone, the kit replaces only the kit's files: the caller's others (control.obj...) stay
@@ -203,6 +204,23 @@ def _check_values(thickness: float, gap: float | None, density: float | None) ->
                              f"would not be watertight), got {gap!r}")
     if density is not None and (not np.isfinite(density) or density <= 0):
         raise ParameterError(f"density must be > 0, got {density!r}")
+
+
+def _check_geometry(pattern: Any, normals: Any) -> None:
+    """:class:`ExportError` naming the pattern vertices whose position or normal is not finite
+    (a kit of them would be garbage, and its previews cannot be drawn)."""
+    from checker_cad.errors import ExportError
+
+    P = np.asarray(pattern.vertices, dtype=np.float64)
+    N = np.asarray(normals, dtype=np.float64)
+    bad = ~np.isfinite(P).all(axis=1)
+    if N.shape == P.shape:
+        bad |= ~np.isfinite(N).all(axis=1)
+    if np.any(bad):
+        ids = np.flatnonzero(bad)
+        raise ExportError(f"{len(ids)} pattern vertices have a non-finite position or normal "
+                          f"(first: {', '.join(str(int(i)) for i in ids[:5])}): no panel can be "
+                          "made from them; the optimisation diverged or the input is broken")
 
 
 def _write_into(folder: Path, pattern: Any, normals: Any, thickness: float, metrics: Any, *,

@@ -110,7 +110,8 @@ def render_kit_preview(
     fig, ax = plt.subplots(figsize=size)
     ax.add_collection(PolyCollection(polys, facecolors=base[:, :3] * shade[:, None],
                                      edgecolors=(0, 0, 0, 0.35), linewidths=0.2))
-    pts = S
+    fin = np.isfinite(S).all(axis=1)  # limits from finite points only (never NaN limits)
+    pts = S[fin] if fin.any() else np.zeros((1, 3))
     ax.set_xlim(pts[:, 0].min(), pts[:, 0].max())
     ax.set_ylim(pts[:, 1].min(), pts[:, 1].max())
     ax.set_aspect("equal")

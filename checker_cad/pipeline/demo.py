@@ -75,6 +75,8 @@ class DemoReport:
     flatness: dict[str, Any] = field(default_factory=dict)
     #: the boundary white panels cut as flat triangles (None: none, or not asked)
     folded: dict[str, Any] | None = None
+    #: why no panel kit was made (None: the kit is there); the run then exits 1
+    kit_error: str | None = None
 
     def to_json(self) -> dict[str, Any]:
         from checker_cad.io.jsonsafe import json_safe
@@ -199,7 +201,8 @@ def run_demo(
     with run_folder(Path(out), rid) as run:
         report = _run_demo(run, Path(out), progress=progress, budget=budget,
                            kit_kw=dict(density=density, options=fab), **options)
-        finish_run(run, report, rid=rid)  # report.json sealing the kit's manifest, then the swap
+        # report.json sealing the kit's manifest (or a run manifest without a kit), then the swap
+        finish_run(run, report, rid=rid, files={"control": "control.obj", "pattern": "pattern.json"})
     return report
 
 
@@ -313,7 +316,8 @@ def _run_demo(run: Any, out: Path, *, edge_length: float, thickness: float, lam:
     previews = budget.allows("preview", preview_s, after_s=kit_s)
     if not previews:
         budget.skipped["kit_preview"] = budget.skipped["preview"]
-    kit = _write_files(run, mesh, pattern, metrics, normals, thickness, gap, bar, extra={
+    kit, kit_error = _kit_or_error(run, mesh, pattern, metrics, normals, thickness, gap, bar,
+                                   extra={
         "optimizer": optimizer, "control_mesh": info.to_dict(), "folded": folded,
         "surface": {"width": width, "height": height, "depth": depth},
         **({"skipped": dict(budget.skipped)} if budget.skipped else {})}, previews=previews,
@@ -321,20 +325,53 @@ def _run_demo(run: Any, out: Path, *, edge_length: float, thickness: float, lam:
     timings["kit"] = time.perf_counter() - t0
 
     flat_ok = not planar or flat["n_non_flat"] == 0
+    written = [f for f in DEMO_FILES if f not in _skipped_files(budget.skipped)]
     return DemoReport(
-        success=bool(result.success) and flat_ok,
-        status_message=_status(result, flat, folded, flat_ok),
+        success=bool(result.success) and flat_ok and kit is not None,
+        status_message=(_status(result, flat, folded, flat_ok) if kit is not None
+                        else f"no panel kit: {kit_error}"),
         n_faces=int(mesh.n_faces), n_vertices=int(mesh.n_vertices), n_u=info.n_u, n_v=info.n_v,
         mean_edge_length=float(mesh.mean_edge_length), iterations=iterations,
         angle_error_before_deg=before, angle_error_after_deg=after,
         max_distance=float(dist.max()), max_angle_dev_deg=float(metrics.max_angle_dev_deg),
-        n_black=int(pattern.n_black), n_white=int(pattern.n_white), n_panels=kit.n_panels,
+        n_black=int(pattern.n_black), n_white=int(pattern.n_white),
+        n_panels=0 if kit is None else kit.n_panels,
         planar=bool(planar), max_planarity=float(flat["max"]), flatness=flat, folded=folded,
-        thickness=float(thickness), gap=kit.gap, total_volume=kit.total_volume,
-        files=[f for f in DEMO_FILES if f not in _skipped_files(budget.skipped)],
+        thickness=float(thickness), gap=float("nan") if kit is None else kit.gap,
+        total_volume=0.0 if kit is None else kit.total_volume,
+        files=written if kit is not None else [f for f in written if f in _NO_KIT_FILES],
         out=str(out), timings=timings, time_s=time.perf_counter() - t_start,
-        time_limit=budget.limit, skipped=dict(budget.skipped),
+        time_limit=budget.limit, skipped=dict(budget.skipped), kit_error=kit_error,
     )
+
+
+#: the files of a demo whose kit could not be made
+_NO_KIT_FILES = file_names("control", "pattern", "manifest", "report")
+
+
+def _kit_or_error(run: Any, *args: Any, **kwargs: Any) -> tuple[Any, str | None]:
+    """:func:`_write_files`, or ``(None, why)`` when the panels cannot be made: the pattern's
+    files and a report saying why are still written, and the run exits 1 (issue 15: a kit
+    that cannot be made is a target missed, not bad input). Path and write errors propagate."""
+    from checker_cad.errors import (ExportError, OutputLockedError, OutputPathError,
+                                    ParameterError, WriteError)
+
+    try:
+        return _write_files(run, *args, **kwargs), None
+    except (OutputPathError, WriteError, OutputLockedError, ParameterError):
+        raise  # not the panels' fault
+    except (ExportError, ValueError) as err:  # as pipeline.kit's fallbacks take them
+        import shutil
+        import warnings
+
+        for name in [*file_names(*KIT_KEYS), "panels"]:  # no half kit beside the pattern
+            path = run.staging / name
+            if path.is_dir():
+                shutil.rmtree(path)
+            else:
+                path.unlink(missing_ok=True)
+        warnings.warn(f"no panel kit: {err}", stacklevel=2)
+        return None, " ".join(str(err).split())
 
 
 #: seconds of one optimizer step per control quad, and of the facade surface and its grid

@@ -118,11 +118,13 @@ def render_preview(
     P = np.asarray(pattern.vertices, dtype=np.float64)
     black = [np.asarray(f, dtype=np.int64) for f in np.asarray(pattern.black).reshape(-1, 4)]
     white = [np.asarray(f, dtype=np.int64) for f in pattern.white]
+    if subtitle is None:
+        subtitle = f"{len(black)} black rectangles, {len(white)} white faces"
+    finite = np.isfinite(P).all(axis=1)  # faces at non-finite vertices cannot be drawn
+    black, white = ([f for f in faces if finite[f].all()] for faces in (black, white))
     hires = 2 * dpi  # the scene is rendered at twice the resolution and cropped
     # 1) the 3D scene alone, then 2) crop it to its content and compose it with the titles
     image = _crop_to_ink(_render_scene(P, black, white, control, size, hires))
-    if subtitle is None:
-        subtitle = f"{len(black)} black rectangles, {len(white)} white faces"
     _compose(path, image, title, subtitle, hires)
     from pathlib import Path
 
@@ -166,8 +168,10 @@ def _render_scene(P: np.ndarray, black: list[np.ndarray], white: list[np.ndarray
         Vc = np.asarray(control.V, dtype=np.float64)
         segs = Vc[np.asarray(control.edges)]
         ax.add_collection3d(Line3DCollection(segs, colors=[CONTROL_RGB], linewidths=0.3, alpha=0.45))
-    lo, hi = P.min(axis=0), P.max(axis=0)
-    centre, half = 0.5 * (lo + hi), 0.5 * (hi - lo)
+    fin = P[np.isfinite(P).all(axis=1)]  # limits from finite vertices (matplotlib refuses
+    fin = fin if len(fin) else np.zeros((1, 3))  # NaN ones)
+    lo, hi = fin.min(axis=0), fin.max(axis=0)
+    centre, half = 0.5 * lo + 0.5 * hi, 0.5 * hi - 0.5 * lo
     half = np.maximum(half, 1e-3 * half.max() + 1e-12)
     ax.set_xlim(centre[0] - half[0], centre[0] + half[0])
     ax.set_ylim(centre[1] - half[1], centre[1] + half[1])

@@ -243,3 +243,32 @@ def test_demo_folder_verifies_and_ids_agree(demo_dir):
     manifest = json.loads((out / "manifest.json").read_text())
     assert report["run_id"] == manifest["run_id"] and len(report["run_id"]) == 16
     assert main(["verify", str(out)]) == 0
+
+
+def test_a_kit_that_cannot_be_made_is_exit_1_with_the_pattern_and_why(tmp_path, monkeypatch,
+                                                                       capsys):
+    """A panel the kernel refuses (here: thickening raises after a kit file was begun) is a
+    target missed, not bad input: exit 1, the control mesh, pattern and report are written,
+    no half kit is left beside them, and report.json says why."""
+    import checker_cad.fabrication.kit as kit
+    from checker_cad.cli import main
+    from checker_cad.errors import ExportError
+
+    def broken(folder, *args, **kwargs):
+        (folder / "kit.step").write_text("ISO-10303-21; half")
+        raise ExportError("panel 7 is not a closed manifold solid (manifold3d: NotManifold)")
+
+    monkeypatch.setattr(kit, "_make_and_write", broken)
+    out = tmp_path / "o"
+    code = main(["demo", "--out", str(out), "--edge-length", "900", "--width", "4000",
+                 "--height", "2000", "--depth", "400", "--max-iter", "10", "--no-progress"])
+    captured = capsys.readouterr()
+    assert code == 1, captured.err
+    assert sorted(p.name for p in out.iterdir()) == ["control.obj", "manifest.json",
+                                                     "pattern.json", "report.json"]
+    report = json.loads((out / "report.json").read_text())
+    assert report["success"] is False and "panel 7" in report["kit_error"]
+    assert report["n_panels"] == 0 and report["files"] == sorted(report["files"], key=[
+        "control.obj", "pattern.json", "manifest.json", "report.json"].index)
+    assert "NO KIT" in captured.out and "panel 7" in captured.err
+    assert "Traceback" not in captured.err

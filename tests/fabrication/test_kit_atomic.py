@@ -303,3 +303,19 @@ def test_write_kit_alone_keeps_the_caller_s_files(tmp_path, small):
     write_kit(out, pattern, normals, 5.0, metrics)
     assert (out / "control.obj").read_text() == "v 0 0 0\n"
     assert manifest(out)["thickness"] == 5.0 and leftovers(out) == []
+
+
+def test_a_pattern_with_a_non_finite_vertex_is_refused_by_name(tmp_path, small):
+    # the CI machine once got NaN preview limits from a diverged demo: the kit names the vertex
+    import dataclasses
+
+    import numpy as np
+
+    pattern, normals, metrics, _ = small
+    P = np.array(pattern.vertices, dtype=np.float64)
+    P[3] = np.nan
+    broken = dataclasses.replace(pattern, vertices=P)
+    out = tmp_path / "nan"
+    with pytest.raises(ExportError, match=r"1 pattern vertices .* non-finite .*first: 3\)"):
+        write_kit(out, broken, normals, 4.0, metrics)
+    assert not out.exists()

@@ -52,3 +52,19 @@ def test_long_titles_widen_a_narrow_scene(tmp_path):
     # 17 pt at ~0.55 em per character, at the renderer's 2 x 60 dpi
     assert wide.shape[1] >= 0.55 * 17 / 72 * len(title) * 120 > short.shape[1]
     assert wide.shape[0] == short.shape[0]
+
+
+def test_a_non_finite_vertex_does_not_make_the_limits_nan(tmp_path):
+    # matplotlib refuses NaN axis limits ("Axis limits cannot be NaN or Inf"): the scene's
+    # limits come from the finite vertices, and the picture is still drawn
+    import dataclasses
+
+    import matplotlib.image
+
+    mesh = grid_mesh(6, 4, bend=5e-4)
+    pattern = checkerboard_pattern(mesh)
+    P = np.array(pattern.vertices, dtype=np.float64)
+    P[0] = [np.nan, 0.0, np.inf]
+    path = render_preview(tmp_path / "p.png", dataclasses.replace(pattern, vertices=P), dpi=60)
+    image = matplotlib.image.imread(path)[..., :3]
+    assert (image.mean(axis=2) < 0.3).mean() > 0.05  # the black rectangles are there
