@@ -421,13 +421,24 @@ def child(case: str, planar: bool, solver: str, cap_s: float) -> None:
     print("RESULT " + json.dumps(out))
 
 
-def spawn(case: str, planar: bool, solver: str, cap_s: float, timeout: float) -> dict[str, Any]:
+def spawn(case: str, planar: bool, solver: str, cap_s: float, timeout: float,
+          baseline: str | None = None) -> dict[str, Any]:
+    """One case in a fresh process. ``solver`` ``"X@base"``: solver ``X`` with the checkout
+    ``baseline`` first on ``PYTHONPATH`` (the code before a change, in the same run)."""
+    env = dict(os.environ, PYTHONWARNINGS="ignore")
+    if solver.endswith("@base"):
+        if not baseline:
+            return {"case": case, "solver": solver, "planar": planar,
+                    "error": "X@base needs --baseline DIR"}
+        solver = solver[:-5]
+        env["PYTHONPATH"] = os.pathsep.join([baseline] + [p for p in (
+            os.environ.get("PYTHONPATH", ""),) if p])
     cmd = [sys.executable, __file__, "--child", case, "--solver", solver, "--cap", str(cap_s)]
     if planar:
         cmd.append("--planar")
     try:
         p = subprocess.run(cmd, check=False, capture_output=True, text=True, timeout=timeout,
-                           env=dict(os.environ, PYTHONWARNINGS="ignore"))
+                           env=env)
     except subprocess.TimeoutExpired:
         return {"case": case, "solver": solver, "planar": planar, "error": f"timeout {timeout}s"}
     for line in p.stdout.splitlines():
@@ -481,6 +492,9 @@ def main() -> None:
     ap.add_argument("--solvers", default=None,
                     help="with --hard: only these comma-separated solvers (cli, cmd, ours, "
                          "scipy, scipy_close)")
+    ap.add_argument("--baseline", default=None, metavar="DIR",
+                    help="with --hard: a checkout (e.g. from git archive) for the solvers "
+                         "named X@base (cli@base, ours@base): the code before, same run")
     ap.add_argument("--hard", action="store_true",
                     help="the hard inputs (jittered, sheared, wave facade) against scipy")
     args = ap.parse_args()
@@ -597,7 +611,7 @@ def hard_main(args: Any) -> None:
     t0 = time.perf_counter()
     rows = []
     for case, solver in plan:
-        r = spawn(case, False, solver, cap, timeout=cap * 3 + 120)
+        r = spawn(case, False, solver, cap, timeout=cap * 3 + 120, baseline=args.baseline)
         r["_short"] = solver
         r.setdefault("solver", solver)
         rows.append(r)
