@@ -20,7 +20,14 @@ planes meet (through the pattern vertex):
 Where four joint planes meet at a pattern vertex their corner lines differ slightly on a
 curved pattern (no common node axis), so edge neighbours touch on a plane but their faces'
 corners there are apart by up to :func:`corner_mismatch`; :mod:`checker_cad.fabrication.clash`
-measures what that leaves between the panels.
+measures what that leaves between the panels.  Where it leaves overlaps (at irregular nodes:
+five panels around a vertex, the folded boundary triangles of a B-spline facade), the
+**pencil** axes (``axes="pencil"``, :func:`pencil_axes`) give every vertex one node axis, all
+axes through one point (or parallel): the joint plane of an edge is the plane through the edge
+and that point, which holds both end axes, so every panel at a vertex has its corner on the
+same line and neighbours meet on one plane with neither gap nor overlap, at any valence. The
+walls then lean from the bisector by the angle between the axis and the surface normal
+(``axis_angle`` in the manifest).
 """
 
 from __future__ import annotations
@@ -34,8 +41,8 @@ from numpy.typing import NDArray
 from checker_cad.errors import ExportError
 from checker_cad.fabrication.degenerate import clean_faces
 
-__all__ = ["mitre_panels", "make_panels", "joint_planes", "corner_mismatch", "OFFSET_LEVELS",
-           "ALIGN_OF_OFFSET"]
+__all__ = ["mitre_panels", "make_panels", "joint_planes", "corner_mismatch", "pencil_axes",
+           "OFFSET_LEVELS", "ALIGN_OF_OFFSET"]
 
 log = logging.getLogger("checker_cad.fabrication.joints")
 
@@ -45,6 +52,8 @@ OFFSET_LEVELS = {"outside": (0.0, 1.0), "inside": (-1.0, 0.0), "centred": (-0.5,
 ALIGN_OF_OFFSET = {"outside": "bottom", "inside": "top", "centred": "center"}
 #: walls meeting at a corner closer to parallel than this (|sin|) use the panel normal
 _PARALLEL = 1e-3
+#: pencil axes further than this from a vertex normal (degrees) are refused
+MAX_AXIS_ANGLE = 60.0
 
 
 def _unit(x: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -107,6 +116,63 @@ def joint_planes(pattern: Any, normals: NDArray[np.float64], *, planar_tol: floa
     return planes, n_f, planar
 
 
+def pencil_axes(points: NDArray[np.float64], normals: NDArray[np.float64], thickness: float
+                ) -> tuple[NDArray[np.float64], dict[str, Any]]:
+    """Node axes ``(p, 3)`` through one point: the point nearest to every vertex normal line
+    (least squares), or parallel axes along the mean normal, whichever leans less from the
+    normals.
+
+    Any two axes of a pencil are coplanar, so the plane through a pattern edge and the pencil's
+    point holds both end axes: panels whose corners lie on the axes meet on those planes
+    exactly, whatever the pattern's twist or valence.
+
+    Parameters
+    ----------
+    points, normals : (p, 3) float64
+        Pattern vertices and their unit normals.
+    thickness : float
+        The pencil's point must lie at least ``20 x thickness`` from every vertex.
+
+    Returns
+    -------
+    axes : (p, 3) float64
+        Unit axes, each oriented along its vertex normal.
+    info : dict
+        ``pencil`` (``"point"`` or ``"parallel"``), ``centre`` (or None) and ``axis_angle``
+        (largest angle to a vertex normal, degrees).
+
+    Raises
+    ------
+    ExportError
+        When every candidate leans more than :data:`MAX_AXIS_ANGLE` from some normal.
+    """
+    P = np.asarray(points, dtype=np.float64)
+    N = _unit(np.asarray(normals, dtype=np.float64))
+    mean = _unit(N.sum(axis=0))
+    candidates = [("parallel", None, np.broadcast_to(mean, P.shape))]
+    proj = np.eye(3)[None] - N[:, :, None] * N[:, None, :]  # (p, 3, 3)
+    A, b = proj.sum(axis=0), np.einsum("pij,pj->i", proj, P)
+    w = np.linalg.eigvalsh(A)
+    if w[0] > 1e-6 * w[-1]:
+        centre = np.linalg.solve(A, b)
+        far = np.linalg.norm(P - centre, axis=1).min() >= 20.0 * thickness
+        if far and np.isfinite(centre).all():
+            candidates.append(("point", centre, _unit(P - centre)))
+    best = None
+    for kind, centre, ax in candidates:
+        ax = ax * np.where(np.einsum("pi,pi->p", ax, N) < 0, -1.0, 1.0)[:, None]
+        angle = float(np.degrees(np.arccos(np.clip(np.einsum("pi,pi->p", ax, N), -1, 1))).max())
+        if best is None or angle < best[1]["axis_angle"]:
+            best = (np.ascontiguousarray(ax), {"pencil": kind, "axis_angle": angle,
+                    "centre": None if centre is None else [float(x) for x in centre]})
+    if best[1]["axis_angle"] > MAX_AXIS_ANGLE:
+        raise ExportError(
+            f"mitred joints: no pencil of node axes fits this pattern (the best leans "
+            f"{best[1]['axis_angle']:.0f} degrees from a vertex normal, limit "
+            f"{MAX_AXIS_ANGLE:.0f}); use --joint gap")
+    return best
+
+
 def mitre_panels(
     pattern: Any,
     normals: NDArray[np.float64],
@@ -114,7 +180,9 @@ def mitre_panels(
     *,
     offset: Literal["outside", "inside", "centred"] = "outside",
     planar_tol: float = 1e-6,
+    axes: Literal["bisector", "pencil"] = "bisector",
     progress: Any = None,
+    info: dict[str, Any] | None = None,
 ) -> list[Any]:
     """Thicken every pattern face into a panel with mitred side faces.
 
@@ -129,6 +197,11 @@ def mitre_panels(
         Where the pattern surface lies in the panels' thickness.
     planar_tol : float
         White faces within ``planar_tol x`` their mean edge of a plane are flat plates.
+    axes : {"bisector", "pencil"}
+        The corner lines: where the bisector joint planes of the edges meet, or the node axes
+        of :func:`pencil_axes` (joint planes through the pencil's point; exact at any node).
+    info : dict, optional
+        Filled with the pencil's description (``axes="pencil"``).
 
     Returns
     -------
@@ -153,14 +226,21 @@ def mitre_panels(
     N = _unit(np.asarray(normals, dtype=np.float64))
     if N.shape != P.shape:
         raise ValueError(f"normals has shape {N.shape}, expected {P.shape}")
+    if axes not in ("bisector", "pencil"):
+        raise ValueError(f"axes must be 'bisector' or 'pencil', got {axes!r}")
     planes, n_f, planar = joint_planes(pattern, N, planar_tol=planar_tol)
+    node_axes = None
+    if axes == "pencil":
+        node_axes, pencil = pencil_axes(P, N, thickness)
+        if info is not None:
+            info.update(pencil)
     faces = _faces(pattern)
     lo, hi = (thickness * x for x in OFFSET_LEVELS[offset])
     control_face = np.asarray(pattern.control_face, dtype=np.int64)
     white_vertex = np.asarray(getattr(pattern, "white_vertex", np.full(len(pattern.white), -1)))
     panels = []
     for pid, (is_black, i, ring) in enumerate(faces):
-        V, flip = _corners(P, N, ring, n_f[pid], bool(planar[pid]), planes, lo, hi)
+        V, flip = _corners(P, N, ring, n_f[pid], bool(planar[pid]), planes, lo, hi, node_axes)
         F, brep = _topology(len(ring), bool(planar[pid]), flip)
         try:
             volume = _manifold_volume(V, F, pid)
@@ -183,24 +263,20 @@ def mitre_panels(
 
 
 def _corners(P: NDArray, N: NDArray, ring: NDArray[np.int64], n: NDArray, planar: bool,
-             planes: dict, lo: float, hi: float) -> tuple[NDArray[np.float64], bool]:
-    """Bottom and top corners ``(2 k, 3)`` of one panel on its joint planes, and whether its
-    ring runs clockwise about ``n``."""
+             planes: dict, lo: float, hi: float, node_axes: NDArray | None = None
+             ) -> tuple[NDArray[np.float64], bool]:
+    """Bottom and top corners ``(2 k, 3)`` of one panel on its joint planes (on
+    ``node_axes[ring]`` when given), and whether its ring runs clockwise about ``n``."""
     k = len(ring)
     Q = P[ring]
     c = Q.mean(axis=0)
     nxt = np.roll(np.arange(k), -1)
-    keys = [(min(a, b), max(a, b)) for a, b in zip(ring.tolist(), ring[nxt].tolist())]
-    m = np.array([planes[key] for key in keys])  # (k, 3): wall of edge i -> i + 1
-    m_prev = m[np.roll(np.arange(k), 1)]
-    u = np.cross(m_prev, m)
-    sin = np.linalg.norm(u, axis=1)
     axis = n[None] if planar else N[ring]
-    # nearly parallel walls: the normal moved into the mean wall plane
-    m_avg = _unit(m_prev + m)
-    fallback = _unit(axis - np.einsum("ki,ki->k", axis, m_avg)[:, None] * m_avg)
-    u = np.where((sin > _PARALLEL)[:, None], u / np.maximum(sin, 1e-300)[:, None], fallback)
-    u *= np.where(np.einsum("ki,ki->k", u, axis) < 0, -1.0, 1.0)[:, None]
+    if node_axes is None:
+        u = _corner_lines(ring, planes, axis)
+    else:
+        u = node_axes[ring]
+    u = u * np.where(np.einsum("ki,ki->k", u, axis) < 0, -1.0, 1.0)[:, None]
     rise = np.einsum("ki,ki->k", u, axis)
     if planar:
         h0 = (Q - c) @ n  # the corners' heights above the panel plane (~0)
@@ -211,6 +287,21 @@ def _corners(P: NDArray, N: NDArray, ring: NDArray[np.int64], n: NDArray, planar
         top = Q + u * (hi / rise)[:, None]
     newell = np.cross(Q - c, Q[nxt] - c).sum(axis=0)
     return np.ascontiguousarray(np.concatenate([bottom, top])), bool(newell @ n < 0)
+
+
+def _corner_lines(ring: NDArray[np.int64], planes: dict, axis: NDArray) -> NDArray[np.float64]:
+    """Directions ``(k, 3)`` of the lines where a panel's consecutive joint planes meet."""
+    k = len(ring)
+    nxt = np.roll(np.arange(k), -1)
+    keys = [(min(a, b), max(a, b)) for a, b in zip(ring.tolist(), ring[nxt].tolist())]
+    m = np.array([planes[key] for key in keys])  # (k, 3): wall of edge i -> i + 1
+    m_prev = m[np.roll(np.arange(k), 1)]
+    u = np.cross(m_prev, m)
+    sin = np.linalg.norm(u, axis=1)
+    # nearly parallel walls: the normal moved into the mean wall plane
+    m_avg = _unit(m_prev + m)
+    fallback = _unit(axis - np.einsum("ki,ki->k", axis, m_avg)[:, None] * m_avg)
+    return np.where((sin > _PARALLEL)[:, None], u / np.maximum(sin, 1e-300)[:, None], fallback)
 
 
 def _topology(k: int, planar: bool, flip: bool) -> tuple[NDArray[np.int64], tuple]:
@@ -285,7 +376,6 @@ def make_panels(pattern: Any, normals: NDArray[np.float64], thickness: float, *,
         An unknown joint or offset, or a gap given with mitred joints.
     """
     from checker_cad.errors import ParameterError
-    from checker_cad.fabrication.clash import check_clashes
     from checker_cad.fabrication.panels import thicken_pattern
 
     if joint not in ("gap", "mitre"):
@@ -296,9 +386,10 @@ def make_panels(pattern: Any, normals: NDArray[np.float64], thickness: float, *,
         raise ParameterError("mitred panels meet without a joint gap: drop --gap")
     # degenerate faces (collinear / coincident corners, no or folded area) are cleaned first
     cleanup = clean_faces(pattern, normals)
+    mitre_info: dict[str, Any] = {}
     if joint == "mitre":
-        panels = mitre_panels(cleanup.pattern, normals, thickness, offset=offset or "outside",
-                              progress=progress)
+        panels, mitre_info = _mitred(cleanup.pattern, normals, thickness, offset or "outside",
+                                     clash_check, progress)
     else:
         if offset is not None:
             align = ALIGN_OF_OFFSET[offset]
@@ -316,7 +407,46 @@ def make_panels(pattern: Any, normals: NDArray[np.float64], thickness: float, *,
         "bottom": "outside", "top": "inside", "center": "centred"}.get(align, align),
         "degenerate": cleanup.to_json()}
     if clash_check:
-        info["clash"] = check_clashes(panels).to_json()
+        info["clash"] = mitre_info.pop("clash", None) or _checked(panels, joint)
     if joint == "mitre":
         info["corner_mismatch"] = corner_mismatch(panels)
+        info.update(mitre_info)
     return panels, info
+
+
+def _mitred(pattern: Any, normals: NDArray[np.float64], thickness: float, offset: str,
+            clash_check: bool, progress: Any) -> tuple[list[Any], dict[str, Any]]:
+    """Mitred panels on the bisector planes; when those clash (irregular nodes of a curved
+    pattern), on the pencil axes (:func:`pencil_axes`), which meet exactly at every node."""
+    from checker_cad.fabrication.clash import find_clashes
+
+    panels = mitre_panels(pattern, normals, thickness, offset=offset, progress=progress)
+    if not clash_check:
+        return panels, {"mitre_axes": "bisector"}
+    report = find_clashes(panels)
+    if report.ok:
+        return panels, {"mitre_axes": "bisector", "clash": report.to_json()}
+    info: dict[str, Any] = {"mitre_axes": "pencil", "bisector_clashes": len(report.pairs)}
+    log.info("mitred joints: %d pair(s) of corner neighbours overlap on the bisector planes "
+             "(first %s); using one pencil of node axes", len(report.pairs),
+             ", ".join(f"{a}-{b}" for a, b, _ in report.pairs[:5]))
+    panels = mitre_panels(pattern, normals, thickness, offset=offset, axes="pencil",
+                          info=info)
+    return panels, info
+
+
+def _checked(panels: list[Any], joint: str) -> dict[str, Any]:
+    """The clash report of ``panels`` (raising with the panel ids when a pair overlaps)."""
+    from checker_cad.fabrication.clash import check_clashes
+
+    try:
+        return check_clashes(panels).to_json()
+    except ExportError as err:
+        if joint != "mitre":
+            raise
+        pairs = getattr(err, "clashes", [])
+        shown = ", ".join(f"{a}-{b} ({v:.3g})" for a, b, v in pairs[:10])
+        raise ExportError(
+            f"mitred joints: {len(pairs)} pair(s) of neighbouring panels overlap even on one "
+            f"pencil of node axes: {shown} (panel ids, overlap volume); use --joint gap, "
+            "thinner panels or a smoother control mesh") from err
