@@ -43,8 +43,8 @@ class StepExporter(KitExporter):
 
 
 def check_step_solids(path: Path, panels: Any) -> dict[str, Any]:
-    """Re-read a direct-written STEP file (its text, :func:`~checker_cad.io.step_text.
-    faceted_solid_volumes`): one solid per panel, each named as its panel and enclosing a
+    """Re-read a direct-written STEP file (its text block by block, :func:`~checker_cad.io.
+    step_text.faceted_solid_volumes_file`): one solid per panel, each named as its panel and enclosing a
     positive volume with every face wound as its plane's normal (issue 15: no inside-out
     solid in a kit).
 
@@ -62,9 +62,12 @@ def check_step_solids(path: Path, panels: Any) -> dict[str, Any]:
     import numpy as np
 
     from checker_cad.errors import ExportError
-    from checker_cad.io.step_text import faceted_solid_volumes
+    from checker_cad.io.step_text import faceted_solid_volumes_file
 
-    names, volumes, against = faceted_solid_volumes(Path(path).read_text(encoding="ascii"))
+    try:  # block by block: the whole text of a 100k-panel kit would hold gigabytes
+        names, volumes, against = faceted_solid_volumes_file(path)
+    except (ValueError, KeyError, IndexError) as err:
+        raise ExportError(f"{path}: cannot re-read its solids ({err})") from err
     want = [f"{p.kind}_{p.id}" for p in panels]
     if names != want:
         raise ExportError(f"{path}: re-read {len(names)} solids, expected the {len(want)} "

@@ -13,10 +13,11 @@ geometry before the colour section is left byte for byte.
 
 from __future__ import annotations
 
+import os
 import re
-from typing import Callable
+from typing import Any, Callable
 
-__all__ = ["canonical_step", "faceted_solid_volumes"]
+__all__ = ["canonical_step", "faceted_solid_volumes", "faceted_solid_volumes_file"]
 
 _RECORD = re.compile(r"#(\d+) = (.*?);\n(?=#\d+ = |ENDSEC;)", re.DOTALL)
 _REF = re.compile(r"#(\d+)")
@@ -124,42 +125,127 @@ def faceted_solid_volumes(text: str) -> tuple[list[str], list[float], int]:
     n_against : int
         Faces whose plane normal disagrees with their winding (0 in a good file).
     """
+    return _segment_volumes(text)
+
+
+def faceted_solid_volumes_file(path: str | os.PathLike[str], *, block_lines: int = 200_000
+                               ) -> tuple[list[str], list[float], int]:
+    """:func:`faceted_solid_volumes` of a file, read block by block in bounded memory.
+
+    The file is cut where a ``CARTESIAN_POINT`` record follows the solids of a block (the
+    direct writer writes each block of panels' points, then their topology, then the
+    solids), once at least ``block_lines`` lines are buffered; each block is parsed alone. A
+    solid referring to a record outside its block is an error (``ValueError``), never a
+    silently wrong volume.
+    """
+    names: list[str] = []
+    volumes: list[float] = []
+    against = 0
+    buf: list[str] = []
+    solids = False
+
+    def flush() -> None:
+        nonlocal against, solids
+        n, v, a = _segment_volumes("".join(buf))
+        names.extend(n)
+        volumes.extend(v)
+        against += a
+        buf.clear()
+        solids = False
+
+    with open(path, encoding="ascii", newline="") as fh:
+        for line in fh:
+            if solids and len(buf) >= block_lines and line.startswith("#") and \
+                    "=CARTESIAN_POINT(" in line[:32]:
+                flush()
+            solids = solids or "=MANIFOLD_SOLID_BREP(" in line[:40]
+            buf.append(line)
+    flush()
+    return names, volumes, against
+
+
+def _segment_volumes(text: str) -> tuple[list[str], list[float], int]:
+    """:func:`faceted_solid_volumes` of the records in ``text`` (ids shifted to start at 0;
+    every reference of a solid must be among them), vectorised per record type."""
     import numpy as np
 
-    by: dict[str, list[tuple[int, str]]] = {}
+    by: dict[str, tuple[list[int], list[str]]] = {}
     for i, kind, args in _LINE.findall(text):
-        by.setdefault(kind, []).append((int(i), args))
-    top = 1 + max((i for rows in by.values() for i, _ in rows), default=0)
+        entry = by.get(kind)
+        if entry is None:
+            entry = by[kind] = ([], [])
+        entry[0].append(int(i))
+        entry[1].append(args)
+    if not by:
+        return [], [], 0
+    base = min(min(i) for i, _ in by.values())
+    top = max(max(i) for i, _ in by.values()) - base + 1
     XYZ = np.zeros((top, 3))
     for kind in ("CARTESIAN_POINT", "DIRECTION"):
-        rows = by.get(kind, [])
-        if rows:
-            nums = np.array(re.findall(r"[-+0-9.Ee]+", ",".join(a[a.index("(") + 1:]
-                                                                for _, a in rows)), float)
-            XYZ[[i for i, _ in rows]] = nums.reshape(len(rows), 3)
+        rid, args_k = by.get(kind, ([], []))
+        if rid:
+            nums = np.array(re.findall(r"[-+0-9.Ee]+", ",".join(
+                a[a.index("(") + 1:] for a in args_k)), float)
+            XYZ[np.asarray(rid) - base] = nums.reshape(len(rid), 3)
     ref = np.zeros((top, 3), dtype=np.int64)  # the first three #refs of every record
     flag = np.zeros(top, dtype=bool)  # its last .T./.F.
-    lists: dict[int, list[int]] = {}
+    lstart = np.zeros(top, dtype=np.int64)  # EDGE_LOOP / CLOSED_SHELL: their lists
+    lcount = np.zeros(top, dtype=np.int64)
+    flat_lists = []
+    n_flat = 0
     for kind in ("VERTEX_POINT", "EDGE_CURVE", "ORIENTED_EDGE", "FACE_OUTER_BOUND",
                  "AXIS2_PLACEMENT_3D", "PLANE", "ADVANCED_FACE", "EDGE_LOOP", "CLOSED_SHELL",
                  "MANIFOLD_SOLID_BREP"):
-        for i, a in by.get(kind, []):
-            r = [int(x) for x in _REF.findall(a)]
-            if kind in ("EDGE_LOOP", "CLOSED_SHELL"):
-                lists[i] = r
-            else:
-                ref[i, :min(3, len(r))] = r[:3]
-                flag[i] = a.endswith(".T.")
-    names, slots, slot_face, face_solid, faces = [], [], [], [], []
-    for i, a in by.get("MANIFOLD_SOLID_BREP", []):
-        names.append(a.split("'")[1])
-        for f in lists[int(ref[i, 0])]:
-            loop = lists[int(ref[ref[f, 0], 0])]
-            slots += loop
-            slot_face += [len(faces)] * len(loop)
-            faces.append(f)
-            face_solid.append(len(names) - 1)
-    S, SF, FA = (np.asarray(x, dtype=np.int64) for x in (slots, slot_face, faces))
+        rid_k, args = by.get(kind, ([], []))
+        if not rid_k:
+            continue
+        rid = np.asarray(rid_k, dtype=np.int64) - base
+        flat = np.array(list(map(int, _REF.findall(",".join(args)))), dtype=np.int64) - base
+        count = np.array([a.count("#") for a in args], dtype=np.int64)
+        off = np.cumsum(count) - count
+        outside = (flat < 0) | (flat >= top)
+        if outside.any():
+            bad = int(rid[np.searchsorted(off, np.argmax(outside), side="right") - 1])
+            raise ValueError(f"STEP record #{bad + base} ({kind}) refers to a record outside "
+                             f"its block (#{base}..#{base + top - 1})")
+        if kind in ("EDGE_LOOP", "CLOSED_SHELL"):
+            lstart[rid], lcount[rid] = off + n_flat, count
+            flat_lists.append(flat)
+            n_flat += len(flat)
+            continue
+        for j in range(3):
+            has = count > j
+            ref[rid[has], j] = flat[off[has] + j]
+        flag[rid] = [a.endswith(".T.") for a in args]
+    lists = np.concatenate(flat_lists) if flat_lists else np.zeros(0, np.int64)
+    solid_ids, solid_args = by.get("MANIFOLD_SOLID_BREP", ([], []))
+    names = [a.split("'")[1] for a in solid_args]
+    FA, face_solid = _gather(lists, lstart, lcount,
+                             ref[np.asarray(solid_ids, dtype=np.int64) - base, 0])
+    S, SF = _gather(lists, lstart, lcount, ref[ref[FA, 0], 0])
+    return _volumes(XYZ, ref, flag, S, SF, FA, face_solid, len(names), names)
+
+
+def _gather(lists: Any, lstart: Any, lcount: Any, owners: Any) -> tuple[Any, Any]:
+    """The list members ``(m,)`` of records ``owners (k,)`` (CSR ``lists``, ``lstart``,
+    ``lcount`` by record id) concatenated, and each member's owner position ``(m,)``."""
+    import numpy as np
+
+    counts = lcount[owners]
+    total = int(counts.sum())
+    first = np.repeat(lstart[owners] - (np.cumsum(counts) - counts), counts)
+    return lists[first + np.arange(total)], np.repeat(np.arange(len(owners)), counts)
+
+
+def _volumes(XYZ: Any, ref: Any, flag: Any, S: Any, SF: Any, FA: Any, face_solid: Any,
+             n_solids: int, names: list[str]) -> tuple[list[str], list[float], int]:
+    """Signed volumes of the solids from their faces' oriented-edge slots ``S (s,)`` (face of
+    each ``SF (s,)``; faces ``FA (f,)``, solid of each ``face_solid (f,)``), see
+    :func:`faceted_solid_volumes`."""
+    import numpy as np
+
+    if not len(S):
+        return names, [0.0] * n_solids, 0
     edge = ref[S, 0]
     Q = XYZ[ref[np.where(flag[S], ref[edge, 0], ref[edge, 1]), 0]]  # each slot's start point
     start = np.flatnonzero(np.r_[True, SF[1:] != SF[:-1]])
@@ -171,7 +257,7 @@ def faceted_solid_volumes(text: str) -> tuple[list[str], list[float], int]:
     A *= np.where(flag[ref[FA, 0]], 1.0, -1.0)[:, None]
     vol = np.einsum("fi,fi->f", Q[start], A) / 3.0
     volumes = np.bincount(np.asarray(face_solid, dtype=np.int64), weights=vol,
-                          minlength=len(names))
+                          minlength=n_solids)
     n = XYZ[ref[ref[ref[FA, 1], 0], 1]] * np.where(flag[FA], 1.0, -1.0)[:, None]
     against = int(np.count_nonzero(np.einsum("fi,fi->f", n, A) <= 0))
     return names, [float(v) for v in volumes], against
