@@ -141,3 +141,42 @@ def test_make_panels_refuses_bad_joint_options(curved):
     p = panels[0]
     k = len(p.pattern_face)
     assert np.allclose(p.V[k:2 * k], pattern.vertices[p.pattern_face], atol=1e-9)
+
+
+@pytest.mark.parametrize("offset", ["outside", "centred", "inside"])
+def test_pencil_axes_meet_exactly_at_every_node_of_a_twisted_pattern(offset):
+    """On one pencil of node axes every panel at a vertex has its corners on the same line, so
+    neighbours meet on planes with no gap and no overlap even where the bisector planes do not
+    share a line (bend 1e-3: slopes up to 0.9 on this grid)."""
+    from checker_cad.fabrication.joints import pencil_axes
+
+    pattern, normals = _curved(1e-3)
+    axes, info = pencil_axes(pattern.vertices, normals, T)
+    assert np.allclose(np.linalg.norm(axes, axis=1), 1.0)
+    assert np.all(np.einsum("pi,pi->p", axes, normals) > np.cos(np.radians(info["axis_angle"])) - 1e-12)
+    panels = mitre_panels(pattern, normals, T, offset=offset, axes="pencil")
+    P = pattern.vertices
+    for p in panels:
+        assert signed_volume(p.V, p.F) == pytest.approx(p.volume, rel=1e-9) and p.volume > 0
+        k = len(p.pattern_face)
+        for level in (p.V[:k], p.V[k:]):  # every corner on its vertex's axis
+            d = level - P[p.pattern_face]
+            assert np.abs(np.cross(d, axes[p.pattern_face])).max() <= 1e-9 * T
+    size = float(np.ptp(np.concatenate([p.V for p in panels]), axis=0).max())
+    for a, b, v, w in _edge_pairs(panels):
+        A, B = _wall(panels[a], v, w), _wall(panels[b], v, w)
+        c = A.mean(axis=0)
+        n = np.linalg.svd(A - c)[2][2]
+        assert np.abs((B - c) @ n).max() <= 1e-9 * size  # one plane: no gap
+    median = float(np.median([p.volume for p in panels]))
+    report = find_clashes(panels)
+    assert report.ok and report.max_overlap <= 1e-9 * median
+
+
+def test_make_panels_falls_back_to_the_pencil_when_the_bisector_planes_clash():
+    pattern, normals = _curved(1e-3)
+    bisector = mitre_panels(pattern, normals, 3 * T, offset="outside")
+    assert not find_clashes(bisector).ok  # the hard case
+    panels, info = make_panels(pattern, normals, 3 * T, joint="mitre")
+    assert info["mitre_axes"] == "pencil" and info["bisector_clashes"] > 0
+    assert info["clash"]["ok"] and info["pencil"] in ("point", "parallel")
