@@ -9,8 +9,12 @@ STEP translator (``write_step``) on the same panels.
 Run::
 
     python benchmarks/bench_kit.py [--large] [--no-ocp-10k] [--parallel | --serial]
+                                   [--baseline REV] [--baseline-large]
 
-``--large`` adds the 100k-panel case; ``--parallel`` / ``--serial`` force the kit's renderers
+``--large`` adds the 100k-panel case; ``--baseline REV`` also runs every case (the 100k one
+only with ``--baseline-large``) on the code of git revision ``REV`` (exported with
+``git archive`` into a temporary folder, never checked out), alternated with this code, so the
+table compares both in the same run (wall, CPU and peak memory); ``--parallel`` / ``--serial`` force the kit's renderers
 into child processes or keep them in one (default: the kit's ``auto``).  Prints a markdown
 table (BENCHMARKS.md, "Panel kit"); each case also records its CPU seconds (its own and its
 children's) and the load average, since on a shared machine the wall time is mostly the share.
@@ -81,27 +85,54 @@ def run_case(n: int, ocp: bool) -> dict:
     return out
 
 
-def main(large: bool = False, ocp_10k: bool = True) -> list[dict]:
+def _export(rev: str, dest: Path) -> Path:
+    """The package of git revision ``rev`` exported into ``dest`` (``git archive``)."""
+    archive = subprocess.run(["git", "-C", str(ROOT), "archive", rev, "checker_cad"],
+                             capture_output=True, check=True).stdout
+    subprocess.run(["tar", "-x", "-C", str(dest)], input=archive, check=True)
+    return dest
+
+
+def _one(n: int, ocp: bool, root: Path, lanes: list[str]) -> dict:
+    env = {**os.environ, "PYTHONPATH": str(root), "OMP_NUM_THREADS": "1", "MPLBACKEND": "Agg"}
+    proc = subprocess.run([sys.executable, __file__, "--case", str(n), *lanes,
+                           *(["--ocp"] if ocp else [])],
+                          capture_output=True, text=True, env=env, timeout=3600)
+    if proc.returncode != 0:
+        raise RuntimeError(proc.stderr[-2000:])
+    row = json.loads(proc.stdout.strip().splitlines()[-1])
+    print(json.dumps(row), file=sys.stderr, flush=True)  # progress: one case done
+    return row
+
+
+def main(large: bool = False, ocp_10k: bool = True, baseline: str | None = None,
+         baseline_large: bool = False) -> list[dict]:
     cases = [(22, True), (70, ocp_10k)] + ([(223, False)] if large else [])
     rows = []
-    env = {**os.environ, "PYTHONPATH": str(ROOT), "OMP_NUM_THREADS": "1", "MPLBACKEND": "Agg"}
     lanes = [a for a in sys.argv[1:] if a in ("--parallel", "--serial")]
-    for n, ocp in cases:
-        proc = subprocess.run([sys.executable, __file__, "--case", str(n), *lanes,
-                               *(["--ocp"] if ocp else [])],
-                              capture_output=True, text=True, env=env, timeout=3600)
-        if proc.returncode != 0:
-            raise RuntimeError(proc.stderr[-2000:])
-        rows.append(json.loads(proc.stdout.strip().splitlines()[-1]))
-        print(json.dumps(rows[-1]), file=sys.stderr, flush=True)  # progress: one case done
+    with tempfile.TemporaryDirectory() as tmp:
+        base_root = _export(baseline, Path(tmp)) if baseline else None
+        for k, (n, ocp) in enumerate(cases):
+            runs = [("new", ROOT, ocp)]
+            if base_root is not None and (n < 200 or baseline_large):
+                runs.append((baseline, base_root, False))
+            if k % 2:  # alternate which code runs first
+                runs.reverse()
+            done = {label: _one(n, o, root, lanes) for label, root, o in runs}
+            row = done["new"]
+            if baseline in done:
+                row["baseline"] = {"rev": baseline, **{key: done[baseline][key] for key in
+                                   ("kit_s", "cpu_s", "cpu_children_s", "peak_mb", "stages",
+                                    "load")}}
+            rows.append(row)
     return rows
 
 
 def table(rows: list[dict]) -> str:
     lines = ["| panels | full kit | direct STEP | OCP STEP (baseline) | STL | 3MF | cut sheets | "
              "panels/ | kit preview | preview | clash + thicken | CPU (children) | load | "
-             "peak RSS | classes / sheets |",
-             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+             "peak RSS | classes / sheets | baseline: kit / CPU / peak |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         s = r["stages"]
         ocp = f"{r['ocp_step_s']:.1f} s ({r['ocp_step_s'] / s['step']:.0f}x)" if "ocp_step_s" in r else "not run"
@@ -112,8 +143,16 @@ def table(rows: list[dict]) -> str:
             f"{s.get('preview', 0):.2f} s | {s['thicken']:.2f} s | "
             f"{r['cpu_s']:.1f} s ({r['cpu_children_s']:.1f} s) | {r['load']:.1f} | "
             f"{r['peak_mb']:.0f} MB | "
-            f"{r['classes']} / {r['sheets']} |")
+            f"{r['classes']} / {r['sheets']} | {_baseline_cell(r)} |")
     return "\n".join(lines)
+
+
+def _baseline_cell(r: dict) -> str:
+    b = r.get("baseline")
+    if not b:
+        return "not run"
+    return (f"`{b['rev']}`: {b['kit_s']:.1f} s / {b['cpu_s']:.1f} s / {b['peak_mb']:.0f} MB "
+            f"(step {b['stages'].get('step', 0):.2f} s)")
 
 
 if __name__ == "__main__":
@@ -122,5 +161,7 @@ if __name__ == "__main__":
         n = int(args[args.index("--case") + 1])
         print(json.dumps(run_case(n, "--ocp" in args)))
     else:
-        result = main(large="--large" in args, ocp_10k="--no-ocp-10k" not in args)
+        rev = args[args.index("--baseline") + 1] if "--baseline" in args else None
+        result = main(large="--large" in args, ocp_10k="--no-ocp-10k" not in args,
+                      baseline=rev, baseline_large="--baseline-large" in args)
         print(table(result))

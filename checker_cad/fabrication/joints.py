@@ -216,7 +216,7 @@ def mitre_panels(
         Bad thickness, offset or normals.
     """
     from checker_cad.fabrication.panels import Panel, _manifold_volume
-    from checker_cad.fabrication.panel_geometry import _outward_faces
+    from checker_cad.fabrication.panel_geometry import _outward_faces, faces_volumes
 
     if not (np.isfinite(thickness) and thickness > 0):
         raise ValueError(f"thickness must be > 0, got {thickness!r}")
@@ -238,7 +238,7 @@ def mitre_panels(
     lo, hi = (thickness * x for x in OFFSET_LEVELS[offset])
     control_face = np.asarray(pattern.control_face, dtype=np.int64)
     white_vertex = np.asarray(getattr(pattern, "white_vertex", np.full(len(pattern.white), -1)))
-    panels = []
+    built = []
     for pid, (is_black, i, ring) in enumerate(faces):
         V, flip = _corners(P, N, ring, n_f[pid], bool(planar[pid]), planes, lo, hi, node_axes)
         F, brep = _topology(len(ring), bool(planar[pid]), flip)
@@ -246,7 +246,11 @@ def mitre_panels(
             volume = _manifold_volume(V, F, pid)
         except ExportError as err:
             raise ExportError(f"mitred {err}; try a thinner panel") from err
-        brep = _outward_faces(V, brep, F, volume)
+        built.append((V, F, brep, volume))
+    got = faces_volumes([b[0] for b in built], [b[2] for b in built])  # one batch
+    panels = []
+    for pid, ((is_black, i, ring), (V, F, brep, volume)) in enumerate(zip(faces, built)):
+        brep = _outward_faces(V, brep, F, volume, got=got[pid])
         Q = P[ring]
         c = Q.mean(axis=0)
         area = 0.5 * float(np.linalg.norm(np.cross(Q - c, np.roll(Q, -1, axis=0) - c), axis=1).sum())

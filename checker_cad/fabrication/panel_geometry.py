@@ -5,7 +5,7 @@ Private helpers of :mod:`checker_cad.fabrication.panels` (pure numpy).
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, Sequence
 
 import numpy as np
 from numpy.typing import NDArray
@@ -403,22 +403,51 @@ def _needed_gap(built: dict, neighbour_E: Any, thickness: float, extrusion: str)
 def _faces_volume(V: NDArray[np.float64], faces: tuple[NDArray[np.int64], ...]) -> float:
     """Signed volume enclosed by the polygons ``faces`` of ``V`` (divergence theorem on a fan
     of every polygon; positive when they wind counter-clockwise seen from outside)."""
-    c = V.mean(axis=0)
-    X = V - c
-    total = 0.0
-    for f in faces:
-        Q = X[np.asarray(f, dtype=np.int64)]
-        total += float(np.einsum("ti,ti->t", Q[0][None], np.cross(Q[1:-1], Q[2:])).sum())
-    return total / 6.0
+    return float(faces_volumes([V], [faces])[0])
+
+
+def faces_volumes(Vs: Sequence[NDArray[np.float64]],
+                  faces: Sequence[tuple[NDArray[np.int64], ...]]) -> NDArray[np.float64]:
+    """:func:`_faces_volume` of many panels at once ``(n,)``: every fan triangle
+    ``(x0, xi, xi+1)`` of every face (corners relative to their panel's centroid) gives
+    ``x0 . (xi x xi+1) / 6``, summed per panel, with no numpy call per face or panel."""
+    n = len(Vs)
+    if n == 0:
+        return np.zeros(0)
+    nv = np.fromiter((len(V) for V in Vs), dtype=np.int64, count=n)
+    X = np.concatenate(Vs).astype(np.float64, copy=False)
+    owner_v = np.repeat(np.arange(n), nv)
+    centre = np.zeros((n, 3))
+    np.add.at(centre, owner_v, X)
+    X = X - (centre / np.maximum(nv, 1)[:, None])[owner_v]
+    flat = [f for fs in faces for f in fs]
+    sizes = np.fromiter((len(f) for f in flat), dtype=np.int64, count=len(flat))
+    n_faces = np.fromiter((len(fs) for fs in faces), dtype=np.int64, count=n)
+    if not len(flat):
+        return np.zeros(n)
+    voff = np.cumsum(nv) - nv
+    idx = np.concatenate(flat).astype(np.int64) + np.repeat(np.repeat(voff, n_faces), sizes)
+    n_tri = np.maximum(sizes - 2, 0)
+    start = np.cumsum(sizes) - sizes
+    face = np.repeat(np.arange(len(flat)), n_tri)
+    t = np.arange(int(n_tri.sum())) - np.repeat(np.cumsum(n_tri) - n_tri, n_tri)
+    a, b, c = X[idx[start[face]]], X[idx[start[face] + 1 + t]], X[idx[start[face] + 2 + t]]
+    cross = np.stack([b[:, 1] * c[:, 2] - b[:, 2] * c[:, 1],
+                      b[:, 2] * c[:, 0] - b[:, 0] * c[:, 2],
+                      b[:, 0] * c[:, 1] - b[:, 1] * c[:, 0]], axis=1)
+    owner_t = np.repeat(np.repeat(np.arange(n), n_faces), n_tri)
+    return np.bincount(owner_t, weights=np.einsum("ti,ti->t", a, cross), minlength=n) / 6.0
 
 
 def _outward_faces(V: NDArray[np.float64], faces: tuple[NDArray[np.int64], ...],
-                   tris: NDArray[np.int64], volume: float) -> tuple[NDArray[np.int64], ...]:
+                   tris: NDArray[np.int64], volume: float, got: float | None = None
+                   ) -> tuple[NDArray[np.int64], ...]:
     """The B-rep faces of a panel wound outwards: reversed when they enclose a negative
     volume, the (checked, outward) triangles when they do not enclose the panel's ``volume``
     (an inconsistent polygon list). The STEP solids are made of these (issue 15: no
-    inside-out solid)."""
-    got = _faces_volume(V, faces)
+    inside-out solid). ``got``: their enclosed volume when already known
+    (:func:`faces_volumes`)."""
+    got = _faces_volume(V, faces) if got is None else float(got)
     if got < 0:
         faces = tuple(np.ascontiguousarray(f[::-1]) for f in faces)
         got = -got

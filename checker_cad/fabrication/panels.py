@@ -45,6 +45,7 @@ from checker_cad.fabrication.panel_geometry import (
     _group_build,
     _needed_gap,
     _outward_faces,
+    faces_volumes,
     _unit,
 )
 
@@ -398,21 +399,18 @@ class _Thickener:
         total = len(built)
         curved = brep_faces_batch([(pid, b[3], b[4], len(b[2])) for pid, b in built.items()
                                    if not b[6]])  # the non-planar panels' faces, batched
-        for done, pid in enumerate(sorted(built)):
+        order = sorted(built)
+        volumes, brep = [], []
+        for pid in order:
             is_black, i, poly, Vb, tris, area, planar, flip, local_gap = built[pid]
-            volume = _manifold_volume(Vb, tris, pid)
-            k = len(poly)
-            if planar:
-                ring = np.arange(k)
-                nxt = np.roll(ring, -1)
-                faces = [ring[::-1], k + ring] + [np.array([a, b, k + b, k + a])
-                                                  for a, b in zip(ring, nxt)]
-                if flip:
-                    faces = [f[::-1] for f in faces]
-                faces_t = tuple(np.asarray(f, dtype=np.int64) for f in faces)
-            else:
-                faces_t = curved[pid]
-            faces_t = _outward_faces(Vb, faces_t, tris, volume)
+            volumes.append(_manifold_volume(Vb, tris, pid))
+            brep.append(_prism_faces(len(poly), flip) if planar else curved[pid])
+        # every panel's B-rep volume in one batch (the outward check of each, below)
+        got = faces_volumes([built[pid][3] for pid in order], brep)
+        for done, pid in enumerate(order):
+            is_black, i, poly, Vb, tris, area, planar, flip, local_gap = built[pid]
+            volume = volumes[done]
+            faces_t = _outward_faces(Vb, brep[done], tris, volume, got=got[done])
             panels.append(Panel(
                 id=pid, kind="black" if is_black else "white", area=area, thickness=thickness,
                 volume=volume, V=np.ascontiguousarray(Vb, dtype=np.float64),
@@ -425,3 +423,15 @@ class _Thickener:
             if progress is not None and (done % 64 == 0 or done == total - 1):
                 progress(done + 1, total)
         return panels
+
+
+def _prism_faces(k: int, flip: bool) -> tuple[NDArray[np.int64], ...]:
+    """B-rep faces of a ``k``-corner flat plate (bottom ring ``0..k-1``, top ``k..2k-1``):
+    the two caps and ``k`` quad walls, reversed with ``flip``."""
+    ring = np.arange(k)
+    nxt = np.roll(ring, -1)
+    faces = [ring[::-1], k + ring] + [np.array([a, b, k + b, k + a]) for a, b in zip(ring, nxt)]
+    if flip:
+        faces = [f[::-1] for f in faces]
+    return tuple(np.asarray(f, dtype=np.int64) for f in faces)
+
