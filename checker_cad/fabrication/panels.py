@@ -29,6 +29,7 @@ their centroid (ear clipping where a fan would fold over).
 
 from __future__ import annotations
 
+import functools
 import logging
 import warnings
 from dataclasses import dataclass
@@ -425,13 +426,17 @@ class _Thickener:
         return panels
 
 
+@functools.lru_cache(maxsize=64)
 def _prism_faces(k: int, flip: bool) -> tuple[NDArray[np.int64], ...]:
     """B-rep faces of a ``k``-corner flat plate (bottom ring ``0..k-1``, top ``k..2k-1``):
-    the two caps and ``k`` quad walls, reversed with ``flip``."""
+    the two caps and ``k`` quad walls, reversed with ``flip``. One read-only tuple per
+    ``(k, flip)``, shared by every such plate."""
     ring = np.arange(k)
     nxt = np.roll(ring, -1)
     faces = [ring[::-1], k + ring] + [np.array([a, b, k + b, k + a]) for a, b in zip(ring, nxt)]
     if flip:
         faces = [f[::-1] for f in faces]
-    return tuple(np.asarray(f, dtype=np.int64) for f in faces)
-
+    out = tuple(np.array(f, dtype=np.int64) for f in faces)
+    for f in out:
+        f.setflags(write=False)
+    return out
