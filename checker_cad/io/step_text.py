@@ -128,40 +128,46 @@ def faceted_solid_volumes(text: str) -> tuple[list[str], list[float], int]:
     return _segment_volumes(text)
 
 
-def faceted_solid_volumes_file(path: str | os.PathLike[str], *, block_lines: int = 200_000
+def faceted_solid_volumes_file(path: str | os.PathLike[str], *, chunk_bytes: int = 1 << 24
                                ) -> tuple[list[str], list[float], int]:
-    """:func:`faceted_solid_volumes` of a file, read block by block in bounded memory.
+    """:func:`faceted_solid_volumes` of a file, read block by block in bounded memory, by a
+    second, independent parser (numpy on the bytes; the text one is regular expressions).
 
-    The file is cut where a ``CARTESIAN_POINT`` record follows the solids of a block (the
-    direct writer writes each block of panels' points, then their topology, then the
-    solids), once at least ``block_lines`` lines are buffered; each block is parsed alone. A
-    solid referring to a record outside its block is an error (``ValueError``), never a
-    silently wrong volume.
+    The file is read ``chunk_bytes`` at a time and cut where a ``CARTESIAN_POINT`` record
+    follows the solids of a block (the direct writer writes each block of panels' points,
+    then their topology, then the solids); each piece is parsed alone. A solid referring to
+    a record outside its piece is an error (``ValueError``), never a silently wrong volume.
     """
     names: list[str] = []
     volumes: list[float] = []
     against = 0
-    buf: list[str] = []
-    solids = False
-
-    def flush() -> None:
-        nonlocal against, solids
-        n, v, a = _segment_volumes("".join(buf))
-        names.extend(n)
-        volumes.extend(v)
-        against += a
-        buf.clear()
-        solids = False
-
-    with open(path, encoding="ascii", newline="") as fh:
-        for line in fh:
-            if solids and len(buf) >= block_lines and line.startswith("#") and \
-                    "=CARTESIAN_POINT(" in line[:32]:
-                flush()
-            solids = solids or "=MANIFOLD_SOLID_BREP(" in line[:40]
-            buf.append(line)
-    flush()
+    rest = b""
+    with open(path, "rb") as fh:
+        while True:
+            chunk = fh.read(chunk_bytes)
+            buf = rest + chunk
+            cut = len(buf) if not chunk else _block_end(buf)
+            if cut > 0:
+                n, v, a = _segment_volumes_bytes(buf[:cut])
+                names += n
+                volumes += v
+                against += a
+            rest = buf[cut:]
+            if not chunk:
+                break
     return names, volumes, against
+
+
+def _block_end(buf: bytes) -> int:
+    """Where the last complete block of ``buf`` ends: the start of the first
+    ``CARTESIAN_POINT`` line after its last ``MANIFOLD_SOLID_BREP`` (0: none yet)."""
+    last = buf.rfind(b"=MANIFOLD_SOLID_BREP(")
+    if last < 0:
+        return 0
+    nxt = buf.find(b"=CARTESIAN_POINT(", last)
+    if nxt < 0:
+        return 0
+    return buf.rfind(b"\n", 0, nxt) + 1
 
 
 def _segment_volumes(text: str) -> tuple[list[str], list[float], int]:
@@ -222,6 +228,96 @@ def _segment_volumes(text: str) -> tuple[list[str], list[float], int]:
     names = [a.split("'")[1] for a in solid_args]
     FA, face_solid = _gather(lists, lstart, lcount,
                              ref[np.asarray(solid_ids, dtype=np.int64) - base, 0])
+    S, SF = _gather(lists, lstart, lcount, ref[ref[FA, 0], 0])
+    return _volumes(XYZ, ref, flag, S, SF, FA, face_solid, len(names), names)
+
+
+_KINDS = ("CARTESIAN_POINT", "DIRECTION", "VERTEX_POINT", "EDGE_CURVE", "ORIENTED_EDGE",
+          "FACE_OUTER_BOUND", "AXIS2_PLACEMENT_3D", "PLANE", "ADVANCED_FACE", "EDGE_LOOP",
+          "CLOSED_SHELL", "MANIFOLD_SOLID_BREP")
+
+
+def _ref_numbers(a: Any, h: Any) -> Any:
+    """The decimal number after every ``#`` at positions ``h`` of the bytes ``a`` ``(h,)``."""
+    import numpy as np
+
+    val = np.zeros(len(h), dtype=np.int64)
+    active = np.ones(len(h), dtype=bool)
+    for j in range(1, 20):
+        pos = h + j
+        inside = pos < len(a)
+        d = a[np.minimum(pos, len(a) - 1)].astype(np.int64) - 48
+        active &= inside & (d >= 0) & (d <= 9)
+        if not active.any():
+            break
+        val = np.where(active, val * 10 + d, val)
+    return val
+
+
+def _segment_volumes_bytes(buf: bytes) -> tuple[list[str], list[float], int]:
+    """:func:`_segment_volumes` of the records in ``buf``, parsed with numpy on the bytes:
+    lines, the record type after each ``=``, every ``#`` number, the trailing ``.T.``."""
+    import numpy as np
+
+    a = np.frombuffer(buf, dtype=np.uint8)
+    nl = np.flatnonzero(a == 10)
+    starts, ends = np.r_[0, nl[:-1] + 1], nl
+    rec = (ends > starts) & (a[np.minimum(starts, max(len(a) - 1, 0))] == ord("#"))
+    starts, ends = starts[rec], ends[rec]
+    if not len(starts):
+        return [], [], 0
+    eqs = np.flatnonzero(a == ord("="))
+    e = eqs[np.minimum(np.searchsorted(eqs, starts), len(eqs) - 1)]
+    ok = (e > starts) & (e < ends)
+    starts, ends, e = starts[ok], ends[ok], e[ok]
+    W = a[np.minimum(e[:, None] + 1 + np.arange(21), len(a) - 1)]  # the type's first bytes
+    kind = np.full(len(starts), -1)
+    for k, name in enumerate(_KINDS):
+        word = np.frombuffer((name + "(").encode(), dtype=np.uint8)
+        kind[np.all(W[:, : len(word)] == word, axis=1)] = k
+    h = np.flatnonzero(a == ord("#"))
+    line = np.searchsorted(starts, h, side="right") - 1
+    keep = (line >= 0) & (h < ends[np.maximum(line, 0)])
+    h, line = h[keep], line[keep]
+    num = _ref_numbers(a, h)
+    first = np.searchsorted(line, np.arange(len(starts)))
+    ids = num[np.minimum(first, len(num) - 1)]
+    base = int(ids.min())
+    ids, top = ids - base, int(ids.max()) - base + 1
+    is_ref = h != starts[line]  # every # but the record's own id
+    rline, rnum = line[is_ref], num[is_ref] - base
+    rank = np.arange(len(rline)) - np.searchsorted(rline, rline)
+    parsed = kind[rline] >= 2
+    outside = parsed & ((rnum < 0) | (rnum >= top))
+    if outside.any():
+        bad = int(ids[rline[np.argmax(outside)]]) + base
+        raise ValueError(f"STEP record #{bad} ({_KINDS[kind[rline[np.argmax(outside)]]]}) "
+                         f"refers to a record outside its block (#{base}..#{base + top - 1})")
+    XYZ = np.zeros((top, 3))
+    for k in (0, 1):
+        sel = np.flatnonzero(kind == k)
+        if len(sel):
+            lo = e[sel] + len(_KINDS[k]) + 6  # after =TYPE('',(
+            text = b",".join(buf[i:j] for i, j in zip(lo.tolist(), (ends[sel] - 3).tolist()))
+            XYZ[ids[sel]] = np.array(text.split(b","), dtype=np.float64).reshape(len(sel), 3)
+    ref = np.zeros((top, 3), dtype=np.int64)
+    fixed = parsed & ~np.isin(kind[rline], (9, 10)) & (rank < 3)
+    ref[ids[rline[fixed]], rank[fixed]] = rnum[fixed]
+    flag = np.zeros(top, dtype=bool)
+    has_flag = (kind >= 2) & ~np.isin(kind, (9, 10))
+    T = (a[ends - 5] == ord(".")) & (a[ends - 4] == ord("T")) & (a[ends - 3] == ord("."))
+    flag[ids[has_flag]] = T[has_flag]
+    in_list = np.isin(kind[rline], (9, 10))
+    lists = rnum[in_list]
+    lline = rline[in_list]
+    lstart = np.zeros(top, dtype=np.int64)
+    lcount = np.zeros(top, dtype=np.int64)
+    owners, first_at, counts = np.unique(lline, return_index=True, return_counts=True)
+    lstart[ids[owners]], lcount[ids[owners]] = first_at, counts
+    solids = np.flatnonzero(kind == 11)
+    names = [buf[i:j].decode("ascii").split("'")[1]
+             for i, j in zip(starts[solids].tolist(), ends[solids].tolist())]
+    FA, face_solid = _gather(lists, lstart, lcount, ref[ids[solids], 0])
     S, SF = _gather(lists, lstart, lcount, ref[ref[FA, 0], 0])
     return _volumes(XYZ, ref, flag, S, SF, FA, face_solid, len(names), names)
 

@@ -98,9 +98,10 @@ def test_step_reread_catches_an_inside_out_solid(tmp_path):
 
 
 def test_step_reread_block_by_block_matches_the_whole_text_and_refuses_foreign_refs(tmp_path):
-    """The kit's STEP check reads the file in blocks (bounded memory at 100k panels): the same
-    names and volumes as parsing the whole text, whatever the block size; a record pointing
-    into another block is an error, not a wrong volume."""
+    """The kit's STEP check reads the file in blocks (bounded memory at 100k panels) with a
+    numpy parser of the bytes: the same names and volumes as the regular-expression parser of
+    the whole text, whatever the chunk size; a record pointing into another block is an
+    error, not a wrong volume."""
     import re
 
     from checker_cad.fabrication.panels import thicken_pattern
@@ -114,8 +115,8 @@ def test_step_reread_block_by_block_matches_the_whole_text_and_refuses_foreign_r
     whole = faceted_solid_volumes(path.read_text())
     assert whole[0] == [f"{p.kind}_{p.id}" for p in panels] and whole[2] == 0
     assert np.allclose(whole[1], [p.volume for p in panels], rtol=1e-9)
-    for lines in (1, 50, 10**6):
-        assert faceted_solid_volumes_file(path, block_lines=lines) == whole
+    for size in (64, 5000, 1 << 24):
+        assert faceted_solid_volumes_file(path, chunk_bytes=size) == whole
     text = path.read_text()
     # the last block's first vertex point refers to the first block's first point
     first_cp = re.search(r"^#(\d+)=CARTESIAN_POINT", text, re.M).group(1)
@@ -123,7 +124,7 @@ def test_step_reread_block_by_block_matches_the_whole_text_and_refuses_foreign_r
     broken = text[:last.start()] + f"{last.group(1)}#{first_cp});" + text[last.end():]
     path.write_text(broken)
     with pytest.raises(ValueError, match="outside its block"):
-        faceted_solid_volumes_file(path, block_lines=1)
+        faceted_solid_volumes_file(path, chunk_bytes=64)
 
 
 def test_panel_faces_are_wound_outwards():
