@@ -93,7 +93,7 @@ def render_kit_preview(
     t = _topology(panels)  # every B-rep face as corner slots, vectorised
     P, start, owner = t["P"], t["face_start"], t["face_owner"]
     k = len(panels)
-    tops = _unit_rows(np.stack([_top_normal(p) for p in panels])) if k else np.zeros((0, 3))
+    tops = _unit_rows(_top_normals(panels)) if k else np.zeros((0, 3))
     R = view_frame(P, tops, tilt)
     S = P @ R.T  # screen coordinates, z towards the viewer
     n_screen = _newell(S[t["slot_v"]], S[t["slot_next"]], start)
@@ -142,6 +142,19 @@ def _normal(q: NDArray[np.float64]) -> NDArray[np.float64]:
 def _top_normal(panel: Any) -> NDArray[np.float64]:
     k = len(panel.pattern_face)
     return _normal(np.asarray(panel.V[k:2 * k]))
+
+
+def _top_normals(panels: Sequence[Any]) -> NDArray[np.float64]:
+    """:func:`_top_normal` of every panel ``(n, 3)``, one batch per corner count."""
+    sizes = np.fromiter((len(p.pattern_face) for p in panels), dtype=np.int64, count=len(panels))
+    out = np.zeros((len(panels), 3))
+    for k in np.unique(sizes).tolist():
+        sel = np.flatnonzero(sizes == k)
+        q = np.stack([np.asarray(panels[i].V[k:2 * k], dtype=np.float64) for i in sel.tolist()])
+        c = q.mean(axis=1, keepdims=True)
+        n = np.cross(q - c, np.roll(q, -1, axis=1) - c).sum(axis=1)
+        out[sel] = n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-300)
+    return out
 
 
 #: the tones of panels whose class has no colour of its own (by kind)

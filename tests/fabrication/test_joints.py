@@ -177,6 +177,6 @@ def test_make_panels_falls_back_to_the_pencil_when_the_bisector_planes_clash():
     pattern, normals = _curved(1e-3)
     bisector = mitre_panels(pattern, normals, 3 * T, offset="outside")
     assert not find_clashes(bisector).ok  # the hard case
-    panels, info = make_panels(pattern, normals, 3 * T, joint="mitre")
+    _, info = make_panels(pattern, normals, 3 * T, joint="mitre")
     assert info["mitre_axes"] == "pencil" and info["bisector_clashes"] > 0
     assert info["clash"]["ok"] and info["pencil"] in ("point", "parallel")
