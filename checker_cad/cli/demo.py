@@ -102,6 +102,18 @@ def _flat_line(s: dict[str, Any]) -> str:
     return text + ("" if s["planar"] else " (--no-planar)")
 
 
+def _classes_line(k: dict[str, Any]) -> list[str]:
+    """The kit's congruence classes, joints and cut sheets (none when not in the report)."""
+    if k.get("n_classes") is None:
+        return []
+    joint = k.get("joint") or "gap"
+    if k.get("mitre_axes") == "pencil":
+        joint += " (on one pencil of node axes)"
+    sheets = "not written" if k.get("n_sheets") is None else k["n_sheets"]
+    return [f"  classes        {k['n_classes']} congruence classes ({k['n_black_classes']} "
+            f"black), {joint} joints; cut sheets: {sheets}"]
+
+
 def _print_summary(s: dict[str, Any]) -> None:
     lines = [
         f"checker-cad demo: {s['status_message']}",
@@ -115,6 +127,7 @@ def _print_summary(s: dict[str, Any]) -> None:
         + _flat_line(s),
         f"  panels         {s['n_panels']} solids, thickness {s['thickness']:g} mm, joint gap "
         f"{s['gap']:.3g} mm, total volume {s['total_volume'] / 1e9:.4g} m^3",
+        *_classes_line(s.get("kit_figures") or {}),
         f"  files          {', '.join(s['files'])} in {s['out']}",
         f"  time           {s['time_s']:.1f} s"
         + ("" if s.get("time_limit") is None else f" (--time-limit {s['time_limit']:g} s)"),

@@ -223,10 +223,13 @@ def write_cutsheets(
     name_of = dict(zip((p.id for p in panels), classes.names()))
     try:
         with _fixed_dxf_metadata():
-            doc = _drawing(flat, nest, classes, name_of, step, float(text_height), units)
+            doc, outlines = _drawing(flat, nest, classes, name_of, step, float(text_height),
+                                     units)
             _fix_class_order(doc)
-            with atomic_path(path) as tmp:
-                doc.saveas(tmp)
+            text = _with_entities(doc, outlines)
+            with atomic_path(path) as tmp, open(tmp, "w", encoding=doc.output_encoding,
+                                                errors="dxfreplace") as fh:
+                fh.write(text)
     except OSError as err:
         raise ExportError(f"cannot write cut sheets {path}: {err}") from err
     return {"n_sheets": nest.n_sheets, "n_outlines": int(len(flat.ids)),
@@ -236,10 +239,10 @@ def write_cutsheets(
 
 
 def _drawing(flat: FlatOutlines, nest: Any, classes: Any, name_of: dict, step: float,
-             text_height: float, units: str) -> Any:
-    """The ezdxf document: sheets, one layer per class, outlines and labels."""
+             text_height: float, units: str) -> tuple[Any, str]:
+    """The ezdxf document (sheets, one layer per class) and the DXF text of the outlines and
+    their labels (:func:`_outline_entities`), whose handles the document reserves."""
     import ezdxf
-    from ezdxf.enums import TextEntityAlignment
 
     W, H = (float(x) for x in nest.sheet_size)
     doc = ezdxf.new("R2010", setup=False)
@@ -249,18 +252,56 @@ def _drawing(flat: FlatOutlines, nest: Any, classes: Any, name_of: dict, step: f
     for j, c in enumerate(classes.classes):
         doc.layers.add(c.name, color=1 + j % 6)
     msp = doc.modelspace()
+    owner = ""
     for s in range(nest.n_sheets):
         x0 = s * step
         msp.add_lwpolyline([(x0, 0), (x0 + W, 0), (x0 + W, H), (x0, H)], close=True,
                            dxfattribs={"layer": "SHEETS"})
-        msp.add_text(f"sheet {s + 1}/{nest.n_sheets}", height=2 * text_height,
-                     dxfattribs={"layer": "SHEETS", "insert": (x0, H + text_height)})
-    for pid, ring, centre in _placed_outlines(flat, nest, step):
+        owner = msp.add_text(f"sheet {s + 1}/{nest.n_sheets}", height=2 * text_height,
+                             dxfattribs={"layer": "SHEETS", "insert": (x0, H + text_height)}
+                             ).dxf.owner
+    placed = _placed_outlines(flat, nest, step)
+    handles = doc.entitydb.handles
+    first = int(str(handles), 16)
+    handles.reset("%X" % (first + 2 * len(placed)))  # one LWPOLYLINE + one TEXT each
+    return doc, _outline_entities(placed, name_of, text_height, first, owner)
+
+
+def _outline_entities(placed: list, name_of: dict, text_height: float, first: int,
+                      owner: str) -> str:
+    """The DXF text of every outline (a closed ``LWPOLYLINE`` on its class's layer) and its
+    label (``TEXT`` on ``LABELS``, middle-centre at the outline's centre), with handles from
+    ``first``: the tags ezdxf writes for ``add_lwpolyline(close=True)`` and
+    ``add_text(...).set_placement(centre, MIDDLE_CENTER)``, formatted once per entity in plain
+    Python instead of through ezdxf's entity objects (a 100k-panel kit has 200k of them)."""
+    out = []
+    h = first
+    height = float(text_height)
+    for pid, ring, centre in placed:
         layer = name_of[int(pid)]
-        msp.add_lwpolyline(ring.tolist(), close=True, dxfattribs={"layer": layer})
-        label = msp.add_text(f"{pid} {layer}", height=text_height, dxfattribs={"layer": "LABELS"})
-        label.set_placement(tuple(centre), align=TextEntityAlignment.MIDDLE_CENTER)
-    return doc
+        pts = "".join(f" 10\n{x}\n 20\n{y}\n" for x, y in ring.tolist())
+        cx, cy = (float(v) for v in centre)
+        out.append(
+            f"  0\nLWPOLYLINE\n  5\n{h:X}\n330\n{owner}\n100\nAcDbEntity\n  8\n{layer}\n"
+            f"100\nAcDbPolyline\n 90\n{len(ring)}\n 70\n1\n{pts}"
+            f"  0\nTEXT\n  5\n{h + 1:X}\n330\n{owner}\n100\nAcDbEntity\n  8\nLABELS\n"
+            f"100\nAcDbText\n 10\n{cx}\n 20\n{cy}\n 30\n0.0\n 40\n{height}\n"
+            f"  1\n{pid} {layer}\n 72\n1\n 11\n{cx}\n 21\n{cy}\n 31\n0.0\n"
+            f"100\nAcDbText\n 73\n2\n")
+        h += 2
+    return "".join(out)
+
+
+def _with_entities(doc: Any, entities: str) -> str:
+    """The document's DXF text with ``entities`` at the end of its ENTITIES section."""
+    import io
+
+    buf = io.StringIO()
+    doc.write(buf)
+    text = buf.getvalue()
+    start = text.index("\n  2\nENTITIES\n")
+    end = text.index("  0\nENDSEC\n", start)
+    return text[:end] + entities + text[end:]
 
 
 def _placed_outlines(flat: FlatOutlines, nest: Any, step: float

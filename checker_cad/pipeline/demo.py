@@ -75,6 +75,8 @@ class DemoReport:
     flatness: dict[str, Any] = field(default_factory=dict)
     #: the boundary white panels cut as flat triangles (None: none, or not asked)
     folded: dict[str, Any] | None = None
+    #: the kit's congruence classes, joints and cut sheets (:func:`kit_figures`)
+    kit_figures: dict[str, Any] = field(default_factory=dict)
 
     def to_json(self) -> dict[str, Any]:
         from checker_cad.io.jsonsafe import json_safe
@@ -333,8 +335,19 @@ def _run_demo(run: Any, out: Path, *, edge_length: float, thickness: float, lam:
         thickness=float(thickness), gap=kit.gap, total_volume=kit.total_volume,
         files=[f for f in DEMO_FILES if f not in _skipped_files(budget.skipped)],
         out=str(out), timings=timings, time_s=time.perf_counter() - t_start,
-        time_limit=budget.limit, skipped=dict(budget.skipped),
+        time_limit=budget.limit, skipped=dict(budget.skipped), kit_figures=kit_figures(kit),
     )
+
+
+def kit_figures(kit: Any) -> dict[str, Any]:
+    """What a fabricator reads first in a kit's manifest: ``n_classes``, ``n_black_classes``,
+    ``n_sheets``, ``joint`` and (mitred kits) ``mitre_axes``; None where not written."""
+    m = getattr(kit, "manifest", None) or {}
+    classes, sheets = m.get("classes") or {}, m.get("cutsheets") or {}
+    return {"n_classes": classes.get("n_classes"),
+            "n_black_classes": classes.get("n_black_classes"),
+            "n_sheets": sheets.get("n_sheets"), "joint": m.get("joint"),
+            "mitre_axes": m.get("mitre_axes")}
 
 
 #: seconds of one optimizer step per control quad, and of the facade surface and its grid

@@ -94,6 +94,9 @@ def test_mitred_demo_is_the_hard_case_and_its_kit_is_complete(mitred_demo):
     assert m["joint"] == "mitre" and m["clash"]["ok"]
     # the bisector planes clashed on this facade: the pencil axes were needed
     assert m["mitre_axes"] == "pencil" and m["bisector_clashes"] > 0
+    figures = json.loads((out / "report.json").read_text())["kit_figures"]
+    assert figures["mitre_axes"] == "pencil" and figures["n_classes"] == m["classes"]["n_classes"]
+    assert figures["n_sheets"] == m["cutsheets"]["n_sheets"] >= 1
     corners = [c for p in m["panels"] for c in p["corners"]]
     assert max(np.bincount(corners)) >= 5  # nodes where five panels meet
     assert len(parts) == m["n_panels"]
