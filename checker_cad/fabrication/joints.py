@@ -434,8 +434,17 @@ def _mitred(pattern: Any, normals: NDArray[np.float64], thickness: float, offset
     log.info("mitred joints: %d pair(s) of corner neighbours overlap on the bisector planes "
              "(first %s); using one pencil of node axes", len(report.pairs),
              ", ".join(f"{a}-{b}" for a, b, _ in report.pairs[:5]))
-    panels = mitre_panels(pattern, normals, thickness, offset=offset, axes="pencil",
-                          info=info)
+    try:
+        panels = mitre_panels(pattern, normals, thickness, offset=offset, axes="pencil",
+                              info=info)
+    except ExportError as err:
+        shown = ", ".join(f"{a}-{b} ({v:.3g})" for a, b, v in report.pairs[:10])
+        more = f" and {len(report.pairs) - 10} more" if len(report.pairs) > 10 else ""
+        raise ExportError(
+            f"mitred joints: on the bisector planes {len(report.pairs)} pair(s) of neighbouring "
+            f"panels overlap: {shown}{more} (panel ids, overlap volume; the joint planes of "
+            f"their nodes do not meet in one line), and the pencil of node axes does not fit "
+            f"({err})") from err
     return panels, info
 
 

@@ -180,3 +180,15 @@ def test_make_panels_falls_back_to_the_pencil_when_the_bisector_planes_clash():
     _, info = make_panels(pattern, normals, 3 * T, joint="mitre")
     assert info["mitre_axes"] == "pencil" and info["bisector_clashes"] > 0
     assert info["clash"]["ok"] and info["pencil"] in ("point", "parallel")
+
+
+def test_a_mitred_kit_that_no_pencil_fits_names_the_clashing_panels(monkeypatch):
+    """When the bisector planes clash and the pencil is refused (normals spread too far), the
+    error names the overlapping pairs and says why neither construction is used."""
+    import checker_cad.fabrication.joints as joints
+
+    pattern, normals = _curved(1e-3)
+    monkeypatch.setattr(joints, "MAX_AXIS_ANGLE", 1e-3)  # no pencil fits
+    with pytest.raises(ExportError, match=r"on the bisector planes \d+ pair\(s\).*\d+-\d+ \(.*"
+                                          r"pencil of node axes does not fit"):
+        make_panels(pattern, normals, 3 * T, joint="mitre")
