@@ -165,6 +165,9 @@ def pencil_axes(points: NDArray[np.float64], normals: NDArray[np.float64], thick
         if best is None or angle < best[1]["axis_angle"]:
             best = (np.ascontiguousarray(ax), {"pencil": kind, "axis_angle": angle,
                     "centre": None if centre is None else [float(x) for x in centre]})
+    if not (np.isfinite(best[0]).all() and np.isfinite(best[1]["axis_angle"])):
+        raise ExportError("mitred joints: the pencil of node axes is not finite (NaN or "
+                          "infinite normals?); use --joint gap")
     if best[1]["axis_angle"] > MAX_AXIS_ANGLE:
         raise ExportError(
             f"mitred joints: no pencil of node axes fits this pattern (the best leans "
