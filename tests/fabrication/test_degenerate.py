@@ -137,3 +137,34 @@ def test_panel_faces_are_wound_outwards():
     turned = tuple(f[::-1] for f in p.faces)
     fixed = _outward_faces(p.V, turned, p.F, p.volume)
     assert _faces_volume(p.V, fixed) == pytest.approx(p.volume, rel=1e-9)
+
+
+def test_step_reread_memory_grows_with_the_block_not_the_file(tmp_path):
+    """The block-wise re-read of a many-block kit.step holds a few blocks, not the file: its
+    peak traced allocation stays below the file size and a fraction of the whole-text
+    parser's (which holds the text and a tuple per record)."""
+    import tracemalloc
+
+    from checker_cad.fabrication.panels import thicken_pattern
+    from checker_cad.fabrication.step_writer import write_step_direct
+    from checker_cad.io.step_text import faceted_solid_volumes, faceted_solid_volumes_file
+    from tests.fabrication.test_panels import grid_mesh, grid_normals
+
+    pattern = checkerboard_pattern(grid_mesh(12, 10, bend=3e-4))
+    panels = thicken_pattern(pattern, grid_normals(pattern.vertices, 3e-4), 8.0)
+    path = tmp_path / "kit.step"
+    write_step_direct(path, panels, chunk=10)
+    size = path.stat().st_size
+
+    def peak(fn):
+        tracemalloc.start()
+        try:
+            out = fn()
+            return out, tracemalloc.get_traced_memory()[1]
+        finally:
+            tracemalloc.stop()
+
+    blocks, blockwise = peak(lambda: faceted_solid_volumes_file(path, chunk_bytes=1 << 16))
+    whole, textwise = peak(lambda: faceted_solid_volumes(path.read_text()))
+    assert blocks == whole and len(blocks[0]) == len(panels) > 200
+    assert blockwise < size and blockwise < 0.25 * textwise
