@@ -97,6 +97,36 @@ def test_step_reread_catches_an_inside_out_solid(tmp_path):
         check_step_solids(path, panels)
 
 
+def test_step_reread_block_by_block_matches_the_whole_text_and_refuses_foreign_refs(tmp_path):
+    """The kit's STEP check reads the file in blocks (bounded memory at 100k panels) with a
+    numpy parser of the bytes: the same names and volumes as the regular-expression parser of
+    the whole text, whatever the chunk size; a record pointing into another block is an
+    error, not a wrong volume."""
+    import re
+
+    from checker_cad.fabrication.panels import thicken_pattern
+    from checker_cad.fabrication.step_writer import write_step_direct
+    from checker_cad.io.step_text import faceted_solid_volumes, faceted_solid_volumes_file
+
+    pattern, N = _flat_pattern()
+    panels = thicken_pattern(pattern, N, 0.05)
+    path = tmp_path / "kit.step"
+    write_step_direct(path, panels, chunk=3)  # many blocks
+    whole = faceted_solid_volumes(path.read_text())
+    assert whole[0] == [f"{p.kind}_{p.id}" for p in panels] and whole[2] == 0
+    assert np.allclose(whole[1], [p.volume for p in panels], rtol=1e-9)
+    for size in (64, 5000, 1 << 24):
+        assert faceted_solid_volumes_file(path, chunk_bytes=size) == whole
+    text = path.read_text()
+    # the last block's first vertex point refers to the first block's first point
+    first_cp = re.search(r"^#(\d+)=CARTESIAN_POINT", text, re.M).group(1)
+    last = list(re.finditer(r"^(#\d+=VERTEX_POINT\('',)#\d+\);$", text, re.M))[-1]
+    broken = text[:last.start()] + f"{last.group(1)}#{first_cp});" + text[last.end():]
+    path.write_text(broken)
+    with pytest.raises(ValueError, match="outside its block"):
+        faceted_solid_volumes_file(path, chunk_bytes=64)
+
+
 def test_panel_faces_are_wound_outwards():
     from checker_cad.fabrication.panel_geometry import _faces_volume, _outward_faces
     from checker_cad.fabrication.panels import thicken_pattern
@@ -107,3 +137,34 @@ def test_panel_faces_are_wound_outwards():
     turned = tuple(f[::-1] for f in p.faces)
     fixed = _outward_faces(p.V, turned, p.F, p.volume)
     assert _faces_volume(p.V, fixed) == pytest.approx(p.volume, rel=1e-9)
+
+
+def test_step_reread_memory_grows_with_the_block_not_the_file(tmp_path):
+    """The block-wise re-read of a many-block kit.step holds a few blocks, not the file: its
+    peak traced allocation stays below the file size and a fraction of the whole-text
+    parser's (which holds the text and a tuple per record)."""
+    import tracemalloc
+
+    from checker_cad.fabrication.panels import thicken_pattern
+    from checker_cad.fabrication.step_writer import write_step_direct
+    from checker_cad.io.step_text import faceted_solid_volumes, faceted_solid_volumes_file
+    from tests.fabrication.test_panels import grid_mesh, grid_normals
+
+    pattern = checkerboard_pattern(grid_mesh(12, 10, bend=3e-4))
+    panels = thicken_pattern(pattern, grid_normals(pattern.vertices, 3e-4), 8.0)
+    path = tmp_path / "kit.step"
+    write_step_direct(path, panels, chunk=10)
+    size = path.stat().st_size
+
+    def peak(fn):
+        tracemalloc.start()
+        try:
+            out = fn()
+            return out, tracemalloc.get_traced_memory()[1]
+        finally:
+            tracemalloc.stop()
+
+    blocks, blockwise = peak(lambda: faceted_solid_volumes_file(path, chunk_bytes=1 << 16))
+    whole, textwise = peak(lambda: faceted_solid_volumes(path.read_text()))
+    assert blocks == whole and len(blocks[0]) == len(panels) > 200
+    assert blockwise < size and blockwise < 0.25 * textwise
