@@ -111,7 +111,7 @@ def test_step_bounds_keep_every_iterate_unfolded():
 def _white_planarity(V, F):
     """Largest planarity (distance from the best-fit plane / mean edge) of the 4-corner white
     faces of the interior grid vertices, measured independently (SVD)."""
-    n = int(round(np.sqrt(F.shape[0])))
+    n = round(float(np.sqrt(F.shape[0])))
     idx = np.arange((n + 1) ** 2).reshape(n + 1, n + 1)
     # the white face of vertex (i, j): the edge midpoints towards its four neighbours (flat
     # iff those neighbours are coplanar)
@@ -134,7 +134,7 @@ def test_smooth_method_reaches_both_planar_targets_on_the_wave_facade():
     from checker_cad.mesh.primitives import jittered_grid
 
     V, F = jittered_grid(50, 0.05, 0, shear=0.5, curve="wave")
-    kw = dict(planar=1.0, close=1.0, decay=0.1, tol_cos=1e-12, tol_planarity=1e-8)
+    kw = {"planar": 1.0, "close": 1.0, "decay": 0.1, "tol_cos": 1e-12, "tol_planarity": 1e-8}
     res = optimize(V, F, method="smooth", max_iter=40, **kw)
     assert res.status == Status.CONVERGED and res.iterations <= 20
     assert _cos(res.V, F).max() <= 1e-10 and _n_flipped(V, res.V, F) == 0

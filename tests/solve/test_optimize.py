@@ -643,5 +643,5 @@ def test_planar_runs_lower_the_damping_faster_than_orth_runs():
         if not planar:
             # the closeness (weight x DECAY per step, cut below 1e-4 of its start) is on for
             # the first steps: there the damping falls by at most 3x
-            n_soft = int(math.ceil(math.log(1e-4) / math.log(api.DECAY)))
+            n_soft = math.ceil(math.log(1e-4) / math.log(api.DECAY))
             assert np.all(falls[:n_soft - 1] >= (1.0 / 3.0) * (1 - 1e-12))
