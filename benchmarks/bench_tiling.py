@@ -16,19 +16,19 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from checker_cad.errors import TilingError  # noqa: E402
-from checker_cad.tiling.boundary import Boundary  # noqa: E402
-from checker_cad.tiling.model import TilingParams  # noqa: E402
-from checker_cad.tiling.shapes import shape_boundary  # noqa: E402
-from checker_cad.tiling.solve import tile  # noqa: E402
+from checker_cad.errors import TilingError
+from checker_cad.tiling.boundary import Boundary
+from checker_cad.tiling.model import TilingParams
+from checker_cad.tiling.shapes import shape_boundary
+from checker_cad.tiling.solve import tile
 
 TOKYO_HOLE = "1,0,2,1:5,4,3,2,1,0,11,10,9,8,7,6"
 NOTCH = Boundary("0x8,3x5,6x2,9x2,6x2,3x2,6x4,9x5", ("4,0,2,0:3x1,0x1,9x1,6x1",))
 
 
 def cases(quick: bool):
-    cold = lambda t: TilingParams(time_limit=t, warm_start=False)  # noqa: E731
-    warm = lambda t: TilingParams(time_limit=t)  # noqa: E731
+    cold = lambda t: TilingParams(time_limit=t, warm_start=False)
+    warm = lambda t: TilingParams(time_limit=t)
     q = quick
     rows = []
     for n in (2, 3, 4, 6, 8, 16) + (() if q else (24,)):
@@ -81,11 +81,11 @@ def outline_cases(quick: bool):
     paper's Table 1 sizes: the shipped SVG outlines (curved blob with a hole, letter, facade
     with three windows) fitted at 40 / 80 / 120 edges, and lattice facades up to 3,384 tiles."""
     sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-    from tests.tiling.test_front import blob_with_hole, facade, letter
     from checker_cad.tiling.outline import fit_outline
+    from tests.tiling.test_front import blob_with_hole, facade, letter
 
     svg = Path(__file__).resolve().parents[1] / "examples" / "data" / "outlines"
-    p = lambda s: TilingParams(time_limit=s, workers=2)  # noqa: E731
+    p = lambda s: TilingParams(time_limit=s, workers=2)
     tri = {"triangles": True}
     rows = [
         ("letter F, outline 40, triangles", letter(40), tri, p(10)),
@@ -116,8 +116,8 @@ def issue16_cases():
     blob with a hole at 40-240 edges, the letter at 120, and a ~3,000-tile curved outline;
     30 s per run, CP-SAT 2 workers."""
     sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-    from tests.tiling.test_cover_dfs import fourier_blob
     from checker_cad.tiling.outline import fit_outline
+    from tests.tiling.test_cover_dfs import fourier_blob
 
     svg = Path(__file__).resolve().parents[1] / "examples" / "data" / "outlines"
     p = TilingParams(time_limit=30, workers=2)
@@ -176,7 +176,7 @@ def _child(q, name, b, kw, params) -> None:
 
 def paper_column(name: str, tiles) -> str:
     """The paper's Table 1 row nearest in size to an outline row (Gurobi, 16 cores)."""
-    if not isinstance(tiles, int) or "outline" not in name and "facade" not in name and "blob" not in name:  # noqa: E501
+    if not isinstance(tiles, int) or "outline" not in name and "facade" not in name and "blob" not in name:
         return ""
     ref = min(((k, int(v.split()[0].replace(",", ""))) for k, v in PAPER.items()),
               key=lambda kv: abs(kv[1] - tiles))

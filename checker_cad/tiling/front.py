@@ -53,8 +53,8 @@ from __future__ import annotations
 
 import logging
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable
 
 import numpy as np
 from numpy.typing import NDArray
@@ -244,14 +244,14 @@ class _Sweep:
             keep = chosen[self.t_min[chosen] <= self.t_min[chosen].min()]
         self.committed[keep] = True
         self.refresh()
-        return int(len(keep))
+        return len(keep)
 
     def free_above(self, y: float) -> int:
         """Free the committed tiles whose centroid lies above ``y``; returns how many."""
         ids = np.flatnonzero(self.committed & (self.t_cy >= y))
         self.committed[ids] = False
         self.refresh()
-        return int(len(ids))
+        return len(ids)
 
 
 def _dfs_window(cand: NDArray[np.int64], owner: NDArray[np.int64], rows: NDArray[np.int64],
@@ -506,7 +506,7 @@ def _greedy_first(pl: Placements, off: NDArray[np.int64], seed: int, t0: float, 
     G = GreedyCover(pl, off, seed)
     # a quarter of the time at most: on curved outlines the sweep needs the rest
     done, ids = G.run(t0 + 0.25 * (deadline - t0), pl.n_points // 40 + 20)
-    fs.greedy_tiles = int(len(ids))
+    fs.greedy_tiles = len(ids)
     if done:
         fs.stage = "greedy"
         fs.seconds = time.perf_counter() - t0
@@ -518,7 +518,7 @@ def _greedy_first(pl: Placements, off: NDArray[np.int64], seed: int, t0: float, 
     return None
 
 
-def _swept(pl: Placements, S: "_Sweep", fs: FrontStats,
+def _swept(pl: Placements, S: _Sweep, fs: FrontStats,
            t0: float) -> tuple[NDArray[np.int64] | None, FrontStats]:
     """The sweep's outcome: its committed tiles, or None with ``fs.reason``.
 
