@@ -40,6 +40,7 @@ __all__ = [
     "smooth_direction_field",
     "extract_lattice",
     "boundary_loop_edges",
+    "finish_cells",
 ]
 
 #: a lattice vertex closer than this (lattice units) to the boundary is moved onto it
@@ -370,9 +371,12 @@ class _Boundary:
         return dist[r, best], cand[r, best], tau[r, best]
 
 
-def _merge_close(P: NDArray[np.float64], radius: float) -> NDArray[np.int64]:
-    """Union-find representative of each point, merging points closer than ``radius``."""
+def _merge_close(P: NDArray[np.float64], radius: float, unit: NDArray[np.float64] | None = None
+                 ) -> NDArray[np.int64]:
+    """Union-find representative of each point, merging points closer than ``radius`` (times the
+    mean of the two points' ``unit``, when given)."""
     parent = np.arange(len(P))
+    u = np.ones(len(P)) if unit is None else np.asarray(unit, float)
 
     def root(i: int) -> int:
         while parent[i] != i:
@@ -380,7 +384,9 @@ def _merge_close(P: NDArray[np.float64], radius: float) -> NDArray[np.int64]:
             i = parent[i]
         return i
 
-    for i, j in cKDTree(P).query_pairs(radius) if len(P) > 1 else ():
+    for i, j in cKDTree(P).query_pairs(radius * float(u.max(initial=1.0))) if len(P) > 1 else ():
+        if np.linalg.norm(P[i] - P[j]) >= radius * 0.5 * (u[i] + u[j]):
+            continue
         ri, rj = root(i), root(j)
         if ri != rj:
             parent[max(ri, rj)] = min(ri, rj)
@@ -391,6 +397,13 @@ def _cell_area(Q: NDArray[np.float64]) -> NDArray[np.float64]:
     """Signed shoelace area of ``(m, 4, 2)`` quads."""
     x, y = Q[..., 0], Q[..., 1]
     return 0.5 * np.sum(x * np.roll(y, -1, axis=1) - np.roll(x, -1, axis=1) * y, axis=1)
+
+
+def _rel_area(F: NDArray[np.int64], pos: NDArray[np.float64], unit: NDArray[np.float64] | None) -> NDArray[np.float64]:
+    """Signed areas of cells ``F (m, 4)`` in units of the local cell size ``unit`` (per vertex;
+    None: ``pos`` is in lattice units already)."""
+    a = _cell_area(pos[F])
+    return a if unit is None else a / np.mean(unit[F], axis=1) ** 2
 
 
 def _quad_boundary_edges(F: NDArray[np.int64]) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
@@ -449,18 +462,54 @@ def extract_lattice(
     pos = uniq.astype(np.float64)
     tri = np.full(len(uniq), -1, dtype=np.int64)
     bary = np.zeros((len(uniq), 3))
-    edge = np.full((len(uniq), 2), -1, dtype=np.int64)
     for v in np.flatnonzero(is_in).tolist():
         tri[v], bary[v] = found[tuple(uniq[v].tolist())]
+    return finish_cells(inv.reshape(-1, 4), pos, is_in, tri, bary, st, bnd, corners=corners,
+                        max_passes=max_passes)
+
+
+def finish_cells(F: NDArray[np.int64], pos: NDArray[np.float64], is_in: NDArray[np.bool_],
+                 tri: NDArray[np.int64], bary: NDArray[np.float64], st: NDArray[np.float64],
+                 bnd: "_Boundary", *, corners: NDArray[np.int64] | None = None,
+                 max_passes: int = 4, unit: NDArray[np.float64] | None = None) -> LatticeMesh:
+    """Lattice cells up to the boundary: the non-interior corners moved onto it, then merged,
+    absorbed, split and evened out (the boundary layer of :func:`extract_lattice`).
+
+    Parameters
+    ----------
+    F : (m, 4) int64
+        Cells (counter-clockwise in ``pos``), each with at least one interior corner.
+    pos : (k, 2) float64
+        A planar chart of the vertices, in lattice units (the ``(s, t)`` lattice itself, or
+        any chart of about unit cells).
+    is_in : (k,) bool
+        Interior vertices (kept where they are); the others are moved onto the boundary.
+    tri, bary : (k,) int64, (k, 3) float64
+        Where the interior vertices sit in the triangulation (modified in place).
+    st : (n, 2) float64
+        The triangulation vertices in the same chart as ``pos``.
+    bnd : _Boundary
+        The boundary polyline of ``st``.
+    corners : (c,) int64, optional
+    max_passes : int
+    unit : (k,) float64, optional
+        The local cell size in ``pos`` units at each vertex, where ``pos`` is not in lattice
+        units (the area and merge thresholds are taken relative to it).
+
+    Returns
+    -------
+    LatticeMesh
+    """
+    pos = pos.copy()
+    edge = np.full((len(pos), 2), -1, dtype=np.int64)
     out = np.flatnonzero(~is_in)
     _snap(out, pos, bary, edge, bnd)
     pinned = _snap_corners(out, pos, bary, edge, st, bnd, corners)
     on_b = ~is_in
-    F = inv.reshape(-1, 4)
     n_cells = len(F)
     for _ in range(max_passes):
-        F = _merge_boundary(F, pos, on_b)
-        F = _drop_bad_cells(_absorb_triangles(F, pos, on_b, pinned), pos)
+        F = _merge_boundary(F, pos, on_b, unit)
+        F = _drop_bad_cells(_absorb_triangles(F, pos, on_b, pinned, unit), pos, unit)
         if len(F) == 0:
             break
         be, nb = _quad_boundary_edges(F)
@@ -473,22 +522,23 @@ def extract_lattice(
             _snap(exposed, pos, bary, edge, bnd)
             tri[exposed] = -1
             on_b[exposed] = True
-    F = _drop_bad_cells(_absorb_triangles(_merge_boundary(F, pos, on_b), pos, on_b, pinned), pos)
-    F = _drop_bad_cells(_absorb_triangles(_split_half_cells(F, pos, on_b, pinned), pos, on_b, pinned), pos)
-    F = _remove_doublets(_merge_half_cells(F, pos, on_b, pinned), pos, on_b)
-    _even_boundary(F, pos, bary, edge, on_b, pinned, bnd)
+    F = _drop_bad_cells(_absorb_triangles(_merge_boundary(F, pos, on_b, unit), pos, on_b, pinned, unit), pos, unit)
+    F = _drop_bad_cells(_absorb_triangles(_split_half_cells(F, pos, on_b, pinned, unit), pos, on_b, pinned, unit), pos, unit)
+    F = _remove_doublets(_merge_half_cells(F, pos, on_b, pinned, unit), pos, on_b, unit)
+    _even_boundary(F, pos, bary, edge, on_b, pinned, bnd, unit=unit)
     used, F = np.unique(F, return_inverse=True)
     F = F.reshape(-1, 4)
     return LatticeMesh(F, pos[used], tri[used], bary[used], edge[used], on_b[used], n_cells - len(F))
 
 
-def _merge_boundary(F: NDArray[np.int64], pos: NDArray[np.float64], on_b: NDArray[np.bool_]) -> NDArray[np.int64]:
+def _merge_boundary(F: NDArray[np.int64], pos: NDArray[np.float64], on_b: NDArray[np.bool_],
+                    unit: NDArray[np.float64] | None = None) -> NDArray[np.int64]:
     """Replace boundary vertices closer than :data:`MERGE_DISTANCE` by one of them in ``F``."""
     rows = np.flatnonzero(on_b)
     if rows.size < 2:
         return F
     rep = np.arange(len(pos))
-    rep[rows] = rows[_merge_close(pos[rows], MERGE_DISTANCE)]
+    rep[rows] = rows[_merge_close(pos[rows], MERGE_DISTANCE, None if unit is None else unit[rows])]
     return rep[F]
 
 
@@ -526,7 +576,7 @@ def _snap_corners(rows: NDArray[np.int64], pos: NDArray, bary: NDArray, edge: ND
 
 
 def _absorb_triangles(F: NDArray[np.int64], pos: NDArray[np.float64], on_b: NDArray[np.bool_],
-                      pinned: set[int]) -> NDArray[np.int64]:
+                      pinned: set[int], unit: NDArray[np.float64] | None = None) -> NDArray[np.int64]:
     """Merge each boundary cell that has collapsed into a triangle into its neighbour.
 
     Where the boundary crosses a lattice row obliquely (a *step* of the staircase), two snapped
@@ -575,7 +625,7 @@ def _absorb_triangles(F: NDArray[np.int64], pos: NDArray[np.float64], on_b: NDAr
             if not back and g[j - 1] != v or back and g[(j + 1) % 4] != v:
                 continue
             quad = g[:j] + [a] + g[j + 1:]
-            if _cell_area(pos[quad][None])[0] <= MIN_CELL_AREA or len(set(quad)) != 4:
+            if _rel_area(np.array(quad)[None], pos, unit)[0] <= MIN_CELL_AREA or len(set(quad)) != 4:
                 continue
             F[other[0]] = quad
             alive[k] = False
@@ -584,10 +634,11 @@ def _absorb_triangles(F: NDArray[np.int64], pos: NDArray[np.float64], on_b: NDAr
     return F[alive]
 
 
-def _drop_bad_cells(F: NDArray[np.int64], pos: NDArray[np.float64]) -> NDArray[np.int64]:
+def _drop_bad_cells(F: NDArray[np.int64], pos: NDArray[np.float64],
+                    unit: NDArray[np.float64] | None = None) -> NDArray[np.int64]:
     """Drop cells with repeated corners, or an ``(s, t)`` area below :data:`MIN_CELL_AREA`."""
     distinct = np.array([len(set(f)) == 4 for f in F.tolist()], dtype=bool) if len(F) else np.zeros(0, bool)
-    area = _cell_area(pos[F]) if len(F) else np.zeros(0)
+    area = _rel_area(F, pos, unit) if len(F) else np.zeros(0)
     return F[distinct & (area > MIN_CELL_AREA)]
 
 
@@ -620,7 +671,7 @@ def _half_cells(F: NDArray[np.int64], pos: NDArray[np.float64], on_b: NDArray[np
 
 
 def _split_half_cells(F: NDArray[np.int64], pos: NDArray[np.float64], on_b: NDArray[np.bool_],
-                      pinned: set[int]) -> NDArray[np.int64]:
+                      pinned: set[int], unit: NDArray[np.float64] | None = None) -> NDArray[np.int64]:
     """Re-cut each "diamond" between two half cells so that no boundary vertex is in one cell only.
 
     A diamond ``(t, a, r, b)`` touches the boundary at its tip ``t``, and its edges ``t-a`` and
@@ -659,7 +710,7 @@ def _split_half_cells(F: NDArray[np.int64], pos: NDArray[np.float64], on_b: NDAr
             if g1[half[u1] - 1] != t or g2[(half[u2] + 1) % 4] != t:
                 continue
             quads = [[t, c1, a, r], [r, b, c2, t]]
-            if min(_cell_area(pos[q][None])[0] for q in quads) <= 0.1 * MIN_CELL_AREA:
+            if min(_rel_area(np.array(q)[None], pos, unit)[0] for q in quads) <= 0.1 * MIN_CELL_AREA:
                 continue
             new.extend(quads)
             dead.add(k)
@@ -677,7 +728,8 @@ def _split_half_cells(F: NDArray[np.int64], pos: NDArray[np.float64], on_b: NDAr
     return np.concatenate([F[keep], np.asarray(new, dtype=np.int64).reshape(-1, 4)])
 
 
-def _remove_doublets(F: NDArray[np.int64], pos: NDArray[np.float64], on_b: NDArray[np.bool_]) -> NDArray[np.int64]:
+def _remove_doublets(F: NDArray[np.int64], pos: NDArray[np.float64], on_b: NDArray[np.bool_],
+                     unit: NDArray[np.float64] | None = None) -> NDArray[np.int64]:
     """Merge the two cells around each interior vertex that is in two cells only (a *doublet*).
 
     Cells ``(v, x, a, y)`` and ``(v, y, b, x)`` become ``(x, a, y, b)``; ``v`` (a vertex between
@@ -694,7 +746,7 @@ def _remove_doublets(F: NDArray[np.int64], pos: NDArray[np.float64], on_b: NDArr
         if A[1] != B[3] or A[3] != B[1]:
             continue
         quad = [A[1], A[2], A[3], B[2]]
-        if len(set(quad)) != 4 or _cell_area(pos[quad][None])[0] <= MIN_CELL_AREA:
+        if len(set(quad)) != 4 or _rel_area(np.array(quad)[None], pos, unit)[0] <= MIN_CELL_AREA:
             continue
         rows[ks[0]] = quad
         alive[ks[1]] = False
@@ -702,7 +754,7 @@ def _remove_doublets(F: NDArray[np.int64], pos: NDArray[np.float64], on_b: NDArr
 
 
 def _even_boundary(F: NDArray[np.int64], pos: NDArray, bary: NDArray, edge: NDArray, on_b: NDArray[np.bool_],
-                   pinned: set[int], bnd: _Boundary, rounds: int = 4) -> None:
+                   pinned: set[int], bnd: _Boundary, rounds: int = 4, unit: NDArray[np.float64] | None = None) -> None:
     """Slide the boundary vertices along the boundary towards even spacing (in place).
 
     Merged step cells leave boundary edges up to twice the lattice spacing, whose chords cut
@@ -726,13 +778,13 @@ def _even_boundary(F: NDArray[np.int64], pos: NDArray, bary: NDArray, edge: NDAr
         saved = pos[rows].copy(), bary[rows].copy(), edge[rows].copy()
         pos[rows] = 0.5 * pos[rows] + 0.25 * (pos[a] + pos[b])
         _snap(rows, pos, bary, edge, bnd)
-        if (_cell_area(pos[F]) <= MIN_CELL_AREA).any():
+        if (_rel_area(F, pos, unit) <= MIN_CELL_AREA).any():
             pos[rows], bary[rows], edge[rows] = saved
             return
 
 
 def _merge_half_cells(F: NDArray[np.int64], pos: NDArray[np.float64], on_b: NDArray[np.bool_],
-                      pinned: set[int]) -> NDArray[np.int64]:
+                      pinned: set[int], unit: NDArray[np.float64] | None = None) -> NDArray[np.int64]:
     """Merge each half cell left by :func:`_split_half_cells` into a neighbour along the boundary.
 
     A half cell ``(p, c, p', q)`` and the cell ``(q, p', x, y)`` next to it, when ``p'`` is in
@@ -764,7 +816,7 @@ def _merge_half_cells(F: NDArray[np.int64], pos: NDArray[np.float64], on_b: NDAr
                 quad = [p, g[(i + 1) % 4], g[(i + 2) % 4], q]
             else:  # g = (p, q, y, x) rotated: p at i, x before it
                 quad = [g[i - 1], pn, q, g[i - 2]]
-            if len(set(quad)) != 4 or _cell_area(pos[quad][None])[0] <= MIN_CELL_AREA:
+            if len(set(quad)) != 4 or _rel_area(np.array(quad)[None], pos, unit)[0] <= MIN_CELL_AREA:
                 continue
             rows[n] = quad
             alive[k] = False

@@ -335,7 +335,10 @@ def _principal_or_fallback(face: Any, h: float, *, explicit: bool) -> tuple[Any,
         info: dict[str, Any] = {"requested": "principal", "fallback_reason": reason, "umbilics": []}
         level = logging.INFO  # a plane under ``auto``: expected, any orthogonal net is principal
     except UmbilicError as err:
-        split = _split_or_reason(face, h, err) if explicit else (
+        cones = _cones_or_reason(face, h, err) if explicit or AUTO_CONES else None
+        if isinstance(cones, tuple):
+            return cones[0], {"method": "principal", **cones[1].to_dict()}
+        split = _split_or_reason(face, h, err, cones) if explicit else (
             f"{err}; auto keeps the UV grid on faces with umbilics (--remesher principal cuts the "
             "face through them, one principal lattice per patch, but planar runs on those were "
             "measured to stall or fold: docs/known-limits.md)")
@@ -378,7 +381,25 @@ def _exact_umbilics(face: Any, points: np.ndarray, h: float) -> np.ndarray:
         return np.asarray(points, dtype=float).reshape(-1, 3)
 
 
-def _split_or_reason(face: Any, h: float, err: Exception) -> tuple[Any, Any] | str:
+#: ``auto`` takes the cone route on faces with umbilics (else the UV grid): see
+#: :func:`_cones_or_reason` and BENCHMARKS.md for the measurement behind the choice
+AUTO_CONES = False
+
+
+def _cones_or_reason(face: Any, h: float, err: Exception) -> tuple[Any, Any] | str:
+    """The cone route on a face with umbilics (:mod:`checker_cad.adapters.cone_remesh`):
+    ``(mesh, info)`` with irregular vertices at the cross field's singularities, or why it
+    was not possible (the split route is tried next)."""
+    from checker_cad.adapters.cone_remesh import cone_quad_mesh
+
+    try:
+        return cone_quad_mesh(face, edge_length=h, umbilics=_exact_umbilics(face, err.umbilics, h))  # type: ignore[attr-defined]
+    except CadInputError as cone_err:
+        log.warning("cone route not possible (%s): cutting the face through its umbilics", cone_err)
+        return f"the cone route did not work: {cone_err}"
+
+
+def _split_or_reason(face: Any, h: float, err: Exception, cones: str | None = None) -> tuple[Any, Any] | str:
     """The split route on a face with umbilics (:mod:`checker_cad.adapters.umbilic_split`):
     ``(mesh, info)``, or why it was not possible (the UV grid then)."""
     from checker_cad.adapters.umbilic_split import umbilic_split_mesh
@@ -386,7 +407,8 @@ def _split_or_reason(face: Any, h: float, err: Exception) -> tuple[Any, Any] | s
     try:
         return umbilic_split_mesh(face, edge_length=h, umbilics=err.umbilics)  # type: ignore[attr-defined]
     except CadInputError as split_err:
-        return f"{err}; cutting the face through them did not work either: {split_err}"
+        why = f"; {cones}" if cones else ""
+        return f"{err}{why}; cutting the face through them did not work either: {split_err}"
 
 
 def _mesh_area(V: np.ndarray, F: np.ndarray) -> float:

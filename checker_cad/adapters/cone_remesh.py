@@ -1,0 +1,148 @@
+"""The principal remesher on faces with umbilics: a cross field with cones, integrated seamlessly.
+
+Issue 14's cone route. Where the direct route
+(:func:`~checker_cad.adapters.principal_remesh.principal_quad_mesh`) finds umbilics, this one
+
+1. samples the face's UV domain (3D metric via the surface map) and OCP's exact principal
+   frames, as the direct route does;
+2. fits a smooth 4-RoSy cross field to the principal directions, weighted by the anisotropy
+   ``|k1 - k2|`` (:func:`~checker_cad.mesh.seamless.cross_field`): near an umbilic, where
+   any orthogonal pair is nearly conjugate, it is free to be smooth, and each -1/2 umbilic
+   shows as two -1/4 singularities;
+3. cuts the domain to a disk through the singularities and solves the seamless lattice
+   coordinates with quarter-turn transitions, the singularities rounded to integer points
+   (:func:`~checker_cad.mesh.seamless.seamless_parametrisation`);
+4. extracts the cells (:func:`~checker_cad.mesh.cone_extract.extract_cone_lattice`): the
+   singularities become valence-3/5 control vertices, the diagonals elsewhere follow the
+   principal directions, and the boundary layer is that of the direct route (boundary
+   vertices on the boundary curves).
+
+OCP is imported lazily.
+"""
+
+from __future__ import annotations
+
+import logging
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from checker_cad.errors import CadInputError
+
+__all__ = ["SAMPLES_PER_EDGE", "cone_quad_mesh"]
+
+log = logging.getLogger("checker_cad.adapters.cone_remesh")
+
+#: field samples per target edge length (the cones need a finer field than the direct route)
+SAMPLES_PER_EDGE = 3.0
+#: more singularities than this: not a face for the cone route
+MAX_SINGULARITIES = 16
+
+
+def cone_quad_mesh(face: Any, *, edge_length: float, umbilics: NDArray[np.float64] | None = None
+                   ) -> tuple[Any, Any]:
+    """A principal control mesh of a face with umbilics, with irregular vertices at its cones.
+
+    Parameters
+    ----------
+    face : build123d / cadquery Face or OCP TopoDS_Face
+    edge_length : float
+        Target edge length (model units).
+    umbilics : (k, 3) float64, optional
+        The face's umbilics (reported; the cones come from the field itself).
+
+    Returns
+    -------
+    mesh : QuadMesh
+    info : PrincipalRemeshInfo
+        ``route`` ``"cones"``; ``irregular_vertices`` the interior vertices of valence other
+        than 4; ``cones`` (in :meth:`to_dict`) the field's singularities with their indices.
+
+    Raises
+    ------
+    CadInputError
+        When the field cannot be cut, the map folds, or the lattice is too coarse.
+    """
+    from dataclasses import replace
+
+    from checker_cad.adapters.build123d_surface import SurfaceEvaluator
+    from checker_cad.adapters.principal_remesh import (
+        MIN_QUADS,
+        EdgeTooCoarseError,
+        PrincipalRemeshInfo,
+        _frames_at,
+        _irregular,
+        _precheck_directions,
+        _quad_area,
+        _triangulate_domain,
+    )
+    from checker_cad.adapters.projector import BrepProjector
+    from checker_cad.adapters.uvgrid import _face_area
+    from checker_cad.mesh import QuadMesh
+    from checker_cad.mesh.cone_extract import extract_cone_lattice
+
+    L = float(edge_length)
+    ev = SurfaceEvaluator(face)
+    _precheck_directions(ev)
+    dom = _triangulate_domain(ev, L / SAMPLES_PER_EDGE)
+    fr = _frames_at(ev, dom.uv)
+    smap, top, cones = _seamless(fr, dom.T, L)
+    ex = extract_cone_lattice(smap, dom.T, top, dom.uv * dom.scale, corners=dom.corners)
+    lat = ex.lattice
+    if len(lat.F) < MIN_QUADS:
+        raise EdgeTooCoarseError(f"edge length {L:g} gives {len(lat.F)} quad(s) on this face with cones "
+                                 f"(at least {MIN_QUADS} are needed)", float("nan"))
+    idx, wts = lat.weights(dom.T)
+    uvq = np.einsum("kj,kjc->kc", wts, dom.uv[idx])
+    V = ev.points(uvq[:, 0], uvq[:, 1])
+    proj = BrepProjector(ev.face)
+    bdist = 0.0
+    if lat.on_boundary.any() and proj.curves:
+        V[lat.on_boundary] = proj.project_to_boundary(V[lat.on_boundary]).foot
+        bdist = float(proj.project_to_boundary(V[lat.on_boundary]).distance.max())
+    F = lat.F[:, ::-1].copy() if ev.reversed else lat.F
+    mesh = QuadMesh(V, F)
+    um = np.zeros((0, 3)) if umbilics is None else np.asarray(umbilics, float).reshape(-1, 3)
+    info = PrincipalRemeshInfo(
+        edge_length=L, n_samples=len(dom.uv), n_triangles=len(dom.T),
+        n_boundary_vertices=int(lat.on_boundary.sum()), n_dropped_cells=lat.n_dropped,
+        face_area=_face_area(ev.face), mesh_area=_quad_area(mesh.V, mesh.F),
+        boundary_max_distance=bdist, umbilics=um, irregular_vertices=_irregular(mesh))
+    info = replace(info, route="cones", seams={"cones": cones, "n_lost_walks": ex.n_lost_walks})
+    log.info("cone route: %d cone(s) %s, %d quads", len(cones["points"]), cones["index"], len(F))
+    return mesh, info
+
+
+def _seamless(fr: dict[str, NDArray], T: NDArray[np.int64], L: float) -> tuple[Any, Any, dict[str, Any]]:
+    """The cross field, its cones and the seamless map of the sampled face.
+
+    Raises
+    ------
+    CadInputError
+    """
+    from checker_cad.mesh import seamless as sm
+
+    X = fr["X"]
+    top = sm.topology(T, len(X))
+    gap = np.abs(fr["k_max"] - fr["k_min"])
+    undefined = np.linalg.norm(fr["d_max"], axis=1) < 0.5
+    field = sm.cross_field(X, T, top, fr["Su"], np.where(undefined[:, None], 0.0, fr["d_max"]), gap)
+    index = sm.field_singularities(T, top, field)
+    sing = np.flatnonzero(index)
+    if len(sing) == 0:
+        raise CadInputError("the cross field of this face has no singularity: use the direct route")
+    if len(sing) > MAX_SINGULARITIES:
+        raise CadInputError(f"the cross field has {len(sing)} singularities (more than "
+                            f"{MAX_SINGULARITIES}): the face is too wavy for the cone route at this "
+                            "edge length")
+    try:
+        cuts = sm.cut_to_disk(X, T, top, field, sing)
+        smap = sm.seamless_parametrisation(X, T, top, field, cuts, index, L)
+    except ValueError as err:
+        raise CadInputError(f"the cone route could not integrate the cross field: {err}") from err
+    if smap.folds:
+        log.warning("the seamless map folds on %d of %d field triangles", smap.folds, len(T))
+    cones = {"points": X[smap.singular].tolist(), "index": (smap.index / 4.0).tolist(),
+             "folds": smap.folds}
+    return smap, top, cones

@@ -1,0 +1,340 @@
+"""Quads of an integer-seamless parametrisation with cones (the extraction of the cone route).
+
+The map of :mod:`checker_cad.mesh.seamless` gives every triangle its own chart of the
+``(s, t)`` lattice; across a cut the charts differ by a quarter-turn rotation and an integer
+translation, and around a singular vertex (a cone) the charts turn by 450 (valence 5) or 270
+(valence 3) degrees. The extraction
+
+1. finds the integer points of every triangle's chart (the lattice vertices; a point on a
+   shared edge or vertex once);
+2. for every lattice vertex far enough inside the boundary, walks from it along the lattice
+   directions of each of its quadrants (4, or the cone's 3 or 5) through the triangles,
+   applying the transitions across the cuts, to the cell's three other corners: lattice
+   vertices where the walk ends inside, or virtual points (the chart extrapolated) where it
+   leaves the patch;
+3. hands the cells to the boundary layer of the direct route
+   (:func:`~checker_cad.mesh.principal_param.finish_cells`) in the patch's own planar chart
+   (its UV domain scaled to about unit cells): the outer corners are moved onto the
+   boundary, merged and evened out, ears and slivers removed.
+
+Pure numpy/scipy.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.spatial import cKDTree
+
+from checker_cad.mesh.principal_param import (
+    SNAP_DISTANCE,
+    LatticeMesh,
+    _Boundary,
+    boundary_loop_edges,
+    finish_cells,
+)
+from checker_cad.mesh.seamless import SeamlessMap, Topology, transition_matrix
+
+__all__ = ["ConeExtraction", "extract_cone_lattice"]
+
+#: steps of one walk through the triangles (a cell spans a few triangles)
+MAX_STEPS = 400
+#: virtual (outside) corners closer than this (lattice units) are one point
+VIRTUAL_MERGE = 0.35
+_EPS = 1e-9
+_ROT = np.array([[0, -1], [1, 0]])
+
+
+@dataclass(frozen=True)
+class ConeExtraction:
+    """The extracted lattice and what the walks met.
+
+    Attributes
+    ----------
+    lattice : LatticeMesh
+        Positions given by triangle and barycentric coordinates (of the UV triangulation).
+    n_lost_walks : int
+        Walks that ended on a point that is no lattice vertex (numerical trouble; 0 normally).
+    """
+
+    lattice: LatticeMesh
+    n_lost_walks: int
+
+
+class _Charts:
+    """Per-triangle charts with barycentric inversion and edge transitions."""
+
+    def __init__(self, smap: SeamlessMap, top: Topology) -> None:
+        self.C = smap.C
+        self.top = top
+        P = smap.C
+        self.p0 = P[:, 0]
+        A = np.stack([P[:, 1] - P[:, 0], P[:, 2] - P[:, 0]], axis=2)  # (t, 2, 2) columns e1 e2
+        det = A[:, 0, 0] * A[:, 1, 1] - A[:, 0, 1] * A[:, 1, 0]
+        safe = np.where(np.abs(det) > 1e-300, det, 1e-300)
+        self.inv = np.stack([np.stack([A[:, 1, 1], -A[:, 0, 1]], 1), np.stack([-A[:, 1, 0], A[:, 0, 0]], 1)], 1) / safe[:, None, None]
+        self.M = {r: transition_matrix(r) for r in range(-3, 4)}
+        t = len(P)
+        self.trans = np.zeros((t, 3, 2))
+        self.mat = np.zeros((t, 3), dtype=np.int64)
+        tt, tk = top.twin_tri, top.twin_k
+        for k in range(3):
+            ok = tt[:, k] >= 0
+            r = smap.matching[:, k]
+            self.mat[:, k] = r
+            for rr in np.unique(r[ok]).tolist():
+                sel = np.flatnonzero(ok & (r == rr))
+                M = self.M[int(rr)]
+                nb, nk = tt[sel, k], tk[sel, k]
+                # half-edge (t, k) runs corner k -> k+1; its twin (nb, nk) runs k+1 -> k
+                a = P[nb, (nk + 1) % 3] - P[sel, k] @ M.T
+                b = P[nb, nk] - P[sel, (k + 1) % 3] @ M.T
+                self.trans[sel, k] = 0.5 * (a + b)
+
+    def bary(self, t: int, Q: NDArray[np.float64]) -> NDArray[np.float64]:
+        lam = self.inv[t] @ (Q - self.p0[t])
+        return np.array([1.0 - lam[0] - lam[1], lam[0], lam[1]])
+
+    def cross(self, t: int, k: int, Q: NDArray[np.float64]) -> NDArray[np.float64]:
+        """``Q`` in the chart of the triangle across half-edge ``(t, k)``."""
+        return self.M[int(self.mat[t, k])] @ Q + self.trans[t, k]
+
+    def walk(self, t: int, P: NDArray[np.float64], Q: NDArray[np.float64]) -> tuple[bool, int, NDArray]:
+        """Walk the segment ``P -> Q`` (``P`` in triangle ``t``'s chart and triangle).
+
+        Returns ``(inside, triangle, Q)``: the triangle holding ``Q`` and ``Q`` in its chart, or
+        ``(False, last triangle, Q in its chart)`` where the segment leaves the patch.
+        """
+        tt = self.top.twin_tri
+        for _ in range(MAX_STEPS):
+            lq = self.bary(t, Q)
+            if lq.min() >= -_EPS:
+                return True, t, Q
+            lp = self.bary(t, P)
+            best, tau = -1, np.inf
+            for c in range(3):
+                if lq[c] < -_EPS:
+                    tc = lp[c] / (lp[c] - lq[c])
+                    if tc < tau:
+                        best, tau = c, tc
+            k = (best + 1) % 3  # the half-edge opposite corner ``best``
+            nb = int(tt[t, k])
+            if nb < 0:
+                return False, t, Q
+            P = P + max(tau, 0.0) * (Q - P)
+            P, Q = self.cross(t, k, P), self.cross(t, k, Q)
+            t = nb
+        return False, t, Q
+
+
+def _lattice_points(C: NDArray[np.float64]) -> tuple[NDArray, NDArray, NDArray]:
+    """All ``(triangle, key, barycentric)`` with an integer point of the triangle's chart."""
+    lo = np.ceil(C.min(axis=1) - 1e-9).astype(np.int64)
+    hi = np.floor(C.max(axis=1) + 1e-9).astype(np.int64)
+    span = np.maximum(hi - lo + 1, 0)
+    e1, e2 = C[:, 1] - C[:, 0], C[:, 2] - C[:, 0]
+    det = e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]
+    tris, keys, bars = [], [], []
+    for di in range(int(span[:, 0].max(initial=0))):
+        for dj in range(int(span[:, 1].max(initial=0))):
+            k = np.flatnonzero((span[:, 0] > di) & (span[:, 1] > dj) & (np.abs(det) > 1e-300))
+            key = np.stack([lo[k, 0] + di, lo[k, 1] + dj], axis=1)
+            q = key - C[k, 0]
+            l1 = (q[:, 0] * e2[k, 1] - q[:, 1] * e2[k, 0]) / det[k]
+            l2 = (e1[k, 0] * q[:, 1] - e1[k, 1] * q[:, 0]) / det[k]
+            ok = (l1 >= -1e-10) & (l2 >= -1e-10) & (l1 + l2 <= 1 + 1e-10)
+            tris.append(k[ok])
+            keys.append(key[ok])
+            bars.append(np.stack([1 - l1[ok] - l2[ok], l1[ok], l2[ok]], axis=1))
+    if not tris:
+        return np.zeros(0, np.int64), np.zeros((0, 2), np.int64), np.zeros((0, 3))
+    return np.concatenate(tris), np.concatenate(keys), np.clip(np.concatenate(bars), 0.0, 1.0)
+
+
+def _ring(T: NDArray[np.int64], top: Topology, t: int, corner: int) -> list[tuple[int, int]]:
+    """Triangles ``(t, corner)`` around the vertex ``T[t, corner]``, counter-clockwise from ``t``."""
+    out = [(t, corner)]
+    for _ in range(64):
+        # ccw next around p = T[t, c]: across the half-edge c+2 -> c (opposite to ... ), i.e. (t, c + 2)
+        k = (corner + 2) % 3
+        nb, nk = int(top.twin_tri[t, k]), int(top.twin_k[t, k])
+        if nb < 0:
+            return out
+        # in nb the twin runs p -> T[t, c+2]: p is corner nk
+        t, corner = nb, nk
+        if (t, corner) == out[0]:
+            return out
+        out.append((t, corner))
+    return out
+
+
+def extract_cone_lattice(smap: SeamlessMap, T: NDArray[np.int64], top: Topology, uv_scaled: NDArray[np.float64],
+                         *, corners: NDArray[np.int64] | None = None) -> ConeExtraction:
+    """The quad cells of a seamless map up to the patch boundary (see the module docstring).
+
+    Parameters
+    ----------
+    smap : SeamlessMap
+    T : (t, 3) int64
+    top : Topology
+    uv_scaled : (n, 2) float64
+        The triangulation's planar chart (UV scaled to model units), counter-clockwise.
+    corners : (c,) int64, optional
+        Triangulation vertices at the patch corners.
+
+    Returns
+    -------
+    ConeExtraction
+    """
+    ch = _Charts(smap, top)
+    C = smap.C
+    # chart scale per triangle (lattice units per model unit) and globally
+    U = uv_scaled[T]
+    du1, du2 = U[:, 1] - U[:, 0], U[:, 2] - U[:, 0]
+    a_uv = np.abs(du1[:, 0] * du2[:, 1] - du1[:, 1] * du2[:, 0])
+    e1, e2 = C[:, 1] - C[:, 0], C[:, 2] - C[:, 0]
+    a_st = np.abs(e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0])
+    loc = np.sqrt(a_st / np.maximum(a_uv, 1e-300))
+    g = float(np.median(loc))
+    st = uv_scaled * g  # the planar chart in about lattice units
+    bnd = _Boundary(st, boundary_loop_edges(T))
+    tris, keys, bars = _lattice_points(C)
+    P = np.einsum("kj,kjc->kc", bars, st[T[tris]])
+    # one vertex per location
+    lab = _merge(P, 1e-7)
+    _, vid = np.unique(lab, return_inverse=True)
+    nv = int(vid.max()) + 1 if len(vid) else 0
+    reg = {(int(t), int(k0), int(k1)): int(v) for t, (k0, k1), v in zip(tris.tolist(), keys.tolist(), vid.tolist())}
+    first = np.full(nv, -1, dtype=np.int64)
+    first[vid[::-1]] = np.arange(len(vid))[::-1]
+    vpos = P[first]
+    dist = bnd.closest(vpos)[0] * loc[tris[first]] / g if nv else np.zeros(0)
+    inner = dist > SNAP_DISTANCE
+    sing = set(smap.singular.tolist())
+    cells: list[list[tuple]] = []
+    lost = 0
+    for v in np.flatnonzero(inner).tolist():
+        r = first[v]
+        t0, key, bar = int(tris[r]), keys[r].astype(np.float64), bars[r]
+        c = int(np.argmax(bar))
+        if bar[c] > 1 - 1e-9 and int(T[t0, c]) in sing:  # a cone: its ring's sectors
+            starts = _cone_quadrants(ch, T, top, t0, c, smap)
+        else:
+            starts = [(t0, key, np.array(d, float)) for d in ((1, 0), (0, 1), (-1, 0), (0, -1))]
+        cone = bar[c] > 1 - 1e-9 and int(T[t0, c]) in sing
+        for t, x, d in starts:
+            cell: list[tuple] = [("v", v, 0.0)]
+            for off in (d, d + _ROT @ d, _ROT @ d):
+                tt, xs, u = _cone_start(ch, T, top, t, x, off) if cone else (t, x, off)
+                inside, te, Q = ch.walk(tt, xs.copy(), xs + u)
+                if inside:
+                    w = reg.get((te, int(np.rint(Q[0])), int(np.rint(Q[1]))))
+                    if w is None or np.abs(Q - np.rint(Q)).max() > 1e-6:
+                        lost += 1
+                        w = _nearest(vpos, ch.bary(te, Q) @ st[T[te]], 0.05)
+                    if w is None:
+                        break
+                    cell.append(("v", w, 0.0))
+                else:
+                    cell.append(("o", ch.bary(te, Q) @ st[T[te]], g / loc[te]))
+            if len(cell) == 4:
+                cells.append(cell)
+    vunit = g / loc[tris[first]] if nv else np.zeros(0)
+    return ConeExtraction(_assemble(cells, vpos, vunit, inner, tris[first], bars[first], st, bnd, corners), lost)
+
+
+def _cone_quadrants(ch: _Charts, T: NDArray, top: Topology, t0: int, c0: int, smap: SeamlessMap
+                    ) -> list[tuple[int, NDArray, NDArray]]:
+    """``(triangle, point, direction)`` of every lattice direction leaving a cone vertex."""
+    out = []
+    for t, c in _ring(T, top, t0, c0):
+        x = ch.C[t, c]
+        ea, eb = ch.C[t, (c + 1) % 3] - x, ch.C[t, (c + 2) % 3] - x
+        for d in ((1, 0), (0, 1), (-1, 0), (0, -1)):
+            dd = np.array(d, float)
+            if _in_sector(ea, eb, dd):
+                out.append((t, np.rint(x), dd))
+    return out
+
+
+def _in_sector(ea: NDArray, eb: NDArray, d: NDArray) -> bool:
+    """``d`` in the half-open ccw sector ``[ea, eb)``."""
+    return bool(ea[0] * d[1] - ea[1] * d[0] >= 0 and d[0] * eb[1] - d[1] * eb[0] > 0)
+
+
+def _cone_start(ch: _Charts, T: NDArray, top: Topology, t: int, x: NDArray, u: NDArray
+                ) -> tuple[int, NDArray, NDArray]:
+    """The triangle of the cone's ring (counter-clockwise from ``t``) whose sector holds ``u``,
+    the cone and ``u`` in its chart."""
+    c = int(np.argmin(np.linalg.norm(ch.C[t] - x, axis=1)))
+    for tt, cc in _ring(T, top, t, c):
+        xx = ch.C[tt, cc]
+        if _in_sector(ch.C[tt, (cc + 1) % 3] - xx, ch.C[tt, (cc + 2) % 3] - xx, u):
+            return tt, np.rint(xx), u
+        k = (cc + 2) % 3
+        u = ch.M[int(ch.mat[tt, k])] @ u
+    return t, x, u
+
+
+def _nearest(vpos: NDArray, p: NDArray, radius: float) -> int | None:
+    d = np.linalg.norm(vpos - p, axis=1)
+    k = int(np.argmin(d)) if len(d) else -1
+    return k if k >= 0 and d[k] < radius else None
+
+
+def _merge(P: NDArray[np.float64], radius: float) -> NDArray[np.int64]:
+    """A representative index per point, points closer than ``radius`` sharing one."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    if len(P) == 0:
+        return np.zeros(0, np.int64)
+    pairs = np.array(sorted(cKDTree(P).query_pairs(radius)), dtype=np.int64).reshape(-1, 2)
+    A = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(len(P), len(P)))
+    return connected_components(A, directed=False)[1].astype(np.int64)
+
+
+def _assemble(cells: list[list[tuple]], vpos: NDArray, vunit: NDArray, inner: NDArray, vtri: NDArray,
+              vbar: NDArray, st: NDArray, bnd: _Boundary, corners: NDArray | None) -> LatticeMesh:
+    """Number the virtual corners, drop duplicate cells, and finish the boundary layer.
+
+    ``vunit (k,)``: the local cell size (in ``st`` units) at each lattice vertex; each virtual
+    corner (``("o", position, cell size)``) carries its own.
+    """
+    nv = len(vpos)
+    vp = np.array([p for cell in cells for kind, p, _ in cell if kind == "o"]).reshape(-1, 2)
+    vu = np.array([u for cell in cells for kind, _, u in cell if kind == "o"])
+    vl = _merge(vp / 1.0, VIRTUAL_MERGE * float(np.median(vu)) if len(vu) else 1.0)
+    _, vl = np.unique(vl, return_inverse=True)
+    nvirt = int(vl.max()) + 1 if len(vl) else 0
+    vsum = np.zeros((nvirt, 2))
+    np.add.at(vsum, vl, vp)
+    vcnt = np.bincount(vl, minlength=nvirt)
+    pos = np.concatenate([vpos, vsum / np.maximum(vcnt, 1)[:, None]])
+    usum = np.zeros(nvirt)
+    np.add.at(usum, vl, vu)
+    unit = np.concatenate([vunit, usum / np.maximum(vcnt, 1)])
+    F, seen, k = [], set(), 0
+    for cell in cells:
+        ids = []
+        for kind, p, _ in cell:
+            if kind == "v":
+                ids.append(int(p))
+            else:
+                ids.append(nv + int(vl[k]))
+                k += 1
+        key = frozenset(ids)
+        if len(key) == 4 and key not in seen:
+            seen.add(key)
+            F.append(ids)
+    F = np.array(F, dtype=np.int64).reshape(-1, 4)
+    is_in = np.concatenate([inner, np.zeros(nvirt, bool)])
+    tri = np.concatenate([np.where(inner, vtri, -1), -np.ones(nvirt, np.int64)])
+    bary = np.concatenate([vbar, np.zeros((nvirt, 3))])
+    # keep only the vertices the cells use (finish_cells expects none unused)
+    used, inv = np.unique(F, return_inverse=True)
+    F = inv.reshape(-1, 4)
+    return finish_cells(F, pos[used], is_in[used], tri[used], bary[used], st, bnd, corners=corners,
+                        unit=unit[used])
