@@ -43,6 +43,8 @@ __all__ = ["ConeExtraction", "extract_cone_lattice"]
 MAX_STEPS = 400
 #: virtual (outside) corners closer than this (lattice units) are one point
 VIRTUAL_MERGE = 0.35
+#: the local cell size of a vertex is kept within this range (times the median)
+UNIT_RANGE = (0.4, 2.5)
 _EPS = 1e-9
 _ROT = np.array([[0, -1], [1, 0]])
 
@@ -198,6 +200,7 @@ def extract_cone_lattice(smap: SeamlessMap, T: NDArray[np.int64], top: Topology,
     a_st = np.abs(e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0])
     loc = np.sqrt(a_st / np.maximum(a_uv, 1e-300))
     g = float(np.median(loc))
+    loc_smooth = _smooth_scale(T, loc, a_st)
     st = uv_scaled * g  # the planar chart in about lattice units
     bnd = _Boundary(st, boundary_loop_edges(T))
     tris, keys, bars = _lattice_points(C)
@@ -211,7 +214,11 @@ def extract_cone_lattice(smap: SeamlessMap, T: NDArray[np.int64], top: Topology,
     first[vid[::-1]] = np.arange(len(vid))[::-1]
     vpos = P[first]
     dist = bnd.closest(vpos)[0] * loc[tris[first]] / g if nv else np.zeros(0)
-    inner = dist > SNAP_DISTANCE
+    import os
+    inner = dist > float(os.environ.get("CC_SNAP", SNAP_DISTANCE))
+    # the local cell size (st units) at each vertex: the chart scale around its triangle,
+    # kept within a factor UNIT_RANGE of the median (a sliver triangle near a cone is noise)
+    vunit = np.clip(g / loc_smooth[tris[first]], UNIT_RANGE[0], UNIT_RANGE[1]) if nv else np.zeros(0)
     sing = set(smap.singular.tolist())
     cells: list[list[tuple]] = []
     lost = 0
@@ -238,11 +245,22 @@ def extract_cone_lattice(smap: SeamlessMap, T: NDArray[np.int64], top: Topology,
                         break
                     cell.append(("v", w, 0.0))
                 else:
-                    cell.append(("o", ch.bary(te, Q) @ st[T[te]], g / loc[te]))
+                    cell.append(("o", ch.bary(te, Q) @ st[T[te]], vunit[v]))
             if len(cell) == 4:
                 cells.append(cell)
-    vunit = g / loc[tris[first]] if nv else np.zeros(0)
     return ConeExtraction(_assemble(cells, vpos, vunit, inner, tris[first], bars[first], st, bnd, corners), lost)
+
+
+def _smooth_scale(T: NDArray[np.int64], loc: NDArray[np.float64], area: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Per triangle, the area-weighted mean chart scale over the triangles sharing a vertex with it."""
+    n = int(T.max()) + 1
+    num, den = np.zeros(n), np.zeros(n)
+    w = np.maximum(area, 0.0)
+    for k in range(3):
+        np.add.at(num, T[:, k], w * loc)
+        np.add.at(den, T[:, k], w)
+    vert = num / np.maximum(den, 1e-300)
+    return np.where(den[T].min(axis=1) > 0, vert[T].mean(axis=1), loc)
 
 
 def _cone_quadrants(ch: _Charts, T: NDArray, top: Topology, t0: int, c0: int, smap: SeamlessMap

@@ -43,6 +43,9 @@ DATA_WEIGHT = 4.0
 ANISOTROPY_FULL = 0.5
 #: weight of the gradient-magnitude term against the direction term
 MAGNITUDE_WEIGHT = 0.05
+#: the gradient magnitudes the re-solves may take (times the target): the spacing may follow
+#: curvature lines that fan out, but not collapse
+MAGNITUDE_RANGE = (0.6, 1.6)
 
 
 def _wrap(a: NDArray[np.float64], period: float = 2 * np.pi) -> NDArray[np.float64]:
@@ -418,27 +421,47 @@ def seamless_parametrisation(X: NDArray[np.float64], T: NDArray[np.int64], top: 
                                 sa * np.sqrt(magnitude_weight) * mb])
             x = _solve_fixed(AE, E, x0, b, fixed, sing_w, nw)
             s, tt = x[:nw], x[nw:]
-            ma = np.maximum(G1 @ s - G1 @ tt, 0.2 * target)
-            mb = np.maximum(G2 @ s + G2 @ tt, 0.2 * target)
+            ma = np.clip(G1 @ s - G1 @ tt, MAGNITUDE_RANGE[0] * target, MAGNITUDE_RANGE[1] * target)
+            mb = np.clip(G2 @ s + G2 @ tt, MAGNITUDE_RANGE[0] * target, MAGNITUDE_RANGE[1] * target)
         free = [k for k in order if k not in fixed]
         if not free:
             break
         s, tt = x[:nw], x[nw:]
         pts = np.stack([s[sing_w], tt[sing_w]], axis=1)
         if not fixed:  # the first one fixes the translation: put it on the lattice as it is
-            k = free[0]
-        else:
-            k = min(free, key=lambda q: float(np.abs(pts[q] - np.rint(pts[q])).max()))
-        fixed[k] = np.rint(pts[k])
+            fixed[free[0]] = np.rint(pts[free[0]])
+            continue
+        k = min(free, key=lambda q: float(np.abs(pts[q] - np.rint(pts[q])).max()))
+        b = np.concatenate([np.zeros(2 * t), sa * np.sqrt(magnitude_weight) * ma, sa * np.sqrt(magnitude_weight) * mb])
+        best = None
+        for cand in _candidates(pts[k]):  # the four lattice points around it: fewest folds, least energy
+            xc = _solve_fixed(AE, E, x0, b, {**fixed, k: cand}, sing_w, nw)
+            score = (_folds(xc, wedge, nw), float(np.sum((A @ xc - b) ** 2)))
+            if best is None or score < best[0]:
+                best = (score, cand)
+        fixed[k] = best[1]
+    folds = _folds(x, wedge, nw)
     C = np.stack([x[:nw][wedge], x[nw:][wedge]], axis=2)
-    e1, e2 = C[:, 1] - C[:, 0], C[:, 2] - C[:, 0]
-    folds = int(np.count_nonzero(e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0] <= 0))
     match = np.zeros((t, 3), dtype=np.int64)
     ti, ki, tj, kj = (top.edges[:, c] for c in range(4))
     match[ti, ki] = cuts.matching
     match[tj, kj] = -cuts.matching
     sv = np.array([int(T.ravel()[np.flatnonzero(wedge.ravel() == w)[0]]) for w in sing_w.tolist()], dtype=np.int64)
     return SeamlessMap(C, wedge, sv, index[sv], match, folds)
+
+
+def _candidates(p: NDArray[np.float64]) -> list[NDArray[np.float64]]:
+    """The four integer points around ``p (2,)``, nearest first."""
+    f = np.floor(p)
+    c = [f + o for o in ((0, 0), (1, 0), (0, 1), (1, 1))]
+    return sorted(c, key=lambda q: float(np.linalg.norm(q - p)))
+
+
+def _folds(x: NDArray[np.float64], wedge: NDArray[np.int64], nw: int) -> int:
+    """Triangles with non-positive chart area."""
+    C = np.stack([x[:nw][wedge], x[nw:][wedge]], axis=2)
+    e1, e2 = C[:, 1] - C[:, 0], C[:, 2] - C[:, 0]
+    return int(np.count_nonzero(e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0] <= 0))
 
 
 def _solve_fixed(AE: sp.csc_matrix, E: sp.csr_matrix, x0: NDArray, b: NDArray, fixed: dict[int, NDArray],
