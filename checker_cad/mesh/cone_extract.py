@@ -29,7 +29,6 @@ from numpy.typing import NDArray
 from scipy.spatial import cKDTree
 
 from checker_cad.mesh.principal_param import (
-    SNAP_DISTANCE,
     LatticeMesh,
     _Boundary,
     boundary_loop_edges,
@@ -45,6 +44,12 @@ MAX_STEPS = 400
 VIRTUAL_MERGE = 0.35
 #: the local cell size of a vertex is kept within this range (times the median)
 UNIT_RANGE = (0.4, 2.5)
+#: snap distances (lattice units) tried for the boundary layer, in turn; measured on the demo
+#: facade (edge 350): 0.5 and 0.6 leave sliver cells (corners of 0.3-0.6 degrees) along its
+#: oblique bottom edge, 0.75 gives a sound layer and a planar run 4.9e-4 x bbox off the surface
+SNAP_CANDIDATES = (0.75, 0.9, 1.0, 0.6, 0.5)
+#: a boundary layer with a smaller corner angle (degrees, in the chart) is not sound
+MIN_CORNER_DEG = 10.0
 _EPS = 1e-9
 _ROT = np.array([[0, -1], [1, 0]])
 
@@ -173,8 +178,14 @@ def _ring(T: NDArray[np.int64], top: Topology, t: int, corner: int) -> list[tupl
 
 
 def extract_cone_lattice(smap: SeamlessMap, T: NDArray[np.int64], top: Topology, uv_scaled: NDArray[np.float64],
-                         *, corners: NDArray[np.int64] | None = None) -> ConeExtraction:
+                         *, corners: NDArray[np.int64] | None = None,
+                         snaps: tuple[float, ...] = SNAP_CANDIDATES) -> ConeExtraction:
     """The quad cells of a seamless map up to the patch boundary (see the module docstring).
+
+    The boundary layer depends on how far inside (lattice units) a lattice vertex must be to
+    stay where it is; each distance of ``snaps`` is tried in turn and the first layer whose
+    cells are all sound (:func:`_layer_quality`) is kept, else the one with the widest
+    smallest corner angle.
 
     Parameters
     ----------
@@ -185,6 +196,8 @@ def extract_cone_lattice(smap: SeamlessMap, T: NDArray[np.int64], top: Topology,
         The triangulation's planar chart (UV scaled to model units), counter-clockwise.
     corners : (c,) int64, optional
         Triangulation vertices at the patch corners.
+    snaps : tuple of float
+        Candidate snap distances (lattice units).
 
     Returns
     -------
@@ -200,55 +213,163 @@ def extract_cone_lattice(smap: SeamlessMap, T: NDArray[np.int64], top: Topology,
     a_st = np.abs(e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0])
     loc = np.sqrt(a_st / np.maximum(a_uv, 1e-300))
     g = float(np.median(loc))
-    loc_smooth = _smooth_scale(T, loc, a_st)
     st = uv_scaled * g  # the planar chart in about lattice units
     bnd = _Boundary(st, boundary_loop_edges(T))
     tris, keys, bars = _lattice_points(C)
     P = np.einsum("kj,kjc->kc", bars, st[T[tris]])
-    # one vertex per location
-    lab = _merge(P, 1e-7)
-    _, vid = np.unique(lab, return_inverse=True)
+    _, vid = np.unique(_merge(P, 1e-7), return_inverse=True)  # one vertex per location
     nv = int(vid.max()) + 1 if len(vid) else 0
     reg = {(int(t), int(k0), int(k1)): int(v) for t, (k0, k1), v in zip(tris.tolist(), keys.tolist(), vid.tolist())}
     first = np.full(nv, -1, dtype=np.int64)
     first[vid[::-1]] = np.arange(len(vid))[::-1]
     vpos = P[first]
-    dist = bnd.closest(vpos)[0] * loc[tris[first]] / g if nv else np.zeros(0)
-    import os
-    inner = dist > float(os.environ.get("CC_SNAP", SNAP_DISTANCE))
     # the local cell size (st units) at each vertex: the chart scale around its triangle,
-    # kept within a factor UNIT_RANGE of the median (a sliver triangle near a cone is noise)
-    vunit = np.clip(g / loc_smooth[tris[first]], UNIT_RANGE[0], UNIT_RANGE[1]) if nv else np.zeros(0)
+    # kept within UNIT_RANGE of the median (a sliver triangle near a cone is noise)
+    vunit = np.clip(g / _smooth_scale(T, loc, a_st)[tris[first]], *UNIT_RANGE) if nv else np.zeros(0)
+    dist = bnd.closest(vpos)[0] / vunit if nv else np.zeros(0)  # to the boundary, in cells
     sing = set(smap.singular.tolist())
-    cells: list[list[tuple]] = []
+    cells_of: dict[int, list[list[tuple]]] = {}
     lost = 0
-    for v in np.flatnonzero(inner).tolist():
+    for v in np.flatnonzero(dist > min(snaps)).tolist():
         r = first[v]
-        t0, key, bar = int(tris[r]), keys[r].astype(np.float64), bars[r]
-        c = int(np.argmax(bar))
-        if bar[c] > 1 - 1e-9 and int(T[t0, c]) in sing:  # a cone: its ring's sectors
-            starts = _cone_quadrants(ch, T, top, t0, c, smap)
-        else:
-            starts = [(t0, key, np.array(d, float)) for d in ((1, 0), (0, 1), (-1, 0), (0, -1))]
-        cone = bar[c] > 1 - 1e-9 and int(T[t0, c]) in sing
-        for t, x, d in starts:
-            cell: list[tuple] = [("v", v, 0.0)]
-            for off in (d, d + _ROT @ d, _ROT @ d):
-                tt, xs, u = _cone_start(ch, T, top, t, x, off) if cone else (t, x, off)
-                inside, te, Q = ch.walk(tt, xs.copy(), xs + u)
-                if inside:
-                    w = reg.get((te, int(np.rint(Q[0])), int(np.rint(Q[1]))))
-                    if w is None or np.abs(Q - np.rint(Q)).max() > 1e-6:
-                        lost += 1
-                        w = _nearest(vpos, ch.bary(te, Q) @ st[T[te]], 0.05)
-                    if w is None:
-                        break
-                    cell.append(("v", w, 0.0))
-                else:
-                    cell.append(("o", ch.bary(te, Q) @ st[T[te]], vunit[v]))
-            if len(cell) == 4:
-                cells.append(cell)
-    return ConeExtraction(_assemble(cells, vpos, vunit, inner, tris[first], bars[first], st, bnd, corners), lost)
+        cells_of[v], n_lost = _vertex_cells(ch, T, top, v, int(tris[r]), keys[r].astype(np.float64), bars[r],
+                                            sing, reg, vpos, st, float(vunit[v]))
+        lost += n_lost
+    best = None
+    for snap in snaps:
+        inner = dist > snap
+        cells = [c for v in np.flatnonzero(inner).tolist() for c in cells_of[v]]
+        lat = _repair(_assemble(cells, vpos, vunit, inner, tris[first], bars[first], st, bnd, corners), bnd)
+        q = _layer_quality(lat)
+        if best is None or q > best[0]:
+            best = (q, lat)
+        if q[0]:
+            break
+    return ConeExtraction(best[1], lost)
+
+
+def _vertex_cells(ch: _Charts, T: NDArray, top: Topology, v: int, t0: int, key: NDArray, bar: NDArray,
+                  sing: set[int], reg: dict, vpos: NDArray, st: NDArray, unit: float
+                  ) -> tuple[list[list[tuple]], int]:
+    """The cells of every quadrant of lattice vertex ``v`` (in triangle ``t0`` at ``key``):
+    corners ``("v", vertex, 0)`` or ``("o", position in st, cell size)``; and the lost walks."""
+    c = int(np.argmax(bar))
+    cone = bool(bar[c] > 1 - 1e-9 and int(T[t0, c]) in sing)
+    if cone:  # a cone: the lattice directions of its ring's sectors
+        starts = _cone_quadrants(ch, T, top, t0, c)
+    else:
+        starts = [(t0, key, np.array(d, float)) for d in ((1, 0), (0, 1), (-1, 0), (0, -1))]
+    out, lost = [], 0
+    for t, x, d in starts:
+        cell: list[tuple] = [("v", v, 0.0)]
+        for off in (d, d + _ROT @ d, _ROT @ d):
+            tt, xs, u = _cone_start(ch, T, top, t, x, off) if cone else (t, x, off)
+            inside, te, Q = ch.walk(tt, xs.copy(), xs + u)
+            if not inside:
+                cell.append(("o", ch.bary(te, Q) @ st[T[te]], unit))
+                continue
+            w = reg.get((te, int(np.rint(Q[0])), int(np.rint(Q[1]))))
+            if w is None or np.abs(Q - np.rint(Q)).max() > 1e-6:
+                lost += 1
+                w = _nearest(vpos, ch.bary(te, Q) @ st[T[te]], 0.05)
+            if w is None:
+                break
+            cell.append(("v", w, 0.0))
+        if len(cell) == 4:
+            out.append(cell)
+    return out, lost
+
+
+def _layer_quality(lat: LatticeMesh) -> tuple[bool, bool, float]:
+    """``(sound, manifold, smallest corner angle in degrees)`` of a lattice: sound when it is
+    manifold (one fan of cells per vertex) and no corner is below :data:`MIN_CORNER_DEG`."""
+    F = lat.F
+    if len(F) == 0:
+        return False, False, 0.0
+    smallest = float(_corner_angles(lat.st[F]).min())
+    manifold = _manifold(F, len(lat.st))
+    return bool(manifold and smallest >= MIN_CORNER_DEG), manifold, smallest
+
+
+def _corner_angles(Q: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Corner angles ``(m, 4)`` in degrees of quads ``Q (m, 4, 2)``."""
+    a = np.roll(Q, -1, axis=1) - Q
+    b = np.roll(Q, 1, axis=1) - Q
+    cosang = np.einsum("mkc,mkc->mk", a, b) / np.maximum(np.linalg.norm(a, axis=2) * np.linalg.norm(b, axis=2), 1e-300)
+    return np.degrees(np.arccos(np.clip(cosang, -1.0, 1.0)))
+
+
+def _fans(F: NDArray[np.int64], v: int) -> list[list[int]]:
+    """The cells around vertex ``v`` grouped into fans (chained across shared edges)."""
+    ks = np.flatnonzero((F == v).any(axis=1)).tolist()
+    out_of, in_of = {}, {}
+    for k in ks:
+        f = F[k].tolist()
+        j = f.index(v)
+        out_of[k], in_of[k] = f[(j + 1) % 4], f[j - 1]
+    parent = {k: k for k in ks}
+
+    def root(k: int) -> int:
+        while parent[k] != k:
+            k = parent[k]
+        return k
+
+    by_in = {}
+    for k in ks:
+        by_in.setdefault(in_of[k], []).append(k)
+    for k in ks:
+        for m in by_in.get(out_of[k], []):
+            parent[root(k)] = root(m)
+    groups: dict[int, list[int]] = {}
+    for k in ks:
+        groups.setdefault(root(k), []).append(k)
+    return sorted(groups.values(), key=len, reverse=True)
+
+
+def _repair(lat: LatticeMesh, bnd: _Boundary, passes: int = 4) -> LatticeMesh:
+    """Drop boundary slivers (a corner below half :data:`MIN_CORNER_DEG`), all but the largest
+    fan of cells at a vertex with several, and ears (three boundary edges); vertices this leaves
+    on the mesh boundary are moved onto the patch boundary. At most ``passes`` rounds."""
+    from checker_cad.mesh.principal_param import _quad_boundary_edges, _snap
+
+    F, pos, tri, bary = lat.F.copy(), lat.st.copy(), lat.tri.copy(), lat.bary.copy()
+    edge, on_b = lat.edge.copy(), lat.on_boundary.copy()
+    for _ in range(passes):
+        if len(F) == 0:
+            break
+        be, nb = _quad_boundary_edges(F)
+        drop = (nb >= 3) | ((nb >= 1) & (_corner_angles(pos[F]).min(axis=1) < 0.5 * MIN_CORNER_DEG))
+        n = len(pos)
+        v, out, inn = F.ravel(), np.roll(F, -1, axis=1).ravel(), np.roll(F, 1, axis=1).ravel()
+        links = np.bincount(v[np.isin(v * n + out, v * n + inn)], minlength=n)
+        for w in np.flatnonzero(np.bincount(v, minlength=n) - links >= 2).tolist():
+            for group in _fans(F, w)[1:]:
+                drop[group] = True
+        if not drop.any():
+            break
+        F = F[~drop]
+        be, _ = _quad_boundary_edges(F) if len(F) else (np.zeros((0, 2), np.int64), None)
+        exposed = np.setdiff1d(np.unique(be), np.flatnonzero(on_b))
+        if exposed.size:
+            _snap(exposed, pos, bary, edge, bnd)
+            tri[exposed] = -1
+            on_b[exposed] = True
+    used, F = np.unique(F, return_inverse=True)
+    return LatticeMesh(F.reshape(-1, 4), pos[used], tri[used], bary[used], edge[used], on_b[used],
+                       lat.n_dropped + len(lat.F) - len(F.reshape(-1, 4)))
+
+
+def _manifold(F: NDArray[np.int64], n: int) -> bool:
+    """Every directed edge once, and every vertex with one fan of cells (the cells around it
+    chained across their shared edges: cells minus links is 0 inside, 1 on the boundary)."""
+    e = np.stack([F, np.roll(F, -1, axis=1)], axis=2).reshape(-1, 2)
+    if len(np.unique(e, axis=0)) != len(e):
+        return False
+    v, out, inn = F.ravel(), np.roll(F, -1, axis=1).ravel(), np.roll(F, 1, axis=1).ravel()
+    key_out, key_in = v * n + out, v * n + inn
+    links = np.bincount(v[np.isin(key_out, key_in)], minlength=n)
+    cells = np.bincount(v, minlength=n)
+    return bool(np.all(cells - links <= 1))
 
 
 def _smooth_scale(T: NDArray[np.int64], loc: NDArray[np.float64], area: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -263,7 +384,7 @@ def _smooth_scale(T: NDArray[np.int64], loc: NDArray[np.float64], area: NDArray[
     return np.where(den[T].min(axis=1) > 0, vert[T].mean(axis=1), loc)
 
 
-def _cone_quadrants(ch: _Charts, T: NDArray, top: Topology, t0: int, c0: int, smap: SeamlessMap
+def _cone_quadrants(ch: _Charts, T: NDArray, top: Topology, t0: int, c0: int
                     ) -> list[tuple[int, NDArray, NDArray]]:
     """``(triangle, point, direction)`` of every lattice direction leaving a cone vertex."""
     out = []
