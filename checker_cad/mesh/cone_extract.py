@@ -286,8 +286,10 @@ def _layer_quality(lat: LatticeMesh) -> tuple[bool, bool, float]:
     F = lat.F
     if len(F) == 0:
         return False, False, 0.0
+    from checker_cad.mesh.principal_param import _cell_area
+
     smallest = float(_corner_angles(lat.st[F]).min())
-    manifold = _manifold(F, len(lat.st))
+    manifold = _manifold(F, len(lat.st)) and bool(np.all(_cell_area(lat.st[F]) > 0))
     return bool(manifold and smallest >= MIN_CORNER_DEG), manifold, smallest
 
 
@@ -330,7 +332,7 @@ def _repair(lat: LatticeMesh, bnd: _Boundary, passes: int = 4) -> LatticeMesh:
     """Drop boundary slivers (a corner below half :data:`MIN_CORNER_DEG`), all but the largest
     fan of cells at a vertex with several, and ears (three boundary edges); vertices this leaves
     on the mesh boundary are moved onto the patch boundary. At most ``passes`` rounds."""
-    from checker_cad.mesh.principal_param import _quad_boundary_edges, _snap
+    from checker_cad.mesh.principal_param import _cell_area, _quad_boundary_edges, _snap
 
     F, pos, tri, bary = lat.F.copy(), lat.st.copy(), lat.tri.copy(), lat.bary.copy()
     edge, on_b = lat.edge.copy(), lat.on_boundary.copy()
@@ -338,7 +340,9 @@ def _repair(lat: LatticeMesh, bnd: _Boundary, passes: int = 4) -> LatticeMesh:
         if len(F) == 0:
             break
         be, nb = _quad_boundary_edges(F)
-        drop = (nb >= 3) | ((nb >= 1) & (_corner_angles(pos[F]).min(axis=1) < 0.5 * MIN_CORNER_DEG))
+        touches = on_b[F].any(axis=1)
+        flipped = _cell_area(pos[F]) <= 0
+        drop = (nb >= 3) | (touches & (flipped | (_corner_angles(pos[F]).min(axis=1) < 0.5 * MIN_CORNER_DEG)))
         n = len(pos)
         v, out, inn = F.ravel(), np.roll(F, -1, axis=1).ravel(), np.roll(F, 1, axis=1).ravel()
         links = np.bincount(v[np.isin(v * n + out, v * n + inn)], minlength=n)
