@@ -89,17 +89,21 @@ def cone_quad_mesh(face: Any, *, edge_length: float, umbilics: NDArray[np.float6
     fr = _frames_at(ev, dom.uv)
     smap, top, cones = _seamless(fr, dom.T, L)
     ex = extract_cone_lattice(smap, dom.T, top, dom.uv * dom.scale, corners=dom.corners)
-    lat = ex.lattice
-    if len(lat.F) < MIN_QUADS:
-        raise EdgeTooCoarseError(f"edge length {L:g} gives {len(lat.F)} quad(s) on this face with cones "
-                                 f"(at least {MIN_QUADS} are needed)", float("nan"))
-    idx, wts = lat.weights(dom.T)
-    uvq = np.einsum("kj,kjc->kc", wts, dom.uv[idx])
-    V = ev.points(uvq[:, 0], uvq[:, 1])
     proj = BrepProjector(ev.face)
+    best = None
+    for lat in ex.candidates:  # the boundary layers, ranked on the surface
+        if len(lat.F) < MIN_QUADS:
+            continue
+        V = _lift(ev, proj, dom, lat)
+        score = _surface_score(V, lat.F)
+        if best is None or score < best[0]:
+            best = (score, lat, V)
+    if best is None:
+        raise EdgeTooCoarseError(f"edge length {L:g} gives fewer than {MIN_QUADS} quads on this face "
+                                 "with cones", float("nan"))
+    _, lat, V = best
     bdist = 0.0
     if lat.on_boundary.any() and proj.curves:
-        V[lat.on_boundary] = proj.project_to_boundary(V[lat.on_boundary]).foot
         bdist = float(proj.project_to_boundary(V[lat.on_boundary]).distance.max())
     F = lat.F[:, ::-1].copy() if ev.reversed else lat.F
     mesh = QuadMesh(V, F)
@@ -112,6 +116,28 @@ def cone_quad_mesh(face: Any, *, edge_length: float, umbilics: NDArray[np.float6
     info = replace(info, route="cones", seams={"cones": cones, "n_lost_walks": ex.n_lost_walks})
     log.info("cone route: %d cone(s) %s, %d quads", len(cones["points"]), cones["index"], len(F))
     return mesh, info
+
+
+def _lift(ev: Any, proj: Any, dom: Any, lat: Any) -> NDArray[np.float64]:
+    """3D vertices ``(k, 3)`` of a lattice: on the surface at their UV, boundary ones on the
+    boundary curves."""
+    idx, wts = lat.weights(dom.T)
+    uvq = np.einsum("kj,kjc->kc", wts, dom.uv[idx])
+    V = ev.points(uvq[:, 0], uvq[:, 1])
+    if lat.on_boundary.any() and proj.curves:
+        V[lat.on_boundary] = proj.project_to_boundary(V[lat.on_boundary]).foot
+    return V
+
+
+def _surface_score(V: NDArray[np.float64], F: NDArray[np.int64]) -> tuple[float, float]:
+    """``(max |cos| of the diagonals, -smallest corner angle)`` of a quad mesh in 3D (smaller is
+    better): a cell with nearly parallel diagonals stalls the planar optimiser."""
+    Q = V[F]
+    d1, d2 = Q[:, 2] - Q[:, 0], Q[:, 3] - Q[:, 1]
+    cos = np.abs(np.einsum("mc,mc->m", d1, d2)) / np.maximum(np.linalg.norm(d1, axis=1) * np.linalg.norm(d2, axis=1), 1e-300)
+    a, b = np.roll(Q, -1, axis=1) - Q, np.roll(Q, 1, axis=1) - Q
+    ca = np.einsum("mkc,mkc->mk", a, b) / np.maximum(np.linalg.norm(a, axis=2) * np.linalg.norm(b, axis=2), 1e-300)
+    return float(np.round(cos.max(), 3)), -float(np.degrees(np.arccos(np.clip(ca, -1, 1))).min())
 
 
 def _seamless(fr: dict[str, NDArray], T: NDArray[np.int64], L: float) -> tuple[Any, Any, dict[str, Any]]:

@@ -50,6 +50,9 @@ UNIT_RANGE = (0.4, 2.5)
 SNAP_CANDIDATES = (0.75, 0.9, 1.0, 0.6, 0.5)
 #: a boundary layer with a smaller corner angle (degrees, in the chart) is not sound
 MIN_CORNER_DEG = 10.0
+#: a cell whose diagonals are closer to parallel than this (|cos|) is not sound: the demo
+#: facade's layer with a 0.986 cell stalled the planar optimiser at the input
+MAX_DIAGONAL_COS = 0.8
 _EPS = 1e-9
 _ROT = np.array([[0, -1], [1, 0]])
 
@@ -64,10 +67,14 @@ class ConeExtraction:
         Positions given by triangle and barycentric coordinates (of the UV triangulation).
     n_lost_walks : int
         Walks that ended on a point that is no lattice vertex (numerical trouble; 0 normally).
+    candidates : list of LatticeMesh
+        The manifold boundary layers of every snap distance tried, best (in the chart) first
+        (``lattice`` is the first); the caller may rank them on the surface.
     """
 
     lattice: LatticeMesh
     n_lost_walks: int
+    candidates: list[LatticeMesh]
 
 
 class _Charts:
@@ -235,17 +242,14 @@ def extract_cone_lattice(smap: SeamlessMap, T: NDArray[np.int64], top: Topology,
         cells_of[v], n_lost = _vertex_cells(ch, T, top, v, int(tris[r]), keys[r].astype(np.float64), bars[r],
                                             sing, reg, vpos, st, float(vunit[v]))
         lost += n_lost
-    best = None
+    found = []
     for snap in snaps:
         inner = dist > snap
         cells = [c for v in np.flatnonzero(inner).tolist() for c in cells_of[v]]
         lat = _repair(_assemble(cells, vpos, vunit, inner, tris[first], bars[first], st, bnd, corners), bnd)
-        q = _layer_quality(lat)
-        if best is None or q > best[0]:
-            best = (q, lat)
-        if q[0]:
-            break
-    return ConeExtraction(best[1], lost)
+        found.append((_layer_quality(lat), -len(found), lat))
+    found.sort(key=lambda x: x[:2], reverse=True)
+    return ConeExtraction(found[0][2], lost, [f[2] for f in found if f[0][1]] or [found[0][2]])
 
 
 def _vertex_cells(ch: _Charts, T: NDArray, top: Topology, v: int, t0: int, key: NDArray, bar: NDArray,
@@ -280,17 +284,28 @@ def _vertex_cells(ch: _Charts, T: NDArray, top: Topology, v: int, t0: int, key: 
     return out, lost
 
 
-def _layer_quality(lat: LatticeMesh) -> tuple[bool, bool, float]:
-    """``(sound, manifold, smallest corner angle in degrees)`` of a lattice: sound when it is
-    manifold (one fan of cells per vertex) and no corner is below :data:`MIN_CORNER_DEG`."""
+def _layer_quality(lat: LatticeMesh) -> tuple[bool, bool, float, float]:
+    """``(sound, manifold, -max |cos| of the diagonals, smallest corner angle in degrees)`` of
+    a lattice (larger is better): sound when it is manifold (one fan of cells per vertex, no
+    flipped cell), no corner is below :data:`MIN_CORNER_DEG` and no cell's diagonals are
+    closer to parallel than :data:`MAX_DIAGONAL_COS` (the optimiser cannot open such a cell)."""
     F = lat.F
     if len(F) == 0:
-        return False, False, 0.0
+        return False, False, -1.0, 0.0
     from checker_cad.mesh.principal_param import _cell_area
 
-    smallest = float(_corner_angles(lat.st[F]).min())
-    manifold = _manifold(F, len(lat.st)) and bool(np.all(_cell_area(lat.st[F]) > 0))
-    return bool(manifold and smallest >= MIN_CORNER_DEG), manifold, smallest
+    Q = lat.st[F]
+    smallest = float(_corner_angles(Q).min())
+    manifold = _manifold(F, len(lat.st)) and bool(np.all(_cell_area(Q) > 0))
+    cos = float(_diagonal_cos(Q).max())
+    return bool(manifold and smallest >= MIN_CORNER_DEG and cos <= MAX_DIAGONAL_COS), manifold, -cos, smallest
+
+
+def _diagonal_cos(Q: NDArray[np.float64]) -> NDArray[np.float64]:
+    """``|cos|`` of the angle between the two diagonals of quads ``Q (m, 4, 2)``."""
+    d1, d2 = Q[:, 2] - Q[:, 0], Q[:, 3] - Q[:, 1]
+    return np.abs(np.einsum("mc,mc->m", d1, d2)) / np.maximum(
+        np.linalg.norm(d1, axis=1) * np.linalg.norm(d2, axis=1), 1e-300)
 
 
 def _corner_angles(Q: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -342,7 +357,8 @@ def _repair(lat: LatticeMesh, bnd: _Boundary, passes: int = 4) -> LatticeMesh:
         be, nb = _quad_boundary_edges(F)
         touches = on_b[F].any(axis=1)
         flipped = _cell_area(pos[F]) <= 0
-        drop = (nb >= 3) | (touches & (flipped | (_corner_angles(pos[F]).min(axis=1) < 0.5 * MIN_CORNER_DEG)))
+        thin = _corner_angles(pos[F]).min(axis=1) < 0.5 * MIN_CORNER_DEG
+        drop = (nb >= 3) | (touches & (flipped | thin))
         n = len(pos)
         v, out, inn = F.ravel(), np.roll(F, -1, axis=1).ravel(), np.roll(F, 1, axis=1).ravel()
         links = np.bincount(v[np.isin(v * n + out, v * n + inn)], minlength=n)
