@@ -118,11 +118,14 @@ def remesh(
         ``auto``: quad mesh files as they are, triangle meshes through Instant Meshes, one
         face with ``planar`` through the principal remesher, one untrimmed face as a UV grid,
         anything else through gmsh. ``principal``: diagonals along the principal curvature
-        lines (:func:`~checker_cad.adapters.principal_remesh.principal_quad_mesh`); a face
-        with umbilics is cut through them, one lattice per patch
-        (:func:`~checker_cad.adapters.umbilic_split.umbilic_split_mesh`, ``info["route"]``
-        ``"split"``), where that works; else, and always under ``auto``, it falls back to the
-        UV grid (or gmsh) and says so in ``info``.
+        lines (:func:`~checker_cad.adapters.principal_remesh.principal_quad_mesh`); on a face
+        with umbilics a principal cross field with cones is integrated seamlessly, its
+        singularities becoming valence-3/5 vertices
+        (:func:`~checker_cad.adapters.cone_remesh.cone_quad_mesh`, ``info["route"]``
+        ``"cones"``); where that fails the face is cut through its umbilics, one lattice per
+        patch (:func:`~checker_cad.adapters.umbilic_split.umbilic_split_mesh`, ``"split"``);
+        else, and always under ``auto`` (:data:`AUTO_CONES`), it falls back to the UV grid (or
+        gmsh) and says so in ``info``.
     closed : bool, optional
         Passed to gmsh: require a closed result (raises on open edges).
     gmsh_attempts : sequence of str, optional
@@ -339,9 +342,10 @@ def _principal_or_fallback(face: Any, h: float, *, explicit: bool) -> tuple[Any,
         if isinstance(cones, tuple):
             return cones[0], {"method": "principal", **cones[1].to_dict()}
         split = _split_or_reason(face, h, err, cones) if explicit else (
-            f"{err}; auto keeps the UV grid on faces with umbilics (--remesher principal cuts the "
-            "face through them, one principal lattice per patch, but planar runs on those were "
-            "measured to stall or fold: docs/known-limits.md)")
+            f"{err}; auto keeps the UV grid on faces with umbilics (--remesher principal makes "
+            "irregular vertices at the cones of a principal cross field there, or else cuts the "
+            "face through them, but planar runs on those do not yet beat the UV grid on every "
+            "face: docs/known-limits.md)")
         if isinstance(split, tuple):
             return split[0], {"method": "principal", **split[1].to_dict(), PATCHES_KEY: split[1].patches}
         reason = split

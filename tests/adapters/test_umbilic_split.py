@@ -110,7 +110,15 @@ def test_cuts_pick_the_wider_axis_and_refuse_narrow_patches():
         cut_parameters(np.array([[0.05, 0.04]]), bounds, scale, 200.0)
 
 
-def test_split_patches_cover_the_face_and_meet_on_the_cuts():
+@pytest.fixture
+def split_route(monkeypatch):
+    """``method="principal"`` takes the cut (split) route: the cone route is switched off."""
+    from checker_cad.pipeline import remeshing
+
+    monkeypatch.setattr(remeshing, "_cones_or_reason", lambda *a: "the cone route is off in this test")
+
+
+def test_split_patches_cover_the_face_and_meet_on_the_cuts(split_route):
     from checker_cad.adapters.build123d_surface import facade_surface
     from checker_cad.pipeline import remesh
 
@@ -145,7 +153,7 @@ def test_auto_keeps_the_uv_grid_and_reports_the_exact_umbilics():
 
     face = facade_surface(4000.0, 2000.0, 400.0, nu=6, nv=5)
     c = remesh(face, edge_length=200.0, method="auto", planar=True)
-    assert c.method == "uv-grid" and "--remesher principal cuts the face" in c.info["fallback_reason"]
+    assert c.method == "uv-grid" and "--remesher principal makes irregular vertices" in c.info["fallback_reason"]
     U = np.asarray(c.info["umbilics"])
     assert U.shape == (2, 3) and curvature_gap(face, U).max() < 1e-4
 
@@ -162,7 +170,7 @@ def read_obj_plain(path) -> tuple[np.ndarray, np.ndarray]:
     return np.array(V), np.array(F, dtype=np.int64)
 
 
-def test_loft_with_an_umbilic_from_written_files(tmp_path):
+def test_loft_with_an_umbilic_from_written_files(tmp_path, split_route):
     """``--remesher principal`` on a loft with one umbilic: the cut lattices and a bounded planar
     run, written to files and checked with independent code. Measured at edge 150 (200 LM
     steps): interior white faces 3.6e-6 of their edge off plane (the UV grid of the same face:

@@ -1,0 +1,89 @@
+"""The cone route of the principal remesher (issue 14): on faces with umbilics a principal cross
+field with cones, integrated seamlessly; checked with code of its own (OCP curvatures, distances,
+valences counted here)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from tests.adapters.test_umbilic_split import curvature_gap, loft3
+from tests.cli._checks import occ_distance
+from tests.cli.test_panelize_principal import boundary_edge_distance, face_area, polygon_area
+
+bd = pytest.importorskip("build123d")
+
+
+def small_facade():
+    """A 4 m x 2 m freeform facade (mm) with two star umbilics (index -1/2 each)."""
+    from checker_cad.adapters.build123d_surface import facade_surface
+
+    return facade_surface(4000.0, 2000.0, 400.0, nu=6, nv=5)
+
+
+def principal_angles(face, V: np.ndarray, F: np.ndarray) -> np.ndarray:
+    """Per quad, the angle (degrees, in [0, 45]) between its diagonals and the principal
+    directions at the surface point nearest its centre (OCP, evaluated here)."""
+    from OCP.BRep import BRep_Tool
+    from OCP.GeomAPI import GeomAPI_ProjectPointOnSurf
+    from OCP.GeomLProp import GeomLProp_SLProps
+    from OCP.gp import gp_Dir, gp_Pnt
+
+    surf = BRep_Tool.Surface_s(face.wrapped)
+    props = GeomLProp_SLProps(surf, 2, 1e-9)
+    out = []
+    for f in F:
+        Q = V[f]
+        u, v = GeomAPI_ProjectPointOnSurf(gp_Pnt(*map(float, Q.mean(axis=0))), surf).LowerDistanceParameters()
+        props.SetParameters(u, v)
+        dmax, dmin = gp_Dir(), gp_Dir()
+        props.CurvatureDirections(dmax, dmin)
+        e1 = np.array([dmax.X(), dmax.Y(), dmax.Z()])
+        e2 = np.array([dmin.X(), dmin.Y(), dmin.Z()])
+        worst = 0.0
+        for d in (Q[2] - Q[0], Q[3] - Q[1]):
+            a = np.degrees(np.arctan2(abs(d @ e2), abs(d @ e1)))  # in [0, 90]
+            worst = max(worst, min(a, 90.0 - a))
+        out.append(worst)
+    return np.array(out)
+
+
+def valences(F: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """Valence and boundary flag of every vertex of a quad mesh."""
+    e = np.sort(np.stack([F, np.roll(F, -1, axis=1)], axis=2).reshape(-1, 2), axis=1)
+    uniq, cnt = np.unique(e, axis=0, return_counts=True)
+    bnd = np.zeros(n, dtype=bool)
+    bnd[uniq[cnt == 1].ravel()] = True
+    return np.bincount(uniq.ravel(), minlength=n), bnd
+
+
+@pytest.mark.parametrize("make, n_umbilics", [(small_facade, 2), (loft3, 1)], ids=["facade", "loft"])
+def test_cones_at_the_umbilics_and_principal_diagonals_elsewhere(make, n_umbilics):
+    from checker_cad.pipeline import remesh
+
+    face, L = make(), 200.0
+    c = remesh(face, edge_length=L, method="principal")
+    assert c.method == "principal" and c.info["route"] == "cones"
+    U = np.asarray(c.info["umbilics"], dtype=float)
+    assert U.shape == (n_umbilics, 3) and curvature_gap(face, U).max() < 1e-4  # true umbilics
+    # each -1/2 umbilic shows as two -1/4 singularities of the cross field
+    cones = c.info["seams"]["cones"]
+    assert sorted(cones["index"]) == [-0.25] * (2 * n_umbilics) and cones["folds"] == 0
+    V, F = c.mesh.V, c.mesh.F
+    val, bnd = valences(F, len(V))
+    assert not (val[~bnd] > 5).any() and not (val[~bnd] < 3).any()
+    # two valence-5 vertices within 1.5 edge lengths of every umbilic
+    v5 = V[(val == 5) & ~bnd]
+    near = np.linalg.norm(v5[:, None] - U[None], axis=2) < 1.5 * L
+    assert (near.sum(axis=0) >= 2).all()
+    # every vertex on the face, boundary vertices on its boundary curves
+    bb = face.bounding_box()
+    diag = float(np.linalg.norm([bb.size.X, bb.size.Y, bb.size.Z]))
+    assert occ_distance(face.wrapped, V).max() <= 1e-6 * diag
+    assert boundary_edge_distance(face, V[bnd]).max() <= 1e-5 * diag
+    # away from the umbilics and the boundary the diagonals follow the principal directions
+    far = ~bnd[F].any(axis=1) & (np.linalg.norm(V[F].mean(axis=1)[:, None] - U[None], axis=2).min(axis=1) > 3 * L)
+    ang = principal_angles(face, V, F[far])
+    assert far.sum() >= 20 and np.median(ang) < 1.0 and np.percentile(ang, 90) < 3.0
+    cov = polygon_area(V, F) / face_area(face)
+    assert 0.85 <= cov <= 1.01
