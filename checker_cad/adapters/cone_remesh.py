@@ -129,15 +129,17 @@ def _lift(ev: Any, proj: Any, dom: Any, lat: Any) -> NDArray[np.float64]:
     return V
 
 
-def _surface_score(V: NDArray[np.float64], F: NDArray[np.int64]) -> tuple[float, float]:
-    """``(max |cos| of the diagonals, -smallest corner angle)`` of a quad mesh in 3D (smaller is
-    better): a cell with nearly parallel diagonals stalls the planar optimiser."""
+def _surface_score(V: NDArray[np.float64], F: NDArray[np.int64]) -> tuple[int, float, float]:
+    """``(cells with |cos| of the diagonals above 0.8, max |cos|, -smallest corner angle)`` of a
+    quad mesh in 3D (smaller is better): a cell with nearly parallel diagonals stalls the planar
+    optimiser."""
     Q = V[F]
     d1, d2 = Q[:, 2] - Q[:, 0], Q[:, 3] - Q[:, 1]
     cos = np.abs(np.einsum("mc,mc->m", d1, d2)) / np.maximum(np.linalg.norm(d1, axis=1) * np.linalg.norm(d2, axis=1), 1e-300)
     a, b = np.roll(Q, -1, axis=1) - Q, np.roll(Q, 1, axis=1) - Q
     ca = np.einsum("mkc,mkc->mk", a, b) / np.maximum(np.linalg.norm(a, axis=2) * np.linalg.norm(b, axis=2), 1e-300)
-    return float(np.round(cos.max(), 3)), -float(np.degrees(np.arccos(np.clip(ca, -1, 1))).min())
+    return (int(np.count_nonzero(cos > 0.8)), float(np.round(cos.max(), 3)),
+            -float(np.degrees(np.arccos(np.clip(ca, -1, 1))).min()))
 
 
 def _seamless(fr: dict[str, NDArray], T: NDArray[np.int64], L: float) -> tuple[Any, Any, dict[str, Any]]:

@@ -343,10 +343,11 @@ def _fans(F: NDArray[np.int64], v: int) -> list[list[int]]:
     return sorted(groups.values(), key=len, reverse=True)
 
 
-def _repair(lat: LatticeMesh, bnd: _Boundary, passes: int = 4) -> LatticeMesh:
-    """Drop boundary slivers (a corner below half :data:`MIN_CORNER_DEG`), all but the largest
-    fan of cells at a vertex with several, and ears (three boundary edges); vertices this leaves
-    on the mesh boundary are moved onto the patch boundary. At most ``passes`` rounds."""
+def _repair(lat: LatticeMesh, bnd: _Boundary, passes: int = 2) -> LatticeMesh:
+    """Drop flipped cells at the boundary, all but the largest fan of cells at a vertex with
+    several, and ears (three boundary edges); vertices this leaves on the mesh boundary are moved
+    onto the patch boundary. At most ``passes`` rounds (each can expose more cells: dropping
+    slivers too was measured to cascade through the oblique layer of the demo facade)."""
     from checker_cad.mesh.principal_param import _cell_area, _quad_boundary_edges, _snap
 
     F, pos, tri, bary = lat.F.copy(), lat.st.copy(), lat.tri.copy(), lat.bary.copy()
@@ -357,8 +358,7 @@ def _repair(lat: LatticeMesh, bnd: _Boundary, passes: int = 4) -> LatticeMesh:
         be, nb = _quad_boundary_edges(F)
         touches = on_b[F].any(axis=1)
         flipped = _cell_area(pos[F]) <= 0
-        thin = _corner_angles(pos[F]).min(axis=1) < 0.5 * MIN_CORNER_DEG
-        drop = (nb >= 3) | (touches & (flipped | thin))
+        drop = (nb >= 3) | (touches & flipped)
         n = len(pos)
         v, out, inn = F.ravel(), np.roll(F, -1, axis=1).ravel(), np.roll(F, 1, axis=1).ravel()
         links = np.bincount(v[np.isin(v * n + out, v * n + inn)], minlength=n)
