@@ -212,8 +212,10 @@ def pattern_area_ratio(pattern, face_area: float) -> float:
 def compare(json_out: str | None = None, only: str | None = None) -> dict:
     """Principal vs uv-grid vs gmsh, same faces, same run: a markdown table on stdout.
 
-    On a face with umbilics, ``principal`` (asked for explicitly) is the split route: the face
-    cut through its umbilics, one lattice per patch (``principal (split, k patches)``)."""
+    On a face with umbilics, ``principal`` (asked for explicitly) is the cone route: a
+    principal cross field whose singularities become valence-3/5 vertices (``principal
+    (cones)``), or where that fails the split route, one lattice per patch between cuts
+    (``principal (split, k patches)``)."""
     import os
 
     rows = []
@@ -237,6 +239,8 @@ def compare(json_out: str | None = None, only: str | None = None) -> dict:
             meth = r["method"] if r["method"] == method else f"{method} -> {r['method']} ({r['n_umbilics']} umbilics)"
             if r.get("route") == "split":
                 meth = f"principal (split, {r['n_patches']} patches)"
+            elif r.get("route") == "cones":
+                meth = "principal (cones)"
             print(f"| {name} | {meth} | {r['n_faces']} | {ang} | {r['remesh_s']:.2f} | "
                   f"{r['optimise_s']:.1f} ({r['iterations']}) | {'yes' if r['success'] else 'NO'} | "
                   f"{r['max_planarity_interior']:.1e} | {r['max_planarity_all']:.1e} | "
