@@ -95,7 +95,7 @@ def cone_quad_mesh(face: Any, *, edge_length: float, umbilics: NDArray[np.float6
         if len(lat.F) < MIN_QUADS:
             continue
         V = _lift(ev, proj, dom, lat)
-        score = _surface_score(V, lat.F)
+        score = (_loose_boundary(lat), *_surface_score(V, lat.F))
         if best is None or score < best[0]:
             best = (score, lat, V)
     if best is None:
@@ -127,6 +127,15 @@ def _lift(ev: Any, proj: Any, dom: Any, lat: Any) -> NDArray[np.float64]:
     if lat.on_boundary.any() and proj.curves:
         V[lat.on_boundary] = proj.project_to_boundary(V[lat.on_boundary]).foot
     return V
+
+
+def _loose_boundary(lat: Any) -> int:
+    """Vertices on the mesh boundary that are not on the face's boundary (a notch or a hole)."""
+    F = lat.F
+    e = np.sort(np.stack([F, np.roll(F, -1, axis=1)], axis=2).reshape(-1, 2), axis=1)
+    uniq, cnt = np.unique(e, axis=0, return_counts=True)
+    rim = np.unique(uniq[cnt == 1])
+    return int(np.count_nonzero(~lat.on_boundary[rim]))
 
 
 def _surface_score(V: NDArray[np.float64], F: NDArray[np.int64]) -> tuple[int, float, float]:

@@ -352,10 +352,15 @@ def _repair(lat: LatticeMesh, bnd: _Boundary, passes: int = 2) -> LatticeMesh:
 
     F, pos, tri, bary = lat.F.copy(), lat.st.copy(), lat.tri.copy(), lat.bary.copy()
     edge, on_b = lat.edge.copy(), lat.on_boundary.copy()
-    for _ in range(passes):
+    for _ in range(passes + 1):
         if len(F) == 0:
             break
         be, nb = _quad_boundary_edges(F)
+        exposed = np.setdiff1d(np.unique(be), np.flatnonzero(on_b))
+        if exposed.size:  # left on the mesh boundary by the layer's last drops, or by ours
+            _snap(exposed, pos, bary, edge, bnd)
+            tri[exposed] = -1
+            on_b[exposed] = True
         touches = on_b[F].any(axis=1)
         flipped = _cell_area(pos[F]) <= 0
         drop = (nb >= 3) | (touches & flipped)
@@ -365,15 +370,9 @@ def _repair(lat: LatticeMesh, bnd: _Boundary, passes: int = 2) -> LatticeMesh:
         for w in np.flatnonzero(np.bincount(v, minlength=n) - links >= 2).tolist():
             for group in _fans(F, w)[1:]:
                 drop[group] = True
-        if not drop.any():
+        if not drop.any() or _ == passes:
             break
         F = F[~drop]
-        be, _ = _quad_boundary_edges(F) if len(F) else (np.zeros((0, 2), np.int64), None)
-        exposed = np.setdiff1d(np.unique(be), np.flatnonzero(on_b))
-        if exposed.size:
-            _snap(exposed, pos, bary, edge, bnd)
-            tri[exposed] = -1
-            on_b[exposed] = True
     used, F = np.unique(F, return_inverse=True)
     return LatticeMesh(F.reshape(-1, 4), pos[used], tri[used], bary[used], edge[used], on_b[used],
                        lat.n_dropped + len(lat.F) - len(F.reshape(-1, 4)))
