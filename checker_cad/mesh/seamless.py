@@ -478,13 +478,12 @@ def _solve_fixed(AE: sp.csc_matrix, E: sp.csr_matrix, x0: NDArray, b: NDArray, f
     keep = np.setdiff1d(np.arange(m), fix_cols_a)
     y = np.zeros(m)
     y[fix_cols_a] = fix_vals
-    rhs = b - AE @ y - (AE @ np.zeros(m))
+    rhs = b - AE @ y
     K = AE[:, keep]
     KtK = (K.T @ K).tocsc()
-    reg = 1e-10 * float(KtK.diagonal().mean() or 1.0)
-    if not fixed:
-        reg = 1e-6 * float(KtK.diagonal().mean() or 1.0)  # the translation is free
-    y[keep] = spla.spsolve(KtK + reg * sp.eye(len(keep), format="csc"), K.T @ (rhs - 0.0))
+    # a whisper of regularisation; more while nothing is fixed (the translation is free then)
+    reg = (1e-6 if not fixed else 1e-10) * float(KtK.diagonal().mean() or 1.0)
+    y[keep] = spla.spsolve(KtK + reg * sp.eye(len(keep), format="csc"), K.T @ rhs)
     return E @ y + x0
 
 
