@@ -48,6 +48,12 @@ UNIT_RANGE = (0.4, 2.5)
 #: facade (edge 350): 0.5 and 0.6 leave sliver cells (corners of 0.3-0.6 degrees) along its
 #: oblique bottom edge, 0.75 gives a sound layer and a planar run 4.9e-4 x bbox off the surface
 SNAP_CANDIDATES = (0.75, 0.9, 1.0, 0.6, 0.5)
+#: passes of the boundary layer's drop-and-snap loop (:func:`finish_cells`): each pass snaps the
+#: vertices the last one exposed, which cascades through oblique layers; measured with
+#: ``panelize --planar`` (demo facade, edge 350; loft, edge 100): 1 pass converges on both with
+#: every interior white face flat, 2 and 4 passes leave cells with diagonal |cos| 0.95-0.99
+#: that stall the optimiser
+LAYER_PASSES = 1
 #: a boundary layer with a smaller corner angle (degrees, in the chart) is not sound
 MIN_CORNER_DEG = 10.0
 #: a cell whose diagonals are closer to parallel than this (|cos|) is not sound: the demo
@@ -494,5 +500,5 @@ def _assemble(cells: list[list[tuple]], vpos: NDArray, vunit: NDArray, inner: ND
     # keep only the vertices the cells use (finish_cells expects none unused)
     used, inv = np.unique(F, return_inverse=True)
     F = inv.reshape(-1, 4)
-    return finish_cells(F, pos[used], is_in[used], tri[used], bary[used], st, bnd, corners=corners,
+    return finish_cells(F, pos[used], is_in[used], tri[used], bary[used], st, bnd, corners=corners, max_passes=LAYER_PASSES,
                         unit=unit[used])
