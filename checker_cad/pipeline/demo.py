@@ -75,6 +75,8 @@ class DemoReport:
     flatness: dict[str, Any] = field(default_factory=dict)
     #: the boundary white panels cut as flat triangles (None: none, or not asked)
     folded: dict[str, Any] | None = None
+    #: the kit's congruence classes, joints and cut sheets (:func:`kit_figures`)
+    kit_figures: dict[str, Any] = field(default_factory=dict)
     #: why no panel kit was made (None: the kit is there); the run then exits 1
     kit_error: str | None = None
 
@@ -342,6 +344,7 @@ def _run_demo(run: Any, out: Path, *, edge_length: float, thickness: float, lam:
         files=written if kit is not None else [f for f in written if f in _NO_KIT_FILES],
         out=str(out), timings=timings, time_s=time.perf_counter() - t_start,
         time_limit=budget.limit, skipped=dict(budget.skipped), kit_error=kit_error,
+        kit_figures=kit_figures(kit),
     )
 
 
@@ -372,6 +375,17 @@ def _kit_or_error(run: Any, *args: Any, **kwargs: Any) -> tuple[Any, str | None]
                 path.unlink(missing_ok=True)
         warnings.warn(f"no panel kit: {err}", stacklevel=2)
         return None, " ".join(str(err).split())
+
+
+def kit_figures(kit: Any) -> dict[str, Any]:
+    """What a fabricator reads first in a kit's manifest: ``n_classes``, ``n_black_classes``,
+    ``n_sheets``, ``joint`` and (mitred kits) ``mitre_axes``; None where not written."""
+    m = getattr(kit, "manifest", None) or {}
+    classes, sheets = m.get("classes") or {}, m.get("cutsheets") or {}
+    return {"n_classes": classes.get("n_classes"),
+            "n_black_classes": classes.get("n_black_classes"),
+            "n_sheets": sheets.get("n_sheets"), "joint": m.get("joint"),
+            "mitre_axes": m.get("mitre_axes")}
 
 
 #: seconds of one optimizer step per control quad, and of the facade surface and its grid
