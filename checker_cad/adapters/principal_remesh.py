@@ -115,11 +115,13 @@ class PrincipalRemeshInfo(RemeshInfo):
     irregular_vertices : (j, 3) float64
         Interior control vertices of valence other than 4.
     route : str
-        ``"direct"`` (one lattice) or ``"split"`` (the face cut through its umbilics, one
-        lattice per patch: :mod:`checker_cad.adapters.umbilic_split`).
+        ``"direct"`` (one lattice), ``"cones"`` (a cross field with cones integrated
+        seamlessly: :mod:`checker_cad.adapters.cone_remesh`) or ``"split"`` (the face cut
+        through its umbilics, one lattice per patch: :mod:`checker_cad.adapters.umbilic_split`).
     n_patches : int
     seams : dict or None
-        For the split route: ``{"axis": "u" | "v", "parameters": [...]}``, the cuts.
+        For the split route: ``{"axis": "u" | "v", "parameters": [...]}``, the cuts; for the
+        cone route: ``{"cones": {"points", "index", "folds"}, "n_lost_walks"}``.
     patches : TopoDS_Compound or None
         For the split route: the patches, unshared, for the projector (not in :meth:`to_dict`).
     """

@@ -76,7 +76,8 @@ def remesh_section(control: Any, pattern: Any) -> dict[str, Any]:
         ``method``, ``requested``, ``fallback_reason``, ``alignment`` (of the remeshed input),
         ``umbilics`` (3D points), ``irregular_vertices`` (3D points), ``coverage``,
         ``pattern_area``, ``face_area``, ``boundary_max_distance``, and for the principal
-        remesher its ``route`` (``"direct"``, or ``"split"``: cut through the umbilics),
+        remesher its ``route`` (``"direct"``, ``"cones"``: irregular vertices at the cross
+        field's singularities, or ``"split"``: cut through the umbilics),
         ``n_patches`` and ``seams``.
     """
     info = control.info
