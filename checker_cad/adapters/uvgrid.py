@@ -49,6 +49,9 @@ class UVGridInfo(RemeshInfo):
         The chosen iso-parameters.
     uv : (n, 2) float64
         Parameters of every mesh vertex.
+    diagonal : bool
+        The quads are the diamonds of a ``n_u x n_v`` grid (:func:`uv_grid_mesh`'s
+        ``diagonal``): ``n_u n_v / 2`` of them, with their diagonals along the iso-curves.
     """
 
     n_u: int
@@ -63,11 +66,12 @@ class UVGridInfo(RemeshInfo):
     u: NDArray[np.float64] = field(repr=False)
     v: NDArray[np.float64] = field(repr=False)
     uv: NDArray[np.float64] = field(repr=False)
+    diagonal: bool = False
 
     @property
     def n_faces(self) -> int:
         """Number of quads."""
-        return self.n_u * self.n_v
+        return self.n_u * self.n_v // 2 if self.diagonal else self.n_u * self.n_v
 
     def derived(self) -> dict[str, Any]:
         """``n_faces`` (the arrays stay out of the JSON)."""
@@ -151,6 +155,7 @@ def uv_grid_mesh(
     n_u: int | None = None,
     n_v: int | None = None,
     samples: int | None = None,
+    diagonal: bool = False,
 ) -> tuple[Any, UVGridInfo]:
     """Sample an arc-length-spaced iso-parametric quad mesh on an untrimmed face.
 
@@ -167,6 +172,12 @@ def uv_grid_mesh(
         Without any of them about :data:`DEFAULT_FACES` near-square quads are made.
     samples : int, optional
         Fine samples per direction for the arc-length tables (default ``max(129, 4 n + 1)``).
+    diagonal : bool
+        On a face closed along both u and v (a torus), lay the quads out as the diamonds of
+        a grid ``sqrt(2)`` times finer (even counts), so that their diagonals follow the
+        iso-curves: on a surface of revolution those are the principal curvature lines, the
+        layout planar white faces need (paper Sec. 3.3). Ignored on other faces (their
+        boundary would zigzag). The quad count stays about ``area / edge_length^2``.
 
     Returns
     -------
@@ -207,17 +218,24 @@ def uv_grid_mesh(
     k = int(samples or max(129, 4 * max(n_u or 0, n_v or 0) + 1))
     smp = _sample(ev, k)
     edge_length, n_u, n_v = _counts(smp, edge_length, n_u, n_v)
+    diagonal = bool(diagonal and smp.closed_u and smp.closed_v)
+    if diagonal:  # diamonds of a grid sqrt(2) finer, even counts (the parity closes up)
+        n_u, n_v = (max(4, 2 * int(round(n * np.sqrt(2.0) / 2))) for n in (n_u, n_v))
     if k < 4 * max(n_u, n_v) + 1:  # refine the arc-length tables for dense grids
         smp = _sample(ev, 4 * max(n_u, n_v) + 1, check=False)
     u, length_u = arc_length_parameters(smp.us, smp.seg_u, n_u)
     v, length_v = arc_length_parameters(smp.vs, smp.seg_v, n_v)
-    mesh, uv = _grid(ev, u, v, smp.closed_u, smp.closed_v)
-    ratio = _uv_aspect(mesh)
+    if diagonal:
+        mesh, uv = _diamond_grid(ev, u, v)
+        ratio = np.ones(mesh.n_faces)
+    else:
+        mesh, uv = _grid(ev, u, v, smp.closed_u, smp.closed_v)
+        ratio = _uv_aspect(mesh)
     info = UVGridInfo(
         n_u=n_u, n_v=n_v, edge_length=edge_length, mean_edge_length=float(mesh.mean_edge_length),
         length_u=length_u, length_v=length_v, aspect_min=float(ratio.min()),
         aspect_max=float(ratio.max()), closed_u=smp.closed_u, closed_v=smp.closed_v, u=u, v=v,
-        uv=uv,
+        uv=uv, diagonal=diagonal,
     )
     log.info("UV grid %d x %d quads, target edge %.4g, mean edge %.4g", n_u, n_v, edge_length,
              info.mean_edge_length)
@@ -330,6 +348,27 @@ def _grid(ev: Any, u: NDArray[np.float64], v: NDArray[np.float64], closed_u: boo
     remap = np.full(len(V), -1, dtype=np.int64)
     remap[used] = np.arange(len(used))
     return QuadMesh(V[used], remap[F]), uv[used]
+
+
+def _diamond_grid(ev: Any, u: NDArray[np.float64],
+                  v: NDArray[np.float64]) -> tuple[Any, NDArray[np.float64]]:
+    """The diamond quads of a doubly closed grid ``u (n_u+1,)`` x ``v (n_v+1,)`` (both counts
+    even): vertices at the grid points with ``i + j`` even, one quad around every point with
+    ``i + j`` odd, its diagonals along the iso-curves; and the vertices' ``(n, 2)`` UV."""
+    from checker_cad.mesh import QuadMesh
+
+    n_u, n_v = len(u) - 1, len(v) - 1
+    ii, jj = np.meshgrid(np.arange(n_u), np.arange(n_v), indexing="ij")
+    even = (ii + jj) % 2 == 0
+    index = np.full((n_u, n_v), -1, dtype=np.int64)
+    index[even] = np.arange(int(even.sum()))
+    uv = np.stack([u[ii[even]], v[jj[even]]], axis=1)
+    ci, cj = ii[~even], jj[~even]  # the quads' centres
+    F = np.stack([index[ci, (cj - 1) % n_v], index[(ci + 1) % n_u, cj],
+                  index[ci, (cj + 1) % n_v], index[(ci - 1) % n_u, cj]], axis=1)
+    if ev.reversed:
+        F = F[:, ::-1]
+    return QuadMesh(ev.points(uv[:, 0], uv[:, 1]), F), uv
 
 
 def surface_normals(

@@ -267,7 +267,11 @@ def _one_face_mesh(shape: Any, faces: list[Any], method: str, auto: bool,
 
         h = edge_length_for(shape_area(shape), edge_length=edge_length, n_faces=n_faces)
         try:
-            mesh, ginfo = uv_grid_mesh(faces[0], edge_length=h)
+            # the fallback of the planar route: a torus's quads as diamonds, their diagonals
+            # along its curvature lines (the square grid needs a shear to 45 deg, which
+            # collapses quads into slivers whose panels overlap)
+            mesh, ginfo = uv_grid_mesh(faces[0], edge_length=h,
+                                       diagonal=info.get("requested") == "principal")
             info = {**info, "method": "uv-grid", **ginfo.to_dict()}
         except FaceTooSmallError:
             raise
