@@ -207,7 +207,13 @@ def channel() -> Any:
         bd.Line((-85, 0), (85, 0))
         bd.RadiusArc((85, 0), (100, 15), 15)
         bd.Polyline((100, 15), (100, 80), (110, 80))
-    return bd.extrude(line.line, amount=400, dir=(0, 0, 1))
+    from OCP.BRepBuilderAPI import BRepBuilderAPI_Sewing
+
+    sew = BRepBuilderAPI_Sewing(1e-4)
+    for edge in line.line.edges():
+        sew.Add(bd.Face.extrude(edge, (0, 0, 400)).wrapped)
+    sew.Perform()
+    return bd.Shape.cast(sew.SewedShape())
 
 
 def plate71() -> Any:

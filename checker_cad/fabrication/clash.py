@@ -21,7 +21,8 @@ from numpy.typing import NDArray
 
 from checker_cad.errors import ExportError
 
-__all__ = ["ClashReport", "find_clashes", "check_clashes", "neighbour_pairs"]
+__all__ = ["CLASH_DROP_FRACTION", "ClashReport", "check_clashes", "drop_clashing",
+           "find_clashes", "neighbour_pairs"]
 
 
 @dataclass(frozen=True)
@@ -194,3 +195,65 @@ def check_clashes(panels: Sequence[Any], **kwargs: Any) -> ClashReport:
         err.clashes = report.pairs  # type: ignore[attr-defined]
         raise err
     return report
+
+
+#: a kit whose clashing pairs are at most this fraction of its panels (and at most
+#: :data:`MAX_CLASH_DROPS`) is made without the smaller panel of each pair, named; more
+#: clashes are an error (the pattern, not a few slivers, is at fault)
+CLASH_DROP_FRACTION = 0.02
+MAX_CLASH_DROPS = 50
+#: rounds of dropping (a dropped panel's neighbours are checked again)
+CLASH_DROP_ROUNDS = 3
+
+
+def drop_clashing(panels: Sequence[Any], **kwargs: Any) -> tuple[list[Any], dict[str, Any]]:
+    """The panels without the smaller panel of each clashing pair, when there are few.
+
+    A sliver of a pattern that is not converged (a planar run stopped at its iteration limit
+    on a filleted box) may overlap its neighbour by a fraction of a panel: the kit is then
+    made without it, and it is named (``dropped``) rather than refusing the whole kit.
+
+    Parameters
+    ----------
+    panels : sequence of Panel
+    **kwargs
+        :func:`find_clashes`'s ``tol`` and ``volume_tol``.
+
+    Returns
+    -------
+    panels : list of Panel
+        The kept panels (ids unchanged).
+    info : dict
+        The last clash report's JSON, with ``dropped``: ``{"id", "overlaps", "volume",
+        "reason"}`` per panel left out.
+
+    Raises
+    ------
+    ExportError
+        More clashes than :data:`CLASH_DROP_FRACTION` of the panels, or clashes left after
+        :data:`CLASH_DROP_ROUNDS` rounds (the panel ids named, as :func:`check_clashes`).
+    """
+    kept = list(panels)
+    limit = min(MAX_CLASH_DROPS, max(1, int(CLASH_DROP_FRACTION * len(kept))))
+    dropped: list[dict[str, Any]] = []
+    for _ in range(CLASH_DROP_ROUNDS):
+        report = find_clashes(kept, **kwargs)
+        if report.ok or len(dropped) + len(report.pairs) > limit:
+            break
+        volume = {int(p.id): float(p.volume) for p in kept}
+        gone: set[int] = set()
+        for a, b, v in report.pairs:
+            if a in gone or b in gone:
+                continue
+            victim, other = (a, b) if volume[a] <= volume[b] else (b, a)
+            gone.add(victim)
+            dropped.append({"id": victim, "overlaps": other, "volume": v,
+                            "reason": f"overlaps panel {other} by {v:.3g} (cubed units)"})
+        kept = [p for p in kept if int(p.id) not in gone]
+    else:
+        report = find_clashes(kept, **kwargs)
+    if not report.ok:
+        check_clashes(kept, **kwargs)  # raises, naming the pairs
+    info = report.to_json()
+    info["dropped"] = dropped
+    return kept, info

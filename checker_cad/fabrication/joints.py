@@ -269,7 +269,8 @@ def make_panels(pattern: Any, normals: NDArray[np.float64], thickness: float, *,
     ``joint="gap"``: :func:`~checker_cad.fabrication.thicken_pattern` (``offset``, when given,
     sets its ``align``); ``joint="mitre"``: :func:`mitre_panels` (``gap`` must be None).  With
     ``clash_check`` every pair of neighbouring panels is checked
-    (:func:`~checker_cad.fabrication.clash.check_clashes`).
+    (:func:`~checker_cad.fabrication.clash.drop_clashing`: a few clashing slivers are left
+    out and named in ``info["clash"]["dropped"]``, more are an error).
 
     Returns
     -------
@@ -285,7 +286,7 @@ def make_panels(pattern: Any, normals: NDArray[np.float64], thickness: float, *,
         An unknown joint or offset, or a gap given with mitred joints.
     """
     from checker_cad.errors import ParameterError
-    from checker_cad.fabrication.clash import check_clashes
+    from checker_cad.fabrication.clash import drop_clashing
     from checker_cad.fabrication.panels import thicken_pattern
 
     if joint not in ("gap", "mitre"):
@@ -316,7 +317,11 @@ def make_panels(pattern: Any, normals: NDArray[np.float64], thickness: float, *,
         "bottom": "outside", "top": "inside", "center": "centred"}.get(align, align),
         "degenerate": cleanup.to_json()}
     if clash_check:
-        info["clash"] = check_clashes(panels).to_json()
+        panels, info["clash"] = drop_clashing(panels)
+        if info["clash"]["dropped"]:
+            log.warning("%d panel(s) overlapping a neighbour left out of the kit (panel ids %s)",
+                        len(info["clash"]["dropped"]),
+                        ", ".join(str(d["id"]) for d in info["clash"]["dropped"][:12]))
     if joint == "mitre":
         info["corner_mismatch"] = corner_mismatch(panels)
     return panels, info

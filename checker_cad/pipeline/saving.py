@@ -100,6 +100,12 @@ class PanelizeReport:
         out = []
         if self.kit_error:
             out.append(f"no panel kit: {self.kit_error}")
+        clash = (self.kit.kit.manifest or {}).get("clash") if self.kit is not None else None
+        if clash and clash.get("dropped"):
+            ids = ", ".join(str(d["id"]) for d in clash["dropped"][:12])
+            out.append(f"{len(clash['dropped'])} panel(s) overlapped a neighbour and are not in "
+                       f"the kit (panel ids {ids}; report.json clash_dropped): the pattern has "
+                       "slivers there; a finer --edge-length or more --max-iter may help")
         drift = self.result.max_distance_rel
         if drift is not None and drift > MAX_DRIFT_REL and not self.settings.get("free_shape"):
             out.append(
@@ -192,6 +198,8 @@ class PanelizeReport:
                                "success": False})
         else:
             report["degenerate_panels"] = (self.kit.kit.manifest or {}).get("degenerate")
+            report["clash_dropped"] = ((self.kit.kit.manifest or {}).get("clash") or {}).get(
+                "dropped", [])
         if not s.get("planar") and not report.get("max_planarity"):
             # without E_plan nothing made the white faces flat: their measured planarity
             from checker_cad.pipeline.single import measured_planarity

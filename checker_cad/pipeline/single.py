@@ -202,21 +202,61 @@ def remesh_and_optimise(
     control = remesh(shape_or_path, edge_length=edge_length, n_faces=n_faces, method=method,
                      closed=closed, max_faces=max_faces, planar=bool(optimise_kwargs.get("planar")))
     opt = _optimise_principal(control, optimise_kwargs)
-    bad = (not opt.result.success) or opt.max_distance_rel > target_distance
-    if bad and control.method == "gmsh" and control.info.get("algorithm") == "11":
-        log.info("gmsh algorithm 11 result not good enough (%s, distance %.2e): trying 6 / 8",
-                 opt.result.message, opt.max_distance_rel)
-        try:
-            c2 = remesh(shape_or_path, edge_length=edge_length, n_faces=n_faces, method=method, closed=closed,
-                        gmsh_attempts=("6", "8", "6+subdivide"))
-            o2 = optimise(c2, **optimise_kwargs)
-        except Exception as err:  # the first result stands
-            log.info("fallback meshing failed: %s", err)
-        else:
-            key = lambda o: (not o.result.success, o.max_distance_rel)  # noqa: E731
-            if key(o2) < key(opt):
-                control, opt = c2, o2
-    return control, opt
+    if not _wants_fallback(control, opt, target_distance):
+        return control, opt
+    log.info("gmsh algorithm 11 result not good enough (%s, distance %.2e): trying 6 / 8",
+             opt.result.message, opt.max_distance_rel)
+    try:
+        c2 = remesh(shape_or_path, edge_length=edge_length, n_faces=n_faces, method=method, closed=closed,
+                    gmsh_attempts=("6", "8", "6+subdivide"))
+        if not _density_ok(c2, control):
+            log.info("fallback mesh not kept: %d quads, the first had %d", c2.mesh.n_faces,
+                     control.mesh.n_faces)
+            return control, opt
+        o2 = optimise(c2, **optimise_kwargs)
+    except Exception as err:  # the first result stands
+        log.info("fallback meshing failed: %s", err)
+        return control, opt
+    key = lambda o: (not o.result.success, o.max_distance_rel)  # noqa: E731
+    return (c2, o2) if key(o2) < key(opt) else (control, opt)
+
+
+#: optimiser statuses a new mesh cannot help: the iteration budget or the time ran out
+_BUDGET_STATUSES = (0, -5)  # Status.MAX_ITER, Status.TIME_LIMIT
+
+
+def _wants_fallback(control: ControlMesh, opt: OptimiseStage, target_distance: float) -> bool:
+    """Whether a gmsh algorithm-11 result is meshed again with the deterministic attempts:
+    when it ended off the surface, or the optimiser failed for another reason than its
+    budget (a bounded planar run stopping at ``max_iter`` would stop there on any mesh, and
+    the re-mesh doubled its time: > 240 s on a filleted box), with time left."""
+    from checker_cad.deadline import remaining
+
+    if control.method != "gmsh" or control.info.get("algorithm") != "11":
+        return False
+    left = remaining()
+    if left is not None and left < 2.0 * max(control.seconds, 1.0):
+        return False
+    failed = not opt.result.success and int(opt.result.status) not in _BUDGET_STATUSES
+    return failed or opt.max_distance_rel > target_distance
+
+
+def _density_ok(new: ControlMesh, first: ControlMesh) -> bool:
+    """A fallback mesh is kept only near the density asked for: within 25 % of the first
+    mesh's quad count, or closer to the target ``area / h^2`` than it (gmsh 6 puts a minimum
+    of quads on each narrow fillet face: 953 for about 631 on a filleted box)."""
+    from checker_cad.adapters.inputs import shape_area
+
+    n0, n1 = first.mesh.n_faces, new.mesh.n_faces
+    try:
+        target = shape_area(first.source) / first.edge_length ** 2
+    except Exception:  # not a CAD shape: the first mesh's count is the reference
+        target = float(n0)
+    if not (np.isfinite(target) and target > 0):
+        target = float(n0)
+    if 0.75 * target <= n1 <= 1.25 * target:
+        return True
+    return abs(np.log(n1 / target)) <= abs(np.log(n0 / target))
 
 
 #: diagonal guard of a planar run on a principal control mesh: no diagonal shrinks below this

@@ -160,3 +160,41 @@ def test_located_faces_are_sampled_where_they_are(facade):
     assert np.linalg.norm(mesh.V.mean(axis=0) - base.V.mean(axis=0)) > 500.0
     n = surface_normals(moved, mesh.V)
     assert np.all(np.einsum("ij,ij->i", n, mesh.vertex_normals) > 0.9)
+
+
+def test_diagonal_layout_of_a_torus_puts_the_diagonals_on_its_curvature_lines():
+    """Issue 15: the planar route's UV grid on a closed torus lays its quads out as diamonds,
+    so that their diagonals run along the meridians and parallels (the torus's curvature
+    lines); the square grid needed a 45-degree shear that collapsed quads into slivers."""
+    from OCP.BRepBuilderAPI import BRepBuilderAPI_NurbsConvert
+
+    torus = bd.Solid(BRepBuilderAPI_NurbsConvert(bd.Torus(300, 100).wrapped, True).Shape())
+    face = torus.faces()[0]
+    h = 80.0
+    mesh, info = uv_grid_mesh(face, edge_length=h, diagonal=True)
+    square, _ = uv_grid_mesh(face, edge_length=h)
+    assert info.diagonal and info.n_u % 2 == 0 and info.n_v % 2 == 0
+    assert mesh.n_faces == info.n_faces == info.n_u * info.n_v // 2
+    assert not np.any(mesh.boundary_edge_mask)  # closed: the seams are merged
+    assert abs(mesh.n_faces / (torus.area / h**2) - 1) < 0.25  # the density is kept
+    assert abs(mesh.n_faces / square.n_faces - 1) < 0.25
+    V, F = mesh.V, mesh.F
+    d1, d2 = V[F[:, 2]] - V[F[:, 0]], V[F[:, 3]] - V[F[:, 1]]
+    cos = np.abs(np.sum(d1 * d2, axis=1)) / (np.linalg.norm(d1, axis=1) * np.linalg.norm(d2, axis=1))
+    assert cos.max() < 1e-3  # meridian and parallel are orthogonal (arc-length tables: 1e-4)
+    # one diagonal in a meridian plane (through the z axis), the other horizontal
+    c = V[F].mean(axis=1)
+    radial = np.stack([c[:, 0], c[:, 1], np.zeros(len(c))], axis=1)
+    tangential = np.cross([0.0, 0.0, 1.0], radial)
+    along = np.minimum(np.abs(np.sum(d1 * tangential, axis=1)), np.abs(np.sum(d2 * tangential, axis=1)))
+    assert np.all(along / (np.linalg.norm(d1, axis=1) * np.linalg.norm(tangential, axis=1)) < 1e-3)
+    # outward normals, like the square grid's
+    n = np.cross(d1, d2)
+    centre = 300.0 * radial / np.linalg.norm(radial, axis=1, keepdims=True)
+    assert np.all(np.sum(n * (c - centre), axis=1) > 0)
+
+
+def test_diagonal_layout_is_ignored_on_an_open_face(facade):
+    mesh, info = uv_grid_mesh(facade, edge_length=500.0, diagonal=True)
+    plain, _ = uv_grid_mesh(facade, edge_length=500.0)
+    assert not info.diagonal and np.array_equal(mesh.F, plain.F)

@@ -141,3 +141,30 @@ def test_make_panels_refuses_bad_joint_options(curved):
     p = panels[0]
     k = len(p.pattern_face)
     assert np.allclose(p.V[k:2 * k], pattern.vertices[p.pattern_face], atol=1e-9)
+
+
+def _unit_box(pid: int, x0: float, ring: list[int], volume: float = 1.0) -> SimpleNamespace:
+    V = np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0]], float) + [x0, 0, 0]
+    V = np.concatenate([V, V + [0, 0, 1]])
+    F = np.array([[0, 2, 1], [0, 3, 2], [4, 5, 6], [4, 6, 7], [0, 1, 5], [0, 5, 4],
+                  [1, 2, 6], [1, 6, 5], [2, 3, 7], [2, 7, 6], [3, 0, 4], [3, 4, 7]])
+    return SimpleNamespace(id=pid, V=V, F=F, pattern_face=np.array(ring), volume=volume)
+
+
+def test_a_few_clashing_slivers_are_left_out_and_named_many_refuse_the_kit():
+    """Issue 15: a planar filleted box stopped at its iteration limit had 3 slivers overlapping
+    a neighbour among 1,346 panels; the kit is made without the smaller of each pair."""
+    from checker_cad.fabrication.clash import drop_clashing
+
+    # a row of 60 touching boxes (panel ids 0..59), box 70 overlapping box 3 by 0.25
+    row = [_unit_box(i, float(i), [2 * i, 2 * i + 1, 2 * i + 2, 2 * i + 3]) for i in range(60)]
+    sliver = _unit_box(70, 3.75, [7, 500, 501, 502], volume=0.5)
+    kept, info = drop_clashing([*row, sliver])
+    assert [p.id for p in kept] == list(range(60))
+    (d,) = info["dropped"]
+    assert d["id"] == 70 and d["overlaps"] == 3 and d["volume"] == pytest.approx(0.25)
+    assert find_clashes(kept).ok and info["ok"]
+    # clashes on more than 2 % of the panels: the pattern is at fault, the kit is refused
+    many = [_unit_box(i, 0.75 * i, [i, i + 1, 100 + i, 101 + i]) for i in range(10)]
+    with pytest.raises(ExportError, match="overlap"):
+        drop_clashing(many)

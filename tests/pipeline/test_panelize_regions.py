@@ -31,14 +31,7 @@ CASES = {
 
 
 #: planar runs that still miss a target, with the reason (not run: minutes each)
-KNOWN_PLANAR_GAPS = {
-    # after 8 steps the planar torus has overlapping panels and the kit refuses them (exit 2):
-    # valid panels for every pattern are issue 15's item 2
-    "torus": "issue 15 item 2: overlapping panels in the planar torus kit",
-    # the planar quality fallback re-meshes with gmsh 6, which puts 1.5 x area / L^2 quads
-    # on the fillet strips (a minimum per narrow face), and the planar stages need > 240 s
-    "fillet_box": "gmsh 6 fallback: 953 quads for about 631 on the fillets; > 240 s",
-}
+KNOWN_PLANAR_GAPS: dict[str, str] = {}
 
 
 @pytest.fixture(scope="module")
@@ -120,6 +113,12 @@ def test_panelize_issue15_shapes(step_files, tmp_path, name, planar, request):
         assert skip["area"] == pytest.approx(1200.0, rel=1e-3) and skip["reason"]
         assert skip["area_units"] == "mm^2" and proc.returncode == 1
         assert report["finer_regions"][0]["edge_length"] == pytest.approx(10.0)
+    # a panel that overlapped its neighbour is left out, named, and fails the run (exit 1)
+    dropped = report.get("clash_dropped") or []
+    kept = {p["id"] for p in manifest["panels"]}
+    assert all(d["id"] not in kept and d["overlaps"] in kept and d["reason"] for d in dropped)
+    if dropped:
+        assert proc.returncode == 1 and any("overlapped a neighbour" in w for w in report["warnings"])
     if name == "shell50":  # 50 faces, one smooth region: one mesh across the face edges
         assert "region_plan" not in report and report["meshing"]["method"] == "gmsh"
 
