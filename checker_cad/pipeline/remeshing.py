@@ -257,6 +257,13 @@ def _one_face_mesh(shape: Any, faces: list[Any], method: str, auto: bool,
             if method == "principal" else "use 'gmsh'"
         raise CadInputError(f"method={method!r} needs exactly one face, the shape has "
                             f"{len(faces)}: {other}")
+    if method == "principal" and auto and _doubly_closed(faces[0]):
+        # a torus: a principal lattice cannot close over both seams (it leaves a boundary
+        # with n-gon white faces along them); the diamond UV grid closes exactly
+        info = {"requested": "principal", "umbilics": [], "fallback_reason": (
+            "the face is closed in both directions (a torus): the UV grid's diamonds close over "
+            "both seams, with their diagonals along the iso-curves")}
+        method = "uv-grid"
     if method == "principal":
         h = edge_length_for(shape_area(shape), edge_length=edge_length, n_faces=n_faces)
         mesh, info = _principal_or_fallback(faces[0], h, explicit=not auto)
@@ -281,6 +288,18 @@ def _one_face_mesh(shape: Any, faces: list[Any], method: str, auto: bool,
             log.info("UV grid not possible (%s); meshing with gmsh", err)
             method = "gmsh"
     return mesh, info, h, method
+
+
+def _doubly_closed(face: Any) -> bool:
+    """Whether a face's surface closes on itself along u and along v (a torus)."""
+    from OCP.BRep import BRep_Tool
+    from OCP.TopoDS import TopoDS
+
+    try:
+        surf = BRep_Tool.Surface_s(TopoDS.Face_s(getattr(face, "wrapped", face)))
+        return bool(surf.IsUClosed() and surf.IsVClosed())
+    except Exception:  # no underlying surface: not a torus
+        return False
 
 
 #: ``info`` key (removed before the ControlMesh is made) of the shape the projector is built on
