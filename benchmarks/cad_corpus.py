@@ -33,13 +33,16 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 # --------------------------------------------------------------------------- the shapes
-def _grid_surface(n: int, size: float, amp: float, seed: int, flat_rim: bool) -> Any:
-    """A B-spline through an ``n x n`` grid of noisy heights; ``flat_rim``: the boundary rows
-    at height 0 (straight boundary curves: collinear boundary corners)."""
+def _grid_surface(n: int, size: float, amp: float, seed: int, flat_rim: bool,
+                  noise: float = 1.0) -> Any:
+    """A B-spline through an ``n x n`` grid of heights: a smooth swell of ``2 amp`` plus
+    ``noise x amp`` random bumps; ``flat_rim``: the boundary rows at height 0 (straight
+    boundary curves: collinear boundary corners). Too much noise on few points makes the fit
+    overshoot into cliffs at the rim (slopes of 85 deg), which no terrain file has."""
     import build123d as bd
 
     rng = np.random.default_rng(seed)
-    z = amp * rng.standard_normal((n, n))
+    z = noise * amp * rng.standard_normal((n, n))
     x = np.linspace(0, 1, n)
     z += amp * 2 * np.sin(np.pi * x)[:, None] * np.sin(2 * np.pi * x)[None, :]
     if flat_rim:
@@ -54,19 +57,29 @@ def terrain() -> Any:
     return _grid_surface(12, 2000.0, 40.0, 1, True)
 
 
+def _bezier_terrain(size: float, amp: float, seed: int) -> Any:
+    """A smooth B-spline (Bezier, 6 x 6 poles) terrain ``size`` across: no overshoot."""
+    import build123d as bd
+
+    rng = np.random.default_rng(seed)
+    z = amp * rng.uniform(-1, 1, (6, 6))
+    return bd.Face.make_bezier_surface(
+        [[bd.Vector(size * i / 5, size * j / 5, float(z[i, j])) for j in range(6)]
+         for i in range(6)])
+
+
 def terrain_m() -> Any:
-    """The same kind of terrain in metres (written as IGES)."""
-    return _grid_surface(10, 2.0, 0.05, 2, False)
+    """A smooth terrain 2 x 2 m, built in mm and written to IGES in metres."""
+    return _bezier_terrain(2000.0, 300.0, 2)
 
 
 def offset_terrain() -> Any:
-    """An offset of a smooth terrain (an offset B-spline surface)."""
+    """An offset (by 50) of a smooth terrain: an offset B-spline surface."""
     import build123d as bd
     from OCP.BRepOffsetAPI import BRepOffsetAPI_MakeOffsetShape
 
-    base = _grid_surface(8, 1500.0, 25.0, 3, False)
     off = BRepOffsetAPI_MakeOffsetShape()
-    off.PerformBySimple(base.wrapped, 50.0)
+    off.PerformBySimple(_bezier_terrain(1500.0, 200.0, 3).wrapped, 50.0)
     return bd.Shape.cast(off.Shape())
 
 
@@ -298,9 +311,8 @@ def write_shape(name: str, folder: Path) -> tuple[Path, float, int]:
         from OCP.IGESControl import IGESControl_Controller, IGESControl_Writer
 
         IGESControl_Controller.Init_s()
+        # the shape is built in mm; a metre file holds its numbers / 1000 (read back in mm)
         writer = IGESControl_Writer("MM" if unit == "mm" else "M", 0)
-        if unit == "m":  # the shape is built in metres: IGES in metres keeps the numbers
-            writer = IGESControl_Writer("M", 0)
         writer.AddShape(shape.wrapped)
         writer.ComputeModel()
         assert writer.Write(str(path)), path

@@ -158,11 +158,18 @@ def write_kit_with_fallback(out: Any, result: Any, thickness: float, *, gap: flo
     from checker_cad.errors import ExportError, OutputLockedError, ParameterError, WriteError
     from checker_cad.fabrication.kit import write_kit
 
+    kw_thickness = thickness
     kw = dict(gap=gap, units=units, preview=True, control=result.mesh, title=title,
               subtitle=subtitle, progress=progress, run_id=run_id, density=density,
               extra_files=extra_files, options=kit_options(options))
 
     def attempt(extrusion: str, thickness: float = thickness, **more: Any) -> Any:
+        from checker_cad.deadline import expired
+
+        if extrusion != "auto" or more or thickness != kw_thickness:
+            if expired():  # a fallback attempt costs a whole kit: not past --time-limit
+                raise ExportError("the time limit ran out before the kit's next attempt "
+                                  f"(extrusion {extrusion!r}, thickness {thickness:.4g})")
         return write_kit(out, result.pattern, result.normals, thickness, result.metrics,
                          extrusion=extrusion, **{**kw, **more},
                          extra={"source": source, "extrusion_fallback": extrusion != "auto",
