@@ -155,6 +155,7 @@ def write_kit_with_fallback(out: Any, result: Any, thickness: float, *, gap: flo
     ExportError
         No kit could be made (the message says what to try).
     """
+    from checker_cad.deadline import expired
     from checker_cad.errors import ExportError, OutputLockedError, ParameterError, WriteError
     from checker_cad.fabrication.kit import write_kit
 
@@ -164,8 +165,6 @@ def write_kit_with_fallback(out: Any, result: Any, thickness: float, *, gap: flo
               extra_files=extra_files, options=kit_options(options))
 
     def attempt(extrusion: str, thickness: float = thickness, **more: Any) -> Any:
-        from checker_cad.deadline import expired
-
         if extrusion != "auto" or more or thickness != kw_thickness:
             if expired():  # a fallback attempt costs a whole kit: not past --time-limit
                 raise ExportError("the time limit ran out before the kit's next attempt "
@@ -185,13 +184,13 @@ def write_kit_with_fallback(out: Any, result: Any, thickness: float, *, gap: flo
         try:
             return KitOutcome(attempt("vertex"), "vertex")
         except ExportError as err3:
-            if gap is not None or kw["options"]["joint"] == "mitre":  # the user's gap is
-                raise  # kept, and mitred panels take none
+            if gap is not None or kw["options"]["joint"] == "mitre" or expired():
+                raise  # the user's gap is kept, mitred panels take none, no time is left
             thin = THIN_PANEL_GAP_FRACTION * _thinnest_side(result.pattern)
             log.warning("%s; retrying with a joint gap of %.3g", err3, thin)
             return KitOutcome(attempt("vertex", gap=thin), "vertex")
     except (ExportError, IndexError, ValueError) as err2:
-        if thinner:
+        if thinner and not expired():
             got = _thinner_kit(result, thickness, attempt, err2)
             if got is not None:
                 return got
