@@ -260,9 +260,9 @@ def _one_face_mesh(shape: Any, faces: list[Any], method: str, auto: bool,
     if method == "principal" and auto and _doubly_closed(faces[0]):
         # a torus: a principal lattice cannot close over both seams (it leaves a boundary
         # with n-gon white faces along them); the diamond UV grid closes exactly
-        info = {"requested": "principal", "umbilics": [], "fallback_reason": (
-            "the face is closed in both directions (a torus): the UV grid's diamonds close over "
-            "both seams, with their diagonals along the iso-curves")}
+        info = {"requested": "principal", "umbilics": [], "route": (
+            "diamond UV grid: the face is closed in both directions (a torus), the diamonds "
+            "close over both seams with their diagonals along the iso-curves")}
         method = "uv-grid"
     if method == "principal":
         h = edge_length_for(shape_area(shape), edge_length=edge_length, n_faces=n_faces)

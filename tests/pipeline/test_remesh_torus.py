@@ -24,7 +24,8 @@ def test_planar_remesh_of_a_torus_is_a_closed_diamond_grid():
     control = remesh(torus, edge_length=h, planar=True)
     mesh = control.mesh
     assert control.method == "uv-grid" and control.info["diagonal"] is True
-    assert control.info["requested"] == "principal" and "both directions" in control.info["fallback_reason"]
+    assert control.info["requested"] == "principal" and "both directions" in control.info["route"]
+    assert not control.info.get("fallback_reason")  # a choice, not a failure
     assert not np.any(mesh.boundary_edge_mask)  # closed over both seams
     assert abs(mesh.n_faces / (torus.area / h**2) - 1) < 0.25
     # every vertex has four quads (no n-gon white faces) and lies on the torus
