@@ -260,6 +260,22 @@ def _renumbered(panels: list[Any], cleanup: Any) -> list[Any]:
                                                        else p.id - n_black)) for p in panels]
 
 
+def _without_inside_out(panels: list[Any]) -> tuple[list[Any], list[dict[str, Any]]]:
+    """The panels without those OCP's STEP reader would read inside out
+    (:func:`~checker_cad.fabrication.step.read_inside_out`), and one entry per panel left out."""
+    from checker_cad.fabrication.step import read_inside_out
+
+    bad = set(read_inside_out(panels))
+    if not bad:
+        return panels, []
+    gone = [{"id": int(panels[i].id), "kind": panels[i].kind, "volume": float(panels[i].volume),
+             "reason": "a thin twisted sliver that OCP's STEP reader turns inside out"}
+            for i in sorted(bad)]
+    log.warning("%d sliver panel(s) left out of the kit: OCP would read them inside out (ids %s)",
+                len(gone), ", ".join(str(g["id"]) for g in gone[:12]))
+    return [p for i, p in enumerate(panels) if i not in bad], gone
+
+
 def make_panels(pattern: Any, normals: NDArray[np.float64], thickness: float, *,
                 joint: Literal["gap", "mitre"] = "gap", offset: str | None = None,
                 gap: float | None = None, extrusion: str = "auto", align: str = "bottom",
@@ -316,6 +332,7 @@ def make_panels(pattern: Any, normals: NDArray[np.float64], thickness: float, *,
     info: dict[str, Any] = {"joint": joint, "offset": offset or {
         "bottom": "outside", "top": "inside", "center": "centred"}.get(align, align),
         "degenerate": cleanup.to_json()}
+    panels, info["inside_out"] = _without_inside_out(panels)
     if clash_check:
         panels, info["clash"] = drop_clashing(panels)
         if info["clash"]["dropped"]:

@@ -329,3 +329,48 @@ def read_step_solids(path: str | os.PathLike[str]) -> list[Any]:
         solids.append(TopoDS.Solid_s(explorer.Current()))
         explorer.Next()
     return solids
+
+
+#: panels thinner than this fraction of the median panel volume are checked the way OCP's STEP
+#: reader orients solids (a twisted sliver can be classified inside out)
+THIN_VOLUME_FRACTION = 0.2
+
+
+def read_inside_out(panels: Sequence[Any]) -> list[int]:
+    """Positions of the panels OCP's STEP reader would turn inside out.
+
+    On reading a solid, OCP (``ShapeFix_Solid``) reverses it when its classifier puts the
+    point at infinity inside. On a thin twisted sliver (a white panel of 1.5 % of the median
+    volume on a filleted bracket) that classification fails, and the solid is read with
+    negative volume although every face is wound outward. Only panels below
+    :data:`THIN_VOLUME_FRACTION` of the median volume are checked (about 4 ms each).
+
+    Parameters
+    ----------
+    panels : sequence of Panel
+
+    Returns
+    -------
+    list of int
+        Positions in ``panels``.
+    """
+    from OCP.BRepClass3d import BRepClass3d_SolidClassifier
+    from OCP.TopAbs import TopAbs_IN
+
+    if not panels:
+        return []
+    vol = np.array([float(p.volume) for p in panels])
+    thin = np.flatnonzero(vol < THIN_VOLUME_FRACTION * float(np.median(vol)))
+    out = []
+    with quiet_occt():
+        for i in thin.tolist():
+            try:
+                solid = panel_solid(panels[i])
+            except ExportError:
+                out.append(i)  # no valid solid at all: not a panel for the STEP file
+                continue
+            cls = BRepClass3d_SolidClassifier(solid)
+            cls.PerformInfinitePoint(1e-7)
+            if cls.State() == TopAbs_IN:
+                out.append(i)
+    return out

@@ -100,6 +100,12 @@ class PanelizeReport:
         out = []
         if self.kit_error:
             out.append(f"no panel kit: {self.kit_error}")
+        flipped = (self.kit.kit.manifest or {}).get("inside_out") if self.kit is not None else None
+        if flipped:
+            ids = ", ".join(str(d["id"]) for d in flipped[:12])
+            out.append(f"{len(flipped)} sliver panel(s) are not in the kit: OCP's STEP reader "
+                       f"would read them inside out (panel ids {ids}; report.json "
+                       "inside_out_dropped); a finer --edge-length may help")
         clash = (self.kit.kit.manifest or {}).get("clash") if self.kit is not None else None
         if clash and clash.get("dropped"):
             ids = ", ".join(str(d["id"]) for d in clash["dropped"][:12])
@@ -200,6 +206,7 @@ class PanelizeReport:
             report["degenerate_panels"] = (self.kit.kit.manifest or {}).get("degenerate")
             report["clash_dropped"] = ((self.kit.kit.manifest or {}).get("clash") or {}).get(
                 "dropped", [])
+            report["inside_out_dropped"] = (self.kit.kit.manifest or {}).get("inside_out") or []
         if not s.get("planar") and not report.get("max_planarity"):
             # without E_plan nothing made the white faces flat: their measured planarity
             from checker_cad.pipeline.single import measured_planarity
