@@ -13,10 +13,11 @@ geometry before the colour section is left byte for byte.
 
 from __future__ import annotations
 
+import os
 import re
-from typing import Callable
+from typing import Any, Callable
 
-__all__ = ["canonical_step", "faceted_solid_volumes"]
+__all__ = ["canonical_step", "faceted_solid_volumes", "faceted_solid_volumes_file"]
 
 _RECORD = re.compile(r"#(\d+) = (.*?);\n(?=#\d+ = |ENDSEC;)", re.DOTALL)
 _REF = re.compile(r"#(\d+)")
@@ -124,42 +125,223 @@ def faceted_solid_volumes(text: str) -> tuple[list[str], list[float], int]:
     n_against : int
         Faces whose plane normal disagrees with their winding (0 in a good file).
     """
+    return _segment_volumes(text)
+
+
+def faceted_solid_volumes_file(path: str | os.PathLike[str], *, chunk_bytes: int = 1 << 24
+                               ) -> tuple[list[str], list[float], int]:
+    """:func:`faceted_solid_volumes` of a file, read block by block in bounded memory, by a
+    second, independent parser (numpy on the bytes; the text one is regular expressions).
+
+    The file is read ``chunk_bytes`` at a time and cut where a ``CARTESIAN_POINT`` record
+    follows the solids of a block (the direct writer writes each block of panels' points,
+    then their topology, then the solids); each piece is parsed alone. A solid referring to
+    a record outside its piece is an error (``ValueError``), never a silently wrong volume.
+    """
+    names: list[str] = []
+    volumes: list[float] = []
+    against = 0
+    rest = b""
+    with open(path, "rb") as fh:
+        while True:
+            chunk = fh.read(chunk_bytes)
+            buf = rest + chunk
+            cut = len(buf) if not chunk else _block_end(buf)
+            if cut > 0:
+                n, v, a = _segment_volumes_bytes(buf[:cut])
+                names += n
+                volumes += v
+                against += a
+            rest = buf[cut:]
+            if not chunk:
+                break
+    return names, volumes, against
+
+
+def _block_end(buf: bytes) -> int:
+    """Where the last complete block of ``buf`` ends: the start of the first
+    ``CARTESIAN_POINT`` line after its last ``MANIFOLD_SOLID_BREP`` (0: none yet)."""
+    last = buf.rfind(b"=MANIFOLD_SOLID_BREP(")
+    if last < 0:
+        return 0
+    nxt = buf.find(b"=CARTESIAN_POINT(", last)
+    if nxt < 0:
+        return 0
+    return buf.rfind(b"\n", 0, nxt) + 1
+
+
+def _segment_volumes(text: str) -> tuple[list[str], list[float], int]:
+    """:func:`faceted_solid_volumes` of the records in ``text`` (ids shifted to start at 0;
+    every reference of a solid must be among them), vectorised per record type."""
     import numpy as np
 
-    by: dict[str, list[tuple[int, str]]] = {}
+    by: dict[str, tuple[list[int], list[str]]] = {}
     for i, kind, args in _LINE.findall(text):
-        by.setdefault(kind, []).append((int(i), args))
-    top = 1 + max((i for rows in by.values() for i, _ in rows), default=0)
+        entry = by.get(kind)
+        if entry is None:
+            entry = by[kind] = ([], [])
+        entry[0].append(int(i))
+        entry[1].append(args)
+    if not by:
+        return [], [], 0
+    base = min(min(i) for i, _ in by.values())
+    top = max(max(i) for i, _ in by.values()) - base + 1
     XYZ = np.zeros((top, 3))
     for kind in ("CARTESIAN_POINT", "DIRECTION"):
-        rows = by.get(kind, [])
-        if rows:
-            nums = np.array(re.findall(r"[-+0-9.Ee]+", ",".join(a[a.index("(") + 1:]
-                                                                for _, a in rows)), float)
-            XYZ[[i for i, _ in rows]] = nums.reshape(len(rows), 3)
+        rid, args_k = by.get(kind, ([], []))
+        if rid:
+            nums = np.array(re.findall(r"[-+0-9.Ee]+", ",".join(
+                a[a.index("(") + 1:] for a in args_k)), float)
+            XYZ[np.asarray(rid) - base] = nums.reshape(len(rid), 3)
     ref = np.zeros((top, 3), dtype=np.int64)  # the first three #refs of every record
     flag = np.zeros(top, dtype=bool)  # its last .T./.F.
-    lists: dict[int, list[int]] = {}
+    lstart = np.zeros(top, dtype=np.int64)  # EDGE_LOOP / CLOSED_SHELL: their lists
+    lcount = np.zeros(top, dtype=np.int64)
+    flat_lists = []
+    n_flat = 0
     for kind in ("VERTEX_POINT", "EDGE_CURVE", "ORIENTED_EDGE", "FACE_OUTER_BOUND",
                  "AXIS2_PLACEMENT_3D", "PLANE", "ADVANCED_FACE", "EDGE_LOOP", "CLOSED_SHELL",
                  "MANIFOLD_SOLID_BREP"):
-        for i, a in by.get(kind, []):
-            r = [int(x) for x in _REF.findall(a)]
-            if kind in ("EDGE_LOOP", "CLOSED_SHELL"):
-                lists[i] = r
-            else:
-                ref[i, :min(3, len(r))] = r[:3]
-                flag[i] = a.endswith(".T.")
-    names, slots, slot_face, face_solid, faces = [], [], [], [], []
-    for i, a in by.get("MANIFOLD_SOLID_BREP", []):
-        names.append(a.split("'")[1])
-        for f in lists[int(ref[i, 0])]:
-            loop = lists[int(ref[ref[f, 0], 0])]
-            slots += loop
-            slot_face += [len(faces)] * len(loop)
-            faces.append(f)
-            face_solid.append(len(names) - 1)
-    S, SF, FA = (np.asarray(x, dtype=np.int64) for x in (slots, slot_face, faces))
+        rid_k, args = by.get(kind, ([], []))
+        if not rid_k:
+            continue
+        rid = np.asarray(rid_k, dtype=np.int64) - base
+        flat = np.array(list(map(int, _REF.findall(",".join(args)))), dtype=np.int64) - base
+        count = np.array([a.count("#") for a in args], dtype=np.int64)
+        off = np.cumsum(count) - count
+        outside = (flat < 0) | (flat >= top)
+        if outside.any():
+            bad = int(rid[np.searchsorted(off, np.argmax(outside), side="right") - 1])
+            raise ValueError(f"STEP record #{bad + base} ({kind}) refers to a record outside "
+                             f"its block (#{base}..#{base + top - 1})")
+        if kind in ("EDGE_LOOP", "CLOSED_SHELL"):
+            lstart[rid], lcount[rid] = off + n_flat, count
+            flat_lists.append(flat)
+            n_flat += len(flat)
+            continue
+        for j in range(3):
+            has = count > j
+            ref[rid[has], j] = flat[off[has] + j]
+        flag[rid] = [a.endswith(".T.") for a in args]
+    lists = np.concatenate(flat_lists) if flat_lists else np.zeros(0, np.int64)
+    solid_ids, solid_args = by.get("MANIFOLD_SOLID_BREP", ([], []))
+    names = [a.split("'")[1] for a in solid_args]
+    FA, face_solid = _gather(lists, lstart, lcount,
+                             ref[np.asarray(solid_ids, dtype=np.int64) - base, 0])
+    S, SF = _gather(lists, lstart, lcount, ref[ref[FA, 0], 0])
+    return _volumes(XYZ, ref, flag, S, SF, FA, face_solid, len(names), names)
+
+
+_KINDS = ("CARTESIAN_POINT", "DIRECTION", "VERTEX_POINT", "EDGE_CURVE", "ORIENTED_EDGE",
+          "FACE_OUTER_BOUND", "AXIS2_PLACEMENT_3D", "PLANE", "ADVANCED_FACE", "EDGE_LOOP",
+          "CLOSED_SHELL", "MANIFOLD_SOLID_BREP")
+
+
+def _ref_numbers(a: Any, h: Any) -> Any:
+    """The decimal number after every ``#`` at positions ``h`` of the bytes ``a`` ``(h,)``."""
+    import numpy as np
+
+    val = np.zeros(len(h), dtype=np.int64)
+    active = np.ones(len(h), dtype=bool)
+    for j in range(1, 20):
+        pos = h + j
+        inside = pos < len(a)
+        d = a[np.minimum(pos, len(a) - 1)].astype(np.int64) - 48
+        active &= inside & (d >= 0) & (d <= 9)
+        if not active.any():
+            break
+        val = np.where(active, val * 10 + d, val)
+    return val
+
+
+def _segment_volumes_bytes(buf: bytes) -> tuple[list[str], list[float], int]:
+    """:func:`_segment_volumes` of the records in ``buf``, parsed with numpy on the bytes:
+    lines, the record type after each ``=``, every ``#`` number, the trailing ``.T.``."""
+    import numpy as np
+
+    a = np.frombuffer(buf, dtype=np.uint8)
+    nl = np.flatnonzero(a == 10)
+    starts, ends = np.r_[0, nl[:-1] + 1], nl
+    rec = (ends > starts) & (a[np.minimum(starts, max(len(a) - 1, 0))] == ord("#"))
+    starts, ends = starts[rec], ends[rec]
+    if not len(starts):
+        return [], [], 0
+    eqs = np.flatnonzero(a == ord("="))
+    e = eqs[np.minimum(np.searchsorted(eqs, starts), len(eqs) - 1)]
+    ok = (e > starts) & (e < ends)
+    starts, ends, e = starts[ok], ends[ok], e[ok]
+    W = a[np.minimum(e[:, None] + 1 + np.arange(21), len(a) - 1)]  # the type's first bytes
+    kind = np.full(len(starts), -1)
+    for k, name in enumerate(_KINDS):
+        word = np.frombuffer((name + "(").encode(), dtype=np.uint8)
+        kind[np.all(W[:, : len(word)] == word, axis=1)] = k
+    h = np.flatnonzero(a == ord("#"))
+    line = np.searchsorted(starts, h, side="right") - 1
+    keep = (line >= 0) & (h < ends[np.maximum(line, 0)])
+    h, line = h[keep], line[keep]
+    num = _ref_numbers(a, h)
+    first = np.searchsorted(line, np.arange(len(starts)))
+    ids = num[np.minimum(first, len(num) - 1)]
+    base = int(ids.min())
+    ids, top = ids - base, int(ids.max()) - base + 1
+    is_ref = h != starts[line]  # every # but the record's own id
+    rline, rnum = line[is_ref], num[is_ref] - base
+    rank = np.arange(len(rline)) - np.searchsorted(rline, rline)
+    parsed = kind[rline] >= 2
+    outside = parsed & ((rnum < 0) | (rnum >= top))
+    if outside.any():
+        bad = int(ids[rline[np.argmax(outside)]]) + base
+        raise ValueError(f"STEP record #{bad} ({_KINDS[kind[rline[np.argmax(outside)]]]}) "
+                         f"refers to a record outside its block (#{base}..#{base + top - 1})")
+    XYZ = np.zeros((top, 3))
+    for k in (0, 1):
+        sel = np.flatnonzero(kind == k)
+        if len(sel):
+            lo = e[sel] + len(_KINDS[k]) + 6  # after =TYPE('',(
+            text = b",".join(buf[i:j] for i, j in zip(lo.tolist(), (ends[sel] - 3).tolist()))
+            XYZ[ids[sel]] = np.array(text.split(b","), dtype=np.float64).reshape(len(sel), 3)
+    ref = np.zeros((top, 3), dtype=np.int64)
+    fixed = parsed & ~np.isin(kind[rline], (9, 10)) & (rank < 3)
+    ref[ids[rline[fixed]], rank[fixed]] = rnum[fixed]
+    flag = np.zeros(top, dtype=bool)
+    has_flag = (kind >= 2) & ~np.isin(kind, (9, 10))
+    T = (a[ends - 5] == ord(".")) & (a[ends - 4] == ord("T")) & (a[ends - 3] == ord("."))
+    flag[ids[has_flag]] = T[has_flag]
+    in_list = np.isin(kind[rline], (9, 10))
+    lists = rnum[in_list]
+    lline = rline[in_list]
+    lstart = np.zeros(top, dtype=np.int64)
+    lcount = np.zeros(top, dtype=np.int64)
+    owners, first_at, counts = np.unique(lline, return_index=True, return_counts=True)
+    lstart[ids[owners]], lcount[ids[owners]] = first_at, counts
+    solids = np.flatnonzero(kind == 11)
+    names = [buf[i:j].decode("ascii").split("'")[1]
+             for i, j in zip(starts[solids].tolist(), ends[solids].tolist())]
+    FA, face_solid = _gather(lists, lstart, lcount, ref[ids[solids], 0])
+    S, SF = _gather(lists, lstart, lcount, ref[ref[FA, 0], 0])
+    return _volumes(XYZ, ref, flag, S, SF, FA, face_solid, len(names), names)
+
+
+def _gather(lists: Any, lstart: Any, lcount: Any, owners: Any) -> tuple[Any, Any]:
+    """The list members ``(m,)`` of records ``owners (k,)`` (CSR ``lists``, ``lstart``,
+    ``lcount`` by record id) concatenated, and each member's owner position ``(m,)``."""
+    import numpy as np
+
+    counts = lcount[owners]
+    total = int(counts.sum())
+    first = np.repeat(lstart[owners] - (np.cumsum(counts) - counts), counts)
+    return lists[first + np.arange(total)], np.repeat(np.arange(len(owners)), counts)
+
+
+def _volumes(XYZ: Any, ref: Any, flag: Any, S: Any, SF: Any, FA: Any, face_solid: Any,
+             n_solids: int, names: list[str]) -> tuple[list[str], list[float], int]:
+    """Signed volumes of the solids from their faces' oriented-edge slots ``S (s,)`` (face of
+    each ``SF (s,)``; faces ``FA (f,)``, solid of each ``face_solid (f,)``), see
+    :func:`faceted_solid_volumes`."""
+    import numpy as np
+
+    if not len(S):
+        return names, [0.0] * n_solids, 0
     edge = ref[S, 0]
     Q = XYZ[ref[np.where(flag[S], ref[edge, 0], ref[edge, 1]), 0]]  # each slot's start point
     start = np.flatnonzero(np.r_[True, SF[1:] != SF[:-1]])
@@ -171,7 +353,7 @@ def faceted_solid_volumes(text: str) -> tuple[list[str], list[float], int]:
     A *= np.where(flag[ref[FA, 0]], 1.0, -1.0)[:, None]
     vol = np.einsum("fi,fi->f", Q[start], A) / 3.0
     volumes = np.bincount(np.asarray(face_solid, dtype=np.int64), weights=vol,
-                          minlength=len(names))
+                          minlength=n_solids)
     n = XYZ[ref[ref[ref[FA, 1], 0], 1]] * np.where(flag[FA], 1.0, -1.0)[:, None]
     against = int(np.count_nonzero(np.einsum("fi,fi->f", n, A) <= 0))
     return names, [float(v) for v in volumes], against

@@ -134,11 +134,13 @@ class _Run:
         1 s per 12,000 placements to build)."""
         return self.left() > self.prob.pl.n_placements / 12000.0 + 0.5
 
-    def report(self, phase: str, triangles: int | None = None) -> None:
+    def report(self, phase: str, triangles: int | None = None, detail: str | None = None) -> None:
         if self.on_progress is not None:
-            self.on_progress(phase, {"placements": self.prob.pl.n_placements, "triangles": triangles,
-                                     "lower_bound": self.lower_bound,
-                                     "elapsed": time.perf_counter() - self.t0})
+            fig = {"placements": self.prob.pl.n_placements, "triangles": triangles,
+                   "lower_bound": self.lower_bound, "elapsed": time.perf_counter() - self.t0}
+            if detail:
+                fig["detail"] = detail
+            self.on_progress(phase, fig)
 
     def offer(self, ids: NDArray[np.int64] | None, pos=None) -> bool:
         """Keep ``ids`` as the incumbent when it is a complete tiling that lifts; True if kept."""
@@ -204,15 +206,30 @@ def _first_tiling(run: _Run, bans, seed: int) -> NDArray[np.int64] | None:
     from checker_cad.tiling.front import front_tiling
 
     run.report("first tiling")
-    run.tried.append("the first tiling (greedy cover, then the window sweep)")
+    run.tried.append("the first tiling (depth-first cover, greedy cover, window sweep)")
     budget = run.deadline - 0.15 * run.params.time_limit  # keep time for the improvement
-    ids, fs = front_tiling(pl, deadline=budget, off=prob.forbid, seed=seed)
+    refused: list[int] = []
+
+    def lifts(ids: NDArray[np.int64]) -> bool:
+        # a P^2 cover of a domain with holes may lift with a hole moved by (2 - sqrt3) k
+        ok = not prob.boundary.holes or _lift_p2(pl, ids, prob.boundary) is not None
+        if not ok:
+            refused.append(len(ids))
+        return ok
+
+    ids, fs = front_tiling(pl, deadline=budget, off=prob.forbid, seed=seed, accept=lifts,
+                           on_progress=lambda text: run.report("first tiling", detail=text))
     if fs.reason == "infeasible":
         raise TilingInfeasibleError(
             f"the domain ({len(prob.boundary.dirs)} boundary edges, {len(prob.boundary.holes)} "
             "holes) cannot be tiled with rhombi and triangles: the whole domain was solved "
             "exactly and has no tiling; change the boundary")
-    if ids is None or not _satisfies(ids, prob, bans) or not run.offer(ids):
+    if ids is not None and not run.offer(ids):
+        refused.append(len(ids))
+    if refused:
+        run.tried.append(f"{len(refused)} complete P^2 covers refused: they lift with a hole "
+                         "moved (P^2 does not fix a hole's 4D position)")
+    if ids is None or not _satisfies(ids, prob, bans) or run.best is None:
         return None
     run.report("first tiling", int(pl.is_triangle[ids].sum()))
     return ids

@@ -28,9 +28,16 @@ proof that the domain has no tiling with these placements. So the sweep always e
 a complete exact cover when one exists, the time allowing; on the outlines above it needs
 no backtracking at all in most windows.
 
-Before the sweep, a greedy exact cover (:mod:`checker_cad.tiling._front_greedy`) gets a
-small budget: on lattice-aligned domains it fills everything in seconds, squares first; on
-curved outlines it stalls early and the sweep starts afresh.
+Before the sweep, the compiled depth-first cover of the whole domain with local restarts
+(:func:`checker_cad.tiling.cover.dfs_tiling`, fewest-candidates row first, squares first)
+gets ``SweepParams.first_dfs`` of the time (curved outlines of a few hundred tiles in
+0.1-5 s), then a greedy exact cover (:mod:`checker_cad.tiling._front_greedy`) a small
+budget: on lattice-aligned domains it fills everything in seconds, squares first; on curved
+outlines it stalls early and the sweep starts afresh. The sweep's windows are solved by the
+same depth-first search first (node budget ``dfs_per_placement`` per candidate, capped by
+the time left), CP-SAT only when that budget runs out. A stage's cover that the caller
+refuses (``accept``: a P^2 cover of a domain with holes that does not lift) hands over to
+the next stage.
 
 Triangles are allowed, so windows rarely fail; the first tiling is then improved by the
 global CP-SAT search (as a complete hint) and by LNS (:mod:`checker_cad.tiling.model_lns`),
@@ -46,6 +53,7 @@ from __future__ import annotations
 
 import logging
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -57,6 +65,11 @@ from checker_cad.tiling.placements import Placements
 __all__ = ["FrontStats", "SweepParams", "front_tiling"]
 
 log = logging.getLogger("checker_cad.tiling.front")
+
+#: depth-first nodes per second before any is measured (5,300 at 30k placements on the 2
+#: shared cores at load 8): caps a window's node budget by the time left, since the compiled
+#: search has no clock; later windows use the rate measured on the previous one
+_NODES_PER_SECOND = 5_000
 
 
 @dataclass
@@ -79,6 +92,12 @@ class FrontStats:
     reason : str
         ``""`` on success, ``"infeasible"`` (proven: the whole domain has no tiling) or
         ``"time limit"``.
+    dfs_runs : int
+        Runs of the depth-first cover of the whole domain (first stage).
+    dfs_windows : int
+        Windows the depth-first solver settled (the rest went to CP-SAT).
+    stage : str
+        Which stage found the tiling: ``"depth-first"``, ``"greedy"`` or ``"sweep"``.
     """
 
     greedy_tiles: int = 0
@@ -88,6 +107,9 @@ class FrontStats:
     seconds: float = 0.0
     triangles: int = 0
     reason: str = ""
+    dfs_runs: int = 0
+    dfs_windows: int = 0
+    stage: str = ""
 
 
 @dataclass(frozen=True)
@@ -105,6 +127,12 @@ class SweepParams:
         Height below a failed window whose committed tiles are freed (first failure).
     det_per_placement : float
         CP-SAT deterministic time per candidate placement of a window (plus 0.2).
+    dfs_per_placement : float
+        Node budget of the depth-first window solver per candidate placement (times the
+        attempt); CP-SAT gets the window when the budget is spent.
+    first_dfs : float
+        Share of the time given first to the depth-first cover of the whole domain with
+        local restarts (:func:`checker_cad.tiling.cover.dfs_tiling`), 0 to skip.
     greedy : bool
         First try the greedy cover of :mod:`checker_cad.tiling._front_greedy` (seconds on
         lattice-aligned domains, where the sweep needs more); the sweep runs when it stalls.
@@ -115,6 +143,8 @@ class SweepParams:
     back: float = 4.0
     det_per_placement: float = 2e-4
     greedy: bool = True
+    dfs_per_placement: float = 3.0
+    first_dfs: float = 0.2
 
 
 class _Sweep:
@@ -144,6 +174,14 @@ class _Sweep:
         self.committed = np.zeros(T, bool)
         self.covered = np.zeros(self.R, bool)
         self.alive = ~self.off
+        # the depth-first window solver: rows in scan order, squares first (random among equals)
+        sl = np.tile(np.arange(12), N)
+        self.row_rank = np.empty(self.R, np.int64)
+        self.row_rank[np.lexsort((sl, np.repeat(pl.points[:, 0], 12), self.row_y))] = np.arange(self.R)
+        self.pref = np.empty(T, np.int64)
+        self.pref[np.lexsort((np.random.default_rng(seed).random(T), pl.kind))] = np.arange(T)
+        self.dfs_solved = 0
+        self.rate = float(_NODES_PER_SECOND)
 
     def refresh(self) -> None:
         """Covered rows and live placements from the committed tiles."""
@@ -182,6 +220,18 @@ class _Sweep:
         left = deadline - time.perf_counter()
         if left <= 0.02:
             return "UNKNOWN", None, len(cand)
+        t_dfs = time.perf_counter()
+        status, sol, nodes = _dfs_window(
+            cand, owner, rows, must, self.row_rank, self.pref,
+            budget=int(min(self.sp.dfs_per_placement * len(cand) * (1 + attempt), left * self.rate)))
+        # the search has no clock: the next budgets follow the speed measured here
+        self.rate = 0.8 * max(nodes, 1) / max(time.perf_counter() - t_dfs, 1e-3)
+        if status != "UNKNOWN":
+            self.dfs_solved += 1
+            return status, None if sol is None else cand[sol], len(cand)
+        left = deadline - time.perf_counter()
+        if left <= 0.02:
+            return "UNKNOWN", None, len(cand)
         status, sol = _solve_window(cand, owner, rows, must, pl.is_triangle[cand], self.t_key[cand],
                                     det=0.2 + self.sp.det_per_placement * len(cand) * (1 + attempt),
                                     seconds=left, seed=self.seed + attempt)
@@ -194,14 +244,45 @@ class _Sweep:
             keep = chosen[self.t_min[chosen] <= self.t_min[chosen].min()]
         self.committed[keep] = True
         self.refresh()
-        return int(len(keep))
+        return len(keep)
 
     def free_above(self, y: float) -> int:
         """Free the committed tiles whose centroid lies above ``y``; returns how many."""
         ids = np.flatnonzero(self.committed & (self.t_cy >= y))
         self.committed[ids] = False
         self.refresh()
-        return int(len(ids))
+        return len(ids)
+
+
+def _dfs_window(cand: NDArray[np.int64], owner: NDArray[np.int64], rows: NDArray[np.int64],
+                must: NDArray[np.bool_], row_rank: NDArray[np.int64], pref: NDArray[np.int64], *,
+                budget: int) -> tuple[str, NDArray[np.int64] | None, int]:
+    """The window of :func:`_solve_window` by the compiled depth-first exact cover
+    (:mod:`checker_cad.tiling._cover_dfs`): fewest candidates first, squares first.
+
+    Returns
+    -------
+    status : {"FEASIBLE", "INFEASIBLE", "UNKNOWN"}
+        INFEASIBLE is a proof (the whole tree was searched); UNKNOWN: ``budget`` spent.
+    chosen : (t,) int64 or None
+        Indices into ``cand``.
+    nodes : int
+        Placements tried.
+    """
+    from checker_cad.tiling._cover_dfs import DONE, EXHAUSTED, dfs_cover
+
+    local = np.searchsorted(cand, owner)
+    ur, rl = np.unique(rows, return_inverse=True)
+    cp, cr = _csr(local, rl, len(cand))
+    rp, rc = _csr(rl, local, len(ur))
+    need = must[ur]
+    nr = np.flatnonzero(need)
+    scan = nr[np.argsort(row_rank[ur[nr]])]
+    code, chosen, nodes, _ = dfs_cover(cp, cr, rp, rc, need, scan, pref[cand],
+                                       np.zeros(len(cand), bool), max(200, budget))
+    if code == DONE:
+        return "FEASIBLE", np.flatnonzero(chosen), nodes
+    return ("INFEASIBLE", None, nodes) if code == EXHAUSTED else ("UNKNOWN", None, nodes)
 
 
 def _solve_window(cand: NDArray[np.int64], owner: NDArray[np.int64], rows: NDArray[np.int64],
@@ -288,6 +369,8 @@ def front_tiling(
     seed: int = 0,
     params: SweepParams | None = None,
     max_windows: int | None = None,
+    accept: Callable[[NDArray[np.int64]], bool] | None = None,
+    on_progress: Callable[[str], None] | None = None,
 ) -> tuple[NDArray[np.int64] | None, FrontStats]:
     """A complete tiling of ``pl``'s domain by the sweep of the module docstring.
 
@@ -304,6 +387,9 @@ def front_tiling(
     params : SweepParams, optional
     max_windows : int, optional
         Bound on the window solves (a deterministic budget for tests); default unbounded.
+    accept : callable, optional
+        ``accept(ids)`` tells whether a complete cover is usable (e.g. whether a P^2 cover
+        of a domain with holes lifts); a stage whose cover is refused hands over to the next.
 
     Returns
     -------
@@ -319,9 +405,13 @@ def front_tiling(
         return None, fs
     sp = params or SweepParams()
     off = off if off is not None else np.zeros(0, np.int64)
+    if sp.first_dfs > 0:
+        ids = _dfs_first(pl, off, seed, t0, deadline, sp, max_windows, accept, on_progress, fs)
+        if ids is not None or fs.reason == "infeasible":
+            return ids, fs
     if sp.greedy:
         ids = _greedy_first(pl, off, seed, t0, deadline, fs)
-        if ids is not None:
+        if ids is not None and _usable(ids, accept, "greedy"):
             return ids, fs
     S = _Sweep(pl, off, seed, sp)
     scale, fails, hold = 1.0, 0, -np.inf
@@ -338,6 +428,9 @@ def front_tiling(
             y_hi = max(y_hi, hold)
             y_look = max(y_look, hold + sp.lookahead)
         fs.windows += 1
+        if on_progress is not None:
+            on_progress(f"sweep at height {y_lo:.0f} of {y_top:.0f}, window {fs.windows}, "
+                        f"{int(S.committed.sum())} tiles")
         status, chosen, n_cand = S.solve(y_hi, y_look, deadline, fails)
         fs.max_window = max(fs.max_window, n_cand)
         if chosen is not None:
@@ -356,6 +449,34 @@ def front_tiling(
         log.debug("window at y %.0f: %s (%d candidates), freed %d tiles, scale %.2f",
                   y_lo, status, n_cand, freed, scale)
     return _swept(pl, S, fs, t0)
+
+
+def _dfs_first(pl: Placements, off: NDArray[np.int64], seed: int, t0: float, deadline: float,
+               sp: SweepParams, max_runs: int | None,
+               accept: Callable[[NDArray[np.int64]], bool] | None,
+               on_progress: Callable[[str], None] | None, fs: FrontStats) -> NDArray[np.int64] | None:
+    """The depth-first cover of the whole domain (:func:`checker_cad.tiling.cover.dfs_tiling`)
+    for ``sp.first_dfs`` of the time; its tiling when usable, else None (``fs.reason`` is
+    ``"infeasible"`` when it proved that there is none)."""
+    from checker_cad.tiling.cover import dfs_tiling
+
+    ids, cs = dfs_tiling(pl, deadline=t0 + sp.first_dfs * (deadline - t0), off=off, seed=seed,
+                         max_runs=max_runs, on_progress=on_progress)
+    fs.dfs_runs = cs.runs
+    if cs.reason == "infeasible" or (ids is not None and _usable(ids, accept, "depth-first")):
+        fs.stage, fs.reason = "depth-first", cs.reason
+        fs.seconds, fs.triangles = time.perf_counter() - t0, cs.triangles
+        return ids
+    return None
+
+
+def _usable(ids: NDArray[np.int64], accept: Callable[[NDArray[np.int64]], bool] | None,
+            stage: str) -> bool:
+    """Whether a stage's complete cover passes ``accept`` (logged when it does not)."""
+    if accept is None or accept(ids):
+        return True
+    log.info("first tiling: the %s cover was refused (it does not lift); next stage", stage)
+    return False
 
 
 def _greedy_first(pl: Placements, off: NDArray[np.int64], seed: int, t0: float, deadline: float,
@@ -385,8 +506,9 @@ def _greedy_first(pl: Placements, off: NDArray[np.int64], seed: int, t0: float, 
     G = GreedyCover(pl, off, seed)
     # a quarter of the time at most: on curved outlines the sweep needs the rest
     done, ids = G.run(t0 + 0.25 * (deadline - t0), pl.n_points // 40 + 20)
-    fs.greedy_tiles = int(len(ids))
+    fs.greedy_tiles = len(ids)
     if done:
+        fs.stage = "greedy"
         fs.seconds = time.perf_counter() - t0
         fs.triangles = int(pl.is_triangle[ids].sum())
         log.info("first tiling: greedy, %d tiles, %d triangles, %.2f s", len(ids), fs.triangles,
@@ -396,7 +518,7 @@ def _greedy_first(pl: Placements, off: NDArray[np.int64], seed: int, t0: float, 
     return None
 
 
-def _swept(pl: Placements, S: "_Sweep", fs: FrontStats,
+def _swept(pl: Placements, S: _Sweep, fs: FrontStats,
            t0: float) -> tuple[NDArray[np.int64] | None, FrontStats]:
     """The sweep's outcome: its committed tiles, or None with ``fs.reason``.
 
@@ -417,10 +539,12 @@ def _swept(pl: Placements, S: "_Sweep", fs: FrontStats,
     stats : FrontStats
     """
     fs.seconds = time.perf_counter() - t0
+    fs.dfs_windows = S.dfs_solved
     if fs.reason:
         log.info("first tiling: none (%s) after %d windows, %.2f s", fs.reason, fs.windows, fs.seconds)
         return None, fs
     chosen = np.flatnonzero(S.committed)
+    fs.stage = "sweep"
     fs.triangles = int(pl.is_triangle[chosen].sum())
     log.info("first tiling: %d tiles, %d triangles, %d windows (%d backtracks), %.2f s",
              len(chosen), fs.triangles, fs.windows, fs.backtracks, fs.seconds)
