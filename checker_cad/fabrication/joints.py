@@ -358,6 +358,22 @@ def _renumbered(panels: list[Any], cleanup: Any) -> list[Any]:
                                                        else p.id - n_black)) for p in panels]
 
 
+def _without_inside_out(panels: list[Any]) -> tuple[list[Any], list[dict[str, Any]]]:
+    """The panels without those OCP's STEP reader would read inside out
+    (:func:`~checker_cad.fabrication.step.read_inside_out`), and one entry per panel left out."""
+    from checker_cad.fabrication.step import read_inside_out
+
+    bad = set(read_inside_out(panels))
+    if not bad:
+        return panels, []
+    gone = [{"id": int(panels[i].id), "kind": panels[i].kind, "volume": float(panels[i].volume),
+             "reason": "a thin twisted sliver that OCP's STEP reader turns inside out"}
+            for i in sorted(bad)]
+    log.warning("%d sliver panel(s) left out of the kit: OCP would read them inside out (ids %s)",
+                len(gone), ", ".join(str(g["id"]) for g in gone[:12]))
+    return [p for i, p in enumerate(panels) if i not in bad], gone
+
+
 def make_panels(pattern: Any, normals: NDArray[np.float64], thickness: float, *,
                 joint: Literal["gap", "mitre"] = "gap", offset: str | None = None,
                 gap: float | None = None, extrusion: str = "auto", align: str = "bottom",
@@ -367,7 +383,8 @@ def make_panels(pattern: Any, normals: NDArray[np.float64], thickness: float, *,
     ``joint="gap"``: :func:`~checker_cad.fabrication.thicken_pattern` (``offset``, when given,
     sets its ``align``); ``joint="mitre"``: :func:`mitre_panels` (``gap`` must be None).  With
     ``clash_check`` every pair of neighbouring panels is checked
-    (:func:`~checker_cad.fabrication.clash.check_clashes`).
+    (:func:`~checker_cad.fabrication.clash.drop_clashing`: a few clashing slivers are left
+    out and named in ``info["clash"]["dropped"]``, more are an error).
 
     Returns
     -------
@@ -383,6 +400,7 @@ def make_panels(pattern: Any, normals: NDArray[np.float64], thickness: float, *,
         An unknown joint or offset, or a gap given with mitred joints.
     """
     from checker_cad.errors import ParameterError
+    from checker_cad.fabrication.clash import drop_clashing
     from checker_cad.fabrication.panels import thicken_pattern
 
     if joint not in ("gap", "mitre"):
@@ -413,8 +431,17 @@ def make_panels(pattern: Any, normals: NDArray[np.float64], thickness: float, *,
     info: dict[str, Any] = {"joint": joint, "offset": offset or {
         "bottom": "outside", "top": "inside", "center": "centred"}.get(align, align),
         "degenerate": cleanup.to_json()}
+    panels, info["inside_out"] = _without_inside_out(panels)
     if clash_check:
-        info["clash"] = mitre_info.pop("clash", None) or _checked(panels, joint)
+        info["clash"] = mitre_info.pop("clash", None)
+        if info["clash"] is None and joint == "mitre":
+            info["clash"] = _checked(panels, joint)
+        elif info["clash"] is None:  # gap joints: a few clashing slivers are left out, named
+            panels, info["clash"] = drop_clashing(panels)
+            if info["clash"]["dropped"]:
+                log.warning("%d panel(s) overlapping a neighbour left out of the kit (panel ids "
+                            "%s)", len(info["clash"]["dropped"]),
+                            ", ".join(str(d["id"]) for d in info["clash"]["dropped"][:12]))
     if joint == "mitre":
         info["corner_mismatch"] = corner_mismatch(panels)
         info.update(mitre_info)
