@@ -16,7 +16,7 @@ from typing import Any, Literal
 
 import numpy as np
 
-from checker_cad.errors import CadInputError, FaceTooSmallError, TooDenseError
+from checker_cad.errors import CadInputError, FaceTooSmallError, MeshValidationError, TooDenseError
 from checker_cad.limits import DEFAULT_MAX_QUADS
 from checker_cad.mesh.cleanup import orient_like as _orient_like
 
@@ -282,7 +282,7 @@ def _one_face_mesh(shape: Any, faces: list[Any], method: str, auto: bool,
             # collapses quads into slivers whose panels overlap)
             mesh, ginfo = uv_grid_mesh(faces[0], edge_length=h,
                                        diagonal=info.get("requested") == "principal")
-            info = {**info, "method": "uv-grid", **ginfo.to_dict()}
+            info = {**info, "method": "uv-grid", **ginfo.to_dict(), "guard": _uv_guard(faces[0], mesh)}
         except FaceTooSmallError:
             raise
         except CadInputError as err:
@@ -291,6 +291,17 @@ def _one_face_mesh(shape: Any, faces: list[Any], method: str, auto: bool,
             log.info("UV grid not possible (%s); meshing with gmsh", err)
             method = "gmsh"
     return mesh, info, h, method
+
+
+def _uv_guard(face: Any, mesh: Any) -> dict[str, Any]:
+    """The guard's figures of the UV grid (the last route: kept, with a warning, when it fails)."""
+    from checker_cad.pipeline.remesh_guard import guard_mesh
+
+    check = guard_mesh(face, mesh.V, mesh.F)
+    if not check.ok:
+        log.warning("the UV grid's control mesh fails the remesh check (%s); no other route is "
+                    "left, it is kept", check.reason)
+    return check.to_json()
 
 
 def _doubly_closed(face: Any) -> bool:
@@ -345,14 +356,20 @@ def _principal_or_fallback(face: Any, h: float, *, explicit: bool) -> tuple[Any,
         principal_quad_mesh,
     )
 
+    rejected: list[dict[str, Any]] = []
     try:
         mesh, pinfo = principal_quad_mesh(face, edge_length=h)
         if explicit or pinfo.coverage >= AUTO_MIN_COVERAGE:
-            return mesh, {"method": "principal", **pinfo.to_dict()}
-        reason = (f"the principal lattice covers only {pinfo.coverage:.1%} of the face (curvature "
-                  "lines fan out or the boundary cuts it coarsely); asked for by auto, at least "
-                  f"{AUTO_MIN_COVERAGE:.0%} is needed")
-        info = {"requested": "principal", "fallback_reason": reason, "umbilics": []}
+            accepted = _accept("lattice", face, mesh, rejected)
+            if accepted is not None:
+                return mesh, {"method": "principal", **pinfo.to_dict(), "guard": accepted}
+            reason = f"the principal lattice was rejected: {rejected[-1]['reason']}"
+        else:
+            reason = (f"the principal lattice covers only {pinfo.coverage:.1%} of the face (curvature "
+                      "lines fan out or the boundary cuts it coarsely); asked for by auto, at least "
+                      f"{AUTO_MIN_COVERAGE:.0%} is needed")
+        info = {"requested": "principal", "fallback_reason": reason, "umbilics": [],
+                "rejected_routes": rejected}
         level = logging.WARNING
     except NoPrincipalDirectionsError as err:
         if explicit:
@@ -361,18 +378,20 @@ def _principal_or_fallback(face: Any, h: float, *, explicit: bool) -> tuple[Any,
         info: dict[str, Any] = {"requested": "principal", "fallback_reason": reason, "umbilics": []}
         level = logging.INFO  # a plane under ``auto``: expected, any orthogonal net is principal
     except UmbilicError as err:
-        cones = _cones_or_reason(face, h, err) if explicit or AUTO_CONES else None
+        cones = _cones_or_reason(face, h, err, rejected) if explicit or AUTO_CONES else None
         if isinstance(cones, tuple):
-            return cones[0], {"method": "principal", **cones[1].to_dict()}
-        split = _split_or_reason(face, h, err, cones) if explicit else (
+            return cones[0], {"method": "principal", **cones[1].to_dict(), "guard": cones[2],
+                              "rejected_routes": rejected}
+        split = _split_or_reason(face, h, err, cones, rejected) if explicit else (
             f"{err}; auto keeps the UV grid on faces with umbilics (--remesher principal makes "
             "irregular vertices at the cones of a principal cross field there, or else cuts the "
             "face through them, but planar runs on those do not yet beat the UV grid on every "
             "face: docs/known-limits.md)")
         if isinstance(split, tuple):
-            return split[0], {"method": "principal", **split[1].to_dict(), PATCHES_KEY: split[1].patches}
+            return split[0], {"method": "principal", **split[1].to_dict(), "guard": split[2],
+                              "rejected_routes": rejected, PATCHES_KEY: split[1].patches}
         reason = split
-        info = {"requested": "principal", "fallback_reason": reason,
+        info = {"requested": "principal", "fallback_reason": reason, "rejected_routes": rejected,
                 "umbilics": _exact_umbilics(face, err.umbilics, h).tolist()}
         level = logging.WARNING
     except EdgeTooCoarseError as err:
@@ -392,8 +411,26 @@ def _principal_or_fallback(face: Any, h: float, *, explicit: bool) -> tuple[Any,
         reason = str(err)
         info = {"requested": "principal", "fallback_reason": reason, "umbilics": []}
         level = logging.WARNING
-    log.log(level, "principal remesher not possible (%s): using the UV grid", reason)
+    if level == logging.WARNING:
+        log.warning("principal remesher not possible (%s): using the UV grid. Its quads' diagonals "
+                    "will NOT follow the principal curvature directions, so planar white panels "
+                    "are unlikely (expect a drift or a blocked planarity)", reason)
+    else:
+        log.info("principal remesher not possible (%s): using the UV grid", reason)
     return None, info
+
+
+def _accept(route: str, face: Any, mesh: Any, rejected: list[dict[str, Any]]) -> dict[str, Any] | None:
+    """The guard's figures of a route's mesh (:func:`~checker_cad.pipeline.remesh_guard.guard_mesh`),
+    or None with the rejection appended to ``rejected`` and warned about."""
+    from checker_cad.pipeline.remesh_guard import guard_mesh
+
+    check = guard_mesh(face, mesh.V, mesh.F)
+    if check.ok:
+        return check.to_json()
+    log.warning("the %s route's control mesh is rejected (%s): trying the next route", route, check.reason)
+    rejected.append({"route": route, **check.to_json()})
+    return None
 
 
 def _exact_umbilics(face: Any, points: np.ndarray, h: float) -> np.ndarray:
@@ -413,29 +450,44 @@ def _exact_umbilics(face: Any, points: np.ndarray, h: float) -> np.ndarray:
 AUTO_CONES = False
 
 
-def _cones_or_reason(face: Any, h: float, err: Exception) -> tuple[Any, Any] | str:
+def _cones_or_reason(face: Any, h: float, err: Exception, rejected: list[dict[str, Any]]
+                     ) -> tuple[Any, Any, dict[str, Any]] | str:
     """The cone route on a face with umbilics (:mod:`checker_cad.adapters.cone_remesh`):
-    ``(mesh, info)`` with irregular vertices at the cross field's singularities, or why it
-    was not possible (the split route is tried next)."""
+    ``(mesh, info, guard figures)`` with irregular vertices at the cross field's
+    singularities, or why it was not possible or was rejected (the split route is tried next)."""
     from checker_cad.adapters.cone_remesh import cone_quad_mesh
 
     try:
-        return cone_quad_mesh(face, edge_length=h, umbilics=_exact_umbilics(face, err.umbilics, h))  # type: ignore[attr-defined]
-    except CadInputError as cone_err:
+        mesh, info = cone_quad_mesh(face, edge_length=h, umbilics=_exact_umbilics(face, err.umbilics, h))  # type: ignore[attr-defined]
+    except (CadInputError, MeshValidationError) as cone_err:
         log.warning("cone route not possible (%s): cutting the face through its umbilics", cone_err)
+        rejected.append({"route": "cones", "reason": str(cone_err)})
         return f"the cone route did not work: {cone_err}"
+    accepted = _accept("cone", face, mesh, rejected)
+    if accepted is None:
+        return f"the cone route's mesh was rejected: {rejected[-1]['reason']}"
+    return mesh, info, accepted
 
 
-def _split_or_reason(face: Any, h: float, err: Exception, cones: str | None = None) -> tuple[Any, Any] | str:
+def _split_or_reason(face: Any, h: float, err: Exception, cones: str | None = None,
+                     rejected: list[dict[str, Any]] | None = None
+                     ) -> tuple[Any, Any, dict[str, Any]] | str:
     """The split route on a face with umbilics (:mod:`checker_cad.adapters.umbilic_split`):
-    ``(mesh, info)``, or why it was not possible (the UV grid then)."""
+    ``(mesh, info, guard figures)``, or why it was not possible or was rejected (the UV grid
+    then)."""
     from checker_cad.adapters.umbilic_split import umbilic_split_mesh
 
+    rejected = [] if rejected is None else rejected
+    why = f"; {cones}" if cones else ""
     try:
-        return umbilic_split_mesh(face, edge_length=h, umbilics=err.umbilics)  # type: ignore[attr-defined]
-    except CadInputError as split_err:
-        why = f"; {cones}" if cones else ""
+        mesh, info = umbilic_split_mesh(face, edge_length=h, umbilics=err.umbilics)  # type: ignore[attr-defined]
+    except (CadInputError, MeshValidationError) as split_err:
+        rejected.append({"route": "split", "reason": str(split_err)})
         return f"{err}{why}; cutting the face through them did not work either: {split_err}"
+    accepted = _accept("split", face, mesh, rejected)
+    if accepted is None:
+        return f"{err}{why}; the mesh cut through them was rejected: {rejected[-1]['reason']}"
+    return mesh, info, accepted
 
 
 def _mesh_area(V: np.ndarray, F: np.ndarray) -> float:
