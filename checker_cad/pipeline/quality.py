@@ -78,7 +78,9 @@ def remesh_section(control: Any, pattern: Any) -> dict[str, Any]:
         ``pattern_area``, ``face_area``, ``boundary_max_distance``, and for the principal
         remesher its ``route`` (``"direct"``, ``"cones"``: irregular vertices at the cross
         field's singularities, or ``"split"``: cut through the umbilics),
-        ``n_patches`` and ``seams``.
+        ``n_patches`` and ``seams``; ``guard`` (the remesh check of the accepted control
+        mesh before optimisation: :class:`~checker_cad.pipeline.remesh_guard.MeshCheck`) and
+        ``rejected_routes`` (the routes that failed it or raised, with their reason and figures).
     """
     info = control.info
     mesh = control.mesh
@@ -106,6 +108,8 @@ def remesh_section(control: Any, pattern: Any) -> dict[str, Any]:
         "route": info.get("route"),
         "n_patches": info.get("n_patches"),
         "seams": info.get("seams"),
+        "guard": info.get("guard"),
+        "rejected_routes": info.get("rejected_routes", []),
     }
 
 

@@ -463,7 +463,7 @@ def _cones_or_reason(face: Any, h: float, err: Exception, rejected: list[dict[st
         log.warning("cone route not possible (%s): cutting the face through its umbilics", cone_err)
         rejected.append({"route": "cones", "reason": str(cone_err)})
         return f"the cone route did not work: {cone_err}"
-    accepted = _accept("cone", face, mesh, rejected)
+    accepted = _accept("cones", face, mesh, rejected)
     if accepted is None:
         return f"the cone route's mesh was rejected: {rejected[-1]['reason']}"
     return mesh, info, accepted

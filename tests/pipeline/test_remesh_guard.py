@@ -1,0 +1,110 @@
+"""The remesh check (checker_cad.pipeline.remesh_guard): every principal route's control mesh
+is checked before it is optimised; a route that fails it is rejected, its reason recorded in
+report.json, and the next route taken. Checked from the written files with code of its own."""
+
+from __future__ import annotations
+
+import json
+import logging
+
+import numpy as np
+import pytest
+
+from checker_cad.pipeline.remesh_guard import check_control_mesh
+from tests.adapters.test_umbilic_split import read_obj_plain
+from tests.cli._checks import occ_distance
+
+
+def grid(n: int = 5, h: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
+    """A flat ``n x n`` quad grid in z = 0 (vertices (n+1)^2, quads counter-clockwise)."""
+    x = np.arange(n + 1) * h
+    X, Y = np.meshgrid(x, x, indexing="ij")
+    V = np.stack([X.ravel(), Y.ravel(), np.zeros(X.size)], axis=1)
+    idx = np.arange(V.shape[0]).reshape(n + 1, n + 1)
+    F = np.stack([idx[:-1, :-1], idx[1:, :-1], idx[1:, 1:], idx[:-1, 1:]], axis=-1).reshape(-1, 4)
+    return V, F
+
+
+def flat_check(V: np.ndarray, F: np.ndarray, n: int = 5):
+    """The check on the plane z = 0, square [0, n]^2: distances |z|, normals +z."""
+    return check_control_mesh(V, F, face_area=float(n * n), distances=np.abs(V[:, 2]),
+                              normals=np.tile([0.0, 0.0, 1.0], (len(F), 1)),
+                              bbox_diagonal=float(np.hypot(n, n)))
+
+
+def test_validator_accepts_a_clean_grid_and_rejects_the_bad_ones():
+    V, F = grid()
+    ok = flat_check(V, F)
+    assert ok.ok and ok.reason == "" and abs(ok.coverage - 1.0) < 1e-12
+    assert ok.n_flipped == ok.n_folded == ok.n_nonmanifold_edges == 0
+    # one interior vertex moved far off the face: distance and coverage fail
+    far = V.copy()
+    far[14, 2] = 50.0
+    bad = flat_check(far, F)
+    assert not bad.ok and bad.max_distance == pytest.approx(50.0)
+    assert "off the face" in bad.reason and "coverage" in bad.reason and bad.coverage > 1.1
+    # a flipped quad (its corners reversed): flipped and its edges mis-oriented
+    flip = F.copy()
+    flip[7] = flip[7, ::-1]
+    bad = flat_check(V, flip)
+    assert not bad.ok and bad.n_flipped == 1 and bad.n_nonmanifold_edges > 0
+    assert "flipped" in bad.reason
+    # a fold-over: an interior vertex pushed in the plane past its neighbours
+    fold = V.copy()
+    fold[14, :2] += [1.6, 0.0]
+    bad = flat_check(fold, F)
+    assert not bad.ok and bad.n_folded >= 1 and "folded" in bad.reason
+    # a non-finite vertex fails, it does not pass silently
+    nan = V.copy()
+    nan[3, 0] = np.nan
+    assert not check_control_mesh(nan, F, face_area=25.0, distances=np.full(len(V), np.nan),
+                                  normals=np.tile([0.0, 0.0, 1.0], (len(F), 1)),
+                                  bbox_diagonal=7.0).ok
+
+
+def monkey_saddle(c: float = 2e7):
+    """z = (x^3 - 3 x y^2) / c over a 4 m square (mm), from a 9 x 9 grid: an umbilic at 0."""
+    bd = pytest.importorskip("build123d")
+    xs = np.linspace(-2000.0, 2000.0, 9)
+    pts = [[bd.Vector(x, y, (x**3 - 3 * x * y**2) / c) for x in xs] for y in xs]
+    return bd.Face.make_surface_from_array_of_points(pts)
+
+
+def test_monkey_saddle_keeps_no_broken_control_mesh(tmp_path, caplog):
+    """Measured (edge 350, 5 LM steps): the cone route's mesh is not a manifold there, the split
+    route's folds two quads; both are rejected and named, the UV grid is taken (coverage 1.00,
+    control mesh 3e-3 x bbox off the face) with a warning that its diagonals do not follow the
+    principal directions. Before the check the run ended with a broken or refused mesh."""
+    bd = pytest.importorskip("build123d")
+    from checker_cad.cli import main
+
+    face = monkey_saddle()
+    step = tmp_path / "saddle.step"
+    bd.export_step(face, str(step))
+    out = tmp_path / "out"
+    with caplog.at_level(logging.WARNING, logger="checker_cad"):
+        code = main(["panelize", str(step), "--planar", "--remesher", "principal", "--edge-length",
+                     "350", "--max-iter", "5", "--out", str(out), "--no-progress"])
+    assert code in (0, 1)
+    rem = json.loads((out / "report.json").read_text())["remesh"]
+    bb = face.bounding_box()
+    diag = float(np.linalg.norm([bb.size.X, bb.size.Y, bb.size.Z]))
+    # the accepted control mesh is inside the band, by the report and by our own measurement
+    g = rem["guard"]
+    assert g["ok"] and 0.9 <= g["coverage"] <= 1.1 and g["max_distance_rel"] <= 0.02
+    assert g["n_flipped"] == g["n_folded"] == g["n_nonmanifold_edges"] == 0
+    assert 0.9 <= rem["coverage"] <= 1.1
+    V, F = read_obj_plain(out / "control.obj")
+    assert np.isfinite(V).all() and 100 <= len(F) <= 200
+    assert occ_distance(face.wrapped, V).max() <= 0.02 * diag
+    # every rejected route is named with its reason, and the fallback says why
+    for r in rem["rejected_routes"]:
+        assert r["route"] in ("lattice", "cones", "split") and r["reason"]
+        if "ok" in r:  # measured and failed: its figures are out of the band
+            assert not r["ok"]
+    if rem["method"] == "uv-grid":
+        assert rem["requested"] == "principal" and rem["fallback_reason"]
+        assert rem["rejected_routes"]
+        warned = " ".join(m.getMessage() for m in caplog.records)
+        assert "will NOT follow the principal curvature directions" in warned
+        assert "planar white panels are unlikely" in warned
