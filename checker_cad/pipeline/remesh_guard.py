@@ -37,6 +37,7 @@ class MeshCheck:
     n_flipped: int
     n_folded: int
     n_nonmanifold_edges: int
+    gross: bool = False  #: failed on more than flipped/folded quads (coverage, distance, topology)
 
     def to_json(self) -> dict[str, Any]:
         return asdict(self)
@@ -56,8 +57,8 @@ def _flips(V: NDArray[np.float64], F: NDArray[np.int64], normals: NDArray[np.flo
     """``(n_flipped, n_folded)`` of quads ``F (m, 4)`` against surface ``normals (m, 3)``.
 
     Flipped: the quad's normal (cross of its diagonals) points against the majority's side of
-    the surface. Folded: a corner triangle points against the quad's own normal by more than
-    a tolerance (a bow tie or a fold-over), degenerate corners ignored."""
+    the surface. Folded: a bow tie (corners on both diagonals point against the quad's own
+    normal, beyond a tolerance); a merely non-convex quad is not counted."""
     Q = V[F]
     nq = np.cross(Q[:, 2] - Q[:, 0], Q[:, 3] - Q[:, 1])
     size = np.linalg.norm(nq, axis=1)
@@ -65,9 +66,13 @@ def _flips(V: NDArray[np.float64], F: NDArray[np.int64], normals: NDArray[np.flo
     live = size > 1e-12 * max(float(size.max(initial=0.0)), 1e-300)
     side = 1.0 if (s[live] >= 0).sum() >= (s[live] < 0).sum() else -1.0
     flipped = live & (side * s < -0.05 * size * np.linalg.norm(normals, axis=1))
+    # corner triangles (i-1, i, i+1) against the quad's normal: a non-convex quad has one
+    # negative corner (one of its diagonals is inside), a bow tie negative corners on both
+    # diagonals' splits (corners 0/2 and corners 1/3)
     corners = np.cross(np.roll(Q, -1, axis=1) - Q, np.roll(Q, 1, axis=1) - Q)  # (m, 4, 3)
     c = np.einsum("ikj,ij->ik", corners, nq) / np.maximum(size, 1e-300)[:, None]
-    folded = live & (c < -0.05 * size[:, None]).any(axis=1)
+    neg = c < -0.05 * size[:, None]
+    folded = live & (neg[:, 0] | neg[:, 2]) & (neg[:, 1] | neg[:, 3])
     return int(flipped.sum()), int(folded.sum())
 
 
@@ -112,11 +117,12 @@ def check_control_mesh(V: NDArray[np.float64], F: NDArray[np.int64], *, face_are
     if not rel <= max_distance_rel:
         why.append(f"a vertex {dmax:.4g} off the face ({rel:.1%} of the bbox diagonal, more than "
                    f"{max_distance_rel:.0%})")
-    if n_flip or n_fold:
-        why.append(f"{n_flip} flipped and {n_fold} folded quad(s)")
     if n_nm:
         why.append(f"{n_nm} non-manifold or mis-oriented edge(s)")
-    return MeshCheck(not why, "; ".join(why), cov, dmax, rel, n_flip, n_fold, n_nm)
+    gross = bool(why)
+    if n_flip or n_fold:
+        why.append(f"{n_flip} flipped and {n_fold} folded quad(s)")
+    return MeshCheck(not why, "; ".join(why), cov, dmax, rel, n_flip, n_fold, n_nm, gross)
 
 
 def guard_mesh(face: Any, V: NDArray[np.float64], F: NDArray[np.int64],

@@ -360,7 +360,9 @@ def _principal_or_fallback(face: Any, h: float, *, explicit: bool) -> tuple[Any,
     try:
         mesh, pinfo = principal_quad_mesh(face, edge_length=h)
         if explicit or pinfo.coverage >= AUTO_MIN_COVERAGE:
-            accepted = _accept("lattice", face, mesh, rejected)
+            # the plain lattice: only gross failures reject it (a cylinder's lattice has 8
+            # flipped quads at its seam's corners, named with a warning: docs/known-limits.md)
+            accepted = _accept("lattice", face, mesh, rejected, flips_reject=False)
             if accepted is not None:
                 return mesh, {"method": "principal", **pinfo.to_dict(), "guard": accepted}
             reason = f"the principal lattice was rejected: {rejected[-1]['reason']}"
@@ -420,13 +422,19 @@ def _principal_or_fallback(face: Any, h: float, *, explicit: bool) -> tuple[Any,
     return None, info
 
 
-def _accept(route: str, face: Any, mesh: Any, rejected: list[dict[str, Any]]) -> dict[str, Any] | None:
+def _accept(route: str, face: Any, mesh: Any, rejected: list[dict[str, Any]], *,
+            flips_reject: bool = True) -> dict[str, Any] | None:
     """The guard's figures of a route's mesh (:func:`~checker_cad.pipeline.remesh_guard.guard_mesh`),
-    or None with the rejection appended to ``rejected`` and warned about."""
+    or None with the rejection appended to ``rejected`` and warned about. With ``flips_reject``
+    False, flipped or folded quads alone are warned about, not rejected."""
     from checker_cad.pipeline.remesh_guard import guard_mesh
 
     check = guard_mesh(face, mesh.V, mesh.F)
     if check.ok:
+        return check.to_json()
+    if not flips_reject and not check.gross:
+        log.warning("the %s route's control mesh has %s: kept, the optimiser has to unfold them",
+                    route, check.reason)
         return check.to_json()
     log.warning("the %s route's control mesh is rejected (%s): trying the next route", route, check.reason)
     rejected.append({"route": route, **check.to_json()})

@@ -41,19 +41,23 @@ def test_validator_accepts_a_clean_grid_and_rejects_the_bad_ones():
     far = V.copy()
     far[14, 2] = 50.0
     bad = flat_check(far, F)
-    assert not bad.ok and bad.max_distance == pytest.approx(50.0)
+    assert not bad.ok and bad.gross and bad.max_distance == pytest.approx(50.0)
     assert "off the face" in bad.reason and "coverage" in bad.reason and bad.coverage > 1.1
     # a flipped quad (its corners reversed): flipped and its edges mis-oriented
     flip = F.copy()
     flip[7] = flip[7, ::-1]
     bad = flat_check(V, flip)
     assert not bad.ok and bad.n_flipped == 1 and bad.n_nonmanifold_edges > 0
-    assert "flipped" in bad.reason
+    assert "flipped" in bad.reason and bad.gross  # the mis-oriented edges make it gross
     # a fold-over: an interior vertex pushed in the plane past its neighbours
     fold = V.copy()
     fold[14, :2] += [1.6, 0.0]
     bad = flat_check(fold, F)
-    assert not bad.ok and bad.n_folded >= 1 and "folded" in bad.reason
+    assert not bad.ok and bad.n_folded >= 1 and "folded" in bad.reason and not bad.gross
+    # a merely non-convex quad is not a fold
+    dent = V.copy()
+    dent[14, :2] += [0.6, 0.6]
+    assert flat_check(dent, F).ok
     # a non-finite vertex fails, it does not pass silently
     nan = V.copy()
     nan[3, 0] = np.nan
