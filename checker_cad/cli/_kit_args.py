@@ -52,3 +52,17 @@ def kit_args(args: argparse.Namespace) -> dict[str, object]:
     if "sheet" in options:
         options["sheet"] = tuple(options["sheet"])
     return {"gap": args.gap, "density": args.density, "kit_options": options or None}
+
+
+def sheets_text(n_sheets: object, outlines: object, skipped: object, n_panels: object) -> str:
+    """``33 (1380 of 1380 panels)`` or ``33 (1172 of 1380 panels; 208 skipped, not flat: see
+    manifest.json cutsheets.skipped)``: the cut sheets and how many panels are on them."""
+    if n_sheets is None:
+        return "not written"
+    if outlines is None:
+        return str(n_sheets)
+    total = n_panels if n_panels is not None else int(outlines) + int(skipped or 0)
+    text = f"{n_sheets} ({outlines} of {total} panels"
+    if skipped:
+        text += f"; {skipped} skipped, not flat: see manifest.json cutsheets.skipped"
+    return text + ")"

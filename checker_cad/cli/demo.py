@@ -15,7 +15,7 @@ from typing import Any
 from checker_cad.fabrication.exporters import KIT_KEYS, file_names
 from checker_cad.cli._args import add_max_quads_option, add_time_limit_option, depth, \
     open_unit, positive_float, positive_int
-from checker_cad.cli._kit_args import add_kit_options, kit_args
+from checker_cad.cli._kit_args import add_kit_options, kit_args, sheets_text
 
 __all__ = ["register", "run", "options_from_args", "DEMO_FILES"]
 
@@ -109,7 +109,8 @@ def _classes_line(k: dict[str, Any]) -> list[str]:
     joint = k.get("joint") or "gap"
     if k.get("mitre_axes") == "pencil":
         joint += " (on one pencil of node axes)"
-    sheets = "not written" if k.get("n_sheets") is None else k["n_sheets"]
+    sheets = sheets_text(k.get("n_sheets"), k.get("sheet_outlines"), k.get("sheet_skipped"),
+                         k.get("n_panels"))
     return [f"  classes        {k['n_classes']} congruence classes ({k['n_black_classes']} "
             f"black), {joint} joints; cut sheets: {sheets}"]
 

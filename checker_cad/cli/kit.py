@@ -12,7 +12,7 @@ from pathlib import Path
 from typing import Any
 
 from checker_cad.cli._args import add_max_quads_option, add_time_limit_option, positive_float
-from checker_cad.cli._kit_args import add_kit_options, kit_args
+from checker_cad.cli._kit_args import add_kit_options, kit_args, sheets_text
 from checker_cad.fabrication.exporters import KIT_KEYS, file_names
 
 __all__ = ["register", "run", "KIT_COMMAND_FILES"]
@@ -66,7 +66,9 @@ def run(args: argparse.Namespace) -> int:
         + ("" if r["density"] is None else
            f", mass {r['total_volume'] * r['density']:.6g} (density {r['density']:g})"),
         f"  classes        {r['n_classes']} congruence classes ({r['n_black_classes']} black), "
-        f"{r['joint']} joints; cut sheets: {r['n_sheets']}",
+        f"{r['joint']} joints; cut sheets: "
+        + sheets_text(r["n_sheets"], r.get("sheet_outlines"), r.get("sheet_skipped"),
+                      r["n_panels"]),
         f"  files          {', '.join(r['files'])} in {args.out} (run {r['run_id']})",
         f"  time           {r['timings']['total']:.1f} s"
         + ("" if r.get("time_limit") is None else f" (--time-limit {r['time_limit']:g} s)"),

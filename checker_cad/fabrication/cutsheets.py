@@ -1,6 +1,8 @@
-"""cutsheets.dxf: the flat cut outline of every planar panel, nested on stock sheets.
+"""cutsheets.dxf: the flat cut outline of every flat panel, nested on stock sheets.
 
-Every planar panel (``Panel.planar``: a flat plate) is unfolded into its plane
+Every panel whose bottom face (its cut outline) is flat -- a prism (``Panel.planar``), every
+triangle, a fitted panel flat within tolerance, whose walls may be bevelled -- is unfolded
+into its plane
 (:func:`flat_outlines`): its bottom ring in a frame of that plane, turned so that its
 smallest bounding rectangle is axis-aligned with the long side along x, counter-clockwise.
 The bounding boxes are nested (:func:`~checker_cad.fabrication.nesting.nest_rectangles`) on
@@ -16,7 +18,7 @@ from __future__ import annotations
 
 import contextlib
 import os
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any, Iterator, Sequence
 
 import numpy as np
@@ -25,7 +27,7 @@ from numpy.typing import NDArray
 from checker_cad.errors import ExportError
 from checker_cad.fabrication.kit_context import KitContext, KitExporter
 
-__all__ = ["FlatOutlines", "flat_outlines", "write_cutsheets", "default_sheet",
+__all__ = ["FlatOutlines", "flat_outlines", "cut_flatness", "write_cutsheets", "default_sheet",
            "CutSheetsExporter", "DXF_UNITS", "MM_SHEET"]
 
 #: default stock sheet of a kit in millimetres (when every outline fits on it)
@@ -50,17 +52,23 @@ class FlatOutlines:
     size : (n, 2) float64
         Bounding box width (the longer side) and height.
     skipped : (s,) int64
-        Ids of the panels that are not flat (not unfolded).
+        Ids of the panels whose cut outline is not flat (not unfolded).
+    bevelled : (b,) int64
+        Ids of the unfolded panels whose walls are not square on their outline (fitted to the
+        neighbours' walls: cut with bevelled edges).
     """
 
     ids: NDArray[np.int64]
     polygons: list[NDArray[np.float64]]
     size: NDArray[np.float64]
     skipped: NDArray[np.int64]
+    bevelled: NDArray[np.int64] = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
 
 
 def flat_outlines(panels: Sequence[Any]) -> FlatOutlines:
-    """Unfold the bottom face of every planar panel into its plane, vectorised per corner count.
+    """Unfold the bottom face (the cut outline) of every panel whose bottom is flat -- every
+    prism, every triangle, any fitted panel flat within tolerance -- into its plane,
+    vectorised per corner count.
 
     Parameters
     ----------
@@ -71,7 +79,7 @@ def flat_outlines(panels: Sequence[Any]) -> FlatOutlines:
     -------
     FlatOutlines
     """
-    is_flat = _flat_bottoms(panels)
+    is_flat, bevelled = cut_flatness(panels)
     flat = [i for i, f in enumerate(is_flat) if f]
     skipped = np.array([p.id for p, f in zip(panels, is_flat) if not f], dtype=np.int64)
     ks = np.array([len(panels[i].pattern_face) for i in flat], dtype=np.int64)
@@ -85,33 +93,28 @@ def flat_outlines(panels: Sequence[Any]) -> FlatOutlines:
             polygons[i] = xy[j]
         size[sel] = xy.max(axis=1)
     ids = np.array([panels[i].id for i in flat], dtype=np.int64)
-    return FlatOutlines(ids=ids, polygons=polygons, size=size, skipped=skipped)
+    bev = np.array([p.id for p, b in zip(panels, bevelled) if b], dtype=np.int64)
+    return FlatOutlines(ids=ids, polygons=polygons, size=size, skipped=skipped, bevelled=bev)
 
 
-def _flat_bottoms(panels: Sequence[Any], rel_tol: float = 1e-6) -> list[bool]:
-    """Per panel: a prism (``planar``), or a bottom ring in a plane (within ``rel_tol`` x its
-    size) with walls standing square on it (a triangle of a flat tiling, a fitted flat
-    panel); vectorised per corner count."""
+def cut_flatness(panels: Sequence[Any], rel_tol: float = 1e-6) -> tuple[list[bool], list[bool]]:
+    """Per panel: whether its cut outline is flat -- a prism (``planar``), or a bottom ring in
+    a plane within ``rel_tol`` x its size (every triangle, a fitted flat panel) -- and whether
+    its walls are bevelled (not square on that plane); vectorised per corner count
+    (:func:`~checker_cad.fabrication.panel_geometry.flat_rings`)."""
+    from checker_cad.fabrication.panel_geometry import flat_rings
+
     flat = [bool(p.planar) for p in panels]
+    bevelled = [False] * len(panels)
     ks = np.array([len(p.pattern_face) for p in panels], dtype=np.int64)
     todo = np.flatnonzero(~np.array(flat, dtype=bool)) if panels else np.zeros(0, np.int64)
     for k in np.unique(ks[todo]):
         sel = todo[ks[todo] == k]
         R = np.stack([np.asarray(panels[i].V[: 2 * k], dtype=np.float64) for i in sel])
-        B, T = R[:, :k], R[:, k:]
-        c = B.mean(axis=1, keepdims=True)
-        n = np.cross(B - c, np.roll(B, -1, axis=1) - c).sum(axis=1)
-        norm = np.linalg.norm(n, axis=1)
-        n /= np.maximum(norm, 1e-300)[:, None]
-        size = np.ptp(B, axis=1).max(axis=1)
-        rise = T - B
-        slant = rise - np.einsum("gki,gi->gk", rise, n)[..., None] * n[:, None]
-        ok = ((norm > 0) & (size > 0)
-              & (np.abs(np.einsum("gki,gi->gk", B - c, n)).max(axis=1) <= rel_tol * size)
-              & (np.abs(slant).max(axis=(1, 2)) <= rel_tol * size))
-        for i, f in zip(sel.tolist(), ok.tolist()):
-            flat[i] = f
-    return flat
+        ok, square = flat_rings(R, rel_tol)
+        for i, f, sq in zip(sel.tolist(), ok.tolist(), square.tolist()):
+            flat[i], bevelled[i] = f, f and not sq
+    return flat, bevelled
 
 
 def _unfold(B: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -199,7 +202,9 @@ def write_cutsheets(
     Returns
     -------
     dict
-        ``n_sheets``, ``n_outlines``, ``n_skipped`` (non-flat panels), ``skipped`` (their ids),
+        ``n_sheets``, ``n_outlines``, ``n_panels``, ``n_skipped`` (panels whose cut outline is
+        not flat), ``skipped`` (their ids), ``skip_reason`` (id -> why), ``n_bevelled``
+        (outlines whose walls are bevelled, e.g. the fitted triangles),
         ``utilisation``, ``sheet``, ``method``.
 
     Raises
@@ -233,7 +238,11 @@ def write_cutsheets(
     except OSError as err:
         raise ExportError(f"cannot write cut sheets {path}: {err}") from err
     return {"n_sheets": nest.n_sheets, "n_outlines": int(len(flat.ids)),
+            "n_panels": int(len(panels)),
             "n_skipped": int(len(flat.skipped)), "skipped": [int(i) for i in flat.skipped],
+            "skip_reason": {str(int(i)): "cut outline not flat (a curved fitted panel)"
+                            for i in flat.skipped},
+            "n_bevelled": int(len(flat.bevelled)),
             "utilisation": nest.utilisation(flat.size), "sheet": [W, H], "method": nest.method,
             "spacing": float(spacing)}
 

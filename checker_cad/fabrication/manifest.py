@@ -28,10 +28,14 @@ def build_manifest(
 
     Keys: ``schema``, ``units``, ``n_panels``, ``n_black``, ``n_white``, ``thickness``,
     ``total_area``, ``total_volume``, ``panels`` (``id, kind, area, thickness, volume, planar,
-    control_face, control_vertex, n_corners, corners, centroid`` each), ``metrics`` (``metrics.to_dict()`` or a
+    prism, bevelled, control_face, control_vertex, n_corners, corners, centroid`` each; ``planar``:
+    the cut outline is flat, as every triangle's), ``metrics`` (``metrics.to_dict()`` or a
     mapping), ``files`` and everything in ``extra``.  Non-finite floats become ``null``.
     """
-    entries = [p.to_dict() for p in panels]
+    from checker_cad.fabrication.cutsheets import cut_flatness
+
+    flat, bevelled = cut_flatness(panels) if panels else ([], [])
+    entries = [p.to_dict(f, b) for p, f, b in zip(panels, flat, bevelled)]
     out: dict[str, Any] = {
         "schema": SCHEMA,
         "units": units,

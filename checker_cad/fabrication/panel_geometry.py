@@ -21,6 +21,42 @@ def _unit(x: NDArray[np.float64], axis: int = -1) -> NDArray[np.float64]:
     return x / np.maximum(n, 1e-300)
 
 
+def flat_rings(R: NDArray[np.float64], rel_tol: float = 1e-6
+               ) -> tuple[NDArray[np.bool_], NDArray[np.bool_]]:
+    """Which panels have a flat cut outline, and which of those have square walls.
+
+    Parameters
+    ----------
+    R : (g, 2k, 3) float64
+        Bottom rings ``R[:, :k]`` and top rings ``R[:, k:]`` of ``g`` panels with ``k`` corners.
+    rel_tol : float
+        Tolerance relative to each bottom ring's size.
+
+    Returns
+    -------
+    flat : (g,) bool
+        The bottom ring (the cut outline) lies in a plane within ``rel_tol`` x its size and
+        is not degenerate (every triangle qualifies): the panel is cut from flat sheet.
+    square : (g,) bool
+        ``flat`` and every wall stands square on that plane (a prism); otherwise the walls
+        are bevelled (fitted to the neighbours' walls).
+    """
+    k = R.shape[1] // 2
+    B, T = R[:, :k], R[:, k:]
+    c = B.mean(axis=1, keepdims=True)
+    n = np.cross(B - c, np.roll(B, -1, axis=1) - c).sum(axis=1)
+    norm = np.linalg.norm(n, axis=1)
+    n = n / np.maximum(norm, 1e-300)[:, None]
+    size = np.ptp(B, axis=1).max(axis=1)
+    rise = T - B
+    slant = rise - np.einsum("gki,gi->gk", rise, n)[..., None] * n[:, None]
+    finite = np.isfinite(R).all(axis=(1, 2))
+    flat = (finite & (norm > 1e-12 * np.maximum(size, 1e-300) ** 2) & (size > 0)
+            & (np.abs(np.einsum("gki,gi->gk", B - c, n)).max(axis=1) <= rel_tol * size))
+    square = flat & (np.abs(slant).max(axis=(1, 2)) <= rel_tol * size)
+    return flat, square
+
+
 def _group_build(
     Q: NDArray[np.float64],
     N: NDArray[np.float64],

@@ -107,16 +107,23 @@ class Panel:
     pattern_face: NDArray[np.int64]
     gap: float = 0.0
 
-    def to_dict(self) -> dict[str, Any]:
+    def to_dict(self, flat_cut: bool | None = None, bevelled: bool = False) -> dict[str, Any]:
         """Manifest entry of this panel (``corners``: its pattern vertex ids; ``centroid``: the
-        mean of its bottom and top corners)."""
+        mean of its bottom and top corners).
+
+        ``planar`` is ``flat_cut``: the cut outline (the bottom face) is flat, so the panel is
+        cut from flat sheet (every prism, every triangle; default: ``self.planar``);
+        ``prism`` is ``self.planar`` (square walls, planar B-rep); ``bevelled``: a flat cut
+        outline whose walls are fitted to the neighbours' walls."""
         return {
             "id": self.id,
             "kind": self.kind,
             "area": self.area,
             "thickness": self.thickness,
             "volume": self.volume,
-            "planar": self.planar,
+            "planar": bool(self.planar if flat_cut is None else flat_cut),
+            "prism": bool(self.planar),
+            "bevelled": bool(bevelled),
             "control_face": self.control_face,
             "control_vertex": self.control_vertex,
             "n_corners": int(len(self.pattern_face)),

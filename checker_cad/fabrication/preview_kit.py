@@ -123,7 +123,9 @@ def render_kit_preview(
     ax.set_title(title or f"{len(panels)} panels, {classes.n_classes} congruence classes")
     fig.tight_layout()
     with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=dpi, format="png", metadata={"Software": None})
+        # the legend sits right of the axes: "tight" widens the image to hold long labels
+        fig.savefig(tmp, dpi=dpi, format="png", metadata={"Software": None},
+                    bbox_inches="tight", pad_inches=0.1)
     plt.close(fig)
     return {"scale_bar": bar, "n_faces": int(len(keep))}
 

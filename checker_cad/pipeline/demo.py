@@ -379,12 +379,15 @@ def _kit_or_error(run: Any, *args: Any, **kwargs: Any) -> tuple[Any, str | None]
 
 def kit_figures(kit: Any) -> dict[str, Any]:
     """What a fabricator reads first in a kit's manifest: ``n_classes``, ``n_black_classes``,
-    ``n_sheets``, ``joint`` and (mitred kits) ``mitre_axes``; None where not written."""
+    ``n_sheets``, ``sheet_outlines`` / ``sheet_skipped`` (panels on the cut sheets / left
+    off), ``n_panels``, ``joint`` and (mitred kits) ``mitre_axes``; None where not written."""
     m = getattr(kit, "manifest", None) or {}
     classes, sheets = m.get("classes") or {}, m.get("cutsheets") or {}
     return {"n_classes": classes.get("n_classes"),
             "n_black_classes": classes.get("n_black_classes"),
-            "n_sheets": sheets.get("n_sheets"), "joint": m.get("joint"),
+            "n_sheets": sheets.get("n_sheets"), "sheet_outlines": sheets.get("n_outlines"),
+            "sheet_skipped": sheets.get("n_skipped"),
+            "n_panels": sheets.get("n_panels", m.get("n_panels")), "joint": m.get("joint"),
             "mitre_axes": m.get("mitre_axes")}
 
 

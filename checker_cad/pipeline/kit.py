@@ -294,6 +294,8 @@ class KitReport:
             "n_classes": (m.get("classes") or {}).get("n_classes"),
             "n_black_classes": (m.get("classes") or {}).get("n_black_classes"),
             "joint": m.get("joint"), "n_sheets": (m.get("cutsheets") or {}).get("n_sheets"),
+            "sheet_outlines": (m.get("cutsheets") or {}).get("n_outlines"),
+            "sheet_skipped": (m.get("cutsheets") or {}).get("n_skipped"),
             "timings": dict(self.timings), "time_limit": self.time_limit,
             "skipped": dict(self.skipped), **self.seal})
 
