@@ -28,7 +28,7 @@ def build_manifest(
 
     Keys: ``schema``, ``units``, ``n_panels``, ``n_black``, ``n_white``, ``thickness``,
     ``total_area``, ``total_volume``, ``panels`` (``id, kind, area, thickness, volume, planar,
-    prism, bevelled, control_face, control_vertex, n_corners, corners, centroid`` each; ``planar``:
+    prism, bevelled, cut_area, control_face, control_vertex, n_corners, corners, centroid`` each; ``planar``:
     the cut outline is flat, as every triangle's), ``metrics`` (``metrics.to_dict()`` or a
     mapping), ``files`` and everything in ``extra``.  Non-finite floats become ``null``.
     """

@@ -114,7 +114,8 @@ class Panel:
         ``planar`` is ``flat_cut``: the cut outline (the bottom face) is flat, so the panel is
         cut from flat sheet (every prism, every triangle; default: ``self.planar``);
         ``prism`` is ``self.planar`` (square walls, planar B-rep); ``bevelled``: a flat cut
-        outline whose walls are fitted to the neighbours' walls."""
+        outline whose walls are fitted to the neighbours' walls; ``cut_area``: the area of the
+        bottom face (the cut outline; ``area`` is the pattern face's, before the gap)."""
         return {
             "id": self.id,
             "kind": self.kind,
@@ -123,6 +124,7 @@ class Panel:
             "volume": self.volume,
             "planar": bool(self.planar if flat_cut is None else flat_cut),
             "prism": bool(self.planar),
+            "cut_area": _ring_area(self.V[: len(self.pattern_face)]),
             "bevelled": bool(bevelled),
             "control_face": self.control_face,
             "control_vertex": self.control_vertex,
@@ -130,6 +132,14 @@ class Panel:
             "corners": [int(v) for v in self.pattern_face],
             "centroid": [float(x) for x in self.V[: 2 * len(self.pattern_face)].mean(axis=0)],
         }
+
+
+def _ring_area(B: NDArray[np.float64]) -> float:
+    """Area of a (k, 3) ring (the bottom face: the cut outline of a flat panel, inset by the
+    joint gap from the pattern face whose area is ``area``)."""
+    B = np.asarray(B, dtype=np.float64)
+    c = B.mean(axis=0)
+    return float(0.5 * np.linalg.norm(np.cross(B - c, np.roll(B, -1, axis=0) - c).sum(axis=0)))
 
 
 def default_gap(pattern: Any) -> float:
