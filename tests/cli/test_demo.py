@@ -104,6 +104,42 @@ def test_the_default_kit_is_planar(demo_dir):
     assert _worst_distance(facade_surface(6000.0, 3000.0, 700.0), control.V) <= 1.5e-2 * diag
 
 
+def _shoelace(P: np.ndarray) -> float:
+    return 0.5 * float(P[:, 0] @ np.roll(P[:, 1], -1) - P[:, 1] @ np.roll(P[:, 0], -1))
+
+
+@pytest.mark.slow
+def test_every_flat_panel_is_on_the_cut_sheets(demo_dir):
+    """Every panel is on cutsheets.dxf or named in the manifest's ``cutsheets.skipped`` with a
+    reason; the folded boundary triangles (walls fitted to their neighbours) are flat: on the
+    sheets as 3-vertex outlines of their ``cut_area``, ``planar`` in the manifest; the summary
+    counts the panels on the sheets."""
+    ezdxf = pytest.importorskip("ezdxf")
+    out, proc = demo_dir
+    m = json.loads((out / "manifest.json").read_text())
+    cs = m["cutsheets"]
+    msp = ezdxf.readfile(out / "cutsheets.dxf").modelspace()
+    rings = [np.array([(x, y) for x, y, *_ in e.get_points()])
+             for e in msp.query("LWPOLYLINE") if e.dxf.layer not in ("SHEETS", "LABELS")]
+    centre = np.array([R.mean(axis=0) for R in rings])
+    labels = {int(t.dxf.text.split()[0]): np.array(t.dxf.align_point)[:2]
+              for t in msp.query("TEXT") if t.dxf.layer == "LABELS"}
+    skipped = set(cs["skipped"])
+    assert len(rings) == len(labels) == m["n_panels"] - len(skipped)
+    assert set(labels) | skipped == {p["id"] for p in m["panels"]}
+    assert all(cs["skip_reason"][str(i)] for i in skipped)
+    by_id = {p["id"]: p for p in m["panels"]}
+    tris = [p for p in m["panels"] if p["n_corners"] == 3]
+    assert tris and all(p["planar"] for p in tris) and not skipped & {p["id"] for p in tris}
+    for pid, xy in labels.items():
+        R = rings[int(np.argmin(np.linalg.norm(centre - xy, axis=1)))]
+        p = by_id[pid]
+        assert p["planar"] and len(R) == p["n_corners"]
+        assert abs(_shoelace(R) - p["cut_area"]) <= 1e-6 * p["cut_area"]
+        assert 0 < p["cut_area"] < p["area"]  # inset by the joint gap
+    assert f"cut sheets: {cs['n_sheets']} ({len(labels)} of {m['n_panels']} panels" in proc.stdout
+
+
 def test_without_folding_the_curved_boundary_fails_the_planar_demo(tmp_path):
     """--no-fold-boundary keeps the boundary white panels whole: they cannot be flat on the
     curved boundary, so the run exits 1 and names them (kind boundary) in report.json."""

@@ -183,7 +183,9 @@ def test_curved_panels_are_left_off_the_cut_sheets(tmp_path):
                            sheet=(2500.0, 1250.0))
     skipped = set(info["skipped"])
     assert skipped and info["n_outlines"] + len(skipped) == len(panels)
-    for p in panels:  # independent: skipped = not a prism, and a curved or bevelled bottom
+    bevelled = 0
+    for p in panels:  # independent: skipped = not a prism and a curved bottom (a flat bottom
+        # with bevelled walls is cut from sheet: on the sheets, counted in n_bevelled)
         k = len(p.pattern_face)
         B = p.V[:k] - p.V[:k].mean(axis=0)
         n = np.linalg.svd(B)[2][-1]
@@ -191,7 +193,10 @@ def test_curved_panels_are_left_off_the_cut_sheets(tmp_path):
         rise = p.V[k:2 * k] - p.V[:k]
         bevel = np.abs(rise - np.outer(rise @ n, n)).max()
         off = np.abs(B @ n).max()
-        assert (p.id in skipped) == (not p.planar and max(off, bevel) > 1e-6 * size)
+        assert (p.id in skipped) == (not p.planar and off > 1e-6 * size)
+        bevelled += (not p.planar and off <= 1e-6 * size and bevel > 1e-6 * size)
+    assert info["n_bevelled"] == bevelled and info["n_panels"] == len(panels)
+    assert set(info["skip_reason"]) == {str(i) for i in skipped}
     doc = ezdxf.readfile(tmp_path / "c.dxf")
     layers = {c.name for c in congruence_classes(panels).classes}
     assert len([e for e in doc.modelspace().query("LWPOLYLINE") if e.dxf.layer in layers]) == info["n_outlines"]
@@ -217,3 +222,21 @@ def test_kit_preview_colours_only_repeated_classes():
     many = NS(classes=[NS(name="B1", kind="black", count=2), NS(name="B2", kind="black", count=2)],
               n_classes=2)
     assert _legend(many, _class_colours(many))[-1].get_label() == "B2 x2"
+
+
+def test_a_bevelled_triangle_is_flat_and_a_warped_quad_is_not():
+    """flat_rings: every triangle's cut outline is flat (walls fitted to the neighbours' are
+    bevelled, not square); a quad warped by 1e-3 x its size is not flat; NaN is never flat."""
+    from checker_cad.fabrication.panel_geometry import flat_rings
+
+    rng = np.random.default_rng(3)
+    B = rng.normal(size=(5, 3, 3)) * 100.0
+    T = B + 8.0 * np.array([0.0, 0.0, 1.0]) + rng.normal(size=(5, 3, 3))  # slanted walls
+    flat, square = flat_rings(np.concatenate([B, T], axis=1))
+    n = np.cross(B[:, 1] - B[:, 0], B[:, 2] - B[:, 0])
+    n /= np.linalg.norm(n, axis=1, keepdims=True)
+    prism = np.concatenate([B, B + 8.0 * n[:, None]], axis=1)
+    assert flat.all() and not square.any() and flat_rings(prism)[1].all()
+    Q = np.array([[0, 0, 0], [100, 0, 0], [100, 100, 0.1], [0, 100, 0]], dtype=float)
+    quads = np.stack([np.concatenate([Q, Q + [0, 0, 8]]), np.full((8, 3), np.nan)])
+    assert not flat_rings(quads)[0].any()
