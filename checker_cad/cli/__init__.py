@@ -20,7 +20,7 @@ import importlib
 import logging
 import sys
 import time
-from typing import Sequence
+from typing import NoReturn, Sequence
 
 __all__ = ["main", "build_parser"]
 
@@ -36,11 +36,18 @@ COMMANDS: dict[str, str] = {
 }
 
 
+class _OneLineParser(argparse.ArgumentParser):
+    """A parser whose usage errors are one line (the full usage is in ``--help``)."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
     """Build the top-level parser with every available sub-command."""
     from checker_cad import __version__
 
-    parser = argparse.ArgumentParser(
+    parser = _OneLineParser(
         prog="checker-cad",
         description="Checkerboard patterns with black rectangles: 2D tilings, freeform "
         "surfaces and fabrication panel kits.",

@@ -20,13 +20,14 @@ def summary_lines(report: Any, out: Path) -> list[str]:
     warnings_, notes = report.warnings, report.notes
     planar = bool(r["planar"])
     return [
-        f"checker-cad panelize: {r['message']}" + ("" if not warnings_ else " -- but see the warnings"),
+        _head_line(report, r, warnings_),
         *[f"  WARNING        {w}" for w in warnings_ + notes],
         f"  control mesh   {report.result.control_summary()}",
         f"  optimizer      {r['iterations']} iterations, max |cos| {r['max_abs_cos_initial']:.3g} -> "
         f"{r['max_abs_cos']:.3g}" + (f", max planarity {r['max_planarity']:.3g} (the white "
                                      f"faces E_plan held)" if planar else ""),
-        f"  surface        max distance {r['max_distance']:.4g} ({r['max_distance_rel']:.2e} x bbox diagonal)",
+        f"  surface        max distance {r['max_distance']:.4g} {_unit(r)} "
+        f"({r['max_distance_rel']:.2e} x bbox diagonal)",
         *_closeness_lines(r),
         f"  pattern        {m.n_black} black "
         f"{'rectangles' if m.max_angle_dev_deg <= RECTANGLE_DEG else 'quads, NOT rectangles'} "
@@ -42,12 +43,30 @@ def summary_lines(report: Any, out: Path) -> list[str]:
     ]
 
 
+def _head_line(report: Any, r: dict[str, Any], warnings_: list[str]) -> str:
+    """The verdict first: a run that exits 1 never opens with "every hard target was met"."""
+    if report.success:
+        return f"checker-cad panelize: {r['message']}"
+    if report.result.success:  # the optimizer met its targets, the run did not
+        n = len(warnings_)
+        return (f"checker-cad panelize: TARGETS MISSED ({n} warning{'s' if n != 1 else ''} "
+                f"below); the optimizer: {r['message']}")
+    return f"checker-cad panelize: {r['message']}" + (" -- see the warnings" if warnings_ else "")
+
+
+def _unit(report: dict[str, Any]) -> str:
+    """The length unit of the numbers ("model" for unitless mesh files: printed as "units")."""
+    u = str(report.get("units") or "mm")
+    return "units" if u == "model" else u
+
+
 def _panel_lines(report: dict[str, Any]) -> list[str]:
     """The kit's panels and the degenerate faces left out of it, or that no kit was made."""
     if report.get("n_panels") is None:
         return ["  panels         NO KIT (see the warning; report.json: kit_error)"]
     out = [f"  panels         {report['n_panels']} solids in {report.get('n_classes')} congruence "
-           f"classes, thickness {report['thickness']:.4g}, gap {report['gap']:.3g}"]
+           f"classes, thickness {report['thickness']:.4g} {_unit(report)}, gap "
+           f"{report['gap']:.3g} {_unit(report)}"]
     deg = report.get("degenerate_panels") or {}
     if deg.get("n_dropped") or deg.get("n_simplified"):
         ids = ", ".join(f"{d['id']} ({d['reason']})" for d in deg["dropped"][:12])
@@ -93,7 +112,7 @@ def _aspect_line(aspect: dict[str, Any], planar: bool) -> str:
     if aspect.get("min") is None:
         return "  black aspect   no black rectangles"
     return (f"  black aspect   {aspect['min']:.3g} to {aspect['max']:.3g} (limit "
-            f"{aspect['max_allowed']:g}{'' if planar else ' with --planar'})")
+            f"{aspect['max_allowed']:g}" + ("" if planar else ", for --planar runs") + ")")
 
 
 def _remesh_lines(report: dict[str, Any]) -> list[str]:

@@ -320,6 +320,13 @@ def _new_model(pl: Placements) -> TilingModel:
     return tm
 
 
+def _has_triangles(pl: Placements) -> bool:
+    """Whether the placements include triangles (``--triangles`` was given: no hint for it)."""
+    from checker_cad.tiling._placements_shapes import N_RHOMBUS_SHAPES
+
+    return bool(np.any(np.asarray(pl.shape) >= N_RHOMBUS_SHAPES))
+
+
 def _add_cover(tm: TilingModel) -> None:
     """The slice exact cover (Eq. 7): every slice inside the domain is covered exactly once
     (in 4D: once by a tile at the point, or its point is a corner, ``not X_p``)."""
@@ -343,7 +350,8 @@ def _add_cover(tm: TilingModel) -> None:
         raise TilingInfeasibleError(
             f"slice {r % 12} at the {'loop vertex' if pl.loop_vertex[r // 12] else 'point'} "
             f"{p.tolist()} ({pl.space}) cannot be covered by any tile of the set: the domain "
-            "cannot be tiled; try --triangles, or change the boundary"
+            "cannot be tiled; " + ("change the boundary" if _has_triangles(pl)
+                                   else "try --triangles, or change the boundary")
         )
     # the hot loop of the model (10^5 - 10^6 rows): literal lists straight into the proto,
     # 2x quicker than add_exactly_one on BoolVar lists; "not X_p" is the literal index of

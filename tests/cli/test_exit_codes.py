@@ -40,3 +40,29 @@ def test_an_internal_error_names_where_it_happened(tmp_path, monkeypatch, capsys
     assert "unexpected AttributeError" in err and "Traceback" not in err
     assert "at checker_cad/fabrication/preview_kit.py:" in err and "in _scale_bar" in err
     assert len(err.strip().splitlines()) == 1
+
+
+@pytest.mark.parametrize("argv", [["panelize", "x.step", "--out", "o", "--thickness", "-5"],
+                                  ["demo", "--out", "o", "--edge-length", "0"],
+                                  ["panelize"], ["no-such-command"]])
+def test_a_usage_error_is_one_line_and_exit_2(tmp_path, monkeypatch, capsys, argv):
+    monkeypatch.chdir(tmp_path)
+    with pytest.raises(SystemExit) as exc:
+        main(argv)
+    assert exc.value.code == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and ": error: " in err[0] and "--help" in err[0]
+    assert not any(tmp_path.iterdir())
+
+
+def test_a_panelize_run_that_exits_1_says_so_first():
+    from types import SimpleNamespace
+
+    from checker_cad.pipeline.panelize_summary import _head_line
+
+    ok = SimpleNamespace(success=True)
+    missed = SimpleNamespace(success=False, result=SimpleNamespace(success=True))
+    r = {"message": "converged: every hard target was met"}
+    assert _head_line(ok, r, []) == "checker-cad panelize: converged: every hard target was met"
+    line = _head_line(missed, r, ["48 white panels are not flat"])
+    assert line.startswith("checker-cad panelize: TARGETS MISSED (1 warning below)")

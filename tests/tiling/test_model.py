@@ -74,3 +74,11 @@ def test_zone_arguments_refuse_impossible_domains_at_once():
         tile(shape_boundary("12gon:3"), symmetry="rot2")
     # even sides are fine, and so is the same odd domain with triangles allowed
     assert tile(shape_boundary("12gon:2"), symmetry="rot2").check().ok
+
+
+def test_the_uncoverable_slice_hint_names_triangles_only_when_they_are_not_in_use():
+    from checker_cad.tiling.model import _has_triangles
+
+    b = shape_boundary("hexagon:2")
+    assert not _has_triangles(enumerate_placements(b))
+    assert _has_triangles(enumerate_placements(b, triangles=True))
