@@ -75,10 +75,10 @@ def monkey_saddle(c: float = 2e7):
 
 
 def test_monkey_saddle_keeps_no_broken_control_mesh(tmp_path, caplog):
-    """Measured (edge 350, 5 LM steps): the cone route's mesh is not a manifold there, the split
-    route's folds two quads; both are rejected and named, the UV grid is taken (coverage 1.00,
-    control mesh 3e-3 x bbox off the face) with a warning that its diagonals do not follow the
-    principal directions. Before the check the run ended with a broken or refused mesh."""
+    """Measured (edge 350, 5 LM steps): the cone route's mesh covers 23 % of the face with
+    flipped quads; it is rejected and named, the split route is taken (112 quads, coverage
+    0.999, 1.3e-3 x bbox off the face). Before the check the cone mesh was optimised as it was
+    (at edge 250: a non-manifold refusal, exit 2; with c = 1e7 a coverage of 85 %, no kit)."""
     bd = pytest.importorskip("build123d")
     from checker_cad.cli import main
 
@@ -102,6 +102,9 @@ def test_monkey_saddle_keeps_no_broken_control_mesh(tmp_path, caplog):
     assert np.isfinite(V).all() and 100 <= len(F) <= 200
     assert occ_distance(face.wrapped, V).max() <= 0.02 * diag
     # every rejected route is named with its reason, and the fallback says why
+    assert rem["rejected_routes"] and rem["rejected_routes"][0]["route"] == "cones"
+    warned = " ".join(m.getMessage() for m in caplog.records)
+    assert "route's control mesh is rejected" in warned or "cone route not possible" in warned
     for r in rem["rejected_routes"]:
         assert r["route"] in ("lattice", "cones", "split") and r["reason"]
         if "ok" in r:  # measured and failed: its figures are out of the band
@@ -112,3 +115,24 @@ def test_monkey_saddle_keeps_no_broken_control_mesh(tmp_path, caplog):
         warned = " ".join(m.getMessage() for m in caplog.records)
         assert "will NOT follow the principal curvature directions" in warned
         assert "planar white panels are unlikely" in warned
+
+
+def test_uv_grid_fallback_of_principal_says_the_diagonals_are_not_principal(monkeypatch, caplog):
+    """With the cone and split routes refused, the saddle falls back to the UV grid: the report's
+    info names both, the guard's figures are in the band, the warning says planar panels are
+    unlikely."""
+    pytest.importorskip("build123d")
+    from checker_cad.pipeline import remesh, remeshing
+
+    monkeypatch.setattr(remeshing, "_cones_or_reason", lambda *a: "the cone route is off in this test")
+    monkeypatch.setattr(remeshing, "_split_or_reason", lambda *a: "the split route is off in this test")
+    face = monkey_saddle()
+    with caplog.at_level(logging.WARNING, logger="checker_cad"):
+        c = remesh(face, edge_length=350.0, method="principal")
+    assert c.method == "uv-grid" and c.info["requested"] == "principal"
+    assert "the split route is off" in c.info["fallback_reason"]
+    g = c.info["guard"]
+    assert g["ok"] and 0.9 <= g["coverage"] <= 1.1 and g["max_distance_rel"] <= 0.02
+    warned = " ".join(m.getMessage() for m in caplog.records)
+    assert "will NOT follow the principal curvature directions" in warned
+    assert "planar white panels are unlikely" in warned
