@@ -413,13 +413,18 @@ def _principal_or_fallback(face: Any, h: float, *, explicit: bool) -> tuple[Any,
         reason = str(err)
         info = {"requested": "principal", "fallback_reason": reason, "umbilics": []}
         level = logging.WARNING
+    _warn_uv_fallback(level, reason)
+    return None, info
+
+
+def _warn_uv_fallback(level: int, reason: str) -> None:
+    """Say that principal falls back to the UV grid (a warning: its diagonals are not principal)."""
     if level == logging.WARNING:
         log.warning("principal remesher not possible (%s): using the UV grid. Its quads' diagonals "
                     "will NOT follow the principal curvature directions, so planar white panels "
                     "are unlikely (expect a drift or a blocked planarity)", reason)
     else:
         log.info("principal remesher not possible (%s): using the UV grid", reason)
-    return None, info
 
 
 def _accept(route: str, face: Any, mesh: Any, rejected: list[dict[str, Any]], *,
