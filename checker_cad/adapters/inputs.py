@@ -14,11 +14,13 @@ CAD libraries are imported lazily inside the functions.
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import os
+import sys
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Literal, Sequence
+from typing import Any, Iterator, Literal, Sequence
 
 import numpy as np
 
@@ -166,32 +168,78 @@ def read_cad_file(path: str | os.PathLike[str]) -> Any:
         if not ok or shape.IsNull():
             raise CadInputError(f"could not read BREP file {p}: is it an OpenCASCADE .brep?")
     elif suffix in (".step", ".stp", ".iges", ".igs"):
-        from OCP.IFSelect import IFSelect_RetDone
-
-        if suffix in (".step", ".stp"):
-            from OCP.STEPControl import STEPControl_Reader
-
-            reader = STEPControl_Reader()
-        else:
-            from OCP.IGESControl import IGESControl_Reader
-
-            reader = IGESControl_Reader()
-        status = reader.ReadFile(str(p))
-        if status != IFSelect_RetDone:
-            raise CadInputError(f"could not read {suffix[1:].upper()} file {p} (status {status})")
-        if suffix in (".step", ".stp"):
-            # keep the file's own length unit (OCP would convert everything to mm)
-            reader.SetSystemLengthUnit(step_length_unit(p)[1])
-        reader.TransferRoots()
-        shape = reader.OneShape()
-        if shape is None or shape.IsNull():
-            raise NoFacesError(f"{p} holds no transferable shape: export surfaces or solids")
+        shape = _read_exchange_file(p, suffix)
     else:
         raise CadInputError(
             f"unknown CAD file suffix {suffix!r} of {p}: use one of {', '.join(CAD_SUFFIXES)}"
         )
     require_faces(shape, what=str(p))
     return shape
+
+
+@contextlib.contextmanager
+def _stdout_silenced() -> Iterator[None]:
+    """Send file descriptor 1 to the null device (OCCT's reader prints its errors there)."""
+    sys.stdout.flush()
+    saved = os.dup(1)
+    null = os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(null, 1)
+        yield
+    finally:
+        os.dup2(saved, 1)
+        os.close(saved)
+        os.close(null)
+
+
+def _read_exchange_file(p: Path, suffix: str) -> Any:
+    """Read a STEP or IGES file in its own length unit (see :func:`step_length_unit`).
+
+    Raises
+    ------
+    CadInputError
+        An empty file, or one the reader refuses (not STEP / IGES).
+    NoFacesError
+        Nothing transferable in it.
+    """
+    from OCP.IFSelect import IFSelect_RetDone
+    from OCP.Interface import Interface_Static
+
+    kind = "STEP" if suffix in (".step", ".stp") else "IGES"
+    with open(p, "rb") as fh:
+        head = fh.read(4096)
+    if not head.strip() and p.stat().st_size <= 4096:
+        raise CadInputError(f"input file is empty: {p}")
+    if kind == "STEP":
+        from OCP.STEPControl import STEPControl_Reader
+
+        reader = STEPControl_Reader()
+        unit = step_length_unit(p)
+    else:
+        from OCP.IGESControl import IGESControl_Reader
+
+        reader = IGESControl_Reader()
+        unit = ("mm", 1.0)
+    saved = Interface_Static.CVal_s("xstep.cascade.unit") or "MM"
+    try:
+        with _stdout_silenced():
+            Interface_Static.SetCVal_s("xstep.cascade.unit", _OCCT_UNIT.get(unit[0], "MM"))
+            status = reader.ReadFile(str(p))
+            if status != IFSelect_RetDone:
+                raise CadInputError(f"not a {kind} file ({p}: the {kind} reader cannot parse it)")
+            if kind == "STEP":  # the file's own unit, not OCCT's mm (IGES stays in mm)
+                reader.SetSystemLengthUnit(unit[1])
+            reader.TransferRoots()
+            shape = reader.OneShape()
+    finally:
+        Interface_Static.SetCVal_s("xstep.cascade.unit", saved)
+    if shape is None or shape.IsNull():
+        raise NoFacesError(f"{p} holds no transferable shape: export surfaces or solids")
+    return shape
+
+
+_OCCT_UNIT = {"mm": "MM", "cm": "CM", "m": "M", "km": "KM", "um": "UM",
+              "inch": "INCH", "ft": "FT", "mil": "MIL"}
 
 
 _SI_PREFIX = {"": 1e3, "$": 1e3, ".MILLI.": 1.0, ".CENTI.": 10.0, ".DECI.": 100.0, ".KILO.": 1e6,

@@ -36,10 +36,10 @@ class StepExporter(KitExporter):
             from checker_cad.fabrication.step_writer import write_step_direct
 
             info = write_step_direct(path, ctx.panels, classes=kit_classes(ctx),
-                                     progress=ctx.stage("step"))
+                                     progress=ctx.stage("step"), units=ctx.units)
             return {**info, "reread": check_step_solids(path, ctx.panels)}
         return write_step(path, ctx.panels, names=bool(ctx.option("step_names", True)),
-                          progress=ctx.stage("step"))
+                          progress=ctx.stage("step"), units=ctx.units)
 
 
 def check_step_solids(path: Path, panels: Any) -> dict[str, Any]:

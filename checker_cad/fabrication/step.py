@@ -173,13 +173,14 @@ def write_step(
     *,
     names: bool = True,
     progress: Callable[[int, int], None] | None = None,
+    units: str = "mm",
 ) -> dict[str, Any]:
     """Write all panels as one STEP file (one solid per panel), atomically.
 
     Parameters
     ----------
     path : path-like
-        Target ``.step`` file (AP214, millimetres).
+        Target ``.step`` file (AP214, in ``units``).
     panels : sequence of Panel
     names : bool
         Write an assembly through OCP's XCAF document (``STEPCAFControl_Writer``) in which
@@ -188,6 +189,9 @@ def write_step(
         is written (``STEPControl_Writer``).  Both re-read as exactly one solid per panel.
     progress : callable, optional
         ``progress(n_done, n_total)`` while the solids are built.
+    units : str
+        Length unit of the panels' coordinates (``mm``, ``cm``, ``m``, ``in``, ...): the file
+        is written in it (OCCT's ``write.step.unit``), unknown units as millimetres.
 
     Returns
     -------
@@ -216,7 +220,8 @@ def write_step(
         if progress is not None and (k % 32 == 0 or k == n - 1):
             progress(k + 1, n)
     with quiet_occt():
-        writer = _named_writer(compound, panels) if names else _plain_writer(compound)
+        with _cascade_unit(units):
+            writer = _named_writer(compound, panels) if names else _plain_writer(compound)
         with atomic_path(path) as tmp:
             if not _write_ok(writer.Write(str(tmp))):
                 raise ExportError(f"OCP's STEP writer failed for {path}")
@@ -242,10 +247,32 @@ def _write_ok(status: Any) -> bool:
     return status == IFSelect_RetDone
 
 
+#: OCCT's names of the length units (``xstep.cascade.unit``, ``write.step.unit``)
+OCCT_UNITS = {"mm": "MM", "cm": "CM", "m": "M", "km": "KM", "um": "UM", "in": "INCH",
+              "inch": "INCH", "ft": "FT", "mil": "MIL"}
+
+
+@contextlib.contextmanager
+def _cascade_unit(units: str) -> Iterator[None]:
+    """Let OCCT take shapes as in ``units`` and write the file in them; restored after."""
+    from OCP.Interface import Interface_Static
+    from OCP.STEPControl import STEPControl_Controller
+
+    STEPControl_Controller.Init_s()
+    name = OCCT_UNITS.get(str(units).lower(), "MM")
+    saved = Interface_Static.CVal_s("xstep.cascade.unit") or "MM"
+    Interface_Static.SetCVal_s("xstep.cascade.unit", name)
+    try:
+        yield
+    finally:
+        Interface_Static.SetCVal_s("xstep.cascade.unit", saved)
+
+
 def _set_units() -> None:
     from OCP.Interface import Interface_Static
 
-    Interface_Static.SetCVal_s("write.step.unit", "MM")
+    unit = Interface_Static.CVal_s("xstep.cascade.unit") or "MM"
+    Interface_Static.SetCVal_s("write.step.unit", unit)
     Interface_Static.SetCVal_s("write.step.schema", "AP214")
 
 

@@ -44,7 +44,19 @@ _ORIGIN, _ROOT_PD, _ROOT_REP = 13, 16, 18
 _FIRST = 20
 
 
-def _header(name: str, timestamp: str) -> str:
+#: STEP ``LENGTH_UNIT`` entities of the kit's units (the input's own unit; mm otherwise)
+STEP_LENGTH_UNITS = {
+    "mm": "(LENGTH_UNIT()NAMED_UNIT(*)SI_UNIT(.MILLI.,.METRE.))",
+    "cm": "(LENGTH_UNIT()NAMED_UNIT(*)SI_UNIT(.CENTI.,.METRE.))",
+    "dm": "(LENGTH_UNIT()NAMED_UNIT(*)SI_UNIT(.DECI.,.METRE.))",
+    "m": "(LENGTH_UNIT()NAMED_UNIT(*)SI_UNIT($,.METRE.))",
+    "km": "(LENGTH_UNIT()NAMED_UNIT(*)SI_UNIT(.KILO.,.METRE.))",
+    "um": "(LENGTH_UNIT()NAMED_UNIT(*)SI_UNIT(.MICRO.,.METRE.))",
+}
+
+
+def _header(name: str, timestamp: str, units: str = "mm") -> str:
+    unit = STEP_LENGTH_UNITS.get(str(units).lower(), STEP_LENGTH_UNITS["mm"])
     return (
         "ISO-10303-21;\nHEADER;\n"
         "FILE_DESCRIPTION(('checker_cad panel kit'),'2;1');\n"
@@ -54,7 +66,7 @@ def _header(name: str, timestamp: str) -> str:
         "#2=APPLICATION_PROTOCOL_DEFINITION('international standard','automotive_design',2000,#1);\n"
         "#3=PRODUCT_CONTEXT('',#1,'mechanical');\n"
         "#4=PRODUCT_DEFINITION_CONTEXT('part definition',#1,'design');\n"
-        "#5=(LENGTH_UNIT()NAMED_UNIT(*)SI_UNIT(.MILLI.,.METRE.));\n"
+        f"#5={unit};\n"
         "#6=(NAMED_UNIT(*)PLANE_ANGLE_UNIT()SI_UNIT($,.RADIAN.));\n"
         "#7=(NAMED_UNIT(*)SI_UNIT($,.STERADIAN.)SOLID_ANGLE_UNIT());\n"
         "#8=UNCERTAINTY_MEASURE_WITH_UNIT(LENGTH_MEASURE(1.E-07),#5,'distance_accuracy_value',"
@@ -225,6 +237,7 @@ def write_step_direct(
     classes: Any = None,
     chunk: int = 2000,
     progress: Any = None,
+    units: str = "mm",
 ) -> dict[str, Any]:
     """Write every panel as a named, coloured solid of one STEP AP214 file, atomically.
 
@@ -239,6 +252,9 @@ def write_step_direct(
         Panels formatted per block (bounds memory).
     progress : callable, optional
         ``progress(n_done, n_total)``.
+    units : str
+        The length unit of the panels' coordinates (a key of :data:`STEP_LENGTH_UNITS`; any
+        other unit is labelled millimetres).
 
     Returns
     -------
@@ -252,7 +268,7 @@ def write_step_direct(
     descr = classes.names() if classes is not None else [""] * len(panels)
     try:
         with atomic_path(path) as tmp, open(tmp, "w", encoding="ascii", newline="\n") as out:
-            out.write(_header(os.path.basename(os.fspath(path)), iso_timestamp()))
+            out.write(_header(os.path.basename(os.fspath(path)), iso_timestamp(), units))
             style = _styles(out, [DARK, LIGHT], _FIRST)
             style_of = [style[0] if p.kind == "black" else style[1] for p in panels]
             nid, styled = _FIRST + 7 * 2, []
