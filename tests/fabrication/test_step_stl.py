@@ -124,3 +124,23 @@ def test_stl_is_watertight_with_one_body_per_panel(tmp_path, panels):
     bodies = loaded.split(only_watertight=True)
     assert len(bodies) == len(panels)
     assert not [f for f in tmp_path.iterdir() if f.name != "kit.stl"]
+
+
+@pytest.mark.parametrize("names", [True, False])
+def test_step_is_written_in_the_given_unit(tmp_path, panels, names):
+    """``units="m"``: the file says metres, and OCP (reading in mm) scales it by 1000."""
+    from checker_cad.fabrication.step_writer import write_step_direct
+
+    mm, m = tmp_path / "mm.step", tmp_path / "m.step"
+    write_step(mm, panels, names=names)
+    write_step(m, panels, names=names, units="m")
+    assert "SI_UNIT(.MILLI.,.METRE.)" in mm.read_text()
+    assert "SI_UNIT($,.METRE.)" in m.read_text()
+    vol_mm = sum(_volume(s) for s in read_step_solids(mm))
+    vol_m = sum(_volume(s) for s in read_step_solids(m))
+    assert vol_m == pytest.approx(1e9 * vol_mm, rel=1e-6)
+    direct = tmp_path / "direct_m.step"
+    write_step_direct(direct, panels, units="m")
+    assert "SI_UNIT($,.METRE.)" in direct.read_text()
+    vol_direct = sum(_volume(s) for s in read_step_solids(direct))
+    assert vol_direct == pytest.approx(vol_m, rel=1e-6)
