@@ -21,16 +21,21 @@ __all__ = ["StepExporter", "StlExporter", "ThreeMfExporter", "BomExporter", "Pre
 class StepExporter(KitExporter):
     """``kit.step``: one named solid per panel, by the direct text writer
     (:func:`~checker_cad.fabrication.step_writer.write_step_direct`) or, with option
-    ``step_writer="ocp"`` or ``step_names=False``, OCP's translator
+    ``step_writer="ocp"``, ``step_names=False`` or inch/foot units, OCP's translator
     (:func:`~checker_cad.fabrication.step.write_step`)."""
 
     def enabled(self, ctx: KitContext) -> bool:
         return bool(ctx.option("step", True))
 
     def write(self, path: Path, ctx: KitContext) -> Mapping[str, Any] | None:
-        from checker_cad.fabrication.step import write_step
+        from checker_cad.fabrication.step import OCCT_UNITS, write_step
+        from checker_cad.fabrication.step_writer import STEP_LENGTH_UNITS
 
-        if ctx.option("step_writer", "direct") == "direct" and ctx.option("step_names", True):
+        unit = str(ctx.units).lower()
+        # inch/foot kits need a conversion-based unit: OCP's translator writes it
+        direct_unit = unit in STEP_LENGTH_UNITS or unit not in OCCT_UNITS
+        if (ctx.option("step_writer", "direct") == "direct" and ctx.option("step_names", True)
+                and direct_unit):
             # faceted planar B-rep as text, ~30x OCP's translator (fabrication.step_writer)
             from checker_cad.fabrication.congruence import kit_classes
             from checker_cad.fabrication.step_writer import write_step_direct

@@ -220,9 +220,8 @@ def write_step(
         if progress is not None and (k % 32 == 0 or k == n - 1):
             progress(k + 1, n)
     with quiet_occt():
-        with _cascade_unit(units):
+        with _cascade_unit(units), atomic_path(path) as tmp:
             writer = _named_writer(compound, panels) if names else _plain_writer(compound)
-        with atomic_path(path) as tmp:
             if not _write_ok(writer.Write(str(tmp))):
                 raise ExportError(f"OCP's STEP writer failed for {path}")
             _make_reproducible(tmp)
@@ -254,26 +253,23 @@ OCCT_UNITS = {"mm": "MM", "cm": "CM", "m": "M", "km": "KM", "um": "UM", "in": "I
 
 @contextlib.contextmanager
 def _cascade_unit(units: str) -> Iterator[None]:
-    """Let OCCT take shapes as in ``units`` and write the file in them; restored after."""
+    """Let OCCT take shapes as in ``units`` and write the file in them (``xstep.cascade.unit``,
+    ``write.step.unit``, AP214); the previous settings are restored after."""
     from OCP.Interface import Interface_Static
     from OCP.STEPControl import STEPControl_Controller
 
     STEPControl_Controller.Init_s()
     name = OCCT_UNITS.get(str(units).lower(), "MM")
-    saved = Interface_Static.CVal_s("xstep.cascade.unit") or "MM"
-    Interface_Static.SetCVal_s("xstep.cascade.unit", name)
+    keys = ("xstep.cascade.unit", "write.step.unit", "write.step.schema")
+    saved = [Interface_Static.CVal_s(k) for k in keys]
+    for key, value in zip(keys, (name, name, "AP214")):
+        Interface_Static.SetCVal_s(key, value)
     try:
         yield
     finally:
-        Interface_Static.SetCVal_s("xstep.cascade.unit", saved)
-
-
-def _set_units() -> None:
-    from OCP.Interface import Interface_Static
-
-    unit = Interface_Static.CVal_s("xstep.cascade.unit") or "MM"
-    Interface_Static.SetCVal_s("write.step.unit", unit)
-    Interface_Static.SetCVal_s("write.step.schema", "AP214")
+        for key, value in zip(keys, saved):
+            if value:
+                Interface_Static.SetCVal_s(key, value)
 
 
 def _plain_writer(compound: Any) -> Any:
@@ -281,7 +277,6 @@ def _plain_writer(compound: Any) -> Any:
     from OCP.STEPControl import STEPControl_AsIs, STEPControl_Writer
 
     writer = STEPControl_Writer()
-    _set_units()
     if writer.Transfer(compound, STEPControl_AsIs) != IFSelect_RetDone:
         raise ExportError("OCP could not transfer the panel compound to STEP")
     return writer
@@ -324,7 +319,6 @@ def _named_writer(compound: Any, panels: Sequence[Any]) -> Any:
     writer = STEPCAFControl_Writer()
     writer.SetNameMode(True)
     writer.SetColorMode(True)
-    _set_units()
     if not writer.Transfer(doc, STEPControl_AsIs):
         raise ExportError("OCP could not transfer the named panel assembly to STEP")
     return writer

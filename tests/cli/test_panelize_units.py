@@ -66,7 +66,8 @@ def _3mf_extent(path) -> tuple[str, np.ndarray]:
 
 
 @pytest.mark.parametrize("unit, side, edge, unit_3mf, mm_per_unit",
-                         [("M", 4.0, 0.5, "meter", 1000.0), ("MM", 4000.0, 500.0, "millimeter", 1.0)])
+                         [("M", 4.0, 0.5, "meter", 1000.0), ("MM", 4000.0, 500.0, "millimeter", 1.0),
+                          ("INCH", 40.0, 5.0, "inch", 25.4)])
 def test_panelize_keeps_the_step_unit(tmp_path, unit, side, edge, unit_3mf, mm_per_unit):
     from checker_cad.cli import main
 
