@@ -107,22 +107,39 @@ class Panel:
     pattern_face: NDArray[np.int64]
     gap: float = 0.0
 
-    def to_dict(self) -> dict[str, Any]:
+    def to_dict(self, flat_cut: bool | None = None, bevelled: bool = False) -> dict[str, Any]:
         """Manifest entry of this panel (``corners``: its pattern vertex ids; ``centroid``: the
-        mean of its bottom and top corners)."""
+        mean of its bottom and top corners).
+
+        ``planar`` is ``flat_cut``: the cut outline (the bottom face) is flat, so the panel is
+        cut from flat sheet (every prism, every triangle; default: ``self.planar``);
+        ``prism`` is ``self.planar`` (square walls, planar B-rep); ``bevelled``: a flat cut
+        outline whose walls are fitted to the neighbours' walls; ``cut_area``: the area of the
+        bottom face (the cut outline; ``area`` is the pattern face's, before the gap)."""
         return {
             "id": self.id,
             "kind": self.kind,
             "area": self.area,
             "thickness": self.thickness,
             "volume": self.volume,
-            "planar": self.planar,
+            "planar": bool(self.planar if flat_cut is None else flat_cut),
+            "prism": bool(self.planar),
+            "cut_area": _ring_area(self.V[: len(self.pattern_face)]),
+            "bevelled": bool(bevelled),
             "control_face": self.control_face,
             "control_vertex": self.control_vertex,
             "n_corners": int(len(self.pattern_face)),
             "corners": [int(v) for v in self.pattern_face],
             "centroid": [float(x) for x in self.V[: 2 * len(self.pattern_face)].mean(axis=0)],
         }
+
+
+def _ring_area(B: NDArray[np.float64]) -> float:
+    """Area of a (k, 3) ring (the bottom face: the cut outline of a flat panel, inset by the
+    joint gap from the pattern face whose area is ``area``)."""
+    B = np.asarray(B, dtype=np.float64)
+    c = B.mean(axis=0)
+    return float(0.5 * np.linalg.norm(np.cross(B - c, np.roll(B, -1, axis=0) - c).sum(axis=0)))
 
 
 def default_gap(pattern: Any) -> float:
