@@ -16,7 +16,7 @@ block at once:
 The parts are the components of one root assembly ``checker_cad_kit`` (each placed once,
 in place: ``NEXT_ASSEMBLY_USAGE_OCCURRENCE`` + ``CONTEXT_DEPENDENT_SHAPE_REPRESENTATION``
 with an identity ``ITEM_DEFINED_TRANSFORMATION``), as OCP's XCAF writer lays them out; in
-millimetres, with the header time from
+the panels' length unit (an SI unit; millimetres otherwise), with the header time from
 :func:`~checker_cad.io.reproducible.iso_timestamp`: the same panels give the same bytes.
 """
 
