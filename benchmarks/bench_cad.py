@@ -171,7 +171,6 @@ def compare_faces() -> list[tuple[str, object, float]]:
 
 def _one_run(face, method: str, h: float) -> dict:
     """Remesh with ``method``, optimise with planar white faces, make the pattern; the figures."""
-    import numpy as np
 
     from checker_cad.adapters.inputs import shape_area
     from checker_cad.mesh.metrics import white_planarity

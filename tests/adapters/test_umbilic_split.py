@@ -3,12 +3,10 @@ the umbilics located exactly, the cuts, and a ``panelize --planar`` run checked 
 
 from __future__ import annotations
 
-import json
 
 import numpy as np
 import pytest
 
-from checker_cad.cli import main
 from tests.cli._checks import corner_angles_deg, occ_distance
 from tests.cli.test_panelize_principal import boundary_edge_distance, face_area, planar_figures, polygon_area
 
