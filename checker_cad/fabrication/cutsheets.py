@@ -328,14 +328,17 @@ def _placed_outlines(flat: FlatOutlines, nest: Any, step: float
     return out
 
 
-def default_sheet(sizes: NDArray[np.float64], units: str) -> tuple[float, float]:
-    """A stock sheet for outlines ``(n, 2)``: :data:`MM_SHEET` (in the kit's units) when every
-    outline fits on it with room to spare, else a 2:1 sheet 1.25 x the largest outline high."""
+def default_sheet(sizes: NDArray[np.float64], units: str,
+                  spacing: float = 0.0) -> tuple[float, float]:
+    """A stock sheet for outlines ``(n, 2)`` kept ``spacing`` apart and from the sheet edge:
+    :data:`MM_SHEET` (in the kit's units) when every outline fits on it with room to spare,
+    else a 2:1 sheet 1.25 x the largest outline (plus its clearance) high."""
     per = _MM_PER.get(units)
-    big = float(sizes.max()) if len(sizes) else 1.0
+    grown = np.asarray(sizes, dtype=np.float64).reshape(-1, 2) + 2.0 * float(spacing)
+    big = float(grown.max()) if len(grown) else 1.0
     if per is not None:
         W, H = MM_SHEET[0] / per, MM_SHEET[1] / per
-        if np.all(np.sort(sizes, axis=1)[:, ::-1] <= 0.9 * np.array([W, H])):
+        if np.all(np.sort(grown, axis=1)[:, ::-1] <= 0.9 * np.array([W, H])):
             return W, H
     return 2.5 * big, 1.25 * big
 
@@ -378,8 +381,8 @@ class CutSheetsExporter(KitExporter):
         from checker_cad.fabrication.congruence import kit_classes
 
         sheet = _sheet_size(ctx.option("sheet"))
-        if sheet is None:
-            sheet = default_sheet(flat_outlines(ctx.panels).size, ctx.units)
         spacing = float(ctx.option("sheet_spacing", 2.0 * ctx.gap))
+        if sheet is None:  # the default sheet holds every outline with its clearance
+            sheet = default_sheet(flat_outlines(ctx.panels).size, ctx.units, spacing)
         return write_cutsheets(path, ctx.panels, kit_classes(ctx), sheet=tuple(sheet),
                                spacing=spacing, units=ctx.units)

@@ -240,3 +240,19 @@ def test_a_bevelled_triangle_is_flat_and_a_warped_quad_is_not():
     Q = np.array([[0, 0, 0], [100, 0, 0], [100, 100, 0.1], [0, 100, 0]], dtype=float)
     quads = np.stack([np.concatenate([Q, Q + [0, 0, 8]]), np.full((8, 3), np.nan)])
     assert not flat_rings(quads)[0].any()
+
+
+def test_the_default_sheet_holds_every_outline_with_its_clearance():
+    # a wide joint gap on small panels (spacing larger than the outlines) once made the
+    # default sheet too small for its own outlines, and the whole kit failed
+    import numpy as np
+
+    from checker_cad.fabrication.cutsheets import default_sheet
+    from checker_cad.fabrication.nesting import nest_rectangles
+
+    sizes = np.array([[0.1252, 0.1108], [0.16, 0.09], [0.05, 0.05]])
+    for spacing in (0.0, 0.01, 0.33):
+        for units in ("m", "model"):
+            W, H = default_sheet(sizes, units, spacing)
+            nest = nest_rectangles(sizes, (W, H), spacing=spacing)
+            assert nest.n_sheets >= 1 and len(nest.sheet) == len(sizes)
