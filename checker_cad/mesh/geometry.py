@@ -6,6 +6,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 __all__ = [
+    "mesh_area",
     "per_face_normals",
     "per_vertex_normals",
     "face_diagonals",
@@ -56,6 +57,14 @@ def quad_areas(V: NDArray[np.float64], F: NDArray[np.int64]) -> NDArray[np.float
     """
     d1, d2 = face_diagonals(V, F)
     return 0.5 * np.linalg.norm(np.cross(d1, d2), axis=1)
+
+
+def mesh_area(V: NDArray[np.float64], F: NDArray[np.int64]) -> float:
+    """Area of a triangle ``(m, 3)`` or quad ``(m, 4)`` mesh, quads split along 0-2."""
+    F = np.asarray(F, dtype=np.int64)
+    tris = F if F.shape[1] == 3 else np.concatenate([F[:, [0, 1, 2]], F[:, [0, 2, 3]]])
+    a, b, c = V[tris[:, 0]], V[tris[:, 1]], V[tris[:, 2]]
+    return float(0.5 * np.linalg.norm(np.cross(b - a, c - a), axis=1).sum())
 
 
 def per_vertex_normals(V: NDArray[np.float64], F: NDArray[np.int64]) -> NDArray[np.float64]:

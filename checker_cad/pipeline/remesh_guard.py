@@ -16,6 +16,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from checker_cad.mesh.geometry import mesh_area
+
 __all__ = ["COVERAGE_BAND", "MAX_DISTANCE_REL", "MeshCheck", "check_control_mesh", "guard_mesh"]
 
 #: accepted range of mesh area / face area
@@ -100,9 +102,7 @@ def check_control_mesh(V: NDArray[np.float64], F: NDArray[np.int64], *, face_are
         Non-finite figures fail too.
     """
     V, F = np.asarray(V, dtype=float), np.asarray(F, dtype=np.int64)
-    tris = np.concatenate([F[:, [0, 1, 2]], F[:, [0, 2, 3]]])
-    a, b, c = V[tris[:, 0]], V[tris[:, 1]], V[tris[:, 2]]
-    area = float(0.5 * np.linalg.norm(np.cross(b - a, c - a), axis=1).sum())
+    area = mesh_area(V, F)
     cov = area / face_area if face_area > 0 else float("nan")
     d = np.asarray(distances, dtype=float)
     dmax = float(d.max(initial=0.0)) if np.isfinite(d).all() else float("inf")

@@ -504,11 +504,10 @@ def _split_or_reason(face: Any, h: float, err: Exception, cones: str | None = No
 
 
 def _mesh_area(V: np.ndarray, F: np.ndarray) -> float:
-    """Area of a triangle or quad mesh (quads split along 0-2)."""
-    F = np.asarray(F)
-    tris = F if F.shape[1] == 3 else np.concatenate([F[:, [0, 1, 2]], F[:, [0, 2, 3]]])
-    a, b, c = V[tris[:, 0]], V[tris[:, 1]], V[tris[:, 2]]
-    return float(0.5 * np.linalg.norm(np.cross(b - a, c - a), axis=1).sum())
+    """Area of a triangle or quad mesh (:func:`checker_cad.mesh.geometry.mesh_area`)."""
+    from checker_cad.mesh.geometry import mesh_area
+
+    return mesh_area(np.asarray(V, dtype=np.float64), F)
 
 
 def _check_density(area: float, edge_length: float | None, n_faces: int | None,
