@@ -8,10 +8,23 @@ orthogonal (Varignon's theorem for ``lam = 1/2``). The points around a control v
 white face, a homothetic copy of its one-ring (factor ``1 - lam`` about a D1 vertex, ``lam``
 about a D2 vertex), planar exactly when the ring's vertices are coplanar.
 
-Boundary convention: a boundary control vertex ``v`` also becomes a pattern vertex, and its
-white face is ``[v, p(e_first), ..., p(e_last)]`` (the fan of its edge points closed through
-``v``). Black and white faces therefore tile the control mesh exactly, with no gap at the
-boundary; a corner vertex of valence 2 gives a white triangle.
+Boundary conventions (``boundary``):
+
+* ``"vertex"`` (exact): a boundary control vertex ``v`` also becomes a pattern vertex, and its
+  white face is ``[v, p(e_first), ..., p(e_last)]`` (the fan of its edge points closed through
+  ``v``). Black and white faces tile the control mesh exactly, with no gap at the boundary; a
+  corner vertex of valence 2 gives a white triangle. Such a face is flat iff ``v``, its two
+  boundary neighbours and its inner neighbours are coplanar: on a curved boundary curve that
+  plane is the curve's osculating plane, which the inner neighbours cannot reach near the
+  surface (issue 14).
+* ``"chord"`` (flat by construction): the white face of a boundary vertex that is no corner
+  of the boundary (:func:`~checker_cad.mesh.topology.boundary_corners`) is the polygon of its
+  edge points only, ``[p(e_first), ..., p(e_last)]``: a triangle for valence 3 (always flat), a
+  homothetic copy of its four neighbours for valence 4 (flat iff they are coplanar, like an
+  interior white face). The pattern's boundary then runs along the chord ``p(e_first) p(e_last)``
+  between consecutive boundary edge points instead of through ``v``, a gap of about ``h^2 kappa / 8`` to the
+  boundary curve (``h`` the control edge, ``kappa`` the curve's curvature). Corners keep
+  ``v`` (cutting them off would leave a gap of order ``h``).
 """
 
 from __future__ import annotations
@@ -25,8 +38,9 @@ from numpy.typing import NDArray
 
 from checker_cad.errors import MeshFormatError, NotBipartiteWarning, ParameterError
 from checker_cad.mesh.quadmesh import QuadMesh
+from checker_cad.mesh.topology import chord_keeps_vertex
 
-__all__ = ["Pattern", "checkerboard_pattern"]
+__all__ = ["BOUNDARY_MODES", "Pattern", "checkerboard_pattern"]
 
 SCHEMA = "checker_cad.pattern/1"
 
@@ -39,7 +53,8 @@ class Pattern:
     ----------
     vertices : (p, 3) float64
         Pattern vertices: first one per control edge (in ``mesh.edges`` order), then the
-        boundary control vertices.
+        boundary control vertices that are corners of their white faces (every boundary
+        vertex with ``boundary="vertex"``, the boundary's corners with ``"chord"``).
     black : (m, 4) int64
         Black faces, ``black[k]`` from control face ``control_face[k]``, same orientation.
     white : list of (s,) int64
@@ -53,6 +68,8 @@ class Pattern:
         The affine parameter: ``lam * D1 + (1 - lam) * D2``.
     bipartite : bool
         False when the control mesh had odd cycles (then ``lam`` is 1/2).
+    boundary : {"vertex", "chord"}
+        The boundary white faces' convention (module docstring).
     """
 
     vertices: NDArray[np.float64]
@@ -63,6 +80,7 @@ class Pattern:
     edge_points: NDArray[np.int64] = field(default_factory=lambda: np.zeros(0, np.int64))
     lam: float = 0.5
     bipartite: bool = True
+    boundary: str = "vertex"
 
     @property
     def n_black(self) -> int:
@@ -72,12 +90,27 @@ class Pattern:
     def n_white(self) -> int:
         return len(self.white)
 
+    def boundary_segments(self) -> NDArray[np.int64]:
+        """``(b, 2)`` pattern-vertex pairs of the edges that only one face (black or white) has:
+        the pattern's (and the kit's) outer edge."""
+        faces = [*self.black, *self.white]
+        if not faces:
+            return np.zeros((0, 2), dtype=np.int64)
+        a = np.concatenate([np.asarray(f, dtype=np.int64) for f in faces])
+        b = np.concatenate([np.roll(np.asarray(f, dtype=np.int64), -1) for f in faces])
+        n = np.int64(max(int(self.vertices.shape[0]), 1))
+        key = np.minimum(a, b) * n + np.maximum(a, b)
+        u, first, cnt = np.unique(key, return_index=True, return_counts=True)
+        once = first[cnt == 1]
+        return np.stack([a[once], b[once]], axis=1)
+
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready dict with the keys ``vertices, black, white, control_face`` and more."""
         return {
             "schema": SCHEMA,
             "lambda": float(self.lam),
             "bipartite": bool(self.bipartite),
+            "white_boundary": str(self.boundary),
             "vertices": self.vertices.tolist(),
             "black": self.black.tolist(),
             "white": [w.tolist() for w in self.white],
@@ -113,10 +146,14 @@ class Pattern:
             white_vertex=np.asarray(data.get("white_vertex", []), dtype=np.int64),
             lam=float(data.get("lambda", 0.5)),
             bipartite=bool(data.get("bipartite", True)),
+            boundary=str(data.get("white_boundary", "vertex")),
         )
 
 
-def checkerboard_pattern(mesh: QuadMesh, lam: float = 0.5) -> Pattern:
+BOUNDARY_MODES = ("vertex", "chord")
+
+
+def checkerboard_pattern(mesh: QuadMesh, lam: float = 0.5, boundary: str = "vertex") -> Pattern:
     """Subdivide a control mesh into a checkerboard pattern.
 
     Parameters
@@ -127,6 +164,10 @@ def checkerboard_pattern(mesh: QuadMesh, lam: float = 0.5) -> Pattern:
         Affine parameter of the family ``lam * D1 + (1 - lam) * D2`` (paper Fig. 4);
         ``0.5`` is edge-midpoint subdivision. It must lie strictly between 0 and 1: at the
         ends the black faces collapse onto the diagonals.
+    boundary : {"vertex", "chord"}
+        The white faces of boundary vertices: closed through the vertex (exact boundary), or
+        their edge points only where the boundary is no corner (flat by construction for
+        valence 3; module docstring).
 
     Returns
     -------
@@ -141,8 +182,11 @@ def checkerboard_pattern(mesh: QuadMesh, lam: float = 0.5) -> Pattern:
     Raises
     ------
     ParameterError
-        ``lam`` is not a finite number strictly between 0 and 1 (a ``ValueError``).
+        ``lam`` is not a finite number strictly between 0 and 1 (a ``ValueError``), or
+        ``boundary`` is not one of :data:`BOUNDARY_MODES`.
     """
+    if boundary not in BOUNDARY_MODES:
+        raise ParameterError(f"boundary = {boundary!r} must be one of {BOUNDARY_MODES}")
     lam = float(lam)
     if not np.isfinite(lam) or not 0.0 < lam < 1.0:
         raise ParameterError(
@@ -168,7 +212,7 @@ def checkerboard_pattern(mesh: QuadMesh, lam: float = 0.5) -> Pattern:
     E = edges.shape[0]
 
     black = mesh.face_edges.copy()  # edge id == pattern vertex id of its point
-    bverts, wverts, white = _white_faces(mesh)
+    bverts, wverts, white = _white_faces(mesh, chord=boundary == "chord")
     vertices = np.concatenate([edge_pts, V[bverts]], axis=0)
     return Pattern(
         vertices=vertices,
@@ -179,14 +223,16 @@ def checkerboard_pattern(mesh: QuadMesh, lam: float = 0.5) -> Pattern:
         edge_points=np.arange(E, dtype=np.int64),
         lam=lam,
         bipartite=bool(bipartite),
+        boundary=boundary,
     )
 
 
-def _white_faces(mesh: QuadMesh) -> tuple[NDArray[np.int64], NDArray[np.int64],
+def _white_faces(mesh: QuadMesh, chord: bool = False) -> tuple[NDArray[np.int64], NDArray[np.int64],
                                            list[NDArray[np.int64]]]:
     """The white faces of a control mesh's pattern: one per used vertex, the pattern vertices
     of its ring edges in ring order (edge id = pattern vertex id), a boundary vertex's own
-    pattern vertex (numbered ``E + k`` after the edge points) first.
+    pattern vertex (numbered ``E + k`` after the edge points) first; with ``chord`` only the
+    boundary corners (:func:`~checker_cad.mesh.topology.chord_keeps_vertex`) have one.
 
     Returns
     -------
@@ -202,6 +248,8 @@ def _white_faces(mesh: QuadMesh) -> tuple[NDArray[np.int64], NDArray[np.int64],
     deg = rings.degree
     used = deg > 0
     boundary = used & ~rings.closed
+    if chord:
+        boundary = boundary & chord_keeps_vertex(mesh.V, mesh.F)
     bverts = np.flatnonzero(boundary).astype(np.int64)
     self_index = np.full(mesh.n_vertices, -1, dtype=np.int64)
     self_index[bverts] = E + np.arange(bverts.size, dtype=np.int64)

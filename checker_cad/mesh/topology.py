@@ -24,6 +24,10 @@ __all__ = [
     "two_coloring",
     "SurfaceTopology",
     "surface_topology",
+    "boundary_edges",
+    "boundary_corners",
+    "CORNER_DEG",
+    "chord_keeps_vertex",
 ]
 
 
@@ -412,3 +416,75 @@ def surface_topology(F: NDArray[np.int64], n_vertices: int) -> SurfaceTopology:
     comps = int(np.unique(labels[used]).size)
     return SurfaceTopology(euler=euler, n_boundary_loops=b, n_components=comps,
                            genus=(2 * comps - euler - b) // 2)
+
+
+def boundary_edges(F: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Boundary edges ``(b, 2)`` and the boundary-vertex mask ``(n,) bool`` (n = F.max()+1)."""
+    F = np.asarray(F, dtype=np.int64)
+    n = int(F.max()) + 1 if F.size else 0
+    a, b = F.ravel(), np.roll(F, -1, axis=1).ravel()
+    # one int64 key per undirected edge: a 1D sort, ~4x faster than np.unique(axis=0)
+    key = np.minimum(a, b) * n + np.maximum(a, b)
+    u, cnt = np.unique(key, return_counts=True)
+    single = u[cnt == 1]
+    be = np.stack([single // max(n, 1), single % max(n, 1)], axis=1)
+    mask = np.zeros(n, dtype=bool)
+    mask[be.ravel()] = True
+    return be, mask
+
+
+#: a boundary vertex where the boundary polyline turns by more than this (degrees) is a corner
+CORNER_DEG = 30.0
+
+
+def boundary_corners(V: np.ndarray, F: np.ndarray, angle_deg: float = CORNER_DEG) -> np.ndarray:
+    """Boundary vertices where the boundary polyline turns by more than ``angle_deg``.
+
+    Parameters
+    ----------
+    V : (n, 3) float64
+    F : (m, 4) int64
+    angle_deg : float
+
+    Returns
+    -------
+    (k,) int64
+        Vertex ids (also every boundary vertex that does not have exactly two boundary edges).
+    """
+    be, bmask = boundary_edges(F)
+    if be.shape[0] == 0:
+        return np.zeros(0, dtype=np.int64)
+    both = np.concatenate([be, be[:, ::-1]])
+    order = np.argsort(both[:, 0], kind="stable")
+    both = both[order]
+    cnt = np.bincount(both[:, 0], minlength=V.shape[0])
+    verts = np.flatnonzero(cnt > 0)
+    irregular = verts[cnt[verts] != 2]
+    reg = verts[cnt[verts] == 2]
+    start = np.concatenate([[0], np.cumsum(cnt)])[reg]
+    a, b = both[start, 1], both[start + 1, 1]
+    u = V[reg] - V[a]
+    w = V[b] - V[reg]
+    cosang = np.einsum("ij,ij->i", u, w) / np.maximum(
+        np.linalg.norm(u, axis=1) * np.linalg.norm(w, axis=1), 1e-300)
+    sharp = reg[cosang < np.cos(np.radians(angle_deg))]
+    return np.union1d(irregular, sharp).astype(np.int64)
+
+
+def chord_keeps_vertex(V: np.ndarray, F: np.ndarray) -> np.ndarray:
+    """``(n,) bool``: the boundary vertices whose white face keeps the vertex itself under the
+    pattern's chord convention (:func:`checker_cad.mesh.pattern.checkerboard_pattern`): the
+    boundary's corners (:func:`boundary_corners`) and the vertices in one quad only.
+
+    Parameters
+    ----------
+    V : (n, 3) float64
+    F : (m, 4) int64
+    """
+    F = np.asarray(F, dtype=np.int64)
+    n = int(V.shape[0])
+    keep = np.zeros(n, dtype=bool)
+    keep[boundary_corners(V, F)] = True
+    keep |= np.bincount(F.ravel(), minlength=n)[:n] == 1
+    _, bmask = boundary_edges(F)
+    return keep & np.pad(bmask, (0, max(0, n - bmask.shape[0])))[:n]

@@ -16,13 +16,18 @@ import numpy as np
 
 from checker_cad.pipeline.optimising import FLAT_FACE
 
-__all__ = ["FLAT_FACE", "LISTED_MAX", "flatness_section", "flatness_failure", "fold_boundary"]
+__all__ = ["FLAT_FACE", "LISTED_MAX", "GAP_SAMPLES", "boundary_gap", "flatness_section",
+           "flatness_failure", "fold_boundary"]
 
 #: panels listed by name in the printed summary (report.json lists all)
 LISTED_MAX = 12
+#: points per outer pattern edge at which the gap to the boundary curves is measured
+#: (fractions of the edge; the chord's largest gap is near its middle)
+GAP_SAMPLES = (0.0, 0.25, 0.5, 0.75)
 
 _WHY = {
-    "boundary": ("a boundary white face: its corners on the boundary curve (where the "
+    "boundary": ("a boundary white face (the exact boundary, --exact-boundary, or a corner of "
+                 "the boundary): its corners on the boundary curve (where the "
                  "boundary vertices are held) span the plane of that curve wherever it is curved, "
                  "and its inner corner lies off that plane while it stays on the surface (such a "
                  "face is flat only where the boundary is straight or an asymptotic curve of the "
@@ -132,3 +137,40 @@ def fold_boundary(pattern: Any, mesh: Any, section: dict[str, Any]) -> tuple[Any
               for r in rows]
     return folded, {"n_folded": len(pieces), "n_triangles": sum(len(v) for v in pieces.values()),
                     "panels": panels, "why": _WHY["boundary"] if rows else None}
+
+
+def boundary_gap(pattern: Any, projector: Any) -> dict[str, Any] | None:
+    """How far the pattern's (the kit's) outer edge is from the surface's boundary curves.
+
+    Under the chord convention (``pattern.boundary == "chord"``) the outer edge runs along
+    chords between consecutive boundary edge points, about ``h^2 kappa / 8`` inside a curve of
+    curvature ``kappa`` (``h`` the control edge); with the exact boundary it runs through the
+    boundary control vertices (held on the curve), half-edges of about ``h^2 kappa / 32``.
+
+    Parameters
+    ----------
+    pattern : Pattern
+    projector : SurfaceProjector
+        With ``project_to_boundary`` (the distance to the nearest boundary curve).
+
+    Returns
+    -------
+    dict or None
+        ``convention``, ``max`` and ``mean`` (model units; mean over the outer edges of each
+        edge's largest gap), ``max_rel_edge`` (``max`` / mean length of the outer edges),
+        ``n_edges``; None for a pattern without an outer edge or a projector without boundary
+        curves.
+    """
+    seg = pattern.boundary_segments()
+    if seg.shape[0] == 0 or not getattr(projector, "curves", None):
+        return None
+    P = np.asarray(pattern.vertices, dtype=np.float64)
+    a, b = P[seg[:, 0]], P[seg[:, 1]]
+    t = np.asarray(GAP_SAMPLES, dtype=np.float64)
+    pts = a[:, None, :] + t[None, :, None] * (b - a)[:, None, :]
+    d = projector.project_to_boundary(pts.reshape(-1, 3)).distance.reshape(len(seg), len(t))
+    per = d.max(axis=1)
+    edge = float(np.linalg.norm(b - a, axis=1).mean())
+    return {"convention": str(getattr(pattern, "boundary", "vertex")), "max": float(per.max()),
+            "mean": float(per.mean()), "max_rel_edge": float(per.max() / edge) if edge else 0.0,
+            "n_edges": int(len(seg))}

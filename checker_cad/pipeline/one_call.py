@@ -17,7 +17,7 @@ from typing import Any
 
 from checker_cad.io.jsonsafe import json_safe
 from checker_cad.pipeline.panels import timed_panels
-from checker_cad.pipeline.pattern import make_pattern
+from checker_cad.pipeline.pattern import make_pattern, white_boundary
 from checker_cad.pipeline.quality import DEFAULT_MAX_ASPECT
 from checker_cad.pipeline.remeshing import DEFAULT_MAX_FACES, Method
 from checker_cad.pipeline.single import CheckerboardResult, remesh_and_optimise
@@ -142,9 +142,15 @@ def _by_regions(shape_or_path: Any, regions: Any, settings: dict[str, Any], **kw
 def _settings(shape_or_path: Any, planar: Any, lam: float, tolerance: float | None,
               max_aspect: float, optimizer_kwargs: dict[str, Any]) -> dict[str, Any]:
     """What :func:`~checker_cad.pipeline.saving.save` needs to know of the call (the result's
-    ``settings``); ``fold_boundary`` is taken out of ``optimizer_kwargs``."""
+    ``settings``); ``fold_boundary`` and ``exact_boundary`` are taken out of
+    ``optimizer_kwargs`` (``exact_boundary`` sets ``planar_boundary=True``: boundary white faces
+    closed through their vertex, :func:`~checker_cad.pipeline.pattern.white_boundary`)."""
+    if optimizer_kwargs.pop("exact_boundary", False):
+        # the old exact boundary: white faces closed through the boundary vertices
+        optimizer_kwargs["planar_boundary"] = True
     return {"source": _source(shape_or_path), "planar": bool(planar), "lam": float(lam),
             "fold_boundary": bool(optimizer_kwargs.pop("fold_boundary", False)),
+            "white_boundary": white_boundary(planar, optimizer_kwargs),
             "tolerance": tolerance, "max_aspect": float(max_aspect),
             "free_shape": bool(optimizer_kwargs.get("free_shape", False))}
 
@@ -194,9 +200,14 @@ def _pattern_and_panels(control: Any, opt: Any, lam: float, thickness: float | N
     with a thickness, the panels, with the stages' seconds."""
     t = {"remesh": control.seconds, "optimise": time.perf_counter() - t0 - control.seconds}
     t2 = time.perf_counter()
-    pattern, metrics, normals = make_pattern(opt.mesh, lam=lam, projector=control.projector)
+    pattern, metrics, normals = make_pattern(opt.mesh, lam=lam, projector=control.projector,
+                                             boundary=settings.get("white_boundary", "vertex"))
     if settings.get("planar") and settings.get("fold_boundary"):
         pattern, metrics, settings = _fold(pattern, opt.mesh, opt.schedule, settings)
+    if settings.get("planar"):
+        from checker_cad.pipeline.flatness import boundary_gap
+
+        settings = {**settings, "boundary_gap": boundary_gap(pattern, control.projector)}
     t["pattern"] = time.perf_counter() - t2
     panels = timed_panels(pattern, normals, thickness, t)
     t["total"] = time.perf_counter() - t0

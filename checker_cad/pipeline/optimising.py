@@ -243,8 +243,10 @@ def _optimise_planar(control: ControlMesh, tolerance: float | None, free_shape: 
     -------
     OptimiseStage
     """
-    # --planar means every white panel is flat (issue 14): the boundary and n-gon ones too
-    kw.setdefault("planar_boundary", True)
+    # --planar means every white panel is flat (issue 14): the boundary and n-gon ones too,
+    # the boundary ones as the chord convention makes them (flat by construction at
+    # valence 3; ``planar_boundary=True``: the exact boundary)
+    kw.setdefault("planar_boundary", "chord")
     kw.setdefault("planar_ngons", True)
     if free_shape:
         tolerance = None  # the pull decays to zero: the shape may change (paper Fig. 24)
@@ -269,7 +271,7 @@ def polish_orthogonality(control: ControlMesh, stage: OptimiseStage, *,
     if not planar:
         return stage
     kw = dict(optimizer_kwargs)
-    kw.setdefault("planar_boundary", True)
+    kw.setdefault("planar_boundary", "chord")
     kw.setdefault("planar_ngons", True)
     args = dict(planar=planar, ratio=ratio, close=close, fix_boundary=fix_boundary,
                 boundary=boundary, max_iter=max_iter, snap=snap, free_shape=bool(free_shape))
@@ -786,21 +788,29 @@ POLISH_STEPS = 25
 NEAR_SURFACE = 0.01
 
 
-def special_white_planarity(V: np.ndarray, F: np.ndarray) -> dict[int, float]:
+def special_white_planarity(V: np.ndarray, F: np.ndarray, boundary: bool | str = True
+                            ) -> dict[int, float]:
     """Planarity (per-face, / its mean edge) of the white faces that the paper exempts: those
     of boundary vertices and the n-gons of interior vertices in five or more quads.
+
+    ``boundary``: the boundary white faces' convention (``"chord"``: as
+    :func:`checker_cad.mesh.checkerboard_pattern` makes them with ``boundary="chord"``, the
+    corners decided on ``V``; True: closed through the vertex).
 
     Returns
     -------
     dict of int to float
         Control vertex -> the largest planarity of its white face's 4-point windows.
     """
+    from checker_cad.mesh.topology import chord_keeps_vertex
     from checker_cad.solve.residuals.planar import ring_planarity
     from checker_cad.solve.residuals.stars import regular_stars, white_quads
 
     n = int(V.shape[0])
     stars = regular_stars(F, n)
-    wq = white_quads(F, n, stars, boundary=True, ngons=True)
+    chord = isinstance(boundary, str) and boundary == "chord"
+    wq = white_quads(F, n, stars, boundary="chord" if chord else True, ngons=True,
+                     keep=chord_keeps_vertex(V, F) if chord else None)
     k = stars.center.shape[0]
     if wq.center.shape[0] == k:
         return {}
@@ -825,9 +835,10 @@ def _staged(control: ControlMesh, tolerance: float | None, args: dict[str, Any],
     return stage
 
 
-def _nonflat_special(mesh: Any) -> np.ndarray:
-    """Control vertices whose boundary / n-gon white face is above :data:`FLAT_FACE`."""
-    special = special_white_planarity(mesh.V, mesh.F)
+def _nonflat_special(mesh: Any, boundary: bool | str = True) -> np.ndarray:
+    """Control vertices whose boundary / n-gon white face (``boundary``: the convention,
+    :func:`special_white_planarity`) is above :data:`FLAT_FACE`."""
+    special = special_white_planarity(mesh.V, mesh.F, boundary)
     return np.array(sorted(v for v, p in special.items() if p > FLAT_FACE), dtype=np.int64)
 
 
@@ -842,7 +853,8 @@ def _all_faces(control: ControlMesh, inner: OptimiseStage, tolerance: float | No
 
     from checker_cad.pipeline.closeness import ProgressStop
 
-    bad1 = _nonflat_special(inner.mesh)
+    pb = kw.get("planar_boundary", True)
+    bad1 = _nonflat_special(inner.mesh, pb)
     if bad1.size == 0:
         return inner
     cont = replace(control, mesh=inner.mesh)
@@ -886,7 +898,7 @@ def _all_faces(control: ControlMesh, inner: OptimiseStage, tolerance: float | No
     second = run()
     if good(second):
         return done_with(second, np.zeros(0, np.int64), done)
-    bad2 = _nonflat_special(second.mesh)
+    bad2 = _nonflat_special(second.mesh, pb)
     if 0 < bad2.size < bad1.size:
         third = run(planar_exempt=bad2)
         if good(third):

@@ -94,6 +94,13 @@ def _flatness_lines(report: dict[str, Any]) -> list[str]:
         line += (f"; NOT flat: panels {ids}" + (f" and {len(rows) - 12} more" if len(rows) > 12
                                                  else "") + f" (worst {fl['max']:.2e})")
     out = [line]
+    gap = report.get("boundary_gap")
+    if gap:
+        kind = ("chords between boundary edge points" if gap["convention"] == "chord"
+                else "through the boundary vertices (--exact-boundary)")
+        out.append(f"  boundary gap   the kit's edge runs along {kind}: {gap['max']:.3g} "
+                   f"{_unit(report)} from the boundary curves at most, {gap['mean']:.3g} on "
+                   f"average ({gap['max_rel_edge']:.2e} x its edge)")
     sched = report.get("closeness") or {}
     orth = sched.get("orthogonality_first")
     if orth:

@@ -8,7 +8,7 @@ import numpy as np
 
 from checker_cad.projection import BrepSurfaceProjector
 
-__all__ = ["MIN_NORMAL_AGREEMENT", "make_pattern"]
+__all__ = ["MIN_NORMAL_AGREEMENT", "make_pattern", "white_boundary"]
 
 #: a surface normal at a pattern vertex whose cosine with the pattern's own vertex normal is
 #: below this (more than about 78 degrees apart, or pointing the other way) is not used for
@@ -16,8 +16,18 @@ __all__ = ["MIN_NORMAL_AGREEMENT", "make_pattern"]
 MIN_NORMAL_AGREEMENT = 0.2
 
 
+def white_boundary(planar: Any, optimizer_kwargs: dict[str, Any]) -> str:
+    """The boundary white faces' convention of a run (:func:`checker_cad.mesh.checkerboard_pattern`):
+    ``"chord"`` (flat by construction) for a planar run whose E_plan constrains them so
+    (``planar_boundary`` "chord", the planar default), else ``"vertex"`` (the exact boundary:
+    non-planar runs, ``exact_boundary`` / ``planar_boundary=True``, interior-only E_plan)."""
+    pb = optimizer_kwargs.get("planar_boundary", "chord")
+    return "chord" if planar and isinstance(pb, str) and pb == "chord" else "vertex"
+
+
 # ---------------------------------------------------------------------------- stage 3
-def make_pattern(mesh: Any, *, lam: float = 0.5, projector: Any = None) -> tuple[Any, Any, np.ndarray]:
+def make_pattern(mesh: Any, *, lam: float = 0.5, projector: Any = None, boundary: str = "vertex"
+                 ) -> tuple[Any, Any, np.ndarray]:
     """Checkerboard pattern of a control mesh, its metrics and normals at its vertices.
 
     Parameters
@@ -28,6 +38,8 @@ def make_pattern(mesh: Any, *, lam: float = 0.5, projector: Any = None) -> tuple
     projector : callable, optional
         ``projector(P) -> (foot, normal)``; normals come from the surface when given, else
         from the mesh's vertex normals interpolated like the pattern points.
+    boundary : {"vertex", "chord"}
+        The boundary white faces' convention (:func:`white_boundary`).
 
     Returns
     -------
@@ -37,7 +49,7 @@ def make_pattern(mesh: Any, *, lam: float = 0.5, projector: Any = None) -> tuple
     """
     from checker_cad.mesh import checkerboard_pattern, pattern_metrics
 
-    pattern = checkerboard_pattern(mesh, lam=lam)
+    pattern = checkerboard_pattern(mesh, lam=lam, boundary=boundary)
     metrics = pattern_metrics(pattern, mesh)
     if projector is not None and not isinstance(projector, BrepSurfaceProjector):
         # a triangle-mesh projector's normals are facet normals: on a coarse input the

@@ -541,7 +541,7 @@ def _one_region(region: Any, i: int, n: int, h: float, method: Any, lam: float,
     """remesh -> optimise -> pattern of region ``i`` of ``n`` (its seconds added to ``t``)."""
     from checker_cad.adapters.inputs import shape_area
     from checker_cad.pipeline.single import CheckerboardResult, remesh_and_optimise
-    from checker_cad.pipeline.pattern import make_pattern
+    from checker_cad.pipeline.pattern import make_pattern, white_boundary
 
     ts = time.perf_counter()
     try:
@@ -559,7 +559,8 @@ def _one_region(region: Any, i: int, n: int, h: float, method: Any, lam: float,
     t["remesh"] += control.seconds
     t["optimise"] += time.perf_counter() - ts - control.seconds
     tp = time.perf_counter()
-    pattern, metrics, normals = make_pattern(opt.mesh, lam=lam, projector=control.projector)
+    pattern, metrics, normals = make_pattern(opt.mesh, lam=lam, projector=control.projector,
+                                             boundary=white_boundary(kw.get("planar"), kw))
     t["pattern"] += time.perf_counter() - tp
     res = CheckerboardResult(control, opt, pattern, metrics, normals, None, thickness, {})
     log.info("region %d/%d: %s", i + 1, n, res.summary())

@@ -186,6 +186,10 @@ class PanelizeReport:
             report["flatness"] = self.flatness
         if s.get("fold_boundary"):
             report["folded"] = s.get("folded")  # boundary white panels cut as flat triangles
+        if s.get("planar"):
+            # the kit's outer edge against the boundary curves (chords under the default)
+            report["white_boundary"] = s.get("white_boundary", "vertex")
+            report["boundary_gap"] = s.get("boundary_gap")
         if self.kit is not None:
             report["n_panels"] = len(self.kit.kit.panels)
             if self.kit.thickness_reduced_from is not None:

@@ -64,11 +64,13 @@ planar : float
 tol_planarity : float
     Convergence of E_plan: max white-face planarity ``<= tol_planarity`` (distance of the
     corners from the best-fit plane / mean edge length of the control mesh).
-planar_boundary : bool
-    Also make planar the 4-corner white faces of boundary vertices in two quads
-    (``[v_i, p(i,x), p(i,mid), p(i,y)]``). Off by default: like the paper (Sec. 3.3) only
-    the white quads of interior vertices are constrained; boundary ones are reported in
-    ``extra["max_planarity_boundary"]``. Often over-constrains the boundary.
+planar_boundary : bool or "chord"
+    Also make planar the white faces of boundary vertices (True: the exact faces
+    ``[v_i, p(i,x), p(i,mid), p(i,y)]`` closed through ``v_i``; ``"chord"``: the faces of the
+    pattern's chord convention, edge points only away from the boundary's corners,
+    :func:`checker_cad.mesh.pattern.checkerboard_pattern`). Off by default: like the paper
+    (Sec. 3.3) only the white quads of interior vertices are constrained; boundary ones are
+    reported in ``extra["max_planarity_boundary"]``. True often over-constrains the boundary.
 planar_ngons : bool
     Also make planar the n-gon white faces of interior vertices in five or more quads (each
     window of four consecutive ring neighbours gets a normal). Off by default (paper
@@ -132,7 +134,7 @@ from typing import Any, Callable
 import numpy as np
 
 from checker_cad.errors import SolverError
-from checker_cad.solve.assemble import Assembly, Below, Figures, TermChoice, assemble, validate
+from checker_cad.solve.assemble import Assembly, Below, Figures, assemble, validate
 from checker_cad.solve.inputs import as_arrays, quad_normals, sobolev_matrix
 from checker_cad.solve.lm import IterationInfo, LMSettings, run_lm
 from checker_cad.solve.registry import TERMS, UnknownTermError, register_term

@@ -5,7 +5,8 @@ is planar iff the NEIGHBOURS are coplanar (they form a face of the other diagona
 residuals are ``(v_next - v_prev) . n_i`` for the four consecutive ring pairs of ``i`` plus
 ``n_i . n_i - 1``; ``v_i`` itself is not constrained to the plane. By default only interior
 vertices with four quads (4-corner white faces) get a normal, as in the paper (Sec. 3.3);
-``planar_boundary`` adds the boundary vertices' white faces and ``planar_ngons`` the n-gon
+``planar_boundary`` adds the boundary vertices' white faces (``"chord"``: as the pattern's chord
+convention makes them, :func:`checker_cad.mesh.pattern.checkerboard_pattern`) and ``planar_ngons`` the n-gon
 white faces of interior vertices in five or more quads (4-point windows, see
 :func:`~checker_cad.solve.residuals.stars.white_quads`); ``planar_exempt`` (control vertex
 ids) leaves chosen white faces out. The pipeline's ``--planar`` asks for all of them.
@@ -18,6 +19,7 @@ import numpy as np
 from typing import Any
 
 from checker_cad.errors import SolverError
+from checker_cad.mesh.topology import chord_keeps_vertex
 from checker_cad.solve._bounds import max_under_bound
 from checker_cad.solve.residuals.base import Term, TermContext, vertex_cols
 from checker_cad.solve.residuals.stars import WhiteQuads, white_quads
@@ -129,6 +131,11 @@ class PlanarTerm(Term):
 
     @classmethod
     def check_options(cls, options: dict[str, Any], n_faces: int) -> None:
+        pb = options.get("planar_boundary")
+        if isinstance(pb, str) and pb not in ("chord", "vertex"):
+            raise SolverError(f"planar_boundary: {pb!r} is not True, False, 'vertex' or 'chord'")
+        if isinstance(pb, str) and pb == "vertex":
+            options["planar_boundary"] = True
         ex = options.get("planar_exempt")
         if ex is not None:
             arr = np.asarray(ex)
@@ -147,9 +154,14 @@ class PlanarTerm(Term):
             if ex is not None and ex.size and ex.max() >= ctx.n_vertices:
                 raise SolverError(f"planar_exempt: vertex {int(ex.max())} out of range "
                                   f"({ctx.n_vertices} vertices)")
+            pb = ctx.options["planar_boundary"]
+            chord = isinstance(pb, str) and pb == "chord"
+            # the chord convention's corners, decided on the input (angles: any scale)
+            keep = chord_keeps_vertex(ctx.X0, ctx.F) if chord else None
             wq = white_quads(ctx.F, ctx.n_vertices, ctx.stars,
-                             boundary=bool(ctx.options["planar_boundary"]),
-                             ngons=bool(ctx.options.get("planar_ngons", False)), exempt=ex)
+                             boundary="chord" if chord else bool(pb),
+                             ngons=bool(ctx.options.get("planar_ngons", False)), exempt=ex,
+                             keep=keep)
             ctx.white = wq if wq.center.shape[0] else None
 
     @classmethod

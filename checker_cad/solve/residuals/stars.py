@@ -6,22 +6,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["Stars", "regular_stars", "boundary_edges"]
+from checker_cad.mesh.topology import boundary_corners, boundary_edges
 
-
-def boundary_edges(F: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Boundary edges ``(b, 2)`` and the boundary-vertex mask ``(n,) bool`` (n = F.max()+1)."""
-    F = np.asarray(F, dtype=np.int64)
-    n = int(F.max()) + 1 if F.size else 0
-    a, b = F.ravel(), np.roll(F, -1, axis=1).ravel()
-    # one int64 key per undirected edge: a 1D sort, ~4x faster than np.unique(axis=0)
-    key = np.minimum(a, b) * n + np.maximum(a, b)
-    u, cnt = np.unique(key, return_counts=True)
-    single = u[cnt == 1]
-    be = np.stack([single // max(n, 1), single % max(n, 1)], axis=1)
-    mask = np.zeros(n, dtype=bool)
-    mask[be.ravel()] = True
-    return be, mask
+__all__ = ["Stars", "regular_stars", "boundary_edges", "boundary_corners"]
 
 
 @dataclass(frozen=True)
@@ -128,8 +115,8 @@ class WhiteQuads:
 
 
 def white_quads(
-    F: np.ndarray, n: int, stars: Stars | None = None, boundary: bool = True,
-    ngons: bool = False, exempt: np.ndarray | None = None,
+    F: np.ndarray, n: int, stars: Stars | None = None, boundary: bool | str = True,
+    ngons: bool = False, exempt: np.ndarray | None = None, keep: np.ndarray | None = None,
 ) -> WhiteQuads:
     """Collect the white faces of a quad mesh that E_plan constrains, as 4-point polygons.
 
@@ -138,15 +125,23 @@ def white_quads(
     F : (m, 4) int64
     n : int
     stars : Stars, optional
-    boundary : bool
+    boundary : bool or "chord"
         Also the white faces of boundary vertices: in exactly two quads (4 corners), and in
-        three or more (overlapping 4-point windows, :func:`_boundary_fan_windows`).
+        three or more (overlapping 4-point windows, :func:`_boundary_fan_windows`). ``"chord"``:
+        the pattern's chord convention (:func:`checker_cad.mesh.pattern.checkerboard_pattern`),
+        where the white face of a boundary vertex outside ``keep`` is the polygon of its edge
+        points only: nothing for two quads (a triangle), windows of four consecutive
+        neighbours for three or more (:func:`_chord_windows`); the vertices in ``keep`` (the
+        boundary's corners) keep the exact faces above.
     ngons : bool
         Also the n-gon white faces of interior vertices in five or more quads (overlapping
         4-point windows of the ring, :func:`_ngon_windows`; three quads give a triangle, which
         is always planar).
     exempt : (k,) int64, optional
         Control vertices whose white faces are left out (white faces found unreachable).
+    keep : (n,) bool, optional
+        With ``boundary="chord"``: the boundary vertices whose white face keeps the vertex
+        (:func:`checker_cad.mesh.topology.chord_keeps_vertex`; default: none).
     """
     F = np.asarray(F, dtype=np.int64)
     stars = regular_stars(F, n) if stars is None else stars
@@ -156,7 +151,12 @@ def white_quads(
     k = np.tile(np.arange(4), F.shape[0])
     f = np.repeat(np.arange(F.shape[0]), 4)
     count = np.bincount(v, minlength=n)
-    sel = (bmask & (count == 2) & bool(boundary))[v]
+    chord = isinstance(boundary, str) and boundary == "chord"
+    exact = bmask.copy()
+    if chord:
+        exact &= (np.zeros(n, dtype=bool) if keep is None
+                  else np.pad(np.asarray(keep, dtype=bool), (0, max(0, n - len(keep))))[:n])
+    sel = (exact & (count == 2) & bool(boundary))[v]
     order = np.argsort(v[sel], kind="stable")
     cf, ck = f[sel][order], k[sel][order]
     bc = v[sel][order].reshape(-1, 2)[:, 0]
@@ -170,8 +170,11 @@ def white_quads(
     bc, x, y, mid = bc[good], x[good], y[good], mid[good]
     polys = np.stack([bc, x, mid, y], axis=1)
     if boundary:  # boundary vertices in three or more quads: overlapping 4-point windows
-        polys = np.concatenate([polys, _boundary_fan_windows(F, bmask, count)])
+        polys = np.concatenate([polys, _boundary_fan_windows(F, exact, count)])
     owner = polys[:, 0]  # the control vertex of each window (a boundary one: its first)
+    if chord:  # the other boundary vertices: windows of their neighbours (edge points only)
+        win, win_owner = _chord_windows(F, bmask & ~exact & (count >= 3))
+        polys, owner = np.concatenate([polys, win]), np.concatenate([owner, win_owner])
     if ngons:  # interior vertices in five or more quads: windows of their rings
         win, win_owner = _ngon_windows(F, bmask, count)
         polys, owner = np.concatenate([polys, win]), np.concatenate([owner, win_owner])
@@ -249,6 +252,22 @@ def _ngon_windows(F: np.ndarray, bmask: np.ndarray, count: np.ndarray
     return (np.array(out, dtype=np.int64).reshape(-1, 4), np.array(owner, dtype=np.int64))
 
 
+def _chord_windows(F: np.ndarray, verts_mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(w, 4)`` windows ``[n_j, .., n_j+3]`` of the neighbour chains of the boundary vertices
+    in ``verts_mask`` (three or more quads), and their owners ``(w,)``.
+
+    Under the chord convention such a white face is a homothetic copy of the chain
+    ``n_1 .. n_k`` (the vertex itself is no corner), planar iff every window of four
+    consecutive points is (neighbouring windows share three points).
+    """
+    out, owner = [], []
+    for v, ring, closed in _vertex_fans(F, np.flatnonzero(verts_mask)):
+        if not closed:
+            out.extend(ring[j:j + 4] for j in range(len(ring) - 3))
+            owner.extend([v] * max(len(ring) - 3, 0))
+    return (np.array(out, dtype=np.int64).reshape(-1, 4), np.array(owner, dtype=np.int64))
+
+
 def _boundary_fan_windows(F: np.ndarray, bmask: np.ndarray, count: np.ndarray) -> np.ndarray:
     """``(w, 4)`` windows ``[v, n_j, n_j+1, n_j+2]`` of the white faces of boundary vertices in
     three or more quads.
@@ -279,37 +298,3 @@ def _boundary_fan_windows(F: np.ndarray, bmask: np.ndarray, count: np.ndarray) -
             ring.append(prev[ring[-1]])
         out.extend([vv[lo], *ring[j:j + 3]] for j in range(len(ring) - 2))
     return np.array(out, dtype=np.int64).reshape(-1, 4)
-
-
-def boundary_corners(V: np.ndarray, F: np.ndarray, angle_deg: float = 30.0) -> np.ndarray:
-    """Boundary vertices where the boundary polyline turns by more than ``angle_deg``.
-
-    Parameters
-    ----------
-    V : (n, 3) float64
-    F : (m, 4) int64
-    angle_deg : float
-
-    Returns
-    -------
-    (k,) int64
-        Vertex ids (also every boundary vertex that does not have exactly two boundary edges).
-    """
-    be, bmask = boundary_edges(F)
-    if be.shape[0] == 0:
-        return np.zeros(0, dtype=np.int64)
-    both = np.concatenate([be, be[:, ::-1]])
-    order = np.argsort(both[:, 0], kind="stable")
-    both = both[order]
-    cnt = np.bincount(both[:, 0], minlength=V.shape[0])
-    verts = np.flatnonzero(cnt > 0)
-    irregular = verts[cnt[verts] != 2]
-    reg = verts[cnt[verts] == 2]
-    start = np.concatenate([[0], np.cumsum(cnt)])[reg]
-    a, b = both[start, 1], both[start + 1, 1]
-    u = V[reg] - V[a]
-    w = V[b] - V[reg]
-    cosang = np.einsum("ij,ij->i", u, w) / np.maximum(
-        np.linalg.norm(u, axis=1) * np.linalg.norm(w, axis=1), 1e-300)
-    sharp = reg[cosang < np.cos(np.radians(angle_deg))]
-    return np.union1d(irregular, sharp).astype(np.int64)
