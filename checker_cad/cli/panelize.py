@@ -71,14 +71,15 @@ def register(subparsers: Any) -> argparse.ArgumentParser:
                              "(a curved boundary that is not an asymptotic curve) as flat "
                              "triangles around its boundary vertex; report.json 'folded' names "
                              "them (default: they stay whole and fail the run)")
-    parser.add_argument("--exact-boundary", action="store_true",
-                        help="with --planar: keep the exact boundary (each boundary white panel "
-                             "closed through its boundary vertex, on the boundary curve; such "
-                             "panels are flat only where the boundary is straight, the others "
-                             "fail the run). Default: away from its corners the boundary "
-                             "white panel is the polygon of its edge points only (flat by "
-                             "construction; the kit's edge then runs along chords, a gap of "
-                             "about h^2 kappa / 8 to the curve: report.json boundary_gap)")
+    parser.add_argument("--white-boundary", choices=("projected", "chord", "exact"),
+                        default="projected",
+                        help="with --planar: the boundary white panels. projected (default): "
+                             "the boundary vertex moved onto the plane of the panel's edge "
+                             "points (flat by construction); chord: the edge points only (the "
+                             "kit's edge along chords between them, about twice the gap); "
+                             "exact: closed through the boundary vertex on the boundary curve "
+                             "(flat only where the boundary is straight; the others fail the "
+                             "run). report.json boundary_gap: the kit's edge to the curve")
     parser.add_argument("--thickness", type=positive_float, metavar="T",
                         help="panel thickness in the input's units (default: 10%% of the edge length)")
     parser.add_argument("--ratio", type=aspect_ratio, metavar="R",
@@ -119,8 +120,8 @@ def options_from_args(args: argparse.Namespace) -> dict[str, Any]:
         kw["free_shape"] = True
     if args.fold_boundary:
         kw["fold_boundary"] = True
-    if args.exact_boundary:
-        kw["exact_boundary"] = True
+    if args.white_boundary != "projected":
+        kw["white_boundary"] = args.white_boundary
     kw.update(guard_kwargs(args))  # the optimizer's guards only when given (checked)
     return kw
 

@@ -22,9 +22,20 @@ Boundary conventions (``boundary``):
   edge points only, ``[p(e_first), ..., p(e_last)]``: a triangle for valence 3 (always flat), a
   homothetic copy of its four neighbours for valence 4 (flat iff they are coplanar, like an
   interior white face). The pattern's boundary then runs along the chord ``p(e_first) p(e_last)``
-  between consecutive boundary edge points instead of through ``v``, a gap of about ``h^2 kappa / 8`` to the
-  boundary curve (``h`` the control edge, ``kappa`` the curve's curvature). Corners keep
+  between consecutive boundary edge points instead of through ``v``: at ``v`` it is
+  ``|v - (x + y) / 2| / 2`` inside the control polygon, about ``h^2 kappa / 4`` from the
+  boundary curve (``h`` the control edge, ``kappa`` the curve's curvature; the exact boundary's
+  own control edges are ``h^2 kappa / 8`` off it). Corners keep
   ``v`` (cutting them off would leave a gap of order ``h``).
+* ``"projected"`` (flat by construction): as ``"vertex"``, but the pattern vertex of a
+  boundary vertex that is no corner is ``v`` moved onto the best-fit plane of its white face's
+  edge points (the plane of the triangle ``p1, p_mid, p3`` at valence 3): the face is flat
+  whenever those are coplanar, like under ``"chord"``, and the moved vertex is never farther
+  from ``v`` than the chord (the in-surface part of the chord's gap, which the geodesic
+  curvature of the boundary makes, is kept; the normal part is the move off the surface).
+  Measured: on a round trim the kit's edge stays as close to the boundary curve as the exact
+  boundary's (coverage too), half the chord's gap; on boundaries bent normal to the surface it
+  is the chord's.
 """
 
 from __future__ import annotations
@@ -54,7 +65,8 @@ class Pattern:
     vertices : (p, 3) float64
         Pattern vertices: first one per control edge (in ``mesh.edges`` order), then the
         boundary control vertices that are corners of their white faces (every boundary
-        vertex with ``boundary="vertex"``, the boundary's corners with ``"chord"``).
+        vertex with ``boundary="vertex"`` or ``"projected"``, moved onto their faces' planes
+        with ``"projected"``; the boundary's corners with ``"chord"``).
     black : (m, 4) int64
         Black faces, ``black[k]`` from control face ``control_face[k]``, same orientation.
     white : list of (s,) int64
@@ -68,7 +80,7 @@ class Pattern:
         The affine parameter: ``lam * D1 + (1 - lam) * D2``.
     bipartite : bool
         False when the control mesh had odd cycles (then ``lam`` is 1/2).
-    boundary : {"vertex", "chord"}
+    boundary : {"vertex", "chord", "projected"}
         The boundary white faces' convention (module docstring).
     """
 
@@ -150,10 +162,11 @@ class Pattern:
         )
 
 
-BOUNDARY_MODES = ("vertex", "chord")
+BOUNDARY_MODES = ("vertex", "chord", "projected")
 
 
-def checkerboard_pattern(mesh: QuadMesh, lam: float = 0.5, boundary: str = "vertex") -> Pattern:
+def checkerboard_pattern(mesh: QuadMesh, lam: float = 0.5, boundary: str = "vertex",
+                         corners: NDArray[np.int64] | None = None) -> Pattern:
     """Subdivide a control mesh into a checkerboard pattern.
 
     Parameters
@@ -164,10 +177,15 @@ def checkerboard_pattern(mesh: QuadMesh, lam: float = 0.5, boundary: str = "vert
         Affine parameter of the family ``lam * D1 + (1 - lam) * D2`` (paper Fig. 4);
         ``0.5`` is edge-midpoint subdivision. It must lie strictly between 0 and 1: at the
         ends the black faces collapse onto the diagonals.
-    boundary : {"vertex", "chord"}
-        The white faces of boundary vertices: closed through the vertex (exact boundary), or
-        their edge points only where the boundary is no corner (flat by construction for
-        valence 3; module docstring).
+    boundary : {"vertex", "chord", "projected"}
+        The white faces of boundary vertices: closed through the vertex (exact boundary), or,
+        where the boundary is no corner, their edge points only / closed through the vertex
+        moved onto their plane (flat by construction for valence 3; module docstring).
+    corners : (k,) int64, optional
+        With ``"chord"`` / ``"projected"``: the boundary vertices whose white face keeps the
+        vertex where it is (default
+        :func:`~checker_cad.mesh.topology.chord_keeps_vertex` of ``mesh``; pass the set the
+        optimiser's E_plan used, ``planar_corners``).
 
     Returns
     -------
@@ -212,8 +230,17 @@ def checkerboard_pattern(mesh: QuadMesh, lam: float = 0.5, boundary: str = "vert
     E = edges.shape[0]
 
     black = mesh.face_edges.copy()  # edge id == pattern vertex id of its point
-    bverts, wverts, white = _white_faces(mesh, chord=boundary == "chord")
+    keep = None
+    if boundary != "vertex":
+        if corners is None:
+            keep = chord_keeps_vertex(mesh.V, mesh.F)
+        else:
+            keep = mesh.rings.degree <= 2  # a vertex in one quad always keeps itself
+            keep[np.asarray(corners, dtype=np.int64)] = True
+    bverts, wverts, white = _white_faces(mesh, keep if boundary == "chord" else None)
     vertices = np.concatenate([edge_pts, V[bverts]], axis=0)
+    if boundary == "projected":
+        _project_boundary_corners(vertices, white, wverts, mesh.boundary_vertex_mask & ~keep)
     return Pattern(
         vertices=vertices,
         black=black,
@@ -227,12 +254,30 @@ def checkerboard_pattern(mesh: QuadMesh, lam: float = 0.5, boundary: str = "vert
     )
 
 
-def _white_faces(mesh: QuadMesh, chord: bool = False) -> tuple[NDArray[np.int64], NDArray[np.int64],
+def _project_boundary_corners(P: NDArray[np.float64], white: list[NDArray[np.int64]],
+                              wverts: NDArray[np.int64], which: NDArray[np.bool_]) -> None:
+    """``boundary="projected"``: in place, move the own pattern vertex (first corner) of the
+    white face of every control vertex in ``which`` onto the best-fit plane of the face's edge
+    points (the plane of the triangle ``p1, p_mid, p3`` at valence 3)."""
+    idx = np.flatnonzero(which[wverts])
+    for k in np.unique([len(white[j]) for j in idx]).tolist():
+        sel = [j for j in idx if len(white[j]) == k]
+        W = np.array([white[j] for j in sel], dtype=np.int64)
+        Q = P[W[:, 1:]]
+        c = Q.mean(axis=1)
+        C = Q - c[:, None, :]
+        _, U = np.linalg.eigh(np.einsum("ksi,ksj->kij", C, C))
+        n = U[:, :, 0]
+        d = np.einsum("kj,kj->k", P[W[:, 0]] - c, n)
+        P[W[:, 0]] -= d[:, None] * n
+
+
+def _white_faces(mesh: QuadMesh, keep: NDArray[np.bool_] | None = None) -> tuple[NDArray[np.int64], NDArray[np.int64],
                                            list[NDArray[np.int64]]]:
     """The white faces of a control mesh's pattern: one per used vertex, the pattern vertices
     of its ring edges in ring order (edge id = pattern vertex id), a boundary vertex's own
-    pattern vertex (numbered ``E + k`` after the edge points) first; with ``chord`` only the
-    boundary corners (:func:`~checker_cad.mesh.topology.chord_keeps_vertex`) have one.
+    pattern vertex (numbered ``E + k`` after the edge points) first; with ``keep`` (the chord
+    convention) only the boundary vertices in ``keep`` have one.
 
     Returns
     -------
@@ -248,8 +293,8 @@ def _white_faces(mesh: QuadMesh, chord: bool = False) -> tuple[NDArray[np.int64]
     deg = rings.degree
     used = deg > 0
     boundary = used & ~rings.closed
-    if chord:
-        boundary = boundary & chord_keeps_vertex(mesh.V, mesh.F)
+    if keep is not None:
+        boundary = boundary & keep
     bverts = np.flatnonzero(boundary).astype(np.int64)
     self_index = np.full(mesh.n_vertices, -1, dtype=np.int64)
     self_index[bverts] = E + np.arange(bverts.size, dtype=np.int64)

@@ -26,8 +26,8 @@ LISTED_MAX = 12
 GAP_SAMPLES = (0.0, 0.25, 0.5, 0.75)
 
 _WHY = {
-    "boundary": ("a boundary white face (the exact boundary, --exact-boundary, or a corner of "
-                 "the boundary): its corners on the boundary curve (where the "
+    "boundary": ("a boundary white face (the exact boundary, --white-boundary exact, or a "
+                 "corner of the boundary): its corners on the boundary curve (where the "
                  "boundary vertices are held) span the plane of that curve wherever it is curved, "
                  "and its inner corner lies off that plane while it stays on the surface (such a "
                  "face is flat only where the boundary is straight or an asymptotic curve of the "
@@ -142,10 +142,18 @@ def fold_boundary(pattern: Any, mesh: Any, section: dict[str, Any]) -> tuple[Any
 def boundary_gap(pattern: Any, projector: Any) -> dict[str, Any] | None:
     """How far the pattern's (the kit's) outer edge is from the surface's boundary curves.
 
-    Under the chord convention (``pattern.boundary == "chord"``) the outer edge runs along
-    chords between consecutive boundary edge points, about ``h^2 kappa / 8`` inside a curve of
-    curvature ``kappa`` (``h`` the control edge); with the exact boundary it runs through the
-    boundary control vertices (held on the curve), half-edges of about ``h^2 kappa / 32``.
+    Under ``"projected"`` (the default of planar runs) the outer edge runs through the boundary
+    vertices moved onto their panels' planes: no farther from them than the chord (below), as
+    far as the exact boundary where the boundary curves in the surface (geodesic curvature),
+    as the chord where it bends normal to it. Under the chord convention
+    (``pattern.boundary == "chord"``) the outer edge runs along
+    chords between consecutive boundary edge points, about ``h^2 kappa / 4`` inside a curve of
+    curvature ``kappa`` (``h`` the control edge: the edge points are the middles of the control
+    chords, ``h^2 kappa / 8`` inside, and the chord between two of them passes another
+    ``h^2 kappa / 8`` inside the boundary vertex); with the exact boundary it runs through the
+    boundary control vertices (held on the curve) along the control edges, ``h^2 kappa / 8``
+    at their middles. Measured on the principal hypar and the cone facade: chord / exact gap
+    1.9-2.0.
 
     Parameters
     ----------

@@ -133,7 +133,8 @@ def _by_regions(shape_or_path: Any, regions: Any, settings: dict[str, Any], **kw
     """
     from checker_cad.pipeline.regions import checkerboard_regions
 
-    res = checkerboard_regions(shape_or_path, regions, **kwargs)
+    res = checkerboard_regions(shape_or_path, regions, **kwargs,
+                               white_boundary=settings["white_boundary"])
     if kwargs["planar"] and settings["fold_boundary"]:
         return _fold_regions(res, settings)
     return dataclasses.replace(res, settings=settings)
@@ -142,15 +143,15 @@ def _by_regions(shape_or_path: Any, regions: Any, settings: dict[str, Any], **kw
 def _settings(shape_or_path: Any, planar: Any, lam: float, tolerance: float | None,
               max_aspect: float, optimizer_kwargs: dict[str, Any]) -> dict[str, Any]:
     """What :func:`~checker_cad.pipeline.saving.save` needs to know of the call (the result's
-    ``settings``); ``fold_boundary`` and ``exact_boundary`` are taken out of
-    ``optimizer_kwargs`` (``exact_boundary`` sets ``planar_boundary=True``: boundary white faces
-    closed through their vertex, :func:`~checker_cad.pipeline.pattern.white_boundary`)."""
-    if optimizer_kwargs.pop("exact_boundary", False):
-        # the old exact boundary: white faces closed through the boundary vertices
-        optimizer_kwargs["planar_boundary"] = True
+    ``settings``); ``fold_boundary`` and ``white_boundary`` are taken out of
+    ``optimizer_kwargs`` (``white_boundary``: "projected" (default), "chord" or "exact",
+    :func:`~checker_cad.pipeline.pattern.white_boundary`; "exact" sets
+    ``planar_boundary=True``)."""
+    wb = white_boundary(planar, optimizer_kwargs.pop("white_boundary", "projected"),
+                        optimizer_kwargs)
     return {"source": _source(shape_or_path), "planar": bool(planar), "lam": float(lam),
             "fold_boundary": bool(optimizer_kwargs.pop("fold_boundary", False)),
-            "white_boundary": white_boundary(planar, optimizer_kwargs),
+            "white_boundary": wb,
             "tolerance": tolerance, "max_aspect": float(max_aspect),
             "free_shape": bool(optimizer_kwargs.get("free_shape", False))}
 
@@ -201,7 +202,8 @@ def _pattern_and_panels(control: Any, opt: Any, lam: float, thickness: float | N
     t = {"remesh": control.seconds, "optimise": time.perf_counter() - t0 - control.seconds}
     t2 = time.perf_counter()
     pattern, metrics, normals = make_pattern(opt.mesh, lam=lam, projector=control.projector,
-                                             boundary=settings.get("white_boundary", "vertex"))
+                                             boundary=settings.get("white_boundary", "vertex"),
+                                             corners=opt.schedule.get("chord_corners"))
     if settings.get("planar") and settings.get("fold_boundary"):
         pattern, metrics, settings = _fold(pattern, opt.mesh, opt.schedule, settings)
     if settings.get("planar"):

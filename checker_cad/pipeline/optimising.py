@@ -248,6 +248,7 @@ def _optimise_planar(control: ControlMesh, tolerance: float | None, free_shape: 
     # valence 3; ``planar_boundary=True``: the exact boundary)
     kw.setdefault("planar_boundary", "chord")
     kw.setdefault("planar_ngons", True)
+    _chord_corners(control.mesh, kw)
     if free_shape:
         tolerance = None  # the pull decays to zero: the shape may change (paper Fig. 24)
     stage = _staged(control, tolerance, args, kw)
@@ -256,8 +257,33 @@ def _optimise_planar(control: ControlMesh, tolerance: float | None, free_shape: 
         # planar only by leaving the surface: the best planar state near it instead
         stage = _near_surface(control, stage, limit, args, kw)
     if not orthogonality_first:
+        return _with_corners(stage, kw)
+    return _with_corners(
+        _orthogonality_first(control, stage, {**args, "free_shape": bool(free_shape)}, kw), kw)
+
+
+def _chord_corners(mesh: Any, kw: dict[str, Any]) -> None:
+    """Under the chord convention (``planar_boundary="chord"``): decide once, on ``mesh``, which
+    boundary vertices keep their vertex (``planar_corners``,
+    :func:`checker_cad.mesh.topology.chord_keeps_vertex`), so that every round's E_plan and the
+    pattern (``schedule["chord_corners"]``) use the same white faces."""
+    pb = kw.get("planar_boundary")
+    if isinstance(pb, str) and pb == "chord" and kw.get("planar_corners") is None:
+        from checker_cad.mesh.topology import chord_keeps_vertex
+
+        kw["planar_corners"] = np.flatnonzero(chord_keeps_vertex(mesh.V, mesh.F))
+
+
+def _with_corners(stage: OptimiseStage, kw: dict[str, Any]) -> OptimiseStage:
+    """``stage`` with ``schedule["chord_corners"]``: the corners E_plan used (chord runs)."""
+    from dataclasses import replace
+
+    co = kw.get("planar_corners")
+    pb = kw.get("planar_boundary")
+    if co is None or not (isinstance(pb, str) and pb == "chord"):
         return stage
-    return _orthogonality_first(control, stage, {**args, "free_shape": bool(free_shape)}, kw)
+    return replace(stage, schedule={**stage.schedule,
+                                    "chord_corners": np.asarray(co, dtype=np.int64).tolist()})
 
 
 def polish_orthogonality(control: ControlMesh, stage: OptimiseStage, *,
@@ -273,9 +299,12 @@ def polish_orthogonality(control: ControlMesh, stage: OptimiseStage, *,
     kw = dict(optimizer_kwargs)
     kw.setdefault("planar_boundary", "chord")
     kw.setdefault("planar_ngons", True)
+    if stage.schedule.get("chord_corners") is not None:
+        kw.setdefault("planar_corners", np.asarray(stage.schedule["chord_corners"], dtype=np.int64))
+    _chord_corners(stage.mesh, kw)
     args = dict(planar=planar, ratio=ratio, close=close, fix_boundary=fix_boundary,
                 boundary=boundary, max_iter=max_iter, snap=snap, free_shape=bool(free_shape))
-    return _orthogonality_first(control, stage, args, kw)
+    return _with_corners(_orthogonality_first(control, stage, args, kw), kw)
 
 
 #: the keywords of one optimise round and their defaults (those of :func:`optimise`)
@@ -788,14 +817,14 @@ POLISH_STEPS = 25
 NEAR_SURFACE = 0.01
 
 
-def special_white_planarity(V: np.ndarray, F: np.ndarray, boundary: bool | str = True
-                            ) -> dict[int, float]:
+def special_white_planarity(V: np.ndarray, F: np.ndarray, boundary: bool | str = True,
+                            corners: np.ndarray | None = None) -> dict[int, float]:
     """Planarity (per-face, / its mean edge) of the white faces that the paper exempts: those
     of boundary vertices and the n-gons of interior vertices in five or more quads.
 
     ``boundary``: the boundary white faces' convention (``"chord"``: as
     :func:`checker_cad.mesh.checkerboard_pattern` makes them with ``boundary="chord"``, the
-    corners decided on ``V``; True: closed through the vertex).
+    corners ``corners``, default decided on ``V``; True: closed through the vertex).
 
     Returns
     -------
@@ -809,8 +838,13 @@ def special_white_planarity(V: np.ndarray, F: np.ndarray, boundary: bool | str =
     n = int(V.shape[0])
     stars = regular_stars(F, n)
     chord = isinstance(boundary, str) and boundary == "chord"
-    wq = white_quads(F, n, stars, boundary="chord" if chord else True, ngons=True,
-                     keep=chord_keeps_vertex(V, F) if chord else None)
+    keep = None
+    if chord:
+        keep = chord_keeps_vertex(V, F)
+        if corners is not None:
+            keep = np.zeros(n, dtype=bool)
+            keep[np.asarray(corners, dtype=np.int64)] = True
+    wq = white_quads(F, n, stars, boundary="chord" if chord else True, ngons=True, keep=keep)
     k = stars.center.shape[0]
     if wq.center.shape[0] == k:
         return {}
@@ -835,10 +869,11 @@ def _staged(control: ControlMesh, tolerance: float | None, args: dict[str, Any],
     return stage
 
 
-def _nonflat_special(mesh: Any, boundary: bool | str = True) -> np.ndarray:
+def _nonflat_special(mesh: Any, boundary: bool | str = True,
+                     corners: np.ndarray | None = None) -> np.ndarray:
     """Control vertices whose boundary / n-gon white face (``boundary``: the convention,
     :func:`special_white_planarity`) is above :data:`FLAT_FACE`."""
-    special = special_white_planarity(mesh.V, mesh.F, boundary)
+    special = special_white_planarity(mesh.V, mesh.F, boundary, corners)
     return np.array(sorted(v for v, p in special.items() if p > FLAT_FACE), dtype=np.int64)
 
 
@@ -854,7 +889,7 @@ def _all_faces(control: ControlMesh, inner: OptimiseStage, tolerance: float | No
     from checker_cad.pipeline.closeness import ProgressStop
 
     pb = kw.get("planar_boundary", True)
-    bad1 = _nonflat_special(inner.mesh, pb)
+    bad1 = _nonflat_special(inner.mesh, pb, kw.get("planar_corners"))
     if bad1.size == 0:
         return inner
     cont = replace(control, mesh=inner.mesh)
@@ -898,7 +933,7 @@ def _all_faces(control: ControlMesh, inner: OptimiseStage, tolerance: float | No
     second = run()
     if good(second):
         return done_with(second, np.zeros(0, np.int64), done)
-    bad2 = _nonflat_special(second.mesh, pb)
+    bad2 = _nonflat_special(second.mesh, pb, kw.get("planar_corners"))
     if 0 < bad2.size < bad1.size:
         third = run(planar_exempt=bad2)
         if good(third):

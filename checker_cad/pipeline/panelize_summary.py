@@ -96,8 +96,9 @@ def _flatness_lines(report: dict[str, Any]) -> list[str]:
     out = [line]
     gap = report.get("boundary_gap")
     if gap:
-        kind = ("chords between boundary edge points" if gap["convention"] == "chord"
-                else "through the boundary vertices (--exact-boundary)")
+        kind = {"chord": "chords between boundary edge points",
+                "projected": "the boundary vertices moved onto their panels' planes",
+                }.get(gap["convention"], "through the boundary vertices (exact)")
         out.append(f"  boundary gap   the kit's edge runs along {kind}: {gap['max']:.3g} "
                    f"{_unit(report)} from the boundary curves at most, {gap['mean']:.3g} on "
                    f"average ({gap['max_rel_edge']:.2e} x its edge)")

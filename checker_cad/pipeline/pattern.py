@@ -8,7 +8,7 @@ import numpy as np
 
 from checker_cad.projection import BrepSurfaceProjector
 
-__all__ = ["MIN_NORMAL_AGREEMENT", "make_pattern", "white_boundary"]
+__all__ = ["MIN_NORMAL_AGREEMENT", "WHITE_BOUNDARIES", "make_pattern", "white_boundary"]
 
 #: a surface normal at a pattern vertex whose cosine with the pattern's own vertex normal is
 #: below this (more than about 78 degrees apart, or pointing the other way) is not used for
@@ -16,18 +16,44 @@ __all__ = ["MIN_NORMAL_AGREEMENT", "make_pattern", "white_boundary"]
 MIN_NORMAL_AGREEMENT = 0.2
 
 
-def white_boundary(planar: Any, optimizer_kwargs: dict[str, Any]) -> str:
-    """The boundary white faces' convention of a run (:func:`checker_cad.mesh.checkerboard_pattern`):
-    ``"chord"`` (flat by construction) for a planar run whose E_plan constrains them so
-    (``planar_boundary`` "chord", the planar default), else ``"vertex"`` (the exact boundary:
-    non-planar runs, ``exact_boundary`` / ``planar_boundary=True``, interior-only E_plan)."""
+#: ``white_boundary`` of a planar run: ``"projected"`` (default) and ``"chord"`` are flat by
+#: construction, ``"exact"`` is the old boundary (white faces closed through the boundary
+#: vertices, on the boundary curve; non-flat ones fail the run)
+WHITE_BOUNDARIES = ("projected", "chord", "exact")
+
+
+def white_boundary(planar: Any, choice: str, optimizer_kwargs: dict[str, Any]) -> str:
+    """The pattern's boundary convention (:func:`checker_cad.mesh.checkerboard_pattern`) for a
+    run asking for ``choice`` (one of :data:`WHITE_BOUNDARIES`); ``"exact"`` also sets
+    ``planar_boundary=True`` in ``optimizer_kwargs`` (E_plan on the faces closed through the
+    vertex).
+
+    Returns
+    -------
+    str
+        ``choice`` (``"projected"`` / ``"chord"``) for a planar run whose E_plan constrains the
+        edge-point polygons (``planar_boundary`` "chord", the planar default), else
+        ``"vertex"`` (the exact boundary: non-planar runs, ``"exact"``, interior-only E_plan).
+
+    Raises
+    ------
+    ParameterError
+        ``choice`` is not one of :data:`WHITE_BOUNDARIES`.
+    """
+    from checker_cad.errors import ParameterError
+
+    if choice not in WHITE_BOUNDARIES:
+        raise ParameterError(f"white_boundary = {choice!r} must be one of {WHITE_BOUNDARIES}")
+    if choice == "exact":
+        optimizer_kwargs["planar_boundary"] = True
     pb = optimizer_kwargs.get("planar_boundary", "chord")
-    return "chord" if planar and isinstance(pb, str) and pb == "chord" else "vertex"
+    chord_rows = isinstance(pb, str) and pb == "chord"
+    return choice if planar and chord_rows and choice != "exact" else "vertex"
 
 
 # ---------------------------------------------------------------------------- stage 3
-def make_pattern(mesh: Any, *, lam: float = 0.5, projector: Any = None, boundary: str = "vertex"
-                 ) -> tuple[Any, Any, np.ndarray]:
+def make_pattern(mesh: Any, *, lam: float = 0.5, projector: Any = None, boundary: str = "vertex",
+                 corners: Any = None) -> tuple[Any, Any, np.ndarray]:
     """Checkerboard pattern of a control mesh, its metrics and normals at its vertices.
 
     Parameters
@@ -38,8 +64,11 @@ def make_pattern(mesh: Any, *, lam: float = 0.5, projector: Any = None, boundary
     projector : callable, optional
         ``projector(P) -> (foot, normal)``; normals come from the surface when given, else
         from the mesh's vertex normals interpolated like the pattern points.
-    boundary : {"vertex", "chord"}
+    boundary : {"vertex", "chord", "projected"}
         The boundary white faces' convention (:func:`white_boundary`).
+    corners : (k,) int, optional
+        With ``"chord"``: the boundary vertices that keep their vertex, as the optimiser's
+        E_plan had them (``schedule["chord_corners"]``; default: decided on ``mesh``).
 
     Returns
     -------
@@ -49,7 +78,7 @@ def make_pattern(mesh: Any, *, lam: float = 0.5, projector: Any = None, boundary
     """
     from checker_cad.mesh import checkerboard_pattern, pattern_metrics
 
-    pattern = checkerboard_pattern(mesh, lam=lam, boundary=boundary)
+    pattern = checkerboard_pattern(mesh, lam=lam, boundary=boundary, corners=corners)
     metrics = pattern_metrics(pattern, mesh)
     if projector is not None and not isinstance(projector, BrepSurfaceProjector):
         # a triangle-mesh projector's normals are facet normals: on a coarse input the

@@ -541,9 +541,12 @@ def _one_region(region: Any, i: int, n: int, h: float, method: Any, lam: float,
     """remesh -> optimise -> pattern of region ``i`` of ``n`` (its seconds added to ``t``)."""
     from checker_cad.adapters.inputs import shape_area
     from checker_cad.pipeline.single import CheckerboardResult, remesh_and_optimise
-    from checker_cad.pipeline.pattern import make_pattern, white_boundary
+    from checker_cad.pipeline.pattern import make_pattern
 
     ts = time.perf_counter()
+    kw = dict(kw)
+    # the pattern's boundary convention, as the one-call pipeline decided it
+    boundary = kw.pop("white_boundary", "vertex")
     try:
         control, opt = remesh_and_optimise(region, edge_length=h, method=method,
                                            max_faces=None, **kw)
@@ -560,7 +563,8 @@ def _one_region(region: Any, i: int, n: int, h: float, method: Any, lam: float,
     t["optimise"] += time.perf_counter() - ts - control.seconds
     tp = time.perf_counter()
     pattern, metrics, normals = make_pattern(opt.mesh, lam=lam, projector=control.projector,
-                                             boundary=white_boundary(kw.get("planar"), kw))
+                                             boundary=boundary,
+                                             corners=opt.schedule.get("chord_corners"))
     t["pattern"] += time.perf_counter() - tp
     res = CheckerboardResult(control, opt, pattern, metrics, normals, None, thickness, {})
     log.info("region %d/%d: %s", i + 1, n, res.summary())

@@ -71,6 +71,11 @@ planar_boundary : bool or "chord"
     :func:`checker_cad.mesh.pattern.checkerboard_pattern`). Off by default: like the paper
     (Sec. 3.3) only the white quads of interior vertices are constrained; boundary ones are
     reported in ``extra["max_planarity_boundary"]``. True often over-constrains the boundary.
+planar_corners : (k,) int64 or (n,) bool, optional
+    With ``planar_boundary="chord"``: the boundary vertices whose white face keeps the vertex
+    (the boundary's corners; default :func:`checker_cad.mesh.topology.chord_keeps_vertex` of
+    the input). Give the same to the pattern (``checkerboard_pattern(..., corners=)``): the
+    turn angle at a vertex may cross the corner threshold while the mesh moves.
 planar_ngons : bool
     Also make planar the n-gon white faces of interior vertices in five or more quads (each
     window of four consecutive ring neighbours gets a normal). Off by default (paper

@@ -6,7 +6,8 @@ residuals are ``(v_next - v_prev) . n_i`` for the four consecutive ring pairs of
 ``n_i . n_i - 1``; ``v_i`` itself is not constrained to the plane. By default only interior
 vertices with four quads (4-corner white faces) get a normal, as in the paper (Sec. 3.3);
 ``planar_boundary`` adds the boundary vertices' white faces (``"chord"``: as the pattern's chord
-convention makes them, :func:`checker_cad.mesh.pattern.checkerboard_pattern`) and ``planar_ngons`` the n-gon
+convention makes them, :func:`checker_cad.mesh.pattern.checkerboard_pattern`; its corners
+``planar_corners``, default decided on the input) and ``planar_ngons`` the n-gon
 white faces of interior vertices in five or more quads (4-point windows, see
 :func:`~checker_cad.solve.residuals.stars.white_quads`); ``planar_exempt`` (control vertex
 ids) leaves chosen white faces out. The pipeline's ``--planar`` asks for all of them.
@@ -127,7 +128,8 @@ class PlanarTerm(Term):
     figure = "max_planarity"
     tolerance = "tol_planarity"
     tolerance_default = 1e-8
-    options = {"planar_boundary": False, "planar_ngons": False, "planar_exempt": None}
+    options = {"planar_boundary": False, "planar_ngons": False, "planar_exempt": None,
+               "planar_corners": None}
 
     @classmethod
     def check_options(cls, options: dict[str, Any], n_faces: int) -> None:
@@ -136,6 +138,13 @@ class PlanarTerm(Term):
             raise SolverError(f"planar_boundary: {pb!r} is not True, False, 'vertex' or 'chord'")
         if isinstance(pb, str) and pb == "vertex":
             options["planar_boundary"] = True
+        co = options.get("planar_corners")
+        if co is not None:
+            co = np.asarray(co)
+            co = (np.flatnonzero(co) if co.dtype == bool else co).astype(np.int64).ravel()
+            if co.size and co.min() < 0:
+                raise SolverError("planar_corners: vertex ids must be >= 0")
+            options["planar_corners"] = co
         ex = options.get("planar_exempt")
         if ex is not None:
             arr = np.asarray(ex)
@@ -156,8 +165,16 @@ class PlanarTerm(Term):
                                   f"({ctx.n_vertices} vertices)")
             pb = ctx.options["planar_boundary"]
             chord = isinstance(pb, str) and pb == "chord"
-            # the chord convention's corners, decided on the input (angles: any scale)
-            keep = chord_keeps_vertex(ctx.X0, ctx.F) if chord else None
+            # the chord convention's corners: given (the pipeline decides them once, for
+            # E_plan and the pattern alike), else decided on the input (angles: any scale)
+            keep = None
+            if chord:
+                co = ctx.options.get("planar_corners")
+                if co is None:
+                    keep = chord_keeps_vertex(ctx.X0, ctx.F)
+                else:
+                    keep = np.zeros(ctx.n_vertices, dtype=bool)
+                    keep[co[co < ctx.n_vertices]] = True
             wq = white_quads(ctx.F, ctx.n_vertices, ctx.stars,
                              boundary="chord" if chord else bool(pb),
                              ngons=bool(ctx.options.get("planar_ngons", False)), exempt=ex,
