@@ -230,13 +230,7 @@ def checkerboard_pattern(mesh: QuadMesh, lam: float = 0.5, boundary: str = "vert
     E = edges.shape[0]
 
     black = mesh.face_edges.copy()  # edge id == pattern vertex id of its point
-    keep = None
-    if boundary != "vertex":
-        if corners is None:
-            keep = chord_keeps_vertex(mesh.V, mesh.F)
-        else:
-            keep = mesh.rings.degree <= 2  # a vertex in one quad always keeps itself
-            keep[np.asarray(corners, dtype=np.int64)] = True
+    keep = None if boundary == "vertex" else _kept_vertices(mesh, corners)
     bverts, wverts, white = _white_faces(mesh, keep if boundary == "chord" else None)
     vertices = np.concatenate([edge_pts, V[bverts]], axis=0)
     if boundary == "projected":
@@ -252,6 +246,17 @@ def checkerboard_pattern(mesh: QuadMesh, lam: float = 0.5, boundary: str = "vert
         bipartite=bool(bipartite),
         boundary=boundary,
     )
+
+
+def _kept_vertices(mesh: QuadMesh, corners: NDArray[np.int64] | None) -> NDArray[np.bool_]:
+    """``(n,) bool``: the boundary vertices whose white face keeps the vertex where it is
+    (``corners``, else :func:`~checker_cad.mesh.topology.chord_keeps_vertex`; a vertex in one
+    quad always)."""
+    if corners is None:
+        return chord_keeps_vertex(mesh.V, mesh.F)
+    keep = mesh.rings.degree <= 2
+    keep[np.asarray(corners, dtype=np.int64)] = True
+    return keep
 
 
 def _project_boundary_corners(P: NDArray[np.float64], white: list[NDArray[np.int64]],

@@ -101,7 +101,7 @@ def _flatness_lines(report: dict[str, Any]) -> list[str]:
                 }.get(gap["convention"], "through the boundary vertices (exact)")
         out.append(f"  boundary gap   the kit's edge runs along {kind}: {gap['max']:.3g} "
                    f"{_unit(report)} from the boundary curves at most, {gap['mean']:.3g} on "
-                   f"average ({gap['max_rel_edge']:.2e} x its edge)")
+                   f"average ({gap['max_rel_edge']:.2e} x the kit's mean outer edge)")
     sched = report.get("closeness") or {}
     orth = sched.get("orthogonality_first")
     if orth:

@@ -318,7 +318,9 @@ def test_fold_boundary_cuts_the_curved_boundary_panels_as_flat_triangles(facade_
     from checker_cad.io import read_obj
 
     out = tmp_path / "out"
+    # the exact boundary (the default makes these panels flat without folding them)
     code = main(["panelize", str(facade_step), "--edge-length", "600", "--planar",
+                 "--white-boundary", "exact",
                  "--fold-boundary", "--max-aspect", "1000", "--thickness", "20",
                  "--max-iter", "150", "--out", str(out), "--no-progress"])
     report = json.loads((out / "report.json").read_text())

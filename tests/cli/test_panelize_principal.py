@@ -158,17 +158,23 @@ def test_principal_kit_from_written_files(principal_run):
     non_flat = np.flatnonzero(pl > 1e-6).tolist()
     assert code == (1 if over or non_flat or report["max_distance_rel"] > 0.01
                     or not report["optimizer"]["success"] else 0)
-    # on these umbilic-free faces every target is met but the flatness of the boundary white
-    # faces on curved boundary curves (test_boundary_white_faces_flat_or_named)
-    assert asp.max() <= 4.0 and report["optimizer"]["success"] and non_flat
-    assert code == 1
+    # on these umbilic-free faces every target is met; the boundary white panels are flat by
+    # construction (--white-boundary projected, the default), so the hypar's kit is flat
+    # throughout and the run succeeds; on the others the boundary re-cut's irregular cells
+    # can leave a pentagon or a valence-4 boundary panel (test_boundary_white_faces_flat_or_named)
+    assert asp.max() <= 4.0 and report["optimizer"]["success"]
+    if name == "hypar_mm":
+        assert not non_flat and code == 0
 
 
 def test_boundary_white_faces_flat_or_named(principal_run):
-    """--planar constrains every white face. Those that cannot be flat are the boundary white
-    faces whose three boundary corners ``x, v, y`` (held on the boundary curve) lie on a
-    curved planar curve: they span that curve's plane, which meets the surface only along the
-    curve, so the inner corner cannot join it. The run names exactly them and exits 1."""
+    """--planar constrains every white face. With the exact boundary, the boundary white faces
+    whose three boundary corners ``x, v, y`` (held on the boundary curve) lie on a curved
+    planar curve could not be flat: they span that curve's plane, which meets the surface only
+    along the curve. By default (--white-boundary projected) ``v``'s corner is moved onto the
+    plane of the face's edge points, so a boundary white face of valence 3 is flat by
+    construction; those left non-flat (n-gons, boundary faces of valence 4 or more, corners)
+    are named exactly and the run exits 1."""
     face, out, code, _ = principal_run
     report = json.loads((out / "report.json").read_text())
     pattern = json.loads((out / "pattern.json").read_text())
@@ -187,22 +193,30 @@ def test_boundary_white_faces_flat_or_named(principal_run):
     fl = report["flatness"]
     assert sorted(r["white"] for r in fl["non_flat"]) == bad.tolist()
     kinds = {r["white"]: r["kind"] for r in fl["non_flat"]}
-    assert bad.size and all(bnd[w] if k == "boundary" else sizes[w] >= 5 for w, k in kinds.items())
-    assert set(kinds.values()) <= {"boundary", "n-gon"} and "boundary" in kinds.values()
+    assert all(bnd[w] if k == "boundary" else sizes[w] >= 5 for w, k in kinds.items())
+    assert set(kinds.values()) <= {"boundary", "n-gon"}
+    # a boundary white face of valence 3 is flat by construction (away from the corners)
+    val = np.bincount(control.F.ravel(), minlength=control.n_vertices)
+    corners = set(report["closeness"].get("chord_corners") or [])
+    for w, k in kinds.items():
+        if k == "boundary":
+            assert val[wv[w]] >= 3 or wv[w] in corners
     # the ids are the manifest's: white panels follow the black ones
     panels = {p["id"]: p for p in manifest["panels"]}
     for r in fl["non_flat"]:
         p = panels[r["panel_id"]]
         assert p["kind"] == "white" and p["control_vertex"] == r["control_vertex"] == wv[r["white"]]
         assert r["planarity"] == pytest.approx(pl[r["white"]], rel=1e-6)
-    assert code == 1
+    if bad.size:
+        assert code == 1
     if out.parent.name.startswith("hypar_mm"):  # two straight sides (x = 0, x = w), two parabolas
         V = control.V[wv]
         diag = report["distance"]["bbox_diagonal"]
         on_x = (np.abs(V[:, 0]) < 1e-6 * diag) | (np.abs(V[:, 0] - 4000.0) < 1e-6 * diag)
         on_y = (np.abs(V[:, 1]) < 1e-6 * diag) | (np.abs(V[:, 1] - 3000.0) < 1e-6 * diag)
         assert np.all(pl[on_x & ~on_y] <= 1e-6)  # straight boundary: flat
-        assert np.all(pl[on_y & ~on_x & (np.array([len(f) for f in pattern["white"]]) == 4)] > 1e-6)
+        # the parabolas: flat too (their exact faces were 7.5e-4 x their edge off plane)
+        assert np.all(pl[on_y & ~on_x] <= 1e-6) and not bad.size and code == 0
 
 
 def test_bad_inputs_say_what_to_do(tmp_path):

@@ -101,6 +101,16 @@ def test_every_white_panel_is_flat_and_the_gap_is_reported(runs):
     assert 0 < g["max"] < 0.02 * edge and g["mean"] <= g["max"]
     # the pattern is on the face
     assert occ_distance(face.wrapped, P).max() <= 1e-2 * report["distance"]["bbox_diagonal"]
+    # the kit: one panel per face, none dropped, every panel file a closed solid
+    import trimesh
+
+    assert len(manifest["panels"]) == n_black + len(pattern["white"])
+    assert not manifest["degenerate"]["dropped"]
+    files = sorted((folder / "panels").glob("*.stl"))
+    assert len(files) == len({p["class"] for p in manifest["panels"]})
+    for f in files:
+        m = trimesh.load(f, force="mesh")
+        assert m.is_watertight and m.volume > 0, f.name
     # the exit code follows the targets: flatness is met, so only the aspect can fail it
     assert code == (0 if report["aspect"]["max"] <= 4.0 and report["optimizer"]["success"]
                     and report["max_distance_rel"] <= 0.01 else 1)
