@@ -94,6 +94,14 @@ def _flatness_lines(report: dict[str, Any]) -> list[str]:
         line += (f"; NOT flat: panels {ids}" + (f" and {len(rows) - 12} more" if len(rows) > 12
                                                  else "") + f" (worst {fl['max']:.2e})")
     out = [line]
+    gap = report.get("boundary_gap")
+    if gap:
+        kind = {"chord": "chords between boundary edge points",
+                "projected": "the boundary vertices moved onto their panels' planes",
+                }.get(gap["convention"], "through the boundary vertices (exact)")
+        out.append(f"  boundary gap   the kit's edge runs along {kind}: {gap['max']:.3g} "
+                   f"{_unit(report)} from the boundary curves at most, {gap['mean']:.3g} on "
+                   f"average ({gap['max_rel_edge']:.2e} x the kit's mean outer edge)")
     sched = report.get("closeness") or {}
     orth = sched.get("orthogonality_first")
     if orth:

@@ -544,6 +544,9 @@ def _one_region(region: Any, i: int, n: int, h: float, method: Any, lam: float,
     from checker_cad.pipeline.pattern import make_pattern
 
     ts = time.perf_counter()
+    kw = dict(kw)
+    # the pattern's boundary convention, as the one-call pipeline decided it
+    boundary = kw.pop("white_boundary", "vertex")
     try:
         control, opt = remesh_and_optimise(region, edge_length=h, method=method,
                                            max_faces=None, **kw)
@@ -559,7 +562,9 @@ def _one_region(region: Any, i: int, n: int, h: float, method: Any, lam: float,
     t["remesh"] += control.seconds
     t["optimise"] += time.perf_counter() - ts - control.seconds
     tp = time.perf_counter()
-    pattern, metrics, normals = make_pattern(opt.mesh, lam=lam, projector=control.projector)
+    pattern, metrics, normals = make_pattern(opt.mesh, lam=lam, projector=control.projector,
+                                             boundary=boundary,
+                                             corners=opt.schedule.get("chord_corners"))
     t["pattern"] += time.perf_counter() - tp
     res = CheckerboardResult(control, opt, pattern, metrics, normals, None, thickness, {})
     log.info("region %d/%d: %s", i + 1, n, res.summary())
