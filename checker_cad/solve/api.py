@@ -132,7 +132,7 @@ from typing import Any, Callable
 import numpy as np
 
 from checker_cad.errors import SolverError
-from checker_cad.solve.assemble import Assembly, Below, Figures, TermChoice, assemble, validate
+from checker_cad.solve.assemble import Assembly, Below, Figures, assemble, validate
 from checker_cad.solve.inputs import as_arrays, quad_normals, sobolev_matrix
 from checker_cad.solve.lm import IterationInfo, LMSettings, run_lm
 from checker_cad.solve.registry import TERMS, UnknownTermError, register_term

@@ -53,6 +53,7 @@ class TriangleMeshProjector:
     """
 
     def __init__(self, V: np.ndarray, F: np.ndarray, k: int = 8) -> None:
+        self.source = (V, F)  # the arrays it was made of (see :meth:`of`)
         V = np.asarray(V, dtype=np.float64)
         F = np.asarray(F, dtype=np.int64)
         T = quads_to_triangles(F) if F.shape[1] == 4 else F
@@ -72,6 +73,18 @@ class TriangleMeshProjector:
                               ) * (1.0 + 1e-9) if self.A.shape[0] else np.zeros(0)
         self.extent = (float(np.linalg.norm(np.ptp(np.concatenate([self.A, self.B, self.C]),
                                                    axis=0))) if self.A.shape[0] else 0.0)
+        self.centroid = centroid
+        #: the last query's points, their candidates and how far each may move with the same
+        #: candidates (:meth:`_candidates`)
+        self._last: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+
+    @classmethod
+    def of(cls, V: np.ndarray, F: np.ndarray, known: object = None) -> "TriangleMeshProjector":
+        """The projector onto the mesh ``(V, F)``: ``known`` when it is one made of these very
+        arrays (the closeness term's, reused by the report), else a new one."""
+        if isinstance(known, cls) and known.source[0] is V and known.source[1] is F:
+            return known
+        return cls(V, F)
 
     def __call__(self, P: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """``P (q, 3) -> (foot (q, 3), normal (q, 3))``.
@@ -82,13 +95,71 @@ class TriangleMeshProjector:
         """
         P = np.asarray(P, dtype=np.float64).reshape(-1, 3)
         pool = _pool() if P.shape[0] >= PARALLEL_MIN_POINTS else None
+        dc, idx = self._candidates(P, pool)
         if pool is not None:
-            parts = list(pool.map(self._project, np.array_split(P, _N_THREADS)))
+            parts = list(pool.map(self._project, np.array_split(P, _N_THREADS),
+                                  np.array_split(dc, _N_THREADS),
+                                  np.array_split(idx, _N_THREADS)))
             return (np.concatenate([f for f, _ in parts]), np.concatenate([n for _, n in parts]))
-        return self._project(P)
+        return self._project(P, dc, idx)
 
-    def _project(self, P: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """The nearest of the ``k`` candidates of every point.
+    def _query(self, P: np.ndarray, pool: ThreadPoolExecutor | None
+               ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The ``k`` nearest centroids of every point (kd-tree; over threads with ``pool``)
+        and half the gap to the next one: ``dc, idx (q, k)``, ``margin (q,)``."""
+        q, k = P.shape[0], self.k
+        kq = k + 1 if k < self.A.shape[0] else k
+        if pool is not None and q:
+            parts = list(pool.map(lambda X: self.tree.query(X, k=kq),
+                                  np.array_split(P, _N_THREADS)))
+            dc = np.concatenate([d.reshape(-1, kq) for d, _ in parts])
+            idx = np.concatenate([i.reshape(-1, kq) for _, i in parts])
+        else:
+            dc, idx = self.tree.query(P, k=kq)
+            dc, idx = dc.reshape(q, kq), idx.reshape(q, kq)
+        if kq > k:
+            margin = 0.5 * (dc[:, k] - dc[:, k - 1]) * (1.0 - 1e-9) - 1e-12 * self.extent
+        else:  # every triangle is a candidate: the set never changes
+            margin = np.full(q, np.inf)
+        return dc[:, :k], idx[:, :k], margin
+
+    def _candidates(self, P: np.ndarray, pool: ThreadPoolExecutor | None = None
+                    ) -> tuple[np.ndarray, np.ndarray]:
+        """The ``k`` nearest centroids of every point, nearest first: ``dc, idx (q, k)``.
+
+        A point that moved less than its margin since the last query (half the gap between
+        its k-th and (k+1)-th nearest centroid distances there) has the same k nearest: they
+        are re-sorted by their distances to it instead of queried again. The closeness term
+        projects the same vertices at every step, and they move less and less (10k points:
+        the kd-tree query was 18 of the 30 ms of a projection).
+        """
+        q = P.shape[0]
+        last = self._last
+        if last is None or last[0].shape != P.shape or q == 0:
+            dc, idx, margin = self._query(P, pool)
+            self._last = (P.copy(), idx, margin)
+            return dc, idx
+        P0, idx0, margin0 = last
+        d = P - P0
+        stay = np.einsum("ij,ij->i", d, d) < np.square(np.maximum(margin0, 0.0))
+        idx = idx0.copy()
+        diff = P[:, None, :] - self.centroid[idx]
+        dc = np.sqrt(np.einsum("ijk,ijk->ij", diff, diff))
+        order = np.argsort(dc, axis=1, kind="stable")
+        dc, idx = np.take_along_axis(dc, order, 1), np.take_along_axis(idx, order, 1)
+        moved = np.flatnonzero(~stay)
+        if moved.size:
+            dm, im, mm = self._query(P[moved], pool if moved.size >= PARALLEL_MIN_POINTS else None)
+            dc[moved], idx[moved] = dm, im
+            P0, idx0, margin0 = P0.copy(), idx0.copy(), margin0.copy()
+            P0[moved], idx0[moved], margin0[moved] = P[moved], im, mm
+            self._last = (P0, idx0, margin0)
+        return dc, idx
+
+    def _project(self, P: np.ndarray, dc: np.ndarray | None = None,
+                 idx: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """The nearest of the ``k`` candidates of every point (``dc, idx``: their centroid
+        distances and indices, nearest first; queried when not given).
 
         The candidate with the nearest centroid is projected first. Another is projected only
         where a lower bound of the distance to it, the larger of the distance to its plane and
@@ -98,7 +169,8 @@ class TriangleMeshProjector:
         projections (10k points near the surface).
         """
         q, k = P.shape[0], self.k
-        dc, idx = self.tree.query(P, k=k)
+        if dc is None or idx is None:
+            dc, idx = self.tree.query(P, k=k)
         idx, dc = idx.reshape(q, k), dc.reshape(q, k)
         i0 = idx[:, 0]
         Q0 = closest_point_on_triangles(P, self.A[i0], self.B[i0], self.C[i0])

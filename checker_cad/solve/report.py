@@ -22,7 +22,6 @@ from checker_cad.solve.assemble import Assembly
 from checker_cad.solve.inputs import quad_normals
 from checker_cad.solve.lm import LMOutcome
 from checker_cad.solve.projector import TriangleMeshProjector
-from checker_cad.solve.registry import TERMS
 from checker_cad.solve.residuals.orth import OrientTerm, diagonal_lengths
 from checker_cad.solve.residuals.planar import ring_planarity
 from checker_cad.solve.residuals.stars import boundary_edges, white_quads
@@ -254,7 +253,7 @@ def _exempt_planarity(asm: Assembly, Xs: np.ndarray) -> dict[str, Any]:
 def _extra(out: LMOutcome, asm: Assembly, geo: _Geometry, method: str) -> dict[str, Any]:
     """The further figures of the result (``OptimizeResult.extra``, without warnings)."""
     V_in, V_out, m = asm.V_in, geo.V_out, asm.F.shape[0]
-    surf = TriangleMeshProjector(V_in, asm.F).max_distance(V_out)
+    surf = TriangleMeshProjector.of(V_in, asm.F, asm.ctx.projector).max_distance(V_out)
     bbox = float(np.linalg.norm(V_in.max(axis=0) - V_in.min(axis=0)))
     extra = {
         "n_faces": int(m),

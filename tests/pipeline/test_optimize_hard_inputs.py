@@ -139,3 +139,21 @@ def test_cli_path_on_a_larger_grid_sheared_by_one(tmp_path):
     assert _abs_cos(X, F).max() <= 1e-10 and _n_flipped(V, X, F) == 0
     bbox = float(np.linalg.norm(np.ptp(V, axis=0)))
     assert _surface_distance(V, F, X).max() <= 1.1e-2 * bbox  # the ladder's 1 % (+ sampling)
+
+
+def test_cli_path_without_the_smoothed_damping(tmp_path, monkeypatch):
+    """The command's path above ``solve.api.SMOOTH_MAX_FACES`` quads (100k: no smoothed
+    damping; it stalled at its input there, status -5 after 43 steps), on a 50 x 50 grid with
+    the limit lowered: the first attempt converges on the surface in 7 steps (38 before, with
+    4.7e-3 x bbox of drift)."""
+    from checker_cad.solve import api
+
+    monkeypatch.setattr(api, "SMOOTH_MAX_FACES", 0)
+    V, F = jittered_grid(50, 0.3, 1)
+    rep, X = _run(tmp_path, V, F, tol_cos=1e-10)
+    res = rep.outcome.result
+    assert res.success and res.status == 1 and res.iterations <= 13
+    assert not (rep.outcome.fallback or {}).get("attempts")  # the first attempt stands
+    assert _abs_cos(X, F).max() <= 1e-10 and _n_flipped(V, X, F) == 0
+    bbox = float(np.linalg.norm(np.ptp(V, axis=0)))
+    assert _surface_distance(V, F, X).max() <= 1e-3 * bbox

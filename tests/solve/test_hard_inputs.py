@@ -142,3 +142,18 @@ def test_smooth_method_reaches_both_planar_targets_on_the_wave_facade():
     assert _white_planarity(res.V, F) <= 1e-6
     plain = optimize(V, F, max_iter=20, **kw)
     assert not plain.success  # the same budget without the smoothing
+
+
+@pytest.mark.parametrize("n, jitter, seed", [(50, 0.3, 0), (50, 0.3, 1), (70, 0.2, 0)])
+def test_surface_closeness_without_the_smoothed_damping(n, jitter, seed):
+    """The command's first attempt above ``SMOOTH_MAX_FACES`` quads (the 100k-quad path: no
+    smoothed damping), here on small grids: from ``mu`` 1e-4 the first step moved every vertex
+    along the surface at once (the point-to-plane pull damps only normal moves) and the run
+    crawled: 20, 38, 24 steps, drift up to 4.7e-3 x bbox (the 316 x 316 one stalled at its
+    input); with ``api.SURFACE_MU0`` 0.1 and ``SURFACE_MU_SHRINK`` 11, 7, 10."""
+    V, F = jittered_saddle(n, jitter, seed)
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(api_module, "SMOOTH_MAX_FACES", 0)
+        res = optimize(V, F, reference="input", close=1.0, decay=0.5, tol_cos=1e-10)
+    _check(V, F, res, max_steps=13)
+    assert res.extra["max_surface_distance_rel_bbox"] <= 1e-3
