@@ -355,7 +355,8 @@ def _settings(asm: Assembly, *, method: str, max_iter: int, decay: float,
     # inside Gauss-Newton's quadratic basin the soft regularisers are dropped (SOFT_RELEASE)
     near = Below({cls.figure: SOFT_RELEASE for cls in asm.figure_terms})  # type: ignore[misc]
     # with a reference surface the pull is never released, but fades faster once close
-    near_surface = Below({cls.figure: NEAR_SURFACE_FROM  # type: ignore[misc]
+    near_from = SURFACE_NEAR_FROM if plain_surface else NEAR_SURFACE_FROM
+    near_surface = Below({cls.figure: near_from  # type: ignore[misc]
                           for cls in asm.figure_terms})
     return LMSettings(max_iter=max_iter, method="lm" if method == "smooth" else method,
                       laplacian=lap, callback=callback,
@@ -540,6 +541,7 @@ sheared by 1 of tests/solve took 37 steps instead of 29."""
 
 SURFACE_MU0 = 0.1
 SURFACE_MU_SHRINK = 0.1
+SURFACE_NEAR_FROM = 1e-2
 """E_orth runs from inputs far from orthogonal (max |cos| > :data:`SMOOTH_FROM`) held on a
 reference surface without the smoothed damping (more than :data:`SMOOTH_MAX_FACES` quads: the
 command's default path at 100k quads) start with the damping ``mu = SURFACE_MU0`` instead of
@@ -549,9 +551,11 @@ moved every vertex along the surface at once, thousands of quads met the orienta
 and the step that was accepted left quads with parallel diagonals pressed against the barrier.
 Issue 21, 316 x 316 saddle, 20 % jitter, surface closeness 1 decaying by 0.5: stalled at its
 input after 29 steps (max |cos| 0.73, one quad at the limit with ``mu`` 1e5) -> 16 steps to
-max |cos| 1e-11, no flip, drift 2.3e-4 x bbox (with :data:`NEAR_SURFACE_FROM` 1e-2). The
-100 x 100 one without the smoothed damping: 18-20 -> 11-13 steps (mu0 0.1 alone: 17; mu0 1:
-the same 16 at 100k). The isotropic pull of ``optimize()``'s default closeness (to the input
+max |cos| 1e-11, no flip, drift 2.3e-4 x bbox; there the pull fades faster from max |cos|
+SURFACE_NEAR_FROM on (:data:`NEAR_SURFACE_FROM`: 1e-4 elsewhere; with 1e-4 the 70 x 70 grid
+took 22 steps against 9, with 1e-2 the smoothed runs took the closed torus of
+tests/test_pipeline.py 2.5e-3 x bbox off its surface). The 100 x 100 one without the smoothed
+damping: 18-20 -> 11-13 steps (mu0 0.1 alone: 17; mu0 1: the same 16 at 100k). The isotropic pull of ``optimize()``'s default closeness (to the input
 positions) damps every move, so its runs keep 1e-4."""
 
 SOFT_RELEASE = 1e-4
@@ -563,7 +567,7 @@ quadratically and the remaining moves are of the residual's size, while a weight
 keeps the last Gauss-Newton steps on the surface (a box's flat faces: 0.02 mm off their planes
 without it, 0 with it)."""
 
-NEAR_SURFACE_FROM = 1e-2
+NEAR_SURFACE_FROM = 1e-4
 NEAR_SURFACE_DECAY = 0.01
 """With a reference surface (the command's default closeness) the soft weights decay by at
 most NEAR_SURFACE_DECAY per step (instead of ``decay``, 0.5 by default) once every hard figure
@@ -576,10 +580,9 @@ closed torus of tests/test_pipeline.py drifted 2.3e-3 x bbox (now 3.3e-5, 21 ste
 of 23). Not for near-orthogonal inputs: two faces of a box (3 x 3 quads, sliding boundary,
 tests/pipeline/test_regions.py) stalled at max |cos| 3e-7. With a free boundary it helped the
 wave facade (``--planar --free-shape``: 275 -> 135 steps, every interior white face flat)
-but took the torus off its surface, so that case is left out. From 1e-2 instead of 1e-4
-(issue 21, the pull lags a step behind the figures, since it decays at the acceptance of the
-next step): the 10k-quad saddle, 20 % jitter, seeds 0-2, to max |cos| 1e-10: 7, 7, 7 -> 6, 7, 6
-steps, drift <= 2e-6 x bbox."""
+but took the torus off its surface, so that case is left out. The test is made on the
+iterate a step reaches (it was on the one the step left, a step late): the 10k-quad saddle,
+20 % jitter, seeds 0-2, to max |cos| 1e-10: 7, 7, 7 -> 6, 6, 6 steps, drift <= 2e-6 x bbox."""
 
 SMOOTH_WEIGHT = 100.0
 """E_orth runs with ``method="lm"`` from an input with max |cos| > :data:`SMOOTH_UNTIL` damp

@@ -356,6 +356,66 @@ def _keep_rows(J: sp.csr_matrix, keep: np.ndarray) -> sp.csr_matrix:
                          shape=(indptr.shape[0] - 1, J.shape[1]), copy=False)
 
 
+#: from this many rows the push-through form moves the rows that lie within one vertex's
+#: three columns (the closeness rows of a reference surface) into a 3 x 3 block-diagonal
+#: damping (:meth:`StepSolver._woodbury_blocks`; 0: never)
+LOCAL_ROWS_MIN = 2000
+
+
+def local_rows(J: sp.csr_matrix) -> np.ndarray:
+    """Rows of ``J`` whose stored entries all lie within one aligned triple of columns
+    ``3t, 3t + 1, 3t + 2`` (at least one entry): ``(m,) bool``."""
+    counts = np.diff(J.indptr)
+    tri = J.indices // 3
+    out = np.zeros(J.shape[0], dtype=bool)
+    rows = np.flatnonzero(counts > 0)
+    if rows.size == 0:
+        return out
+    start = J.indptr[rows]
+    lo = np.minimum.reduceat(tri, start)
+    hi = np.maximum.reduceat(tri, start)
+    out[rows] = (lo == hi) & (counts[rows] <= 3)
+    return out
+
+
+def _block_factor(J: sp.csr_matrix, M: np.ndarray, local: np.ndarray, t: int) -> sp.csr_matrix:
+    """``L`` (block lower-triangular CSR, 3 x 3 blocks) with ``L L^T = B^-1``, ``B = diag(M)
+    + J_l^T J_l``, ``J_l`` the ``local`` rows of ``J`` (:func:`local_rows`).
+
+    Per block ``B = U U^T`` with ``U`` upper triangular (Cholesky from the last unknown up),
+    so ``B^-1 = U^-T U^-1`` and ``L = U^-T``: closed forms on arrays of blocks (numpy's
+    batched ``inv`` took 20 ms for 10k blocks)."""
+    counts = np.diff(J.indptr)
+    row_of = np.repeat(np.arange(J.shape[0]), counts)
+    pos = np.cumsum(local) - 1  # the index of each local row among them
+    sel = local[row_of]
+    r, col, val = pos[row_of[sel]], J.indices[sel], J.data[sel]
+    k = int(np.count_nonzero(local))
+    R = np.bincount(3 * r + col % 3, weights=val, minlength=3 * k).reshape(k, 3)
+    tl = np.zeros(k, dtype=np.int64)
+    tl[r] = col // 3
+
+    def acc(i: int, j: int) -> np.ndarray:
+        return np.bincount(tl, weights=R[:, i] * R[:, j], minlength=t)
+
+    Md = M.reshape(t, 3)
+    b11, b22, b33 = acc(0, 0) + Md[:, 0], acc(1, 1) + Md[:, 1], acc(2, 2) + Md[:, 2]
+    b12, b13, b23 = acc(0, 1), acc(0, 2), acc(1, 2)
+    u33 = np.sqrt(b33)
+    u23, u13 = b23 / u33, b13 / u33
+    u22 = np.sqrt(b22 - u23 * u23)
+    u12 = (b12 - u13 * u23) / u22
+    u11 = np.sqrt(b11 - u12 * u12 - u13 * u13)
+    # L = U^-T, row by row: [l11], [l21, l22], [l31, l32, l33]
+    data = np.stack([1.0 / u11, -u12 / (u11 * u22), 1.0 / u22,
+                     (u12 * u23 - u13 * u22) / (u11 * u22 * u33), -u23 / (u22 * u33),
+                     1.0 / u33], axis=1).ravel()
+    base = 3 * np.arange(t)[:, None]
+    indices = (base + np.array([0, 0, 1, 0, 1, 2])).ravel()
+    indptr = np.concatenate([[0], (6 * np.arange(t)[:, None] + np.array([1, 3, 6])).ravel()])
+    return sp.csr_matrix((data, indices, indptr), shape=(3 * t, 3 * t))
+
+
 class StepSolver:
     """Solves successive damped normal equations, reusing the last factorisation.
 
@@ -447,6 +507,10 @@ class StepSolver:
         return None
 
     def _woodbury(self, J: sp.csr_matrix, M: np.ndarray, c: np.ndarray, key: Any) -> np.ndarray:
+        if LOCAL_ROWS_MIN > 0 and J.shape[1] % 3 == 0 and J.shape[0] >= LOCAL_ROWS_MIN:
+            local = local_rows(J)
+            if local.any() and not local.all():
+                return self._woodbury_blocks(J, M, c, local)
         Minv = 1.0 / M
         u = c * Minv
         JT = J.T  # a CSC view: products with vectors need no conversion
@@ -476,6 +540,31 @@ class StepSolver:
             self._prec, self._key = f, key
             y = f(b)
         return -(u - Minv * (JT @ y))
+
+    def _woodbury_blocks(self, J: sp.csr_matrix, M: np.ndarray, c: np.ndarray,
+                         local: np.ndarray) -> np.ndarray:
+        """The push-through form with the rows in ``local`` (each within one aligned triple
+        of columns: a vertex's closeness row) moved into the damping: ``B = diag(M) +
+        J_l^T J_l`` is block diagonal (3 x 3), so ``dx = -(u - B^-1 J_o^T y)``, ``u = B^-1
+        c``, ``(I + J_o B^-1 J_o^T) y = J_o u`` with the other rows ``J_o`` only (a surface
+        pull: 20k -> 10k rows to factorise at 10k quads). ``B^-1 = L L^T`` by blocks, so the
+        matrix is ``I + (J_o L)(J_o L)^T``, exactly symmetric as in :meth:`_woodbury`."""
+        n = J.shape[1]
+        t = n // 3
+        Lb = _block_factor(J, M, local, t)
+        Jo = _keep_rows(J, ~local)
+        Js = (Jo @ Lb).tocsr()
+        if Jo.shape[0] >= STABLE_PATTERN_MIN_ROWS:
+            Js.data[Js.data == 0.0] = WOODBURY_TINY
+        K = _plus_diagonal((Js @ Js.T).tocsr(), np.ones(Jo.shape[0]), self._wood_cache)
+        f = factor_spd(K, self._chol, symmetric_csr=True)
+        self.n_factor += 1
+        self._prec = None  # not the solver of I + J M^-1 J^T (the CG variants need that one)
+        if f is None:
+            return np.full_like(c, np.nan)
+        u = Lb @ (Lb.T @ c)
+        y = f(Jo @ u)
+        return -(u - Lb @ (Js.T @ y))
 
     def _normal(self, J: sp.csr_matrix, M: np.ndarray, c: np.ndarray, key: Any) -> np.ndarray:
         JT = J.T  # a CSC view: enough for products with vectors

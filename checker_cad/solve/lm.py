@@ -368,11 +368,16 @@ class _LMRun:
                 floor = s.mu_shrink_hard
             self.mu = max(s.mu_min, self.mu * max(floor, 1.0 - (2.0 * rho - 1.0) ** 3))
         self.nu = 2.0
-        self.decay_soft()
+        if s.near is None:
+            self.decay_soft(self.figs)
         self.problem.refresh(self.x)
         update = getattr(s.guard, "update", None)
         if update is not None:
             update(self.x)  # a guard with per-iterate bounds (the barrier guard)
+        if s.near is not None:
+            # the pull fades by the figures of the iterate the step reached, not of the one it
+            # left (a step later: the 10k-quad jittered saddle took one step more)
+            self.decay_soft(self.measure(self.x))
         self.reduced()
         self.figs = self.measure(self.x)
         if self.release():
@@ -386,10 +391,11 @@ class _LMRun:
         self.merits.append(self.figs["merit"])
         return True
 
-    def decay_soft(self) -> None:
+    def decay_soft(self, figs: dict[str, float]) -> None:
+        """The soft weights times ``decay`` (``near_decay`` once ``near(figs)``)."""
         changed = False
         decay = self.s.decay
-        if self.s.near is not None and self.s.near(self.figs):
+        if self.s.near is not None and self.s.near(figs):
             decay = min(decay, self.s.near_decay)
         for k in self.w_soft:
             if self.w_soft[k] > 0.0:
