@@ -150,7 +150,8 @@ def test_surface_closeness_without_the_smoothed_damping(n, jitter, seed):
     smoothed damping), here on small grids: from ``mu`` 1e-4 the first step moved every vertex
     along the surface at once (the point-to-plane pull damps only normal moves) and the run
     crawled: 20, 38, 24 steps, drift up to 4.7e-3 x bbox (the 316 x 316 one stalled at its
-    input); with ``api.SURFACE_MU0``, ``SURFACE_MU_SHRINK`` and ``SURFACE_NEAR_FROM`` 10, 7, 9."""
+    input); with ``api.SURFACE_MU0``, ``SURFACE_MU_SHRINK`` and ``SURFACE_NEAR_FROM``: 10, 7,
+    9."""
     V, F = jittered_saddle(n, jitter, seed)
     with pytest.MonkeyPatch.context() as mp:
         mp.setattr(api_module, "SMOOTH_MAX_FACES", 0)
