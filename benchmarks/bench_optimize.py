@@ -486,7 +486,8 @@ def main() -> None:
     ap.add_argument("--child", default=None, help=argparse.SUPPRESS)
     ap.add_argument("--solver", default="ours", help=argparse.SUPPRESS)
     ap.add_argument("--planar", action="store_true", help=argparse.SUPPRESS)
-    ap.add_argument("--cap", type=float, default=60.0, help=argparse.SUPPRESS)
+    ap.add_argument("--cap", type=float, default=60.0,
+                    help="with --hard: the time cap of each run, seconds (default 60)")
     ap.add_argument("--cases", default=None,
                     help="with --hard: only these comma-separated cases (e.g. saddle100-j20-s0)")
     ap.add_argument("--solvers", default=None,
@@ -599,8 +600,9 @@ with the decaying closeness; then the 100k jittered grid (E_orth, ``optimize()``
 
 
 def hard_main(args: Any) -> None:
-    """``--hard``: the table of the hard inputs."""
-    cap = 60.0
+    """``--hard``: the table of the hard inputs (each run capped at ``--cap`` s, 60 s by
+    default)."""
+    cap = float(args.cap)
     cases = HARD_CASES if not args.cases else args.cases.split(",")
     solvers = (args.solvers.split(",") if args.solvers
                else ["cli", "cmd", "ours", "scipy", "scipy_close"])
