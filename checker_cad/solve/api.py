@@ -545,18 +545,20 @@ SURFACE_NEAR_FROM = 1e-2
 """E_orth runs from inputs far from orthogonal (max |cos| > :data:`SMOOTH_FROM`) held on a
 reference surface without the smoothed damping (more than :data:`SMOOTH_MAX_FACES` quads: the
 command's default path at 100k quads) start with the damping ``mu = SURFACE_MU0`` instead of
-1e-4 and lower it by up to SURFACE_MU_SHRINK per well-predicted step (instead of 1/3). The
-point-to-plane pull damps only the normal moves: from ``mu = 1e-4`` the first Gauss-Newton step
-moved every vertex along the surface at once, thousands of quads met the orientation limit,
-and the step that was accepted left quads with parallel diagonals pressed against the barrier.
-Issue 21, 316 x 316 saddle, 20 % jitter, surface closeness 1 decaying by 0.5: stalled at its
-input after 29 steps (max |cos| 0.73, one quad at the limit with ``mu`` 1e5) -> 16 steps to
-max |cos| 1e-11, no flip, drift 2.3e-4 x bbox; there the pull fades faster from max |cos|
-SURFACE_NEAR_FROM on (:data:`NEAR_SURFACE_FROM`: 1e-4 elsewhere; with 1e-4 the 70 x 70 grid
-took 22 steps against 9, with 1e-2 the smoothed runs took the closed torus of
-tests/test_pipeline.py 2.5e-3 x bbox off its surface). The 100 x 100 one without the smoothed
-damping: 18-20 -> 11-13 steps (mu0 0.1 alone: 17; mu0 1: the same 16 at 100k). The isotropic pull of ``optimize()``'s default closeness (to the input
-positions) damps every move, so its runs keep 1e-4."""
+1e-4, lower it by up to SURFACE_MU_SHRINK per well-predicted step (instead of 1/3), and fade
+the pull by :data:`NEAR_SURFACE_DECAY` per step from max |cos| SURFACE_NEAR_FROM on (instead
+of :data:`NEAR_SURFACE_FROM`). The point-to-plane pull damps only the normal moves: from
+``mu = 1e-4`` the first Gauss-Newton step moved every vertex along the surface at once,
+thousands of quads met the orientation limit, and the step that was accepted left a quad with
+parallel diagonals pressed against the barrier. Issue 21, 316 x 316 saddle, 20 % jitter,
+surface closeness 1 decaying by 0.5: stalled at its input after 29 steps (max |cos| 0.73,
+``mu`` 1e5) -> 15 steps to max |cos| 8e-13, no flip, drift 3e-4 x bbox. The same path on the
+50 x 50 and 70 x 70 grids of tests/solve (``SMOOTH_MAX_FACES`` set to 0): 20, 38, 24 -> 10,
+7, 9 steps (mu0 0.1 alone: 17 on the 100 x 100 one; mu0 1 at 100k: no fewer steps; the
+near-surface fading from 1e-4 on the 70 x 70 one: 22 steps; from 1e-2 on the smoothed runs too,
+the closed torus of tests/test_pipeline.py left its surface by 2.5e-3 x bbox). The isotropic
+pull of ``optimize()``'s default closeness (to the input positions) damps every move: its runs
+keep 1e-4."""
 
 SOFT_RELEASE = 1e-4
 """The soft weights (closeness, fairness) drop to zero once every hard figure (max |cos|,

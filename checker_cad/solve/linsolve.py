@@ -4,7 +4,9 @@ Two exact forms, chosen by shape, and a factorisation cache:
 
 * fewer residual rows than unknowns (E_orth alone): the push-through (Woodbury) form
   ``dx = -(u - M^-1 J^T y)``, ``u = M^-1 c``, ``(I + J M^-1 J^T) y = J u``, which factorises
-  one row per residual instead of one per unknown;
+  one row per residual instead of one per unknown (rows within one vertex's three columns,
+  the closeness rows of a reference surface, go into a 3 x 3 block-diagonal ``M`` instead:
+  :meth:`StepSolver._woodbury_blocks`);
 * otherwise the normal equations. The white-face normals are 3x3 blocks that no residual
   couples to each other: with CHOLMOD the whole system is factorised with the normals ordered
   first (CHOLMOD eliminates them itself; the vertices follow in the AMD order of the Schur
