@@ -360,7 +360,9 @@ def _keep_rows(J: sp.csr_matrix, keep: np.ndarray) -> sp.csr_matrix:
 
 #: from this many rows the push-through form moves the rows that lie within one vertex's
 #: three columns (the closeness rows of a reference surface) into a 3 x 3 block-diagonal
-#: damping (:meth:`StepSolver._woodbury_blocks`; 0: never)
+#: damping (:meth:`StepSolver._woodbury_blocks`; 0: never). Measured per step on the same
+#: system (jittered saddle, surface closeness): 0.031 against 0.038 s at 10k quads (21k rows,
+#: 11k of them local), 0.25 against 0.38 s at 100k
 LOCAL_ROWS_MIN = 2000
 
 
