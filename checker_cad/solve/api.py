@@ -356,15 +356,21 @@ def _settings(asm: Assembly, *, method: str, max_iter: int, decay: float,
     if method == "smooth":
         smooth_until = SMOOTH_METHOD_UNTIL
         smooth_figures = tuple(cls.figure for cls in asm.figure_terms)  # type: ignore[misc]
+    # a far input held on its reference surface without the smoothed damping (above
+    # SMOOTH_MAX_FACES): damped first steps and a faster-falling damping (SURFACE_MU0)
+    plain_surface = far and smooth is None and asm.ctx.projector is not None
     # inside Gauss-Newton's quadratic basin the soft regularisers are dropped (SOFT_RELEASE)
     near = Below({cls.figure: SOFT_RELEASE for cls in asm.figure_terms})  # type: ignore[misc]
     # with a reference surface the pull is never released, but fades faster once close
-    near_surface = Below({cls.figure: NEAR_SURFACE_FROM  # type: ignore[misc]
+    near_from = SURFACE_NEAR_FROM if plain_surface else NEAR_SURFACE_FROM
+    near_surface = Below({cls.figure: near_from  # type: ignore[misc]
                           for cls in asm.figure_terms})
     return LMSettings(max_iter=max_iter, method="lm" if method == "smooth" else method,
                       laplacian=lap, callback=callback,
                       chord=CHORD_STEPS, decay=decay, n_block=3 * n_normals,
-                      mu_shrink=PLANAR_MU_SHRINK if n_normals else 1.0 / 3.0,
+                      mu0=SURFACE_MU0 if plain_surface else LMSettings.mu0,
+                      mu_shrink=(PLANAR_MU_SHRINK if n_normals else SURFACE_MU_SHRINK
+                                 if plain_surface else 1.0 / 3.0),
                       mu_shrink_hard=(PLANAR_MU_SHRINK if n_normals else HARD_MU_SHRINK
                                       if asm.ctx.projector is None else None),
                       guard=(_SkewGuard(asm) if n_normals
@@ -540,6 +546,27 @@ its cutoff): the last steps are then Gauss-Newton's, not held to about one decad
 grid and the bubble mesh took one step more; once the decayed surface pull reached 0, the grid
 sheared by 1 of tests/solve took 37 steps instead of 29."""
 
+SURFACE_MU0 = 0.1
+SURFACE_MU_SHRINK = 0.1
+SURFACE_NEAR_FROM = 1e-2
+"""E_orth runs from inputs far from orthogonal (max |cos| > :data:`SMOOTH_FROM`) held on a
+reference surface without the smoothed damping (more than :data:`SMOOTH_MAX_FACES` quads: the
+command's default path at 100k quads) start with the damping ``mu = SURFACE_MU0`` instead of
+1e-4, lower it by up to SURFACE_MU_SHRINK per well-predicted step (instead of 1/3), and fade
+the pull by :data:`NEAR_SURFACE_DECAY` per step from max |cos| SURFACE_NEAR_FROM on (instead
+of :data:`NEAR_SURFACE_FROM`). The point-to-plane pull damps only the normal moves: from
+``mu = 1e-4`` the first Gauss-Newton step moved every vertex along the surface at once,
+thousands of quads met the orientation limit, and the step that was accepted left a quad with
+parallel diagonals pressed against the barrier. Issue 21, 316 x 316 saddle, 20 % jitter,
+surface closeness 1 decaying by 0.5: stalled at its input after 29 steps (max |cos| 0.73,
+``mu`` 1e5) -> 15 steps to max |cos| 8e-13, no flip, drift 3e-4 x bbox. The same path on the
+50 x 50 and 70 x 70 grids of tests/solve (``SMOOTH_MAX_FACES`` set to 0): 20, 38, 24 -> 10,
+7, 9 steps (mu0 0.1 alone: 17 on the 100 x 100 one; mu0 1 at 100k: no fewer steps; the
+near-surface fading from 1e-4 on the 70 x 70 one: 22 steps; from 1e-2 on the smoothed runs too,
+the closed torus of tests/test_pipeline.py left its surface by 2.5e-3 x bbox). The isotropic
+pull of ``optimize()``'s default closeness (to the input positions) damps every move: its runs
+keep 1e-4."""
+
 SOFT_RELEASE = 1e-4
 """The soft weights (closeness, fairness) drop to zero once every hard figure (max |cos|,
 planarity, ratio and congruence errors) is at or below this: from there Gauss-Newton converges
@@ -562,7 +589,9 @@ closed torus of tests/test_pipeline.py drifted 2.3e-3 x bbox (now 3.3e-5, 21 ste
 of 23). Not for near-orthogonal inputs: two faces of a box (3 x 3 quads, sliding boundary,
 tests/pipeline/test_regions.py) stalled at max |cos| 3e-7. With a free boundary it helped the
 wave facade (``--planar --free-shape``: 275 -> 135 steps, every interior white face flat)
-but took the torus off its surface, so that case is left out."""
+but took the torus off its surface, so that case is left out. The test is made on the
+iterate a step reaches (it was on the one the step left, a step late): the 10k-quad saddle,
+20 % jitter, seeds 0-2, to max |cos| 1e-10: 7, 7, 7 -> 6, 6, 6 steps, drift <= 2e-6 x bbox."""
 
 SMOOTH_WEIGHT = 100.0
 """E_orth runs with ``method="lm"`` from an input with max |cos| > :data:`SMOOTH_UNTIL` damp
