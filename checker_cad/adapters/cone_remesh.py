@@ -76,6 +76,7 @@ def cone_quad_mesh(face: Any, *, edge_length: float, umbilics: NDArray[np.float6
         _precheck_directions,
         _quad_area,
         _triangulate_domain,
+        relax_layer,
     )
     from checker_cad.adapters.projector import BrepProjector
     from checker_cad.adapters.uvgrid import _face_area
@@ -104,6 +105,7 @@ def cone_quad_mesh(face: Any, *, edge_length: float, umbilics: NDArray[np.float6
     _, lat, V = best
     bdist = 0.0
     if lat.on_boundary.any() and proj.curves:
+        V = relax_layer(V, lat.F, proj)
         bdist = float(proj.project_to_boundary(V[lat.on_boundary]).distance.max())
     F = lat.F[:, ::-1].copy() if ev.reversed else lat.F
     mesh = QuadMesh(V, F)

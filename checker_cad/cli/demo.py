@@ -28,9 +28,10 @@ def register(subparsers: Any) -> argparse.ArgumentParser:
     parser = subparsers.add_parser(
         "demo",
         help="run the whole pipeline on a built-in freeform facade and write a panel kit",
-        description="Build a doubly curved 12 m x 6 m B-spline facade in build123d, sample a "
-        "quad control mesh over its UV domain, optimise its diagonals to be orthogonal, "
-        "subdivide it into a checkerboard pattern with black rectangles and thicken every "
+        description="Build a doubly curved 12 m x 6 m B-spline facade in build123d, remesh it "
+        "into a quad control mesh whose diagonals follow its principal curvature lines (the UV "
+        "grid with --no-planar), optimise its diagonals to be orthogonal and its white faces "
+        "flat, subdivide it into a checkerboard pattern with black rectangles and thicken every "
         "face into a solid panel. Writes " + ", ".join(DEMO_FILES) + " into --out "
         "(other files there are left alone). Units: mm.",
     )
@@ -50,6 +51,9 @@ def register(subparsers: Any) -> argparse.ArgumentParser:
     parser.add_argument("--planar", action=argparse.BooleanOptionalAction, default=True,
                         help="also make the white faces planar, for panels cut from flat sheet "
                         "(default; --no-planar: rectangles only, closer to the surface)")
+    parser.add_argument("--max-aspect", type=positive_float, default=4.0, metavar="A",
+                        help="with --planar: black rectangles longer than A x their width fail the "
+                        "run, named in report.json (default 4)")
     parser.add_argument("--fold-boundary", action=argparse.BooleanOptionalAction, default=True,
                         help="with --planar, cut the boundary white panels that cannot be flat on "
                         "the facade's curved boundary as flat triangles (default; "
@@ -63,7 +67,7 @@ def options_from_args(args: argparse.Namespace) -> dict[str, Any]:
     """The keyword arguments of :func:`checker_cad.pipeline.demo.run_demo`."""
     return {name: getattr(args, name) for name in ("edge_length", "thickness", "lam",
                                                     "width", "height", "depth", "max_iter",
-                                                    "planar", "fold_boundary")} | {
+                                                    "planar", "fold_boundary", "max_aspect")} | {
         "max_quads": args.max_quads, "time_limit": args.time_limit, **kit_args(args)}
 
 
@@ -102,6 +106,21 @@ def _flat_line(s: dict[str, Any]) -> str:
     return text + ("" if s["planar"] else " (--no-planar)")
 
 
+def _mesh_kind(s: dict[str, Any]) -> str:
+    """``n_u x n_v`` for the UV grid, else the remesher's name."""
+    if s.get("control_method", "uv-grid") == "uv-grid":
+        return f"UV grid {s['n_u']} x {s['n_v']}"
+    return f"{s['control_method']} remesher"
+
+
+def _aspect_text(s: dict[str, Any]) -> str:
+    """``, aspect MIN-MAX`` of the black rectangles (none when not in the report)."""
+    a = s.get("aspect") or {}
+    if a.get("max") is None:
+        return ""
+    return f", aspect {a['min']:.2f}-{a['max']:.2f}"
+
+
 def _classes_line(k: dict[str, Any]) -> list[str]:
     """The kit's congruence classes, joints and cut sheets (none when not in the report)."""
     if k.get("n_classes") is None:
@@ -119,12 +138,12 @@ def _print_summary(s: dict[str, Any]) -> None:
     lines = [
         f"checker-cad demo: {s['status_message']}",
         f"  control mesh   {s['n_faces']} quads, {s['n_vertices']} vertices "
-        f"({s['n_u']} x {s['n_v']}, mean edge {s['mean_edge_length']:.1f} mm)",
+        f"({_mesh_kind(s)}, mean edge {s['mean_edge_length']:.1f} mm)",
         f"  optimizer      {s['iterations']} iterations, max diagonal-angle error "
         f"{s['angle_error_before_deg']:.4g} deg -> {s['angle_error_after_deg']:.3g} deg "
         f"(90 - angle), max distance to surface {s['max_distance']:.3g} mm",
         f"  pattern        {s['n_black']} black rectangles (max corner-angle deviation "
-        f"{s['max_angle_dev_deg']:.3g} deg), {s['n_white']} white faces"
+        f"{s['max_angle_dev_deg']:.3g} deg{_aspect_text(s)}), {s['n_white']} white faces"
         + _flat_line(s),
         (f"  panels         {s['n_panels']} solids, thickness {s['thickness']:g} mm, joint gap "
          f"{s['gap']:.3g} mm, total volume {s['total_volume'] / 1e9:.4g} m^3"

@@ -354,7 +354,7 @@ def _repair(lat: LatticeMesh, bnd: _Boundary, passes: int = 2) -> LatticeMesh:
     several, and ears (three boundary edges); vertices this leaves on the mesh boundary are moved
     onto the patch boundary. At most ``passes`` rounds (each can expose more cells: dropping
     slivers too was measured to cascade through the oblique layer of the demo facade)."""
-    from checker_cad.mesh.principal_param import _cell_area, _quad_boundary_edges, _snap
+    from checker_cad.mesh.principal_param import _cell_area, _half_cells, _quad_boundary_edges, _snap
 
     F, pos, tri, bary = lat.F.copy(), lat.st.copy(), lat.tri.copy(), lat.bary.copy()
     edge, on_b = lat.edge.copy(), lat.on_boundary.copy()
@@ -370,6 +370,10 @@ def _repair(lat: LatticeMesh, bnd: _Boundary, passes: int = 2) -> LatticeMesh:
         touches = on_b[F].any(axis=1)
         flipped = _cell_area(pos[F]) <= 0
         drop = (nb >= 3) | (touches & flipped)
+        # a half cell left by the layer (a boundary vertex in one cell on a straight run): its
+        # white face is a collinear sliver (the demo facade's kit refused one as a solid of
+        # negative volume); dropped, its inner corner is snapped onto the boundary next round
+        drop[list(_half_cells(F, pos, on_b, set()))] = True
         n = len(pos)
         v, out, inn = F.ravel(), np.roll(F, -1, axis=1).ravel(), np.roll(F, 1, axis=1).ravel()
         links = np.bincount(v[np.isin(v * n + out, v * n + inn)], minlength=n)

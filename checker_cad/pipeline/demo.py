@@ -1,7 +1,9 @@
 """The end-to-end demo on a built-in doubly curved facade (what ``checker-cad demo`` does).
 
-facade B-spline surface (build123d) -> arc-length UV quad grid -> optimise diagonal
-orthogonality and, by default, planar white faces (kept close to the surface) -> checkerboard
+facade B-spline surface (build123d) -> principal quad control mesh (the cone route of
+:func:`~checker_cad.pipeline.remeshing.remesh`; the arc-length UV grid with ``planar=False``)
+-> optimise diagonal orthogonality and, by default, planar white faces (kept close to the
+surface) -> checkerboard
 pattern -> thickened panels ->
 ``control.obj``, ``pattern.json``, ``kit.step``, ``kit.stl``, ``manifest.json``, ``preview.png``
 (:data:`DEMO_FILES`). :func:`run_demo` returns a :class:`DemoReport`.
@@ -28,6 +30,7 @@ from checker_cad.limits import (
 from checker_cad.pipeline.kit import KIT_BYTES_PER_QUAD, kit_seconds
 from checker_cad.pipeline.kit import kit_options as _kit_options
 from checker_cad.pipeline.progress import ProgressLike, or_null
+from checker_cad.pipeline.quality import DEFAULT_MAX_ASPECT, aspect_failure, aspect_section
 
 __all__ = ["DEMO_FILES", "DemoReport", "run_demo"]
 
@@ -79,6 +82,11 @@ class DemoReport:
     kit_figures: dict[str, Any] = field(default_factory=dict)
     #: why no panel kit was made (None: the kit is there); the run then exits 1
     kit_error: str | None = None
+    #: the black rectangles' aspect range and those over ``max_aspect``
+    #: (:func:`~checker_cad.pipeline.quality.aspect_section`); a planar run with any fails
+    aspect: dict[str, Any] = field(default_factory=dict)
+    #: the remesher that made the control mesh ("principal" for a planar kit, else "uv-grid")
+    control_method: str = "uv-grid"
 
     def to_json(self) -> dict[str, Any]:
         from checker_cad.io.jsonsafe import json_safe
@@ -124,6 +132,7 @@ def run_demo(
     time_limit: float | None = None,
     started: float | None = None,
     fold_boundary: bool = True,
+    max_aspect: float = DEFAULT_MAX_ASPECT,
     density: float | None = None,
     kit_options: Mapping[str, Any] | None = None,
     progress: ProgressLike | None = None,
@@ -140,9 +149,11 @@ def run_demo(
         Refuse, before any work, an ``edge_length`` estimated to give more control quads
         (None: no limit), or more than the available memory holds.
     planar : bool
-        Also make the white faces planar (a kit cut from flat sheet; the default). The facade
-        has umbilics, so its control mesh is the UV grid, not the principal lattice: the
-        planar faces cost distance to the surface (reported in ``max_distance``).
+        Also make the white faces planar (a kit cut from flat sheet; the default). The control
+        mesh is then the principal remesher's (``remesh(method="auto", planar=True)``: on the
+        facade, with its two umbilics, the cone route, whose diagonals follow the curvature
+        lines), and the n-gon white faces of its irregular vertices are made flat too; without
+        ``planar``, the arc-length UV grid.
     time_limit : float, optional
         Seconds for the whole run (within 10 % or 2 s): the optimizer gets what the kit
         (estimated per panel, :func:`kit_seconds`) leaves, the previews are skipped when they
@@ -151,6 +162,9 @@ def run_demo(
     started : float, optional
         ``time.perf_counter()`` when the command started (the command line passes its
         process's start, :func:`checker_cad.limits.process_started`); default: this call.
+    max_aspect : float
+        With ``planar``: black rectangles longer than this times their width fail the run
+        (report.json ``aspect`` names them, as ``panelize --max-aspect`` does).
     fold_boundary : bool
         With ``planar``: cut each boundary white panel that cannot be flat (the facade's
         boundary curves are curved, and not asymptotic) as a fan of flat triangles, so that
@@ -194,7 +208,7 @@ def run_demo(
     fab = _kit_options(kit_options)
     options = dict(edge_length=edge_length, thickness=thickness, lam=lam, gap=gap, width=width,
                    height=height, depth=depth, max_iter=max_iter, planar=bool(planar),
-                   fold_boundary=bool(fold_boundary))
+                   fold_boundary=bool(fold_boundary), max_aspect=float(max_aspect))
     rid = run_id("demo", **options, density=density, kit_options=fab)
     budget = TimeBudget(time_limit, t_start)
     n_est = _estimated_quads(width, height, depth, edge_length)
@@ -276,10 +290,10 @@ def _estimated_quads(width: float, height: float, depth: float, edge_length: flo
 
 def _run_demo(run: Any, out: Path, *, edge_length: float, thickness: float, lam: float,
               gap: float | None, width: float, height: float, depth: float, max_iter: int,
-              planar: bool, fold_boundary: bool, progress: ProgressLike | None,
+              planar: bool, fold_boundary: bool, max_aspect: float, progress: ProgressLike | None,
               budget: TimeBudget, kit_kw: dict[str, Any]) -> DemoReport:
     """The demo's stages, writing into the staging folder of ``run``, within ``budget``."""
-    from checker_cad.adapters import facade_surface, uv_grid_mesh
+    from checker_cad.adapters import facade_surface
 
     t_start = budget.start
     bar = _Bar(or_null(progress))
@@ -289,7 +303,7 @@ def _run_demo(run: Any, out: Path, *, edge_length: float, thickness: float, lam:
     tid = bar.task("facade surface", 2)
     face = facade_surface(width, height, depth)
     bar.advance(tid, 1)
-    mesh0, info = uv_grid_mesh(face, edge_length=edge_length)
+    mesh0, info = _control_mesh(face, edge_length, planar)
     bar.advance(tid, 2)
     timings["surface_and_mesh"] = time.perf_counter() - t0
     kit_s, preview_s, opt_limit = _stage_budget(budget, mesh0.n_faces)
@@ -320,19 +334,21 @@ def _run_demo(run: Any, out: Path, *, edge_length: float, thickness: float, lam:
         budget.skipped["kit_preview"] = budget.skipped["preview"]
     kit, kit_error = _kit_or_error(run, mesh, pattern, metrics, normals, thickness, gap, bar,
                                    extra={
-        "optimizer": optimizer, "control_mesh": info.to_dict(), "folded": folded,
+        "optimizer": optimizer, "control_mesh": info, "folded": folded,
         "surface": {"width": width, "height": height, "depth": depth},
         **({"skipped": dict(budget.skipped)} if budget.skipped else {})}, previews=previews,
         **kit_kw)
     timings["kit"] = time.perf_counter() - t0
 
     flat_ok = not planar or flat["n_non_flat"] == 0
+    aspect = aspect_section(pattern, max_aspect)
+    sliver = aspect_failure(aspect, planar, method=info.get("method"))
     written = [f for f in DEMO_FILES if f not in _skipped_files(budget.skipped)]
     return DemoReport(
-        success=bool(result.success) and flat_ok and kit is not None,
-        status_message=(_status(result, flat, folded, flat_ok) if kit is not None
+        success=bool(result.success) and flat_ok and sliver is None and kit is not None,
+        status_message=(_status(result, flat, folded, flat_ok, sliver) if kit is not None
                         else f"no panel kit: {kit_error}"),
-        n_faces=int(mesh.n_faces), n_vertices=int(mesh.n_vertices), n_u=info.n_u, n_v=info.n_v,
+        n_faces=int(mesh.n_faces), n_vertices=int(mesh.n_vertices), n_u=int(info.get("n_u", 0)), n_v=int(info.get("n_v", 0)),
         mean_edge_length=float(mesh.mean_edge_length), iterations=iterations,
         angle_error_before_deg=before, angle_error_after_deg=after,
         max_distance=float(dist.max()), max_angle_dev_deg=float(metrics.max_angle_dev_deg),
@@ -344,8 +360,24 @@ def _run_demo(run: Any, out: Path, *, edge_length: float, thickness: float, lam:
         files=written if kit is not None else [f for f in written if f in _NO_KIT_FILES],
         out=str(out), timings=timings, time_s=time.perf_counter() - t_start,
         time_limit=budget.limit, skipped=dict(budget.skipped), kit_error=kit_error,
-        kit_figures=kit_figures(kit),
+        kit_figures=kit_figures(kit), aspect=aspect, control_method=str(info.get("method", "uv-grid")),
     )
+
+
+def _control_mesh(face: Any, edge_length: float, planar: bool) -> tuple[Any, dict[str, Any]]:
+    """The demo's control mesh and its record: for a planar kit the principal remesher as
+    ``remesh(method="auto", planar=True)`` picks it (on the facade, with its two umbilics, the
+    cone route: diagonals along the curvature lines, irregular vertices at the cones), else the
+    arc-length UV grid (``n_u x n_v`` quads)."""
+    if planar:
+        from checker_cad.pipeline.remeshing import remesh
+
+        control = remesh(face, edge_length=edge_length, method="auto", planar=True)
+        return control.mesh, {"method": control.method, **control.info}
+    from checker_cad.adapters import uv_grid_mesh
+
+    mesh, info = uv_grid_mesh(face, edge_length=edge_length)
+    return mesh, info.to_dict()
 
 
 #: the files of a demo whose kit could not be made
@@ -449,14 +481,17 @@ def _flat_panels(pattern: Any, mesh: Any, planar: bool, fold: bool) -> tuple[Any
     return pattern, flatness_section(pattern, mesh), folded
 
 
-def _status(result: Any, flat: dict[str, Any], folded: dict[str, Any] | None, flat_ok: bool) -> str:
-    """The demo's one-line status."""
+def _status(result: Any, flat: dict[str, Any], folded: dict[str, Any] | None, flat_ok: bool,
+            sliver: str | None = None) -> str:
+    """The demo's one-line status (``sliver``: why the black aspect fails the run, if it does)."""
     from checker_cad.pipeline.flatness import flatness_failure
 
     if not result.success:
         return f"NOT converged (status {result.status}): {result.message}"
     if not flat_ok:
         return f"targets missed: {flatness_failure(flat)}"
+    if sliver:
+        return f"targets missed: {sliver}"
     if folded:
         return (f"{result.message}; {folded['n_folded']} curved-boundary white panels cut as "
                 f"{folded['n_triangles']} flat triangles (report.json folded)")
@@ -464,8 +499,9 @@ def _status(result: Any, flat: dict[str, Any], folded: dict[str, Any] | None, fl
 
 
 #: diagonal guard of the planar demo: no diagonal shrinks below this fraction of its input
-#: length (without it the small facade's planar run ends with black rectangles of 25:1)
-PLANAR_MIN_DIAGONAL = 0.7
+#: length (without it the small facade's planar run ends with black rectangles of 25:1; on the
+#: principal mesh of the default facade, edge 350: aspect 4.6 with 0.7, 3.7 with 0.8)
+PLANAR_MIN_DIAGONAL = 0.8
 
 
 def _max_planarity(result: Any) -> float:
@@ -506,7 +542,7 @@ def _optimise_on_surface(face: Any, mesh0: Any, max_iter: int, bar: _Bar,
     def callback(it: Any) -> None:
         bar.advance(tid, done[0] + it.iteration + 1)
 
-    plan = {"planar": 1.0, "min_diagonal": PLANAR_MIN_DIAGONAL} if planar else {}
+    plan = {"planar": 1.0, "min_diagonal": PLANAR_MIN_DIAGONAL, "planar_ngons": True} if planar else {}
     t0 = time.perf_counter()
     stage1 = optimize(mesh0, close=1.0, decay=0.7, reference=None, boundary="slide",
                       max_iter=max_iter, callback=callback,

@@ -460,7 +460,7 @@ def _exact_umbilics(face: Any, points: np.ndarray, h: float) -> np.ndarray:
 
 #: ``auto`` takes the cone route on faces with umbilics (else the UV grid): see
 #: :func:`_cones_or_reason` and BENCHMARKS.md for the measurement behind the choice
-AUTO_CONES = False
+AUTO_CONES = True
 
 
 def _cones_or_reason(face: Any, h: float, err: Exception, rejected: list[dict[str, Any]]
