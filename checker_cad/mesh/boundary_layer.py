@@ -25,7 +25,9 @@ from numpy.typing import NDArray
 __all__ = ["LAYER_RINGS", "LAYER_ROUNDS", "GOOD_RATIO", "relax_boundary_layer", "diagonal_ratio"]
 
 #: rings of vertices inside the boundary that are moved (the cells re-cut by the boundary
-#: layer and the next row)
+#: layer and the next row). Measured on the demo (default facade, edge 350, its planar run):
+#: black aspect up to 5.3 with the boundary vertices alone (0 rings), 3.9 with 1 ring, 3.7 with 2;
+#: the price is the alignment of those rings (median over all quads 0.25 -> 1.3 deg)
 LAYER_RINGS = 2
 #: smoothing rounds
 LAYER_ROUNDS = 10

@@ -122,10 +122,10 @@ def remesh(
         with umbilics a principal cross field with cones is integrated seamlessly, its
         singularities becoming valence-3/5 vertices
         (:func:`~checker_cad.adapters.cone_remesh.cone_quad_mesh`, ``info["route"]``
-        ``"cones"``); where that fails the face is cut through its umbilics, one lattice per
-        patch (:func:`~checker_cad.adapters.umbilic_split.umbilic_split_mesh`, ``"split"``);
-        else, and always under ``auto`` (:data:`AUTO_CONES`), it falls back to the UV grid (or
-        gmsh) and says so in ``info``.
+        ``"cones"``; ``auto`` with ``planar`` takes it too, :data:`AUTO_CONES`); where that
+        fails the face is cut through its umbilics, one lattice per patch
+        (:func:`~checker_cad.adapters.umbilic_split.umbilic_split_mesh`, ``"split"``, not
+        under ``auto``); else it falls back to the UV grid (or gmsh) and says so in ``info``.
     closed : bool, optional
         Passed to gmsh: require a closed result (raises on open edges).
     gmsh_attempts : sequence of str, optional
@@ -385,10 +385,8 @@ def _principal_or_fallback(face: Any, h: float, *, explicit: bool) -> tuple[Any,
             return cones[0], {"method": "principal", **cones[1].to_dict(), "guard": cones[2],
                               "rejected_routes": rejected}
         split = _split_or_reason(face, h, err, cones, rejected) if explicit else (
-            f"{err}; auto keeps the UV grid on faces with umbilics (--remesher principal makes "
-            "irregular vertices at the cones of a principal cross field there, or else cuts the "
-            "face through them, but planar runs on those do not yet beat the UV grid on every "
-            "face: docs/known-limits.md)")
+            f"{err}; {cones}; under auto the UV grid follows (--remesher principal also tries "
+            "cutting the face through its umbilics)")
         if isinstance(split, tuple):
             return split[0], {"method": "principal", **split[1].to_dict(), "guard": split[2],
                               "rejected_routes": rejected, PATCHES_KEY: split[1].patches}
@@ -459,7 +457,11 @@ def _exact_umbilics(face: Any, points: np.ndarray, h: float) -> np.ndarray:
 
 
 #: ``auto`` takes the cone route on faces with umbilics (else the UV grid): see
-#: :func:`_cones_or_reason` and BENCHMARKS.md for the measurement behind the choice
+#: :func:`_cones_or_reason`. Measured with ``benchmarks/bench_cone_layer.py --planar`` (the
+#: ``panelize --planar`` path; BENCHMARKS.md) on the demo facade (edges 350, 500), a 3 x 2 m
+#: loft (100, 150) and a sine bump (120, 200): the cone route drifts 3e-4 to 7e-3 x bbox where
+#: the UV grid drifts 4.7e-3 to 9.5e-3 (the loft's UV grid does not converge), with black aspects
+#: of 3.7-15 against 15-660 and fewer or as many white faces left not flat (boundary and n-gon)
 AUTO_CONES = True
 
 
