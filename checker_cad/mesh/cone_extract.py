@@ -59,6 +59,11 @@ MIN_CORNER_DEG = 10.0
 #: a cell whose diagonals are closer to parallel than this (|cos|) is not sound: the demo
 #: facade's layer with a 0.986 cell stalled the planar optimiser at the input
 MAX_DIAGONAL_COS = 0.8
+#: a half cell whose lone boundary corner is straighter than this (degrees, in the chart) is
+#: dropped by :func:`_repair`
+HALF_CELL_DEG = 175.0
+#: ... and whose inner corner is closer to its base than this times the base
+HALF_CELL_HEIGHT = 0.4
 _EPS = 1e-9
 _ROT = np.array([[0, -1], [1, 0]])
 
@@ -354,7 +359,7 @@ def _repair(lat: LatticeMesh, bnd: _Boundary, passes: int = 2) -> LatticeMesh:
     several, and ears (three boundary edges); vertices this leaves on the mesh boundary are moved
     onto the patch boundary. At most ``passes`` rounds (each can expose more cells: dropping
     slivers too was measured to cascade through the oblique layer of the demo facade)."""
-    from checker_cad.mesh.principal_param import _cell_area, _half_cells, _quad_boundary_edges, _snap
+    from checker_cad.mesh.principal_param import _cell_area, _quad_boundary_edges, _snap
 
     F, pos, tri, bary = lat.F.copy(), lat.st.copy(), lat.tri.copy(), lat.bary.copy()
     edge, on_b = lat.edge.copy(), lat.on_boundary.copy()
@@ -370,10 +375,11 @@ def _repair(lat: LatticeMesh, bnd: _Boundary, passes: int = 2) -> LatticeMesh:
         touches = on_b[F].any(axis=1)
         flipped = _cell_area(pos[F]) <= 0
         drop = (nb >= 3) | (touches & flipped)
-        # a half cell left by the layer (a boundary vertex in one cell on a straight run): its
-        # white face is a collinear sliver (the demo facade's kit refused one as a solid of
-        # negative volume); dropped, its inner corner is snapped onto the boundary next round
-        drop[list(_half_cells(F, pos, on_b, set()))] = True
+        # a half cell left by the layer whose lone boundary corner is straight (a boundary
+        # vertex in one cell on a straight run): its white face is a collinear sliver (the
+        # demo facade's kit refused one, at 179.8 degrees, as a solid of negative volume);
+        # dropped, its inner corner is snapped onto the boundary next round
+        drop[_straight_half_cells(F, pos, on_b)] = True
         n = len(pos)
         v, out, inn = F.ravel(), np.roll(F, -1, axis=1).ravel(), np.roll(F, 1, axis=1).ravel()
         links = np.bincount(v[np.isin(v * n + out, v * n + inn)], minlength=n)
@@ -386,6 +392,29 @@ def _repair(lat: LatticeMesh, bnd: _Boundary, passes: int = 2) -> LatticeMesh:
     used, F = np.unique(F, return_inverse=True)
     return LatticeMesh(F.reshape(-1, 4), pos[used], tri[used], bary[used], edge[used], on_b[used],
                        lat.n_dropped + len(lat.F) - len(F.reshape(-1, 4)))
+
+
+def _straight_half_cells(F: NDArray[np.int64], pos: NDArray[np.float64], on_b: NDArray[np.bool_]
+                         ) -> NDArray[np.int64]:
+    """Thin half cells (:func:`~checker_cad.mesh.principal_param._half_cells`): the lone
+    boundary corner above :data:`HALF_CELL_DEG` in the chart, the inner corner closer than
+    :data:`HALF_CELL_HEIGHT` x the base to the base (a cell cut in half along its diagonal has
+    0.5). Measured: dropping every half cell cascaded on the 3 x 2 m loft, whose boundary runs
+    along lattice diagonals (edge 150: 209 quads instead of 235, and its planar run stopped
+    converging)."""
+    from checker_cad.mesh.principal_param import _half_cells
+
+    out = []
+    for k, j in _half_cells(F, pos, on_b, set()).items():
+        f = F[k]
+        a, b = pos[f[j - 1]] - pos[f[j]], pos[f[(j + 1) % 4]] - pos[f[j]]
+        cosang = a @ b / max(float(np.linalg.norm(a) * np.linalg.norm(b)), 1e-300)
+        base = pos[f[(j + 1) % 4]] - pos[f[j - 1]]
+        apex = pos[f[(j + 2) % 4]] - pos[f[j - 1]]
+        height = abs(base[0] * apex[1] - base[1] * apex[0]) / max(float(base @ base), 1e-300)
+        if cosang < np.cos(np.radians(HALF_CELL_DEG)) and height < HALF_CELL_HEIGHT:
+            out.append(k)
+    return np.array(out, dtype=np.int64)
 
 
 def _manifold(F: NDArray[np.int64], n: int) -> bool:

@@ -57,6 +57,53 @@ def valences(F: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
     return np.bincount(uniq.ravel(), minlength=n), bnd
 
 
+def rings_from_boundary(F: np.ndarray, bnd: np.ndarray) -> np.ndarray:
+    """Edge hops of every vertex from the mesh boundary (0 on it)."""
+    e = np.sort(np.stack([F, np.roll(F, -1, axis=1)], axis=2).reshape(-1, 2), axis=1)
+    e = np.unique(e, axis=0)
+    hops = np.where(bnd, 0, len(bnd))
+    for r in range(1, len(bnd)):
+        prev = hops == r - 1
+        if not prev.any():
+            break
+        hit = np.zeros(len(bnd), dtype=bool)
+        hit[e[prev[e[:, 0]], 1]] = True
+        hit[e[prev[e[:, 1]], 0]] = True
+        hops[hit & (hops > r)] = r
+    return hops
+
+
+def test_the_boundary_layer_has_no_slivers_ears_or_notches():
+    """Issue 14 part 1, on two freeform facades with two umbilics each (mm): every control quad
+    of the cone route has a diagonal ratio (the black aspect) <= 3, none has three boundary
+    edges (an ear) or a boundary corner of about 180 degrees in one cell only (a half cell,
+    whose white face is a collinear sliver), the quads cover the face (BRepGProp area) and every
+    boundary vertex is on the boundary edges (OCP)."""
+    from checker_cad.adapters.build123d_surface import facade_surface
+    from checker_cad.pipeline import remesh
+
+    for face, L in ((small_facade(), 200.0), (facade_surface(6000.0, 3000.0, 700.0), 400.0)):
+        c = remesh(face, edge_length=L, method="principal")
+        assert c.info["route"] == "cones"
+        V, F = c.mesh.V, c.mesh.F
+        Q = V[F]
+        d1, d2 = np.linalg.norm(Q[:, 2] - Q[:, 0], axis=1), np.linalg.norm(Q[:, 3] - Q[:, 1], axis=1)
+        assert (np.maximum(d1, d2) / np.minimum(d1, d2)).max() <= 3.0
+        e = np.sort(np.stack([F, np.roll(F, -1, axis=1)], axis=2).reshape(-1, 2), axis=1)
+        _, inv, cnt = np.unique(e, axis=0, return_inverse=True, return_counts=True)
+        boundary_edges = (cnt[inv] == 1).reshape(-1, 4)
+        assert boundary_edges.sum(axis=1).max() <= 2  # no ears
+        _, bnd = valences(F, len(V))
+        one_cell = np.bincount(F.ravel(), minlength=len(V)) == 1
+        for k, j in zip(*np.nonzero(one_cell[F] & bnd[F])):
+            a, b = Q[k, j - 1] - Q[k, j], Q[k, (j + 1) % 4] - Q[k, j]
+            assert np.degrees(np.arccos(a @ b / np.linalg.norm(a) / np.linalg.norm(b))) < 150.0
+        assert 0.99 <= polygon_area(V, F) / face_area(face) <= 1.01
+        bb = face.bounding_box()
+        diag = float(np.linalg.norm([bb.size.X, bb.size.Y, bb.size.Z]))
+        assert boundary_edge_distance(face, V[bnd]).max() <= 1e-6 * diag
+
+
 @pytest.mark.parametrize("make, n_umbilics", [(small_facade, 2), (loft3, 1)], ids=["facade", "loft"])
 def test_cones_at_the_umbilics_and_principal_diagonals_elsewhere(make, n_umbilics):
     from checker_cad.pipeline import remesh
@@ -81,9 +128,14 @@ def test_cones_at_the_umbilics_and_principal_diagonals_elsewhere(make, n_umbilic
     diag = float(np.linalg.norm([bb.size.X, bb.size.Y, bb.size.Z]))
     assert occ_distance(face.wrapped, V).max() <= 1e-6 * diag
     assert boundary_edge_distance(face, V[bnd]).max() <= 1e-5 * diag
-    # away from the umbilics and the boundary the diagonals follow the principal directions
-    far = ~bnd[F].any(axis=1) & (np.linalg.norm(V[F].mean(axis=1)[:, None] - U[None], axis=2).min(axis=1) > 3 * L)
+    # away from the umbilics and the boundary layer (the boundary and the LAYER_RINGS rings
+    # inside it, evened out for their shape, not their directions) the diagonals follow the
+    # principal directions
+    from checker_cad.mesh.boundary_layer import LAYER_RINGS
+
+    layer = rings_from_boundary(F, bnd) <= LAYER_RINGS
+    far = ~layer[F].any(axis=1) & (np.linalg.norm(V[F].mean(axis=1)[:, None] - U[None], axis=2).min(axis=1) > 3 * L)
     ang = principal_angles(face, V, F[far])
-    assert far.sum() >= 20 and np.median(ang) < 1.0 and np.percentile(ang, 90) < 3.0
+    assert far.sum() >= 10 and np.median(ang) < 1.0 and np.percentile(ang, 90) < 3.0
     cov = polygon_area(V, F) / face_area(face)
     assert 0.85 <= cov <= 1.01
