@@ -466,7 +466,6 @@ def principal_quad_mesh(face: Any, *, edge_length: float, boundary_umbilics: NDA
     if lat.on_boundary.any() and proj.curves:
         pr = proj.project_to_boundary(V[lat.on_boundary])
         V[lat.on_boundary] = pr.foot
-        V = relax_layer(V, lat.F, proj)
     F = lat.F[:, ::-1].copy() if ev.reversed else lat.F
     mesh = QuadMesh(V, F)
     if lat.on_boundary.any() and proj.curves:
@@ -483,7 +482,8 @@ def principal_quad_mesh(face: Any, *, edge_length: float, boundary_umbilics: NDA
 def relax_layer(V: NDArray[np.float64], F: NDArray[np.int64], proj: Any) -> NDArray[np.float64]:
     """The lifted control mesh with its boundary layer evened out on the face
     (:func:`~checker_cad.mesh.boundary_layer.relax_boundary_layer`): vertices projected onto the
-    surface, boundary ones onto the boundary curves of ``proj`` (a :class:`BrepProjector`)."""
+    surface, boundary ones onto the boundary curves of ``proj`` (a :class:`BrepProjector`).
+    Used by the cone route only (measured there; the direct route's layer is left as it is)."""
     from checker_cad.mesh.boundary_layer import relax_boundary_layer
 
     return relax_boundary_layer(V, F, lambda P: proj(P)[0], lambda P: proj.project_to_boundary(P).foot)

@@ -7,7 +7,9 @@ squeezes into slivers (black aspect 5-11 after ``panelize --planar``, measured o
 facade and a loft: BENCHMARKS.md). :func:`relax_boundary_layer` moves the vertices of the
 first rings inside the boundary towards the mean of their neighbours, and the boundary vertices
 along the boundary towards the mean of their two boundary neighbours, projected back onto the
-surface and the boundary curves by the caller's functions; a move that would flip a cell or
+surface and the boundary curves by the caller's functions: only around cells whose diagonal
+ratio is above :data:`SELECT_RATIO` (elsewhere the layer keeps its principal directions). A
+move that would flip a cell or
 leave it with a larger diagonal ratio than both :data:`GOOD_RATIO` and its ratio before is
 undone. So the layer's cells grade evenly from the lattice to the boundary, the worst diagonal
 ratio never grows, and the vertices stay on the surface and its boundary.
@@ -25,19 +27,19 @@ from numpy.typing import NDArray
 __all__ = ["LAYER_RINGS", "LAYER_ROUNDS", "GOOD_RATIO", "relax_boundary_layer", "diagonal_ratio"]
 
 #: rings of vertices inside the boundary that are moved (the cells re-cut by the boundary
-#: layer and the next row). Measured on the demo (default facade, edge 350, its planar run):
-#: black aspect up to 5.3 with the boundary vertices alone (0 rings), 3.9 with 1 ring, 3.7 with 2;
-#: the price is the alignment of those rings (median over all quads 0.25 -> 1.3 deg)
+#: layer and the next row). Measured on the demo (default facade, edge 350, its planar run,
+#: every cell selected): black aspect up to 5.3 with the boundary vertices alone (0 rings), 3.9
+#: with 1 ring, 3.7 with 2
 LAYER_RINGS = 2
 #: smoothing rounds
 LAYER_ROUNDS = 10
 #: a cell may end a round with a larger diagonal ratio than before as long as it stays below this
 GOOD_RATIO = 2.0
-#: cells with a diagonal ratio above this are evened out (their vertices and their neighbours;
-#: 1: all of the layer). Measured (``benchmarks/bench_cone_layer.py --planar``): only the cells
-#: above 2 or 1.6 left the demo facade at edge 500 with black aspects of 4.9 / 4.0 after the planar
-#: run, against 3.9 for all
-SELECT_RATIO = 1.0
+#: cells with a diagonal ratio above this are evened out (their vertices and their neighbours'
+#: move). Measured on the demo facade (edge 350): with 1 (the whole layer) the diagonals of all
+#: quads were a median 1.3 deg off principal (0.25 before), with 2 0.38 deg; the demo's black
+#: aspect after its planar run 3.7 / 3.8 (5.4 without the relaxation)
+SELECT_RATIO = 2.0
 #: boundary vertices whose boundary turns by more than this (degrees) stay where they are
 #: (the face's corners)
 CORNER_DEG = 30.0

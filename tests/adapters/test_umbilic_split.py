@@ -145,13 +145,13 @@ def test_split_patches_cover_the_face_and_meet_on_the_cuts(split_route):
     assert 0.98 <= c.info["coverage"] <= 1.01
 
 
-def test_auto_keeps_the_uv_grid_and_reports_the_exact_umbilics():
+def test_auto_takes_the_cone_route_and_reports_the_exact_umbilics():
     from checker_cad.adapters.build123d_surface import facade_surface
     from checker_cad.pipeline import remesh
 
     face = facade_surface(4000.0, 2000.0, 400.0, nu=6, nv=5)
     c = remesh(face, edge_length=200.0, method="auto", planar=True)
-    assert c.method == "uv-grid" and "--remesher principal makes irregular vertices" in c.info["fallback_reason"]
+    assert c.method == "principal" and c.info["route"] == "cones"
     U = np.asarray(c.info["umbilics"])
     assert U.shape == (2, 3) and curvature_gap(face, U).max() < 1e-4
 

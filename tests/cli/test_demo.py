@@ -19,7 +19,10 @@ trimesh = pytest.importorskip("trimesh")
 DEMO_FILES = {"control.obj", "pattern.json", "kit.step", "kit.stl", "kit.3mf", "manifest.csv",
               "manifest.json", "preview.png", "cutsheets.dxf", "panels", "kit_preview.png",
               "report.json"}
-SMALL = ["--edge-length", "600", "--width", "6000", "--height", "3000", "--depth", "700"]
+# the small facade at an edge length its principal (cone-route) mesh takes; at 600 the cone
+# route's mesh covers 87 % of it, is rejected, and the UV grid follows
+SMALL = ["--edge-length", "400", "--width", "6000", "--height", "3000", "--depth", "700"]
+SMALL_UV = ["--edge-length", "600", "--width", "6000", "--height", "3000", "--depth", "700"]
 
 
 @pytest.fixture(scope="module")
@@ -72,10 +75,12 @@ def test_the_default_kit_is_planar(demo_dir):
     """The demo makes every white panel flat by default (a kit cut from flat sheet): re-measured
     on pattern.json, every white face is planar to 1e-6 x its edge; the boundary ones that
     could not be flat on the facade's curved boundary are cut as flat triangles, and report.json
-    names them with the manifest's ids. The black rectangles stay within an aspect of 4, and
-    the control mesh stays near the facade. The facade has umbilics, so its mesh is the UV
-    grid: planarity costs distance (measured 9.5e-3 x bbox here, 6.2e-3 on the default 12 m
-    facade)."""
+    names them with the manifest's ids. The black rectangles stay within an aspect of 4 (as
+    report.json says: its ``aspect`` section is the files'), and the control mesh stays near the
+    facade. The facade has two umbilics: its mesh is the principal remesher's cone route
+    (irregular vertices at the cones, their n-gon white faces flat too). Measured: aspect 2.9,
+    6.2e-3 x bbox off the facade here (the UV grid at edge 600: 9.4e-3), 1.7e-3 on the default
+    12 m facade (UV grid: 6.2e-3)."""
     from checker_cad.adapters import facade_surface
     from checker_cad.io import read_obj
 
@@ -99,7 +104,14 @@ def test_the_default_kit_is_planar(demo_dir):
         assert len(data["white"]) == len(data["white_vertex"]) == report["n_white"]
     Q = P[np.asarray(data["black"])]
     a, b = np.linalg.norm(Q[:, 1] - Q[:, 0], axis=1), np.linalg.norm(Q[:, 2] - Q[:, 1], axis=1)
-    assert (np.maximum(a, b) / np.minimum(a, b)).max() <= 4.0
+    aspect = np.maximum(a, b) / np.minimum(a, b)
+    assert aspect.max() <= 4.0
+    assert report["aspect"]["max"] == pytest.approx(aspect.max(), rel=1e-9)
+    assert report["aspect"]["n_over"] == 0 and report["aspect"]["max_allowed"] == 4.0
+    assert report["control_method"] == "principal" and "principal remesher" in proc.stdout
+    # irregular control vertices (the cones and the boundary layer's): their n-gon white faces
+    # are among the flat ones measured above
+    assert (control.valence[~control.boundary_vertex_mask] != 4).any()
     diag = float(np.linalg.norm([6000.0, 3000.0, 700.0]))
     assert _worst_distance(facade_surface(6000.0, 3000.0, 700.0), control.V) <= 1.5e-2 * diag
 
@@ -158,6 +170,30 @@ def test_without_folding_the_curved_boundary_fails_the_planar_demo(tmp_path):
     for r in rows:  # the report's figures are the panels' own
         assert _planarity(P, data["white"][r["white"]]) == pytest.approx(r["planarity"], rel=1e-6)
     assert "targets missed" in proc.stdout
+
+
+def test_black_rectangles_over_max_aspect_fail_the_planar_demo(tmp_path):
+    """A planar demo whose black rectangles are longer than --max-aspect x their width exits 1,
+    names them in report.json (the ids measured here from pattern.json) and in the summary;
+    the summary gives the aspect range."""
+    out = tmp_path / "o"
+    proc = subprocess.run(
+        [sys.executable, "-m", "checker_cad.cli", "demo", "--out", str(out), "--edge-length", "900",
+         "--width", "4000", "--height", "2000", "--depth", "400", "--max-iter", "60",
+         "--thickness", "30", "--no-progress", "--max-aspect", "1.2"],
+        capture_output=True, text=True, timeout=300,
+    )
+    assert proc.returncode == 1, proc.stderr
+    data = json.loads((out / "pattern.json").read_text())
+    P = np.asarray(data["vertices"], dtype=np.float64)
+    Q = P[np.asarray(data["black"])]
+    a, b = np.linalg.norm(Q[:, 1] - Q[:, 0], axis=1), np.linalg.norm(Q[:, 2] - Q[:, 1], axis=1)
+    aspect = np.maximum(a, b) / np.minimum(a, b)
+    over = np.flatnonzero(aspect > 1.2).tolist()
+    report = json.loads((out / "report.json").read_text())
+    assert over and report["aspect"]["panels_over"] == over and not report["success"]
+    assert f"{len(over)} black rectangle(s) are longer than 1.2" in proc.stdout
+    assert f"aspect {aspect.min():.2f}-{aspect.max():.2f}" in proc.stdout
 
 
 @pytest.mark.slow
@@ -242,7 +278,7 @@ def test_control_mesh_stays_on_the_facade_without_a_crease(tmp_path):
     from checker_cad.io import read_obj
 
     out = tmp_path / "out"
-    assert main(["demo", "--out", str(out), *SMALL, "--no-planar", "--no-progress"]) == 0
+    assert main(["demo", "--out", str(out), *SMALL_UV, "--no-planar", "--no-progress"]) == 0
     control = read_obj(out / "control.obj")
     V, F = control.V, control.F
     d1 = np.linalg.norm(V[F[:, 2]] - V[F[:, 0]], axis=1)

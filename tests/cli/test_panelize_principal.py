@@ -238,18 +238,24 @@ def test_bad_inputs_say_what_to_do(tmp_path):
     assert not (tmp_path / "o" / "report.json").exists()
 
 
-def test_umbilics_fall_back_to_the_uv_grid_and_say_where():
-    """Under auto; an explicit principal request cuts the face (tests/adapters/test_umbilic_split.py)."""
+def test_umbilics_take_the_cone_route_under_auto_and_say_where():
+    """Under auto with planar, a face with umbilics gets the cone route (irregular vertices at
+    the cones); where its mesh is rejected (a coarse edge: the guard's coverage) the UV grid
+    follows and the reason says so."""
     from checker_cad.adapters.build123d_surface import facade_surface
     from checker_cad.pipeline import remesh
 
     face = facade_surface(4000.0, 2000.0, 400.0, nu=6, nv=5)  # two umbilics
     c = remesh(face, edge_length=250.0, method="auto", planar=True)
-    assert c.method == "uv-grid" and c.info["requested"] == "principal"
-    assert "umbilic" in c.info["fallback_reason"]
+    assert c.method == "principal" and c.info["route"] == "cones"
     U = np.asarray(c.info["umbilics"], dtype=float)
-    assert U.shape[0] >= 1 and U.shape[1] == 3
+    assert U.shape == (2, 3)
     assert occ_distance(face.wrapped, U).max() < 1.0  # 3D points on the face
+    coarse = facade_surface(6000.0, 3000.0, 700.0)
+    c = remesh(coarse, edge_length=600.0, method="auto", planar=True)
+    assert c.method == "uv-grid" and c.info["requested"] == "principal"
+    assert "umbilic" in c.info["fallback_reason"] and "cone route" in c.info["fallback_reason"]
+    assert [r["route"] for r in c.info["rejected_routes"]] == ["cones"]
 
 
 def test_closed_face_is_meshed_open_at_its_seam():
