@@ -11,8 +11,8 @@ surface and the boundary curves by the caller's functions: only around cells who
 ratio is above :data:`SELECT_RATIO` (elsewhere the layer keeps its principal directions). A
 move that would flip a cell or
 leave it with a larger diagonal ratio than both :data:`GOOD_RATIO` and its ratio before is
-undone. So the layer's cells grade evenly from the lattice to the boundary, the worst diagonal
-ratio never grows, and the vertices stay on the surface and its boundary.
+undone. So the layer's poor cells grade towards the lattice's shape, no cell ends worse than
+both its ratio and :data:`GOOD_RATIO`, and the vertices stay on the surface and its boundary.
 
 Pure numpy.
 """

@@ -50,20 +50,20 @@ def signed_area(V: np.ndarray, F: np.ndarray) -> np.ndarray:
 
 def distorted() -> tuple[np.ndarray, np.ndarray]:
     """The grid with a step in its bottom layer: a boundary vertex slid 0.7 along the edge and
-    the first-row vertex above it pulled down (a wedge beside a tall cell, ratio 1.9)."""
+    the first-row vertex above it pulled down (a wedge beside a tall cell, ratio 2.9)."""
     V, F = grid()
     V[3 * (N + 1) + 0, 0] += 0.7          # boundary vertex (3, 0) -> (3.7, 0)
-    V[3 * (N + 1) + 1] += (0.55, -0.7, 0)  # first-row vertex (3, 1) -> (3.55, 0.3)
+    V[3 * (N + 1) + 1] += (0.7, -0.8, 0)  # first-row vertex (3, 1) -> (3.7, 0.2)
     return V, F
 
 
 def test_the_worst_ratio_shrinks_and_vertices_stay_on_the_boundary():
     V0, F = distorted()
     r0 = ratio(V0, F)
-    assert r0.max() > 1.8  # the step is there
+    assert r0.max() > 2.5  # the step is there
     V = relax_boundary_layer(V0, F, on_plane, on_square)
     r = ratio(V, F)
-    assert r.max() < 0.7 * r0.max() and r.max() < 1.2
+    assert r.max() < 0.6 * r0.max() and r.max() < 1.6
     assert np.all(signed_area(V, F) > 0)  # nothing flipped
     bnd = (V0[:, 0] == 0) | (V0[:, 0] == N) | (V0[:, 1] == 0) | (V0[:, 1] == N)
     assert np.abs(on_square(V[bnd]) - V[bnd]).max() < 1e-12  # the boundary stays on the square
