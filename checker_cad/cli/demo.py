@@ -1,7 +1,8 @@
 """``checker-cad demo``: the end-to-end run on a built-in doubly curved facade.
 
 Parses the arguments, calls :func:`checker_cad.pipeline.demo.run_demo` (facade B-spline
-surface -> UV quad grid -> optimised diagonals -> checkerboard pattern -> panels ->
+surface -> principal quad control mesh (UV grid with ``--no-planar``) -> optimised diagonals
+and flat white faces -> checkerboard pattern -> panels ->
 ``control.obj``, ``pattern.json``, ``kit.step``, ``kit.stl``, ``manifest.json``,
 ``preview.png``) and prints its summary.
 """

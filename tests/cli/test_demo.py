@@ -260,7 +260,10 @@ def test_rerun_keeps_foreign_files_and_leaves_no_temp_files(demo_dir):
 
     out, _ = demo_dir
     before = (out / "manifest.json").stat().st_mtime_ns
-    assert main(["demo", "--out", str(out), *SMALL, "--no-progress", "--lam", "0.4"]) == 0
+    # lam 0.4 stretches the black rectangles by 1.5 against lam 0.5 (aspect 4.1 here): the
+    # rerun is what is tested, so the aspect limit is raised
+    assert main(["demo", "--out", str(out), *SMALL, "--no-progress", "--lam", "0.4",
+                 "--max-aspect", "6"]) == 0
     assert (out / "README.txt").read_text() == "a file the demo must not touch"
     assert {f.name for f in out.iterdir()} == DEMO_FILES | {"README.txt"}
     assert (out / "manifest.json").stat().st_mtime_ns >= before

@@ -55,3 +55,47 @@ def test_planar_run_on_the_cone_mesh_from_written_files(tmp_path):
     flat = np.array([k not in named for k in range(len(plan))])
     assert flat.sum() >= 0.6 * len(plan) and plan[flat].max() <= 1e-6
     assert code == (0 if not named else 1)
+
+
+def vault(w: float = 5000.0, h: float = 2500.0, d: float = 600.0, nu: int = 7, nv: int = 5):
+    """A barrel vault with a sway, built here as a B-spline through a 7 x 5 grid (mm): two
+    umbilics."""
+    s, t = np.meshgrid(np.linspace(0, 1, nu), np.linspace(0, 1, nv), indexing="ij")
+    y = -d * (np.sin(np.pi * s) * (0.8 + 0.2 * np.cos(np.pi * (t - 0.5)))
+              + 0.3 * np.sin(2 * np.pi * s + 0.4) * (2 * t - 1))
+    return bd.Face.make_surface_from_array_of_points(
+        [[(float(w * s[i, j]), float(y[i, j]), float(h * t[i, j])) for j in range(nv)] for i in range(nu)])
+
+
+def test_auto_planar_cone_mesh_is_sound_to_the_boundary():
+    """``remesh(auto, planar=True)`` on a vault with umbilics takes the cone route, and its control
+    mesh, measured here: black aspect (diagonal ratio) <= 3 (--max-aspect is 4), no ear (three
+    boundary edges), no thin half cell (a boundary vertex alone in its cell on a straight run
+    with the cell's fourth corner near that run: a collinear white sliver), coverage 99-101 %
+    of the BRepGProp area, every boundary vertex on the boundary edges (OCP distance)."""
+    from checker_cad.pipeline import remesh
+    from tests.cli.test_panelize_principal import boundary_edge_distance, face_area, polygon_area
+
+    face = vault()
+    c = remesh(face, edge_length=250.0, method="auto", planar=True)
+    assert c.method == "principal" and c.info["route"] == "cones" and len(c.info["umbilics"]) == 2
+    V, F = c.mesh.V, c.mesh.F
+    Q = V[F]
+    d1, d2 = np.linalg.norm(Q[:, 2] - Q[:, 0], axis=1), np.linalg.norm(Q[:, 3] - Q[:, 1], axis=1)
+    assert (np.maximum(d1, d2) / np.minimum(d1, d2)).max() <= 3.0
+    e = np.sort(np.stack([F, np.roll(F, -1, axis=1)], axis=2).reshape(-1, 2), axis=1)
+    _, inv, cnt = np.unique(e, axis=0, return_inverse=True, return_counts=True)
+    assert (cnt[inv] == 1).reshape(-1, 4).sum(axis=1).max() <= 2
+    _, bnd = valences(F, len(V))
+    alone = np.bincount(F.ravel(), minlength=len(V)) == 1
+    for k, j in zip(*np.nonzero(alone[F] & bnd[F])):
+        a, b = Q[k, j - 1] - Q[k, j], Q[k, (j + 1) % 4] - Q[k, j]
+        if np.degrees(np.arccos(a @ b / np.linalg.norm(a) / np.linalg.norm(b))) > 150.0:
+            base = Q[k, (j + 1) % 4] - Q[k, j - 1]
+            height = np.linalg.norm(np.cross(base, Q[k, (j + 2) % 4] - Q[k, j - 1])) / (base @ base)
+            assert height >= 0.3
+    assert 0.99 <= polygon_area(V, F) / face_area(face) <= 1.01
+    bb = face.bounding_box()
+    diag = float(np.linalg.norm([bb.size.X, bb.size.Y, bb.size.Z]))
+    assert bnd.sum() >= 20 and boundary_edge_distance(face, V[bnd]).max() <= 1e-6 * diag
+    assert occ_distance(face.wrapped, V).max() <= 1e-6 * diag
