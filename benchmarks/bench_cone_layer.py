@@ -161,7 +161,8 @@ def main(argv: list[str] | None = None) -> list[dict]:
                     print(rows[-1], flush=True)
                     continue
                 row = {"face": name, "h": h, "method": c.method, "route": c.info.get("route"),
-                       "remesh_s": round(time.perf_counter() - t0, 2), **measure(face, c.mesh.V, c.mesh.F)}
+                       # without --planar the remesh alone; with it, remesh and planar run
+                       "seconds": round(time.perf_counter() - t0, 2), **measure(face, c.mesh.V, c.mesh.F)}
                 if args.planar:
                     row.update(planar_figures(c, opt, secs))
                 row["load"] = round(os.getloadavg()[0], 1)
