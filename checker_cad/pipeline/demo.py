@@ -212,7 +212,8 @@ def run_demo(
     rid = run_id("demo", **options, density=density, kit_options=fab)
     budget = TimeBudget(time_limit, t_start)
     n_est = _estimated_quads(width, height, depth, edge_length)
-    budget.require(SURFACE_S + STEP_S_PER_QUAD * n_est + kit_seconds(2 * n_est)[0],
+    remesh_s = PRINCIPAL_S_PER_QUAD * n_est if planar else 0.0
+    budget.require(SURFACE_S + remesh_s + STEP_S_PER_QUAD * n_est + kit_seconds(2 * n_est)[0],
                    f"the surface, one optimizer step and the kit of about {n_est:,} quads")
     with run_folder(Path(out), rid) as run:
         report = _run_demo(run, Path(out), progress=progress, budget=budget,
@@ -428,6 +429,9 @@ def kit_figures(kit: Any) -> dict[str, Any]:
 #: time limit's estimates
 STEP_S_PER_QUAD = 0.0005
 SURFACE_S = 3.0
+#: seconds of the principal remesher (the cone route) per estimated quad, for a planar demo
+#: (3.5-9 s for the default facade's 490 quads, 987 estimated, at load 2-6)
+PRINCIPAL_S_PER_QUAD = 0.01
 #: seconds of the pattern, its metrics and its distances to the B-rep per control quad
 #: (0.76-0.90 s at 612 quads)
 PATTERN_S_PER_QUAD = 0.0015
