@@ -479,6 +479,16 @@ def principal_quad_mesh(face: Any, *, edge_length: float, boundary_umbilics: NDA
     return mesh, info
 
 
+def relax_layer(V: NDArray[np.float64], F: NDArray[np.int64], proj: Any) -> NDArray[np.float64]:
+    """The lifted control mesh with its boundary layer evened out on the face
+    (:func:`~checker_cad.mesh.boundary_layer.relax_boundary_layer`): vertices projected onto the
+    surface, boundary ones onto the boundary curves of ``proj`` (a :class:`BrepProjector`).
+    Used by the cone route only (measured there; the direct route's layer is left as it is)."""
+    from checker_cad.mesh.boundary_layer import relax_boundary_layer
+
+    return relax_boundary_layer(V, F, lambda P: proj(P)[0], lambda P: proj.project_to_boundary(P).foot)
+
+
 def _quad_area(V: NDArray[np.float64], F: NDArray[np.int64]) -> float:
     """Area of a quad mesh, each quad split along both diagonals and averaged."""
     Q = V[F]
