@@ -14,7 +14,7 @@ from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from contextvars import ContextVar
 
-__all__ = ["current_stage", "expired", "remaining", "stage", "time_limit"]
+__all__ = ["current_stage", "expired", "remaining", "stage", "time_limit", "tighter"]
 
 _DEADLINE: ContextVar[float | None] = ContextVar("checker_cad_deadline", default=None)
 _STAGE: ContextVar[list[str] | None] = ContextVar("checker_cad_stage", default=None)
@@ -36,6 +36,22 @@ def time_limit(seconds: float | None,
         _DEADLINE.reset(tok)
         _STAGE.reset(tok2)
         _LISTENER.reset(tok3)
+
+
+@contextmanager
+def tighter(seconds: float | None) -> Iterator[None]:
+    """Run the body with the deadline moved to at most ``seconds`` from now (None, or a later
+    time than the current deadline: unchanged); stages and the listener stay the outer run's.
+    A stage that must leave time for a later one (the regions before their kit) runs inside."""
+    end = _DEADLINE.get()
+    if seconds is not None:
+        mine = time.perf_counter() + max(float(seconds), 0.0)
+        end = mine if end is None else min(end, mine)
+    tok = _DEADLINE.set(end)
+    try:
+        yield
+    finally:
+        _DEADLINE.reset(tok)
 
 
 def remaining() -> float | None:

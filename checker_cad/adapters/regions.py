@@ -87,6 +87,9 @@ class FaceGraph:
     kind : list of str
         :func:`edge_kind` of each edge.
     edges : list of TopoDS_Edge
+    radius : (n,) float64
+        The smallest radius of curvature of each analytic face (cylinder, cone at its
+        smaller end, sphere, torus: its tube), ``inf`` for planes and free-form faces.
     """
 
     faces: list[Any]
@@ -95,6 +98,7 @@ class FaceGraph:
     length: np.ndarray
     kind: list[str]
     edges: list[Any]
+    radius: np.ndarray | None = None
 
     def dihedral_deg(self, k: int, n_samples: int = 3) -> float:
         """The largest angle (degrees) between the two faces' outward normals along edge ``k``
@@ -141,7 +145,35 @@ def face_graph(shape: Any) -> FaceGraph:
         kind.append(edge_kind(edge, anc))
         edges.append(edge)
     return FaceGraph(faces, area, np.asarray(pairs, dtype=np.int64).reshape(-1, 2),
-                     np.asarray(length, dtype=np.float64), kind, edges)
+                     np.asarray(length, dtype=np.float64), kind, edges,
+                     np.array([analytic_radius(f) for f in faces], dtype=np.float64))
+
+
+def analytic_radius(face: Any) -> float:
+    """The smallest radius of curvature of an analytic face (see :attr:`FaceGraph.radius`):
+    read from its surface's definition, no sampling; ``inf`` for a plane or a free-form face."""
+    from OCP.BRepAdaptor import BRepAdaptor_Surface
+    from OCP.BRepTools import BRepTools
+    from OCP.GeomAbs import GeomAbs_Cone, GeomAbs_Cylinder, GeomAbs_Sphere, GeomAbs_Torus
+
+    ad = BRepAdaptor_Surface(face, False)
+    kind = ad.GetType()
+    if kind == GeomAbs_Cylinder:
+        return float(ad.Cylinder().Radius())
+    if kind == GeomAbs_Sphere:
+        return float(ad.Sphere().Radius())
+    if kind == GeomAbs_Torus:
+        return float(ad.Torus().MinorRadius())
+    if kind == GeomAbs_Cone:
+        cone = ad.Cone()
+        _, _, v0, v1 = BRepTools.UVBounds_s(face)
+        # radius at v along the generatrix: R + v sin(half angle); its normal curvature
+        # radius is that over cos(half angle)
+        a = cone.SemiAngle()
+        ends = [abs(cone.RefRadius() + v * np.sin(a)) for v in (v0, v1)]
+        r = min(ends) if min(ends) > 0 else max(ends)  # to its apex: the other end's
+        return float(r / max(np.cos(a), 1e-12)) if r > 0 else float("inf")
+    return float("inf")
 
 
 def _ancestors(faces: Any) -> list[Any]:

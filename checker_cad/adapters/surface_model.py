@@ -16,6 +16,16 @@ from scipy.interpolate import CubicSpline, RectBivariateSpline
 __all__ = ["FaceModel", "CurveModel"]
 
 
+#: the cubic Hermite basis in powers of s: ``H[p, a](s) = sum_m _HERMITE_POWER[p, a, m] s^m``
+#: (p: the cell's end, a: value or derivative; the order of :meth:`FaceModel._basis`)
+_HERMITE_POWER = np.array([[[1.0, 0.0, -3.0, 2.0], [0.0, 1.0, -2.0, 1.0]],
+                           [[0.0, 0.0, 3.0, -2.0], [0.0, 0.0, -1.0, 1.0]]])
+
+#: exponents and factors of the monomials s^m and their derivatives m s^(m - 1), (2, 4)
+_POWERS = np.array([[0.0, 1.0, 2.0, 3.0], [0.0, 0.0, 1.0, 2.0]])
+_POWER_COEF = np.array([[1.0, 1.0, 1.0, 1.0], [0.0, 1.0, 2.0, 3.0]])
+
+
 class FaceModel:
     """Spline model of one face's surface over its UV bounds."""
 
@@ -65,6 +75,10 @@ class FaceModel:
         # per cell: the four corners' data, (cells, p, q, a, b, 3) flattened to (cells, 16, 3)
         c = np.stack([np.stack([d[:-1, :-1], d[:-1, 1:]], 2), np.stack([d[1:, :-1], d[1:, 1:]], 2)], 2)
         self._cells = np.ascontiguousarray(c.reshape(-1, 16, 3))
+        # the same per cell in the power basis: S(s, t) = sum_mn s^m t^n A[cell, m, n]
+        M = _HERMITE_POWER
+        self._power = np.ascontiguousarray(
+            np.einsum("pam,qbn,kpqabc->kmnc", M, M, c.reshape(-1, 2, 2, 2, 2, 3)))
 
     @staticmethod
     def _basis(s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -79,24 +93,23 @@ class FaceModel:
         return B, dB
 
     def eval(self, u: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Surface points and first derivatives (each (k, 3)) of the bicubic model."""
+        """Surface points and first derivatives (each (k, 3)) of the bicubic model.
+
+        Evaluated in each cell's power basis (:attr:`_power`, the Hermite data converted
+        once): a few small einsums per call, where the optimiser calls this on a handful of
+        points thousands of times."""
         nu, nv = len(self.u), len(self.v)
-        x = (np.asarray(u) - self.u[0]) / self._hu
-        y = (np.asarray(v) - self.v[0]) / self._hv
+        x = (np.asarray(u, dtype=np.float64) - self.u[0]) / self._hu
+        y = (np.asarray(v, dtype=np.float64) - self.v[0]) / self._hv
         i = np.clip(np.floor(x).astype(np.int64), 0, nu - 2)
         j = np.clip(np.floor(y).astype(np.int64), 0, nv - 2)
-        Bs, dBs = self._basis(x - i)  # (k, p, a)
-        Bt, dBt = self._basis(y - j)  # (k, q, b)
-        C = self._cells[i * (nv - 1) + j]  # (k, 16, 3) in (p, q, a, b) order
-        k = len(x)
-
-        def w(A: np.ndarray, B: np.ndarray) -> np.ndarray:  # (k, p, q, a, b) weights
-            return (A[:, :, None, :, None] * B[:, None, :, None, :]).reshape(k, 16, 1)
-
-        S = (w(Bs, Bt) * C).sum(axis=1)
-        Su = (w(dBs, Bt) * C).sum(axis=1) / self._hu
-        Sv = (w(Bs, dBt) * C).sum(axis=1) / self._hv
-        return S, Su, Sv
+        st = np.stack([x - i, y - j], 1)[:, :, None, None]  # (k, 2, 1, 1)
+        # (k, 2 [s, t], 2 [value, derivative], 4 [power]) monomials and their derivatives
+        W = st ** _POWERS * _POWER_COEF
+        A = self._power[i * (nv - 1) + j]  # (k, 4, 4, 3)
+        T = np.einsum("kjn,kmnc->kjmc", W[:, 1], A)  # t summed: (k, value / d/dt, m, 3)
+        R = np.einsum("kim,kjmc->kijc", W[:, 0], T)  # (k, d/ds, d/dt, 3)
+        return R[:, 0, 0], R[:, 1, 0] / self._hu, R[:, 0, 1] / self._hv
 
     def clamp(self, u: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         u0, u1, v0, v1 = self.bounds

@@ -13,6 +13,9 @@ each region, from areas and edge lengths only (milliseconds per face, no meshing
    their meshes meet only along sharp edges, so no transition is needed);
 3. **skip**: a region narrower still is left out and named (index, faces, area, reason).
 
+A region curved tighter than the edge length (a cylinder, sphere, torus or cone whose radius
+is under :data:`EDGE_PER_RADIUS` edge lengths) is meshed finer, or skipped, the same way.
+
 The width of a region is that of the rectangle with the region's area ``A`` and boundary
 length ``P``: ``w = (P/2 - sqrt(P^2/4 - 4A)) / 2`` (``P/4`` when no such rectangle exists,
 ``sqrt(A)`` for a closed region). A strip of width ``w`` gives exactly ``w``.
@@ -25,7 +28,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["MERGE_ANGLE_DEG", "MIN_LOCAL_FRACTION", "NARROW_EDGES", "PlannedRegion",
+__all__ = ["EDGE_PER_RADIUS", "MERGE_ANGLE_DEG", "MIN_LOCAL_FRACTION", "NARROW_EDGES", "PlannedRegion",
            "RegionPlan", "plan_regions", "region_widths"]
 
 #: a region narrower than this many edge lengths is merged, meshed finer or skipped
@@ -33,6 +36,12 @@ NARROW_EDGES = 2.0
 
 #: two faces whose normals differ by at most this along their common edge are merged (degrees)
 MERGE_ANGLE_DEG = 5.0
+
+#: a curved region is meshed at most this many times its smallest radius of curvature (an
+#: analytic face's, :attr:`~checker_cad.adapters.regions.FaceGraph.radius`) apart: about six
+#: quads around a cylinder, 12 % of the radius between a quad and the surface; coarser, its
+#: quads fold over on small cylinders and fillets
+EDGE_PER_RADIUS = 1.0
 
 #: a narrow region is meshed at half its width when that is at least this fraction of the
 #: model's edge length; narrower regions are skipped
@@ -161,21 +170,40 @@ def plan_regions(graph: Any, groups: list[list[int]], edge_length: float, *,
     for g in np.argsort(-area, kind="stable"):
         g = int(g)
         faces = sorted(groups[g])
-        h_r = h
-        if width[g] < NARROW_EDGES * h:
-            h_r = float(width[g]) / NARROW_EDGES
+        h_r, radius = h, _region_radius(graph, faces)
+        if width[g] < NARROW_EDGES * h or radius * EDGE_PER_RADIUS < h:
+            h_r = min(float(width[g]) / NARROW_EDGES, EDGE_PER_RADIUS * radius, h)
             if h_r < min_local_fraction * h:
                 skipped.append(_skip_entry(members[g], faces, area[g], width[g], units,
-                                           f"{width[g]:.3g} {units} wide, narrower than "
-                                           f"{NARROW_EDGES * min_local_fraction:g} x the edge "
-                                           f"length {h:.4g}, with no tangent neighbour to merge "
-                                           "into"))
+                                           _skip_reason(width[g], radius, h, units,
+                                                        min_local_fraction)))
                 continue
-            finer.append({"region": members[g][0], "width": float(width[g]), "edge_length": h_r})
+            finer.append({"region": members[g][0], "width": float(width[g]), "edge_length": h_r,
+                          **({"radius": radius} if np.isfinite(radius) else {})})
         planned.append(PlannedRegion(group_shape(graph, faces), faces, float(area[g]),
                                      float(width[g]), h_r, members[g]))
     return RegionPlan(planned, skipped, merges, finer, h, n0,
                       time.perf_counter() - t0)
+
+
+def _region_radius(graph: Any, faces: list[int]) -> float:
+    """The smallest radius of curvature among the faces holding at least a quarter of the
+    region's area (a fillet merged into a large plate does not set the plate's density)."""
+    radius = getattr(graph, "radius", None)
+    if radius is None:
+        return float("inf")
+    a = graph.area[faces]
+    big = a >= 0.25 * a.sum()
+    return float(np.min(radius[faces][big], initial=np.inf))
+
+
+def _skip_reason(width: float, radius: float, h: float, units: str, fraction: float) -> str:
+    """Why a region is skipped: narrower than, or curved tighter than, the edge length allows."""
+    if width / NARROW_EDGES < fraction * h:
+        return (f"{width:.3g} {units} wide, narrower than {NARROW_EDGES * fraction:g} x the edge "
+                f"length {h:.4g}, with no tangent neighbour to merge into")
+    return (f"radius of curvature {radius:.3g} {units}, under {fraction / EDGE_PER_RADIUS:g} x "
+            f"the edge length {h:.4g}: its quads would fold over")
 
 
 def _skip_entry(members: list[int], faces: list[int], area: float, width: float, units: str,

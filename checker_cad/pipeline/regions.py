@@ -338,6 +338,21 @@ def checkerboard_regions(
     return res
 
 
+def _region_seconds(n_panels_done: int, pr: Any) -> float | None:
+    """The seconds region ``pr`` may take under the run's time limit: what is left less the
+    estimated kit (:func:`~checker_cad.pipeline.kit.kit_seconds`) of the panels done so far
+    and of this region's (two per quad, area / edge length^2 quads), so that the regions
+    done always get their kit (None: no limit)."""
+    from checker_cad.deadline import remaining
+    from checker_cad.pipeline.kit import kit_seconds
+
+    left = remaining()
+    if left is None:
+        return None
+    kit_s, preview_s = kit_seconds(n_panels_done + int(2 * pr.area / pr.edge_length ** 2))
+    return left - kit_s - preview_s
+
+
 def _merged(done: list[Any], thickness: float | None,
             t: dict[str, float]) -> tuple[Any, Any, np.ndarray, dict[str, Any], Any]:
     """Merge the panelled regions into one mesh and pattern, with its metrics and panels.
@@ -458,22 +473,29 @@ def _run_planned(plan: Any, method: Any, lam: float, thickness: float | None,
     """Mesh and optimise each planned region; the results, their planned regions, and the
     skipped regions (the plan's and those that failed, with the error as the reason).
 
+    Under a time limit every region after the first must leave the estimated kit of the
+    regions done and its own (:func:`_region_seconds`): one that cannot is not started, one
+    that runs out is stopped (its optimiser) or skipped (its mesher), and named.
+
     Raises
     ------
     NothingPanellableError
         Every region was skipped.
     """
-    from checker_cad.deadline import current_stage, expired, stage
-    from checker_cad.errors import NothingPanellableError
+    from checker_cad.deadline import current_stage, expired, stage, tighter
+    from checker_cad.errors import NothingPanellableError, TimeLimitReachedError
     from checker_cad.pipeline.region_plan import _skip_entry
 
     catch, passthrough = _region_errors()
     done, kept, skipped = [], [], list(plan.skipped)
-    n = len(plan.regions)
+    n, n_panels = len(plan.regions), 0
     for i, pr in enumerate(plan.regions):
-        if expired():
+        budget = _region_seconds(n_panels, pr)
+        if expired() or (done and budget is not None and budget <= 0):
             skipped.append(_skip_entry(pr.merged_from, pr.faces, pr.area, pr.width,
                                        plan.extra.get("units", "model"),
+                                       "not started: the time limit ran out (the rest of it "
+                                       "is the kit's)" if done else
                                        "not started: the time limit ran out"))
             continue
         stage(f"region {i + 1} of {n} ({len(pr.faces)} face(s), meshing and optimising)")
@@ -481,7 +503,14 @@ def _run_planned(plan: Any, method: Any, lam: float, thickness: float | None,
         if tolerance is not None:
             kw["tolerance"] = _region_tolerance(pr.shape, float(tolerance), diag_all)
         try:
-            res = _one_region_finer(pr, i, n, method, lam, thickness, kw, t)
+            with tighter(budget if done else None):  # the first region has the whole limit
+                res = _one_region_finer(pr, i, n, method, lam, thickness, kw, t)
+        except TimeLimitReachedError as err:  # this region is left; the others are kept
+            log.warning("region %d of %d stopped by the time limit: %s", i + 1, n, err)
+            skipped.append(_skip_entry(pr.merged_from, pr.faces, pr.area, pr.width,
+                                       plan.extra.get("units", "model"),
+                                       f"stopped by the time limit: {err}"))
+            continue
         except passthrough:
             raise
         except catch as err:
@@ -490,11 +519,19 @@ def _run_planned(plan: Any, method: Any, lam: float, thickness: float | None,
                                        plan.extra.get("units", "model"),
                                        f"{type(err).__name__}: {err}"))
             continue
+        folds = _folded_blacks(res.pattern, res.normals)
+        if folds:  # its panels would turn inside out: no kit for anyone
+            log.warning("region %d of %d skipped: %d black faces fold over", i + 1, n, folds)
+            skipped.append(_skip_entry(pr.merged_from, pr.faces, pr.area, pr.width,
+                                       plan.extra.get("units", "model"),
+                                       f"{folds} of its {len(res.pattern.black)} black faces "
+                                       "fold over (flipped control quads: too coarse for its "
+                                       f"curvature at edge length {pr.edge_length:.4g})"))
+            continue
         done.append(res)
         kept.append(pr)
+        n_panels += len(res.pattern.black) + len(res.pattern.white)
     if not done and expired():
-        from checker_cad.errors import TimeLimitReachedError
-
         raise TimeLimitReachedError("the time limit ran out before any region was panelled",
                                     stage=current_stage())
     if not done:
@@ -502,6 +539,15 @@ def _run_planned(plan: Any, method: Any, lam: float, thickness: float | None,
             "no region of the shape could be panelled: " + "; ".join(
                 f"region {s['region']} ({s['reason']})" for s in skipped[:5]), skipped=skipped)
     return done, kept, skipped
+
+
+def _folded_blacks(pattern: Any, normals: np.ndarray) -> int:
+    """How many black faces ``(b, 4)`` of ``pattern`` have a vector area (half the cross
+    product of the diagonals) against the mean of their corners' ``normals (p, 3)``: a
+    folded face, whose panel would have a negative volume."""
+    Q = np.asarray(pattern.vertices)[pattern.black]
+    area = np.cross(Q[:, 2] - Q[:, 0], Q[:, 3] - Q[:, 1])
+    return int((np.einsum("ij,ij->i", area, normals[pattern.black].sum(axis=1)) <= 0).sum())
 
 
 def _one_region_finer(pr: Any, i: int, n: int, method: Any, lam: float,

@@ -502,13 +502,15 @@ def panelize(input_path: str | Path, out: str | Path, *, thickness: float | None
     from checker_cad.deadline import current_stage, expired
     from checker_cad.deadline import time_limit as limit_time
     from checker_cad.errors import ParameterError, TimeLimitReachedError
+    from checker_cad.pipeline.time_limited import compute_limit
 
     if time_limit is not None and not time_limit > 0:
         raise ParameterError(f"time_limit must be > 0 seconds, got {time_limit!r}")
     t0 = time.perf_counter()
     # the folder is locked for the whole run (a second run into it is refused before any work)
     on_stage = (lambda name: bar.update(task, info=name)) if progress is not None else None
-    with run_folder(out, "panelize") as run, limit_time(time_limit, on_stage):
+    # the stages get the limit less the time a report of a stopped run takes to write
+    with run_folder(out, "panelize") as run, limit_time(compute_limit(time_limit), on_stage):
         # the panels are made by the kit: none in the result (the same files, made once)
         try:
             result = checkerboard(input_path, max_iter=max_iter, callback=callback,

@@ -12,7 +12,24 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-__all__ = ["TimeLimitReport", "write_time_limited"]
+__all__ = ["WRITE_RESERVE_FRACTION", "WRITE_RESERVE_S", "TimeLimitReport", "compute_limit",
+           "write_time_limited"]
+
+#: seconds of a ``--time-limit`` kept for writing the time-limited report and its preview
+#: (about 3 s for the preview of a few thousand quads on an idle machine, and the report) ...
+WRITE_RESERVE_S = 4.0
+
+#: ... but never more than this fraction of the limit
+WRITE_RESERVE_FRACTION = 0.3
+
+
+def compute_limit(time_limit: float | None) -> float | None:
+    """The seconds of ``time_limit`` the computing stages (reading, meshing, optimising, the
+    kit's start) may use: the rest is kept for :func:`write_time_limited`, so that a run
+    stopped at its limit still ends by it (None: no limit)."""
+    if time_limit is None:
+        return None
+    return float(time_limit) - min(WRITE_RESERVE_S, WRITE_RESERVE_FRACTION * float(time_limit))
 
 
 @dataclass
@@ -59,15 +76,38 @@ class TimeLimitReport:
                                "message": self.message, "input": self.input,
                                "kit": "not written"}
         if self.result is not None:
-            figures = self.result.report()
-            for key in ("meshing", "regions", "skipped_regions", "merged_regions",
-                        "finer_regions", "region_plan", "iterations", "max_abs_cos",
-                        "max_planarity", "pattern"):
-                if key in figures:
-                    out[key] = figures[key]
+            out.update(_cheap_figures(self.result))
         out["files"] = sorted({*self.files, "report.json", "manifest.json"})
         out.update(self.seal)
         return json_safe(out)
+
+
+def _cheap_figures(result: Any) -> dict[str, Any]:
+    """What the run had made, from the result's fields only: ``result.report()`` projects
+    every pattern vertex and measures the principal alignment again (seconds on a
+    multi-face shape), which a run out of time cannot spend."""
+    mesh = result.mesh
+    out: dict[str, Any] = {"pattern": result.metrics.to_dict(),
+                           "meshing": {"n_faces": int(mesh.n_faces),
+                                       "n_vertices": int(mesh.n_vertices)}}
+    if hasattr(result, "region_reports"):  # RegionsResult
+        out["meshing"].update(method="regions", n_regions=len(result.regions))
+        out.update(regions=result.region_reports(), skipped_regions=list(result.skipped),
+                   merged_regions=list(result.plan.get("merged", [])),
+                   finer_regions=list(result.plan.get("finer", [])),
+                   region_plan={k: v for k, v in result.plan.items()
+                                if k not in ("merged", "finer", "skipped")},
+                   iterations=int(result.iterations),
+                   max_abs_cos=max(float(r.optimised.result.max_abs_cos) for r in result.regions),
+                   max_planarity=max(float(r.optimised.result.max_planarity)
+                                     for r in result.regions))
+        return out
+    res = result.optimised.result
+    out["meshing"].update(method=result.control.method,
+                          edge_length=float(result.control.edge_length))
+    out.update(iterations=int(result.optimised.iterations), max_abs_cos=float(res.max_abs_cos),
+               max_planarity=float(result._max_planarity()))
+    return out
 
 
 def write_time_limited(run: Any, input_path: Path, stage: str, time_limit: float,
