@@ -30,7 +30,7 @@ from typing import Any
 import numpy as np
 from scipy.spatial import cKDTree
 
-from checker_cad.adapters.surface_model import CurveModel, FaceModel
+from checker_cad.adapters.surface_model import CurveModel, FaceBank, FaceModel
 from checker_cad.projection import Projection, ProjectorFn, boundary_reference
 
 __all__ = ["Projection", "BrepProjector"]
@@ -63,6 +63,7 @@ class BrepProjector:
         lo, hi = shape_bbox(self.shape)
         self.bbox_diagonal = float(np.linalg.norm(hi - lo))
         self.faces = [FaceModel(f, n_grid) for f in faces]
+        self._bank = FaceBank(self.faces)
         seeds_xyz, seeds_face, seeds_uv = self._seeds()
         self._tree = cKDTree(seeds_xyz)
         self._seed_face = seeds_face
@@ -208,28 +209,31 @@ class BrepProjector:
     def _newton(self, P: np.ndarray, best: "_Feet", rows: np.ndarray, fids: np.ndarray,
                 uv_rows: np.ndarray, exact: bool) -> None:
         """Newton projections of ``P[rows]`` from seeds (face ``fids``, parameters ``uv_rows
-        (r, 2)``); feet closer than ``best``'s replace them."""
-        for f in np.unique(fids):
-            pick = fids == f
-            sel = rows[pick]
-            fm = self.faces[int(f)]
-            uv = uv_rows[pick]
-            u, v = fm.newton(P[sel], uv[:, 0], uv[:, 1])
-            if exact:
-                u, v, X, N = fm.refine_exact(P[sel], u, v)
-            else:
-                X, Su, Sv = fm.eval(u, v)
-                N = fm._unit_normals(X, u, v, np.cross(Su, Sv))
-            d = np.linalg.norm(P[sel] - X, axis=1)
-            better = d < best.d[sel]
-            s = sel[better]
-            best.d[s] = d[better]
-            best.foot[s] = X[better]
-            best.normal[s] = N[better]  # type: ignore[index]
-            best.face_of[s] = f
-            best.param[s, 0] = u[better]
-            best.param[s, 1] = v[better]
-            best.on_bound[s] = fm.on_bound(u[better], v[better])
+        (r, 2)``); feet closer than ``best``'s replace them. The Newton steps run on all
+        faces at once (:class:`~checker_cad.adapters.surface_model.FaceBank`); the exact
+        finish evaluates OCP face by face."""
+        fids = np.asarray(fids, dtype=np.int64)
+        Pr = P[rows]
+        u, v = self._bank.newton(fids, Pr, uv_rows[:, 0], uv_rows[:, 1])
+        if exact:
+            X, N = np.empty_like(Pr), np.empty_like(Pr)
+            for f in np.unique(fids):
+                pick = np.flatnonzero(fids == f)
+                u[pick], v[pick], X[pick], N[pick] = self.faces[int(f)].refine_exact(
+                    Pr[pick], u[pick], v[pick])
+        else:
+            X, Su, Sv = self._bank.eval(fids, u, v)
+            N = self._bank.unit_normals(fids, X, u, v, Su, Sv)
+        d = np.linalg.norm(Pr - X, axis=1)
+        better = d < best.d[rows]
+        s = rows[better]
+        best.d[s] = d[better]
+        best.foot[s] = X[better]
+        best.normal[s] = N[better]
+        best.face_of[s] = fids[better]
+        best.param[s, 0] = u[better]
+        best.param[s, 1] = v[better]
+        best.on_bound[s] = self._bank.on_bound(fids[better], u[better], v[better])
 
     def _stuck(self, P: np.ndarray, best: "_Feet") -> np.ndarray:
         """Feet that are not stationary points: a tangential residual is left (at a pole,

@@ -13,7 +13,7 @@ from typing import Any
 import numpy as np
 from scipy.interpolate import CubicSpline, RectBivariateSpline
 
-__all__ = ["FaceModel", "CurveModel"]
+__all__ = ["CurveModel", "FaceBank", "FaceModel"]
 
 
 #: the cubic Hermite basis in powers of s: ``H[p, a](s) = sum_m _HERMITE_POWER[p, a, m] s^m``
@@ -98,18 +98,8 @@ class FaceModel:
         Evaluated in each cell's power basis (:attr:`_power`, the Hermite data converted
         once): a few small einsums per call, where the optimiser calls this on a handful of
         points thousands of times."""
-        nu, nv = len(self.u), len(self.v)
-        x = (np.asarray(u, dtype=np.float64) - self.u[0]) / self._hu
-        y = (np.asarray(v, dtype=np.float64) - self.v[0]) / self._hv
-        i = np.clip(np.floor(x).astype(np.int64), 0, nu - 2)
-        j = np.clip(np.floor(y).astype(np.int64), 0, nv - 2)
-        st = np.stack([x - i, y - j], 1)[:, :, None, None]  # (k, 2, 1, 1)
-        # (k, 2 [s, t], 2 [value, derivative], 4 [power]) monomials and their derivatives
-        W = st ** _POWERS * _POWER_COEF
-        A = self._power[i * (nv - 1) + j]  # (k, 4, 4, 3)
-        T = np.einsum("kjn,kmnc->kjmc", W[:, 1], A)  # t summed: (k, value / d/dt, m, 3)
-        R = np.einsum("kim,kjmc->kijc", W[:, 0], T)  # (k, d/ds, d/dt, 3)
-        return R[:, 0, 0], R[:, 1, 0] / self._hu, R[:, 0, 1] / self._hv
+        return _power_eval(self._power, 0, len(self.u), len(self.v), self.u[0], self.v[0],
+                           self._hu, self._hv, u, v)
 
     def clamp(self, u: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         u0, u1, v0, v1 = self.bounds
@@ -130,36 +120,11 @@ class FaceModel:
         return out
 
     def newton(self, P: np.ndarray, u: np.ndarray, v: np.ndarray, iters: int = 12) -> tuple[np.ndarray, np.ndarray]:
-        """Damped Gauss-Newton for min |S(u, v) - P|^2 on the spline, vectorised.
-
-        Only points that still move are iterated; a point stops when its (clamped) step
-        moves its foot by less than 1e-10 of the face's grid size.
-        """
-        u, v = u.copy(), v.copy()
-        active = np.arange(len(u))
-        tol = 1e-10 * self.scale
-        for _ in range(iters):
-            if len(active) == 0:
-                break
-            ua, va = u[active], v[active]
-            S, Su, Sv = self.eval(ua, va)
-            r = P[active] - S
-            a = np.einsum("ij,ij->i", Su, Su)
-            b = np.einsum("ij,ij->i", Su, Sv)
-            c = np.einsum("ij,ij->i", Sv, Sv)
-            g1 = np.einsum("ij,ij->i", Su, r)
-            g2 = np.einsum("ij,ij->i", Sv, r)
-            mu = 1e-12 * (a + c) + 1e-300
-            a, c = a + mu, c + mu
-            det = a * c - b * b
-            un, vn = self.clamp(ua + (c * g1 - b * g2) / det, va + (a * g2 - b * g1) / det)
-            du, dv = un - ua, vn - va
-            du = np.where(np.abs(du) > 0.5 * (self.bounds[1] - self.bounds[0]), 0.0, du)  # wrapped
-            dv = np.where(np.abs(dv) > 0.5 * (self.bounds[3] - self.bounds[2]), 0.0, dv)
-            step = np.sqrt(du * du * a + dv * dv * c)
-            u[active], v[active] = un, vn
-            active = active[step > tol]
-        return u, v
+        """Damped Gauss-Newton for min |S(u, v) - P|^2 on the spline (:meth:`FaceBank.newton`
+        on this face alone)."""
+        if getattr(self, "_bank", None) is None:
+            self._bank = FaceBank([self])
+        return self._bank.newton(np.zeros(len(u), dtype=np.int64), P, u, v, iters)
 
     def exact_d1(self, u: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Exact OCP points and first derivatives at ``u, v`` (each (k,))."""
@@ -227,6 +192,122 @@ class FaceModel:
         if nrm is not None:
             nrm = self._unit_normals(out, u, v, nrm)
         return out, nrm
+
+
+def _power_eval(power: np.ndarray, offset: Any, nu: Any, nv: Any, u0: Any, v0: Any, hu: Any,
+                hv: Any, u: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Points and first derivatives ``(k, 3)`` of bicubic cells in the power basis.
+
+    ``power (cells, 4, 4, 3)``; the grid's ``offset`` (first cell), ``nu, nv`` (nodes),
+    ``u0, v0`` (first node) and ``hu, hv`` (spacing) are scalars or ``(k,)`` per point."""
+    x = (np.asarray(u, dtype=np.float64) - u0) / hu
+    y = (np.asarray(v, dtype=np.float64) - v0) / hv
+    i = np.clip(np.floor(x).astype(np.int64), 0, nu - 2)
+    j = np.clip(np.floor(y).astype(np.int64), 0, nv - 2)
+    st = np.stack([x - i, y - j], 1)[:, :, None, None]  # (k, 2, 1, 1)
+    # (k, 2 [s, t], 2 [value, derivative], 4 [power]) monomials and their derivatives
+    W = st ** _POWERS * _POWER_COEF
+    A = power[offset + i * (nv - 1) + j]  # (k, 4, 4, 3)
+    T = np.einsum("kjn,kmnc->kjmc", W[:, 1], A)  # t summed: (k, value / d/dt, m, 3)
+    R = np.einsum("kim,kjmc->kijc", W[:, 0], T)  # (k, d/ds, d/dt, 3)
+    hu, hv = np.reshape(hu, (-1, 1)), np.reshape(hv, (-1, 1))
+    return R[:, 0, 0], R[:, 1, 0] / hu, R[:, 0, 1] / hv
+
+
+class FaceBank:
+    """The spline models of several faces as one: evaluation and Gauss-Newton foot points
+    for points on many faces in one vectorised call (each point with its face index).
+
+    A multi-face projection (a 45-face shell) otherwise loops over the faces for every seed
+    and every Newton step: hundreds of small numpy calls per projection.
+    """
+
+    def __init__(self, faces: list[FaceModel]) -> None:
+        self.faces = faces
+        col = lambda get: np.array([get(f) for f in faces])  # noqa: E731
+        self.nu, self.nv = col(lambda f: len(f.u)), col(lambda f: len(f.v))
+        self.offset = np.concatenate([[0], np.cumsum((self.nu - 1) * (self.nv - 1))[:-1]])
+        self.power = np.concatenate([f._power for f in faces])
+        self.u0, self.v0 = col(lambda f: f.u[0]), col(lambda f: f.v[0])
+        self.hu, self.hv = col(lambda f: f._hu), col(lambda f: f._hv)
+        self.bounds = col(lambda f: f.bounds).reshape(-1, 4)
+        self.u_wrap, self.v_wrap = col(lambda f: f.u_wrap), col(lambda f: f.v_wrap)
+        self.real_bounds = col(lambda f: f.real_bounds).reshape(-1, 4)
+        self.scale = col(lambda f: f.scale)
+        self.sign = col(lambda f: f.sign)
+
+    def eval(self, fid: np.ndarray, u: np.ndarray, v: np.ndarray
+             ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Points and first derivatives ``(k, 3)`` on faces ``fid (k,)``."""
+        return _power_eval(self.power, self.offset[fid], self.nu[fid], self.nv[fid],
+                           self.u0[fid], self.v0[fid], self.hu[fid], self.hv[fid], u, v)
+
+    def clamp(self, fid: np.ndarray, u: np.ndarray, v: np.ndarray
+              ) -> tuple[np.ndarray, np.ndarray]:
+        """Parameters kept in their faces' bounds (wrapped along periodic directions)."""
+        u0, u1, v0, v1 = self.bounds[fid].T
+        u = np.where(self.u_wrap[fid], u0 + np.mod(u - u0, u1 - u0), np.clip(u, u0, u1))
+        v = np.where(self.v_wrap[fid], v0 + np.mod(v - v0, v1 - v0), np.clip(v, v0, v1))
+        return u, v
+
+    def on_bound(self, fid: np.ndarray, u: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """(k,) bool: the parameter sits on a non-periodic real edge of its face's UV
+        rectangle (:meth:`FaceModel.on_bound`)."""
+        u0, u1, v0, v1 = self.bounds[fid].T
+        tu, tv = 1e-12 * (1.0 + np.abs(u1 - u0)), 1e-12 * (1.0 + np.abs(v1 - v0))
+        lo_u, hi_u, lo_v, hi_v = self.real_bounds[fid].T
+        on_u = (lo_u & (u <= u0 + tu)) | (hi_u & (u >= u1 - tu))
+        on_v = (lo_v & (v <= v0 + tv)) | (hi_v & (v >= v1 - tv))
+        return (~self.u_wrap[fid] & on_u) | (~self.v_wrap[fid] & on_v)
+
+    def newton(self, fid: np.ndarray, P: np.ndarray, u: np.ndarray, v: np.ndarray,
+               iters: int = 12) -> tuple[np.ndarray, np.ndarray]:
+        """Damped Gauss-Newton for min |S(u, v) - P|^2 on each point's face, vectorised.
+
+        Only points that still move are iterated; a point stops when its (clamped) step
+        moves its foot by less than 1e-10 of its face's grid size."""
+        u, v = np.array(u, dtype=np.float64), np.array(v, dtype=np.float64)
+        fid = np.asarray(fid, dtype=np.int64)
+        active = np.arange(len(u))
+        tol = 1e-10 * self.scale
+        for _ in range(iters):
+            if len(active) == 0:
+                break
+            fa, ua, va = fid[active], u[active], v[active]
+            S, Su, Sv = self.eval(fa, ua, va)
+            r = P[active] - S
+            a = np.einsum("ij,ij->i", Su, Su)
+            b = np.einsum("ij,ij->i", Su, Sv)
+            c = np.einsum("ij,ij->i", Sv, Sv)
+            g1 = np.einsum("ij,ij->i", Su, r)
+            g2 = np.einsum("ij,ij->i", Sv, r)
+            mu = 1e-12 * (a + c) + 1e-300
+            a, c = a + mu, c + mu
+            det = a * c - b * b
+            un, vn = self.clamp(fa, ua + (c * g1 - b * g2) / det, va + (a * g2 - b * g1) / det)
+            du, dv = un - ua, vn - va
+            bd = self.bounds[fa]
+            du = np.where(np.abs(du) > 0.5 * (bd[:, 1] - bd[:, 0]), 0.0, du)  # wrapped
+            dv = np.where(np.abs(dv) > 0.5 * (bd[:, 3] - bd[:, 2]), 0.0, dv)
+            step = np.sqrt(du * du * a + dv * dv * c)
+            u[active], v[active] = un, vn
+            active = active[step > tol[fa]]
+        return u, v
+
+    def unit_normals(self, fid: np.ndarray, X: np.ndarray, u: np.ndarray, v: np.ndarray,
+                     Su: np.ndarray, Sv: np.ndarray) -> np.ndarray:
+        """Oriented unit normals ``(k, 3)`` from the model's derivatives (per face
+        :meth:`FaceModel._unit_normals` where a normal vanishes, at poles)."""
+        nrm = np.cross(Su, Sv)
+        length = np.linalg.norm(nrm, axis=1)
+        bad = length < 1e-14 * max(1.0, float(np.abs(X).max(initial=0.0)))
+        out = np.empty_like(nrm)
+        sign = self.sign[fid]
+        out[~bad] = sign[~bad, None] * nrm[~bad] / length[~bad, None]
+        for f in np.unique(fid[bad]):
+            sel = np.flatnonzero(bad & (fid == f))
+            out[sel] = self.faces[int(f)]._unit_normals(X[sel], u[sel], v[sel], nrm[sel])
+        return out
 
 
 class CurveModel:
