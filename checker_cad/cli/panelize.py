@@ -130,7 +130,8 @@ def run(args: argparse.Namespace) -> int:
         transient=False,
     )
     with progress:
-        report = panelize(args.input, args.out, progress=progress, **options_from_args(args))
+        report = panelize(args.input, args.out, progress=progress,
+                          started=getattr(args, "_started", None), **options_from_args(args))
     if getattr(report, "time_limited", False):
         print(f"{report.message}\nreport: {args.out / 'report.json'}")
         return 1

@@ -448,7 +448,7 @@ def panelize(input_path: str | Path, out: str | Path, *, thickness: float | None
              gap: float | None = None, density: float | None = None, max_iter: int = 200,
              kit_options: Mapping[str, Any] | None = None,
              progress: ProgressLike | None = None, time_limit: float | None = None,
-             **checkerboard_kwargs: Any) -> Any:
+             started: float | None = None, **checkerboard_kwargs: Any) -> Any:
     """From an input file to a folder with the pattern and the panel kit: what
     ``checker-cad panelize`` does, :func:`~checker_cad.pipeline.one_call.checkerboard` then
     :func:`save`.
@@ -475,6 +475,10 @@ def panelize(input_path: str | Path, out: str | Path, *, thickness: float | None
         Seconds for the whole run: when they run out (meshing, optimising, between regions)
         the run stops and writes a report naming the stage it reached, and a preview of the
         pattern it had (:func:`~checker_cad.pipeline.time_limited.write_time_limited`).
+    started : float, optional
+        ``time.perf_counter()`` when the command started, from which ``time_limit`` counts
+        (the command line passes its process's start,
+        :func:`checker_cad.limits.process_started`); default: this call.
     **checkerboard_kwargs
         :func:`~checker_cad.pipeline.one_call.checkerboard`'s (edge_length, n_faces, planar,
         tolerance, ratio, lam, method, closed, max_faces, orient, min_diagonal...).
@@ -506,11 +510,14 @@ def panelize(input_path: str | Path, out: str | Path, *, thickness: float | None
 
     if time_limit is not None and not time_limit > 0:
         raise ParameterError(f"time_limit must be > 0 seconds, got {time_limit!r}")
-    t0 = time.perf_counter()
+    t0 = time.perf_counter() if started is None else float(started)
     # the folder is locked for the whole run (a second run into it is refused before any work)
     on_stage = (lambda name: bar.update(task, info=name)) if progress is not None else None
     # the stages get the limit less the time a report of a stopped run takes to write
-    with run_folder(out, "panelize") as run, limit_time(compute_limit(time_limit), on_stage):
+    stages_s = compute_limit(time_limit)
+    if stages_s is not None:
+        stages_s = max(stages_s - (time.perf_counter() - t0), 0.0)
+    with run_folder(out, "panelize") as run, limit_time(stages_s, on_stage):
         # the panels are made by the kit: none in the result (the same files, made once)
         try:
             result = checkerboard(input_path, max_iter=max_iter, callback=callback,
