@@ -169,3 +169,44 @@ def test_projectors_satisfy_the_protocols():
     np.testing.assert_allclose(foot, V, atol=1e-12)
     # rows on a curve: point-to-plane along the offset from the curve acts as point-to-curve
     np.testing.assert_allclose(normal, np.tile([0.0, 0.0, 1.0], (4, 1)), atol=1e-12)
+
+
+def test_face_bank_feet_on_a_50_face_shell_match_occ():
+    """The all-faces-at-once Newton (FaceBank) against OCP's own point-on-surface projection
+    of the one B-spline surface the 50 faces were cut from."""
+    from OCP.BRep import BRep_Tool
+    from OCP.GeomAPI import GeomAPI_ProjectPointOnSurf
+    from OCP.gp import gp_Pnt
+
+    from tests.pipeline import _issue15_shapes as shapes
+
+    shell = shapes.split_bspline_shell()
+    proj = BrepProjector(shell)
+    assert len(proj.faces) == 50
+    surf = BRep_Tool.Surface_s(proj.faces[0].face)  # every face lies on the same surface
+    rng = np.random.default_rng(5)
+    fids = rng.integers(0, 50, 300)
+    u = np.empty(300)
+    v = np.empty(300)
+    for k, f in enumerate(fids):  # points above the faces' interiors
+        u0, u1, v0, v1 = proj.faces[f].bounds
+        u[k] = rng.uniform(u0 + 0.1 * (u1 - u0), u1 - 0.1 * (u1 - u0))
+        v[k] = rng.uniform(v0 + 0.1 * (v1 - v0), v1 - 0.1 * (v1 - v0))
+    S = np.empty((300, 3))
+    N = np.empty((300, 3))
+    for f in np.unique(fids):
+        sel = fids == f
+        S[sel], N[sel] = proj.faces[f].evaluate_exact(u[sel], v[sel])
+    P = S + N * rng.uniform(-30, 30, size=(300, 1))
+    ref = np.array([GeomAPI_ProjectPointOnSurf(gp_Pnt(*p), surf).LowerDistance() for p in P])
+    for exact in (True, False):
+        pr = proj.project(P, exact=exact)
+        np.testing.assert_allclose(pr.distance, ref, atol=1e-6 * 1000)
+    # the model's points and derivatives on many faces at once = each face's exact ones
+    X, Su, Sv = proj._bank.eval(fids, u, v)
+    np.testing.assert_allclose(X, S, atol=1e-6 * 1000)
+    for f in np.unique(fids)[:5]:
+        sel = fids == f
+        _, du, dv = proj.faces[f].exact_d1(u[sel], v[sel])
+        np.testing.assert_allclose(Su[sel], du, rtol=1e-4, atol=1e-4 * np.abs(du).max())
+        np.testing.assert_allclose(Sv[sel], dv, rtol=1e-4, atol=1e-4 * np.abs(dv).max())

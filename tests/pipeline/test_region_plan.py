@@ -100,3 +100,45 @@ def test_nothing_panellable_is_one_clean_refusal():
     with pytest.raises(NothingPanellableError) as err:
         checkerboard(shapes.narrow_strip(), edge_length=5000.0, max_faces=None)
     assert err.value.skipped and all(s["area"] > 0 for s in err.value.skipped)
+
+
+def _box_and_cylinder(radius: float):
+    import build123d as bd
+
+    box = bd.Box(200, 150, 100)
+    cyl = bd.Cylinder(radius, 200).moved(bd.Location((400, 0, 0)))
+    return bd.Compound(children=[box, cyl])
+
+
+def test_a_cylinder_tighter_than_the_edge_length_is_meshed_finer_or_skipped():
+    import math
+
+    from checker_cad.pipeline.region_plan import EDGE_PER_RADIUS, MIN_LOCAL_FRACTION
+
+    graph, plan = _plan(_box_and_cylinder(20.0), 30.0)
+    assert sorted(set(np.round(graph.radius, 9))) == [20.0, math.inf]
+    side = next(r for r in plan.regions if len(r.faces) == 1 and r.area == pytest.approx(
+        2 * math.pi * 20.0 * 200.0, rel=1e-3))
+    assert side.edge_length == pytest.approx(EDGE_PER_RADIUS * 20.0)
+    assert any(f.get("radius") == pytest.approx(20.0) for f in plan.finer)
+    # the box's faces keep the model's edge length
+    assert sum(r.edge_length == 30.0 for r in plan.regions) == 6
+    # radius 4 at edge length 30: under a quarter of it, skipped and named with the reason
+    h = 4.0 / (EDGE_PER_RADIUS * MIN_LOCAL_FRACTION) + 1.0
+    _, plan = _plan(_box_and_cylinder(4.0), h)
+    assert any("radius of curvature 4" in s["reason"] for s in plan.skipped)
+    assert all(r.edge_length == h for r in plan.regions)
+
+
+def test_folded_black_faces_are_counted():
+    from types import SimpleNamespace
+
+    from checker_cad.pipeline.regions import _folded_blacks
+
+    V = np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0], [2, 0, 0], [2, 1, 0.0]])
+    pattern = SimpleNamespace(vertices=V, black=np.array([[0, 1, 2, 3], [1, 2, 5, 4]]))
+    up = np.tile([0.0, 0.0, 1.0], (6, 1))
+    assert _folded_blacks(pattern, up) == 1  # the second runs clockwise seen from +z
+    assert _folded_blacks(pattern, -up) == 1
+    pattern.black = pattern.black[:1]
+    assert _folded_blacks(pattern, up) == 0
