@@ -146,6 +146,7 @@ class SurfaceEvaluator:
         self.bounds = tuple(float(b) for b in BRepTools.UVBounds_s(self.face))
         self.reversed = self.face.Orientation() == TopAbs_REVERSED
         self._analysis: Any = None
+        self._adaptor: Any = None
 
     # ----------------------------------------------------------------- evaluation
     def d1(self, u: NDArray[np.float64], v: NDArray[np.float64]) -> tuple[NDArray, NDArray, NDArray]:
@@ -161,8 +162,17 @@ class SurfaceEvaluator:
         """
         from OCP.gp import gp_Pnt, gp_Vec
 
+        from checker_cad.adapters.surface_model import analytic_d1
+
         u = np.asarray(u, dtype=np.float64).ravel()
         v = np.asarray(v, dtype=np.float64).ravel()
+        if self._adaptor is None:
+            from OCP.GeomAdaptor import GeomAdaptor_Surface
+
+            self._adaptor = GeomAdaptor_Surface(self.surface)
+        fast = analytic_d1(self._adaptor, u, v)  # planes and cylinders: vectorised
+        if fast is not None:
+            return fast
         out = np.empty((u.size, 9))
         p, du, dv = gp_Pnt(), gp_Vec(), gp_Vec()
         d1 = self.surface.D1

@@ -13,7 +13,7 @@ from typing import Any
 import numpy as np
 from scipy.interpolate import CubicSpline, RectBivariateSpline
 
-__all__ = ["CurveModel", "FaceBank", "FaceModel"]
+__all__ = ["CurveModel", "FaceBank", "FaceModel", "analytic_d1"]
 
 
 #: the cubic Hermite basis in powers of s: ``H[p, a](s) = sum_m _HERMITE_POWER[p, a, m] s^m``
@@ -24,6 +24,38 @@ _HERMITE_POWER = np.array([[[1.0, 0.0, -3.0, 2.0], [0.0, 1.0, -2.0, 1.0]],
 #: exponents and factors of the monomials s^m and their derivatives m s^(m - 1), (2, 4)
 _POWERS = np.array([[0.0, 1.0, 2.0, 3.0], [0.0, 0.0, 1.0, 2.0]])
 _POWER_COEF = np.array([[1.0, 1.0, 1.0, 1.0], [0.0, 1.0, 2.0, 3.0]])
+
+
+def analytic_d1(adaptor: Any, u: np.ndarray, v: np.ndarray
+                ) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+    """Exact points and first derivatives ``(k, 3)`` of a plane or a cylinder, vectorised
+    (the formulas of OCP's ``ElSLib``); None for any other surface (then OCP evaluates
+    point by point: about 5 us a point through the bindings, most of a small mechanical
+    face's meshing time).
+
+    Parameters
+    ----------
+    adaptor : BRepAdaptor_Surface or GeomAdaptor_Surface
+        Its ``Plane()`` / ``Cylinder()`` carry the face's location.
+    u, v : (k,) float64
+    """
+    from OCP.GeomAbs import GeomAbs_Cylinder, GeomAbs_Plane
+
+    kind = adaptor.GetType()
+    if kind not in (GeomAbs_Plane, GeomAbs_Cylinder):
+        return None
+    u = np.asarray(u, dtype=np.float64).reshape(-1, 1)
+    v = np.asarray(v, dtype=np.float64).reshape(-1, 1)
+    elem = adaptor.Plane() if kind == GeomAbs_Plane else adaptor.Cylinder()
+    pos = elem.Position()
+    o, x, y = (np.array(d.Coord()) for d in (pos.Location(), pos.XDirection(), pos.YDirection()))
+    if kind == GeomAbs_Plane:
+        k = len(u)
+        return o + u * x + v * y, np.tile(x, (k, 1)), np.tile(y, (k, 1))
+    z = np.array(pos.Direction().Coord())
+    r = float(elem.Radius())
+    c, s = np.cos(u), np.sin(u)
+    return o + r * (c * x + s * y) + v * z, r * (c * y - s * x), np.tile(z, (len(u), 1))
 
 
 class FaceModel:
@@ -76,9 +108,10 @@ class FaceModel:
         c = np.stack([np.stack([d[:-1, :-1], d[:-1, 1:]], 2), np.stack([d[1:, :-1], d[1:, 1:]], 2)], 2)
         self._cells = np.ascontiguousarray(c.reshape(-1, 16, 3))
         # the same per cell in the power basis: S(s, t) = sum_mn s^m t^n A[cell, m, n]
-        M = _HERMITE_POWER
-        self._power = np.ascontiguousarray(
-            np.einsum("pam,qbn,kpqabc->kmnc", M, M, c.reshape(-1, 2, 2, 2, 2, 3)))
+        M = _HERMITE_POWER  # (p, a, m): contract (p, a) then (q, b), as two BLAS products
+        T = np.tensordot(c.reshape(-1, 2, 2, 2, 2, 3), M, axes=([1, 3], [0, 1]))  # k q b c m
+        T = np.tensordot(T, M, axes=([1, 2], [0, 1]))  # (k, c, m, n)
+        self._power = np.ascontiguousarray(T.transpose(0, 2, 3, 1))
 
     @staticmethod
     def _basis(s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -130,6 +163,9 @@ class FaceModel:
         """Exact OCP points and first derivatives at ``u, v`` (each (k,))."""
         from OCP.gp import gp_Pnt, gp_Vec
 
+        fast = analytic_d1(self.adaptor, u, v)
+        if fast is not None:
+            return fast
         k = len(u)
         out, Su, Sv = np.empty((k, 3)), np.empty((k, 3)), np.empty((k, 3))
         p, du, dv = gp_Pnt(), gp_Vec(), gp_Vec()
@@ -186,7 +222,10 @@ class FaceModel:
             out, Su, Sv = self.exact_d1(u, v)
             nrm = np.cross(Su, Sv)
         else:
-            for i in range(k):
+            fast = analytic_d1(ad, u, v)
+            if fast is not None:
+                out = fast[0]
+            for i in range(k if fast is None else 0):
                 ad.D0(float(u[i]), float(v[i]), p)
                 out[i] = p.X(), p.Y(), p.Z()
         if nrm is not None:

@@ -210,3 +210,33 @@ def test_face_bank_feet_on_a_50_face_shell_match_occ():
         _, du, dv = proj.faces[f].exact_d1(u[sel], v[sel])
         np.testing.assert_allclose(Su[sel], du, rtol=1e-4, atol=1e-4 * np.abs(du).max())
         np.testing.assert_allclose(Sv[sel], dv, rtol=1e-4, atol=1e-4 * np.abs(dv).max())
+
+
+def test_planes_and_cylinders_are_evaluated_like_occ():
+    """The vectorised plane / cylinder formulas (surface_model.analytic_d1) against OCP's
+    own D1, on moved solids (the faces carry locations)."""
+    from OCP.gp import gp_Pnt, gp_Vec
+
+    from checker_cad.adapters.build123d_surface import SurfaceEvaluator
+    from checker_cad.adapters.inputs import shape_faces
+    from checker_cad.adapters.surface_model import FaceModel, analytic_d1
+
+    shape = bd.Compound(children=[
+        bd.Box(80, 60, 40).moved(bd.Location((120, -30, 7), (1, 2, 3), 35)),
+        bd.Cylinder(25, 80).moved(bd.Location((-300, 40, 0), (0, 1, 1), 60)),
+    ])
+    rng = np.random.default_rng(3)
+    p, du, dv = gp_Pnt(), gp_Vec(), gp_Vec()
+    n_analytic = 0
+    for face in shape_faces(shape):
+        fm, ev = FaceModel(face, 9), SurfaceEvaluator(face)
+        u0, u1, v0, v1 = fm.bounds
+        u, v = rng.uniform(u0, u1, 40), rng.uniform(v0, v1, 40)
+        n_analytic += analytic_d1(fm.adaptor, u, v) is not None
+        for got, d1 in ((fm.exact_d1(u, v), fm.adaptor.D1), (ev.d1(u, v), ev.surface.D1)):
+            ref = np.empty((40, 9))
+            for k in range(40):
+                d1(float(u[k]), float(v[k]), p, du, dv)
+                ref[k] = (*p.Coord(), *du.Coord(), *dv.Coord())
+            np.testing.assert_allclose(np.hstack(got), ref, atol=1e-9 * 300)
+    assert n_analytic == 9  # 6 box planes, the cylinder's side and its 2 caps
