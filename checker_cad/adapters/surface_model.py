@@ -76,6 +76,9 @@ class FaceModel:
         ad = self.adaptor
         self.u_wrap = ad.IsUPeriodic() and abs((u1 - u0) - ad.UPeriod()) < 1e-9 * ad.UPeriod()
         self.v_wrap = ad.IsVPeriodic() and abs((v1 - v0) - ad.VPeriod()) < 1e-9 * ad.VPeriod()
+        #: a plane or a cylinder: :meth:`eval` uses its formulas (exact normals: a plane's
+        #: mesh stays in its plane to the last digit, where the spline's roundoff tilts them)
+        self.analytic = analytic_d1(ad, np.zeros(1), np.zeros(1)) is not None
         self.u = np.linspace(u0, u1, n_grid)
         self.v = np.linspace(v0, v1, n_grid)
         grid = self.evaluate_exact(
@@ -131,6 +134,8 @@ class FaceModel:
         Evaluated in each cell's power basis (:attr:`_power`, the Hermite data converted
         once): a few small einsums per call, where the optimiser calls this on a handful of
         points thousands of times."""
+        if self.analytic:  # a plane or a cylinder: its exact formulas, as fast
+            return analytic_d1(self.adaptor, u, v)  # type: ignore[return-value]
         return _power_eval(self._power, 0, len(self.u), len(self.v), self.u[0], self.v[0],
                            self._hu, self._hv, u, v)
 
@@ -274,12 +279,19 @@ class FaceBank:
         self.real_bounds = col(lambda f: f.real_bounds).reshape(-1, 4)
         self.scale = col(lambda f: f.scale)
         self.sign = col(lambda f: f.sign)
+        self.analytic = col(lambda f: f.analytic).astype(bool)
 
     def eval(self, fid: np.ndarray, u: np.ndarray, v: np.ndarray
              ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Points and first derivatives ``(k, 3)`` on faces ``fid (k,)``."""
-        return _power_eval(self.power, self.offset[fid], self.nu[fid], self.nv[fid],
-                           self.u0[fid], self.v0[fid], self.hu[fid], self.hv[fid], u, v)
+        """Points and first derivatives ``(k, 3)`` on faces ``fid (k,)`` (planes and
+        cylinders by their formulas, like :meth:`FaceModel.eval`)."""
+        S, Su, Sv = _power_eval(self.power, self.offset[fid], self.nu[fid], self.nv[fid],
+                                self.u0[fid], self.v0[fid], self.hu[fid], self.hv[fid], u, v)
+        exact = self.analytic[fid]
+        for f in np.unique(fid[exact]):
+            sel = np.flatnonzero(fid == f)
+            S[sel], Su[sel], Sv[sel] = self.faces[int(f)].eval(u[sel], v[sel])
+        return S, Su, Sv
 
     def clamp(self, fid: np.ndarray, u: np.ndarray, v: np.ndarray
               ) -> tuple[np.ndarray, np.ndarray]:
