@@ -338,6 +338,12 @@ def checkerboard_regions(
     return res
 
 
+#: a region more than this fraction of whose black faces fold over (a coarse mesh on a tight
+#: cylinder) is skipped and named: its pattern is broken, and its inside-out panels would
+#: refuse the whole kit; a few folds in a large region are only warned about
+FOLDED_SKIP_FRACTION = 0.05
+
+
 def _region_seconds(n_panels_done: int, pr: Any) -> float | None:
     """The seconds region ``pr`` may take under the run's time limit: what is left less the
     estimated kit (:func:`~checker_cad.pipeline.kit.kit_seconds`) of the panels done so far
@@ -520,7 +526,7 @@ def _run_planned(plan: Any, method: Any, lam: float, thickness: float | None,
                                        f"{type(err).__name__}: {err}"))
             continue
         folds = _folded_blacks(res.pattern, res.normals)
-        if folds:  # its panels would turn inside out: no kit for anyone
+        if folds > FOLDED_SKIP_FRACTION * len(res.pattern.black):  # a broken pattern
             log.warning("region %d of %d skipped: %d black faces fold over", i + 1, n, folds)
             skipped.append(_skip_entry(pr.merged_from, pr.faces, pr.area, pr.width,
                                        plan.extra.get("units", "model"),
@@ -528,6 +534,9 @@ def _run_planned(plan: Any, method: Any, lam: float, thickness: float | None,
                                        "fold over (flipped control quads: too coarse for its "
                                        f"curvature at edge length {pr.edge_length:.4g})"))
             continue
+        if folds:
+            log.warning("region %d of %d: %d of its %d black faces fold over", i + 1, n, folds,
+                        len(res.pattern.black))
         done.append(res)
         kept.append(pr)
         n_panels += len(res.pattern.black) + len(res.pattern.white)

@@ -225,7 +225,8 @@ class PanelizeReport:
 def save(result: Any, out_dir: Any, *, title: str | None = None, kit: bool = True,
          units: str | None = None, gap: float | None = None, density: float | None = None,
          kit_options: Mapping[str, Any] | None = None,
-         progress: ProgressLike | None = None) -> PanelizeReport:
+         progress: ProgressLike | None = None,
+         figures: dict[str, Any] | None = None) -> PanelizeReport:
     """Write a result: ``control.obj``, ``pattern.json``, ``report.json``, ``manifest.json`` and,
     with ``kit``, the kit files (``kit.step``, ``kit.stl``, ``kit.3mf``, ``manifest.csv``,
     ``preview.png``; without: ``preview.png`` alone). The files ``checker-cad panelize``
@@ -255,6 +256,9 @@ def save(result: Any, out_dir: Any, *, title: str | None = None, kit: bool = Tru
         :func:`~checker_cad.pipeline.kit.kit_options` fills in the defaults), as
         ``checker-cad kit`` takes them.
     progress : ProgressLike, optional
+    figures : dict, optional
+        ``result.report()`` when the caller measured it already (:func:`panelize` does,
+        before it decides whether the kit fits in its time limit).
 
     Returns
     -------
@@ -275,7 +279,7 @@ def save(result: Any, out_dir: Any, *, title: str | None = None, kit: bool = Tru
     name = Path(source).name if source else None
     units = units or (input_units(source) if source else "mm")
     thickness = result.thickness if result.thickness else default_thickness(result)
-    report = PanelizeReport(result, units, float(thickness))
+    report = PanelizeReport(result, units, float(thickness), _figures=figures)
     fab = _kit_options(kit_options)
     rid = run_id("panelize", [source] if source else [], settings=report.settings,
                  thickness=float(thickness), gap=gap, units=units, density=density, kit=kit,
@@ -503,7 +507,7 @@ def panelize(input_path: str | Path, out: str | Path, *, thickness: float | None
     _check_panelize_input(input_path, out, thickness, gap, density, kit_options)
     bar = or_null(progress)
     task, otask, callback = _progress_tasks(bar, input_path.name, max_iter)
-    from checker_cad.deadline import current_stage, expired
+    from checker_cad.deadline import current_stage, expired, stage
     from checker_cad.deadline import time_limit as limit_time
     from checker_cad.errors import ParameterError, TimeLimitReachedError
     from checker_cad.pipeline.time_limited import compute_limit
@@ -527,12 +531,18 @@ def panelize(input_path: str | Path, out: str | Path, *, thickness: float | None
         if expired():
             return _time_limited(run, input_path, current_stage(), time_limit, t0, result)
         result = dataclasses.replace(result, thickness=thickness)
+        # the report's figures (every pattern vertex projected, the principal alignment:
+        # seconds on a many-face shape) before the kit's estimate, which then sees what is left
+        stage("report figures")
+        figures = result.report()
+        if expired():
+            return _time_limited(run, input_path, current_stage(), time_limit, t0, result)
         kit_stage = _kit_fits(result, time_limit, t0)
         if kit_stage is not None:  # the kit's estimate does not fit in what is left
             return _time_limited(run, input_path, kit_stage, time_limit, t0, result)
         _progress_done(bar, task, otask, result, max_iter)
         return save(result, run, gap=gap, density=density, kit_options=kit_options,
-                    progress=progress)
+                    progress=progress, figures=figures)
 
 
 def _check_panelize_input(input_path: Path, out: Path, thickness: float | None,

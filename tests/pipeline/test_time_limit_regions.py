@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-pytest.importorskip("build123d")
+bd = pytest.importorskip("build123d")
 
 from tests.pipeline import _issue15_shapes as shapes
 
@@ -88,8 +88,6 @@ def test_a_50_face_shell_under_a_small_time_limit(tmp_path):
     """50 regions (patches meeting at kinks), ``--time-limit 25``: exit 1, report.json
     either a time-limit report naming its stage, or a kit of the regions done with every
     other region named; the quads within 25 % of area / L^2 of the regions done."""
-    import build123d as bd
-
     shell = shapes.patch_shell()
     step = tmp_path / "shell50.step"
     bd.export_step(shell, str(step))
@@ -128,3 +126,30 @@ def test_a_50_face_shell_under_a_small_time_limit(tmp_path):
             # transfinite grids: 5 x 5 quads per 100-wide face at any size below about 30
             pytest.xfail(f"gmsh's transfinite grid on the two-face region: {n} quads for "
                          f"{want:.0f} (issue 15: the density of small multi-face regions)")
+
+
+def test_a_time_limited_report_of_regions_names_them_all(tmp_path, monkeypatch):
+    """The kit's estimate made huge (no clock): panelize runs the first region only, names
+    the others, stops before the kit and writes the time-limit report from the result's
+    fields (regions, skipped regions, density) with a preview."""
+    import checker_cad.pipeline.kit as kit_mod
+    from checker_cad.pipeline.saving import panelize
+
+    monkeypatch.setattr(kit_mod, "kit_seconds", lambda n: (1e6, 1.0))
+    step = tmp_path / "strip.step"
+    bd.export_step(shapes.narrow_strip(), str(step))
+    out = tmp_path / "out"
+    rep = panelize(step, out, edge_length=20.0, max_iter=5, time_limit=600.0)
+    assert rep.success is False and rep.stage.startswith("kit (not started")
+    report = json.loads((out / "report.json").read_text())
+    assert report["status"] == "time limit" and report["stage"] == rep.stage
+    assert sorted(p.name for p in out.iterdir()) == report["files"]
+    assert (out / "preview.png").is_file() and not (out / "kit.step").exists()
+    (done,) = report["regions"]
+    assert len(report["skipped_regions"]) == 7
+    faces = done["faces"] + [f for s in report["skipped_regions"] for f in s["faces"]]
+    assert sorted(faces) == list(range(1, 9))
+    want = done["area"] / done["edge_length"] ** 2
+    assert report["meshing"]["n_faces"] == done["n_faces"]
+    assert 0.75 * want <= done["n_faces"] <= 1.25 * want
+    assert report["pattern"]["n_black"] == done["n_black"]
