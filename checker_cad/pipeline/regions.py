@@ -344,19 +344,26 @@ def checkerboard_regions(
 FOLDED_SKIP_FRACTION = 0.05
 
 
+#: seconds per panel of the report's figures, measured before the kit (every pattern vertex
+#: projected exactly: about 10 s for 2,835 panels of a 55-face plate at load 6)
+REPORT_S_PER_PANEL = 0.004
+
+
 def _region_seconds(n_panels_done: int, pr: Any) -> float | None:
     """The seconds region ``pr`` may take under the run's time limit: what is left less the
-    estimated kit (:func:`~checker_cad.pipeline.kit.kit_seconds`) of the panels done so far
-    and of this region's (two per quad, area / edge length^2 quads), so that the regions
-    done always get their kit (None: no limit)."""
+    estimated kit (:func:`~checker_cad.pipeline.kit.kit_seconds`) and report figures
+    (:data:`REPORT_S_PER_PANEL`) of the panels done so far and of this region's (two per
+    quad, area / edge length^2 quads), so that the regions done get their kit (None: no
+    limit)."""
     from checker_cad.deadline import remaining
     from checker_cad.pipeline.kit import kit_seconds
 
     left = remaining()
     if left is None:
         return None
-    kit_s, preview_s = kit_seconds(n_panels_done + int(2 * pr.area / pr.edge_length ** 2))
-    return left - kit_s - preview_s
+    n = n_panels_done + int(2 * pr.area / pr.edge_length ** 2)
+    kit_s, preview_s = kit_seconds(n)
+    return left - kit_s - preview_s - REPORT_S_PER_PANEL * n
 
 
 def _merged(done: list[Any], thickness: float | None,
