@@ -13,7 +13,49 @@ from typing import Any
 import numpy as np
 from scipy.interpolate import CubicSpline, RectBivariateSpline
 
-__all__ = ["FaceModel", "CurveModel"]
+__all__ = ["CurveModel", "FaceBank", "FaceModel", "analytic_d1"]
+
+
+#: the cubic Hermite basis in powers of s: ``H[p, a](s) = sum_m _HERMITE_POWER[p, a, m] s^m``
+#: (p: the cell's end, a: value or derivative; the order of :meth:`FaceModel._basis`)
+_HERMITE_POWER = np.array([[[1.0, 0.0, -3.0, 2.0], [0.0, 1.0, -2.0, 1.0]],
+                           [[0.0, 0.0, 3.0, -2.0], [0.0, 0.0, -1.0, 1.0]]])
+
+#: exponents and factors of the monomials s^m and their derivatives m s^(m - 1), (2, 4)
+_POWERS = np.array([[0.0, 1.0, 2.0, 3.0], [0.0, 0.0, 1.0, 2.0]])
+_POWER_COEF = np.array([[1.0, 1.0, 1.0, 1.0], [0.0, 1.0, 2.0, 3.0]])
+
+
+def analytic_d1(adaptor: Any, u: np.ndarray, v: np.ndarray
+                ) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+    """Exact points and first derivatives ``(k, 3)`` of a plane or a cylinder, vectorised
+    (the formulas of OCP's ``ElSLib``); None for any other surface (then OCP evaluates
+    point by point: about 5 us a point through the bindings, most of a small mechanical
+    face's meshing time).
+
+    Parameters
+    ----------
+    adaptor : BRepAdaptor_Surface or GeomAdaptor_Surface
+        Its ``Plane()`` / ``Cylinder()`` carry the face's location.
+    u, v : (k,) float64
+    """
+    from OCP.GeomAbs import GeomAbs_Cylinder, GeomAbs_Plane
+
+    kind = adaptor.GetType()
+    if kind not in (GeomAbs_Plane, GeomAbs_Cylinder):
+        return None
+    u = np.asarray(u, dtype=np.float64).reshape(-1, 1)
+    v = np.asarray(v, dtype=np.float64).reshape(-1, 1)
+    elem = adaptor.Plane() if kind == GeomAbs_Plane else adaptor.Cylinder()
+    pos = elem.Position()
+    o, x, y = (np.array(d.Coord()) for d in (pos.Location(), pos.XDirection(), pos.YDirection()))
+    if kind == GeomAbs_Plane:
+        k = len(u)
+        return o + u * x + v * y, np.tile(x, (k, 1)), np.tile(y, (k, 1))
+    z = np.array(pos.Direction().Coord())
+    r = float(elem.Radius())
+    c, s = np.cos(u), np.sin(u)
+    return o + r * (c * x + s * y) + v * z, r * (c * y - s * x), np.tile(z, (len(u), 1))
 
 
 class FaceModel:
@@ -34,6 +76,9 @@ class FaceModel:
         ad = self.adaptor
         self.u_wrap = ad.IsUPeriodic() and abs((u1 - u0) - ad.UPeriod()) < 1e-9 * ad.UPeriod()
         self.v_wrap = ad.IsVPeriodic() and abs((v1 - v0) - ad.VPeriod()) < 1e-9 * ad.VPeriod()
+        #: a plane or a cylinder: :meth:`eval` uses its formulas (exact normals: a plane's
+        #: mesh stays in its plane to the last digit, where the spline's roundoff tilts them)
+        self.analytic = analytic_d1(ad, np.zeros(1), np.zeros(1)) is not None
         self.u = np.linspace(u0, u1, n_grid)
         self.v = np.linspace(v0, v1, n_grid)
         grid = self.evaluate_exact(
@@ -65,6 +110,11 @@ class FaceModel:
         # per cell: the four corners' data, (cells, p, q, a, b, 3) flattened to (cells, 16, 3)
         c = np.stack([np.stack([d[:-1, :-1], d[:-1, 1:]], 2), np.stack([d[1:, :-1], d[1:, 1:]], 2)], 2)
         self._cells = np.ascontiguousarray(c.reshape(-1, 16, 3))
+        # the same per cell in the power basis: S(s, t) = sum_mn s^m t^n A[cell, m, n]
+        M = _HERMITE_POWER  # (p, a, m): contract (p, a) then (q, b), as two BLAS products
+        T = np.tensordot(c.reshape(-1, 2, 2, 2, 2, 3), M, axes=([1, 3], [0, 1]))  # k q b c m
+        T = np.tensordot(T, M, axes=([1, 2], [0, 1]))  # (k, c, m, n)
+        self._power = np.ascontiguousarray(T.transpose(0, 2, 3, 1))
 
     @staticmethod
     def _basis(s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -79,24 +129,15 @@ class FaceModel:
         return B, dB
 
     def eval(self, u: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Surface points and first derivatives (each (k, 3)) of the bicubic model."""
-        nu, nv = len(self.u), len(self.v)
-        x = (np.asarray(u) - self.u[0]) / self._hu
-        y = (np.asarray(v) - self.v[0]) / self._hv
-        i = np.clip(np.floor(x).astype(np.int64), 0, nu - 2)
-        j = np.clip(np.floor(y).astype(np.int64), 0, nv - 2)
-        Bs, dBs = self._basis(x - i)  # (k, p, a)
-        Bt, dBt = self._basis(y - j)  # (k, q, b)
-        C = self._cells[i * (nv - 1) + j]  # (k, 16, 3) in (p, q, a, b) order
-        k = len(x)
+        """Surface points and first derivatives (each (k, 3)) of the bicubic model.
 
-        def w(A: np.ndarray, B: np.ndarray) -> np.ndarray:  # (k, p, q, a, b) weights
-            return (A[:, :, None, :, None] * B[:, None, :, None, :]).reshape(k, 16, 1)
-
-        S = (w(Bs, Bt) * C).sum(axis=1)
-        Su = (w(dBs, Bt) * C).sum(axis=1) / self._hu
-        Sv = (w(Bs, dBt) * C).sum(axis=1) / self._hv
-        return S, Su, Sv
+        Evaluated in each cell's power basis (:attr:`_power`, the Hermite data converted
+        once): a few small einsums per call, where the optimiser calls this on a handful of
+        points thousands of times."""
+        if self.analytic:  # a plane or a cylinder: its exact formulas, as fast
+            return analytic_d1(self.adaptor, u, v)  # type: ignore[return-value]
+        return _power_eval(self._power, 0, len(self.u), len(self.v), self.u[0], self.v[0],
+                           self._hu, self._hv, u, v)
 
     def clamp(self, u: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         u0, u1, v0, v1 = self.bounds
@@ -117,41 +158,19 @@ class FaceModel:
         return out
 
     def newton(self, P: np.ndarray, u: np.ndarray, v: np.ndarray, iters: int = 12) -> tuple[np.ndarray, np.ndarray]:
-        """Damped Gauss-Newton for min |S(u, v) - P|^2 on the spline, vectorised.
-
-        Only points that still move are iterated; a point stops when its (clamped) step
-        moves its foot by less than 1e-10 of the face's grid size.
-        """
-        u, v = u.copy(), v.copy()
-        active = np.arange(len(u))
-        tol = 1e-10 * self.scale
-        for _ in range(iters):
-            if len(active) == 0:
-                break
-            ua, va = u[active], v[active]
-            S, Su, Sv = self.eval(ua, va)
-            r = P[active] - S
-            a = np.einsum("ij,ij->i", Su, Su)
-            b = np.einsum("ij,ij->i", Su, Sv)
-            c = np.einsum("ij,ij->i", Sv, Sv)
-            g1 = np.einsum("ij,ij->i", Su, r)
-            g2 = np.einsum("ij,ij->i", Sv, r)
-            mu = 1e-12 * (a + c) + 1e-300
-            a, c = a + mu, c + mu
-            det = a * c - b * b
-            un, vn = self.clamp(ua + (c * g1 - b * g2) / det, va + (a * g2 - b * g1) / det)
-            du, dv = un - ua, vn - va
-            du = np.where(np.abs(du) > 0.5 * (self.bounds[1] - self.bounds[0]), 0.0, du)  # wrapped
-            dv = np.where(np.abs(dv) > 0.5 * (self.bounds[3] - self.bounds[2]), 0.0, dv)
-            step = np.sqrt(du * du * a + dv * dv * c)
-            u[active], v[active] = un, vn
-            active = active[step > tol]
-        return u, v
+        """Damped Gauss-Newton for min |S(u, v) - P|^2 on the spline (:meth:`FaceBank.newton`
+        on this face alone)."""
+        if getattr(self, "_bank", None) is None:
+            self._bank = FaceBank([self])
+        return self._bank.newton(np.zeros(len(u), dtype=np.int64), P, u, v, iters)
 
     def exact_d1(self, u: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Exact OCP points and first derivatives at ``u, v`` (each (k,))."""
         from OCP.gp import gp_Pnt, gp_Vec
 
+        fast = analytic_d1(self.adaptor, u, v)
+        if fast is not None:
+            return fast
         k = len(u)
         out, Su, Sv = np.empty((k, 3)), np.empty((k, 3)), np.empty((k, 3))
         p, du, dv = gp_Pnt(), gp_Vec(), gp_Vec()
@@ -208,12 +227,138 @@ class FaceModel:
             out, Su, Sv = self.exact_d1(u, v)
             nrm = np.cross(Su, Sv)
         else:
-            for i in range(k):
+            fast = analytic_d1(ad, u, v)
+            if fast is not None:
+                out = fast[0]
+            for i in range(k if fast is None else 0):
                 ad.D0(float(u[i]), float(v[i]), p)
                 out[i] = p.X(), p.Y(), p.Z()
         if nrm is not None:
             nrm = self._unit_normals(out, u, v, nrm)
         return out, nrm
+
+
+def _power_eval(power: np.ndarray, offset: Any, nu: Any, nv: Any, u0: Any, v0: Any, hu: Any,
+                hv: Any, u: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Points and first derivatives ``(k, 3)`` of bicubic cells in the power basis.
+
+    ``power (cells, 4, 4, 3)``; the grid's ``offset`` (first cell), ``nu, nv`` (nodes),
+    ``u0, v0`` (first node) and ``hu, hv`` (spacing) are scalars or ``(k,)`` per point."""
+    x = (np.asarray(u, dtype=np.float64) - u0) / hu
+    y = (np.asarray(v, dtype=np.float64) - v0) / hv
+    i = np.clip(np.floor(x).astype(np.int64), 0, nu - 2)
+    j = np.clip(np.floor(y).astype(np.int64), 0, nv - 2)
+    st = np.stack([x - i, y - j], 1)[:, :, None, None]  # (k, 2, 1, 1)
+    # (k, 2 [s, t], 2 [value, derivative], 4 [power]) monomials and their derivatives
+    W = st ** _POWERS * _POWER_COEF
+    A = power[offset + i * (nv - 1) + j]  # (k, 4, 4, 3)
+    T = np.einsum("kjn,kmnc->kjmc", W[:, 1], A)  # t summed: (k, value / d/dt, m, 3)
+    R = np.einsum("kim,kjmc->kijc", W[:, 0], T)  # (k, d/ds, d/dt, 3)
+    hu, hv = np.reshape(hu, (-1, 1)), np.reshape(hv, (-1, 1))
+    return R[:, 0, 0], R[:, 1, 0] / hu, R[:, 0, 1] / hv
+
+
+class FaceBank:
+    """The spline models of several faces as one: evaluation and Gauss-Newton foot points
+    for points on many faces in one vectorised call (each point with its face index).
+
+    A multi-face projection (a 45-face shell) otherwise loops over the faces for every seed
+    and every Newton step: hundreds of small numpy calls per projection.
+    """
+
+    def __init__(self, faces: list[FaceModel]) -> None:
+        self.faces = faces
+        col = lambda get: np.array([get(f) for f in faces])  # noqa: E731
+        self.nu, self.nv = col(lambda f: len(f.u)), col(lambda f: len(f.v))
+        self.offset = np.concatenate([[0], np.cumsum((self.nu - 1) * (self.nv - 1))[:-1]])
+        self.power = np.concatenate([f._power for f in faces])
+        self.u0, self.v0 = col(lambda f: f.u[0]), col(lambda f: f.v[0])
+        self.hu, self.hv = col(lambda f: f._hu), col(lambda f: f._hv)
+        self.bounds = col(lambda f: f.bounds).reshape(-1, 4)
+        self.u_wrap, self.v_wrap = col(lambda f: f.u_wrap), col(lambda f: f.v_wrap)
+        self.real_bounds = col(lambda f: f.real_bounds).reshape(-1, 4)
+        self.scale = col(lambda f: f.scale)
+        self.sign = col(lambda f: f.sign)
+        self.analytic = col(lambda f: f.analytic).astype(bool)
+
+    def eval(self, fid: np.ndarray, u: np.ndarray, v: np.ndarray
+             ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Points and first derivatives ``(k, 3)`` on faces ``fid (k,)`` (planes and
+        cylinders by their formulas, like :meth:`FaceModel.eval`)."""
+        S, Su, Sv = _power_eval(self.power, self.offset[fid], self.nu[fid], self.nv[fid],
+                                self.u0[fid], self.v0[fid], self.hu[fid], self.hv[fid], u, v)
+        exact = self.analytic[fid]
+        for f in np.unique(fid[exact]):
+            sel = np.flatnonzero(fid == f)
+            S[sel], Su[sel], Sv[sel] = self.faces[int(f)].eval(u[sel], v[sel])
+        return S, Su, Sv
+
+    def clamp(self, fid: np.ndarray, u: np.ndarray, v: np.ndarray
+              ) -> tuple[np.ndarray, np.ndarray]:
+        """Parameters kept in their faces' bounds (wrapped along periodic directions)."""
+        u0, u1, v0, v1 = self.bounds[fid].T
+        u = np.where(self.u_wrap[fid], u0 + np.mod(u - u0, u1 - u0), np.clip(u, u0, u1))
+        v = np.where(self.v_wrap[fid], v0 + np.mod(v - v0, v1 - v0), np.clip(v, v0, v1))
+        return u, v
+
+    def on_bound(self, fid: np.ndarray, u: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """(k,) bool: the parameter sits on a non-periodic real edge of its face's UV
+        rectangle (:meth:`FaceModel.on_bound`)."""
+        u0, u1, v0, v1 = self.bounds[fid].T
+        tu, tv = 1e-12 * (1.0 + np.abs(u1 - u0)), 1e-12 * (1.0 + np.abs(v1 - v0))
+        lo_u, hi_u, lo_v, hi_v = self.real_bounds[fid].T
+        on_u = (lo_u & (u <= u0 + tu)) | (hi_u & (u >= u1 - tu))
+        on_v = (lo_v & (v <= v0 + tv)) | (hi_v & (v >= v1 - tv))
+        return (~self.u_wrap[fid] & on_u) | (~self.v_wrap[fid] & on_v)
+
+    def newton(self, fid: np.ndarray, P: np.ndarray, u: np.ndarray, v: np.ndarray,
+               iters: int = 12) -> tuple[np.ndarray, np.ndarray]:
+        """Damped Gauss-Newton for min |S(u, v) - P|^2 on each point's face, vectorised.
+
+        Only points that still move are iterated; a point stops when its (clamped) step
+        moves its foot by less than 1e-10 of its face's grid size."""
+        u, v = np.array(u, dtype=np.float64), np.array(v, dtype=np.float64)
+        fid = np.asarray(fid, dtype=np.int64)
+        active = np.arange(len(u))
+        tol = 1e-10 * self.scale
+        for _ in range(iters):
+            if len(active) == 0:
+                break
+            fa, ua, va = fid[active], u[active], v[active]
+            S, Su, Sv = self.eval(fa, ua, va)
+            r = P[active] - S
+            a = np.einsum("ij,ij->i", Su, Su)
+            b = np.einsum("ij,ij->i", Su, Sv)
+            c = np.einsum("ij,ij->i", Sv, Sv)
+            g1 = np.einsum("ij,ij->i", Su, r)
+            g2 = np.einsum("ij,ij->i", Sv, r)
+            mu = 1e-12 * (a + c) + 1e-300
+            a, c = a + mu, c + mu
+            det = a * c - b * b
+            un, vn = self.clamp(fa, ua + (c * g1 - b * g2) / det, va + (a * g2 - b * g1) / det)
+            du, dv = un - ua, vn - va
+            bd = self.bounds[fa]
+            du = np.where(np.abs(du) > 0.5 * (bd[:, 1] - bd[:, 0]), 0.0, du)  # wrapped
+            dv = np.where(np.abs(dv) > 0.5 * (bd[:, 3] - bd[:, 2]), 0.0, dv)
+            step = np.sqrt(du * du * a + dv * dv * c)
+            u[active], v[active] = un, vn
+            active = active[step > tol[fa]]
+        return u, v
+
+    def unit_normals(self, fid: np.ndarray, X: np.ndarray, u: np.ndarray, v: np.ndarray,
+                     Su: np.ndarray, Sv: np.ndarray) -> np.ndarray:
+        """Oriented unit normals ``(k, 3)`` from the model's derivatives (per face
+        :meth:`FaceModel._unit_normals` where a normal vanishes, at poles)."""
+        nrm = np.cross(Su, Sv)
+        length = np.linalg.norm(nrm, axis=1)
+        bad = length < 1e-14 * max(1.0, float(np.abs(X).max(initial=0.0)))
+        out = np.empty_like(nrm)
+        sign = self.sign[fid]
+        out[~bad] = sign[~bad, None] * nrm[~bad] / length[~bad, None]
+        for f in np.unique(fid[bad]):
+            sel = np.flatnonzero(bad & (fid == f))
+            out[sel] = self.faces[int(f)]._unit_normals(X[sel], u[sel], v[sel], nrm[sel])
+        return out
 
 
 class CurveModel:

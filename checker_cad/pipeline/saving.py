@@ -229,7 +229,8 @@ class PanelizeReport:
 def save(result: Any, out_dir: Any, *, title: str | None = None, kit: bool = True,
          units: str | None = None, gap: float | None = None, density: float | None = None,
          kit_options: Mapping[str, Any] | None = None,
-         progress: ProgressLike | None = None) -> PanelizeReport:
+         progress: ProgressLike | None = None,
+         figures: dict[str, Any] | None = None) -> PanelizeReport:
     """Write a result: ``control.obj``, ``pattern.json``, ``report.json``, ``manifest.json`` and,
     with ``kit``, the kit files (``kit.step``, ``kit.stl``, ``kit.3mf``, ``manifest.csv``,
     ``preview.png``; without: ``preview.png`` alone). The files ``checker-cad panelize``
@@ -259,6 +260,9 @@ def save(result: Any, out_dir: Any, *, title: str | None = None, kit: bool = Tru
         :func:`~checker_cad.pipeline.kit.kit_options` fills in the defaults), as
         ``checker-cad kit`` takes them.
     progress : ProgressLike, optional
+    figures : dict, optional
+        ``result.report()`` when the caller measured it already (:func:`panelize` does,
+        before it decides whether the kit fits in its time limit).
 
     Returns
     -------
@@ -279,7 +283,7 @@ def save(result: Any, out_dir: Any, *, title: str | None = None, kit: bool = Tru
     name = Path(source).name if source else None
     units = units or (input_units(source) if source else "mm")
     thickness = result.thickness if result.thickness else default_thickness(result)
-    report = PanelizeReport(result, units, float(thickness))
+    report = PanelizeReport(result, units, float(thickness), _figures=figures)
     fab = _kit_options(kit_options)
     rid = run_id("panelize", [source] if source else [], settings=report.settings,
                  thickness=float(thickness), gap=gap, units=units, density=density, kit=kit,
@@ -452,7 +456,7 @@ def panelize(input_path: str | Path, out: str | Path, *, thickness: float | None
              gap: float | None = None, density: float | None = None, max_iter: int = 200,
              kit_options: Mapping[str, Any] | None = None,
              progress: ProgressLike | None = None, time_limit: float | None = None,
-             **checkerboard_kwargs: Any) -> Any:
+             started: float | None = None, **checkerboard_kwargs: Any) -> Any:
     """From an input file to a folder with the pattern and the panel kit: what
     ``checker-cad panelize`` does, :func:`~checker_cad.pipeline.one_call.checkerboard` then
     :func:`save`.
@@ -479,6 +483,10 @@ def panelize(input_path: str | Path, out: str | Path, *, thickness: float | None
         Seconds for the whole run: when they run out (meshing, optimising, between regions)
         the run stops and writes a report naming the stage it reached, and a preview of the
         pattern it had (:func:`~checker_cad.pipeline.time_limited.write_time_limited`).
+    started : float, optional
+        ``time.perf_counter()`` when the command started, from which ``time_limit`` counts
+        (the command line passes its process's start,
+        :func:`checker_cad.limits.process_started`); default: this call.
     **checkerboard_kwargs
         :func:`~checker_cad.pipeline.one_call.checkerboard`'s (edge_length, n_faces, planar,
         tolerance, ratio, lam, method, closed, max_faces, orient, min_diagonal...).
@@ -503,16 +511,21 @@ def panelize(input_path: str | Path, out: str | Path, *, thickness: float | None
     _check_panelize_input(input_path, out, thickness, gap, density, kit_options)
     bar = or_null(progress)
     task, otask, callback = _progress_tasks(bar, input_path.name, max_iter)
-    from checker_cad.deadline import current_stage, expired
+    from checker_cad.deadline import current_stage, expired, stage
     from checker_cad.deadline import time_limit as limit_time
     from checker_cad.errors import ParameterError, TimeLimitReachedError
+    from checker_cad.pipeline.time_limited import compute_limit
 
     if time_limit is not None and not time_limit > 0:
         raise ParameterError(f"time_limit must be > 0 seconds, got {time_limit!r}")
-    t0 = time.perf_counter()
+    t0 = time.perf_counter() if started is None else float(started)
     # the folder is locked for the whole run (a second run into it is refused before any work)
     on_stage = (lambda name: bar.update(task, info=name)) if progress is not None else None
-    with run_folder(out, "panelize") as run, limit_time(time_limit, on_stage):
+    # the stages get the limit less the time a report of a stopped run takes to write
+    stages_s = compute_limit(time_limit)
+    if stages_s is not None:
+        stages_s = max(stages_s - (time.perf_counter() - t0), 0.0)
+    with run_folder(out, "panelize") as run, limit_time(stages_s, on_stage):
         # the panels are made by the kit: none in the result (the same files, made once)
         try:
             result = checkerboard(input_path, max_iter=max_iter, callback=callback,
@@ -522,12 +535,18 @@ def panelize(input_path: str | Path, out: str | Path, *, thickness: float | None
         if expired():
             return _time_limited(run, input_path, current_stage(), time_limit, t0, result)
         result = dataclasses.replace(result, thickness=thickness)
+        # the report's figures (every pattern vertex projected, the principal alignment:
+        # seconds on a many-face shape) before the kit's estimate, which then sees what is left
+        stage("report figures")
+        figures = result.report()
+        if expired():
+            return _time_limited(run, input_path, current_stage(), time_limit, t0, result)
         kit_stage = _kit_fits(result, time_limit, t0)
         if kit_stage is not None:  # the kit's estimate does not fit in what is left
             return _time_limited(run, input_path, kit_stage, time_limit, t0, result)
         _progress_done(bar, task, otask, result, max_iter)
         return save(result, run, gap=gap, density=density, kit_options=kit_options,
-                    progress=progress)
+                    progress=progress, figures=figures)
 
 
 def _check_panelize_input(input_path: Path, out: Path, thickness: float | None,
