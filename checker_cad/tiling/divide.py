@@ -1,0 +1,828 @@
+"""A first complete tiling of a large or holed domain by divide and conquer (issue 16).
+
+Why
+---
+The depth-first cover of the whole domain (:mod:`checker_cad.tiling.cover`) finds a first
+tiling of a curved outline of a few hundred tiles in well under a second on a lucky seed,
+but its local restarts converge too slowly beyond ~600 tiles, and on a domain with holes
+its P^2 covers do not lift: P^2 forgets the kernel ``(2, -1, 0, 0)``, ``(0, 0, 2, -1)`` of
+the projection, so nothing in the P^2 model fixes where a hole sits in 4D relative to the
+outer loop, and a cover may place it ``(2 - sqrt3) k`` off.
+
+The cuts
+--------
+The domain is cut along **lattice paths** (unit half-edges, exact 4D integers) into simply
+connected pieces of about ``target_tiles`` tiles:
+
+* every hole gets two *bridges*, from its leftmost and its rightmost vertex to the nearest
+  visible vertex of another loop on that side; the planar graph of the loops and bridges is
+  connected (a bridge always ends further out), so its faces are simply connected;
+* a face larger than the target is cut in two by a chord across it (at the area median of
+  its longer axis, between two of its vertices), recursively.
+
+A path from ``u`` to ``v`` has net counts ``m_l`` of the six edge lines with
+``sum m_l e_l = v - u`` in 4D: the solutions are one point plus the kernel
+``m + a (1, 0, -1, 0, 1, 0) + b (0, 1, 0, -1, 0, 1)``, so ``(m_0, m_1) = (a, b)`` picks one.
+``a`` and ``b`` are chosen in the range where the path has no zero-sum triple of steps
+(slope at most 1 of its length), to keep the zone-balance bound of the two pieces at its
+least (``k_0 = m_0``, ``k_1 = m_1`` are exactly what a cut adds to one piece and takes
+from the other) and the exact area of each piece admissible
+(:func:`~checker_cad.tiling.bounds.area_obstruction`); the steps are interleaved evenly, so
+the path stays within a few edges of the straight chord in the plane and in P^2. Every piece
+is checked exactly as a :class:`~checker_cad.tiling.boundary.Boundary` (closed, simple,
+counter-clockwise) and in P^2.
+
+Because every piece is simply connected with an exact 4D boundary, each piece's P^2 tiling
+lifts, and so does their union: the hole's 4D position is fixed by the bridges. The union is
+an exact cover of the domain's slice rows (each point's slices are split between the pieces
+that meet there).
+
+The search
+----------
+Pieces are tiled one by one by :func:`~checker_cad.tiling.cover.dfs_tiling` (node budgets
+and run counts, no clock inside), on their own placements. A piece that fails (its runs
+spent, or proven untileable) sends the search back to its parent, which tries its next
+chord (another area quantile, the other axis, other end vertices); the first tiling that
+covers every piece is returned. LNS and CP-SAT windows later remove the triangles that the
+cuts forced.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import NDArray
+
+from checker_cad.errors import BoundaryError
+from checker_cad.tiling.lattice import DIRECTIONS_4D, loop_vertices, to_xy
+from checker_cad.tiling.placements import Placements
+
+__all__ = ["DivideParams", "DivideStats", "Piece", "lattice_path", "divide_domain",
+           "divide_tiling"]
+
+log = logging.getLogger("checker_cad.tiling.divide")
+
+#: the six edge lines' 4D vectors e_0 .. e_5 (directions 0..5)
+_E = DIRECTIONS_4D[:6]
+
+
+@dataclass(frozen=True)
+class DivideParams:
+    """Knobs of :func:`divide_tiling` (defaults measured on the issue-16 outlines).
+
+    Attributes
+    ----------
+    target_tiles : int
+        Pieces are cut until their estimated tile count is at most this.
+    min_tiles : int
+        A piece this small is never cut further (its failure goes back to the parent).
+    chords : int
+        Chords a parent tries before it gives up (its failure goes back further up).
+    node_budget : int
+        Nodes of one depth-first run on a piece.
+    max_runs : int
+        Depth-first runs (local restarts) on one piece before it counts as failed.
+    """
+
+    target_tiles: int = 120
+    min_tiles: int = 30
+    chords: int = 4
+    node_budget: int = 3000
+    max_runs: int = 30
+
+
+@dataclass
+class DivideStats:
+    """Figures of one :func:`divide_tiling` run.
+
+    Attributes
+    ----------
+    pieces : int
+        Pieces of the final tiling.
+    attempts : int
+        Pieces tiled (successfully or not) over all chords tried.
+    failed : int
+        Piece tilings that failed.
+    runs, nodes : int
+        Depth-first runs and nodes over all pieces.
+    seconds : float
+    triangles : int
+    reason : str
+        ``""`` on success, else why there is no tiling (``"no cut"``, ``"time limit"``,
+        ``"failed"``).
+    """
+
+    pieces: int = 0
+    attempts: int = 0
+    failed: int = 0
+    runs: int = 0
+    nodes: int = 0
+    seconds: float = 0.0
+    triangles: int = 0
+    reason: str = ""
+
+
+@dataclass(frozen=True)
+class Piece:
+    """A simply connected lattice polygon: its first vertex (4D) and CCW directions."""
+
+    start: tuple[int, int, int, int]
+    dirs: tuple[int, ...]
+
+    def vertices(self) -> NDArray[np.int64]:
+        """(k, 4) int64 vertices from ``start``, no repeat."""
+        return loop_vertices(self.dirs, self.start)[:-1]
+
+    def boundary(self):  # -> Boundary
+        """The piece as a :class:`~checker_cad.tiling.boundary.Boundary` from the origin
+        (raises BoundaryError when the loop is not simple / CCW)."""
+        from checker_cad.tiling.boundary import Boundary
+
+        return Boundary(self.dirs)
+
+    def balance(self) -> tuple[int, int]:
+        """``(k_0, k_1)`` of the zone-balance bound (:mod:`checker_cad.tiling.bounds`)."""
+        c = np.bincount(np.asarray(self.dirs, dtype=np.int64) % 12, minlength=12)
+        return int(c[0] - c[6]), int(c[1] - c[7])
+
+    def tiles(self) -> float:
+        """Estimated tile count (the area estimate of :func:`bounds.estimate_size`)."""
+        from checker_cad.tiling.lattice import twice_area_z3
+
+        p, q = twice_area_z3(self.vertices())
+        return (p + q * np.sqrt(3.0)) / 2.0 / 3.0
+
+
+# ----------------------------------------------------------------------------- paths
+
+
+def _path_counts(delta: NDArray[np.int64], a: int, b: int) -> NDArray[np.int64]:
+    """Net counts ``m (6,)`` of the edge lines of a path with 4D displacement ``delta`` and
+    ``(m_0, m_1) = (a, b)`` (module docstring); ``delta`` must be a lattice vector."""
+    dA, dB, dC, dD = (int(x) for x in delta)
+    return np.array([a, b, (dA + dD) // 2 - a, (dC + dB) // 2 - b, (dD - dA) // 2 + a, b - dB],
+                    dtype=np.int64)
+
+
+def _free_range(p: list[int]) -> tuple[int, int]:
+    """The range between the outer breakpoints of ``|c - p_0| + |c - p_1| + |c - p_2|``
+    (where its slope is at most 1: no zero-sum triple of steps)."""
+    return min(p), max(p)
+
+
+def lattice_path(delta: NDArray[np.int64], a: int, b: int, phase: float = 0.5
+                 ) -> NDArray[np.int64] | None:
+    """Directions of a simple lattice path with displacement ``delta`` that follows the
+    straight chord, or None.
+
+    The path has the net counts of :func:`_path_counts`; each step is the remaining
+    direction that lands nearest (in the plane and in P^2) to the point a share
+    ``(step + phase) / L`` along the chord, among those whose edge meets no earlier edge
+    (floats: candidates only; the pieces are checked exactly).
+
+    Parameters
+    ----------
+    delta : (4,) int
+        4D displacement (a lattice vector).
+    a, b : int
+        Net counts of edge lines 0 and 1 (module docstring).
+    phase : float
+        Where in each step the target point sits (another phase, another path).
+
+    Returns
+    -------
+    dirs : (L,) int64 or None
+        ``DIRECTIONS_4D[dirs].sum(0) == delta``.
+    """
+    delta = np.asarray(delta, dtype=np.int64)
+    m = _path_counts(delta, a, b)
+    left = np.abs(m)
+    dirs_of = np.where(m >= 0, np.arange(6), np.arange(6) + 6)
+    L = int(left.sum())
+    W = _planes(DIRECTIONS_4D.astype(np.float64))  # (12, 4): plane and P^2 of each step
+    goal = _planes(delta.astype(np.float64))
+    pos = np.zeros(4)
+    pts = [pos.copy()]
+    out = []
+    for step in range(L):
+        ideal = goal * min(1.0, (step + phase + 0.5) / L)
+        cand = np.flatnonzero(left > 0)
+        new = pos + W[dirs_of[cand]]
+        cost = ((new - ideal) ** 2).sum(axis=1) - 1e-3 * left[cand] / max(L - step, 1)
+        if out:  # sharp turns make thin spikes that no tile fills
+            turn = np.abs((dirs_of[cand] - out[-1] + 6) % 12 - 6)
+            cost = cost + 0.5 * np.maximum(turn - 1, 0) ** 2
+        P = np.asarray(pts)
+        for c in cand[np.argsort(cost)]:
+            q = pos + W[dirs_of[c]]
+            if step == L - 1 or not _hits(pos, q, P):
+                break
+        else:
+            return None
+        left[c] -= 1
+        out.append(int(dirs_of[c]))
+        pos = q
+        pts.append(pos.copy())
+    return np.asarray(out, dtype=np.int64)
+
+
+def _planes(P4: NDArray[np.float64]) -> NDArray[np.float64]:
+    """``(..., 4)`` 4D vectors -> their plane and P^2 coordinates ``(x, y, x', y')``."""
+    s = np.sqrt(3.0)
+    return np.stack([P4[..., 0] + s * P4[..., 1], P4[..., 2] + s * P4[..., 3],
+                     P4[..., 0] + 2 * P4[..., 1], P4[..., 2] + 2 * P4[..., 3]], axis=-1)
+
+
+def _hits(p: NDArray[np.float64], q: NDArray[np.float64], P: NDArray[np.float64]) -> bool:
+    """Whether the edge ``p -> q`` (plane and P^2 coordinates, (4,)) meets, in either
+    projection, the polyline ``P (n, 4)`` that ends at ``p`` (other than at ``p`` itself
+    with the last edge), or lands on one of its vertices."""
+    if len(P) < 2:
+        return False
+    for k in (0, 2):
+        a, b = p[k:k + 2], q[k:k + 2]
+        V = P[:, k:k + 2]
+        if (np.abs(V - b).sum(axis=1) < 1e-9).any():
+            return True
+        c, d = V[:-2], V[1:-1]  # every edge but the last (which ends at p)
+        if len(c) and _seg_meet(a, b, c, d).any():
+            return True
+        # the last edge: collinear and folding back
+        u, w = V[-2] - a, b - a
+        if abs(u[0] * w[1] - u[1] * w[0]) < 1e-9 and u @ w > 0:
+            return True
+    return False
+
+
+def _seg_meet(a: NDArray[np.float64], b: NDArray[np.float64], c: NDArray[np.float64],
+              d: NDArray[np.float64], eps: float = 1e-9) -> NDArray[np.bool_]:
+    """Whether segment ``a b`` meets (crosses or touches) each segment ``c d`` ((n, 2))."""
+    def orient(p, q, r):
+        return (q[..., 0] - p[..., 0]) * (r[..., 1] - p[..., 1]) - (q[..., 1] - p[..., 1]) * (r[..., 0] - p[..., 0])
+
+    o1, o2 = orient(a, b, c), orient(a, b, d)
+    o3, o4 = orient(c, d, a), orient(c, d, b)
+    s1, s2 = np.where(np.abs(o1) < eps, 0, np.sign(o1)), np.where(np.abs(o2) < eps, 0, np.sign(o2))
+    s3, s4 = np.where(np.abs(o3) < eps, 0, np.sign(o3)), np.where(np.abs(o4) < eps, 0, np.sign(o4))
+    cross = (s1 * s2 <= 0) & (s3 * s4 <= 0)
+    col = (s1 == 0) & (s2 == 0)
+    lo, hi = np.minimum(a, b), np.maximum(a, b)
+    clo, chi = np.minimum(c, d), np.maximum(c, d)
+    overlap = ((np.minimum(hi, chi) - np.maximum(lo, clo)) >= -eps).all(axis=-1)
+    return np.where(col, overlap, cross)
+
+
+def _mvc_heights(V: NDArray[np.int64], Z: NDArray[np.float64]) -> NDArray[np.float64]:
+    """The kernel heights ``(B, D)`` of the loop ``V (k, 4)`` interpolated at the plane
+    points ``Z (n, 2)`` inside it by mean value coordinates (smooth, exact at the vertices).
+
+    ``(A, B, C, D)`` is the plane point ``(A + B sqrt3, C + D sqrt3)`` and its height
+    ``(B, D)`` over it; a tiling is a surface of bounded slope over the domain, so a cut
+    that follows the boundary's heights smoothly leaves pieces that can be tiled.
+    """
+    xy = to_xy(V)
+    H = V[:, [1, 3]].astype(np.float64)
+    d = xy[None, :, :] - Z[:, None, :]  # (n, k, 2)
+    r = np.maximum(np.hypot(d[..., 0], d[..., 1]), 1e-12)
+    dn = np.roll(d, -1, axis=1)
+    rn = np.roll(r, -1, axis=1)
+    cross = d[..., 0] * dn[..., 1] - d[..., 1] * dn[..., 0]
+    dot = (d * dn).sum(-1)
+    t = cross / np.maximum(r * rn + dot, 1e-12)  # tan(alpha_i / 2)
+    w = (t + np.roll(t, 1, axis=1)) / r
+    return (w @ H) / w.sum(axis=1, keepdims=True)
+
+
+def height_path(V: NDArray[np.int64], i: int, j: int, slope: float = 4.0
+                ) -> NDArray[np.int64] | None:
+    """Directions of a lattice path from vertex ``i`` to vertex ``j`` of the loop ``V`` that
+    follows the straight chord in the plane and the boundary's interpolated heights
+    (:func:`_mvc_heights`) over it, or None.
+
+    Each step is the direction whose end lies nearest to the chord point one edge ahead
+    (plane distance squared plus ``slope`` times the height distance squared) among those
+    whose edge meets no earlier edge; the last few edges are the shortest path to ``V[j]``
+    (:func:`lattice_path`).
+    """
+    u4, v4 = V[i].astype(np.int64), V[j].astype(np.int64)
+    uE, vE = to_xy(u4), to_xy(v4)
+    chord = vE - uE
+    n2 = float(chord @ chord)
+    length = np.sqrt(n2)
+    if length < 6.0:
+        return None
+    S = np.linspace(0.0, 1.0, int(length) + 2)[1:-1]
+    Hs = np.vstack([u4[[1, 3]], _mvc_heights(V, uE + S[:, None] * chord), v4[[1, 3]]])
+    Ss = np.concatenate([[0.0], S, [1.0]])
+    W = _planes(DIRECTIONS_4D.astype(np.float64))
+    pos = u4.copy()
+    pts = [_planes(pos.astype(np.float64))]
+    out: list[int] = []
+    for _ in range(int(3 * length)):
+        here = to_xy(pos)
+        if np.hypot(*(here - vE)) < 5.0:
+            break
+        s = min(1.0, float((here - uE) @ chord) / n2 + 2.0 / length)
+        zE = uE + s * chord
+        h = np.array([np.interp(s, Ss, Hs[:, 0]), np.interp(s, Ss, Hs[:, 1])])
+        new = pos[None, :] + DIRECTIONS_4D
+        cost = ((to_xy(new) - zE) ** 2).sum(1) + slope * ((new[:, [1, 3]] - h) ** 2).sum(1)
+        if out:
+            turn = np.abs((np.arange(12) - out[-1] + 6) % 12 - 6)
+            cost = cost + 0.5 * np.maximum(turn - 1, 0) ** 2
+        P = np.asarray(pts)
+        for d in np.argsort(cost):
+            if not _hits(pts[-1], pts[-1] + W[d], P):
+                break
+        else:
+            return None
+        out.append(int(d))
+        pos = pos + DIRECTIONS_4D[d]
+        pts.append(_planes(pos.astype(np.float64)))
+    else:
+        return None
+    rest = v4 - pos
+    a, b = _path_options(rest, (0, 0), (0, 0))[0]
+    tail = lattice_path(rest, a, b)
+    if tail is None:
+        return None
+    return np.concatenate([np.asarray(out, np.int64), tail])
+
+
+def _path_options(delta: NDArray[np.int64], kA: tuple[int, int], kB: tuple[int, int],
+                  slack: int = 2) -> list[tuple[int, int]]:
+    """``(a, b)`` choices for a cut, best first: the shortest path (measured: a longer one
+    zigzags through wider angles, and its pieces fail more often than the triangles it
+    saves), then the fewest forced triangles ``|kA - m| + |kB + m|`` over lines 0 and 1;
+    only paths at most ``slack`` edges longer than the shortest."""
+    dA, dB, dC, dD = (int(x) for x in delta)
+    ra = _free_range([0, (dA + dD) // 2, (dA - dD) // 2])
+    rb = _free_range([0, (dC + dB) // 2, dB])
+    opts = []
+    for a in range(ra[0], ra[1] + 1):
+        for b in range(rb[0], rb[1] + 1):
+            m = _path_counts(np.asarray(delta), a, b)
+            lb = abs(kA[0] - a) + abs(kA[1] - b) + abs(kB[0] + a) + abs(kB[1] + b)
+            opts.append((int(np.abs(m).sum()), lb, a, b))
+    shortest = min(o[0] for o in opts)
+    opts = sorted(o for o in opts if o[0] <= shortest + slack)
+    return [(a, b) for _, _, a, b in opts]
+
+
+def path_length(delta: NDArray[np.int64]) -> NDArray[np.int64]:
+    """Edges of the shortest lattice path with 4D displacement ``delta (..., 4)``.
+
+    ``L = f_0(a) + f_1(b)`` is separable and convex (module docstring): each part is the
+    sum of three distances, least at the median of its breakpoints.
+    """
+    d = np.asarray(delta, dtype=np.int64)
+    dA, dB, dC, dD = d[..., 0], d[..., 1], d[..., 2], d[..., 3]
+    p = np.stack([np.zeros_like(dA), (dA + dD) // 2, (dA - dD) // 2], axis=-1)
+    q = np.stack([np.zeros_like(dA), (dC + dB) // 2, dB], axis=-1)
+    a, b = np.median(p, axis=-1).astype(np.int64), np.median(q, axis=-1).astype(np.int64)
+    return (np.abs(p - a[..., None]).sum(-1) + np.abs(q - b[..., None]).sum(-1))
+
+
+def _excess(delta: NDArray[np.int64]) -> NDArray[np.float64]:
+    """How much longer (in edges) the shortest lattice path is than the straight chord."""
+    xy = to_xy(delta)
+    return path_length(delta) - 0.5 * np.hypot(xy[..., 0], xy[..., 1])
+
+
+# ----------------------------------------------------------------------------- checks
+
+
+def _valid(piece: Piece) -> bool:
+    """Closed, simple, CCW in the plane and simple in P^2, with an admissible exact area."""
+    from checker_cad.tiling._solve_problem import _p2_ok
+    from checker_cad.tiling.bounds import area_obstruction
+
+    try:
+        b = piece.boundary()
+    except BoundaryError:
+        return False
+    return _p2_ok(b) and area_obstruction(b) is None and _simple_projections(piece.vertices())
+
+
+#: order-preserving projections ``(A + t B, C + t D)``, ``t = num / den`` in (1, inf), under
+#: which a tileable loop must stay simple (a tiling maps to a tiling under each)
+_PROJECTIONS = ((11, 10), (3, 2), (3, 1), (10, 1))
+
+
+def _simple_projections(V: NDArray[np.int64]) -> bool:
+    """Whether the loop ``V (k, 4)`` is simple under every projection of :data:`_PROJECTIONS`
+    (exact integers; measured: a cut that folds at large ``t`` leaves a piece whose rows
+    some point cannot cover)."""
+    from checker_cad.tiling.geometry2d import loop_self_intersections
+
+    E = np.zeros_like(V)
+    for num, den in _PROJECTIONS:
+        E[:, 0] = den * V[:, 0] + num * V[:, 1]
+        E[:, 2] = den * V[:, 2] + num * V[:, 3]
+        if len(loop_self_intersections(E)):
+            return False
+    return True
+
+
+def _segments_cross(P: NDArray[np.float64], Q: NDArray[np.float64]) -> bool:
+    """Whether polyline ``P (n, 2)`` properly meets any segment ``Q (m, 2, 2)`` (floats, for
+    choosing candidates only; the exact checks decide)."""
+    if len(P) < 2 or len(Q) == 0:
+        return False
+    a, b = P[:-1, None, :], P[1:, None, :]
+    c, d = Q[None, :, 0, :], Q[None, :, 1, :]
+
+    def orient(p, q, r):
+        return (q[..., 0] - p[..., 0]) * (r[..., 1] - p[..., 1]) - (q[..., 1] - p[..., 1]) * (r[..., 0] - p[..., 0])
+
+    o1, o2 = orient(a, b, c), orient(a, b, d)
+    o3, o4 = orient(c, d, a), orient(c, d, b)
+    eps = 1e-9
+    return bool(((o1 * o2 < -eps) & (o3 * o4 < -eps)).any())
+
+
+# ----------------------------------------------------------------------------- holes
+
+
+def _faces(loops: list[NDArray[np.int64]], dloops: list[NDArray[np.int64]],
+           bridges: list[tuple[NDArray[np.int64], NDArray[np.int64]]]) -> list[Piece]:
+    """Faces (left of every half-edge) of the planar graph of the loops (outer CCW, holes
+    CW) and the bridges (both ways), as pieces.
+
+    Parameters
+    ----------
+    loops : list of (k, 4) int64
+        Loop vertices.
+    dloops : list of (k,) int64
+        Their directions.
+    bridges : list of (start (4,), dirs (L,))
+        Paths between loop vertices.
+    """
+    out: dict[tuple, dict[int, tuple]] = {}  # vertex -> {direction: head vertex}
+
+    def add(V: NDArray[np.int64], D: NDArray[np.int64]) -> None:
+        W = V + DIRECTIONS_4D[D]
+        for v, d, w in zip(map(tuple, V.tolist()), D.tolist(), map(tuple, W.tolist())):
+            out.setdefault(v, {})[d] = w
+
+    for V, D in zip(loops, dloops):
+        add(V, D)
+    for s, D in bridges:
+        V = loop_vertices(D, s)
+        add(V[:-1], D)
+        add(V[1:][::-1], (D[::-1] + 6) % 12)
+    used: set[tuple] = set()
+    pieces = []
+    for v0, nb in out.items():
+        for d0 in nb:
+            if (v0, d0) in used:
+                continue
+            v, d, dirs = v0, d0, []
+            while (v, d) not in used:
+                used.add((v, d))
+                dirs.append(d)
+                w = out[v][d]
+                r = (d + 6) % 12
+                nxt = out.get(w, {})
+                d = next(((r - s) % 12 for s in range(1, 13) if (r - s) % 12 in nxt), r)
+                v = w
+            pieces.append(Piece(tuple(int(x) for x in v0), tuple(dirs)))
+    return pieces
+
+
+def _bridge(src: NDArray[np.int64], side: int, targets: NDArray[np.int64],
+            segs: NDArray[np.float64]) -> tuple[NDArray[np.int64], NDArray[np.int64]] | None:
+    """A lattice path from ``src`` to the nearest target vertex on side ``side`` (-1 left,
+    +1 right) whose path crosses none of the segments ``segs`` (floats, candidates only)."""
+    xy0 = to_xy(src)
+    T = to_xy(targets)
+    dx = (T[:, 0] - xy0[0]) * side
+    # prefer level bridges and targets a nearly straight lattice path reaches
+    dist = np.hypot(T[:, 0] - xy0[0], 2.0 * (T[:, 1] - xy0[1])) + 4.0 * _excess(targets - src)
+    for i in np.argsort(np.where(dx > 0, dist, np.inf))[:40]:
+        if dx[i] <= 0:
+            break
+        delta = targets[i] - src
+        a, b = _path_options(delta, (0, 0), (0, 0))[0]
+        D = lattice_path(delta, a, b)
+        if D is None:
+            continue
+        P = to_xy(loop_vertices(D, src))
+        if not _segments_cross(P, segs):
+            return src, D
+    return None
+
+
+def _cut_holes(boundary) -> list[Piece] | None:
+    """The faces of the outer loop, the holes and two bridges per hole (module docstring),
+    or None when some bridge could not be placed."""
+    loops = [loop_vertices(boundary.dirs)[:-1]] + [h.vertices4d() for h in boundary.holes]
+    dloops = [np.asarray(boundary.dirs, np.int64)] + [np.asarray(h.dirs, np.int64) for h in boundary.holes]
+
+    def segs_of(V: NDArray[np.int64]) -> NDArray[np.float64]:
+        xy = to_xy(V)
+        return np.stack([xy, np.roll(xy, -1, axis=0)], axis=1)
+
+    segs = np.concatenate([segs_of(V) for V in loops])
+    bridges = []
+    for h, H in enumerate(loops[1:], start=1):
+        xy = to_xy(H)
+        others = np.concatenate([V for g, V in enumerate(loops) if g != h])
+        for side, i in ((-1, int(np.argmin(xy[:, 0]))), (1, int(np.argmax(xy[:, 0])))):
+            br = _bridge(H[i], side, others, segs)
+            if br is None:
+                return None
+            bridges.append(br)
+            P = to_xy(loop_vertices(br[1], br[0]))
+            segs = np.concatenate([segs, np.stack([P[:-1], P[1:]], axis=1)])
+    return _faces(loops, dloops, bridges)
+
+
+# ----------------------------------------------------------------------------- chords
+
+
+def _clip_area(xy: NDArray[np.float64], s: float, axis: int) -> float:
+    """Area of the polygon ``xy (k, 2)`` on the side ``coord < s`` of the line."""
+    x = xy[:, axis] - s
+    out = []
+    k = len(xy)
+    for i in range(k):
+        p, q = xy[i], xy[(i + 1) % k]
+        if x[i] < 0:
+            out.append(p)
+        if (x[i] < 0) != (x[(i + 1) % k] < 0):
+            t = x[i] / (x[i] - x[(i + 1) % k])
+            out.append(p + t * (q - p))
+    if len(out) < 3:
+        return 0.0
+    P = np.asarray(out)
+    return 0.5 * float(np.sum(P[:, 0] * np.roll(P[:, 1], -1) - np.roll(P[:, 0], -1) * P[:, 1]))
+
+
+def _median_line(xy: NDArray[np.float64], axis: int, frac: float) -> float:
+    """The coordinate ``s`` where the area on the side ``< s`` is ``frac`` of the total."""
+    lo, hi = float(xy[:, axis].min()), float(xy[:, axis].max())
+    total = _clip_area(xy, hi + 1.0, axis)
+    for _ in range(30):
+        mid = 0.5 * (lo + hi)
+        if _clip_area(xy, mid, axis) < frac * total:
+            lo = mid
+        else:
+            hi = mid
+    return 0.5 * (lo + hi) + 1e-7  # off any lattice coordinate
+
+
+def _chords(piece: Piece) -> list[tuple[int, int]]:
+    """Candidate vertex pairs ``(i, j)`` (i < j) to cut between, best first: the chords of
+    the area-median lines of both axes (longer axis first), then other quantiles."""
+    V = piece.vertices()
+    xy = to_xy(V)
+    ext = xy.max(axis=0) - xy.min(axis=0)
+    axes = (0, 1) if ext[0] >= ext[1] else (1, 0)
+    out: list[tuple[int, int]] = []
+    k = len(V)
+    for frac in (0.5, 0.4, 0.6, 0.3, 0.7):
+        for axis in axes:
+            s = _median_line(xy, axis, frac)
+            x = xy[:, axis] - s
+            e = np.flatnonzero((x < 0) != (np.roll(x, -1) < 0))  # edges crossing the line
+            if len(e) < 2:
+                continue
+            nx = np.roll(xy, -1, axis=0)
+            t = x[e] / (x[e] - np.roll(x, -1)[e])
+            y = xy[e, 1 - axis] + t * (nx[e, 1 - axis] - xy[e, 1 - axis])
+            o = np.argsort(y)
+            e, y = e[o], y[o]
+            # inside intervals of the line: crossing pairs (0, 1), (2, 3), ...; widest first
+            pairs = sorted(range(0, len(e) - 1, 2), key=lambda p: y[p] - y[p + 1])
+            for p in pairs:
+                # end vertices near the two crossings whose lattice path is straightest
+                U = (int(e[p]) + np.arange(-2, 4)) % k
+                W = (int(e[p + 1]) + np.arange(-2, 4)) % k
+                ex = _excess(V[W][None, :, :] - V[U][:, None, :])
+                ex = ex + 0.1 * (np.abs(x[U])[:, None] + np.abs(x[W])[None, :])
+                r, c = np.unravel_index(int(np.argmin(ex)), ex.shape)
+                i, j = sorted((int(U[r]), int(W[c])))
+                if j - i >= 2 and k - (j - i) >= 2 and (i, j) not in out:
+                    out.append((i, j))
+    return out
+
+
+def _split(piece: Piece, i: int, j: int, tries: int = 6) -> tuple[Piece, Piece] | None:
+    """Cut ``piece`` between its vertices ``i < j`` by a lattice path (module docstring):
+    the two valid pieces, or None."""
+    V = piece.vertices()
+    D = np.asarray(piece.dirs, np.int64)
+    arcA, arcB = D[i:j], np.concatenate([D[j:], D[:i]])
+
+    def bal(d: NDArray[np.int64]) -> tuple[int, int]:
+        c = np.bincount(d % 12, minlength=12)
+        return int(c[0] - c[6]), int(c[1] - c[7])
+
+    delta = V[j] - V[i]
+    kA, kB = bal(arcA), bal(arcB)  # A = arc i->j + path back j->i; B = arc j->i + path i->j
+    n = 0
+    paths = ((height_path(V, i, j, w) for w in (4.0, 1.0)),
+             (lattice_path(delta, a, b, ph) for a, b in _path_options(delta, kA, kB)
+              for ph in (0.5, 0.0, 0.9)))
+    for P in (p for g in paths for p in g):
+        if True:
+            if P is None or len(P) == 0:
+                continue
+            back = (P[::-1] + 6) % 12
+            A = Piece(tuple(int(x) for x in V[i]), tuple(int(x) for x in np.concatenate([arcA, back])))
+            B = Piece(tuple(int(x) for x in V[j]), tuple(int(x) for x in np.concatenate([arcB, P])))
+            if _valid(A) and _valid(B):
+                return A, B
+            n += 1
+            if n >= tries:
+                return None
+    return None
+
+
+def divide_domain(boundary, params: DivideParams | None = None) -> list[Piece] | None:
+    """The pieces of the module docstring without tiling them (first chords only), or
+    None when the holes could not be bridged. For inspection and tests."""
+    dp = params or DivideParams()
+    faces = _cut_holes(boundary) if boundary.holes else [Piece((0, 0, 0, 0), tuple(boundary.dirs))]
+    if faces is None or not all(_valid(f) for f in faces):
+        return None
+    out, todo = [], list(faces)
+    while todo:
+        p = todo.pop()
+        if p.tiles() <= dp.target_tiles:
+            out.append(p)
+            continue
+        for i, j in _chords(p):
+            s = _split(p, i, j)
+            if s is not None:
+                todo.extend(s)
+                break
+        else:
+            out.append(p)
+    return out
+
+
+# ----------------------------------------------------------------------------- tiling
+
+
+@dataclass
+class _Tiler:
+    """The search of the module docstring over one domain's global placements."""
+
+    pl: Placements
+    dp: DivideParams
+    deadline: float
+    seed: int
+    ds: DivideStats
+    on_progress: Callable[[str], None] | None = None
+    done_tiles: int = 0
+    total_tiles: float = 1.0
+    cache: dict = field(default_factory=dict)
+
+    def tile_piece(self, piece: Piece) -> NDArray[np.int64] | None:
+        """Global placement ids of a tiling of ``piece``, or None."""
+        from checker_cad.tiling.cover import dfs_tiling
+        from checker_cad.tiling.placements import embed, enumerate_placements, find_placements
+
+        if piece in self.cache:
+            return self.cache[piece]
+        self.ds.attempts += 1
+        ppl = enumerate_placements(piece.boundary(), space="p2", triangles=True)
+        ids, cs = dfs_tiling(ppl, deadline=self.deadline, seed=self.seed + self.ds.attempts,
+                             node_budget=self.dp.node_budget, max_runs=self.dp.max_runs)
+        self.ds.runs += cs.runs
+        self.ds.nodes += cs.nodes
+        out = None
+        if ids is not None:
+            C = ppl.corners[ids]
+            off = embed(np.asarray(piece.start, np.int64), "p2")
+            g = np.full(len(ids), -1, np.int64)
+            for nc in (3, 4):
+                sel = np.flatnonzero((C[:, 3] >= 0) == (nc == 4))
+                if len(sel):
+                    g[sel] = find_placements(self.pl, ppl.points[C[sel, :nc]] + off)
+            out = g if (g >= 0).all() else None
+            if out is None:
+                log.warning("divide: %d piece tiles are no global placements", int((g < 0).sum()))
+        if out is None:
+            self.ds.failed += 1
+        self.cache[piece] = out
+        return out
+
+    def solve(self, piece: Piece, depth: int = 0) -> list[NDArray[np.int64]] | None:
+        """Tilings of the pieces of ``piece`` (recursive, with the chords as alternatives)."""
+        if time.perf_counter() >= self.deadline:
+            self.ds.reason = "time limit"
+            return None
+        size = piece.tiles()
+        if size <= self.dp.target_tiles:
+            ids = self.tile_piece(piece)
+            if ids is not None:
+                self.done_tiles += len(ids)
+                if self.on_progress is not None:
+                    self.on_progress(f"divide and conquer: {self.done_tiles} of about "
+                                     f"{self.total_tiles:.0f} tiles")
+                return [ids]
+            if size <= self.dp.min_tiles or time.perf_counter() >= self.deadline:
+                return None
+        tried = 0
+        for i, j in _chords(piece):
+            if tried >= self.dp.chords or time.perf_counter() >= self.deadline:
+                break
+            halves = _split(piece, i, j)
+            if halves is None:
+                continue
+            tried += 1
+            done = self.done_tiles
+            parts: list[NDArray[np.int64]] = []
+            for h in sorted(halves, key=lambda p: p.tiles()):
+                r = self.solve(h, depth + 1)
+                if r is None:
+                    break
+                parts += r
+            else:
+                return parts
+            self.done_tiles = done
+        return None
+
+
+def divide_tiling(
+    boundary,
+    pl: Placements,
+    *,
+    deadline: float,
+    seed: int = 0,
+    params: DivideParams | None = None,
+    on_progress: Callable[[str], None] | None = None,
+) -> tuple[NDArray[np.int64] | None, DivideStats]:
+    """A complete tiling of ``boundary`` as placement ids of ``pl`` (module docstring).
+
+    Parameters
+    ----------
+    boundary : Boundary
+        The domain (outer loop from the origin, holes).
+    pl : Placements
+        Its P^2 placements with triangles (``coverage="full"``).
+    deadline : float
+        ``time.perf_counter()`` value after which no new depth-first run starts.
+    seed : int
+        Seed of the pieces' depth-first orders.
+    params : DivideParams, optional
+    on_progress : callable(text), optional
+        Called after every piece tiled.
+
+    Returns
+    -------
+    chosen : (t,) int64 or None
+        Placement ids of a complete exact cover (checked row by row), or None (``reason``).
+    stats : DivideStats
+    """
+    t0 = time.perf_counter()
+    dp = params or DivideParams()
+    ds = DivideStats()
+    if pl.coverage != "full" or not pl.is_triangle.any():
+        ds.reason = "P^2 placements with triangles only"
+        return None, ds
+    faces = _cut_holes(boundary) if boundary.holes else [Piece((0, 0, 0, 0), tuple(boundary.dirs))]
+    if faces is None or not all(_valid(f) for f in faces):
+        ds.reason = "no cut"
+        log.info("divide: the holes could not be bridged")
+        return None, ds
+    T = _Tiler(pl, dp, deadline, seed, ds, on_progress, total_tiles=sum(f.tiles() for f in faces))
+    parts: list[NDArray[np.int64]] = []
+    for f in sorted(faces, key=lambda p: p.tiles()):
+        r = T.solve(f)
+        if r is None:
+            ds.reason = ds.reason or "failed"
+            ds.seconds = time.perf_counter() - t0
+            log.info("divide: no tiling (%s) after %d piece attempts, %.2f s", ds.reason,
+                     ds.attempts, ds.seconds)
+            return None, ds
+        parts += r
+    ids = np.concatenate(parts)
+    ds.seconds = time.perf_counter() - t0
+    if not _exact_cover(pl, ids):
+        ds.reason = "not an exact cover"
+        log.warning("divide: the pieces' union is not an exact cover")
+        return None, ds
+    ds.pieces = len(parts)
+    ds.triangles = int(pl.is_triangle[ids].sum())
+    log.info("first tiling: divide and conquer, %d pieces, %d tiles, %d triangles, %d attempts "
+             "(%d failed), %.2f s", ds.pieces, len(ids), ds.triangles, ds.attempts, ds.failed,
+             ds.seconds)
+    return ids, ds
+
+
+def _exact_cover(pl: Placements, ids: NDArray[np.int64]) -> bool:
+    """Every needed slice row covered exactly once by ``ids``, no other row covered."""
+    N = pl.n_points
+    need = ((pl.allowed[np.repeat(np.arange(N), 12)] >> np.tile(np.arange(12), N)) & 1) == 1
+    x = np.zeros(pl.n_placements, bool)
+    x[ids] = True
+    hits = np.bincount(pl.cover_rows[x[pl.cover_cols]], minlength=12 * N)
+    return bool(len(np.unique(ids)) == len(ids) and (hits[need] == 1).all() and (hits[~need] == 0).all())
