@@ -61,8 +61,8 @@ from checker_cad.errors import BoundaryError
 from checker_cad.tiling.lattice import DIRECTIONS_4D, loop_vertices, to_xy
 from checker_cad.tiling.placements import Placements
 
-__all__ = ["DivideParams", "DivideStats", "Piece", "lattice_path", "divide_domain",
-           "divide_tiling"]
+__all__ = ["DivideParams", "DivideStats", "Piece", "lattice_path", "height_path", "mvc_heights",
+           "path_length", "divide_domain", "divide_tiling"]
 
 log = logging.getLogger("checker_cad.tiling.divide")
 
@@ -276,39 +276,45 @@ def _seg_meet(a: NDArray[np.float64], b: NDArray[np.float64], c: NDArray[np.floa
     return np.where(col, overlap, cross)
 
 
-def _mvc_heights(V: NDArray[np.int64], Z: NDArray[np.float64]) -> NDArray[np.float64]:
-    """The kernel heights ``(B, D)`` of the loop ``V (k, 4)`` interpolated at the plane
-    points ``Z (n, 2)`` inside it by mean value coordinates (smooth, exact at the vertices).
+def mvc_heights(loops: list[NDArray[np.int64]], Z: NDArray[np.float64]) -> NDArray[np.float64]:
+    """The kernel heights ``(B, D)`` of the loops (outer CCW, holes CW; each ``(k, 4)``)
+    interpolated at the plane points ``Z (n, 2)`` inside them by mean value coordinates
+    (smooth, exact at the vertices; they extend to domains with holes).
 
     ``(A, B, C, D)`` is the plane point ``(A + B sqrt3, C + D sqrt3)`` and its height
     ``(B, D)`` over it; a tiling is a surface of bounded slope over the domain, so a cut
     that follows the boundary's heights smoothly leaves pieces that can be tiled.
     """
-    xy = to_xy(V)
-    H = V[:, [1, 3]].astype(np.float64)
-    d = xy[None, :, :] - Z[:, None, :]  # (n, k, 2)
-    r = np.maximum(np.hypot(d[..., 0], d[..., 1]), 1e-12)
-    dn = np.roll(d, -1, axis=1)
-    rn = np.roll(r, -1, axis=1)
-    cross = d[..., 0] * dn[..., 1] - d[..., 1] * dn[..., 0]
-    dot = (d * dn).sum(-1)
-    t = cross / np.maximum(r * rn + dot, 1e-12)  # tan(alpha_i / 2)
-    w = (t + np.roll(t, 1, axis=1)) / r
-    return (w @ H) / w.sum(axis=1, keepdims=True)
+    num = np.zeros((len(Z), 2))
+    den = np.zeros((len(Z), 1))
+    for V in loops:
+        xy = to_xy(V)
+        H = V[:, [1, 3]].astype(np.float64)
+        d = xy[None, :, :] - Z[:, None, :]  # (n, k, 2)
+        r = np.maximum(np.hypot(d[..., 0], d[..., 1]), 1e-12)
+        dn = np.roll(d, -1, axis=1)
+        rn = np.roll(r, -1, axis=1)
+        cross = d[..., 0] * dn[..., 1] - d[..., 1] * dn[..., 0]
+        dot = (d * dn).sum(-1)
+        t = cross / np.maximum(r * rn + dot, 1e-12)  # tan(alpha_i / 2)
+        w = (t + np.roll(t, 1, axis=1)) / r
+        num += w @ H
+        den += w.sum(axis=1, keepdims=True)
+    return num / den
 
 
-def height_path(V: NDArray[np.int64], i: int, j: int, slope: float = 4.0
-                ) -> NDArray[np.int64] | None:
-    """Directions of a lattice path from vertex ``i`` to vertex ``j`` of the loop ``V`` that
-    follows the straight chord in the plane and the boundary's interpolated heights
-    (:func:`_mvc_heights`) over it, or None.
+def height_path(u4: NDArray[np.int64], v4: NDArray[np.int64], loops: list[NDArray[np.int64]],
+                slope: float = 4.0) -> NDArray[np.int64] | None:
+    """Directions of a lattice path from the loop vertex ``u4`` to the loop vertex ``v4``
+    that follows the straight chord in the plane and the loops' interpolated heights
+    (:func:`mvc_heights`) over it, or None.
 
     Each step is the direction whose end lies nearest to the chord point one edge ahead
     (plane distance squared plus ``slope`` times the height distance squared) among those
     whose edge meets no earlier edge; the last few edges are the shortest path to ``V[j]``
     (:func:`lattice_path`).
     """
-    u4, v4 = V[i].astype(np.int64), V[j].astype(np.int64)
+    u4, v4 = np.asarray(u4, np.int64), np.asarray(v4, np.int64)
     uE, vE = to_xy(u4), to_xy(v4)
     chord = vE - uE
     n2 = float(chord @ chord)
@@ -316,7 +322,7 @@ def height_path(V: NDArray[np.int64], i: int, j: int, slope: float = 4.0
     if length < 6.0:
         return None
     S = np.linspace(0.0, 1.0, int(length) + 2)[1:-1]
-    Hs = np.vstack([u4[[1, 3]], _mvc_heights(V, uE + S[:, None] * chord), v4[[1, 3]]])
+    Hs = np.vstack([u4[[1, 3]], mvc_heights(loops, uE + S[:, None] * chord), v4[[1, 3]]])
     Ss = np.concatenate([[0.0], S, [1.0]])
     W = _planes(DIRECTIONS_4D.astype(np.float64))
     pos = u4.copy()
@@ -428,6 +434,16 @@ def _simple_projections(V: NDArray[np.int64]) -> bool:
     return True
 
 
+#: least mean width ``2 area / perimeter`` (plane units, edges have length 2) of a piece a
+#: cut may leave (measured: bands of width 2-3 along a hole or an arc are mostly untileable)
+_MIN_WIDTH = 3.5
+
+
+def _stout(piece: Piece) -> bool:
+    """Whether the piece is not a thin band (:data:`_MIN_WIDTH`)."""
+    return 2.0 * piece.tiles() * 3.0 / (2.0 * len(piece.dirs)) >= _MIN_WIDTH
+
+
 def _segments_cross(P: NDArray[np.float64], Q: NDArray[np.float64]) -> bool:
     """Whether polyline ``P (n, 2)`` properly meets any segment ``Q (m, 2, 2)`` (floats, for
     choosing candidates only; the exact checks decide)."""
@@ -495,9 +511,11 @@ def _faces(loops: list[NDArray[np.int64]], dloops: list[NDArray[np.int64]],
 
 
 def _bridge(src: NDArray[np.int64], side: int, targets: NDArray[np.int64],
-            segs: NDArray[np.float64]) -> tuple[NDArray[np.int64], NDArray[np.int64]] | None:
+            segs: NDArray[np.float64], loops: list[NDArray[np.int64]]
+            ) -> tuple[NDArray[np.int64], NDArray[np.int64]] | None:
     """A lattice path from ``src`` to the nearest target vertex on side ``side`` (-1 left,
-    +1 right) whose path crosses none of the segments ``segs`` (floats, candidates only)."""
+    +1 right) whose path crosses none of the segments ``segs`` (floats, candidates only);
+    it follows the heights of ``loops`` (:func:`height_path`)."""
     xy0 = to_xy(src)
     T = to_xy(targets)
     dx = (T[:, 0] - xy0[0]) * side
@@ -507,8 +525,10 @@ def _bridge(src: NDArray[np.int64], side: int, targets: NDArray[np.int64],
         if dx[i] <= 0:
             break
         delta = targets[i] - src
-        a, b = _path_options(delta, (0, 0), (0, 0))[0]
-        D = lattice_path(delta, a, b)
+        D = height_path(src, targets[i], loops)
+        if D is None:
+            a, b = _path_options(delta, (0, 0), (0, 0))[0]
+            D = lattice_path(delta, a, b)
         if D is None:
             continue
         P = to_xy(loop_vertices(D, src))
@@ -533,7 +553,7 @@ def _cut_holes(boundary) -> list[Piece] | None:
         xy = to_xy(H)
         others = np.concatenate([V for g, V in enumerate(loops) if g != h])
         for side, i in ((-1, int(np.argmin(xy[:, 0]))), (1, int(np.argmax(xy[:, 0])))):
-            br = _bridge(H[i], side, others, segs)
+            br = _bridge(H[i], side, others, segs, loops)
             if br is None:
                 return None
             bridges.append(br)
@@ -626,7 +646,7 @@ def _split(piece: Piece, i: int, j: int, tries: int = 6) -> tuple[Piece, Piece] 
     delta = V[j] - V[i]
     kA, kB = bal(arcA), bal(arcB)  # A = arc i->j + path back j->i; B = arc j->i + path i->j
     n = 0
-    paths = ((height_path(V, i, j, w) for w in (4.0, 1.0)),
+    paths = ((height_path(V[i], V[j], [V], w) for w in (4.0, 1.0)),
              (lattice_path(delta, a, b, ph) for a, b in _path_options(delta, kA, kB)
               for ph in (0.5, 0.0, 0.9)))
     for P in (p for g in paths for p in g):
@@ -636,7 +656,7 @@ def _split(piece: Piece, i: int, j: int, tries: int = 6) -> tuple[Piece, Piece] 
             back = (P[::-1] + 6) % 12
             A = Piece(tuple(int(x) for x in V[i]), tuple(int(x) for x in np.concatenate([arcA, back])))
             B = Piece(tuple(int(x) for x in V[j]), tuple(int(x) for x in np.concatenate([arcB, P])))
-            if _valid(A) and _valid(B):
+            if _stout(A) and _stout(B) and _valid(A) and _valid(B):
                 return A, B
             n += 1
             if n >= tries:
@@ -690,7 +710,7 @@ class _Tiler:
         from checker_cad.tiling.placements import embed, enumerate_placements, find_placements
 
         if piece in self.cache:
-            return self.cache[piece]
+            return self.cache[piece][0]
         self.ds.attempts += 1
         ppl = enumerate_placements(piece.boundary(), space="p2", triangles=True)
         ids, cs = dfs_tiling(ppl, deadline=self.deadline, seed=self.seed + self.ds.attempts,
@@ -711,7 +731,9 @@ class _Tiler:
                 log.warning("divide: %d piece tiles are no global placements", int((g < 0).sum()))
         if out is None:
             self.ds.failed += 1
-        self.cache[piece] = out
+            log.debug("divide: piece of ~%.0f tiles (%d edges) failed: %s after %d runs",
+                      piece.tiles(), len(piece.dirs), cs.reason, cs.runs)
+        self.cache[piece] = (out, cs.reason)
         return out
 
     def solve(self, piece: Piece, depth: int = 0) -> list[NDArray[np.int64]] | None:
@@ -728,7 +750,9 @@ class _Tiler:
                     self.on_progress(f"divide and conquer: {self.done_tiles} of about "
                                      f"{self.total_tiles:.0f} tiles")
                 return [ids]
-            if size <= self.dp.min_tiles or time.perf_counter() >= self.deadline:
+            # a piece proven to have no tiling has none in any subdivision either
+            if (size <= self.dp.min_tiles or self.cache[piece][1] == "infeasible"
+                    or time.perf_counter() >= self.deadline):
                 return None
         tried = 0
         for i, j in _chords(piece):

@@ -596,7 +596,8 @@ def _fit_at(P: NDArray, origin: NDArray, scale: float, source: Any, corner_deg: 
         if _signed_area(Ph) > 0:  # holes run clockwise
             Ph = np.vstack([Ph[:1], Ph[1:][::-1]])
         Qh = (Ph - origin) * scale
-        start = _nearest_lattice_point(Qh[0], bool(rational))
+        start = _nearest_lattice_point(Qh[0], bool(rational), None if rational else
+                                       _outer_height(b, Qh[0]))
         if square:
             start = 2 * np.round(to_xy(start) / 2.0).astype(np.int64)[[0, 0, 1, 1]] * [1, 0, 1, 0]
         hd, hbal = _approximate_loop(Qh - to_xy(start), corner_deg, balanced, what=f"hole {i}",
@@ -611,18 +612,38 @@ def _fit_at(P: NDArray, origin: NDArray, scale: float, source: Any, corner_deg: 
     return b, H, mean, bal
 
 
-def _nearest_lattice_point(t: NDArray, rational: bool = False) -> NDArray[np.int64]:
-    """A lattice vertex (A + D, B + C even) near the point ``t``, preferring small B and D
-    (``rational``: B = D = 0, so that a loop along the 0/90 degree lines needs no
-    irrational correction edges)."""
+def _outer_height(b: Boundary, t: NDArray) -> NDArray[np.float64]:
+    """The outer loop's kernel height ``(B, D)`` interpolated at the plane point ``t``
+    (:func:`checker_cad.tiling.divide.mvc_heights`)."""
+    from checker_cad.tiling.divide import mvc_heights
+
+    return mvc_heights([b.vertices4d()], np.asarray(t, dtype=np.float64).reshape(1, 2))[0]
+
+
+def _nearest_lattice_point(t: NDArray, rational: bool = False,
+                           height: NDArray | None = None) -> NDArray[np.int64]:
+    """A lattice vertex (A + D, B + C even) near the point ``t``, preferring B and D near
+    ``height`` (default 0; ``rational``: B = D = 0, so that a loop along the 0/90 degree
+    lines needs no irrational correction edges).
+
+    A hole's start takes the outer loop's interpolated height there: a tiling is a surface
+    of bounded slope in 4D over the plane (its kernel coordinates B, D are its height), so
+    a hole placed at a height far from its surroundings (measured on ``blob_hole.svg``: B
+    off by 4-10 at 40-120 edges) leaves a domain that no tiling or only a steep one covers,
+    and P^2 covers, which forget the height, lift with the hole moved.
+    """
     r = np.arange(0, 1) if rational else np.arange(-3, 4)
     B, D = np.meshgrid(r, r, indexing="ij")
     B, D = B.reshape(-1), D.reshape(-1)
+    if height is not None:
+        B = B + int(np.round(height[0]))
+        D = D + int(np.round(height[1]))
     A = 2 * np.round((t[0] - SQRT3 * B - D) / 2.0).astype(np.int64) + D  # A = D (mod 2)
     C = 2 * np.round((t[1] - SQRT3 * D - B) / 2.0).astype(np.int64) + B  # C = B (mod 2)
     P = np.stack([A, B, C, D], axis=1)
     # prefer "rational" vertices (B = D = 0) unless an irrational one is much closer
-    err = np.linalg.norm(to_xy(P) - t, axis=1) + 0.25 * (np.abs(B) + np.abs(D))
+    h = np.zeros(2) if height is None else np.asarray(height, dtype=np.float64)
+    err = np.linalg.norm(to_xy(P) - t, axis=1) + 0.25 * (np.abs(B - h[0]) + np.abs(D - h[1]))
     return P[int(np.argmin(err))]
 
 
