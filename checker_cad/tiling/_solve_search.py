@@ -217,6 +217,9 @@ def _first_tiling(run: _Run, bans, seed: int) -> NDArray[np.int64] | None:
             refused.append(len(ids))
         return ok
 
+    ids = _divided_first(run, seed, budget)
+    if ids is not None and _satisfies(ids, prob, bans):
+        return ids
     ids, fs = front_tiling(pl, deadline=budget, off=prob.forbid, seed=seed, accept=lifts,
                            on_progress=lambda text: run.report("first tiling", detail=text))
     if fs.reason == "infeasible":
@@ -235,10 +238,37 @@ def _first_tiling(run: _Run, bans, seed: int) -> NDArray[np.int64] | None:
     return ids
 
 
+#: estimated tiles above which the first tiling divides the domain (measured: the
+#: depth-first cover of the whole domain is fast up to ~200 tiles, its local restarts
+#: converge too slowly beyond ~600; the pieces hold ~120 tiles each)
+DIVIDE_ABOVE_TILES = 240
+
+
+def _divided_first(run: _Run, seed: int, budget: float) -> NDArray[np.int64] | None:
+    """The divide-and-conquer first tiling (:mod:`checker_cad.tiling.divide`) of a large
+    domain or one with holes, in at most 70 % of the first tiling's time; None when it does
+    not apply or found nothing (the depth-first / greedy / sweep chain then runs)."""
+    from checker_cad.tiling.bounds import estimate_size
+    from checker_cad.tiling.divide import divide_tiling
+
+    prob = run.prob
+    if len(prob.forbid) or not (prob.boundary.holes or estimate_size(
+            prob.boundary, triangles=True).tiles > DIVIDE_ABOVE_TILES):
+        return None
+    run.tried.append("the divide-and-conquer first tiling (lattice-path cuts)")
+    now = time.perf_counter()
+    ids, ds = divide_tiling(prob.boundary, prob.pl, deadline=now + 0.7 * (budget - now), seed=seed,
+                            on_progress=lambda text: run.report("first tiling", detail=text))
+    if ids is None or not run.offer(ids):
+        log.info("first tiling: divide and conquer gave none (%s)", ds.reason or "no lift")
+        return None
+    run.report("first tiling", ds.triangles)
+    return ids
+
+
 def _search(run: _Run, bans, seed: int, on_solution) -> tuple[TilingResult, NDArray[np.int64]]:
     prob, params = run.prob, run.params
     pl = prob.pl
-    t0 = run.t0
     hint = _hint_ids(prob, seed) if params.warm_start else None
     only_tri = prob.style is None and prob.weights is None
     hint_ok = hint is not None and _satisfies(hint, prob, bans)

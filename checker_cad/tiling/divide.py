@@ -510,17 +510,19 @@ def _faces(loops: list[NDArray[np.int64]], dloops: list[NDArray[np.int64]],
     return pieces
 
 
-def _bridge(src: NDArray[np.int64], side: int, targets: NDArray[np.int64],
-            segs: NDArray[np.float64], loops: list[NDArray[np.int64]]
+def _bridge(src: NDArray[np.int64], side: int, axis: int, targets: NDArray[np.int64],
+            segs: NDArray[np.float64], loops: list[NDArray[np.int64]], skip: int = 0
             ) -> tuple[NDArray[np.int64], NDArray[np.int64]] | None:
-    """A lattice path from ``src`` to the nearest target vertex on side ``side`` (-1 left,
-    +1 right) whose path crosses none of the segments ``segs`` (floats, candidates only);
-    it follows the heights of ``loops`` (:func:`height_path`)."""
+    """A lattice path from ``src`` to a near target vertex on side ``side`` (-1 below, +1
+    above along ``axis``) whose path crosses none of the segments ``segs`` (floats,
+    candidates only; ``skip`` passes over the first acceptable ones); it follows the heights
+    of ``loops`` (:func:`height_path`)."""
     xy0 = to_xy(src)
     T = to_xy(targets)
-    dx = (T[:, 0] - xy0[0]) * side
-    # prefer level bridges and targets a nearly straight lattice path reaches
-    dist = np.hypot(T[:, 0] - xy0[0], 2.0 * (T[:, 1] - xy0[1])) + 4.0 * _excess(targets - src)
+    dx = (T[:, axis] - xy0[axis]) * side
+    # prefer bridges along the axis and targets a nearly straight lattice path reaches
+    dist = (np.hypot(T[:, axis] - xy0[axis], 2.0 * (T[:, 1 - axis] - xy0[1 - axis]))
+            + 4.0 * _excess(targets - src))
     for i in np.argsort(np.where(dx > 0, dist, np.inf))[:40]:
         if dx[i] <= 0:
             break
@@ -533,13 +535,15 @@ def _bridge(src: NDArray[np.int64], side: int, targets: NDArray[np.int64],
             continue
         P = to_xy(loop_vertices(D, src))
         if not _segments_cross(P, segs):
-            return src, D
+            if skip == 0:
+                return src, D
+            skip -= 1
     return None
 
 
 def _cut_holes(boundary) -> list[Piece] | None:
     """The faces of the outer loop, the holes and two bridges per hole (module docstring),
-    or None when some bridge could not be placed."""
+    or None when no bridges leave valid faces (tried: both axes, the nearest two targets)."""
     loops = [loop_vertices(boundary.dirs)[:-1]] + [h.vertices4d() for h in boundary.holes]
     dloops = [np.asarray(boundary.dirs, np.int64)] + [np.asarray(h.dirs, np.int64) for h in boundary.holes]
 
@@ -547,19 +551,26 @@ def _cut_holes(boundary) -> list[Piece] | None:
         xy = to_xy(V)
         return np.stack([xy, np.roll(xy, -1, axis=0)], axis=1)
 
-    segs = np.concatenate([segs_of(V) for V in loops])
-    bridges = []
-    for h, H in enumerate(loops[1:], start=1):
-        xy = to_xy(H)
-        others = np.concatenate([V for g, V in enumerate(loops) if g != h])
-        for side, i in ((-1, int(np.argmin(xy[:, 0]))), (1, int(np.argmax(xy[:, 0])))):
-            br = _bridge(H[i], side, others, segs, loops)
-            if br is None:
-                return None
-            bridges.append(br)
-            P = to_xy(loop_vertices(br[1], br[0]))
-            segs = np.concatenate([segs, np.stack([P[:-1], P[1:]], axis=1)])
-    return _faces(loops, dloops, bridges)
+    for axis, skip in ((0, 0), (1, 0), (0, 1), (1, 1)):
+        segs = np.concatenate([segs_of(V) for V in loops])
+        bridges = []
+        for h, H in enumerate(loops[1:], start=1):
+            xy = to_xy(H)
+            others = np.concatenate([V for g, V in enumerate(loops) if g != h])
+            for side, i in ((-1, int(np.argmin(xy[:, axis]))), (1, int(np.argmax(xy[:, axis])))):
+                br = _bridge(H[i], side, axis, others, segs, loops, skip)
+                if br is None:
+                    break
+                bridges.append(br)
+                P = to_xy(loop_vertices(br[1], br[0]))
+                segs = np.concatenate([segs, np.stack([P[:-1], P[1:]], axis=1)])
+        if len(bridges) < 2 * (len(loops) - 1):
+            continue
+        faces = _faces(loops, dloops, bridges)
+        if all(_valid(f) for f in faces):
+            return faces
+        log.debug("divide: bridges along axis %d (skip %d) leave invalid faces", axis, skip)
+    return None
 
 
 # ----------------------------------------------------------------------------- chords
@@ -632,7 +643,7 @@ def _chords(piece: Piece) -> list[tuple[int, int]]:
     return out
 
 
-def _split(piece: Piece, i: int, j: int, tries: int = 6) -> tuple[Piece, Piece] | None:
+def _split(piece: Piece, i: int, j: int, tries: int = 12) -> tuple[Piece, Piece] | None:
     """Cut ``piece`` between its vertices ``i < j`` by a lattice path (module docstring):
     the two valid pieces, or None."""
     V = piece.vertices()
@@ -669,7 +680,7 @@ def divide_domain(boundary, params: DivideParams | None = None) -> list[Piece] |
     None when the holes could not be bridged. For inspection and tests."""
     dp = params or DivideParams()
     faces = _cut_holes(boundary) if boundary.holes else [Piece((0, 0, 0, 0), tuple(boundary.dirs))]
-    if faces is None or not all(_valid(f) for f in faces):
+    if faces is None:
         return None
     out, todo = [], list(faces)
     while todo:
