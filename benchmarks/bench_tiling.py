@@ -112,8 +112,8 @@ def outline_cases(quick: bool):
 
 
 def issue16_cases():
-    """Curved outlines for issue 16 item 1: Fourier-series blobs (no hole) and the shipped
-    blob with a hole at 40-240 edges, the letter at 120, and a ~3,000-tile curved outline;
+    """Curved outlines for issue 16 item 1: Fourier-series blobs (no hole) at 40-240 edges
+    (180: ~3,000 tiles), the shipped blob with a hole at 40-240 edges, the letter at 120;
     30 s per run, CP-SAT 2 workers."""
     sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
     from checker_cad.tiling.outline import fit_outline
@@ -123,7 +123,7 @@ def issue16_cases():
     p = TilingParams(time_limit=30, workers=2)
     tri = {"triangles": True}
     rows = [(f"Fourier blob, outline {n}", fit_outline(fourier_blob(0), size=n).boundary, tri, p)
-            for n in (40, 48, 80, 100, 120, 160, 240)]
+            for n in (40, 48, 80, 100, 120, 160, 180, 240)]
     rows += [(f"blob_hole.svg, outline {n}", fit_outline(svg / "blob_hole.svg", size=n).boundary,
               tri, p) for n in (40, 80, 120, 240)]
     rows.append(("letter.svg, outline 120", fit_outline(svg / "letter.svg", size=120).boundary, tri, p))

@@ -246,8 +246,10 @@ DIVIDE_ABOVE_TILES = 240
 
 def _divided_first(run: _Run, seed: int, budget: float) -> NDArray[np.int64] | None:
     """The divide-and-conquer first tiling (:mod:`checker_cad.tiling.divide`) of a large
-    domain or one with holes, in at most 70 % of the first tiling's time; None when it does
-    not apply or found nothing (the depth-first / greedy / sweep chain then runs)."""
+    domain or one with holes, in at most 90 % of the first tiling's time (the chain after it
+    covers neither: measured, no first tiling beyond ~600 tiles or with a hole in 30 s);
+    None when it does not apply or found nothing (the depth-first / greedy / sweep chain
+    then runs in the time left)."""
     from checker_cad.tiling.bounds import estimate_size
     from checker_cad.tiling.divide import divide_tiling
 
@@ -257,7 +259,7 @@ def _divided_first(run: _Run, seed: int, budget: float) -> NDArray[np.int64] | N
         return None
     run.tried.append("the divide-and-conquer first tiling (lattice-path cuts)")
     now = time.perf_counter()
-    ids, ds = divide_tiling(prob.boundary, prob.pl, deadline=now + 0.7 * (budget - now), seed=seed,
+    ids, ds = divide_tiling(prob.boundary, prob.pl, deadline=now + 0.9 * (budget - now), seed=seed,
                             on_progress=lambda text: run.report("first tiling", detail=text))
     if ids is None or not run.offer(ids):
         log.info("first tiling: divide and conquer gave none (%s)", ds.reason or "no lift")

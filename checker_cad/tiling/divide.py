@@ -51,7 +51,7 @@ from __future__ import annotations
 
 import logging
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -577,20 +577,21 @@ def _cut_holes(boundary) -> list[Piece] | None:
 
 
 def _clip_area(xy: NDArray[np.float64], s: float, axis: int) -> float:
-    """Area of the polygon ``xy (k, 2)`` on the side ``coord < s`` of the line."""
+    """Area of the polygon ``xy (k, 2)`` on the side ``coord < s`` of the line (vectorised
+    Sutherland-Hodgman against one half-plane, which keeps the area exact for any simple
+    polygon)."""
     x = xy[:, axis] - s
-    out = []
-    k = len(xy)
-    for i in range(k):
-        p, q = xy[i], xy[(i + 1) % k]
-        if x[i] < 0:
-            out.append(p)
-        if (x[i] < 0) != (x[(i + 1) % k] < 0):
-            t = x[i] / (x[i] - x[(i + 1) % k])
-            out.append(p + t * (q - p))
-    if len(out) < 3:
+    q = np.roll(xy, -1, axis=0)
+    xq = np.roll(x, -1)
+    inside = x < 0
+    cross = inside != (xq < 0)
+    t = np.where(cross, x / np.where(cross, x - xq, 1.0), 0.0)
+    cut = xy + t[:, None] * (q - xy)
+    pts = np.stack([xy, cut], axis=1).reshape(-1, 2)
+    keep = np.stack([inside, cross], axis=1).reshape(-1)
+    P = pts[keep]
+    if len(P) < 3:
         return 0.0
-    P = np.asarray(out)
     return 0.5 * float(np.sum(P[:, 0] * np.roll(P[:, 1], -1) - np.roll(P[:, 0], -1) * P[:, 1]))
 
 
@@ -607,14 +608,15 @@ def _median_line(xy: NDArray[np.float64], axis: int, frac: float) -> float:
     return 0.5 * (lo + hi) + 1e-7  # off any lattice coordinate
 
 
-def _chords(piece: Piece) -> list[tuple[int, int]]:
-    """Candidate vertex pairs ``(i, j)`` (i < j) to cut between, best first: the chords of
-    the area-median lines of both axes (longer axis first), then other quantiles."""
+def _chords(piece: Piece) -> Iterator[tuple[int, int]]:
+    """Candidate vertex pairs ``(i, j)`` (i < j) to cut between, best first (lazily): the
+    chords of the area-median lines of both axes (longer axis first), then other
+    quantiles."""
     V = piece.vertices()
     xy = to_xy(V)
     ext = xy.max(axis=0) - xy.min(axis=0)
     axes = (0, 1) if ext[0] >= ext[1] else (1, 0)
-    out: list[tuple[int, int]] = []
+    seen: set[tuple[int, int]] = set()
     k = len(V)
     for frac in (0.5, 0.4, 0.6, 0.3, 0.7):
         for axis in axes:
@@ -638,9 +640,9 @@ def _chords(piece: Piece) -> list[tuple[int, int]]:
                 ex = ex + 0.1 * (np.abs(x[U])[:, None] + np.abs(x[W])[None, :])
                 r, c = np.unravel_index(int(np.argmin(ex)), ex.shape)
                 i, j = sorted((int(U[r]), int(W[c])))
-                if j - i >= 2 and k - (j - i) >= 2 and (i, j) not in out:
-                    out.append((i, j))
-    return out
+                if j - i >= 2 and k - (j - i) >= 2 and (i, j) not in seen:
+                    seen.add((i, j))
+                    yield i, j
 
 
 def _split(piece: Piece, i: int, j: int, tries: int = 12) -> tuple[Piece, Piece] | None:
