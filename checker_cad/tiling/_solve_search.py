@@ -121,6 +121,7 @@ class _Run:
         self.deadline = t0 + params.time_limit
         self.best: NDArray[np.int64] | None = None
         self.best_pos = None
+        self.first_method = "front"  # which first tiling: "front" (cover.py / front.py) or "divide"
         self.tried: list[str] = []
         self.on_progress = on_progress
         zb = triangle_lower_bound(prob.boundary)
@@ -265,6 +266,7 @@ def _divided_first(run: _Run, seed: int, budget: float) -> NDArray[np.int64] | N
         log.info("first tiling: divide and conquer gave none (%s)", ds.reason or "no lift")
         return None
     run.report("first tiling", ds.triangles)
+    run.first_method = "divide"
     return ids
 
 
@@ -284,10 +286,10 @@ def _search(run: _Run, bans, seed: int, on_solution) -> tuple[TilingResult, NDAr
     if not hint_ok:
         first = _first_tiling(run, bans, seed)
         if first is not None:
-            hint, hint_ok, src = first, True, "front"
+            hint, hint_ok, src = first, True, run.first_method
             if only_tri and int(pl.is_triangle[first].sum()) <= run.lower_bound:
                 return run.finish(first, run.best_pos, status="OPTIMAL", proven=True,
-                                  method="front", objective=None, message="")
+                                  method=src, objective=None, message="")
     fixed = params.search == "fixed" or (params.search == "auto" and not hint_ok)
     has_terms = prob.style is not None or prob.weights is not None or prob.triangles
     big = pl.n_placements > params.lns_threshold
