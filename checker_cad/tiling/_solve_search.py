@@ -267,6 +267,18 @@ def _divided_first(run: _Run, seed: int, budget: float) -> NDArray[np.int64] | N
         return None
     run.report("first tiling", ds.triangles)
     run.first_method = "divide"
+    if ds.triangles > run.lower_bound:  # the cuts' triangles, by rhombus windows (measured:
+        # -23 % on blob 80 in 1.6 s, -30 % on blob 120 in 7 s; the CP-SAT LNS windows mostly
+        # return nothing within their second at this size), 60 % of the time left
+        from checker_cad.tiling.divide import repair_triangles
+
+        run.report("triangle repair", ds.triangles)
+        now = time.perf_counter()
+        fixed, removed = repair_triangles(prob.pl, ids, deadline=now + 0.6 * (run.deadline - now),
+                                          seed=seed)
+        if removed and run.offer(fixed):
+            ids = fixed
+            run.report("triangle repair", int(prob.pl.is_triangle[ids].sum()))
     return ids
 
 

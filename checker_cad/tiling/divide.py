@@ -62,7 +62,7 @@ from checker_cad.tiling.lattice import DIRECTIONS_4D, loop_vertices, to_xy
 from checker_cad.tiling.placements import Placements
 
 __all__ = ["DivideParams", "DivideStats", "Piece", "lattice_path", "height_path", "mvc_heights",
-           "path_length", "divide_domain", "divide_tiling"]
+           "path_length", "divide_domain", "divide_tiling", "repair_triangles"]
 
 log = logging.getLogger("checker_cad.tiling.divide")
 
@@ -863,3 +863,116 @@ def _exact_cover(pl: Placements, ids: NDArray[np.int64]) -> bool:
     x[ids] = True
     hits = np.bincount(pl.cover_rows[x[pl.cover_cols]], minlength=12 * N)
     return bool(len(np.unique(ids)) == len(ids) and (hits[need] == 1).all() and (hits[~need] == 0).all())
+
+
+def repair_triangles(pl: Placements, ids: NDArray[np.int64], *, deadline: float, seed: int = 0,
+                     radii: tuple[float, ...] = (3.0, 4.0, 3.5, 5.0), node_budget: int = 2000,
+                     max_windows: int | None = None) -> tuple[NDArray[np.int64], int]:
+    """Remove triangles a divided tiling's cuts forced, by depth-first windows of rhombi.
+
+    In passes over the triangles (random order, one radius of ``radii`` per pass, until a
+    pass of the last radius removes none), the tiles within the radius (plane units) of a
+    triangle and of its partner are freed, and their rows are covered again exactly by
+    rhombi only (the compiled depth-first cover of :func:`checker_cad.tiling.front._dfs_window`,
+    ``node_budget`` nodes). The partner is the nearest triangle of the opposite zone balance
+    (:mod:`checker_cad.tiling.bounds`), and a window whose triangles' balances do not cancel
+    is skipped: no rhombus tiling of it exists. Every accepted window keeps
+    the tiling a complete exact cover with fewer triangles.
+
+    Returns
+    -------
+    ids : (t,) int64
+        The repaired tiling.
+    removed : int
+        Triangles removed.
+    """
+    from checker_cad.tiling.model_lns import _csr
+
+    T, R = pl.n_placements, 12 * pl.n_points
+    col_ptr, col_rows = _csr(pl.cover_cols, pl.cover_rows, T)
+    row_ptr, row_cols = _csr(pl.cover_rows, pl.cover_cols, R)
+    xy = to_xy(np.asarray(pl.points, dtype=np.int64))
+    C = np.where(pl.corners >= 0, pl.corners, pl.corners[:, :1])
+    centre = xy[C].mean(axis=1)
+    x = np.zeros(T, bool)
+    x[ids] = True
+    tri = pl.is_triangle
+    rng = np.random.default_rng(seed)
+    sl = np.tile(np.arange(12), pl.n_points)
+    row_rank = np.empty(R, np.int64)
+    row_rank[np.lexsort((sl, np.repeat(xy[:, 0], 12), np.repeat(xy[:, 1], 12)))] = np.arange(R)
+    pref = np.empty(T, np.int64)
+    pref[np.lexsort((rng.random(T), pl.kind))] = np.arange(T)
+    # zone balance of each triangle (bounds.py): +v0, +v1, -v0, -v1 for d = 0..3; a region
+    # can be re-tiled by rhombi only if its triangles' balances cancel
+    from checker_cad.tiling.placements import SHAPE_DIRS
+
+    d_of = np.array([min(sd) % 4 if len(sd) == 3 else -1 for sd in SHAPE_DIRS])[pl.shape]
+    bal = np.zeros((T, 2), np.int64)
+    for d, v in enumerate(((1, 0), (0, 1), (-1, 0), (0, -1))):
+        bal[d_of == d] = v
+    removed = windows = 0
+    k = 0
+    while time.perf_counter() < deadline and (max_windows is None or windows < max_windows):
+        radius = radii[min(k, len(radii) - 1)]
+        got, win = _repair_pass(x, rng.permutation(np.flatnonzero(x & tri)), radius, deadline,
+                                None if max_windows is None else max_windows - windows,
+                                col_ptr, col_rows, row_ptr, row_cols, centre, tri, bal,
+                                row_rank, pref, node_budget)
+        removed, windows, k = removed + got, windows + win, k + 1
+        if got == 0 and k >= len(radii):
+            break
+    log.info("triangle repair: %d windows, %d triangles removed", windows, removed)
+    return np.flatnonzero(x), removed
+
+
+def _repair_pass(x: NDArray[np.bool_], order: NDArray[np.int64], radius: float, deadline: float,
+                 max_windows: int | None, col_ptr, col_rows, row_ptr, row_cols, centre, tri,
+                 bal, row_rank, pref, node_budget: int) -> tuple[int, int]:
+    """One pass of :func:`repair_triangles` over the triangles ``order``; updates the
+    selection ``x (T,)`` in place; returns ``(triangles removed, windows tried)``."""
+    from scipy.spatial import cKDTree
+
+    from checker_cad.tiling.front import _dfs_window
+    from checker_cad.tiling.model_lns import _gather
+
+    T, R = len(x), len(row_ptr) - 1
+    removed = windows = 0
+    for t in order.tolist():
+        if time.perf_counter() >= deadline or (max_windows is not None and windows >= max_windows):
+            break
+        if not x[t]:
+            continue
+        chosen = np.flatnonzero(x)
+        others = chosen[tri[chosen] & (bal[chosen] == -bal[t]).all(axis=1)]
+        if not len(others):
+            continue
+        u = others[int(np.argmin(np.hypot(*(centre[others] - centre[t]).T)))]
+        mid = 0.5 * (centre[t] + centre[u])
+        reach = radius + 0.5 * float(np.hypot(*(centre[u] - centre[t])))
+        if reach > 3 * radius:
+            continue
+        tree = cKDTree(centre[chosen])
+        W = chosen[np.asarray(tree.query_ball_point(mid, reach), dtype=np.int64)]
+        n_tri = int(tri[W].sum())
+        if n_tri < 2 or bal[W].sum(axis=0).any():
+            continue
+        windows += 1
+        _, rows = _gather(col_ptr, col_rows, W)
+        row_in = np.zeros(R, bool)
+        row_in[rows] = True
+        _, near = _gather(row_ptr, row_cols, np.unique(rows))
+        near = np.unique(near)
+        own, r = _gather(col_ptr, col_rows, near)
+        bad = np.bincount(own, weights=~row_in[r], minlength=T)[near] > 0
+        cand = near[~bad & ~tri[near]]
+        if not len(cand):
+            continue
+        owner, crow = _gather(col_ptr, col_rows, cand)
+        status, sol, _ = _dfs_window(cand, owner, crow, row_in, row_rank, pref, budget=node_budget)
+        if sol is None:
+            continue
+        x[W] = False
+        x[cand[sol]] = True
+        removed += n_tri
+    return removed, windows

@@ -27,6 +27,7 @@ from checker_cad.tiling.divide import (
 from checker_cad.tiling.lattice import DIRECTIONS_4D, loop_vertices, twice_area_z3
 from checker_cad.tiling.placements import enumerate_placements
 from tests.tiling.test_cover_dfs import _exact_rows, fourier_blob
+from tests.tiling.test_cover_dfs import blob_boundary as _blob
 from tests.tiling.test_front import _twice_area
 
 
@@ -187,3 +188,19 @@ def test_tile_on_a_holed_outline_is_complete_and_bounded(tile_limit):
     assert_exact_cover(b, r)
     s = r.stats
     assert s.triangles >= s.lower_bound >= triangle_lower_bound(b).value
+
+
+def test_triangle_repair_keeps_an_exact_cover_with_fewer_triangles():
+    """Rhombus windows on a divided tiling: still a complete exact cover that lifts, with
+    fewer triangles (never below the bound); bounded by a window count, no deadline."""
+    from checker_cad.tiling.divide import repair_triangles
+
+    b = _blob(0, 80)
+    pl = enumerate_placements(b, space="p2", triangles=True)
+    ids, ds = divide_tiling(b, pl, deadline=np.inf, params=DivideParams(max_runs=20))
+    assert ids is not None
+    new, removed = repair_triangles(pl, ids, deadline=np.inf, max_windows=80)
+    _exact_rows(pl, new)
+    _exact_area(pl, new, b)
+    tri = int(pl.is_triangle[new].sum())
+    assert removed > 0 and tri == ds.triangles - removed >= triangle_lower_bound(b).value
