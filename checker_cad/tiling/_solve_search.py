@@ -239,10 +239,11 @@ def _first_tiling(run: _Run, bans, seed: int) -> NDArray[np.int64] | None:
     return ids
 
 
-#: estimated tiles above which the first tiling divides the domain (measured: the
-#: depth-first cover of the whole domain is fast up to ~200 tiles, its local restarts
-#: converge too slowly beyond ~600; the pieces hold ~120 tiles each)
-DIVIDE_ABOVE_TILES = 240
+#: estimated tiles above which the first tiling divides the domain: the size of one piece
+#: (measured: blob 40 / 48, 162 / 219 tiles, in 2 pieces in 0.8 / 0.4 s against 5-21 s for
+#: the depth-first cover of the whole domain at load 5; its local restarts converge too
+#: slowly beyond ~600 tiles)
+DIVIDE_ABOVE_TILES = 120
 
 
 def _divided_first(run: _Run, seed: int, budget: float) -> NDArray[np.int64] | None:
