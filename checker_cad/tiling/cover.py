@@ -27,6 +27,10 @@ a run without fixed tiles that exhausts its tree proves the domain has no tiling
 
 Every run is deterministic for a seed (node budgets, no clock inside the search); the
 deadline only stops the loop between runs.
+
+Beyond ~120 tiles and on domains with holes the first tiling now comes from
+:mod:`checker_cad.tiling.divide`, which cuts the domain into pieces of ~120 tiles along
+exact lattice paths and runs this search on each piece (where it is fast).
 """
 
 from __future__ import annotations

@@ -45,6 +45,9 @@ which only ever accept better complete tilings. Every window runs on one worker 
 deterministic time limit (``det_per_placement``), so for a given seed the sweep is
 repeatable on any machine load.
 
+Domains with holes or more than ~120 tiles get the divide-and-conquer first tiling of
+:mod:`checker_cad.tiling.divide` before this chain (called by the solver, not from here).
+
 Only the P^2 (``coverage="full"``) model is handled: in 4D a point's corner indicator
 ``X_p`` ties the rows of one point together; 4D problems keep the global search.
 """
