@@ -49,6 +49,7 @@ cuts forced.
 
 from __future__ import annotations
 
+import itertools
 import logging
 import time
 from collections.abc import Callable, Iterator
@@ -647,7 +648,9 @@ def _chords(piece: Piece) -> Iterator[tuple[int, int]]:
 
 def _split(piece: Piece, i: int, j: int, tries: int = 12) -> tuple[Piece, Piece] | None:
     """Cut ``piece`` between its vertices ``i < j`` by a lattice path (module docstring):
-    the two valid pieces, or None."""
+    the two valid pieces, or None. Paths tried, at most ``tries``: the height-following
+    ones (:func:`height_path`, two slope weights), then the evenly interleaved ones of
+    :func:`_path_options` (fewest forced triangles first)."""
     V = piece.vertices()
     D = np.asarray(piece.dirs, np.int64)
     arcA, arcB = D[i:j], np.concatenate([D[j:], D[:i]])
@@ -658,22 +661,21 @@ def _split(piece: Piece, i: int, j: int, tries: int = 12) -> tuple[Piece, Piece]
 
     delta = V[j] - V[i]
     kA, kB = bal(arcA), bal(arcB)  # A = arc i->j + path back j->i; B = arc j->i + path i->j
+    paths = itertools.chain((height_path(V[i], V[j], [V], w) for w in (4.0, 1.0)),
+                            (lattice_path(delta, a, b, ph) for a, b in _path_options(delta, kA, kB)
+                             for ph in (0.5, 0.0, 0.9)))
     n = 0
-    paths = ((height_path(V[i], V[j], [V], w) for w in (4.0, 1.0)),
-             (lattice_path(delta, a, b, ph) for a, b in _path_options(delta, kA, kB)
-              for ph in (0.5, 0.0, 0.9)))
-    for P in (p for g in paths for p in g):
-        if True:
-            if P is None or len(P) == 0:
-                continue
-            back = (P[::-1] + 6) % 12
-            A = Piece(tuple(int(x) for x in V[i]), tuple(int(x) for x in np.concatenate([arcA, back])))
-            B = Piece(tuple(int(x) for x in V[j]), tuple(int(x) for x in np.concatenate([arcB, P])))
-            if _stout(A) and _stout(B) and _valid(A) and _valid(B):
-                return A, B
-            n += 1
-            if n >= tries:
-                return None
+    for P in paths:
+        if P is None or len(P) == 0:
+            continue
+        back = (P[::-1] + 6) % 12
+        A = Piece(tuple(int(x) for x in V[i]), tuple(int(x) for x in np.concatenate([arcA, back])))
+        B = Piece(tuple(int(x) for x in V[j]), tuple(int(x) for x in np.concatenate([arcB, P])))
+        if _stout(A) and _stout(B) and _valid(A) and _valid(B):
+            return A, B
+        n += 1
+        if n >= tries:
+            return None
     return None
 
 
