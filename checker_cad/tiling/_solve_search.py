@@ -121,6 +121,7 @@ class _Run:
         self.deadline = t0 + params.time_limit
         self.best: NDArray[np.int64] | None = None
         self.best_pos = None
+        self.first_method = "front"  # which first tiling: "front" (cover.py / front.py) or "divide"
         self.tried: list[str] = []
         self.on_progress = on_progress
         zb = triangle_lower_bound(prob.boundary)
@@ -217,6 +218,9 @@ def _first_tiling(run: _Run, bans, seed: int) -> NDArray[np.int64] | None:
             refused.append(len(ids))
         return ok
 
+    ids = _divided_first(run, seed, budget)
+    if ids is not None and _satisfies(ids, prob, bans):
+        return ids
     ids, fs = front_tiling(pl, deadline=budget, off=prob.forbid, seed=seed, accept=lifts,
                            on_progress=lambda text: run.report("first tiling", detail=text))
     if fs.reason == "infeasible":
@@ -235,10 +239,53 @@ def _first_tiling(run: _Run, bans, seed: int) -> NDArray[np.int64] | None:
     return ids
 
 
+#: estimated tiles above which the first tiling divides the domain: the size of one piece
+#: (measured: blob 40 / 48, 162 / 219 tiles, in 2 pieces in 0.8 / 0.4 s against 5-21 s for
+#: the depth-first cover of the whole domain at load 5; its local restarts converge too
+#: slowly beyond ~600 tiles)
+DIVIDE_ABOVE_TILES = 120
+
+
+def _divided_first(run: _Run, seed: int, budget: float) -> NDArray[np.int64] | None:
+    """The divide-and-conquer first tiling (:mod:`checker_cad.tiling.divide`) of a large
+    domain or one with holes, in at most 90 % of the first tiling's time (the chain after it
+    covers neither: measured, no first tiling beyond ~600 tiles or with a hole in 30 s);
+    None when it does not apply or found nothing (the depth-first / greedy / sweep chain
+    then runs in the time left)."""
+    from checker_cad.tiling.bounds import estimate_size
+    from checker_cad.tiling.divide import divide_tiling
+
+    prob = run.prob
+    if len(prob.forbid) or not (prob.boundary.holes or estimate_size(
+            prob.boundary, triangles=True).tiles > DIVIDE_ABOVE_TILES):
+        return None
+    run.tried.append("the divide-and-conquer first tiling (lattice-path cuts)")
+    now = time.perf_counter()
+    ids, ds = divide_tiling(prob.boundary, prob.pl, deadline=now + 0.9 * (budget - now), seed=seed,
+                            on_progress=lambda text: run.report("first tiling", detail=text))
+    if ids is None or not run.offer(ids):
+        log.info("first tiling: divide and conquer gave none (%s)", ds.reason or "no lift")
+        return None
+    run.report("first tiling", ds.triangles)
+    run.first_method = "divide"
+    if ds.triangles > run.lower_bound:  # the cuts' triangles, by rhombus windows (measured:
+        # -23 % on blob 80 in 1.6 s, -30 % on blob 120 in 7 s; the CP-SAT LNS windows mostly
+        # return nothing within their second at this size), 60 % of the time left
+        from checker_cad.tiling.divide import repair_triangles
+
+        run.report("triangle repair", ds.triangles)
+        now = time.perf_counter()
+        fixed, removed = repair_triangles(prob.pl, ids, deadline=now + 0.6 * (run.deadline - now),
+                                          seed=seed)
+        if removed and run.offer(fixed):
+            ids = fixed
+            run.report("triangle repair", int(prob.pl.is_triangle[ids].sum()))
+    return ids
+
+
 def _search(run: _Run, bans, seed: int, on_solution) -> tuple[TilingResult, NDArray[np.int64]]:
     prob, params = run.prob, run.params
     pl = prob.pl
-    t0 = run.t0
     hint = _hint_ids(prob, seed) if params.warm_start else None
     only_tri = prob.style is None and prob.weights is None
     hint_ok = hint is not None and _satisfies(hint, prob, bans)
@@ -252,10 +299,10 @@ def _search(run: _Run, bans, seed: int, on_solution) -> tuple[TilingResult, NDAr
     if not hint_ok:
         first = _first_tiling(run, bans, seed)
         if first is not None:
-            hint, hint_ok, src = first, True, "front"
+            hint, hint_ok, src = first, True, run.first_method
             if only_tri and int(pl.is_triangle[first].sum()) <= run.lower_bound:
                 return run.finish(first, run.best_pos, status="OPTIMAL", proven=True,
-                                  method="front", objective=None, message="")
+                                  method=src, objective=None, message="")
     fixed = params.search == "fixed" or (params.search == "auto" and not hint_ok)
     has_terms = prob.style is not None or prob.weights is not None or prob.triangles
     big = pl.n_placements > params.lns_threshold
