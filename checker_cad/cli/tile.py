@@ -97,7 +97,9 @@ def run(args: argparse.Namespace) -> int:
         progress = _LineProgress(disabled=args.no_progress)
     try:
         with progress:
-            report = tile_to_folder(args.out, progress=progress, **options_from_args(args))
+            report = tile_to_folder(args.out, progress=progress,
+                                    started=getattr(args, "_started", None),
+                                    **options_from_args(args))
     except TilingTimeoutError as err:
         print(f"checker-cad tile: {err}", file=sys.stderr)
         return 1

@@ -257,13 +257,14 @@ def _polished(res: Any, best: Any, mesh: Any, kw: dict[str, Any], info: dict[str
                                    "max_planarity_before": float(res.max_planarity),
                                    "max_abs_cos": float(m.max_abs_cos),
                                    "max_planarity": float(m.max_planarity), "from": origin}
-    msg = (f"orthogonal diagonals first: max |cos| {res.max_abs_cos:.2e} -> {m.max_abs_cos:.2e} "
-           f"by {steps} E_orth steps from {origin}; white-face planarity "
-           f"{res.max_planarity:.2e} -> {m.max_planarity:.2e} x mean edge, not reached because: "
-           f"{res.message}")
     surf = TriangleMeshProjector(mesh.V, mesh.F).max_distance(m.V)
     bbox = float(np.linalg.norm(mesh.V.max(axis=0) - mesh.V.min(axis=0)))
     rel = surf / bbox if bbox else 0.0
+    # res.message measured the planar state; the polished mesh's own distance is said last
+    msg = (f"orthogonal diagonals first: max |cos| {res.max_abs_cos:.2e} -> {m.max_abs_cos:.2e} "
+           f"by {steps} E_orth steps from {origin}; white-face planarity "
+           f"{res.max_planarity:.2e} -> {m.max_planarity:.2e} x mean edge, not reached because: "
+           f"{res.message}; the polished mesh ends {rel:.2e} x bbox from the input mesh")
     warnings = [w for w in res.extra.get("warnings", [])
                 if rel > DRIFT_WARNING_REL_BBOX or not w.startswith("the optimised mesh drifted")]
     extra = {**res.extra, **{k: v for k, v in m.extra.items() if k in _MEASURED},

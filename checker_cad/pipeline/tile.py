@@ -269,6 +269,7 @@ def tile_to_folder(
     lam: float = 0.5,
     status: Callable[[str], None] | None = None,
     progress: Any = None,
+    started: float | None = None,
 ) -> TileReport:
     """Tile a domain and write the files above into ``out``.
 
@@ -294,6 +295,9 @@ def tile_to_folder(
     progress : ProgressLike, optional
         A progress display (:mod:`checker_cad.pipeline.progress`): the phase, placements,
         triangles / lower bound and elapsed time.
+    started : float, optional
+        ``time.perf_counter()`` at which the ``time_limit`` starts (the CLI passes its
+        process's start, so that start-up counts); default: now.
 
     Every option is checked before anything is computed or written, and the files are
     written through a staging folder, so a failed run never replaces part of an earlier
@@ -318,7 +322,7 @@ def tile_to_folder(
     from checker_cad.tiling.model import TilingParams
     from checker_cad.tiling.solve import tile_solutions
 
-    t0 = time.perf_counter()
+    t0 = time.perf_counter() if started is None else float(started)
     validate_options(lam=lam, time_limit=time_limit, solutions=solutions, workers=workers,
                      style_weight=style_weight, space=space, search=search, seed=seed)
     say, bar, task, on_progress, on_solution = _callbacks(status, progress)
@@ -326,10 +330,9 @@ def tile_to_folder(
     b = make_boundary(boundary=boundary, shape=shape, outline=outline, outline_size=outline_size,
                       holes=holes)
     control_args = read_control(control)
-    _check_size(b, triangles=triangles, shape=shape, outline_size=outline_size)
+    tiles = _check_size(b, triangles=triangles, shape=shape, outline_size=outline_size)
     make_folder(out, ParameterError, SOLUTION_FILES)
-    # the writes get their share of the one time limit: 5 % (at least 0.3 s, at most 5 s)
-    reserve = min(5.0, max(0.3, 0.05 * time_limit))
+    reserve = write_reserve(time_limit, tiles, solutions)
     params = TilingParams(time_limit=time_limit, reserve=reserve, started=t0, seed=seed,
                           workers=workers, search=search, warm_start=warm_start)
     say(f"tiling: {len(b.dirs)} boundary edges, {len(b.holes)} holes ...")
@@ -364,11 +367,27 @@ def _callbacks(status: Callable[[str], None] | None, progress: Any):
     return say, bar, task, on_progress, on_solution
 
 
-def _check_size(b: Any, *, triangles: bool, shape: str | None, outline_size: int | None) -> None:
-    """The tiler's size guard, with the largest ``--shape`` / ``--outline-size`` that fits."""
+#: seconds the writes of one solution take per tile (pattern.json, SVG, DXF, PNG): 2.3 ms
+#: measured at 1,235 tiles under load 5-6, with a margin
+WRITE_S_PER_TILE = 0.003
+
+
+def write_reserve(time_limit: float, tiles: int, solutions: int = 1) -> float:
+    """Seconds of the one time limit kept for the writes: 5 % of it or the estimated write
+    time of ``solutions`` tilings of ``tiles`` tiles, whichever is more, at least 0.3 s and
+    at most a quarter of the limit."""
+    need = max(0.3, 0.05 * float(time_limit),
+               WRITE_S_PER_TILE * max(int(tiles), 0) * max(int(solutions), 1))
+    return float(min(need, 0.25 * float(time_limit)))
+
+
+def _check_size(b: Any, *, triangles: bool, shape: str | None, outline_size: int | None) -> int:
+    """The tiler's size guard, with the largest ``--shape`` / ``--outline-size`` that fits;
+    returns the expected number of tiles."""
     import re
 
     from checker_cad.errors import TilingSizeError
+    from checker_cad.tiling.bounds import estimate_size
     from checker_cad.tiling.solve import check_size
 
     try:
@@ -386,6 +405,7 @@ def _check_size(b: Any, *, triangles: bool, shape: str | None, outline_size: int
             hint = ""
         raise TilingSizeError(str(err) + hint, estimate=err.estimate, available=err.available,
                               scale=err.scale) from None
+    return int(estimate_size(b, triangles=triangles).tiles)
 
 
 def _progress_text(fig: dict) -> str:
