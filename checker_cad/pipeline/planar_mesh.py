@@ -62,6 +62,11 @@ def finish_planar(outcome: LadderOutcome, attempts: Attempts, all_kwargs: dict[s
         res = _near_surface(res, outcome, mesh, kw, info, all_kwargs)
     if res.max_abs_cos > ORTH_TARGET:
         res = _orthogonality_first(res, mesh, kw, info)
+    # the later rounds start from intermediate states: the "before" figure is the input's
+    from checker_cad.mesh.geometry import diagonal_abs_cos
+
+    cos_in = np.nan_to_num(diagonal_abs_cos(mesh.V, mesh.F), nan=1.0)  # NaN: a 0-length diagonal
+    res = dataclasses.replace(res, max_abs_cos_initial=float(cos_in.max()) if cos_in.size else 0.0)
     return dataclasses.replace(outcome, result=res), info
 
 

@@ -103,6 +103,8 @@ def test_planar_near_the_surface_keeps_orthogonality_and_says_why(wave, capsys):
     assert pr["orthogonality_first"]["max_abs_cos"] <= 1e-10
     assert pr["orthogonality_first"]["steps"] <= 200 and r["iterations"] <= 400  # 177, 338
     assert "--free-shape" in r["message"] and "planarity" in r["message"]
+    # the "before" figure is the input's, not that of the state the polish started from
+    assert r["max_abs_cos_initial"] == pytest.approx(max_abs_cos(V0, F), rel=1e-9)
     text = capsys.readouterr().out
     assert "NOT flat" in text and "--free-shape" in text
 
