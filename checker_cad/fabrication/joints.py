@@ -359,17 +359,23 @@ def _renumbered(panels: list[Any], cleanup: Any) -> list[Any]:
 
 
 def _without_inside_out(panels: list[Any]) -> tuple[list[Any], list[dict[str, Any]]]:
-    """The panels without those OCP's STEP reader would read inside out
+    """The panels without those OCP's STEP reader would read inside out: a face crossing
+    itself (:func:`~checker_cad.fabrication.step.crossed_panels`) or a thin twisted sliver
     (:func:`~checker_cad.fabrication.step.read_inside_out`), and one entry per panel left out."""
-    from checker_cad.fabrication.step import read_inside_out
+    from checker_cad.fabrication.step import crossed_panels, read_inside_out
 
-    bad = set(read_inside_out(panels))
+    crossed = set(crossed_panels(panels))
+    rest = [i for i in range(len(panels)) if i not in crossed]
+    twisted = {rest[k] for k in read_inside_out([panels[i] for i in rest])}
+    bad = crossed | twisted
     if not bad:
         return panels, []
+    why = {True: "a face crossing itself (bow-tie), which OCP's STEP reader splits and reads "
+                 "inside out",
+           False: "a thin twisted sliver that OCP's STEP reader turns inside out"}
     gone = [{"id": int(panels[i].id), "kind": panels[i].kind, "volume": float(panels[i].volume),
-             "reason": "a thin twisted sliver that OCP's STEP reader turns inside out"}
-            for i in sorted(bad)]
-    log.warning("%d sliver panel(s) left out of the kit: OCP would read them inside out (ids %s)",
+             "reason": why[i in crossed]} for i in sorted(bad)]
+    log.warning("%d panel(s) left out of the kit: OCP would read them inside out (ids %s)",
                 len(gone), ", ".join(str(g["id"]) for g in gone[:12]))
     return [p for i, p in enumerate(panels) if i not in bad], gone
 

@@ -50,8 +50,9 @@ class StepExporter(KitExporter):
 def check_step_solids(path: Path, panels: Any) -> dict[str, Any]:
     """Re-read a direct-written STEP file (its text block by block, :func:`~checker_cad.io.
     step_text.faceted_solid_volumes_file`): one solid per panel, each named as its panel and enclosing a
-    positive volume with every face wound as its plane's normal (issue 15: no inside-out
-    solid in a kit).
+    positive volume with every face wound as its plane's normal and no face crossing itself
+    (issue 15: no inside-out solid in a kit; OCP's reader splits a bow-tie face and reads its
+    solid inside out although its signed volume is positive).
 
     Returns
     -------
@@ -70,7 +71,7 @@ def check_step_solids(path: Path, panels: Any) -> dict[str, Any]:
     from checker_cad.io.step_text import faceted_solid_volumes_file
 
     try:  # block by block: the whole text of a 100k-panel kit would hold gigabytes
-        names, volumes, against = faceted_solid_volumes_file(path)
+        names, volumes, against, crossed = faceted_solid_volumes_file(path)
     except (ValueError, KeyError, IndexError) as err:
         raise ExportError(f"{path}: cannot re-read its solids ({err})") from err
     want = [f"{p.kind}_{p.id}" for p in panels]
@@ -79,9 +80,12 @@ def check_step_solids(path: Path, panels: Any) -> dict[str, Any]:
                           "panels in order")
     vol = np.asarray(volumes, dtype=np.float64)
     bad = [names[i] for i in np.flatnonzero(vol <= 0)]
+    # a face crossing itself: OCP's reader splits its loop and may read the solid inside out
+    bad += [names[i] for i in crossed if vol[i] > 0]
     if bad or against:
-        raise ExportError(f"{path}: {len(bad)} STEP solid(s) inside out ({', '.join(bad[:10])}) "
-                          f"and {against} face(s) wound against their plane")
+        raise ExportError(f"{path}: {len(bad)} STEP solid(s) inside out or with a face crossing "
+                          f"itself ({', '.join(bad[:10])}) and {against} face(s) wound against "
+                          "their plane")
     ref = np.array([float(p.volume) for p in panels])
     err = np.abs(vol - ref) / np.maximum(ref, 1e-300)
     return {"n_solids": len(names), "min_volume": float(vol.min(initial=np.inf)),

@@ -20,7 +20,7 @@ import numpy as np
 
 from checker_cad.errors import ExportError
 
-__all__ = ["panel_solid", "write_step", "read_step_solids", "quiet_occt"]
+__all__ = ["panel_solid", "write_step", "read_step_solids", "quiet_occt", "crossed_panels"]
 
 log = logging.getLogger("checker_cad.fabrication.step")
 
@@ -355,6 +355,43 @@ def read_step_solids(path: str | os.PathLike[str]) -> list[Any]:
 #: panels thinner than this fraction of the median panel volume are checked the way OCP's STEP
 #: reader orients solids (a twisted sliver can be classified inside out)
 THIN_VOLUME_FRACTION = 0.2
+
+
+def crossed_panels(panels: Sequence[Any]) -> list[int]:
+    """Positions of the panels with a face whose polygon crosses itself in its plane.
+
+    A bow-tie face (a folded quad) encloses a positive signed volume when one lobe outweighs
+    the other, but OCP's STEP reader splits its loop into two and reads the solid inside out
+    (or as another solid than the panel): such a panel is no part for a fabricator.
+
+    Parameters
+    ----------
+    panels : sequence of Panel
+        ``V (v, 3)`` and ``faces`` (lists of corner indices).
+
+    Returns
+    -------
+    list of int
+        Positions in ``panels`` (vectorised over all faces: :func:`~checker_cad.io.step_text.
+        crossed_loops`).
+    """
+    from checker_cad.io.step_text import crossed_loops
+
+    if not panels:
+        return []
+    nv = np.array([len(p.V) for p in panels], dtype=np.int64)
+    voff = np.concatenate([[0], np.cumsum(nv)[:-1]])
+    P = np.concatenate([np.asarray(p.V, dtype=np.float64) for p in panels])
+    faces = [np.asarray(f, dtype=np.int64) + o for p, o in zip(panels, voff.tolist())
+             for f in p.faces]
+    owner = np.repeat(np.arange(len(panels)), [len(p.faces) for p in panels])
+    sizes = np.array([len(f) for f in faces], dtype=np.int64)
+    start = np.concatenate([[0], np.cumsum(sizes)[:-1]])
+    Q = P[np.concatenate(faces)]
+    nxt = np.arange(len(Q)) + 1
+    nxt[start + sizes - 1] = start
+    normal = 0.5 * np.add.reduceat(np.cross(Q, Q[nxt]), start, axis=0)  # (f, 3) vector areas
+    return sorted(set(owner[crossed_loops(Q, start, sizes, normal)].tolist()))
 
 
 def read_inside_out(panels: Sequence[Any]) -> list[int]:

@@ -17,7 +17,8 @@ import os
 import re
 from typing import Any, Callable
 
-__all__ = ["canonical_step", "faceted_solid_volumes", "faceted_solid_volumes_file"]
+__all__ = ["canonical_step", "faceted_solid_volumes", "faceted_solid_volumes_file",
+           "crossed_loops"]
 
 _RECORD = re.compile(r"#(\d+) = (.*?);\n(?=#\d+ = |ENDSEC;)", re.DOTALL)
 _REF = re.compile(r"#(\d+)")
@@ -107,14 +108,17 @@ def _canonical_section(records: dict[int, str]) -> str:
 _LINE = re.compile(r"^#(\d+)=([A-Z_0-9]+)\((.*)\);$", re.MULTILINE)
 
 
-def faceted_solid_volumes(text: str) -> tuple[list[str], list[float], int]:
+def faceted_solid_volumes(text: str) -> tuple[list[str], list[float], int, list[int]]:
     """Re-read the faceted solids of a STEP file from its text: each
     ``MANIFOLD_SOLID_BREP``'s name and the signed volume its planar faces enclose, as written.
 
     Every face's polygon is the chain of its bound's oriented edges (reversed by a ``.F.``
     bound or face sense); the volume (``1/3 sum p_f . A_f`` over the faces, ``A_f`` the
     polygon's vector area) is positive when the faces wind outwards. Also counts the faces
-    whose ``PLANE`` normal (with the face's sense) points against their winding. For files
+    whose ``PLANE`` normal (with the face's sense) points against their winding, and lists the
+    solids with a face whose bound crosses itself in its plane (a bow-tie: its signed volume
+    can be positive while OCP's reader splits the loop and reads the solid inside out,
+    issue 15; :func:`crossed_loops`). For files
     with one record per line, ``#id=TYPE(...)``, as the direct writer
     (:func:`~checker_cad.fabrication.step_writer.write_step_direct`) writes them.
 
@@ -124,12 +128,14 @@ def faceted_solid_volumes(text: str) -> tuple[list[str], list[float], int]:
     volumes : list of float
     n_against : int
         Faces whose plane normal disagrees with their winding (0 in a good file).
+    crossed : list of int
+        Positions of the solids with a self-crossing face (empty in a good file).
     """
     return _segment_volumes(text)
 
 
 def faceted_solid_volumes_file(path: str | os.PathLike[str], *, chunk_bytes: int = 1 << 24
-                               ) -> tuple[list[str], list[float], int]:
+                               ) -> tuple[list[str], list[float], int, list[int]]:
     """:func:`faceted_solid_volumes` of a file, read block by block in bounded memory, by a
     second, independent parser (numpy on the bytes; the text one is regular expressions).
 
@@ -141,6 +147,7 @@ def faceted_solid_volumes_file(path: str | os.PathLike[str], *, chunk_bytes: int
     names: list[str] = []
     volumes: list[float] = []
     against = 0
+    crossed: list[int] = []
     rest = b""
     with open(path, "rb") as fh:
         while True:
@@ -148,14 +155,15 @@ def faceted_solid_volumes_file(path: str | os.PathLike[str], *, chunk_bytes: int
             buf = rest + chunk
             cut = len(buf) if not chunk else _block_end(buf)
             if cut > 0:
-                n, v, a = _segment_volumes_bytes(buf[:cut])
+                n, v, a, c = _segment_volumes_bytes(buf[:cut])
+                crossed += [len(names) + i for i in c]
                 names += n
                 volumes += v
                 against += a
             rest = buf[cut:]
             if not chunk:
                 break
-    return names, volumes, against
+    return names, volumes, against, crossed
 
 
 def _block_end(buf: bytes) -> int:
@@ -170,7 +178,7 @@ def _block_end(buf: bytes) -> int:
     return buf.rfind(b"\n", 0, nxt) + 1
 
 
-def _segment_volumes(text: str) -> tuple[list[str], list[float], int]:
+def _segment_volumes(text: str) -> tuple[list[str], list[float], int, list[int]]:
     """:func:`faceted_solid_volumes` of the records in ``text`` (ids shifted to start at 0;
     every reference of a solid must be among them), vectorised per record type."""
     import numpy as np
@@ -254,7 +262,7 @@ def _ref_numbers(a: Any, h: Any) -> Any:
     return val
 
 
-def _segment_volumes_bytes(buf: bytes) -> tuple[list[str], list[float], int]:
+def _segment_volumes_bytes(buf: bytes) -> tuple[list[str], list[float], int, list[int]]:
     """:func:`_segment_volumes` of the records in ``buf``, parsed with numpy on the bytes:
     lines, the record type after each ``=``, every ``#`` number, the trailing ``.T.``."""
     import numpy as np
@@ -334,14 +342,14 @@ def _gather(lists: Any, lstart: Any, lcount: Any, owners: Any) -> tuple[Any, Any
 
 
 def _volumes(XYZ: Any, ref: Any, flag: Any, S: Any, SF: Any, FA: Any, face_solid: Any,
-             n_solids: int, names: list[str]) -> tuple[list[str], list[float], int]:
+             n_solids: int, names: list[str]) -> tuple[list[str], list[float], int, list[int]]:
     """Signed volumes of the solids from their faces' oriented-edge slots ``S (s,)`` (face of
     each ``SF (s,)``; faces ``FA (f,)``, solid of each ``face_solid (f,)``), see
     :func:`faceted_solid_volumes`."""
     import numpy as np
 
     if not len(S):
-        return names, [0.0] * n_solids, 0
+        return names, [0.0] * n_solids, 0, []
     edge = ref[S, 0]
     Q = XYZ[ref[np.where(flag[S], ref[edge, 0], ref[edge, 1]), 0]]  # each slot's start point
     start = np.flatnonzero(np.r_[True, SF[1:] != SF[:-1]])
@@ -356,4 +364,64 @@ def _volumes(XYZ: Any, ref: Any, flag: Any, S: Any, SF: Any, FA: Any, face_solid
                           minlength=n_solids)
     n = XYZ[ref[ref[ref[FA, 1], 0], 1]] * np.where(flag[FA], 1.0, -1.0)[:, None]
     against = int(np.count_nonzero(np.einsum("fi,fi->f", n, A) <= 0))
-    return names, [float(v) for v in volumes], against
+    sizes = np.diff(np.r_[start, len(S)])
+    bad = np.asarray(face_solid, dtype=np.int64)[crossed_loops(Q, start, sizes, n)]
+    return names, [float(v) for v in volumes], against, sorted(set(bad.tolist()))
+
+
+#: relative size (of the loop's squared extent) below which an orientation counts as zero:
+#: loops that only touch themselves are not reported, only proper crossings
+CROSS_TOL = 1e-12
+
+
+def crossed_loops(Q: Any, start: Any, sizes: Any, normal: Any) -> Any:
+    """Which planar polygons cross themselves (two non-adjacent edges properly crossing).
+
+    Parameters
+    ----------
+    Q : (s, 3) float64
+        The corners of all polygons, polygon after polygon, each in its loop order.
+    start : (f,) int64
+        First corner of every polygon in ``Q``; ``sizes (f,)`` int64 its number of corners.
+    normal : (f, 3) float64
+        A normal of every polygon's plane (its length does not matter; zero: flagged).
+
+    Returns
+    -------
+    (f,) bool
+        True where a polygon is not simple (a bow-tie quad, a figure eight).
+    """
+    import numpy as np
+
+    start, sizes = np.asarray(start, dtype=np.int64), np.asarray(sizes, dtype=np.int64)
+    n = np.asarray(normal, dtype=np.float64)
+    n = n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-300)
+    out = np.zeros(len(start), dtype=bool)
+    # an in-plane frame per polygon: u along the axis least aligned with the normal
+    axis = np.eye(3)[np.argmin(np.abs(n), axis=1)]
+    u = np.cross(n, axis)
+    u /= np.maximum(np.linalg.norm(u, axis=1, keepdims=True), 1e-300)
+    v = np.cross(n, u)
+    for k in np.unique(sizes[sizes >= 4]).tolist():  # triangles are always simple
+        fk = np.flatnonzero(sizes == k)
+        X = np.asarray(Q, dtype=np.float64)[start[fk, None] + np.arange(k)]  # (g, k, 3)
+        X = X - X.mean(axis=1, keepdims=True)
+        x = np.stack([np.einsum("gki,gi->gk", X, u[fk]), np.einsum("gki,gi->gk", X, v[fk])],
+                     axis=2)  # (g, k, 2)
+        i, j = np.triu_indices(k, 2)
+        keep = ~((i == 0) & (j == k - 1))  # the last and first edges are adjacent
+        i, j = i[keep], j[keep]
+        a, b = x[:, i], x[:, (i + 1) % k]
+        c, d = x[:, j], x[:, (j + 1) % k]
+        tol = CROSS_TOL * np.einsum("gki,gki->g", x, x)[:, None]
+
+        def orient(p: Any, q: Any, r: Any) -> Any:
+            return ((q[..., 0] - p[..., 0]) * (r[..., 1] - p[..., 1])
+                    - (q[..., 1] - p[..., 1]) * (r[..., 0] - p[..., 0]))
+
+        d1, d2, d3, d4 = orient(c, d, a), orient(c, d, b), orient(a, b, c), orient(a, b, d)
+        cross = (((d1 > tol) & (d2 < -tol)) | ((d1 < -tol) & (d2 > tol))) & (
+            ((d3 > tol) & (d4 < -tol)) | ((d3 < -tol) & (d4 > tol)))
+        out[fk] = cross.any(axis=1)
+    out |= ~np.isfinite(n).all(axis=1) | (np.abs(n).sum(axis=1) == 0)
+    return out

@@ -91,7 +91,7 @@ def test_step_reread_catches_an_inside_out_solid(tmp_path):
     assert info["n_solids"] == len(panels) and info["max_volume_error"] < 1e-9
     inside_out = dataclasses.replace(panels[3], faces=tuple(f[::-1] for f in panels[3].faces))
     write_step_direct(path, [*panels[:3], inside_out, *panels[4:]])
-    names, volumes, _ = faceted_solid_volumes(path.read_text())
+    names, volumes, _, _ = faceted_solid_volumes(path.read_text())
     assert volumes[3] == pytest.approx(-panels[3].volume, rel=1e-9)
     with pytest.raises(ExportError, match=r"inside out \(black_3\)"):
         check_step_solids(path, panels)
