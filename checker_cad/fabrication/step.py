@@ -375,23 +375,17 @@ def crossed_panels(panels: Sequence[Any]) -> list[int]:
         Positions in ``panels`` (vectorised over all faces: :func:`~checker_cad.io.step_text.
         crossed_loops`).
     """
+    from checker_cad.fabrication.step_writer import _topology
     from checker_cad.io.step_text import crossed_loops
 
     if not panels:
         return []
-    nv = np.array([len(p.V) for p in panels], dtype=np.int64)
-    voff = np.concatenate([[0], np.cumsum(nv)[:-1]])
-    P = np.concatenate([np.asarray(p.V, dtype=np.float64) for p in panels])
-    faces = [np.asarray(f, dtype=np.int64) + o for p, o in zip(panels, voff.tolist())
-             for f in p.faces]
-    owner = np.repeat(np.arange(len(panels)), [len(p.faces) for p in panels])
-    sizes = np.array([len(f) for f in faces], dtype=np.int64)
-    start = np.concatenate([[0], np.cumsum(sizes)[:-1]])
-    Q = P[np.concatenate(faces)]
-    nxt = np.arange(len(Q)) + 1
-    nxt[start + sizes - 1] = start
-    normal = 0.5 * np.add.reduceat(np.cross(Q, Q[nxt]), start, axis=0)  # (f, 3) vector areas
-    return sorted(set(owner[crossed_loops(Q, start, sizes, normal)].tolist()))
+    t = _topology(panels)
+    P = t["P"]
+    normal = np.add.reduceat(np.cross(P[t["slot_v"]], P[t["slot_next"]]), t["face_start"],
+                             axis=0)  # (f, 3) twice the vector areas (Newell)
+    bad = crossed_loops(P[t["slot_v"]], t["face_start"], t["face_sizes"], normal)
+    return sorted(set(t["face_owner"][bad].tolist()))
 
 
 def read_inside_out(panels: Sequence[Any]) -> list[int]:
