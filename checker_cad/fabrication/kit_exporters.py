@@ -81,11 +81,11 @@ def check_step_solids(path: Path, panels: Any) -> dict[str, Any]:
     vol = np.asarray(volumes, dtype=np.float64)
     bad = [names[i] for i in np.flatnonzero(vol <= 0)]
     # a face crossing itself: OCP's reader splits its loop and may read the solid inside out
-    bad += [names[i] for i in crossed if vol[i] > 0]
-    if bad or against:
-        raise ExportError(f"{path}: {len(bad)} STEP solid(s) inside out or with a face crossing "
-                          f"itself ({', '.join(bad[:10])}) and {against} face(s) wound against "
-                          "their plane")
+    folded = [names[i] for i in crossed if vol[i] > 0]
+    if bad or folded or against:
+        raise ExportError(f"{path}: {len(bad)} STEP solid(s) inside out ({', '.join(bad[:10])}), "
+                          f"{len(folded)} with a face crossing itself ({', '.join(folded[:10])}) "
+                          f"and {against} face(s) wound against their plane")
     ref = np.array([float(p.volume) for p in panels])
     err = np.abs(vol - ref) / np.maximum(ref, 1e-300)
     return {"n_solids": len(names), "min_volume": float(vol.min(initial=np.inf)),

@@ -84,7 +84,7 @@ def test_bowtie_panel_disagrees_with_ocp_and_the_reread_now_says_so(tmp_path):
     assert len(ocp) == len(panels)
     assert [i for i, (v, _) in enumerate(ocp) if v <= 0] == [k]  # OCP: inside out
     assert ocp[k][0] == pytest.approx(-panels[k].volume, rel=1e-6)
-    with pytest.raises(ExportError, match=rf"crossing\s+itself \(white_{BOWTIE_ID}\)"):
+    with pytest.raises(ExportError, match=rf"crossing itself \(white_{BOWTIE_ID}\)"):
         check_step_solids(path, panels)
 
 
