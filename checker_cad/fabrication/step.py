@@ -20,7 +20,7 @@ import numpy as np
 
 from checker_cad.errors import ExportError
 
-__all__ = ["panel_solid", "write_step", "read_step_solids", "quiet_occt"]
+__all__ = ["panel_solid", "write_step", "read_step_solids", "quiet_occt", "crossed_panels"]
 
 log = logging.getLogger("checker_cad.fabrication.step")
 
@@ -355,6 +355,37 @@ def read_step_solids(path: str | os.PathLike[str]) -> list[Any]:
 #: panels thinner than this fraction of the median panel volume are checked the way OCP's STEP
 #: reader orients solids (a twisted sliver can be classified inside out)
 THIN_VOLUME_FRACTION = 0.2
+
+
+def crossed_panels(panels: Sequence[Any]) -> list[int]:
+    """Positions of the panels with a face whose polygon crosses itself in its plane.
+
+    A bow-tie face (a folded quad) encloses a positive signed volume when one lobe outweighs
+    the other, but OCP's STEP reader splits its loop into two and reads the solid inside out
+    (or as another solid than the panel): such a panel is no part for a fabricator.
+
+    Parameters
+    ----------
+    panels : sequence of Panel
+        ``V (v, 3)`` and ``faces`` (lists of corner indices).
+
+    Returns
+    -------
+    list of int
+        Positions in ``panels`` (vectorised over all faces: :func:`~checker_cad.io.step_text.
+        crossed_loops`).
+    """
+    from checker_cad.fabrication.step_writer import _topology
+    from checker_cad.io.step_text import crossed_loops
+
+    if not panels:
+        return []
+    t = _topology(panels)
+    P = t["P"]
+    normal = np.add.reduceat(np.cross(P[t["slot_v"]], P[t["slot_next"]]), t["face_start"],
+                             axis=0)  # (f, 3) twice the vector areas (Newell)
+    bad = crossed_loops(P[t["slot_v"]], t["face_start"], t["face_sizes"], normal)
+    return sorted(set(t["face_owner"][bad].tolist()))
 
 
 def read_inside_out(panels: Sequence[Any]) -> list[int]:
