@@ -103,9 +103,10 @@ class PanelizeReport:
         flipped = (self.kit.kit.manifest or {}).get("inside_out") if self.kit is not None else None
         if flipped:
             ids = ", ".join(str(d["id"]) for d in flipped[:12])
-            out.append(f"{len(flipped)} sliver panel(s) are not in the kit: OCP's STEP reader "
-                       f"would read them inside out (panel ids {ids}; report.json "
-                       "inside_out_dropped); a finer --edge-length may help")
+            out.append(f"{len(flipped)} sliver or self-crossing (bow-tie) panel(s) are not in "
+                       f"the kit: OCP's STEP reader would read them inside out (panel ids {ids}; "
+                       "report.json inside_out_dropped gives each one's reason); a finer "
+                       "--edge-length may help")
         clash = (self.kit.kit.manifest or {}).get("clash") if self.kit is not None else None
         if clash and clash.get("dropped"):
             ids = ", ".join(str(d["id"]) for d in clash["dropped"][:12])
