@@ -47,8 +47,7 @@ def _mesh(args: argparse.Namespace) -> None:
         if args.subdivide:
             gmsh.option.setNumber("Mesh.SubdivisionAlgorithm", 1)  # split into all quads
         if args.transfinite:
-            # exact structured grids on every face gmsh recognises as 4-sided
-            gmsh.model.mesh.setTransfiniteAutomatic(recombine=True)
+            _transfinite(gmsh, size)
         gmsh.model.mesh.generate(2)
         gmsh.model.mesh.removeDuplicateNodes()
         tags, coords, _ = gmsh.model.mesh.getNodes(dim=-1, tag=-1, includeBoundary=True)
@@ -76,6 +75,54 @@ def _mesh(args: argparse.Namespace) -> None:
         )
     finally:
         gmsh.finalize()
+
+
+def _chains(gmsh: object) -> dict[int, list[int]] | None:
+    """The transfinite chains of a model of 4-sided surfaces: curves joined through the
+    opposite sides of every surface (they must all get the same node count), keyed by a
+    representative curve tag; None when a surface has not exactly 4 boundary curves."""
+    parent: dict[int, int] = {}
+
+    def find(a: int) -> int:
+        while parent.setdefault(a, a) != a:
+            parent[a] = parent[parent[a]]  # path halving
+            a = parent[a]
+        return a
+
+    for _, s in gmsh.model.getEntities(2):
+        cs = [abs(t) for _, t in gmsh.model.getBoundary([(2, s)], oriented=False)]
+        if len(cs) != 4 or len(set(cs)) != 4:
+            return None
+        for a, b in ((cs[0], cs[2]), (cs[1], cs[3])):
+            parent[find(a)] = find(b)
+    out: dict[int, list[int]] = {}
+    for c in list(parent):
+        out.setdefault(find(c), []).append(c)
+    return out
+
+
+def _transfinite(gmsh: object, size: float) -> None:
+    """Structured grids on every 4-sided surface, each chain of opposite curves divided into
+    ``round(mean length / size)`` segments (at least 1).
+
+    gmsh's ``setTransfiniteAutomatic`` gave the 45 faces of a split B-spline shell (issue 15,
+    ``shell45``) 45 x 29 cells on a square-ish surface (cells 22 x 34, diagonals' max |cos|
+    0.77): no mesh of that grid has orthogonal diagonals with its boundary on the boundary
+    curves (a discrete conformal modulus of 1.55 on a surface of about 1), and the optimiser
+    stalled at its input. The mean length of each chain keeps the cells near square. Falls
+    back to ``setTransfiniteAutomatic`` when a surface is not bounded by 4 distinct curves."""
+    chains = _chains(gmsh)
+    if not chains:
+        gmsh.model.mesh.setTransfiniteAutomatic(recombine=True)
+        return
+    for curves in chains.values():
+        mean = sum(gmsh.model.occ.getMass(1, c) for c in curves) / len(curves)
+        n = max(1, int(round(mean / size)))
+        for c in curves:
+            gmsh.model.mesh.setTransfiniteCurve(c, n + 1)
+    for _, s in gmsh.model.getEntities(2):
+        gmsh.model.mesh.setTransfiniteSurface(s)
+        gmsh.model.mesh.setRecombine(2, s)
 
 
 def main(argv: list[str] | None = None) -> int:
