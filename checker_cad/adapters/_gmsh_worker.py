@@ -90,10 +90,16 @@ def _chains(gmsh: object) -> dict[int, list[int]] | None:
         return a
 
     for _, s in gmsh.model.getEntities(2):
-        cs = [abs(t) for _, t in gmsh.model.getBoundary([(2, s)], oriented=False)]
-        if len(cs) != 4 or len(set(cs)) != 4:
+        cs = sorted({abs(t) for _, t in gmsh.model.getBoundary([(2, s)], oriented=False)})
+        if len(cs) != 4:
             return None
-        for a, b in ((cs[0], cs[2]), (cs[1], cs[3])):
+        ends = {c: {abs(t) for _, t in gmsh.model.getBoundary([(1, c)], oriented=False)}
+                for c in cs}
+        # opposite sides share no corner point
+        pairs = [(a, b) for i, a in enumerate(cs) for b in cs[i + 1:] if not ends[a] & ends[b]]
+        if len(pairs) != 2:
+            return None
+        for a, b in pairs:
             parent[find(a)] = find(b)
     out: dict[int, list[int]] = {}
     for c in list(parent):
