@@ -1,0 +1,87 @@
+"""Issue 15: a B-spline shell split into narrow faces, meshed as the region path meshes it
+(gmsh transfinite grids), converges instead of stalling at its input.
+
+gmsh's automatic transfinite counts gave such shells grids whose cells were about 1.6 : 1
+(``shell45``: 45 x 29 cells on a square-ish surface); with the boundary vertices sliding on the
+boundary curves no mesh of that grid has orthogonal diagonals, and the optimiser returned its
+input (max |cos| 0.70 here). Each chain of opposite curves now gets ``round(mean length /
+size)`` segments: near-square cells, converged in a few steps.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+bd = pytest.importorskip("build123d")
+pytest.importorskip("gmsh")
+
+
+def _split_strip(nu: int = 6, nv: int = 2, size: float = 300.0, amp: float = 10.0):
+    """A bumpy B-spline (5 x 5 points, ``size`` across) cut in its parameters into ``nu x nv``
+    sewn faces (50 x 150 strips by default); the underlying surface too."""
+    from OCP.BRep import BRep_Tool
+    from OCP.BRepBuilderAPI import BRepBuilderAPI_MakeFace, BRepBuilderAPI_Sewing
+
+    z = amp * np.random.default_rng(4).standard_normal((5, 5))
+    pts = [[bd.Vector(size * i / 4, size * j / 4, float(z[i, j])) for j in range(5)]
+           for i in range(5)]
+    surf = BRep_Tool.Surface_s(bd.Face.make_surface_from_array_of_points(pts).wrapped)
+    u0, u1, v0, v1 = surf.Bounds()
+    sew = BRepBuilderAPI_Sewing(1e-6)
+    for i in range(nu):
+        for j in range(nv):
+            sew.Add(BRepBuilderAPI_MakeFace(surf, u0 + (u1 - u0) * i / nu,
+                                            u0 + (u1 - u0) * (i + 1) / nu,
+                                            v0 + (v1 - v0) * j / nv,
+                                            v0 + (v1 - v0) * (j + 1) / nv, 1e-7).Face())
+    sew.Perform()
+    return bd.Shape.cast(sew.SewedShape()), surf
+
+
+def _abs_cos(V: np.ndarray, F: np.ndarray) -> np.ndarray:
+    d1 = V[F[:, 2]] - V[F[:, 0]]
+    d2 = V[F[:, 3]] - V[F[:, 1]]
+    return np.abs(np.einsum("ij,ij->i", d1, d2)) / (
+        np.linalg.norm(d1, axis=1) * np.linalg.norm(d2, axis=1))
+
+
+def _surface_distance(surf, V: np.ndarray) -> float:
+    from OCP.GeomAPI import GeomAPI_ProjectPointOnSurf
+    from OCP.gp import gp_Pnt
+
+    return max(GeomAPI_ProjectPointOnSurf(gp_Pnt(*map(float, p)), surf).LowerDistance()
+               for p in V)
+
+
+def test_split_strip_shell_transfinite_grid_converges():
+    from checker_cad.pipeline.optimising import optimise
+    from checker_cad.pipeline.remeshing import remesh
+
+    shape, surf = _split_strip()
+    h = 25.0
+    control = remesh(shape, edge_length=h, method="auto", max_faces=None)
+    mesh = control.mesh
+    assert control.method == "gmsh" and control.info.get("algorithm") == "transfinite"
+    # a structured grid: the 4 corners have 2 quads, every other vertex 4 (interior) or 2-3
+    val = np.bincount(mesh.F.ravel(), minlength=mesh.n_vertices)
+    b = np.asarray(mesh.boundary_vertex_mask)
+    assert np.all(val[~b] == 4) and np.sum(val == 1) == 4
+    # near-square cells (opposite edge sums), and about area / h^2 of them
+    V, F = mesh.V, mesh.F
+    e = [np.linalg.norm(V[F[:, (k + 1) % 4]] - V[F[:, k]], axis=1) for k in range(4)]
+    aspect = (e[0] + e[2]) / (e[1] + e[3])
+    assert np.median(np.maximum(aspect, 1 / aspect)) < 1.3
+    area = sum(f.area for f in shape.faces())
+    assert 0.75 * area / h ** 2 <= mesh.n_faces <= 1.25 * area / h ** 2
+
+    opt = optimise(control, max_iter=50)
+    res = opt.result
+    assert res.success and int(res.status) == 1, res.message
+    assert 0 < res.iterations <= 10  # measured: 2 steps (it stalled at its input after 25)
+    assert opt.max_abs_cos_initial > 0.2  # there was work to do
+    Vo = opt.mesh.V
+    assert _abs_cos(Vo, opt.mesh.F).max() <= 1e-9
+    diag = float(np.linalg.norm(Vo.max(0) - Vo.min(0)))
+    assert _surface_distance(surf, Vo) <= 1e-5 * diag
+    assert Vo.shape == V.shape and np.abs(Vo - V).max() > 1e-3 * h  # it moved
