@@ -319,9 +319,56 @@ def _counts(smp: _Samples, edge_length: float | None, n_u: int | None,
                 size=shortest,
                 edge_length=edge_length,
             )
+    derived = n_u is None and n_v is None and not (smp.closed_u or smp.closed_v)
     n_u = int(n_u) if n_u is not None else max(1, int(round(length_u / edge_length)))
     n_v = int(n_v) if n_v is not None else max(1, int(round(length_v / edge_length)))
+    if derived:
+        n_u, n_v = matched_counts(length_u, length_v, n_u, n_v)
     return edge_length, max(n_u, 3) if smp.closed_u else n_u, max(n_v, 3) if smp.closed_v else n_v
+
+
+#: :func:`matched_counts` switches to finer counts only when their cells' aspect is within
+#: this (log) of square and the rounded counts' is at least twice as far off
+MODULUS_FIT = 0.02
+#: ... and with at most this factor (plus :data:`MODULUS_EXTRA` quads) of the rounded count
+MODULUS_GROWTH = 1.3
+MODULUS_EXTRA = 6
+
+
+def matched_counts(length_u: float, length_v: float, n_u: int, n_v: int) -> tuple[int, int]:
+    """Grid counts whose cells are nearer square than ``(n_u, n_v)``'s, when a slightly finer
+    pair fits: ``|log((length_u / m) / (length_v / n))| <= MODULUS_FIT``, with
+    ``m n <= MODULUS_GROWTH n_u n_v + MODULUS_EXTRA``; else ``(n_u, n_v)``.
+
+    A structured ``m x n`` grid whose boundary stays on the face's four boundary curves has
+    orthogonal diagonals only when its cells are near square on average (a discrete conformal
+    modulus ``m / n`` of ``length_u / length_v``): an 80 x 60 box face at edge length 30 got
+    3 x 2 cells of 26.7 x 30 and the optimiser ended at a stationary point (max |cos|
+    0.026, issue 15's 306-face assembly: 96 such regions); 4 x 3 is exact.
+
+    Parameters
+    ----------
+    length_u, length_v : float
+        The face's lengths along its iso-curves.
+    n_u, n_v : int
+        The rounded counts ``round(length / edge_length)``.
+
+    Returns
+    -------
+    (int, int)
+    """
+    def off(m: int, n: int) -> float:
+        return abs(float(np.log(length_u * n / (length_v * m))))
+
+    off0 = off(n_u, n_v)
+    cap = MODULUS_GROWTH * n_u * n_v + MODULUS_EXTRA
+    fits = [(m * n, off(m, n), m, n) for m in range(n_u, 2 * n_u + 2)
+            for n in range(n_v, 2 * n_v + 2)
+            if m * n <= cap and off(m, n) <= min(MODULUS_FIT, 0.5 * off0)]
+    if not fits:
+        return n_u, n_v
+    _, _, m, n = min(fits)  # the fewest quads, then the squarest
+    return m, n
 
 
 def _grid(ev: Any, u: NDArray[np.float64], v: NDArray[np.float64], closed_u: bool,
