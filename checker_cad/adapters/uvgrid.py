@@ -330,8 +330,11 @@ def _counts(smp: _Samples, edge_length: float | None, n_u: int | None,
 #: :func:`matched_counts` switches to finer counts only when their cells' aspect is within
 #: this (log) of square and the rounded counts' is at least twice as far off
 MODULUS_FIT = 0.02
-#: ... and with at most this factor (plus :data:`MODULUS_EXTRA` quads) of the rounded count
-MODULUS_GROWTH = 1.3
+#: ... and with at most this factor (plus :data:`MODULUS_EXTRA` quads) of the rounded count:
+#: 1.2 keeps a large face within issue 15's +-25 % density band of area / L^2; the extra
+#: quads let a face of a few cells (an 80 x 60 box face at edge 30: 3 x 2 -> 4 x 3) reach
+#: a grid that can be orthogonal, at the cost of that band on models of many small faces
+MODULUS_GROWTH = 1.2
 MODULUS_EXTRA = 6
 
 
