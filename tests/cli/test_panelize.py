@@ -318,9 +318,11 @@ def test_fold_boundary_cuts_the_curved_boundary_panels_as_flat_triangles(facade_
     from checker_cad.io import read_obj
 
     out = tmp_path / "out"
-    # the exact boundary (the default makes these panels flat without folding them)
+    # the exact boundary (the default makes these panels flat without folding them), on the
+    # UV grid: auto takes the cone route on this facade (umbilics), whose n-gon white faces
+    # are no boundary panels to fold
     code = main(["panelize", str(facade_step), "--edge-length", "600", "--planar",
-                 "--white-boundary", "exact",
+                 "--white-boundary", "exact", "--remesher", "uv-grid",
                  "--fold-boundary", "--max-aspect", "1000", "--thickness", "20",
                  "--max-iter", "150", "--out", str(out), "--no-progress"])
     report = json.loads((out / "report.json").read_text())
