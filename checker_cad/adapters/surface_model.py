@@ -58,6 +58,35 @@ def analytic_d1(adaptor: Any, u: np.ndarray, v: np.ndarray
     return o + r * (c * x + s * y) + v * z, r * (c * y - s * x), np.tile(z, (len(u), 1))
 
 
+
+def gauss_newton_step(Su: np.ndarray, Sv: np.ndarray, r: np.ndarray
+                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """One damped Gauss-Newton step of foot points in (u, v).
+
+    Parameters
+    ----------
+    Su, Sv : (k, 3) float64
+        The surface's derivatives at the current parameters.
+    r : (k, 3) float64
+        The points minus their current feet.
+
+    Returns
+    -------
+    du, dv : (k,) float64
+        The step (the 2x2 normal equations, damped by 1e-12 of their trace).
+    a, c : (k,) float64
+        The damped diagonal ``|Su|^2``, ``|Sv|^2`` (the step's metric).
+    """
+    a = np.einsum("ij,ij->i", Su, Su)
+    b = np.einsum("ij,ij->i", Su, Sv)
+    c = np.einsum("ij,ij->i", Sv, Sv)
+    g1 = np.einsum("ij,ij->i", Su, r)
+    g2 = np.einsum("ij,ij->i", Sv, r)
+    mu = 1e-12 * (a + c) + 1e-300
+    a, c = a + mu, c + mu
+    det = a * c - b * b
+    return (c * g1 - b * g2) / det, (a * g2 - b * g1) / det, a, c
+
 class FaceModel:
     """Spline model of one face's surface over its UV bounds."""
 
@@ -190,15 +219,8 @@ class FaceModel:
             S, Su, Sv = self.exact_d1(u, v)
             if it == iters:
                 break
-            r = P - S
-            a = np.einsum("ij,ij->i", Su, Su)
-            b = np.einsum("ij,ij->i", Su, Sv)
-            c = np.einsum("ij,ij->i", Sv, Sv)
-            g1 = np.einsum("ij,ij->i", Su, r)
-            g2 = np.einsum("ij,ij->i", Sv, r)
-            mu = 1e-12 * (a + c) + 1e-300
-            det = (a + mu) * (c + mu) - b * b
-            u, v = self.clamp(u + ((c + mu) * g1 - b * g2) / det, v + ((a + mu) * g2 - b * g1) / det)
+            du, dv, _, _ = gauss_newton_step(Su, Sv, P - S)
+            u, v = self.clamp(u + du, v + dv)
         return u, v, S, self._unit_normals(S, u, v, np.cross(Su, Sv))
 
     def _unit_normals(self, out: np.ndarray, u: np.ndarray, v: np.ndarray, nrm: np.ndarray) -> np.ndarray:
@@ -326,16 +348,8 @@ class FaceBank:
                 break
             fa, ua, va = fid[active], u[active], v[active]
             S, Su, Sv = self.eval(fa, ua, va)
-            r = P[active] - S
-            a = np.einsum("ij,ij->i", Su, Su)
-            b = np.einsum("ij,ij->i", Su, Sv)
-            c = np.einsum("ij,ij->i", Sv, Sv)
-            g1 = np.einsum("ij,ij->i", Su, r)
-            g2 = np.einsum("ij,ij->i", Sv, r)
-            mu = 1e-12 * (a + c) + 1e-300
-            a, c = a + mu, c + mu
-            det = a * c - b * b
-            un, vn = self.clamp(fa, ua + (c * g1 - b * g2) / det, va + (a * g2 - b * g1) / det)
+            du, dv, a, c = gauss_newton_step(Su, Sv, P[active] - S)
+            un, vn = self.clamp(fa, ua + du, va + dv)
             du, dv = un - ua, vn - va
             bd = self.bounds[fa]
             du = np.where(np.abs(du) > 0.5 * (bd[:, 1] - bd[:, 0]), 0.0, du)  # wrapped
