@@ -29,7 +29,8 @@ only acts against folding; without E_plan a step that would take a quad below th
 or a diagonal below the guard's (by more than half, :data:`BARRIER_KEEP`), counts as failed
 too (the limits as bounds of the step, :class:`_BarrierGuard`), and the damping also holds
 the graph Laplacian (:data:`SMOOTH_WEIGHT`) until max |cos| falls to :data:`SMOOTH_UNTIL`
--- both for inputs with max |cos| above :data:`SMOOTH_FROM` only. The diagonal guard
+-- both for inputs with max |cos| above :data:`SMOOTH_FROM` only, and the step bounds only
+where the damping is not smoothed (:data:`BARRIER_WITH_SMOOTH`). The diagonal guard
 (``min_diagonal``) is zero unless a diagonal gets shorter than ``min_diagonal`` times its
 input length, so it only acts against orthogonality being met by collapsing a diagonal.
 
@@ -374,7 +375,8 @@ def _settings(asm: Assembly, *, method: str, max_iter: int, decay: float,
                       mu_shrink_hard=(PLANAR_MU_SHRINK if n_normals else HARD_MU_SHRINK
                                       if asm.ctx.projector is None else None),
                       guard=(_SkewGuard(asm) if n_normals
-                             else _barrier_guard(asm) if far else None),
+                             else _barrier_guard(asm) if far and (
+                                 smooth is None or BARRIER_WITH_SMOOTH) else None),
                       smooth=smooth, smooth_weight=SMOOTH_WEIGHT, smooth_until=smooth_until,
                       smooth_figures=smooth_figures,
                       smooth_cg=SMOOTH_CG,
@@ -621,6 +623,16 @@ drifted 1.1 % of its bounding-box diagonal instead of 0.3 % (and factorised with
 10 s instead of 6.3 s); the 656-quad planarizednormalized_six_quad took 121 steps against
 98, the closed torus 18 against 33 (drift 16 % against 69 %)."""
 
+BARRIER_WITH_SMOOTH = False
+"""The step bounds (:class:`_BarrierGuard`) are used only without the smoothed damping (above
+:data:`SMOOTH_MAX_FACES` quads, or with ``SMOOTH_WEIGHT`` 0). Issue 21, 100 x 100 sheared
+saddle grids (10 % jitter), the command's first attempt: with the bounds the grid sheared by 1
+stalled at its input (seeds 0, 1; quads at the diagonal guard refused 40 of 60 trial steps,
+the damping only made them smaller), the one sheared by 0.5 took 16 steps; without them 24,
+23 and 14, 16 steps (with the guard's :attr:`~checker_cad.solve.residuals.orth.DiagonalGuardTerm.BAND`),
+no flipped quad. The jittered saddles (20 % seeds 0-2, 30 % seed 0): 6, 6, 6, 7 steps
+without them, no flipped quad (seed 0 6 steps with them too)."""
+
 SMOOTH_CG = 0
 """With ``n > 0`` the smoothed steps are solved inexactly: at most ``n`` conjugate-gradient
 steps on the smoothed system, preconditioned by the plain system's factorisation (the Woodbury
@@ -647,9 +659,10 @@ BARRIER_GUARD = True
 (:class:`_BarrierGuard`). On the jittered saddle with plain damping the first accepted step
 flipped 75 quads (the hinges' energy was smaller than E_orth's gain), and the next 12 steps
 undid the folds; with the bound no quad flipped (28, 24, 12 steps for the three seeds against
-22, 20, 28; drift 0.03 % against 0.6 %). With the smoothed damping it rarely acts. Used with
-the smoothed damping only (inputs with max |cos| > :data:`SMOOTH_FROM`): on the 24 x 10 tube
-of tests/solve (max |cos| 0.26) it raised the drift from 0.7 % to 1.3 %."""
+22, 20, 28; drift 0.03 % against 0.6 %). With the smoothed damping it rarely acts, and is
+not used there (:data:`BARRIER_WITH_SMOOTH`). Used for inputs with max |cos| >
+:data:`SMOOTH_FROM` only: on the 24 x 10 tube of tests/solve (max |cos| 0.26) it raised the
+drift from 0.7 % to 1.3 %."""
 
 BARRIER_KEEP = 0.5
 """A step may take a quad at most this far (as a fraction) below the limit or its current

@@ -235,7 +235,8 @@ class DiagonalGuardTerm(Term):
     belong to quad ``k``. The term is zero while every diagonal keeps at least ``t`` of its
     input length, so it never competes with E_orth there; it grows without bound as a
     diagonal collapses (a barrier), which stops E_orth from being met by shrinking one
-    diagonal of a quad to nothing (QA F10).
+    diagonal of a quad to nothing (QA F10). Its Jacobian rows are also kept a little above the
+    limit (:attr:`BAND`).
 
     Parameters
     ----------
@@ -311,6 +312,14 @@ class DiagonalGuardTerm(Term):
     #: a hinge: most rows are zero; ``evaluate_active`` gives the others (6 entries per row)
     hinge = True
     width = 6
+    #: the Jacobian rows of the diagonals with ``ln(q / t^2) < BAND`` (up to 16 % longer than
+    #: the limit) are kept (their residual stays 0 above the limit): the step's model holds a
+    #: diagonal at the guard where it is, instead of seeing it free one step (and pushing it
+    #: through) and pinned the next. Issue 21, 100 x 100 sheared saddle grids (10 % jitter),
+    #: the command's first attempt (with ``api.BARRIER_WITH_SMOOTH`` off), seeds 0 and 1:
+    #: shear 0.5 32, 26 steps -> 14, 16; shear 1 100 (max |cos| 4e-5), 61 -> 24, 23 (band
+    #: 0.1: 15, 19 and 27, 26; 0.03: 17 and 34 on seed 0); jittered saddles unchanged
+    BAND = 0.3
 
     takes_shared = True
 
@@ -319,8 +328,8 @@ class DiagonalGuardTerm(Term):
         """Residuals ``(2m,)``, the rows with a non-zero Jacobian row ``act (k,)`` (row
         ``2 q + k`` is diagonal ``k`` of quad ``q``) and their values ``(k, 6)``."""
         s, d, L2 = self._q(V, shared)
-        # only the diagonals below the guard have a non-zero Jacobian row
-        q, k = np.nonzero(s < 0.0)
+        # only the diagonals below the guard, or within BAND above it, have a Jacobian row
+        q, k = np.nonzero(s < self.BAND)
         with np.errstate(divide="ignore", invalid="ignore"):
             g = 2.0 * d[q, k] / L2[q, k, None]  # d r / d head
         return np.minimum(s, 0.0).ravel(), 2 * q + k, np.concatenate([g, -g], axis=1)
