@@ -93,7 +93,9 @@ min_diagonal : float
     above the limit, unbounded as a diagonal collapses). Default 0.1; 0 disables it.
     The result reports ``extra["max_diagonal_ratio"]`` (long / short diagonal, max over
     the quads), ``extra["min_diagonal_fraction"]`` and ``extra["n_diagonal_guard"]``
-    (quads pressing against the guard).
+    (quads held by the guard: a diagonal shorter than ``exp(BAND / 2)`` = 1.16 times the
+    limit, where the diagonals it holds come to rest, see
+    :attr:`~checker_cad.solve.residuals.orth.DiagonalGuardTerm.BAND`).
 close : float, optional
     Initial weight of closeness. With ``reference=None`` it pulls every vertex to its input
     position (``|v_i - v_i^0|^2``); with a reference it is the point-to-plane distance to

@@ -10,6 +10,7 @@ directions) and collects the further figures and warnings of ``extra``.
 from __future__ import annotations
 
 import dataclasses
+import math
 import time
 from typing import Any
 
@@ -22,7 +23,7 @@ from checker_cad.solve.assemble import Assembly
 from checker_cad.solve.inputs import quad_normals
 from checker_cad.solve.lm import LMOutcome
 from checker_cad.solve.projector import TriangleMeshProjector
-from checker_cad.solve.residuals.orth import OrientTerm, diagonal_lengths
+from checker_cad.solve.residuals.orth import DiagonalGuardTerm, OrientTerm, diagonal_lengths
 from checker_cad.solve.residuals.planar import ring_planarity
 from checker_cad.solve.residuals.stars import boundary_edges, white_quads
 from checker_cad.solve.result import OptimizeResult, Status
@@ -164,7 +165,10 @@ def _geometry(out: LMOutcome, asm: Assembly) -> _Geometry:
     L_in, L_out = diagonal_lengths(V_in, F), diagonal_lengths(V_out, F)
     frac = L_out / L_in
     t = float(ctx.options["min_diagonal"])
-    n_guard = int(np.count_nonzero((frac < t * (1 + 1e-9)).any(axis=1)))
+    # held by the guard: a diagonal within its band (the guard's Jacobian rows are kept up to
+    # DiagonalGuardTerm.BAND above the limit, where the diagonals it holds come to rest)
+    n_guard = int(np.count_nonzero((frac < t * math.exp(0.5 * DiagonalGuardTerm.BAND)
+                                    * (1 + 1e-9)).any(axis=1)))
     with np.errstate(divide="ignore", invalid="ignore"):
         diag_ratio = L_out.max(axis=1) / L_out.min(axis=1)
     flipped = int(np.count_nonzero(

@@ -301,7 +301,12 @@ def test_diagonal_guard_prevents_collapse_on_a_tube():
     assert ratio.max() < 0.25 * (Lf.max(1) / Lf.min(1)).max()
     assert res.extra["max_diagonal_ratio"] == pytest.approx(ratio.max(), rel=1e-9)
     assert res.extra["min_diagonal_fraction"] == pytest.approx(frac.min(), rel=1e-9)
-    n_at = int(np.count_nonzero((frac < 0.1 * (1 + 1e-9)).any(1)))
+    # held by the guard: within its band (the diagonals it holds rest up to 1.16x the limit)
+    from checker_cad.solve.residuals.orth import DiagonalGuardTerm
+
+    n_at = int(np.count_nonzero((frac < 0.1 * np.exp(DiagonalGuardTerm.BAND / 2)
+                                 * (1 + 1e-9)).any(1)))
+    assert n_at > 0
     assert res.extra["n_diagonal_guard"] == n_at
     assert res.extra["min_diagonal_guard"] == 0.1
     assert free.extra["n_diagonal_guard"] == 0 and free.extra["max_diagonal_ratio"] > 50

@@ -157,7 +157,13 @@ def test_a_failed_run_is_not_more_skewed_than_its_input():
     back a mesh whose worst quad was more skewed than the input's (bubble: 0.916 -> 0.928; a
     6k saddle grid: 0.69 -> 0.998). The best iterate is now never worse in max |cos|."""
     m = _read(MESHES / "botanic-garden-bubble-0.obj")
-    res = optimize(m, planar=1.0)
+    from checker_cad.solve.residuals.orth import DiagonalGuardTerm
+
+    with pytest.MonkeyPatch.context() as mp:
+        # the guard's rows only below its limit (as before issue 21's band): this run then
+        # fails (with the band it meets both targets)
+        mp.setattr(DiagonalGuardTerm, "BAND", 0.0)
+        res = optimize(m, planar=1.0)
     assert not res.success
     assert _independent_cos(res.V, m.F).max() <= _independent_cos(m.V, m.F).max() + 1e-12
     assert res.max_abs_cos <= res.max_abs_cos_initial + 1e-12
@@ -188,6 +194,10 @@ def test_an_unregularised_failure_does_not_blame_the_targets():
         # and the damping falling 3x per step: with no soft weight at all the 10x floor of
         # HARD_MU_SHRINK applies from the first step, and the bubble then converges
         mp.setattr(api_module, "HARD_MU_SHRINK", 1.0 / 3.0)
+        # and the guard's rows only below its limit (with its band, issue 21, this converges)
+        from checker_cad.solve.residuals.orth import DiagonalGuardTerm
+
+        mp.setattr(DiagonalGuardTerm, "BAND", 0.0)
         res = optimize(m, close=0.0, tol_cos=1e-10, max_iter=200)
     assert not res.success
     assert "may need a fold" in res.message and "no regulariser" in res.message
