@@ -42,6 +42,14 @@ def _n_flipped(V0: np.ndarray, V: np.ndarray, F: np.ndarray) -> int:
     return int(np.count_nonzero(np.einsum("ij,ij->i", area(V0), area(V)) <= 0))
 
 
+def _diagonal_fractions(V0: np.ndarray, V: np.ndarray, F: np.ndarray) -> np.ndarray:
+    """``|d| / |d^0|`` of both diagonals of every quad, ``(m, 2)``."""
+    def lengths(P: np.ndarray) -> np.ndarray:
+        return np.stack([np.linalg.norm(P[F[:, 2]] - P[F[:, 0]], axis=1),
+                         np.linalg.norm(P[F[:, 3]] - P[F[:, 1]], axis=1)], axis=1)
+    return lengths(V) / lengths(V0)
+
+
 def _surface_distance(V0: np.ndarray, F: np.ndarray, P: np.ndarray, k: int = 40) -> np.ndarray:
     """Distance of ``P`` to dense samples of the input's triangles (>= the true distance)."""
     a, b = np.meshgrid(np.linspace(0, 1, k), np.linspace(0, 1, k), indexing="ij")
@@ -90,19 +98,25 @@ def test_cli_path_to_the_benchmark_target_in_fewer_steps(tmp_path):
 
 
 def test_cli_path_on_a_grid_sheared_by_one(tmp_path):
-    """Shear 1 (diagonals 63 deg apart): the first attempt converges but leaves the surface
-    (2.2 % of the bbox, rows slide past the input's edge); the ladder's second rung (Sobolev
-    steps, constant pull to the surface) converges on it (28 + 121 steps measured)."""
+    """Shear 1 (diagonals 63 deg apart): the first attempt converges within the ladder's drift
+    limit (22 steps measured, 0.70 % of the bbox off the surface: the boundary strips of quads
+    rest at the diagonal guard). Before the guard's band and without the step bounds under
+    smoothed damping (issue 21) it left the surface by 2.2 % and the ladder's Sobolev rung took
+    28 + 121 steps (to 1e-3 x bbox)."""
+    from checker_cad.pipeline.retry import DRIFT_LIMIT
+
     V, F = jittered_grid(30, 0.1, 1, shear=1.0)
     rep, X = _run(tmp_path, V, F, tol_cos=1e-10)
     res = rep.outcome.result
-    failed = (rep.outcome.fallback or {}).get("attempts") or []  # the attempts not kept
-    assert res.success and len(failed) == 1 and failed[0]["iterations"] <= 35
-    assert res.extra["method"] == "sobolev" if "method" in res.extra else True
-    assert failed[0]["iterations"] + res.iterations <= 180
+    assert res.success and not (rep.outcome.fallback or {}).get("attempts")
+    assert not rep.outcome.drift_retry and res.iterations <= 30
     assert _abs_cos(X, F).max() <= 1e-10 and _n_flipped(V, X, F) == 0
     bbox = float(np.linalg.norm(np.ptp(V, axis=0)))
-    assert _surface_distance(V, F, X).max() <= 1e-3 * bbox
+    # the ladder's limit, + the sampling's ~1.3e-3 (k=40, edges up to 0.1 here)
+    assert _surface_distance(V, F, X).max() <= DRIFT_LIMIT * bbox + 1.3e-3
+    assert res.extra["max_surface_distance_rel_bbox"] <= DRIFT_LIMIT
+    frac = _diagonal_fractions(V, X, F)
+    assert frac.min() >= 0.1 * (1 - 1e-6)  # the diagonal guard holds
 
 
 def test_free_shape_planar_run_on_the_jittered_wave_facade(tmp_path):
@@ -126,19 +140,21 @@ def test_free_shape_planar_run_on_the_jittered_wave_facade(tmp_path):
 
 
 def test_cli_path_on_a_larger_grid_sheared_by_one(tmp_path):
-    """A 70 x 70 grid sheared by 1 (10 % jitter): the first attempt (plain LM, surface
-    closeness) stalls at its input; the ladder's next rung, the same closeness with the
-    Laplacian in the damping (``method="smooth"``), converges on the surface (26 + 32 steps
-    measured; before it, every rung of the ladder stalled on the 100 x 100 one)."""
+    """A 70 x 70 grid sheared by 1 (10 % jitter): the first attempt converges on the surface
+    (23 steps measured, 0.73 % drift). It stalled at its input before the guard's band and
+    without the step bounds under smoothed damping (issue 21: the bounds refused the steps of
+    the quads at the guard), and the ladder's ``method="smooth"`` rung took 26 + 32 steps."""
+    from checker_cad.pipeline.retry import DRIFT_LIMIT
+
     V, F = jittered_grid(70, 0.1, 0, shear=1.0)
     rep, X = _run(tmp_path, V, F, tol_cos=1e-10)
     res = rep.outcome.result
-    failed = (rep.outcome.fallback or {}).get("attempts") or []
-    assert res.success and [a["method"] for a in failed] == ["lm"]
-    assert res.extra["method"] == "smooth" and res.iterations <= 45
+    assert res.success and not (rep.outcome.fallback or {}).get("attempts")
+    assert res.extra["method"] == "lm" and res.iterations <= 30
     assert _abs_cos(X, F).max() <= 1e-10 and _n_flipped(V, X, F) == 0
     bbox = float(np.linalg.norm(np.ptp(V, axis=0)))
-    assert _surface_distance(V, F, X).max() <= 1.1e-2 * bbox  # the ladder's 1 % (+ sampling)
+    assert _surface_distance(V, F, X).max() <= DRIFT_LIMIT * bbox + 1.3e-3
+    assert _diagonal_fractions(V, X, F).min() >= 0.1 * (1 - 1e-6)
 
 
 def test_cli_path_without_the_smoothed_damping(tmp_path, monkeypatch):

@@ -95,6 +95,41 @@ def test_strongly_sheared_grid_converges_where_plain_damping_did_not():
     assert res.extra["max_surface_distance_rel_bbox"] <= 0.05
 
 
+def _min_diagonal_fraction(V0, V, F):
+    def lengths(P):
+        return np.stack([np.linalg.norm(P[F[:, 2]] - P[F[:, 0]], axis=1),
+                         np.linalg.norm(P[F[:, 3]] - P[F[:, 1]], axis=1)], axis=1)
+    return float((lengths(V) / lengths(V0)).min())
+
+
+@pytest.mark.parametrize("shear, max_steps", [(0.5, 18), (1.0, 28)])
+def test_sheared_grids_converge_with_quads_resting_at_the_diagonal_guard(shear, max_steps):
+    """50 x 50 parallelogram grids (10 % jitter), the command's first attempt: the boundary
+    strips of quads end at the diagonal guard. The guard's rows kept a little above its limit
+    (``DiagonalGuardTerm.BAND``) and no step bounds under the smoothed damping: 15 and 23
+    steps measured; before, 21 steps and a stall at the input (max |cos| 0.74, the bounds
+    refusing the steps of the quads at the guard)."""
+    V, F = jittered_saddle(50, 0.1, 0, shear=shear)
+    res = optimize(V, F, reference="input", close=1.0, decay=0.5, tol_cos=1e-12)
+    _check(V, F, res, max_steps=max_steps, drift=0.01)  # measured 5.9e-4, 6.0e-3 x bbox
+    assert _min_diagonal_fraction(V, res.V, F) >= 0.1 * (1 - 1e-6)
+    assert res.extra["n_diagonal_guard"] > 0  # the guard holds quads
+
+
+def test_sheared_grid_stalls_with_the_old_guard_rows_and_step_bounds():
+    """The failure the two changes remove (the 50 x 50 grid sheared by 1 as above): the guard's
+    rows only below its limit and the step bounds with the smoothed damping."""
+    from checker_cad.solve.residuals.orth import DiagonalGuardTerm
+
+    V, F = jittered_saddle(50, 0.1, 0, shear=1.0)
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(DiagonalGuardTerm, "BAND", 0.0)
+        mp.setattr(api_module, "BARRIER_WITH_SMOOTH", True)
+        old = optimize(V, F, reference="input", close=1.0, decay=0.5, tol_cos=1e-12,
+                       max_iter=28)
+    assert not old.success and old.max_abs_cos > 0.5
+
+
 def test_step_bounds_keep_every_iterate_unfolded():
     """With the orientation limit as a bound of the step no accepted iterate is folded (plain
     damping's first step flipped 75 of 10k quads on the jittered saddle)."""
