@@ -265,6 +265,11 @@ def test_auto_reference_falls_back_to_positions_and_says_so(tmp_path):
     with pytest.MonkeyPatch.context() as mp:
         mp.setattr(api, "SMOOTH_WEIGHT", 0.0)
         mp.setattr(api, "BARRIER_GUARD", False)
+        # and the diagonal guard's rows only below its limit: with its band (issue 21) the
+        # plain surface attempt converges on the torus too
+        from checker_cad.solve.residuals.orth import DiagonalGuardTerm
+
+        mp.setattr(DiagonalGuardTerm, "BAND", 0.0)
         assert main(["optimize", str(src), "--out", str(out), "--no-progress"]) == 0
     report = json.loads((out / "report.json").read_text())
     assert report["status"] == 1 and report["options"]["reference"] == "positions"
@@ -385,6 +390,12 @@ def test_drift_retry_that_fails_keeps_the_first_result(tmp_path, monkeypatch):
     if not src.is_file():
         pytest.skip("shared meshes not available")
     monkeypatch.setattr(cli_opt, "SOBOLEV_MAX_ITER", 5)
+    # with the step bounds under the smoothed damping (as before issue 21's sheared grids):
+    # without them six_quad's first attempt converges 0.72 % off the surface (2.3 % with
+    # them), within the 1 % drift limit, and no retry is made
+    import checker_cad.solve.api as api
+
+    monkeypatch.setattr(api, "BARRIER_WITH_SMOOTH", True)
     out = tmp_path / "o"
     assert main(["optimize", str(src), "--out", str(out), "--no-progress"]) == 0
     report = json.loads((out / "report.json").read_text())

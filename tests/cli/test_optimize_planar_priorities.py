@@ -89,7 +89,7 @@ def test_planar_near_the_surface_keeps_orthogonality_and_says_why(wave, capsys):
     rc = main(["optimize", str(d / "wave.obj"), "--planar", "--out", str(out), "--no-progress"])
     r = json.loads((out / "report.json").read_text())
     V = read_obj(out / "control.obj")
-    assert rc == 1 and r["status"] != 1 and r["success"] is False
+    assert rc == 1 and r["success"] is False
     # orthogonal diagonals are hard targets: met although planarity is not
     assert max_abs_cos(V, F) <= 1e-10
     pl = white_planarity(json.loads((out / "pattern.json").read_text()))
@@ -100,9 +100,13 @@ def test_planar_near_the_surface_keeps_orthogonality_and_says_why(wave, capsys):
     assert surface_drift(V0, F, V) <= 0.01
     pr = r["planar_priorities"]
     assert pr["free_shape_needed"]["max_distance_rel"] > 0.01
-    assert pr["orthogonality_first"]["max_abs_cos"] <= 1e-10
-    assert pr["orthogonality_first"]["steps"] <= 200 and r["iterations"] <= 400  # 177, 338
-    assert "--free-shape" in r["message"] and "planarity" in r["message"]
+    # near the surface E_plan converges on the white faces that can be flat there (2,405 of
+    # 2,601 measured: the boundary ones are left out) since the diagonal guard's band (issue
+    # 21; before it E_plan stalled with 69 flat and E_orth was polished from the best planar
+    # state: 177 + 338 steps)
+    assert r["status"] == 1 and int(np.count_nonzero(pl <= 1e-6)) >= 2000
+    assert r["iterations"] <= 250  # 200
+    assert "--free-shape" in r["message"] and "could not be made flat" in r["message"]
     # the "before" figure is the input's, not that of the state the polish started from
     assert r["max_abs_cos_initial"] == pytest.approx(max_abs_cos(V0, F), rel=1e-9)
     text = capsys.readouterr().out
