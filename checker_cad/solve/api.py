@@ -629,8 +629,8 @@ BARRIER_WITH_SMOOTH = False
 """The step bounds (:class:`_BarrierGuard`) are used only without the smoothed damping (above
 :data:`SMOOTH_MAX_FACES` quads, or with ``SMOOTH_WEIGHT`` 0). Issue 21, 100 x 100 sheared
 saddle grids (10 % jitter), the command's first attempt: with the bounds the grid sheared by 1
-stalled at its input (seeds 0, 1; quads at the diagonal guard refused 40 of 60 trial steps,
-the damping only made them smaller), the one sheared by 0.5 took 16 steps; without them 24,
+stalled at its input (seeds 0, 1; on seed 0 the bounds refused 40 of 60 trial steps and
+the damping only made them smaller), the one sheared by 0.5 took 21 steps; without them 24,
 23 and 14, 16 steps (with the guard's :attr:`~checker_cad.solve.residuals.orth.DiagonalGuardTerm.BAND`),
 no flipped quad. The jittered saddles (20 % seeds 0-2, 30 % seed 0): 6, 6, 6, 7 steps
 without them, no flipped quad (seed 0 6 steps with them too)."""
