@@ -443,7 +443,7 @@ def principal_quad_mesh(face: Any, *, edge_length: float, boundary_umbilics: NDA
     from checker_cad.adapters.projector import BrepProjector
     from checker_cad.adapters.uvgrid import _face_area
     from checker_cad.mesh import QuadMesh
-    from checker_cad.mesh.principal_param import extract_lattice
+    from checker_cad.mesh.regular_layer import extract_regular_lattice
 
     L = float(edge_length)
     ev = SurfaceEvaluator(face)
@@ -454,7 +454,7 @@ def principal_quad_mesh(face: Any, *, edge_length: float, boundary_umbilics: NDA
     diag = float(np.linalg.norm(np.ptp(X, axis=0)))
     d1, d2, w = _principal_field(fr, dom, diag, L, boundary_umbilics)
     st = _lattice_coordinates(X, dom, d1, d2, w, L)
-    lat = extract_lattice(st, dom.T, corners=dom.corners)
+    lat = extract_regular_lattice(st, dom.T, corners=dom.corners)
     if len(lat.F) < MIN_QUADS:
         raise EdgeTooCoarseError(f"edge length {L:g} gives {len(lat.F)} principal quad(s) on this face "
                                  f"(at least {MIN_QUADS} are needed)", float("nan"))
@@ -464,8 +464,8 @@ def principal_quad_mesh(face: Any, *, edge_length: float, boundary_umbilics: NDA
     proj = BrepProjector(ev.face)
     bdist = 0.0
     if lat.on_boundary.any() and proj.curves:
-        pr = proj.project_to_boundary(V[lat.on_boundary])
-        V[lat.on_boundary] = pr.foot
+        V[lat.on_boundary] = proj.project_to_boundary(V[lat.on_boundary]).foot
+        V = relax_layer(V, lat.F, proj)
     F = lat.F[:, ::-1].copy() if ev.reversed else lat.F
     mesh = QuadMesh(V, F)
     if lat.on_boundary.any() and proj.curves:
