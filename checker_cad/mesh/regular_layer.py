@@ -38,7 +38,7 @@ __all__ = ["extract_regular_lattice", "CORNER_REACH", "RAW_WEIGHT"]
 CORNER_REACH = 1.5
 #: weight of the closest-point position against even spacing (by count) when the boundary
 #: vertices are placed along the boundary between two pinned corners
-RAW_WEIGHT = 0.5
+RAW_WEIGHT = 0.9
 
 _OFF = np.array([(0, 0), (1, 0), (1, 1), (0, 1)])
 
@@ -158,8 +158,10 @@ def _place_boundary(F: NDArray[np.int64], count: NDArray[np.int64], pos: NDArray
         loop_of[idx], at[idx] = li, np.arange(len(L))
         cum.append(np.concatenate([[0.0], np.cumsum(np.linalg.norm(st[np.roll(L, -1)] - st[L], axis=1))]))
     cset = set() if corners is None else set(np.asarray(corners, dtype=np.int64).tolist())
+    src = _ray_sources(F, count, pos)
     for U in _loops(_boundary_edges(F)):
         _, e, tau = bnd.closest(pos[U])
+        e, tau = _ray_hits(pos, src, U, bnd, e, tau)
         li = int(np.bincount(loop_of[e]).argmax())
         L, c = face_loops[li], cum[li]
         sig = c[at[e]] + tau * (c[at[e] + 1] - c[at[e]])
@@ -227,3 +229,52 @@ def _loop_parameters(sig: NDArray[np.float64], pins: list[tuple[int, float]], pe
     res = np.empty(N)
     res[order] = (g0 + out) % perimeter
     return res
+
+
+def _ray_sources(F: NDArray[np.int64], count: NDArray[np.int64], pos: NDArray[np.float64]) -> NDArray[np.int64]:
+    """For each vertex, the interior vertex ``(n,)`` whose lattice line through it is followed
+    onto the boundary (-1: none, or not interior): a vertex in one cell takes the cell's
+    opposite corner, one in three cells the opposite corner of the middle cell (both along a
+    diagonal, a principal direction), one in two cells its edge neighbour along their shared
+    edge (the lattice line continued)."""
+    n = len(pos)
+    key = {tuple(k): i for i, k in enumerate(np.rint(pos).astype(np.int64).tolist())}
+    quad = np.zeros((n, 2), dtype=np.int64)  # sum of the quadrant offsets of the cells at each vertex
+    centre = pos[F].mean(axis=1)
+    for j in range(4):
+        np.add.at(quad, F[:, j], np.sign(centre - pos[F[:, j]]).astype(np.int64))
+    src = np.full(n, -1, dtype=np.int64)
+    for v in np.flatnonzero((count >= 1) & (count <= 3)).tolist():
+        q = quad[v]
+        # one cell: q is its quadrant; three: q is minus the missing one; two: q = 2 e
+        step = q if count[v] != 2 else q // 2
+        o = key.get((int(round(pos[v, 0])) + int(step[0]), int(round(pos[v, 1])) + int(step[1])))
+        if o is not None and count[o] == 4:
+            src[v] = o
+    return src
+
+
+def _ray_hits(pos: NDArray[np.float64], src: NDArray[np.int64], U: NDArray[np.int64], bnd: _Boundary,
+              e: NDArray[np.int64], tau: NDArray[np.float64]) -> tuple[NDArray[np.int64], NDArray[np.float64]]:
+    """Boundary edge ``(q,)`` and parameter ``(q,)`` where the ray from each vertex's source
+    through it first leaves the patch; ``e, tau`` (the closest points) where it has no source
+    or the ray misses within three lattice units."""
+    e, tau = e.copy(), tau.copy()
+    rows = np.flatnonzero(src[U] >= 0)
+    if rows.size == 0:
+        return e, tau
+    o = pos[src[U[rows]]]
+    d = pos[U[rows]] - o
+    a, ab = bnd.a, bnd.b - bnd.a
+    den = d[:, None, 0] * ab[None, :, 1] - d[:, None, 1] * ab[None, :, 0]
+    w = a[None] - o[:, None]
+    safe = np.where(np.abs(den) > 1e-12, den, np.inf)
+    lam = (w[..., 0] * ab[None, :, 1] - w[..., 1] * ab[None, :, 0]) / safe
+    mu = (w[..., 0] * d[:, None, 1] - w[..., 1] * d[:, None, 0]) / safe
+    ok = (lam > 1e-9) & (lam < 3.0) & (mu >= 0.0) & (mu <= 1.0)
+    lam = np.where(ok, lam, np.inf)
+    k = lam.argmin(axis=1)
+    hit = np.isfinite(lam[np.arange(len(rows)), k])
+    e[rows[hit]] = k[hit]
+    tau[rows[hit]] = mu[np.arange(len(rows)), k][hit]
+    return e, tau
