@@ -415,8 +415,26 @@ def _lattice_coordinates(X: NDArray, dom: _Domain, d1: NDArray, d2: NDArray, w: 
     return st
 
 
-def principal_quad_mesh(face: Any, *, edge_length: float, boundary_umbilics: NDArray[np.float64] | None = None
-                        ) -> tuple[Any, PrincipalRemeshInfo]:
+#: boundary layers of the direct route: ``name -> "module:function"`` (``(st, T, corners=)`` ->
+#: LatticeMesh). "whole-cell" (default) keeps whole lattice cells, so every interior vertex has
+#: valence 4 (:mod:`checker_cad.mesh.regular_layer`); "re-cut" re-cuts the cells the boundary
+#: crosses (valence-3/5 vertices next to it; :func:`~checker_cad.mesh.principal_param.extract_lattice`)
+LAYERS = {"whole-cell": "checker_cad.mesh.regular_layer:extract_regular_lattice",
+          "re-cut": "checker_cad.mesh.principal_param:extract_lattice"}
+
+
+def _layer(name: str) -> Any:
+    """The lattice extraction function registered as ``name`` in :data:`LAYERS`."""
+    import importlib
+
+    if name not in LAYERS:
+        raise ValueError(f"unknown boundary layer {name!r}: one of {sorted(LAYERS)}")
+    mod, fn = LAYERS[name].split(":")
+    return getattr(importlib.import_module(mod), fn)
+
+
+def principal_quad_mesh(face: Any, *, edge_length: float, boundary_umbilics: NDArray[np.float64] | None = None,
+                        layer: str = "whole-cell") -> tuple[Any, PrincipalRemeshInfo]:
     """A quad control mesh of one face with diagonals along its principal curvature lines.
 
     Parameters
@@ -428,6 +446,8 @@ def principal_quad_mesh(face: Any, *, edge_length: float, boundary_umbilics: NDA
     boundary_umbilics : (k, 3) float64, optional
         Umbilics on the face's boundary (a patch cut through them by
         :mod:`checker_cad.adapters.umbilic_split`): not reported as umbilics inside.
+    layer : str
+        The boundary layer, a key of :data:`LAYERS`.
 
     Returns
     -------
@@ -443,7 +463,6 @@ def principal_quad_mesh(face: Any, *, edge_length: float, boundary_umbilics: NDA
     from checker_cad.adapters.projector import BrepProjector
     from checker_cad.adapters.uvgrid import _face_area
     from checker_cad.mesh import QuadMesh
-    from checker_cad.mesh.regular_layer import extract_regular_lattice
 
     L = float(edge_length)
     ev = SurfaceEvaluator(face)
@@ -454,7 +473,7 @@ def principal_quad_mesh(face: Any, *, edge_length: float, boundary_umbilics: NDA
     diag = float(np.linalg.norm(np.ptp(X, axis=0)))
     d1, d2, w = _principal_field(fr, dom, diag, L, boundary_umbilics)
     st = _lattice_coordinates(X, dom, d1, d2, w, L)
-    lat = extract_regular_lattice(st, dom.T, corners=dom.corners)
+    lat = _layer(layer)(st, dom.T, corners=dom.corners)
     if len(lat.F) < MIN_QUADS:
         raise EdgeTooCoarseError(f"edge length {L:g} gives {len(lat.F)} principal quad(s) on this face "
                                  f"(at least {MIN_QUADS} are needed)", float("nan"))
@@ -465,7 +484,8 @@ def principal_quad_mesh(face: Any, *, edge_length: float, boundary_umbilics: NDA
     bdist = 0.0
     if lat.on_boundary.any() and proj.curves:
         V[lat.on_boundary] = proj.project_to_boundary(V[lat.on_boundary]).foot
-        V = relax_layer(V, lat.F, proj)
+        if layer == "whole-cell":
+            V = relax_layer(V, lat.F, proj)
     F = lat.F[:, ::-1].copy() if ev.reversed else lat.F
     mesh = QuadMesh(V, F)
     if lat.on_boundary.any() and proj.curves:
@@ -483,7 +503,8 @@ def relax_layer(V: NDArray[np.float64], F: NDArray[np.int64], proj: Any) -> NDAr
     """The lifted control mesh with its boundary layer evened out on the face
     (:func:`~checker_cad.mesh.boundary_layer.relax_boundary_layer`): vertices projected onto the
     surface, boundary ones onto the boundary curves of ``proj`` (a :class:`BrepProjector`).
-    Used by the cone route only (measured there; the direct route's layer is left as it is)."""
+    Used by the cone route and the direct route's whole-cell layer (measured on both:
+    BENCHMARKS.md)."""
     from checker_cad.mesh.boundary_layer import relax_boundary_layer
 
     return relax_boundary_layer(V, F, lambda P: proj(P)[0], lambda P: proj.project_to_boundary(P).foot)
