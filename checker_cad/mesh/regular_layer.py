@@ -31,7 +31,7 @@ from checker_cad.mesh.principal_param import (
     boundary_loop_edges,
 )
 
-__all__ = ["extract_regular_lattice", "CORNER_REACH", "RAW_WEIGHT"]
+__all__ = ["extract_regular_lattice", "finish_whole_cells", "CORNER_REACH", "RAW_WEIGHT"]
 
 #: a patch corner is pinned to the nearest boundary vertex of the kept cells within this
 #: distance (lattice units)
@@ -69,45 +69,83 @@ def extract_regular_lattice(st: NDArray[np.float64], T: NDArray[np.int64], *,
     cells = np.unique(np.concatenate([deep - o for o in _OFF]), axis=0) if len(deep) else np.zeros((0, 2), np.int64)
     uniq, inv = np.unique((cells[:, None, :] + _OFF[None]).reshape(-1, 2), axis=0, return_inverse=True)
     inside = np.array([tuple(k) in found for k in uniq.tolist()], dtype=bool)
-    F = _clean_cells(inv.reshape(-1, 4), inside)
+    tri = np.full(len(uniq), -1, dtype=np.int64)
+    bary = np.zeros((len(uniq), 3))
+    for v in np.flatnonzero(inside).tolist():
+        tri[v], bary[v] = found[tuple(uniq[v].tolist())]
+    return finish_whole_cells(inv.reshape(-1, 4), uniq.astype(np.float64), inside, tri, bary, st, bnd,
+                              corners=corners)
+
+
+def finish_whole_cells(F: NDArray[np.int64], pos: NDArray[np.float64], inside: NDArray[np.bool_],
+                       tri: NDArray[np.int64], bary: NDArray[np.float64], st: NDArray[np.float64],
+                       bnd: _Boundary, *, corners: NDArray[np.int64] | None = None) -> LatticeMesh:
+    """Whole cells up to the boundary: cells dropped as :func:`_clean_cells` says, the
+    vertices left on the cells' boundary moved onto the patch boundary (:func:`_place_boundary`).
+
+    Parameters
+    ----------
+    F : (m, 4) int64
+        Cells, counter-clockwise in ``pos``, each with a corner deep inside the patch.
+    pos : (k, 2) float64
+        The vertices in the chart ``st`` is in (about unit cells).
+    inside : (k,) bool
+        Vertices located in the triangulation (``tri``, ``bary`` valid): the ones that may stay
+        interior.
+    tri, bary : (k,) int64, (k, 3) float64
+    st : (n, 2) float64
+        The triangulation vertices in that chart.
+    bnd : _Boundary
+        Its boundary polyline.
+    corners : (c,) int64, optional
+
+    Returns
+    -------
+    LatticeMesh
+    """
+    n_cells = len(F)
+    F = _clean_cells(F, inside)
     used, F = np.unique(F, return_inverse=True)
     F = F.reshape(-1, 4)
-    uniq = uniq[used]
-    n = len(uniq)
-    count = np.bincount(F.ravel(), minlength=n)
-    on_b = count < 4
-    pos = uniq.astype(np.float64)
-    tri = np.full(n, -1, dtype=np.int64)
-    bary = np.zeros((n, 3))
-    for v in np.flatnonzero(~on_b).tolist():
-        tri[v], bary[v] = found[tuple(uniq[v].tolist())]
-    edge = np.full((n, 2), -1, dtype=np.int64)
+    pos, tri, bary = pos[used].copy(), tri[used].copy(), bary[used].copy()
+    on_b = _on_boundary(F, len(pos))
+    tri[on_b] = -1
+    edge = np.full((len(pos), 2), -1, dtype=np.int64)
     if len(F):
-        _place_boundary(F, count, pos, bary, edge, st, bnd, corners)
-    return LatticeMesh(F, pos, tri, bary, edge, on_b, len(cells) - len(F))
+        _place_boundary(F, np.bincount(F.ravel(), minlength=len(pos)), pos, bary, edge, st, bnd, corners)
+    return LatticeMesh(F, pos, tri, bary, edge, on_b, n_cells - len(F))
+
+
+def _on_boundary(F: NDArray[np.int64], n: int) -> NDArray[np.bool_]:
+    """``(n,)``: the vertices on a boundary edge of the quads."""
+    out = np.zeros(n, dtype=bool)
+    if len(F):
+        out[_boundary_edges(F).ravel()] = True
+    return out
 
 
 def _clean_cells(F: NDArray[np.int64], inside: NDArray[np.bool_]) -> NDArray[np.int64]:
-    """Drop kept cells until every cell has an interior corner (a vertex in four cells) inside
-    the patch, no interior vertex lies outside it and the boundary has no pinch (a vertex with
-    two boundary loops through it).
+    """Drop kept cells until every cell has an interior corner (a vertex on no boundary edge;
+    on the lattice, one in four cells), no interior vertex lies outside the patch and the
+    boundary has no pinch (a vertex with two boundary loops through it).
 
     Parameters
     ----------
     F : (m, 4) int64
         Lattice cells (counter-clockwise).
     inside : (k,) bool
-        Lattice points inside the patch.
+        Vertices that may be interior (lattice points located inside the patch).
     """
     for _ in range(len(F) + 1):
         if len(F) == 0:
             return F
-        count = np.bincount(F.ravel(), minlength=len(inside))
-        interior = count == 4
+        be = _boundary_edges(F)
+        interior = np.ones(len(inside), dtype=bool)
+        interior[be.ravel()] = False
         n_in = interior[F].sum(axis=1)
         drop = n_in == 0
         bad = np.flatnonzero(interior & ~inside)
-        out_deg = np.bincount(_boundary_edges(F)[:, 0], minlength=len(inside))
+        out_deg = np.bincount(be[:, 0], minlength=len(inside))
         bad = np.concatenate([bad, np.flatnonzero(out_deg > 1)])
         for v in bad.tolist():  # one cell per offending vertex: the one with fewest interior corners
             k = np.flatnonzero((F == v).any(axis=1))
@@ -158,7 +196,7 @@ def _place_boundary(F: NDArray[np.int64], count: NDArray[np.int64], pos: NDArray
         loop_of[idx], at[idx] = li, np.arange(len(L))
         cum.append(np.concatenate([[0.0], np.cumsum(np.linalg.norm(st[np.roll(L, -1)] - st[L], axis=1))]))
     cset = set() if corners is None else set(np.asarray(corners, dtype=np.int64).tolist())
-    src = _ray_sources(F, count, pos)
+    src = _ray_sources(F, _on_boundary(F, len(pos)))
     for U in _loops(_boundary_edges(F)):
         _, e, tau = bnd.closest(pos[U])
         e, tau = _ray_hits(pos, src, U, bnd, e, tau)
@@ -231,25 +269,34 @@ def _loop_parameters(sig: NDArray[np.float64], pins: list[tuple[int, float]], pe
     return res
 
 
-def _ray_sources(F: NDArray[np.int64], count: NDArray[np.int64], pos: NDArray[np.float64]) -> NDArray[np.int64]:
+def _ray_sources(F: NDArray[np.int64], on_b: NDArray[np.bool_]) -> NDArray[np.int64]:
     """For each vertex, the interior vertex ``(n,)`` whose lattice line through it is followed
     onto the boundary (-1: none, or not interior): a vertex in one cell takes the cell's
     opposite corner, one in three cells the opposite corner of the middle cell (both along a
-    diagonal, a principal direction), one in two cells its edge neighbour along their shared
-    edge (the lattice line continued)."""
-    n = len(pos)
-    key = {tuple(k): i for i, k in enumerate(np.rint(pos).astype(np.int64).tolist())}
-    quad = np.zeros((n, 2), dtype=np.int64)  # sum of the quadrant offsets of the cells at each vertex
-    centre = pos[F].mean(axis=1)
-    for j in range(4):
-        np.add.at(quad, F[:, j], np.sign(centre - pos[F[:, j]]).astype(np.int64))
+    diagonal, a principal direction), one in two cells its neighbour along their shared edge
+    (the lattice line continued)."""
+    n = len(on_b)
+    be = _boundary_edges(F)
+    bnb: dict[int, set[int]] = {}
+    for a, b in be.tolist():
+        bnb.setdefault(a, set()).add(b)
+        bnb.setdefault(b, set()).add(a)
+    cells: dict[int, list[list[int]]] = {}
+    for f in F.tolist():
+        for j, v in enumerate(f):
+            if on_b[v]:
+                cells.setdefault(v, []).append(f[j:] + f[:j])  # v first
     src = np.full(n, -1, dtype=np.int64)
-    for v in np.flatnonzero((count >= 1) & (count <= 3)).tolist():
-        q = quad[v]
-        # one cell: q is its quadrant; three: q is minus the missing one; two: q = 2 e
-        step = q if count[v] != 2 else q // 2
-        o = key.get((int(round(pos[v, 0])) + int(step[0]), int(round(pos[v, 1])) + int(step[1])))
-        if o is not None and count[o] == 4:
+    for v, cs in cells.items():
+        if len(cs) in (1, 3):
+            mid = [c for c in cs if not (set(c[1:]) & bnb.get(v, set()))] if len(cs) == 3 else cs
+            o = mid[0][2] if len(mid) == 1 else -1
+        elif len(cs) == 2:
+            shared = (set(cs[0][1:]) & set(cs[1][1:])) - bnb.get(v, set())
+            o = shared.pop() if len(shared) == 1 else -1
+        else:
+            o = -1
+        if o >= 0 and not on_b[o]:
             src[v] = o
     return src
 
