@@ -140,7 +140,7 @@ def _clean_cells(F: NDArray[np.int64], inside: NDArray[np.bool_]) -> NDArray[np.
         if len(F) == 0:
             return F
         be = _boundary_edges(F)
-        interior = np.ones(len(inside), dtype=bool)
+        interior = np.bincount(F.ravel(), minlength=len(inside)) > 0
         interior[be.ravel()] = False
         n_in = interior[F].sum(axis=1)
         drop = n_in == 0
