@@ -113,3 +113,19 @@ def test_the_unit_does_not_change_the_mesh():
     assert a.n_faces == b.n_faces
     # the same vertices up to solver tolerances (0.3 % of an edge measured)
     np.testing.assert_allclose(np.asarray(b.V) * 1e3, np.asarray(a.V), atol=1e-2 * h)
+
+
+def test_the_re_cut_layer_stays_available():
+    """``layer="re-cut"`` gives the old boundary layer (valence-3/5 vertices next to the
+    boundary, counted here); an unknown name is refused."""
+    face = grid_face(bump, 3000.0, 1800.0)
+    mesh, info = principal_quad_mesh(face, edge_length=150.0, layer="re-cut")
+    F = np.asarray(mesh.F)
+    e = np.sort(np.stack([F, np.roll(F, -1, axis=1)], axis=2).reshape(-1, 2), axis=1)
+    edges, cnt = np.unique(e, axis=0, return_counts=True)
+    onb = np.zeros(mesh.n_vertices, dtype=bool)
+    onb[edges[cnt == 1].ravel()] = True
+    irregular = int(((np.bincount(edges.ravel(), minlength=mesh.n_vertices) != 4) & ~onb).sum())
+    assert irregular > 0 and len(info.irregular_vertices) == irregular
+    with pytest.raises(ValueError, match="whole-cell"):
+        principal_quad_mesh(face, edge_length=150.0, layer="zigzag")
