@@ -13,7 +13,7 @@ from typing import Any
 import numpy as np
 from scipy.interpolate import CubicSpline, RectBivariateSpline
 
-__all__ = ["CurveModel", "FaceBank", "FaceModel", "analytic_d1"]
+__all__ = ["AnalyticFrame", "CurveModel", "FaceBank", "FaceModel", "analytic_d1"]
 
 
 #: the cubic Hermite basis in powers of s: ``H[p, a](s) = sum_m _HERMITE_POWER[p, a, m] s^m``
@@ -26,37 +26,91 @@ _POWERS = np.array([[0.0, 1.0, 2.0, 3.0], [0.0, 0.0, 1.0, 2.0]])
 _POWER_COEF = np.array([[1.0, 1.0, 1.0, 1.0], [0.0, 1.0, 2.0, 3.0]])
 
 
+class AnalyticFrame:
+    """The placement of a plane or a cylinder (its ``ElSLib`` formulas, vectorised): origin,
+    axes and radius read from OCP once, where every call through the bindings cost about
+    0.3 ms (a small face's projection calls it thousands of times in an optimisation).
+
+    Parameters
+    ----------
+    plane : bool
+    o, x, y, z : (3,) float64
+        Origin and the axes (``z`` the cylinder's axis; unused on a plane).
+    r : float
+        The cylinder's radius (0 on a plane).
+    """
+
+    def __init__(self, plane: bool, o: np.ndarray, x: np.ndarray, y: np.ndarray,
+                 z: np.ndarray, r: float) -> None:
+        self.plane, self.o, self.x, self.y, self.z, self.r = plane, o, x, y, z, r
+
+    @classmethod
+    def of(cls, adaptor: Any) -> "AnalyticFrame | None":
+        """The frame of a ``BRepAdaptor_Surface`` / ``GeomAdaptor_Surface`` (its ``Plane()`` /
+        ``Cylinder()`` carry the face's location), None for any other surface."""
+        from OCP.GeomAbs import GeomAbs_Cylinder, GeomAbs_Plane
+
+        kind = adaptor.GetType()
+        if kind not in (GeomAbs_Plane, GeomAbs_Cylinder):
+            return None
+        plane = kind == GeomAbs_Plane
+        elem = adaptor.Plane() if plane else adaptor.Cylinder()
+        pos = elem.Position()
+        o, x, y, z = (np.array(d.Coord()) for d in (pos.Location(), pos.XDirection(),
+                                                    pos.YDirection(), pos.Direction()))
+        return cls(plane, o, x, y, z, 0.0 if plane else float(elem.Radius()))
+
+    def d1(self, u: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Points and first derivatives ``(k, 3)`` at ``u, v (k,)``."""
+        u = np.asarray(u, dtype=np.float64).reshape(-1, 1)
+        v = np.asarray(v, dtype=np.float64).reshape(-1, 1)
+        k = len(u)
+        if self.plane:
+            return self.o + u * self.x + v * self.y, np.tile(self.x, (k, 1)), np.tile(self.y, (k, 1))
+        c, s = np.cos(u), np.sin(u)
+        r = self.r
+        return (self.o + r * (c * self.x + s * self.y) + v * self.z, r * (c * self.y - s * self.x),
+                np.tile(self.z, (k, 1)))
+
+
+    def foot(self, P: np.ndarray, bounds: tuple[float, float, float, float],
+             u_wrap: bool) -> tuple[np.ndarray, np.ndarray]:
+        """The closest points' parameters ``u, v (k,)`` of ``P (k, 3)`` within ``bounds``
+        ``(u0, u1, v0, v1)``, in closed form (what Gauss-Newton converges to; on a cylinder
+        it converges only linearly, at the rate distance / radius: a dozen steps a point).
+
+        A plane's coordinates are clipped to the rectangle (its nearest point); a cylinder's
+        angle is taken into ``[u0, u0 + 2 pi)`` and, off a partial face, to its nearer end;
+        its height is clipped."""
+        u0, u1, v0, v1 = bounds
+        d = np.asarray(P, dtype=np.float64).reshape(-1, 3) - self.o
+        if self.plane:
+            return np.clip(d @ self.x, u0, u1), np.clip(d @ self.y, v0, v1)
+        u = u0 + np.mod(np.arctan2(d @ self.y, d @ self.x) - u0, 2.0 * np.pi)
+        if not u_wrap:  # outside the face's arc: to the nearer of its ends, in angle
+            out = u > u1
+            u = np.where(out & (u - u1 > u0 + 2.0 * np.pi - u), u0, np.minimum(u, u1))
+        return u, np.clip(d @ self.z, v0, v1)
+
+
 def analytic_d1(adaptor: Any, u: np.ndarray, v: np.ndarray
                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
     """Exact points and first derivatives ``(k, 3)`` of a plane or a cylinder, vectorised
-    (the formulas of OCP's ``ElSLib``); None for any other surface (then OCP evaluates
-    point by point: about 5 us a point through the bindings, most of a small mechanical
-    face's meshing time).
+    (:class:`AnalyticFrame`); None for any other surface (then OCP evaluates point by point:
+    about 5 us a point through the bindings, most of a small mechanical face's meshing time).
 
     Parameters
     ----------
     adaptor : BRepAdaptor_Surface or GeomAdaptor_Surface
-        Its ``Plane()`` / ``Cylinder()`` carry the face's location.
     u, v : (k,) float64
     """
-    from OCP.GeomAbs import GeomAbs_Cylinder, GeomAbs_Plane
+    frame = AnalyticFrame.of(adaptor)
+    return None if frame is None else frame.d1(u, v)
 
-    kind = adaptor.GetType()
-    if kind not in (GeomAbs_Plane, GeomAbs_Cylinder):
-        return None
-    u = np.asarray(u, dtype=np.float64).reshape(-1, 1)
-    v = np.asarray(v, dtype=np.float64).reshape(-1, 1)
-    elem = adaptor.Plane() if kind == GeomAbs_Plane else adaptor.Cylinder()
-    pos = elem.Position()
-    o, x, y = (np.array(d.Coord()) for d in (pos.Location(), pos.XDirection(), pos.YDirection()))
-    if kind == GeomAbs_Plane:
-        k = len(u)
-        return o + u * x + v * y, np.tile(x, (k, 1)), np.tile(y, (k, 1))
-    z = np.array(pos.Direction().Coord())
-    r = float(elem.Radius())
-    c, s = np.cos(u), np.sin(u)
-    return o + r * (c * x + s * y) + v * z, r * (c * y - s * x), np.tile(z, (len(u), 1))
 
+#: spline samples per direction of a plane's or a cylinder's model: its points come from
+#: its formulas (:class:`AnalyticFrame`), the grid only seeds the projection and sizes it
+ANALYTIC_GRID = 17
 
 
 def gauss_newton_step(Su: np.ndarray, Sv: np.ndarray, r: np.ndarray
@@ -107,7 +161,10 @@ class FaceModel:
         self.v_wrap = ad.IsVPeriodic() and abs((v1 - v0) - ad.VPeriod()) < 1e-9 * ad.VPeriod()
         #: a plane or a cylinder: :meth:`eval` uses its formulas (exact normals: a plane's
         #: mesh stays in its plane to the last digit, where the spline's roundoff tilts them)
-        self.analytic = analytic_d1(ad, np.zeros(1), np.zeros(1)) is not None
+        self._frame = AnalyticFrame.of(ad)
+        self.analytic = self._frame is not None
+        if self.analytic:
+            n_grid = min(n_grid, ANALYTIC_GRID)
         self.u = np.linspace(u0, u1, n_grid)
         self.v = np.linspace(v0, v1, n_grid)
         grid = self.evaluate_exact(
@@ -163,8 +220,8 @@ class FaceModel:
         Evaluated in each cell's power basis (:attr:`_power`, the Hermite data converted
         once): a few small einsums per call, where the optimiser calls this on a handful of
         points thousands of times."""
-        if self.analytic:  # a plane or a cylinder: its exact formulas, as fast
-            return analytic_d1(self.adaptor, u, v)  # type: ignore[return-value]
+        if self._frame is not None:  # a plane or a cylinder: its exact formulas, as fast
+            return self._frame.d1(u, v)
         return _power_eval(self._power, 0, len(self.u), len(self.v), self.u[0], self.v[0],
                            self._hu, self._hv, u, v)
 
@@ -197,9 +254,8 @@ class FaceModel:
         """Exact OCP points and first derivatives at ``u, v`` (each (k,))."""
         from OCP.gp import gp_Pnt, gp_Vec
 
-        fast = analytic_d1(self.adaptor, u, v)
-        if fast is not None:
-            return fast
+        if self._frame is not None:
+            return self._frame.d1(u, v)
         k = len(u)
         out, Su, Sv = np.empty((k, 3)), np.empty((k, 3)), np.empty((k, 3))
         p, du, dv = gp_Pnt(), gp_Vec(), gp_Vec()
@@ -249,7 +305,7 @@ class FaceModel:
             out, Su, Sv = self.exact_d1(u, v)
             nrm = np.cross(Su, Sv)
         else:
-            fast = analytic_d1(ad, u, v)
+            fast = None if self._frame is None else self._frame.d1(u, v)
             if fast is not None:
                 out = fast[0]
             for i in range(k if fast is None else 0):
@@ -307,9 +363,17 @@ class FaceBank:
              ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Points and first derivatives ``(k, 3)`` on faces ``fid (k,)`` (planes and
         cylinders by their formulas, like :meth:`FaceModel.eval`)."""
-        S, Su, Sv = _power_eval(self.power, self.offset[fid], self.nu[fid], self.nv[fid],
-                                self.u0[fid], self.v0[fid], self.hu[fid], self.hv[fid], u, v)
         exact = self.analytic[fid]
+        if exact.all() and len(self.faces) == 1:  # one plane or cylinder: its formulas only
+            return self.faces[0].eval(u, v)
+        spl = np.flatnonzero(~exact)
+        k = len(fid)
+        S, Su, Sv = np.empty((k, 3)), np.empty((k, 3)), np.empty((k, 3))
+        if len(spl):
+            f = fid[spl]
+            S[spl], Su[spl], Sv[spl] = _power_eval(
+                self.power, self.offset[f], self.nu[f], self.nv[f], self.u0[f], self.v0[f],
+                self.hu[f], self.hv[f], u[spl], v[spl])
         for f in np.unique(fid[exact]):
             sel = np.flatnonzero(fid == f)
             S[sel], Su[sel], Sv[sel] = self.faces[int(f)].eval(u[sel], v[sel])
@@ -341,7 +405,12 @@ class FaceBank:
         moves its foot by less than 1e-10 of its face's grid size."""
         u, v = np.array(u, dtype=np.float64), np.array(v, dtype=np.float64)
         fid = np.asarray(fid, dtype=np.int64)
-        active = np.arange(len(u))
+        exact = self.analytic[fid]
+        for f in np.unique(fid[exact]):  # planes and cylinders: their closed-form feet
+            sel = np.flatnonzero(fid == f)
+            fm = self.faces[int(f)]
+            u[sel], v[sel] = fm._frame.foot(P[sel], fm.bounds, fm.u_wrap)  # type: ignore[union-attr]
+        active = np.flatnonzero(~exact)
         tol = 1e-10 * self.scale
         for _ in range(iters):
             if len(active) == 0:
@@ -381,8 +450,22 @@ class CurveModel:
     def __init__(self, edge: Any, n_samples: int) -> None:
         from OCP.BRepAdaptor import BRepAdaptor_Curve
 
+        from OCP.GeomAbs import GeomAbs_Circle, GeomAbs_Line
+
         self.adaptor = BRepAdaptor_Curve(edge)
         self.t0, self.t1 = self.adaptor.FirstParameter(), self.adaptor.LastParameter()
+        kind = self.adaptor.GetType()
+        xyz = lambda d: np.array(d.Coord())  # noqa: E731
+        #: (origin, direction) of a line, (centre, x, y, radius) of a circle (located)
+        self._line = self._circle = None
+        if kind == GeomAbs_Line:
+            lin = self.adaptor.Line()
+            self._line = (xyz(lin.Location()), xyz(lin.Direction()))
+        elif kind == GeomAbs_Circle:
+            circ = self.adaptor.Circle()
+            pos = circ.Position()
+            self._circle = (xyz(pos.Location()), xyz(pos.XDirection()), xyz(pos.YDirection()),
+                            float(circ.Radius()))
         self.t = np.linspace(self.t0, self.t1, n_samples)
         self.samples = self.evaluate_exact(self.t)
         self.spline = CubicSpline(self.t, self.samples, axis=0)
@@ -390,8 +473,17 @@ class CurveModel:
         self.d2 = self.d1.derivative()
 
     def evaluate_exact(self, t: np.ndarray) -> np.ndarray:
+        """Exact points ``(k, 3)`` at ``t (k,)``: lines and circles by their formulas (read
+        once), other curves point by point through OCP."""
         from OCP.gp import gp_Pnt
 
+        if self._line is not None:
+            o, d = self._line
+            return o + np.asarray(t, dtype=np.float64).reshape(-1, 1) * d
+        if self._circle is not None:
+            o, x, y, r = self._circle
+            t = np.asarray(t, dtype=np.float64).reshape(-1, 1)
+            return o + r * (np.cos(t) * x + np.sin(t) * y)
         p = gp_Pnt()
         out = np.empty((len(t), 3))
         for i in range(len(t)):

@@ -171,8 +171,9 @@ def remesh(
         mesh, info, h = _gmsh_mesh(shape, edge_length, n_faces, closed, gmsh_attempts, info)
     if mesh is None:
         raise CadInputError(f"unknown meshing method {method!r}: use auto, uv-grid or gmsh for CAD input")
-    # the split route's patches (cut edges unshared): control vertices on a cut stay on it
-    proj = BrepProjector(info.pop(PATCHES_KEY, shape))
+    # the split route's patches (cut edges unshared): control vertices on a cut stay on it;
+    # the UV grid's guard built the face's projector already (half a small region's set-up)
+    proj = info.pop(PROJECTOR_KEY, None) or BrepProjector(info.pop(PATCHES_KEY, shape))
     mesh = _orient_like(mesh, proj)
     return ControlMesh(mesh, method, float(h), info, proj, shape, diag, time.perf_counter() - t0)
 
@@ -282,7 +283,9 @@ def _one_face_mesh(shape: Any, faces: list[Any], method: str, auto: bool,
             # collapses quads into slivers whose panels overlap)
             mesh, ginfo = uv_grid_mesh(faces[0], edge_length=h,
                                        diagonal=info.get("requested") == "principal")
-            info = {**info, "method": "uv-grid", **ginfo.to_dict(), "guard": _uv_guard(faces[0], mesh)}
+            guard, proj = _uv_guard(faces[0], mesh)
+            info = {**info, "method": "uv-grid", **ginfo.to_dict(), "guard": guard,
+                    PROJECTOR_KEY: proj}
         except FaceTooSmallError:
             raise
         except CadInputError as err:
@@ -293,15 +296,18 @@ def _one_face_mesh(shape: Any, faces: list[Any], method: str, auto: bool,
     return mesh, info, h, method
 
 
-def _uv_guard(face: Any, mesh: Any) -> dict[str, Any]:
-    """The guard's figures of the UV grid (the last route: kept, with a warning, when it fails)."""
+def _uv_guard(face: Any, mesh: Any) -> tuple[dict[str, Any], Any]:
+    """The guard's figures of the UV grid (the last route: kept, with a warning, when it
+    fails), and the face's projector it measured with (the control mesh's projector)."""
+    from checker_cad.adapters.projector import BrepProjector
     from checker_cad.pipeline.remesh_guard import guard_mesh
 
-    check = guard_mesh(face, mesh.V, mesh.F)
+    proj = BrepProjector(face)
+    check = guard_mesh(face, mesh.V, mesh.F, projector=proj)
     if not check.ok:
         log.warning("the UV grid's control mesh fails the remesh check (%s); no other route is "
                     "left, it is kept", check.reason)
-    return check.to_json()
+    return check.to_json(), proj
 
 
 def _doubly_closed(face: Any) -> bool:
@@ -319,6 +325,8 @@ def _doubly_closed(face: Any) -> bool:
 #: ``info`` key (removed before the ControlMesh is made) of the shape the projector is built on
 #: when it is not the input: the patches of a face cut through its umbilics
 PATCHES_KEY = "_projector_shape"
+#: ``info`` key (removed likewise) of a projector already built on the input's one face
+PROJECTOR_KEY = "_projector"
 
 
 #: the principal remesher tries edge lengths down to this fraction of the asked one before
