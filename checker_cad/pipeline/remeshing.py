@@ -291,9 +291,36 @@ def _one_face_mesh(shape: Any, faces: list[Any], method: str, auto: bool,
         except CadInputError as err:
             if not auto:
                 raise
-            log.info("UV grid not possible (%s); meshing with gmsh", err)
-            method = "gmsh"
+            mesh, info = _disc_or_none(faces[0], h, info)
+            if mesh is None:
+                log.info("UV grid not possible (%s); meshing with gmsh", err)
+                method = "gmsh"
+            else:
+                method = "disc-grid"
     return mesh, info, h, method
+
+
+def _disc_or_none(face: Any, h: float, info: dict[str, Any]) -> tuple[Any, dict[str, Any]]:
+    """The mapped-square mesh of a small disc face
+    (:func:`~checker_cad.adapters.disc_grid.disc_grid_mesh`) with its guard's figures and
+    projector, or ``(None, info)`` for any other face (gmsh then)."""
+    from checker_cad.adapters.disc_grid import disc_grid_mesh
+
+    try:
+        mesh, dinfo = disc_grid_mesh(face, edge_length=h)
+    except CadInputError as err:
+        log.debug("no disc grid: %s", err)
+        return None, info
+    from checker_cad.adapters.projector import BrepProjector
+    from checker_cad.pipeline.remesh_guard import guard_mesh
+
+    proj = BrepProjector(face)
+    mesh = _orient_like(mesh, proj)
+    check = guard_mesh(face, mesh.V, mesh.F, projector=proj)
+    if not check.ok:
+        log.info("disc grid rejected (%s): meshing with gmsh", check.reason)
+        return None, info
+    return mesh, {**info, **dinfo.to_dict(), "guard": check.to_json(), PROJECTOR_KEY: proj}
 
 
 def _uv_guard(face: Any, mesh: Any) -> tuple[dict[str, Any], Any]:
