@@ -323,7 +323,8 @@ def _counts(smp: _Samples, edge_length: float | None, n_u: int | None,
     n_u = int(n_u) if n_u is not None else max(1, int(round(length_u / edge_length)))
     n_v = int(n_v) if n_v is not None else max(1, int(round(length_v / edge_length)))
     if derived:
-        n_u, n_v = matched_counts(length_u, length_v, n_u, n_v)
+        n_u, n_v = matched_counts(length_u, length_v, n_u, n_v,
+                                  target=smp.area_grid / edge_length ** 2)
     return edge_length, max(n_u, 3) if smp.closed_u else n_u, max(n_v, 3) if smp.closed_v else n_v
 
 
@@ -332,22 +333,30 @@ def _counts(smp: _Samples, edge_length: float | None, n_u: int | None,
 MODULUS_FIT = 0.02
 #: ... and with at most this factor (plus :data:`MODULUS_EXTRA` quads) of the rounded count:
 #: 1.2 keeps a large face within issue 15's +-25 % density band of area / L^2; the extra
-#: quads let a face of a few cells (an 80 x 60 box face at edge 30: 3 x 2 -> 4 x 3) reach
-#: a grid that can be orthogonal, at the cost of that band on models of many small faces
+#: quads let a face of a few cells reach a grid that can be orthogonal, but never past
+#: :data:`DENSITY_BAND` x area / L^2 (the band wins: an 80 x 60 box face at edge 30 stays
+#: 3 x 2, where 4 x 3 would be 2.25 x its 5.3 quads, and the 306-face assembly 2.8 x its)
 MODULUS_GROWTH = 1.2
 MODULUS_EXTRA = 6
+#: issue 15's density band: a face's matched count stays within this factor of area / L^2
+DENSITY_BAND = 1.25
 
 
-def matched_counts(length_u: float, length_v: float, n_u: int, n_v: int) -> tuple[int, int]:
+def matched_counts(length_u: float, length_v: float, n_u: int, n_v: int,
+                   target: float | None = None) -> tuple[int, int]:
     """Grid counts whose cells are nearer square than ``(n_u, n_v)``'s, when a slightly finer
     pair fits: ``|log((length_u / m) / (length_v / n))| <= MODULUS_FIT``, with
-    ``m n <= MODULUS_GROWTH n_u n_v + MODULUS_EXTRA``; else ``(n_u, n_v)``.
+    ``m n <= MODULUS_GROWTH n_u n_v + MODULUS_EXTRA`` and ``m n <= DENSITY_BAND target``;
+    else ``(n_u, n_v)``.
 
     A structured ``m x n`` grid whose boundary stays on the face's four boundary curves has
     orthogonal diagonals only when its cells are near square on average (a discrete conformal
     modulus ``m / n`` of ``length_u / length_v``): an 80 x 60 box face at edge length 30 got
     3 x 2 cells of 26.7 x 30 and the optimiser ended at a stationary point (max |cos|
-    0.026, issue 15's 306-face assembly: 96 such regions); 4 x 3 is exact.
+    0.026, issue 15's 306-face assembly: 96 such regions); 4 x 3 is exact, but 2.25 times the
+    face's area / L^2: the density band (:data:`DENSITY_BAND`) keeps it 3 x 2. A near fit
+    within the band exists mostly on faces of many cells (1000 x 700 at 34.5: 29 x 20 ->
+    30 x 21, 7 % over area / L^2).
 
     Parameters
     ----------
@@ -355,6 +364,9 @@ def matched_counts(length_u: float, length_v: float, n_u: int, n_v: int) -> tupl
         The face's lengths along its iso-curves.
     n_u, n_v : int
         The rounded counts ``round(length / edge_length)``.
+    target : float, optional
+        The face's ``area / edge_length^2`` (None: ``length_u length_v`` over the rounded
+        counts' cell, ``n_u n_v``).
 
     Returns
     -------
@@ -364,7 +376,8 @@ def matched_counts(length_u: float, length_v: float, n_u: int, n_v: int) -> tupl
         return abs(float(np.log(length_u * n / (length_v * m))))
 
     off0 = off(n_u, n_v)
-    cap = MODULUS_GROWTH * n_u * n_v + MODULUS_EXTRA
+    cap = min(MODULUS_GROWTH * n_u * n_v + MODULUS_EXTRA,
+              DENSITY_BAND * (n_u * n_v if target is None else float(target)))
     fits = [(m * n, off(m, n), m, n) for m in range(n_u, 2 * n_u + 2)
             for n in range(n_v, 2 * n_v + 2)
             if m * n <= cap and off(m, n) <= min(MODULUS_FIT, 0.5 * off0)]

@@ -87,30 +87,36 @@ def test_split_strip_shell_transfinite_grid_converges():
     assert Vo.shape == V.shape and np.abs(Vo - V).max() > 1e-3 * h  # it moved
 
 
-def test_box_face_uv_grid_counts_fit_its_modulus_and_converge():
+def test_box_face_uv_grid_counts_fit_its_modulus_within_the_density_band():
     """An 80 x 60 face at edge length 30 was a 3 x 2 grid (cells 26.7 x 30): a stationary
-    point at max |cos| 0.026 after 24 steps (the 306-face assembly's 6-quad regions). The
-    counts now fit its sides (4 x 3 squares) and the region converges."""
-    from checker_cad.adapters.uvgrid import matched_counts
+    point at max |cos| 0.026 after 24 steps (the 306-face assembly's 6-quad regions). Its
+    exact fit, 4 x 3 squares, is 2.25 x its area / L^2: the density band keeps 3 x 2. A face
+    of many cells gets its near fit within the band, and converges at once."""
+    from checker_cad.adapters.uvgrid import DENSITY_BAND, matched_counts
     from checker_cad.pipeline.optimising import optimise
     from checker_cad.pipeline.remeshing import remesh
 
-    assert matched_counts(80.0, 60.0, 3, 2) == (4, 3)
+    assert matched_counts(80.0, 60.0, 3, 2, target=80 * 60 / 30 ** 2) == (3, 2)  # the band wins
+    assert matched_counts(80.0, 60.0, 3, 2, target=12 / DENSITY_BAND) == (4, 3)  # within it
     assert matched_counts(100.0, 100.0, 3, 3) == (3, 3)  # already square: unchanged
-    assert matched_counts(1000.0, 700.0, 29, 20) == (30, 21)  # at most 1.3 x + 6 quads
+    assert matched_counts(1000.0, 700.0, 29, 20, target=1000 * 700 / 34.5 ** 2) == (30, 21)
     assert matched_counts(100.0, 61.8, 3, 2) == (3, 2)  # no near fit in reach: unchanged
 
-    face = bd.Face.make_rect(80, 60)
-    control = remesh(face, edge_length=30.0, method="auto", max_faces=None)
-    assert control.method == "uv-grid" and control.mesh.n_faces == 12
+    small = remesh(bd.Face.make_rect(80, 60), edge_length=30.0, method="auto", max_faces=None)
+    assert small.method == "uv-grid" and small.mesh.n_faces == 6  # 80 * 60 / 30^2 = 5.3
+    face = bd.Face.make_rect(1000, 700)
+    h = 34.5
+    control = remesh(face, edge_length=h, method="auto", max_faces=None)
+    assert control.method == "uv-grid" and control.mesh.n_faces == 30 * 21
+    assert control.mesh.n_faces <= DENSITY_BAND * 1000 * 700 / h ** 2
     V, F = control.mesh.V, control.mesh.F
     e = np.linalg.norm(V[F[:, 1]] - V[F[:, 0]], axis=1)
-    np.testing.assert_allclose(e, 20.0, rtol=1e-6)
+    np.testing.assert_allclose(e, 1000 / 30, rtol=1e-6)
     opt = optimise(control, max_iter=50)
     assert opt.result.success and int(opt.result.status) == 1, opt.result.message
     assert opt.result.iterations <= 5
     Vo = opt.mesh.V
     assert _abs_cos(Vo, F).max() <= 1e-9
     assert np.abs(Vo[:, 2]).max() <= 1e-9  # in the face's plane
-    assert Vo[:, 0].min() >= -40 - 1e-9 and Vo[:, 0].max() <= 40 + 1e-9  # inside the face
-    assert Vo[:, 1].min() >= -30 - 1e-9 and Vo[:, 1].max() <= 30 + 1e-9
+    assert Vo[:, 0].min() >= -500 - 1e-9 and Vo[:, 0].max() <= 500 + 1e-9  # inside the face
+    assert Vo[:, 1].min() >= -350 - 1e-9 and Vo[:, 1].max() <= 350 + 1e-9
