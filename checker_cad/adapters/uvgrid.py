@@ -71,7 +71,9 @@ class UVGridInfo(RemeshInfo):
     @property
     def n_faces(self) -> int:
         """Number of quads."""
-        return self.n_u * self.n_v // 2 if self.diagonal else self.n_u * self.n_v
+        if self.diagonal:
+            return diamond_quads(self.n_u, self.n_v, self.closed_u, self.closed_v)
+        return self.n_u * self.n_v
 
     def derived(self) -> dict[str, Any]:
         """``n_faces`` (the arrays stay out of the JSON)."""
@@ -218,15 +220,19 @@ def uv_grid_mesh(
     k = int(samples or max(129, 4 * max(n_u or 0, n_v or 0) + 1))
     smp = _sample(ev, k)
     edge_length, n_u, n_v = _counts(smp, edge_length, n_u, n_v)
-    diagonal = bool(diagonal and smp.closed_u and smp.closed_v)
-    if diagonal:  # diamonds of a grid sqrt(2) finer, even counts (the parity closes up)
+    doubly_closed = smp.closed_u and smp.closed_v
+    diagonal = bool(diagonal and (doubly_closed or _plane_or_cylinder(ev)))
+    if diagonal and doubly_closed:  # diamonds of a grid sqrt(2) finer, even counts
         n_u, n_v = (max(4, 2 * int(round(n * np.sqrt(2.0) / 2))) for n in (n_u, n_v))
+    elif diagonal:  # a plane or a cylinder: the diamonds are orthogonal at any counts
+        n_u, n_v = diamond_counts(smp.length_u, smp.length_v, smp.area_grid / edge_length ** 2,
+                                  smp.closed_u, smp.closed_v)
     if k < 4 * max(n_u, n_v) + 1:  # refine the arc-length tables for dense grids
         smp = _sample(ev, 4 * max(n_u, n_v) + 1, check=False)
     u, length_u = arc_length_parameters(smp.us, smp.seg_u, n_u)
     v, length_v = arc_length_parameters(smp.vs, smp.seg_v, n_v)
     if diagonal:
-        mesh, uv = _diamond_grid(ev, u, v)
+        mesh, uv = _diamond_grid(ev, u, v, smp.closed_u, smp.closed_v)
         ratio = np.ones(mesh.n_faces)
     else:
         mesh, uv = _grid(ev, u, v, smp.closed_u, smp.closed_v)
@@ -413,22 +419,96 @@ def _grid(ev: Any, u: NDArray[np.float64], v: NDArray[np.float64], closed_u: boo
     return QuadMesh(V[used], remap[F]), uv[used]
 
 
-def _diamond_grid(ev: Any, u: NDArray[np.float64],
-                  v: NDArray[np.float64]) -> tuple[Any, NDArray[np.float64]]:
-    """The diamond quads of a doubly closed grid ``u (n_u+1,)`` x ``v (n_v+1,)`` (both counts
-    even): vertices at the grid points with ``i + j`` even, one quad around every point with
-    ``i + j`` odd, its diagonals along the iso-curves; and the vertices' ``(n, 2)`` UV."""
+def _plane_or_cylinder(ev: Any) -> bool:
+    """Whether the evaluator's face is a plane or a cylinder (its diamonds are orthogonal)."""
+    from OCP.BRepAdaptor import BRepAdaptor_Surface
+
+    from checker_cad.adapters.surface_model import AnalyticFrame
+
+    return AnalyticFrame.of(BRepAdaptor_Surface(ev.face)) is not None
+
+
+def diamond_quads(n_u: int, n_v: int, closed_u: bool, closed_v: bool) -> int:
+    """The quads of :func:`_diamond_grid` on an ``n_u x n_v`` grid (even counts): one per
+    grid point with ``i + j`` odd."""
+    pts = (n_u if closed_u else n_u + 1) * (n_v if closed_v else n_v + 1)
+    return pts // 2
+
+
+def diamond_counts(length_u: float, length_v: float, target: float, closed_u: bool,
+                   closed_v: bool) -> tuple[int, int]:
+    """Even grid counts for the diamonds of a plane or a cylinder: a pair whose quad count
+    (:func:`diamond_quads`) is within the density band of ``target`` (``area / L^2``) if one
+    is, nearest it (in log), then whose cells are nearest square; cells at most 2 : 1 (the
+    half cells along the boundary at most 4 : 1).
+
+    Parameters
+    ----------
+    length_u, length_v : float
+        The face's lengths along its iso-curves.
+    target : float
+        The quads wanted.
+    closed_u, closed_v : bool
+
+    Returns
+    -------
+    (int, int)
+        Both even, at least 2 (4 along a closed direction).
+    """
+    best: tuple[bool, float, float, int, int] | None = None
+    # grid steps near L / sqrt(2) (a diamond spans two): look up to twice that many
+    per_length = np.sqrt(2.0 * max(target, 0.5) / max(length_u * length_v, 1e-300))
+    top = [max(4, 4 * int(np.ceil(length * per_length / 2.0)) + 2) for length in (length_u, length_v)]
+    for m in range(4 if closed_u else 2, top[0] + 1, 2):
+        for n in range(4 if closed_v else 2, top[1] + 1, 2):
+            shape = abs(float(np.log(length_u * n / (length_v * m))))
+            if shape > np.log(2.0) + 1e-9:
+                continue
+            ratio = diamond_quads(m, n, closed_u, closed_v) / target
+            out = not 2.0 - DENSITY_BAND - 1e-9 <= ratio <= DENSITY_BAND + 1e-9  # +-25 %
+            key = (out, abs(float(np.log(ratio))), shape, m, n)
+            best = key if best is None or key < best else best
+    if best is None:  # a face longer than 2 : 1 cells allow at its counts: the squarest
+        m = max(4 if closed_u else 2, 2 * int(round(length_u / length_v)))
+        return m, 4 if closed_v else 2
+    return best[3], best[4]
+
+
+def _diamond_grid(ev: Any, u: NDArray[np.float64], v: NDArray[np.float64],
+                  closed_u: bool = True, closed_v: bool = True) -> tuple[Any, NDArray[np.float64]]:
+    """The diamond quads of a grid ``u (n_u+1,)`` x ``v (n_v+1,)`` (both counts even):
+    vertices at the grid points with ``i + j`` even, one quad around every point with
+    ``i + j`` odd, its diagonals along the iso-curves; and the vertices' ``(n, 2)`` UV.
+
+    Along an open direction the odd points on the face's boundary are vertices too, and the
+    quad around one of them has it for the corner off the face: a triangle with a straight
+    angle there, whose diagonals still follow the iso-curves (on a plane or a cylinder
+    exactly orthogonal). The even counts put every corner of the face on an even point."""
     from checker_cad.mesh import QuadMesh
 
     n_u, n_v = len(u) - 1, len(v) - 1
-    ii, jj = np.meshgrid(np.arange(n_u), np.arange(n_v), indexing="ij")
-    even = (ii + jj) % 2 == 0
-    index = np.full((n_u, n_v), -1, dtype=np.int64)
-    index[even] = np.arange(int(even.sum()))
-    uv = np.stack([u[ii[even]], v[jj[even]]], axis=1)
-    ci, cj = ii[~even], jj[~even]  # the quads' centres
-    F = np.stack([index[ci, (cj - 1) % n_v], index[(ci + 1) % n_u, cj],
-                  index[ci, (cj + 1) % n_v], index[(ci - 1) % n_u, cj]], axis=1)
+    N_u, N_v = (n_u if closed_u else n_u + 1), (n_v if closed_v else n_v + 1)
+    ii, jj = np.meshgrid(np.arange(N_u), np.arange(N_v), indexing="ij")
+    odd = (ii + jj) % 2 == 1
+    rim = np.zeros_like(odd)
+    if not closed_u:
+        rim |= (ii == 0) | (ii == n_u)
+    if not closed_v:
+        rim |= (jj == 0) | (jj == n_v)
+    vert = ~odd | rim
+    index = np.full((N_u, N_v), -1, dtype=np.int64)
+    index[vert] = np.arange(int(vert.sum()))
+    uv = np.stack([u[ii[vert]], v[jj[vert]]], axis=1)
+    ci, cj = ii[odd], jj[odd]  # the quads' centres
+
+    def corner(di: int, dj: int) -> NDArray[np.int64]:
+        i, j = ci + di, cj + dj
+        i = i % n_u if closed_u else i
+        j = j % n_v if closed_v else j
+        off = (i < 0) | (i >= N_u) | (j < 0) | (j >= N_v)  # off an open side: the centre
+        return np.where(off, index[ci, cj], index[np.clip(i, 0, N_u - 1), np.clip(j, 0, N_v - 1)])
+
+    F = np.stack([corner(0, -1), corner(1, 0), corner(0, 1), corner(-1, 0)], axis=1)
     if ev.reversed:
         F = F[:, ::-1]
     return QuadMesh(ev.points(uv[:, 0], uv[:, 1]), F), uv

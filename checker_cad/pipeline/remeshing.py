@@ -281,8 +281,11 @@ def _one_face_mesh(shape: Any, faces: list[Any], method: str, auto: bool,
             # the fallback of the planar route: a torus's quads as diamonds, their diagonals
             # along its curvature lines (the square grid needs a shear to 45 deg, which
             # collapses quads into slivers whose panels overlap)
-            mesh, ginfo = uv_grid_mesh(faces[0], edge_length=h,
-                                       diagonal=info.get("requested") == "principal")
+            # on a plane or a cylinder the diamonds' diagonals are exactly orthogonal at any
+            # counts (a square grid's only on square cells: most small box faces stalled)
+            mesh, ginfo = uv_grid_mesh(faces[0], edge_length=h, diagonal=True) \
+                if info.get("requested") == "principal" or _plane_or_cylinder(faces[0]) \
+                else uv_grid_mesh(faces[0], edge_length=h)
             guard, proj = _uv_guard(faces[0], mesh)
             info = {**info, "method": "uv-grid", **ginfo.to_dict(), "guard": guard,
                     PROJECTOR_KEY: proj}
@@ -335,6 +338,19 @@ def _uv_guard(face: Any, mesh: Any) -> tuple[dict[str, Any], Any]:
         log.warning("the UV grid's control mesh fails the remesh check (%s); no other route is "
                     "left, it is kept", check.reason)
     return check.to_json(), proj
+
+
+def _plane_or_cylinder(face: Any) -> bool:
+    """Whether a face's surface is a plane or a cylinder (:class:`AnalyticFrame`)."""
+    from OCP.BRepAdaptor import BRepAdaptor_Surface
+    from OCP.TopoDS import TopoDS
+
+    from checker_cad.adapters.surface_model import AnalyticFrame
+
+    try:
+        return AnalyticFrame.of(BRepAdaptor_Surface(TopoDS.Face_s(getattr(face, "wrapped", face)))) is not None
+    except Exception:  # not a face: no frame
+        return False
 
 
 def _doubly_closed(face: Any) -> bool:

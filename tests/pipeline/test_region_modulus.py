@@ -91,10 +91,9 @@ def test_box_face_uv_grid_counts_fit_its_modulus_within_the_density_band():
     """An 80 x 60 face at edge length 30 was a 3 x 2 grid (cells 26.7 x 30): a stationary
     point at max |cos| 0.026 after 24 steps (the 306-face assembly's 6-quad regions). Its
     exact fit, 4 x 3 squares, is 2.25 x its area / L^2: the density band keeps 3 x 2. A face
-    of many cells gets its near fit within the band, and converges at once."""
+    of many cells gets its near fit within the band (the square grid is a curved face's:
+    planes and cylinders get diamonds, below)."""
     from checker_cad.adapters.uvgrid import DENSITY_BAND, matched_counts
-    from checker_cad.pipeline.optimising import optimise
-    from checker_cad.pipeline.remeshing import remesh
 
     assert matched_counts(80.0, 60.0, 3, 2, target=80 * 60 / 30 ** 2) == (3, 2)  # the band wins
     assert matched_counts(80.0, 60.0, 3, 2, target=12 / DENSITY_BAND) == (4, 3)  # within it
@@ -102,21 +101,57 @@ def test_box_face_uv_grid_counts_fit_its_modulus_within_the_density_band():
     assert matched_counts(1000.0, 700.0, 29, 20, target=1000 * 700 / 34.5 ** 2) == (30, 21)
     assert matched_counts(100.0, 61.8, 3, 2) == (3, 2)  # no near fit in reach: unchanged
 
-    small = remesh(bd.Face.make_rect(80, 60), edge_length=30.0, method="auto", max_faces=None)
-    assert small.method == "uv-grid" and small.mesh.n_faces == 6  # 80 * 60 / 30^2 = 5.3
-    face = bd.Face.make_rect(1000, 700)
-    h = 34.5
-    control = remesh(face, edge_length=h, method="auto", max_faces=None)
-    assert control.method == "uv-grid" and control.mesh.n_faces == 30 * 21
-    assert control.mesh.n_faces <= DENSITY_BAND * 1000 * 700 / h ** 2
+
+
+def _quad_areas(V, F):
+    Q = V[F]
+    return 0.5 * np.linalg.norm(np.cross(Q[:, 2] - Q[:, 0], Q[:, 3] - Q[:, 1]), axis=1)
+
+
+@pytest.mark.parametrize("w, d, h", [(80.0, 60.0, 30.0), (80.0, 40.0, 35.0), (80.0, 40.0, 25.0),
+                                     (1000.0, 700.0, 34.5)])
+def test_plane_faces_get_diamonds_orthogonal_at_any_counts(w, d, h):
+    """A rectangle's square grid has orthogonal diagonals only on square cells (the band
+    keeps an 80 x 60 face at edge 30 off its 4 x 3 fit); its diamonds (diagonals along the
+    sides, the boundary's half diamonds triangles with a straight angle) at any counts. The
+    region converges at its input, the diamonds tile the face, within the density band."""
+    from checker_cad.pipeline.optimising import optimise
+    from checker_cad.pipeline.remeshing import remesh
+
+    control = remesh(bd.Face.make_rect(w, d), edge_length=h, method="auto", max_faces=None)
+    assert control.method == "uv-grid" and control.info["diagonal"]
     V, F = control.mesh.V, control.mesh.F
-    e = np.linalg.norm(V[F[:, 1]] - V[F[:, 0]], axis=1)
-    np.testing.assert_allclose(e, 1000 / 30, rtol=1e-6)
-    opt = optimise(control, max_iter=50)
-    assert opt.result.success and int(opt.result.status) == 1, opt.result.message
-    assert opt.result.iterations <= 5
-    Vo = opt.mesh.V
-    assert _abs_cos(Vo, F).max() <= 1e-9
-    assert np.abs(Vo[:, 2]).max() <= 1e-9  # in the face's plane
-    assert Vo[:, 0].min() >= -500 - 1e-9 and Vo[:, 0].max() <= 500 + 1e-9  # inside the face
-    assert Vo[:, 1].min() >= -350 - 1e-9 and Vo[:, 1].max() <= 350 + 1e-9
+    assert _abs_cos(V, F).max() <= 1e-12
+    assert np.abs(V[:, 2]).max() <= 1e-12  # in the plane, inside the rectangle
+    assert np.abs(V[:, 0]).max() <= w / 2 + 1e-9 and np.abs(V[:, 1]).max() <= d / 2 + 1e-9
+    assert _quad_areas(V, F).sum() == pytest.approx(w * d, rel=1e-12)  # no gap, no overlap
+    want = w * d / h ** 2
+    if want < 4 / 1.25:  # under the fewest diamonds of a rectangle: four triangles
+        assert control.mesh.n_faces == 4
+    else:
+        assert 0.75 * want <= control.mesh.n_faces <= 1.25 * want
+    opt = optimise(control, max_iter=20)
+    assert opt.result.success and opt.iterations == 0, opt.result.message
+
+
+def test_a_cylinder_gets_diamonds_along_its_rulings():
+    from checker_cad.pipeline.optimising import optimise
+    from checker_cad.pipeline.remeshing import remesh
+
+    side = bd.Cylinder(25, 80).faces().filter_by(bd.GeomType.CYLINDER)[0]
+    h = 10.0
+    control = remesh(side, edge_length=h, method="auto", max_faces=None)
+    V, F = control.mesh.V, control.mesh.F
+    assert control.info["diagonal"] and _abs_cos(V, F).max() <= 1e-12
+    assert np.allclose(np.linalg.norm(V[:, :2], axis=1), 25.0, rtol=1e-12)  # on the cylinder
+    assert np.abs(V[:, 2]).max() == pytest.approx(40.0)  # from rim to rim
+    area = 2 * np.pi * 25 * 80
+    assert 0.75 * area / h ** 2 <= control.mesh.n_faces <= 1.25 * area / h ** 2
+    # one diagonal of every quad along a ruling (constant x, y), the other horizontal
+    Q = V[F]
+    d1, d2 = Q[:, 2] - Q[:, 0], Q[:, 3] - Q[:, 1]
+    ruling = np.where((np.abs(d1[:, :2]).max(axis=1) < 1e-9)[:, None], d1, d2)
+    chord = np.where((np.abs(d1[:, :2]).max(axis=1) < 1e-9)[:, None], d2, d1)
+    assert np.abs(ruling[:, :2]).max() < 1e-9 and np.abs(chord[:, 2]).max() < 1e-9
+    opt = optimise(control, max_iter=20)
+    assert opt.result.success and opt.iterations <= 1, opt.result.message
