@@ -235,6 +235,10 @@ def checkerboard_pattern(mesh: QuadMesh, lam: float = 0.5, boundary: str = "vert
     vertices = np.concatenate([edge_pts, V[bverts]], axis=0)
     if boundary == "projected":
         _project_boundary_corners(vertices, white, wverts, mesh.boundary_vertex_mask & ~keep)
+    flat = _flat_white(vertices, white)
+    if flat.any():  # a boundary vertex at a straight angle (a diamond grid's rim): no face
+        white = [w for w, f in zip(white, flat) if not f]
+        wverts = wverts[~flat]
     return Pattern(
         vertices=vertices,
         black=black,
@@ -275,6 +279,24 @@ def _project_boundary_corners(P: NDArray[np.float64], white: list[NDArray[np.int
         n = U[:, :, 0]
         d = np.einsum("kj,kj->k", P[W[:, 0]] - c, n)
         P[W[:, 0]] -= d[:, None] * n
+
+
+def _flat_white(P: NDArray[np.float64], white: list[NDArray[np.int64]]) -> NDArray[np.bool_]:
+    """``(w,) bool``: the white faces without area (every point on one line: the white face
+    of a boundary vertex in one quad at a straight angle, the edge points of its two edges
+    and itself), whose vector area is under 1e-10 of their perimeter squared."""
+    if not white:
+        return np.zeros(0, dtype=bool)
+    sizes = np.array([len(w) for w in white], dtype=np.int64)
+    flat = np.concatenate(white)
+    starts = np.concatenate([[0], np.cumsum(sizes)[:-1]])
+    nxt = np.arange(1, len(flat) + 1)
+    nxt[starts + sizes - 1] = starts  # each polygon closes on its first point
+    first = np.repeat(flat[starts], sizes)
+    a, b = P[flat] - P[first], P[flat[nxt]] - P[first]
+    area = np.linalg.norm(np.add.reduceat(np.cross(a, b), starts, axis=0), axis=1) / 2
+    perim = np.add.reduceat(np.linalg.norm(b - a, axis=1), starts)
+    return (sizes >= 1) & (area <= 1e-10 * perim ** 2)
 
 
 def _white_faces(mesh: QuadMesh, keep: NDArray[np.bool_] | None = None) -> tuple[NDArray[np.int64], NDArray[np.int64],
