@@ -235,10 +235,7 @@ def checkerboard_pattern(mesh: QuadMesh, lam: float = 0.5, boundary: str = "vert
     vertices = np.concatenate([edge_pts, V[bverts]], axis=0)
     if boundary == "projected":
         _project_boundary_corners(vertices, white, wverts, mesh.boundary_vertex_mask & ~keep)
-    flat = _flat_white(vertices, white)
-    if flat.any():  # a boundary vertex at a straight angle (a diamond grid's rim): no face
-        white = [w for w, f in zip(white, flat) if not f]
-        wverts = wverts[~flat]
+    white, wverts = without_flat_whites(vertices, white, wverts)
     return Pattern(
         vertices=vertices,
         black=black,
@@ -281,10 +278,24 @@ def _project_boundary_corners(P: NDArray[np.float64], white: list[NDArray[np.int
         P[W[:, 0]] -= d[:, None] * n
 
 
-def _flat_white(P: NDArray[np.float64], white: list[NDArray[np.int64]]) -> NDArray[np.bool_]:
+def without_flat_whites(P: NDArray[np.float64], white: list[NDArray[np.int64]],
+                        wverts: NDArray[np.int64], normals: NDArray[np.float64] | None = None
+                        ) -> tuple[list[NDArray[np.int64]], NDArray[np.int64]]:
+    """The white faces ``white`` (and their control vertices ``wverts (w,)``) without those
+    that have no area (:func:`_flat_white`): no panel, and nothing of the surface to cover."""
+    flat = _flat_white(P, white, normals)
+    if not flat.any():
+        return white, wverts
+    return [w for w, f in zip(white, flat) if not f], np.asarray(wverts)[~flat]
+
+
+def _flat_white(P: NDArray[np.float64], white: list[NDArray[np.int64]],
+                normals: NDArray[np.float64] | None = None) -> NDArray[np.bool_]:
     """``(w,) bool``: the white faces without area (every point on one line: the white face
     of a boundary vertex in one quad at a straight angle, the edge points of its two edges
-    and itself), whose vector area is under 1e-10 of their perimeter squared."""
+    and itself), whose vector area is under 1e-10 of their perimeter squared; with
+    ``normals (p, 3)`` at the pattern vertices, its part along their mean (the same face
+    on a cylinder's rim lies in the rim's plane, edge-on to the surface)."""
     if not white:
         return np.zeros(0, dtype=bool)
     sizes = np.array([len(w) for w in white], dtype=np.int64)
@@ -294,7 +305,12 @@ def _flat_white(P: NDArray[np.float64], white: list[NDArray[np.int64]]) -> NDArr
     nxt[starts + sizes - 1] = starts  # each polygon closes on its first point
     first = np.repeat(flat[starts], sizes)
     a, b = P[flat] - P[first], P[flat[nxt]] - P[first]
-    area = np.linalg.norm(np.add.reduceat(np.cross(a, b), starts, axis=0), axis=1) / 2
+    vec = np.add.reduceat(np.cross(a, b), starts, axis=0) / 2
+    if normals is None:
+        area = np.linalg.norm(vec, axis=1)
+    else:
+        n = np.add.reduceat(np.asarray(normals, dtype=np.float64)[flat], starts, axis=0)
+        area = np.abs(np.einsum("ij,ij->i", vec, n)) / np.maximum(np.linalg.norm(n, axis=1), 1e-300)
     perim = np.add.reduceat(np.linalg.norm(b - a, axis=1), starts)
     return (sizes >= 1) & (area <= 1e-10 * perim ** 2)
 

@@ -76,7 +76,10 @@ def make_pattern(mesh: Any, *, lam: float = 0.5, projector: Any = None, boundary
     metrics : PatternMetrics
     normals : (p, 3) float64
     """
+    from dataclasses import replace
+
     from checker_cad.mesh import checkerboard_pattern, pattern_metrics
+    from checker_cad.mesh.pattern import without_flat_whites
 
     pattern = checkerboard_pattern(mesh, lam=lam, boundary=boundary, corners=corners)
     metrics = pattern_metrics(pattern, mesh)
@@ -99,6 +102,11 @@ def make_pattern(mesh: Any, *, lam: float = 0.5, projector: Any = None, boundary
             normals[off] = vn[off]
     else:
         normals = _pattern_vertex_normals(mesh, pattern)
+    white, wverts = without_flat_whites(pattern.vertices, pattern.white, pattern.white_vertex,
+                                        normals)
+    if len(white) < len(pattern.white):  # edge-on to the surface (a cylinder's rim vertex)
+        pattern = replace(pattern, white=white, white_vertex=wverts)
+        metrics = pattern_metrics(pattern, mesh)
     return pattern, metrics, np.asarray(normals, dtype=np.float64)
 
 

@@ -94,3 +94,21 @@ def test_capped_cylinder_is_split_at_its_rims():
     for f in [*res.pattern.black, *res.pattern.white]:
         top, bottom = on_cap[f] & (P[f, 2] > 0), on_cap[f] & (P[f, 2] < 0)
         assert np.all(top) or np.all(bottom) or np.all(off_cap[f]), f
+
+
+def test_small_capped_cylinder_panels_have_area_along_the_surface():
+    """A cylinder meshed by diamonds (diagonals along its rulings): the white faces of its
+    rim vertices would be slivers in the rim's plane, edge-on to the surface (the panel
+    maker refused them with volume 0); they are not made, and every panel is."""
+    from checker_cad.pipeline import checkerboard
+
+    res = checkerboard(bd.Cylinder(25, 80), edge_length=25.0, thickness=2.0)
+    assert res.success and res.metrics.max_angle_dev_deg < 1e-9
+    assert len(res.panels) == res.pattern.n_black + res.pattern.n_white
+    P, N = res.pattern.vertices, res.normals
+    for f in [*res.pattern.black, *res.pattern.white]:
+        Q = P[f] - P[f][0]
+        area = 0.5 * np.cross(Q, np.roll(Q, -1, axis=0)).sum(axis=0) @ N[f].mean(axis=0)
+        assert area > 1.0  # mm^2, along the outward normal (blacks about 90 here)
+    est = res.report()["region_plan"]["estimated_quads"]
+    assert 0.75 * est <= res.mesh.n_faces <= 1.25 * est
