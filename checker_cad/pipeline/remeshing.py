@@ -164,8 +164,12 @@ def remesh(
     auto = method == "auto"
     if auto:
         # one face: principal for planar panels, else a UV grid if it is untrimmed (the UV
-        # mesher checks), else gmsh
-        method = ("principal" if planar else "uv-grid") if len(faces) == 1 else "gmsh"
+        # mesher checks), else gmsh; a plane's or a cylinder's UV grid is its diamonds,
+        # whose diagonals follow its curvature lines exactly (principal took 4 s on a small
+        # cylinder and stopped at max |cos| 0.011)
+        one = len(faces) == 1
+        method = "gmsh" if not one else "principal" if planar and not _plane_or_cylinder(
+            faces[0]) else "uv-grid"
     mesh, info, h, method = _one_face_mesh(shape, faces, method, auto, edge_length, n_faces)
     if method == "gmsh":
         mesh, info, h = _gmsh_mesh(shape, edge_length, n_faces, closed, gmsh_attempts, info)
