@@ -287,9 +287,13 @@ def _one_face_mesh(shape: Any, faces: list[Any], method: str, auto: bool,
             # collapses quads into slivers whose panels overlap)
             # on a plane or a cylinder the diamonds' diagonals are exactly orthogonal at any
             # counts (a square grid's only on square cells: most small box faces stalled)
+            analytic = _plane_or_cylinder(faces[0])
             mesh, ginfo = uv_grid_mesh(faces[0], edge_length=h, diagonal=True) \
-                if info.get("requested") == "principal" or _plane_or_cylinder(faces[0]) \
+                if info.get("requested") == "principal" or analytic \
                 else uv_grid_mesh(faces[0], edge_length=h)
+            if analytic and "route" not in info:
+                info = {**info, "route": "diamond UV grid: a plane or a cylinder, the quads' "
+                        "diagonals along its iso-curves (its curvature lines), orthogonal"}
             guard, proj = _uv_guard(faces[0], mesh)
             info = {**info, "method": "uv-grid", **ginfo.to_dict(), "guard": guard,
                     PROJECTOR_KEY: proj}

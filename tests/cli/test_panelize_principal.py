@@ -233,9 +233,9 @@ def test_bad_inputs_say_what_to_do(tmp_path):
     assert err.value.kind == "umbilic everywhere"
     c = remesh(sphere, edge_length=200, planar=True)  # auto: another mesher, and the reason
     assert c.method != "principal" and "umbilic everywhere" in c.info["fallback_reason"]
-    # auto with planar on a plane: the UV grid, with the reason in the report's fields
+    # auto with planar on a plane: the UV grid's diamonds, with the route in the report's fields
     c = remesh(plane, edge_length=100, planar=True)
-    assert c.method == "uv-grid" and "plane" in c.info["fallback_reason"]
+    assert c.method == "uv-grid" and c.info["diagonal"] and "plane" in c.info["route"]
     # too coarse: the error names the coarsest edge length that works
     from checker_cad.adapters.principal_remesh import EdgeTooCoarseError
 
