@@ -116,8 +116,10 @@ def remesh(
         Target quad count instead (about 400 with neither).
     method : {"auto", "principal", "uv-grid", "gmsh", "instant-meshes", "as-is"}
         ``auto``: quad mesh files as they are, triangle meshes through Instant Meshes, one
-        face with ``planar`` through the principal remesher, one untrimmed face as a UV grid,
-        anything else through gmsh. ``principal``: diagonals along the principal curvature
+        face with ``planar`` through the principal remesher, one untrimmed face as a UV grid
+        (a plane or a cylinder, with or without ``planar``: its diamonds, exactly orthogonal;
+        a small disc: :func:`~checker_cad.adapters.disc_grid.disc_grid_mesh`), anything else
+        through gmsh. ``principal``: diagonals along the principal curvature
         lines (:func:`~checker_cad.adapters.principal_remesh.principal_quad_mesh`); on a face
         with umbilics a principal cross field with cones is integrated seamlessly, its
         singularities becoming valence-3/5 vertices
