@@ -18,7 +18,8 @@ from numpy.typing import NDArray
 from checker_cad.adapters.remesh_info import RemeshInfo
 from checker_cad.errors import CadInputError, FaceTooSmallError
 
-__all__ = ["UVGridInfo", "uv_grid_mesh", "surface_normals", "arc_length_parameters"]
+__all__ = ["UVGridInfo", "arc_length_parameters", "diamond_counts", "diamond_quads",
+           "is_plane_or_cylinder", "surface_normals", "uv_grid_mesh"]
 
 log = logging.getLogger("checker_cad.adapters.uvgrid")
 
@@ -221,7 +222,7 @@ def uv_grid_mesh(
     smp = _sample(ev, k)
     edge_length, n_u, n_v = _counts(smp, edge_length, n_u, n_v)
     doubly_closed = smp.closed_u and smp.closed_v
-    diagonal = bool(diagonal and (doubly_closed or _plane_or_cylinder(ev)))
+    diagonal = bool(diagonal and (doubly_closed or is_plane_or_cylinder(ev.face)))
     if diagonal and doubly_closed:  # diamonds of a grid sqrt(2) finer, even counts
         n_u, n_v = (max(4, 2 * int(round(n * np.sqrt(2.0) / 2))) for n in (n_u, n_v))
     elif diagonal:  # a plane or a cylinder: the diamonds are orthogonal at any counts
@@ -419,13 +420,19 @@ def _grid(ev: Any, u: NDArray[np.float64], v: NDArray[np.float64], closed_u: boo
     return QuadMesh(V[used], remap[F]), uv[used]
 
 
-def _plane_or_cylinder(ev: Any) -> bool:
-    """Whether the evaluator's face is a plane or a cylinder (its diamonds are orthogonal)."""
+def is_plane_or_cylinder(face: Any) -> bool:
+    """Whether a face's surface is a plane or a cylinder
+    (:class:`~checker_cad.adapters.surface_model.AnalyticFrame`): its diamonds are orthogonal."""
     from OCP.BRepAdaptor import BRepAdaptor_Surface
+    from OCP.TopoDS import TopoDS
 
     from checker_cad.adapters.surface_model import AnalyticFrame
 
-    return AnalyticFrame.of(BRepAdaptor_Surface(ev.face)) is not None
+    try:
+        occ = TopoDS.Face_s(getattr(face, "wrapped", face))
+        return AnalyticFrame.of(BRepAdaptor_Surface(occ)) is not None
+    except Exception:  # not a face: no frame
+        return False
 
 
 def diamond_quads(n_u: int, n_v: int, closed_u: bool, closed_v: bool) -> int:

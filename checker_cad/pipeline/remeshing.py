@@ -351,16 +351,10 @@ def _uv_guard(face: Any, mesh: Any) -> tuple[dict[str, Any], Any]:
 
 
 def _plane_or_cylinder(face: Any) -> bool:
-    """Whether a face's surface is a plane or a cylinder (:class:`AnalyticFrame`)."""
-    from OCP.BRepAdaptor import BRepAdaptor_Surface
-    from OCP.TopoDS import TopoDS
+    """:func:`~checker_cad.adapters.uvgrid.is_plane_or_cylinder` (imported lazily)."""
+    from checker_cad.adapters.uvgrid import is_plane_or_cylinder
 
-    from checker_cad.adapters.surface_model import AnalyticFrame
-
-    try:
-        return AnalyticFrame.of(BRepAdaptor_Surface(TopoDS.Face_s(getattr(face, "wrapped", face)))) is not None
-    except Exception:  # not a face: no frame
-        return False
+    return is_plane_or_cylinder(face)
 
 
 def _doubly_closed(face: Any) -> bool:
