@@ -18,7 +18,8 @@ from numpy.typing import NDArray
 from checker_cad.adapters.remesh_info import RemeshInfo
 from checker_cad.errors import CadInputError, FaceTooSmallError
 
-__all__ = ["UVGridInfo", "uv_grid_mesh", "surface_normals", "arc_length_parameters"]
+__all__ = ["UVGridInfo", "arc_length_parameters", "diamond_counts", "diamond_quads",
+           "is_plane_or_cylinder", "surface_normals", "uv_grid_mesh"]
 
 log = logging.getLogger("checker_cad.adapters.uvgrid")
 
@@ -71,7 +72,9 @@ class UVGridInfo(RemeshInfo):
     @property
     def n_faces(self) -> int:
         """Number of quads."""
-        return self.n_u * self.n_v // 2 if self.diagonal else self.n_u * self.n_v
+        if self.diagonal:
+            return diamond_quads(self.n_u, self.n_v, self.closed_u, self.closed_v)
+        return self.n_u * self.n_v
 
     def derived(self) -> dict[str, Any]:
         """``n_faces`` (the arrays stay out of the JSON)."""
@@ -218,15 +221,19 @@ def uv_grid_mesh(
     k = int(samples or max(129, 4 * max(n_u or 0, n_v or 0) + 1))
     smp = _sample(ev, k)
     edge_length, n_u, n_v = _counts(smp, edge_length, n_u, n_v)
-    diagonal = bool(diagonal and smp.closed_u and smp.closed_v)
-    if diagonal:  # diamonds of a grid sqrt(2) finer, even counts (the parity closes up)
+    doubly_closed = smp.closed_u and smp.closed_v
+    diagonal = bool(diagonal and (doubly_closed or is_plane_or_cylinder(ev.face)))
+    if diagonal and doubly_closed:  # diamonds of a grid sqrt(2) finer, even counts
         n_u, n_v = (max(4, 2 * int(round(n * np.sqrt(2.0) / 2))) for n in (n_u, n_v))
+    elif diagonal:  # a plane or a cylinder: the diamonds are orthogonal at any counts
+        n_u, n_v = diamond_counts(smp.length_u, smp.length_v, smp.area_grid / edge_length ** 2,
+                                  smp.closed_u, smp.closed_v)
     if k < 4 * max(n_u, n_v) + 1:  # refine the arc-length tables for dense grids
         smp = _sample(ev, 4 * max(n_u, n_v) + 1, check=False)
     u, length_u = arc_length_parameters(smp.us, smp.seg_u, n_u)
     v, length_v = arc_length_parameters(smp.vs, smp.seg_v, n_v)
     if diagonal:
-        mesh, uv = _diamond_grid(ev, u, v)
+        mesh, uv = _diamond_grid(ev, u, v, smp.closed_u, smp.closed_v)
         ratio = np.ones(mesh.n_faces)
     else:
         mesh, uv = _grid(ev, u, v, smp.closed_u, smp.closed_v)
@@ -323,7 +330,8 @@ def _counts(smp: _Samples, edge_length: float | None, n_u: int | None,
     n_u = int(n_u) if n_u is not None else max(1, int(round(length_u / edge_length)))
     n_v = int(n_v) if n_v is not None else max(1, int(round(length_v / edge_length)))
     if derived:
-        n_u, n_v = matched_counts(length_u, length_v, n_u, n_v)
+        n_u, n_v = matched_counts(length_u, length_v, n_u, n_v,
+                                  target=smp.area_grid / edge_length ** 2)
     return edge_length, max(n_u, 3) if smp.closed_u else n_u, max(n_v, 3) if smp.closed_v else n_v
 
 
@@ -332,22 +340,30 @@ def _counts(smp: _Samples, edge_length: float | None, n_u: int | None,
 MODULUS_FIT = 0.02
 #: ... and with at most this factor (plus :data:`MODULUS_EXTRA` quads) of the rounded count:
 #: 1.2 keeps a large face within issue 15's +-25 % density band of area / L^2; the extra
-#: quads let a face of a few cells (an 80 x 60 box face at edge 30: 3 x 2 -> 4 x 3) reach
-#: a grid that can be orthogonal, at the cost of that band on models of many small faces
+#: quads let a face of a few cells reach a grid that can be orthogonal, but never past
+#: :data:`DENSITY_BAND` x area / L^2 (the band wins: an 80 x 60 box face at edge 30 stays
+#: 3 x 2, where 4 x 3 would be 2.25 x its 5.3 quads, and the 306-face assembly 2.8 x its)
 MODULUS_GROWTH = 1.2
 MODULUS_EXTRA = 6
+#: issue 15's density band: a face's matched count stays within this factor of area / L^2
+DENSITY_BAND = 1.25
 
 
-def matched_counts(length_u: float, length_v: float, n_u: int, n_v: int) -> tuple[int, int]:
+def matched_counts(length_u: float, length_v: float, n_u: int, n_v: int,
+                   target: float | None = None) -> tuple[int, int]:
     """Grid counts whose cells are nearer square than ``(n_u, n_v)``'s, when a slightly finer
     pair fits: ``|log((length_u / m) / (length_v / n))| <= MODULUS_FIT``, with
-    ``m n <= MODULUS_GROWTH n_u n_v + MODULUS_EXTRA``; else ``(n_u, n_v)``.
+    ``m n <= MODULUS_GROWTH n_u n_v + MODULUS_EXTRA`` and ``m n <= DENSITY_BAND target``;
+    else ``(n_u, n_v)``.
 
     A structured ``m x n`` grid whose boundary stays on the face's four boundary curves has
     orthogonal diagonals only when its cells are near square on average (a discrete conformal
     modulus ``m / n`` of ``length_u / length_v``): an 80 x 60 box face at edge length 30 got
     3 x 2 cells of 26.7 x 30 and the optimiser ended at a stationary point (max |cos|
-    0.026, issue 15's 306-face assembly: 96 such regions); 4 x 3 is exact.
+    0.026, issue 15's 306-face assembly: 96 such regions); 4 x 3 is exact, but 2.25 times the
+    face's area / L^2: the density band (:data:`DENSITY_BAND`) keeps it 3 x 2. A near fit
+    within the band exists mostly on faces of many cells (1000 x 700 at 34.5: 29 x 20 ->
+    30 x 21, 7 % over area / L^2).
 
     Parameters
     ----------
@@ -355,6 +371,9 @@ def matched_counts(length_u: float, length_v: float, n_u: int, n_v: int) -> tupl
         The face's lengths along its iso-curves.
     n_u, n_v : int
         The rounded counts ``round(length / edge_length)``.
+    target : float, optional
+        The face's ``area / edge_length^2`` (None: ``length_u length_v`` over the rounded
+        counts' cell, ``n_u n_v``).
 
     Returns
     -------
@@ -364,7 +383,8 @@ def matched_counts(length_u: float, length_v: float, n_u: int, n_v: int) -> tupl
         return abs(float(np.log(length_u * n / (length_v * m))))
 
     off0 = off(n_u, n_v)
-    cap = MODULUS_GROWTH * n_u * n_v + MODULUS_EXTRA
+    cap = min(MODULUS_GROWTH * n_u * n_v + MODULUS_EXTRA,
+              DENSITY_BAND * (n_u * n_v if target is None else float(target)))
     fits = [(m * n, off(m, n), m, n) for m in range(n_u, 2 * n_u + 2)
             for n in range(n_v, 2 * n_v + 2)
             if m * n <= cap and off(m, n) <= min(MODULUS_FIT, 0.5 * off0)]
@@ -400,22 +420,102 @@ def _grid(ev: Any, u: NDArray[np.float64], v: NDArray[np.float64], closed_u: boo
     return QuadMesh(V[used], remap[F]), uv[used]
 
 
-def _diamond_grid(ev: Any, u: NDArray[np.float64],
-                  v: NDArray[np.float64]) -> tuple[Any, NDArray[np.float64]]:
-    """The diamond quads of a doubly closed grid ``u (n_u+1,)`` x ``v (n_v+1,)`` (both counts
-    even): vertices at the grid points with ``i + j`` even, one quad around every point with
-    ``i + j`` odd, its diagonals along the iso-curves; and the vertices' ``(n, 2)`` UV."""
+def is_plane_or_cylinder(face: Any) -> bool:
+    """Whether a face's surface is a plane or a cylinder
+    (:class:`~checker_cad.adapters.surface_model.AnalyticFrame`): its diamonds are orthogonal."""
+    from OCP.BRepAdaptor import BRepAdaptor_Surface
+    from OCP.TopoDS import TopoDS
+
+    from checker_cad.adapters.surface_model import AnalyticFrame
+
+    try:
+        occ = TopoDS.Face_s(getattr(face, "wrapped", face))
+        return AnalyticFrame.of(BRepAdaptor_Surface(occ)) is not None
+    except Exception:  # not a face: no frame
+        return False
+
+
+def diamond_quads(n_u: int, n_v: int, closed_u: bool, closed_v: bool) -> int:
+    """The quads of :func:`_diamond_grid` on an ``n_u x n_v`` grid (even counts): one per
+    grid point with ``i + j`` odd."""
+    pts = (n_u if closed_u else n_u + 1) * (n_v if closed_v else n_v + 1)
+    return pts // 2
+
+
+def diamond_counts(length_u: float, length_v: float, target: float, closed_u: bool,
+                   closed_v: bool) -> tuple[int, int]:
+    """Even grid counts for the diamonds of a plane or a cylinder: a pair whose quad count
+    (:func:`diamond_quads`) is within the density band of ``target`` (``area / L^2``) if one
+    is, nearest it (in log), then whose cells are nearest square; cells at most 2 : 1 (the
+    half cells along the boundary at most 4 : 1).
+
+    Parameters
+    ----------
+    length_u, length_v : float
+        The face's lengths along its iso-curves.
+    target : float
+        The quads wanted.
+    closed_u, closed_v : bool
+
+    Returns
+    -------
+    (int, int)
+        Both even, at least 2 (4 along a closed direction).
+    """
+    best: tuple[bool, float, float, int, int] | None = None
+    # grid steps near L / sqrt(2) (a diamond spans two): look up to twice that many
+    per_length = np.sqrt(2.0 * max(target, 0.5) / max(length_u * length_v, 1e-300))
+    top = [max(4, 4 * int(np.ceil(length * per_length / 2.0)) + 2) for length in (length_u, length_v)]
+    for m in range(4 if closed_u else 2, top[0] + 1, 2):
+        for n in range(4 if closed_v else 2, top[1] + 1, 2):
+            shape = abs(float(np.log(length_u * n / (length_v * m))))
+            if shape > np.log(2.0) + 1e-9:
+                continue
+            ratio = diamond_quads(m, n, closed_u, closed_v) / target
+            out = not 2.0 - DENSITY_BAND - 1e-9 <= ratio <= DENSITY_BAND + 1e-9  # +-25 %
+            key = (out, abs(float(np.log(ratio))), shape, m, n)
+            best = key if best is None or key < best else best
+    if best is None:  # a face longer than 2 : 1 cells allow at its counts: the squarest
+        m = max(4 if closed_u else 2, 2 * int(round(length_u / length_v)))
+        return m, 4 if closed_v else 2
+    return best[3], best[4]
+
+
+def _diamond_grid(ev: Any, u: NDArray[np.float64], v: NDArray[np.float64],
+                  closed_u: bool = True, closed_v: bool = True) -> tuple[Any, NDArray[np.float64]]:
+    """The diamond quads of a grid ``u (n_u+1,)`` x ``v (n_v+1,)`` (both counts even):
+    vertices at the grid points with ``i + j`` even, one quad around every point with
+    ``i + j`` odd, its diagonals along the iso-curves; and the vertices' ``(n, 2)`` UV.
+
+    Along an open direction the odd points on the face's boundary are vertices too, and the
+    quad around one of them has it for the corner off the face: a triangle with a straight
+    angle there, whose diagonals still follow the iso-curves (on a plane or a cylinder
+    exactly orthogonal). The even counts put every corner of the face on an even point."""
     from checker_cad.mesh import QuadMesh
 
     n_u, n_v = len(u) - 1, len(v) - 1
-    ii, jj = np.meshgrid(np.arange(n_u), np.arange(n_v), indexing="ij")
-    even = (ii + jj) % 2 == 0
-    index = np.full((n_u, n_v), -1, dtype=np.int64)
-    index[even] = np.arange(int(even.sum()))
-    uv = np.stack([u[ii[even]], v[jj[even]]], axis=1)
-    ci, cj = ii[~even], jj[~even]  # the quads' centres
-    F = np.stack([index[ci, (cj - 1) % n_v], index[(ci + 1) % n_u, cj],
-                  index[ci, (cj + 1) % n_v], index[(ci - 1) % n_u, cj]], axis=1)
+    N_u, N_v = (n_u if closed_u else n_u + 1), (n_v if closed_v else n_v + 1)
+    ii, jj = np.meshgrid(np.arange(N_u), np.arange(N_v), indexing="ij")
+    odd = (ii + jj) % 2 == 1
+    rim = np.zeros_like(odd)
+    if not closed_u:
+        rim |= (ii == 0) | (ii == n_u)
+    if not closed_v:
+        rim |= (jj == 0) | (jj == n_v)
+    vert = ~odd | rim
+    index = np.full((N_u, N_v), -1, dtype=np.int64)
+    index[vert] = np.arange(int(vert.sum()))
+    uv = np.stack([u[ii[vert]], v[jj[vert]]], axis=1)
+    ci, cj = ii[odd], jj[odd]  # the quads' centres
+
+    def corner(di: int, dj: int) -> NDArray[np.int64]:
+        i, j = ci + di, cj + dj
+        i = i % n_u if closed_u else i
+        j = j % n_v if closed_v else j
+        off = (i < 0) | (i >= N_u) | (j < 0) | (j >= N_v)  # off an open side: the centre
+        return np.where(off, index[ci, cj], index[np.clip(i, 0, N_u - 1), np.clip(j, 0, N_v - 1)])
+
+    F = np.stack([corner(0, -1), corner(1, 0), corner(0, 1), corner(-1, 0)], axis=1)
     if ev.reversed:
         F = F[:, ::-1]
     return QuadMesh(ev.points(uv[:, 0], uv[:, 1]), F), uv

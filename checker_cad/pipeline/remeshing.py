@@ -116,8 +116,10 @@ def remesh(
         Target quad count instead (about 400 with neither).
     method : {"auto", "principal", "uv-grid", "gmsh", "instant-meshes", "as-is"}
         ``auto``: quad mesh files as they are, triangle meshes through Instant Meshes, one
-        face with ``planar`` through the principal remesher, one untrimmed face as a UV grid,
-        anything else through gmsh. ``principal``: diagonals along the principal curvature
+        face with ``planar`` through the principal remesher, one untrimmed face as a UV grid
+        (a plane or a cylinder, with or without ``planar``: its diamonds, exactly orthogonal;
+        a small disc: :func:`~checker_cad.adapters.disc_grid.disc_grid_mesh`), anything else
+        through gmsh. ``principal``: diagonals along the principal curvature
         lines (:func:`~checker_cad.adapters.principal_remesh.principal_quad_mesh`); on a face
         with umbilics a principal cross field with cones is integrated seamlessly, its
         singularities becoming valence-3/5 vertices
@@ -164,15 +166,20 @@ def remesh(
     auto = method == "auto"
     if auto:
         # one face: principal for planar panels, else a UV grid if it is untrimmed (the UV
-        # mesher checks), else gmsh
-        method = ("principal" if planar else "uv-grid") if len(faces) == 1 else "gmsh"
+        # mesher checks), else gmsh; a plane's or a cylinder's UV grid is its diamonds,
+        # whose diagonals follow its curvature lines exactly (principal took 4 s on a small
+        # cylinder and stopped at max |cos| 0.011)
+        one = len(faces) == 1
+        method = "gmsh" if not one else "principal" if planar and not _plane_or_cylinder(
+            faces[0]) else "uv-grid"
     mesh, info, h, method = _one_face_mesh(shape, faces, method, auto, edge_length, n_faces)
     if method == "gmsh":
         mesh, info, h = _gmsh_mesh(shape, edge_length, n_faces, closed, gmsh_attempts, info)
     if mesh is None:
         raise CadInputError(f"unknown meshing method {method!r}: use auto, uv-grid or gmsh for CAD input")
-    # the split route's patches (cut edges unshared): control vertices on a cut stay on it
-    proj = BrepProjector(info.pop(PATCHES_KEY, shape))
+    # the split route's patches (cut edges unshared): control vertices on a cut stay on it;
+    # the UV grid's guard built the face's projector already (half a small region's set-up)
+    proj = info.pop(PROJECTOR_KEY, None) or BrepProjector(info.pop(PATCHES_KEY, shape))
     mesh = _orient_like(mesh, proj)
     return ControlMesh(mesh, method, float(h), info, proj, shape, diag, time.perf_counter() - t0)
 
@@ -280,28 +287,74 @@ def _one_face_mesh(shape: Any, faces: list[Any], method: str, auto: bool,
             # the fallback of the planar route: a torus's quads as diamonds, their diagonals
             # along its curvature lines (the square grid needs a shear to 45 deg, which
             # collapses quads into slivers whose panels overlap)
-            mesh, ginfo = uv_grid_mesh(faces[0], edge_length=h,
-                                       diagonal=info.get("requested") == "principal")
-            info = {**info, "method": "uv-grid", **ginfo.to_dict(), "guard": _uv_guard(faces[0], mesh)}
+            # on a plane or a cylinder the diamonds' diagonals are exactly orthogonal at any
+            # counts (a square grid's only on square cells: most small box faces stalled)
+            analytic = _plane_or_cylinder(faces[0])
+            mesh, ginfo = uv_grid_mesh(faces[0], edge_length=h, diagonal=True) \
+                if info.get("requested") == "principal" or analytic \
+                else uv_grid_mesh(faces[0], edge_length=h)
+            if analytic and "route" not in info:
+                info = {**info, "route": "diamond UV grid: a plane or a cylinder, the quads' "
+                        "diagonals along its iso-curves (its curvature lines), orthogonal"}
+            guard, proj = _uv_guard(faces[0], mesh)
+            info = {**info, "method": "uv-grid", **ginfo.to_dict(), "guard": guard,
+                    PROJECTOR_KEY: proj}
         except FaceTooSmallError:
             raise
         except CadInputError as err:
             if not auto:
                 raise
-            log.info("UV grid not possible (%s); meshing with gmsh", err)
-            method = "gmsh"
+            mesh, info = _disc_or_none(faces[0], h, info)
+            if mesh is None:
+                log.info("UV grid not possible (%s); meshing with gmsh", err)
+                method = "gmsh"
+            else:
+                method = "disc-grid"
     return mesh, info, h, method
 
 
-def _uv_guard(face: Any, mesh: Any) -> dict[str, Any]:
-    """The guard's figures of the UV grid (the last route: kept, with a warning, when it fails)."""
+def _disc_or_none(face: Any, h: float, info: dict[str, Any]) -> tuple[Any, dict[str, Any]]:
+    """The mapped-square mesh of a small disc face
+    (:func:`~checker_cad.adapters.disc_grid.disc_grid_mesh`) with its guard's figures and
+    projector, or ``(None, info)`` for any other face (gmsh then)."""
+    from checker_cad.adapters.disc_grid import disc_grid_mesh
+
+    try:
+        mesh, dinfo = disc_grid_mesh(face, edge_length=h)
+    except CadInputError as err:
+        log.debug("no disc grid: %s", err)
+        return None, info
+    from checker_cad.adapters.projector import BrepProjector
     from checker_cad.pipeline.remesh_guard import guard_mesh
 
-    check = guard_mesh(face, mesh.V, mesh.F)
+    proj = BrepProjector(face)
+    mesh = _orient_like(mesh, proj)
+    check = guard_mesh(face, mesh.V, mesh.F, projector=proj)
+    if not check.ok:
+        log.info("disc grid rejected (%s): meshing with gmsh", check.reason)
+        return None, info
+    return mesh, {**info, **dinfo.to_dict(), "guard": check.to_json(), PROJECTOR_KEY: proj}
+
+
+def _uv_guard(face: Any, mesh: Any) -> tuple[dict[str, Any], Any]:
+    """The guard's figures of the UV grid (the last route: kept, with a warning, when it
+    fails), and the face's projector it measured with (the control mesh's projector)."""
+    from checker_cad.adapters.projector import BrepProjector
+    from checker_cad.pipeline.remesh_guard import guard_mesh
+
+    proj = BrepProjector(face)
+    check = guard_mesh(face, mesh.V, mesh.F, projector=proj)
     if not check.ok:
         log.warning("the UV grid's control mesh fails the remesh check (%s); no other route is "
                     "left, it is kept", check.reason)
-    return check.to_json()
+    return check.to_json(), proj
+
+
+def _plane_or_cylinder(face: Any) -> bool:
+    """:func:`~checker_cad.adapters.uvgrid.is_plane_or_cylinder` (imported lazily)."""
+    from checker_cad.adapters.uvgrid import is_plane_or_cylinder
+
+    return is_plane_or_cylinder(face)
 
 
 def _doubly_closed(face: Any) -> bool:
@@ -319,6 +372,8 @@ def _doubly_closed(face: Any) -> bool:
 #: ``info`` key (removed before the ControlMesh is made) of the shape the projector is built on
 #: when it is not the input: the patches of a face cut through its umbilics
 PATCHES_KEY = "_projector_shape"
+#: ``info`` key (removed likewise) of a projector already built on the input's one face
+PROJECTOR_KEY = "_projector"
 
 
 #: the principal remesher tries edge lengths down to this fraction of the asked one before
