@@ -787,10 +787,12 @@ def _blocked_message(res: Any, dist: float, tol_abs: float, diag: float) -> Any:
 #: the all-faces rounds of a planar run (from the converged interior-only result) stop when
 #: their hard energy fell by less than 10 % over ALL_FACES_STALL_WINDOW accepted steps with no
 #: pull left (saddle, 50 boundary white faces that cannot be flat: the energy creeps down 4 %
-#: per 10 steps), and after at most ALL_FACES_MAX_ITER steps (wave facade: 9 steps)
+#: per 10 steps), and after at most ALL_FACES_MAX_ITER steps (wave facade: 9 steps; the demo
+#: facade's cone mesh at edge 350 with the aspect held at 4: 169 steps, every white face flat;
+#: capped at 60 none of its 34 boundary / n-gon ones was)
 ALL_FACES_STALL_WINDOW = 10
 ALL_FACES_STALL_FACTOR = 0.9
-ALL_FACES_MAX_ITER = 60
+ALL_FACES_MAX_ITER = 200
 
 #: a white face is flat when its corners lie within this times its own mean edge length of
 #: their best-fit plane (issue 14's target)
@@ -879,67 +881,139 @@ def _nonflat_special(mesh: Any, boundary: bool | str = True,
 
 def _all_faces(control: ControlMesh, inner: OptimiseStage, tolerance: float | None,
                args: dict[str, Any], kw: dict[str, Any]) -> OptimiseStage:
-    """From the converged interior-only result: every white face (rounds cut short once they
-    stall, :data:`ALL_FACES_MAX_ITER`); if that fails, every one but those it left non-flat;
-    if that fails too, the interior-only result with its non-flat boundary / n-gon white faces
-    named (``schedule["exempt_white"]``)."""
-    import dataclasses
+    """From the converged interior-only result: every white face, per face.
+
+    Each round starts again from ``inner`` with the black rectangles held within the aspect
+    target (:func:`aspect_target`, the solver's aspect guard, so that no round buys flat white
+    faces with slivers) and is cut short once it stalls (:data:`ALL_FACES_MAX_ITER`). A round
+    that does not converge drops from E_plan only the boundary / n-gon white faces it left
+    most bent (:func:`_most_bent`), and the next round re-solves without them, at most
+    :data:`ALL_FACES_ROUNDS` rounds; the last tries with every non-flat one left out. The
+    first round that converges stands, and the faces it left out that are not flat are named
+    (``schedule["exempt_white"]``, the report fails them); if none converges, the
+    interior-only result stands with its non-flat boundary / n-gon white faces named.
+    """
     from dataclasses import replace
 
-    from checker_cad.pipeline.closeness import ProgressStop
+    from checker_cad.mesh.boundary_layer import diagonal_ratio
 
     pb = kw.get("planar_boundary", True)
-    bad1 = _nonflat_special(inner.mesh, pb, kw.get("planar_corners"))
-    if bad1.size == 0:
+    corners = kw.get("planar_corners")
+    bad1 = _nonflat_special(inner.mesh, pb, corners)
+    limit = aspect_target(kw)
+    over = float(diagonal_ratio(inner.mesh.V, inner.mesh.F).max()) > limit * (1 + 1e-9)
+    if bad1.size == 0 and not over:
         return inner
-    cont = replace(control, mesh=inner.mesh)
-    more = {**args, "max_iter": min(int(args["max_iter"]), ALL_FACES_MAX_ITER)}
-    done = int(inner.iterations)
-    tried: list[dict[str, Any]] = []
+    log.info("%d boundary / n-gon white faces are not flat: every white face from here, the "
+             "black aspect held within %g", bad1.size, limit)
+    rounds = _AllFacesRounds(replace(control, mesh=inner.mesh), tolerance,
+                             {**args, "max_iter": min(int(args["max_iter"]), ALL_FACES_MAX_ITER)},
+                             {**kw, "aspect_limit": limit * (1.0 - ASPECT_MARGIN)})
+    exempt, k = np.zeros(0, np.int64), 0
+    while k < ALL_FACES_ROUNDS:
+        last = k == ALL_FACES_ROUNDS - 1
+        if last:  # every boundary / n-gon white face that is not flat now is left out
+            exempt = np.union1d(exempt, bad1)
+        st = rounds.run(exempt)
+        if rounds.good(st, limit):
+            named = _nonflat_special(st.mesh, pb, corners)  # those left out, bent
+            return rounds.done_with(st, named, int(inner.iterations) + rounds.steps
+                                    - int(st.iterations))
+        drop = _most_bent(st.mesh, pb, corners, exempt)
+        exempt = np.union1d(exempt, drop)
+        # no white face left to blame: straight to the last round
+        k = k + 1 if drop.size else max(k + 1, ALL_FACES_ROUNDS - 1)
+    return rounds.done_with(inner, bad1, rounds.steps)
 
-    def run(**extra: Any) -> OptimiseStage:
+
+#: the all-faces rounds hold the black aspect this fraction inside the target (the report's
+#: test is strict: 4.000000000000018 held at 4 failed it)
+ASPECT_MARGIN = 1e-6
+
+#: rounds of :func:`_all_faces` (the last with every non-flat boundary / n-gon white face out)
+ALL_FACES_ROUNDS = 4
+
+#: a round that does not converge drops the white faces bent at least this fraction of the
+#: most bent one (log scale: within a decade of it); those nearly flat stay for the next round
+MOST_BENT_FRACTION = 0.1
+
+
+def aspect_target(kw: dict[str, Any]) -> float:
+    """The black aspect the all-faces rounds hold (the solver's ``aspect_limit`` when the
+    caller set one, else :data:`~checker_cad.pipeline.quality.DEFAULT_MAX_ASPECT`)."""
+    from checker_cad.pipeline.quality import DEFAULT_MAX_ASPECT
+
+    given = float(kw.get("aspect_limit") or 0.0)
+    return given if given > 1.0 else DEFAULT_MAX_ASPECT
+
+
+def _most_bent(mesh: Any, boundary: bool | str, corners: np.ndarray | None,
+               exempt: np.ndarray) -> np.ndarray:
+    """Control vertices ``(k,) int64`` of the boundary / n-gon white faces still in E_plan
+    (not in ``exempt``) that are not flat and bent at least :data:`MOST_BENT_FRACTION` of the
+    most bent of them."""
+    special = special_white_planarity(mesh.V, mesh.F, boundary, corners)
+    ex = set(np.asarray(exempt, dtype=np.int64).tolist())
+    left = {v: p for v, p in special.items() if p > FLAT_FACE and v not in ex}
+    if not left:
+        return np.zeros(0, np.int64)
+    worst = max(left.values())
+    return np.array(sorted(v for v, p in left.items() if p >= MOST_BENT_FRACTION * worst),
+                    dtype=np.int64)
+
+
+class _AllFacesRounds:
+    """The optimiser rounds of :func:`_all_faces` from one interior-only result (``control``
+    holds its mesh): each with its exempt white faces, recorded in ``tried``."""
+
+    def __init__(self, control: ControlMesh, tolerance: float | None, args: dict[str, Any],
+                 kw: dict[str, Any]) -> None:
+        self.control, self.tolerance, self.args, self.kw = control, tolerance, args, kw
+        self.tried: list[dict[str, Any]] = []
+        self.steps = 0
+
+    def run(self, exempt: np.ndarray) -> OptimiseStage:
+        from checker_cad.mesh.boundary_layer import diagonal_ratio
+        from checker_cad.pipeline.closeness import ProgressStop
+
         stall = ProgressStop(stall_window=ALL_FACES_STALL_WINDOW,
                              stall_factor=ALL_FACES_STALL_FACTOR)
-        out = _optimise_core(cont, tolerance=tolerance, **more,
-                             **{**kw, **extra, "callback": _chain(stall, kw.get("callback"))})
-        tried.append({"status": int(out.result.status), "iterations": int(out.iterations),
-                      "stopped": stall.reason, "max_abs_cos": float(out.result.max_abs_cos),
-                      "max_planarity": float(out.result.max_planarity),
-                      "n_exempt": int(len(extra.get("planar_exempt", ())))})
+        extra = {"planar_exempt": exempt} if exempt.size else {}
+        out = _optimise_core(self.control, tolerance=self.tolerance, **self.args,
+                             **{**self.kw, **extra,
+                                "callback": _chain(stall, self.kw.get("callback"))})
+        self.steps += int(out.iterations)
+        self.tried.append({"status": int(out.result.status), "iterations": int(out.iterations),
+                           "stopped": stall.reason, "max_abs_cos": float(out.result.max_abs_cos),
+                           "max_planarity": float(out.result.max_planarity),
+                           "n_exempt": int(exempt.size),
+                           "max_aspect": float(diagonal_ratio(out.mesh.V, out.mesh.F).max()),
+                           "max_distance_rel": float(out.max_distance_rel)})
         return out
 
-    def done_with(st: OptimiseStage, exempt: np.ndarray, before: int) -> OptimiseStage:
-        sched = {**st.schedule, "all_faces_rounds": tried,
+    @staticmethod
+    def good(st: OptimiseStage, limit: float) -> bool:
+        """Converged, with no black rectangle over the aspect ``limit``."""
+        from checker_cad.mesh.boundary_layer import diagonal_ratio
+
+        return bool(st.result.success) and float(
+            diagonal_ratio(st.mesh.V, st.mesh.F).max()) <= limit * (1 + 1e-6)
+
+    def done_with(self, st: OptimiseStage, exempt: np.ndarray, before: int) -> OptimiseStage:
+        """``st`` with the rounds on record, ``exempt`` named and ``before`` more steps taken
+        before it."""
+        import dataclasses
+        from dataclasses import replace
+
+        sched = {**st.schedule, "all_faces_rounds": self.tried,
                  "iterations_before": int(st.schedule.get("iterations_before", 0)) + before}
         if exempt.size:
-            sched["exempt_white"] = exempt.tolist()
+            sched["exempt_white"] = np.asarray(exempt, dtype=np.int64).tolist()
             note = (f"; {exempt.size} boundary / n-gon white faces could not be made flat and "
                     "were left out of E_plan (report: flatness)")
             st = replace(st, result=dataclasses.replace(st.result,
                                                         message=st.result.message + note))
         return replace(st, schedule=sched)
-
-    from checker_cad.pipeline.quality import DEFAULT_MAX_ASPECT
-
-    # a round is kept only if it makes no black sliver the interior-only result did not have
-    limit = max(float(inner.result.extra.get("max_diagonal_ratio", 1.0)), DEFAULT_MAX_ASPECT)
-
-    def good(st: OptimiseStage) -> bool:
-        return bool(st.result.success) and float(
-            st.result.extra.get("max_diagonal_ratio", 1.0)) <= limit
-
-    log.info("%d boundary / n-gon white faces are not flat: every white face from here",
-             bad1.size)
-    second = run()
-    if good(second):
-        return done_with(second, np.zeros(0, np.int64), done)
-    bad2 = _nonflat_special(second.mesh, pb, kw.get("planar_corners"))
-    if 0 < bad2.size < bad1.size:
-        third = run(planar_exempt=bad2)
-        if good(third):
-            return done_with(third, bad2, done + int(second.iterations))
-        done += int(third.iterations)
-    return done_with(inner, bad1, int(second.iterations) + (done - int(inner.iterations)))
 
 
 def _near_surface(control: ControlMesh, stage: OptimiseStage, limit: float,

@@ -21,7 +21,7 @@ from checker_cad.solve.residuals.base import Term
 from checker_cad.solve.residuals.close import AnchorTerm, SlideTerm
 from checker_cad.solve.residuals.orth import DiagonalGuardTerm, OrientTerm, OrthTerm
 from checker_cad.solve.residuals.planar import PlanarTerm
-from checker_cad.solve.residuals.shape import CongruenceTerm, FairTerm, RatioTerm
+from checker_cad.solve.residuals.shape import AspectGuardTerm, CongruenceTerm, FairTerm, RatioTerm
 
 __all__ = ["TERMS", "UnknownTermError", "register_term", "term_keywords", "weight_keyword"]
 
@@ -49,7 +49,8 @@ class UnknownTermError(SolverError, KeyError):
 #: the registered terms by key, in the order of the problem's rows
 TERMS: dict[str, type[Term]] = {
     cls.key: cls  # type: ignore[misc]
-    for cls in (OrthTerm, OrientTerm, DiagonalGuardTerm, RatioTerm, CongruenceTerm,
+    for cls in (OrthTerm, OrientTerm, DiagonalGuardTerm, AspectGuardTerm, RatioTerm,
+                CongruenceTerm,
                 PlanarTerm, SlideTerm, AnchorTerm, FairTerm)
 }
 

@@ -11,7 +11,7 @@ from checker_cad.solve.residuals.base import Layout
 from checker_cad.solve.residuals.close import AnchorTerm, ReferenceTerm, SlideTerm
 from checker_cad.solve.residuals.orth import DiagonalGuardTerm, OrientTerm, OrthTerm
 from checker_cad.solve.residuals.planar import PlanarTerm, UnitNormalTerm, initial_normals
-from checker_cad.solve.residuals.shape import CongruenceTerm, FairTerm, RatioTerm
+from checker_cad.solve.residuals.shape import AspectGuardTerm, CongruenceTerm, FairTerm, RatioTerm, diagonal_ratio
 from checker_cad.solve.residuals.stars import boundary_edges, regular_stars, white_quads
 
 
@@ -66,6 +66,26 @@ def test_orient_hinge_jacobian(grid):
     # inactive at the reference with tau < 1
     t = OrientTerm(V, F, tau=0.1)
     assert np.all(t.residual(V, np.zeros((0, 3))) == 0.0)
+
+
+def test_aspect_guard_jacobian_and_limit(grid):
+    V, F = _mesh(grid)
+    layout = Layout(len(V), np.zeros(0, np.int64))
+    rng = np.random.default_rng(5)
+    X = V + rng.normal(0, 0.05, V.shape)
+    ratio = diagonal_ratio(X, F)
+    lr = np.abs(np.log(ratio))
+    # a limit below every quad's ratio (but for a margin): all rows active, both signs of ln
+    t = AspectGuardTerm(F, float(np.exp(0.5 * lr.min())) if lr.min() > 0.02 else 1.0 + 1e-3)
+    assert t.n_rows == len(F)
+    _fd_check(layout, t, X.ravel().copy())
+    r = t.residual(X, np.zeros((0, 3)))
+    # the residual is the log excess of the longer over the shorter diagonal (any unit)
+    np.testing.assert_allclose(r, np.minimum(t.bound - 2 * lr, 0.0), atol=1e-12)
+    np.testing.assert_allclose(t.residual(1000.0 * X, np.zeros((0, 3))), r, atol=1e-12)
+    # inactive where every quad is within the limit
+    big = AspectGuardTerm(F, float(np.exp(lr.max())) * 1.01)
+    assert np.all(big.residual(X, np.zeros((0, 3))) == 0.0)
 
 
 def test_diagonal_guard_jacobian(grid):

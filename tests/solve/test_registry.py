@@ -132,11 +132,12 @@ def test_register_term_refuses_clashing_keywords(monkeypatch):
 
 def test_the_built_in_terms_declare_their_keywords():
     kw = term_keywords()
-    assert list(TERMS) == ["orth", "orient", "diagonal", "ratio", "congruent", "planar",
-                           "slide", "close", "fair"]
+    assert list(TERMS) == ["orth", "orient", "diagonal", "aspect_guard", "ratio", "congruent",
+                           "planar", "slide", "close", "fair"]
     assert all(cls.key == key for key, cls in TERMS.items())
     assert kw["orth"] == 1.0 and kw["tol_cos"] == 1e-12 and kw["tol_planarity"] == 1e-8
     assert kw["ratio_weight"] == 1.0 and kw["ratio"] is None and kw["min_diagonal"] == 0.1
+    assert kw["aspect_limit"] == 0.0  # the aspect guard is off unless asked for
     assert kw["close"] is None  # resolved per run: 1.0 with planar white faces, else 1e-2
     assert weight_keyword(TERMS["ratio"]) == "ratio_weight"
     assert weight_keyword(TERMS["diagonal"]) is None and weight_keyword(TERMS["slide"]) is None

@@ -6,10 +6,10 @@ import numpy as np
 
 from checker_cad.errors import SolverError
 from checker_cad.solve.inputs import resolve_ratio
-from checker_cad.solve.residuals.base import Term, TermContext, vertex_cols
+from checker_cad.solve.residuals.base import Term, TermContext, hinge_values, vertex_cols
 from checker_cad.solve.residuals.stars import Stars
 
-__all__ = ["RatioTerm", "CongruenceTerm", "FairTerm", "diagonal_ratio"]
+__all__ = ["RatioTerm", "AspectGuardTerm", "CongruenceTerm", "FairTerm", "diagonal_ratio"]
 
 
 def diagonal_ratio(V: np.ndarray, F: np.ndarray) -> np.ndarray:
@@ -90,6 +90,87 @@ class RatioTerm(Term):
         g1 = 2.0 * d1
         g2 = -2.0 * self.r2[:, None] * d2
         return r, np.stack([g1, g2, -g1, -g2], axis=1).ravel()
+
+
+class AspectGuardTerm(Term):
+    """Log-hinge ``r = min(0, 2 ln A - |ln(|d1|^2 / |d2|^2)|)``: one row per quad.
+
+    ``d1 = v0 - v2`` and ``d2 = v1 - v3`` are the quad's diagonals and ``A`` the largest
+    admissible diagonal ratio (``aspect_limit``), the black rectangle's aspect at
+    ``lam = 0.5`` once the diagonals are orthogonal. The term is zero while every quad's
+    longer diagonal is at most ``A`` times its shorter one (so it never competes with the
+    other hard terms there) and holds the rectangles within that aspect otherwise, in any
+    unit (a ratio of lengths). 0 (default) disables it.
+
+    Parameters
+    ----------
+    F : (m, 4) int64
+    limit : float
+        ``A > 1``.
+    """
+
+    name = "aspect"
+    hard = True
+    key = "aspect_guard"
+    weight_option = None  # weight 1, switched by aspect_limit
+    default_weight = 1.0
+    options = {"aspect_limit": 0.0}
+
+    #: a hinge: most rows are zero; ``evaluate_active`` gives the others (12 entries per row)
+    hinge = True
+    width = 12
+
+    @classmethod
+    def check_options(cls, options: dict, n_faces: int) -> None:
+        a = float(options["aspect_limit"])
+        if not (np.isfinite(a) and (a == 0.0 or a > 1.0)):
+            raise SolverError(f"aspect_limit={a!r} must be > 1 (0 disables the aspect guard)")
+        options["aspect_limit"] = a
+
+    @classmethod
+    def enabled(cls, ctx: TermContext, weight: float) -> bool:
+        return ctx.options["aspect_limit"] > 0
+
+    @classmethod
+    def build(cls, ctx: TermContext, weight: float) -> list[Term]:
+        return [cls(ctx.F, ctx.options["aspect_limit"])]
+
+    def __init__(self, F: np.ndarray, limit: float) -> None:
+        self.F = np.asarray(F, dtype=np.int64)
+        m = self.F.shape[0]
+        self.bound = 2.0 * float(np.log(limit))
+        self.n_rows = m
+        # columns per row: v0, v2 (d1 = v0 - v2), v1, v3 (d2 = v1 - v3)
+        self.cols = vertex_cols(self.F[:, [0, 2, 1, 3]]).reshape(m, 12).ravel()
+        self.rows = np.repeat(np.arange(m, dtype=np.int64), 12)
+
+    def _s(self, V: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        F = self.F
+        d1, d2 = V[F[:, 0]] - V[F[:, 2]], V[F[:, 1]] - V[F[:, 3]]
+        q1, q2 = np.einsum("ij,ij->i", d1, d1), np.einsum("ij,ij->i", d2, d2)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            s = np.log(q1) - np.log(q2)
+        return s, d1, d2, q1, q2
+
+    def residual(self, V: np.ndarray, N: np.ndarray) -> np.ndarray:
+        s = self._s(V)[0]
+        return np.minimum(self.bound - np.abs(s), 0.0)
+
+    def evaluate_active(self, V: np.ndarray, N: np.ndarray
+                        ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Residuals ``(m,)``, the rows over the limit ``act (k,)`` and their Jacobian values
+        ``(k, 12)``."""
+        s, d1, d2, q1, q2 = self._s(V)
+        r = np.minimum(self.bound - np.abs(s), 0.0)
+        act = np.flatnonzero(r < 0.0)
+        sg = np.sign(s[act])[:, None]
+        g1 = -sg * 2.0 * d1[act] / q1[act, None]  # d r / d d1
+        g2 = sg * 2.0 * d2[act] / q2[act, None]  # d r / d d2
+        return r, act, np.concatenate([g1, -g1, g2, -g2], axis=1)
+
+    def evaluate(self, V: np.ndarray, N: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        r, act, v = self.evaluate_active(V, N)
+        return r, hinge_values(r.shape[0], self.width, act, v)
 
 
 class CongruenceTerm(Term):
