@@ -251,7 +251,8 @@ def _optimise_planar(control: ControlMesh, tolerance: float | None, free_shape: 
     _chord_corners(control.mesh, kw)
     if free_shape:
         tolerance = None  # the pull decays to zero: the shape may change (paper Fig. 24)
-    stage = _staged(control, tolerance, args, kw)
+    stage = _staged(control, tolerance, args, kw,
+                    drift_target=None if free_shape else DEFAULT_TOLERANCE)
     limit = None if free_shape or tolerance is not None else NEAR_SURFACE
     if limit is not None and stage.result.success and stage.max_distance_rel > limit:
         # planar only by leaving the surface: the best planar state near it instead
@@ -858,16 +859,17 @@ def special_white_planarity(V: np.ndarray, F: np.ndarray, boundary: bool | str =
 
 
 def _staged(control: ControlMesh, tolerance: float | None, args: dict[str, Any],
-            kw: dict[str, Any]) -> OptimiseStage:
+            kw: dict[str, Any], drift_target: float | None = None) -> OptimiseStage:
     """Interior white faces first (the paper's E_plan), then every white face from there
-    (:func:`_all_faces`): from the input at once the boundary rows can hold LM (wave facade,
-    free shape: 100 steps, max |cos| 0.13; staged: 41 + 9 steps, both targets)."""
+    (:func:`_all_faces`, held within ``drift_target`` x bbox of the surface when there is no
+    ``tolerance``; None: free): from the input at once the boundary rows can hold LM (wave
+    facade, free shape: 100 steps, max |cos| 0.13; staged: 41 + 9 steps, both targets)."""
     if "planar_exempt" in kw or not (kw["planar_boundary"] or kw["planar_ngons"]):
         return _optimise_core(control, tolerance=tolerance, **args, **kw)
     inner = {**kw, "planar_boundary": False, "planar_ngons": False}
     stage = _optimise_core(control, tolerance=tolerance, **args, **inner)
     if stage.result.success:
-        stage = _all_faces(control, stage, tolerance, args, kw)
+        stage = _all_faces(control, stage, tolerance, args, kw, drift_target)
     return stage
 
 
@@ -880,12 +882,16 @@ def _nonflat_special(mesh: Any, boundary: bool | str = True,
 
 
 def _all_faces(control: ControlMesh, inner: OptimiseStage, tolerance: float | None,
-               args: dict[str, Any], kw: dict[str, Any]) -> OptimiseStage:
+               args: dict[str, Any], kw: dict[str, Any],
+               drift_target: float | None = None) -> OptimiseStage:
     """From the converged interior-only result: every white face, per face.
 
     Each round starts again from ``inner`` with the black rectangles held within the aspect
-    target (:func:`aspect_target`, the solver's aspect guard, so that no round buys flat white
-    faces with slivers) and is cut short once it stalls (:data:`ALL_FACES_MAX_ITER`). A round
+    target (:func:`aspect_target`, the solver's aspect guard) and the mesh within the distance
+    target (``tolerance``, else ``drift_target`` x bbox or the interior-only result's own
+    drift if larger, as a tolerance band; None: the decaying pull), so that no round buys flat
+    white faces with slivers or by leaving the surface, and is cut short once it stalls
+    (:data:`ALL_FACES_MAX_ITER`). A round
     that does not converge drops from E_plan only the boundary / n-gon white faces it left
     most bent (:func:`_most_bent`), and the next round re-solves without them, at most
     :data:`ALL_FACES_ROUNDS` rounds; the last tries with every non-flat one left out. The
@@ -906,13 +912,15 @@ def _all_faces(control: ControlMesh, inner: OptimiseStage, tolerance: float | No
         return inner
     log.info("%d boundary / n-gon white faces are not flat: every white face from here, the "
              "black aspect held within %g", bad1.size, limit)
+    if tolerance is None and drift_target is not None:
+        tolerance = max(float(drift_target), float(inner.max_distance_rel))
     rounds = _AllFacesRounds(replace(control, mesh=inner.mesh), tolerance,
                              {**args, "max_iter": min(int(args["max_iter"]), ALL_FACES_MAX_ITER)},
                              {**kw, "aspect_limit": limit * (1.0 - ASPECT_MARGIN)})
     exempt, k = np.zeros(0, np.int64), 0
     while k < ALL_FACES_ROUNDS:
         last = k == ALL_FACES_ROUNDS - 1
-        if last:  # every boundary / n-gon white face that is not flat now is left out
+        if last:  # every boundary / n-gon white face that was not flat is left out
             exempt = np.union1d(exempt, bad1)
         st = rounds.run(exempt)
         if rounds.good(st, limit):
@@ -931,11 +939,12 @@ def _all_faces(control: ControlMesh, inner: OptimiseStage, tolerance: float | No
 ASPECT_MARGIN = 1e-6
 
 #: rounds of :func:`_all_faces` (the last with every non-flat boundary / n-gon white face out)
-ALL_FACES_ROUNDS = 4
+ALL_FACES_ROUNDS = 6
 
 #: a round that does not converge drops the white faces bent at least this fraction of the
-#: most bent one (log scale: within a decade of it); those nearly flat stay for the next round
-MOST_BENT_FRACTION = 0.1
+#: most bent one; the others stay for the next round (the facade in m at edge 0.35, 34
+#: boundary / n-gon white faces not flat: 25 left bent with 0.1, 4 with 0.5)
+MOST_BENT_FRACTION = 0.5
 
 
 def aspect_target(kw: dict[str, Any]) -> float:
@@ -1024,7 +1033,7 @@ def _near_surface(control: ControlMesh, stage: OptimiseStage, limit: float,
 
     log.info("planar white faces need %.2e x bbox of shape change (more than %.0e): "
              "again within that band", stage.max_distance_rel, limit)
-    near = _staged(control, limit, args, kw)
+    near = _staged(control, limit, args, kw, drift_target=limit)
     sched = {**near.schedule,
              "free_shape": {"max_distance_rel": float(stage.max_distance_rel),
                             "iterations": int(stage.iterations),
