@@ -97,6 +97,10 @@ class ProgressStop:
     stall_factor : float
     stall_soft : bool
         Also apply the stall test while a soft term (closeness) is still weighted.
+    per_run : bool
+        Start the stall test afresh when a new optimizer run begins (its iteration count
+        restarts): one callback for a round and its snap round, which starts from a jump in
+        the hard energy (the curve vertices put back on their curves).
 
     Attributes
     ----------
@@ -107,7 +111,8 @@ class ProgressStop:
 
     def __init__(self, *, reference: TrackedReference | None = None, drift_limit: float | None = None,
                  near_cos: float | None = None, near_planarity: float | None = None,
-                 stall_window: int = 10, stall_factor: float = 0.5, stall_soft: bool = False) -> None:
+                 stall_window: int = 10, stall_factor: float = 0.5, stall_soft: bool = False,
+                 per_run: bool = False) -> None:
         self.reference = reference
         self.drift_limit = drift_limit
         self.near_cos = near_cos
@@ -115,11 +120,17 @@ class ProgressStop:
         self.stall_window = int(stall_window)
         self.stall_factor = float(stall_factor)
         self.stall_soft = bool(stall_soft)
+        self.per_run = bool(per_run)
         self.reason: str | None = None
         self.accepted = 0
         self._merits: list[float] = []
+        self._last_iteration = -1
 
     def __call__(self, info: Any) -> bool:
+        it = int(getattr(info, "iteration", self._last_iteration + 1))
+        if self.per_run and it <= self._last_iteration:  # a new run: its own stall test
+            self._merits = []
+        self._last_iteration = it
         if not info.accepted:
             return False
         self.accepted += 1

@@ -30,7 +30,8 @@ from checker_cad.limits import (
 from checker_cad.pipeline.kit import KIT_BYTES_PER_QUAD, kit_seconds
 from checker_cad.pipeline.kit import kit_options as _kit_options
 from checker_cad.pipeline.progress import ProgressLike, or_null
-from checker_cad.pipeline.quality import DEFAULT_MAX_ASPECT, aspect_failure, aspect_section
+from checker_cad.pipeline.quality import (DEFAULT_MAX_ASPECT, aspect_failure, aspect_section,
+                                         remesh_section)
 
 __all__ = ["DEMO_FILES", "DemoReport", "run_demo"]
 
@@ -87,6 +88,11 @@ class DemoReport:
     aspect: dict[str, Any] = field(default_factory=dict)
     #: the remesher that made the control mesh ("principal" for a planar kit, else "uv-grid")
     control_method: str = "uv-grid"
+    #: the remeshed input, as ``panelize`` reports it
+    #: (:func:`~checker_cad.pipeline.quality.remesh_section`): method, alignment of its
+    #: diagonals to the principal directions (median / p90 / max), umbilics, irregular
+    #: vertices, coverage (pattern area / face area)
+    remesh: dict[str, Any] = field(default_factory=dict)
 
     def to_json(self) -> dict[str, Any]:
         from checker_cad.io.jsonsafe import json_safe
@@ -304,7 +310,7 @@ def _run_demo(run: Any, out: Path, *, edge_length: float, thickness: float, lam:
     tid = bar.task("facade surface", 2)
     face = facade_surface(width, height, depth)
     bar.advance(tid, 1)
-    mesh0, info = _control_mesh(face, edge_length, planar)
+    mesh0, info, control = _control_mesh(face, edge_length, planar)
     bar.advance(tid, 2)
     timings["surface_and_mesh"] = time.perf_counter() - t0
     kit_s, preview_s, opt_limit = _stage_budget(budget, mesh0.n_faces)
@@ -342,7 +348,8 @@ def _run_demo(run: Any, out: Path, *, edge_length: float, thickness: float, lam:
     timings["kit"] = time.perf_counter() - t0
 
     flat_ok = not planar or flat["n_non_flat"] == 0
-    aspect = aspect_section(pattern, max_aspect)
+    # the black plates as cut (after the joint gap) are checked too: what the kit holds
+    aspect = aspect_section(pattern, max_aspect, panels=None if kit is None else kit.panels)
     sliver = aspect_failure(aspect, planar, method=info.get("method"))
     written = [f for f in DEMO_FILES if f not in _skipped_files(budget.skipped)]
     return DemoReport(
@@ -362,23 +369,21 @@ def _run_demo(run: Any, out: Path, *, edge_length: float, thickness: float, lam:
         out=str(out), timings=timings, time_s=time.perf_counter() - t_start,
         time_limit=budget.limit, skipped=dict(budget.skipped), kit_error=kit_error,
         kit_figures=kit_figures(kit), aspect=aspect, control_method=str(info.get("method", "uv-grid")),
+        remesh=remesh_section(control, pattern),
     )
 
 
-def _control_mesh(face: Any, edge_length: float, planar: bool) -> tuple[Any, dict[str, Any]]:
-    """The demo's control mesh and its record: for a planar kit the principal remesher as
-    ``remesh(method="auto", planar=True)`` picks it (on the facade, with its two umbilics, the
-    cone route: diagonals along the curvature lines, irregular vertices at the cones), else the
-    arc-length UV grid (``n_u x n_v`` quads)."""
-    if planar:
-        from checker_cad.pipeline.remeshing import remesh
+def _control_mesh(face: Any, edge_length: float, planar: bool) -> tuple[Any, dict[str, Any], Any]:
+    """The demo's control mesh, its record and its :class:`~checker_cad.pipeline.remeshing.
+    ControlMesh` (for report.json's ``remesh`` section, as ``panelize`` writes it): for a
+    planar kit the principal remesher as ``remesh(method="auto", planar=True)`` picks it (on
+    the facade, with its two umbilics, the cone route: diagonals along the curvature lines,
+    irregular vertices at the cones), else the arc-length UV grid (``n_u x n_v`` quads)."""
+    from checker_cad.pipeline.remeshing import remesh
 
-        control = remesh(face, edge_length=edge_length, method="auto", planar=True)
-        return control.mesh, {"method": control.method, **control.info}
-    from checker_cad.adapters import uv_grid_mesh
-
-    mesh, info = uv_grid_mesh(face, edge_length=edge_length)
-    return mesh, info.to_dict()
+    control = remesh(face, edge_length=edge_length, method="auto" if planar else "uv-grid",
+                     planar=bool(planar))
+    return control.mesh, {**control.info, "method": control.method}, control
 
 
 #: the files of a demo whose kit could not be made

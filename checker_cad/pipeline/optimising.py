@@ -915,7 +915,8 @@ def _all_faces(control: ControlMesh, inner: OptimiseStage, tolerance: float | No
     if tolerance is None and drift_target is not None:
         tolerance = max(float(drift_target), float(inner.max_distance_rel))
     rounds = _AllFacesRounds(replace(control, mesh=inner.mesh), tolerance,
-                             {**args, "max_iter": min(int(args["max_iter"]), ALL_FACES_MAX_ITER)},
+                             {**args, "max_iter": min(int(args["max_iter"]), ALL_FACES_MAX_ITER),
+                              "fix_boundary": True},
                              {**kw, "aspect_limit": limit * (1.0 - ASPECT_MARGIN)})
     exempt, k = np.zeros(0, np.int64), 0
     while k < ALL_FACES_ROUNDS:
@@ -928,6 +929,8 @@ def _all_faces(control: ControlMesh, inner: OptimiseStage, tolerance: float | No
             return rounds.done_with(st, named, int(inner.iterations) + rounds.steps
                                     - int(st.iterations))
         drop = _most_bent(st.mesh, pb, corners, exempt)
+        if drop.size == 0:  # converged, but with boundary vertices off the boundary curves
+            drop = np.setdiff1d(rounds.off_curve_faces(st, pb, corners), exempt)
         exempt = np.union1d(exempt, drop)
         # no white face left to blame: straight to the last round
         k = k + 1 if drop.size else max(k + 1, ALL_FACES_ROUNDS - 1)
@@ -937,6 +940,11 @@ def _all_faces(control: ControlMesh, inner: OptimiseStage, tolerance: float | No
 #: the all-faces rounds hold the black aspect this fraction inside the target (the report's
 #: test is strict: 4.000000000000018 held at 4 failed it)
 ASPECT_MARGIN = 1e-6
+
+#: an all-faces round keeps the boundary vertices within this x bbox of the boundary curves
+#: (or as close as the interior-only result had them): the saddle at edge 200 with every
+#: white face flat had them 4.8e-5 off, the chords of the curves
+ON_CURVE = 1e-5
 
 #: rounds of :func:`_all_faces` (the last with every non-flat boundary / n-gon white face out)
 ALL_FACES_ROUNDS = 6
@@ -980,13 +988,44 @@ class _AllFacesRounds:
         self.control, self.tolerance, self.args, self.kw = control, tolerance, args, kw
         self.tried: list[dict[str, Any]] = []
         self.steps = 0
+        # the boundary vertices stay on the boundary curves: as close as the interior-only
+        # result holds them, or within ON_CURVE x bbox
+        d0 = self.off_curve(control.mesh)
+        self.on_curve = max(1.01 * float(d0.max()) if d0.size else 0.0,
+                            ON_CURVE * float(control.bbox_diagonal))
+
+    def off_curve(self, mesh: Any) -> np.ndarray:
+        """Distances ``(b,)`` of ``mesh``'s boundary vertices to the surface's boundary curves
+        (none for a projector without them)."""
+        proj = self.control.projector
+        b = np.asarray(mesh.boundary_vertex_mask)
+        if not b.any() or not hasattr(proj, "project_to_boundary"):
+            return np.zeros(0)
+        P = mesh.V[b]
+        return np.linalg.norm(proj.project_to_boundary(P).foot - P, axis=1)
+
+    def off_curve_faces(self, st: OptimiseStage, boundary: bool | str,
+                        corners: np.ndarray | None) -> np.ndarray:
+        """The boundary / n-gon white faces (control vertices) of ``st``'s boundary vertices
+        off the boundary curves (farther than ``on_curve``) and of their neighbours."""
+        mesh = st.mesh
+        far = np.zeros(mesh.n_vertices, dtype=bool)
+        d = self.off_curve(mesh)
+        if d.size:
+            far[np.flatnonzero(np.asarray(mesh.boundary_vertex_mask))[d > self.on_curve]] = True
+        E = np.asarray(mesh.edges, dtype=np.int64)
+        near = far.copy()
+        near[E[far[E[:, 0]], 1]] = True
+        near[E[far[E[:, 1]], 0]] = True
+        special = special_white_planarity(mesh.V, mesh.F, boundary, corners)
+        return np.array(sorted(v for v in special if near[v]), dtype=np.int64)
 
     def run(self, exempt: np.ndarray) -> OptimiseStage:
         from checker_cad.mesh.boundary_layer import diagonal_ratio
         from checker_cad.pipeline.closeness import ProgressStop
 
         stall = ProgressStop(stall_window=ALL_FACES_STALL_WINDOW,
-                             stall_factor=ALL_FACES_STALL_FACTOR)
+                             stall_factor=ALL_FACES_STALL_FACTOR, per_run=True)
         extra = {"planar_exempt": exempt} if exempt.size else {}
         out = _optimise_core(self.control, tolerance=self.tolerance, **self.args,
                              **{**self.kw, **extra,
@@ -997,16 +1036,25 @@ class _AllFacesRounds:
                            "max_planarity": float(out.result.max_planarity),
                            "n_exempt": int(exempt.size),
                            "max_aspect": float(diagonal_ratio(out.mesh.V, out.mesh.F).max()),
-                           "max_distance_rel": float(out.max_distance_rel)})
+                           "max_distance_rel": float(out.max_distance_rel),
+                           "max_off_boundary": float(np.max(self.off_curve(out.mesh),
+                                                            initial=0.0))})
         return out
 
-    @staticmethod
-    def good(st: OptimiseStage, limit: float) -> bool:
-        """Converged, with no black rectangle over the aspect ``limit``."""
+    def good(self, st: OptimiseStage, limit: float) -> bool:
+        """Converged, with no black rectangle over the aspect ``limit`` and the boundary
+        vertices on the boundary curves (within ``on_curve``)."""
         from checker_cad.mesh.boundary_layer import diagonal_ratio
 
-        return bool(st.result.success) and float(
-            diagonal_ratio(st.mesh.V, st.mesh.F).max()) <= limit * (1 + 1e-6)
+        res = st.result
+        # converged, or as near as the orthogonality polish and the flatness test ask
+        near = (res.max_abs_cos <= ORTH_TARGET
+                and res.max_planarity <= float(self.kw.get("tol_planarity", 1e-8)))
+        if not (res.success or near) or float(diagonal_ratio(st.mesh.V, st.mesh.F).max()) > \
+                limit * (1 + 1e-6):
+            return False
+        d = self.off_curve(st.mesh)
+        return not d.size or float(d.max()) <= self.on_curve
 
     def done_with(self, st: OptimiseStage, exempt: np.ndarray, before: int) -> OptimiseStage:
         """``st`` with the rounds on record, ``exempt`` named and ``before`` more steps taken

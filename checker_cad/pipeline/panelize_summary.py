@@ -119,7 +119,10 @@ def _flatness_lines(report: dict[str, Any]) -> list[str]:
 def _aspect_line(aspect: dict[str, Any], planar: bool) -> str:
     if aspect.get("min") is None:
         return "  black aspect   no black rectangles"
-    return (f"  black aspect   {aspect['min']:.3g} to {aspect['max']:.3g} (limit "
+    kit = aspect.get("kit") or {}
+    cut = (f"; as cut (after the joint gap) up to {kit['max']:.3g}"
+           if kit.get("max") is not None else "")
+    return (f"  black aspect   {aspect['min']:.3g} to {aspect['max']:.3g}{cut} (limit "
             f"{aspect['max_allowed']:g}" + ("" if planar else ", for --planar runs") + ")")
 
 

@@ -19,7 +19,8 @@ from numpy.typing import NDArray
 
 from checker_cad.projection import BrepSurfaceProjector
 
-__all__ = ["DEFAULT_MAX_ASPECT", "remesh_section", "aspect_section", "aspect_failure", "pattern_area"]
+__all__ = ["DEFAULT_MAX_ASPECT", "remesh_section", "aspect_section", "aspect_failure", "pattern_area",
+           "kit_aspect"]
 
 log = logging.getLogger("checker_cad.pipeline")
 
@@ -113,31 +114,78 @@ def remesh_section(control: Any, pattern: Any) -> dict[str, Any]:
     }
 
 
-def aspect_section(pattern: Any, max_aspect: float = DEFAULT_MAX_ASPECT) -> dict[str, Any]:
-    """Black aspect range and the black panels (ids as in manifest.json) over ``max_aspect``."""
+def aspect_section(pattern: Any, max_aspect: float = DEFAULT_MAX_ASPECT,
+                   panels: Any = None) -> dict[str, Any]:
+    """Black aspect range and the black panels (ids as in manifest.json) over ``max_aspect``.
+
+    ``panels``: the kit's panels (:class:`~checker_cad.fabrication.panels.Panel`), whose
+    black plates as cut (after the joint gap inset, manifest.json's ``width`` / ``height``)
+    are measured too (``kit``, :func:`kit_aspect`): the inset makes a plate longer for its
+    width than its pattern rectangle, and what is written is what is checked.
+    """
     from checker_cad.mesh.metrics import black_aspect_ratio
 
     black = np.asarray(pattern.black, dtype=np.int64)
     asp = black_aspect_ratio(pattern.vertices, black) if len(black) else np.ones(0)
     over = np.flatnonzero(asp > max_aspect)
-    return {
+    out: dict[str, Any] = {
         "min": float(asp.min()) if asp.size else None,
         "max": float(asp.max()) if asp.size else None,
         "max_allowed": float(max_aspect),
         "n_over": int(over.size),
         "panels_over": over.tolist(),
     }
+    if panels is not None:
+        out["kit"] = kit_aspect(panels, max_aspect)
+    return out
+
+
+def kit_aspect(panels: Any, max_aspect: float = DEFAULT_MAX_ASPECT) -> dict[str, Any]:
+    """The black plates' aspect as cut: width / height of each black panel's bottom rectangle
+    after the joint gap (manifest.json's ``width`` / ``height``,
+    :func:`~checker_cad.fabrication.kit_exporters.panel_sizes`).
+
+    Returns
+    -------
+    dict
+        ``min``, ``max`` (None without black panels), ``n_over`` and ``panels_over`` (panel
+        ids, as in manifest.json, of the plates longer than ``max_aspect`` x their width).
+    """
+    from checker_cad.fabrication.kit_exporters import panel_sizes
+
+    ids, ratio = [], []
+    for p in panels:
+        w, h = panel_sizes(p)
+        if w is not None and h is not None and h > 0:
+            ids.append(int(p.id))
+            ratio.append(float(w) / float(h))
+    r = np.asarray(ratio, dtype=np.float64)
+    over = np.flatnonzero(r > max_aspect)
+    return {"min": float(r.min()) if r.size else None, "max": float(r.max()) if r.size else None,
+            "n_over": int(over.size), "panels_over": [ids[i] for i in over.tolist()]}
 
 
 def aspect_failure(aspect: dict[str, Any], planar: bool, method: str | None = None) -> str | None:
-    """The warning that fails a planar run with black rectangles over the limit, else None
+    """The warning that fails a planar run with black rectangles over the limit, in the
+    pattern or as cut in the kit (``aspect["kit"]``, after the joint gap), else None
     (``method``: the remesher used, which the advice then does not suggest again)."""
-    if not planar or not aspect.get("n_over"):
+    kit = aspect.get("kit") or {}
+    if not planar or not (aspect.get("n_over") or kit.get("n_over")):
         return None
-    ids = aspect["panels_over"]
-    shown = ", ".join(str(i) for i in ids[:20]) + (", ..." if len(ids) > 20 else "")
-    return (f"{aspect['n_over']} black rectangle(s) are longer than {aspect['max_allowed']:g} x their "
-            f"width (up to {aspect['max']:.3g}): slivers are not panels a fabricator wants; black "
-            f"panel ids {shown}. Try a finer --edge-length, "
-            + ("" if method == "principal" else "the principal remesher (--remesher principal), ")
-            + "or raise --max-aspect")
+    advice = ("Try a finer --edge-length, "
+              + ("" if method == "principal" else "the principal remesher (--remesher principal), ")
+              + "or raise --max-aspect")
+    parts = []
+    if aspect.get("n_over"):
+        ids = aspect["panels_over"]
+        shown = ", ".join(str(i) for i in ids[:20]) + (", ..." if len(ids) > 20 else "")
+        parts.append(f"{aspect['n_over']} black rectangle(s) are longer than "
+                     f"{aspect['max_allowed']:g} x their width (up to {aspect['max']:.3g}): "
+                     f"slivers are not panels a fabricator wants; black panel ids {shown}")
+    if kit.get("n_over"):
+        ids = kit["panels_over"]
+        shown = ", ".join(str(i) for i in ids[:20]) + (", ..." if len(ids) > 20 else "")
+        parts.append(f"{kit['n_over']} black plate(s) as cut (after the joint gap, manifest.json "
+                     f"width / height) are longer than {aspect['max_allowed']:g} x their width "
+                     f"(up to {kit['max']:.3g}): panel ids {shown}")
+    return "; ".join(parts) + ". " + advice

@@ -27,7 +27,8 @@ from checker_cad.pipeline.kit import (
 )
 from checker_cad.pipeline.kit import kit_options as _kit_options
 from checker_cad.pipeline.progress import ProgressLike, or_null
-from checker_cad.pipeline.quality import DEFAULT_MAX_ASPECT, aspect_failure, aspect_section
+from checker_cad.pipeline.quality import (DEFAULT_MAX_ASPECT, aspect_failure, aspect_section,
+                                         kit_aspect)
 
 __all__ = ["MAX_DRIFT_REL", "PANELIZE_FILES", "PanelizeReport", "panelize", "save"]
 
@@ -86,11 +87,14 @@ class PanelizeReport:
 
     @property
     def aspect(self) -> dict[str, Any]:
-        """The black rectangles' aspect range and the panels over the call's ``max_aspect``."""
+        """The black rectangles' aspect range and the panels over the call's ``max_aspect``;
+        with the kit, its black plates as cut too (``kit``: after the joint gap)."""
         got = self._result_report().get("aspect")
         limit = float(self.settings.get("max_aspect", DEFAULT_MAX_ASPECT))
         if got is None or got.get("max_allowed") != limit:
             got = aspect_section(self.result.pattern, limit)
+        if self.kit is not None:  # the plates as cut, after the joint gap: what is written
+            got["kit"] = kit_aspect(self.kit.kit.panels, limit)
         return got
 
     @property
