@@ -226,7 +226,10 @@ def _triangulate_domain(ev: Any, h: float) -> _Domain:
     for L in loops:  # even-odd rule over outer and inner loops
         inside ^= MplPath(L * (su, sv)).contains_points(G)
     P = np.concatenate([Bs, G[inside]])
-    T = Delaunay(P).simplices.astype(np.int64)
+    # in units of h, with a fixed sub-1e-6 jitter: the grid's co-circular cells are split the
+    # same way in any model unit (Qhull broke those ties by round-off: mm and m differed)
+    jitter = np.random.default_rng(0).uniform(-1e-7, 1e-7, P.shape)
+    T = Delaunay(P / h + jitter).simplices.astype(np.int64)
     c = P[T].mean(axis=1)
     keep = np.zeros(len(T), dtype=bool)
     for L in loops:
