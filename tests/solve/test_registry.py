@@ -137,7 +137,7 @@ def test_the_built_in_terms_declare_their_keywords():
     assert all(cls.key == key for key, cls in TERMS.items())
     assert kw["orth"] == 1.0 and kw["tol_cos"] == 1e-12 and kw["tol_planarity"] == 1e-8
     assert kw["ratio_weight"] == 1.0 and kw["ratio"] is None and kw["min_diagonal"] == 0.1
-    assert kw["aspect_limit"] == 0.0  # the aspect guard is off unless asked for
+    assert kw["aspect_limit"] == 0.0 and kw["tol_aspect"] == 1e-9  # the aspect guard: off
     assert kw["close"] is None  # resolved per run: 1.0 with planar white faces, else 1e-2
     assert weight_keyword(TERMS["ratio"]) == "ratio_weight"
     assert weight_keyword(TERMS["diagonal"]) is None and weight_keyword(TERMS["slide"]) is None

@@ -115,6 +115,11 @@ class AspectGuardTerm(Term):
     weight_option = None  # weight 1, switched by aspect_limit
     default_weight = 1.0
     options = {"aspect_limit": 0.0}
+    #: ``max(0, largest diagonal ratio / A - 1)``: converged needs it at most ``tol_aspect``
+    #: (a run that starts converged otherwise would not step at all: the hinge has no figure)
+    figure = "aspect_excess"
+    tolerance = "tol_aspect"
+    tolerance_default = 1e-9
 
     #: a hinge: most rows are zero; ``evaluate_active`` gives the others (12 entries per row)
     hinge = True
@@ -134,6 +139,20 @@ class AspectGuardTerm(Term):
     @classmethod
     def build(cls, ctx: TermContext, weight: float) -> list[Term]:
         return [cls(ctx.F, ctx.options["aspect_limit"])]
+
+    @classmethod
+    def figure_value(cls, ctx: TermContext, V: np.ndarray) -> float:
+        r = diagonal_ratio(V, ctx.F)
+        worst = float(np.max(np.maximum(r, 1.0 / r))) if r.size else 1.0
+        return max(worst / float(ctx.options["aspect_limit"]) - 1.0, 0.0)
+
+    @classmethod
+    def shortfall(cls, report: dict[str, float], tol: float, figures: dict[str, float]
+                  ) -> str | None:
+        if figures.get("aspect_excess", 0.0) > tol:
+            return (f"black aspect {figures['aspect_excess']:.2e} over the aspect guard "
+                    "(aspect_limit)")
+        return None
 
     def __init__(self, F: np.ndarray, limit: float) -> None:
         self.F = np.asarray(F, dtype=np.int64)
