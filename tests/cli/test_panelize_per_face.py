@@ -1,0 +1,86 @@
+"""``panelize --planar`` makes the boundary and n-gon white faces flat one by one: those that can
+be flat end flat, the others are named (exit 1), and the black rectangles stay within
+--max-aspect in the pattern and as cut in the kit (after the joint gap) or are named too.
+Checked from the written files with code of its own."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from checker_cad.cli import main
+from tests.adapters.test_cone_remesh import small_facade, valences
+from tests.adapters.test_umbilic_split import read_obj_plain
+from tests.cli.test_panelize_principal import aspect_from, planar_figures
+
+bd = pytest.importorskip("build123d")
+
+
+@pytest.fixture(scope="module")
+def facade_run(tmp_path_factory):
+    from OCP.BRepTools import BRepTools
+
+    d = tmp_path_factory.mktemp("per_face")
+    src = d / "facade.brep"  # BREP keeps the face exactly (a STEP round trip re-fits it)
+    BRepTools.Write_s(small_facade().wrapped, str(src))
+    out = d / "out"
+    code = main(["panelize", str(src), "--planar", "--remesher", "principal", "--edge-length",
+                 "250", "--out", str(out), "--no-progress"])
+    return out, code
+
+
+def test_boundary_and_ngon_white_faces_flat_or_named(facade_run, capsys):
+    """Measured (97 quads, two cones): 9 of the 119 white faces stay bent (6 boundary, 3 n-gon;
+    the round with all of them does not converge, the most bent ones are left out, 2, 7, 9,
+    one round at a time), every other white face is flat to 1e-6 of its edge."""
+    out, code = facade_run
+    report = json.loads((out / "report.json").read_text())
+    pattern = json.loads((out / "pattern.json").read_text())
+    V, F = read_obj_plain(out / "control.obj")
+    val, bnd = valences(F, len(V))
+    owner = np.asarray(pattern["white_vertex"], dtype=np.int64)
+    special = bnd[owner] | (val[owner] >= 5)  # boundary and n-gon white faces
+    plan, _ = planar_figures(pattern)
+    bent = np.flatnonzero(plan > 1e-6)
+    named = sorted(r["white"] for r in report["flatness"]["non_flat"])
+    assert named == bent.tolist()  # the report names exactly the bent ones
+    assert special[bent].all()  # only boundary / n-gon white faces may stay bent
+    # per face: most of the boundary / n-gon white faces are flat, not only the interior ones
+    assert special.sum() >= 20 and (~(plan[special] > 1e-6)).sum() >= 0.8 * special.sum()
+    rounds = report["closeness"]["all_faces_rounds"]
+    assert rounds[0]["n_exempt"] == 0  # every white face was tried first
+    assert all(b["n_exempt"] > a["n_exempt"] for a, b in zip(rounds, rounds[1:]))
+    assert all(r["max_aspect"] <= 4.0 for r in rounds)  # the guard held in every round
+    if bent.size:
+        assert code == 1 and len(report["closeness"]["exempt_white"]) >= bent.size
+        ids = [str(report["pattern"]["n_black"] + j) for j in bent.tolist()]
+        assert all(i in report["message"] or i in " ".join(report["warnings"]) for i in ids[:12])
+
+
+def test_kit_aspect_is_the_cut_plates(facade_run):
+    """The black plates as cut (manifest width / height, after the joint gap) are checked
+    against --max-aspect too: report.json aspect.kit is measured here from manifest.json,
+    and a plate over the limit fails the run with its id (measured: the pattern's rectangles
+    end at 4.0 with the guard, the plates up to 4.52, four of them over 4)."""
+    out, code = facade_run
+    report = json.loads((out / "report.json").read_text())
+    manifest = json.loads((out / "manifest.json").read_text())
+    pattern = json.loads((out / "pattern.json").read_text())
+    P = np.asarray(pattern["vertices"], dtype=float)
+    asp = aspect_from(P, np.asarray(pattern["black"], dtype=np.int64))
+    assert asp.max() <= 4.0 and report["aspect"]["max"] == pytest.approx(asp.max(), rel=1e-9)
+    black = [p for p in manifest["panels"] if p["kind"] == "black"]
+    ratio = np.array([p["width"] / p["height"] for p in black])
+    kit = report["aspect"]["kit"]
+    assert kit["max"] == pytest.approx(ratio.max(), rel=1e-9)
+    over = [p["id"] for p, r in zip(black, ratio) if r > 4.0]
+    assert kit["panels_over"] == over and kit["n_over"] == len(over)
+    # the inset makes every plate at least as elongated as its rectangle
+    ids = np.array([p["id"] for p in black])
+    assert (ratio >= asp[ids] * (1 - 1e-9)).all()
+    if over:
+        assert code == 1 and not report["success"]
+        text = " ".join(report["warnings"])
+        assert "as cut" in text and all(str(i) in text for i in over[:20])
