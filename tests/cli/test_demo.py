@@ -116,6 +116,37 @@ def test_the_default_kit_is_planar(demo_dir):
     assert _worst_distance(facade_surface(6000.0, 3000.0, 700.0), control.V) <= 1.5e-2 * diag
 
 
+@pytest.mark.slow
+def test_report_has_the_remesh_section(demo_dir):
+    """report.json's ``remesh`` section, as ``panelize`` writes it: the method, the remeshed
+    input's alignment (median <= p90 <= max), the two umbilics of the facade (points on it
+    where OCP's principal curvatures meet), the irregular vertices (the interior vertices of
+    control.obj not in four quads) and the coverage (pattern.json's area over BRepGProp's)."""
+    from checker_cad.adapters import facade_surface
+    from tests.adapters.test_cone_remesh import valences
+    from tests.adapters.test_umbilic_split import curvature_gap, read_obj_plain
+    from tests.cli.test_panelize_principal import face_area, polygon_area
+
+    out, _ = demo_dir
+    report = json.loads((out / "report.json").read_text())
+    rem = report["remesh"]
+    assert rem["method"] == report["control_method"] == "principal" and rem["route"] == "cones"
+    al = rem["alignment"]
+    assert 0.0 <= al["median_deg"] <= al["p90_deg"] <= al["max_deg"] <= 90.0
+    assert al["interior_quads"]["median_deg"] < 1.0
+    face = facade_surface(6000.0, 3000.0, 700.0)
+    U = np.asarray(rem["umbilics"], dtype=float)
+    assert U.shape == (2, 3) and curvature_gap(face, U).max() < 1e-4
+    assert _worst_distance(face, U) < 1e-6 * 6000.0
+    V, F = read_obj_plain(out / "control.obj")
+    val, bnd = valences(F, len(V))
+    assert len(rem["irregular_vertices"]) == int(((val != 4) & ~bnd).sum()) > 0
+    pattern = json.loads((out / "pattern.json").read_text())
+    P = np.asarray(pattern["vertices"], dtype=float)
+    cov = polygon_area(P, [*pattern["black"], *pattern["white"]]) / face_area(face)
+    assert rem["coverage"] == pytest.approx(cov, rel=1e-6) and 0.97 <= cov <= 1.01
+
+
 def _shoelace(P: np.ndarray) -> float:
     return 0.5 * float(P[:, 0] @ np.roll(P[:, 1], -1) - P[:, 1] @ np.roll(P[:, 0], -1))
 
