@@ -93,6 +93,12 @@ min_diagonal : float
     The result reports ``extra["max_diagonal_ratio"]`` (long / short diagonal, max over
     the quads), ``extra["min_diagonal_fraction"]`` and ``extra["n_diagonal_guard"]``
     (quads pressing against the guard).
+aspect_limit : float
+    Aspect guard: every quad's longer diagonal stays at most this times its shorter one (the
+    black rectangle's aspect once the diagonals are orthogonal), through the hard log-hinge
+    ``min(0, 2 ln A - |ln(|d1|^2 / |d2|^2)|)``; converged needs the excess at most
+    ``tol_aspect`` (1e-9). Default 0: off (the pipeline's all-faces planar rounds hold
+    ``--max-aspect`` with it).
 close : float, optional
     Initial weight of closeness. With ``reference=None`` it pulls every vertex to its input
     position (``|v_i - v_i^0|^2``); with a reference it is the point-to-plane distance to
