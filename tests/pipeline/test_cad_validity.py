@@ -142,7 +142,10 @@ def test_terrain_planar_moves(terrain, tmp_path):
     proc = _panelize(terrain, out, "--edge-length", "60", "--planar")
     report = _check_run(out, proc)
     assert report["optimizer"]["max_displacement"] > 0
-    assert report["max_abs_cos"] < report["max_abs_cos_initial"]
+    # it moves: orthogonality improves, or (the cone route's meshes arrive orthogonal, 1.9e-14
+    # measured) it stays at the target while the planar rounds run
+    assert (report["max_abs_cos"] < report["max_abs_cos_initial"]
+            or max(report["max_abs_cos"], report["max_abs_cos_initial"]) <= 1e-10)
     assert report["iterations"] > 1
     if report.get("n_panels") is not None:
         _check_kit(out, report)
