@@ -326,6 +326,9 @@ def tile_to_folder(
     validate_options(lam=lam, time_limit=time_limit, solutions=solutions, workers=workers,
                      style_weight=style_weight, space=space, search=search, seed=seed)
     say, bar, task, on_progress, on_solution = _callbacks(status, progress)
+    from checker_cad.tiling.cover import warm_up
+
+    warm_up()  # compile the depth-first kernel while the outline is fitted
     out = Path(out)
     b = make_boundary(boundary=boundary, shape=shape, outline=outline, outline_size=outline_size,
                       holes=holes)

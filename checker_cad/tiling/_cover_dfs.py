@@ -27,7 +27,7 @@ except ImportError:  # pragma: no cover
             return args[0]
         return lambda f: f
 
-__all__ = ["dfs_cover"]
+__all__ = ["dfs_cover", "warm_up"]
 
 #: outcome codes of :func:`dfs_cover`
 DONE, EXHAUSTED, BUDGET = 0, 1, 2
@@ -281,3 +281,27 @@ def dfs_cover(col_ptr: np.ndarray, col_rows: np.ndarray, row_ptr: np.ndarray,
         row_cols.astype(np.int64), need.astype(np.bool_), scan.astype(np.int64),
         pref.astype(np.int64), block, np.int64(max_nodes), np.int64(1 if mrv else 0), fx)
     return int(code), chosen.astype(bool), int(nodes), int(stuck)
+
+
+_WARM: list = []
+
+
+def warm_up() -> None:
+    """Compile (or load from numba's disk cache) the kernel in a background thread, once per
+    process, so that the compilation overlaps with outline fitting and enumeration (measured:
+    a cold compile takes 10-16 s at load 2-3, loading the cache ~1 s; a fresh clone or an
+    edited kernel compiles on its first tiling). The first real call waits for it."""
+    import threading
+
+    if _WARM:
+        return
+
+    def work() -> None:
+        z = np.zeros(2, np.int64)
+        e = np.zeros(0, np.int64)
+        dfs_cover(z, e, np.zeros(1, np.int64), e, np.zeros(0, bool), e, np.zeros(1, np.int64),
+                  np.zeros(1, bool), 1)
+
+    th = threading.Thread(target=work, name="dfs-compile", daemon=True)
+    _WARM.append(th)
+    th.start()

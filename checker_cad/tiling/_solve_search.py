@@ -407,7 +407,11 @@ def _improve(run: _Run, start, method, bans, seed, on_solution, has_terms, only_
     first_val = objective_value(obj, x)
     chosen, val = start, first_val
     if has_terms and run.left() > 0.1:
-        run.report("LNS", int(pl.is_triangle[start].sum()))
+        chosen = _triangle_windows(run, chosen, seed, only_tri)
+        x[:] = False
+        x[chosen] = True
+        val = objective_value(obj, x)
+        run.report("LNS", int(pl.is_triangle[chosen].sum()))
 
         def lns_progress(v: float, t: float) -> None:
             if on_solution is not None:
@@ -415,7 +419,7 @@ def _improve(run: _Run, start, method, bans, seed, on_solution, has_terms, only_
             run.report("LNS", None)
 
         chosen, val, _ = lns_improve(
-            pl, start, obj, deadline=run.deadline, seed=seed, window_tiles=params.lns_window,
+            pl, chosen, obj, deadline=run.deadline, seed=seed, window_tiles=params.lns_window,
             step_time=params.lns_step, fixings=prob.lns_fixings(), workers=1,
             on_solution=lns_progress, t0=run.t0,
         )
@@ -434,6 +438,35 @@ def _improve(run: _Run, start, method, bans, seed, on_solution, has_terms, only_
     return run.finish(chosen, pos, status="OPTIMAL" if proven else "FEASIBLE", proven=proven,
                       method=method, objective=float(val),
                       message=f"first solution objective {first_val}, after LNS {val}")
+
+
+#: share of the improvement time the triangle-pair windows get before the random-disc LNS
+TRIANGLE_LNS_SHARE = 0.85
+
+
+def _triangle_windows(run: _Run, chosen: NDArray[np.int64], seed: int, only_tri: bool
+                      ) -> NDArray[np.int64]:
+    """Triangles above the lower bound removed in pairs (:mod:`~.triangle_lns`), for
+    :data:`TRIANGLE_LNS_SHARE` of the time left; ``chosen`` unchanged when it does not apply
+    (other objective terms, a symmetry, 4D placements, no triangle above the bound)."""
+    prob = run.prob
+    pl = prob.pl
+    fix = prob.lns_fixings()
+    ntri = int(pl.is_triangle[chosen].sum())
+    if not (only_tri and prob.triangles and pl.coverage == "full" and not fix.images
+            and ntri > run.lower_bound):
+        return chosen
+    from checker_cad.tiling.triangle_lns import triangle_lns
+
+    run.report("triangle pairs", ntri)
+    run.tried.append("triangle-pair windows")
+    now = time.perf_counter()
+    out, _ = triangle_lns(pl, chosen, deadline=now + TRIANGLE_LNS_SHARE * (run.deadline - now),
+                          target=run.lower_bound, seed=seed, fixings=fix,
+                          on_progress=lambda n: run.report("triangle pairs", n))
+    if not run.offer(out):
+        return chosen
+    return out
 
 
 def _no_tiling(run: _Run) -> TilingTimeoutError:

@@ -45,7 +45,7 @@ from numpy.typing import NDArray
 
 from checker_cad.tiling.placements import Placements
 
-__all__ = ["CoverStats", "dfs_tiling"]
+__all__ = ["CoverStats", "dfs_tiling", "warm_up"]
 
 log = logging.getLogger("checker_cad.tiling.cover")
 
@@ -73,6 +73,13 @@ class CoverStats:
     seconds: float = 0.0
     triangles: int = 0
     reason: str = ""
+
+
+def warm_up() -> None:
+    """Compile the depth-first kernel in the background (:func:`._cover_dfs.warm_up`)."""
+    from checker_cad.tiling._cover_dfs import warm_up as start
+
+    start()
 
 
 class _Incidence:
@@ -164,8 +171,8 @@ def dfs_tiling(
     pl : Placements
         P^2 placements (``coverage="full"``); with triangles the search rarely needs to undo.
     deadline : float
-        ``time.perf_counter()`` value after which no new run starts; after the first run,
-        each run's node budget is cut to what the measured speed allows before it.
+        ``time.perf_counter()`` value after which no new run starts (a run is never cut:
+        its node budget is fixed, so the result depends on the seed, not on the load).
     off : (k,) int64, optional
         Placements that must not be used.
     seed : int
@@ -201,19 +208,15 @@ def dfs_tiling(
     if off is not None:
         off_mask[np.asarray(off, dtype=np.int64)] = True
     st = _Restarts(inc, pl.kind, seed, radius, shuffle)
-    rate = 1e9  # nodes per second, measured after the first run
     while max_runs is None or cs.runs < max_runs:
         if cs.runs and time.perf_counter() >= deadline:
             break
-        budget = node_budget
-        if cs.runs and max_runs is None:  # the search has no clock: fit the run to the time left
-            budget = int(min(node_budget, max(200.0, (deadline - time.perf_counter()) * rate)))
-        t_run = time.perf_counter()
+        # every run gets the same node budget (no clock inside: the runs' results depend on
+        # the seed only; the deadline can only stop the loop between runs)
         code, chosen, nodes, stuck = dfs_cover(inc.col_ptr, inc.col_rows, inc.row_ptr,
                                                inc.row_cols, inc.need, inc.scan,
-                                               st.order(first=cs.runs == 0), off_mask, budget,
-                                               fixed=st.fixed)
-        rate = max(nodes, 1) / max(time.perf_counter() - t_run, 1e-3)
+                                               st.order(first=cs.runs == 0), off_mask,
+                                               node_budget, fixed=st.fixed)
         cs.runs += 1
         cs.nodes += nodes
         if code == DONE:

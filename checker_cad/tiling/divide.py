@@ -87,6 +87,8 @@ class DivideParams:
         Nodes of one depth-first run on a piece.
     max_runs : int
         Depth-first runs (local restarts) on one piece before it counts as failed.
+    face_sets : int
+        Bridge choices (sets of hole-free faces) tried before the domain counts as failed.
     """
 
     target_tiles: int = 120
@@ -94,6 +96,7 @@ class DivideParams:
     chords: int = 4
     node_budget: int = 3000
     max_runs: int = 30
+    face_sets: int = 6
 
 
 @dataclass
@@ -543,8 +546,24 @@ def _bridge(src: NDArray[np.int64], side: int, axis: int, targets: NDArray[np.in
 
 
 def _cut_holes(boundary) -> list[Piece] | None:
+    """The first face set of :func:`_hole_cuts`, or None when no bridges leave valid faces."""
+    return next(_hole_cuts(boundary), None)
+
+
+def _face_sets(boundary) -> Iterator[list[Piece]]:
+    """The domain as one piece, or its hole cuts (:func:`_hole_cuts`), best first."""
+    if not boundary.holes:
+        yield [Piece((0, 0, 0, 0), tuple(boundary.dirs))]
+        return
+    yield from _hole_cuts(boundary)
+
+
+def _hole_cuts(boundary) -> Iterator[list[Piece]]:
     """The faces of the outer loop, the holes and two bridges per hole (module docstring),
-    or None when no bridges leave valid faces (tried: both axes, the nearest two targets)."""
+    for each bridge choice whose faces are valid (lazily; tried: both axes, the nearest
+    three targets). A face may still have no tiling (measured: blob_hole.svg at 40 edges,
+    a bridge end leaves a corner no placement of the face covers), so the caller tries the
+    next set."""
     loops = [loop_vertices(boundary.dirs)[:-1]] + [h.vertices4d() for h in boundary.holes]
     dloops = [np.asarray(boundary.dirs, np.int64)] + [np.asarray(h.dirs, np.int64) for h in boundary.holes]
 
@@ -552,7 +571,8 @@ def _cut_holes(boundary) -> list[Piece] | None:
         xy = to_xy(V)
         return np.stack([xy, np.roll(xy, -1, axis=0)], axis=1)
 
-    for axis, skip in ((0, 0), (1, 0), (0, 1), (1, 1)):
+    seen: set[tuple[Piece, ...]] = set()
+    for axis, skip in ((0, 0), (1, 0), (0, 1), (1, 1), (0, 2), (1, 2)):
         segs = np.concatenate([segs_of(V) for V in loops])
         bridges = []
         for h, H in enumerate(loops[1:], start=1):
@@ -568,10 +588,12 @@ def _cut_holes(boundary) -> list[Piece] | None:
         if len(bridges) < 2 * (len(loops) - 1):
             continue
         faces = _faces(loops, dloops, bridges)
-        if all(_valid(f) for f in faces):
-            return faces
-        log.debug("divide: bridges along axis %d (skip %d) leave invalid faces", axis, skip)
-    return None
+        key = tuple(sorted(faces, key=lambda f: (f.start, f.dirs)))
+        if all(_valid(f) for f in faces) and key not in seen:
+            seen.add(key)
+            yield faces
+        else:
+            log.debug("divide: bridges along axis %d (skip %d) leave invalid faces", axis, skip)
 
 
 # ----------------------------------------------------------------------------- chords
@@ -683,7 +705,7 @@ def divide_domain(boundary, params: DivideParams | None = None) -> list[Piece] |
     """The pieces of the module docstring without tiling them (first chords only), or
     None when the holes could not be bridged. For inspection and tests."""
     dp = params or DivideParams()
-    faces = _cut_holes(boundary) if boundary.holes else [Piece((0, 0, 0, 0), tuple(boundary.dirs))]
+    faces = next(_face_sets(boundary), None)
     if faces is None:
         return None
     out, todo = [], list(faces)
@@ -750,6 +772,16 @@ class _Tiler:
                       piece.tiles(), len(piece.dirs), cs.reason, cs.runs)
         self.cache[piece] = (out, cs.reason)
         return out
+
+    def solve_all(self, faces: list[Piece]) -> list[NDArray[np.int64]] | None:
+        """Tilings of the pieces of every face (smallest face first), or None."""
+        parts: list[NDArray[np.int64]] = []
+        for f in sorted(faces, key=lambda p: p.tiles()):
+            r = self.solve(f)
+            if r is None:
+                return None
+            parts += r
+        return parts
 
     def solve(self, piece: Piece, depth: int = 0) -> list[NDArray[np.int64]] | None:
         """Tilings of the pieces of ``piece`` (recursive, with the chords as alternatives)."""
@@ -827,22 +859,24 @@ def divide_tiling(
     if pl.coverage != "full" or not pl.is_triangle.any():
         ds.reason = "P^2 placements with triangles only"
         return None, ds
-    faces = _cut_holes(boundary) if boundary.holes else [Piece((0, 0, 0, 0), tuple(boundary.dirs))]
-    if faces is None or not all(_valid(f) for f in faces):
-        ds.reason = "no cut"
-        log.info("divide: the holes could not be bridged")
+    parts = None
+    T = _Tiler(pl, dp, deadline, seed, ds, on_progress)
+    for n_set, faces in enumerate(_face_sets(boundary)):
+        if n_set >= dp.face_sets or (n_set and time.perf_counter() >= deadline):
+            break
+        if not all(_valid(f) for f in faces):
+            continue
+        T.done_tiles, T.total_tiles = 0, sum(f.tiles() for f in faces)
+        parts = T.solve_all(faces)
+        if parts is not None:
+            break
+        log.info("divide: face set %d has no tiling (%s)", n_set, ds.reason or "failed")
+    if parts is None:
+        ds.reason = ds.reason or ("failed" if ds.attempts else "no cut")
+        ds.seconds = time.perf_counter() - t0
+        log.info("divide: no tiling (%s) after %d piece attempts, %.2f s", ds.reason,
+                 ds.attempts, ds.seconds)
         return None, ds
-    T = _Tiler(pl, dp, deadline, seed, ds, on_progress, total_tiles=sum(f.tiles() for f in faces))
-    parts: list[NDArray[np.int64]] = []
-    for f in sorted(faces, key=lambda p: p.tiles()):
-        r = T.solve(f)
-        if r is None:
-            ds.reason = ds.reason or "failed"
-            ds.seconds = time.perf_counter() - t0
-            log.info("divide: no tiling (%s) after %d piece attempts, %.2f s", ds.reason,
-                     ds.attempts, ds.seconds)
-            return None, ds
-        parts += r
     ids = np.concatenate(parts)
     ds.seconds = time.perf_counter() - t0
     if not _exact_cover(pl, ids):

@@ -329,13 +329,16 @@ class _SubModel:
             proto.solution_hint.vars.extend(range(len(sub)))
             proto.solution_hint.values.extend(x[sub].astype(np.int64).tolist())
 
-    def solve(self, limit: float, *, seed: int, workers: int
+    def solve(self, limit: float, *, seed: int, workers: int, det_time: float | None = None
               ) -> tuple[float, NDArray[np.bool_] | None]:
-        """``(objective, selection of sub)``; selection None without a solution."""
+        """``(objective, selection of sub)``; selection None without a solution.
+        ``det_time``: also a deterministic time limit (work, reproducible for a seed)."""
         from ortools.sat.python import cp_model
 
         solver = cp_model.CpSolver()
         solver.parameters.max_time_in_seconds = limit
+        if det_time is not None:
+            solver.parameters.max_deterministic_time = float(det_time)
         solver.parameters.num_workers = int(workers)
         solver.parameters.random_seed = int(seed)
         from checker_cad.tiling.model import run_solver

@@ -99,6 +99,9 @@ def tile_solutions(
     ``weights``, ``space``). Fewer than ``k`` results are returned when the domain has fewer
     tilings (the next solve is INFEASIBLE).
     """
+    from checker_cad.tiling.cover import warm_up
+
+    warm_up()  # the first tiling's compiled kernel, while the placements are enumerated
     params = params or TilingParams()
     b = as_boundary(boundary)
     try:
