@@ -441,7 +441,7 @@ def _improve(run: _Run, start, method, bans, seed, on_solution, has_terms, only_
 
 
 #: share of the improvement time the triangle-pair windows get before the random-disc LNS
-TRIANGLE_LNS_SHARE = 0.85
+TRIANGLE_LNS_SHARE = 0.95
 
 
 def _triangle_windows(run: _Run, chosen: NDArray[np.int64], seed: int, only_tri: bool

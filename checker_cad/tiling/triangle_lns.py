@@ -90,8 +90,8 @@ def triangle_lns(
     deadline: float,
     target: int = 0,
     seed: int = 0,
-    radius: float = 5.0,
-    det_time: float = 0.4,
+    radius: float = 3.5,
+    det_time: float = 0.15,
     max_steps: int | None = None,
     fixings=None,
     on_progress: Callable[[int], None] | None = None,
@@ -145,6 +145,7 @@ def triangle_lns(
     xy = np.stack([P[:, 0] + P[:, 1] * np.sqrt(3.0), P[:, 2] + P[:, 3] * np.sqrt(3.0)], axis=1)
     centre = xy[C].mean(axis=1)
     bal = triangle_balance(pl)
+    run.row_rank = run.pref = None  # the depth-first windows' row order (on first use)
     st = TriangleLnsStats(start=int(tri[run.x].sum()))
     try:
         _loop(run, st, centre, bal, radius, det_time, deadline, target, seed, max_steps,
@@ -226,6 +227,39 @@ def _pairs(T_ids: NDArray[np.int64], centre: NDArray[np.float64], bal: NDArray[n
     return np.asarray(out, np.int64).reshape(-1, 2)
 
 
+def _rhombi_only(run, W: NDArray[np.int64], sub: NDArray[np.int64], rows: NDArray[np.int64],
+                 budget: int = 2000) -> bool:
+    """Re-cover the window's rows by rhombi only with the compiled depth-first search
+    (:func:`checker_cad.tiling.front._dfs_window`, ``budget`` nodes; milliseconds where a
+    CP-SAT window takes 0.2-0.5 s); on success the selection is updated, True."""
+    from checker_cad.tiling.front import _dfs_window
+    from checker_cad.tiling.model_lns import _gather
+
+    cand = sub[~run.pl.is_triangle[sub]]
+    if not len(cand):
+        return False
+    row_in = np.zeros(12 * run.pl.n_points, bool)
+    row_in[rows] = True
+    owner, crow = _gather(run.col_ptr, run.col_rows, cand)
+    if run.row_rank is None:
+        n = run.pl.n_points
+        P = run.pl.points
+        pxy = np.stack([P[:, 0] + P[:, 1] * np.sqrt(3.0), P[:, 2] + P[:, 3] * np.sqrt(3.0)], axis=1)
+        sl = np.tile(np.arange(12), n)
+        run.row_rank = np.empty(12 * n, np.int64)
+        run.row_rank[np.lexsort((sl, np.repeat(pxy[:, 0], 12), np.repeat(pxy[:, 1], 12)))] = \
+            np.arange(12 * n)
+        run.pref = np.empty(run.T, np.int64)
+        run.pref[np.lexsort((run.rng.random(run.T), run.pl.kind))] = np.arange(run.T)
+    status, sol, _ = _dfs_window(cand, owner, crow, row_in, run.row_rank, run.pref, budget=budget)
+    if sol is None:
+        return False
+    run.x[W] = False
+    run.x[cand[sol]] = True
+    run.chosen = np.flatnonzero(run.x)
+    return True
+
+
 def _pair_step(run, t: int, u: int, centre: NDArray[np.float64], bal: NDArray[np.int64],
                radius: float, det_time: float, seed: int) -> str:
     """One window on the pair ``(t, u)``: ``"annihilated"``, ``"moved"`` or ``""``."""
@@ -247,6 +281,8 @@ def _pair_step(run, t: int, u: int, centre: NDArray[np.float64], bal: NDArray[np
         return ""
     sub, rows = run.candidates(W, near[np.hypot(*(axy[near] - mid).T) <= r + 4.0])
     n_before = int(tri[W].sum())
+    if close and not bal[W].sum(axis=0).any() and _rhombi_only(run, W, sub, rows):
+        return "annihilated"
     pot = np.zeros(run.T, np.int64)
     if not close:
         same = tri & (bal == bal[t]).all(axis=1)
