@@ -184,7 +184,8 @@ def _loop(run, st: TriangleLnsStats, centre: NDArray[np.float64], bal: NDArray[n
             st.steps += 1
             if failed.get((min(t, u), max(t, u)), 0) % 2:  # the other end walks this time
                 t, u = u, t
-            got = _pair_step(run, t, u, centre, bal, radius, det_time, seed + st.steps)
+            got = _pair_step(run, t, u, centre, bal, radius, det_time, seed + st.steps,
+                             deadline)
             if got == "annihilated":
                 st.annihilations += 1
                 progress = True
@@ -261,8 +262,9 @@ def _rhombi_only(run, W: NDArray[np.int64], sub: NDArray[np.int64], rows: NDArra
 
 
 def _pair_step(run, t: int, u: int, centre: NDArray[np.float64], bal: NDArray[np.int64],
-               radius: float, det_time: float, seed: int) -> str:
-    """One window on the pair ``(t, u)``: ``"annihilated"``, ``"moved"`` or ``""``."""
+               radius: float, det_time: float, seed: int, deadline: float = np.inf) -> str:
+    """One window on the pair ``(t, u)``: ``"annihilated"``, ``"moved"`` or ``""``; its
+    CP-SAT call ends by the deadline at the latest."""
     from checker_cad.tiling.model_lns import LnsObjective, _SubModel
 
     ct, cu = centre[t], centre[u]
@@ -291,7 +293,8 @@ def _pair_step(run, t: int, u: int, centre: NDArray[np.float64], bal: NDArray[np
     run.obj = LnsObjective(unary, run.obj.pair_left, run.obj.pair_right, 0)
     built = _SubModel(run, sub, rows)
     t_s = time.perf_counter()
-    val, sol = built.solve(4.0 * det_time, seed=seed, workers=1, det_time=det_time)
+    cap = min(4.0 * det_time, max(0.05, deadline - time.perf_counter()))
+    val, sol = built.solve(cap, seed=seed, workers=1, det_time=det_time)
     log.debug("pair window (%s, d %.1f, r %.1f): %d tiles, %d triangles, %d placements, "
               "%.2f s, %s", "close" if close else "move", d, r, len(W), n_before, len(sub),
               time.perf_counter() - t_s, "none" if sol is None else f"{val:g} vs {built.old_val}")
