@@ -246,6 +246,11 @@ def _first_tiling(run: _Run, bans, seed: int) -> NDArray[np.int64] | None:
 DIVIDE_ABOVE_TILES = 120
 
 
+#: share of the time left the depth-first triangle repair may take after a divided first
+#: tiling (the triangle-pair windows of :mod:`~.triangle_lns` get the rest)
+REPAIR_SHARE = 0.2
+
+
 def _divided_first(run: _Run, seed: int, budget: float) -> NDArray[np.int64] | None:
     """The divide-and-conquer first tiling (:mod:`checker_cad.tiling.divide`) of a large
     domain or one with holes, in at most 90 % of the first tiling's time (the chain after it
@@ -270,12 +275,14 @@ def _divided_first(run: _Run, seed: int, budget: float) -> NDArray[np.int64] | N
     run.first_method = "divide"
     if ds.triangles > run.lower_bound:  # the cuts' triangles, by rhombus windows (measured:
         # -23 % on blob 80 in 1.6 s, -30 % on blob 120 in 7 s; the CP-SAT LNS windows mostly
-        # return nothing within their second at this size), 60 % of the time left
+        # return nothing within their second at this size), REPAIR_SHARE of the time left
+        # (blob 120: 32 triangles removed in ~6 s, then no more; the pair windows follow)
         from checker_cad.tiling.divide import repair_triangles
 
         run.report("triangle repair", ds.triangles)
         now = time.perf_counter()
-        fixed, removed = repair_triangles(prob.pl, ids, deadline=now + 0.6 * (run.deadline - now),
+        fixed, removed = repair_triangles(prob.pl, ids,
+                                          deadline=now + REPAIR_SHARE * (run.deadline - now),
                                           seed=seed)
         if removed and run.offer(fixed):
             ids = fixed

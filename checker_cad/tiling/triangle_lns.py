@@ -109,7 +109,7 @@ def triangle_lns(
     target : int
         Stop at this many triangles (the lower bound).
     seed : int
-        Seed of the triangle order and of CP-SAT.
+        Seed of CP-SAT and of the depth-first windows' order among equal placements.
     radius : float
         Plane radius (edges have length 2) of a move window; an annihilation window has
         this radius around the pair's midpoint plus half their distance.
@@ -166,7 +166,6 @@ def _loop(run, st: TriangleLnsStats, centre: NDArray[np.float64], bal: NDArray[n
     """The passes of :func:`triangle_lns` over the pairs, until the target, the deadline,
     ``max_steps`` or a pass without progress at the widest radius."""
     tri = run.pl.is_triangle
-    rng = np.random.default_rng(seed)
     failed: dict[tuple[int, int], int] = {}  # (triangle, partner) -> windows without progress
     while time.perf_counter() < deadline and (max_steps is None or st.steps < max_steps):
         T_ids = np.flatnonzero(run.x & tri)
@@ -176,7 +175,8 @@ def _loop(run, st: TriangleLnsStats, centre: NDArray[np.float64], bal: NDArray[n
         if len(pairs) == 0 and not failed:
             break
         progress = False
-        for t, u in pairs[rng.permutation(len(pairs))].tolist():
+        for t, u in pairs.tolist():  # nearest pairs first (measured on blob 120, 40 s: 108 ->
+            # 38 triangles, against 40 in a random order)
             if time.perf_counter() >= deadline or (max_steps is not None and st.steps >= max_steps):
                 break
             if not (run.x[t] and run.x[u]):
