@@ -246,6 +246,11 @@ def _first_tiling(run: _Run, bans, seed: int) -> NDArray[np.int64] | None:
 DIVIDE_ABOVE_TILES = 120
 
 
+#: share of the time left the depth-first triangle repair may take after a divided first
+#: tiling (the triangle-pair windows of :mod:`~.triangle_lns` get the rest)
+REPAIR_SHARE = 0.2
+
+
 def _divided_first(run: _Run, seed: int, budget: float) -> NDArray[np.int64] | None:
     """The divide-and-conquer first tiling (:mod:`checker_cad.tiling.divide`) of a large
     domain or one with holes, in at most 90 % of the first tiling's time (the chain after it
@@ -270,12 +275,14 @@ def _divided_first(run: _Run, seed: int, budget: float) -> NDArray[np.int64] | N
     run.first_method = "divide"
     if ds.triangles > run.lower_bound:  # the cuts' triangles, by rhombus windows (measured:
         # -23 % on blob 80 in 1.6 s, -30 % on blob 120 in 7 s; the CP-SAT LNS windows mostly
-        # return nothing within their second at this size), 60 % of the time left
+        # return nothing within their second at this size), REPAIR_SHARE of the time left
+        # (blob 120: 32 triangles removed in ~6 s, then no more; the pair windows follow)
         from checker_cad.tiling.divide import repair_triangles
 
         run.report("triangle repair", ds.triangles)
         now = time.perf_counter()
-        fixed, removed = repair_triangles(prob.pl, ids, deadline=now + 0.6 * (run.deadline - now),
+        fixed, removed = repair_triangles(prob.pl, ids,
+                                          deadline=now + REPAIR_SHARE * (run.deadline - now),
                                           seed=seed)
         if removed and run.offer(fixed):
             ids = fixed
@@ -407,7 +414,11 @@ def _improve(run: _Run, start, method, bans, seed, on_solution, has_terms, only_
     first_val = objective_value(obj, x)
     chosen, val = start, first_val
     if has_terms and run.left() > 0.1:
-        run.report("LNS", int(pl.is_triangle[start].sum()))
+        chosen = _triangle_windows(run, chosen, seed, only_tri)
+        x[:] = False
+        x[chosen] = True
+        val = objective_value(obj, x)
+        run.report("LNS", int(pl.is_triangle[chosen].sum()))
 
         def lns_progress(v: float, t: float) -> None:
             if on_solution is not None:
@@ -415,7 +426,7 @@ def _improve(run: _Run, start, method, bans, seed, on_solution, has_terms, only_
             run.report("LNS", None)
 
         chosen, val, _ = lns_improve(
-            pl, start, obj, deadline=run.deadline, seed=seed, window_tiles=params.lns_window,
+            pl, chosen, obj, deadline=run.deadline, seed=seed, window_tiles=params.lns_window,
             step_time=params.lns_step, fixings=prob.lns_fixings(), workers=1,
             on_solution=lns_progress, t0=run.t0,
         )
@@ -434,6 +445,35 @@ def _improve(run: _Run, start, method, bans, seed, on_solution, has_terms, only_
     return run.finish(chosen, pos, status="OPTIMAL" if proven else "FEASIBLE", proven=proven,
                       method=method, objective=float(val),
                       message=f"first solution objective {first_val}, after LNS {val}")
+
+
+#: share of the improvement time the triangle-pair windows get before the random-disc LNS
+TRIANGLE_LNS_SHARE = 0.95
+
+
+def _triangle_windows(run: _Run, chosen: NDArray[np.int64], seed: int, only_tri: bool
+                      ) -> NDArray[np.int64]:
+    """Triangles above the lower bound removed in pairs (:mod:`~.triangle_lns`), for
+    :data:`TRIANGLE_LNS_SHARE` of the time left; ``chosen`` unchanged when it does not apply
+    (other objective terms, a symmetry, 4D placements, no triangle above the bound)."""
+    prob = run.prob
+    pl = prob.pl
+    fix = prob.lns_fixings()
+    ntri = int(pl.is_triangle[chosen].sum())
+    if not (only_tri and prob.triangles and pl.coverage == "full" and not fix.images
+            and ntri > run.lower_bound):
+        return chosen
+    from checker_cad.tiling.triangle_lns import triangle_lns
+
+    run.report("triangle pairs", ntri)
+    run.tried.append("triangle-pair windows")
+    now = time.perf_counter()
+    out, _ = triangle_lns(pl, chosen, deadline=now + TRIANGLE_LNS_SHARE * (run.deadline - now),
+                          target=run.lower_bound, seed=seed, fixings=fix,
+                          on_progress=lambda n: run.report("triangle pairs", n))
+    if not run.offer(out):
+        return chosen
+    return out
 
 
 def _no_tiling(run: _Run) -> TilingTimeoutError:
