@@ -38,6 +38,11 @@ log = logging.getLogger("checker_cad.adapters.cone_remesh")
 SAMPLES_PER_EDGE = 3.0
 #: more singularities than this: not a face for the cone route
 MAX_SINGULARITIES = 16
+#: a re-cut boundary layer whose area is outside this range of the face area (issue 14's
+#: coverage target; above 1, cells overlap) gives way to a whole-cell one: on a Gaussian bump
+#: (3 x 1.8 m, edge 200 mm) the re-cut layers covered 88.9-111 % (corners cut off, or cells
+#: folded over), the whole-cell ones 93-101.5 %
+COVERAGE_BAND = (0.99, 1.01)
 
 
 def cone_quad_mesh(face: Any, *, edge_length: float, umbilics: NDArray[np.float64] | None = None
@@ -91,12 +96,16 @@ def cone_quad_mesh(face: Any, *, edge_length: float, umbilics: NDArray[np.float6
     smap, top, cones = _seamless(fr, dom.T, L)
     ex = extract_cone_lattice(smap, dom.T, top, dom.uv * dom.scale, corners=dom.corners)
     proj = BrepProjector(ev.face)
+    area = _face_area(ev.face)
     best = None
-    for lat in ex.candidates:  # the boundary layers, ranked on the surface
+    # the boundary layers, ranked on the surface: the re-cut ones first, the whole-cell ones
+    # only where no re-cut layer covers the face within COVERAGE_BAND
+    for whole, lat in [(False, c) for c in ex.candidates] + [(True, c) for c in ex.whole_cells]:
         if len(lat.F) < MIN_QUADS:
             continue
         V = _lift(ev, proj, dom, lat)
-        score = (_loose_boundary(lat), *_surface_score(V, lat.F))
+        cov = _quad_area(V, lat.F) / area
+        score = (not COVERAGE_BAND[0] <= cov <= COVERAGE_BAND[1], whole, _loose_boundary(lat), *_surface_score(V, lat.F))
         if best is None or score < best[0]:
             best = (score, lat, V)
     if best is None:
@@ -113,7 +122,7 @@ def cone_quad_mesh(face: Any, *, edge_length: float, umbilics: NDArray[np.float6
     info = PrincipalRemeshInfo(
         edge_length=L, n_samples=len(dom.uv), n_triangles=len(dom.T),
         n_boundary_vertices=int(lat.on_boundary.sum()), n_dropped_cells=lat.n_dropped,
-        face_area=_face_area(ev.face), mesh_area=_quad_area(mesh.V, mesh.F),
+        face_area=area, mesh_area=_quad_area(mesh.V, mesh.F),
         boundary_max_distance=bdist, umbilics=um, irregular_vertices=_irregular(mesh))
     info = replace(info, route="cones", seams={"cones": cones, "n_lost_walks": ex.n_lost_walks})
     log.info("cone route: %d cone(s) %s, %d quads", len(cones["points"]), cones["index"], len(F))

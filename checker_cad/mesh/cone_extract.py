@@ -22,7 +22,7 @@ Pure numpy/scipy.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import NDArray
@@ -34,6 +34,7 @@ from checker_cad.mesh.principal_param import (
     boundary_loop_edges,
     finish_cells,
 )
+from checker_cad.mesh.regular_layer import finish_whole_cells
 from checker_cad.mesh.seamless import SeamlessMap, Topology, transition_matrix
 
 __all__ = ["ConeExtraction", "extract_cone_lattice"]
@@ -81,11 +82,16 @@ class ConeExtraction:
     candidates : list of LatticeMesh
         The manifold boundary layers of every snap distance tried, best (in the chart) first
         (``lattice`` is the first); the caller may rank them on the surface.
+    whole_cells : list of LatticeMesh
+        The manifold whole-cell layers (:func:`~checker_cad.mesh.regular_layer.finish_whole_cells`:
+        no cell re-cut, the patch corners pinned) of the same snap distances, for a caller whose
+        re-cut layers do not cover the face (they cut its corners off).
     """
 
     lattice: LatticeMesh
     n_lost_walks: int
     candidates: list[LatticeMesh]
+    whole_cells: list[LatticeMesh] = field(default_factory=list)
 
 
 class _Charts:
@@ -253,14 +259,17 @@ def extract_cone_lattice(smap: SeamlessMap, T: NDArray[np.int64], top: Topology,
         cells_of[v], n_lost = _vertex_cells(ch, T, top, v, int(tris[r]), keys[r].astype(np.float64), bars[r],
                                             sing, reg, vpos, st, float(vunit[v]))
         lost += n_lost
-    found = []
+    found, whole = [], []
     for snap in snaps:
         inner = dist > snap
         cells = [c for v in np.flatnonzero(inner).tolist() for c in cells_of[v]]
         lat = _repair(_assemble(cells, vpos, vunit, inner, tris[first], bars[first], st, bnd, corners), bnd)
         found.append((_layer_quality(lat), -len(found), lat))
+        lat = _repair(_assemble(cells, vpos, vunit, inner, tris[first], bars[first], st, bnd, corners, whole=True), bnd)
+        if _layer_quality(lat)[1]:
+            whole.append(lat)
     found.sort(key=lambda x: x[:2], reverse=True)
-    return ConeExtraction(found[0][2], lost, [f[2] for f in found if f[0][1]] or [found[0][2]])
+    return ConeExtraction(found[0][2], lost, [f[2] for f in found if f[0][1]] or [found[0][2]], whole)
 
 
 def _vertex_cells(ch: _Charts, T: NDArray, top: Topology, v: int, t0: int, key: NDArray, bar: NDArray,
@@ -494,11 +503,13 @@ def _merge(P: NDArray[np.float64], radius: float) -> NDArray[np.int64]:
 
 
 def _assemble(cells: list[list[tuple]], vpos: NDArray, vunit: NDArray, inner: NDArray, vtri: NDArray,
-              vbar: NDArray, st: NDArray, bnd: _Boundary, corners: NDArray | None) -> LatticeMesh:
+              vbar: NDArray, st: NDArray, bnd: _Boundary, corners: NDArray | None, *,
+              whole: bool = False) -> LatticeMesh:
     """Number the virtual corners, drop duplicate cells, and finish the boundary layer.
 
     ``vunit (k,)``: the local cell size (in ``st`` units) at each lattice vertex; each virtual
-    corner (``("o", position, cell size)``) carries its own.
+    corner (``("o", position, cell size)``) carries its own. ``whole``: finish with whole
+    cells (:func:`~checker_cad.mesh.regular_layer.finish_whole_cells`) instead of re-cut ones.
     """
     nv = len(vpos)
     vp = np.array([p for cell in cells for kind, p, _ in cell if kind == "o"]).reshape(-1, 2)
@@ -533,5 +544,7 @@ def _assemble(cells: list[list[tuple]], vpos: NDArray, vunit: NDArray, inner: ND
     # keep only the vertices the cells use (finish_cells expects none unused)
     used, inv = np.unique(F, return_inverse=True)
     F = inv.reshape(-1, 4)
+    if whole:
+        return finish_whole_cells(F, pos[used], is_in[used], tri[used], bary[used], st, bnd, corners=corners)
     return finish_cells(F, pos[used], is_in[used], tri[used], bary[used], st, bnd, corners=corners, max_passes=LAYER_PASSES,
                         unit=unit[used])

@@ -145,3 +145,43 @@ def test_cones_at_the_umbilics_and_principal_diagonals_elsewhere(make, n_umbilic
     assert far.sum() >= 10 and np.median(ang) < med and np.percentile(ang, 90) < p90
     cov = polygon_area(V, F) / face_area(face)
     assert 0.85 <= cov <= 1.01
+
+
+def gaussian_bump(k: float = 1.0):
+    """A Gaussian bump z = A exp(-r^2 / s^2) on a 3 m x 1.8 m rectangle (mm, times ``k``): an
+    umbilic at its top, so the cone route."""
+    w, h, a, s = 3000.0 * k, 1800.0 * k, 300.0 * k, 600.0 * k
+    X, Y = np.meshgrid(np.linspace(0, w, 13), np.linspace(0, h, 13), indexing="ij")
+    Z = a * np.exp(-((X - w / 2) ** 2 + (Y - h / 2) ** 2) / s**2)
+    return bd.Face.make_surface_from_array_of_points(
+        [[(float(X[i, j]), float(Y[i, j]), float(Z[i, j])) for j in range(13)] for i in range(13)])
+
+
+def test_a_cone_route_face_is_covered_up_to_its_corners():
+    """The cone route's boundary layer covers >= 99 % of the face (BRepGProp area) with the
+    face's four corners (its B-rep vertices) as control vertices: the re-cut layer had cut them
+    off the Gaussian bump (89.6 %, the mesh check then sent it to the UV grid)."""
+    from OCP.BRep import BRep_Tool
+    from OCP.TopAbs import TopAbs_VERTEX
+    from OCP.TopExp import TopExp_Explorer
+    from OCP.TopoDS import TopoDS
+
+    from checker_cad.pipeline import remesh
+
+    face = gaussian_bump()
+    c = remesh(face, edge_length=200.0, method="principal")
+    assert c.method == "principal" and c.info["route"] == "cones"
+    V, F = c.mesh.V, c.mesh.F
+    assert 0.99 <= polygon_area(V, F) / face_area(face) <= 1.01
+    corners, ex = [], TopExp_Explorer(face.wrapped, TopAbs_VERTEX)
+    while ex.More():
+        p = BRep_Tool.Pnt_s(TopoDS.Vertex_s(ex.Current()))
+        corners.append((p.X(), p.Y(), p.Z()))
+        ex.Next()
+    corners = np.unique(np.round(np.array(corners), 6), axis=0)
+    assert len(corners) == 4
+    bb = face.bounding_box()
+    diag = float(np.linalg.norm([bb.size.X, bb.size.Y, bb.size.Z]))
+    _, bnd = valences(F, len(V))
+    gap = np.linalg.norm(corners[:, None] - V[bnd][None], axis=2).min(axis=1)
+    assert gap.max() <= 1e-6 * diag
