@@ -98,14 +98,16 @@ def cone_quad_mesh(face: Any, *, edge_length: float, umbilics: NDArray[np.float6
     proj = BrepProjector(ev.face)
     area = _face_area(ev.face)
     best = None
-    # the boundary layers, ranked on the surface: the re-cut ones first, the whole-cell ones
-    # only where no re-cut layer covers the face within COVERAGE_BAND
+    # the boundary layers, ranked on the surface: the re-cut ones first, a whole-cell one only
+    # where it covers the face within COVERAGE_BAND and no re-cut layer does
     for whole, lat in [(False, c) for c in ex.candidates] + [(True, c) for c in ex.whole_cells]:
         if len(lat.F) < MIN_QUADS:
             continue
         V = _lift(ev, proj, dom, lat)
-        cov = _quad_area(V, lat.F) / area
-        score = (not COVERAGE_BAND[0] <= cov <= COVERAGE_BAND[1], whole, _loose_boundary(lat), *_surface_score(V, lat.F))
+        off = not COVERAGE_BAND[0] <= _quad_area(V, lat.F) / area <= COVERAGE_BAND[1]
+        if whole and off:  # no better than a re-cut layer (nor than the fallbacks when there is none)
+            continue
+        score = (off, whole, _loose_boundary(lat), *_surface_score(V, lat.F))
         if best is None or score < best[0]:
             best = (score, lat, V)
     if best is None:
