@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import logging
 from dataclasses import dataclass, field
-from typing import Any, Mapping
+from typing import Any, Callable, Mapping
 
 import numpy as np
 
@@ -901,40 +901,65 @@ def _all_faces(control: ControlMesh, inner: OptimiseStage, tolerance: float | No
     """
     from dataclasses import replace
 
-    from checker_cad.mesh.boundary_layer import diagonal_ratio
+    from checker_cad.solve.residuals.shape import cut_diagonal_ratio
 
     pb = kw.get("planar_boundary", True)
     corners = kw.get("planar_corners")
     bad1 = _nonflat_special(inner.mesh, pb, corners)
     limit = aspect_target(kw)
-    over = float(diagonal_ratio(inner.mesh.V, inner.mesh.F).max()) > limit * (1 + 1e-9)
+    inset = kit_gap_bound(inner.mesh, kw)
+    over = float(cut_diagonal_ratio(inner.mesh.V, inner.mesh.F, inset).max()) > limit * (1 + 1e-9)
     if bad1.size == 0 and not over:
         return inner
     log.info("%d boundary / n-gon white faces are not flat: every white face from here, the "
-             "black aspect held within %g", bad1.size, limit)
+             "black aspect held within %g as cut with a joint gap of %.4g", bad1.size, limit,
+             inset)
     if tolerance is None and drift_target is not None:
         tolerance = max(float(drift_target), float(inner.max_distance_rel))
     rounds = _AllFacesRounds(replace(control, mesh=inner.mesh), tolerance,
                              {**args, "max_iter": min(int(args["max_iter"]), ALL_FACES_MAX_ITER),
                               "fix_boundary": True},
-                             {**kw, "aspect_limit": limit * (1.0 - ASPECT_MARGIN)})
+                             {**kw, "aspect_limit": limit * (1.0 - ASPECT_MARGIN),
+                              "aspect_inset": inset})
+    st = per_face_rounds(bad1, rounds.run, lambda st: rounds.good(st, limit),
+                         lambda st, ex: _most_bent(st.mesh, pb, corners, ex),
+                         lambda st: rounds.off_curve_faces(st, pb, corners))
+    if st is not None:
+        named = _nonflat_special(st.mesh, pb, corners)  # those left out, bent
+        return rounds.done_with(st, named, int(inner.iterations) + rounds.steps
+                                - int(st.iterations))
+    return rounds.done_with(inner, bad1, rounds.steps)
+
+
+def per_face_rounds(bad1: np.ndarray, run: Callable[[np.ndarray], Any],
+                    good: Callable[[Any], bool],
+                    most_bent: Callable[[Any, np.ndarray], np.ndarray],
+                    off_curve: Callable[[Any], np.ndarray] | None = None) -> Any:
+    """The per-face schedule of the all-faces planar rounds (panelize's :func:`_all_faces`
+    and ``optimize --planar``'s, :mod:`checker_cad.pipeline.planar_mesh`).
+
+    ``run(exempt)`` runs one round with the control vertices ``exempt (k,) int64``'s white
+    faces out of E_plan; ``good(state)`` says whether it stands; ``most_bent(state, exempt)``
+    gives the white faces to leave out next (:func:`_most_bent`); ``off_curve(state)`` those
+    to blame when a round left none bent (boundary vertices off the boundary curves). At most
+    :data:`ALL_FACES_ROUNDS` rounds, the last with every face of ``bad1 (b,) int64`` (the
+    non-flat boundary / n-gon white faces of the start) out too. Returns the first round's
+    state that is good, else None.
+    """
     exempt, k = np.zeros(0, np.int64), 0
     while k < ALL_FACES_ROUNDS:
-        last = k == ALL_FACES_ROUNDS - 1
-        if last:  # every boundary / n-gon white face that was not flat is left out
+        if k == ALL_FACES_ROUNDS - 1:  # every boundary / n-gon white face not flat is out
             exempt = np.union1d(exempt, bad1)
-        st = rounds.run(exempt)
-        if rounds.good(st, limit):
-            named = _nonflat_special(st.mesh, pb, corners)  # those left out, bent
-            return rounds.done_with(st, named, int(inner.iterations) + rounds.steps
-                                    - int(st.iterations))
-        drop = _most_bent(st.mesh, pb, corners, exempt)
-        if drop.size == 0:  # converged, but with boundary vertices off the boundary curves
-            drop = np.setdiff1d(rounds.off_curve_faces(st, pb, corners), exempt)
+        st = run(exempt)
+        if good(st):
+            return st
+        drop = most_bent(st, exempt)
+        if drop.size == 0 and off_curve is not None:  # converged, boundary vertices off
+            drop = np.setdiff1d(off_curve(st), exempt)
         exempt = np.union1d(exempt, drop)
         # no white face left to blame: straight to the last round
         k = k + 1 if drop.size else max(k + 1, ALL_FACES_ROUNDS - 1)
-    return rounds.done_with(inner, bad1, rounds.steps)
+    return None
 
 
 #: the all-faces rounds hold the black aspect this fraction inside the target (the report's
@@ -962,6 +987,32 @@ def aspect_target(kw: dict[str, Any]) -> float:
 
     given = float(kw.get("aspect_limit") or 0.0)
     return given if given > 1.0 else DEFAULT_MAX_ASPECT
+
+
+#: the joint gap the all-faces rounds hold the plates with is this fraction over the kit's
+#: largest automatic one at their start (the mean edge it is a fraction of moves a little)
+GAP_MARGIN = 0.02
+
+
+def kit_gap_bound(mesh: Any, kw: dict[str, Any]) -> float:
+    """The joint gap the all-faces rounds hold the black plates as cut with (the solver's
+    ``aspect_inset``): the caller's (``panelize --gap``), else the largest the kit's
+    automatic gap can become once tilted panels raise it
+    (:data:`~checker_cad.fabrication.panels.MAX_AUTO_GAP_FRACTION` x the mean black edge,
+    whose sides at ``lam = 0.5`` are the half diagonals), :data:`GAP_MARGIN` over. The kit
+    decides its gap only after the optimisation, from the panels' tilt: the small facade's
+    reached that cap (11.5 at a mean black edge of 229)."""
+    from checker_cad.fabrication.panels import MAX_AUTO_GAP_FRACTION
+
+    given = kw.get("aspect_inset")
+    if given is not None:
+        return float(given)
+    V, F = np.asarray(mesh.V), np.asarray(mesh.F, dtype=np.int64)
+    if F.shape[0] == 0:
+        return 0.0
+    half = 0.25 * (np.linalg.norm(V[F[:, 0]] - V[F[:, 2]], axis=1)
+                   + np.linalg.norm(V[F[:, 1]] - V[F[:, 3]], axis=1))
+    return (1.0 + GAP_MARGIN) * MAX_AUTO_GAP_FRACTION * float(half.mean())
 
 
 def _most_bent(mesh: Any, boundary: bool | str, corners: np.ndarray | None,
@@ -1023,6 +1074,7 @@ class _AllFacesRounds:
     def run(self, exempt: np.ndarray) -> OptimiseStage:
         from checker_cad.mesh.boundary_layer import diagonal_ratio
         from checker_cad.pipeline.closeness import ProgressStop
+        from checker_cad.solve.residuals.shape import cut_diagonal_ratio
 
         stall = ProgressStop(stall_window=ALL_FACES_STALL_WINDOW,
                              stall_factor=ALL_FACES_STALL_FACTOR, per_run=True)
@@ -1036,6 +1088,8 @@ class _AllFacesRounds:
                            "max_planarity": float(out.result.max_planarity),
                            "n_exempt": int(exempt.size),
                            "max_aspect": float(diagonal_ratio(out.mesh.V, out.mesh.F).max()),
+                           "max_aspect_cut": float(cut_diagonal_ratio(
+                               out.mesh.V, out.mesh.F, self.kw.get("aspect_inset", 0.0)).max()),
                            "max_distance_rel": float(out.max_distance_rel),
                            "max_off_boundary": float(np.max(self.off_curve(out.mesh),
                                                             initial=0.0))})
@@ -1043,15 +1097,16 @@ class _AllFacesRounds:
 
     def good(self, st: OptimiseStage, limit: float) -> bool:
         """Converged, with no black rectangle over the aspect ``limit`` and the boundary
-        vertices on the boundary curves (within ``on_curve``)."""
-        from checker_cad.mesh.boundary_layer import diagonal_ratio
+        vertices on the boundary curves (within ``on_curve``); the aspect is the plates' as cut
+        with the rounds' joint gap (``aspect_inset``)."""
+        from checker_cad.solve.residuals.shape import cut_diagonal_ratio
 
         res = st.result
         # converged, or as near as the orthogonality polish and the flatness test ask
         near = (res.max_abs_cos <= ORTH_TARGET
                 and res.max_planarity <= float(self.kw.get("tol_planarity", 1e-8)))
-        if not (res.success or near) or float(diagonal_ratio(st.mesh.V, st.mesh.F).max()) > \
-                limit * (1 + 1e-6):
+        cut = cut_diagonal_ratio(st.mesh.V, st.mesh.F, self.kw.get("aspect_inset", 0.0))
+        if not (res.success or near) or float(cut.max()) > limit * (1 + 1e-6):
             return False
         d = self.off_curve(st.mesh)
         return not d.size or float(d.max()) <= self.on_curve

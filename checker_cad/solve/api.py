@@ -102,6 +102,10 @@ aspect_limit : float
     ``min(0, 2 ln A - |ln(|d1|^2 / |d2|^2)|)``; converged needs the excess at most
     ``tol_aspect`` (1e-9). Default 0: off (the pipeline's all-faces planar rounds hold
     ``--max-aspect`` with it).
+aspect_inset : float
+    The joint gap ``g`` (a length, default 0) the aspect guard holds the plates with: each
+    diagonal less ``2 g``, so the black plate as cut (every edge inset by ``g / 2``) stays
+    within ``aspect_limit``.
 close : float, optional
     Initial weight of closeness. With ``reference=None`` it pulls every vertex to its input
     position (``|v_i - v_i^0|^2``); with a reference it is the point-to-plane distance to

@@ -66,8 +66,10 @@ def test_boundary_and_ngon_white_faces_flat_or_named(facade_run, capsys):
 def test_kit_aspect_is_the_cut_plates(facade_run):
     """The black plates as cut (manifest width / height, after the joint gap) are checked
     against --max-aspect too: report.json aspect.kit is measured here from manifest.json,
-    and a plate over the limit fails the run with its id (measured: the pattern's rectangles
-    end at 4.0 with the guard, the plates up to 4.63, two of them over 4)."""
+    and a plate over the limit fails the run with its id. The all-faces rounds hold the plates
+    as cut, at the kit's largest automatic joint gap (measured: 9 plates over 4, up to 4.61,
+    with the guard on the rectangles alone; none with it on the plates, up to 3.99, the
+    rectangles up to 3.73)."""
     out, code = facade_run
     report = json.loads((out / "report.json").read_text())
     manifest = json.loads((out / "manifest.json").read_text())
@@ -81,6 +83,15 @@ def test_kit_aspect_is_the_cut_plates(facade_run):
     assert kit["max"] == pytest.approx(ratio.max(), rel=1e-9)
     over = [p["id"] for p, r in zip(black, ratio) if r > 4.0]
     assert kit["panels_over"] == over and kit["n_over"] == len(over)
+    # the plates measured here from their own corners: width and height less the joint gap
+    # of the rectangle's sides, and none over the limit
+    gap = float(report["gap"])
+    B = np.asarray(pattern["black"], dtype=np.int64)[[p["id"] for p in black]]
+    sides = np.stack([np.linalg.norm(P[B[:, 1]] - P[B[:, 0]], axis=1),
+                      np.linalg.norm(P[B[:, 2]] - P[B[:, 1]], axis=1)], axis=1) - gap
+    cut = sides.max(axis=1) / sides.min(axis=1)
+    np.testing.assert_allclose(cut, ratio, rtol=1e-9)  # (w - g) / (h - g), measured 3e-13 off
+    assert over == [] and ratio.max() <= 4.0
     # the inset makes every plate at least as elongated as its rectangle
     ids = np.array([p["id"] for p in black])
     assert (ratio >= asp[ids] * (1 - 1e-9)).all()

@@ -11,7 +11,8 @@ from checker_cad.solve.residuals.base import Layout
 from checker_cad.solve.residuals.close import AnchorTerm, ReferenceTerm, SlideTerm
 from checker_cad.solve.residuals.orth import DiagonalGuardTerm, OrientTerm, OrthTerm
 from checker_cad.solve.residuals.planar import PlanarTerm, UnitNormalTerm, initial_normals
-from checker_cad.solve.residuals.shape import AspectGuardTerm, CongruenceTerm, FairTerm, RatioTerm, diagonal_ratio
+from checker_cad.solve.residuals.shape import (AspectGuardTerm, CongruenceTerm, FairTerm, RatioTerm,
+                                              cut_diagonal_ratio, diagonal_ratio)
 from checker_cad.solve.residuals.stars import boundary_edges, regular_stars, white_quads
 
 
@@ -86,6 +87,33 @@ def test_aspect_guard_jacobian_and_limit(grid):
     # inactive where every quad is within the limit
     big = AspectGuardTerm(F, float(np.exp(lr.max())) * 1.01)
     assert np.all(big.residual(X, np.zeros((0, 3))) == 0.0)
+
+
+def test_aspect_guard_inset_holds_the_plates_as_cut(grid):
+    """With ``inset`` g the guard's ratio is the plate's as cut, the rectangle's sides
+    |d| / 2 each less g (measured here from the inset rectangle itself), and its rows are
+    active on quads whose rectangle is within the limit but whose plate is not."""
+    V, F = _mesh(grid)
+    layout = Layout(len(V), np.zeros(0, np.int64))
+    rng = np.random.default_rng(6)
+    X = V + rng.normal(0, 0.05, V.shape)
+    L1 = np.linalg.norm(X[F[:, 0]] - X[F[:, 2]], axis=1)
+    L2 = np.linalg.norm(X[F[:, 1]] - X[F[:, 3]], axis=1)
+    g = 0.1 * float(np.minimum(L1, L2).min())
+    sides = np.stack([0.5 * L1 - g, 0.5 * L2 - g], axis=1)  # the plate after the joint gap
+    plate = sides.max(axis=1) / sides.min(axis=1)
+    rect = np.maximum(L1 / L2, L2 / L1)
+    assert (plate > rect).all()
+    np.testing.assert_allclose(cut_diagonal_ratio(X, F, g), plate, rtol=1e-12)
+    np.testing.assert_allclose(cut_diagonal_ratio(X, F), rect, rtol=1e-12)
+    A = float(np.sqrt(rect.max() * plate.max()))  # every rectangle within, a plate over
+    assert rect.max() < A < plate.max()
+    t = AspectGuardTerm(F, A, g)
+    r = t.residual(X, np.zeros((0, 3)))
+    np.testing.assert_allclose(r, np.minimum(2 * np.log(A) - 2 * np.log(plate), 0.0), atol=1e-12)
+    assert (r < 0).any() and np.all(AspectGuardTerm(F, A).residual(X, np.zeros((0, 3))) == 0.0)
+    low = AspectGuardTerm(F, 1.0 + 1e-3, g)  # every row active
+    _fd_check(layout, low, X.ravel().copy())
 
 
 def test_diagonal_guard_jacobian(grid):

@@ -9,7 +9,7 @@ from checker_cad.solve.inputs import resolve_ratio
 from checker_cad.solve.residuals.base import Term, TermContext, hinge_values, vertex_cols
 from checker_cad.solve.residuals.stars import Stars
 
-__all__ = ["RatioTerm", "AspectGuardTerm", "CongruenceTerm", "FairTerm", "diagonal_ratio"]
+__all__ = ["RatioTerm", "AspectGuardTerm", "cut_diagonal_ratio", "CongruenceTerm", "FairTerm", "diagonal_ratio"]
 
 
 def diagonal_ratio(V: np.ndarray, F: np.ndarray) -> np.ndarray:
@@ -102,11 +102,18 @@ class AspectGuardTerm(Term):
     other hard terms there) and holds the rectangles within that aspect otherwise, in any
     unit (a ratio of lengths). 0 (default) disables it.
 
+    ``aspect_inset`` ``g >= 0`` (a length, default 0) holds the plates as cut instead: the
+    rectangle's sides ``|d1| / 2``, ``|d2| / 2`` each less the joint gap ``g`` (the kit insets
+    every edge by ``g / 2``), i.e. ``|d| - 2 g`` in place of ``|d|`` in the ratio above, so
+    ``(|d1| - 2 g) / (|d2| - 2 g) <= A`` per quad (a tighter limit on the smaller quads).
+
     Parameters
     ----------
     F : (m, 4) int64
     limit : float
         ``A > 1``.
+    inset : float
+        ``g >= 0``.
     """
 
     name = "aspect"
@@ -114,7 +121,7 @@ class AspectGuardTerm(Term):
     key = "aspect_guard"
     weight_option = None  # weight 1, switched by aspect_limit
     default_weight = 1.0
-    options = {"aspect_limit": 0.0}
+    options = {"aspect_limit": 0.0, "aspect_inset": 0.0}
     #: ``max(0, largest diagonal ratio / A - 1)``: converged needs it at most ``tol_aspect``
     #: (a run that starts converged otherwise would not step at all: the hinge has no figure)
     figure = "aspect_excess"
@@ -131,6 +138,10 @@ class AspectGuardTerm(Term):
         if not (np.isfinite(a) and (a == 0.0 or a > 1.0)):
             raise SolverError(f"aspect_limit={a!r} must be > 1 (0 disables the aspect guard)")
         options["aspect_limit"] = a
+        g = float(options["aspect_inset"] or 0.0)
+        if not (np.isfinite(g) and g >= 0.0):
+            raise SolverError(f"aspect_inset={g!r} must be a length >= 0")
+        options["aspect_inset"] = g
 
     @classmethod
     def enabled(cls, ctx: TermContext, weight: float) -> bool:
@@ -138,11 +149,12 @@ class AspectGuardTerm(Term):
 
     @classmethod
     def build(cls, ctx: TermContext, weight: float) -> list[Term]:
-        return [cls(ctx.F, ctx.options["aspect_limit"])]
+        # the solver's units are the input's / ctx.scale (its mean edge)
+        return [cls(ctx.F, ctx.options["aspect_limit"], ctx.options["aspect_inset"] / ctx.scale)]
 
     @classmethod
     def figure_value(cls, ctx: TermContext, V: np.ndarray) -> float:
-        r = diagonal_ratio(V, ctx.F)
+        r = cut_diagonal_ratio(V, ctx.F, ctx.options["aspect_inset"] / ctx.scale)  # scaled V
         worst = float(np.max(np.maximum(r, 1.0 / r))) if r.size else 1.0
         return max(worst / float(ctx.options["aspect_limit"]) - 1.0, 0.0)
 
@@ -154,10 +166,11 @@ class AspectGuardTerm(Term):
                     "(aspect_limit)")
         return None
 
-    def __init__(self, F: np.ndarray, limit: float) -> None:
+    def __init__(self, F: np.ndarray, limit: float, inset: float = 0.0) -> None:
         self.F = np.asarray(F, dtype=np.int64)
         m = self.F.shape[0]
         self.bound = 2.0 * float(np.log(limit))
+        self.c = 2.0 * float(inset)  # each diagonal's loss: its two half-sides lose g / 2
         self.n_rows = m
         # columns per row: v0, v2 (d1 = v0 - v2), v1, v3 (d2 = v1 - v3)
         self.cols = vertex_cols(self.F[:, [0, 2, 1, 3]]).reshape(m, 12).ravel()
@@ -166,10 +179,12 @@ class AspectGuardTerm(Term):
     def _s(self, V: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         F = self.F
         d1, d2 = V[F[:, 0]] - V[F[:, 2]], V[F[:, 1]] - V[F[:, 3]]
-        q1, q2 = np.einsum("ij,ij->i", d1, d1), np.einsum("ij,ij->i", d2, d2)
+        L1, L2 = np.linalg.norm(d1, axis=1), np.linalg.norm(d2, axis=1)
+        u1, u2 = _cut(L1, self.c), _cut(L2, self.c)
         with np.errstate(divide="ignore", invalid="ignore"):
-            s = np.log(q1) - np.log(q2)
-        return s, d1, d2, q1, q2
+            s = 2.0 * (np.log(u1) - np.log(u2))
+        # d s / d d = 2 d / (|d| (|d| - c)): the q of the inset-free form, |d|^2, at c = 0
+        return s, d1, d2, L1 * u1, L2 * u2
 
     def residual(self, V: np.ndarray, N: np.ndarray) -> np.ndarray:
         s = self._s(V)[0]
@@ -190,6 +205,22 @@ class AspectGuardTerm(Term):
     def evaluate(self, V: np.ndarray, N: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         r, act, v = self.evaluate_active(V, N)
         return r, hinge_values(r.shape[0], self.width, act, v)
+
+
+def _cut(L: np.ndarray, c: float) -> np.ndarray:
+    """Diagonal lengths ``(m,)`` less the inset ``c``, kept positive (a plate narrower than
+    its joints counts as a very long one)."""
+    return L - c if c == 0.0 else np.maximum(L - c, 1e-9 * L + 1e-300)
+
+
+def cut_diagonal_ratio(V: np.ndarray, F: np.ndarray, inset: float = 0.0) -> np.ndarray:
+    """Larger over smaller diagonal per quad ``(m,)``, each less ``2 x inset``: the black
+    plate's aspect as cut with the joint gap ``inset`` (:class:`AspectGuardTerm`)."""
+    L1 = np.linalg.norm(V[F[:, 0]] - V[F[:, 2]], axis=1)
+    L2 = np.linalg.norm(V[F[:, 1]] - V[F[:, 3]], axis=1)
+    c = 2.0 * float(inset)
+    r = _cut(L1, c) / _cut(L2, c)
+    return np.maximum(r, 1.0 / r)
 
 
 class CongruenceTerm(Term):
