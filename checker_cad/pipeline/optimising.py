@@ -934,7 +934,8 @@ def _all_faces(control: ControlMesh, inner: OptimiseStage, tolerance: float | No
 def per_face_rounds(bad1: np.ndarray, run: Callable[[np.ndarray], Any],
                     good: Callable[[Any], bool],
                     most_bent: Callable[[Any, np.ndarray], np.ndarray],
-                    off_curve: Callable[[Any], np.ndarray] | None = None) -> Any:
+                    off_curve: Callable[[Any], np.ndarray] | None = None,
+                    bent: Callable[[Any], float] | None = None) -> Any:
     """The per-face schedule of the all-faces planar rounds (panelize's :func:`_all_faces`
     and ``optimize --planar``'s, :mod:`checker_cad.pipeline.planar_mesh`).
 
@@ -943,16 +944,23 @@ def per_face_rounds(bad1: np.ndarray, run: Callable[[np.ndarray], Any],
     gives the white faces to leave out next (:func:`_most_bent`); ``off_curve(state)`` those
     to blame when a round left none bent (boundary vertices off the boundary curves). At most
     :data:`ALL_FACES_ROUNDS` rounds, the last with every face of ``bad1 (b,) int64`` (the
-    non-flat boundary / n-gon white faces of the start) out too. Returns the first round's
-    state that is good, else None.
+    non-flat boundary / n-gon white faces of the start) out too. ``bent(state)`` (optional):
+    the largest planarity left in E_plan; the rounds stop when a round leaves more than
+    :data:`ROUNDS_STALL` of the previous round's. Returns the first round's state that is
+    good, else None.
     """
-    exempt, k = np.zeros(0, np.int64), 0
+    exempt, k, last = np.zeros(0, np.int64), 0, np.inf
     while k < ALL_FACES_ROUNDS:
         if k == ALL_FACES_ROUNDS - 1:  # every boundary / n-gon white face not flat is out
             exempt = np.union1d(exempt, bad1)
         st = run(exempt)
         if good(st):
             return st
+        if bent is not None:
+            now = float(bent(st))
+            if now > ROUNDS_STALL * last:
+                return None
+            last = now
         drop = most_bent(st, exempt)
         if drop.size == 0 and off_curve is not None:  # converged, boundary vertices off
             drop = np.setdiff1d(off_curve(st), exempt)
@@ -970,6 +978,12 @@ ASPECT_MARGIN = 1e-6
 #: (or as close as the interior-only result had them): the saddle at edge 200 with every
 #: white face flat had them 4.8e-5 off, the chords of the curves
 ON_CURVE = 1e-5
+
+#: :func:`per_face_rounds` with a ``bent`` figure stops when a round leaves more than this
+#: fraction of the previous round's planarity (the wave facade within the drift band:
+#: 8.5e-3, 2.4e-3, 2.2e-3, no round converging; the 6 m facade's control mesh: 5.0e-3,
+#: 1.1e-3, 7.8e-4, then converged)
+ROUNDS_STALL = 0.8
 
 #: rounds of :func:`_all_faces` (the last with every non-flat boundary / n-gon white face out)
 ALL_FACES_ROUNDS = 6

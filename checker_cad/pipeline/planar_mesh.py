@@ -3,12 +3,14 @@
 :func:`finish_planar` takes the outcome of the retry ladder of
 :func:`~checker_cad.pipeline.optimize_mesh.optimize_mesh` and, with planar white faces:
 
-1. when not every white face could be made flat, exempts the boundary / n-gon white faces
-   that stayed non-flat (they are named in the report) and converges the others again;
+1. when not every white face could be made flat, runs panelize's per-face rounds
+   (:func:`~checker_cad.pipeline.optimising.per_face_rounds`: the most bent boundary / n-gon
+   white faces left out round by round, the black aspect guarded) and names those that stay
+   non-flat;
 2. without ``free_shape``, when planarity was only reached by moving the mesh further than
    :data:`~checker_cad.pipeline.retry.DRIFT_LIMIT` x bbox from the input surface, runs again
-   held within that band of it (:func:`~checker_cad.pipeline.optimising._run_within_tolerance`)
-   and records what the free shape needed;
+   held within that band of it (:func:`~checker_cad.pipeline.optimising._run_within_tolerance`),
+   the per-face rounds too, and records what the free shape needed;
 3. brings a result above :data:`~checker_cad.pipeline.optimising.ORTH_TARGET` to it with
    E_orth alone, and measures the white-face planarity it leaves (never reported converged
    unless every target is met).
@@ -77,53 +79,72 @@ def _nonflat(res: Any, F: np.ndarray) -> np.ndarray:
 
 def _all_faces(res: Any, outcome: LadderOutcome, attempts: Attempts, kw: dict[str, Any],
                info: dict[str, Any]) -> Any:
-    """From the converged interior-only result: every white face; if that fails, every one
-    but those it left non-flat; else the interior-only result, the others named."""
+    """From the converged interior-only result: every white face, per face, as panelize's
+    rounds (:func:`~checker_cad.pipeline.optimising.per_face_rounds`): a round that does not
+    converge leaves out the most bent boundary / n-gon white faces and the next re-solves
+    without them; the black rectangles are held within the aspect target (the solver's
+    aspect guard; an input already beyond it is held where the interior-only result has it).
+    The first round that converges stands with the faces it left bent named; if none does,
+    the interior-only result with its non-flat ones named."""
+    from checker_cad.mesh.boundary_layer import diagonal_ratio
     from checker_cad.pipeline.closeness import ProgressStop
     from checker_cad.pipeline.optimising import (ALL_FACES_MAX_ITER, ALL_FACES_STALL_FACTOR,
-                                                 ALL_FACES_STALL_WINDOW)
+                                                 ALL_FACES_STALL_WINDOW, ASPECT_MARGIN,
+                                                 _most_bent, aspect_target, per_face_rounds)
     from checker_cad.solve.projector import TriangleMeshProjector
 
     mesh = attempts.mesh
     bad1 = _nonflat(res, mesh.F)
     if bad1.size == 0:
         return res
-    cur = res.mesh if res.mesh is not None else mesh.copy(V=res.V)
+    cur = _mesh_of(res, mesh)
     rung = dataclasses.replace(outcome.rung, max_iter=min(int(outcome.rung.max_iter),
                                                           ALL_FACES_MAX_ITER))
     tried: list[dict[str, Any]] = []
     proj = TriangleMeshProjector(mesh.V, mesh.F)
     bbox = float(np.linalg.norm(mesh.V.max(axis=0) - mesh.V.min(axis=0)))
+    limit = max(aspect_target(kw), float(diagonal_ratio(cur.V, cur.F).max()) * (1 + 1e-9))
+    guard = {"aspect_limit": limit * (1.0 - ASPECT_MARGIN)}
+    steps = [int(res.iterations)]
 
-    def run(extra: dict[str, Any]) -> Any:
+    def run(exempt: np.ndarray) -> Any:
         stall = ProgressStop(stall_window=ALL_FACES_STALL_WINDOW,
                              stall_factor=ALL_FACES_STALL_FACTOR)
+        extra = {**guard, **({"planar_exempt": exempt} if exempt.size else {})}
         out = Attempts(cur, {**kw, **extra}, attempts.remaining(), None).run(
             rung, watch=stall, label="all faces")
-        tried.append({**_record(out), "stopped": stall.reason,
-                      "n_exempt": int(len(extra.get("planar_exempt", ())))})
+        steps.append(int(out.iterations))
+        tried.append({**_record(out), "stopped": stall.reason, "n_exempt": int(exempt.size),
+                      "max_aspect": float(diagonal_ratio(out.V, mesh.F).max())})
         # the drift is the input's, not the interior-only result's
         d = proj.max_distance(out.V)
         return dataclasses.replace(out, max_abs_cos_initial=res.max_abs_cos_initial,
                                    extra={**out.extra, "max_surface_distance": d,
                                           "max_surface_distance_rel_bbox": d / bbox})
 
-    before = int(res.iterations)
-    second = run({})
+    def good(out: Any) -> bool:
+        near = (out.max_abs_cos <= ORTH_TARGET
+                and out.max_planarity <= float(kw.get("tol_planarity", 1e-8)))
+        return bool((out.success or near)
+                    and float(diagonal_ratio(out.V, mesh.F).max()) <= limit * (1 + 1e-6))
+
+    st = per_face_rounds(bad1, run, good,
+                         lambda out, ex: _most_bent(_mesh_of(out, mesh), True, None, ex))
     info["all_faces_rounds"] = tried
-    if second.success:
-        return dataclasses.replace(second, iterations=before + int(second.iterations))
-    before += int(second.iterations)
-    bad2 = _nonflat(second, mesh.F)
-    if 0 < bad2.size < bad1.size:
-        third = run({"planar_exempt": bad2})
-        if third.success:
-            info["exempt_white"] = bad2.tolist()
-            return _noted(dataclasses.replace(third, iterations=before + int(third.iterations)),
-                          bad2.size)
-        before += int(third.iterations)
-    info["exempt_white"] = bad1.tolist()
-    return _noted(dataclasses.replace(res, iterations=before), bad1.size)
+    if st is None:
+        info["exempt_white"] = bad1.tolist()
+        return _noted(dataclasses.replace(res, iterations=sum(steps)), bad1.size)
+    named = _nonflat(st, mesh.F)
+    st = dataclasses.replace(st, iterations=sum(steps))
+    if named.size:
+        info["exempt_white"] = named.tolist()
+        st = _noted(st, named.size)
+    return st
+
+
+def _mesh_of(res: Any, mesh: Any) -> Any:
+    """The result's mesh (``mesh`` at the result's positions when it has none)."""
+    return res.mesh if res.mesh is not None else mesh.copy(V=res.V)
 
 
 def _noted(res: Any, n: int) -> Any:
@@ -153,29 +174,67 @@ def _near_surface(res: Any, outcome: LadderOutcome, mesh: Any, kw: dict[str, Any
     info["near_surface"] = sched
     it = int(sched.get("iterations_before", 0)) + int(near.iterations) + int(res.iterations)
     if near.success and (all_kwargs.get("planar_boundary") or all_kwargs.get("planar_ngons")):
-        bad = _nonflat(near, mesh.F)
-        if bad.size:  # every white face too, from there and within the band
-            start = near.mesh if near.mesh is not None else mesh.copy(V=near.V)
-            more, sched2 = _run_within_tolerance(
-                start, proj, close=max(float(outcome.rung.close), 1.0),
-                max_iter=int(outcome.rung.max_iter),
-                kw=OptimizerOptions({**all_kwargs, "decay": NEAR_DECAY,
-                                     "method": outcome.rung.method}),
-                tol_abs=DRIFT_LIMIT * bbox, user_callback=None, distance=distance,
-                bbox_diagonal=bbox)
-            info["near_surface_all_faces"] = sched2
-            it += int(sched2.get("iterations_before", 0)) + int(more.iterations)
-            if more.success:
-                info.pop("exempt_white", None)
-                near = more
-            else:
-                info["exempt_white"] = bad.tolist()
-                near = _noted(near, bad.size)
+        near, it = _near_all_faces(near, mesh, proj, distance, bbox, outcome, all_kwargs,
+                                   info, it)
     why = (f"; planar white faces need the surface to change shape by {drift(res):.2%} of the "
            f"bounding-box diagonal (more than {DRIFT_LIMIT:.0%}): --free-shape allows it")
     if near.success and not info.get("exempt_white"):
         return dataclasses.replace(near, iterations=it)
     return dataclasses.replace(near, iterations=it, message=near.message + why)
+
+
+def _near_all_faces(near: Any, mesh: Any, proj: Any, distance: Any, bbox: float,
+                    outcome: LadderOutcome, all_kwargs: dict[str, Any], info: dict[str, Any],
+                    it: int) -> tuple[Any, int]:
+    """Every white face from the near-surface result, per face and within the drift band
+    (:func:`~checker_cad.pipeline.optimising.per_face_rounds`, the black aspect guarded as in
+    :func:`_all_faces`). Returns the result that stands and the steps so far."""
+    from checker_cad.mesh.boundary_layer import diagonal_ratio
+    from checker_cad.pipeline.optimising import (ALL_FACES_MAX_ITER, ASPECT_MARGIN, _most_bent,
+                                                 aspect_target, per_face_rounds)
+
+    bad = _nonflat(near, mesh.F)
+    if not bad.size:
+        return near, it
+    start = _mesh_of(near, mesh)
+    limit = max(aspect_target(all_kwargs), float(diagonal_ratio(start.V, start.F).max())
+                * (1 + 1e-9))
+    scheds: list[dict[str, Any]] = []
+
+    def run(exempt: np.ndarray) -> Any:
+        extra = {"aspect_limit": limit * (1.0 - ASPECT_MARGIN),
+                 **({"planar_exempt": exempt} if exempt.size else {})}
+        more, sched = _run_within_tolerance(
+            start, proj, close=max(float(outcome.rung.close), 1.0),
+            max_iter=min(int(outcome.rung.max_iter), ALL_FACES_MAX_ITER),
+            kw=OptimizerOptions({**all_kwargs, **extra, "decay": NEAR_DECAY,
+                                 "method": outcome.rung.method}),
+            tol_abs=DRIFT_LIMIT * bbox, user_callback=None, distance=distance,
+            bbox_diagonal=bbox)
+        scheds.append({**sched, "n_exempt": int(exempt.size), "iterations": int(more.iterations),
+                       "status": int(more.status),
+                       "max_planarity": float(more.max_planarity)})
+        return more
+
+    def good(out: Any) -> bool:
+        return bool(out.success and float(diagonal_ratio(out.V, mesh.F).max())
+                    <= limit * (1 + 1e-6))
+
+    # within the band the rounds stop once they stall (each costs the band's pull steps too)
+    st = per_face_rounds(bad, run, good,
+                         lambda out, ex: _most_bent(_mesh_of(out, mesh), True, None, ex),
+                         bent=lambda out: float(out.max_planarity))
+    info["near_surface_all_faces"] = scheds
+    it += sum(int(s.get("iterations_before", 0)) + s["iterations"] for s in scheds)
+    if st is None:
+        info["exempt_white"] = bad.tolist()
+        return _noted(near, bad.size), it
+    named = _nonflat(st, mesh.F)
+    if named.size:
+        info["exempt_white"] = named.tolist()
+        return _noted(st, named.size), it
+    info.pop("exempt_white", None)
+    return st, it
 
 
 def _orthogonality_first(res: Any, mesh: Any, kw: dict[str, Any], info: dict[str, Any]) -> Any:

@@ -99,3 +99,34 @@ def test_kit_aspect_is_the_cut_plates(facade_run):
         assert code == 1 and not report["success"]
         text = " ".join(report["warnings"])
         assert "as cut" in text and all(str(i) in text for i in over[:20])
+
+
+def test_optimize_planar_on_the_control_mesh_per_face(facade_run, tmp_path):
+    """``optimize --planar`` on a mesh file with boundary and n-gon white faces (the cone
+    route's control.obj) runs the same per-face rounds: within the drift band the most bent
+    faces are left out round by round, the others end flat, only the bent ones are named and
+    the black aspect is held within 4 (measured: 33 of 40 named with the round kept or
+    rejected as a whole, 6 per face)."""
+    out, _ = facade_run
+    dst = tmp_path / "opt"
+    code = main(["optimize", str(out / "control.obj"), "--planar", "--out", str(dst),
+                 "--no-progress", "--no-preview"])
+    report = json.loads((dst / "report.json").read_text())
+    pattern = json.loads((dst / "pattern.json").read_text())
+    V, F = read_obj_plain(dst / "control.obj")
+    val, bnd = valences(F, len(V))
+    owner = np.asarray(pattern["white_vertex"], dtype=np.int64)
+    special = bnd[owner] | (val[owner] >= 5)
+    plan, _ = planar_figures(pattern)
+    bent = np.flatnonzero(plan > 1e-6)
+    assert sorted(r["white"] for r in report["flatness"]["non_flat"]) == bent.tolist()
+    assert special[bent].all() and special.sum() >= 20
+    assert bent.size <= 0.5 * special.sum()  # per face: most of them end flat
+    pri = report["planar_priorities"]
+    rounds = pri.get("near_surface_all_faces") or pri["all_faces_rounds"]
+    assert rounds[0]["n_exempt"] == 0
+    assert all(b["n_exempt"] > a["n_exempt"] for a, b in zip(rounds, rounds[1:]))
+    P = np.asarray(pattern["vertices"], dtype=float)
+    assert aspect_from(P, np.asarray(pattern["black"], dtype=np.int64)).max() <= 4.0
+    if bent.size:
+        assert code == 1 and sorted(pri["exempt_white"]) == bent.tolist()
