@@ -533,8 +533,11 @@ def panelize(input_path: str | Path, out: str | Path, *, thickness: float | None
     with run_folder(out, "panelize") as run, limit_time(stages_s, on_stage):
         # the panels are made by the kit: none in the result (the same files, made once)
         try:
+            # an explicit joint gap is the one the planar rounds hold the plates as cut with
+            held = ({"aspect_inset": float(gap)}
+                    if gap is not None and checkerboard_kwargs.get("planar") else {})
             result = checkerboard(input_path, max_iter=max_iter, callback=callback,
-                                  **checkerboard_kwargs)
+                                  **held, **checkerboard_kwargs)
         except TimeLimitReachedError as err:
             return _time_limited(run, input_path, err.stage or current_stage(), time_limit, t0)
         if expired():

@@ -130,3 +130,29 @@ def test_optimize_planar_on_the_control_mesh_per_face(facade_run, tmp_path):
     assert aspect_from(P, np.asarray(pattern["black"], dtype=np.int64)).max() <= 4.0
     if bent.size:
         assert code == 1 and sorted(pri["exempt_white"]) == bent.tolist()
+
+
+def test_explicit_gap_is_the_one_the_plates_are_held_with(tmp_path):
+    """``--gap`` larger than the automatic gap's cap (20 against 11.5 on the small facade):
+    the planar rounds hold the plates as cut with it (measured: 14 plates over 4, up to 4.51,
+    when they held them at the cap; none with it, up to 4.0)."""
+    from OCP.BRepTools import BRepTools
+
+    src = tmp_path / "facade.brep"
+    BRepTools.Write_s(small_facade().wrapped, str(src))
+    out = tmp_path / "out"
+    main(["panelize", str(src), "--planar", "--remesher", "principal", "--edge-length", "250",
+          "--gap", "20", "--out", str(out), "--no-progress"])
+    report = json.loads((out / "report.json").read_text())
+    manifest = json.loads((out / "manifest.json").read_text())
+    pattern = json.loads((out / "pattern.json").read_text())
+    assert report["gap"] == pytest.approx(20.0)
+    P = np.asarray(pattern["vertices"], dtype=float)
+    black = [p for p in manifest["panels"] if p["kind"] == "black"]
+    B = np.asarray(pattern["black"], dtype=np.int64)[[p["id"] for p in black]]
+    sides = np.stack([np.linalg.norm(P[B[:, 1]] - P[B[:, 0]], axis=1),
+                      np.linalg.norm(P[B[:, 2]] - P[B[:, 1]], axis=1)], axis=1) - 20.0
+    cut = sides.max(axis=1) / sides.min(axis=1)  # the plates as cut, from the pattern
+    ratio = np.array([p["width"] / p["height"] for p in black])
+    np.testing.assert_allclose(cut, ratio, rtol=1e-9)
+    assert cut.max() <= 4.0 and report["aspect"]["kit"]["n_over"] == 0
