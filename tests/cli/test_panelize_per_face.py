@@ -66,8 +66,10 @@ def test_boundary_and_ngon_white_faces_flat_or_named(facade_run, capsys):
 def test_kit_aspect_is_the_cut_plates(facade_run):
     """The black plates as cut (manifest width / height, after the joint gap) are checked
     against --max-aspect too: report.json aspect.kit is measured here from manifest.json,
-    and a plate over the limit fails the run with its id (measured: the pattern's rectangles
-    end at 4.0 with the guard, the plates up to 4.63, two of them over 4)."""
+    and a plate over the limit fails the run with its id. The all-faces rounds hold the plates
+    as cut, at the kit's largest automatic joint gap (measured: 9 plates over 4, up to 4.61,
+    with the guard on the rectangles alone; none with it on the plates, up to 3.99, the
+    rectangles up to 3.73)."""
     out, code = facade_run
     report = json.loads((out / "report.json").read_text())
     manifest = json.loads((out / "manifest.json").read_text())
@@ -81,6 +83,15 @@ def test_kit_aspect_is_the_cut_plates(facade_run):
     assert kit["max"] == pytest.approx(ratio.max(), rel=1e-9)
     over = [p["id"] for p, r in zip(black, ratio) if r > 4.0]
     assert kit["panels_over"] == over and kit["n_over"] == len(over)
+    # the plates measured here from their own corners: width and height less the joint gap
+    # of the rectangle's sides, and none over the limit
+    gap = float(report["gap"])
+    B = np.asarray(pattern["black"], dtype=np.int64)[[p["id"] for p in black]]
+    sides = np.stack([np.linalg.norm(P[B[:, 1]] - P[B[:, 0]], axis=1),
+                      np.linalg.norm(P[B[:, 2]] - P[B[:, 1]], axis=1)], axis=1) - gap
+    cut = sides.max(axis=1) / sides.min(axis=1)
+    np.testing.assert_allclose(cut, ratio, rtol=1e-9)  # (w - g) / (h - g), measured 3e-13 off
+    assert over == [] and ratio.max() <= 4.0
     # the inset makes every plate at least as elongated as its rectangle
     ids = np.array([p["id"] for p in black])
     assert (ratio >= asp[ids] * (1 - 1e-9)).all()
@@ -88,3 +99,60 @@ def test_kit_aspect_is_the_cut_plates(facade_run):
         assert code == 1 and not report["success"]
         text = " ".join(report["warnings"])
         assert "as cut" in text and all(str(i) in text for i in over[:20])
+
+
+def test_optimize_planar_on_the_control_mesh_per_face(facade_run, tmp_path):
+    """``optimize --planar`` on a mesh file with boundary and n-gon white faces (the cone
+    route's control.obj) runs the same per-face rounds: within the drift band the most bent
+    faces are left out round by round, the others end flat, only the bent ones are named and
+    the black aspect is held within 4 (measured: 33 of 40 named with the round kept or
+    rejected as a whole, 6 per face)."""
+    out, _ = facade_run
+    dst = tmp_path / "opt"
+    code = main(["optimize", str(out / "control.obj"), "--planar", "--out", str(dst),
+                 "--no-progress", "--no-preview"])
+    report = json.loads((dst / "report.json").read_text())
+    pattern = json.loads((dst / "pattern.json").read_text())
+    V, F = read_obj_plain(dst / "control.obj")
+    val, bnd = valences(F, len(V))
+    owner = np.asarray(pattern["white_vertex"], dtype=np.int64)
+    special = bnd[owner] | (val[owner] >= 5)
+    plan, _ = planar_figures(pattern)
+    bent = np.flatnonzero(plan > 1e-6)
+    assert sorted(r["white"] for r in report["flatness"]["non_flat"]) == bent.tolist()
+    assert special[bent].all() and special.sum() >= 20
+    assert bent.size <= 0.5 * special.sum()  # per face: most of them end flat
+    pri = report["planar_priorities"]
+    rounds = pri.get("near_surface_all_faces") or pri["all_faces_rounds"]
+    assert rounds[0]["n_exempt"] == 0
+    assert all(b["n_exempt"] > a["n_exempt"] for a, b in zip(rounds, rounds[1:]))
+    P = np.asarray(pattern["vertices"], dtype=float)
+    assert aspect_from(P, np.asarray(pattern["black"], dtype=np.int64)).max() <= 4.0
+    if bent.size:
+        assert code == 1 and sorted(pri["exempt_white"]) == bent.tolist()
+
+
+def test_explicit_gap_is_the_one_the_plates_are_held_with(tmp_path):
+    """``--gap`` larger than the automatic gap's cap (20 against 11.5 on the small facade):
+    the planar rounds hold the plates as cut with it (measured: 14 plates over 4, up to 4.51,
+    when they held them at the cap; none with it, up to 4.0)."""
+    from OCP.BRepTools import BRepTools
+
+    src = tmp_path / "facade.brep"
+    BRepTools.Write_s(small_facade().wrapped, str(src))
+    out = tmp_path / "out"
+    main(["panelize", str(src), "--planar", "--remesher", "principal", "--edge-length", "250",
+          "--gap", "20", "--out", str(out), "--no-progress"])
+    report = json.loads((out / "report.json").read_text())
+    manifest = json.loads((out / "manifest.json").read_text())
+    pattern = json.loads((out / "pattern.json").read_text())
+    assert report["gap"] == pytest.approx(20.0)
+    P = np.asarray(pattern["vertices"], dtype=float)
+    black = [p for p in manifest["panels"] if p["kind"] == "black"]
+    B = np.asarray(pattern["black"], dtype=np.int64)[[p["id"] for p in black]]
+    sides = np.stack([np.linalg.norm(P[B[:, 1]] - P[B[:, 0]], axis=1),
+                      np.linalg.norm(P[B[:, 2]] - P[B[:, 1]], axis=1)], axis=1) - 20.0
+    cut = sides.max(axis=1) / sides.min(axis=1)  # the plates as cut, from the pattern
+    ratio = np.array([p["width"] / p["height"] for p in black])
+    np.testing.assert_allclose(cut, ratio, rtol=1e-9)
+    assert cut.max() <= 4.0 and report["aspect"]["kit"]["n_over"] == 0
