@@ -139,6 +139,32 @@ def _face_area(face: Any) -> float:
     return float(props.Mass())
 
 
+#: samples per side of the UV rectangle that :func:`_outside_rectangle` classifies
+RECTANGLE_SAMPLES = 33
+#: classifier tolerance, as a fraction of the larger UV range
+RECTANGLE_TOL = 1e-4
+
+
+def _outside_rectangle(face: Any) -> tuple[int, int]:
+    """How many of the samples along the boundary of a face's UV rectangle lie outside the
+    face (OCP's face classifier), and how many were classified: an untrimmed face has none
+    outside. The area test misses trims that remove little area (a plane's rounded corners
+    of radius 60 on a 1200 x 800 face: 0.3 % of its area, its grid corners 25 mm off)."""
+    from OCP.BRepClass import BRepClass_FaceClassifier
+    from OCP.BRepTools import BRepTools
+    from OCP.gp import gp_Pnt2d
+    from OCP.TopAbs import TopAbs_OUT
+
+    u0, u1, v0, v1 = BRepTools.UVBounds_s(face)
+    tol = RECTANGLE_TOL * max(u1 - u0, v1 - v0)
+    t = np.linspace(0.0, 1.0, RECTANGLE_SAMPLES)
+    us, vs = u0 + (u1 - u0) * t, v0 + (v1 - v0) * t
+    pts = [(u, v) for u in us for v in (v0, v1)] + [(u, v) for v in vs for u in (u0, u1)]
+    out = sum(BRepClass_FaceClassifier(face, gp_Pnt2d(u, v), tol).State() == TopAbs_OUT
+              for u, v in pts)
+    return int(out), len(pts)
+
+
 def _count_wires(face: Any) -> int:
     from OCP.TopAbs import TopAbs_WIRE
     from OCP.TopExp import TopExp_Explorer
@@ -295,6 +321,13 @@ def _sample(ev: Any, k: int, check: bool = True) -> _Samples:
             raise CadInputError(
                 f"the face looks trimmed (face area {area_face:.6g} but its UV rectangle covers "
                 f"{area_grid:.6g}): a UV grid needs an untrimmed face; use the gmsh quad mesher"
+            )
+        out, n = _outside_rectangle(ev.face)
+        if out:
+            raise CadInputError(
+                f"the face looks trimmed ({out} of {n} points on the boundary of its UV "
+                "rectangle lie outside it): a UV grid needs an untrimmed face; use the gmsh "
+                "quad mesher"
             )
     return _Samples(
         us=us, vs=vs, seg_u=seg_u, seg_v=seg_v, area_grid=area_grid,
