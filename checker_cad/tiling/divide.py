@@ -89,6 +89,8 @@ class DivideParams:
         Depth-first runs (local restarts) on one piece before it counts as failed.
     face_sets : int
         Bridge choices (sets of hole-free faces) tried before the domain counts as failed.
+    uncut_tiles : int
+        A piece above ``target_tiles`` that no chord splits is tiled whole up to this size.
     """
 
     target_tiles: int = 120
@@ -97,6 +99,7 @@ class DivideParams:
     node_budget: int = 3000
     max_runs: int = 30
     face_sets: int = 6
+    uncut_tiles: int = 250
 
 
 @dataclass
@@ -244,22 +247,35 @@ def _planes(P4: NDArray[np.float64]) -> NDArray[np.float64]:
 def _hits(p: NDArray[np.float64], q: NDArray[np.float64], P: NDArray[np.float64]) -> bool:
     """Whether the edge ``p -> q`` (plane and P^2 coordinates, (4,)) meets, in either
     projection, the polyline ``P (n, 4)`` that ends at ``p`` (other than at ``p`` itself
-    with the last edge), or lands on one of its vertices."""
+    with the last edge), or lands on one of its vertices.
+
+    Only the edges with an end within :data:`_REACH` of ``p`` (box, in one projection or
+    the other) can meet an edge from ``p``; both projections are tested in one vectorised call."""
     if len(P) < 2:
         return False
-    for k in (0, 2):
-        a, b = p[k:k + 2], q[k:k + 2]
-        V = P[:, k:k + 2]
-        if (np.abs(V - b).sum(axis=1) < 1e-9).any():
+    far = np.abs(P - p) > _REACH
+    near = ~(far[:, 0] | far[:, 1]) | ~(far[:, 2] | far[:, 3])  # in either projection
+    Vq = P[near]
+    if ((np.abs(Vq[:, :2] - q[:2]).sum(axis=1) < 1e-9) | (np.abs(Vq[:, 2:] - q[2:]).sum(axis=1) < 1e-9)).any():
+        return True
+    e = np.flatnonzero(near[:-2] | near[1:-1])  # every edge but the last (which ends at p)
+    if len(e):
+        a = np.stack([p[:2], p[2:]])[:, None, :]  # (2, 1, 2): both projections
+        b = np.stack([q[:2], q[2:]])[:, None, :]
+        c = np.stack([P[e, :2], P[e, 2:]])  # (2, m, 2)
+        d = np.stack([P[e + 1, :2], P[e + 1, 2:]])
+        if _seg_meet(a, b, c, d).any():
             return True
-        c, d = V[:-2], V[1:-1]  # every edge but the last (which ends at p)
-        if len(c) and _seg_meet(a, b, c, d).any():
-            return True
-        # the last edge: collinear and folding back
-        u, w = V[-2] - a, b - a
+    for k in (0, 2):  # the last edge: collinear and folding back
+        u, w = P[-2, k:k + 2] - p[k:k + 2], q[k:k + 2] - p[k:k + 2]
         if abs(u[0] * w[1] - u[1] * w[0]) < 1e-9 and u @ w > 0:
             return True
     return False
+
+
+#: twice the longest step in the plane or P^2 (+ margin): an edge from ``p`` can only meet an
+#: edge with an end this close to ``p`` in both coordinates
+_REACH = 2.0 * float(np.abs(_planes(DIRECTIONS_4D.astype(np.float64))).max()) * np.sqrt(2.0) + 1e-6
 
 
 def _seg_meet(a: NDArray[np.float64], b: NDArray[np.float64], c: NDArray[np.float64],
@@ -436,6 +452,32 @@ def _simple_projections(V: NDArray[np.int64]) -> bool:
         if len(loop_self_intersections(E)):
             return False
     return True
+
+
+#: the slopes ``t`` of the projections ``(A + t B, C + t D)`` a piece must stay simple
+#: under: the plane (sqrt3), P^2 (2) and :data:`_PROJECTIONS`
+_SLOPES = np.array([np.sqrt(3.0), 2.0] + [n / d for n, d in _PROJECTIONS])
+
+
+def _new_edges_clear(piece: Piece, new: NDArray[np.int64]) -> bool:
+    """Float pre-check of :func:`_valid` for a piece made of a simple arc and a new path:
+    whether its edges ``new (m,)`` meet no non-adjacent edge and fold back on no neighbour
+    under every projection of :data:`_SLOPES` (vectorised over projections x new edges x
+    edges). Only rejects: a touch in floats is a touch exactly (the Z[sqrt3] values here
+    are far coarser than the tolerance), and :func:`_valid` decides what passes."""
+    D = np.asarray(piece.dirs, np.int64)
+    k = len(D)
+    V = piece.vertices().astype(np.float64)
+    if ((D[(new + 1) % k] - D[new]) % 12 == 6).any() or ((D[new] - D[new - 1]) % 12 == 6).any():
+        return False
+    P = np.stack([V[None, :, 0] + _SLOPES[:, None] * V[None, :, 1],
+                  V[None, :, 2] + _SLOPES[:, None] * V[None, :, 3]], axis=-1)  # (s, k, 2)
+    Q = np.roll(P, -1, axis=1)
+    eps = 1e-9 * (1.0 + float(np.abs(P).max()))
+    hit = _seg_meet(P[:, new, None, :], Q[:, new, None, :], P[:, None, :, :], Q[:, None, :, :], eps)
+    j = np.arange(k)[None, :]
+    near = ((j - new[:, None]) % k <= 1) | ((new[:, None] - j) % k <= 1)  # itself, neighbours
+    return not (hit & ~near[None]).any()
 
 
 #: least mean width ``2 area / perimeter`` (plane units, edges have length 2) of a piece a
@@ -693,7 +735,9 @@ def _split(piece: Piece, i: int, j: int, tries: int = 12) -> tuple[Piece, Piece]
         back = (P[::-1] + 6) % 12
         A = Piece(tuple(int(x) for x in V[i]), tuple(int(x) for x in np.concatenate([arcA, back])))
         B = Piece(tuple(int(x) for x in V[j]), tuple(int(x) for x in np.concatenate([arcB, P])))
-        if _stout(A) and _stout(B) and _valid(A) and _valid(B):
+        nA, nB = np.arange(len(arcA), len(A.dirs)), np.arange(len(arcB), len(B.dirs))
+        if (_stout(A) and _stout(B) and _new_edges_clear(A, nA) and _new_edges_clear(B, nB)
+                and _valid(A) and _valid(B)):
             return A, B
         n += 1
         if n >= tries:
@@ -740,6 +784,16 @@ class _Tiler:
     done_tiles: int = 0
     total_tiles: float = 1.0
     cache: dict = field(default_factory=dict)
+    splits: dict = field(default_factory=dict)
+    dead: set = field(default_factory=set)
+
+    def split(self, piece: Piece, i: int, j: int) -> tuple[Piece, Piece] | None:
+        """:func:`_split`, once per piece and chord (a parent retried after a failure
+        deeper down meets the same pieces again)."""
+        key = (piece, i, j)
+        if key not in self.splits:
+            self.splits[key] = _split(piece, i, j)
+        return self.splits[key]
 
     def tile_piece(self, piece: Piece) -> NDArray[np.int64] | None:
         """Global placement ids of a tiling of ``piece``, or None."""
@@ -788,6 +842,15 @@ class _Tiler:
         if time.perf_counter() >= self.deadline:
             self.ds.reason = "time limit"
             return None
+        if piece in self.dead:  # every chord of it failed before
+            return None
+        out = self._solve(piece, depth)
+        if out is None and time.perf_counter() < self.deadline:
+            self.dead.add(piece)
+        return out
+
+    def _solve(self, piece: Piece, depth: int) -> list[NDArray[np.int64]] | None:
+        """:meth:`solve` past the deadline and known-failure checks."""
         size = piece.tiles()
         if size <= self.dp.target_tiles:
             ids = self.tile_piece(piece)
@@ -805,7 +868,7 @@ class _Tiler:
         for i, j in _chords(piece):
             if tried >= self.dp.chords or time.perf_counter() >= self.deadline:
                 break
-            halves = _split(piece, i, j)
+            halves = self.split(piece, i, j)
             if halves is None:
                 continue
             tried += 1
@@ -819,6 +882,15 @@ class _Tiler:
             else:
                 return parts
             self.done_tiles = done
+        if tried == 0 and self.dp.target_tiles < size <= self.dp.uncut_tiles:
+            # no chord leaves two valid pieces (measured: letter.svg at 120 edges, pieces of
+            # 123-163 tiles): the piece whole, which the depth-first cover still tiles fast
+            ids = self.tile_piece(piece)
+            if ids is not None:
+                self.done_tiles += len(ids)
+                return [ids]
+        log.debug("divide: piece of ~%.0f tiles (%d edges, depth %d) failed, %d chords split",
+                  size, len(piece.dirs), depth, tried)
         return None
 
 

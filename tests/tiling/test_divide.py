@@ -204,3 +204,41 @@ def test_triangle_repair_keeps_an_exact_cover_with_fewer_triangles():
     _exact_area(pl, new, b)
     tri = int(pl.is_triangle[new].sum())
     assert removed > 0 and tri == ds.triangles - removed >= triangle_lower_bound(b).value
+
+
+def test_float_precheck_rejects_only_pieces_the_exact_checks_reject():
+    """The vectorised float pre-check of a cut (:func:`_new_edges_clear`) against the exact
+    ones (a :class:`Boundary`: closed, simple, CCW; simple in P^2 and under every
+    order-preserving projection) on the cut pieces of many chords and paths of a letter C:
+    it never rejects a piece they accept, and both verdicts occur."""
+    from checker_cad.errors import BoundaryError
+    from checker_cad.tiling._solve_problem import _p2_ok
+    from checker_cad.tiling.divide import (
+        Piece,
+        _chords,
+        _new_edges_clear,
+        _path_options,
+        _simple_projections,
+    )
+
+    b = letter_c(90)
+    piece = Piece((0, 0, 0, 0), tuple(b.dirs))
+    V, D = piece.vertices(), np.asarray(piece.dirs, np.int64)
+    verdicts = []
+    for i, j in itertools.islice(_chords(piece), 8):
+        delta = V[j] - V[i]
+        for a, c in _path_options(delta, (0, 0), (0, 0), slack=4)[:6]:
+            for phase in (0.5, 0.0):
+                P = lattice_path(delta, a, c, phase)
+                if P is None:
+                    continue
+                arc = D[i:j]
+                A = Piece(tuple(int(x) for x in V[i]), tuple(int(x) for x in np.concatenate([arc, (P[::-1] + 6) % 12])))
+                quick = _new_edges_clear(A, np.arange(len(arc), len(A.dirs)))
+                try:
+                    exact = _p2_ok(A.boundary()) and _simple_projections(A.vertices())
+                except BoundaryError:
+                    exact = False
+                verdicts.append((quick, exact))
+    assert not any(e and not q for q, e in verdicts)
+    assert any(q for q, _ in verdicts) and any(not q for q, _ in verdicts)
