@@ -849,17 +849,21 @@ class _Tiler:
             self.dead.add(piece)
         return out
 
+    def _tiled(self, ids: NDArray[np.int64]) -> NDArray[np.int64]:
+        """Count a tiled piece's ``ids`` and report the progress; returns ``ids``."""
+        self.done_tiles += len(ids)
+        if self.on_progress is not None:
+            self.on_progress(f"divide and conquer: {self.done_tiles} of about "
+                             f"{self.total_tiles:.0f} tiles")
+        return ids
+
     def _solve(self, piece: Piece, depth: int) -> list[NDArray[np.int64]] | None:
         """:meth:`solve` past the deadline and known-failure checks."""
         size = piece.tiles()
         if size <= self.dp.target_tiles:
             ids = self.tile_piece(piece)
             if ids is not None:
-                self.done_tiles += len(ids)
-                if self.on_progress is not None:
-                    self.on_progress(f"divide and conquer: {self.done_tiles} of about "
-                                     f"{self.total_tiles:.0f} tiles")
-                return [ids]
+                return [self._tiled(ids)]
             # a piece proven to have no tiling has none in any subdivision either
             if (size <= self.dp.min_tiles or self.cache[piece][1] == "infeasible"
                     or time.perf_counter() >= self.deadline):
@@ -887,8 +891,7 @@ class _Tiler:
             # 123-163 tiles): the piece whole, which the depth-first cover still tiles fast
             ids = self.tile_piece(piece)
             if ids is not None:
-                self.done_tiles += len(ids)
-                return [ids]
+                return [self._tiled(ids)]
         log.debug("divide: piece of ~%.0f tiles (%d edges, depth %d) failed, %d chords split",
                   size, len(piece.dirs), depth, tried)
         return None
