@@ -364,17 +364,24 @@ def _without_inside_out(panels: list[Any]) -> tuple[list[Any], list[dict[str, An
     (:func:`~checker_cad.fabrication.step.read_inside_out`), and one entry per panel left out."""
     from checker_cad.fabrication.step import crossed_panels, read_inside_out
 
-    crossed = set(crossed_panels(panels))
-    rest = [i for i in range(len(panels)) if i not in crossed]
+    inverted = {i for i, p in enumerate(panels) if not p.volume > 0.0}
+    crossed = set(crossed_panels(panels)) - inverted
+    rest = [i for i in range(len(panels)) if i not in crossed | inverted]
     twisted = {rest[k] for k in read_inside_out([panels[i] for i in rest])}
-    bad = crossed | twisted
+    bad = crossed | twisted | inverted
     if not bad:
         return panels, []
-    why = {True: "a face crossing itself (bow-tie), which OCP's STEP reader splits and reads "
-                 "inside out",
-           False: "a thin twisted sliver that OCP's STEP reader turns inside out"}
+
+    def why(i: int) -> str:
+        if i in inverted:
+            return ("a solid of non-positive volume: its pattern face folds over, or its "
+                    "normals point the wrong way")
+        if i in crossed:
+            return "a face crossing itself (bow-tie), which OCP's STEP reader splits and reads inside out"
+        return "a thin twisted sliver that OCP's STEP reader turns inside out"
+
     gone = [{"id": int(panels[i].id), "kind": panels[i].kind, "volume": float(panels[i].volume),
-             "reason": why[i in crossed]} for i in sorted(bad)]
+             "reason": why(i)} for i in sorted(bad)]
     log.warning("%d panel(s) left out of the kit: OCP would read them inside out (ids %s)",
                 len(gone), ", ".join(str(g["id"]) for g in gone[:12]))
     return [p for i, p in enumerate(panels) if i not in bad], gone
@@ -383,14 +390,17 @@ def _without_inside_out(panels: list[Any]) -> tuple[list[Any], list[dict[str, An
 def make_panels(pattern: Any, normals: NDArray[np.float64], thickness: float, *,
                 joint: Literal["gap", "mitre"] = "gap", offset: str | None = None,
                 gap: float | None = None, extrusion: str = "auto", align: str = "bottom",
-                clash_check: bool = True, progress: Any = None) -> tuple[list[Any], dict]:
+                clash_check: bool = True, progress: Any = None,
+                drop_inverted: bool = False) -> tuple[list[Any], dict]:
     """The panels of a kit for a joint kind, checked for clashes.
 
     ``joint="gap"``: :func:`~checker_cad.fabrication.thicken_pattern` (``offset``, when given,
     sets its ``align``); ``joint="mitre"``: :func:`mitre_panels` (``gap`` must be None).  With
     ``clash_check`` every pair of neighbouring panels is checked
     (:func:`~checker_cad.fabrication.clash.drop_clashing`: a few clashing slivers are left
-    out and named in ``info["clash"]["dropped"]``, more are an error).
+    out and named in ``info["clash"]["dropped"]``, more are an error). With ``drop_inverted``
+    a panel of non-positive volume is left out and named in ``info["inside_out"]`` too,
+    instead of failing the kit (the last resort of the pipeline's kit fallbacks).
 
     Returns
     -------
@@ -425,7 +435,8 @@ def make_panels(pattern: Any, normals: NDArray[np.float64], thickness: float, *,
         if offset is not None:
             align = ALIGN_OF_OFFSET[offset]
         panels = thicken_pattern(cleanup.pattern, normals, thickness, gap=gap,
-                                 extrusion=extrusion, align=align, progress=progress)
+                                 extrusion=extrusion, align=align, progress=progress,
+                                 keep_inverted=drop_inverted)
     if cleanup.changed:
         panels = _renumbered(panels, cleanup)
         # a dropped face is news (a warning), a straight corner removed is not

@@ -272,7 +272,7 @@ def _make_and_write(folder: Path, pattern: Any, normals: Any, thickness: float, 
         panels, joint_info = make_panels(
             pattern, normals, thickness, joint=o.get("joint") or "gap", offset=o.get("offset"),
             gap=gap, extrusion=extrusion, align=align, clash_check=o.get("clash_check", True),
-            progress=stage)
+            progress=stage, drop_inverted=bool(o.get("drop_inverted", False)))
     except ExportError as err:
         limit, face = max_thickness(pattern, normals)
         # a face that turns over at once is degenerate, not too thin: keep the panel's message

@@ -150,7 +150,8 @@ def default_gap(pattern: Any) -> float:
         return 0.0
     e = np.linalg.norm(P[np.roll(B, -1, axis=1)] - P[B], axis=-1)
     return DEFAULT_GAP_FRACTION * float(e.mean())
-def _manifold_volume(V: NDArray[np.float64], F: NDArray[np.int64], panel_id: int) -> float:
+def _manifold_volume(V: NDArray[np.float64], F: NDArray[np.int64], panel_id: int,
+                     keep_inverted: bool = False) -> float:
     import manifold3d
 
     centre = V.mean(axis=0)
@@ -162,7 +163,7 @@ def _manifold_volume(V: NDArray[np.float64], F: NDArray[np.int64], panel_id: int
     if status != manifold3d.Error.NoError:
         raise ExportError(f"panel {panel_id} is not a closed manifold solid (manifold3d: {status.name})")
     volume = float(solid.volume())
-    if not volume > 0.0:
+    if not volume > 0.0 and not keep_inverted:
         raise ExportError(
             f"panel {panel_id} has volume {volume:.3g} <= 0: its pattern face folds over "
             "(a flipped control quad), its normals point the wrong way, or the thickness is too "
@@ -181,6 +182,7 @@ def thicken_pattern(
     align: Literal["bottom", "center", "top"] = "bottom",
     planar_tol: float = 1e-6,
     progress: Any = None,
+    keep_inverted: bool = False,
 ) -> list[Panel]:
     """Turn every black and white face of a pattern into a closed solid panel.
 
@@ -208,6 +210,9 @@ def thicken_pattern(
         edge length of their best-fit plane.
     progress : callable, optional
         Called as ``progress(n_done, n_total)`` while the solids are checked.
+    keep_inverted : bool
+        Return a panel of non-positive volume (with that volume) instead of raising, for the
+        caller to leave out and name (:func:`~checker_cad.fabrication.joints.make_panels`).
 
     Returns
     -------
@@ -236,7 +241,7 @@ def thicken_pattern(
             f"{gap:.4g}: their joints were reduced (slivers in the pattern)",
             stacklevel=2,
         )
-    panels = th.panels(built, float(thickness), progress)
+    panels = th.panels(built, float(thickness), progress, keep_inverted)
     log.info("thickened %d panels (%d black), thickness %.4g, gap %.4g", len(panels),
              len(th.black), thickness, gap)
     return panels
@@ -411,8 +416,10 @@ class _Thickener:
             "its edges turn around even without a joint gap"
         )
 
-    def panels(self, built: dict[int, tuple], thickness: float, progress: Any) -> list[Panel]:
-        """The :class:`Panel` records of ``built``, volumes checked by manifold3d."""
+    def panels(self, built: dict[int, tuple], thickness: float, progress: Any,
+               keep_inverted: bool = False) -> list[Panel]:
+        """The :class:`Panel` records of ``built``, volumes checked by manifold3d (a panel
+        of non-positive volume raises, or is kept with that volume with ``keep_inverted``)."""
         panels: list[Panel] = []
         total = len(built)
         curved = brep_faces_batch([(pid, b[3], b[4], len(b[2])) for pid, b in built.items()
@@ -421,7 +428,7 @@ class _Thickener:
         volumes, brep = [], []
         for pid in order:
             is_black, i, poly, Vb, tris, area, planar, flip, local_gap = built[pid]
-            volumes.append(_manifold_volume(Vb, tris, pid))
+            volumes.append(_manifold_volume(Vb, tris, pid, keep_inverted))
             brep.append(_prism_faces(len(poly), flip) if planar else curved[pid])
         # every panel's B-rep volume in one batch (the outward check of each, below)
         got = faces_volumes([built[pid][3] for pid in order], brep)

@@ -194,12 +194,38 @@ def write_kit_with_fallback(out: Any, result: Any, thickness: float, *, gap: flo
             got = _thinner_kit(result, thickness, attempt, err2)
             if got is not None:
                 return got
+        got = _kit_without_inverted(attempt, kw["options"], err2)
+        if got is not None:
+            return got
         raise ExportError(
             f"the panel kit could not be made ({err2}); no kit file was written. Try a finer "
             "--edge-length, a thinner --thickness, a "
             "smaller --gap, or --ratio 1 (squares) when the control mesh is far from "
             "orthogonal diagonals"
         ) from err2
+
+
+def _kit_without_inverted(attempt: Callable[..., Any], options: Mapping[str, Any],
+                          err: Exception) -> KitOutcome | None:
+    """The last resort of :func:`write_kit_with_fallback`: the kit without its panels of
+    non-positive volume, each named in the manifest's ``inside_out`` list (issue 15: a kit is
+    written whenever the pattern converged), plate prisms first, then along the normals;
+    None when that fails too or no time is left."""
+    from checker_cad.deadline import expired
+    from checker_cad.errors import ExportError
+
+    for extrusion in ("auto", "vertex"):
+        if expired():
+            return None
+        try:
+            got = attempt(extrusion, options={**dict(options), "drop_inverted": True})
+        except (ExportError, IndexError, ValueError) as err2:
+            log.warning("kit without its inverted panels (%s) failed: %s", extrusion, err2)
+            continue
+        log.warning("%s; the kit leaves out its panels of non-positive volume (report.json "
+                    "inside_out_dropped)", err)
+        return KitOutcome(got, extrusion)
+    return None
 
 
 #: a default thickness too thick for the pattern is replaced by this fraction of its limit

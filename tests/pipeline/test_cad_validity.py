@@ -208,3 +208,39 @@ def test_written_files_are_the_ones_on_disk(tmp_path):
     assert set(names) == {"control.obj", "report.json", "preview.png", "manifest.json"}
     assert names.index("control.obj") < names.index("manifest.json")  # PANELIZE_FILES order
     assert "kit.step" not in names
+
+
+@pytest.fixture(scope="module")
+def offset_bump(tmp_path_factory) -> Path:
+    """A Gaussian bump off the centre of a 2.4 x 2 m B-spline in mm (an outside tester's face:
+    two umbilics, the cone route), on which two white panels of the planar run's kit came out
+    with negative volume and the whole kit was refused."""
+    xs, ys = np.linspace(-1200.0, 1200.0, 11), np.linspace(-1000.0, 1000.0, 9)
+    P = np.array([[[x, y, 350.0 * np.exp(-((x - 150.0) ** 2 / 900.0 ** 2 + (y + 80.0) ** 2
+                                             / 700.0 ** 2)) + 5e-5 * x * x] for x in xs]
+                  for y in ys])
+    face = bd.Face.make_surface_from_array_of_points([[bd.Vector(*p) for p in row] for row in P])
+    path = tmp_path_factory.mktemp("in") / "bump.step"
+    bd.export_step(face, str(path))
+    return path
+
+
+@pytest.mark.slow
+def test_a_converged_pattern_gets_a_kit_without_its_inverted_panels(offset_bump, tmp_path):
+    """Issue 15: a kit is written whenever the pattern converged; a panel whose solid has
+    non-positive volume in every fallback is left out and named (report.json
+    inside_out_dropped), not a reason to write no kit (measured: panels 268 and 274)."""
+    out = tmp_path / "out"
+    proc = _panelize(offset_bump, out, "--edge-length", "150", "--planar")
+    report = _check_run(out, proc)
+    assert report["optimizer"]["success"] and report["max_abs_cos"] <= 1e-10
+    _check_kit(out, report)
+    manifest = json.loads((out / "manifest.json").read_text())
+    ids = {p["id"] for p in manifest["panels"]}
+    gone = report.get("inside_out_dropped") or []
+    for g in gone:
+        assert g["id"] not in ids and g["reason"]
+    dropped = {d["id"] for d in (report.get("degenerate_panels") or {}).get("dropped", [])}
+    # every pattern face is a panel of the kit or named as left out
+    n_faces = report["pattern"]["n_black"] + report["pattern"]["n_white"]
+    assert len(ids) + len(gone) + len(dropped) == n_faces
