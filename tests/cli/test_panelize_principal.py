@@ -162,7 +162,13 @@ def test_principal_kit_from_written_files(principal_run):
     over = np.flatnonzero(asp > 4.0).tolist()
     assert report["aspect"]["panels_over"] == over
     non_flat = np.flatnonzero(pl > 1e-6).tolist()
-    assert code == (1 if over or non_flat or report["max_distance_rel"] > 0.01
+    # the black plates as cut (after the joint gap inset: manifest.json's width / height)
+    # are held to --max-aspect too
+    manifest = json.loads((out / "manifest.json").read_text())
+    cut = np.array([max(p["width"], p["height"]) / min(p["width"], p["height"])
+                    for p in manifest["panels"] if p["kind"] == "black"])
+    assert report["aspect"]["kit"]["max"] == pytest.approx(cut.max(), rel=1e-6)
+    assert code == (1 if over or non_flat or cut.max() > 4.0 or report["max_distance_rel"] > 0.01
                     or not report["optimizer"]["success"] else 0)
     # on these umbilic-free faces every target is met; the boundary white panels are flat by
     # construction (--white-boundary projected, the default), so the hypar's kit is flat
@@ -172,12 +178,10 @@ def test_principal_kit_from_written_files(principal_run):
     if name == "hypar_mm":
         assert not non_flat and code == 0
     # issue 14's bound on the pattern too: its vertices are the control edges' midpoints, which
-    # sag below a curved surface by about h^2 k / 8, and the closeness acts on the control
-    # vertices only (hypar at edge 300 after the merge of the guard band, the whole-cell layer
-    # and the per-face rounds: 1.22e-3 x bbox, control mesh 4.0e-4); a known limit, not a pass
-    if pattern_d > drift * diag:
-        pytest.xfail(f"pattern {pattern_d / diag:.3g} x bbox off the B-rep (edge midpoints' sag; "
-                     "closeness on control vertices only)")
+    # sag below a curved surface by about h^2 k / 8; the planar run's closeness holds the edge
+    # midpoints on the surface as well as the control vertices (hypar at edge 300: pattern
+    # 7.4e-4 x bbox, control mesh 4.4e-4; 1.22e-3 and 4.0e-4 with the control vertices only)
+    assert pattern_d <= drift * diag
 
 
 def test_boundary_white_faces_flat_or_named(principal_run):

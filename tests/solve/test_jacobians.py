@@ -8,7 +8,7 @@ import pytest
 from checker_cad.solve.problem import Problem
 from checker_cad.solve.projector import PolylineProjector, TriangleMeshProjector
 from checker_cad.solve.residuals.base import Layout
-from checker_cad.solve.residuals.close import AnchorTerm, ReferenceTerm, SlideTerm
+from checker_cad.solve.residuals.close import AnchorTerm, MidpointReferenceTerm, ReferenceTerm, SlideTerm
 from checker_cad.solve.residuals.orth import DiagonalGuardTerm, OrientTerm, OrthTerm
 from checker_cad.solve.residuals.planar import PlanarTerm, UnitNormalTerm, initial_normals
 from checker_cad.solve.residuals.shape import AspectGuardTerm, CongruenceTerm, FairTerm, RatioTerm, diagonal_ratio
@@ -174,6 +174,17 @@ def test_anchor_reference_slide_jacobians(grid):
                         point_rows=np.arange(len(V)) % 3 == 0)
     ref.refresh(*layout.split(x))
     _fd_check(layout, ref, x)
+    E = np.unique(np.sort(np.stack([F, np.roll(F, -1, axis=1)], axis=2).reshape(-1, 2), axis=1), axis=0)
+    mid = MidpointReferenceTerm(TriangleMeshProjector(V, F), E, row_weight=0.5)
+    mid.refresh(*layout.split(x))
+    _fd_check(layout, mid, x)
+    # its rows are half the midpoints' signed distances to the tangent planes at their feet:
+    # of the whole distance on interior edges (the foot is orthogonal), at most at the boundary
+    M = 0.5 * (x.reshape(-1, 3)[E[:, 0]] + x.reshape(-1, 3)[E[:, 1]])
+    r, dist = 2 * np.abs(mid.residual(*layout.split(x))), np.linalg.norm(M - mid.foot, axis=1)
+    inner = ~boundary_edges(F)[1][E].any(axis=1)
+    assert inner.sum() > 5 and np.all(r <= dist + 1e-12)
+    np.testing.assert_allclose(r[inner], dist[inner], rtol=1e-9, atol=1e-12)
     be, bmask = boundary_edges(F)
     slide = SlideTerm(PolylineProjector(V, be), np.flatnonzero(bmask))
     slide.refresh(*layout.split(x))

@@ -9,7 +9,7 @@ import numpy as np
 from checker_cad.solve.projector import PolylineProjector
 from checker_cad.solve.residuals.base import Projector, Term, TermContext, vertex_cols
 
-__all__ = ["AnchorTerm", "ReferenceTerm", "SlideTerm", "ScaledProjector"]
+__all__ = ["AnchorTerm", "MidpointReferenceTerm", "ReferenceTerm", "SlideTerm", "ScaledProjector"]
 
 
 class ScaledProjector:
@@ -22,6 +22,14 @@ class ScaledProjector:
     def __call__(self, P: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         foot, nrm = self.projector(P * self.scale + self.center)
         return (np.asarray(foot) - self.center) / self.scale, np.asarray(nrm)
+
+
+def _foot_and_unit_normal(projector: Projector, P: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``P (k, 3) -> (foot (k, 3), unit normal (k, 3))``; a zero normal stays zero."""
+    foot, nrm = projector(P)
+    nrm = np.asarray(nrm, dtype=np.float64)
+    ln = np.linalg.norm(nrm, axis=1, keepdims=True)
+    return np.asarray(foot, dtype=np.float64), np.where(ln > 0, nrm / np.where(ln > 0, ln, 1.0), 0.0)
 
 
 class AnchorTerm(Term):
@@ -51,14 +59,23 @@ class AnchorTerm(Term):
 
     @classmethod
     def build(cls, ctx: TermContext, weight: float) -> list[Term]:
-        """Closeness to the input positions, or to the reference surface
-        (:class:`ReferenceTerm`, point-to-point on the boundary)."""
+        """Closeness to the input positions, or to the reference surface: the control
+        vertices (:class:`ReferenceTerm`, point-to-point on the boundary) and, with planar
+        white faces, the edge midpoints, which are the pattern's vertices
+        (:class:`MidpointReferenceTerm`); both share the weight ``close``."""
         moving = ctx.moving
         if ctx.projector is None:
             return [cls(ctx.X0[moving], moving, name="close")]
         scaled = ScaledProjector(ctx.projector, ctx.scale, ctx.center)
-        return [ReferenceTerm(scaled, moving, point_rows=ctx.boundary_mask[moving],
-                              name="close")]
+        terms: list[Term] = [ReferenceTerm(scaled, moving, point_rows=ctx.boundary_mask[moving],
+                                           name="close")]
+        if ctx.n_normals > 0:
+            E = np.sort(np.stack([ctx.F, np.roll(ctx.F, -1, axis=1)], axis=2).reshape(-1, 2), axis=1)
+            E = np.unique(E, axis=0)
+            E = E[~(ctx.fixed[E[:, 0]] & ctx.fixed[E[:, 1]])]
+            if E.shape[0]:
+                terms.append(MidpointReferenceTerm(scaled, E, name="close"))
+        return terms
 
     def __init__(self, P: np.ndarray, vertices: np.ndarray, name: str = "close") -> None:
         self.name = name
@@ -122,11 +139,7 @@ class ReferenceTerm(Term):
         self.normal = np.zeros((k, 3))
 
     def refresh(self, V: np.ndarray, N: np.ndarray) -> None:
-        foot, nrm = self.projector(V[self.vertices])
-        nrm = np.asarray(nrm, dtype=np.float64)
-        ln = np.linalg.norm(nrm, axis=1, keepdims=True)
-        self.foot = np.asarray(foot, dtype=np.float64)
-        self.normal = np.where(ln > 0, nrm / np.where(ln > 0, ln, 1.0), 0.0)
+        self.foot, self.normal = _foot_and_unit_normal(self.projector, V[self.vertices])
 
     def residual(self, V: np.ndarray, N: np.ndarray) -> np.ndarray:
         d = V[self.vertices] - self.foot
@@ -136,6 +149,60 @@ class ReferenceTerm(Term):
     def evaluate(self, V: np.ndarray, N: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         vals = np.concatenate([self.normal[self.plane_idx].ravel(), self._ones])
         return self.residual(V, N), vals
+
+
+class MidpointReferenceTerm(Term):
+    """Distance of the edge midpoints ``m_e = (v_a + v_b) / 2`` to a reference surface.
+
+    The pattern's vertices are the control mesh's edge midpoints, which sag below a curved
+    surface by about ``h^2 k / 8`` when only the control vertices are held on it. One row
+    ``w n_e . (m_e - f_e)`` (point-to-plane) per edge, foot ``f_e`` and unit normal ``n_e``
+    refreshed at every accepted iterate; its Jacobian is ``0.5 w n_e`` on both vertices.
+    ``w`` (``row_weight``, 0.5) scales these rows against the control vertices' under the one
+    weight ``close``: on the hypar and the round trim of tests/cli/test_panelize_principal.py
+    it left both the pattern and the control mesh nearer the B-rep than 0.25 or 1.
+
+    Parameters
+    ----------
+    projector : callable
+        ``projector(P (k, 3)) -> (foot (k, 3), normal (k, 3))`` in the solver's (scaled) units.
+    edges : (e, 2) int64
+    name : str
+    row_weight : float
+    """
+
+    hard = False
+
+    def __init__(
+        self,
+        projector: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]],
+        edges: np.ndarray,
+        name: str = "close",
+        row_weight: float = 0.5,
+    ) -> None:
+        self.w = float(row_weight)
+        self.name = name
+        self.projector = projector
+        self.edges = np.asarray(edges, dtype=np.int64).reshape(-1, 2)
+        e = self.edges.shape[0]
+        self.n_rows = e
+        self.cols = vertex_cols(self.edges).reshape(e, 6).ravel()
+        self.rows = np.repeat(np.arange(e, dtype=np.int64), 6)
+        self.foot = np.zeros((e, 3))
+        self.normal = np.zeros((e, 3))
+
+    def _mid(self, V: np.ndarray) -> np.ndarray:
+        return 0.5 * (V[self.edges[:, 0]] + V[self.edges[:, 1]])
+
+    def refresh(self, V: np.ndarray, N: np.ndarray) -> None:
+        self.foot, self.normal = _foot_and_unit_normal(self.projector, self._mid(V))
+
+    def residual(self, V: np.ndarray, N: np.ndarray) -> np.ndarray:
+        return self.w * np.einsum("ij,ij->i", self._mid(V) - self.foot, self.normal)
+
+    def evaluate(self, V: np.ndarray, N: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        half = 0.5 * self.w * self.normal
+        return self.residual(V, N), np.concatenate([half, half], axis=1).ravel()
 
 
 class SlideTerm(Term):
