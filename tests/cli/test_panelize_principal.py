@@ -178,9 +178,9 @@ def test_principal_kit_from_written_files(principal_run):
     if name == "hypar_mm":
         assert not non_flat and code == 0
     # issue 14's bound on the pattern too: its vertices are the control edges' midpoints, which
-    # sag below a curved surface by about h^2 k / 8; the planar run's closeness holds the edge
-    # midpoints on the surface as well as the control vertices (hypar at edge 300: pattern
-    # 7.4e-4 x bbox, control mesh 4.4e-4; 1.22e-3 and 4.0e-4 with the control vertices only)
+    # sag below a curved surface by about h^2 k / 8; the planar run's closeness holds the interior
+    # edges' midpoints on the surface as well as the control vertices (hypar at edge 300: pattern
+    # 7.1e-4 x bbox, control mesh 3.3e-4; 1.22e-3 and 4.0e-4 with the control vertices only)
     assert pattern_d <= drift * diag
 
 

@@ -61,7 +61,7 @@ class AnchorTerm(Term):
     def build(cls, ctx: TermContext, weight: float) -> list[Term]:
         """Closeness to the input positions, or to the reference surface: the control
         vertices (:class:`ReferenceTerm`, point-to-point on the boundary) and, with planar
-        white faces, the edge midpoints, which are the pattern's vertices
+        white faces, the midpoints of the interior edges, which are pattern vertices
         (:class:`MidpointReferenceTerm`); both share the weight ``close``."""
         moving = ctx.moving
         if ctx.projector is None:
@@ -72,7 +72,10 @@ class AnchorTerm(Term):
         if ctx.n_normals > 0:
             E = np.sort(np.stack([ctx.F, np.roll(ctx.F, -1, axis=1)], axis=2).reshape(-1, 2), axis=1)
             E = np.unique(E, axis=0)
-            E = E[~(ctx.fixed[E[:, 0]] & ctx.fixed[E[:, 1]])]
+            # interior edges only: with the midpoints of the edges at the boundary too, every
+            # per-face round of the two-cone facade (tests/cli/test_panelize_per_face.py)
+            # stopped unconverged and the kit kept aspect-15 slivers
+            E = E[~ctx.boundary_mask[E].any(axis=1) & ~ctx.fixed[E].all(axis=1)]
             if E.shape[0]:
                 terms.append(MidpointReferenceTerm(scaled, E, name="close"))
         return terms
@@ -161,6 +164,7 @@ class MidpointReferenceTerm(Term):
     ``w`` (``row_weight``, 0.5) scales these rows against the control vertices' under the one
     weight ``close``: on the hypar and the round trim of tests/cli/test_panelize_principal.py
     it left both the pattern and the control mesh nearer the B-rep than 0.25 or 1.
+    :meth:`AnchorTerm.build` gives it the interior edges (no boundary vertex).
 
     Parameters
     ----------
