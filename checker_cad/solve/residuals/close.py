@@ -59,26 +59,14 @@ class AnchorTerm(Term):
 
     @classmethod
     def build(cls, ctx: TermContext, weight: float) -> list[Term]:
-        """Closeness to the input positions, or to the reference surface: the control
-        vertices (:class:`ReferenceTerm`, point-to-point on the boundary) and, with planar
-        white faces, the midpoints of the interior edges, which are pattern vertices
-        (:class:`MidpointReferenceTerm`); both share the weight ``close``."""
+        """Closeness to the input positions, or to the reference surface
+        (:class:`ReferenceTerm`, point-to-point on the boundary)."""
         moving = ctx.moving
         if ctx.projector is None:
             return [cls(ctx.X0[moving], moving, name="close")]
         scaled = ScaledProjector(ctx.projector, ctx.scale, ctx.center)
-        terms: list[Term] = [ReferenceTerm(scaled, moving, point_rows=ctx.boundary_mask[moving],
-                                           name="close")]
-        if ctx.n_normals > 0:
-            E = np.sort(np.stack([ctx.F, np.roll(ctx.F, -1, axis=1)], axis=2).reshape(-1, 2), axis=1)
-            E = np.unique(E, axis=0)
-            # interior edges only: with the midpoints of the edges at the boundary too, every
-            # per-face round of the two-cone facade (tests/cli/test_panelize_per_face.py)
-            # stopped unconverged and the kit kept aspect-15 slivers
-            E = E[~ctx.boundary_mask[E].any(axis=1) & ~ctx.fixed[E].all(axis=1)]
-            if E.shape[0]:
-                terms.append(MidpointReferenceTerm(scaled, E, name="close"))
-        return terms
+        return [ReferenceTerm(scaled, moving, point_rows=ctx.boundary_mask[moving],
+                              name="close")]
 
     def __init__(self, P: np.ndarray, vertices: np.ndarray, name: str = "close") -> None:
         self.name = name
@@ -161,10 +149,17 @@ class MidpointReferenceTerm(Term):
     surface by about ``h^2 k / 8`` when only the control vertices are held on it. One row
     ``w n_e . (m_e - f_e)`` (point-to-plane) per edge, foot ``f_e`` and unit normal ``n_e``
     refreshed at every accepted iterate; its Jacobian is ``0.5 w n_e`` on both vertices.
-    ``w`` (``row_weight``, 0.5) scales these rows against the control vertices' under the one
-    weight ``close``: on the hypar and the round trim of tests/cli/test_panelize_principal.py
-    it left both the pattern and the control mesh nearer the B-rep than 0.25 or 1.
-    :meth:`AnchorTerm.build` gives it the interior edges (no boundary vertex).
+    ``w`` (``row_weight``) scales these rows against the control vertices' under one weight.
+
+    Not built by :meth:`AnchorTerm.build` (issue 14, measured on 2026-12-22 with the interior
+    edges of the planar runs' control meshes and an exact B-rep reference, row weight 0.5):
+    the hypar of tests/cli/test_panelize_principal.py at edge 300 went from 1.22e-3 to
+    7.1e-4 x bbox (pattern) and 4.0e-4 to 3.3e-4 (control mesh), the round trim from 1.02e-3
+    to 8.4e-4; but the two-cone facade of tests/cli/test_panelize_per_face.py kept 13 bent
+    boundary white faces instead of 10 (the pattern's distance there, 3.6e-3, is at the
+    boundary and did not change), and on a triangle-mesh reference the wave grid of
+    tests/cli/test_optimize_planar_priorities.py stopped unconverged. With every edge's
+    midpoint, every per-face round of the facade stopped unconverged.
 
     Parameters
     ----------
