@@ -343,8 +343,9 @@ def _principal_field(fr: dict[str, NDArray], dom: _Domain, diag: float, h: float
         um = _cluster(X[T[sing]].mean(axis=1), 2.0 * h)
         raise UmbilicError(
             f"the face has {len(um)} umbilic(s) (where the principal directions turn): the "
-            "principal lattice needs irregular vertices there, which this remesher does not make "
-            "yet; use the UV grid or gmsh, or split the face away from the umbilics", um)
+            "principal lattice needs irregular vertices there, which the direct route does not "
+            "make (the cone route does); use the UV grid or gmsh, or split the face away from "
+            "the umbilics", um)
     d1v = comb_directions(T, np.where(bad[:, None], 0.0, fr["d_max"]), weight=gap)
     if on_boundary is not None and len(on_boundary):
         from checker_cad.mesh.principal_param import smooth_direction_field

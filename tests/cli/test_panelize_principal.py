@@ -276,8 +276,9 @@ def test_bad_inputs_say_what_to_do(tmp_path):
 def test_umbilics_take_the_cone_route_under_auto_and_say_where():
     """Under auto with planar, a face with umbilics gets the cone route (irregular vertices at
     the cones); where its mesh is rejected (a coarse edge: the guard's coverage; at 600 it
-    was, until the domain's Delaunay split its grid cells alike in any unit) the UV grid
-    follows and the reason says so."""
+    was, until the domain's Delaunay split its grid cells alike in any unit; at 900 until the
+    whole-cell layer became a candidate of the cone route: 21 quads covering 100.1 %, and at
+    1100 its best mesh covers 17.2 %) the UV grid follows and the reason says so."""
     from checker_cad.adapters.build123d_surface import facade_surface
     from checker_cad.pipeline import remesh
 
@@ -288,7 +289,7 @@ def test_umbilics_take_the_cone_route_under_auto_and_say_where():
     assert U.shape == (2, 3)
     assert occ_distance(face.wrapped, U).max() < 1.0  # 3D points on the face
     coarse = facade_surface(6000.0, 3000.0, 700.0)
-    c = remesh(coarse, edge_length=900.0, method="auto", planar=True)
+    c = remesh(coarse, edge_length=1100.0, method="auto", planar=True)
     assert c.method == "uv-grid" and c.info["requested"] == "principal"
     assert "umbilic" in c.info["fallback_reason"] and "cone route" in c.info["fallback_reason"]
     assert [r["route"] for r in c.info["rejected_routes"]] == ["cones"]
