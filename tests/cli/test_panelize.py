@@ -135,9 +135,10 @@ def test_planar_within_tolerance(tmp_path):
 def test_planar_blocked_by_tolerance_is_reported(facade_step, tmp_path, capsys):
     """On the bulging facade at ~400 quads planar white faces need more drift than 1e-3 x
     bbox: the mesh is held within the tolerance, and the run ends as a conflict (exit 1) that
-    says why, never as a success."""
+    says why, never as a success. On the UV grid: under auto the facade now takes the cone
+    route, whose principal net reaches planar interior white faces within the tolerance."""
     out = tmp_path / "out"
-    code = _panelize_planar(facade_step, 400, out)
+    code = _panelize_planar(facade_step, 400, out, "--remesher", "uv-grid")
     assert code == 1
     captured = capsys.readouterr()
     assert "could not be reached within the distance tolerance" in captured.out + captured.err
