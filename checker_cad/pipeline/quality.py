@@ -177,15 +177,18 @@ def aspect_failure(aspect: dict[str, Any], planar: bool, method: str | None = No
               + "or raise --max-aspect")
     parts = []
     if aspect.get("n_over"):
-        ids = aspect["panels_over"]
-        shown = ", ".join(str(i) for i in ids[:20]) + (", ..." if len(ids) > 20 else "")
+        shown = _shown(aspect["panels_over"])
         parts.append(f"{aspect['n_over']} black rectangle(s) are longer than "
                      f"{aspect['max_allowed']:g} x their width (up to {aspect['max']:.3g}): "
                      f"slivers are not panels a fabricator wants; black panel ids {shown}")
     if kit.get("n_over"):
-        ids = kit["panels_over"]
-        shown = ", ".join(str(i) for i in ids[:20]) + (", ..." if len(ids) > 20 else "")
+        shown = _shown(kit["panels_over"])
         parts.append(f"{kit['n_over']} black plate(s) as cut (after the joint gap, manifest.json "
                      f"width / height) are longer than {aspect['max_allowed']:g} x their width "
                      f"(up to {kit['max']:.3g}): panel ids {shown}")
     return "; ".join(parts) + ". " + advice
+
+
+def _shown(ids: list[int], most: int = 20) -> str:
+    """The first ``most`` panel ids, comma-separated, with ", ..." when there are more."""
+    return ", ".join(str(i) for i in ids[:most]) + (", ..." if len(ids) > most else "")
