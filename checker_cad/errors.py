@@ -10,6 +10,7 @@ from typing import Any, Sequence
 
 __all__ = [
     "CheckerCadError",
+    "InvertedPanelError",
     "ProjectionError",
     "ParameterError",
     "MeshValidationError",
@@ -221,6 +222,22 @@ class ExportError(CheckerCadError, RuntimeError):
         super().__init__(message)
         self.path = None if path is None else str(path)
         self.errno = errno
+
+
+class InvertedPanelError(ExportError):
+    """A panel's solid has non-positive volume (its pattern face folds over, its normals point
+    the wrong way, or the panel is too thick for it).
+
+    Attributes
+    ----------
+    panel_id : int
+    volume : float
+    """
+
+    def __init__(self, message: str, *, panel_id: int, volume: float) -> None:
+        super().__init__(message)
+        self.panel_id = int(panel_id)
+        self.volume = float(volume)
 
 
 class OutputPathError(ExportError):

@@ -483,7 +483,16 @@ def principal_quad_mesh(face: Any, *, edge_length: float, boundary_umbilics: NDA
     diag = float(np.linalg.norm(np.ptp(X, axis=0)))
     d1, d2, w = _principal_field(fr, dom, diag, L, boundary_umbilics)
     st = _lattice_coordinates(X, dom, d1, d2, w, L)
-    lat = _layer(layer)(st, dom.T, corners=dom.corners)
+    try:
+        lat = _layer(layer)(st, dom.T, corners=dom.corners)
+    except (KeyError, IndexError) as err:  # the kept cells' boundary is no set of closed loops
+        if layer != "whole-cell":
+            raise
+        log.warning("the whole-cell boundary layer failed on this face (%s %s: its cells' "
+                    "boundary does not close into loops); using the re-cut layer",
+                    type(err).__name__, err)
+        layer = "re-cut"
+        lat = _layer(layer)(st, dom.T, corners=dom.corners)
     if len(lat.F) < MIN_QUADS:
         raise EdgeTooCoarseError(f"edge length {L:g} gives {len(lat.F)} principal quad(s) on this face "
                                  f"(at least {MIN_QUADS} are needed)", float("nan"))

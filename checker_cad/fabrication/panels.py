@@ -38,7 +38,7 @@ from typing import Any, Literal
 import numpy as np
 from numpy.typing import NDArray
 
-from checker_cad.errors import ExportError
+from checker_cad.errors import ExportError, InvertedPanelError
 from checker_cad.fabrication.panel_geometry import (
     brep_faces_batch,
     _corner_gap,
@@ -164,11 +164,10 @@ def _manifold_volume(V: NDArray[np.float64], F: NDArray[np.int64], panel_id: int
         raise ExportError(f"panel {panel_id} is not a closed manifold solid (manifold3d: {status.name})")
     volume = float(solid.volume())
     if not volume > 0.0 and not keep_inverted:
-        raise ExportError(
+        raise InvertedPanelError(
             f"panel {panel_id} has volume {volume:.3g} <= 0: its pattern face folds over "
             "(a flipped control quad), its normals point the wrong way, or the thickness is too "
-            "large for it"
-        )
+            "large for it", panel_id=panel_id, volume=volume)
     return volume
 
 

@@ -265,7 +265,11 @@ def extract_cone_lattice(smap: SeamlessMap, T: NDArray[np.int64], top: Topology,
         cells = [c for v in np.flatnonzero(inner).tolist() for c in cells_of[v]]
         lat = _repair(_assemble(cells, vpos, vunit, inner, tris[first], bars[first], st, bnd, corners), bnd)
         found.append((_layer_quality(lat), -len(found), lat))
-        lat = _repair(_assemble(cells, vpos, vunit, inner, tris[first], bars[first], st, bnd, corners, whole=True), bnd)
+        try:
+            lat = _repair(_assemble(cells, vpos, vunit, inner, tris[first], bars[first], st, bnd, corners,
+                                    whole=True), bnd)
+        except (KeyError, IndexError):  # its cells' boundary does not close into loops: no candidate
+            continue
         if _layer_quality(lat)[1]:
             whole.append(lat)
     found.sort(key=lambda x: x[:2], reverse=True)

@@ -194,7 +194,7 @@ def write_kit_with_fallback(out: Any, result: Any, thickness: float, *, gap: flo
             got = _thinner_kit(result, thickness, attempt, err2)
             if got is not None:
                 return got
-        got = _kit_without_inverted(attempt, kw["options"], err2)
+        got = _kit_without_inverted(attempt, kw["options"], err2) if _inverted(err2) else None
         if got is not None:
             return got
         raise ExportError(
@@ -203,6 +203,18 @@ def write_kit_with_fallback(out: Any, result: Any, thickness: float, *, gap: flo
             "smaller --gap, or --ratio 1 (squares) when the control mesh is far from "
             "orthogonal diagonals"
         ) from err2
+
+
+def _inverted(err: BaseException | None) -> bool:
+    """Whether an error, or one it was raised from, is a panel of non-positive volume."""
+    from checker_cad.errors import InvertedPanelError
+
+    seen = 0
+    while err is not None and seen < 8:
+        if isinstance(err, InvertedPanelError):
+            return True
+        err, seen = err.__cause__ or err.__context__, seen + 1
+    return False
 
 
 def _kit_without_inverted(attempt: Callable[..., Any], options: Mapping[str, Any],
