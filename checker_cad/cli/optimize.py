@@ -11,6 +11,7 @@ with the best iterate), 2 on bad input.
 from __future__ import annotations
 
 import argparse
+import time
 from pathlib import Path
 from typing import Any
 
@@ -142,11 +143,14 @@ def run(args: argparse.Namespace) -> int:
         report = optimize_mesh(args.mesh, args.out, progress=progress,
                                started=getattr(args, "_started", None),
                                **options_from_args(args))
-    _summary(report.to_json(), Path(args.out), report.files)
+    started = getattr(args, "_started", None)
+    wall = None if started is None else time.perf_counter() - started
+    _summary(report.to_json(), Path(args.out), report.files, wall)
     return 0 if report.success else 1
 
 
-def _summary(r: dict[str, Any], out: Path, files: tuple[str, ...]) -> None:
+def _summary(r: dict[str, Any], out: Path, files: tuple[str, ...],
+             wall: float | None = None) -> None:
     def g(key: str) -> str:
         v = r.get(key)
         return "n/a" if v is None else f"{v:.3g}"
@@ -171,8 +175,11 @@ def _summary(r: dict[str, Any], out: Path, files: tuple[str, ...]) -> None:
         f"at the guard {g('min_diagonal_guard')})",
         f"  drift        {g('max_surface_distance')} max distance to the input surface "
         f"({100 * (r.get('max_surface_distance_rel_bbox') or 0.0):.2f}% of its bbox diagonal)",
-        f"  time         {r.get('wall_s_total', r['wall_s']):.2f} s in all"
-        + (f" (solver {r['solve_s']:.2f} s)" if r.get("solve_s") is not None else ""),
+        (f"  time         {wall:.2f} s wall (read, optimise, write; the optimiser "
+         f"{r.get('wall_s_total', r['wall_s']):.2f} s" if wall is not None else
+         f"  time         the optimiser {r.get('wall_s_total', r['wall_s']):.2f} s")
+        + (f", its solver {r['solve_s']:.2f} s" if r.get("solve_s") is not None else "")
+        + (")" if wall is not None else ""),
         f"  files        {', '.join(files)}"
         f" in {out}",
     ]

@@ -32,6 +32,13 @@ _WHY = {
                  "and its inner corner lies off that plane while it stays on the surface (such a "
                  "face is flat only where the boundary is straight or an asymptotic curve of the "
                  "surface; --fold-boundary cuts it as flat triangles)"),
+    "boundary-edge-points": (
+        "a boundary white face whose edge points (the midpoints of its control edges) are not "
+        "coplanar: under the projected and chord conventions its boundary vertex is put on (or "
+        "left out of) their plane, so such a face is bent only where its boundary vertex lies in "
+        "three or more quads or at a corner of the boundary, and the surface's curvature there "
+        "does not let those points be coplanar near the surface (--fold-boundary cuts it as flat "
+        "triangles)"),
     "n-gon": ("the n-gon white face of an irregular vertex (valence 5 or more): its ring of "
               "neighbours must be coplanar, which the surface's curvature there does not allow "
               "near the surface"),
@@ -41,7 +48,8 @@ _WHY = {
 
 
 def flatness_section(pattern: Any, mesh: Any, *, schedule: dict[str, Any] | None = None,
-                     limit: float = FLAT_FACE) -> dict[str, Any]:
+                     limit: float = FLAT_FACE, white_boundary: str | None = None
+                     ) -> dict[str, Any]:
     """The ``flatness`` section of report.json.
 
     Parameters
@@ -54,6 +62,9 @@ def flatness_section(pattern: Any, mesh: Any, *, schedule: dict[str, Any] | None
         The optimiser's schedule: ``exempt_white`` (control vertices whose white faces E_plan
         left out after they could not be made flat).
     limit : float
+    white_boundary : str, optional
+        The pattern's boundary convention (``"projected"``, ``"chord"`` or ``"vertex"``): it
+        picks the reason given for non-flat boundary panels.
 
     Returns
     -------
@@ -84,7 +95,14 @@ def flatness_section(pattern: Any, mesh: Any, *, schedule: dict[str, Any] | None
     return {"limit": float(limit), "n_white": int(len(pattern.white)),
             "max": float(pl.max()) if pl.size else 0.0, "n_non_flat": len(rows),
             "non_flat": rows, "exempt_control_vertices": [int(v) for v in ex],
-            "why": {k: _WHY[k] for k in sorted(kinds)}}
+            "why": {k: _why(k, white_boundary) for k in sorted(kinds)}}
+
+
+def _why(kind: str, white_boundary: str | None) -> str:
+    """The reason text for a non-flat white panel of ``kind`` under the boundary convention."""
+    if kind == "boundary" and white_boundary in ("projected", "chord"):
+        return _WHY["boundary-edge-points"]
+    return _WHY[kind]
 
 
 def flatness_failure(section: dict[str, Any]) -> str | None:

@@ -89,6 +89,7 @@ def checkerboard(
     t0 = time.perf_counter()
     check_ratios(ratio)
     optimizer_kwargs["callback"] = _until_deadline(optimizer_kwargs.get("callback"))
+    _hold_aspect(planar, max_aspect, optimizer_kwargs)
     stage("read input")
     settings = _settings(shape_or_path, planar, lam, tolerance, max_aspect, optimizer_kwargs)
     regions = split_regions(shape_or_path, method)
@@ -108,6 +109,29 @@ def checkerboard(
     res = _pattern_and_panels(control, opt, lam, thickness, settings, t0)
     log.info("%s", res.summary())
     return res
+
+
+def _hold_aspect(planar: Any, max_aspect: float, optimizer_kwargs: dict[str, Any]) -> None:
+    """A planar run asked for a black aspect other than the default: the optimiser holds it
+    too (its aspect guard, ``aspect_limit``; at the default the per-face planar rounds hold
+    :data:`~checker_cad.pipeline.quality.DEFAULT_MAX_ASPECT` on their own), unless the caller
+    set ``aspect_limit`` itself.
+
+    Raises
+    ------
+    ParameterError
+        ``max_aspect`` is not a number above 1.
+    """
+    from checker_cad.errors import ParameterError
+
+    try:
+        a = float(max_aspect)
+    except (TypeError, ValueError):
+        a = float("nan")
+    if not a > 1.0:
+        raise ParameterError(f"max_aspect = {max_aspect!r} must be a number above 1")
+    if planar and a != DEFAULT_MAX_ASPECT:
+        optimizer_kwargs.setdefault("aspect_limit", a)
 
 
 def _by_regions(shape_or_path: Any, regions: Any, settings: dict[str, Any], **kwargs: Any) -> Any:

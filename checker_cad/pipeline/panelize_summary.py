@@ -135,9 +135,10 @@ def _remesh_lines(report: dict[str, Any]) -> list[str]:
     al = r.get("alignment") or {}
     if al.get("median_deg") is not None:
         cov = r.get("coverage")
-        out.append(f"  remesh         diagonals {al['median_deg']:.3g} deg (median), "
-                   f"{al['p90_deg']:.3g} (p90), {al['max_deg']:.3g} (max) off the principal "
-                   "directions" + ("" if cov is None else f"; coverage {100 * cov:.2f}%"))
+        out.append(f"  remesh         the remeshed input's diagonals {al['median_deg']:.3g} deg "
+                   f"(median), {al['p90_deg']:.3g} (p90), {al['max_deg']:.3g} (max) off the "
+                   "principal directions, before optimisation"
+                   + ("" if cov is None else f"; coverage {100 * cov:.2f}%"))
     return out
 
 
@@ -158,7 +159,8 @@ def _closeness_lines(report: dict[str, Any]) -> list[str]:
     if al and al.get("principal_angle_mean_deg") is not None and (
             sched.get("mode") == "tolerance band" or report.get("planarity_blocked")):
         out.append(
-            f"  principal dirs diagonals off the principal curvature directions by "
-            f"{al['principal_angle_mean_deg']:.3g} deg on average (max {al['principal_angle_max_deg']:.3g}, "
-            f"{100 * al['fraction_over_10_deg']:.0f}% of quads over 10 deg)")
+            f"  principal dirs the optimised mesh's diagonals off the principal curvature "
+            f"directions by {al['principal_angle_mean_deg']:.3g} deg on average (max "
+            f"{al['principal_angle_max_deg']:.3g}, {100 * al['fraction_over_10_deg']:.0f}% of "
+            "quads over 10 deg)")
     return out

@@ -148,8 +148,9 @@ class PanelizeReport:
             from checker_cad.pipeline.flatness import flatness_section
 
             opt = getattr(self.result, "optimised", None)
-            self._flatness = flatness_section(self.result.pattern, self.result.mesh,
-                                              schedule=getattr(opt, "schedule", None))
+            self._flatness = flatness_section(
+                self.result.pattern, self.result.mesh, schedule=getattr(opt, "schedule", None),
+                white_boundary=self.settings.get("white_boundary"))
         return self._flatness
 
     @property

@@ -156,3 +156,34 @@ def test_explicit_gap_is_the_one_the_plates_are_held_with(tmp_path):
     ratio = np.array([p["width"] / p["height"] for p in black])
     np.testing.assert_allclose(cut, ratio, rtol=1e-9)
     assert cut.max() <= 4.0 and report["aspect"]["kit"]["n_over"] == 0
+
+
+def _wave_face():
+    """A 3 x 2 m B-spline wave with a twist (mm): at edge 200 its default planar run has black
+    rectangles up to about 3.7 : 1."""
+    pts = [[bd.Vector(x * 1000, y * 1000, 150 * np.sin(1.3 * x) * np.cos(1.1 * y) + 80 * x * y)
+            for x in np.linspace(0, 3, 6)] for y in np.linspace(0, 2, 5)]
+    return bd.Face.make_surface_from_array_of_points(pts)
+
+
+def test_max_aspect_reaches_the_optimiser(tmp_path):
+    """``--max-aspect 3`` is held by the optimiser's aspect guard, not only checked after it: the
+    black rectangles of pattern.json, measured here, end within 3, and the plates as cut
+    (manifest width / height) too. At the default limit the same run reaches 3.7 (measured), so
+    a limit that is only checked would fail this run with plates over 3."""
+    from OCP.BRepTools import BRepTools
+
+    src = tmp_path / "wave.brep"
+    BRepTools.Write_s(_wave_face().wrapped, str(src))
+    out = tmp_path / "out"
+    code = main(["panelize", str(src), "--planar", "--edge-length", "200", "--max-aspect", "3",
+                 "--max-iter", "200", "--out", str(out), "--no-progress"])
+    report = json.loads((out / "report.json").read_text())
+    pattern = json.loads((out / "pattern.json").read_text())
+    P = np.asarray(pattern["vertices"], dtype=np.float64)
+    asp = aspect_from(P, np.asarray(pattern["black"], dtype=np.int64))
+    assert asp.max() <= 3.0 * (1 + 1e-6) and report["aspect"]["panels_over"] == []
+    assert report["aspect"]["max_allowed"] == 3.0
+    kit = report["aspect"].get("kit") or {}
+    assert kit.get("max") is not None and kit["max"] <= 3.0 * (1 + 1e-6)
+    assert code in (0, 1)  # flat panels are another target; the aspect is held either way
