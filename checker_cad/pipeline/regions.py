@@ -33,7 +33,8 @@ def split_regions(shape_or_path: Any, method: str = "auto") -> list[Any] | None:
     ----------
     shape_or_path : CAD object, CAD/mesh file path, or MeshInput
     method : str
-        The meshing method; ``"as-is"`` and ``"instant-meshes"`` (mesh inputs) are never split.
+        The meshing method; ``"as-is"`` and ``"instant-meshes"`` (mesh inputs) are never split;
+        under ``"principal"`` a smooth region of several faces is split into its faces.
 
     Returns
     -------
@@ -49,7 +50,23 @@ def split_regions(shape_or_path: Any, method: str = "auto") -> list[Any] | None:
     if isinstance(src, MeshInput):
         return None
     regions = smooth_regions(src)
+    if method == "principal":
+        regions = _face_by_face(regions)
     return regions if len(regions) > 1 else None
+
+
+def _face_by_face(regions: list[Any]) -> list[Any]:
+    """The regions with every multi-face one split into its faces: the principal lattice is
+    made on one face's parameter domain (:func:`~checker_cad.adapters.principal_remesh.
+    principal_quad_mesh`), so ``method="principal"`` panels a smooth multi-face region face by
+    face, its tangent seams becoming region boundaries (as sharp edges are)."""
+    from checker_cad.adapters.inputs import shape_faces
+
+    out: list[Any] = []
+    for region in regions:
+        faces = shape_faces(region)
+        out.extend(faces if len(faces) > 1 else [region])
+    return out
 
 
 def merge_patterns(patterns: list[Any], meshes: list[Any]) -> Any:
@@ -321,7 +338,8 @@ def checkerboard_regions(
     area = shape_area(shape)
     h = edge_length_for(area, edge_length=edge_length, n_faces=n_faces)
     stage("plan regions")
-    plan = _plan(shape, regions, h, _units(shape_or_path), max_faces, edge_length, n_faces)
+    plan = _plan(shape, regions, h, _units(shape_or_path), max_faces, edge_length, n_faces,
+                 face_by_face=method == "principal")
     lo, hi = shape_bbox(shape)
     t: dict[str, float] = {"plan": plan.seconds, "remesh": 0.0, "optimise": 0.0, "pattern": 0.0}
     diag_all = float(np.linalg.norm(np.asarray(hi) - np.asarray(lo)))
@@ -418,16 +436,20 @@ def _units(shape_or_path: Any) -> str:
 
 
 def _plan(shape: Any, regions: list[Any], h: float, units: str, max_faces: int | None,
-          edge_length: float | None, n_faces: int | None) -> Any:
+          edge_length: float | None, n_faces: int | None, face_by_face: bool = False) -> Any:
     """The :class:`~checker_cad.pipeline.region_plan.RegionPlan` of ``regions`` at edge
-    length ``h``, its density checked (all before any meshing)."""
+    length ``h``, its density checked (all before any meshing); ``face_by_face``: every face
+    its own region (:func:`_face_by_face`)."""
     from checker_cad.adapters.regions import face_graph
     from checker_cad.errors import NothingPanellableError
     from checker_cad.pipeline.region_plan import plan_regions
     from checker_cad.pipeline.remeshing import _check_density
 
     graph = face_graph(shape)
-    plan = plan_regions(graph, _groups_of(graph, regions), h, units=units)
+    groups = _groups_of(graph, regions)
+    if face_by_face:
+        groups = [[i] for g in groups for i in g]
+    plan = plan_regions(graph, groups, h, units=units)
     plan.extra["units"] = units
     if not plan.regions:
         raise NothingPanellableError(

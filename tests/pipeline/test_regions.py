@@ -112,3 +112,32 @@ def test_small_capped_cylinder_panels_have_area_along_the_surface():
         assert area > 1.0  # mm^2, along the outward normal (blacks about 90 here)
     est = res.report()["region_plan"]["estimated_quads"]
     assert 0.75 * est <= res.mesh.n_faces <= 1.25 * est
+
+
+def test_principal_panels_a_smooth_multi_face_shell_face_by_face(tmp_path):
+    """``--method principal`` on a shell of two tangent-continuous B-spline faces (one smooth
+    region) is no longer refused ("needs exactly one face"): each face is its own region, every
+    region of the report names one source face, and the kit is written."""
+    import json
+
+    import numpy as np
+
+    bd = pytest.importorskip("build123d")
+    from checker_cad.cli import main
+
+    def patch(x0: float):
+        pts = [[bd.Vector((x0 + x) * 1000, y * 1000,
+                          200 * np.sin((x0 + x) * 1.1) + 100 * np.cos(y * 1.4))
+                for x in np.linspace(0, 1.5, 5)] for y in np.linspace(0, 2, 5)]
+        return bd.Face.make_surface_from_array_of_points(pts)
+
+    src = tmp_path / "two.step"
+    bd.export_step(bd.Shell([patch(0.0), patch(1.5)]), str(src))
+    out = tmp_path / "out"
+    code = main(["panelize", str(src), "--method", "principal", "--edge-length", "300",
+                 "--max-iter", "100", "--out", str(out), "--no-progress"])
+    report = json.loads((out / "report.json").read_text())
+    assert code in (0, 1) and len(report["regions"]) == 2
+    assert sorted(f for r in report["regions"] for f in r["faces"]) == [1, 2]
+    assert all(r["n_source_faces"] == 1 for r in report["regions"])
+    assert "kit.step" in report["files"] and (out / "kit.step").exists()
