@@ -207,6 +207,21 @@ class MeshingError(CheckerCadError, RuntimeError):
         self.tried = tuple(tried)
 
 
+class OpenLoopError(MeshingError):
+    """A boundary layer's kept cells have a boundary that does not close into vertex loops (a
+    cell touching the rest at one vertex only, a split patch).
+
+    Attributes
+    ----------
+    vertices : tuple of int
+        The open chain, from its start to the vertex without a successor.
+    """
+
+    def __init__(self, message: str, *, vertices: Sequence[int] = ()) -> None:
+        super().__init__(message, tried=("whole-cell",))
+        self.vertices = tuple(int(v) for v in vertices)
+
+
 class ExportError(CheckerCadError, RuntimeError):
     """Writing an output file failed.
 

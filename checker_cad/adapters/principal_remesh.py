@@ -25,7 +25,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from checker_cad.adapters.remesh_info import RemeshInfo
-from checker_cad.errors import CadInputError
+from checker_cad.errors import CadInputError, OpenLoopError
 
 __all__ = [
     "PrincipalRemeshInfo",
@@ -485,12 +485,11 @@ def principal_quad_mesh(face: Any, *, edge_length: float, boundary_umbilics: NDA
     st = _lattice_coordinates(X, dom, d1, d2, w, L)
     try:
         lat = _layer(layer)(st, dom.T, corners=dom.corners)
-    except (KeyError, IndexError) as err:  # the kept cells' boundary is no set of closed loops
+    except OpenLoopError as err:  # the kept cells' boundary is no set of closed loops
         if layer != "whole-cell":
             raise
-        log.warning("the whole-cell boundary layer failed on this face (%s %s: its cells' "
-                    "boundary does not close into loops); using the re-cut layer",
-                    type(err).__name__, err)
+        log.warning("the whole-cell boundary layer failed on this face (%s); using the re-cut "
+                    "layer", err)
         layer = "re-cut"
         lat = _layer(layer)(st, dom.T, corners=dom.corners)
     if len(lat.F) < MIN_QUADS:

@@ -28,6 +28,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.spatial import cKDTree
 
+from checker_cad.errors import OpenLoopError
 from checker_cad.mesh.principal_param import (
     LatticeMesh,
     _Boundary,
@@ -268,7 +269,7 @@ def extract_cone_lattice(smap: SeamlessMap, T: NDArray[np.int64], top: Topology,
         try:
             lat = _repair(_assemble(cells, vpos, vunit, inner, tris[first], bars[first], st, bnd, corners,
                                     whole=True), bnd)
-        except (KeyError, IndexError):  # its cells' boundary does not close into loops: no candidate
+        except OpenLoopError:  # its cells' boundary does not close into loops: no candidate
             continue
         if _layer_quality(lat)[1]:
             whole.append(lat)

@@ -165,7 +165,15 @@ def _boundary_edges(F: NDArray[np.int64]) -> NDArray[np.int64]:
 
 
 def _loops(edges: NDArray[np.int64]) -> list[NDArray[np.int64]]:
-    """The closed vertex loops ``[(k,) ...]`` of directed edges with one successor each."""
+    """The closed vertex loops ``[(k,) ...]`` of directed edges with one successor each.
+
+    Raises
+    ------
+    OpenLoopError
+        A chain of the edges ends at a vertex without a successor (with the chain).
+    """
+    from checker_cad.errors import OpenLoopError
+
     nxt = dict(zip(edges[:, 0].tolist(), edges[:, 1].tolist()))
     loops, seen = [], set()
     for s in edges[:, 0].tolist():
@@ -175,6 +183,9 @@ def _loops(edges: NDArray[np.int64]) -> list[NDArray[np.int64]]:
         while v not in seen:
             seen.add(v)
             loop.append(v)
+            if v not in nxt:
+                raise OpenLoopError(f"the kept cells' boundary does not close: vertex {v} ends an "
+                                    f"open chain of {len(loop)} vertices", vertices=loop)
             v = nxt[v]
         loops.append(np.array(loop, dtype=np.int64))
     return loops

@@ -129,3 +129,32 @@ def test_the_re_cut_layer_stays_available():
     assert irregular > 0 and len(info.irregular_vertices) == irregular
     with pytest.raises(ValueError, match="whole-cell"):
         principal_quad_mesh(face, edge_length=150.0, layer="zigzag")
+
+
+def test_an_open_whole_cell_boundary_falls_back_to_the_re_cut_layer(monkeypatch, caplog):
+    """A face whose whole-cell cells do not close into boundary loops (an ``OpenLoopError``
+    from the layer) is meshed with the re-cut layer, with a warning: the same mesh as asking
+    for ``layer="re-cut"``, not an error."""
+    import logging
+
+    from checker_cad.adapters import principal_remesh as pr
+    from checker_cad.errors import OpenLoopError
+    from checker_cad.mesh.regular_layer import _loops
+
+    with pytest.raises(OpenLoopError) as err:  # the layer's own check, on an open chain
+        _loops(np.array([[0, 1], [1, 2]], dtype=np.int64))
+    assert err.value.vertices == (0, 1, 2)
+
+    def open_layer(*args, **kwargs):
+        raise OpenLoopError("open chain", vertices=(3, 4))
+
+    face = grid_face(bump, 3000.0, 1800.0)
+    ref, _ = principal_quad_mesh(face, edge_length=150.0, layer="re-cut")
+    orig = pr._layer
+    monkeypatch.setattr(pr, "_layer", lambda name: open_layer if name == "whole-cell"
+                        else orig(name))
+    with caplog.at_level(logging.WARNING):
+        mesh, _ = principal_quad_mesh(face, edge_length=150.0)
+    assert "re-cut" in caplog.text
+    np.testing.assert_array_equal(np.asarray(mesh.F), np.asarray(ref.F))
+    np.testing.assert_allclose(np.asarray(mesh.V), np.asarray(ref.V))
