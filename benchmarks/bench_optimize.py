@@ -212,8 +212,13 @@ def _geometry(V: np.ndarray, F: np.ndarray, X: np.ndarray) -> dict[str, Any]:
     flips = int(np.count_nonzero(np.einsum("ij,ij->i", cross_n(X), cross_n(V)) <= 0.0))
     bbox = float(np.linalg.norm(np.ptp(V, axis=0)))
     drift = TriangleMeshProjector(V, F).max_distance(X) / bbox
+    d = diag(X)
+    # long / short diagonal per quad (the black rectangle's aspect): a sliver shows here
+    ratio = d.max(axis=1) / np.maximum(d.min(axis=1), 1e-300)
     return {"flipped": flips, "drift_rel_bbox": float(drift),
-            "min_diagonal_fraction": float((diag(X) / diag(V)).min())}
+            "min_diagonal_fraction": float((d / diag(V)).min()),
+            "diag_ratio_max": float(ratio.max()),
+            "diag_ratio_p99": float(np.percentile(ratio, 99))}
 
 
 def run_cli(V: np.ndarray, F: np.ndarray, planar: bool, cap_s: float) -> dict[str, Any]:
@@ -639,11 +644,12 @@ def hard_table(rows: list[dict[str, Any]]) -> str:
     inside the CLI rows (``wall s`` is the whole path)."""
     by = {(r["case"] if "case" in r else "?", r["_short"]): r for r in rows}
     head = ("| case | quads | solver | status | wall s | solver s | steps | max abs cos | flips "
-            "| drift / bbox | min diag frac | / scipy+c | solver / scipy+c | / scipy | runs s |")
-    lines = [head, "|" + "---|" * 15]
+            "| drift / bbox | min diag frac | diag ratio max (p99) | / scipy+c | solver / scipy+c "
+            "| / scipy | runs s |")
+    lines = [head, "|" + "---|" * 16]
     for r in rows:
         if "error" in r:
-            lines.append(f"| {r['case']} | - | {r['_short']} | {r['error']} |" + " - |" * 11)
+            lines.append(f"| {r['case']} | - | {r['_short']} | {r['error']} |" + " - |" * 12)
             continue
         ratios = []
         for ref, key in (("scipy_close", "wall_s"), ("scipy_close", "solver_s"),
@@ -659,6 +665,7 @@ def hard_table(rows: list[dict[str, Any]]) -> str:
             f"{_fmt(r.get('solver_s'))} | "
             f"{r['iterations']} | {_fmt(r['max_abs_cos'], '.1e')} | {r.get('flipped', '-')} | "
             f"{_fmt(r.get('drift_rel_bbox'), '.1e')} | {_fmt(r.get('min_diagonal_fraction'), '.3f')}"
+            f" | {_fmt(r.get('diag_ratio_max'), '.3g')} ({_fmt(r.get('diag_ratio_p99'), '.3g')})"
             f" | {ratios[0]} | {ratios[1]} | {ratios[2]} | "
             f"{', '.join(_fmt(w) for w in r.get('wall_s_runs', [r['wall_s']]))} |")
     return "\n".join(lines)

@@ -392,6 +392,9 @@ def _settings(asm: Assembly, *, method: str, max_iter: int, decay: float,
                       smooth=smooth, smooth_weight=SMOOTH_WEIGHT, smooth_until=smooth_until,
                       smooth_figures=smooth_figures,
                       smooth_cg=SMOOTH_CG,
+                      smooth_guard=(_sliver_guard(asm) if smooth is not None
+                                    and method != "smooth" else None),
+                      smooth_floor=SLIVER_FLOOR,
                       release=near if (decay < 1.0 and asm.ctx.projector is None) else None,
                       near=near_surface if (far and asm.ctx.projector is not None) else None,
                       near_decay=NEAR_SURFACE_DECAY,
@@ -442,6 +445,17 @@ class _SkewGuard:
         return float(np.linalg.norm(np.ptp(Vx[self.used], axis=0))) <= SIZE_GUARD * self.bbox0
 
 
+def _sliver_guard(asm: Assembly) -> "_SliverGuard | None":
+    """The :data:`SLIVER_GUARD` of the smoothed runs (None without the diagonal guard)."""
+    if not SLIVER_GUARD:
+        return None
+    from checker_cad.solve.residuals.orth import DiagonalGuardTerm, OrientTerm
+
+    orient = next((t for t in asm.terms if isinstance(t, OrientTerm)), None)
+    diag = next((t for t in asm.terms if isinstance(t, DiagonalGuardTerm)), None)
+    return None if diag is None else _SliverGuard(asm, orient, diag)
+
+
 def _barrier_guard(asm: Assembly) -> "_BarrierGuard | None":
     """The step bound of an E_orth run (None without the orientation hinge and the
     diagonal guard, or with ``BARRIER_GUARD`` off)."""
@@ -467,8 +481,10 @@ class _BarrierGuard:
     trust region, instead of being accepted and undone by the hinge over many steps.
     """
 
-    def __init__(self, asm: Assembly, orient: Any, diag: Any) -> None:
+    def __init__(self, asm: Assembly, orient: Any, diag: Any, keep: float | None = None
+                 ) -> None:
         self.layout, self.orient, self.diag = asm.layout, orient, diag
+        self.keep = BARRIER_KEEP if keep is None else float(keep)
         self.s_min: np.ndarray | None = None
         self.f_min: np.ndarray | None = None
         self._last: tuple[np.ndarray, Any, Any] | None = None
@@ -492,16 +508,45 @@ class _BarrierGuard:
         """The accepted iterate ``x``: the bounds of the next step."""
         s, f = self._state(x)
         if s is not None:
-            self.s_min = np.minimum(s, self.orient.tau) * BARRIER_KEEP
+            self.s_min = np.minimum(s, self.orient.tau) * self.keep
         if f is not None:
             # in log terms: ln(q / t^2) >= min(0, now) + 2 ln(keep)
-            self.f_min = np.minimum(f, 0.0) + 2.0 * math.log(BARRIER_KEEP)
+            self.f_min = np.minimum(f, 0.0) + 2.0 * math.log(self.keep)
 
     def __call__(self, x: np.ndarray) -> bool:
         s, f = self._state(x)
         if s is not None and bool(np.any(s < self.s_min)):
             return False
         return not (f is not None and bool(np.any(f < self.f_min)))
+
+
+class _SliverGuard(_BarrierGuard):
+    """``x -> bool``: :data:`SLIVER_GUARD`. The bounds of :class:`_BarrierGuard` with
+    ``keep`` :data:`SLIVER_KEEP`, and the black aspect: no quad's long / short diagonal may
+    pass ``max(SLIVER_ASPECT, SLIVER_GROW x its current one)`` in one step."""
+
+    def __init__(self, asm: Assembly, orient: Any, diag: Any) -> None:
+        self.a_max: np.ndarray | None = None
+        super().__init__(asm, orient, diag, keep=SLIVER_KEEP)
+
+    def _aspect(self, x: np.ndarray) -> np.ndarray:
+        """``|ln(|d1|^2 / |d2|^2)|`` per quad ``(m,)``, from the last gather of the
+        diagonals (``_state``)."""
+        self._state(x)
+        assert self._last is not None
+        f = self._last[2]  # ln(q / t^2) = ln |d|^2 - ln(t^2 |d0|^2)
+        return np.abs(f[:, 0] - f[:, 1] + self.diag.log_t[:, 0] - self.diag.log_t[:, 1])
+
+    def update(self, x: np.ndarray) -> None:
+        super().update(x)
+        if self.a_max is None or SLIVER_FROM_NOW:
+            self.a_max = np.maximum(self._aspect(x) + 2.0 * math.log(SLIVER_GROW),
+                                    2.0 * math.log(SLIVER_ASPECT))
+
+    def __call__(self, x: np.ndarray) -> bool:
+        if not super().__call__(x):
+            return False
+        return not bool(np.any(self._aspect(x) > self.a_max))
 
 
 class _Progress:
@@ -677,6 +722,29 @@ not used there (:data:`BARRIER_WITH_SMOOTH`). Used for inputs with max |cos| >
 drift from 0.7 % to 1.3 %."""
 
 BARRIER_KEEP = 0.5
+
+SLIVER_GUARD = True
+"""Smoothed steps (:data:`SMOOTH_WEIGHT`) that would take a diagonal through the diagonal
+guard (below :data:`SLIVER_KEEP` x the lower of its limit and its current length) are
+refused, and the smoothing's share of the damping then gets a floor (:data:`SLIVER_FLOOR`, x3
+per further refusal) that does not fall with ``mu``
+(:attr:`~checker_cad.solve.lm.LMSettings.smooth_guard`). Without it the smoothing fades with
+``mu`` (1e-4 at the start): on a 100 x 100 parallelogram grid the first steps were plain
+Gauss-Newton steps that slid the interior along the surface and left strips of slivers along
+the sheared sides, held by the guard to the end (shear 0.6: 319 quads at the guard, long /
+short diagonal up to 27; shear 1 with 10 % jitter: 1,015, up to 41). A jittered saddle never
+meets it (same steps)."""
+
+SLIVER_KEEP = 1.0
+"""See :data:`SLIVER_GUARD`."""
+
+SLIVER_FLOOR = 1e-2
+"""See :data:`SLIVER_GUARD`."""
+
+SLIVER_ASPECT = 4.0
+SLIVER_GROW = 1.25
+SLIVER_FROM_NOW = True
+"""See :class:`_SliverGuard`."""
 """A step may take a quad at most this far (as a fraction) below the limit or its current
 value, whichever is lower."""
 

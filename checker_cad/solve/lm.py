@@ -75,6 +75,14 @@ class LMSettings:
     #: the figures compared with ``smooth_until`` (the smoothing lasts while any is above)
     smooth_figures: tuple[str, ...] = ("max_abs_cos",)
     smooth_cg: int = 0
+    #: ``x -> bool`` for the smoothed steps: False when a full smoothed step would make a
+    #: sliver (a diagonal through the diagonal guard). Such a step is refused and the
+    #: smoothing's share of the damping gets a floor (``smooth_floor``, then x
+    #: ``smooth_floor_grow`` per refusal) that no longer falls with ``mu``: the next steps
+    #: move neighbours alike however small ``mu`` gets (see ``api.SLIVER_GUARD``)
+    smooth_guard: Callable[[np.ndarray], bool] | None = None
+    smooth_floor: float = 1e-2
+    smooth_floor_grow: float = 3.0
     guard: Callable[[np.ndarray], bool] | None = None
     sobolev_switch: float = 5e-2
     n_block: int = 0
@@ -170,6 +178,7 @@ class _Trial:
     pred: float = 0.0
     step: np.ndarray | None = None
     backtracked: bool = False
+    sliver: bool = False  # refused by ``smooth_guard``
 
 
 class _LMRun:
@@ -195,6 +204,9 @@ class _LMRun:
         self.stepper = StepSolver(settings.n_block, reuse=settings.reuse)
         # a rejected inexact smoothed step: the smoothed steps are factorised from then on
         self.cg_used = self.cg_failed = False
+        # the floor of the smoothing's damping (0 until a smoothed step would make a sliver)
+        self.floor = 0.0
+        self.smoothed = False  # whether the last direction was a smoothed step
 
     # ---------------------------------------------------------------- evaluation
     def reduced(self) -> None:
@@ -273,6 +285,7 @@ class _LMRun:
         if self.s.smooth is not None and max(
                 (float(self.figs.get(k, 0.0)) for k in self.s.smooth_figures),
                 default=0.0) > self.s.smooth_until:
+            self.smoothed = True
             return self.smooth_step(J, dw + self.mu * D, g, float(np.mean(D))), False
         return self.stepper.step(J, dw + self.mu * D, g, _mask(self.keep, J)), False
 
@@ -285,7 +298,7 @@ class _LMRun:
         preconditioned by the factorisation of the plain system ``J^T J + diag(M)`` and started
         from its step (an inexact smoothed step for the price of one plain factorisation);
         else a factorisation of the smoothed normal equations."""
-        c = self.mu * self.s.smooth_weight * d_mean
+        c = max(self.mu, self.floor) * self.s.smooth_weight * d_mean
         L = self.s.smooth
         if self.s.smooth_cg > 0 and not self.cg_failed:
             self.cg_used = True
@@ -332,6 +345,13 @@ class _LMRun:
         Jdx = self.J @ dx
         free = self.problem.free_idx
         trial = _Trial(False)
+        sg = self.s.smooth_guard
+        if self.smoothed and sg is not None:
+            x_full = self.x.copy()
+            x_full[free] += dx
+            if not sg(x_full):
+                return _Trial(False, sliver=True)
+        guards = [g for g in (self.s.guard, None if self.smoothed else sg) if g is not None]
         for alpha in (1.0, 0.5, 0.25):
             step = alpha * dx
             x_new = self.x.copy()
@@ -342,7 +362,7 @@ class _LMRun:
                      + float((dw * step) @ step))
             pred = cost - model
             ok = math.isfinite(cost_new)
-            if ok and self.s.guard is not None and not self.s.guard(x_new):
+            if ok and not all(g(x_new) for g in guards):
                 ok = False  # e.g. the step would flip a face: retry with more damping
             trial = _Trial(ok, x_new, cost_new, pred, step, False)
             if ok and pred > 0 and cost_new < cost and (cost - cost_new) / pred > 1e-4:
@@ -371,9 +391,10 @@ class _LMRun:
         if s.near is None:
             self.decay_soft(self.figs)
         self.problem.refresh(self.x)
-        update = getattr(s.guard, "update", None)
-        if update is not None:
-            update(self.x)  # a guard with per-iterate bounds (the barrier guard)
+        for g in (s.guard, s.smooth_guard):
+            update = getattr(g, "update", None)
+            if update is not None:
+                update(self.x)  # a guard with per-iterate bounds (the barrier guard)
         if s.near is not None:
             # the pull fades by the figures of the iterate the step reached, not of the one it
             # left (a step later: the 10k-quad jittered saddle took one step more)
@@ -413,7 +434,7 @@ class _LMRun:
         cost = float(r @ r) + self.ident[2]
         g = self.J.T @ r + self.ident[1]
         t0 = time.perf_counter()
-        self.cg_used = False
+        self.cg_used = self.smoothed = False
         dx, use_chord = self.direction(g)
         self.solve_s += time.perf_counter() - t0
         t = self.try_step(dx, cost)
@@ -431,6 +452,11 @@ class _LMRun:
                 self.status = Status.DIVERGED
                 self.record(self.mu)
                 return True
+        elif t.sliver:
+            # more smoothing, not more damping: a damped step of the same shape still makes
+            # the sliver, only more slowly
+            self.rejections += 1
+            self.floor = max(self.floor * s.smooth_floor_grow, s.smooth_floor, self.mu)
         elif not use_chord:
             self.cg_failed = self.cg_failed or self.cg_used
             self.rejections += 1
