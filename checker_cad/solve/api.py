@@ -724,16 +724,22 @@ drift from 0.7 % to 1.3 %."""
 BARRIER_KEEP = 0.5
 
 SLIVER_GUARD = True
-"""Smoothed steps (:data:`SMOOTH_WEIGHT`) that would take a diagonal through the diagonal
-guard (below :data:`SLIVER_KEEP` x the lower of its limit and its current length) are
-refused, and the smoothing's share of the damping then gets a floor (:data:`SLIVER_FLOOR`, x3
-per further refusal) that does not fall with ``mu``
-(:attr:`~checker_cad.solve.lm.LMSettings.smooth_guard`). Without it the smoothing fades with
-``mu`` (1e-4 at the start): on a 100 x 100 parallelogram grid the first steps were plain
-Gauss-Newton steps that slid the interior along the surface and left strips of slivers along
-the sheared sides, held by the guard to the end (shear 0.6: 319 quads at the guard, long /
-short diagonal up to 27; shear 1 with 10 % jitter: 1,015, up to 41). A jittered saddle never
-meets it (same steps)."""
+"""E_orth runs with the smoothed damping (:data:`SMOOTH_WEIGHT`) refuse steps that make
+slivers (:class:`_SliverGuard`): a diagonal through the diagonal guard, a quad through the
+orientation limit, or a quad's long / short diagonal past ``max(SLIVER_ASPECT, SLIVER_GROW x
+its current one)``. A refused smoothed step raises a floor under the smoothing's share of the
+damping (:data:`SLIVER_FLOOR`, then x3 per refusal) that does not fall with ``mu``
+(:attr:`~checker_cad.solve.lm.LMSettings.smooth_guard`); a refused plain step is shortened or
+damped. Without it the smoothing faded with ``mu`` (1e-4 at the start): the first steps were
+nearly plain Gauss-Newton steps that slid the interior of a parallelogram grid along the
+surface (up to 9 edge lengths) and left strips of slivers along its sheared sides, pinned by
+the guard to the end. Issue 21, 100 x 100 grids, the command's first attempt (surface
+closeness 1 decaying by 0.5), before -> after: shear 0.6 (no jitter) 18 -> 26 steps, 319 -> 0
+quads at the guard, long / short diagonal max 27.1 -> 6.3 (p99 25 -> 3.3), drift 1.3e-3 ->
+8.8e-3 x bbox; shear 1 (10 % jitter) 24 -> 41 steps, 1,015 -> 0 at the guard, max 41 -> 8.8
+(p99 34 -> 4.9), drift 4.9e-3 -> 2.4e-2; the jittered saddle (20 %, seed 0) 6 -> 8 steps.
+Growth bounds 1.05 and 1.1, the floor on the whole damping, or a fixed cap of the aspect
+(relative to the input) stalled the shear-1 grid (status -4 at max |cos| 0.6-0.7)."""
 
 SLIVER_KEEP = 1.0
 """See :data:`SLIVER_GUARD`."""

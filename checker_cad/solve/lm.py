@@ -75,11 +75,11 @@ class LMSettings:
     #: the figures compared with ``smooth_until`` (the smoothing lasts while any is above)
     smooth_figures: tuple[str, ...] = ("max_abs_cos",)
     smooth_cg: int = 0
-    #: ``x -> bool`` for the smoothed steps: False when a full smoothed step would make a
-    #: sliver (a diagonal through the diagonal guard). Such a step is refused and the
-    #: smoothing's share of the damping gets a floor (``smooth_floor``, then x
-    #: ``smooth_floor_grow`` per refusal) that no longer falls with ``mu``: the next steps
-    #: move neighbours alike however small ``mu`` gets (see ``api.SLIVER_GUARD``)
+    #: ``x -> bool``, False where a step would make a sliver (``api.SLIVER_GUARD``). A full
+    #: smoothed step it refuses is not retried shorter: the smoothing's share of the damping
+    #: gets a floor (``smooth_floor``, then x ``smooth_floor_grow`` per refusal) that no
+    #: longer falls with ``mu``, so the next steps move neighbours alike however small ``mu``
+    #: gets; a plain step it refuses is retried shorter, then damped (as ``guard``)
     smooth_guard: Callable[[np.ndarray], bool] | None = None
     smooth_floor: float = 1e-2
     smooth_floor_grow: float = 3.0
@@ -351,6 +351,8 @@ class _LMRun:
             x_full[free] += dx
             if not sg(x_full):
                 return _Trial(False, sliver=True)
+        # a plain step of a run with a sliver guard is bounded by it too (retried shorter,
+        # then damped): plain steps right after the smoothed ones made parallel diagonals
         guards = [g for g in (self.s.guard, None if self.smoothed else sg) if g is not None]
         for alpha in (1.0, 0.5, 0.25):
             step = alpha * dx
