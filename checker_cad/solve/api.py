@@ -723,8 +723,8 @@ drift from 0.7 % to 1.3 %."""
 
 BARRIER_KEEP = 0.5
 
-SLIVER_GUARD = True
-"""E_orth runs with the smoothed damping (:data:`SMOOTH_WEIGHT`) refuse steps that make
+SLIVER_GUARD = False
+"""Off by default (see the trade-off at the end). E_orth runs with the smoothed damping (:data:`SMOOTH_WEIGHT`) refuse steps that make
 slivers (:class:`_SliverGuard`): a diagonal through the diagonal guard, a quad through the
 orientation limit, or a quad's long / short diagonal past ``max(SLIVER_ASPECT, SLIVER_GROW x
 its current one)``. A refused smoothed step raises a floor under the smoothing's share of the
@@ -739,7 +739,14 @@ quads at the guard, long / short diagonal max 27.1 -> 6.3 (p99 25 -> 3.3), drift
 8.8e-3 x bbox; shear 1 (10 % jitter) 24 -> 41 steps, 1,015 -> 0 at the guard, max 41 -> 8.8
 (p99 34 -> 4.9), drift 4.9e-3 -> 2.4e-2; the jittered saddle (20 %, seed 0) 6 -> 8 steps.
 Growth bounds 1.05 and 1.1, the floor on the whole damping, or a fixed cap of the aspect
-(relative to the input) stalled the shear-1 grid (status -4 at max |cos| 0.6-0.7)."""
+(relative to the input) stalled the shear-1 grid (status -4 at max |cos| 0.6-0.7).
+
+Why it is off: the CLI path, median of 3, load 5-6.6, against ``least_squares`` with the
+decaying closeness in the same run (``bench_optimize.py --hard``), off -> on: shear 0.6 0.76
+-> 0.74 of scipy's time; shear 1 0.78 -> 2.94 (its 2.4 % drift sends the command to its drift
+retry, 27 s; the solver's own time is the same, 0.71 -> 0.74); the jittered saddles (20 %,
+seeds 0-2) 0.34, 0.24, 0.27 -> 0.28, 0.56, 0.22 (seed 1: 6 -> 14 steps). The sliver-free
+shape of a strongly sheared grid needs more than ``retry.DRIFT_LIMIT`` of shape change."""
 
 SLIVER_KEEP = 1.0
 """See :data:`SLIVER_GUARD`."""

@@ -15,6 +15,7 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
+from checker_cad.solve._sparse import dot
 from checker_cad.solve.linsolve import STABLE_PATTERN_MIN_ROWS, StepSolver
 from checker_cad.solve.problem import Problem
 from checker_cad.solve.result import STATUS_MESSAGES, Status
@@ -360,8 +361,7 @@ class _LMRun:
             x_new[free] += step
             cost_new = self.problem.trial_cost(x_new)
             lin = r + alpha * Jdx
-            model = (float(lin @ lin) + c_id + 2.0 * float(step @ dwr)
-                     + float((dw * step) @ step))
+            model = (dot(lin, lin) + c_id + 2.0 * dot(step, dwr) + dot(dw * step, step))
             pred = cost - model
             ok = math.isfinite(cost_new)
             if ok and not all(g(x_new) for g in guards):
@@ -433,7 +433,7 @@ class _LMRun:
         """One LM step; True when the run stops (``status`` set)."""
         s = self.s
         r = self.r
-        cost = float(r @ r) + self.ident[2]
+        cost = dot(r, r) + self.ident[2]
         g = self.J.T @ r + self.ident[1]
         t0 = time.perf_counter()
         self.cg_used = self.smoothed = False

@@ -11,6 +11,7 @@ from typing import Any, Sequence
 import numpy as np
 import scipy.sparse as sp
 
+from checker_cad.solve._sparse import dot
 from checker_cad.solve.linsolve import active_rows
 from checker_cad.solve.registry import UnknownTermError
 from checker_cad.solve.residuals.base import Layout, Term, hinge_values
@@ -247,7 +248,7 @@ class Problem:
                 dwr[c] += w * d
             else:
                 dwr += np.bincount(c, weights=w * d, minlength=self.n_free)
-            cost += w * float(d @ d)
+            cost += w * dot(d, d)
         return dw, dwr, cost
 
     def residual(self, x: np.ndarray) -> np.ndarray:
@@ -263,13 +264,13 @@ class Problem:
             w = self.weights[t.name]
             if w != 0.0:
                 d = t.residual(V, N)[keep]
-                c_id += w * float(d @ d)
+                c_id += w * dot(d, d)
         return c_id
 
     def cost(self, x: np.ndarray) -> float:
         """Total weighted energy ``sum_t w_t |r_t|^2`` (identity terms included)."""
         r = self.residual(x)
-        return float(r @ r) + self._identity_cost(x)
+        return dot(r, r) + self._identity_cost(x)
 
     def trial_cost(self, x: np.ndarray) -> float:
         """:meth:`cost` at a trial point, through a full evaluation that is kept: when the
@@ -280,7 +281,7 @@ class Problem:
         raw = self._raw(x)
         self._trial = (x.copy(), raw)
         r = np.concatenate([b * w for b, w in zip(raw[0], self._sw)]) if raw[0] else np.zeros(0)
-        return float(r @ r) + self._identity_cost(x)
+        return dot(r, r) + self._identity_cost(x)
 
     def _raw(self, x: np.ndarray) -> tuple[list[np.ndarray], list[Any]]:
         """Unweighted residual blocks and Jacobian values: the kept entries (fixed unknowns'
@@ -411,7 +412,7 @@ class Problem:
         out = {}
         for t in self.all_terms:
             b = cached[id(t)] if id(t) in cached else t.residual(V, N)
-            out[t.name] = float(np.dot(b, b))
+            out[t.name] = dot(b, b)
         return out
 
     def refresh(self, x: np.ndarray) -> None:

@@ -193,3 +193,63 @@ def test_surface_closeness_without_the_smoothed_damping(n, jitter, seed):
         res = optimize(V, F, reference="input", close=1.0, decay=0.5, tol_cos=1e-10)
     _check(V, F, res, max_steps=13)
     assert res.extra["max_surface_distance_rel_bbox"] <= 1e-3
+
+
+def _diagonal_ratio(V, F):
+    """Long / short diagonal per quad (the black rectangle's aspect), measured here."""
+    d1 = np.linalg.norm(V[F[:, 2]] - V[F[:, 0]], axis=1)
+    d2 = np.linalg.norm(V[F[:, 3]] - V[F[:, 1]], axis=1)
+    return np.maximum(d1, d2) / np.minimum(d1, d2)
+
+
+@pytest.mark.parametrize("shear, max_steps, max_ratio", [(0.5, 27, 14.0), (1.0, 31, 10.0)])
+def test_sliver_guard_keeps_sheared_grids_free_of_slivers(shear, max_steps, max_ratio):
+    """50 x 50 parallelogram grids (10 % jitter), the command's first attempt. By default
+    (``api.SLIVER_GUARD`` off) the first, barely smoothed steps slide the interior along the
+    surface and leave strips of slivers along the sheared sides, held by the diagonal guard:
+    15 and 23 steps, 14 and 283 quads at the guard, long / short diagonal up to 30 and 39
+    (checked below). With the sliver guard: 24 and 28 steps, none at the guard, up to 12.7
+    and 8.9 (the input's largest: 2.8 and 3.5), drift 5.4e-3 and 1.9e-2 x bbox."""
+    V, F = jittered_saddle(50, 0.1, 0, shear=shear)
+    kw = dict(reference="input", close=1.0, decay=0.5, tol_cos=1e-12)
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(api_module, "SLIVER_GUARD", True)
+        res = optimize(V, F, **kw)
+    _check(V, F, res, max_steps=max_steps, drift=0.03)
+    assert _min_diagonal_fraction(V, res.V, F) >= 0.1 * (1 - 1e-6)
+    assert res.extra["n_diagonal_guard"] == 0
+    ratio = _diagonal_ratio(res.V, F)
+    assert ratio.max() <= max_ratio
+    assert res.extra["max_diagonal_ratio"] == pytest.approx(ratio.max(), rel=1e-9)
+    if shear == 1.0:  # the default, for comparison: slivers pinned at the guard
+        old = optimize(V, F, **kw)
+        assert old.success and old.extra["n_diagonal_guard"] > 100
+        assert _diagonal_ratio(old.V, F).max() > 30.0
+
+
+def test_sliver_guard_keeps_the_jittered_saddle_converging():
+    """The jittered saddle (30 x 30, 20 %) with the sliver guard: converged, unfolded, no
+    quad at the diagonal guard (7 steps measured; 6 without it)."""
+    V, F = jittered_saddle(30, 0.2, 0)
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(api_module, "SLIVER_GUARD", True)
+        res = optimize(V, F, reference="input", close=1.0, decay=0.5, tol_cos=1e-12)
+    _check(V, F, res, max_steps=10)
+    assert res.extra["n_diagonal_guard"] == 0
+
+
+def test_inner_products_do_not_depend_on_the_blas_thread_count():
+    """The LM's costs and predicted decreases are sums over 10k+ entries: ``a @ b`` (BLAS
+    ddot) splits them over the BLAS threads, so the 400-step planar rounds of the wave facade
+    took 418 steps at 1 thread and 597 at 2 (issue 21). ``_sparse.dot`` sums in one order."""
+    threadpoolctl = pytest.importorskip("threadpoolctl")
+    from checker_cad.solve._sparse import dot
+
+    a = np.random.default_rng(0).standard_normal(30000)
+    b = np.random.default_rng(1).standard_normal(30000)
+    with threadpoolctl.threadpool_limits(1):
+        one = dot(a, b)
+    with threadpoolctl.threadpool_limits(2):
+        two = dot(a, b)
+    assert one == two
+    assert one == pytest.approx(float(a @ b), rel=1e-12)
