@@ -108,10 +108,11 @@ def test_planar_near_the_surface_keeps_orthogonality_and_says_why(wave, capsys):
     # 200 steps with one all-faces run in the band; 418 with the per-face rounds there (three
     # rounds of ~30 steps after ~75 pull steps each, stopped as they stall: 8.5e-3, 2.4e-3,
     # 2.2e-3), for the same 2,405 flat here (they name 6 of 40 instead of 33 on the 6 m
-    # facade's control mesh, tests/cli/test_panelize_per_face.py); a fresh-clone run of the
-    # suite took 597 on the same commit where a lone run took <= 450: the rounds' step count
-    # is not the same from run to run (known-limits), so the bound holds the larger figure
-    assert r["iterations"] <= 650
+    # facade's control mesh, tests/cli/test_panelize_per_face.py). The count was not the same
+    # from run to run: 418 at OMP_NUM_THREADS=1, 597 at 2 (the suite's figure), from the LM's
+    # BLAS ddot sums; with thread-independent sums (solve._sparse.dot) it is 691 at 1 and at
+    # 2 threads (issue 21): a bound only a few steps above it
+    assert r["iterations"] <= 700
     assert "--free-shape" in r["message"] and "could not be made flat" in r["message"]
     # the "before" figure is the input's, not that of the state the polish started from
     assert r["max_abs_cos_initial"] == pytest.approx(max_abs_cos(V0, F), rel=1e-9)
