@@ -229,12 +229,13 @@ def test_sliver_guard_keeps_sheared_grids_free_of_slivers(shear, max_steps, max_
 
 def test_sliver_guard_keeps_the_jittered_saddle_converging():
     """The jittered saddle (30 x 30, 20 %) with the sliver guard: converged, unfolded, no
-    quad at the diagonal guard (7 steps measured; 6 without it)."""
+    quad at the diagonal guard (6 steps with it and without it; the 100 x 100 ones of the
+    benchmark took 8, 14, 8 steps with it against 6, 6, 6)."""
     V, F = jittered_saddle(30, 0.2, 0)
     with pytest.MonkeyPatch.context() as mp:
         mp.setattr(api_module, "SLIVER_GUARD", True)
         res = optimize(V, F, reference="input", close=1.0, decay=0.5, tol_cos=1e-12)
-    _check(V, F, res, max_steps=10)
+    _check(V, F, res, max_steps=8)
     assert res.extra["n_diagonal_guard"] == 0
 
 
