@@ -392,6 +392,9 @@ def _settings(asm: Assembly, *, method: str, max_iter: int, decay: float,
                       smooth=smooth, smooth_weight=SMOOTH_WEIGHT, smooth_until=smooth_until,
                       smooth_figures=smooth_figures,
                       smooth_cg=SMOOTH_CG,
+                      smooth_guard=(_sliver_guard(asm) if smooth is not None
+                                    and method != "smooth" else None),
+                      smooth_floor=SLIVER_FLOOR,
                       release=near if (decay < 1.0 and asm.ctx.projector is None) else None,
                       near=near_surface if (far and asm.ctx.projector is not None) else None,
                       near_decay=NEAR_SURFACE_DECAY,
@@ -442,6 +445,17 @@ class _SkewGuard:
         return float(np.linalg.norm(np.ptp(Vx[self.used], axis=0))) <= SIZE_GUARD * self.bbox0
 
 
+def _sliver_guard(asm: Assembly) -> "_SliverGuard | None":
+    """The :data:`SLIVER_GUARD` of the smoothed runs (None without the diagonal guard)."""
+    if not SLIVER_GUARD:
+        return None
+    from checker_cad.solve.residuals.orth import DiagonalGuardTerm, OrientTerm
+
+    orient = next((t for t in asm.terms if isinstance(t, OrientTerm)), None)
+    diag = next((t for t in asm.terms if isinstance(t, DiagonalGuardTerm)), None)
+    return None if diag is None else _SliverGuard(asm, orient, diag)
+
+
 def _barrier_guard(asm: Assembly) -> "_BarrierGuard | None":
     """The step bound of an E_orth run (None without the orientation hinge and the
     diagonal guard, or with ``BARRIER_GUARD`` off)."""
@@ -467,8 +481,10 @@ class _BarrierGuard:
     trust region, instead of being accepted and undone by the hinge over many steps.
     """
 
-    def __init__(self, asm: Assembly, orient: Any, diag: Any) -> None:
+    def __init__(self, asm: Assembly, orient: Any, diag: Any, keep: float | None = None
+                 ) -> None:
         self.layout, self.orient, self.diag = asm.layout, orient, diag
+        self.keep = BARRIER_KEEP if keep is None else float(keep)
         self.s_min: np.ndarray | None = None
         self.f_min: np.ndarray | None = None
         self._last: tuple[np.ndarray, Any, Any] | None = None
@@ -492,16 +508,45 @@ class _BarrierGuard:
         """The accepted iterate ``x``: the bounds of the next step."""
         s, f = self._state(x)
         if s is not None:
-            self.s_min = np.minimum(s, self.orient.tau) * BARRIER_KEEP
+            self.s_min = np.minimum(s, self.orient.tau) * self.keep
         if f is not None:
             # in log terms: ln(q / t^2) >= min(0, now) + 2 ln(keep)
-            self.f_min = np.minimum(f, 0.0) + 2.0 * math.log(BARRIER_KEEP)
+            self.f_min = np.minimum(f, 0.0) + 2.0 * math.log(self.keep)
 
     def __call__(self, x: np.ndarray) -> bool:
         s, f = self._state(x)
         if s is not None and bool(np.any(s < self.s_min)):
             return False
         return not (f is not None and bool(np.any(f < self.f_min)))
+
+
+class _SliverGuard(_BarrierGuard):
+    """``x -> bool``: :data:`SLIVER_GUARD`. The bounds of :class:`_BarrierGuard` with
+    ``keep`` :data:`SLIVER_KEEP`, and the black aspect: no quad's long / short diagonal may
+    pass ``max(SLIVER_ASPECT, SLIVER_GROW x its current one)`` in one step."""
+
+    def __init__(self, asm: Assembly, orient: Any, diag: Any) -> None:
+        self.a_max: np.ndarray | None = None
+        super().__init__(asm, orient, diag, keep=SLIVER_KEEP)
+
+    def _aspect(self, x: np.ndarray) -> np.ndarray:
+        """``|ln(|d1|^2 / |d2|^2)|`` per quad ``(m,)``, from the last gather of the
+        diagonals (``_state``)."""
+        self._state(x)
+        assert self._last is not None
+        f = self._last[2]  # ln(q / t^2) = ln |d|^2 - ln(t^2 |d0|^2)
+        return np.abs(f[:, 0] - f[:, 1] + self.diag.log_t[:, 0] - self.diag.log_t[:, 1])
+
+    def update(self, x: np.ndarray) -> None:
+        super().update(x)
+        if self.a_max is None or SLIVER_FROM_NOW:
+            self.a_max = np.maximum(self._aspect(x) + 2.0 * math.log(SLIVER_GROW),
+                                    2.0 * math.log(SLIVER_ASPECT))
+
+    def __call__(self, x: np.ndarray) -> bool:
+        if not super().__call__(x):
+            return False
+        return not bool(np.any(self._aspect(x) > self.a_max))
 
 
 class _Progress:
@@ -677,6 +722,42 @@ not used there (:data:`BARRIER_WITH_SMOOTH`). Used for inputs with max |cos| >
 drift from 0.7 % to 1.3 %."""
 
 BARRIER_KEEP = 0.5
+
+SLIVER_GUARD = False
+"""Off by default (see the trade-off at the end). E_orth runs with the smoothed damping (:data:`SMOOTH_WEIGHT`) refuse steps that make
+slivers (:class:`_SliverGuard`): a diagonal through the diagonal guard, a quad through the
+orientation limit, or a quad's long / short diagonal past ``max(SLIVER_ASPECT, SLIVER_GROW x
+its current one)``. A refused smoothed step raises a floor under the smoothing's share of the
+damping (:data:`SLIVER_FLOOR`, then x3 per refusal) that does not fall with ``mu``
+(:attr:`~checker_cad.solve.lm.LMSettings.smooth_guard`); a refused plain step is shortened or
+damped. Without it the smoothing faded with ``mu`` (1e-4 at the start): the first steps were
+nearly plain Gauss-Newton steps that slid the interior of a parallelogram grid along the
+surface (up to 9 edge lengths) and left strips of slivers along its sheared sides, pinned by
+the guard to the end. Issue 21, 100 x 100 grids, the command's first attempt (surface
+closeness 1 decaying by 0.5), before -> after: shear 0.6 (no jitter) 18 -> 26 steps, 319 -> 0
+quads at the guard, long / short diagonal max 27.1 -> 6.3 (p99 25 -> 3.3), drift 1.3e-3 ->
+8.8e-3 x bbox; shear 1 (10 % jitter) 24 -> 41 steps, 1,015 -> 0 at the guard, max 41 -> 8.8
+(p99 34 -> 4.9), drift 4.9e-3 -> 2.4e-2; the jittered saddle (20 %, seed 0) 6 -> 8 steps.
+Growth bounds 1.05 and 1.1, the floor on the whole damping, or a fixed cap of the aspect
+(relative to the input) stalled the shear-1 grid (status -4 at max |cos| 0.6-0.7).
+
+Why it is off: the CLI path, median of 3, load 5-6.6, against ``least_squares`` with the
+decaying closeness in the same run (``bench_optimize.py --hard``), off -> on: shear 0.6 0.76
+-> 0.74 of scipy's time; shear 1 0.78 -> 2.94 (its 2.4 % drift sends the command to its drift
+retry, 27 s; the solver's own time is the same, 0.71 -> 0.74); the jittered saddles (20 %,
+seeds 0-2) 0.34, 0.24, 0.27 -> 0.28, 0.56, 0.22 (seed 1: 6 -> 14 steps). The sliver-free
+shape of a strongly sheared grid needs more than ``retry.DRIFT_LIMIT`` of shape change."""
+
+SLIVER_KEEP = 1.0
+"""See :data:`SLIVER_GUARD`."""
+
+SLIVER_FLOOR = 1e-2
+"""See :data:`SLIVER_GUARD`."""
+
+SLIVER_ASPECT = 4.0
+SLIVER_GROW = 1.25
+SLIVER_FROM_NOW = True
+"""See :class:`_SliverGuard`."""
 """A step may take a quad at most this far (as a fraction) below the limit or its current
 value, whichever is lower."""
 
