@@ -64,13 +64,23 @@ class TrackedReference:
         self.on_curve = getattr(reference, "on_curve", None)
 
     def __call__(self, P: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        return self._project(P, track=True)
+
+    def untracked(self, P: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The same feet and normals (the band too), without recording the drift: for
+        further points than the control vertices (the solver's edge-midpoint rows), so that
+        ``max_distance`` stays the control mesh's."""
+        return self._project(P, track=False)
+
+    def _project(self, P: np.ndarray, track: bool) -> tuple[np.ndarray, np.ndarray]:
         P = np.asarray(P, dtype=np.float64)
         foot, normal = self.reference(P)
         foot = np.asarray(foot, dtype=np.float64)
         normal = np.asarray(normal, dtype=np.float64)
-        self.calls += 1
         d = P - foot
-        self.max_distance = float(np.linalg.norm(d, axis=1).max(initial=0.0))
+        if track:
+            self.calls += 1
+            self.max_distance = float(np.linalg.norm(d, axis=1).max(initial=0.0))
         if self.band is None:
             return foot, normal
         s = np.einsum("ij,ij->i", d, normal)

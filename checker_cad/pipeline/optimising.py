@@ -30,6 +30,10 @@ log = logging.getLogger("checker_cad.pipeline")
 #: surface's bounding-box diagonal (issue 5)
 DEFAULT_TOLERANCE = 1e-3
 
+#: with planar white faces on a B-rep: row weight of the interior edges' midpoints (the
+#: pattern's vertices) in the closeness term (the solver's ``close_midpoints``, issue 14)
+MIDPOINT_ROW_WEIGHT = 0.5
+
 
 @dataclass(frozen=True)
 class OptimiseStage:
@@ -248,6 +252,9 @@ def _optimise_planar(control: ControlMesh, tolerance: float | None, free_shape: 
     # valence 3; ``planar_boundary=True``: the exact boundary)
     kw.setdefault("planar_boundary", "chord")
     kw.setdefault("planar_ngons", True)
+    if isinstance(control.projector, BrepSurfaceProjector):
+        # the pattern's vertices (the edge midpoints) held on the B-rep too (issue 14)
+        kw.setdefault("close_midpoints", MIDPOINT_ROW_WEIGHT)
     _chord_corners(control.mesh, kw)
     if free_shape:
         tolerance = None  # the pull decays to zero: the shape may change (paper Fig. 24)

@@ -178,14 +178,13 @@ def test_principal_kit_from_written_files(principal_run):
     if name == "hypar_mm":
         assert not non_flat and code == 0
     # issue 14's bound on the pattern too: its vertices are the control edges' midpoints, which
-    # sag below a curved surface by about h^2 k / 8, and the closeness acts on the control
-    # vertices only (hypar at edge 300 after the merge of the guard band, the whole-cell layer
-    # and the per-face rounds: 1.22e-3 x bbox, control mesh 4.0e-4); a known limit, not a pass
-    # (closeness on the interior edges' midpoints too, solve.residuals.close.MidpointReferenceTerm,
-    # met it here, 7.1e-4, but bent more of the facade's boundary white faces: not built)
-    if pattern_d > drift * diag:
-        pytest.xfail(f"pattern {pattern_d / diag:.3g} x bbox off the B-rep (edge midpoints' sag; "
-                     "closeness on control vertices only)")
+    # sag below a curved surface by about h^2 k / 8 when the closeness holds only the control
+    # vertices (hypar at edge 300: 1.22e-3 x bbox, control mesh 4.0e-4); under --planar on a
+    # B-rep the interior edges' midpoints are held on it too (close_midpoints, row weight 0.5:
+    # pattern 7.1e-4, control mesh 3.3e-4). The boundary edges' midpoints sag off the boundary
+    # curves' chords, which the boundary hold does not allow to move
+    assert pattern_d <= drift * diag
+    assert report["distance"]["pattern_max_distance_rel"] == pytest.approx(pattern_d / diag, rel=1e-6)
 
 
 def test_boundary_white_faces_flat_or_named(principal_run):

@@ -54,8 +54,20 @@ def test_every_white_panel_is_flat_and_the_gap_is_reported(runs):
     whites = [p for p in manifest["panels"] if p["kind"] == "white"]
     assert len(whites) == len(pattern["white"])
     n_black = len(pattern["black"])
+    simplified = set(manifest["degenerate"]["simplified"])
     for p in whites:
-        assert p["corners"] == pattern["white"][p["id"] - n_black]
+        full = pattern["white"][p["id"] - n_black]
+        if p["id"] not in simplified:
+            assert p["corners"] == full
+            continue
+        # the kit left out its straight corners (the polygon keeps its shape): each one turns
+        # by a sine of at most 1e-6 (1e-6 measured on one whose boundary vertex came to rest
+        # within 1e-6 of its chord)
+        assert set(p["corners"]) < set(full) and [c for c in full if c in p["corners"]] == p["corners"]
+        for k, c in enumerate(full):
+            if c not in p["corners"]:
+                u, v = P[full[k - 1]] - P[c], P[full[(k + 1) % len(full)]] - P[c]
+                assert np.linalg.norm(np.cross(u, v)) <= 1e-6 * np.linalg.norm(u) * np.linalg.norm(v)
     pl = np.array([svd_planarity(P[np.asarray(p["corners"])]) for p in whites])
     assert pl.max() <= 1e-6  # every one: boundary ones included
     assert report["flatness"]["n_non_flat"] == 0 and report["white_boundary"] == "projected"

@@ -7,6 +7,7 @@ from typing import Callable
 import numpy as np
 
 from checker_cad.solve.projector import PolylineProjector
+from checker_cad.errors import SolverError
 from checker_cad.solve.residuals.base import Projector, Term, TermContext, vertex_cols
 
 __all__ = ["AnchorTerm", "MidpointReferenceTerm", "ReferenceTerm", "SlideTerm", "ScaledProjector"]
@@ -48,6 +49,17 @@ class AnchorTerm(Term):
     identity = True
     key = "close"
     default_weight = None  # 1.0 with planar white faces, else 1e-2 (see resolve_weight)
+    #: ``close_midpoints``: row weight of :class:`MidpointReferenceTerm` on the interior edges
+    #: with planar white faces and a reference surface (0: not built)
+    options = {"close_midpoints": 0.0}
+
+    @classmethod
+    def check_options(cls, options: dict, n_faces: int) -> None:
+        w = float(options["close_midpoints"] or 0.0)
+        if not (np.isfinite(w) and w >= 0.0):
+            raise SolverError(f"close_midpoints={w!r} must be >= 0 (0: the edge midpoints "
+                              "are not held on the reference)")
+        options["close_midpoints"] = w
 
     @classmethod
     def resolve_weight(cls, weight: float | None, given: dict) -> float | None:
@@ -65,8 +77,18 @@ class AnchorTerm(Term):
         if ctx.projector is None:
             return [cls(ctx.X0[moving], moving, name="close")]
         scaled = ScaledProjector(ctx.projector, ctx.scale, ctx.center)
-        return [ReferenceTerm(scaled, moving, point_rows=ctx.boundary_mask[moving],
-                              name="close")]
+        terms: list[Term] = [ReferenceTerm(scaled, moving, point_rows=ctx.boundary_mask[moving],
+                                           name="close")]
+        w_mid = ctx.options.get("close_midpoints", 0.0)
+        if w_mid > 0 and ctx.n_normals > 0:
+            E = interior_edges(ctx.F, ctx.boundary_mask, ctx.fixed)
+            if E.shape[0]:
+                # a reference that records the drift (the pipeline's dead band) keeps the
+                # control mesh's: the midpoints are seen through its untracked view
+                mid = ScaledProjector(getattr(ctx.projector, "untracked", ctx.projector),
+                                      ctx.scale, ctx.center)
+                terms.append(MidpointReferenceTerm(mid, E, name="close", row_weight=w_mid))
+        return terms
 
     def __init__(self, P: np.ndarray, vertices: np.ndarray, name: str = "close") -> None:
         self.name = name
@@ -83,6 +105,14 @@ class AnchorTerm(Term):
 
     def residual(self, V: np.ndarray, N: np.ndarray) -> np.ndarray:
         return (V[self.vertices] - self.P).ravel()
+
+
+def interior_edges(F: np.ndarray, boundary_mask: np.ndarray, fixed: np.ndarray) -> np.ndarray:
+    """The edges ``(e, 2) int64`` of the quads ``F (m, 4)`` with no boundary vertex and at
+    least one vertex not fixed (sorted pairs, each once)."""
+    E = np.sort(np.stack([F, np.roll(F, -1, axis=1)], axis=2).reshape(-1, 2), axis=1)
+    E = np.unique(E, axis=0)
+    return E[~boundary_mask[E].any(axis=1) & ~fixed[E].all(axis=1)]
 
 
 class ReferenceTerm(Term):
