@@ -26,6 +26,15 @@ import numpy as np
 __all__ = ["TrackedReference", "ProgressStop"]
 
 
+#: the untracked view's dead band (the solver's edge-midpoint rows, the pattern's vertices) is
+#: this x the control vertices': 1.25 x 0.8 x the tolerance is the tolerance itself. At 1 the
+#: midpoint rows outside the control vertices' band pulled against the hard terms, and every
+#: per-face round of the two-cone facade at --gap 20 stopped unconverged (status -4, max |cos|
+#: 8e-10 in the last), leaving plates as cut at 5.06:1; at 1.25 the fifth round converged,
+#: the interior midpoints 1.19e-3 x bbox off (3.11e-3 without midpoint rows)
+UNTRACKED_BAND_FACTOR = 1.25
+
+
 class TrackedReference:
     """A reference projector that records the drift and optionally acts as a dead band.
 
@@ -69,7 +78,8 @@ class TrackedReference:
     def untracked(self, P: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The same feet and normals (the band too), without recording the drift: for
         further points than the control vertices (the solver's edge-midpoint rows), so that
-        ``max_distance`` stays the control mesh's."""
+        ``max_distance`` stays the control mesh's; the band is
+        :data:`UNTRACKED_BAND_FACTOR` x ``band``."""
         return self._project(P, track=False)
 
     def _project(self, P: np.ndarray, track: bool) -> tuple[np.ndarray, np.ndarray]:
@@ -83,9 +93,10 @@ class TrackedReference:
             self.max_distance = float(np.linalg.norm(d, axis=1).max(initial=0.0))
         if self.band is None:
             return foot, normal
+        band = self.band if track else self.band * UNTRACKED_BAND_FACTOR
         s = np.einsum("ij,ij->i", d, normal)
-        outside = np.abs(s) > self.band
-        return foot + np.clip(s, -self.band, self.band)[:, None] * normal, normal * outside[:, None]
+        outside = np.abs(s) > band
+        return foot + np.clip(s, -band, band)[:, None] * normal, normal * outside[:, None]
 
 
 class ProgressStop:

@@ -181,15 +181,16 @@ class MidpointReferenceTerm(Term):
     refreshed at every accepted iterate; its Jacobian is ``0.5 w n_e`` on both vertices.
     ``w`` (``row_weight``) scales these rows against the control vertices' under one weight.
 
-    Not built by :meth:`AnchorTerm.build` (issue 14, measured on 2026-12-22 with the interior
-    edges of the planar runs' control meshes and an exact B-rep reference, row weight 0.5):
-    the hypar of tests/cli/test_panelize_principal.py at edge 300 went from 1.22e-3 to
-    7.1e-4 x bbox (pattern) and 4.0e-4 to 3.3e-4 (control mesh), the round trim from 1.02e-3
-    to 8.4e-4; but the two-cone facade of tests/cli/test_panelize_per_face.py kept 13 bent
-    boundary white faces instead of 10 (the pattern's distance there, 3.6e-3, is at the
-    boundary and did not change), and on a triangle-mesh reference the wave grid of
-    tests/cli/test_optimize_planar_priorities.py stopped unconverged. With every edge's
-    midpoint, every per-face round of the facade stopped unconverged.
+    Built by :meth:`AnchorTerm.build` on the interior edges (no boundary vertex) when the
+    option ``close_midpoints`` (the row weight) is positive, with planar white faces and a
+    reference surface; the pipeline sets it for planar runs on a B-rep (issue 14). Measured
+    on 2026-12-22 at row weight 0.5: the hypar of tests/cli/test_panelize_principal.py at edge
+    300 went from 1.22e-3 to 7.1e-4 x bbox (pattern) and 4.0e-4 to 3.3e-4 (control mesh);
+    0.25 gave 7.8e-4 / 3.0e-4, 1.0 gave 7.6e-4 / 4.9e-4 (and the two-cone facade's control
+    mesh 1.3e-3). With every edge's midpoint, every per-face round of the facade stopped
+    unconverged (aspect-15 slivers): the boundary edges' midpoints sag off the chords of the
+    boundary curves, where the boundary vertices are held. Under the pipeline's dead band the
+    rows see the wider band of ``TrackedReference.untracked``.
 
     Parameters
     ----------
