@@ -142,7 +142,8 @@ def _print_summary(s: dict[str, Any]) -> None:
         f"({_mesh_kind(s)}, mean edge {s['mean_edge_length']:.1f} mm)",
         f"  optimizer      {s['iterations']} iterations, max diagonal-angle error "
         f"{s['angle_error_before_deg']:.4g} deg -> {s['angle_error_after_deg']:.3g} deg "
-        f"(90 - angle), max distance to surface {s['max_distance']:.3g} mm",
+        f"(90 - angle), max distance to surface {s['max_distance']:.3g} mm "
+        f"(pattern {s['pattern_max_distance']:.3g} mm)",
         f"  pattern        {s['n_black']} black rectangles (max corner-angle deviation "
         f"{s['max_angle_dev_deg']:.3g} deg{_aspect_text(s)}), {s['n_white']} white faces"
         + _flat_line(s),

@@ -58,6 +58,8 @@ class DemoReport:
     angle_error_before_deg: float
     angle_error_after_deg: float
     max_distance: float
+    #: the pattern's vertices' largest distance to the face (mm; issue 14: the edge midpoints sag)
+    pattern_max_distance: float
     max_angle_dev_deg: float
     n_black: int
     n_white: int
@@ -332,8 +334,10 @@ def _run_demo(run: Any, out: Path, *, edge_length: float, thickness: float, lam:
     t0 = time.perf_counter()
     pattern, metrics, normals, dist = _pattern(face, mesh, lam)
     pattern, flat, folded = _flat_panels(pattern, mesh, planar, fold_boundary)
+    pattern_dist = _face_distance(face, pattern.vertices)
     timings["pattern"] = time.perf_counter() - t0
     optimizer["max_distance_to_surface"] = float(dist.max())
+    optimizer["pattern_max_distance_to_surface"] = float(pattern_dist.max())
 
     t0 = time.perf_counter()
     previews = budget.allows("preview", preview_s, after_s=kit_s)
@@ -359,7 +363,8 @@ def _run_demo(run: Any, out: Path, *, edge_length: float, thickness: float, lam:
         n_faces=int(mesh.n_faces), n_vertices=int(mesh.n_vertices), n_u=int(info.get("n_u", 0)), n_v=int(info.get("n_v", 0)),
         mean_edge_length=float(mesh.mean_edge_length), iterations=iterations,
         angle_error_before_deg=before, angle_error_after_deg=after,
-        max_distance=float(dist.max()), max_angle_dev_deg=float(metrics.max_angle_dev_deg),
+        max_distance=float(dist.max()), pattern_max_distance=float(pattern_dist.max()),
+        max_angle_dev_deg=float(metrics.max_angle_dev_deg),
         n_black=int(pattern.n_black), n_white=int(pattern.n_white),
         n_panels=0 if kit is None else kit.n_panels,
         planar=bool(planar), max_planarity=float(flat["max"]), flatness=flat, folded=folded,
@@ -571,14 +576,19 @@ def _pattern(face: Any, mesh: Any, lam: float) -> tuple[Any, Any, Any, Any]:
     """The pattern, its metrics, the surface normals at its vertices and the control mesh's
     distances to the face."""
     from checker_cad.adapters import surface_normals
-    from checker_cad.adapters.build123d_surface import SurfaceEvaluator
     from checker_cad.mesh import checkerboard_pattern, pattern_metrics
 
     pattern = checkerboard_pattern(mesh, lam=lam)
     metrics = pattern_metrics(pattern, mesh)
     normals = surface_normals(face, pattern.vertices)
-    dist = SurfaceEvaluator(face).project(mesh.V)[1]
-    return pattern, metrics, normals, dist
+    return pattern, metrics, normals, _face_distance(face, mesh.V)
+
+
+def _face_distance(face: Any, P: np.ndarray) -> np.ndarray:
+    """Distances ``(k,)`` of the points ``P (k, 3)`` to the face (mm)."""
+    from checker_cad.adapters.build123d_surface import SurfaceEvaluator
+
+    return SurfaceEvaluator(face).project(P)[1]
 
 
 def _write_files(run: Any, mesh: Any, pattern: Any, metrics: Any, normals: Any,

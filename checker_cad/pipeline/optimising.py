@@ -927,7 +927,11 @@ def _all_faces(control: ControlMesh, inner: OptimiseStage, tolerance: float | No
                              {**args, "max_iter": min(int(args["max_iter"]), ALL_FACES_MAX_ITER),
                               "fix_boundary": True},
                              {**kw, "aspect_limit": limit * (1.0 - ASPECT_MARGIN),
-                              "aspect_inset": inset})
+                              "aspect_inset": inset,
+                              # no midpoint rows in the per-face rounds (issue 14): with them the
+                              # two-cone facade kept 11-13 bent white faces, without 9 (10 with
+                              # no midpoint rows anywhere); the rounds start from their result
+                              "close_midpoints": 0.0})
     st = per_face_rounds(bad1, rounds.run, lambda st: rounds.good(st, limit),
                          lambda st, ex: _most_bent(st.mesh, pb, corners, ex),
                          lambda st: rounds.off_curve_faces(st, pb, corners))

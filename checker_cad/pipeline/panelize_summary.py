@@ -27,7 +27,7 @@ def summary_lines(report: Any, out: Path) -> list[str]:
         f"{r['max_abs_cos']:.3g}" + (f", max planarity {r['max_planarity']:.3g} (the white "
                                      f"faces E_plan held)" if planar else ""),
         f"  surface        max distance {r['max_distance']:.4g} {_unit(r)} "
-        f"({r['max_distance_rel']:.2e} x bbox diagonal)",
+        f"({r['max_distance_rel']:.2e} x bbox diagonal)" + _pattern_distance(r),
         *_closeness_lines(r),
         f"  pattern        {m.n_black} black "
         f"{'rectangles' if m.max_angle_dev_deg <= RECTANGLE_DEG else 'quads, NOT rectangles'} "
@@ -139,6 +139,15 @@ def _remesh_lines(report: dict[str, Any]) -> list[str]:
                    f"{al['p90_deg']:.3g} (p90), {al['max_deg']:.3g} (max) off the principal "
                    "directions" + ("" if cov is None else f"; coverage {100 * cov:.2f}%"))
     return out
+
+
+def _pattern_distance(report: dict[str, Any]) -> str:
+    """The pattern's largest distance to the surface (issue 14), when the report has it."""
+    d = report.get("distance") or {}
+    if d.get("pattern_max_distance") is None:
+        return ""
+    return (f"; pattern {d['pattern_max_distance']:.4g} {_unit(report)} "
+            f"({d['pattern_max_distance_rel']:.2e})")
 
 
 def _closeness_lines(report: dict[str, Any]) -> list[str]:
