@@ -34,6 +34,28 @@ def test_band_residual_is_a_hinge_and_drift_is_recorded():
     np.testing.assert_allclose(n2[:, 2], 1.0)
 
 
+def test_untracked_view_keeps_the_drift_and_has_the_wider_band():
+    """The edge-midpoint rows see the reference through ``untracked``: the recorded drift stays
+    the control vertices', and the band is UNTRACKED_BAND_FACTOR (1.25) x theirs."""
+    from checker_cad.pipeline.closeness import UNTRACKED_BAND_FACTOR
+
+    tr = TrackedReference(plane_reference, band=1.0)
+    tr(np.array([[0.0, 0.0, 0.5]]))
+    calls = tr.calls
+    P = np.array([[0.0, 0.0, 1.1], [1.0, 0.0, -1.2], [2.0, 1.0, 3.0], [0.0, 2.0, -0.2]])
+    foot, normal = tr.untracked(P)
+    assert tr.max_distance == 0.5 and tr.calls == calls
+    r = np.einsum("ij,ij->i", P - foot, normal)
+    b = 1.0 * UNTRACKED_BAND_FACTOR
+    np.testing.assert_allclose(r, [0.0, 0.0, 3.0 - b, 0.0])
+    np.testing.assert_allclose(np.linalg.norm(normal, axis=1), [0.0, 0.0, 1.0, 0.0])
+    # the tracked call on the same points: the control vertices' band (1.0)
+    foot, normal = tr(P)
+    np.testing.assert_allclose(np.einsum("ij,ij->i", P - foot, normal), [0.1, -0.2, 2.0, 0.0],
+                               atol=1e-12)
+    assert tr.max_distance == 3.0
+
+
 def info(merit, total=None, cos=1.0, plan=1.0, accepted=True):
     return SimpleNamespace(accepted=accepted, figures={
         "merit": merit, "total": merit if total is None else total,
