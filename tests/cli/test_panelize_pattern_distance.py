@@ -12,15 +12,17 @@ import pytest
 
 from checker_cad.cli import main
 from tests.cli._checks import occ_distance
-from tests.cli.test_panelize_principal import grid_face
+from tests.cli.test_panelize_principal import hypar
 
 bd = pytest.importorskip("build123d")
 
 
-def barrel(w: float = 3000.0, h: float = 2000.0, a: float = 600.0):
-    """A barrel vault (mm) with a slight twist: curved across (radius about 1.9 m), nearly
-    straight along, no umbilic; its principal lines run near its sides."""
-    return grid_face(lambda s, t: a * (1.0 - 4.0 * (s - 0.5) ** 2) + 0.05 * a * s * t, w, h)
+def small_hypar():
+    """The hypar of tests/cli/test_panelize_principal.py at 1/1000 of its size (a 4 x 3 face
+    in millimetres at edge 0.3): the same figures show the schedule is unit-free. Measured:
+    pattern 1.22e-3 x bbox off the B-rep without the midpoint rows (control mesh 4.0e-4),
+    7.1e-4 with them (control mesh 3.3e-4)."""
+    return hypar(4.0, 3.0, 0.5)
 
 
 def bbox_diagonal(shape) -> float:
@@ -35,19 +37,19 @@ def bbox_diagonal(shape) -> float:
 
 
 @pytest.fixture(scope="module")
-def barrel_run(tmp_path_factory):
-    d = tmp_path_factory.mktemp("barrel")
-    face = barrel()
+def hypar_run(tmp_path_factory):
+    d = tmp_path_factory.mktemp("small_hypar")
+    face = small_hypar()
     step = d / "face.step"
     bd.export_step(face, str(step))
     out = d / "out"
-    code = main(["panelize", str(step), "--edge-length", "300", "--planar", "--remesher",
+    code = main(["panelize", str(step), "--edge-length", "0.3", "--planar", "--remesher",
                  "principal", "--out", str(out), "--no-progress"])
     return face, out, code
 
 
-def test_pattern_within_the_tolerance_of_the_brep(barrel_run):
-    face, out, code = barrel_run
+def test_pattern_within_the_tolerance_of_the_brep(hypar_run):
+    face, out, code = hypar_run
     from checker_cad.io import read_obj
 
     report = json.loads((out / "report.json").read_text())
@@ -80,4 +82,4 @@ def test_pattern_within_the_tolerance_of_the_brep(barrel_run):
 
     black = np.asarray(pattern["black"], dtype=np.int64)
     assert np.abs(corner_angles_deg(P, black) - 90.0).max() < 1e-6
-    assert code in (0, 1) and (code == 0) == bool(report["success"])
+    assert code == 0 and report["success"] and report["flatness"]["n_non_flat"] == 0
