@@ -106,6 +106,11 @@ aspect_inset : float
     The joint gap ``g`` (a length, default 0) the aspect guard holds the plates with: each
     diagonal less ``2 g``, so the black plate as cut (every edge inset by ``g / 2``) stays
     within ``aspect_limit``.
+close_midpoints : float
+    With a reference and planar white faces: the row weight of the interior edges' midpoints
+    (the pattern's vertices) in the closeness, point-to-plane to their own foot points
+    (:class:`~checker_cad.solve.residuals.close.MidpointReferenceTerm`). Default 0: off (the
+    pipeline's planar runs on a B-rep use 0.5).
 close : float, optional
     Initial weight of closeness. With ``reference=None`` it pulls every vertex to its input
     position (``|v_i - v_i^0|^2``); with a reference it is the point-to-plane distance to
