@@ -170,7 +170,10 @@ def _summary(r: dict[str, Any], out: Path, files: tuple[str, ...]) -> None:
         f"{g('min_diagonal_fraction')} x its input length ({r.get('n_diagonal_guard', 0)} quads "
         f"at the guard {g('min_diagonal_guard')})",
         f"  drift        {g('max_surface_distance')} max distance to the input surface "
-        f"({100 * (r.get('max_surface_distance_rel_bbox') or 0.0):.2f}% of its bbox diagonal)",
+        f"({100 * (r.get('max_surface_distance_rel_bbox') or 0.0):.2f}% of its bbox diagonal)"
+        + (f"; pattern {r['pattern_max_surface_distance']:.4g} "
+           f"({100 * r['pattern_max_surface_distance_rel_bbox']:.2f}%)"
+           if r.get("pattern_max_surface_distance") is not None else ""),
         f"  time         {r.get('wall_s_total', r['wall_s']):.2f} s in all"
         + (f" (solver {r['solve_s']:.2f} s)" if r.get("solve_s") is not None else ""),
         f"  files        {', '.join(files)}"

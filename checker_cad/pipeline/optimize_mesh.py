@@ -304,6 +304,9 @@ class OptimizeReport:
     out: Path | None = None
     seal: dict = field(default_factory=dict)
     priorities: dict[str, Any] | None = None
+    #: the pattern's vertices' largest distance to the input mesh (issue 14), absolute and
+    #: over its bbox diagonal (``pattern_max_surface_distance[_rel_bbox]`` in report.json)
+    pattern_distance: dict[str, float] | None = None
     _flatness: dict[str, Any] | None = None
 
     @property
@@ -343,6 +346,7 @@ class OptimizeReport:
         report["mean_edge_length"] = float(self.mesh.mean_edge_length)
         report["pattern_metrics"] = json_safe(self.metrics.to_dict())
         report["preview"] = self.preview
+        report.update(self.pattern_distance or {})
         if self.options.planar:
             report["planar_priorities"] = self.priorities
             report["flatness"] = self.flatness
@@ -447,7 +451,8 @@ def optimize_mesh(mesh_path: str | Path, out: str | Path, *,
         pattern = checkerboard_pattern(opt_mesh, lam=opts.lam)
         report = OptimizeReport(str(path), opts, outcome, opt_mesh, pattern,
                                 pattern_metrics(pattern, opt_mesh), attempts.elapsed(), out=out,
-                                priorities=priorities)
+                                priorities=priorities,
+                                pattern_distance=_pattern_distance(mesh, pattern.vertices))
         _write(report, path, run.staging, t_start)
         files = {"control": "control.obj", "pattern": "pattern.json",
                  **({"preview": "preview.png"} if report.preview else {})}
@@ -503,6 +508,19 @@ def _optimised(mesh: Any, opts: MeshOptions, ratios: Any, fixed: Any, budget: fl
         outcome, priorities = finish_planar(outcome, attempts, kwargs,
                                             free_shape=opts.free_shape)
     return outcome, priorities, attempts
+
+
+def _pattern_distance(mesh: Any, P: Any) -> dict[str, float]:
+    """The largest distance of the points ``P (k, 3)`` (the pattern's vertices) to the input
+    ``mesh``, absolute and over its bounding-box diagonal."""
+    import numpy as np
+
+    from checker_cad.solve.projector import TriangleMeshProjector
+
+    d = float(TriangleMeshProjector(mesh.V, mesh.F).max_distance(P))
+    bbox = float(np.linalg.norm(mesh.V.max(axis=0) - mesh.V.min(axis=0)))
+    return {"pattern_max_surface_distance": d,
+            "pattern_max_surface_distance_rel_bbox": d / bbox if bbox else 0.0}
 
 
 def count_obj_faces(path: str | Path) -> int:

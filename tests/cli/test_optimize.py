@@ -90,6 +90,33 @@ def test_optimize_writes_control_pattern_report(tmp_path, capsys):
     assert "converged" in text and "long/short" in text
     assert report["warnings"] == [] and "WARNING" not in text
     assert report["max_surface_distance_rel_bbox"] <= 0.01
+    # the pattern's distance to the input mesh (issue 14: its vertices are edge midpoints),
+    # against a brute-force point-to-triangle distance of its own
+    d = _distance_to_triangles(P, V0, np.concatenate([F0[:, [0, 1, 2]], F0[:, [0, 2, 3]]]))
+    assert report["pattern_max_surface_distance"] == pytest.approx(d.max(), rel=1e-6, abs=1e-12)
+    bbox = np.linalg.norm(V0.max(axis=0) - V0.min(axis=0))
+    assert report["pattern_max_surface_distance_rel_bbox"] == pytest.approx(d.max() / bbox, rel=1e-6)
+    assert "; pattern " in text
+
+
+def _distance_to_triangles(P: np.ndarray, V: np.ndarray, T: np.ndarray) -> np.ndarray:
+    """Distance of every point ``P (k, 3)`` to the triangles ``T (t, 3)`` over ``V``: the
+    plane distance where the foot is inside, else the nearest of the three edge segments."""
+    A, B, C = V[T[:, 0]], V[T[:, 1]], V[T[:, 2]]
+    n = np.cross(B - A, C - A)
+    n /= np.linalg.norm(n, axis=1, keepdims=True)
+    X = P[:, None, :]
+    h = np.einsum("ktj,tj->kt", X - A, n)
+    foot = X - h[..., None] * n
+    inside = np.ones(h.shape, dtype=bool)
+    seg = np.full(h.shape, np.inf)
+    for a, b, c in ((A, B, C), (B, C, A), (C, A, B)):
+        side = np.einsum("ktj,tj->kt", np.cross(b - a, foot - a), n) >= 0
+        inside &= side
+        ab = b - a
+        u = np.clip(np.einsum("ktj,tj->kt", X - a, ab) / np.einsum("tj,tj->t", ab, ab), 0, 1)
+        seg = np.minimum(seg, np.linalg.norm(X - (a + u[..., None] * ab), axis=2))
+    return np.where(inside, np.abs(h), seg).min(axis=1)
 
 
 def test_preview_is_a_picture_of_the_pattern_and_can_be_switched(tmp_path, monkeypatch):
