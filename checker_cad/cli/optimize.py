@@ -174,7 +174,10 @@ def _summary(r: dict[str, Any], out: Path, files: tuple[str, ...],
         f"{g('min_diagonal_fraction')} x its input length ({r.get('n_diagonal_guard', 0)} quads "
         f"at the guard {g('min_diagonal_guard')})",
         f"  drift        {g('max_surface_distance')} max distance to the input surface "
-        f"({100 * (r.get('max_surface_distance_rel_bbox') or 0.0):.2f}% of its bbox diagonal)",
+        f"({100 * (r.get('max_surface_distance_rel_bbox') or 0.0):.2f}% of its bbox diagonal)"
+        + (f"; pattern {r['pattern_max_surface_distance']:.4g} "
+           f"({100 * r['pattern_max_surface_distance_rel_bbox']:.2f}%)"
+           if r.get("pattern_max_surface_distance") is not None else ""),
         (f"  time         {wall:.2f} s wall (read, optimise, write; the optimiser "
          f"{r.get('wall_s_total', r['wall_s']):.2f} s" if wall is not None else
          f"  time         the optimiser {r.get('wall_s_total', r['wall_s']):.2f} s")

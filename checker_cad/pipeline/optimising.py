@@ -30,6 +30,10 @@ log = logging.getLogger("checker_cad.pipeline")
 #: surface's bounding-box diagonal (issue 5)
 DEFAULT_TOLERANCE = 1e-3
 
+#: with planar white faces on a B-rep: row weight of the interior edges' midpoints (the
+#: pattern's vertices) in the closeness term (the solver's ``close_midpoints``, issue 14)
+MIDPOINT_ROW_WEIGHT = 0.5
+
 
 @dataclass(frozen=True)
 class OptimiseStage:
@@ -248,6 +252,9 @@ def _optimise_planar(control: ControlMesh, tolerance: float | None, free_shape: 
     # valence 3; ``planar_boundary=True``: the exact boundary)
     kw.setdefault("planar_boundary", "chord")
     kw.setdefault("planar_ngons", True)
+    if isinstance(control.projector, BrepSurfaceProjector):
+        # the pattern's vertices (the edge midpoints) held on the B-rep too (issue 14)
+        kw.setdefault("close_midpoints", MIDPOINT_ROW_WEIGHT)
     _chord_corners(control.mesh, kw)
     if free_shape:
         tolerance = None  # the pull decays to zero: the shape may change (paper Fig. 24)
@@ -920,7 +927,11 @@ def _all_faces(control: ControlMesh, inner: OptimiseStage, tolerance: float | No
                              {**args, "max_iter": min(int(args["max_iter"]), ALL_FACES_MAX_ITER),
                               "fix_boundary": True},
                              {**kw, "aspect_limit": limit * (1.0 - ASPECT_MARGIN),
-                              "aspect_inset": inset})
+                              "aspect_inset": inset,
+                              # no midpoint rows in the per-face rounds (issue 14): with them the
+                              # two-cone facade kept 11-13 bent white faces, without 9 (10 with
+                              # no midpoint rows anywhere); the rounds start from their result
+                              "close_midpoints": 0.0})
     st = per_face_rounds(bad1, rounds.run, lambda st: rounds.good(st, limit),
                          lambda st, ex: _most_bent(st.mesh, pb, corners, ex),
                          lambda st: rounds.off_curve_faces(st, pb, corners))

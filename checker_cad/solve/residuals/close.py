@@ -7,6 +7,7 @@ from typing import Callable
 import numpy as np
 
 from checker_cad.solve.projector import PolylineProjector
+from checker_cad.errors import SolverError
 from checker_cad.solve.residuals.base import Projector, Term, TermContext, vertex_cols
 
 __all__ = ["AnchorTerm", "MidpointReferenceTerm", "ReferenceTerm", "SlideTerm", "ScaledProjector"]
@@ -48,6 +49,17 @@ class AnchorTerm(Term):
     identity = True
     key = "close"
     default_weight = None  # 1.0 with planar white faces, else 1e-2 (see resolve_weight)
+    #: ``close_midpoints``: row weight of :class:`MidpointReferenceTerm` on the interior edges
+    #: with planar white faces and a reference surface (0: not built)
+    options = {"close_midpoints": 0.0}
+
+    @classmethod
+    def check_options(cls, options: dict, n_faces: int) -> None:
+        w = float(options["close_midpoints"] or 0.0)
+        if not (np.isfinite(w) and w >= 0.0):
+            raise SolverError(f"close_midpoints={w!r} must be >= 0 (0: the edge midpoints "
+                              "are not held on the reference)")
+        options["close_midpoints"] = w
 
     @classmethod
     def resolve_weight(cls, weight: float | None, given: dict) -> float | None:
@@ -65,8 +77,18 @@ class AnchorTerm(Term):
         if ctx.projector is None:
             return [cls(ctx.X0[moving], moving, name="close")]
         scaled = ScaledProjector(ctx.projector, ctx.scale, ctx.center)
-        return [ReferenceTerm(scaled, moving, point_rows=ctx.boundary_mask[moving],
-                              name="close")]
+        terms: list[Term] = [ReferenceTerm(scaled, moving, point_rows=ctx.boundary_mask[moving],
+                                           name="close")]
+        w_mid = ctx.options.get("close_midpoints", 0.0)
+        if w_mid > 0 and ctx.n_normals > 0:
+            E = interior_edges(ctx.F, ctx.boundary_mask, ctx.fixed)
+            if E.shape[0]:
+                # a reference that records the drift (the pipeline's dead band) keeps the
+                # control mesh's: the midpoints are seen through its untracked view
+                mid = ScaledProjector(getattr(ctx.projector, "untracked", ctx.projector),
+                                      ctx.scale, ctx.center)
+                terms.append(MidpointReferenceTerm(mid, E, name="close", row_weight=w_mid))
+        return terms
 
     def __init__(self, P: np.ndarray, vertices: np.ndarray, name: str = "close") -> None:
         self.name = name
@@ -83,6 +105,14 @@ class AnchorTerm(Term):
 
     def residual(self, V: np.ndarray, N: np.ndarray) -> np.ndarray:
         return (V[self.vertices] - self.P).ravel()
+
+
+def interior_edges(F: np.ndarray, boundary_mask: np.ndarray, fixed: np.ndarray) -> np.ndarray:
+    """The edges ``(e, 2) int64`` of the quads ``F (m, 4)`` with no boundary vertex and at
+    least one vertex not fixed (sorted pairs, each once)."""
+    E = np.sort(np.stack([F, np.roll(F, -1, axis=1)], axis=2).reshape(-1, 2), axis=1)
+    E = np.unique(E, axis=0)
+    return E[~boundary_mask[E].any(axis=1) & ~fixed[E].all(axis=1)]
 
 
 class ReferenceTerm(Term):
@@ -151,15 +181,16 @@ class MidpointReferenceTerm(Term):
     refreshed at every accepted iterate; its Jacobian is ``0.5 w n_e`` on both vertices.
     ``w`` (``row_weight``) scales these rows against the control vertices' under one weight.
 
-    Not built by :meth:`AnchorTerm.build` (issue 14, measured on 2026-12-22 with the interior
-    edges of the planar runs' control meshes and an exact B-rep reference, row weight 0.5):
-    the hypar of tests/cli/test_panelize_principal.py at edge 300 went from 1.22e-3 to
-    7.1e-4 x bbox (pattern) and 4.0e-4 to 3.3e-4 (control mesh), the round trim from 1.02e-3
-    to 8.4e-4; but the two-cone facade of tests/cli/test_panelize_per_face.py kept 13 bent
-    boundary white faces instead of 10 (the pattern's distance there, 3.6e-3, is at the
-    boundary and did not change), and on a triangle-mesh reference the wave grid of
-    tests/cli/test_optimize_planar_priorities.py stopped unconverged. With every edge's
-    midpoint, every per-face round of the facade stopped unconverged.
+    Built by :meth:`AnchorTerm.build` on the interior edges (no boundary vertex) when the
+    option ``close_midpoints`` (the row weight) is positive, with planar white faces and a
+    reference surface; the pipeline sets it for planar runs on a B-rep (issue 14). Measured
+    on 2026-12-22 at row weight 0.5: the hypar of tests/cli/test_panelize_principal.py at edge
+    300 went from 1.22e-3 to 7.1e-4 x bbox (pattern) and 4.0e-4 to 3.3e-4 (control mesh);
+    0.25 gave 7.8e-4 / 3.0e-4, 1.0 gave 7.6e-4 / 4.9e-4 (and the two-cone facade's control
+    mesh 1.3e-3). With every edge's midpoint, every per-face round of the facade stopped
+    unconverged (aspect-15 slivers): the boundary edges' midpoints sag off the chords of the
+    boundary curves, where the boundary vertices are held. Under the pipeline's dead band the
+    rows see the wider band of ``TrackedReference.untracked``.
 
     Parameters
     ----------
