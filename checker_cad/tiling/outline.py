@@ -64,7 +64,7 @@ from numpy.typing import NDArray
 from checker_cad.errors import BoundaryError
 from checker_cad.io.pattern2d import parse_svg_path, parse_svg_subpaths, read_outline, read_outline_holes
 from checker_cad.tiling.boundary import Boundary, Hole, validate_loop
-from checker_cad.tiling.lattice import DIRECTIONS_4D, SQRT3, to_xy
+from checker_cad.tiling.lattice import DIRECTIONS_4D, SQRT3, loop_vertices, to_xy
 
 __all__ = [
     "outline_boundary",
@@ -525,6 +525,35 @@ _REFITS = ((0.0, False, False), (0.0, False, True), (0.0, True, True), (1.0, Fal
            (-1.0, False, True), (0.0, False, "square"))
 
 
+#: share of an outline's length (outer loop and holes) along the 0/90 degree lines from which
+#: :func:`fit_outline` tries the walk along those lines first (letters, facades with windows):
+#: their general fits close with a few irrational correction edges, and on letter.svg at 120
+#: edges those form a notch (directions 7, 5 beside a 60 degree corner) that no tiling covers
+#: (every divide-and-conquer piece holding it proven untileable) although the exact area
+#: admits one; the walk along the 0/90 lines is a union of 2x2 squares, tiled without a triangle
+AXIS_SHARE = 0.9
+
+
+def _axis_share(P: NDArray, source: Any, holes: Any) -> float:
+    """The share of the length of ``P (k, 2)`` and of its hole outlines (as in
+    :func:`fit_outline`) whose segments run within 1 degree of the 0/90 degree lines."""
+    loops = [P]
+    if isinstance(holes, str) and holes == "auto":
+        loops += [read_outline(h) if not isinstance(h, np.ndarray) else np.asarray(h, float)[:, :2]
+                  for h in read_outline_holes(source)]
+    elif holes:
+        loops += [read_outline(h) if not isinstance(h, np.ndarray) else np.asarray(h, float)[:, :2]
+                  for h in holes]
+    total = along = 0.0
+    for L in loops:
+        w = np.roll(L, -1, axis=0) - L
+        ln = np.hypot(w[:, 0], w[:, 1])
+        ang = np.degrees(np.arctan2(w[:, 1], w[:, 0])) % 90.0
+        along += float(ln[np.minimum(ang, 90.0 - ang) <= 1.0].sum())
+        total += float(ln.sum())
+    return along / max(total, 1e-300)
+
+
 def _fit_screened(P: NDArray, origin: NDArray, scale: float, n_edges: float, source: Any,
                   corner_deg: float, balanced: bool, holes: Any, spread: bool, tileable: bool
                   ) -> tuple[tuple[Boundary, float, float, bool], float, str | None]:
@@ -534,7 +563,10 @@ def _fit_screened(P: NDArray, origin: NDArray, scale: float, n_edges: float, sou
     last_err: BoundaryError | None = None
     # exact-area screening (bounds.area_obstruction): a fit whose area no tile counts can
     # produce is refitted: holes from rational vertices, corrections spread, +-1 edge, staircase
-    for k, (grow, spr, rational) in enumerate(_REFITS if tileable else _REFITS[:1]):
+    refits = _REFITS if tileable else _REFITS[:1]
+    if tileable and _axis_share(P, source, holes) >= AXIS_SHARE:  # squares first
+        refits = refits[-1:] + refits[:-1]
+    for k, (grow, spr, rational) in enumerate(refits):
         sc = scale * (1.0 + grow / max(n_edges, 1.0))
         try:
             fit = _fit_at(P, origin, sc, source, corner_deg, balanced, holes, spread or spr,
@@ -602,6 +634,8 @@ def _fit_at(P: NDArray, origin: NDArray, scale: float, source: Any, corner_deg: 
             start = 2 * np.round(to_xy(start) / 2.0).astype(np.int64)[[0, 0, 1, 1]] * [1, 0, 1, 0]
         hd, hbal = _approximate_loop(Qh - to_xy(start), corner_deg, balanced, what=f"hole {i}",
                                      spread=spread, square=square)
+        if not rational:  # the whole hole loop at the surrounding surface's height
+            start, hd = _hole_at_height(b, Qh, start, hd, corner_deg, balanced, i, spread)
         bal = bal and hbal
         hole = Hole(tuple(int(c) for c in start), tuple(hd))
         hole_objs.append(hole)
@@ -612,6 +646,40 @@ def _fit_at(P: NDArray, origin: NDArray, scale: float, source: Any, corner_deg: 
     return b, H, mean, bal
 
 
+def _hole_at_height(b: Boundary, Qh: NDArray, start: NDArray[np.int64], hd: list[int],
+                    corner_deg: float, balanced: bool, i: int, spread: bool
+                    ) -> tuple[NDArray[np.int64], list[int]]:
+    """Move a fitted hole's start so that the hole loop sits at the outer loop's height.
+
+    A tiling of the domain is a surface over the plane whose kernel coordinates ``(B, D)``
+    are its height (:func:`_nearest_lattice_point`); the hole loop is a closed curve on that
+    surface. Its start alone says little: the loop's own heights ``V[:, [1, 3]]`` wander
+    along it, so the height that matters is their mean offset from the outer loop's
+    interpolated height :func:`_outer_height` over all the hole's vertices. The start is
+    moved by that offset (rounded, the plane point kept within about one edge) and the hole
+    refitted from there. Measured on ``blob_hole.svg`` at 40 edges: the start-only height
+    put the hole at ``(B, D) = (-2, 0)``, proven untileable; the P^2 cover found lifts with
+    the hole at ``(-4, -2)``; the loop's mean offset gives ``(-4.1, -0.7)``.
+
+    Returns
+    -------
+    start : (4,) int64
+    hd : list of int
+        The hole's directions from the new start.
+    """
+    from checker_cad.tiling.divide import mvc_heights
+
+    for _ in range(2):
+        V = loop_vertices(hd, start)[:-1]
+        off = (mvc_heights([b.vertices4d()], to_xy(V)) - V[:, [1, 3]]).mean(axis=0)
+        if np.abs(off).max() < 0.75:
+            break
+        start = _nearest_lattice_point(to_xy(start), height=start[[1, 3]] + off, height_weight=1.0)
+        hd, _ = _approximate_loop(Qh - to_xy(start), corner_deg, balanced, what=f"hole {i}",
+                                  spread=spread)
+    return start, hd
+
+
 def _outer_height(b: Boundary, t: NDArray) -> NDArray[np.float64]:
     """The outer loop's kernel height ``(B, D)`` interpolated at the plane point ``t``
     (:func:`checker_cad.tiling.divide.mvc_heights`)."""
@@ -620,8 +688,8 @@ def _outer_height(b: Boundary, t: NDArray) -> NDArray[np.float64]:
     return mvc_heights([b.vertices4d()], np.asarray(t, dtype=np.float64).reshape(1, 2))[0]
 
 
-def _nearest_lattice_point(t: NDArray, rational: bool = False,
-                           height: NDArray | None = None) -> NDArray[np.int64]:
+def _nearest_lattice_point(t: NDArray, rational: bool = False, height: NDArray | None = None,
+                           height_weight: float = 0.25) -> NDArray[np.int64]:
     """A lattice vertex (A + D, B + C even) near the point ``t``, preferring B and D near
     ``height`` (default 0; ``rational``: B = D = 0, so that a loop along the 0/90 degree
     lines needs no irrational correction edges).
@@ -643,7 +711,7 @@ def _nearest_lattice_point(t: NDArray, rational: bool = False,
     P = np.stack([A, B, C, D], axis=1)
     # prefer "rational" vertices (B = D = 0) unless an irrational one is much closer
     h = np.zeros(2) if height is None else np.asarray(height, dtype=np.float64)
-    err = np.linalg.norm(to_xy(P) - t, axis=1) + 0.25 * (np.abs(B - h[0]) + np.abs(D - h[1]))
+    err = np.linalg.norm(to_xy(P) - t, axis=1) + height_weight * (np.abs(B - h[0]) + np.abs(D - h[1]))
     return P[int(np.argmin(err))]
 
 
