@@ -564,8 +564,11 @@ def _fit_screened(P: NDArray, origin: NDArray, scale: float, n_edges: float, sou
     # exact-area screening (bounds.area_obstruction): a fit whose area no tile counts can
     # produce is refitted: holes from rational vertices, corrections spread, +-1 edge, staircase
     refits = _REFITS if tileable else _REFITS[:1]
-    if tileable and _axis_share(P, source, holes) >= AXIS_SHARE:  # squares first
-        refits = refits[-1:] + refits[:-1]
+    # along the 0/90 lines: the squares right after the first fit, which is kept only when
+    # it is exact (the outline is a lattice polygon itself)
+    axis = tileable and _axis_share(P, source, holes) >= AXIS_SHARE
+    if axis:
+        refits = refits[:1] + refits[-1:] + refits[1:-1]
     for k, (grow, spr, rational) in enumerate(refits):
         sc = scale * (1.0 + grow / max(n_edges, 1.0))
         try:
@@ -576,6 +579,8 @@ def _fit_screened(P: NDArray, origin: NDArray, scale: float, n_edges: float, sou
             continue
         why = _untileable(fit[0]) if tileable else None
         first = first or (fit, sc, why)
+        if axis and k == 0 and why is None and fit[1] > 1e-6:
+            why = "not exact, and the outline runs along the 0/90 degree lines: squares first"
         if why is None:
             chosen = (fit, sc, why)
             if k:
