@@ -330,6 +330,12 @@ def tile_to_folder(
 
     warm_up()  # compile the depth-first kernel while the outline is fitted
     out = Path(out)
+    if outline is not None:  # refuse a huge outline before fitting it (the fit is the slow part)
+        from checker_cad.tiling.outline import estimate_outline
+
+        kw = {} if outline_size is None else {"size": outline_size}
+        _check_size(None, triangles=triangles, shape=None, outline_size=outline_size,
+                    estimate=estimate_outline(outline, triangles=triangles, **kw))
     b = make_boundary(boundary=boundary, shape=shape, outline=outline, outline_size=outline_size,
                       holes=holes)
     control_args = read_control(control)
@@ -384,9 +390,10 @@ def write_reserve(time_limit: float, tiles: int, solutions: int = 1) -> float:
     return float(min(need, 0.25 * float(time_limit)))
 
 
-def _check_size(b: Any, *, triangles: bool, shape: str | None, outline_size: int | None) -> int:
+def _check_size(b: Any, *, triangles: bool, shape: str | None, outline_size: int | None,
+                estimate: Any = None) -> int:
     """The tiler's size guard, with the largest ``--shape`` / ``--outline-size`` that fits;
-    returns the expected number of tiles."""
+    returns the expected number of tiles (``estimate``: judge it instead of ``b``'s)."""
     import re
 
     from checker_cad.errors import TilingSizeError
@@ -394,7 +401,7 @@ def _check_size(b: Any, *, triangles: bool, shape: str | None, outline_size: int
     from checker_cad.tiling.solve import check_size
 
     try:
-        check_size(b, triangles=triangles)
+        check_size(b, triangles=triangles, estimate=estimate)
     except TilingSizeError as err:
         scale = err.scale or 0.0
         m = re.fullmatch(r"\s*([A-Za-z0-9]+):([0-9.]+)(?:x([0-9.]+))?\s*", shape or "")
@@ -408,7 +415,7 @@ def _check_size(b: Any, *, triangles: bool, shape: str | None, outline_size: int
             hint = ""
         raise TilingSizeError(str(err) + hint, estimate=err.estimate, available=err.available,
                               scale=err.scale) from None
-    return int(estimate_size(b, triangles=triangles).tiles)
+    return int((estimate or estimate_size(b, triangles=triangles)).tiles)
 
 
 def _progress_text(fig: dict) -> str:

@@ -191,8 +191,10 @@ def _prepare(boundary: Any, spec: TilingSpec) -> _Problem:
 
 
 def check_size(boundary: Any, *, triangles: bool, space: str = "p2",
-               memory: int | None = None) -> None:
-    """Refuse a domain whose model would not fit in memory, before enumerating anything.
+               memory: int | None = None, estimate: Any = None) -> None:
+    """Refuse a domain whose model would not fit in memory, before enumerating anything
+    (``estimate``: a :class:`~checker_cad.tiling.bounds.SizeEstimate` to judge instead of
+    ``boundary``'s, e.g. an outline's before it is fitted).
 
     Raises
     ------
@@ -203,7 +205,7 @@ def check_size(boundary: Any, *, triangles: bool, space: str = "p2",
     from checker_cad.errors import TilingSizeError
     from checker_cad.tiling.bounds import estimate_size, memory_budget
 
-    est = estimate_size(boundary, triangles=triangles)
+    est = estimate if estimate is not None else estimate_size(boundary, triangles=triangles)
     factor = 3 if space == "4d" else 1  # 4D models carry more points and rows
     need = est.bytes * factor
     avail = int(memory if memory is not None else memory_budget())

@@ -40,6 +40,7 @@ import numpy as np
 from checker_cad.tiling.lattice import loop_vertices, to_p2
 
 __all__ = ["TriangleBound", "triangle_lower_bound", "area_obstruction", "SizeEstimate", "estimate_size",
+           "estimate_from_area",
            "available_memory", "memory_budget"]
 
 
@@ -139,11 +140,24 @@ def estimate_size(boundary: Any, *, triangles: bool) -> SizeEstimate:
     area = p2_area(loop_vertices(boundary.dirs)[:-1])
     for h in boundary.holes:
         area -= p2_area(loop_vertices(h.dirs, h.start)[:-1])
-    area = max(area, 0)
-    points = area + len(boundary.dirs) // 2 + 1
+    return estimate_from_area(float(boundary.area()), len(boundary.dirs), triangles=triangles,
+                              p2_area=max(area, 0))
+
+
+def estimate_from_area(area: float, n_edges: int, *, triangles: bool,
+                       p2_area: float | None = None) -> SizeEstimate:
+    """:func:`estimate_size` from the Euclidean area (lattice units, edge length 2) and the
+    number of boundary edges, before any boundary exists (an outline not yet fitted).
+
+    ``p2_area`` is the projected area (default ``area``: P^2 stretches irrational lengths by
+    up to 2 / sqrt3, measured 1.00-1.17 times the Euclidean area on outlines and 12-gons,
+    so the default is a lower estimate, safe for refusing a domain up front).
+    """
+    a2 = float(area if p2_area is None else p2_area)
+    points = int(max(a2, 0.0)) + int(n_edges) // 2 + 1
     placements = int(points * PLACEMENTS_PER_POINT[1 if triangles else 0])
-    # twice the Euclidean area over an average tile of area ~3 (P^2 stretches sqrt3 to 2)
-    tiles = int(float(boundary.area()) / 3.0) + 1
+    # the Euclidean area over an average tile of area ~3
+    tiles = int(max(float(area), 0.0) / 3.0) + 1
     return SizeEstimate(points, placements, tiles, BASE_BYTES + BYTES_PER_PLACEMENT * placements)
 
 

@@ -69,6 +69,7 @@ from checker_cad.tiling.lattice import DIRECTIONS_4D, SQRT3, loop_vertices, to_x
 __all__ = [
     "outline_boundary",
     "fit_outline",
+    "estimate_outline",
     "OutlineResult",
     "read_outline",
     "read_outline_holes",
@@ -466,6 +467,34 @@ def fit_outline(
     log.info("outline: %s", msg)
     return OutlineResult(b, scale, origin, H / scale, H / 2.0, mean / 2.0, b.n_edges,
                          time.perf_counter() - t0, True, msg, b.is_balanced())
+
+
+def estimate_outline(source: Any, *, size: int | None = None, edge_length: float | None = None,
+                     triangles: bool = True) -> Any:
+    """What tiling the fit of ``source`` will cost, before fitting it (a size guard).
+
+    Reads and scales the outline as :func:`fit_outline` does and estimates from its area
+    (holes taken off) and perimeter with
+    :func:`~checker_cad.tiling.bounds.estimate_from_area`: a lower estimate (the projected
+    area is 1.00-1.17 times the Euclidean one), so a refusal on it is safe. Fitting a
+    3,000-edge outline takes longer than the 2 s this takes.
+
+    Returns
+    -------
+    SizeEstimate
+
+    Raises
+    ------
+    BoundaryError
+        As :func:`_read_scaled` (unreadable outline, bad size, more than 10000 edges).
+    """
+    from checker_cad.tiling.bounds import estimate_from_area
+
+    P, perim, scale = _read_scaled(source, size, edge_length)
+    area = abs(_signed_area(P))
+    for h in read_outline_holes(source):
+        area -= abs(_signed_area(np.asarray(h, dtype=np.float64)[:, :2]))
+    return estimate_from_area(area * scale**2, int(perim * scale / 2.0), triangles=triangles)
 
 
 def _read_scaled(source: Any, size: int | None,
