@@ -151,7 +151,7 @@ def estimate_from_area(area: float, n_edges: int, *, triangles: bool,
 
     ``p2_area`` is the projected area (default ``area``: P^2 stretches irrational lengths by
     up to 2 / sqrt3, measured 1.00-1.17 times the Euclidean area on outlines and 12-gons,
-    so the default is a lower estimate, safe for refusing a domain up front).
+    so the default is about a lower estimate, for refusing a domain up front).
     """
     a2 = float(area if p2_area is None else p2_area)
     points = int(max(a2, 0.0)) + int(n_edges) // 2 + 1

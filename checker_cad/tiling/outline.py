@@ -475,9 +475,10 @@ def estimate_outline(source: Any, *, size: int | None = None, edge_length: float
 
     Reads and scales the outline as :func:`fit_outline` does and estimates from its area
     (holes taken off) and perimeter with
-    :func:`~checker_cad.tiling.bounds.estimate_from_area`: a lower estimate (the projected
-    area is 1.00-1.17 times the Euclidean one), so a refusal on it is safe. Fitting a
-    3,000-edge outline takes longer than the 2 s this takes.
+    :func:`~checker_cad.tiling.bounds.estimate_from_area`: about a lower estimate (the
+    projected area is 1.00-1.17 times the Euclidean one; the fit's area differs from the
+    drawn one by a few per cent either way, +3 % on letter.svg at 120 edges). Fitting a
+    3,000-edge outline takes 20-40 s; this takes well under a second.
 
     Returns
     -------

@@ -199,6 +199,30 @@ def test_huge_shape_refused_up_front(tmp_path, capsys):
     assert not out.exists() or not any(out.iterdir())
 
 
+def test_huge_outline_refused_before_it_is_fitted(tmp_path, capsys, monkeypatch):
+    """A 3,000-edge outline is refused from its area, with the estimate and the largest
+    --outline-size that fits, before the fit (the slow part) runs."""
+    from pathlib import Path
+
+    import checker_cad.tiling.outline as outline
+
+    def no_fit(*args, **kwargs):
+        raise AssertionError("the outline was fitted before the size guard")
+
+    monkeypatch.setattr(outline, "fit_outline", no_fit)
+    svg = Path(__file__).resolve().parents[2] / "examples" / "data" / "outlines" / "blob_hole.svg"
+    out = tmp_path / "huge"
+    code = main(["tile", "--outline", str(svg), "--outline-size", "3000", "--triangles",
+                 "--out", str(out)])
+    err = capsys.readouterr().err
+    assert code == 2, err
+    assert "too big" in err and "placements" in err and "--outline-size " in err
+    fits = int(err.rsplit("--outline-size ", 1)[1].split()[0].rstrip(".;"))
+    assert 100 < fits < 3000
+    assert "Traceback" not in err
+    assert not out.exists() or not any(out.iterdir())
+
+
 def test_time_out_without_tiling_exits_1_and_names_no_given_option(tmp_path, capsys):
     # an ellipse with a hole that the first-tiling search cannot finish in 2 s
     from tests.tiling.test_front import blob_with_hole

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -198,3 +200,72 @@ def test_svg_subpaths_and_shapes_become_holes(tmp_path):
     b2 = fit_outline(svg, edge_length=2.0).boundary
     assert len(b2.holes) == 2  # the rect outside the outer one is ignored
     assert b2.holes[0].twice_area() == (2 * 64, 0)  # the 8 x 8 window, exactly
+
+
+# --- issue 16: the fit gives an admissible domain (letter.svg, blob_hole.svg, two sizes each) ---
+
+_OUTLINES = Path(__file__).resolve().parents[2] / "examples" / "data" / "outlines"
+
+
+def _tiled_exactly(b):
+    """Tile ``b`` (triangles allowed, one worker) and re-check the cover independently."""
+    from checker_cad.tiling import TilingParams, tile
+    from tests.tiling.test_front import assert_exact_cover
+
+    r = tile(b, triangles=True, params=TilingParams(time_limit=12, workers=1))
+    assert r.stats.success
+    assert_exact_cover(b, r)
+    assert r.stats.lower_bound is not None and r.stats.triangles >= r.stats.lower_bound
+    assert r.stats.triangles == sum(1 for k in r.kinds if k == "triangle")
+    return r
+
+
+@pytest.mark.parametrize("size", [60, 120])
+def test_letter_svg_fits_along_the_lines_and_tiles_with_squares(size):
+    """letter.svg runs along the 0/90 degree lines: its fit does too (no irrational
+    correction edges, whose notch left 120 edges untileable), within one edge, and is tiled
+    by squares alone (zero triangles, the bound)."""
+    r = fit_outline(_OUTLINES / "letter.svg", size=size)
+    b = r.boundary
+    assert not (np.asarray(b.dirs) % 3).any()
+    assert r.hausdorff_edges < 1.0 and abs(b.n_edges - size) <= 0.1 * size
+    t = _tiled_exactly(b)
+    assert t.stats.triangles == 0 == t.stats.lower_bound
+
+
+def test_axis_share_tells_letters_from_blobs():
+    from checker_cad.tiling.outline import AXIS_SHARE, _axis_share, read_outline
+
+    for name, along in (("letter.svg", True), ("facade.svg", True), ("blob_hole.svg", False)):
+        P = read_outline(_OUTLINES / name)
+        assert (_axis_share(P, _OUTLINES / name, "auto") >= AXIS_SHARE) is along, name
+
+
+@pytest.mark.parametrize("size", [40, 80])
+def test_blob_hole_svg_hole_sits_at_the_surface_height_and_tiles(size):
+    """The fitted hole's vertices sit, on average, within 3/4 of a height unit of the outer
+    loop's interpolated height (at 40 edges the start-only height was 2 off and CP-SAT
+    proved the domain untileable), and the domain gets a complete exact tiling."""
+    from checker_cad.tiling.divide import mvc_heights
+    from checker_cad.tiling.lattice import loop_vertices, to_xy
+
+    b = fit_outline(_OUTLINES / "blob_hole.svg", size=size).boundary
+    assert len(b.holes) == 1
+    h = b.holes[0]
+    V = loop_vertices(h.dirs, h.start)[:-1]
+    off = (mvc_heights([b.vertices4d()], to_xy(V)) - V[:, [1, 3]]).mean(axis=0)
+    assert np.abs(off).max() < 0.75
+    _tiled_exactly(b)
+
+
+def test_outline_estimate_before_the_fit_is_close():
+    """The size guard's estimate from the outline alone is within a few per cent of the
+    fitted domain's (the fit rounds the area either way; the projection only adds area)."""
+    from checker_cad.tiling.bounds import estimate_size
+    from checker_cad.tiling.outline import estimate_outline
+
+    for name, size in (("blob_hole.svg", 80), ("letter.svg", 120)):
+        pre = estimate_outline(_OUTLINES / name, size=size)
+        post = estimate_size(fit_outline(_OUTLINES / name, size=size).boundary, triangles=True)
+        assert 0.75 * post.points <= pre.points <= 1.1 * post.points, name
+        assert 0.75 * post.tiles <= pre.tiles <= 1.1 * post.tiles, name
