@@ -265,24 +265,63 @@ def _pair_step(run, t: int, u: int, centre: NDArray[np.float64], bal: NDArray[np
                radius: float, det_time: float, seed: int, deadline: float = np.inf) -> str:
     """One window on the pair ``(t, u)``: ``"annihilated"``, ``"moved"`` or ``""``; its
     CP-SAT call ends by the deadline at the latest."""
-    from checker_cad.tiling.model_lns import LnsObjective, _SubModel
-
     ct, cu = centre[t], centre[u]
     d = float(np.hypot(*(cu - ct)))
     close = d <= 1.5 * radius
+    if not close and d <= CORRIDOR * radius:  # the corridor between the pair first
+        got = _window_step(run, ct, cu, _CORRIDOR_W * radius, t, u, centre, bal, True,
+                           CORRIDOR_DET * det_time, seed, deadline)
+        if got:
+            return got
     if close:
         mid, r = 0.5 * (ct + cu), radius + 0.5 * d
     else:  # a wider disc around t, shifted a little towards u
         r = _MOVE * radius
         mid = ct + (cu - ct) * (0.3 * r / d)
+    return _window_step(run, mid, mid, r, t, u, centre, bal, close, det_time, seed, deadline)
+
+
+#: far pairs up to this many move radii apart first get a corridor window: every tile within
+#: ``_CORRIDOR_W`` radii of the segment between them, re-covered with the fewest triangles
+#: (a strip of rhombi re-routed between the two removes both at once, where a move window
+#: only pulls one triangle a little toward the other), with ``CORRIDOR_DET`` times the
+#: deterministic time of a disc window (measured: Fourier blob at 120 edges, 1,386 tiles,
+#: 25 s from the same divided tiling at load ~6: 108 -> 50 triangles, against 64 without;
+#: at 80 edges, 612 tiles: 44 -> 12 against 14)
+CORRIDOR = 6.0
+_CORRIDOR_W = 0.8
+CORRIDOR_DET = 2.0
+
+
+def _seg_dist(X: NDArray[np.float64], a: NDArray[np.float64], b: NDArray[np.float64]
+              ) -> NDArray[np.float64]:
+    """(n,) plane distance of the points ``X (n, 2)`` to the segment ``a b`` (a point when
+    ``a == b``)."""
+    ab = b - a
+    L2 = float(ab @ ab)
+    s = np.clip((X - a) @ ab / L2, 0.0, 1.0) if L2 > 0 else np.zeros(len(X))
+    return np.hypot(*(X - (a + s[:, None] * ab)).T)
+
+
+def _window_step(run, a: NDArray[np.float64], b: NDArray[np.float64], r: float, t: int, u: int,
+                 centre: NDArray[np.float64], bal: NDArray[np.int64], close: bool,
+                 det_time: float, seed: int, deadline: float) -> str:
+    """Re-cover the window of the tiles within ``r`` of the segment ``a b`` (a disc when
+    ``a == b``): ``close``: with the fewest triangles (rhombi-only depth-first first when
+    the window's balance cancels), else as a move of ``t`` toward ``u``."""
+    from checker_cad.tiling.model_lns import LnsObjective, _SubModel
+
     tri = run.pl.is_triangle
     axy = run.anchor_xy
-    near = np.asarray(run.tree.query_ball_point(mid, r + 4.0), dtype=np.int64)
-    W = near[run.x[near] & (np.hypot(*(centre[near] - mid).T) <= r)]
+    mid = 0.5 * (a + b)
+    near = np.asarray(run.tree.query_ball_point(mid, r + 4.0 + 0.5 * float(np.hypot(*(b - a)))),
+                      dtype=np.int64)
+    W = near[run.x[near] & (_seg_dist(centre[near], a, b) <= r)]
     if len(W) < 2 or (not close and t not in W):
         return ""
-    sub, rows = run.candidates(W, near[np.hypot(*(axy[near] - mid).T) <= r + 4.0])
+    sub, rows = run.candidates(W, near[_seg_dist(axy[near], a, b) <= r + 4.0])
     n_before = int(tri[W].sum())
+    cu = centre[u]
     if close and not bal[W].sum(axis=0).any() and _rhombi_only(run, W, sub, rows):
         return "annihilated"
     pot = np.zeros(run.T, np.int64)
@@ -295,8 +334,9 @@ def _pair_step(run, t: int, u: int, centre: NDArray[np.float64], bal: NDArray[np
     t_s = time.perf_counter()
     cap = min(4.0 * det_time, max(0.05, deadline - time.perf_counter()))
     val, sol = built.solve(cap, seed=seed, workers=1, det_time=det_time)
-    log.debug("pair window (%s, d %.1f, r %.1f): %d tiles, %d triangles, %d placements, "
-              "%.2f s, %s", "close" if close else "move", d, r, len(W), n_before, len(sub),
+    log.debug("pair window (%s, length %.1f, r %.1f): %d tiles, %d triangles, %d placements, "
+              "%.2f s, %s", "close" if close else "move", float(np.hypot(*(b - a))), r, len(W),
+              n_before, len(sub),
               time.perf_counter() - t_s, "none" if sol is None else f"{val:g} vs {built.old_val}")
     if sol is None or val >= built.old_val - 0.5:
         return ""
