@@ -182,10 +182,11 @@ def _loop(run, st: TriangleLnsStats, centre: NDArray[np.float64], bal: NDArray[n
             if not (run.x[t] and run.x[u]):
                 continue
             st.steps += 1
-            if failed.get((min(t, u), max(t, u)), 0) % 2:  # the other end walks this time
+            nf = failed.get((min(t, u), max(t, u)), 0)
+            if nf % 2:  # the other end walks this time
                 t, u = u, t
             got = _pair_step(run, t, u, centre, bal, radius, det_time, seed + st.steps,
-                             deadline)
+                             deadline, corridor=nf > 0)
             if got == "annihilated":
                 st.annihilations += 1
                 progress = True
@@ -262,13 +263,15 @@ def _rhombi_only(run, W: NDArray[np.int64], sub: NDArray[np.int64], rows: NDArra
 
 
 def _pair_step(run, t: int, u: int, centre: NDArray[np.float64], bal: NDArray[np.int64],
-               radius: float, det_time: float, seed: int, deadline: float = np.inf) -> str:
+               radius: float, det_time: float, seed: int, deadline: float = np.inf,
+               corridor: bool = False) -> str:
     """One window on the pair ``(t, u)``: ``"annihilated"``, ``"moved"`` or ``""``; its
-    CP-SAT call ends by the deadline at the latest."""
+    CP-SAT call ends by the deadline at the latest (``corridor``: a far pair first gets
+    the corridor window, see :data:`CORRIDOR`)."""
     ct, cu = centre[t], centre[u]
     d = float(np.hypot(*(cu - ct)))
     close = d <= 1.5 * radius
-    if not close and d <= CORRIDOR * radius:  # the corridor between the pair first
+    if corridor and not close and d <= CORRIDOR * radius:  # the corridor between the pair
         got = _window_step(run, ct, cu, _CORRIDOR_W * radius, t, u, centre, bal, True,
                            CORRIDOR_DET * det_time, seed, deadline)
         if got:
