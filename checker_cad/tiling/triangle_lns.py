@@ -288,9 +288,11 @@ def _pair_step(run, t: int, u: int, centre: NDArray[np.float64], bal: NDArray[np
 #: ``_CORRIDOR_W`` radii of the segment between them, re-covered with the fewest triangles
 #: (a strip of rhombi re-routed between the two removes both at once, where a move window
 #: only pulls one triangle a little toward the other), with ``CORRIDOR_DET`` times the
-#: deterministic time of a disc window (measured: Fourier blob at 120 edges, 1,386 tiles,
-#: 25 s from the same divided tiling at load ~6: 108 -> 50 triangles, against 64 without;
-#: at 80 edges, 612 tiles: 44 -> 12 against 14)
+#: deterministic time of a disc window. Measured at load ~6: the LNS alone for 25 s from the
+#: same divided tiling (no repair), Fourier blob at 120 edges, 1,386 tiles: 108 -> 50
+#: triangles against 64 without; at 80 edges: 44 -> 12 against 14. In the full run (repair
+#: first) corridor-first windows gave 12-14 against 8 at 80 edges, so they come only on a
+#: pair's retry: 8 / 58 / 56 at 80 / 100 / 120 edges against 8 / 48 / 56, no measured gain
 CORRIDOR = 6.0
 _CORRIDOR_W = 0.8
 CORRIDOR_DET = 2.0
