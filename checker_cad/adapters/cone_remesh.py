@@ -43,6 +43,10 @@ MAX_SINGULARITIES = 16
 #: (3 x 1.8 m, edge 200 mm) the re-cut layers covered 88.9-111 % (corners cut off, or cells
 #: folded over), the whole-cell ones 93-101.5 %
 COVERAGE_BAND = (0.99, 1.01)
+#: the seamless map's magnitude ranges (:data:`~checker_cad.mesh.seamless.MAGNITUDE_RANGE`),
+#: tried in turn until one does not fold: at edge 100 the loft through 3 splines folds two
+#: triangles at a cone with the narrow range (25 flipped quads), none with the wide one
+MAGNITUDE_RANGES = ((0.8, 1.25), (0.6, 1.6))
 
 
 def cone_quad_mesh(face: Any, *, edge_length: float, umbilics: NDArray[np.float64] | None = None
@@ -87,6 +91,7 @@ def cone_quad_mesh(face: Any, *, edge_length: float, umbilics: NDArray[np.float6
     from checker_cad.adapters.uvgrid import _face_area
     from checker_cad.mesh import QuadMesh
     from checker_cad.mesh.cone_extract import extract_cone_lattice
+    from checker_cad.mesh.geometry import quad_flips
 
     L = float(edge_length)
     ev = SurfaceEvaluator(face)
@@ -107,7 +112,9 @@ def cone_quad_mesh(face: Any, *, edge_length: float, umbilics: NDArray[np.float6
         off = not COVERAGE_BAND[0] <= _quad_area(V, lat.F) / area <= COVERAGE_BAND[1]
         if whole and off:  # no better than a re-cut layer (nor than the fallbacks when there is none)
             continue
-        score = (off, whole, _loose_boundary(lat), *_surface_score(V, lat.F))
+        # a flipped or bow-tie cell (the mesh check rejects the route for one) ranks last
+        bad = sum(quad_flips(V, lat.F, proj(V[lat.F].mean(axis=1))[1])) > 0
+        score = (bad, off, whole, _loose_boundary(lat), *_surface_score(V, lat.F))
         if best is None or score < best[0]:
             best = (score, lat, V)
     if best is None:
@@ -188,7 +195,10 @@ def _seamless(fr: dict[str, NDArray], T: NDArray[np.int64], L: float) -> tuple[A
                             "edge length")
     try:
         cuts = sm.cut_to_disk(X, T, top, field, sing)
-        smap = sm.seamless_parametrisation(X, T, top, field, cuts, index, L)
+        for rng in MAGNITUDE_RANGES:  # the first map that does not fold
+            smap = sm.seamless_parametrisation(X, T, top, field, cuts, index, L, magnitude_range=rng)
+            if not smap.folds:
+                break
     except ValueError as err:
         raise CadInputError(f"the cone route could not integrate the cross field: {err}") from err
     if smap.folds:

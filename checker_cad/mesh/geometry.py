@@ -13,6 +13,7 @@ __all__ = [
     "diagonal_abs_cos",
     "mean_edge_length",
     "quad_areas",
+    "quad_flips",
 ]
 
 
@@ -105,3 +106,27 @@ def mean_edge_length(V: NDArray[np.float64], edges: NDArray[np.int64]) -> float:
     if edges.shape[0] == 0:
         return 0.0
     return float(np.linalg.norm(V[edges[:, 1]] - V[edges[:, 0]], axis=1).mean())
+
+
+def quad_flips(V: NDArray[np.float64], F: NDArray[np.int64], normals: NDArray[np.float64]
+               ) -> tuple[int, int]:
+    """``(n_flipped, n_folded)`` of quads ``F (m, 4)`` against surface ``normals (m, 3)``.
+
+    Flipped: the quad's normal (cross of its diagonals) points against the majority's side of
+    the surface. Folded: a bow tie (corners on both diagonals point against the quad's own
+    normal, beyond a tolerance); a merely non-convex quad is not counted."""
+    Q = V[F]
+    nq = np.cross(Q[:, 2] - Q[:, 0], Q[:, 3] - Q[:, 1])
+    size = np.linalg.norm(nq, axis=1)
+    s = np.einsum("ij,ij->i", nq, normals)
+    live = size > 1e-12 * max(float(size.max(initial=0.0)), 1e-300)
+    side = 1.0 if (s[live] >= 0).sum() >= (s[live] < 0).sum() else -1.0
+    flipped = live & (side * s < -0.05 * size * np.linalg.norm(normals, axis=1))
+    # corner triangles (i-1, i, i+1) against the quad's normal: a non-convex quad has one
+    # negative corner (one of its diagonals is inside), a bow tie negative corners on both
+    # diagonals' splits (corners 0/2 and corners 1/3)
+    corners = np.cross(np.roll(Q, -1, axis=1) - Q, np.roll(Q, 1, axis=1) - Q)  # (m, 4, 3)
+    c = np.einsum("ikj,ij->ik", corners, nq) / np.maximum(size, 1e-300)[:, None]
+    neg = c < -0.05 * size[:, None]
+    folded = live & (neg[:, 0] | neg[:, 2]) & (neg[:, 1] | neg[:, 3])
+    return int(flipped.sum()), int(folded.sum())

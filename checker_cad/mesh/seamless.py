@@ -44,8 +44,11 @@ ANISOTROPY_FULL = 0.5
 #: weight of the gradient-magnitude term against the direction term
 MAGNITUDE_WEIGHT = 0.05
 #: the gradient magnitudes the re-solves may take (times the target): the spacing may follow
-#: curvature lines that fan out, but not collapse
-MAGNITUDE_RANGE = (0.6, 1.6)
+#: curvature lines that fan out, but not collapse. With the chart held at one cell per L^2
+#: (``gain`` in :func:`seamless_parametrisation`), (0.8, 1.25) kept the 12 m demo facade at
+#: edge 350 manifold with diagonal ratios <= 2.1, where (0.6, 1.6) gave a non-manifold layer;
+#: the wider range is the caller's second try where the narrow one folds the map
+MAGNITUDE_RANGE = (0.8, 1.25)
 
 
 def _wrap(a: NDArray[np.float64], period: float = 2 * np.pi) -> NDArray[np.float64]:
@@ -369,7 +372,8 @@ def _wedges(T: NDArray[np.int64], top: Topology, is_cut: NDArray[np.bool_]) -> N
 
 def seamless_parametrisation(X: NDArray[np.float64], T: NDArray[np.int64], top: Topology, field: CrossField,
                              cuts: Cuts, index: NDArray[np.int64], edge_length: float, *,
-                             magnitude_weight: float = MAGNITUDE_WEIGHT, rounds: int = 2) -> SeamlessMap:
+                             magnitude_weight: float = MAGNITUDE_WEIGHT, rounds: int = 2,
+                             magnitude_range: tuple[float, float] = MAGNITUDE_RANGE) -> SeamlessMap:
     """Integer-seamless lattice coordinates of the cut patch (see the module docstring).
 
     Parameters
@@ -386,6 +390,8 @@ def seamless_parametrisation(X: NDArray[np.float64], T: NDArray[np.int64], top: 
     magnitude_weight : float
     rounds : int
         Re-solves per rounding step with the gradient magnitudes taken from the last solve.
+    magnitude_range : (2,) float
+        The range (times the target) those magnitudes are clipped to.
 
     Returns
     -------
@@ -412,17 +418,25 @@ def seamless_parametrisation(X: NDArray[np.float64], T: NDArray[np.int64], top: 
     AE = (A @ E).tocsc()
     target = np.sqrt(2.0) / edge_length
     ma = mb = np.full(t, target)
+    # the direction rows cannot all vanish around cones, and shrinking the map shrinks their
+    # residual: the least squares alone made the chart 0.36-0.77 of area / L^2 cells (a Gaussian
+    # bump, a sine bump, a loft), so every solve's magnitudes are scaled by ``gain``, re-fitted
+    # after each solve to the chart area wanted (one cell per L^2 of surface)
+    gain = 1.0
     fixed: dict[int, NDArray[np.float64]] = {}
     order = list(range(len(sing_w)))
     x = x0
     for step in range(len(order) + 1):
-        for _ in range(max(int(rounds), 1)):
-            b = np.concatenate([np.zeros(2 * t), sa * np.sqrt(magnitude_weight) * ma,
-                                sa * np.sqrt(magnitude_weight) * mb])
+        for _ in range(max(int(rounds), 1) + (1 if step == 0 else 0)):
+            b = np.concatenate([np.zeros(2 * t), gain * sa * np.sqrt(magnitude_weight) * ma,
+                                gain * sa * np.sqrt(magnitude_weight) * mb])
             x = _solve_fixed(AE, E, x0, b, fixed, sing_w, nw)
+            rho = _chart_scale(x, wedge, nw, area, edge_length)
+            gain /= rho
             s, tt = x[:nw], x[nw:]
-            ma = np.clip(G1 @ s - G1 @ tt, MAGNITUDE_RANGE[0] * target, MAGNITUDE_RANGE[1] * target)
-            mb = np.clip(G2 @ s + G2 @ tt, MAGNITUDE_RANGE[0] * target, MAGNITUDE_RANGE[1] * target)
+            lo, hi = magnitude_range[0] * target, magnitude_range[1] * target
+            ma = np.clip((G1 @ s - G1 @ tt) / rho, lo, hi)
+            mb = np.clip((G2 @ s + G2 @ tt) / rho, lo, hi)
         free = [k for k in order if k not in fixed]
         if not free:
             break
@@ -432,13 +446,20 @@ def seamless_parametrisation(X: NDArray[np.float64], T: NDArray[np.int64], top: 
             fixed[free[0]] = np.rint(pts[free[0]])
             continue
         k = min(free, key=lambda q: float(np.abs(pts[q] - np.rint(pts[q])).max()))
-        b = np.concatenate([np.zeros(2 * t), sa * np.sqrt(magnitude_weight) * ma, sa * np.sqrt(magnitude_weight) * mb])
+        b = np.concatenate([np.zeros(2 * t), gain * sa * np.sqrt(magnitude_weight) * ma,
+                            gain * sa * np.sqrt(magnitude_weight) * mb])
         best = None
-        for cand in _candidates(pts[k]):  # the four lattice points around it: fewest folds, least energy
-            xc = _solve_fixed(AE, E, x0, b, {**fixed, k: cand}, sing_w, nw)
-            score = (_folds(xc, wedge, nw), float(np.sum((A @ xc - b) ** 2)))
-            if best is None or score < best[0]:
-                best = (score, cand)
+        # the four lattice points around it, then (while every one folds the map) the twelve
+        # around those: fewest folds, least energy. Measured on the loft through 3 splines at
+        # edge 100: all four nearest fold 2 triangles at a cone (25 flipped quads)
+        for ring in (1, 2):
+            for cand in _candidates(pts[k], ring):
+                xc = _solve_fixed(AE, E, x0, b, {**fixed, k: cand}, sing_w, nw)
+                score = (_folds(xc, wedge, nw), float(np.sum((A @ xc - b) ** 2)))
+                if best is None or score < best[0]:
+                    best = (score, cand)
+            if best[0][0] == 0:
+                break
         fixed[k] = best[1]
     folds = _folds(x, wedge, nw)
     C = np.stack([x[:nw][wedge], x[nw:][wedge]], axis=2)
@@ -450,10 +471,23 @@ def seamless_parametrisation(X: NDArray[np.float64], T: NDArray[np.int64], top: 
     return SeamlessMap(C, wedge, sv, index[sv], match, folds)
 
 
-def _candidates(p: NDArray[np.float64]) -> list[NDArray[np.float64]]:
-    """The four integer points around ``p (2,)``, nearest first."""
+def _chart_scale(x: NDArray[np.float64], wedge: NDArray[np.int64], nw: int, area: NDArray[np.float64],
+                 edge_length: float) -> float:
+    """``sqrt(chart area / wanted)``: the lattice's linear scale against one cell per
+    ``edge_length ** 2`` of surface (``area (t,)`` the triangles' 3D areas); 1 when it is right."""
+    C = np.stack([x[:nw][wedge], x[nw:][wedge]], axis=2)
+    e1, e2 = C[:, 1] - C[:, 0], C[:, 2] - C[:, 0]
+    a_st = 0.5 * np.abs(e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]).sum()
+    want = float(np.sum(area)) / edge_length**2
+    return float(np.sqrt(a_st / want)) if a_st > 0 and want > 0 else 1.0
+
+
+def _candidates(p: NDArray[np.float64], ring: int = 1) -> list[NDArray[np.float64]]:
+    """The integer points around ``p (2,)``, nearest first: ring 1 the four of its unit square,
+    ring 2 the twelve around that square."""
     f = np.floor(p)
-    c = [f + o for o in ((0, 0), (1, 0), (0, 1), (1, 1))]
+    c = [f + (i, j) for i in range(1 - ring, 1 + ring) for j in range(1 - ring, 1 + ring)
+         if ring == 1 or not (0 <= i <= 1 and 0 <= j <= 1)]
     return sorted(c, key=lambda q: float(np.linalg.norm(q - p)))
 
 

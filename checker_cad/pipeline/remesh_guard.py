@@ -16,12 +16,12 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from checker_cad.mesh.geometry import mesh_area
+from checker_cad.mesh.geometry import mesh_area, quad_flips
 
 __all__ = ["COVERAGE_BAND", "MAX_DISTANCE_REL", "MeshCheck", "check_control_mesh", "guard_mesh"]
 
 #: accepted range of mesh area / face area
-COVERAGE_BAND = (0.9, 1.1)
+COVERAGE_BAND = (0.9, 1.02)
 
 #: accepted largest vertex distance to the face, as a fraction of its bbox diagonal
 MAX_DISTANCE_REL = 0.02
@@ -54,30 +54,6 @@ def _nonmanifold_edges(F: NDArray[np.int64], n: int) -> int:
     return int((counts > 2).sum() + (dcounts > 1).sum())
 
 
-def _flips(V: NDArray[np.float64], F: NDArray[np.int64], normals: NDArray[np.float64]
-           ) -> tuple[int, int]:
-    """``(n_flipped, n_folded)`` of quads ``F (m, 4)`` against surface ``normals (m, 3)``.
-
-    Flipped: the quad's normal (cross of its diagonals) points against the majority's side of
-    the surface. Folded: a bow tie (corners on both diagonals point against the quad's own
-    normal, beyond a tolerance); a merely non-convex quad is not counted."""
-    Q = V[F]
-    nq = np.cross(Q[:, 2] - Q[:, 0], Q[:, 3] - Q[:, 1])
-    size = np.linalg.norm(nq, axis=1)
-    s = np.einsum("ij,ij->i", nq, normals)
-    live = size > 1e-12 * max(float(size.max(initial=0.0)), 1e-300)
-    side = 1.0 if (s[live] >= 0).sum() >= (s[live] < 0).sum() else -1.0
-    flipped = live & (side * s < -0.05 * size * np.linalg.norm(normals, axis=1))
-    # corner triangles (i-1, i, i+1) against the quad's normal: a non-convex quad has one
-    # negative corner (one of its diagonals is inside), a bow tie negative corners on both
-    # diagonals' splits (corners 0/2 and corners 1/3)
-    corners = np.cross(np.roll(Q, -1, axis=1) - Q, np.roll(Q, 1, axis=1) - Q)  # (m, 4, 3)
-    c = np.einsum("ikj,ij->ik", corners, nq) / np.maximum(size, 1e-300)[:, None]
-    neg = c < -0.05 * size[:, None]
-    folded = live & (neg[:, 0] | neg[:, 2]) & (neg[:, 1] | neg[:, 3])
-    return int(flipped.sum()), int(folded.sum())
-
-
 def check_control_mesh(V: NDArray[np.float64], F: NDArray[np.int64], *, face_area: float,
                        distances: NDArray[np.float64], normals: NDArray[np.float64],
                        bbox_diagonal: float, band: tuple[float, float] = COVERAGE_BAND,
@@ -107,7 +83,7 @@ def check_control_mesh(V: NDArray[np.float64], F: NDArray[np.int64], *, face_are
     d = np.asarray(distances, dtype=float)
     dmax = float(d.max(initial=0.0)) if np.isfinite(d).all() else float("inf")
     rel = dmax / bbox_diagonal if bbox_diagonal > 0 else float("inf")
-    n_flip, n_fold = _flips(V, F, np.asarray(normals, dtype=float))
+    n_flip, n_fold = quad_flips(V, F, np.asarray(normals, dtype=float))
     n_nm = _nonmanifold_edges(F, len(V))
     why = []
     if not np.isfinite(V).all():
