@@ -43,10 +43,13 @@ MAX_SINGULARITIES = 16
 #: (3 x 1.8 m, edge 200 mm) the re-cut layers covered 88.9-111 % (corners cut off, or cells
 #: folded over), the whole-cell ones 93-101.5 %
 COVERAGE_BAND = (0.99, 1.01)
-#: the seamless map's magnitude ranges (:data:`~checker_cad.mesh.seamless.MAGNITUDE_RANGE`),
-#: tried in turn until one does not fold: at edge 100 the loft through 3 splines folds two
-#: triangles at a cone with the narrow range (25 flipped quads), none with the wide one
-MAGNITUDE_RANGES = ((0.8, 1.25), (0.6, 1.6))
+#: the seamless map's magnitude ranges (times the target; :data:`~checker_cad.mesh.seamless.MAGNITUDE_RANGE`),
+#: tried in turn until the map does not fold and its best layer is sound. Measured with the
+#: chart at one cell per L^2: on the loft through 3 splines (edge 200) the wide range keeps
+#: the diagonals within 0.96 / 2.7 deg (median / p90, far from the umbilic and the layer),
+#: the narrow one 2.6 / 3.8; on the 12 m demo facade (edge 350) the wide range's layer is not
+#: manifold, the narrow one's is (diagonal ratios <= 2.1)
+MAGNITUDE_RANGES = ((0.6, 1.6), (0.8, 1.25))
 
 
 def cone_quad_mesh(face: Any, *, edge_length: float, umbilics: NDArray[np.float64] | None = None
@@ -91,36 +94,31 @@ def cone_quad_mesh(face: Any, *, edge_length: float, umbilics: NDArray[np.float6
     from checker_cad.adapters.uvgrid import _face_area
     from checker_cad.mesh import QuadMesh
     from checker_cad.mesh.cone_extract import extract_cone_lattice
-    from checker_cad.mesh.geometry import quad_flips
 
     L = float(edge_length)
     ev = SurfaceEvaluator(face)
     _precheck_directions(ev)
     dom = _triangulate_domain(ev, L / SAMPLES_PER_EDGE)
     fr = _frames_at(ev, dom.uv)
-    smap, top, cones = _seamless(fr, dom.T, L)
-    ex = extract_cone_lattice(smap, dom.T, top, dom.uv * dom.scale, corners=dom.corners)
     proj = BrepProjector(ev.face)
     area = _face_area(ev.face)
     best = None
-    # the boundary layers, ranked on the surface: the re-cut ones first, a whole-cell one only
-    # where it covers the face within COVERAGE_BAND and no re-cut layer does
-    for whole, lat in [(False, c) for c in ex.candidates] + [(True, c) for c in ex.whole_cells]:
-        if len(lat.F) < MIN_QUADS:
+    # the magnitude ranges in turn: the first whose map does not fold and whose best layer is
+    # sound (no flipped or bow-tie cell, manifold, covering the face within COVERAGE_BAND)
+    for rng in MAGNITUDE_RANGES:
+        smap, top, cones = _seamless(fr, dom.T, L, rng)
+        if smap.folds and rng != MAGNITUDE_RANGES[-1]:
             continue
-        V = _lift(ev, proj, dom, lat)
-        off = not COVERAGE_BAND[0] <= _quad_area(V, lat.F) / area <= COVERAGE_BAND[1]
-        if whole and off:  # no better than a re-cut layer (nor than the fallbacks when there is none)
-            continue
-        # a flipped or bow-tie cell (the mesh check rejects the route for one) ranks last
-        bad = sum(quad_flips(V, lat.F, proj(V[lat.F].mean(axis=1))[1])) > 0
-        score = (bad, off, whole, _loose_boundary(lat), *_surface_score(V, lat.F))
-        if best is None or score < best[0]:
-            best = (score, lat, V)
+        ex = extract_cone_lattice(smap, dom.T, top, dom.uv * dom.scale, corners=dom.corners)
+        found = _best_layer(ev, proj, dom, ex, area)
+        if found is not None and (best is None or found[0] < best[0]):
+            best = (*found, cones, ex.n_lost_walks)
+        if best is not None and not any(best[0][:2]):
+            break
     if best is None:
         raise EdgeTooCoarseError(f"edge length {L:g} gives fewer than {MIN_QUADS} quads on this face "
                                  "with cones", float("nan"))
-    _, lat, V = best
+    _, lat, V, cones, n_lost = best
     bdist = 0.0
     if lat.on_boundary.any() and proj.curves:
         V = relax_layer(V, lat.F, proj)
@@ -133,9 +131,35 @@ def cone_quad_mesh(face: Any, *, edge_length: float, umbilics: NDArray[np.float6
         n_boundary_vertices=int(lat.on_boundary.sum()), n_dropped_cells=lat.n_dropped,
         face_area=area, mesh_area=_quad_area(mesh.V, mesh.F),
         boundary_max_distance=bdist, umbilics=um, irregular_vertices=_irregular(mesh))
-    info = replace(info, route="cones", seams={"cones": cones, "n_lost_walks": ex.n_lost_walks})
+    info = replace(info, route="cones", seams={"cones": cones, "n_lost_walks": n_lost})
     log.info("cone route: %d cone(s) %s, %d quads", len(cones["points"]), cones["index"], len(F))
     return mesh, info
+
+
+def _best_layer(ev: Any, proj: Any, dom: Any, ex: Any, area: float) -> tuple[tuple, Any, NDArray] | None:
+    """``(score, lattice, 3D vertices)`` of the best boundary layer of an extraction (smaller
+    score is better), or None when every one has fewer than ``MIN_QUADS`` quads.
+
+    The re-cut layers first, a whole-cell one only where it covers the face within
+    :data:`COVERAGE_BAND` and no re-cut layer does; a layer with a flipped or bow-tie cell
+    (the mesh check rejects the route for one), or not manifold, ranks last."""
+    from checker_cad.adapters.principal_remesh import MIN_QUADS, _quad_area
+    from checker_cad.mesh.cone_extract import _manifold
+    from checker_cad.mesh.geometry import quad_flips
+
+    best = None
+    for whole, lat in [(False, c) for c in ex.candidates] + [(True, c) for c in ex.whole_cells]:
+        if len(lat.F) < MIN_QUADS:
+            continue
+        V = _lift(ev, proj, dom, lat)
+        off = not COVERAGE_BAND[0] <= _quad_area(V, lat.F) / area <= COVERAGE_BAND[1]
+        if whole and off:  # no better than a re-cut layer (nor than the fallbacks when there is none)
+            continue
+        bad = sum(quad_flips(V, lat.F, proj(V[lat.F].mean(axis=1))[1])) > 0 or not _manifold(lat.F, len(lat.st))
+        score = (bad, off, whole, _loose_boundary(lat), *_surface_score(V, lat.F))
+        if best is None or score < best[0]:
+            best = (score, lat, V)
+    return best
 
 
 def _lift(ev: Any, proj: Any, dom: Any, lat: Any) -> NDArray[np.float64]:
@@ -171,8 +195,10 @@ def _surface_score(V: NDArray[np.float64], F: NDArray[np.int64]) -> tuple[int, f
             -float(np.degrees(np.arccos(np.clip(ca, -1, 1))).min()))
 
 
-def _seamless(fr: dict[str, NDArray], T: NDArray[np.int64], L: float) -> tuple[Any, Any, dict[str, Any]]:
-    """The cross field, its cones and the seamless map of the sampled face.
+def _seamless(fr: dict[str, NDArray], T: NDArray[np.int64], L: float, magnitude_range: tuple[float, float]
+              ) -> tuple[Any, Any, dict[str, Any]]:
+    """The cross field, its cones and the seamless map of the sampled face (gradient
+    magnitudes within ``magnitude_range`` of the target).
 
     Raises
     ------
@@ -195,10 +221,7 @@ def _seamless(fr: dict[str, NDArray], T: NDArray[np.int64], L: float) -> tuple[A
                             "edge length")
     try:
         cuts = sm.cut_to_disk(X, T, top, field, sing)
-        for rng in MAGNITUDE_RANGES:  # the first map that does not fold
-            smap = sm.seamless_parametrisation(X, T, top, field, cuts, index, L, magnitude_range=rng)
-            if not smap.folds:
-                break
+        smap = sm.seamless_parametrisation(X, T, top, field, cuts, index, L, magnitude_range=magnitude_range)
     except ValueError as err:
         raise CadInputError(f"the cone route could not integrate the cross field: {err}") from err
     if smap.folds:

@@ -136,3 +136,22 @@ def test_uv_grid_fallback_of_principal_says_the_diagonals_are_not_principal(monk
     warned = " ".join(m.getMessage() for m in caplog.records)
     assert "will NOT follow the principal curvature directions" in warned
     assert "planar white panels are unlikely" in warned
+
+
+def test_a_mesh_folded_over_itself_at_108_percent_is_rejected():
+    """A boundary strip of cells lying twice over the face (a layer folded back onto the surface:
+    every cell keeps its orientation, no bow tie, no mis-oriented edge) covers 108 % of the
+    face's area: the coverage band's upper end (1.02) rejects it, where 90-110 % let such a
+    108.8 % cone mesh through."""
+    V, F = grid(n=5)
+    # the outer row x in [4, 5] again, as a second layer of cells on new vertices at the same place
+    row = F[np.all(V[F][:, :, 0] >= 4.0 - 1e-12, axis=1)]
+    assert len(row) == 5
+    used = np.unique(row)
+    V2 = np.concatenate([V, V[used]])
+    remap = -np.ones(len(V), dtype=np.int64)
+    remap[used] = len(V) + np.arange(len(used))
+    overlap = np.concatenate([F, remap[row[:2]]])  # two of its cells doubled: 27 / 25 = 108 %
+    bad = flat_check(V2, overlap)
+    assert bad.n_flipped == bad.n_folded == bad.n_nonmanifold_edges == 0
+    assert bad.coverage == pytest.approx(27 / 25) and not bad.ok and "coverage" in bad.reason
