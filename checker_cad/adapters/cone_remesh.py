@@ -44,11 +44,12 @@ MAX_SINGULARITIES = 16
 #: folded over), the whole-cell ones 93-101.5 %
 COVERAGE_BAND = (0.99, 1.01)
 #: the seamless map's magnitude ranges (times the target; :data:`~checker_cad.mesh.seamless.MAGNITUDE_RANGE`),
-#: tried in turn until the map does not fold and its best layer is sound. Measured with the
-#: chart at one cell per L^2: on the loft through 3 splines (edge 200) the wide range keeps
-#: the diagonals within 0.96 / 2.7 deg (median / p90, far from the umbilic and the layer),
-#: the narrow one 2.6 / 3.8; on the 12 m demo facade (edge 350) the wide range's layer is not
-#: manifold, the narrow one's is (diagonal ratios <= 2.1)
+#: each solved and extracted, the best layer over all kept. Measured with the chart at one
+#: cell per L^2: on the loft through 3 splines (edge 200) the wide range's layer wins and keeps
+#: the diagonals within 0.96 / 2.7 deg (median / p90, far from the umbilic and the layer; the
+#: narrow one 2.6 / 3.8); on the 12 m demo facade (edge 350) the wide range's layer is not
+#: manifold, the narrow one's is (diagonal ratios <= 2.1); on the sine bump (edge 200) the
+#: wide one's best covers 97 %, the narrow one's 100 %
 MAGNITUDE_RANGES = ((0.6, 1.6), (0.8, 1.25))
 
 
@@ -103,8 +104,8 @@ def cone_quad_mesh(face: Any, *, edge_length: float, umbilics: NDArray[np.float6
     proj = BrepProjector(ev.face)
     area = _face_area(ev.face)
     best = None
-    # the magnitude ranges in turn: the first whose map does not fold and whose best layer is
-    # sound (no flipped or bow-tie cell, manifold, covering the face within COVERAGE_BAND)
+    # every magnitude range whose map does not fold (the last one in any case), and the best
+    # layer over all of them (:func:`_best_layer`'s score)
     for rng in MAGNITUDE_RANGES:
         smap, top, cones = _seamless(fr, dom.T, L, rng)
         if smap.folds and rng != MAGNITUDE_RANGES[-1]:
@@ -113,8 +114,6 @@ def cone_quad_mesh(face: Any, *, edge_length: float, umbilics: NDArray[np.float6
         found = _best_layer(ev, proj, dom, ex, area)
         if found is not None and (best is None or found[0] < best[0]):
             best = (*found, cones, ex.n_lost_walks)
-        if best is not None and not any(best[0][:2]):
-            break
     if best is None:
         raise EdgeTooCoarseError(f"edge length {L:g} gives fewer than {MIN_QUADS} quads on this face "
                                  "with cones", float("nan"))

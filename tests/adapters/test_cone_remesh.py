@@ -185,3 +185,45 @@ def test_a_cone_route_face_is_covered_up_to_its_corners():
     _, bnd = valences(F, len(V))
     gap = np.linalg.norm(corners[:, None] - V[bnd][None], axis=2).min(axis=1)
     assert gap.max() <= 1e-6 * diag
+
+
+def sine_bump(w: float = 3000.0, h: float = 2500.0, a: float = 350.0, n: int = 9):
+    """A B-spline through an off-centre sine bump on a tilted sheet (mm): umbilics near its top."""
+    s, t = np.meshgrid(np.linspace(0, 1, n), np.linspace(0, 1, n), indexing="ij")
+    z = a * np.sin(np.pi * s) ** 2 * np.sin(np.pi * (0.8 * t + 0.1)) ** 2 * (1 + 0.3 * s) + 120 * s * t
+    return bd.Face.make_surface_from_array_of_points(
+        [[(float(w * s[i, j]), float(h * t[i, j]), float(z[i, j])) for j in range(n)] for i in range(n)])
+
+
+@pytest.mark.parametrize("make", [gaussian_bump, sine_bump, loft3], ids=["gauss", "sine", "loft"])
+def test_cone_route_quads_at_the_asked_edge_length(make):
+    """Issue 15's density rule on the cone route: the quad count within 25 % of the BRepGProp
+    area / L^2 (the route gave 0.33-0.77 x: its seamless chart had shrunk), the cells covering
+    99-101 % of the face. Measured at edge 200: 1.01 (Gaussian bump), 0.97 (sine bump), 1.06
+    (loft)."""
+    from checker_cad.pipeline import remesh
+
+    face, L = make(), 200.0
+    c = remesh(face, edge_length=L, method="principal")
+    assert c.method == "principal" and c.info["route"] == "cones"
+    V, F = c.mesh.V, c.mesh.F
+    area = face_area(face)
+    assert 0.75 <= len(F) / (area / L**2) <= 1.25
+    assert 0.99 <= polygon_area(V, F) / area <= 1.01
+
+
+def test_cone_route_on_a_bump_in_mm_and_in_m():
+    """The Gaussian bump scaled exactly to m (OCCT's scaling; edge 0.2 m) gives the cone route's
+    quads, irregular vertices and cones of the mm face. (A bump rebuilt in m by
+    ``make_surface_from_array_of_points`` with its default absolute tolerance 1e-2 is another
+    surface: 7 x 5 poles instead of 12 x 11, up to 5.5 mm off the mm face scaled.)"""
+    from checker_cad.pipeline import remesh
+    from tests.pipeline.test_remesh_units import _same_up_to_scale, _scaled
+
+    face = gaussian_bump()
+    mm = remesh(face, edge_length=200.0, method="principal")
+    m = remesh(_scaled(face, 1e-3), edge_length=0.2, method="principal")
+    assert mm.info["route"] == "cones"
+    _same_up_to_scale(mm, m, 1e-3)
+    assert len(mm.info["irregular_vertices"]) == len(m.info["irregular_vertices"])
+    assert mm.info["seams"]["cones"]["index"] == m.info["seams"]["cones"]["index"]

@@ -53,6 +53,10 @@ def test_star_gives_two_quarter_cones_and_a_seamless_map():
     e1, e2 = C[:, 1] - C[:, 0], C[:, 2] - C[:, 0]
     folded = np.flatnonzero(e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0] <= 0)
     assert smap.folds == len(folded) <= 4 and np.isin(T[folded], smap.singular).any(axis=1).all()
+    # one lattice cell per edge_length^2 of the patch (10 x 10): the chart's area, measured
+    # here (it was 0.36-0.77 of it on B-rep faces before the scale was held)
+    a_st = 0.5 * np.abs(e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]).sum()
+    assert 0.95 <= a_st / 100.0 <= 1.05
     # the singular vertices sit on lattice points of every chart around them
     for v in smap.singular.tolist():
         rows, cols = np.nonzero(T == v)

@@ -53,7 +53,9 @@ def test_validator_accepts_a_clean_grid_and_rejects_the_bad_ones():
     fold = V.copy()
     fold[14, :2] += [1.6, 0.0]
     bad = flat_check(fold, F)
-    assert not bad.ok and bad.n_folded >= 1 and "folded" in bad.reason and not bad.gross
+    # (its cells lie twice over the plane: 104.8 % coverage, which the band's upper end 1.02 fails)
+    assert not bad.ok and bad.n_folded >= 1 and "folded" in bad.reason
+    assert bad.gross and "coverage" in bad.reason and bad.coverage > 1.02
     # a merely non-convex quad is not a fold
     dent = V.copy()
     dent[14, :2] += [0.6, 0.6]
