@@ -485,9 +485,9 @@ def _accept(route: str, face: Any, mesh: Any, rejected: list[dict[str, Any]], *,
     """The guard's figures of a route's mesh (:func:`~checker_cad.pipeline.remesh_guard.guard_mesh`),
     or None with the rejection appended to ``rejected`` and warned about. With ``flips_reject``
     False, flipped or folded quads alone are warned about, not rejected."""
-    from checker_cad.pipeline.remesh_guard import guard_mesh
+    from checker_cad.pipeline.remesh_guard import COVERAGE_BAND, FOLD_COVERAGE_BAND, guard_mesh
 
-    check = guard_mesh(face, mesh.V, mesh.F)
+    check = guard_mesh(face, mesh.V, mesh.F, band=FOLD_COVERAGE_BAND if route in ("cones", "split") else COVERAGE_BAND)
     if check.ok:
         return check.to_json()
     if not flips_reject and not check.gross:

@@ -275,10 +275,7 @@ def test_bad_inputs_say_what_to_do(tmp_path):
 
 def test_umbilics_take_the_cone_route_under_auto_and_say_where():
     """Under auto with planar, a face with umbilics gets the cone route (irregular vertices at
-    the cones); where its mesh is rejected (a coarse edge: the guard's coverage; at 600 it
-    was, until the domain's Delaunay split its grid cells alike in any unit; at 900 until the
-    whole-cell layer became a candidate of the cone route: 21 quads covering 100.1 %, and at
-    1100 its best mesh covers 17.2 %) the UV grid follows and the reason says so."""
+    the cones), down to a coarse edge (1100 on a 6 m facade: 12 quads covering the face)."""
     from checker_cad.adapters.build123d_surface import facade_surface
     from checker_cad.pipeline import remesh
 
@@ -288,11 +285,13 @@ def test_umbilics_take_the_cone_route_under_auto_and_say_where():
     U = np.asarray(c.info["umbilics"], dtype=float)
     assert U.shape == (2, 3)
     assert occ_distance(face.wrapped, U).max() < 1.0  # 3D points on the face
+    # at 1100 the cone route's best mesh covered 17.2 % and was rejected (the UV grid followed);
+    # since its chart holds one cell per L^2 it gives 12 quads covering the face (the fallback
+    # to the next route is checked in tests/pipeline/test_remesh_guard.py)
     coarse = facade_surface(6000.0, 3000.0, 700.0)
     c = remesh(coarse, edge_length=1100.0, method="auto", planar=True)
-    assert c.method == "uv-grid" and c.info["requested"] == "principal"
-    assert "umbilic" in c.info["fallback_reason"] and "cone route" in c.info["fallback_reason"]
-    assert [r["route"] for r in c.info["rejected_routes"]] == ["cones"]
+    assert c.method == "principal" and c.info["route"] == "cones" and not c.info.get("rejected_routes")
+    assert 0.99 <= c.info["coverage"] <= 1.02 and len(c.mesh.F) >= 0.75 * face_area(coarse) / 1100.0**2
 
 
 def test_closed_face_is_meshed_open_at_its_seam():

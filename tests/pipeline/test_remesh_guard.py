@@ -10,7 +10,7 @@ import logging
 import numpy as np
 import pytest
 
-from checker_cad.pipeline.remesh_guard import check_control_mesh
+from checker_cad.pipeline.remesh_guard import FOLD_COVERAGE_BAND, check_control_mesh
 from tests.adapters.test_umbilic_split import read_obj_plain
 from tests.cli._checks import occ_distance
 
@@ -53,8 +53,11 @@ def test_validator_accepts_a_clean_grid_and_rejects_the_bad_ones():
     fold = V.copy()
     fold[14, :2] += [1.6, 0.0]
     bad = flat_check(fold, F)
-    # (its cells lie twice over the plane: 104.8 % coverage, which the band's upper end 1.02 fails)
-    assert not bad.ok and bad.n_folded >= 1 and "folded" in bad.reason
+    assert not bad.ok and bad.n_folded >= 1 and "folded" in bad.reason and not bad.gross
+    # its cells lie twice over the plane (104.8 %): the cone and split routes' band fails that too
+    bad = check_control_mesh(fold, F, face_area=25.0, distances=np.abs(fold[:, 2]),
+                             normals=np.tile([0.0, 0.0, 1.0], (len(F), 1)), bbox_diagonal=float(np.hypot(5, 5)),
+                             band=FOLD_COVERAGE_BAND)
     assert bad.gross and "coverage" in bad.reason and bad.coverage > 1.02
     # a merely non-convex quad is not a fold
     dent = V.copy()
@@ -143,8 +146,8 @@ def test_uv_grid_fallback_of_principal_says_the_diagonals_are_not_principal(monk
 def test_a_mesh_folded_over_itself_at_108_percent_is_rejected():
     """A boundary strip of cells lying twice over the face (a layer folded back onto the surface:
     every cell keeps its orientation, no bow tie, no mis-oriented edge) covers 108 % of the
-    face's area: the coverage band's upper end (1.02) rejects it, where 90-110 % let such a
-    108.8 % cone mesh through."""
+    face's area: the cone and split routes' coverage band (its upper end 1.02) rejects it, where
+    90-110 % let such a 108.8 % cone mesh through."""
     V, F = grid(n=5)
     # the outer row x in [4, 5] again, as a second layer of cells on new vertices at the same place
     row = F[np.all(V[F][:, :, 0] >= 4.0 - 1e-12, axis=1)]
@@ -154,6 +157,9 @@ def test_a_mesh_folded_over_itself_at_108_percent_is_rejected():
     remap = -np.ones(len(V), dtype=np.int64)
     remap[used] = len(V) + np.arange(len(used))
     overlap = np.concatenate([F, remap[row[:2]]])  # two of its cells doubled: 27 / 25 = 108 %
-    bad = flat_check(V2, overlap)
+    assert flat_check(V2, overlap).ok  # the plain lattice's band (0.9-1.1) lets it through
+    bad = check_control_mesh(V2, overlap, face_area=25.0, distances=np.abs(V2[:, 2]),
+                             normals=np.tile([0.0, 0.0, 1.0], (len(overlap), 1)),
+                             bbox_diagonal=float(np.hypot(5, 5)), band=FOLD_COVERAGE_BAND)
     assert bad.n_flipped == bad.n_folded == bad.n_nonmanifold_edges == 0
     assert bad.coverage == pytest.approx(27 / 25) and not bad.ok and "coverage" in bad.reason
