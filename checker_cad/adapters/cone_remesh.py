@@ -118,6 +118,8 @@ def cone_quad_mesh(face: Any, *, edge_length: float, umbilics: NDArray[np.float6
         raise EdgeTooCoarseError(f"edge length {L:g} gives fewer than {MIN_QUADS} quads on this face "
                                  "with cones", float("nan"))
     _, lat, V, cones, n_lost = best
+    if cones["folds"]:
+        log.warning("the seamless map folds on %d field triangles", cones["folds"])
     bdist = 0.0
     if lat.on_boundary.any() and proj.curves:
         V = relax_layer(V, lat.F, proj)
@@ -224,7 +226,8 @@ def _seamless(fr: dict[str, NDArray], T: NDArray[np.int64], L: float, magnitude_
     except ValueError as err:
         raise CadInputError(f"the cone route could not integrate the cross field: {err}") from err
     if smap.folds:
-        log.warning("the seamless map folds on %d of %d field triangles", smap.folds, len(T))
+        log.debug("the seamless map (magnitudes %s) folds on %d of %d field triangles", magnitude_range,
+                  smap.folds, len(T))
     cones = {"points": X[smap.singular].tolist(), "index": (smap.index / 4.0).tolist(),
              "folds": smap.folds}
     return smap, top, cones
