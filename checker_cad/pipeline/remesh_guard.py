@@ -16,12 +16,18 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from checker_cad.mesh.geometry import mesh_area
+from checker_cad.mesh.geometry import mesh_area, quad_flips
 
-__all__ = ["COVERAGE_BAND", "MAX_DISTANCE_REL", "MeshCheck", "check_control_mesh", "guard_mesh"]
+__all__ = ["COVERAGE_BAND", "FOLD_COVERAGE_BAND", "MAX_DISTANCE_REL", "MeshCheck", "check_control_mesh", "guard_mesh"]
 
 #: accepted range of mesh area / face area
 COVERAGE_BAND = (0.9, 1.1)
+#: ... for the cone and split routes, whose boundary layers can fold back over the face keeping
+#: every cell's orientation (a cone mesh at 108.8 %, a Gaussian bump's at 126.7 %): a mesh
+#: of chords on the face covers at most about 100 % of it (measured 99.0-100.1 % on the cone
+#: route's sound meshes). The plain lattice keeps the wide band: on a closed cylinder it
+#: overlaps its seam (104.1 %), a defect of its own
+FOLD_COVERAGE_BAND = (0.9, 1.02)
 
 #: accepted largest vertex distance to the face, as a fraction of its bbox diagonal
 MAX_DISTANCE_REL = 0.02
@@ -54,30 +60,6 @@ def _nonmanifold_edges(F: NDArray[np.int64], n: int) -> int:
     return int((counts > 2).sum() + (dcounts > 1).sum())
 
 
-def _flips(V: NDArray[np.float64], F: NDArray[np.int64], normals: NDArray[np.float64]
-           ) -> tuple[int, int]:
-    """``(n_flipped, n_folded)`` of quads ``F (m, 4)`` against surface ``normals (m, 3)``.
-
-    Flipped: the quad's normal (cross of its diagonals) points against the majority's side of
-    the surface. Folded: a bow tie (corners on both diagonals point against the quad's own
-    normal, beyond a tolerance); a merely non-convex quad is not counted."""
-    Q = V[F]
-    nq = np.cross(Q[:, 2] - Q[:, 0], Q[:, 3] - Q[:, 1])
-    size = np.linalg.norm(nq, axis=1)
-    s = np.einsum("ij,ij->i", nq, normals)
-    live = size > 1e-12 * max(float(size.max(initial=0.0)), 1e-300)
-    side = 1.0 if (s[live] >= 0).sum() >= (s[live] < 0).sum() else -1.0
-    flipped = live & (side * s < -0.05 * size * np.linalg.norm(normals, axis=1))
-    # corner triangles (i-1, i, i+1) against the quad's normal: a non-convex quad has one
-    # negative corner (one of its diagonals is inside), a bow tie negative corners on both
-    # diagonals' splits (corners 0/2 and corners 1/3)
-    corners = np.cross(np.roll(Q, -1, axis=1) - Q, np.roll(Q, 1, axis=1) - Q)  # (m, 4, 3)
-    c = np.einsum("ikj,ij->ik", corners, nq) / np.maximum(size, 1e-300)[:, None]
-    neg = c < -0.05 * size[:, None]
-    folded = live & (neg[:, 0] | neg[:, 2]) & (neg[:, 1] | neg[:, 3])
-    return int(flipped.sum()), int(folded.sum())
-
-
 def check_control_mesh(V: NDArray[np.float64], F: NDArray[np.int64], *, face_area: float,
                        distances: NDArray[np.float64], normals: NDArray[np.float64],
                        bbox_diagonal: float, band: tuple[float, float] = COVERAGE_BAND,
@@ -107,7 +89,7 @@ def check_control_mesh(V: NDArray[np.float64], F: NDArray[np.int64], *, face_are
     d = np.asarray(distances, dtype=float)
     dmax = float(d.max(initial=0.0)) if np.isfinite(d).all() else float("inf")
     rel = dmax / bbox_diagonal if bbox_diagonal > 0 else float("inf")
-    n_flip, n_fold = _flips(V, F, np.asarray(normals, dtype=float))
+    n_flip, n_fold = quad_flips(V, F, np.asarray(normals, dtype=float))
     n_nm = _nonmanifold_edges(F, len(V))
     why = []
     if not np.isfinite(V).all():
@@ -126,8 +108,9 @@ def check_control_mesh(V: NDArray[np.float64], F: NDArray[np.int64], *, face_are
 
 
 def guard_mesh(face: Any, V: NDArray[np.float64], F: NDArray[np.int64],
-               projector: Any = None) -> MeshCheck:
-    """:func:`check_control_mesh` of ``(V, F)`` on a CAD face (distances by its projector)."""
+               projector: Any = None, band: tuple[float, float] = COVERAGE_BAND) -> MeshCheck:
+    """:func:`check_control_mesh` of ``(V, F)`` on a CAD face (distances by its projector),
+    coverage within ``band``."""
     from checker_cad.adapters.inputs import shape_area, shape_bbox, to_occ_shape
     from checker_cad.adapters.projector import BrepProjector
 
@@ -142,4 +125,4 @@ def guard_mesh(face: Any, V: NDArray[np.float64], F: NDArray[np.int64],
         d = proj.distance(V)
         nrm = proj(V[F].mean(axis=1))[1]
     return check_control_mesh(V, F, face_area=shape_area(face),
-                              distances=d, normals=nrm, bbox_diagonal=diag)
+                              distances=d, normals=nrm, bbox_diagonal=diag, band=band)
