@@ -49,8 +49,11 @@ COVERAGE_BAND = (0.99, 1.01)
 #: the diagonals within 0.96 / 2.7 deg (median / p90, far from the umbilic and the layer; the
 #: narrow one 2.6 / 3.8); on the 12 m demo facade (edge 350) the wide range's layer is not
 #: manifold, the narrow one's is (diagonal ratios <= 2.1); on the sine bump (edge 200) the
-#: wide one's best covers 97 %, the narrow one's 100 %
-MAGNITUDE_RANGES = ((0.6, 1.6), (0.8, 1.25))
+#: wide one's best covers 97 %, the narrow one's 100 %. They are tried narrow first, and the
+#: next one only when no layer so far is sound (:func:`_sound`): the loft's narrow map folds,
+#: so the wide one is solved there; the facade and the sine bump stop at the narrow one (each
+#: seamless solve is most of the route's time)
+MAGNITUDE_RANGES = ((0.8, 1.25), (0.6, 1.6))
 
 
 def cone_quad_mesh(face: Any, *, edge_length: float, umbilics: NDArray[np.float64] | None = None
@@ -104,8 +107,8 @@ def cone_quad_mesh(face: Any, *, edge_length: float, umbilics: NDArray[np.float6
     proj = BrepProjector(ev.face)
     area = _face_area(ev.face)
     best = None
-    # every magnitude range whose map does not fold (the last one in any case), and the best
-    # layer over all of them (:func:`_best_layer`'s score)
+    # the magnitude ranges in turn, those whose map folds skipped (but the last), until one
+    # gives a sound layer (:func:`_sound`); the best layer over those tried (its score)
     for rng in MAGNITUDE_RANGES:
         smap, top, cones = _seamless(fr, dom.T, L, rng)
         if smap.folds and rng != MAGNITUDE_RANGES[-1]:
@@ -114,6 +117,8 @@ def cone_quad_mesh(face: Any, *, edge_length: float, umbilics: NDArray[np.float6
         found = _best_layer(ev, proj, dom, ex, area)
         if found is not None and (best is None or found[0] < best[0]):
             best = (*found, cones, ex.n_lost_walks)
+        if best is not None and not smap.folds and _sound(best[0]):
+            break
     if best is None:
         raise EdgeTooCoarseError(f"edge length {L:g} gives fewer than {MIN_QUADS} quads on this face "
                                  "with cones", float("nan"))
@@ -161,6 +166,15 @@ def _best_layer(ev: Any, proj: Any, dom: Any, ex: Any, area: float) -> tuple[tup
         if best is None or score < best[0]:
             best = (score, lat, V)
     return best
+
+
+def _sound(score: tuple) -> bool:
+    """Whether a :func:`_best_layer` score is a layer the route takes without trying another
+    magnitude range: no flipped, bow-tie or non-manifold cell, coverage within
+    :data:`COVERAGE_BAND`, no vertex of the mesh boundary off the face's boundary, and no cell
+    with nearly parallel diagonals."""
+    bad, off, _whole, loose, n_parallel = score[:5]
+    return not bad and not off and loose == 0 and n_parallel == 0
 
 
 def _lift(ev: Any, proj: Any, dom: Any, lat: Any) -> NDArray[np.float64]:
