@@ -19,7 +19,7 @@ from typing import Any, Callable, Protocol, Sequence, runtime_checkable
 import numpy as np
 
 __all__ = ["Projection", "ProjectorFn", "SurfaceProjector", "BrepSurfaceProjector",
-           "boundary_reference"]
+           "boundary_curve_slide", "boundary_reference"]
 
 #: ``projector(P (k, 3)) -> (foot (k, 3), normal (k, 3))``, the optimizer's reference callable
 ProjectorFn = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]
@@ -158,3 +158,38 @@ def boundary_reference(
 
     reference.on_curve = mask  # type: ignore[attr-defined]  # rows kept on the curves
     return reference
+
+
+#: step of :func:`boundary_curve_slide`'s tangent probes, as a fraction of the bounding-box
+#: diagonal (the tangent is then off by about this times the diagonal times the curvature)
+TANGENT_PROBE = 1e-6
+
+
+def boundary_curve_slide(projector: SurfaceProjector) -> Callable[[np.ndarray],
+                                                                  tuple[np.ndarray, np.ndarray]]:
+    """The optimizer's ``boundary_curve`` callable: feet on the boundary curves and the curves'
+    unit tangents there (:class:`checker_cad.solve.residuals.curve.CurveSlideTerm`).
+
+    The tangent at a foot ``f`` is probed: ``f + e`` for the three axis steps ``e`` of
+    :data:`TANGENT_PROBE` x the bounding-box diagonal are projected onto the curves, and the
+    largest of the three displacements, ``~ (t . e) t``, gives ``t``; any projector with
+    :meth:`SurfaceProjector.project_to_boundary` will do.
+
+    Returns
+    -------
+    callable
+        ``P (k, 3) -> (foot (k, 3), unit tangent (k, 3))`` in the projector's units.
+    """
+    eps = TANGENT_PROBE * float(projector.bbox_diagonal)
+
+    def curve(P: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        P = np.asarray(P, dtype=np.float64).reshape(-1, 3)
+        foot = projector.project_to_boundary(P).foot
+        k = foot.shape[0]
+        probes = (foot[:, None, :] + eps * np.eye(3)[None]).reshape(-1, 3)
+        D = (projector.project_to_boundary(probes).foot.reshape(k, 3, 3) - foot[:, None, :])
+        best = np.argmax(np.linalg.norm(D, axis=2), axis=1)
+        t = D[np.arange(k), best]
+        return foot, t / np.maximum(np.linalg.norm(t, axis=1, keepdims=True), 1e-300)
+
+    return curve

@@ -19,6 +19,7 @@ from typing import Any
 from checker_cad.errors import SolverError
 from checker_cad.solve.residuals.base import Term
 from checker_cad.solve.residuals.close import AnchorTerm, SlideTerm
+from checker_cad.solve.residuals.curve import CurveSlideTerm
 from checker_cad.solve.residuals.orth import DiagonalGuardTerm, OrientTerm, OrthTerm
 from checker_cad.solve.residuals.planar import PlanarTerm
 from checker_cad.solve.residuals.shape import AspectGuardTerm, CongruenceTerm, FairTerm, RatioTerm
@@ -51,7 +52,7 @@ TERMS: dict[str, type[Term]] = {
     cls.key: cls  # type: ignore[misc]
     for cls in (OrthTerm, OrientTerm, DiagonalGuardTerm, AspectGuardTerm, RatioTerm,
                 CongruenceTerm,
-                PlanarTerm, SlideTerm, AnchorTerm, FairTerm)
+                PlanarTerm, SlideTerm, CurveSlideTerm, AnchorTerm, FairTerm)
 }
 
 
