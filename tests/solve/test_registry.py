@@ -133,12 +133,13 @@ def test_register_term_refuses_clashing_keywords(monkeypatch):
 def test_the_built_in_terms_declare_their_keywords():
     kw = term_keywords()
     assert list(TERMS) == ["orth", "orient", "diagonal", "aspect_guard", "ratio", "congruent",
-                           "planar", "slide", "close", "fair"]
+                           "planar", "slide", "curve_slide", "close", "fair"]
     assert all(cls.key == key for key, cls in TERMS.items())
     assert kw["orth"] == 1.0 and kw["tol_cos"] == 1e-12 and kw["tol_planarity"] == 1e-8
     assert kw["ratio_weight"] == 1.0 and kw["ratio"] is None and kw["min_diagonal"] == 0.1
     assert kw["aspect_limit"] == 0.0 and kw["tol_aspect"] == 1e-9  # the aspect guard: off
     assert kw["close"] is None  # resolved per run: 1.0 with planar white faces, else 1e-2
+    assert kw["boundary_curve"] is None  # the exact-curve slide: off
     assert weight_keyword(TERMS["ratio"]) == "ratio_weight"
     assert weight_keyword(TERMS["diagonal"]) is None and weight_keyword(TERMS["slide"]) is None
     # every figure with a tolerance is in the stopping test of a run that measures it
