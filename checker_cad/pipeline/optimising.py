@@ -272,7 +272,18 @@ def _chord_corners(mesh: Any, kw: dict[str, Any]) -> None:
     if isinstance(pb, str) and pb == "chord" and kw.get("planar_corners") is None:
         from checker_cad.mesh.topology import chord_keeps_vertex
 
-        kw["planar_corners"] = np.flatnonzero(chord_keeps_vertex(mesh.V, mesh.F))
+        keep = chord_keeps_vertex(mesh.V, mesh.F)
+        if not CORNERS_KEPT:
+            # a corner in two or more quads is cut like any boundary vertex: its white face's
+            # plane through the edge points, flat by construction (kept, the planar rounds had
+            # the saddle's four corner whites bent 2e-3 to 5e-3 x edge)
+            keep &= np.bincount(np.asarray(mesh.F).ravel(), minlength=mesh.n_vertices) == 1
+        kw["planar_corners"] = np.flatnonzero(keep)
+
+
+#: whether the chord convention keeps the boundary's corners in their white faces (else only
+#: the vertices in one quad, :func:`_chord_corners`)
+CORNERS_KEPT = False
 
 
 def _with_corners(stage: OptimiseStage, kw: dict[str, Any]) -> OptimiseStage:
@@ -916,11 +927,14 @@ def _all_faces(control: ControlMesh, inner: OptimiseStage, tolerance: float | No
              inset)
     if tolerance is None and drift_target is not None:
         tolerance = max(float(drift_target), float(inner.max_distance_rel))
+    kw_r = {**kw, "aspect_limit": limit * (1.0 - ASPECT_MARGIN), "aspect_inset": inset}
+    slid = _curve_round(replace(control, mesh=inner.mesh), tolerance, args, kw_r, limit, pb,
+                        corners)
+    if slid is not None:
+        return slid
     rounds = _AllFacesRounds(replace(control, mesh=inner.mesh), tolerance,
                              {**args, "max_iter": min(int(args["max_iter"]), ALL_FACES_MAX_ITER),
-                              "fix_boundary": True},
-                             {**kw, "aspect_limit": limit * (1.0 - ASPECT_MARGIN),
-                              "aspect_inset": inset})
+                              "fix_boundary": True}, kw_r)
     st = per_face_rounds(bad1, rounds.run, lambda st: rounds.good(st, limit),
                          lambda st, ex: _most_bent(st.mesh, pb, corners, ex),
                          lambda st: rounds.off_curve_faces(st, pb, corners))
@@ -929,6 +943,76 @@ def _all_faces(control: ControlMesh, inner: OptimiseStage, tolerance: float | No
         return rounds.done_with(st, named, int(inner.iterations) + rounds.steps
                                 - int(st.iterations))
     return rounds.done_with(inner, bad1, rounds.steps)
+
+
+#: LM steps of :func:`_curve_round` (the saddle 4 x 3 m of issue 14 took 89 at edge 200,
+#: 270 at edge 120, from the interior-only result)
+CURVE_ROUND_MAX_ITER = 400
+
+#: :func:`_curve_round` stops when its hard energy fell by less than 1 % over
+#: :data:`ALL_FACES_STALL_WINDOW` accepted steps (at 10 %, the saddle's was stopped at max |cos|
+#: 2.3e-8, planarity 4.1e-7, still converging)
+CURVE_ROUND_STALL_FACTOR = 0.99
+
+#: a :func:`_curve_round` run that stopped with max |cos| at most this starts once more from
+#: where it stopped, at most this many times (the saddle at edge 200 stalled at 2.2e-8 with the
+#: aspect guard at its limit)
+CURVE_ROUND_NEAR = 1e-6
+CURVE_ROUND_RESTARTS = 2
+
+#: :func:`_curve_round` converges at max |cos| 1e-8 (a corner-angle error below 6e-7 degrees,
+#: as the snap round; the orthogonality polish takes it further) with the black aspect at most
+#: 1e-7 over the guard's limit, which lies ASPECT_MARGIN inside the target, and the white faces
+#: within a quarter of FLAT_FACE (issue 14's flatness target): with the guard's rows at their
+#: limit the last digits crawl (the saddle at edge 200 stalled at |cos| 8e-9, then at
+#: planarity 1.5e-7)
+CURVE_ROUND_TOLERANCES = {"tol_cos": 1e-8, "tol_aspect": 1e-7, "tol_planarity": 2.5e-7}
+
+
+def _curve_round(control: ControlMesh, tolerance: float | None, args: dict[str, Any],
+                 kw: dict[str, Any], limit: float, pb: bool | str,
+                 corners: np.ndarray | None) -> OptimiseStage | None:
+    """Every white face flat with the boundary vertices sliding along the exact boundary
+    curves (:class:`checker_cad.solve.residuals.curve.CurveSlideTerm`), the hard terms and
+    the guards alone, from the interior-only result in ``control``; None unless it converges
+    with every white face flat, the black aspect within ``limit`` as cut, the boundary
+    vertices on the curves and the mesh within ``tolerance`` x bbox of the surface.
+
+    Held where the interior-only result put them, the boundary vertices leave no room: the
+    saddle 4 x 3 m at edge 200 kept 38 boundary white faces bent after 200 steps even without
+    closeness or guards (the spacing of the curvature lines along a side is fixed then).
+    Sliding, and with the corners cut like any boundary vertex (:data:`CORNERS_KEPT`), all
+    were flat in 89 steps, 4.1e-4 x bbox off the surface. A closeness pull in a tolerance
+    band stalled it (800 steps, 39 bent), hence none here; the distance is checked instead.
+    """
+    from dataclasses import replace
+
+    proj = control.projector
+    if not (isinstance(proj, SurfaceProjector) and getattr(proj, "curves", None)):
+        return None
+    from checker_cad.projection import boundary_curve_slide
+
+    r = _AllFacesRounds(control, None,
+                        {**args, "close": 0.0, "fix_boundary": False, "boundary": "free",
+                         "max_iter": CURVE_ROUND_MAX_ITER},
+                        {**kw, "boundary_curve": boundary_curve_slide(proj),
+                         **CURVE_ROUND_TOLERANCES})
+    r.stall_factor = CURVE_ROUND_STALL_FACTOR
+    st = r.run(np.zeros(0, np.int64))
+    for _ in range(CURVE_ROUND_RESTARTS):
+        if r.good(st, limit) or not st.result.max_abs_cos <= CURVE_ROUND_NEAR:
+            break
+        # stalled near the end (the aspect guard's rows at their limit): once more from there
+        r.control = replace(control, mesh=st.mesh)
+        st = r.run(np.zeros(0, np.int64))
+    far = tolerance is not None and st.max_distance_rel > float(tolerance)
+    if far or not r.good(st, limit) or _nonflat_special(st.mesh, pb, corners).size:
+        log.info("every white face with the boundary sliding on its curves: not reached (%s, "
+                 "%.2e x bbox off the surface); the boundary held instead", st.result.message,
+                 st.max_distance_rel)
+        return None
+    out = r.done_with(st, np.zeros(0, np.int64), 0)
+    return replace(out, schedule={**out.schedule, "boundary_rounds": "curve"})
 
 
 def per_face_rounds(bad1: np.ndarray, run: Callable[[np.ndarray], Any],
@@ -1053,6 +1137,7 @@ class _AllFacesRounds:
         self.control, self.tolerance, self.args, self.kw = control, tolerance, args, kw
         self.tried: list[dict[str, Any]] = []
         self.steps = 0
+        self.stall_factor = ALL_FACES_STALL_FACTOR
         # the boundary vertices stay on the boundary curves: as close as the interior-only
         # result holds them, or within ON_CURVE x bbox
         d0 = self.off_curve(control.mesh)
@@ -1091,7 +1176,7 @@ class _AllFacesRounds:
         from checker_cad.solve.residuals.shape import cut_diagonal_ratio
 
         stall = ProgressStop(stall_window=ALL_FACES_STALL_WINDOW,
-                             stall_factor=ALL_FACES_STALL_FACTOR, per_run=True)
+                             stall_factor=self.stall_factor, per_run=True)
         extra = {"planar_exempt": exempt} if exempt.size else {}
         out = _optimise_core(self.control, tolerance=self.tolerance, **self.args,
                              **{**self.kw, **extra,
