@@ -956,9 +956,9 @@ CURVE_ROUND_STALL_FACTOR = 0.99
 
 #: a :func:`_curve_round` run that stopped with max |cos| at most this starts once more from
 #: where it stopped, at most this many times (the saddle at edge 200 stalled at 2.2e-8 with the
-#: aspect guard at its limit)
-CURVE_ROUND_NEAR = 1e-6
-CURVE_ROUND_RESTARTS = 2
+#: aspect guard at its limit; the elliptic bump 3 x 1.8 m at edge 100 converged on its sixth)
+CURVE_ROUND_NEAR = 1e-5
+CURVE_ROUND_RESTARTS = 6
 
 #: :func:`_curve_round` converges at max |cos| 1e-8 (a corner-angle error below 6e-7 degrees,
 #: as the snap round; the orthogonality polish takes it further) with the black aspect at most
@@ -984,6 +984,8 @@ def _curve_round(control: ControlMesh, tolerance: float | None, args: dict[str, 
     Sliding, and with the corners cut like any boundary vertex (:data:`CORNERS_KEPT`), all
     were flat in 89 steps, 4.1e-4 x bbox off the surface. A closeness pull in a tolerance
     band stalled it (800 steps, 39 bent), hence none here; the distance is checked instead.
+    No snap round: the term keeps the vertices on the curves (its polish, at tol_cos 1e-12,
+    turned the bump's converged round into an unconverged one).
     """
     from dataclasses import replace
 
@@ -994,7 +996,7 @@ def _curve_round(control: ControlMesh, tolerance: float | None, args: dict[str, 
 
     r = _AllFacesRounds(control, None,
                         {**args, "close": 0.0, "fix_boundary": False, "boundary": "free",
-                         "max_iter": CURVE_ROUND_MAX_ITER},
+                         "max_iter": CURVE_ROUND_MAX_ITER, "snap": False},
                         {**kw, "boundary_curve": boundary_curve_slide(proj),
                          **CURVE_ROUND_TOLERANCES})
     r.stall_factor = CURVE_ROUND_STALL_FACTOR
@@ -1257,6 +1259,11 @@ def _orthogonality_first(control: ControlMesh, stage: OptimiseStage, args: dict[
         return stage
     ex = stage.schedule.get("exempt_white")
     kw2 = {**kw, **({"planar_exempt": np.asarray(ex, dtype=np.int64)} if ex else {})}
+    if stage.schedule.get("boundary_rounds") == "curve":
+        # measured against the curve round's planarity and this polish's own target (the bump's
+        # polish ended at max |cos| 9.1e-12, planarity 2.1e-7: issue 14's 1e-6 x edge is met)
+        kw2.setdefault("tol_planarity", CURVE_ROUND_TOLERANCES["tol_planarity"])
+        kw2.setdefault("tol_cos", ORTH_TARGET)
     setup = _setup(control, args["planar"], args["ratio"], args["fix_boundary"],
                    args["boundary"], None, kw2)
     cur = stage.mesh
