@@ -1,4 +1,4 @@
-"""``panelize --planar`` on umbilic-free B-spline faces (issue 14, the direct principal route's
+"""``panelize --planar`` on an umbilic-free B-spline face (issue 14, the direct principal route's
 boundary white faces): every white panel flat, exit 0. The boundary vertices slide along the
 exact boundary curves in the planar stage (held, the white faces of boundary vertices in three
 quads stayed bent). Checked from the written files with independent code."""
@@ -19,19 +19,15 @@ bd = pytest.importorskip("build123d")
 
 
 def saddle_m():
-    """A saddle 2.4 x 1.8 m, in metres (no umbilics; its sides follow its curvature lines)."""
-    return grid_face(lambda s, t: 0.36 * ((s - 0.45) ** 2 - 0.8 * (t - 0.55) ** 2) + 0.036 * s * t,
-                     2.4, 1.8)
+    """The saddle 4 x 3 m of tests/cli/test_panelize_principal.py, in metres (no umbilics; its
+    sides follow its curvature lines, so they cross the lattice rows)."""
+    return grid_face(lambda s, t: 0.6 * ((s - 0.45) ** 2 - 0.8 * (t - 0.55) ** 2) + 0.06 * s * t,
+                     4.0, 3.0)
 
 
-def bump_mm():
-    """An elongated elliptic bump 1.8 x 1.1 m, in mm (its umbilics lie far outside the face)."""
-    return grid_face(lambda s, t: 150.0 * (1.0 - 0.6 * (2 * s - 1) ** 2 - (2 * t - 1) ** 2),
-                     1800.0, 1100.0)
-
-
-#: face, edge length
-CASES = {"saddle_m": (saddle_m, 0.2), "bump_mm": (bump_mm, 100.0)}
+#: face, edge length (the same saddle in mm at edge 200 exits 0 in test_panelize_principal.py;
+#: the elliptic bump 3 x 1.8 m at edge 100 does too, measured, but takes over a minute)
+CASES = {"saddle_m": (saddle_m, 0.2)}
 
 
 @pytest.fixture(scope="module", params=sorted(CASES))

@@ -175,7 +175,9 @@ def test_principal_kit_from_written_files(principal_run):
     # throughout and the run succeeds; on the others the boundary re-cut's irregular cells
     # can leave a pentagon or a valence-4 boundary panel (test_boundary_white_faces_flat_or_named)
     assert asp.max() <= 4.0 and report["optimizer"]["success"]
-    if name == "hypar_mm":
+    if name in ("hypar_mm", "saddle_mm"):
+        # the saddle too since its boundary vertices slide along the curves in the planar stage
+        # and its corners are cut like the other boundary vertices (issue 14; before: 46 bent)
         assert not non_flat and code == 0
     # issue 14's bound on the pattern too: its vertices are the control edges' midpoints, which
     # sag below a curved surface by about h^2 k / 8, and the closeness acts on the control
