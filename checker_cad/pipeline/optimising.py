@@ -272,18 +272,7 @@ def _chord_corners(mesh: Any, kw: dict[str, Any]) -> None:
     if isinstance(pb, str) and pb == "chord" and kw.get("planar_corners") is None:
         from checker_cad.mesh.topology import chord_keeps_vertex
 
-        keep = chord_keeps_vertex(mesh.V, mesh.F)
-        if not CORNERS_KEPT:
-            # a corner in two or more quads is cut like any boundary vertex: its white face's
-            # plane through the edge points, flat by construction (kept, the planar rounds had
-            # the saddle's four corner whites bent 2e-3 to 5e-3 x edge)
-            keep &= np.bincount(np.asarray(mesh.F).ravel(), minlength=mesh.n_vertices) == 1
-        kw["planar_corners"] = np.flatnonzero(keep)
-
-
-#: whether the chord convention keeps the boundary's corners in their white faces (else only
-#: the vertices in one quad, :func:`_chord_corners`)
-CORNERS_KEPT = False
+        kw["planar_corners"] = np.flatnonzero(chord_keeps_vertex(mesh.V, mesh.F))
 
 
 def _with_corners(stage: OptimiseStage, kw: dict[str, Any]) -> OptimiseStage:
@@ -292,6 +281,8 @@ def _with_corners(stage: OptimiseStage, kw: dict[str, Any]) -> OptimiseStage:
 
     co = kw.get("planar_corners")
     pb = kw.get("planar_boundary")
+    if stage.schedule.get("boundary_rounds") == "curve":
+        return stage  # the curve round's own corners (:func:`_curve_round`)
     if co is None or not (isinstance(pb, str) and pb == "chord"):
         return stage
     return replace(stage, schedule={**stage.schedule,
@@ -981,7 +972,7 @@ def _curve_round(control: ControlMesh, tolerance: float | None, args: dict[str, 
     Held where the interior-only result put them, the boundary vertices leave no room: the
     saddle 4 x 3 m at edge 200 kept 38 boundary white faces bent after 200 steps even without
     closeness or guards (the spacing of the curvature lines along a side is fixed then).
-    Sliding, and with the corners cut like any boundary vertex (:data:`CORNERS_KEPT`), all
+    Sliding, and with the corners cut like any boundary vertex (here only), all
     were flat in 89 steps, 4.1e-4 x bbox off the surface. A closeness pull in a tolerance
     band stalled it (800 steps, 39 bent), hence none here; the distance is checked instead.
     No snap round: the term keeps the vertices on the curves (its polish, at tol_cos 1e-12,
@@ -994,10 +985,18 @@ def _curve_round(control: ControlMesh, tolerance: float | None, args: dict[str, 
         return None
     from checker_cad.projection import boundary_curve_slide
 
+    # the face's corners in two quads are cut like any boundary vertex: their white faces are
+    # flat by construction then (kept, the saddle's four were its worst, 2e-3 to 5e-3 x edge;
+    # for the held rounds they stay kept: the two-cone facade's bent whites went 15 -> 33)
+    if corners is not None:
+        val = np.bincount(np.asarray(control.mesh.F).ravel(), minlength=control.mesh.n_vertices)
+        corners = np.asarray(corners, dtype=np.int64)
+        corners = corners[val[corners] == 1]
     r = _AllFacesRounds(control, None,
                         {**args, "close": 0.0, "fix_boundary": False, "boundary": "free",
                          "max_iter": CURVE_ROUND_MAX_ITER, "snap": False},
                         {**kw, "boundary_curve": boundary_curve_slide(proj),
+                         **({} if corners is None else {"planar_corners": corners}),
                          **CURVE_ROUND_TOLERANCES})
     r.stall_factor = CURVE_ROUND_STALL_FACTOR
     st = r.run(np.zeros(0, np.int64))
@@ -1014,7 +1013,10 @@ def _curve_round(control: ControlMesh, tolerance: float | None, args: dict[str, 
                  st.max_distance_rel)
         return None
     out = r.done_with(st, np.zeros(0, np.int64), 0)
-    return replace(out, schedule={**out.schedule, "boundary_rounds": "curve"})
+    sched = {**out.schedule, "boundary_rounds": "curve"}
+    if corners is not None:
+        sched["chord_corners"] = corners.tolist()
+    return replace(out, schedule=sched)
 
 
 def per_face_rounds(bad1: np.ndarray, run: Callable[[np.ndarray], Any],
@@ -1260,6 +1262,7 @@ def _orthogonality_first(control: ControlMesh, stage: OptimiseStage, args: dict[
     ex = stage.schedule.get("exempt_white")
     kw2 = {**kw, **({"planar_exempt": np.asarray(ex, dtype=np.int64)} if ex else {})}
     if stage.schedule.get("boundary_rounds") == "curve":
+        kw2["planar_corners"] = np.asarray(stage.schedule["chord_corners"], dtype=np.int64)
         # measured against the curve round's planarity and this polish's own target (the bump's
         # polish ended at max |cos| 9.1e-12, planarity 2.1e-7: issue 14's 1e-6 x edge is met)
         kw2.setdefault("tol_planarity", CURVE_ROUND_TOLERANCES["tol_planarity"])
