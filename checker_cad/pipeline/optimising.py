@@ -288,6 +288,8 @@ def _with_corners(stage: OptimiseStage, kw: dict[str, Any]) -> OptimiseStage:
 
     co = kw.get("planar_corners")
     pb = kw.get("planar_boundary")
+    if stage.schedule.get("boundary_rounds") == "curve":
+        return stage  # the curve round's own corners (:func:`_curve_round`)
     if co is None or not (isinstance(pb, str) and pb == "chord"):
         return stage
     return replace(stage, schedule={**stage.schedule,
@@ -923,15 +925,18 @@ def _all_faces(control: ControlMesh, inner: OptimiseStage, tolerance: float | No
              inset)
     if tolerance is None and drift_target is not None:
         tolerance = max(float(drift_target), float(inner.max_distance_rel))
+    # no midpoint rows in the curve round nor the per-face rounds (issue 14): with them the
+    # two-cone facade kept 11-13 bent white faces, without 9 (10 with no midpoint rows
+    # anywhere); the rounds start from their result
+    kw_r = {**kw, "aspect_limit": limit * (1.0 - ASPECT_MARGIN), "aspect_inset": inset,
+            "close_midpoints": 0.0}
+    slid = _curve_round(replace(control, mesh=inner.mesh), tolerance, args, kw_r, limit, pb,
+                        corners)
+    if slid is not None:
+        return slid
     rounds = _AllFacesRounds(replace(control, mesh=inner.mesh), tolerance,
                              {**args, "max_iter": min(int(args["max_iter"]), ALL_FACES_MAX_ITER),
-                              "fix_boundary": True},
-                             {**kw, "aspect_limit": limit * (1.0 - ASPECT_MARGIN),
-                              "aspect_inset": inset,
-                              # no midpoint rows in the per-face rounds (issue 14): with them the
-                              # two-cone facade kept 11-13 bent white faces, without 9 (10 with
-                              # no midpoint rows anywhere); the rounds start from their result
-                              "close_midpoints": 0.0})
+                              "fix_boundary": True}, kw_r)
     st = per_face_rounds(bad1, rounds.run, lambda st: rounds.good(st, limit),
                          lambda st, ex: _most_bent(st.mesh, pb, corners, ex),
                          lambda st: rounds.off_curve_faces(st, pb, corners))
@@ -940,6 +945,89 @@ def _all_faces(control: ControlMesh, inner: OptimiseStage, tolerance: float | No
         return rounds.done_with(st, named, int(inner.iterations) + rounds.steps
                                 - int(st.iterations))
     return rounds.done_with(inner, bad1, rounds.steps)
+
+
+#: LM steps of :func:`_curve_round` (the saddle 4 x 3 m of issue 14 took 89 at edge 200,
+#: 270 at edge 120, from the interior-only result)
+CURVE_ROUND_MAX_ITER = 400
+
+#: :func:`_curve_round` stops when its hard energy fell by less than 1 % over
+#: :data:`ALL_FACES_STALL_WINDOW` accepted steps (at 10 %, the saddle's was stopped at max |cos|
+#: 2.3e-8, planarity 4.1e-7, still converging)
+CURVE_ROUND_STALL_FACTOR = 0.99
+
+#: a :func:`_curve_round` run that stopped with max |cos| at most this starts once more from
+#: where it stopped, at most this many times (the saddle at edge 200 stalled at 2.2e-8 with the
+#: aspect guard at its limit; the elliptic bump 3 x 1.8 m at edge 100 converged on its sixth)
+CURVE_ROUND_NEAR = 1e-5
+CURVE_ROUND_RESTARTS = 6
+
+#: :func:`_curve_round` converges at max |cos| 1e-8 (a corner-angle error below 6e-7 degrees,
+#: as the snap round; the orthogonality polish takes it further) with the black aspect at most
+#: 1e-7 over the guard's limit, which lies ASPECT_MARGIN inside the target, and the white faces
+#: within a quarter of FLAT_FACE (issue 14's flatness target): with the guard's rows at their
+#: limit the last digits crawl (the saddle at edge 200 stalled at |cos| 8e-9, then at
+#: planarity 1.5e-7)
+CURVE_ROUND_TOLERANCES = {"tol_cos": 1e-8, "tol_aspect": 1e-7, "tol_planarity": 2.5e-7}
+
+
+def _curve_round(control: ControlMesh, tolerance: float | None, args: dict[str, Any],
+                 kw: dict[str, Any], limit: float, pb: bool | str,
+                 corners: np.ndarray | None) -> OptimiseStage | None:
+    """Every white face flat with the boundary vertices sliding along the exact boundary
+    curves (:class:`checker_cad.solve.residuals.curve.CurveSlideTerm`), the hard terms and
+    the guards alone, from the interior-only result in ``control``; None unless it converges
+    with every white face flat, the black aspect within ``limit`` as cut, the boundary
+    vertices on the curves and the mesh within ``tolerance`` x bbox of the surface.
+
+    Held where the interior-only result put them, the boundary vertices leave no room: the
+    saddle 4 x 3 m at edge 200 kept 38 boundary white faces bent after 200 steps even without
+    closeness or guards (the spacing of the curvature lines along a side is fixed then).
+    Sliding, and with the corners cut like any boundary vertex (here only), all
+    were flat in 89 steps, 4.1e-4 x bbox off the surface. A closeness pull in a tolerance
+    band stalled it (800 steps, 39 bent), hence none here; the distance is checked instead.
+    No snap round: the term keeps the vertices on the curves (its polish, at tol_cos 1e-12,
+    turned the bump's converged round into an unconverged one).
+    """
+    from dataclasses import replace
+
+    proj = control.projector
+    if not (isinstance(proj, SurfaceProjector) and getattr(proj, "curves", None)):
+        return None
+    from checker_cad.projection import boundary_curve_slide
+
+    # the face's corners in two quads are cut like any boundary vertex: their white faces are
+    # flat by construction then (kept, the saddle's four were its worst, 2e-3 to 5e-3 x edge;
+    # for the held rounds they stay kept: the two-cone facade's bent whites went 15 -> 33)
+    if corners is not None:
+        val = np.bincount(np.asarray(control.mesh.F).ravel(), minlength=control.mesh.n_vertices)
+        corners = np.asarray(corners, dtype=np.int64)
+        corners = corners[val[corners] == 1]
+    r = _AllFacesRounds(control, None,
+                        {**args, "close": 0.0, "fix_boundary": False, "boundary": "free",
+                         "max_iter": CURVE_ROUND_MAX_ITER, "snap": False},
+                        {**kw, "boundary_curve": boundary_curve_slide(proj),
+                         **({} if corners is None else {"planar_corners": corners}),
+                         **CURVE_ROUND_TOLERANCES})
+    r.stall_factor = CURVE_ROUND_STALL_FACTOR
+    st = r.run(np.zeros(0, np.int64))
+    for _ in range(CURVE_ROUND_RESTARTS):
+        if r.good(st, limit) or not st.result.max_abs_cos <= CURVE_ROUND_NEAR:
+            break
+        # stalled near the end (the aspect guard's rows at their limit): once more from there
+        r.control = replace(control, mesh=st.mesh)
+        st = r.run(np.zeros(0, np.int64))
+    far = tolerance is not None and st.max_distance_rel > float(tolerance)
+    if far or not r.good(st, limit) or _nonflat_special(st.mesh, pb, corners).size:
+        log.info("every white face with the boundary sliding on its curves: not reached (%s, "
+                 "%.2e x bbox off the surface); the boundary held instead", st.result.message,
+                 st.max_distance_rel)
+        return None
+    out = r.done_with(st, np.zeros(0, np.int64), 0)
+    sched = {**out.schedule, "boundary_rounds": "curve"}
+    if corners is not None:
+        sched["chord_corners"] = corners.tolist()
+    return replace(out, schedule=sched)
 
 
 def per_face_rounds(bad1: np.ndarray, run: Callable[[np.ndarray], Any],
@@ -1064,6 +1152,7 @@ class _AllFacesRounds:
         self.control, self.tolerance, self.args, self.kw = control, tolerance, args, kw
         self.tried: list[dict[str, Any]] = []
         self.steps = 0
+        self.stall_factor = ALL_FACES_STALL_FACTOR
         # the boundary vertices stay on the boundary curves: as close as the interior-only
         # result holds them, or within ON_CURVE x bbox
         d0 = self.off_curve(control.mesh)
@@ -1102,7 +1191,7 @@ class _AllFacesRounds:
         from checker_cad.solve.residuals.shape import cut_diagonal_ratio
 
         stall = ProgressStop(stall_window=ALL_FACES_STALL_WINDOW,
-                             stall_factor=ALL_FACES_STALL_FACTOR, per_run=True)
+                             stall_factor=self.stall_factor, per_run=True)
         extra = {"planar_exempt": exempt} if exempt.size else {}
         out = _optimise_core(self.control, tolerance=self.tolerance, **self.args,
                              **{**self.kw, **extra,
@@ -1183,6 +1272,12 @@ def _orthogonality_first(control: ControlMesh, stage: OptimiseStage, args: dict[
         return stage
     ex = stage.schedule.get("exempt_white")
     kw2 = {**kw, **({"planar_exempt": np.asarray(ex, dtype=np.int64)} if ex else {})}
+    if stage.schedule.get("boundary_rounds") == "curve":
+        kw2["planar_corners"] = np.asarray(stage.schedule["chord_corners"], dtype=np.int64)
+        # measured against the curve round's planarity and this polish's own target (the bump's
+        # polish ended at max |cos| 9.1e-12, planarity 2.1e-7: issue 14's 1e-6 x edge is met)
+        kw2.setdefault("tol_planarity", CURVE_ROUND_TOLERANCES["tol_planarity"])
+        kw2.setdefault("tol_cos", ORTH_TARGET)
     setup = _setup(control, args["planar"], args["ratio"], args["fix_boundary"],
                    args["boundary"], None, kw2)
     cur = stage.mesh
