@@ -923,6 +923,7 @@ def _all_faces(control: ControlMesh, inner: OptimiseStage, tolerance: float | No
     log.info("%d boundary / n-gon white faces are not flat: every white face from here, the "
              "black aspect held within %g as cut with a joint gap of %.4g", bad1.size, limit,
              inset)
+    tol_inner = tolerance
     if tolerance is None and drift_target is not None:
         tolerance = max(float(drift_target), float(inner.max_distance_rel))
     # no midpoint rows in the curve round nor the per-face rounds (issue 14): with them the
@@ -930,8 +931,11 @@ def _all_faces(control: ControlMesh, inner: OptimiseStage, tolerance: float | No
     # anywhere); the rounds start from their result
     kw_r = {**kw, "aspect_limit": limit * (1.0 - ASPECT_MARGIN), "aspect_inset": inset,
             "close_midpoints": 0.0}
-    slid = _curve_round(replace(control, mesh=inner.mesh), tolerance, args, kw_r, limit, pb,
-                        corners)
+    slid, near = _curve_round(replace(control, mesh=inner.mesh), tolerance, args, kw_r, limit,
+                              pb, corners)
+    if slid is None and near and float(kw.get("close_midpoints") or 0.0) > 0.0:
+        slid = _curve_round_unheld(control, tol_inner, tolerance, args, kw, kw_r, limit, pb,
+                                   corners)
     if slid is not None:
         return slid
     rounds = _AllFacesRounds(replace(control, mesh=inner.mesh), tolerance,
@@ -971,14 +975,39 @@ CURVE_ROUND_RESTARTS = 6
 CURVE_ROUND_TOLERANCES = {"tol_cos": 1e-8, "tol_aspect": 1e-7, "tol_planarity": 2.5e-7}
 
 
+def _curve_round_unheld(control: ControlMesh, tol_inner: float | None, tolerance: float | None,
+                        args: dict[str, Any], kw: dict[str, Any], kw_r: dict[str, Any],
+                        limit: float, pb: bool | str, corners: np.ndarray | None
+                        ) -> OptimiseStage | None:
+    """:func:`_curve_round` once more, from an interior-only result without the midpoint rows
+    (``close_midpoints`` 0), after the round from the one with them stalled just short of its
+    tolerances. Measured on the saddle 4 x 3 m (m, edge 0.2): from the interior-only result
+    that held the edge midpoints too, the round crawls at max |cos| 5e-8, planarity 7e-7 x edge
+    with the aspect guard at its limit (20 restarts did not help); from the one without them it
+    converges, every white face flat."""
+    inner_kw = {**kw, "planar_boundary": False, "planar_ngons": False, "close_midpoints": 0.0}
+    plain = _optimise_core(control, tolerance=tol_inner, **args, **inner_kw)
+    if not plain.result.success:
+        return None
+    log.info("every white face with the boundary sliding: once more from the interior-only "
+             "result without the midpoint rows")
+    from dataclasses import replace
+
+    slid, _ = _curve_round(replace(control, mesh=plain.mesh), tolerance, args, kw_r, limit, pb,
+                           corners)
+    return slid
+
+
 def _curve_round(control: ControlMesh, tolerance: float | None, args: dict[str, Any],
                  kw: dict[str, Any], limit: float, pb: bool | str,
-                 corners: np.ndarray | None) -> OptimiseStage | None:
+                 corners: np.ndarray | None) -> tuple[OptimiseStage | None, bool]:
     """Every white face flat with the boundary vertices sliding along the exact boundary
     curves (:class:`checker_cad.solve.residuals.curve.CurveSlideTerm`), the hard terms and
     the guards alone, from the interior-only result in ``control``; None unless it converges
     with every white face flat, the black aspect within ``limit`` as cut, the boundary
-    vertices on the curves and the mesh within ``tolerance`` x bbox of the surface.
+    vertices on the curves and the mesh within ``tolerance`` x bbox of the surface; and
+    whether it stalled near its tolerances (max |cos| at most :data:`CURVE_ROUND_NEAR`, within
+    ``tolerance``): ``(stage or None, near)``.
 
     Held where the interior-only result put them, the boundary vertices leave no room: the
     saddle 4 x 3 m at edge 200 kept 38 boundary white faces bent after 200 steps even without
@@ -993,7 +1022,7 @@ def _curve_round(control: ControlMesh, tolerance: float | None, args: dict[str, 
 
     proj = control.projector
     if not (isinstance(proj, SurfaceProjector) and getattr(proj, "curves", None)):
-        return None
+        return None, False
     from checker_cad.projection import boundary_curve_slide
 
     # the face's corners in two quads are cut like any boundary vertex: their white faces are
@@ -1022,12 +1051,12 @@ def _curve_round(control: ControlMesh, tolerance: float | None, args: dict[str, 
         log.info("every white face with the boundary sliding on its curves: not reached (%s, "
                  "%.2e x bbox off the surface); the boundary held instead", st.result.message,
                  st.max_distance_rel)
-        return None
+        return None, not far and bool(st.result.max_abs_cos <= CURVE_ROUND_NEAR)
     out = r.done_with(st, np.zeros(0, np.int64), 0)
     sched = {**out.schedule, "boundary_rounds": "curve"}
     if corners is not None:
         sched["chord_corners"] = corners.tolist()
-    return replace(out, schedule=sched)
+    return replace(out, schedule=sched), False
 
 
 def per_face_rounds(bad1: np.ndarray, run: Callable[[np.ndarray], Any],
