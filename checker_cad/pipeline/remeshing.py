@@ -304,36 +304,48 @@ def _one_face_mesh(shape: Any, faces: list[Any], method: str, auto: bool,
         except CadInputError as err:
             if not auto:
                 raise
-            mesh, info = _disc_or_none(faces[0], h, info)
+            mesh, info, method = _trimmed_grid(faces[0], h, info)
             if mesh is None:
                 log.info("UV grid not possible (%s); meshing with gmsh", err)
-                method = "gmsh"
-            else:
-                method = "disc-grid"
     return mesh, info, h, method
 
 
-def _disc_or_none(face: Any, h: float, info: dict[str, Any]) -> tuple[Any, dict[str, Any]]:
-    """The mapped-square mesh of a small disc face
-    (:func:`~checker_cad.adapters.disc_grid.disc_grid_mesh`) with its guard's figures and
-    projector, or ``(None, info)`` for any other face (gmsh then)."""
-    from checker_cad.adapters.disc_grid import disc_grid_mesh
+#: meshers of one trimmed face that the UV grid refuses, tried in order before gmsh:
+#: ``method -> "module:function"`` (``(face, edge_length=)`` -> ``(mesh, info)``, raising
+#: :class:`CadInputError` for a face they do not take). "disc-grid": a small disc's mapped
+#: square; "frame-grid": a plane's or a cylinder's rhombi in its own frame up to the trimmed
+#: boundary (gmsh's quads of a rounded-rectangle plane stalled the optimiser at its input)
+TRIMMED_GRIDS = {"disc-grid": "checker_cad.adapters.disc_grid:disc_grid_mesh",
+                 "frame-grid": "checker_cad.adapters.frame_grid:frame_grid_mesh"}
 
-    try:
-        mesh, dinfo = disc_grid_mesh(face, edge_length=h)
-    except CadInputError as err:
-        log.debug("no disc grid: %s", err)
-        return None, info
+
+def _trimmed_grid(face: Any, h: float, info: dict[str, Any]) -> tuple[Any, dict[str, Any], str]:
+    """The first :data:`TRIMMED_GRIDS` mesh of a trimmed face that passes the remesh guard,
+    with its info, guard figures and projector: ``(mesh, info, method)``, or
+    ``(None, info, "gmsh")`` when none does."""
+    import importlib
+
     from checker_cad.adapters.projector import BrepProjector
     from checker_cad.pipeline.remesh_guard import guard_mesh
 
-    proj = BrepProjector(face)
-    mesh = _orient_like(mesh, proj)
-    check = guard_mesh(face, mesh.V, mesh.F, projector=proj)
-    if not check.ok:
-        log.info("disc grid rejected (%s): meshing with gmsh", check.reason)
-        return None, info
-    return mesh, {**info, **dinfo.to_dict(), "guard": check.to_json(), PROJECTOR_KEY: proj}
+    proj = None
+    for method, target in TRIMMED_GRIDS.items():
+        mod, fn = target.split(":")
+        try:
+            mesh, ginfo = getattr(importlib.import_module(mod), fn)(face, edge_length=h)
+        except CadInputError as err:
+            log.debug("no %s: %s", method, err)
+            continue
+        proj = proj or BrepProjector(face)
+        mesh = _orient_like(mesh, proj)
+        check = guard_mesh(face, mesh.V, mesh.F, projector=proj)
+        if not check.ok:
+            log.info("%s rejected (%s)", method, check.reason)
+            info = {**info, "rejected_routes": [*info.get("rejected_routes", []),
+                                                {"route": method, **check.to_json()}]}
+            continue
+        return mesh, {**info, **ginfo.to_dict(), "guard": check.to_json(), PROJECTOR_KEY: proj}, method
+    return None, info, "gmsh"
 
 
 def _uv_guard(face: Any, mesh: Any) -> tuple[dict[str, Any], Any]:

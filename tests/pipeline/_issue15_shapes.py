@@ -94,3 +94,20 @@ def split_bspline_shell(nu: int = 10, nv: int = 5, size: float = 1000.0, amp: fl
             sew.Add(BRepBuilderAPI_MakeFace(surf, ua, ub, va, vb, 1e-7).Face())
     sew.Perform()
     return bd.Shell(sew.SewedShape())
+
+
+def rounded_box(length: float = 1200.0, width: float = 800.0, height: float = 300.0,
+                radius: float = 60.0):
+    """A box with its four vertical edges rounded (radius 60 by default): 10 faces, its top
+    and bottom trimmed planes (rounded rectangles)."""
+    import build123d as bd
+
+    box = bd.Box(length, width, height)
+    return bd.fillet(box.edges().filter_by(bd.Axis.Z), radius=radius)
+
+
+def rounded_top(**kwargs):
+    """The top face of :func:`rounded_box`: a plane trimmed to a rounded rectangle."""
+    import build123d as bd
+
+    return rounded_box(**kwargs).faces().sort_by(bd.Axis.Z)[-1]

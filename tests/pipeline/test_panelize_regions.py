@@ -9,6 +9,7 @@ import os
 import subprocess
 import sys
 from pathlib import Path
+from typing import Any
 
 import pytest
 
@@ -121,6 +122,45 @@ def test_panelize_issue15_shapes(step_files, tmp_path, name, planar, request):
         assert proc.returncode == 1 and any("overlapped a neighbour" in w for w in report["warnings"])
     if name == "shell50":  # 50 faces, one smooth region: one mesh across the face edges
         assert "region_plan" not in report and report["meshing"]["method"] == "gmsh"
+
+
+def _black_corner_cosines(pattern_json: Path) -> Any:
+    """|cos| of every corner angle ``(m, 4)`` of the pattern's black quads, from pattern.json."""
+    import numpy as np
+
+    data = json.loads(pattern_json.read_text())
+    P = np.asarray(data["vertices"], dtype=float)[np.asarray(data["black"], dtype=np.int64)]
+    a, b = np.roll(P, 1, axis=1) - P, np.roll(P, -1, axis=1) - P
+    return np.abs(np.einsum("qkc,qkc->qk", a, b)) / (np.linalg.norm(a, axis=2) * np.linalg.norm(b, axis=2))
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("planar", [False, True], ids=["plain", "planar"])
+def test_rounded_top_face_gets_rectangles_up_to_its_boundary(tmp_path, planar):
+    """A box's top face with R60 rounded corners (a trimmed plane) was gmsh's, whose quad mesh
+    stalled at its input (max |cos| 0.99 -> 0.99 at edge 300-400, exit 1 "NOT rectangles");
+    its frame grid goes to rectangles."""
+    import numpy as np
+    import trimesh
+
+    top = shapes.rounded_top()
+    step = tmp_path / "top.step"
+    bd.export_step(top, str(step))
+    out, h = tmp_path / "out", 100.0
+    proc = _panelize(step, out, h, "--max-iter", "40", *(["--planar"] if planar else []))
+    assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-2000:]
+    report = json.loads((out / "report.json").read_text())
+    assert report["meshing"]["method"] == "frame-grid"
+    assert 0.75 <= report["meshing"]["n_faces"] / (top.area / h ** 2) <= 1.25
+    assert report["remesh"]["coverage"] >= 0.99
+    assert _black_corner_cosines(out / "pattern.json").max() <= 1e-8  # right angles
+    manifest = json.loads((out / "manifest.json").read_text())
+    volumes = _step_solids(out / "kit.step")
+    assert len(volumes) == manifest["n_panels"] == len(manifest["panels"]) > 0
+    assert min(volumes) > 0
+    stl = trimesh.load(out / "kit.stl")
+    assert stl.is_watertight and len(stl.split(only_watertight=True)) == manifest["n_panels"]
+    assert np.isclose(stl.volume, sum(volumes), rtol=1e-4)
 
 
 @pytest.mark.slow
