@@ -114,6 +114,74 @@ def remesh_section(control: Any, pattern: Any) -> dict[str, Any]:
     }
 
 
+#: the pattern's area against the face's (issue 14's target): below it the run says so
+COVERAGE_TARGET = 0.99
+
+
+def coverage_note(remesh: dict[str, Any] | None, closed: bool) -> str | None:
+    """What a coverage (pattern area / face area, the report's ``remesh`` section) under
+    :data:`COVERAGE_TARGET` means, or None when it is met or not measured.
+
+    A closed pattern (no boundary: a torus) leaves nothing uncovered; its area falls short
+    only by the sag of its flat panels below the curved surface (the torus at edge 60: 94.8 %,
+    its pattern up to 10 mm inside), which a finer edge length reduces. An open one may also
+    leave strips along the boundary (chords of curved boundary edges, cells the boundary
+    layer left out). Neither fails the run: the kit is still the surface's (issue 15's target
+    for closed and trimmed faces is exit 0 with a valid kit), but the figure is named.
+
+    Parameters
+    ----------
+    remesh : dict or None
+        :func:`remesh_section`.
+    closed : bool
+        The control mesh has no boundary.
+    """
+    cov = (remesh or {}).get("coverage")
+    if cov is None or cov >= COVERAGE_TARGET:
+        return None
+    head = f"the pattern's area is {cov:.1%} of the surface's (target {COVERAGE_TARGET:.0%}): "
+    if closed:
+        return head + ("the pattern is closed, so nothing is uncovered; the shortfall is the sag "
+                       "of its flat panels below the curved surface (a finer --edge-length "
+                       "reduces it)")
+    return head + ("the rest is the sag of its flat panels below the curved surface and strips "
+                   "along the boundary (chords of curved edges, cells left out of the boundary "
+                   "layer); a finer --edge-length reduces both")
+
+
+#: a quad count off ``area / L^2`` past this factor, widened by this over ``sqrt(area / L^2)``
+#: (one quad more per side of a small mesh is a large step), is named (issue 15's band)
+DENSITY_FACTOR = 1.25
+DENSITY_SMALL = 1.5
+#: whether a count outside the band fails the run (exit 1) or is only named: named for now
+#: (gmsh's fallbacks put a minimum of quads on each narrow face: a filleted box at edge 25,
+#: 384 quads for about 240, whose kit is still valid)
+DENSITY_FAILS = False
+
+
+def density_section(n_quads: int, expected: float | None, method: str) -> dict[str, Any] | None:
+    """The control mesh's quad count against the expected ``area / L^2`` (or the region
+    plan's estimate): ``n_quads``, ``expected``, ``ratio``, ``band`` (low, high), ``within``,
+    ``method``; None when nothing is expected (a mesh file kept as it is)."""
+    if not expected or expected <= 0:
+        return None
+    wide = DENSITY_FACTOR + DENSITY_SMALL / float(np.sqrt(expected))
+    ratio = n_quads / expected
+    return {"n_quads": int(n_quads), "expected": float(expected), "ratio": float(ratio),
+            "band": [1.0 / wide, wide], "within": bool(1.0 / wide <= ratio <= wide), "method": method}
+
+
+def density_note(density: dict[str, Any] | None) -> str | None:
+    """The sentence naming a quad count outside :func:`density_section`'s band, or None."""
+    if not density or density["within"]:
+        return None
+    return (f"the control mesh has {density['n_quads']} quads for about {density['expected']:.0f} "
+            f"(area / edge length^2): {density['ratio']:.2f} x, outside the "
+            f"{density['band'][0]:.2f}-{density['band'][1]:.2f} band ({density['method']}); narrow "
+            "faces (fillet strips) take a minimum of quads each: a finer --edge-length brings "
+            "the count nearer")
+
+
 def aspect_section(pattern: Any, max_aspect: float = DEFAULT_MAX_ASPECT,
                    panels: Any = None) -> dict[str, Any]:
     """Black aspect range and the black panels (ids as in manifest.json) over ``max_aspect``.

@@ -27,8 +27,8 @@ from checker_cad.pipeline.kit import (
 )
 from checker_cad.pipeline.kit import kit_options as _kit_options
 from checker_cad.pipeline.progress import ProgressLike, or_null
-from checker_cad.pipeline.quality import (DEFAULT_MAX_ASPECT, aspect_failure, aspect_section,
-                                         kit_aspect)
+from checker_cad.pipeline.quality import (DEFAULT_MAX_ASPECT, DENSITY_FAILS, aspect_failure,
+                                         aspect_section, kit_aspect)
 
 __all__ = ["MAX_DRIFT_REL", "PANELIZE_FILES", "PanelizeReport", "panelize", "save"]
 
@@ -136,7 +136,7 @@ class PanelizeReport:
             why = flatness_failure(flat)
             if why:
                 out.append(why)
-        return out
+        return out + (self._density_notes() if DENSITY_FAILS else [])
 
     @property
     def flatness(self) -> dict[str, Any] | None:
@@ -164,7 +164,41 @@ class PanelizeReport:
         if deg and deg.get("n_dropped"):
             out.append(f"{deg['n_dropped']} degenerate pattern face(s) (collinear corners, no or "
                        "folded area) are not in the kit: report.json degenerate_panels")
-        return out + self._shape_notes()
+        return out + self._shape_notes() + self._coverage_notes() + (
+            [] if DENSITY_FAILS else self._density_notes())
+
+    @property
+    def density(self) -> dict[str, Any] | None:
+        """The control mesh's quad count against ``area / L^2`` (or the region plan's estimate):
+        :func:`~checker_cad.pipeline.quality.density_section`; None for a mesh file's input."""
+        from checker_cad.pipeline.quality import density_section
+
+        r = self._result_report()
+        n = (r.get("meshing") or {}).get("n_faces")
+        plan = r.get("region_plan") or getattr(self.result, "plan", None)
+        control = getattr(self.result, "control", None)
+        if isinstance(plan, dict) and plan.get("estimated_quads"):
+            return density_section(n, float(plan["estimated_quads"]), "regions")
+        face_area = (r.get("remesh") or {}).get("face_area")
+        if n is None or control is None or not face_area:
+            return None
+        return density_section(n, float(face_area) / float(control.edge_length) ** 2,
+                               str(control.method))
+
+    def _density_notes(self) -> list[str]:
+        from checker_cad.pipeline.quality import density_note
+
+        note = density_note(self.density)
+        return [note] if note else []
+
+    def _coverage_notes(self) -> list[str]:
+        """A coverage under the target, named (:func:`~checker_cad.pipeline.quality.coverage_note`)."""
+        from checker_cad.pipeline.quality import coverage_note
+
+        mesh = getattr(self.result, "mesh", None)
+        closed = mesh is not None and not bool(mesh.boundary_vertex_mask.any())
+        note = coverage_note(self._result_report().get("remesh"), closed)
+        return [note] if note else []
 
     def _shape_notes(self) -> list[str]:
         s = self.settings
@@ -187,6 +221,7 @@ class PanelizeReport:
         s = self.settings
         report["thickness"] = self.thickness
         report["aspect"] = self.aspect
+        report["density"] = self.density
         if self.flatness is not None:
             report["flatness"] = self.flatness
         if s.get("fold_boundary"):

@@ -166,6 +166,37 @@ def test_bspline_torus(bspline_torus, tmp_path, planar):
         assert not {"kit.step", "kit.stl"} & set(report["files"])
     if not planar:
         assert proc.returncode == 0 and report.get("n_panels")
+    # the coverage, measured here: a closed pattern's area falls short of the torus's only by
+    # its panels' sag, and a shortfall past 1 % is named, not silent
+    cov = _pattern_area(out / "pattern.json") / _step_area(bspline_torus)
+    assert cov == pytest.approx(report["remesh"]["coverage"], rel=1e-6)
+    named = [w for w in report["warnings"] if "of the surface's" in w and "nothing is uncovered" in w]
+    assert bool(named) == (cov < 0.99)
+
+
+def _pattern_area(path: Path) -> float:
+    """Area of every black and white face of a pattern.json (fans around their centroids)."""
+    data = json.loads(path.read_text())
+    V = np.asarray(data["vertices"], dtype=float)
+    total = 0.0
+    for f in [*data["black"], *data["white"]]:
+        P = V[np.asarray(f, dtype=np.int64)]
+        c = P.mean(axis=0)
+        total += 0.5 * np.linalg.norm(np.cross(P - c, np.roll(P, -1, axis=0) - c), axis=1).sum()
+    return total
+
+
+def _step_area(path: Path) -> float:
+    from OCP.BRepGProp import BRepGProp
+    from OCP.GProp import GProp_GProps
+    from OCP.STEPControl import STEPControl_Reader
+
+    reader = STEPControl_Reader()
+    reader.ReadFile(str(path))
+    reader.TransferRoots()
+    props = GProp_GProps()
+    BRepGProp.SurfaceProperties_s(reader.OneShape(), props)
+    return float(props.Mass())
 
 
 @pytest.mark.slow

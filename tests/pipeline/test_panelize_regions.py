@@ -164,6 +164,24 @@ def test_rounded_top_face_gets_rectangles_up_to_its_boundary(tmp_path, planar):
 
 
 @pytest.mark.slow
+def test_a_quad_count_off_the_band_is_named(step_files, tmp_path):
+    """The filleted box at edge 25 (fillet radius 10): gmsh puts a minimum of quads on each
+    fillet strip, about 1.7 x area / L^2; the run says so (report.json ``density`` and a
+    warning), counted here from control.obj and the box's own area."""
+    out, h = tmp_path / "out", 25.0
+    proc = _panelize(step_files["fillet_box"], out, h, "--max-iter", "8")
+    assert proc.returncode in (0, 1) and "Traceback" not in proc.stderr
+    report = json.loads((out / "report.json").read_text())
+    n = sum(1 for line in (out / "control.obj").read_text().splitlines() if line.startswith("f "))
+    ratio = n / (shapes.fillet_box().area / h ** 2)
+    d = report["density"]
+    assert d["n_quads"] == n and d["ratio"] == pytest.approx(ratio, rel=1e-6)
+    named = [w for w in report["warnings"] if "quads for about" in w]
+    assert d["within"] == (d["band"][0] <= ratio <= d["band"][1]) and bool(named) == (not d["within"])
+    assert not d["within"]  # gmsh's minimum per narrow face: the case this test is about
+
+
+@pytest.mark.slow
 def test_time_limit_writes_a_report_naming_the_stage(step_files, tmp_path):
     out = tmp_path / "out"
     proc = _panelize(step_files["narrow_strip"], out, 20.0, "--max-iter", "8", "--time-limit", "1")
