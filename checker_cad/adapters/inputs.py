@@ -144,8 +144,15 @@ def _compound(shapes: Sequence[Any]) -> Any:
     return comp
 
 
+#: the last file read by :func:`read_cad_file`: ``(path, mtime_ns, size) -> shape`` (a run
+#: reads its input twice, to split it into regions and to mesh it: 0.8-1.7 s for a 306-face
+#: STEP at load 5, within a small ``--time-limit``)
+_LAST_READ: dict[tuple[str, int, int], Any] = {}
+
+
 def read_cad_file(path: str | os.PathLike[str]) -> Any:
-    """Read a STEP, BREP or IGES file into one ``TopoDS_Shape``.
+    """Read a STEP, BREP or IGES file into one ``TopoDS_Shape`` (the same file, unchanged
+    since, is read once: :data:`_LAST_READ`).
 
     Raises
     ------
@@ -158,6 +165,18 @@ def read_cad_file(path: str | os.PathLike[str]) -> Any:
     suffix = p.suffix.lower()
     if not p.is_file():
         raise CadInputError(f"CAD file not found: {p}")
+    st = p.stat()
+    key = (str(p.resolve()), st.st_mtime_ns, st.st_size)
+    if key in _LAST_READ:
+        return _LAST_READ[key]
+    shape = _read_cad_file(p, suffix)
+    _LAST_READ.clear()
+    _LAST_READ[key] = shape
+    return shape
+
+
+def _read_cad_file(p: Path, suffix: str) -> Any:
+    """:func:`read_cad_file`'s reading, by suffix."""
     if suffix in (".brep", ".brp"):
         from OCP.BRep import BRep_Builder
         from OCP.BRepTools import BRepTools

@@ -16,11 +16,13 @@ __all__ = ["WRITE_RESERVE_FRACTION", "WRITE_RESERVE_S", "TimeLimitReport", "comp
            "write_time_limited"]
 
 #: seconds of a ``--time-limit`` kept for writing the time-limited report and its preview
-#: (about 3 s for the preview of a few thousand quads on an idle machine, and the report) ...
-WRITE_RESERVE_S = 4.0
+#: (:func:`~checker_cad.render.preview.render_quick_preview`: 0.1-0.3 s for up to a thousand
+#: quads at load 5, and the report), and for the stage running at the deadline to notice it
+#: (0.3-0.5 s measured: the region plan, a region's optimiser) ...
+WRITE_RESERVE_S = 2.5
 
 #: ... but never more than this fraction of the limit
-WRITE_RESERVE_FRACTION = 0.3
+WRITE_RESERVE_FRACTION = 0.25
 
 
 def compute_limit(time_limit: float | None) -> float | None:
@@ -118,12 +120,12 @@ def write_time_limited(run: Any, input_path: Path, stage: str, time_limit: float
 
     report = TimeLimitReport(str(input_path), stage, float(time_limit), float(elapsed), result)
     files: dict[str, str] = {}
-    if result is not None:
-        from checker_cad.render import render_preview
+    if result is not None:  # the fast preview: matplotlib's took 4.3 s of a 10 s limit (load 5)
+        from checker_cad.render.preview import render_quick_preview
 
-        render_preview(run.staging / "preview.png", result.pattern, control=result.mesh,
-                       title=f"checker-cad panelize {input_path.name}",
-                       subtitle=f"time limit reached during {stage}: not finished")
+        render_quick_preview(run.staging / "preview.png", result.pattern,
+                             title=f"checker-cad panelize {input_path.name}",
+                             subtitle=f"time limit reached during {stage}: not finished")
         files["preview"] = "preview.png"
         report.files.append("preview.png")
     rid = run_id("panelize-time-limit", [input_path], stage=stage, time_limit=time_limit)

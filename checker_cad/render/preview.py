@@ -14,7 +14,7 @@ from typing import Any, Sequence
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["render_preview", "polygon_normals", "shade"]
+__all__ = ["render_preview", "render_quick_preview", "polygon_normals", "shade"]
 
 log = logging.getLogger("checker_cad.render.preview")
 
@@ -230,3 +230,69 @@ def _compose(path: str | os.PathLike[str], image: np.ndarray, title: str | None,
             out.savefig(tmp, format="png", dpi=hires, facecolor="white")
     finally:
         plt.close(out)
+
+
+def render_quick_preview(path: str | os.PathLike[str], pattern: Any, *, title: str | None = None,
+                         subtitle: str | None = None, width: int = 1200, height: int = 760) -> Any:
+    """A fast preview (PIL, no matplotlib): the pattern's faces in :func:`render_preview`'s view
+    and shading, projected orthographically and painted back to front, under its title.
+
+    For a run stopped at its time limit, whose preview must fit in the seconds it kept:
+    :func:`render_preview` costs 3-4 s at any size on a loaded machine (matplotlib's import and
+    two figures), this one about 0.1 s per thousand faces.
+
+    Parameters
+    ----------
+    path : path-like
+        Target ``.png`` file (written atomically).
+    pattern : checker_cad.mesh.Pattern
+    title, subtitle : str, optional
+    width, height : int
+        Pixels.
+
+    Returns
+    -------
+    pathlib.Path
+    """
+    from pathlib import Path
+
+    from PIL import Image, ImageDraw
+
+    from checker_cad.io.atomic import atomic_path
+
+    P = np.asarray(pattern.vertices, dtype=np.float64)
+    finite = np.isfinite(P).all(axis=1)
+    faces = [np.asarray(f, dtype=np.int64) for f in np.asarray(pattern.black).reshape(-1, 4)]
+    n_black = len(faces)
+    faces += [np.asarray(f, dtype=np.int64) for f in pattern.white]
+    keep = [k for k, f in enumerate(faces) if len(f) >= 3 and finite[f].all()]
+    image = Image.new("RGB", (width, height), "white")
+    draw = ImageDraw.Draw(image)
+    head = 70 if (title or subtitle) else 10
+    if keep:
+        polys = [faces[k] for k in keep]
+        order = [k for k in keep if k < n_black] + [k for k in keep if k >= n_black]
+        elev, azim, colors = _shaded_view(P, [p for k, p in zip(keep, polys) if k < n_black],
+                                          [p for k, p in zip(keep, polys) if k >= n_black])
+        e, a = np.radians(elev), np.radians(azim)
+        eye = np.array([np.cos(e) * np.cos(a), np.cos(e) * np.sin(a), np.sin(e)])
+        up = np.array([0.0, 0.0, 1.0]) - np.sin(e) * eye
+        up /= max(np.linalg.norm(up), 1e-12)
+        side = np.cross(up, eye)
+        xy = np.stack([P @ side, P @ up], axis=1)
+        fin = xy[finite]
+        lo, hi = fin.min(axis=0), fin.max(axis=0)
+        s = 0.94 * min((width - 20) / max(hi[0] - lo[0], 1e-300), (height - head - 20) / max(hi[1] - lo[1], 1e-300))
+        px = np.stack([width / 2 + s * (xy[:, 0] - 0.5 * (lo[0] + hi[0])),
+                       head + (height - head) / 2 - s * (xy[:, 1] - 0.5 * (lo[1] + hi[1]))], axis=1)
+        depth = np.array([float((P[faces[k]] @ eye).mean()) for k in order])
+        for i in np.argsort(depth):  # far first: the nearer faces paint over them
+            rgb = tuple(int(255 * c) for c in colors[i])
+            draw.polygon([tuple(q) for q in px[faces[order[i]]].tolist()], fill=rgb, outline=rgb)
+    if title:
+        draw.text((width / 2, 22), title, fill=(26, 26, 26), anchor="mm", font_size=22)
+    if subtitle:
+        draw.text((width / 2, 50), subtitle, fill=(90, 90, 90), anchor="mm", font_size=15)
+    with atomic_path(path) as tmp:
+        image.save(tmp, format="PNG")
+    return Path(path)

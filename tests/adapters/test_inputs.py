@@ -155,3 +155,22 @@ def test_step_keeps_its_length_unit(tmp_path):
     for path in (mm, metres):
         lo, hi = shape_bbox(load_input(path))
         np.testing.assert_allclose(hi - lo, [10, 20, 30], atol=1e-5)
+
+
+def test_a_cad_file_is_read_once_until_it_changes(tmp_path):
+    """A run reads its input to split it into regions and again to mesh it: the second read
+    is the first's shape, unless the file changed in between."""
+    import os
+
+    from checker_cad.adapters.inputs import read_cad_file, shape_area
+
+    path = tmp_path / "box.step"
+    bd.export_step(bd.Box(10, 20, 30), str(path))
+    first = read_cad_file(path)
+    assert read_cad_file(str(path)) is first
+    bd.export_step(bd.Box(10, 20, 40), str(path))
+    st = path.stat()
+    os.utime(path, ns=(st.st_atime_ns, st.st_mtime_ns + 1_000_000))  # a later time, surely
+    again = read_cad_file(path)
+    assert again is not first
+    assert shape_area(again) == pytest.approx(2 * (200 + 400 + 800), rel=1e-9)

@@ -68,3 +68,27 @@ def test_a_non_finite_vertex_does_not_make_the_limits_nan(tmp_path):
     path = render_preview(tmp_path / "p.png", dataclasses.replace(pattern, vertices=P), dpi=60)
     image = matplotlib.image.imread(path)[..., :3]
     assert (image.mean(axis=2) < 0.3).mean() > 0.05  # the black rectangles are there
+
+
+def test_quick_preview_draws_the_pattern_without_matplotlib_figures(tmp_path):
+    """The time-limited run's preview (PIL): the same dark and light faces, a NaN vertex's
+    faces left out, the file written alone and atomically."""
+    import dataclasses
+
+    from PIL import Image
+
+    from checker_cad.render.preview import render_quick_preview
+
+    mesh = grid_mesh(6, 4, bend=5e-4)
+    pattern = checkerboard_pattern(mesh)
+    P = pattern.vertices.copy()
+    P[0] = np.nan
+    path = render_quick_preview(tmp_path / "q.png", dataclasses.replace(pattern, vertices=P),
+                                title="time limit", subtitle="not finished", width=600, height=400)
+    assert sorted(f.name for f in tmp_path.iterdir()) == ["q.png"]
+    image = np.asarray(Image.open(path).convert("RGB"), dtype=float) / 255.0
+    assert image.shape == (400, 600, 3)
+    luminance = image.mean(axis=2)
+    dark = (luminance < 0.3).mean()
+    light = ((luminance > 0.6) & (luminance < 0.99)).mean()
+    assert dark > 0.05 and light > 0.05
