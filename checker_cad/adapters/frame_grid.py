@@ -10,12 +10,13 @@ plane's axes turned to its boundary's dominant direction, a cylinder's axis and 
 every whole cell is orthogonal by construction; the lattice's spacings along the two axes are
 the diamond UV grid's (:func:`~checker_cad.adapters.uvgrid.diamond_counts` over the face's
 bounding rectangle), so the straight sides along the frame pass through lattice points. The
-boundary layer is the whole-cell one of the direct principal route
-(:func:`~checker_cad.mesh.regular_layer.extract_regular_lattice`): whole cells up to the
-boundary, its vertices moved onto the boundary along the lattice lines (on a straight side
-along the frame they stay orthogonal: the moves follow a diagonal), then evened out on the
-face (:func:`~checker_cad.adapters.principal_remesh.relax_layer`). Only the cells at the
-trimmed curves are left for the optimiser.
+boundary layer is made like the whole-cell one of the direct principal route
+(:mod:`checker_cad.mesh.regular_layer`, whose cell clean-up and ray sources it reuses): whole
+cells up to the boundary, the boundary vertices moved onto the boundary exactly where their
+lattice line from an interior neighbour leaves the face (no blending with even spacing: on a
+straight side along the frame the moves follow a diagonal, so the cells stay orthogonal).
+Only the cells at the trimmed curves are left for the optimiser (a 1200 x 800 plane with R60
+corners: 8 of 93 quads at edge 100, max |cos| 0.135, the others below 1e-15).
 
 OCP is imported lazily.
 """
@@ -35,8 +36,8 @@ __all__ = ["FrameGridInfo", "frame_angle", "frame_counts", "frame_grid_mesh"]
 
 log = logging.getLogger("checker_cad.adapters.frame_grid")
 
-#: field samples per target edge length of the domain's triangulation (the lattice points are
-#: located in it by barycentric coordinates, exact on a plane; the boundary polyline's chords)
+#: boundary polyline samples per target edge length (the inside test and the rays' hits; the
+#: boundary vertices are then projected onto the exact boundary curves)
 SAMPLES_PER_EDGE = 4.0
 #: fewest quads a frame grid must give (else the face goes to gmsh)
 MIN_QUADS = 4
