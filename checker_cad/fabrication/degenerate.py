@@ -9,7 +9,8 @@ panels of zero or negative volume, or panels that overlap their neighbours.
 
 :func:`clean_faces` removes the coincident and collinear corners of the boundary white faces
 (the polygon keeps its shape) and drops those left with fewer than three corners, no area,
-or an area turned against the pattern's normals (folded). Black faces and interior white
+or an area turned against the pattern's normals (folded), and those standing edge-on to the
+surface (:data:`EDGE_ON_DEG`). Black faces and interior white
 faces are left as they are (a degenerate one is a defect of the pattern: the kit names it). Panel ids stay those of the pattern (black ``0 .. m - 1``,
 then white); the dropped ones are named in the manifest (``degenerate``).
 
@@ -24,13 +25,20 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["COLLINEAR_TOL", "MIN_AREA_FRACTION", "FaceCleanup", "clean_faces"]
+__all__ = ["COLLINEAR_TOL", "EDGE_ON_DEG", "MIN_AREA_FRACTION", "FaceCleanup", "clean_faces"]
 
 #: a corner whose two edges turn by less than this sine (relative) is straight: removed
 COLLINEAR_TOL = 1e-6
 #: a face whose area along its normals is below this fraction of the mean black-face area
 #: (or negative: folded) is dropped
 MIN_AREA_FRACTION = 1e-6
+#: a boundary white face whose plane stands more than this many degrees off the surface (its
+#: area along the normals under cos of it times its own area) is dropped as edge-on: it covers
+#: next to nothing of the surface, and thickened along the normals it gives a panel of no or
+#: negative volume. Measured on a 3 x 2 m wave at edge 150: the white triangles of boundary
+#: vertices in one quad on its sides stood 85-89 deg off (5 read inside out, 8 folded), every
+#: other white face within 0.5 deg
+EDGE_ON_DEG = 80.0
 
 
 @dataclass(frozen=True)
@@ -121,6 +129,14 @@ def _on_boundary(B: NDArray[np.int64], white: list[Any], n_p: int) -> NDArray[np
     return out[len(B):]
 
 
+_EDGE_ON_COS = float(np.cos(np.radians(EDGE_ON_DEG)))
+
+
+def _vector_area(Q: NDArray[np.float64]) -> float:
+    """The length of the polygon's vector area (its area when planar)."""
+    return float(np.linalg.norm(0.5 * np.cross(Q, np.roll(Q, -1, axis=0)).sum(axis=0)))
+
+
 def _oriented_area(Q: NDArray[np.float64], N: NDArray[np.float64]) -> float:
     """The polygon's vector area along the mean of its corner normals."""
     A = 0.5 * np.cross(Q, np.roll(Q, -1, axis=0)).sum(axis=0)
@@ -169,8 +185,11 @@ def clean_faces(pattern: Any, normals: NDArray[np.float64]) -> FaceCleanup:
             continue
         g = f[_essential_corners(P[f], scale)] if suspect[i] else f
         area = _oriented_area(P[g], N[g]) if len(g) >= 3 else 0.0
-        if len(g) < 3 or area <= min_area:
-            why = "collinear corners" if len(g) < 3 else ("folded" if area < 0 else "no area")
+        edge_on = len(g) >= 3 and area > min_area and area < _EDGE_ON_COS * _vector_area(P[g])
+        if len(g) < 3 or area <= min_area or edge_on:
+            why = "collinear corners" if len(g) < 3 else (
+                "folded" if area < 0 else f"edge-on (over {EDGE_ON_DEG:g} deg off the surface)"
+                if edge_on else "no area")
             dropped.append({"id": pid, "kind": "white", "area": float(area), "reason": why})
             continue
         if len(g) < len(f):

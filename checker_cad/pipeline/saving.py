@@ -164,7 +164,8 @@ class PanelizeReport:
         deg = (self.kit.kit.manifest or {}).get("degenerate") if self.kit is not None else None
         if deg and deg.get("n_dropped"):
             out.append(f"{deg['n_dropped']} degenerate pattern face(s) (collinear corners, no or "
-                       "folded area) are not in the kit: report.json degenerate_panels")
+                       "folded area, or standing edge-on to the surface) are not in the kit: "
+                       "report.json degenerate_panels")
         return out + self._shape_notes() + self._coverage_notes() + (
             [] if DENSITY_FAILS else self._density_notes())
 

@@ -168,3 +168,30 @@ def test_step_reread_memory_grows_with_the_block_not_the_file(tmp_path):
     whole, textwise = peak(lambda: faceted_solid_volumes(path.read_text()))
     assert blocks == whole and len(blocks[0]) == len(panels) > 200
     assert blockwise < size and blockwise < 0.25 * textwise
+
+
+def test_an_edge_on_boundary_face_is_dropped_a_tilted_one_kept():
+    """A boundary white triangle turned to stand 87 deg off the surface (its corner vertex
+    lifted above the segment of its edge points) is dropped as edge-on; turned 30 deg it is
+    kept, with its corners."""
+    from checker_cad.fabrication.degenerate import EDGE_ON_DEG
+
+    pattern, N = _flat_pattern()
+    corner = next(i for i, f in enumerate(pattern.white) if len(f) == 3)
+    tri = np.asarray(pattern.white[corner])
+    P0 = pattern.vertices
+    a, b = P0[tri[1]], P0[tri[2]]
+    mid = 0.5 * (a + b)
+    out = P0[tri[0]] - mid
+    h = float(np.linalg.norm(out))
+    got = {}
+    for deg in (87.0, 30.0):
+        t = np.radians(deg)  # the triangle's plane turned by ``deg`` about the edge-point line
+        P = P0.copy()
+        P[tri[0]] = mid + h * (np.cos(t) * out / h + np.sin(t) * np.array([0.0, 0.0, 1.0]))
+        got[deg] = clean_faces(dataclasses.replace(pattern, vertices=P), N)
+    assert EDGE_ON_DEG < 87.0
+    assert [d["id"] for d in got[87.0].dropped] == [pattern.n_black + corner]
+    assert got[87.0].dropped[0]["reason"].startswith("edge-on")
+    assert not got[30.0].dropped
+    assert len(got[30.0].pattern.white) == len(pattern.white)
