@@ -1039,14 +1039,11 @@ def _curve_round(control: ControlMesh, tolerance: float | None, args: dict[str, 
                          **({} if corners is None else {"planar_corners": corners}),
                          **CURVE_ROUND_TOLERANCES})
     r.stall_factor = CURVE_ROUND_STALL_FACTOR
-    st = r.run(np.zeros(0, np.int64))
-    for _ in range(CURVE_ROUND_RESTARTS):
-        if r.good(st, limit) or not st.result.max_abs_cos <= CURVE_ROUND_NEAR:
-            break
-        # stalled near the end (the aspect guard's rows at their limit): once more from there
-        r.control = replace(control, mesh=st.mesh)
-        st = r.run(np.zeros(0, np.int64))
+    st = _converged_curve_round(r, control, limit)
     far = tolerance is not None and st.max_distance_rel > float(tolerance)
+    if far and r.good(st, limit) and not _nonflat_special(st.mesh, pb, corners).size:
+        st = _pulled_curve_round(r, control, st, limit)
+        far = st.max_distance_rel > float(tolerance)
     if far or not r.good(st, limit) or _nonflat_special(st.mesh, pb, corners).size:
         log.info("every white face with the boundary sliding on its curves: not reached (%s, "
                  "%.2e x bbox off the surface); the boundary held instead", st.result.message,
@@ -1057,6 +1054,54 @@ def _curve_round(control: ControlMesh, tolerance: float | None, args: dict[str, 
     if corners is not None:
         sched["chord_corners"] = corners.tolist()
     return replace(out, schedule=sched), False
+
+
+def _converged_curve_round(r: "_AllFacesRounds", control: ControlMesh,
+                           limit: float) -> OptimiseStage:
+    """``r``'s round from ``control``'s mesh, once more from where it stopped while it stalls
+    near its tolerances (max |cos| at most :data:`CURVE_ROUND_NEAR`, the aspect guard's rows
+    at their limit), at most :data:`CURVE_ROUND_RESTARTS` times."""
+    from dataclasses import replace
+
+    r.control = control
+    st = r.run(np.zeros(0, np.int64))
+    for _ in range(CURVE_ROUND_RESTARTS):
+        if r.good(st, limit) or not st.result.max_abs_cos <= CURVE_ROUND_NEAR:
+            break
+        r.control = replace(control, mesh=st.mesh)
+        st = r.run(np.zeros(0, np.int64))
+    return st
+
+
+#: the closeness pull of :func:`_pulled_curve_round`: its weight at the start and its decay
+#: per accepted step. Measured (issue 14), every white face flat in both: the demo facade
+#: 12 x 6 m at edge 350 ends 7.4e-4 x bbox off the surface (1.7e-3 without the pull); the
+#: 4 x 2 m one at edge 250 6.7e-3 (1.0e-2; decay 0.6: 8.6e-3, weight 10 / decay 0.95:
+#: 6.9e-3; a tolerance band instead, dead band 0.8 x tolerance at 1e-3 / 3e-3 / 6e-3 x bbox,
+#: stalled there with 13 white faces bent, as on the saddle)
+CURVE_PULL_WEIGHT = 1.0
+CURVE_PULL_DECAY = 0.9
+
+
+def _pulled_curve_round(r: "_AllFacesRounds", control: ControlMesh, flat: OptimiseStage,
+                        limit: float) -> OptimiseStage:
+    """The curve round once more from the interior-only result in ``control``, now with a
+    closeness pull that decays (:data:`CURVE_PULL_WEIGHT`, :data:`CURVE_PULL_DECAY`), after
+    the round without it (``flat``, its result) made every white face flat but ended off the
+    surface by more than the tolerance; the nearer of the two that is :meth:`good
+    <_AllFacesRounds.good>` (``flat`` if neither is nearer)."""
+    log.info("every white face flat with the boundary sliding, but %.2e x bbox off the "
+             "surface: once more with a decaying closeness pull", flat.max_distance_rel)
+    args, kw = r.args, r.kw
+    r.args = {**args, "close": CURVE_PULL_WEIGHT}
+    r.kw = {**kw, "decay": CURVE_PULL_DECAY}
+    try:
+        st = _converged_curve_round(r, control, limit)
+    finally:
+        r.args, r.kw = args, kw
+    if r.good(st, limit) and st.max_distance_rel < flat.max_distance_rel:
+        return st
+    return flat
 
 
 def per_face_rounds(bad1: np.ndarray, run: Callable[[np.ndarray], Any],
