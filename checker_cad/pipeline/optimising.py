@@ -1014,7 +1014,9 @@ def _curve_round(control: ControlMesh, tolerance: float | None, args: dict[str, 
     closeness or guards (the spacing of the curvature lines along a side is fixed then).
     Sliding, and with the corners cut like any boundary vertex (here only), all
     were flat in 89 steps, 4.1e-4 x bbox off the surface. A closeness pull in a tolerance
-    band stalled it (800 steps, 39 bent), hence none here; the distance is checked instead.
+    band stalled it (800 steps, 39 bent), hence none here; the distance is checked instead,
+    and a result with every white face flat but too far runs once more with a decaying pull
+    (:func:`_pulled_curve_round`).
     No snap round: the term keeps the vertices on the curves (its polish, at tol_cos 1e-12,
     turned the bump's converged round into an unconverged one).
     """
