@@ -112,10 +112,11 @@ def test_demo_passes_its_kit_options_to_the_kit(tmp_path):
     out = tmp_path / "demo"
     code = main(["demo", "--out", str(out), "--edge-length", "900", "--width", "4000",
                  "--height", "2000", "--depth", "400", "--max-iter", "30", "--thickness", "30",
-                 "--offset", "centred", "--stl-per", "panel", "--sheet", "2000", "1000",
+                 "--offset", "centred", "--stl-per", "panel", "--sheet", "2500", "2000",
                  "--mirror", "--density", "2.7e-6", "--no-progress"])
     assert code in (0, 1)
-    m = _check_kit(out, joint="gap", offset="centred", sheet=(2000.0, 1000.0), stl_per="panel",
+    # (the sheet fits the largest plate: the cone route's quads at 900 are 1.15 m wide)
+    m = _check_kit(out, joint="gap", offset="centred", sheet=(2500.0, 2000.0), stl_per="panel",
                    density=2.7e-6)
     assert m["options"]["mirror"] is True and m["density"] == 2.7e-6
 
