@@ -107,12 +107,12 @@ def cone_quad_mesh(face: Any, *, edge_length: float, umbilics: NDArray[np.float6
     proj = BrepProjector(ev.face)
     area = _face_area(ev.face)
     best = None
-    # the magnitude ranges in turn, those whose map folds skipped (but the last), until one
-    # gives a sound layer (:func:`_sound`); the best layer over those tried (its score)
+    # the magnitude ranges in turn until one gives a sound layer (:func:`_sound`) from a map
+    # that does not fold; the best layer over those tried (its score). A map that folds is
+    # still a candidate: on two Gaussian bumps (16 cones) both ranges fold on one field
+    # triangle, and the narrow one's layer is the better (diagonal ratio 3.82 against 4.84)
     for rng in MAGNITUDE_RANGES:
         smap, top, cones = _seamless(fr, dom.T, L, rng)
-        if smap.folds and rng != MAGNITUDE_RANGES[-1]:
-            continue
         ex = extract_cone_lattice(smap, dom.T, top, dom.uv * dom.scale, corners=dom.corners)
         found = _best_layer(ev, proj, dom, ex, area)
         if found is not None and (best is None or found[0] < best[0]):
