@@ -332,6 +332,7 @@ def _polished(res: Any, best: Any, mesh: Any, kw: dict[str, Any], info: dict[str
     warnings = [w for w in res.extra.get("warnings", [])
                 if rel > DRIFT_WARNING_REL_BBOX or not w.startswith("the optimised mesh drifted")]
     extra = {**res.extra, **{k: v for k, v in m.extra.items() if k in _MEASURED},
+             **_against_input(mesh, m.V, kw),
              "max_surface_distance": surf, "warnings": warnings,
              "max_surface_distance_rel_bbox": rel,
              "max_displacement": float(np.linalg.norm(m.V - mesh.V, axis=1).max()),
@@ -340,6 +341,20 @@ def _polished(res: Any, best: Any, mesh: Any, kw: dict[str, Any], info: dict[str
                                message=m.message if m.success else msg,
                                iterations=int(res.iterations) + steps, history=res.history,
                                max_abs_cos_initial=res.max_abs_cos_initial, extra=extra)
+
+
+def _against_input(mesh: Any, V: np.ndarray, kw: dict[str, Any]) -> dict[str, Any]:
+    """The diagonal and flip figures of the polished vertices ``V (n, 3)`` against the
+    command's input ``mesh`` (``solve.measure`` measures a mesh against itself: a shortest
+    diagonal of 1 x its input length and no flips, whatever the run did)."""
+    from checker_cad.solve.report import diagonal_change
+    from checker_cad.solve.residuals.orth import DiagonalGuardTerm
+
+    t = float(kw.get("min_diagonal", DiagonalGuardTerm.options["min_diagonal"]))
+    frac, _, n_guard, flipped = diagonal_change(np.asarray(mesh.V), np.asarray(V),
+                                                np.asarray(mesh.F), t)
+    return {"min_diagonal_fraction": float(frac.min()) if frac.size else 1.0,
+            "n_diagonal_guard": n_guard, "flipped_faces": flipped}
 
 
 #: steps of the E_orth run from the input when the polish from the planar state is stuck

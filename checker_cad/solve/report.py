@@ -162,18 +162,44 @@ def _geometry(out: LMOutcome, asm: Assembly) -> _Geometry:
     V_out = Xs * ctx.scale + ctx.center
     still = ~ctx.used | ctx.fixed
     V_out[still] = V_in[still]
+    frac, diag_ratio, n_guard, flipped = diagonal_change(V_in, V_out, F,
+                                                        float(ctx.options["min_diagonal"]))
+    return _Geometry(V_out, Xs, frac, diag_ratio, n_guard, flipped)
+
+
+def diagonal_change(V_in: np.ndarray, V_out: np.ndarray, F: np.ndarray, min_diagonal: float
+                    ) -> tuple[np.ndarray, np.ndarray, int, int]:
+    """How a mesh's diagonals and faces changed from ``V_in`` to ``V_out``.
+
+    Parameters
+    ----------
+    V_in, V_out : (n, 3) float64
+    F : (m, 4) int64
+    min_diagonal : float
+        The diagonal guard's limit (a fraction of the input length).
+
+    Returns
+    -------
+    frac : (m, 2) float64
+        Each diagonal's length over its input length.
+    diag_ratio : (m,) float64
+        Long / short diagonal of each quad of ``V_out``.
+    n_guard : int
+        Quads with a diagonal held by the guard: within its band (the guard's Jacobian rows
+        are kept up to ``DiagonalGuardTerm.BAND`` above the limit, where the diagonals it holds
+        come to rest).
+    flipped : int
+        Quads whose normal turned against the input's.
+    """
     L_in, L_out = diagonal_lengths(V_in, F), diagonal_lengths(V_out, F)
     frac = L_out / L_in
-    t = float(ctx.options["min_diagonal"])
-    # held by the guard: a diagonal within its band (the guard's Jacobian rows are kept up to
-    # DiagonalGuardTerm.BAND above the limit, where the diagonals it holds come to rest)
-    n_guard = int(np.count_nonzero((frac < t * math.exp(0.5 * DiagonalGuardTerm.BAND)
+    n_guard = int(np.count_nonzero((frac < min_diagonal * math.exp(0.5 * DiagonalGuardTerm.BAND)
                                     * (1 + 1e-9)).any(axis=1)))
     with np.errstate(divide="ignore", invalid="ignore"):
         diag_ratio = L_out.max(axis=1) / L_out.min(axis=1)
     flipped = int(np.count_nonzero(
         np.einsum("ij,ij->i", quad_normals(V_in, F), quad_normals(V_out, F)) <= 0))
-    return _Geometry(V_out, Xs, frac, diag_ratio, n_guard, flipped)
+    return frac, diag_ratio, n_guard, flipped
 
 
 def _limits_clause(out: LMOutcome, asm: Assembly, geo: _Geometry, need: str, path: str) -> str:

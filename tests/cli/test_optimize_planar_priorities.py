@@ -142,3 +142,25 @@ def test_a_planar_state_that_traps_e_orth_still_ends_orthogonal(tmp_path, capsys
     assert first["from"] in ("the best planar state",
                              "the input (E_orth stalled from the best planar state)")
     assert code == (0 if report["success"] else 1)
+
+
+def test_polished_figures_are_measured_against_the_command_input():
+    """The polished result's shortest diagonal, guard count and flips are the change from the
+    command's input mesh (``solve.measure`` alone compares a mesh with itself: 1 x, 0, 0)."""
+    import numpy as np
+
+    from checker_cad.mesh.primitives import grid
+    from checker_cad.pipeline.planar_mesh import _against_input
+
+    mesh = grid(4, 3)
+    V = np.array(mesh.V, dtype=np.float64)
+    F = np.asarray(mesh.F)
+    q = F[5]  # shrink one quad's first diagonal to 5 % of its length about its midpoint
+    mid = 0.5 * (V[q[0]] + V[q[2]])
+    V[q[0]] = mid + 0.05 * (V[q[0]] - mid)
+    V[q[2]] = mid + 0.05 * (V[q[2]] - mid)
+    got = _against_input(mesh, V, {"min_diagonal": 0.1})
+    assert got["min_diagonal_fraction"] == pytest.approx(0.05, rel=1e-9)
+    assert got["n_diagonal_guard"] >= 1 and got["flipped_faces"] == 0
+    same = _against_input(mesh, np.asarray(mesh.V), {})
+    assert same == {"min_diagonal_fraction": 1.0, "n_diagonal_guard": 0, "flipped_faces": 0}
