@@ -107,6 +107,11 @@ def _chains(gmsh: object) -> dict[int, list[int]] | None:
     return out
 
 
+#: element size factor of gmsh's ``setTransfiniteAutomatic`` fallback (the explicit chain
+#: counts take the size as it is)
+AUTOMATIC_SIZE_FACTOR = 1.2
+
+
 def _transfinite(gmsh: object, size: float) -> None:
     """Structured grids on every 4-sided surface, each chain of opposite curves divided into
     ``round(mean length / size)`` segments (at least 1).
@@ -119,6 +124,9 @@ def _transfinite(gmsh: object, size: float) -> None:
     back to ``setTransfiniteAutomatic`` when a surface is not bounded by 4 distinct curves."""
     chains = _chains(gmsh)
     if not chains:
+        # gmsh's own counts come out finer than the size: a coarser target lands near it
+        gmsh.option.setNumber("Mesh.MeshSizeMin", 0.9 * AUTOMATIC_SIZE_FACTOR * size)
+        gmsh.option.setNumber("Mesh.MeshSizeMax", AUTOMATIC_SIZE_FACTOR * size)
         gmsh.model.mesh.setTransfiniteAutomatic(recombine=True)
         return
     for curves in chains.values():

@@ -49,9 +49,13 @@ log = logging.getLogger("checker_cad.adapters.gmsh_quad")
 DEFAULT_ATTEMPTS: tuple[str, ...] = ("transfinite", "11", "6", "8", "6+subdivide")
 
 # (algorithm, transfinite, subdivide, size factor): algorithm 11 and subdivision halve the
-# element size, so they get a coarser target to land near the requested edge length
+# element size, so they get a coarser target to land near the requested edge length; the
+# transfinite worker divides each chain of opposite curves into round(length / size) segments
+# itself, so it gets the size asked for (a factor 1.2 there made 100-wide faces at 25 a 3 x 3
+# grid, corrected to 5 x 4 cells 20 x 25, whose diagonals at |cos| 0.22 the optimiser
+# straightened into black slivers of aspect up to 21 on the 50-patch shell; issue 15)
 _ATTEMPT_SPECS: dict[str, tuple[int, bool, bool, float]] = {
-    "transfinite": (6, True, False, 1.2),
+    "transfinite": (6, True, False, 1.0),
     "11": (11, False, False, 2.2),
     "6": (6, False, False, 1.0),
     "8": (8, False, False, 1.0),
