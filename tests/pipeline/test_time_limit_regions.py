@@ -121,11 +121,9 @@ def test_a_50_face_shell_under_a_small_time_limit(tmp_path):
         assert all(r["n_faces"] == 16 for r in grid)  # 4 x 4 on each 100 x 100 patch
         want = sum(r["area"] / r["edge_length"] ** 2 for r in done)
         n = report["meshing"]["n_faces"]
-        if not 0.75 * want <= n <= 1.25 * want:
-            # the first region is two patches joined at a tangent edge, meshed by gmsh's
-            # transfinite grids: 5 x 5 quads per 100-wide face at any size below about 30
-            pytest.xfail(f"gmsh's transfinite grid on the two-face region: {n} quads for "
-                         f"{want:.0f} (issue 15: the density of small multi-face regions)")
+        # the first regions are two patches joined at a tangent edge, meshed by gmsh's
+        # transfinite grids: 4 x 4 quads per 100-wide face at 25 (5 x 4 before, issue 15)
+        assert 0.75 * want <= n <= 1.25 * want, (n, want)
 
 
 def test_a_time_limited_report_of_regions_names_them_all(tmp_path, monkeypatch):
