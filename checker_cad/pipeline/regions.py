@@ -490,7 +490,8 @@ def _groups_of(graph: Any, regions: list[Any]) -> list[list[int]]:
 
 def _region_errors() -> tuple[tuple[type[BaseException], ...], tuple[type[BaseException], ...]]:
     """The errors that skip one region instead of refusing the model (bad geometry of that
-    region), and those that always end the run."""
+    region, or a mesher's defect on it: an IndexError or KeyError), and those that always
+    end the run."""
     from checker_cad.errors import (
         CheckerCadError,
         InterruptedRunError,
@@ -498,7 +499,7 @@ def _region_errors() -> tuple[tuple[type[BaseException], ...], tuple[type[BaseEx
         TimeLimitReachedError,
     )
 
-    return (CheckerCadError, ValueError, RuntimeError, IndexError, ArithmeticError), \
+    return (CheckerCadError, ValueError, RuntimeError, LookupError, ArithmeticError), \
         (InterruptedRunError, TimeLimitReachedError, OutputLockedError)
 
 

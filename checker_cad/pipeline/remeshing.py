@@ -478,6 +478,15 @@ def _principal_or_fallback(face: Any, h: float, *, explicit: bool) -> tuple[Any,
         reason = str(err)
         info = {"requested": "principal", "fallback_reason": reason, "umbilics": []}
         level = logging.WARNING
+    except LookupError as err:
+        # a defect of the lattice's boundary layer (a KeyError in regular_layer's
+        # _place_boundary on one ruled patch of the 50-patch shell, issue 15): under auto the
+        # face is still meshed, by the UV grid, with the defect named
+        if explicit:
+            raise
+        reason = f"the principal lattice failed ({type(err).__name__}: {err})"
+        info = {"requested": "principal", "fallback_reason": reason, "umbilics": []}
+        level = logging.WARNING
     _warn_uv_fallback(level, reason)
     return None, info
 
