@@ -143,3 +143,21 @@ def test_attempt_timeout_grows_with_the_mesh_and_is_capped():
 
     assert attempt_timeout(100, 120.0) < attempt_timeout(2000, 120.0) < 120.0
     assert attempt_timeout(1e7, 120.0) == 120.0
+
+
+def test_transfinite_cells_near_square_on_a_ruled_patch():
+    """Issue 15: a 100 x 100 ruled patch at 25 is a 4 x 4 grid in one run (the size factor
+    1.2 made it 3 x 3, corrected to 5 x 4: cells 20 x 25 whose diagonals at |cos| 0.22 the
+    optimiser turned into slivers); the cells' diagonals near equal."""
+    from tests.pipeline import _issue15_shapes as shapes
+
+    face = shapes.patch_shell(1, 1)
+    mesh, info = gmsh_quad_mesh(face, edge_length=25.0, attempts=("transfinite",))
+    assert tuple(info.tried) == (("transfinite", "ok"),)
+    assert mesh.n_faces == 16
+    V, F = np.asarray(mesh.V), np.asarray(mesh.F)
+    d1 = np.linalg.norm(V[F[:, 2]] - V[F[:, 0]], axis=1)
+    d2 = np.linalg.norm(V[F[:, 3]] - V[F[:, 1]], axis=1)
+    assert np.maximum(d1 / d2, d2 / d1).max() < 1.1
+    sides = np.linalg.norm(V[F] - V[np.roll(F, -1, axis=1)], axis=2)
+    assert 0.8 * 25.0 <= sides.min() and sides.max() <= 1.2 * 25.0
