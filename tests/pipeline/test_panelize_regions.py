@@ -25,8 +25,8 @@ CASES = {
     "fillet_box": (shapes.fillet_box, 15.0),  # fillet radius 10 < 15
     "narrow_strip": (shapes.narrow_strip, 20.0),
     "torus": (shapes.nurbs_torus, 60.0),
-    # 100 x 100 faces: gmsh puts 5 x 5 quads on each whatever the size asked for below ~30
-    # (a gap: the count follows the size only below that), so L = 20 (1,354 expected)
+    # 100 x 100 faces: gmsh's transfinite grid puts round(side / L) = 5 x 5 quads on each
+    # at L = 20 (1,354 expected, 1,250 made)
     "shell50": (shapes.split_bspline_shell, 20.0),
 }
 
