@@ -390,6 +390,12 @@ class _Run:
                         self.projector)
 
 
+#: density band (+ 1.5 / sqrt(n)) of the cheap, structured transfinite attempt: round(length /
+#: size) per chain, so a size a few % off moves many chains by one segment; the split
+#: 50-face B-spline shell at 20 got 5 x 5 per face (1,250 for 1,354) and --planar ended with
+#: black aspect 22.5; re-run at the corrected size: 1,350 quads, 3.75 (issue 15)
+TRANSFINITE_TOLERANCE = 1.0
+
 #: corrected re-runs of an off-density gmsh attempt (each one a whole gmsh run)
 DENSITY_RETRIES = 2
 
@@ -406,7 +412,8 @@ def _attempt_at_density(run: _Run, n_expected: float, tried: list[tuple[str, str
     best, last = mesh, mesh
     # a few quads cannot hit the count closely (one quad more per side is +1/sqrt(n)): the
     # band widens on small meshes, so that retries are spent only where they can help
-    band = DENSITY_TOLERANCE + 1.5 / np.sqrt(n_expected)
+    band = (TRANSFINITE_TOLERANCE if run.name == "transfinite" else DENSITY_TOLERANCE) \
+        + 1.5 / np.sqrt(n_expected)
     for _ in range(DENSITY_RETRIES):
         ratio = last.n_faces / n_expected
         if 1 / band <= ratio <= band:
