@@ -49,9 +49,13 @@ log = logging.getLogger("checker_cad.adapters.gmsh_quad")
 DEFAULT_ATTEMPTS: tuple[str, ...] = ("transfinite", "11", "6", "8", "6+subdivide")
 
 # (algorithm, transfinite, subdivide, size factor): algorithm 11 and subdivision halve the
-# element size, so they get a coarser target to land near the requested edge length
+# element size, so they get a coarser target to land near the requested edge length; the
+# transfinite worker divides each chain of opposite curves into round(length / size) segments
+# itself, so it gets the size asked for (a factor 1.2 there made 100-wide faces at 25 a 3 x 3
+# grid, corrected to 5 x 4 cells 20 x 25, whose diagonals at |cos| 0.22 the optimiser
+# straightened into black slivers of aspect up to 21 on the 50-patch shell; issue 15)
 _ATTEMPT_SPECS: dict[str, tuple[int, bool, bool, float]] = {
-    "transfinite": (6, True, False, 1.2),
+    "transfinite": (6, True, False, 1.0),
     "11": (11, False, False, 2.2),
     "6": (6, False, False, 1.0),
     "8": (8, False, False, 1.0),
@@ -386,6 +390,12 @@ class _Run:
                         self.projector)
 
 
+#: density band (+ 1.5 / sqrt(n)) of the cheap, structured transfinite attempt: round(length /
+#: size) per chain, so a size a few % off moves many chains by one segment; the split
+#: 50-face B-spline shell at 20 got 5 x 5 per face (1,250 for 1,354) and --planar ended with
+#: black aspect 22.5; re-run at the corrected size: 1,350 quads, 3.75 (issue 15)
+TRANSFINITE_TOLERANCE = 1.0
+
 #: corrected re-runs of an off-density gmsh attempt (each one a whole gmsh run)
 DENSITY_RETRIES = 2
 
@@ -402,7 +412,8 @@ def _attempt_at_density(run: _Run, n_expected: float, tried: list[tuple[str, str
     best, last = mesh, mesh
     # a few quads cannot hit the count closely (one quad more per side is +1/sqrt(n)): the
     # band widens on small meshes, so that retries are spent only where they can help
-    band = DENSITY_TOLERANCE + 1.5 / np.sqrt(n_expected)
+    band = (TRANSFINITE_TOLERANCE if run.name == "transfinite" else DENSITY_TOLERANCE) \
+        + 1.5 / np.sqrt(n_expected)
     for _ in range(DENSITY_RETRIES):
         ratio = last.n_faces / n_expected
         if 1 / band <= ratio <= band:
