@@ -203,7 +203,13 @@ def _place_boundary(F: NDArray[np.int64], count: NDArray[np.int64], pos: NDArray
     at = np.zeros(len(bnd.edges), dtype=np.int64)
     cum = []
     for li, L in enumerate(face_loops):
-        idx = np.array([where[(int(a), int(b))] for a, b in zip(L, np.roll(L, -1))])
+        pairs = [(int(a), int(b)) for a, b in zip(L, np.roll(L, -1))]
+        if any(p not in where for p in pairs):  # a vertex on two of the face's boundary loops
+            from checker_cad.errors import OpenLoopError
+
+            raise OpenLoopError("the face's boundary loops share a vertex: its boundary edges do "
+                                "not close into simple loops", vertices=L.tolist())
+        idx = np.array([where[p] for p in pairs])
         loop_of[idx], at[idx] = li, np.arange(len(L))
         cum.append(np.concatenate([[0.0], np.cumsum(np.linalg.norm(st[np.roll(L, -1)] - st[L], axis=1))]))
     cset = set() if corners is None else set(np.asarray(corners, dtype=np.int64).tolist())
