@@ -479,9 +479,10 @@ def _principal_or_fallback(face: Any, h: float, *, explicit: bool) -> tuple[Any,
         info = {"requested": "principal", "fallback_reason": reason, "umbilics": []}
         level = logging.WARNING
     except LookupError as err:
-        # a defect of the lattice's boundary layer (a KeyError in regular_layer's
-        # _place_boundary on one ruled patch of the 50-patch shell, issue 15): under auto the
-        # face is still meshed, by the UV grid, with the defect named
+        # a last resort for an unforeseen defect of the lattice code: the one found (a
+        # KeyError in regular_layer's _place_boundary on a ruled patch of the 50-patch shell,
+        # issue 15) is an OpenLoopError now, handled inside the route (the re-cut layer); under
+        # auto the face is still meshed, by the UV grid, with the defect named
         if explicit:
             raise
         reason = f"the principal lattice failed ({type(err).__name__}: {err})"

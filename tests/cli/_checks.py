@@ -25,3 +25,30 @@ def occ_distance(shape, P: np.ndarray) -> np.ndarray:
                                    shape).Value()
         for p in P
     ])
+
+
+def planar_panelize(face, d, edge_length: float):
+    """``panelize --planar`` of a build123d face (written as STEP into folder ``d``) at
+    ``edge_length``: ``(out folder, exit code)``."""
+    import build123d as bd
+
+    from checker_cad.cli import main
+
+    bd.export_step(face, str(d / "face.step"))
+    code = main(["panelize", str(d / "face.step"), "--edge-length", str(edge_length),
+                 "--planar", "--out", str(d / "out"), "--no-progress"])
+    return d / "out", code
+
+
+def read_run(out):
+    """The written files of a panelize run: ``(report, pattern, control mesh, pattern
+    vertices (p, 3), black quads (m, 4))``."""
+    import json
+
+    from checker_cad.io import read_obj
+
+    report = json.loads((out / "report.json").read_text())
+    pattern = json.loads((out / "pattern.json").read_text())
+    return (report, pattern, read_obj(out / "control.obj"),
+            np.asarray(pattern["vertices"], dtype=float),
+            np.asarray(pattern["black"], dtype=np.int64))

@@ -10,8 +10,7 @@ import json
 import numpy as np
 import pytest
 
-from checker_cad.cli import main
-from tests.cli._checks import corner_angles_deg, occ_distance
+from tests.cli._checks import corner_angles_deg, occ_distance, planar_panelize, read_run
 from tests.cli.test_panelize_principal import (aspect_from, boundary_edge_distance, face_area,
                                                grid_face, planar_figures, polygon_area)
 
@@ -34,22 +33,13 @@ CASES = {"saddle_m": (saddle_m, 0.2)}
 def run(request, tmp_path_factory):
     make, h = CASES[request.param]
     face = make()
-    d = tmp_path_factory.mktemp(request.param)
-    bd.export_step(face, str(d / "face.step"))
-    code = main(["panelize", str(d / "face.step"), "--edge-length", str(h), "--planar",
-                 "--out", str(d / "out"), "--no-progress"])
-    return face, d / "out", code
+    out, code = planar_panelize(face, tmp_path_factory.mktemp(request.param), h)
+    return face, out, code
 
 
 def test_every_white_panel_flat_and_exit_0(run):
     face, out, code = run
-    from checker_cad.io import read_obj
-
-    report = json.loads((out / "report.json").read_text())
-    pattern = json.loads((out / "pattern.json").read_text())
-    control = read_obj(out / "control.obj")
-    P = np.asarray(pattern["vertices"], dtype=float)
-    black = np.asarray(pattern["black"], dtype=np.int64)
+    report, pattern, control, P, black = read_run(out)
     rem = report["remesh"]
     assert rem["method"] == "principal" and rem["umbilics"] == [] and rem["irregular_vertices"] == []
     # the boundary crosses lattice rows: boundary vertices in three quads exist (their white

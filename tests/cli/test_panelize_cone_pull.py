@@ -6,13 +6,11 @@ Checked from the written files with independent code."""
 
 from __future__ import annotations
 
-import json
 
 import numpy as np
 import pytest
 
-from checker_cad.cli import main
-from tests.cli._checks import corner_angles_deg, occ_distance
+from tests.cli._checks import corner_angles_deg, occ_distance, planar_panelize, read_run
 from tests.cli.test_panelize_principal import (aspect_from, boundary_edge_distance, face_area,
                                                planar_figures, polygon_area)
 
@@ -26,22 +24,13 @@ def run(tmp_path_factory):
     from checker_cad.adapters.build123d_surface import facade_surface
 
     face = facade_surface(12000.0, 6000.0, 1200.0)  # the demo's facade
-    d = tmp_path_factory.mktemp("facade")
-    bd.export_step(face, str(d / "face.step"))
-    code = main(["panelize", str(d / "face.step"), "--edge-length", "350", "--planar",
-                 "--out", str(d / "out"), "--no-progress"])
-    return face, d / "out", code
+    out, code = planar_panelize(face, tmp_path_factory.mktemp("facade"), 350.0)
+    return face, out, code
 
 
 def test_cone_facade_every_white_flat_on_the_surface(run):
     face, out, code = run
-    from checker_cad.io import read_obj
-
-    report = json.loads((out / "report.json").read_text())
-    pattern = json.loads((out / "pattern.json").read_text())
-    control = read_obj(out / "control.obj")
-    P = np.asarray(pattern["vertices"], dtype=float)
-    black = np.asarray(pattern["black"], dtype=np.int64)
+    report, pattern, control, P, black = read_run(out)
     rem = report["remesh"]
     assert rem["method"] == "principal" and len(rem["umbilics"]) >= 1
     val = np.bincount(control.F.ravel(), minlength=control.n_vertices)
